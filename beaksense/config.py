@@ -1,0 +1,416 @@
+"""Sensor configuration: the beam, the gauges and the estimator, loaded from TOML.
+
+The paper's prototype (section V, ``../shared/DESIGN.md`` §2) is the default for every
+key. Only what the user states is stored; derived quantities (second moment of area I,
+linear density ρ, flexural rigidity EI, the gravity stiffness K at an attitude, the grasp
+zone [x2, L]) are computed by properties and methods.
+
+File layout (see ``docs/config.md``)::
+
+    [beam]
+    length_m = 0.300
+    mass_kg = 0.0055            # or linear_density_kg_m
+    diameter_m = 0.0043         # or second_moment_m4
+    youngs_modulus_pa = 3.33e9
+
+    [gauges]
+    x1_m = 0.0
+    x2_m = 0.07875
+
+    [estimator]
+    sample_period_s = 0.005
+    cutoff_rad_s = 15.0
+    impact_threshold_nm = 0.01
+    settle_s = 0.3
+
+The three sections must be present in a file (an empty section takes the prototype's
+values for all its keys); ``[environment]`` is optional.
+"""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from dataclasses import dataclass, field, fields, replace
+from pathlib import Path
+from typing import Any
+
+from beaksense.errors import ConfigError
+
+STANDARD_GRAVITY_M_S2 = 9.80665
+
+
+@dataclass(frozen=True)
+class KeySpec:
+    """One configuration key: where it lives, its default, unit and meaning."""
+
+    section: str
+    name: str
+    default: float | None
+    unit: str
+    doc: str
+    minimum: float = 0.0
+    strictly_positive: bool = True
+
+
+KEYS: tuple[KeySpec, ...] = (
+    KeySpec("beam", "length_m", 0.300, "m", "Free length L of the flexible beam."),
+    KeySpec("beam", "mass_kg", 0.0055, "kg", "Beam mass m (alternative: linear_density_kg_m)."),
+    KeySpec("beam", "linear_density_kg_m", None, "kg/m", "Linear density ρ (alternative to mass_kg)."),
+    KeySpec("beam", "diameter_m", 0.0043, "m", "Diameter of the solid circular section."),
+    KeySpec("beam", "second_moment_m4", None, "m^4", "Second moment of area I (alternative to diameter_m)."),
+    KeySpec("beam", "youngs_modulus_pa", 3.33e9, "Pa", "Young's modulus E."),
+    KeySpec("gauges", "x1_m", 0.0, "m", "Position of the base gauge.", strictly_positive=False),
+    KeySpec("gauges", "x2_m", 0.07875, "m", "Position of the second gauge; lower end of the grasp zone."),
+    KeySpec("estimator", "sample_period_s", 0.005, "s", "Sampling period of the recording/stream."),
+    KeySpec("estimator", "cutoff_rad_s", 15.0, "rad/s", "Cut-off ωc of the first-order low-pass filters."),
+    KeySpec("estimator", "impact_threshold_nm", 0.01, "N·m", "Impact threshold γ on |Γ1^p − Γ1|."),
+    KeySpec("estimator", "settle_s", 0.3, "s", "Δt1: time from the detected impact to the first estimate."),
+    KeySpec("estimator", "release_force_n", 0.03, "N", "Filtered force below which a contact is released."),
+    KeySpec("estimator", "rearm_s", 0.2, "s", "Time after a release before the impact detector re-arms."),
+    KeySpec("estimator", "acceleration_filter_rad_s", 50.0, "rad/s", "Bandwidth ω_a of the filter that gives θ̈u to the free-motion model."),
+    KeySpec("estimator", "modal_damping_ratio", 0.01, "1", "Damping ratio of the first free mode in the free-motion model.", strictly_positive=False),
+    KeySpec("environment", "gravity_m_s2", STANDARD_GRAVITY_M_S2, "m/s^2", "Gravitational acceleration g.", strictly_positive=False),
+    KeySpec("calibration", "gauge1_gain_nm_per_unit", 1.0, "N·m/unit", "Gauge 1: moment per raw unit (V or ADC count); Γ1 = gain (raw − offset).", minimum=-math.inf, strictly_positive=False),
+    KeySpec("calibration", "gauge1_offset_units", 0.0, "unit", "Gauge 1: raw reading at zero moment.", minimum=-math.inf, strictly_positive=False),
+    KeySpec("calibration", "gauge2_gain_nm_per_unit", 1.0, "N·m/unit", "Gauge 2: moment per raw unit; Γ2 = gain (raw − offset).", minimum=-math.inf, strictly_positive=False),
+    KeySpec("calibration", "gauge2_offset_units", 0.0, "unit", "Gauge 2: raw reading at zero moment.", minimum=-math.inf, strictly_positive=False),
+    KeySpec("calibration", "encoder_counts_per_rev", 12.0, "counts", "Encoder counts per motor-shaft revolution (quadrature edges)."),
+    KeySpec("calibration", "gear_ratio", 250.0, "1", "Gear reduction n between motor shaft and beak."),
+    KeySpec("calibration", "theta_m_zero_rad", 0.0, "rad", "Opening angle θm at encoder count 0.", minimum=-math.inf, strictly_positive=False),
+)
+
+SECTIONS_REQUIRED: tuple[str, ...] = ("beam", "gauges", "estimator")
+SECTIONS_OPTIONAL: tuple[str, ...] = ("environment", "calibration")
+_ALTERNATIVES = {("beam", "mass_kg"): "linear_density_kg_m", ("beam", "diameter_m"): "second_moment_m4"}
+
+
+def key_spec(section: str, name: str) -> KeySpec:
+    """Return the :class:`KeySpec` of ``[section] name``."""
+    for spec in KEYS:
+        if spec.section == section and spec.name == name:
+            return spec
+    raise KeyError(f"[{section}] {name}")
+
+
+def _default(section: str, name: str) -> float | None:
+    return key_spec(section, name).default
+
+
+@dataclass(frozen=True)
+class BeamConfig:
+    """The flexible beam (upper mandible): uniform Euler–Bernoulli beam, clamped at the hub."""
+
+    length_m: float = 0.300
+    mass_kg: float | None = 0.0055
+    linear_density_kg_m: float | None = None
+    diameter_m: float | None = 0.0043
+    second_moment_m4: float | None = None
+    youngs_modulus_pa: float = 3.33e9
+
+    @property
+    def linear_density(self) -> float:
+        """ρ [kg/m], from ``linear_density_kg_m`` or ``mass_kg / length_m``."""
+        if self.linear_density_kg_m is not None:
+            return self.linear_density_kg_m
+        assert self.mass_kg is not None
+        return self.mass_kg / self.length_m
+
+    @property
+    def mass(self) -> float:
+        """m = ρ L [kg]."""
+        return self.linear_density * self.length_m
+
+    @property
+    def second_moment(self) -> float:
+        """I [m⁴], from ``second_moment_m4`` or π d⁴ / 64 for a solid circle."""
+        if self.second_moment_m4 is not None:
+            return self.second_moment_m4
+        assert self.diameter_m is not None
+        return math.pi * self.diameter_m**4 / 64.0
+
+    @property
+    def flexural_rigidity(self) -> float:
+        """EI [N·m²]."""
+        return self.youngs_modulus_pa * self.second_moment
+
+
+@dataclass(frozen=True)
+class GaugeConfig:
+    """Strain gauge positions along the beam, measured from the clamp."""
+
+    x1_m: float = 0.0
+    x2_m: float = 0.07875
+
+
+@dataclass(frozen=True)
+class EstimatorConfig:
+    """Real-time estimator settings (paper IV, V)."""
+
+    sample_period_s: float = 0.005
+    cutoff_rad_s: float = 15.0
+    impact_threshold_nm: float = 0.01
+    settle_s: float = 0.3
+    release_force_n: float = 0.03
+    rearm_s: float = 0.2
+    acceleration_filter_rad_s: float = 50.0
+    modal_damping_ratio: float = 0.01
+
+
+@dataclass(frozen=True)
+class EnvironmentConfig:
+    """Where the sensor operates."""
+
+    gravity_m_s2: float = STANDARD_GRAVITY_M_S2
+
+
+@dataclass(frozen=True)
+class CalibrationConfig:
+    """Conversion of raw gauge readings and encoder counts to SI (issue: real data in)."""
+
+    gauge1_gain_nm_per_unit: float = 1.0
+    gauge1_offset_units: float = 0.0
+    gauge2_gain_nm_per_unit: float = 1.0
+    gauge2_offset_units: float = 0.0
+    encoder_counts_per_rev: float = 12.0
+    gear_ratio: float = 250.0
+    theta_m_zero_rad: float = 0.0
+
+    @property
+    def rad_per_count(self) -> float:
+        """Beak angle per encoder count, 2π / (counts_per_rev · n) [rad]."""
+        return 2.0 * math.pi / (self.encoder_counts_per_rev * self.gear_ratio)
+
+
+@dataclass(frozen=True)
+class SensorConfig:
+    """Complete sensor configuration. ``SensorConfig()`` is the paper's prototype."""
+
+    beam: BeamConfig = field(default_factory=BeamConfig)
+    gauges: GaugeConfig = field(default_factory=GaugeConfig)
+    estimator: EstimatorConfig = field(default_factory=EstimatorConfig)
+    environment: EnvironmentConfig = field(default_factory=EnvironmentConfig)
+    calibration: CalibrationConfig = field(default_factory=CalibrationConfig)
+    source: str = "<built-in prototype>"
+
+    def __post_init__(self) -> None:
+        validate(self)
+
+    # --- derived quantities -------------------------------------------------------
+    @property
+    def length_m(self) -> float:
+        """L [m]."""
+        return self.beam.length_m
+
+    @property
+    def flexural_rigidity_nm2(self) -> float:
+        """EI [N·m²]."""
+        return self.beam.flexural_rigidity
+
+    @property
+    def linear_density_kg_m(self) -> float:
+        """ρ [kg/m]."""
+        return self.beam.linear_density
+
+    @property
+    def grasp_zone_m(self) -> tuple[float, float]:
+        """Interval [x2, L] in which eqs. 10–12 hold (contact beyond the second gauge)."""
+        return (self.gauges.x2_m, self.beam.length_m)
+
+    def gravity_stiffness(self, theta_u_rad: float) -> float:
+        """K = ρ g cos θu / EI [1/m³] (paper eq. 4)."""
+        return (
+            self.beam.linear_density
+            * self.environment.gravity_m_s2
+            * math.cos(theta_u_rad)
+            / self.beam.flexural_rigidity
+        )
+
+    def with_values(self, **changes: Any) -> SensorConfig:
+        """Return a copy with ``section__key=value`` changes, e.g. ``estimator__settle_s=0.2``."""
+        parts: dict[str, dict[str, Any]] = {}
+        for dotted, value in changes.items():
+            section, _, name = dotted.partition("__")
+            if not name:
+                raise ConfigError(f"with_values: use section__key, got {dotted!r}")
+            parts.setdefault(section, {})[name] = value
+        new = {}
+        for section, values in parts.items():
+            current = getattr(self, section, None)
+            if current is None:
+                raise ConfigError(f"with_values: unknown section [{section}]")
+            for name in values:
+                if name not in {f.name for f in fields(current)}:
+                    raise ConfigError(f"with_values: unknown key {name!r} in [{section}]")
+            new[section] = replace(current, **values)
+        return replace(self, **new)
+
+
+def _check_positive(value: float, spec: KeySpec, source: str) -> None:
+    if not math.isfinite(value):
+        raise ConfigError(f"{source}: [{spec.section}] {spec.name} = {value} is not finite")
+    if spec.strictly_positive and value <= 0:
+        raise ConfigError(
+            f"{source}: [{spec.section}] {spec.name} = {value} must be > 0 ({spec.unit})"
+        )
+    if not spec.strictly_positive and value < spec.minimum:
+        raise ConfigError(
+            f"{source}: [{spec.section}] {spec.name} = {value} must be >= {spec.minimum}"
+        )
+
+
+def validate(cfg: SensorConfig) -> None:
+    """Raise :class:`ConfigError` naming the key and the source if a value is impossible."""
+    src = cfg.source
+    for section in (*SECTIONS_REQUIRED, *SECTIONS_OPTIONAL):
+        part = getattr(cfg, section)
+        for f in fields(part):
+            value = getattr(part, f.name)
+            if value is not None:
+                _check_positive(float(value), key_spec(section, f.name), src)
+    b, g = cfg.beam, cfg.gauges
+    if (b.mass_kg is None) == (b.linear_density_kg_m is None):
+        raise ConfigError(f"{src}: [beam] give exactly one of mass_kg and linear_density_kg_m")
+    if (b.diameter_m is None) == (b.second_moment_m4 is None):
+        raise ConfigError(f"{src}: [beam] give exactly one of diameter_m and second_moment_m4")
+    if g.x2_m >= b.length_m:
+        raise ConfigError(
+            f"{src}: [gauges] x2_m = {g.x2_m} must be < [beam] length_m = {b.length_m}"
+        )
+    if g.x2_m <= g.x1_m:
+        raise ConfigError(f"{src}: [gauges] x2_m = {g.x2_m} must be > x1_m = {g.x1_m}")
+    if g.x1_m != 0.0:
+        raise ConfigError(
+            f"{src}: [gauges] x1_m = {g.x1_m}: the estimator (eqs. 10-12) needs the first "
+            "gauge at the clamp, x1_m = 0"
+        )
+    for name in ("gauge1_gain_nm_per_unit", "gauge2_gain_nm_per_unit"):
+        if getattr(cfg.calibration, name) == 0.0:
+            raise ConfigError(f"{src}: [calibration] {name} must not be 0")
+    if cfg.estimator.modal_damping_ratio >= 1.0:
+        raise ConfigError(
+            f"{src}: [estimator] modal_damping_ratio = {cfg.estimator.modal_damping_ratio} "
+            "must be < 1 (under-damped first mode)"
+        )
+
+
+def _parse_value(raw: Any, spec: KeySpec, source: str) -> float:
+    if isinstance(raw, bool) or not isinstance(raw, int | float):
+        raise ConfigError(
+            f"{source}: [{spec.section}] {spec.name} must be a number in {spec.unit}, "
+            f"got {type(raw).__name__} {raw!r}"
+        )
+    return float(raw)
+
+
+def config_from_mapping(data: dict[str, Any], source: str = "<mapping>") -> SensorConfig:
+    """Build a :class:`SensorConfig` from a parsed TOML mapping, validating every key."""
+    known_sections = (*SECTIONS_REQUIRED, *SECTIONS_OPTIONAL)
+    for name, value in data.items():
+        if name not in known_sections:
+            if isinstance(value, dict):
+                raise ConfigError(
+                    f"{source}: unknown section [{name}] (known: {', '.join(known_sections)})"
+                )
+            owners = [s.section for s in KEYS if s.name == name]
+            hint = f"; put it under [{owners[0]}]" if owners else ""
+            raise ConfigError(f"{source}: key {name!r} is outside any section{hint}")
+    for section in SECTIONS_REQUIRED:
+        if section not in data:
+            raise ConfigError(
+                f"{source}: missing section [{section}] (an empty [{section}] takes the "
+                "prototype's values)"
+            )
+    parts: dict[str, Any] = {}
+    classes = {
+        "beam": BeamConfig,
+        "gauges": GaugeConfig,
+        "estimator": EstimatorConfig,
+        "environment": EnvironmentConfig,
+        "calibration": CalibrationConfig,
+    }
+    for section, cls in classes.items():
+        table = data.get(section, {})
+        if not isinstance(table, dict):
+            raise ConfigError(f"{source}: [{section}] must be a table, got {table!r}")
+        allowed = {s.name: s for s in KEYS if s.section == section}
+        values: dict[str, float | None] = {}
+        for name, raw in table.items():
+            if name not in allowed:
+                raise ConfigError(
+                    f"{source}: unknown key {name!r} in [{section}] "
+                    f"(known: {', '.join(sorted(allowed))})"
+                )
+            values[name] = _parse_value(raw, allowed[name], source)
+        for (sec, primary), alternative in _ALTERNATIVES.items():
+            if sec != section:
+                continue
+            if primary in values and alternative in values:
+                raise ConfigError(
+                    f"{source}: [{section}] give only one of {primary} and {alternative}"
+                )
+            if alternative in values:
+                values[primary] = None
+        parts[section] = cls(**values)
+    return SensorConfig(**parts, source=source)
+
+
+def load_config(path: str | Path | None = None) -> SensorConfig:
+    """Load a sensor configuration from TOML; ``None`` gives the built-in prototype.
+
+    Raises
+    ------
+    ConfigError
+        On a TOML syntax error, an unknown section or key, a missing section, a wrong type
+        or an impossible value; the message names the file and the key.
+    """
+    if path is None:
+        return SensorConfig()
+    p = Path(path)
+    try:
+        text = p.read_text(encoding="utf-8")
+    except FileNotFoundError as exc:
+        raise ConfigError(f"{p}: configuration file not found") from exc
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError(f"{p}: not valid TOML: {exc}") from exc
+    return config_from_mapping(data, source=str(p))
+
+
+def derived_quantities(cfg: SensorConfig) -> list[tuple[str, float, str]]:
+    """Derived quantities as (name, value, unit) rows, for display and reports."""
+    b = cfg.beam
+    return [
+        ("second moment of area I", b.second_moment, "m^4"),
+        ("linear density rho", b.linear_density, "kg/m"),
+        ("mass m", b.mass, "kg"),
+        ("flexural rigidity EI", b.flexural_rigidity, "N·m^2"),
+        ("gravity stiffness K at theta_u = 0", cfg.gravity_stiffness(0.0), "1/m^3"),
+        ("grasp zone start x2", cfg.grasp_zone_m[0], "m"),
+        ("grasp zone end L", cfg.grasp_zone_m[1], "m"),
+        (
+            "base moment of gravity, horizontal, -rho g L^2/2",
+            -b.linear_density * cfg.environment.gravity_m_s2 * b.length_m**2 / 2,
+            "N·m",
+        ),
+    ]
+
+
+def format_config(cfg: SensorConfig) -> str:
+    """Human-readable resolved configuration with derived quantities and units."""
+    lines = [f"# sensor configuration from {cfg.source}"]
+    for section in (*SECTIONS_REQUIRED, *SECTIONS_OPTIONAL):
+        lines.append(f"[{section}]")
+        part = getattr(cfg, section)
+        for f in fields(part):
+            value = getattr(part, f.name)
+            if value is None:
+                continue
+            spec = key_spec(section, f.name)
+            lines.append(f"{f.name:<22} = {value:<12.6g} # {spec.unit}: {spec.doc}")
+        lines.append("")
+    lines.append("# derived")
+    for name, value, unit in derived_quantities(cfg):
+        lines.append(f"# {name:<48} {value:.6g} {unit}")
+    return "\n".join(lines)

@@ -1,0 +1,130 @@
+"""Contact point and force from the two gauge moments (paper IV-B, eqs. 9–12).
+
+With Γ1, Γ2 the (filtered) moments at x1 = 0 and x2 and K = ρ g cos θu / EI:
+
+    Γ_c,e = Γ1 + K EI L² / 2                                  (eq. 10)
+    F_c,e = (Γ1 − Γ2 + K EI x2 (L − x2/2)) / x2                (eq. 11)
+    x_c,e = Γ_c,e / F_c,e                                      (eq. 12)
+
+K EI = ρ g cos θu, so only ρ g, L and x2 enter; EI only enters the deflection check. The
+gravity-free baseline of the paper's Table I is the same with K = 0.
+
+Each estimate carries a reason code; 0 means valid. The checks, in order: the inputs are
+finite; F_c,e > 0; x2 ≤ x_c,e ≤ L (the grasp zone, where eq. 8 holds at both gauges);
+the tip deflection for that force and point stays within 10 % of L (paper hypothesis 1).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from beaksense.config import SensorConfig
+
+VALID = 0
+NOT_ESTIMATING = 1
+NON_FINITE_INPUT = 2
+FORCE_NOT_POSITIVE = 3
+OUTSIDE_GRASP_ZONE = 4
+DEFLECTION_OVER_LIMIT = 5
+REASONS: tuple[str, ...] = (
+    "ok",
+    "not_estimating",
+    "non_finite_input",
+    "force_not_positive",
+    "outside_grasp_zone",
+    "deflection_over_limit",
+)
+DEFLECTION_LIMIT_FRACTION = 0.10
+
+
+@dataclass(frozen=True)
+class ContactEstimator:
+    """Precomputed constants of eqs. 10–12 for one sensor (plain floats).
+
+    Parameters
+    ----------
+    length_m, x2_m : float
+        L and the second gauge position [m].
+    gravity_per_length_n_m : float
+        ρ g [N/m] (0 for the K = 0 baseline).
+    flexural_rigidity_nm2 : float
+        EI [N·m²], for the deflection check.
+    """
+
+    length_m: float
+    x2_m: float
+    gravity_per_length_n_m: float
+    flexural_rigidity_nm2: float
+
+    @classmethod
+    def from_config(cls, cfg: SensorConfig, gravity_compensation: bool = True) -> ContactEstimator:
+        """The paper's estimator, or the K = 0 baseline with ``gravity_compensation=False``."""
+        rho_g = cfg.linear_density_kg_m * cfg.environment.gravity_m_s2
+        return cls(
+            length_m=cfg.length_m,
+            x2_m=cfg.gauges.x2_m,
+            gravity_per_length_n_m=rho_g if gravity_compensation else 0.0,
+            flexural_rigidity_nm2=cfg.flexural_rigidity_nm2,
+        )
+
+    def estimate(self, gamma1_nm: float, gamma2_nm: float, theta_u_rad: float):
+        """(x_c,e [m], F_c,e [N], reason) for one sample; plain floats."""
+        L, x2 = self.length_m, self.x2_m
+        kei = self.gravity_per_length_n_m * math.cos(theta_u_rad)  # K·EI = ρ g cos θu
+        torque = gamma1_nm + 0.5 * kei * L * L  # (eq. 10)
+        force = (gamma1_nm - gamma2_nm + kei * x2 * (L - 0.5 * x2)) / x2  # (eq. 11)
+        if not (math.isfinite(torque) and math.isfinite(force)):
+            return math.nan, math.nan, NON_FINITE_INPUT
+        if force <= 0.0:
+            return (torque / force if force else math.nan), force, FORCE_NOT_POSITIVE
+        point = torque / force  # (eq. 12)
+        if not (x2 <= point <= L):
+            return point, force, OUTSIDE_GRASP_ZONE
+        tip = force * point * point * (3.0 * L - point) / (6.0 * self.flexural_rigidity_nm2)
+        tip -= kei / self.flexural_rigidity_nm2 * L**4 / 8.0
+        if abs(tip) > DEFLECTION_LIMIT_FRACTION * L:
+            return point, force, DEFLECTION_OVER_LIMIT
+        return point, force, VALID
+
+    def estimate_arrays(
+        self, gamma1_nm: ArrayLike, gamma2_nm: ArrayLike, theta_u_rad: ArrayLike
+    ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.int8]]:
+        """Vectorised :meth:`estimate` over arrays; same values and reason codes."""
+        g1 = np.asarray(gamma1_nm, dtype=float)
+        g2 = np.asarray(gamma2_nm, dtype=float)
+        th = np.asarray(theta_u_rad, dtype=float)
+        L, x2 = self.length_m, self.x2_m
+        kei = self.gravity_per_length_n_m * np.cos(th)
+        torque = g1 + 0.5 * kei * L * L  # (eq. 10)
+        force = (g1 - g2 + kei * x2 * (L - 0.5 * x2)) / x2  # (eq. 11)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            point = np.where(force != 0.0, torque / np.where(force != 0, force, 1.0), np.nan)
+        tip = force * point * point * (3.0 * L - point) / (6.0 * self.flexural_rigidity_nm2)
+        tip = tip - kei / self.flexural_rigidity_nm2 * L**4 / 8.0
+        reason = np.full(g1.shape, VALID, dtype=np.int8)
+        finite = np.isfinite(torque) & np.isfinite(force)
+        with np.errstate(invalid="ignore"):
+            reason[np.abs(tip) > DEFLECTION_LIMIT_FRACTION * L] = DEFLECTION_OVER_LIMIT
+            reason[~((point >= x2) & (point <= L))] = OUTSIDE_GRASP_ZONE
+            reason[force <= 0.0] = FORCE_NOT_POSITIVE
+        reason[~finite] = NON_FINITE_INPUT
+        point = np.where(finite, point, np.nan)
+        force = np.where(finite, force, np.nan)
+        return point, force, reason
+
+
+def estimate_contact(
+    cfg: SensorConfig,
+    gamma1_nm: float,
+    gamma2_nm: float,
+    theta_u_rad: float,
+    gravity_compensation: bool = True,
+) -> tuple[float, float, str]:
+    """One-shot eqs. 10–12: (x_c,e [m], F_c,e [N], reason name)."""
+    est = ContactEstimator.from_config(cfg, gravity_compensation)
+    point, force, code = est.estimate(gamma1_nm, gamma2_nm, theta_u_rad)
+    return point, force, REASONS[code]

@@ -1,0 +1,181 @@
+"""Free-motion model of the base moment Γ1^p, for impact detection (paper IV-A).
+
+Derivation and assumptions
+--------------------------
+The beam is clamped to a hub whose absolute angle is θu(t) = θl(t) + θm(t). In the frame
+rotating with the hub, with small deflection w(x, t) from the rigid line (beam hypotheses
+1–5 of the paper), a point at x has transverse absolute acceleration x θ̈u + ẅ (Coriolis
+and the axial centrifugal term are second order in w and are dropped). The Euler–Bernoulli
+equation with the inertial and gravity loads reads
+
+    EI w'''' + ρ ẅ = −ρ x θ̈u − ρ g cos θu,     w(0) = w'(0) = 0,  w''(L) = w'''(L) = 0.
+
+Moment equilibrium of the whole beam about the clamp gives the base moment exactly:
+
+    Γ1(t) = EI w''(0, t) = −ρ L³ θ̈u / 3 − ρ g cos θu L² / 2 − ∫₀ᴸ ρ x ẅ dx.
+
+Expanding w = Σ φ_j q_j in mass-normalised cantilever modes (∫ρφ_j² = 1) gives
+q̈_j + 2ζ_j ω_j q̇_j + ω_j² q_j = −P_j θ̈u − G_j g cos θu with P_j = ∫ρ x φ_j dx and
+G_j = ∫ρ φ_j dx. Keeping the first mode dynamically and the others quasi-statically
+(hypothesis 5: the first mode dominates; q̈_j ≈ 0 for j ≥ 2 — the mode-acceleration
+method), the prediction is
+
+    Γ1^p = −(ρL³/3 − P₁²) θ̈u − (ρL²/2 − P₁G₁) g cos θu + P₁ (2ζω₁ q̇₁ + ω₁² q₁),
+
+exact in steady state (Γ1^p = −ρ g cos θu L²/2) and for the rigid-body inertia.
+
+θ̈u is not measured. It is taken from a critically damped second-order state-variable
+filter of θu with bandwidth ω_a (``acceleration_filter_rad_s``), θ̈_f = ω_a²(θu − θ_f) −
+2ω_a θ̇_f, which rejects encoder quantisation at the cost of a lag of about 2/ω_a.
+
+The four states x = (θ_f, θ̇_f, q₁, q̇₁) and inputs u = (θu, g cos θu) form a linear
+system, discretised exactly for inputs held over each sample period (zero-order hold,
+``scipy.signal.cont2discrete``). The streaming predictor steps it with plain floats; the
+batch predictor applies the equivalent transfer functions with ``scipy.signal.lfilter``.
+Each free-motion segment starts at static equilibrium for its first sample.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+from scipy import integrate, signal
+
+from beaksense.config import SensorConfig
+from beaksense.model.modes import free_cantilever_roots
+
+
+def cantilever_mode_shape(x_m: NDArray[np.float64] | float, length_m: float, root: float):
+    """Cantilever mode φ(x) = cosh βx − cos βx − σ (sinh βx − sin βx), with ∫₀ᴸ φ² dx = L."""
+    beta = root / length_m
+    sigma = (math.cosh(root) + math.cos(root)) / (math.sinh(root) + math.sin(root))
+    bx = np.asarray(x_m, dtype=float) * beta
+    return np.cosh(bx) - np.cos(bx) - sigma * (np.sinh(bx) - np.sin(bx))
+
+
+@dataclass(frozen=True)
+class FreeMotionModel:
+    """Constants of the first-mode free-motion model (see module docstring).
+
+    Attributes
+    ----------
+    rigid_inertia_kg_m2 : float
+        ρL³/3, the beam's moment of inertia about the clamp.
+    mode_inertia_kg_m2 : float
+        P₁², the part of it carried by the first mode.
+    gravity_arm_kg : float
+        ρL²/2 [kg]: base moment per unit transverse gravity.
+    p1, g1 : float
+        Modal participations P₁ [kg^½·m] and G₁ [kg^½].
+    omega1_rad_s, damping_ratio : float
+        First free-cantilever frequency and its damping ratio.
+    accel_filter_rad_s : float
+        ω_a of the acceleration filter.
+    gravity_m_s2 : float
+    """
+
+    rigid_inertia_kg_m2: float
+    mode_inertia_kg_m2: float
+    gravity_arm_kg: float
+    p1: float
+    g1: float
+    omega1_rad_s: float
+    damping_ratio: float
+    accel_filter_rad_s: float
+    gravity_m_s2: float
+
+    @classmethod
+    def from_config(cls, cfg: SensorConfig) -> FreeMotionModel:
+        """Modal constants for ``cfg`` (quadrature of the first cantilever mode)."""
+        L = cfg.length_m
+        rho = cfg.linear_density_kg_m
+        root = float(free_cantilever_roots(1)[0])
+        norm = 1.0 / math.sqrt(rho * L)  # mass normalisation: ∫ρ (norm φ)² = 1
+
+        def phi(x: float) -> float:
+            return norm * float(cantilever_mode_shape(x, L, root))
+
+        p1 = rho * integrate.quad(lambda x: x * phi(x), 0.0, L, epsabs=0, epsrel=1e-12)[0]
+        g1 = rho * integrate.quad(phi, 0.0, L, epsabs=0, epsrel=1e-12)[0]
+        omega1 = root**2 * math.sqrt(cfg.flexural_rigidity_nm2 / rho) / L**2
+        return cls(
+            rigid_inertia_kg_m2=rho * L**3 / 3.0,
+            mode_inertia_kg_m2=p1 * p1,
+            gravity_arm_kg=rho * L**2 / 2.0,
+            p1=p1,
+            g1=g1,
+            omega1_rad_s=omega1,
+            damping_ratio=cfg.estimator.modal_damping_ratio,
+            accel_filter_rad_s=cfg.estimator.acceleration_filter_rad_s,
+            gravity_m_s2=cfg.environment.gravity_m_s2,
+        )
+
+    def continuous_state_space(self) -> tuple[NDArray[np.float64], ...]:
+        """(A, B, C, D) with x = (θ_f, θ̇_f, q₁, q̇₁), u = (θu, g cos θu), y = Γ1^p."""
+        wa, w, z = self.accel_filter_rad_s, self.omega1_rad_s, self.damping_ratio
+        p1, g1 = self.p1, self.g1
+        # θ̈_f = wa² (θ − θ_f) − 2 wa θ̇_f  (state-variable acceleration filter)
+        acc_x = np.array([-(wa**2), -2.0 * wa, 0.0, 0.0])
+        acc_u = np.array([wa**2, 0.0])
+        A = np.zeros((4, 4))
+        B = np.zeros((4, 2))
+        A[0, 1] = 1.0
+        A[1] = acc_x
+        B[1] = acc_u
+        # q̈ = −P₁ θ̈_f − G₁ g cos θ − 2ζω q̇ − ω² q
+        A[2, 3] = 1.0
+        A[3] = -p1 * acc_x + np.array([0.0, 0.0, -(w**2), -2.0 * z * w])
+        B[3] = -p1 * acc_u + np.array([0.0, -g1])
+        # Γ1^p = −(ρL³/3 − P₁²) θ̈_f − (ρL²/2 − P₁G₁) u_g + P₁ (2ζω q̇ + ω² q)
+        j_flex = self.rigid_inertia_kg_m2 - self.mode_inertia_kg_m2
+        C = -j_flex * acc_x + p1 * np.array([0.0, 0.0, w**2, 2.0 * z * w])
+        D = -j_flex * acc_u + np.array([0.0, -(self.gravity_arm_kg - p1 * g1)])
+        return A, B, C.reshape(1, 4), D.reshape(1, 2)
+
+    def discrete_state_space(self, sample_period_s: float) -> tuple[NDArray[np.float64], ...]:
+        """Exact zero-order-hold discretisation (Φ, Γ, C, D) for period ``sample_period_s``."""
+        A, B, C, D = self.continuous_state_space()
+        Phi, Gam, Cd, Dd, _ = signal.cont2discrete((A, B, C, D), sample_period_s, method="zoh")
+        return Phi, Gam, Cd, Dd
+
+    def equilibrium_state(self, theta_u_rad: float) -> tuple[float, float, float, float]:
+        """Static state for a constant attitude: θ_f = θu, q₁ = −G₁ g cos θu / ω₁²."""
+        q = -self.g1 * self.gravity_m_s2 * math.cos(theta_u_rad) / self.omega1_rad_s**2
+        return (theta_u_rad, 0.0, q, 0.0)
+
+    def static_base_moment(self, theta_u_rad: float) -> float:
+        """−ρ g cos θu L² / 2 [N·m]."""
+        return -self.gravity_arm_kg * self.gravity_m_s2 * math.cos(theta_u_rad)
+
+
+def transfer_functions(
+    model: FreeMotionModel, sample_period_s: float
+) -> tuple[tuple[NDArray[np.float64], NDArray[np.float64]], ...]:
+    """Discrete transfer functions (b, a) from θu and from g cos θu to Γ1^p."""
+    Phi, Gam, C, D = model.discrete_state_space(sample_period_s)
+    out = []
+    for k in range(2):
+        b, a = signal.ss2tf(Phi, Gam[:, k : k + 1], C, D[:, k : k + 1])
+        out.append((np.asarray(b[0], dtype=float), np.asarray(a, dtype=float)))
+    return tuple(out)
+
+
+def predict_base_moment(
+    model: FreeMotionModel, theta_u_rad: NDArray[np.float64], sample_period_s: float
+) -> NDArray[np.float64]:
+    """Γ1^p [N·m] over a free-motion record that starts at rest (batch, ``lfilter``).
+
+    The system starts at static equilibrium for θu[0]; by linearity the prediction is the
+    static moment at θu[0] plus the zero-state response to the deviations of both inputs.
+    """
+    theta = np.asarray(theta_u_rad, dtype=float)
+    ug = model.gravity_m_s2 * np.cos(theta)
+    (b_t, a_t), (b_g, a_g) = transfer_functions(model, sample_period_s)
+    return (
+        signal.lfilter(b_t, a_t, theta - theta[0])
+        + signal.lfilter(b_g, a_g, ug - ug[0])
+        + model.static_base_moment(float(theta[0]))
+    )
