@@ -56,33 +56,134 @@ class KeySpec:
 KEYS: tuple[KeySpec, ...] = (
     KeySpec("beam", "length_m", 0.300, "m", "Free length L of the flexible beam."),
     KeySpec("beam", "mass_kg", 0.0055, "kg", "Beam mass m (alternative: linear_density_kg_m)."),
-    KeySpec("beam", "linear_density_kg_m", None, "kg/m", "Linear density ρ (alternative to mass_kg)."),
+    KeySpec(
+        "beam", "linear_density_kg_m", None, "kg/m", "Linear density ρ (alternative to mass_kg)."
+    ),
     KeySpec("beam", "diameter_m", 0.0043, "m", "Diameter of the solid circular section."),
-    KeySpec("beam", "second_moment_m4", None, "m^4", "Second moment of area I (alternative to diameter_m)."),
+    KeySpec(
+        "beam",
+        "second_moment_m4",
+        None,
+        "m^4",
+        "Second moment of area I (alternative to diameter_m).",
+    ),
     KeySpec("beam", "youngs_modulus_pa", 3.33e9, "Pa", "Young's modulus E."),
     KeySpec("gauges", "x1_m", 0.0, "m", "Position of the base gauge.", strictly_positive=False),
-    KeySpec("gauges", "x2_m", 0.07875, "m", "Position of the second gauge; lower end of the grasp zone."),
+    KeySpec(
+        "gauges", "x2_m", 0.07875, "m", "Position of the second gauge; lower end of the grasp zone."
+    ),
     KeySpec("estimator", "sample_period_s", 0.005, "s", "Sampling period of the recording/stream."),
-    KeySpec("estimator", "cutoff_rad_s", 15.0, "rad/s", "Cut-off ωc of the first-order low-pass filters."),
+    KeySpec(
+        "estimator",
+        "cutoff_rad_s",
+        15.0,
+        "rad/s",
+        "Cut-off ωc of the first-order low-pass filters.",
+    ),
     KeySpec("estimator", "impact_threshold_nm", 0.01, "N·m", "Impact threshold γ on |Γ1^p − Γ1|."),
-    KeySpec("estimator", "settle_s", 0.3, "s", "Δt1: time from the detected impact to the first estimate."),
-    KeySpec("estimator", "release_force_n", 0.03, "N", "Filtered force below which a contact is released."),
-    KeySpec("estimator", "rearm_s", 0.2, "s", "Time after a release before the impact detector re-arms."),
-    KeySpec("estimator", "acceleration_filter_rad_s", 50.0, "rad/s", "Bandwidth ω_a of the filter that gives θ̈u to the free-motion model."),
-    KeySpec("estimator", "modal_damping_ratio", 0.01, "1", "Damping ratio of the first free mode in the free-motion model.", strictly_positive=False),
-    KeySpec("environment", "gravity_m_s2", STANDARD_GRAVITY_M_S2, "m/s^2", "Gravitational acceleration g.", strictly_positive=False),
-    KeySpec("calibration", "gauge1_gain_nm_per_unit", 1.0, "N·m/unit", "Gauge 1: moment per raw unit (V or ADC count); Γ1 = gain (raw − offset).", minimum=-math.inf, strictly_positive=False),
-    KeySpec("calibration", "gauge1_offset_units", 0.0, "unit", "Gauge 1: raw reading at zero moment.", minimum=-math.inf, strictly_positive=False),
-    KeySpec("calibration", "gauge2_gain_nm_per_unit", 1.0, "N·m/unit", "Gauge 2: moment per raw unit; Γ2 = gain (raw − offset).", minimum=-math.inf, strictly_positive=False),
-    KeySpec("calibration", "gauge2_offset_units", 0.0, "unit", "Gauge 2: raw reading at zero moment.", minimum=-math.inf, strictly_positive=False),
-    KeySpec("calibration", "encoder_counts_per_rev", 12.0, "counts", "Encoder counts per motor-shaft revolution (quadrature edges)."),
-    KeySpec("calibration", "gear_ratio", 250.0, "1", "Gear reduction n between motor shaft and beak."),
-    KeySpec("calibration", "theta_m_zero_rad", 0.0, "rad", "Opening angle θm at encoder count 0.", minimum=-math.inf, strictly_positive=False),
+    KeySpec(
+        "estimator",
+        "settle_s",
+        0.3,
+        "s",
+        "Δt1: time from the detected impact to the first estimate.",
+    ),
+    KeySpec(
+        "estimator",
+        "release_force_n",
+        0.03,
+        "N",
+        "Filtered force below which a contact is released.",
+    ),
+    KeySpec(
+        "estimator", "rearm_s", 0.2, "s", "Time after a release before the impact detector re-arms."
+    ),
+    KeySpec(
+        "estimator",
+        "acceleration_filter_rad_s",
+        50.0,
+        "rad/s",
+        "Bandwidth ω_a of the filter that gives θ̈u to the free-motion model.",
+    ),
+    KeySpec(
+        "estimator",
+        "modal_damping_ratio",
+        0.01,
+        "1",
+        "Damping ratio of the first free mode in the free-motion model.",
+        strictly_positive=False,
+    ),
+    KeySpec(
+        "environment",
+        "gravity_m_s2",
+        STANDARD_GRAVITY_M_S2,
+        "m/s^2",
+        "Gravitational acceleration g.",
+        strictly_positive=False,
+    ),
+    KeySpec(
+        "calibration",
+        "gauge1_gain_nm_per_unit",
+        1.0,
+        "N·m/unit",
+        "Gauge 1: moment per raw unit (V or ADC count); Γ1 = gain (raw − offset).",
+        minimum=-math.inf,
+        strictly_positive=False,
+    ),
+    KeySpec(
+        "calibration",
+        "gauge1_offset_units",
+        0.0,
+        "unit",
+        "Gauge 1: raw reading at zero moment.",
+        minimum=-math.inf,
+        strictly_positive=False,
+    ),
+    KeySpec(
+        "calibration",
+        "gauge2_gain_nm_per_unit",
+        1.0,
+        "N·m/unit",
+        "Gauge 2: moment per raw unit; Γ2 = gain (raw − offset).",
+        minimum=-math.inf,
+        strictly_positive=False,
+    ),
+    KeySpec(
+        "calibration",
+        "gauge2_offset_units",
+        0.0,
+        "unit",
+        "Gauge 2: raw reading at zero moment.",
+        minimum=-math.inf,
+        strictly_positive=False,
+    ),
+    KeySpec(
+        "calibration",
+        "encoder_counts_per_rev",
+        12.0,
+        "counts",
+        "Encoder counts per motor-shaft revolution (quadrature edges).",
+    ),
+    KeySpec(
+        "calibration", "gear_ratio", 250.0, "1", "Gear reduction n between motor shaft and beak."
+    ),
+    KeySpec(
+        "calibration",
+        "theta_m_zero_rad",
+        0.0,
+        "rad",
+        "Opening angle θm at encoder count 0.",
+        minimum=-math.inf,
+        strictly_positive=False,
+    ),
 )
 
 SECTIONS_REQUIRED: tuple[str, ...] = ("beam", "gauges", "estimator")
 SECTIONS_OPTIONAL: tuple[str, ...] = ("environment", "calibration")
-_ALTERNATIVES = {("beam", "mass_kg"): "linear_density_kg_m", ("beam", "diameter_m"): "second_moment_m4"}
+_ALTERNATIVES = {
+    ("beam", "mass_kg"): "linear_density_kg_m",
+    ("beam", "diameter_m"): "second_moment_m4",
+}
 
 
 def key_spec(section: str, name: str) -> KeySpec:

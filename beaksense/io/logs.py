@@ -65,9 +65,7 @@ class _Reader:
             if not row or row[0].lstrip().startswith("#"):
                 continue
             if len(row) != width:
-                raise LogFormatError(
-                    f"{src}:{line}: {len(row)} fields, the header has {width}"
-                )
+                raise LogFormatError(f"{src}:{line}: {len(row)} fields, the header has {width}")
             values = []
             for name, cell in zip(self.header, row, strict=True):
                 try:
@@ -142,7 +140,9 @@ def read_log_csv(path: str | Path) -> Recording:
     )
 
 
-def write_log_csv(recording: Recording, path: str | Path, comments: list[str] | None = None) -> None:
+def write_log_csv(
+    recording: Recording, path: str | Path, comments: list[str] | None = None
+) -> None:
     """Write a recording as a DESIGN §4 log (``repr`` precision: lossless round trip)."""
     p = Path(path)
     cols = recording.columns()

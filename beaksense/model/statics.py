@@ -199,7 +199,9 @@ def free_base_moment(cfg: SensorConfig, theta_u_rad: float = 0.0) -> float:
     return -0.5 * cfg.gravity_stiffness(theta_u_rad) * cfg.flexural_rigidity_nm2 * cfg.length_m**2
 
 
-def force_for_base_rotation(cfg: SensorConfig, contact_point_m: float, rotation_rad: float) -> float:
+def force_for_base_rotation(
+    cfg: SensorConfig, contact_point_m: float, rotation_rad: float
+) -> float:
     """Contact force after the clamp rotates ``rotation_rad`` past first contact [N].
 
     The contact point is fixed in space, so the rigid-beam line moves by x_c Δθ there and
@@ -224,9 +226,10 @@ def tip_deflection(
     working sensor it is the largest deflection along the beam.
     """
     xc = contact_point_m
-    return force_n * xc * xc * (3.0 * length_m - xc) / (
-        6.0 * flexural_rigidity_nm2
-    ) - gravity_stiffness_m3 * length_m**4 / 8.0
+    return (
+        force_n * xc * xc * (3.0 * length_m - xc) / (6.0 * flexural_rigidity_nm2)
+        - gravity_stiffness_m3 * length_m**4 / 8.0
+    )
 
 
 def max_abs_deflection(sol: StaticContact, points: int = 2001) -> float:
@@ -245,4 +248,3 @@ __all__ = [
     "static_contact_from_deflection",
     "tip_deflection",
 ]
-

@@ -1,0 +1,544 @@
+"""The real-time contact pipeline: filters, impact detector, estimator, event state machine.
+
+State machine (one event per contact)::
+
+    free ──|Γ1 − Γ1^p| > γ──▶ settling ──Δt1 = settle_s──▶ estimating
+      ▲                                                       │ filtered F_c,e < release_force_n
+      └────────────── rearm_s ──────────── released ◀─────────┘
+
+* **free**: the free-motion model predicts Γ1^p (``beaksense.model.free_motion``); the
+  impact instant t_c is the first valid sample with |Γ1^p − Γ1| > γ (paper IV-A).
+* **settling**: the beam bounces on the object and rings at its contact frequencies; the
+  detector is off, so the bounces of the first tens of milliseconds belong to this event.
+* **estimating**: eqs. 10–12 on the low-pass-filtered Γ1, Γ2 and θu, every sample, each
+  with a validity reason. The event's settled estimate is the last valid one.
+* **released**: the filtered force fell below ``release_force_n``; after ``rearm_s`` the
+  free-motion model restarts at equilibrium and the detector re-arms.
+
+Timing is counted in samples of ``sample_period_s`` (uniform sampling); times reported in
+events come from the recording's ``t``.
+
+Two entry points give identical results: :class:`StreamingPipeline` (one sample at a time,
+plain Python floats, O(1) state, no NumPy per sample) and :func:`run_batch` (whole arrays,
+``scipy.signal.lfilter`` for the filters and the free-motion model). A sample with a
+non-finite reading never raises: it is flagged ``non_finite_input``, the filters and the
+model are fed the last valid reading instead, and estimates resume with valid samples.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass, field
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from beaksense.config import SensorConfig
+from beaksense.estimation.contact import (
+    NON_FINITE_INPUT,
+    NOT_ESTIMATING,
+    REASONS,
+    VALID,
+    ContactEstimator,
+)
+from beaksense.estimation.lowpass import lowpass_batch, lowpass_coefficients
+from beaksense.model.free_motion import FreeMotionModel, transfer_functions
+from beaksense.recording import Recording
+
+NO_DATA = 0
+FREE = 1
+SETTLING = 2
+ESTIMATING = 3
+RELEASED = 4
+PHASES: tuple[str, ...] = ("no_data", "free", "settling", "estimating", "released")
+
+
+@dataclass
+class ContactEvent:
+    """One contact, from the detected impact to its release (or the end of the recording).
+
+    ``contact_point_m``/``force_n`` are the settled estimate: the last valid estimate before
+    release or the end, taken at ``estimate_time_s``; ``None`` when there was none.
+    """
+
+    impact_time_s: float
+    impact_index: int
+    estimate_time_s: float | None = None
+    estimate_index: int | None = None
+    contact_point_m: float | None = None
+    force_n: float | None = None
+    valid: bool = False
+    release_time_s: float | None = None
+    release_index: int | None = None
+    n_valid_estimates: int = 0
+    reason: str = "no_estimate"
+
+    def to_json(self) -> dict[str, Any]:
+        """The DESIGN §4 JSON object of this event (SI units, ``null`` where none)."""
+        return asdict(self)
+
+
+@dataclass(frozen=True)
+class PipelineSettings:
+    """Everything the per-sample loop needs, as plain floats and ints."""
+
+    b0: float
+    a: float
+    threshold_nm: float
+    settle_samples: int
+    rearm_samples: int
+    release_force_n: float
+    sample_period_s: float
+    gravity_m_s2: float
+
+    @classmethod
+    def from_config(cls, cfg: SensorConfig) -> PipelineSettings:
+        est = cfg.estimator
+        b0, a = lowpass_coefficients(est.cutoff_rad_s, est.sample_period_s)
+        return cls(
+            b0=b0,
+            a=a,
+            threshold_nm=est.impact_threshold_nm,
+            settle_samples=max(1, round(est.settle_s / est.sample_period_s)),
+            rearm_samples=max(1, round(est.rearm_s / est.sample_period_s)),
+            release_force_n=est.release_force_n,
+            sample_period_s=est.sample_period_s,
+            gravity_m_s2=cfg.environment.gravity_m_s2,
+        )
+
+
+class StreamingPipeline:
+    """Sample-by-sample pipeline with O(1) state and plain floats.
+
+    After each :meth:`update`, the attributes ``phase``, ``residue_nm``,
+    ``gamma1_filtered_nm``, ``gamma2_filtered_nm``, ``theta_u_filtered_rad``,
+    ``contact_point_m``, ``force_n`` and ``reason`` describe that sample; finished events
+    are in ``events`` (the open one, if any, is ``current_event``).
+
+    Parameters
+    ----------
+    cfg : SensorConfig
+    gravity_compensation : bool
+        ``False`` gives the paper's K = 0 baseline estimator.
+    threshold_nm : float, optional
+        Impact threshold γ overriding ``cfg.estimator.impact_threshold_nm``.
+    """
+
+    def __init__(
+        self,
+        cfg: SensorConfig,
+        gravity_compensation: bool = True,
+        threshold_nm: float | None = None,
+    ) -> None:
+        s = PipelineSettings.from_config(cfg)
+        self.settings = s
+        self._b0, self._a = s.b0, s.a
+        self._gamma = s.threshold_nm if threshold_nm is None else float(threshold_nm)
+        self._g = s.gravity_m_s2
+        est = ContactEstimator.from_config(cfg, gravity_compensation)
+        self._estimator = est
+        self._L, self._x2 = est.length_m, est.x2_m
+        self._rho_g = est.gravity_per_length_n_m
+        self._inv_ei = 1.0 / est.flexural_rigidity_nm2
+        self._half_l2 = 0.5 * est.length_m**2
+        self._x2_arm = est.x2_m * (est.length_m - 0.5 * est.x2_m)
+        self._l4_8 = est.length_m**4 / 8.0
+        self._defl_max = 0.1 * est.length_m
+        model = FreeMotionModel.from_config(cfg)
+        self._model = model
+        Phi, Gam, C, D = model.discrete_state_space(s.sample_period_s)
+        self._phi = [float(v) for v in Phi.ravel()]
+        self._gam = [float(v) for v in Gam.ravel()]
+        self._c = [float(v) for v in C.ravel()]
+        self._d = [float(v) for v in D.ravel()]
+        self.reset()
+
+    def reset(self) -> None:
+        """Forget all state, as a new pipeline."""
+        self.index = -1
+        self.phase = NO_DATA
+        self.events: list[ContactEvent] = []
+        self.current_event: ContactEvent | None = None
+        self._held: tuple[float, float, float] | None = None
+        self._t_last = -math.inf
+        self._y1 = self._y2 = self._yth = math.nan
+        self._x = [0.0, 0.0, 0.0, 0.0]
+        self._phase_until = 0
+        self.residue_nm = math.nan
+        self.gamma1_filtered_nm = self.gamma2_filtered_nm = math.nan
+        self.theta_u_filtered_rad = math.nan
+        self.contact_point_m = self.force_n = math.nan
+        self.reason = NOT_ESTIMATING
+
+    def _reset_model(self, theta_u: float) -> None:
+        self._x = list(self._model.equilibrium_state(theta_u))
+
+    def update(
+        self,
+        t_s: float,
+        gamma1_nm: float,
+        gamma2_nm: float,
+        theta_m_rad: float,
+        theta_l_rad: float = 0.0,
+    ) -> int:
+        """Process one sample; return the phase code after it (see ``PHASES``).
+
+        Never raises on bad numbers: a non-finite reading is flagged and replaced by the
+        last valid one for the filters and the free-motion model.
+        """
+        self.index = k = self.index + 1
+        theta_u = theta_m_rad + theta_l_rad
+        ok = (
+            gamma1_nm - gamma1_nm == 0.0
+            and gamma2_nm - gamma2_nm == 0.0
+            and theta_u - theta_u == 0.0
+        )  # finite check without calls: inf - inf and nan - nan are nan
+        if ok:
+            self._held = (gamma1_nm, gamma2_nm, theta_u)
+        else:
+            held = self._held
+            if held is None:  # nothing valid yet: no filter to feed
+                self.reason = NON_FINITE_INPUT
+                return NO_DATA
+            gamma1_nm, gamma2_nm, theta_u = held
+        if t_s - t_s == 0.0 and t_s > self._t_last:
+            self._t_last = t_s
+        else:
+            t_s = self._t_last + self.settings.sample_period_s
+            self._t_last = t_s
+        b0, a = self._b0, self._a
+        phase = self.phase
+        if phase == NO_DATA:
+            self._y1, self._y2, self._yth = gamma1_nm, gamma2_nm, theta_u
+            self._reset_model(theta_u)
+            phase = FREE
+        # first-order low-pass filters (lowpass.py): y = a y + (1 − a) u
+        y1 = b0 * gamma1_nm + a * self._y1
+        y2 = b0 * gamma2_nm + a * self._y2
+        yth = b0 * theta_u + a * self._yth
+        self._y1, self._y2, self._yth = y1, y2, yth
+        self.gamma1_filtered_nm, self.gamma2_filtered_nm, self.theta_u_filtered_rad = y1, y2, yth
+        self.residue_nm = math.nan
+        self.contact_point_m = self.force_n = math.nan
+        self.reason = NOT_ESTIMATING
+
+        if phase == RELEASED and k >= self._phase_until:
+            phase = FREE
+            self._reset_model(theta_u)
+        if phase == FREE:
+            ug = self._g * math.cos(theta_u)
+            x0, x1, x2, x3 = self._x
+            c, d, p, g = self._c, self._d, self._phi, self._gam
+            predicted = c[0] * x0 + c[1] * x1 + c[2] * x2 + c[3] * x3 + d[0] * theta_u + d[1] * ug
+            self._x = [
+                p[0] * x0 + p[1] * x1 + p[2] * x2 + p[3] * x3 + g[0] * theta_u + g[1] * ug,
+                p[4] * x0 + p[5] * x1 + p[6] * x2 + p[7] * x3 + g[2] * theta_u + g[3] * ug,
+                p[8] * x0 + p[9] * x1 + p[10] * x2 + p[11] * x3 + g[4] * theta_u + g[5] * ug,
+                p[12] * x0 + p[13] * x1 + p[14] * x2 + p[15] * x3 + g[6] * theta_u + g[7] * ug,
+            ]
+            residue = gamma1_nm - predicted
+            self.residue_nm = residue
+            if ok and (residue > self._gamma or residue < -self._gamma):
+                phase = SETTLING
+                self._phase_until = k + self.settings.settle_samples
+                self.current_event = ContactEvent(impact_time_s=t_s, impact_index=k)
+        elif phase == SETTLING:
+            if k >= self._phase_until:
+                phase = ESTIMATING
+        if phase == ESTIMATING:
+            self.phase = phase
+            self._estimate(k, t_s, ok, y1, y2, yth)
+            return self.phase
+        if not ok:
+            self.reason = NON_FINITE_INPUT
+        self.phase = phase
+        return phase
+
+    def _estimate(self, k: int, t_s: float, ok: bool, y1: float, y2: float, yth: float) -> None:
+        """Eqs. 10–12 on the filtered signals, the checks, the release test."""
+        L, x2 = self._L, self._x2
+        kei = self._rho_g * math.cos(yth)  # K·EI = ρ g cos θu
+        torque = y1 + kei * self._half_l2  # (eq. 10)
+        force = (y1 - y2 + kei * self._x2_arm) / x2  # (eq. 11)
+        if ok and force < self.settings.release_force_n:
+            event = self.current_event
+            assert event is not None
+            event.release_time_s, event.release_index = t_s, k
+            self.events.append(event)
+            self.current_event = None
+            self.phase = RELEASED
+            self._phase_until = k + self.settings.rearm_samples
+            return
+        if force > 0.0:
+            point = torque / force  # (eq. 12)
+        else:
+            point = torque / force if force != 0.0 else math.nan
+        self.contact_point_m, self.force_n = point, force
+        if not ok:
+            reason = NON_FINITE_INPUT
+        elif force <= 0.0:
+            reason = 3  # FORCE_NOT_POSITIVE
+        elif not (x2 <= point <= L):
+            reason = 4  # OUTSIDE_GRASP_ZONE
+        else:
+            tip = force * point * point * (3.0 * L - point) * self._inv_ei / 6.0
+            tip -= kei * self._inv_ei * self._l4_8
+            reason = 5 if (tip > self._defl_max or tip < -self._defl_max) else VALID
+        self.reason = reason
+        if reason == VALID:
+            event = self.current_event
+            assert event is not None
+            event.estimate_time_s, event.estimate_index = t_s, k
+            event.contact_point_m, event.force_n = point, force
+            event.valid = True
+            event.reason = "ok"
+            event.n_valid_estimates += 1
+
+    def finish(self) -> list[ContactEvent]:
+        """Close the open event (end of recording) and return all events."""
+        if self.current_event is not None:
+            self.events.append(self.current_event)
+            self.current_event = None
+        return self.events
+
+
+@dataclass
+class PipelineResult:
+    """Per-sample outputs and events of a pipeline run (streaming or batch)."""
+
+    t: NDArray[np.float64]
+    phase: NDArray[np.int8]
+    residue_nm: NDArray[np.float64]
+    gamma1_filtered_nm: NDArray[np.float64]
+    gamma2_filtered_nm: NDArray[np.float64]
+    theta_u_filtered_rad: NDArray[np.float64]
+    contact_point_m: NDArray[np.float64]
+    force_n: NDArray[np.float64]
+    reason: NDArray[np.int8]
+    events: list[ContactEvent] = field(default_factory=list)
+    threshold_nm: float = math.nan
+
+    @property
+    def valid(self) -> NDArray[np.bool_]:
+        """True where the sample carries a valid estimate."""
+        return self.reason == VALID
+
+    def reason_names(self) -> list[str]:
+        """Reason codes as names (``contact.REASONS``)."""
+        return [REASONS[int(r)] for r in self.reason]
+
+    def to_json(self) -> dict[str, Any]:
+        """``{"events": [...]}`` as in DESIGN §4."""
+        return {"events": [e.to_json() for e in self.events]}
+
+
+def run_streaming(
+    cfg: SensorConfig,
+    recording: Recording,
+    gravity_compensation: bool = True,
+    threshold_nm: float | None = None,
+) -> PipelineResult:
+    """Feed a recording sample by sample through :class:`StreamingPipeline`."""
+    p = StreamingPipeline(cfg, gravity_compensation, threshold_nm)
+    n = len(recording)
+    cols = {
+        name: np.full(n, np.nan)
+        for name in (
+            "residue_nm",
+            "gamma1_filtered_nm",
+            "gamma2_filtered_nm",
+            "theta_u_filtered_rad",
+            "contact_point_m",
+            "force_n",
+        )
+    }
+    phase = np.zeros(n, dtype=np.int8)
+    reason = np.zeros(n, dtype=np.int8)
+    rows = zip(
+        recording.t.tolist(),
+        recording.gamma1.tolist(),
+        recording.gamma2.tolist(),
+        recording.theta_m.tolist(),
+        recording.theta_l.tolist(),
+        strict=True,
+    )
+    update = p.update
+    res, f1, f2, fth = (cols[k] for k in list(cols)[:4])
+    xc, fc = cols["contact_point_m"], cols["force_n"]
+    for i, (t, g1, g2, tm, tl) in enumerate(rows):
+        phase[i] = update(t, g1, g2, tm, tl)
+        reason[i] = p.reason
+        if phase[i] != NO_DATA:
+            res[i] = p.residue_nm
+            f1[i], f2[i], fth[i] = (
+                p.gamma1_filtered_nm,
+                p.gamma2_filtered_nm,
+                p.theta_u_filtered_rad,
+            )
+            xc[i], fc[i] = p.contact_point_m, p.force_n
+    events = p.finish()
+    return PipelineResult(
+        t=recording.t.copy(),
+        phase=phase,
+        reason=reason,
+        events=events,
+        threshold_nm=p._gamma,
+        **cols,
+    )
+
+
+def _forward_fill(
+    values: NDArray[np.float64], ok: NDArray[np.bool_], first: int
+) -> NDArray[np.float64]:
+    """Replace invalid entries by the last valid one (leading ones by the first valid)."""
+    idx = np.where(ok, np.arange(values.size), 0)
+    np.maximum.accumulate(idx, out=idx)
+    idx[:first] = first
+    return values[idx]
+
+
+class _ResidueSearch:
+    """Free-motion residue over a segment, computed chunk by chunk until the threshold."""
+
+    def __init__(self, model: FreeMotionModel, sample_period_s: float) -> None:
+        self.model = model
+        (self.bt, self.at), (self.bg, self.ag) = transfer_functions(model, sample_period_s)
+
+    def find(
+        self,
+        start: int,
+        g1: NDArray[np.float64],
+        theta: NDArray[np.float64],
+        ug: NDArray[np.float64],
+        ok: NDArray[np.bool_],
+        threshold: float,
+        residue_out: NDArray[np.float64],
+    ) -> int:
+        """Write residues from ``start`` on; return the impact index or ``len`` if none."""
+        from scipy import signal
+
+        n = g1.size
+        th0, ug0 = theta[start], ug[start]
+        static = self.model.static_base_moment(float(th0))
+        zt = np.zeros(max(len(self.at), len(self.bt)) - 1)
+        zg = np.zeros(max(len(self.ag), len(self.bg)) - 1)
+        pos, chunk = start, 512
+        while pos < n:
+            end = min(n, pos + chunk)
+            pt, zt = signal.lfilter(self.bt, self.at, theta[pos:end] - th0, zi=zt)
+            pg, zg = signal.lfilter(self.bg, self.ag, ug[pos:end] - ug0, zi=zg)
+            r = g1[pos:end] - (pt + pg + static)
+            hits = np.flatnonzero(ok[pos:end] & (np.abs(r) > threshold))
+            if hits.size:
+                i = int(hits[0])
+                residue_out[pos : pos + i + 1] = r[: i + 1]
+                return pos + i
+            residue_out[pos:end] = r
+            pos = end
+            chunk = min(chunk * 4, 1 << 20)
+        return n
+
+
+def run_batch(
+    cfg: SensorConfig,
+    recording: Recording,
+    gravity_compensation: bool = True,
+    threshold_nm: float | None = None,
+) -> PipelineResult:
+    """Whole-array pipeline; identical results to :func:`run_streaming`."""
+    s = PipelineSettings.from_config(cfg)
+    gamma = s.threshold_nm if threshold_nm is None else float(threshold_nm)
+    n = len(recording)
+    t = recording.t.astype(float)
+    g1_raw, g2_raw = recording.gamma1, recording.gamma2
+    th_raw = recording.theta_m + recording.theta_l
+    ok = np.isfinite(g1_raw) & np.isfinite(g2_raw) & np.isfinite(th_raw)
+    phase = np.zeros(n, dtype=np.int8)
+    reason = np.full(n, NOT_ESTIMATING, dtype=np.int8)
+    nan = np.full(n, np.nan)
+    residue = nan.copy()
+    out = PipelineResult(
+        t=t.copy(),
+        phase=phase,
+        residue_nm=residue,
+        gamma1_filtered_nm=nan.copy(),
+        gamma2_filtered_nm=nan.copy(),
+        theta_u_filtered_rad=nan.copy(),
+        contact_point_m=nan.copy(),
+        force_n=nan.copy(),
+        reason=reason,
+        threshold_nm=gamma,
+    )
+    valid_idx = np.flatnonzero(ok)
+    if valid_idx.size == 0:
+        reason[:] = NON_FINITE_INPUT
+        return out
+    first = int(valid_idx[0])
+    g1 = _forward_fill(g1_raw, ok, first)
+    g2 = _forward_fill(g2_raw, ok, first)
+    th = _forward_fill(th_raw, ok, first)
+    # times: a non-finite or non-increasing t is replaced by the previous time + T
+    t_eff = t.copy()
+    good_t = np.isfinite(t)
+    if not (good_t.all() and np.all(np.diff(t) > 0)):
+        last = -np.inf
+        for i in range(n):
+            if i < first:
+                continue
+            ti = t[i]
+            last = ti if (math.isfinite(ti) and ti > last) else last + s.sample_period_s
+            t_eff[i] = last
+    f1 = lowpass_batch(g1[first:], cfg.estimator.cutoff_rad_s, s.sample_period_s)
+    f2 = lowpass_batch(g2[first:], cfg.estimator.cutoff_rad_s, s.sample_period_s)
+    fth = lowpass_batch(th[first:], cfg.estimator.cutoff_rad_s, s.sample_period_s)
+    out.gamma1_filtered_nm[first:], out.gamma2_filtered_nm[first:] = f1, f2
+    out.theta_u_filtered_rad[first:] = fth
+    est = ContactEstimator.from_config(cfg, gravity_compensation)
+    point, force, est_reason = est.estimate_arrays(
+        out.gamma1_filtered_nm, out.gamma2_filtered_nm, out.theta_u_filtered_rad
+    )
+    est_reason = np.where(ok, est_reason, NON_FINITE_INPUT).astype(np.int8)
+    ug = s.gravity_m_s2 * np.cos(th)
+    search = _ResidueSearch(FreeMotionModel.from_config(cfg), s.sample_period_s)
+    events: list[ContactEvent] = []
+    k = first
+    reason[:first] = NON_FINITE_INPUT
+    while k < n:
+        impact = search.find(k, g1, th, ug, ok, gamma, residue)
+        phase[k : min(impact + 1, n)] = FREE
+        if impact >= n:
+            break
+        event = ContactEvent(impact_time_s=float(t_eff[impact]), impact_index=impact)
+        est_start = impact + s.settle_samples
+        phase[impact : min(est_start, n)] = SETTLING
+        if est_start >= n:
+            events.append(event)
+            break
+        with np.errstate(invalid="ignore"):
+            releasing = ok[est_start:] & (force[est_start:] < s.release_force_n)
+        rel = np.flatnonzero(releasing)
+        release = est_start + int(rel[0]) if rel.size else n
+        span = slice(est_start, release)
+        phase[span] = ESTIMATING
+        reason[span] = est_reason[span]
+        out.contact_point_m[span], out.force_n[span] = point[span], force[span]
+        good = np.flatnonzero(est_reason[span] == VALID)
+        if good.size:
+            j = est_start + int(good[-1])
+            event.estimate_index, event.estimate_time_s = j, float(t_eff[j])
+            event.contact_point_m, event.force_n = float(point[j]), float(force[j])
+            event.valid, event.reason = True, "ok"
+            event.n_valid_estimates = int(good.size)
+        if release >= n:
+            events.append(event)
+            break
+        event.release_index, event.release_time_s = release, float(t_eff[release])
+        events.append(event)
+        rearm = release + s.rearm_samples
+        phase[release : min(rearm, n)] = RELEASED
+        k = rearm
+    not_est = phase != ESTIMATING
+    reason[not_est & ~ok] = NON_FINITE_INPUT
+    out.events = events
+    return out

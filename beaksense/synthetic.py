@@ -1,0 +1,173 @@
+"""Seeded synthetic recordings produced from the model (not from the FE simulator).
+
+A synthetic grasp is built from the library's own closed-form pieces, so its ground truth
+is exact and it costs microseconds per sample:
+
+* free motion before contact: Γ1 from the free-motion model
+  (:func:`beaksense.model.free_motion.predict_base_moment`, gravity + inertia + first mode);
+  Γ2 from the quasi-static gravity moment at x2;
+* contact from the instant the closing beam reaches the object: quasi-static eq. 8 with the
+  force of a rigid servo pushing Δθ past first contact, F_c = 3 EI Δθ / x_c², plus a
+  decaying vibration at the first contact-mode frequency ω1(λ) (``model.modes``) to give the
+  low-pass filter something to remove;
+* optional white noise on both gauges (seeded).
+
+It is an illustration and a fast test input. The dynamic finite-element simulator
+(``beaksense.sim``) is the reference for the paper's validation.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from beaksense.config import SensorConfig
+from beaksense.errors import ModelError
+from beaksense.model.free_motion import FreeMotionModel, predict_base_moment
+from beaksense.model.modes import contact_frequencies
+from beaksense.model.statics import force_for_base_rotation
+from beaksense.recording import Recording
+
+
+def minimum_jerk(s: np.ndarray) -> np.ndarray:
+    """10 s³ − 15 s⁴ + 6 s⁵ on s clipped to [0, 1]."""
+    s = np.clip(s, 0.0, 1.0)
+    return s**3 * (10.0 - 15.0 * s + 6.0 * s * s)
+
+
+@dataclass(frozen=True)
+class SyntheticGrasp:
+    """A synthetic recording and its ground truth."""
+
+    recording: Recording
+    contact_point_m: float
+    contact_time_s: float
+    final_force_n: float
+
+
+def synthetic_grasp(
+    cfg: SensorConfig,
+    contact_point_m: float = 0.24,
+    push_rad: float = math.radians(3.0),
+    theta_l_rad: float = 0.0,
+    open_angle_rad: float = math.radians(20.0),
+    close_time_s: float = 0.6,
+    start_s: float = 0.3,
+    hold_s: float = 1.5,
+    vibration_fraction: float = 0.5,
+    vibration_damping_ratio: float = 0.02,
+    noise_nm: float = 0.0,
+    seed: int = 0,
+) -> SyntheticGrasp:
+    """Synthetic grasp: rest, close along a minimum-jerk path, touch at θm = 0, push, hold.
+
+    Parameters
+    ----------
+    cfg : SensorConfig
+    contact_point_m : float
+        x_c [m], in (0, L].
+    push_rad : float
+        Motor angle travelled past first contact [rad] (≥ 0).
+    theta_l_rad : float
+        Constant lower-mandible attitude θl [rad].
+    open_angle_rad : float
+        Opening angle at the start; the object is touched at θm = 0.
+    close_time_s, start_s, hold_s : float
+        Duration of the closing move, rest before it and hold after it [s].
+    vibration_fraction : float
+        Amplitude of the contact-mode vibration relative to the final contact moment.
+    vibration_damping_ratio : float
+        Its damping ratio.
+    noise_nm : float
+        Standard deviation of white noise on each gauge [N·m].
+    seed : int
+        Seed of the noise generator.
+    """
+    L = cfg.length_m
+    if not (0.0 < contact_point_m <= L):
+        raise ModelError(f"contact_point_m = {contact_point_m} must lie in (0, {L}]")
+    if push_rad < 0 or open_angle_rad <= 0:
+        raise ModelError("push_rad must be >= 0 and open_angle_rad > 0")
+    dt = cfg.estimator.sample_period_s
+    n = round((start_s + close_time_s + hold_s) / dt) + 1
+    t = np.arange(n) * dt
+    travel = open_angle_rad + push_rad
+    theta_m = open_angle_rad - travel * minimum_jerk((t - start_s) / close_time_s)
+    theta_l = np.full(n, float(theta_l_rad))
+    theta_u = theta_m + theta_l
+    past = np.maximum(-theta_m, 0.0)  # motor angle past the object, Δθ
+    touching = theta_m < 0.0
+    contact_index = int(np.argmax(touching)) if touching.any() else n
+    # exact crossing time of θm = 0 by linear interpolation between samples
+    if 0 < contact_index < n:
+        a, b = theta_m[contact_index - 1], theta_m[contact_index]
+        contact_time = t[contact_index - 1] + dt * a / (a - b)
+    else:
+        contact_time = math.inf
+    model = FreeMotionModel.from_config(cfg)
+    gamma1 = predict_base_moment(model, theta_u, dt)
+    rho_g = cfg.linear_density_kg_m * cfg.environment.gravity_m_s2
+    x2 = cfg.gauges.x2_m
+    gravity2 = -0.5 * rho_g * np.cos(theta_u) * (L - x2) ** 2
+    gamma2 = gravity2.copy()
+    force = np.zeros(n)
+    if contact_index < n:
+        c = slice(contact_index, n)
+        force[c] = force_for_base_rotation(cfg, contact_point_m, 1.0) * past[c]
+        kei = rho_g * np.cos(theta_u[c])
+        static1 = force[c] * contact_point_m - 0.5 * kei * L**2  # (eq. 8)
+        static2 = force[c] * max(contact_point_m - x2, 0.0) - 0.5 * kei * (L - x2) ** 2
+        w1 = float(contact_frequencies(cfg, contact_point_m, 1)[0])
+        tau = t[c] - contact_time
+        amp = vibration_fraction * force[-1] * contact_point_m
+        ring = amp * np.exp(-vibration_damping_ratio * w1 * tau) * np.sin(w1 * tau)
+        gamma1[c] = static1 + ring
+        gamma2[c] = static2 + ring * max(1.0 - x2 / contact_point_m, 0.0)
+    if noise_nm > 0:
+        rng = np.random.default_rng(seed)
+        gamma1 = gamma1 + rng.normal(0.0, noise_nm, n)
+        gamma2 = gamma2 + rng.normal(0.0, noise_nm, n)
+    rec = Recording.from_arrays(
+        t,
+        gamma1,
+        gamma2,
+        theta_m,
+        theta_l,
+        extras={"true_force_n": force, "true_contact": touching.astype(float)},
+        source=f"synthetic grasp x_c={contact_point_m} m seed={seed}",
+    )
+    return SyntheticGrasp(rec, contact_point_m, contact_time, float(force[-1]))
+
+
+def synthetic_free_motion(
+    cfg: SensorConfig,
+    amplitude_rad: float = math.radians(20.0),
+    move_time_s: float = 0.5,
+    cycles: int = 3,
+    theta_l_rad: float = 0.0,
+    noise_nm: float = 0.0,
+    seed: int = 0,
+) -> Recording:
+    """Free motion (no object): opening and closing moves, Γ1 from the free-motion model."""
+    dt = cfg.estimator.sample_period_s
+    seg = round(move_time_s / dt)
+    rest = round(0.2 / dt)
+    up = amplitude_rad * minimum_jerk(np.arange(seg) / seg)
+    one = np.concatenate([np.zeros(rest), up, np.full(rest, amplitude_rad), up[::-1]])
+    theta_m = np.concatenate([np.tile(one, cycles), np.zeros(rest)])
+    n = theta_m.size
+    t = np.arange(n) * dt
+    theta_l = np.full(n, float(theta_l_rad))
+    theta_u = theta_m + theta_l
+    gamma1 = predict_base_moment(FreeMotionModel.from_config(cfg), theta_u, dt)
+    rho_g = cfg.linear_density_kg_m * cfg.environment.gravity_m_s2
+    gamma2 = -0.5 * rho_g * np.cos(theta_u) * (cfg.length_m - cfg.gauges.x2_m) ** 2
+    if noise_nm > 0:
+        rng = np.random.default_rng(seed)
+        gamma1 = gamma1 + rng.normal(0.0, noise_nm, n)
+        gamma2 = gamma2 + rng.normal(0.0, noise_nm, n)
+    return Recording.from_arrays(
+        t, gamma1, gamma2, theta_m, theta_l, source=f"synthetic free motion seed={seed}"
+    )
