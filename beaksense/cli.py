@@ -79,7 +79,8 @@ def frequencies(config_path: Path | None, points: int, factor: float) -> None:
     )
     glo, ghi, _ = first_mode_range(cfg, x2 / L, 1.0)
     click.echo(
-        f"w1 over the grasp zone [x2, L] = [{x2 * 1e3:.2f}, {L * 1e3:.1f}] mm: [{glo:.1f}, {ghi:.1f}] rad/s"
+        f"w1 over the grasp zone [x2, L] = [{x2 * 1e3:.2f}, {L * 1e3:.1f}] mm: "
+        f"[{glo:.1f}, {ghi:.1f}] rad/s"
     )
     click.echo(
         f"recommended low-pass cut-off: w1,min / {factor:g} = {glo / factor:.2f} rad/s "
@@ -176,7 +177,8 @@ def estimate(
         )
         for i, e in enumerate(result.events, 1):
             click.echo(
-                f"{i:>3} {_fmt(e.impact_time_s, 1, '.3f'):>10} {_fmt(e.estimate_time_s, 1, '.3f'):>12} "
+                f"{i:>3} {_fmt(e.impact_time_s, 1, '.3f'):>10} "
+                f"{_fmt(e.estimate_time_s, 1, '.3f'):>12} "
                 f"{_fmt(e.contact_point_m, 1e3):>9} {_fmt(e.force_n, 1, '.4f'):>8} "
                 f"{'yes' if e.valid else 'no':>5} {_fmt(e.release_time_s, 1, '.3f'):>11}"
             )

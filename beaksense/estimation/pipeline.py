@@ -243,9 +243,8 @@ class StreamingPipeline:
                 phase = SETTLING
                 self._phase_until = k + self.settings.settle_samples
                 self.current_event = ContactEvent(impact_time_s=t_s, impact_index=k)
-        elif phase == SETTLING:
-            if k >= self._phase_until:
-                phase = ESTIMATING
+        elif phase == SETTLING and k >= self._phase_until:
+            phase = ESTIMATING
         if phase == ESTIMATING:
             self.phase = phase
             self._estimate(k, t_s, ok, y1, y2, yth)
@@ -270,10 +269,7 @@ class StreamingPipeline:
             self.phase = RELEASED
             self._phase_until = k + self.settings.rearm_samples
             return
-        if force > 0.0:
-            point = torque / force  # (eq. 12)
-        else:
-            point = torque / force if force != 0.0 else math.nan
+        point = torque / force if force != 0.0 else math.nan  # (eq. 12)
         self.contact_point_m, self.force_n = point, force
         if not ok:
             reason = NON_FINITE_INPUT
