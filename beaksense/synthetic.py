@@ -47,6 +47,74 @@ class SyntheticGrasp:
     final_force_n: float
 
 
+def synthetic_recording(
+    cfg: SensorConfig,
+    t: np.ndarray,
+    theta_m: np.ndarray,
+    theta_l: np.ndarray | float = 0.0,
+    contact_point_m: float | None = None,
+    vibration_fraction: float = 0.5,
+    vibration_damping_ratio: float = 0.02,
+    noise_nm: float = 0.0,
+    seed: int = 0,
+    source: str = "synthetic",
+) -> Recording:
+    """Gauge moments for any motor trajectory; an object at x_c is touched while θm < 0.
+
+    The object's surface sits where the rigid beam is at θm = 0, so the motor angle past it
+    is Δθ = −θm and F_c = 3 EI Δθ / x_c² (rigid servo). Every new touch restarts the
+    contact-mode ring. Ground truth is in the extras ``true_force_n``, ``true_contact``.
+    ``contact_point_m=None`` gives free motion throughout.
+    """
+    L = cfg.length_m
+    t = np.asarray(t, dtype=float)
+    theta_m = np.asarray(theta_m, dtype=float)
+    n = t.size
+    theta_l = np.broadcast_to(np.asarray(theta_l, dtype=float), (n,)).copy()
+    theta_u = theta_m + theta_l
+    dt = cfg.estimator.sample_period_s
+    gamma1 = predict_base_moment(FreeMotionModel.from_config(cfg), theta_u, dt)
+    rho_g = cfg.linear_density_kg_m * cfg.environment.gravity_m_s2
+    x2 = cfg.gauges.x2_m
+    gamma2 = -0.5 * rho_g * np.cos(theta_u) * (L - x2) ** 2
+    force = np.zeros(n)
+    touching = np.zeros(n, dtype=bool)
+    if contact_point_m is not None:
+        if not (0.0 < contact_point_m <= L):
+            raise ModelError(f"contact_point_m = {contact_point_m} must lie in (0, {L}]")
+        touching = theta_m < 0.0
+        force = np.where(
+            touching, force_for_base_rotation(cfg, contact_point_m, 1.0) * -theta_m, 0.0
+        )
+        kei = rho_g * np.cos(theta_u)
+        static1 = force * contact_point_m - 0.5 * kei * L**2  # (eq. 8)
+        static2 = force * max(contact_point_m - x2, 0.0) - 0.5 * kei * (L - x2) ** 2
+        w1 = float(contact_frequencies(cfg, contact_point_m, 1)[0])
+        onset = np.flatnonzero(touching & ~np.concatenate([[False], touching[:-1]]))
+        since = np.zeros(n)
+        for i in onset:
+            since[i:] = t[i:] - t[i]
+        amp = vibration_fraction * float(force.max(initial=0.0)) * contact_point_m
+        ring = np.where(
+            touching, amp * np.exp(-vibration_damping_ratio * w1 * since) * np.sin(w1 * since), 0.0
+        )
+        gamma1 = np.where(touching, static1 + ring, gamma1)
+        gamma2 = np.where(touching, static2 + ring * max(1.0 - x2 / contact_point_m, 0.0), gamma2)
+    if noise_nm > 0:
+        rng = np.random.default_rng(seed)
+        gamma1 = gamma1 + rng.normal(0.0, noise_nm, n)
+        gamma2 = gamma2 + rng.normal(0.0, noise_nm, n)
+    return Recording.from_arrays(
+        t,
+        gamma1,
+        gamma2,
+        theta_m,
+        theta_l,
+        extras={"true_force_n": force, "true_contact": touching.astype(float)},
+        source=source,
+    )
+
+
 def synthetic_grasp(
     cfg: SensorConfig,
     contact_point_m: float = 0.24,
@@ -85,9 +153,6 @@ def synthetic_grasp(
     seed : int
         Seed of the noise generator.
     """
-    L = cfg.length_m
-    if not (0.0 < contact_point_m <= L):
-        raise ModelError(f"contact_point_m = {contact_point_m} must lie in (0, {L}]")
     if push_rad < 0 or open_angle_rad <= 0:
         raise ModelError("push_rad must be >= 0 and open_angle_rad > 0")
     dt = cfg.estimator.sample_period_s
@@ -95,50 +160,26 @@ def synthetic_grasp(
     t = np.arange(n) * dt
     travel = open_angle_rad + push_rad
     theta_m = open_angle_rad - travel * minimum_jerk((t - start_s) / close_time_s)
-    theta_l = np.full(n, float(theta_l_rad))
-    theta_u = theta_m + theta_l
-    past = np.maximum(-theta_m, 0.0)  # motor angle past the object, Δθ
-    touching = theta_m < 0.0
-    contact_index = int(np.argmax(touching)) if touching.any() else n
-    # exact crossing time of θm = 0 by linear interpolation between samples
-    if 0 < contact_index < n:
-        a, b = theta_m[contact_index - 1], theta_m[contact_index]
-        contact_time = t[contact_index - 1] + dt * a / (a - b)
-    else:
-        contact_time = math.inf
-    model = FreeMotionModel.from_config(cfg)
-    gamma1 = predict_base_moment(model, theta_u, dt)
-    rho_g = cfg.linear_density_kg_m * cfg.environment.gravity_m_s2
-    x2 = cfg.gauges.x2_m
-    gravity2 = -0.5 * rho_g * np.cos(theta_u) * (L - x2) ** 2
-    gamma2 = gravity2.copy()
-    force = np.zeros(n)
-    if contact_index < n:
-        c = slice(contact_index, n)
-        force[c] = force_for_base_rotation(cfg, contact_point_m, 1.0) * past[c]
-        kei = rho_g * np.cos(theta_u[c])
-        static1 = force[c] * contact_point_m - 0.5 * kei * L**2  # (eq. 8)
-        static2 = force[c] * max(contact_point_m - x2, 0.0) - 0.5 * kei * (L - x2) ** 2
-        w1 = float(contact_frequencies(cfg, contact_point_m, 1)[0])
-        tau = t[c] - contact_time
-        amp = vibration_fraction * force[-1] * contact_point_m
-        ring = amp * np.exp(-vibration_damping_ratio * w1 * tau) * np.sin(w1 * tau)
-        gamma1[c] = static1 + ring
-        gamma2[c] = static2 + ring * max(1.0 - x2 / contact_point_m, 0.0)
-    if noise_nm > 0:
-        rng = np.random.default_rng(seed)
-        gamma1 = gamma1 + rng.normal(0.0, noise_nm, n)
-        gamma2 = gamma2 + rng.normal(0.0, noise_nm, n)
-    rec = Recording.from_arrays(
+    rec = synthetic_recording(
+        cfg,
         t,
-        gamma1,
-        gamma2,
         theta_m,
-        theta_l,
-        extras={"true_force_n": force, "true_contact": touching.astype(float)},
+        theta_l_rad,
+        contact_point_m,
+        vibration_fraction,
+        vibration_damping_ratio,
+        noise_nm,
+        seed,
         source=f"synthetic grasp x_c={contact_point_m} m seed={seed}",
     )
-    return SyntheticGrasp(rec, contact_point_m, contact_time, float(force[-1]))
+    touching = theta_m < 0.0
+    i = int(np.argmax(touching)) if touching.any() else n
+    if 0 < i < n:  # crossing of θm = 0, interpolated between samples
+        a, b = theta_m[i - 1], theta_m[i]
+        contact_time = float(t[i - 1] + dt * a / (a - b))
+    else:
+        contact_time = math.inf
+    return SyntheticGrasp(rec, contact_point_m, contact_time, float(rec.extras["true_force_n"][-1]))
 
 
 def synthetic_free_motion(
@@ -159,15 +200,13 @@ def synthetic_free_motion(
     theta_m = np.concatenate([np.tile(one, cycles), np.zeros(rest)])
     n = theta_m.size
     t = np.arange(n) * dt
-    theta_l = np.full(n, float(theta_l_rad))
-    theta_u = theta_m + theta_l
-    gamma1 = predict_base_moment(FreeMotionModel.from_config(cfg), theta_u, dt)
-    rho_g = cfg.linear_density_kg_m * cfg.environment.gravity_m_s2
-    gamma2 = -0.5 * rho_g * np.cos(theta_u) * (cfg.length_m - cfg.gauges.x2_m) ** 2
-    if noise_nm > 0:
-        rng = np.random.default_rng(seed)
-        gamma1 = gamma1 + rng.normal(0.0, noise_nm, n)
-        gamma2 = gamma2 + rng.normal(0.0, noise_nm, n)
-    return Recording.from_arrays(
-        t, gamma1, gamma2, theta_m, theta_l, source=f"synthetic free motion seed={seed}"
+    return synthetic_recording(
+        cfg,
+        t,
+        theta_m,
+        theta_l_rad,
+        None,
+        noise_nm=noise_nm,
+        seed=seed,
+        source=f"synthetic free motion seed={seed}",
     )

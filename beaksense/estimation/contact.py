@@ -12,6 +12,10 @@ gravity-free baseline of the paper's Table I is the same with K = 0.
 Each estimate carries a reason code; 0 means valid. The checks, in order: the inputs are
 finite; F_c,e > 0; x2 ≤ x_c,e ≤ L (the grasp zone, where eq. 8 holds at both gauges);
 the tip deflection for that force and point stays within 10 % of L (paper hypothesis 1).
+
+Limitation: a contact *before* the second gauge (x_c < x2) leaves Γ2 with gravity only,
+so eqs. 10–12 return x_c,e = x2 exactly (F_c,e = F_c x_c / x2). Such contacts cannot be
+told from a contact at x2; the grasp zone starts at x2 for that reason (paper IV-B).
 """
 
 from __future__ import annotations
@@ -39,6 +43,7 @@ REASONS: tuple[str, ...] = (
     "deflection_over_limit",
 )
 DEFLECTION_LIMIT_FRACTION = 0.10
+ZONE_TOLERANCE = 1e-9
 
 
 @dataclass(frozen=True)
@@ -59,6 +64,16 @@ class ContactEstimator:
     x2_m: float
     gravity_per_length_n_m: float
     flexural_rigidity_nm2: float
+
+    @property
+    def zone_low_m(self) -> float:
+        """Lower grasp-zone limit x2, less a rounding allowance of 1e-9 L."""
+        return self.x2_m - ZONE_TOLERANCE * self.length_m
+
+    @property
+    def zone_high_m(self) -> float:
+        """Upper grasp-zone limit L, plus a rounding allowance of 1e-9 L."""
+        return self.length_m * (1.0 + ZONE_TOLERANCE)
 
     @classmethod
     def from_config(cls, cfg: SensorConfig, gravity_compensation: bool = True) -> ContactEstimator:
@@ -82,7 +97,7 @@ class ContactEstimator:
         if force <= 0.0:
             return (torque / force if force else math.nan), force, FORCE_NOT_POSITIVE
         point = torque / force  # (eq. 12)
-        if not (x2 <= point <= L):
+        if not (self.zone_low_m <= point <= self.zone_high_m):
             return point, force, OUTSIDE_GRASP_ZONE
         tip = force * point * point * (3.0 * L - point) / (6.0 * self.flexural_rigidity_nm2)
         tip -= kei / self.flexural_rigidity_nm2 * L**4 / 8.0
@@ -109,7 +124,7 @@ class ContactEstimator:
         finite = np.isfinite(torque) & np.isfinite(force)
         with np.errstate(invalid="ignore"):
             reason[np.abs(tip) > DEFLECTION_LIMIT_FRACTION * L] = DEFLECTION_OVER_LIMIT
-            reason[~((point >= x2) & (point <= L))] = OUTSIDE_GRASP_ZONE
+            reason[~((point >= self.zone_low_m) & (point <= self.zone_high_m))] = OUTSIDE_GRASP_ZONE
             reason[force <= 0.0] = FORCE_NOT_POSITIVE
         reason[~finite] = NON_FINITE_INPUT
         point = np.where(finite, point, np.nan)

@@ -145,6 +145,7 @@ class StreamingPipeline:
         self._x2_arm = est.x2_m * (est.length_m - 0.5 * est.x2_m)
         self._l4_8 = est.length_m**4 / 8.0
         self._defl_max = 0.1 * est.length_m
+        self._zone_low, self._zone_high = est.zone_low_m, est.zone_high_m
         model = FreeMotionModel.from_config(cfg)
         self._model = model
         Phi, Gam, C, D = model.discrete_state_space(s.sample_period_s)
@@ -275,7 +276,7 @@ class StreamingPipeline:
             reason = NON_FINITE_INPUT
         elif force <= 0.0:
             reason = 3  # FORCE_NOT_POSITIVE
-        elif not (x2 <= point <= L):
+        elif not (self._zone_low <= point <= self._zone_high):
             reason = 4  # OUTSIDE_GRASP_ZONE
         else:
             tip = force * point * point * (3.0 * L - point) * self._inv_ei / 6.0
