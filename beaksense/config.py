@@ -96,6 +96,14 @@ KEYS: tuple[KeySpec, ...] = (
         "Filtered force below which a contact is released.",
     ),
     KeySpec(
+        "estimator",
+        "steady_rate_per_s",
+        2.0,
+        "1/s",
+        "An estimate is valid only while the filtered force changes by at most this "
+        "fraction per second (steady state).",
+    ),
+    KeySpec(
         "estimator", "rearm_s", 0.2, "s", "Time after a release before the impact detector re-arms."
     ),
     KeySpec(
@@ -253,6 +261,7 @@ class EstimatorConfig:
     impact_threshold_nm: float = 0.01
     settle_s: float = 0.3
     release_force_n: float = 0.03
+    steady_rate_per_s: float = 2.0
     rearm_s: float = 0.2
     acceleration_filter_rad_s: float = 50.0
     modal_damping_ratio: float = 0.01

@@ -34,6 +34,7 @@ NON_FINITE_INPUT = 2
 FORCE_NOT_POSITIVE = 3
 OUTSIDE_GRASP_ZONE = 4
 DEFLECTION_OVER_LIMIT = 5
+NOT_STEADY = 6
 REASONS: tuple[str, ...] = (
     "ok",
     "not_estimating",
@@ -41,6 +42,7 @@ REASONS: tuple[str, ...] = (
     "force_not_positive",
     "outside_grasp_zone",
     "deflection_over_limit",
+    "not_steady",
 )
 DEFLECTION_LIMIT_FRACTION = 0.10
 ZONE_TOLERANCE = 1e-9

@@ -11,7 +11,11 @@ State machine (one event per contact)::
 * **settling**: the beam bounces on the object and rings at its contact frequencies; the
   detector is off, so the bounces of the first tens of milliseconds belong to this event.
 * **estimating**: eqs. 10–12 on the low-pass-filtered Γ1, Γ2 and θu, every sample, each
-  with a validity reason. The event's settled estimate is the last valid one.
+  with a validity reason. The estimator is a steady-state one, so an estimate is valid
+  only while the filtered force is steady (``steady_rate_per_s``): this rejects the
+  filter's convergence after impact and the unloading before a release, when the
+  filtered signals mix contact history with free-motion inertia. The event's settled
+  estimate is the last valid one.
 * **released**: the filtered force fell below ``release_force_n``; after ``rearm_s`` the
   free-motion model restarts at equilibrium and the detector re-arms.
 
@@ -38,6 +42,7 @@ from beaksense.config import SensorConfig
 from beaksense.estimation.contact import (
     NON_FINITE_INPUT,
     NOT_ESTIMATING,
+    NOT_STEADY,
     REASONS,
     VALID,
     ContactEstimator,
@@ -89,6 +94,7 @@ class PipelineSettings:
     settle_samples: int
     rearm_samples: int
     release_force_n: float
+    steady_step: float
     sample_period_s: float
     gravity_m_s2: float
 
@@ -103,6 +109,7 @@ class PipelineSettings:
             settle_samples=max(1, round(est.settle_s / est.sample_period_s)),
             rearm_samples=max(1, round(est.rearm_s / est.sample_period_s)),
             release_force_n=est.release_force_n,
+            steady_step=est.steady_rate_per_s * est.sample_period_s,
             sample_period_s=est.sample_period_s,
             gravity_m_s2=cfg.environment.gravity_m_s2,
         )
@@ -215,9 +222,10 @@ class StreamingPipeline:
             self._reset_model(theta_u)
             phase = FREE
         # first-order low-pass filters (lowpass.py): y = a y + (1 − a) u
-        y1 = b0 * gamma1_nm + a * self._y1
-        y2 = b0 * gamma2_nm + a * self._y2
-        yth = b0 * theta_u + a * self._yth
+        y1o, y2o, ytho = self._y1, self._y2, self._yth
+        y1 = b0 * gamma1_nm + a * y1o
+        y2 = b0 * gamma2_nm + a * y2o
+        yth = b0 * theta_u + a * ytho
         self._y1, self._y2, self._yth = y1, y2, yth
         self.gamma1_filtered_nm, self.gamma2_filtered_nm, self.theta_u_filtered_rad = y1, y2, yth
         self.residue_nm = math.nan
@@ -248,15 +256,30 @@ class StreamingPipeline:
             phase = ESTIMATING
         if phase == ESTIMATING:
             self.phase = phase
-            self._estimate(k, t_s, ok, y1, y2, yth)
+            self._estimate(k, t_s, ok, y1, y2, yth, y1o, y2o, ytho)
             return self.phase
         if not ok:
             self.reason = NON_FINITE_INPUT
         self.phase = phase
         return phase
 
-    def _estimate(self, k: int, t_s: float, ok: bool, y1: float, y2: float, yth: float) -> None:
-        """Eqs. 10–12 on the filtered signals, the checks, the release test."""
+    def _estimate(
+        self,
+        k: int,
+        t_s: float,
+        ok: bool,
+        y1: float,
+        y2: float,
+        yth: float,
+        y1o: float,
+        y2o: float,
+        ytho: float,
+    ) -> None:
+        """Eqs. 10–12 on the filtered signals, the checks, the release test.
+
+        ``y1o, y2o, ytho`` are the filtered values of the previous sample, for the
+        steady-state check |F_k − F_{k−1}| ≤ ``steady_rate_per_s`` · T · F_k.
+        """
         L, x2 = self._L, self._x2
         kei = self._rho_g * math.cos(yth)  # K·EI = ρ g cos θu
         torque = y1 + kei * self._half_l2  # (eq. 10)
@@ -281,7 +304,13 @@ class StreamingPipeline:
         else:
             tip = force * point * point * (3.0 * L - point) * self._inv_ei / 6.0
             tip -= kei * self._inv_ei * self._l4_8
-            reason = 5 if (tip > self._defl_max or tip < -self._defl_max) else VALID
+            if tip > self._defl_max or tip < -self._defl_max:
+                reason = 5  # DEFLECTION_OVER_LIMIT
+            else:
+                prev = (y1o - y2o + self._rho_g * math.cos(ytho) * self._x2_arm) / x2
+                change = force - prev
+                limit = self.settings.steady_step * force
+                reason = VALID if -limit <= change <= limit else 6  # NOT_STEADY
         self.reason = reason
         if reason == VALID:
             event = self.current_event
@@ -495,6 +524,11 @@ def run_batch(
     point, force, est_reason = est.estimate_arrays(
         out.gamma1_filtered_nm, out.gamma2_filtered_nm, out.theta_u_filtered_rad
     )
+    prev_force = np.concatenate([[np.nan], force[:-1]])
+    limit = s.steady_step * force
+    with np.errstate(invalid="ignore"):
+        steady = np.abs(force - prev_force) <= limit
+    est_reason = np.where((est_reason == VALID) & ~steady, NOT_STEADY, est_reason)
     est_reason = np.where(ok, est_reason, NON_FINITE_INPUT).astype(np.int8)
     ug = s.gravity_m_s2 * np.cos(th)
     search = _ResidueSearch(FreeMotionModel.from_config(cfg), s.sample_period_s)

@@ -1,0 +1,435 @@
+"""Generalised-α time stepping with one unilateral point constraint (issue 3 item 4).
+
+Scheme (Chung & Hulbert 1993). For M a + C v + K q = f + gᵀλ,
+
+    M a_{n+1−αm} + C v_{n+1−αf} + K q_{n+1−αf} = f_{n+1−αf} + gᵀλ,
+    q_{n+1} = q_n + h v_n + h² ((½ − β) a_n + β a_{n+1}),
+    v_{n+1} = v_n + h ((1 − γ) a_n + γ a_{n+1}),
+
+with x_{n+1−α} = (1 − α) x_{n+1} + α x_n and, for a spectral radius ρ∞ ∈ [0, 1] at
+infinite frequency, αm = (2ρ∞ − 1)/(ρ∞ + 1), αf = ρ∞/(ρ∞ + 1), γ = ½ − αm + αf,
+β = ¼ (1 − αm + αf)². It is unconditionally stable and second-order accurate for every
+ρ∞; ρ∞ = 1 is the trapezoidal rule (Newmark average acceleration: no numerical damping,
+energy conserved exactly for linear undamped systems). ρ∞ < 1 damps the highest
+frequencies only: the algorithmic damping ratio grows like (ωh)³, so the modes the
+simulator resolves (ωh ≲ 0.3) lose under 10⁻³ per period at ρ∞ = 0.8.
+
+Why the default is ρ∞ = 0.8. With the contact closed, the constrained DOF combination
+has q_{n+1} = q_n; in the trapezoidal rule its velocity then flips sign every step
+forever (v_{n+1} = −v_n), and the contact chatters open/closed at the step rate. With
+ρ∞ = 0.8 that spurious mode decays by a factor ρ∞ per step (it is gone after ~20 steps,
+10 ms at the default step) while the physical bounces of the beam, which last tens of
+milliseconds, are resolved.
+
+Constraint. The gap g·q_{n+1} − s must stay ≥ 0 (the object is rigid and fixed). The
+iteration matrix S = (1−αm) M + (1−αf) γh C + (1−αf) βh² K is factorised once (banded
+Cholesky) and z = S⁻¹gᵀ is back-solved once. Each step solves S a* = r; if the free
+prediction violates the gap, the multiplier λ = −gap*/(βh² g·z) ≥ 0 closes it exactly and
+a = a* + λ z. This is the exact solution of the one-constraint complementarity problem
+(λ ≥ 0, gap ≥ 0, λ·gap = 0) of the step: the contact engages when the beam reaches the
+surface, holds while λ > 0 and releases as soon as holding would need λ < 0. λ is the
+contact force at t_{n+1−αf} [N].
+"""
+
+from __future__ import annotations
+
+import cmath
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from beaksense.sim.fem import SimulationError
+
+
+@dataclass(frozen=True)
+class IntegratorParams:
+    """Time stepping settings.
+
+    Attributes
+    ----------
+    max_step_s : float or None
+        Largest internal step [s]. The step is the sample period divided by the smallest
+        integer that brings it to or below this value. ``None`` (default) picks the
+        largest such step that meets ``period_tolerance`` (at most 1 ms).
+    spectral_radius : float
+        ρ∞ of generalised-α in [0, 1] (default 0.8; 1 = Newmark average acceleration).
+    period_tolerance : float
+        Largest accepted relative period error of the scheme on the highest mode that
+        must be resolved (default 0.005, i.e. 0.5 %). A step that exceeds it is an error.
+    """
+
+    max_step_s: float | None = None
+    spectral_radius: float = 0.8
+    period_tolerance: float = 0.005
+
+    def __post_init__(self) -> None:
+        if self.max_step_s is not None and not (
+            math.isfinite(self.max_step_s) and self.max_step_s > 0
+        ):
+            raise SimulationError(f"IntegratorParams.max_step_s = {self.max_step_s} must be > 0")
+        if not (0.0 <= self.spectral_radius <= 1.0):
+            raise SimulationError(
+                f"IntegratorParams.spectral_radius = {self.spectral_radius} must lie in [0, 1]"
+            )
+        if not (0.0 < self.period_tolerance < 1.0):
+            raise SimulationError(
+                f"IntegratorParams.period_tolerance = {self.period_tolerance} must lie in (0, 1)"
+            )
+
+
+@dataclass(frozen=True)
+class AlphaCoefficients:
+    """αm, αf, β, γ of generalised-α for a spectral radius ρ∞."""
+
+    alpha_m: float
+    alpha_f: float
+    beta: float
+    gamma: float
+
+    @classmethod
+    def from_spectral_radius(cls, rho_inf: float) -> AlphaCoefficients:
+        """Chung–Hulbert optimal parameters."""
+        am = (2.0 * rho_inf - 1.0) / (rho_inf + 1.0)
+        af = rho_inf / (rho_inf + 1.0)
+        gamma = 0.5 - am + af
+        beta = 0.25 * (1.0 - am + af) ** 2
+        return cls(am, af, beta, gamma)
+
+
+def amplification_matrix(omega_h: float, coeffs: AlphaCoefficients) -> NDArray[np.float64]:
+    """3×3 map (q, hv, h²a)_n → (q, hv, h²a)_{n+1} of the scheme on q̈ + ω² q = 0."""
+    am, af, b, g = coeffs.alpha_m, coeffs.alpha_f, coeffs.beta, coeffs.gamma
+    w2 = omega_h**2
+    # unknowns X1 = (q1, v1, a1) in units h = 1; L X1 = R X0
+    L = np.array([[1.0, 0.0, -b], [0.0, 1.0, -g], [(1 - af) * w2, 0.0, 1 - am]])
+    R = np.array([[1.0, 1.0, 0.5 - b], [0.0, 1.0, 1 - g], [-af * w2, 0.0, -am]])
+    return np.linalg.solve(L, R)
+
+
+def relative_period_error(omega_h: float, rho_inf: float) -> float:
+    """Relative period error T̄/T − 1 of generalised-α on an undamped oscillator at ωh."""
+    if omega_h <= 0:
+        return 0.0
+    coeffs = AlphaCoefficients.from_spectral_radius(rho_inf)
+    eig = np.linalg.eigvals(amplification_matrix(omega_h, coeffs))
+    principal = max(eig, key=lambda z: abs(z.imag))
+    phase = abs(cmath.phase(complex(principal)))
+    if phase == 0.0:
+        return math.inf
+    return omega_h / phase - 1.0
+
+
+def choose_step(
+    sample_period_s: float, omega_max_rad_s: float, params: IntegratorParams
+) -> tuple[float, int]:
+    """(h, substeps) with h = T_s / substeps, checked against the period tolerance.
+
+    Raises
+    ------
+    SimulationError
+        ``params.max_step_s`` is so coarse that the period error on ``omega_max_rad_s``
+        exceeds ``params.period_tolerance``.
+    """
+    rho = params.spectral_radius
+    tol = params.period_tolerance
+    if params.max_step_s is not None:
+        k = max(1, math.ceil(sample_period_s / params.max_step_s - 1e-9))
+        h = sample_period_s / k
+        err = relative_period_error(omega_max_rad_s * h, rho)
+        if err > tol:
+            # the largest step that would meet the tolerance, for the message
+            k_ok = k
+            while relative_period_error(omega_max_rad_s * sample_period_s / k_ok, rho) > tol:
+                k_ok += 1
+            raise SimulationError(
+                f"internal step {h * 1e3:.4g} ms is too coarse: the period error on the "
+                f"highest mode to resolve ({omega_max_rad_s:.1f} rad/s) would be "
+                f"{100 * err:.3g} % > {100 * tol:.3g} %; use max_step_s <= "
+                f"{sample_period_s / k_ok * 1e3:.4g} ms"
+            )
+        return h, k
+    k = max(1, math.ceil(sample_period_s / 1e-3 - 1e-9))
+    while relative_period_error(omega_max_rad_s * sample_period_s / k, rho) > tol:
+        k += 1
+    return sample_period_s / k, k
+
+
+@dataclass
+class StepOperators:
+    """Factorised operators of one linear system for a fixed step.
+
+    Attributes
+    ----------
+    h : float
+        Step [s].
+    coeffs : AlphaCoefficients
+    mass_ab, stiffness_ab : ndarray, shape (4, n)
+        M and K (including any servo spring) in upper banded storage.
+    beta_rayleigh : float
+        Stiffness-proportional damping coefficient: C = β_R K_beam + c_0 e₀e₀ᵀ.
+    stiffness_extra0 : float
+        Part of K[0, 0] that is *not* beam stiffness (servo spring k_s), excluded from
+        the Rayleigh damping.
+    damping_extra0 : float
+        c_0 added at DOF 0 (servo damping c_s).
+    iteration_factor : ndarray
+        Banded Cholesky factor of S.
+    """
+
+    h: float
+    coeffs: AlphaCoefficients
+    mass_ab: NDArray[np.float64]
+    stiffness_ab: NDArray[np.float64]
+    beta_rayleigh: float
+    stiffness_extra0: float
+    damping_extra0: float
+    iteration_factor: NDArray[np.float64]
+
+
+def damping_banded(
+    stiffness_ab: NDArray[np.float64], beta_rayleigh: float, stiffness_extra0: float,
+    damping_extra0: float,
+) -> NDArray[np.float64]:
+    """C = β_R (K − k_extra e₀e₀ᵀ) + c_extra e₀e₀ᵀ in banded storage."""
+    u = stiffness_ab.shape[0] - 1
+    C = beta_rayleigh * stiffness_ab
+    C[u, 0] += damping_extra0 - beta_rayleigh * stiffness_extra0
+    return C
+
+
+def factorise(
+    mass_ab: NDArray[np.float64],
+    stiffness_ab: NDArray[np.float64],
+    h: float,
+    coeffs: AlphaCoefficients,
+    beta_rayleigh: float = 0.0,
+    stiffness_extra0: float = 0.0,
+    damping_extra0: float = 0.0,
+) -> StepOperators:
+    """Build and Cholesky-factorise S = (1−αm) M + (1−αf)(γh C + βh² K)."""
+    from scipy.linalg import lapack
+
+    C = damping_banded(stiffness_ab, beta_rayleigh, stiffness_extra0, damping_extra0)
+    am, af, b, g = coeffs.alpha_m, coeffs.alpha_f, coeffs.beta, coeffs.gamma
+    S = (1 - am) * mass_ab + (1 - af) * (g * h * C + b * h * h * stiffness_ab)
+    factor, info = lapack.dpbtrf(S)
+    if info != 0:
+        raise SimulationError(f"iteration matrix is not positive definite (dpbtrf info={info})")
+    return StepOperators(
+        h, coeffs, mass_ab, stiffness_ab, beta_rayleigh, stiffness_extra0, damping_extra0, factor
+    )
+
+
+def solve(ops: StepOperators, rhs: NDArray[np.float64]) -> NDArray[np.float64]:
+    """S⁻¹ rhs with the stored banded Cholesky factor."""
+    from scipy.linalg import lapack
+
+    x, info = lapack.dpbtrs(ops.iteration_factor, rhs)
+    if info != 0:  # pragma: no cover - LAPACK argument error
+        raise SimulationError(f"dpbtrs failed (info={info})")
+    return x
+
+
+@dataclass
+class KernelInputs:
+    """Per-step inputs of :func:`run_kernel` (all arrays have one row per step).
+
+    Attributes
+    ----------
+    load_scale : ndarray, shape (n_steps,) or None
+        Multiplier of ``load_vector`` at t_{n+1−αf} (prescribed); None when the gravity
+        load depends on the state (compliant hub: computed by ``hub_gravity``).
+    load_vector : ndarray, shape (n,)
+        Spatial load (∫ρN: gravity per unit of −g cos θu).
+    head_force : ndarray, shape (n_steps, 2)
+        Extra generalised force on DOFs 0 and 1 (servo drive or prescribed-hub terms).
+    hub_gravity : tuple or None
+        For a free hub DOF 0: (θl [rad], g [m/s²], ∫ρx dx = ρL²/2 [kg]) so that the
+        gravity load at the α point uses θu = θl + φ predicted from the last step, plus
+        the geometric hub term g sin θu ∫ρ w dx.
+    """
+
+    load_scale: NDArray[np.float64] | None
+    load_vector: NDArray[np.float64]
+    head_force: NDArray[np.float64]
+    hub_gravity: tuple[float, float, float] | None = None
+
+
+@dataclass
+class KernelOutputs:
+    """Samples of :func:`run_kernel`.
+
+    Attributes
+    ----------
+    probes : ndarray, shape (n_samples + 1, n_probes)
+        ``probe_matrix @ q`` at t = 0, T_s, 2 T_s, ….
+    contact_force_n : ndarray, shape (n_samples + 1,)
+        λ at the last internal step of each sample [N].
+    contact_fraction : ndarray, shape (n_samples + 1,)
+        Fraction of the internal steps of the sample interval spent in contact.
+    first_contact_time_s : float or None
+        Interpolated instant the gap first closed.
+    states : tuple of ndarray or None
+        (q, v) at every sample when requested.
+    """
+
+    probes: NDArray[np.float64]
+    contact_force_n: NDArray[np.float64]
+    contact_fraction: NDArray[np.float64]
+    first_contact_time_s: float | None
+    states: tuple[NDArray[np.float64], NDArray[np.float64]] | None = None
+
+
+def run_kernel(
+    ops: StepOperators,
+    inputs: KernelInputs,
+    q0: NDArray[np.float64],
+    v0: NDArray[np.float64],
+    a0: NDArray[np.float64],
+    n_steps: int,
+    substeps: int,
+    probe_matrix: NDArray[np.float64],
+    constraint: tuple[int, NDArray[np.float64], float] | None = None,
+    record_states: bool = False,
+) -> KernelOutputs:
+    """March ``n_steps`` generalised-α steps; sample every ``substeps`` steps.
+
+    Parameters
+    ----------
+    ops : StepOperators
+    inputs : KernelInputs
+    q0, v0, a0 : ndarray, shape (n,)
+        Initial displacement, velocity, acceleration.
+    n_steps, substeps : int
+        Number of internal steps (a multiple of ``substeps``) and steps per sample.
+    probe_matrix : ndarray, shape (n_probes, n)
+        Linear outputs (gauge moments, hub angle, …) sampled every ``substeps`` steps.
+    constraint : (start, weights, surface) or None
+        The unilateral gap ``q[start:start+len(weights)] @ weights − surface ≥ 0``.
+    record_states : bool
+        Also return (q, v) at every sample (for energy checks).
+    """
+    from scipy.linalg import blas, lapack
+
+    dsbmv = blas.dsbmv
+    dpbtrs = lapack.dpbtrs
+    h = ops.h
+    am, af, b, g = ops.coeffs.alpha_m, ops.coeffs.alpha_f, ops.coeffs.beta, ops.coeffs.gamma
+    br = ops.beta_rayleigh
+    kd = ops.stiffness_ab.shape[0] - 1
+    Kb, Mb, factor = ops.stiffness_ab, ops.mass_ab, ops.iteration_factor
+    # predictor coefficients (see module docstring)
+    c_q_v = h
+    c_q_a = h * h * (0.5 - b)
+    c_v_a = h * (1.0 - g)
+    # q_{n+1−αf} + β_R v_{n+1−αf} = q + d_v v + d_a a  (the K-weighted combination)
+    d_v = (1 - af) * h + br
+    d_a = (1 - af) * c_q_a + br * (1 - af) * c_v_a
+    e_a = (1 - af) * c_v_a  # v_{n+1−αf} = v + e_a a (known part)
+    c_new_q = b * h * h
+    c_new_v = g * h
+    # DOF-0 correction: damping there is c_0, not β_R k_extra
+    corr0 = ops.damping_extra0 - br * ops.stiffness_extra0
+    P = np.array([[1.0, c_q_v, c_q_a], [0.0, 1.0, c_v_a], [1.0, d_v, d_a]])
+    X = np.empty((3, q0.size))
+    X[0], X[1], X[2] = q0, v0, a0
+    new_coef = np.array([[c_new_q], [c_new_v]])
+
+    load_vec = inputs.load_vector
+    load_scale = None if inputs.load_scale is None else inputs.load_scale.tolist()
+    head = inputs.head_force
+    head0 = head[:, 0].tolist()
+    head1 = head[:, 1].tolist()
+    hub = inputs.hub_gravity
+
+    n_samples = n_steps // substeps
+    probes = np.empty((n_samples + 1, probe_matrix.shape[0]))
+    force = np.zeros(n_samples + 1)
+    frac = np.zeros(n_samples + 1)
+    probes[0] = probe_matrix @ q0
+    states_q = np.empty((n_samples + 1, q0.size)) if record_states else None
+    states_v = np.empty((n_samples + 1, q0.size)) if record_states else None
+    if record_states:
+        states_q[0], states_v[0] = q0, v0
+
+    if constraint is not None:
+        c_start, c_w, c_s = constraint
+        c_stop = c_start + c_w.size
+        gvec = np.zeros(q0.size)
+        gvec[c_start:c_stop] = c_w
+        z = dpbtrs(factor, gvec)[0]
+        gz = float(z[c_start:c_stop] @ c_w)
+        lam_scale = -1.0 / (c_new_q * gz)
+        z_block = np.outer(new_coef[:, 0], z)
+        gap_prev = float(q0[c_start:c_stop] @ c_w) - c_s
+        if gap_prev < 0:
+            raise SimulationError(
+                f"the beam starts {-gap_prev * 1e3:.3g} mm inside the object (initial gap < 0)"
+            )
+    first_contact: float | None = None
+    lam = 0.0
+    in_contact_steps = 0
+    sample = 0
+    for n in range(n_steps):
+        Y = P @ X  # rows: q̃, ṽ, q + d_v v + d_a a
+        if hub is None:
+            r = load_scale[n] * load_vec
+        else:
+            theta_l, grav, first_moment = hub
+            phi_a = X[0, 0] + (1 - af) * h * X[1, 0]
+            th = theta_l + phi_a
+            r = (-grav * math.cos(th)) * load_vec
+            w_int = float(load_vec @ X[0]) - first_moment * X[0, 0]
+            r[0] += grav * math.sin(th) * w_int
+        r[0] += head0[n] - corr0 * (X[1, 0] + e_a * X[2, 0])
+        r[1] += head1[n]
+        r = dsbmv(kd, -1.0, Kb, Y[2], beta=1.0, y=r, overwrite_y=1)
+        if am != 0.0:
+            r = dsbmv(kd, -am, Mb, X[2], beta=1.0, y=r, overwrite_y=1)
+        a_new = dpbtrs(factor, r, overwrite_b=1)[0]
+        X[:2] = Y[:2]
+        X[:2] += new_coef * a_new
+        X[2] = a_new
+        lam = 0.0
+        if constraint is not None:
+            gap = float(X[0, c_start:c_stop] @ c_w) - c_s
+            if gap < 0.0:
+                lam = gap * lam_scale
+                X[:2] += lam * z_block
+                X[2] += lam * z
+                in_contact_steps += 1
+                if first_contact is None:
+                    t_n = n * h
+                    frac_step = gap_prev / (gap_prev - gap) if gap_prev > gap else 1.0
+                    first_contact = t_n + h * min(max(frac_step, 0.0), 1.0)
+                gap_prev = 0.0
+            else:
+                gap_prev = gap
+        if (n + 1) % substeps == 0:
+            sample += 1
+            probes[sample] = probe_matrix @ X[0]
+            force[sample] = lam
+            frac[sample] = in_contact_steps / substeps
+            in_contact_steps = 0
+            if record_states:
+                states_q[sample], states_v[sample] = X[0], X[1]
+    states = (states_q, states_v) if record_states else None
+    return KernelOutputs(probes, force, frac, first_contact, states)
+
+
+__all__ = [
+    "AlphaCoefficients",
+    "IntegratorParams",
+    "KernelInputs",
+    "KernelOutputs",
+    "StepOperators",
+    "amplification_matrix",
+    "choose_step",
+    "damping_banded",
+    "factorise",
+    "relative_period_error",
+    "run_kernel",
+    "solve",
+]

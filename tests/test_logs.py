@@ -1,0 +1,71 @@
+"""The DESIGN §4 log: bad input names the line and column; round trips are lossless."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from beaksense.errors import LogFormatError
+from beaksense.io.logs import iter_log_samples, read_log_csv, write_log_csv
+from beaksense.synthetic import synthetic_grasp
+
+GOOD = "t,gamma1,gamma2,theta_m,theta_l\n0.0,-0.008,-0.004,0.3,0.0\n0.005,-0.008,-0.004,0.3,0.0\n"
+
+
+def write(tmp_path, text, name="log.csv"):
+    p = tmp_path / name
+    p.write_text(text)
+    return p
+
+
+def test_round_trip_is_lossless(cfg, tmp_path):
+    rec = synthetic_grasp(cfg, 0.2, noise_nm=1e-4, seed=3).recording
+    p = tmp_path / "g.csv"
+    write_log_csv(rec, p, comments=["a comment"])
+    back = read_log_csv(p)
+    for name, col in rec.columns().items():
+        np.testing.assert_array_equal(back.columns()[name], col)
+    rows = list(iter_log_samples(p))
+    assert len(rows) == len(rec) and rows[7][1] == rec.gamma1[7]
+
+
+def test_theta_l_is_optional_and_extras_are_kept(tmp_path):
+    p = write(tmp_path, "t,gamma1,gamma2,theta_m,note\n0,1,2,3,9\n1,1,2,3,8\n")
+    rec = read_log_csv(p)
+    np.testing.assert_array_equal(rec.theta_l, [0.0, 0.0])
+    np.testing.assert_array_equal(rec.extras["note"], [9.0, 8.0])
+
+
+@pytest.mark.parametrize(
+    ("text", "pattern"),
+    [
+        ("", r"log\.csv: file is empty"),
+        ("# only a comment\n", "file is empty"),
+        ("t,gamma1,gamma2,theta_m\n", "header only"),
+        ("t,gamma1,theta_m\n0,1,2\n", r"log\.csv:1: header lacks column\(s\) gamma2"),
+        ("t,gamma1,gamma2,theta_m\n0,1,2,3\n0.005,1,abc,3\n", r"log\.csv:3: column 'gamma2': 'abc' is not a number"),
+        ("t,gamma1,gamma2,theta_m\n0,1,2,3\n0.005,1,,3\n", r":3: column 'gamma2': '' is not a number"),
+        ("t,gamma1,gamma2,theta_m\n0,1,2,3\n0,1,2,3\n", r"log\.csv:3: column 't'.*not greater"),
+        ("t,gamma1,gamma2,theta_m\n1,1,2,3\n0.5,1,2,3\n", r":3: column 't'.*not greater"),
+        ("t,gamma1,gamma2,theta_m\nnan,1,2,3\n", r":2: column 't': time nan is not finite"),
+        ("t,gamma1,gamma2,theta_m\n0,1,2\n", r":2: 3 fields, the header has 4"),
+        ("t,gamma1,gamma1,gamma2,theta_m\n0,1,2,3,4\n", "duplicated column"),
+    ],
+)
+def test_bad_logs_name_file_line_and_column(tmp_path, text, pattern):
+    p = write(tmp_path, text)
+    with pytest.raises(LogFormatError, match=pattern):
+        read_log_csv(p)
+    with pytest.raises(LogFormatError, match=pattern):
+        list(iter_log_samples(p))
+
+
+def test_missing_file(tmp_path):
+    with pytest.raises(LogFormatError, match="no such log file"):
+        read_log_csv(tmp_path / "nope.csv")
+
+
+def test_nan_signal_cells_are_allowed(tmp_path):
+    p = write(tmp_path, "t,gamma1,gamma2,theta_m\n0,nan,2,3\n1,1,inf,3\n")
+    rec = read_log_csv(p)
+    assert np.isnan(rec.gamma1[0]) and np.isinf(rec.gamma2[1])
