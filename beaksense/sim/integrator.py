@@ -58,11 +58,16 @@ class IntegratorParams:
     period_tolerance : float
         Largest accepted relative period error of the scheme on the highest mode that
         must be resolved (default 0.005, i.e. 0.5 %). A step that exceeds it is an error.
+    resolved_modes : int
+        Number of free-cantilever modes that must be resolved (default 2). The first
+        contact-mode frequency never exceeds the second free one (interlacing), so two
+        modes cover the free vibration and the contact vibration.
     """
 
     max_step_s: float | None = None
     spectral_radius: float = 0.8
     period_tolerance: float = 0.005
+    resolved_modes: int = 2
 
     def __post_init__(self) -> None:
         if self.max_step_s is not None and not (
@@ -76,6 +81,10 @@ class IntegratorParams:
         if not (0.0 < self.period_tolerance < 1.0):
             raise SimulationError(
                 f"IntegratorParams.period_tolerance = {self.period_tolerance} must lie in (0, 1)"
+            )
+        if int(self.resolved_modes) != self.resolved_modes or self.resolved_modes < 1:
+            raise SimulationError(
+                f"IntegratorParams.resolved_modes = {self.resolved_modes} must be an integer >= 1"
             )
 
 
@@ -189,7 +198,9 @@ class StepOperators:
 
 
 def damping_banded(
-    stiffness_ab: NDArray[np.float64], beta_rayleigh: float, stiffness_extra0: float,
+    stiffness_ab: NDArray[np.float64],
+    beta_rayleigh: float,
+    stiffness_extra0: float,
     damping_extra0: float,
 ) -> NDArray[np.float64]:
     """C = β_R (K − k_extra e₀e₀ᵀ) + c_extra e₀e₀ᵀ in banded storage."""
@@ -291,7 +302,7 @@ def run_kernel(
     n_steps: int,
     substeps: int,
     probe_matrix: NDArray[np.float64],
-    constraint: tuple[int, NDArray[np.float64], float] | None = None,
+    constraint: tuple[int, NDArray[np.float64], NDArray[np.float64], float] | None = None,
     record_states: bool = False,
 ) -> KernelOutputs:
     """March ``n_steps`` generalised-α steps; sample every ``substeps`` steps.
@@ -306,8 +317,10 @@ def run_kernel(
         Number of internal steps (a multiple of ``substeps``) and steps per sample.
     probe_matrix : ndarray, shape (n_probes, n)
         Linear outputs (gauge moments, hub angle, …) sampled every ``substeps`` steps.
-    constraint : (start, weights, surface) or None
-        The unilateral gap ``q[start:start+len(weights)] @ weights − surface ≥ 0``.
+    constraint : (start, weights, surface, surface0) or None
+        The unilateral gap ``q[start:start+len(weights)] @ weights − surface[n] ≥ 0`` at
+        the end of step n (``surface`` has one value per step, ``surface0`` is the value
+        at t = 0).
     record_states : bool
         Also return (q, v) at every sample (for energy checks).
     """
@@ -355,7 +368,8 @@ def run_kernel(
         states_q[0], states_v[0] = q0, v0
 
     if constraint is not None:
-        c_start, c_w, c_s = constraint
+        c_start, c_w, c_surface, c_surface0 = constraint
+        surf = np.asarray(c_surface, dtype=float).tolist()
         c_stop = c_start + c_w.size
         gvec = np.zeros(q0.size)
         gvec[c_start:c_stop] = c_w
@@ -363,7 +377,7 @@ def run_kernel(
         gz = float(z[c_start:c_stop] @ c_w)
         lam_scale = -1.0 / (c_new_q * gz)
         z_block = np.outer(new_coef[:, 0], z)
-        gap_prev = float(q0[c_start:c_stop] @ c_w) - c_s
+        gap_prev = float(q0[c_start:c_stop] @ c_w) - c_surface0
         if gap_prev < 0:
             raise SimulationError(
                 f"the beam starts {-gap_prev * 1e3:.3g} mm inside the object (initial gap < 0)"
@@ -394,7 +408,7 @@ def run_kernel(
         X[2] = a_new
         lam = 0.0
         if constraint is not None:
-            gap = float(X[0, c_start:c_stop] @ c_w) - c_s
+            gap = float(X[0, c_start:c_stop] @ c_w) - surf[n]
             if gap < 0.0:
                 lam = gap * lam_scale
                 X[:2] += lam * z_block
