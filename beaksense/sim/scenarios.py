@@ -31,13 +31,13 @@ from beaksense.config import SensorConfig
 from beaksense.io.logs import write_log_csv
 from beaksense.recording import Recording
 from beaksense.sim.fem import SimulationError
+from beaksense.sim.servo import Trajectory
 from beaksense.sim.simulator import (
     BeakModel,
     Obstacle,
     RawSimulation,
     SimulationParams,
 )
-from beaksense.sim.servo import Trajectory
 
 NOMINAL_PEAK_RATE_RAD_S = 1.0
 
@@ -197,9 +197,7 @@ def _build_result(
 def _check_contact_point(cfg: SensorConfig, contact_point_m: float) -> None:
     L = cfg.length_m
     if not (math.isfinite(contact_point_m) and 0.0 < contact_point_m <= L):
-        raise SimulationError(
-            f"contact point x_c = {contact_point_m} m must lie in (0, L = {L}] m"
-        )
+        raise SimulationError(f"contact point x_c = {contact_point_m} m must lie in (0, L = {L}] m")
 
 
 def simulate_grasp(
