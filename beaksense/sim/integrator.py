@@ -386,25 +386,54 @@ def run_kernel(
     lam = 0.0
     in_contact_steps = 0
     sample = 0
+    if hub is not None:
+        # implicit gravity on a free hub: a = base + c y_m + d y_0, with
+        # c = −g cos θu(φ_α) (load ∫ρN) and d = g sin θu(φ_α) W_α (hub row), solved by
+        # a scalar fixed point per step (two back-solves precomputed here)
+        theta_l, grav, first_moment = hub
+        e0 = np.zeros(q0.size)
+        e0[0] = 1.0
+        Ygrav = np.vstack([dpbtrs(factor, load_vec)[0], dpbtrs(factor, e0)[0]])
+        ym0, y00 = float(Ygrav[0, 0]), float(Ygrav[1, 0])
+        mym, my0 = float(load_vec @ Ygrav[0]), float(load_vec @ Ygrav[1])
+        mq, mv, ma = float(load_vec @ q0), float(load_vec @ v0), float(load_vec @ a0)
+        w_prev = mq - first_moment * float(q0[0])
+        th0 = theta_l + float(q0[0])
+        c_g, d_g = -grav * math.cos(th0), grav * math.sin(th0) * w_prev
+    gdot = np.empty(2)
+    countdown = substeps
     for n in range(n_steps):
         Y = P @ X  # rows: q̃, ṽ, q + d_v v + d_a a
         if hub is None:
-            r = load_scale[n] * load_vec
+            r = dsbmv(kd, -1.0, Kb, Y[2], beta=1.0, y=load_scale[n] * load_vec, overwrite_y=1)
         else:
-            theta_l, grav, first_moment = hub
-            phi_a = X[0, 0] + (1 - af) * h * X[1, 0]
-            th = theta_l + phi_a
-            r = (-grav * math.cos(th)) * load_vec
-            w_int = float(load_vec @ X[0]) - first_moment * X[0, 0]
-            r[0] += grav * math.sin(th) * w_int
+            r = dsbmv(kd, -1.0, Kb, Y[2])
         r[0] += head0[n] - corr0 * (X[1, 0] + e_a * X[2, 0])
         r[1] += head1[n]
-        r = dsbmv(kd, -1.0, Kb, Y[2], beta=1.0, y=r, overwrite_y=1)
         if am != 0.0:
             r = dsbmv(kd, -am, Mb, X[2], beta=1.0, y=r, overwrite_y=1)
         a_new = dpbtrs(factor, r, overwrite_b=1)[0]
-        X[:2] = Y[:2]
-        X[:2] += new_coef * a_new
+        if hub is not None:
+            phi_n = X[0, 0]
+            y_phi = Y[0, 0]
+            base0 = a_new[0]
+            m_base = float(load_vec @ a_new)
+            # m·q̃ from the tracked projections m·q, m·v, m·a of the state
+            mq_pred = mq + c_q_v * mv + c_q_a * ma + c_new_q * m_base
+            for _ in range(2):
+                phi1 = y_phi + c_new_q * (base0 + c_g * ym0 + d_g * y00)
+                w1 = mq_pred + c_new_q * (c_g * mym + d_g * my0) - first_moment * phi1
+                th = theta_l + (1 - af) * phi1 + af * phi_n
+                c_g = -grav * math.cos(th)
+                d_g = grav * math.sin(th) * ((1 - af) * w1 + af * w_prev)
+            gdot[0], gdot[1] = c_g, d_g
+            a_new += gdot @ Ygrav
+            ma_new = m_base + c_g * mym + d_g * my0
+            mq = mq + c_q_v * mv + c_q_a * ma + c_new_q * ma_new
+            mv = mv + c_v_a * ma + c_new_v * ma_new
+            ma = ma_new
+            w_prev = mq - first_moment * (y_phi + c_new_q * (base0 + c_g * ym0 + d_g * y00))
+        X[:2] = Y[:2] + new_coef * a_new
         X[2] = a_new
         lam = 0.0
         if constraint is not None:
@@ -413,6 +442,9 @@ def run_kernel(
                 lam = gap * lam_scale
                 X[:2] += lam * z_block
                 X[2] += lam * z
+                if hub is not None:
+                    mq, mv, ma = (float(load_vec @ X[i]) for i in range(3))
+                    w_prev = mq - first_moment * float(X[0, 0])
                 in_contact_steps += 1
                 if first_contact is None:
                     t_n = n * h
@@ -421,7 +453,9 @@ def run_kernel(
                 gap_prev = 0.0
             else:
                 gap_prev = gap
-        if (n + 1) % substeps == 0:
+        countdown -= 1
+        if countdown == 0:
+            countdown = substeps
             sample += 1
             probes[sample] = probe_matrix @ X[0]
             force[sample] = lam
