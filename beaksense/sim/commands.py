@@ -1,0 +1,236 @@
+"""Command line of the simulator: ``beaksense simulate`` (issue 3 item 6).
+
+``register(group)`` adds the commands to a click group (``beaksense.cli`` calls it).
+
+Examples::
+
+    beaksense simulate --contact-mm 240 --push-deg 3 --out grasp.csv
+    beaksense simulate --contact-mm 150 --push-deg 10 --noise typical --out noisy.csv
+    beaksense simulate --free --speed 2 --out free.csv      # for calibrate-threshold
+    beaksense estimate grasp.csv
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+from typing import Any
+
+import click
+
+from beaksense.errors import BeaksenseError
+
+
+def _parse_noise(values: tuple[str, ...]) -> dict[str, Any]:
+    from beaksense.sim.sensors import NOISE_PRESETS
+
+    options: dict[str, Any] = {}
+    for item in values:
+        for part in item.split(","):
+            part = part.strip()
+            if not part:
+                continue
+            if "=" not in part:
+                if part not in NOISE_PRESETS:
+                    raise click.BadParameter(
+                        f"{part!r} is neither a preset ({', '.join(NOISE_PRESETS)}) nor key=value",
+                        param_hint="--noise",
+                    )
+                options.update(NOISE_PRESETS[part])
+                continue
+            key, _, raw = part.partition("=")
+            raw = raw.strip()
+            if raw.lower() in ("on", "true", "yes"):
+                value: Any = True
+            elif raw.lower() in ("off", "false", "no"):
+                value = False
+            else:
+                try:
+                    value = float(raw)
+                except ValueError:
+                    raise click.BadParameter(
+                        f"{key.strip()}={raw!r}: not a number or on/off", param_hint="--noise"
+                    ) from None
+            options[key.strip()] = value
+    return options
+
+
+@click.command("simulate")
+@click.option(
+    "--contact-mm", type=float, default=None, help="Contact point x_c [mm] along the beam."
+)
+@click.option(
+    "--push-deg",
+    type=float,
+    default=3.0,
+    show_default=True,
+    help="Motor push past the contact angle [deg] (3: Table I with --servo rigid; 10: Table II).",
+)
+@click.option(
+    "--config",
+    "config_path",
+    type=click.Path(dir_okay=False, path_type=Path),
+    default=None,
+    help="Sensor configuration TOML (default: the paper's prototype).",
+)
+@click.option(
+    "--noise",
+    multiple=True,
+    help="Sensor imperfections: a preset (off, typical) and/or key=value pairs, e.g. "
+    "gauge_noise_std_nm=2e-4,encoder=on,imu_noise_std_rad=0.003,seed=1. Default: off.",
+)
+@click.option(
+    "--out",
+    "out_path",
+    required=True,
+    type=click.Path(dir_okay=False, path_type=Path),
+    help="Output log (DESIGN §4 CSV with ground-truth extra columns).",
+)
+@click.option(
+    "--attitude-deg",
+    type=float,
+    default=0.0,
+    show_default=True,
+    help="Upper-mandible attitude θu at first contact [deg] (free motion: θl).",
+)
+@click.option(
+    "--servo",
+    type=click.Choice(["compliant", "rigid"]),
+    default="compliant",
+    show_default=True,
+    help="Servo model (compliant: k_s = --stiffness).",
+)
+@click.option(
+    "--stiffness",
+    type=float,
+    default=0.6,
+    show_default=True,
+    help="Servo output stiffness k_s [N·m/rad].",
+)
+@click.option(
+    "--elements", type=int, default=120, show_default=True, help="Finite elements (>= 4)."
+)
+@click.option(
+    "--step-ms",
+    type=float,
+    default=None,
+    help="Largest internal step [ms] (default: chosen for a 0.5 %% period error).",
+)
+@click.option(
+    "--speed",
+    type=float,
+    default=1.0,
+    show_default=True,
+    help="Closing rate at impact / cruise rate of a free move [rad/s].",
+)
+@click.option(
+    "--open-deg", type=float, default=30.0, show_default=True, help="Initial opening angle [deg]."
+)
+@click.option(
+    "--contact-angle-deg",
+    type=float,
+    default=10.0,
+    show_default=True,
+    help="Opening angle at which the beam touches the object [deg].",
+)
+@click.option(
+    "--hold-s",
+    type=float,
+    default=2.0,
+    show_default=True,
+    help="Hold after the push (grasp) or the move (free) [s].",
+)
+@click.option("--free", is_flag=True, help="Free motion (no object), for calibrate-threshold.")
+@click.option(
+    "--to-deg",
+    type=float,
+    default=0.0,
+    show_default=True,
+    help="Free motion: final opening angle [deg].",
+)
+def simulate_cmd(
+    contact_mm: float | None,
+    push_deg: float,
+    config_path: Path | None,
+    noise: tuple[str, ...],
+    out_path: Path,
+    attitude_deg: float,
+    servo: str,
+    stiffness: float,
+    elements: int,
+    step_ms: float | None,
+    speed: float,
+    open_deg: float,
+    contact_angle_deg: float,
+    hold_s: float,
+    free: bool,
+    to_deg: float,
+) -> None:
+    """Simulate a grasp (or a free motion) of the FE beak and write the log.
+
+    The log has the DESIGN §4 columns, as the sensors see them, and the ground truth as
+    extra columns (true_force_n, true_contact, theta_hub, …) that `beaksense estimate`
+    ignores.
+    """
+    from beaksense.config import load_config
+    from beaksense.sim.integrator import IntegratorParams
+    from beaksense.sim.scenarios import GraspManoeuvre, simulate_free_motion, simulate_grasp
+    from beaksense.sim.sensors import sensor_model_from_options
+    from beaksense.sim.servo import ServoParams
+    from beaksense.sim.simulator import SimulationParams
+
+    try:
+        cfg = load_config(config_path)
+        sensors = sensor_model_from_options(_parse_noise(noise))
+        params = SimulationParams(
+            n_elements=elements,
+            servo=ServoParams(rigid=servo == "rigid", stiffness_nm_rad=stiffness),
+            integrator=IntegratorParams(max_step_s=None if step_ms is None else step_ms * 1e-3),
+            sensors=sensors,
+        )
+        if free:
+            result = simulate_free_motion(
+                cfg,
+                math.radians(open_deg),
+                math.radians(to_deg),
+                peak_rate_rad_s=speed,
+                theta_l_rad=math.radians(attitude_deg),
+                hold_s=hold_s,
+                params=params,
+            )
+        else:
+            if contact_mm is None:
+                raise click.UsageError("give --contact-mm (or --free for a free motion)")
+            man = GraspManoeuvre(
+                open_angle_rad=math.radians(open_deg),
+                contact_angle_rad=math.radians(contact_angle_deg),
+                closing_rate_rad_s=speed,
+                hold_s=hold_s,
+            )
+            result = simulate_grasp(
+                cfg,
+                contact_mm * 1e-3,
+                math.radians(push_deg),
+                attitude_rad=math.radians(attitude_deg),
+                params=params,
+                manoeuvre=man,
+            )
+        result.to_csv(out_path)
+    except BeaksenseError as exc:
+        raise click.ClickException(str(exc)) from exc
+    n = len(result.recording)
+    if free:
+        click.echo(f"wrote {n} samples of free motion to {out_path}")
+    else:
+        click.echo(
+            f"wrote {n} samples to {out_path}: x_c = {contact_mm:.1f} mm, first contact at "
+            f"{result.first_contact_time_s:.4f} s, held force {result.final_force_n:.4f} N"
+        )
+
+
+def register(group: click.Group) -> None:
+    """Add the simulator's commands to ``group``."""
+    group.add_command(simulate_cmd)
+
+
+__all__ = ["register", "simulate_cmd"]
