@@ -1,0 +1,238 @@
+"""``beaksense demo``: the main job on the built-in prototype, end to end.
+
+1. Calibrate the impact threshold γ with the paper's rule (max free-motion residue + 50 %)
+   on simulated free motions of the prototype up to twice the nominal closing speed.
+2. Simulate grasps at several points across the grasp zone [x2, L] with the paper's
+   experimental manoeuvre (compliant servo, k_s = 0.6 N·m/rad, 10° push; DESIGN §3) on the
+   120-element FE beak, and write each log (DESIGN §4 CSV with ground truth columns).
+3. Run the streaming pipeline on every log and print a table of true vs estimated contact
+   point and force with their errors, the impact-detection delay and the delay from the
+   detected impact to an estimate inside the paper's ±10 mm zone (paper V, Fig. 6); plot
+   the estimates against the truth.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from beaksense.config import SensorConfig
+
+#: Half-width of the paper's "admissible zone of convergence" of the contact point (V).
+CONVERGENCE_ZONE_M = 0.010
+
+
+@dataclass
+class DemoRow:
+    """One grasp of the demo (SI units; None where the pipeline gave no estimate)."""
+
+    contact_point_m: float
+    force_n: float
+    estimate_m: float | None
+    force_estimate_n: float | None
+    detection_delay_s: float | None
+    convergence_delay_s: float | None
+    log: Path
+
+    @property
+    def point_error_m(self) -> float | None:
+        """x_c,e − x_c [m]."""
+        return None if self.estimate_m is None else self.estimate_m - self.contact_point_m
+
+    @property
+    def force_error(self) -> float | None:
+        """F_c,e / F_c − 1."""
+        return None if self.force_estimate_n is None else self.force_estimate_n / self.force_n - 1
+
+
+def _convergence_delay(result, event, x_true: float) -> float | None:
+    """Time from the detected impact until the estimate enters ±10 mm and stays there."""
+    x = np.asarray(result.contact_point_m)
+    valid = np.asarray(result.valid)
+    start = event.impact_index
+    stop = event.release_index if event.release_index is not None else x.size
+    inside = valid[start:stop] & (np.abs(x[start:stop] - x_true) <= CONVERGENCE_ZONE_M)
+    if not inside.any() or not inside[-1]:
+        return None
+    outside = np.nonzero(~inside)[0]
+    first = 0 if outside.size == 0 else int(outside[-1]) + 1
+    return float(result.t[start + first] - result.t[start])
+
+
+def _fmt(value: float | None, spec: str) -> str:
+    return "-" if value is None or not math.isfinite(value) else format(value, spec)
+
+
+def format_table(rows: list[DemoRow], threshold_nm: float) -> str:
+    """The demo table (mm, N, %, ms)."""
+    head = (
+        f"{'x_c [mm]':>9} {'x_c,e [mm]':>10} {'err [mm]':>9} {'F_c [N]':>8} {'F_c,e [N]':>9} "
+        f"{'err [%]':>8} {'detect [ms]':>11} {'to ±10 mm [s]':>13}"
+    )
+    lines = [
+        "Simulated grasps of the prototype (120-element FE beak, compliant servo "
+        "k_s = 0.6 N·m/rad, push 10°, horizontal)",
+        f"impact threshold from calibrate-threshold on free motions: {threshold_nm:.4g} N·m",
+        head,
+        "-" * len(head),
+    ]
+    for r in rows:
+        pe = None if r.point_error_m is None else 1e3 * r.point_error_m
+        fe = None if r.force_error is None else 100 * r.force_error
+        lines.append(
+            f"{1e3 * r.contact_point_m:9.1f} "
+            f"{_fmt(None if r.estimate_m is None else 1e3 * r.estimate_m, '10.2f')} "
+            f"{_fmt(pe, '9.3f')} {r.force_n:8.4f} {_fmt(r.force_estimate_n, '9.4f')} "
+            f"{_fmt(fe, '8.3f')} "
+            f"{_fmt(None if r.detection_delay_s is None else 1e3 * r.detection_delay_s, '11.1f')} "
+            f"{_fmt(r.convergence_delay_s, '13.3f')}"
+        )
+    pes = [abs(r.point_error_m) for r in rows if r.point_error_m is not None]
+    fes = [abs(r.force_error) for r in rows if r.force_error is not None]
+    if pes:
+        lines.append(
+            f"max |x_c error| = {1e3 * max(pes):.3f} mm, max |F error| = {100 * max(fes):.3f} %"
+            f" over {len(pes)} of {len(rows)} grasps with a valid estimate"
+        )
+    return "\n".join(lines)
+
+
+def _plot(rows: list[DemoRow], example, path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, 3, figsize=(13, 4))
+    ok = [r for r in rows if r.estimate_m is not None]
+    x = np.array([1e3 * r.contact_point_m for r in ok])
+    ax = axes[0]
+    ax.plot([80, 300], [80, 300], "k--", lw=0.8, label="ideal")
+    ax.plot(x, [1e3 * r.estimate_m for r in ok], "o", label="estimate (eqs. 10–12)")
+    ax.set(xlabel="true x_c [mm]", ylabel="estimated x_c [mm]", title="Contact point")
+    ax.legend()
+    ax = axes[1]
+    f = np.array([r.force_n for r in ok])
+    ax.plot([0, f.max() * 1.1], [0, f.max() * 1.1], "k--", lw=0.8)
+    ax.plot(f, [r.force_estimate_n for r in ok], "o")
+    ax.set(xlabel="true F_c [N]", ylabel="estimated F_c [N]", title="Contact force")
+    sim, result = example
+    ax = axes[2]
+    rec = sim.recording
+    ax.plot(rec.t, 1e3 * np.where(result.valid, result.contact_point_m, np.nan), label="x_c,e")
+    xt = 1e3 * sim.contact_point_m
+    ax.axhline(xt, color="k", ls="--", lw=0.8, label="x_c")
+    ax.axhspan(
+        xt - 1e3 * CONVERGENCE_ZONE_M,
+        xt + 1e3 * CONVERGENCE_ZONE_M,
+        color="g",
+        alpha=0.15,
+        label="±10 mm zone",
+    )
+    ax.set_ylim(xt - 15, xt + 15)
+    ax.axvline(sim.first_contact_time_s, color="r", lw=0.8, label="first contact")
+    ax.set(
+        xlabel="t [s]",
+        ylabel="x_c [mm]",
+        title=f"Estimate over time, x_c = {1e3 * sim.contact_point_m:.0f} mm",
+    )
+    ax.legend()
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+def run_demo(
+    out_dir: Path,
+    n_points: int = 8,
+    progress: bool = True,
+    cfg: SensorConfig | None = None,
+) -> str:
+    """Simulate grasps across the grasp zone, estimate, print and return the table.
+
+    Parameters
+    ----------
+    out_dir : Path
+        Where the logs (``grasp_XXXmm.csv``) and ``demo.png`` go (created if needed).
+    n_points : int
+        Number of contact points, evenly spread over [90 mm, 290 mm] (≥ 1).
+    progress : bool
+        Show a progress bar on stderr.
+    cfg : SensorConfig, optional
+        Sensor configuration (default: the prototype).
+
+    Returns
+    -------
+    str
+        The printed table.
+    """
+    import click
+
+    from beaksense.estimation.impact import calibrate_threshold
+    from beaksense.estimation.pipeline import run_streaming
+    from beaksense.sim.fem import SimulationError
+    from beaksense.sim.scenarios import free_motion_set, simulate_grasp
+    from beaksense.sim.simulator import BeakModel, SimulationParams
+
+    if int(n_points) != n_points or n_points < 1:
+        raise SimulationError(f"n_points must be a positive integer, got {n_points!r}")
+    cfg = cfg or SensorConfig()
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    params = SimulationParams()
+    model = BeakModel(cfg, params)
+    lo = max(0.09, cfg.gauges.x2_m + 0.01)
+    hi = 0.29 * cfg.length_m / 0.3
+    points = np.linspace(lo, hi, n_points) if n_points > 1 else np.array([0.5 * (lo + hi)])
+    push = math.radians(10.0)
+    rows: list[DemoRow] = []
+    example = None
+    steps = ["calibrate"] + [float(x) for x in points]
+    with click.progressbar(
+        steps, label="simulating", file=None if progress else open_null(), show_pos=True
+    ) as bar:
+        threshold = math.nan
+        for step in bar:
+            if step == "calibrate":
+                recs = [r.recording for r in free_motion_set(cfg, params=params)]
+                threshold = calibrate_threshold(cfg, recs)
+                c = cfg.with_values(estimator__impact_threshold_nm=threshold)
+                continue
+            x_c = float(step)
+            sim = simulate_grasp(cfg, x_c, push, model=model)
+            log = out_dir / f"grasp_{1e3 * x_c:05.1f}mm.csv"
+            sim.to_csv(log)
+            result = run_streaming(c, sim.recording)
+            ev = result.events[0] if result.events else None
+            rows.append(
+                DemoRow(
+                    contact_point_m=x_c,
+                    force_n=sim.final_force_n,
+                    estimate_m=ev.contact_point_m if ev else None,
+                    force_estimate_n=ev.force_n if ev else None,
+                    detection_delay_s=(ev.impact_time_s - sim.first_contact_time_s) if ev else None,
+                    convergence_delay_s=_convergence_delay(result, ev, x_c) if ev else None,
+                    log=log,
+                )
+            )
+            if example is None or abs(x_c - 0.24) < abs(example[0].contact_point_m - 0.24):
+                example = (sim, result)
+    table = format_table(rows, threshold)
+    png = out_dir / "demo.png"
+    _plot(rows, example, png)
+    table += f"\nlogs and plot in {out_dir} ({png.name})"
+    click.echo(table)
+    return table
+
+
+def open_null():
+    """A writable sink for a silent progress bar."""
+    import io
+
+    return io.StringIO()
+
+
+__all__ = ["DemoRow", "format_table", "run_demo"]
