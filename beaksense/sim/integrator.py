@@ -326,6 +326,7 @@ def run_kernel(
     """
     from scipy.linalg import blas, lapack
 
+    ddot = blas.ddot
     dsbmv = blas.dsbmv
     dpbtrs = lapack.dpbtrs
     h = ops.h
@@ -395,8 +396,8 @@ def run_kernel(
         e0[0] = 1.0
         Ygrav = np.vstack([dpbtrs(factor, load_vec)[0], dpbtrs(factor, e0)[0]])
         ym0, y00 = float(Ygrav[0, 0]), float(Ygrav[1, 0])
-        mym, my0 = float(load_vec @ Ygrav[0]), float(load_vec @ Ygrav[1])
-        mq, mv, ma = float(load_vec @ q0), float(load_vec @ v0), float(load_vec @ a0)
+        mym, my0 = ddot(load_vec, Ygrav[0]), ddot(load_vec, Ygrav[1])
+        mq, mv, ma = ddot(load_vec, q0), ddot(load_vec, v0), ddot(load_vec, a0)
         w_prev = mq - first_moment * float(q0[0])
         th0 = theta_l + float(q0[0])
         c_g, d_g = -grav * math.cos(th0), grav * math.sin(th0) * w_prev
@@ -417,7 +418,7 @@ def run_kernel(
             phi_n = X[0, 0]
             y_phi = Y[0, 0]
             base0 = a_new[0]
-            m_base = float(load_vec @ a_new)
+            m_base = ddot(load_vec, a_new)
             # m·q̃ from the tracked projections m·q, m·v, m·a of the state
             mq_pred = mq + c_q_v * mv + c_q_a * ma + c_new_q * m_base
             for _ in range(2):
@@ -437,13 +438,13 @@ def run_kernel(
         X[2] = a_new
         lam = 0.0
         if constraint is not None:
-            gap = float(X[0, c_start:c_stop] @ c_w) - surf[n]
+            gap = ddot(X[0, c_start:c_stop], c_w) - surf[n]
             if gap < 0.0:
                 lam = gap * lam_scale
                 X[:2] += lam * z_block
                 X[2] += lam * z
                 if hub is not None:
-                    mq, mv, ma = (float(load_vec @ X[i]) for i in range(3))
+                    mq, mv, ma = (ddot(load_vec, X[i]) for i in range(3))
                     w_prev = mq - first_moment * float(X[0, 0])
                 in_contact_steps += 1
                 if first_contact is None:
