@@ -34,7 +34,12 @@ def element_matrices(h: float, ei: float, rho: float) -> tuple[np.ndarray, np.nd
 def shape(xi: float, h: float) -> np.ndarray:
     """Hermite shape functions at ξ = s/h."""
     return np.array(
-        [1 - 3 * xi**2 + 2 * xi**3, h * (xi - 2 * xi**2 + xi**3), 3 * xi**2 - 2 * xi**3, h * (xi**3 - xi**2)]
+        [
+            1 - 3 * xi**2 + 2 * xi**3,
+            h * (xi - 2 * xi**2 + xi**3),
+            3 * xi**2 - 2 * xi**3,
+            h * (xi**3 - xi**2),
+        ]
     )
 
 

@@ -74,16 +74,25 @@ def test_empty_sections_take_defaults(tmp_path):
         (FULL.replace("[gauges]", "[gauge]"), r"unknown section \[gauge\]"),
         (FULL.replace("[estimator]", ""), r"(unknown key|missing section)"),
         ("[beam]\n[gauges]\n", r"missing section \[estimator\]"),
-        ("length_m = 0.3\n[beam]\n[gauges]\n[estimator]\n", r"'length_m' is outside any section; put it under \[beam\]"),
+        (
+            "length_m = 0.3\n[beam]\n[gauges]\n[estimator]\n",
+            r"'length_m' is outside any section; put it under \[beam\]",
+        ),
         (FULL.replace("= 0.300", '= "0.3 m"'), r"\[beam\] length_m must be a number in m, got str"),
         (FULL.replace("= 0.300", "= true"), r"\[beam\] length_m must be a number"),
         (FULL.replace("= 0.300", "= -0.3"), r"\[beam\] length_m = -0.3 must be > 0"),
         (FULL.replace("= 0.300", "= 0"), r"\[beam\] length_m = 0.0 must be > 0"),
         (FULL.replace("= 3.33e9", "= -3.33e9"), r"youngs_modulus_pa = -3330000000.0 must be > 0"),
-        (FULL.replace("x2_m = 0.07875", "x2_m = 0.3"), r"\[gauges\] x2_m = 0.3 must be < \[beam\] length_m"),
+        (
+            FULL.replace("x2_m = 0.07875", "x2_m = 0.3"),
+            r"\[gauges\] x2_m = 0.3 must be < \[beam\] length_m",
+        ),
         (FULL.replace("x2_m = 0.07875", "x2_m = 0.4"), r"x2_m = 0.4 must be <"),
         (FULL.replace("x1_m = 0.0", "x1_m = 0.1"), r"x2_m = 0.07875 must be > x1_m = 0.1"),
-        (FULL.replace("mass_kg = 0.0055", "mass_kg = 0.0055\nlinear_density_kg_m = 0.02"), "only one of mass_kg"),
+        (
+            FULL.replace("mass_kg = 0.0055", "mass_kg = 0.0055\nlinear_density_kg_m = 0.02"),
+            "only one of mass_kg",
+        ),
         (FULL + "\n[beam", "not valid TOML"),
     ],
 )

@@ -43,7 +43,12 @@ def test_exact_on_grid_batch_and_scalar_agree(cfg):
     ths = np.radians(np.linspace(-60, 60, 13))
     X, T = np.meshgrid(xs, ths)
     F = 0.2 + 0.0 * X
-    g = np.array([gauge_moments(cfg, x, f, t) for x, f, t in zip(X.ravel(), F.ravel(), T.ravel(), strict=True)])
+    g = np.array(
+        [
+            gauge_moments(cfg, x, f, t)
+            for x, f, t in zip(X.ravel(), F.ravel(), T.ravel(), strict=True)
+        ]
+    )
     est = contact.ContactEstimator.from_config(cfg)
     point, force, reason = est.estimate_arrays(g[:, 0], g[:, 1], T.ravel())
     np.testing.assert_allclose(point, X.ravel(), rtol=1e-9)

@@ -43,8 +43,14 @@ def test_theta_l_is_optional_and_extras_are_kept(tmp_path):
         ("# only a comment\n", "file is empty"),
         ("t,gamma1,gamma2,theta_m\n", "header only"),
         ("t,gamma1,theta_m\n0,1,2\n", r"log\.csv:1: header lacks column\(s\) gamma2"),
-        ("t,gamma1,gamma2,theta_m\n0,1,2,3\n0.005,1,abc,3\n", r"log\.csv:3: column 'gamma2': 'abc' is not a number"),
-        ("t,gamma1,gamma2,theta_m\n0,1,2,3\n0.005,1,,3\n", r":3: column 'gamma2': '' is not a number"),
+        (
+            "t,gamma1,gamma2,theta_m\n0,1,2,3\n0.005,1,abc,3\n",
+            r"log\.csv:3: column 'gamma2': 'abc' is not a number",
+        ),
+        (
+            "t,gamma1,gamma2,theta_m\n0,1,2,3\n0.005,1,,3\n",
+            r":3: column 'gamma2': '' is not a number",
+        ),
         ("t,gamma1,gamma2,theta_m\n0,1,2,3\n0,1,2,3\n", r"log\.csv:3: column 't'.*not greater"),
         ("t,gamma1,gamma2,theta_m\n1,1,2,3\n0.5,1,2,3\n", r":3: column 't'.*not greater"),
         ("t,gamma1,gamma2,theta_m\nnan,1,2,3\n", r":2: column 't': time nan is not finite"),

@@ -27,7 +27,9 @@ def test_first_three_contact_modes_match_fe_eigenvalues(cfg, fe, ratio):
 @pytest.mark.parametrize("ratio", [0.02, 0.1, 0.2625, 0.7834, 0.99])
 def test_contact_modes_robust_at_awkward_ratios(cfg, fe, ratio):
     reference = fe.frequencies(pin_at=ratio * cfg.length_m, count=3)
-    np.testing.assert_allclose(modes.contact_frequencies(cfg, ratio * cfg.length_m, 3), reference, rtol=1e-3)
+    np.testing.assert_allclose(
+        modes.contact_frequencies(cfg, ratio * cfg.length_m, 3), reference, rtol=1e-3
+    )
 
 
 def test_clamped_pinned_limit():
@@ -38,7 +40,9 @@ def test_clamped_pinned_limit():
 
 
 def test_free_cantilever_matches_fe_and_closed_form(cfg, fe):
-    np.testing.assert_allclose(modes.free_cantilever_frequencies(cfg, 3), fe.frequencies(None, 3), rtol=1e-6)
+    np.testing.assert_allclose(
+        modes.free_cantilever_frequencies(cfg, 3), fe.frequencies(None, 3), rtol=1e-6
+    )
     roots = modes.free_cantilever_roots(3)
     np.testing.assert_allclose(1 + np.cos(roots) * np.cosh(roots), 0.0, atol=1e-9)
     np.testing.assert_allclose(roots, [1.8751, 4.6941, 7.8548], atol=1e-4)

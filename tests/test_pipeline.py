@@ -43,7 +43,10 @@ def assert_same(a: pl.PipelineResult, b: pl.PipelineResult) -> None:
                 assert da[key] == db[key], key
 
 
-def two_grasps(cfg, xc=0.2, push=math.radians(3), noise=0.0, seed=0) -> Recording:
+PUSH_3DEG = math.radians(3)
+
+
+def two_grasps(cfg, xc=0.2, push=PUSH_3DEG, noise=0.0, seed=0) -> Recording:
     """Close, push, hold, open, rest, close again, hold."""
     dt = cfg.estimator.sample_period_s
     t = np.arange(round(5.0 / dt)) * dt
@@ -160,17 +163,27 @@ def test_k0_baseline_runs_in_both_paths(cfg):
     s = pl.run_streaming(cfg, g.recording, gravity_compensation=False)
     assert_same(s, pl.run_batch(cfg, g.recording, gravity_compensation=False))
     # the paper's bias: without gravity the contact point comes out far too long
-    assert s.events[0].contact_point_m is None or s.events[0].contact_point_m > 0.3 or not s.events[0].valid
+    assert (
+        s.events[0].contact_point_m is None
+        or s.events[0].contact_point_m > 0.3
+        or not s.events[0].valid
+    )
 
 
 def test_per_sample_path_uses_no_numpy():
     names = set()
     for fn in (pl.StreamingPipeline.update, pl.StreamingPipeline._estimate):
-        names |= {ins.argval for ins in dis.get_instructions(fn) if ins.opname in ("LOAD_GLOBAL", "LOAD_NAME")}
+        names |= {
+            ins.argval
+            for ins in dis.get_instructions(fn)
+            if ins.opname in ("LOAD_GLOBAL", "LOAD_NAME")
+        }
     assert not names & {"np", "numpy", "scipy", "signal"}
 
 
-@settings(max_examples=300, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@settings(
+    max_examples=300, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture]
+)
 @given(
     st.lists(
         st.tuples(
@@ -192,7 +205,9 @@ def test_streaming_never_raises_and_outputs_are_finite_or_flagged(cfg, rows):
             assert math.isfinite(p.contact_point_m) and math.isfinite(p.force_n)
 
 
-@settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@settings(
+    max_examples=60, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture]
+)
 @given(
     xc=st.floats(0.09, 0.3),
     seed=st.integers(0, 10_000),
@@ -202,7 +217,11 @@ def test_streaming_never_raises_and_outputs_are_finite_or_flagged(cfg, rows):
 )
 def test_streaming_equals_batch_on_damaged_grasps(cfg, xc, seed, holes, value, column):
     rec = synthetic_grasp(cfg, xc, noise_nm=3e-4, seed=seed).recording
-    cols = {k: v.copy() for k, v in rec.columns().items() if k in ("gamma1", "gamma2", "theta_m", "theta_l")}
+    cols = {
+        k: v.copy()
+        for k, v in rec.columns().items()
+        if k in ("gamma1", "gamma2", "theta_m", "theta_l")
+    }
     cols[column][holes] = value
     damaged = Recording.from_arrays(rec.t, **cols)
     assert_same(pl.run_streaming(cfg, damaged), pl.run_batch(cfg, damaged))

@@ -39,9 +39,13 @@ def bvp_reference(cfg, xc, force, theta_deg):
         a1, b1, a2, b2 = za[:4], zb[:4], za[4:], zb[4:]
         return np.array(
             [
-                a1[0], a1[1],  # clamp: y = y' = 0
-                b2[2], b2[3],  # free end: M = 0, shear = 0
-                b1[0] - a2[0], b1[1] - a2[1], b1[2] - a2[2],  # continuity of y, y', M
+                a1[0],
+                a1[1],  # clamp: y = y' = 0
+                b2[2],
+                b2[3],  # free end: M = 0, shear = 0
+                b1[0] - a2[0],
+                b1[1] - a2[1],
+                b1[2] - a2[2],  # continuity of y, y', M
                 (-b1[3]) - (-a2[3]) - force,  # shear −M' jumps by F_c at x_c
             ]
         )
@@ -62,8 +66,12 @@ def test_moment_and_deflection_match_solve_bvp(cfg, xc, force, theta):
     for k, (x0, span) in enumerate(((0.0, xc), (xc, L - xc))):
         x = x0 + span * s
         y_ref, m_ref = z[4 * k], z[4 * k + 2]
-        np.testing.assert_allclose(sol.deflection(x), y_ref, rtol=1e-6, atol=1e-6 * np.max(np.abs(y_ref)))
-        np.testing.assert_allclose(sol.moment(x), m_ref, rtol=1e-6, atol=1e-6 * np.max(np.abs(m_ref)))
+        np.testing.assert_allclose(
+            sol.deflection(x), y_ref, rtol=1e-6, atol=1e-6 * np.max(np.abs(y_ref))
+        )
+        np.testing.assert_allclose(
+            sol.moment(x), m_ref, rtol=1e-6, atol=1e-6 * np.max(np.abs(m_ref))
+        )
 
 
 @pytest.mark.parametrize(("xc", "force", "theta"), CASES)
@@ -134,9 +142,9 @@ def test_tip_deflection_closed_form(cfg):
     xc, force, th = 0.25, 0.2, 0.4
     sol = statics.static_contact(cfg, xc, force, th)
     K = cfg.gravity_stiffness(th)
-    assert statics.tip_deflection(cfg.flexural_rigidity_nm2, cfg.length_m, K, xc, force) == pytest.approx(
-        sol.tip_deflection_m, rel=1e-12
-    )
+    assert statics.tip_deflection(
+        cfg.flexural_rigidity_nm2, cfg.length_m, K, xc, force
+    ) == pytest.approx(sol.tip_deflection_m, rel=1e-12)
 
 
 @pytest.mark.parametrize("bad", [0.0, -0.01, 0.31])

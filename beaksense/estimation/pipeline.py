@@ -160,6 +160,9 @@ class StreamingPipeline:
         self._gam = [float(v) for v in Gam.ravel()]
         self._c = [float(v) for v in C.ravel()]
         self._d = [float(v) for v in D.ravel()]
+        # discrete equilibrium for constant inputs: x = (I − Φ)⁻¹ Γ u
+        eq = np.linalg.solve(np.eye(4) - Phi, Gam)
+        self._eq = [[float(v) for v in row] for row in eq]
         self.reset()
 
     def reset(self) -> None:
@@ -180,7 +183,8 @@ class StreamingPipeline:
         self.reason = NOT_ESTIMATING
 
     def _reset_model(self, theta_u: float) -> None:
-        self._x = list(self._model.equilibrium_state(theta_u))
+        ug = self._g * math.cos(theta_u)
+        self._x = [row[0] * theta_u + row[1] * ug for row in self._eq]
 
     def update(
         self,

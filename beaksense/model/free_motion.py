@@ -24,13 +24,18 @@ method), the prediction is
 
 exact in steady state (Γ1^p = −ρ g cos θu L²/2) and for the rigid-body inertia.
 
-θ̈u is not measured. It is taken from a critically damped second-order state-variable
-filter of θu with bandwidth ω_a (``acceleration_filter_rad_s``), θ̈_f = ω_a²(θu − θ_f) −
-2ω_a θ̇_f, which rejects encoder quantisation at the cost of a lag of about 2/ω_a.
+θ̈u is not measured. The first-mode response is driven by θu itself (q₁ = −P₁ θu + m), so
+only the small residual inertia ρL³/3 − P₁² (3 % of ρL³/3 for a uniform beam) and the
+damping terms need derivatives; they take them from a critically damped second-order
+state-variable filter of θu with bandwidth ω_a (``acceleration_filter_rad_s``), θ̈_f =
+ω_a²(θu − θ_f) − 2ω_a θ̇_f, which rejects encoder quantisation.
 
-The four states x = (θ_f, θ̇_f, q₁, q̇₁) and inputs u = (θu, g cos θu) form a linear
-system, discretised exactly for inputs held over each sample period (zero-order hold,
-``scipy.signal.cont2discrete``). The streaming predictor steps it with plain floats; the
+The four states x = (θ_f, θ̇_f, m, ṁ) with q₁ = −P₁ θu + m (see
+:meth:`FreeMotionModel.continuous_state_space`) and inputs u = (θu, g cos θu) form a linear
+system, discretised exactly for inputs interpolated linearly between samples (first-order
+hold, ``scipy.signal.cont2discrete(method="foh")``): the encoder samples a smooth angle, and
+a zero-order hold would turn a constant velocity into a staircase whose steps the model
+would read as accelerations. The streaming predictor steps it with plain floats; the
 batch predictor applies the equivalent transfer functions with ``scipy.signal.lfilter``.
 Each free-motion segment starts at static equilibrium for its first sample.
 """
@@ -114,37 +119,46 @@ class FreeMotionModel:
         )
 
     def continuous_state_space(self) -> tuple[NDArray[np.float64], ...]:
-        """(A, B, C, D) with x = (θ_f, θ̇_f, q₁, q̇₁), u = (θu, g cos θu), y = Γ1^p."""
+        """(A, B, C, D) with x = (θ_f, θ̇_f, m, ṁ), u = (θu, g cos θu), y = Γ1^p.
+
+        The modal coordinate is split as q₁ = −P₁ θu + m, so that the dominant first-mode
+        response is driven by θu itself, m̈ + 2ζω ṁ + ω² m = ω² P₁ θu + 2ζω P₁ θ̇ − G₁ g cos θu,
+        and only the small terms −(ρL³/3 − P₁²) θ̈ and the damping terms use the filtered
+        derivatives θ̇_f, θ̈_f. Output: Γ1^p = −(ρL³/3 − P₁²) θ̈_f − 2ζω P₁² θ̇_f − ω² P₁² θu
+        − (ρL²/2 − P₁G₁) g cos θu + P₁ (2ζω ṁ + ω² m).
+        """
         wa, w, z = self.accel_filter_rad_s, self.omega1_rad_s, self.damping_ratio
         p1, g1 = self.p1, self.g1
-        # θ̈_f = wa² (θ − θ_f) − 2 wa θ̇_f  (state-variable acceleration filter)
-        acc_x = np.array([-(wa**2), -2.0 * wa, 0.0, 0.0])
-        acc_u = np.array([wa**2, 0.0])
         A = np.zeros((4, 4))
         B = np.zeros((4, 2))
+        # θ̈_f = wa² (θ − θ_f) − 2 wa θ̇_f  (state-variable derivative filter)
+        acc_x = np.array([-(wa**2), -2.0 * wa, 0.0, 0.0])
+        acc_u = np.array([wa**2, 0.0])
         A[0, 1] = 1.0
-        A[1] = acc_x
-        B[1] = acc_u
-        # q̈ = −P₁ θ̈_f − G₁ g cos θ − 2ζω q̇ − ω² q
+        A[1], B[1] = acc_x, acc_u
+        # m̈ = −ω² m − 2ζω ṁ + 2ζω P₁ θ̇_f + ω² P₁ θ − G₁ g cos θ
         A[2, 3] = 1.0
-        A[3] = -p1 * acc_x + np.array([0.0, 0.0, -(w**2), -2.0 * z * w])
-        B[3] = -p1 * acc_u + np.array([0.0, -g1])
-        # Γ1^p = −(ρL³/3 − P₁²) θ̈_f − (ρL²/2 − P₁G₁) u_g + P₁ (2ζω q̇ + ω² q)
+        A[3] = [0.0, 2.0 * z * w * p1, -(w**2), -2.0 * z * w]
+        B[3] = [w**2 * p1, -g1]
         j_flex = self.rigid_inertia_kg_m2 - self.mode_inertia_kg_m2
-        C = -j_flex * acc_x + p1 * np.array([0.0, 0.0, w**2, 2.0 * z * w])
-        D = -j_flex * acc_u + np.array([0.0, -(self.gravity_arm_kg - p1 * g1)])
+        C = -j_flex * acc_x + np.array([0.0, -2.0 * z * w * p1**2, p1 * w**2, 2.0 * z * w * p1])
+        D = -j_flex * acc_u + np.array([-(w**2) * p1**2, -(self.gravity_arm_kg - p1 * g1)])
         return A, B, C.reshape(1, 4), D.reshape(1, 2)
 
     def discrete_state_space(self, sample_period_s: float) -> tuple[NDArray[np.float64], ...]:
         """Exact zero-order-hold discretisation (Φ, Γ, C, D) for period ``sample_period_s``."""
         A, B, C, D = self.continuous_state_space()
-        Phi, Gam, Cd, Dd, _ = signal.cont2discrete((A, B, C, D), sample_period_s, method="zoh")
+        Phi, Gam, Cd, Dd, _ = signal.cont2discrete((A, B, C, D), sample_period_s, method="foh")
         return Phi, Gam, Cd, Dd
 
     def equilibrium_state(self, theta_u_rad: float) -> tuple[float, float, float, float]:
-        """Static state for a constant attitude: θ_f = θu, q₁ = −G₁ g cos θu / ω₁²."""
+        """Continuous-time static state for a constant attitude.
+
+        θ_f = θu, q₁ = −G₁ g cos θu / ω₁², m = q₁ + P₁ θu. (The discrete first-order-hold
+        state differs; the pipeline computes its own from (I − Φ)⁻¹ Γ u.)
+        """
         q = -self.g1 * self.gravity_m_s2 * math.cos(theta_u_rad) / self.omega1_rad_s**2
-        return (theta_u_rad, 0.0, q, 0.0)
+        return (theta_u_rad, 0.0, q + self.p1 * theta_u_rad, 0.0)
 
     def static_base_moment(self, theta_u_rad: float) -> float:
         """−ρ g cos θu L² / 2 [N·m]."""
