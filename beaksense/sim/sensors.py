@@ -131,7 +131,7 @@ NOISE_PRESETS: dict[str, dict[str, Any]] = {
         "gauge_adc_step_nm": 1e-4,
         "gauge_full_scale_nm": 0.2,
         "encoder": True,
-        "imu_noise_std_rad": math.radians(0.2),
+        "imu_noise_std_rad": math.radians(0.05),
     },
 }
 
