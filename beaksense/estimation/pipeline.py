@@ -505,38 +505,40 @@ def run_batch(
         reason[:] = NON_FINITE_INPUT
         return out
     first = int(valid_idx[0])
-    g1 = _forward_fill(g1_raw, ok, first)
-    g2 = _forward_fill(g2_raw, ok, first)
-    th = _forward_fill(th_raw, ok, first)
+    if valid_idx.size == n:  # the common case: nothing to fill
+        g1, g2, th = g1_raw, g2_raw, th_raw
+    else:
+        g1 = _forward_fill(g1_raw, ok, first)
+        g2 = _forward_fill(g2_raw, ok, first)
+        th = _forward_fill(th_raw, ok, first)
     # times: a non-finite or non-increasing t is replaced by the previous time + T
-    t_eff = t.copy()
-    good_t = np.isfinite(t)
-    if not (good_t.all() and np.all(np.diff(t) > 0)):
+    t_eff = t
+    if not (np.isfinite(t).all() and np.all(t[1:] > t[:-1])):
+        t_eff = t.copy()
         last = -np.inf
-        for i in range(n):
-            if i < first:
-                continue
+        for i in range(first, n):
             ti = t[i]
             last = ti if (math.isfinite(ti) and ti > last) else last + s.sample_period_s
             t_eff[i] = last
-    f1 = lowpass_batch(g1[first:], cfg.estimator.cutoff_rad_s, s.sample_period_s)
-    f2 = lowpass_batch(g2[first:], cfg.estimator.cutoff_rad_s, s.sample_period_s)
-    fth = lowpass_batch(th[first:], cfg.estimator.cutoff_rad_s, s.sample_period_s)
+    wc = cfg.estimator.cutoff_rad_s
+    f1 = lowpass_batch(g1[first:], wc, s.sample_period_s)
+    f2 = lowpass_batch(g2[first:], wc, s.sample_period_s)
+    fth = lowpass_batch(th[first:], wc, s.sample_period_s)
     out.gamma1_filtered_nm[first:], out.gamma2_filtered_nm[first:] = f1, f2
     out.theta_u_filtered_rad[first:] = fth
     est = ContactEstimator.from_config(cfg, gravity_compensation)
-    point, force, est_reason = est.estimate_arrays(
-        out.gamma1_filtered_nm, out.gamma2_filtered_nm, out.theta_u_filtered_rad
-    )
-    prev_force = np.concatenate([[np.nan], force[:-1]])
-    limit = s.steady_step * force
+    # the filtered force everywhere (eq. 11): the release test needs it
+    x2 = est.x2_m
+    force = np.full(n, np.nan)
+    force[first:] = (
+        f1 - f2 + est.gravity_per_length_n_m * np.cos(fth) * x2 * (est.length_m - 0.5 * x2)
+    ) / x2
     with np.errstate(invalid="ignore"):
-        steady = np.abs(force - prev_force) <= limit
-    est_reason = np.where((est_reason == VALID) & ~steady, NOT_STEADY, est_reason)
-    est_reason = np.where(ok, est_reason, NON_FINITE_INPUT).astype(np.int8)
+        release_candidates = np.flatnonzero(ok & (force < s.release_force_n))
     ug = s.gravity_m_s2 * np.cos(th)
     search = _ResidueSearch(FreeMotionModel.from_config(cfg), s.sample_period_s)
     events: list[ContactEvent] = []
+    spans: list[tuple[int, int]] = []
     k = first
     reason[:first] = NON_FINITE_INPUT
     while k < n:
@@ -545,35 +547,43 @@ def run_batch(
         if impact >= n:
             break
         event = ContactEvent(impact_time_s=float(t_eff[impact]), impact_index=impact)
+        events.append(event)
         est_start = impact + s.settle_samples
         phase[impact : min(est_start, n)] = SETTLING
         if est_start >= n:
-            events.append(event)
+            spans.append((n, n))
             break
-        with np.errstate(invalid="ignore"):
-            releasing = ok[est_start:] & (force[est_start:] < s.release_force_n)
-        rel = np.flatnonzero(releasing)
-        release = est_start + int(rel[0]) if rel.size else n
-        span = slice(est_start, release)
-        phase[span] = ESTIMATING
-        reason[span] = est_reason[span]
-        out.contact_point_m[span], out.force_n[span] = point[span], force[span]
-        good = np.flatnonzero(est_reason[span] == VALID)
-        if good.size:
-            j = est_start + int(good[-1])
-            event.estimate_index, event.estimate_time_s = j, float(t_eff[j])
-            event.contact_point_m, event.force_n = float(point[j]), float(force[j])
-            event.valid, event.reason = True, "ok"
-            event.n_valid_estimates = int(good.size)
+        r = int(np.searchsorted(release_candidates, est_start))
+        release = int(release_candidates[r]) if r < release_candidates.size else n
+        spans.append((est_start, release))
+        phase[est_start:release] = ESTIMATING
         if release >= n:
-            events.append(event)
             break
         event.release_index, event.release_time_s = release, float(t_eff[release])
-        events.append(event)
         rearm = release + s.rearm_samples
         phase[release : min(rearm, n)] = RELEASED
         k = rearm
-    not_est = phase != ESTIMATING
-    reason[not_est & ~ok] = NON_FINITE_INPUT
+    # eqs. 10–12 and the checks, only where estimating
+    idx = np.flatnonzero(phase == ESTIMATING)
+    if idx.size:
+        point, f_idx, code = est.estimate_arrays(
+            out.gamma1_filtered_nm[idx], out.gamma2_filtered_nm[idx], out.theta_u_filtered_rad[idx]
+        )
+        with np.errstate(invalid="ignore"):
+            steady = np.abs(f_idx - force[idx - 1]) <= s.steady_step * f_idx
+        code = np.where((code == VALID) & ~steady, NOT_STEADY, code)
+        code = np.where(ok[idx], code, NON_FINITE_INPUT)
+        reason[idx] = code
+        out.contact_point_m[idx], out.force_n[idx] = point, f_idx
+    for event, (lo, hi) in zip(events, spans, strict=True):
+        good = np.flatnonzero(reason[lo:hi] == VALID)
+        if good.size:
+            j = lo + int(good[-1])
+            event.estimate_index, event.estimate_time_s = j, float(t_eff[j])
+            event.contact_point_m = float(out.contact_point_m[j])
+            event.force_n = float(out.force_n[j])
+            event.valid, event.reason = True, "ok"
+            event.n_valid_estimates = int(good.size)
+    reason[(phase != ESTIMATING) & ~ok] = NON_FINITE_INPUT
     out.events = events
     return out

@@ -1,0 +1,128 @@
+"""`make bench`: speed of the pipeline (streaming vs batch) and of the simulator.
+
+Writes a markdown results file. Nothing here asserts a time: the machines are shared and
+noisy, so the report gives medians of several runs and ratios measured in the same run.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import platform
+import statistics
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+RUNS = 5
+
+
+def long_recording(n_grasps: int):
+    """Repeated grasps (close, push 3°, hold, open, rest) at the prototype's 5 ms."""
+    from beaksense.config import SensorConfig
+    from beaksense.synthetic import minimum_jerk, synthetic_recording
+
+    cfg = SensorConfig()
+    dt = cfg.estimator.sample_period_s
+    period_s = 4.0
+    t = np.arange(round(n_grasps * period_s / dt)) * dt
+    phase = np.mod(t, period_s)
+    push, open_angle = math.radians(3), math.radians(15)
+    travel = open_angle + push
+    theta = open_angle - travel * minimum_jerk((phase - 0.3) / 0.5)
+    theta = theta + travel * minimum_jerk((phase - 2.5) / 0.5)
+    return cfg, synthetic_recording(cfg, t, theta, 0.0, 0.2, noise_nm=2e-4, seed=1)
+
+
+def bench_pipeline(results: list[str], n_grasps: int) -> None:
+    from beaksense.estimation.pipeline import StreamingPipeline, run_batch, run_streaming
+
+    cfg, rec = long_recording(n_grasps)
+    n = len(rec)
+    rows = list(
+        zip(
+            rec.t.tolist(),
+            rec.gamma1.tolist(),
+            rec.gamma2.tolist(),
+            rec.theta_m.tolist(),
+            rec.theta_l.tolist(),
+            strict=True,
+        )
+    )
+    per_sample = []
+    for _ in range(RUNS):
+        p = StreamingPipeline(cfg)
+        update = p.update
+        t0 = time.perf_counter()
+        for row in rows:
+            update(*row)
+        per_sample.append((time.perf_counter() - t0) / n)
+    with_arrays = []
+    for _ in range(RUNS):
+        t0 = time.perf_counter()
+        s = run_streaming(cfg, rec)
+        with_arrays.append((time.perf_counter() - t0) / n)
+    batch = []
+    for _ in range(RUNS):
+        t0 = time.perf_counter()
+        b = run_batch(cfg, rec)
+        batch.append(time.perf_counter() - t0)
+    stream_us = statistics.median(per_sample) * 1e6
+    arrays_us = statistics.median(with_arrays) * 1e6
+    batch_s = statistics.median(batch)
+    period_us = cfg.estimator.sample_period_s * 1e6
+    same = len(s.events) == len(b.events) and np.array_equal(s.phase, b.phase)
+    results += [
+        f"## Pipeline speed ({n:,} samples = {n * cfg.estimator.sample_period_s / 3600:.2f} h at "
+        f"5 ms, {len(b.events)} grasps; median of {RUNS} runs)",
+        "",
+        "| path | cost | ratio to the 5 ms sample period | target |",
+        "|---|---|---|---|",
+        f"| streaming, `StreamingPipeline.update` per sample | {stream_us:.2f} µs/sample | "
+        f"{stream_us / period_us:.2e} | ≤ 5 µs/sample |",
+        f"| streaming with per-sample outputs stored (`run_streaming`) | {arrays_us:.2f} µs/sample | "
+        f"{arrays_us / period_us:.2e} | — |",
+        f"| batch (`run_batch`) | {n / batch_s:.3g} samples/s ({batch_s * 1e3:.1f} ms) | "
+        f"{batch_s / n * 1e6 / period_us:.2e} | ≥ 1e7 samples/s |",
+        "",
+        f"Batch is {stream_us * 1e-6 * n / batch_s:.0f}× faster than streaming on the same "
+        f"recording; both found the same {len(b.events)} events and phases: {same}.",
+        "",
+    ]
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__)
+    parser.add_argument("--out", type=Path, default=Path("benchmarks/results.md"))
+    parser.add_argument("--grasps", type=int, default=250, help="grasps in the pipeline recording")
+    parser.add_argument("--no-sim", action="store_true", help="skip the simulator benchmark")
+    args = parser.parse_args()
+    results = [
+        "# beaksense benchmarks",
+        "",
+        f"{time.strftime('%Y-%m-%d %H:%M:%S')}, Python {platform.python_version()}, "
+        f"{platform.machine()}, NumPy {np.__version__}",
+        "",
+    ]
+    print("pipeline ...", flush=True)
+    bench_pipeline(results, args.grasps)
+    if not args.no_sim:
+        try:
+            import bench_sim
+        except ImportError:
+            bench_sim = None
+        if bench_sim is not None:
+            print("simulator ...", flush=True)
+            bench_sim.run(results)
+    text = "\n".join(results) + "\n"
+    args.out.write_text(text)
+    print(text)
+    print(f"written to {args.out}")
+
+
+if __name__ == "__main__":
+    main()

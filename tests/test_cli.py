@@ -1,0 +1,87 @@
+"""The command line: every subcommand on the prototype, and its error messages."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+from click.testing import CliRunner
+
+from beaksense.cli import cli
+from beaksense.io.logs import write_log_csv
+from beaksense.synthetic import synthetic_free_motion, synthetic_grasp
+
+
+@pytest.fixture()
+def runner():
+    return CliRunner()
+
+
+@pytest.fixture()
+def grasp_log(cfg, tmp_path):
+    p = tmp_path / "grasp.csv"
+    write_log_csv(synthetic_grasp(cfg, 0.21, noise_nm=1e-4, seed=4).recording, p)
+    return p
+
+
+def test_config_show_defaults_and_file(runner, tmp_path):
+    r = runner.invoke(cli, ["config", "show"])
+    assert r.exit_code == 0 and "flexural rigidity EI" in r.output and "0.0558841" in r.output
+    p = tmp_path / "c.toml"
+    p.write_text("[beam]\nlength_m = 0.25\n[gauges]\n[estimator]\n")
+    r = runner.invoke(cli, ["config", "show", str(p)])
+    assert r.exit_code == 0 and "length_m               = 0.25" in r.output
+
+
+def test_config_errors_exit_nonzero_with_key_and_file(runner, tmp_path):
+    p = tmp_path / "bad.toml"
+    p.write_text("[beam]\nlenght_m = 0.25\n[gauges]\n[estimator]\n")
+    r = runner.invoke(cli, ["config", "show", str(p)])
+    assert r.exit_code != 0 and "lenght_m" in r.output and str(p) in r.output
+
+
+def test_frequencies(runner):
+    r = runner.invoke(cli, ["frequencies"])
+    assert r.exit_code == 0
+    assert "[116.3, 427.4] rad/s" in r.output
+    assert "recommended low-pass cut-off" in r.output
+
+
+def test_estimate_table_json_and_plot(runner, grasp_log, tmp_path):
+    r = runner.invoke(cli, ["estimate", str(grasp_log)])
+    assert r.exit_code == 0 and " 210." in r.output and "yes" in r.output
+    r = runner.invoke(cli, ["estimate", str(grasp_log), "--json"])
+    assert r.exit_code == 0
+    data = json.loads(r.output)
+    (event,) = data["events"]
+    for key in ("impact_time_s", "estimate_time_s", "contact_point_m", "force_n", "valid"):
+        assert key in event
+    assert event["valid"] and abs(event["contact_point_m"] - 0.21) < 1e-3
+    png = tmp_path / "out.png"
+    r = runner.invoke(cli, ["estimate", str(grasp_log), "--plot", str(png), "--batch"])
+    assert r.exit_code == 0 and png.stat().st_size > 10_000
+
+
+def test_estimate_bad_log_names_line(runner, tmp_path):
+    p = tmp_path / "bad.csv"
+    p.write_text("t,gamma1,gamma2,theta_m\n0,1,2,3\n0.005,x,2,3\n")
+    r = runner.invoke(cli, ["estimate", str(p)])
+    assert r.exit_code != 0 and "bad.csv:3: column 'gamma1'" in r.output
+
+
+def test_calibrate_threshold(runner, cfg, tmp_path):
+    logs = []
+    for seed in (1, 2):
+        p = tmp_path / f"free{seed}.csv"
+        write_log_csv(synthetic_free_motion(cfg, noise_nm=5e-4, seed=seed), p)
+        logs.append(str(p))
+    r = runner.invoke(cli, ["calibrate-threshold", *logs])
+    assert r.exit_code == 0 and "impact_threshold_nm =" in r.output
+
+
+def test_synthesize_then_estimate(runner, tmp_path):
+    p = tmp_path / "s.csv"
+    r = runner.invoke(cli, ["synthesize", "--contact-mm", "150", "--out", str(p)])
+    assert r.exit_code == 0
+    r = runner.invoke(cli, ["estimate", str(p), "--json"])
+    assert abs(json.loads(r.output)["events"][0]["contact_point_m"] - 0.150) < 1e-4
