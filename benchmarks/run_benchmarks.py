@@ -84,7 +84,8 @@ def bench_pipeline(results: list[str], n_grasps: int) -> None:
         "|---|---|---|---|",
         f"| streaming, `StreamingPipeline.update` per sample | {stream_us:.2f} µs/sample | "
         f"{stream_us / period_us:.2e} | ≤ 5 µs/sample |",
-        f"| streaming with per-sample outputs stored (`run_streaming`) | {arrays_us:.2f} µs/sample | "
+        "| streaming with per-sample outputs stored (`run_streaming`) | "
+        f"{arrays_us:.2f} µs/sample | "
         f"{arrays_us / period_us:.2e} | — |",
         f"| batch (`run_batch`) | {n / batch_s:.3g} samples/s ({batch_s * 1e3:.1f} ms) | "
         f"{batch_s / n * 1e6 / period_us:.2e} | ≥ 1e7 samples/s |",

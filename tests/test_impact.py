@@ -22,7 +22,9 @@ def test_threshold_is_max_free_residue_plus_half(cfg):
 
 
 def test_no_false_alarm_in_free_motion_with_calibrated_threshold(cfg):
-    gamma = calibrate_threshold(cfg, [synthetic_free_motion(cfg, noise_nm=5e-4, seed=s) for s in range(3)])
+    gamma = calibrate_threshold(
+        cfg, [synthetic_free_motion(cfg, noise_nm=5e-4, seed=s) for s in range(3)]
+    )
     for seed in range(10, 15):
         rec = synthetic_free_motion(cfg, amplitude_rad=math.radians(25), noise_nm=5e-4, seed=seed)
         assert run_streaming(cfg, rec, threshold_nm=gamma).events == []
