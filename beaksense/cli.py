@@ -258,7 +258,10 @@ def _register_optional_commands() -> None:
     """Commands that live with their subsystem (simulator, I/O)."""
     import importlib.util
 
-    for package, module in (("beaksense.sim", "beaksense.sim.commands"),):
+    for package, module in (
+        ("beaksense.sim", "beaksense.sim.commands"),
+        ("beaksense.io", "beaksense.io.commands"),
+    ):
         if importlib.util.find_spec(package) and importlib.util.find_spec(module):
             importlib.import_module(module).register(cli)
 

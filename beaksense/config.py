@@ -97,6 +97,14 @@ KEYS: tuple[KeySpec, ...] = (
     ),
     KeySpec(
         "estimator",
+        "grasp_zone_tolerance_m",
+        0.002,
+        "m",
+        "Estimates up to this far outside [x2, L] still count as inside the grasp zone.",
+        strictly_positive=False,
+    ),
+    KeySpec(
+        "estimator",
         "steady_rate_per_s",
         2.0,
         "1/s",
@@ -262,6 +270,7 @@ class EstimatorConfig:
     settle_s: float = 0.3
     release_force_n: float = 0.03
     steady_rate_per_s: float = 2.0
+    grasp_zone_tolerance_m: float = 0.002
     rearm_s: float = 0.2
     acceleration_filter_rad_s: float = 50.0
     modal_damping_ratio: float = 0.01

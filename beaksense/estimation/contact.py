@@ -60,22 +60,26 @@ class ContactEstimator:
         ρ g [N/m] (0 for the K = 0 baseline).
     flexural_rigidity_nm2 : float
         EI [N·m²], for the deflection check.
+    zone_tolerance_m : float
+        Allowance [m] on both ends of the grasp zone for measurement and model error
+        (``[estimator] grasp_zone_tolerance_m``).
     """
 
     length_m: float
     x2_m: float
     gravity_per_length_n_m: float
     flexural_rigidity_nm2: float
+    zone_tolerance_m: float = 0.0
 
     @property
     def zone_low_m(self) -> float:
-        """Lower grasp-zone limit x2, less a rounding allowance of 1e-9 L."""
-        return self.x2_m - ZONE_TOLERANCE * self.length_m
+        """Lower grasp-zone limit x2, less the tolerance and a rounding allowance of 1e-9 L."""
+        return self.x2_m - self.zone_tolerance_m - ZONE_TOLERANCE * self.length_m
 
     @property
     def zone_high_m(self) -> float:
-        """Upper grasp-zone limit L, plus a rounding allowance of 1e-9 L."""
-        return self.length_m * (1.0 + ZONE_TOLERANCE)
+        """Upper grasp-zone limit L, plus the tolerance and a rounding allowance of 1e-9 L."""
+        return self.length_m * (1.0 + ZONE_TOLERANCE) + self.zone_tolerance_m
 
     @classmethod
     def from_config(cls, cfg: SensorConfig, gravity_compensation: bool = True) -> ContactEstimator:
@@ -86,6 +90,7 @@ class ContactEstimator:
             x2_m=cfg.gauges.x2_m,
             gravity_per_length_n_m=rho_g if gravity_compensation else 0.0,
             flexural_rigidity_nm2=cfg.flexural_rigidity_nm2,
+            zone_tolerance_m=cfg.estimator.grasp_zone_tolerance_m,
         )
 
     def estimate(self, gamma1_nm: float, gamma2_nm: float, theta_u_rad: float):
