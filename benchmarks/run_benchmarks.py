@@ -117,8 +117,10 @@ def main() -> None:
         except ImportError:
             bench_sim = None
         if bench_sim is not None:
-            print("simulator ...", flush=True)
+            print("simulator speed ...", flush=True)
             bench_sim.run(results)
+            print("simulator accuracy ...", flush=True)
+            bench_sim.accuracy(results)
     text = "\n".join(results) + "\n"
     args.out.write_text(text)
     print(text)

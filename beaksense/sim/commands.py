@@ -114,7 +114,7 @@ def _parse_noise(values: tuple[str, ...]) -> dict[str, Any]:
     "--step-ms",
     type=float,
     default=None,
-    help="Largest internal step [ms] (default: chosen for a 0.5 %% period error).",
+    help="Largest internal step [ms] (default: chosen for a 0.5 % period error).",
 )
 @click.option(
     "--speed",
