@@ -1,0 +1,140 @@
+"""One entry point for every recording format, chosen by extension (and CSV header).
+
+========== ======================================= =========================================
+extension  format                                  module
+========== ======================================= =========================================
+``.csv``   DESIGN §4 log (header has ``gamma1``)    :mod:`beaksense.io.logs`
+``.csv``   raw gauge/encoder CSV (``gauge1_raw``)   :mod:`beaksense.io.rawcsv` (calibrated
+                                                   with ``cfg.calibration``)
+``.parquet`` Parquet, §4 columns                   :mod:`beaksense.io.parquet`
+``.mcap``  MCAP, ROS 2 messages                    :mod:`beaksense.io.mcap_io`
+========== ======================================= =========================================
+
+``read_recording`` loads a whole file; ``iter_samples`` yields (t, Γ1, Γ2, θm, θl) tuples in
+constant memory (CSV row by row, Parquet in row batches, MCAP chunk by chunk). Every reader
+raises :class:`~beaksense.errors.LogFormatError` naming the file and the line/row/message.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterator
+from pathlib import Path
+
+from beaksense.config import SensorConfig
+from beaksense.errors import LogFormatError
+from beaksense.recording import Recording
+
+FORMATS: tuple[str, ...] = ("csv", "raw-csv", "parquet", "mcap")
+_EXTENSIONS = {".csv": "csv", ".parquet": "parquet", ".pq": "parquet", ".mcap": "mcap"}
+
+
+def detect_format(path: str | Path, for_writing: bool = False) -> str:
+    """The format name of ``path``: ``csv``, ``raw-csv``, ``parquet`` or ``mcap``.
+
+    A ``.csv`` file being read is ``raw-csv`` when its header has ``gauge1_raw`` and no
+    ``gamma1``; a written ``.csv`` is the §4 log unless asked otherwise.
+    """
+    p = Path(path)
+    fmt = _EXTENSIONS.get(p.suffix.lower())
+    if fmt is None:
+        raise LogFormatError(
+            f"{p}: unknown recording extension {p.suffix!r} (known: .csv, .parquet, .mcap)"
+        )
+    if fmt == "csv" and not for_writing:
+        from beaksense.io.rawcsv import first_header, is_raw_header
+
+        if not p.exists():
+            raise LogFormatError(f"{p}: no such recording")
+        header = first_header(p)
+        if header is not None and is_raw_header(header):
+            return "raw-csv"
+    return fmt
+
+
+def read_recording(
+    path: str | Path, cfg: SensorConfig | None = None, fmt: str | None = None
+) -> Recording:
+    """Read any supported recording into a :class:`Recording` (SI units).
+
+    Parameters
+    ----------
+    path : path
+    cfg : SensorConfig, optional
+        Its ``[calibration]`` converts a raw CSV (default: the prototype's).
+    fmt : str, optional
+        Force a format (one of ``FORMATS``) instead of detecting it.
+    """
+    fmt = fmt or detect_format(path)
+    if fmt == "csv":
+        from beaksense.io.logs import read_log_csv
+
+        return read_log_csv(path)
+    if fmt == "raw-csv":
+        from beaksense.io.rawcsv import read_raw_csv
+
+        return read_raw_csv(path, cfg)
+    if fmt == "parquet":
+        from beaksense.io.parquet import read_parquet
+
+        return read_parquet(path)
+    if fmt == "mcap":
+        from beaksense.io.mcap_io import read_mcap
+
+        return read_mcap(path)
+    raise LogFormatError(f"{path}: unknown format {fmt!r} (known: {', '.join(FORMATS)})")
+
+
+def iter_samples(
+    path: str | Path, cfg: SensorConfig | None = None, fmt: str | None = None
+) -> Iterator[tuple[float, float, float, float, float]]:
+    """Yield (t [s], Γ1 [N·m], Γ2 [N·m], θm [rad], θl [rad]) per sample, constant memory."""
+    fmt = fmt or detect_format(path)
+    if fmt == "csv":
+        from beaksense.io.logs import iter_log_samples
+
+        p = Path(path)
+        if not p.exists():
+            raise LogFormatError(f"{p}: no such log file")
+        return iter_log_samples(p)
+    if fmt == "raw-csv":
+        from beaksense.io.rawcsv import iter_raw_samples
+
+        return iter_raw_samples(path, cfg)
+    if fmt == "parquet":
+        from beaksense.io.parquet import iter_parquet_samples
+
+        return iter_parquet_samples(path)
+    if fmt == "mcap":
+        from beaksense.io.mcap_io import iter_mcap_samples
+
+        return iter_mcap_samples(path)
+    raise LogFormatError(f"{path}: unknown format {fmt!r} (known: {', '.join(FORMATS)})")
+
+
+def write_recording(
+    recording: Recording,
+    path: str | Path,
+    cfg: SensorConfig | None = None,
+    fmt: str | None = None,
+    comments: list[str] | None = None,
+) -> None:
+    """Write a recording; the format follows the extension (``fmt="raw-csv"`` for raw CSV)."""
+    fmt = fmt or detect_format(path, for_writing=True)
+    if fmt == "csv":
+        from beaksense.io.logs import write_log_csv
+
+        write_log_csv(recording, path, comments)
+    elif fmt == "raw-csv":
+        from beaksense.io.rawcsv import write_raw_csv
+
+        write_raw_csv(recording, path, cfg, comments)
+    elif fmt == "parquet":
+        from beaksense.io.parquet import write_parquet
+
+        write_parquet(recording, path)
+    elif fmt == "mcap":
+        from beaksense.io.mcap_io import write_mcap
+
+        write_mcap(recording, path)
+    else:
+        raise LogFormatError(f"{path}: unknown format {fmt!r} (known: {', '.join(FORMATS)})")

@@ -1,0 +1,145 @@
+"""Parquet recordings (pyarrow): the DESIGN §4 columns as float64, extras after them.
+
+One column per §4 column (``t, gamma1, gamma2, theta_m, theta_l``) plus one per extra, all
+float64, in that order; the schema metadata carries ``beaksense.units`` (JSON). Reading
+accepts any numeric column type, checks the required columns and strictly increasing time
+(naming the file, row and column) and iterates in row batches (constant memory).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from collections.abc import Iterator
+from pathlib import Path
+
+import numpy as np
+
+from beaksense.errors import LogFormatError
+from beaksense.recording import COLUMN_UNITS, OPTIONAL_COLUMNS, REQUIRED_COLUMNS, Recording
+
+BATCH_ROWS = 65_536
+
+
+def _open(path: Path):
+    import pyarrow.parquet as pq
+
+    if not path.exists():
+        raise LogFormatError(f"{path}: no such recording")
+    try:
+        pf = pq.ParquetFile(path)
+    except Exception as exc:  # pyarrow raises several types for corrupt files
+        raise LogFormatError(f"{path}: not a readable Parquet file ({exc})") from None
+    names = pf.schema_arrow.names
+    missing = [c for c in REQUIRED_COLUMNS if c not in names]
+    if missing:
+        raise LogFormatError(
+            f"{path}: Parquet columns lack {', '.join(missing)} (got {', '.join(names)})"
+        )
+    return pf
+
+
+def _batches(path: Path) -> Iterator[tuple[int, dict[str, np.ndarray]]]:
+    """Yield (first row index, columns as float64 arrays) per batch, checking time."""
+    import pyarrow as pa
+
+    pf = _open(path)
+    row = 0
+    last_t = -math.inf
+    try:
+        for batch in pf.iter_batches(batch_size=BATCH_ROWS):
+            cols: dict[str, np.ndarray] = {}
+            for name, arr in zip(batch.schema.names, batch.columns, strict=True):
+                if not (pa.types.is_floating(arr.type) or pa.types.is_integer(arr.type)):
+                    raise LogFormatError(
+                        f"{path}: column {name!r} has type {arr.type}, expected a number"
+                    )
+                values = arr.to_numpy(zero_copy_only=False)
+                if arr.null_count:
+                    values = np.where(
+                        np.asarray(arr.is_null().to_numpy(zero_copy_only=False)),
+                        np.nan,
+                        values.astype(float),
+                    )
+                cols[name] = np.asarray(values, dtype=float)
+            t = cols["t"]
+            bad = ~np.isfinite(t)
+            if bad.any():
+                i = int(np.flatnonzero(bad)[0])
+                raise LogFormatError(
+                    f"{path}: row {row + i}: column 't': time {t[i]} is not finite"
+                )
+            prev = np.concatenate([[last_t], t[:-1]])
+            bad = t <= prev
+            if bad.any():
+                i = int(np.flatnonzero(bad)[0])
+                raise LogFormatError(
+                    f"{path}: row {row + i}: column 't': time {t[i]!r} s is not greater than "
+                    f"the previous {prev[i]!r} s (time must increase strictly)"
+                )
+            if t.size:
+                last_t = float(t[-1])
+            yield row, cols
+            row += t.size
+    except LogFormatError:
+        raise
+    except Exception as exc:  # corrupt pages, decompression errors
+        raise LogFormatError(f"{path}: row {row}: unreadable Parquet data ({exc})") from None
+    if row == 0:
+        raise LogFormatError(f"{path}: no samples")
+
+
+def iter_parquet_samples(
+    path: str | Path,
+) -> Iterator[tuple[float, float, float, float, float]]:
+    """Yield (t, Γ1, Γ2, θm, θl) per row, batch by batch (constant memory)."""
+    for _, c in _batches(Path(path)):
+        tl = c.get("theta_l")
+        if tl is None:
+            tl = np.zeros_like(c["t"])
+        yield from zip(
+            c["t"].tolist(),
+            c["gamma1"].tolist(),
+            c["gamma2"].tolist(),
+            c["theta_m"].tolist(),
+            tl.tolist(),
+            strict=True,
+        )
+
+
+def read_parquet(path: str | Path) -> Recording:
+    """Read a Parquet recording into a :class:`Recording`.
+
+    Raises
+    ------
+    LogFormatError
+        Not Parquet, a missing column, a non-numeric column, or non-increasing time.
+    """
+    p = Path(path)
+    parts: dict[str, list[np.ndarray]] = {}
+    for _, cols in _batches(p):
+        for name, values in cols.items():
+            parts.setdefault(name, []).append(values)
+    col = {name: np.concatenate(v) for name, v in parts.items()}
+    known = REQUIRED_COLUMNS + OPTIONAL_COLUMNS
+    return Recording.from_arrays(
+        col["t"],
+        col["gamma1"],
+        col["gamma2"],
+        col["theta_m"],
+        col.get("theta_l"),
+        extras={k: v for k, v in col.items() if k not in known},
+        source=str(p),
+    )
+
+
+def write_parquet(recording: Recording, path: str | Path) -> None:
+    """Write a recording as Parquet (float64 columns, lossless)."""
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    cols = recording.columns()
+    units = {k: COLUMN_UNITS.get(k, "") for k in cols}
+    table = pa.table({k: pa.array(np.asarray(v, dtype=float)) for k, v in cols.items()})
+    table = table.replace_schema_metadata({"beaksense.units": json.dumps(units)})
+    pq.write_table(table, path, row_group_size=BATCH_ROWS * 4)
