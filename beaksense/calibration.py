@@ -1,0 +1,357 @@
+"""Gauge calibration: gain and offset from known masses, re-zeroing, the impact threshold.
+
+**Known masses.** With the beam horizontal and a mass m hung at x, the bending moment at a
+gauge at x_i is (DESIGN §3 sign: weight pulls down, moments negative)::
+
+    Γ_i = −m g (x − x_i)⁺ − ρ g (L − x_i)² / 2
+
+and the gauge reads raw_i = Γ_i / gain_i + offset_i. For each gauge a linear least-squares
+fit raw = a Γ + b over all loads gives gain = 1/a and offset = b, with residuals, R², the
+RMS residual in N·m and its ratio to the moment range. A fit is flagged (``warnings``) when
+R² < ``R2_WARN``, when the RMS residual exceeds ``REL_RMS_WARN`` of the moment range, or
+when fewer than three distinct moments were applied.
+
+Input table (CSV, ``#`` comments allowed): ``position_m,mass_kg,gauge1_raw,gauge2_raw``, one
+row per reading (repeat rows for repeated readings; include unloaded rows with
+``mass_kg = 0``).
+
+**Re-zero.** From a short rest in free motion (motor still), Γ_i is the gravity moment
+−ρ g cos θu (L − x_i)²/2, so offset_i = mean(raw_i) − Γ_i / gain_i; gains are kept.
+
+**Threshold.** ``threshold_from_files`` applies the paper's rule (max free-motion residue +
+50 %, :func:`beaksense.estimation.impact.calibrate_threshold`) over recordings in any
+format.
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+import re
+from collections.abc import Iterable, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+from numpy.typing import NDArray
+
+from beaksense.config import SensorConfig, load_config
+from beaksense.errors import BeaksenseError, LogFormatError
+
+R2_WARN = 0.999
+REL_RMS_WARN = 0.01
+CAL_COLUMNS: tuple[str, ...] = ("position_m", "mass_kg", "gauge1_raw", "gauge2_raw")
+
+
+@dataclass(frozen=True)
+class GaugeFit:
+    """Least-squares fit of one gauge: raw = Γ / gain + offset.
+
+    Attributes
+    ----------
+    gain_nm_per_unit, offset_units : float
+        The calibration values.
+    gain_stderr_nm_per_unit, offset_stderr_units : float
+        Their standard errors (from the residual variance).
+    residuals_units : ndarray
+        raw − fitted raw, per reading.
+    rms_residual_nm : float
+        RMS residual converted to moment [N·m].
+    moment_range_nm : float
+        Spread of the applied moments [N·m].
+    r_squared : float
+    warnings : list of str
+    """
+
+    gain_nm_per_unit: float
+    offset_units: float
+    gain_stderr_nm_per_unit: float
+    offset_stderr_units: float
+    residuals_units: NDArray[np.float64]
+    rms_residual_nm: float
+    moment_range_nm: float
+    r_squared: float
+    warnings: list[str] = field(default_factory=list)
+
+    @property
+    def ok(self) -> bool:
+        """True when the fit raised no warning."""
+        return not self.warnings
+
+
+def applied_moments(
+    cfg: SensorConfig, position_m: NDArray[np.float64], mass_kg: NDArray[np.float64], x_m: float
+) -> NDArray[np.float64]:
+    """Γ at a gauge at ``x_m`` [N·m] for masses hung at positions (beam horizontal)."""
+    g = cfg.environment.gravity_m_s2
+    L = cfg.length_m
+    self_weight = -0.5 * cfg.linear_density_kg_m * g * (L - x_m) ** 2
+    return -mass_kg * g * np.clip(position_m - x_m, 0.0, None) + self_weight
+
+
+def fit_gauge(moment_nm: NDArray[np.float64], raw: NDArray[np.float64], name: str) -> GaugeFit:
+    """Fit raw = a Γ + b by least squares; gain = 1/a, offset = b."""
+    moment_nm = np.asarray(moment_nm, dtype=float)
+    raw = np.asarray(raw, dtype=float)
+    ok = np.isfinite(moment_nm) & np.isfinite(raw)
+    m, r = moment_nm[ok], raw[ok]
+    distinct = np.unique(np.round(m, 12)).size
+    if distinct < 2:
+        raise BeaksenseError(
+            f"{name}: the loads apply fewer than two distinct moments at this gauge; hang "
+            "masses beyond the gauge at different points or of different weights"
+        )
+    A = np.column_stack([m, np.ones_like(m)])
+    coef, *_ = np.linalg.lstsq(A, r, rcond=None)
+    a, b = float(coef[0]), float(coef[1])
+    if a == 0.0 or not math.isfinite(a):
+        raise BeaksenseError(f"{name}: the readings do not change with the load (slope 0)")
+    resid = r - A @ coef
+    dof = max(r.size - 2, 1)
+    s2 = float(resid @ resid) / dof
+    cov = s2 * np.linalg.inv(A.T @ A)
+    gain = 1.0 / a
+    ss_tot = float(((r - r.mean()) ** 2).sum())
+    r2 = 1.0 - float(resid @ resid) / ss_tot if ss_tot > 0 else 0.0
+    rms_nm = math.sqrt(float(np.mean(resid**2))) * abs(gain)
+    span = float(m.max() - m.min())
+    warnings = []
+    if distinct < 3:
+        warnings.append(f"{name}: only {distinct} distinct moments; use at least three loads")
+    if r2 < R2_WARN:
+        warnings.append(f"{name}: poor fit, R² = {r2:.5f} < {R2_WARN}")
+    if span > 0 and rms_nm > REL_RMS_WARN * span:
+        warnings.append(
+            f"{name}: RMS residual {rms_nm:.3g} N·m is {rms_nm / span:.1%} of the moment range"
+        )
+    return GaugeFit(
+        gain_nm_per_unit=gain,
+        offset_units=b,
+        gain_stderr_nm_per_unit=math.sqrt(cov[0, 0]) / a**2,  # d(1/a) = da / a²
+        offset_stderr_units=math.sqrt(cov[1, 1]),
+        residuals_units=resid,
+        rms_residual_nm=rms_nm,
+        moment_range_nm=span,
+        r_squared=r2,
+        warnings=warnings,
+    )
+
+
+def read_calibration_table(path: str | Path) -> dict[str, NDArray[np.float64]]:
+    """Read ``position_m,mass_kg,gauge1_raw,gauge2_raw`` rows (errors name line and column)."""
+    p = Path(path)
+    try:
+        handle = p.open(newline="", encoding="utf-8")
+    except FileNotFoundError as exc:
+        raise LogFormatError(f"{p}: no such calibration table") from exc
+    with handle:
+        rows = csv.reader(handle)
+        header = None
+        data: list[list[float]] = []
+        for row in rows:
+            line = rows.line_num
+            if not row or row[0].lstrip().startswith("#"):
+                continue
+            if header is None:
+                header = [h.strip() for h in row]
+                missing = [c for c in CAL_COLUMNS if c not in header]
+                if missing:
+                    raise LogFormatError(
+                        f"{p}:{line}: header lacks column(s) {', '.join(missing)} "
+                        f"(expected {','.join(CAL_COLUMNS)})"
+                    )
+                continue
+            if len(row) != len(header):
+                raise LogFormatError(f"{p}:{line}: {len(row)} fields, the header has {len(header)}")
+            values = []
+            for name, cell in zip(header, row, strict=True):
+                try:
+                    values.append(float(cell))
+                except ValueError:
+                    raise LogFormatError(
+                        f"{p}:{line}: column {name!r}: {cell.strip()!r} is not a number"
+                    ) from None
+            data.append(values)
+    if header is None:
+        raise LogFormatError(f"{p}: file is empty (expected a header {','.join(CAL_COLUMNS)})")
+    if not data:
+        raise LogFormatError(f"{p}: header only, no readings")
+    arr = np.array(data, dtype=float)
+    return {name: arr[:, header.index(name)] for name in CAL_COLUMNS}
+
+
+def calibrate_gauges(
+    cfg: SensorConfig, table: dict[str, NDArray[np.float64]]
+) -> tuple[GaugeFit, GaugeFit]:
+    """Fit both gauges from a calibration table (see the module docstring)."""
+    pos, mass = np.asarray(table["position_m"]), np.asarray(table["mass_kg"])
+    fits = []
+    for i, x in ((1, cfg.gauges.x1_m), (2, cfg.gauges.x2_m)):
+        moment = applied_moments(cfg, pos, mass, x)
+        fits.append(fit_gauge(moment, np.asarray(table[f"gauge{i}_raw"]), f"gauge {i}"))
+    return fits[0], fits[1]
+
+
+def synthetic_calibration_table(
+    cfg: SensorConfig,
+    gains_nm_per_unit: tuple[float, float],
+    offsets_units: tuple[float, float],
+    masses_kg: Sequence[float] = (0.0, 0.02, 0.05, 0.1, 0.2),
+    positions_m: Sequence[float] = (0.1, 0.15, 0.2, 0.25, 0.29),
+    repeats: int = 3,
+    noise_units: float = 0.0,
+    quantum_units: float = 0.0,
+    seed: int = 0,
+) -> dict[str, NDArray[np.float64]]:
+    """Readings of gauges with known gains/offsets under hung masses (seeded noise)."""
+    rng = np.random.default_rng(seed)
+    grid = [(x, m) for x in positions_m for m in masses_kg for _ in range(repeats)]
+    pos = np.array([g[0] for g in grid])
+    mass = np.array([g[1] for g in grid])
+    out = {"position_m": pos, "mass_kg": mass}
+    for i, x in ((0, cfg.gauges.x1_m), (1, cfg.gauges.x2_m)):
+        raw = applied_moments(cfg, pos, mass, x) / gains_nm_per_unit[i] + offsets_units[i]
+        if noise_units > 0:
+            raw = raw + rng.normal(0.0, noise_units, raw.size)
+        if quantum_units > 0:
+            raw = np.round(raw / quantum_units) * quantum_units
+        out[f"gauge{i + 1}_raw"] = raw
+    return out
+
+
+@dataclass(frozen=True)
+class RezeroResult:
+    """New offsets from a rest recording and what they were derived from."""
+
+    gauge1_offset_units: float
+    gauge2_offset_units: float
+    samples: int
+    theta_u_rad: float
+    encoder_span_counts: float
+    warnings: list[str] = field(default_factory=list)
+
+
+def rezero_offsets(
+    cfg: SensorConfig,
+    gauge1_raw: Iterable[float],
+    gauge2_raw: Iterable[float],
+    theta_u_rad: Iterable[float],
+    encoder_counts: Iterable[float] | None = None,
+) -> RezeroResult:
+    """Offsets that make a free-motion rest read the gravity moments (gains kept)."""
+    g1 = np.asarray(list(gauge1_raw), dtype=float)
+    g2 = np.asarray(list(gauge2_raw), dtype=float)
+    th = np.asarray(list(theta_u_rad), dtype=float)
+    ok = np.isfinite(g1) & np.isfinite(g2) & np.isfinite(th)
+    if ok.sum() < 2:
+        raise BeaksenseError("rezero: fewer than two finite rest samples")
+    g1, g2, th = g1[ok], g2[ok], th[ok]
+    warnings = []
+    span = 0.0
+    if encoder_counts is not None:
+        enc = np.asarray(list(encoder_counts), dtype=float)
+        enc = enc[np.isfinite(enc)]
+        span = float(enc.max() - enc.min()) if enc.size else 0.0
+        if span > 1.0:
+            warnings.append(f"the encoder moved {span:g} counts: not a rest")
+    if float(th.max() - th.min()) > math.radians(0.5):
+        warnings.append("θu changed by more than 0.5° during the rest")
+    cal = cfg.calibration
+    rho_g = cfg.linear_density_kg_m * cfg.environment.gravity_m_s2
+    L = cfg.length_m
+    cos_u = float(np.mean(np.cos(th)))
+    rest1 = -0.5 * rho_g * cos_u * (L - cfg.gauges.x1_m) ** 2
+    rest2 = -0.5 * rho_g * cos_u * (L - cfg.gauges.x2_m) ** 2
+    return RezeroResult(
+        gauge1_offset_units=float(np.mean(g1)) - rest1 / cal.gauge1_gain_nm_per_unit,
+        gauge2_offset_units=float(np.mean(g2)) - rest2 / cal.gauge2_gain_nm_per_unit,
+        samples=int(g1.size),
+        theta_u_rad=float(np.mean(th)),
+        encoder_span_counts=span,
+        warnings=warnings,
+    )
+
+
+def rezero_from_file(cfg: SensorConfig, path: str | Path) -> RezeroResult:
+    """:func:`rezero_offsets` on a raw CSV rest recording."""
+    from beaksense.io.formats import detect_format, read_recording
+
+    if detect_format(path) != "raw-csv":
+        raise LogFormatError(
+            f"{path}: re-zeroing needs a raw CSV (t,gauge1_raw,gauge2_raw,encoder_counts)"
+        )
+    rec = read_recording(path, cfg)
+    ex = rec.extras
+    return rezero_offsets(
+        cfg, ex["gauge1_raw"], ex["gauge2_raw"], rec.theta_u, ex["encoder_counts"]
+    )
+
+
+def threshold_from_files(
+    cfg: SensorConfig, paths: Iterable[str | Path], margin: float = 0.5
+) -> tuple[float, list[tuple[str, int, float]]]:
+    """Impact threshold γ over free-motion recordings in any format.
+
+    Returns γ [N·m] and (file, samples, max |residue| [N·m]) per file.
+    """
+    from beaksense.estimation.impact import calibrate_threshold, free_motion_residue
+    from beaksense.io.formats import read_recording
+
+    recs = [read_recording(p, cfg) for p in paths]
+    rows = []
+    for rec in recs:
+        r = free_motion_residue(cfg, rec)
+        finite = r[np.isfinite(r)]
+        rows.append(
+            (rec.source, len(rec), float(np.max(np.abs(finite))) if finite.size else math.nan)
+        )
+    return calibrate_threshold(cfg, recs, margin), rows
+
+
+_MINIMAL_CONFIG = "[beam]\n\n[gauges]\n\n[estimator]\n"
+
+
+def update_config_file(path: str | Path, section: str, values: dict[str, float]) -> SensorConfig:
+    """Set ``values`` in ``[section]`` of a TOML config, keeping every other line.
+
+    A missing file is created with empty required sections (the prototype's values). The
+    result is re-loaded and validated; on a validation error the file is left unchanged.
+    """
+    p = Path(path)
+    text = p.read_text(encoding="utf-8") if p.exists() else _MINIMAL_CONFIG
+    lines = text.splitlines()
+    head = re.compile(r"^\s*\[([^\[\]]+)\]\s*(#.*)?$")
+    start = end = None
+    for i, line in enumerate(lines):
+        m = head.match(line)
+        if m:
+            if start is not None and end is None:
+                end = i
+            if m.group(1).strip() == section:
+                start = i
+    if start is None:
+        if lines and lines[-1].strip():
+            lines.append("")
+        lines.append(f"[{section}]")
+        start, end = len(lines) - 1, len(lines)
+    elif end is None:
+        end = len(lines)
+    pending = dict(values)
+    for i in range(start + 1, end):
+        m = re.match(r"^\s*([A-Za-z0-9_]+)\s*=", lines[i])
+        if m and m.group(1) in pending:
+            lines[i] = f"{m.group(1)} = {pending.pop(m.group(1))!r}"
+    insert = [f"{k} = {v!r}" for k, v in pending.items()]
+    while end > start + 1 and not lines[end - 1].strip():
+        end -= 1
+    lines[end:end] = insert
+    new_text = "\n".join(lines) + "\n"
+    tmp = p.with_name(p.name + ".tmp")
+    tmp.write_text(new_text, encoding="utf-8")
+    try:
+        load_config(tmp)
+    except BeaksenseError:
+        tmp.unlink()
+        raise
+    tmp.replace(p)
+    return load_config(p)
