@@ -4,7 +4,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: demo test bench lint format clean
+.PHONY: demo reproduce test bench lint format clean
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -14,6 +14,9 @@ $(STAMP): pyproject.toml
 
 demo: $(STAMP)
 	MPLBACKEND=Agg $(BIN)/beaksense demo --out demo-output
+
+reproduce: $(STAMP)
+	MPLBACKEND=Agg $(BIN)/beaksense reproduce --out reproduction
 
 test: $(STAMP)
 	MPLBACKEND=Agg $(BIN)/python -m pytest -q

@@ -291,6 +291,7 @@ def _register_optional_commands() -> None:
     for package, module in (
         ("beaksense.sim", "beaksense.sim.commands"),
         ("beaksense.io", "beaksense.io.commands"),
+        ("beaksense.report", "beaksense.report.commands"),
     ):
         if importlib.util.find_spec(package) and importlib.util.find_spec(module):
             importlib.import_module(module).register(cli)

@@ -1,0 +1,60 @@
+"""Command line of the reproduction: ``beaksense reproduce --out DIR [--quick]``.
+
+``register(group)`` adds the command to a click group (``beaksense.cli`` calls it).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import click
+
+from beaksense.errors import BeaksenseError
+
+
+@click.command("reproduce")
+@click.option(
+    "--out",
+    "out_dir",
+    type=click.Path(file_okay=False, path_type=Path),
+    required=True,
+    help="Output directory for report.md, metrics.json, summary.md and the figures.",
+)
+@click.option(
+    "--quick",
+    is_flag=True,
+    help="Fewer noise seeds, motor positions and free motions, no sensitivity sweep.",
+)
+@click.option(
+    "--readme",
+    type=click.Path(dir_okay=False, exists=True, path_type=Path),
+    default=None,
+    help="Also rewrite the summary table between the reproduce markers of this README.",
+)
+@click.option("--no-progress", is_flag=True, help="Hide the progress bar.")
+def reproduce(out_dir: Path, quick: bool, readme: Path | None, no_progress: bool) -> None:
+    """Regenerate the paper's Tables I, II and Figs. 2, 4-7 beside its numbers."""
+    from beaksense.report.reproduce import render_summary, run_reproduction, update_readme
+
+    try:
+        metrics = run_reproduction(out_dir, quick=quick, progress=not no_progress)
+    except BeaksenseError as exc:
+        raise click.ClickException(str(exc)) from exc
+    click.echo(render_summary(metrics))
+    click.echo(
+        f"\nreport: {out_dir / 'report.md'}  metrics: {out_dir / 'metrics.json'}  "
+        f"({metrics['meta']['wall_time_s']:.0f} s)"
+    )
+    if readme is not None:
+        if update_readme(readme, metrics):
+            click.echo(f"summary table updated in {readme}")
+        else:
+            raise click.ClickException(f"{readme}: no reproduce summary markers found")
+
+
+def register(group: click.Group) -> None:
+    """Add ``reproduce`` to ``group``."""
+    group.add_command(reproduce)
+
+
+__all__ = ["register", "reproduce"]
