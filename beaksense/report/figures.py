@@ -67,7 +67,8 @@ def fig2_table1(metrics: dict[str, Any], path: Path) -> None:
 def fig4_motor_positions(cfg: SensorConfig, series: dict[str, Any], path: Path) -> None:
     """Fig. 4: x_c,e and F_c,e over time while the motor steps, x_c = 240 mm."""
     plt = _plt()
-    sim, res, res0 = series["sim"], series["res"], series["res0"]
+    sim, res = series["sim"], series["res"]
+    x0, f0 = series["k0"]
     t = sim.recording.t
     t0 = sim.first_contact_time_s
     est = res.phase == 3
@@ -83,7 +84,7 @@ def fig4_motor_positions(cfg: SensorConfig, series: dict[str, Any], path: Path) 
     )
     a2.plot(
         t - t0,
-        1e3 * np.where(est, res0.contact_point_m, np.nan),
+        1e3 * np.where(est, x0, np.nan),
         color="tab:red",
         ls="--",
         label="x*_c,e (K = 0)",
@@ -94,7 +95,7 @@ def fig4_motor_positions(cfg: SensorConfig, series: dict[str, Any], path: Path) 
     a3.plot(t - t0, np.where(est, res.force_n, np.nan), color="tab:green", label="F_c,e (gravity)")
     a3.plot(
         t - t0,
-        np.where(est, res0.force_n, np.nan),
+        np.where(est, f0, np.nan),
         color="tab:red",
         ls="--",
         label="F*_c,e (K = 0)",

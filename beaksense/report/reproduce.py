@@ -60,6 +60,9 @@ FIG4_STEP_S = 0.3
 #: Admissible zones of Fig. 6 (paper V).
 X_ZONE_M = 0.010
 F_ZONE_N = 0.03
+#: An estimate has entered a zone when it stays inside for this long [s] (noise makes
+#: "stays to the end of the hold" fragile, and a transient crossing is not an entry).
+DWELL_S = 0.5
 
 #: The experiment-like sensor model (see :func:`noise_rationale`). Gauge values in N·m.
 NOISE: dict[str, float] = {
@@ -221,22 +224,45 @@ def filtered_estimates(
     return result.t[start:] - result.t[start], point, force
 
 
-def entry_delay_s(
-    t_s: np.ndarray,
-    inside: np.ndarray,
-) -> float | None:
-    """Time of the first sample after which ``inside`` holds to the end (None if never)."""
-    if inside.size == 0 or not inside[-1]:
+def k0_estimates(result: Any, cfg: SensorConfig) -> tuple[np.ndarray, np.ndarray]:
+    """The K = 0 estimator (eqs. 10–12 with K = 0) on a run's filtered signals, every sample.
+
+    The filtered signals do not depend on the estimator, so this is the paper's x*_c,e,
+    F*_c,e on the same samples as the gravity-aware estimate, even where the K = 0
+    pipeline itself would have released the contact (its biased force is lower).
+    """
+    from beaksense.estimation.contact import ContactEstimator
+
+    est = ContactEstimator.from_config(cfg, False)
+    point, force, _ = est.estimate_arrays(
+        result.gamma1_filtered_nm, result.gamma2_filtered_nm, result.theta_u_filtered_rad
+    )
+    return point, force
+
+
+def entry_delay_s(t_s: np.ndarray, inside: np.ndarray, dwell_s: float = DWELL_S) -> float | None:
+    """Time of the first sample from which ``inside`` holds for ``dwell_s`` (None if never).
+
+    A run that starts less than ``dwell_s`` before the last sample counts if it lasts to
+    the end.
+    """
+    n = inside.size
+    if n == 0:
         return None
-    outside = np.flatnonzero(~inside)
-    first = 0 if outside.size == 0 else int(outside[-1]) + 1
-    return float(t_s[first])
+    dt = float(np.median(np.diff(t_s))) if n > 1 else 1.0
+    need = max(1, round(dwell_s / dt))
+    c = np.concatenate(([0], np.cumsum(inside.astype(int))))
+    start = np.arange(n)
+    stop = np.minimum(n, start + need)
+    ok = (c[stop] - c[start]) == (stop - start)
+    hits = np.flatnonzero(ok)
+    return float(t_s[hits[0]]) if hits.size else None
 
 
 def convergence_delays(
     cfg: SensorConfig, result: Any, impact: int, x_true_m: float, f_true_n: float
 ) -> dict[str, float | None]:
-    """Delays from the detected impact into the Fig. 6 zones (enter and stay to the end).
+    """Delays from the detected impact into the Fig. 6 zones (enter and stay ``DWELL_S``).
 
     ``filtered_*``: eqs. 10–12 on the filtered signals every sample after the impact.
     ``pipeline_both``: the pipeline's own per-sample estimates (phase estimating, any
@@ -280,6 +306,7 @@ def run_table1(cfg: SensorConfig, plan: RunPlan, progress: _Progress) -> dict[st
         sim = simulate_grasp(cfg, x_c, push, model=model)
         res = run_batch(cfg, sim.recording)
         res0 = run_batch(cfg, sim.recording, gravity_compensation=False)
+        x0, f0 = k0_estimates(res, cfg)
         ev = res.events[0] if res.events else None
         f_true = sim.final_force_n
         row: dict[str, Any] = {
@@ -301,9 +328,10 @@ def run_table1(cfg: SensorConfig, plan: RunPlan, progress: _Progress) -> dict[st
             row["x_grav_mm"] = 1e3 * ev.contact_point_m
             row["f_grav_n"] = ev.force_n
             # the K = 0 estimator on the same filtered sample (eq. 11 with K = 0)
-            row["x_k0_mm"] = 1e3 * float(res0.contact_point_m[j])
-            row["f_k0_n"] = float(res0.force_n[j])
+            row["x_k0_mm"] = 1e3 * float(x0[j])
+            row["f_k0_n"] = float(f0[j])
             row["k0_reason"] = REASONS[int(res0.reason[j])]
+            row["k0_pipeline_valid_event"] = bool(res0.events and res0.events[0].valid)
         for key in ("grav", "k0"):
             xe, fe = row[f"x_{key}_mm"], row[f"f_{key}_n"]
             row[f"x_{key}_err_mm"] = None if xe is None else xe - 1e3 * x_c
@@ -395,7 +423,7 @@ def run_fig4(cfg: SensorConfig, plan: RunPlan, progress: _Progress) -> tuple[dic
         duration_s=duration,
     )
     res = run_batch(cfg, sim.recording)
-    res0 = run_batch(cfg, sim.recording, gravity_compensation=False)
+    x0, f0 = k0_estimates(res, cfg)
     t = sim.recording.t
     f_true = sim.recording.extras["true_force_n"]
     holds = []
@@ -415,8 +443,8 @@ def run_fig4(cfg: SensorConfig, plan: RunPlan, progress: _Progress) -> tuple[dic
                 "f_true_n": float(f_true[j]),
                 "x_grav_mm": 1e3 * float(res.contact_point_m[j]),
                 "f_grav_n": float(res.force_n[j]),
-                "x_k0_mm": 1e3 * float(res0.contact_point_m[j]),
-                "f_k0_n": float(res0.force_n[j]),
+                "x_k0_mm": 1e3 * float(x0[j]),
+                "f_k0_n": float(f0[j]),
             }
         )
     ok = [h for h in holds if h["x_grav_mm"] is not None]
@@ -433,7 +461,7 @@ def run_fig4(cfg: SensorConfig, plan: RunPlan, progress: _Progress) -> tuple[dic
         "f_max_n": max(h["f_true_n"] for h in ok) if ok else None,
         "k0_x_mean_mm": float(np.mean([h["x_k0_mm"] for h in ok])) if ok else None,
     }
-    series = {"sim": sim, "res": res, "res0": res0, "ends": ends}
+    series = {"sim": sim, "res": res, "k0": (x0, f0), "ends": ends}
     return metrics, series
 
 
@@ -484,6 +512,7 @@ def run_threshold(cfg: SensorConfig, plan: RunPlan, progress: _Progress) -> dict
     from beaksense.sim.simulator import BeakModel
 
     worst = 0.0
+    peaks: list[dict[str, Any]] = []
     n_false = 0
     runs = 0
     amplitude = math.radians(25.0)
@@ -501,6 +530,14 @@ def run_threshold(cfg: SensorConfig, plan: RunPlan, progress: _Progress) -> dict
                 r = np.abs(free_motion_residue(cfg, sim.recording))
                 peak = float(np.nanmax(r))
                 worst = max(worst, peak)
+                peaks.append(
+                    {
+                        "rate_rad_s": rate,
+                        "attitude_deg": att,
+                        "closing": k == 0,
+                        "max_residue_nm": peak,
+                    }
+                )
                 n_false += int(peak > paper.HEADLINES["threshold_nm"])
                 runs += 1
     return {
@@ -511,6 +548,11 @@ def run_threshold(cfg: SensorConfig, plan: RunPlan, progress: _Progress) -> dict
         "calibrated_threshold_nm": (1.0 + SAFETY_MARGIN) * worst,
         "used_threshold_nm": paper.HEADLINES["threshold_nm"],
         "free_runs_over_threshold": n_false,
+        "over_threshold_runs": [p for p in peaks if p["max_residue_nm"] > 0.01],
+        "max_residue_at_nominal_rate_nm": max(
+            (p["max_residue_nm"] for p in peaks if p["rate_rad_s"] <= 1.0), default=None
+        ),
+        "runs_detail": peaks,
     }
 
 
@@ -850,7 +892,7 @@ def build_summary(m: dict[str, Any]) -> list[dict[str, Any]]:
         f"{s['mean']:.4f} ± {s['std']:.4f} N over seeds, worst {s['max']:.4f} N "
         f"({sp['max']:.2f} %)",
         v,
-        _noise_reason(v, m),
+        _noise_reason(v, m, with_tail=False),
     )
     d = ex["delay_filtered_both_s"]
     dp = ex["delay_pipeline_both_s"]
@@ -904,23 +946,38 @@ def build_summary(m: dict[str, Any]) -> list[dict[str, Any]]:
         f"delay {ex['detection_delay_ms']['min']:.0f}–{ex['detection_delay_ms']['max']:.0f} ms; "
         f"paper's rule on our free motions: {th['calibrated_threshold_nm']:.4f} N·m",
         "matched" if ex["n_detected"] == ex["grasps"] and ex["n_false_alarms"] == 0 else "missed",
-        f"max free-motion residue {th['max_free_residue_nm']:.4f} N·m stays below 0.01 N·m "
-        "(margin "
-        f"{100 * (th['used_threshold_nm'] / th['max_free_residue_nm'] - 1):.0f} % instead of "
-        "the rule's 50 %); the delay grows towards the tip, where the force builds up slowly"
-        if th["free_runs_over_threshold"] == 0
-        else f"{th['free_runs_over_threshold']} free motions exceed 0.01 N·m: the threshold "
-        "is too low for our free-motion model at those speeds",
+        _threshold_reason(th),
     )
     return rows
 
 
-def _noise_reason(verdict: str, m: dict[str, Any]) -> str:
+def _threshold_reason(th: dict[str, Any]) -> str:
+    nominal = th["max_residue_at_nominal_rate_nm"]
+    if th["free_runs_over_threshold"] == 0:
+        return (
+            f"max free-motion residue {th['max_free_residue_nm']:.4f} N·m stays below 0.01 N·m "
+            f"(margin {100 * (th['used_threshold_nm'] / th['max_free_residue_nm'] - 1):.0f} % "
+            "instead of the rule's 50 %); the delay grows towards the tip, where the force "
+            "builds up slowly"
+        )
+    over = ", ".join(
+        f"{r['rate_rad_s']:g} rad/s at {r['attitude_deg']:g}° ({r['max_residue_nm']:.4f} N·m)"
+        for r in th["over_threshold_runs"]
+    )
+    return (
+        f"grasps (1 rad/s) work; at up to 1 rad/s the free-motion residue peaks at "
+        f"{nominal:.4f} N·m, but {th['free_runs_over_threshold']} faster free motion(s) exceed "
+        f"0.01 N·m ({over}): there 0.01 N·m would false-alarm (IMU noise differentiated by "
+        "the free-motion model)"
+    )
+
+
+def _noise_reason(verdict: str, m: dict[str, Any], with_tail: bool = True) -> str:
     n = m["noise"]
     sens = m.get("sensitivity", {})
     tail = ""
     levels = [lv for lv in sens.get("levels", []) if lv["max_abs_x_err_mm"]["mean"] is not None]
-    if levels:
+    if levels and with_tail:
         near = min(
             levels,
             key=lambda lv: abs(
@@ -940,6 +997,24 @@ def _noise_reason(verdict: str, m: dict[str, Any]) -> str:
     if verdict == "matched":
         return f"with our noise assumption (σ = {n['gauge_noise_std_nm']:.0e} N·m){tail}"
     return f"larger than the paper's: see Table II section{tail}"
+
+
+def _sensitivity_text(sens: dict[str, Any]) -> str:
+    """Which offset levels bracket the paper's 8 mm worst error."""
+    target = paper.HEADLINES["exp_max_x_error_mm"]
+    levels = sens["levels"]
+    below = [lv for lv in levels if lv["max_abs_x_err_mm"]["mean"] <= target]
+    above = [lv for lv in levels if lv["max_abs_x_err_mm"]["mean"] > target]
+    if below and above:
+        lo = max(below, key=lambda lv: lv["offset_std_nm"])["offset_std_nm"]
+        hi = min(above, key=lambda lv: lv["offset_std_nm"])["offset_std_nm"]
+        return (
+            f"The paper's {target:g} mm worst error lies between offsets of σ = {lo:.0e} and "
+            f"{hi:.0e} N·m: its errors are consistent with gauge offsets (or equivalent "
+            "calibration errors) of that size, plus model errors of the real beam that the "
+            "simulator does not have; the method itself is not the limit."
+        )
+    return f"No offset level of the sweep brackets the paper's {target:g} mm worst error."
 
 
 # --------------------------------------------------------------------------- report
@@ -1026,9 +1101,14 @@ def render_report(m: dict[str, Any]) -> str:
             f"{_num(r['f_grav_err_pct'], '+.3f')} |"
         )
     w("")
+    flagged = [r for r in t1["rows"] if r["k0_reason"] not in (None, "valid")]
     w(
-        "† the K = 0 estimate falls outside the grasp zone [x2, L], so the K = 0 pipeline "
-        "flags it invalid (`outside_grasp_zone`); the value is the raw eq. 12."
+        "K = 0 columns: eqs. 10–12 with K = 0 on the same filtered sample as the gravity-aware "
+        "estimate. † the K = 0 pipeline run on its own gives no valid estimate at that sample ("
+        + ", ".join(f"{r['x_mm']:.0f} mm: `{r['k0_reason']}`" for r in flagged)
+        + "): its estimate leaves the grasp zone [x2, L]."
+        if flagged
+        else "K = 0 columns: eqs. 10–12 with K = 0 on the same filtered sample."
     )
     w("")
     w(
@@ -1161,15 +1241,11 @@ def render_report(m: dict[str, Any]) -> str:
         f"{', '.join(f'{a:g}' for a in th['attitudes_deg'])}°): max residue "
         f"{th['max_free_residue_nm']:.4f} N·m → {th['calibrated_threshold_nm']:.4f} N·m. "
         f"{th['free_runs_over_threshold']} of the free motions exceed the paper's 0.01 N·m: "
+        + _threshold_reason(th)
         + (
-            "0.01 N·m sits between our largest free-motion residue and the rule's value, a "
-            f"{100 * (th['used_threshold_nm'] / th['max_free_residue_nm'] - 1):.0f} % margin "
-            "instead of 50 %, and it detects every impact without false alarms."
-            if th["free_runs_over_threshold"] == 0
-            and ex["n_false_alarms"] == 0
-            and ex["n_detected"] == ex["grasps"]
-            else "detection with 0.01 N·m is not reliable on our simulated sensors (see counts "
-            "above)."
+            ". With 0.01 N·m every simulated grasp is detected without a false alarm."
+            if ex["n_false_alarms"] == 0 and ex["n_detected"] == ex["grasps"]
+            else ". With 0.01 N·m detection is not reliable on our simulated sensors."
         )
     )
     w("")
@@ -1182,8 +1258,10 @@ def render_report(m: dict[str, Any]) -> str:
         "Eqs. 10–12 on the pipeline's filtered Γ1, Γ2, θu (`gamma1_filtered_nm`, "
         "`gamma2_filtered_nm`, `theta_u_filtered_rad`) every sample after the detected "
         "impact, whatever the phase; the delay is the time from the detected impact until "
-        "the estimate enters the zone and stays in it to the end of the hold. The zones "
-        f"are x_c ± {1e3 * X_ZONE_M:g} mm and F_c ± {F_ZONE_N:g} N around the true contact "
+        f"the estimate enters the zone and stays in it for {meta['dwell_s']:g} s (noise makes "
+        '"to the end of the hold" fragile, and a transient crossing of the zone is not an '
+        f"entry). The zones are x_c ± {meta['x_zone_mm']:g} mm and F_c ± {meta['f_zone_n']:g} N "
+        "around the true contact "
         "point and the true steady force. The pipeline's own per-sample estimates (phase "
         "estimating, any reason code) start Δt1 = "
         f"{meta['settle_s']:g} s after the impact by design."
@@ -1294,11 +1372,7 @@ def render_report(m: dict[str, Any]) -> str:
                 f"{lv['mean_abs_x_err_mm']['mean']:.2f} | {lv['max_abs_f_err_n']['mean']:.4f} |"
             )
         w("")
-        w(
-            "The paper's 8 mm / 5 mm sit between these levels: its errors are consistent with "
-            "uncorrected gauge offsets of a few 1e-4 N·m (plus model errors of the real beam "
-            "that the simulator does not have), not with a failure of the method."
-        )
+        w(_sensitivity_text(sens))
     w("")
     w("## Reproduce")
     w("")
@@ -1368,6 +1442,9 @@ def run_reproduction(
             "settle_s": cfg.estimator.settle_s,
             "fig4_hold_s": FIG4_HOLD_S,
             "fig5_point_m": FIG5_POINT_M,
+            "dwell_s": DWELL_S,
+            "x_zone_mm": 1e3 * X_ZONE_M,
+            "f_zone_n": F_ZONE_N,
             "push_duration_s": 2 * push / man.closing_rate_rad_s,
             "closing_rate_rad_s": man.closing_rate_rad_s,
             "python": platform.python_version(),
