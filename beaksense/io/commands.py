@@ -179,6 +179,179 @@ def threshold_cmd(
     _write_back(write_path, "estimator", {"impact_threshold_nm": gamma})
 
 
+@click.command("live")
+@click.option("--port", required=True, help="Serial device (e.g. /dev/ttyUSB0 or a pty link).")
+@click.option("--baud", default=115200, show_default=True, help="Baud rate.")
+@_CONFIG
+@click.option(
+    "--record",
+    "record_path",
+    type=click.Path(dir_okay=False, path_type=Path),
+    default=None,
+    help="Record every accepted sample to this CSV (raw CSV; --si for the §4 log).",
+)
+@click.option("--si", is_flag=True, help="Record the calibrated §4 log instead of raw readings.")
+@click.option("--duration", type=float, default=None, help="Stop after this many seconds.")
+@click.option(
+    "--exit-after-idle",
+    type=float,
+    default=None,
+    help="Stop after this many seconds without data (device gone or silent).",
+)
+@click.option(
+    "--fsync-interval", default=1.0, show_default=True, help="Seconds between fsyncs [s]."
+)
+@click.option("--acks", is_flag=True, help="Print 'ack N' to stderr after each flush.")
+@click.option(
+    "--summary",
+    "summary_path",
+    type=click.Path(dir_okay=False, path_type=Path),
+    default=None,
+    help="Write the counters and events as JSON to this file at the end.",
+)
+def live_cmd(
+    port: str,
+    baud: int,
+    config_path: Path | None,
+    record_path: Path | None,
+    si: bool,
+    duration: float | None,
+    exit_after_idle: float | None,
+    fsync_interval: float,
+    acks: bool,
+    summary_path: Path | None,
+) -> None:
+    """Read the sensor board's line protocol, print contact events live, record samples."""
+    import signal
+    import sys
+
+    from beaksense.io.live import LiveSession, Recorder, echo_stdout, run_serial, summary_json
+
+    cfg = _load(config_path)
+    recorder = None
+    if record_path is not None:
+        recorder = Recorder(
+            record_path,
+            cfg,
+            "si" if si else "raw",
+            fsync_interval,
+            comments=(f"beaksense live recording from {port}", f"config: {cfg.source}"),
+        )
+    session = LiveSession(cfg, recorder, echo_stdout)
+    stop = {"now": False}
+
+    def _stop(_signum: int, _frame: object) -> None:
+        stop["now"] = True
+
+    signal.signal(signal.SIGTERM, _stop)
+    signal.signal(signal.SIGINT, _stop)
+    echo_stdout(f"# listening on {port} at {baud} baud")
+    try:
+        run_serial(
+            session,
+            port,
+            baud,
+            duration,
+            exit_after_idle,
+            ack_stream=sys.stderr if acks else None,
+            should_stop=lambda: stop["now"],
+        )
+    finally:
+        events = session.finish()
+    st = session.stats
+    rej = ", ".join(f"{k} {v}" for k, v in st.rejected.items() if v) or "none"
+    click.echo(
+        f"# {st.received} samples received, {st.recorded} recorded ({st.durable} synced), "
+        f"{st.rejected_total} lines rejected ({rej}), {st.gaps} gap(s) / "
+        f"{st.missing_samples} missing sample(s), {st.resets} reset(s), "
+        f"{st.reconnects} reconnect(s), {len(events)} contact event(s)"
+    )
+    if summary_path is not None:
+        summary_path.write_text(summary_json(session, events) + "\n", encoding="utf-8")
+
+
+@click.command("emulate")
+@click.option(
+    "--pty",
+    "link",
+    required=True,
+    type=click.Path(path_type=Path),
+    help="Path of the symlink to the emulated device's pty (the reader opens it).",
+)
+@click.option(
+    "--log",
+    "log_path",
+    type=click.Path(dir_okay=False, path_type=Path),
+    default=None,
+    help="Play this recording (any format); default: a synthetic grasp.",
+)
+@_CONFIG
+@click.option("--contact-mm", default=240.0, show_default=True, help="Synthetic grasp x_c [mm].")
+@click.option("--noise-nm", default=2e-4, show_default=True, help="Synthetic gauge noise [N·m].")
+@click.option("--speed", default=1.0, show_default=True, help="Playback speed (1 = real time).")
+@click.option(
+    "--faults",
+    default="",
+    help="Comma-separated faults to inject once each, or 'all' "
+    "(garbage, partial, overlong, field_count, non_numeric, checksum, duplicate, "
+    "out_of_order, bad_time, gap, reset, disconnect).",
+)
+@click.option("--seed", default=0, show_default=True, help="Seed of the fault placement.")
+@click.option("--adc", is_flag=True, help="Round gauge readings to integer counts.")
+@click.option("--connect-timeout", default=30.0, show_default=True, help="Wait for a reader [s].")
+@click.option(
+    "--report",
+    "report_path",
+    type=click.Path(dir_okay=False, path_type=Path),
+    default=None,
+    help="Write what was sent (counts, and every good sample) as JSON.",
+)
+def emulate_cmd(
+    link: Path,
+    log_path: Path | None,
+    config_path: Path | None,
+    contact_mm: float,
+    noise_nm: float,
+    speed: float,
+    faults: str,
+    seed: int,
+    adc: bool,
+    connect_timeout: float,
+    report_path: Path | None,
+) -> None:
+    """Emulate the sensor board on a pseudo-terminal, playing a grasp at real speed."""
+    import json
+
+    from beaksense.io.emulator import FAULT_KINDS, emulate
+
+    cfg = _load(config_path)
+    try:
+        if log_path is not None:
+            from beaksense.io.formats import read_recording
+
+            rec = read_recording(log_path, cfg)
+        else:
+            from beaksense.synthetic import synthetic_grasp
+
+            rec = synthetic_grasp(cfg, contact_mm / 1e3, noise_nm=noise_nm, seed=seed).recording
+    except BeaksenseError as exc:
+        raise click.ClickException(str(exc)) from exc
+    kinds = list(FAULT_KINDS) if faults == "all" else [f for f in faults.split(",") if f]
+    click.echo(f"# emulating {len(rec)} samples on {link} (waiting for a reader)")
+    try:
+        rep = emulate(cfg, rec, link, kinds, speed, seed, adc, connect_timeout)
+    except (ValueError, TimeoutError) as exc:
+        raise click.ClickException(str(exc)) from exc
+    click.echo(
+        f"# sent {rep.sent_good} good samples, injected {sum(rep.injected.values())} "
+        f"fault(s): {json.dumps(rep.injected)}, {rep.expected_missing} seq number(s) missing"
+    )
+    if report_path is not None:
+        doc = rep.to_json()
+        doc["good"] = rep.good
+        report_path.write_text(json.dumps(doc) + "\n", encoding="utf-8")
+
+
 def register(group: click.Group) -> None:
     """Add the I/O commands to the ``beaksense`` group."""
     for cmd in _COMMANDS:
@@ -191,4 +364,6 @@ _COMMANDS: list[click.Command] = [
     calibrate_gauges_cmd,
     rezero_cmd,
     threshold_cmd,
+    live_cmd,
+    emulate_cmd,
 ]

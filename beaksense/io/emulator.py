@@ -1,0 +1,287 @@
+"""Sensor-board emulator: plays a recording through a pseudo-terminal at real speed.
+
+The emulator opens a pty (``os.openpty``), points a symlink ``link`` at its slave so a
+reader can open a stable path, waits until a reader has opened it (the master stops
+reporting ``POLLHUP``), then writes one protocol line per sample at ``sample_period /
+speed``. It can inject every fault the live reader must survive (``FAULT_KINDS``); for a
+``disconnect`` it closes the pty, removes the link, and after ``down_s`` opens a new pty
+under the same link (the device "disappears and comes back").
+
+Its :class:`EmulatorReport` says what was sent: good samples (with their fields, to compare
+with the recorder's file), injected bad lines by the reject kind the reader must count,
+and the ``seq`` numbers that never arrive as good samples (``expected_missing``).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import random
+import select
+import time
+import tty
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from beaksense.config import SensorConfig
+from beaksense.io import protocol as proto
+from beaksense.io.rawcsv import si_to_raw
+from beaksense.recording import Recording
+
+FAULT_KINDS: tuple[str, ...] = (
+    "garbage",
+    "partial",
+    "overlong",
+    "field_count",
+    "non_numeric",
+    "checksum",
+    "duplicate",
+    "out_of_order",
+    "bad_time",
+    "gap",
+    "reset",
+    "disconnect",
+)
+# the reject kind the reader must count for each injected bad line
+REJECT_OF_FAULT: dict[str, str] = {
+    "garbage": proto.GARBAGE,
+    "partial": proto.TRUNCATED,
+    "overlong": proto.OVERLONG,
+    "field_count": proto.FIELD_COUNT,
+    "non_numeric": proto.NON_NUMERIC,
+    "checksum": proto.CHECKSUM,
+    "duplicate": proto.DUPLICATE,
+    "out_of_order": proto.OUT_OF_ORDER,
+    "bad_time": proto.BAD_TIME,
+}
+
+
+@dataclass
+class EmulatorReport:
+    """What the emulator sent."""
+
+    sent_good: int = 0
+    good: list[tuple[int, int, float, float, int, float]] = field(default_factory=list)
+    injected: dict[str, int] = field(default_factory=dict)
+    expected_rejects: dict[str, int] = field(default_factory=dict)
+    expected_missing: int = 0
+    resets: int = 0
+    disconnects: int = 0
+    bytes_sent: int = 0
+
+    def to_json(self) -> dict:
+        return {
+            "sent_good": self.sent_good,
+            "injected": self.injected,
+            "expected_rejects": self.expected_rejects,
+            "expected_missing": self.expected_missing,
+            "resets": self.resets,
+            "disconnects": self.disconnects,
+            "bytes_sent": self.bytes_sent,
+        }
+
+
+def board_fields(
+    cfg: SensorConfig, rec: Recording, adc: bool = False
+) -> list[tuple[str, str, int, str]]:
+    """(gauge1, gauge2, encoder, theta_l_mrad) text fields per sample of a recording.
+
+    Gauges are the inverse calibration (rounded to integer counts with ``adc``), the encoder
+    is rounded to whole counts, θl is in mrad.
+    """
+    cal = cfg.calibration
+    out = []
+    for g1, g2, tm, tl in zip(
+        rec.gamma1.tolist(),
+        rec.gamma2.tolist(),
+        rec.theta_m.tolist(),
+        rec.theta_l.tolist(),
+        strict=True,
+    ):
+        r1, r2, counts = si_to_raw(cal, g1, g2, tm)
+        f1 = str(round(r1)) if adc else repr(r1)
+        f2 = str(round(r2)) if adc else repr(r2)
+        out.append((f1, f2, round(counts), repr(tl * 1e3)))
+    return out
+
+
+class PtyDevice:
+    """A pty whose slave is reachable at a stable symlink."""
+
+    def __init__(self, link: str | Path) -> None:
+        self.link = Path(link)
+        self.master = -1
+        self.open()
+
+    def open(self) -> None:
+        master, slave = os.openpty()
+        tty.setraw(slave)
+        name = os.ttyname(slave)
+        os.close(slave)
+        self.master = master
+        tmp = self.link.with_name(self.link.name + ".tmp")
+        with contextlib.suppress(FileNotFoundError):
+            tmp.unlink()
+        os.symlink(name, tmp)
+        os.replace(tmp, self.link)
+
+    def wait_for_reader(self, timeout_s: float) -> bool:
+        """Block until the slave is opened (no POLLHUP on the master) or the timeout."""
+        poller = select.poll()
+        poller.register(self.master, select.POLLOUT)
+        end = time.monotonic() + timeout_s
+        while time.monotonic() < end:
+            events = poller.poll(0)
+            if events and not events[0][1] & select.POLLHUP:
+                return True
+            time.sleep(0.01)
+        return False
+
+    def write(self, data: bytes) -> None:
+        view = memoryview(data)
+        while view:
+            try:
+                n = os.write(self.master, view)
+            except BlockingIOError:
+                time.sleep(0.001)
+                continue
+            view = view[n:]
+
+    def close(self) -> None:
+        if self.master >= 0:
+            os.close(self.master)
+            self.master = -1
+        with contextlib.suppress(FileNotFoundError):
+            self.link.unlink()
+
+
+def _fault_schedule(n: int, faults: list[str], seed: int) -> dict[int, str]:
+    """Sample index → fault, spread over the stream (one fault per slot, seeded)."""
+    if not faults:
+        return {}
+    rng = random.Random(seed)
+    lo, hi = min(20, n // 4), n - 5
+    slots = sorted(rng.sample(range(lo, hi), len(faults)))
+    return dict(zip(slots, rng.sample(faults, len(faults)), strict=True))
+
+
+def emulate(
+    cfg: SensorConfig,
+    rec: Recording,
+    link: str | Path,
+    faults: list[str] | None = None,
+    speed: float = 1.0,
+    seed: int = 0,
+    adc: bool = False,
+    connect_timeout_s: float = 30.0,
+    down_s: float = 0.5,
+    drain_s: float = 0.5,
+    ready_file: str | Path | None = None,
+) -> EmulatorReport:
+    """Play ``rec`` through a pty at ``link``; inject ``faults`` (each once); report."""
+    faults = list(faults or [])
+    unknown = [f for f in faults if f not in FAULT_KINDS]
+    if unknown:
+        raise ValueError(f"unknown fault(s) {unknown}; known: {', '.join(FAULT_KINDS)}")
+    fields = board_fields(cfg, rec, adc)
+    n = len(fields)
+    T = cfg.estimator.sample_period_s / speed
+    plan = _fault_schedule(n, faults, seed)
+    rng = random.Random(seed + 1)
+    rep = EmulatorReport(injected=dict.fromkeys(faults, 0))
+    dev = PtyDevice(link)
+    if ready_file is not None:
+        Path(ready_file).write_text(str(os.readlink(link)) + "\n")
+    if not dev.wait_for_reader(connect_timeout_s):
+        dev.close()
+        raise TimeoutError(f"no reader opened {link} within {connect_timeout_s} s")
+
+    seq = 0
+    epoch_t0 = float(rec.t[0])
+    held: bytes | None = None
+    last_line = b""
+    last_t_us = 0
+    start = time.monotonic()
+
+    def send(data: bytes) -> None:
+        dev.write(data)
+        rep.bytes_sent += len(data)
+
+    def reject(kind: str) -> None:
+        r = REJECT_OF_FAULT.get(kind)
+        if r is not None:
+            rep.expected_rejects[r] = rep.expected_rejects.get(r, 0) + 1
+
+    i = 0
+    while i < n:
+        delay = start + i * T - time.monotonic()
+        if delay > 0:
+            time.sleep(delay)
+        t_us = round((float(rec.t[i]) - epoch_t0) * 1e6)
+        f1, f2, enc, tl = fields[i]
+        line = proto.encode_sample(seq, t_us, f1, f2, enc, tl)
+        fault = plan.get(i)
+        skip_this = False
+        if fault is not None:
+            rep.injected[fault] = rep.injected.get(fault, 0) + 1
+            if fault != "out_of_order":  # its bad line is the late one, sent later
+                reject(fault)
+        if fault == "garbage":
+            junk = bytes(rng.randrange(0x80, 0x100) for _ in range(rng.randrange(3, 40)))
+            send(junk + b"\n")
+        elif fault == "partial":
+            send(line[: len(line) // 2] + b"\n")  # the rest of the line is lost
+            rep.expected_missing += 1
+            skip_this = True
+        elif fault == "overlong":
+            send(b"S," + b"1234567890," * 30 + b"\n")
+        elif fault == "field_count":
+            send(proto.frame(f"S,{seq},{t_us},{f1},{f2}"))
+        elif fault == "non_numeric":
+            send(proto.frame(f"S,{seq},{t_us},{f1},abc,{enc},{tl}"))
+        elif fault == "checksum":
+            send(line[:-3] + (b"11" if line.endswith(b"*00\n") else b"00") + b"\n")
+        elif fault == "duplicate":
+            send(last_line)
+        elif fault == "bad_time":
+            send(proto.encode_sample(seq, last_t_us, f1, f2, enc, tl))
+            seq += 1  # this seq number never arrives as a good sample
+            rep.expected_missing += 1
+        elif fault == "out_of_order":
+            held = line  # sent after the next sample; rejected, so never a good one
+            rep.expected_missing += 1
+            skip_this = True
+        elif fault == "gap":
+            rep.expected_missing += 3
+            seq += 3  # three samples dropped by the board
+        elif fault == "reset":
+            send(proto.encode_boot(f"emulator-{seed}"))
+            seq = 0
+            epoch_t0 = float(rec.t[i])
+            t_us = 0
+            rep.resets += 1
+        elif fault == "disconnect":
+            time.sleep(drain_s)
+            dev.close()
+            time.sleep(down_s)
+            dev.open()
+            if not dev.wait_for_reader(connect_timeout_s):
+                dev.close()
+                raise TimeoutError(f"the reader did not come back to {link}")
+            rep.disconnects += 1
+            start = time.monotonic() - i * T
+        if not skip_this:
+            line = proto.encode_sample(seq, t_us, f1, f2, enc, tl)
+            send(line)
+            rep.good.append((seq, t_us, float(f1), float(f2), enc, float(tl)))
+            rep.sent_good += 1
+            last_line, last_t_us = line, t_us
+            if held is not None and fault != "out_of_order":
+                send(held)
+                reject("out_of_order")
+                held = None
+        seq += 1
+        i += 1
+    time.sleep(drain_s)
+    dev.close()
+    return rep
