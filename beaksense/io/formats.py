@@ -17,6 +17,7 @@ raises :class:`~beaksense.errors.LogFormatError` naming the file and the line/ro
 
 from __future__ import annotations
 
+import csv
 from collections.abc import Iterator
 from pathlib import Path
 
@@ -51,6 +52,20 @@ def detect_format(path: str | Path, for_writing: bool = False) -> str:
     return fmt
 
 
+def _text_error(path: str | Path, exc: Exception) -> LogFormatError:
+    if isinstance(exc, UnicodeDecodeError):
+        return LogFormatError(f"{path}: not UTF-8 text (byte {exc.start}: {exc.reason})")
+    return LogFormatError(f"{path}: not a CSV file ({exc})")
+
+
+def _guarded(path: str | Path, it: Iterator) -> Iterator:
+    """Turn text-decoding and csv-module errors of a CSV iterator into LogFormatError."""
+    try:
+        yield from it
+    except (UnicodeDecodeError, csv.Error) as exc:
+        raise _text_error(path, exc) from None
+
+
 def read_recording(
     path: str | Path, cfg: SensorConfig | None = None, fmt: str | None = None
 ) -> Recording:
@@ -64,15 +79,18 @@ def read_recording(
     fmt : str, optional
         Force a format (one of ``FORMATS``) instead of detecting it.
     """
-    fmt = fmt or detect_format(path)
-    if fmt == "csv":
-        from beaksense.io.logs import read_log_csv
+    try:
+        fmt = fmt or detect_format(path)
+        if fmt == "csv":
+            from beaksense.io.logs import read_log_csv
 
-        return read_log_csv(path)
-    if fmt == "raw-csv":
-        from beaksense.io.rawcsv import read_raw_csv
+            return read_log_csv(path)
+        if fmt == "raw-csv":
+            from beaksense.io.rawcsv import read_raw_csv
 
-        return read_raw_csv(path, cfg)
+            return read_raw_csv(path, cfg)
+    except (UnicodeDecodeError, csv.Error) as exc:
+        raise _text_error(path, exc) from None
     if fmt == "parquet":
         from beaksense.io.parquet import read_parquet
 
@@ -88,18 +106,21 @@ def iter_samples(
     path: str | Path, cfg: SensorConfig | None = None, fmt: str | None = None
 ) -> Iterator[tuple[float, float, float, float, float]]:
     """Yield (t [s], Γ1 [N·m], Γ2 [N·m], θm [rad], θl [rad]) per sample, constant memory."""
-    fmt = fmt or detect_format(path)
+    try:
+        fmt = fmt or detect_format(path)
+    except (UnicodeDecodeError, csv.Error) as exc:
+        raise _text_error(path, exc) from None
     if fmt == "csv":
         from beaksense.io.logs import iter_log_samples
 
         p = Path(path)
         if not p.exists():
             raise LogFormatError(f"{p}: no such log file")
-        return iter_log_samples(p)
+        return _guarded(p, iter_log_samples(p))
     if fmt == "raw-csv":
         from beaksense.io.rawcsv import iter_raw_samples
 
-        return iter_raw_samples(path, cfg)
+        return _guarded(path, iter_raw_samples(path, cfg))
     if fmt == "parquet":
         from beaksense.io.parquet import iter_parquet_samples
 

@@ -49,6 +49,7 @@ class LiveStats:
     durable: int = 0
     rejected: dict[str, int] = field(default_factory=lambda: dict.fromkeys(proto.REJECT_KINDS, 0))
     comments: int = 0
+    boots: int = 0
     gaps: int = 0
     missing_samples: int = 0
     filled_samples: int = 0
@@ -195,6 +196,8 @@ class LiveSession:
         Interval between printed estimates while estimating.
     max_fill_samples : int
         At most this many NaN samples mark a gap for the pipeline.
+    pipeline : StreamingPipeline, optional
+        A (fresh or reset) pipeline to use instead of a new one.
     """
 
     def __init__(
@@ -204,6 +207,7 @@ class LiveSession:
         echo: Callable[[str], None] | None = None,
         print_every_s: float = 0.5,
         max_fill_samples: int = 200,
+        pipeline: StreamingPipeline | None = None,
     ) -> None:
         self.cfg = cfg
         self.cal = cfg.calibration
@@ -212,7 +216,7 @@ class LiveSession:
         self.stats = LiveStats()
         self.framer = proto.LineFramer()
         self.seq = Sequencer(cfg.estimator.sample_period_s)
-        self.pipeline = StreamingPipeline(cfg)
+        self.pipeline = pipeline if pipeline is not None else StreamingPipeline(cfg)
         self.print_every_s = print_every_s
         self.max_fill = max_fill_samples
         self._last_phase = 0
@@ -235,6 +239,7 @@ class LiveSession:
             elif isinstance(r, str):
                 st.rejected[r] += 1
             elif isinstance(r, proto.BootLine):
+                st.boots += 1
                 self.seq.boot()
             else:
                 self._sample(r)
