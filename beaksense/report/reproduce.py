@@ -595,9 +595,19 @@ def _grasp_record(cfg: SensorConfig, sim: Any, res: Any) -> dict[str, Any]:
 def _stats(values: Sequence[float]) -> dict[str, float | None]:
     v = np.asarray([x for x in values if x is not None], dtype=float)
     if v.size == 0:
-        return {"mean": None, "std": None, "min": None, "max": None, "n": 0}
+        return {
+            "mean": None,
+            "median": None,
+            "p90": None,
+            "std": None,
+            "min": None,
+            "max": None,
+            "n": 0,
+        }
     return {
         "mean": float(v.mean()),
+        "median": float(np.median(v)),
+        "p90": float(np.percentile(v, 90)),
         "std": float(v.std(ddof=1)) if v.size > 1 else 0.0,
         "min": float(v.min()),
         "max": float(v.max()),
@@ -707,6 +717,8 @@ def run_experiments(
         "worst_abs_f_err_pct": max(abs(g["f_err_pct"]) for g in all_ok),
         "max_tip_deflection_pct_l": max(g["max_tip_deflection_pct_l"] for g in all_rows),
         "fig6": fig6,
+        "fig6_delay_both_s": _stats([r.get("filtered_both") for r in fig6]),
+        "fig6_delay_x_s": _stats([r.get("filtered_x") for r in fig6]),
         "delay_filtered_both_s": _delay_stats("filtered_both", all_rows),
         "delay_filtered_x_s": _delay_stats("filtered_x", all_rows),
         "delay_pipeline_both_s": _delay_stats("pipeline_both", all_rows),
@@ -894,9 +906,9 @@ def build_summary(m: dict[str, Any]) -> list[dict[str, Any]]:
         v,
         _noise_reason(v, m, with_tail=False),
     )
-    d = ex["delay_filtered_both_s"]
-    dp = ex["delay_pipeline_both_s"]
-    dx = ex["delay_filtered_x_s"]
+    d = ex["fig6_delay_both_s"]
+    dx = ex["fig6_delay_x_s"]
+    da = ex["delay_filtered_both_s"]
     lo, hi = h["delay_min_s"], h["delay_max_s"]
     if d["max"] is None:
         v = "missed"
@@ -907,16 +919,15 @@ def build_summary(m: dict[str, Any]) -> list[dict[str, Any]]:
     else:
         v = "missed"
     add(
-        "Convergence delay, impact → both zones (Fig. 6)",
+        "Convergence delay, impact → both zones (Fig. 6, four positions)",
         f"{lo:g}–{hi:g} s",
-        f"{d['min']:.3f}–{d['max']:.3f} s (filtered estimate); x zone alone "
-        f"{dx['min']:.3f}–{dx['max']:.3f} s; pipeline's per-sample estimate "
-        f"{dp['min']:.3f}–{dp['max']:.3f} s",
+        f"{d['min']:.3f}–{d['max']:.3f} s (x zone alone {dx['min']:.3f}–{dx['max']:.3f} s); "
+        f"all {da['n']} grasps: median {da['median']:.3f} s, 90 % within {da['p90']:.3f} s",
         v,
-        f"the 10° push lasts ≈ {m['meta']['push_duration_s']:.2f} s at our nominal 1 rad/s "
-        f"closing rate (the paper gives no speed), then the {fr['filter_time_constant_s']:.3f} s "
-        "filter settles; the pipeline adds Δt1 = "
-        f"{m['meta']['settle_s']:g} s by design",
+        f"the force zone is the slow one: the 10° push lasts ≈ {m['meta']['push_duration_s']:.2f}"
+        " s at our nominal 1 rad/s closing rate (the paper gives no speed), then the "
+        f"{fr['filter_time_constant_s']:.3f} s filter settles; grasps whose offset error is "
+        "close to 10 mm wander in and out of the x zone (the tail)",
     )
     add(
         "ω1 range over λ ∈ [0.3, 1]",
@@ -952,7 +963,6 @@ def build_summary(m: dict[str, Any]) -> list[dict[str, Any]]:
 
 
 def _threshold_reason(th: dict[str, Any]) -> str:
-    nominal = th["max_residue_at_nominal_rate_nm"]
     if th["free_runs_over_threshold"] == 0:
         return (
             f"max free-motion residue {th['max_free_residue_nm']:.4f} N·m stays below 0.01 N·m "
@@ -965,10 +975,10 @@ def _threshold_reason(th: dict[str, Any]) -> str:
         for r in th["over_threshold_runs"]
     )
     return (
-        f"grasps (1 rad/s) work; at up to 1 rad/s the free-motion residue peaks at "
-        f"{nominal:.4f} N·m, but {th['free_runs_over_threshold']} faster free motion(s) exceed "
-        f"0.01 N·m ({over}): there 0.01 N·m would false-alarm (IMU noise differentiated by "
-        "the free-motion model)"
+        f"every grasp is detected, but {th['free_runs_over_threshold']} of {th['runs']} noisy "
+        f"free motions reach 0.01 N·m ({over}): with our IMU noise, which the detector "
+        "differentiates, 0.01 N·m has no margin left and the paper's rule would pick "
+        f"{th['calibrated_threshold_nm']:.4f} N·m (noise assumption, not a model error)"
     )
 
 
@@ -1278,9 +1288,13 @@ def render_report(m: dict[str, Any]) -> str:
     d, dx, dp = ex["delay_filtered_both_s"], ex["delay_filtered_x_s"], ex["delay_pipeline_both_s"]
     w("")
     w(
-        f"Over all {d['n']} grasps and seeds: both zones {d['min']:.3f}–{d['max']:.3f} s "
-        f"(mean {d['mean']:.3f} s), x zone only (the paper's definition) "
-        f"{dx['min']:.3f}–{dx['max']:.3f} s, pipeline {dp['min']:.3f}–{dp['max']:.3f} s. "
+        f"Over all {d['n']} grasps and seeds: both zones median {d['median']:.3f} s, 90 % "
+        f"within {d['p90']:.3f} s, range {d['min']:.3f}–{d['max']:.3f} s; x zone only (the "
+        f"paper's definition) median {dx['median']:.3f} s, range {dx['min']:.3f}–"
+        f"{dx['max']:.3f} s; pipeline median {dp['median']:.3f} s, range {dp['min']:.3f}–"
+        f"{dp['max']:.3f} s. The long tail comes from the grasps whose settled error is close "
+        "to the 10 mm zone edge (large drawn offsets), where noise takes the estimate in and "
+        "out of the zone. "
         f"Paper: {paper.HEADLINES['delay_min_s']:g}–{paper.HEADLINES['delay_max_s']:g} s. The "
         f"force keeps rising while the motor pushes (≈ {meta['push_duration_s']:.2f} s for 10° "
         "at our nominal 1 rad/s closing rate, slowing down over the push; the paper does not "
@@ -1435,7 +1449,7 @@ def run_reproduction(
         "meta": {
             "version": __version__,
             "quick": quick,
-            "out_name": out.name,
+            "out_name": str(out_dir),
             "n_elements": plan.n_elements,
             "simulations": plan.n_simulations(),
             "length_mm": 1e3 * cfg.length_m,
