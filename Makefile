@@ -34,3 +34,11 @@ format: $(STAMP)
 
 clean:
 	rm -rf $(VENV) demo-output .pytest_cache
+
+.PHONY: fuzz soak
+
+fuzz: $(STAMP)
+	BEAKSENSE_FUZZ_EXAMPLES=200000 MPLBACKEND=Agg $(BIN)/python -m pytest -q tests/test_fuzz.py
+
+soak: $(STAMP)
+	$(BIN)/python benchmarks/soak.py --out benchmarks/soak.md

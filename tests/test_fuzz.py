@@ -14,7 +14,6 @@ import tempfile
 from pathlib import Path
 
 import numpy as np
-import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
@@ -100,19 +99,16 @@ def test_pipeline_never_raises_outputs_finite_or_flagged(rows: list, threshold: 
         if p.reason == VALID:
             assert math.isfinite(p.contact_point_m) and math.isfinite(p.force_n)
             assert p.force_n > 0
-    first_t_finite = not rows or math.isfinite(rows[0][0])
     for e in p.finish():
-        if first_t_finite:  # see test_pipeline_first_time_not_finite (known issue)
-            json.dumps(e.to_json(), allow_nan=False)
+        json.dumps(e.to_json(), allow_nan=False)  # finite times (see the test below)
         if e.valid:
             assert math.isfinite(e.contact_point_m) and math.isfinite(e.force_n)
 
 
-@pytest.mark.xfail(strict=True, reason="core pipeline: a non-finite first time gives -inf times")
 def test_pipeline_first_time_not_finite() -> None:
-    """Found by the fuzzer: ``update(inf, ...)`` as the first sample dates the sample at
-    ``-inf + T``; an impact there gets ``impact_time_s = -inf`` and the §4 JSON fails. The
-    readers and the live path never pass a non-finite time; fix belongs in pipeline.py."""
+    """Found by the fuzzer: ``update(inf, ...)`` as the first sample used to date the sample
+    at ``-inf + T``, so an impact there broke the §4 JSON; before any valid time the pipeline
+    now dates samples k·T."""
     p = StreamingPipeline(CFG, threshold_nm=0.0)
     p.update(math.inf, 0.0, 0.0, 0.0, 0.0)
     for e in p.finish():
