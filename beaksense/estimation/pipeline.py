@@ -217,7 +217,13 @@ class StreamingPipeline:
         if t_s - t_s == 0.0 and t_s > self._t_last:
             self._t_last = t_s
         else:
-            t_s = self._t_last + self.settings.sample_period_s
+            # no usable time: the previous one plus T (k T before any valid time)
+            last = self._t_last
+            t_s = (
+                last + self.settings.sample_period_s
+                if last > -math.inf
+                else k * self.settings.sample_period_s
+            )
             self._t_last = t_s
         b0, a = self._b0, self._a
         phase = self.phase
@@ -518,7 +524,10 @@ def run_batch(
         last = -np.inf
         for i in range(first, n):
             ti = t[i]
-            last = ti if (math.isfinite(ti) and ti > last) else last + s.sample_period_s
+            if math.isfinite(ti) and ti > last:
+                last = ti
+            else:
+                last = last + s.sample_period_s if last > -np.inf else i * s.sample_period_s
             t_eff[i] = last
     wc = cfg.estimator.cutoff_rad_s
     f1 = lowpass_batch(g1[first:], wc, s.sample_period_s)
