@@ -88,33 +88,6 @@ def frequencies(config_path: Path | None, points: int, factor: float) -> None:
     )
 
 
-@cli.command("calibrate-threshold")
-@click.argument(
-    "free_logs", nargs=-1, required=True, type=click.Path(dir_okay=False, path_type=Path)
-)
-@CONFIG_OPTION
-@click.option("--margin", default=0.5, show_default=True, help="Safety margin on the max residue.")
-def calibrate_threshold_cmd(
-    free_logs: tuple[Path, ...], config_path: Path | None, margin: float
-) -> None:
-    """Impact threshold γ from free-motion recordings: max |Γ1 − Γ1^p| + 50 %."""
-    from beaksense.estimation.impact import calibrate_threshold, free_motion_residue
-    from beaksense.io.logs import read_log_csv
-
-    cfg = _load(config_path)
-    try:
-        recs = [read_log_csv(p) for p in free_logs]
-        for rec in recs:
-            r = free_motion_residue(cfg, rec)
-            click.echo(
-                f"{rec.source}: {len(rec)} samples, max |residue| = {np.nanmax(np.abs(r)):.6g} N·m"
-            )
-        gamma = calibrate_threshold(cfg, recs, margin)
-    except BeaksenseError as exc:
-        raise click.ClickException(str(exc)) from exc
-    click.echo(f"impact_threshold_nm = {gamma:.6g}   # [estimator] key, N·m")
-
-
 def _fmt(value: float | None, scale: float = 1.0, spec: str = ".2f") -> str:
     if value is None or not math.isfinite(value):
         return "-"
@@ -307,3 +280,7 @@ def main() -> None:
     except BeaksenseError as exc:  # pragma: no cover - commands convert these already
         click.echo(f"error: {exc}", err=True)
         sys.exit(2)
+
+
+if __name__ == "__main__":
+    main()

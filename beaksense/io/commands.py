@@ -158,7 +158,7 @@ def rezero_cmd(rest: Path, config_path: Path | None, write_path: Path | None) ->
     )
 
 
-@click.command("threshold")
+@click.command("calibrate-threshold")
 @click.argument("files", nargs=-1, required=True, type=click.Path(dir_okay=False, path_type=Path))
 @_CONFIG
 @click.option("--margin", default=0.5, show_default=True, help="Safety margin on the max residue.")
@@ -166,7 +166,11 @@ def rezero_cmd(rest: Path, config_path: Path | None, write_path: Path | None) ->
 def threshold_cmd(
     files: tuple[Path, ...], config_path: Path | None, margin: float, write_path: Path | None
 ) -> None:
-    """Impact threshold γ from free-motion recordings in any format (max residue + margin)."""
+    """Impact threshold γ from free-motion recordings, any format: max |Γ1 − Γ1^p| + 50 %.
+
+    The paper's rule (IV-A). Prints ``impact_threshold_nm``, or writes it into the
+    ``[estimator]`` section of a config file with ``--write``.
+    """
     from beaksense.calibration import threshold_from_files
 
     cfg = _load(config_path)
