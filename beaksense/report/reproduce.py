@@ -1100,7 +1100,7 @@ def render_report(m: dict[str, Any]) -> str:
         def pv(key: str, spec: str, p: dict = p) -> str:
             return f" ({format(p[key], spec)})" if key in p else ""
 
-        k0_note = "" if r["k0_reason"] in (None, "valid") else "†"
+        k0_note = "" if r["k0_reason"] in (None, "ok") else "†"
         w(
             f"| {r['x_mm']:.0f} | {r['f_true_n']:.4f}{pv('f_true_n', 'g')} | "
             f"{_num(r['x_k0_mm'], '.1f')}{k0_note}{pv('x_k0_mm', 'g')} | "
@@ -1111,7 +1111,7 @@ def render_report(m: dict[str, Any]) -> str:
             f"{_num(r['f_grav_err_pct'], '+.3f')} |"
         )
     w("")
-    flagged = [r for r in t1["rows"] if r["k0_reason"] not in (None, "valid")]
+    flagged = [r for r in t1["rows"] if r["k0_reason"] not in (None, "ok")]
     w(
         "K = 0 columns: eqs. 10–12 with K = 0 on the same filtered sample as the gravity-aware "
         "estimate. † the K = 0 pipeline run on its own gives no valid estimate at that sample ("
