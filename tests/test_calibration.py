@@ -166,7 +166,13 @@ def test_cli_threshold_over_files_any_format(tmp_path: Path, cfg: SensorConfig) 
     out = tmp_path / "beak.toml"
     res = CliRunner().invoke(
         cli,
-        ["calibrate-threshold", str(tmp_path / "a.parquet"), str(tmp_path / "b.mcap"), "--write", str(out)],
+        [
+            "calibrate-threshold",
+            str(tmp_path / "a.parquet"),
+            str(tmp_path / "b.mcap"),
+            "--write",
+            str(out),
+        ],
     )
     assert res.exit_code == 0, res.output
     assert load_config(out).estimator.impact_threshold_nm == pytest.approx(
