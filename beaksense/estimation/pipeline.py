@@ -31,6 +31,7 @@ model are fed the last valid reading instead, and estimates resume with valid sa
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import asdict, dataclass, field
 from typing import Any
@@ -434,12 +435,18 @@ def _forward_fill(
     return values[idx]
 
 
+@functools.lru_cache(maxsize=16)
+def _free_motion_filters(cfg: SensorConfig) -> tuple[FreeMotionModel, tuple]:
+    """The free-motion model of ``cfg`` and its transfer functions (cached: setup costs ms)."""
+    model = FreeMotionModel.from_config(cfg)
+    return model, transfer_functions(model, cfg.estimator.sample_period_s)
+
+
 class _ResidueSearch:
     """Free-motion residue over a segment, computed chunk by chunk until the threshold."""
 
-    def __init__(self, model: FreeMotionModel, sample_period_s: float) -> None:
-        self.model = model
-        (self.bt, self.at), (self.bg, self.ag) = transfer_functions(model, sample_period_s)
+    def __init__(self, cfg: SensorConfig) -> None:
+        self.model, ((self.bt, self.at), (self.bg, self.ag)) = _free_motion_filters(cfg)
 
     def find(
         self,
@@ -545,7 +552,7 @@ def run_batch(
     with np.errstate(invalid="ignore"):
         release_candidates = np.flatnonzero(ok & (force < s.release_force_n))
     ug = s.gravity_m_s2 * np.cos(th)
-    search = _ResidueSearch(FreeMotionModel.from_config(cfg), s.sample_period_s)
+    search = _ResidueSearch(cfg)
     events: list[ContactEvent] = []
     spans: list[tuple[int, int]] = []
     k = first
