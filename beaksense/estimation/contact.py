@@ -93,7 +93,9 @@ class ContactEstimator:
             zone_tolerance_m=cfg.estimator.grasp_zone_tolerance_m,
         )
 
-    def estimate(self, gamma1_nm: float, gamma2_nm: float, theta_u_rad: float):
+    def estimate(
+        self, gamma1_nm: float, gamma2_nm: float, theta_u_rad: float
+    ) -> tuple[float, float, int]:
         """(x_c,e [m], F_c,e [N], reason) for one sample; plain floats."""
         L, x2 = self.length_m, self.x2_m
         kei = self.gravity_per_length_n_m * math.cos(theta_u_rad)  # K·EI = ρ g cos θu

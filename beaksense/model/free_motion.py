@@ -53,7 +53,9 @@ from beaksense.config import SensorConfig
 from beaksense.model.modes import free_cantilever_roots
 
 
-def cantilever_mode_shape(x_m: NDArray[np.float64] | float, length_m: float, root: float):
+def cantilever_mode_shape(
+    x_m: NDArray[np.float64] | float, length_m: float, root: float
+) -> NDArray[np.float64]:
     """Cantilever mode φ(x) = cosh βx − cos βx − σ (sinh βx − sin βx), with ∫₀ᴸ φ² dx = L."""
     beta = root / length_m
     sigma = (math.cosh(root) + math.cos(root)) / (math.sinh(root) + math.sin(root))
