@@ -11,23 +11,12 @@ import click
 import numpy as np
 
 from beaksense import __version__
-from beaksense.config import SensorConfig, format_config, load_config
+from beaksense.clitools import config_option, load_config_or_exit
+from beaksense.config import format_config
 from beaksense.errors import BeaksenseError
 
-CONFIG_OPTION = click.option(
-    "--config",
-    "config_path",
-    type=click.Path(dir_okay=False, path_type=Path),
-    default=None,
-    help="Sensor configuration TOML (default: the paper's prototype).",
-)
-
-
-def _load(config_path: Path | None) -> SensorConfig:
-    try:
-        return load_config(config_path)
-    except BeaksenseError as exc:
-        raise click.ClickException(str(exc)) from exc
+CONFIG_OPTION = config_option()
+_load = load_config_or_exit
 
 
 @click.group(context_settings={"help_option_names": ["-h", "--help"]})

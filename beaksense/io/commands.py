@@ -7,23 +7,11 @@ from pathlib import Path
 
 import click
 
-from beaksense.config import SensorConfig, load_config
+from beaksense.clitools import config_option, load_config_or_exit
 from beaksense.errors import BeaksenseError
 
-_CONFIG = click.option(
-    "--config",
-    "config_path",
-    type=click.Path(dir_okay=False, path_type=Path),
-    default=None,
-    help="Sensor configuration TOML; its [calibration] converts raw readings.",
-)
-
-
-def _load(config_path: Path | None) -> SensorConfig:
-    try:
-        return load_config(config_path)
-    except BeaksenseError as exc:
-        raise click.ClickException(str(exc)) from exc
+_CONFIG = config_option("Sensor configuration TOML; its [calibration] converts raw readings.")
+_load = load_config_or_exit
 
 
 @click.command("convert")

@@ -23,10 +23,22 @@ from beaksense.recording import OPTIONAL_COLUMNS, REQUIRED_COLUMNS, Recording
 HEADER_HINT = "t,gamma1,gamma2,theta_m[,theta_l]"
 
 
-class _Reader:
-    """Shared row parser for :func:`read_log_csv` and :func:`iter_log_samples`."""
+class CsvSampleReader:
+    """Row parser with file:line:column errors for the §4 log and the raw CSV.
 
-    def __init__(self, handle: io.TextIOBase, source: str) -> None:
+    Skips ``#`` comments, checks the header for ``required`` columns and duplicates, then
+    yields every row as floats in header order, checking field counts, numbers and strictly
+    increasing finite time ``t``.
+    """
+
+    def __init__(
+        self,
+        handle: io.TextIOBase,
+        source: str,
+        required: tuple[str, ...] = REQUIRED_COLUMNS,
+        optional: tuple[str, ...] = OPTIONAL_COLUMNS,
+        hint: str = HEADER_HINT,
+    ) -> None:
         self.source = source
         self.rows = csv.reader(handle)
         self.line = 0
@@ -38,19 +50,19 @@ class _Reader:
             header = [h.strip() for h in row]
             break
         if header is None:
-            raise LogFormatError(f"{source}: file is empty (expected a header row {HEADER_HINT})")
-        missing = [c for c in REQUIRED_COLUMNS if c not in header]
+            raise LogFormatError(f"{source}: file is empty (expected a header row {hint})")
+        missing = [c for c in required if c not in header]
         if missing:
             raise LogFormatError(
                 f"{source}:{self.line}: header lacks column(s) {', '.join(missing)} "
-                f"(expected {HEADER_HINT}; got {','.join(header)})"
+                f"(expected {hint}; got {','.join(header)})"
             )
         dup = sorted({h for h in header if header.count(h) > 1})
         if dup:
             raise LogFormatError(f"{source}:{self.line}: duplicated column(s) {', '.join(dup)}")
         self.header = header
         self.index = {name: i for i, name in enumerate(header)}
-        self.extras = [h for h in header if h not in REQUIRED_COLUMNS + OPTIONAL_COLUMNS]
+        self.extras = [h for h in header if h not in required + optional]
         self.has_theta_l = "theta_l" in self.index
         self.last_t = -math.inf
         self.count = 0
@@ -99,7 +111,7 @@ def iter_log_samples(
     """
     p = Path(path)
     with p.open(newline="", encoding="utf-8") as handle:
-        reader = _Reader(handle, str(p))
+        reader = CsvSampleReader(handle, str(p))
         it, i1, i2, im = (reader.index[c] for c in REQUIRED_COLUMNS)
         il = reader.index.get("theta_l")
         for v in reader:
@@ -123,7 +135,7 @@ def read_log_csv(path: str | Path) -> Recording:
     except FileNotFoundError as exc:
         raise LogFormatError(f"{p}: no such log file") from exc
     with handle:
-        reader = _Reader(handle, str(p))
+        reader = CsvSampleReader(handle, str(p))
         rows = list(reader)
     if not rows:
         raise LogFormatError(f"{p}: header only, no samples")

@@ -19,7 +19,6 @@ from __future__ import annotations
 
 import csv
 import io
-import math
 from collections.abc import Iterator
 from pathlib import Path
 
@@ -27,6 +26,7 @@ import numpy as np
 
 from beaksense.config import CalibrationConfig, SensorConfig
 from beaksense.errors import LogFormatError
+from beaksense.io.logs import CsvSampleReader
 from beaksense.recording import Recording
 
 RAW_REQUIRED: tuple[str, ...] = ("t", "gauge1_raw", "gauge2_raw", "encoder_counts")
@@ -72,66 +72,9 @@ def first_header(path: str | Path) -> list[str] | None:
     return None
 
 
-class _RawReader:
-    """Row parser with file:line:column errors, the raw twin of ``logs._Reader``."""
-
-    def __init__(self, handle: io.TextIOBase, source: str) -> None:
-        self.source = source
-        self.rows = csv.reader(handle)
-        header = None
-        self.line = 0
-        for row in self.rows:
-            self.line = self.rows.line_num
-            if not row or row[0].lstrip().startswith("#"):
-                continue
-            header = [h.strip() for h in row]
-            break
-        if header is None:
-            raise LogFormatError(f"{source}: file is empty (expected a header row {RAW_HINT})")
-        missing = [c for c in RAW_REQUIRED if c not in header]
-        if missing:
-            raise LogFormatError(
-                f"{source}:{self.line}: header lacks column(s) {', '.join(missing)} "
-                f"(expected {RAW_HINT}; got {','.join(header)})"
-            )
-        dup = sorted({h for h in header if header.count(h) > 1})
-        if dup:
-            raise LogFormatError(f"{source}:{self.line}: duplicated column(s) {', '.join(dup)}")
-        self.header = header
-        self.index = {name: i for i, name in enumerate(header)}
-        self.extras = [h for h in header if h not in RAW_REQUIRED + RAW_OPTIONAL]
-        self.count = 0
-
-    def __iter__(self) -> Iterator[list[float]]:
-        width = len(self.header)
-        src = self.source
-        t_col = self.index["t"]
-        last_t = -math.inf
-        for row in self.rows:
-            line = self.rows.line_num
-            if not row or row[0].lstrip().startswith("#"):
-                continue
-            if len(row) != width:
-                raise LogFormatError(f"{src}:{line}: {len(row)} fields, the header has {width}")
-            values = []
-            for name, cell in zip(self.header, row, strict=True):
-                try:
-                    values.append(float(cell))
-                except ValueError:
-                    raise LogFormatError(
-                        f"{src}:{line}: column {name!r}: {cell.strip()!r} is not a number"
-                    ) from None
-            t = values[t_col]
-            if not math.isfinite(t):
-                raise LogFormatError(f"{src}:{line}: column 't': time {t} is not finite")
-            if t <= last_t:
-                raise LogFormatError(
-                    f"{src}:{line}: column 't': time {t!r} s is not greater than the previous "
-                    f"{last_t!r} s (time must increase strictly)"
-                )
-            last_t = t
-            self.count += 1
-            yield values
+def _raw_reader(handle: io.TextIOBase, source: str) -> CsvSampleReader:
+    """The shared CSV row parser, with the raw recording's columns."""
+    return CsvSampleReader(handle, source, RAW_REQUIRED, RAW_OPTIONAL, RAW_HINT)
 
 
 def _open(path: Path) -> io.TextIOBase:
@@ -148,7 +91,7 @@ def iter_raw_samples(
     p = Path(path)
     cal = (cfg or SensorConfig()).calibration
     with _open(p) as handle:
-        reader = _RawReader(handle, str(p))
+        reader = _raw_reader(handle, str(p))
         it, i1, i2, ie = (reader.index[c] for c in RAW_REQUIRED)
         il = reader.index.get("theta_l")
         for v in reader:
@@ -173,7 +116,7 @@ def read_raw_csv(path: str | Path, cfg: SensorConfig | None = None) -> Recording
     p = Path(path)
     cal = (cfg or SensorConfig()).calibration
     with _open(p) as handle:
-        reader = _RawReader(handle, str(p))
+        reader = _raw_reader(handle, str(p))
         rows = list(reader)
     if not rows:
         raise LogFormatError(f"{p}: header only, no samples")

@@ -18,6 +18,7 @@ from typing import Any
 
 import click
 
+from beaksense.clitools import config_option
 from beaksense.errors import BeaksenseError
 
 
@@ -66,13 +67,7 @@ def _parse_noise(values: tuple[str, ...]) -> dict[str, Any]:
     show_default=True,
     help="Motor push past the contact angle [deg] (3: Table I with --servo rigid; 10: Table II).",
 )
-@click.option(
-    "--config",
-    "config_path",
-    type=click.Path(dir_okay=False, path_type=Path),
-    default=None,
-    help="Sensor configuration TOML (default: the paper's prototype).",
-)
+@config_option()
 @click.option(
     "--noise",
     multiple=True,

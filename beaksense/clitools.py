@@ -1,0 +1,33 @@
+"""Pieces shared by every command module: the ``--config`` option and its loading."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import click
+
+from beaksense.config import SensorConfig, load_config
+from beaksense.errors import BeaksenseError
+
+DEFAULT_CONFIG_HELP = "Sensor configuration TOML (default: the paper's prototype)."
+
+
+def config_option(help_text: str = DEFAULT_CONFIG_HELP) -> Callable[[Any], Any]:
+    """The ``--config FILE`` option, stored as ``config_path``."""
+    return click.option(
+        "--config",
+        "config_path",
+        type=click.Path(dir_okay=False, path_type=Path),
+        default=None,
+        help=help_text,
+    )
+
+
+def load_config_or_exit(config_path: Path | None) -> SensorConfig:
+    """Load the configuration; a bad file becomes a click error naming key and file."""
+    try:
+        return load_config(config_path)
+    except BeaksenseError as exc:
+        raise click.ClickException(str(exc)) from exc
