@@ -97,6 +97,14 @@ KEYS: tuple[KeySpec, ...] = (
     ),
     KeySpec(
         "estimator",
+        "attitude_filter_rad_s",
+        20.0,
+        "rad/s",
+        "First-order low-pass on θl (IMU) before the free-motion model; 0 turns it off.",
+        strictly_positive=False,
+    ),
+    KeySpec(
+        "estimator",
         "grasp_zone_tolerance_m",
         0.002,
         "m",
@@ -271,6 +279,7 @@ class EstimatorConfig:
     release_force_n: float = 0.03
     steady_rate_per_s: float = 2.0
     grasp_zone_tolerance_m: float = 0.002
+    attitude_filter_rad_s: float = 20.0
     rearm_s: float = 0.2
     acceleration_filter_rad_s: float = 50.0
     modal_damping_ratio: float = 0.01

@@ -225,3 +225,31 @@ def test_streaming_equals_batch_on_damaged_grasps(cfg, xc, seed, holes, value, c
     cols[column][holes] = value
     damaged = Recording.from_arrays(rec.t, **cols)
     assert_same(pl.run_streaming(cfg, damaged), pl.run_batch(cfg, damaged))
+
+
+def _with_imu_noise(rec: Recording, sigma_rad: float, seed: int) -> Recording:
+    rng = np.random.default_rng(seed)
+    theta_l = rec.theta_l + rng.normal(0.0, sigma_rad, len(rec))
+    return Recording.from_arrays(rec.t, rec.gamma1, rec.gamma2, rec.theta_m, theta_l)
+
+
+def test_streaming_equals_batch_with_imu_noise_and_holes(cfg):
+    rec = _with_imu_noise(
+        synthetic_grasp(cfg, 0.23, theta_l_rad=0.3, noise_nm=2e-4).recording, 1e-3, 4
+    )
+    tl = rec.theta_l.copy()
+    tl[[50, 51, 300]] = np.nan
+    rec = Recording.from_arrays(rec.t, rec.gamma1, rec.gamma2, rec.theta_m, tl)
+    assert_same(pl.run_streaming(cfg, rec), pl.run_batch(cfg, rec))
+    off = cfg.with_values(estimator__attitude_filter_rad_s=0.0)
+    assert_same(pl.run_streaming(off, rec), pl.run_batch(off, rec))
+
+
+def test_attitude_filter_cuts_imu_noise_in_the_free_residue(cfg):
+    from beaksense.synthetic import synthetic_free_motion
+
+    rec = _with_imu_noise(synthetic_free_motion(cfg), math.radians(0.05), 9)
+    off = cfg.with_values(estimator__attitude_filter_rad_s=0.0)
+    worst_on = np.nanmax(np.abs(pl.run_batch(cfg, rec, threshold_nm=math.inf).residue_nm))
+    worst_off = np.nanmax(np.abs(pl.run_batch(off, rec, threshold_nm=math.inf).residue_nm))
+    assert worst_on < 0.5 * worst_off

@@ -38,6 +38,7 @@ from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
+from scipy import signal
 
 from beaksense.config import SensorConfig
 from beaksense.estimation.contact import (
@@ -91,6 +92,8 @@ class PipelineSettings:
 
     b0: float
     a: float
+    attitude_b0: float
+    attitude_a: float
     threshold_nm: float
     settle_samples: int
     rearm_samples: int
@@ -103,9 +106,15 @@ class PipelineSettings:
     def from_config(cls, cfg: SensorConfig) -> PipelineSettings:
         est = cfg.estimator
         b0, a = lowpass_coefficients(est.cutoff_rad_s, est.sample_period_s)
+        if est.attitude_filter_rad_s > 0:
+            bl, al = lowpass_coefficients(est.attitude_filter_rad_s, est.sample_period_s)
+        else:
+            bl, al = 1.0, 0.0
         return cls(
             b0=b0,
             a=a,
+            attitude_b0=bl,
+            attitude_a=al,
             threshold_nm=est.impact_threshold_nm,
             settle_samples=max(1, round(est.settle_s / est.sample_period_s)),
             rearm_samples=max(1, round(est.rearm_s / est.sample_period_s)),
@@ -142,6 +151,7 @@ class StreamingPipeline:
         s = PipelineSettings.from_config(cfg)
         self.settings = s
         self._b0, self._a = s.b0, s.a
+        self._bl, self._al = s.attitude_b0, s.attitude_a
         self._gamma = s.threshold_nm if threshold_nm is None else float(threshold_nm)
         self._g = s.gravity_m_s2
         est = ContactEstimator.from_config(cfg, gravity_compensation)
@@ -172,9 +182,9 @@ class StreamingPipeline:
         self.phase = NO_DATA
         self.events: list[ContactEvent] = []
         self.current_event: ContactEvent | None = None
-        self._held: tuple[float, float, float] | None = None
+        self._held: tuple[float, float, float, float] | None = None
         self._t_last = -math.inf
-        self._y1 = self._y2 = self._yth = math.nan
+        self._y1 = self._y2 = self._yth = self._ytl = math.nan
         self._x = [0.0, 0.0, 0.0, 0.0]
         self._phase_until = 0
         self.residue_nm = math.nan
@@ -208,13 +218,14 @@ class StreamingPipeline:
             and theta_u - theta_u == 0.0
         )  # finite check without calls: inf - inf and nan - nan are nan
         if ok:
-            self._held = (gamma1_nm, gamma2_nm, theta_u)
+            self._held = (gamma1_nm, gamma2_nm, theta_m_rad, theta_l_rad)
         else:
             held = self._held
             if held is None:  # nothing valid yet: no filter to feed
                 self.reason = NON_FINITE_INPUT
                 return NO_DATA
-            gamma1_nm, gamma2_nm, theta_u = held
+            gamma1_nm, gamma2_nm, theta_m_rad, theta_l_rad = held
+            theta_u = theta_m_rad + theta_l_rad
         if t_s - t_s == 0.0 and t_s > self._t_last:
             self._t_last = t_s
         else:
@@ -229,7 +240,7 @@ class StreamingPipeline:
         b0, a = self._b0, self._a
         phase = self.phase
         if phase == NO_DATA:
-            self._y1, self._y2, self._yth = gamma1_nm, gamma2_nm, theta_u
+            self._y1, self._y2, self._yth, self._ytl = gamma1_nm, gamma2_nm, theta_u, theta_l_rad
             self._reset_model(theta_u)
             phase = FREE
         # first-order low-pass filters (lowpass.py): y = a y + (1 − a) u
@@ -238,6 +249,10 @@ class StreamingPipeline:
         y2 = b0 * gamma2_nm + a * y2o
         yth = b0 * theta_u + a * ytho
         self._y1, self._y2, self._yth = y1, y2, yth
+        # θl (IMU) smoothed for the free-motion model: θu,model = θm + low-passed θl
+        ytl = self._bl * theta_l_rad + self._al * self._ytl
+        self._ytl = ytl
+        theta_model = theta_m_rad + ytl
         self.gamma1_filtered_nm, self.gamma2_filtered_nm, self.theta_u_filtered_rad = y1, y2, yth
         self.residue_nm = math.nan
         self.contact_point_m = self.force_n = math.nan
@@ -245,8 +260,9 @@ class StreamingPipeline:
 
         if phase == RELEASED and k >= self._phase_until:
             phase = FREE
-            self._reset_model(theta_u)
+            self._reset_model(theta_model)
         if phase == FREE:
+            theta_u = theta_model
             ug = self._g * math.cos(theta_u)
             x0, x1, x2, x3 = self._x
             c, d, p, g = self._c, self._d, self._phi, self._gam
@@ -495,7 +511,8 @@ def run_batch(
     n = len(recording)
     t = recording.t.astype(float)
     g1_raw, g2_raw = recording.gamma1, recording.gamma2
-    th_raw = recording.theta_m + recording.theta_l
+    tm_raw, tl_raw = recording.theta_m, recording.theta_l
+    th_raw = tm_raw + tl_raw
     ok = np.isfinite(g1_raw) & np.isfinite(g2_raw) & np.isfinite(th_raw)
     phase = np.zeros(n, dtype=np.int8)
     reason = np.full(n, NOT_ESTIMATING, dtype=np.int8)
@@ -519,11 +536,13 @@ def run_batch(
         return out
     first = int(valid_idx[0])
     if valid_idx.size == n:  # the common case: nothing to fill
-        g1, g2, th = g1_raw, g2_raw, th_raw
+        g1, g2, th, tm, tl = g1_raw, g2_raw, th_raw, tm_raw, tl_raw
     else:
         g1 = _forward_fill(g1_raw, ok, first)
         g2 = _forward_fill(g2_raw, ok, first)
-        th = _forward_fill(th_raw, ok, first)
+        tm = _forward_fill(tm_raw, ok, first)
+        tl = _forward_fill(tl_raw, ok, first)
+        th = tm + tl
     # times: a non-finite or non-increasing t is replaced by the previous time + T
     t_eff = t
     if not (np.isfinite(t).all() and np.all(t[1:] > t[:-1])):
@@ -551,14 +570,21 @@ def run_batch(
     ) / x2
     with np.errstate(invalid="ignore"):
         release_candidates = np.flatnonzero(ok & (force < s.release_force_n))
-    ug = s.gravity_m_s2 * np.cos(th)
+    # the free-motion model sees θm + low-passed θl (IMU), as in the streaming path
+    th_model = th.copy()
+    if s.attitude_a > 0.0:
+        tl_f, _ = signal.lfilter(
+            [s.attitude_b0], [1.0, -s.attitude_a], tl[first:], zi=[s.attitude_a * tl[first]]
+        )
+        th_model[first:] = tm[first:] + tl_f
+    ug = s.gravity_m_s2 * np.cos(th_model)
     search = _ResidueSearch(cfg)
     events: list[ContactEvent] = []
     spans: list[tuple[int, int]] = []
     k = first
     reason[:first] = NON_FINITE_INPUT
     while k < n:
-        impact = search.find(k, g1, th, ug, ok, gamma, residue)
+        impact = search.find(k, g1, th_model, ug, ok, gamma, residue)
         phase[k : min(impact + 1, n)] = FREE
         if impact >= n:
             break
