@@ -119,3 +119,14 @@ def test_every_key_is_documented():
     for spec in KEYS:
         assert f"`{spec.name}`" in doc, spec.name
         assert f"[{spec.section}]" in doc
+
+
+def test_key_registry_defaults_match_the_dataclasses():
+    # the prototype's values stand in KEYS (docs, messages) and in the dataclasses: one truth
+    from dataclasses import fields
+
+    cfg = SensorConfig()
+    for spec in KEYS:
+        section = getattr(cfg, spec.section)
+        assert spec.name in {f.name for f in fields(section)}, spec.name
+        assert getattr(section, spec.name) == spec.default, (spec.section, spec.name)
