@@ -22,28 +22,40 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from enum import IntEnum
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from beaksense.config import SensorConfig
 
-VALID = 0
-NOT_ESTIMATING = 1
-NON_FINITE_INPUT = 2
-FORCE_NOT_POSITIVE = 3
-OUTSIDE_GRASP_ZONE = 4
-DEFLECTION_OVER_LIMIT = 5
-NOT_STEADY = 6
-REASONS: tuple[str, ...] = (
-    "ok",
-    "not_estimating",
-    "non_finite_input",
-    "force_not_positive",
-    "outside_grasp_zone",
-    "deflection_over_limit",
-    "not_steady",
-)
+
+class Reason(IntEnum):
+    """Why a sample carries (``VALID``) or does not carry a valid estimate."""
+
+    VALID = 0
+    NOT_ESTIMATING = 1
+    NON_FINITE_INPUT = 2
+    FORCE_NOT_POSITIVE = 3
+    OUTSIDE_GRASP_ZONE = 4
+    DEFLECTION_OVER_LIMIT = 5
+    NOT_STEADY = 6
+
+    @property
+    def label(self) -> str:
+        """The name used in JSON and tables: ``"ok"`` for ``VALID``, else the lower-case name."""
+        return "ok" if self is Reason.VALID else self.name.lower()
+
+
+#: Labels indexed by reason code (``REASONS[Reason.NOT_STEADY] == "not_steady"``).
+REASONS: tuple[str, ...] = tuple(r.label for r in Reason)
+VALID = Reason.VALID
+NOT_ESTIMATING = Reason.NOT_ESTIMATING
+NON_FINITE_INPUT = Reason.NON_FINITE_INPUT
+FORCE_NOT_POSITIVE = Reason.FORCE_NOT_POSITIVE
+OUTSIDE_GRASP_ZONE = Reason.OUTSIDE_GRASP_ZONE
+DEFLECTION_OVER_LIMIT = Reason.DEFLECTION_OVER_LIMIT
+NOT_STEADY = Reason.NOT_STEADY
 DEFLECTION_LIMIT_FRACTION = 0.10
 ZONE_TOLERANCE = 1e-9
 

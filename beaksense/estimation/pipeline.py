@@ -34,6 +34,7 @@ from __future__ import annotations
 import functools
 import math
 from dataclasses import asdict, dataclass, field
+from enum import IntEnum
 from typing import Any
 
 import numpy as np
@@ -53,12 +54,24 @@ from beaksense.estimation.lowpass import lowpass_batch, lowpass_coefficients
 from beaksense.model.free_motion import FreeMotionModel, transfer_functions
 from beaksense.recording import Recording
 
-NO_DATA = 0
-FREE = 1
-SETTLING = 2
-ESTIMATING = 3
-RELEASED = 4
-PHASES: tuple[str, ...] = ("no_data", "free", "settling", "estimating", "released")
+
+class Phase(IntEnum):
+    """State of the pipeline after a sample (see the module docstring)."""
+
+    NO_DATA = 0
+    FREE = 1
+    SETTLING = 2
+    ESTIMATING = 3
+    RELEASED = 4
+
+    @property
+    def label(self) -> str:
+        """Lower-case name, for tables and JSON."""
+        return self.name.lower()
+
+
+PHASES: tuple[str, ...] = tuple(p.label for p in Phase)
+NO_DATA, FREE, SETTLING, ESTIMATING, RELEASED = Phase
 
 
 @dataclass

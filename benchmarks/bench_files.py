@@ -1,0 +1,226 @@
+"""File estimation, batch throughput and start-up time (part of ``make bench``).
+
+* ``beaksense estimate FILE --json`` on a 2.4-hour recording (1.728 M samples, the soak
+  cycle) as CSV and as Parquet, by each path the command offers, under ``/usr/bin/time -v``
+  (wall time and peak RSS of the whole command, start-up included);
+* ``run_batch`` on 10⁷ samples beside a plain NumPy reference that runs the same filters
+  and formulas (``numpy_reference.py``);
+* the start-up time of ``beaksense --help``.
+
+Nothing is asserted: the machines are shared, so the report gives medians and ratios
+measured in the same run. Run alone with ``python benchmarks/bench_files.py``.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import re
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+HERE = Path(__file__).resolve().parent
+sys.path.insert(0, str(HERE))
+
+FILE_SAMPLES = 1_728_000  # 2.4 h at 5 ms
+BATCH_SAMPLES = 10_000_000
+RUNS = 3
+
+
+def _exe() -> str:
+    return str(Path(sys.executable).with_name("beaksense"))
+
+
+def timed_command(args: list[str]) -> dict:
+    """Wall time [s], peak RSS [MiB] and stdout of one command under /usr/bin/time -v."""
+    proc = subprocess.run(
+        ["/usr/bin/time", "-v", *args], capture_output=True, text=True, check=False
+    )
+    if proc.returncode != 0:
+        raise RuntimeError(f"{' '.join(args)} failed: {proc.stderr[-2000:]}")
+    err = proc.stderr
+    rss = int(re.search(r"Maximum resident set size \(kbytes\): (\d+)", err).group(1))
+    wall = re.search(r"Elapsed \(wall clock\) time \(h:mm:ss or m:ss\): ([\d:.]+)", err).group(1)
+    parts = [float(p) for p in wall.split(":")]
+    seconds = sum(p * 60**i for i, p in enumerate(reversed(parts)))
+    return {"wall_s": seconds, "peak_rss_mib": rss / 1024, "stdout": proc.stdout}
+
+
+def make_files(work: Path) -> tuple[Path, Path]:
+    """The 2.4-h soak log as CSV and Parquet (same samples)."""
+    import pyarrow as pa
+    import pyarrow.csv as pacsv
+    import pyarrow.parquet as pq
+    from soak import cycle_body, write_log
+
+    from beaksense.config import SensorConfig
+
+    cfg = SensorConfig()
+    csv_path = work / "big.csv"
+    write_log(csv_path, FILE_SAMPLES, cycle_body(cfg), cfg.estimator.sample_period_s)
+    table = pacsv.read_csv(
+        csv_path,
+        read_options=pacsv.ReadOptions(skip_rows=1),
+        convert_options=pacsv.ConvertOptions(
+            column_types=dict.fromkeys(
+                ("t", "gamma1", "gamma2", "theta_m", "theta_l"), pa.float64()
+            )
+        ),
+    )
+    pq_path = work / "big.parquet"
+    pq.write_table(table, pq_path, row_group_size=262_144)
+    return csv_path, pq_path
+
+
+def _median_command(args: list[str]) -> dict:
+    runs = [timed_command(args) for _ in range(RUNS)]
+    best = sorted(runs, key=lambda r: r["wall_s"])[len(runs) // 2]
+    events = json.loads(best["stdout"])["events"]
+    return {
+        "wall_s": best["wall_s"],
+        "peak_rss_mib": max(r["peak_rss_mib"] for r in runs),
+        "events": len(events),
+        "digest": json.dumps(events, sort_keys=True),
+    }
+
+
+def bench_file_paths(results: list[str], work: Path) -> None:
+    csv_path, pq_path = make_files(work)
+    help_out = subprocess.run([_exe(), "estimate", "--help"], capture_output=True, text=True)
+    modes = [("default", [])]
+    if "--streaming" in help_out.stdout:
+        modes.append(("--streaming (per sample)", ["--streaming"]))
+    modes.append(("--batch (whole file in memory)", ["--batch"]))
+    rows = []
+    for label, path in (("CSV", csv_path), ("Parquet", pq_path)):
+        measured = {}
+        for mode, extra in modes:
+            r = _median_command([_exe(), "estimate", str(path), "--json", *extra])
+            measured[mode] = r
+            rows.append((label, mode, r))
+            print(label, mode, f"{r['wall_s']:.2f} s", f"{r['peak_rss_mib']:.0f} MiB", flush=True)
+        same = len({r["digest"] for r in measured.values()}) == 1
+        rows.append((label, "same events from every path", {"same": same}))
+    results += [
+        f"## File estimation (`beaksense estimate FILE --json`, {FILE_SAMPLES:,} samples = "
+        f"{FILE_SAMPLES * 0.005 / 3600:.1f} h; median of {RUNS} runs, start-up included)",
+        "",
+        "| file | path | wall time [s] | µs/sample | peak RSS [MiB] | events |",
+        "|---|---|---:|---:|---:|---:|",
+    ]
+    for label, mode, r in rows:
+        if "same" in r:
+            continue
+        results.append(
+            f"| {label} | {mode} | {r['wall_s']:.2f} | {r['wall_s'] / FILE_SAMPLES * 1e6:.2f} | "
+            f"{r['peak_rss_mib']:.0f} | {r['events']} |"
+        )
+    results.append("")
+    for label in ("CSV", "Parquet"):
+        by_mode = {m: r for lab, m, r in rows if lab == label and "same" not in r}
+        same = next(r["same"] for lab, m, r in rows if lab == label and "same" in r)
+        if "--streaming (per sample)" in by_mode:
+            ratio = by_mode["--streaming (per sample)"]["wall_s"] / by_mode["default"]["wall_s"]
+            results.append(
+                f"- {label}: the default path is {ratio:.2f}× faster than the per-sample "
+                f"streaming path (target ≥ 3×); identical events from every path: {same}."
+            )
+        else:
+            results.append(f"- {label}: identical events from every path: {same}.")
+    results.append("")
+
+
+def tiled_recording(n: int):
+    """``n`` samples of repeated grasps (the pipeline benchmark's 4-s cycle, tiled)."""
+    from run_benchmarks import long_recording
+
+    from beaksense.recording import Recording
+
+    cfg, rec = long_recording(250)
+    reps = math.ceil(n / len(rec))
+    dt = cfg.estimator.sample_period_s
+    t = np.arange(n) * dt
+    cols = [np.tile(c, reps)[:n] for c in (rec.gamma1, rec.gamma2, rec.theta_m, rec.theta_l)]
+    return cfg, Recording.from_arrays(t, *cols)
+
+
+def bench_batch_vs_reference(results: list[str]) -> None:
+    from numpy_reference import numpy_reference, reference_coefficients
+
+    from beaksense.estimation.pipeline import run_batch
+
+    cfg, rec = tiled_recording(BATCH_SAMPLES)
+    coeffs = reference_coefficients(cfg)
+    ours, ref = [], []
+    for _ in range(RUNS):
+        t0 = time.perf_counter()
+        out = run_batch(cfg, rec)
+        ours.append(time.perf_counter() - t0)
+        t0 = time.perf_counter()
+        numpy_reference(coeffs, rec.gamma1, rec.gamma2, rec.theta_m, rec.theta_l)
+        ref.append(time.perf_counter() - t0)
+    t_ours, t_ref = statistics.median(ours), statistics.median(ref)
+    n = len(rec)
+    results += [
+        f"## Batch throughput ({n:,} samples, {len(out.events)} grasps; median of {RUNS} runs)",
+        "",
+        "| implementation | time [s] | samples/s |",
+        "|---|---:|---:|",
+        f"| `run_batch` (state machine, events, per-sample outputs) | {t_ours:.3f} | "
+        f"{n / t_ours:.3g} |",
+        f"| plain NumPy reference (same filters and formulas, no state machine) | {t_ref:.3f} | "
+        f"{n / t_ref:.3g} |",
+        "",
+        f"`run_batch` takes {t_ours / t_ref:.2f}× the reference's time (target ≤ 1.5×; "
+        f"throughput target ≥ 1e7 samples/s).",
+        "",
+    ]
+    print(f"batch {n / t_ours:.3g}/s, reference {n / t_ref:.3g}/s", flush=True)
+
+
+def bench_startup(results: list[str]) -> None:
+    times = []
+    for _ in range(7):
+        t0 = time.perf_counter()
+        subprocess.run([_exe(), "--help"], capture_output=True, check=True)
+        times.append(time.perf_counter() - t0)
+    probe = subprocess.run(
+        [
+            sys.executable,
+            "-c",
+            "import sys, beaksense.cli as c; c.cli(['--help'], standalone_mode=False); "
+            "print(','.join(sorted(m for m in ('scipy', 'numpy', 'matplotlib', 'pyarrow') "
+            "if m in sys.modules)))",
+        ],
+        capture_output=True,
+        text=True,
+    )
+    heavy = probe.stdout.strip().splitlines()[-1] if probe.stdout.strip() else ""
+    results += [
+        "## Start-up",
+        "",
+        f"`beaksense --help`: {statistics.median(times) * 1e3:.0f} ms (median of 7; "
+        f"target < 500 ms). Heavy modules imported by it: {heavy or 'none'}.",
+        "",
+    ]
+    print(f"startup {statistics.median(times) * 1e3:.0f} ms, imports {heavy}", flush=True)
+
+
+def run(results: list[str], work: Path | None = None) -> None:
+    """Append all three sections to ``results``."""
+    bench_startup(results)
+    bench_batch_vs_reference(results)
+    with tempfile.TemporaryDirectory(prefix="beaksense-bench-") as tmp:
+        bench_file_paths(results, work or Path(tmp))
+
+
+if __name__ == "__main__":
+    lines: list[str] = []
+    run(lines)
+    print("\n".join(lines))
