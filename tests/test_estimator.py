@@ -30,11 +30,13 @@ def test_exact_on_steady_state_inputs(cfg, ratio, force, theta_deg):
     th = math.radians(theta_deg)
     g1, g2 = gauge_moments(cfg, xc, force, th)  # eq. 8, an independent closed form
     est = contact.ContactEstimator.from_config(cfg)
-    point, f, reason = est.estimate(g1, g2, th)
+    point, f, reason = est.evaluate(g1, g2, th)
     assert f == pytest.approx(force, rel=1e-9)
     assert point == pytest.approx(xc, rel=1e-9)
     defl = abs(static_contact(cfg, xc, force, th).tip_deflection_m)
-    assert reason == (contact.VALID if defl <= 0.1 * L else contact.DEFLECTION_OVER_LIMIT)
+    assert reason == (
+        contact.Reason.VALID if defl <= 0.1 * L else contact.Reason.DEFLECTION_OVER_LIMIT
+    )
 
 
 def test_exact_on_grid_batch_and_scalar_agree(cfg):
@@ -50,11 +52,11 @@ def test_exact_on_grid_batch_and_scalar_agree(cfg):
         ]
     )
     est = contact.ContactEstimator.from_config(cfg)
-    point, force, reason = est.estimate_arrays(g[:, 0], g[:, 1], T.ravel())
+    point, force, reason = est.evaluate_arrays(g[:, 0], g[:, 1], T.ravel())
     np.testing.assert_allclose(point, X.ravel(), rtol=1e-9)
     np.testing.assert_allclose(force, F.ravel(), rtol=1e-9)
     for i in range(0, X.size, 7):
-        p, f, r = est.estimate(g[i, 0], g[i, 1], T.ravel()[i])
+        p, f, r = est.evaluate(g[i, 0], g[i, 1], T.ravel()[i])
         assert (p, f, r) == (point[i], force[i], reason[i])
 
 
@@ -63,26 +65,26 @@ def test_k0_baseline_reproduces_table_I_bias(cfg):
     full = contact.ContactEstimator.from_config(cfg)
     for xc_mm, force, expected in zip(TABLE_I_XC_MM, TABLE_I_FORCE_N, DESIGN_K0_XC_MM, strict=True):
         g1, g2 = gauge_moments(cfg, xc_mm / 1e3, force, 0.0)
-        point, f_star, _ = base.estimate(g1, g2, 0.0)
+        point, f_star, _ = base.evaluate(g1, g2, 0.0)
         assert point * 1e3 == pytest.approx(expected, abs=0.6)
         # the gravity-free force is biased low, as in the paper's F*_c,e column
         assert f_star < force
-        p_full, f_full, _ = full.estimate(g1, g2, 0.0)
+        p_full, f_full, _ = full.evaluate(g1, g2, 0.0)
         assert p_full == pytest.approx(xc_mm / 1e3, rel=1e-9)
 
 
 @pytest.mark.parametrize(
     ("g1", "g2", "code"),
     [
-        (math.nan, 0.0, contact.NON_FINITE_INPUT),
-        (0.01, math.inf, contact.NON_FINITE_INPUT),
-        (-0.0081, -0.0010, contact.FORCE_NOT_POSITIVE),  # free beam: F = 0 up to rounding
-        (-0.02, 0.0, contact.FORCE_NOT_POSITIVE),
+        (math.nan, 0.0, contact.Reason.NON_FINITE_INPUT),
+        (0.01, math.inf, contact.Reason.NON_FINITE_INPUT),
+        (-0.0081, -0.0010, contact.Reason.FORCE_NOT_POSITIVE),  # free beam: F = 0 up to rounding
+        (-0.02, 0.0, contact.Reason.FORCE_NOT_POSITIVE),
     ],
 )
 def test_invalid_inputs_are_flagged(cfg, g1, g2, code):
-    _, _, reason = contact.ContactEstimator.from_config(cfg).estimate(g1, g2, 0.0)
-    if code == contact.FORCE_NOT_POSITIVE and reason != code:
+    _, _, reason = contact.ContactEstimator.from_config(cfg).evaluate(g1, g2, 0.0)
+    if code == contact.Reason.FORCE_NOT_POSITIVE and reason != code:
         pytest.fail(f"expected {contact.REASONS[code]}, got {contact.REASONS[reason]}")
     assert reason == code
 
@@ -93,15 +95,15 @@ def test_estimate_beyond_the_tip_is_outside_grasp_zone(cfg):
     kei = cfg.linear_density_kg_m * cfg.environment.gravity_m_s2
     g1 = f * 0.35 - 0.5 * kei * L**2
     g2 = f * (0.35 - x2) - 0.5 * kei * (L - x2) ** 2
-    point, _, reason = contact.ContactEstimator.from_config(cfg).estimate(g1, g2, 0.0)
+    point, _, reason = contact.ContactEstimator.from_config(cfg).evaluate(g1, g2, 0.0)
     assert point == pytest.approx(0.35, rel=1e-9)
-    assert reason == contact.OUTSIDE_GRASP_ZONE
+    assert reason == contact.Reason.OUTSIDE_GRASP_ZONE
 
 
 def test_contact_before_second_gauge_piles_up_at_x2(cfg):
     # documented limitation: Γ2 carries no contact term, so x_c,e = x2
     g1, g2 = gauge_moments(cfg, 0.05, 0.5, 0.0)
-    point, force, _ = contact.ContactEstimator.from_config(cfg).estimate(g1, g2, 0.0)
+    point, force, _ = contact.ContactEstimator.from_config(cfg).evaluate(g1, g2, 0.0)
     assert point == pytest.approx(cfg.gauges.x2_m, rel=1e-9)
     assert force == pytest.approx(0.5 * 0.05 / cfg.gauges.x2_m, rel=1e-9)
 
@@ -111,8 +113,8 @@ def test_large_force_is_flagged_as_over_deflection(cfg):
     L = cfg.length_m
     force = 1.2 * 3 * cfg.flexural_rigidity_nm2 * 0.1 * L / L**3
     g1, g2 = gauge_moments(cfg, L, force, 0.0)
-    point, f, reason = contact.ContactEstimator.from_config(cfg).estimate(g1, g2, 0.0)
-    assert reason == contact.DEFLECTION_OVER_LIMIT
+    point, f, reason = contact.ContactEstimator.from_config(cfg).evaluate(g1, g2, 0.0)
+    assert reason == contact.Reason.DEFLECTION_OVER_LIMIT
     assert f == pytest.approx(force, rel=1e-9)
 
 
@@ -123,9 +125,9 @@ def test_vectorised_reasons_match_scalar(cfg):
     th = rng.uniform(-1.5, 1.5, 2000)
     g1[::97] = np.nan
     est = contact.ContactEstimator.from_config(cfg)
-    p, f, r = est.estimate_arrays(g1, g2, th)
+    p, f, r = est.evaluate_arrays(g1, g2, th)
     for i in range(2000):
-        ps, fs, rs = est.estimate(g1[i], g2[i], th[i])
+        ps, fs, rs = est.evaluate(g1[i], g2[i], th[i])
         assert rs == r[i]
-        if rs != contact.NON_FINITE_INPUT:
+        if rs != contact.Reason.NON_FINITE_INPUT:
             assert fs == pytest.approx(f[i], rel=1e-12)

@@ -19,7 +19,7 @@ from hypothesis import strategies as st
 
 from beaksense.config import SensorConfig
 from beaksense.errors import LogFormatError
-from beaksense.estimation.contact import VALID
+from beaksense.estimation.contact import Reason
 from beaksense.estimation.pipeline import StreamingPipeline
 from beaksense.io import protocol as proto
 from beaksense.io.formats import iter_samples, read_recording, write_recording
@@ -56,6 +56,9 @@ pieces = st.one_of(
 
 
 _PIPE = StreamingPipeline(CFG)
+_PIPE_ONE_SAMPLE_SETTLE = StreamingPipeline(
+    CFG.with_values(estimator__settle_s=CFG.estimator.sample_period_s)
+)
 
 
 @FUZZ
@@ -71,7 +74,7 @@ def test_live_reader_never_raises_and_counts_every_line(chunks: list[bytes]) -> 
     assert s.lines == s.received + s.comments + s.boots + framed
     assert s.received <= sum(c.count(b"S,") for c in chunks)
     p = session.pipeline
-    if p.reason == VALID:
+    if p.reason == Reason.VALID:
         assert math.isfinite(p.contact_point_m) and math.isfinite(p.force_n)
     json.dumps(s.to_json(), allow_nan=False)
 
@@ -89,14 +92,13 @@ near = st.tuples(
 @FUZZ
 @given(st.lists(st.one_of(sample, near), max_size=20), st.floats(0.0, 0.05))
 def test_pipeline_never_raises_outputs_finite_or_flagged(rows: list, threshold: float) -> None:
-    p = _PIPE
+    p = _PIPE_ONE_SAMPLE_SETTLE
     p.reset()
-    p._gamma = threshold  # low thresholds reach the estimating phase quickly
-    p.settings = p.settings.__class__(**{**p.settings.__dict__, "settle_samples": 1})
+    p.threshold_nm = threshold  # low thresholds reach the estimating phase quickly
     for r in rows:
         phase = p.update(*r)
         assert 0 <= phase <= 4
-        if p.reason == VALID:
+        if p.reason == Reason.VALID:
             assert math.isfinite(p.contact_point_m) and math.isfinite(p.force_n)
             assert p.force_n > 0
     for e in p.finish():

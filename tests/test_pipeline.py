@@ -11,9 +11,11 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from beaksense.estimation import pipeline as pl
-from beaksense.estimation.contact import NON_FINITE_INPUT, VALID
+from beaksense.estimation.contact import Reason
 from beaksense.recording import Recording
 from beaksense.synthetic import minimum_jerk, synthetic_grasp, synthetic_recording
+
+NON_FINITE_INPUT, VALID = Reason.NON_FINITE_INPUT, Reason.VALID
 
 FIELDS = (
     "residue_nm",
@@ -139,7 +141,7 @@ def test_leading_and_all_invalid_samples(cfg):
     rec = Recording.from_arrays(g.t, g1, g.gamma2, g.theta_m, g.theta_l)
     s = pl.run_streaming(cfg, rec)
     assert_same(s, pl.run_batch(cfg, rec))
-    assert np.all(s.phase[:10] == pl.NO_DATA) and s.phase[10] == pl.FREE
+    assert np.all(s.phase[:10] == pl.Phase.NO_DATA) and s.phase[10] == pl.Phase.FREE
     dead = Recording.from_arrays(g.t[:50], np.full(50, np.nan), g.gamma2[:50], g.theta_m[:50])
     s = pl.run_streaming(cfg, dead)
     assert_same(s, pl.run_batch(cfg, dead))
@@ -171,8 +173,24 @@ def test_k0_baseline_runs_in_both_paths(cfg):
 
 
 def test_per_sample_path_uses_no_numpy():
+    from beaksense.estimation.conditioning import InputConditioner
+    from beaksense.estimation.contact import ContactEstimator
+    from beaksense.estimation.lowpass import SignalFilters
+    from beaksense.model.free_motion import FreeMotionPredictor
+
     names = set()
-    for fn in (pl.StreamingPipeline.update, pl.StreamingPipeline._estimate):
+    for fn in (
+        pl.StreamingPipeline.update,
+        pl.StreamingPipeline._close_event,
+        pl.ContactEvent.settle,
+        InputConditioner.condition,
+        SignalFilters.start,
+        SignalFilters.step,
+        FreeMotionPredictor.reset,
+        FreeMotionPredictor.step,
+        ContactEstimator.force,
+        ContactEstimator.evaluate,
+    ):
         names |= {
             ins.argval
             for ins in dis.get_instructions(fn)

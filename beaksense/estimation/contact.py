@@ -9,9 +9,15 @@ With Γ1, Γ2 the (filtered) moments at x1 = 0 and x2 and K = ρ g cos θu / EI:
 K EI = ρ g cos θu, so only ρ g, L and x2 enter; EI only enters the deflection check. The
 gravity-free baseline of the paper's Table I is the same with K = 0.
 
-Each estimate carries a reason code; 0 means valid. The checks, in order: the inputs are
-finite; F_c,e > 0; x2 ≤ x_c,e ≤ L (the grasp zone, where eq. 8 holds at both gauges);
-the tip deflection for that force and point stays within 10 % of L (paper hypothesis 1).
+Each estimate carries a :class:`Reason`. The checks, in order: the sample's readings were
+valid and the loads are finite; F_c,e > 0; x2 ≤ x_c,e ≤ L (the grasp zone, where eq. 8
+holds at both gauges); the tip deflection for that force and point stays within 10 % of L
+(paper hypothesis 1); and, in the pipeline, the filtered force is steady (it changed by at
+most a set fraction since the previous sample), because eqs. 10–12 are steady-state ones.
+
+:class:`ContactEstimator` holds the constants and runs the whole sequence:
+:meth:`~ContactEstimator.evaluate` for one sample (plain floats) and
+:meth:`~ContactEstimator.evaluate_arrays`, its array twin, side by side.
 
 Limitation: a contact *before* the second gauge (x_c < x2) leaves Γ2 with gravity only,
 so eqs. 10–12 return x_c,e = x2 exactly (F_c,e = F_c x_c / x2). Such contacts cannot be
@@ -49,20 +55,15 @@ class Reason(IntEnum):
 
 #: Labels indexed by reason code (``REASONS[Reason.NOT_STEADY] == "not_steady"``).
 REASONS: tuple[str, ...] = tuple(r.label for r in Reason)
-VALID = Reason.VALID
-NOT_ESTIMATING = Reason.NOT_ESTIMATING
-NON_FINITE_INPUT = Reason.NON_FINITE_INPUT
-FORCE_NOT_POSITIVE = Reason.FORCE_NOT_POSITIVE
-OUTSIDE_GRASP_ZONE = Reason.OUTSIDE_GRASP_ZONE
-DEFLECTION_OVER_LIMIT = Reason.DEFLECTION_OVER_LIMIT
-NOT_STEADY = Reason.NOT_STEADY
+# Module-level names of the members for the per-sample path (a class lookup costs ~0.2 µs).
+_VALID, _NOT_ESTIMATING, _NON_FINITE, _NOT_POSITIVE, _OUTSIDE, _DEFLECTION, _NOT_STEADY = Reason
 DEFLECTION_LIMIT_FRACTION = 0.10
 ZONE_TOLERANCE = 1e-9
 
 
 @dataclass(frozen=True)
 class ContactEstimator:
-    """Precomputed constants of eqs. 10–12 for one sensor (plain floats).
+    """Constants of eqs. 10–12 and of the checks for one sensor (plain floats).
 
     Parameters
     ----------
@@ -75,6 +76,9 @@ class ContactEstimator:
     zone_tolerance_m : float
         Allowance [m] on both ends of the grasp zone for measurement and model error
         (``[estimator] grasp_zone_tolerance_m``).
+    steady_fraction : float
+        Largest relative change of the force from one sample to the next for a steady
+        estimate (``steady_rate_per_s`` · T); used when a previous force is given.
     """
 
     length_m: float
@@ -82,6 +86,19 @@ class ContactEstimator:
     gravity_per_length_n_m: float
     flexural_rigidity_nm2: float
     zone_tolerance_m: float = 0.0
+    steady_fraction: float = math.inf
+
+    def __post_init__(self) -> None:
+        L, x2, ei = self.length_m, self.x2_m, self.flexural_rigidity_nm2
+        constants = {
+            "_half_l2": 0.5 * L * L,  # K EI L²/2 = ρ g cos θu · L²/2          (eq. 10)
+            "_x2_arm": x2 * (L - 0.5 * x2),  # K EI x2 (L − x2/2)               (eq. 11)
+            "_tip_gravity": L**4 / (8.0 * ei),  # tip deflection per unit K EI
+            "_tip_force": 1.0 / (6.0 * ei),
+            "_deflection_limit_m": DEFLECTION_LIMIT_FRACTION * L,
+        }
+        for name, value in constants.items():
+            object.__setattr__(self, name, value)
 
     @property
     def zone_low_m(self) -> float:
@@ -97,59 +114,122 @@ class ContactEstimator:
     def from_config(cls, cfg: SensorConfig, gravity_compensation: bool = True) -> ContactEstimator:
         """The paper's estimator, or the K = 0 baseline with ``gravity_compensation=False``."""
         rho_g = cfg.linear_density_kg_m * cfg.environment.gravity_m_s2
+        est = cfg.estimator
         return cls(
             length_m=cfg.length_m,
             x2_m=cfg.gauges.x2_m,
             gravity_per_length_n_m=rho_g if gravity_compensation else 0.0,
             flexural_rigidity_nm2=cfg.flexural_rigidity_nm2,
-            zone_tolerance_m=cfg.estimator.grasp_zone_tolerance_m,
+            zone_tolerance_m=est.grasp_zone_tolerance_m,
+            steady_fraction=est.steady_rate_per_s * est.sample_period_s,
         )
 
-    def estimate(
-        self, gamma1_nm: float, gamma2_nm: float, theta_u_rad: float
-    ) -> tuple[float, float, int]:
-        """(x_c,e [m], F_c,e [N], reason) for one sample; plain floats."""
-        L, x2 = self.length_m, self.x2_m
-        kei = self.gravity_per_length_n_m * math.cos(theta_u_rad)  # K·EI = ρ g cos θu
-        torque = gamma1_nm + 0.5 * kei * L * L  # (eq. 10)
-        force = (gamma1_nm - gamma2_nm + kei * x2 * (L - 0.5 * x2)) / x2  # (eq. 11)
-        if not (math.isfinite(torque) and math.isfinite(force)):
-            return math.nan, math.nan, NON_FINITE_INPUT
-        if force <= 0.0:
-            return (torque / force if force else math.nan), force, FORCE_NOT_POSITIVE
-        point = torque / force  # (eq. 12)
-        if not (self.zone_low_m <= point <= self.zone_high_m):
-            return point, force, OUTSIDE_GRASP_ZONE
-        tip = force * point * point * (3.0 * L - point) / (6.0 * self.flexural_rigidity_nm2)
-        tip -= kei / self.flexural_rigidity_nm2 * L**4 / 8.0
-        if abs(tip) > DEFLECTION_LIMIT_FRACTION * L:
-            return point, force, DEFLECTION_OVER_LIMIT
-        return point, force, VALID
+    def force(self, gamma1_nm: float, gamma2_nm: float, theta_u_rad: float) -> float:
+        """F_c,e [N] alone (eq. 11), as :meth:`evaluate` computes it."""
+        kei = self.gravity_per_length_n_m * math.cos(theta_u_rad)
+        return (gamma1_nm - gamma2_nm + kei * self._x2_arm) / self.x2_m  # (eq. 11)
 
-    def estimate_arrays(
+    def force_arrays(
         self, gamma1_nm: ArrayLike, gamma2_nm: ArrayLike, theta_u_rad: ArrayLike
+    ) -> NDArray[np.float64]:
+        """Array twin of :meth:`force` (eq. 11)."""
+        kei = np.cos(np.asarray(theta_u_rad, dtype=float))
+        kei *= self.gravity_per_length_n_m
+        force = np.subtract(gamma1_nm, gamma2_nm, dtype=float)
+        kei *= self._x2_arm
+        force += kei
+        force /= self.x2_m  # (eq. 11)
+        return force
+
+    def evaluate(
+        self,
+        gamma1_nm: float,
+        gamma2_nm: float,
+        theta_u_rad: float,
+        previous_force_n: float | None = None,
+        input_ok: bool = True,
+    ) -> tuple[float, float, Reason]:
+        """(x_c,e [m], F_c,e [N], reason) for one sample; plain floats.
+
+        Parameters
+        ----------
+        gamma1_nm, gamma2_nm : float
+            Γ1 and Γ2 [N·m] (filtered, in the pipeline).
+        theta_u_rad : float
+            θu [rad], for gravity.
+        previous_force_n : float, optional
+            F_c,e of the previous sample; with it, an estimate is valid only if the force
+            changed by at most ``steady_fraction`` of itself.
+        input_ok : bool
+            False when the sample's readings were invalid (held): the reason is then
+            ``NON_FINITE_INPUT`` whatever the values.
+        """
+        kei = self.gravity_per_length_n_m * math.cos(theta_u_rad)  # K·EI = ρ g cos θu
+        torque = gamma1_nm + kei * self._half_l2  # (eq. 10)
+        force = (gamma1_nm - gamma2_nm + kei * self._x2_arm) / self.x2_m  # (eq. 11)
+        if not (torque - torque == 0.0 and force - force == 0.0):  # not finite
+            return math.nan, math.nan, _NON_FINITE
+        point = torque / force if force != 0.0 else math.nan  # (eq. 12)
+        if not input_ok:
+            return point, force, _NON_FINITE
+        if force <= 0.0:
+            return point, force, _NOT_POSITIVE
+        if not (self.zone_low_m <= point <= self.zone_high_m):
+            return point, force, _OUTSIDE
+        # tip deflection for this force and point, with gravity (eqs. 5, 7)
+        tip = force * point * point * (3.0 * self.length_m - point) * self._tip_force
+        tip -= kei * self._tip_gravity
+        if tip > self._deflection_limit_m or tip < -self._deflection_limit_m:
+            return point, force, _DEFLECTION
+        if previous_force_n is not None:
+            limit = self.steady_fraction * force
+            if not (-limit <= force - previous_force_n <= limit):
+                return point, force, _NOT_STEADY
+        return point, force, _VALID
+
+    def evaluate_arrays(
+        self,
+        gamma1_nm: ArrayLike,
+        gamma2_nm: ArrayLike,
+        theta_u_rad: ArrayLike,
+        previous_force_n: ArrayLike | None = None,
+        input_ok: ArrayLike | None = None,
     ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.int8]]:
-        """Vectorised :meth:`estimate` over arrays; same values and reason codes."""
+        """Array twin of :meth:`evaluate`: same values and reason codes, element-wise."""
         g1 = np.asarray(gamma1_nm, dtype=float)
         g2 = np.asarray(gamma2_nm, dtype=float)
-        th = np.asarray(theta_u_rad, dtype=float)
-        L, x2 = self.length_m, self.x2_m
-        kei = self.gravity_per_length_n_m * np.cos(th)
-        torque = g1 + 0.5 * kei * L * L  # (eq. 10)
-        force = (g1 - g2 + kei * x2 * (L - 0.5 * x2)) / x2  # (eq. 11)
+        kei = np.cos(np.asarray(theta_u_rad, dtype=float))
+        kei *= self.gravity_per_length_n_m  # K·EI = ρ g cos θu
+        torque = kei * self._half_l2
+        torque += g1  # (eq. 10)
+        force = g1 - g2
+        force += kei * self._x2_arm
+        force /= self.x2_m  # (eq. 11)
         with np.errstate(divide="ignore", invalid="ignore"):
-            point = np.where(force != 0.0, torque / np.where(force != 0, force, 1.0), np.nan)
-        tip = force * point * point * (3.0 * L - point) / (6.0 * self.flexural_rigidity_nm2)
-        tip = tip - kei / self.flexural_rigidity_nm2 * L**4 / 8.0
-        reason = np.full(g1.shape, VALID, dtype=np.int8)
+            point = torque / force  # (eq. 12)
+            point[force == 0.0] = np.nan
+            tip = force * point
+            tip *= point
+            tip *= 3.0 * self.length_m - point
+            tip *= self._tip_force
+            tip -= kei * self._tip_gravity
+            # the checks in reverse order, so that the first failing one wins
+            reason = np.zeros(g1.shape, dtype=np.int8)
+            if previous_force_n is not None:
+                change = np.abs(force - np.asarray(previous_force_n, dtype=float))
+                reason[~(change <= self.steady_fraction * force)] = Reason.NOT_STEADY
+            reason[np.abs(tip) > self._deflection_limit_m] = Reason.DEFLECTION_OVER_LIMIT
+            reason[~((point >= self.zone_low_m) & (point <= self.zone_high_m))] = (
+                Reason.OUTSIDE_GRASP_ZONE
+            )
+            reason[force <= 0.0] = Reason.FORCE_NOT_POSITIVE
+        if input_ok is not None:
+            reason[~np.asarray(input_ok, dtype=bool)] = Reason.NON_FINITE_INPUT
         finite = np.isfinite(torque) & np.isfinite(force)
-        with np.errstate(invalid="ignore"):
-            reason[np.abs(tip) > DEFLECTION_LIMIT_FRACTION * L] = DEFLECTION_OVER_LIMIT
-            reason[~((point >= self.zone_low_m) & (point <= self.zone_high_m))] = OUTSIDE_GRASP_ZONE
-            reason[force <= 0.0] = FORCE_NOT_POSITIVE
-        reason[~finite] = NON_FINITE_INPUT
-        point = np.where(finite, point, np.nan)
-        force = np.where(finite, force, np.nan)
+        if not finite.all():
+            reason[~finite] = Reason.NON_FINITE_INPUT
+            point[~finite] = np.nan
+            force[~finite] = np.nan
         return point, force, reason
 
 
@@ -160,7 +240,7 @@ def estimate_contact(
     theta_u_rad: float,
     gravity_compensation: bool = True,
 ) -> tuple[float, float, str]:
-    """One-shot eqs. 10–12: (x_c,e [m], F_c,e [N], reason name)."""
+    """One-shot eqs. 10–12: (x_c,e [m], F_c,e [N], reason label)."""
     est = ContactEstimator.from_config(cfg, gravity_compensation)
-    point, force, code = est.estimate(gamma1_nm, gamma2_nm, theta_u_rad)
-    return point, force, REASONS[code]
+    point, force, reason = est.evaluate(gamma1_nm, gamma2_nm, theta_u_rad)
+    return point, force, reason.label

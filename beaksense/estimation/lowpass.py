@@ -67,3 +67,74 @@ class LowPass:
         y = self.b0 * u + self.a * y
         self.y = y
         return y
+
+
+class SignalFilters:
+    """The pipeline's four low-pass filters, stepped together, with one state.
+
+    Γ1, Γ2 and θu go through the estimator's filter (cut-off ωc, ``cutoff_rad_s``); θl (the
+    IMU) goes through the attitude filter before the free-motion model
+    (``attitude_filter_rad_s``; 0 passes it through unfiltered). Each channel is
+    y = a y + (1 − a) u, started at steady state on its first input.
+
+    :meth:`step` takes one sample (plain floats); :meth:`filter_arrays` is its array twin
+    (``scipy.signal.lfilter``) and continues from the same state, so blocks of a recording
+    give the same outputs as one sample at a time.
+
+    Parameters
+    ----------
+    cutoff_rad_s : float
+        ωc of the Γ1, Γ2 and θu filters [rad/s].
+    attitude_cutoff_rad_s : float
+        Cut-off of the θl filter [rad/s]; 0 turns it off.
+    sample_period_s : float
+        T [s].
+    """
+
+    __slots__ = ("a", "al", "b0", "bl", "y1", "y2", "yl", "yth")
+
+    def __init__(
+        self, cutoff_rad_s: float, attitude_cutoff_rad_s: float, sample_period_s: float
+    ) -> None:
+        self.b0, self.a = lowpass_coefficients(cutoff_rad_s, sample_period_s)
+        if attitude_cutoff_rad_s > 0:
+            self.bl, self.al = lowpass_coefficients(attitude_cutoff_rad_s, sample_period_s)
+        else:
+            self.bl, self.al = 1.0, 0.0
+        self.y1 = self.y2 = self.yth = self.yl = math.nan
+
+    def start(self, gamma1: float, gamma2: float, theta_u: float, theta_l: float) -> None:
+        """Put every filter at steady state on these inputs."""
+        self.y1, self.y2, self.yth, self.yl = gamma1, gamma2, theta_u, theta_l
+
+    def step(
+        self, gamma1: float, gamma2: float, theta_u: float, theta_l: float
+    ) -> tuple[float, float, float, float]:
+        """Filter one sample; return the filtered (Γ1, Γ2, θu, θl)."""
+        b0, a = self.b0, self.a
+        y1 = self.y1 = b0 * gamma1 + a * self.y1
+        y2 = self.y2 = b0 * gamma2 + a * self.y2
+        yth = self.yth = b0 * theta_u + a * self.yth
+        yl = self.yl = self.bl * theta_l + self.al * self.yl
+        return y1, y2, yth, yl
+
+    def filter_arrays(
+        self,
+        gamma1: NDArray[np.float64],
+        gamma2: NDArray[np.float64],
+        theta_u: NDArray[np.float64],
+        theta_l: NDArray[np.float64],
+    ) -> tuple[NDArray[np.float64], ...]:
+        """Array twin of :meth:`step` over a block; the state moves to the block's end."""
+        if gamma1.size == 0:
+            return gamma1, gamma2, theta_u, theta_l
+        b, a = [self.b0], [1.0, -self.a]
+        y1 = signal.lfilter(b, a, gamma1, zi=[self.a * self.y1])[0]
+        y2 = signal.lfilter(b, a, gamma2, zi=[self.a * self.y2])[0]
+        yth = signal.lfilter(b, a, theta_u, zi=[self.a * self.yth])[0]
+        if self.al == 0.0:
+            yl = theta_l
+        else:
+            yl = signal.lfilter([self.bl], [1.0, -self.al], theta_l, zi=[self.al * self.yl])[0]
+        self.y1, self.y2, self.yth, self.yl = (float(v[-1]) for v in (y1, y2, yth, yl))
+        return y1, y2, yth, yl

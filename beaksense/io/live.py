@@ -28,8 +28,8 @@ from pathlib import Path
 from typing import IO, Any
 
 from beaksense.config import SensorConfig
-from beaksense.estimation.contact import VALID
-from beaksense.estimation.pipeline import ESTIMATING, SETTLING, StreamingPipeline
+from beaksense.estimation.contact import Reason
+from beaksense.estimation.pipeline import Phase, StreamingPipeline
 from beaksense.io import protocol as proto
 from beaksense.io.rawcsv import raw_to_si
 
@@ -274,10 +274,10 @@ class LiveSession:
         p = self.pipeline
         phase = p.update(t, g1, g2, tm, tl)
         if phase != self._last_phase:
-            if phase == SETTLING and p.current_event is not None:
+            if phase == Phase.SETTLING and p.current_event is not None:
                 self.echo(f"impact at t = {p.current_event.impact_time_s:.3f} s")
             self._last_phase = phase
-        if phase == ESTIMATING and p.reason == VALID and t >= self._next_print:
+        if phase == Phase.ESTIMATING and p.reason == Reason.VALID and t >= self._next_print:
             self._next_print = t + self.print_every_s
             self.echo(
                 f"t = {t:.3f} s: x_c = {p.contact_point_m * 1e3:.1f} mm, F_c = {p.force_n:.4f} N"

@@ -414,7 +414,7 @@ def mcap_summary(path: str | Path) -> list[tuple[str, str, int]]:
 
 def write_mcap_with_estimates(recording: Recording, result: Any, path: str | Path) -> None:
     """A recording and a ``PipelineResult`` in one MCAP (samples, estimates, phase, events)."""
-    from beaksense.estimation.contact import VALID
+    from beaksense.estimation.contact import Reason
 
     extras = list(recording.extras)
     arrays = [recording.extras[k].tolist() for k in extras]
@@ -436,7 +436,7 @@ def write_mcap_with_estimates(recording: Recording, result: Any, path: str | Pat
         for i, row in enumerate(zip(*cols, strict=True)):
             w.write_sample(*row, extras=[a[i] for a in arrays])
             w.write_phase(row[0], phase[i])
-            if reason[i] == VALID:
+            if reason[i] == Reason.VALID:
                 w.write_estimate(row[0], xc[i], fc[i])
             while j < len(releases) and releases[j][0] == i:
                 w.write_event(row[0], releases[j][1].to_json())

@@ -6,7 +6,7 @@ from collections.abc import Iterable
 from pathlib import Path
 
 from beaksense.config import SensorConfig
-from beaksense.estimation.contact import VALID
+from beaksense.estimation.contact import Reason
 from beaksense.estimation.pipeline import ContactEvent, StreamingPipeline
 
 
@@ -48,7 +48,7 @@ def stream_estimate(
             n += 1
             w.write_sample(t, g1, g2, tm, tl)
             w.write_phase(t, phase)
-            if p.reason == VALID:
+            if p.reason == Reason.VALID:
                 w.write_estimate(t, p.contact_point_m, p.force_n)
             if len(p.events) > done:
                 for e in p.events[done:]:

@@ -42,6 +42,7 @@ Each free-motion segment starts at static equilibrium for its first sample.
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
@@ -50,6 +51,7 @@ from numpy.typing import NDArray
 from scipy import integrate, signal
 
 from beaksense.config import SensorConfig
+from beaksense.errors import ModelError
 from beaksense.model.modes import free_cantilever_roots
 
 
@@ -153,15 +155,6 @@ class FreeMotionModel:
         Phi, Gam, Cd, Dd, _ = signal.cont2discrete((A, B, C, D), sample_period_s, method="foh")
         return Phi, Gam, Cd, Dd
 
-    def equilibrium_state(self, theta_u_rad: float) -> tuple[float, float, float, float]:
-        """Continuous-time static state for a constant attitude.
-
-        θ_f = θu, q₁ = −G₁ g cos θu / ω₁², m = q₁ + P₁ θu. (The discrete first-order-hold
-        state differs; the pipeline computes its own from (I − Φ)⁻¹ Γ u.)
-        """
-        q = -self.g1 * self.gravity_m_s2 * math.cos(theta_u_rad) / self.omega1_rad_s**2
-        return (theta_u_rad, 0.0, q + self.p1 * theta_u_rad, 0.0)
-
     def static_base_moment(self, theta_u_rad: float) -> float:
         """−ρ g cos θu L² / 2 [N·m]."""
         return -self.gravity_arm_kg * self.gravity_m_s2 * math.cos(theta_u_rad)
@@ -179,19 +172,107 @@ def transfer_functions(
     return tuple(out)
 
 
+class FreeMotionPredictor:
+    """Γ1^p of the free-motion model, one sample at a time or over arrays, with one state.
+
+    The discrete model (first-order hold, :meth:`FreeMotionModel.discrete_state_space`) is
+    used as its two transfer functions, from θu and from g cos θu to Γ1^p, which share one
+    denominator. A free-motion segment starts at static equilibrium on the attitude θ0 of
+    its first sample (:meth:`reset`); by linearity its prediction is the static moment at
+    θ0 plus the zero-state response to the deviations θu − θ0 and g cos θu − g cos θ0.
+
+    :meth:`step` advances one sample with plain floats (a transposed direct form II whose
+    state is the sum of both inputs' contributions); :meth:`predict_arrays` is its array
+    twin (``scipy.signal.lfilter``) and continues from the same state.
+
+    Parameters
+    ----------
+    model : FreeMotionModel
+    sample_period_s : float
+        T [s].
+    """
+
+    __slots__ = (
+        "a_den",
+        "b_gravity",
+        "b_theta",
+        "gravity_arm_kg",
+        "gravity_m_s2",
+        "static_nm",
+        "theta0_rad",
+        "ug0",
+        "z0",
+        "z1",
+        "z2",
+        "z3",
+    )
+
+    def __init__(self, model: FreeMotionModel, sample_period_s: float) -> None:
+        (bt, at), (bg, ag) = _cached_transfer_functions(model, sample_period_s)
+        if at.size != 5 or not np.allclose(at, ag, rtol=1e-12, atol=0.0):
+            raise ModelError("free-motion transfer functions must share a 4th-order denominator")
+        self.b_theta = tuple(float(v) for v in bt / at[0])
+        self.b_gravity = tuple(float(v) for v in bg / at[0])
+        self.a_den = tuple(float(v) for v in at / at[0])
+        self.gravity_m_s2 = model.gravity_m_s2
+        self.gravity_arm_kg = model.gravity_arm_kg
+        self.reset(0.0)
+
+    def reset(self, theta_u_rad: float) -> None:
+        """Start a segment at static equilibrium on the attitude ``theta_u_rad``."""
+        self.theta0_rad = theta_u_rad
+        self.ug0 = self.gravity_m_s2 * math.cos(theta_u_rad)
+        self.static_nm = -self.gravity_arm_kg * self.ug0  # −ρ g cos θ0 L² / 2
+        self.z0 = self.z1 = self.z2 = self.z3 = 0.0
+
+    def step(self, theta_u_rad: float) -> float:
+        """Γ1^p [N·m] for the next sample's attitude θu [rad]."""
+        ut = theta_u_rad - self.theta0_rad
+        ug = self.gravity_m_s2 * math.cos(theta_u_rad) - self.ug0
+        bt, bg, a = self.b_theta, self.b_gravity, self.a_den
+        y = bt[0] * ut + bg[0] * ug + self.z0
+        self.z0 = bt[1] * ut + bg[1] * ug - a[1] * y + self.z1
+        self.z1 = bt[2] * ut + bg[2] * ug - a[2] * y + self.z2
+        self.z2 = bt[3] * ut + bg[3] * ug - a[3] * y + self.z3
+        self.z3 = bt[4] * ut + bg[4] * ug - a[4] * y
+        return y + self.static_nm
+
+    def predict_arrays(self, theta_u_rad: NDArray[np.float64]) -> NDArray[np.float64]:
+        """Array twin of :meth:`step` over consecutive samples; the state moves to the end."""
+        theta = np.asarray(theta_u_rad, dtype=float)
+        if theta.size == 0:
+            return theta.copy()
+        ug = np.cos(theta)
+        ug *= self.gravity_m_s2
+        ug -= self.ug0
+        zi = np.array((self.z0, self.z1, self.z2, self.z3))
+        pt, zt = signal.lfilter(self.b_theta, self.a_den, theta - self.theta0_rad, zi=zi)
+        pg, zg = signal.lfilter(self.b_gravity, self.a_den, ug, zi=np.zeros(4))
+        self.z0, self.z1, self.z2, self.z3 = (float(v) for v in zt + zg)
+        pt += pg
+        pt += self.static_nm
+        return pt
+
+
+@functools.lru_cache(maxsize=32)
+def _cached_transfer_functions(model: FreeMotionModel, sample_period_s: float) -> tuple:
+    return transfer_functions(model, sample_period_s)
+
+
+@functools.lru_cache(maxsize=32)
+def free_motion_model(cfg: SensorConfig) -> FreeMotionModel:
+    """:meth:`FreeMotionModel.from_config`, cached per configuration (it integrates modes)."""
+    return FreeMotionModel.from_config(cfg)
+
+
 def predict_base_moment(
     model: FreeMotionModel, theta_u_rad: NDArray[np.float64], sample_period_s: float
 ) -> NDArray[np.float64]:
     """Γ1^p [N·m] over a free-motion record that starts at rest (batch, ``lfilter``).
 
-    The system starts at static equilibrium for θu[0]; by linearity the prediction is the
-    static moment at θu[0] plus the zero-state response to the deviations of both inputs.
+    The system starts at static equilibrium for θu[0] (see :class:`FreeMotionPredictor`).
     """
     theta = np.asarray(theta_u_rad, dtype=float)
-    ug = model.gravity_m_s2 * np.cos(theta)
-    (b_t, a_t), (b_g, a_g) = transfer_functions(model, sample_period_s)
-    return (
-        signal.lfilter(b_t, a_t, theta - theta[0])
-        + signal.lfilter(b_g, a_g, ug - ug[0])
-        + model.static_base_moment(float(theta[0]))
-    )
+    predictor = FreeMotionPredictor(model, sample_period_s)
+    predictor.reset(float(theta[0]))
+    return predictor.predict_arrays(theta)

@@ -216,7 +216,7 @@ def filtered_estimates(
     from beaksense.estimation.contact import ContactEstimator
 
     est = ContactEstimator.from_config(cfg, True)
-    point, force, _ = est.estimate_arrays(
+    point, force, _ = est.evaluate_arrays(
         result.gamma1_filtered_nm[start:],
         result.gamma2_filtered_nm[start:],
         result.theta_u_filtered_rad[start:],
@@ -234,7 +234,7 @@ def k0_estimates(result: Any, cfg: SensorConfig) -> tuple[np.ndarray, np.ndarray
     from beaksense.estimation.contact import ContactEstimator
 
     est = ContactEstimator.from_config(cfg, False)
-    point, force, _ = est.estimate_arrays(
+    point, force, _ = est.evaluate_arrays(
         result.gamma1_filtered_nm, result.gamma2_filtered_nm, result.theta_u_filtered_rad
     )
     return point, force
@@ -268,7 +268,7 @@ def convergence_delays(
     ``pipeline_both``: the pipeline's own per-sample estimates (phase estimating, any
     reason code), which start ``settle_s`` after the impact.
     """
-    from beaksense.estimation.pipeline import ESTIMATING
+    from beaksense.estimation.pipeline import Phase
 
     t, x, f = filtered_estimates(cfg, result, impact)
     with np.errstate(invalid="ignore"):
@@ -277,7 +277,7 @@ def convergence_delays(
         px = result.contact_point_m[impact:]
         pf = result.force_n[impact:]
         p_in = (
-            (result.phase[impact:] == ESTIMATING)
+            (result.phase[impact:] == Phase.ESTIMATING)
             & (np.abs(px - x_true_m) <= X_ZONE_M)
             & (np.abs(pf - f_true_n) <= F_ZONE_N)
         )
@@ -405,7 +405,7 @@ def _staircase(cfg: SensorConfig, steps: int) -> Any:
 
 def run_fig4(cfg: SensorConfig, plan: RunPlan, progress: _Progress) -> tuple[dict, dict]:
     """Fig. 4: x_c = 240 mm, the motor steps 1°…N° past contact; estimates per hold."""
-    from beaksense.estimation.contact import VALID
+    from beaksense.estimation.contact import Reason
     from beaksense.estimation.pipeline import run_batch
     from beaksense.sim.scenarios import simulate_grasp
     from beaksense.sim.simulator import BeakModel
@@ -431,7 +431,7 @@ def run_fig4(cfg: SensorConfig, plan: RunPlan, progress: _Progress) -> tuple[dic
     seg_starts = [s.start_time_s for s in traj.segments[len(traj.segments) - plan.fig4_steps + 1 :]]
     ends = [*seg_starts, duration]
     for k, t_end in enumerate(ends, start=1):
-        idx = np.flatnonzero((t < t_end - 1e-9) & (res.reason == VALID))
+        idx = np.flatnonzero((t < t_end - 1e-9) & (res.reason == Reason.VALID))
         if idx.size == 0:
             holds.append({"push_deg": float(k), "x_grav_mm": None})
             continue
