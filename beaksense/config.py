@@ -1,9 +1,9 @@
 """Sensor configuration: the beam, the gauges and the estimator, loaded from TOML.
 
-The paper's prototype (section V, ``../shared/DESIGN.md`` §2) is the default for every
-key. Only what the user states is stored; derived quantities (second moment of area I,
-linear density ρ, flexural rigidity EI, the gravity stiffness K at an attitude, the grasp
-zone [x2, L]) are computed by properties and methods.
+The paper's prototype (section V of the paper) is the default for every key. Only what
+the user states is stored; derived quantities (second moment of area I, linear density ρ,
+flexural rigidity EI, the gravity stiffness K at an attitude, the grasp zone [x2, L]) are
+computed by properties and methods.
 
 File layout (see ``docs/config.md``)::
 
@@ -294,7 +294,7 @@ class EnvironmentConfig:
 
 @dataclass(frozen=True)
 class CalibrationConfig:
-    """Conversion of raw gauge readings and encoder counts to SI (issue: real data in)."""
+    """Conversion of raw gauge readings and encoder counts to SI."""
 
     gauge1_gain_nm_per_unit: float = 1.0
     gauge1_offset_units: float = 0.0

@@ -37,7 +37,7 @@ def write(tmp_path: Path, text: str) -> Path:
 
 
 def test_prototype_derived_quantities(cfg):
-    # DESIGN §2, from the paper's numbers by hand
+    # the paper's prototype (section V of the paper), from its numbers by hand
     assert cfg.beam.second_moment == pytest.approx(math.pi * 0.0043**4 / 64, rel=1e-12)
     assert cfg.beam.second_moment == pytest.approx(1.6782e-11, rel=1e-4)
     assert cfg.linear_density_kg_m == pytest.approx(0.018333, rel=1e-4)
