@@ -5,6 +5,11 @@ the user states is stored; derived quantities (second moment of area I, linear d
 flexural rigidity EI, the gravity stiffness K at an attitude, the grasp zone [x2, L]) are
 computed by properties and methods.
 
+Each key is written once: as a field of its section's dataclass, declared with
+:func:`_key`, which puts the default in the field and the unit, meaning and bounds in the
+field's metadata. :data:`KEYS` (and :func:`key_spec`), the validation, the error messages
+and ``beaksense config show`` are derived from those fields.
+
 File layout (see ``docs/config.md``)::
 
     [beam]
@@ -42,7 +47,26 @@ STANDARD_GRAVITY_M_S2 = 9.80665
 
 @dataclass(frozen=True)
 class KeySpec:
-    """One configuration key: where it lives, its default, unit and meaning."""
+    """One configuration key: where it lives, its default, unit, meaning and bounds.
+
+    Derived from the fields of the section dataclasses (see :data:`KEYS`), never written
+    by hand.
+
+    Attributes
+    ----------
+    section, name
+        The TOML table and key, e.g. ``"beam"``, ``"length_m"``.
+    default
+        The paper's prototype value; ``None`` for an alternative key that is unset by default.
+    unit
+        SI unit of the value.
+    doc
+        One-line meaning, shown by ``beaksense config show`` and in ``docs/config.md``.
+    minimum
+        Smallest allowed value when ``strictly_positive`` is false.
+    strictly_positive
+        The value must be > 0 (then ``minimum`` is not used).
+    """
 
     section: str
     name: str
@@ -53,185 +77,46 @@ class KeySpec:
     strictly_positive: bool = True
 
 
-KEYS: tuple[KeySpec, ...] = (
-    KeySpec("beam", "length_m", 0.300, "m", "Free length L of the flexible beam."),
-    KeySpec("beam", "mass_kg", 0.0055, "kg", "Beam mass m (alternative: linear_density_kg_m)."),
-    KeySpec(
-        "beam", "linear_density_kg_m", None, "kg/m", "Linear density ρ (alternative to mass_kg)."
-    ),
-    KeySpec("beam", "diameter_m", 0.0043, "m", "Diameter of the solid circular section."),
-    KeySpec(
-        "beam",
-        "second_moment_m4",
-        None,
-        "m^4",
-        "Second moment of area I (alternative to diameter_m).",
-    ),
-    KeySpec("beam", "youngs_modulus_pa", 3.33e9, "Pa", "Young's modulus E."),
-    KeySpec("gauges", "x1_m", 0.0, "m", "Position of the base gauge.", strictly_positive=False),
-    KeySpec(
-        "gauges", "x2_m", 0.07875, "m", "Position of the second gauge; lower end of the grasp zone."
-    ),
-    KeySpec("estimator", "sample_period_s", 0.005, "s", "Sampling period of the recording/stream."),
-    KeySpec(
-        "estimator",
-        "cutoff_rad_s",
-        15.0,
-        "rad/s",
-        "Cut-off ωc of the first-order low-pass filters.",
-    ),
-    KeySpec("estimator", "impact_threshold_nm", 0.01, "N·m", "Impact threshold γ on |Γ1^p − Γ1|."),
-    KeySpec(
-        "estimator",
-        "settle_s",
-        0.3,
-        "s",
-        "Δt1: time from the detected impact to the first estimate.",
-    ),
-    KeySpec(
-        "estimator",
-        "release_force_n",
-        0.03,
-        "N",
-        "Filtered force below which a contact is released.",
-    ),
-    KeySpec(
-        "estimator",
-        "attitude_filter_rad_s",
-        20.0,
-        "rad/s",
-        "First-order low-pass on θl (IMU) before the free-motion model; 0 turns it off.",
-        strictly_positive=False,
-    ),
-    KeySpec(
-        "estimator",
-        "grasp_zone_tolerance_m",
-        0.002,
-        "m",
-        "Estimates up to this far outside [x2, L] still count as inside the grasp zone.",
-        strictly_positive=False,
-    ),
-    KeySpec(
-        "estimator",
-        "steady_rate_per_s",
-        2.0,
-        "1/s",
-        "An estimate is valid only while the filtered force changes by at most this "
-        "fraction per second (steady state).",
-    ),
-    KeySpec(
-        "estimator", "rearm_s", 0.2, "s", "Time after a release before the impact detector re-arms."
-    ),
-    KeySpec(
-        "estimator",
-        "acceleration_filter_rad_s",
-        50.0,
-        "rad/s",
-        "Bandwidth ω_a of the filter that gives θ̈u to the free-motion model.",
-    ),
-    KeySpec(
-        "estimator",
-        "modal_damping_ratio",
-        0.01,
-        "1",
-        "Damping ratio of the first free mode in the free-motion model.",
-        strictly_positive=False,
-    ),
-    KeySpec(
-        "environment",
-        "gravity_m_s2",
-        STANDARD_GRAVITY_M_S2,
-        "m/s^2",
-        "Gravitational acceleration g.",
-        strictly_positive=False,
-    ),
-    KeySpec(
-        "calibration",
-        "gauge1_gain_nm_per_unit",
-        1.0,
-        "N·m/unit",
-        "Gauge 1: moment per raw unit (V or ADC count); Γ1 = gain (raw − offset).",
-        minimum=-math.inf,
-        strictly_positive=False,
-    ),
-    KeySpec(
-        "calibration",
-        "gauge1_offset_units",
-        0.0,
-        "unit",
-        "Gauge 1: raw reading at zero moment.",
-        minimum=-math.inf,
-        strictly_positive=False,
-    ),
-    KeySpec(
-        "calibration",
-        "gauge2_gain_nm_per_unit",
-        1.0,
-        "N·m/unit",
-        "Gauge 2: moment per raw unit; Γ2 = gain (raw − offset).",
-        minimum=-math.inf,
-        strictly_positive=False,
-    ),
-    KeySpec(
-        "calibration",
-        "gauge2_offset_units",
-        0.0,
-        "unit",
-        "Gauge 2: raw reading at zero moment.",
-        minimum=-math.inf,
-        strictly_positive=False,
-    ),
-    KeySpec(
-        "calibration",
-        "encoder_counts_per_rev",
-        12.0,
-        "counts",
-        "Encoder counts per motor-shaft revolution (quadrature edges).",
-    ),
-    KeySpec(
-        "calibration", "gear_ratio", 250.0, "1", "Gear reduction n between motor shaft and beak."
-    ),
-    KeySpec(
-        "calibration",
-        "theta_m_zero_rad",
-        0.0,
-        "rad",
-        "Opening angle θm at encoder count 0.",
-        minimum=-math.inf,
-        strictly_positive=False,
-    ),
-)
+def _key(
+    default: float | None,
+    unit: str,
+    doc: str,
+    *,
+    minimum: float = 0.0,
+    strictly_positive: bool = True,
+) -> Any:
+    """A dataclass field that is a configuration key: the one place its facts are written.
 
-SECTIONS_REQUIRED: tuple[str, ...] = ("beam", "gauges", "estimator")
-SECTIONS_OPTIONAL: tuple[str, ...] = ("environment", "calibration")
-_ALTERNATIVES = {
-    ("beam", "mass_kg"): "linear_density_kg_m",
-    ("beam", "diameter_m"): "second_moment_m4",
-}
+    The default is the field's default; unit, doc and bounds go into the field's metadata
+    under the names of the :class:`KeySpec` attributes, from which :data:`KEYS` is built.
+    """
+    metadata = {
+        "unit": unit,
+        "doc": doc,
+        "minimum": minimum,
+        "strictly_positive": strictly_positive,
+    }
+    return field(default=default, metadata=metadata)
 
 
-def key_spec(section: str, name: str) -> KeySpec:
-    """Return the :class:`KeySpec` of ``[section] name``."""
-    for spec in KEYS:
-        if spec.section == section and spec.name == name:
-            return spec
-    raise KeyError(f"[{section}] {name}")
-
-
-def _default(section: str, name: str) -> float | None:
-    return key_spec(section, name).default
+#: Bounds of a key that may take any finite value (gains, offsets, angles).
+_ANY_VALUE: dict[str, Any] = {"minimum": -math.inf, "strictly_positive": False}
 
 
 @dataclass(frozen=True)
 class BeamConfig:
     """The flexible beam (upper mandible): uniform Euler–Bernoulli beam, clamped at the hub."""
 
-    length_m: float = 0.300
-    mass_kg: float | None = 0.0055
-    linear_density_kg_m: float | None = None
-    diameter_m: float | None = 0.0043
-    second_moment_m4: float | None = None
-    youngs_modulus_pa: float = 3.33e9
+    length_m: float = _key(0.300, "m", "Free length L of the flexible beam.")
+    mass_kg: float | None = _key(0.0055, "kg", "Beam mass m (alternative: linear_density_kg_m).")
+    linear_density_kg_m: float | None = _key(
+        None, "kg/m", "Linear density ρ (alternative to mass_kg)."
+    )
+    diameter_m: float | None = _key(0.0043, "m", "Diameter of the solid circular section.")
+    second_moment_m4: float | None = _key(
+        None, "m^4", "Second moment of area I (alternative to diameter_m)."
+    )
+    youngs_modulus_pa: float = _key(3.33e9, "Pa", "Young's modulus E.")
 
     @property
     def linear_density(self) -> float:
@@ -264,50 +149,126 @@ class BeamConfig:
 class GaugeConfig:
     """Strain gauge positions along the beam, measured from the clamp."""
 
-    x1_m: float = 0.0
-    x2_m: float = 0.07875
+    x1_m: float = _key(0.0, "m", "Position of the base gauge.", strictly_positive=False)
+    x2_m: float = _key(0.07875, "m", "Position of the second gauge; lower end of the grasp zone.")
 
 
 @dataclass(frozen=True)
 class EstimatorConfig:
     """Real-time estimator settings (paper IV, V)."""
 
-    sample_period_s: float = 0.005
-    cutoff_rad_s: float = 15.0
-    impact_threshold_nm: float = 0.01
-    settle_s: float = 0.3
-    release_force_n: float = 0.03
-    steady_rate_per_s: float = 2.0
-    grasp_zone_tolerance_m: float = 0.002
-    attitude_filter_rad_s: float = 20.0
-    rearm_s: float = 0.2
-    acceleration_filter_rad_s: float = 50.0
-    modal_damping_ratio: float = 0.01
+    sample_period_s: float = _key(0.005, "s", "Sampling period of the recording/stream.")
+    cutoff_rad_s: float = _key(15.0, "rad/s", "Cut-off ωc of the first-order low-pass filters.")
+    impact_threshold_nm: float = _key(0.01, "N·m", "Impact threshold γ on |Γ1^p − Γ1|.")
+    settle_s: float = _key(0.3, "s", "Δt1: time from the detected impact to the first estimate.")
+    release_force_n: float = _key(0.03, "N", "Filtered force below which a contact is released.")
+    steady_rate_per_s: float = _key(
+        2.0,
+        "1/s",
+        "An estimate is valid only while the filtered force changes by at most this "
+        "fraction per second (steady state).",
+    )
+    grasp_zone_tolerance_m: float = _key(
+        0.002,
+        "m",
+        "Estimates up to this far outside [x2, L] still count as inside the grasp zone.",
+        strictly_positive=False,
+    )
+    attitude_filter_rad_s: float = _key(
+        20.0,
+        "rad/s",
+        "First-order low-pass on θl (IMU) before the free-motion model; 0 turns it off.",
+        strictly_positive=False,
+    )
+    rearm_s: float = _key(0.2, "s", "Time after a release before the impact detector re-arms.")
+    acceleration_filter_rad_s: float = _key(
+        50.0, "rad/s", "Bandwidth ω_a of the filter that gives θ̈u to the free-motion model."
+    )
+    modal_damping_ratio: float = _key(
+        0.01,
+        "1",
+        "Damping ratio of the first free mode in the free-motion model.",
+        strictly_positive=False,
+    )
 
 
 @dataclass(frozen=True)
 class EnvironmentConfig:
     """Where the sensor operates."""
 
-    gravity_m_s2: float = STANDARD_GRAVITY_M_S2
+    gravity_m_s2: float = _key(
+        STANDARD_GRAVITY_M_S2, "m/s^2", "Gravitational acceleration g.", strictly_positive=False
+    )
 
 
 @dataclass(frozen=True)
 class CalibrationConfig:
     """Conversion of raw gauge readings and encoder counts to SI."""
 
-    gauge1_gain_nm_per_unit: float = 1.0
-    gauge1_offset_units: float = 0.0
-    gauge2_gain_nm_per_unit: float = 1.0
-    gauge2_offset_units: float = 0.0
-    encoder_counts_per_rev: float = 12.0
-    gear_ratio: float = 250.0
-    theta_m_zero_rad: float = 0.0
+    gauge1_gain_nm_per_unit: float = _key(
+        1.0,
+        "N·m/unit",
+        "Gauge 1: moment per raw unit (V or ADC count); Γ1 = gain (raw − offset).",
+        **_ANY_VALUE,
+    )
+    gauge1_offset_units: float = _key(
+        0.0, "unit", "Gauge 1: raw reading at zero moment.", **_ANY_VALUE
+    )
+    gauge2_gain_nm_per_unit: float = _key(
+        1.0, "N·m/unit", "Gauge 2: moment per raw unit; Γ2 = gain (raw − offset).", **_ANY_VALUE
+    )
+    gauge2_offset_units: float = _key(
+        0.0, "unit", "Gauge 2: raw reading at zero moment.", **_ANY_VALUE
+    )
+    encoder_counts_per_rev: float = _key(
+        12.0, "counts", "Encoder counts per motor-shaft revolution (quadrature edges)."
+    )
+    gear_ratio: float = _key(250.0, "1", "Gear reduction n between motor shaft and beak.")
+    theta_m_zero_rad: float = _key(0.0, "rad", "Opening angle θm at encoder count 0.", **_ANY_VALUE)
 
     @property
     def rad_per_count(self) -> float:
         """Beak angle per encoder count, 2π / (counts_per_rev · n) [rad]."""
         return 2.0 * math.pi / (self.encoder_counts_per_rev * self.gear_ratio)
+
+
+SECTIONS_REQUIRED: tuple[str, ...] = ("beam", "gauges", "estimator")
+SECTIONS_OPTIONAL: tuple[str, ...] = ("environment", "calibration")
+_SECTION_CLASSES: dict[str, type] = {
+    "beam": BeamConfig,
+    "gauges": GaugeConfig,
+    "estimator": EstimatorConfig,
+    "environment": EnvironmentConfig,
+    "calibration": CalibrationConfig,
+}
+
+#: Every configuration key, section by section in field order, built from the dataclass
+#: fields declared with :func:`_key` (the only place a default, unit, doc or bound is
+#: written). A section field declared without :func:`_key` fails here, at import.
+KEYS: tuple[KeySpec, ...] = tuple(
+    KeySpec(section, f.name, f.default, **f.metadata)
+    for section, cls in _SECTION_CLASSES.items()
+    for f in fields(cls)
+)
+_KEY_INDEX: dict[tuple[str, str], KeySpec] = {(s.section, s.name): s for s in KEYS}
+_ALTERNATIVES = {
+    ("beam", "mass_kg"): "linear_density_kg_m",
+    ("beam", "diameter_m"): "second_moment_m4",
+}
+
+
+def key_spec(section: str, name: str) -> KeySpec:
+    """Return the :class:`KeySpec` of ``[section] name``.
+
+    Raises
+    ------
+    KeyError
+        If there is no such key.
+    """
+    try:
+        return _KEY_INDEX[(section, name)]
+    except KeyError:
+        raise KeyError(f"[{section}] {name}") from None
 
 
 @dataclass(frozen=True)
