@@ -503,3 +503,26 @@ def format_config(cfg: SensorConfig) -> str:
     for name, value, unit in derived_quantities(cfg):
         lines.append(f"# {name:<48} {value:.6g} {unit}")
     return "\n".join(lines)
+
+
+def format_key_tables() -> str:
+    """Markdown tables of every key (key, default, unit, meaning), one per section.
+
+    This is the end of ``docs/config.md`` from its ``## [beam]`` heading on; a test checks
+    that the committed file still ends with this text.
+
+    Returns
+    -------
+    str
+        One ``## [section]`` heading and table per section, ``—`` for no default.
+    """
+    blocks = []
+    for section in _SECTION_CLASSES:
+        rows = [f"## [{section}]", "", "| key | default | unit | meaning |", "|---|---|---|---|"]
+        for spec in KEYS:
+            if spec.section == section:
+                default = "—" if spec.default is None else f"{spec.default:g}"
+                meaning = spec.doc.replace("|", "\\|")
+                rows.append(f"| `{spec.name}` | {default} | {spec.unit} | {meaning} |")
+        blocks.append("\n".join(rows) + "\n")
+    return "\n".join(blocks)

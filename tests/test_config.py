@@ -8,7 +8,13 @@ from pathlib import Path
 
 import pytest
 
-from beaksense.config import KEYS, SensorConfig, format_config, load_config
+from beaksense.config import (
+    KEYS,
+    SensorConfig,
+    format_config,
+    format_key_tables,
+    load_config,
+)
 from beaksense.errors import ConfigError
 
 FULL = """
@@ -130,3 +136,33 @@ def test_key_registry_defaults_match_the_dataclasses():
         section = getattr(cfg, spec.section)
         assert spec.name in {f.name for f in fields(section)}, spec.name
         assert getattr(section, spec.name) == spec.default, (spec.section, spec.name)
+
+
+def test_docs_key_tables_match_the_registry():
+    # docs/config.md is written by hand up to its tables; the tables (key, default, unit,
+    # meaning) must be what the key declarations in beaksense/config.py generate
+    doc = (Path(__file__).parents[1] / "docs" / "config.md").read_text(encoding="utf-8")
+    tables = doc[doc.index("## [beam]") :]
+    assert tables == format_key_tables(), (
+        "docs/config.md's key tables differ from beaksense/config.py; regenerate them as "
+        "docs/config.md says above the tables"
+    )
+
+
+def test_docs_key_tables_list_prototype_values():
+    # a few rows written out by hand, so that a wrong generator cannot agree with itself
+    text = format_key_tables()
+    assert "| `length_m` | 0.3 | m | Free length L of the flexible beam. |" in text
+    assert "| `second_moment_m4` | — | m^4 |" in text
+    assert "| `youngs_modulus_pa` | 3.33e+09 | Pa |" in text
+    assert "| `x2_m` | 0.07875 | m |" in text
+    assert "| `gravity_m_s2` | 9.80665 | m/s^2 |" in text
+    assert r"Impact threshold γ on \|Γ1^p − Γ1\|. |" in text  # a | in a cell is escaped
+    assert [line for line in text.splitlines() if line.startswith("## ")] == [
+        "## [beam]",
+        "## [gauges]",
+        "## [estimator]",
+        "## [environment]",
+        "## [calibration]",
+    ]
+    assert text.count("\n| `") == len(KEYS)
