@@ -11,8 +11,10 @@ import pytest
 from beaksense.config import (
     KEYS,
     SensorConfig,
+    config_from_mapping,
     format_config,
     format_key_tables,
+    key_spec,
     load_config,
 )
 from beaksense.errors import ConfigError
@@ -166,3 +168,34 @@ def test_docs_key_tables_list_prototype_values():
         "## [calibration]",
     ]
     assert text.count("\n| `") == len(KEYS)
+
+
+def test_key_spec_finds_every_key_and_rejects_others():
+    for spec in KEYS:
+        assert key_spec(spec.section, spec.name) is spec
+    with pytest.raises(KeyError, match=r"\[beam\] nosuch_m"):
+        key_spec("beam", "nosuch_m")
+    assert key_spec("gauges", "x1_m").strictly_positive is False
+    assert key_spec("calibration", "theta_m_zero_rad").minimum == -math.inf
+    assert key_spec("estimator", "settle_s").unit == "s"
+
+
+@pytest.mark.parametrize("spec", KEYS, ids=lambda s: f"{s.section}.{s.name}")
+def test_registry_bounds_are_enforced(spec):
+    # every key's bounds, as the registry states them, reject what they should
+    def load(value):
+        data = {"beam": {}, "gauges": {}, "estimator": {}, spec.section: {spec.name: value}}
+        return config_from_mapping(data, source="t.toml")
+
+    where = rf"t\.toml: \[{spec.section}\] {spec.name}"
+    with pytest.raises(ConfigError, match=rf"{where} = inf is not finite"):
+        load(math.inf)
+    with pytest.raises(ConfigError, match=rf"{where} must be a number in {re.escape(spec.unit)}"):
+        load("1")
+    if spec.strictly_positive:
+        with pytest.raises(ConfigError, match=rf"{where} = 0.0 must be > 0 \("):
+            load(0.0)
+    elif math.isfinite(spec.minimum):
+        below = spec.minimum - 1.0
+        with pytest.raises(ConfigError, match=rf"{where} = {below} must be >= {spec.minimum}"):
+            load(below)
