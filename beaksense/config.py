@@ -251,10 +251,11 @@ KEYS: tuple[KeySpec, ...] = tuple(
     for f in fields(cls)
 )
 _KEY_INDEX: dict[tuple[str, str], KeySpec] = {(s.section, s.name): s for s in KEYS}
-_ALTERNATIVES = {
-    ("beam", "mass_kg"): "linear_density_kg_m",
-    ("beam", "diameter_m"): "second_moment_m4",
-}
+#: (section, key, alternative): set exactly one of the two; the prototype sets the key.
+_ALTERNATIVES: tuple[tuple[str, str, str], ...] = (
+    ("beam", "mass_kg", "linear_density_kg_m"),
+    ("beam", "diameter_m", "second_moment_m4"),
+)
 
 
 def key_spec(section: str, name: str) -> KeySpec:
@@ -335,33 +336,20 @@ class SensorConfig:
         return replace(self, **new)
 
 
-def _check_positive(value: float, spec: KeySpec, source: str) -> None:
+def _check_bounds(value: float, spec: KeySpec, source: str) -> None:
+    """Raise :class:`ConfigError` if ``value`` is not finite or outside the key's bounds."""
+    where = f"{source}: [{spec.section}] {spec.name} = {value}"
     if not math.isfinite(value):
-        raise ConfigError(f"{source}: [{spec.section}] {spec.name} = {value} is not finite")
+        raise ConfigError(f"{where} is not finite")
     if spec.strictly_positive and value <= 0:
-        raise ConfigError(
-            f"{source}: [{spec.section}] {spec.name} = {value} must be > 0 ({spec.unit})"
-        )
+        raise ConfigError(f"{where} must be > 0 ({spec.unit})")
     if not spec.strictly_positive and value < spec.minimum:
-        raise ConfigError(
-            f"{source}: [{spec.section}] {spec.name} = {value} must be >= {spec.minimum}"
-        )
+        raise ConfigError(f"{where} must be >= {spec.minimum}")
 
 
-def validate(cfg: SensorConfig) -> None:
-    """Raise :class:`ConfigError` naming the key and the source if a value is impossible."""
-    src = cfg.source
-    for section in (*SECTIONS_REQUIRED, *SECTIONS_OPTIONAL):
-        part = getattr(cfg, section)
-        for f in fields(part):
-            value = getattr(part, f.name)
-            if value is not None:
-                _check_positive(float(value), key_spec(section, f.name), src)
-    b, g = cfg.beam, cfg.gauges
-    if (b.mass_kg is None) == (b.linear_density_kg_m is None):
-        raise ConfigError(f"{src}: [beam] give exactly one of mass_kg and linear_density_kg_m")
-    if (b.diameter_m is None) == (b.second_moment_m4 is None):
-        raise ConfigError(f"{src}: [beam] give exactly one of diameter_m and second_moment_m4")
+def _check_rules(cfg: SensorConfig) -> None:
+    """Raise :class:`ConfigError` on what a key's own bounds cannot say: gauge places, gains."""
+    src, b, g = cfg.source, cfg.beam, cfg.gauges
     if g.x2_m >= b.length_m:
         raise ConfigError(
             f"{src}: [gauges] x2_m = {g.x2_m} must be < [beam] length_m = {b.length_m}"
@@ -383,7 +371,32 @@ def validate(cfg: SensorConfig) -> None:
         )
 
 
+def validate(cfg: SensorConfig) -> None:
+    """Check every value of a configuration; :class:`SensorConfig` calls it on creation.
+
+    Each set key must be finite and within the bounds of its :class:`KeySpec`, exactly one
+    key of each alternative pair must be set, and the gauges must lie at 0 = x1 < x2 < L.
+
+    Raises
+    ------
+    ConfigError
+        On the first impossible value; the message names the source and the key.
+    """
+    for spec in KEYS:
+        value = getattr(getattr(cfg, spec.section), spec.name)
+        if value is not None:
+            _check_bounds(float(value), spec, cfg.source)
+    for section, primary, alternative in _ALTERNATIVES:
+        part = getattr(cfg, section)
+        if (getattr(part, primary) is None) == (getattr(part, alternative) is None):
+            raise ConfigError(
+                f"{cfg.source}: [{section}] give exactly one of {primary} and {alternative}"
+            )
+    _check_rules(cfg)
+
+
 def _parse_value(raw: Any, spec: KeySpec, source: str) -> float:
+    """A TOML value as a float; :class:`ConfigError` if it is not a number (or a boolean)."""
     if isinstance(raw, bool) or not isinstance(raw, int | float):
         raise ConfigError(
             f"{source}: [{spec.section}] {spec.name} must be a number in {spec.unit}, "
@@ -392,55 +405,71 @@ def _parse_value(raw: Any, spec: KeySpec, source: str) -> float:
     return float(raw)
 
 
-def config_from_mapping(data: dict[str, Any], source: str = "<mapping>") -> SensorConfig:
-    """Build a :class:`SensorConfig` from a parsed TOML mapping, validating every key."""
-    known_sections = (*SECTIONS_REQUIRED, *SECTIONS_OPTIONAL)
+def _check_layout(data: dict[str, Any], source: str) -> None:
+    """Raise :class:`ConfigError` on a key outside any section, an unknown or missing one."""
     for name, value in data.items():
-        if name not in known_sections:
-            if isinstance(value, dict):
-                raise ConfigError(
-                    f"{source}: unknown section [{name}] (known: {', '.join(known_sections)})"
-                )
-            owners = [s.section for s in KEYS if s.name == name]
-            hint = f"; put it under [{owners[0]}]" if owners else ""
-            raise ConfigError(f"{source}: key {name!r} is outside any section{hint}")
+        if name in _SECTION_CLASSES:
+            continue
+        if isinstance(value, dict):
+            known = ", ".join(_SECTION_CLASSES)
+            raise ConfigError(f"{source}: unknown section [{name}] (known: {known})")
+        owners = [s.section for s in KEYS if s.name == name]
+        hint = f"; put it under [{owners[0]}]" if owners else ""
+        raise ConfigError(f"{source}: key {name!r} is outside any section{hint}")
     for section in SECTIONS_REQUIRED:
         if section not in data:
             raise ConfigError(
                 f"{source}: missing section [{section}] (an empty [{section}] takes the "
                 "prototype's values)"
             )
-    parts: dict[str, Any] = {}
-    classes = {
-        "beam": BeamConfig,
-        "gauges": GaugeConfig,
-        "estimator": EstimatorConfig,
-        "environment": EnvironmentConfig,
-        "calibration": CalibrationConfig,
+
+
+def _section_values(section: str, table: Any, source: str) -> dict[str, float | None]:
+    """The keys a TOML table sets in ``section``, parsed, with alternatives resolved."""
+    if not isinstance(table, dict):
+        raise ConfigError(f"{source}: [{section}] must be a table, got {table!r}")
+    values: dict[str, float | None] = {}
+    for name, raw in table.items():
+        spec = _KEY_INDEX.get((section, name))
+        if spec is None:
+            known = ", ".join(sorted(s.name for s in KEYS if s.section == section))
+            raise ConfigError(f"{source}: unknown key {name!r} in [{section}] (known: {known})")
+        values[name] = _parse_value(raw, spec, source)
+    _resolve_alternatives(section, values, source)
+    return values
+
+
+def _resolve_alternatives(section: str, values: dict[str, float | None], source: str) -> None:
+    """Setting an alternative unsets its twin (``linear_density_kg_m`` unsets ``mass_kg``)."""
+    for sec, primary, alternative in _ALTERNATIVES:
+        if sec != section or alternative not in values:
+            continue
+        if primary in values:
+            raise ConfigError(f"{source}: [{section}] give only one of {primary} and {alternative}")
+        values[primary] = None
+
+
+def config_from_mapping(data: dict[str, Any], source: str = "<mapping>") -> SensorConfig:
+    """Build a :class:`SensorConfig` from a parsed TOML mapping, validating every key.
+
+    Parameters
+    ----------
+    data
+        The mapping, one table per section (as :func:`tomllib.loads` returns it).
+    source
+        Where the mapping comes from (a file name); every error message starts with it.
+
+    Raises
+    ------
+    ConfigError
+        On a key outside any section, an unknown section or key, a missing section, a
+        wrong type or an impossible value.
+    """
+    _check_layout(data, source)
+    parts = {
+        section: cls(**_section_values(section, data.get(section, {}), source))
+        for section, cls in _SECTION_CLASSES.items()
     }
-    for section, cls in classes.items():
-        table = data.get(section, {})
-        if not isinstance(table, dict):
-            raise ConfigError(f"{source}: [{section}] must be a table, got {table!r}")
-        allowed = {s.name: s for s in KEYS if s.section == section}
-        values: dict[str, float | None] = {}
-        for name, raw in table.items():
-            if name not in allowed:
-                raise ConfigError(
-                    f"{source}: unknown key {name!r} in [{section}] "
-                    f"(known: {', '.join(sorted(allowed))})"
-                )
-            values[name] = _parse_value(raw, allowed[name], source)
-        for (sec, primary), alternative in _ALTERNATIVES.items():
-            if sec != section:
-                continue
-            if primary in values and alternative in values:
-                raise ConfigError(
-                    f"{source}: [{section}] give only one of {primary} and {alternative}"
-                )
-            if alternative in values:
-                values[primary] = None
-        parts[section] = cls(**values)
     return SensorConfig(**parts, source=source)
 
 
