@@ -7,8 +7,9 @@ computed by properties and methods.
 
 Each key is written once: as a field of its section's dataclass, declared with
 :func:`_key`, which puts the default in the field and the unit, meaning and bounds in the
-field's metadata. :data:`KEYS` (and :func:`key_spec`), the validation, the error messages
-and ``beaksense config show`` are derived from those fields.
+field's metadata. :data:`KEYS` (and :func:`key_spec`), the validation, the error messages,
+``beaksense config show`` and the key tables of ``docs/config.md``
+(:func:`format_key_tables`) are derived from those fields.
 
 File layout (see ``docs/config.md``)::
 
@@ -29,7 +30,7 @@ File layout (see ``docs/config.md``)::
     settle_s = 0.3
 
 The three sections must be present in a file (an empty section takes the prototype's
-values for all its keys); ``[environment]`` is optional.
+values for all its keys); ``[environment]`` and ``[calibration]`` are optional.
 """
 
 from __future__ import annotations
@@ -59,7 +60,7 @@ class KeySpec:
     default
         The paper's prototype value; ``None`` for an alternative key that is unset by default.
     unit
-        SI unit of the value.
+        Unit of the value: SI, or raw units and counts for ``[calibration]``.
     doc
         One-line meaning, shown by ``beaksense config show`` and in ``docs/config.md``.
     minimum
@@ -348,7 +349,7 @@ def _check_bounds(value: float, spec: KeySpec, source: str) -> None:
 
 
 def _check_rules(cfg: SensorConfig) -> None:
-    """Raise :class:`ConfigError` on what a key's own bounds cannot say: gauge places, gains."""
+    """Raise :class:`ConfigError` on what a key's bounds cannot say (gauges, gains, damping)."""
     src, b, g = cfg.source, cfg.beam, cfg.gauges
     if g.x2_m >= b.length_m:
         raise ConfigError(
@@ -375,7 +376,8 @@ def validate(cfg: SensorConfig) -> None:
     """Check every value of a configuration; :class:`SensorConfig` calls it on creation.
 
     Each set key must be finite and within the bounds of its :class:`KeySpec`, exactly one
-    key of each alternative pair must be set, and the gauges must lie at 0 = x1 < x2 < L.
+    key of each alternative pair must be set, the gauges must lie at 0 = x1 < x2 < L, the
+    gauge gains must not be 0 and the modal damping ratio must be < 1.
 
     Raises
     ------
