@@ -8,7 +8,15 @@ from pathlib import Path
 
 import pytest
 
-from beaksense.config import KEYS, SensorConfig, format_config, load_config
+from beaksense.config import (
+    KEYS,
+    SensorConfig,
+    config_from_mapping,
+    format_config,
+    format_key_tables,
+    key_spec,
+    load_config,
+)
 from beaksense.errors import ConfigError
 
 FULL = """
@@ -37,7 +45,7 @@ def write(tmp_path: Path, text: str) -> Path:
 
 
 def test_prototype_derived_quantities(cfg):
-    # DESIGN §2, from the paper's numbers by hand
+    # the paper's prototype (section V of the paper), from its numbers by hand
     assert cfg.beam.second_moment == pytest.approx(math.pi * 0.0043**4 / 64, rel=1e-12)
     assert cfg.beam.second_moment == pytest.approx(1.6782e-11, rel=1e-4)
     assert cfg.linear_density_kg_m == pytest.approx(0.018333, rel=1e-4)
@@ -130,3 +138,64 @@ def test_key_registry_defaults_match_the_dataclasses():
         section = getattr(cfg, spec.section)
         assert spec.name in {f.name for f in fields(section)}, spec.name
         assert getattr(section, spec.name) == spec.default, (spec.section, spec.name)
+
+
+def test_docs_key_tables_match_the_registry():
+    # docs/config.md is written by hand up to its tables; the tables (key, default, unit,
+    # meaning) must be what the key declarations in beaksense/config.py generate
+    doc = (Path(__file__).parents[1] / "docs" / "config.md").read_text(encoding="utf-8")
+    tables = doc[doc.index("## [beam]") :]
+    assert tables == format_key_tables(), (
+        "docs/config.md's key tables differ from beaksense/config.py; regenerate them as "
+        "docs/config.md says above the tables"
+    )
+
+
+def test_docs_key_tables_list_prototype_values():
+    # a few rows written out by hand, so that a wrong generator cannot agree with itself
+    text = format_key_tables()
+    assert "| `length_m` | 0.3 | m | Free length L of the flexible beam. |" in text
+    assert "| `second_moment_m4` | — | m^4 |" in text
+    assert "| `youngs_modulus_pa` | 3.33e+09 | Pa |" in text
+    assert "| `x2_m` | 0.07875 | m |" in text
+    assert "| `gravity_m_s2` | 9.80665 | m/s^2 |" in text
+    assert r"Impact threshold γ on \|Γ1^p − Γ1\|. |" in text  # a | in a cell is escaped
+    assert [line for line in text.splitlines() if line.startswith("## ")] == [
+        "## [beam]",
+        "## [gauges]",
+        "## [estimator]",
+        "## [environment]",
+        "## [calibration]",
+    ]
+    assert text.count("\n| `") == len(KEYS)
+
+
+def test_key_spec_finds_every_key_and_rejects_others():
+    for spec in KEYS:
+        assert key_spec(spec.section, spec.name) is spec
+    with pytest.raises(KeyError, match=r"\[beam\] nosuch_m"):
+        key_spec("beam", "nosuch_m")
+    assert key_spec("gauges", "x1_m").strictly_positive is False
+    assert key_spec("calibration", "theta_m_zero_rad").minimum == -math.inf
+    assert key_spec("estimator", "settle_s").unit == "s"
+
+
+@pytest.mark.parametrize("spec", KEYS, ids=lambda s: f"{s.section}.{s.name}")
+def test_registry_bounds_are_enforced(spec):
+    # every key's bounds, as the registry states them, reject what they should
+    def load(value):
+        data = {"beam": {}, "gauges": {}, "estimator": {}, spec.section: {spec.name: value}}
+        return config_from_mapping(data, source="t.toml")
+
+    where = rf"t\.toml: \[{spec.section}\] {spec.name}"
+    with pytest.raises(ConfigError, match=rf"{where} = inf is not finite"):
+        load(math.inf)
+    with pytest.raises(ConfigError, match=rf"{where} must be a number in {re.escape(spec.unit)}"):
+        load("1")
+    if spec.strictly_positive:
+        with pytest.raises(ConfigError, match=rf"{where} = 0.0 must be > 0 \("):
+            load(0.0)
+    elif math.isfinite(spec.minimum):
+        below = spec.minimum - 1.0
+        with pytest.raises(ConfigError, match=rf"{where} = {below} must be >= {spec.minimum}"):
+            load(below)
