@@ -11,7 +11,7 @@ import click
 import numpy as np
 
 from beaksense import __version__
-from beaksense.clitools import config_option, load_config_or_exit
+from beaksense.cli.options import config_option, load_config_or_exit
 from beaksense.config import format_config
 from beaksense.errors import BeaksenseError
 
@@ -246,20 +246,16 @@ def demo(out_dir: Path) -> None:
     run_demo(out_dir)
 
 
-def _register_optional_commands() -> None:
-    """Commands that live with their subsystem (simulator, I/O)."""
-    import importlib.util
+def _register_commands() -> None:
+    """Add the commands defined in the other ``beaksense.cli`` modules."""
+    from beaksense.cli import io, report, simulate
 
-    for package, module in (
-        ("beaksense.sim", "beaksense.sim.commands"),
-        ("beaksense.io", "beaksense.io.commands"),
-        ("beaksense.report", "beaksense.report.commands"),
-    ):
-        if importlib.util.find_spec(package) and importlib.util.find_spec(module):
-            importlib.import_module(module).register(cli)
+    io.register(cli)
+    simulate.register(cli)
+    report.register(cli)
 
 
-_register_optional_commands()
+_register_commands()
 
 
 def main() -> None:

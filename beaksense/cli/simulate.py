@@ -18,7 +18,7 @@ from typing import Any
 
 import click
 
-from beaksense.clitools import config_option
+from beaksense.cli.options import config_option
 from beaksense.errors import BeaksenseError
 
 

@@ -7,7 +7,7 @@ from pathlib import Path
 
 import click
 
-from beaksense.clitools import config_option, load_config_or_exit
+from beaksense.cli.options import config_option, load_config_or_exit
 from beaksense.errors import BeaksenseError
 
 _CONFIG = config_option("Sensor configuration TOML; its [calibration] converts raw readings.")
