@@ -12,6 +12,7 @@ from beaksense.config import SensorConfig, load_config
 from beaksense.errors import BeaksenseError
 
 DEFAULT_CONFIG_HELP = "Sensor configuration TOML (default: the paper's prototype)."
+CALIBRATION_CONFIG_HELP = "Sensor configuration TOML; its [calibration] converts raw readings."
 
 
 def config_option(help_text: str = DEFAULT_CONFIG_HELP) -> Callable[[Any], Any]:

@@ -1,7 +1,4 @@
-"""Command line of the reproduction: ``beaksense reproduce --out DIR [--quick]``.
-
-``register(group)`` adds the command to a click group (``beaksense.cli`` calls it).
-"""
+"""The paper reproduced and the demo: ``reproduce``, ``demo``."""
 
 from __future__ import annotations
 
@@ -52,9 +49,17 @@ def reproduce(out_dir: Path, quick: bool, readme: Path | None, no_progress: bool
             raise click.ClickException(f"{readme}: no reproduce summary markers found")
 
 
-def register(group: click.Group) -> None:
-    """Add ``reproduce`` to ``group``."""
-    group.add_command(reproduce)
+@click.command()
+@click.option(
+    "--out",
+    "out_dir",
+    type=click.Path(file_okay=False, path_type=Path),
+    default=Path("demo-output"),
+    show_default=True,
+)
+def demo(out_dir: Path) -> None:
+    """The main job on the built-in prototype: simulated grasps across the grasp zone."""
+    from beaksense.demo import run_demo
 
-
-__all__ = ["register", "reproduce"]
+    out_dir.mkdir(parents=True, exist_ok=True)
+    run_demo(out_dir)

@@ -1,6 +1,4 @@
-"""Command line of the simulator: ``beaksense simulate`` (issue 3 item 6).
-
-``register(group)`` adds the commands to a click group (``beaksense.cli`` calls it).
+"""Synthetic recordings: ``simulate`` (the FE simulator), ``synthesize`` (the model).
 
 Examples::
 
@@ -18,8 +16,11 @@ from typing import Any
 
 import click
 
-from beaksense.cli.options import config_option
+from beaksense.cli.options import config_option, load_config_or_exit
 from beaksense.errors import BeaksenseError
+
+CONFIG_OPTION = config_option()
+_load = load_config_or_exit
 
 
 def _parse_noise(values: tuple[str, ...]) -> dict[str, Any]:
@@ -223,9 +224,50 @@ def simulate_cmd(
         )
 
 
-def register(group: click.Group) -> None:
-    """Add the simulator's commands to ``group``."""
-    group.add_command(simulate_cmd)
+@click.command()
+@click.option("--contact-mm", default=240.0, show_default=True, help="Contact point x_c [mm].")
+@click.option(
+    "--push-deg", default=3.0, show_default=True, help="Motor push past first contact [deg]."
+)
+@click.option(
+    "--theta-l-deg", default=0.0, show_default=True, help="Lower-mandible attitude [deg]."
+)
+@click.option("--noise-nm", default=0.0, show_default=True, help="Gauge white-noise σ [N·m].")
+@click.option("--seed", default=0, show_default=True)
+@CONFIG_OPTION
+@click.option("--out", type=click.Path(dir_okay=False, path_type=Path), required=True)
+def synthesize(
+    contact_mm: float,
+    push_deg: float,
+    theta_l_deg: float,
+    noise_nm: float,
+    seed: int,
+    config_path: Path | None,
+    out: Path,
+) -> None:
+    """Write a synthetic grasp built from the model (not the FE simulator) as a §4 log."""
+    from beaksense.io.logs import write_log_csv
+    from beaksense.synthetic import synthetic_grasp
 
-
-__all__ = ["register", "simulate_cmd"]
+    cfg = _load(config_path)
+    try:
+        g = synthetic_grasp(
+            cfg,
+            contact_mm / 1e3,
+            math.radians(push_deg),
+            math.radians(theta_l_deg),
+            noise_nm=noise_nm,
+            seed=seed,
+        )
+    except BeaksenseError as exc:
+        raise click.ClickException(str(exc)) from exc
+    write_log_csv(
+        g.recording,
+        out,
+        comments=[
+            "synthetic grasp from the beaksense model (quasi-static eq. 8 + decaying contact mode)",
+            f"true contact point {g.contact_point_m} m, final force {g.final_force_n:.6g} N, "
+            f"first contact at {g.contact_time_s:.6g} s",
+        ],
+    )
+    click.echo(f"wrote {len(g.recording)} samples to {out}")

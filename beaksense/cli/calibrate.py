@@ -1,0 +1,127 @@
+"""Calibration: ``calibrate-gauges``, ``rezero``, ``calibrate-threshold``.
+
+Each prints the new config values, or writes them into a sensor config with ``--write``.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import click
+
+from beaksense.cli.options import CALIBRATION_CONFIG_HELP, config_option, load_config_or_exit
+from beaksense.errors import BeaksenseError
+
+_CONFIG = config_option(CALIBRATION_CONFIG_HELP)
+_load = load_config_or_exit
+
+
+_WRITE = click.option(
+    "--write",
+    "write_path",
+    type=click.Path(dir_okay=False, path_type=Path),
+    default=None,
+    help="Write the result into this sensor config (other lines kept; created if missing).",
+)
+
+
+@click.command("calibrate-gauges")
+@click.argument("table", type=click.Path(dir_okay=False, path_type=Path))
+@_CONFIG
+@_WRITE
+def calibrate_gauges_cmd(table: Path, config_path: Path | None, write_path: Path | None) -> None:
+    """Gauge gains and offsets from known masses hung on the beam (TABLE: CSV of
+    position_m,mass_kg,gauge1_raw,gauge2_raw)."""
+    from beaksense.calibration import calibrate_gauges, read_calibration_table
+
+    cfg = _load(config_path)
+    try:
+        data = read_calibration_table(table)
+        fits = calibrate_gauges(cfg, data)
+    except BeaksenseError as exc:
+        raise click.ClickException(str(exc)) from exc
+    click.echo(f"# {table}: {data['mass_kg'].size} readings")
+    values: dict[str, float] = {}
+    for i, fit in enumerate(fits, 1):
+        click.echo(
+            f"gauge {i}: gain = {fit.gain_nm_per_unit:.6g} ± {fit.gain_stderr_nm_per_unit:.2g} "
+            f"N·m/unit, offset = {fit.offset_units:.6g} ± {fit.offset_stderr_units:.2g} units, "
+            f"R² = {fit.r_squared:.6f}, RMS residual = {fit.rms_residual_nm:.3g} N·m "
+            f"({fit.rms_residual_nm / fit.moment_range_nm:.3%} of the range), "
+            f"max |residual| = {abs(fit.residuals_units).max():.3g} units"
+        )
+        for w in fit.warnings:
+            click.echo(f"warning: {w}", err=True)
+        values[f"gauge{i}_gain_nm_per_unit"] = fit.gain_nm_per_unit
+        values[f"gauge{i}_offset_units"] = fit.offset_units
+    _write_back(write_path, "calibration", values)
+
+
+def _write_back(write_path: Path | None, section: str, values: dict[str, float]) -> None:
+    from beaksense.calibration import update_config_file
+
+    if write_path is None:
+        for k, v in values.items():
+            click.echo(f"{k} = {v!r}   # [{section}]")
+        return
+    try:
+        update_config_file(write_path, section, values)
+    except BeaksenseError as exc:
+        raise click.ClickException(str(exc)) from exc
+    click.echo(f"wrote {', '.join(values)} into [{section}] of {write_path}")
+
+
+@click.command("rezero")
+@click.argument("rest", type=click.Path(dir_okay=False, path_type=Path))
+@_CONFIG
+@_WRITE
+def rezero_cmd(rest: Path, config_path: Path | None, write_path: Path | None) -> None:
+    """Re-zero the gauge offsets from a short free-motion rest (raw CSV), keeping the gains."""
+    from beaksense.calibration import rezero_from_file
+
+    cfg = _load(config_path)
+    try:
+        r = rezero_from_file(cfg, rest)
+    except BeaksenseError as exc:
+        raise click.ClickException(str(exc)) from exc
+    cal = cfg.calibration
+    click.echo(
+        f"# {rest}: {r.samples} rest samples at θu = {r.theta_u_rad:.4f} rad; offsets "
+        f"{cal.gauge1_offset_units:.6g} -> {r.gauge1_offset_units:.6g}, "
+        f"{cal.gauge2_offset_units:.6g} -> {r.gauge2_offset_units:.6g} units"
+    )
+    for w in r.warnings:
+        click.echo(f"warning: {w}", err=True)
+    _write_back(
+        write_path,
+        "calibration",
+        {
+            "gauge1_offset_units": r.gauge1_offset_units,
+            "gauge2_offset_units": r.gauge2_offset_units,
+        },
+    )
+
+
+@click.command("calibrate-threshold")
+@click.argument("files", nargs=-1, required=True, type=click.Path(dir_okay=False, path_type=Path))
+@_CONFIG
+@click.option("--margin", default=0.5, show_default=True, help="Safety margin on the max residue.")
+@_WRITE
+def threshold_cmd(
+    files: tuple[Path, ...], config_path: Path | None, margin: float, write_path: Path | None
+) -> None:
+    """Impact threshold γ from free-motion recordings, any format: max |Γ1 − Γ1^p| + 50 %.
+
+    The paper's rule (IV-A). Prints ``impact_threshold_nm``, or writes it into the
+    ``[estimator]`` section of a config file with ``--write``.
+    """
+    from beaksense.calibration import threshold_from_files
+
+    cfg = _load(config_path)
+    try:
+        gamma, rows = threshold_from_files(cfg, files, margin)
+    except BeaksenseError as exc:
+        raise click.ClickException(str(exc)) from exc
+    for src, n, worst in rows:
+        click.echo(f"{src}: {n} samples, max |residue| = {worst:.6g} N·m")
+    _write_back(write_path, "estimator", {"impact_threshold_nm": gamma})

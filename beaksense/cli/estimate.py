@@ -1,0 +1,119 @@
+"""Contact events, contact point and force from a recording: ``estimate``."""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import click
+
+from beaksense.cli.options import config_option, load_config_or_exit
+from beaksense.errors import BeaksenseError
+
+CONFIG_OPTION = config_option()
+_load = load_config_or_exit
+
+
+def _fmt(value: float | None, scale: float = 1.0, spec: str = ".2f") -> str:
+    if value is None or not math.isfinite(value):
+        return "-"
+    return format(value * scale, spec)
+
+
+@click.command()
+@click.argument("log", type=click.Path(dir_okay=False, path_type=Path))
+@CONFIG_OPTION
+@click.option(
+    "--json", "as_json", is_flag=True, help="Print the DESIGN §4 JSON instead of a table."
+)
+@click.option(
+    "--plot",
+    "plot_path",
+    type=click.Path(dir_okay=False, path_type=Path),
+    default=None,
+    help="Write a PNG of raw/filtered moments, the impact and the estimates.",
+)
+@click.option("--no-gravity", is_flag=True, help="Use the K = 0 baseline estimator.")
+@click.option(
+    "--threshold", type=float, default=None, help="Impact threshold γ [N·m] (overrides config)."
+)
+@click.option(
+    "--batch/--streaming",
+    default=False,
+    show_default=True,
+    help="Vectorised batch path or sample-by-sample streaming path (same results).",
+)
+@click.option(
+    "--out",
+    "out_path",
+    type=click.Path(dir_okay=False, path_type=Path),
+    default=None,
+    help="Write an MCAP with the raw samples, the valid estimates and the events.",
+)
+def estimate(
+    log: Path,
+    config_path: Path | None,
+    as_json: bool,
+    plot_path: Path | None,
+    no_gravity: bool,
+    threshold: float | None,
+    batch: bool,
+    out_path: Path | None,
+) -> None:
+    """Detect contacts in LOG and estimate contact point and force.
+
+    LOG may be a §4 CSV, a raw CSV (converted with the config's [calibration]), Parquet or
+    MCAP. Without --plot or --batch the file is streamed in constant memory.
+    """
+    from beaksense.estimation.pipeline import run_batch, run_streaming
+    from beaksense.io.formats import iter_samples, read_recording
+
+    cfg = _load(config_path)
+    gravity = not no_gravity
+    rec = None
+    try:
+        if batch or plot_path is not None:
+            rec = read_recording(log, cfg)
+            run = run_batch if batch else run_streaming
+            result = run(cfg, rec, gravity_compensation=gravity, threshold_nm=threshold)
+            events = result.events
+            n_samples = len(rec)
+            if out_path is not None:
+                from beaksense.io.mcap_io import write_mcap_with_estimates
+
+                write_mcap_with_estimates(rec, result, out_path)
+        else:
+            from beaksense.io.streaming import stream_estimate
+
+            n_samples, events = stream_estimate(
+                cfg, iter_samples(log, cfg), gravity, threshold, out_path, str(log)
+            )
+    except BeaksenseError as exc:
+        raise click.ClickException(str(exc)) from exc
+    if as_json:
+        doc = {"events": [e.to_json() for e in events]}
+        click.echo(json.dumps(doc, indent=2, allow_nan=False))
+    else:
+        click.echo(
+            f"# {log}: {n_samples} samples, {len(events)} contact event(s), "
+            f"estimator: {'K = 0 baseline' if no_gravity else 'gravity-aware (eqs. 10-12)'}"
+        )
+        click.echo(
+            f"{'#':>3} {'impact [s]':>10} {'estimate [s]':>12} {'x_c [mm]':>9} "
+            f"{'F_c [N]':>8} {'valid':>5} {'release [s]':>11}"
+        )
+        for i, e in enumerate(events, 1):
+            click.echo(
+                f"{i:>3} {_fmt(e.impact_time_s, 1, '.3f'):>10} "
+                f"{_fmt(e.estimate_time_s, 1, '.3f'):>12} "
+                f"{_fmt(e.contact_point_m, 1e3):>9} {_fmt(e.force_n, 1, '.4f'):>8} "
+                f"{'yes' if e.valid else 'no':>5} {_fmt(e.release_time_s, 1, '.3f'):>11}"
+            )
+    if out_path is not None:
+        click.echo(f"MCAP written to {out_path}", err=as_json)
+    if plot_path is not None:
+        from beaksense.plotting import plot_estimate
+
+        plot_estimate(rec, result, plot_path)
+        click.echo(f"plot written to {plot_path}", err=as_json)

@@ -1,0 +1,66 @@
+"""The sensor configuration and the beam model: ``config show``, ``frequencies``."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import click
+import numpy as np
+
+from beaksense.cli.options import config_option, load_config_or_exit
+from beaksense.config import format_config
+
+CONFIG_OPTION = config_option()
+_load = load_config_or_exit
+
+
+@click.group("config")
+def config_group() -> None:
+    """Sensor configuration files."""
+
+
+@config_group.command("show")
+@click.argument("file", required=False, type=click.Path(dir_okay=False, path_type=Path))
+def config_show(file: Path | None) -> None:
+    """Print the resolved configuration of FILE (or the prototype) with derived quantities."""
+    click.echo(format_config(_load(file)))
+
+
+@click.command()
+@CONFIG_OPTION
+@click.option("--points", default=15, show_default=True, help="Number of λ values in the table.")
+@click.option("--factor", default=7.0, show_default=True, help="ω1,min / ωc ratio for the cut-off.")
+def frequencies(config_path: Path | None, points: int, factor: float) -> None:
+    """Contact-mode frequencies ω1..ω3 over λ = x_c/L and the recommended low-pass cut-off."""
+    from beaksense.model.modes import (
+        contact_frequency_table,
+        first_mode_range,
+        free_cantilever_frequencies,
+    )
+
+    cfg = _load(config_path)
+    L = cfg.length_m
+    x2 = cfg.gauges.x2_m
+    ratios = np.linspace(x2 / L, 1.0, points)
+    table = contact_frequency_table(cfg, ratios, 3)
+    click.echo(f"# contact-mode natural frequencies, beam pinned at x_c ({cfg.source})")
+    click.echo(
+        f"{'lambda':>8} {'x_c [mm]':>9} {'w1 [rad/s]':>11} {'w2 [rad/s]':>11} {'w3 [rad/s]':>11}"
+    )
+    for r, row in zip(ratios, table, strict=True):
+        click.echo(f"{r:8.4f} {r * L * 1e3:9.2f} {row[0]:11.2f} {row[1]:11.2f} {row[2]:11.2f}")
+    free = free_cantilever_frequencies(cfg, 3)
+    click.echo(f"free cantilever: w1..w3 = {free[0]:.2f}, {free[1]:.2f}, {free[2]:.2f} rad/s")
+    lo, hi, lam_hi = first_mode_range(cfg, 0.3, 1.0)
+    click.echo(
+        f"w1 over lambda in [0.3, 1]: [{lo:.1f}, {hi:.1f}] rad/s (max at lambda = {lam_hi:.4f})"
+    )
+    glo, ghi, _ = first_mode_range(cfg, x2 / L, 1.0)
+    click.echo(
+        f"w1 over the grasp zone [x2, L] = [{x2 * 1e3:.2f}, {L * 1e3:.1f}] mm: "
+        f"[{glo:.1f}, {ghi:.1f}] rad/s"
+    )
+    click.echo(
+        f"recommended low-pass cut-off: w1,min / {factor:g} = {glo / factor:.2f} rad/s "
+        f"(configured: {cfg.estimator.cutoff_rad_s:g} rad/s)"
+    )
