@@ -12,20 +12,31 @@ Quick start::
     result = run_streaming(cfg, read_log_csv("grasp.csv"))
     for event in result.events:
         print(event.impact_time_s, event.contact_point_m, event.force_n)
+
+The public names below are imported on first use (PEP 562), so that ``import beaksense``
+(and ``beaksense --help``) does not load NumPy and SciPy.
 """
 
-from beaksense.config import SensorConfig, load_config
-from beaksense.estimation.pipeline import (
-    ContactEvent,
-    PipelineResult,
-    StreamingPipeline,
-    run_batch,
-    run_streaming,
-)
-from beaksense.io.logs import read_log_csv, write_log_csv
-from beaksense.recording import Recording
+from __future__ import annotations
+
+import importlib
+from typing import TYPE_CHECKING, Any
 
 __version__ = "0.1.0"
+
+# public name -> module that defines it
+_LAZY: dict[str, str] = {
+    "SensorConfig": "beaksense.config",
+    "load_config": "beaksense.config",
+    "ContactEvent": "beaksense.estimation.pipeline",
+    "PipelineResult": "beaksense.estimation.pipeline",
+    "StreamingPipeline": "beaksense.estimation.pipeline",
+    "run_batch": "beaksense.estimation.pipeline",
+    "run_streaming": "beaksense.estimation.pipeline",
+    "read_log_csv": "beaksense.io.logs",
+    "write_log_csv": "beaksense.io.logs",
+    "Recording": "beaksense.recording",
+}
 
 __all__ = [
     "ContactEvent",
@@ -40,3 +51,30 @@ __all__ = [
     "run_streaming",
     "write_log_csv",
 ]
+
+if TYPE_CHECKING:
+    from beaksense.config import SensorConfig, load_config
+    from beaksense.estimation.pipeline import (
+        ContactEvent,
+        PipelineResult,
+        StreamingPipeline,
+        run_batch,
+        run_streaming,
+    )
+    from beaksense.io.logs import read_log_csv, write_log_csv
+    from beaksense.recording import Recording
+
+
+def __getattr__(name: str) -> Any:
+    """Import a public name from its module on first access."""
+    module = _LAZY.get(name)
+    if module is None:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    value = getattr(importlib.import_module(module), name)
+    globals()[name] = value  # later accesses skip this function
+    return value
+
+
+def __dir__() -> list[str]:
+    """Module attributes, the lazy public names included."""
+    return sorted(set(globals()) | set(_LAZY))

@@ -5,10 +5,8 @@ from __future__ import annotations
 from pathlib import Path
 
 import click
-import numpy as np
 
 from beaksense.cli.options import config_option, load_config_or_exit
-from beaksense.config import format_config
 
 CONFIG_OPTION = config_option()
 _load = load_config_or_exit
@@ -23,6 +21,8 @@ def config_group() -> None:
 @click.argument("file", required=False, type=click.Path(dir_okay=False, path_type=Path))
 def config_show(file: Path | None) -> None:
     """Print the resolved configuration of FILE (or the prototype) with derived quantities."""
+    from beaksense.config import format_config
+
     click.echo(format_config(_load(file)))
 
 
@@ -32,6 +32,8 @@ def config_show(file: Path | None) -> None:
 @click.option("--factor", default=7.0, show_default=True, help="ω1,min / ωc ratio for the cut-off.")
 def frequencies(config_path: Path | None, points: int, factor: float) -> None:
     """Contact-mode frequencies ω1..ω3 over λ = x_c/L and the recommended low-pass cut-off."""
+    import numpy as np
+
     from beaksense.model.modes import (
         contact_frequency_table,
         first_mode_range,

@@ -1,15 +1,21 @@
-"""Pieces shared by every command module: the ``--config`` option and its loading."""
+"""Pieces shared by the command modules: the ``--config`` option and its loading.
+
+Like every module of :mod:`beaksense.cli`, this one imports the domain modules inside the
+functions that use them, so that ``beaksense --help`` stays fast.
+"""
 
 from __future__ import annotations
 
 from collections.abc import Callable
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import click
 
-from beaksense.config import SensorConfig, load_config
 from beaksense.errors import BeaksenseError
+
+if TYPE_CHECKING:
+    from beaksense.config import SensorConfig
 
 DEFAULT_CONFIG_HELP = "Sensor configuration TOML (default: the paper's prototype)."
 CALIBRATION_CONFIG_HELP = "Sensor configuration TOML; its [calibration] converts raw readings."
@@ -28,6 +34,8 @@ def config_option(help_text: str = DEFAULT_CONFIG_HELP) -> Callable[[Any], Any]:
 
 def load_config_or_exit(config_path: Path | None) -> SensorConfig:
     """Load the configuration; a bad file becomes a click error naming key and file."""
+    from beaksense.config import load_config
+
     try:
         return load_config(config_path)
     except BeaksenseError as exc:

@@ -1,0 +1,90 @@
+"""Start-up cost: ``beaksense --help`` and ``import beaksense`` stay free of heavy imports.
+
+Each check runs in a fresh interpreter, so an eager ``import numpy`` (or of a domain module
+that pulls SciPy) at the top of any ``beaksense.cli`` module, or in ``beaksense/__init__``,
+makes it fail.
+"""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+
+import pytest
+
+import beaksense
+
+HEAVY = ("numpy", "scipy", "matplotlib", "pyarrow", "mcap", "serial")
+
+
+def run_python(code: str) -> subprocess.CompletedProcess[str]:
+    return subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, timeout=60, check=False
+    )
+
+
+def test_help_does_not_import_scipy():
+    r = run_python(
+        "import sys, beaksense.cli as c; c.cli(['--help'], standalone_mode=False); "
+        "assert 'scipy' not in sys.modules"
+    )
+    assert r.returncode == 0, r.stderr
+    assert "Commands:" in r.stdout
+
+
+def test_every_command_help_imports_nothing_heavy():
+    code = f"""
+import sys
+import click
+import beaksense.cli as c
+
+HEAVY = {HEAVY!r}
+
+def paths(group, prefix):
+    for name, cmd in group.commands.items():
+        yield [*prefix, name]
+        if isinstance(cmd, click.Group):
+            yield from paths(cmd, [*prefix, name])
+
+bad = []
+for path in [[], *paths(c.cli, [])]:
+    assert c.cli([*path, '--help'], standalone_mode=False) == 0, path
+    loaded = [m for m in HEAVY if m in sys.modules]
+    if loaded:
+        bad.append((' '.join(path) or '(group)', loaded))
+        break
+print('BAD', bad, file=sys.stderr)
+assert not bad
+"""
+    r = run_python(code)
+    assert r.returncode == 0, r.stderr
+
+
+def test_import_beaksense_is_light():
+    r = run_python(
+        f"import sys, beaksense; loaded = [m for m in {HEAVY!r} if m in sys.modules]; "
+        "assert not loaded, loaded; assert beaksense.__version__"
+    )
+    assert r.returncode == 0, r.stderr
+
+
+def test_public_names_resolve_lazily_to_their_modules():
+    import beaksense.config
+    import beaksense.estimation.pipeline
+    import beaksense.io.logs
+    import beaksense.recording
+    from beaksense import SensorConfig, StreamingPipeline, read_log_csv, run_streaming
+
+    assert SensorConfig is beaksense.config.SensorConfig
+    assert StreamingPipeline is beaksense.estimation.pipeline.StreamingPipeline
+    assert run_streaming is beaksense.estimation.pipeline.run_streaming
+    assert read_log_csv is beaksense.io.logs.read_log_csv
+    assert beaksense.Recording is beaksense.recording.Recording
+    for name in beaksense.__all__:
+        assert getattr(beaksense, name) is not None
+        assert name in dir(beaksense)
+
+
+def test_unknown_attribute_is_an_attribute_error():
+    with pytest.raises(AttributeError, match="no attribute 'nosuch'"):
+        _ = beaksense.nosuch
