@@ -31,7 +31,7 @@ from beaksense.errors import BeaksenseError
 @click.option("--no-progress", is_flag=True, help="Hide the progress bar.")
 def reproduce(out_dir: Path, quick: bool, readme: Path | None, no_progress: bool) -> None:
     """Regenerate the paper's Tables I, II and Figs. 2, 4-7 beside its numbers."""
-    from beaksense.report.reproduce import render_summary, run_reproduction, update_readme
+    from beaksense.report import render_summary, run_reproduction, update_readme
 
     try:
         metrics = run_reproduction(out_dir, quick=quick, progress=not no_progress)

@@ -7,6 +7,11 @@ and the figures (PNG).
 
 from __future__ import annotations
 
-from beaksense.report.reproduce import render_report, render_summary, run_reproduction
+from beaksense.report.reproduce import (
+    render_report,
+    render_summary,
+    run_reproduction,
+    update_readme,
+)
 
-__all__ = ["render_report", "render_summary", "run_reproduction"]
+__all__ = ["render_report", "render_summary", "run_reproduction", "update_readme"]
