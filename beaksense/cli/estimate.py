@@ -25,7 +25,10 @@ def _fmt(value: float | None, scale: float = 1.0, spec: str = ".2f") -> str:
 @click.argument("log", type=click.Path(dir_okay=False, path_type=Path))
 @CONFIG_OPTION
 @click.option(
-    "--json", "as_json", is_flag=True, help="Print the DESIGN §4 JSON instead of a table."
+    "--json",
+    "as_json",
+    is_flag=True,
+    help="Print the events JSON (docs/log-format.md) instead of a table.",
 )
 @click.option(
     "--plot",
@@ -63,8 +66,9 @@ def estimate(
 ) -> None:
     """Detect contacts in LOG and estimate contact point and force.
 
-    LOG may be a §4 CSV, a raw CSV (converted with the config's [calibration]), Parquet or
-    MCAP. Without --plot or --batch the file is streamed in constant memory.
+    LOG may be a log CSV (docs/log-format.md), a raw CSV (converted with the config's
+    [calibration]), Parquet or MCAP. Without --plot or --batch the file is streamed in
+    constant memory.
     """
     from beaksense.estimation.pipeline import run_batch, run_streaming
     from beaksense.io.formats import iter_samples, read_recording

@@ -18,10 +18,10 @@ _load = load_config_or_exit
 @click.argument("dst", type=click.Path(dir_okay=False, path_type=Path))
 @_CONFIG
 @click.option(
-    "--raw", is_flag=True, help="Write DST as a raw CSV (gauge1_raw, ...) instead of a §4 log."
+    "--raw", is_flag=True, help="Write DST as a raw CSV (gauge1_raw, ...) instead of a log CSV."
 )
 def convert_cmd(src: Path, dst: Path, config_path: Path | None, raw: bool) -> None:
-    """Convert a recording between §4 CSV, raw CSV, Parquet and MCAP (by extension)."""
+    """Convert a recording between log CSV, raw CSV, Parquet and MCAP (by extension)."""
     from beaksense.io.formats import read_recording, write_recording
 
     cfg = _load(config_path)
@@ -68,9 +68,13 @@ def info_cmd(path: Path, config_path: Path | None) -> None:
     "record_path",
     type=click.Path(dir_okay=False, path_type=Path),
     default=None,
-    help="Record every accepted sample to this CSV (raw CSV; --si for the §4 log).",
+    help="Record every accepted sample to this CSV (raw CSV; --si for the log CSV in SI units).",
 )
-@click.option("--si", is_flag=True, help="Record the calibrated §4 log instead of raw readings.")
+@click.option(
+    "--si",
+    is_flag=True,
+    help="Record the calibrated log CSV (docs/log-format.md) instead of raw readings.",
+)
 @click.option("--duration", type=float, default=None, help="Stop after this many seconds.")
 @click.option(
     "--exit-after-idle",

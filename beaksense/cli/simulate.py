@@ -80,7 +80,7 @@ def _parse_noise(values: tuple[str, ...]) -> dict[str, Any]:
     "out_path",
     required=True,
     type=click.Path(dir_okay=False, path_type=Path),
-    help="Output log (DESIGN §4 CSV with ground-truth extra columns).",
+    help="Output log CSV (docs/log-format.md) with ground-truth extra columns.",
 )
 @click.option(
     "--attitude-deg",
@@ -164,9 +164,9 @@ def simulate_cmd(
 ) -> None:
     """Simulate a grasp (or a free motion) of the FE beak and write the log.
 
-    The log has the DESIGN §4 columns, as the sensors see them, and the ground truth as
-    extra columns (true_force_n, true_contact, theta_hub, …) that `beaksense estimate`
-    ignores.
+    The log has the columns of docs/log-format.md, as the sensors see them, and the ground
+    truth as extra columns (true_force_n, true_contact, theta_hub, …) that
+    `beaksense estimate` ignores.
     """
     from beaksense.config import load_config
     from beaksense.sim.integrator import IntegratorParams
@@ -245,7 +245,7 @@ def synthesize(
     config_path: Path | None,
     out: Path,
 ) -> None:
-    """Write a synthetic grasp built from the model (not the FE simulator) as a §4 log."""
+    """Write a synthetic grasp built from the model (not the FE simulator) as a log CSV."""
     from beaksense.io.logs import write_log_csv
     from beaksense.synthetic import synthetic_grasp
 
