@@ -85,3 +85,24 @@ def test_synthesize_then_estimate(runner, tmp_path):
     assert r.exit_code == 0
     r = runner.invoke(cli, ["estimate", str(p), "--json"])
     assert abs(json.loads(r.output)["events"][0]["contact_point_m"] - 0.150) < 1e-4
+
+
+def test_every_command_is_registered_and_version(runner):
+    assert sorted(cli.commands) == [
+        "calibrate-gauges",
+        "calibrate-threshold",
+        "config",
+        "convert",
+        "demo",
+        "emulate",
+        "estimate",
+        "frequencies",
+        "info",
+        "live",
+        "reproduce",
+        "rezero",
+        "simulate",
+        "synthesize",
+    ]
+    r = runner.invoke(cli, ["--version"])
+    assert r.exit_code == 0 and r.output == "beaksense, version 0.1.0\n"

@@ -1,0 +1,89 @@
+"""Who may import whom: click only in ``beaksense.cli``, no import cycle between subsystems.
+
+Every ``import`` statement of the package counts, the ones inside functions included, so a
+lazy import cannot hide a cycle.
+"""
+
+from __future__ import annotations
+
+import ast
+from collections import defaultdict
+from pathlib import Path
+
+import beaksense
+
+PACKAGE_DIR = Path(beaksense.__file__).parent
+
+# Modules outside beaksense.cli that still use click (progress bar, echo); to be moved
+# into the CLI. The test fails if another one appears.
+CLICK_PENDING = {"beaksense.demo", "beaksense.report.reproduce"}
+
+
+def module_name(path: Path) -> str:
+    parts = path.relative_to(PACKAGE_DIR.parent).with_suffix("").parts
+    return ".".join(parts[:-1] if parts[-1] == "__init__" else parts)
+
+
+def imported_names(path: Path) -> set[str]:
+    """Every module named by an import statement of the file (``from a import b``: a, a.b)."""
+    names: set[str] = set()
+    for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+        if isinstance(node, ast.Import):
+            names.update(alias.name for alias in node.names)
+        elif isinstance(node, ast.ImportFrom) and node.module and node.level == 0:
+            names.add(node.module)
+            names.update(f"{node.module}.{alias.name}" for alias in node.names)
+    return names
+
+
+def imports_by_module() -> dict[str, set[str]]:
+    return {module_name(p): imported_names(p) for p in sorted(PACKAGE_DIR.rglob("*.py"))}
+
+
+def subsystem(module: str) -> str:
+    """``beaksense.io.formats`` -> ``beaksense.io``; ``beaksense.calibration`` stays."""
+    return ".".join(module.split(".")[:2])
+
+
+def test_click_is_imported_only_by_the_cli():
+    users = {
+        module
+        for module, names in imports_by_module().items()
+        if any(n.split(".")[0] == "click" for n in names)
+        and not (module == "beaksense.cli" or module.startswith("beaksense.cli."))
+    }
+    assert users <= CLICK_PENDING, sorted(users - CLICK_PENDING)
+
+
+def test_nothing_outside_the_cli_imports_it():
+    users = {
+        module
+        for module, names in imports_by_module().items()
+        if subsystem(module) != "beaksense.cli"
+        and any(subsystem(n) == "beaksense.cli" for n in names)
+    }
+    assert not users, sorted(users)
+
+
+def test_no_import_cycle_between_subsystems():
+    edges: dict[str, set[str]] = defaultdict(set)
+    for module, names in imports_by_module().items():
+        for name in names:
+            if name.startswith("beaksense.") and subsystem(name) != subsystem(module):
+                edges[subsystem(module)].add(subsystem(name))
+
+    def reaches(start: str, goal: str) -> bool:
+        seen, todo = set(), [start]
+        while todo:
+            node = todo.pop()
+            if node == goal:
+                return True
+            if node not in seen:
+                seen.add(node)
+                todo.extend(edges[node])
+        return False
+
+    cycles = sorted({tuple(sorted((a, b))) for a in list(edges) for b in edges[a] if reaches(b, a)})
+    assert not cycles, cycles
+    # the calibration commands used to sit in beaksense.io, which calibration imports
+    assert "beaksense.calibration" not in edges["beaksense.io"]
