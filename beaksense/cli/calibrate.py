@@ -15,7 +15,6 @@ from beaksense.errors import BeaksenseError
 _CONFIG = config_option(CALIBRATION_CONFIG_HELP)
 _load = load_config_or_exit
 
-
 _WRITE = click.option(
     "--write",
     "write_path",

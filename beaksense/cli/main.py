@@ -48,13 +48,9 @@ for _command in COMMANDS:
 
 
 def main() -> None:
-    """Console-script entry point."""
+    """Console-script entry point: run :data:`cli` on ``sys.argv`` and exit with its status."""
     try:
         cli(standalone_mode=True)
     except BeaksenseError as exc:  # pragma: no cover - commands convert these already
         click.echo(f"error: {exc}", err=True)
         sys.exit(2)
-
-
-if __name__ == "__main__":
-    main()

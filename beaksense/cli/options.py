@@ -22,7 +22,18 @@ CALIBRATION_CONFIG_HELP = "Sensor configuration TOML; its [calibration] converts
 
 
 def config_option(help_text: str = DEFAULT_CONFIG_HELP) -> Callable[[Any], Any]:
-    """The ``--config FILE`` option, stored as ``config_path``."""
+    """The ``--config FILE`` option, stored as ``config_path``.
+
+    Parameters
+    ----------
+    help_text : str
+        Help line of the option.
+
+    Returns
+    -------
+    Callable
+        A click decorator adding the option to a command.
+    """
     return click.option(
         "--config",
         "config_path",
@@ -33,7 +44,23 @@ def config_option(help_text: str = DEFAULT_CONFIG_HELP) -> Callable[[Any], Any]:
 
 
 def load_config_or_exit(config_path: Path | None) -> SensorConfig:
-    """Load the configuration; a bad file becomes a click error naming key and file."""
+    """Load the configuration; a bad file becomes a click error naming key and file.
+
+    Parameters
+    ----------
+    config_path : Path or None
+        Sensor configuration TOML; None for the paper's prototype.
+
+    Returns
+    -------
+    SensorConfig
+        The resolved configuration.
+
+    Raises
+    ------
+    click.ClickException
+        If the file cannot be read or has a bad key or value (exit status 1).
+    """
     from beaksense.config import load_config
 
     try:
