@@ -96,6 +96,7 @@ class ContactEstimator:
             "_tip_gravity": L**4 / (8.0 * ei),  # tip deflection per unit K EI
             "_tip_force": 1.0 / (6.0 * ei),
             "_deflection_limit_m": DEFLECTION_LIMIT_FRACTION * L,
+            "_zone": (self.zone_low_m, self.zone_high_m),
         }
         for name, value in constants.items():
             object.__setattr__(self, name, value)
@@ -174,7 +175,8 @@ class ContactEstimator:
             return point, force, _NON_FINITE
         if force <= 0.0:
             return point, force, _NOT_POSITIVE
-        if not (self.zone_low_m <= point <= self.zone_high_m):
+        low, high = self._zone
+        if not (low <= point <= high):
             return point, force, _OUTSIDE
         # tip deflection for this force and point, with gravity (eqs. 5, 7)
         tip = force * point * point * (3.0 * self.length_m - point) * self._tip_force

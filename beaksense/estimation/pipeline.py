@@ -85,6 +85,7 @@ _VALID, _NOT_ESTIMATING, _NON_FINITE_INPUT = (
     Reason.NON_FINITE_INPUT,
 )
 _OK_LABEL = Reason.VALID.label
+_NAN = math.nan
 
 
 @dataclass
@@ -226,7 +227,7 @@ class StreamingPipeline(_PipelineBase):
         """Forget all state, as a new pipeline."""
         self._reset_state()
         self.index = -1
-        self._force, self._force_index = math.nan, -2
+        self._force = math.nan  # F_c,e of the previous sample while estimating
         self.residue_nm = math.nan
         self.gamma1_filtered_nm = self.gamma2_filtered_nm = math.nan
         self.theta_u_filtered_rad = math.nan
@@ -254,15 +255,19 @@ class StreamingPipeline(_PipelineBase):
         ok, t_s, g1, g2, tm, tl = sample
         theta_u = tm + tl
         phase = self.phase
-        if phase == _NO_DATA:
+        if phase == _SETTLING and k >= self._phase_until:
+            phase = _ESTIMATING
+            # the steady check of the first estimate needs the previous sample's force
+            f = self.filters
+            self._force = self.estimator.force(f.y1, f.y2, f.yth)
+        elif phase == _NO_DATA:
             self.filters.start(g1, g2, theta_u, tl)
             self.predictor.reset(theta_u)
             phase = _FREE
-        y1o, y2o, ytho = self.gamma1_filtered_nm, self.gamma2_filtered_nm, self.theta_u_filtered_rad
         y1, y2, yth, ytl = self._filter(g1, g2, theta_u, tl)
         theta_model = tm + ytl  # θm + low-passed θl (IMU) for the free-motion model
         self.gamma1_filtered_nm, self.gamma2_filtered_nm, self.theta_u_filtered_rad = y1, y2, yth
-        self.residue_nm = self.contact_point_m = self.force_n = math.nan
+        self.residue_nm = self.contact_point_m = self.force_n = _NAN
         self.reason = _NOT_ESTIMATING
 
         if phase == _RELEASED and k >= self._phase_until:
@@ -276,15 +281,9 @@ class StreamingPipeline(_PipelineBase):
                 phase = _SETTLING
                 self._phase_until = k + self.settings.settle_samples
                 self.current_event = ContactEvent(impact_time_s=t_s, impact_index=k)
-        elif phase == _SETTLING and k >= self._phase_until:
-            phase = _ESTIMATING
-        if phase == _ESTIMATING:
-            if self._force_index == k - 1:
-                previous = self._force
-            else:
-                previous = self.estimator.force(y1o, y2o, ytho)
-            point, force, reason = self._evaluate(y1, y2, yth, previous, ok)
-            self._force, self._force_index = force, k
+        elif phase == _ESTIMATING:
+            point, force, reason = self._evaluate(y1, y2, yth, self._force, ok)
+            self._force = force
             if ok and force < self.settings.release_force_n:
                 self._close_event(k, t_s)
                 self._phase_until = k + self.settings.rearm_samples
@@ -296,7 +295,9 @@ class StreamingPipeline(_PipelineBase):
                 assert event is not None
                 event.settle(k, t_s, point, force)
                 event.n_valid_estimates += 1
-        elif not ok:
+            self.phase = phase
+            return phase
+        if not ok:
             self.reason = _NON_FINITE_INPUT
         self.phase = phase
         return phase

@@ -229,12 +229,14 @@ class FreeMotionPredictor:
         """Γ1^p [N·m] for the next sample's attitude θu [rad]."""
         ut = theta_u_rad - self.theta0_rad
         ug = self.gravity_m_s2 * math.cos(theta_u_rad) - self.ug0
-        bt, bg, a = self.b_theta, self.b_gravity, self.a_den
-        y = bt[0] * ut + bg[0] * ug + self.z0
-        self.z0 = bt[1] * ut + bg[1] * ug - a[1] * y + self.z1
-        self.z1 = bt[2] * ut + bg[2] * ug - a[2] * y + self.z2
-        self.z2 = bt[3] * ut + bg[3] * ug - a[3] * y + self.z3
-        self.z3 = bt[4] * ut + bg[4] * ug - a[4] * y
+        t0, t1, t2, t3, t4 = self.b_theta
+        g0, g1, g2, g3, g4 = self.b_gravity
+        _, a1, a2, a3, a4 = self.a_den
+        y = t0 * ut + g0 * ug + self.z0
+        self.z0 = t1 * ut + g1 * ug - a1 * y + self.z1
+        self.z1 = t2 * ut + g2 * ug - a2 * y + self.z2
+        self.z2 = t3 * ut + g3 * ug - a3 * y + self.z3
+        self.z3 = t4 * ut + g4 * ug - a4 * y
         return y + self.static_nm
 
     def predict_arrays(self, theta_u_rad: NDArray[np.float64]) -> NDArray[np.float64]:
