@@ -4,7 +4,7 @@ Tolerances are the paper's own statements (section V): simulation errors ≤ 2 m
 ≤ 2 % of the force (Table I / text), the K = 0 estimator's growing bias (Table I: over
 30 mm from 270 mm on), experimental errors ≤ 2.7 % of L (Table II / conclusions), every
 impact detected with the paper's 0.01 N·m threshold. Independent references: the statics
-of a rigid push, F = 3 EI Δθ / x_c² (DESIGN §3), and the K = 0 bias law from eq. 8.
+of a rigid push, F = 3 EI Δθ / x_c², and the K = 0 bias law from eq. 8.
 """
 
 from __future__ import annotations
@@ -18,7 +18,7 @@ import pytest
 from click.testing import CliRunner
 
 from beaksense.config import SensorConfig
-from beaksense.report.reproduce import (
+from beaksense.report import (
     README_BEGIN,
     README_END,
     render_report,

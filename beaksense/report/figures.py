@@ -1,7 +1,7 @@
 """Figures of the reproduction report (matplotlib, Agg backend, PNG).
 
-Each function takes the metrics (and, for time series, the simulations kept by the run)
-and writes one PNG; none computes a number that the report quotes.
+Each function takes an experiment's typed result (and, for time series, the simulations
+kept by the run) and writes one PNG; none computes a number that the report quotes.
 """
 
 from __future__ import annotations
@@ -13,7 +13,19 @@ from typing import Any
 import numpy as np
 
 from beaksense.config import SensorConfig
+from beaksense.estimation.pipeline import Phase
 from beaksense.report import paper
+from beaksense.report.analysis import filtered_estimates
+from beaksense.report.experiments import (
+    EXPERIMENT_PUSH_DEG,
+    FIG4_STEP_DEG,
+    FIGURE_SEED,
+    FREQUENCY_LAMBDA_RANGE,
+    Fig4Series,
+    FrequencySeries,
+    GraspRun,
+)
+from beaksense.report.results import ExperimentsResult, FrequencyResult, Table1Result
 
 DPI = 110
 
@@ -33,15 +45,16 @@ def _save(fig: Any, path: Path) -> None:
     _plt().close(fig)
 
 
-def fig2_table1(metrics: dict[str, Any], path: Path) -> None:
+def fig2_table1(table1: Table1Result, path: Path) -> None:
     """Fig. 2: estimated vs true contact point and force, both estimators, the ideal line."""
     plt = _plt()
-    rows = metrics["table1"]["rows"]
-    x = np.array([r["x_mm"] for r in rows])
-    f = np.array([r["f_true_n"] for r in rows])
+    rows = table1.rows
+    x = np.array([r.x_mm for r in rows])
+    f = np.array([r.f_true_n for r in rows])
 
     def col(key: str) -> np.ndarray:
-        return np.array([np.nan if r[key] is None else r[key] for r in rows], dtype=float)
+        values = [getattr(r, key) for r in rows]
+        return np.array([np.nan if v is None else v for v in values], dtype=float)
 
     fig, (a1, a2) = plt.subplots(1, 2, figsize=(11, 4.2))
     a1.plot([80, 310], [80, 310], color="tab:blue", lw=1.2, label="ideal")
@@ -64,17 +77,20 @@ def fig2_table1(metrics: dict[str, Any], path: Path) -> None:
     _save(fig, path)
 
 
-def fig4_motor_positions(cfg: SensorConfig, series: dict[str, Any], path: Path) -> None:
-    """Fig. 4: x_c,e and F_c,e over time while the motor steps, x_c = 240 mm."""
+def fig4_motor_positions(cfg: SensorConfig, series: Fig4Series, path: Path) -> None:
+    """Fig. 4: x_c,e and F_c,e over time while the motor steps."""
     plt = _plt()
-    sim, res = series["sim"], series["res"]
-    x0, f0 = series["k0"]
+    sim, res = series.sim, series.result
+    x0, f0 = series.k0
     t = sim.recording.t
     t0 = sim.first_contact_time_s
-    est = res.phase == 3
+    est = res.phase == Phase.ESTIMATING
     fig, (a1, a2, a3) = plt.subplots(3, 1, figsize=(9, 7.5), sharex=True)
     a1.plot(t - t0, np.degrees(sim.recording.theta_m), color="k")
-    a1.set(ylabel="θm [°]", title=f"x_c = {1e3 * sim.contact_point_m:.0f} mm, motor steps 1° each")
+    a1.set(
+        ylabel="θm [°]",
+        title=f"x_c = {1e3 * sim.contact_point_m:.0f} mm, motor steps {FIG4_STEP_DEG:g}° each",
+    )
     a2.axhline(1e3 * sim.contact_point_m, color="tab:blue", lw=1, label="true x_c")
     a2.plot(
         t - t0,
@@ -108,16 +124,15 @@ def fig4_motor_positions(cfg: SensorConfig, series: dict[str, Any], path: Path) 
     _save(fig, path)
 
 
-def fig_frequencies(metrics: dict[str, Any], series: dict[str, Any], path: Path) -> None:
+def fig_frequencies(fr: FrequencyResult, series: FrequencySeries, path: Path) -> None:
     """ω1 of the contact mode against λ, the paper's range and the cut-off."""
     plt = _plt()
-    fr = metrics["frequencies"]
     fig, ax = plt.subplots(figsize=(7, 3.8))
-    ax.plot(series["lambda"], series["omega1"], color="tab:blue", label="ω1 (re-derived eq. 3)")
+    ax.plot(series.lambda_, series.omega1_rad_s, color="tab:blue", label="ω1 (re-derived eq. 3)")
     for v in (paper.HEADLINES["omega1_min_rad_s"], paper.HEADLINES["omega1_max_rad_s"]):
         ax.axhline(v, color="k", ls=":", lw=1)
-    ax.axvline(0.3, color="0.5", lw=0.8)
-    ax.axhline(fr["cutoff_rad_s"], color="tab:red", label=f"ωc = {fr['cutoff_rad_s']:g} rad/s")
+    ax.axvline(FREQUENCY_LAMBDA_RANGE[0], color="0.5", lw=0.8)
+    ax.axhline(fr.cutoff_rad_s, color="tab:red", label=f"ωc = {fr.cutoff_rad_s:g} rad/s")
     ax.set(
         xlabel="λ = x_c / L",
         ylabel="ω [rad/s]",
@@ -128,7 +143,7 @@ def fig_frequencies(metrics: dict[str, Any], series: dict[str, Any], path: Path)
     _save(fig, path)
 
 
-def fig5_torques(cfg: SensorConfig, kept: tuple[Any, Any], path: Path) -> None:
+def fig5_torques(cfg: SensorConfig, kept: GraspRun, path: Path) -> None:
     """Fig. 5: raw and filtered Γ1, Γ2, the residue and the detected impact."""
     plt = _plt()
     sim, res = kept
@@ -161,28 +176,27 @@ def fig5_torques(cfg: SensorConfig, kept: tuple[Any, Any], path: Path) -> None:
         ax.grid(alpha=0.3)
         ax.legend(fontsize=7, loc="lower left")
     axes[0].set_title(
-        f"x_c = {1e3 * sim.contact_point_m:.0f} mm, compliant servo, push 10°, seed 0"
+        f"x_c = {1e3 * sim.contact_point_m:.0f} mm, compliant servo, "
+        f"push {EXPERIMENT_PUSH_DEG:g}°, seed {FIGURE_SEED}"
     )
     _save(fig, path)
 
 
 def fig6_convergence(
     cfg: SensorConfig,
-    kept: Sequence[tuple[Any, Any]],
+    kept: Sequence[GraspRun],
     path: Path,
     x_zone_m: float,
     f_zone_n: float,
 ) -> None:
-    """Fig. 6: x_c,e and F_c,e after the impact, four positions, admissible zones."""
-    from beaksense.report.reproduce import filtered_estimates
-
+    """Fig. 6: x_c,e and F_c,e after the impact at each kept position, admissible zones."""
     plt = _plt()
     n = len(kept)
     fig, axes = plt.subplots(2, n, figsize=(3.2 * n, 6), squeeze=False)
     for k, (sim, res) in enumerate(kept):
         ev = res.events[0]
         t, x, f = filtered_estimates(cfg, res, ev.impact_index)
-        est = res.phase[ev.impact_index :] == 3
+        est = res.phase[ev.impact_index :] == Phase.ESTIMATING
         xt, ft = 1e3 * sim.contact_point_m, sim.final_force_n
         a, b = axes[0, k], axes[1, k]
         a.axhspan(xt - 1e3 * x_zone_m, xt + 1e3 * x_zone_m, color="tab:green", alpha=0.15)
@@ -220,16 +234,20 @@ def fig6_convergence(
     _save(fig, path)
 
 
-def fig7_table2(metrics: dict[str, Any], path: Path) -> None:
+def fig7_table2(experiments: ExperimentsResult, path: Path) -> None:
     """Fig. 7: experiment-like estimates vs truth (mean ± std over seeds) and the paper's."""
     plt = _plt()
-    pts = metrics["experiments"]["points"]
-    x = np.array([p["x_mm"] for p in pts])
-    xm = np.array([p["x_est_mm"]["mean"] for p in pts], dtype=float)
-    xs = np.array([p["x_est_mm"]["std"] for p in pts], dtype=float)
-    f = np.array([p["f_true_n"] for p in pts])
-    fm = np.array([p["f_est_n"]["mean"] for p in pts], dtype=float)
-    fs = np.array([p["f_est_n"]["std"] for p in pts], dtype=float)
+    pts = experiments.points
+
+    def stat(values: list[float | None]) -> np.ndarray:
+        return np.array([np.nan if v is None else v for v in values], dtype=float)
+
+    x = np.array([p.x_mm for p in pts])
+    xm = stat([p.x_est_mm.mean for p in pts])
+    xs = stat([p.x_est_mm.std for p in pts])
+    f = np.array([p.f_true_n for p in pts])
+    fm = stat([p.f_est_n.mean for p in pts])
+    fs = stat([p.f_est_n.std for p in pts])
     fig, (a1, a2) = plt.subplots(1, 2, figsize=(11, 4.2))
     a1.plot([100, 310], [100, 310], color="tab:blue", lw=1.2, label="ideal")
     a1.errorbar(
@@ -239,7 +257,7 @@ def fig7_table2(metrics: dict[str, Any], path: Path) -> None:
         fmt="o",
         color="tab:green",
         capsize=3,
-        label=f"ours (mean ± std, {metrics['experiments']['seeds']} seeds)",
+        label=f"ours (mean ± std, {experiments.seeds} seeds)",
     )
     a1.plot(paper.TABLE2_X_MM, paper.TABLE2_X_EST_MM, "x", color="k", label="paper, Table II")
     a1.set(xlabel="true x_c [mm]", ylabel="estimated x_c [mm]", title="Contact point (Table II)")

@@ -1,0 +1,126 @@
+"""One reproduction run: the experiments, ``metrics.json``, the report, the figures.
+
+:func:`run_reproduction` runs every experiment of :mod:`beaksense.report.experiments`,
+gives the verdicts (:mod:`beaksense.report.summary`), draws the figures and writes
+``metrics.json`` (every number the report quotes), ``report.md`` and ``summary.md``
+(rendered from that document only, :mod:`beaksense.report.render`).
+:func:`update_readme` puts the summary table into a README between its markers.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from dataclasses import replace
+from pathlib import Path
+from typing import Any
+
+from beaksense.config import SensorConfig
+from beaksense.report import figures
+from beaksense.report.analysis import F_ZONE_N, X_ZONE_M
+from beaksense.report.experiments import (
+    FIG5_POINT_M,
+    FIG6_POINTS_M,
+    ProgressBar,
+    RunPlan,
+    noise_metrics,
+    run_experiments,
+    run_fig4,
+    run_frequencies,
+    run_meta,
+    run_sensitivity,
+    run_table1,
+    run_threshold,
+)
+from beaksense.report.render import render_report, render_summary
+from beaksense.report.results import Metrics
+from beaksense.report.summary import build_summary
+
+#: The README markers between which :func:`update_readme` writes the summary table.
+README_BEGIN = "<!-- reproduce:summary:begin -->"
+README_END = "<!-- reproduce:summary:end -->"
+
+
+def run_reproduction(
+    out_dir: str | Path,
+    quick: bool = False,
+    progress: bool = True,
+    cfg: SensorConfig | None = None,
+) -> dict[str, Any]:
+    """Run every experiment, write ``report.md``, ``metrics.json`` and the figures.
+
+    Parameters
+    ----------
+    out_dir : str or Path
+        Output directory (created if needed).
+    quick : bool
+        Fewer seeds, motor positions and free motions, no sensitivity sweep
+        (:meth:`RunPlan.make`); the model and the contact points are the full run's.
+    progress : bool
+        Show a progress bar on stderr.
+    cfg : SensorConfig, optional
+        Sensor configuration (default: the paper's prototype).
+
+    Returns
+    -------
+    dict
+        The metrics, as written to ``metrics.json``.
+    """
+    t0 = time.perf_counter()
+    cfg = cfg or SensorConfig()
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    plan = RunPlan.make(quick)
+    bar = ProgressBar(plan.n_simulations(), progress)
+    try:
+        t1 = run_table1(cfg, plan, bar)
+        f4, f4_series = run_fig4(cfg, plan, bar)
+        fr, fr_series = run_frequencies(cfg)
+        th = run_threshold(cfg, plan, bar)
+        ex, kept = run_experiments(cfg, plan, bar)
+        sens = run_sensitivity(cfg, plan, bar)
+    finally:
+        bar.close()
+    metrics = Metrics(
+        meta=run_meta(cfg, plan, out_dir),
+        table1=t1,
+        fig4=f4,
+        frequencies=fr,
+        threshold=th,
+        experiments=ex,
+        noise=noise_metrics(cfg, kept),
+        sensitivity=sens,
+    )
+    summary = build_summary(metrics)
+    figures.fig2_table1(t1, out / "fig2_table1.png")
+    figures.fig4_motor_positions(cfg, f4_series, out / "fig4_motor_positions.png")
+    figures.fig_frequencies(fr, fr_series, out / "fig_frequencies.png")
+    figures.fig5_torques(cfg, kept[FIG5_POINT_M], out / "fig5_torques.png")
+    figures.fig6_convergence(
+        cfg, [kept[x] for x in FIG6_POINTS_M], out / "fig6_convergence.png", X_ZONE_M, F_ZONE_N
+    )
+    figures.fig7_table2(ex, out / "fig7_table2.png")
+    meta = replace(metrics.meta, wall_time_s=time.perf_counter() - t0)
+    document = {
+        **replace(metrics, meta=meta).to_json(),
+        "summary": [row.to_json() for row in summary],
+    }
+    (out / "metrics.json").write_text(json.dumps(document, indent=1, allow_nan=False) + "\n")
+    (out / "report.md").write_text(render_report(document))
+    (out / "summary.md").write_text(render_summary(document) + "\n")
+    return document
+
+
+def update_readme(readme: str | Path, metrics: dict[str, Any]) -> bool:
+    """Replace the summary table between the README markers; False if there are none."""
+    path = Path(readme)
+    text = path.read_text(encoding="utf-8")
+    i, j = text.find(README_BEGIN), text.find(README_END)
+    if i < 0 or j < i:
+        return False
+    new = text[: i + len(README_BEGIN)] + "\n" + render_summary(metrics) + "\n" + text[j:]
+    path.write_text(new, encoding="utf-8")
+    return True
+
+
+__all__ = ["README_BEGIN", "README_END", "run_reproduction", "update_readme"]
