@@ -68,7 +68,7 @@ def render_header(m: Metrics) -> str:
         f"{' --quick' if meta.quick else ''}` (beaksense {meta.version}, "
         f"{meta.n_elements}-element FE beak, {meta.simulations} simulations, "
         f"{fmt(meta.wall_time_s, '.0f')} s wall time). Every number below is in "
-        f"`metrics.json` of the same run. The paper is *{paper.TITLE}* "
+        f"`metrics.json` of the same run. The paper is {paper.AUTHORS}, *{paper.TITLE}* "
         "(Tables I, II; Figs. 2, 4–7).",
     ]
     if meta.quick:
@@ -149,6 +149,7 @@ def render_table1(m: Metrics) -> str:
         )
     else:
         k0_text = "K = 0 columns: eqs. 10–12 with K = 0 on the same filtered sample."
+    force_gap = [100 * (r.paper.f_true_n / r.f_true_n - 1) for r in t1.rows if r.paper is not None]
     table = [
         "| x_c [mm] | F_c true [N] (paper) | x*_c,e K=0 [mm] (paper) | x_c,e [mm] (paper) | "
         "x_c,e err [mm] | F*_c,e K=0 [N] (paper) | F_c,e [N] (paper) | F_c,e err [%] |",
@@ -157,7 +158,7 @@ def render_table1(m: Metrics) -> str:
     ]
     return _paragraphs(
         "## Table I — noise-free simulation",
-        f"Rigid servo, horizontal, push {t1.push_deg:g}° past first contact (DESIGN §3), no sensor "
+        f"Rigid servo, horizontal, push {t1.push_deg:g}° past first contact, no sensor "
         f"noise, threshold {THRESHOLD_NM:g} N·m. Estimates are the pipeline's settled "
         "estimate (last valid sample); the K = 0 estimator is evaluated on the same filtered "
         "sample. Paper values in brackets.",
@@ -170,8 +171,8 @@ def render_table1(m: Metrics) -> str:
         f"({t1.paper_max_abs_f_err_pct:.1f} %) (its text rounds to "
         f"{h['sim_max_x_error_mm']:g} mm and {h['sim_max_f_error_pct']:g} %). Our true "
         "forces agree with the statics 3 EI Δθ / x_c² within "
-        f"{t1.max_force_vs_statics_pct:.2f} %; the paper's are 1–6 % higher near the base "
-        f"(its push or servo was not "
+        f"{t1.max_force_vs_statics_pct:.2f} %; the paper's differ from ours by "
+        f"{min(force_gap):+.0f} to {max(force_gap):+.0f} % (its push or servo was not "
         f"exactly our rigid {t1.push_deg:g}°), which changes nothing in the errors (the "
         "estimator is linear in F_c).",
         "**Why the K = 0 column grows:** it reads the gravity moment −ρgL²/2 at the base as "
@@ -222,7 +223,7 @@ def render_frequencies(m: Metrics) -> str:
         f"{fr.free_omega2_rad_s:.2f} rad/s); ω1 = {fr.omega1_at_lambda_1_rad_s:.2f} rad/s at "
         f"the tip. Over the whole grasp zone (λ ≥ {fr.grasp_zone_lambda_min:.4f}) ω1 ≥ "
         f"{fr.grasp_zone_omega1_min_rad_s:.2f} rad/s. The printed eq. 3 does not give these "
-        "numbers (DESIGN §3); they come from the re-derived characteristic "
+        "numbers (see `beaksense.model.modes`); they come from the re-derived characteristic "
         "equation, checked against FE eigenvalues in the tests.",
         f"Cut-off: ωc = {fr.cutoff_rad_s:g} rad/s = ω1,min / "
         f"{fr.cutoff_factor_paper_range:.2f} (the paper's \"about "
@@ -244,9 +245,11 @@ def render_sensor_model(m: Metrics) -> str:
     """The experiment-like sensor model: our noise assumption and why."""
     ex, nz = m.experiments, m.noise
     tip = max(ex.points, key=lambda p: p.x_mm)
+    largest = max(p.contact_moment_nm for p in ex.points)
     bits = nz.adc_bits_over_full_scale
     encoder = (
-        "encoder quantisation (12 counts × n = 250)"
+        "encoder quantisation at the configured resolution (`[calibration]` encoder counts "
+        "per revolution and gear ratio)"
         if nz.encoder_quantisation
         else "no encoder quantisation"
     )
@@ -259,8 +262,8 @@ def render_sensor_model(m: Metrics) -> str:
         f"(measured in the hold of the Fig. 5 run: raw {nz.raw_gamma1_std_hold_nm:.2e}, "
         f"filtered {nz.filtered_gamma1_std_hold_nm:.2e} N·m), as Fig. 5 shows;",
         f"* ADC step {nz.gauge_adc_step_nm:.1e} N·m over ±{nz.gauge_full_scale_nm:g} N·m "
-        f"({bits:.1f} bits, a {round(bits)}-bit converter; the largest moment "
-        "in the experiments is ≈ 0.08 N·m);",
+        f"({bits:.1f} bits, a {round(bits)}-bit converter; the largest contact moment F·x_c "
+        f"in the experiments is ≈ {largest:.2f} N·m);",
         f"* gauge offsets drawn per seed, σ = {nz.gauge_offset_std_nm:.1e} N·m per gauge: "
         'the residual of the paper\'s "thoroughly calibrated" amplifiers, about '
         f"{_steps(nz.gauge_offset_std_nm / nz.gauge_adc_step_nm)}; an offset difference "
@@ -270,7 +273,7 @@ def render_sensor_model(m: Metrics) -> str:
     ]
     return _paragraphs(
         "## Experiment-like runs: the sensor model",
-        f"Compliant servo (k_s = {ex.servo_stiffness_nm_rad:g} N·m/rad, DESIGN §3), push "
+        f"Compliant servo (k_s = {ex.servo_stiffness_nm_rad:g} N·m/rad), push "
         f"{ex.push_deg:g}°, threshold {ex.threshold_nm:g} N·m, ωc = "
         f"{m.frequencies.cutoff_rad_s:g} rad/s, horizontal. The paper gives no noise figure "
         "for its gauges; Fig. 5's description says the noise is visible on the raw torques "
@@ -403,8 +406,8 @@ def render_table2(m: Metrics) -> str:
         "\n".join(seeds),
         f"{ex.n_valid} of {ex.grasps} grasps gave a valid estimate. Our forces with "
         f"k_s = {ex.servo_stiffness_nm_rad:g} N·m/rad follow the paper's trend but not each "
-        "value (the real servo's stiffness varies along the table, "
-        f"{min(stiffness):.2f}–{max(stiffness):.2f} N·m/rad, DESIGN §3). Max "
+        "value (the real servo's stiffness varies along the table: its forces and the "
+        f"statics of the push imply {min(stiffness):.2f}–{max(stiffness):.2f} N·m/rad). Max "
         f"tip deflection {ex.max_tip_deflection_pct_l:.1f} % of L (paper: under "
         f"{h['deflection_limit_pct_l']:g} %).",
         "![Fig. 7](fig7_table2.png)",

@@ -26,7 +26,7 @@ from dataclasses import dataclass
 
 from beaksense.report import paper
 from beaksense.report.experiments import FREQUENCY_LAMBDA_RANGE
-from beaksense.report.records import JsonRecord
+from beaksense.report.records import JsonRecord, Stats
 from beaksense.report.results import Metrics, ThresholdResult
 from beaksense.report.text import fmt, number_word
 
@@ -171,6 +171,9 @@ def _table1_point_row(m: Metrics) -> SummaryRow:
 def _table1_force_row(m: Metrics) -> SummaryRow:
     h, t1 = paper.HEADLINES, m.table1
     v = verdict_error(t1.max_abs_f_err_pct, h["sim_max_f_error_pct"])
+    # how far below its own true force the paper's estimate is, per column (0.0 - x, not
+    # -x: an exact estimate is 0 %, not -0 %)
+    low_pct = [0.0 - c.f_grav_err_pct for c in paper.TABLE1.values()]
     return SummaryRow(
         "Simulation (Table I), max |F error|, gravity-aware",
         f"{h['sim_max_f_error_n']:g} N ({h['sim_max_f_error_pct']:g} %); its table: "
@@ -178,7 +181,7 @@ def _table1_force_row(m: Metrics) -> SummaryRow:
         f"{t1.max_abs_f_err_n:.4f} N ({t1.max_abs_f_err_pct:.3f} %)",
         v,
         "same reason: exact model, no noise; the paper's Adams beam differs slightly from "
-        "its eq. 8 (its F_c,e is 1–3 % low at every point)"
+        f"its eq. 8 (its F_c,e is {min(low_pct):.0f}–{max(low_pct):.0f} % low)"
         if v == "beaten"
         else "model and estimator agree to the paper's level",
     )
@@ -261,7 +264,8 @@ def _convergence_row(m: Metrics) -> SummaryRow:
         f"Convergence delay, impact → both zones (Fig. 6, {number_word(len(ex.fig6))} positions)",
         f"{lo:g}–{hi:g} s",
         f"{d.min:.3f}–{d.max:.3f} s (x zone alone {dx.min:.3f}–{dx.max:.3f} s); "
-        f"all {da.n} grasps: median {da.median:.3f} s, 90 % within {da.p90:.3f} s",
+        f"all {da.n} grasps: median {da.median:.3f} s, {Stats.PERCENTILE:g} % within "
+        f"{da.p90:.3f} s",
         _delay_verdict(d.max, d.min),
         f"the force zone is the slow one: the {ex.push_deg:g}° push lasts ≈ "
         f"{meta.push_duration_s:.2f} s at our nominal {meta.closing_rate_rad_s:g} rad/s "
