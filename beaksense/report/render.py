@@ -26,6 +26,7 @@ from beaksense.report.results import Metrics, Table1Row
 from beaksense.report.summary import (
     BEATEN_FRACTION,
     K0_BIAS_GROWTH_MM,
+    K0_BIAS_POINTS_MM,
     MATCHED_FRACTION,
     SummaryRow,
     threshold_reason,
@@ -86,12 +87,16 @@ def render_header(m: Metrics) -> str:
 
 def render_summary_section(m: Metrics, rows: Iterable[SummaryRow]) -> str:
     """The verdict table and how the verdicts are given."""
+    points = " and ".join(f"{x:g}" for x in K0_BIAS_POINTS_MM)
     return _paragraphs(
         "## Summary",
         summary_table(rows),
         "Verdicts: for errors, *beaten* = at most "
         f"{fraction_word(BEATEN_FRACTION)} the paper's value, *matched* = up to "
-        f"{100 * (MATCHED_FRACTION - 1):.0f} % above it, *missed* = more.",
+        f"{100 * (MATCHED_FRACTION - 1):.0f} % above it, *missed* = more. For the K = 0 bias, "
+        f"*matched* = our bias passes {K0_BIAS_GROWTH_MM:g} mm at {points} mm, as the "
+        f"paper's does, and lies within ±{m.meta.x_zone_mm:g} mm of the paper's value at "
+        "each point.",
     )
 
 

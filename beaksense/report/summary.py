@@ -6,10 +6,12 @@
 * **errors** (lower is better; Table I and Table II rows): *beaten* at most
   :data:`BEATEN_FRACTION` of the paper's value, *matched* up to :data:`MATCHED_FRACTION`
   of it, *missed* above;
-* **K = 0 bias** at :data:`K0_BIAS_POINTS_MM`: *matched* when our bias passes
-  :data:`K0_BIAS_GROWTH_MM` at every point (the paper's growing bias), *missed* otherwise;
-  points are looked up by contact point in our Table I and in the paper's
-  (:func:`beaksense.report.paper.table1_at`);
+* **K = 0 bias** at :data:`K0_BIAS_POINTS_MM` (a value to reproduce, neither better low
+  nor high): *matched* when our bias passes :data:`K0_BIAS_GROWTH_MM` at every point (the
+  paper's growing bias) **and** lies within the paper's admissible contact-point zone
+  (± ``x_zone_mm`` of the run, 10 mm) of the paper's bias at each point; *missed*
+  otherwise, and the reason says which part failed. Points are looked up by contact point
+  in our Table I and in the paper's (:func:`beaksense.report.paper.table1_at`);
 * **convergence delay**: *beaten* when the slowest of the Fig. 6 positions is more than
   :data:`DELAY_BEATEN_MARGIN_S` under the paper's fastest, *matched* when all lie in the
   paper's range widened by :data:`DELAY_LOWER_MARGIN_S` below and
@@ -98,11 +100,27 @@ def k0_bias_points(m: Metrics) -> list[K0BiasPoint]:
 
 def k0_bias_verdict(points: list[K0BiasPoint], zone_mm: float) -> tuple[str, str]:
     """The K = 0 row's verdict and the end of its reason (see the module docstring)."""
-    last = points[-1]
     grows = all(p.ours_mm is not None and p.ours_mm > K0_BIAS_GROWTH_MM for p in points)
-    return "matched" if grows else "missed", (
-        f"same bias law as the paper (ours follows eq. 8 exactly; at {last.x_mm:g} mm the "
-        f"paper's Adams value is {abs(last.difference_mm):.0f} mm lower than ours)"
+    far = [p for p in points if p.difference_mm is None or abs(p.difference_mm) > zone_mm]
+    where = " / ".join(f"{p.x_mm:g}" for p in points)
+    if not grows:
+        return "missed", (
+            f"our bias does not pass {K0_BIAS_GROWTH_MM:g} mm at every one of {where} mm, "
+            "where the paper's does"
+        )
+    if far:
+        gaps = "; ".join(
+            f"at {p.x_mm:g} mm the paper's Adams value is {abs(p.difference_mm):.0f} mm "
+            f"{'lower' if p.difference_mm > 0 else 'higher'} than ours"
+            for p in far
+        )
+        return "missed", (
+            f"same bias law as the paper (ours follows eq. 8 exactly; {gaps}, outside the "
+            f"±{zone_mm:g} mm zone)"
+        )
+    return "matched", (
+        f"same bias law as the paper (ours follows eq. 8 exactly), within ±{zone_mm:g} mm "
+        f"of its values at {where} mm"
     )
 
 
