@@ -3,12 +3,12 @@
 1. Calibrate the impact threshold γ with the paper's rule (max free-motion residue + 50 %)
    on simulated free motions of the prototype up to twice the nominal closing speed.
 2. Simulate grasps at several points across the grasp zone [x2, L] with the paper's
-   experimental manoeuvre (compliant servo, k_s = 0.6 N·m/rad, 10° push; DESIGN §3) on the
-   120-element FE beak, and write each log (DESIGN §4 CSV with ground truth columns).
+   experimental manoeuvre (the simulator's compliant servo, the paper's push) on the FE
+   beak, and write each log (CSV log format with the ground-truth columns).
 3. Run the streaming pipeline on every log and print a table of true vs estimated contact
-   point and force with their errors, the impact-detection delay and the delay from the
-   detected impact to an estimate inside the paper's ±10 mm zone (paper V, Fig. 6); plot
-   the estimates against the truth.
+   point and force with their errors, the impact-detection delay and the convergence
+   delay into the paper's contact-point zone (paper V, Fig. 6), both as the reproduction
+   defines them (:mod:`beaksense.report.analysis`); plot the estimates against the truth.
 """
 
 from __future__ import annotations
@@ -20,14 +20,25 @@ from pathlib import Path
 import numpy as np
 
 from beaksense.config import SensorConfig
+from beaksense.estimation.pipeline import ContactEvent, PipelineResult
+from beaksense.report.analysis import X_ZONE_M, convergence_delays, detection_delay_s
+from beaksense.report.experiments import EXPERIMENT_PUSH_DEG
+from beaksense.sim.scenarios import SimulationResult
+from beaksense.sim.simulator import SimulationParams
 
-#: Half-width of the paper's "admissible zone of convergence" of the contact point (V).
-CONVERGENCE_ZONE_M = 0.010
+#: Push past first contact of the demo grasps [°]: the paper's experiments'.
+PUSH_DEG = EXPERIMENT_PUSH_DEG
 
 
 @dataclass
 class DemoRow:
-    """One grasp of the demo (SI units; None where the pipeline gave no estimate)."""
+    """One grasp of the demo (SI units; None where the pipeline gave no estimate).
+
+    ``convergence_delay_s`` is the reproduction's Fig. 6 delay into the contact-point
+    zone (``ConvergenceDelays.filtered_x`` of :mod:`beaksense.report.analysis`): from the
+    detected impact until eqs. 10–12 on the filtered signals enter x_c ± ``X_ZONE_M`` and
+    stay there for ``DWELL_S``.
+    """
 
     contact_point_m: float
     force_n: float
@@ -48,33 +59,59 @@ class DemoRow:
         return None if self.force_estimate_n is None else self.force_estimate_n / self.force_n - 1
 
 
-def _convergence_delay(result, event, x_true: float) -> float | None:
-    """Time from the detected impact until the estimate enters ±10 mm and stays there."""
-    x = np.asarray(result.contact_point_m)
-    valid = np.asarray(result.valid)
-    start = event.impact_index
-    stop = event.release_index if event.release_index is not None else x.size
-    inside = valid[start:stop] & (np.abs(x[start:stop] - x_true) <= CONVERGENCE_ZONE_M)
-    if not inside.any() or not inside[-1]:
-        return None
-    outside = np.nonzero(~inside)[0]
-    first = 0 if outside.size == 0 else int(outside[-1]) + 1
-    return float(result.t[start + first] - result.t[start])
+def grasp_row(
+    cfg: SensorConfig, sim: SimulationResult, result: PipelineResult, log: Path
+) -> DemoRow:
+    """One grasp's row: its first event's settled estimate and the analysis delays."""
+    ev: ContactEvent | None = result.events[0] if result.events else None
+    x_c, f_c = sim.contact_point_m, sim.final_force_n
+    if ev is None:
+        return DemoRow(x_c, f_c, None, None, None, None, log)
+    delays = convergence_delays(cfg, result, ev.impact_index, x_c, f_c)
+    return DemoRow(
+        contact_point_m=x_c,
+        force_n=f_c,
+        estimate_m=ev.contact_point_m,
+        force_estimate_n=ev.force_n,
+        detection_delay_s=detection_delay_s(ev, sim.first_contact_time_s),
+        convergence_delay_s=delays.filtered_x,
+        log=log,
+    )
 
 
 def _fmt(value: float | None, spec: str) -> str:
     return "-" if value is None or not math.isfinite(value) else format(value, spec)
 
 
-def format_table(rows: list[DemoRow], threshold_nm: float) -> str:
-    """The demo table (mm, N, %, ms)."""
+def format_table(
+    rows: list[DemoRow],
+    threshold_nm: float,
+    params: SimulationParams | None = None,
+    push_deg: float = PUSH_DEG,
+) -> str:
+    """The demo table (mm, N, %, ms).
+
+    Parameters
+    ----------
+    rows : list of DemoRow
+        The grasps.
+    threshold_nm : float
+        The calibrated impact threshold [N·m].
+    params : SimulationParams, optional
+        The simulation's parameters, for the title (default: the simulator's).
+    push_deg : float
+        The push past first contact [°], for the title.
+    """
+    params = params or SimulationParams()
+    zone = f"to ±{1e3 * X_ZONE_M:g} mm [s]"
     head = (
         f"{'x_c [mm]':>9} {'x_c,e [mm]':>10} {'err [mm]':>9} {'F_c [N]':>8} {'F_c,e [N]':>9} "
-        f"{'err [%]':>8} {'detect [ms]':>11} {'to ±10 mm [s]':>13}"
+        f"{'err [%]':>8} {'detect [ms]':>11} {zone:>13}"
     )
     lines = [
-        "Simulated grasps of the prototype (120-element FE beak, compliant servo "
-        "k_s = 0.6 N·m/rad, push 10°, horizontal)",
+        f"Simulated grasps of the prototype ({params.n_elements}-element FE beak, compliant "
+        f"servo k_s = {params.servo.stiffness_nm_rad:g} N·m/rad, push {push_deg:g}°, "
+        "horizontal)",
         f"impact threshold from calibrate-threshold on free motions: {threshold_nm:.4g} N·m",
         head,
         "-" * len(head),
@@ -126,11 +163,11 @@ def _plot(rows: list[DemoRow], example, path: Path) -> None:
     xt = 1e3 * sim.contact_point_m
     ax.axhline(xt, color="k", ls="--", lw=0.8, label="x_c")
     ax.axhspan(
-        xt - 1e3 * CONVERGENCE_ZONE_M,
-        xt + 1e3 * CONVERGENCE_ZONE_M,
+        xt - 1e3 * X_ZONE_M,
+        xt + 1e3 * X_ZONE_M,
         color="g",
         alpha=0.15,
-        label="±10 mm zone",
+        label=f"±{1e3 * X_ZONE_M:g} mm zone",
     )
     ax.set_ylim(xt - 15, xt + 15)
     ax.axvline(sim.first_contact_time_s, color="r", lw=0.8, label="first contact")
@@ -175,7 +212,7 @@ def run_demo(
     from beaksense.estimation.pipeline import run_streaming
     from beaksense.sim.fem import SimulationError
     from beaksense.sim.scenarios import free_motion_set, simulate_grasp
-    from beaksense.sim.simulator import BeakModel, SimulationParams
+    from beaksense.sim.simulator import BeakModel
 
     if int(n_points) != n_points or n_points < 1:
         raise SimulationError(f"n_points must be a positive integer, got {n_points!r}")
@@ -187,7 +224,7 @@ def run_demo(
     lo = max(0.09, cfg.gauges.x2_m + 0.01)
     hi = 0.29 * cfg.length_m / 0.3
     points = np.linspace(lo, hi, n_points) if n_points > 1 else np.array([0.5 * (lo + hi)])
-    push = math.radians(10.0)
+    push = math.radians(PUSH_DEG)
     rows: list[DemoRow] = []
     example = None
     steps = ["calibrate"] + [float(x) for x in points]
@@ -206,21 +243,10 @@ def run_demo(
             log = out_dir / f"grasp_{1e3 * x_c:05.1f}mm.csv"
             sim.to_csv(log)
             result = run_streaming(c, sim.recording)
-            ev = result.events[0] if result.events else None
-            rows.append(
-                DemoRow(
-                    contact_point_m=x_c,
-                    force_n=sim.final_force_n,
-                    estimate_m=ev.contact_point_m if ev else None,
-                    force_estimate_n=ev.force_n if ev else None,
-                    detection_delay_s=(ev.impact_time_s - sim.first_contact_time_s) if ev else None,
-                    convergence_delay_s=_convergence_delay(result, ev, x_c) if ev else None,
-                    log=log,
-                )
-            )
+            rows.append(grasp_row(c, sim, result, log))
             if example is None or abs(x_c - 0.24) < abs(example[0].contact_point_m - 0.24):
                 example = (sim, result)
-    table = format_table(rows, threshold)
+    table = format_table(rows, threshold, params, PUSH_DEG)
     png = out_dir / "demo.png"
     _plot(rows, example, png)
     table += f"\nlogs and plot in {out_dir} ({png.name})"
@@ -235,4 +261,4 @@ def open_null():
     return io.StringIO()
 
 
-__all__ = ["DemoRow", "format_table", "run_demo"]
+__all__ = ["PUSH_DEG", "DemoRow", "format_table", "grasp_row", "run_demo"]
