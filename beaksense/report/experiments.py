@@ -30,7 +30,7 @@ import sys
 from collections.abc import Sequence
 from dataclasses import asdict, dataclass
 from pathlib import Path
-from typing import IO, NamedTuple
+from typing import IO, Any, NamedTuple
 
 import numpy as np
 
@@ -48,6 +48,7 @@ from beaksense.report.analysis import (
     DWELL_S,
     F_ZONE_N,
     X_ZONE_M,
+    ConvergenceDelays,
     convergence_delays,
     detection_delay_s,
     k0_estimates,
@@ -360,21 +361,22 @@ def run_table1(cfg: SensorConfig, plan: RunPlan, progress: ProgressBar) -> Table
         progress.step("Table I")
         rows.append(_table1_row(cfg, model, x_c, push))
     ok = [r for r in rows if r.x_grav_mm is not None]
-    columns = list(paper.TABLE1.values())
+    x_err = [abs(r.x_grav_err_mm) for r in ok]
+    columns = paper.TABLE1.values()
     return Table1Result(
         push_deg=TABLE1_PUSH_DEG,
         servo="rigid",
         noise="off",
         rows=rows,
         n_valid=len(ok),
-        max_abs_x_err_mm=max(abs(r.x_grav_err_mm) for r in ok),
-        max_abs_f_err_n=max(abs(r.f_grav_err_n) for r in ok),
-        max_abs_f_err_pct=max(abs(r.f_grav_err_pct) for r in ok),
-        max_abs_x_err_pct_l=100 * max(abs(r.x_grav_err_mm) for r in ok) / (1e3 * cfg.length_m),
-        paper_max_abs_x_err_mm=max(abs(c.x_grav_mm - c.x_mm) for c in columns),
-        paper_max_abs_f_err_n=max(abs(c.f_grav_n - c.f_n) for c in columns),
-        paper_max_abs_f_err_pct=max(100 * abs(c.f_grav_n / c.f_n - 1) for c in columns),
-        max_force_vs_statics_pct=max(100 * abs(r.f_true_n / r.f_statics_n - 1) for r in rows),
+        max_abs_x_err_mm=max(x_err),
+        max_abs_f_err_n=max([abs(r.f_grav_err_n) for r in ok]),
+        max_abs_f_err_pct=max([abs(r.f_grav_err_pct) for r in ok]),
+        max_abs_x_err_pct_l=100 * max(x_err) / (1e3 * cfg.length_m),
+        paper_max_abs_x_err_mm=max([abs(c.x_grav_mm - c.x_mm) for c in columns]),
+        paper_max_abs_f_err_n=max([abs(c.f_grav_n - c.f_n) for c in columns]),
+        paper_max_abs_f_err_pct=max([100 * abs(c.f_grav_n / c.f_n - 1) for c in columns]),
+        max_force_vs_statics_pct=max([100 * abs(r.f_true_n / r.f_statics_n - 1) for r in rows]),
     )
 
 
@@ -467,20 +469,27 @@ def run_fig4(
         holds.append(
             _fig4_hold(k * FIG4_STEP_DEG, int(idx[-1]) if idx.size else None, sim, res, k0)
         )
-    ok = [h for h in holds if h.x_grav_mm is not None]
-    xs = [h.x_grav_mm for h in ok]
+    return _fig4_result(holds), Fig4Series(sim=sim, result=res, k0=k0, hold_ends_s=ends)
+
+
+def _fig4_result(holds: list[Fig4Hold]) -> Fig4Result:
+    """Spread and errors over the holds that have an estimate."""
     x_mm = 1e3 * FIG4_POINT_M
-    result = Fig4Result(
+    ok = [h for h in holds if h.x_grav_mm is not None]
+    if not ok:
+        return Fig4Result(x_mm, holds, None, None, None, None, None, None)
+    xs = [h.x_grav_mm for h in ok]
+    forces = [h.f_true_n for h in ok]
+    return Fig4Result(
         x_mm=x_mm,
         holds=holds,
-        x_spread_mm=max(xs) - min(xs) if xs else None,
-        max_abs_x_err_mm=max(abs(x - x_mm) for x in xs) if xs else None,
-        max_abs_f_err_pct=max(100 * abs(h.f_grav_n / h.f_true_n - 1) for h in ok) if ok else None,
-        f_min_n=min(h.f_true_n for h in ok) if ok else None,
-        f_max_n=max(h.f_true_n for h in ok) if ok else None,
-        k0_x_mean_mm=float(np.mean([h.x_k0_mm for h in ok])) if ok else None,
+        x_spread_mm=max(xs) - min(xs),
+        max_abs_x_err_mm=max([abs(x - x_mm) for x in xs]),
+        max_abs_f_err_pct=max([100 * abs(h.f_grav_n / h.f_true_n - 1) for h in ok]),
+        f_min_n=min(forces),
+        f_max_n=max(forces),
+        k0_x_mean_mm=float(np.mean([h.x_k0_mm for h in ok])),
     )
-    return result, Fig4Series(sim=sim, result=res, k0=k0, hold_ends_s=ends)
 
 
 # --------------------------------------------------------------------------- frequencies
@@ -644,27 +653,74 @@ def _point_summary(x_c: float, col: Sequence[GraspRecord]) -> PointSummary:
     )
 
 
-def _delay_stats(key: str, grasps: Sequence[GraspRecord]) -> Stats:
-    return Stats.of(None if g.delays_s is None else getattr(g.delays_s, key) for g in grasps)
+def _delay_stats(key: str, delays: Sequence[ConvergenceDelays | None]) -> Stats:
+    """Statistics of one delay over grasps (a grasp without delays counts as None)."""
+    return Stats.of([None if d is None else getattr(d, key) for d in delays])
+
+
+def _fig6_rows(figure_row: Sequence[GraspRecord]) -> list[Fig6Row]:
+    """The Fig. 6 contact points of the figure seed's grasps (looked up by contact point)."""
+    rows = []
+    for x_c in FIG6_POINTS_M:
+        g = figure_row[TABLE2_POINTS_M.index(x_c)]
+        rows.append(Fig6Row(1e3 * x_c, g.f_true_n, g.delays_s))
+    return rows
+
+
+def _detection_fields(grasps: Sequence[GraspRecord]) -> dict[str, Any]:
+    """The :class:`ExperimentsResult` fields on detection, over every grasp."""
+    return {
+        "n_valid": sum([g.valid for g in grasps]),
+        "n_detected": sum([g.detected for g in grasps]),
+        "n_false_alarms": sum([g.false_alarm for g in grasps]),
+        "n_multi_event": sum([g.n_events > 1 for g in grasps]),
+        "detection_delay_ms": Stats.of([g.detection_delay_ms for g in grasps]),
+    }
+
+
+def _spread_over_seeds_fields(per_seed: Sequence[SeedSummary]) -> dict[str, Any]:
+    """The :class:`ExperimentsResult` fields spreading each seed's errors over the seeds."""
+    return {
+        "max_abs_x_err_mm": Stats.of([s.max_abs_x_err_mm for s in per_seed]),
+        "mean_abs_x_err_mm": Stats.of([s.mean_abs_x_err_mm for s in per_seed]),
+        "max_abs_f_err_n": Stats.of([s.max_abs_f_err_n for s in per_seed]),
+        "max_abs_f_err_pct": Stats.of([s.max_abs_f_err_pct for s in per_seed]),
+    }
+
+
+def _worst_fields(grasps: Sequence[GraspRecord], length_mm: float) -> dict[str, Any]:
+    """The :class:`ExperimentsResult` fields of the worst grasp (errors of valid ones)."""
+    ok = [g for g in grasps if g.valid]
+    x_err = [abs(g.x_err_mm) for g in ok]
+    return {
+        "worst_abs_x_err_mm": max(x_err),
+        "worst_abs_x_err_pct_l": 100 * max(x_err) / length_mm,
+        "worst_abs_f_err_n": max([abs(g.f_err_n) for g in ok]),
+        "worst_abs_f_err_pct": max([abs(g.f_err_pct) for g in ok]),
+        "max_tip_deflection_pct_l": max([g.max_tip_deflection_pct_l for g in grasps]),
+    }
+
+
+def _delay_fields(grasps: Sequence[GraspRecord], fig6: Sequence[Fig6Row]) -> dict[str, Any]:
+    """The :class:`ExperimentsResult` fields on convergence (Fig. 6 positions, all grasps)."""
+    delays = [g.delays_s for g in grasps]
+    return {
+        "fig6": list(fig6),
+        "fig6_delay_both_s": _delay_stats("filtered_both", [r.delays for r in fig6]),
+        "fig6_delay_x_s": _delay_stats("filtered_x", [r.delays for r in fig6]),
+        "delay_filtered_both_s": _delay_stats("filtered_both", delays),
+        "delay_filtered_x_s": _delay_stats("filtered_x", delays),
+        "delay_pipeline_both_s": _delay_stats("pipeline_both", delays),
+    }
 
 
 def _experiments_result(
     c: SensorConfig, plan: RunPlan, grasps: list[list[GraspRecord]], stiffness_nm_rad: float
 ) -> ExperimentsResult:
     """Aggregate the grasps (``grasps[seed][point]``) into Table II and Fig. 6 metrics."""
-    L_mm = 1e3 * c.length_m
     per_seed = [_seed_summary(seed, row) for seed, row in enumerate(grasps)]
-    points = [
-        _point_summary(x_c, [row[i] for row in grasps]) for i, x_c in enumerate(TABLE2_POINTS_M)
-    ]
+    columns = [[row[i] for row in grasps] for i in range(len(TABLE2_POINTS_M))]
     all_rows = [g for row in grasps for g in row]
-    all_ok = [g for g in all_rows if g.valid]
-    figure_row = grasps[FIGURE_SEED]
-    fig6 = [
-        Fig6Row(1e3 * x_c, g.f_true_n, g.delays_s)
-        for x_c in FIG6_POINTS_M
-        for g in [figure_row[TABLE2_POINTS_M.index(x_c)]]
-    ]
     return ExperimentsResult(
         seeds=plan.seeds,
         points_mm=[1e3 * x for x in TABLE2_POINTS_M],
@@ -672,30 +728,12 @@ def _experiments_result(
         servo_stiffness_nm_rad=stiffness_nm_rad,
         threshold_nm=THRESHOLD_NM,
         grasps=len(TABLE2_POINTS_M) * plan.seeds,
-        n_valid=len(all_ok),
-        n_detected=sum(g.detected for g in all_rows),
-        n_false_alarms=sum(g.false_alarm for g in all_rows),
-        n_multi_event=sum(g.n_events > 1 for g in all_rows),
-        detection_delay_ms=Stats.of(g.detection_delay_ms for g in all_rows),
+        **_detection_fields(all_rows),
         per_seed=per_seed,
-        points=points,
-        max_abs_x_err_mm=Stats.of(s.max_abs_x_err_mm for s in per_seed),
-        mean_abs_x_err_mm=Stats.of(s.mean_abs_x_err_mm for s in per_seed),
-        max_abs_f_err_n=Stats.of(s.max_abs_f_err_n for s in per_seed),
-        max_abs_f_err_pct=Stats.of(s.max_abs_f_err_pct for s in per_seed),
-        worst_abs_x_err_mm=max(abs(g.x_err_mm) for g in all_ok),
-        worst_abs_x_err_pct_l=100 * max(abs(g.x_err_mm) for g in all_ok) / L_mm,
-        worst_abs_f_err_n=max(abs(g.f_err_n) for g in all_ok),
-        worst_abs_f_err_pct=max(abs(g.f_err_pct) for g in all_ok),
-        max_tip_deflection_pct_l=max(g.max_tip_deflection_pct_l for g in all_rows),
-        fig6=fig6,
-        fig6_delay_both_s=Stats.of(
-            None if r.delays is None else r.delays.filtered_both for r in fig6
-        ),
-        fig6_delay_x_s=Stats.of(None if r.delays is None else r.delays.filtered_x for r in fig6),
-        delay_filtered_both_s=_delay_stats("filtered_both", all_rows),
-        delay_filtered_x_s=_delay_stats("filtered_x", all_rows),
-        delay_pipeline_both_s=_delay_stats("pipeline_both", all_rows),
+        points=[_point_summary(x, col) for x, col in zip(TABLE2_POINTS_M, columns, strict=True)],
+        **_spread_over_seeds_fields(per_seed),
+        **_worst_fields(all_rows, 1e3 * c.length_m),
+        **_delay_fields(all_rows, _fig6_rows(grasps[FIGURE_SEED])),
         paper_mean_abs_x_err_mm=float(
             np.mean([abs(p.x_est_mm - p.x_mm) for p in paper.TABLE2.values()])
         ),
