@@ -13,6 +13,7 @@
 
 from __future__ import annotations
 
+import io
 import math
 from dataclasses import dataclass
 from pathlib import Path
@@ -137,7 +138,9 @@ def format_table(
     return "\n".join(lines)
 
 
-def _plot(rows: list[DemoRow], example, path: Path) -> None:
+def _plot(
+    rows: list[DemoRow], example: tuple[SimulationResult, PipelineResult], path: Path
+) -> None:
     import matplotlib
 
     matplotlib.use("Agg")
@@ -254,10 +257,8 @@ def run_demo(
     return table
 
 
-def open_null():
+def open_null() -> io.StringIO:
     """A writable sink for a silent progress bar."""
-    import io
-
     return io.StringIO()
 
 

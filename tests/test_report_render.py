@@ -148,3 +148,43 @@ def test_quick_note_compares_with_the_full_plan(metrics):
     assert f"instead of {full.seeds}," in text
     assert f"instead of {full.n_free_motions}," in text
     assert "Quick run" not in render.render_header(metrics)
+
+
+REPORT_MODULES = [
+    "beaksense.report.analysis",
+    "beaksense.report.experiments",
+    "beaksense.report.figures",
+    "beaksense.report.paper",
+    "beaksense.report.records",
+    "beaksense.report.render",
+    "beaksense.report.results",
+    "beaksense.report.run",
+    "beaksense.report.summary",
+    "beaksense.report.text",
+    "beaksense.demo",
+]
+
+
+@pytest.mark.parametrize("module_name", REPORT_MODULES)
+def test_report_functions_are_documented_and_typed(module_name):
+    import importlib
+    import inspect
+
+    module = importlib.import_module(module_name)
+    missing = []
+    for name, obj in vars(module).items():
+        if name.startswith("_") or getattr(obj, "__module__", None) != module_name:
+            continue
+        members = [(name, obj)] if inspect.isfunction(obj) else []
+        if inspect.isclass(obj):
+            members = [
+                (f"{name}.{k}", v.__func__ if isinstance(v, classmethod) else v)
+                for k, v in vars(obj).items()
+                if not k.startswith("_") and (inspect.isfunction(v) or isinstance(v, classmethod))
+            ]
+        for label, fn in members:
+            if not (fn.__doc__ or "").strip():
+                missing.append(f"{label}: no docstring")
+            if "return" not in fn.__annotations__:
+                missing.append(f"{label}: no return annotation")
+    assert not missing, missing
