@@ -155,6 +155,7 @@ REPORT_MODULES = [
     "beaksense.report.experiments",
     "beaksense.report.figures",
     "beaksense.report.paper",
+    "beaksense.report.progress",
     "beaksense.report.records",
     "beaksense.report.render",
     "beaksense.report.results",

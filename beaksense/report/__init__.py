@@ -14,7 +14,9 @@ and the figures (PNG). The modules:
 * :mod:`~beaksense.report.summary` — the verdicts;
 * :mod:`~beaksense.report.render` — the markdown report, one function per section;
 * :mod:`~beaksense.report.figures` — the figures;
-* :mod:`~beaksense.report.run` — one run, its files, the README update.
+* :mod:`~beaksense.report.run` — one run, its files, the README update;
+* :mod:`~beaksense.report.progress`, :mod:`~beaksense.report.records`,
+  :mod:`~beaksense.report.text` — progress bar, JSON records, wording helpers.
 """
 
 from __future__ import annotations

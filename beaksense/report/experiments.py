@@ -26,11 +26,10 @@ from __future__ import annotations
 
 import math
 import platform
-import sys
 from collections.abc import Sequence
 from dataclasses import asdict, dataclass
 from pathlib import Path
-from typing import IO, Any, NamedTuple
+from typing import Any, NamedTuple
 
 import numpy as np
 
@@ -53,6 +52,7 @@ from beaksense.report.analysis import (
     detection_delay_s,
     k0_estimates,
 )
+from beaksense.report.progress import ProgressBar
 from beaksense.report.records import Stats
 from beaksense.report.results import (
     ExperimentsResult,
@@ -196,51 +196,6 @@ class RunPlan:
         n += self.seeds * len(TABLE2_POINTS_M)
         n += self.sensitivity_seeds * len(TABLE2_POINTS_M) * len(SENSITIVITY_OFFSETS_NM)
         return n
-
-
-class ProgressBar:
-    """Counts simulations on stderr: a redrawn bar on a terminal, each new label otherwise.
-
-    Parameters
-    ----------
-    total : int
-        Number of steps.
-    enabled : bool
-        False: silent.
-    stream : file, optional
-        Where to write (default ``sys.stderr``).
-    """
-
-    WIDTH = 36
-
-    def __init__(self, total: int, enabled: bool, stream: IO[str] | None = None) -> None:
-        self._total = max(1, total)
-        self._done = 0
-        self._label = ""
-        self._enabled = enabled
-        self._stream = stream if stream is not None else sys.stderr
-        self._tty = enabled and self._stream.isatty()
-
-    def step(self, label: str) -> None:
-        """One simulation done under ``label``."""
-        self._done += 1
-        new_label = label != self._label
-        self._label = label
-        if not self._enabled:
-            return
-        if self._tty:
-            full = self.WIDTH * min(self._done, self._total) // self._total
-            bar = "#" * full + "-" * (self.WIDTH - full)
-            self._stream.write(f"\rreproducing: {label:<24} [{bar}] {self._done}/{self._total}")
-        elif new_label:
-            self._stream.write(f"reproducing: {label}\n")
-        self._stream.flush()
-
-    def close(self) -> None:
-        """End the bar's line."""
-        if self._tty:
-            self._stream.write("\n")
-            self._stream.flush()
 
 
 class GraspRun(NamedTuple):
@@ -869,7 +824,6 @@ __all__ = [
     "Fig4Series",
     "FrequencySeries",
     "GraspRun",
-    "ProgressBar",
     "RunPlan",
     "experiment_sensors",
     "grasp_record",

@@ -21,7 +21,6 @@ from beaksense.report.analysis import F_ZONE_N, X_ZONE_M
 from beaksense.report.experiments import (
     FIG5_POINT_M,
     FIG6_POINTS_M,
-    ProgressBar,
     RunPlan,
     noise_metrics,
     run_experiments,
@@ -32,6 +31,7 @@ from beaksense.report.experiments import (
     run_table1,
     run_threshold,
 )
+from beaksense.report.progress import ProgressBar
 from beaksense.report.render import render_report, render_summary
 from beaksense.report.results import Metrics
 from beaksense.report.summary import build_summary
