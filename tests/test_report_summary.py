@@ -49,6 +49,10 @@ def test_paper_tables_are_looked_up_by_contact_point():
     assert list(paper.TABLE1) == list(paper.TABLE1_X_MM)
 
 
+def test_committed_summary_is_what_the_committed_metrics_give(document, metrics):
+    assert [r.to_json() for r in build_summary(metrics)] == document["summary"]
+
+
 def test_summary_does_not_depend_on_the_order_of_table1_rows(metrics):
     reordered = dataclasses.replace(
         metrics, table1=dataclasses.replace(metrics.table1, rows=metrics.table1.rows[::-1])
