@@ -16,7 +16,7 @@ PACKAGE_DIR = Path(beaksense.__file__).parent
 
 # Modules outside beaksense.cli that still use click (progress bar, echo); to be moved
 # into the CLI. The test fails if another one appears.
-CLICK_PENDING = {"beaksense.demo", "beaksense.report.reproduce"}
+CLICK_PENDING = {"beaksense.demo"}
 
 
 def module_name(path: Path) -> str:
