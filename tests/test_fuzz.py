@@ -23,8 +23,8 @@ from beaksense.estimation.contact import Reason
 from beaksense.estimation.pipeline import StreamingPipeline
 from beaksense.io import protocol as proto
 from beaksense.io.formats import iter_samples, read_recording, write_recording
-from beaksense.io.live import LiveSession
 from beaksense.recording import Recording
+from beaksense.runner import LiveSession
 
 N = int(os.environ.get("BEAKSENSE_FUZZ_EXAMPLES", "10000"))
 FUZZ = settings(

@@ -42,11 +42,17 @@ def _fmt(value: float | None, scale: float = 1.0, spec: str = ".2f") -> str:
     "--threshold", type=float, default=None, help="Impact threshold γ [N·m] (overrides config)."
 )
 @click.option(
-    "--batch/--streaming",
-    default=False,
-    show_default=True,
-    help="Vectorised batch path or sample-by-sample streaming path (same results).",
+    "--blocks",
+    "mode",
+    flag_value="blocks",
+    default=True,
+    help="Read the file in blocks through the vectorised pipeline, in constant memory "
+    "(the default).",
 )
+@click.option(
+    "--streaming", "mode", flag_value="streaming", help="Sample by sample (the on-board path)."
+)
+@click.option("--batch", "mode", flag_value="whole", help="The whole file in memory at once.")
 @click.option(
     "--out",
     "out_path",
@@ -61,40 +67,30 @@ def estimate(
     plot_path: Path | None,
     no_gravity: bool,
     threshold: float | None,
-    batch: bool,
+    mode: str,
     out_path: Path | None,
 ) -> None:
     """Detect contacts in LOG and estimate contact point and force.
 
     LOG may be a log CSV (docs/log-format.md), a raw CSV (converted with the config's
-    [calibration]), Parquet or MCAP. Without --plot or --batch the file is streamed in
-    constant memory.
+    [calibration]), Parquet or MCAP. The three reading modes give the same events.
     """
-    from beaksense.estimation.pipeline import run_batch, run_streaming
-    from beaksense.io.formats import iter_samples, read_recording
+    from beaksense.runner import estimate_file
 
     cfg = _load(config_path)
-    gravity = not no_gravity
-    rec = None
     try:
-        if batch or plot_path is not None:
-            rec = read_recording(log, cfg)
-            run = run_batch if batch else run_streaming
-            result = run(cfg, rec, gravity_compensation=gravity, threshold_nm=threshold)
-            events = result.events
-            n_samples = len(rec)
-            if out_path is not None:
-                from beaksense.io.mcap_io import write_mcap_with_estimates
-
-                write_mcap_with_estimates(rec, result, out_path)
-        else:
-            from beaksense.io.streaming import stream_estimate
-
-            n_samples, events = stream_estimate(
-                cfg, iter_samples(log, cfg), gravity, threshold, out_path, str(log)
-            )
+        run = estimate_file(
+            log,
+            cfg,
+            mode,
+            gravity_compensation=not no_gravity,
+            threshold_nm=threshold,
+            out_mcap=out_path,
+            keep=plot_path is not None,
+        )
     except BeaksenseError as exc:
         raise click.ClickException(str(exc)) from exc
+    events, n_samples = run.events, run.n_samples
     if as_json:
         doc = {"events": [e.to_json() for e in events]}
         click.echo(json.dumps(doc, indent=2, allow_nan=False))
@@ -119,5 +115,5 @@ def estimate(
     if plot_path is not None:
         from beaksense.plotting import plot_estimate
 
-        plot_estimate(rec, result, plot_path)
+        plot_estimate(run.recording, run.result, plot_path)
         click.echo(f"plot written to {plot_path}", err=as_json)

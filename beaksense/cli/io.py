@@ -109,7 +109,8 @@ def live_cmd(
     import signal
     import sys
 
-    from beaksense.io.live import LiveSession, Recorder, echo_stdout, run_serial, summary_json
+    from beaksense.io.live import Recorder, echo_stdout, run_serial
+    from beaksense.runner import LiveSession
 
     cfg = _load(config_path)
     recorder = None
@@ -151,7 +152,7 @@ def live_cmd(
         f"{st.reconnects} reconnect(s), {len(events)} contact event(s)"
     )
     if summary_path is not None:
-        summary_path.write_text(summary_json(session, events) + "\n", encoding="utf-8")
+        summary_path.write_text(session.summary_json(events) + "\n", encoding="utf-8")
 
 
 @click.command("emulate")

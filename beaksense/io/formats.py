@@ -10,8 +10,9 @@ extension  format                                  module
 ``.mcap``  MCAP, ROS 2 messages                    :mod:`beaksense.io.mcap_io`
 ========== ======================================= =========================================
 
-``read_recording`` loads a whole file; ``iter_samples`` yields (t, Γ1, Γ2, θm, θl) tuples in
-constant memory (CSV row by row, Parquet in row batches, MCAP chunk by chunk). Every reader
+``read_recording`` loads a whole file; ``iter_samples`` yields (t, Γ1, Γ2, θm, θl) tuples and
+``iter_blocks`` yields blocks of samples as :class:`~beaksense.recording.Recording` objects,
+both in constant memory. Every reader
 raises :class:`~beaksense.errors.LogFormatError` naming the file and the line/row/message.
 """
 
@@ -129,6 +130,37 @@ def iter_samples(
         from beaksense.io.mcap_io import iter_mcap_samples
 
         return iter_mcap_samples(path)
+    raise LogFormatError(f"{path}: unknown format {fmt!r} (known: {', '.join(FORMATS)})")
+
+
+def iter_blocks(
+    path: str | Path, cfg: SensorConfig | None = None, fmt: str | None = None
+) -> Iterator[Recording]:
+    """Yield the recording in blocks (:class:`Recording` objects), constant memory.
+
+    CSV in chunks parsed with pyarrow (row by row where the text needs it, with the same
+    checks and messages), Parquet by row batch, MCAP in groups of sample messages.
+    """
+    try:
+        fmt = fmt or detect_format(path)
+    except (UnicodeDecodeError, csv.Error) as exc:
+        raise _text_error(path, exc) from None
+    if fmt == "csv":
+        from beaksense.io.logs import iter_log_blocks
+
+        return _guarded(path, iter_log_blocks(path))
+    if fmt == "raw-csv":
+        from beaksense.io.rawcsv import iter_raw_blocks
+
+        return _guarded(path, iter_raw_blocks(path, cfg))
+    if fmt == "parquet":
+        from beaksense.io.parquet import iter_parquet_blocks
+
+        return iter_parquet_blocks(path)
+    if fmt == "mcap":
+        from beaksense.io.mcap_io import iter_mcap_blocks
+
+        return iter_mcap_blocks(path)
     raise LogFormatError(f"{path}: unknown format {fmt!r} (known: {', '.join(FORMATS)})")
 
 

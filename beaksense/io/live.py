@@ -1,9 +1,12 @@
-"""Live stream: serial port → line protocol → recorder + streaming pipeline → events.
+"""Live stream transport: serial port → line protocol → samples; the crash-safe recorder.
 
 ``docs/live-protocol.md`` describes the protocol, the reject kinds, gap handling, resets,
-reconnection and the recorder's durability. Summary:
+reconnection and the recorder's durability. This module only moves bytes and samples
+(:class:`LiveReader`, :class:`Recorder`, :func:`run_serial`); ``beaksense.runner``
+runs them through the pipeline (``LiveSession``). Summary:
 
-* every accepted sample is written to the recorder and fed to :class:`StreamingPipeline`;
+* every accepted sample is given to the session, which records it and feeds it to the
+  streaming pipeline;
 * bad lines are counted by kind (``protocol.REJECT_KINDS``) and skipped, never raised;
 * a gap of k missing ``seq`` numbers (dropped samples) is *marked*: the pipeline gets k
   samples of NaN readings at interpolated times (flagged ``non_finite_input``; it holds
@@ -17,7 +20,6 @@ reconnection and the recorder's durability. Summary:
 from __future__ import annotations
 
 import contextlib
-import json
 import math
 import os
 import sys
@@ -25,11 +27,9 @@ import time
 from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
-from typing import IO, Any
+from typing import IO, Any, NamedTuple, Protocol
 
 from beaksense.config import SensorConfig
-from beaksense.estimation.contact import Reason
-from beaksense.estimation.pipeline import Phase, StreamingPipeline
 from beaksense.io import protocol as proto
 from beaksense.io.rawcsv import raw_to_si
 
@@ -183,54 +183,56 @@ class Sequencer:
         return None, t, missing, reset
 
 
-class LiveSession:
-    """Bytes in, samples recorded and processed, events out. Feed with :meth:`feed`.
+class LiveSample(NamedTuple):
+    """One sample for the pipeline: t, Γ1, Γ2, θm, θl in SI, and what the board sent.
+
+    ``board`` is ``None`` for the NaN samples that mark a gap (they are not recorded).
+    """
+
+    t: float
+    gamma1: float
+    gamma2: float
+    theta_m: float
+    theta_l: float
+    board: proto.BoardSample | None = None
+    t_board_s: float = math.nan
+
+
+class LiveReader:
+    """Bytes in, samples out: framing, parsing, sequencing and gap marking, with counters.
 
     Parameters
     ----------
     cfg : SensorConfig
-    recorder : Recorder, optional
+        Its ``[calibration]`` converts the raw readings, its sample period times the gaps.
     echo : callable, optional
-        Receives one human-readable line per contact event / estimate / status.
-    print_every_s : float
-        Interval between printed estimates while estimating.
+        Receives a line per board reset.
     max_fill_samples : int
-        At most this many NaN samples mark a gap for the pipeline.
-    pipeline : StreamingPipeline, optional
-        A (fresh or reset) pipeline to use instead of a new one.
+        At most this many NaN samples mark a gap.
     """
 
     def __init__(
         self,
         cfg: SensorConfig,
-        recorder: Recorder | None = None,
         echo: Callable[[str], None] | None = None,
-        print_every_s: float = 0.5,
         max_fill_samples: int = 200,
-        pipeline: StreamingPipeline | None = None,
     ) -> None:
-        self.cfg = cfg
         self.cal = cfg.calibration
-        self.recorder = recorder
         self.echo = echo or (lambda _s: None)
         self.stats = LiveStats()
         self.framer = proto.LineFramer()
         self.seq = Sequencer(cfg.estimator.sample_period_s)
-        self.pipeline = pipeline if pipeline is not None else StreamingPipeline(cfg)
-        self.print_every_s = print_every_s
         self.max_fill = max_fill_samples
-        self._last_phase = 0
-        self._next_print = -math.inf
-        self._events_done = 0
         self._last_t = -math.inf
 
-    def feed(self, data: bytes) -> None:
-        """Process received bytes (any chunking); never raises on bad input."""
+    def feed(self, data: bytes) -> list[LiveSample]:
+        """The samples in received bytes (any chunking), in order; never raises."""
         st = self.stats
         st.bytes_received += len(data)
         before = self.framer.overlong
         lines = self.framer.feed(data)
         st.rejected[proto.OVERLONG] += self.framer.overlong - before
+        out: list[LiveSample] = []
         for line in lines:
             st.lines += 1
             r = proto.parse_line(line)
@@ -242,9 +244,10 @@ class LiveSession:
                 st.boots += 1
                 self.seq.boot()
             else:
-                self._sample(r)
+                self._sample(r, out)
+        return out
 
-    def _sample(self, s: proto.BoardSample) -> None:
+    def _sample(self, s: proto.BoardSample, out: list[LiveSample]) -> None:
         st = self.stats
         kind, t, missing, reset = self.seq.accept(s)
         if kind is not None:
@@ -260,72 +263,35 @@ class LiveSession:
             t0 = self._last_t
             nan = math.nan
             for i in range(1, k + 1):
-                self._process(t0 + (t - t0) * i / (missing + 1), nan, nan, nan, nan)
+                out.append(LiveSample(t0 + (t - t0) * i / (missing + 1), nan, nan, nan, nan))
             st.filled_samples += k
         st.received += 1
-        if self.recorder is not None:
-            self.recorder.add(t, s, s.t_us * 1e-6)
-            st.recorded = self.recorder.recorded
         g1, g2, tm = raw_to_si(self.cal, s.gauge1, s.gauge2, s.encoder)
         self._last_t = t
-        self._process(t, g1, g2, tm, s.theta_l_mrad * 1e-3)
-
-    def _process(self, t: float, g1: float, g2: float, tm: float, tl: float) -> None:
-        p = self.pipeline
-        phase = p.update(t, g1, g2, tm, tl)
-        if phase != self._last_phase:
-            if phase == Phase.SETTLING and p.current_event is not None:
-                self.echo(f"impact at t = {p.current_event.impact_time_s:.3f} s")
-            self._last_phase = phase
-        if phase == Phase.ESTIMATING and p.reason == Reason.VALID and t >= self._next_print:
-            self._next_print = t + self.print_every_s
-            self.echo(
-                f"t = {t:.3f} s: x_c = {p.contact_point_m * 1e3:.1f} mm, F_c = {p.force_n:.4f} N"
-            )
-        if len(p.events) > self._events_done:
-            for e in p.events[self._events_done :]:
-                self._echo_event(e, "released")
-            self._events_done = len(p.events)
-            self.stats.events = len(p.events)
-
-    def _echo_event(self, e: Any, what: str) -> None:
-        if e.valid:
-            self.echo(
-                f"contact {what} at t = {_f(e.release_time_s)} s: impact {e.impact_time_s:.3f} s, "
-                f"x_c = {e.contact_point_m * 1e3:.1f} mm, F_c = {e.force_n:.4f} N"
-            )
-        else:
-            self.echo(f"contact {what}: impact {e.impact_time_s:.3f} s, no valid estimate")
-
-    def flush(self) -> None:
-        """Flush the recorder (acknowledge) and update the counters."""
-        if self.recorder is not None:
-            self.recorder.flush()
-            self.stats.acknowledged = self.recorder.acknowledged
-            self.stats.durable = self.recorder.durable
-
-    def finish(self) -> list[Any]:
-        """Close the open event and the recorder; return all events."""
-        p = self.pipeline
-        open_event = p.current_event
-        events = p.finish()
-        if open_event is not None:
-            self._echo_event(open_event, "open at the end")
-        self.stats.events = len(events)
-        if self.recorder is not None:
-            self.recorder.close()
-            self.stats.recorded = self.recorder.recorded
-            self.stats.acknowledged = self.recorder.acknowledged
-            self.stats.durable = self.recorder.durable
-        return events
+        out.append(LiveSample(t, g1, g2, tm, s.theta_l_mrad * 1e-3, s, s.t_us * 1e-6))
 
 
 def _f(v: float | None) -> str:
     return "-" if v is None else f"{v:.3f}"
 
 
+class Session(Protocol):
+    """What :func:`run_serial` drives (``beaksense.runner.LiveSession``)."""
+
+    stats: LiveStats
+
+    def echo(self, line: str) -> None:
+        """Print a status line."""
+
+    def feed(self, data: bytes) -> None:
+        """Process received bytes."""
+
+    def flush(self) -> None:
+        """Acknowledge what was received."""
+
+
 def run_serial(
-    session: LiveSession,
+    session: Session,
     port: str,
     baud: int = 115200,
     duration_s: float | None = None,
@@ -382,14 +348,6 @@ def run_serial(
             ack_stream.flush()
     if ser is not None:
         ser.close()
-
-
-def summary_json(session: LiveSession, events: list[Any]) -> str:
-    """Counters and events as one JSON document."""
-    return json.dumps(
-        {"stats": session.stats.to_json(), "events": [e.to_json() for e in events]},
-        allow_nan=False,
-    )
 
 
 def echo_stdout(line: str) -> None:

@@ -11,11 +11,14 @@ from __future__ import annotations
 
 import csv
 import io
+import itertools
 import math
 from collections.abc import Iterator
 from pathlib import Path
+from typing import IO
 
 import numpy as np
+from numpy.typing import NDArray
 
 from beaksense.errors import LogFormatError
 from beaksense.recording import OPTIONAL_COLUMNS, REQUIRED_COLUMNS, Recording
@@ -69,11 +72,16 @@ class CsvSampleReader:
 
     def __iter__(self) -> Iterator[list[float]]:
         """Yield each sample as floats in header order."""
+        return self.parse(self.rows)
+
+    def parse(self, rows: Iterator[list[str]], line_offset: int = 0) -> Iterator[list[float]]:
+        """Check and convert body rows (a ``csv.reader``) that start after ``line_offset``
+        lines of the file; continues the time check from ``last_t``."""
         width = len(self.header)
         src = self.source
         t_col = self.index["t"]
-        for row in self.rows:
-            line = self.rows.line_num
+        for row in rows:
+            line = rows.line_num + line_offset
             if not row or row[0].lstrip().startswith("#"):
                 continue
             if len(row) != width:
@@ -99,6 +107,158 @@ class CsvSampleReader:
             yield values
 
 
+#: Bytes of a CSV body that ``numpy.loadtxt`` and ``float`` read the same way: digits,
+#: signs, exponents, the letters of nan/inf/infinity, commas and line ends. A chunk made of
+#: anything else (spaces, quotes, comments, other characters) is read by the Python parser.
+_PLAIN_BYTES = b"0123456789.eE+-,\n\rnaNAiIfFtTyY"
+CHUNK_BYTES = 1 << 20
+BLOCK_ROWS = 65_536
+
+
+def iter_csv_blocks(
+    path: str | Path,
+    required: tuple[str, ...] = REQUIRED_COLUMNS,
+    optional: tuple[str, ...] = OPTIONAL_COLUMNS,
+    hint: str = HEADER_HINT,
+) -> Iterator[dict[str, NDArray[np.float64]]]:
+    """Blocks of columns (float64, header order) of a CSV recording, in constant memory.
+
+    Same checks, values and error messages as :class:`CsvSampleReader` row by row:
+    chunks of plain numeric text (about 1 MiB) are parsed in C by ``numpy.loadtxt``; from
+    the first chunk that is not plain, fails to parse or breaks the time check, the rest of
+    the file goes through the row parser, which names the offending line.
+
+    Raises
+    ------
+    LogFormatError
+        As :func:`read_log_csv`, when the bad row is reached.
+    """
+    p = Path(path)
+    try:
+        handle = p.open("rb")
+    except FileNotFoundError as exc:
+        raise LogFormatError(f"{p}: no such log file") from exc
+    with handle:
+        head = bytearray()
+        while True:  # comment and blank lines, then the header
+            line = handle.readline()
+            head += line
+            text = line.decode("utf-8")
+            row = next(csv.reader([text]), [])
+            if not line or (row and not row[0].lstrip().startswith("#")):
+                break
+        if b'"' in head:  # quoted header: leave everything to the row parser
+            handle.seek(0)
+            yield from _python_blocks(handle, None, 0, str(p), required, optional, hint)
+            return
+        reader = CsvSampleReader(
+            io.StringIO(head.decode("utf-8")), str(p), required, optional, hint
+        )
+        lines_done = reader.line
+        offset = len(head)
+        tail = b""
+        while True:
+            data = handle.read(CHUNK_BYTES)
+            chunk = tail + data
+            cut = chunk.rfind(b"\n") + 1 if data else len(chunk)
+            chunk, tail = chunk[:cut], chunk[cut:]
+            if not chunk:
+                if not data:
+                    break
+                continue
+            cols = _plain_chunk(chunk, reader)
+            if cols is None:
+                handle.seek(offset)
+                yield from _python_blocks(
+                    handle, reader, lines_done, str(p), required, optional, hint
+                )
+                return
+            offset += len(chunk)
+            lines_done += chunk.count(b"\n")
+            yield cols
+        if reader.count == 0:
+            raise LogFormatError(f"{p}: header only, no samples")
+
+
+def _plain_chunk(chunk: bytes, reader: CsvSampleReader) -> dict[str, NDArray[np.float64]] | None:
+    """The columns of a chunk of plain rows, or ``None`` to hand the chunk to the row parser.
+
+    ``numpy.loadtxt`` converts each cell with CPython's own string-to-double routine, so a
+    plain chunk gives exactly the values of ``float(cell)``.
+    """
+    if (
+        chunk.translate(None, _PLAIN_BYTES)
+        or chunk.startswith((b"\n", b"\r"))
+        or b"\n\n" in chunk
+        or (b"\r" in chunk and (b"\n\r" in chunk or chunk.count(b"\r") != chunk.count(b"\r\n")))
+    ):
+        return None
+    width = len(reader.header)
+    try:
+        data = np.loadtxt(io.BytesIO(chunk), delimiter=",", dtype=float, comments=None, ndmin=2)
+    except ValueError:
+        return None
+    if data.shape[1] != width:
+        return None
+    columns = np.ascontiguousarray(data.T)
+    t = columns[reader.index["t"]]
+    if not (
+        t.size
+        and np.isfinite(t).all()
+        and t[0] > reader.last_t
+        and (t.size == 1 or bool((t[1:] > t[:-1]).all()))
+    ):
+        return None
+    reader.last_t = float(t[-1])
+    reader.count += t.size
+    return dict(zip(reader.header, columns, strict=True))
+
+
+def _python_blocks(
+    handle: IO[bytes],
+    reader: CsvSampleReader | None,
+    lines_done: int,
+    source: str,
+    required: tuple[str, ...],
+    optional: tuple[str, ...],
+    hint: str,
+) -> Iterator[dict[str, NDArray[np.float64]]]:
+    """Blocks from the row parser, from the handle's position (``lines_done`` lines in)."""
+    text = io.TextIOWrapper(handle, encoding="utf-8", newline="")
+    if reader is None:
+        reader = CsvSampleReader(text, source, required, optional, hint)
+        rows = iter(reader)
+    else:
+        rows = reader.parse(csv.reader(text), lines_done)
+    try:
+        while True:
+            block = list(itertools.islice(rows, BLOCK_ROWS))
+            if not block:
+                break
+            data = np.array(block, dtype=float)
+            yield {name: data[:, i] for i, name in enumerate(reader.header)}
+        if reader.count == 0:
+            raise LogFormatError(f"{source}: header only, no samples")
+    finally:
+        text.detach()
+
+
+def iter_log_blocks(path: str | Path) -> Iterator[Recording]:
+    """Blocks of a log CSV as :class:`Recording` objects (``iter_csv_blocks``)."""
+    p = Path(path)
+    known = REQUIRED_COLUMNS + OPTIONAL_COLUMNS
+    for cols in iter_csv_blocks(p):
+        yield Recording.from_arrays(
+            cols["t"],
+            cols["gamma1"],
+            cols["gamma2"],
+            cols["theta_m"],
+            cols.get("theta_l"),
+            extras={k: v for k, v in cols.items() if k not in known},
+            source=str(p),
+        )
+
+
 def iter_log_samples(
     path: str | Path,
 ) -> Iterator[tuple[float, float, float, float, float]]:
@@ -121,7 +281,7 @@ def iter_log_samples(
 
 
 def read_log_csv(path: str | Path) -> Recording:
-    """Read a whole DESIGN §4 log into a :class:`Recording`.
+    """Read a whole log CSV (docs/log-format.md) into a :class:`Recording`.
 
     Raises
     ------
@@ -129,27 +289,18 @@ def read_log_csv(path: str | Path) -> Recording:
         Empty file, header only, missing column, wrong field count, non-numeric cell
         (naming line and column) or non-increasing time (naming the line).
     """
-    p = Path(path)
-    try:
-        handle = p.open(newline="", encoding="utf-8")
-    except FileNotFoundError as exc:
-        raise LogFormatError(f"{p}: no such log file") from exc
-    with handle:
-        reader = CsvSampleReader(handle, str(p))
-        rows = list(reader)
-    if not rows:
-        raise LogFormatError(f"{p}: header only, no samples")
-    data = np.array(rows, dtype=float)
-    col = {name: data[:, i] for name, i in reader.index.items()}
-    return Recording.from_arrays(
-        col["t"],
-        col["gamma1"],
-        col["gamma2"],
-        col["theta_m"],
-        col.get("theta_l"),
-        extras={name: col[name] for name in reader.extras},
-        source=str(p),
-    )
+    return concatenate_blocks(list(iter_log_blocks(path)), str(Path(path)))
+
+
+def concatenate_blocks(blocks: list[Recording], source: str) -> Recording:
+    """One recording from consecutive blocks (the extras of the first block)."""
+    first = blocks[0]
+    cols = {
+        c: np.concatenate([getattr(b, c) for b in blocks])
+        for c in ("t", "gamma1", "gamma2", "theta_m", "theta_l")
+    }
+    extras = {k: np.concatenate([b.extras[k] for b in blocks]) for k in first.extras}
+    return Recording.from_arrays(**cols, extras=extras, source=source)
 
 
 def write_log_csv(

@@ -31,6 +31,7 @@ by :func:`write_mcap` round-trips losslessly (float64 in CDR is exact).
 
 from __future__ import annotations
 
+import itertools
 import json
 import math
 import re
@@ -367,6 +368,17 @@ def iter_mcap_samples(
         yield row  # type: ignore[misc]
 
 
+def iter_mcap_blocks(path: str | Path, block_rows: int = 65_536) -> Iterator[Recording]:
+    """Sample messages in blocks of ``block_rows`` as :class:`Recording` objects."""
+    p = Path(path)
+    it = iter_mcap_samples(p)
+    while True:
+        rows = list(itertools.islice(it, block_rows))
+        if not rows:
+            return
+        yield Recording.from_arrays(*zip(*rows, strict=True), source=str(p))
+
+
 def read_mcap(path: str | Path) -> Recording:
     """Read an MCAP written by beaksense (or any file with ``/beaksense/samples``).
 
@@ -410,34 +422,3 @@ def mcap_summary(path: str | Path) -> list[tuple[str, str, int]]:
         schema = summary.schemas.get(ch.schema_id)
         out.append((ch.topic, schema.name if schema else "?", int(counts.get(cid, 0))))
     return out
-
-
-def write_mcap_with_estimates(recording: Recording, result: Any, path: str | Path) -> None:
-    """A recording and a ``PipelineResult`` in one MCAP (samples, estimates, phase, events)."""
-    from beaksense.estimation.contact import Reason
-
-    extras = list(recording.extras)
-    arrays = [recording.extras[k].tolist() for k in extras]
-    releases = sorted(
-        ((e.release_index if e.release_index is not None else len(recording) - 1), e)
-        for e in result.events
-    )
-    j = 0
-    with McapRecordingWriter(path, extras, recording.source) as w:
-        cols = (
-            recording.t.tolist(),
-            recording.gamma1.tolist(),
-            recording.gamma2.tolist(),
-            recording.theta_m.tolist(),
-            recording.theta_l.tolist(),
-        )
-        reason, phase = result.reason.tolist(), result.phase.tolist()
-        xc, fc = result.contact_point_m.tolist(), result.force_n.tolist()
-        for i, row in enumerate(zip(*cols, strict=True)):
-            w.write_sample(*row, extras=[a[i] for a in arrays])
-            w.write_phase(row[0], phase[i])
-            if reason[i] == Reason.VALID:
-                w.write_estimate(row[0], xc[i], fc[i])
-            while j < len(releases) and releases[j][0] == i:
-                w.write_event(row[0], releases[j][1].to_json())
-                j += 1

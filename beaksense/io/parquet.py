@@ -107,6 +107,26 @@ def iter_parquet_samples(
         )
 
 
+def iter_parquet_blocks(path: str | Path) -> Iterator[Recording]:
+    """Row batches of a Parquet recording as :class:`Recording` objects (constant memory)."""
+    p = Path(path)
+    for _, cols in _batches(p):
+        yield _recording(cols, str(p))
+
+
+def _recording(col: dict[str, np.ndarray], source: str) -> Recording:
+    known = REQUIRED_COLUMNS + OPTIONAL_COLUMNS
+    return Recording.from_arrays(
+        col["t"],
+        col["gamma1"],
+        col["gamma2"],
+        col["theta_m"],
+        col.get("theta_l"),
+        extras={k: v for k, v in col.items() if k not in known},
+        source=source,
+    )
+
+
 def read_parquet(path: str | Path) -> Recording:
     """Read a Parquet recording into a :class:`Recording`.
 
@@ -121,16 +141,7 @@ def read_parquet(path: str | Path) -> Recording:
         for name, values in cols.items():
             parts.setdefault(name, []).append(values)
     col = {name: np.concatenate(v) for name, v in parts.items()}
-    known = REQUIRED_COLUMNS + OPTIONAL_COLUMNS
-    return Recording.from_arrays(
-        col["t"],
-        col["gamma1"],
-        col["gamma2"],
-        col["theta_m"],
-        col.get("theta_l"),
-        extras={k: v for k, v in col.items() if k not in known},
-        source=str(p),
-    )
+    return _recording(col, str(p))
 
 
 def write_parquet(recording: Recording, path: str | Path) -> None:

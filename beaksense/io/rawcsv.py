@@ -26,7 +26,7 @@ import numpy as np
 
 from beaksense.config import CalibrationConfig, SensorConfig
 from beaksense.errors import LogFormatError
-from beaksense.io.logs import CsvSampleReader
+from beaksense.io.logs import CsvSampleReader, concatenate_blocks, iter_csv_blocks
 from beaksense.recording import Recording
 
 RAW_REQUIRED: tuple[str, ...] = ("t", "gauge1_raw", "gauge2_raw", "encoder_counts")
@@ -114,21 +114,27 @@ def read_raw_csv(path: str | Path, cfg: SensorConfig | None = None) -> Recording
         non-increasing time, naming the file, line and column.
     """
     p = Path(path)
+    return concatenate_blocks(list(iter_raw_blocks(p, cfg)), str(p))
+
+
+def iter_raw_blocks(path: str | Path, cfg: SensorConfig | None = None) -> Iterator[Recording]:
+    """Blocks of a raw CSV, calibrated like :func:`read_raw_csv`, in constant memory."""
+    p = Path(path)
+    for cols in iter_csv_blocks(p, RAW_REQUIRED, RAW_OPTIONAL, RAW_HINT):
+        yield _calibrated(cols, cfg, str(p))
+
+
+def _calibrated(col: dict[str, np.ndarray], cfg: SensorConfig | None, source: str) -> Recording:
+    """A recording from raw columns with ``cfg.calibration``; raw columns kept as extras."""
     cal = (cfg or SensorConfig()).calibration
-    with _open(p) as handle:
-        reader = _raw_reader(handle, str(p))
-        rows = list(reader)
-    if not rows:
-        raise LogFormatError(f"{p}: header only, no samples")
-    data = np.array(rows, dtype=float)
-    col = {name: data[:, i] for name, i in reader.index.items()}
     g1 = cal.gauge1_gain_nm_per_unit * (col["gauge1_raw"] - cal.gauge1_offset_units)
     g2 = cal.gauge2_gain_nm_per_unit * (col["gauge2_raw"] - cal.gauge2_offset_units)
     tm = cal.theta_m_zero_rad + col["encoder_counts"] * cal.rad_per_count
+    known = RAW_REQUIRED + RAW_OPTIONAL
     extras = {name: col[name] for name in ("gauge1_raw", "gauge2_raw", "encoder_counts")}
-    extras.update({name: col[name] for name in reader.extras})
+    extras.update({name: v for name, v in col.items() if name not in known})
     return Recording.from_arrays(
-        col["t"], g1, g2, tm, col.get("theta_l"), extras=extras, source=str(p)
+        col["t"], g1, g2, tm, col.get("theta_l"), extras=extras, source=source
     )
 
 

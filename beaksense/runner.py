@@ -1,0 +1,511 @@
+"""Source → pipeline → sinks: the one loop every command and the live stream run.
+
+A **source** gives samples, one at a time (a live board, ``iter_samples`` of a file) or in
+blocks (``iter_blocks`` of a file, a whole :class:`~beaksense.recording.Recording`). The
+**pipeline** turns them into phases, estimates and contact events:
+:class:`~beaksense.estimation.pipeline.StreamingPipeline` for single samples,
+:class:`~beaksense.estimation.pipeline.BatchPipeline` for blocks (same results). **Sinks**
+consume the outcome through three calls (:class:`Sink`):
+
+* ``on_sample(sample, out)`` after each sample: ``sample`` as the source gave it (its first
+  five items are t, Γ1, Γ2, θm, θl), ``out`` the pipeline's view of it (``phase``,
+  ``reason``, ``contact_point_m``, ``force_n``, ``residue_nm`` and the filtered signals);
+* ``on_event(event)`` once per contact event, when it is released, or at the end for the
+  open one;
+* ``close()`` at the end.
+
+A sink may also define ``on_block(block, result)`` to take a whole block at once; by
+default the runner hands it the block's samples one by one.
+
+Sinks here: :class:`ArraySink` (per-sample outputs in memory, for plots),
+:class:`McapSink` (an MCAP with samples, phases, valid estimates and events),
+:class:`EchoSink` (status lines for a terminal) and :class:`RecorderSink` (the live
+recorder's CSV). :class:`LiveSession` runs the live board's byte stream through the same
+loop, and :func:`estimate_file` runs a recording file.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from collections.abc import Callable, Iterable, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Protocol
+
+import numpy as np
+
+from beaksense.config import SensorConfig
+from beaksense.estimation.contact import Reason
+from beaksense.estimation.pipeline import (
+    BatchPipeline,
+    ContactEvent,
+    Phase,
+    PipelineResult,
+    StreamingPipeline,
+)
+from beaksense.io.live import LiveReader, LiveStats, Recorder
+from beaksense.recording import Recording
+
+_VALID = Reason.VALID
+_SETTLING, _ESTIMATING, _RELEASED = Phase.SETTLING, Phase.ESTIMATING, Phase.RELEASED
+
+#: How a file is run: in blocks through the batch pipeline (constant memory, the default),
+#: sample by sample through the streaming pipeline, or whole in memory.
+FILE_MODES: tuple[str, ...] = ("blocks", "streaming", "whole")
+
+
+class Sink(Protocol):
+    """What the runner calls; see the module docstring."""
+
+    def on_sample(self, sample: Sequence[Any], out: Any) -> None:
+        """After each sample."""
+
+    def on_event(self, event: ContactEvent) -> None:
+        """Once per contact event (released, or open at the end)."""
+
+    def close(self) -> None:
+        """At the end."""
+
+
+class BaseSink:
+    """A sink that does nothing; subclasses override what they need."""
+
+    def on_sample(self, sample: Sequence[Any], out: Any) -> None:
+        """After each sample (nothing by default)."""
+
+    def on_block(self, block: Recording, result: PipelineResult) -> None:
+        """A block and its outputs; by default :meth:`on_sample` per sample."""
+        view = _RowView(result)
+        cols = (block.t, block.gamma1, block.gamma2, block.theta_m, block.theta_l)
+        for i, sample in enumerate(zip(*(c.tolist() for c in cols), strict=True)):
+            view.i = i
+            self.on_sample(sample, view)
+
+    def on_event(self, event: ContactEvent) -> None:
+        """Once per contact event (nothing by default)."""
+
+    def close(self) -> None:
+        """At the end (nothing by default)."""
+
+
+class _RowView:
+    """One sample of a :class:`PipelineResult`, with the attributes of a pipeline."""
+
+    current_event = None
+
+    def __init__(self, result: PipelineResult) -> None:
+        self._r, self.i = result, 0
+
+    def __getattr__(self, name: str) -> Any:
+        value = getattr(self._r, name)[self.i]
+        return value.item() if hasattr(value, "item") else value
+
+
+class Runner:
+    """Feeds a pipeline from a source and hands its outcome to sinks.
+
+    Parameters
+    ----------
+    pipeline : StreamingPipeline or BatchPipeline
+        :meth:`push` needs the streaming one, :meth:`push_block` the batch one.
+    sinks : sequence of sinks
+    """
+
+    def __init__(
+        self, pipeline: StreamingPipeline | BatchPipeline, sinks: Sequence[Any] = ()
+    ) -> None:
+        self.pipeline = pipeline
+        self.sinks = list(sinks)
+        self._sample_sinks = [s.on_sample for s in self.sinks]
+        self.n_samples = 0
+        self.finished = False
+
+    def push(self, sample: Sequence[Any]) -> Phase:
+        """One sample (t, Γ1, Γ2, θm, θl, ...) through the streaming pipeline."""
+        p = self.pipeline
+        phase = p.update(sample[0], sample[1], sample[2], sample[3], sample[4])
+        self.n_samples += 1
+        for on_sample in self._sample_sinks:
+            on_sample(sample, p)
+        if phase == _RELEASED:  # a contact closes on the sample that turns RELEASED
+            self._hand_out(p.take_closed_events())
+        return phase
+
+    def push_block(self, block: Recording) -> PipelineResult:
+        """A block of samples through the batch pipeline; returns its outputs."""
+        result = self.pipeline.process(
+            block.t, block.gamma1, block.gamma2, block.theta_m, block.theta_l
+        )
+        self.n_samples += len(block)
+        for sink in self.sinks:
+            if hasattr(sink, "on_block"):
+                sink.on_block(block, result)
+            else:
+                BaseSink.on_block(sink, block, result)  # type: ignore[arg-type]
+        self._hand_out(self.pipeline.take_closed_events())
+        return result
+
+    def _hand_out(self, events: Iterable[ContactEvent]) -> None:
+        for event in events:
+            for sink in self.sinks:
+                sink.on_event(event)
+
+    def run(self, source: Iterable[Any], blocks: bool) -> list[ContactEvent]:
+        """Everything from ``source`` (blocks or samples), then :meth:`finish`."""
+        push = self.push_block if blocks else self.push
+        for item in source:
+            push(item)
+        return self.finish()
+
+    def finish(self) -> list[ContactEvent]:
+        """Close the open event (handed to the sinks), close the sinks; all events."""
+        if self.finished:
+            return self.pipeline.events
+        self.finished = True
+        events = self.pipeline.finish()
+        self._hand_out(self.pipeline.take_closed_events())
+        for sink in self.sinks:
+            sink.close()
+        return events
+
+
+class ArraySink(BaseSink):
+    """Keeps every sample and its outputs in memory: :meth:`recording`, :meth:`result`."""
+
+    _FIELDS = (
+        "phase",
+        "reason",
+        "residue_nm",
+        "gamma1_filtered_nm",
+        "gamma2_filtered_nm",
+        "theta_u_filtered_rad",
+        "contact_point_m",
+        "force_n",
+    )
+
+    def __init__(self) -> None:
+        self._blocks: list[tuple[Recording, PipelineResult]] = []
+        self._rows: list[tuple] = []
+        self.events: list[ContactEvent] = []
+        self.threshold_nm = math.nan
+
+    def on_sample(self, sample: Sequence[Any], out: Any) -> None:
+        self._rows.append((*sample[:5], *(getattr(out, f) for f in self._FIELDS)))
+        self.threshold_nm = out.threshold_nm
+
+    def on_block(self, block: Recording, result: PipelineResult) -> None:
+        self._flush_rows()
+        self._blocks.append((block, result))
+        self.threshold_nm = result.threshold_nm
+
+    def on_event(self, event: ContactEvent) -> None:
+        self.events.append(event)
+
+    def _flush_rows(self) -> None:
+        if not self._rows:
+            return
+        data = list(zip(*self._rows, strict=True))
+        self._rows = []
+        rec = Recording.from_arrays(*data[:5])
+        res = PipelineResult(
+            t=rec.t.copy(),
+            phase=np.array(data[5], dtype=np.int8),
+            reason=np.array(data[6], dtype=np.int8),
+            **{f: np.array(data[7 + i], dtype=float) for i, f in enumerate(self._FIELDS[2:])},
+        )
+        self._blocks.append((rec, res))
+
+    def recording(self) -> Recording:
+        """All samples received, as one recording (extras kept when every block has them)."""
+        self._flush_rows()
+        blocks = [b for b, _ in self._blocks]
+        names = set.intersection(*(set(b.extras) for b in blocks)) if blocks else set()
+        cat = {
+            c: np.concatenate([getattr(b, c) for b in blocks]) if blocks else np.zeros(0)
+            for c in ("t", "gamma1", "gamma2", "theta_m", "theta_l")
+        }
+        extras = {k: np.concatenate([b.extras[k] for b in blocks]) for k in sorted(names)}
+        source = blocks[0].source if blocks else "<memory>"
+        return Recording.from_arrays(**cat, extras=extras, source=source)
+
+    def result(self) -> PipelineResult:
+        """All per-sample outputs and the events, as one :class:`PipelineResult`."""
+        self._flush_rows()
+        parts = [r for _, r in self._blocks]
+        cols = {
+            f: np.concatenate([getattr(r, f) for r in parts]) if parts else np.zeros(0)
+            for f in ("t", *self._FIELDS)
+        }
+        return PipelineResult(**cols, events=list(self.events), threshold_nm=self.threshold_nm)
+
+
+class McapSink(BaseSink):
+    """An MCAP with the samples, the phase on change, the valid estimates and the events.
+
+    The file is opened on the first sample or block; a block's extra columns (e.g. a
+    simulation's ground truth) are recorded with each sample.
+
+    Parameters
+    ----------
+    path : path
+    source : str
+        Where the samples came from (MCAP metadata).
+    """
+
+    def __init__(self, path: str | Path, source: str = "") -> None:
+        self.path, self.source = path, source
+        self.writer: Any = None
+        self._t = 0.0
+
+    def _open(self, extras: Sequence[str]) -> Any:
+        from beaksense.io.mcap_io import McapRecordingWriter
+
+        self.writer = McapRecordingWriter(self.path, extras, self.source)
+        return self.writer
+
+    def on_sample(self, sample: Sequence[Any], out: Any) -> None:
+        w = self.writer or self._open(())
+        t = sample[0]
+        w.write_sample(t, sample[1], sample[2], sample[3], sample[4])
+        w.write_phase(t, int(out.phase))
+        if out.reason == _VALID:
+            w.write_estimate(t, out.contact_point_m, out.force_n)
+        self._t = t
+
+    def on_block(self, block: Recording, result: PipelineResult) -> None:
+        w = self.writer or self._open(list(block.extras))
+        names = w.extras
+        cols = [
+            c.tolist()
+            for c in (
+                block.t,
+                block.gamma1,
+                block.gamma2,
+                block.theta_m,
+                block.theta_l,
+                *(block.extras[k] for k in names),
+            )
+        ]
+        valid = (result.reason == _VALID).tolist()
+        phase = result.phase.tolist()
+        xc, fc = result.contact_point_m.tolist(), result.force_n.tolist()
+        for i, row in enumerate(zip(*cols, strict=True)):
+            t = row[0]
+            w.write_sample(*row[:5], extras=row[5:])
+            w.write_phase(t, phase[i])
+            if valid[i]:
+                w.write_estimate(t, xc[i], fc[i])
+        if cols[0]:
+            self._t = cols[0][-1]
+
+    def on_event(self, event: ContactEvent) -> None:
+        t = event.release_time_s if event.release_time_s is not None else self._t
+        (self.writer or self._open(())).write_event(t, event.to_json())
+
+    def close(self) -> None:
+        (self.writer or self._open(())).close()
+
+
+class EchoSink(BaseSink):
+    """Status lines for a terminal: impacts, an estimate every ``print_every_s``, events.
+
+    Parameters
+    ----------
+    echo : callable
+        Receives each line.
+    print_every_s : float
+        Interval between printed estimates while estimating [s].
+    """
+
+    def __init__(self, echo: Callable[[str], None], print_every_s: float = 0.5) -> None:
+        self.echo = echo
+        self.print_every_s = print_every_s
+        self._last_phase = Phase.NO_DATA
+        self._next_print = -math.inf
+
+    def on_sample(self, sample: Sequence[Any], out: Any) -> None:
+        phase = out.phase
+        if phase != self._last_phase:
+            if phase == _SETTLING:
+                event = out.current_event
+                t = event.impact_time_s if event is not None else sample[0]
+                self.echo(f"impact at t = {t:.3f} s")
+            self._last_phase = phase
+        t = sample[0]
+        if phase == _ESTIMATING and out.reason == _VALID and t >= self._next_print:
+            self._next_print = t + self.print_every_s
+            self.echo(
+                f"t = {t:.3f} s: x_c = {out.contact_point_m * 1e3:.1f} mm, "
+                f"F_c = {out.force_n:.4f} N"
+            )
+
+    def on_event(self, e: ContactEvent) -> None:
+        what = "released" if e.release_time_s is not None else "open at the end"
+        if e.valid:
+            assert e.contact_point_m is not None and e.force_n is not None
+            self.echo(
+                f"contact {what} at t = {_f(e.release_time_s)} s: impact {e.impact_time_s:.3f} s, "
+                f"x_c = {e.contact_point_m * 1e3:.1f} mm, F_c = {e.force_n:.4f} N"
+            )
+        else:
+            self.echo(f"contact {what}: impact {e.impact_time_s:.3f} s, no valid estimate")
+
+
+def _f(v: float | None) -> str:
+    return "-" if v is None else f"{v:.3f}"
+
+
+class RecorderSink(BaseSink):
+    """Every sample a live board sent (not the gap markers) into a :class:`Recorder`."""
+
+    def __init__(self, recorder: Recorder) -> None:
+        self.recorder = recorder
+
+    def on_sample(self, sample: Sequence[Any], out: Any) -> None:
+        board = getattr(sample, "board", None)
+        if board is not None:
+            self.recorder.add(sample[0], board, sample.t_board_s)
+
+    def close(self) -> None:
+        self.recorder.close()
+
+
+class LiveSession:
+    """Bytes from the board in; samples recorded and run through the pipeline; events out.
+
+    Feed with :meth:`feed`, acknowledge with :meth:`flush`, end with :meth:`finish`.
+
+    Parameters
+    ----------
+    cfg : SensorConfig
+    recorder : Recorder, optional
+    echo : callable, optional
+        Receives one human-readable line per contact event / estimate / status.
+    print_every_s : float
+        Interval between printed estimates while estimating.
+    max_fill_samples : int
+        At most this many NaN samples mark a gap for the pipeline.
+    pipeline : StreamingPipeline, optional
+        A (fresh or reset) pipeline to use instead of a new one.
+    """
+
+    def __init__(
+        self,
+        cfg: SensorConfig,
+        recorder: Recorder | None = None,
+        echo: Callable[[str], None] | None = None,
+        print_every_s: float = 0.5,
+        max_fill_samples: int = 200,
+        pipeline: StreamingPipeline | None = None,
+    ) -> None:
+        self.echo = echo or (lambda _s: None)
+        self.reader = LiveReader(cfg, self.echo, max_fill_samples)
+        self.recorder = recorder
+        self.pipeline = pipeline if pipeline is not None else StreamingPipeline(cfg)
+        sinks: list[Any] = [EchoSink(self.echo, print_every_s)]
+        if recorder is not None:
+            sinks.append(RecorderSink(recorder))
+        self.runner = Runner(self.pipeline, sinks)
+
+    @property
+    def stats(self) -> LiveStats:
+        """The session's counters."""
+        return self.reader.stats
+
+    def feed(self, data: bytes) -> None:
+        """Process received bytes (any chunking); never raises on bad input."""
+        push = self.runner.push
+        for sample in self.reader.feed(data):
+            push(sample)
+        self.stats.events = len(self.pipeline.events)
+        if self.recorder is not None:
+            self.stats.recorded = self.recorder.recorded
+
+    def flush(self) -> None:
+        """Flush the recorder (acknowledge) and update the counters."""
+        if self.recorder is not None:
+            self.recorder.flush()
+            self._count_recorder()
+
+    def _count_recorder(self) -> None:
+        st, rec = self.stats, self.recorder
+        assert rec is not None
+        st.recorded, st.acknowledged, st.durable = rec.recorded, rec.acknowledged, rec.durable
+
+    def finish(self) -> list[ContactEvent]:
+        """Close the open event and the recorder; return all events."""
+        events = self.runner.finish()
+        self.stats.events = len(events)
+        if self.recorder is not None:
+            self._count_recorder()
+        return events
+
+    def summary_json(self, events: list[ContactEvent]) -> str:
+        """Counters and events as one JSON document."""
+        return json.dumps(
+            {"stats": self.stats.to_json(), "events": [e.to_json() for e in events]},
+            allow_nan=False,
+        )
+
+
+@dataclass
+class FileRun:
+    """What :func:`estimate_file` found: the sample count and the events (and, with
+    ``keep``, the whole recording and its per-sample outputs)."""
+
+    n_samples: int
+    events: list[ContactEvent]
+    recording: Recording | None = None
+    result: PipelineResult | None = None
+
+
+def estimate_file(
+    path: str | Path,
+    cfg: SensorConfig,
+    mode: str = "blocks",
+    gravity_compensation: bool = True,
+    threshold_nm: float | None = None,
+    out_mcap: str | Path | None = None,
+    keep: bool = False,
+) -> FileRun:
+    """Run a recording file (any format) through the pipeline.
+
+    Parameters
+    ----------
+    path : path
+    cfg : SensorConfig
+    mode : str
+        ``"blocks"`` (default): blocks through :class:`BatchPipeline`, constant memory;
+        ``"streaming"``: sample by sample through :class:`StreamingPipeline`;
+        ``"whole"``: the whole file in memory through the batch pipeline. Same results.
+    gravity_compensation, threshold_nm
+        As for the pipelines.
+    out_mcap : path, optional
+        Also write an MCAP with the samples, phases, valid estimates and events.
+    keep : bool
+        Keep the whole recording and the per-sample outputs in memory (for plots).
+    """
+    from beaksense.io.formats import iter_blocks, iter_samples, read_recording
+
+    if mode not in FILE_MODES:
+        raise ValueError(f"mode {mode!r} is not one of {', '.join(FILE_MODES)}")
+    array_sink = ArraySink() if keep else None
+    sinks: list[Any] = [array_sink] if array_sink is not None else []
+    if mode == "streaming":
+        pipeline: StreamingPipeline | BatchPipeline = StreamingPipeline(
+            cfg, gravity_compensation, threshold_nm
+        )
+        source: Iterable[Any] = iter_samples(path, cfg)
+    else:
+        pipeline = BatchPipeline(cfg, gravity_compensation, threshold_nm)
+        source = [read_recording(path, cfg)] if mode == "whole" else iter_blocks(path, cfg)
+    if out_mcap is not None:
+        sinks.append(McapSink(out_mcap, str(path)))
+    runner = Runner(pipeline, sinks)
+    events = runner.run(source, blocks=mode != "streaming")
+    run = FileRun(runner.n_samples, events)
+    if array_sink is not None:
+        run.recording, run.result = array_sink.recording(), array_sink.result()
+        run.result.events = events
+    return run
