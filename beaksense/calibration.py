@@ -1,7 +1,7 @@
 """Gauge calibration: gain and offset from known masses, re-zeroing, the impact threshold.
 
 **Known masses.** With the beam horizontal and a mass m hung at x, the bending moment at a
-gauge at x_i is (DESIGN §3 sign: weight pulls down, moments negative)::
+gauge at x_i is (the sign convention of docs/theory.md §1: weight pulls down, moments negative)::
 
     Γ_i = −m g (x − x_i)⁺ − ρ g (L − x_i)² / 2
 

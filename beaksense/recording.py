@@ -1,4 +1,4 @@
-"""A recording: the samples of the DESIGN §4 log as named NumPy arrays."""
+"""A recording: the samples of a log (docs/log-format.md) as named NumPy arrays."""
 
 from __future__ import annotations
 
@@ -20,14 +20,14 @@ COLUMN_UNITS: dict[str, str] = {
 
 @dataclass
 class Recording:
-    """Samples of one run, SI units (DESIGN §4).
+    """Samples of one run, SI units (the columns of the log format, docs/log-format.md).
 
     Attributes
     ----------
     t : ndarray
         Sample times [s], strictly increasing in a valid log.
     gamma1, gamma2 : ndarray
-        Bending moments at x1 and x2 [N·m], DESIGN §3 sign convention.
+        Bending moments at x1 and x2 [N·m], sign convention of docs/theory.md §1.
     theta_m : ndarray
         Beak opening angle θm = θu − θl from the encoder [rad].
     theta_l : ndarray
@@ -80,7 +80,7 @@ class Recording:
         return self.theta_l + self.theta_m
 
     def columns(self) -> dict[str, NDArray[np.float64]]:
-        """All columns in log order: the §4 columns, then extras."""
+        """All columns in log order: the log-format columns, then extras."""
         out = {
             "t": self.t,
             "gamma1": self.gamma1,

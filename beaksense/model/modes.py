@@ -1,7 +1,7 @@
 """Natural frequencies of the beam: free cantilever and in contact (paper III-B, eqs. 1–3).
 
 The paper's printed characteristic equation (3) does not reproduce its own frequency range
-(``DESIGN.md`` §3; :func:`printed_equation_3` keeps it for the record). The equation used
+(docs/theory.md §3; :func:`printed_equation_3` keeps it for the record). The equation used
 here is re-derived from the boundary conditions (2) with no tip mass (R_m = 0): clamped at
 x = 0, a pin at x_c (w = 0, slope and moment continuous, shear jumps), free at x = L.
 

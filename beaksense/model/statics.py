@@ -1,6 +1,6 @@
 """Steady state of the beam in contact under gravity (paper III-C, III-D, eqs. 4–9).
 
-Frame and signs (``DESIGN.md`` §3): x runs from the clamp (x = 0) to the free end
+Frame and signs (docs/theory.md §1): x runs from the clamp (x = 0) to the free end
 (x = L) along the undeflected beam; y is the deflection, positive upward (the object
 pushes the beam up); the bending moment is Γ = EI y''. Gravity loads the beam with
 −ρ g cos θu per unit length, so K = ρ g cos θu / EI (eq. 4). The object reacts with

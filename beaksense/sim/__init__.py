@@ -1,4 +1,4 @@
-"""Finite-element simulator of the beak (issue 3): FE beam, servo, contact, sensors.
+"""Finite-element simulator of the beak: FE beam, servo, contact, sensors.
 
 See ``docs/simulator.md``. Main entry points::
 

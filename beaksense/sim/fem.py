@@ -1,4 +1,4 @@
-"""Euler–Bernoulli beam elements for the beak simulator (paper III, eq. 1; DESIGN §1).
+"""Euler–Bernoulli beam elements for the beak simulator (paper III, eq. 1; docs/theory.md §2).
 
 Coordinates
 -----------

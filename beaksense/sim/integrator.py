@@ -1,4 +1,4 @@
-"""Generalised-α time stepping with one unilateral point constraint (issue 3 item 4).
+"""Generalised-α time stepping with one unilateral point constraint.
 
 Scheme (Chung & Hulbert 1993). For M a + C v + K q = f + gᵀλ,
 

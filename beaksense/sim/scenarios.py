@@ -1,4 +1,4 @@
-"""Scenarios: the paper's grasp manoeuvre and free motions (issue 3 item 6).
+"""Scenarios: the paper's grasp manoeuvre and free motions.
 
 Grasp (paper IV-B stages 1–4, V): the beak starts open at rest, speeds up smoothly to
 the closing rate, closes at that rate until it hits the object at x_c, and the motor
@@ -41,7 +41,7 @@ from beaksense.sim.simulator import (
 
 NOMINAL_PEAK_RATE_RAD_S = 1.0
 
-#: Ground-truth columns added to the DESIGN §4 log (ignored by the estimator).
+#: Ground-truth columns added to the log (docs/log-format.md; ignored by the estimator).
 TRUTH_COLUMNS: dict[str, str] = {
     "true_gamma1": "noise-free FE moment at x1 [N·m]",
     "true_gamma2": "noise-free FE moment at x2 [N·m]",
@@ -106,7 +106,7 @@ class SimulationResult:
     Attributes
     ----------
     recording : Recording
-        DESIGN §4 columns (with the sensor model applied) and the ground-truth extras of
+        The log-format columns (with the sensor model applied) and the ground-truth extras of
         :data:`TRUTH_COLUMNS`.
     contact_point_m : float or None
         x_c (None in free motion).
@@ -144,7 +144,7 @@ class SimulationResult:
         """Header comment lines for the CSV log."""
         p = self.params
         lines = [
-            "beaksense simulation (FE beak, issue 3); extra columns are ground truth",
+            "beaksense simulation (FE beak); extra columns are ground truth",
             f"elements = {p.n_elements}, internal step = {self.raw.step_s * 1e3:.6g} ms, "
             f"servo = {'rigid' if p.servo.rigid else f'k_s = {p.servo.stiffness_nm_rad} N·m/rad'}",
         ]
@@ -157,7 +157,7 @@ class SimulationResult:
         return lines
 
     def to_csv(self, path: str | Path) -> None:
-        """Write the DESIGN §4 log with the ground-truth extra columns."""
+        """Write the CSV log (docs/log-format.md) with the ground-truth extra columns."""
         write_log_csv(self.recording, path, comments=self.comments())
 
 

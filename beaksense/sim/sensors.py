@@ -1,4 +1,4 @@
-"""Sensor models: strain gauges, encoder and IMU (issue 3 item 5).
+"""Sensor models: strain gauges, encoder and IMU.
 
 Every imperfection is off by default, so a default simulation logs the exact FE moments,
 the exact motor-side angle and the exact lower-mandible angle. All random draws come from

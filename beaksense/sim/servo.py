@@ -1,4 +1,4 @@
-"""Servo model and commanded motor-angle trajectories (DESIGN §3, issue 3 item 2).
+"""Servo model and commanded motor-angle trajectories.
 
 The beak's motor is position controlled. Its *motor side* (the geared output as seen by
 the encoder) follows the commanded opening angle θ_cmd(t) exactly; the hub that carries
@@ -7,14 +7,14 @@ the beam is connected to it through the servo's output stiffness k_s and damping
 
     J_hub φ̈ = k_s (θ_cmd − φ) + c_s (θ̇_cmd − φ̇) − (moment of the beam on the hub).
 
-DESIGN §3: k_s ≈ 0.6 N·m/rad reproduces the paper's Table II forces with a 10° push
-(0.46–0.73 N·m/rad across the table). The ideal rigid servo (``rigid=True``) imposes
-φ = θ_cmd. The encoder reads the motor-side angle θ_cmd, quantised to 2π/(counts · n)
-when encoder quantisation is on (:mod:`beaksense.sim.sensors`).
+k_s ≈ 0.6 N·m/rad reproduces the paper's Table II forces with a 10° push
+(0.46–0.73 N·m/rad across the table; docs/theory.md §7). The ideal rigid servo
+(``rigid=True``) imposes φ = θ_cmd. The encoder reads the motor-side angle θ_cmd,
+quantised to 2π/(counts · n) when encoder quantisation is on (:mod:`beaksense.sim.sensors`).
 
 Defaults and why
 ----------------
-* ``stiffness_nm_rad = 0.6`` (DESIGN §3).
+* ``stiffness_nm_rad = 0.6``: the stiffness Table II implies (docs/theory.md §7).
 * ``damping_nms_rad = 0.01``: with the beam's rigid inertia ρL³/3 = 1.65e-4 kg·m² this
   gives the hub-on-spring mode (≈ 60 rad/s) a damping ratio of about 0.5, the order of a
   tuned position loop.
@@ -43,7 +43,7 @@ class ServoParams:
     rigid : bool
         Ideal servo: the hub angle equals the command (default False).
     stiffness_nm_rad : float
-        Output stiffness k_s [N·m/rad] (default 0.6, DESIGN §3).
+        Output stiffness k_s [N·m/rad] (default 0.6, docs/theory.md §7).
     damping_nms_rad : float
         Output damping c_s [N·m·s/rad] (default 0.01).
     hub_inertia_kg_m2 : float

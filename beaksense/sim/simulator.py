@@ -1,4 +1,4 @@
-"""The beak simulator: FE beam + servo-driven hub + rigid point contact (issue 3 items 1–4).
+"""The beak simulator: FE beam + servo-driven hub + rigid point contact.
 
 Model (see :mod:`beaksense.sim.fem` for the coordinates)
 --------------------------------------------------------
