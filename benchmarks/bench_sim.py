@@ -1,8 +1,9 @@
-"""Simulator speed: wall time per simulated second of a 2 s grasp (issue 3, ``make bench``).
+"""Simulator speed and accuracy, for ``make bench``.
 
-Target: at 120 elements the simulator runs at least 20× faster than real time. Written as
-results, never asserted (no timed asserts). Run alone with
-``python benchmarks/bench_sim.py``.
+Speed: wall time per simulated second of a 2 s grasp. Target: at 120 elements the
+simulator runs at least 20× faster than real time. Written as results, never asserted (no
+timed asserts). Run alone with ``python benchmarks/bench_sim.py`` (speed) or
+``python benchmarks/bench_sim.py --accuracy`` (:func:`accuracy`).
 """
 
 from __future__ import annotations
@@ -61,7 +62,10 @@ def run(results: list[str]) -> None:
 
 
 def accuracy(results: list[str]) -> None:
-    """Append the issue-3 "Show" numbers (accuracy, not speed) as markdown lines.
+    """Append the simulator's accuracy checks (not its speed) as markdown lines.
+
+    Statics against eq. 8, free and contact frequencies against the characteristic
+    equations, mesh convergence, energy drift and the detector/estimator on simulated grasps.
 
     Run with ``python benchmarks/bench_sim.py --accuracy``; the tests in
     ``tests/test_sim_*.py`` assert the same quantities.
@@ -82,7 +86,7 @@ def accuracy(results: list[str]) -> None:
 
     cfg = SensorConfig()
     rigid = SimulationParams(servo=ServoParams(rigid=True))
-    results.append('## Simulator accuracy (issue 3 "Show")')
+    results.append("## Simulator accuracy (statics, frequencies, convergence, estimator)")
     results.append("")
     # statics
     worst = 0.0
