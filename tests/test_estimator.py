@@ -14,8 +14,9 @@ from beaksense.model.statics import gauge_moments, static_contact
 
 TABLE_I_XC_MM = [90, 120, 150, 180, 210, 240, 270, 290]
 TABLE_I_FORCE_N = [1.15, 0.726, 0.43, 0.28, 0.197, 0.148, 0.114, 0.1]
-# DESIGN §3: the paper's true F_c through eq. 8 and the K = 0 estimator
-DESIGN_K0_XC_MM = [86.5, 116.4, 147.2, 181.5, 221.7, 271.2, 338, 394]
+# The paper's true F_c through eq. 8 and the K = 0 estimator: the row "x*, eq. 8 + K = 0"
+# of the Table I check in docs/theory.md §7.
+MODEL_K0_XC_MM = [86.5, 116.4, 147.2, 181.5, 221.7, 271.2, 338, 394]
 
 
 @settings(max_examples=300, deadline=None)
@@ -63,7 +64,7 @@ def test_exact_on_grid_batch_and_scalar_agree(cfg):
 def test_k0_baseline_reproduces_table_I_bias(cfg):
     base = contact.ContactEstimator.from_config(cfg, gravity_compensation=False)
     full = contact.ContactEstimator.from_config(cfg)
-    for xc_mm, force, expected in zip(TABLE_I_XC_MM, TABLE_I_FORCE_N, DESIGN_K0_XC_MM, strict=True):
+    for xc_mm, force, expected in zip(TABLE_I_XC_MM, TABLE_I_FORCE_N, MODEL_K0_XC_MM, strict=True):
         g1, g2 = gauge_moments(cfg, xc_mm / 1e3, force, 0.0)
         point, f_star, _ = base.evaluate(g1, g2, 0.0)
         assert point * 1e3 == pytest.approx(expected, abs=0.6)

@@ -66,7 +66,7 @@ def test_contact_modes_interlace_with_free_modes(cfg):
 
 
 def test_printed_equation_3_does_not_give_the_papers_frequency(cfg):
-    # DESIGN §3: the paper's eq. (3) as printed has its first root near 215 rad/s at λ = 0.3
+    # docs/theory.md §3: the paper's eq. (3) as printed has its first root near 215 rad/s at λ = 0.3
     grid = np.linspace(0.5, 6.0, 4000)
     values = np.array([modes.printed_equation_3(u, 0.3) for u in grid])
     first = grid[np.flatnonzero(np.sign(values[:-1]) != np.sign(values[1:]))[0]]

@@ -88,7 +88,7 @@ def test_constrained_eigenproblem_matches_contact_characteristic_equation(cfg, r
     w1 = lowest_frequencies(Z.T @ K @ Z, Z.T @ M @ Z, 1)[0]
     reference = contact_frequencies(cfg, x_c, 1)[0]
     assert w1 == pytest.approx(reference, rel=5e-3)
-    # the DESIGN §3 numbers, as a sanity check of the reference itself
+    # the frequencies of docs/theory.md §3, as a sanity check of the reference itself
     expected = {0.3: 116.3, 0.5: None, 0.78: 427.4, 1.0: 299.1}[ratio]
     if expected is not None:
         assert w1 == pytest.approx(expected, rel=2e-3)

@@ -126,7 +126,7 @@ def test_gauge_moments_are_equation_8(cfg, xc, force, theta):
 
 
 def test_free_base_moment_value(cfg):
-    # DESIGN §3: at rest, horizontal, Γ(0) = −ρ g L²/2 ≈ −8.1e-3 N·m
+    # docs/theory.md §1: at rest, horizontal, Γ(0) = −ρ g L²/2 ≈ −8.1e-3 N·m
     assert statics.free_base_moment(cfg) == pytest.approx(-8.1e-3, rel=0.01)
 
 
