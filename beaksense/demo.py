@@ -211,9 +211,9 @@ def run_demo(
     """
     import click
 
+    from beaksense.errors import SimulationError
     from beaksense.estimation.impact import calibrate_threshold
     from beaksense.estimation.pipeline import run_streaming
-    from beaksense.sim.fem import SimulationError
     from beaksense.sim.scenarios import free_motion_set, simulate_grasp
     from beaksense.sim.simulator import BeakModel
 

@@ -1,4 +1,4 @@
-"""Domain exceptions. Each subclasses a built-in so callers can catch broadly."""
+"""Domain exceptions, all of them. Each subclasses a built-in so callers can catch broadly."""
 
 from __future__ import annotations
 
@@ -12,8 +12,19 @@ class ConfigError(BeaksenseError, ValueError):
 
 
 class LogFormatError(BeaksenseError, ValueError):
-    """A recording is malformed; the message names the file, line and column."""
+    """A recording is malformed.
+
+    Read from a file, the message names the file, line (or row, message) and column; built
+    from arrays, it names the column and the source.
+    """
 
 
 class ModelError(BeaksenseError, ValueError):
-    """A model function was asked for something outside its domain."""
+    """A model or filter function was asked for something outside its domain."""
+
+
+class SimulationError(ModelError):
+    """The simulator was asked for something it cannot do (bad scenario, step, mesh)."""
+
+
+__all__ = ["BeaksenseError", "ConfigError", "LogFormatError", "ModelError", "SimulationError"]

@@ -7,6 +7,8 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from beaksense.errors import LogFormatError
+
 REQUIRED_COLUMNS: tuple[str, ...] = ("t", "gamma1", "gamma2", "theta_m")
 OPTIONAL_COLUMNS: tuple[str, ...] = ("theta_l",)
 COLUMN_UNITS: dict[str, str] = {
@@ -58,17 +60,27 @@ class Recording:
         extras: dict[str, ArrayLike] | None = None,
         source: str = "<memory>",
     ) -> Recording:
-        """Build a recording from array-likes of equal length (θl defaults to zeros)."""
+        """Build a recording from array-likes of equal length (θl defaults to zeros).
+
+        Raises
+        ------
+        LogFormatError
+            A column is not one-dimensional or its length differs from that of ``t``.
+        """
         arrays = [np.asarray(a, dtype=float) for a in (t, gamma1, gamma2, theta_m)]
         n = arrays[0].shape[0]
         tl = np.zeros(n) if theta_l is None else np.asarray(theta_l, dtype=float)
         ex = {k: np.asarray(v, dtype=float) for k, v in (extras or {}).items()}
         for name, a in zip((*REQUIRED_COLUMNS, "theta_l"), (*arrays, tl), strict=True):
             if a.shape != (n,):
-                raise ValueError(f"column {name!r} has shape {a.shape}, expected ({n},)")
+                raise LogFormatError(
+                    f"{source}: column {name!r} has shape {a.shape}, expected ({n},)"
+                )
         for name, a in ex.items():
             if a.shape != (n,):
-                raise ValueError(f"extra column {name!r} has shape {a.shape}, expected ({n},)")
+                raise LogFormatError(
+                    f"{source}: extra column {name!r} has shape {a.shape}, expected ({n},)"
+                )
         return cls(*arrays, tl, ex, source)
 
     def __len__(self) -> int:

@@ -15,7 +15,8 @@ import pytest
 from scipy.integrate import quad, solve_ivp
 from scipy.optimize import brentq
 
-from beaksense.sim.fem import SimulationError, banded_matvec
+from beaksense.errors import SimulationError
+from beaksense.sim.fem import banded_matvec
 from beaksense.sim.integrator import IntegratorParams, choose_step, relative_period_error
 from beaksense.sim.scenarios import simulate_free_motion
 from beaksense.sim.servo import ServoParams, Trajectory

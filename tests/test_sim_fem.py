@@ -18,8 +18,9 @@ import pytest
 from scipy import linalg
 from scipy.optimize import brentq
 
+from beaksense.errors import SimulationError
 from beaksense.model.modes import contact_frequencies
-from beaksense.sim.fem import SimulationError, build_mesh, hermite_curvature, hermite_shape
+from beaksense.sim.fem import build_mesh, hermite_curvature, hermite_shape
 from beaksense.sim.servo import ServoParams
 from beaksense.sim.simulator import BeakModel, SimulationParams
 

@@ -13,10 +13,10 @@ import numpy as np
 import pytest
 from click.testing import CliRunner
 
+from beaksense.errors import SimulationError
 from beaksense.estimation.impact import calibrate_threshold
 from beaksense.estimation.pipeline import run_batch, run_streaming
 from beaksense.io.logs import read_log_csv
-from beaksense.sim.fem import SimulationError
 from beaksense.sim.integrator import IntegratorParams
 from beaksense.sim.scenarios import (
     free_motion_set,

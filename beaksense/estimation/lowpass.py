@@ -18,11 +18,19 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy import signal
 
+from beaksense.errors import ModelError
+
 
 def lowpass_coefficients(cutoff_rad_s: float, sample_period_s: float) -> tuple[float, float]:
-    """(b0, a) of y_k = a y_{k−1} + b0 u_k with a = exp(−ωc T), b0 = 1 − a."""
+    """(b0, a) of y_k = a y_{k−1} + b0 u_k with a = exp(−ωc T), b0 = 1 − a.
+
+    Raises
+    ------
+    ModelError
+        ``cutoff_rad_s`` or ``sample_period_s`` is not > 0.
+    """
     if cutoff_rad_s <= 0 or sample_period_s <= 0:
-        raise ValueError("cutoff_rad_s and sample_period_s must be > 0")
+        raise ModelError("cutoff_rad_s and sample_period_s must be > 0")
     a = math.exp(-cutoff_rad_s * sample_period_s)
     return 1.0 - a, a
 

@@ -5,7 +5,7 @@ See ``docs/simulator.md``. Main entry points::
     from beaksense.sim import simulate_grasp, simulate_free_motion, SimulationParams
 """
 
-from beaksense.sim.fem import SimulationError
+from beaksense.errors import SimulationError
 from beaksense.sim.integrator import IntegratorParams
 from beaksense.sim.scenarios import (
     GraspManoeuvre,

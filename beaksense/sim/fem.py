@@ -39,14 +39,10 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from beaksense.errors import ModelError
+from beaksense.errors import SimulationError
 
 HALF_BANDWIDTH = 3
 MIN_ELEMENTS = 4
-
-
-class SimulationError(ModelError):
-    """The simulator was asked for something it cannot do (bad scenario, step, mesh)."""
 
 
 def hermite_shape(xi: float | NDArray[np.float64], h: float) -> NDArray[np.float64]:
@@ -247,7 +243,6 @@ __all__ = [
     "HALF_BANDWIDTH",
     "MIN_ELEMENTS",
     "BeamMesh",
-    "SimulationError",
     "banded_matvec",
     "build_mesh",
     "element_mass",

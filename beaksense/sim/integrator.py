@@ -40,7 +40,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from beaksense.sim.fem import SimulationError
+from beaksense.errors import SimulationError
 
 
 @dataclass(frozen=True)

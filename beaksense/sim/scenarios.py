@@ -28,9 +28,9 @@ from pathlib import Path
 import numpy as np
 
 from beaksense.config import SensorConfig
+from beaksense.errors import SimulationError
 from beaksense.io.logs import write_log_csv
 from beaksense.recording import Recording
-from beaksense.sim.fem import SimulationError
 from beaksense.sim.servo import Trajectory
 from beaksense.sim.simulator import (
     BeakModel,

@@ -21,7 +21,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from beaksense.config import SensorConfig
-from beaksense.sim.fem import SimulationError
+from beaksense.errors import SimulationError
 
 
 @dataclass(frozen=True)

@@ -31,7 +31,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from beaksense.sim.fem import SimulationError
+from beaksense.errors import SimulationError
 
 
 @dataclass(frozen=True)

@@ -49,8 +49,9 @@ from numpy.typing import NDArray
 from scipy.linalg import solveh_banded
 
 from beaksense.config import SensorConfig
+from beaksense.errors import SimulationError
 from beaksense.model.modes import free_cantilever_frequencies
-from beaksense.sim.fem import BeamMesh, SimulationError, build_mesh, to_banded
+from beaksense.sim.fem import BeamMesh, build_mesh, to_banded
 from beaksense.sim.integrator import (
     AlphaCoefficients,
     IntegratorParams,
