@@ -227,7 +227,6 @@ class RezeroResult:
     gauge2_offset_units: float
     samples: int
     theta_u_rad: float
-    encoder_span_counts: float
     warnings: list[str] = field(default_factory=list)
 
 
@@ -267,7 +266,6 @@ def rezero_offsets(
         gauge2_offset_units=float(np.mean(g2)) - rest2 / cal.gauge2_gain_nm_per_unit,
         samples=int(g1.size),
         theta_u_rad=float(np.mean(th)),
-        encoder_span_counts=span,
         warnings=warnings,
     )
 

@@ -155,10 +155,6 @@ class FreeMotionModel:
         Phi, Gam, Cd, Dd, _ = signal.cont2discrete((A, B, C, D), sample_period_s, method="foh")
         return Phi, Gam, Cd, Dd
 
-    def static_base_moment(self, theta_u_rad: float) -> float:
-        """−ρ g cos θu L² / 2 [N·m]."""
-        return -self.gravity_arm_kg * self.gravity_m_s2 * math.cos(theta_u_rad)
-
 
 def transfer_functions(
     model: FreeMotionModel, sample_period_s: float

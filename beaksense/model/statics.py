@@ -232,18 +232,11 @@ def tip_deflection(
     )
 
 
-def max_abs_deflection(sol: StaticContact, points: int = 2001) -> float:
-    """max |y(x)| over the beam [m], sampled on ``points`` nodes (for analysis, not hot paths)."""
-    x = np.linspace(0.0, sol.length_m, points)
-    return float(np.max(np.abs(sol.deflection(x))))
-
-
 __all__ = [
     "StaticContact",
     "force_for_base_rotation",
     "free_base_moment",
     "gauge_moments",
-    "max_abs_deflection",
     "static_contact",
     "static_contact_from_deflection",
     "tip_deflection",

@@ -14,7 +14,7 @@ Encoder: θm = θ0 + round((θ_motor − θ0)/q) q with q = 2π/(counts · n)
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -185,16 +185,9 @@ def sensor_model_from_options(options: dict[str, Any]) -> SensorModel:
     return SensorModel(gauge1=GaugeModel(**g1), gauge2=GaugeModel(**g2), **model)
 
 
-def is_ideal(model: SensorModel) -> bool:
-    """True when the model changes nothing (the default)."""
-    default = SensorModel(seed=model.seed)
-    return replace(model, seed=model.seed) == default
-
-
 __all__ = [
     "NOISE_PRESETS",
     "GaugeModel",
     "SensorModel",
-    "is_ideal",
     "sensor_model_from_options",
 ]

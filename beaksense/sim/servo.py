@@ -100,10 +100,6 @@ class QuinticSegment:
         return c3, c4, c5
 
 
-#: Backwards-compatible name: a rest-to-rest quintic.
-MinimumJerkSegment = QuinticSegment
-
-
 class Trajectory:
     """Commanded opening angle θ_cmd(t): holds joined by quintic segments.
 
@@ -255,4 +251,4 @@ def _check_rate(rate: float) -> None:
         raise SimulationError(f"rate {rate} rad/s must be > 0")
 
 
-__all__ = ["MinimumJerkSegment", "QuinticSegment", "ServoParams", "Trajectory"]
+__all__ = ["QuinticSegment", "ServoParams", "Trajectory"]

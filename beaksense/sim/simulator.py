@@ -242,10 +242,6 @@ class BeakModel:
             u[1] = phi_rel
         return u
 
-    def hub_angle_rel(self, q: NDArray[np.float64], phi_rel_prescribed: float = 0.0) -> float:
-        """φ − φ_ref [rad]."""
-        return phi_rel_prescribed if self.rigid else float(q[0])
-
     def static_state(
         self, theta_cmd_rad: float, theta_l_rad: float, reference_rad: float
     ) -> NDArray[np.float64]:
