@@ -5,16 +5,19 @@
 2. Simulate grasps at several points across the grasp zone [x2, L] with the paper's
    experimental manoeuvre (the simulator's compliant servo, the paper's push) on the FE
    beak, and write each log (CSV log format with the ground-truth columns).
-3. Run the streaming pipeline on every log and print a table of true vs estimated contact
+3. Run the streaming pipeline on every log and make a table of true vs estimated contact
    point and force with their errors, the impact-detection delay and the convergence
    delay into the paper's contact-point zone (paper V, Fig. 6), both as the reproduction
    defines them (:mod:`beaksense.report.analysis`); plot the estimates against the truth.
+
+The module writes nothing to the terminal: :func:`run_demo` returns the table and reports
+its progress through a callback, and the ``demo`` command of the CLI prints both.
 """
 
 from __future__ import annotations
 
-import io
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -29,6 +32,9 @@ from beaksense.sim.simulator import SimulationParams
 
 #: Push past first contact of the demo grasps [°]: the paper's experiments'.
 PUSH_DEG = EXPERIMENT_PUSH_DEG
+
+#: Number of grasps of ``beaksense demo``, evenly spread over [90 mm, 290 mm].
+DEMO_POINTS = 8
 
 
 @dataclass
@@ -187,11 +193,11 @@ def _plot(
 
 def run_demo(
     out_dir: Path,
-    n_points: int = 8,
-    progress: bool = True,
+    n_points: int = DEMO_POINTS,
+    progress: Callable[[str], None] | None = None,
     cfg: SensorConfig | None = None,
 ) -> str:
-    """Simulate grasps across the grasp zone, estimate, print and return the table.
+    """Simulate grasps across the grasp zone, estimate, plot, and return the table.
 
     Parameters
     ----------
@@ -199,18 +205,22 @@ def run_demo(
         Where the logs (``grasp_XXXmm.csv``) and ``demo.png`` go (created if needed).
     n_points : int
         Number of contact points, evenly spread over [90 mm, 290 mm] (≥ 1).
-    progress : bool
-        Show a progress bar on stderr.
+    progress : callable, optional
+        Called with a label after each of the ``n_points + 1`` steps: the threshold
+        calibration on free motions, then every grasp (default: silent).
     cfg : SensorConfig, optional
         Sensor configuration (default: the prototype).
 
     Returns
     -------
     str
-        The printed table.
-    """
-    import click
+        The table, followed by a line naming the output directory and the plot.
 
+    Raises
+    ------
+    SimulationError
+        ``n_points`` is not a positive integer.
+    """
     from beaksense.errors import SimulationError
     from beaksense.estimation.impact import calibrate_threshold
     from beaksense.estimation.pipeline import run_streaming
@@ -228,38 +238,27 @@ def run_demo(
     hi = 0.29 * cfg.length_m / 0.3
     points = np.linspace(lo, hi, n_points) if n_points > 1 else np.array([0.5 * (lo + hi)])
     push = math.radians(PUSH_DEG)
+    report = progress or (lambda _label: None)
+    recs = [r.recording for r in free_motion_set(cfg, params=params)]
+    threshold = calibrate_threshold(cfg, recs)
+    c = cfg.with_values(estimator__impact_threshold_nm=threshold)
+    report("impact threshold")
     rows: list[DemoRow] = []
     example = None
-    steps = ["calibrate"] + [float(x) for x in points]
-    with click.progressbar(
-        steps, label="simulating", file=None if progress else open_null(), show_pos=True
-    ) as bar:
-        threshold = math.nan
-        for step in bar:
-            if step == "calibrate":
-                recs = [r.recording for r in free_motion_set(cfg, params=params)]
-                threshold = calibrate_threshold(cfg, recs)
-                c = cfg.with_values(estimator__impact_threshold_nm=threshold)
-                continue
-            x_c = float(step)
-            sim = simulate_grasp(cfg, x_c, push, model=model)
-            log = out_dir / f"grasp_{1e3 * x_c:05.1f}mm.csv"
-            sim.to_csv(log)
-            result = run_streaming(c, sim.recording)
-            rows.append(grasp_row(c, sim, result, log))
-            if example is None or abs(x_c - 0.24) < abs(example[0].contact_point_m - 0.24):
-                example = (sim, result)
+    for x in points:
+        x_c = float(x)
+        sim = simulate_grasp(cfg, x_c, push, model=model)
+        log = out_dir / f"grasp_{1e3 * x_c:05.1f}mm.csv"
+        sim.to_csv(log)
+        result = run_streaming(c, sim.recording)
+        rows.append(grasp_row(c, sim, result, log))
+        if example is None or abs(x_c - 0.24) < abs(example[0].contact_point_m - 0.24):
+            example = (sim, result)
+        report(f"grasp at {1e3 * x_c:.1f} mm")
     table = format_table(rows, threshold, params, PUSH_DEG)
     png = out_dir / "demo.png"
     _plot(rows, example, png)
-    table += f"\nlogs and plot in {out_dir} ({png.name})"
-    click.echo(table)
-    return table
+    return table + f"\nlogs and plot in {out_dir} ({png.name})"
 
 
-def open_null() -> io.StringIO:
-    """A writable sink for a silent progress bar."""
-    return io.StringIO()
-
-
-__all__ = ["PUSH_DEG", "DemoRow", "format_table", "grasp_row", "run_demo"]
+__all__ = ["DEMO_POINTS", "PUSH_DEG", "DemoRow", "format_table", "grasp_row", "run_demo"]

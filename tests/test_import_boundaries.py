@@ -14,10 +14,6 @@ import beaksense
 
 PACKAGE_DIR = Path(beaksense.__file__).parent
 
-# Modules outside beaksense.cli that still use click (progress bar, echo); to be moved
-# into the CLI. The test fails if another one appears.
-CLICK_PENDING = {"beaksense.demo"}
-
 
 def module_name(path: Path) -> str:
     parts = path.relative_to(PACKAGE_DIR.parent).with_suffix("").parts
@@ -52,7 +48,7 @@ def test_click_is_imported_only_by_the_cli():
         if any(n.split(".")[0] == "click" for n in names)
         and not (module == "beaksense.cli" or module.startswith("beaksense.cli."))
     }
-    assert users <= CLICK_PENDING, sorted(users - CLICK_PENDING)
+    assert not users, sorted(users)
 
 
 def test_nothing_outside_the_cli_imports_it():

@@ -59,7 +59,14 @@ def reproduce(out_dir: Path, quick: bool, readme: Path | None, no_progress: bool
 )
 def demo(out_dir: Path) -> None:
     """The main job on the built-in prototype: simulated grasps across the grasp zone."""
-    from beaksense.demo import run_demo
+    from beaksense.demo import DEMO_POINTS, run_demo
 
-    out_dir.mkdir(parents=True, exist_ok=True)
-    run_demo(out_dir)
+    # one step for the threshold calibration, then one per grasp (see run_demo)
+    with click.progressbar(
+        length=DEMO_POINTS + 1,
+        label="simulating",
+        show_pos=True,
+        file=click.get_text_stream("stderr"),
+    ) as bar:
+        table = run_demo(out_dir, DEMO_POINTS, progress=lambda _label: bar.update(1))
+    click.echo(table)
