@@ -1,7 +1,7 @@
 """Gauge calibration: gain and offset from known masses, re-zeroing, the impact threshold.
 
 **Known masses.** With the beam horizontal and a mass m hung at x, the bending moment at a
-gauge at x_i is (DESIGN §3 sign: weight pulls down, moments negative)::
+gauge at x_i is (the sign convention of docs/theory.md §1: weight pulls down, moments negative)::
 
     Γ_i = −m g (x − x_i)⁺ − ρ g (L − x_i)² / 2
 
@@ -227,7 +227,6 @@ class RezeroResult:
     gauge2_offset_units: float
     samples: int
     theta_u_rad: float
-    encoder_span_counts: float
     warnings: list[str] = field(default_factory=list)
 
 
@@ -267,7 +266,6 @@ def rezero_offsets(
         gauge2_offset_units=float(np.mean(g2)) - rest2 / cal.gauge2_gain_nm_per_unit,
         samples=int(g1.size),
         theta_u_rad=float(np.mean(th)),
-        encoder_span_counts=span,
         warnings=warnings,
     )
 

@@ -1,4 +1,4 @@
-"""A recording: the samples of the DESIGN §4 log as named NumPy arrays."""
+"""A recording: the samples of a log (docs/log-format.md) as named NumPy arrays."""
 
 from __future__ import annotations
 
@@ -6,6 +6,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
+
+from beaksense.errors import LogFormatError
 
 REQUIRED_COLUMNS: tuple[str, ...] = ("t", "gamma1", "gamma2", "theta_m")
 OPTIONAL_COLUMNS: tuple[str, ...] = ("theta_l",)
@@ -20,14 +22,14 @@ COLUMN_UNITS: dict[str, str] = {
 
 @dataclass
 class Recording:
-    """Samples of one run, SI units (DESIGN §4).
+    """Samples of one run, SI units (the columns of the log format, docs/log-format.md).
 
     Attributes
     ----------
     t : ndarray
         Sample times [s], strictly increasing in a valid log.
     gamma1, gamma2 : ndarray
-        Bending moments at x1 and x2 [N·m], DESIGN §3 sign convention.
+        Bending moments at x1 and x2 [N·m], sign convention of docs/theory.md §1.
     theta_m : ndarray
         Beak opening angle θm = θu − θl from the encoder [rad].
     theta_l : ndarray
@@ -58,17 +60,27 @@ class Recording:
         extras: dict[str, ArrayLike] | None = None,
         source: str = "<memory>",
     ) -> Recording:
-        """Build a recording from array-likes of equal length (θl defaults to zeros)."""
+        """Build a recording from array-likes of equal length (θl defaults to zeros).
+
+        Raises
+        ------
+        LogFormatError
+            A column is not one-dimensional or its length differs from that of ``t``.
+        """
         arrays = [np.asarray(a, dtype=float) for a in (t, gamma1, gamma2, theta_m)]
         n = arrays[0].shape[0]
         tl = np.zeros(n) if theta_l is None else np.asarray(theta_l, dtype=float)
         ex = {k: np.asarray(v, dtype=float) for k, v in (extras or {}).items()}
         for name, a in zip((*REQUIRED_COLUMNS, "theta_l"), (*arrays, tl), strict=True):
             if a.shape != (n,):
-                raise ValueError(f"column {name!r} has shape {a.shape}, expected ({n},)")
+                raise LogFormatError(
+                    f"{source}: column {name!r} has shape {a.shape}, expected ({n},)"
+                )
         for name, a in ex.items():
             if a.shape != (n,):
-                raise ValueError(f"extra column {name!r} has shape {a.shape}, expected ({n},)")
+                raise LogFormatError(
+                    f"{source}: extra column {name!r} has shape {a.shape}, expected ({n},)"
+                )
         return cls(*arrays, tl, ex, source)
 
     def __len__(self) -> int:
@@ -80,7 +92,7 @@ class Recording:
         return self.theta_l + self.theta_m
 
     def columns(self) -> dict[str, NDArray[np.float64]]:
-        """All columns in log order: the §4 columns, then extras."""
+        """All columns in log order: the log-format columns, then extras."""
         out = {
             "t": self.t,
             "gamma1": self.gamma1,

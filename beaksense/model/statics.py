@@ -1,6 +1,6 @@
 """Steady state of the beam in contact under gravity (paper III-C, III-D, eqs. 4–9).
 
-Frame and signs (``DESIGN.md`` §3): x runs from the clamp (x = 0) to the free end
+Frame and signs (docs/theory.md §1): x runs from the clamp (x = 0) to the free end
 (x = L) along the undeflected beam; y is the deflection, positive upward (the object
 pushes the beam up); the bending moment is Γ = EI y''. Gravity loads the beam with
 −ρ g cos θu per unit length, so K = ρ g cos θu / EI (eq. 4). The object reacts with
@@ -232,18 +232,11 @@ def tip_deflection(
     )
 
 
-def max_abs_deflection(sol: StaticContact, points: int = 2001) -> float:
-    """max |y(x)| over the beam [m], sampled on ``points`` nodes (for analysis, not hot paths)."""
-    x = np.linspace(0.0, sol.length_m, points)
-    return float(np.max(np.abs(sol.deflection(x))))
-
-
 __all__ = [
     "StaticContact",
     "force_for_base_rotation",
     "free_base_moment",
     "gauge_moments",
-    "max_abs_deflection",
     "static_contact",
     "static_contact_from_deflection",
     "tip_deflection",

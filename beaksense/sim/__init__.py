@@ -1,11 +1,11 @@
-"""Finite-element simulator of the beak (issue 3): FE beam, servo, contact, sensors.
+"""Finite-element simulator of the beak: FE beam, servo, contact, sensors.
 
 See ``docs/simulator.md``. Main entry points::
 
     from beaksense.sim import simulate_grasp, simulate_free_motion, SimulationParams
 """
 
-from beaksense.sim.fem import SimulationError
+from beaksense.errors import SimulationError
 from beaksense.sim.integrator import IntegratorParams
 from beaksense.sim.scenarios import (
     GraspManoeuvre,

@@ -1,4 +1,4 @@
-"""Generalised-α time stepping with one unilateral point constraint (issue 3 item 4).
+"""Generalised-α time stepping with one unilateral point constraint.
 
 Scheme (Chung & Hulbert 1993). For M a + C v + K q = f + gᵀλ,
 
@@ -40,7 +40,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from beaksense.sim.fem import SimulationError
+from beaksense.errors import SimulationError
 
 
 @dataclass(frozen=True)

@@ -1,4 +1,4 @@
-"""Sensor models: strain gauges, encoder and IMU (issue 3 item 5).
+"""Sensor models: strain gauges, encoder and IMU.
 
 Every imperfection is off by default, so a default simulation logs the exact FE moments,
 the exact motor-side angle and the exact lower-mandible angle. All random draws come from
@@ -14,14 +14,14 @@ Encoder: θm = θ0 + round((θ_motor − θ0)/q) q with q = 2π/(counts · n)
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
 from beaksense.config import SensorConfig
-from beaksense.sim.fem import SimulationError
+from beaksense.errors import SimulationError
 
 
 @dataclass(frozen=True)
@@ -185,16 +185,9 @@ def sensor_model_from_options(options: dict[str, Any]) -> SensorModel:
     return SensorModel(gauge1=GaugeModel(**g1), gauge2=GaugeModel(**g2), **model)
 
 
-def is_ideal(model: SensorModel) -> bool:
-    """True when the model changes nothing (the default)."""
-    default = SensorModel(seed=model.seed)
-    return replace(model, seed=model.seed) == default
-
-
 __all__ = [
     "NOISE_PRESETS",
     "GaugeModel",
     "SensorModel",
-    "is_ideal",
     "sensor_model_from_options",
 ]

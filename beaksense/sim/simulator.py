@@ -1,4 +1,4 @@
-"""The beak simulator: FE beam + servo-driven hub + rigid point contact (issue 3 items 1–4).
+"""The beak simulator: FE beam + servo-driven hub + rigid point contact.
 
 Model (see :mod:`beaksense.sim.fem` for the coordinates)
 --------------------------------------------------------
@@ -49,8 +49,9 @@ from numpy.typing import NDArray
 from scipy.linalg import solveh_banded
 
 from beaksense.config import SensorConfig
+from beaksense.errors import SimulationError
 from beaksense.model.modes import free_cantilever_frequencies
-from beaksense.sim.fem import BeamMesh, SimulationError, build_mesh, to_banded
+from beaksense.sim.fem import BeamMesh, build_mesh, to_banded
 from beaksense.sim.integrator import (
     AlphaCoefficients,
     IntegratorParams,
@@ -240,10 +241,6 @@ class BeakModel:
         if self.rigid:
             u[1] = phi_rel
         return u
-
-    def hub_angle_rel(self, q: NDArray[np.float64], phi_rel_prescribed: float = 0.0) -> float:
-        """φ − φ_ref [rad]."""
-        return phi_rel_prescribed if self.rigid else float(q[0])
 
     def static_state(
         self, theta_cmd_rad: float, theta_l_rad: float, reference_rad: float
