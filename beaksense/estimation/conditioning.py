@@ -199,14 +199,15 @@ def _hold_last_valid(
 
 
 def _next_accepted(t: NDArray[np.float64], i: int, last: float, T: float) -> int:
-    """First j ≥ i with t_j > last + (j − i)·T, or ``len(t)`` if none (NaN never is)."""
+    """First j ≥ i with a finite t_j > last + (j − i)·T, or ``len(t)`` if none."""
     n = t.size
     pos, chunk = i, 64
     while pos < n:
         end = min(n, pos + chunk)
         limit = last + np.arange(pos - i, end - i, dtype=float) * T
+        part = t[pos:end]
         with np.errstate(invalid="ignore"):
-            hits = np.flatnonzero(t[pos:end] > limit)
+            hits = np.flatnonzero((part > limit) & np.isfinite(part))
         if hits.size:
             return pos + int(hits[0])
         pos, chunk = end, chunk * 4

@@ -233,16 +233,3 @@ class ContactEstimator:
             point[~finite] = np.nan
             force[~finite] = np.nan
         return point, force, reason
-
-
-def estimate_contact(
-    cfg: SensorConfig,
-    gamma1_nm: float,
-    gamma2_nm: float,
-    theta_u_rad: float,
-    gravity_compensation: bool = True,
-) -> tuple[float, float, str]:
-    """One-shot eqs. 10–12: (x_c,e [m], F_c,e [N], reason label)."""
-    est = ContactEstimator.from_config(cfg, gravity_compensation)
-    point, force, reason = est.evaluate(gamma1_nm, gamma2_nm, theta_u_rad)
-    return point, force, reason.label

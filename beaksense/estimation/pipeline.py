@@ -52,7 +52,7 @@ from numpy.typing import NDArray
 
 from beaksense.config import SensorConfig
 from beaksense.estimation.conditioning import InputConditioner
-from beaksense.estimation.contact import REASONS, ContactEstimator, Reason
+from beaksense.estimation.contact import ContactEstimator, Reason
 from beaksense.estimation.lowpass import SignalFilters
 from beaksense.model.free_motion import FreeMotionPredictor, free_motion_model
 from beaksense.recording import Recording
@@ -344,10 +344,6 @@ class PipelineResult:
     def valid(self) -> NDArray[np.bool_]:
         """True where the sample carries a valid estimate."""
         return self.reason == Reason.VALID
-
-    def reason_names(self) -> list[str]:
-        """Reasons as labels (``contact.REASONS``)."""
-        return [REASONS[int(r)] for r in self.reason]
 
     def to_json(self) -> dict[str, Any]:
         """``{"events": [...]}``, the events JSON of docs/log-format.md."""

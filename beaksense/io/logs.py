@@ -66,7 +66,6 @@ class CsvSampleReader:
         self.header = header
         self.index = {name: i for i, name in enumerate(header)}
         self.extras = [h for h in header if h not in required + optional]
-        self.has_theta_l = "theta_l" in self.index
         self.last_t = -math.inf
         self.count = 0
 

@@ -345,14 +345,11 @@ class Fig4Series:
     sim, result : the simulation and the pipeline's run
     k0 : tuple of ndarray
         The K = 0 contact point [m] and force [N] on every sample.
-    hold_ends_s : list of float
-        End of each motor position's hold [s].
     """
 
     sim: SimulationResult
     result: PipelineResult
     k0: tuple[np.ndarray, np.ndarray]
-    hold_ends_s: list[float]
 
 
 def _staircase(steps: int) -> tuple[GraspManoeuvre, Trajectory, float]:
@@ -424,7 +421,7 @@ def run_fig4(
         holds.append(
             _fig4_hold(k * FIG4_STEP_DEG, int(idx[-1]) if idx.size else None, sim, res, k0)
         )
-    return _fig4_result(holds), Fig4Series(sim=sim, result=res, k0=k0, hold_ends_s=ends)
+    return _fig4_result(holds), Fig4Series(sim=sim, result=res, k0=k0)
 
 
 def _fig4_result(holds: list[Fig4Hold]) -> Fig4Result:
