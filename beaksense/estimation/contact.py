@@ -130,17 +130,60 @@ class ContactEstimator:
         kei = self.gravity_per_length_n_m * math.cos(theta_u_rad)
         return (gamma1_nm - gamma2_nm + kei * self._x2_arm) / self.x2_m  # (eq. 11)
 
-    def force_arrays(
+    def loads_arrays(
         self, gamma1_nm: ArrayLike, gamma2_nm: ArrayLike, theta_u_rad: ArrayLike
-    ) -> NDArray[np.float64]:
-        """Array twin of :meth:`force` (eq. 11)."""
+    ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
+        """(Γ_c,e [N·m], F_c,e [N], K·EI [N/m]) element-wise: eqs. 10 and 11, the first half
+        of :meth:`evaluate_arrays` (the second is :meth:`check_arrays`)."""
         kei = np.cos(np.asarray(theta_u_rad, dtype=float))
-        kei *= self.gravity_per_length_n_m
+        kei *= self.gravity_per_length_n_m  # K·EI = ρ g cos θu
+        torque = kei * self._half_l2
+        torque += gamma1_nm  # (eq. 10)
         force = np.subtract(gamma1_nm, gamma2_nm, dtype=float)
-        kei *= self._x2_arm
-        force += kei
+        force += kei * self._x2_arm
         force /= self.x2_m  # (eq. 11)
-        return force
+        return torque, force, kei
+
+    def check_arrays(
+        self,
+        torque_nm: NDArray[np.float64],
+        force_n: NDArray[np.float64],
+        gravity_moment_n: NDArray[np.float64],
+        previous_force_n: ArrayLike | None = None,
+        input_ok: ArrayLike | None = None,
+    ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.int8]]:
+        """(x_c,e, F_c,e, reason) from the loads of :meth:`loads_arrays`: eq. 12 and the
+        checks of :meth:`evaluate`, in its order (the first failing check wins)."""
+        torque, force, kei = torque_nm, np.array(force_n, dtype=float), gravity_moment_n
+        with np.errstate(divide="ignore", invalid="ignore"):
+            point = torque / force  # (eq. 12)
+            zero = force == 0.0
+            if zero.any():
+                point[zero] = np.nan
+            tip = force * point
+            tip *= point
+            tip *= 3.0 * self.length_m - point
+            tip *= self._tip_force
+            tip -= kei * self._tip_gravity
+            # the checks in reverse order, so that the first failing one wins
+            reason = np.zeros(force.shape, dtype=np.int8)
+            if previous_force_n is not None:
+                change = np.subtract(force, previous_force_n)
+                np.abs(change, out=change)
+                np.putmask(reason, ~(change <= self.steady_fraction * force), _NOT_STEADY)
+            np.abs(tip, out=tip)
+            np.putmask(reason, tip > self._deflection_limit_m, _DEFLECTION)
+            low, high = self._zone
+            np.putmask(reason, ~((point >= low) & (point <= high)), _OUTSIDE)
+            np.putmask(reason, force <= 0.0, _NOT_POSITIVE)
+        if input_ok is not None:
+            np.putmask(reason, ~np.asarray(input_ok, dtype=bool), _NON_FINITE)
+        finite = np.isfinite(torque) & np.isfinite(force)
+        if not finite.all():
+            reason[~finite] = _NON_FINITE
+            point[~finite] = np.nan
+            force[~finite] = np.nan
+        return point, force, reason
 
     def evaluate(
         self,
@@ -198,38 +241,5 @@ class ContactEstimator:
         input_ok: ArrayLike | None = None,
     ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.int8]]:
         """Array twin of :meth:`evaluate`: same values and reason codes, element-wise."""
-        g1 = np.asarray(gamma1_nm, dtype=float)
-        g2 = np.asarray(gamma2_nm, dtype=float)
-        kei = np.cos(np.asarray(theta_u_rad, dtype=float))
-        kei *= self.gravity_per_length_n_m  # K·EI = ρ g cos θu
-        torque = kei * self._half_l2
-        torque += g1  # (eq. 10)
-        force = g1 - g2
-        force += kei * self._x2_arm
-        force /= self.x2_m  # (eq. 11)
-        with np.errstate(divide="ignore", invalid="ignore"):
-            point = torque / force  # (eq. 12)
-            point[force == 0.0] = np.nan
-            tip = force * point
-            tip *= point
-            tip *= 3.0 * self.length_m - point
-            tip *= self._tip_force
-            tip -= kei * self._tip_gravity
-            # the checks in reverse order, so that the first failing one wins
-            reason = np.zeros(g1.shape, dtype=np.int8)
-            if previous_force_n is not None:
-                change = np.abs(force - np.asarray(previous_force_n, dtype=float))
-                reason[~(change <= self.steady_fraction * force)] = Reason.NOT_STEADY
-            reason[np.abs(tip) > self._deflection_limit_m] = Reason.DEFLECTION_OVER_LIMIT
-            reason[~((point >= self.zone_low_m) & (point <= self.zone_high_m))] = (
-                Reason.OUTSIDE_GRASP_ZONE
-            )
-            reason[force <= 0.0] = Reason.FORCE_NOT_POSITIVE
-        if input_ok is not None:
-            reason[~np.asarray(input_ok, dtype=bool)] = Reason.NON_FINITE_INPUT
-        finite = np.isfinite(torque) & np.isfinite(force)
-        if not finite.all():
-            reason[~finite] = Reason.NON_FINITE_INPUT
-            point[~finite] = np.nan
-            force[~finite] = np.nan
-        return point, force, reason
+        torque, force, kei = self.loads_arrays(gamma1_nm, gamma2_nm, theta_u_rad)
+        return self.check_arrays(torque, force, kei, previous_force_n, input_ok)

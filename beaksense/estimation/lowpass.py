@@ -99,7 +99,7 @@ class SignalFilters:
         T [s].
     """
 
-    __slots__ = ("a", "al", "b0", "bl", "y1", "y2", "yl", "yth")
+    __slots__ = ("_den", "_den_l", "_num", "_num_l", "a", "al", "b0", "bl", "y1", "y2", "yl", "yth")
 
     def __init__(
         self, cutoff_rad_s: float, attitude_cutoff_rad_s: float, sample_period_s: float
@@ -109,6 +109,9 @@ class SignalFilters:
             self.bl, self.al = lowpass_coefficients(attitude_cutoff_rad_s, sample_period_s)
         else:
             self.bl, self.al = 1.0, 0.0
+        # lfilter's coefficients as arrays (lists cost it a conversion per call)
+        self._num, self._den = np.array([self.b0]), np.array([1.0, -self.a])
+        self._num_l, self._den_l = np.array([self.bl]), np.array([1.0, -self.al])
         self.y1 = self.y2 = self.yth = self.yl = math.nan
 
     def start(self, gamma1: float, gamma2: float, theta_u: float, theta_l: float) -> None:
@@ -136,13 +139,14 @@ class SignalFilters:
         """Array twin of :meth:`step` over a block; the state moves to the block's end."""
         if gamma1.size == 0:
             return gamma1, gamma2, theta_u, theta_l
-        b, a = [self.b0], [1.0, -self.a]
-        y1 = signal.lfilter(b, a, gamma1, zi=[self.a * self.y1])[0]
-        y2 = signal.lfilter(b, a, gamma2, zi=[self.a * self.y2])[0]
-        yth = signal.lfilter(b, a, theta_u, zi=[self.a * self.yth])[0]
-        if self.al == 0.0:
+        b, a = self._num, self._den
+        y1 = signal.lfilter(b, a, gamma1, zi=np.array([self.a * self.y1]))[0]
+        y2 = signal.lfilter(b, a, gamma2, zi=np.array([self.a * self.y2]))[0]
+        yth = signal.lfilter(b, a, theta_u, zi=np.array([self.a * self.yth]))[0]
+        if self.al == 0.0 or (theta_l[0] == self.yl and (theta_l == self.yl).all()):
             yl = theta_l
         else:
-            yl = signal.lfilter([self.bl], [1.0, -self.al], theta_l, zi=[self.al * self.yl])[0]
+            zl = np.array([self.al * self.yl])
+            yl = signal.lfilter(self._num_l, self._den_l, theta_l, zi=zl)[0]
         self.y1, self.y2, self.yth, self.yl = (float(v[-1]) for v in (y1, y2, yth, yl))
         return y1, y2, yth, yl

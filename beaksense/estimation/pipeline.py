@@ -54,7 +54,7 @@ from beaksense.config import SensorConfig
 from beaksense.estimation.conditioning import InputConditioner
 from beaksense.estimation.contact import ContactEstimator, Reason
 from beaksense.estimation.lowpass import SignalFilters
-from beaksense.model.free_motion import FreeMotionPredictor, free_motion_model
+from beaksense.model.free_motion import FreeMotionBlock, FreeMotionPredictor, free_motion_model
 from beaksense.recording import Recording
 
 
@@ -320,17 +320,21 @@ class PipelineResult:
     threshold_nm: float = math.nan
 
     @classmethod
-    def empty(cls, t: NDArray[np.float64], threshold_nm: float) -> PipelineResult:
-        """Outputs for the samples at times ``t`` before anything is computed."""
+    def empty(
+        cls, t: NDArray[np.float64], threshold_nm: float, allocate_only: bool = False
+    ) -> PipelineResult:
+        """Outputs for the samples at times ``t`` before anything is computed (NaN), or
+        with ``allocate_only`` the filtered signals left for the caller to write whole."""
         n = t.size
         nan = np.full(n, np.nan)
+        new = np.empty if allocate_only else (lambda size: np.full(size, np.nan))
         return cls(
-            t=np.array(t, dtype=float),
+            t=np.asarray(t, dtype=float),
             phase=np.zeros(n, dtype=np.int8),
             residue_nm=nan,
-            gamma1_filtered_nm=nan.copy(),
-            gamma2_filtered_nm=nan.copy(),
-            theta_u_filtered_rad=nan.copy(),
+            gamma1_filtered_nm=new(n),
+            gamma2_filtered_nm=new(n),
+            theta_u_filtered_rad=new(n),
             contact_point_m=nan.copy(),
             force_n=nan.copy(),
             reason=np.full(n, Reason.NOT_ESTIMATING, dtype=np.int8),
@@ -391,6 +395,10 @@ def run_streaming(
     return out
 
 
+#: Samples the batch pipeline works on at a time (any value gives the same results).
+WORK_SAMPLES = 1 << 16
+
+
 class BatchPipeline(_PipelineBase):
     """The pipeline over blocks of samples, through the kernels' array twins.
 
@@ -426,23 +434,60 @@ class BatchPipeline(_PipelineBase):
         theta_m_rad: NDArray[np.float64],
         theta_l_rad: NDArray[np.float64] | None = None,
     ) -> PipelineResult:
-        """Run the next block of samples; return its outputs and the events it closed."""
+        """Run the next block of samples; return its outputs and the events it closed.
+
+        Long blocks are worked through in pieces of ``WORK_SAMPLES`` (same results): the
+        temporaries stay small and in cache.
+        """
         t = np.asarray(t_s, dtype=float)
-        if theta_l_rad is None:
-            theta_l_rad = np.zeros(t.size)
-        k0, n = self.index, t.size
-        self.index += n
-        out = PipelineResult.empty(t, self.threshold_nm)
+        cols = [np.asarray(c, dtype=float) for c in (gamma1_nm, gamma2_nm, theta_m_rad)]
+        cols.append(np.zeros(t.size) if theta_l_rad is None else np.asarray(theta_l_rad, float))
+        out = PipelineResult.empty(t, self.threshold_nm, allocate_only=True)
         closed_before = len(self.events)
-        cb = self.conditioner.condition_arrays(
-            k0, t, gamma1_nm, gamma2_nm, theta_m_rad, theta_l_rad
-        )
-        first = cb.first
-        if first < n:
-            self._process_valid(out, cb, k0 + first, slice(first, n))
-        out.reason[~cb.ok & (out.phase != _ESTIMATING)] = Reason.NON_FINITE_INPUT
+        for a in range(0, t.size, WORK_SAMPLES):
+            b = min(t.size, a + WORK_SAMPLES)
+            self._process_piece(out, a, b, t[a:b], *(c[a:b] for c in cols))
         out.events = self.events[closed_before:]
         return out
+
+    def _process_piece(
+        self,
+        out: PipelineResult,
+        a: int,
+        b: int,
+        t: NDArray[np.float64],
+        g1: NDArray[np.float64],
+        g2: NDArray[np.float64],
+        tm: NDArray[np.float64],
+        tl: NDArray[np.float64],
+    ) -> None:
+        """Samples [a, b) of ``out``'s block."""
+        k0, n = self.index, b - a
+        self.index += n
+        cb = self.conditioner.condition_arrays(k0, t, g1, g2, tm, tl)
+        piece = PipelineResult(
+            t=out.t[a:b],
+            phase=out.phase[a:b],
+            residue_nm=out.residue_nm[a:b],
+            gamma1_filtered_nm=out.gamma1_filtered_nm[a:b],
+            gamma2_filtered_nm=out.gamma2_filtered_nm[a:b],
+            theta_u_filtered_rad=out.theta_u_filtered_rad[a:b],
+            contact_point_m=out.contact_point_m[a:b],
+            force_n=out.force_n[a:b],
+            reason=out.reason[a:b],
+        )
+        first = cb.first
+        for filtered in (
+            piece.gamma1_filtered_nm,
+            piece.gamma2_filtered_nm,
+            piece.theta_u_filtered_rad,
+        ):
+            filtered[:first] = np.nan
+        if first < n:
+            self._process_valid(piece, cb, k0 + first, slice(first, n))
+        bad = ~cb.ok
+        if bad.any():
+            piece.reason[bad & (piece.phase != _ESTIMATING)] = Reason.NON_FINITE_INPUT
 
     def _process_valid(self, out: PipelineResult, cb: Any, kb: int, s: slice) -> None:
         """Everything from the first usable sample ``s.start`` (stream index ``kb``) on."""
@@ -462,20 +507,21 @@ class BatchPipeline(_PipelineBase):
             fth,
         )
         theta_model = tm + ftl  # θm + low-passed θl (IMU) for the free-motion model
-        # the filtered force everywhere (eq. 11): the release test and the steady check
-        force = self.estimator.force_arrays(f1, f2, fth)
+        # the loads everywhere (eqs. 10, 11): the release test needs the filtered force
+        torque, force, kei = self.estimator.loads_arrays(f1, f2, fth)
         with np.errstate(invalid="ignore"):
-            releases = np.flatnonzero(ok & (force < self.settings.release_force_n))
+            releases = (ok & (force < self.settings.release_force_n)).nonzero()[0]
         phase, residue = out.phase[s], out.residue_nm[s]
-        spans = self._walk_phases(phase, residue, g1, theta_model, ok, t, kb, releases)
-        # eqs. 10–12 and the checks, only where estimating
-        idx = np.flatnonzero(phase == _ESTIMATING)
+        free = self.predictor.block(theta_model, g1)
+        spans = self._walk_phases(phase, residue, free, ok, t, kb, releases)
+        # eq. 12 and the checks, only where estimating
+        idx = (phase == _ESTIMATING).nonzero()[0]
         if idx.size:
-            previous = np.empty(idx.size)
-            previous[idx > 0] = force[idx[idx > 0] - 1]
-            previous[idx == 0] = self._last_force
-            point, f_est, reason = self.estimator.evaluate_arrays(
-                f1[idx], f2[idx], fth[idx], previous, ok[idx]
+            previous = force[idx - 1]  # the steady check compares with the sample before
+            if idx[0] == 0:
+                previous[0] = self._last_force
+            point, f_est, reason = self.estimator.check_arrays(
+                torque[idx], force[idx], kei[idx], previous, ok[idx]
             )
             out.contact_point_m[s][idx], out.force_n[s][idx] = point, f_est
             out.reason[s][idx] = reason
@@ -486,8 +532,7 @@ class BatchPipeline(_PipelineBase):
         self,
         phase: NDArray[np.int8],
         residue: NDArray[np.float64],
-        g1: NDArray[np.float64],
-        theta_model: NDArray[np.float64],
+        free: FreeMotionBlock,
         ok: NDArray[np.bool_],
         t: NDArray[np.float64],
         kb: int,
@@ -505,23 +550,24 @@ class BatchPipeline(_PipelineBase):
                     phase[pos:] = ph
                     break
                 phase[pos:end] = ph
-                pos = max(pos, end)
+                pos = end
                 if ph == _RELEASED:
                     ph = _FREE
-                    self.predictor.reset(float(theta_model[pos]))
+                    self.predictor.reset(float(free.theta[pos]))
                 else:
                     ph = _ESTIMATING
             elif ph == _FREE:
-                j = self._find_impact(pos, g1, theta_model, ok, residue)
+                j = self._find_impact(pos, free, ok, residue)
                 phase[pos:j] = _FREE
-                if j >= m:
+                if j >= m:  # still free at the block's end: carry the model's state
+                    self.predictor.predict_arrays(free.theta[pos:])
                     break
                 phase[j] = ph = _SETTLING
                 self.current_event = ContactEvent(impact_time_s=float(t[j]), impact_index=kb + j)
                 self._phase_until = kb + j + st.settle_samples
                 pos = j + 1
             else:  # ESTIMATING until the first valid sample with the force below release
-                r = int(np.searchsorted(releases, pos))
+                r = int(releases.searchsorted(pos))
                 j = int(releases[r]) if r < releases.size else m
                 phase[pos:j] = _ESTIMATING
                 assert self.current_event is not None
@@ -537,23 +583,29 @@ class BatchPipeline(_PipelineBase):
 
     def _find_impact(
         self,
-        pos: int,
-        g1: NDArray[np.float64],
-        theta_model: NDArray[np.float64],
+        start: int,
+        free: FreeMotionBlock,
         ok: NDArray[np.bool_],
         residue: NDArray[np.float64],
     ) -> int:
-        """Residues from ``pos`` on, chunk by chunk; the impact index, or ``len`` if none."""
-        m = g1.size
+        """Residues of the free segment from ``start``, chunk by chunk; the impact index
+        (first valid sample with |Γ1 − Γ1^p| > γ, paper IV-A), or ``len`` if none."""
+        m = residue.size
         gamma = self.threshold_nm
-        chunk = self._chunk
-        start = pos
+        segment = free.segment(start)
+        pos, chunk = start, self._chunk
         while pos < m:
             end = min(m, pos + chunk)
-            r = g1[pos:end] - self.predictor.predict_arrays(theta_model[pos:end])
+            r = free.residue(segment, pos, end)
             residue[pos:end] = r
-            for h in np.flatnonzero(np.abs(r) > gamma).tolist():
-                if ok[pos + h]:  # impact (paper IV-A)
+            np.abs(r, out=r)
+            over = r > gamma
+            h = int(over.argmax())
+            if over[h]:
+                if not ok[pos + h]:  # the first crossing is a held sample: look further
+                    hits = [i for i in over.nonzero()[0].tolist() if ok[pos + i]]
+                    h = hits[0] if hits else -1
+                if h >= 0:
                     residue[pos + h + 1 : end] = np.nan
                     self._chunk = max(64, pos + h + 1 - start)
                     return pos + h

@@ -189,6 +189,9 @@ class FreeMotionPredictor:
     """
 
     __slots__ = (
+        "_arrays",
+        "_basis",
+        "_state_matrix",
         "a_den",
         "b_gravity",
         "b_theta",
@@ -205,6 +208,7 @@ class FreeMotionPredictor:
 
     def __init__(self, model: FreeMotionModel, sample_period_s: float) -> None:
         (bt, at), (bg, ag) = _cached_transfer_functions(model, sample_period_s)
+        self._basis: NDArray[np.float64] | None = None
         if at.size != 5 or not np.allclose(at, ag, rtol=1e-12, atol=0.0):
             raise ModelError("free-motion transfer functions must share a 4th-order denominator")
         self.b_theta = tuple(float(v) for v in bt / at[0])
@@ -212,6 +216,10 @@ class FreeMotionPredictor:
         self.a_den = tuple(float(v) for v in at / at[0])
         self.gravity_m_s2 = model.gravity_m_s2
         self.gravity_arm_kg = model.gravity_arm_kg
+        # the same coefficients as arrays for lfilter, and the matrix that gives a DF2T
+        # state from the last four inputs and outputs (see FreeMotionBlock.state_before)
+        self._arrays = tuple(np.array(c) for c in (self.b_theta, self.b_gravity, self.a_den))
+        self._state_matrix = _state_matrix(self.b_theta, self.b_gravity, self.a_den)
         self.reset(0.0)
 
     def reset(self, theta_u_rad: float) -> None:
@@ -235,6 +243,23 @@ class FreeMotionPredictor:
         self.z3 = t4 * ut + g4 * ug - a4 * y
         return y + self.static_nm
 
+    def segment_basis(self, n: int) -> NDArray[np.float64] | None:
+        """The precomputed segment responses for offsets 0..n−1, or ``None`` past
+        :data:`MAX_BASIS_SAMPLES` (see :class:`FreeMotionBlock`)."""
+        if n > MAX_BASIS_SAMPLES:
+            return None
+        basis = self._basis
+        if basis is None or basis.shape[0] < n:
+            size = max(4096, 1 << (n - 1).bit_length())
+            basis = self._basis = _segment_basis(self.b_theta, self.b_gravity, self.a_den, size)
+        return basis
+
+    def block(
+        self, theta_u_rad: NDArray[np.float64], gamma1_nm: NDArray[np.float64] | None = None
+    ) -> FreeMotionBlock:
+        """The block response (:class:`FreeMotionBlock`) for the attitudes of a block."""
+        return FreeMotionBlock(self, theta_u_rad, gamma1_nm)
+
     def predict_arrays(self, theta_u_rad: NDArray[np.float64]) -> NDArray[np.float64]:
         """Array twin of :meth:`step` over consecutive samples; the state moves to the end."""
         theta = np.asarray(theta_u_rad, dtype=float)
@@ -244,12 +269,114 @@ class FreeMotionPredictor:
         ug *= self.gravity_m_s2
         ug -= self.ug0
         zi = np.array((self.z0, self.z1, self.z2, self.z3))
-        pt, zt = signal.lfilter(self.b_theta, self.a_den, theta - self.theta0_rad, zi=zi)
-        pg, zg = signal.lfilter(self.b_gravity, self.a_den, ug, zi=np.zeros(4))
+        bt, bg, a = self._arrays
+        pt, zt = signal.lfilter(bt, a, theta - self.theta0_rad, zi=zi)
+        pg, zg = signal.lfilter(bg, a, ug, zi=np.zeros(4))
         self.z0, self.z1, self.z2, self.z3 = (float(v) for v in zt + zg)
         pt += pg
         pt += self.static_nm
         return pt
+
+
+#: Longest segment offset [samples] of the precomputed segment responses; beyond it a
+#: segment is predicted with the filters themselves (only lightly damped models need it).
+MAX_BASIS_SAMPLES = 1 << 16
+
+
+class FreeMotionBlock:
+    """Γ1^p of every free-motion segment of a block, from one pass of the filters over it.
+
+    The filters run once over the whole block from rest: Y = H_t θu + H_g g cos θu. A
+    segment that starts at sample r on the attitude θ0 with the deviation-form state z_seg
+    of :class:`FreeMotionPredictor` (zero after a reset) then predicts, by linearity,
+
+        Γ1^p(r + m) = static(θ0) + Y(r + m) − θ0 S_t(m) − g cos θ0 S_g(m)
+                      − ZI(m; s(r − 1) − z_seg)
+
+    with S_t, S_g the step responses of H_t and H_g, s(r − 1) the block pass's filter state
+    before r and ZI(m; s) the zero-input response of a state s (it depends on the shared
+    denominator only). The step and zero-input responses are precomputed per model, so a
+    segment costs one small matrix product instead of two filter runs.
+
+    Parameters
+    ----------
+    predictor : FreeMotionPredictor
+        The model (its coefficients; its state is the segment state at the block start).
+    theta_u_rad : ndarray
+        θu of the block's samples [rad].
+    gamma1_nm : ndarray, optional
+        Γ1 of the block's samples [N·m], for :meth:`residue`.
+    """
+
+    def __init__(
+        self,
+        predictor: FreeMotionPredictor,
+        theta_u_rad: NDArray[np.float64],
+        gamma1_nm: NDArray[np.float64] | None = None,
+    ) -> None:
+        self.predictor = predictor
+        self.theta = np.asarray(theta_u_rad, dtype=float)
+        self.ug = np.cos(self.theta)
+        self.ug *= predictor.gravity_m_s2
+        bt, bg, a = predictor._arrays
+        self.y = signal.lfilter(bt, a, self.theta)
+        self.y += signal.lfilter(bg, a, self.ug)  # Y = H_t θu + H_g g cos θu
+        self.gamma1_less_y = None if gamma1_nm is None else np.subtract(gamma1_nm, self.y)
+        # θu, g cos θu and Y side by side, four zero samples before the block
+        self._window = np.zeros((self.theta.size + 4, 3))
+        self._window[4:, 0], self._window[4:, 1], self._window[4:, 2] = self.theta, self.ug, self.y
+
+    def state_before(self, r: int) -> NDArray[np.float64]:
+        """The block pass's DF2T state after sample r − 1 (zero before the block).
+
+        z_i[n] = Σ_j (b_t,i+1+j θ[n−j] + b_g,i+1+j u[n−j] − a_i+1+j Y[n−j]), n = r − 1:
+        both paths share the denominator, so their outputs enter as the sum Y.
+        """
+        return self.predictor._state_matrix @ self._window[r : r + 4].ravel()
+
+    def segment(self, r: int) -> tuple[int, NDArray[np.float64]]:
+        """(r, coefficients) of the segment that the predictor's state describes, starting
+        at block sample r: Γ1^p = Y + basis @ coefficients (see :meth:`predict`)."""
+        p = self.predictor
+        coeffs = np.empty(7)
+        coeffs[0], coeffs[1], coeffs[2] = -p.theta0_rad, -p.ug0, p.static_nm
+        coeffs[3:] = (p.z0, p.z1, p.z2, p.z3)
+        coeffs[3:] -= self.state_before(r)
+        return r, coeffs
+
+    def predict(
+        self, seg: tuple[int, NDArray[np.float64]], lo: int, hi: int
+    ) -> NDArray[np.float64]:
+        """Γ1^p [N·m] of segment ``seg`` over the block samples [lo, hi) (lo ≥ its start)."""
+        r, coeffs = seg
+        basis = self.predictor.segment_basis(hi - r)
+        if basis is None:  # beyond the precomputed responses: run the filters
+            return self._predict_by_filtering(seg, lo, hi)
+        out = basis[lo - r : hi - r] @ coeffs
+        out += self.y[lo:hi]
+        return out
+
+    def residue(
+        self, seg: tuple[int, NDArray[np.float64]], lo: int, hi: int
+    ) -> NDArray[np.float64]:
+        """Γ1 − Γ1^p [N·m] of segment ``seg`` over [lo, hi) (the block was given Γ1)."""
+        r, coeffs = seg
+        basis = self.predictor.segment_basis(hi - r)
+        if basis is None or self.gamma1_less_y is None:
+            return self.gamma1_less_y[lo:hi] + self.y[lo:hi] - self.predict(seg, lo, hi)
+        out = basis[lo - r : hi - r] @ coeffs
+        np.subtract(self.gamma1_less_y[lo:hi], out, out=out)
+        return out
+
+    def _predict_by_filtering(
+        self, seg: tuple[int, NDArray[np.float64]], lo: int, hi: int
+    ) -> NDArray[np.float64]:
+        r = seg[0]
+        p = self.predictor
+        saved = (p.z0, p.z1, p.z2, p.z3)
+        out = p.predict_arrays(self.theta[r:hi])[lo - r :]
+        p.z0, p.z1, p.z2, p.z3 = saved
+        return out
 
 
 @functools.lru_cache(maxsize=32)
@@ -261,6 +388,35 @@ def _cached_transfer_functions(model: FreeMotionModel, sample_period_s: float) -
 def free_motion_model(cfg: SensorConfig) -> FreeMotionModel:
     """:meth:`FreeMotionModel.from_config`, cached per configuration (it integrates modes)."""
     return FreeMotionModel.from_config(cfg)
+
+
+@functools.lru_cache(maxsize=8)
+def _segment_basis(
+    b_theta: tuple[float, ...], b_gravity: tuple[float, ...], a_den: tuple[float, ...], n: int
+) -> NDArray[np.float64]:
+    """Columns S_t, S_g, 1, ZI(e_0..e_3) over n samples (see :class:`FreeMotionBlock`)."""
+    out = np.empty((n, 7))
+    ones = np.ones(n)
+    out[:, 0] = signal.lfilter(b_theta, a_den, ones)
+    out[:, 1] = signal.lfilter(b_gravity, a_den, ones)
+    out[:, 2] = 1.0
+    zeros = np.zeros(n)
+    for i in range(4):
+        out[:, 3 + i] = signal.lfilter(b_theta, a_den, zeros, zi=np.eye(4)[i])[0]
+    out.flags.writeable = False
+    return out
+
+
+def _state_matrix(
+    b_theta: tuple[float, ...], b_gravity: tuple[float, ...], a_den: tuple[float, ...]
+) -> NDArray[np.float64]:
+    """M with DF2T state z(n) = M @ [θ, u, Y](n−3 .. n) (rows of the window, flattened)."""
+    m = np.zeros((4, 4, 3))  # state i, window row (n−3 .. n), input θ / u / output Y
+    for i in range(4):
+        for j in range(4 - i):  # the term of sample n − j
+            k = i + 1 + j
+            m[i, 3 - j] = (b_theta[k], b_gravity[k], -a_den[k])
+    return m.reshape(4, 12)
 
 
 def predict_base_moment(
