@@ -77,7 +77,8 @@ class Phase(IntEnum):
 PHASES: tuple[str, ...] = tuple(p.label for p in Phase)
 
 # Module-level names of the members for the per-sample path: looking up ``Phase.FREE`` on
-# the class costs ~0.2 µs in CPython 3.11, a global ~0.01 µs.
+# the class costs ~0.2 µs in CPython 3.11, a global ~0.01 µs. The per-sample path compares
+# members by identity (each phase and reason is one object).
 _NO_DATA, _FREE, _SETTLING, _ESTIMATING, _RELEASED = Phase
 _VALID, _NOT_ESTIMATING, _NON_FINITE_INPUT = (
     Reason.VALID,
@@ -255,12 +256,12 @@ class StreamingPipeline(_PipelineBase):
         ok, t_s, g1, g2, tm, tl = sample
         theta_u = tm + tl
         phase = self.phase
-        if phase == _SETTLING and k >= self._phase_until:
+        if phase is _SETTLING and k >= self._phase_until:
             phase = _ESTIMATING
             # the steady check of the first estimate needs the previous sample's force
             f = self.filters
             self._force = self.estimator.force(f.y1, f.y2, f.yth)
-        elif phase == _NO_DATA:
+        elif phase is _NO_DATA:
             self.filters.start(g1, g2, theta_u, tl)
             self.predictor.reset(theta_u)
             phase = _FREE
@@ -270,10 +271,10 @@ class StreamingPipeline(_PipelineBase):
         self.residue_nm = self.contact_point_m = self.force_n = _NAN
         self.reason = _NOT_ESTIMATING
 
-        if phase == _RELEASED and k >= self._phase_until:
+        if phase is _RELEASED and k >= self._phase_until:
             phase = _FREE
             self.predictor.reset(theta_model)
-        if phase == _FREE:
+        if phase is _FREE:
             residue = g1 - self._predict(theta_model)
             self.residue_nm = residue
             gamma = self.threshold_nm
@@ -281,7 +282,7 @@ class StreamingPipeline(_PipelineBase):
                 phase = _SETTLING
                 self._phase_until = k + self.settings.settle_samples
                 self.current_event = ContactEvent(impact_time_s=t_s, impact_index=k)
-        elif phase == _ESTIMATING:
+        elif phase is _ESTIMATING:
             point, force, reason = self._evaluate(y1, y2, yth, self._force, ok)
             self._force = force
             if ok and force < self.settings.release_force_n:
@@ -290,7 +291,7 @@ class StreamingPipeline(_PipelineBase):
                 self.phase = _RELEASED
                 return _RELEASED
             self.contact_point_m, self.force_n, self.reason = point, force, reason
-            if reason == _VALID:
+            if reason is _VALID:
                 event = self.current_event
                 assert event is not None
                 event.settle(k, t_s, point, force)
