@@ -28,7 +28,10 @@ __version__ = "0.1.0"
 _LAZY: dict[str, str] = {
     "SensorConfig": "beaksense.config",
     "load_config": "beaksense.config",
+    "BatchPipeline": "beaksense.estimation.pipeline",
     "ContactEvent": "beaksense.estimation.pipeline",
+    "Phase": "beaksense.estimation.pipeline",
+    "Reason": "beaksense.estimation.contact",
     "PipelineResult": "beaksense.estimation.pipeline",
     "StreamingPipeline": "beaksense.estimation.pipeline",
     "run_batch": "beaksense.estimation.pipeline",
@@ -39,8 +42,11 @@ _LAZY: dict[str, str] = {
 }
 
 __all__ = [
+    "BatchPipeline",
     "ContactEvent",
+    "Phase",
     "PipelineResult",
+    "Reason",
     "Recording",
     "SensorConfig",
     "StreamingPipeline",
@@ -54,8 +60,11 @@ __all__ = [
 
 if TYPE_CHECKING:
     from beaksense.config import SensorConfig, load_config
+    from beaksense.estimation.contact import Reason
     from beaksense.estimation.pipeline import (
+        BatchPipeline,
         ContactEvent,
+        Phase,
         PipelineResult,
         StreamingPipeline,
         run_batch,

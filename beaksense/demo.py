@@ -224,6 +224,7 @@ def run_demo(
     from beaksense.errors import SimulationError
     from beaksense.estimation.impact import calibrate_threshold
     from beaksense.estimation.pipeline import run_streaming
+    from beaksense.io.formats import write_recording
     from beaksense.sim.scenarios import free_motion_set, simulate_grasp
     from beaksense.sim.simulator import BeakModel
 
@@ -249,7 +250,7 @@ def run_demo(
         x_c = float(x)
         sim = simulate_grasp(cfg, x_c, push, model=model)
         log = out_dir / f"grasp_{1e3 * x_c:05.1f}mm.csv"
-        sim.to_csv(log)
+        write_recording(sim.recording, log, cfg, comments=sim.comments())
         result = run_streaming(c, sim.recording)
         rows.append(grasp_row(c, sim, result, log))
         if example is None or abs(x_c - 0.24) < abs(example[0].contact_point_m - 0.24):

@@ -1,6 +1,6 @@
 """Soak: ``beaksense estimate`` on a 24-hour recording at 200 Hz in constant memory.
 
-Writes two §4 CSV logs built by tiling one seeded 60-s synthetic cycle (a grasp of an
+Writes two log CSV logs built by tiling one seeded 60-s synthetic cycle (a grasp of an
 object at 200 mm with release, then free motion), 1.73 M and 17.28 M samples (2.4 h and
 24 h), runs ``beaksense estimate FILE --json`` on each under ``/usr/bin/time -v`` and
 records wall time and peak RSS in ``benchmarks/soak.md``. Constant memory means the peak

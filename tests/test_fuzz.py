@@ -109,7 +109,7 @@ def test_pipeline_never_raises_outputs_finite_or_flagged(rows: list, threshold: 
 
 def test_pipeline_first_time_not_finite() -> None:
     """Found by the fuzzer: ``update(inf, ...)`` as the first sample used to date the sample
-    at ``-inf + T``, so an impact there broke the §4 JSON; before any valid time the pipeline
+    at ``-inf + T``, so an impact there broke the events JSON; before any valid time the pipeline
     now dates samples k·T."""
     p = StreamingPipeline(CFG, threshold_nm=0.0)
     p.update(math.inf, 0.0, 0.0, 0.0, 0.0)

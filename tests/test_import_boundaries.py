@@ -7,12 +7,18 @@ lazy import cannot hide a cycle.
 from __future__ import annotations
 
 import ast
+import importlib.util
 from collections import defaultdict
 from pathlib import Path
 
 import beaksense
 
 PACKAGE_DIR = Path(beaksense.__file__).parent
+_spec = importlib.util.spec_from_file_location(
+    "import_graph", Path(__file__).resolve().parent.parent / "tools" / "import_graph.py"
+)
+import_graph = importlib.util.module_from_spec(_spec)
+_spec.loader.exec_module(import_graph)
 
 
 def module_name(path: Path) -> str:
@@ -83,3 +89,19 @@ def test_no_import_cycle_between_subsystems():
     assert not cycles, cycles
     # the calibration commands used to sit in beaksense.io, which calibration imports
     assert "beaksense.calibration" not in edges["beaksense.io"]
+
+
+def test_layers_and_no_module_cycle():
+    """model ← estimation ← runner/io ← cli/report: tools/import_graph.py's layer table."""
+    assert import_graph.violations() == []
+
+
+def test_the_layer_check_catches_an_upward_import(monkeypatch):
+    fake = dict(import_graph.graph())
+    fake["beaksense.model.statics"] = {"beaksense.estimation.pipeline"}
+    fake["beaksense.io.formats"] = fake["beaksense.io.formats"] | {"beaksense.runner"}
+    monkeypatch.setattr(import_graph, "graph", lambda: fake)
+    found = import_graph.violations()
+    assert any("beaksense.model.statics (model) imports beaksense.estimation" in v for v in found)
+    assert any(v.startswith("beaksense.io.formats (io) imports beaksense.runner") for v in found)
+    assert any(v.startswith("import cycle") for v in found)

@@ -145,7 +145,7 @@ def test_raw_csv_calibrated_by_hand(tmp_path: Path) -> None:
     assert rec.theta_l.tolist() == [0.0, 0.0, 0.0]
     assert rec.extras["seq"].tolist() == [0.0, 1.0, 2.0]
     assert list(iter_samples(path, cfg))[1][1] == pytest.approx(50e-4, abs=1e-15)
-    # raw -> §4 CSV -> raw CSV keeps the raw readings exactly
+    # raw -> log CSV -> raw CSV keeps the raw readings exactly
     write_recording(rec, tmp_path / "si.csv")
     write_recording(read_recording(tmp_path / "si.csv"), tmp_path / "raw2.csv", fmt="raw-csv")
     back = read_recording(tmp_path / "raw2.csv", cfg)

@@ -1,4 +1,4 @@
-"""The DESIGN §4 log: bad input names the line and column; round trips are lossless."""
+"""The log CSV: bad input names the line and column; round trips are lossless."""
 
 from __future__ import annotations
 

@@ -16,6 +16,7 @@ from click.testing import CliRunner
 from beaksense.errors import SimulationError
 from beaksense.estimation.impact import calibrate_threshold
 from beaksense.estimation.pipeline import run_batch, run_streaming
+from beaksense.io.formats import write_recording
 from beaksense.io.logs import read_log_csv
 from beaksense.sim.integrator import IntegratorParams
 from beaksense.sim.scenarios import (
@@ -140,7 +141,7 @@ def test_too_few_elements_and_too_coarse_step_are_errors(cfg):
 def test_log_round_trip_and_ground_truth_columns(cfg, rigid_grasps, tmp_path):
     res = rigid_grasps[3]
     path = tmp_path / "grasp.csv"
-    res.to_csv(path)
+    write_recording(res.recording, path, cfg, comments=res.comments())
     rec = read_log_csv(path)
     for name in ("true_force_n", "true_contact", "theta_hub", "true_first_contact_s"):
         assert name in rec.extras

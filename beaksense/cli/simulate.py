@@ -211,7 +211,9 @@ def simulate_cmd(
                 params=params,
                 manoeuvre=man,
             )
-        result.to_csv(out_path)
+        from beaksense.io.formats import write_recording
+
+        write_recording(result.recording, out_path, cfg, comments=result.comments())
     except BeaksenseError as exc:
         raise click.ClickException(str(exc)) from exc
     n = len(result.recording)
@@ -246,7 +248,7 @@ def synthesize(
     out: Path,
 ) -> None:
     """Write a synthetic grasp built from the model (not the FE simulator) as a log CSV."""
-    from beaksense.io.logs import write_log_csv
+    from beaksense.io.formats import write_recording
     from beaksense.synthetic import synthetic_grasp
 
     cfg = _load(config_path)
@@ -261,9 +263,10 @@ def synthesize(
         )
     except BeaksenseError as exc:
         raise click.ClickException(str(exc)) from exc
-    write_log_csv(
+    write_recording(
         g.recording,
         out,
+        cfg,
         comments=[
             "synthetic grasp from the beaksense model (quasi-static eq. 8 + decaying contact mode)",
             f"true contact point {g.contact_point_m} m, final force {g.final_force_n:.6g} N, "

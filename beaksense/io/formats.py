@@ -3,10 +3,10 @@
 ========== ======================================= =========================================
 extension  format                                  module
 ========== ======================================= =========================================
-``.csv``   DESIGN §4 log (header has ``gamma1``)    :mod:`beaksense.io.logs`
+``.csv``   log CSV (header has ``gamma1``)          :mod:`beaksense.io.logs`
 ``.csv``   raw gauge/encoder CSV (``gauge1_raw``)   :mod:`beaksense.io.rawcsv` (calibrated
                                                    with ``cfg.calibration``)
-``.parquet`` Parquet, §4 columns                   :mod:`beaksense.io.parquet`
+``.parquet`` Parquet, log columns                   :mod:`beaksense.io.parquet`
 ``.mcap``  MCAP, ROS 2 messages                    :mod:`beaksense.io.mcap_io`
 ========== ======================================= =========================================
 
@@ -34,7 +34,7 @@ def detect_format(path: str | Path, for_writing: bool = False) -> str:
     """The format name of ``path``: ``csv``, ``raw-csv``, ``parquet`` or ``mcap``.
 
     A ``.csv`` file being read is ``raw-csv`` when its header has ``gauge1_raw`` and no
-    ``gamma1``; a written ``.csv`` is the §4 log unless asked otherwise.
+    ``gamma1``; a written ``.csv`` is the log CSV unless asked otherwise.
     """
     p = Path(path)
     fmt = _EXTENSIONS.get(p.suffix.lower())

@@ -78,7 +78,8 @@ class Recorder:
     synced sample is *durable*: it survives a power loss.
 
     ``fmt="raw"`` writes the raw CSV (``RAW_RECORD_COLUMNS``, readings as received);
-    ``fmt="si"`` the DESIGN §4 log converted with the calibration (``SI_RECORD_COLUMNS``).
+    ``fmt="si"`` the log CSV (docs/log-format.md) converted with the calibration
+    (``SI_RECORD_COLUMNS``).
     """
 
     def __init__(

@@ -1,4 +1,4 @@
-"""The DESIGN §4 log (CSV): read with line-and-column errors, write, iterate in O(1) memory.
+"""The log CSV (docs/log-format.md): read with line-and-column errors, write, iterate.
 
 Format (see ``docs/log-format.md``): optional ``#`` comment lines, one header row, then one
 row per sample. Required columns ``t, gamma1, gamma2, theta_m``; optional ``theta_l``
@@ -27,7 +27,7 @@ HEADER_HINT = "t,gamma1,gamma2,theta_m[,theta_l]"
 
 
 class CsvSampleReader:
-    """Row parser with file:line:column errors for the §4 log and the raw CSV.
+    """Row parser with file:line:column errors for the log CSV and the raw CSV.
 
     Skips ``#`` comments, checks the header for ``required`` columns and duplicates, then
     yields every row as floats in header order, checking field counts, numbers and strictly
@@ -305,7 +305,7 @@ def concatenate_blocks(blocks: list[Recording], source: str) -> Recording:
 def write_log_csv(
     recording: Recording, path: str | Path, comments: list[str] | None = None
 ) -> None:
-    """Write a recording as a DESIGN §4 log (``repr`` precision: lossless round trip)."""
+    """Write a recording as a log CSV (``repr`` precision: lossless round trip)."""
     p = Path(path)
     cols = recording.columns()
     names = list(cols)

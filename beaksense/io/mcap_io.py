@@ -8,7 +8,7 @@ topic                              message type                        content
 =================================  ==================================  =========================
 ``/beaksense/samples``             ``beaksense_msgs/msg/Sample``       t, gamma1, gamma2,
                                                                        theta_m, theta_l (float64,
-                                                                       the §4 columns; plot these)
+                                                                       the log columns; plot these)
 ``/beaksense/sample_extras``       ``beaksense_msgs/msg/SampleExtras`` one float64 field per
                                                                        extra column (if any)
 ``/beaksense/joint_states``        ``sensor_msgs/msg/JointState``      ``beak_opening`` = θm,
@@ -19,7 +19,7 @@ topic                              message type                        content
                                                                        = F_c [N] (up, on the
                                                                        beam), torque.y = F_c x_c
 ``/beaksense/phase``               ``std_msgs/msg/UInt8``              pipeline phase, on change
-``/beaksense/events``              ``std_msgs/msg/String``             one §4 event JSON per
+``/beaksense/events``              ``std_msgs/msg/String``             one event JSON per
                                                                        contact
 =================================  ==================================  =========================
 
@@ -241,7 +241,7 @@ class McapRecordingWriter:
             self._w.write_message(TOPIC_PHASE, self._s_phase, {"data": int(phase)}, _log_time(t))
 
     def write_event(self, t: float, event: dict[str, Any]) -> None:
-        """A §4 event object as JSON on ``/beaksense/events``."""
+        """An event object as JSON on ``/beaksense/events``."""
         text = json.dumps(event, allow_nan=False)
         self._w.write_message(TOPIC_EVENTS, self._s_string, {"data": text}, _log_time(t))
 

@@ -1,6 +1,6 @@
-"""Parquet recordings (pyarrow): the DESIGN §4 columns as float64, extras after them.
+"""Parquet recordings (pyarrow): the log columns (docs/log-format.md) as float64, extras after them.
 
-One column per §4 column (``t, gamma1, gamma2, theta_m, theta_l``) plus one per extra, all
+One column per log column (``t, gamma1, gamma2, theta_m, theta_l``) plus one per extra, all
 float64, in that order; the schema metadata carries ``beaksense.units`` (JSON). Reading
 accepts any numeric column type, checks the required columns and strictly increasing time
 (naming the file, row and column) and iterates in row batches (constant memory).

@@ -4,7 +4,7 @@ Format (``docs/formats.md``): optional ``#`` comment lines, one header row, one 
 sample. Required columns ``t`` [s], ``gauge1_raw``, ``gauge2_raw`` [raw units: V or ADC
 counts] and ``encoder_counts`` [counts]; optional ``theta_l`` [rad]; other columns (for
 example the live recorder's ``seq``) are carried as extras. The file is told apart from a
-DESIGN §4 log by its header: it has ``gauge1_raw`` and no ``gamma1``.
+log CSV (docs/log-format.md) by its header: it has ``gauge1_raw`` and no ``gamma1``.
 
 Conversion uses the ``[calibration]`` section of the sensor configuration::
 
@@ -12,7 +12,7 @@ Conversion uses the ``[calibration]`` section of the sensor configuration::
     θm = theta_m_zero_rad + counts · rad_per_count    [rad]
 
 The raw columns are kept as extras of the converted :class:`~beaksense.recording.Recording`
-so that raw → §4 → raw is lossless.
+so that raw → log → raw is lossless.
 """
 
 from __future__ import annotations

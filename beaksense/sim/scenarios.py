@@ -23,13 +23,11 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
-from pathlib import Path
 
 import numpy as np
 
 from beaksense.config import SensorConfig
 from beaksense.errors import SimulationError
-from beaksense.io.logs import write_log_csv
 from beaksense.recording import Recording
 from beaksense.sim.servo import Trajectory
 from beaksense.sim.simulator import (
@@ -155,10 +153,6 @@ class SimulationResult:
                 f"final_force_n = {self.final_force_n!r}"
             )
         return lines
-
-    def to_csv(self, path: str | Path) -> None:
-        """Write the CSV log (docs/log-format.md) with the ground-truth extra columns."""
-        write_log_csv(self.recording, path, comments=self.comments())
 
 
 def _build_result(
