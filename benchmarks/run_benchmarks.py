@@ -1,4 +1,5 @@
-"""`make bench`: speed of the pipeline (streaming vs batch) and of the simulator.
+"""`make bench`: speed of the pipeline (streaming vs batch), of file estimation, of start-up
+and of the simulator.
 
 Writes a markdown results file. Nothing here asserts a time: the machines are shared and
 noisy, so the report gives medians of several runs and ratios measured in the same run.
@@ -10,6 +11,7 @@ import argparse
 import math
 import platform
 import statistics
+import subprocess
 import sys
 import time
 from pathlib import Path
@@ -101,6 +103,9 @@ def main() -> None:
     parser.add_argument("--out", type=Path, default=Path("benchmarks/results.md"))
     parser.add_argument("--grasps", type=int, default=250, help="grasps in the pipeline recording")
     parser.add_argument("--no-sim", action="store_true", help="skip the simulator benchmark")
+    parser.add_argument(
+        "--no-files", action="store_true", help="skip file estimation, batch vs reference"
+    )
     args = parser.parse_args()
     results = [
         "# beaksense benchmarks",
@@ -111,6 +116,21 @@ def main() -> None:
     ]
     print("pipeline ...", flush=True)
     bench_pipeline(results, args.grasps)
+    try:
+        from instructions import instructions_per_sample
+
+        per_sample = instructions_per_sample()
+        results += [
+            f"Streaming, instructions per sample (`instructions.py`, callgrind): {per_sample:.0f}.",
+            "",
+        ]
+    except (OSError, RuntimeError, ValueError, AttributeError, subprocess.CalledProcessError):
+        results += ["(valgrind not available: no instruction count)", ""]
+    if not args.no_files:
+        import bench_files
+
+        print("start-up, batch vs reference, files ...", flush=True)
+        bench_files.run(results)
     if not args.no_sim:
         try:
             import bench_sim
@@ -121,6 +141,9 @@ def main() -> None:
             bench_sim.run(results)
             print("simulator accuracy ...", flush=True)
             bench_sim.accuracy(results)
+    before = Path(__file__).resolve().parent / "before-refactor.md"
+    if before.exists():
+        results += ["", before.read_text(encoding="utf-8").replace("# Before", "## Before", 1)]
     text = "\n".join(results) + "\n"
     args.out.write_text(text)
     print(text)
