@@ -27,4 +27,21 @@ class SimulationError(ModelError):
     """The simulator was asked for something it cannot do (bad scenario, step, mesh)."""
 
 
-__all__ = ["BeaksenseError", "ConfigError", "LogFormatError", "ModelError", "SimulationError"]
+class UsageError(BeaksenseError, ValueError):
+    """A function or command was called with an argument it does not take (an unknown
+    mode, fault kind or format, the wrong number of values); the message says which."""
+
+
+class DeviceTimeoutError(BeaksenseError, TimeoutError):
+    """A serial device or its peer did not answer in time; the message names the device."""
+
+
+__all__ = [
+    "BeaksenseError",
+    "ConfigError",
+    "DeviceTimeoutError",
+    "LogFormatError",
+    "ModelError",
+    "SimulationError",
+    "UsageError",
+]

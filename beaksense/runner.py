@@ -36,6 +36,7 @@ from typing import Any, Protocol
 import numpy as np
 
 from beaksense.config import SensorConfig
+from beaksense.errors import UsageError
 from beaksense.estimation.contact import Reason
 from beaksense.estimation.pipeline import (
     BatchPipeline,
@@ -489,7 +490,7 @@ def estimate_file(
     from beaksense.io.formats import iter_blocks, iter_samples, read_recording
 
     if mode not in FILE_MODES:
-        raise ValueError(f"mode {mode!r} is not one of {', '.join(FILE_MODES)}")
+        raise UsageError(f"mode {mode!r} is not one of {', '.join(FILE_MODES)}")
     array_sink = ArraySink() if keep else None
     sinks: list[Any] = [array_sink] if array_sink is not None else []
     if mode == "streaming":

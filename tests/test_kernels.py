@@ -198,6 +198,5 @@ def test_contact_estimator_array_twin_equals_scalar_step(g1, g2, th, prev, ok):
     pa, fa, ra = est.evaluate_arrays([g1], [g2], [th], [prev], [ok])
     assert Reason(int(ra[0])) == reason
     np.testing.assert_allclose([pa[0], fa[0]], [point, force], rtol=1e-12, equal_nan=True)
-    assert est.force(g1, g2, th) == pytest.approx(force, rel=1e-12, abs=1e-15)
     torque, forces, _ = est.loads_arrays([g1], [g2], [th])
     np.testing.assert_allclose(forces, [force], rtol=1e-12, atol=1e-15)

@@ -188,7 +188,6 @@ def test_per_sample_path_uses_no_numpy():
         SignalFilters.step,
         FreeMotionPredictor.reset,
         FreeMotionPredictor.step,
-        ContactEstimator.force,
         ContactEstimator.evaluate,
     ):
         names |= {

@@ -225,7 +225,7 @@ def emulate_cmd(
     click.echo(f"# emulating {len(rec)} samples on {link} (waiting for a reader)")
     try:
         rep = emulate(cfg, rec, link, kinds, speed, seed, adc, connect_timeout)
-    except (ValueError, TimeoutError) as exc:
+    except BeaksenseError as exc:
         raise click.ClickException(str(exc)) from exc
     click.echo(
         f"# sent {rep.sent_good} good samples, injected {sum(rep.injected.values())} "

@@ -125,11 +125,6 @@ class ContactEstimator:
             steady_fraction=est.steady_rate_per_s * est.sample_period_s,
         )
 
-    def force(self, gamma1_nm: float, gamma2_nm: float, theta_u_rad: float) -> float:
-        """F_c,e [N] alone (eq. 11), as :meth:`evaluate` computes it."""
-        kei = self.gravity_per_length_n_m * math.cos(theta_u_rad)
-        return (gamma1_nm - gamma2_nm + kei * self._x2_arm) / self.x2_m  # (eq. 11)
-
     def loads_arrays(
         self, gamma1_nm: ArrayLike, gamma2_nm: ArrayLike, theta_u_rad: ArrayLike
     ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:

@@ -260,7 +260,7 @@ class StreamingPipeline(_PipelineBase):
             phase = _ESTIMATING
             # the steady check of the first estimate needs the previous sample's force
             f = self.filters
-            self._force = self.estimator.force(f.y1, f.y2, f.yth)
+            self._force = self._evaluate(f.y1, f.y2, f.yth)[1]
         elif phase is _NO_DATA:
             self.filters.start(g1, g2, theta_u, tl)
             self.predictor.reset(theta_u)

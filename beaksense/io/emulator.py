@@ -24,6 +24,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from beaksense.config import SensorConfig
+from beaksense.errors import DeviceTimeoutError, UsageError
 from beaksense.io import protocol as proto
 from beaksense.io.rawcsv import si_to_raw
 from beaksense.recording import Recording
@@ -182,7 +183,7 @@ def emulate(
     faults = list(faults or [])
     unknown = [f for f in faults if f not in FAULT_KINDS]
     if unknown:
-        raise ValueError(f"unknown fault(s) {unknown}; known: {', '.join(FAULT_KINDS)}")
+        raise UsageError(f"unknown fault(s) {unknown}; known: {', '.join(FAULT_KINDS)}")
     fields = board_fields(cfg, rec, adc)
     n = len(fields)
     T = cfg.estimator.sample_period_s / speed
@@ -194,7 +195,7 @@ def emulate(
         Path(ready_file).write_text(str(os.readlink(link)) + "\n")
     if not dev.wait_for_reader(connect_timeout_s):
         dev.close()
-        raise TimeoutError(f"no reader opened {link} within {connect_timeout_s} s")
+        raise DeviceTimeoutError(f"no reader opened {link} within {connect_timeout_s} s")
 
     seq = 0
     epoch_t0 = float(rec.t[0])
@@ -267,7 +268,7 @@ def emulate(
             dev.open()
             if not dev.wait_for_reader(connect_timeout_s):
                 dev.close()
-                raise TimeoutError(f"the reader did not come back to {link}")
+                raise DeviceTimeoutError(f"the reader did not come back to {link}")
             rep.disconnects += 1
             start = time.monotonic() - i * T
         if not skip_this:

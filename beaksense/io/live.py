@@ -30,6 +30,7 @@ from pathlib import Path
 from typing import IO, Any, NamedTuple, Protocol
 
 from beaksense.config import SensorConfig
+from beaksense.errors import UsageError
 from beaksense.io import protocol as proto
 from beaksense.io.rawcsv import raw_to_si
 
@@ -91,7 +92,7 @@ class Recorder:
         comments: tuple[str, ...] = (),
     ) -> None:
         if fmt not in ("raw", "si"):
-            raise ValueError(f"recorder format {fmt!r} is not 'raw' or 'si'")
+            raise UsageError(f"recorder format {fmt!r} is not 'raw' or 'si'")
         self.fmt = fmt
         self.cal = cfg.calibration
         self.fsync_interval_s = fsync_interval_s

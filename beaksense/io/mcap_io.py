@@ -39,7 +39,7 @@ from collections.abc import Iterable, Iterator
 from pathlib import Path
 from typing import Any
 
-from beaksense.errors import LogFormatError
+from beaksense.errors import LogFormatError, UsageError
 from beaksense.recording import Recording
 
 FORMAT_VERSION = "1"
@@ -194,7 +194,7 @@ class McapRecordingWriter:
             msg: dict[str, Any] = {"header": header}
             values = list(extras)
             if len(values) != len(self._fields):
-                raise ValueError(f"expected {len(self._fields)} extras, got {len(values)}")
+                raise UsageError(f"expected {len(self._fields)} extras, got {len(values)}")
             msg.update(zip(self._fields, values, strict=True))
             w.write_message(TOPIC_EXTRAS, self._s_extras, msg, log_time=lt, sequence=seq)
         w.write_message(
