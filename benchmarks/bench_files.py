@@ -195,13 +195,14 @@ def bench_startup(results: list[str]) -> None:
             sys.executable,
             "-c",
             "import sys, beaksense.cli as c; c.cli(['--help'], standalone_mode=False); "
-            "print(','.join(sorted(m for m in ('scipy', 'numpy', 'matplotlib', 'pyarrow') "
-            "if m in sys.modules)))",
+            "print('HEAVY:' + ','.join(sorted(m for m in ('scipy', 'numpy', 'matplotlib', "
+            "'pyarrow') if m in sys.modules)))",
         ],
         capture_output=True,
         text=True,
     )
-    heavy = probe.stdout.strip().splitlines()[-1] if probe.stdout.strip() else ""
+    marks = [line for line in probe.stdout.splitlines() if line.startswith("HEAVY:")]
+    heavy = marks[-1].removeprefix("HEAVY:") if marks else "?"
     results += [
         "## Start-up",
         "",

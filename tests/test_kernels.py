@@ -200,3 +200,45 @@ def test_contact_estimator_array_twin_equals_scalar_step(g1, g2, th, prev, ok):
     np.testing.assert_allclose([pa[0], fa[0]], [point, force], rtol=1e-12, equal_nan=True)
     torque, forces, _ = est.loads_arrays([g1], [g2], [th])
     np.testing.assert_allclose(forces, [force], rtol=1e-12, atol=1e-15)
+
+
+@pytest.mark.parametrize("r", [0, 1, 2, 3, 4, 5, 137])
+def test_block_state_equals_the_filters_own_state(r):
+    """The DF2T state rebuilt from the last four samples equals lfilter's final state."""
+    from scipy import signal
+
+    rng = np.random.default_rng(r)
+    theta = 0.2 + 0.05 * rng.normal(size=200)
+    p = FreeMotionPredictor(free_motion_model(CFG), T)
+    block = p.block(theta)
+    ug = CFG.environment.gravity_m_s2 * np.cos(theta)
+    bt, bg, a = (np.array(c) for c in (p.b_theta, p.b_gravity, p.a_den))
+    zt = signal.lfilter(bt, a, theta[:r], zi=np.zeros(4))[1] if r else np.zeros(4)
+    zg = signal.lfilter(bg, a, ug[:r], zi=np.zeros(4))[1] if r else np.zeros(4)
+    np.testing.assert_allclose(block.state_before(r), zt + zg, rtol=1e-10, atol=1e-14)
+
+
+def test_segment_prediction_equals_filtering_the_segment():
+    """Γ1^p of a segment from the block pass equals running the model from its start."""
+    t = np.arange(3000) * T
+    theta = 0.3 * np.sin(1.3 * t) + 0.2 * minimum_jerk((t - 4.0) / 0.5)
+    p = FreeMotionPredictor(free_motion_model(CFG), T)
+    block = p.block(theta)
+    for r in (0, 3, 700, 2400):
+        p.reset(float(theta[r]))
+        seg = block.segment(r)
+        expected = FreeMotionPredictor(free_motion_model(CFG), T)
+        expected.reset(float(theta[r]))
+        want = expected.predict_arrays(theta[r:])
+        np.testing.assert_allclose(block.predict(seg, r, 3000), want, rtol=1e-9, atol=1e-12)
+        np.testing.assert_allclose(
+            block.predict(seg, r + 50, r + 90), want[50:90], rtol=1e-9, atol=1e-12
+        )
+
+
+def test_segments_longer_than_the_precomputed_responses(monkeypatch):
+    """Past MAX_BASIS_SAMPLES a segment is predicted by filtering: same outputs."""
+    from beaksense.model import free_motion
+
+    monkeypatch.setattr(free_motion, "MAX_BASIS_SAMPLES", 40)
+    assert_same(pl.run_streaming(CFG, REC), run_in_blocks(CFG, REC, [333]))

@@ -321,21 +321,17 @@ class PipelineResult:
     threshold_nm: float = math.nan
 
     @classmethod
-    def empty(
-        cls, t: NDArray[np.float64], threshold_nm: float, allocate_only: bool = False
-    ) -> PipelineResult:
-        """Outputs for the samples at times ``t`` before anything is computed (NaN), or
-        with ``allocate_only`` the filtered signals left for the caller to write whole."""
+    def empty(cls, t: NDArray[np.float64], threshold_nm: float) -> PipelineResult:
+        """Outputs for the samples at times ``t`` before anything is computed."""
         n = t.size
         nan = np.full(n, np.nan)
-        new = np.empty if allocate_only else (lambda size: np.full(size, np.nan))
         return cls(
             t=np.asarray(t, dtype=float),
             phase=np.zeros(n, dtype=np.int8),
             residue_nm=nan,
-            gamma1_filtered_nm=new(n),
-            gamma2_filtered_nm=new(n),
-            theta_u_filtered_rad=new(n),
+            gamma1_filtered_nm=nan.copy(),
+            gamma2_filtered_nm=nan.copy(),
+            theta_u_filtered_rad=nan.copy(),
             contact_point_m=nan.copy(),
             force_n=nan.copy(),
             reason=np.full(n, Reason.NOT_ESTIMATING, dtype=np.int8),
@@ -382,9 +378,10 @@ def run_streaming(
     )
     update = p.update
     for i, (t, g1, g2, tm, tl) in enumerate(rows):
-        phase[i] = update(t, g1, g2, tm, tl)
+        ph = update(t, g1, g2, tm, tl)
+        phase[i] = ph
         reason[i] = p.reason
-        if phase[i] != _NO_DATA:
+        if ph is not _NO_DATA:  # (a NumPy scalar compared with a member would be slow)
             res[i] = p.residue_nm
             f1[i], f2[i], fth[i] = (
                 p.gamma1_filtered_nm,
@@ -443,7 +440,7 @@ class BatchPipeline(_PipelineBase):
         t = np.asarray(t_s, dtype=float)
         cols = [np.asarray(c, dtype=float) for c in (gamma1_nm, gamma2_nm, theta_m_rad)]
         cols.append(np.zeros(t.size) if theta_l_rad is None else np.asarray(theta_l_rad, float))
-        out = PipelineResult.empty(t, self.threshold_nm, allocate_only=True)
+        out = PipelineResult.empty(t, self.threshold_nm)
         closed_before = len(self.events)
         for a in range(0, t.size, WORK_SAMPLES):
             b = min(t.size, a + WORK_SAMPLES)
@@ -478,12 +475,6 @@ class BatchPipeline(_PipelineBase):
             reason=out.reason[a:b],
         )
         first = cb.first
-        for filtered in (
-            piece.gamma1_filtered_nm,
-            piece.gamma2_filtered_nm,
-            piece.theta_u_filtered_rad,
-        ):
-            filtered[:first] = np.nan
         if first < n:
             self._process_valid(piece, cb, k0 + first, slice(first, n))
         bad = ~cb.ok

@@ -322,9 +322,6 @@ class FreeMotionBlock:
         self.y = signal.lfilter(bt, a, self.theta)
         self.y += signal.lfilter(bg, a, self.ug)  # Y = H_t θu + H_g g cos θu
         self.gamma1_less_y = None if gamma1_nm is None else np.subtract(gamma1_nm, self.y)
-        # θu, g cos θu and Y side by side, four zero samples before the block
-        self._window = np.zeros((self.theta.size + 4, 3))
-        self._window[4:, 0], self._window[4:, 1], self._window[4:, 2] = self.theta, self.ug, self.y
 
     def state_before(self, r: int) -> NDArray[np.float64]:
         """The block pass's DF2T state after sample r − 1 (zero before the block).
@@ -332,7 +329,13 @@ class FreeMotionBlock:
         z_i[n] = Σ_j (b_t,i+1+j θ[n−j] + b_g,i+1+j u[n−j] − a_i+1+j Y[n−j]), n = r − 1:
         both paths share the denominator, so their outputs enter as the sum Y.
         """
-        return self.predictor._state_matrix @ self._window[r : r + 4].ravel()
+        if r >= 4:
+            window = np.concatenate((self.theta[r - 4 : r], self.ug[r - 4 : r], self.y[r - 4 : r]))
+        else:  # zeros before the block
+            window = np.zeros(12)
+            for k, x in enumerate((self.theta, self.ug, self.y)):
+                window[4 * k + 4 - r : 4 * k + 4] = x[:r]
+        return self.predictor._state_matrix @ window
 
     def segment(self, r: int) -> tuple[int, NDArray[np.float64]]:
         """(r, coefficients) of the segment that the predictor's state describes, starting
@@ -410,12 +413,12 @@ def _segment_basis(
 def _state_matrix(
     b_theta: tuple[float, ...], b_gravity: tuple[float, ...], a_den: tuple[float, ...]
 ) -> NDArray[np.float64]:
-    """M with DF2T state z(n) = M @ [θ, u, Y](n−3 .. n) (rows of the window, flattened)."""
-    m = np.zeros((4, 4, 3))  # state i, window row (n−3 .. n), input θ / u / output Y
+    """M with the DF2T state z(n) = M @ [θ(n−3..n), u(n−3..n), Y(n−3..n)]."""
+    m = np.zeros((4, 3, 4))  # state i, input θ / u / output Y, sample n−3 .. n
     for i in range(4):
         for j in range(4 - i):  # the term of sample n − j
             k = i + 1 + j
-            m[i, 3 - j] = (b_theta[k], b_gravity[k], -a_den[k])
+            m[i, :, 3 - j] = (b_theta[k], b_gravity[k], -a_den[k])
     return m.reshape(4, 12)
 
 
