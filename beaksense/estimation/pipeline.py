@@ -161,6 +161,11 @@ class _PipelineBase:
             est.cutoff_rad_s, est.attitude_filter_rad_s, est.sample_period_s
         )
         self.predictor = FreeMotionPredictor(free_motion_model(cfg), est.sample_period_s)
+        self.reset()
+
+    def reset(self) -> None:
+        """Forget all state, as a new pipeline."""
+        raise NotImplementedError
 
     def _reset_state(self) -> None:
         self.phase = Phase.NO_DATA
@@ -222,7 +227,6 @@ class StreamingPipeline(_PipelineBase):
         self._filter = self.filters.step
         self._predict = self.predictor.step
         self._evaluate = self.estimator.evaluate
-        self.reset()
 
     def reset(self) -> None:
         """Forget all state, as a new pipeline."""
@@ -407,15 +411,6 @@ class BatchPipeline(_PipelineBase):
 
     Parameters are those of :class:`StreamingPipeline`.
     """
-
-    def __init__(
-        self,
-        cfg: SensorConfig,
-        gravity_compensation: bool = True,
-        threshold_nm: float | None = None,
-    ) -> None:
-        super().__init__(cfg, gravity_compensation, threshold_nm)
-        self.reset()
 
     def reset(self) -> None:
         """Forget all state, as a new pipeline."""
