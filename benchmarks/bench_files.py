@@ -122,6 +122,7 @@ def bench_file_paths(results: list[str], work: Path) -> None:
             f"{r['peak_rss_mib']:.0f} | {r['events']} |"
         )
     results.append("")
+    results += in_process(csv_path, pq_path)
     for label in ("CSV", "Parquet"):
         by_mode = {m: r for lab, m, r in rows if lab == label and "same" not in r}
         same = next(r["same"] for lab, m, r in rows if lab == label and "same" in r)
@@ -134,6 +135,36 @@ def bench_file_paths(results: list[str], work: Path) -> None:
         else:
             results.append(f"- {label}: identical events from every path: {same}.")
     results.append("")
+
+
+def in_process(csv_path: Path, pq_path: Path) -> list[str]:
+    """The same runs inside one process (``estimate_file``): no start-up in the times."""
+    from beaksense.config import SensorConfig
+    from beaksense.runner import estimate_file
+
+    cfg = SensorConfig()
+    lines = [
+        "In one process (`beaksense.runner.estimate_file`, median of "
+        f"{RUNS}; the command above adds its start-up, mostly importing SciPy):",
+        "",
+        "| file | blocks [s] | streaming [s] | streaming / blocks |",
+        "|---|---:|---:|---:|",
+    ]
+    for label, path in (("CSV", csv_path), ("Parquet", pq_path)):
+        times = {}
+        for mode in ("blocks", "streaming"):
+            runs = []
+            for _ in range(RUNS):
+                t0 = time.perf_counter()
+                estimate_file(path, cfg, mode)
+                runs.append(time.perf_counter() - t0)
+            times[mode] = statistics.median(runs)
+        ratio = times["streaming"] / times["blocks"]
+        lines.append(
+            f"| {label} | {times['blocks']:.2f} | {times['streaming']:.2f} | {ratio:.1f}× |"
+        )
+        print(label, "in process", times, flush=True)
+    return [*lines, ""]
 
 
 def tiled_recording(n: int):
