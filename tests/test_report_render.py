@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import ast
 import dataclasses
-import json
 import re
 from pathlib import Path
 
@@ -66,18 +65,6 @@ def test_no_number_is_typed_in_the_prose(module):
         if re.search(r"[0-9]", rest):
             typed.append((line, text))
     assert not typed, typed
-
-
-@pytest.fixture(scope="module")
-def document() -> dict:
-    if not METRICS_JSON.exists():
-        pytest.skip("no committed results")
-    return json.loads(METRICS_JSON.read_text(encoding="utf-8"))
-
-
-@pytest.fixture(scope="module")
-def metrics(document) -> Metrics:
-    return Metrics.from_json(document)
 
 
 def test_metrics_round_trip_through_json(document, metrics):

@@ -3,13 +3,11 @@
 from __future__ import annotations
 
 import dataclasses
-import json
 from pathlib import Path
 
 import pytest
 
 from beaksense.report import paper
-from beaksense.report.results import Metrics
 from beaksense.report.summary import (
     K0_BIAS_GROWTH_MM,
     K0_BIAS_POINTS_MM,
@@ -23,18 +21,6 @@ from beaksense.report.summary import (
 
 REPO = Path(__file__).resolve().parents[1]
 METRICS_JSON = REPO / "docs" / "results" / "metrics.json"
-
-
-@pytest.fixture(scope="module")
-def document() -> dict:
-    if not METRICS_JSON.exists():
-        pytest.skip("no committed results")
-    return json.loads(METRICS_JSON.read_text(encoding="utf-8"))
-
-
-@pytest.fixture(scope="module")
-def metrics(document) -> Metrics:
-    return Metrics.from_json(document)
 
 
 def _k0_row(rows: list[SummaryRow]) -> SummaryRow:
