@@ -1,4 +1,6 @@
-"""Free-motion model of the base moment Γ1^p, for impact detection (paper IV-A).
+"""Free-motion model of the bending moment Γ^p along the beam, for impact detection (paper
+IV-A): the base moment Γ1^p at the clamp, and the moment at any other position (the
+second gauge).
 
 Derivation and assumptions
 --------------------------
@@ -10,34 +12,45 @@ equation with the inertial and gravity loads reads
 
     EI w'''' + ρ ẅ = −ρ x θ̈u − ρ g cos θu,     w(0) = w'(0) = 0,  w''(L) = w'''(L) = 0.
 
-Moment equilibrium of the whole beam about the clamp gives the base moment exactly:
+Moment equilibrium of the part of the beam beyond x gives the bending moment there exactly:
 
-    Γ1(t) = EI w''(0, t) = −ρ L³ θ̈u / 3 − ρ g cos θu L² / 2 − ∫₀ᴸ ρ x ẅ dx.
+    Γ(x, t) = EI w''(x, t) = −∫ₓᴸ ρ (s − x) (s θ̈u + g cos θu + ẅ(s, t)) ds
+            = −A(x) θ̈u − B(x) g cos θu − ∫ₓᴸ ρ (s − x) ẅ ds,
+
+with A(x) = ρ∫ₓᴸ s (s − x) ds = ρ[(L − x)³/3 + x (L − x)²/2] and B(x) = ρ(L − x)²/2; at
+the clamp A(0) = ρL³/3 and B(0) = ρL²/2 give the base moment Γ1.
 
 Expanding w = Σ φ_j q_j in mass-normalised cantilever modes (∫ρφ_j² = 1) gives
 q̈_j + 2ζ_j ω_j q̇_j + ω_j² q_j = −P_j θ̈u − G_j g cos θu with P_j = ∫ρ x φ_j dx and
-G_j = ∫ρ φ_j dx. Keeping the first mode dynamically and the others quasi-statically
+G_j = ∫ρ φ_j dx, and the inertia integral becomes Σ R_j(x) q̈_j with
+R_j(x) = ∫ₓᴸ ρ (s − x) φ_j(s) ds (R_j(0) = P_j; R_j(x) = ρ φ_j''(x)/β_j⁴ = EI φ_j''(x)/ω_j²,
+the modal moment at x). Keeping the first mode dynamically and the others quasi-statically
 (hypothesis 5: the first mode dominates; q̈_j ≈ 0 for j ≥ 2 — the mode-acceleration
-method), the prediction is
+method, which keeps the exact quasi-static moment of all modes), the prediction is
 
-    Γ1^p = −(ρL³/3 − P₁²) θ̈u − (ρL²/2 − P₁G₁) g cos θu + P₁ (2ζω₁ q̇₁ + ω₁² q₁),
+    Γ^p(x) = −(A(x) − R₁(x) P₁) θ̈u − (B(x) − R₁(x) G₁) g cos θu
+             + R₁(x) (2ζω₁ q̇₁ + ω₁² q₁),
 
-exact in steady state (Γ1^p = −ρ g cos θu L²/2) and for the rigid-body inertia.
+and at the clamp Γ1^p = −(ρL³/3 − P₁²) θ̈u − (ρL²/2 − P₁G₁) g cos θu + P₁ (2ζω₁ q̇₁ + ω₁² q₁).
+It is exact in steady state (Γ^p(x) = −ρ g cos θu (L − x)²/2) and for the rigid-body
+inertia (Γ^p(x) → −A(x) θ̈u for a stiff beam).
 
 θ̈u is not measured. The first-mode response is driven by θu itself (q₁ = −P₁ θu + m), so
-only the small residual inertia ρL³/3 − P₁² (3 % of ρL³/3 for a uniform beam) and the
-damping terms need derivatives; they take them from a critically damped second-order
-state-variable filter of θu with bandwidth ω_a (``acceleration_filter_rad_s``), θ̈_f =
-ω_a²(θu − θ_f) − 2ω_a θ̇_f, which rejects encoder quantisation.
+only the small residual inertia A − R₁P₁ (at the clamp ρL³/3 − P₁², 3 % of ρL³/3 for a
+uniform beam) and the damping terms need derivatives; they take them from a critically
+damped second-order state-variable filter of θu with bandwidth ω_a
+(``acceleration_filter_rad_s``), θ̈_f = ω_a²(θu − θ_f) − 2ω_a θ̇_f, which rejects encoder
+quantisation.
 
-The four states x = (θ_f, θ̇_f, m, ṁ) with q₁ = −P₁ θu + m (see
-:meth:`FreeMotionModel.continuous_state_space`) and inputs u = (θu, g cos θu) form a linear
+The four states (θ_f, θ̇_f, m, ṁ) with q₁ = −P₁ θu + m (see
+:meth:`FreeMotionModel.continuous_state_space`) and the inputs (θu, g cos θu) form a linear
 system, discretised exactly for inputs interpolated linearly between samples (first-order
 hold, ``scipy.signal.cont2discrete(method="foh")``): the encoder samples a smooth angle, and
 a zero-order hold would turn a constant velocity into a staircase whose steps the model
-would read as accelerations. The streaming predictor steps it with plain floats; the
-batch predictor applies the equivalent transfer functions with ``scipy.signal.lfilter``.
-Each free-motion segment starts at static equilibrium for its first sample.
+would read as accelerations. The output position x only changes the output row (C, D).
+The streaming predictor steps it with plain floats; the batch predictor applies the
+equivalent transfer functions with ``scipy.signal.lfilter``. Each free-motion segment
+starts at static equilibrium for its first sample.
 """
 
 from __future__ import annotations
@@ -69,14 +82,19 @@ def cantilever_mode_shape(
 class FreeMotionModel:
     """Constants of the first-mode free-motion model (see module docstring).
 
+    The output is the bending moment Γ^p at ``output_position_m`` (x); at the default
+    x = 0 it is the base moment Γ1^p.
+
     Attributes
     ----------
     rigid_inertia_kg_m2 : float
-        ρL³/3, the beam's moment of inertia about the clamp.
+        A(x) = ρ∫ₓᴸ s (s − x) ds [kg·m²]: moment at x per unit hub acceleration of the
+        rigid beam (at x = 0, ρL³/3, the beam's moment of inertia about the clamp).
     mode_inertia_kg_m2 : float
-        P₁², the part of it carried by the first mode.
+        R₁(x) P₁ [kg·m²], the part of it carried by the first mode (P₁² at x = 0).
     gravity_arm_kg : float
-        ρL²/2 [kg]: base moment per unit transverse gravity.
+        B(x) = ρ(L − x)²/2 [kg]: moment at x per unit transverse gravity (the static moment
+        is −B(x) g cos θu; ρL²/2 at the clamp).
     p1, g1 : float
         Modal participations P₁ [kg^½·m] and G₁ [kg^½].
     omega1_rad_s, damping_ratio : float
@@ -84,6 +102,12 @@ class FreeMotionModel:
     accel_filter_rad_s : float
         ω_a of the acceleration filter.
     gravity_m_s2 : float
+    r1 : float or None
+        R₁(x) = ∫ₓᴸ ρ (s − x) φ₁(s) ds [kg^½·m], the first mode's moment arm at x;
+        None (default) means P₁, the clamp.
+    output_position_m : float
+        x [m], the position of the predicted moment (default 0, the clamp). It labels the
+        model; the constants above define it.
     """
 
     rigid_inertia_kg_m2: float
@@ -95,44 +119,79 @@ class FreeMotionModel:
     damping_ratio: float
     accel_filter_rad_s: float
     gravity_m_s2: float
+    r1: float | None = None
+    output_position_m: float = 0.0
+
+    def __post_init__(self) -> None:
+        if self.r1 is None:  # the clamp: the moment arm of the first mode is P₁
+            object.__setattr__(self, "r1", self.p1)
 
     @classmethod
-    def from_config(cls, cfg: SensorConfig) -> FreeMotionModel:
-        """Modal constants for ``cfg`` (quadrature of the first cantilever mode)."""
+    def from_config(cls, cfg: SensorConfig, position_m: float = 0.0) -> FreeMotionModel:
+        """Modal constants for ``cfg`` (quadrature of the first cantilever mode).
+
+        Parameters
+        ----------
+        cfg : SensorConfig
+        position_m : float
+            Position x [m] along the beam of the predicted moment, in [0, L) (default 0,
+            the base moment Γ1^p; ``cfg.gauges.x2_m`` for the second gauge).
+
+        Raises
+        ------
+        ModelError
+            ``position_m`` outside [0, L).
+        """
         L = cfg.length_m
+        x = float(position_m) + 0.0  # (−0.0 → 0.0)
+        if not (math.isfinite(x) and 0.0 <= x < L):
+            raise ModelError(
+                f"free-motion output position {position_m!r} m must lie in [0, L = {L}) m "
+                "(the moment is predicted between the clamp and the tip)"
+            )
         rho = cfg.linear_density_kg_m
         root = float(free_cantilever_roots(1)[0])
         norm = 1.0 / math.sqrt(rho * L)  # mass normalisation: ∫ρ (norm φ)² = 1
 
-        def phi(x: float) -> float:
-            return norm * float(cantilever_mode_shape(x, L, root))
+        def phi(s: float) -> float:
+            return norm * float(cantilever_mode_shape(s, L, root))
 
-        p1 = rho * integrate.quad(lambda x: x * phi(x), 0.0, L, epsabs=0, epsrel=1e-12)[0]
+        def arm(x0: float) -> float:  # R₁(x0) = ρ∫ (s − x0) φ₁ ds, with R₁(0) = P₁
+            return (
+                rho * integrate.quad(lambda s: (s - x0) * phi(s), x0, L, epsabs=0, epsrel=1e-12)[0]
+            )
+
+        p1 = arm(0.0)
+        r1 = p1 if x == 0.0 else arm(x)
         g1 = rho * integrate.quad(phi, 0.0, L, epsabs=0, epsrel=1e-12)[0]
         omega1 = root**2 * math.sqrt(cfg.flexural_rigidity_nm2 / rho) / L**2
         return cls(
-            rigid_inertia_kg_m2=rho * L**3 / 3.0,
-            mode_inertia_kg_m2=p1 * p1,
-            gravity_arm_kg=rho * L**2 / 2.0,
+            rigid_inertia_kg_m2=rho * (L - x) ** 3 / 3.0 + x * rho * (L - x) ** 2 / 2.0,
+            mode_inertia_kg_m2=r1 * p1,
+            gravity_arm_kg=rho * (L - x) ** 2 / 2.0,
             p1=p1,
             g1=g1,
             omega1_rad_s=omega1,
             damping_ratio=cfg.estimator.modal_damping_ratio,
             accel_filter_rad_s=cfg.estimator.acceleration_filter_rad_s,
             gravity_m_s2=cfg.environment.gravity_m_s2,
+            r1=r1,
+            output_position_m=x,
         )
 
     def continuous_state_space(self) -> tuple[NDArray[np.float64], ...]:
-        """(A, B, C, D) with x = (θ_f, θ̇_f, m, ṁ), u = (θu, g cos θu), y = Γ1^p.
+        """(A, B, C, D) with states (θ_f, θ̇_f, m, ṁ), inputs (θu, g cos θu), output Γ^p(x).
 
         The modal coordinate is split as q₁ = −P₁ θu + m, so that the dominant first-mode
         response is driven by θu itself, m̈ + 2ζω ṁ + ω² m = ω² P₁ θu + 2ζω P₁ θ̇ − G₁ g cos θu,
-        and only the small terms −(ρL³/3 − P₁²) θ̈ and the damping terms use the filtered
-        derivatives θ̇_f, θ̈_f. Output: Γ1^p = −(ρL³/3 − P₁²) θ̈_f − 2ζω P₁² θ̇_f − ω² P₁² θu
-        − (ρL²/2 − P₁G₁) g cos θu + P₁ (2ζω ṁ + ω² m).
+        and only the small terms −(A(x) − R₁P₁) θ̈ and the damping terms use the filtered
+        derivatives θ̇_f, θ̈_f. Output: Γ^p = −(A(x) − R₁P₁) θ̈_f − (B(x) − R₁G₁) g cos θu
+        + (R₁/P₁) [−2ζω P₁² θ̇_f − ω² P₁² θu + P₁ (2ζω ṁ + ω² m)]: the first mode enters
+        the moment at x with R₁(x)/P₁ times its share of the base moment (1 at the clamp,
+        where this is Γ1^p with A = ρL³/3, B = ρL²/2).
         """
         wa, w, z = self.accel_filter_rad_s, self.omega1_rad_s, self.damping_ratio
-        p1, g1 = self.p1, self.g1
+        p1, g1, r1 = self.p1, self.g1, self.r1
         A = np.zeros((4, 4))
         B = np.zeros((4, 2))
         # θ̈_f = wa² (θ − θ_f) − 2 wa θ̇_f  (state-variable derivative filter)
@@ -145,12 +204,16 @@ class FreeMotionModel:
         A[3] = [0.0, 2.0 * z * w * p1, -(w**2), -2.0 * z * w]
         B[3] = [w**2 * p1, -g1]
         j_flex = self.rigid_inertia_kg_m2 - self.mode_inertia_kg_m2
-        C = -j_flex * acc_x + np.array([0.0, -2.0 * z * w * p1**2, p1 * w**2, 2.0 * z * w * p1])
-        D = -j_flex * acc_u + np.array([-(w**2) * p1**2, -(self.gravity_arm_kg - p1 * g1)])
+        share = r1 / p1  # R₁(x)/P₁, exactly 1 at the clamp
+        modal = np.array([0.0, -2.0 * z * w * p1**2, p1 * w**2, 2.0 * z * w * p1])
+        C = -j_flex * acc_x + share * modal
+        D = -j_flex * acc_u + np.array(
+            [share * (-(w**2) * p1**2), -(self.gravity_arm_kg - r1 * g1)]
+        )
         return A, B, C.reshape(1, 4), D.reshape(1, 2)
 
     def discrete_state_space(self, sample_period_s: float) -> tuple[NDArray[np.float64], ...]:
-        """Exact zero-order-hold discretisation (Φ, Γ, C, D) for period ``sample_period_s``."""
+        """Exact first-order-hold discretisation (Φ, Γ, C, D) for period ``sample_period_s``."""
         A, B, C, D = self.continuous_state_space()
         Phi, Gam, Cd, Dd, _ = signal.cont2discrete((A, B, C, D), sample_period_s, method="foh")
         return Phi, Gam, Cd, Dd
@@ -159,7 +222,8 @@ class FreeMotionModel:
 def transfer_functions(
     model: FreeMotionModel, sample_period_s: float
 ) -> tuple[tuple[NDArray[np.float64], NDArray[np.float64]], ...]:
-    """Discrete transfer functions (b, a) from θu and from g cos θu to Γ1^p."""
+    """Discrete transfer functions (b, a) from θu and from g cos θu to Γ^p at the model's
+    output position (Γ1^p at the clamp)."""
     Phi, Gam, C, D = model.discrete_state_space(sample_period_s)
     out = []
     for k in range(2):
@@ -169,13 +233,16 @@ def transfer_functions(
 
 
 class FreeMotionPredictor:
-    """Γ1^p of the free-motion model, one sample at a time or over arrays, with one state.
+    """Γ^p of the free-motion model, one sample at a time or over arrays, with one state.
 
+    Γ^p is the moment at the model's ``output_position_m`` x (the base moment Γ1^p at the
+    default x = 0; the same class predicts the second gauge's Γ2^p from a model at x2).
     The discrete model (first-order hold, :meth:`FreeMotionModel.discrete_state_space`) is
-    used as its two transfer functions, from θu and from g cos θu to Γ1^p, which share one
+    used as its two transfer functions, from θu and from g cos θu to Γ^p, which share one
     denominator. A free-motion segment starts at static equilibrium on the attitude θ0 of
     its first sample (:meth:`reset`); by linearity its prediction is the static moment at
-    θ0 plus the zero-state response to the deviations θu − θ0 and g cos θu − g cos θ0.
+    θ0, −B(x) g cos θ0 with the model's ``gravity_arm_kg`` B(x) = ρ(L − x)²/2, plus the
+    zero-state response to the deviations θu − θ0 and g cos θu − g cos θ0.
 
     :meth:`step` advances one sample with plain floats (a transposed direct form II whose
     state is the sum of both inputs' contributions); :meth:`predict_arrays` is its array
@@ -226,11 +293,11 @@ class FreeMotionPredictor:
         """Start a segment at static equilibrium on the attitude ``theta_u_rad``."""
         self.theta0_rad = theta_u_rad
         self.ug0 = self.gravity_m_s2 * math.cos(theta_u_rad)
-        self.static_nm = -self.gravity_arm_kg * self.ug0  # −ρ g cos θ0 L² / 2
+        self.static_nm = -self.gravity_arm_kg * self.ug0  # −ρ g cos θ0 (L − x)² / 2
         self.z0 = self.z1 = self.z2 = self.z3 = 0.0
 
     def step(self, theta_u_rad: float) -> float:
-        """Γ1^p [N·m] for the next sample's attitude θu [rad]."""
+        """Γ^p [N·m] for the next sample's attitude θu [rad]."""
         ut = theta_u_rad - self.theta0_rad
         ug = self.gravity_m_s2 * math.cos(theta_u_rad) - self.ug0
         t0, t1, t2, t3, t4 = self.b_theta
@@ -284,13 +351,15 @@ MAX_BASIS_SAMPLES = 1 << 16
 
 
 class FreeMotionBlock:
-    """Γ1^p of every free-motion segment of a block, from one pass of the filters over it.
+    """Γ^p of every free-motion segment of a block, from one pass of the filters over it.
+
+    Γ^p is the moment at the position of the predictor's model (Γ1^p at the clamp).
 
     The filters run once over the whole block from rest: Y = H_t θu + H_g g cos θu. A
     segment that starts at sample r on the attitude θ0 with the deviation-form state z_seg
     of :class:`FreeMotionPredictor` (zero after a reset) then predicts, by linearity,
 
-        Γ1^p(r + m) = static(θ0) + Y(r + m) − θ0 S_t(m) − g cos θ0 S_g(m)
+        Γ^p(r + m) = static(θ0) + Y(r + m) − θ0 S_t(m) − g cos θ0 S_g(m)
                       − ZI(m; s(r − 1) − z_seg)
 
     with S_t, S_g the step responses of H_t and H_g, s(r − 1) the block pass's filter state
@@ -305,7 +374,8 @@ class FreeMotionBlock:
     theta_u_rad : ndarray
         θu of the block's samples [rad].
     gamma1_nm : ndarray, optional
-        Γ1 of the block's samples [N·m], for :meth:`residue`.
+        The measured moment at the model's position (Γ1 at the clamp) of the block's
+        samples [N·m], for :meth:`residue`.
     """
 
     def __init__(
@@ -339,7 +409,7 @@ class FreeMotionBlock:
 
     def segment(self, r: int) -> tuple[int, NDArray[np.float64]]:
         """(r, coefficients) of the segment that the predictor's state describes, starting
-        at block sample r: Γ1^p = Y + basis @ coefficients (see :meth:`predict`)."""
+        at block sample r: Γ^p = Y + basis @ coefficients (see :meth:`predict`)."""
         p = self.predictor
         coeffs = np.empty(7)
         coeffs[0], coeffs[1], coeffs[2] = -p.theta0_rad, -p.ug0, p.static_nm
@@ -350,7 +420,7 @@ class FreeMotionBlock:
     def predict(
         self, seg: tuple[int, NDArray[np.float64]], lo: int, hi: int
     ) -> NDArray[np.float64]:
-        """Γ1^p [N·m] of segment ``seg`` over the block samples [lo, hi) (lo ≥ its start)."""
+        """Γ^p [N·m] of segment ``seg`` over the block samples [lo, hi) (lo ≥ its start)."""
         r, coeffs = seg
         basis = self.predictor.segment_basis(hi - r)
         if basis is None:  # beyond the precomputed responses: run the filters
@@ -362,7 +432,7 @@ class FreeMotionBlock:
     def residue(
         self, seg: tuple[int, NDArray[np.float64]], lo: int, hi: int
     ) -> NDArray[np.float64]:
-        """Γ1 − Γ1^p [N·m] of segment ``seg`` over [lo, hi) (the block was given Γ1)."""
+        """Γ − Γ^p [N·m] of segment ``seg`` over [lo, hi) (the block was given Γ)."""
         r, coeffs = seg
         basis = self.predictor.segment_basis(hi - r)
         if basis is None or self.gamma1_less_y is None:
@@ -388,9 +458,10 @@ def _cached_transfer_functions(model: FreeMotionModel, sample_period_s: float) -
 
 
 @functools.lru_cache(maxsize=32)
-def free_motion_model(cfg: SensorConfig) -> FreeMotionModel:
-    """:meth:`FreeMotionModel.from_config`, cached per configuration (it integrates modes)."""
-    return FreeMotionModel.from_config(cfg)
+def free_motion_model(cfg: SensorConfig, position_m: float = 0.0) -> FreeMotionModel:
+    """:meth:`FreeMotionModel.from_config`, cached per configuration and output position
+    ``position_m`` [m] (default 0, the base moment; it integrates modes)."""
+    return FreeMotionModel.from_config(cfg, position_m)
 
 
 @functools.lru_cache(maxsize=8)
@@ -425,9 +496,11 @@ def _state_matrix(
 def predict_base_moment(
     model: FreeMotionModel, theta_u_rad: NDArray[np.float64], sample_period_s: float
 ) -> NDArray[np.float64]:
-    """Γ1^p [N·m] over a free-motion record that starts at rest (batch, ``lfilter``).
+    """Γ^p [N·m] over a free-motion record that starts at rest (batch, ``lfilter``).
 
-    The system starts at static equilibrium for θu[0] (see :class:`FreeMotionPredictor`).
+    Γ^p is the moment at the model's ``output_position_m`` (the base moment Γ1^p for the
+    default model at the clamp). The system starts at static equilibrium for θu[0] (see
+    :class:`FreeMotionPredictor`).
     """
     theta = np.asarray(theta_u_rad, dtype=float)
     predictor = FreeMotionPredictor(model, sample_period_s)
