@@ -71,11 +71,12 @@ class KeySpec:
 
     section: str
     name: str
-    default: float | None
+    default: float | str | None
     unit: str
     doc: str
     minimum: float = 0.0
     strictly_positive: bool = True
+    choices: tuple[str, ...] = ()
 
 
 def _key(
@@ -97,6 +98,12 @@ def _key(
         "minimum": minimum,
         "strictly_positive": strictly_positive,
     }
+    return field(default=default, metadata=metadata)
+
+
+def _choice(default: str, choices: tuple[str, ...], doc: str) -> Any:
+    """A configuration key whose value is one of the names ``choices`` (a TOML string)."""
+    metadata = {"unit": "name", "doc": doc, "choices": choices}
     return field(default=default, metadata=metadata)
 
 
@@ -154,10 +161,20 @@ class GaugeConfig:
     x2_m: float = _key(0.07875, "m", "Position of the second gauge; lower end of the grasp zone.")
 
 
+#: Values of ``[estimator] method``.
+ESTIMATOR_METHODS: tuple[str, ...] = ("beaksense", "paper")
+
+
 @dataclass(frozen=True)
 class EstimatorConfig:
-    """Real-time estimator settings (paper IV, V)."""
+    """Real-time estimator settings (paper IV, V, and the tracking estimator)."""
 
+    method: str = _choice(
+        "paper",
+        ESTIMATOR_METHODS,
+        "Contact estimator: 'beaksense' (tracks through the transient, auto-zero, 1σ) or "
+        "'paper' (eqs. 10–12 on low-passed moments after settle_s).",
+    )
     sample_period_s: float = _key(0.005, "s", "Sampling period of the recording/stream.")
     cutoff_rad_s: float = _key(15.0, "rad/s", "Cut-off ωc of the first-order low-pass filters.")
     impact_threshold_nm: float = _key(0.01, "N·m", "Impact threshold γ on |Γ1^p − Γ1|.")
@@ -189,6 +206,40 @@ class EstimatorConfig:
         0.01,
         "1",
         "Damping ratio of the first free mode in the free-motion model.",
+        strictly_positive=False,
+    )
+    point_memory_s: float = _key(
+        0.25,
+        "s",
+        "beaksense method: memory (time constant) of the contact-point fit over the samples "
+        "since the impact.",
+    )
+    release_s: float = _key(
+        0.05,
+        "s",
+        "beaksense method: the force must stay below release_force_n this long for a release.",
+    )
+    max_point_std_m: float = _key(
+        0.005, "m", "beaksense method: an estimate is valid only while 1σ of x_c is below this."
+    )
+    gauge_noise_std_nm: float = _key(
+        0.0,
+        "N·m",
+        "beaksense method: 1σ gauge noise for the uncertainty; 0 estimates it online.",
+        strictly_positive=False,
+    )
+    offset_memory_s: float = _key(
+        2.0,
+        "s",
+        "beaksense method: longest memory of the online gauge-offset estimate in free motion; "
+        "0 turns auto-zero off.",
+        strictly_positive=False,
+    )
+    servo_compliance_rad_per_nm: float = _key(
+        1.0 / 0.6,
+        "rad/(N·m)",
+        "beaksense method: hub rotation per unit base moment (servo compliance), for the "
+        "clamp attitude in the gravity terms; 0 for a rigid servo.",
         strictly_positive=False,
     )
 
@@ -386,7 +437,13 @@ def validate(cfg: SensorConfig) -> None:
     """
     for spec in KEYS:
         value = getattr(getattr(cfg, spec.section), spec.name)
-        if value is not None:
+        if spec.choices:
+            if value not in spec.choices:
+                raise ConfigError(
+                    f"{cfg.source}: [{spec.section}] {spec.name} must be one of "
+                    f"{', '.join(repr(c) for c in spec.choices)}, got {value!r}"
+                )
+        elif value is not None:
             _check_bounds(float(value), spec, cfg.source)
     for section, primary, alternative in _ALTERNATIVES:
         part = getattr(cfg, section)
@@ -397,8 +454,16 @@ def validate(cfg: SensorConfig) -> None:
     _check_rules(cfg)
 
 
-def _parse_value(raw: Any, spec: KeySpec, source: str) -> float:
-    """A TOML value as a float; :class:`ConfigError` if it is not a number (or a boolean)."""
+def _parse_value(raw: Any, spec: KeySpec, source: str) -> float | str:
+    """A TOML value as a float (or a name, for a choice key); :class:`ConfigError` if it is
+    not a number (or a boolean), or not one of the names."""
+    if spec.choices:
+        if not isinstance(raw, str) or raw not in spec.choices:
+            raise ConfigError(
+                f"{source}: [{spec.section}] {spec.name} must be one of "
+                f"{', '.join(repr(c) for c in spec.choices)}, got {raw!r}"
+            )
+        return raw
     if isinstance(raw, bool) or not isinstance(raw, int | float):
         raise ConfigError(
             f"{source}: [{spec.section}] {spec.name} must be a number in {spec.unit}, "
@@ -426,11 +491,11 @@ def _check_layout(data: dict[str, Any], source: str) -> None:
             )
 
 
-def _section_values(section: str, table: Any, source: str) -> dict[str, float | None]:
+def _section_values(section: str, table: Any, source: str) -> dict[str, float | str | None]:
     """The keys a TOML table sets in ``section``, parsed, with alternatives resolved."""
     if not isinstance(table, dict):
         raise ConfigError(f"{source}: [{section}] must be a table, got {table!r}")
-    values: dict[str, float | None] = {}
+    values: dict[str, float | str | None] = {}
     for name, raw in table.items():
         spec = _KEY_INDEX.get((section, name))
         if spec is None:
@@ -441,7 +506,7 @@ def _section_values(section: str, table: Any, source: str) -> dict[str, float | 
     return values
 
 
-def _resolve_alternatives(section: str, values: dict[str, float | None], source: str) -> None:
+def _resolve_alternatives(section: str, values: dict[str, float | str | None], source: str) -> None:
     """Setting an alternative unsets its twin (``linear_density_kg_m`` unsets ``mass_kg``)."""
     for sec, primary, alternative in _ALTERNATIVES:
         if sec != section or alternative not in values:
@@ -528,7 +593,8 @@ def format_config(cfg: SensorConfig) -> str:
             if value is None:
                 continue
             spec = key_spec(section, f.name)
-            lines.append(f"{f.name:<22} = {value:<12.6g} # {spec.unit}: {spec.doc}")
+            text = f'"{value}"' if spec.choices else f"{value:.6g}"
+            lines.append(f"{f.name:<22} = {text:<12} # {spec.unit}: {spec.doc}")
         lines.append("")
     lines.append("# derived")
     for name, value, unit in derived_quantities(cfg):
@@ -552,7 +618,10 @@ def format_key_tables() -> str:
         rows = [f"## [{section}]", "", "| key | default | unit | meaning |", "|---|---|---|---|"]
         for spec in KEYS:
             if spec.section == section:
-                default = "—" if spec.default is None else f"{spec.default:g}"
+                if spec.choices:
+                    default = f'`"{spec.default}"`'
+                else:
+                    default = "—" if spec.default is None else f"{spec.default:g}"
                 meaning = spec.doc.replace("|", "\\|")
                 rows.append(f"| `{spec.name}` | {default} | {spec.unit} | {meaning} |")
         blocks.append("\n".join(rows) + "\n")

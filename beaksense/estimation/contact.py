@@ -46,6 +46,8 @@ class Reason(IntEnum):
     OUTSIDE_GRASP_ZONE = 4
     DEFLECTION_OVER_LIMIT = 5
     NOT_STEADY = 6
+    AT_OR_BEFORE_X2 = 7
+    UNCERTAIN = 8
 
     @property
     def label(self) -> str:
@@ -56,7 +58,17 @@ class Reason(IntEnum):
 #: Labels indexed by reason code (``REASONS[Reason.NOT_STEADY] == "not_steady"``).
 REASONS: tuple[str, ...] = tuple(r.label for r in Reason)
 # Module-level names of the members for the per-sample path (a class lookup costs ~0.2 µs).
-_VALID, _NOT_ESTIMATING, _NON_FINITE, _NOT_POSITIVE, _OUTSIDE, _DEFLECTION, _NOT_STEADY = Reason
+(
+    _VALID,
+    _NOT_ESTIMATING,
+    _NON_FINITE,
+    _NOT_POSITIVE,
+    _OUTSIDE,
+    _DEFLECTION,
+    _NOT_STEADY,
+    _AT_X2,
+    _UNCERTAIN,
+) = Reason
 DEFLECTION_LIMIT_FRACTION = 0.10
 ZONE_TOLERANCE = 1e-9
 

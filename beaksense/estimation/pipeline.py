@@ -54,6 +54,7 @@ from beaksense.config import SensorConfig
 from beaksense.estimation.conditioning import InputConditioner
 from beaksense.estimation.contact import ContactEstimator, Reason
 from beaksense.estimation.lowpass import SignalFilters
+from beaksense.estimation.tracking import ContactTracker, GaugeZero, TrackerSettings
 from beaksense.model.free_motion import FreeMotionBlock, FreeMotionPredictor, free_motion_model
 from beaksense.recording import Recording
 
@@ -108,16 +109,41 @@ class ContactEvent:
     release_index: int | None = None
     n_valid_estimates: int = 0
     reason: str = "no_estimate"
+    contact_point_std_m: float | None = None
+    force_std_n: float | None = None
+    reason_counts: dict[int, int] = field(default_factory=dict, repr=False)
 
     def to_json(self) -> dict[str, Any]:
         """The event as a JSON object (SI units, ``null`` where none; docs/log-format.md)."""
-        return asdict(self)
+        out = asdict(self)
+        del out["reason_counts"]
+        return out
 
-    def settle(self, index: int, time_s: float, point_m: float, force_n: float) -> None:
+    def settle(
+        self,
+        index: int,
+        time_s: float,
+        point_m: float,
+        force_n: float,
+        point_std_m: float | None = None,
+        force_std_n: float | None = None,
+    ) -> None:
         """Record a valid estimate as the event's settled one."""
         self.estimate_index, self.estimate_time_s = index, time_s
         self.contact_point_m, self.force_n = point_m, force_n
+        self.contact_point_std_m, self.force_std_n = point_std_m, force_std_n
         self.valid, self.reason = True, _OK_LABEL
+
+    def count_reason(self, reason: int, n: int = 1) -> None:
+        """Count ``n`` estimating samples that carried ``reason``."""
+        counts = self.reason_counts
+        counts[reason] = counts.get(reason, 0) + n
+
+    def name_reason(self) -> None:
+        """An event without a valid estimate names the reason that held most of the time."""
+        if not self.valid and self.reason_counts:
+            top = max(sorted(self.reason_counts), key=self.reason_counts.__getitem__)
+            self.reason = Reason(top).label
 
 
 @dataclass(frozen=True)
@@ -134,9 +160,10 @@ class PipelineSettings:
     def from_config(cls, cfg: SensorConfig, threshold_nm: float | None = None) -> PipelineSettings:
         """Settings of ``cfg``; ``threshold_nm`` overrides its impact threshold γ."""
         est = cfg.estimator
+        T = est.sample_period_s
         return cls(
             threshold_nm=est.impact_threshold_nm if threshold_nm is None else float(threshold_nm),
-            settle_samples=max(1, round(est.settle_s / est.sample_period_s)),
+            settle_samples=1 if est.method == "beaksense" else max(1, round(est.settle_s / T)),
             rearm_samples=max(1, round(est.rearm_s / est.sample_period_s)),
             release_force_n=est.release_force_n,
             sample_period_s=est.sample_period_s,
@@ -153,6 +180,7 @@ class _PipelineBase:
         threshold_nm: float | None = None,
     ) -> None:
         est = cfg.estimator
+        self._cfg = cfg
         self.settings = PipelineSettings.from_config(cfg, threshold_nm)
         self.threshold_nm = self.settings.threshold_nm
         self.estimator = ContactEstimator.from_config(cfg, gravity_compensation)
@@ -161,6 +189,13 @@ class _PipelineBase:
             est.cutoff_rad_s, est.attitude_filter_rad_s, est.sample_period_s
         )
         self.predictor = FreeMotionPredictor(free_motion_model(cfg), est.sample_period_s)
+        self.method = est.method
+        if self.method == "beaksense":
+            model2 = free_motion_model(cfg, position_m=cfg.gauges.x2_m)
+            self.predictor2 = FreeMotionPredictor(model2, est.sample_period_s)
+            self.tracker = ContactTracker(TrackerSettings.from_config(cfg))
+            self.zero = GaugeZero(est.sample_period_s, est.offset_memory_s, est.gauge_noise_std_nm)
+            self.release_samples = max(1, round(est.release_s / est.sample_period_s))
         self.reset()
 
     def reset(self) -> None:
@@ -176,11 +211,17 @@ class _PipelineBase:
         self.conditioner.reset()
         self.filters.start(math.nan, math.nan, math.nan, math.nan)
         self.predictor.reset(0.0)
+        if self.method == "beaksense":
+            self.predictor2.reset(0.0)
+            self.tracker.start()
+            self.zero.reset()
+            self._below = 0  # valid samples in a row with the force below release
 
     def _close_event(self, index: int, time_s: float) -> None:
         event = self.current_event
         assert event is not None
         event.release_time_s, event.release_index = time_s, index
+        event.name_reason()
         self.events.append(event)
         self.current_event = None
 
@@ -193,6 +234,7 @@ class _PipelineBase:
     def finish(self) -> list[ContactEvent]:
         """Close the open event (end of recording) and return all events."""
         if self.current_event is not None:
+            self.current_event.name_reason()
             self.events.append(self.current_event)
             self.current_event = None
         return self.events
@@ -227,6 +269,10 @@ class StreamingPipeline(_PipelineBase):
         self._filter = self.filters.step
         self._predict = self.predictor.step
         self._evaluate = self.estimator.evaluate
+        if self.method == "beaksense":
+            self._predict2 = self.predictor2.step
+            self._track = self.tracker.step
+            self.update = self._update_tracking  # type: ignore[method-assign]
 
     def reset(self) -> None:
         """Forget all state, as a new pipeline."""
@@ -237,6 +283,7 @@ class StreamingPipeline(_PipelineBase):
         self.gamma1_filtered_nm = self.gamma2_filtered_nm = math.nan
         self.theta_u_filtered_rad = math.nan
         self.contact_point_m = self.force_n = math.nan
+        self.contact_point_std_m = self.force_std_n = math.nan
         self.reason = Reason.NOT_ESTIMATING
 
     def update(
@@ -295,11 +342,100 @@ class StreamingPipeline(_PipelineBase):
                 self.phase = _RELEASED
                 return _RELEASED
             self.contact_point_m, self.force_n, self.reason = point, force, reason
+            event = self.current_event
+            assert event is not None
             if reason is _VALID:
-                event = self.current_event
-                assert event is not None
                 event.settle(k, t_s, point, force)
                 event.n_valid_estimates += 1
+            else:
+                event.count_reason(reason)
+            self.phase = phase
+            return phase
+        if not ok:
+            self.reason = _NON_FINITE_INPUT
+        self.phase = phase
+        return phase
+
+    def _update_tracking(
+        self,
+        t_s: float,
+        gamma1_nm: float,
+        gamma2_nm: float,
+        theta_m_rad: float,
+        theta_l_rad: float = 0.0,
+    ) -> Phase:
+        """:meth:`update` of the beaksense method (``[estimator] method = "beaksense"``).
+
+        The free phase also runs the free-motion model at x2 and the auto-zero
+        (:class:`~beaksense.estimation.tracking.GaugeZero`); the impact is detected on the
+        offset-free residue; estimating starts at the sample after the impact, on the
+        unfiltered moments less the offsets
+        (:class:`~beaksense.estimation.tracking.ContactTracker`); a release needs the force
+        below ``release_force_n`` for ``release_s``.
+        """
+        self.index = k = self.index + 1
+        sample = self._condition(k, t_s, gamma1_nm, gamma2_nm, theta_m_rad, theta_l_rad)
+        if sample is None:  # nothing valid yet
+            self.reason = _NON_FINITE_INPUT
+            return _NO_DATA
+        ok, t_s, g1, g2, tm, tl = sample
+        theta_u = tm + tl
+        phase = self.phase
+        zero = self.zero
+        if phase is _SETTLING and k >= self._phase_until:
+            phase = _ESTIMATING
+            self.tracker.start()
+            self._below = 0
+        elif phase is _NO_DATA:
+            self.filters.start(g1, g2, theta_u, tl)
+            self.predictor.reset(theta_u)
+            self.predictor2.reset(theta_u)
+            zero.restart()
+            phase = _FREE
+        y1, y2, yth, ytl = self._filter(g1, g2, theta_u, tl)
+        theta_model = tm + ytl  # θm + low-passed θl (IMU) for the free-motion model
+        self.gamma1_filtered_nm, self.gamma2_filtered_nm, self.theta_u_filtered_rad = y1, y2, yth
+        self.residue_nm = self.contact_point_m = self.force_n = _NAN
+        self.contact_point_std_m = self.force_std_n = _NAN
+        self.reason = _NOT_ESTIMATING
+
+        if phase is _RELEASED and k >= self._phase_until:
+            phase = _FREE
+            self.predictor.reset(theta_model)
+            self.predictor2.reset(theta_model)
+            zero.restart()
+        if phase is _FREE:
+            r1 = g1 - self._predict(theta_model)
+            r2 = g2 - self._predict2(theta_model)
+            residue = r1 - zero.offset1_nm
+            self.residue_nm = residue
+            gamma = self.threshold_nm
+            if ok and (residue > gamma or residue < -gamma):  # impact
+                phase = _SETTLING
+                self._phase_until = k + self.settings.settle_samples
+                self.current_event = ContactEvent(impact_time_s=t_s, impact_index=k)
+            elif ok:
+                zero.step(r1, r2)
+        elif phase is _ESTIMATING:
+            point, force, point_std, force_std, reason = self._track(
+                g1 - zero.offset1_nm, g2 - zero.offset2_nm, theta_u, zero.noise_std_nm, ok
+            )
+            if ok:
+                self._below = self._below + 1 if force < self.settings.release_force_n else 0
+                if self._below >= self.release_samples:
+                    self._close_event(k, t_s)
+                    self._phase_until = k + self.settings.rearm_samples
+                    self.phase = _RELEASED
+                    return _RELEASED
+            self.contact_point_m, self.force_n, self.reason = point, force, reason
+            self.contact_point_std_m, self.force_std_n = point_std, force_std
+            event = self.current_event
+            assert event is not None
+            if reason is _VALID:
+                event.settle(k, t_s, point, force, point_std, force_std)
+                event.n_valid_estimates += 1
+            else:
+                event.count_reason(reason)
             self.phase = phase
             return phase
         if not ok:
@@ -323,6 +459,15 @@ class PipelineResult:
     reason: NDArray[np.int8]
     events: list[ContactEvent] = field(default_factory=list)
     threshold_nm: float = math.nan
+    contact_point_std_m: NDArray[np.float64] | None = None
+    force_std_n: NDArray[np.float64] | None = None
+
+    def __post_init__(self) -> None:
+        n = self.t.size
+        if self.contact_point_std_m is None:
+            self.contact_point_std_m = np.full(n, np.nan)
+        if self.force_std_n is None:
+            self.force_std_n = np.full(n, np.nan)
 
     @classmethod
     def empty(cls, t: NDArray[np.float64], threshold_nm: float) -> PipelineResult:
@@ -372,6 +517,8 @@ def run_streaming(
         out.theta_u_filtered_rad,
     )
     xc, fc = out.contact_point_m, out.force_n
+    xs, fs = out.contact_point_std_m, out.force_std_n
+    tracking = p.method == "beaksense"
     rows = zip(
         recording.t.tolist(),
         recording.gamma1.tolist(),
@@ -393,6 +540,8 @@ def run_streaming(
                 p.theta_u_filtered_rad,
             )
             xc[i], fc[i] = p.contact_point_m, p.force_n
+            if tracking:
+                xs[i], fs[i] = p.contact_point_std_m, p.force_std_n
     out.events = p.finish()
     return out
 
@@ -418,6 +567,52 @@ class BatchPipeline(_PipelineBase):
         self.index = 0  # index of the next sample
         self._last_force = math.nan
         self._chunk = 512
+        if self.method == "beaksense":
+            self._stepper = StreamingPipeline(self._cfg, True, self.threshold_nm)
+            self.events = self._stepper.events
+
+    def finish(self) -> list[ContactEvent]:
+        """Close the open event (end of recording) and return all events."""
+        if self.method == "beaksense":
+            self.current_event = None
+            return self._stepper.finish()
+        return super().finish()
+
+    def _process_stepwise(
+        self, t: NDArray[np.float64], cols: list[NDArray[np.float64]]
+    ) -> PipelineResult:
+        """The beaksense method's block: its scalar kernels, sample by sample (the same
+        code as :class:`StreamingPipeline`, so the same results)."""
+        p = self._stepper
+        out = PipelineResult.empty(t, self.threshold_nm)
+        closed_before = len(self.events)
+        rows = zip(t.tolist(), *(c.tolist() for c in cols), strict=True)
+        update = p.update
+        phase, reason = out.phase, out.reason
+        res, f1, f2, fth = (
+            out.residue_nm,
+            out.gamma1_filtered_nm,
+            out.gamma2_filtered_nm,
+            out.theta_u_filtered_rad,
+        )
+        xc, fc, xs, fs = out.contact_point_m, out.force_n, out.contact_point_std_m, out.force_std_n
+        for i, (ti, g1, g2, tm, tl) in enumerate(rows):
+            ph = update(ti, g1, g2, tm, tl)
+            phase[i] = ph
+            reason[i] = p.reason
+            if ph is not _NO_DATA:
+                res[i] = p.residue_nm
+                f1[i], f2[i], fth[i] = (
+                    p.gamma1_filtered_nm,
+                    p.gamma2_filtered_nm,
+                    p.theta_u_filtered_rad,
+                )
+                xc[i], fc[i] = p.contact_point_m, p.force_n
+                xs[i], fs[i] = p.contact_point_std_m, p.force_std_n
+        self.index += t.size
+        self.phase, self.current_event = p.phase, p.current_event
+        out.events = self.events[closed_before:]
+        return out
 
     def process(
         self,
@@ -435,6 +630,8 @@ class BatchPipeline(_PipelineBase):
         t = np.asarray(t_s, dtype=float)
         cols = [np.asarray(c, dtype=float) for c in (gamma1_nm, gamma2_nm, theta_m_rad)]
         cols.append(np.zeros(t.size) if theta_l_rad is None else np.asarray(theta_l_rad, float))
+        if self.method == "beaksense":
+            return self._process_stepwise(t, cols)
         out = PipelineResult.empty(t, self.threshold_nm)
         closed_before = len(self.events)
         for a in range(0, t.size, WORK_SAMPLES):
@@ -617,12 +814,19 @@ class BatchPipeline(_PipelineBase):
         # positions in idx of each span, then of its valid estimates
         lo_i, hi_i = np.searchsorted(idx, bounds[:, 0]), np.searchsorted(idx, bounds[:, 1])
         lo_v, hi_v = np.searchsorted(valid, lo_i), np.searchsorted(valid, hi_i)
-        for (event, _, _), a, b in zip(spans, lo_v.tolist(), hi_v.tolist(), strict=True):
+        spans_at = zip(
+            spans, lo_i.tolist(), hi_i.tolist(), lo_v.tolist(), hi_v.tolist(), strict=True
+        )
+        for (event, _, _), i0, i1, a, b in spans_at:
             if b > a:
                 j = int(valid[b - 1])
                 i = int(idx[j])
                 event.settle(kb + i, float(t[i]), float(point[j]), float(force[j]))
                 event.n_valid_estimates += b - a
+            if i1 - i0 > b - a:  # estimates that were not valid, by reason
+                counts = np.bincount(reason[i0:i1], minlength=len(Reason))
+                for code in counts[1:].nonzero()[0].tolist():
+                    event.count_reason(code + 1, int(counts[code + 1]))
 
 
 def run_batch(

@@ -1,0 +1,327 @@
+"""The tracking contact estimator: contact point and force from the impact on, with 1σ.
+
+The paper's estimator (``contact.py``) waits Δt1 for the low-pass filters to settle and
+then applies eqs. 10–12 to the filtered moments. This one uses every sample from the
+impact on, unfiltered:
+
+* **Loads.** With the clamp attitude θc = θu + c Γ1 (``servo_compliance_rad_per_nm`` c:
+  the hub turns under the base moment) and ρ g cos θc the transverse gravity per length,
+  the gravity-free moments are
+
+      M1 = Γ1 + ρ g cos θc L²/2 = F x_c,        M2 = Γ2 + ρ g cos θc (L − x2)²/2 = F (x_c − x2)
+
+  (eq. 8 at both gauges), and the instantaneous force is eq. 11, F = (M1 − M2)/x2. The
+  beam's own inertia beyond x2 enters F as a small error while the contact mode rings.
+* **Contact point.** While the object holds the beam at x_c, every sample (M1, M2) lies on
+  the line through the origin with direction (x_c, x_c − x2), whatever the force. The
+  contact point is the direction of that line fitted by total least squares to the samples
+  since the impact, with an exponential memory of ``point_memory_s``: the principal
+  eigenvector (u1, u2) of the weighted scatter matrix S = Σ w_k (M1, M2)ᵀ(M1, M2) gives
+  x_c = x2 u1 / (u1 − u2). The fit averages the contact-mode vibration over its periods
+  without a low-pass filter's lag and follows a force that still grows.
+* **Uncertainty.** With independent gauge noise σ_M on both moments, linearising the fit
+  gives 1σ of the contact point σ_x = σ_M s √(Σ w_k² |M_k|²) / (x2 μ), with s = x_c² +
+  (x_c − x2)² and μ the principal eigenvalue of S, and 1σ of the force σ_F = √2 σ_M / x2
+  (the textbook two-gauge result σ_a = σ_M √(a² + (a − Δ)²)/(F Δ) for one sample). σ_M²
+  is the fit's own scatter off the line (the minor eigenvalue per degree of freedom,
+  which also holds the contact-mode vibration while it lasts), shrunk towards the noise
+  level known before the impact with the weight of :data:`PRIOR_SAMPLES` samples.
+* **Checks**, in order: valid readings; F > 0; x_c in the grasp zone [x2, L] (± the
+  tolerance); x_c not at x2 within max(tolerance, 2σ_x) — a contact at or before the
+  second gauge leaves M2 ≈ 0 and reads as x2 exactly, so it is flagged, never valid; the
+  tip deflection within 10 % of L; σ_x ≤ ``max_point_std_m``.
+
+:class:`ContactTracker` holds the constants and the fit's state: :meth:`~ContactTracker.start`
+at the impact, :meth:`~ContactTracker.step` per sample with plain floats.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from beaksense.config import SensorConfig
+from beaksense.estimation.contact import DEFLECTION_LIMIT_FRACTION, ZONE_TOLERANCE, Reason
+
+#: Weight, in samples, of the noise level known before the impact in the fit's σ_M.
+PRIOR_SAMPLES = 8.0
+
+_VALID = Reason.VALID
+_NON_FINITE = Reason.NON_FINITE_INPUT
+_NOT_POSITIVE = Reason.FORCE_NOT_POSITIVE
+_OUTSIDE = Reason.OUTSIDE_GRASP_ZONE
+_DEFLECTION = Reason.DEFLECTION_OVER_LIMIT
+_AT_X2 = Reason.AT_OR_BEFORE_X2
+_UNCERTAIN = Reason.UNCERTAIN
+_NAN = math.nan
+
+
+@dataclass(frozen=True)
+class TrackerSettings:
+    """Constants of the tracking estimator (plain floats, SI units).
+
+    Attributes
+    ----------
+    length_m, x2_m : float
+        L and the second gauge position [m].
+    gravity_per_length_n_m : float
+        ρ g [N/m].
+    flexural_rigidity_nm2 : float
+        EI [N·m²], for the deflection check.
+    servo_compliance_rad_per_nm : float
+        Hub rotation per unit base moment [rad/(N·m)].
+    memory_factor : float
+        exp(−T / ``point_memory_s``): the weight of a sample one period older.
+    zone_tolerance_m : float
+        Allowance on both ends of the grasp zone [m].
+    max_point_std_m : float
+        Largest 1σ of x_c for a valid estimate [m].
+    """
+
+    length_m: float
+    x2_m: float
+    gravity_per_length_n_m: float
+    flexural_rigidity_nm2: float
+    servo_compliance_rad_per_nm: float
+    memory_factor: float
+    zone_tolerance_m: float
+    max_point_std_m: float
+
+    @classmethod
+    def from_config(cls, cfg: SensorConfig) -> TrackerSettings:
+        """The settings of ``cfg`` (``[estimator]`` keys of the beaksense method)."""
+        est = cfg.estimator
+        return cls(
+            length_m=cfg.length_m,
+            x2_m=cfg.gauges.x2_m,
+            gravity_per_length_n_m=cfg.linear_density_kg_m * cfg.environment.gravity_m_s2,
+            flexural_rigidity_nm2=cfg.flexural_rigidity_nm2,
+            servo_compliance_rad_per_nm=est.servo_compliance_rad_per_nm,
+            memory_factor=math.exp(-est.sample_period_s / est.point_memory_s),
+            zone_tolerance_m=est.grasp_zone_tolerance_m,
+            max_point_std_m=est.max_point_std_m,
+        )
+
+
+class ContactTracker:
+    """Contact point, force and their 1σ from the impact on, one sample at a time.
+
+    Parameters
+    ----------
+    settings : TrackerSettings
+    """
+
+    __slots__ = (
+        "_a",
+        "_b",
+        "_d",
+        "_deflection_limit_m",
+        "_force_std_per_noise",
+        "_half_l2",
+        "_half_r2",
+        "_high",
+        "_low",
+        "_n",
+        "_n2",
+        "_q",
+        "_tip_force",
+        "_tip_gravity",
+        "lam",
+        "lam2",
+        "settings",
+    )
+
+    def __init__(self, settings: TrackerSettings) -> None:
+        s = self.settings = settings
+        L, x2 = s.length_m, s.x2_m
+        self._half_l2 = 0.5 * L * L
+        self._half_r2 = 0.5 * (L - x2) ** 2
+        self._tip_force = 1.0 / (6.0 * s.flexural_rigidity_nm2)
+        self._tip_gravity = L**4 / (8.0 * s.flexural_rigidity_nm2)
+        self._deflection_limit_m = DEFLECTION_LIMIT_FRACTION * L
+        self._low = x2 - s.zone_tolerance_m - ZONE_TOLERANCE * L
+        self._high = L * (1.0 + ZONE_TOLERANCE) + s.zone_tolerance_m
+        self._force_std_per_noise = math.sqrt(2.0) / x2
+        self.lam = s.memory_factor
+        self.lam2 = s.memory_factor * s.memory_factor
+        self.start()
+
+    def start(self) -> None:
+        """Forget the fit: a new contact starts (at the impact)."""
+        self._a = self._b = self._d = self._q = self._n = self._n2 = 0.0
+
+    def step(
+        self,
+        gamma1_nm: float,
+        gamma2_nm: float,
+        theta_u_rad: float,
+        noise_std_nm: float,
+        input_ok: bool = True,
+    ) -> tuple[float, float, float, float, Reason]:
+        """One sample: (x_c [m], F [N], 1σ x_c [m], 1σ F [N], reason).
+
+        Parameters
+        ----------
+        gamma1_nm, gamma2_nm : float
+            Γ1, Γ2 [N·m], offsets removed (unfiltered).
+        theta_u_rad : float
+            θu = θm + θl [rad].
+        noise_std_nm : float
+            Gauge noise level known before the impact [N·m] (the fit's prior).
+        input_ok : bool
+            False for a held (invalid) reading: it does not enter the fit and its reason is
+            ``NON_FINITE_INPUT``.
+        """
+        s = self.settings
+        kei = s.gravity_per_length_n_m * math.cos(
+            theta_u_rad + s.servo_compliance_rad_per_nm * gamma1_nm
+        )
+        m1 = gamma1_nm + kei * self._half_l2
+        m2 = gamma2_nm + kei * self._half_r2
+        x2 = s.x2_m
+        force = (m1 - m2) / x2  # (eq. 11)
+        if input_ok:
+            lam = self.lam
+            self._a = a = lam * self._a + m1 * m1
+            self._b = b = lam * self._b + m1 * m2
+            self._d = d = lam * self._d + m2 * m2
+            self._q = q = self.lam2 * self._q + m1 * m1 + m2 * m2
+            self._n = n = lam * self._n + 1.0
+            self._n2 = self.lam2 * self._n2 + 1.0
+        else:
+            a, b, d, q, n = self._a, self._b, self._d, self._q, self._n
+        h = 0.5 * (a - d)
+        r = math.sqrt(h * h + b * b)
+        mean = 0.5 * (a + d)
+        mu = mean + r
+        if a >= d:
+            u1, u2 = mu - d, b
+        else:
+            u1, u2 = b, mu - a
+        den = u1 - u2
+        point = x2 * u1 / den if den != 0.0 else _NAN
+        # σ_M²: the scatter off the line per degree of freedom, shrunk to the prior
+        dof = n - self._n2 / n if n > 0.0 else 0.0
+        prior = noise_std_nm * noise_std_nm
+        noise2 = (mean - r + PRIOR_SAMPLES * prior) / (dof + PRIOR_SAMPLES)
+        noise = math.sqrt(noise2) if noise2 > 0.0 else 0.0
+        spread = point * point + (point - x2) * (point - x2)
+        point_std = noise * spread * math.sqrt(q) / (x2 * mu) if mu > 0.0 else _NAN
+        force_std = noise * self._force_std_per_noise
+        if not (point - point == 0.0 and force - force == 0.0):
+            return _NAN, _NAN, _NAN, _NAN, _NON_FINITE
+        if not input_ok:
+            return point, force, point_std, force_std, _NON_FINITE
+        if force <= 0.0:
+            return point, force, point_std, force_std, _NOT_POSITIVE
+        if not (self._low <= point <= self._high):
+            return point, force, point_std, force_std, _OUTSIDE
+        tol = s.zone_tolerance_m
+        if point - x2 < (tol if tol > 2.0 * point_std else 2.0 * point_std):
+            return point, force, point_std, force_std, _AT_X2
+        tip = force * point * point * (3.0 * s.length_m - point) * self._tip_force
+        tip -= kei * self._tip_gravity
+        if tip > self._deflection_limit_m or tip < -self._deflection_limit_m:
+            return point, force, point_std, force_std, _DEFLECTION
+        if not point_std <= s.max_point_std_m:
+            return point, force, point_std, force_std, _UNCERTAIN
+        return point, force, point_std, force_std, _VALID
+
+
+class GaugeZero:
+    """Online gauge offsets and noise level from the free-motion residues (auto-zero).
+
+    In free motion the gauges should read the free-motion model's moments Γ1^p and Γ2^p;
+    the residues r_i = Γ_i − Γ_i^p are then offset + noise (+ the model's error). The
+    offsets b_i are running means of the residues, with weight max(1/n, T/τ) for the n-th
+    free sample (a plain mean at first, an exponential memory of τ = ``offset_memory_s``
+    later), each innovation clipped to ±:data:`CLIP_SIGMAS` noise levels so that the
+    model's larger errors during fast moves do not drag the offsets. The noise level σ_M is
+    the running RMS of the residues' first differences (var(Δr) = 2σ² for white noise),
+    averaged over both gauges. Nothing is updated outside free motion (the offsets are
+    frozen during a contact) or on invalid samples.
+
+    Parameters
+    ----------
+    sample_period_s : float
+        T [s].
+    memory_s : float
+        τ [s]; 0 turns the offsets off (they stay 0; the noise level is still estimated).
+    noise_std_nm : float
+        A fixed noise level [N·m]; 0 estimates it online.
+    """
+
+    __slots__ = (
+        "_min_weight",
+        "_n",
+        "_noise2",
+        "_prev1",
+        "_prev2",
+        "enabled",
+        "fixed_noise_nm",
+        "offset1_nm",
+        "offset2_nm",
+    )
+
+    def __init__(self, sample_period_s: float, memory_s: float, noise_std_nm: float) -> None:
+        self.enabled = memory_s > 0.0
+        self._min_weight = sample_period_s / memory_s if memory_s > 0.0 else 0.0
+        self.fixed_noise_nm = noise_std_nm
+        self.reset()
+
+    def reset(self) -> None:
+        """Forget everything (a new sensor)."""
+        self.offset1_nm = self.offset2_nm = 0.0
+        self._n = 0.0
+        self._noise2 = _NAN
+        self._prev1 = self._prev2 = _NAN
+
+    def restart(self) -> None:
+        """A new free-motion segment: the next residue has no predecessor."""
+        self._prev1 = self._prev2 = _NAN
+
+    @property
+    def noise_std_nm(self) -> float:
+        """σ_M [N·m]: the fixed level, the online estimate, or :data:`DEFAULT_NOISE_NM`."""
+        if self.fixed_noise_nm > 0.0:
+            return self.fixed_noise_nm
+        n2 = self._noise2
+        return math.sqrt(n2) if n2 == n2 else DEFAULT_NOISE_NM
+
+    def step(self, residue1_nm: float, residue2_nm: float) -> None:
+        """Update with one valid free-motion sample's residues Γ_i − Γ_i^p [N·m]."""
+        p1, p2 = self._prev1, self._prev2
+        self._prev1, self._prev2 = residue1_nm, residue2_nm
+        self._n = n = self._n + 1.0
+        w = 1.0 / n
+        if w < self._min_weight:
+            w = self._min_weight
+        if p1 == p1:
+            d1, d2 = residue1_nm - p1, residue2_nm - p2
+            v = 0.25 * (d1 * d1 + d2 * d2)
+            n2 = self._noise2
+            if n2 != n2:
+                self._noise2 = v
+            else:  # falls within tens of samples, rises over hundreds (fast moves inflate it)
+                g = NOISE_FALL_WEIGHT if v < n2 else NOISE_RISE_WEIGHT
+                self._noise2 = n2 + (w if w > g else g) * (v - n2)
+        if self.enabled:
+            clip = CLIP_SIGMAS * self.noise_std_nm
+            e1 = residue1_nm - self.offset1_nm
+            e2 = residue2_nm - self.offset2_nm
+            if n > 1.0:
+                e1 = clip if e1 > clip else (-clip if e1 < -clip else e1)
+                e2 = clip if e2 > clip else (-clip if e2 < -clip else e2)
+            self.offset1_nm += w * e1
+            self.offset2_nm += w * e2
+
+
+#: Innovations of the offset estimate are clipped to this many noise levels.
+CLIP_SIGMAS = 3.0
+#: Noise level [N·m] assumed before any free-motion sample was seen.
+DEFAULT_NOISE_NM = 5e-4
+#: Smallest weights of a sample in the running noise level when it lowers it (a memory of
+#: 20 samples) and when it raises it (500 samples): the first differences of the residues
+#: also hold the free-motion model's errors while the beak moves fast, which only inflate.
+NOISE_FALL_WEIGHT = 1.0 / 20.0
+NOISE_RISE_WEIGHT = 1.0 / 500.0
