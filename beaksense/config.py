@@ -208,6 +208,12 @@ class EstimatorConfig:
         "Damping ratio of the first free mode in the free-motion model.",
         strictly_positive=False,
     )
+    force_model: str = _choice(
+        "modal",
+        ("modal", "static"),
+        "beaksense method: force from the gauge weights the first contact mode does not "
+        "disturb ('modal') or eq. 11 ('static').",
+    )
     point_memory_s: float = _key(
         0.25,
         "s",

@@ -415,10 +415,15 @@ class StreamingPipeline(_PipelineBase):
                 self._phase_until = k + self.settings.settle_samples
                 self.current_event = ContactEvent(impact_time_s=t_s, impact_index=k)
             elif ok:
-                zero.step(r1, r2)
+                zero.step(r1, r2, g1, g2)
         elif phase is _ESTIMATING:
             point, force, point_std, force_std, reason = self._track(
-                g1 - zero.offset1_nm, g2 - zero.offset2_nm, theta_u, zero.noise_std_nm, ok
+                g1 - zero.offset1_nm,
+                g2 - zero.offset2_nm,
+                theta_u,
+                zero.noise_std_nm,
+                ok,
+                zero.offset_std_nm,
             )
             if ok:
                 self._below = self._below + 1 if force < self.settings.release_force_n else 0

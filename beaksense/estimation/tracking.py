@@ -10,8 +10,12 @@ impact on, unfiltered:
 
       M1 = Γ1 + ρ g cos θc L²/2 = F x_c,        M2 = Γ2 + ρ g cos θc (L − x2)²/2 = F (x_c − x2)
 
-  (eq. 8 at both gauges), and the instantaneous force is eq. 11, F = (M1 − M2)/x2. The
-  beam's own inertia beyond x2 enters F as a small error while the contact mode rings.
+  (eq. 8 at both gauges). Eq. 11, F = (M1 − M2)/x2, is exact in statics, but while the
+  contact mode rings the inertia of the beam beyond x2 enters it (up to ±0.05 N for a
+  contact near x2 on the prototype). The force is therefore F = p M1 + q M2 with the
+  weights that the first contact mode at the fitted x_c does not disturb
+  (:func:`beaksense.model.modes.modal_force_weights`; ``force_model = "modal"``), or
+  eq. 11 (``force_model = "static"``).
 * **Contact point.** While the object holds the beam at x_c, every sample (M1, M2) lies on
   the line through the origin with direction (x_c, x_c − x2), whatever the force. The
   contact point is the direction of that line fitted by total least squares to the samples
@@ -22,7 +26,8 @@ impact on, unfiltered:
 * **Uncertainty.** With independent gauge noise σ_M on both moments, linearising the fit
   gives 1σ of the contact point σ_x = σ_M s √(Σ w_k² |M_k|²) / (x2 μ), with s = x_c² +
   (x_c − x2)² and μ the principal eigenvalue of S, and 1σ of the force σ_F = √2 σ_M / x2
-  (the textbook two-gauge result σ_a = σ_M √(a² + (a − Δ)²)/(F Δ) for one sample). σ_M²
+  (the textbook two-gauge result σ_a = σ_M √(a² + (a − Δ)²)/(F Δ) for one sample;
+  σ_F = σ_M √(p² + q²) for the modal weights). σ_M²
   is the fit's own scatter off the line (the minor eigenvalue per degree of freedom,
   which also holds the contact-mode vibration while it lasts), shrunk towards the noise
   level known before the impact with the weight of :data:`PRIOR_SAMPLES` samples.
@@ -38,10 +43,12 @@ at the impact, :meth:`~ContactTracker.step` per sample with plain floats.
 from __future__ import annotations
 
 import math
+from collections import deque
 from dataclasses import dataclass
 
 from beaksense.config import SensorConfig
 from beaksense.estimation.contact import DEFLECTION_LIMIT_FRACTION, ZONE_TOLERANCE, Reason
+from beaksense.model.modes import modal_force_weights
 
 #: Weight, in samples, of the noise level known before the impact in the fit's σ_M.
 PRIOR_SAMPLES = 8.0
@@ -76,6 +83,9 @@ class TrackerSettings:
         Allowance on both ends of the grasp zone [m].
     max_point_std_m : float
         Largest 1σ of x_c for a valid estimate [m].
+    force_weights : tuple of three tuples, optional
+        (x_c [m], p [1/m], q [1/m]) on a uniform grid over the grasp zone, the modal force
+        weights; ``None`` for eq. 11.
     """
 
     length_m: float
@@ -86,6 +96,7 @@ class TrackerSettings:
     memory_factor: float
     zone_tolerance_m: float
     max_point_std_m: float
+    force_weights: tuple[tuple[float, ...], tuple[float, ...], tuple[float, ...]] | None = None
 
     @classmethod
     def from_config(cls, cfg: SensorConfig) -> TrackerSettings:
@@ -100,6 +111,7 @@ class TrackerSettings:
             memory_factor=math.exp(-est.sample_period_s / est.point_memory_s),
             zone_tolerance_m=est.grasp_zone_tolerance_m,
             max_point_std_m=est.max_point_std_m,
+            force_weights=modal_force_weights(cfg) if est.force_model == "modal" else None,
         )
 
 
@@ -117,6 +129,7 @@ class ContactTracker:
         "_d",
         "_deflection_limit_m",
         "_force_std_per_noise",
+        "_grid",
         "_half_l2",
         "_half_r2",
         "_high",
@@ -142,6 +155,13 @@ class ContactTracker:
         self._low = x2 - s.zone_tolerance_m - ZONE_TOLERANCE * L
         self._high = L * (1.0 + ZONE_TOLERANCE) + s.zone_tolerance_m
         self._force_std_per_noise = math.sqrt(2.0) / x2
+        w = s.force_weights
+        if w is None:
+            self._grid = None
+        else:
+            xs, ps, qs = w
+            step = (xs[-1] - xs[0]) / (len(xs) - 1)
+            self._grid = (xs[0], 1.0 / step, len(xs) - 1, ps, qs)
         self.lam = s.memory_factor
         self.lam2 = s.memory_factor * s.memory_factor
         self.start()
@@ -157,6 +177,7 @@ class ContactTracker:
         theta_u_rad: float,
         noise_std_nm: float,
         input_ok: bool = True,
+        offset_std_nm: float = 0.0,
     ) -> tuple[float, float, float, float, Reason]:
         """One sample: (x_c [m], F [N], 1σ x_c [m], 1σ F [N], reason).
 
@@ -171,6 +192,10 @@ class ContactTracker:
         input_ok : bool
             False for a held (invalid) reading: it does not enter the fit and its reason is
             ``NON_FINITE_INPUT``.
+        offset_std_nm : float
+            1σ of the offsets removed from Γ1, Γ2 [N·m]; unlike noise it does not average
+            out, and adds σ_b² s / (F̄ x2)² to σ_x² (F̄ the fit's RMS force) and
+            σ_b² (p² + q²) to σ_F².
         """
         s = self.settings
         kei = s.gravity_per_length_n_m * math.cos(
@@ -200,14 +225,34 @@ class ContactTracker:
             u1, u2 = b, mu - a
         den = u1 - u2
         point = x2 * u1 / den if den != 0.0 else _NAN
+        force_gain = self._force_std_per_noise
+        grid = self._grid
+        if grid is not None and point - point == 0.0:  # modal weights at the fitted x_c
+            x0, inv_step, last, ps, qs = grid
+            u = (point - x0) * inv_step
+            u = 0.0 if u < 0.0 else (last if u > last else u)
+            i = int(u)
+            if i == last:
+                i -= 1
+            f = u - i
+            wp = ps[i] + f * (ps[i + 1] - ps[i])
+            wq = qs[i] + f * (qs[i + 1] - qs[i])
+            force = wp * m1 + wq * m2
+            force_gain = math.sqrt(wp * wp + wq * wq)
         # σ_M²: the scatter off the line per degree of freedom, shrunk to the prior
         dof = n - self._n2 / n if n > 0.0 else 0.0
         prior = noise_std_nm * noise_std_nm
         noise2 = (mean - r + PRIOR_SAMPLES * prior) / (dof + PRIOR_SAMPLES)
         noise = math.sqrt(noise2) if noise2 > 0.0 else 0.0
         spread = point * point + (point - x2) * (point - x2)
-        point_std = noise * spread * math.sqrt(q) / (x2 * mu) if mu > 0.0 else _NAN
-        force_std = noise * self._force_std_per_noise
+        if mu > 0.0:
+            point_std = noise * spread * math.sqrt(q) / (x2 * mu)
+            if offset_std_nm > 0.0:  # + σ_b² s / (F̄ x2)², F̄² = μ / (s n)
+                ob = offset_std_nm * spread / x2
+                point_std = math.sqrt(point_std * point_std + ob * ob * n / mu)
+        else:
+            point_std = _NAN
+        force_std = force_gain * math.sqrt(noise2 + offset_std_nm * offset_std_nm)
         if not (point - point == 0.0 and force - force == 0.0):
             return _NAN, _NAN, _NAN, _NAN, _NON_FINITE
         if not input_ok:
@@ -252,11 +297,12 @@ class GaugeZero:
     """
 
     __slots__ = (
+        "_history",
+        "_m",
         "_min_weight",
         "_n",
         "_noise2",
-        "_prev1",
-        "_prev2",
+        "_pending",
         "enabled",
         "fixed_noise_nm",
         "offset1_nm",
@@ -272,13 +318,16 @@ class GaugeZero:
     def reset(self) -> None:
         """Forget everything (a new sensor)."""
         self.offset1_nm = self.offset2_nm = 0.0
-        self._n = 0.0
+        self._pending: deque[tuple[float, float, float, float]] = deque()
+        self._history: deque[tuple[float, float]] = deque()
+        self._n = self._m = 0.0
         self._noise2 = _NAN
-        self._prev1 = self._prev2 = _NAN
 
     def restart(self) -> None:
-        """A new free-motion segment: the next residue has no predecessor."""
-        self._prev1 = self._prev2 = _NAN
+        """A new free-motion segment: the waiting residues are dropped (they held the
+        contact) and the next one has no predecessor."""
+        self._pending.clear()
+        self._history.clear()
 
     @property
     def noise_std_nm(self) -> float:
@@ -288,27 +337,55 @@ class GaugeZero:
         n2 = self._noise2
         return math.sqrt(n2) if n2 == n2 else DEFAULT_NOISE_NM
 
-    def step(self, residue1_nm: float, residue2_nm: float) -> None:
-        """Update with one valid free-motion sample's residues Γ_i − Γ_i^p [N·m]."""
-        p1, p2 = self._prev1, self._prev2
-        self._prev1, self._prev2 = residue1_nm, residue2_nm
+    @property
+    def offset_std_nm(self) -> float:
+        """1σ of each offset estimate [N·m]: σ_M √w, w = max(1/n, T/(2τ)) the variance
+        factor of the running mean (0 with auto-zero off)."""
+        if not self.enabled:
+            return 0.0
+        n = self._n
+        w = 1.0 / n if n > 0.0 else 1.0
+        floor = 0.5 * self._min_weight
+        return self.noise_std_nm * math.sqrt(w if w > floor else floor)
+
+    def step(
+        self, residue1_nm: float, residue2_nm: float, gamma1_nm: float, gamma2_nm: float
+    ) -> None:
+        """Take one valid free-motion sample: the residues Γ_i − Γ_i^p and the readings
+        Γ_i [N·m].
+
+        They enter the estimates :data:`DELAY_SAMPLES` samples later, if the segment is
+        still free then: the samples between a first contact and its detection, whose
+        residues already carry the contact, never reach the offsets.
+        """
+        pending = self._pending
+        pending.append((residue1_nm, residue2_nm, gamma1_nm, gamma2_nm))
+        if len(pending) > DELAY_SAMPLES:
+            self._update(*pending.popleft())
+
+    def _update(self, r1: float, r2: float, g1: float, g2: float) -> None:
+        h = self._history  # the last three readings of each gauge, for Δ³
+        h.append((g1, g2))
         self._n = n = self._n + 1.0
         w = 1.0 / n
         if w < self._min_weight:
             w = self._min_weight
-        if p1 == p1:
-            d1, d2 = residue1_nm - p1, residue2_nm - p2
-            v = 0.25 * (d1 * d1 + d2 * d2)
+        if len(h) == 4:
+            (a1, a2), (b1, b2), (c1, c2), _ = h
+            h.popleft()
+            d1 = g1 - 3.0 * c1 + 3.0 * b1 - a1  # Δ³: var = 20 σ² for white noise
+            d2 = g2 - 3.0 * c2 + 3.0 * b2 - a2
+            v = (d1 * d1 + d2 * d2) / 40.0
             n2 = self._noise2
-            if n2 != n2:
-                self._noise2 = v
-            else:  # falls within tens of samples, rises over hundreds (fast moves inflate it)
-                g = NOISE_FALL_WEIGHT if v < n2 else NOISE_RISE_WEIGHT
-                self._noise2 = n2 + (w if w > g else g) * (v - n2)
+            self._m += 1.0
+            wn = 1.0 / self._m
+            if wn < NOISE_MIN_WEIGHT:
+                wn = NOISE_MIN_WEIGHT
+            self._noise2 = v if n2 != n2 else n2 + wn * (v - n2)
         if self.enabled:
             clip = CLIP_SIGMAS * self.noise_std_nm
-            e1 = residue1_nm - self.offset1_nm
-            e2 = residue2_nm - self.offset2_nm
+            e1 = r1 - self.offset1_nm
+            e2 = r2 - self.offset2_nm
             if n > 1.0:
                 e1 = clip if e1 > clip else (-clip if e1 < -clip else e1)
                 e2 = clip if e2 > clip else (-clip if e2 < -clip else e2)
@@ -316,12 +393,11 @@ class GaugeZero:
             self.offset2_nm += w * e2
 
 
+#: Free-motion samples wait this long before they update the offsets and the noise level.
+DELAY_SAMPLES = 8
 #: Innovations of the offset estimate are clipped to this many noise levels.
 CLIP_SIGMAS = 3.0
 #: Noise level [N·m] assumed before any free-motion sample was seen.
 DEFAULT_NOISE_NM = 5e-4
-#: Smallest weights of a sample in the running noise level when it lowers it (a memory of
-#: 20 samples) and when it raises it (500 samples): the first differences of the residues
-#: also hold the free-motion model's errors while the beak moves fast, which only inflate.
-NOISE_FALL_WEIGHT = 1.0 / 20.0
-NOISE_RISE_WEIGHT = 1.0 / 500.0
+#: Smallest weight of a sample in the running noise level (a memory of 200 samples).
+NOISE_MIN_WEIGHT = 1.0 / 200.0

@@ -27,6 +27,7 @@ n-th and (n+1)-th free-cantilever roots (eigenvalue interlacing): each root is b
 
 from __future__ import annotations
 
+import functools
 import math
 
 import numpy as np
@@ -185,3 +186,91 @@ def printed_equation_3(beta_l: float, contact_ratio: float) -> float:
         + math.cos(b) * (math.sinh(b) - math.sinh(a) * math.cos(a))
         + math.cos(a) * (math.sin(a) - math.cos(a) * math.sinh(a))
     )
+
+
+def _segment_basis(beta: float, x: float, order: int) -> tuple[float, float]:
+    """d^order/dx^order of (cosh βx − cos βx, sinh βx − sin βx) (the clamp's basis)."""
+    bx = beta * x
+    ch, sh, c, s = math.cosh(bx), math.sinh(bx), math.cos(bx), math.sin(bx)
+    f1 = (ch - c, sh + s, ch + c, sh - s)[order]
+    f2 = (sh - s, ch - c, sh + s, ch + c)[order]
+    return beta**order * f1, beta**order * f2
+
+
+def _overhang_basis(beta: float, s: float, order: int) -> tuple[float, ...]:
+    """d^order/ds^order of (cosh βs, sinh βs, cos βs, sin βs), s measured from the pin."""
+    bs = beta * s
+    ch, sh, c, sn = math.cosh(bs), math.sinh(bs), math.cos(bs), math.sin(bs)
+    rows = (
+        (ch, sh, c, sn),
+        (sh, ch, -sn, c),
+        (ch, sh, -c, -sn),
+        (sh, ch, sn, -c),
+    )
+    return tuple(beta**order * v for v in rows[order])
+
+
+def contact_mode_loads(cfg: SensorConfig, contact_point_m: float) -> tuple[float, float, float]:
+    """Moments at the gauges and pin reaction of the first contact mode, (m1, m2, f).
+
+    The mode shape ψ of the clamped–pinned–free beam (module docstring) is solved for its
+    six coefficients from the pin on both segments, slope and moment continuity and the
+    free end; then m1 = EI ψ''(0), m2 = EI ψ''(x2) and f = EI (ψ'''(x_c+) − ψ'''(x_c−)),
+    the jump of the shear at the pin, i.e. the contact force the mode carries. The common
+    scale is arbitrary: m1 = 1.
+    """
+    L, x2, ei = cfg.length_m, cfg.gauges.x2_m, cfg.flexural_rigidity_nm2
+    a = contact_point_m
+    _check_ratio(a / L)
+    beta = float(contact_mode_roots(a / L, 1)[0]) / L
+    M = np.zeros((6, 6))
+    M[0, :2] = _segment_basis(beta, a, 0)
+    M[1, 2:] = _overhang_basis(beta, 0.0, 0)
+    for row, order in ((2, 1), (3, 2)):  # slope and moment continuous at the pin
+        M[row, :2] = _segment_basis(beta, a, order)
+        M[row, 2:] = -np.array(_overhang_basis(beta, 0.0, order))
+    M[4, 2:] = _overhang_basis(beta, L - a, 2)  # free end: no moment, no shear
+    M[5, 2:] = _overhang_basis(beta, L - a, 3)
+    v = np.linalg.svd(M)[2][-1]
+    m1 = ei * float(np.dot(_segment_basis(beta, 0.0, 2), v[:2]))
+    if x2 < a:
+        m2 = ei * float(np.dot(_segment_basis(beta, x2, 2), v[:2]))
+    else:
+        m2 = ei * float(np.dot(_overhang_basis(beta, x2 - a, 2), v[2:]))
+    jump = np.dot(_overhang_basis(beta, 0.0, 3), v[2:]) - np.dot(_segment_basis(beta, a, 3), v[:2])
+    return 1.0, m2 / m1, ei * float(jump) / m1
+
+
+#: Contact points of the table of :func:`modal_force_weights`, across the grasp zone.
+MODAL_WEIGHT_POINTS = 141
+
+
+@functools.lru_cache(maxsize=8)
+def modal_force_weights(
+    cfg: SensorConfig,
+) -> tuple[tuple[float, ...], tuple[float, ...], tuple[float, ...]]:
+    """Weights (p, q) of the force estimate F = p M1 + q M2 that the first contact mode
+    does not disturb, tabulated over the grasp zone.
+
+    M1 = F x_c and M2 = F (x_c − x2) are the gravity-free gauge moments in static contact;
+    the first contact mode adds (m1, m2) to them while it carries the contact force f
+    (:func:`contact_mode_loads`). The two conditions p x_c + q (x_c − x2) = 1 (exact in
+    statics) and p m1 + q m2 = f (exact for the mode) fix p and q. Eq. 11 is p = −q = 1/x2,
+    which meets the first only: while the contact mode rings, the inertia of the beam
+    beyond x2 then enters its force.
+
+    Returns
+    -------
+    tuple of three tuples of float
+        Contact points x_c [m] from x2 to L, and p [1/m], q [1/m] at each (plain Python
+        floats, for the per-sample interpolation).
+    """
+    L, x2 = cfg.length_m, cfg.gauges.x2_m
+    points = np.linspace(x2 + 1e-6 * L, L, MODAL_WEIGHT_POINTS)
+    ps, qs = [], []
+    for a in points.tolist():
+        m1, m2, f = contact_mode_loads(cfg, a)
+        p, q = np.linalg.solve(np.array([[a, a - x2], [m1, m2]]), np.array([1.0, f]))
+        ps.append(float(p))
+        qs.append(float(q))
+    return tuple(points.tolist()), tuple(ps), tuple(qs)
