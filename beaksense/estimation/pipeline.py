@@ -436,8 +436,9 @@ class StreamingPipeline(_PipelineBase):
             self.contact_point_std_m, self.force_std_n = point_std, force_std
             event = self.current_event
             assert event is not None
-            if reason is _VALID:
-                event.settle(k, t_s, point, force, point_std, force_std)
+            if reason is _VALID:  # settled force: averaged over the fit's memory
+                tr = self.tracker
+                event.settle(k, t_s, point, tr.mean_force_n, point_std, tr.mean_force_std_n)
                 event.n_valid_estimates += 1
             else:
                 event.count_reason(reason)

@@ -31,6 +31,8 @@ impact on, unfiltered:
   is the fit's own scatter off the line (the minor eigenvalue per degree of freedom,
   which also holds the contact-mode vibration while it lasts), shrunk towards the noise
   level known before the impact with the weight of :data:`PRIOR_SAMPLES` samples.
+* **Settled force.** The force averaged over the same memory, :attr:`ContactTracker.mean_force_n`
+  with its 1σ: the event's settled force (the per-sample force tracks the instantaneous one).
 * **Checks**, in order: valid readings; F > 0; x_c in the grasp zone [x2, L] (± the
   tolerance); x_c not at x2 within max(tolerance, 2σ_x) — a contact at or before the
   second gauge leaves M2 ≈ 0 and reads as x2 exactly, so it is flagged, never valid; the
@@ -129,6 +131,7 @@ class ContactTracker:
         "_d",
         "_deflection_limit_m",
         "_force_std_per_noise",
+        "_fsum",
         "_grid",
         "_half_l2",
         "_half_r2",
@@ -141,6 +144,8 @@ class ContactTracker:
         "_tip_gravity",
         "lam",
         "lam2",
+        "mean_force_n",
+        "mean_force_std_n",
         "settings",
     )
 
@@ -168,7 +173,8 @@ class ContactTracker:
 
     def start(self) -> None:
         """Forget the fit: a new contact starts (at the impact)."""
-        self._a = self._b = self._d = self._q = self._n = self._n2 = 0.0
+        self._a = self._b = self._d = self._q = self._n = self._n2 = self._fsum = 0.0
+        self.mean_force_n = self.mean_force_std_n = _NAN
 
     def step(
         self,
@@ -237,8 +243,11 @@ class ContactTracker:
             f = u - i
             wp = ps[i] + f * (ps[i + 1] - ps[i])
             wq = qs[i] + f * (qs[i + 1] - qs[i])
-            force = wp * m1 + wq * m2
-            force_gain = math.sqrt(wp * wp + wq * wq)
+            # scaled so that statics stays exact at x_c between the table's points
+            norm = wp * point + wq * (point - x2)
+            if norm > 0.0:
+                force = (wp * m1 + wq * m2) / norm
+                force_gain = math.sqrt(wp * wp + wq * wq) / norm
         # σ_M²: the scatter off the line per degree of freedom, shrunk to the prior
         dof = n - self._n2 / n if n > 0.0 else 0.0
         prior = noise_std_nm * noise_std_nm
@@ -253,6 +262,12 @@ class ContactTracker:
         else:
             point_std = _NAN
         force_std = force_gain * math.sqrt(noise2 + offset_std_nm * offset_std_nm)
+        if input_ok and force - force == 0.0:  # the force averaged over the fit's memory
+            self._fsum = self.lam * self._fsum + force
+            self.mean_force_n = self._fsum / n
+            self.mean_force_std_n = force_gain * math.sqrt(
+                noise2 * self._n2 / (n * n) + offset_std_nm * offset_std_nm
+            )
         if not (point - point == 0.0 and force - force == 0.0):
             return _NAN, _NAN, _NAN, _NAN, _NON_FINITE
         if not input_ok:
