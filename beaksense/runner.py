@@ -18,6 +18,7 @@ A sink may also define ``on_block(block, result)`` to take a whole block at once
 default the runner hands it the block's samples one by one.
 
 Sinks here: :class:`ArraySink` (per-sample outputs in memory, for plots),
+:class:`SamplesSink` (per-sample outputs to CSV or Parquet),
 :class:`McapSink` (an MCAP with samples, phases, valid estimates and events),
 :class:`EchoSink` (status lines for a terminal) and :class:`RecorderSink` (the live
 recorder's CSV). :class:`LiveSession` runs the live board's byte stream through the same
@@ -239,6 +240,139 @@ class ArraySink(BaseSink):
             for f in ("t", *self._FIELDS)
         }
         return PipelineResult(**cols, events=list(self.events), threshold_nm=self.threshold_nm)
+
+
+#: Columns of the per-sample outputs file (``estimate --samples``; docs/log-format.md).
+SAMPLE_COLUMNS: tuple[str, ...] = (
+    "t",
+    "phase",
+    "reason",
+    "contact_point_m",
+    "force_n",
+    "contact_point_std_m",
+    "force_std_n",
+    "gamma1_filtered_nm",
+    "gamma2_filtered_nm",
+    "theta_u_filtered_rad",
+    "residue_nm",
+    "threshold_nm",
+)
+_SAMPLE_FLUSH = 8192
+
+
+class SamplesSink(BaseSink):
+    """One row per sample (:data:`SAMPLE_COLUMNS`) to a CSV or Parquet file, by extension.
+
+    Phases and reasons are written as their labels (``estimating``, ``at_or_before_x2``).
+    Rows are written in blocks as they come, so memory stays bounded.
+
+    Parameters
+    ----------
+    path : path
+        ``.csv`` or ``.parquet``.
+
+    Raises
+    ------
+    UsageError
+        Another extension.
+    """
+
+    def __init__(self, path: str | Path) -> None:
+        self.path = Path(path)
+        suffix = self.path.suffix.lower()
+        if suffix not in (".csv", ".parquet"):
+            raise UsageError(
+                f"{self.path}: the samples file must end in .csv or .parquet, not {suffix!r}"
+            )
+        self.kind = suffix[1:]
+        self._rows: list[tuple[Any, ...]] = []
+        self._writer: Any = None
+        self._csv: Any = None
+
+    def on_sample(self, sample: Sequence[Any], out: Any) -> None:
+        self._rows.append(
+            (
+                sample[0],
+                int(out.phase),
+                int(out.reason),
+                out.contact_point_m,
+                out.force_n,
+                out.contact_point_std_m,
+                out.force_std_n,
+                out.gamma1_filtered_nm,
+                out.gamma2_filtered_nm,
+                out.theta_u_filtered_rad,
+                out.residue_nm,
+                getattr(out, "detection_threshold_nm", out.threshold_nm),
+            )
+        )
+        if len(self._rows) >= _SAMPLE_FLUSH:
+            self._flush_rows()
+
+    def on_block(self, block: Recording, result: PipelineResult) -> None:
+        self._flush_rows()
+        thr = getattr(result, "detection_threshold_nm", None)
+        if thr is None:
+            thr = np.full(block.t.size, result.threshold_nm)
+        self._write(
+            [
+                block.t,
+                result.phase,
+                result.reason,
+                result.contact_point_m,
+                result.force_n,
+                result.contact_point_std_m,
+                result.force_std_n,
+                result.gamma1_filtered_nm,
+                result.gamma2_filtered_nm,
+                result.theta_u_filtered_rad,
+                result.residue_nm,
+                thr,
+            ]
+        )
+
+    def _flush_rows(self) -> None:
+        if self._rows:
+            cols = [np.array(c) for c in zip(*self._rows, strict=True)]
+            self._rows = []
+            self._write(cols)
+
+    def _write(self, cols: list[Any]) -> None:
+        from beaksense.estimation.contact import REASONS
+        from beaksense.estimation.pipeline import PHASES
+
+        phases = np.array(PHASES, dtype=object)[np.asarray(cols[1], dtype=np.intp)]
+        reasons = np.array(REASONS, dtype=object)[np.asarray(cols[2], dtype=np.intp)]
+        numbers = [np.asarray(c, dtype=float) for c in (cols[0], *cols[3:])]
+        if self.kind == "parquet":
+            import pyarrow as pa
+            import pyarrow.parquet as pq
+
+            arrays = [pa.array(numbers[0]), pa.array(phases.tolist()), pa.array(reasons.tolist())]
+            arrays += [pa.array(c) for c in numbers[1:]]
+            table = pa.Table.from_arrays(arrays, names=list(SAMPLE_COLUMNS))
+            if self._writer is None:
+                self._writer = pq.ParquetWriter(self.path, table.schema)
+            self._writer.write_table(table)
+            return
+        if self._csv is None:
+            self._csv = self.path.open("w", encoding="utf-8", newline="")
+            self._csv.write(",".join(SAMPLE_COLUMNS) + "\n")
+        text = [np.char.mod("%.17g", c) for c in numbers]
+        lines = [
+            ",".join((t, ph, r, *rest))
+            for t, ph, r, *rest in zip(text[0], phases, reasons, *text[1:], strict=True)
+        ]
+        self._csv.write("\n".join(lines) + "\n")
+
+    def close(self) -> None:
+        self._flush_rows()
+        if self._writer is None and self._csv is None:  # no sample: the header alone
+            self._write([np.zeros(0)] * 3 + [np.zeros(0)] * (len(SAMPLE_COLUMNS) - 3))
+        if self._writer is not None:
+            self._writer.close()
+        if self._csv is not None:
+            self._csv.close()
 
 
 class McapSink(BaseSink):
@@ -469,6 +603,7 @@ def estimate_file(
     threshold_nm: float | None = None,
     out_mcap: str | Path | None = None,
     keep: bool = False,
+    samples_path: str | Path | None = None,
 ) -> FileRun:
     """Run a recording file (any format) through the pipeline.
 
@@ -486,6 +621,8 @@ def estimate_file(
         Also write an MCAP with the samples, phases, valid estimates and events.
     keep : bool
         Keep the whole recording and the per-sample outputs in memory (for plots).
+    samples_path : path, optional
+        Also write the per-sample outputs (:class:`SamplesSink`, CSV or Parquet).
     """
     from beaksense.io.formats import iter_blocks, iter_samples, read_recording
 
@@ -503,6 +640,8 @@ def estimate_file(
         source = [read_recording(path, cfg)] if mode == "whole" else iter_blocks(path, cfg)
     if out_mcap is not None:
         sinks.append(McapSink(out_mcap, str(path)))
+    if samples_path is not None:
+        sinks.append(SamplesSink(samples_path))
     runner = Runner(pipeline, sinks)
     events = runner.run(source, blocks=mode != "streaming")
     run = FileRun(runner.n_samples, events)

@@ -21,6 +21,12 @@ def _fmt(value: float | None, scale: float = 1.0, spec: str = ".2f") -> str:
     return format(value * scale, spec)
 
 
+def _estimator_name(method: str, no_gravity: bool) -> str:
+    if method == "beaksense":
+        return "beaksense (tracking, auto-zero, 1σ)"
+    return "paper, K = 0 baseline" if no_gravity else "paper, gravity-aware (eqs. 10-12)"
+
+
 @click.command()
 @click.argument("log", type=click.Path(dir_okay=False, path_type=Path))
 @CONFIG_OPTION
@@ -60,6 +66,14 @@ def _fmt(value: float | None, scale: float = 1.0, spec: str = ".2f") -> str:
     default=None,
     help="Write an MCAP with the raw samples, the valid estimates and the events.",
 )
+@click.option(
+    "--samples",
+    "samples_path",
+    type=click.Path(dir_okay=False, path_type=Path),
+    default=None,
+    help="Write one row per sample (t, phase, reason, x_c, F and their 1σ, filtered "
+    "moments, residue, threshold) to a .csv or .parquet file.",
+)
 def estimate(
     log: Path,
     config_path: Path | None,
@@ -69,6 +83,7 @@ def estimate(
     threshold: float | None,
     mode: str,
     out_path: Path | None,
+    samples_path: Path | None,
 ) -> None:
     """Detect contacts in LOG and estimate contact point and force.
 
@@ -87,6 +102,7 @@ def estimate(
             threshold_nm=threshold,
             out_mcap=out_path,
             keep=plot_path is not None,
+            samples_path=samples_path,
         )
     except BeaksenseError as exc:
         raise click.ClickException(str(exc)) from exc
@@ -97,7 +113,7 @@ def estimate(
     else:
         click.echo(
             f"# {log}: {n_samples} samples, {len(events)} contact event(s), "
-            f"estimator: {'K = 0 baseline' if no_gravity else 'gravity-aware (eqs. 10-12)'}"
+            f"estimator: {_estimator_name(cfg.estimator.method, no_gravity)}"
         )
         click.echo(
             f"{'#':>3} {'impact [s]':>10} {'estimate [s]':>12} {'x_c [mm]':>9} "
@@ -112,6 +128,8 @@ def estimate(
             )
     if out_path is not None:
         click.echo(f"MCAP written to {out_path}", err=as_json)
+    if samples_path is not None:
+        click.echo(f"per-sample outputs written to {samples_path}", err=as_json)
     if plot_path is not None:
         from beaksense.plotting import plot_estimate
 
