@@ -42,6 +42,7 @@ valid samples.
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import asdict, dataclass, field
 from enum import IntEnum
@@ -53,10 +54,17 @@ from numpy.typing import NDArray
 from beaksense.config import SensorConfig
 from beaksense.estimation.conditioning import InputConditioner
 from beaksense.estimation.contact import ContactEstimator, Reason
+from beaksense.estimation.frequency import FrequencyEstimator
 from beaksense.estimation.lowpass import SignalFilters
 from beaksense.estimation.tracking import ContactTracker, GaugeZero, TrackerSettings
 from beaksense.model.free_motion import FreeMotionBlock, FreeMotionPredictor, free_motion_model
 from beaksense.recording import Recording
+
+
+@functools.lru_cache(maxsize=8)
+def frequency_estimator(cfg: SensorConfig) -> FrequencyEstimator:
+    """The contact-mode frequency witness of ``cfg`` (built once per configuration)."""
+    return FrequencyEstimator.from_config(cfg)
 
 
 class Phase(IntEnum):
@@ -111,12 +119,16 @@ class ContactEvent:
     reason: str = "no_estimate"
     contact_point_std_m: float | None = None
     force_std_n: float | None = None
+    contact_frequency_rad_s: float | None = None
+    frequency_points_m: list[float] | None = None
+    frequency_consistent: bool | None = None
     reason_counts: dict[int, int] = field(default_factory=dict, repr=False)
+    witness: Any = field(default=None, repr=False)
 
     def to_json(self) -> dict[str, Any]:
         """The event as a JSON object (SI units, ``null`` where none; docs/log-format.md)."""
         out = asdict(self)
-        del out["reason_counts"]
+        del out["reason_counts"], out["witness"]
         return out
 
     def settle(
@@ -140,10 +152,19 @@ class ContactEvent:
         counts[reason] = counts.get(reason, 0) + n
 
     def name_reason(self) -> None:
-        """An event without a valid estimate names the reason that held most of the time."""
+        """At the event's end: an event without a valid estimate names the reason that held
+        most of the time, and the frequency witness is checked against the settled point."""
         if not self.valid and self.reason_counts:
             top = max(sorted(self.reason_counts), key=self.reason_counts.__getitem__)
             self.reason = Reason(top).label
+        w = self.witness
+        if w is not None:
+            if self.valid and self.contact_point_m is not None:
+                w = w.checked(self.contact_point_m, self.contact_point_std_m or 0.0)
+            if w.omega_rad_s == w.omega_rad_s:
+                self.contact_frequency_rad_s = w.omega_rad_s
+                self.frequency_points_m = list(w.candidates_m)
+            self.frequency_consistent = w.consistent
 
 
 @dataclass(frozen=True)
@@ -196,6 +217,7 @@ class _PipelineBase:
             self.tracker = ContactTracker(TrackerSettings.from_config(cfg))
             self.zero = GaugeZero(est.sample_period_s, est.offset_memory_s, est.gauge_noise_std_nm)
             self.release_samples = max(1, round(est.release_s / est.sample_period_s))
+            self.frequency = frequency_estimator(cfg)
         self.reset()
 
     def reset(self) -> None:
@@ -216,6 +238,8 @@ class _PipelineBase:
             self.tracker.start()
             self.zero.reset()
             self._below = 0  # valid samples in a row with the force below release
+            self._ring1: list[float] | None = None  # raw Γ1, Γ2 after the impact
+            self._ring2: list[float] = []
 
     def _close_event(self, index: int, time_s: float) -> None:
         event = self.current_event
@@ -414,9 +438,19 @@ class StreamingPipeline(_PipelineBase):
                 phase = _SETTLING
                 self._phase_until = k + self.settings.settle_samples
                 self.current_event = ContactEvent(impact_time_s=t_s, impact_index=k)
+                self._ring1, self._ring2 = [g1], [g2]
             elif ok:
                 zero.step(r1, r2, g1, g2)
         elif phase is _ESTIMATING:
+            ring = self._ring1
+            if ring is not None:  # the contact-mode ring for the frequency witness
+                ring.append(g1)
+                self._ring2.append(g2)
+                if len(ring) >= self.frequency.buffer_samples:
+                    event = self.current_event
+                    assert event is not None
+                    event.witness = self.frequency.witness(ring, self._ring2)
+                    self._ring1 = None
             point, force, point_std, force_std, reason = self._track(
                 g1 - zero.offset1_nm,
                 g2 - zero.offset2_nm,

@@ -165,7 +165,9 @@ def time_in_band_s(
 def _score(res: PipelineResult, raw: RawSimulation, x_c: float) -> _GraspScore:
     n = raw.t_s.size
     force = raw.contact_force_n
-    t_point = time_in_band_s(res, raw, res.contact_point_m, np.full(n, x_c), np.full(n, POINT_BAND_M))
+    t_point = time_in_band_s(
+        res, raw, res.contact_point_m, np.full(n, x_c), np.full(n, POINT_BAND_M)
+    )
     band = np.maximum(FORCE_BAND_N, FORCE_BAND_FRACTION * force)
     t_force = time_in_band_s(res, raw, res.force_n, force, band)
     t0 = raw.first_contact_time_s
@@ -184,7 +186,9 @@ def _score(res: PipelineResult, raw: RawSimulation, x_c: float) -> _GraspScore:
                 z_point = point_err / ev.contact_point_std_m
             if ev.force_std_n:
                 z_force = force_err / ev.force_std_n
-    return _GraspScore(t_point, t_force, delay, point_err, force_err, z_point, z_force, len(res.events))
+    return _GraspScore(
+        t_point, t_force, delay, point_err, force_err, z_point, z_force, len(res.events)
+    )
 
 
 def _coverage(z: Sequence[float | None]) -> tuple[float, ...] | None:
@@ -238,9 +242,9 @@ def _stats_with_inf(values: Sequence[float]) -> Stats:
     return Stats(
         mean=float(v.mean()) if np.isfinite(v).all() else math.inf,
         median=float(np.median(v)),
-        p90=float(np.percentile(v, Stats.PERCENTILE)) if np.isfinite(v).all() else (
-            float(np.percentile(v, Stats.PERCENTILE, method="inverted_cdf"))
-        ),
+        p90=float(np.percentile(v, Stats.PERCENTILE))
+        if np.isfinite(v).all()
+        else (float(np.percentile(v, Stats.PERCENTILE, method="inverted_cdf"))),
         std=float(finite.std(ddof=1)) if finite.size > 1 else 0.0,
         min=float(v.min()),
         max=float(v.max()),
@@ -248,7 +252,9 @@ def _stats_with_inf(values: Sequence[float]) -> Stats:
     )
 
 
-def _reading(cfg: SensorConfig, raw: RawSimulation, seed: int, offsets: tuple[float, float]) -> Recording:
+def _reading(
+    cfg: SensorConfig, raw: RawSimulation, seed: int, offsets: tuple[float, float]
+) -> Recording:
     opts: dict[str, Any] = dict(NOISE_PRESETS[COMPARISON_NOISE], seed=seed)
     opts["gauge1_offset_nm"], opts["gauge2_offset_nm"] = offsets
     n = raw.t_s.size
