@@ -24,7 +24,6 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass
 from typing import Any, NamedTuple
 
 import numpy as np
@@ -35,7 +34,8 @@ from beaksense.estimation.pipeline import PipelineResult, run_batch
 from beaksense.recording import Recording
 from beaksense.report.experiments import EXPERIMENT_PUSH_DEG, TABLE2_POINTS_M, RunPlan
 from beaksense.report.progress import ProgressBar
-from beaksense.report.records import JsonRecord, Stats
+from beaksense.report.records import Stats
+from beaksense.report.results import ComparisonResult, MethodScores
 from beaksense.sim.scenarios import simulate_grasp
 from beaksense.sim.sensors import NOISE_PRESETS, sensor_model_from_options
 from beaksense.sim.servo import ServoParams
@@ -56,65 +56,11 @@ FORCE_BAND_N = 0.03
 FORCE_BAND_FRACTION = 0.05
 #: k of the reliability curve (fraction of settled errors within k σ).
 RELIABILITY_K: tuple[float, ...] = (0.5, 1.0, 1.5, 2.0, 2.5, 3.0)
+#: k of the coverage quoted in the report (the 2σ band).
+COVERAGE_K = 2.0
 #: The grasp shown over time in the figure (x_c [m], attitude [deg]).
 FIGURE_GRASP: tuple[float, float] = (0.295, 0.0)
 METHODS: tuple[str, ...] = ("paper", "beaksense")
-
-
-@dataclass(frozen=True)
-class MethodScores(JsonRecord):
-    """One estimator's scores over the comparison's grasps.
-
-    Attributes
-    ----------
-    method : str
-    time_to_point_s, time_to_force_s : Stats
-        Time after first contact from which every sample is valid and within the band
-        (the contact point's ±10 mm; the force's band); ``inf`` (null) if never.
-    detection_delay_samples : Stats
-    settled_point_error_mm, settled_force_error_n : Stats
-        |settled estimate − truth| per grasp.
-    worst_point_error_mm, worst_point_error_offsets_mm : float or None
-        Worst settled |x_c error| without and with the offsets.
-    missed : int
-        Grasps without a valid settled estimate (or without an event).
-    extra_events : int
-        Events beyond one per grasp (false alarms or split contacts).
-    coverage_point, coverage_force : tuple of float, or None
-        Fraction of settled errors within k σ for each k of :data:`RELIABILITY_K`
-        (the beaksense estimator only).
-    """
-
-    method: str
-    time_to_point_s: Stats
-    time_to_force_s: Stats
-    detection_delay_samples: Stats
-    settled_point_error_mm: Stats
-    settled_force_error_n: Stats
-    worst_point_error_mm: float | None
-    worst_point_error_offsets_mm: float | None
-    missed: int
-    extra_events: int
-    coverage_point: tuple[float, ...] | None = None
-    coverage_force: tuple[float, ...] | None = None
-
-
-@dataclass(frozen=True)
-class ComparisonResult(JsonRecord):
-    """The comparison (module docstring)."""
-
-    n_grasps: int
-    seeds: int
-    points_mm: tuple[float, ...]
-    attitudes_deg: tuple[float, ...]
-    noise: str
-    offset_std_nm: float
-    point_band_mm: float
-    force_band_n: float
-    force_band_fraction: float
-    reliability_k: tuple[float, ...]
-    paper: MethodScores
-    beaksense: MethodScores
 
 
 class ComparisonRun(NamedTuple):
@@ -209,7 +155,6 @@ def _method_scores(
         errs = [abs(s.point_error_m) for s in rows if s.point_error_m is not None]
         return 1e3 * max(errs) if errs else None
 
-    never = [s for s in scores if not math.isfinite(s.time_to_point_s)]
     times_point = [s.time_to_point_s for s in scores]
     times_force = [s.time_to_force_s for s in scores]
     return MethodScores(
@@ -225,10 +170,12 @@ def _method_scores(
         ),
         worst_point_error_mm=worst(scores),
         worst_point_error_offsets_mm=worst(with_offsets),
-        missed=sum(1 for s in scores if s.point_error_m is None) + 0 * len(never),
+        missed=sum(1 for s in scores if s.point_error_m is None),
         extra_events=sum(max(0, s.n_events - 1) for s in scores),
         coverage_point=_coverage([s.z_point for s in scores]),
         coverage_force=_coverage([s.z_force for s in scores]),
+        times_to_point_s=tuple(_finite(times_point)),
+        times_to_force_s=tuple(_finite(times_force)),
     )
 
 
@@ -331,9 +278,7 @@ def run_comparison(
 __all__ = [
     "COMPARISON_ATTITUDES_DEG",
     "COMPARISON_POINTS_M",
-    "ComparisonResult",
     "ComparisonRun",
-    "MethodScores",
     "run_comparison",
     "time_in_band_s",
 ]

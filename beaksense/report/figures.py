@@ -281,3 +281,80 @@ __all__ = [
     "fig7_table2",
     "fig_frequencies",
 ]
+
+
+def fig_comparison(comparison: Any, run: Any, path: Path) -> None:
+    """The paper's and the beaksense estimator on one grasp over time (contact point and
+    force against the truth), and the distribution of the time to the ±band over all
+    grasps."""
+    plt = _plt()
+    fig, axes = plt.subplots(1, 3, figsize=(13.5, 3.8), dpi=DPI)
+    raw, rec = run.raw, run.recording
+    t0 = raw.first_contact_time_s
+    t = rec.t - t0
+    keep = (t > -0.05) & (t < 0.6)
+    ax_x, ax_f, ax_cdf = axes
+    band_m = comparison.point_band_mm / 1e3
+    ax_x.axhspan(
+        1e3 * (run.contact_point_m - band_m), 1e3 * (run.contact_point_m + band_m), color="0.9"
+    )
+    ax_x.axhline(1e3 * run.contact_point_m, color="k", lw=0.8, label="true $x_c$")
+    ax_f.plot(t[keep], raw.contact_force_n[keep], color="k", lw=0.8, label="true force")
+    for method, style in (("paper", "C0"), ("beaksense", "C3")):
+        res = run.results[method]
+        valid = res.reason == 0
+        x = np.where(valid, res.contact_point_m, np.nan)
+        f = np.where(valid, res.force_n, np.nan)
+        ax_x.plot(t[keep], 1e3 * x[keep], style, lw=1.2, label=method)
+        ax_f.plot(t[keep], f[keep], style, lw=1.2, label=method)
+        if method == "beaksense":
+            s = np.where(valid, res.contact_point_std_m, np.nan)
+            ax_x.fill_between(
+                t[keep], 1e3 * (x - 2 * s)[keep], 1e3 * (x + 2 * s)[keep], color=style, alpha=0.2
+            )
+    ax_x.set(
+        xlabel="time after first contact [s]", ylabel="valid $x_c$ estimate [mm]", xlim=(-0.05, 0.6)
+    )
+    ax_x.set_ylim(
+        1e3 * (run.contact_point_m - 4 * band_m), 1e3 * (run.contact_point_m + 3 * band_m)
+    )
+    ax_f.set(
+        xlabel="time after first contact [s]", ylabel="valid force estimate [N]", xlim=(-0.05, 0.6)
+    )
+    ax_x.legend(fontsize=8)
+    ax_f.legend(fontsize=8)
+    for method, style in (("paper", "C0"), ("beaksense", "C3")):
+        scores = getattr(comparison, method)
+        v = np.sort([np.inf if x is None else x for x in scores.times_to_point_s])
+        ax_cdf.step(v, np.arange(1, v.size + 1) / v.size, style, where="post", label=method)
+    ax_cdf.set(
+        xlabel="time to the ± band, after first contact [s]",
+        ylabel="fraction of grasps",
+        xlim=(0, 0.6),
+    )
+    ax_cdf.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path)
+    plt.close(fig)
+
+
+def fig_reliability(comparison: Any, path: Path) -> None:
+    """Fraction of settled errors within k σ against 2Φ(k) − 1 (calibrated Gaussian)."""
+    from math import erf, sqrt
+
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(4.6, 3.8), dpi=DPI)
+    k = np.asarray(comparison.reliability_k)
+    ks = np.linspace(0, k.max(), 100)
+    ax.plot(ks, [erf(v / sqrt(2)) for v in ks], "k", lw=0.8, label="calibrated")
+    scores = comparison.beaksense
+    if scores.coverage_point is not None:
+        ax.plot(k, scores.coverage_point, "o-", color="C3", label="contact point")
+    if scores.coverage_force is not None:
+        ax.plot(k, scores.coverage_force, "s--", color="C2", label="force")
+    ax.axvline(2.0, color="0.7", lw=0.8)
+    ax.set(xlabel="k [σ]", ylabel="fraction of settled errors within k σ", ylim=(0, 1.02))
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path)
+    plt.close(fig)

@@ -9,11 +9,13 @@ figure, table and section numbers are references, not quantities.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Iterable, Mapping
 from typing import Any
 
 from beaksense.estimation.contact import Reason
 from beaksense.report import paper
+from beaksense.report.comparison import COVERAGE_K
 from beaksense.report.experiments import (
     FIG4_STEP_DEG,
     FIGURE_SEED,
@@ -471,6 +473,83 @@ def render_how_to_reproduce() -> str:
     )
 
 
+def _ms(value: float | None, spec: str = ".0f") -> str:
+    return "never" if value is None else format(1e3 * value, spec)
+
+
+def render_comparison(m: Metrics) -> str:
+    """The paper's estimator and the beaksense estimator on the same grasps."""
+    c = m.comparison
+    if c is None:
+        return ""
+    p, b = c.paper, c.beaksense
+    rows = [
+        "| | paper | beaksense |",
+        "|---|---:|---:|",
+    ]
+
+    def line(label: str, get: Any, spec: str = ".0f", scale: float = 1.0) -> None:
+        cells = []
+        for s in (p, b):
+            v = get(s)
+            cells.append("–" if v is None else format(scale * v, spec))
+        rows.append(f"| {label} | {cells[0]} | {cells[1]} |")
+
+    for key, label in (("median", "median"), ("p90", "p90"), ("max", "max")):
+        rows.append(
+            f"| time to ±{c.point_band_mm:g} mm, {label} [ms] | "
+            f"{_ms(getattr(p.time_to_point_s, key))} | {_ms(getattr(b.time_to_point_s, key))} |"
+        )
+    for key, label in (("median", "median"), ("p90", "p90"), ("max", "max")):
+        rows.append(
+            f"| time to the force band, {label} [ms] | "
+            f"{_ms(getattr(p.time_to_force_s, key))} | {_ms(getattr(b.time_to_force_s, key))} |"
+        )
+    line("detection delay, median [samples]", lambda s: s.detection_delay_samples.median, "g")
+    line("detection delay, max [samples]", lambda s: s.detection_delay_samples.max, "g")
+    line("settled \\|x_c error\\|, median [mm]", lambda s: s.settled_point_error_mm.median, ".2f")
+    line("settled \\|x_c error\\|, max [mm]", lambda s: s.worst_point_error_mm, ".2f")
+    line("settled \\|F error\\|, max [mN]", lambda s: s.settled_force_error_n.max, ".1f", 1e3)
+    offsets_label = f"max \\|x_c error\\| with {c.offset_std_nm * 1e3:g} mN·m offsets [mm]"
+    line(offsets_label, lambda s: s.worst_point_error_offsets_mm, ".2f")
+    line("grasps without a valid estimate", lambda s: s.missed, "d")
+    line("extra events (false alarms, splits)", lambda s: s.extra_events, "d")
+    k = list(c.reliability_k)
+    cover = []
+    if b.coverage_point is not None and b.coverage_force is not None and COVERAGE_K in k:
+        i = k.index(COVERAGE_K)
+        gauss = 100 * math.erf(COVERAGE_K / math.sqrt(2))
+        cover.append(
+            f"Of the beaksense estimator's settled errors, {100 * b.coverage_point[i]:.1f} % "
+            f"(contact point) and {100 * b.coverage_force[i]:.1f} % (force) lie within its "
+            f"{COVERAGE_K:g}σ band (a calibrated Gaussian gives {gauss:.1f} %); the "
+            "reliability plot shows every k."
+        )
+    ratio = ""
+    if b.worst_point_error_mm and b.worst_point_error_offsets_mm:
+        ratio = (
+            f" With the offsets its worst contact-point error is "
+            f"{b.worst_point_error_offsets_mm / b.worst_point_error_mm:.2f}× the one without "
+            "(the auto-zero takes them out in free motion); the paper's estimator has none."
+        )
+    return _paragraphs(
+        "## Paper estimator vs beaksense estimator",
+        f"The same {c.n_grasps} simulated grasps through both estimators: "
+        f"{len(c.points_mm)} contact points from {min(c.points_mm):g} to "
+        f"{max(c.points_mm):g} mm, attitudes {', '.join(f'{a:g}°' for a in c.attitudes_deg)}, "
+        f"{c.seeds} seeds of the {c.noise} sensor noise each (and once more with gauge offsets "
+        f"of σ = {c.offset_std_nm * 1e3:g} mN·m). The time to a band is the time after first "
+        "contact from which every sample carries a valid estimate within it, for the "
+        f"contact point ±{c.point_band_mm:g} mm, for the force max({c.force_band_n:g} N, "
+        f"{100 * c.force_band_fraction:g} %) of the instantaneous contact force; the "
+        "beaksense estimator tracks from the impact on, the paper's waits Δt1 and the "
+        "low-pass filters.",
+        "\n".join(rows),
+        " ".join(cover) + ratio,
+        "![Estimators over time](fig_comparison.png)\n\n![Reliability](fig_reliability.png)",
+    )
+
+
 def render_report(metrics: Mapping[str, Any]) -> str:
     """The full markdown report, from ``metrics`` (the ``metrics.json`` document) only."""
     m = Metrics.from_json(metrics)
@@ -486,12 +565,14 @@ def render_report(metrics: Mapping[str, Any]) -> str:
         render_fig6(m),
         render_table2(m),
         render_sensitivity(m),
+        render_comparison(m),
         render_how_to_reproduce(),
     ]
-    return "\n\n".join(sections) + "\n"
+    return "\n\n".join(s for s in sections if s) + "\n"
 
 
 __all__ = [
+    "render_comparison",
     "render_fig4",
     "render_fig5",
     "render_fig6",

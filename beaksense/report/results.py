@@ -378,6 +378,65 @@ class Meta(JsonRecord):
 
 
 @dataclass(frozen=True)
+class MethodScores(JsonRecord):
+    """One estimator's scores over the comparison's grasps.
+
+    Attributes
+    ----------
+    method : str
+    time_to_point_s, time_to_force_s : Stats
+        Time after first contact from which every sample is valid and within the band
+        (the contact point's ±10 mm; the force's band); ``inf`` (null) if never.
+    detection_delay_samples : Stats
+    settled_point_error_mm, settled_force_error_n : Stats
+        |settled estimate − truth| per grasp.
+    worst_point_error_mm, worst_point_error_offsets_mm : float or None
+        Worst settled |x_c error| without and with the offsets.
+    missed : int
+        Grasps without a valid settled estimate (or without an event).
+    extra_events : int
+        Events beyond one per grasp (false alarms or split contacts).
+    coverage_point, coverage_force : tuple of float, or None
+        Fraction of settled errors within k σ for each k of :data:`RELIABILITY_K`
+        (the beaksense estimator only).
+    """
+
+    method: str
+    time_to_point_s: Stats
+    time_to_force_s: Stats
+    detection_delay_samples: Stats
+    settled_point_error_mm: Stats
+    settled_force_error_n: Stats
+    worst_point_error_mm: float | None
+    worst_point_error_offsets_mm: float | None
+    missed: int
+    extra_events: int
+    coverage_point: tuple[float, ...] | None = None
+    coverage_force: tuple[float, ...] | None = None
+    times_to_point_s: tuple[float | None, ...] = ()
+    times_to_force_s: tuple[float | None, ...] = ()
+
+
+@dataclass(frozen=True)
+class ComparisonResult(JsonRecord):
+    """The paper's and the beaksense estimator on the same grasps
+    (:mod:`beaksense.report.comparison`)."""
+
+    n_grasps: int
+    seeds: int
+    points_mm: tuple[float, ...]
+    attitudes_deg: tuple[float, ...]
+    noise: str
+    offset_std_nm: float
+    point_band_mm: float
+    force_band_n: float
+    force_band_fraction: float
+    reliability_k: tuple[float, ...]
+    paper: MethodScores
+    beaksense: MethodScores
+
+
+@dataclass(frozen=True)
 class Metrics(JsonRecord):
     """Every result of a run: ``metrics.json`` without its ``summary``."""
 
@@ -389,9 +448,11 @@ class Metrics(JsonRecord):
     experiments: ExperimentsResult
     noise: NoiseResult
     sensitivity: SensitivityResult
+    comparison: ComparisonResult | None = None
 
 
 __all__ = [
+    "ComparisonResult",
     "ExperimentsResult",
     "Fig4Hold",
     "Fig4Result",
@@ -400,6 +461,7 @@ __all__ = [
     "FrequencyResult",
     "GraspRecord",
     "Meta",
+    "MethodScores",
     "Metrics",
     "NoiseResult",
     "PaperTable1Values",

@@ -18,6 +18,11 @@ from typing import Any
 from beaksense.config import SensorConfig
 from beaksense.report import figures
 from beaksense.report.analysis import F_ZONE_N, X_ZONE_M
+from beaksense.report.comparison import (
+    COMPARISON_ATTITUDES_DEG,
+    COMPARISON_POINTS_M,
+    run_comparison,
+)
 from beaksense.report.experiments import (
     FIG5_POINT_M,
     FIG6_POINTS_M,
@@ -67,11 +72,13 @@ def run_reproduction(
         The metrics, as written to ``metrics.json``.
     """
     t0 = time.perf_counter()
-    cfg = cfg or SensorConfig()
+    sensor = cfg or SensorConfig()
+    cfg = sensor.with_values(estimator__method="paper")  # the paper's experiments
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     plan = RunPlan.make(quick)
-    bar = ProgressBar(plan.n_simulations(), progress)
+    n_comparison = len(COMPARISON_POINTS_M) * len(COMPARISON_ATTITUDES_DEG)
+    bar = ProgressBar(plan.n_simulations() + n_comparison, progress)
     try:
         t1 = run_table1(cfg, plan, bar)
         f4, f4_series = run_fig4(cfg, plan, bar)
@@ -79,6 +86,7 @@ def run_reproduction(
         th = run_threshold(cfg, plan, bar)
         ex, kept = run_experiments(cfg, plan, bar)
         sens = run_sensitivity(cfg, plan, bar)
+        comparison, comparison_run = run_comparison(sensor, plan, bar)
     finally:
         bar.close()
     metrics = Metrics(
@@ -90,6 +98,7 @@ def run_reproduction(
         experiments=ex,
         noise=noise_metrics(cfg, kept),
         sensitivity=sens,
+        comparison=comparison,
     )
     summary = build_summary(metrics)
     figures.fig2_table1(t1, out / "fig2_table1.png")
@@ -100,6 +109,8 @@ def run_reproduction(
         cfg, [kept[x] for x in FIG6_POINTS_M], out / "fig6_convergence.png", X_ZONE_M, F_ZONE_N
     )
     figures.fig7_table2(ex, out / "fig7_table2.png")
+    figures.fig_comparison(comparison, comparison_run, out / "fig_comparison.png")
+    figures.fig_reliability(comparison, out / "fig_reliability.png")
     meta = replace(metrics.meta, wall_time_s=time.perf_counter() - t0)
     document = {
         **replace(metrics, meta=meta).to_json(),
