@@ -170,7 +170,7 @@ class EstimatorConfig:
     """Real-time estimator settings (paper IV, V, and the tracking estimator)."""
 
     method: str = _choice(
-        "paper",
+        "beaksense",
         ESTIMATOR_METHODS,
         "Contact estimator: 'beaksense' (tracks through the transient, auto-zero, 1σ) or "
         "'paper' (eqs. 10–12 on low-passed moments after settle_s).",
@@ -242,10 +242,10 @@ class EstimatorConfig:
         strictly_positive=False,
     )
     servo_compliance_rad_per_nm: float = _key(
-        1.0 / 0.6,
+        0.0,
         "rad/(N·m)",
-        "beaksense method: hub rotation per unit base moment (servo compliance), for the "
-        "clamp attitude in the gravity terms; 0 for a rigid servo.",
+        "beaksense method: hub rotation per unit base moment (servo compliance, 1/k_s), for "
+        "the clamp attitude in the gravity terms; 0 for a rigid servo.",
         strictly_positive=False,
     )
 

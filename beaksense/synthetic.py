@@ -76,7 +76,8 @@ def synthetic_recording(
     gamma1 = predict_base_moment(FreeMotionModel.from_config(cfg), theta_u, dt)
     rho_g = cfg.linear_density_kg_m * cfg.environment.gravity_m_s2
     x2 = cfg.gauges.x2_m
-    gamma2 = -0.5 * rho_g * np.cos(theta_u) * (L - x2) ** 2
+    # the free beam's moment at x2 from the same model (gravity, inertia, first mode)
+    gamma2 = predict_base_moment(FreeMotionModel.from_config(cfg, position_m=x2), theta_u, dt)
     force = np.zeros(n)
     touching = np.zeros(n, dtype=bool)
     if contact_point_m is not None:

@@ -15,8 +15,9 @@ METRICS_JSON = Path(__file__).resolve().parents[1] / "docs" / "results" / "metri
 
 @pytest.fixture(scope="session")
 def cfg() -> SensorConfig:
-    """The paper's prototype."""
-    return SensorConfig()
+    """The paper's prototype with the paper's estimator (the beaksense estimator, the
+    default, has its own tests: test_tracking.py)."""
+    return SensorConfig().with_values(estimator__method="paper")
 
 
 @pytest.fixture(scope="session")

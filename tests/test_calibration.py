@@ -175,6 +175,7 @@ def test_cli_threshold_over_files_any_format(tmp_path: Path, cfg: SensorConfig) 
         ],
     )
     assert res.exit_code == 0, res.output
+    # the command calibrates for the default estimator, whose residue is offset-free
     assert load_config(out).estimator.impact_threshold_nm == pytest.approx(
-        calibrate_threshold(cfg, recs), rel=1e-12
+        calibrate_threshold(SensorConfig(), recs), rel=1e-12
     )

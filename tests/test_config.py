@@ -180,7 +180,21 @@ def test_key_spec_finds_every_key_and_rejects_others():
     assert key_spec("estimator", "settle_s").unit == "s"
 
 
-@pytest.mark.parametrize("spec", KEYS, ids=lambda s: f"{s.section}.{s.name}")
+@pytest.mark.parametrize("spec", [s for s in KEYS if s.choices], ids=lambda s: s.name)
+def test_choice_keys_name_their_choices(spec):
+    where = rf"t\.toml: \[{spec.section}\] {spec.name}"
+    for bad in ("nosuch", 1.0, True):
+        data = {"beam": {}, "gauges": {}, "estimator": {}, spec.section: {spec.name: bad}}
+        with pytest.raises(ConfigError, match=rf"{where} must be one of '"):
+            config_from_mapping(data, source="t.toml")
+    for good in spec.choices:
+        data = {"beam": {}, "gauges": {}, "estimator": {}, spec.section: {spec.name: good}}
+        assert getattr(config_from_mapping(data).estimator, spec.name) == good
+
+
+@pytest.mark.parametrize(
+    "spec", [s for s in KEYS if not s.choices], ids=lambda s: f"{s.section}.{s.name}"
+)
 def test_registry_bounds_are_enforced(spec):
     # every key's bounds, as the registry states them, reject what they should
     def load(value):

@@ -92,11 +92,13 @@ def test_mcap_topics_and_types_via_mcap_reader(tmp_path: Path, sim_rec: Recordin
         events = [
             json.loads(m.data) for _, _, _, m in reader.iter_decoded_messages(["/beaksense/events"])
         ]
-    expect = run_streaming(SensorConfig(), sim_rec).events
+    res = run_streaming(SensorConfig(), sim_rec)
+    expect = res.events
     assert len(events) == len(expect) == 1
     assert events[0]["contact_point_m"] == expect[0].contact_point_m
-    # the settled estimate is the last valid one: the last force message
-    assert forces[-1] == expect[0].force_n
+    assert events[0]["force_n"] == expect[0].force_n
+    # one force message per valid estimate, the last one the last valid sample's
+    assert forces[-1] == res.force_n[res.valid][-1]
     assert len(forces) == expect[0].n_valid_estimates
 
 

@@ -12,7 +12,7 @@ from beaksense.runner import ArraySink, BaseSink, EchoSink, Runner
 from tests.test_kernels import two_grasps
 from tests.test_pipeline import assert_same
 
-CFG = SensorConfig()
+CFG = SensorConfig().with_values(estimator__method="paper")
 
 
 class EventLog(BaseSink):

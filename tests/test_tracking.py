@@ -21,9 +21,14 @@ from beaksense.model.modes import contact_mode_loads, modal_force_weights
 from beaksense.recording import Recording
 from beaksense.sim.scenarios import simulate_grasp
 from beaksense.sim.sensors import NOISE_PRESETS, sensor_model_from_options
+from beaksense.sim.servo import ServoParams
 from beaksense.sim.simulator import BeakModel, SimulationParams
 
-CFG = load_config().with_values(estimator__method="beaksense")
+#: The estimator knows the simulated servo's compliance (1 / k_s).
+CFG = load_config().with_values(
+    estimator__method="beaksense",
+    estimator__servo_compliance_rad_per_nm=1.0 / ServoParams().stiffness_nm_rad,
+)
 PAPER = load_config().with_values(estimator__method="paper")
 L, X2 = CFG.length_m, CFG.gauges.x2_m
 RHO_G = CFG.linear_density_kg_m * CFG.environment.gravity_m_s2

@@ -210,7 +210,8 @@ class _PipelineBase:
             est.cutoff_rad_s, est.attitude_filter_rad_s, est.sample_period_s
         )
         self.predictor = FreeMotionPredictor(free_motion_model(cfg), est.sample_period_s)
-        self.method = est.method
+        # the K = 0 baseline is the paper's estimator
+        self.method = est.method if gravity_compensation else "paper"
         if self.method == "beaksense":
             model2 = free_motion_model(cfg, position_m=cfg.gauges.x2_m)
             self.predictor2 = FreeMotionPredictor(model2, est.sample_period_s)

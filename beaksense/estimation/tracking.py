@@ -252,7 +252,10 @@ class ContactTracker:
         dof = n - self._n2 / n if n > 0.0 else 0.0
         prior = noise_std_nm * noise_std_nm
         noise2 = (mean - r + PRIOR_SAMPLES * prior) / (dof + PRIOR_SAMPLES)
-        noise = math.sqrt(noise2) if noise2 > 0.0 else 0.0
+        if noise2 > 0.0:
+            noise = math.sqrt(noise2)
+        else:  # (a rounding below zero, or nan)
+            noise = noise2 = 0.0 if noise2 <= 0.0 else _NAN
         spread = point * point + (point - x2) * (point - x2)
         if mu > 0.0:
             point_std = noise * spread * math.sqrt(q) / (x2 * mu)

@@ -230,8 +230,14 @@ def run_comparison(
     (ComparisonResult, ComparisonRun)
         The scores and the run of :data:`FIGURE_GRASP` (first seed).
     """
-    cfgs = {m: cfg.with_values(estimator__method=m) for m in METHODS}
-    params = SimulationParams(n_elements=plan.n_elements, servo=ServoParams(rigid=False))
+    servo = ServoParams(rigid=False)
+    # the estimators know the simulated servo (the paper's assumes a rigid one)
+    compliance = 1.0 / servo.stiffness_nm_rad
+    cfgs = {
+        m: cfg.with_values(estimator__method=m, estimator__servo_compliance_rad_per_nm=compliance)
+        for m in METHODS
+    }
+    params = SimulationParams(n_elements=plan.n_elements, servo=servo)
     model = BeakModel(cfg, params)
     push = math.radians(EXPERIMENT_PUSH_DEG)
     scores: dict[str, list[_GraspScore]] = {m: [] for m in METHODS}

@@ -492,7 +492,7 @@ def render_comparison(m: Metrics) -> str:
         cells = []
         for s in (p, b):
             v = get(s)
-            cells.append("–" if v is None else format(scale * v, spec))
+            cells.append("–" if v is None else format(v if scale == 1.0 else scale * v, spec))
         rows.append(f"| {label} | {cells[0]} | {cells[1]} |")
 
     for key, label in (("median", "median"), ("p90", "p90"), ("max", "max")):
@@ -512,8 +512,8 @@ def render_comparison(m: Metrics) -> str:
     line("settled \\|F error\\|, max [mN]", lambda s: s.settled_force_error_n.max, ".1f", 1e3)
     offsets_label = f"max \\|x_c error\\| with {c.offset_std_nm * 1e3:g} mN·m offsets [mm]"
     line(offsets_label, lambda s: s.worst_point_error_offsets_mm, ".2f")
-    line("grasps without a valid estimate", lambda s: s.missed, "d")
-    line("extra events (false alarms, splits)", lambda s: s.extra_events, "d")
+    line("grasps without a valid estimate", lambda s: s.missed, "g")
+    line("extra events (false alarms, splits)", lambda s: s.extra_events, "g")
     k = list(c.reliability_k)
     cover = []
     if b.coverage_point is not None and b.coverage_force is not None and COVERAGE_K in k:
