@@ -93,10 +93,17 @@ def _median_command(args: list[str]) -> dict:
 def bench_file_paths(results: list[str], work: Path) -> None:
     csv_path, pq_path = make_files(work)
     help_out = subprocess.run([_exe(), "estimate", "--help"], capture_output=True, text=True)
-    modes = [("default", [])]
+    # the paper method (its batch driver is the vectorised one); the beaksense method once
+    paper = work / "paper.toml"
+    paper.write_text('[beam]\n[gauges]\n[estimator]\nmethod = "paper"\n')
+    modes = [("default (blocks), paper method", ["--config", str(paper)])]
     if "--streaming" in help_out.stdout:
-        modes.append(("--streaming (per sample)", ["--streaming"]))
-    modes.append(("--batch (whole file in memory)", ["--batch"]))
+        modes.append(
+            ("--streaming (per sample), paper method", ["--streaming", "--config", str(paper)])
+        )
+    modes.append(
+        ("--batch (whole file in memory), paper method", ["--batch", "--config", str(paper)])
+    )
     rows = []
     for label, path in (("CSV", csv_path), ("Parquet", pq_path)):
         measured = {}
@@ -107,6 +114,10 @@ def bench_file_paths(results: list[str], work: Path) -> None:
             print(label, mode, f"{r['wall_s']:.2f} s", f"{r['peak_rss_mib']:.0f} MiB", flush=True)
         same = len({r["digest"] for r in measured.values()}) == 1
         rows.append((label, "same events from every path", {"same": same}))
+        if label == "CSV":
+            r = _median_command([_exe(), "estimate", str(path), "--json"])
+            rows.append((label, "default (blocks), beaksense method", r))
+            print(label, "beaksense", f"{r['wall_s']:.2f} s", flush=True)
     results += [
         f"## File estimation (`beaksense estimate FILE --json`, {FILE_SAMPLES:,} samples = "
         f"{FILE_SAMPLES * 0.005 / 3600:.1f} h; median of {RUNS} runs, start-up included)",
@@ -126,8 +137,10 @@ def bench_file_paths(results: list[str], work: Path) -> None:
     for label in ("CSV", "Parquet"):
         by_mode = {m: r for lab, m, r in rows if lab == label and "same" not in r}
         same = next(r["same"] for lab, m, r in rows if lab == label and "same" in r)
-        if "--streaming (per sample)" in by_mode:
-            ratio = by_mode["--streaming (per sample)"]["wall_s"] / by_mode["default"]["wall_s"]
+        streaming = "--streaming (per sample), paper method"
+        default = "default (blocks), paper method"
+        if streaming in by_mode:
+            ratio = by_mode[streaming]["wall_s"] / by_mode[default]["wall_s"]
             results.append(
                 f"- {label}: the default path is {ratio:.2f}× faster than the per-sample "
                 f"streaming path (target ≥ 3×); identical events from every path: {same}."
@@ -142,7 +155,7 @@ def in_process(csv_path: Path, pq_path: Path) -> list[str]:
     from beaksense.config import SensorConfig
     from beaksense.runner import estimate_file
 
-    cfg = SensorConfig()
+    cfg = SensorConfig().with_values(estimator__method="paper")
     lines = [
         "In one process (`beaksense.runner.estimate_file`, median of "
         f"{RUNS}; the command above adds its start-up, mostly importing SciPy):",

@@ -23,12 +23,13 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 RUNS = 5
 
 
-def long_recording(n_grasps: int):
-    """Repeated grasps (close, push 3°, hold, open, rest) at the prototype's 5 ms."""
+def long_recording(n_grasps: int, method: str = "paper"):
+    """Repeated grasps (close, push 3°, hold, open, rest) at the prototype's 5 ms; the
+    configuration with ``[estimator] method``."""
     from beaksense.config import SensorConfig
     from beaksense.synthetic import minimum_jerk, synthetic_recording
 
-    cfg = SensorConfig()
+    cfg = SensorConfig().with_values(estimator__method=method)
     dt = cfg.estimator.sample_period_s
     period_s = 4.0
     t = np.arange(round(n_grasps * period_s / dt)) * dt
@@ -40,10 +41,10 @@ def long_recording(n_grasps: int):
     return cfg, synthetic_recording(cfg, t, theta, 0.0, 0.2, noise_nm=2e-4, seed=1)
 
 
-def bench_pipeline(results: list[str], n_grasps: int) -> None:
+def bench_pipeline(results: list[str], n_grasps: int, method: str = "paper") -> None:
     from beaksense.estimation.pipeline import StreamingPipeline, run_batch, run_streaming
 
-    cfg, rec = long_recording(n_grasps)
+    cfg, rec = long_recording(n_grasps, method)
     n = len(rec)
     rows = list(
         zip(
@@ -78,22 +79,35 @@ def bench_pipeline(results: list[str], n_grasps: int) -> None:
     batch_s = statistics.median(batch)
     period_us = cfg.estimator.sample_period_s * 1e6
     same = len(s.events) == len(b.events) and np.array_equal(s.phase, b.phase)
+    same = same and all(a.to_json() == c.to_json() for a, c in zip(s.events, b.events, strict=True))
+    stream_target = "≤ 5 µs/sample" if method == "paper" else "≤ 10 µs/sample"
+    batch_target = "≥ 1e7 samples/s" if method == "paper" else "— (steps the scalar kernels)"
     results += [
-        f"## Pipeline speed ({n:,} samples = {n * cfg.estimator.sample_period_s / 3600:.2f} h at "
+        f"## Pipeline speed, `{method}` method ({n:,} samples = "
+        f"{n * cfg.estimator.sample_period_s / 3600:.2f} h at "
         f"5 ms, {len(b.events)} grasps; median of {RUNS} runs)",
         "",
         "| path | cost | ratio to the 5 ms sample period | target |",
         "|---|---|---|---|",
         f"| streaming, `StreamingPipeline.update` per sample | {stream_us:.2f} µs/sample | "
-        f"{stream_us / period_us:.2e} | ≤ 5 µs/sample |",
+        f"{stream_us / period_us:.2e} | {stream_target} |",
         "| streaming with per-sample outputs stored (`run_streaming`) | "
         f"{arrays_us:.2f} µs/sample | "
         f"{arrays_us / period_us:.2e} | — |",
         f"| batch (`run_batch`) | {n / batch_s:.3g} samples/s ({batch_s * 1e3:.1f} ms) | "
-        f"{batch_s / n * 1e6 / period_us:.2e} | ≥ 1e7 samples/s |",
+        f"{batch_s / n * 1e6 / period_us:.2e} | {batch_target} |",
         "",
         f"Batch is {stream_us * 1e-6 * n / batch_s:.0f}× faster than streaming on the same "
         f"recording; both found the same {len(b.events)} events and phases: {same}.",
+        "",
+        *(
+            [
+                "The beaksense method's batch driver runs its scalar kernels sample by sample "
+                "(identical results by construction); the paper method's is vectorised.",
+            ]
+            if method == "beaksense"
+            else []
+        ),
         "",
     ]
 
@@ -115,7 +129,8 @@ def main() -> None:
         "",
     ]
     print("pipeline ...", flush=True)
-    bench_pipeline(results, args.grasps)
+    bench_pipeline(results, args.grasps, "paper")
+    bench_pipeline(results, max(10, args.grasps // 5), "beaksense")
     try:
         from instructions import instructions_per_sample
 
