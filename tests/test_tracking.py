@@ -276,3 +276,55 @@ def test_settled_errors_no_worse_than_the_paper_method(runs):
             out.append((abs(ev.contact_point_m - xc), abs(ev.force_n - raw.contact_force_n[-1])))
     assert max(e[0] for e in ours) <= max(e[0] for e in paper)
     assert max(e[1] for e in ours) <= 1.5 * max(e[1] for e in paper)
+
+
+def test_fe_contact_before_the_second_gauge_is_never_valid():
+    """An FE grasp at 60 mm (before x2 = 78.75 mm): every estimate is flagged and the
+    event names the reason."""
+    raw = simulate_grasp(CFG, 0.06, math.radians(10), params=SimulationParams()).raw
+    res = pl.run_batch(CFG, reading(raw, seed=8))
+    assert len(res.events) == 1
+    ev = res.events[0]
+    assert not ev.valid and ev.n_valid_estimates == 0
+    assert ev.reason == "at_or_before_x2"
+    estimating = res.phase == pl.Phase.ESTIMATING
+    assert np.mean(res.reason[estimating] == Reason.AT_OR_BEFORE_X2) > 0.9
+
+
+def test_auto_zero_within_0_1_mN_m_after_half_a_second_of_free_motion():
+    """FE free motion (closing at 1 rad/s from rest) with typical noise and offsets of
+    ±2 mN·m: after 0.5 s the offsets are known to 0.1 mN·m (20 seeds)."""
+    from beaksense.sim.scenarios import simulate_free_motion
+
+    raw = simulate_free_motion(
+        CFG, math.radians(30), math.radians(5), pre_hold_s=0.1, hold_s=0.2
+    ).raw
+    n = round(0.5 / T) + 8  # 0.5 s of samples, plus the auto-zero's delay line
+    errors = []
+    for seed in range(20):
+        rng = np.random.default_rng(seed)
+        b1, b2 = (float(v) for v in rng.normal(0.0, 2e-3, 2))
+        rec = reading(raw, seed=300 + seed, offsets=(b1, b2))
+        p = pl.StreamingPipeline(CFG)
+        for k in range(n):
+            p.update(rec.t[k], rec.gamma1[k], rec.gamma2[k], rec.theta_m[k], rec.theta_l[k])
+        assert p.phase is pl.Phase.FREE  # no false alarm
+        errors += [abs(p.zero.offset1_nm - b1), abs(p.zero.offset2_nm - b2)]
+    assert max(errors) <= 1e-4
+
+
+def test_offsets_of_2_mN_m_barely_change_the_worst_contact_point_error(grasps):
+    """Table II-like grasps, offsets σ = 2 mN·m: the worst settled error stays within 1.2×
+    its value without offsets (the paper's estimator: tens of mm)."""
+    worst = {}
+    for offsets in (False, True):
+        errs = []
+        for i, ((xc, _att), raw) in enumerate(sorted(grasps.items())):
+            for seed in range(3):
+                rng = np.random.default_rng(50 + 10 * i + seed)
+                o = tuple(rng.normal(0.0, 2e-3, 2)) if offsets else (0.0, 0.0)
+                ev = pl.run_batch(CFG, reading(raw, seed=70 + 10 * i + seed, offsets=o)).events[0]
+                assert ev.valid
+                errs.append(abs(ev.contact_point_m - xc))
+        worst[offsets] = max(errs)
+    assert worst[True] <= 1.2 * worst[False]

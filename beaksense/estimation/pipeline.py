@@ -219,6 +219,9 @@ class _PipelineBase:
             self.zero = GaugeZero(est.sample_period_s, est.offset_memory_s, est.gauge_noise_std_nm)
             self.release_samples = max(1, round(est.release_s / est.sample_period_s))
             self.frequency = frequency_estimator(cfg)
+            # static hub sag c ρ g L²/2 [rad] (times cos θ) of a compliant servo
+            rho_g = cfg.linear_density_kg_m * cfg.environment.gravity_m_s2
+            self._sag = est.servo_compliance_rad_per_nm * rho_g * cfg.length_m**2 / 2.0
         self.reset()
 
     def reset(self) -> None:
@@ -391,7 +394,9 @@ class StreamingPipeline(_PipelineBase):
     ) -> Phase:
         """:meth:`update` of the beaksense method (``[estimator] method = "beaksense"``).
 
-        The free phase also runs the free-motion model at x2 and the auto-zero
+        The free phase also runs the free-motion model at x2 and the auto-zero, on the
+        attitude of the hub (a compliant servo sags under the beam's weight by
+        c ρ g cos θ L²/2, c = ``servo_compliance_rad_per_nm``),
         (:class:`~beaksense.estimation.tracking.GaugeZero`); the impact is detected on the
         offset-free residue; estimating starts at the sample after the impact, on the
         unfiltered moments less the offsets
@@ -413,12 +418,15 @@ class StreamingPipeline(_PipelineBase):
             self._below = 0
         elif phase is _NO_DATA:
             self.filters.start(g1, g2, theta_u, tl)
-            self.predictor.reset(theta_u)
-            self.predictor2.reset(theta_u)
-            zero.restart()
-            phase = _FREE
         y1, y2, yth, ytl = self._filter(g1, g2, theta_u, tl)
         theta_model = tm + ytl  # θm + low-passed θl (IMU) for the free-motion model
+        if self._sag:  # a compliant servo: the hub sags under the beam's weight
+            theta_model -= self._sag * math.cos(theta_model)
+        if phase is _NO_DATA:
+            self.predictor.reset(theta_model)
+            self.predictor2.reset(theta_model)
+            zero.restart()
+            phase = _FREE
         self.gamma1_filtered_nm, self.gamma2_filtered_nm, self.theta_u_filtered_rad = y1, y2, yth
         self.residue_nm = self.contact_point_m = self.force_n = _NAN
         self.contact_point_std_m = self.force_std_n = _NAN
