@@ -255,17 +255,17 @@ def test_adaptive_beats_the_fixed_threshold_near_the_tip(cfg):
 
 # --- false alarms in free motion -----------------------------------------------------
 def test_no_false_alarm_in_random_free_motion(cfg):
-    """4 × 30 s of FE free motion (moves up to 2 rad/s, attitude changes over ±30°) read
-    with 6 noise seeds: 12 min of noisy residue, with and without a leftover offset."""
+    """6 × 30 s of FE free motion (moves up to 2 rad/s, attitude changes over ±30°) read
+    with 10 noise seeds: 30 min of noisy residue, with and without a leftover offset."""
     model = BeakModel(cfg, SimulationParams(n_elements=30))
     adaptive = DetectorSettings.from_config(cfg)
     fixed = DetectorSettings.from_config(cfg, method="fixed")
     alarms, fixed_alarms, records = [], 0, 0
-    for i in range(4):
+    for i in range(6):
         params = SequenceParams(attitude_max_rate_rad_s=2.0 if i % 2 else 1.0)
         seq = simulate_free_sequence(cfg, 200 + i, params, model=model)
         readings = [("clean", seq.recording(cfg))]
-        readings += [(s, seq.recording(cfg, typical(300 + 10 * i + s))) for s in range(6)]
+        readings += [(s, seq.recording(cfg, typical(300 + 10 * i + s))) for s in range(10)]
         for label, rec in readings:
             r = residue(cfg, rec)
             records += 1
