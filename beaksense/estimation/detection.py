@@ -338,10 +338,13 @@ class ImpactDetector:
     """
 
     __slots__ = (
+        "_average",
         "_ceil",
         "_inv_w",
         "_jline",
         "_jpos",
+        "_jump",
+        "_level",
         "_line",
         "_mline",
         "_mpos",
@@ -349,21 +352,18 @@ class ImpactDetector:
         "_prev",
         "_sum",
         "_win",
+        "_window",
         "_wpos",
         "adaptive",
-        "average",
         "average_nm",
         "average_statistic",
         "average_threshold_nm",
-        "jump",
         "jump_nm",
         "jump_statistic",
         "jump_threshold_nm",
-        "level",
         "settings",
         "statistic",
         "threshold_nm",
-        "window",
     )
 
     def __init__(self, settings: DetectorSettings | None = None) -> None:
@@ -371,27 +371,27 @@ class ImpactDetector:
         self.adaptive = s.method == "adaptive"
         T = s.sample_period_s
         # (floor, c, λ, D) of each test
-        self.level = (
+        self._level = (
             s.floor_nm,
             s.scale_factor,
             math.exp(-T / s.envelope_decay_s),
             s.delay_samples,
         )
-        self.jump = (
+        self._jump = (
             s.jump_floor_nm,
             s.jump_scale_factor,
             math.exp(-T / s.jump_decay_s),
             s.jump_delay_samples,
         )
-        self.average = (
+        self._average = (
             s.average_floor_nm,
             s.average_scale_factor,
             math.exp(-T / s.average_decay_s),
             s.average_delay_samples,
         )
         self._ceil = s.ceiling_nm
-        self.window = s.window_samples
-        self._inv_w = 1.0 / self.window
+        self._window = s.window_samples
+        self._inv_w = 1.0 / self._window
         self.reset()
 
     def reset(self) -> None:
@@ -420,13 +420,13 @@ class ImpactDetector:
         self.average_threshold_nm = min(
             self._ceil, max(s.average_floor_nm, s.average_initial_threshold_nm)
         )
-        self.statistic = envelope_before(self.level, start)
-        self.jump_statistic = envelope_before(self.jump, start)
-        self.average_statistic = envelope_before(self.average, s.average_initial_threshold_nm)
-        self._line = [0.0] * self.level[3]  # |r| of the last D valid samples (a ring)
-        self._jline = [0.0] * self.jump[3]  # |jump| of the last D_j valid samples
-        self._mline = [0.0] * self.average[3]  # |m| of the last D_m valid samples
-        self._win = [0.0] * self.window  # r of the last W valid samples
+        self.statistic = envelope_before(self._level, start)
+        self.jump_statistic = envelope_before(self._jump, start)
+        self.average_statistic = envelope_before(self._average, s.average_initial_threshold_nm)
+        self._line = [0.0] * self._level[3]  # |r| of the last D valid samples (a ring)
+        self._jline = [0.0] * self._jump[3]  # |jump| of the last D_j valid samples
+        self._mline = [0.0] * self._average[3]  # |m| of the last D_m valid samples
+        self._win = [0.0] * self._window  # r of the last W valid samples
 
     def step(self, residue_nm: float, ok: bool = True) -> bool:
         """One sample: True if it is the impact. Invalid samples never are and change nothing.
@@ -446,7 +446,7 @@ class ImpactDetector:
             return a > self.threshold_nm
         ceil = self._ceil
         # level test: |r| against its delayed peak envelope
-        floor, c, lam, d = self.level
+        floor, c, lam, d = self._level
         line, p = self._line, self._pos
         old = line[p]
         line[p] = a
@@ -467,7 +467,7 @@ class ImpactDetector:
         self.jump_nm = x
         if x < 0.0:
             x = -x
-        floor, c, lam, d = self.jump
+        floor, c, lam, d = self._jump
         line, p = self._jline, self._jpos
         old = line[p]
         line[p] = x
@@ -488,13 +488,13 @@ class ImpactDetector:
         total = self._sum + r - win[q]
         win[q] = r
         q += 1
-        self._wpos = 0 if q == self.window else q
+        self._wpos = 0 if q == self._window else q
         self._sum = total
         x = total * self._inv_w
         self.average_nm = x
         if x < 0.0:
             x = -x
-        floor, c, lam, d = self.average
+        floor, c, lam, d = self._average
         line, p = self._mline, self._mpos
         old = line[p]
         line[p] = x
@@ -576,17 +576,17 @@ class ImpactDetector:
             nan = np.full(m, np.nan)
             return (j if over[j] else m), (thr, nan, nan, nan, nan)
         ceil = self._ceil
-        level = _Test(self.level, self._line, self._pos, self.statistic, a, ceil)
+        level = _Test(self._level, self._line, self._pos, self.statistic, a, ceil)
         jumps = np.diff(r, prepend=self._prev)
-        jump = _Test(self.jump, self._jline, self._jpos, self.jump_statistic, np.abs(jumps), ceil)
+        jump = _Test(self._jump, self._jline, self._jpos, self.jump_statistic, np.abs(jumps), ceil)
         # moving average: window sums from the ring (oldest first) and the block
-        w = self.window
+        w = self._window
         ext = np.concatenate((self._win[self._wpos :] + self._win[: self._wpos], r))
         csum = np.cumsum(ext)
         avg = csum[w:] - csum[:m]  # the sum of ext[i + 1 .. i + W]
         avg *= self._inv_w
         average = _Test(
-            self.average, self._mline, self._mpos, self.average_statistic, np.abs(avg), ceil
+            self._average, self._mline, self._mpos, self.average_statistic, np.abs(avg), ceil
         )
         with np.errstate(invalid="ignore"):
             over = (a > level.thr) | (jump.x > jump.thr) | (average.x > average.thr)
