@@ -267,8 +267,8 @@ def rearm_study(cfg, settings, fixed, seeds, out):
 
 # --- cost ----------------------------------------------------------------------------
 def cost_study(out):
-    rng = np.random.default_rng(0)
-    xs = rng.normal(0.0, 1e-3, 200_000).tolist()
+    # gauge-like noise (0.2 mN·m) that never triggers, so both drivers run to the end
+    xs = np.random.default_rng(0).normal(0.0, 2e-4, 200_000).tolist()
     det = ImpactDetector(DetectorSettings())
     step = det.step
 
@@ -278,13 +278,18 @@ def cost_study(out):
 
     per = min(timeit.repeat(run, number=1, repeat=5)) / len(xs)
     arr = np.asarray(xs)
-    det2 = ImpactDetector(DetectorSettings())
-    per_arr = min(timeit.repeat(lambda: det2.first_impact(arr), number=1, repeat=5)) / arr.size
+    assert ImpactDetector(DetectorSettings()).first_impact(arr) == arr.size
+
+    def run_array():
+        ImpactDetector(DetectorSettings()).first_impact(arr)
+
+    per_arr = min(timeit.repeat(run_array, number=1, repeat=5)) / arr.size
     out.append("## Cost\n")
     out.append(
         f"`ImpactDetector.step` (adaptive), CPython {sys.version.split()[0]}: "
         f"**{per * 1e6:.2f} µs/sample** (best of 5 × {len(xs)} samples, loop included); "
-        f"array twin `first_impact`: {per_arr * 1e9:.0f} ns/sample.\n"
+        f"array twin `first_impact` over the same samples: {per_arr * 1e9:.0f} ns/sample. "
+        "The fixed method's step is a comparison (≈ 0.1 µs).\n"
     )
 
 

@@ -17,7 +17,7 @@ Methods
     constant τ and sees the statistic D samples late, so the first D samples of an impact
     cannot raise the threshold they are compared with.
 
-    * level: x = r. It catches the jump of the residue at impact (4–12 mN·m within
+    * level: x = r. It catches the jump of the residue at impact (6–13 mN·m within
       2 samples at 1 rad/s).
     * jump: x = r_k − r_{k−1}. A noise peak just before contact raises the level test's
       threshold for ~τ; the one-sample jump of an impact still stands out.
