@@ -208,6 +208,12 @@ class EstimatorConfig:
         "Damping ratio of the first free mode in the free-motion model.",
         strictly_positive=False,
     )
+    impact_method: str = _choice(
+        "adaptive",
+        ("adaptive", "fixed"),
+        "beaksense method: impact detector; 'adaptive' thresholds follow the free-motion "
+        "residue's own recent size, 'fixed' is the paper's |residue| > impact_threshold_nm.",
+    )
     force_model: str = _choice(
         "modal",
         ("modal", "static"),

@@ -303,7 +303,7 @@ class SamplesSink(BaseSink):
                 out.gamma2_filtered_nm,
                 out.theta_u_filtered_rad,
                 out.residue_nm,
-                getattr(out, "detection_threshold_nm", out.threshold_nm),
+                out.detection_threshold_nm,
             )
         )
         if len(self._rows) >= _SAMPLE_FLUSH:
@@ -311,9 +311,7 @@ class SamplesSink(BaseSink):
 
     def on_block(self, block: Recording, result: PipelineResult) -> None:
         self._flush_rows()
-        thr = getattr(result, "detection_threshold_nm", None)
-        if thr is None:
-            thr = np.full(block.t.size, result.threshold_nm)
+        thr = result.detection_threshold_nm
         self._write(
             [
                 block.t,

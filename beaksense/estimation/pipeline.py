@@ -54,6 +54,7 @@ from numpy.typing import NDArray
 from beaksense.config import SensorConfig
 from beaksense.estimation.conditioning import InputConditioner
 from beaksense.estimation.contact import ContactEstimator, Reason
+from beaksense.estimation.detection import DetectorSettings, ImpactDetector
 from beaksense.estimation.frequency import FrequencyEstimator
 from beaksense.estimation.lowpass import SignalFilters
 from beaksense.estimation.tracking import ContactTracker, GaugeZero, TrackerSettings
@@ -219,6 +220,9 @@ class _PipelineBase:
             self.zero = GaugeZero(est.sample_period_s, est.offset_memory_s, est.gauge_noise_std_nm)
             self.release_samples = max(1, round(est.release_s / est.sample_period_s))
             self.frequency = frequency_estimator(cfg)
+            self.detector = ImpactDetector(
+                DetectorSettings.from_config(cfg, threshold_nm=self.threshold_nm)
+            )
             # static hub sag c ρ g L²/2 [rad] (times cos θ) of a compliant servo
             rho_g = cfg.linear_density_kg_m * cfg.environment.gravity_m_s2
             self._sag = est.servo_compliance_rad_per_nm * rho_g * cfg.length_m**2 / 2.0
@@ -239,6 +243,7 @@ class _PipelineBase:
         self.predictor.reset(0.0)
         if self.method == "beaksense":
             self.predictor2.reset(0.0)
+            self.detector.reset()
             self.tracker.start()
             self.zero.reset()
             self._below = 0  # valid samples in a row with the force below release
@@ -300,6 +305,7 @@ class StreamingPipeline(_PipelineBase):
         if self.method == "beaksense":
             self._predict2 = self.predictor2.step
             self._track = self.tracker.step
+            self._detect = self.detector.step
             self.update = self._update_tracking  # type: ignore[method-assign]
 
     def reset(self) -> None:
@@ -312,6 +318,7 @@ class StreamingPipeline(_PipelineBase):
         self.theta_u_filtered_rad = math.nan
         self.contact_point_m = self.force_n = math.nan
         self.contact_point_std_m = self.force_std_n = math.nan
+        self.detection_threshold_nm = self.threshold_nm
         self.reason = Reason.NOT_ESTIMATING
 
     def update(
@@ -425,6 +432,7 @@ class StreamingPipeline(_PipelineBase):
         if phase is _NO_DATA:
             self.predictor.reset(theta_model)
             self.predictor2.reset(theta_model)
+            self.detector.reset()
             zero.restart()
             phase = _FREE
         self.gamma1_filtered_nm, self.gamma2_filtered_nm, self.theta_u_filtered_rad = y1, y2, yth
@@ -436,14 +444,15 @@ class StreamingPipeline(_PipelineBase):
             phase = _FREE
             self.predictor.reset(theta_model)
             self.predictor2.reset(theta_model)
+            self.detector.reset()
             zero.restart()
         if phase is _FREE:
             r1 = g1 - self._predict(theta_model)
             r2 = g2 - self._predict2(theta_model)
             residue = r1 - zero.offset1_nm
             self.residue_nm = residue
-            gamma = self.threshold_nm
-            if ok and (residue > gamma or residue < -gamma):  # impact
+            self.detection_threshold_nm = self.detector.threshold_nm
+            if self._detect(residue, ok):  # impact
                 phase = _SETTLING
                 self._phase_until = k + self.settings.settle_samples
                 self.current_event = ContactEvent(impact_time_s=t_s, impact_index=k)
@@ -510,6 +519,7 @@ class PipelineResult:
     threshold_nm: float = math.nan
     contact_point_std_m: NDArray[np.float64] | None = None
     force_std_n: NDArray[np.float64] | None = None
+    detection_threshold_nm: NDArray[np.float64] | None = None
 
     def __post_init__(self) -> None:
         n = self.t.size
@@ -517,6 +527,8 @@ class PipelineResult:
             self.contact_point_std_m = np.full(n, np.nan)
         if self.force_std_n is None:
             self.force_std_n = np.full(n, np.nan)
+        if self.detection_threshold_nm is None:  # the impact threshold each sample met
+            self.detection_threshold_nm = np.full(n, self.threshold_nm)
 
     @classmethod
     def empty(cls, t: NDArray[np.float64], threshold_nm: float) -> PipelineResult:
@@ -566,7 +578,7 @@ def run_streaming(
         out.theta_u_filtered_rad,
     )
     xc, fc = out.contact_point_m, out.force_n
-    xs, fs = out.contact_point_std_m, out.force_std_n
+    xs, fs, thr = out.contact_point_std_m, out.force_std_n, out.detection_threshold_nm
     tracking = p.method == "beaksense"
     rows = zip(
         recording.t.tolist(),
@@ -591,6 +603,7 @@ def run_streaming(
             xc[i], fc[i] = p.contact_point_m, p.force_n
             if tracking:
                 xs[i], fs[i] = p.contact_point_std_m, p.force_std_n
+                thr[i] = p.detection_threshold_nm
     out.events = p.finish()
     return out
 
@@ -645,6 +658,7 @@ class BatchPipeline(_PipelineBase):
             out.theta_u_filtered_rad,
         )
         xc, fc, xs, fs = out.contact_point_m, out.force_n, out.contact_point_std_m, out.force_std_n
+        thr = out.detection_threshold_nm
         for i, (ti, g1, g2, tm, tl) in enumerate(rows):
             ph = update(ti, g1, g2, tm, tl)
             phase[i] = ph
@@ -658,6 +672,7 @@ class BatchPipeline(_PipelineBase):
                 )
                 xc[i], fc[i] = p.contact_point_m, p.force_n
                 xs[i], fs[i] = p.contact_point_std_m, p.force_std_n
+                thr[i] = p.detection_threshold_nm
         self.index += t.size
         self.phase, self.current_event = p.phase, p.current_event
         out.events = self.events[closed_before:]

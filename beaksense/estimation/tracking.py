@@ -133,6 +133,7 @@ class ContactTracker:
         "_force_std_per_noise",
         "_fsum",
         "_grid",
+        "_h",
         "_half_l2",
         "_half_r2",
         "_high",
@@ -174,6 +175,7 @@ class ContactTracker:
     def start(self) -> None:
         """Forget the fit: a new contact starts (at the impact)."""
         self._a = self._b = self._d = self._q = self._n = self._n2 = self._fsum = 0.0
+        self._h = 0.0
         self.mean_force_n = self.mean_force_std_n = _NAN
 
     def step(
@@ -231,6 +233,10 @@ class ContactTracker:
             u1, u2 = b, mu - a
         den = u1 - u2
         point = x2 * u1 / den if den != 0.0 else _NAN
+        if input_ok:  # this sample's distance off the line, weighted by its leverage
+            uu = u1 * u1 + u2 * u2
+            e2 = (m1 * u2 - m2 * u1) ** 2 / uu if uu > 0.0 else 0.0
+            self._h = self.lam2 * self._h + (m1 * m1 + m2 * m2) * e2
         force_gain = self._force_std_per_noise
         grid = self._grid
         if grid is not None and point - point == 0.0:  # modal weights at the fitted x_c
@@ -252,19 +258,23 @@ class ContactTracker:
         dof = n - self._n2 / n if n > 0.0 else 0.0
         prior = noise_std_nm * noise_std_nm
         noise2 = (mean - r + PRIOR_SAMPLES * prior) / (dof + PRIOR_SAMPLES)
-        if noise2 > 0.0:
-            noise = math.sqrt(noise2)
-        else:  # (a rounding below zero, or nan)
-            noise = noise2 = 0.0 if noise2 <= 0.0 else _NAN
+        if not noise2 > 0.0:  # (a rounding below zero, or nan)
+            noise2 = 0.0 if noise2 <= 0.0 else _NAN
         spread = point * point + (point - x2) * (point - x2)
         if mu > 0.0:
-            point_std = noise * spread * math.sqrt(q) / (x2 * mu)
+            # Σ w² |M|² e² (each sample's own scatter, by its leverage), at least the
+            # noise known before the impact would give
+            h2 = self._h
+            floor = prior * q
+            point_std = spread * math.sqrt(h2 if h2 > floor else floor) / (x2 * mu)
             if offset_std_nm > 0.0:  # + σ_b² s / (F̄ x2)², F̄² = μ / (s n)
                 ob = offset_std_nm * spread / x2
                 point_std = math.sqrt(point_std * point_std + ob * ob * n / mu)
         else:
             point_std = _NAN
-        force_std = force_gain * math.sqrt(noise2 + offset_std_nm * offset_std_nm)
+        # the instantaneous force: gauge noise only (the modal weights take out the ring
+        # that the fit's scatter holds while it lasts); offsets as for the contact point
+        force_std = force_gain * math.sqrt(prior + offset_std_nm * offset_std_nm)
         if input_ok and force - force == 0.0:  # the force averaged over the fit's memory
             self._fsum = self.lam * self._fsum + force
             self.mean_force_n = self._fsum / n
