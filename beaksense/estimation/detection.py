@@ -196,6 +196,8 @@ class DetectorSettings:
         )
         for name in positive:
             value = getattr(self, name)
+            if name == "threshold_nm" and self.method == "fixed" and value >= 0.0:
+                continue  # the fixed rule takes any γ ≥ 0 (∞: it never fires)
             if not (value > 0 and math.isfinite(value)):
                 raise ModelError(f"DetectorSettings.{name} = {value!r} must be finite and > 0")
         non_negative = (

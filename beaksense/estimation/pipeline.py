@@ -220,8 +220,14 @@ class _PipelineBase:
             self.zero = GaugeZero(est.sample_period_s, est.offset_memory_s, est.gauge_noise_std_nm)
             self.release_samples = max(1, round(est.release_s / est.sample_period_s))
             self.frequency = frequency_estimator(cfg)
+            # γ = ∞ (residues only) or 0: the fixed rule, which takes any γ ≥ 0
+            never = not (0.0 < self.threshold_nm < math.inf)
             self.detector = ImpactDetector(
-                DetectorSettings.from_config(cfg, threshold_nm=self.threshold_nm)
+                DetectorSettings.from_config(
+                    cfg,
+                    threshold_nm=self.threshold_nm,
+                    **({"method": "fixed"} if never else {}),
+                )
             )
             # static hub sag c ρ g L²/2 [rad] (times cos θ) of a compliant servo
             rho_g = cfg.linear_density_kg_m * cfg.environment.gravity_m_s2

@@ -235,7 +235,8 @@ class ContactTracker:
         point = x2 * u1 / den if den != 0.0 else _NAN
         if input_ok:  # this sample's distance off the line, weighted by its leverage
             uu = u1 * u1 + u2 * u2
-            e2 = (m1 * u2 - m2 * u1) ** 2 / uu if uu > 0.0 else 0.0
+            e = m1 * u2 - m2 * u1
+            e2 = e * e / uu if uu > 0.0 else 0.0
             self._h = self.lam2 * self._h + (m1 * m1 + m2 * m2) * e2
         force_gain = self._force_std_per_noise
         grid = self._grid

@@ -81,6 +81,9 @@ class _GraspScore(NamedTuple):
     z_point: float | None
     z_force: float | None
     n_events: int
+    witness_error_m: float | None = None
+    witness_reliable: bool = False
+    witness_consistent: bool = False
 
 
 def time_in_band_s(
@@ -132,8 +135,25 @@ def _score(res: PipelineResult, raw: RawSimulation, x_c: float) -> _GraspScore:
                 z_point = point_err / ev.contact_point_std_m
             if ev.force_std_n:
                 z_force = force_err / ev.force_std_n
+    w_err, w_ok, w_cons = None, False, False
+    if events and events[0].witness is not None:
+        w = events[0].witness
+        w_ok = bool(w.reliable)
+        w_cons = bool(events[0].frequency_consistent)
+        if w_ok and w.candidates_m:
+            w_err = min(abs(c - x_c) for c in w.candidates_m)
     return _GraspScore(
-        t_point, t_force, delay, point_err, force_err, z_point, z_force, len(res.events)
+        t_point,
+        t_force,
+        delay,
+        point_err,
+        force_err,
+        z_point,
+        z_force,
+        len(res.events),
+        w_err,
+        w_ok,
+        w_cons,
     )
 
 
@@ -176,7 +196,21 @@ def _method_scores(
         coverage_force=_coverage([s.z_force for s in scores]),
         times_to_point_s=tuple(_finite(times_point)),
         times_to_force_s=tuple(_finite(times_force)),
+        **_witness_fields(method, scores),
     )
+
+
+def _witness_fields(method: str, scores: Sequence[_GraspScore]) -> dict[str, Any]:
+    if method != "beaksense":
+        return {}
+    reliable = [s for s in scores if s.witness_reliable]
+    return {
+        "witness_point_error_mm": Stats.of(
+            None if s.witness_error_m is None else 1e3 * s.witness_error_m for s in reliable
+        ),
+        "witness_reliable": len(reliable),
+        "witness_consistent": sum(1 for s in reliable if s.witness_consistent),
+    }
 
 
 def _stats_with_inf(values: Sequence[float]) -> Stats:

@@ -532,6 +532,18 @@ def render_comparison(m: Metrics) -> str:
             f"{b.worst_point_error_offsets_mm / b.worst_point_error_mm:.2f}× the one without "
             "(the auto-zero takes them out in free motion); the paper's estimator has none."
         )
+    witness = ""
+    if b.witness_reliable is not None and b.witness_point_error_mm is not None:
+        we = b.witness_point_error_mm
+        witness = (
+            f"The contact-mode frequency witness gave a reliable fit on {b.witness_reliable} "
+            f"of {c.n_grasps} grasps; there the candidate nearest the true contact point is "
+            f"{fmt(we.median, '.1f')} mm off at the median and {fmt(we.max, '.1f')} mm at "
+            f"worst, and {b.witness_consistent} of {b.witness_reliable} agree with the "
+            "settled static estimate (a compliant servo lowers the contact frequencies by a "
+            "few per cent against the clamped-beam equation; near the maximum of ω1(λ) the "
+            "frequency barely moves with the contact point)."
+        )
     return _paragraphs(
         "## Paper estimator vs beaksense estimator",
         f"The same {c.n_grasps} simulated grasps through both estimators: "
@@ -546,8 +558,45 @@ def render_comparison(m: Metrics) -> str:
         "low-pass filters.",
         "\n".join(rows),
         " ".join(cover) + ratio,
+        *([witness] if witness else []),
         "![Estimators over time](fig_comparison.png)\n\n![Reliability](fig_reliability.png)",
     )
+
+
+def render_comparison_summary(metrics: Mapping[str, Any]) -> str:
+    """The headline table of the estimator comparison, for the README (empty without)."""
+    m = Metrics.from_json(metrics)
+    c = m.comparison
+    if c is None:
+        return ""
+    p, b = c.paper, c.beaksense
+    k = list(c.reliability_k)
+    i = k.index(COVERAGE_K) if COVERAGE_K in k else None
+
+    def cov(v: tuple[float, ...] | None) -> str:
+        return "–" if v is None or i is None else f"{100 * v[i]:.1f} %"
+
+    rows = [
+        f"| on {c.n_grasps} simulated grasps ({c.noise} noise) | paper | beaksense |",
+        "|---|---:|---:|",
+        f"| time to ±{c.point_band_mm:g} mm after first contact, median / p90 / max [ms] | "
+        f"{_ms(p.time_to_point_s.median)} / {_ms(p.time_to_point_s.p90)} / "
+        f"{_ms(p.time_to_point_s.max)} | {_ms(b.time_to_point_s.median)} / "
+        f"{_ms(b.time_to_point_s.p90)} / {_ms(b.time_to_point_s.max)} |",
+        f"| impact detection delay, median / max [samples] | "
+        f"{fmt(p.detection_delay_samples.median, 'g')} / "
+        f"{fmt(p.detection_delay_samples.max, 'g')} | "
+        f"{fmt(b.detection_delay_samples.median, 'g')} / "
+        f"{fmt(b.detection_delay_samples.max, 'g')} |",
+        f"| worst settled \\|x_c error\\| [mm] | {fmt(p.worst_point_error_mm, '.2f')} | "
+        f"{fmt(b.worst_point_error_mm, '.2f')} |",
+        f"| … with gauge offsets of σ = {c.offset_std_nm * 1e3:g} mN·m [mm] | "
+        f"{fmt(p.worst_point_error_offsets_mm, '.1f')} | "
+        f"{fmt(b.worst_point_error_offsets_mm, '.2f')} |",
+        f"| settled errors within {COVERAGE_K:g}σ (x_c / F) | – | "
+        f"{cov(b.coverage_point)} / {cov(b.coverage_force)} |",
+    ]
+    return "\n".join(rows)
 
 
 def render_report(metrics: Mapping[str, Any]) -> str:
@@ -573,6 +622,7 @@ def render_report(metrics: Mapping[str, Any]) -> str:
 
 __all__ = [
     "render_comparison",
+    "render_comparison_summary",
     "render_fig4",
     "render_fig5",
     "render_fig6",

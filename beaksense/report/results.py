@@ -399,6 +399,14 @@ class MethodScores(JsonRecord):
     coverage_point, coverage_force : tuple of float, or None
         Fraction of settled errors within k σ for each k of :data:`RELIABILITY_K`
         (the beaksense estimator only).
+    times_to_point_s, times_to_force_s : tuple of float or None
+        Per grasp (None: never).
+    witness_point_error_mm : Stats or None
+        |candidate nearest the truth − x_c| of the contact-mode frequency witness, over
+        the events with a reliable fit (beaksense estimator only).
+    witness_reliable, witness_consistent : int or None
+        Events with a reliable frequency fit, and of those the ones consistent with the
+        settled contact point.
     """
 
     method: str
@@ -415,6 +423,9 @@ class MethodScores(JsonRecord):
     coverage_force: tuple[float, ...] | None = None
     times_to_point_s: tuple[float | None, ...] = ()
     times_to_force_s: tuple[float | None, ...] = ()
+    witness_point_error_mm: Stats | None = None
+    witness_reliable: int | None = None
+    witness_consistent: int | None = None
 
 
 @dataclass(frozen=True)

@@ -37,13 +37,16 @@ from beaksense.report.experiments import (
     run_threshold,
 )
 from beaksense.report.progress import ProgressBar
-from beaksense.report.render import render_report, render_summary
+from beaksense.report.render import render_comparison_summary, render_report, render_summary
 from beaksense.report.results import Metrics
 from beaksense.report.summary import build_summary
 
 #: The README markers between which :func:`update_readme` writes the summary table.
 README_BEGIN = "<!-- reproduce:summary:begin -->"
 README_END = "<!-- reproduce:summary:end -->"
+#: The README markers of the estimator comparison's headline table.
+COMPARE_BEGIN = "<!-- reproduce:comparison:begin -->"
+COMPARE_END = "<!-- reproduce:comparison:end -->"
 
 
 def run_reproduction(
@@ -122,15 +125,23 @@ def run_reproduction(
     return document
 
 
+def _between(text: str, begin: str, end: str, body: str) -> str | None:
+    i, j = text.find(begin), text.find(end)
+    if i < 0 or j < i:
+        return None
+    return text[: i + len(begin)] + "\n" + body + "\n" + text[j:]
+
+
 def update_readme(readme: str | Path, metrics: dict[str, Any]) -> bool:
-    """Replace the summary table between the README markers; False if there are none."""
+    """Replace the summary table between the README markers (and the estimator comparison
+    between its own, if present); False if there are no summary markers."""
     path = Path(readme)
     text = path.read_text(encoding="utf-8")
-    i, j = text.find(README_BEGIN), text.find(README_END)
-    if i < 0 or j < i:
+    new = _between(text, README_BEGIN, README_END, render_summary(metrics))
+    if new is None:
         return False
-    new = text[: i + len(README_BEGIN)] + "\n" + render_summary(metrics) + "\n" + text[j:]
-    path.write_text(new, encoding="utf-8")
+    compared = _between(new, COMPARE_BEGIN, COMPARE_END, render_comparison_summary(metrics))
+    path.write_text(compared if compared is not None else new, encoding="utf-8")
     return True
 
 
