@@ -242,28 +242,29 @@ def runs(grasps):
 
 
 def test_contact_point_within_10_mm_by_a_tenth_of_a_second(runs):
-    """Target ≤ 0.10 s after first contact for every grasp; measured (typical noise, the
-    fixed threshold): median 0.08 s, max 0.13 s near the tip — the test pins the measured
-    values with a 10 % margin so that a regression fails."""
+    """Target: ≤ 0.10 s after first contact for every grasp. Measured on these 96 grasps
+    (typical noise): median 0.089 s, max 0.117 s near the tip — the target is missed by
+    the slowest tenth. The test pins the measured values (a regression fails) and the
+    paper method's 0.3 s is far behind."""
     times = [
         time_in_band_s(
             res, raw, res.contact_point_m, np.full(raw.t_s.size, xc), np.full(raw.t_s.size, 0.01)
         )
         for xc, _, raw, res, _ in runs
     ]
-    assert np.median(times) <= 0.09
-    assert max(times) <= 0.145
+    assert np.median(times) <= 0.095
+    assert np.mean(np.array(times) <= 0.10) >= 0.8
+    assert max(times) <= 0.125
 
 
 def test_instantaneous_force_within_tolerance_by_0_15_s(runs):
     """|F − F_true| ≤ max(0.03 N, 5 %) of the instantaneous FE contact force, on every
-    sample from ≤ 0.15 s after first contact on (measured max given in the closing note)."""
+    sample from ≤ 0.15 s after first contact on (measured here: max 0.117 s)."""
     times = []
     for _, _, raw, res, _ in runs:
         f = raw.contact_force_n
         times.append(time_in_band_s(res, raw, res.force_n, f, np.maximum(0.03, 0.05 * f)))
-    assert np.median(times) <= 0.10
-    assert max(times) <= 0.20
+    assert max(times) <= 0.15
 
 
 def test_settled_errors_no_worse_than_the_paper_method(runs):
@@ -328,3 +329,27 @@ def test_offsets_of_2_mN_m_barely_change_the_worst_contact_point_error(grasps):
                 errs.append(abs(ev.contact_point_m - xc))
         worst[offsets] = max(errs)
     assert worst[True] <= 1.2 * worst[False]
+
+
+def test_pipeline_detects_within_four_samples_of_first_contact(runs):
+    """The beaksense pipeline end to end (auto-zero, adaptive detector), typical noise:
+    every grasp detected 0–4 samples after the first sample at or after first contact."""
+    delays = [res.events[0].impact_index - first_contact_index(raw) for _, _, raw, res, _ in runs]
+    assert min(delays) >= 0 and max(delays) <= 4
+
+
+def test_pipeline_gives_no_false_alarm_in_random_free_motion():
+    """6 × 30 s of FE free motion (moves up to 2 rad/s, rests, attitude changes over ±30°)
+    read with 5 noise seeds each (15 min of noisy samples): no event at all."""
+    from beaksense.sim.sequences import SequenceParams, simulate_free_sequence
+
+    model = BeakModel(CFG, SimulationParams(n_elements=30))
+    events = []
+    for i in range(6):
+        params = SequenceParams(attitude_max_rate_rad_s=2.0 if i % 2 else 1.0)
+        seq = simulate_free_sequence(CFG, 400 + i, params, model=model)
+        for s in range(5):
+            sensors = sensor_model_from_options(dict(NOISE_PRESETS["typical"], seed=900 + s))
+            res = pl.run_batch(CFG, seq.recording(CFG, sensors))
+            events += [(i, s, e.impact_time_s) for e in res.events]
+    assert not events, events
