@@ -567,15 +567,12 @@ class PipelineResult:
         return {"events": [e.to_json() for e in self.events]}
 
 
-def run_streaming(
-    cfg: SensorConfig,
-    recording: Recording,
-    gravity_compensation: bool = True,
-    threshold_nm: float | None = None,
+def step_samples(
+    p: StreamingPipeline, t: NDArray[np.float64], columns: list[NDArray[np.float64]]
 ) -> PipelineResult:
-    """Feed a recording sample by sample through :class:`StreamingPipeline`."""
-    p = StreamingPipeline(cfg, gravity_compensation, threshold_nm)
-    out = PipelineResult.empty(recording.t, p.threshold_nm)
+    """Feed samples (times ``t`` and the columns Γ1, Γ2, θm, θl) one by one through ``p``;
+    the per-sample outputs, in the pipeline's state after the last (no events set)."""
+    out = PipelineResult.empty(t, p.threshold_nm)
     phase, reason = out.phase, out.reason
     res, f1, f2, fth = (
         out.residue_nm,
@@ -586,17 +583,10 @@ def run_streaming(
     xc, fc = out.contact_point_m, out.force_n
     xs, fs, thr = out.contact_point_std_m, out.force_std_n, out.detection_threshold_nm
     tracking = p.method == "beaksense"
-    rows = zip(
-        recording.t.tolist(),
-        recording.gamma1.tolist(),
-        recording.gamma2.tolist(),
-        recording.theta_m.tolist(),
-        recording.theta_l.tolist(),
-        strict=True,
-    )
+    rows = zip(t.tolist(), *(c.tolist() for c in columns), strict=True)
     update = p.update
-    for i, (t, g1, g2, tm, tl) in enumerate(rows):
-        ph = update(t, g1, g2, tm, tl)
+    for i, (ti, g1, g2, tm, tl) in enumerate(rows):
+        ph = update(ti, g1, g2, tm, tl)
         phase[i] = ph
         reason[i] = p.reason
         if ph is not _NO_DATA:  # (a NumPy scalar compared with a member would be slow)
@@ -610,6 +600,19 @@ def run_streaming(
             if tracking:
                 xs[i], fs[i] = p.contact_point_std_m, p.force_std_n
                 thr[i] = p.detection_threshold_nm
+    return out
+
+
+def run_streaming(
+    cfg: SensorConfig,
+    recording: Recording,
+    gravity_compensation: bool = True,
+    threshold_nm: float | None = None,
+) -> PipelineResult:
+    """Feed a recording sample by sample through :class:`StreamingPipeline`."""
+    p = StreamingPipeline(cfg, gravity_compensation, threshold_nm)
+    r = recording
+    out = step_samples(p, r.t, [r.gamma1, r.gamma2, r.theta_m, r.theta_l])
     out.events = p.finish()
     return out
 
@@ -652,33 +655,8 @@ class BatchPipeline(_PipelineBase):
         """The beaksense method's block: its scalar kernels, sample by sample (the same
         code as :class:`StreamingPipeline`, so the same results)."""
         p = self._stepper
-        out = PipelineResult.empty(t, self.threshold_nm)
         closed_before = len(self.events)
-        rows = zip(t.tolist(), *(c.tolist() for c in cols), strict=True)
-        update = p.update
-        phase, reason = out.phase, out.reason
-        res, f1, f2, fth = (
-            out.residue_nm,
-            out.gamma1_filtered_nm,
-            out.gamma2_filtered_nm,
-            out.theta_u_filtered_rad,
-        )
-        xc, fc, xs, fs = out.contact_point_m, out.force_n, out.contact_point_std_m, out.force_std_n
-        thr = out.detection_threshold_nm
-        for i, (ti, g1, g2, tm, tl) in enumerate(rows):
-            ph = update(ti, g1, g2, tm, tl)
-            phase[i] = ph
-            reason[i] = p.reason
-            if ph is not _NO_DATA:
-                res[i] = p.residue_nm
-                f1[i], f2[i], fth[i] = (
-                    p.gamma1_filtered_nm,
-                    p.gamma2_filtered_nm,
-                    p.theta_u_filtered_rad,
-                )
-                xc[i], fc[i] = p.contact_point_m, p.force_n
-                xs[i], fs[i] = p.contact_point_std_m, p.force_std_n
-                thr[i] = p.detection_threshold_nm
+        out = step_samples(p, t, cols)
         self.index += t.size
         self.phase, self.current_event = p.phase, p.current_event
         out.events = self.events[closed_before:]
