@@ -72,7 +72,7 @@ def margins(settings: DetectorSettings, r: np.ndarray) -> tuple[float, float, fl
 def free_study(cfg, settings, fixed, minutes, seeds, out):
     model = BeakModel(cfg, SimulationParams())
     n_seq = max(1, round(minutes * 60 / 30.0))
-    rows = {"adaptive": 0, "fixed": 0, "adaptive_bias": 0, "adaptive_clean": 0}
+    rows = {"adaptive": 0, "fixed": 0, "adaptive_bias": 0, "adaptive_clean": 0, "pipeline": 0}
     worst = {"level": 0.0, "jump": 0.0, "average": 0.0, "abs": 0.0}
     samples = 0
     t0 = time.perf_counter()
@@ -88,6 +88,7 @@ def free_study(cfg, settings, fixed, minutes, seeds, out):
             rows["adaptive"] += detect(settings, r) < r.size
             rows["fixed"] += detect(fixed, r) < r.size
             rows["adaptive_bias"] += detect(settings, r + BIAS_NM) < r.size
+            rows["pipeline"] += len(run_batch(cfg, rec).events) > 0  # end to end
             for name, value in zip(("level", "jump", "average"), margins(settings, r), strict=True):
                 worst[name] = max(worst[name], value)
             worst["abs"] = max(worst["abs"], float(np.max(np.abs(r))))
@@ -115,6 +116,10 @@ def free_study(cfg, settings, fixed, minutes, seeds, out):
         f"{rows['adaptive_bias']} / {total} |"
     )
     out.append(f"| adaptive, noise-free | {rows['adaptive_clean']} / {n_seq} |")
+    out.append(
+        "| the whole pipeline (beaksense method: auto-zero, adaptive detector), typical "
+        f"noise | {rows['pipeline']} / {total} |"
+    )
     gamma = fixed.threshold_nm * 1e3
     out.append(f"| fixed γ = {gamma:g} mN·m, typical noise | {rows['fixed']} / {total} |")
     out.append("")

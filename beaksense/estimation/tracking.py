@@ -23,16 +23,21 @@ impact on, unfiltered:
   eigenvector (u1, u2) of the weighted scatter matrix S = Σ w_k (M1, M2)ᵀ(M1, M2) gives
   x_c = x2 u1 / (u1 − u2). The fit averages the contact-mode vibration over its periods
   without a low-pass filter's lag and follows a force that still grows.
-* **Uncertainty.** With independent gauge noise σ_M on both moments, linearising the fit
-  gives 1σ of the contact point σ_x = σ_M s √(Σ w_k² |M_k|²) / (x2 μ), with s = x_c² +
-  (x_c − x2)² and μ the principal eigenvalue of S, and 1σ of the force σ_F = √2 σ_M / x2
-  (the textbook two-gauge result σ_a = σ_M √(a² + (a − Δ)²)/(F Δ) for one sample;
-  σ_F = σ_M √(p² + q²) for the modal weights). σ_M²
-  is the fit's own scatter off the line (the minor eigenvalue per degree of freedom,
-  which also holds the contact-mode vibration while it lasts), shrunk towards the noise
-  level known before the impact with the weight of :data:`PRIOR_SAMPLES` samples.
-* **Settled force.** The force averaged over the same memory, :attr:`ContactTracker.mean_force_n`
-  with its 1σ: the event's settled force (the per-sample force tracks the instantaneous one).
+* **Uncertainty.** Linearising the fit, 1σ of the contact point is
+  σ_x = s √(Σ w_k² |M_k|² e_k²) / (x2 μ), with s = x_c² + (x_c − x2)², μ the principal
+  eigenvalue of S and e_k each sample's distance off the fitted line: a sandwich estimate
+  that weighs each sample's own scatter by its leverage, so a bounce just after the impact
+  (small force, far off the line) does not inflate it. It is never below what the gauge
+  noise σ_M known before the impact gives, σ_M s √(Σ w_k² |M_k|²) / (x2 μ) — the textbook
+  two-gauge result σ_a = σ_M √(a² + (a − Δ)²)/(F Δ) for one sample. The offsets' own
+  uncertainty σ_b adds σ_b² s / (F̄ x2)² (F̄ the fit's RMS force): offsets do not average
+  out. The instantaneous force has σ_F = |w| √(σ_M² + σ_b²), w = (p, q) its weights (for
+  eq. 11 |w| = √2 / x2).
+* **Settled force.** The force averaged over the same memory,
+  :attr:`ContactTracker.mean_force_n`, is the event's settled force (the per-sample force
+  tracks the instantaneous one); its 1σ takes the fit's scatter per degree of freedom
+  (the minor eigenvalue of S, shrunk to σ_M with the weight of :data:`PRIOR_SAMPLES`
+  samples) as the noise level.
 * **Checks**, in order: valid readings; F > 0; x_c in the grasp zone [x2, L] (± the
   tolerance); x_c not at x2 within max(tolerance, 2σ_x) — a contact at or before the
   second gauge leaves M2 ≈ 0 and reads as x2 exactly, so it is flagged, never valid; the
