@@ -16,6 +16,7 @@ import pytest
 from beaksense.config import load_config
 from beaksense.estimation import pipeline as pl
 from beaksense.estimation.contact import Reason
+from beaksense.estimation.detection import ImpactDetector
 from beaksense.estimation.tracking import ContactTracker, GaugeZero, TrackerSettings
 from beaksense.model.modes import contact_mode_loads, modal_force_weights
 from beaksense.recording import Recording
@@ -180,6 +181,9 @@ def test_tracking_kernels_use_no_numpy():
         GaugeZero.step,
         GaugeZero._update,
         pl.ContactEvent.count_reason,
+        pl.ContactEvent.name_reason,
+        ImpactDetector.step,
+        ImpactDetector.reset,
     ):
         names |= {
             ins.argval
