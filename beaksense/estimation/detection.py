@@ -447,6 +447,9 @@ class ImpactDetector:
         if not self.adaptive:
             return a > self.threshold_nm
         ceil = self._ceil
+        # The three tests share one shape (delay line, decaying peak envelope, threshold)
+        # and are written out in line on purpose: a helper call per test would double the
+        # per-sample cost in CPython. first_impact is their vectorised twin.
         # level test: |r| against its delayed peak envelope
         floor, c, lam, d = self._level
         line, p = self._line, self._pos

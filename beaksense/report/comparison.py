@@ -217,15 +217,13 @@ def _stats_with_inf(values: Sequence[float]) -> Stats:
     """Stats in which a grasp that never enters the band counts as +inf (so its median,
     p90 and max say so: null in JSON)."""
     v = np.sort(np.asarray(values, dtype=float))
-    if v.size == 0:
-        return Stats.of([])
+    if np.isfinite(v).all():
+        return Stats.of(v.tolist())
     finite = v[np.isfinite(v)]
     return Stats(
-        mean=float(v.mean()) if np.isfinite(v).all() else math.inf,
+        mean=math.inf,
         median=float(np.median(v)),
-        p90=float(np.percentile(v, Stats.PERCENTILE))
-        if np.isfinite(v).all()
-        else (float(np.percentile(v, Stats.PERCENTILE, method="inverted_cdf"))),
+        p90=float(np.percentile(v, Stats.PERCENTILE, method="inverted_cdf")),
         std=float(finite.std(ddof=1)) if finite.size > 1 else 0.0,
         min=float(v.min()),
         max=float(v.max()),
