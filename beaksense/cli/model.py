@@ -66,3 +66,8 @@ def frequencies(config_path: Path | None, points: int, factor: float) -> None:
         f"recommended low-pass cut-off: w1,min / {factor:g} = {glo / factor:.2f} rad/s "
         f"(configured: {cfg.estimator.cutoff_rad_s:g} rad/s)"
     )
+    from beaksense.design.assessment import aliasing_warning
+
+    warning = aliasing_warning(cfg)
+    if warning:
+        click.echo(f"warning: {warning}", err=True)

@@ -1,0 +1,1 @@
+"""Design tools: predicted accuracy, design checks, an optimiser and Monte-Carlo sweeps."""
