@@ -11,6 +11,7 @@ Examples::
 from __future__ import annotations
 
 import math
+import sys
 from pathlib import Path
 
 import click
@@ -112,7 +113,7 @@ def design_cmd(
     with click.progressbar(
         length=runs,
         label="free-motion runs for the threshold",
-        file=click.get_text_stream("stderr"),
+        file=sys.stderr,
     ) as bar:
         result = assess_design(
             cfg,
@@ -140,3 +141,85 @@ def design_cmd(
             raise click.ClickException(str(exc)) from exc
         pairs = ", ".join(f"{k} = {v:g}" for k, v in values["estimator"].items())
         click.echo(f"wrote {pairs} into [estimator] of {config_path}")
+
+
+@click.command("sweep")
+@click.argument("spec_path", metavar="SPEC.toml", type=click.Path(dir_okay=False, path_type=Path))
+@click.option(
+    "--out",
+    "out_path",
+    required=True,
+    type=click.Path(dir_okay=False, path_type=Path),
+    help="Parquet output, one row per task (partial results in OUT.parts/ while it runs).",
+)
+@click.option(
+    "--scheduler",
+    default=None,
+    help="Address of a running Dask scheduler (tcp://host:8786); default a local cluster.",
+)
+@click.option("--workers", type=int, default=None, help="Workers of the local cluster [1].")
+@click.option("--serial", is_flag=True, help="Run in this process, without Dask.")
+@click.option("--retries", default=2, show_default=True, help="Attempts after a task fails.")
+def sweep_cmd(
+    spec_path: Path,
+    out_path: Path,
+    scheduler: str | None,
+    workers: int | None,
+    serial: bool,
+    retries: int,
+) -> None:
+    """FE simulator + estimator over designs × contact points × noise seeds (on Dask).
+
+    Seeded: the rows are the same serial, on a local cluster or on a remote one. A failing
+    task is retried and reported, not fatal; an interrupted sweep resumes where it stopped.
+    """
+    from beaksense.design.sweep import load_spec, run_sweep, summarise
+
+    if workers is not None and workers < 1:
+        raise click.BadParameter("must be >= 1", param_hint="--workers")
+    if serial and scheduler:
+        raise click.UsageError("--serial and --scheduler exclude each other")
+    try:
+        spec = load_spec(spec_path)
+    except BeaksenseError as exc:
+        raise click.ClickException(str(exc)) from exc
+    total = len(spec.tasks())
+    with click.progressbar(length=total, label="sweep", file=sys.stderr, show_pos=True) as bar:
+        state = {"done": 0}
+
+        def progress(done: int, _total: int) -> None:
+            bar.update(done - state["done"])
+            state["done"] = done
+
+        try:
+            report = run_sweep(
+                spec,
+                out_path,
+                scheduler=scheduler,
+                workers=workers,
+                serial=serial,
+                retries=retries,
+                on_result=progress,
+            )
+        except BeaksenseError as exc:
+            raise click.ClickException(str(exc)) from exc
+    click.echo(
+        f"{total} tasks: {report.ran} run, {report.resumed} resumed from an earlier run, "
+        f"{len(report.retried)} retried, {len(report.failed)} failed -> {out_path}"
+    )
+    for key, n in report.retried.items():
+        if key not in report.failed:
+            click.echo(f"retried: {key} succeeded after {n} failed attempt(s)")
+    for key, error in report.failed.items():
+        click.echo(f"failed: {key}: {error}")
+    click.echo(
+        f"{'design':>12} {'x_c [mm]':>9} {'valid':>7} {'σx MC [mm]':>11} {'σx pred':>8} "
+        f"{'bias x [mm]':>11} {'σF MC [mN]':>11} {'σF pred':>8}"
+    )
+    for s in summarise(report.rows):
+        click.echo(
+            f"{s['design']:>12} {s['contact_point_m'] * 1e3:9.1f} {s['valid']:>3}/{s['tasks']:<3} "
+            f"{s['point_std_m'] * 1e3:11.4f} {s['predicted_point_std_m'] * 1e3:8.4f} "
+            f"{s['point_bias_m'] * 1e3:11.4f} {s['force_std_n'] * 1e3:11.4f} "
+            f"{s['predicted_force_std_n'] * 1e3:8.4f}"
+        )

@@ -8,7 +8,7 @@ Every command lives in a topic module of :mod:`beaksense.cli` and is registered 
     io         convert, info, live, emulate
     calibrate  calibrate-gauges, rezero, calibrate-threshold
     report     reproduce, demo
-    design     design
+    design     design, optimise, sweep
 """
 
 from __future__ import annotations
@@ -44,6 +44,7 @@ COMMANDS: tuple[click.Command, ...] = (
     report.reproduce,
     report.demo,
     design.design_cmd,
+    design.sweep_cmd,
 )
 for _command in COMMANDS:
     cli.add_command(_command)

@@ -1,0 +1,194 @@
+"""Design tools: the predicted 1σ against a Monte Carlo of the estimator's own code, the
+force and limit models against the paper's table and the statics, the warnings, and
+``beaksense design`` / ``frequencies`` / ``--write`` end to end."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from click.testing import CliRunner
+
+from beaksense.cli.main import cli
+from beaksense.config import SensorConfig, load_config
+from beaksense.design.accuracy import (
+    NoiseLevels,
+    PushForce,
+    deflection_limited_force_n,
+    predicted_errors,
+    sensor_model_from_name,
+    variance_fraction,
+)
+from beaksense.design.assessment import aliasing_warning, assess_design
+from beaksense.design.montecarlo import monte_carlo_errors
+from beaksense.errors import UsageError
+from beaksense.model.modes import contact_frequencies
+from beaksense.model.statics import static_contact
+
+CARBON_TOML = """\
+# a 0.20 m carbon rod
+[beam]
+length_m = 0.20          # free length
+diameter_m = 0.002       # 2 mm
+youngs_modulus_pa = 70e9
+mass_kg = 0.001          # weighed
+
+[gauges]
+x2_m = 0.05   # second gauge
+
+[estimator]
+cutoff_rad_s = 15.0   # copied from the prototype
+"""
+
+
+def carbon() -> SensorConfig:
+    return SensorConfig().with_values(
+        beam__length_m=0.20,
+        beam__diameter_m=0.002,
+        beam__second_moment_m4=None,
+        beam__youngs_modulus_pa=70e9,
+        beam__mass_kg=0.001,
+        gauges__x2_m=0.05,
+    )
+
+
+def glass() -> SensorConfig:
+    """A stiffer, heavier GFRP rod with a far second gauge, sampled at 2 ms."""
+    return SensorConfig().with_values(
+        beam__length_m=0.25,
+        beam__diameter_m=0.003,
+        beam__second_moment_m4=None,
+        beam__youngs_modulus_pa=40e9,
+        beam__mass_kg=2000.0 * math.pi * 0.003**2 / 4 * 0.25,
+        gauges__x2_m=0.10,
+        estimator__sample_period_s=0.002,
+        estimator__cutoff_rad_s=40.0,
+        estimator__point_memory_s=0.15,
+    )
+
+
+def test_variance_fraction_is_the_sum_of_the_squared_impulse_response():
+    T, tau = 0.005, 1 / 15
+    a = math.exp(-T / tau)
+    h = (1 - a) * a ** np.arange(20000)  # impulse response of y = a y + (1 − a) u
+    assert variance_fraction(T, tau) == pytest.approx(float(np.sum(h * h)), rel=1e-12)
+
+
+# --- item 4: predicted 1σ against the spread of the estimator's own code ----------------
+DESIGNS = {"prototype": SensorConfig, "carbon": carbon, "glass": glass}
+
+
+@pytest.mark.parametrize("method", ["paper", "beaksense"])
+@pytest.mark.parametrize("name", list(DESIGNS))
+def test_predicted_std_matches_monte_carlo_within_15_percent(name, method):
+    cfg = DESIGNS[name]()
+    sensors = sensor_model_from_name("typical")
+    noise = NoiseLevels.from_sensor_model(sensors)
+    push = PushForce()
+    x2, L = cfg.grasp_zone_m
+    seeds = 240 if method == "paper" else 120
+    for frac in (0.1, 0.5, 1.0):
+        a = x2 + frac * (L - x2)
+        F = float(push.force_n(cfg.flexural_rigidity_nm2, a))
+        sx, sf = predicted_errors(cfg, noise, a, F, method=method)
+        mc = monte_carlo_errors(cfg, sensors, a, F, seeds=seeds, first_seed=1000, method=method)
+        assert mc.point_std_m == pytest.approx(float(sx), rel=0.15), (a, method)
+        assert mc.force_std_n == pytest.approx(float(sf), rel=0.15), (a, method)
+
+
+def test_prediction_scales_with_the_noise_and_inversely_with_the_force():
+    cfg = SensorConfig()
+    noise = NoiseLevels(2e-4, 2e-4, 0.0)
+    sx1, sf1 = predicted_errors(cfg, noise, 0.2, 0.3, method="paper")
+    sx2, sf2 = predicted_errors(cfg, noise.scaled(3.0), 0.2, 0.6, method="paper")
+    assert float(sx2) == pytest.approx(1.5 * float(sx1))
+    assert float(sf2) == pytest.approx(3.0 * float(sf1))
+
+
+def test_attitude_noise_matters_only_off_horizontal():
+    cfg = SensorConfig()
+    imu = NoiseLevels(0.0, 0.0, 0.01)
+    level, _ = predicted_errors(cfg, imu, 0.2, 0.3, method="paper", attitude_rad=0.0)
+    tilted, _ = predicted_errors(cfg, imu, 0.2, 0.3, method="paper", attitude_rad=0.5)
+    assert float(level) == 0.0 and float(tilted) > 0.0
+
+
+def test_push_force_reproduces_the_papers_table_ii_within_10_percent():
+    # the paper's measured forces for a 10° push (its Table II), compliant servo
+    table = {0.12: 0.59, 0.16: 0.40, 0.20: 0.29, 0.24: 0.24, 0.28: 0.19, 0.295: 0.18}
+    cfg = SensorConfig()
+    for a, f in table.items():
+        assert float(PushForce().force_n(cfg.flexural_rigidity_nm2, a)) == pytest.approx(
+            f, rel=0.10
+        )
+
+
+def test_deflection_limit_force_gives_10_percent_tip_deflection_in_the_statics():
+    cfg = SensorConfig()
+    for a in (0.1, 0.2, 0.3):
+        F = float(deflection_limited_force_n(cfg, a))
+        assert static_contact(cfg, a, F).tip_deflection_m == pytest.approx(0.1 * cfg.length_m)
+
+
+# --- warnings ---------------------------------------------------------------------------
+def test_carbon_rod_aliases_and_the_prototype_does_not():
+    assert aliasing_warning(SensorConfig()) is None
+    warning = aliasing_warning(carbon())
+    assert warning is not None and "aliasing" in warning and "628 rad/s" in warning
+    # independent: the first contact frequency at 0.78 L exceeds π/T
+    assert contact_frequencies(carbon(), 0.7834 * 0.2, 1)[0] > math.pi / 0.005
+
+
+def test_assessment_warns_about_cutoff_and_x2_and_recommends_w1min_over_7():
+    cfg = SensorConfig().with_values(estimator__cutoff_rad_s=30.0)
+    a = assess_design(
+        cfg, sensor_model_from_name("typical"), nearest_contact_m=0.06, threshold=False
+    )
+    text = "\n".join(a.warnings)
+    assert "cut-off" in text and "x2 = 78.8 mm is beyond the nearest expected contact" in text
+    grid = np.linspace(cfg.gauges.x2_m, cfg.length_m, 400)
+    w1 = min(contact_frequencies(cfg, x, 1)[0] for x in grid)
+    assert a.recommended_cutoff_rad_s == pytest.approx(w1 / 7, rel=1e-3)
+    assert a.mass_kg == pytest.approx(0.0055)
+    quiet = assess_design(SensorConfig(), sensor_model_from_name("typical"), threshold=False)
+    assert quiet.warnings == []
+
+
+def test_unknown_noise_name_is_a_clear_error():
+    with pytest.raises(UsageError, match="'loud' is neither a preset"):
+        sensor_model_from_name("loud")
+    with pytest.raises(UsageError, match="unknown sensor-noise key"):
+        sensor_model_from_name("gauge_noise=1")
+
+
+# --- command line -----------------------------------------------------------------------
+def test_design_command_on_the_carbon_rod_warns_and_writes_the_config(tmp_path):
+    path = tmp_path / "carbon.toml"
+    path.write_text(CARBON_TOML, encoding="utf-8")
+    runner = CliRunner()
+    res = runner.invoke(
+        cli,
+        ["design", "--config", str(path), "--no-threshold", "--write", "--out", str(tmp_path)],
+    )
+    assert res.exit_code == 0, res.output
+    assert "warning: aliasing: the first contact mode reaches 1827 rad/s" in res.output
+    assert (tmp_path / "design.png").stat().st_size > 10_000
+    text = path.read_text(encoding="utf-8")
+    assert "# a 0.20 m carbon rod" in text and "# weighed" in text
+    assert load_config(path).estimator.cutoff_rad_s == pytest.approx(448.3 / 7, rel=1e-3)
+
+
+def test_design_write_needs_a_config_file():
+    res = CliRunner().invoke(cli, ["design", "--no-threshold", "--write"])
+    assert res.exit_code == 2 and "--write needs --config FILE" in res.output
+
+
+def test_frequencies_warns_about_aliasing(tmp_path):
+    path = tmp_path / "carbon.toml"
+    path.write_text(CARBON_TOML, encoding="utf-8")
+    res = CliRunner().invoke(cli, ["frequencies", "--config", str(path)])
+    assert res.exit_code == 0
+    assert "warning: aliasing" in res.output
+    res = CliRunner().invoke(cli, ["frequencies"])
+    assert "aliasing" not in res.output

@@ -1,0 +1,54 @@
+"""set_config_values: keeps comments and layout, adds keys and sections, refuses bad values."""
+
+from __future__ import annotations
+
+import pytest
+
+from beaksense.config import load_config
+from beaksense.config_edit import set_config_values
+from beaksense.errors import ConfigError
+
+TEXT = """\
+# my beak
+[beam]
+length_m = 0.25   # measured
+
+[gauges]
+x2_m = 0.07
+
+[estimator]
+cutoff_rad_s = 15.0   # old value
+"""
+
+
+def test_values_are_set_and_every_comment_is_kept(tmp_path):
+    path = tmp_path / "c.toml"
+    path.write_text(TEXT, encoding="utf-8")
+    cfg = set_config_values(
+        path,
+        {"estimator": {"cutoff_rad_s": 20.5, "impact_threshold_nm": 0.012}},
+    )
+    text = path.read_text(encoding="utf-8")
+    assert "# my beak" in text and "length_m = 0.25   # measured" in text
+    assert "cutoff_rad_s = 20.5   # old value" in text
+    assert cfg.estimator.impact_threshold_nm == 0.012
+    assert load_config(path).estimator.cutoff_rad_s == 20.5
+    # every other line is unchanged, in order
+    assert text.splitlines()[:7] == TEXT.splitlines()[:7]
+
+
+def test_a_missing_section_and_a_missing_file_are_created(tmp_path):
+    path = tmp_path / "new.toml"
+    set_config_values(path, {"environment": {"gravity_m_s2": 9.81}})
+    assert load_config(path).environment.gravity_m_s2 == 9.81
+    assert load_config(path).length_m == 0.3
+
+
+def test_a_bad_value_names_the_key_and_leaves_the_file_unchanged(tmp_path):
+    path = tmp_path / "c.toml"
+    path.write_text(TEXT, encoding="utf-8")
+    with pytest.raises(ConfigError, match="cutoff_rad_s"):
+        set_config_values(path, {"estimator": {"cutoff_rad_s": -1.0}})
+    with pytest.raises(ConfigError, match="bogus"):
+        set_config_values(path, {"estimator": {"bogus": 1.0}})
+    assert path.read_text(encoding="utf-8") == TEXT
