@@ -397,21 +397,22 @@ def _run_dask(
     else:
         client = Client(scheduler)
     try:
-        by_key = {t.key: t for t in tasks}
-        errors = dict.fromkeys(by_key, 0)
+        by_key = {f"beaksense-{t.key}": t for t in tasks}
+        errors = dict.fromkeys((t.key for t in tasks), 0)
         futures = [client.submit(fn, t, key=f"beaksense-{t.key}", pure=False) for t in tasks]
         pool = as_completed(futures)
         for future in pool:
-            key = future.key.removeprefix("beaksense-")
-            task = by_key[key]
+            task = by_key[future.key]
+            key = task.key
             if future.status == "finished":
                 yield task, future.result(), errors[key], None
                 continue
             errors[key] += 1
             exc = future.exception()
             if errors[key] <= retries:
-                pool.add(client.submit(fn, task, key=f"beaksense-{key}-r{errors[key]}", pure=False))
-                by_key[f"{key}-r{errors[key]}"] = task
+                retry_key = f"beaksense-{key}-retry{errors[key]}"
+                by_key[retry_key] = task
+                pool.add(client.submit(fn, task, key=retry_key, pure=False))
                 continue
             yield task, None, errors[key], _error_text(exc)
     finally:

@@ -1,0 +1,161 @@
+"""Sweeps: seeded rows identical serial and on Dask, failing tasks retried and reported,
+an interrupted sweep resumed from its part files, and bad specifications rejected."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import pyarrow.parquet as pq
+import pytest
+from click.testing import CliRunner
+
+from beaksense.cli.main import cli
+from beaksense.design.sweep import (
+    SweepTask,
+    load_spec,
+    parts_dir,
+    run_sweep,
+    spec_from_mapping,
+)
+from beaksense.errors import ConfigError
+
+SPEC = {
+    "sweep": {"contact_points_mm": [120, 240], "seeds": 1, "noise": "typical"},
+    "design": [{"name": "prototype"}, {"name": "short", "beam": {"length_m": 0.25}}],
+}
+
+
+def fake_task(task: SweepTask) -> dict:
+    """A fast deterministic stand-in for the FE task."""
+    return {"key": task.key, "design": task.design, "value": task.contact_point_m + task.seed}
+
+
+def test_rows_are_identical_serial_and_on_a_local_dask_cluster(tmp_path):
+    pytest.importorskip("distributed")
+    spec = spec_from_mapping({**SPEC, "design": SPEC["design"][:1]})
+    serial = run_sweep(spec, tmp_path / "serial.parquet", serial=True)
+    dask = run_sweep(spec, tmp_path / "dask.parquet", workers=1)
+    assert serial.rows == dask.rows
+    assert pq.read_table(tmp_path / "dask.parquet").to_pylist() == serial.rows
+    assert all(r["status"] == "ok" and r["valid"] for r in serial.rows)
+    for r in serial.rows:  # the FE grasp is estimated near the truth (2 mm)
+        assert abs(r["estimate_point_m"] - r["contact_point_m"]) < 2e-3
+    # noise seeds matter: another seed gives another estimate
+    other = spec_from_mapping(
+        {
+            "sweep": {**SPEC["sweep"], "contact_points_mm": [120], "first_seed": 5},
+            "design": SPEC["design"][:1],
+        }
+    )
+    moved = run_sweep(other, tmp_path / "other.parquet", serial=True)
+    assert moved.rows[0]["estimate_point_m"] != serial.rows[0]["estimate_point_m"]
+
+
+def flaky_factory(directory: Path, fail_times: int):
+    """A task that fails its first ``fail_times`` attempts per task (markers on disk, so it
+    works across worker processes) and then succeeds."""
+
+    def flaky(task: SweepTask) -> dict:
+        marker = directory / task.key.replace("/", "_")
+        n = int(marker.read_text()) if marker.exists() else 0
+        if n < fail_times and task.contact_point_m > 0.2:
+            marker.write_text(str(n + 1))
+            raise RuntimeError(f"simulated crash #{n + 1}")
+        return fake_task(task)
+
+    return flaky
+
+
+@pytest.mark.parametrize("serial", [True, False])
+def test_a_crashing_task_is_retried_and_reported(tmp_path, serial):
+    if not serial:
+        pytest.importorskip("distributed")
+    spec = spec_from_mapping(SPEC)
+    rep = run_sweep(
+        spec,
+        tmp_path / "out.parquet",
+        serial=serial,
+        workers=1,
+        retries=2,
+        task_fn=flaky_factory(tmp_path, 1),
+    )
+    assert rep.failed == {}
+    assert rep.retried == {"prototype/240000/0": 1, "short/240000/0": 1}
+    assert [r["value"] for r in rep.rows] == [0.12, 0.24, 0.12, 0.24]
+
+
+def test_a_task_failing_every_attempt_is_a_failed_row_not_fatal(tmp_path):
+    spec = spec_from_mapping(SPEC)
+    rep = run_sweep(
+        spec, tmp_path / "out.parquet", serial=True, retries=1, task_fn=flaky_factory(tmp_path, 5)
+    )
+    assert set(rep.failed) == {"prototype/240000/0", "short/240000/0"}
+    assert "simulated crash #2" in rep.failed["short/240000/0"]
+    rows = pq.read_table(tmp_path / "out.parquet").to_pylist()
+    assert [r["status"] for r in rows] == ["ok", "failed", "ok", "failed"]
+    assert math.isnan(rows[1]["value"])
+    # a rerun retries only the failed tasks
+    again = run_sweep(spec, tmp_path / "out.parquet", serial=True, task_fn=fake_task)
+    assert again.ran == 2 and again.resumed == 2 and again.failed == {}
+
+
+def test_an_interrupted_sweep_resumes_from_its_part_files(tmp_path, monkeypatch):
+    monkeypatch.setattr("beaksense.design.sweep.PART_ROWS", 1)
+    spec = spec_from_mapping(
+        {**SPEC, "sweep": {**SPEC["sweep"], "seeds": 3}}  # 12 tasks
+    )
+    out = tmp_path / "out.parquet"
+    calls: list[str] = []
+
+    def interrupted(task: SweepTask) -> dict:
+        if len(calls) == 5:
+            raise KeyboardInterrupt
+        calls.append(task.key)
+        return fake_task(task)
+
+    with pytest.raises(KeyboardInterrupt):
+        run_sweep(spec, out, serial=True, task_fn=interrupted)
+    assert not out.exists() and len(list(parts_dir(out).glob("*.parquet"))) == 5
+    rerun: list[str] = []
+
+    def counting(task: SweepTask) -> dict:
+        rerun.append(task.key)
+        return fake_task(task)
+
+    rep = run_sweep(spec, out, serial=True, task_fn=counting)
+    assert rep.resumed == 5 and rep.ran == 7 and not set(rerun) & set(calls)
+    full = run_sweep(spec, tmp_path / "full.parquet", serial=True, task_fn=fake_task)
+    assert rep.rows == full.rows
+    assert not parts_dir(out).exists()
+
+
+def test_bad_specifications_name_the_problem(tmp_path):
+    with pytest.raises(ConfigError, match="unknown key 'seed'"):
+        spec_from_mapping({"sweep": {"contact_points_mm": [100], "seed": 1}, "design": []})
+    with pytest.raises(ConfigError, match="outside design 'prototype'"):
+        spec_from_mapping({"sweep": {"contact_points_mm": [50]}, "design": [{"name": "prototype"}]})
+    with pytest.raises(ConfigError, match="x2_m"):
+        spec_from_mapping(
+            {
+                "sweep": {"contact_points_mm": [100]},
+                "design": [{"name": "bad", "gauges": {"x2_m": 0.5}}],
+            }
+        )
+    with pytest.raises(ConfigError, match="not found"):
+        load_spec(tmp_path / "missing.toml")
+
+
+def test_sweep_command_serial_prints_the_summary(tmp_path):
+    spec = tmp_path / "spec.toml"
+    spec.write_text(
+        '[sweep]\ncontact_points_mm = [150]\nseeds = 2\n\n[[design]]\nname = "prototype"\n',
+        encoding="utf-8",
+    )
+    res = CliRunner().invoke(
+        cli, ["sweep", str(spec), "--out", str(tmp_path / "r.parquet"), "--serial"]
+    )
+    assert res.exit_code == 0, res.output
+    assert "2 tasks: 2 run, 0 resumed" in res.output and "prototype" in res.output
+    res = CliRunner().invoke(cli, ["sweep", str(tmp_path / "nope.toml"), "--out", "x.parquet"])
+    assert res.exit_code == 1 and "error: " in res.output.lower() and "nope.toml" in res.output
