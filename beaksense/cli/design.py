@@ -223,3 +223,100 @@ def sweep_cmd(
             f"{s['point_bias_m'] * 1e3:11.4f} {s['force_std_n'] * 1e3:11.4f} "
             f"{s['predicted_force_std_n'] * 1e3:8.4f}"
         )
+
+
+@click.command("optimise")
+@CONFIG_OPTION
+@click.option("--noise", default="typical", show_default=True, help=_NOISE_HELP)
+@click.option(
+    "--band-mm",
+    default=None,
+    help="Grasp band LO,HI [mm] the design must cover (default: the config's [x2, L]).",
+)
+@click.option(
+    "--max-mass-g", type=float, default=None, help="Largest beam mass [g] (default: the config's)."
+)
+@click.option(
+    "--min-cutoff",
+    type=float,
+    default=None,
+    help="Smallest acceptable cut-off ω1,min/7 [rad/s] (default: the config's cutoff_rad_s).",
+)
+@click.option("--push-deg", default=10.0, show_default=True, help="Motor push [°].")
+@click.option(
+    "--servo-stiffness", default=0.6, show_default=True, help="Servo stiffness k_s [N·m/rad]."
+)
+@click.option(
+    "--max-force-n",
+    type=float,
+    default=None,
+    help="Largest expected force for the deflection limit [N] (default: the push force).",
+)
+@click.option(
+    "--materials",
+    default=None,
+    help="Comma-separated material keys (peek, cfrp, gfrp, steel, niti; default all).",
+)
+@click.option(
+    "--out",
+    "out_dir",
+    type=click.Path(file_okay=False, path_type=Path),
+    default=None,
+    help="Write optimise.txt, pareto.png, pareto.csv and best.toml into this directory.",
+)
+def optimise_cmd(
+    config_path: Path | None,
+    noise: str,
+    band_mm: str | None,
+    max_mass_g: float | None,
+    min_cutoff: float | None,
+    push_deg: float,
+    servo_stiffness: float,
+    max_force_n: float | None,
+    materials: str | None,
+    out_dir: Path | None,
+) -> None:
+    """Choose x2, diameter, length and material minimising the worst predicted 1σ of x_c
+    over a grasp band, under mass, frequency (Nyquist, cut-off) and deflection limits.
+
+    The gauges' strain noise is kept: the noise model (in N·m on the --config rod) is
+    scaled by E·Z of each candidate section.
+    """
+    from beaksense.design.accuracy import NoiseLevels, PushForce
+    from beaksense.design.optimise import optimise_design
+
+    cfg = _load(config_path)
+    band = _band(band_mm, "--band-mm") or cfg.grasp_zone_m
+    mass = cfg.beam.mass if max_mass_g is None else max_mass_g * 1e-3
+    names = None if materials is None else tuple(m.strip().lower() for m in materials.split(","))
+    try:
+        result = optimise_design(
+            cfg,
+            NoiseLevels.from_sensor_model(_noise(noise)),
+            band,
+            max_mass_kg=mass * (1 + 1e-9),
+            min_cutoff_rad_s=min_cutoff,
+            push=PushForce(math.radians(push_deg), servo_stiffness),
+            max_force_n=max_force_n,
+            materials=names,
+        )
+    except BeaksenseError as exc:
+        raise click.ClickException(str(exc)) from exc
+    text = result.format()
+    click.echo(text)
+    if result.best is not None:
+        click.echo("\n" + result.best.config_toml(cfg))
+    if out_dir is not None:
+        out_dir.mkdir(parents=True, exist_ok=True)
+        (out_dir / "optimise.txt").write_text(text + "\n", encoding="utf-8")
+        result.figure().savefig(out_dir / "pareto.png", dpi=110)
+        rows = ["material,diameter_m,length_m,x2_m,mass_kg,worst_point_std_m"]
+        rows += [
+            f"{k.material},{k.diameter_m:.6g},{k.length_m:.6g},{k.x2_m:.6g},{k.mass_kg:.6g},"
+            f"{k.worst_point_std_m:.6g}"
+            for k in result.pareto
+        ]
+        (out_dir / "pareto.csv").write_text("\n".join(rows) + "\n", encoding="utf-8")
+        if result.best is not None:
+            (out_dir / "best.toml").write_text(result.best.config_toml(cfg) + "\n", "utf-8")
+        click.echo(f"wrote optimise.txt, pareto.png, pareto.csv, best.toml into {out_dir}")

@@ -44,6 +44,7 @@ COMMANDS: tuple[click.Command, ...] = (
     report.reproduce,
     report.demo,
     design.design_cmd,
+    design.optimise_cmd,
     design.sweep_cmd,
 )
 for _command in COMMANDS:

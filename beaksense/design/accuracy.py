@@ -157,6 +157,28 @@ def averaging_fraction(cfg: SensorConfig, method: str) -> float:
     raise UsageError(f"unknown estimator method {method!r} (known: {', '.join(METHODS)})")
 
 
+def point_variance_per_sample(
+    points_m: ArrayLike,
+    forces_n: ArrayLike,
+    x2_m: ArrayLike,
+    length_m: ArrayLike,
+    gravity_per_length_n_m: ArrayLike,
+    noise: NoiseLevels,
+    attitude_rad: float = 0.0,
+) -> NDArray[np.float64]:
+    """σ_x² [m²] of one sample's x_c (eqs. 10–12 linearised, module doc), element-wise
+    over arrays of designs and contacts: a, F, x2, L and ρ g broadcast together."""
+    a, F = np.asarray(points_m, dtype=float), np.asarray(forces_n, dtype=float)
+    x2, L = np.asarray(x2_m, dtype=float), np.asarray(length_m, dtype=float)
+    rho_g = np.asarray(gravity_per_length_n_m, dtype=float)
+    s1, s2, st = noise.gauge1_std_nm, noise.gauge2_std_nm, noise.attitude_std_rad
+    # gravity's sensitivity to θu (eqs. 10, 11)
+    dm1 = -rho_g * math.sin(attitude_rad) * L * L / 2.0
+    dF = -rho_g * math.sin(attitude_rad) * (L - x2 / 2.0)
+    dx = (dm1 - a * dF) / F
+    return (s1**2 * (a - x2) ** 2 + s2**2 * a**2) / (F * x2) ** 2 + dx**2 * st**2
+
+
 def predicted_errors(
     cfg: SensorConfig,
     noise: NoiseLevels,
@@ -189,11 +211,8 @@ def predicted_errors(
     L, x2 = cfg.length_m, cfg.gauges.x2_m
     rho_g = cfg.linear_density_kg_m * cfg.environment.gravity_m_s2
     s1, s2, st = noise.gauge1_std_nm, noise.gauge2_std_nm, noise.attitude_std_rad
-    # gravity's sensitivity to θu (eqs. 10, 11)
-    dm1 = -rho_g * math.sin(attitude_rad) * L * L / 2.0
+    var_x = point_variance_per_sample(a, F, x2, L, rho_g, noise, attitude_rad)
     dF = -rho_g * math.sin(attitude_rad) * (L - x2 / 2.0)
-    dx = (dm1 - a * dF) / F
-    var_x = (s1**2 * (a - x2) ** 2 + s2**2 * a**2) / (F * x2) ** 2 + dx**2 * st**2
     w = force_weights(cfg, a.ravel(), method).reshape(*a.shape, 2)
     p, q = w[..., 0], w[..., 1]
     r = averaging_fraction(cfg, method)
@@ -267,6 +286,7 @@ __all__ = [
     "averaging_fraction",
     "deflection_limited_force_n",
     "force_weights",
+    "point_variance_per_sample",
     "predicted_errors",
     "sensor_model_from_name",
     "variance_fraction",
