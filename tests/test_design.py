@@ -192,3 +192,82 @@ def test_frequencies_warns_about_aliasing(tmp_path):
     assert "warning: aliasing" in res.output
     res = CliRunner().invoke(cli, ["frequencies"])
     assert "aliasing" not in res.output
+
+
+# --- optimiser --------------------------------------------------------------------------
+def test_optimiser_best_design_meets_its_constraints_checked_independently():
+    from beaksense.design.materials import MATERIALS
+    from beaksense.design.optimise import optimise_design
+    from beaksense.model.modes import first_mode_range
+
+    ref = SensorConfig()
+    noise = NoiseLevels.from_sensor_model(sensor_model_from_name("typical"))
+    band = (0.09, 0.25)
+    res = optimise_design(
+        ref, noise, band, max_mass_kg=0.004, diameters_m=np.geomspace(1e-3, 5e-3, 12)
+    )
+    best = res.best
+    assert best is not None and best.worst_point_std_m < res.reference.worst_point_std_m
+    m = MATERIALS[best.material]
+    cfg = SensorConfig().with_values(
+        beam__length_m=best.length_m,
+        beam__diameter_m=best.diameter_m,
+        beam__youngs_modulus_pa=m.youngs_modulus_pa,
+        beam__mass_kg=m.density_kg_m3 * math.pi * best.diameter_m**2 / 4 * best.length_m,
+        gauges__x2_m=best.x2_m,
+    )
+    assert cfg.beam.mass <= 0.004
+    lo, hi, _ = first_mode_range(cfg, best.x2_m / best.length_m, 1.0)
+    assert hi < math.pi / 0.005 and lo / 7 >= 15.0
+    points = np.linspace(*band, 25)
+    forces = PushForce().force_n(cfg.flexural_rigidity_nm2, points)
+    for a, f in zip(points, forces, strict=True):
+        assert abs(static_contact(cfg, a, f).tip_deflection_m) <= 0.1 * cfg.length_m + 1e-12
+    # the objective: the design module's prediction, with the noise scaled by E·Z
+    z = lambda c: c.beam.youngs_modulus_pa * math.pi * c.beam.diameter_m**3 / 32  # noqa: E731
+    sx, _ = predicted_errors(cfg, noise.scaled(z(cfg) / z(ref)), points, forces)
+    assert best.worst_point_std_m == pytest.approx(float(np.max(sx)), rel=1e-9)
+
+
+def test_optimiser_reference_is_the_design_prediction_and_more_mass_never_hurts():
+    from beaksense.design.optimise import optimise_design
+
+    ref = SensorConfig()
+    noise = NoiseLevels.from_sensor_model(sensor_model_from_name("typical"))
+    grid = np.geomspace(1e-3, 6e-3, 10)
+    light = optimise_design(ref, noise, ref.grasp_zone_m, max_mass_kg=0.002, diameters_m=grid)
+    heavy = optimise_design(ref, noise, ref.grasp_zone_m, max_mass_kg=0.006, diameters_m=grid)
+    assert heavy.best.worst_point_std_m <= light.best.worst_point_std_m
+    points = np.linspace(*ref.grasp_zone_m, 25)
+    sx, _ = predicted_errors(
+        ref, noise, points, PushForce().force_n(ref.flexural_rigidity_nm2, points)
+    )
+    assert heavy.reference.worst_point_std_m == pytest.approx(float(np.max(sx)), rel=1e-9)
+    # the Pareto front gets lighter as it gets worse
+    masses = [k.mass_kg for k in heavy.pareto]
+    errors = [k.worst_point_std_m for k in heavy.pareto]
+    assert masses == sorted(masses) and errors == sorted(errors, reverse=True)
+
+
+def test_optimise_command_writes_table_plot_and_best_config(tmp_path):
+    res = CliRunner().invoke(
+        cli,
+        [
+            "optimise",
+            "--band-mm",
+            "90,250",
+            "--max-mass-g",
+            "4",
+            "--materials",
+            "peek,cfrp",
+            "--out",
+            str(tmp_path),
+        ],
+    )
+    assert res.exit_code == 0, res.output
+    assert "best: " in res.output
+    cfg = load_config(tmp_path / "best.toml")
+    assert cfg.gauges.x2_m <= 0.09 and cfg.length_m >= 0.25
+    assert (tmp_path / "pareto.png").stat().st_size > 10_000
+    bad = CliRunner().invoke(cli, ["optimise", "--band-mm", "300,90"])
+    assert bad.exit_code == 2 and "--band-mm" in bad.output
