@@ -94,14 +94,17 @@ def test_every_command_is_registered_and_version(runner):
         "config",
         "convert",
         "demo",
+        "design",
         "emulate",
         "estimate",
         "frequencies",
         "info",
         "live",
+        "optimise",
         "reproduce",
         "rezero",
         "simulate",
+        "sweep",
         "synthesize",
     ]
     r = runner.invoke(cli, ["--version"])

@@ -395,7 +395,10 @@ def _run_dask(
         )
         client = Client(cluster)
     else:
-        client = Client(scheduler)
+        try:
+            client = Client(scheduler, timeout="20s")
+        except (OSError, TimeoutError) as exc:
+            raise UsageError(f"--scheduler {scheduler}: cannot connect ({exc})") from None
     try:
         by_key = {f"beaksense-{t.key}": t for t in tasks}
         errors = dict.fromkeys((t.key for t in tasks), 0)
