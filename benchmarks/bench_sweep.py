@@ -103,7 +103,7 @@ def estimator_monte_carlo(seeds: int = 400) -> None:
 
 
 def main() -> None:
-    from beaksense.design.sweep import run_sweep, spec_from_mapping, summarise
+    from beaksense.design.sweep import rows_equal, run_sweep, spec_from_mapping, summarise
 
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--seeds", type=int, default=12)
@@ -134,7 +134,7 @@ def main() -> None:
             print(f"{label}: {times[label]:.1f} s", flush=True)
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
-    identical = all(r == rows["serial (no Dask)"] for r in rows.values())
+    identical = all(rows_equal(r, rows["serial (no Dask)"]) for r in rows.values())
     base = times["Dask, 1 worker"]
     load = os.getloadavg()
     lines = [

@@ -15,6 +15,7 @@ from beaksense.design.sweep import (
     SweepTask,
     load_spec,
     parts_dir,
+    rows_equal,
     run_sweep,
     spec_from_mapping,
 )
@@ -36,7 +37,7 @@ def test_rows_are_identical_serial_and_on_a_local_dask_cluster(tmp_path):
     spec = spec_from_mapping({**SPEC, "design": SPEC["design"][:1]})
     serial = run_sweep(spec, tmp_path / "serial.parquet", serial=True)
     dask = run_sweep(spec, tmp_path / "dask.parquet", workers=1)
-    assert serial.rows == dask.rows
+    assert rows_equal(serial.rows, dask.rows) and serial.rows == dask.rows
     assert pq.read_table(tmp_path / "dask.parquet").to_pylist() == serial.rows
     assert all(r["status"] == "ok" and r["valid"] for r in serial.rows)
     for r in serial.rows:  # the FE grasp is estimated near the truth (2 mm)
@@ -159,3 +160,10 @@ def test_sweep_command_serial_prints_the_summary(tmp_path):
     assert "2 tasks: 2 run, 0 resumed" in res.output and "prototype" in res.output
     res = CliRunner().invoke(cli, ["sweep", str(tmp_path / "nope.toml"), "--out", "x.parquet"])
     assert res.exit_code == 1 and "error: " in res.output.lower() and "nope.toml" in res.output
+
+
+def test_rows_equal_counts_nan_as_equal_and_catches_a_difference():
+    a = [{"k": "x", "v": math.nan, "w": 1.0}]
+    assert rows_equal(a, [{"k": "x", "v": float("nan"), "w": 1.0}])
+    assert not rows_equal(a, [{"k": "x", "v": math.nan, "w": 1.0 + 1e-15}])
+    assert not rows_equal(a, [{"k": "x", "v": 0.0, "w": 1.0}])

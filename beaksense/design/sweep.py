@@ -49,6 +49,8 @@ from beaksense.errors import ConfigError, UsageError
 
 #: Rows per part file written while the sweep runs.
 PART_ROWS = 8
+#: An event detected more than this before the first contact is a false alarm [s].
+FALSE_ALARM_MARGIN_S = 0.02
 
 
 @dataclass(frozen=True)
@@ -240,6 +242,7 @@ def run_task(task: SweepTask) -> dict[str, Any]:
         "method": cfg.estimator.method,
         "true_force_n": force,
         "events": len(result.events),
+        "false_alarms": 0,
         "estimate_point_m": math.nan,
         "estimate_force_n": math.nan,
         "valid": False,
@@ -247,8 +250,13 @@ def run_task(task: SweepTask) -> dict[str, Any]:
         "predicted_point_std_m": float(sx),
         "predicted_force_std_n": float(sf),
     }
-    if result.events:
-        e = result.events[0]
+    # the event of the grasp: the first one detected from first contact on (earlier ones
+    # are false alarms in free motion, counted)
+    t_contact = sim.first_contact_time_s if sim.first_contact_time_s is not None else 0.0
+    grasp = [e for e in result.events if e.impact_time_s >= t_contact - FALSE_ALARM_MARGIN_S]
+    row["false_alarms"] = len(result.events) - len(grasp)
+    if grasp:
+        e = grasp[0]
         row["valid"] = bool(e.valid)
         row["reason"] = e.reason
         if e.contact_point_m is not None:
@@ -515,6 +523,21 @@ def _uniform(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
     return [{k: row.get(k, blank.get(k)) for k in columns} for row in rows]
 
 
+def rows_equal(a: list[dict[str, Any]], b: list[dict[str, Any]]) -> bool:
+    """True when two lists of rows hold the same values (nan equal to nan)."""
+    if len(a) != len(b):
+        return False
+    for ra, rb in zip(a, b, strict=True):
+        if ra.keys() != rb.keys():
+            return False
+        for k, va in ra.items():
+            vb = rb[k]
+            same_nan = isinstance(va, float) and isinstance(vb, float) and va != va and vb != vb
+            if va != vb and not same_nan:
+                return False
+    return True
+
+
 def summarise(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
     """Per (design, contact point): valid estimates, the spread (sample std) of the
     settled contact point and force over the seeds, their mean error, and the predicted 1σ.
@@ -558,6 +581,7 @@ __all__ = [
     "SweepTask",
     "load_spec",
     "parts_dir",
+    "rows_equal",
     "run_sweep",
     "run_task",
     "spec_from_mapping",
