@@ -271,3 +271,20 @@ def test_optimise_command_writes_table_plot_and_best_config(tmp_path):
     assert (tmp_path / "pareto.png").stat().st_size > 10_000
     bad = CliRunner().invoke(cli, ["optimise", "--band-mm", "300,90"])
     assert bad.exit_code == 2 and "--band-mm" in bad.output
+
+
+def test_prediction_with_online_offsets_matches_the_auto_zero_monte_carlo():
+    from beaksense.design.accuracy import auto_zero_offset_std
+
+    cfg = SensorConfig()
+    sensors = sensor_model_from_name("typical")
+    noise = NoiseLevels.from_sensor_model(sensors)
+    offsets = auto_zero_offset_std(cfg, noise, 0.5)
+    # 0.5 s = 100 samples, 8 held back: a plain mean of 92
+    assert offsets[0] == pytest.approx(noise.gauge1_std_nm / math.sqrt(92), rel=1e-9)
+    for a in (0.11, 0.245):
+        F = float(PushForce().force_n(cfg.flexural_rigidity_nm2, a))
+        sx, sf = predicted_errors(cfg, noise, a, F, offset_std_nm=offsets)
+        mc = monte_carlo_errors(cfg, sensors, a, F, seeds=150, first_seed=7, free_motion_s=0.5)
+        assert mc.point_std_m == pytest.approx(float(sx), rel=0.15)
+        assert mc.force_std_n == pytest.approx(float(sf), rel=0.15)

@@ -6,7 +6,7 @@ suite (``tests/test_import_boundaries.py``) fails on any violation it reports.
 
 Layers, lowest first — a module may import only its own layer and the ones its layer lists:
 
-    base         errors, config, recording
+    base         errors, config, config_edit, recording
     model        beam statics, contact modes, free-motion model
     estimation   kernels and the pipeline (lowpass, conditioning, contact, impact, pipeline)
     sim          the FE simulator
@@ -17,6 +17,7 @@ Layers, lowest first — a module may import only its own layer and the ones its
     plotting     figures of a pipeline run
     report       the paper's reproduction
     demo         the main job
+    design       design checks, optimiser, sweeps (no I/O, no report)
     cli          the command line (the only user of click)
 """
 
@@ -31,7 +32,10 @@ PACKAGE_DIR = Path(__file__).resolve().parent.parent / "beaksense"
 
 #: layer → (module prefixes, layers it may import)
 LAYERS: dict[str, tuple[tuple[str, ...], tuple[str, ...]]] = {
-    "base": (("beaksense.errors", "beaksense.config", "beaksense.recording"), ()),
+    "base": (
+        ("beaksense.errors", "beaksense.config", "beaksense.config_edit", "beaksense.recording"),
+        (),
+    ),
     "model": (("beaksense.model",), ("base",)),
     "estimation": (("beaksense.estimation",), ("base", "model")),
     "sim": (("beaksense.sim",), ("base", "model")),
@@ -48,6 +52,7 @@ LAYERS: dict[str, tuple[tuple[str, ...], tuple[str, ...]]] = {
         ("beaksense.demo",),
         ("base", "model", "estimation", "sim", "io", "runner", "report"),
     ),
+    "design": (("beaksense.design",), ("base", "model", "estimation", "sim")),
     "cli": (("beaksense.cli",), ("*",)),
 }
 #: The package's ``__init__`` only re-exports (lazily) for users; it is no layer.

@@ -69,6 +69,13 @@ def _band(text: str | None, option: str) -> tuple[float, float] | None:
     default=None,
     help="The nearest contact point the application expects [mm] (warns if x2 is beyond).",
 )
+@click.option(
+    "--free-motion-s",
+    default=1.0,
+    show_default=True,
+    help="Free motion before a grasp [s]: how long the beaksense auto-zero has to learn the "
+    "gauge offsets (their error does not average out).",
+)
 @click.option("--no-threshold", is_flag=True, help="Skip the free-motion runs of the γ rule.")
 @click.option(
     "--out",
@@ -88,6 +95,7 @@ def design_cmd(
     push_deg: float,
     servo_stiffness: float,
     nearest_contact_mm: float | None,
+    free_motion_s: float,
     no_threshold: bool,
     out_dir: Path | None,
     write: bool,
@@ -123,6 +131,7 @@ def design_cmd(
             nearest_contact_m=nearest,
             threshold=not no_threshold,
             on_step=lambda: bar.update(1),
+            free_motion_s=free_motion_s,
         )
     text = result.format()
     click.echo(text)

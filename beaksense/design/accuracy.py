@@ -25,6 +25,11 @@ same fraction, Σw²/(Σw)². The beaksense force uses the modal weights (p, q),
 σ_F² = p² σ1² + q² σ2² before averaging. Both are steady-state values: a hold long
 against 1/ωc (or τ) after the push.
 
+The beaksense method removes gauge offsets it estimated online in free motion
+(auto-zero); their error b is common to every sample of a grasp and adds
+(∂x_c/∂Γ1)² σ_b1² + (∂x_c/∂Γ2)² σ_b2² to σ_x², unaveraged (:func:`auto_zero_offset_std`
+gives σ_b after a given free motion).
+
 ADC quantisation is counted as white noise of variance q²/12, which holds when the
 gauge noise dithers it (σ ≳ q/2); constant offsets and gain errors are biases, not part
 of σ, and so is the encoder's quantisation at a held angle.
@@ -179,6 +184,36 @@ def point_variance_per_sample(
     return (s1**2 * (a - x2) ** 2 + s2**2 * a**2) / (F * x2) ** 2 + dx**2 * st**2
 
 
+def auto_zero_offset_std(
+    cfg: SensorConfig, noise: NoiseLevels, free_motion_s: float | None
+) -> tuple[float, float]:
+    """1σ of the offsets the beaksense auto-zero has removed after ``free_motion_s`` of
+    free motion (None: a long one), per gauge [N·m]; (0, 0) with auto-zero off.
+
+    The offsets are running means of the free-motion residues with weight
+    w_k = max(1/k, T/τ) for the k-th sample (τ = ``offset_memory_s``), the first 8 samples
+    held back: the variance fraction follows v_k = (1 − w_k)² v_{k−1} + w_k².
+    """
+    est = cfg.estimator
+    if est.method != "beaksense" or est.offset_memory_s <= 0.0:
+        return 0.0, 0.0
+    from beaksense.estimation.tracking import DELAY_SAMPLES
+
+    T, w_min = est.sample_period_s, est.sample_period_s / est.offset_memory_s
+    if free_motion_s is None:
+        v = w_min / (2.0 - w_min)  # the exponential memory's steady state
+    else:
+        n = int(free_motion_s / T) - DELAY_SAMPLES
+        if n < 1:
+            return math.inf, math.inf
+        v = 0.0
+        for k in range(1, n + 1):
+            w = max(1.0 / k, w_min)
+            v = (1.0 - w) ** 2 * v + w * w
+    r = math.sqrt(v)
+    return noise.gauge1_std_nm * r, noise.gauge2_std_nm * r
+
+
 def predicted_errors(
     cfg: SensorConfig,
     noise: NoiseLevels,
@@ -187,6 +222,7 @@ def predicted_errors(
     *,
     method: str | None = None,
     attitude_rad: float = 0.0,
+    offset_std_nm: tuple[float, float] = (0.0, 0.0),
 ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     """Predicted steady-state 1σ of the contact point and of the force (see module doc).
 
@@ -201,6 +237,9 @@ def predicted_errors(
         ``"paper"`` or ``"beaksense"``; default ``cfg.estimator.method``.
     attitude_rad : float
         θu of the held grasp [rad] (gravity's sensitivity to θu noise is ρ g sin θu).
+    offset_std_nm : (float, float)
+        1σ of the gauge offsets the estimator removed (:func:`auto_zero_offset_std`); an
+        offset error is common to every sample of the grasp, so it is not averaged.
 
     Returns
     -------
@@ -229,7 +268,13 @@ def predicted_errors(
         wc = p * c1 * s1**2 + q * c2 * s2**2
         cc = c1 * c1 * s1**2 + c2 * c2 * s2**2
         var_F = var_F - 2.0 * gamma * wc * r12 + gamma**2 * cc * r22
-    return np.sqrt(var_x * r), np.sqrt(var_F)
+    else:
+        gamma = 0.0
+    b1, b2 = offset_std_nm
+    c1, c2 = -(a - x2) / (F * x2), a / (F * x2)  # ∂x_c/∂Γ1, ∂x_c/∂Γ2
+    var_x = var_x * r + c1**2 * b1**2 + c2**2 * b2**2
+    var_F = var_F + (p - gamma * c1) ** 2 * b1**2 + (q - gamma * c2) ** 2 * b2**2
+    return np.sqrt(var_x), np.sqrt(var_F)
 
 
 @dataclass(frozen=True)
@@ -283,6 +328,7 @@ __all__ = [
     "METHODS",
     "NoiseLevels",
     "PushForce",
+    "auto_zero_offset_std",
     "averaging_fraction",
     "deflection_limited_force_n",
     "force_weights",

@@ -24,6 +24,7 @@ from beaksense.config import SensorConfig
 from beaksense.design.accuracy import (
     NoiseLevels,
     PushForce,
+    auto_zero_offset_std,
     deflection_limited_force_n,
     predicted_errors,
 )
@@ -99,6 +100,7 @@ class DesignAssessment:
     recommended_cutoff_rad_s: float
     threshold_nm: float | None
     nearest_contact_m: float | None
+    free_motion_s: float | None = None
     warnings: list[str] = field(default_factory=list)
 
     @property
@@ -110,6 +112,11 @@ class DesignAssessment:
     def cutoff_delay_s(self) -> float:
         """Time constant 1/ωc of the recommended filter [s] (its delay at low frequency)."""
         return 1.0 / self.recommended_cutoff_rad_s
+
+    @property
+    def _free_label(self) -> str:
+        s = self.free_motion_s
+        return "a long free motion" if s is None else f"{s:g} s of free motion"
 
     def worst_point_std_m(self, method: str) -> float:
         """Largest predicted 1σ of x_c over the grasp zone for ``method``."""
@@ -164,8 +171,8 @@ class DesignAssessment:
         )
         lines.append(
             f"worst predicted 1σ of x_c: {self.worst_point_std_m('paper') * 1e3:.3g} mm "
-            f"(paper), {self.worst_point_std_m('beaksense') * 1e3:.3g} mm (beaksense); "
-            f"method configured: {est.method}"
+            f"(paper), {self.worst_point_std_m('beaksense') * 1e3:.3g} mm (beaksense, "
+            f"offsets auto-zeroed over {self._free_label}); method configured: {est.method}"
         )
         lines.append("")
         lines.append(
@@ -268,6 +275,7 @@ def assess_design(
     nearest_contact_m: float | None = None,
     threshold: bool = True,
     on_step: Callable[[], None] | None = None,
+    free_motion_s: float | None = 1.0,
 ) -> DesignAssessment:
     """All the checks of one design (see the module docstring).
 
@@ -286,6 +294,9 @@ def assess_design(
         Simulate free motion for the threshold rule (18 FE runs, a few seconds).
     on_step : callable, optional
         Called after each free-motion run (a progress bar).
+    free_motion_s : float or None
+        Free motion before a grasp, for the beaksense method's online offsets
+        (:func:`~beaksense.design.accuracy.auto_zero_offset_std`; None: a long one).
     """
     from beaksense.model.modes import (
         contact_frequency_table,
@@ -301,7 +312,12 @@ def assess_design(
     force = push.force_n(cfg.flexural_rigidity_nm2, points)
     sx, sf = {}, {}
     for method in ("paper", "beaksense"):
-        sx[method], sf[method] = predicted_errors(cfg, noise, points, force, method=method)
+        offsets = auto_zero_offset_std(
+            cfg.with_values(estimator__method=method), noise, free_motion_s
+        )
+        sx[method], sf[method] = predicted_errors(
+            cfg, noise, points, force, method=method, offset_std_nm=offsets
+        )
     freqs = contact_frequency_table(cfg, points / L, 2)
     w_min, w_max, lam_max = first_mode_range(cfg, x2 / L, 1.0)
     nyq = nyquist_rad_s(T)
@@ -326,6 +342,7 @@ def assess_design(
         recommended_cutoff_rad_s=w_min / CUTOFF_FACTOR,
         threshold_nm=gamma,
         nearest_contact_m=nearest_contact_m,
+        free_motion_s=free_motion_s,
     )
     a.warnings.extend(design_warnings(a, lam_max))
     return a

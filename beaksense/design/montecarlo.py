@@ -71,6 +71,7 @@ def monte_carlo_errors(
     first_seed: int = 0,
     method: str | None = None,
     attitude_rad: float = 0.0,
+    free_motion_s: float | None = None,
 ) -> MonteCarloResult:
     """Spread of the settled estimate over ``seeds`` noise draws at one held contact.
 
@@ -87,6 +88,10 @@ def monte_carlo_errors(
         ``"paper"`` or ``"beaksense"``; default ``cfg.estimator.method``.
     attitude_rad : float
         θu of the held grasp [rad].
+    free_motion_s : float, optional
+        ``beaksense`` with auto-zero: a rest of this long before the contact feeds the
+        estimator's own :class:`~beaksense.estimation.tracking.GaugeZero`, whose offsets
+        are removed from the contact's readings (None: offsets known, none removed).
     """
     from beaksense.estimation.contact import ContactEstimator
     from beaksense.estimation.lowpass import lowpass_batch
@@ -117,8 +122,22 @@ def monte_carlo_errors(
     else:
         settings = TrackerSettings.from_config(cfg)
         sigma = math.hypot(sensors.gauge1.noise_std_nm, sensors.gauge2.noise_std_nm) / math.sqrt(2)
+        from beaksense.estimation.tracking import GaugeZero
+
+        auto_zero = free_motion_s is not None and est.offset_memory_s > 0
+        n_free = round(free_motion_s / T) if auto_zero else 0
+        rest = gauge_moments(cfg, cfg.length_m, 0.0, attitude_rad)  # no contact force
         for i in range(seeds):
             r1, r2, th = _readings(cfg, sensors, point_m, force_n, n, first_seed + i, attitude_rad)
+            if auto_zero:
+                ones = np.ones(n_free)
+                model = replace(sensors, seed=first_seed + seeds + i)
+                f1, f2, _, _ = model.read(cfg, rest[0] * ones, rest[1] * ones, 0 * ones, ones)
+                zero = GaugeZero(T, est.offset_memory_s, est.gauge_noise_std_nm)
+                for g1, g2 in zip(f1.tolist(), f2.tolist(), strict=True):
+                    zero.step(g1 - rest[0], g2 - rest[1], g1, g2)
+                r1 = r1 - zero.offset1_nm
+                r2 = r2 - zero.offset2_nm
             tracker = ContactTracker(settings)
             x = math.nan
             for g1, g2, t in zip(r1.tolist(), r2.tolist(), th.tolist(), strict=True):

@@ -23,7 +23,8 @@ Each task (design, contact point, seed) simulates the paper's grasp with the FE 
 (:func:`beaksense.sim.scenarios.simulate_grasp`; the sensor model seeded with the task's
 seed), runs the configured estimator (:func:`beaksense.estimation.pipeline.run_batch`)
 and returns one row: the truth, the settled estimate, its reason and the predicted 1σ of
-:mod:`beaksense.design.accuracy`. A task depends on nothing but its inputs, so the rows
+:mod:`beaksense.design.accuracy` (with the auto-zero's offsets after the free motion up to
+the first contact). A task depends on nothing but its inputs, so the rows
 are the same whichever machine runs it: serially, on a local Dask cluster or on a remote
 one (``scheduler`` = its address).
 
@@ -216,6 +217,7 @@ def run_task(task: SweepTask) -> dict[str, Any]:
     from beaksense.config import config_from_mapping
     from beaksense.design.accuracy import (
         NoiseLevels,
+        auto_zero_offset_std,
         predicted_errors,
         sensor_model_from_name,
     )
@@ -231,9 +233,9 @@ def run_task(task: SweepTask) -> dict[str, Any]:
     )
     result = run_batch(cfg, sim.recording)
     force = sim.final_force_n
-    sx, sf = predicted_errors(
-        cfg, NoiseLevels.from_sensor_model(sensors), task.contact_point_m, force
-    )
+    noise = NoiseLevels.from_sensor_model(sensors)
+    offsets = auto_zero_offset_std(cfg, noise, sim.first_contact_time_s)
+    sx, sf = predicted_errors(cfg, noise, task.contact_point_m, force, offset_std_nm=offsets)
     row: dict[str, Any] = {
         "key": task.key,
         "design": task.design,
