@@ -22,7 +22,10 @@ The estimators average: the paper's low-pass filter y_k = α y_{k−1} + (1 − 
 steady state, and the beaksense tracker's exponential memory (α = exp(−T/τ),
 τ = ``point_memory_s``) weights the samples the same way, so its settled fit has the
 same fraction, Σw²/(Σw)². The beaksense force uses the modal weights (p, q),
-σ_F² = p² σ1² + q² σ2² before averaging. Both are steady-state values: a hold long
+σ_F² = p² σ1² + q² σ2² before averaging; since they are taken at the fitted x_c, the
+fit's error moves the force by −F (p + q) δx_c, which the settled force averages a second
+time (the cross and double-average fractions of the exponential memory λ:
+(1 − λ)³/(1 − λ²)² and (1 − λ)⁴ (1 + λ²)/(1 − λ²)³). Both are steady-state values: a hold long
 against 1/ωc (or τ) after the push.
 
 The beaksense method removes gauge offsets it estimated online in free motion
