@@ -546,6 +546,10 @@ class LiveSession:
         """The session's counters."""
         return self.reader.stats
 
+    def status_line(self) -> str:
+        """The reader's counters as one line (printed while running)."""
+        return self.reader.status_line()
+
     def feed(self, data: bytes) -> None:
         """Process received bytes (any chunking); never raises on bad input."""
         push = self.runner.push
@@ -568,6 +572,9 @@ class LiveSession:
 
     def finish(self) -> list[ContactEvent]:
         """Close the open event and the recorder; return all events."""
+        push = self.runner.push
+        for sample in self.reader.finish():
+            push(sample)
         events = self.runner.finish()
         self.stats.events = len(events)
         if self.recorder is not None:

@@ -68,6 +68,7 @@ def test_live_reader_never_raises_and_counts_every_line(chunks: list[bytes]) -> 
     session = LiveSession(CFG, pipeline=_PIPE)
     for c in chunks:
         session.feed(c)
+    session.finish()  # a line the reader still holds (judged by its successor) is judged
     s = session.stats
     # every complete line is exactly one of: sample, comment, boot line, counted reject
     framed = s.rejected_total - s.rejected["overlong"]

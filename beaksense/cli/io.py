@@ -191,6 +191,14 @@ def live_cmd(
     default=None,
     help="Write what was sent (counts, and every good sample) as JSON.",
 )
+@click.option(
+    "--protocol",
+    "protocol_version",
+    type=click.IntRange(1, 2),
+    default=2,
+    show_default=True,
+    help="Line protocol version: 2 (CRC-16) or 1 (XOR checksum, as old boards send).",
+)
 def emulate_cmd(
     link: Path,
     log_path: Path | None,
@@ -203,6 +211,7 @@ def emulate_cmd(
     adc: bool,
     connect_timeout: float,
     report_path: Path | None,
+    protocol_version: int,
 ) -> None:
     """Emulate the sensor board on a pseudo-terminal, playing a grasp at real speed."""
     import json
@@ -224,7 +233,9 @@ def emulate_cmd(
     kinds = list(FAULT_KINDS) if faults == "all" else [f for f in faults.split(",") if f]
     click.echo(f"# emulating {len(rec)} samples on {link} (waiting for a reader)")
     try:
-        rep = emulate(cfg, rec, link, kinds, speed, seed, adc, connect_timeout)
+        rep = emulate(
+            cfg, rec, link, kinds, speed, seed, adc, connect_timeout, version=protocol_version
+        )
     except BeaksenseError as exc:
         raise click.ClickException(str(exc)) from exc
     click.echo(

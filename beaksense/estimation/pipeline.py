@@ -713,6 +713,9 @@ class BatchPipeline(_PipelineBase):
             contact_point_m=out.contact_point_m[a:b],
             force_n=out.force_n[a:b],
             reason=out.reason[a:b],
+            contact_point_std_m=out.contact_point_std_m[a:b],
+            force_std_n=out.force_std_n[a:b],
+            detection_threshold_nm=out.detection_threshold_nm[a:b],
         )
         first = cb.first
         if first < n:

@@ -178,6 +178,7 @@ def emulate(
     down_s: float = 0.5,
     drain_s: float = 0.5,
     ready_file: str | Path | None = None,
+    version: int = proto.PROTOCOL_VERSION,
 ) -> EmulatorReport:
     """Play ``rec`` through a pty at ``link``; inject ``faults`` (each once); report."""
     faults = list(faults or [])
@@ -218,10 +219,16 @@ def emulate(
         delay = start + i * T - time.monotonic()
         if delay > 0:
             time.sleep(delay)
+        fault = plan.get(i)
+        if fault == "gap" and i + 4 < n:  # three samples dropped by the board
+            rep.injected[fault] = rep.injected.get(fault, 0) + 1
+            rep.expected_missing += 3
+            seq += 3
+            i += 3
+            fault = None
         t_us = round((float(rec.t[i]) - epoch_t0) * 1e6)
         f1, f2, enc, tl = fields[i]
-        line = proto.encode_sample(seq, t_us, f1, f2, enc, tl)
-        fault = plan.get(i)
+        line = proto.encode_sample(seq, t_us, f1, f2, enc, tl, version)
         skip_this = False
         if fault is not None:
             rep.injected[fault] = rep.injected.get(fault, 0) + 1
@@ -237,26 +244,23 @@ def emulate(
         elif fault == "overlong":
             send(b"S," + b"1234567890," * 30 + b"\n")
         elif fault == "field_count":
-            send(proto.frame(f"S,{seq},{t_us},{f1},{f2}"))
+            send(proto.frame(f"S,{seq},{t_us},{f1},{f2}", version))
         elif fault == "non_numeric":
-            send(proto.frame(f"S,{seq},{t_us},{f1},abc,{enc},{tl}"))
+            send(proto.frame(f"S,{seq},{t_us},{f1},abc,{enc},{tl}", version))
         elif fault == "checksum":
             send(line[:-3] + (b"11" if line.endswith(b"*00\n") else b"00") + b"\n")
         elif fault == "duplicate":
             send(last_line)
         elif fault == "bad_time":
-            send(proto.encode_sample(seq, last_t_us, f1, f2, enc, tl))
+            send(proto.encode_sample(seq, last_t_us, f1, f2, enc, tl, version))
             seq += 1  # this seq number never arrives as a good sample
             rep.expected_missing += 1
         elif fault == "out_of_order":
             held = line  # sent after the next sample; rejected, so never a good one
             rep.expected_missing += 1
             skip_this = True
-        elif fault == "gap":
-            rep.expected_missing += 3
-            seq += 3  # three samples dropped by the board
         elif fault == "reset":
-            send(proto.encode_boot(f"emulator-{seed}"))
+            send(proto.encode_boot(f"emulator-{seed}", version))
             seq = 0
             epoch_t0 = float(rec.t[i])
             t_us = 0
@@ -272,7 +276,7 @@ def emulate(
             rep.disconnects += 1
             start = time.monotonic() - i * T
         if not skip_this:
-            line = proto.encode_sample(seq, t_us, f1, f2, enc, tl)
+            line = proto.encode_sample(seq, t_us, f1, f2, enc, tl, version)
             send(line)
             rep.good.append((seq, t_us, float(f1), float(f2), enc, float(tl)))
             rep.sent_good += 1

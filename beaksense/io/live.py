@@ -58,6 +58,8 @@ class LiveStats:
     connects: int = 0
     reconnects: int = 0
     events: int = 0
+    v1_lines: int = 0
+    open_failures: int = 0
 
     @property
     def rejected_total(self) -> int:
@@ -142,47 +144,144 @@ class Recorder:
             self._fd = -1
 
 
-class Sequencer:
-    """Accept or reject parsed samples by ``seq``/``t_us``; map board time to host time."""
+SEQ_MODULI: tuple[int, ...] = (1 << 16, 1 << 32)  # counter widths a board may use
+CLOCK_MODULUS_US = 1 << 32  # a 32-bit microsecond board clock wraps after 71.6 min
 
-    def __init__(self, sample_period_s: float) -> None:
+
+@dataclass(frozen=True)
+class Accepted:
+    """A sample the :class:`Sequencer` accepted: host time, missing samples before it,
+    whether it starts a new board epoch, and the board time unwrapped in that epoch [s]."""
+
+    sample: proto.BoardSample
+    t: float
+    missing: int
+    reset: bool
+    t_board_s: float
+
+
+@dataclass(frozen=True)
+class Rejected:
+    """A sample the :class:`Sequencer` rejected, with its reject kind."""
+
+    sample: proto.BoardSample
+    kind: str
+
+
+class Sequencer:
+    """Accept or reject parsed samples by ``seq``/``t_us``; map board time to host time.
+
+    A sample is accepted at once when it follows the last accepted one: ``seq`` advances by
+    1…``max_jump`` (modulo 2¹⁶ or 2³² at a counter wrap) and ``t_us`` by about as many
+    periods (modulo 2³² at a clock wrap; within ``[½, 1½]·Δseq·T + ½T``). Any other line —
+    a wild ``seq`` or ``t_us``, a late line, a reset without a ``B,`` line, a long dropout —
+    is *held* and judged by the next line: if that one follows the last accepted sample, the
+    held line was an outlier and is rejected (``bad_time``, ``out_of_order``, ``duplicate``
+    or ``outlier``); if it follows the held line, the held line is accepted (a reset when
+    ``seq`` and ``t_us`` went back, else a gap). One wild line so costs one sample, never the
+    stream. :meth:`finish` rejects a line still held at the end.
+    """
+
+    def __init__(self, sample_period_s: float, max_jump: int = 200) -> None:
         self.T = sample_period_s
-        self.last_seq: int | None = None
-        self.last_t_us = 0
+        self.T_us = sample_period_s * 1e6
+        self.max_jump = max_jump
+        self.last: proto.BoardSample | None = None
+        self.last_board_us = 0  # unwrapped board time of the last accepted sample [µs]
         self.last_t = -math.inf
         self.offset_s = 0.0
         self._boot_pending = False
+        self._held: proto.BoardSample | None = None
 
     def boot(self) -> None:
         """A ``B,`` line: the next sample starts a new board epoch."""
         self._boot_pending = True
 
-    def accept(self, s: proto.BoardSample) -> tuple[str | None, float, int, bool]:
-        """Return (reject kind or None, host time [s], missing seq numbers, reset?)."""
-        last = self.last_seq
-        reset = False
-        missing = 0
-        if last is None:
-            self.offset_s = 0.0
-        elif self._boot_pending or (s.seq == 0 and last > 0):
-            reset = True
-            self.offset_s = self.last_t + self.T
-            missing = 0
-        elif s.seq == last:
-            return proto.DUPLICATE, math.nan, 0, False
-        elif s.seq < last:
-            return proto.OUT_OF_ORDER, math.nan, 0, False
-        elif s.t_us <= self.last_t_us:
-            return proto.BAD_TIME, math.nan, 0, False
+    def _steps(self, prev: proto.BoardSample, s: proto.BoardSample) -> tuple[int, int] | None:
+        """(Δseq, Δt_us) if ``s`` plausibly follows ``prev`` (wraps allowed), else None."""
+        dseq = s.seq - prev.seq
+        if dseq <= 0:
+            for m in SEQ_MODULI:
+                if prev.seq < m and s.seq < m and 0 < (s.seq - prev.seq) % m <= self.max_jump:
+                    dseq = (s.seq - prev.seq) % m
+                    break
+        if not 0 < dseq <= self.max_jump:
+            return None
+        dt = s.t_us - prev.t_us
+        if dt <= 0 and prev.t_us < CLOCK_MODULUS_US and s.t_us < CLOCK_MODULUS_US:
+            dt %= CLOCK_MODULUS_US
+        lo, hi = 0.5 * dseq * self.T_us, (1.5 * dseq + 0.5) * self.T_us
+        return (dseq, dt) if lo <= dt <= hi else None
+
+    def _kind(self, s: proto.BoardSample) -> str:
+        """Why a held line that did not start anything was wrong."""
+        last = self.last
+        assert last is not None
+        if s.seq == last.seq:
+            return proto.DUPLICATE
+        if s.seq < last.seq:
+            return proto.OUT_OF_ORDER
+        if 0 < s.seq - last.seq <= self.max_jump and s.t_us <= last.t_us:
+            return proto.BAD_TIME
+        return proto.OUTLIER
+
+    def _take(self, s: proto.BoardSample, missing: int, dt_us: int | None) -> Accepted:
+        """Accept ``s``: ``dt_us`` after the last sample, or a new epoch when None."""
+        reset = dt_us is None and self.last is not None
+        if dt_us is None:
+            board_us = s.t_us
+            self.offset_s = 0.0 if self.last is None else self.last_t + self.T
         else:
-            missing = s.seq - last - 1
-        t = self.offset_s + s.t_us * 1e-6
-        if t <= self.last_t:  # a reset with a clock that does not start at 0
+            board_us = self.last_board_us + dt_us
+        t = self.offset_s + board_us * 1e-6
+        if t <= self.last_t:  # a new epoch whose clock does not start at 0
             self.offset_s += self.last_t + self.T - t
             t = self.last_t + self.T
+        self.last, self.last_board_us, self.last_t = s, board_us, t
         self._boot_pending = False
-        self.last_seq, self.last_t_us, self.last_t = s.seq, s.t_us, t
-        return None, t, missing, reset
+        return Accepted(s, t, missing, reset, board_us * 1e-6)
+
+    def accept(self, s: proto.BoardSample) -> list[Accepted | Rejected]:
+        """Judge ``s`` (and a held line before it); the decisions, in stream order."""
+        if self.last is None or self._boot_pending:
+            held, self._held = self._held, None
+            out: list[Accepted | Rejected] = []
+            if held is not None:
+                out.append(Rejected(held, self._kind(held)))
+            out.append(self._take(s, 0, None))
+            return out
+        if s.seq == self.last.seq and s.t_us == self.last.t_us:
+            return [Rejected(s, proto.DUPLICATE)]
+        step = self._steps(self.last, s)
+        held = self._held
+        if held is None:
+            if step is not None:
+                return [self._take(s, step[0] - 1, step[1])]
+            if s.seq == self.last.seq:
+                return [Rejected(s, proto.DUPLICATE)]
+            self._held = s
+            return []
+        self._held = None
+        if step is not None:  # s follows the last accepted sample: the held line was wild
+            return [Rejected(held, self._kind(held)), self._take(s, step[0] - 1, step[1])]
+        after_held = self._steps(held, s)
+        if after_held is None:  # neither: drop the held line, judge s by the next one
+            self._held = s
+            return [Rejected(held, self._kind(held))]
+        back = held.seq < self.last.seq and held.t_us < self.last.t_us
+        if back:  # seq and clock went back together: a reset without its boot line
+            first = self._take(held, 0, None)
+        elif held.seq > self.last.seq and held.t_us > self.last.t_us:
+            # both moved forward (a long dropout, or a clock that skipped): a gap
+            first = self._take(held, held.seq - self.last.seq - 1, held.t_us - self.last.t_us)
+        else:  # the counters disagree about the direction: start a new epoch
+            first = self._take(held, 0, None)
+        return [first, self._take(s, after_held[0] - 1, after_held[1])]
+
+    def finish(self) -> list[Rejected]:
+        """End of stream: a line still held is rejected."""
+        held, self._held = self._held, None
+        return [] if held is None or self.last is None else [Rejected(held, self._kind(held))]
 
 
 class LiveSample(NamedTuple):
@@ -250,12 +349,27 @@ class LiveReader:
         return out
 
     def _sample(self, s: proto.BoardSample, out: list[LiveSample]) -> None:
+        if s.version == 1:
+            self._notice_v1()
+        for decision in self.seq.accept(s):
+            self._decided(decision, out)
+
+    def _notice_v1(self) -> None:
         st = self.stats
-        kind, t, missing, reset = self.seq.accept(s)
-        if kind is not None:
-            st.rejected[kind] += 1
+        st.v1_lines += 1
+        if st.v1_lines == 1:
+            self.echo(
+                "notice: the board sends protocol v1 (XOR checksum, blind to swapped "
+                "characters); v2 ends lines with a CRC-16 (docs/live-protocol.md)"
+            )
+
+    def _decided(self, d: Accepted | Rejected, out: list[LiveSample]) -> None:
+        st = self.stats
+        if isinstance(d, Rejected):
+            st.rejected[d.kind] += 1
             return
-        if reset:
+        s, t, missing = d.sample, d.t, d.missing
+        if d.reset:
             st.resets += 1
             self.echo(f"board reset at t = {t:.3f} s (seq restarts at {s.seq})")
         if missing:
@@ -270,7 +384,24 @@ class LiveReader:
         st.received += 1
         g1, g2, tm = raw_to_si(self.cal, s.gauge1, s.gauge2, s.encoder)
         self._last_t = t
-        out.append(LiveSample(t, g1, g2, tm, s.theta_l_mrad * 1e-3, s, s.t_us * 1e-6))
+        out.append(LiveSample(t, g1, g2, tm, s.theta_l_mrad * 1e-3, s, d.t_board_s))
+
+    def finish(self) -> list[LiveSample]:
+        """End of stream: judge a line still held (it can only be rejected); no samples."""
+        out: list[LiveSample] = []
+        for d in self.seq.finish():
+            self._decided(d, out)
+        return out
+
+    def status_line(self) -> str:
+        """One line of counters for a running session."""
+        st = self.stats
+        rej = ", ".join(f"{k} {v}" for k, v in st.rejected.items() if v)
+        return (
+            f"# status: {st.received} samples, {st.rejected_total} rejected"
+            + (f" ({rej})" if rej else "")
+            + f", {st.gaps} gap(s) / {st.missing_samples} missing, {st.resets} reset(s)"
+        )
 
 
 def _f(v: float | None) -> str:
@@ -292,6 +423,21 @@ class Session(Protocol):
         """Acknowledge what was received."""
 
 
+def open_port(port: str, baud: int, read_timeout_s: float) -> Any:
+    """Open ``port`` for this process alone (``exclusive``: a second reader is refused
+    instead of silently taking half of the lines)."""
+    import serial
+
+    return serial.Serial(port, baud, timeout=read_timeout_s, exclusive=True)
+
+
+def _open_error(port: str, exc: BaseException) -> str:
+    text = str(exc)
+    if "exclusive" in text.lower() or "lock" in text.lower():
+        return f"{port} is in use by another reader (this reader needs it alone)"
+    return f"cannot open {port}: {text or type(exc).__name__}"
+
+
 def run_serial(
     session: Session,
     port: str,
@@ -302,11 +448,16 @@ def run_serial(
     read_timeout_s: float = 0.05,
     ack_stream: IO[str] | None = None,
     should_stop: Callable[[], bool] = lambda: False,
+    status_interval_s: float = 1.0,
 ) -> None:
     """Read ``port`` until ``duration_s``, ``exit_after_idle_s`` without data, or a stop.
 
-    Reopens the port when it fails or disappears (counted in ``stats.reconnects``). With
-    ``ack_stream``, prints ``ack <n>`` after each flush that acknowledged new samples.
+    Reopens the port when it fails or disappears (counted in ``stats.reconnects``). A port
+    that cannot be opened is reported at once, then a countdown line at most every
+    ``status_interval_s`` while retrying. While data flows, a status line (counters of
+    rejects, gaps and resets) is echoed at most every ``status_interval_s`` when one of them
+    changed. With ``ack_stream``, prints ``ack <n>`` after each flush that acknowledged new
+    samples.
     """
     import serial
 
@@ -314,18 +465,38 @@ def run_serial(
     start = last_data = time.monotonic()
     ser = None
     acked = 0
+    last_status = last_wait_note = -math.inf
+    status_key: tuple[int, ...] = (0, 0, 0)
+    waiting_since: float | None = None
     while not should_stop():
         now = time.monotonic()
         if duration_s is not None and now - start >= duration_s:
             break
         if exit_after_idle_s is not None and now - last_data >= exit_after_idle_s:
+            if waiting_since is not None:
+                session.echo(f"# gave up on {port} after {now - waiting_since:.1f} s")
             break
         if ser is None:
             try:
-                ser = serial.Serial(port, baud, timeout=read_timeout_s)
-            except (serial.SerialException, OSError, ValueError):
+                ser = open_port(port, baud, read_timeout_s)
+            except (serial.SerialException, OSError, ValueError) as exc:
+                st.open_failures += 1
+                if waiting_since is None:
+                    waiting_since = now
+                if now - last_wait_note >= status_interval_s:
+                    last_wait_note = now
+                    left = (
+                        f"; giving up in {exit_after_idle_s - (now - last_data):.0f} s"
+                        if exit_after_idle_s is not None
+                        else ""
+                    )
+                    session.echo(
+                        f"# {_open_error(port, exc)}; retrying every "
+                        f"{reconnect_interval_s:g} s (waiting {now - waiting_since:.0f} s{left})"
+                    )
                 time.sleep(reconnect_interval_s)
                 continue
+            waiting_since = None
             st.connects += 1
             if st.connects > 1:
                 st.reconnects += 1
@@ -344,6 +515,12 @@ def run_serial(
             last_data = time.monotonic()
             session.feed(data)
         session.flush()
+        key = (st.rejected_total, st.gaps, st.resets)
+        if key != status_key and time.monotonic() - last_status >= status_interval_s:
+            status_key, last_status = key, time.monotonic()
+            status = getattr(session, "status_line", None)
+            if status is not None:
+                session.echo(status())
         if ack_stream is not None and st.acknowledged != acked:
             acked = st.acknowledged
             ack_stream.write(f"ack {acked}\n")
