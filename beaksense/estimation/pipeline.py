@@ -537,10 +537,25 @@ class PipelineResult:
             self.detection_threshold_nm = np.full(n, self.threshold_nm)
 
     @classmethod
-    def empty(cls, t: NDArray[np.float64], threshold_nm: float) -> PipelineResult:
-        """Outputs for the samples at times ``t`` before anything is computed."""
+    def empty(
+        cls, t: NDArray[np.float64], threshold_nm: float, tracking: bool = True
+    ) -> PipelineResult:
+        """Outputs for the samples at times ``t`` before anything is computed.
+
+        With ``tracking=False`` (the paper method, which has no uncertainty and a fixed
+        threshold) the uncertainty columns are read-only NaN views and the threshold column
+        a read-only constant view: no memory, no time.
+        """
         n = t.size
         nan = np.full(n, np.nan)
+        extra: dict[str, Any] = {}
+        if not tracking:
+            none = np.broadcast_to(np.float64(np.nan), (n,))
+            extra = {
+                "contact_point_std_m": none,
+                "force_std_n": none,
+                "detection_threshold_nm": np.broadcast_to(np.float64(threshold_nm), (n,)),
+            }
         return cls(
             t=np.asarray(t, dtype=float),
             phase=np.zeros(n, dtype=np.int8),
@@ -552,6 +567,7 @@ class PipelineResult:
             force_n=nan.copy(),
             reason=np.full(n, Reason.NOT_ESTIMATING, dtype=np.int8),
             threshold_nm=threshold_nm,
+            **extra,
         )
 
     def __len__(self) -> int:
@@ -680,7 +696,7 @@ class BatchPipeline(_PipelineBase):
         cols.append(np.zeros(t.size) if theta_l_rad is None else np.asarray(theta_l_rad, float))
         if self.method == "beaksense":
             return self._process_stepwise(t, cols)
-        out = PipelineResult.empty(t, self.threshold_nm)
+        out = PipelineResult.empty(t, self.threshold_nm, tracking=False)
         closed_before = len(self.events)
         for a in range(0, t.size, WORK_SAMPLES):
             b = min(t.size, a + WORK_SAMPLES)
