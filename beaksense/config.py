@@ -29,19 +29,22 @@ File layout (see ``docs/config.md``)::
     impact_threshold_nm = 0.01
     settle_s = 0.3
 
-The three sections must be present in a file (an empty section takes the prototype's
-values for all its keys); ``[environment]`` and ``[calibration]`` are optional.
+A file may give any subset of the sections and of their keys; every key it leaves out takes
+the prototype's value. A file that changes the beam's geometry (length, diameter or second
+moment) without giving its mass or linear density keeps the prototype's mass, and the loader
+warns (:class:`~beaksense.errors.ConfigWarning`) naming both keys.
 """
 
 from __future__ import annotations
 
 import math
 import tomllib
+import warnings
 from dataclasses import dataclass, field, fields, replace
 from pathlib import Path
 from typing import Any
 
-from beaksense.errors import ConfigError
+from beaksense.errors import ConfigError, ConfigWarning
 
 STANDARD_GRAVITY_M_S2 = 9.80665
 
@@ -296,8 +299,10 @@ class CalibrationConfig:
         return 2.0 * math.pi / (self.encoder_counts_per_rev * self.gear_ratio)
 
 
+#: The sections of a file, in the order they are written (every one is optional).
 SECTIONS_REQUIRED: tuple[str, ...] = ("beam", "gauges", "estimator")
 SECTIONS_OPTIONAL: tuple[str, ...] = ("environment", "calibration")
+SECTIONS: tuple[str, ...] = (*SECTIONS_REQUIRED, *SECTIONS_OPTIONAL)
 _SECTION_CLASSES: dict[str, type] = {
     "beam": BeamConfig,
     "gauges": GaugeConfig,
@@ -320,6 +325,22 @@ _ALTERNATIVES: tuple[tuple[str, str, str], ...] = (
     ("beam", "mass_kg", "linear_density_kg_m"),
     ("beam", "diameter_m", "second_moment_m4"),
 )
+#: Keys that change the beam's geometry, and the keys that give its mass.
+_GEOMETRY_KEYS: tuple[str, ...] = ("length_m", "diameter_m", "second_moment_m4")
+_MASS_KEYS: tuple[str, ...] = ("mass_kg", "linear_density_kg_m")
+
+
+def _warn_geometry_without_mass(stated: set[str] | frozenset[str], source: str) -> None:
+    """Warn when ``stated`` (``"section.key"`` names) changes the geometry but not the mass."""
+    geometry = [k for k in _GEOMETRY_KEYS if f"beam.{k}" in stated]
+    if geometry and not any(f"beam.{k}" in stated for k in _MASS_KEYS):
+        warnings.warn(
+            f"{source}: [beam] {', '.join(geometry)} changed without mass_kg or "
+            "linear_density_kg_m: the prototype's mass (0.0055 kg) is kept; give one of "
+            "mass_kg and linear_density_kg_m for this beam",
+            ConfigWarning,
+            stacklevel=3,
+        )
 
 
 def key_spec(section: str, name: str) -> KeySpec:
@@ -346,6 +367,9 @@ class SensorConfig:
     environment: EnvironmentConfig = field(default_factory=EnvironmentConfig)
     calibration: CalibrationConfig = field(default_factory=CalibrationConfig)
     source: str = "<built-in prototype>"
+    #: The keys the configuration's author gave (``"section.key"``), e.g. those a TOML file
+    #: sets; ``None`` when every key counts as given (a configuration built directly).
+    stated: frozenset[str] | None = field(default=None, compare=False, repr=False)
 
     def __post_init__(self) -> None:
         validate(self)
@@ -381,7 +405,19 @@ class SensorConfig:
         )
 
     def with_values(self, **changes: Any) -> SensorConfig:
-        """Return a copy with ``section__key=value`` changes, e.g. ``estimator__settle_s=0.2``."""
+        """Return a copy with ``section__key=value`` changes, e.g. ``estimator__settle_s=0.2``.
+
+        Alternative keys are resolved as the TOML loader does: setting
+        ``beam__linear_density_kg_m`` unsets ``mass_kg`` (and ``second_moment_m4`` unsets
+        ``diameter_m``), and the other way round; giving both of a pair is an error.
+        Changing the geometry without the mass warns (:class:`ConfigWarning`).
+
+        Raises
+        ------
+        ConfigError
+            An unknown section or key, both keys of an alternative pair, or an impossible
+            value.
+        """
         parts: dict[str, dict[str, Any]] = {}
         for dotted, value in changes.items():
             section, _, name = dotted.partition("__")
@@ -389,15 +425,35 @@ class SensorConfig:
                 raise ConfigError(f"with_values: use section__key, got {dotted!r}")
             parts.setdefault(section, {})[name] = value
         new = {}
+        given: set[str] = set()
         for section, values in parts.items():
-            current = getattr(self, section, None)
+            current = getattr(self, section, None) if section in _SECTION_CLASSES else None
             if current is None:
                 raise ConfigError(f"with_values: unknown section [{section}]")
             for name in values:
                 if name not in {f.name for f in fields(current)}:
                     raise ConfigError(f"with_values: unknown key {name!r} in [{section}]")
+            given.update(f"{section}.{name}" for name in values)
+            for sec, primary, alternative in _ALTERNATIVES:
+                if sec != section:
+                    continue
+                if primary in values and alternative in values:
+                    if values[primary] is not None and values[alternative] is not None:
+                        raise ConfigError(
+                            f"with_values: [{section}] give only one of {primary} and {alternative}"
+                        )
+                elif alternative in values and values[alternative] is not None:
+                    values[primary] = None
+                elif primary in values and values[primary] is not None:
+                    values[alternative] = None
             new[section] = replace(current, **values)
-        return replace(self, **new)
+        _warn_geometry_without_mass(given, "with_values")
+        stated = None if self.stated is None else self.stated | given
+        return replace(self, **new, stated=stated)
+
+    def is_stated(self, section: str, name: str) -> bool:
+        """Whether the configuration's author gave ``[section] name`` (see :attr:`stated`)."""
+        return self.stated is None or f"{section}.{name}" in self.stated
 
 
 def _check_bounds(value: float, spec: KeySpec, source: str) -> None:
@@ -485,7 +541,7 @@ def _parse_value(raw: Any, spec: KeySpec, source: str) -> float | str:
 
 
 def _check_layout(data: dict[str, Any], source: str) -> None:
-    """Raise :class:`ConfigError` on a key outside any section, an unknown or missing one."""
+    """Raise :class:`ConfigError` on a key outside any section or an unknown section."""
     for name, value in data.items():
         if name in _SECTION_CLASSES:
             continue
@@ -495,12 +551,6 @@ def _check_layout(data: dict[str, Any], source: str) -> None:
         owners = [s.section for s in KEYS if s.name == name]
         hint = f"; put it under [{owners[0]}]" if owners else ""
         raise ConfigError(f"{source}: key {name!r} is outside any section{hint}")
-    for section in SECTIONS_REQUIRED:
-        if section not in data:
-            raise ConfigError(
-                f"{source}: missing section [{section}] (an empty [{section}] takes the "
-                "prototype's values)"
-            )
 
 
 def _section_values(section: str, table: Any, source: str) -> dict[str, float | str | None]:
@@ -534,22 +584,38 @@ def config_from_mapping(data: dict[str, Any], source: str = "<mapping>") -> Sens
     Parameters
     ----------
     data
-        The mapping, one table per section (as :func:`tomllib.loads` returns it).
+        The mapping, one table per section (as :func:`tomllib.loads` returns it); any
+        subset of the sections and keys, the prototype's value for the others.
     source
         Where the mapping comes from (a file name); every error message starts with it.
+
+    Returns
+    -------
+    SensorConfig
+        With :attr:`SensorConfig.stated` the keys the mapping gives.
 
     Raises
     ------
     ConfigError
-        On a key outside any section, an unknown section or key, a missing section, a
-        wrong type or an impossible value.
+        On a key outside any section, an unknown section or key, a wrong type or an
+        impossible value.
+
+    Warns
+    -----
+    ConfigWarning
+        The geometry changes (``length_m``, ``diameter_m``, ``second_moment_m4``) without
+        ``mass_kg`` or ``linear_density_kg_m``.
     """
     _check_layout(data, source)
-    parts = {
-        section: cls(**_section_values(section, data.get(section, {}), source))
-        for section, cls in _SECTION_CLASSES.items()
-    }
-    return SensorConfig(**parts, source=source)
+    parts = {}
+    stated: set[str] = set()
+    for section, cls in _SECTION_CLASSES.items():
+        values = _section_values(section, data.get(section, {}), source)
+        stated.update(f"{section}.{name}" for name in values)
+        parts[section] = cls(**values)
+    cfg = SensorConfig(**parts, source=source, stated=frozenset(stated))
+    _warn_geometry_without_mass(stated, source)
+    return cfg
 
 
 def load_config(path: str | Path | None = None) -> SensorConfig:
@@ -558,8 +624,8 @@ def load_config(path: str | Path | None = None) -> SensorConfig:
     Raises
     ------
     ConfigError
-        On a TOML syntax error, an unknown section or key, a missing section, a wrong type
-        or an impossible value; the message names the file and the key.
+        On a TOML syntax error, an unknown section or key, a wrong type or an impossible
+        value; the message names the file and the key.
     """
     if path is None:
         return SensorConfig()
@@ -597,7 +663,7 @@ def derived_quantities(cfg: SensorConfig) -> list[tuple[str, float, str]]:
 def format_config(cfg: SensorConfig) -> str:
     """Human-readable resolved configuration with derived quantities and units."""
     lines = [f"# sensor configuration from {cfg.source}"]
-    for section in (*SECTIONS_REQUIRED, *SECTIONS_OPTIONAL):
+    for section in SECTIONS:
         lines.append(f"[{section}]")
         part = getattr(cfg, section)
         for f in fields(part):

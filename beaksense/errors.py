@@ -32,15 +32,32 @@ class UsageError(BeaksenseError, ValueError):
     mode, fault kind or format, the wrong number of values); the message says which."""
 
 
+class BeaksenseWarning(UserWarning):
+    """Base class of every warning issued on purpose by beaksense."""
+
+
+class ConfigWarning(BeaksenseWarning):
+    """A configuration is accepted but probably not what was meant (the message says why),
+    or a ``--config`` disagrees with a recording's own configuration and ``--force`` was
+    given."""
+
+
+class MissingExtraError(BeaksenseError, ImportError):
+    """An optional dependency is not installed; the message names the pip extra to add."""
+
+
 class DeviceTimeoutError(BeaksenseError, TimeoutError):
     """A serial device or its peer did not answer in time; the message names the device."""
 
 
 __all__ = [
     "BeaksenseError",
+    "BeaksenseWarning",
     "ConfigError",
+    "ConfigWarning",
     "DeviceTimeoutError",
     "LogFormatError",
+    "MissingExtraError",
     "ModelError",
     "SimulationError",
     "UsageError",

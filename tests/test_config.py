@@ -80,8 +80,7 @@ def test_empty_sections_take_defaults(tmp_path):
     [
         (FULL.replace("length_m", "lenght_m"), r"unknown key 'lenght_m' in \[beam\]"),
         (FULL.replace("[gauges]", "[gauge]"), r"unknown section \[gauge\]"),
-        (FULL.replace("[estimator]", ""), r"(unknown key|missing section)"),
-        ("[beam]\n[gauges]\n", r"missing section \[estimator\]"),
+        (FULL.replace("[estimator]", ""), r"unknown key 'sample_period_s' in \[gauges\]"),
         (
             "length_m = 0.3\n[beam]\n[gauges]\n[estimator]\n",
             r"'length_m' is outside any section; put it under \[beam\]",
