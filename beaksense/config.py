@@ -37,6 +37,7 @@ warns (:class:`~beaksense.errors.ConfigWarning`) naming both keys.
 
 from __future__ import annotations
 
+import json
 import math
 import tomllib
 import warnings
@@ -325,6 +326,8 @@ _ALTERNATIVES: tuple[tuple[str, str, str], ...] = (
     ("beam", "mass_kg", "linear_density_kg_m"),
     ("beam", "diameter_m", "second_moment_m4"),
 )
+#: The alternative key pairs, (section, key, alternative), for other modules.
+ALTERNATIVES = _ALTERNATIVES
 #: Keys that change the beam's geometry, and the keys that give its mass.
 _GEOMETRY_KEYS: tuple[str, ...] = ("length_m", "diameter_m", "second_moment_m4")
 _MASS_KEYS: tuple[str, ...] = ("mass_kg", "linear_density_kg_m")
@@ -639,6 +642,47 @@ def load_config(path: str | Path | None = None) -> SensorConfig:
     except tomllib.TOMLDecodeError as exc:
         raise ConfigError(f"{p}: not valid TOML: {exc}") from exc
     return config_from_mapping(data, source=str(p))
+
+
+def toml_value(value: float | str) -> str:
+    """A TOML literal: a float in ``repr`` precision (exact round trip) or a basic string."""
+    if isinstance(value, str):
+        return json.dumps(value, ensure_ascii=False)
+    return repr(float(value))
+
+
+def config_to_toml(cfg: SensorConfig) -> str:
+    """Every set key of ``cfg`` as TOML tables, floats in ``repr`` precision.
+
+    :func:`config_from_toml` (and :func:`load_config` on a file of this text) gives back the
+    same values exactly.
+    """
+    lines: list[str] = []
+    for section in SECTIONS:
+        lines.append(f"[{section}]")
+        part = getattr(cfg, section)
+        for f in fields(part):
+            value = getattr(part, f.name)
+            if value is not None:
+                lines.append(f"{f.name} = {toml_value(value)}")
+        lines.append("")
+    return "\n".join(lines)
+
+
+def config_from_toml(text: str, source: str) -> SensorConfig:
+    """A configuration from TOML text; tables that are not sections (such as a
+    ``[beaksense]`` provenance table) are ignored.
+
+    Raises
+    ------
+    ConfigError
+        Not TOML, or a bad key or value; the message starts with ``source``.
+    """
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError(f"{source}: not valid TOML: {exc}") from None
+    return config_from_mapping({k: v for k, v in data.items() if k in SECTIONS}, source)
 
 
 def derived_quantities(cfg: SensorConfig) -> list[tuple[str, float, str]]:

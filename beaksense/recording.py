@@ -3,11 +3,17 @@
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from beaksense.errors import LogFormatError
+
+if TYPE_CHECKING:
+    import pandas as pd
+
+    from beaksense.config import SensorConfig
 
 REQUIRED_COLUMNS: tuple[str, ...] = ("t", "gamma1", "gamma2", "theta_m")
 OPTIONAL_COLUMNS: tuple[str, ...] = ("theta_l",)
@@ -17,6 +23,12 @@ COLUMN_UNITS: dict[str, str] = {
     "gamma2": "N·m",
     "theta_m": "rad",
     "theta_l": "rad",
+    # raw CSV and live-recorder columns (docs/formats.md)
+    "gauge1_raw": "unit",
+    "gauge2_raw": "unit",
+    "encoder_counts": "counts",
+    "seq": "1",
+    "t_board_s": "s",
 }
 
 
@@ -39,6 +51,9 @@ class Recording:
         estimator.
     source : str
         Where the samples came from, for messages.
+    config : SensorConfig or None
+        The sensor configuration the file carried (``None``: unknown), set by
+        :func:`beaksense.io.formats.read_recording`; writers store it with the samples.
     """
 
     t: NDArray[np.float64]
@@ -48,6 +63,7 @@ class Recording:
     theta_l: NDArray[np.float64]
     extras: dict[str, NDArray[np.float64]] = field(default_factory=dict)
     source: str = "<memory>"
+    config: SensorConfig | None = field(default=None, compare=False)
 
     @classmethod
     def from_arrays(
@@ -102,3 +118,84 @@ class Recording:
         }
         out.update(self.extras)
         return out
+
+    def to_dataframe(self) -> pd.DataFrame:
+        """The columns (log order, then extras) as a :class:`pandas.DataFrame`.
+
+        ``df.attrs`` holds ``units`` (column → unit), ``source`` and, when known,
+        ``beaksense.config`` (the configuration as TOML, see
+        :func:`beaksense.config.config_to_toml`). :meth:`from_dataframe` reads it back.
+
+        Raises
+        ------
+        beaksense.errors.MissingExtraError
+            pandas is not installed (``pip install 'beaksense[pandas]'``).
+        """
+        pandas = _pandas()
+        cols = self.columns()
+        df = pandas.DataFrame({k: np.asarray(v, dtype=float) for k, v in cols.items()})
+        df.attrs["units"] = {k: COLUMN_UNITS.get(k, "") for k in cols}
+        df.attrs["source"] = self.source
+        if self.config is not None:
+            from beaksense.config import config_to_toml
+
+            df.attrs["beaksense.config"] = config_to_toml(self.config)
+        return df
+
+    @classmethod
+    def from_dataframe(cls, df: pd.DataFrame, source: str | None = None) -> Recording:
+        """A recording from a DataFrame with the log columns (``theta_l`` optional).
+
+        Every other column becomes an extra. The configuration in
+        ``df.attrs["beaksense.config"]`` (as :meth:`to_dataframe` writes it) is kept.
+
+        Raises
+        ------
+        LogFormatError
+            A required column is missing, duplicated or not numeric, or time is not finite
+            and strictly increasing; the message names the column.
+        """
+        src = source or str(df.attrs.get("source", "<DataFrame>"))
+        names = [str(c) for c in df.columns]
+        dup = sorted({n for n in names if names.count(n) > 1})
+        if dup:
+            raise LogFormatError(f"{src}: duplicated column(s) {', '.join(dup)}")
+        missing = [c for c in REQUIRED_COLUMNS if c not in names]
+        if missing:
+            raise LogFormatError(
+                f"{src}: DataFrame lacks column(s) {', '.join(missing)} (got {', '.join(names)})"
+            )
+        cols: dict[str, NDArray[np.float64]] = {}
+        for name, column in zip(names, df.columns, strict=True):
+            values = df[column].to_numpy()
+            if values.dtype.kind not in "fiub":
+                raise LogFormatError(
+                    f"{src}: column {name!r} has dtype {values.dtype}, expected numbers"
+                )
+            cols[name] = np.asarray(values, dtype=float)
+        t = cols["t"]
+        if not np.isfinite(t).all() or (t.size > 1 and not bool((t[1:] > t[:-1]).all())):
+            raise LogFormatError(f"{src}: column 't' must be finite and strictly increasing")
+        known = (*REQUIRED_COLUMNS, *OPTIONAL_COLUMNS)
+        rec = cls.from_arrays(
+            t,
+            cols["gamma1"],
+            cols["gamma2"],
+            cols["theta_m"],
+            cols.get("theta_l"),
+            extras={k: v for k, v in cols.items() if k not in known},
+            source=src,
+        )
+        text = df.attrs.get("beaksense.config")
+        if isinstance(text, str):
+            from beaksense.config import config_from_toml
+
+            rec.config = config_from_toml(text, f"{src} (recorded configuration)")
+        return rec
+
+
+def _pandas() -> Any:
+    """The pandas module, or :class:`MissingExtraError` naming the extra."""
+    from beaksense.extras import require
+
+    return require("pandas", "a DataFrame")

@@ -6,7 +6,7 @@ suite (``tests/test_import_boundaries.py``) fails on any violation it reports.
 
 Layers, lowest first — a module may import only its own layer and the ones its layer lists:
 
-    base         errors, config, recording
+    base         errors, config, recording, extras (optional dependencies)
     model        beam statics, contact modes, free-motion model
     estimation   kernels and the pipeline (lowpass, conditioning, contact, impact, pipeline)
     sim          the FE simulator
@@ -31,7 +31,10 @@ PACKAGE_DIR = Path(__file__).resolve().parent.parent / "beaksense"
 
 #: layer → (module prefixes, layers it may import)
 LAYERS: dict[str, tuple[tuple[str, ...], tuple[str, ...]]] = {
-    "base": (("beaksense.errors", "beaksense.config", "beaksense.recording"), ()),
+    "base": (
+        ("beaksense.errors", "beaksense.config", "beaksense.recording", "beaksense.extras"),
+        (),
+    ),
     "model": (("beaksense.model",), ("base",)),
     "estimation": (("beaksense.estimation",), ("base", "model")),
     "sim": (("beaksense.sim",), ("base", "model")),

@@ -10,6 +10,11 @@ extension  format                                  module
 ``.mcap``  MCAP, ROS 2 messages                    :mod:`beaksense.io.mcap_io`
 ========== ======================================= =========================================
 
+Every file beaksense writes carries its sensor configuration and the software version
+(:mod:`beaksense.io.provenance`: a sidecar ``NAME.csv.toml`` next to a CSV, the metadata of
+Parquet and MCAP); :func:`read_provenance` returns it, :func:`read_recording` sets it as the
+recording's ``config``, and a raw CSV read without ``cfg`` is calibrated with it.
+
 ``read_recording`` loads a whole file; ``iter_samples`` yields (t, Γ1, Γ2, θm, θl) tuples and
 ``iter_blocks`` yields blocks of samples as :class:`~beaksense.recording.Recording` objects,
 both in constant memory. Every reader
@@ -24,6 +29,7 @@ from pathlib import Path
 
 from beaksense.config import SensorConfig
 from beaksense.errors import LogFormatError
+from beaksense.io.provenance import Provenance
 from beaksense.recording import Recording
 
 FORMATS: tuple[str, ...] = ("csv", "raw-csv", "parquet", "mcap")
@@ -67,16 +73,63 @@ def _guarded(path: str | Path, it: Iterator) -> Iterator:
         raise _text_error(path, exc) from None
 
 
+def read_provenance(path: str | Path, fmt: str | None = None) -> Provenance | None:
+    """The configuration, software version and units a recording carries; None if none.
+
+    CSV: the sidecar ``NAME.csv.toml`` (an error if it no longer matches the CSV); Parquet:
+    the schema and field metadata; MCAP: the metadata record, when the MCAP module offers
+    ``read_mcap_provenance``.
+
+    Raises
+    ------
+    LogFormatError
+        The file or its sidecar is unreadable.
+    beaksense.errors.ConfigError
+        The recorded configuration has a bad key or value.
+    """
+    from beaksense.io import provenance
+
+    fmt = fmt or detect_format(path)
+    if fmt in ("csv", "raw-csv"):
+        if not Path(path).exists():
+            raise LogFormatError(f"{path}: no such recording")
+        return provenance.read_sidecar(path)
+    if fmt == "parquet":
+        from beaksense.io.parquet import read_parquet_provenance
+
+        return read_parquet_provenance(path)
+    if fmt == "mcap":
+        from beaksense.io import mcap_io
+
+        reader = getattr(mcap_io, "read_mcap_provenance", None)
+        return reader(path) if reader is not None else None
+    raise LogFormatError(f"{path}: unknown format {fmt!r} (known: {', '.join(FORMATS)})")
+
+
+def recorded_config(path: str | Path, fmt: str | None = None) -> SensorConfig | None:
+    """The sensor configuration a recording carries (:func:`read_provenance`), or None."""
+    prov = read_provenance(path, fmt)
+    return prov.config if prov is not None else None
+
+
+def _calibration_config(path: str | Path, cfg: SensorConfig | None) -> SensorConfig | None:
+    """``cfg``, or the raw CSV's own configuration when ``cfg`` is None."""
+    return cfg if cfg is not None else recorded_config(path, "raw-csv")
+
+
 def read_recording(
     path: str | Path, cfg: SensorConfig | None = None, fmt: str | None = None
 ) -> Recording:
     """Read any supported recording into a :class:`Recording` (SI units).
 
+    The recording's ``config`` is the configuration the file carries (None if none).
+
     Parameters
     ----------
     path : path
     cfg : SensorConfig, optional
-        Its ``[calibration]`` converts a raw CSV (default: the prototype's).
+        Its ``[calibration]`` converts a raw CSV (default: the file's own configuration,
+        else the prototype's).
     fmt : str, optional
         Force a format (one of ``FORMATS``) instead of detecting it.
     """
@@ -85,11 +138,16 @@ def read_recording(
         if fmt == "csv":
             from beaksense.io.logs import read_log_csv
 
-            return read_log_csv(path)
+            rec = read_log_csv(path)
+            rec.config = recorded_config(path, fmt)
+            return rec
         if fmt == "raw-csv":
             from beaksense.io.rawcsv import read_raw_csv
 
-            return read_raw_csv(path, cfg)
+            own = recorded_config(path, fmt)
+            rec = read_raw_csv(path, cfg if cfg is not None else own)
+            rec.config = own
+            return rec
     except (UnicodeDecodeError, csv.Error) as exc:
         raise _text_error(path, exc) from None
     if fmt == "parquet":
@@ -121,7 +179,7 @@ def iter_samples(
     if fmt == "raw-csv":
         from beaksense.io.rawcsv import iter_raw_samples
 
-        return _guarded(path, iter_raw_samples(path, cfg))
+        return _guarded(path, iter_raw_samples(path, _calibration_config(path, cfg)))
     if fmt == "parquet":
         from beaksense.io.parquet import iter_parquet_samples
 
@@ -152,7 +210,7 @@ def iter_blocks(
     if fmt == "raw-csv":
         from beaksense.io.rawcsv import iter_raw_blocks
 
-        return _guarded(path, iter_raw_blocks(path, cfg))
+        return _guarded(path, iter_raw_blocks(path, _calibration_config(path, cfg)))
     if fmt == "parquet":
         from beaksense.io.parquet import iter_parquet_blocks
 
@@ -171,12 +229,16 @@ def write_recording(
     fmt: str | None = None,
     comments: list[str] | None = None,
 ) -> None:
-    """Write a recording; the format follows the extension (``fmt="raw-csv"`` for raw CSV)."""
+    """Write a recording; the format follows the extension (``fmt="raw-csv"`` for raw CSV).
+
+    The file carries ``cfg`` (else the recording's own configuration) and the software
+    version: a sidecar ``NAME.csv.toml`` next to a CSV, the metadata of Parquet.
+    """
     fmt = fmt or detect_format(path, for_writing=True)
     if fmt == "csv":
         from beaksense.io.logs import write_log_csv
 
-        write_log_csv(recording, path, comments)
+        write_log_csv(recording, path, comments, cfg)
     elif fmt == "raw-csv":
         from beaksense.io.rawcsv import write_raw_csv
 
@@ -184,7 +246,7 @@ def write_recording(
     elif fmt == "parquet":
         from beaksense.io.parquet import write_parquet
 
-        write_parquet(recording, path)
+        write_parquet(recording, path, cfg)
     elif fmt == "mcap":
         from beaksense.io.mcap_io import write_mcap
 

@@ -1,7 +1,10 @@
 """The log CSV (docs/log-format.md): read with line-and-column errors, write, iterate.
 
-Format (see ``docs/log-format.md``): optional ``#`` comment lines, one header row, then one
-row per sample. Required columns ``t, gamma1, gamma2, theta_m``; optional ``theta_l``
+Format (see ``docs/log-format.md``): one header row, then one row per sample; the writer
+puts the sensor configuration, the software version and its comments in a sidecar
+``NAME.csv.toml`` (:mod:`beaksense.io.provenance`), so that ``pandas.read_csv`` reads the
+CSV without options. Readers still skip ``#`` comment lines (older logs have them).
+Required columns ``t, gamma1, gamma2, theta_m``; optional ``theta_l``
 (default 0); any other column is carried as an extra and ignored by the estimator. Time
 must be finite and strictly increasing; signal cells may be ``nan`` (a missing reading,
 flagged by the pipeline) but must parse as numbers.
@@ -15,13 +18,16 @@ import itertools
 import math
 from collections.abc import Iterator
 from pathlib import Path
-from typing import IO
+from typing import IO, TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import NDArray
 
 from beaksense.errors import LogFormatError
-from beaksense.recording import OPTIONAL_COLUMNS, REQUIRED_COLUMNS, Recording
+from beaksense.recording import COLUMN_UNITS, OPTIONAL_COLUMNS, REQUIRED_COLUMNS, Recording
+
+if TYPE_CHECKING:
+    from beaksense.config import SensorConfig
 
 HEADER_HINT = "t,gamma1,gamma2,theta_m[,theta_l]"
 
@@ -303,16 +309,36 @@ def concatenate_blocks(blocks: list[Recording], source: str) -> Recording:
 
 
 def write_log_csv(
-    recording: Recording, path: str | Path, comments: list[str] | None = None
+    recording: Recording,
+    path: str | Path,
+    comments: list[str] | None = None,
+    cfg: SensorConfig | None = None,
 ) -> None:
-    """Write a recording as a log CSV (``repr`` precision: lossless round trip)."""
+    """Write a recording as a log CSV (``repr`` precision: lossless round trip).
+
+    The CSV holds the header and the rows only; the sidecar ``NAME.csv.toml`` holds the
+    software version, the units, ``comments`` and the configuration (``cfg``, else the
+    recording's own, if any).
+    """
     p = Path(path)
     cols = recording.columns()
     names = list(cols)
     with p.open("w", newline="", encoding="utf-8") as handle:
-        for line in comments or []:
-            handle.write(f"# {line}\n")
         handle.write(",".join(names) + "\n")
         arrays = [cols[n] for n in names]
         for i in range(len(recording)):
             handle.write(",".join(repr(float(a[i])) for a in arrays) + "\n")
+    write_csv_sidecar(p, names, cfg if cfg is not None else recording.config, comments)
+
+
+def write_csv_sidecar(
+    path: Path,
+    names: list[str],
+    cfg: SensorConfig | None,
+    comments: list[str] | tuple[str, ...] | None,
+) -> None:
+    """The sidecar of a CSV just written: units of ``names``, ``comments``, ``cfg``."""
+    from beaksense.io.provenance import write_sidecar
+
+    units = {n: COLUMN_UNITS.get(n, "") for n in names}
+    write_sidecar(path, cfg, units, comments)

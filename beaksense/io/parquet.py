@@ -1,9 +1,14 @@
 """Parquet recordings (pyarrow): the log columns (docs/log-format.md) as float64, extras after them.
 
 One column per log column (``t, gamma1, gamma2, theta_m, theta_l``) plus one per extra, all
-float64, in that order; the schema metadata carries ``beaksense.units`` (JSON). Reading
-accepts any numeric column type, checks the required columns and strictly increasing time
-(naming the file, row and column) and iterates in row batches (constant memory).
+float64, in that order. Each field's metadata carries its ``unit``; the schema metadata
+carries the sensor configuration and the software version (``beaksense.config``,
+``beaksense.version``: :mod:`beaksense.io.provenance`) and, for older readers,
+``beaksense.units`` (JSON). Every data page is written with its CRC-32 checksum and the
+checksums are verified on read: a corrupt page is an error, never a number. Reading
+accepts any numeric column type, refuses duplicated columns, checks the required columns
+and strictly increasing time (naming the file, row and column) and iterates in row
+batches (constant memory).
 """
 
 from __future__ import annotations
@@ -15,22 +20,38 @@ from pathlib import Path
 
 import numpy as np
 
+from beaksense import __version__
+from beaksense.config import SensorConfig
 from beaksense.errors import LogFormatError
+from beaksense.io.provenance import (
+    VERSION_METADATA_KEY,
+    Provenance,
+    provenance_from_metadata,
+    provenance_metadata,
+)
 from beaksense.recording import COLUMN_UNITS, OPTIONAL_COLUMNS, REQUIRED_COLUMNS, Recording
 
 BATCH_ROWS = 65_536
 
 
-def _open(path: Path):
-    import pyarrow.parquet as pq
+def _pq():
+    from beaksense.extras import require
 
+    return require("pyarrow.parquet", "Parquet")
+
+
+def _open(path: Path):
+    pq = _pq()
     if not path.exists():
         raise LogFormatError(f"{path}: no such recording")
     try:
-        pf = pq.ParquetFile(path)
+        pf = pq.ParquetFile(path, page_checksum_verification=True)
     except Exception as exc:  # pyarrow raises several types for corrupt files
         raise LogFormatError(f"{path}: not a readable Parquet file ({exc})") from None
     names = pf.schema_arrow.names
+    dup = sorted({n for n in names if names.count(n) > 1})
+    if dup:
+        raise LogFormatError(f"{path}: duplicated Parquet column(s) {', '.join(dup)}")
     missing = [c for c in REQUIRED_COLUMNS if c not in names]
     if missing:
         raise LogFormatError(
@@ -41,7 +62,9 @@ def _open(path: Path):
 
 def _batches(path: Path) -> Iterator[tuple[int, dict[str, np.ndarray]]]:
     """Yield (first row index, columns as float64 arrays) per batch, checking time."""
-    import pyarrow as pa
+    from beaksense.extras import require
+
+    pa = require("pyarrow", "Parquet")
 
     pf = _open(path)
     row = 0
@@ -83,8 +106,10 @@ def _batches(path: Path) -> Iterator[tuple[int, dict[str, np.ndarray]]]:
             row += t.size
     except LogFormatError:
         raise
-    except Exception as exc:  # corrupt pages, decompression errors
-        raise LogFormatError(f"{path}: row {row}: unreadable Parquet data ({exc})") from None
+    except Exception as exc:  # corrupt pages (checksum), decompression errors
+        raise LogFormatError(
+            f"{path}: row {row}: corrupt or unreadable Parquet data ({exc})"
+        ) from None
     if row == 0:
         raise LogFormatError(f"{path}: no samples")
 
@@ -128,12 +153,13 @@ def _recording(col: dict[str, np.ndarray], source: str) -> Recording:
 
 
 def read_parquet(path: str | Path) -> Recording:
-    """Read a Parquet recording into a :class:`Recording`.
+    """Read a Parquet recording into a :class:`Recording` (with its configuration).
 
     Raises
     ------
     LogFormatError
-        Not Parquet, a missing column, a non-numeric column, or non-increasing time.
+        Not Parquet, a corrupt page (checksum), a duplicated, missing or non-numeric column,
+        or non-increasing time.
     """
     p = Path(path)
     parts: dict[str, list[np.ndarray]] = {}
@@ -141,16 +167,61 @@ def read_parquet(path: str | Path) -> Recording:
         for name, values in cols.items():
             parts.setdefault(name, []).append(values)
     col = {name: np.concatenate(v) for name, v in parts.items()}
-    return _recording(col, str(p))
+    rec = _recording(col, str(p))
+    prov = read_parquet_provenance(p)
+    rec.config = prov.config if prov is not None else None
+    return rec
 
 
-def write_parquet(recording: Recording, path: str | Path) -> None:
-    """Write a recording as Parquet (float64 columns, lossless)."""
-    import pyarrow as pa
-    import pyarrow.parquet as pq
+def read_parquet_provenance(path: str | Path) -> Provenance | None:
+    """The configuration, version and units a Parquet file carries (None: none recorded).
 
+    Raises
+    ------
+    LogFormatError
+        Not a readable Parquet file.
+    beaksense.errors.ConfigError
+        The recorded configuration has a bad key or value.
+    """
+    p = Path(path)
+    pf = _open(p)
+    schema = pf.schema_arrow
+    meta = {
+        k.decode("utf-8", "replace"): v.decode("utf-8", "replace")
+        for k, v in (schema.metadata or {}).items()
+    }
+    prov = provenance_from_metadata(meta, str(p))
+    units = {}
+    for f in schema:
+        unit = (f.metadata or {}).get(b"unit")
+        if unit is not None:
+            units[f.name] = unit.decode("utf-8", "replace")
+    if prov is None:
+        return Provenance(None, None, units) if units else None
+    return Provenance(prov.version, prov.config, units)
+
+
+def write_parquet(recording: Recording, path: str | Path, cfg: SensorConfig | None = None) -> None:
+    """Write a recording as Parquet (float64 columns, lossless, page checksums).
+
+    Each field carries its unit (field metadata ``unit``); the schema metadata carries the
+    configuration (``cfg``, else the recording's own, if any) and the software version.
+    """
+    from beaksense.extras import require
+
+    pa = require("pyarrow", "Parquet")
+    pq = _pq()
     cols = recording.columns()
     units = {k: COLUMN_UNITS.get(k, "") for k in cols}
-    table = pa.table({k: pa.array(np.asarray(v, dtype=float)) for k, v in cols.items()})
-    table = table.replace_schema_metadata({"beaksense.units": json.dumps(units)})
-    pq.write_table(table, path, row_group_size=BATCH_ROWS * 4)
+    schema = pa.schema([pa.field(k, pa.float64(), metadata={"unit": units[k]}) for k in cols])
+    cfg = cfg if cfg is not None else recording.config
+    meta = {"beaksense.units": json.dumps(units)}
+    if cfg is not None:
+        meta.update(provenance_metadata(cfg))
+    else:
+        meta[VERSION_METADATA_KEY] = __version__
+    schema = schema.with_metadata(meta)
+    table = pa.Table.from_arrays(
+        [pa.array(np.asarray(v, dtype=float)) for v in cols.values()], schema=schema
+    )
+    pq.write_table(table, path, row_group_size=BATCH_ROWS * 4, write_page_checksum=True)

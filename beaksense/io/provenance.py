@@ -37,7 +37,15 @@ from pathlib import Path
 from typing import Any
 
 from beaksense import __version__
-from beaksense.config import _ALTERNATIVES, SECTIONS, SensorConfig, config_from_mapping
+from beaksense.config import (
+    ALTERNATIVES,
+    SECTIONS,
+    SensorConfig,
+    config_from_mapping,
+    config_from_toml,
+    config_to_toml,
+    toml_value,
+)
 from beaksense.errors import ConfigError, ConfigWarning, LogFormatError
 
 #: Metadata key (Parquet schema metadata, MCAP metadata record) of the TOML document.
@@ -52,27 +60,6 @@ SENSOR_ESTIMATOR_KEYS: tuple[str, ...] = ("sample_period_s",)
 SIDECAR_SUFFIX = ".toml"
 _PROVENANCE_TABLE = "beaksense"
 _SIDECAR_FORMAT = 1
-
-
-def _toml_value(value: float | str) -> str:
-    """A TOML literal: a float in ``repr`` precision (exact round trip) or a basic string."""
-    if isinstance(value, str):
-        return json.dumps(value, ensure_ascii=False)
-    return repr(float(value))
-
-
-def _config_tables(cfg: SensorConfig) -> list[str]:
-    """The configuration as TOML tables, every set key, in ``repr`` precision."""
-    lines: list[str] = []
-    for section in SECTIONS:
-        lines.append(f"[{section}]")
-        part = getattr(cfg, section)
-        for f in fields(part):
-            value = getattr(part, f.name)
-            if value is not None:
-                lines.append(f"{f.name} = {_toml_value(value)}")
-        lines.append("")
-    return lines
 
 
 def config_to_metadata(cfg: SensorConfig) -> str:
@@ -90,23 +77,16 @@ def config_to_metadata(cfg: SensorConfig) -> str:
     """
     head = [
         f"[{_PROVENANCE_TABLE}]",
-        f"version = {_toml_value(__version__)}",
-        f"config_source = {_toml_value(cfg.source)}",
+        f"version = {toml_value(__version__)}",
+        f"config_source = {toml_value(cfg.source)}",
         "",
     ]
-    return "\n".join(head + _config_tables(cfg))
+    return "\n".join(head) + "\n" + config_to_toml(cfg)
 
 
 def provenance_metadata(cfg: SensorConfig) -> dict[str, str]:
     """Key–value metadata for a binary format: the configuration document and the version."""
     return {CONFIG_METADATA_KEY: config_to_metadata(cfg), VERSION_METADATA_KEY: __version__}
-
-
-def _parse(text: str, source: str) -> dict[str, Any]:
-    try:
-        return tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise ConfigError(f"{source}: recorded configuration is not valid TOML: {exc}") from None
 
 
 def config_from_metadata(text: str, source: str) -> SensorConfig:
@@ -126,10 +106,7 @@ def config_from_metadata(text: str, source: str) -> SensorConfig:
     ConfigError
         Not TOML, or a bad key or value (a file written by a newer beaksense, say).
     """
-    where = f"{source} (recorded configuration)"
-    data = _parse(text, where)
-    sections = {k: v for k, v in data.items() if k in SECTIONS}
-    return config_from_mapping(sections, source=where)
+    return config_from_toml(text, f"{source} (recorded configuration)")
 
 
 def metadata_version(text: str) -> str | None:
@@ -213,7 +190,7 @@ def _overlay(file_cfg: SensorConfig, user_cfg: SensorConfig) -> SensorConfig:
         for f in fields(mine):
             if user_cfg.is_stated(section, f.name):
                 changes[f.name] = getattr(mine, f.name)
-        for sec, primary, alternative in _ALTERNATIVES:
+        for sec, primary, alternative in ALTERNATIVES:
             if sec == section and (primary in changes or alternative in changes):
                 changes[primary] = getattr(mine, primary)
                 changes[alternative] = getattr(mine, alternative)
@@ -311,23 +288,23 @@ def write_sidecar(
         f"# beaksense metadata of {Path(path).name}: sensor configuration and provenance",
         *(f"# {c}" for c in comments or ()),
         f"[{_PROVENANCE_TABLE}]",
-        f"version = {_toml_value(__version__)}",
+        f"version = {toml_value(__version__)}",
         f"sidecar_format = {_SIDECAR_FORMAT}",
-        f"data_file = {_toml_value(Path(path).name)}",
+        f"data_file = {toml_value(Path(path).name)}",
         f"data_bytes = {size}",
-        f"data_sha256 = {_toml_value(digest)}",
+        f"data_sha256 = {toml_value(digest)}",
     ]
     if cfg is not None:
-        lines.append(f"config_source = {_toml_value(cfg.source)}")
+        lines.append(f"config_source = {toml_value(cfg.source)}")
     if comments:
-        lines.append(f"comments = [{', '.join(_toml_value(c) for c in comments)}]")
+        lines.append(f"comments = [{', '.join(toml_value(c) for c in comments)}]")
     lines.append("")
     if columns:
         lines.append(f"[{_PROVENANCE_TABLE}.units]")
-        lines += [f"{json.dumps(k)} = {_toml_value(u)}" for k, u in columns.items()]
+        lines += [f"{json.dumps(k)} = {toml_value(u)}" for k, u in columns.items()]
         lines.append("")
     if cfg is not None:
-        lines += _config_tables(cfg)
+        lines.append(config_to_toml(cfg))
     side = sidecar_path(path)
     side.write_text("\n".join(lines), encoding="utf-8")
     return side

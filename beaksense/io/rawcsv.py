@@ -26,7 +26,12 @@ import numpy as np
 
 from beaksense.config import CalibrationConfig, SensorConfig
 from beaksense.errors import LogFormatError
-from beaksense.io.logs import CsvSampleReader, concatenate_blocks, iter_csv_blocks
+from beaksense.io.logs import (
+    CsvSampleReader,
+    concatenate_blocks,
+    iter_csv_blocks,
+    write_csv_sidecar,
+)
 from beaksense.recording import Recording
 
 RAW_REQUIRED: tuple[str, ...] = ("t", "gauge1_raw", "gauge2_raw", "encoder_counts")
@@ -148,8 +153,10 @@ def write_raw_csv(
 
     The raw columns come from the recording's extras when present (lossless for a recording
     read from a raw CSV); otherwise they are computed with the inverse calibration (and the
-    encoder counts are then not rounded).
+    encoder counts are then not rounded). The sidecar ``NAME.csv.toml`` holds the version,
+    ``comments`` and the configuration (``cfg``, else the recording's own, if any).
     """
+    cfg = cfg if cfg is not None else recording.config
     cal = (cfg or SensorConfig()).calibration
     n = len(recording)
     ex = recording.extras
@@ -165,8 +172,7 @@ def write_raw_csv(
     names = ["t", "gauge1_raw", "gauge2_raw", "encoder_counts", "theta_l", *others]
     arrays = [recording.t, g1, g2, enc, recording.theta_l, *others.values()]
     with Path(path).open("w", newline="", encoding="utf-8") as handle:
-        for line in comments or []:
-            handle.write(f"# {line}\n")
         handle.write(",".join(names) + "\n")
         for i in range(n):
             handle.write(",".join(repr(float(a[i])) for a in arrays) + "\n")
+    write_csv_sidecar(Path(path), names, cfg, comments)

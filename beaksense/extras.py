@@ -1,0 +1,67 @@
+"""Optional dependencies: import one, or fail with a message naming the pip extra.
+
+The core (configuration, beam model, estimators, CSV) needs NumPy and SciPy alone; every
+other dependency belongs to an extra of the ``beaksense`` distribution:
+
+========== ============================== ==========================================
+extra      packages                       for
+========== ============================== ==========================================
+``parquet`` pyarrow                       Parquet recordings
+``mcap``   mcap, mcap-ros2-support        MCAP (ROS 2) recordings
+``live``   pyserial                       the sensor board on a serial port
+``plot``   matplotlib                     plots and the report's figures
+``pandas`` pandas                         ``Recording.to_dataframe`` and friends
+``dask``   dask                           parallel batches of recordings
+``all``    all of the above
+========== ============================== ==========================================
+"""
+
+from __future__ import annotations
+
+import importlib
+from types import ModuleType
+
+from beaksense.errors import MissingExtraError
+
+#: Top-level module → (distribution, extra).
+EXTRAS: dict[str, tuple[str, str]] = {
+    "pyarrow": ("pyarrow", "parquet"),
+    "mcap": ("mcap", "mcap"),
+    "mcap_ros2": ("mcap-ros2-support", "mcap"),
+    "serial": ("pyserial", "live"),
+    "matplotlib": ("matplotlib", "plot"),
+    "pandas": ("pandas", "pandas"),
+    "dask": ("dask", "dask"),
+}
+
+
+def missing_extra(module: str, purpose: str = "") -> MissingExtraError:
+    """The error for a missing optional module, naming its distribution and extra."""
+    top = module.split(".")[0]
+    dist, extra = EXTRAS.get(top, (top, "all"))
+    what = f"{purpose} needs" if purpose else "needs"
+    return MissingExtraError(
+        f"{what} the optional package {dist!r}, which is not installed: "
+        f"pip install 'beaksense[{extra}]'".strip()
+    )
+
+
+def require(module: str, purpose: str = "") -> ModuleType:
+    """Import ``module`` (e.g. ``"pyarrow.parquet"``) or raise :class:`MissingExtraError`.
+
+    Parameters
+    ----------
+    module : str
+        The module to import.
+    purpose : str
+        What needs it, for the message (``"reading Parquet"``).
+
+    Raises
+    ------
+    MissingExtraError
+        The module (or one it imports) is not installed; the message names the extra.
+    """
+    try:
+        return importlib.import_module(module)
+    except ImportError:
+        raise missing_extra(module, purpose) from None
