@@ -2,16 +2,22 @@
 
 from __future__ import annotations
 
+import glob
 import json
 import math
+import warnings
 from pathlib import Path
+from typing import Any
 
 import click
 
 from beaksense.cli.options import config_option, load_config_or_exit
-from beaksense.errors import BeaksenseError
+from beaksense.errors import BeaksenseError, BeaksenseWarning
 
-CONFIG_OPTION = config_option()
+CONFIG_OPTION = config_option(
+    "Sensor configuration TOML (default: the one the recording carries, else the paper's "
+    "prototype); its sensor keys must agree with the recording's (see --force)."
+)
 _load = load_config_or_exit
 
 
@@ -28,8 +34,14 @@ def _estimator_name(method: str, no_gravity: bool) -> str:
 
 
 @click.command()
-@click.argument("log", type=click.Path(dir_okay=False, path_type=Path))
+@click.argument("logs", nargs=-1, required=True, type=click.Path(path_type=Path))
 @CONFIG_OPTION
+@click.option(
+    "--force",
+    is_flag=True,
+    help="Use --config even where it disagrees with the configuration the recording "
+    "carries (a warning instead of an error).",
+)
 @click.option(
     "--json",
     "as_json",
@@ -41,7 +53,7 @@ def _estimator_name(method: str, no_gravity: bool) -> str:
     "plot_path",
     type=click.Path(dir_okay=False, path_type=Path),
     default=None,
-    help="Write a PNG of raw/filtered moments, the impact and the estimates.",
+    help="Write a PNG of raw/filtered moments, the impact and the estimates (one LOG).",
 )
 @click.option("--no-gravity", is_flag=True, help="Use the K = 0 baseline estimator.")
 @click.option(
@@ -64,7 +76,7 @@ def _estimator_name(method: str, no_gravity: bool) -> str:
     "out_path",
     type=click.Path(dir_okay=False, path_type=Path),
     default=None,
-    help="Write an MCAP with the raw samples, the valid estimates and the events.",
+    help="Write an MCAP with the raw samples, the valid estimates and the events (one LOG).",
 )
 @click.option(
     "--samples",
@@ -72,11 +84,20 @@ def _estimator_name(method: str, no_gravity: bool) -> str:
     type=click.Path(dir_okay=False, path_type=Path),
     default=None,
     help="Write one row per sample (t, phase, reason, x_c, F and their 1σ, filtered "
-    "moments, residue, threshold) to a .csv or .parquet file.",
+    "moments, residue, threshold) to a .csv or .parquet file (one LOG).",
+)
+@click.option(
+    "--jobs",
+    "-j",
+    type=click.IntRange(min=1),
+    default=1,
+    show_default=True,
+    help="Estimate this many recordings in parallel (processes), for several LOGs.",
 )
 def estimate(
-    log: Path,
+    logs: tuple[Path, ...],
     config_path: Path | None,
+    force: bool,
     as_json: bool,
     plot_path: Path | None,
     no_gravity: bool,
@@ -84,28 +105,101 @@ def estimate(
     mode: str,
     out_path: Path | None,
     samples_path: Path | None,
+    jobs: int,
 ) -> None:
-    """Detect contacts in LOG and estimate contact point and force.
+    """Detect contacts in LOG... and estimate contact point and force.
 
     LOG may be a log CSV (docs/log-format.md), a raw CSV (converted with the config's
-    [calibration]), Parquet or MCAP. The three reading modes give the same events.
+    [calibration]), Parquet or MCAP; quoted glob patterns (\"runs/*.csv\") are expanded.
+    The three reading modes give the same events. Each recording is estimated with the
+    configuration it carries unless --config is given; a --config whose sensor keys
+    disagree with the recording's is an error naming them (--force: a warning). With
+    several LOGs, one summary table (or one JSON document) covers them all.
     """
+    paths = _expand(logs)
+    if len(paths) > 1:
+        for option, value in (("--out", out_path), ("--samples", samples_path)):
+            if value is not None:
+                raise click.UsageError(f"{option} takes one LOG, got {len(paths)}")
+        if plot_path is not None:
+            raise click.UsageError(f"--plot takes one LOG, got {len(paths)}")
+    user_cfg = _load(config_path) if config_path is not None else None
+    options = {
+        "user_cfg": user_cfg,
+        "force": force,
+        "mode": mode,
+        "no_gravity": no_gravity,
+        "threshold": threshold,
+    }
+    if len(paths) == 1:
+        _single(paths[0], options, as_json, plot_path, out_path, samples_path)
+        return
+    _many(paths, options, as_json, jobs)
+
+
+def _expand(logs: tuple[Path, ...]) -> list[Path]:
+    """The LOG arguments, quoted glob patterns expanded (sorted); an unmatched one is an error."""
+    paths: list[Path] = []
+    for log in logs:
+        text = str(log)
+        if not log.exists() and glob.has_magic(text):
+            found = sorted(glob.glob(text))
+            if not found:
+                raise click.UsageError(f"LOG pattern {text!r} matches no file")
+            paths.extend(Path(f) for f in found)
+        else:
+            paths.append(log)
+    return paths
+
+
+def resolve_config(path: Path, user_cfg: Any, force: bool) -> tuple[Any, list[str]]:
+    """The configuration for ``path`` (the recording's, checked against ``user_cfg``) and
+    the warnings raised while choosing it."""
+    from beaksense.io.formats import recorded_config
+    from beaksense.io.provenance import check_config_agrees
+
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", BeaksenseWarning)
+        cfg = check_config_agrees(recorded_config(path), user_cfg, force=force)
+    return cfg, [str(w.message) for w in caught if issubclass(w.category, BeaksenseWarning)]
+
+
+def _run(path: Path, options: dict[str, Any], **outputs: Any) -> tuple[Any, Any, list[str]]:
+    """(configuration, FileRun, warnings) of one recording."""
     from beaksense.runner import estimate_file
 
-    cfg = _load(config_path)
+    cfg, notes = resolve_config(path, options["user_cfg"], options["force"])
+    run = estimate_file(
+        path,
+        cfg,
+        options["mode"],
+        gravity_compensation=not options["no_gravity"],
+        threshold_nm=options["threshold"],
+        **outputs,
+    )
+    return cfg, run, notes
+
+
+def _single(
+    log: Path,
+    options: dict[str, Any],
+    as_json: bool,
+    plot_path: Path | None,
+    out_path: Path | None,
+    samples_path: Path | None,
+) -> None:
     try:
-        run = estimate_file(
+        cfg, run, notes = _run(
             log,
-            cfg,
-            mode,
-            gravity_compensation=not no_gravity,
-            threshold_nm=threshold,
+            options,
             out_mcap=out_path,
             keep=plot_path is not None,
             samples_path=samples_path,
         )
     except BeaksenseError as exc:
         raise click.ClickException(str(exc)) from exc
+    for note in notes:
+        click.echo(f"warning: {note}", err=True)
     events, n_samples = run.events, run.n_samples
     if as_json:
         doc = {"events": [e.to_json() for e in events]}
@@ -113,8 +207,9 @@ def estimate(
     else:
         click.echo(
             f"# {log}: {n_samples} samples, {len(events)} contact event(s), "
-            f"estimator: {_estimator_name(cfg.estimator.method, no_gravity)}"
+            f"estimator: {_estimator_name(cfg.estimator.method, options['no_gravity'])}"
         )
+        click.echo(f"# sensor configuration: {cfg.source}")
         click.echo(
             f"{'#':>3} {'impact [s]':>10} {'estimate [s]':>12} {'x_c [mm]':>9} "
             f"{'F_c [N]':>8} {'valid':>5} {'release [s]':>11}"
@@ -135,3 +230,79 @@ def estimate(
 
         plot_estimate(run.recording, run.result, plot_path)
         click.echo(f"plot written to {plot_path}", err=as_json)
+
+
+def estimate_one(path: Path, options: dict[str, Any]) -> dict[str, Any]:
+    """One recording of a batch: a JSON-ready summary (an ``error`` instead on failure).
+
+    Module-level so that a process pool can run it.
+    """
+    try:
+        cfg, run, notes = _run(path, options)
+    except BeaksenseError as exc:
+        return {"path": str(path), "error": str(exc), "warnings": []}
+    return {
+        "path": str(path),
+        "samples": run.n_samples,
+        "config": cfg.source,
+        "method": cfg.estimator.method,
+        "events": [e.to_json() for e in run.events],
+        "warnings": notes,
+    }
+
+
+def _many(paths: list[Path], options: dict[str, Any], as_json: bool, jobs: int) -> None:
+    """Every recording, ``jobs`` at a time, then one table (or JSON document)."""
+    items = [(p, options) for p in paths]
+    if jobs > 1:
+        from concurrent.futures import ProcessPoolExecutor
+
+        with ProcessPoolExecutor(max_workers=min(jobs, len(paths))) as pool:
+            results = list(pool.map(estimate_one, *zip(*items, strict=True)))
+    else:
+        results = [estimate_one(p, o) for p, o in _progress(items)]
+    for r in results:
+        for note in r["warnings"]:
+            click.echo(f"warning: {r['path']}: {note}", err=True)
+    failed = [r for r in results if "error" in r]
+    if as_json:
+        click.echo(json.dumps({"files": results}, indent=2, allow_nan=False))
+    else:
+        _summary_table(results)
+    if failed:
+        for r in failed:
+            click.echo(f"error: {r['error']}", err=True)
+        raise click.exceptions.Exit(1)
+
+
+def _progress(items: list[tuple[Path, dict[str, Any]]]) -> Any:
+    """The items, with a progress bar on a terminal's stderr."""
+    import sys
+
+    if not sys.stderr.isatty():
+        return items
+    return click.progressbar(items, label="estimating", file=sys.stderr)
+
+
+def _summary_table(results: list[dict[str, Any]]) -> None:
+    """One row per contact event of every recording (a row of dashes for none)."""
+    width = max(len("file"), *(len(r["path"]) for r in results))
+    n_events = sum(len(r.get("events", [])) for r in results)
+    click.echo(f"# {len(results)} recordings, {n_events} contact event(s)")
+    click.echo(
+        f"{'file':<{width}} {'samples':>8} {'#':>3} {'impact [s]':>10} {'x_c [mm]':>9} "
+        f"{'F_c [N]':>8} {'valid':>5} {'release [s]':>11}"
+    )
+    for r in results:
+        if "error" in r:
+            click.echo(f"{r['path']:<{width}} {'error':>8}")
+            continue
+        if not r["events"]:
+            click.echo(f"{r['path']:<{width}} {r['samples']:>8} {'-':>3}")
+        for i, e in enumerate(r["events"], 1):
+            click.echo(
+                f"{r['path']:<{width}} {r['samples']:>8} {i:>3} "
+                f"{_fmt(e['impact_time_s'], 1, '.3f'):>10} "
+                f"{_fmt(e['contact_point_m'], 1e3):>9} {_fmt(e['force_n'], 1, '.4f'):>8} "
+                f"{'yes' if e['valid'] else 'no':>5} {_fmt(e['release_time_s'], 1, '.3f'):>11}"
+            )

@@ -21,11 +21,15 @@ _load = load_config_or_exit
     "--raw", is_flag=True, help="Write DST as a raw CSV (gauge1_raw, ...) instead of a log CSV."
 )
 def convert_cmd(src: Path, dst: Path, config_path: Path | None, raw: bool) -> None:
-    """Convert a recording between log CSV, raw CSV, Parquet and MCAP (by extension)."""
-    from beaksense.io.formats import read_recording, write_recording
+    """Convert a recording between log CSV, raw CSV, Parquet and MCAP (by extension).
 
-    cfg = _load(config_path)
+    DST carries the configuration SRC carries (checked against --config, if given)."""
+    from beaksense.io.formats import read_recording, recorded_config, write_recording
+    from beaksense.io.provenance import check_config_agrees
+
+    user = _load(config_path) if config_path is not None else None
     try:
+        cfg = check_config_agrees(recorded_config(src), user)
         rec = read_recording(src, cfg)
         write_recording(rec, dst, cfg, fmt="raw-csv" if raw else None)
     except BeaksenseError as exc:
@@ -37,11 +41,12 @@ def convert_cmd(src: Path, dst: Path, config_path: Path | None, raw: bool) -> No
 @click.argument("path", type=click.Path(dir_okay=False, path_type=Path))
 @_CONFIG
 def info_cmd(path: Path, config_path: Path | None) -> None:
-    """Format, sample count and time span of a recording; topics and types of an MCAP."""
+    """Format, sample count and time span of a recording, the sensor configuration it
+    carries; topics and types of an MCAP."""
     from beaksense.io.formats import detect_format, iter_samples
     from beaksense.io.mcap_io import mcap_summary
 
-    cfg = _load(config_path)
+    cfg = _load(config_path) if config_path is not None else None
     try:
         fmt = detect_format(path)
         n, t0, t1 = 0, None, None
@@ -51,6 +56,18 @@ def info_cmd(path: Path, config_path: Path | None) -> None:
             t1 = s[0]
             n += 1
         click.echo(f"{path}: format {fmt}, {n} samples, t = {t0} .. {t1} s")
+        from beaksense.io.formats import read_provenance
+
+        prov = read_provenance(path, fmt)
+        if prov is None or prov.config is None:
+            click.echo("sensor configuration: none recorded")
+        else:
+            c = prov.config
+            click.echo(
+                f"sensor configuration: recorded by beaksense {prov.version} "
+                f"(L = {c.length_m * 1e3:g} mm, x2 = {c.gauges.x2_m * 1e3:g} mm, "
+                f"EI = {c.flexural_rigidity_nm2:.4g} N·m², ρ = {c.linear_density_kg_m:.4g} kg/m)"
+            )
         if fmt == "mcap":
             click.echo(f"{'topic':<30} {'message type':<36} {'messages':>9}")
             for topic, schema, count in mcap_summary(path):

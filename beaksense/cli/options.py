@@ -61,9 +61,20 @@ def load_config_or_exit(config_path: Path | None) -> SensorConfig:
     click.ClickException
         If the file cannot be read or has a bad key or value (exit status 1).
     """
+    import warnings
+
     from beaksense.config import load_config
+    from beaksense.errors import BeaksenseWarning
 
     try:
-        return load_config(config_path)
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always", BeaksenseWarning)
+            cfg = load_config(config_path)
     except BeaksenseError as exc:
         raise click.ClickException(str(exc)) from exc
+    for w in caught:
+        if issubclass(w.category, BeaksenseWarning):
+            click.echo(f"warning: {w.message}", err=True)
+        else:  # not ours: let Python show it as usual
+            warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
+    return cfg
