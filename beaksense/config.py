@@ -685,6 +685,55 @@ def config_from_toml(text: str, source: str) -> SensorConfig:
     return config_from_mapping({k: v for k, v in data.items() if k in SECTIONS}, source)
 
 
+def _short(value: float | str) -> str:
+    """A TOML literal, six significant digits when they give the value exactly."""
+    if isinstance(value, str):
+        return toml_value(value)
+    short = f"{value:.6g}"
+    if "." not in short and "e" not in short:
+        short += ".0"
+    return short if float(short) == value else toml_value(value)
+
+
+def config_template() -> str:
+    """A commented configuration file: every key, its unit, meaning and prototype value.
+
+    Every key line is commented out (``# length_m = 0.3``), so the file as written is the
+    paper's prototype; uncomment and edit the lines of the keys that differ. Each key of an
+    alternative pair names its twin. ``beaksense config init FILE`` writes this text.
+    """
+    lines = [
+        "# beaksense sensor configuration.",
+        "#",
+        "# Every key is optional: a key left commented out takes the paper's prototype value",
+        "# (shown). Uncomment and edit the keys of your sensor. SI units unless stated; give",
+        "# one of mass_kg and linear_density_kg_m, and one of diameter_m and second_moment_m4.",
+        "# Changing length_m or the section without the mass keeps the prototype's mass",
+        "# (a warning says so).",
+        "",
+    ]
+    twins = {k: a for _, k, a in _ALTERNATIVES} | {a: k for _, k, a in _ALTERNATIVES}
+    prototype = SensorConfig()
+    for section, cls in _SECTION_CLASSES.items():
+        doc = (cls.__doc__ or "").strip().splitlines()[0]
+        lines += [f"[{section}]", f"# {doc}"]
+        for spec in KEYS:
+            if spec.section != section:
+                continue
+            twin = twins.get(spec.name)
+            note = f" Give it or {twin}, not both." if twin else ""
+            choices = f" One of: {', '.join(spec.choices)}." if spec.choices else ""
+            lines.append(f"# {spec.doc}{note}{choices} [{spec.unit}]")
+            value = spec.default
+            if value is None:  # an alternative: the prototype's value in this key's terms
+                value = {"linear_density_kg_m": prototype.beam.linear_density}.get(
+                    spec.name, prototype.beam.second_moment
+                )
+            lines.append(f"# {spec.name} = {_short(value)}")
+        lines.append("")
+    return "\n".join(lines)
+
+
 def derived_quantities(cfg: SensorConfig) -> list[tuple[str, float, str]]:
     """Derived quantities as (name, value, unit) rows, for display and reports."""
     b = cfg.beam

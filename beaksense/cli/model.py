@@ -26,6 +26,22 @@ def config_show(file: Path | None) -> None:
     click.echo(format_config(_load(file)))
 
 
+@config_group.command("init")
+@click.argument("file", type=click.Path(dir_okay=False, path_type=Path))
+@click.option("--force", is_flag=True, help="Overwrite FILE if it exists.")
+def config_init(file: Path, force: bool) -> None:
+    """Write a commented configuration template to FILE (every key, unit and default)."""
+    from beaksense.config import config_template
+
+    if file.exists() and not force:
+        raise click.ClickException(f"{file} exists; give --force to overwrite it")
+    try:
+        file.write_text(config_template(), encoding="utf-8")
+    except OSError as exc:
+        raise click.ClickException(f"{file}: cannot write ({exc.strerror})") from exc
+    click.echo(f"configuration template written to {file}")
+
+
 @click.command()
 @CONFIG_OPTION
 @click.option("--points", default=15, show_default=True, help="Number of λ values in the table.")

@@ -566,6 +566,66 @@ class PipelineResult:
         """``{"events": [...]}``, the events JSON of docs/log-format.md."""
         return {"events": [e.to_json() for e in self.events]}
 
+    def to_dataframe(self) -> Any:
+        """The per-sample outputs as a :class:`pandas.DataFrame`, one row per sample.
+
+        The columns of ``estimate --samples`` (docs/log-format.md): ``t``, ``phase`` and
+        ``reason`` as categorical labels (``estimating``, ``ok``), then the estimates, their
+        1σ, the filtered signals, the residue and the threshold. ``df.attrs["units"]`` maps
+        each column to its unit and ``df.attrs["events"]`` holds the events JSON.
+
+        Raises
+        ------
+        beaksense.errors.MissingExtraError
+            pandas is not installed (``pip install 'beaksense[pandas]'``).
+        """
+        from beaksense.estimation.contact import REASONS
+        from beaksense.extras import require
+
+        pd = require("pandas", "a DataFrame")
+        phases = pd.Categorical.from_codes(self.phase.astype(np.intp), categories=list(PHASES))
+        reasons = pd.Categorical.from_codes(self.reason.astype(np.intp), categories=list(REASONS))
+        columns = {
+            "t": self.t,
+            "phase": phases,
+            "reason": reasons,
+            "contact_point_m": self.contact_point_m,
+            "force_n": self.force_n,
+            "contact_point_std_m": self.contact_point_std_m,
+            "force_std_n": self.force_std_n,
+            "gamma1_filtered_nm": self.gamma1_filtered_nm,
+            "gamma2_filtered_nm": self.gamma2_filtered_nm,
+            "theta_u_filtered_rad": self.theta_u_filtered_rad,
+            "residue_nm": self.residue_nm,
+            "threshold_nm": self.detection_threshold_nm,
+        }
+        df = pd.DataFrame(columns)
+        df.attrs["units"] = {
+            "t": "s",
+            "phase": "",
+            "reason": "",
+            "contact_point_m": "m",
+            "force_n": "N",
+            "contact_point_std_m": "m",
+            "force_std_n": "N",
+            "gamma1_filtered_nm": "N·m",
+            "gamma2_filtered_nm": "N·m",
+            "theta_u_filtered_rad": "rad",
+            "residue_nm": "N·m",
+            "threshold_nm": "N·m",
+        }
+        df.attrs["events"] = [e.to_json() for e in self.events]
+        return df
+
+    def events_dataframe(self) -> Any:
+        """The contact events as a :class:`pandas.DataFrame`, one row per event (the fields
+        of the events JSON, docs/log-format.md)."""
+        from beaksense.extras import require
+
+        pd = require("pandas", "a DataFrame")
+        rows = [e.to_json() for e in self.events]
+        return pd.DataFrame(rows, columns=list(rows[0]) if rows else None)
+
 
 def step_samples(
     p: StreamingPipeline, t: NDArray[np.float64], columns: list[NDArray[np.float64]]
