@@ -147,11 +147,9 @@ def format_table(
 def _plot(
     rows: list[DemoRow], example: tuple[SimulationResult, PipelineResult], path: Path
 ) -> None:
-    import matplotlib
+    from beaksense.extras import figures
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
+    plt = figures()  # figures that leave the matplotlib backend alone
     fig, axes = plt.subplots(1, 3, figsize=(13, 4))
     ok = [r for r in rows if r.estimate_m is not None]
     x = np.array([1e3 * r.contact_point_m for r in ok])

@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import importlib
 from types import ModuleType
+from typing import Any
 
 from beaksense.errors import MissingExtraError
 
@@ -65,3 +66,27 @@ def require(module: str, purpose: str = "") -> ModuleType:
         return importlib.import_module(module)
     except ImportError:
         raise missing_extra(module, purpose) from None
+
+
+class Figures:
+    """The two pyplot calls the plots use, ``subplots`` and ``close``, without pyplot.
+
+    The figures are plain :class:`matplotlib.figure.Figure` objects: they need no GUI,
+    leave the user's matplotlib backend (and pyplot's list of open figures) alone, and save
+    with ``fig.savefig``.
+    """
+
+    def subplots(self, *args: Any, figsize: Any = None, dpi: Any = None, **kwargs: Any) -> Any:
+        """``(figure, axes)`` like :func:`matplotlib.pyplot.subplots`."""
+        figure = require("matplotlib.figure", "plotting").Figure
+        fig = figure(figsize=figsize, dpi=dpi)
+        return fig, fig.subplots(*args, **kwargs)
+
+    def close(self, fig: Any) -> None:
+        """Nothing to do: the figure is not registered with pyplot."""
+
+
+def figures() -> Figures:
+    """A :class:`Figures` (raises :class:`MissingExtraError` without matplotlib)."""
+    require("matplotlib", "plotting")
+    return Figures()

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -10,13 +11,33 @@ from beaksense.estimation.pipeline import PipelineResult
 from beaksense.recording import Recording
 
 
-def plot_estimate(recording: Recording, result: PipelineResult, path: str | Path) -> Path:
-    """Three panels over time: Γ1, Γ2 raw and filtered with the impacts; x_c,e; F_c,e."""
-    import matplotlib
+def plot_estimate(
+    recording: Recording, result: PipelineResult, path: str | Path | None = None
+) -> Any:
+    """Three panels over time: Γ1, Γ2 raw and filtered with the impacts; x_c,e; F_c,e.
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    Parameters
+    ----------
+    recording : Recording
+    result : PipelineResult
+        Its per-sample outputs and events.
+    path : path, optional
+        Also save the figure there (PNG, SVG, PDF: by extension).
 
+    Returns
+    -------
+    matplotlib.figure.Figure
+        A figure not registered with pyplot: the matplotlib backend is left alone (show it
+        in a notebook by leaving it as a cell's value, or with ``fig.savefig``).
+
+    Raises
+    ------
+    beaksense.errors.MissingExtraError
+        matplotlib is not installed (``pip install 'beaksense[plot]'``).
+    """
+    from beaksense.extras import figures
+
+    plt = figures()
     t = recording.t
     fig, axes = plt.subplots(3, 1, figsize=(9, 8), sharex=True)
     ax = axes[0]
@@ -50,7 +71,6 @@ def plot_estimate(recording: Recording, result: PipelineResult, path: str | Path
         a.grid(alpha=0.3)
     fig.suptitle(f"beaksense estimate: {recording.source}", fontsize=9)
     fig.tight_layout()
-    out = Path(path)
-    fig.savefig(out, dpi=110)
-    plt.close(fig)
-    return out
+    if path is not None:
+        fig.savefig(Path(path), dpi=110)
+    return fig

@@ -343,14 +343,16 @@ class SamplesSink(BaseSink):
         reasons = np.array(REASONS, dtype=object)[np.asarray(cols[2], dtype=np.intp)]
         numbers = [np.asarray(c, dtype=float) for c in (cols[0], *cols[3:])]
         if self.kind == "parquet":
-            import pyarrow as pa
-            import pyarrow.parquet as pq
+            from beaksense.extras import require
+
+            pa = require("pyarrow", "a Parquet samples file")
+            pq = require("pyarrow.parquet", "a Parquet samples file")
 
             arrays = [pa.array(numbers[0]), pa.array(phases.tolist()), pa.array(reasons.tolist())]
             arrays += [pa.array(c) for c in numbers[1:]]
             table = pa.Table.from_arrays(arrays, names=list(SAMPLE_COLUMNS))
             if self._writer is None:
-                self._writer = pq.ParquetWriter(self.path, table.schema)
+                self._writer = pq.ParquetWriter(self.path, table.schema, write_page_checksum=True)
             self._writer.write_table(table)
             return
         if self._csv is None:
@@ -392,7 +394,10 @@ class McapSink(BaseSink):
         self._t = 0.0
 
     def _open(self, extras: Sequence[str]) -> Any:
+        from beaksense.extras import require
         from beaksense.io.mcap_io import McapRecordingWriter
+
+        require("mcap_ros2.writer", "an MCAP output")
 
         self.writer = McapRecordingWriter(self.path, extras, self.source)
         return self.writer

@@ -59,6 +59,18 @@ def detect_format(path: str | Path, for_writing: bool = False) -> str:
     return fmt
 
 
+def _need(fmt: str) -> None:
+    """Raise :class:`~beaksense.errors.MissingExtraError` (naming the pip extra) when the
+    optional packages of ``fmt`` are not installed."""
+    from beaksense.extras import require
+
+    if fmt == "parquet":
+        require("pyarrow.parquet", "Parquet")
+    elif fmt == "mcap":
+        require("mcap.reader", "MCAP")
+        require("mcap_ros2.decoder", "MCAP")
+
+
 def _text_error(path: str | Path, exc: Exception) -> LogFormatError:
     if isinstance(exc, UnicodeDecodeError):
         return LogFormatError(f"{path}: not UTF-8 text (byte {exc.start}: {exc.reason})")
@@ -94,6 +106,7 @@ def read_provenance(path: str | Path, fmt: str | None = None) -> Provenance | No
         if not Path(path).exists():
             raise LogFormatError(f"{path}: no such recording")
         return provenance.read_sidecar(path)
+    _need(fmt)
     if fmt == "parquet":
         from beaksense.io.parquet import read_parquet_provenance
 
@@ -150,6 +163,7 @@ def read_recording(
             return rec
     except (UnicodeDecodeError, csv.Error) as exc:
         raise _text_error(path, exc) from None
+    _need(fmt)
     if fmt == "parquet":
         from beaksense.io.parquet import read_parquet
 
@@ -180,6 +194,7 @@ def iter_samples(
         from beaksense.io.rawcsv import iter_raw_samples
 
         return _guarded(path, iter_raw_samples(path, _calibration_config(path, cfg)))
+    _need(fmt)
     if fmt == "parquet":
         from beaksense.io.parquet import iter_parquet_samples
 
@@ -211,6 +226,7 @@ def iter_blocks(
         from beaksense.io.rawcsv import iter_raw_blocks
 
         return _guarded(path, iter_raw_blocks(path, _calibration_config(path, cfg)))
+    _need(fmt)
     if fmt == "parquet":
         from beaksense.io.parquet import iter_parquet_blocks
 
@@ -235,6 +251,7 @@ def write_recording(
     version: a sidecar ``NAME.csv.toml`` next to a CSV, the metadata of Parquet.
     """
     fmt = fmt or detect_format(path, for_writing=True)
+    _need(fmt)
     if fmt == "csv":
         from beaksense.io.logs import write_log_csv
 

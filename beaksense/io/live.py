@@ -308,7 +308,9 @@ def run_serial(
     Reopens the port when it fails or disappears (counted in ``stats.reconnects``). With
     ``ack_stream``, prints ``ack <n>`` after each flush that acknowledged new samples.
     """
-    import serial
+    from beaksense.extras import require
+
+    serial = require("serial", "reading a serial port")
 
     st = session.stats
     start = last_data = time.monotonic()

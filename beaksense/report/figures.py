@@ -31,12 +31,10 @@ DPI = 110
 
 
 def _plt() -> Any:
-    import matplotlib
+    """Figures that leave the matplotlib backend alone (no pyplot)."""
+    from beaksense.extras import figures
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    return plt
+    return figures()
 
 
 def _save(fig: Any, path: Path) -> None:
