@@ -152,16 +152,18 @@ def _expand(logs: tuple[Path, ...]) -> list[Path]:
     return paths
 
 
-def resolve_config(path: Path, user_cfg: Any, force: bool) -> tuple[Any, list[str]]:
-    """The configuration for ``path`` (the recording's, checked against ``user_cfg``) and
-    the warnings raised while choosing it."""
+def resolve_config(path: Path, user_cfg: Any, force: bool) -> tuple[Any, list[str], bool]:
+    """The configuration for ``path`` (the recording's, checked against ``user_cfg``), the
+    warnings raised while choosing it, and whether the recording carries one."""
     from beaksense.io.formats import recorded_config
     from beaksense.io.provenance import check_config_agrees
 
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", BeaksenseWarning)
-        cfg = check_config_agrees(recorded_config(path), user_cfg, force=force)
-    return cfg, [str(w.message) for w in caught if issubclass(w.category, BeaksenseWarning)]
+        own = recorded_config(path)
+        cfg = check_config_agrees(own, user_cfg, force=force)
+    notes = [str(w.message) for w in caught if issubclass(w.category, BeaksenseWarning)]
+    return cfg, notes, own is not None
 
 
 def _run(path: Path, options: dict[str, Any], **outputs: Any) -> tuple[Any, Any, list[str]]:

@@ -5,7 +5,9 @@ float64, in that order. Each field's metadata carries its ``unit``; the schema m
 carries the sensor configuration and the software version (``beaksense.config``,
 ``beaksense.version``: :mod:`beaksense.io.provenance`) and, for older readers,
 ``beaksense.units`` (JSON). Every data page is written with its CRC-32 checksum and the
-checksums are verified on read: a corrupt page is an error, never a number. Reading
+checksums are verified on read: a corrupt page is an error, never a number. The footer,
+which page checksums do not cover, carries ``beaksense.digest``: a SHA-256 over the column
+names, units, configuration and version, verified on read. Reading
 accepts any numeric column type, refuses duplicated columns, checks the required columns
 and strictly increasing time (naming the file, row and column) and iterates in row
 batches (constant memory).
@@ -13,6 +15,7 @@ batches (constant memory).
 
 from __future__ import annotations
 
+import hashlib
 import json
 import math
 from collections.abc import Iterator
@@ -24,6 +27,7 @@ from beaksense import __version__
 from beaksense.config import SensorConfig
 from beaksense.errors import LogFormatError
 from beaksense.io.provenance import (
+    CONFIG_METADATA_KEY,
     VERSION_METADATA_KEY,
     Provenance,
     provenance_from_metadata,
@@ -32,6 +36,8 @@ from beaksense.io.provenance import (
 from beaksense.recording import COLUMN_UNITS, OPTIONAL_COLUMNS, REQUIRED_COLUMNS, Recording
 
 BATCH_ROWS = 65_536
+#: Schema metadata key of the SHA-256 over the footer's names, units and configuration.
+DIGEST_METADATA_KEY = "beaksense.digest"
 
 
 def _pq():
@@ -52,6 +58,7 @@ def _open(path: Path):
     dup = sorted({n for n in names if names.count(n) > 1})
     if dup:
         raise LogFormatError(f"{path}: duplicated Parquet column(s) {', '.join(dup)}")
+    _check_digest(pf.schema_arrow, path)
     missing = [c for c in REQUIRED_COLUMNS if c not in names]
     if missing:
         raise LogFormatError(
@@ -112,6 +119,37 @@ def _batches(path: Path) -> Iterator[tuple[int, dict[str, np.ndarray]]]:
         ) from None
     if row == 0:
         raise LogFormatError(f"{path}: no samples")
+
+
+def _schema_digest(names: list[str], units: list[str], meta: dict[bytes, bytes]) -> str:
+    """SHA-256 over the column names, their units, the configuration and the version: the
+    footer is not covered by the page checksums, so this guards what beaksense reads there."""
+    doc = {
+        "columns": names,
+        "units": units,
+        "config": meta.get(CONFIG_METADATA_KEY.encode(), b"").decode("utf-8", "replace"),
+        "version": meta.get(VERSION_METADATA_KEY.encode(), b"").decode("utf-8", "replace"),
+    }
+    return hashlib.sha256(json.dumps(doc, sort_keys=True).encode("utf-8")).hexdigest()
+
+
+def _field_units(schema) -> list[str]:
+    return [(f.metadata or {}).get(b"unit", b"").decode("utf-8", "replace") for f in schema]
+
+
+def _check_digest(schema, path: Path) -> None:
+    """Raise :class:`LogFormatError` when a beaksense file's footer does not match its digest."""
+    meta = schema.metadata or {}
+    stored = meta.get(DIGEST_METADATA_KEY.encode())
+    if stored is None:  # not written by beaksense (or by an older one): nothing to check
+        return
+    if stored.decode("utf-8", "replace") != _schema_digest(
+        schema.names, _field_units(schema), meta
+    ):
+        raise LogFormatError(
+            f"{path}: corrupt Parquet footer: the column names, units or recorded "
+            "configuration do not match their SHA-256 digest"
+        )
 
 
 def iter_parquet_samples(
@@ -220,6 +258,8 @@ def write_parquet(recording: Recording, path: str | Path, cfg: SensorConfig | No
         meta.update(provenance_metadata(cfg))
     else:
         meta[VERSION_METADATA_KEY] = __version__
+    encoded = {k.encode(): v.encode() for k, v in meta.items()}
+    meta[DIGEST_METADATA_KEY] = _schema_digest(list(cols), list(units.values()), encoded)
     schema = schema.with_metadata(meta)
     table = pa.Table.from_arrays(
         [pa.array(np.asarray(v, dtype=float)) for v in cols.values()], schema=schema
