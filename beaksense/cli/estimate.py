@@ -6,6 +6,7 @@ import glob
 import json
 import math
 import warnings
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
@@ -170,7 +171,9 @@ def _run(path: Path, options: dict[str, Any], **outputs: Any) -> tuple[Any, Any,
     """(configuration, FileRun, warnings) of one recording."""
     from beaksense.runner import estimate_file
 
-    cfg, notes = resolve_config(path, options["user_cfg"], options["force"])
+    cfg, notes, recorded = resolve_config(path, options["user_cfg"], options["force"])
+    if not recorded:
+        cfg = replace(cfg, source=f"{cfg.source} (the recording carries none)")
     run = estimate_file(
         path,
         cfg,

@@ -264,4 +264,10 @@ def write_parquet(recording: Recording, path: str | Path, cfg: SensorConfig | No
     table = pa.Table.from_arrays(
         [pa.array(np.asarray(v, dtype=float)) for v in cols.values()], schema=schema
     )
-    pq.write_table(table, path, row_group_size=BATCH_ROWS * 4, write_page_checksum=True)
+    pq.write_table(
+        table,
+        path,
+        row_group_size=BATCH_ROWS * 4,
+        use_dictionary=False,
+        write_page_checksum=True,
+    )
