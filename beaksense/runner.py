@@ -270,6 +270,9 @@ class SamplesSink(BaseSink):
     ----------
     path : path
         ``.csv`` or ``.parquet``.
+    cfg : SensorConfig, optional
+        The configuration of the run, recorded with the outputs (a CSV's sidecar
+        ``NAME.csv.toml``, Parquet metadata) with the software version.
 
     Raises
     ------
@@ -277,8 +280,9 @@ class SamplesSink(BaseSink):
         Another extension.
     """
 
-    def __init__(self, path: str | Path) -> None:
+    def __init__(self, path: str | Path, cfg: SensorConfig | None = None) -> None:
         self.path = Path(path)
+        self.cfg = cfg
         suffix = self.path.suffix.lower()
         if suffix not in (".csv", ".parquet"):
             raise UsageError(
@@ -373,6 +377,9 @@ class SamplesSink(BaseSink):
             self._writer.close()
         if self._csv is not None:
             self._csv.close()
+            from beaksense.io.logs import write_csv_sidecar
+
+            write_csv_sidecar(self.path, list(SAMPLE_COLUMNS), self.cfg, ["estimate --samples"])
 
 
 class McapSink(BaseSink):
@@ -644,7 +651,7 @@ def estimate_file(
     if out_mcap is not None:
         sinks.append(McapSink(out_mcap, str(path)))
     if samples_path is not None:
-        sinks.append(SamplesSink(samples_path))
+        sinks.append(SamplesSink(samples_path, cfg))
     runner = Runner(pipeline, sinks)
     events = runner.run(source, blocks=mode != "streaming")
     run = FileRun(runner.n_samples, events)

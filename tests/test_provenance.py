@@ -420,3 +420,22 @@ def test_parquet_units_are_field_metadata(tmp_path):
     assert schema.field("gamma2").metadata[b"unit"] == "N·m".encode()
     assert schema.field("t").metadata[b"unit"] == b"s"
     assert schema.field("seq").metadata[b"unit"] == b"1"
+
+
+def test_the_live_recorder_writes_a_plain_csv_and_its_sidecar(tmp_path):
+    import pandas as pd
+
+    from beaksense.io.live import Recorder
+    from beaksense.io.protocol import BoardSample
+
+    path = tmp_path / "live.csv"
+    rec = Recorder(path, ROD, "raw", comments=("live recording from /dev/ttyUSB0",))
+    assert tomllib.loads(sidecar_path(path).read_text())["beaksense"]["complete"] is False
+    for i in range(3):
+        rec.add(i * 0.005, BoardSample(i, i * 5000, 0.1 * i, 0.2, 10 * i, 0.0), i * 0.005)
+    rec.close()
+    df = pd.read_csv(path)
+    assert list(df["encoder_counts"]) == [0.0, 10.0, 20.0]
+    back = read_recording(path)  # calibrated with the recorded gain 0.5
+    np.testing.assert_allclose(back.gamma1, 0.5 * np.array([0.0, 0.1, 0.2]))
+    assert "complete" not in tomllib.loads(sidecar_path(path).read_text())["beaksense"]

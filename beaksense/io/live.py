@@ -32,6 +32,7 @@ from typing import IO, Any, NamedTuple, Protocol
 from beaksense.config import SensorConfig
 from beaksense.errors import UsageError
 from beaksense.io import protocol as proto
+from beaksense.io.logs import write_csv_sidecar
 from beaksense.io.rawcsv import raw_to_si
 
 RAW_RECORD_COLUMNS = "t,gauge1_raw,gauge2_raw,encoder_counts,theta_l,seq,t_board_s"
@@ -97,8 +98,10 @@ class Recorder:
         self.cal = cfg.calibration
         self.fsync_interval_s = fsync_interval_s
         self._fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_TRUNC | os.O_APPEND, 0o644)
-        head = "".join(f"# {c}\n" for c in comments)
-        head += (RAW_RECORD_COLUMNS if fmt == "raw" else SI_RECORD_COLUMNS) + "\n"
+        columns = RAW_RECORD_COLUMNS if fmt == "raw" else SI_RECORD_COLUMNS
+        self._sidecar = (Path(path), columns.split(","), cfg, comments)  # config, comments
+        write_csv_sidecar(*self._sidecar, complete=False)
+        head = columns + "\n"
         self._write_all(head.encode())
         os.fsync(self._fd)
         self._rows: list[str] = []
@@ -140,6 +143,7 @@ class Recorder:
             self.flush(sync=True)
             os.close(self._fd)
             self._fd = -1
+            write_csv_sidecar(*self._sidecar)
 
 
 class Sequencer:

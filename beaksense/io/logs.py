@@ -336,9 +336,13 @@ def write_csv_sidecar(
     names: list[str],
     cfg: SensorConfig | None,
     comments: list[str] | tuple[str, ...] | None,
+    *,
+    complete: bool = True,
 ) -> None:
-    """The sidecar of a CSV just written: units of ``names``, ``comments``, ``cfg``."""
+    """The sidecar of a CSV just written: units of ``names``, ``comments``, ``cfg``
+    (``complete=False``: the CSV is still being written, see
+    :func:`beaksense.io.provenance.write_sidecar`)."""
     from beaksense.io.provenance import write_sidecar
 
     units = {n: COLUMN_UNITS.get(n, "") for n in names}
-    write_sidecar(path, cfg, units, comments)
+    write_sidecar(path, cfg, units, comments, complete=complete)

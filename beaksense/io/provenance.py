@@ -271,19 +271,22 @@ def write_sidecar(
     cfg: SensorConfig | None,
     columns: dict[str, str] | None = None,
     comments: list[str] | tuple[str, ...] | None = None,
+    *,
+    complete: bool = True,
 ) -> Path:
-    """Write the sidecar of the CSV ``path`` (after the CSV is complete).
+    """Write the sidecar of the CSV ``path``.
 
     It holds the software version, the CSV's size and SHA-256 (so that a sidecar left
     beside a replaced CSV is not believed), the columns' units, the writer's comments and
-    the configuration (when ``cfg`` is given).
+    the configuration (when ``cfg`` is given). With ``complete=False`` (a CSV still being
+    written, such as a live recording, whose sidecar is written again when it is closed)
+    the size and digest are left out and ``complete = false`` says why.
 
     Returns
     -------
     Path
         The sidecar's path.
     """
-    size, digest = file_digest(path)
     lines = [
         f"# beaksense metadata of {Path(path).name}: sensor configuration and provenance",
         *(f"# {c}" for c in comments or ()),
@@ -291,9 +294,12 @@ def write_sidecar(
         f"version = {toml_value(__version__)}",
         f"sidecar_format = {_SIDECAR_FORMAT}",
         f"data_file = {toml_value(Path(path).name)}",
-        f"data_bytes = {size}",
-        f"data_sha256 = {toml_value(digest)}",
     ]
+    if complete:
+        size, digest = file_digest(path)
+        lines += [f"data_bytes = {size}", f"data_sha256 = {toml_value(digest)}"]
+    else:
+        lines.append("complete = false")
     if cfg is not None:
         lines.append(f"config_source = {toml_value(cfg.source)}")
     if comments:
@@ -336,7 +342,8 @@ def read_sidecar(path: str | Path) -> Provenance | None:
     ------
     LogFormatError
         The sidecar is unreadable or belongs to another content of the CSV (size or
-        SHA-256 differ: the CSV changed after the sidecar was written).
+        SHA-256 differ: the CSV changed after the sidecar was written). A sidecar marked
+        ``complete = false`` (a live recording that was not closed) is not checked.
     ConfigError
         Its configuration has a bad key or value.
     """
@@ -350,8 +357,7 @@ def read_sidecar(path: str | Path) -> Provenance | None:
     table = data.get(_PROVENANCE_TABLE, {})
     if not isinstance(table, dict):
         raise LogFormatError(f"{side}: [{_PROVENANCE_TABLE}] must be a table")
-    size, digest = file_digest(path)
-    if table.get("data_bytes") != size or table.get("data_sha256") != digest:
+    if table.get("complete", True) is not False and _digest_differs(path, table):
         raise LogFormatError(
             f"{side}: the metadata sidecar does not belong to {path} as it is now (size or "
             "SHA-256 differ: the CSV changed after it was written); delete or fix the sidecar"
@@ -367,6 +373,11 @@ def read_sidecar(path: str | Path) -> Provenance | None:
         cfg,
         {str(k): str(v) for k, v in units.items()} if isinstance(units, dict) else {},
     )
+
+
+def _digest_differs(path: str | Path, table: dict[str, Any]) -> bool:
+    size, digest = file_digest(path)
+    return table.get("data_bytes") != size or table.get("data_sha256") != digest
 
 
 def provenance_from_metadata(metadata: dict[str, str], source: str) -> Provenance | None:
