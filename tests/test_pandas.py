@@ -156,3 +156,14 @@ def test_jobs_give_the_same_results_and_a_bad_file_fails_the_batch(batch):
     assert r.exit_code == 2 and "matches no file" in r.output
     r = CliRunner().invoke(cli, ["estimate", str(d / "g*.csv"), "--out", str(d / "o.mcap")])
     assert r.exit_code == 2 and "--out takes one LOG" in r.output
+
+
+def test_the_python_batch_api_with_dask_equals_the_sequential_run(batch):
+    from beaksense.batch import BatchOptions, estimate_files
+
+    d, truth = batch
+    paths = [d / name for name in truth]
+    sequential = estimate_files(paths, BatchOptions())
+    pytest.importorskip("dask")
+    assert estimate_files(paths, scheduler="dask", dask_scheduler="threads") == sequential
+    assert [f["events"][0]["valid"] for f in sequential] == [True] * len(truth)

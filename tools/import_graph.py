@@ -13,6 +13,7 @@ Layers, lowest first — a module may import only its own layer and the ones its
     synthetic    model-built recordings
     io           formats, readers, writers, the live transport (no estimator, no simulator)
     runner       source → pipeline → sinks, the live session
+    batch        many recordings, each with its configuration, in parallel
     calibration  gauge and threshold calibration
     plotting     figures of a pipeline run
     report       the paper's reproduction
@@ -41,6 +42,7 @@ LAYERS: dict[str, tuple[tuple[str, ...], tuple[str, ...]]] = {
     "synthetic": (("beaksense.synthetic",), ("base", "model")),
     "io": (("beaksense.io",), ("base",)),
     "runner": (("beaksense.runner",), ("base", "model", "estimation", "io")),
+    "batch": (("beaksense.batch",), ("base", "model", "estimation", "io", "runner")),
     "calibration": (("beaksense.calibration",), ("base", "estimation", "io")),
     "plotting": (("beaksense.plotting",), ("base", "estimation")),
     "report": (

@@ -5,15 +5,13 @@ from __future__ import annotations
 import glob
 import json
 import math
-import warnings
-from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
 import click
 
 from beaksense.cli.options import config_option, load_config_or_exit
-from beaksense.errors import BeaksenseError, BeaksenseWarning
+from beaksense.errors import BeaksenseError
 
 CONFIG_OPTION = config_option(
     "Sensor configuration TOML (default: the one the recording carries, else the paper's "
@@ -124,14 +122,10 @@ def estimate(
                 raise click.UsageError(f"{option} takes one LOG, got {len(paths)}")
         if plot_path is not None:
             raise click.UsageError(f"--plot takes one LOG, got {len(paths)}")
+    from beaksense.batch import BatchOptions
+
     user_cfg = _load(config_path) if config_path is not None else None
-    options = {
-        "user_cfg": user_cfg,
-        "force": force,
-        "mode": mode,
-        "no_gravity": no_gravity,
-        "threshold": threshold,
-    }
+    options = BatchOptions(user_cfg, force, mode, not no_gravity, threshold)
     if len(paths) == 1:
         _single(paths[0], options, as_json, plot_path, out_path, samples_path)
         return
@@ -153,48 +147,18 @@ def _expand(logs: tuple[Path, ...]) -> list[Path]:
     return paths
 
 
-def resolve_config(path: Path, user_cfg: Any, force: bool) -> tuple[Any, list[str], bool]:
-    """The configuration for ``path`` (the recording's, checked against ``user_cfg``), the
-    warnings raised while choosing it, and whether the recording carries one."""
-    from beaksense.io.formats import recorded_config
-    from beaksense.io.provenance import check_config_agrees
-
-    with warnings.catch_warnings(record=True) as caught:
-        warnings.simplefilter("always", BeaksenseWarning)
-        own = recorded_config(path)
-        cfg = check_config_agrees(own, user_cfg, force=force)
-    notes = [str(w.message) for w in caught if issubclass(w.category, BeaksenseWarning)]
-    return cfg, notes, own is not None
-
-
-def _run(path: Path, options: dict[str, Any], **outputs: Any) -> tuple[Any, Any, list[str]]:
-    """(configuration, FileRun, warnings) of one recording."""
-    from beaksense.runner import estimate_file
-
-    cfg, notes, recorded = resolve_config(path, options["user_cfg"], options["force"])
-    if not recorded:
-        cfg = replace(cfg, source=f"{cfg.source} (the recording carries none)")
-    run = estimate_file(
-        path,
-        cfg,
-        options["mode"],
-        gravity_compensation=not options["no_gravity"],
-        threshold_nm=options["threshold"],
-        **outputs,
-    )
-    return cfg, run, notes
-
-
 def _single(
     log: Path,
-    options: dict[str, Any],
+    options: Any,
     as_json: bool,
     plot_path: Path | None,
     out_path: Path | None,
     samples_path: Path | None,
 ) -> None:
+    from beaksense.batch import run_file
+
     try:
-        cfg, run, notes = _run(
+        cfg, run, notes = run_file(
             log,
             options,
             out_mcap=out_path,
@@ -212,7 +176,7 @@ def _single(
     else:
         click.echo(
             f"# {log}: {n_samples} samples, {len(events)} contact event(s), "
-            f"estimator: {_estimator_name(cfg.estimator.method, options['no_gravity'])}"
+            f"estimator: {_estimator_name(cfg.estimator.method, not options.gravity_compensation)}"
         )
         click.echo(f"# sensor configuration: {cfg.source}")
         click.echo(
@@ -237,35 +201,11 @@ def _single(
         click.echo(f"plot written to {plot_path}", err=as_json)
 
 
-def estimate_one(path: Path, options: dict[str, Any]) -> dict[str, Any]:
-    """One recording of a batch: a JSON-ready summary (an ``error`` instead on failure).
-
-    Module-level so that a process pool can run it.
-    """
-    try:
-        cfg, run, notes = _run(path, options)
-    except BeaksenseError as exc:
-        return {"path": str(path), "error": str(exc), "warnings": []}
-    return {
-        "path": str(path),
-        "samples": run.n_samples,
-        "config": cfg.source,
-        "method": cfg.estimator.method,
-        "events": [e.to_json() for e in run.events],
-        "warnings": notes,
-    }
-
-
-def _many(paths: list[Path], options: dict[str, Any], as_json: bool, jobs: int) -> None:
+def _many(paths: list[Path], options: Any, as_json: bool, jobs: int) -> None:
     """Every recording, ``jobs`` at a time, then one table (or JSON document)."""
-    items = [(p, options) for p in paths]
-    if jobs > 1:
-        from concurrent.futures import ProcessPoolExecutor
+    from beaksense.batch import estimate_files
 
-        with ProcessPoolExecutor(max_workers=min(jobs, len(paths))) as pool:
-            results = list(pool.map(estimate_one, *zip(*items, strict=True)))
-    else:
-        results = [estimate_one(p, o) for p, o in _progress(items)]
+    results = estimate_files(paths, options, jobs=jobs, progress=_progress)
     for r in results:
         for note in r["warnings"]:
             click.echo(f"warning: {r['path']}: {note}", err=True)
@@ -280,7 +220,7 @@ def _many(paths: list[Path], options: dict[str, Any], as_json: bool, jobs: int) 
         raise click.exceptions.Exit(1)
 
 
-def _progress(items: list[tuple[Path, dict[str, Any]]]) -> Any:
+def _progress(items: Any) -> Any:
     """The items, with a progress bar on a terminal's stderr."""
     import sys
 

@@ -265,8 +265,12 @@ def write_recording(
 
         write_parquet(recording, path, cfg)
     elif fmt == "mcap":
+        from dataclasses import replace
+
         from beaksense.io.mcap_io import write_mcap
 
+        if cfg is not None:  # the MCAP writer records the recording's configuration
+            recording = replace(recording, config=cfg)
         write_mcap(recording, path)
     else:
         raise LogFormatError(f"{path}: unknown format {fmt!r} (known: {', '.join(FORMATS)})")
