@@ -33,7 +33,7 @@ def _estimator_name(method: str, no_gravity: bool) -> str:
 
 
 @click.command()
-@click.argument("logs", nargs=-1, required=True, type=click.Path(path_type=Path))
+@click.argument("logs", nargs=-1, required=True, metavar="LOG...", type=click.Path(path_type=Path))
 @CONFIG_OPTION
 @click.option(
     "--force",
