@@ -326,6 +326,9 @@ _ALTERNATIVES: tuple[tuple[str, str, str], ...] = (
     ("beam", "mass_kg", "linear_density_kg_m"),
     ("beam", "diameter_m", "second_moment_m4"),
 )
+#: The table of a recording's metadata (version, units, ...) that a configuration file may
+#: contain and the loader ignores, so that a recording's sidecar is a valid ``--config``.
+PROVENANCE_TABLE = "beaksense"
 #: The alternative key pairs, (section, key, alternative), for other modules.
 ALTERNATIVES = _ALTERNATIVES
 #: Keys that change the beam's geometry, and the keys that give its mass.
@@ -546,7 +549,7 @@ def _parse_value(raw: Any, spec: KeySpec, source: str) -> float | str:
 def _check_layout(data: dict[str, Any], source: str) -> None:
     """Raise :class:`ConfigError` on a key outside any section or an unknown section."""
     for name, value in data.items():
-        if name in _SECTION_CLASSES:
+        if name in _SECTION_CLASSES or (name == PROVENANCE_TABLE and isinstance(value, dict)):
             continue
         if isinstance(value, dict):
             known = ", ".join(_SECTION_CLASSES)

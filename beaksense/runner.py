@@ -393,10 +393,12 @@ class McapSink(BaseSink):
     path : path
     source : str
         Where the samples came from (MCAP metadata).
+    cfg : SensorConfig, optional
+        The configuration of the run, to record with the samples.
     """
 
-    def __init__(self, path: str | Path, source: str = "") -> None:
-        self.path, self.source = path, source
+    def __init__(self, path: str | Path, source: str = "", cfg: SensorConfig | None = None) -> None:
+        self.path, self.source, self.cfg = path, source, cfg
         self.writer: Any = None
         self._t = 0.0
 
@@ -649,7 +651,7 @@ def estimate_file(
         pipeline = BatchPipeline(cfg, gravity_compensation, threshold_nm)
         source = [read_recording(path, cfg)] if mode == "whole" else iter_blocks(path, cfg)
     if out_mcap is not None:
-        sinks.append(McapSink(out_mcap, str(path)))
+        sinks.append(McapSink(out_mcap, str(path), cfg))
     if samples_path is not None:
         sinks.append(SamplesSink(samples_path, cfg))
     runner = Runner(pipeline, sinks)

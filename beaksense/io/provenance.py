@@ -39,6 +39,7 @@ from typing import Any
 from beaksense import __version__
 from beaksense.config import (
     ALTERNATIVES,
+    PROVENANCE_TABLE,
     SECTIONS,
     SensorConfig,
     config_from_mapping,
@@ -58,7 +59,7 @@ SENSOR_SECTIONS: tuple[str, ...] = ("beam", "gauges", "environment", "calibratio
 SENSOR_ESTIMATOR_KEYS: tuple[str, ...] = ("sample_period_s",)
 #: Suffix added to a CSV's name for its sidecar (``run.csv`` → ``run.csv.toml``).
 SIDECAR_SUFFIX = ".toml"
-_PROVENANCE_TABLE = "beaksense"
+_PROVENANCE_TABLE = PROVENANCE_TABLE
 _SIDECAR_FORMAT = 1
 
 
