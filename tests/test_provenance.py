@@ -439,3 +439,10 @@ def test_the_live_recorder_writes_a_plain_csv_and_its_sidecar(tmp_path):
     back = read_recording(path)  # calibrated with the recorded gain 0.5
     np.testing.assert_allclose(back.gamma1, 0.5 * np.array([0.0, 0.1, 0.2]))
     assert "complete" not in tomllib.loads(sidecar_path(path).read_text())["beaksense"]
+
+
+def test_a_sidecar_is_a_valid_config_file(tmp_path):
+    path = tmp_path / "run.csv"
+    write_recording(small_recording(), path, ROD)
+    cfg = load_config(sidecar_path(path))
+    assert cfg.beam == ROD.beam and cfg.calibration == ROD.calibration
