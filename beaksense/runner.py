@@ -354,10 +354,24 @@ class SamplesSink(BaseSink):
 
             arrays = [pa.array(numbers[0]), pa.array(phases.tolist()), pa.array(reasons.tolist())]
             arrays += [pa.array(c) for c in numbers[1:]]
-            table = pa.Table.from_arrays(arrays, names=list(SAMPLE_COLUMNS))
+            from beaksense.estimation.pipeline import SAMPLE_UNITS
+
+            schema = pa.schema(
+                [
+                    pa.field(n, a.type, metadata={"unit": SAMPLE_UNITS.get(n, "")})
+                    for n, a in zip(SAMPLE_COLUMNS, arrays, strict=True)
+                ]
+            )
+            table = pa.Table.from_arrays(arrays, schema=schema)
             if self._writer is None:
-                self._writer = pq.ParquetWriter(self.path, table.schema, write_page_checksum=True)
-            self._writer.write_table(table)
+                from beaksense import __version__
+                from beaksense.io.provenance import provenance_metadata
+
+                meta = provenance_metadata(self.cfg) if self.cfg is not None else {}
+                meta["beaksense.version"] = __version__
+                self._schema = schema.with_metadata(meta)
+                self._writer = pq.ParquetWriter(self.path, self._schema, write_page_checksum=True)
+            self._writer.write_table(table.cast(self._schema))
             return
         if self._csv is None:
             self._csv = self.path.open("w", encoding="utf-8", newline="")
@@ -377,9 +391,11 @@ class SamplesSink(BaseSink):
             self._writer.close()
         if self._csv is not None:
             self._csv.close()
-            from beaksense.io.logs import write_csv_sidecar
+            from beaksense.estimation.pipeline import SAMPLE_UNITS
+            from beaksense.io.provenance import write_sidecar
 
-            write_csv_sidecar(self.path, list(SAMPLE_COLUMNS), self.cfg, ["estimate --samples"])
+            units = {n: SAMPLE_UNITS.get(n, "") for n in SAMPLE_COLUMNS}
+            write_sidecar(self.path, self.cfg, units, ["per-sample outputs of estimate"])
 
 
 class McapSink(BaseSink):

@@ -167,3 +167,20 @@ def test_the_python_batch_api_with_dask_equals_the_sequential_run(batch):
     pytest.importorskip("dask")
     assert estimate_files(paths, scheduler="dask", dask_scheduler="threads") == sequential
     assert [f["events"][0]["valid"] for f in sequential] == [True] * len(truth)
+
+
+def test_samples_parquet_has_units_and_the_configuration(tmp_path, grasp):
+    import pyarrow.parquet as pq
+
+    from beaksense.io.provenance import config_from_metadata
+
+    log, out = tmp_path / "g.csv", tmp_path / "s.parquet"
+    write_recording(grasp, log, CFG)
+    r = CliRunner().invoke(cli, ["estimate", str(log), "--samples", str(out)])
+    assert r.exit_code == 0, r.output
+    schema = pq.read_schema(out)
+    assert schema.field("force_n").metadata[b"unit"] == b"N"
+    assert schema.field("residue_nm").metadata[b"unit"] == "N·m".encode()
+    text = schema.metadata[b"beaksense.config"].decode()
+    assert config_from_metadata(text, "s").estimator.method == "paper"
+    assert len(pq.read_table(out)) == len(grasp)

@@ -508,6 +508,24 @@ class StreamingPipeline(_PipelineBase):
         return phase
 
 
+#: Unit of each per-sample output column (``PipelineResult.to_dataframe``,
+#: ``estimate --samples``); ``phase`` and ``reason`` are labels.
+SAMPLE_UNITS: dict[str, str] = {
+    "t": "s",
+    "phase": "",
+    "reason": "",
+    "contact_point_m": "m",
+    "force_n": "N",
+    "contact_point_std_m": "m",
+    "force_std_n": "N",
+    "gamma1_filtered_nm": "N·m",
+    "gamma2_filtered_nm": "N·m",
+    "theta_u_filtered_rad": "rad",
+    "residue_nm": "N·m",
+    "threshold_nm": "N·m",
+}
+
+
 @dataclass
 class PipelineResult:
     """Per-sample outputs and events of a pipeline run (streaming or batch)."""
@@ -600,20 +618,7 @@ class PipelineResult:
             "threshold_nm": self.detection_threshold_nm,
         }
         df = pd.DataFrame(columns)
-        df.attrs["units"] = {
-            "t": "s",
-            "phase": "",
-            "reason": "",
-            "contact_point_m": "m",
-            "force_n": "N",
-            "contact_point_std_m": "m",
-            "force_std_n": "N",
-            "gamma1_filtered_nm": "N·m",
-            "gamma2_filtered_nm": "N·m",
-            "theta_u_filtered_rad": "rad",
-            "residue_nm": "N·m",
-            "threshold_nm": "N·m",
-        }
+        df.attrs["units"] = dict(SAMPLE_UNITS)
         df.attrs["events"] = [e.to_json() for e in self.events]
         return df
 
