@@ -186,7 +186,6 @@ def _plot(
     ax.legend()
     fig.tight_layout()
     fig.savefig(path, dpi=120)
-    plt.close(fig)
 
 
 def run_demo(

@@ -1,7 +1,9 @@
-"""Figures of the reproduction report (matplotlib, Agg backend, PNG).
+"""Figures of the reproduction report (matplotlib, PNG).
 
 Each function takes an experiment's typed result (and, for time series, the simulations
-kept by the run) and writes one PNG; none computes a number that the report quotes.
+kept by the run), writes one PNG and returns the :class:`matplotlib.figure.Figure`; none
+computes a number that the report quotes. The figures are not registered with pyplot and
+leave the matplotlib backend alone.
 """
 
 from __future__ import annotations
@@ -43,7 +45,7 @@ def _save(fig: Any, path: Path) -> None:
     _plt().close(fig)
 
 
-def fig2_table1(table1: Table1Result, path: Path) -> None:
+def fig2_table1(table1: Table1Result, path: Path) -> Any:
     """Fig. 2: estimated vs true contact point and force, both estimators, the ideal line."""
     plt = _plt()
     rows = table1.rows
@@ -73,9 +75,10 @@ def fig2_table1(table1: Table1Result, path: Path) -> None:
     a2.legend(fontsize=8)
     a2.grid(alpha=0.3)
     _save(fig, path)
+    return fig
 
 
-def fig4_motor_positions(cfg: SensorConfig, series: Fig4Series, path: Path) -> None:
+def fig4_motor_positions(cfg: SensorConfig, series: Fig4Series, path: Path) -> Any:
     """Fig. 4: x_c,e and F_c,e over time while the motor steps."""
     plt = _plt()
     sim, res = series.sim, series.result
@@ -120,9 +123,10 @@ def fig4_motor_positions(cfg: SensorConfig, series: Fig4Series, path: Path) -> N
         a.grid(alpha=0.3)
     a1.set_xlim(-0.3, t[-1] - t0)
     _save(fig, path)
+    return fig
 
 
-def fig_frequencies(fr: FrequencyResult, series: FrequencySeries, path: Path) -> None:
+def fig_frequencies(fr: FrequencyResult, series: FrequencySeries, path: Path) -> Any:
     """ω1 of the contact mode against λ, the paper's range and the cut-off."""
     plt = _plt()
     fig, ax = plt.subplots(figsize=(7, 3.8))
@@ -139,9 +143,10 @@ def fig_frequencies(fr: FrequencyResult, series: FrequencySeries, path: Path) ->
     ax.legend(fontsize=8)
     ax.grid(alpha=0.3)
     _save(fig, path)
+    return fig
 
 
-def fig5_torques(cfg: SensorConfig, kept: GraspRun, path: Path) -> None:
+def fig5_torques(cfg: SensorConfig, kept: GraspRun, path: Path) -> Any:
     """Fig. 5: raw and filtered Γ1, Γ2, the residue and the detected impact."""
     plt = _plt()
     sim, res = kept
@@ -178,6 +183,7 @@ def fig5_torques(cfg: SensorConfig, kept: GraspRun, path: Path) -> None:
         f"push {EXPERIMENT_PUSH_DEG:g}°, seed {FIGURE_SEED}"
     )
     _save(fig, path)
+    return fig
 
 
 def fig6_convergence(
@@ -186,7 +192,7 @@ def fig6_convergence(
     path: Path,
     x_zone_m: float,
     f_zone_n: float,
-) -> None:
+) -> Any:
     """Fig. 6: x_c,e and F_c,e after the impact at each kept position, admissible zones."""
     plt = _plt()
     n = len(kept)
@@ -230,9 +236,10 @@ def fig6_convergence(
             a.legend(fontsize=7)
             b.legend(fontsize=7)
     _save(fig, path)
+    return fig
 
 
-def fig7_table2(experiments: ExperimentsResult, path: Path) -> None:
+def fig7_table2(experiments: ExperimentsResult, path: Path) -> Any:
     """Fig. 7: experiment-like estimates vs truth (mean ± std over seeds) and the paper's."""
     plt = _plt()
     pts = experiments.points
@@ -269,6 +276,7 @@ def fig7_table2(experiments: ExperimentsResult, path: Path) -> None:
     a2.legend(fontsize=8)
     a2.grid(alpha=0.3)
     _save(fig, path)
+    return fig
 
 
 __all__ = [
@@ -281,7 +289,7 @@ __all__ = [
 ]
 
 
-def fig_comparison(comparison: Any, run: Any, path: Path) -> None:
+def fig_comparison(comparison: Any, run: Any, path: Path) -> Any:
     """The paper's and the beaksense estimator on one grasp over time (contact point and
     force against the truth), and the distribution of the time to the ±band over all
     grasps."""
@@ -333,10 +341,10 @@ def fig_comparison(comparison: Any, run: Any, path: Path) -> None:
     ax_cdf.legend(fontsize=8)
     fig.tight_layout()
     fig.savefig(path)
-    plt.close(fig)
+    return fig
 
 
-def fig_reliability(comparison: Any, path: Path) -> None:
+def fig_reliability(comparison: Any, path: Path) -> Any:
     """Fraction of settled errors within k σ against 2Φ(k) − 1 (calibrated Gaussian)."""
     from math import erf, sqrt
 
@@ -355,4 +363,4 @@ def fig_reliability(comparison: Any, path: Path) -> None:
     ax.legend(fontsize=8)
     fig.tight_layout()
     fig.savefig(path)
-    plt.close(fig)
+    return fig
