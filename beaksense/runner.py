@@ -625,7 +625,7 @@ class FileRun:
 
 def estimate_file(
     path: str | Path,
-    cfg: SensorConfig,
+    cfg: SensorConfig | None = None,
     mode: str = "blocks",
     gravity_compensation: bool = True,
     threshold_nm: float | None = None,
@@ -638,7 +638,10 @@ def estimate_file(
     Parameters
     ----------
     path : path
-    cfg : SensorConfig
+    cfg : SensorConfig, optional
+        Default: the configuration the recording carries, else the prototype (to check
+        a user's configuration against the recording's, see
+        :func:`beaksense.io.provenance.check_config_agrees`).
     mode : str
         ``"blocks"`` (default): blocks through :class:`BatchPipeline`, constant memory;
         ``"streaming"``: sample by sample through :class:`StreamingPipeline`;
@@ -656,6 +659,10 @@ def estimate_file(
 
     if mode not in FILE_MODES:
         raise UsageError(f"mode {mode!r} is not one of {', '.join(FILE_MODES)}")
+    if cfg is None:
+        from beaksense.io.formats import recorded_config
+
+        cfg = recorded_config(path) or SensorConfig()
     array_sink = ArraySink() if keep else None
     sinks: list[Any] = [array_sink] if array_sink is not None else []
     if mode == "streaming":

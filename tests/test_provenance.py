@@ -446,3 +446,10 @@ def test_a_sidecar_is_a_valid_config_file(tmp_path):
     write_recording(small_recording(), path, ROD)
     cfg = load_config(sidecar_path(path))
     assert cfg.beam == ROD.beam and cfg.calibration == ROD.calibration
+
+
+def test_estimate_file_defaults_to_the_recorded_configuration(rod_log):
+    from beaksense.runner import estimate_file
+
+    (event,) = estimate_file(rod_log / "rod.csv").events
+    assert abs(event.contact_point_m - 0.180) < 1e-3
