@@ -50,8 +50,10 @@ def set_config_values(
         The file is not valid TOML, or the edited configuration is not valid (the message
         names the file and the key); the file is then left unchanged.
     """
-    import tomlkit
-    from tomlkit.exceptions import TOMLKitError
+    from beaksense.extras import require
+
+    tomlkit = require("tomlkit", "editing a configuration file")
+    TOMLKitError = require("tomlkit.exceptions").TOMLKitError
 
     p = Path(path)
     if p.exists():

@@ -270,6 +270,9 @@ class SamplesSink(BaseSink):
     ----------
     path : path
         ``.csv`` or ``.parquet``.
+    cfg : SensorConfig, optional
+        The configuration of the run, recorded with the outputs (a CSV's sidecar
+        ``NAME.csv.toml``, Parquet metadata) with the software version.
 
     Raises
     ------
@@ -277,8 +280,9 @@ class SamplesSink(BaseSink):
         Another extension.
     """
 
-    def __init__(self, path: str | Path) -> None:
+    def __init__(self, path: str | Path, cfg: SensorConfig | None = None) -> None:
         self.path = Path(path)
+        self.cfg = cfg
         suffix = self.path.suffix.lower()
         if suffix not in (".csv", ".parquet"):
             raise UsageError(
@@ -343,15 +347,31 @@ class SamplesSink(BaseSink):
         reasons = np.array(REASONS, dtype=object)[np.asarray(cols[2], dtype=np.intp)]
         numbers = [np.asarray(c, dtype=float) for c in (cols[0], *cols[3:])]
         if self.kind == "parquet":
-            import pyarrow as pa
-            import pyarrow.parquet as pq
+            from beaksense.extras import require
+
+            pa = require("pyarrow", "a Parquet samples file")
+            pq = require("pyarrow.parquet", "a Parquet samples file")
 
             arrays = [pa.array(numbers[0]), pa.array(phases.tolist()), pa.array(reasons.tolist())]
             arrays += [pa.array(c) for c in numbers[1:]]
-            table = pa.Table.from_arrays(arrays, names=list(SAMPLE_COLUMNS))
+            from beaksense.estimation.pipeline import SAMPLE_UNITS
+
+            schema = pa.schema(
+                [
+                    pa.field(n, a.type, metadata={"unit": SAMPLE_UNITS.get(n, "")})
+                    for n, a in zip(SAMPLE_COLUMNS, arrays, strict=True)
+                ]
+            )
+            table = pa.Table.from_arrays(arrays, schema=schema)
             if self._writer is None:
-                self._writer = pq.ParquetWriter(self.path, table.schema)
-            self._writer.write_table(table)
+                from beaksense import __version__
+                from beaksense.io.provenance import provenance_metadata
+
+                meta = provenance_metadata(self.cfg) if self.cfg is not None else {}
+                meta["beaksense.version"] = __version__
+                self._schema = schema.with_metadata(meta)
+                self._writer = pq.ParquetWriter(self.path, self._schema, write_page_checksum=True)
+            self._writer.write_table(table.cast(self._schema))
             return
         if self._csv is None:
             self._csv = self.path.open("w", encoding="utf-8", newline="")
@@ -371,6 +391,11 @@ class SamplesSink(BaseSink):
             self._writer.close()
         if self._csv is not None:
             self._csv.close()
+            from beaksense.estimation.pipeline import SAMPLE_UNITS
+            from beaksense.io.provenance import write_sidecar
+
+            units = {n: SAMPLE_UNITS.get(n, "") for n in SAMPLE_COLUMNS}
+            write_sidecar(self.path, self.cfg, units, ["per-sample outputs of estimate"])
 
 
 class McapSink(BaseSink):
@@ -384,15 +409,20 @@ class McapSink(BaseSink):
     path : path
     source : str
         Where the samples came from (MCAP metadata).
+    cfg : SensorConfig, optional
+        The configuration of the run, to record with the samples.
     """
 
-    def __init__(self, path: str | Path, source: str = "") -> None:
-        self.path, self.source = path, source
+    def __init__(self, path: str | Path, source: str = "", cfg: SensorConfig | None = None) -> None:
+        self.path, self.source, self.cfg = path, source, cfg
         self.writer: Any = None
         self._t = 0.0
 
     def _open(self, extras: Sequence[str]) -> Any:
+        from beaksense.extras import require
         from beaksense.io.mcap_io import McapRecordingWriter
+
+        require("mcap_ros2.writer", "an MCAP output")
 
         self.writer = McapRecordingWriter(self.path, extras, self.source)
         return self.writer
@@ -546,6 +576,10 @@ class LiveSession:
         """The session's counters."""
         return self.reader.stats
 
+    def status_line(self) -> str:
+        """The reader's counters as one line (printed while running)."""
+        return self.reader.status_line()
+
     def feed(self, data: bytes) -> None:
         """Process received bytes (any chunking); never raises on bad input."""
         push = self.runner.push
@@ -568,6 +602,9 @@ class LiveSession:
 
     def finish(self) -> list[ContactEvent]:
         """Close the open event and the recorder; return all events."""
+        push = self.runner.push
+        for sample in self.reader.finish():
+            push(sample)
         events = self.runner.finish()
         self.stats.events = len(events)
         if self.recorder is not None:
@@ -595,7 +632,7 @@ class FileRun:
 
 def estimate_file(
     path: str | Path,
-    cfg: SensorConfig,
+    cfg: SensorConfig | None = None,
     mode: str = "blocks",
     gravity_compensation: bool = True,
     threshold_nm: float | None = None,
@@ -608,7 +645,10 @@ def estimate_file(
     Parameters
     ----------
     path : path
-    cfg : SensorConfig
+    cfg : SensorConfig, optional
+        Default: the configuration the recording carries, else the prototype (to check
+        a user's configuration against the recording's, see
+        :func:`beaksense.io.provenance.check_config_agrees`).
     mode : str
         ``"blocks"`` (default): blocks through :class:`BatchPipeline`, constant memory;
         ``"streaming"``: sample by sample through :class:`StreamingPipeline`;
@@ -626,6 +666,10 @@ def estimate_file(
 
     if mode not in FILE_MODES:
         raise UsageError(f"mode {mode!r} is not one of {', '.join(FILE_MODES)}")
+    if cfg is None:
+        from beaksense.io.formats import recorded_config
+
+        cfg = recorded_config(path) or SensorConfig()
     array_sink = ArraySink() if keep else None
     sinks: list[Any] = [array_sink] if array_sink is not None else []
     if mode == "streaming":
@@ -637,9 +681,9 @@ def estimate_file(
         pipeline = BatchPipeline(cfg, gravity_compensation, threshold_nm)
         source = [read_recording(path, cfg)] if mode == "whole" else iter_blocks(path, cfg)
     if out_mcap is not None:
-        sinks.append(McapSink(out_mcap, str(path)))
+        sinks.append(McapSink(out_mcap, str(path), cfg))
     if samples_path is not None:
-        sinks.append(SamplesSink(samples_path))
+        sinks.append(SamplesSink(samples_path, cfg))
     runner = Runner(pipeline, sinks)
     events = runner.run(source, blocks=mode != "streaming")
     run = FileRun(runner.n_samples, events)

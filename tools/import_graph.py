@@ -6,13 +6,14 @@ suite (``tests/test_import_boundaries.py``) fails on any violation it reports.
 
 Layers, lowest first — a module may import only its own layer and the ones its layer lists:
 
-    base         errors, config, config_edit, recording
+    base         errors, config, config_edit, recording, extras (optional dependencies)
     model        beam statics, contact modes, free-motion model
     estimation   kernels and the pipeline (lowpass, conditioning, contact, impact, pipeline)
     sim          the FE simulator
     synthetic    model-built recordings
     io           formats, readers, writers, the live transport (no estimator, no simulator)
     runner       source → pipeline → sinks, the live session
+    batch        many recordings, each with its configuration, in parallel
     calibration  gauge and threshold calibration
     plotting     figures of a pipeline run
     report       the paper's reproduction
@@ -33,7 +34,13 @@ PACKAGE_DIR = Path(__file__).resolve().parent.parent / "beaksense"
 #: layer → (module prefixes, layers it may import)
 LAYERS: dict[str, tuple[tuple[str, ...], tuple[str, ...]]] = {
     "base": (
-        ("beaksense.errors", "beaksense.config", "beaksense.config_edit", "beaksense.recording"),
+        (
+            "beaksense.errors",
+            "beaksense.config",
+            "beaksense.config_edit",
+            "beaksense.recording",
+            "beaksense.extras",
+        ),
         (),
     ),
     "model": (("beaksense.model",), ("base",)),
@@ -42,6 +49,7 @@ LAYERS: dict[str, tuple[tuple[str, ...], tuple[str, ...]]] = {
     "synthetic": (("beaksense.synthetic",), ("base", "model")),
     "io": (("beaksense.io",), ("base",)),
     "runner": (("beaksense.runner",), ("base", "model", "estimation", "io")),
+    "batch": (("beaksense.batch",), ("base", "model", "estimation", "io", "runner")),
     "calibration": (("beaksense.calibration",), ("base", "estimation", "io")),
     "plotting": (("beaksense.plotting",), ("base", "estimation")),
     "report": (

@@ -199,7 +199,9 @@ class DesignAssessment:
     def figure(self) -> Figure:
         """One page, four panels: σ_x and σ_F over x_c; ω1, ω2 against Nyquist and the
         cut-off; expected force against the deflection limit."""
-        from matplotlib.figure import Figure
+        from beaksense.extras import require
+
+        Figure = require("matplotlib.figure", "the design figures").Figure
 
         fig = Figure(figsize=(8.27, 7.5))
         axes = fig.subplots(2, 2)

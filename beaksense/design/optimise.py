@@ -184,7 +184,9 @@ class OptimisationResult:
     def figure(self) -> Figure:
         """Pareto plot: worst predicted 1σ of x_c against mass, every feasible candidate
         by material, the front and the reference."""
-        from matplotlib.figure import Figure
+        from beaksense.extras import require
+
+        Figure = require("matplotlib.figure", "the design figures").Figure
 
         fig = Figure(figsize=(7.0, 4.8))
         ax = fig.subplots()

@@ -296,8 +296,14 @@ def parts_dir(out_path: Path) -> Path:
     return out_path.with_name(out_path.name + ".parts")
 
 
+def _parquet():
+    from beaksense.extras import require
+
+    return require("pyarrow.parquet", "the sweep's Parquet output")
+
+
 def _read_rows(path: Path) -> dict[str, dict[str, Any]]:
-    import pyarrow.parquet as pq
+    pq = _parquet()
 
     try:
         return {row["key"]: row for row in pq.read_table(path).to_pylist()}
@@ -306,7 +312,7 @@ def _read_rows(path: Path) -> dict[str, dict[str, Any]]:
 
 
 def _read_parts(directory: Path) -> dict[str, dict[str, Any]]:
-    import pyarrow.parquet as pq
+    pq = _parquet()
 
     rows: dict[str, dict[str, Any]] = {}
     if not directory.is_dir():
@@ -322,8 +328,8 @@ def _read_parts(directory: Path) -> dict[str, dict[str, Any]]:
 
 
 def _write_rows(path: Path, rows: list[dict[str, Any]]) -> None:
+    pq = _parquet()
     import pyarrow as pa
-    import pyarrow.parquet as pq
 
     tmp = path.with_name(path.name + ".tmp")
     pq.write_table(pa.Table.from_pylist(rows), tmp)
@@ -389,12 +395,11 @@ def _run_dask(
     scheduler: str | None,
     workers: int | None,
 ) -> Iterable[tuple[SweepTask, dict | None, int, str | None]]:
-    try:
-        from distributed import Client, LocalCluster, as_completed
-    except ImportError:  # pragma: no cover - depends on the installed extras
-        raise UsageError(
-            "the Dask scheduler needs dask.distributed: pip install 'beaksense[dask]'"
-        ) from None
+    from beaksense.extras import require
+
+    distributed = require("distributed", "beaksense sweep on Dask (use --serial without it)")
+    Client, LocalCluster = distributed.Client, distributed.LocalCluster
+    as_completed = distributed.as_completed
     cluster = None
     if scheduler is None:
         cluster = LocalCluster(
