@@ -23,7 +23,10 @@ from beaksense.errors import ConfigError
 
 SPEC = {
     "sweep": {"contact_points_mm": [120, 240], "seeds": 1, "noise": "typical"},
-    "design": [{"name": "prototype"}, {"name": "short", "beam": {"length_m": 0.25, "mass_kg": 0.0046}}],
+    "design": [
+        {"name": "prototype"},
+        {"name": "short", "beam": {"length_m": 0.25, "mass_kg": 0.0046}},
+    ],
 }
 
 
