@@ -288,3 +288,30 @@ def test_prediction_with_online_offsets_matches_the_auto_zero_monte_carlo():
         mc = monte_carlo_errors(cfg, sensors, a, F, seeds=150, first_seed=7, free_motion_s=0.5)
         assert mc.point_std_m == pytest.approx(float(sx), rel=0.15)
         assert mc.force_std_n == pytest.approx(float(sf), rel=0.15)
+
+
+def test_the_documented_carbon_rod_output_is_what_the_command_prints():
+    import re
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[1]
+    doc = (root / "docs" / "design.md").read_text(encoding="utf-8")
+    block = re.search(r"```\n(# beaksense design: docs/design/carbon.toml.*?)```", doc, re.S)
+    assert block is not None
+    res = CliRunner().invoke(
+        cli,
+        [
+            "design",
+            "--config",
+            str(root / "docs" / "design" / "carbon.toml"),
+            "--nearest-contact-mm",
+            "40",
+            "--no-threshold",
+        ],
+    )
+    assert res.exit_code == 0, res.output
+    # every line but the threshold's (simulated here with --no-threshold) and the file names
+    for line in block.group(1).splitlines()[1:]:
+        if line.startswith(("impact threshold", "wrote ")):
+            continue
+        assert line in res.output, line
