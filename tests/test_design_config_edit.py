@@ -12,6 +12,7 @@ TEXT = """\
 # my beak
 [beam]
 length_m = 0.25   # measured
+mass_kg = 0.0046
 
 [gauges]
 x2_m = 0.07
@@ -34,7 +35,7 @@ def test_values_are_set_and_every_comment_is_kept(tmp_path):
     assert cfg.estimator.impact_threshold_nm == 0.012
     assert load_config(path).estimator.cutoff_rad_s == 20.5
     # every other line is unchanged, in order
-    assert text.splitlines()[:7] == TEXT.splitlines()[:7]
+    assert text.splitlines()[:8] == TEXT.splitlines()[:8]
 
 
 def test_a_missing_section_and_a_missing_file_are_created(tmp_path):
