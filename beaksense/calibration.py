@@ -28,6 +28,7 @@ from __future__ import annotations
 import csv
 import math
 import re
+import tomllib
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -35,8 +36,11 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import NDArray
 
-from beaksense.config import SensorConfig, load_config
-from beaksense.errors import BeaksenseError, LogFormatError
+from beaksense.config import SensorConfig, config_from_mapping, load_config
+from beaksense.errors import BeaksenseError, ConfigError, LogFormatError
+from beaksense.io.logs import parse_number
+from beaksense.io.output import atomic_write_text
+from beaksense.recording import Recording
 
 R2_WARN = 0.999
 REL_RMS_WARN = 0.01
@@ -166,11 +170,14 @@ def read_calibration_table(path: str | Path) -> dict[str, NDArray[np.float64]]:
             values = []
             for name, cell in zip(header, row, strict=True):
                 try:
-                    values.append(float(cell))
+                    values.append(parse_number(cell))
                 except ValueError:
                     raise LogFormatError(
                         f"{p}:{line}: column {name!r}: {cell.strip()!r} is not a number"
                     ) from None
+            mass = values[header.index("mass_kg")]
+            if mass < 0:
+                raise LogFormatError(f"{p}:{line}: column 'mass_kg': {mass!r} kg is negative")
             data.append(values)
     if header is None:
         raise LogFormatError(f"{p}: file is empty (expected a header {','.join(CAL_COLUMNS)})")
@@ -183,13 +190,61 @@ def read_calibration_table(path: str | Path) -> dict[str, NDArray[np.float64]]:
 def calibrate_gauges(
     cfg: SensorConfig, table: dict[str, NDArray[np.float64]]
 ) -> tuple[GaugeFit, GaugeFit]:
-    """Fit both gauges from a calibration table (see the module docstring)."""
+    """Fit both gauges from a calibration table (see the module docstring).
+
+    Before fitting, the loads are checked against the beam model: no negative mass, loads
+    on the beam (0 <= position <= L), and the largest moment they apply at each gauge
+    (the predicted moment per kg times the mass) within ``[gauges] range_nm``; masses in
+    grams fail this (a 50 g load read as 50 kg).
+
+    Raises
+    ------
+    BeaksenseError
+        A check fails; the message gives the predicted moment per kg at the gauge.
+    """
     pos, mass = np.asarray(table["position_m"]), np.asarray(table["mass_kg"])
+    check_loads(cfg, pos, mass)
     fits = []
     for i, x in ((1, cfg.gauges.x1_m), (2, cfg.gauges.x2_m)):
         moment = applied_moments(cfg, pos, mass, x)
         fits.append(fit_gauge(moment, np.asarray(table[f"gauge{i}_raw"]), f"gauge {i}"))
     return fits[0], fits[1]
+
+
+def moment_per_kg(cfg: SensorConfig, position_m: float, x_m: float) -> float:
+    """Predicted |moment| per kg hung at ``position_m`` at a gauge at ``x_m`` [N·m/kg]:
+    g (position − x) beyond the gauge, 0 before it (statics of the horizontal cantilever)."""
+    return cfg.environment.gravity_m_s2 * max(position_m - x_m, 0.0)
+
+
+def check_loads(
+    cfg: SensorConfig, position_m: NDArray[np.float64], mass_kg: NDArray[np.float64]
+) -> None:
+    """Refuse loads the beam model says are impossible (see :func:`calibrate_gauges`)."""
+    if (mass_kg < 0).any():
+        i = int(np.flatnonzero(mass_kg < 0)[0])
+        raise BeaksenseError(f"calibration row {i + 1}: mass_kg = {mass_kg[i]!r} is negative")
+    L = cfg.length_m
+    off = (position_m < 0) | (position_m > L)
+    if off.any():
+        i = int(np.flatnonzero(off)[0])
+        raise BeaksenseError(
+            f"calibration row {i + 1}: position_m = {position_m[i]!r} is off the beam "
+            f"[0, {L:g}] m (positions are in metres from the clamp)"
+        )
+    r = cfg.gauges.range_nm
+    for k, x in ((1, cfg.gauges.x1_m), (2, cfg.gauges.x2_m)):
+        lever = np.clip(position_m - x, 0.0, None)
+        moments = cfg.environment.gravity_m_s2 * mass_kg * lever
+        i = int(np.argmax(moments))
+        if moments[i] > r:
+            per_kg = moment_per_kg(cfg, float(position_m[i]), x)
+            raise BeaksenseError(
+                f"calibration row {i + 1}: {mass_kg[i]:g} kg at {position_m[i]:g} m gives "
+                f"{moments[i]:.3g} N·m at gauge {k} (the beam model predicts {per_kg:.3g} "
+                f"N·m per kg there), beyond [gauges] range_nm = {r:g} N·m: are the masses "
+                "in grams? mass_kg is in kilograms"
+            )
 
 
 def synthetic_calibration_table(
@@ -298,12 +353,35 @@ def threshold_from_files(
     recs = [read_recording(p, cfg) for p in paths]
     rows = []
     for rec in recs:
+        refuse_contacts(cfg, rec)
         r = free_motion_residue(cfg, rec)
         finite = r[np.isfinite(r)]
         rows.append(
             (rec.source, len(rec), float(np.max(np.abs(finite))) if finite.size else math.nan)
         )
     return calibrate_threshold(cfg, recs, margin), rows
+
+
+def refuse_contacts(cfg: SensorConfig, recording: Recording) -> None:
+    """Refuse a "free-motion" recording in which the configured detector finds a contact
+    with a valid estimate: its residue holds the contact's moment, and a threshold above
+    it would disable detection.
+
+    Raises
+    ------
+    BeaksenseError
+        Naming the file and the time of the contact.
+    """
+    from beaksense.estimation.pipeline import run_batch
+
+    result = run_batch(cfg, recording)
+    for event in result.events:
+        if event.valid:
+            raise BeaksenseError(
+                f"{recording.source}: the residue shows a contact at t = "
+                f"{event.impact_time_s:.3f} s (x_c = {1e3 * (event.contact_point_m or 0):.1f} "
+                f"mm, F = {event.force_n or 0:.3f} N): calibrate on free motion only"
+            )
 
 
 _MINIMAL_CONFIG = "[beam]\n\n[gauges]\n\n[estimator]\n"
@@ -344,12 +422,9 @@ def update_config_file(path: str | Path, section: str, values: dict[str, float])
         end -= 1
     lines[end:end] = insert
     new_text = "\n".join(lines) + "\n"
-    tmp = p.with_name(p.name + ".tmp")
-    tmp.write_text(new_text, encoding="utf-8")
     try:
-        load_config(tmp)
-    except BeaksenseError:
-        tmp.unlink()
-        raise
-    tmp.replace(p)
+        config_from_mapping(tomllib.loads(new_text), source=str(p))
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError(f"{p}: the updated file would not be valid TOML ({exc})") from None
+    atomic_write_text(p, new_text)  # a unique temporary file, renamed: p is never cut
     return load_config(p)

@@ -159,6 +159,13 @@ class GaugeConfig:
 
     x1_m: float = _key(0.0, "m", "Position of the base gauge.", strictly_positive=False)
     x2_m: float = _key(0.07875, "m", "Position of the second gauge; lower end of the grasp zone.")
+    range_nm: float = _key(
+        0.75,
+        "N·m",
+        "Full-scale range of each gauge: a reading |Γ1| or |Γ2| beyond it is an invalid "
+        "sample (flagged, held over, never an impact). The default is far above what the "
+        "prototype's rod bears (0.75 N·m bends its surface to 96 MPa).",
+    )
 
 
 #: Values of ``[estimator] method``.
@@ -428,6 +435,16 @@ def _check_rules(cfg: SensorConfig) -> None:
     for name in ("gauge1_gain_nm_per_unit", "gauge2_gain_nm_per_unit"):
         if getattr(cfg.calibration, name) == 0.0:
             raise ConfigError(f"{src}: [calibration] {name} must not be 0")
+    for name, value, unit in (
+        ("second moment of area I", b.second_moment, "m^4"),
+        ("linear density", b.linear_density, "kg/m"),
+        ("flexural rigidity EI", b.flexural_rigidity, "N·m^2"),
+    ):
+        if not (math.isfinite(value) and value > 1e-300):
+            raise ConfigError(
+                f"{src}: [beam] the {name} = {value:g} {unit} (from the [beam] keys) must be "
+                "finite and > 0: a value under- or overflows"
+            )
     if cfg.estimator.modal_damping_ratio >= 1.0:
         raise ConfigError(
             f"{src}: [estimator] modal_damping_ratio = {cfg.estimator.modal_damping_ratio} "
@@ -481,7 +498,13 @@ def _parse_value(raw: Any, spec: KeySpec, source: str) -> float | str:
             f"{source}: [{spec.section}] {spec.name} must be a number in {spec.unit}, "
             f"got {type(raw).__name__} {raw!r}"
         )
-    return float(raw)
+    try:
+        return float(raw)
+    except OverflowError:
+        raise ConfigError(
+            f"{source}: [{spec.section}] {spec.name} = {str(raw)[:20]}... is too large "
+            f"({len(str(raw))} digits)"
+        ) from None
 
 
 def _check_layout(data: dict[str, Any], source: str) -> None:
@@ -565,9 +588,20 @@ def load_config(path: str | Path | None = None) -> SensorConfig:
         return SensorConfig()
     p = Path(path)
     try:
-        text = p.read_text(encoding="utf-8")
+        data_bytes = p.read_bytes()
     except FileNotFoundError as exc:
         raise ConfigError(f"{p}: configuration file not found") from exc
+    except IsADirectoryError:
+        raise ConfigError(f"{p}: is a directory, not a configuration file") from None
+    except OSError as exc:
+        raise ConfigError(f"{p}: cannot read the configuration ({exc.strerror})") from None
+    try:
+        # a UTF-8 byte-order mark (some Windows editors write one) is skipped
+        text = data_bytes.decode("utf-8-sig")
+    except UnicodeDecodeError as exc:
+        raise ConfigError(
+            f"{p}: not UTF-8 text (byte {exc.start}: {exc.reason}); save it as UTF-8"
+        ) from None
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
@@ -614,6 +648,18 @@ def format_config(cfg: SensorConfig) -> str:
     return "\n".join(lines)
 
 
+def valid_range(spec: KeySpec) -> str:
+    """The documented valid range of a key, as checked by :func:`validate` (the rules of
+    :func:`_check_rules` that tie keys together are in ``docs/config.md``)."""
+    if spec.choices:
+        return "one of " + ", ".join(f"`{c}`" for c in spec.choices)
+    if spec.strictly_positive:
+        return "> 0, finite"
+    if spec.minimum == -math.inf:
+        return "any finite"
+    return f">= {spec.minimum:g}, finite"
+
+
 def format_key_tables() -> str:
     """Markdown tables of every key (key, default, unit, meaning), one per section.
 
@@ -627,7 +673,12 @@ def format_key_tables() -> str:
     """
     blocks = []
     for section in _SECTION_CLASSES:
-        rows = [f"## [{section}]", "", "| key | default | unit | meaning |", "|---|---|---|---|"]
+        rows = [
+            f"## [{section}]",
+            "",
+            "| key | default | unit | meaning | valid range |",
+            "|---|---|---|---|---|",
+        ]
         for spec in KEYS:
             if spec.section == section:
                 if spec.choices:
@@ -635,6 +686,8 @@ def format_key_tables() -> str:
                 else:
                     default = "—" if spec.default is None else f"{spec.default:g}"
                 meaning = spec.doc.replace("|", "\\|")
-                rows.append(f"| `{spec.name}` | {default} | {spec.unit} | {meaning} |")
+                rows.append(
+                    f"| `{spec.name}` | {default} | {spec.unit} | {meaning} | {valid_range(spec)} |"
+                )
         blocks.append("\n".join(rows) + "\n")
     return "\n".join(blocks)

@@ -32,6 +32,12 @@ class UsageError(BeaksenseError, ValueError):
     mode, fault kind or format, the wrong number of values); the message says which."""
 
 
+class OutputError(BeaksenseError, ValueError):
+    """An output cannot be written as asked (wrong extension, it is an input, it exists
+    without ``--force``, its directory is missing or read-only); the message names the
+    option and the path."""
+
+
 class DeviceTimeoutError(BeaksenseError, TimeoutError):
     """A serial device or its peer did not answer in time; the message names the device."""
 
@@ -42,6 +48,7 @@ __all__ = [
     "DeviceTimeoutError",
     "LogFormatError",
     "ModelError",
+    "OutputError",
     "SimulationError",
     "UsageError",
 ]

@@ -27,17 +27,19 @@ loop, and :func:`estimate_file` runs a recording file.
 
 from __future__ import annotations
 
+import contextlib
 import json
 import math
 from collections.abc import Callable, Iterable, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Protocol
 
 import numpy as np
 
 from beaksense.config import SensorConfig
-from beaksense.errors import UsageError
+from beaksense.errors import LogFormatError, UsageError
+from beaksense.estimation.conditioning import ANGLE_LIMIT_RAD
 from beaksense.estimation.contact import Reason
 from beaksense.estimation.pipeline import (
     BatchPipeline,
@@ -280,11 +282,14 @@ class SamplesSink(BaseSink):
     def __init__(self, path: str | Path) -> None:
         self.path = Path(path)
         suffix = self.path.suffix.lower()
-        if suffix not in (".csv", ".parquet"):
+        if suffix not in (".csv", ".parquet", ".pq"):
             raise UsageError(
                 f"{self.path}: the samples file must end in .csv or .parquet, not {suffix!r}"
             )
-        self.kind = suffix[1:]
+        from beaksense.io.output import PendingFile
+
+        self.kind = "parquet" if suffix == ".parquet" else "csv"
+        self._pending = PendingFile(self.path)
         self._rows: list[tuple[Any, ...]] = []
         self._writer: Any = None
         self._csv: Any = None
@@ -350,11 +355,13 @@ class SamplesSink(BaseSink):
             arrays += [pa.array(c) for c in numbers[1:]]
             table = pa.Table.from_arrays(arrays, names=list(SAMPLE_COLUMNS))
             if self._writer is None:
-                self._writer = pq.ParquetWriter(self.path, table.schema)
+                self._writer = pq.ParquetWriter(
+                    self._pending.tmp, table.schema, write_page_checksum=True
+                )
             self._writer.write_table(table)
             return
         if self._csv is None:
-            self._csv = self.path.open("w", encoding="utf-8", newline="")
+            self._csv = self._pending.tmp.open("w", encoding="utf-8", newline="")
             self._csv.write(",".join(SAMPLE_COLUMNS) + "\n")
         text = [np.char.mod("%.17g", c) for c in numbers]
         lines = [
@@ -371,6 +378,15 @@ class SamplesSink(BaseSink):
             self._writer.close()
         if self._csv is not None:
             self._csv.close()
+        self._pending.commit()
+
+    def abort(self) -> None:
+        """The run failed: remove the temporary file (an existing output is kept)."""
+        for handle in (self._writer, self._csv):
+            if handle is not None:
+                with contextlib.suppress(Exception):
+                    handle.close()
+        self._pending.abort()
 
 
 class McapSink(BaseSink):
@@ -387,14 +403,17 @@ class McapSink(BaseSink):
     """
 
     def __init__(self, path: str | Path, source: str = "") -> None:
+        from beaksense.io.output import PendingFile
+
         self.path, self.source = path, source
         self.writer: Any = None
         self._t = 0.0
+        self._pending = PendingFile(path)
 
     def _open(self, extras: Sequence[str]) -> Any:
         from beaksense.io.mcap_io import McapRecordingWriter
 
-        self.writer = McapRecordingWriter(self.path, extras, self.source)
+        self.writer = McapRecordingWriter(self._pending.tmp, extras, self.source)
         return self.writer
 
     def on_sample(self, sample: Sequence[Any], out: Any) -> None:
@@ -438,6 +457,14 @@ class McapSink(BaseSink):
 
     def close(self) -> None:
         (self.writer or self._open(())).close()
+        self._pending.commit()
+
+    def abort(self) -> None:
+        """The run failed: remove the temporary file (an existing output is kept)."""
+        if self.writer is not None and not self.writer.closed:
+            with contextlib.suppress(Exception):
+                self.writer.close()
+        self._pending.abort()
 
 
 class EchoSink(BaseSink):
@@ -582,15 +609,159 @@ class LiveSession:
         )
 
 
+#: Largest relative difference allowed between a log's time step (the median of its
+#: first :data:`PERIOD_PROBE` intervals) and ``[estimator] sample_period_s``: 5 %.
+PERIOD_TOLERANCE = 0.05
+PERIOD_PROBE = 2000
+
+
+class PlausibilitySink(BaseSink):
+    """Checks a file's samples against the configuration, so that nothing is silent.
+
+    * the log's time step (median of the first :data:`PERIOD_PROBE` intervals) must be
+      within :data:`PERIOD_TOLERANCE` of ``[estimator] sample_period_s``, else
+      :class:`LogFormatError` with both numbers (checked as soon as the intervals are in);
+    * samples beyond ``[gauges] range_nm`` and angles beyond ±π rad are counted (the
+      pipeline flags them invalid), for :attr:`warnings`;
+    * at :meth:`close`, a run where no sample was usable is a :class:`LogFormatError`.
+
+    Parameters
+    ----------
+    cfg : SensorConfig
+    source : str
+        The file, for messages.
+    """
+
+    def __init__(self, cfg: SensorConfig, source: str) -> None:
+        self.period_s = cfg.estimator.sample_period_s
+        self.range_nm = cfg.gauges.range_nm
+        self.cfg_source = cfg.source
+        self.source = source
+        self.n = self.usable = 0
+        self.over_range = 0
+        self.over_range_t = math.nan
+        self.max_moment_nm = 0.0
+        self.bad_angles = 0
+        self.bad_angles_t = math.nan
+        self.max_angle_rad = 0.0
+        self._times: list[float] = []
+        self._period_checked = False
+
+    def on_sample(self, sample: Sequence[Any], out: Any) -> None:
+        t, g1, g2, tm, tl = sample[0], sample[1], sample[2], sample[3], sample[4]
+        self.n += 1
+        r, lim = self.range_nm, ANGLE_LIMIT_RAD
+        ok = True
+        m = max(abs(g1), abs(g2))
+        if m > r:  # False for NaN
+            ok = False
+            self.over_range += 1
+            if self.over_range == 1:
+                self.over_range_t = t
+            self.max_moment_nm = max(self.max_moment_nm, m)
+        a = max(abs(tm), abs(tl))
+        if a > lim:
+            ok = False
+            self.bad_angles += 1
+            if self.bad_angles == 1:
+                self.bad_angles_t = t
+            self.max_angle_rad = max(self.max_angle_rad, a)
+        if ok and m == m and a == a:
+            self.usable += 1
+        if not self._period_checked:
+            self._times.append(t)
+            if len(self._times) > PERIOD_PROBE:
+                self._check_period()
+
+    def on_block(self, block: Recording, result: PipelineResult) -> None:
+        g = np.maximum(np.abs(block.gamma1), np.abs(block.gamma2))
+        a = np.maximum(np.abs(block.theta_m), np.abs(block.theta_l))
+        with np.errstate(invalid="ignore"):
+            over = g > self.range_nm
+            bad = a > ANGLE_LIMIT_RAD
+            usable = ~over & ~bad & np.isfinite(g) & np.isfinite(a)
+        self.n += len(block)
+        self.usable += int(usable.sum())
+        if over.any():
+            if not self.over_range:
+                self.over_range_t = float(block.t[np.flatnonzero(over)[0]])
+            self.over_range += int(over.sum())
+            self.max_moment_nm = max(self.max_moment_nm, float(g[over].max()))
+        if bad.any():
+            if not self.bad_angles:
+                self.bad_angles_t = float(block.t[np.flatnonzero(bad)[0]])
+            self.bad_angles += int(bad.sum())
+            self.max_angle_rad = max(self.max_angle_rad, float(a[bad].max()))
+        if not self._period_checked:
+            self._times.extend(block.t[: PERIOD_PROBE + 1 - len(self._times)].tolist())
+            if len(self._times) > PERIOD_PROBE:
+                self._check_period()
+
+    def _check_period(self) -> None:
+        self._period_checked = True
+        t = np.asarray(self._times, dtype=float)
+        self._times = []
+        t = t[np.isfinite(t)]
+        if t.size < 3:
+            return
+        step = float(np.median(np.diff(t)))
+        rel = step / self.period_s - 1.0
+        if abs(rel) > PERIOD_TOLERANCE:
+            raise LogFormatError(
+                f"{self.source}: the log's time step is {step:.6g} s (median of its first "
+                f"{t.size - 1} intervals) but [estimator] sample_period_s = {self.period_s:g} s "
+                f"in {self.cfg_source}: {rel:+.1%}, beyond the {PERIOD_TOLERANCE:.0%} "
+                "tolerance; use the sensor's config or set sample_period_s to the log's step"
+            )
+
+    def close(self) -> None:
+        if not self._period_checked:
+            self._check_period()
+        if self.n and not self.usable:
+            raise LogFormatError(f"{self.source}: no usable sample among {self.n}: {self.why()}")
+
+    def why(self) -> str:
+        """Why samples were not usable, in words."""
+        parts = []
+        nan = self.n - self.usable - self.over_range - self.bad_angles
+        if nan > 0:
+            parts.append("readings NaN or missing")
+        if self.over_range:
+            parts.append(f"moments beyond [gauges] range_nm = {self.range_nm:g} N·m")
+        if self.bad_angles:
+            parts.append("angles beyond ±π rad (in degrees? the log wants radians)")
+        return "; ".join(parts) or "none"
+
+    @property
+    def warnings(self) -> list[str]:
+        """One line per kind of flagged sample."""
+        out = []
+        if self.over_range:
+            out.append(
+                f"{self.source}: {self.over_range} sample(s) beyond [gauges] range_nm = "
+                f"{self.range_nm:g} N·m (first at t = {self.over_range_t:.6g} s, largest "
+                f"|Γ| = {self.max_moment_nm:.3g} N·m): flagged invalid, never impacts"
+            )
+        if self.bad_angles:
+            out.append(
+                f"{self.source}: {self.bad_angles} sample(s) with |θm| or |θl| beyond π rad "
+                f"(first at t = {self.bad_angles_t:.6g} s, largest {self.max_angle_rad:.4g}): "
+                "flagged invalid; are the angles in degrees? The log wants radians"
+            )
+        return out
+
+
 @dataclass
 class FileRun:
     """What :func:`estimate_file` found: the sample count and the events (and, with
-    ``keep``, the whole recording and its per-sample outputs)."""
+    ``keep``, the whole recording and its per-sample outputs), and the plausibility
+    warnings (samples beyond the gauges' range, angles beyond ±π)."""
 
     n_samples: int
     events: list[ContactEvent]
     recording: Recording | None = None
     result: PipelineResult | None = None
+    warnings: list[str] = field(default_factory=list)
 
 
 def estimate_file(
@@ -626,8 +797,11 @@ def estimate_file(
 
     if mode not in FILE_MODES:
         raise UsageError(f"mode {mode!r} is not one of {', '.join(FILE_MODES)}")
+    check = PlausibilitySink(cfg, str(path))
     array_sink = ArraySink() if keep else None
-    sinks: list[Any] = [array_sink] if array_sink is not None else []
+    sinks: list[Any] = [check]  # first: its close() fails a run before outputs are kept
+    if array_sink is not None:
+        sinks.append(array_sink)
     if mode == "streaming":
         pipeline: StreamingPipeline | BatchPipeline = StreamingPipeline(
             cfg, gravity_compensation, threshold_nm
@@ -636,13 +810,19 @@ def estimate_file(
     else:
         pipeline = BatchPipeline(cfg, gravity_compensation, threshold_nm)
         source = [read_recording(path, cfg)] if mode == "whole" else iter_blocks(path, cfg)
-    if out_mcap is not None:
-        sinks.append(McapSink(out_mcap, str(path)))
-    if samples_path is not None:
-        sinks.append(SamplesSink(samples_path))
-    runner = Runner(pipeline, sinks)
-    events = runner.run(source, blocks=mode != "streaming")
-    run = FileRun(runner.n_samples, events)
+    try:
+        if out_mcap is not None:
+            sinks.append(McapSink(out_mcap, str(path)))
+        if samples_path is not None:
+            sinks.append(SamplesSink(samples_path))
+        runner = Runner(pipeline, sinks)
+        events = runner.run(source, blocks=mode != "streaming")
+    except BaseException:
+        for sink in sinks:
+            if hasattr(sink, "abort"):
+                sink.abort()
+        raise
+    run = FileRun(runner.n_samples, events, warnings=check.warnings)
     if array_sink is not None:
         run.recording, run.result = array_sink.recording(), array_sink.result()
         run.result.events = events

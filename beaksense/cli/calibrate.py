@@ -9,7 +9,13 @@ from pathlib import Path
 
 import click
 
-from beaksense.cli.options import CALIBRATION_CONFIG_HELP, config_option, load_config_or_exit
+from beaksense.cli.options import (
+    CALIBRATION_CONFIG_HELP,
+    check_outputs_or_exit,
+    config_option,
+    finite,
+    load_config_or_exit,
+)
 from beaksense.errors import BeaksenseError
 
 _CONFIG = config_option(CALIBRATION_CONFIG_HELP)
@@ -20,7 +26,8 @@ _WRITE = click.option(
     "write_path",
     type=click.Path(dir_okay=False, path_type=Path),
     default=None,
-    help="Write the result into this sensor config (other lines kept; created if missing).",
+    help="Write the result into this sensor config .toml (other lines kept; created if "
+    "missing; replaced atomically).",
 )
 
 
@@ -33,6 +40,7 @@ def calibrate_gauges_cmd(table: Path, config_path: Path | None, write_path: Path
     position_m,mass_kg,gauge1_raw,gauge2_raw)."""
     from beaksense.calibration import calibrate_gauges, read_calibration_table
 
+    _check_write(write_path, [table])
     cfg = _load(config_path)
     try:
         data = read_calibration_table(table)
@@ -54,6 +62,11 @@ def calibrate_gauges_cmd(table: Path, config_path: Path | None, write_path: Path
         values[f"gauge{i}_gain_nm_per_unit"] = fit.gain_nm_per_unit
         values[f"gauge{i}_offset_units"] = fit.offset_units
     _write_back(write_path, "calibration", values)
+
+
+def _check_write(write_path: Path | None, inputs: list[Path] | tuple[Path, ...]) -> None:
+    """The ``--write`` file: a .toml that is none of the inputs (it may exist)."""
+    check_outputs_or_exit([("--write", write_path, "config", True)], list(inputs))
 
 
 def _write_back(write_path: Path | None, section: str, values: dict[str, float]) -> None:
@@ -78,6 +91,7 @@ def rezero_cmd(rest: Path, config_path: Path | None, write_path: Path | None) ->
     """Re-zero the gauge offsets from a short free-motion rest (raw CSV), keeping the gains."""
     from beaksense.calibration import rezero_from_file
 
+    _check_write(write_path, [rest])
     cfg = _load(config_path)
     try:
         r = rezero_from_file(cfg, rest)
@@ -104,7 +118,13 @@ def rezero_cmd(rest: Path, config_path: Path | None, write_path: Path | None) ->
 @click.command("calibrate-threshold")
 @click.argument("files", nargs=-1, required=True, type=click.Path(dir_okay=False, path_type=Path))
 @_CONFIG
-@click.option("--margin", default=0.5, show_default=True, help="Safety margin on the max residue.")
+@click.option(
+    "--margin",
+    type=finite(0.0, 100.0),
+    default=0.5,
+    show_default=True,
+    help="Safety margin on the max residue, in [0, 100] (0.5: +50 %).",
+)
 @_WRITE
 def threshold_cmd(
     files: tuple[Path, ...], config_path: Path | None, margin: float, write_path: Path | None
@@ -112,10 +132,12 @@ def threshold_cmd(
     """Impact threshold γ from free-motion recordings, any format: max |Γ1 − Γ1^p| + 50 %.
 
     The paper's rule (IV-A). Prints ``impact_threshold_nm``, or writes it into the
-    ``[estimator]`` section of a config file with ``--write``.
+    ``[estimator]`` section of a config file with ``--write``. A recording whose residue
+    shows a contact (a step that stays) is refused, naming the time.
     """
     from beaksense.calibration import threshold_from_files
 
+    _check_write(write_path, files)
     cfg = _load(config_path)
     try:
         gamma, rows = threshold_from_files(cfg, files, margin)

@@ -8,7 +8,13 @@ from pathlib import Path
 
 import click
 
-from beaksense.cli.options import config_option, load_config_or_exit
+from beaksense.cli.options import (
+    POSITIVE,
+    check_outputs_or_exit,
+    config_option,
+    force_option,
+    load_config_or_exit,
+)
 from beaksense.errors import BeaksenseError
 
 CONFIG_OPTION = config_option()
@@ -28,7 +34,7 @@ def _estimator_name(method: str, no_gravity: bool) -> str:
 
 
 @click.command()
-@click.argument("log", type=click.Path(dir_okay=False, path_type=Path))
+@click.argument("log", type=click.Path(dir_okay=False, allow_dash=True, path_type=Path))
 @CONFIG_OPTION
 @click.option(
     "--json",
@@ -41,11 +47,14 @@ def _estimator_name(method: str, no_gravity: bool) -> str:
     "plot_path",
     type=click.Path(dir_okay=False, path_type=Path),
     default=None,
-    help="Write a PNG of raw/filtered moments, the impact and the estimates.",
+    help="Write a plot (.png, .pdf or .svg) of raw/filtered moments, the impact and the estimates.",
 )
 @click.option("--no-gravity", is_flag=True, help="Use the K = 0 baseline estimator.")
 @click.option(
-    "--threshold", type=float, default=None, help="Impact threshold γ [N·m] (overrides config)."
+    "--threshold",
+    type=POSITIVE,
+    default=None,
+    help="Impact threshold γ [N·m], > 0 (overrides config).",
 )
 @click.option(
     "--blocks",
@@ -64,7 +73,7 @@ def _estimator_name(method: str, no_gravity: bool) -> str:
     "out_path",
     type=click.Path(dir_okay=False, path_type=Path),
     default=None,
-    help="Write an MCAP with the raw samples, the valid estimates and the events.",
+    help="Write an MCAP (.mcap) with the raw samples, the valid estimates and the events.",
 )
 @click.option(
     "--samples",
@@ -74,6 +83,7 @@ def _estimator_name(method: str, no_gravity: bool) -> str:
     help="Write one row per sample (t, phase, reason, x_c, F and their 1σ, filtered "
     "moments, residue, threshold) to a .csv or .parquet file.",
 )
+@force_option
 def estimate(
     log: Path,
     config_path: Path | None,
@@ -84,14 +94,27 @@ def estimate(
     mode: str,
     out_path: Path | None,
     samples_path: Path | None,
+    force: bool,
 ) -> None:
     """Detect contacts in LOG and estimate contact point and force.
 
     LOG may be a log CSV (docs/log-format.md), a raw CSV (converted with the config's
-    [calibration]), Parquet or MCAP. The three reading modes give the same events.
+    [calibration]), Parquet or MCAP; ``-`` reads a CSV from standard input. The three
+    reading modes give the same events. Outputs are checked before anything is read: the
+    extension gives the format, an input or an existing file is never overwritten
+    (``--force`` replaces an existing output).
     """
     from beaksense.runner import estimate_file
 
+    check_outputs_or_exit(
+        [
+            ("--out", out_path, "estimate-mcap"),
+            ("--samples", samples_path, "samples"),
+            ("--plot", plot_path, "plot"),
+        ],
+        [log, config_path],
+        force,
+    )
     cfg = _load(config_path)
     try:
         run = estimate_file(
@@ -106,6 +129,8 @@ def estimate(
         )
     except BeaksenseError as exc:
         raise click.ClickException(str(exc)) from exc
+    for warning in run.warnings:
+        click.echo(f"warning: {warning}", err=True)
     events, n_samples = run.events, run.n_samples
     if as_json:
         doc = {"events": [e.to_json() for e in events]}
@@ -131,7 +156,9 @@ def estimate(
     if samples_path is not None:
         click.echo(f"per-sample outputs written to {samples_path}", err=as_json)
     if plot_path is not None:
+        from beaksense.io.output import atomic_path
         from beaksense.plotting import plot_estimate
 
-        plot_estimate(run.recording, run.result, plot_path)
+        with atomic_path(plot_path) as tmp:
+            plot_estimate(run.recording, run.result, tmp)
         click.echo(f"plot written to {plot_path}", err=as_json)

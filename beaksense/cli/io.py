@@ -6,31 +6,50 @@ from pathlib import Path
 
 import click
 
-from beaksense.cli.options import CALIBRATION_CONFIG_HELP, config_option, load_config_or_exit
+from beaksense.cli.options import (
+    CALIBRATION_CONFIG_HELP,
+    NON_NEGATIVE,
+    POSITIVE,
+    SEED,
+    check_outputs_or_exit,
+    config_option,
+    finite,
+    force_option,
+    load_config_or_exit,
+)
 from beaksense.errors import BeaksenseError
 
 _CONFIG = config_option(CALIBRATION_CONFIG_HELP)
+
 _load = load_config_or_exit
 
 
 @click.command("convert")
-@click.argument("src", type=click.Path(dir_okay=False, path_type=Path))
+@click.argument("src", type=click.Path(dir_okay=False, allow_dash=True, path_type=Path))
 @click.argument("dst", type=click.Path(dir_okay=False, path_type=Path))
 @_CONFIG
 @click.option(
     "--raw", is_flag=True, help="Write DST as a raw CSV (gauge1_raw, ...) instead of a log CSV."
 )
-def convert_cmd(src: Path, dst: Path, config_path: Path | None, raw: bool) -> None:
-    """Convert a recording between log CSV, raw CSV, Parquet and MCAP (by extension)."""
-    from beaksense.io.formats import read_recording, write_recording
+@force_option
+def convert_cmd(src: Path, dst: Path, config_path: Path | None, raw: bool, force: bool) -> None:
+    """Convert a recording between log CSV, raw CSV, Parquet and MCAP (by extension).
 
+    Block by block, in constant memory; DST is written to a temporary file and renamed
+    when complete, so a failure leaves no cut file. ``-`` as SRC reads a CSV from standard
+    input.
+    """
+    from beaksense.io.formats import convert_recording
+
+    check_outputs_or_exit([("DST", dst, "recording")], [src, config_path], force)
+    if raw and dst.suffix.lower() != ".csv":
+        raise click.ClickException(f"--raw: DST {dst} must end in .csv (a raw CSV)")
     cfg = _load(config_path)
     try:
-        rec = read_recording(src, cfg)
-        write_recording(rec, dst, cfg, fmt="raw-csv" if raw else None)
+        n, n_extras = convert_recording(src, dst, cfg, fmt="raw-csv" if raw else None)
     except BeaksenseError as exc:
         raise click.ClickException(str(exc)) from exc
-    click.echo(f"{src} -> {dst}: {len(rec)} samples, {len(rec.extras)} extra column(s)")
+    click.echo(f"{src} -> {dst}: {n} samples, {n_extras} extra column(s)")
 
 
 @click.command("info")
@@ -61,29 +80,36 @@ def info_cmd(path: Path, config_path: Path | None) -> None:
 
 @click.command("live")
 @click.option("--port", required=True, help="Serial device (e.g. /dev/ttyUSB0 or a pty link).")
-@click.option("--baud", default=115200, show_default=True, help="Baud rate.")
+@click.option(
+    "--baud", type=click.IntRange(1), default=115200, show_default=True, help="Baud rate."
+)
 @_CONFIG
 @click.option(
     "--record",
     "record_path",
     type=click.Path(dir_okay=False, path_type=Path),
     default=None,
-    help="Record every accepted sample to this CSV (raw CSV; --si for the log CSV in SI units).",
+    help="Record every accepted sample to this .csv (raw CSV; --si for the log CSV in SI "
+    "units), locked against a second recorder.",
 )
 @click.option(
     "--si",
     is_flag=True,
     help="Record the calibrated log CSV (docs/log-format.md) instead of raw readings.",
 )
-@click.option("--duration", type=float, default=None, help="Stop after this many seconds.")
+@click.option("--duration", type=POSITIVE, default=None, help="Stop after this many seconds (> 0).")
 @click.option(
     "--exit-after-idle",
-    type=float,
+    type=POSITIVE,
     default=None,
     help="Stop after this many seconds without data (device gone or silent).",
 )
 @click.option(
-    "--fsync-interval", default=1.0, show_default=True, help="Seconds between fsyncs [s]."
+    "--fsync-interval",
+    type=NON_NEGATIVE,
+    default=1.0,
+    show_default=True,
+    help="Seconds between fsyncs [s], >= 0.",
 )
 @click.option("--acks", is_flag=True, help="Print 'ack N' to stderr after each flush.")
 @click.option(
@@ -91,8 +117,9 @@ def info_cmd(path: Path, config_path: Path | None) -> None:
     "summary_path",
     type=click.Path(dir_okay=False, path_type=Path),
     default=None,
-    help="Write the counters and events as JSON to this file at the end.",
+    help="Write the counters and events as JSON to this .json file at the end.",
 )
+@force_option
 def live_cmd(
     port: str,
     baud: int,
@@ -104,24 +131,39 @@ def live_cmd(
     fsync_interval: float,
     acks: bool,
     summary_path: Path | None,
+    force: bool,
 ) -> None:
-    """Read the sensor board's line protocol, print contact events live, record samples."""
+    """Read the sensor board's line protocol, print contact events live, record samples.
+
+    On a full disk the recording is cut back to its last whole line and stops, with a
+    message; estimation goes on.
+    """
     import signal
     import sys
 
     from beaksense.io.live import Recorder, echo_stdout, run_serial
     from beaksense.runner import LiveSession
 
+    check_outputs_or_exit(
+        [("--record", record_path, "live-record"), ("--summary", summary_path, "json")],
+        [config_path, Path(port)],
+        force,
+    )
     cfg = _load(config_path)
     recorder = None
     if record_path is not None:
-        recorder = Recorder(
-            record_path,
-            cfg,
-            "si" if si else "raw",
-            fsync_interval,
-            comments=(f"beaksense live recording from {port}", f"config: {cfg.source}"),
-        )
+        try:
+            recorder = Recorder(
+                record_path,
+                cfg,
+                "si" if si else "raw",
+                fsync_interval,
+                comments=(f"beaksense live recording from {port}", f"config: {cfg.source}"),
+                force=force,
+                on_error=echo_stdout,
+            )
+        except BeaksenseError as exc:
+            raise click.ClickException(str(exc)) from exc
     session = LiveSession(cfg, recorder, echo_stdout)
     stop = {"now": False}
 
@@ -152,7 +194,9 @@ def live_cmd(
         f"{st.reconnects} reconnect(s), {len(events)} contact event(s)"
     )
     if summary_path is not None:
-        summary_path.write_text(session.summary_json(events) + "\n", encoding="utf-8")
+        from beaksense.io.output import atomic_write_text
+
+        atomic_write_text(summary_path, session.summary_json(events) + "\n")
 
 
 @click.command("emulate")
@@ -171,9 +215,27 @@ def live_cmd(
     help="Play this recording (any format); default: a synthetic grasp.",
 )
 @_CONFIG
-@click.option("--contact-mm", default=240.0, show_default=True, help="Synthetic grasp x_c [mm].")
-@click.option("--noise-nm", default=2e-4, show_default=True, help="Synthetic gauge noise [N·m].")
-@click.option("--speed", default=1.0, show_default=True, help="Playback speed (1 = real time).")
+@click.option(
+    "--contact-mm",
+    type=POSITIVE,
+    default=240.0,
+    show_default=True,
+    help="Synthetic grasp x_c [mm], in the grasp zone.",
+)
+@click.option(
+    "--noise-nm",
+    type=NON_NEGATIVE,
+    default=2e-4,
+    show_default=True,
+    help="Synthetic gauge noise [N·m], >= 0.",
+)
+@click.option(
+    "--speed",
+    type=finite(0.0, 1000.0, min_open=True),
+    default=1.0,
+    show_default=True,
+    help="Playback speed (1 = real time), in (0, 1000].",
+)
 @click.option(
     "--faults",
     default="",
@@ -181,16 +243,25 @@ def live_cmd(
     "(garbage, partial, overlong, field_count, non_numeric, checksum, duplicate, "
     "out_of_order, bad_time, gap, reset, disconnect).",
 )
-@click.option("--seed", default=0, show_default=True, help="Seed of the fault placement.")
+@click.option(
+    "--seed", type=SEED, default=0, show_default=True, help="Seed of the fault placement (>= 0)."
+)
 @click.option("--adc", is_flag=True, help="Round gauge readings to integer counts.")
-@click.option("--connect-timeout", default=30.0, show_default=True, help="Wait for a reader [s].")
+@click.option(
+    "--connect-timeout",
+    type=POSITIVE,
+    default=30.0,
+    show_default=True,
+    help="Wait for a reader [s], > 0.",
+)
 @click.option(
     "--report",
     "report_path",
     type=click.Path(dir_okay=False, path_type=Path),
     default=None,
-    help="Write what was sent (counts, and every good sample) as JSON.",
+    help="Write what was sent (counts, and every good sample) as JSON (.json).",
 )
+@force_option
 def emulate_cmd(
     link: Path,
     log_path: Path | None,
@@ -203,12 +274,22 @@ def emulate_cmd(
     adc: bool,
     connect_timeout: float,
     report_path: Path | None,
+    force: bool,
 ) -> None:
-    """Emulate the sensor board on a pseudo-terminal, playing a grasp at real speed."""
+    """Emulate the sensor board on a pseudo-terminal, playing a grasp at real speed.
+
+    The --pty path must not exist, or be a link to a pseudo-terminal (left by an earlier
+    run); anything else there is refused, never replaced.
+    """
     import json
 
-    from beaksense.io.emulator import FAULT_KINDS, emulate
+    from beaksense.io.emulator import FAULT_KINDS, check_pty_link, emulate
 
+    check_outputs_or_exit([("--report", report_path, "json")], [log_path, config_path], force)
+    try:
+        check_pty_link(link)
+    except BeaksenseError as exc:
+        raise click.ClickException(str(exc)) from exc
     cfg = _load(config_path)
     try:
         if log_path is not None:
@@ -222,6 +303,12 @@ def emulate_cmd(
     except BeaksenseError as exc:
         raise click.ClickException(str(exc)) from exc
     kinds = list(FAULT_KINDS) if faults == "all" else [f for f in faults.split(",") if f]
+    unknown = [k for k in kinds if k not in FAULT_KINDS]
+    if unknown:
+        raise click.BadParameter(
+            f"unknown fault(s) {', '.join(unknown)} (known: {', '.join(FAULT_KINDS)}, all)",
+            param_hint="--faults",
+        )
     click.echo(f"# emulating {len(rec)} samples on {link} (waiting for a reader)")
     try:
         rep = emulate(cfg, rec, link, kinds, speed, seed, adc, connect_timeout)
@@ -234,4 +321,6 @@ def emulate_cmd(
     if report_path is not None:
         doc = rep.to_json()
         doc["good"] = rep.good
-        report_path.write_text(json.dumps(doc) + "\n", encoding="utf-8")
+        from beaksense.io.output import atomic_write_text
+
+        atomic_write_text(report_path, json.dumps(doc) + "\n")

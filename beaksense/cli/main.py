@@ -12,7 +12,9 @@ Every command lives in a topic module of :mod:`beaksense.cli` and is registered 
 
 from __future__ import annotations
 
+import errno
 import sys
+import traceback
 
 import click
 
@@ -21,9 +23,57 @@ from beaksense.cli import calibrate, estimate, io, model, report, simulate
 from beaksense.errors import BeaksenseError
 
 
-@click.group(context_settings={"help_option_names": ["-h", "--help"]})
+def one_line_error(exc: BaseException) -> str:
+    """The one line a CLI failure prints after ``error:``, naming the file where known.
+
+    A :class:`~beaksense.errors.BeaksenseError` carries its own message (file, key or
+    option); an :class:`OSError` is its file and reason; anything else is an internal
+    error, with a pointer to ``--debug``.
+    """
+    if isinstance(exc, BeaksenseError):
+        return str(exc)
+    if isinstance(exc, OSError):
+        where = exc.filename if exc.filename is not None else "I/O"
+        reason = exc.strerror or str(exc)
+        if exc.errno == errno.ENOSPC:
+            reason += " (the disk is full)"
+        return f"{where}: {reason}"
+    if isinstance(exc, MemoryError):
+        return "out of memory (an input or parameter is too large); --debug shows where"
+    text = " ".join(str(exc).split()) or "no message"
+    return (
+        f"internal error {type(exc).__name__}: {text} (please report it; --debug shows "
+        "the traceback)"
+    )
+
+
+class BeaksenseGroup(click.Group):
+    """The command group: every failure of a command becomes one line ``error: ...`` and
+    a non-zero exit status, unless ``--debug`` asks for the traceback."""
+
+    def invoke(self, ctx: click.Context) -> object:
+        try:
+            return super().invoke(ctx)
+        except click.ClickException as exc:
+            if ctx.params.get("debug") and exc.__cause__ is not None:
+                traceback.print_exception(exc.__cause__, file=sys.stderr)
+            raise
+        except (click.exceptions.Exit, click.Abort):
+            raise
+        except KeyboardInterrupt:
+            raise click.Abort() from None
+        except Exception as exc:
+            if ctx.params.get("debug"):
+                raise
+            raise click.ClickException(one_line_error(exc)) from None
+
+
+@click.group(cls=BeaksenseGroup, context_settings={"help_option_names": ["-h", "--help"]})
 @click.version_option(__version__, prog_name="beaksense")
-def cli() -> None:
+@click.option(
+    "--debug", is_flag=True, help="Show the Python traceback of a failure instead of one line."
+)
+def cli(debug: bool) -> None:
     """Contact events, contact point and force from two strain gauges on a flexible beam."""
 
 

@@ -6,7 +6,7 @@ from pathlib import Path
 
 import click
 
-from beaksense.cli.options import config_option, load_config_or_exit
+from beaksense.cli.options import POSITIVE, config_option, load_config_or_exit
 
 CONFIG_OPTION = config_option()
 _load = load_config_or_exit
@@ -28,8 +28,20 @@ def config_show(file: Path | None) -> None:
 
 @click.command()
 @CONFIG_OPTION
-@click.option("--points", default=15, show_default=True, help="Number of λ values in the table.")
-@click.option("--factor", default=7.0, show_default=True, help="ω1,min / ωc ratio for the cut-off.")
+@click.option(
+    "--points",
+    type=click.IntRange(2, 10_000),
+    default=15,
+    show_default=True,
+    help="Number of λ values in the table, in [2, 10000].",
+)
+@click.option(
+    "--factor",
+    type=POSITIVE,
+    default=7.0,
+    show_default=True,
+    help="ω1,min / ωc ratio for the cut-off, > 0.",
+)
 def frequencies(config_path: Path | None, points: int, factor: float) -> None:
     """Contact-mode frequencies ω1..ω3 over λ = x_c/L and the recommended low-pass cut-off."""
     import numpy as np

@@ -6,6 +6,7 @@ from pathlib import Path
 
 import click
 
+from beaksense.cli.options import check_outputs_or_exit, force_option
 from beaksense.errors import BeaksenseError
 
 
@@ -29,9 +30,14 @@ from beaksense.errors import BeaksenseError
     help="Also rewrite the summary table between the reproduce markers of this README.",
 )
 @click.option("--no-progress", is_flag=True, help="Hide the progress bar.")
-def reproduce(out_dir: Path, quick: bool, readme: Path | None, no_progress: bool) -> None:
+@force_option
+def reproduce(
+    out_dir: Path, quick: bool, readme: Path | None, no_progress: bool, force: bool
+) -> None:
     """Regenerate the paper's Tables I, II and Figs. 2, 4-7 beside its numbers."""
     from beaksense.report import render_summary, run_reproduction, update_readme
+
+    check_outputs_or_exit([("--out", out_dir, "dir")], [readme], force)
 
     try:
         metrics = run_reproduction(out_dir, quick=quick, progress=not no_progress)
@@ -56,10 +62,14 @@ def reproduce(out_dir: Path, quick: bool, readme: Path | None, no_progress: bool
     type=click.Path(file_okay=False, path_type=Path),
     default=Path("demo-output"),
     show_default=True,
+    help="Output directory (must be empty unless --force).",
 )
-def demo(out_dir: Path) -> None:
+@force_option
+def demo(out_dir: Path, force: bool) -> None:
     """The main job on the built-in prototype: simulated grasps across the grasp zone."""
     from beaksense.demo import DEMO_POINTS, run_demo
+
+    check_outputs_or_exit([("--out", out_dir, "dir")], [], force)
 
     # one step for the threshold calibration, then one per grasp (see run_demo)
     with click.progressbar(

@@ -16,7 +16,16 @@ from typing import Any
 
 import click
 
-from beaksense.cli.options import config_option, load_config_or_exit
+from beaksense.cli.options import (
+    NON_NEGATIVE,
+    POSITIVE,
+    SEED,
+    check_outputs_or_exit,
+    config_option,
+    finite,
+    force_option,
+    load_config_or_exit,
+)
 from beaksense.errors import BeaksenseError
 
 CONFIG_OPTION = config_option()
@@ -59,14 +68,18 @@ def _parse_noise(values: tuple[str, ...]) -> dict[str, Any]:
 
 @click.command("simulate")
 @click.option(
-    "--contact-mm", type=float, default=None, help="Contact point x_c [mm] along the beam."
+    "--contact-mm",
+    type=POSITIVE,
+    default=None,
+    help="Contact point x_c [mm] along the beam, in the grasp zone.",
 )
 @click.option(
     "--push-deg",
-    type=float,
+    type=finite(0.0, 45.0),
     default=3.0,
     show_default=True,
-    help="Motor push past the contact angle [deg] (3: Table I with --servo rigid; 10: Table II).",
+    help="Motor push past the contact angle [deg], in [0, 45] (3: Table I with --servo rigid; "
+    "10: Table II).",
 )
 @config_option()
 @click.option(
@@ -80,14 +93,14 @@ def _parse_noise(values: tuple[str, ...]) -> dict[str, Any]:
     "out_path",
     required=True,
     type=click.Path(dir_okay=False, path_type=Path),
-    help="Output log CSV (docs/log-format.md) with ground-truth extra columns.",
+    help="Output recording (.csv log, .parquet or .mcap) with ground-truth extra columns.",
 )
 @click.option(
     "--attitude-deg",
-    type=float,
+    type=finite(-90.0, 90.0),
     default=0.0,
     show_default=True,
-    help="Upper-mandible attitude θu at first contact [deg] (free motion: θl).",
+    help="Upper-mandible attitude θu at first contact [deg], in [-90, 90] (free motion: θl).",
 )
 @click.option(
     "--servo",
@@ -98,52 +111,61 @@ def _parse_noise(values: tuple[str, ...]) -> dict[str, Any]:
 )
 @click.option(
     "--stiffness",
-    type=float,
+    type=POSITIVE,
     default=0.6,
     show_default=True,
-    help="Servo output stiffness k_s [N·m/rad].",
+    help="Servo output stiffness k_s [N·m/rad], > 0.",
 )
 @click.option(
-    "--elements", type=int, default=120, show_default=True, help="Finite elements (>= 4)."
+    "--elements",
+    type=click.IntRange(4, 2000),
+    default=120,
+    show_default=True,
+    help="Finite elements, in [4, 2000].",
 )
 @click.option(
     "--step-ms",
-    type=float,
+    type=POSITIVE,
     default=None,
     help="Largest internal step [ms] (default: chosen for a 0.5 % period error).",
 )
 @click.option(
     "--speed",
-    type=float,
+    type=finite(0.01, 100.0),
     default=1.0,
     show_default=True,
-    help="Closing rate at impact / cruise rate of a free move [rad/s].",
+    help="Closing rate at impact / cruise rate of a free move [rad/s], in [0.01, 100].",
 )
 @click.option(
-    "--open-deg", type=float, default=30.0, show_default=True, help="Initial opening angle [deg]."
+    "--open-deg",
+    type=finite(0.0, 90.0),
+    default=30.0,
+    show_default=True,
+    help="Initial opening angle [deg], in [0, 90].",
 )
 @click.option(
     "--contact-angle-deg",
-    type=float,
+    type=finite(0.0, 90.0),
     default=10.0,
     show_default=True,
-    help="Opening angle at which the beam touches the object [deg].",
+    help="Opening angle at which the beam touches the object [deg], in [0, 90].",
 )
 @click.option(
     "--hold-s",
-    type=float,
+    type=finite(0.0, 3600.0),
     default=2.0,
     show_default=True,
-    help="Hold after the push (grasp) or the move (free) [s].",
+    help="Hold after the push (grasp) or the move (free) [s], in [0, 3600].",
 )
 @click.option("--free", is_flag=True, help="Free motion (no object), for calibrate-threshold.")
 @click.option(
     "--to-deg",
-    type=float,
+    type=finite(0.0, 90.0),
     default=0.0,
     show_default=True,
-    help="Free motion: final opening angle [deg].",
+    help="Free motion: final opening angle [deg], in [0, 90].",
 )
+@force_option
 def simulate_cmd(
     contact_mm: float | None,
     push_deg: float,
@@ -161,6 +183,7 @@ def simulate_cmd(
     hold_s: float,
     free: bool,
     to_deg: float,
+    force: bool,
 ) -> None:
     """Simulate a grasp (or a free motion) of the FE beak and write the log.
 
@@ -175,6 +198,7 @@ def simulate_cmd(
     from beaksense.sim.servo import ServoParams
     from beaksense.sim.simulator import SimulationParams
 
+    check_outputs_or_exit([("--out", out_path, "recording")], [config_path], force)
     try:
         cfg = load_config(config_path)
         sensors = sensor_model_from_options(_parse_noise(noise))
@@ -227,17 +251,43 @@ def simulate_cmd(
 
 
 @click.command()
-@click.option("--contact-mm", default=240.0, show_default=True, help="Contact point x_c [mm].")
 @click.option(
-    "--push-deg", default=3.0, show_default=True, help="Motor push past first contact [deg]."
+    "--contact-mm",
+    type=POSITIVE,
+    default=240.0,
+    show_default=True,
+    help="Contact point x_c [mm], in the grasp zone.",
 )
 @click.option(
-    "--theta-l-deg", default=0.0, show_default=True, help="Lower-mandible attitude [deg]."
+    "--push-deg",
+    type=finite(0.0, 45.0),
+    default=3.0,
+    show_default=True,
+    help="Motor push past first contact [deg], in [0, 45].",
 )
-@click.option("--noise-nm", default=0.0, show_default=True, help="Gauge white-noise σ [N·m].")
-@click.option("--seed", default=0, show_default=True)
+@click.option(
+    "--theta-l-deg",
+    type=finite(-90.0, 90.0),
+    default=0.0,
+    show_default=True,
+    help="Lower-mandible attitude [deg], in [-90, 90].",
+)
+@click.option(
+    "--noise-nm",
+    type=NON_NEGATIVE,
+    default=0.0,
+    show_default=True,
+    help="Gauge white-noise σ [N·m], >= 0.",
+)
+@click.option("--seed", type=SEED, default=0, show_default=True, help="Noise seed (>= 0).")
 @CONFIG_OPTION
-@click.option("--out", type=click.Path(dir_okay=False, path_type=Path), required=True)
+@click.option(
+    "--out",
+    type=click.Path(dir_okay=False, path_type=Path),
+    required=True,
+    help="Output recording (.csv log, .parquet or .mcap).",
+)
+@force_option
 def synthesize(
     contact_mm: float,
     push_deg: float,
@@ -246,11 +296,13 @@ def synthesize(
     seed: int,
     config_path: Path | None,
     out: Path,
+    force: bool,
 ) -> None:
     """Write a synthetic grasp built from the model (not the FE simulator) as a log CSV."""
     from beaksense.io.formats import write_recording
     from beaksense.synthetic import synthetic_grasp
 
+    check_outputs_or_exit([("--out", out, "recording")], [config_path], force)
     cfg = _load(config_path)
     try:
         g = synthetic_grasp(

@@ -1,6 +1,9 @@
 """Input conditioning: hold the last valid reading and repair bad sample times.
 
-A sample is *valid* when Γ1, Γ2 and θu = θm + θl are all finite. The pipeline never raises
+A sample is *valid* when Γ1, Γ2 and θu = θm + θl are all finite, both moments are within
+the gauges' range (``[gauges] range_nm``: a reading beyond full scale is a fault, never an
+impact) and both angles θm, θl are within ±π rad (:data:`ANGLE_LIMIT_RAD`; a log in degrees
+fails this). The pipeline never raises
 on an invalid sample: it flags it and feeds the filters and the free-motion model the last
 valid reading instead (*hold last valid*). Before the first valid sample there is nothing
 to hold; those samples give no output.
@@ -26,6 +29,10 @@ import numpy as np
 from numpy.typing import NDArray
 
 Sample = tuple[bool, float, float, float, float, float]
+
+#: Largest |θm| or |θl| a valid sample may have [rad]: half a turn. Beak openings and
+#: attitudes are far inside it; angles logged in degrees are mostly outside.
+ANGLE_LIMIT_RAD = math.pi
 
 
 @dataclass
@@ -66,12 +73,15 @@ class InputConditioner:
     ----------
     sample_period_s : float
         T [s], the step of a repaired time.
+    range_nm : float
+        Full scale of the gauges [N·m]: a reading with |Γ| > range_nm is invalid.
     """
 
-    __slots__ = ("held", "sample_period_s", "t_last")
+    __slots__ = ("held", "range_nm", "sample_period_s", "t_last")
 
-    def __init__(self, sample_period_s: float) -> None:
+    def __init__(self, sample_period_s: float, range_nm: float = math.inf) -> None:
         self.sample_period_s = float(sample_period_s)
+        self.range_nm = float(range_nm)
         self.reset()
 
     def reset(self) -> None:
@@ -92,12 +102,13 @@ class InputConditioner:
 
         ``index`` is the sample's position k in the stream (for ``k·T`` times).
         """
-        theta_u = theta_m_rad + theta_l_rad
+        r = self.range_nm
         ok = (
-            gamma1_nm - gamma1_nm == 0.0
-            and gamma2_nm - gamma2_nm == 0.0
-            and theta_u - theta_u == 0.0
-        )  # finite check without calls: inf - inf and nan - nan are nan
+            -r <= gamma1_nm <= r
+            and -r <= gamma2_nm <= r
+            and -ANGLE_LIMIT_RAD <= theta_m_rad <= ANGLE_LIMIT_RAD
+            and -ANGLE_LIMIT_RAD <= theta_l_rad <= ANGLE_LIMIT_RAD
+        )  # comparisons are False for NaN: a finite, in-range check without calls
         if ok:
             self.held = (gamma1_nm, gamma2_nm, theta_m_rad, theta_l_rad)
         else:
@@ -126,9 +137,12 @@ class InputConditioner:
         tm, tl = np.asarray(theta_m_rad, float), np.asarray(theta_l_rad, float)
         t = np.asarray(t_s, float)
         n = t.size
-        ok = np.isfinite(g1)
-        ok &= np.isfinite(g2)
-        ok &= np.isfinite(tm + tl)
+        r = self.range_nm
+        with np.errstate(invalid="ignore"):
+            ok = np.abs(g1) <= r
+            ok &= np.abs(g2) <= r
+            ok &= np.abs(tm) <= ANGLE_LIMIT_RAD
+            ok &= np.abs(tl) <= ANGLE_LIMIT_RAD
         if ok.all():
             first = 0
             self.held = (

@@ -206,7 +206,7 @@ class _PipelineBase:
         self.settings = PipelineSettings.from_config(cfg, threshold_nm)
         self.threshold_nm = self.settings.threshold_nm
         self.estimator = ContactEstimator.from_config(cfg, gravity_compensation)
-        self.conditioner = InputConditioner(est.sample_period_s)
+        self.conditioner = InputConditioner(est.sample_period_s, cfg.gauges.range_nm)
         self.filters = SignalFilters(
             est.cutoff_rad_s, est.attitude_filter_rad_s, est.sample_period_s
         )

@@ -18,6 +18,7 @@ import contextlib
 import os
 import random
 import select
+import tempfile
 import time
 import tty
 from dataclasses import dataclass, field
@@ -106,8 +107,41 @@ def board_fields(
     return out
 
 
+def _is_pty_link(path: Path) -> bool:
+    """True if ``path`` is a symbolic link to a pseudo-terminal (live or gone)."""
+    if not path.is_symlink():
+        return False
+    target = os.readlink(path)
+    return target.startswith("/dev/pts/") or target.startswith("/dev/ttys")
+
+
+def check_pty_link(link: str | Path) -> None:
+    """Refuse a ``--pty`` path that exists and is not a link to a pseudo-terminal.
+
+    Raises
+    ------
+    UsageError
+        The path is a file, a directory or a link to something else (it is never
+        replaced), or its directory does not exist.
+    """
+    p = Path(link)
+    if (p.exists() or p.is_symlink()) and not _is_pty_link(p):
+        raise UsageError(
+            f"--pty {p}: exists and is not a pseudo-terminal link; give a new path "
+            "(it is never replaced)"
+        )
+    parent = p.parent if str(p.parent) else Path(".")
+    if not parent.is_dir():
+        raise UsageError(f"--pty {p}: directory {parent} does not exist")
+
+
 class PtyDevice:
-    """A pty whose slave is reachable at a stable symlink."""
+    """A pty whose slave is reachable at a stable symlink.
+
+    The link is made under a unique temporary name and renamed into place; it replaces
+    only an earlier pty link (:func:`check_pty_link`), and :meth:`close` removes it only if
+    it still points to this device's pty.
+    """
 
     def __init__(self, link: str | Path) -> None:
         self.link = Path(link)
@@ -120,11 +154,12 @@ class PtyDevice:
         name = os.ttyname(slave)
         os.close(slave)
         self.master = master
-        tmp = self.link.with_name(self.link.name + ".tmp")
-        with contextlib.suppress(FileNotFoundError):
-            tmp.unlink()
-        os.symlink(name, tmp)
+        check_pty_link(self.link)
+        directory = self.link.parent if str(self.link.parent) else Path(".")
+        tmp = Path(tempfile.mktemp(prefix=f".{self.link.name}.", suffix=".lnk", dir=directory))
+        os.symlink(name, tmp)  # fails if the (random) name was taken meanwhile
         os.replace(tmp, self.link)
+        self.target = name
 
     def wait_for_reader(self, timeout_s: float) -> bool:
         """Block until the slave is opened (no POLLHUP on the master) or the timeout."""
@@ -152,8 +187,9 @@ class PtyDevice:
         if self.master >= 0:
             os.close(self.master)
             self.master = -1
-        with contextlib.suppress(FileNotFoundError):
-            self.link.unlink()
+        with contextlib.suppress(OSError):
+            if os.readlink(self.link) == getattr(self, "target", None):
+                self.link.unlink()
 
 
 def _fault_schedule(n: int, faults: list[str], seed: int) -> dict[int, str]:

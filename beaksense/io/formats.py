@@ -14,13 +14,24 @@ extension  format                                  module
 ``iter_blocks`` yields blocks of samples as :class:`~beaksense.recording.Recording` objects,
 both in constant memory. Every reader
 raises :class:`~beaksense.errors.LogFormatError` naming the file and the line/row/message.
+
+``-`` (standard input), a pipe or a FIFO is read once, front to back, as a CSV (log or
+raw, by its header); Parquet and MCAP need a regular file.
+
+Writing goes through :mod:`beaksense.io.output`: ``write_recording`` and
+``convert_recording`` (block by block, constant memory) write a temporary file beside the
+output and rename it when complete.
 """
 
 from __future__ import annotations
 
 import csv
-from collections.abc import Iterator
+import os
+import stat
+import sys
+from collections.abc import Iterable, Iterator
 from pathlib import Path
+from typing import IO
 
 from beaksense.config import SensorConfig
 from beaksense.errors import LogFormatError
@@ -53,6 +64,57 @@ def detect_format(path: str | Path, for_writing: bool = False) -> str:
     return fmt
 
 
+def is_stream(path: str | Path) -> bool:
+    """True for ``-`` (standard input) and for paths that are not regular files (a FIFO,
+    a character device): those are read once, as a stream."""
+    if str(path) == "-":
+        return True
+    try:
+        mode = os.stat(path).st_mode
+    except OSError:
+        return False
+    return not stat.S_ISREG(mode) and not stat.S_ISDIR(mode)
+
+
+def open_stream(path: str | Path) -> tuple[str, IO[bytes]]:
+    """Open a stream (:func:`is_stream`): its format (``csv`` or ``raw-csv``, from the
+    header) and a binary stream that starts at its first byte again.
+
+    Raises
+    ------
+    LogFormatError
+        Parquet or MCAP bytes (they need a regular file), or a header that is not text.
+    """
+    from beaksense.io.logs import MAX_ROW_CHARS, prefixed
+    from beaksense.io.rawcsv import is_raw_header
+
+    name = "<stdin>" if str(path) == "-" else str(path)
+    raw = sys.stdin.buffer if str(path) == "-" else open(path, "rb")  # noqa: SIM115
+    head = bytearray()
+    header: list[str] | None = None
+    while len(head) < 16 * MAX_ROW_CHARS:
+        line = raw.readline(MAX_ROW_CHARS + 1)
+        head += line
+        if head.startswith((b"PAR1", b"\x89MCAP")):
+            kind = "Parquet" if head.startswith(b"PAR1") else "MCAP"
+            raise LogFormatError(
+                f"{name}: {kind} cannot be read from a pipe or standard input (it needs a "
+                "regular file); convert it or give the file"
+            )
+        if not line:
+            break
+        try:
+            text = line.decode("utf-8")
+        except UnicodeDecodeError as exc:
+            raise _text_error(name, exc) from None
+        row = next(csv.reader([text]), [])
+        if row and not row[0].lstrip().startswith("#"):
+            header = [h.strip() for h in row]
+            break
+    fmt = "raw-csv" if header is not None and is_raw_header(header) else "csv"
+    return fmt, prefixed(bytes(head), raw)
+
+
 def _text_error(path: str | Path, exc: Exception) -> LogFormatError:
     if isinstance(exc, UnicodeDecodeError):
         return LogFormatError(f"{path}: not UTF-8 text (byte {exc.start}: {exc.reason})")
@@ -80,6 +142,10 @@ def read_recording(
     fmt : str, optional
         Force a format (one of ``FORMATS``) instead of detecting it.
     """
+    if is_stream(path):
+        from beaksense.io.logs import concatenate_blocks
+
+        return concatenate_blocks(list(iter_blocks(path, cfg, fmt)), _name(path))
     try:
         fmt = fmt or detect_format(path)
         if fmt == "csv":
@@ -107,6 +173,14 @@ def iter_samples(
     path: str | Path, cfg: SensorConfig | None = None, fmt: str | None = None
 ) -> Iterator[tuple[float, float, float, float, float]]:
     """Yield (t [s], Γ1 [N·m], Γ2 [N·m], θm [rad], θl [rad]) per sample, constant memory."""
+    if is_stream(path):
+        from beaksense.io.logs import iter_log_samples
+        from beaksense.io.rawcsv import iter_raw_samples
+
+        sfmt, handle = open_stream(path)
+        if sfmt == "raw-csv":
+            return _guarded(_name(path), iter_raw_samples(path, cfg, handle))
+        return _guarded(_name(path), iter_log_samples(path, handle))
     try:
         fmt = fmt or detect_format(path)
     except (UnicodeDecodeError, csv.Error) as exc:
@@ -141,6 +215,14 @@ def iter_blocks(
     CSV in chunks parsed with pyarrow (row by row where the text needs it, with the same
     checks and messages), Parquet by row batch, MCAP in groups of sample messages.
     """
+    if is_stream(path):
+        from beaksense.io.logs import iter_log_blocks
+        from beaksense.io.rawcsv import iter_raw_blocks
+
+        sfmt, handle = open_stream(path)
+        if sfmt == "raw-csv":
+            return _guarded(_name(path), iter_raw_blocks(path, cfg, handle))
+        return _guarded(_name(path), iter_log_blocks(path, handle))
     try:
         fmt = fmt or detect_format(path)
     except (UnicodeDecodeError, csv.Error) as exc:
@@ -164,6 +246,10 @@ def iter_blocks(
     raise LogFormatError(f"{path}: unknown format {fmt!r} (known: {', '.join(FORMATS)})")
 
 
+def _name(path: str | Path) -> str:
+    return "<stdin>" if str(path) == "-" else str(path)
+
+
 def write_recording(
     recording: Recording,
     path: str | Path,
@@ -171,23 +257,112 @@ def write_recording(
     fmt: str | None = None,
     comments: list[str] | None = None,
 ) -> None:
-    """Write a recording; the format follows the extension (``fmt="raw-csv"`` for raw CSV)."""
-    fmt = fmt or detect_format(path, for_writing=True)
-    if fmt == "csv":
-        from beaksense.io.logs import write_log_csv
+    """Write a recording; the format follows the extension (``fmt="raw-csv"`` for raw CSV).
 
-        write_log_csv(recording, path, comments)
-    elif fmt == "raw-csv":
-        from beaksense.io.rawcsv import write_raw_csv
+    The file is written to a temporary file beside ``path`` and renamed when complete
+    (:mod:`beaksense.io.output`): on an error ``path`` keeps what it had.
 
-        write_raw_csv(recording, path, cfg, comments)
-    elif fmt == "parquet":
-        from beaksense.io.parquet import write_parquet
+    Raises
+    ------
+    OutputError
+        An extension that is not a recording format.
+    """
+    write_blocks([recording], path, cfg, fmt, comments)
 
-        write_parquet(recording, path)
-    elif fmt == "mcap":
-        from beaksense.io.mcap_io import write_mcap
 
-        write_mcap(recording, path)
-    else:
+def write_blocks(
+    blocks: Iterable[Recording],
+    path: str | Path,
+    cfg: SensorConfig | None = None,
+    fmt: str | None = None,
+    comments: list[str] | None = None,
+) -> int:
+    """Write consecutive blocks of one recording to ``path``, in constant memory.
+
+    The format follows the extension (``fmt="raw-csv"`` for a raw CSV); written to a
+    temporary file and renamed when every block is in. Returns the number of samples.
+    """
+    from beaksense.io.output import atomic_path, output_format
+
+    fmt = fmt or output_format(path, "recording")
+    if fmt not in FORMATS:
         raise LogFormatError(f"{path}: unknown format {fmt!r} (known: {', '.join(FORMATS)})")
+    with atomic_path(path) as tmp:
+        return _write_blocks(iter(blocks), tmp, cfg, fmt, comments)
+
+
+def _write_blocks(
+    blocks: Iterator[Recording],
+    tmp: Path,
+    cfg: SensorConfig | None,
+    fmt: str,
+    comments: list[str] | None,
+) -> int:
+    n = 0
+    if fmt in ("csv", "raw-csv"):
+        from beaksense.io.logs import write_csv_header, write_csv_rows
+        from beaksense.io.rawcsv import raw_columns
+
+        with tmp.open("w", encoding="utf-8", newline="") as handle:
+            for i, block in enumerate(blocks):
+                if fmt == "csv":
+                    cols = block.columns()
+                    names, arrays = list(cols), list(cols.values())
+                else:
+                    names, arrays = raw_columns(block, cfg)
+                if i == 0:
+                    write_csv_header(handle, names, comments)
+                write_csv_rows(handle, arrays)
+                n += len(block)
+        return n
+    if fmt == "parquet":
+        from beaksense.io.parquet import ParquetBlockWriter
+
+        with ParquetBlockWriter(tmp) as writer:
+            for block in blocks:
+                writer.write(block)
+                n += len(block)
+        return n
+    from beaksense.io.mcap_io import McapRecordingWriter
+
+    writer = None
+    try:
+        for block in blocks:
+            if writer is None:
+                writer = McapRecordingWriter(tmp, list(block.extras), block.source)
+            extras = [block.extras[k].tolist() for k in writer.extras]
+            cols = (block.t, block.gamma1, block.gamma2, block.theta_m, block.theta_l)
+            for i, row in enumerate(zip(*(c.tolist() for c in cols), strict=True)):
+                writer.write_sample(*row, extras=[a[i] for a in extras])
+            n += len(block)
+        if writer is None:
+            writer = McapRecordingWriter(tmp, (), "")
+    finally:
+        if writer is not None:
+            writer.close()
+    return n
+
+
+def convert_recording(
+    src: str | Path, dst: str | Path, cfg: SensorConfig | None = None, fmt: str | None = None
+) -> tuple[int, int]:
+    """Convert ``src`` to ``dst`` block by block (constant memory); the format of ``dst``
+    from its extension (``fmt="raw-csv"`` for a raw CSV).
+
+    Returns
+    -------
+    (samples, extra columns)
+    """
+    extras: list[int] = []
+    # MCAP blocks do not carry the extra columns yet: an MCAP source is read whole
+    whole = not is_stream(src) and detect_format(src) == "mcap"
+    source = [read_recording(src, cfg)] if whole else iter_blocks(src, cfg)
+
+    def blocks() -> Iterator[Recording]:
+        for block in source:
+            if not extras:
+                extras.append(len(block.extras))
+            yield block
+
+    n = write_blocks(blocks(), dst, cfg, fmt)
+    return n, extras[0] if extras else 0

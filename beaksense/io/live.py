@@ -20,6 +20,7 @@ runs them through the pipeline (``LiveSession``). Summary:
 from __future__ import annotations
 
 import contextlib
+import errno
 import math
 import os
 import sys
@@ -90,29 +91,63 @@ class Recorder:
         fmt: str = "raw",
         fsync_interval_s: float = 1.0,
         comments: tuple[str, ...] = (),
+        force: bool = False,
+        on_error: Callable[[str], None] | None = None,
     ) -> None:
+        from beaksense.io.output import open_locked
+
         if fmt not in ("raw", "si"):
             raise UsageError(f"recorder format {fmt!r} is not 'raw' or 'si'")
+        self.path = Path(path)
         self.fmt = fmt
         self.cal = cfg.calibration
         self.fsync_interval_s = fsync_interval_s
-        self._fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_TRUNC | os.O_APPEND, 0o644)
+        self.on_error = on_error or (lambda line: print(line, file=sys.stderr, flush=True))
+        #: The recorder stopped after a write error (the disk is full); see :meth:`_write_all`.
+        self.failed: str | None = None
+        self._written = 0  # bytes of whole lines in the file
+        self._fd = open_locked(self.path, force)
         head = "".join(f"# {c}\n" for c in comments)
         head += (RAW_RECORD_COLUMNS if fmt == "raw" else SI_RECORD_COLUMNS) + "\n"
-        self._write_all(head.encode())
-        os.fsync(self._fd)
         self._rows: list[str] = []
         self.recorded = self.acknowledged = self.durable = 0
+        self._write_all(head.encode())
+        if self.failed is None:
+            os.fsync(self._fd)
         self._last_sync = time.monotonic()
 
-    def _write_all(self, data: bytes) -> None:
+    def _write_all(self, data: bytes) -> bool:
+        """Append whole lines; on a write error (a full disk) cut the file back to its last
+        whole line, say so once, and stop recording. Returns True if all was written."""
+        if self.failed is not None:
+            return False
         view = memoryview(data)
-        while view:
-            n = os.write(self._fd, view)
-            view = view[n:]
+        try:
+            while view:
+                n = self._os_write(self._fd, view)
+                view = view[n:]
+        except OSError as exc:
+            with contextlib.suppress(OSError):
+                os.ftruncate(self._fd, self._written)
+            reason = exc.strerror or str(exc)
+            if exc.errno == errno.ENOSPC:
+                reason = "the disk is full"
+            self.failed = reason
+            self.on_error(
+                f"# recording stopped: {self.path}: {reason}; the file is cut back to its "
+                f"last whole line ({self.acknowledged} samples kept); estimation goes on"
+            )
+            return False
+        self._written += len(data)
+        return True
+
+    #: ``os.write``, replaceable to simulate a full disk in tests.
+    _os_write = staticmethod(os.write)
 
     def add(self, t: float, s: proto.BoardSample, t_board_s: float) -> None:
-        """Buffer one accepted sample."""
+        """Buffer one accepted sample (nothing once the recorder has stopped on an error)."""
+        if self.failed is not None:
+            return
         tl = s.theta_l_mrad * 1e-3
         if self.fmt == "raw":
             row = (t, s.gauge1, s.gauge2, float(s.encoder), tl, float(s.seq), t_board_s)
@@ -125,17 +160,27 @@ class Recorder:
     def flush(self, sync: bool | None = None) -> None:
         """Write buffered rows (acknowledge them); fsync on the cadence or if ``sync``."""
         if self._rows:
-            self._write_all("".join(self._rows).encode())
+            ok = self._write_all("".join(self._rows).encode())
             self._rows.clear()
-            self.acknowledged = self.recorded
+            if ok:
+                self.acknowledged = self.recorded
+            else:
+                self.recorded = self.acknowledged
+        if self.failed is not None:
+            return
         now = time.monotonic()
         if sync or (sync is None and now - self._last_sync >= self.fsync_interval_s):
-            os.fsync(self._fd)
+            try:
+                os.fsync(self._fd)
+            except OSError as exc:
+                self.failed = exc.strerror or str(exc)
+                self.on_error(f"# recording stopped: {self.path}: fsync failed ({self.failed})")
+                return
             self.durable = self.acknowledged
             self._last_sync = now
 
     def close(self) -> None:
-        """Flush, fsync, close."""
+        """Flush, fsync, close (and release the lock)."""
         if self._fd >= 0:
             self.flush(sync=True)
             os.close(self._fd)

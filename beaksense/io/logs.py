@@ -13,9 +13,10 @@ import csv
 import io
 import itertools
 import math
-from collections.abc import Iterator
+import re
+from collections.abc import Iterable, Iterator
 from pathlib import Path
-from typing import IO
+from typing import IO, Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -24,6 +25,55 @@ from beaksense.errors import LogFormatError
 from beaksense.recording import OPTIONAL_COLUMNS, REQUIRED_COLUMNS, Recording
 
 HEADER_HINT = "t,gamma1,gamma2,theta_m[,theta_l]"
+
+#: The number grammar of the text formats: optional sign, ASCII digits with an optional
+#: decimal point, an optional exponent; or nan, inf, infinity (any case); spaces or tabs
+#: around. Python's ``float`` also takes ``1_000`` and non-ASCII digits: those are refused.
+_NUMBER = re.compile(
+    r"[ \t]*[+-]?(?:(?:[0-9]+\.?[0-9]*|\.[0-9]+)(?:[eE][+-]?[0-9]+)?|nan|inf|infinity)[ \t]*",
+    re.IGNORECASE | re.ASCII,
+)
+#: Longest row of a text recording [characters]; a longer one is an error naming its line,
+#: so a corrupt file cannot make the reader hold an unbounded line in memory.
+MAX_ROW_CHARS = 65_536
+
+
+def parse_number(cell: str) -> float:
+    """A cell of a text recording as a float, by the strict grammar of :data:`_NUMBER`.
+
+    Raises
+    ------
+    ValueError
+        The cell is not a number by that grammar (empty, ``1_000``, ``１``, ``0x10``, ...).
+    """
+    if _NUMBER.fullmatch(cell) is None:
+        raise ValueError(cell)
+    return float(cell)
+
+
+def capped_lines(
+    handle: Iterable[str] | IO[str], source: str, line_offset: int = 0
+) -> Iterator[str]:
+    """The lines of a text stream, each at most :data:`MAX_ROW_CHARS` long.
+
+    Raises
+    ------
+    LogFormatError
+        A line is longer (the message names the file and the line).
+    """
+    readline = handle.readline  # type: ignore[union-attr]
+    line_no = line_offset
+    while True:
+        line = readline(MAX_ROW_CHARS + 1)
+        if not line:
+            return
+        line_no += 1
+        if len(line) > MAX_ROW_CHARS and not line.endswith("\n"):
+            raise LogFormatError(
+                f"{source}:{line_no}: row longer than {MAX_ROW_CHARS} characters (a corrupt "
+                "or binary file?)"
+            )
+        yield line
 
 
 class CsvSampleReader:
@@ -43,7 +93,7 @@ class CsvSampleReader:
         hint: str = HEADER_HINT,
     ) -> None:
         self.source = source
-        self.rows = csv.reader(handle)
+        self.rows = csv.reader(capped_lines(handle, source))
         self.line = 0
         header = None
         for row in self.rows:
@@ -88,10 +138,11 @@ class CsvSampleReader:
             values = []
             for name, cell in zip(self.header, row, strict=True):
                 try:
-                    values.append(float(cell))
+                    values.append(parse_number(cell))
                 except ValueError:
                     raise LogFormatError(
-                        f"{src}:{line}: column {name!r}: {cell.strip()!r} is not a number"
+                        f"{src}:{line}: column {name!r}: {cell.strip()!r} is not a number "
+                        "(ASCII digits, '.', an exponent, nan or inf)"
                     ) from None
             t = values[t_col]
             if not math.isfinite(t):
@@ -119,13 +170,22 @@ def iter_csv_blocks(
     required: tuple[str, ...] = REQUIRED_COLUMNS,
     optional: tuple[str, ...] = OPTIONAL_COLUMNS,
     hint: str = HEADER_HINT,
+    handle: IO[bytes] | None = None,
 ) -> Iterator[dict[str, NDArray[np.float64]]]:
     """Blocks of columns (float64, header order) of a CSV recording, in constant memory.
 
     Same checks, values and error messages as :class:`CsvSampleReader` row by row:
     chunks of plain numeric text (about 1 MiB) are parsed in C by ``numpy.loadtxt``; from
     the first chunk that is not plain, fails to parse or breaks the time check, the rest of
-    the file goes through the row parser, which names the offending line.
+    the file goes through the row parser, which names the offending line. The file is
+    read once, front to back (never sought), so ``handle`` may be a pipe or a FIFO.
+
+    Parameters
+    ----------
+    path : path
+        The file, or the name to use in messages when ``handle`` is given.
+    handle : binary stream, optional
+        Read this instead of opening ``path`` (standard input, a FIFO).
 
     Raises
     ------
@@ -133,50 +193,98 @@ def iter_csv_blocks(
         As :func:`read_log_csv`, when the bad row is reached.
     """
     p = Path(path)
-    try:
-        handle = p.open("rb")
-    except FileNotFoundError as exc:
-        raise LogFormatError(f"{p}: no such log file") from exc
+    if handle is None:
+        try:
+            handle = p.open("rb")
+        except FileNotFoundError as exc:
+            raise LogFormatError(f"{p}: no such log file") from exc
+    source = str(p) if str(p) != "-" else "<stdin>"
     with handle:
         head = bytearray()
+        n_head = 0
         while True:  # comment and blank lines, then the header
-            line = handle.readline()
+            line = handle.readline(MAX_ROW_CHARS + 1)
+            n_head += 1
+            if len(line) > MAX_ROW_CHARS and not line.endswith(b"\n"):
+                raise LogFormatError(
+                    f"{source}:{n_head}: row longer than {MAX_ROW_CHARS} characters (a corrupt "
+                    "or binary file?)"
+                )
             head += line
             text = line.decode("utf-8")
             row = next(csv.reader([text]), [])
             if not line or (row and not row[0].lstrip().startswith("#")):
                 break
         if b'"' in head:  # quoted header: leave everything to the row parser
-            handle.seek(0)
-            yield from _python_blocks(handle, None, 0, str(p), required, optional, hint)
+            yield from _python_blocks(
+                prefixed(bytes(head), handle), None, 0, source, required, optional, hint
+            )
             return
         reader = CsvSampleReader(
-            io.StringIO(head.decode("utf-8")), str(p), required, optional, hint
+            io.StringIO(head.decode("utf-8")), source, required, optional, hint
         )
         lines_done = reader.line
-        offset = len(head)
         tail = b""
         while True:
             data = handle.read(CHUNK_BYTES)
             chunk = tail + data
             cut = chunk.rfind(b"\n") + 1 if data else len(chunk)
             chunk, tail = chunk[:cut], chunk[cut:]
+            if len(tail) > MAX_ROW_CHARS:
+                line_no = lines_done + chunk.count(b"\n") + 1
+                raise LogFormatError(
+                    f"{source}:{line_no}: row longer than "
+                    f"{MAX_ROW_CHARS} characters (a corrupt or binary file?)"
+                )
             if not chunk:
                 if not data:
                     break
                 continue
             cols = _plain_chunk(chunk, reader)
             if cols is None:
-                handle.seek(offset)
                 yield from _python_blocks(
-                    handle, reader, lines_done, str(p), required, optional, hint
+                    prefixed(chunk + tail, handle),
+                    reader,
+                    lines_done,
+                    source,
+                    required,
+                    optional,
+                    hint,
                 )
                 return
-            offset += len(chunk)
             lines_done += chunk.count(b"\n")
             yield cols
         if reader.count == 0:
-            raise LogFormatError(f"{p}: header only, no samples")
+            raise LogFormatError(f"{source}: header only, no samples")
+
+
+class _Prefixed(io.RawIOBase):
+    """``prefix`` then the rest of ``stream``: a stream's bytes already read, put back."""
+
+    def __init__(self, prefix: bytes, stream: IO[bytes]) -> None:
+        self._prefix = memoryview(prefix)
+        self._pos = 0
+        self._stream = stream
+
+    def readable(self) -> bool:
+        return True
+
+    def readinto(self, buffer: Any) -> int:
+        left = len(self._prefix) - self._pos
+        if left > 0:
+            n = min(len(buffer), left)
+            buffer[:n] = self._prefix[self._pos : self._pos + n]
+            self._pos += n
+            return n
+        data = self._stream.read(len(buffer))
+        n = len(data)
+        buffer[:n] = data
+        return n
+
+
+def prefixed(prefix: bytes, stream: IO[bytes]) -> io.BufferedReader:
+    """A buffered binary stream of ``prefix`` followed by the rest of ``stream``."""
+    return io.BufferedReader(_Prefixed(prefix, stream))
 
 
 def _plain_chunk(chunk: bytes, reader: CsvSampleReader) -> dict[str, NDArray[np.float64]] | None:
@@ -228,7 +336,7 @@ def _python_blocks(
         reader = CsvSampleReader(text, source, required, optional, hint)
         rows = iter(reader)
     else:
-        rows = reader.parse(csv.reader(text), lines_done)
+        rows = reader.parse(csv.reader(capped_lines(text, source, lines_done)), lines_done)
     try:
         while True:
             block = list(itertools.islice(rows, BLOCK_ROWS))
@@ -242,11 +350,12 @@ def _python_blocks(
         text.detach()
 
 
-def iter_log_blocks(path: str | Path) -> Iterator[Recording]:
-    """Blocks of a log CSV as :class:`Recording` objects (``iter_csv_blocks``)."""
+def iter_log_blocks(path: str | Path, handle: IO[bytes] | None = None) -> Iterator[Recording]:
+    """Blocks of a log CSV as :class:`Recording` objects (``iter_csv_blocks``; ``handle``
+    to read a stream instead of opening ``path``)."""
     p = Path(path)
     known = REQUIRED_COLUMNS + OPTIONAL_COLUMNS
-    for cols in iter_csv_blocks(p):
+    for cols in iter_csv_blocks(p, handle=handle):
         yield Recording.from_arrays(
             cols["t"],
             cols["gamma1"],
@@ -259,9 +368,10 @@ def iter_log_blocks(path: str | Path) -> Iterator[Recording]:
 
 
 def iter_log_samples(
-    path: str | Path,
+    path: str | Path, handle: IO[bytes] | None = None
 ) -> Iterator[tuple[float, float, float, float, float]]:
-    """Yield (t, gamma1, gamma2, theta_m, theta_l) per sample, in constant memory.
+    """Yield (t, gamma1, gamma2, theta_m, theta_l) per sample, in constant memory
+    (``handle``: a binary stream to read instead of opening ``path``).
 
     Raises
     ------
@@ -269,8 +379,13 @@ def iter_log_samples(
         As :func:`read_log_csv`, when the bad row is reached.
     """
     p = Path(path)
-    with p.open(newline="", encoding="utf-8") as handle:
-        reader = CsvSampleReader(handle, str(p))
+    stream = (
+        p.open(newline="", encoding="utf-8")
+        if handle is None
+        else io.TextIOWrapper(handle, encoding="utf-8", newline="")
+    )
+    with stream as text:
+        reader = CsvSampleReader(text, str(p) if handle is None else "<stdin>")
         it, i1, i2, im = (reader.index[c] for c in REQUIRED_COLUMNS)
         il = reader.index.get("theta_l")
         for v in reader:
@@ -306,13 +421,21 @@ def write_log_csv(
     recording: Recording, path: str | Path, comments: list[str] | None = None
 ) -> None:
     """Write a recording as a log CSV (``repr`` precision: lossless round trip)."""
-    p = Path(path)
-    cols = recording.columns()
-    names = list(cols)
-    with p.open("w", newline="", encoding="utf-8") as handle:
-        for line in comments or []:
-            handle.write(f"# {line}\n")
-        handle.write(",".join(names) + "\n")
-        arrays = [cols[n] for n in names]
-        for i in range(len(recording)):
-            handle.write(",".join(repr(float(a[i])) for a in arrays) + "\n")
+    from beaksense.io.output import atomic_open
+
+    with atomic_open(path, "w") as handle:
+        write_csv_header(handle, list(recording.columns()), comments)
+        write_csv_rows(handle, list(recording.columns().values()))
+
+
+def write_csv_header(handle: IO[str], names: list[str], comments: list[str] | None) -> None:
+    """The comment lines and the header row of a CSV recording."""
+    for line in comments or []:
+        handle.write(f"# {line}\n")
+    handle.write(",".join(names) + "\n")
+
+
+def write_csv_rows(handle: IO[str], arrays: list[Any]) -> None:
+    """Rows of columns, ``repr`` precision (lossless round trip), in constant memory."""
+    lists = [np.asarray(a, dtype=float).tolist() for a in arrays]
+    handle.writelines(",".join(map(repr, row)) + "\n" for row in zip(*lists, strict=True))

@@ -12,6 +12,7 @@ import json
 import math
 from collections.abc import Iterator
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -31,12 +32,37 @@ def _open(path: Path):
     except Exception as exc:  # pyarrow raises several types for corrupt files
         raise LogFormatError(f"{path}: not a readable Parquet file ({exc})") from None
     names = pf.schema_arrow.names
+    _check_time_unit(path, pf)
     missing = [c for c in REQUIRED_COLUMNS if c not in names]
     if missing:
         raise LogFormatError(
             f"{path}: Parquet columns lack {', '.join(missing)} (got {', '.join(names)})"
         )
     return pf
+
+
+#: Time units a Parquet file may declare for an integer or timestamp ``t`` column.
+_TIME_UNITS = {"s": 1.0, "ms": 1e-3, "us": 1e-6, "ns": 1e-9}
+
+
+def _check_time_unit(path: Path, pf: Any) -> None:
+    """Time must be float seconds; an integer or timestamp ``t`` (milliseconds? ticks?) is
+    an error unless it is float, so that it is never silently taken as seconds."""
+    import pyarrow as pa
+
+    if "t" not in pf.schema_arrow.names:
+        return
+    ttype = pf.schema_arrow.field("t").type
+    if pa.types.is_floating(ttype):
+        return
+    if pa.types.is_timestamp(ttype) or pa.types.is_duration(ttype):
+        raise LogFormatError(
+            f"{path}: column 't' is a {ttype}; write it as float64 seconds from the start"
+        )
+    raise LogFormatError(
+        f"{path}: column 't' has integer type {ttype}, whose unit (s, ms, µs?) the file does "
+        "not say; write t as float64 seconds"
+    )
 
 
 def _batches(path: Path) -> Iterator[tuple[int, dict[str, np.ndarray]]]:
@@ -142,6 +168,46 @@ def read_parquet(path: str | Path) -> Recording:
             parts.setdefault(name, []).append(values)
     col = {name: np.concatenate(v) for name, v in parts.items()}
     return _recording(col, str(p))
+
+
+class ParquetBlockWriter:
+    """Writes a recording block by block (constant memory), the layout of
+    :func:`write_parquet`, with page checksums. Use as a context manager.
+
+    Parameters
+    ----------
+    path : path
+        The file to write (the caller makes it atomic).
+    """
+
+    def __init__(self, path: str | Path) -> None:
+        self.path = Path(path)
+        self._writer: Any = None
+
+    def write(self, recording: Recording) -> None:
+        """Append one block (the first one fixes the columns)."""
+        import pyarrow as pa
+        import pyarrow.parquet as pq
+
+        cols = recording.columns()
+        table = pa.table({k: pa.array(np.asarray(v, dtype=float)) for k, v in cols.items()})
+        if self._writer is None:
+            units = {k: COLUMN_UNITS.get(k, "") for k in cols}
+            schema = table.schema.with_metadata({"beaksense.units": json.dumps(units)})
+            self._writer = pq.ParquetWriter(self.path, schema, write_page_checksum=True)
+        self._writer.write_table(table.replace_schema_metadata(self._writer.schema.metadata))
+
+    def close(self) -> None:
+        """Finish the file (an empty recording gives the columns and no rows)."""
+        if self._writer is None:
+            self.write(Recording.from_arrays([], [], [], [], None))
+        self._writer.close()
+
+    def __enter__(self) -> ParquetBlockWriter:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
 
 
 def write_parquet(recording: Recording, path: str | Path) -> None:

@@ -21,12 +21,19 @@ import csv
 import io
 from collections.abc import Iterator
 from pathlib import Path
+from typing import IO
 
 import numpy as np
 
 from beaksense.config import CalibrationConfig, SensorConfig
 from beaksense.errors import LogFormatError
-from beaksense.io.logs import CsvSampleReader, concatenate_blocks, iter_csv_blocks
+from beaksense.io.logs import (
+    CsvSampleReader,
+    concatenate_blocks,
+    iter_csv_blocks,
+    write_csv_header,
+    write_csv_rows,
+)
 from beaksense.recording import Recording
 
 RAW_REQUIRED: tuple[str, ...] = ("t", "gauge1_raw", "gauge2_raw", "encoder_counts")
@@ -64,8 +71,10 @@ def is_raw_header(header: list[str]) -> bool:
 
 def first_header(path: str | Path) -> list[str] | None:
     """The header row of a CSV file (skipping ``#`` comments), or ``None`` if empty."""
+    from beaksense.io.logs import capped_lines
+
     with Path(path).open(newline="", encoding="utf-8", errors="replace") as handle:
-        for row in csv.reader(handle):
+        for row in csv.reader(capped_lines(handle, str(path))):
             if not row or row[0].lstrip().startswith("#"):
                 continue
             return [h.strip() for h in row]
@@ -85,13 +94,15 @@ def _open(path: Path) -> io.TextIOBase:
 
 
 def iter_raw_samples(
-    path: str | Path, cfg: SensorConfig | None = None
+    path: str | Path, cfg: SensorConfig | None = None, handle: IO[bytes] | None = None
 ) -> Iterator[tuple[float, float, float, float, float]]:
-    """Yield calibrated (t, Γ1, Γ2, θm, θl) per row of a raw CSV, in constant memory."""
+    """Yield calibrated (t, Γ1, Γ2, θm, θl) per row of a raw CSV, in constant memory
+    (``handle``: a binary stream to read instead of opening ``path``)."""
     p = Path(path)
     cal = (cfg or SensorConfig()).calibration
-    with _open(p) as handle:
-        reader = _raw_reader(handle, str(p))
+    stream = _open(p) if handle is None else io.TextIOWrapper(handle, encoding="utf-8", newline="")
+    with stream as text:
+        reader = _raw_reader(text, str(p) if handle is None else "<stdin>")
         it, i1, i2, ie = (reader.index[c] for c in RAW_REQUIRED)
         il = reader.index.get("theta_l")
         for v in reader:
@@ -117,10 +128,13 @@ def read_raw_csv(path: str | Path, cfg: SensorConfig | None = None) -> Recording
     return concatenate_blocks(list(iter_raw_blocks(p, cfg)), str(p))
 
 
-def iter_raw_blocks(path: str | Path, cfg: SensorConfig | None = None) -> Iterator[Recording]:
-    """Blocks of a raw CSV, calibrated like :func:`read_raw_csv`, in constant memory."""
+def iter_raw_blocks(
+    path: str | Path, cfg: SensorConfig | None = None, handle: IO[bytes] | None = None
+) -> Iterator[Recording]:
+    """Blocks of a raw CSV, calibrated like :func:`read_raw_csv`, in constant memory
+    (``handle``: a binary stream to read instead of opening ``path``)."""
     p = Path(path)
-    for cols in iter_csv_blocks(p, RAW_REQUIRED, RAW_OPTIONAL, RAW_HINT):
+    for cols in iter_csv_blocks(p, RAW_REQUIRED, RAW_OPTIONAL, RAW_HINT, handle=handle):
         yield _calibrated(cols, cfg, str(p))
 
 
@@ -138,20 +152,11 @@ def _calibrated(col: dict[str, np.ndarray], cfg: SensorConfig | None, source: st
     )
 
 
-def write_raw_csv(
-    recording: Recording,
-    path: str | Path,
-    cfg: SensorConfig | None = None,
-    comments: list[str] | None = None,
-) -> None:
-    """Write a recording as a raw CSV.
-
-    The raw columns come from the recording's extras when present (lossless for a recording
-    read from a raw CSV); otherwise they are computed with the inverse calibration (and the
-    encoder counts are then not rounded).
-    """
+def raw_columns(
+    recording: Recording, cfg: SensorConfig | None = None
+) -> tuple[list[str], list[np.ndarray]]:
+    """Names and columns of a recording as a raw CSV (see :func:`write_raw_csv`)."""
     cal = (cfg or SensorConfig()).calibration
-    n = len(recording)
     ex = recording.extras
     if all(k in ex for k in ("gauge1_raw", "gauge2_raw", "encoder_counts")):
         g1, g2, enc = ex["gauge1_raw"], ex["gauge2_raw"], ex["encoder_counts"]
@@ -164,9 +169,24 @@ def write_raw_csv(
     }
     names = ["t", "gauge1_raw", "gauge2_raw", "encoder_counts", "theta_l", *others]
     arrays = [recording.t, g1, g2, enc, recording.theta_l, *others.values()]
-    with Path(path).open("w", newline="", encoding="utf-8") as handle:
-        for line in comments or []:
-            handle.write(f"# {line}\n")
-        handle.write(",".join(names) + "\n")
-        for i in range(n):
-            handle.write(",".join(repr(float(a[i])) for a in arrays) + "\n")
+    return names, arrays
+
+
+def write_raw_csv(
+    recording: Recording,
+    path: str | Path,
+    cfg: SensorConfig | None = None,
+    comments: list[str] | None = None,
+) -> None:
+    """Write a recording as a raw CSV (atomically: a temporary file renamed into place).
+
+    The raw columns come from the recording's extras when present (lossless for a recording
+    read from a raw CSV); otherwise they are computed with the inverse calibration (and the
+    encoder counts are then not rounded).
+    """
+    from beaksense.io.output import atomic_open
+
+    names, arrays = raw_columns(recording, cfg)
+    with atomic_open(path, "w") as handle:
+        write_csv_header(handle, names, comments)
+        write_csv_rows(handle, arrays)
