@@ -136,8 +136,9 @@ def estimate(
         doc = {"events": [e.to_json() for e in events]}
         click.echo(json.dumps(doc, indent=2, allow_nan=False))
     else:
+        name = "<stdin>" if str(log) == "-" else log
         click.echo(
-            f"# {log}: {n_samples} samples, {len(events)} contact event(s), "
+            f"# {name}: {n_samples} samples, {len(events)} contact event(s), "
             f"estimator: {_estimator_name(cfg.estimator.method, no_gravity)}"
         )
         click.echo(

@@ -48,11 +48,16 @@ OUTPUT_KINDS: dict[str, dict[str, str]] = {
 _WHAT = {
     "recording": "a recording",
     "samples": "the per-sample outputs",
-    "estimate-mcap": "the MCAP of samples, estimates and events (use --samples for .csv/.parquet)",
-    "live-record": "the live recording (CSV; convert it afterwards for other formats)",
+    "estimate-mcap": "the MCAP of samples, estimates and events",
+    "live-record": "the live recording",
     "json": "a JSON document",
     "plot": "a plot",
     "config": "a sensor configuration",
+}
+
+_HINTS = {
+    "estimate-mcap": "; --samples writes .csv or .parquet",
+    "live-record": "; convert the CSV afterwards for another format",
 }
 
 
@@ -94,8 +99,9 @@ def output_format(path: str | Path, kind: str, option: str = "output") -> str:
         names = list(table)
         known = " or ".join(names) if len(names) < 3 else ", ".join(names[:-1]) + " or " + names[-1]
         got = repr(p.suffix) if p.suffix else "no extension"
+        hint = _HINTS.get(kind, "")
         raise OutputError(
-            f"{option} {p}: {got} is not an extension for {_WHAT[kind]} (use {known})"
+            f"{option} {p}: {got} is not an extension for {_WHAT[kind]} (use {known}{hint})"
         )
     return fmt
 
