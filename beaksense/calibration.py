@@ -38,7 +38,7 @@ from numpy.typing import NDArray
 
 from beaksense.config import SensorConfig, config_from_mapping, load_config
 from beaksense.errors import BeaksenseError, ConfigError, LogFormatError
-from beaksense.io.logs import parse_number
+from beaksense.io.logs import capped_lines, parse_number
 from beaksense.io.output import atomic_write_text
 from beaksense.recording import Recording
 
@@ -149,7 +149,7 @@ def read_calibration_table(path: str | Path) -> dict[str, NDArray[np.float64]]:
     except FileNotFoundError as exc:
         raise LogFormatError(f"{p}: no such calibration table") from exc
     with handle:
-        rows = csv.reader(handle)
+        rows = csv.reader(capped_lines(handle, str(p)))
         header = None
         data: list[list[float]] = []
         for row in rows:

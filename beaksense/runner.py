@@ -28,6 +28,7 @@ loop, and :func:`estimate_file` runs a recording file.
 from __future__ import annotations
 
 import contextlib
+import errno
 import json
 import math
 from collections.abc import Callable, Iterable, Sequence
@@ -38,7 +39,7 @@ from typing import Any, Protocol
 import numpy as np
 
 from beaksense.config import SensorConfig
-from beaksense.errors import LogFormatError, UsageError
+from beaksense.errors import LogFormatError, OutputError, UsageError
 from beaksense.estimation.conditioning import ANGLE_LIMIT_RAD
 from beaksense.estimation.contact import Reason
 from beaksense.estimation.pipeline import (
@@ -817,10 +818,16 @@ def estimate_file(
             sinks.append(SamplesSink(samples_path))
         runner = Runner(pipeline, sinks)
         events = runner.run(source, blocks=mode != "streaming")
-    except BaseException:
+    except BaseException as exc:
         for sink in sinks:
             if hasattr(sink, "abort"):
                 sink.abort()
+        if isinstance(exc, OSError) and exc.filename is None:  # a write of an output failed
+            reason = "the disk is full" if exc.errno == errno.ENOSPC else exc.strerror
+            outs = ", ".join(str(s.path) for s in sinks if hasattr(s, "abort"))
+            raise OutputError(
+                f"{outs}: {reason}; nothing written, the files are as they were"
+            ) from exc
         raise
     run = FileRun(runner.n_samples, events, warnings=check.warnings)
     if array_sink is not None:

@@ -126,7 +126,7 @@ def test_write_blocks_failing_midway_keeps_the_old_file(tmp_path):
             yield rec
             raise OSError(errno.ENOSPC, "No space left on device")
 
-        with pytest.raises(OSError):
+        with pytest.raises(OutputError, match=r"o\.\w+: the disk is full; nothing written"):
             write_blocks(blocks(), out)
         assert out.read_bytes() == before
     assert _listing(tmp_path) == ["o.csv", "o.mcap", "o.parquet"]
@@ -217,3 +217,21 @@ def test_full_disk_cuts_back_to_the_last_whole_line_and_estimation_goes_on(tmp_p
     assert kept_s < contact_s  # the disk was full before the contact ...
     assert len(events) == 1 and events[0].valid  # ... which was still found and estimated
     assert abs(events[0].contact_point_m - 0.2) < 2e-3
+
+
+def test_estimate_outputs_on_a_full_disk_are_removed_and_named(tmp_path, monkeypatch):
+    from beaksense.runner import SamplesSink, estimate_file
+
+    log = tmp_path / "g.csv"
+    write_recording(synthetic_grasp(SensorConfig(), 0.2).recording, log)
+    out = tmp_path / "s.csv"
+    out.write_text("old\n")
+
+    def full(self, cols):
+        raise OSError(errno.ENOSPC, "No space left on device")
+
+    monkeypatch.setattr(SamplesSink, "_write", full)
+    with pytest.raises(OutputError, match=r"s\.csv: the disk is full; nothing written"):
+        estimate_file(log, SensorConfig(), samples_path=out)
+    assert out.read_text() == "old\n"
+    assert _listing(tmp_path) == ["g.csv", "s.csv"]

@@ -812,6 +812,28 @@ CASES: list[Case] = [
     Case(
         "simulate-speed-0", "simulate --contact-mm 200 --speed 0 --out {d}/s.csv", 2, ("--speed",)
     ),
+    Case(
+        "simulate-step-tiny",
+        "simulate --contact-mm 200 --step-ms 1e-300 --out {d}/s.csv",
+        2,
+        ("--step-ms",),
+    ),
+    Case(
+        "synthesize-noise-huge", "synthesize --noise-nm 1e300 --out {d}/s.csv", 2, ("--noise-nm",)
+    ),
+    Case(
+        "synthesize-seed-huge",
+        "synthesize --seed 1" + "0" * 30 + " --out {d}/s.csv",
+        2,
+        ("--seed",),
+    ),
+    Case(
+        "synthesize-contact-off-beam",
+        "synthesize --contact-mm 1e300 --out {d}/s.csv",
+        1,
+        ("must lie in (0, 0.3]",),
+    ),
+    Case("frequencies-points-huge", "frequencies --points 1" + "0" * 30, 2, ("--points",)),
     Case("live-duration-0", "live --port {d}/tty --duration 0", 2, ("--duration",)),
     Case("live-baud-0", "live --port {d}/tty --baud 0", 2, ("--baud",)),
     Case("live-fsync-nan", "live --port {d}/tty --fsync-interval nan", 2, ("--fsync-interval",)),

@@ -81,7 +81,11 @@ def info_cmd(path: Path, config_path: Path | None) -> None:
 @click.command("live")
 @click.option("--port", required=True, help="Serial device (e.g. /dev/ttyUSB0 or a pty link).")
 @click.option(
-    "--baud", type=click.IntRange(1), default=115200, show_default=True, help="Baud rate."
+    "--baud",
+    type=click.IntRange(1, 100_000_000),
+    default=115200,
+    show_default=True,
+    help="Baud rate, in [1, 1e8].",
 )
 @_CONFIG
 @click.option(
@@ -224,10 +228,10 @@ def live_cmd(
 )
 @click.option(
     "--noise-nm",
-    type=NON_NEGATIVE,
+    type=finite(0.0, 1.0),
     default=2e-4,
     show_default=True,
-    help="Synthetic gauge noise [N·m], >= 0.",
+    help="Synthetic gauge noise [N·m], in [0, 1].",
 )
 @click.option(
     "--speed",

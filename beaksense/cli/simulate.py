@@ -17,7 +17,6 @@ from typing import Any
 import click
 
 from beaksense.cli.options import (
-    NON_NEGATIVE,
     POSITIVE,
     SEED,
     check_outputs_or_exit,
@@ -125,9 +124,9 @@ def _parse_noise(values: tuple[str, ...]) -> dict[str, Any]:
 )
 @click.option(
     "--step-ms",
-    type=POSITIVE,
+    type=finite(1e-3, 100.0),
     default=None,
-    help="Largest internal step [ms] (default: chosen for a 0.5 % period error).",
+    help="Largest internal step [ms], in [0.001, 100] (default: chosen for a 0.5 % period error).",
 )
 @click.option(
     "--speed",
@@ -274,10 +273,10 @@ def simulate_cmd(
 )
 @click.option(
     "--noise-nm",
-    type=NON_NEGATIVE,
+    type=finite(0.0, 1.0),
     default=0.0,
     show_default=True,
-    help="Gauge white-noise σ [N·m], >= 0.",
+    help="Gauge white-noise σ [N·m], in [0, 1].",
 )
 @click.option("--seed", type=SEED, default=0, show_default=True, help="Noise seed (>= 0).")
 @CONFIG_OPTION

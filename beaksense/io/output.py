@@ -206,10 +206,22 @@ def atomic_path(path: str | Path) -> Iterator[Path]:
         _fsync_file(tmp)
         os.replace(tmp, p)
         _fsync_dir(p)
+    except OSError as exc:
+        with contextlib.suppress(OSError):
+            tmp.unlink()
+        if exc.filename not in (None, str(tmp)):
+            raise  # an error about another file (an input): its own message
+        raise OutputError(f"{p}: {_reason(exc)}; nothing written, the file is as it was") from exc
     except BaseException:
         with contextlib.suppress(OSError):
             tmp.unlink()
         raise
+
+
+def _reason(exc: OSError) -> str:
+    if exc.errno == errno.ENOSPC:
+        return "the disk is full"
+    return exc.strerror or str(exc)
 
 
 def _mkstemp(p: Path) -> Path:

@@ -20,6 +20,8 @@ from beaksense.errors import LogFormatError
 from beaksense.recording import COLUMN_UNITS, OPTIONAL_COLUMNS, REQUIRED_COLUMNS, Recording
 
 BATCH_ROWS = 65_536
+#: Rows per row group written by :class:`ParquetBlockWriter` (as :func:`write_parquet`).
+ROW_GROUP_ROWS = BATCH_ROWS * 4
 
 
 def _open(path: Path):
@@ -65,6 +67,14 @@ def _check_time_unit(path: Path, pf: Any) -> None:
     )
 
 
+def _row_group_batches(pf: Any) -> Iterator[Any]:
+    """Record batches, one row group at a time: ``iter_batches`` over the whole file reads
+    ahead and keeps memory that grows with the file (159 MiB against 93 MiB for 2.9 M rows
+    in 146 row groups); row group by row group, memory is bounded by one row group."""
+    for i in range(pf.num_row_groups):
+        yield from pf.iter_batches(batch_size=BATCH_ROWS, row_groups=[i])
+
+
 def _batches(path: Path) -> Iterator[tuple[int, dict[str, np.ndarray]]]:
     """Yield (first row index, columns as float64 arrays) per batch, checking time."""
     import pyarrow as pa
@@ -73,7 +83,7 @@ def _batches(path: Path) -> Iterator[tuple[int, dict[str, np.ndarray]]]:
     row = 0
     last_t = -math.inf
     try:
-        for batch in pf.iter_batches(batch_size=BATCH_ROWS):
+        for batch in _row_group_batches(pf):
             cols: dict[str, np.ndarray] = {}
             for name, arr in zip(batch.schema.names, batch.columns, strict=True):
                 if not (pa.types.is_floating(arr.type) or pa.types.is_integer(arr.type)):
@@ -183,9 +193,12 @@ class ParquetBlockWriter:
     def __init__(self, path: str | Path) -> None:
         self.path = Path(path)
         self._writer: Any = None
+        self._pending: list[Any] = []
+        self._rows = 0
 
     def write(self, recording: Recording) -> None:
-        """Append one block (the first one fixes the columns)."""
+        """Append one block (the first one fixes the columns); blocks are gathered into
+        row groups of :data:`ROW_GROUP_ROWS` rows."""
         import pyarrow as pa
         import pyarrow.parquet as pq
 
@@ -195,12 +208,24 @@ class ParquetBlockWriter:
             units = {k: COLUMN_UNITS.get(k, "") for k in cols}
             schema = table.schema.with_metadata({"beaksense.units": json.dumps(units)})
             self._writer = pq.ParquetWriter(self.path, schema, write_page_checksum=True)
-        self._writer.write_table(table.replace_schema_metadata(self._writer.schema.metadata))
+        self._pending.append(table.replace_schema_metadata(self._writer.schema.metadata))
+        self._rows += table.num_rows
+        if self._rows >= ROW_GROUP_ROWS:
+            self._flush()
+
+    def _flush(self) -> None:
+        import pyarrow as pa
+
+        if self._pending:
+            table = pa.concat_tables(self._pending)
+            self._writer.write_table(table, row_group_size=ROW_GROUP_ROWS)
+            self._pending, self._rows = [], 0
 
     def close(self) -> None:
         """Finish the file (an empty recording gives the columns and no rows)."""
         if self._writer is None:
             self.write(Recording.from_arrays([], [], [], [], None))
+        self._flush()
         self._writer.close()
 
     def __enter__(self) -> ParquetBlockWriter:
