@@ -834,6 +834,12 @@ CASES: list[Case] = [
         ("must lie in (0, 0.3]",),
     ),
     Case("frequencies-points-huge", "frequencies --points 1" + "0" * 30, 2, ("--points",)),
+    Case(
+        "simulate-noise-nan",
+        "simulate --contact-mm 200 --noise gauge_noise_std_nm=nan --out {d}/s.csv",
+        2,
+        ("--noise", "not a finite number"),
+    ),
     Case("live-duration-0", "live --port {d}/tty --duration 0", 2, ("--duration",)),
     Case("live-baud-0", "live --port {d}/tty --baud 0", 2, ("--baud",)),
     Case("live-fsync-nan", "live --port {d}/tty --fsync-interval nan", 2, ("--fsync-interval",)),

@@ -61,6 +61,10 @@ def _parse_noise(values: tuple[str, ...]) -> dict[str, Any]:
                     raise click.BadParameter(
                         f"{key.strip()}={raw!r}: not a number or on/off", param_hint="--noise"
                     ) from None
+                if not math.isfinite(value):
+                    raise click.BadParameter(
+                        f"{key.strip()}={raw!r}: not a finite number", param_hint="--noise"
+                    )
             options[key.strip()] = value
     return options
 

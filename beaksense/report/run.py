@@ -16,6 +16,7 @@ from pathlib import Path
 from typing import Any
 
 from beaksense.config import SensorConfig
+from beaksense.io.output import atomic_write_text
 from beaksense.report import figures
 from beaksense.report.analysis import F_ZONE_N, X_ZONE_M
 from beaksense.report.comparison import (
@@ -119,9 +120,9 @@ def run_reproduction(
         **replace(metrics, meta=meta).to_json(),
         "summary": [row.to_json() for row in summary],
     }
-    (out / "metrics.json").write_text(json.dumps(document, indent=1, allow_nan=False) + "\n")
-    (out / "report.md").write_text(render_report(document))
-    (out / "summary.md").write_text(render_summary(document) + "\n")
+    atomic_write_text(out / "metrics.json", json.dumps(document, indent=1, allow_nan=False) + "\n")
+    atomic_write_text(out / "report.md", render_report(document))
+    atomic_write_text(out / "summary.md", render_summary(document) + "\n")
     return document
 
 
@@ -141,7 +142,7 @@ def update_readme(readme: str | Path, metrics: dict[str, Any]) -> bool:
     if new is None:
         return False
     compared = _between(new, COMPARE_BEGIN, COMPARE_END, render_comparison_summary(metrics))
-    path.write_text(compared if compared is not None else new, encoding="utf-8")
+    atomic_write_text(path, compared if compared is not None else new)
     return True
 
 
