@@ -235,3 +235,33 @@ def test_estimate_outputs_on_a_full_disk_are_removed_and_named(tmp_path, monkeyp
         estimate_file(log, SensorConfig(), samples_path=out)
     assert out.read_text() == "old\n"
     assert _listing(tmp_path) == ["g.csv", "s.csv"]
+
+
+def test_unexpected_failures_are_one_line_and_debug_shows_the_traceback():
+    import click
+    from click.testing import CliRunner
+
+    from beaksense.cli.main import BeaksenseGroup
+
+    @click.group(cls=BeaksenseGroup)
+    @click.option("--debug", is_flag=True)
+    def group(debug: bool) -> None:
+        pass
+
+    @group.command()
+    def divide() -> None:
+        _ = 1 / 0
+
+    @group.command()
+    def full() -> None:
+        raise OSError(errno.ENOSPC, "No space left on device", "/data/out.csv")
+
+    r = CliRunner().invoke(group, ["divide"])
+    assert r.exit_code == 1 and "Traceback" not in r.output
+    assert r.output.strip().splitlines()[-1].startswith("Error: internal error ZeroDivisionError")
+    assert "--debug" in r.output
+    r = CliRunner().invoke(group, ["full"])
+    assert r.exit_code == 1
+    assert r.output == "Error: /data/out.csv: No space left on device (the disk is full)\n"
+    r = CliRunner().invoke(group, ["--debug", "divide"])
+    assert isinstance(r.exception, ZeroDivisionError)  # the traceback is not swallowed
