@@ -207,7 +207,7 @@ def test_simulate_command_writes_a_log_estimate_reads(tmp_path):
     assert rec.extras["true_contact_point_m"][0] == pytest.approx(0.24)
     est = runner.invoke(cli, ["estimate", str(out), "--json"])
     assert est.exit_code == 0, est.output
-    bad = runner.invoke(cli, ["simulate", "--contact-mm", "400", "--out", str(out)])
+    bad = runner.invoke(cli, ["simulate", "--contact-mm", "400", "--out", str(out), "--force"])
     assert bad.exit_code != 0 and "must lie in" in bad.output
     bad = runner.invoke(
         cli, ["simulate", "--contact-mm", "200", "--push-deg", "-2", "--out", str(out)]
