@@ -47,7 +47,15 @@ def calibrate_gauges_cmd(table: Path, config_path: Path | None, write_path: Path
         fits = calibrate_gauges(cfg, data)
     except BeaksenseError as exc:
         raise click.ClickException(str(exc)) from exc
-    click.echo(f"# {table}: {data['mass_kg'].size} readings")
+    from beaksense.calibration import moment_per_kg
+
+    x_mean = float(data["position_m"].mean())
+    per_kg = [moment_per_kg(cfg, x_mean, x) for x in (cfg.gauges.x1_m, cfg.gauges.x2_m)]
+    click.echo(
+        f"# {table}: {data['mass_kg'].size} readings; the beam model predicts "
+        f"{per_kg[0]:.3g} and {per_kg[1]:.3g} N·m per kg at gauges 1 and 2 for a load at "
+        f"the mean position {x_mean:.3g} m"
+    )
     values: dict[str, float] = {}
     for i, fit in enumerate(fits, 1):
         click.echo(
