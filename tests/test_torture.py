@@ -65,6 +65,7 @@ class Case:
     traceback: bool = False
     absent: tuple[str, ...] = ()
     no_valid: bool = False
+    keeps: tuple[tuple[str, str], ...] = ()  # (file, text it must still contain afterwards)
 
 
 # --- base files and edits ------------------------------------------------------------------
@@ -545,6 +546,7 @@ CASES: list[Case] = [
         0,
         ("wrote gauge1_gain_nm_per_unit",),
         writes=("cfg.toml",),
+        keeps=(("cfg.toml", "# my sensor"), ("cfg.toml", "gauge2_gain_nm_per_unit = 3.0000")),
     ),
     Case(
         "threshold-write-into-bad-toml",
@@ -1202,6 +1204,9 @@ def run_case(case: Case, base: Path, root: Path) -> Outcome:
         events = _events(result.stdout)
         if len(events) != 1 or not events[0][1] or abs(events[0][0] - 1e3 * X_C_M) > 1.0:
             out.problems.append(f"wrong numbers: {events} (expected one valid event at 200 mm)")
+    for name, text_kept in case.keeps:
+        if text_kept not in (d / name).read_text(encoding="utf-8"):
+            out.problems.append(f"{name} lost {text_kept!r}")
     if case.no_valid and any(valid for _, valid in _events(result.stdout)):
         out.problems.append("wrong numbers: a valid estimate from flagged input")
     if case.code != 0 and _events(result.stdout):
