@@ -46,6 +46,12 @@ class MissingExtraError(BeaksenseError, ImportError):
     """An optional dependency is not installed; the message names the pip extra to add."""
 
 
+class OutputError(BeaksenseError, ValueError):
+    """An output cannot be written as asked (wrong extension, it is an input, it exists
+    without ``--force``, its directory is missing or read-only); the message names the
+    option and the path."""
+
+
 class DeviceTimeoutError(BeaksenseError, TimeoutError):
     """A serial device or its peer did not answer in time; the message names the device."""
 
@@ -59,6 +65,7 @@ __all__ = [
     "LogFormatError",
     "MissingExtraError",
     "ModelError",
+    "OutputError",
     "SimulationError",
     "UsageError",
 ]

@@ -10,7 +10,12 @@ from typing import Any
 
 import click
 
-from beaksense.cli.options import config_option, load_config_or_exit
+from beaksense.cli.options import (
+    POSITIVE,
+    check_outputs_or_exit,
+    config_option,
+    load_config_or_exit,
+)
 from beaksense.errors import BeaksenseError
 
 CONFIG_OPTION = config_option(
@@ -33,13 +38,19 @@ def _estimator_name(method: str, no_gravity: bool) -> str:
 
 
 @click.command()
-@click.argument("logs", nargs=-1, required=True, metavar="LOG...", type=click.Path(path_type=Path))
+@click.argument(
+    "logs",
+    nargs=-1,
+    required=True,
+    metavar="LOG...",
+    type=click.Path(dir_okay=False, allow_dash=True, path_type=Path),
+)
 @CONFIG_OPTION
 @click.option(
     "--force",
     is_flag=True,
-    help="Use --config even where it disagrees with the configuration the recording "
-    "carries (a warning instead of an error).",
+    help="Replace outputs that already exist (never an input), and use --config even where "
+    "it disagrees with the configuration the recording carries (a warning, not an error).",
 )
 @click.option(
     "--json",
@@ -52,11 +63,15 @@ def _estimator_name(method: str, no_gravity: bool) -> str:
     "plot_path",
     type=click.Path(dir_okay=False, path_type=Path),
     default=None,
-    help="Write a PNG of raw/filtered moments, the impact and the estimates (one LOG).",
+    help="Write a plot (.png, .pdf or .svg) of raw/filtered moments, the impact and the "
+    "estimates (one LOG).",
 )
 @click.option("--no-gravity", is_flag=True, help="Use the K = 0 baseline estimator.")
 @click.option(
-    "--threshold", type=float, default=None, help="Impact threshold γ [N·m] (overrides config)."
+    "--threshold",
+    type=POSITIVE,
+    default=None,
+    help="Impact threshold γ [N·m], > 0 (overrides config).",
 )
 @click.option(
     "--blocks",
@@ -75,7 +90,8 @@ def _estimator_name(method: str, no_gravity: bool) -> str:
     "out_path",
     type=click.Path(dir_okay=False, path_type=Path),
     default=None,
-    help="Write an MCAP with the raw samples, the valid estimates and the events (one LOG).",
+    help="Write an MCAP (.mcap) with the raw samples, the valid estimates and the events "
+    "(one LOG).",
 )
 @click.option(
     "--samples",
@@ -109,13 +125,24 @@ def estimate(
     """Detect contacts in LOG... and estimate contact point and force.
 
     LOG may be a log CSV (docs/log-format.md), a raw CSV (converted with the config's
-    [calibration]), Parquet or MCAP; quoted glob patterns (\"runs/*.csv\") are expanded.
-    The three reading modes give the same events. Each recording is estimated with the
-    configuration it carries unless --config is given; a --config whose sensor keys
-    disagree with the recording's is an error naming them (--force: a warning). With
-    several LOGs, one summary table (or one JSON document) covers them all.
+    [calibration]), Parquet or MCAP; quoted glob patterns (\"runs/*.csv\") are expanded;
+    ``-`` reads a CSV from standard input. The three reading modes give the same events.
+    Each recording is estimated with the configuration it carries unless --config is given;
+    a --config whose sensor keys disagree with the recording's is an error naming them
+    (--force: a warning). With several LOGs, one summary table (or one JSON document) covers
+    them all. Outputs are checked before anything is read: the extension gives the format,
+    an input or an existing file is never overwritten (--force replaces an existing output).
     """
     paths = _expand(logs)
+    check_outputs_or_exit(
+        [
+            ("--out", out_path, "estimate-mcap"),
+            ("--samples", samples_path, "samples"),
+            ("--plot", plot_path, "plot"),
+        ],
+        [*paths, config_path],
+        force,
+    )
     if len(paths) > 1:
         for option, value in (("--out", out_path), ("--samples", samples_path)):
             if value is not None:
@@ -167,15 +194,16 @@ def _single(
         )
     except BeaksenseError as exc:
         raise click.ClickException(str(exc)) from exc
-    for note in notes:
+    for note in [*notes, *run.warnings]:
         click.echo(f"warning: {note}", err=True)
     events, n_samples = run.events, run.n_samples
     if as_json:
         doc = {"events": [e.to_json() for e in events]}
         click.echo(json.dumps(doc, indent=2, allow_nan=False))
     else:
+        name = "<stdin>" if str(log) == "-" else log
         click.echo(
-            f"# {log}: {n_samples} samples, {len(events)} contact event(s), "
+            f"# {name}: {n_samples} samples, {len(events)} contact event(s), "
             f"estimator: {_estimator_name(cfg.estimator.method, not options.gravity_compensation)}"
         )
         click.echo(f"# sensor configuration: {cfg.source}")
@@ -195,9 +223,11 @@ def _single(
     if samples_path is not None:
         click.echo(f"per-sample outputs written to {samples_path}", err=as_json)
     if plot_path is not None:
+        from beaksense.io.output import atomic_path
         from beaksense.plotting import plot_estimate
 
-        plot_estimate(run.recording, run.result, plot_path)
+        with atomic_path(plot_path) as tmp:
+            plot_estimate(run.recording, run.result, tmp)
         click.echo(f"plot written to {plot_path}", err=as_json)
 
 

@@ -20,6 +20,7 @@ import json
 import math
 from collections.abc import Iterator
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -38,6 +39,8 @@ from beaksense.recording import COLUMN_UNITS, OPTIONAL_COLUMNS, REQUIRED_COLUMNS
 BATCH_ROWS = 65_536
 #: Schema metadata key of the SHA-256 over the footer's names, units and configuration.
 DIGEST_METADATA_KEY = "beaksense.digest"
+#: Rows per row group written by :class:`ParquetBlockWriter` (as :func:`write_parquet`).
+ROW_GROUP_ROWS = BATCH_ROWS * 4
 
 
 def _pq():
@@ -59,12 +62,45 @@ def _open(path: Path):
     if dup:
         raise LogFormatError(f"{path}: duplicated Parquet column(s) {', '.join(dup)}")
     _check_digest(pf.schema_arrow, path)
+    _check_time_unit(path, pf)
     missing = [c for c in REQUIRED_COLUMNS if c not in names]
     if missing:
         raise LogFormatError(
             f"{path}: Parquet columns lack {', '.join(missing)} (got {', '.join(names)})"
         )
     return pf
+
+
+#: Time units a Parquet file may declare for an integer or timestamp ``t`` column.
+_TIME_UNITS = {"s": 1.0, "ms": 1e-3, "us": 1e-6, "ns": 1e-9}
+
+
+def _check_time_unit(path: Path, pf: Any) -> None:
+    """Time must be float seconds; an integer or timestamp ``t`` (milliseconds? ticks?) is
+    an error unless it is float, so that it is never silently taken as seconds."""
+    import pyarrow as pa
+
+    if "t" not in pf.schema_arrow.names:
+        return
+    ttype = pf.schema_arrow.field("t").type
+    if pa.types.is_floating(ttype):
+        return
+    if pa.types.is_timestamp(ttype) or pa.types.is_duration(ttype):
+        raise LogFormatError(
+            f"{path}: column 't' is a {ttype}; write it as float64 seconds from the start"
+        )
+    raise LogFormatError(
+        f"{path}: column 't' has integer type {ttype}, whose unit (s, ms, µs?) the file does "
+        "not say; write t as float64 seconds"
+    )
+
+
+def _row_group_batches(pf: Any) -> Iterator[Any]:
+    """Record batches, one row group at a time: ``iter_batches`` over the whole file reads
+    ahead and keeps memory that grows with the file (159 MiB against 93 MiB for 2.9 M rows
+    in 146 row groups); row group by row group, memory is bounded by one row group."""
+    for i in range(pf.num_row_groups):
+        yield from pf.iter_batches(batch_size=BATCH_ROWS, row_groups=[i])
 
 
 def _batches(path: Path) -> Iterator[tuple[int, dict[str, np.ndarray]]]:
@@ -77,7 +113,7 @@ def _batches(path: Path) -> Iterator[tuple[int, dict[str, np.ndarray]]]:
     row = 0
     last_t = -math.inf
     try:
-        for batch in pf.iter_batches(batch_size=BATCH_ROWS):
+        for batch in _row_group_batches(pf):
             cols: dict[str, np.ndarray] = {}
             for name, arr in zip(batch.schema.names, batch.columns, strict=True):
                 if not (pa.types.is_floating(arr.type) or pa.types.is_integer(arr.type)):
@@ -239,35 +275,89 @@ def read_parquet_provenance(path: str | Path) -> Provenance | None:
     return Provenance(prov.version, prov.config, units)
 
 
-def write_parquet(recording: Recording, path: str | Path, cfg: SensorConfig | None = None) -> None:
-    """Write a recording as Parquet (float64 columns, lossless, page checksums).
-
-    Each field carries its unit (field metadata ``unit``); the schema metadata carries the
-    configuration (``cfg``, else the recording's own, if any) and the software version.
-    """
-    from beaksense.extras import require
-
-    pa = require("pyarrow", "Parquet")
-    pq = _pq()
-    cols = recording.columns()
-    units = {k: COLUMN_UNITS.get(k, "") for k in cols}
-    schema = pa.schema([pa.field(k, pa.float64(), metadata={"unit": units[k]}) for k in cols])
-    cfg = cfg if cfg is not None else recording.config
+def _schema(pa: Any, names: list[str], cfg: SensorConfig | None) -> Any:
+    """The file's schema: float64 fields with their unit (field metadata ``unit``); the
+    schema metadata carries the configuration (if any), the software version and the digest
+    over names, units and metadata."""
+    units = {k: COLUMN_UNITS.get(k, "") for k in names}
+    schema = pa.schema([pa.field(k, pa.float64(), metadata={"unit": units[k]}) for k in names])
     meta = {"beaksense.units": json.dumps(units)}
     if cfg is not None:
         meta.update(provenance_metadata(cfg))
     else:
         meta[VERSION_METADATA_KEY] = __version__
     encoded = {k.encode(): v.encode() for k, v in meta.items()}
-    meta[DIGEST_METADATA_KEY] = _schema_digest(list(cols), list(units.values()), encoded)
-    schema = schema.with_metadata(meta)
-    table = pa.Table.from_arrays(
-        [pa.array(np.asarray(v, dtype=float)) for v in cols.values()], schema=schema
-    )
-    pq.write_table(
-        table,
-        path,
-        row_group_size=BATCH_ROWS * 4,
-        use_dictionary=False,
-        write_page_checksum=True,
-    )
+    meta[DIGEST_METADATA_KEY] = _schema_digest(names, list(units.values()), encoded)
+    return schema.with_metadata(meta)
+
+
+class ParquetBlockWriter:
+    """Writes a recording block by block (constant memory), float64 columns with their
+    units, the configuration and page checksums. Use as a context manager.
+
+    Parameters
+    ----------
+    path : path
+        The file to write (the caller makes it atomic).
+    cfg : SensorConfig, optional
+        The configuration to record (else the first block's own, if any).
+    """
+
+    def __init__(self, path: str | Path, cfg: SensorConfig | None = None) -> None:
+        self.path = Path(path)
+        self.cfg = cfg
+        self._writer: Any = None
+        self._schema: Any = None
+        self._pending: list[Any] = []
+        self._rows = 0
+
+    def write(self, recording: Recording) -> None:
+        """Append one block (the first one fixes the columns); blocks are gathered into
+        row groups of :data:`ROW_GROUP_ROWS` rows."""
+        from beaksense.extras import require
+
+        pa = require("pyarrow", "Parquet")
+        cols = recording.columns()
+        if self._writer is None:
+            cfg = self.cfg if self.cfg is not None else recording.config
+            self._schema = _schema(pa, list(cols), cfg)
+            self._writer = _pq().ParquetWriter(
+                self.path, self._schema, use_dictionary=False, write_page_checksum=True
+            )
+        arrays = [pa.array(np.asarray(v, dtype=float)) for v in cols.values()]
+        self._pending.append(pa.Table.from_arrays(arrays, schema=self._schema))
+        self._rows += len(recording)
+        if self._rows >= ROW_GROUP_ROWS:
+            self._flush()
+
+    def _flush(self) -> None:
+        from beaksense.extras import require
+
+        pa = require("pyarrow", "Parquet")
+        if self._pending:
+            table = pa.concat_tables(self._pending)
+            self._writer.write_table(table, row_group_size=ROW_GROUP_ROWS)
+            self._pending, self._rows = [], 0
+
+    def close(self) -> None:
+        """Finish the file (an empty recording gives the columns and no rows)."""
+        if self._writer is None:
+            self.write(Recording.from_arrays([], [], [], [], None))
+        self._flush()
+        self._writer.close()
+
+    def __enter__(self) -> ParquetBlockWriter:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+
+def write_parquet(recording: Recording, path: str | Path, cfg: SensorConfig | None = None) -> None:
+    """Write a recording as Parquet (float64 columns, lossless, page checksums).
+
+    Each field carries its unit (field metadata ``unit``); the schema metadata carries the
+    configuration (``cfg``, else the recording's own, if any) and the software version.
+    """
+    with ParquetBlockWriter(path, cfg) as writer:
+        writer.write(recording)
