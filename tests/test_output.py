@@ -129,7 +129,7 @@ def test_write_blocks_failing_midway_keeps_the_old_file(tmp_path):
         with pytest.raises(OutputError, match=r"o\.\w+: the disk is full; nothing written"):
             write_blocks(blocks(), out)
         assert out.read_bytes() == before
-    assert _listing(tmp_path) == ["o.csv", "o.mcap", "o.parquet"]
+    assert _listing(tmp_path) == ["o.csv", "o.csv.toml", "o.mcap", "o.parquet"]
 
 
 def test_blocks_written_equal_the_whole(tmp_path):
@@ -234,7 +234,7 @@ def test_estimate_outputs_on_a_full_disk_are_removed_and_named(tmp_path, monkeyp
     with pytest.raises(OutputError, match=r"s\.csv: the disk is full; nothing written"):
         estimate_file(log, SensorConfig(), samples_path=out)
     assert out.read_text() == "old\n"
-    assert _listing(tmp_path) == ["g.csv", "s.csv"]
+    assert _listing(tmp_path) == ["g.csv", "g.csv.toml", "s.csv"]
 
 
 def test_unexpected_failures_are_one_line_and_debug_shows_the_traceback():

@@ -163,6 +163,8 @@ def read_provenance(path: str | Path, fmt: str | None = None) -> Provenance | No
     """
     from beaksense.io import provenance
 
+    if is_stream(path):  # standard input or a FIFO: read once, as samples; no sidecar
+        return None
     fmt = fmt or detect_format(path)
     if fmt in ("csv", "raw-csv"):
         if not Path(path).exists():
