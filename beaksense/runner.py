@@ -384,17 +384,19 @@ class McapSink(BaseSink):
     path : path
     source : str
         Where the samples came from (MCAP metadata).
+    cfg : SensorConfig, optional
+        The configuration the estimates were made with (MCAP metadata).
     """
 
-    def __init__(self, path: str | Path, source: str = "") -> None:
-        self.path, self.source = path, source
+    def __init__(self, path: str | Path, source: str = "", cfg: SensorConfig | None = None) -> None:
+        self.path, self.source, self.cfg = path, source, cfg
         self.writer: Any = None
         self._t = 0.0
 
     def _open(self, extras: Sequence[str]) -> Any:
         from beaksense.io.mcap_io import McapRecordingWriter
 
-        self.writer = McapRecordingWriter(self.path, extras, self.source)
+        self.writer = McapRecordingWriter(self.path, extras, self.source, self.cfg)
         return self.writer
 
     def on_sample(self, sample: Sequence[Any], out: Any) -> None:
@@ -403,7 +405,9 @@ class McapSink(BaseSink):
         w.write_sample(t, sample[1], sample[2], sample[3], sample[4])
         w.write_phase(t, int(out.phase))
         if out.reason == _VALID:
-            w.write_estimate(t, out.contact_point_m, out.force_n)
+            w.write_estimate(
+                t, out.contact_point_m, out.force_n, out.contact_point_std_m, out.force_std_n
+            )
         self._t = t
 
     def on_block(self, block: Recording, result: PipelineResult) -> None:
@@ -423,12 +427,13 @@ class McapSink(BaseSink):
         valid = (result.reason == _VALID).tolist()
         phase = result.phase.tolist()
         xc, fc = result.contact_point_m.tolist(), result.force_n.tolist()
+        xs, fs = result.contact_point_std_m.tolist(), result.force_std_n.tolist()
         for i, row in enumerate(zip(*cols, strict=True)):
             t = row[0]
             w.write_sample(*row[:5], extras=row[5:])
             w.write_phase(t, phase[i])
             if valid[i]:
-                w.write_estimate(t, xc[i], fc[i])
+                w.write_estimate(t, xc[i], fc[i], xs[i], fs[i])
         if cols[0]:
             self._t = cols[0][-1]
 
@@ -521,6 +526,8 @@ class LiveSession:
         At most this many NaN samples mark a gap for the pipeline.
     pipeline : StreamingPipeline, optional
         A (fresh or reset) pipeline to use instead of a new one.
+    sinks : sequence of sinks, optional
+        More sinks (e.g. an MCAP recorder or a live view) after the echo and recorder.
     """
 
     def __init__(
@@ -531,15 +538,16 @@ class LiveSession:
         print_every_s: float = 0.5,
         max_fill_samples: int = 200,
         pipeline: StreamingPipeline | None = None,
+        sinks: Sequence[Any] = (),
     ) -> None:
         self.echo = echo or (lambda _s: None)
         self.reader = LiveReader(cfg, self.echo, max_fill_samples)
         self.recorder = recorder
         self.pipeline = pipeline if pipeline is not None else StreamingPipeline(cfg)
-        sinks: list[Any] = [EchoSink(self.echo, print_every_s)]
+        sink_list: list[Any] = [EchoSink(self.echo, print_every_s)]
         if recorder is not None:
-            sinks.append(RecorderSink(recorder))
-        self.runner = Runner(self.pipeline, sinks)
+            sink_list.append(RecorderSink(recorder))
+        self.runner = Runner(self.pipeline, [*sink_list, *sinks])
 
     @property
     def stats(self) -> LiveStats:
@@ -602,6 +610,7 @@ def estimate_file(
     out_mcap: str | Path | None = None,
     keep: bool = False,
     samples_path: str | Path | None = None,
+    sinks: Sequence[Any] = (),
 ) -> FileRun:
     """Run a recording file (any format) through the pipeline.
 
@@ -621,13 +630,16 @@ def estimate_file(
         Keep the whole recording and the per-sample outputs in memory (for plots).
     samples_path : path, optional
         Also write the per-sample outputs (:class:`SamplesSink`, CSV or Parquet).
+    sinks : sequence of sinks, optional
+        More sinks (e.g. a live view of a replay).
     """
     from beaksense.io.formats import iter_blocks, iter_samples, read_recording
 
     if mode not in FILE_MODES:
         raise UsageError(f"mode {mode!r} is not one of {', '.join(FILE_MODES)}")
     array_sink = ArraySink() if keep else None
-    sinks: list[Any] = [array_sink] if array_sink is not None else []
+    extra_sinks = list(sinks)
+    sinks = [array_sink] if array_sink is not None else []
     if mode == "streaming":
         pipeline: StreamingPipeline | BatchPipeline = StreamingPipeline(
             cfg, gravity_compensation, threshold_nm
@@ -637,10 +649,10 @@ def estimate_file(
         pipeline = BatchPipeline(cfg, gravity_compensation, threshold_nm)
         source = [read_recording(path, cfg)] if mode == "whole" else iter_blocks(path, cfg)
     if out_mcap is not None:
-        sinks.append(McapSink(out_mcap, str(path)))
+        sinks.append(McapSink(out_mcap, str(path), cfg))
     if samples_path is not None:
         sinks.append(SamplesSink(samples_path))
-    runner = Runner(pipeline, sinks)
+    runner = Runner(pipeline, [*sinks, *extra_sinks])
     events = runner.run(source, blocks=mode != "streaming")
     run = FileRun(runner.n_samples, events)
     if array_sink is not None:

@@ -82,7 +82,7 @@ def test_mcap_topics_and_types_via_mcap_reader(tmp_path: Path, sim_rec: Recordin
         assert types["/beaksense/joint_states"] == "sensor_msgs/msg/JointState"
         assert types["/beaksense/contact_point"] == "geometry_msgs/msg/PointStamped"
         assert types["/beaksense/contact_force"] == "geometry_msgs/msg/WrenchStamped"
-        assert types["/beaksense/events"] == "std_msgs/msg/String"
+        assert types["/beaksense/events"] == "beaksense_msgs/msg/ContactEvent"
         forces = [
             m.wrench.force.z
             for _, _, _, m in reader.iter_decoded_messages(["/beaksense/contact_force"])
@@ -90,7 +90,8 @@ def test_mcap_topics_and_types_via_mcap_reader(tmp_path: Path, sim_rec: Recordin
         f.seek(0)
         reader = make_reader(f, decoder_factories=[DecoderFactory()])
         events = [
-            json.loads(m.data) for _, _, _, m in reader.iter_decoded_messages(["/beaksense/events"])
+            {"contact_point_m": m.contact_point_m, "force_n": m.force_n}
+            for _, _, _, m in reader.iter_decoded_messages(["/beaksense/events"])
         ]
     res = run_streaming(SensorConfig(), sim_rec)
     expect = res.events

@@ -188,6 +188,6 @@ def write_recording(
     elif fmt == "mcap":
         from beaksense.io.mcap_io import write_mcap
 
-        write_mcap(recording, path)
+        write_mcap(recording, path, cfg)
     else:
         raise LogFormatError(f"{path}: unknown format {fmt!r} (known: {', '.join(FORMATS)})")

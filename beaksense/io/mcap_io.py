@@ -1,40 +1,55 @@
 """MCAP recordings with ROS 2 (CDR) messages, no ROS installation needed.
 
-Topics (``docs/formats.md``), all stamped with the sample time in ``header.stamp`` and the
-MCAP log time (nanoseconds, clipped at 0):
+The messages follow ROS 2 conventions (``docs/formats.md``): the beaksense types are those
+of the interface package ``ros2/beaksense_msgs`` (``Sample``, ``SampleExtras``,
+``ContactEstimate``, ``ContactEvent``), the rest are standard ROS 2 types.
 
-=================================  ==================================  =========================
-topic                              message type                        content
-=================================  ==================================  =========================
-``/beaksense/samples``             ``beaksense_msgs/msg/Sample``       t, gamma1, gamma2,
-                                                                       theta_m, theta_l (float64,
-                                                                       the log columns; plot these)
-``/beaksense/sample_extras``       ``beaksense_msgs/msg/SampleExtras`` one float64 field per
-                                                                       extra column (if any)
-``/beaksense/joint_states``        ``sensor_msgs/msg/JointState``      ``beak_opening`` = θm,
-                                                                       ``lower_mandible`` = θl
-``/beaksense/contact_point``       ``geometry_msgs/msg/PointStamped``  valid estimates: point.x
-                                                                       = x_c [m] along the beam
-``/beaksense/contact_force``       ``geometry_msgs/msg/WrenchStamped`` valid estimates: force.z
-                                                                       = F_c [N] (up, on the
-                                                                       beam), torque.y = F_c x_c
-``/beaksense/phase``               ``std_msgs/msg/UInt8``              pipeline phase, on change
-``/beaksense/events``              ``std_msgs/msg/String``             one event JSON per
-                                                                       contact
-=================================  ==================================  =========================
+=================================  ====================================  ======================
+topic                              message type                          content
+=================================  ====================================  ======================
+``/beaksense/samples``             ``beaksense_msgs/msg/Sample``         t, gamma1, gamma2,
+                                                                         theta_m, theta_l
+``/beaksense/sample_extras``       ``beaksense_msgs/msg/SampleExtras``   the extra columns
+``/beaksense/joint_states``        ``sensor_msgs/msg/JointState``        θm and θl
+``/beaksense/estimate``            ``beaksense_msgs/msg/ContactEstimate`` x_c, F_c and their 1σ
+``/beaksense/contact_point``       ``geometry_msgs/msg/PointStamped``    (x_c, 0, 0)
+``/beaksense/contact_force``       ``geometry_msgs/msg/WrenchStamped``   F = (0, 0, F_c),
+                                                                         torque = r × F
+``/beaksense/phase``               ``std_msgs/msg/UInt8``                pipeline phase
+``/beaksense/events``              ``beaksense_msgs/msg/ContactEvent``   one per contact
+``/tf_static``                     ``tf2_msgs/msg/TFMessage``            parent → ``beak_base``
+=================================  ====================================  ======================
 
-Frame ``beak_base``: x along the beam from the base gauge, z up. The metadata record
-``beaksense`` holds the format version, the source and the extras' column names (JSON).
-Reading uses only ``/beaksense/samples`` (and the extras), in file order, so a file written
-by :func:`write_mcap` round-trips losslessly (float64 in CDR is exact).
+Frame ``beak_base`` (right-handed): origin at the clamp, x along the undeflected upper
+mandible towards the tip, z up (the direction of the contact force on the beam when the
+beak closes on an object), y = z × x. The contact force F = F_c ẑ acts at r = x_c x̂, so its
+torque about the origin is r × F = −F_c x_c ŷ, and the wrench's line of action
+(r = F × τ / |F|²) passes through the contact point.
+
+Time: ``header.stamp`` and the MCAP log time are the sample time ``t`` for recordings
+converted or estimated from files, and the host (UNIX) time of reception for live
+recordings, whose board time stays in ``Sample.t`` and the extras ``t_board_s``/``seq``.
+
+The metadata record ``beaksense`` holds the format version, the software version, the
+source, the time base, the extras' column names and the full resolved sensor
+configuration (TOML text) it was written with.
+
+Reading streams the file record by record and chunk by chunk: each chunk's declared
+uncompressed size is checked against a cap (:data:`MAX_CHUNK_BYTES`) before it is
+decompressed, its decompressed size and its CRC-32 are verified, and the data section's
+CRC is verified at its end; any mismatch is a :class:`~beaksense.errors.LogFormatError`
+naming the chunk. Memory stays bounded by one chunk whatever the file's length.
 """
 
 from __future__ import annotations
 
+import io
 import itertools
 import json
 import math
 import re
+import time
+import zlib
 from collections.abc import Iterable, Iterator
 from pathlib import Path
 from typing import Any
@@ -42,15 +57,23 @@ from typing import Any
 from beaksense.errors import LogFormatError, UsageError
 from beaksense.recording import Recording
 
-FORMAT_VERSION = "1"
+FORMAT_VERSION = "2"
 FRAME_ID = "beak_base"
+#: The parent frame of ``beak_base`` in ``/tf_static`` (identity transform by default).
+PARENT_FRAME_ID = "base_link"
 TOPIC_SAMPLES = "/beaksense/samples"
 TOPIC_EXTRAS = "/beaksense/sample_extras"
 TOPIC_JOINTS = "/beaksense/joint_states"
+TOPIC_ESTIMATE = "/beaksense/estimate"
 TOPIC_POINT = "/beaksense/contact_point"
 TOPIC_FORCE = "/beaksense/contact_force"
 TOPIC_PHASE = "/beaksense/phase"
 TOPIC_EVENTS = "/beaksense/events"
+TOPIC_TF_STATIC = "/tf_static"
+#: Time bases of ``header.stamp``: the sample time, or the host's clock at reception.
+TIME_BASES: tuple[str, ...] = ("sample", "host")
+#: Largest decompressed chunk (and largest record) the reader accepts [bytes].
+MAX_CHUNK_BYTES = 64 * 2**20
 
 _SEP = "=" * 80 + "\n"
 _TIME = "MSG: builtin_interfaces/Time\nint32 sec\nuint32 nanosec\n"
@@ -62,21 +85,69 @@ def _msgdef(body: str, *deps: str) -> str:
     return body + "".join(_SEP + d for d in deps) + _DEPS
 
 
-SAMPLE_DEF = _msgdef(
+#: Bodies of the beaksense message types: the ``.msg`` files of ``ros2/beaksense_msgs``
+#: without their comments (a test checks that they agree).
+SAMPLE_MSG = (
     "std_msgs/Header header\nfloat64 t\nfloat64 gamma1\nfloat64 gamma2\nfloat64 theta_m\n"
     "float64 theta_l\n"
 )
+SAMPLE_EXTRAS_MSG = "std_msgs/Header header\nfloat64[] values\n"
+CONTACT_ESTIMATE_MSG = (
+    "std_msgs/Header header\nfloat64 contact_point_m\nfloat64 contact_point_std_m\n"
+    "float64 force_n\nfloat64 force_std_n\n"
+)
+CONTACT_EVENT_MSG = (
+    "std_msgs/Header header\n"
+    "uint8 FREQUENCY_UNKNOWN=0\nuint8 FREQUENCY_CONSISTENT=1\nuint8 FREQUENCY_INCONSISTENT=2\n"
+    "float64 impact_time_s\nint64 impact_index\nfloat64 estimate_time_s\nint64 estimate_index\n"
+    "float64 contact_point_m\nfloat64 force_n\nfloat64 contact_point_std_m\n"
+    "float64 force_std_n\nbool valid\nbool released\nfloat64 release_time_s\n"
+    "int64 release_index\nuint32 n_valid_estimates\nstring reason\n"
+    "float64 contact_frequency_rad_s\nfloat64[] frequency_points_m\nuint8 frequency_check\n"
+)
+BEAKSENSE_MSGS: dict[str, str] = {
+    "Sample": SAMPLE_MSG,
+    "SampleExtras": SAMPLE_EXTRAS_MSG,
+    "ContactEstimate": CONTACT_ESTIMATE_MSG,
+    "ContactEvent": CONTACT_EVENT_MSG,
+}
+
+SAMPLE_DEF = _msgdef(SAMPLE_MSG)
+EXTRAS_DEF = _msgdef(SAMPLE_EXTRAS_MSG)
+ESTIMATE_DEF = _msgdef(CONTACT_ESTIMATE_MSG)
+EVENT_DEF = _msgdef(CONTACT_EVENT_MSG)
 JOINT_DEF = _msgdef(
     "std_msgs/Header header\nstring[] name\nfloat64[] position\nfloat64[] velocity\n"
     "float64[] effort\n"
 )
 _POINT = "MSG: geometry_msgs/Point\nfloat64 x\nfloat64 y\nfloat64 z\n"
 _VECTOR = "MSG: geometry_msgs/Vector3\nfloat64 x\nfloat64 y\nfloat64 z\n"
+_QUAT = "MSG: geometry_msgs/Quaternion\nfloat64 x\nfloat64 y\nfloat64 z\nfloat64 w\n"
 _WRENCH = "MSG: geometry_msgs/Wrench\ngeometry_msgs/Vector3 force\ngeometry_msgs/Vector3 torque\n"
+_TRANSFORM = (
+    "MSG: geometry_msgs/Transform\ngeometry_msgs/Vector3 translation\n"
+    "geometry_msgs/Quaternion rotation\n"
+)
+_TRANSFORM_STAMPED = (
+    "MSG: geometry_msgs/TransformStamped\nstd_msgs/Header header\nstring child_frame_id\n"
+    "geometry_msgs/Transform transform\n"
+)
 POINT_DEF = _msgdef("std_msgs/Header header\ngeometry_msgs/Point point\n", _POINT)
 WRENCH_DEF = _msgdef("std_msgs/Header header\ngeometry_msgs/Wrench wrench\n", _WRENCH, _VECTOR)
+TF_DEF = _msgdef(
+    "geometry_msgs/TransformStamped[] transforms\n", _TRANSFORM_STAMPED, _TRANSFORM, _VECTOR, _QUAT
+)
 UINT8_DEF = "uint8 data\n"
-STRING_DEF = "string data\n"
+
+#: The extra columns of a live recording (after the five log columns).
+LIVE_EXTRAS: tuple[str, ...] = ("gauge1_raw", "gauge2_raw", "encoder_counts", "seq", "t_board_s")
+_TF_STATIC_QOS = (
+    "- history: 3\n  depth: 0\n  reliability: 1\n  durability: 1\n"
+    "  deadline:\n    sec: 2147483647\n    nsec: 4294967295\n"
+    "  lifespan:\n    sec: 2147483647\n    nsec: 4294967295\n"
+    "  liveliness: 1\n  liveliness_lease_duration:\n    sec: 2147483647\n"
+    "    nsec: 4294967295\n  avoid_ros_namespace_conventions: false\n"
+)
 
 _FIELD_RE = re.compile(r"^[a-z][a-z0-9]*(_[a-z0-9]+)*$")
 
@@ -114,10 +185,69 @@ def _log_time(t: float) -> int:
     return int(min(round(t * 1e9), 2**63 - 1))
 
 
+def _config_text(cfg: Any) -> str:
+    """The resolved configuration as TOML text (the provenance format of every writer)."""
+    try:
+        from beaksense.io.provenance import config_to_metadata
+    except ImportError:  # pragma: no cover - before the provenance module existed
+        from beaksense.config import format_config
+
+        return format_config(cfg)
+    return config_to_metadata(cfg)
+
+
+def _opt_float(v: Any) -> float:
+    return math.nan if v is None else float(v)
+
+
+def _opt_index(v: Any) -> int:
+    return -1 if v is None else int(v)
+
+
+def event_message(header: dict[str, Any], event: dict[str, Any]) -> dict[str, Any]:
+    """A ``beaksense_msgs/msg/ContactEvent`` (as a dict) from an event's JSON object.
+
+    ``None`` becomes NaN (floats) or -1 (indices); ``frequency_consistent`` becomes
+    ``frequency_check`` (0 unknown, 1 consistent, 2 inconsistent).
+    """
+    fc = event.get("frequency_consistent")
+    return {
+        "header": header,
+        "impact_time_s": _opt_float(event.get("impact_time_s")),
+        "impact_index": _opt_index(event.get("impact_index")),
+        "estimate_time_s": _opt_float(event.get("estimate_time_s")),
+        "estimate_index": _opt_index(event.get("estimate_index")),
+        "contact_point_m": _opt_float(event.get("contact_point_m")),
+        "force_n": _opt_float(event.get("force_n")),
+        "contact_point_std_m": _opt_float(event.get("contact_point_std_m")),
+        "force_std_n": _opt_float(event.get("force_std_n")),
+        "valid": bool(event.get("valid", False)),
+        "released": event.get("release_time_s") is not None,
+        "release_time_s": _opt_float(event.get("release_time_s")),
+        "release_index": _opt_index(event.get("release_index")),
+        "n_valid_estimates": int(event.get("n_valid_estimates") or 0),
+        "reason": str(event.get("reason", "")),
+        "contact_frequency_rad_s": _opt_float(event.get("contact_frequency_rad_s")),
+        "frequency_points_m": [float(v) for v in event.get("frequency_points_m") or []],
+        "frequency_check": 0 if fc is None else (1 if fc else 2),
+    }
+
+
+def wrench_at(contact_point_m: float, force_n: float) -> dict[str, dict[str, float]]:
+    """The wrench of a force F_c ẑ applied at x_c x̂, about the ``beak_base`` origin.
+
+    Force (0, 0, F_c); torque r × F = (x_c, 0, 0) × (0, 0, F_c) = (0, −F_c x_c, 0).
+    """
+    return {
+        "force": {"x": 0.0, "y": 0.0, "z": force_n},
+        "torque": {"x": 0.0, "y": -force_n * contact_point_m, "z": 0.0},
+    }
+
+
 class McapRecordingWriter:
     """Streaming MCAP writer: samples, then estimates and events as they come.
 
-    Constant memory (the MCAP writer flushes each ~1 MB chunk). Call :meth:`close`.
+    Constant memory (the MCAP writer flushes each chunk). Call :meth:`close`.
 
     Parameters
     ----------
@@ -127,39 +257,97 @@ class McapRecordingWriter:
         Names of the extra columns that :meth:`write_sample` will be given.
     source : str
         Recorded in the ``beaksense`` metadata.
+    cfg : SensorConfig, optional
+        The resolved configuration, recorded in the metadata (key ``config``).
+    time_base : str
+        ``"sample"`` (stamps = sample time) or ``"host"`` (stamps given per message as
+        ``stamp_s``, the host's UNIX time at reception); recorded in the metadata.
+    parent_frame : str
+        Parent of ``beak_base`` in ``/tf_static``.
+    chunk_size : int
+        Target chunk size [bytes] (smaller chunks lose less of a live recording on a crash).
     """
 
-    def __init__(self, path: str | Path, extras: Iterable[str] = (), source: str = "") -> None:
+    def __init__(
+        self,
+        path: str | Path,
+        extras: Iterable[str] = (),
+        source: str = "",
+        cfg: Any = None,
+        time_base: str = "sample",
+        parent_frame: str = PARENT_FRAME_ID,
+        chunk_size: int = 1024 * 1024,
+    ) -> None:
         from mcap_ros2.writer import Writer
 
+        import beaksense
+
+        if time_base not in TIME_BASES:
+            raise UsageError(f"time base {time_base!r} is not one of {', '.join(TIME_BASES)}")
+        self.time_base = time_base
+        self.parent_frame = parent_frame
         self._file = Path(path).open("wb")  # noqa: SIM115 - closed in close()
-        self._w = Writer(self._file)
+        self._w = Writer(self._file, chunk_size=chunk_size)
         self.extras = list(extras)
-        self._fields = ros_field_names(self.extras)
         w = self._w
         self._s_sample = w.register_msgdef("beaksense_msgs/msg/Sample", SAMPLE_DEF)
         self._s_joint = w.register_msgdef("sensor_msgs/msg/JointState", JOINT_DEF)
+        self._s_estimate = w.register_msgdef("beaksense_msgs/msg/ContactEstimate", ESTIMATE_DEF)
         self._s_point = w.register_msgdef("geometry_msgs/msg/PointStamped", POINT_DEF)
         self._s_wrench = w.register_msgdef("geometry_msgs/msg/WrenchStamped", WRENCH_DEF)
         self._s_phase = w.register_msgdef("std_msgs/msg/UInt8", UINT8_DEF)
-        self._s_string = w.register_msgdef("std_msgs/msg/String", STRING_DEF)
+        self._s_event = w.register_msgdef("beaksense_msgs/msg/ContactEvent", EVENT_DEF)
+        self._s_tf = w.register_msgdef("tf2_msgs/msg/TFMessage", TF_DEF)
         self._s_extras = None
         if self.extras:
-            body = "std_msgs/Header header\n" + "".join(f"float64 {f}\n" for f in self._fields)
-            self._s_extras = w.register_msgdef("beaksense_msgs/msg/SampleExtras", _msgdef(body))
-        w.add_metadata(
-            "beaksense",
-            {
-                "format_version": FORMAT_VERSION,
-                "source": source,
-                "extras": json.dumps(self.extras),
-                "extras_fields": json.dumps(self._fields),
-                "frame_id": FRAME_ID,
-            },
+            self._s_extras = w.register_msgdef("beaksense_msgs/msg/SampleExtras", EXTRAS_DEF)
+        meta = {
+            "format_version": FORMAT_VERSION,
+            "software": "beaksense",
+            "software_version": beaksense.__version__,
+            "source": source,
+            "time_base": time_base,
+            "time_unit": "s",
+            "extras": json.dumps(self.extras),
+            "frame_id": FRAME_ID,
+            "parent_frame_id": parent_frame,
+        }
+        if cfg is not None:
+            meta["config"] = _config_text(cfg)
+            meta["config_source"] = str(getattr(cfg, "source", ""))
+        w.add_metadata("beaksense", meta)
+        # /tf_static is latched in ROS 2 (transient local): offer that QoS to players.
+        channel_id = w._writer.register_channel(
+            topic=TOPIC_TF_STATIC,
+            message_encoding="cdr",
+            schema_id=self._s_tf.id,
+            metadata={"offered_qos_profiles": _TF_STATIC_QOS},
         )
+        w._channel_ids[TOPIC_TF_STATIC] = channel_id
+        self._tf_written = False
         self._seq = 0
         self._phase = -1
         self.closed = False
+
+    def _time(self, t: float, stamp_s: float | None) -> tuple[dict[str, Any], int]:
+        s = t if stamp_s is None else stamp_s
+        if not self._tf_written:
+            self._write_tf(s)
+        return {"stamp": _stamp(s), "frame_id": FRAME_ID}, _log_time(s)
+
+    def _write_tf(self, s: float) -> None:
+        self._tf_written = True
+        transform = {
+            "header": {"stamp": _stamp(s), "frame_id": self.parent_frame},
+            "child_frame_id": FRAME_ID,
+            "transform": {
+                "translation": {"x": 0.0, "y": 0.0, "z": 0.0},
+                "rotation": {"x": 0.0, "y": 0.0, "z": 0.0, "w": 1.0},
+            },
+        }
+        self._w.write_message(
+            TOPIC_TF_STATIC, self._s_tf, {"transforms": [transform]}, log_time=_log_time(s)
+        )
 
     def write_sample(
         self,
@@ -169,10 +357,13 @@ class McapRecordingWriter:
         theta_m: float,
         theta_l: float,
         extras: Iterable[float] = (),
+        stamp_s: float | None = None,
     ) -> None:
-        """One sample on ``/beaksense/samples`` (+ extras, + joint states)."""
-        header = {"stamp": _stamp(t), "frame_id": FRAME_ID}
-        lt = _log_time(t)
+        """One sample on ``/beaksense/samples`` (+ extras, + joint states).
+
+        ``stamp_s`` (host time [s]) replaces ``t`` in the stamps; ``t`` stays in the message.
+        """
+        header, lt = self._time(t, stamp_s)
         seq = self._seq
         self._seq += 1
         w = self._w
@@ -191,12 +382,16 @@ class McapRecordingWriter:
             sequence=seq,
         )
         if self._s_extras is not None:
-            msg: dict[str, Any] = {"header": header}
-            values = list(extras)
-            if len(values) != len(self._fields):
-                raise UsageError(f"expected {len(self._fields)} extras, got {len(values)}")
-            msg.update(zip(self._fields, values, strict=True))
-            w.write_message(TOPIC_EXTRAS, self._s_extras, msg, log_time=lt, sequence=seq)
+            values = [float(v) for v in extras]
+            if len(values) != len(self.extras):
+                raise UsageError(f"expected {len(self.extras)} extras, got {len(values)}")
+            w.write_message(
+                TOPIC_EXTRAS,
+                self._s_extras,
+                {"header": header, "values": values},
+                log_time=lt,
+                sequence=seq,
+            )
         w.write_message(
             TOPIC_JOINTS,
             self._s_joint,
@@ -211,46 +406,67 @@ class McapRecordingWriter:
             sequence=seq,
         )
 
-    def write_estimate(self, t: float, contact_point_m: float, force_n: float) -> None:
-        """A valid estimate on ``/beaksense/contact_point`` and ``/beaksense/contact_force``."""
-        header = {"stamp": _stamp(t), "frame_id": FRAME_ID}
-        lt = _log_time(t)
-        self._w.write_message(
+    def write_estimate(
+        self,
+        t: float,
+        contact_point_m: float,
+        force_n: float,
+        contact_point_std_m: float = math.nan,
+        force_std_n: float = math.nan,
+        stamp_s: float | None = None,
+    ) -> None:
+        """A valid estimate on ``/beaksense/estimate``, ``contact_point`` and ``contact_force``.
+
+        The wrench is :func:`wrench_at` (torque = r × F about the ``beak_base`` origin).
+        """
+        header, lt = self._time(t, stamp_s)
+        w = self._w
+        w.write_message(
+            TOPIC_ESTIMATE,
+            self._s_estimate,
+            {
+                "header": header,
+                "contact_point_m": contact_point_m,
+                "contact_point_std_m": _opt_float(contact_point_std_m),
+                "force_n": force_n,
+                "force_std_n": _opt_float(force_std_n),
+            },
+            log_time=lt,
+        )
+        w.write_message(
             TOPIC_POINT,
             self._s_point,
             {"header": header, "point": {"x": contact_point_m, "y": 0.0, "z": 0.0}},
             log_time=lt,
         )
-        self._w.write_message(
+        w.write_message(
             TOPIC_FORCE,
             self._s_wrench,
-            {
-                "header": header,
-                "wrench": {
-                    "force": {"x": 0.0, "y": 0.0, "z": force_n},
-                    "torque": {"x": 0.0, "y": force_n * contact_point_m, "z": 0.0},
-                },
-            },
+            {"header": header, "wrench": wrench_at(contact_point_m, force_n)},
             log_time=lt,
         )
 
-    def write_phase(self, t: float, phase: int) -> None:
+    def write_phase(self, t: float, phase: int, stamp_s: float | None = None) -> None:
         """The pipeline phase on ``/beaksense/phase`` when it changes."""
         if phase != self._phase:
             self._phase = phase
-            self._w.write_message(TOPIC_PHASE, self._s_phase, {"data": int(phase)}, _log_time(t))
+            _, lt = self._time(t, stamp_s)
+            self._w.write_message(TOPIC_PHASE, self._s_phase, {"data": int(phase)}, lt)
 
-    def write_event(self, t: float, event: dict[str, Any]) -> None:
-        """An event object as JSON on ``/beaksense/events``."""
-        text = json.dumps(event, allow_nan=False)
-        self._w.write_message(TOPIC_EVENTS, self._s_string, {"data": text}, _log_time(t))
+    def write_event(self, t: float, event: Any, stamp_s: float | None = None) -> None:
+        """A contact event (its JSON object, or a ``ContactEvent``) on ``/beaksense/events``."""
+        doc = event.to_json() if hasattr(event, "to_json") else dict(event)
+        header, lt = self._time(t, stamp_s)
+        self._w.write_message(TOPIC_EVENTS, self._s_event, event_message(header, doc), lt)
 
     def close(self) -> None:
         """Finish the MCAP (summary, index) and close the file."""
         if not self.closed:
-            self._w.finish()
-            self._file.close()
             self.closed = True
+            try:
+                self._w.finish()
+            finally:
+                self._file.close()
 
     def __enter__(self) -> McapRecordingWriter:
         return self
@@ -259,11 +475,11 @@ class McapRecordingWriter:
         self.close()
 
 
-def write_mcap(recording: Recording, path: str | Path) -> None:
-    """Write a recording as MCAP (raw samples and extras; lossless)."""
+def write_mcap(recording: Recording, path: str | Path, cfg: Any = None) -> None:
+    """Write a recording as MCAP (raw samples and extras; lossless), with ``cfg`` if given."""
     extras = list(recording.extras)
     arrays = [recording.extras[k].tolist() for k in extras]
-    with McapRecordingWriter(path, extras, recording.source) as w:
+    with McapRecordingWriter(path, extras, recording.source, cfg) as w:
         for i, row in enumerate(
             zip(
                 recording.t.tolist(),
@@ -277,57 +493,308 @@ def write_mcap(recording: Recording, path: str | Path) -> None:
             w.write_sample(*row, extras=[a[i] for a in arrays])
 
 
-def _iter_messages(path: Path, with_extras: bool) -> Iterator[tuple[int, Any, Any, list[str]]]:
-    """Yield (index, sample message, extras message or None, extras names)."""
-    from mcap.reader import make_reader
+class LiveMcapSink:
+    """A runner sink recording a live session as MCAP, stamped with host time.
+
+    Every sample the board sent (not the NaN samples that mark a gap) goes to
+    ``/beaksense/samples`` with its raw readings, ``seq`` and board time as extras
+    (:data:`LIVE_EXTRAS`); phases, valid estimates and events follow. ``header.stamp`` and
+    the log time are the host's UNIX time when the sample reached the sink; ``Sample.t`` is
+    the board's time axis. Chunks are small (64 KiB) so that a crash loses little.
+
+    Parameters
+    ----------
+    path : path
+    cfg : SensorConfig
+        Recorded in the metadata.
+    source : str
+        E.g. the serial port.
+    clock : callable
+        Host time [s] (``time.time``).
+    """
+
+    def __init__(
+        self, path: str | Path, cfg: Any, source: str = "", clock: Any = time.time
+    ) -> None:
+        self.writer = McapRecordingWriter(
+            path, LIVE_EXTRAS, source, cfg, time_base="host", chunk_size=64 * 1024
+        )
+        self.clock = clock
+        self.recorded = 0
+        self._stamp = math.nan
+
+    def on_sample(self, sample: Any, out: Any) -> None:
+        board = getattr(sample, "board", None)
+        now = self.clock()
+        self._stamp = now
+        w = self.writer
+        t = sample[0]
+        if board is not None:
+            ex = (
+                float(board.gauge1),
+                float(board.gauge2),
+                float(board.encoder),
+                float(board.seq),
+                float(sample.t_board_s),
+            )
+            w.write_sample(t, sample[1], sample[2], sample[3], sample[4], ex, stamp_s=now)
+            self.recorded += 1
+        w.write_phase(t, int(out.phase), stamp_s=now)
+        if int(out.reason) == 0:  # Reason.VALID
+            w.write_estimate(
+                t,
+                out.contact_point_m,
+                out.force_n,
+                out.contact_point_std_m,
+                out.force_std_n,
+                stamp_s=now,
+            )
+
+    def on_event(self, event: Any) -> None:
+        t = event.release_time_s if event.release_time_s is not None else event.impact_time_s
+        now = self.clock()
+        self.writer.write_event(t, event, stamp_s=now)
+
+    def close(self) -> None:
+        self.writer.close()
+
+
+class _CorruptError(Exception):
+    """Internal: a record-level problem, turned into a LogFormatError naming the file."""
+
+
+def _decompress_chunk(chunk: Any, max_bytes: int) -> bytes:
+    """A chunk's records, decompressed with the output bounded, size and CRC checked."""
+    declared = chunk.uncompressed_size
+    if declared > max_bytes:
+        raise _CorruptError(
+            f"declares {declared} bytes uncompressed, more than the reader's limit of "
+            f"{max_bytes} bytes"
+        )
+    if chunk.compression == "zstd":
+        import zstandard
+
+        reader = zstandard.ZstdDecompressor().stream_reader(io.BytesIO(chunk.data))
+        data = reader.read(declared + 1)
+    elif chunk.compression == "lz4":
+        import lz4.frame
+
+        data = lz4.frame.LZ4FrameDecompressor().decompress(chunk.data, max_length=declared + 1)
+    elif chunk.compression == "":
+        data = chunk.data
+    else:
+        raise _CorruptError(f"unknown compression {chunk.compression!r}")
+    if len(data) != declared:
+        raise _CorruptError(
+            f"decompresses to {'more than ' if len(data) > declared else ''}{len(data)} "
+            f"bytes, not the {declared} it declares"
+        )
+    if chunk.uncompressed_crc != 0:
+        crc = zlib.crc32(data)
+        if crc != chunk.uncompressed_crc:
+            raise _CorruptError(
+                f"CRC-32 mismatch (stored {chunk.uncompressed_crc:#010x}, computed {crc:#010x})"
+            )
+    return data
+
+
+def _chunk_records(data: bytes) -> Iterator[Any]:
+    from mcap.opcode import Opcode
+    from mcap.records import Channel, Message, Schema
+    from mcap.stream_reader import ReadDataStream
+
+    stream = ReadDataStream(io.BytesIO(data))
+    n = len(data)
+    while stream.count < n:
+        opcode = stream.read1()
+        length = stream.read8()
+        end = stream.count + length
+        if end > n:
+            raise _CorruptError(f"a record of {length} bytes runs past the chunk's end")
+        if opcode == Opcode.MESSAGE:
+            yield Message.read(stream, length)
+        elif opcode == Opcode.CHANNEL:
+            yield Channel.read(stream)
+        elif opcode == Opcode.SCHEMA:
+            yield Schema.read(stream)
+        if stream.count > end:
+            raise _CorruptError("a record is longer than its length field")
+        if stream.count < end:
+            stream.read(end - stream.count)
+
+
+def iter_records(path: str | Path, max_chunk_bytes: int = MAX_CHUNK_BYTES) -> Iterator[Any]:
+    """Yield the data section's records (schemas, channels, messages, metadata), chunks
+    opened in file order, one at a time; every CRC verified.
+
+    Raises
+    ------
+    LogFormatError
+        Not MCAP, truncated, a chunk above ``max_chunk_bytes`` decompressed, a size or CRC
+        mismatch: the message names the file and the chunk (number from 0 and byte offset).
+    """
+    from mcap.records import Chunk, DataEnd
+    from mcap.stream_reader import StreamReader
+
+    p = Path(path)
+    if not p.exists():
+        raise LogFormatError(f"{p}: no such recording")
+    if p.is_dir():
+        raise LogFormatError(f"{p}: is a directory, not an MCAP file")
+    where = "the header"
+    with p.open("rb") as handle:
+        try:
+            reader = StreamReader(
+                handle, emit_chunks=True, validate_crcs=True, record_size_limit=max_chunk_bytes
+            )
+            stream = reader._stream  # its byte count locates the chunks
+            n_chunk = 0
+            for record in reader.records:
+                if isinstance(record, Chunk):
+                    size = 8 + 8 + 8 + 4 + 4 + len(record.compression) + 8 + len(record.data)
+                    where = f"chunk {n_chunk} (at byte {stream.count - size - 9})"
+                    n_chunk += 1
+                    yield from _chunk_records(_decompress_chunk(record, max_chunk_bytes))
+                elif isinstance(record, DataEnd):
+                    return  # the data section's CRC was verified by the stream reader
+                else:
+                    where = f"the record before byte {stream.count}"
+                    yield record
+                where = f"the record after byte {stream.count}"
+        except _CorruptError as exc:
+            raise LogFormatError(f"{p}: MCAP {where}: {exc}; the file is corrupt") from None
+        except GeneratorExit:
+            raise
+        except Exception as exc:  # the mcap stream reader raises many types on corrupt input
+            name = type(exc).__name__
+            if name == "CRCValidationError":
+                raise LogFormatError(
+                    f"{p}: MCAP data section: CRC-32 mismatch ({exc}); the file is corrupt"
+                ) from None
+            if name == "RecordLengthLimitExceeded":
+                raise LogFormatError(
+                    f"{p}: MCAP {where}: a record is larger than the reader's limit of "
+                    f"{max_chunk_bytes} bytes ({exc})"
+                ) from None
+            raise LogFormatError(
+                f"{p}: MCAP {where}: not a readable MCAP recording ({name}: {exc})"
+            ) from None
+
+
+def _metadata_of(record: Any) -> dict[str, str] | None:
+    if type(record).__name__ == "Metadata" and record.name == "beaksense":
+        return dict(record.metadata)
+    return None
+
+
+def mcap_metadata(path: str | Path) -> dict[str, str]:
+    """The ``beaksense`` metadata record of an MCAP (``{}`` when it has none).
+
+    Read from the start of the file (beaksense writes it before the first sample).
+    """
+    for record in iter_records(path):
+        meta = _metadata_of(record)
+        if meta is not None:
+            return meta
+        if type(record).__name__ == "Message":
+            break
+    return {}
+
+
+def read_mcap_config(path: str | Path) -> Any:
+    """The sensor configuration an MCAP was written with, or ``None`` if it has none."""
+    meta = mcap_metadata(path)
+    text = meta.get("config")
+    if not text:
+        return None
+    from beaksense.io.provenance import config_from_metadata
+
+    return config_from_metadata(text, f"{path} (metadata)")
+
+
+def _iter_messages(
+    path: Path, with_extras: bool, max_chunk_bytes: int = MAX_CHUNK_BYTES
+) -> Iterator[tuple[int, Any, Any, list[str]]]:
+    """Yield (index, sample message, extras values or None, extras names)."""
     from mcap_ros2.decoder import DecoderFactory
 
-    if not path.exists():
-        raise LogFormatError(f"{path}: no such recording")
+    factory = DecoderFactory()
+    schemas: dict[int, Any] = {}
+    channels: dict[int, tuple[str, int]] = {}
+    decoders: dict[int, Any] = {}
+    names: list[str] = []
+    old_fields: list[str] = []
     index = 0
-    with path.open("rb") as handle:
-        try:
-            reader = make_reader(handle, decoder_factories=[DecoderFactory()])
-            names: list[str] = []
-            fields: list[str] = []
-            if with_extras:
-                for meta in reader.iter_metadata():
-                    if meta.name == "beaksense":
-                        names = json.loads(meta.metadata.get("extras", "[]"))
-                        fields = json.loads(meta.metadata.get("extras_fields", "[]"))
-            topics = [TOPIC_SAMPLES, TOPIC_EXTRAS] if fields else [TOPIC_SAMPLES]
-            pending = None
-            for _schema, channel, _message, decoded in reader.iter_decoded_messages(
-                topics, log_time_order=False
-            ):
-                if channel.topic == TOPIC_SAMPLES:
-                    if pending is not None:
-                        if fields:
-                            raise LogFormatError(
-                                f"{path}: message {index}: sample without its extras"
-                            )
-                        yield index, pending, None, names
-                        index += 1
-                    pending = decoded
-                    if not fields:
-                        yield index, pending, None, names
-                        index += 1
-                        pending = None
-                else:
-                    if pending is None:
-                        raise LogFormatError(f"{path}: message {index}: extras without a sample")
-                    yield index, pending, [getattr(decoded, f) for f in fields], names
+    pending = None
+    want = {TOPIC_SAMPLES, TOPIC_EXTRAS} if with_extras else {TOPIC_SAMPLES}
+    for record in iter_records(path, max_chunk_bytes):
+        kind = type(record).__name__
+        if kind == "Message":
+            topic, schema_id = channels.get(record.channel_id, ("", 0))
+            if topic not in want:
+                continue
+            decode = decoders.get(record.channel_id)
+            if decode is None:
+                schema = schemas.get(schema_id)
+                if schema is None:
+                    raise LogFormatError(f"{path}: message {index}: {topic} has no schema")
+                try:
+                    decode = factory.decoder_for("cdr", schema)
+                except Exception as exc:
+                    raise LogFormatError(
+                        f"{path}: schema {schema.name!r} of {topic} is not a ROS 2 message "
+                        f"definition ({type(exc).__name__}: {exc})"
+                    ) from None
+                if decode is None:
+                    raise LogFormatError(f"{path}: {topic} is not CDR-encoded ROS 2")
+                decoders[record.channel_id] = decode
+            try:
+                decoded = decode(record.data)
+            except Exception as exc:
+                raise LogFormatError(
+                    f"{path}: message {index} on {topic} does not decode "
+                    f"({type(exc).__name__}: {exc})"
+                ) from None
+            if topic == TOPIC_SAMPLES:
+                if pending is not None:
+                    if names:
+                        raise LogFormatError(f"{path}: message {index}: sample without its extras")
+                    yield index, pending, None, names
+                    index += 1
+                pending = decoded
+                if not names:
+                    yield index, pending, None, names
                     index += 1
                     pending = None
-            if pending is not None:
-                raise LogFormatError(f"{path}: message {index}: sample without its extras")
-        except LogFormatError:
-            raise
-        except Exception as exc:  # the mcap reader raises many types on corrupt input
-            raise LogFormatError(
-                f"{path}: message {index}: not a readable MCAP recording "
-                f"({type(exc).__name__}: {exc})"
-            ) from None
+            else:
+                if pending is None:
+                    raise LogFormatError(f"{path}: message {index}: extras without a sample")
+                if hasattr(decoded, "values"):
+                    values = list(decoded.values)
+                else:  # format version 1: one field per extra column
+                    values = [getattr(decoded, f, math.nan) for f in old_fields]
+                if len(values) != len(names):
+                    raise LogFormatError(
+                        f"{path}: message {index}: {len(values)} extras, the metadata "
+                        f"names {len(names)}"
+                    )
+                yield index, pending, values, names
+                index += 1
+                pending = None
+        elif kind == "Channel":
+            channels[record.id] = (record.topic, record.schema_id)
+        elif kind == "Schema":
+            schemas[record.id] = record
+        elif with_extras and (meta := _metadata_of(record)) is not None:
+            try:
+                names = [str(n) for n in json.loads(meta.get("extras", "[]"))]
+                old_fields = [str(n) for n in json.loads(meta.get("extras_fields", "[]"))]
+            except (ValueError, TypeError):
+                raise LogFormatError(
+                    f"{path}: metadata 'beaksense': key 'extras' is not a JSON list of names"
+                ) from None
+    if pending is not None:
+        raise LogFormatError(f"{path}: message {index}: sample without its extras")
     if index == 0:
         raise LogFormatError(f"{path}: no messages on {TOPIC_SAMPLES}")
 
@@ -357,35 +824,49 @@ def _checked(path: Path, index: int, msg: Any, last_t: float) -> tuple[float, ..
 
 
 def iter_mcap_samples(
-    path: str | Path,
+    path: str | Path, max_chunk_bytes: int = MAX_CHUNK_BYTES
 ) -> Iterator[tuple[float, float, float, float, float]]:
     """Yield (t, Γ1, Γ2, θm, θl) per sample message, chunk by chunk (constant memory)."""
     p = Path(path)
     last_t = -math.inf
-    for index, msg, _, _ in _iter_messages(p, with_extras=False):
+    for index, msg, _, _ in _iter_messages(p, False, max_chunk_bytes):
         row = _checked(p, index, msg, last_t)
         last_t = row[0]
         yield row  # type: ignore[misc]
 
 
-def iter_mcap_blocks(path: str | Path, block_rows: int = 65_536) -> Iterator[Recording]:
-    """Sample messages in blocks of ``block_rows`` as :class:`Recording` objects."""
+def iter_mcap_blocks(
+    path: str | Path, block_rows: int = 65_536, max_chunk_bytes: int = MAX_CHUNK_BYTES
+) -> Iterator[Recording]:
+    """Sample messages (with their extras) in blocks of ``block_rows`` as recordings."""
     p = Path(path)
-    it = iter_mcap_samples(p)
+    last_t = -math.inf
+    it = _iter_messages(p, True, max_chunk_bytes)
     while True:
-        rows = list(itertools.islice(it, block_rows))
-        if not rows:
+        items = list(itertools.islice(it, block_rows))
+        if not items:
             return
-        yield Recording.from_arrays(*zip(*rows, strict=True), source=str(p))
+        rows = []
+        for index, msg, _, _ in items:
+            row = _checked(p, index, msg, last_t)
+            last_t = row[0]
+            rows.append(row)
+        names = items[0][3]
+        ex = {}
+        if names and items[0][2] is not None:
+            ecols = list(zip(*(it_[2] for it_ in items), strict=True))
+            ex = {name: [float(v) for v in ecols[i]] for i, name in enumerate(names)}
+        yield Recording.from_arrays(*zip(*rows, strict=True), extras=ex, source=str(p))
 
 
-def read_mcap(path: str | Path) -> Recording:
+def read_mcap(path: str | Path, max_chunk_bytes: int = MAX_CHUNK_BYTES) -> Recording:
     """Read an MCAP written by beaksense (or any file with ``/beaksense/samples``).
 
     Raises
     ------
     LogFormatError
-        Not MCAP, corrupt, no sample messages, wrong message type or non-increasing time,
+        Not MCAP, corrupt (a CRC or size mismatch, naming the chunk), a chunk above
+        ``max_chunk_bytes``, no sample messages, wrong message type or non-increasing time,
         naming the file and the message index.
     """
     p = Path(path)
@@ -393,7 +874,7 @@ def read_mcap(path: str | Path) -> Recording:
     extra_rows: list[list[float]] = []
     names: list[str] = []
     last_t = -math.inf
-    for index, msg, extras, file_names in _iter_messages(p, with_extras=True):
+    for index, msg, extras, file_names in _iter_messages(p, True, max_chunk_bytes):
         names = file_names
         row = _checked(p, index, msg, last_t)
         last_t = row[0]
@@ -412,8 +893,13 @@ def mcap_summary(path: str | Path) -> list[tuple[str, str, int]]:
     """(topic, message type, message count) per channel, from the MCAP summary."""
     from mcap.reader import make_reader
 
-    with Path(path).open("rb") as handle:
-        summary = make_reader(handle).get_summary()
+    try:
+        with Path(path).open("rb") as handle:
+            summary = make_reader(handle).get_summary()
+    except Exception as exc:  # crafted or cut summaries raise many types
+        raise LogFormatError(
+            f"{path}: MCAP summary is not readable ({type(exc).__name__}: {exc})"
+        ) from None
     if summary is None:
         raise LogFormatError(f"{path}: MCAP has no summary section")
     counts = summary.statistics.channel_message_counts if summary.statistics else {}
