@@ -189,11 +189,27 @@ def _config_text(cfg: Any) -> str:
     """The resolved configuration as TOML text (the provenance format of every writer)."""
     try:
         from beaksense.io.provenance import config_to_metadata
-    except ImportError:  # pragma: no cover - before the provenance module existed
-        from beaksense.config import format_config
-
-        return format_config(cfg)
+    except ImportError:  # pragma: no cover - without the provenance module
+        return _config_toml(cfg)
     return config_to_metadata(cfg)
+
+
+def _config_toml(cfg: Any) -> str:
+    """Every set key of ``cfg`` as TOML, floats exact (``repr``)."""
+    from dataclasses import fields
+
+    lines = [f"# beaksense sensor configuration, from {cfg.source}"]
+    for section in fields(cfg):
+        part = getattr(cfg, section.name)
+        if not hasattr(part, "__dataclass_fields__"):
+            continue
+        lines.append(f"[{section.name}]")
+        for f in fields(part):
+            value = getattr(part, f.name)
+            if value is not None:
+                text = json.dumps(value) if isinstance(value, str) else repr(float(value))
+                lines.append(f"{f.name} = {text}")
+    return "\n".join(lines) + "\n"
 
 
 def _opt_float(v: Any) -> float:
@@ -707,9 +723,20 @@ def read_mcap_config(path: str | Path) -> Any:
     text = meta.get("config")
     if not text:
         return None
-    from beaksense.io.provenance import config_from_metadata
+    source = f"{path} (MCAP metadata)"
+    try:
+        from beaksense.io.provenance import config_from_metadata
+    except ImportError:  # pragma: no cover - without the provenance module
+        import tomllib
 
-    return config_from_metadata(text, f"{path} (metadata)")
+        from beaksense.config import config_from_mapping
+        from beaksense.errors import ConfigError
+
+        try:
+            return config_from_mapping(tomllib.loads(text), source)
+        except tomllib.TOMLDecodeError as exc:
+            raise ConfigError(f"{source}: key 'config' is not TOML ({exc})") from None
+    return config_from_metadata(text, source)
 
 
 def _iter_messages(

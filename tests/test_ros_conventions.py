@@ -1,0 +1,224 @@
+"""ROS 2 conventions of the MCAP files, checked with an independent reader (rosbags).
+
+Every MCAP the program writes (``convert``, ``estimate --out`` in each reading mode, a live
+recording) is read with ``rosbags``: its type store starts empty and learns every message
+type from the definitions stored in the file, and every message is deserialised. The
+wrench's line of action, r = F × τ / |F|² (computed here with NumPy, not by beaksense), must
+pass through the published contact point and the event's x_c, and that x_c must be the
+simulated grasp's true contact point.
+"""
+
+from __future__ import annotations
+
+import math
+import re
+import time
+import tomllib
+import xml.etree.ElementTree as ET
+from pathlib import Path
+
+import numpy as np
+import pytest
+from click.testing import CliRunner
+
+import beaksense
+from beaksense.cli.main import cli
+from beaksense.config import SensorConfig, config_from_mapping
+from beaksense.io import mcap_io
+from beaksense.io.formats import write_recording
+from beaksense.io.protocol import encode_sample
+from beaksense.synthetic import synthetic_grasp
+
+ROOT = Path(__file__).resolve().parents[1]
+PKG = ROOT / "ros2" / "beaksense_msgs"
+X_TRUE = 0.20
+
+
+@pytest.fixture(scope="module")
+def grasp_csv(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    rec = synthetic_grasp(SensorConfig(), X_TRUE, noise_nm=2e-4, seed=1).recording
+    path = tmp_path_factory.mktemp("ros") / "grasp.csv"
+    write_recording(rec, path)
+    return path
+
+
+def read_with_rosbags(path: Path) -> dict[str, list[tuple[int, object]]]:
+    """topic -> [(log time ns, deserialised message)], types only from the file."""
+    from rosbags.rosbag2 import Reader
+    from rosbags.typesys import Stores, get_types_from_msg, get_typestore
+
+    store = get_typestore(Stores.EMPTY)
+    out: dict[str, list[tuple[int, object]]] = {}
+    with Reader(path) as reader:
+        for conn in reader.connections:
+            store.register(get_types_from_msg(conn.msgdef.data, conn.msgtype))
+            out.setdefault(conn.topic, [])
+        n = 0
+        for conn, stamp, raw in reader.messages():
+            out[conn.topic].append((stamp, store.deserialize_cdr(raw, conn.msgtype)))
+            n += 1
+        assert n == reader.message_count
+    return out
+
+
+def _stamp_s(msg: object) -> float:
+    st = msg.header.stamp  # type: ignore[attr-defined]
+    return st.sec + st.nanosec * 1e-9
+
+
+def check_conventions(msgs: dict[str, list[tuple[int, object]]]) -> float:
+    """The checks every beaksense MCAP must pass; returns the last event's x_c."""
+    # /tf_static: one transform to beak_base, a unit quaternion
+    (_, tf), *_ = msgs["/tf_static"]
+    (tr,) = tf.transforms  # type: ignore[attr-defined]
+    assert tr.child_frame_id == "beak_base" and tr.header.frame_id == mcap_io.PARENT_FRAME_ID
+    q = tr.transform.rotation
+    assert math.isclose(q.x**2 + q.y**2 + q.z**2 + q.w**2, 1.0)
+    # every sample stamped in beak_base
+    assert msgs["/beaksense/samples"]
+    assert all(m.header.frame_id == "beak_base" for _, m in msgs["/beaksense/samples"])
+    # wrenches: line of action through the published contact point, torque = r × F
+    points = {_stamp_s(m): m.point for _, m in msgs["/beaksense/contact_point"]}
+    estimates = {_stamp_s(m): m for _, m in msgs["/beaksense/estimate"]}
+    wrenches = msgs["/beaksense/contact_force"]
+    assert wrenches, "no valid estimate was written"
+    assert len(wrenches) == len(points) == len(estimates)
+    line_x = []
+    for _, m in wrenches:
+        w = m.wrench  # type: ignore[attr-defined]
+        f = np.array([w.force.x, w.force.y, w.force.z])
+        tau = np.array([w.torque.x, w.torque.y, w.torque.z])
+        r = np.cross(f, tau) / f.dot(f)  # the point of the line of action nearest the origin
+        p = points[_stamp_s(m)]
+        np.testing.assert_allclose(r, [p.x, p.y, p.z], rtol=1e-12, atol=1e-15)
+        np.testing.assert_allclose(tau, np.cross([p.x, p.y, p.z], f), rtol=1e-12, atol=1e-15)
+        e = estimates[_stamp_s(m)]
+        assert e.contact_point_m == p.x and e.force_n == f[2]
+        line_x.append(r[0])
+    # events: typed ContactEvent messages
+    events = [m for _, m in msgs["/beaksense/events"]]
+    assert len(events) == 1
+    ev = events[0]
+    assert ev.valid and ev.reason == "ok" and ev.impact_index >= 0
+    assert ev.contact_point_m == pytest.approx(line_x[-1], rel=1e-12)
+    assert ev.contact_point_std_m > 0 and ev.force_std_n > 0
+    return float(ev.contact_point_m)
+
+
+def test_interface_package_is_a_rosidl_package() -> None:
+    from rosbags.typesys import get_types_from_msg
+
+    root = ET.parse(PKG / "package.xml").getroot()
+    assert root.get("format") == "3"
+    assert root.findtext("name") == "beaksense_msgs"
+    assert root.findtext("member_of_group") == "rosidl_interface_packages"
+    assert {e.text for e in root.findall("buildtool_depend")} >= {
+        "ament_cmake",
+        "rosidl_default_generators",
+    }
+    cmake = (PKG / "CMakeLists.txt").read_text()
+    listed = re.findall(r'"msg/(\w+)\.msg"', cmake)
+    files = sorted(p.stem for p in (PKG / "msg").glob("*.msg"))
+    assert sorted(listed) == files == sorted(mcap_io.BEAKSENSE_MSGS)
+    assert "rosidl_generate_interfaces(${PROJECT_NAME}" in cmake
+    for name, body in mcap_io.BEAKSENSE_MSGS.items():
+        text = (PKG / "msg" / f"{name}.msg").read_text()
+        # the .msg file is what the writer embeds, once comments and blank lines are gone
+        lines = [ln.split("#")[0].rstrip() for ln in text.splitlines()]
+        stripped = "".join(ln + "\n" for ln in lines if ln)
+        assert re.sub(r" +", " ", stripped) == body, name
+        # and an independent parser reads the commented file
+        types = get_types_from_msg(text, f"beaksense_msgs/msg/{name}")
+        assert f"beaksense_msgs/msg/{name}" in types
+        # every field documents its unit or meaning in a comment
+        for ln in text.splitlines():
+            if ln and not ln.startswith("#") and "=" not in ln and "header" not in ln:
+                assert "#" in ln, f"{name}: {ln!r} has no comment"
+
+
+@pytest.mark.parametrize("how", ["convert", "blocks", "streaming", "batch"])
+def test_every_written_mcap_reads_with_rosbags(tmp_path: Path, grasp_csv: Path, how: str) -> None:
+    out = tmp_path / "out.mcap"
+    if how == "convert":
+        args = ["convert", str(grasp_csv), str(out)]
+    else:
+        args = ["estimate", str(grasp_csv), "--out", str(out), f"--{how}"]
+    res = CliRunner().invoke(cli, args)
+    assert res.exit_code == 0, res.output
+    msgs = read_with_rosbags(out)
+    assert len(msgs["/beaksense/samples"]) == 481
+    # sample-time stamps: header.stamp = t, log time = t in ns
+    for stamp, m in msgs["/beaksense/samples"][:50]:
+        assert _stamp_s(m) == pytest.approx(m.t, abs=1e-9)
+        assert stamp == round(m.t * 1e9)
+    if how != "convert":
+        x_c = check_conventions(msgs)
+        assert x_c == pytest.approx(X_TRUE, abs=2e-3)  # the simulated grasp's true contact
+    meta = mcap_io.mcap_metadata(out)
+    assert meta["software_version"] == beaksense.__version__
+    assert meta["time_base"] == "sample"
+    cfg = config_from_mapping(tomllib.loads(meta["config"]))
+    assert (cfg.beam, cfg.gauges, cfg.estimator) == (
+        SensorConfig().beam,
+        SensorConfig().gauges,
+        SensorConfig().estimator,
+    )
+
+
+def _board_bytes(cfg: SensorConfig, x_c: float) -> tuple[bytes, np.ndarray]:
+    from beaksense.io.emulator import board_fields
+
+    rec = synthetic_grasp(cfg, x_c, noise_nm=2e-4, seed=2).recording
+    t_us = np.round((rec.t - rec.t[0]) * 1e6).astype(int)
+    data = b"".join(
+        encode_sample(i, int(t_us[i]), *fields) for i, fields in enumerate(board_fields(cfg, rec))
+    )
+    return data, t_us
+
+
+def test_live_recording_is_stamped_with_host_time(tmp_path: Path) -> None:
+    from beaksense.runner import LiveSession
+
+    cfg = SensorConfig()
+    data, t_us = _board_bytes(cfg, X_TRUE)
+    host0 = 1_765_000_000.0  # a host clock far from the board's, as on a real robot
+    ticks = iter(host0 + 0.005 * k for k in range(10_000))
+    out = tmp_path / "live.mcap"
+    sink = mcap_io.LiveMcapSink(out, cfg, "test-port", clock=lambda: next(ticks))
+    session = LiveSession(cfg, sinks=[sink])
+    for k in range(0, len(data), 97):  # arbitrary chunking of the byte stream
+        session.feed(data[k : k + 97])
+    session.finish()
+    msgs = read_with_rosbags(out)
+    samples = msgs["/beaksense/samples"]
+    extras = msgs["/beaksense/sample_extras"]
+    assert len(samples) == len(extras) == len(t_us)
+    names = mcap_io.mcap_metadata(out)
+    assert names["time_base"] == "host"
+    assert names["extras"] == '["gauge1_raw", "gauge2_raw", "encoder_counts", "seq", "t_board_s"]'
+    for k, ((stamp, m), (_, e)) in enumerate(zip(samples, extras, strict=True)):
+        host = host0 + 0.005 * k  # one clock reading per sample, in order
+        assert _stamp_s(m) == pytest.approx(host, abs=1e-6)
+        assert stamp == pytest.approx(host * 1e9, abs=1e3)
+        assert m.t == t_us[k] * 1e-6  # the board's time axis
+        assert e.values[3] == k and e.values[4] == t_us[k] * 1e-6  # seq, board time
+    assert check_conventions(msgs) == pytest.approx(X_TRUE, abs=2e-3)
+    # read back as a recording: the board time axis, the extras by name
+    rec = mcap_io.read_mcap(out)
+    assert np.array_equal(rec.t, t_us * 1e-6)
+    assert np.array_equal(rec.extras["seq"], np.arange(len(t_us)))
+
+
+def test_live_recording_default_clock_is_the_host_clock(tmp_path: Path) -> None:
+    from beaksense.runner import LiveSession
+
+    cfg = SensorConfig()
+    data, _ = _board_bytes(cfg, X_TRUE)
+    out = tmp_path / "live.mcap"
+    before = time.time()
+    session = LiveSession(cfg, sinks=[mcap_io.LiveMcapSink(out, cfg)])
+    session.feed(data[:4000])
+    session.finish()
+    after = time.time()
+    stamps = [_stamp_s(m) for _, m in read_with_rosbags(out)["/beaksense/samples"]]
+    assert stamps and before <= stamps[0] <= stamps[-1] <= after
