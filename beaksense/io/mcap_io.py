@@ -48,11 +48,12 @@ import itertools
 import json
 import math
 import re
+import struct
 import time
 import zlib
 from collections.abc import Iterable, Iterator
 from pathlib import Path
-from typing import Any
+from typing import Any, NamedTuple
 
 from beaksense.errors import LogFormatError, UsageError
 from beaksense.recording import Recording
@@ -183,6 +184,61 @@ def _log_time(t: float) -> int:
     if not math.isfinite(t) or t <= 0.0:
         return 0
     return int(min(round(t * 1e9), 2**63 - 1))
+
+
+_CDR_LE = b"\x00\x01\x00\x00"  # CDR encapsulation header, little-endian
+
+
+class _CdrLayout:
+    """A tiny CDR (XCDR1, little-endian) builder for the constant parts of a message."""
+
+    def __init__(self) -> None:
+        self.b = bytearray()
+
+    def align(self, n: int) -> _CdrLayout:
+        self.b += b"\x00" * (-len(self.b) % n)
+        return self
+
+    def u32(self, v: int) -> _CdrLayout:
+        self.align(4).b += struct.pack("<I", v)
+        return self
+
+    def string(self, text: str) -> _CdrLayout:
+        data = text.encode() + b"\x00"
+        self.u32(len(data)).b += data
+        return self
+
+
+def _after_header(frame_id: str) -> _CdrLayout:
+    """The layout after a header's stamp (8 bytes): its frame id."""
+    lay = _CdrLayout()
+    lay.b += b"\x00" * 8
+    return lay.string(frame_id)
+
+
+#: Constant middle parts of the per-sample messages (frame id, names, padding): a sample
+#: message is header + stamp + this + its float64 values (checked against the generic
+#: encoder in the tests).
+_SAMPLE_MID = bytes(_after_header(FRAME_ID).align(8).b[8:])
+_JOINT_MID = bytes(
+    _after_header(FRAME_ID)
+    .u32(2)
+    .string("beak_opening")
+    .string("lower_mandible")
+    .u32(2)
+    .align(8)
+    .b[8:]
+)
+_JOINT_TAIL = struct.pack("<II", 0, 0)  # empty velocity and effort
+
+
+def _extras_mid(n: int) -> bytes:
+    return bytes(_after_header(FRAME_ID).u32(n).align(8).b[8:])
+
+
+def _stamp_pair(s: float) -> tuple[int, int]:
+    st = _stamp(s)
+    return st["sec"], st["nanosec"]
 
 
 def _config_text(cfg: Any) -> str:
@@ -340,10 +396,24 @@ class McapRecordingWriter:
             metadata={"offered_qos_profiles": _TF_STATIC_QOS},
         )
         w._channel_ids[TOPIC_TF_STATIC] = channel_id
+        # the per-sample messages are encoded here (fixed layouts), the rest by mcap_ros2
+        self._raw = w._writer
+        self._c_sample = self._channel(TOPIC_SAMPLES, self._s_sample)
+        self._c_joint = self._channel(TOPIC_JOINTS, self._s_joint)
+        self._c_extras = None
+        if self._s_extras is not None:
+            self._c_extras = self._channel(TOPIC_EXTRAS, self._s_extras)
+            self._extras_mid = _extras_mid(len(self.extras))
+            self._extras_fmt = f"<{len(self.extras)}d"
         self._tf_written = False
         self._seq = 0
         self._phase = -1
         self.closed = False
+
+    def _channel(self, topic: str, schema: Any) -> int:
+        cid = self._raw.register_channel(topic=topic, message_encoding="cdr", schema_id=schema.id)
+        self._w._channel_ids[topic] = cid
+        return cid
 
     def _time(self, t: float, stamp_s: float | None) -> tuple[dict[str, Any], int]:
         s = t if stamp_s is None else stamp_s
@@ -379,48 +449,29 @@ class McapRecordingWriter:
 
         ``stamp_s`` (host time [s]) replaces ``t`` in the stamps; ``t`` stays in the message.
         """
-        header, lt = self._time(t, stamp_s)
+        s = t if stamp_s is None else stamp_s
+        if not self._tf_written:
+            self._write_tf(s)
+        lt = _log_time(s)
+        stamp = struct.pack("<iI", *_stamp_pair(s))
         seq = self._seq
         self._seq += 1
-        w = self._w
-        w.write_message(
-            TOPIC_SAMPLES,
-            self._s_sample,
-            {
-                "header": header,
-                "t": t,
-                "gamma1": gamma1,
-                "gamma2": gamma2,
-                "theta_m": theta_m,
-                "theta_l": theta_l,
-            },
-            log_time=lt,
-            sequence=seq,
+        add = self._raw.add_message
+        add(
+            self._c_sample,
+            lt,
+            _CDR_LE + stamp + _SAMPLE_MID + struct.pack("<5d", t, gamma1, gamma2, theta_m, theta_l),
+            lt,
+            seq,
         )
-        if self._s_extras is not None:
+        if self._c_extras is not None:
             values = [float(v) for v in extras]
             if len(values) != len(self.extras):
                 raise UsageError(f"expected {len(self.extras)} extras, got {len(values)}")
-            w.write_message(
-                TOPIC_EXTRAS,
-                self._s_extras,
-                {"header": header, "values": values},
-                log_time=lt,
-                sequence=seq,
-            )
-        w.write_message(
-            TOPIC_JOINTS,
-            self._s_joint,
-            {
-                "header": header,
-                "name": ["beak_opening", "lower_mandible"],
-                "position": [theta_m, theta_l],
-                "velocity": [],
-                "effort": [],
-            },
-            log_time=lt,
-            sequence=seq,
-        )
+            data = _CDR_LE + stamp + self._extras_mid + struct.pack(self._extras_fmt, *values)
+            add(self._c_extras, lt, data, lt, seq)
+        data = _CDR_LE + stamp + _JOINT_MID + struct.pack("<2d", theta_m, theta_l) + _JOINT_TAIL
+        add(self._c_joint, lt, data, lt, seq)
 
     def write_estimate(
         self,
@@ -614,29 +665,43 @@ def _decompress_chunk(chunk: Any, max_bytes: int) -> bytes:
     return data
 
 
+class RawMessage(NamedTuple):
+    """A message record's channel id and its (CDR) payload."""
+
+    channel_id: int
+    data: bytes
+
+
+_RECORD = struct.Struct("<BQ")
+_MESSAGE_HEAD = 2 + 4 + 8 + 8  # channel id, sequence, log time, publish time
+_OP_SCHEMA, _OP_CHANNEL, _OP_MESSAGE = 0x03, 0x04, 0x05
+
+
 def _chunk_records(data: bytes) -> Iterator[Any]:
-    from mcap.opcode import Opcode
-    from mcap.records import Channel, Message, Schema
+    """The records of a decompressed chunk; messages as :class:`RawMessage`."""
+    from mcap.records import Channel, Schema
     from mcap.stream_reader import ReadDataStream
 
-    stream = ReadDataStream(io.BytesIO(data))
+    view = memoryview(data)
     n = len(data)
-    while stream.count < n:
-        opcode = stream.read1()
-        length = stream.read8()
-        end = stream.count + length
+    pos = 0
+    unpack = _RECORD.unpack_from
+    channel_of = struct.Struct("<H").unpack_from
+    while pos < n:
+        if pos + 9 > n:
+            raise _CorruptError("a record header runs past the chunk's end")
+        opcode, length = unpack(view, pos)
+        start, end = pos + 9, pos + 9 + length
         if end > n:
             raise _CorruptError(f"a record of {length} bytes runs past the chunk's end")
-        if opcode == Opcode.MESSAGE:
-            yield Message.read(stream, length)
-        elif opcode == Opcode.CHANNEL:
-            yield Channel.read(stream)
-        elif opcode == Opcode.SCHEMA:
-            yield Schema.read(stream)
-        if stream.count > end:
-            raise _CorruptError("a record is longer than its length field")
-        if stream.count < end:
-            stream.read(end - stream.count)
+        if opcode == _OP_MESSAGE:
+            if length < _MESSAGE_HEAD:
+                raise _CorruptError(f"a message record of {length} bytes is too short")
+            yield RawMessage(channel_of(view, start)[0], view[start + _MESSAGE_HEAD : end])
+        elif opcode in (_OP_SCHEMA, _OP_CHANNEL):
+            stream = ReadDataStream(io.BytesIO(view[start:end]))
+            yield Schema.read(stream) if opcode == _OP_SCHEMA else Channel.read(stream)
+        pos = end
 
 
 def iter_records(path: str | Path, max_chunk_bytes: int = MAX_CHUNK_BYTES) -> Iterator[Any]:
@@ -673,6 +738,8 @@ def iter_records(path: str | Path, max_chunk_bytes: int = MAX_CHUNK_BYTES) -> It
                     yield from _chunk_records(_decompress_chunk(record, max_chunk_bytes))
                 elif isinstance(record, DataEnd):
                     return  # the data section's CRC was verified by the stream reader
+                elif type(record).__name__ == "Message":
+                    yield RawMessage(record.channel_id, record.data)
                 else:
                     where = f"the record before byte {stream.count}"
                     yield record
@@ -712,7 +779,7 @@ def mcap_metadata(path: str | Path) -> dict[str, str]:
         meta = _metadata_of(record)
         if meta is not None:
             return meta
-        if type(record).__name__ == "Message":
+        if isinstance(record, RawMessage):
             break
     return {}
 
@@ -739,10 +806,79 @@ def read_mcap_config(path: str | Path) -> Any:
     return config_from_metadata(text, source)
 
 
+_F5 = struct.Struct("<5d")
+_U32 = struct.Struct("<I")
+
+
+def _values_offset(data: bytes) -> int:
+    """Offset of the first value after a std_msgs/Header in a little-endian CDR payload."""
+    if bytes(data[:4]) != _CDR_LE:
+        raise ValueError("not little-endian CDR")
+    q = 12 + _U32.unpack_from(data, 12)[0]  # payload offsets: stamp 0..8, frame id 8..
+    return 4 + q
+
+
+def _fast_sample(data: bytes) -> tuple[float, ...]:
+    q = _values_offset(data) - 4
+    return _F5.unpack_from(data, 4 + q + (-q % 8))
+
+
+def _fast_extras(data: bytes) -> list[float]:
+    q = _values_offset(data) - 4
+    q += -q % 4
+    n = _U32.unpack_from(data, 4 + q)[0]
+    q += 4
+    q += -q % 8
+    if 4 + q + 8 * n > len(data):
+        raise ValueError(f"{n} values do not fit in {len(data)} bytes")
+    return list(struct.unpack_from(f"<{n}d", data, 4 + q))
+
+
+def _generic(decode: Any, what: str) -> Any:
+    def sample(data: bytes) -> tuple[float, ...]:
+        msg = decode(data)
+        try:
+            return tuple(float(getattr(msg, f)) for f in _SAMPLE_FIELDS)
+        except (AttributeError, TypeError, ValueError):
+            raise _NotSampleError from None
+
+    def extras(data: bytes) -> Any:
+        return decode(data)
+
+    return sample if what == "sample" else extras
+
+
+class _NotSampleError(Exception):
+    """Internal: a message on the samples topic is not a beaksense_msgs/msg/Sample."""
+
+
+_SAMPLE_FIELDS = ("t", "gamma1", "gamma2", "theta_m", "theta_l")
+_SAMPLE_SCHEMA, _EXTRAS_SCHEMA = SAMPLE_DEF.encode(), EXTRAS_DEF.encode()
+
+
+def _decoder(path: Path, topic: str, schema: Any, factory: Any) -> Any:
+    """(payload -> values) for the samples or extras topic, fast for beaksense's own types."""
+    data = bytes(schema.data)
+    if topic == TOPIC_SAMPLES and data == _SAMPLE_SCHEMA:
+        return _fast_sample
+    if topic == TOPIC_EXTRAS and data == _EXTRAS_SCHEMA:
+        return _fast_extras
+    try:
+        decode = factory.decoder_for("cdr", schema)
+    except Exception as exc:
+        raise LogFormatError(
+            f"{path}: schema {schema.name!r} of {topic} is not a ROS 2 message "
+            f"definition ({type(exc).__name__}: {exc})"
+        ) from None
+    if decode is None:
+        raise LogFormatError(f"{path}: {topic} is not CDR-encoded ROS 2")
+    return _generic(decode, "sample" if topic == TOPIC_SAMPLES else "extras")
+
+
 def _iter_messages(
     path: Path, with_extras: bool, max_chunk_bytes: int = MAX_CHUNK_BYTES
-) -> Iterator[tuple[int, Any, Any, list[str]]]:
-    """Yield (index, sample message, extras values or None, extras names)."""
+) -> Iterator[tuple[int, tuple[float, ...], list[float] | None, list[str]]]:
+    """Yield (index, (t, Γ1, Γ2, θm, θl), extras values or None, extras names)."""
     from mcap_ros2.decoder import DecoderFactory
 
     factory = DecoderFactory()
@@ -755,28 +891,24 @@ def _iter_messages(
     pending = None
     want = {TOPIC_SAMPLES, TOPIC_EXTRAS} if with_extras else {TOPIC_SAMPLES}
     for record in iter_records(path, max_chunk_bytes):
-        kind = type(record).__name__
-        if kind == "Message":
-            topic, schema_id = channels.get(record.channel_id, ("", 0))
-            if topic not in want:
-                continue
-            decode = decoders.get(record.channel_id)
+        if isinstance(record, RawMessage):
+            cid = record.channel_id
+            decode = decoders.get(cid)
             if decode is None:
+                topic, schema_id = channels.get(cid, ("", 0))
+                if topic not in want:
+                    continue
                 schema = schemas.get(schema_id)
                 if schema is None:
                     raise LogFormatError(f"{path}: message {index}: {topic} has no schema")
-                try:
-                    decode = factory.decoder_for("cdr", schema)
-                except Exception as exc:
-                    raise LogFormatError(
-                        f"{path}: schema {schema.name!r} of {topic} is not a ROS 2 message "
-                        f"definition ({type(exc).__name__}: {exc})"
-                    ) from None
-                if decode is None:
-                    raise LogFormatError(f"{path}: {topic} is not CDR-encoded ROS 2")
-                decoders[record.channel_id] = decode
+                decode = decoders[cid] = (topic, _decoder(path, topic, schema, factory))
+            topic, fn = decode
             try:
-                decoded = decode(record.data)
+                decoded = fn(record.data)
+            except _NotSampleError:
+                raise LogFormatError(
+                    f"{path}: message {index} on {TOPIC_SAMPLES} is not a beaksense_msgs/msg/Sample"
+                ) from None
             except Exception as exc:
                 raise LogFormatError(
                     f"{path}: message {index} on {topic} does not decode "
@@ -796,7 +928,9 @@ def _iter_messages(
             else:
                 if pending is None:
                     raise LogFormatError(f"{path}: message {index}: extras without a sample")
-                if hasattr(decoded, "values"):
+                if isinstance(decoded, list):
+                    values = decoded
+                elif hasattr(decoded, "values"):
                     values = list(decoded.values)
                 else:  # format version 1: one field per extra column
                     values = [getattr(decoded, f, math.nan) for f in old_fields]
@@ -808,9 +942,10 @@ def _iter_messages(
                 yield index, pending, values, names
                 index += 1
                 pending = None
-        elif kind == "Channel":
+        elif type(record).__name__ == "Channel":
             channels[record.id] = (record.topic, record.schema_id)
-        elif kind == "Schema":
+            decoders.pop(record.id, None)
+        elif type(record).__name__ == "Schema":
             schemas[record.id] = record
         elif with_extras and (meta := _metadata_of(record)) is not None:
             try:
@@ -826,19 +961,7 @@ def _iter_messages(
         raise LogFormatError(f"{path}: no messages on {TOPIC_SAMPLES}")
 
 
-def _checked(path: Path, index: int, msg: Any, last_t: float) -> tuple[float, ...]:
-    try:
-        row = (
-            float(msg.t),
-            float(msg.gamma1),
-            float(msg.gamma2),
-            float(msg.theta_m),
-            float(msg.theta_l),
-        )
-    except (AttributeError, TypeError, ValueError):
-        raise LogFormatError(
-            f"{path}: message {index} on {TOPIC_SAMPLES} is not a beaksense_msgs/msg/Sample"
-        ) from None
+def _checked(path: Path, index: int, row: tuple[float, ...], last_t: float) -> tuple[float, ...]:
     t = row[0]
     if not math.isfinite(t):
         raise LogFormatError(f"{path}: message {index}: field 't': time {t} is not finite")
