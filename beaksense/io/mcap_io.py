@@ -316,6 +316,53 @@ def wrench_at(contact_point_m: float, force_n: float) -> dict[str, dict[str, flo
     }
 
 
+class _Schema(NamedTuple):
+    id: int
+    name: str
+    data: bytes
+
+
+class _Ros2Writer:
+    """ROS 2 messages into an MCAP: chunk and data-section CRCs on, profile ``ros2``."""
+
+    def __init__(self, output: Any, chunk_size: int, compression: Any) -> None:
+        from mcap.writer import Writer
+
+        import beaksense
+
+        self._writer = Writer(
+            output,
+            chunk_size=chunk_size,
+            compression=compression,
+            enable_crcs=True,
+            enable_data_crcs=True,
+        )
+        self._writer.start(profile="ros2", library=f"beaksense {beaksense.__version__}")
+        self._encoders: dict[int, Any] = {}
+        self._channel_ids: dict[str, int] = {}
+
+    def register_msgdef(self, name: str, text: str) -> _Schema:
+        from mcap_ros2._dynamic import serialize_dynamic
+
+        data = text.encode()
+        sid = self._writer.register_schema(name, "ros2msg", data)
+        self._encoders[sid] = serialize_dynamic(name, text)[name]
+        return _Schema(sid, name, data)
+
+    def write_message(self, topic: str, schema: _Schema, message: Any, log_time: int) -> None:
+        cid = self._channel_ids.get(topic)
+        if cid is None:
+            cid = self._writer.register_channel(topic, "cdr", schema.id)
+            self._channel_ids[topic] = cid
+        self._writer.add_message(cid, log_time, self._encoders[schema.id](message), log_time)
+
+    def add_metadata(self, name: str, data: dict[str, str]) -> None:
+        self._writer.add_metadata(name, data)
+
+    def finish(self) -> None:
+        self._writer.finish()
+
+
 class McapRecordingWriter:
     """Streaming MCAP writer: samples, then estimates and events as they come.
 
@@ -338,6 +385,8 @@ class McapRecordingWriter:
         Parent of ``beak_base`` in ``/tf_static``.
     chunk_size : int
         Target chunk size [bytes] (smaller chunks lose less of a live recording on a crash).
+    compression : str
+        Chunk compression: ``"zstd"`` (default), ``"lz4"`` or ``"none"``.
     """
 
     def __init__(
@@ -349,17 +398,23 @@ class McapRecordingWriter:
         time_base: str = "sample",
         parent_frame: str = PARENT_FRAME_ID,
         chunk_size: int = 1024 * 1024,
+        compression: str = "zstd",
     ) -> None:
-        from mcap_ros2.writer import Writer
+        from mcap.writer import CompressionType
 
         import beaksense
 
         if time_base not in TIME_BASES:
             raise UsageError(f"time base {time_base!r} is not one of {', '.join(TIME_BASES)}")
+        kinds = {"zstd": CompressionType.ZSTD, "lz4": CompressionType.LZ4}
+        kinds["none"] = CompressionType.NONE
+        if compression not in kinds:
+            raise UsageError(f"compression {compression!r} is not one of zstd, lz4, none")
+        kind = kinds[compression]
         self.time_base = time_base
         self.parent_frame = parent_frame
         self._file = Path(path).open("wb")  # noqa: SIM115 - closed in close()
-        self._w = Writer(self._file, chunk_size=chunk_size)
+        self._w = _Ros2Writer(self._file, chunk_size, kind)
         self.extras = list(extras)
         w = self._w
         self._s_sample = w.register_msgdef("beaksense_msgs/msg/Sample", SAMPLE_DEF)
@@ -410,7 +465,7 @@ class McapRecordingWriter:
         self._phase = -1
         self.closed = False
 
-    def _channel(self, topic: str, schema: Any) -> int:
+    def _channel(self, topic: str, schema: _Schema) -> int:
         cid = self._raw.register_channel(topic=topic, message_encoding="cdr", schema_id=schema.id)
         self._w._channel_ids[topic] = cid
         return cid
@@ -651,11 +706,10 @@ def _decompress_chunk(chunk: Any, max_bytes: int) -> bytes:
         data = chunk.data
     else:
         raise _CorruptError(f"unknown compression {chunk.compression!r}")
-    if len(data) != declared:
-        raise _CorruptError(
-            f"decompresses to {'more than ' if len(data) > declared else ''}{len(data)} "
-            f"bytes, not the {declared} it declares"
-        )
+    if len(data) > declared:
+        raise _CorruptError(f"decompresses to more than the {declared} bytes it declares")
+    if len(data) < declared:
+        raise _CorruptError(f"decompresses to {len(data)} bytes, not the {declared} it declares")
     if chunk.uncompressed_crc != 0:
         crc = zlib.crc32(data)
         if crc != chunk.uncompressed_crc:

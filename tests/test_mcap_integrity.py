@@ -1,0 +1,295 @@
+"""MCAP integrity and memory: CRCs verified on read, chunk sizes capped, constant memory.
+
+A corrupt file must be an error naming the chunk, never a number: a byte flipped inside
+a stored sample is caught by the chunk's CRC-32, a flip in the metadata by the data
+section's CRC, and a byte-flip sweep over whole files gives, for every flip, either an
+error or exactly the original numbers. Crafted chunks (a huge declared size, a
+decompression bomb) are refused before their memory is spent.
+"""
+
+from __future__ import annotations
+
+import struct
+import tracemalloc
+import zlib
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from beaksense.config import SensorConfig
+from beaksense.errors import LogFormatError
+from beaksense.io import mcap_io
+from beaksense.io.formats import read_recording
+from beaksense.recording import Recording
+
+MAGIC = b"\x89MCAP0\r\n"
+
+
+def _rec(n: int = 400, extras: bool = True) -> Recording:
+    t = np.arange(n) * 0.005
+    ex = {"truth": np.cos(t) * 0.1} if extras else {}
+    return Recording.from_arrays(
+        t, 0.01 * np.sin(t), -0.004 * np.cos(3 * t), 0.1 * t, 0 * t, extras=ex
+    )
+
+
+def _write(path: Path, rec: Recording, compression: str = "zstd") -> None:
+    extras = list(rec.extras)
+    with mcap_io.McapRecordingWriter(
+        path, extras, "test", SensorConfig(), compression=compression, chunk_size=4096
+    ) as w:
+        for i in range(len(rec)):
+            w.write_sample(
+                float(rec.t[i]),
+                float(rec.gamma1[i]),
+                float(rec.gamma2[i]),
+                float(rec.theta_m[i]),
+                float(rec.theta_l[i]),
+                [float(rec.extras[k][i]) for k in extras],
+            )
+
+
+def _same(a: Recording, b: Recording) -> bool:
+    cols = ("t", "gamma1", "gamma2", "theta_m", "theta_l")
+    return all(np.array_equal(getattr(a, c), getattr(b, c)) for c in cols) and all(
+        np.array_equal(a.extras[k], b.extras[k]) for k in a.extras
+    )
+
+
+def test_fixed_layout_encoding_is_the_generic_cdr_encoding(tmp_path: Path) -> None:
+    """The writer's hand-laid Sample/JointState/SampleExtras bytes = mcap_ros2's encoder."""
+    from mcap_ros2._dynamic import serialize_dynamic
+
+    path = tmp_path / "a.mcap"
+    _write(path, _rec(5))
+    enc = {
+        name: serialize_dynamic(name, d)[name]
+        for name, d in [
+            ("beaksense_msgs/msg/Sample", mcap_io.SAMPLE_DEF),
+            ("beaksense_msgs/msg/SampleExtras", mcap_io.EXTRAS_DEF),
+            ("sensor_msgs/msg/JointState", mcap_io.JOINT_DEF),
+        ]
+    }
+    channels: dict[int, str] = {}
+    seen = {}
+    for r in mcap_io.iter_records(path):
+        if type(r).__name__ == "Channel":
+            channels[r.id] = r.topic
+        elif isinstance(r, mcap_io.RawMessage):
+            seen.setdefault(channels[r.channel_id], []).append(bytes(r.data))
+    rec = _rec(5)
+    for i in range(5):
+        t = float(rec.t[i])
+        sec = int(t)
+        header = {"stamp": {"sec": sec, "nanosec": round((t - sec) * 1e9)}, "frame_id": "beak_base"}
+        sample = {
+            "header": header,
+            "t": t,
+            "gamma1": float(rec.gamma1[i]),
+            "gamma2": float(rec.gamma2[i]),
+            "theta_m": float(rec.theta_m[i]),
+            "theta_l": float(rec.theta_l[i]),
+        }
+        joints = {
+            "header": header,
+            "name": ["beak_opening", "lower_mandible"],
+            "position": [float(rec.theta_m[i]), float(rec.theta_l[i])],
+            "velocity": [],
+            "effort": [],
+        }
+        extras = {"header": header, "values": [float(rec.extras["truth"][i])]}
+        assert seen["/beaksense/samples"][i] == enc["beaksense_msgs/msg/Sample"](sample)
+        assert seen["/beaksense/joint_states"][i] == enc["sensor_msgs/msg/JointState"](joints)
+        assert seen["/beaksense/sample_extras"][i] == enc["beaksense_msgs/msg/SampleExtras"](extras)
+
+
+def test_flipped_sample_byte_is_a_crc_error_naming_the_chunk(tmp_path: Path) -> None:
+    rec = _rec()
+    path = tmp_path / "a.mcap"
+    _write(path, rec, compression="none")
+    data = bytearray(path.read_bytes())
+    target = struct.pack("<d", float(rec.gamma1[300]))
+    pos = data.index(target)
+    data[pos + 3] ^= 0x10
+    bad = tmp_path / "bad.mcap"
+    bad.write_bytes(bytes(data))
+    # without a CRC check the flip is a silent different number (mcap's own reader):
+    from mcap.reader import make_reader
+    from mcap_ros2.decoder import DecoderFactory
+
+    with bad.open("rb") as f:
+        reader = make_reader(f, decoder_factories=[DecoderFactory()])
+        g1 = [m.gamma1 for *_, m in reader.iter_decoded_messages(["/beaksense/samples"])]
+    assert len(g1) == len(rec) and g1[300] != rec.gamma1[300]
+    with pytest.raises(LogFormatError, match=r"bad\.mcap: MCAP chunk \d+ \(at byte \d+\): CRC-32"):
+        read_recording(bad)
+    with pytest.raises(LogFormatError, match="CRC-32 mismatch"):
+        list(mcap_io.iter_mcap_samples(bad))
+
+
+def test_flipped_metadata_byte_is_a_data_section_crc_error(tmp_path: Path) -> None:
+    path = tmp_path / "a.mcap"
+    _write(path, _rec())
+    data = bytearray(path.read_bytes())
+    pos = data.index(b"youngs_modulus_pa = ") + len(b"youngs_modulus_pa = ")
+    data[pos] = ord("4") if data[pos] != ord("4") else ord("5")
+    path.write_bytes(bytes(data))
+    with pytest.raises(LogFormatError, match="data section: CRC-32 mismatch"):
+        read_recording(path)
+
+
+@pytest.mark.parametrize("compression", ["zstd", "none"])
+def test_byte_flip_sweep_gives_an_error_or_the_same_numbers(
+    tmp_path: Path, compression: str
+) -> None:
+    rec = _rec(200)
+    path = tmp_path / "a.mcap"
+    _write(path, rec, compression)
+    good = read_recording(path)
+    assert _same(good, rec)
+    data = path.read_bytes()
+    errors = same = 0
+    step = max(1, len(data) // 300)
+    for pos in range(0, len(data), step):
+        flipped = bytearray(data)
+        flipped[pos] ^= 0x5A
+        path.write_bytes(bytes(flipped))
+        try:
+            got = read_recording(path)
+        except LogFormatError:
+            errors += 1
+            continue
+        assert _same(got, rec), f"byte {pos}: different numbers without an error"
+        same += 1
+    assert errors + same == len(range(0, len(data), step))
+    assert errors > 0.5 * (errors + same)  # most bytes of the file are protected
+
+
+def _file_with_chunk(compression: str, payload: bytes, declared: int, crc: int = 0) -> bytes:
+    from mcap.data_stream import RecordBuilder
+    from mcap.records import Chunk, DataEnd, Footer, Header
+
+    b = RecordBuilder()
+    b.write(MAGIC)
+    Header(profile="ros2", library="test").write(b)
+    Chunk(
+        compression=compression,
+        data=payload,
+        message_start_time=0,
+        message_end_time=0,
+        uncompressed_crc=crc,
+        uncompressed_size=declared,
+    ).write(b)
+    DataEnd(data_section_crc=0).write(b)
+    Footer(summary_start=0, summary_offset_start=0, summary_crc=0).write(b)
+    b.write(MAGIC)
+    return b.end()
+
+
+def test_huge_declared_chunk_is_refused_before_decompressing(tmp_path: Path) -> None:
+    import zstandard
+
+    path = tmp_path / "huge.mcap"
+    path.write_bytes(_file_with_chunk("zstd", zstandard.compress(b"\0" * 1000), 3 * 2**30))
+    tracemalloc.start()
+    try:
+        with pytest.raises(LogFormatError, match=r"chunk 0 .*3221225472 bytes uncompressed"):
+            read_recording(path)
+        peak = tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
+    assert peak < 5e6
+
+
+@pytest.mark.parametrize("compression", ["zstd", "lz4"])
+def test_decompression_bomb_is_stopped_at_the_declared_size(
+    tmp_path: Path, compression: str
+) -> None:
+    """50 MB of zeros compress to a few kB; a chunk declaring 1 kB must not expand them."""
+    big = b"\0" * 50_000_000
+    if compression == "zstd":
+        import zstandard
+
+        payload = zstandard.compress(big)
+    else:
+        import lz4.frame
+
+        payload = lz4.frame.compress(big)
+    assert len(payload) < 300_000
+    path = tmp_path / "bomb.mcap"
+    path.write_bytes(_file_with_chunk(compression, payload, 1000, zlib.crc32(big[:1000])))
+    tracemalloc.start()
+    try:
+        with pytest.raises(
+            LogFormatError, match=r"chunk 0 .*decompresses to more than the 1000 bytes"
+        ):
+            read_recording(path)
+        peak = tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
+    assert peak < 5e6
+
+
+def test_chunk_cap_is_a_parameter_and_names_the_limit(tmp_path: Path) -> None:
+    path = tmp_path / "a.mcap"
+    _write(path, _rec(2000))
+    assert len(read_recording(path)) == 2000
+    with pytest.raises(LogFormatError, match="limit of 1000 bytes"):
+        mcap_io.read_mcap(path, max_chunk_bytes=1000)
+
+
+@pytest.mark.parametrize("cut", [20, 0.3, 0.6])
+def test_truncated_file_is_an_error(tmp_path: Path, cut: float) -> None:
+    path = tmp_path / "a.mcap"
+    _write(path, _rec())
+    data = path.read_bytes()
+    n = int(cut * len(data)) if isinstance(cut, float) else cut
+    path.write_bytes(data[:n])
+    with pytest.raises(LogFormatError, match=r"a\.mcap: MCAP"):
+        read_recording(path)
+
+
+def test_cut_summary_keeps_the_verified_data(tmp_path: Path) -> None:
+    """The data section ends in its CRC; a file cut after it reads the same numbers, and
+    the summary that ``info`` shows is an error."""
+    rec = _rec()
+    path = tmp_path / "a.mcap"
+    _write(path, rec)
+    path.write_bytes(path.read_bytes()[:-3])
+    assert _same(read_recording(path), rec)
+    with pytest.raises(LogFormatError, match="summary"):
+        mcap_io.mcap_summary(path)
+
+
+def test_reading_memory_does_not_grow_with_the_file(tmp_path: Path) -> None:
+    peaks = []
+    for n in (5_000, 20_000):
+        path = tmp_path / f"r{n}.mcap"
+        _write(path, _rec(n, extras=False))
+        tracemalloc.start()
+        try:
+            count = sum(1 for _ in mcap_io.iter_mcap_samples(path))
+            peaks.append(tracemalloc.get_traced_memory()[1])
+        finally:
+            tracemalloc.stop()
+        assert count == n
+    assert peaks[1] < 1.3 * peaks[0], peaks
+
+
+def test_config_travels_in_the_metadata(tmp_path: Path) -> None:
+    path = tmp_path / "a.mcap"
+    cfg = SensorConfig().with_values(beam__length_m=0.2, beam__mass_kg=0.004)
+    with mcap_io.McapRecordingWriter(path, (), "test", cfg) as w:
+        w.write_sample(0.0, 0.0, 0.0, 0.0, 0.0)
+    back = mcap_io.read_mcap_config(path)
+    assert (back.beam, back.gauges, back.estimator, back.calibration) == (
+        cfg.beam,
+        cfg.gauges,
+        cfg.estimator,
+        cfg.calibration,
+    )
+    plain = tmp_path / "b.mcap"
+    with mcap_io.McapRecordingWriter(plain) as w:
+        w.write_sample(0.0, 0.0, 0.0, 0.0, 0.0)
+    assert mcap_io.read_mcap_config(plain) is None
