@@ -731,7 +731,7 @@ _MESSAGE_HEAD = 2 + 4 + 8 + 8  # channel id, sequence, log time, publish time
 _OP_SCHEMA, _OP_CHANNEL, _OP_MESSAGE = 0x03, 0x04, 0x05
 
 
-def _chunk_records(data: bytes) -> Iterator[Any]:
+def _chunk_records(data: bytes, skip: set[int] | frozenset[int] = frozenset()) -> Iterator[Any]:
     """The records of a decompressed chunk; messages as :class:`RawMessage`."""
     from mcap.records import Channel, Schema
     from mcap.stream_reader import ReadDataStream
@@ -751,68 +751,134 @@ def _chunk_records(data: bytes) -> Iterator[Any]:
         if opcode == _OP_MESSAGE:
             if length < _MESSAGE_HEAD:
                 raise _CorruptError(f"a message record of {length} bytes is too short")
-            yield RawMessage(channel_of(view, start)[0], view[start + _MESSAGE_HEAD : end])
+            cid = channel_of(view, start)[0]
+            if cid not in skip:
+                yield RawMessage(cid, view[start + _MESSAGE_HEAD : end])
         elif opcode in (_OP_SCHEMA, _OP_CHANNEL):
             stream = ReadDataStream(io.BytesIO(view[start:end]))
             yield Schema.read(stream) if opcode == _OP_SCHEMA else Channel.read(stream)
         pos = end
 
 
-def iter_records(path: str | Path, max_chunk_bytes: int = MAX_CHUNK_BYTES) -> Iterator[Any]:
+class _ChunkRecord(NamedTuple):
+    compression: str
+    data: bytes
+    uncompressed_crc: int
+    uncompressed_size: int
+
+
+_CHUNK_HEAD = struct.Struct("<QQQII")  # start, end, uncompressed size, CRC, compression length
+_OP_CHUNK, _OP_METADATA, _OP_DATA_END, _OP_FOOTER = 0x06, 0x0C, 0x0F, 0x02
+_MAGIC = b"\x89MCAP0\r\n"
+
+
+def _parse_chunk(body: bytes) -> _ChunkRecord:
+    if len(body) < _CHUNK_HEAD.size:
+        raise _CorruptError("a chunk record is too short")
+    _, _, size, crc, clen = _CHUNK_HEAD.unpack_from(body, 0)
+    pos = _CHUNK_HEAD.size
+    compression = bytes(body[pos : pos + clen]).decode("utf-8")
+    pos += clen
+    if pos + 8 > len(body):
+        raise _CorruptError("a chunk record is too short")
+    (dlen,) = struct.unpack_from("<Q", body, pos)
+    pos += 8
+    if pos + dlen != len(body):
+        raise _CorruptError(f"a chunk's data length {dlen} does not match its record")
+    return _ChunkRecord(compression, body[pos:], crc, size)
+
+
+def iter_records(
+    path: str | Path,
+    max_chunk_bytes: int = MAX_CHUNK_BYTES,
+    topics: Iterable[str] | None = None,
+) -> Iterator[Any]:
     """Yield the data section's records (schemas, channels, messages, metadata), chunks
     opened in file order, one at a time; every CRC verified.
+
+    Messages come as :class:`RawMessage`; with ``topics``, only those on these topics.
+    Memory: one record and one decompressed chunk, each at most ``max_chunk_bytes``.
 
     Raises
     ------
     LogFormatError
-        Not MCAP, truncated, a chunk above ``max_chunk_bytes`` decompressed, a size or CRC
-        mismatch: the message names the file and the chunk (number from 0 and byte offset).
+        Not MCAP, truncated, a record or decompressed chunk above ``max_chunk_bytes``, a
+        size or CRC mismatch: the message names the file and the chunk (number from 0 and
+        byte offset) or the data section.
     """
-    from mcap.records import Chunk, DataEnd
-    from mcap.stream_reader import StreamReader
+    from mcap.records import Channel, Metadata, Schema
+    from mcap.stream_reader import ReadDataStream
 
     p = Path(path)
     if not p.exists():
         raise LogFormatError(f"{p}: no such recording")
     if p.is_dir():
         raise LogFormatError(f"{p}: is a directory, not an MCAP file")
-    where = "the header"
+    wanted = None if topics is None else set(topics)
+    skip: set[int] = set()
+    record_limit = max_chunk_bytes + 4096
+    where = "header"
     with p.open("rb") as handle:
         try:
-            reader = StreamReader(
-                handle, emit_chunks=True, validate_crcs=True, record_size_limit=max_chunk_bytes
-            )
-            stream = reader._stream  # its byte count locates the chunks
+            magic = handle.read(8)
+            if magic != _MAGIC:
+                raise _CorruptError(f"starts with {magic[:8]!r}, not the MCAP magic")
+            crc = zlib.crc32(magic)
+            offset = 8
             n_chunk = 0
-            for record in reader.records:
-                if isinstance(record, Chunk):
-                    size = 8 + 8 + 8 + 4 + 4 + len(record.compression) + 8 + len(record.data)
-                    where = f"chunk {n_chunk} (at byte {stream.count - size - 9})"
+            while True:
+                head = handle.read(9)
+                if len(head) < 9:
+                    raise _CorruptError("the file ends before the data section's end")
+                opcode, length = _RECORD.unpack(head)
+                where = f"record at byte {offset}"
+                if length > record_limit:
+                    raise _CorruptError(
+                        f"a record of {length} bytes is larger than the reader's limit of "
+                        f"{max_chunk_bytes} bytes"
+                    )
+                body = handle.read(length)
+                if len(body) < length:
+                    raise _CorruptError("the file ends inside a record")
+                if opcode == _OP_DATA_END:
+                    (stored,) = struct.unpack_from("<I", body, 0) if length >= 4 else (0,)
+                    if stored != 0 and stored != crc:
+                        where = "data section"
+                        raise _CorruptError(
+                            f"CRC-32 mismatch (stored {stored:#010x}, computed {crc:#010x})"
+                        )
+                    return
+                crc = zlib.crc32(body, zlib.crc32(head, crc))
+                if opcode == _OP_CHUNK:
+                    where = f"chunk {n_chunk} (at byte {offset})"
                     n_chunk += 1
-                    yield from _chunk_records(_decompress_chunk(record, max_chunk_bytes))
-                elif isinstance(record, DataEnd):
-                    return  # the data section's CRC was verified by the stream reader
-                elif type(record).__name__ == "Message":
-                    yield RawMessage(record.channel_id, record.data)
-                else:
-                    where = f"the record before byte {stream.count}"
-                    yield record
-                where = f"the record after byte {stream.count}"
+                    chunk = _parse_chunk(body)
+                    for rec in _chunk_records(_decompress_chunk(chunk, max_chunk_bytes), skip):
+                        if wanted is not None and type(rec) is Channel and rec.topic not in wanted:
+                            skip.add(rec.id)
+                        yield rec
+                elif opcode == _OP_MESSAGE:
+                    if length < _MESSAGE_HEAD:
+                        raise _CorruptError(f"a message record of {length} bytes is too short")
+                    (cid,) = struct.unpack_from("<H", body, 0)
+                    if cid not in skip:
+                        yield RawMessage(cid, body[_MESSAGE_HEAD:])
+                elif opcode in (_OP_SCHEMA, _OP_CHANNEL, _OP_METADATA):
+                    stream = ReadDataStream(io.BytesIO(body))
+                    kind = {_OP_SCHEMA: Schema, _OP_CHANNEL: Channel, _OP_METADATA: Metadata}
+                    rec = kind[opcode].read(stream)
+                    if wanted is not None and type(rec) is Channel and rec.topic not in wanted:
+                        skip.add(rec.id)
+                    yield rec
+                elif opcode == _OP_FOOTER:
+                    raise _CorruptError("the footer comes before the data section's end")
+                offset += 9 + length
         except _CorruptError as exc:
             raise LogFormatError(f"{p}: MCAP {where}: {exc}; the file is corrupt") from None
         except GeneratorExit:
             raise
-        except Exception as exc:  # the mcap stream reader raises many types on corrupt input
+        except Exception as exc:  # record parsers raise many types on corrupt input
             name = type(exc).__name__
-            if name == "CRCValidationError":
-                raise LogFormatError(
-                    f"{p}: MCAP data section: CRC-32 mismatch ({exc}); the file is corrupt"
-                ) from None
-            if name == "RecordLengthLimitExceeded":
-                raise LogFormatError(
-                    f"{p}: MCAP {where}: a record is larger than the reader's limit of "
-                    f"{max_chunk_bytes} bytes ({exc})"
-                ) from None
             raise LogFormatError(
                 f"{p}: MCAP {where}: not a readable MCAP recording ({name}: {exc})"
             ) from None
@@ -944,7 +1010,7 @@ def _iter_messages(
     index = 0
     pending = None
     want = {TOPIC_SAMPLES, TOPIC_EXTRAS} if with_extras else {TOPIC_SAMPLES}
-    for record in iter_records(path, max_chunk_bytes):
+    for record in iter_records(path, max_chunk_bytes, want):
         if isinstance(record, RawMessage):
             cid = record.channel_id
             decode = decoders.get(cid)
