@@ -28,7 +28,7 @@ def _estimator_name(method: str, no_gravity: bool) -> str:
 
 
 @click.command()
-@click.argument("log", type=click.Path(dir_okay=False, path_type=Path))
+@click.argument("log", type=click.Path(path_type=Path))
 @CONFIG_OPTION
 @click.option(
     "--json",
@@ -88,7 +88,8 @@ def estimate(
     """Detect contacts in LOG and estimate contact point and force.
 
     LOG may be a log CSV (docs/log-format.md), a raw CSV (converted with the config's
-    [calibration]), Parquet or MCAP. The three reading modes give the same events.
+    [calibration]), Parquet, MCAP or a rosbag2 directory. The three reading modes give the
+    same events.
     """
     from beaksense.runner import estimate_file
 

@@ -34,10 +34,13 @@ def convert_cmd(src: Path, dst: Path, config_path: Path | None, raw: bool) -> No
 
 
 @click.command("info")
-@click.argument("path", type=click.Path(dir_okay=False, path_type=Path))
+@click.argument("path", type=click.Path(path_type=Path))
 @_CONFIG
 def info_cmd(path: Path, config_path: Path | None) -> None:
-    """Format, sample count and time span of a recording; topics and types of an MCAP."""
+    """Format, sample count and time span of a recording; topics and types of an MCAP.
+
+    PATH may also be a rosbag2 directory (sqlite3 or MCAP storage).
+    """
     from beaksense.io.formats import detect_format, iter_samples
     from beaksense.io.mcap_io import mcap_summary
 

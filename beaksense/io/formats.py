@@ -8,6 +8,7 @@ extension  format                                  module
                                                    with ``cfg.calibration``)
 ``.parquet`` Parquet, log columns                   :mod:`beaksense.io.parquet`
 ``.mcap``  MCAP, ROS 2 messages                    :mod:`beaksense.io.mcap_io`
+directory  rosbag2 (sqlite3 or MCAP storage), read   :mod:`beaksense.io.rosbag`
 ========== ======================================= =========================================
 
 ``read_recording`` loads a whole file; ``iter_samples`` yields (t, Γ1, Γ2, θm, θl) tuples and
@@ -26,7 +27,7 @@ from beaksense.config import SensorConfig
 from beaksense.errors import LogFormatError
 from beaksense.recording import Recording
 
-FORMATS: tuple[str, ...] = ("csv", "raw-csv", "parquet", "mcap")
+FORMATS: tuple[str, ...] = ("csv", "raw-csv", "parquet", "mcap", "rosbag2")
 _EXTENSIONS = {".csv": "csv", ".parquet": "parquet", ".pq": "parquet", ".mcap": "mcap"}
 
 
@@ -37,6 +38,12 @@ def detect_format(path: str | Path, for_writing: bool = False) -> str:
     ``gamma1``; a written ``.csv`` is the log CSV unless asked otherwise.
     """
     p = Path(path)
+    if not for_writing and p.is_dir():
+        from beaksense.io.rosbag import is_rosbag2
+
+        if is_rosbag2(p):
+            return "rosbag2"
+        raise LogFormatError(f"{p}: is a directory but not a rosbag2 one (no metadata.yaml)")
     fmt = _EXTENSIONS.get(p.suffix.lower())
     if fmt is None:
         raise LogFormatError(
@@ -100,6 +107,10 @@ def read_recording(
         from beaksense.io.mcap_io import read_mcap
 
         return read_mcap(path)
+    if fmt == "rosbag2":
+        from beaksense.io.rosbag import read_rosbag
+
+        return read_rosbag(path)
     raise LogFormatError(f"{path}: unknown format {fmt!r} (known: {', '.join(FORMATS)})")
 
 
@@ -130,6 +141,10 @@ def iter_samples(
         from beaksense.io.mcap_io import iter_mcap_samples
 
         return iter_mcap_samples(path)
+    if fmt == "rosbag2":
+        from beaksense.io.rosbag import iter_rosbag_samples
+
+        return iter_rosbag_samples(path)
     raise LogFormatError(f"{path}: unknown format {fmt!r} (known: {', '.join(FORMATS)})")
 
 
@@ -161,6 +176,10 @@ def iter_blocks(
         from beaksense.io.mcap_io import iter_mcap_blocks
 
         return iter_mcap_blocks(path)
+    if fmt == "rosbag2":
+        from beaksense.io.rosbag import iter_rosbag_blocks
+
+        return iter_rosbag_blocks(path)
     raise LogFormatError(f"{path}: unknown format {fmt!r} (known: {', '.join(FORMATS)})")
 
 

@@ -1,0 +1,149 @@
+"""rosbag2 directories (sqlite3 or MCAP storage) as recordings, read with ``rosbags``.
+
+A rosbag2 directory holds ``metadata.yaml`` and one or more storage files (``*.db3`` or
+``*.mcap``). The samples are the ``beaksense_msgs/msg/Sample`` messages on
+``/beaksense/samples`` (the topic a beaksense ROS node publishes, and the one of
+``docs/formats.md``), in time order: ``t``, ``gamma1``, ``gamma2``, ``theta_m``,
+``theta_l``, SI units. The message types are taken from the definitions stored in the bag
+(rosbag2 ≥ Iron stores them for both storages; older bags fall back to the definitions of
+``ros2/beaksense_msgs``). Other topics are ignored. Needs the ``rosbags`` package (extra
+``[ros]``).
+
+Errors are :class:`~beaksense.errors.LogFormatError` naming the directory and the message.
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+from collections.abc import Iterator
+from pathlib import Path
+from typing import Any
+
+from beaksense.errors import LogFormatError
+from beaksense.recording import Recording
+
+TOPIC_SAMPLES = "/beaksense/samples"
+SAMPLE_TYPE = "beaksense_msgs/msg/Sample"
+
+
+def is_rosbag2(path: str | Path) -> bool:
+    """Whether ``path`` is a rosbag2 directory (a directory with ``metadata.yaml``)."""
+    p = Path(path)
+    return p.is_dir() and (p / "metadata.yaml").is_file()
+
+
+def _rosbags() -> Any:
+    try:
+        import rosbags.rosbag2 as rb
+    except ImportError:
+        raise LogFormatError(
+            "reading rosbag2 directories needs the 'rosbags' package: pip install 'beaksense[ros]'"
+        ) from None
+    return rb
+
+
+def _typestore(path: Path, conns: list[Any]) -> Any:
+    from rosbags.typesys import Stores, get_types_from_msg, get_typestore
+
+    from beaksense.io.mcap_io import SAMPLE_DEF
+
+    store = get_typestore(Stores.EMPTY)
+    for conn in conns:
+        msgdef = getattr(conn, "msgdef", None)
+        text = getattr(msgdef, "data", "") if msgdef is not None else ""
+        fmt = str(getattr(msgdef, "format", ""))
+        try:
+            if text and "IDL" in fmt:
+                from rosbags.typesys import get_types_from_idl
+
+                store.register(get_types_from_idl(text))
+            else:
+                store.register(get_types_from_msg(text or SAMPLE_DEF, conn.msgtype))
+        except Exception as exc:  # rosbags raises its own parse errors
+            raise LogFormatError(
+                f"{path}: the stored definition of {conn.msgtype} is not readable "
+                f"({type(exc).__name__}: {exc})"
+            ) from None
+    return store
+
+
+def iter_rosbag_samples(path: str | Path) -> Iterator[tuple[float, float, float, float, float]]:
+    """Yield (t [s], Γ1 [N·m], Γ2 [N·m], θm [rad], θl [rad]) per sample message, streaming.
+
+    Raises
+    ------
+    LogFormatError
+        Not a rosbag2 directory, unreadable, no ``/beaksense/samples`` topic, a message of
+        another type or a time that does not increase.
+    """
+    p = Path(path)
+    if not p.exists():
+        raise LogFormatError(f"{p}: no such recording")
+    if not is_rosbag2(p):
+        raise LogFormatError(f"{p}: not a rosbag2 directory (no metadata.yaml)")
+    rb = _rosbags()
+    index = 0
+    last_t = -math.inf
+    try:
+        with rb.Reader(p) as reader:
+            conns = [c for c in reader.connections if c.topic == TOPIC_SAMPLES]
+            if not conns:
+                topics = ", ".join(sorted({c.topic for c in reader.connections})) or "none"
+                raise LogFormatError(f"{p}: no {TOPIC_SAMPLES} topic (topics: {topics})")
+            wrong = [c.msgtype for c in conns if c.msgtype != SAMPLE_TYPE]
+            if wrong:
+                raise LogFormatError(f"{p}: {TOPIC_SAMPLES} carries {wrong[0]}, not {SAMPLE_TYPE}")
+            store = _typestore(p, conns)
+            for conn, _stamp, raw in reader.messages(connections=conns):
+                try:
+                    m = store.deserialize_cdr(raw, conn.msgtype)
+                    row = (
+                        float(m.t),
+                        float(m.gamma1),
+                        float(m.gamma2),
+                        float(m.theta_m),
+                        float(m.theta_l),
+                    )
+                except Exception as exc:
+                    raise LogFormatError(
+                        f"{p}: message {index} on {TOPIC_SAMPLES} does not decode as "
+                        f"{SAMPLE_TYPE} ({type(exc).__name__}: {exc})"
+                    ) from None
+                t = row[0]
+                if not math.isfinite(t):
+                    raise LogFormatError(f"{p}: message {index}: field 't': time {t} is not finite")
+                if t <= last_t:
+                    raise LogFormatError(
+                        f"{p}: message {index}: field 't': time {t!r} s is not greater than "
+                        f"the previous {last_t!r} s (time must increase strictly)"
+                    )
+                last_t = t
+                index += 1
+                yield row
+    except LogFormatError:
+        raise
+    except GeneratorExit:
+        raise
+    except Exception as exc:  # rosbags raises ReaderError, YAML and sqlite errors
+        raise LogFormatError(
+            f"{p}: not a readable rosbag2 directory ({type(exc).__name__}: {exc})"
+        ) from None
+    if index == 0:
+        raise LogFormatError(f"{p}: no messages on {TOPIC_SAMPLES}")
+
+
+def iter_rosbag_blocks(path: str | Path, block_rows: int = 65_536) -> Iterator[Recording]:
+    """The samples in blocks of ``block_rows`` as :class:`Recording` objects."""
+    it = iter_rosbag_samples(path)
+    while True:
+        rows = list(itertools.islice(it, block_rows))
+        if not rows:
+            return
+        yield Recording.from_arrays(*zip(*rows, strict=True), source=str(path))
+
+
+def read_rosbag(path: str | Path) -> Recording:
+    """The whole bag's samples as one :class:`Recording`."""
+    rows = list(iter_rosbag_samples(path))
+    return Recording.from_arrays(*zip(*rows, strict=True), source=str(path))
