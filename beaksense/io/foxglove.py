@@ -1,0 +1,293 @@
+"""Live view over the Foxglove WebSocket protocol (the ``foxglove-sdk`` package).
+
+:class:`FoxgloveSink` is a sink of :mod:`beaksense.runner` (``on_sample``/``on_event``/
+``close``): it serves what the pipeline sees, sample by sample, to any Foxglove client
+(the Foxglove app: *Open connection* → *Foxglove WebSocket* → ``ws://HOST:PORT``). The
+saved layout ``foxglove/beaksense-layout.json`` plots every channel. All channels are
+JSON with a JSON schema; the log time of each message is the host's clock when it was
+sent (nanoseconds since the UNIX epoch), ``t`` is the sample time [s].
+
+===========================  ===========================================================
+topic                        fields
+===========================  ===========================================================
+``/beaksense/samples``       ``t``, ``gamma1``, ``gamma2`` [N·m], ``theta_m``,
+                             ``theta_l`` [rad]: the samples as received
+``/beaksense/filtered``      ``t``, ``gamma1_filtered_nm``, ``gamma2_filtered_nm``,
+                             ``theta_u_filtered_rad``, ``residue_nm``, ``threshold_nm``
+``/beaksense/phase``         ``t``, ``phase`` (0 no data … 4 released), ``label``; on
+                             each change and once a second
+``/beaksense/estimate``      ``t``, ``contact_point_m``, ``contact_point_std_m``,
+                             ``force_n``, ``force_std_n`` (1σ): each valid estimate
+``/beaksense/events``        one contact event (the JSON object of
+                             ``docs/log-format.md``) at its release or the end
+===========================  ===========================================================
+
+Needs the extra ``[foxglove]`` (``pip install 'beaksense[foxglove]'``).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable, Sequence
+from typing import Any
+
+from beaksense.errors import UsageError
+
+DEFAULT_PORT = 8765
+TOPIC_SAMPLES = "/beaksense/samples"
+TOPIC_FILTERED = "/beaksense/filtered"
+TOPIC_PHASE = "/beaksense/phase"
+TOPIC_ESTIMATE = "/beaksense/estimate"
+TOPIC_EVENTS = "/beaksense/events"
+
+_PHASE_LABELS = ("no_data", "free", "settling", "estimating", "released")
+
+
+def _number(doc: str, unit: str = "") -> dict[str, Any]:
+    return {"type": "number", "description": f"{doc} [{unit}]" if unit else doc}
+
+
+def _schema(title: str, props: dict[str, dict[str, Any]]) -> dict[str, Any]:
+    return {"title": title, "type": "object", "properties": props, "required": list(props)}
+
+
+_T = _number("sample time", "s")
+#: The JSON schema of each channel (topic -> schema); the layout plots these fields.
+SCHEMAS: dict[str, dict[str, Any]] = {
+    TOPIC_SAMPLES: _schema(
+        "beaksense.Sample",
+        {
+            "t": _T,
+            "gamma1": _number("bending moment at the base gauge", "N·m"),
+            "gamma2": _number("bending moment at the second gauge", "N·m"),
+            "theta_m": _number("beak opening angle (motor encoder)", "rad"),
+            "theta_l": _number("lower mandible angle from the horizontal", "rad"),
+        },
+    ),
+    TOPIC_FILTERED: _schema(
+        "beaksense.Filtered",
+        {
+            "t": _T,
+            "gamma1_filtered_nm": _number("low-passed moment at the base gauge", "N·m"),
+            "gamma2_filtered_nm": _number("low-passed moment at the second gauge", "N·m"),
+            "theta_u_filtered_rad": _number("low-passed upper mandible angle", "rad"),
+            "residue_nm": _number("impact-detection residue", "N·m"),
+            "threshold_nm": _number("impact-detection threshold", "N·m"),
+        },
+    ),
+    TOPIC_PHASE: _schema(
+        "beaksense.Phase",
+        {
+            "t": _T,
+            "phase": {
+                "type": "integer",
+                "description": "0 no data, 1 free, 2 settling, 3 estimating, 4 released",
+            },
+            "label": {"type": "string", "description": "the phase's name"},
+        },
+    ),
+    TOPIC_ESTIMATE: _schema(
+        "beaksense.ContactEstimate",
+        {
+            "t": _T,
+            "contact_point_m": _number("contact point x_c from the clamp", "m"),
+            "contact_point_std_m": _number("1-sigma uncertainty of x_c (null: none)", "m"),
+            "force_n": _number("contact force F_c, up on the beam", "N"),
+            "force_std_n": _number("1-sigma uncertainty of F_c (null: none)", "N"),
+        },
+    ),
+    TOPIC_EVENTS: {
+        "title": "beaksense.ContactEvent",
+        "type": "object",
+        "description": "one contact, from impact to release (SI units, null where none)",
+        "properties": {
+            "impact_time_s": _number("time of the detected impact", "s"),
+            "contact_point_m": _number("settled contact point", "m"),
+            "force_n": _number("settled contact force", "N"),
+            "valid": {"type": "boolean"},
+            "release_time_s": _number("time of the release (null: open at the end)", "s"),
+        },
+    },
+}
+
+
+def _finite(v: Any) -> float | None:
+    v = float(v)
+    return v if math.isfinite(v) else None
+
+
+class FoxgloveSink:
+    """Serve samples, filtered signals, phase, estimates and events to Foxglove clients.
+
+    Parameters
+    ----------
+    port : int
+        TCP port of the WebSocket server (0: any free port, see :attr:`port`).
+    host : str
+        Address to bind (``"0.0.0.0"`` to serve other machines).
+    name : str
+        Server name shown by clients.
+    phase_every_s : float
+        Also repeat the phase at this host-time interval, for clients that join late [s].
+    clock : callable
+        Host time [s] (``time.time``), for the log times.
+    backlog : int
+        Messages buffered per client before the oldest are dropped (a slow client).
+    linger_s : float
+        At :meth:`close`, keep serving this long so that clients get the last event [s].
+
+    Raises
+    ------
+    UsageError
+        The SDK is not installed, or the port cannot be bound (naming it).
+    """
+
+    def __init__(
+        self,
+        port: int = DEFAULT_PORT,
+        host: str = "127.0.0.1",
+        name: str = "beaksense",
+        phase_every_s: float = 1.0,
+        clock: Callable[[], float] = time.time,
+        backlog: int = 4096,
+        linger_s: float = 0.5,
+    ) -> None:
+        try:
+            import foxglove
+        except ImportError:
+            raise UsageError(
+                "--foxglove needs the foxglove SDK: pip install 'beaksense[foxglove]'"
+            ) from None
+        if not 0 <= int(port) <= 65535:
+            raise UsageError(f"--foxglove: port {port} is not in 0..65535")
+        self.context = foxglove.Context()
+        try:
+            self.server = foxglove.start_server(
+                name=name,
+                host=host,
+                port=int(port),
+                context=self.context,
+                message_backlog_size=backlog,
+            )
+        except Exception as exc:  # the SDK raises its own error types
+            raise UsageError(
+                f"--foxglove: cannot serve on {host}:{port} ({type(exc).__name__}: {exc})"
+            ) from None
+        self.channels = {
+            topic: foxglove.Channel(topic, schema=schema, context=self.context)
+            for topic, schema in SCHEMAS.items()
+        }
+        self.clock = clock
+        self.phase_every_s = phase_every_s
+        self.linger_s = linger_s
+        self._phase = -1
+        self._phase_sent = -math.inf
+        self.sent = dict.fromkeys(SCHEMAS, 0)
+        self.closed = False
+
+    @property
+    def port(self) -> int:
+        """The port the server listens on."""
+        return int(self.server.port)
+
+    @property
+    def url(self) -> str:
+        """The address to open in Foxglove."""
+        return f"ws://127.0.0.1:{self.port}"
+
+    def _log(self, topic: str, msg: dict[str, Any], now: float) -> None:
+        self.channels[topic].log(msg, log_time=int(now * 1e9))
+        self.sent[topic] += 1
+
+    def on_sample(self, sample: Sequence[Any], out: Any) -> None:
+        """Publish the sample, the filtered signals, the phase (on change) and an estimate."""
+        now = self.clock()
+        t = float(sample[0])
+        log = self._log
+        log(
+            TOPIC_SAMPLES,
+            {
+                "t": t,
+                "gamma1": _finite(sample[1]),
+                "gamma2": _finite(sample[2]),
+                "theta_m": _finite(sample[3]),
+                "theta_l": _finite(sample[4]),
+            },
+            now,
+        )
+        log(
+            TOPIC_FILTERED,
+            {
+                "t": t,
+                "gamma1_filtered_nm": _finite(out.gamma1_filtered_nm),
+                "gamma2_filtered_nm": _finite(out.gamma2_filtered_nm),
+                "theta_u_filtered_rad": _finite(out.theta_u_filtered_rad),
+                "residue_nm": _finite(out.residue_nm),
+                "threshold_nm": _finite(out.detection_threshold_nm),
+            },
+            now,
+        )
+        phase = int(out.phase)
+        if phase != self._phase or now - self._phase_sent >= self.phase_every_s:
+            self._phase, self._phase_sent = phase, now
+            label = _PHASE_LABELS[phase] if 0 <= phase < len(_PHASE_LABELS) else str(phase)
+            log(TOPIC_PHASE, {"t": t, "phase": phase, "label": label}, now)
+        if int(out.reason) == 0:  # a valid estimate
+            log(
+                TOPIC_ESTIMATE,
+                {
+                    "t": t,
+                    "contact_point_m": float(out.contact_point_m),
+                    "contact_point_std_m": _finite(out.contact_point_std_m),
+                    "force_n": float(out.force_n),
+                    "force_std_n": _finite(out.force_std_n),
+                },
+                now,
+            )
+
+    def on_event(self, event: Any) -> None:
+        """Publish a contact event (its JSON object)."""
+        doc = event.to_json() if hasattr(event, "to_json") else dict(event)
+        clean = {k: (_finite(v) if isinstance(v, float) else v) for k, v in doc.items()}
+        self._log(TOPIC_EVENTS, clean, self.clock())
+
+    def close(self) -> None:
+        """Stop the server, after ``linger_s`` so that clients get the last messages."""
+        if not self.closed:
+            self.closed = True
+            if self.linger_s > 0:
+                time.sleep(self.linger_s)
+            self.server.stop()
+
+
+class ReplayPacer:
+    """A sink that sleeps so that samples pass at ``speed`` times their own pace.
+
+    Put it first among the sinks of a sample-by-sample run (``estimate --replay``): the
+    sinks after it then see the recording as if it were live.
+    """
+
+    def __init__(self, speed: float = 1.0, sleep: Callable[[float], None] = time.sleep) -> None:
+        if not (math.isfinite(speed) and speed > 0):
+            raise UsageError(f"--replay: speed {speed} must be a finite number > 0")
+        self.speed = speed
+        self.sleep = sleep
+        self._start: tuple[float, float] | None = None
+
+    def on_sample(self, sample: Sequence[Any], out: Any) -> None:
+        t = float(sample[0])
+        now = time.monotonic()
+        if self._start is None:
+            self._start = (now, t)
+            return
+        wall0, t0 = self._start
+        delay = wall0 + (t - t0) / self.speed - now
+        if delay > 0:
+            self.sleep(delay)
+
+    def on_event(self, event: Any) -> None:
+        """Nothing."""
+
+    def close(self) -> None:
+        """Nothing."""
