@@ -179,15 +179,15 @@ def test_plot_live_draws_and_updates_headless() -> None:
 
     from beaksense.io.plot_live import LivePlotSink
 
-    sink = LivePlotSink(refresh_s=0.25, window_s=10.0, show=False)
+    sink = LivePlotSink(refresh_s=0.5, window_s=10.0, show=False)
     FigureCanvasAgg(sink.figure)  # headless canvas, no backend switch
     draws = []
     sink.figure.canvas.mpl_connect("draw_event", lambda _e: draws.append(len(sink.t)))
     arrays = _run_grasp([sink], speed=1e9)
     sink.close()
     n = len(arrays.recording())
-    # one redraw per 0.25 s of samples (2.4 s of samples) and a last one at close
-    assert len(draws) >= 9
+    # one redraw per 0.5 s of samples (2.4 s of samples) and a last one at close
+    assert len(draws) >= 5
     assert draws == sorted(draws) and draws[-1] == n
     line = sink.lines["gamma1"]
     np.testing.assert_array_equal(line.get_xdata(), arrays.recording().t)
@@ -195,3 +195,165 @@ def test_plot_live_draws_and_updates_headless() -> None:
     xs = sink.lines["contact_point"].get_ydata()
     assert np.nanmax(np.abs(np.asarray(xs, float) - X_TRUE * 1e3)) < 20  # mm, while estimating
     assert sink.event_lines  # the event is marked
+
+
+def _free_port() -> int:
+    import socket
+
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+async def _collect(port: int, timeout_s: float) -> dict:
+    """Connect (retrying while the server starts), subscribe to all, collect until closed."""
+    deadline = time.monotonic() + timeout_s
+    while True:
+        try:
+            ws = await websockets.connect(
+                f"ws://127.0.0.1:{port}", subprotocols=["foxglove.sdk.v1"]
+            )
+            break
+        except OSError:
+            if time.monotonic() > deadline:
+                raise
+            await asyncio.sleep(0.05)
+    got: dict = {}
+    by_sub: dict = {}
+    async with ws:
+        while time.monotonic() < deadline:
+            try:
+                frame = await asyncio.wait_for(ws.recv(), 1.0)
+            except TimeoutError:
+                continue
+            except websockets.exceptions.ConnectionClosed:
+                break
+            if isinstance(frame, str):
+                doc = json.loads(frame)
+                if doc["op"] == "advertise":
+                    subs = []
+                    for ch in doc["channels"]:
+                        k = len(by_sub) + 1
+                        by_sub[k] = ch["topic"]
+                        subs.append({"id": k, "channelId": ch["id"]})
+                    await ws.send(json.dumps({"op": "subscribe", "subscriptions": subs}))
+                continue
+            sub = struct.unpack_from("<I", frame, 1)[0]
+            got.setdefault(by_sub[sub], []).append(json.loads(frame[13:]))
+    return got
+
+
+def _cli(*args: str) -> list[str]:
+    import sys
+
+    return [sys.executable, "-m", "beaksense.cli", *args]
+
+
+def test_estimate_replay_serves_foxglove(tmp_path: Path) -> None:
+    import subprocess
+
+    from beaksense.io.formats import write_recording
+
+    rec = synthetic_grasp(SensorConfig(), X_TRUE, noise_nm=2e-4, seed=4).recording
+    csv = tmp_path / "g.csv"
+    write_recording(rec, csv)
+    port = _free_port()
+    proc = subprocess.Popen(
+        _cli("estimate", str(csv), "--json", "--replay", "1", "--foxglove", str(port)),
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    try:
+        got = asyncio.run(_collect(port, 30))
+        out, err = proc.communicate(timeout=30)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode == 0, err
+    assert f"Foxglove: open ws://127.0.0.1:{port}" in err
+    (expect,) = json.loads(out)["events"]
+    (event,) = got["/beaksense/events"]
+    assert event["contact_point_m"] == expect["contact_point_m"]
+    # the client joined while the replay ran: it got the samples from then on, in order
+    ts = [m["t"] for m in got["/beaksense/samples"]]
+    assert len(ts) > 0.5 * len(rec) and ts == sorted(ts) and ts[-1] == rec.t[-1]
+
+
+def test_estimate_plot_live_runs_headless(tmp_path: Path) -> None:
+    from click.testing import CliRunner
+
+    from beaksense.cli.main import cli
+    from beaksense.io.formats import write_recording
+
+    rec = synthetic_grasp(SensorConfig(), X_TRUE, seed=4).recording
+    csv = tmp_path / "g.csv"
+    write_recording(rec, csv)
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setenv("MPLBACKEND", "Agg")
+        res = CliRunner().invoke(cli, ["estimate", str(csv), "--replay", "1000", "--plot-live"])
+    assert res.exit_code == 0, res.output
+    assert "1 contact event(s)" in res.output
+
+
+@pytest.mark.skipif(not hasattr(__import__("os"), "openpty"), reason="needs a pty")
+def test_live_records_mcap_and_serves_foxglove(tmp_path: Path) -> None:
+    import os
+    import subprocess
+
+    from tests.test_ros_conventions import check_conventions, read_with_rosbags
+
+    link = tmp_path / "beak0"
+    port_emu, port_live = _free_port(), _free_port()
+    env = {**os.environ, "PYTHONUNBUFFERED": "1"}
+    emu = subprocess.Popen(
+        _cli("emulate", "--pty", str(link), "--contact-mm", "210", "--foxglove", str(port_emu)),
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        env=env,
+    )
+    t0 = time.time()
+    live = subprocess.Popen(
+        _cli(
+            "live",
+            "--port",
+            str(link),
+            "--record",
+            str(tmp_path / "rec.mcap"),
+            "--exit-after-idle",
+            "2",
+            "--duration",
+            "60",
+            "--foxglove",
+            str(port_live),
+        ),
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        env=env,
+    )
+
+    async def both() -> tuple[dict, dict]:
+        return tuple(await asyncio.gather(_collect(port_emu, 40), _collect(port_live, 40)))
+
+    try:
+        from_emu, from_live = asyncio.run(both())
+        emu_out, _ = emu.communicate(timeout=60)
+        live_out, _ = live.communicate(timeout=60)
+    finally:
+        for p in (emu, live):
+            if p.poll() is None:
+                p.kill()
+    t1 = time.time()
+    assert emu.returncode == 0, emu_out.decode()
+    assert live.returncode == 0, live_out.decode()
+    for got in (from_emu, from_live):
+        (event,) = got["/beaksense/events"]
+        assert event["contact_point_m"] == pytest.approx(0.21, abs=3e-3)
+        assert got["/beaksense/estimate"]
+    msgs = read_with_rosbags(tmp_path / "rec.mcap")
+    assert check_conventions(msgs) == pytest.approx(0.21, abs=3e-3)
+    stamps = [
+        m.header.stamp.sec + m.header.stamp.nanosec * 1e-9 for _, m in msgs["/beaksense/samples"]
+    ]
+    assert t0 <= stamps[0] <= stamps[-1] <= t1  # host time of reception
+    assert msgs["/beaksense/samples"][0][1].t == 0.0  # the board's clock starts at 0

@@ -8,6 +8,7 @@ from pathlib import Path
 
 import click
 
+from beaksense.cli.io import view_options, view_sinks
 from beaksense.cli.options import config_option, load_config_or_exit
 from beaksense.errors import BeaksenseError
 
@@ -74,6 +75,18 @@ def _estimator_name(method: str, no_gravity: bool) -> str:
     help="Write one row per sample (t, phase, reason, x_c, F and their 1σ, filtered "
     "moments, residue, threshold) to a .csv or .parquet file.",
 )
+@click.option(
+    "--replay",
+    "replay_speed",
+    type=float,
+    is_flag=False,
+    flag_value=1.0,
+    default=None,
+    metavar="[SPEED]",
+    help="Play the file sample by sample at SPEED times its own pace (default 1, real time), "
+    "for a live view; --foxglove and --plot-live imply it.",
+)
+@view_options
 def estimate(
     log: Path,
     config_path: Path | None,
@@ -84,6 +97,10 @@ def estimate(
     mode: str,
     out_path: Path | None,
     samples_path: Path | None,
+    replay_speed: float | None,
+    foxglove_port: int | None,
+    foxglove_host: str,
+    plot_live: bool,
 ) -> None:
     """Detect contacts in LOG and estimate contact point and force.
 
@@ -94,6 +111,16 @@ def estimate(
     from beaksense.runner import estimate_file
 
     cfg = _load(config_path)
+    extra: list = []
+    if replay_speed is not None or foxglove_port is not None or plot_live:
+        from beaksense.io.foxglove import ReplayPacer
+
+        try:
+            extra.append(ReplayPacer(1.0 if replay_speed is None else replay_speed))
+        except BeaksenseError as exc:
+            raise click.ClickException(str(exc)) from exc
+        extra += view_sinks(foxglove_port, foxglove_host, plot_live)
+        mode = "streaming"  # sample by sample, every sink in step
     try:
         run = estimate_file(
             log,
@@ -104,6 +131,7 @@ def estimate(
             out_mcap=out_path,
             keep=plot_path is not None,
             samples_path=samples_path,
+            sinks=extra,
         )
     except BeaksenseError as exc:
         raise click.ClickException(str(exc)) from exc

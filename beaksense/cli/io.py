@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Any
 
 import click
 
@@ -11,6 +12,53 @@ from beaksense.errors import BeaksenseError
 
 _CONFIG = config_option(CALIBRATION_CONFIG_HELP)
 _load = load_config_or_exit
+
+
+def view_options(f: Any) -> Any:
+    """``--foxglove [PORT]``, ``--foxglove-host`` and ``--plot-live``: the live views."""
+    f = click.option(
+        "--plot-live",
+        is_flag=True,
+        help="Show the signals, estimates (±1σ) and events in a matplotlib window.",
+    )(f)
+    f = click.option(
+        "--foxglove-host",
+        default="127.0.0.1",
+        show_default=True,
+        help="Address the Foxglove server binds (0.0.0.0: reachable from other machines).",
+    )(f)
+    return click.option(
+        "--foxglove",
+        "foxglove_port",
+        type=click.IntRange(0, 65535),
+        is_flag=False,
+        flag_value=8765,
+        default=None,
+        metavar="[PORT]",
+        help="Serve samples, filtered moments, phase, estimates and events over the Foxglove "
+        "WebSocket protocol on PORT (default 8765); layout: foxglove/beaksense-layout.json.",
+    )(f)
+
+
+def view_sinks(foxglove_port: int | None, foxglove_host: str, plot_live: bool) -> list[Any]:
+    """The live-view sinks the options ask for (a clear error if one cannot start)."""
+    sinks: list[Any] = []
+    try:
+        if foxglove_port is not None:
+            from beaksense.io.foxglove import FoxgloveSink
+
+            fox = FoxgloveSink(foxglove_port, foxglove_host)
+            click.echo(f"# Foxglove: open ws://{foxglove_host}:{fox.port}", err=True)
+            sinks.append(fox)
+        if plot_live:
+            from beaksense.io.plot_live import LivePlotSink
+
+            sinks.append(LivePlotSink())
+    except BeaksenseError as exc:
+        for sink in sinks:
+            sink.close()
+        raise click.ClickException(str(exc)) from exc
+    return sinks
 
 
 @click.command("convert")
@@ -96,6 +144,7 @@ def info_cmd(path: Path, config_path: Path | None) -> None:
     default=None,
     help="Write the counters and events as JSON to this file at the end.",
 )
+@view_options
 def live_cmd(
     port: str,
     baud: int,
@@ -107,8 +156,15 @@ def live_cmd(
     fsync_interval: float,
     acks: bool,
     summary_path: Path | None,
+    foxglove_port: int | None,
+    foxglove_host: str,
+    plot_live: bool,
 ) -> None:
-    """Read the sensor board's line protocol, print contact events live, record samples."""
+    """Read the sensor board's line protocol, print contact events live, record samples.
+
+    A --record file ending in .mcap is an MCAP of ROS 2 messages stamped with the host's
+    clock (board time kept in Sample.t and t_board_s), with the estimates and events.
+    """
     import signal
     import sys
 
@@ -117,7 +173,15 @@ def live_cmd(
 
     cfg = _load(config_path)
     recorder = None
-    if record_path is not None:
+    extra: list[Any] = []
+    if record_path is not None and record_path.suffix.lower() == ".mcap":
+        from beaksense.io.mcap_io import LiveMcapSink
+
+        try:
+            extra.append(LiveMcapSink(record_path, cfg, f"beaksense live from {port}"))
+        except (BeaksenseError, OSError) as exc:
+            raise click.ClickException(f"{record_path}: cannot record ({exc})") from exc
+    elif record_path is not None:
         recorder = Recorder(
             record_path,
             cfg,
@@ -125,7 +189,8 @@ def live_cmd(
             fsync_interval,
             comments=(f"beaksense live recording from {port}", f"config: {cfg.source}"),
         )
-    session = LiveSession(cfg, recorder, echo_stdout)
+    extra += view_sinks(foxglove_port, foxglove_host, plot_live)
+    session = LiveSession(cfg, recorder, echo_stdout, sinks=extra)
     stop = {"now": False}
 
     def _stop(_signum: int, _frame: object) -> None:
@@ -194,6 +259,7 @@ def live_cmd(
     default=None,
     help="Write what was sent (counts, and every good sample) as JSON.",
 )
+@view_options
 def emulate_cmd(
     link: Path,
     log_path: Path | None,
@@ -206,8 +272,15 @@ def emulate_cmd(
     adc: bool,
     connect_timeout: float,
     report_path: Path | None,
+    foxglove_port: int | None,
+    foxglove_host: str,
+    plot_live: bool,
 ) -> None:
-    """Emulate the sensor board on a pseudo-terminal, playing a grasp at real speed."""
+    """Emulate the sensor board on a pseudo-terminal, playing a grasp at real speed.
+
+    With --foxglove or --plot-live, the samples sent also run through the pipeline here
+    and are shown as they go out.
+    """
     import json
 
     from beaksense.io.emulator import FAULT_KINDS, emulate
@@ -225,11 +298,28 @@ def emulate_cmd(
     except BeaksenseError as exc:
         raise click.ClickException(str(exc)) from exc
     kinds = list(FAULT_KINDS) if faults == "all" else [f for f in faults.split(",") if f]
+    views = view_sinks(foxglove_port, foxglove_host, plot_live)
+    on_sent = None
+    runner = None
+    if views:
+        from beaksense.estimation.pipeline import StreamingPipeline
+        from beaksense.runner import Runner
+
+        runner = Runner(StreamingPipeline(cfg), views)
+        cols = [c.tolist() for c in (rec.t, rec.gamma1, rec.gamma2, rec.theta_m, rec.theta_l)]
+        push = runner.push
+
+        def on_sent(i: int) -> None:
+            push((cols[0][i], cols[1][i], cols[2][i], cols[3][i], cols[4][i]))
+
     click.echo(f"# emulating {len(rec)} samples on {link} (waiting for a reader)")
     try:
-        rep = emulate(cfg, rec, link, kinds, speed, seed, adc, connect_timeout)
+        rep = emulate(cfg, rec, link, kinds, speed, seed, adc, connect_timeout, on_sent=on_sent)
     except BeaksenseError as exc:
         raise click.ClickException(str(exc)) from exc
+    finally:
+        if runner is not None:
+            runner.finish()
     click.echo(
         f"# sent {rep.sent_good} good samples, injected {sum(rep.injected.values())} "
         f"fault(s): {json.dumps(rep.injected)}, {rep.expected_missing} seq number(s) missing"

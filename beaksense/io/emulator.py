@@ -20,6 +20,7 @@ import random
 import select
 import time
 import tty
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -178,8 +179,13 @@ def emulate(
     down_s: float = 0.5,
     drain_s: float = 0.5,
     ready_file: str | Path | None = None,
+    on_sent: Callable[[int], None] | None = None,
 ) -> EmulatorReport:
-    """Play ``rec`` through a pty at ``link``; inject ``faults`` (each once); report."""
+    """Play ``rec`` through a pty at ``link``; inject ``faults`` (each once); report.
+
+    ``on_sent(i)`` is called after sample ``i`` of ``rec`` went out as a good line (e.g.
+    to show what is sent in a live view).
+    """
     faults = list(faults or [])
     unknown = [f for f in faults if f not in FAULT_KINDS]
     if unknown:
@@ -277,6 +283,8 @@ def emulate(
             rep.good.append((seq, t_us, float(f1), float(f2), enc, float(tl)))
             rep.sent_good += 1
             last_line, last_t_us = line, t_us
+            if on_sent is not None:
+                on_sent(i)
             if held is not None and fault != "out_of_order":
                 send(held)
                 reject("out_of_order")
