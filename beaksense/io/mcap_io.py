@@ -49,6 +49,7 @@ import json
 import math
 import re
 import struct
+import sys
 import time
 import zlib
 from collections.abc import Iterable, Iterator
@@ -241,6 +242,12 @@ def _stamp_pair(s: float) -> tuple[int, int]:
     return st["sec"], st["nanosec"]
 
 
+def software_version() -> str:
+    """The version of beaksense (of the package this module belongs to)."""
+    # the package is always imported before its submodules: no import of the facade here
+    return str(getattr(sys.modules.get("beaksense"), "__version__", "unknown"))
+
+
 def _config_text(cfg: Any) -> str:
     """The resolved configuration as TOML text (the provenance format of every writer)."""
     try:
@@ -328,8 +335,6 @@ class _Ros2Writer:
     def __init__(self, output: Any, chunk_size: int, compression: Any) -> None:
         from mcap.writer import Writer
 
-        import beaksense
-
         self._writer = Writer(
             output,
             chunk_size=chunk_size,
@@ -337,7 +342,7 @@ class _Ros2Writer:
             enable_crcs=True,
             enable_data_crcs=True,
         )
-        self._writer.start(profile="ros2", library=f"beaksense {beaksense.__version__}")
+        self._writer.start(profile="ros2", library=f"beaksense {software_version()}")
         self._encoders: dict[int, Any] = {}
         self._channel_ids: dict[str, int] = {}
 
@@ -402,8 +407,6 @@ class McapRecordingWriter:
     ) -> None:
         from mcap.writer import CompressionType
 
-        import beaksense
-
         if time_base not in TIME_BASES:
             raise UsageError(f"time base {time_base!r} is not one of {', '.join(TIME_BASES)}")
         kinds = {"zstd": CompressionType.ZSTD, "lz4": CompressionType.LZ4}
@@ -431,7 +434,7 @@ class McapRecordingWriter:
         meta = {
             "format_version": FORMAT_VERSION,
             "software": "beaksense",
-            "software_version": beaksense.__version__,
+            "software_version": software_version(),
             "source": source,
             "time_base": time_base,
             "time_unit": "s",
