@@ -270,6 +270,9 @@ class SamplesSink(BaseSink):
     ----------
     path : path
         ``.csv`` or ``.parquet``.
+    cfg : SensorConfig, optional
+        The configuration of the run, recorded with the outputs (a CSV's sidecar
+        ``NAME.csv.toml``, Parquet metadata) with the software version.
 
     Raises
     ------
@@ -277,8 +280,9 @@ class SamplesSink(BaseSink):
         Another extension.
     """
 
-    def __init__(self, path: str | Path) -> None:
+    def __init__(self, path: str | Path, cfg: SensorConfig | None = None) -> None:
         self.path = Path(path)
+        self.cfg = cfg
         suffix = self.path.suffix.lower()
         if suffix not in (".csv", ".parquet"):
             raise UsageError(
@@ -343,14 +347,16 @@ class SamplesSink(BaseSink):
         reasons = np.array(REASONS, dtype=object)[np.asarray(cols[2], dtype=np.intp)]
         numbers = [np.asarray(c, dtype=float) for c in (cols[0], *cols[3:])]
         if self.kind == "parquet":
-            import pyarrow as pa
-            import pyarrow.parquet as pq
+            from beaksense.extras import require
+
+            pa = require("pyarrow", "a Parquet samples file")
+            pq = require("pyarrow.parquet", "a Parquet samples file")
 
             arrays = [pa.array(numbers[0]), pa.array(phases.tolist()), pa.array(reasons.tolist())]
             arrays += [pa.array(c) for c in numbers[1:]]
             table = pa.Table.from_arrays(arrays, names=list(SAMPLE_COLUMNS))
             if self._writer is None:
-                self._writer = pq.ParquetWriter(self.path, table.schema)
+                self._writer = pq.ParquetWriter(self.path, table.schema, write_page_checksum=True)
             self._writer.write_table(table)
             return
         if self._csv is None:
@@ -371,6 +377,9 @@ class SamplesSink(BaseSink):
             self._writer.close()
         if self._csv is not None:
             self._csv.close()
+            from beaksense.io.logs import write_csv_sidecar
+
+            write_csv_sidecar(self.path, list(SAMPLE_COLUMNS), self.cfg, ["estimate --samples"])
 
 
 class McapSink(BaseSink):
@@ -394,7 +403,10 @@ class McapSink(BaseSink):
         self._t = 0.0
 
     def _open(self, extras: Sequence[str]) -> Any:
+        from beaksense.extras import require
         from beaksense.io.mcap_io import McapRecordingWriter
+
+        require("mcap_ros2.writer", "an MCAP output")
 
         self.writer = McapRecordingWriter(self.path, extras, self.source, self.cfg)
         return self.writer
@@ -651,7 +663,7 @@ def estimate_file(
     if out_mcap is not None:
         sinks.append(McapSink(out_mcap, str(path), cfg))
     if samples_path is not None:
-        sinks.append(SamplesSink(samples_path))
+        sinks.append(SamplesSink(samples_path, cfg))
     runner = Runner(pipeline, [*sinks, *extra_sinks])
     events = runner.run(source, blocks=mode != "streaming")
     run = FileRun(runner.n_samples, events)

@@ -23,7 +23,7 @@ from click.testing import CliRunner
 
 import beaksense
 from beaksense.cli.main import cli
-from beaksense.config import SensorConfig, config_from_mapping
+from beaksense.config import SensorConfig
 from beaksense.io import mcap_io
 from beaksense.io.formats import write_recording
 from beaksense.io.protocol import encode_sample
@@ -155,9 +155,10 @@ def test_every_written_mcap_reads_with_rosbags(tmp_path: Path, grasp_csv: Path, 
         x_c = check_conventions(msgs)
         assert x_c == pytest.approx(X_TRUE, abs=2e-3)  # the simulated grasp's true contact
     meta = mcap_io.mcap_metadata(out)
-    assert meta["software_version"] == beaksense.__version__
+    assert meta["software_version"] == meta["beaksense.version"] == beaksense.__version__
     assert meta["time_base"] == "sample"
-    cfg = config_from_mapping(tomllib.loads(meta["config"]))
+    assert tomllib.loads(meta["beaksense.config"])["beam"]["length_m"] == 0.3
+    cfg = mcap_io.read_mcap_config(out)
     assert (cfg.beam, cfg.gauges, cfg.estimator) == (
         SensorConfig().beam,
         SensorConfig().gauges,

@@ -31,8 +31,9 @@ converted or estimated from files, and the host (UNIX) time of reception for liv
 recordings, whose board time stays in ``Sample.t`` and the extras ``t_board_s``/``seq``.
 
 The metadata record ``beaksense`` holds the format version, the software version, the
-source, the time base, the extras' column names and the full resolved sensor
-configuration (TOML text) it was written with.
+source, the time base, the extras' column names and, under ``beaksense.config`` and
+``beaksense.version``, the full resolved sensor configuration (TOML text, see
+:mod:`beaksense.io.provenance`) it was written with.
 
 Reading streams the file record by record and chunk by chunk: each chunk's declared
 uncompressed size is checked against a cap (:data:`MAX_CHUNK_BYTES`) before it is
@@ -248,33 +249,6 @@ def software_version() -> str:
     return str(getattr(sys.modules.get("beaksense"), "__version__", "unknown"))
 
 
-def _config_text(cfg: Any) -> str:
-    """The resolved configuration as TOML text (the provenance format of every writer)."""
-    try:
-        from beaksense.io.provenance import config_to_metadata
-    except ImportError:  # pragma: no cover - without the provenance module
-        return _config_toml(cfg)
-    return config_to_metadata(cfg)
-
-
-def _config_toml(cfg: Any) -> str:
-    """Every set key of ``cfg`` as TOML, floats exact (``repr``)."""
-    from dataclasses import fields
-
-    lines = [f"# beaksense sensor configuration, from {cfg.source}"]
-    for section in fields(cfg):
-        part = getattr(cfg, section.name)
-        if not hasattr(part, "__dataclass_fields__"):
-            continue
-        lines.append(f"[{section.name}]")
-        for f in fields(part):
-            value = getattr(part, f.name)
-            if value is not None:
-                text = json.dumps(value) if isinstance(value, str) else repr(float(value))
-                lines.append(f"{f.name} = {text}")
-    return "\n".join(lines) + "\n"
-
-
 def _opt_float(v: Any) -> float:
     return math.nan if v is None else float(v)
 
@@ -442,9 +416,10 @@ class McapRecordingWriter:
             "frame_id": FRAME_ID,
             "parent_frame_id": parent_frame,
         }
-        if cfg is not None:
-            meta["config"] = _config_text(cfg)
-            meta["config_source"] = str(getattr(cfg, "source", ""))
+        if cfg is not None:  # the configuration and version, as for every format
+            from beaksense.io.provenance import provenance_metadata
+
+            meta.update(provenance_metadata(cfg))
         w.add_metadata("beaksense", meta)
         # /tf_static is latched in ROS 2 (transient local): offer that QoS to players.
         channel_id = w._writer.register_channel(
@@ -601,7 +576,10 @@ class McapRecordingWriter:
 
 
 def write_mcap(recording: Recording, path: str | Path, cfg: Any = None) -> None:
-    """Write a recording as MCAP (raw samples and extras; lossless), with ``cfg`` if given."""
+    """Write a recording as MCAP (raw samples and extras; lossless) with its configuration:
+    ``cfg``, else the recording's own (``recording.config``), if any."""
+    if cfg is None:
+        cfg = getattr(recording, "config", None)
     extras = list(recording.extras)
     arrays = [recording.extras[k].tolist() for k in extras]
     with McapRecordingWriter(path, extras, recording.source, cfg) as w:
@@ -907,26 +885,18 @@ def mcap_metadata(path: str | Path) -> dict[str, str]:
     return {}
 
 
+def read_mcap_provenance(path: str | Path) -> Any:
+    """The configuration and software version an MCAP records (a
+    :class:`~beaksense.io.provenance.Provenance`), or ``None`` if it records none."""
+    from beaksense.io.provenance import provenance_from_metadata
+
+    return provenance_from_metadata(mcap_metadata(path), str(path))
+
+
 def read_mcap_config(path: str | Path) -> Any:
     """The sensor configuration an MCAP was written with, or ``None`` if it has none."""
-    meta = mcap_metadata(path)
-    text = meta.get("config")
-    if not text:
-        return None
-    source = f"{path} (MCAP metadata)"
-    try:
-        from beaksense.io.provenance import config_from_metadata
-    except ImportError:  # pragma: no cover - without the provenance module
-        import tomllib
-
-        from beaksense.config import config_from_mapping
-        from beaksense.errors import ConfigError
-
-        try:
-            return config_from_mapping(tomllib.loads(text), source)
-        except tomllib.TOMLDecodeError as exc:
-            raise ConfigError(f"{source}: key 'config' is not TOML ({exc})") from None
-    return config_from_metadata(text, source)
+    prov = read_mcap_provenance(path)
+    return None if prov is None else prov.config
 
 
 _F5 = struct.Struct("<5d")

@@ -41,20 +41,18 @@ class LivePlotSink:
     def __init__(self, window_s: float = 10.0, refresh_s: float = 0.2, show: bool = True) -> None:
         if not (window_s > 0 and refresh_s > 0):
             raise UsageError("--plot-live: the window and refresh interval must be > 0 s")
-        try:
-            if show:
-                import matplotlib.pyplot as plt
+        from beaksense.extras import require
 
-                fig = plt.figure(figsize=(10, 8))
-                plt.show(block=False)
-            else:
-                from matplotlib.figure import Figure
+        require("matplotlib", "--plot-live")
+        if show:
+            import matplotlib.pyplot as plt
 
-                fig = Figure(figsize=(10, 8))
-        except ImportError:
-            raise UsageError(
-                "--plot-live needs matplotlib: pip install 'beaksense[plot]'"
-            ) from None
+            fig = plt.figure(figsize=(10, 8))
+            plt.show(block=False)
+        else:
+            from matplotlib.figure import Figure
+
+            fig = Figure(figsize=(10, 8))
         self.figure = fig
         self.window_s, self.refresh_s, self.show = window_s, refresh_s, show
         axes = fig.subplots(4, 1, sharex=True)
