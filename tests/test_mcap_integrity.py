@@ -293,3 +293,46 @@ def test_config_travels_in_the_metadata(tmp_path: Path) -> None:
     with mcap_io.McapRecordingWriter(plain) as w:
         w.write_sample(0.0, 0.0, 0.0, 0.0, 0.0)
     assert mcap_io.read_mcap_config(plain) is None
+
+
+def test_format_version_1_files_still_read(tmp_path: Path) -> None:
+    """Files of the first format: extras as one field per column, written by mcap_ros2
+    (the generic decoder path), events as JSON strings."""
+    import json
+
+    from mcap_ros2.writer import Writer
+
+    path = tmp_path / "v1.mcap"
+    rec = _rec(50)
+    with path.open("wb") as f:
+        w = Writer(f)
+        s = w.register_msgdef("beaksense_msgs/msg/Sample", mcap_io.SAMPLE_DEF)
+        ex = w.register_msgdef(
+            "beaksense_msgs/msg/SampleExtras",
+            "std_msgs/Header header\nfloat64 truth\n" + mcap_io.SAMPLE_DEF.split("\n", 6)[-1],
+        )
+        ev = w.register_msgdef("std_msgs/msg/String", "string data\n")
+        w.add_metadata(
+            "beaksense",
+            {"format_version": "1", "extras": '["truth"]', "extras_fields": '["truth"]'},
+        )
+        for i in range(len(rec)):
+            header = {"stamp": {"sec": 0, "nanosec": 0}, "frame_id": "beak_base"}
+            row = {
+                "header": header,
+                "t": float(rec.t[i]),
+                "gamma1": float(rec.gamma1[i]),
+                "gamma2": float(rec.gamma2[i]),
+                "theta_m": float(rec.theta_m[i]),
+                "theta_l": float(rec.theta_l[i]),
+            }
+            w.write_message("/beaksense/samples", s, row, log_time=i)
+            w.write_message(
+                "/beaksense/sample_extras",
+                ex,
+                {"header": header, "truth": float(rec.extras["truth"][i])},
+                log_time=i,
+            )
+        w.write_message("/beaksense/events", ev, {"data": json.dumps({"valid": False})}, 99)
+        w.finish()
+    assert _same(read_recording(path), rec)

@@ -929,14 +929,14 @@ def _fast_extras(data: bytes) -> list[float]:
 
 def _generic(decode: Any, what: str) -> Any:
     def sample(data: bytes) -> tuple[float, ...]:
-        msg = decode(data)
+        msg = decode(bytes(data))
         try:
             return tuple(float(getattr(msg, f)) for f in _SAMPLE_FIELDS)
         except (AttributeError, TypeError, ValueError):
             raise _NotSampleError from None
 
     def extras(data: bytes) -> Any:
-        return decode(data)
+        return decode(bytes(data))
 
     return sample if what == "sample" else extras
 
