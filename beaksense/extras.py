@@ -11,7 +11,7 @@ extra      packages                       for
 ``live``   pyserial                       the sensor board on a serial port
 ``plot``   matplotlib                     plots and the report's figures
 ``pandas`` pandas                         ``Recording.to_dataframe`` and friends
-``dask``   dask                           parallel batches of recordings
+``dask``   dask, distributed              parallel batches of recordings, sweeps
 ``ros``    rosbags                        rosbag2 directories
 ``foxglove`` foxglove-sdk                 the Foxglove live view (``--foxglove``)
 ``all``    all of the above
@@ -35,6 +35,7 @@ EXTRAS: dict[str, tuple[str, str]] = {
     "matplotlib": ("matplotlib", "plot"),
     "pandas": ("pandas", "pandas"),
     "dask": ("dask", "dask"),
+    "distributed": ("distributed", "dask"),
     "rosbags": ("rosbags", "ros"),
     "foxglove": ("foxglove-sdk", "foxglove"),
 }

@@ -119,7 +119,7 @@ def test_the_cli_names_the_extra_in_one_line(tmp_path):
 def test_dependencies_and_extras():
     project = PYPROJECT["project"]
     names = {d.split(">")[0].split("=")[0] for d in project["dependencies"]}
-    assert names == {"numpy", "scipy", "click"}
+    assert names == {"numpy", "scipy", "click", "tomlkit"}
     extras = project["optional-dependencies"]
     assert {"mcap", "parquet", "live", "plot", "dask", "pandas", "all", "dev"} <= set(extras)
     assert all(">=" in d for group in extras.values() for d in group if "beaksense[" not in d)

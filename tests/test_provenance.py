@@ -439,3 +439,17 @@ def test_the_live_recorder_writes_a_plain_csv_and_its_sidecar(tmp_path):
     back = read_recording(path)  # calibrated with the recorded gain 0.5
     np.testing.assert_allclose(back.gamma1, 0.5 * np.array([0.0, 0.1, 0.2]))
     assert "complete" not in tomllib.loads(sidecar_path(path).read_text())["beaksense"]
+
+
+def test_a_sidecar_is_a_valid_config_file(tmp_path):
+    path = tmp_path / "run.csv"
+    write_recording(small_recording(), path, ROD)
+    cfg = load_config(sidecar_path(path))
+    assert cfg.beam == ROD.beam and cfg.calibration == ROD.calibration
+
+
+def test_estimate_file_defaults_to_the_recorded_configuration(rod_log):
+    from beaksense.runner import estimate_file
+
+    (event,) = estimate_file(rod_log / "rod.csv").events
+    assert abs(event.contact_point_m - 0.180) < 1e-3

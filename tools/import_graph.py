@@ -6,7 +6,7 @@ suite (``tests/test_import_boundaries.py``) fails on any violation it reports.
 
 Layers, lowest first — a module may import only its own layer and the ones its layer lists:
 
-    base         errors, config, recording, extras (optional dependencies)
+    base         errors, config, config_edit, recording, extras (optional dependencies)
     model        beam statics, contact modes, free-motion model
     estimation   kernels and the pipeline (lowpass, conditioning, contact, impact, pipeline)
     sim          the FE simulator
@@ -18,6 +18,7 @@ Layers, lowest first — a module may import only its own layer and the ones its
     plotting     figures of a pipeline run
     report       the paper's reproduction
     demo         the main job
+    design       design checks, optimiser, sweeps (no I/O, no report)
     cli          the command line (the only user of click)
 """
 
@@ -33,7 +34,13 @@ PACKAGE_DIR = Path(__file__).resolve().parent.parent / "beaksense"
 #: layer → (module prefixes, layers it may import)
 LAYERS: dict[str, tuple[tuple[str, ...], tuple[str, ...]]] = {
     "base": (
-        ("beaksense.errors", "beaksense.config", "beaksense.recording", "beaksense.extras"),
+        (
+            "beaksense.errors",
+            "beaksense.config",
+            "beaksense.config_edit",
+            "beaksense.recording",
+            "beaksense.extras",
+        ),
         (),
     ),
     "model": (("beaksense.model",), ("base",)),
@@ -53,6 +60,7 @@ LAYERS: dict[str, tuple[tuple[str, ...], tuple[str, ...]]] = {
         ("beaksense.demo",),
         ("base", "model", "estimation", "sim", "io", "runner", "report"),
     ),
+    "design": (("beaksense.design",), ("base", "model", "estimation", "sim")),
     "cli": (("beaksense.cli",), ("*",)),
 }
 #: The package's ``__init__`` only re-exports (lazily) for users; it is no layer.

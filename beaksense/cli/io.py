@@ -276,6 +276,14 @@ def live_cmd(
     default=None,
     help="Write what was sent (counts, and every good sample) as JSON.",
 )
+@click.option(
+    "--protocol",
+    "protocol_version",
+    type=click.IntRange(1, 2),
+    default=2,
+    show_default=True,
+    help="Line protocol version: 2 (CRC-16) or 1 (XOR checksum, as old boards send).",
+)
 @view_options
 def emulate_cmd(
     link: Path,
@@ -292,6 +300,7 @@ def emulate_cmd(
     foxglove_port: int | None,
     foxglove_host: str,
     plot_live: bool,
+    protocol_version: int,
 ) -> None:
     """Emulate the sensor board on a pseudo-terminal, playing a grasp at real speed.
 
@@ -331,7 +340,18 @@ def emulate_cmd(
 
     click.echo(f"# emulating {len(rec)} samples on {link} (waiting for a reader)")
     try:
-        rep = emulate(cfg, rec, link, kinds, speed, seed, adc, connect_timeout, on_sent=on_sent)
+        rep = emulate(
+            cfg,
+            rec,
+            link,
+            kinds,
+            speed,
+            seed,
+            adc,
+            connect_timeout,
+            version=protocol_version,
+            on_sent=on_sent,
+        )
     except BeaksenseError as exc:
         raise click.ClickException(str(exc)) from exc
     finally:

@@ -508,6 +508,24 @@ class StreamingPipeline(_PipelineBase):
         return phase
 
 
+#: Unit of each per-sample output column (``PipelineResult.to_dataframe``,
+#: ``estimate --samples``); ``phase`` and ``reason`` are labels.
+SAMPLE_UNITS: dict[str, str] = {
+    "t": "s",
+    "phase": "",
+    "reason": "",
+    "contact_point_m": "m",
+    "force_n": "N",
+    "contact_point_std_m": "m",
+    "force_std_n": "N",
+    "gamma1_filtered_nm": "N·m",
+    "gamma2_filtered_nm": "N·m",
+    "theta_u_filtered_rad": "rad",
+    "residue_nm": "N·m",
+    "threshold_nm": "N·m",
+}
+
+
 @dataclass
 class PipelineResult:
     """Per-sample outputs and events of a pipeline run (streaming or batch)."""
@@ -537,10 +555,25 @@ class PipelineResult:
             self.detection_threshold_nm = np.full(n, self.threshold_nm)
 
     @classmethod
-    def empty(cls, t: NDArray[np.float64], threshold_nm: float) -> PipelineResult:
-        """Outputs for the samples at times ``t`` before anything is computed."""
+    def empty(
+        cls, t: NDArray[np.float64], threshold_nm: float, tracking: bool = True
+    ) -> PipelineResult:
+        """Outputs for the samples at times ``t`` before anything is computed.
+
+        With ``tracking=False`` (the paper method, which has no uncertainty and a fixed
+        threshold) the uncertainty columns are read-only NaN views and the threshold column
+        a read-only constant view: no memory, no time.
+        """
         n = t.size
         nan = np.full(n, np.nan)
+        extra: dict[str, Any] = {}
+        if not tracking:
+            none = np.broadcast_to(np.float64(np.nan), (n,))
+            extra = {
+                "contact_point_std_m": none,
+                "force_std_n": none,
+                "detection_threshold_nm": np.broadcast_to(np.float64(threshold_nm), (n,)),
+            }
         return cls(
             t=np.asarray(t, dtype=float),
             phase=np.zeros(n, dtype=np.int8),
@@ -552,6 +585,7 @@ class PipelineResult:
             force_n=nan.copy(),
             reason=np.full(n, Reason.NOT_ESTIMATING, dtype=np.int8),
             threshold_nm=threshold_nm,
+            **extra,
         )
 
     def __len__(self) -> int:
@@ -600,20 +634,7 @@ class PipelineResult:
             "threshold_nm": self.detection_threshold_nm,
         }
         df = pd.DataFrame(columns)
-        df.attrs["units"] = {
-            "t": "s",
-            "phase": "",
-            "reason": "",
-            "contact_point_m": "m",
-            "force_n": "N",
-            "contact_point_std_m": "m",
-            "force_std_n": "N",
-            "gamma1_filtered_nm": "N·m",
-            "gamma2_filtered_nm": "N·m",
-            "theta_u_filtered_rad": "rad",
-            "residue_nm": "N·m",
-            "threshold_nm": "N·m",
-        }
+        df.attrs["units"] = dict(SAMPLE_UNITS)
         df.attrs["events"] = [e.to_json() for e in self.events]
         return df
 
@@ -740,7 +761,7 @@ class BatchPipeline(_PipelineBase):
         cols.append(np.zeros(t.size) if theta_l_rad is None else np.asarray(theta_l_rad, float))
         if self.method == "beaksense":
             return self._process_stepwise(t, cols)
-        out = PipelineResult.empty(t, self.threshold_nm)
+        out = PipelineResult.empty(t, self.threshold_nm, tracking=False)
         closed_before = len(self.events)
         for a in range(0, t.size, WORK_SAMPLES):
             b = min(t.size, a + WORK_SAMPLES)
@@ -773,6 +794,9 @@ class BatchPipeline(_PipelineBase):
             contact_point_m=out.contact_point_m[a:b],
             force_n=out.force_n[a:b],
             reason=out.reason[a:b],
+            contact_point_std_m=out.contact_point_std_m[a:b],
+            force_std_n=out.force_std_n[a:b],
+            detection_threshold_nm=out.detection_threshold_nm[a:b],
         )
         first = cb.first
         if first < n:
