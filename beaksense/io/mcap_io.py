@@ -810,7 +810,10 @@ def iter_records(
             while True:
                 head = handle.read(9)
                 if len(head) < 9:
-                    raise _CorruptError("the file ends before the data section's end")
+                    where = f"data section (after {n_chunk} complete chunk(s))"
+                    raise _CorruptError(
+                        "the file ends before the data section's end (an interrupted recording?)"
+                    )
                 opcode, length = _RECORD.unpack(head)
                 where = f"record at byte {offset}"
                 if length > record_limit:
@@ -820,7 +823,7 @@ def iter_records(
                     )
                 body = handle.read(length)
                 if len(body) < length:
-                    raise _CorruptError("the file ends inside a record")
+                    raise _CorruptError("the file ends inside a record (an interrupted recording?)")
                 if opcode == _OP_DATA_END:
                     (stored,) = struct.unpack_from("<I", body, 0) if length >= 4 else (0,)
                     if stored != 0 and stored != crc:
