@@ -349,8 +349,8 @@ class McapRecordingWriter:
 
     Parameters
     ----------
-    path : path
-        Output file.
+    path : path or binary file
+        Output file (an open file is closed by :meth:`close`).
     extras : sequence of str
         Names of the extra columns that :meth:`write_sample` will be given.
     source : str
@@ -370,7 +370,7 @@ class McapRecordingWriter:
 
     def __init__(
         self,
-        path: str | Path,
+        path: str | Path | Any,
         extras: Iterable[str] = (),
         source: str = "",
         cfg: Any = None,
@@ -390,7 +390,10 @@ class McapRecordingWriter:
         kind = kinds[compression]
         self.time_base = time_base
         self.parent_frame = parent_frame
-        self._file = Path(path).open("wb")  # noqa: SIM115 - closed in close()
+        if hasattr(path, "write"):  # an open binary file (a locked live recording)
+            self._file = path
+        else:
+            self._file = Path(path).open("wb")  # noqa: SIM115 - closed in close()
         self._w = _Ros2Writer(self._file, chunk_size, kind)
         self.extras = list(extras)
         w = self._w
@@ -607,7 +610,8 @@ class LiveMcapSink:
 
     Parameters
     ----------
-    path : path
+    path : path or binary file
+        E.g. a file opened under a lock (:func:`beaksense.io.output.open_locked`).
     cfg : SensorConfig
         Recorded in the metadata.
     source : str
@@ -617,7 +621,7 @@ class LiveMcapSink:
     """
 
     def __init__(
-        self, path: str | Path, cfg: Any, source: str = "", clock: Any = time.time
+        self, path: str | Path | Any, cfg: Any, source: str = "", clock: Any = time.time
     ) -> None:
         self.writer = McapRecordingWriter(
             path, LIVE_EXTRAS, source, cfg, time_base="host", chunk_size=64 * 1024
