@@ -44,7 +44,7 @@ def _estimator_name(method: str, no_gravity: bool) -> str:
     nargs=-1,
     required=True,
     metavar="LOG...",
-    type=click.Path(dir_okay=False, allow_dash=True, path_type=Path),
+    type=click.Path(allow_dash=True, path_type=Path),  # a directory: a rosbag2 bag
 )
 @CONFIG_OPTION
 @click.option(
