@@ -459,10 +459,10 @@ CASES: list[Case] = [
     ),
     Case("synthesize-into-config", "synthesize --out {d}/cfg.toml", 1, ("'.toml' is not",)),
     Case(
-        "live-record-mcap",
-        "live --port {d}/tty --record {d}/r.mcap",
+        "live-record-parquet",
+        "live --port {d}/tty --record {d}/r.parquet",
         1,
-        ("'.mcap' is not", "--record"),
+        ("'.parquet' is not", "--record"),
     ),
     Case(
         "live-record-exists",

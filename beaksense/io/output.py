@@ -57,7 +57,7 @@ _WHAT = {
 
 _HINTS = {
     "estimate-mcap": "; --samples writes .csv or .parquet",
-    "live-record": "; convert the CSV afterwards for another format",
+    "live-record": "; convert the recording afterwards for another format",
 }
 
 
