@@ -12,6 +12,8 @@ extra      packages                       for
 ``plot``   matplotlib                     plots and the report's figures
 ``pandas`` pandas                         ``Recording.to_dataframe`` and friends
 ``dask``   dask, distributed              parallel batches of recordings, sweeps
+``ros``    rosbags                        rosbag2 directories
+``foxglove`` foxglove-sdk                 the Foxglove live view (``--foxglove``)
 ``all``    all of the above
 ========== ============================== ==========================================
 """
@@ -34,6 +36,8 @@ EXTRAS: dict[str, tuple[str, str]] = {
     "pandas": ("pandas", "pandas"),
     "dask": ("dask", "dask"),
     "distributed": ("distributed", "dask"),
+    "rosbags": ("rosbags", "ros"),
+    "foxglove": ("foxglove-sdk", "foxglove"),
 }
 
 

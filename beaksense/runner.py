@@ -445,7 +445,7 @@ class McapSink(BaseSink):
 
         require("mcap_ros2.writer", "an MCAP output")
 
-        self.writer = McapRecordingWriter(self._pending.tmp, extras, self.source)
+        self.writer = McapRecordingWriter(self._pending.tmp, extras, self.source, self.cfg)
         return self.writer
 
     def on_sample(self, sample: Sequence[Any], out: Any) -> None:
@@ -454,7 +454,9 @@ class McapSink(BaseSink):
         w.write_sample(t, sample[1], sample[2], sample[3], sample[4])
         w.write_phase(t, int(out.phase))
         if out.reason == _VALID:
-            w.write_estimate(t, out.contact_point_m, out.force_n)
+            w.write_estimate(
+                t, out.contact_point_m, out.force_n, out.contact_point_std_m, out.force_std_n
+            )
         self._t = t
 
     def on_block(self, block: Recording, result: PipelineResult) -> None:
@@ -474,12 +476,13 @@ class McapSink(BaseSink):
         valid = (result.reason == _VALID).tolist()
         phase = result.phase.tolist()
         xc, fc = result.contact_point_m.tolist(), result.force_n.tolist()
+        xs, fs = result.contact_point_std_m.tolist(), result.force_std_n.tolist()
         for i, row in enumerate(zip(*cols, strict=True)):
             t = row[0]
             w.write_sample(*row[:5], extras=row[5:])
             w.write_phase(t, phase[i])
             if valid[i]:
-                w.write_estimate(t, xc[i], fc[i])
+                w.write_estimate(t, xc[i], fc[i], xs[i], fs[i])
         if cols[0]:
             self._t = cols[0][-1]
 
@@ -580,6 +583,8 @@ class LiveSession:
         At most this many NaN samples mark a gap for the pipeline.
     pipeline : StreamingPipeline, optional
         A (fresh or reset) pipeline to use instead of a new one.
+    sinks : sequence of sinks, optional
+        More sinks (e.g. an MCAP recorder or a live view) after the echo and recorder.
     """
 
     def __init__(
@@ -590,15 +595,16 @@ class LiveSession:
         print_every_s: float = 0.5,
         max_fill_samples: int = 200,
         pipeline: StreamingPipeline | None = None,
+        sinks: Sequence[Any] = (),
     ) -> None:
         self.echo = echo or (lambda _s: None)
         self.reader = LiveReader(cfg, self.echo, max_fill_samples)
         self.recorder = recorder
         self.pipeline = pipeline if pipeline is not None else StreamingPipeline(cfg)
-        sinks: list[Any] = [EchoSink(self.echo, print_every_s)]
+        sink_list: list[Any] = [EchoSink(self.echo, print_every_s)]
         if recorder is not None:
-            sinks.append(RecorderSink(recorder))
-        self.runner = Runner(self.pipeline, sinks)
+            sink_list.append(RecorderSink(recorder))
+        self.runner = Runner(self.pipeline, [*sink_list, *sinks])
 
     @property
     def stats(self) -> LiveStats:
@@ -812,6 +818,7 @@ def estimate_file(
     out_mcap: str | Path | None = None,
     keep: bool = False,
     samples_path: str | Path | None = None,
+    sinks: Sequence[Any] = (),
 ) -> FileRun:
     """Run a recording file (any format) through the pipeline.
 
@@ -834,6 +841,8 @@ def estimate_file(
         Keep the whole recording and the per-sample outputs in memory (for plots).
     samples_path : path, optional
         Also write the per-sample outputs (:class:`SamplesSink`, CSV or Parquet).
+    sinks : sequence of sinks, optional
+        More sinks (e.g. a live view of a replay).
     """
     from beaksense.io.formats import iter_blocks, iter_samples, read_recording
 
@@ -845,9 +854,9 @@ def estimate_file(
         cfg = recorded_config(path) or SensorConfig()
     check = PlausibilitySink(cfg, str(path))
     array_sink = ArraySink() if keep else None
-    sinks: list[Any] = [check]  # first: its close() fails a run before outputs are kept
+    own: list[Any] = [check]  # first: its close() fails a run before outputs are kept
     if array_sink is not None:
-        sinks.append(array_sink)
+        own.append(array_sink)
     if mode == "streaming":
         pipeline: StreamingPipeline | BatchPipeline = StreamingPipeline(
             cfg, gravity_compensation, threshold_nm
@@ -858,18 +867,18 @@ def estimate_file(
         source = [read_recording(path, cfg)] if mode == "whole" else iter_blocks(path, cfg)
     try:
         if out_mcap is not None:
-            sinks.append(McapSink(out_mcap, str(path), cfg))
+            own.append(McapSink(out_mcap, str(path), cfg))
         if samples_path is not None:
-            sinks.append(SamplesSink(samples_path, cfg))
-        runner = Runner(pipeline, sinks)
+            own.append(SamplesSink(samples_path, cfg))
+        runner = Runner(pipeline, [*own, *sinks])  # the caller's sinks last
         events = runner.run(source, blocks=mode != "streaming")
     except BaseException as exc:
-        for sink in sinks:
+        for sink in own:
             if hasattr(sink, "abort"):
                 sink.abort()
         if isinstance(exc, OSError) and exc.filename is None:  # a write of an output failed
             reason = "the disk is full" if exc.errno == errno.ENOSPC else exc.strerror
-            outs = ", ".join(str(s.path) for s in sinks if hasattr(s, "abort"))
+            outs = ", ".join(str(s.path) for s in own if hasattr(s, "abort"))
             raise OutputError(
                 f"{outs}: {reason}; nothing written, the files are as they were"
             ) from exc

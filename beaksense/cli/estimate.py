@@ -10,6 +10,7 @@ from typing import Any
 
 import click
 
+from beaksense.cli.io import view_options, view_sinks
 from beaksense.cli.options import (
     POSITIVE,
     check_outputs_or_exit,
@@ -43,7 +44,7 @@ def _estimator_name(method: str, no_gravity: bool) -> str:
     nargs=-1,
     required=True,
     metavar="LOG...",
-    type=click.Path(dir_okay=False, allow_dash=True, path_type=Path),
+    type=click.Path(allow_dash=True, path_type=Path),  # a directory: a rosbag2 bag
 )
 @CONFIG_OPTION
 @click.option(
@@ -109,6 +110,18 @@ def _estimator_name(method: str, no_gravity: bool) -> str:
     show_default=True,
     help="Estimate this many recordings in parallel (processes), for several LOGs.",
 )
+@click.option(
+    "--replay",
+    "replay_speed",
+    type=float,
+    is_flag=False,
+    flag_value=1.0,
+    default=None,
+    metavar="[SPEED]",
+    help="Play the file sample by sample at SPEED times its own pace (default 1, real time), "
+    "for a live view; --foxglove and --plot-live imply it.",
+)
+@view_options
 def estimate(
     logs: tuple[Path, ...],
     config_path: Path | None,
@@ -121,17 +134,23 @@ def estimate(
     out_path: Path | None,
     samples_path: Path | None,
     jobs: int,
+    replay_speed: float | None,
+    foxglove_port: int | None,
+    foxglove_host: str,
+    plot_live: bool,
 ) -> None:
     """Detect contacts in LOG... and estimate contact point and force.
 
     LOG may be a log CSV (docs/log-format.md), a raw CSV (converted with the config's
-    [calibration]), Parquet or MCAP; quoted glob patterns (\"runs/*.csv\") are expanded;
-    ``-`` reads a CSV from standard input. The three reading modes give the same events.
-    Each recording is estimated with the configuration it carries unless --config is given;
-    a --config whose sensor keys disagree with the recording's is an error naming them
-    (--force: a warning). With several LOGs, one summary table (or one JSON document) covers
-    them all. Outputs are checked before anything is read: the extension gives the format,
-    an input or an existing file is never overwritten (--force replaces an existing output).
+    [calibration]), Parquet, MCAP or a rosbag2 directory; quoted glob patterns
+    (\"runs/*.csv\") are expanded; ``-`` reads a CSV from standard input. The three
+    reading modes give the same events. Each recording is estimated with the configuration
+    it carries unless --config is given; a --config whose sensor keys disagree with the
+    recording's is an error naming them (--force: a warning). With several LOGs, one
+    summary table (or one JSON document) covers them all. Outputs are checked before
+    anything is read: the extension gives the format, an input or an existing file is
+    never overwritten (--force replaces an existing output). --replay, --foxglove and
+    --plot-live show one LOG as if live.
     """
     paths = _expand(logs)
     check_outputs_or_exit(
@@ -152,9 +171,23 @@ def estimate(
     from beaksense.batch import BatchOptions
 
     user_cfg = _load(config_path) if config_path is not None else None
+    extra: list[Any] = []
+    if replay_speed is not None or foxglove_port is not None or plot_live:
+        if len(paths) > 1:
+            raise click.UsageError(
+                f"--replay, --foxglove and --plot-live take one LOG, got {len(paths)}"
+            )
+        from beaksense.io.foxglove import ReplayPacer
+
+        try:
+            extra.append(ReplayPacer(1.0 if replay_speed is None else replay_speed))
+        except BeaksenseError as exc:
+            raise click.ClickException(str(exc)) from exc
+        extra += view_sinks(foxglove_port, foxglove_host, plot_live)
+        mode = "streaming"  # sample by sample, every sink in step
     options = BatchOptions(user_cfg, force, mode, not no_gravity, threshold)
     if len(paths) == 1:
-        _single(paths[0], options, as_json, plot_path, out_path, samples_path)
+        _single(paths[0], options, as_json, plot_path, out_path, samples_path, extra)
         return
     _many(paths, options, as_json, jobs)
 
@@ -181,6 +214,7 @@ def _single(
     plot_path: Path | None,
     out_path: Path | None,
     samples_path: Path | None,
+    extra: list[Any] | None = None,
 ) -> None:
     from beaksense.batch import run_file
 
@@ -191,6 +225,7 @@ def _single(
             out_mcap=out_path,
             keep=plot_path is not None,
             samples_path=samples_path,
+            sinks=extra or [],
         )
     except BeaksenseError as exc:
         raise click.ClickException(str(exc)) from exc

@@ -8,6 +8,7 @@ extension  format                                  module
                                                    with ``cfg.calibration``)
 ``.parquet`` Parquet, log columns                   :mod:`beaksense.io.parquet`
 ``.mcap``  MCAP, ROS 2 messages                    :mod:`beaksense.io.mcap_io`
+directory  rosbag2 (sqlite3 or MCAP storage), read   :mod:`beaksense.io.rosbag`
 ========== ======================================= =========================================
 
 Every file beaksense writes carries its sensor configuration and the software version
@@ -43,7 +44,7 @@ from beaksense.errors import LogFormatError
 from beaksense.io.provenance import Provenance
 from beaksense.recording import Recording
 
-FORMATS: tuple[str, ...] = ("csv", "raw-csv", "parquet", "mcap")
+FORMATS: tuple[str, ...] = ("csv", "raw-csv", "parquet", "mcap", "rosbag2")
 _EXTENSIONS = {".csv": "csv", ".parquet": "parquet", ".pq": "parquet", ".mcap": "mcap"}
 
 
@@ -54,6 +55,12 @@ def detect_format(path: str | Path, for_writing: bool = False) -> str:
     ``gamma1``; a written ``.csv`` is the log CSV unless asked otherwise.
     """
     p = Path(path)
+    if not for_writing and p.is_dir():
+        from beaksense.io.rosbag import is_rosbag2
+
+        if is_rosbag2(p):
+            return "rosbag2"
+        raise LogFormatError(f"{p}: is a directory but not a rosbag2 one (no metadata.yaml)")
     fmt = _EXTENSIONS.get(p.suffix.lower())
     if fmt is None:
         raise LogFormatError(
@@ -80,6 +87,8 @@ def _need(fmt: str) -> None:
     elif fmt == "mcap":
         require("mcap.reader", "MCAP")
         require("mcap_ros2.decoder", "MCAP")
+    elif fmt == "rosbag2":
+        require("rosbags.rosbag2", "a rosbag2 directory")
 
 
 def is_stream(path: str | Path) -> bool:
@@ -180,6 +189,8 @@ def read_provenance(path: str | Path, fmt: str | None = None) -> Provenance | No
 
         reader = getattr(mcap_io, "read_mcap_provenance", None)
         return reader(path) if reader is not None else None
+    if fmt == "rosbag2":
+        return None  # a bag records no beaksense configuration
     raise LogFormatError(f"{path}: unknown format {fmt!r} (known: {', '.join(FORMATS)})")
 
 
@@ -240,6 +251,10 @@ def read_recording(
         from beaksense.io.mcap_io import read_mcap
 
         return read_mcap(path)
+    if fmt == "rosbag2":
+        from beaksense.io.rosbag import read_rosbag
+
+        return read_rosbag(path)
     raise LogFormatError(f"{path}: unknown format {fmt!r} (known: {', '.join(FORMATS)})")
 
 
@@ -279,6 +294,10 @@ def iter_samples(
         from beaksense.io.mcap_io import iter_mcap_samples
 
         return iter_mcap_samples(path)
+    if fmt == "rosbag2":
+        from beaksense.io.rosbag import iter_rosbag_samples
+
+        return iter_rosbag_samples(path)
     raise LogFormatError(f"{path}: unknown format {fmt!r} (known: {', '.join(FORMATS)})")
 
 
@@ -319,6 +338,10 @@ def iter_blocks(
         from beaksense.io.mcap_io import iter_mcap_blocks
 
         return iter_mcap_blocks(path)
+    if fmt == "rosbag2":
+        from beaksense.io.rosbag import iter_rosbag_blocks
+
+        return iter_rosbag_blocks(path)
     raise LogFormatError(f"{path}: unknown format {fmt!r} (known: {', '.join(FORMATS)})")
 
 
@@ -423,14 +446,15 @@ def _write_blocks(
     try:
         for block in blocks:
             if writer is None:
-                writer = McapRecordingWriter(tmp, list(block.extras), block.source)
+                own = cfg if cfg is not None else block.config
+                writer = McapRecordingWriter(tmp, list(block.extras), block.source, own)
             extras = [block.extras[k].tolist() for k in writer.extras]
             cols = (block.t, block.gamma1, block.gamma2, block.theta_m, block.theta_l)
             for i, row in enumerate(zip(*(c.tolist() for c in cols), strict=True)):
                 writer.write_sample(*row, extras=[a[i] for a in extras])
             n += len(block)
         if writer is None:
-            writer = McapRecordingWriter(tmp, (), "")
+            writer = McapRecordingWriter(tmp, (), "", cfg)
     finally:
         if writer is not None:
             writer.close()
@@ -448,9 +472,7 @@ def convert_recording(
     (samples, extra columns)
     """
     extras: list[int] = []
-    # MCAP blocks do not carry the extra columns yet: an MCAP source is read whole
-    whole = not is_stream(src) and detect_format(src) == "mcap"
-    source = [read_recording(src, cfg)] if whole else iter_blocks(src, cfg)
+    source = iter_blocks(src, cfg)  # every format's blocks carry the extra columns
 
     def blocks() -> Iterator[Recording]:
         for block in source:

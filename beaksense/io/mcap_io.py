@@ -1,56 +1,82 @@
 """MCAP recordings with ROS 2 (CDR) messages, no ROS installation needed.
 
-Topics (``docs/formats.md``), all stamped with the sample time in ``header.stamp`` and the
-MCAP log time (nanoseconds, clipped at 0):
+The messages follow ROS 2 conventions (``docs/formats.md``): the beaksense types are those
+of the interface package ``ros2/beaksense_msgs`` (``Sample``, ``SampleExtras``,
+``ContactEstimate``, ``ContactEvent``), the rest are standard ROS 2 types.
 
-=================================  ==================================  =========================
-topic                              message type                        content
-=================================  ==================================  =========================
-``/beaksense/samples``             ``beaksense_msgs/msg/Sample``       t, gamma1, gamma2,
-                                                                       theta_m, theta_l (float64,
-                                                                       the log columns; plot these)
-``/beaksense/sample_extras``       ``beaksense_msgs/msg/SampleExtras`` one float64 field per
-                                                                       extra column (if any)
-``/beaksense/joint_states``        ``sensor_msgs/msg/JointState``      ``beak_opening`` = θm,
-                                                                       ``lower_mandible`` = θl
-``/beaksense/contact_point``       ``geometry_msgs/msg/PointStamped``  valid estimates: point.x
-                                                                       = x_c [m] along the beam
-``/beaksense/contact_force``       ``geometry_msgs/msg/WrenchStamped`` valid estimates: force.z
-                                                                       = F_c [N] (up, on the
-                                                                       beam), torque.y = F_c x_c
-``/beaksense/phase``               ``std_msgs/msg/UInt8``              pipeline phase, on change
-``/beaksense/events``              ``std_msgs/msg/String``             one event JSON per
-                                                                       contact
-=================================  ==================================  =========================
+=================================  ====================================  ======================
+topic                              message type                          content
+=================================  ====================================  ======================
+``/beaksense/samples``             ``beaksense_msgs/msg/Sample``         t, gamma1, gamma2,
+                                                                         theta_m, theta_l
+``/beaksense/sample_extras``       ``beaksense_msgs/msg/SampleExtras``   the extra columns
+``/beaksense/joint_states``        ``sensor_msgs/msg/JointState``        θm and θl
+``/beaksense/estimate``            ``beaksense_msgs/msg/ContactEstimate`` x_c, F_c and their 1σ
+``/beaksense/contact_point``       ``geometry_msgs/msg/PointStamped``    (x_c, 0, 0)
+``/beaksense/contact_force``       ``geometry_msgs/msg/WrenchStamped``   F = (0, 0, F_c),
+                                                                         torque = r × F
+``/beaksense/phase``               ``std_msgs/msg/UInt8``                pipeline phase
+``/beaksense/events``              ``beaksense_msgs/msg/ContactEvent``   one per contact
+``/tf_static``                     ``tf2_msgs/msg/TFMessage``            parent → ``beak_base``
+=================================  ====================================  ======================
 
-Frame ``beak_base``: x along the beam from the base gauge, z up. The metadata record
-``beaksense`` holds the format version, the source and the extras' column names (JSON).
-Reading uses only ``/beaksense/samples`` (and the extras), in file order, so a file written
-by :func:`write_mcap` round-trips losslessly (float64 in CDR is exact).
+Frame ``beak_base`` (right-handed): origin at the clamp, x along the undeflected upper
+mandible towards the tip, z up (the direction of the contact force on the beam when the
+beak closes on an object), y = z × x. The contact force F = F_c ẑ acts at r = x_c x̂, so its
+torque about the origin is r × F = −F_c x_c ŷ, and the wrench's line of action
+(r = F × τ / |F|²) passes through the contact point.
+
+Time: ``header.stamp`` and the MCAP log time are the sample time ``t`` for recordings
+converted or estimated from files, and the host (UNIX) time of reception for live
+recordings, whose board time stays in ``Sample.t`` and the extras ``t_board_s``/``seq``.
+
+The metadata record ``beaksense`` holds the format version, the software version, the
+source, the time base, the extras' column names and, under ``beaksense.config`` and
+``beaksense.version``, the full resolved sensor configuration (TOML text, see
+:mod:`beaksense.io.provenance`) it was written with.
+
+Reading streams the file record by record and chunk by chunk: each chunk's declared
+uncompressed size is checked against a cap (:data:`MAX_CHUNK_BYTES`) before it is
+decompressed, its decompressed size and its CRC-32 are verified, and the data section's
+CRC is verified at its end; any mismatch is a :class:`~beaksense.errors.LogFormatError`
+naming the chunk. Memory stays bounded by one chunk whatever the file's length.
 """
 
 from __future__ import annotations
 
+import io
 import itertools
 import json
 import math
 import re
+import struct
+import sys
+import time
+import zlib
 from collections.abc import Iterable, Iterator
 from pathlib import Path
-from typing import Any
+from typing import Any, NamedTuple
 
 from beaksense.errors import LogFormatError, UsageError
 from beaksense.recording import Recording
 
-FORMAT_VERSION = "1"
+FORMAT_VERSION = "2"
 FRAME_ID = "beak_base"
+#: The parent frame of ``beak_base`` in ``/tf_static`` (identity transform by default).
+PARENT_FRAME_ID = "base_link"
 TOPIC_SAMPLES = "/beaksense/samples"
 TOPIC_EXTRAS = "/beaksense/sample_extras"
 TOPIC_JOINTS = "/beaksense/joint_states"
+TOPIC_ESTIMATE = "/beaksense/estimate"
 TOPIC_POINT = "/beaksense/contact_point"
 TOPIC_FORCE = "/beaksense/contact_force"
 TOPIC_PHASE = "/beaksense/phase"
 TOPIC_EVENTS = "/beaksense/events"
+TOPIC_TF_STATIC = "/tf_static"
+#: Time bases of ``header.stamp``: the sample time, or the host's clock at reception.
+TIME_BASES: tuple[str, ...] = ("sample", "host")
+#: Largest decompressed chunk (and largest record) the reader accepts [bytes].
+MAX_CHUNK_BYTES = 64 * 2**20
 
 _SEP = "=" * 80 + "\n"
 _TIME = "MSG: builtin_interfaces/Time\nint32 sec\nuint32 nanosec\n"
@@ -62,21 +88,69 @@ def _msgdef(body: str, *deps: str) -> str:
     return body + "".join(_SEP + d for d in deps) + _DEPS
 
 
-SAMPLE_DEF = _msgdef(
+#: Bodies of the beaksense message types: the ``.msg`` files of ``ros2/beaksense_msgs``
+#: without their comments (a test checks that they agree).
+SAMPLE_MSG = (
     "std_msgs/Header header\nfloat64 t\nfloat64 gamma1\nfloat64 gamma2\nfloat64 theta_m\n"
     "float64 theta_l\n"
 )
+SAMPLE_EXTRAS_MSG = "std_msgs/Header header\nfloat64[] values\n"
+CONTACT_ESTIMATE_MSG = (
+    "std_msgs/Header header\nfloat64 contact_point_m\nfloat64 contact_point_std_m\n"
+    "float64 force_n\nfloat64 force_std_n\n"
+)
+CONTACT_EVENT_MSG = (
+    "std_msgs/Header header\n"
+    "uint8 FREQUENCY_UNKNOWN=0\nuint8 FREQUENCY_CONSISTENT=1\nuint8 FREQUENCY_INCONSISTENT=2\n"
+    "float64 impact_time_s\nint64 impact_index\nfloat64 estimate_time_s\nint64 estimate_index\n"
+    "float64 contact_point_m\nfloat64 force_n\nfloat64 contact_point_std_m\n"
+    "float64 force_std_n\nbool valid\nbool released\nfloat64 release_time_s\n"
+    "int64 release_index\nuint32 n_valid_estimates\nstring reason\n"
+    "float64 contact_frequency_rad_s\nfloat64[] frequency_points_m\nuint8 frequency_check\n"
+)
+BEAKSENSE_MSGS: dict[str, str] = {
+    "Sample": SAMPLE_MSG,
+    "SampleExtras": SAMPLE_EXTRAS_MSG,
+    "ContactEstimate": CONTACT_ESTIMATE_MSG,
+    "ContactEvent": CONTACT_EVENT_MSG,
+}
+
+SAMPLE_DEF = _msgdef(SAMPLE_MSG)
+EXTRAS_DEF = _msgdef(SAMPLE_EXTRAS_MSG)
+ESTIMATE_DEF = _msgdef(CONTACT_ESTIMATE_MSG)
+EVENT_DEF = _msgdef(CONTACT_EVENT_MSG)
 JOINT_DEF = _msgdef(
     "std_msgs/Header header\nstring[] name\nfloat64[] position\nfloat64[] velocity\n"
     "float64[] effort\n"
 )
 _POINT = "MSG: geometry_msgs/Point\nfloat64 x\nfloat64 y\nfloat64 z\n"
 _VECTOR = "MSG: geometry_msgs/Vector3\nfloat64 x\nfloat64 y\nfloat64 z\n"
+_QUAT = "MSG: geometry_msgs/Quaternion\nfloat64 x\nfloat64 y\nfloat64 z\nfloat64 w\n"
 _WRENCH = "MSG: geometry_msgs/Wrench\ngeometry_msgs/Vector3 force\ngeometry_msgs/Vector3 torque\n"
+_TRANSFORM = (
+    "MSG: geometry_msgs/Transform\ngeometry_msgs/Vector3 translation\n"
+    "geometry_msgs/Quaternion rotation\n"
+)
+_TRANSFORM_STAMPED = (
+    "MSG: geometry_msgs/TransformStamped\nstd_msgs/Header header\nstring child_frame_id\n"
+    "geometry_msgs/Transform transform\n"
+)
 POINT_DEF = _msgdef("std_msgs/Header header\ngeometry_msgs/Point point\n", _POINT)
 WRENCH_DEF = _msgdef("std_msgs/Header header\ngeometry_msgs/Wrench wrench\n", _WRENCH, _VECTOR)
+TF_DEF = _msgdef(
+    "geometry_msgs/TransformStamped[] transforms\n", _TRANSFORM_STAMPED, _TRANSFORM, _VECTOR, _QUAT
+)
 UINT8_DEF = "uint8 data\n"
-STRING_DEF = "string data\n"
+
+#: The extra columns of a live recording (after the five log columns).
+LIVE_EXTRAS: tuple[str, ...] = ("gauge1_raw", "gauge2_raw", "encoder_counts", "seq", "t_board_s")
+_TF_STATIC_QOS = (
+    "- history: 3\n  depth: 0\n  reliability: 1\n  durability: 1\n"
+    "  deadline:\n    sec: 2147483647\n    nsec: 4294967295\n"
+    "  lifespan:\n    sec: 2147483647\n    nsec: 4294967295\n"
+    "  liveliness: 1\n  liveliness_lease_duration:\n    sec: 2147483647\n"
+    "    nsec: 4294967295\n  avoid_ros_namespace_conventions: false\n"
+)
 
 _FIELD_RE = re.compile(r"^[a-z][a-z0-9]*(_[a-z0-9]+)*$")
 
@@ -114,52 +188,288 @@ def _log_time(t: float) -> int:
     return int(min(round(t * 1e9), 2**63 - 1))
 
 
+_CDR_LE = b"\x00\x01\x00\x00"  # CDR encapsulation header, little-endian
+
+
+class _CdrLayout:
+    """A tiny CDR (XCDR1, little-endian) builder for the constant parts of a message."""
+
+    def __init__(self) -> None:
+        self.b = bytearray()
+
+    def align(self, n: int) -> _CdrLayout:
+        self.b += b"\x00" * (-len(self.b) % n)
+        return self
+
+    def u32(self, v: int) -> _CdrLayout:
+        self.align(4).b += struct.pack("<I", v)
+        return self
+
+    def string(self, text: str) -> _CdrLayout:
+        data = text.encode() + b"\x00"
+        self.u32(len(data)).b += data
+        return self
+
+
+def _after_header(frame_id: str) -> _CdrLayout:
+    """The layout after a header's stamp (8 bytes): its frame id."""
+    lay = _CdrLayout()
+    lay.b += b"\x00" * 8
+    return lay.string(frame_id)
+
+
+#: Constant middle parts of the per-sample messages (frame id, names, padding): a sample
+#: message is header + stamp + this + its float64 values (checked against the generic
+#: encoder in the tests).
+_SAMPLE_MID = bytes(_after_header(FRAME_ID).align(8).b[8:])
+_JOINT_MID = bytes(
+    _after_header(FRAME_ID)
+    .u32(2)
+    .string("beak_opening")
+    .string("lower_mandible")
+    .u32(2)
+    .align(8)
+    .b[8:]
+)
+_JOINT_TAIL = struct.pack("<II", 0, 0)  # empty velocity and effort
+
+
+def _extras_mid(n: int) -> bytes:
+    return bytes(_after_header(FRAME_ID).u32(n).align(8).b[8:])
+
+
+def _stamp_pair(s: float) -> tuple[int, int]:
+    st = _stamp(s)
+    return st["sec"], st["nanosec"]
+
+
+def software_version() -> str:
+    """The version of beaksense (of the package this module belongs to)."""
+    # the package is always imported before its submodules: no import of the facade here
+    return str(getattr(sys.modules.get("beaksense"), "__version__", "unknown"))
+
+
+def _opt_float(v: Any) -> float:
+    return math.nan if v is None else float(v)
+
+
+def _opt_index(v: Any) -> int:
+    return -1 if v is None else int(v)
+
+
+def event_message(header: dict[str, Any], event: dict[str, Any]) -> dict[str, Any]:
+    """A ``beaksense_msgs/msg/ContactEvent`` (as a dict) from an event's JSON object.
+
+    ``None`` becomes NaN (floats) or -1 (indices); ``frequency_consistent`` becomes
+    ``frequency_check`` (0 unknown, 1 consistent, 2 inconsistent).
+    """
+    fc = event.get("frequency_consistent")
+    return {
+        "header": header,
+        "impact_time_s": _opt_float(event.get("impact_time_s")),
+        "impact_index": _opt_index(event.get("impact_index")),
+        "estimate_time_s": _opt_float(event.get("estimate_time_s")),
+        "estimate_index": _opt_index(event.get("estimate_index")),
+        "contact_point_m": _opt_float(event.get("contact_point_m")),
+        "force_n": _opt_float(event.get("force_n")),
+        "contact_point_std_m": _opt_float(event.get("contact_point_std_m")),
+        "force_std_n": _opt_float(event.get("force_std_n")),
+        "valid": bool(event.get("valid", False)),
+        "released": event.get("release_time_s") is not None,
+        "release_time_s": _opt_float(event.get("release_time_s")),
+        "release_index": _opt_index(event.get("release_index")),
+        "n_valid_estimates": int(event.get("n_valid_estimates") or 0),
+        "reason": str(event.get("reason", "")),
+        "contact_frequency_rad_s": _opt_float(event.get("contact_frequency_rad_s")),
+        "frequency_points_m": [float(v) for v in event.get("frequency_points_m") or []],
+        "frequency_check": 0 if fc is None else (1 if fc else 2),
+    }
+
+
+def wrench_at(contact_point_m: float, force_n: float) -> dict[str, dict[str, float]]:
+    """The wrench of a force F_c ẑ applied at x_c x̂, about the ``beak_base`` origin.
+
+    Force (0, 0, F_c); torque r × F = (x_c, 0, 0) × (0, 0, F_c) = (0, −F_c x_c, 0).
+    """
+    return {
+        "force": {"x": 0.0, "y": 0.0, "z": force_n},
+        "torque": {"x": 0.0, "y": -force_n * contact_point_m, "z": 0.0},
+    }
+
+
+class _Schema(NamedTuple):
+    id: int
+    name: str
+    data: bytes
+
+
+class _Ros2Writer:
+    """ROS 2 messages into an MCAP: chunk and data-section CRCs on, profile ``ros2``."""
+
+    def __init__(self, output: Any, chunk_size: int, compression: Any) -> None:
+        from mcap.writer import Writer
+
+        self._writer = Writer(
+            output,
+            chunk_size=chunk_size,
+            compression=compression,
+            enable_crcs=True,
+            enable_data_crcs=True,
+        )
+        self._writer.start(profile="ros2", library=f"beaksense {software_version()}")
+        self._encoders: dict[int, Any] = {}
+        self._channel_ids: dict[str, int] = {}
+
+    def register_msgdef(self, name: str, text: str) -> _Schema:
+        from mcap_ros2._dynamic import serialize_dynamic
+
+        data = text.encode()
+        sid = self._writer.register_schema(name, "ros2msg", data)
+        self._encoders[sid] = serialize_dynamic(name, text)[name]
+        return _Schema(sid, name, data)
+
+    def write_message(self, topic: str, schema: _Schema, message: Any, log_time: int) -> None:
+        cid = self._channel_ids.get(topic)
+        if cid is None:
+            cid = self._writer.register_channel(topic, "cdr", schema.id)
+            self._channel_ids[topic] = cid
+        self._writer.add_message(cid, log_time, self._encoders[schema.id](message), log_time)
+
+    def add_metadata(self, name: str, data: dict[str, str]) -> None:
+        self._writer.add_metadata(name, data)
+
+    def finish(self) -> None:
+        self._writer.finish()
+
+
 class McapRecordingWriter:
     """Streaming MCAP writer: samples, then estimates and events as they come.
 
-    Constant memory (the MCAP writer flushes each ~1 MB chunk). Call :meth:`close`.
+    Constant memory (the MCAP writer flushes each chunk). Call :meth:`close`.
 
     Parameters
     ----------
-    path : path
-        Output file.
+    path : path or binary file
+        Output file (an open file is closed by :meth:`close`).
     extras : sequence of str
         Names of the extra columns that :meth:`write_sample` will be given.
     source : str
         Recorded in the ``beaksense`` metadata.
+    cfg : SensorConfig, optional
+        The resolved configuration, recorded in the metadata (key ``config``).
+    time_base : str
+        ``"sample"`` (stamps = sample time) or ``"host"`` (stamps given per message as
+        ``stamp_s``, the host's UNIX time at reception); recorded in the metadata.
+    parent_frame : str
+        Parent of ``beak_base`` in ``/tf_static``.
+    chunk_size : int
+        Target chunk size [bytes] (smaller chunks lose less of a live recording on a crash).
+    compression : str
+        Chunk compression: ``"zstd"`` (default), ``"lz4"`` or ``"none"``.
     """
 
-    def __init__(self, path: str | Path, extras: Iterable[str] = (), source: str = "") -> None:
-        from mcap_ros2.writer import Writer
+    def __init__(
+        self,
+        path: str | Path | Any,
+        extras: Iterable[str] = (),
+        source: str = "",
+        cfg: Any = None,
+        time_base: str = "sample",
+        parent_frame: str = PARENT_FRAME_ID,
+        chunk_size: int = 1024 * 1024,
+        compression: str = "zstd",
+    ) -> None:
+        from mcap.writer import CompressionType
 
-        self._file = Path(path).open("wb")  # noqa: SIM115 - closed in close()
-        self._w = Writer(self._file)
+        if time_base not in TIME_BASES:
+            raise UsageError(f"time base {time_base!r} is not one of {', '.join(TIME_BASES)}")
+        kinds = {"zstd": CompressionType.ZSTD, "lz4": CompressionType.LZ4}
+        kinds["none"] = CompressionType.NONE
+        if compression not in kinds:
+            raise UsageError(f"compression {compression!r} is not one of zstd, lz4, none")
+        kind = kinds[compression]
+        self.time_base = time_base
+        self.parent_frame = parent_frame
+        if hasattr(path, "write"):  # an open binary file (a locked live recording)
+            self._file = path
+        else:
+            self._file = Path(path).open("wb")  # noqa: SIM115 - closed in close()
+        self._w = _Ros2Writer(self._file, chunk_size, kind)
         self.extras = list(extras)
-        self._fields = ros_field_names(self.extras)
         w = self._w
         self._s_sample = w.register_msgdef("beaksense_msgs/msg/Sample", SAMPLE_DEF)
         self._s_joint = w.register_msgdef("sensor_msgs/msg/JointState", JOINT_DEF)
+        self._s_estimate = w.register_msgdef("beaksense_msgs/msg/ContactEstimate", ESTIMATE_DEF)
         self._s_point = w.register_msgdef("geometry_msgs/msg/PointStamped", POINT_DEF)
         self._s_wrench = w.register_msgdef("geometry_msgs/msg/WrenchStamped", WRENCH_DEF)
         self._s_phase = w.register_msgdef("std_msgs/msg/UInt8", UINT8_DEF)
-        self._s_string = w.register_msgdef("std_msgs/msg/String", STRING_DEF)
+        self._s_event = w.register_msgdef("beaksense_msgs/msg/ContactEvent", EVENT_DEF)
+        self._s_tf = w.register_msgdef("tf2_msgs/msg/TFMessage", TF_DEF)
         self._s_extras = None
         if self.extras:
-            body = "std_msgs/Header header\n" + "".join(f"float64 {f}\n" for f in self._fields)
-            self._s_extras = w.register_msgdef("beaksense_msgs/msg/SampleExtras", _msgdef(body))
-        w.add_metadata(
-            "beaksense",
-            {
-                "format_version": FORMAT_VERSION,
-                "source": source,
-                "extras": json.dumps(self.extras),
-                "extras_fields": json.dumps(self._fields),
-                "frame_id": FRAME_ID,
-            },
+            self._s_extras = w.register_msgdef("beaksense_msgs/msg/SampleExtras", EXTRAS_DEF)
+        meta = {
+            "format_version": FORMAT_VERSION,
+            "software": "beaksense",
+            "software_version": software_version(),
+            "source": source,
+            "time_base": time_base,
+            "time_unit": "s",
+            "extras": json.dumps(self.extras),
+            "frame_id": FRAME_ID,
+            "parent_frame_id": parent_frame,
+        }
+        if cfg is not None:  # the configuration and version, as for every format
+            from beaksense.io.provenance import provenance_metadata
+
+            meta.update(provenance_metadata(cfg))
+        w.add_metadata("beaksense", meta)
+        # /tf_static is latched in ROS 2 (transient local): offer that QoS to players.
+        channel_id = w._writer.register_channel(
+            topic=TOPIC_TF_STATIC,
+            message_encoding="cdr",
+            schema_id=self._s_tf.id,
+            metadata={"offered_qos_profiles": _TF_STATIC_QOS},
         )
+        w._channel_ids[TOPIC_TF_STATIC] = channel_id
+        # the per-sample messages are encoded here (fixed layouts), the rest by mcap_ros2
+        self._raw = w._writer
+        self._c_sample = self._channel(TOPIC_SAMPLES, self._s_sample)
+        self._c_joint = self._channel(TOPIC_JOINTS, self._s_joint)
+        self._c_extras = None
+        if self._s_extras is not None:
+            self._c_extras = self._channel(TOPIC_EXTRAS, self._s_extras)
+            self._extras_mid = _extras_mid(len(self.extras))
+            self._extras_fmt = f"<{len(self.extras)}d"
+        self._tf_written = False
         self._seq = 0
         self._phase = -1
         self.closed = False
+
+    def _channel(self, topic: str, schema: _Schema) -> int:
+        cid = self._raw.register_channel(topic=topic, message_encoding="cdr", schema_id=schema.id)
+        self._w._channel_ids[topic] = cid
+        return cid
+
+    def _time(self, t: float, stamp_s: float | None) -> tuple[dict[str, Any], int]:
+        s = t if stamp_s is None else stamp_s
+        if not self._tf_written:
+            self._write_tf(s)
+        return {"stamp": _stamp(s), "frame_id": FRAME_ID}, _log_time(s)
+
+    def _write_tf(self, s: float) -> None:
+        self._tf_written = True
+        transform = {
+            "header": {"stamp": _stamp(s), "frame_id": self.parent_frame},
+            "child_frame_id": FRAME_ID,
+            "transform": {
+                "translation": {"x": 0.0, "y": 0.0, "z": 0.0},
+                "rotation": {"x": 0.0, "y": 0.0, "z": 0.0, "w": 1.0},
+            },
+        }
+        self._w.write_message(
+            TOPIC_TF_STATIC, self._s_tf, {"transforms": [transform]}, log_time=_log_time(s)
+        )
 
     def write_sample(
         self,
@@ -169,88 +479,97 @@ class McapRecordingWriter:
         theta_m: float,
         theta_l: float,
         extras: Iterable[float] = (),
+        stamp_s: float | None = None,
     ) -> None:
-        """One sample on ``/beaksense/samples`` (+ extras, + joint states)."""
-        header = {"stamp": _stamp(t), "frame_id": FRAME_ID}
-        lt = _log_time(t)
+        """One sample on ``/beaksense/samples`` (+ extras, + joint states).
+
+        ``stamp_s`` (host time [s]) replaces ``t`` in the stamps; ``t`` stays in the message.
+        """
+        s = t if stamp_s is None else stamp_s
+        if not self._tf_written:
+            self._write_tf(s)
+        lt = _log_time(s)
+        stamp = struct.pack("<iI", *_stamp_pair(s))
         seq = self._seq
         self._seq += 1
+        add = self._raw.add_message
+        add(
+            self._c_sample,
+            lt,
+            _CDR_LE + stamp + _SAMPLE_MID + struct.pack("<5d", t, gamma1, gamma2, theta_m, theta_l),
+            lt,
+            seq,
+        )
+        if self._c_extras is not None:
+            values = [float(v) for v in extras]
+            if len(values) != len(self.extras):
+                raise UsageError(f"expected {len(self.extras)} extras, got {len(values)}")
+            data = _CDR_LE + stamp + self._extras_mid + struct.pack(self._extras_fmt, *values)
+            add(self._c_extras, lt, data, lt, seq)
+        data = _CDR_LE + stamp + _JOINT_MID + struct.pack("<2d", theta_m, theta_l) + _JOINT_TAIL
+        add(self._c_joint, lt, data, lt, seq)
+
+    def write_estimate(
+        self,
+        t: float,
+        contact_point_m: float,
+        force_n: float,
+        contact_point_std_m: float = math.nan,
+        force_std_n: float = math.nan,
+        stamp_s: float | None = None,
+    ) -> None:
+        """A valid estimate on ``/beaksense/estimate``, ``contact_point`` and ``contact_force``.
+
+        The wrench is :func:`wrench_at` (torque = r × F about the ``beak_base`` origin).
+        """
+        header, lt = self._time(t, stamp_s)
         w = self._w
         w.write_message(
-            TOPIC_SAMPLES,
-            self._s_sample,
+            TOPIC_ESTIMATE,
+            self._s_estimate,
             {
                 "header": header,
-                "t": t,
-                "gamma1": gamma1,
-                "gamma2": gamma2,
-                "theta_m": theta_m,
-                "theta_l": theta_l,
+                "contact_point_m": contact_point_m,
+                "contact_point_std_m": _opt_float(contact_point_std_m),
+                "force_n": force_n,
+                "force_std_n": _opt_float(force_std_n),
             },
             log_time=lt,
-            sequence=seq,
         )
-        if self._s_extras is not None:
-            msg: dict[str, Any] = {"header": header}
-            values = list(extras)
-            if len(values) != len(self._fields):
-                raise UsageError(f"expected {len(self._fields)} extras, got {len(values)}")
-            msg.update(zip(self._fields, values, strict=True))
-            w.write_message(TOPIC_EXTRAS, self._s_extras, msg, log_time=lt, sequence=seq)
         w.write_message(
-            TOPIC_JOINTS,
-            self._s_joint,
-            {
-                "header": header,
-                "name": ["beak_opening", "lower_mandible"],
-                "position": [theta_m, theta_l],
-                "velocity": [],
-                "effort": [],
-            },
-            log_time=lt,
-            sequence=seq,
-        )
-
-    def write_estimate(self, t: float, contact_point_m: float, force_n: float) -> None:
-        """A valid estimate on ``/beaksense/contact_point`` and ``/beaksense/contact_force``."""
-        header = {"stamp": _stamp(t), "frame_id": FRAME_ID}
-        lt = _log_time(t)
-        self._w.write_message(
             TOPIC_POINT,
             self._s_point,
             {"header": header, "point": {"x": contact_point_m, "y": 0.0, "z": 0.0}},
             log_time=lt,
         )
-        self._w.write_message(
+        w.write_message(
             TOPIC_FORCE,
             self._s_wrench,
-            {
-                "header": header,
-                "wrench": {
-                    "force": {"x": 0.0, "y": 0.0, "z": force_n},
-                    "torque": {"x": 0.0, "y": force_n * contact_point_m, "z": 0.0},
-                },
-            },
+            {"header": header, "wrench": wrench_at(contact_point_m, force_n)},
             log_time=lt,
         )
 
-    def write_phase(self, t: float, phase: int) -> None:
+    def write_phase(self, t: float, phase: int, stamp_s: float | None = None) -> None:
         """The pipeline phase on ``/beaksense/phase`` when it changes."""
         if phase != self._phase:
             self._phase = phase
-            self._w.write_message(TOPIC_PHASE, self._s_phase, {"data": int(phase)}, _log_time(t))
+            _, lt = self._time(t, stamp_s)
+            self._w.write_message(TOPIC_PHASE, self._s_phase, {"data": int(phase)}, lt)
 
-    def write_event(self, t: float, event: dict[str, Any]) -> None:
-        """An event object as JSON on ``/beaksense/events``."""
-        text = json.dumps(event, allow_nan=False)
-        self._w.write_message(TOPIC_EVENTS, self._s_string, {"data": text}, _log_time(t))
+    def write_event(self, t: float, event: Any, stamp_s: float | None = None) -> None:
+        """A contact event (its JSON object, or a ``ContactEvent``) on ``/beaksense/events``."""
+        doc = event.to_json() if hasattr(event, "to_json") else dict(event)
+        header, lt = self._time(t, stamp_s)
+        self._w.write_message(TOPIC_EVENTS, self._s_event, event_message(header, doc), lt)
 
     def close(self) -> None:
         """Finish the MCAP (summary, index) and close the file."""
         if not self.closed:
-            self._w.finish()
-            self._file.close()
             self.closed = True
+            try:
+                self._w.finish()
+            finally:
+                self._file.close()
 
     def __enter__(self) -> McapRecordingWriter:
         return self
@@ -259,11 +578,14 @@ class McapRecordingWriter:
         self.close()
 
 
-def write_mcap(recording: Recording, path: str | Path) -> None:
-    """Write a recording as MCAP (raw samples and extras; lossless)."""
+def write_mcap(recording: Recording, path: str | Path, cfg: Any = None) -> None:
+    """Write a recording as MCAP (raw samples and extras; lossless) with its configuration:
+    ``cfg``, else the recording's own (``recording.config``), if any."""
+    if cfg is None:
+        cfg = getattr(recording, "config", None)
     extras = list(recording.extras)
     arrays = [recording.extras[k].tolist() for k in extras]
-    with McapRecordingWriter(path, extras, recording.source) as w:
+    with McapRecordingWriter(path, extras, recording.source, cfg) as w:
         for i, row in enumerate(
             zip(
                 recording.t.tolist(),
@@ -277,74 +599,469 @@ def write_mcap(recording: Recording, path: str | Path) -> None:
             w.write_sample(*row, extras=[a[i] for a in arrays])
 
 
-def _iter_messages(path: Path, with_extras: bool) -> Iterator[tuple[int, Any, Any, list[str]]]:
-    """Yield (index, sample message, extras message or None, extras names)."""
-    from mcap.reader import make_reader
+class LiveMcapSink:
+    """A runner sink recording a live session as MCAP, stamped with host time.
+
+    Every sample the board sent (not the NaN samples that mark a gap) goes to
+    ``/beaksense/samples`` with its raw readings, ``seq`` and board time as extras
+    (:data:`LIVE_EXTRAS`); phases, valid estimates and events follow. ``header.stamp`` and
+    the log time are the host's UNIX time when the sample reached the sink; ``Sample.t`` is
+    the board's time axis. Chunks are small (64 KiB) so that a crash loses little.
+
+    Parameters
+    ----------
+    path : path or binary file
+        E.g. a file opened under a lock (:func:`beaksense.io.output.open_locked`).
+    cfg : SensorConfig
+        Recorded in the metadata.
+    source : str
+        E.g. the serial port.
+    clock : callable
+        Host time [s] (``time.time``).
+    """
+
+    def __init__(
+        self, path: str | Path | Any, cfg: Any, source: str = "", clock: Any = time.time
+    ) -> None:
+        self.writer = McapRecordingWriter(
+            path, LIVE_EXTRAS, source, cfg, time_base="host", chunk_size=64 * 1024
+        )
+        self.clock = clock
+        self.recorded = 0
+        self._stamp = math.nan
+
+    def on_sample(self, sample: Any, out: Any) -> None:
+        board = getattr(sample, "board", None)
+        now = self.clock()
+        self._stamp = now
+        w = self.writer
+        t = sample[0]
+        if board is not None:
+            ex = (
+                float(board.gauge1),
+                float(board.gauge2),
+                float(board.encoder),
+                float(board.seq),
+                float(sample.t_board_s),
+            )
+            w.write_sample(t, sample[1], sample[2], sample[3], sample[4], ex, stamp_s=now)
+            self.recorded += 1
+        w.write_phase(t, int(out.phase), stamp_s=now)
+        if int(out.reason) == 0:  # Reason.VALID
+            w.write_estimate(
+                t,
+                out.contact_point_m,
+                out.force_n,
+                out.contact_point_std_m,
+                out.force_std_n,
+                stamp_s=now,
+            )
+
+    def on_event(self, event: Any) -> None:
+        t = event.release_time_s if event.release_time_s is not None else event.impact_time_s
+        now = self.clock()
+        self.writer.write_event(t, event, stamp_s=now)
+
+    def close(self) -> None:
+        self.writer.close()
+
+
+class _CorruptError(Exception):
+    """Internal: a record-level problem, turned into a LogFormatError naming the file."""
+
+
+def _decompress_chunk(chunk: Any, max_bytes: int) -> bytes:
+    """A chunk's records, decompressed with the output bounded, size and CRC checked."""
+    declared = chunk.uncompressed_size
+    if declared > max_bytes:
+        raise _CorruptError(
+            f"declares {declared} bytes uncompressed, more than the reader's limit of "
+            f"{max_bytes} bytes"
+        )
+    if chunk.compression == "zstd":
+        import zstandard
+
+        reader = zstandard.ZstdDecompressor().stream_reader(io.BytesIO(chunk.data))
+        data = reader.read(declared + 1)
+    elif chunk.compression == "lz4":
+        import lz4.frame
+
+        data = lz4.frame.LZ4FrameDecompressor().decompress(chunk.data, max_length=declared + 1)
+    elif chunk.compression == "":
+        data = chunk.data
+    else:
+        raise _CorruptError(f"unknown compression {chunk.compression!r}")
+    if len(data) > declared:
+        raise _CorruptError(f"decompresses to more than the {declared} bytes it declares")
+    if len(data) < declared:
+        raise _CorruptError(f"decompresses to {len(data)} bytes, not the {declared} it declares")
+    if chunk.uncompressed_crc != 0:
+        crc = zlib.crc32(data)
+        if crc != chunk.uncompressed_crc:
+            raise _CorruptError(
+                f"CRC-32 mismatch (stored {chunk.uncompressed_crc:#010x}, computed {crc:#010x})"
+            )
+    return data
+
+
+class RawMessage(NamedTuple):
+    """A message record's channel id and its (CDR) payload."""
+
+    channel_id: int
+    data: bytes
+
+
+_RECORD = struct.Struct("<BQ")
+_MESSAGE_HEAD = 2 + 4 + 8 + 8  # channel id, sequence, log time, publish time
+_OP_SCHEMA, _OP_CHANNEL, _OP_MESSAGE = 0x03, 0x04, 0x05
+
+
+def _chunk_records(data: bytes, skip: set[int] | frozenset[int] = frozenset()) -> Iterator[Any]:
+    """The records of a decompressed chunk; messages as :class:`RawMessage`."""
+    from mcap.records import Channel, Schema
+    from mcap.stream_reader import ReadDataStream
+
+    view = memoryview(data)
+    n = len(data)
+    pos = 0
+    unpack = _RECORD.unpack_from
+    channel_of = struct.Struct("<H").unpack_from
+    while pos < n:
+        if pos + 9 > n:
+            raise _CorruptError("a record header runs past the chunk's end")
+        opcode, length = unpack(view, pos)
+        start, end = pos + 9, pos + 9 + length
+        if end > n:
+            raise _CorruptError(f"a record of {length} bytes runs past the chunk's end")
+        if opcode == _OP_MESSAGE:
+            if length < _MESSAGE_HEAD:
+                raise _CorruptError(f"a message record of {length} bytes is too short")
+            cid = channel_of(view, start)[0]
+            if cid not in skip:
+                yield RawMessage(cid, view[start + _MESSAGE_HEAD : end])
+        elif opcode in (_OP_SCHEMA, _OP_CHANNEL):
+            stream = ReadDataStream(io.BytesIO(view[start:end]))
+            yield Schema.read(stream) if opcode == _OP_SCHEMA else Channel.read(stream)
+        pos = end
+
+
+class _ChunkRecord(NamedTuple):
+    compression: str
+    data: bytes
+    uncompressed_crc: int
+    uncompressed_size: int
+
+
+_CHUNK_HEAD = struct.Struct("<QQQII")  # start, end, uncompressed size, CRC, compression length
+_OP_CHUNK, _OP_METADATA, _OP_DATA_END, _OP_FOOTER = 0x06, 0x0C, 0x0F, 0x02
+_MAGIC = b"\x89MCAP0\r\n"
+
+
+def _parse_chunk(body: bytes) -> _ChunkRecord:
+    if len(body) < _CHUNK_HEAD.size:
+        raise _CorruptError("a chunk record is too short")
+    _, _, size, crc, clen = _CHUNK_HEAD.unpack_from(body, 0)
+    pos = _CHUNK_HEAD.size
+    compression = bytes(body[pos : pos + clen]).decode("utf-8")
+    pos += clen
+    if pos + 8 > len(body):
+        raise _CorruptError("a chunk record is too short")
+    (dlen,) = struct.unpack_from("<Q", body, pos)
+    pos += 8
+    if pos + dlen != len(body):
+        raise _CorruptError(f"a chunk's data length {dlen} does not match its record")
+    return _ChunkRecord(compression, body[pos:], crc, size)
+
+
+def iter_records(
+    path: str | Path,
+    max_chunk_bytes: int = MAX_CHUNK_BYTES,
+    topics: Iterable[str] | None = None,
+) -> Iterator[Any]:
+    """Yield the data section's records (schemas, channels, messages, metadata), chunks
+    opened in file order, one at a time; every CRC verified.
+
+    Messages come as :class:`RawMessage`; with ``topics``, only those on these topics.
+    Memory: one record and one decompressed chunk, each at most ``max_chunk_bytes``.
+
+    Raises
+    ------
+    LogFormatError
+        Not MCAP, truncated, a record or decompressed chunk above ``max_chunk_bytes``, a
+        size or CRC mismatch: the message names the file and the chunk (number from 0 and
+        byte offset) or the data section.
+    """
+    from mcap.records import Channel, Metadata, Schema
+    from mcap.stream_reader import ReadDataStream
+
+    p = Path(path)
+    if not p.exists():
+        raise LogFormatError(f"{p}: no such recording")
+    if p.is_dir():
+        raise LogFormatError(f"{p}: is a directory, not an MCAP file")
+    wanted = None if topics is None else set(topics)
+    skip: set[int] = set()
+    record_limit = max_chunk_bytes + 4096
+    where = "header"
+    with p.open("rb") as handle:
+        try:
+            magic = handle.read(8)
+            if magic != _MAGIC:
+                raise _CorruptError(f"starts with {magic[:8]!r}, not the MCAP magic")
+            crc = zlib.crc32(magic)
+            offset = 8
+            n_chunk = 0
+            while True:
+                head = handle.read(9)
+                if len(head) < 9:
+                    where = f"data section (after {n_chunk} complete chunk(s))"
+                    raise _CorruptError(
+                        "the file ends before the data section's end (an interrupted recording?)"
+                    )
+                opcode, length = _RECORD.unpack(head)
+                where = f"record at byte {offset}"
+                if length > record_limit:
+                    raise _CorruptError(
+                        f"a record of {length} bytes is larger than the reader's limit of "
+                        f"{max_chunk_bytes} bytes"
+                    )
+                body = handle.read(length)
+                if len(body) < length:
+                    raise _CorruptError("the file ends inside a record (an interrupted recording?)")
+                if opcode == _OP_DATA_END:
+                    (stored,) = struct.unpack_from("<I", body, 0) if length >= 4 else (0,)
+                    if stored != 0 and stored != crc:
+                        where = "data section"
+                        raise _CorruptError(
+                            f"CRC-32 mismatch (stored {stored:#010x}, computed {crc:#010x})"
+                        )
+                    return
+                crc = zlib.crc32(body, zlib.crc32(head, crc))
+                if opcode == _OP_CHUNK:
+                    where = f"chunk {n_chunk} (at byte {offset})"
+                    n_chunk += 1
+                    chunk = _parse_chunk(body)
+                    for rec in _chunk_records(_decompress_chunk(chunk, max_chunk_bytes), skip):
+                        if wanted is not None and type(rec) is Channel and rec.topic not in wanted:
+                            skip.add(rec.id)
+                        yield rec
+                elif opcode == _OP_MESSAGE:
+                    if length < _MESSAGE_HEAD:
+                        raise _CorruptError(f"a message record of {length} bytes is too short")
+                    (cid,) = struct.unpack_from("<H", body, 0)
+                    if cid not in skip:
+                        yield RawMessage(cid, body[_MESSAGE_HEAD:])
+                elif opcode in (_OP_SCHEMA, _OP_CHANNEL, _OP_METADATA):
+                    stream = ReadDataStream(io.BytesIO(body))
+                    kind = {_OP_SCHEMA: Schema, _OP_CHANNEL: Channel, _OP_METADATA: Metadata}
+                    rec = kind[opcode].read(stream)
+                    if wanted is not None and type(rec) is Channel and rec.topic not in wanted:
+                        skip.add(rec.id)
+                    yield rec
+                elif opcode == _OP_FOOTER:
+                    raise _CorruptError("the footer comes before the data section's end")
+                offset += 9 + length
+        except _CorruptError as exc:
+            raise LogFormatError(f"{p}: MCAP {where}: {exc}; the file is corrupt") from None
+        except GeneratorExit:
+            raise
+        except Exception as exc:  # record parsers raise many types on corrupt input
+            name = type(exc).__name__
+            raise LogFormatError(
+                f"{p}: MCAP {where}: not a readable MCAP recording ({name}: {exc})"
+            ) from None
+
+
+def _metadata_of(record: Any) -> dict[str, str] | None:
+    if type(record).__name__ == "Metadata" and record.name == "beaksense":
+        return dict(record.metadata)
+    return None
+
+
+def mcap_metadata(path: str | Path) -> dict[str, str]:
+    """The ``beaksense`` metadata record of an MCAP (``{}`` when it has none).
+
+    Read from the start of the file (beaksense writes it before the first sample).
+    """
+    for record in iter_records(path):
+        meta = _metadata_of(record)
+        if meta is not None:
+            return meta
+        if isinstance(record, RawMessage):
+            break
+    return {}
+
+
+def read_mcap_provenance(path: str | Path) -> Any:
+    """The configuration and software version an MCAP records (a
+    :class:`~beaksense.io.provenance.Provenance`), or ``None`` if it records none."""
+    from beaksense.io.provenance import provenance_from_metadata
+
+    return provenance_from_metadata(mcap_metadata(path), str(path))
+
+
+def read_mcap_config(path: str | Path) -> Any:
+    """The sensor configuration an MCAP was written with, or ``None`` if it has none."""
+    prov = read_mcap_provenance(path)
+    return None if prov is None else prov.config
+
+
+_F5 = struct.Struct("<5d")
+_U32 = struct.Struct("<I")
+
+
+def _values_offset(data: bytes) -> int:
+    """Offset of the first value after a std_msgs/Header in a little-endian CDR payload."""
+    if bytes(data[:4]) != _CDR_LE:
+        raise ValueError("not little-endian CDR")
+    q = 12 + _U32.unpack_from(data, 12)[0]  # payload offsets: stamp 0..8, frame id 8..
+    return 4 + q
+
+
+def _fast_sample(data: bytes) -> tuple[float, ...]:
+    q = _values_offset(data) - 4
+    return _F5.unpack_from(data, 4 + q + (-q % 8))
+
+
+def _fast_extras(data: bytes) -> list[float]:
+    q = _values_offset(data) - 4
+    q += -q % 4
+    n = _U32.unpack_from(data, 4 + q)[0]
+    q += 4
+    q += -q % 8
+    if 4 + q + 8 * n > len(data):
+        raise ValueError(f"{n} values do not fit in {len(data)} bytes")
+    return list(struct.unpack_from(f"<{n}d", data, 4 + q))
+
+
+def _generic(decode: Any, what: str) -> Any:
+    def sample(data: bytes) -> tuple[float, ...]:
+        msg = decode(bytes(data))
+        try:
+            return tuple(float(getattr(msg, f)) for f in _SAMPLE_FIELDS)
+        except (AttributeError, TypeError, ValueError):
+            raise _NotSampleError from None
+
+    def extras(data: bytes) -> Any:
+        return decode(bytes(data))
+
+    return sample if what == "sample" else extras
+
+
+class _NotSampleError(Exception):
+    """Internal: a message on the samples topic is not a beaksense_msgs/msg/Sample."""
+
+
+_SAMPLE_FIELDS = ("t", "gamma1", "gamma2", "theta_m", "theta_l")
+_SAMPLE_SCHEMA, _EXTRAS_SCHEMA = SAMPLE_DEF.encode(), EXTRAS_DEF.encode()
+
+
+def _decoder(path: Path, topic: str, schema: Any, factory: Any) -> Any:
+    """(payload -> values) for the samples or extras topic, fast for beaksense's own types."""
+    data = bytes(schema.data)
+    if topic == TOPIC_SAMPLES and data == _SAMPLE_SCHEMA:
+        return _fast_sample
+    if topic == TOPIC_EXTRAS and data == _EXTRAS_SCHEMA:
+        return _fast_extras
+    try:
+        decode = factory.decoder_for("cdr", schema)
+    except Exception as exc:
+        raise LogFormatError(
+            f"{path}: schema {schema.name!r} of {topic} is not a ROS 2 message "
+            f"definition ({type(exc).__name__}: {exc})"
+        ) from None
+    if decode is None:
+        raise LogFormatError(f"{path}: {topic} is not CDR-encoded ROS 2")
+    return _generic(decode, "sample" if topic == TOPIC_SAMPLES else "extras")
+
+
+def _iter_messages(
+    path: Path, with_extras: bool, max_chunk_bytes: int = MAX_CHUNK_BYTES
+) -> Iterator[tuple[int, tuple[float, ...], list[float] | None, list[str]]]:
+    """Yield (index, (t, Γ1, Γ2, θm, θl), extras values or None, extras names)."""
     from mcap_ros2.decoder import DecoderFactory
 
-    if not path.exists():
-        raise LogFormatError(f"{path}: no such recording")
+    factory = DecoderFactory()
+    schemas: dict[int, Any] = {}
+    channels: dict[int, tuple[str, int]] = {}
+    decoders: dict[int, Any] = {}
+    names: list[str] = []
+    old_fields: list[str] = []
     index = 0
-    with path.open("rb") as handle:
-        try:
-            reader = make_reader(handle, decoder_factories=[DecoderFactory()])
-            names: list[str] = []
-            fields: list[str] = []
-            if with_extras:
-                for meta in reader.iter_metadata():
-                    if meta.name == "beaksense":
-                        names = json.loads(meta.metadata.get("extras", "[]"))
-                        fields = json.loads(meta.metadata.get("extras_fields", "[]"))
-            topics = [TOPIC_SAMPLES, TOPIC_EXTRAS] if fields else [TOPIC_SAMPLES]
-            pending = None
-            for _schema, channel, _message, decoded in reader.iter_decoded_messages(
-                topics, log_time_order=False
-            ):
-                if channel.topic == TOPIC_SAMPLES:
-                    if pending is not None:
-                        if fields:
-                            raise LogFormatError(
-                                f"{path}: message {index}: sample without its extras"
-                            )
-                        yield index, pending, None, names
-                        index += 1
-                    pending = decoded
-                    if not fields:
-                        yield index, pending, None, names
-                        index += 1
-                        pending = None
-                else:
-                    if pending is None:
-                        raise LogFormatError(f"{path}: message {index}: extras without a sample")
-                    yield index, pending, [getattr(decoded, f) for f in fields], names
+    pending = None
+    want = {TOPIC_SAMPLES, TOPIC_EXTRAS} if with_extras else {TOPIC_SAMPLES}
+    for record in iter_records(path, max_chunk_bytes, want):
+        if isinstance(record, RawMessage):
+            cid = record.channel_id
+            decode = decoders.get(cid)
+            if decode is None:
+                topic, schema_id = channels.get(cid, ("", 0))
+                if topic not in want:
+                    continue
+                schema = schemas.get(schema_id)
+                if schema is None:
+                    raise LogFormatError(f"{path}: message {index}: {topic} has no schema")
+                decode = decoders[cid] = (topic, _decoder(path, topic, schema, factory))
+            topic, fn = decode
+            try:
+                decoded = fn(record.data)
+            except _NotSampleError:
+                raise LogFormatError(
+                    f"{path}: message {index} on {TOPIC_SAMPLES} is not a beaksense_msgs/msg/Sample"
+                ) from None
+            except Exception as exc:
+                raise LogFormatError(
+                    f"{path}: message {index} on {topic} does not decode "
+                    f"({type(exc).__name__}: {exc})"
+                ) from None
+            if topic == TOPIC_SAMPLES:
+                if pending is not None:
+                    if names:
+                        raise LogFormatError(f"{path}: message {index}: sample without its extras")
+                    yield index, pending, None, names
+                    index += 1
+                pending = decoded
+                if not names:
+                    yield index, pending, None, names
                     index += 1
                     pending = None
-            if pending is not None:
-                raise LogFormatError(f"{path}: message {index}: sample without its extras")
-        except LogFormatError:
-            raise
-        except Exception as exc:  # the mcap reader raises many types on corrupt input
-            raise LogFormatError(
-                f"{path}: message {index}: not a readable MCAP recording "
-                f"({type(exc).__name__}: {exc})"
-            ) from None
+            else:
+                if pending is None:
+                    raise LogFormatError(f"{path}: message {index}: extras without a sample")
+                if isinstance(decoded, list):
+                    values = decoded
+                elif hasattr(decoded, "values"):
+                    values = list(decoded.values)
+                else:  # format version 1: one field per extra column
+                    values = [getattr(decoded, f, math.nan) for f in old_fields]
+                if len(values) != len(names):
+                    raise LogFormatError(
+                        f"{path}: message {index}: {len(values)} extras, the metadata "
+                        f"names {len(names)}"
+                    )
+                yield index, pending, values, names
+                index += 1
+                pending = None
+        elif type(record).__name__ == "Channel":
+            channels[record.id] = (record.topic, record.schema_id)
+            decoders.pop(record.id, None)
+        elif type(record).__name__ == "Schema":
+            schemas[record.id] = record
+        elif with_extras and (meta := _metadata_of(record)) is not None:
+            try:
+                names = [str(n) for n in json.loads(meta.get("extras", "[]"))]
+                old_fields = [str(n) for n in json.loads(meta.get("extras_fields", "[]"))]
+            except (ValueError, TypeError):
+                raise LogFormatError(
+                    f"{path}: metadata 'beaksense': key 'extras' is not a JSON list of names"
+                ) from None
+    if pending is not None:
+        raise LogFormatError(f"{path}: message {index}: sample without its extras")
     if index == 0:
         raise LogFormatError(f"{path}: no messages on {TOPIC_SAMPLES}")
 
 
-def _checked(path: Path, index: int, msg: Any, last_t: float) -> tuple[float, ...]:
-    try:
-        row = (
-            float(msg.t),
-            float(msg.gamma1),
-            float(msg.gamma2),
-            float(msg.theta_m),
-            float(msg.theta_l),
-        )
-    except (AttributeError, TypeError, ValueError):
-        raise LogFormatError(
-            f"{path}: message {index} on {TOPIC_SAMPLES} is not a beaksense_msgs/msg/Sample"
-        ) from None
+def _checked(path: Path, index: int, row: tuple[float, ...], last_t: float) -> tuple[float, ...]:
     t = row[0]
     if not math.isfinite(t):
         raise LogFormatError(f"{path}: message {index}: field 't': time {t} is not finite")
@@ -357,35 +1074,49 @@ def _checked(path: Path, index: int, msg: Any, last_t: float) -> tuple[float, ..
 
 
 def iter_mcap_samples(
-    path: str | Path,
+    path: str | Path, max_chunk_bytes: int = MAX_CHUNK_BYTES
 ) -> Iterator[tuple[float, float, float, float, float]]:
     """Yield (t, Γ1, Γ2, θm, θl) per sample message, chunk by chunk (constant memory)."""
     p = Path(path)
     last_t = -math.inf
-    for index, msg, _, _ in _iter_messages(p, with_extras=False):
+    for index, msg, _, _ in _iter_messages(p, False, max_chunk_bytes):
         row = _checked(p, index, msg, last_t)
         last_t = row[0]
         yield row  # type: ignore[misc]
 
 
-def iter_mcap_blocks(path: str | Path, block_rows: int = 65_536) -> Iterator[Recording]:
-    """Sample messages in blocks of ``block_rows`` as :class:`Recording` objects."""
+def iter_mcap_blocks(
+    path: str | Path, block_rows: int = 65_536, max_chunk_bytes: int = MAX_CHUNK_BYTES
+) -> Iterator[Recording]:
+    """Sample messages (with their extras) in blocks of ``block_rows`` as recordings."""
     p = Path(path)
-    it = iter_mcap_samples(p)
+    last_t = -math.inf
+    it = _iter_messages(p, True, max_chunk_bytes)
     while True:
-        rows = list(itertools.islice(it, block_rows))
-        if not rows:
+        items = list(itertools.islice(it, block_rows))
+        if not items:
             return
-        yield Recording.from_arrays(*zip(*rows, strict=True), source=str(p))
+        rows = []
+        for index, msg, _, _ in items:
+            row = _checked(p, index, msg, last_t)
+            last_t = row[0]
+            rows.append(row)
+        names = items[0][3]
+        ex = {}
+        if names and items[0][2] is not None:
+            ecols = list(zip(*(it_[2] for it_ in items), strict=True))
+            ex = {name: [float(v) for v in ecols[i]] for i, name in enumerate(names)}
+        yield Recording.from_arrays(*zip(*rows, strict=True), extras=ex, source=str(p))
 
 
-def read_mcap(path: str | Path) -> Recording:
+def read_mcap(path: str | Path, max_chunk_bytes: int = MAX_CHUNK_BYTES) -> Recording:
     """Read an MCAP written by beaksense (or any file with ``/beaksense/samples``).
 
     Raises
     ------
     LogFormatError
-        Not MCAP, corrupt, no sample messages, wrong message type or non-increasing time,
+        Not MCAP, corrupt (a CRC or size mismatch, naming the chunk), a chunk above
+        ``max_chunk_bytes``, no sample messages, wrong message type or non-increasing time,
         naming the file and the message index.
     """
     p = Path(path)
@@ -393,7 +1124,7 @@ def read_mcap(path: str | Path) -> Recording:
     extra_rows: list[list[float]] = []
     names: list[str] = []
     last_t = -math.inf
-    for index, msg, extras, file_names in _iter_messages(p, with_extras=True):
+    for index, msg, extras, file_names in _iter_messages(p, True, max_chunk_bytes):
         names = file_names
         row = _checked(p, index, msg, last_t)
         last_t = row[0]
@@ -412,8 +1143,13 @@ def mcap_summary(path: str | Path) -> list[tuple[str, str, int]]:
     """(topic, message type, message count) per channel, from the MCAP summary."""
     from mcap.reader import make_reader
 
-    with Path(path).open("rb") as handle:
-        summary = make_reader(handle).get_summary()
+    try:
+        with Path(path).open("rb") as handle:
+            summary = make_reader(handle).get_summary()
+    except Exception as exc:  # crafted or cut summaries raise many types
+        raise LogFormatError(
+            f"{path}: MCAP summary is not readable ({type(exc).__name__}: {exc})"
+        ) from None
     if summary is None:
         raise LogFormatError(f"{path}: MCAP has no summary section")
     counts = summary.statistics.channel_message_counts if summary.statistics else {}

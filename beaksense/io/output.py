@@ -40,7 +40,7 @@ OUTPUT_KINDS: dict[str, dict[str, str]] = {
     "recording": {".csv": "csv", ".parquet": "parquet", ".pq": "parquet", ".mcap": "mcap"},
     "samples": {".csv": "csv", ".parquet": "parquet"},
     "estimate-mcap": {".mcap": "mcap"},
-    "live-record": {".csv": "csv"},
+    "live-record": {".csv": "csv", ".mcap": "mcap"},
     "json": {".json": "json"},
     "plot": {".png": "png", ".pdf": "pdf", ".svg": "svg"},
     "config": {".toml": "toml"},
@@ -57,7 +57,7 @@ _WHAT = {
 
 _HINTS = {
     "estimate-mcap": "; --samples writes .csv or .parquet",
-    "live-record": "; convert the CSV afterwards for another format",
+    "live-record": "; convert the recording afterwards for another format",
 }
 
 
