@@ -29,11 +29,19 @@ a = a* + λ z. This is the exact solution of the one-constraint complementarity 
 (λ ≥ 0, gap ≥ 0, λ·gap = 0) of the step: the contact engages when the beam reaches the
 surface, holds while λ > 0 and releases as soon as holding would need λ < 0. λ is the
 contact force at t_{n+1−αf} [N].
+
+Kernels. :func:`run_kernel` marches the steps either in Python over NumPy/BLAS/LAPACK
+calls (``kernel="python"``, always available) or in one function compiled by numba
+(``kernel="compiled"``, :mod:`beaksense.sim.compiled_kernel`, the optional ``fast``
+extra); ``"auto"`` (default) takes the compiled one when numba can be imported. Both do
+the same arithmetic and agree to round-off.
 """
 
 from __future__ import annotations
 
 import cmath
+import functools
+import importlib.util
 import math
 from dataclasses import dataclass
 
@@ -62,12 +70,17 @@ class IntegratorParams:
         Number of free-cantilever modes that must be resolved (default 2). The first
         contact-mode frequency never exceeds the second free one (interlacing), so two
         modes cover the free vibration and the contact vibration.
+    kernel : {"auto", "python", "compiled"}
+        Step loop of :func:`run_kernel`: ``"compiled"`` (numba, the ``fast`` extra),
+        ``"python"`` (NumPy/LAPACK calls per step) or ``"auto"`` (default: compiled when
+        numba is installed). Same results to round-off.
     """
 
     max_step_s: float | None = None
     spectral_radius: float = 0.8
     period_tolerance: float = 0.005
     resolved_modes: int = 2
+    kernel: str = "auto"
 
     def __post_init__(self) -> None:
         if self.max_step_s is not None and not (
@@ -86,6 +99,49 @@ class IntegratorParams:
             raise SimulationError(
                 f"IntegratorParams.resolved_modes = {self.resolved_modes} must be an integer >= 1"
             )
+        if self.kernel not in KERNELS:
+            raise SimulationError(
+                f"IntegratorParams.kernel = {self.kernel!r} must be one of {', '.join(KERNELS)}"
+            )
+
+
+#: Names accepted by ``run_kernel(kernel=...)`` and ``IntegratorParams.kernel``.
+KERNELS = ("auto", "python", "compiled")
+
+
+@functools.cache
+def _compiled_march():
+    """The compiled march function, or the reason it cannot be had (a str)."""
+    if importlib.util.find_spec("numba") is None:
+        return "numba is not installed (pip install 'beaksense[fast]')"
+    try:
+        from beaksense.sim.compiled_kernel import march
+    except ImportError as exc:  # numba present but unusable (e.g. a NumPy it does not support)
+        return f"numba cannot be imported: {exc}"
+    return march
+
+
+def resolve_kernel(kernel: str = "auto") -> str:
+    """The kernel that ``kernel`` selects: ``"python"`` or ``"compiled"``.
+
+    ``"auto"`` is ``"compiled"`` when numba can be imported (importing it the first time),
+    else ``"python"``.
+
+    Raises
+    ------
+    SimulationError
+        An unknown name, or ``"compiled"`` without a usable numba.
+    """
+    if kernel not in KERNELS:
+        raise SimulationError(f"kernel = {kernel!r} must be one of {', '.join(KERNELS)}")
+    if kernel == "python":
+        return "python"
+    march = _compiled_march()
+    if isinstance(march, str):
+        if kernel == "compiled":
+            raise SimulationError(f"kernel = 'compiled' is unavailable: {march}")
+        return "python"
+    return "compiled"
 
 
 @dataclass(frozen=True)
@@ -304,6 +360,8 @@ def run_kernel(
     probe_matrix: NDArray[np.float64],
     constraint: tuple[int, NDArray[np.float64], NDArray[np.float64], float] | None = None,
     record_states: bool = False,
+    *,
+    kernel: str = "auto",
 ) -> KernelOutputs:
     """March ``n_steps`` generalised-α steps; sample every ``substeps`` steps.
 
@@ -323,7 +381,18 @@ def run_kernel(
         at t = 0).
     record_states : bool
         Also return (q, v) at every sample (for energy checks).
+    kernel : {"auto", "python", "compiled"}
+        Step loop (see :func:`resolve_kernel`); both give the same samples to round-off.
+
+    Raises
+    ------
+    SimulationError
+        The beam starts inside the object, or ``kernel="compiled"`` without numba.
     """
+    if resolve_kernel(kernel) == "compiled":
+        return _run_compiled(
+            ops, inputs, q0, v0, a0, n_steps, substeps, probe_matrix, constraint, record_states
+        )
     from scipy.linalg import blas, lapack
 
     ddot = blas.ddot
@@ -369,7 +438,7 @@ def run_kernel(
         states_q[0], states_v[0] = q0, v0
 
     if constraint is not None:
-        c_start, c_w, c_surface, c_surface0 = constraint
+        c_start, c_w, c_surface, _ = constraint
         surf = np.asarray(c_surface, dtype=float).tolist()
         c_stop = c_start + c_w.size
         gvec = np.zeros(q0.size)
@@ -378,11 +447,7 @@ def run_kernel(
         gz = float(z[c_start:c_stop] @ c_w)
         lam_scale = -1.0 / (c_new_q * gz)
         z_block = np.outer(new_coef[:, 0], z)
-        gap_prev = float(q0[c_start:c_stop] @ c_w) - c_surface0
-        if gap_prev < 0:
-            raise SimulationError(
-                f"the beam starts {-gap_prev * 1e3:.3g} mm inside the object (initial gap < 0)"
-            )
+        gap_prev = _initial_gap(q0, constraint)
     first_contact: float | None = None
     lam = 0.0
     in_contact_steps = 0
@@ -468,7 +533,62 @@ def run_kernel(
     return KernelOutputs(probes, force, frac, first_contact, states)
 
 
+def _initial_gap(
+    q0: NDArray[np.float64],
+    constraint: tuple[int, NDArray[np.float64], NDArray[np.float64], float],
+) -> float:
+    """g·q0 − s(0), refused when negative (the beam would start inside the object)."""
+    c_start, c_w, _, c_surface0 = constraint
+    gap = float(q0[c_start : c_start + c_w.size] @ c_w) - c_surface0
+    if gap < 0:
+        raise SimulationError(
+            f"the beam starts {-gap * 1e3:.3g} mm inside the object (initial gap < 0)"
+        )
+    return gap
+
+
+def _run_compiled(
+    ops: StepOperators,
+    inputs: KernelInputs,
+    q0: NDArray[np.float64],
+    v0: NDArray[np.float64],
+    a0: NDArray[np.float64],
+    n_steps: int,
+    substeps: int,
+    probe_matrix: NDArray[np.float64],
+    constraint: tuple[int, NDArray[np.float64], NDArray[np.float64], float] | None,
+    record_states: bool,
+) -> KernelOutputs:
+    """:func:`run_kernel` through :mod:`beaksense.sim.compiled_kernel`."""
+    march = _compiled_march()
+    c = ops.coeffs
+    corr0 = ops.damping_extra0 - ops.beta_rayleigh * ops.stiffness_extra0
+    scheme = (ops.h, c.alpha_m, c.alpha_f, c.beta, c.gamma, ops.beta_rayleigh, corr0)
+    gap0 = 0.0 if constraint is None else _initial_gap(q0, constraint)
+    probes, force, frac, first, states = march(
+        scheme,
+        ops.stiffness_ab,
+        ops.mass_ab,
+        ops.iteration_factor,
+        inputs.load_vector,
+        inputs.load_scale,
+        inputs.head_force,
+        q0,
+        v0,
+        a0,
+        n_steps,
+        substeps,
+        probe_matrix,
+        constraint,
+        gap0,
+        inputs.hub_gravity,
+        record_states,
+    )
+    return KernelOutputs(probes, force, frac, first, states)
+
+
 __all__ = [
+    "KERNELS",
     "AlphaCoefficients",
     "IntegratorParams",
     "KernelInputs",
@@ -479,6 +599,7 @@ __all__ = [
     "damping_banded",
     "factorise",
     "relative_period_error",
+    "resolve_kernel",
     "run_kernel",
     "solve",
 ]

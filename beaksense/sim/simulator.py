@@ -418,7 +418,19 @@ class BeakModel:
             surf_steps = surface - w_phi * th_rel[1:]
             constraint = (start, weights, surf_steps, surface - w_phi * float(th_rel[0]))
 
-        out = run_kernel(self.ops, inputs, q0, v0, a0, n_steps, k, probe, constraint, record_states)
+        out = run_kernel(
+            self.ops,
+            inputs,
+            q0,
+            v0,
+            a0,
+            n_steps,
+            k,
+            probe,
+            constraint,
+            record_states,
+            kernel=self.params.integrator.kernel,
+        )
         idx = np.arange(n_samples + 1) * k
         phi_samples = th_rel[idx]
         probes = out.probes + np.outer(phi_samples if self.rigid else 0.0 * phi_samples, probe_phi)
