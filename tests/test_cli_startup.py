@@ -1,4 +1,5 @@
-"""Start-up cost: ``beaksense --help`` and ``import beaksense`` stay free of heavy imports.
+"""Start-up cost: ``beaksense --help`` and ``import beaksense`` stay free of heavy imports,
+and ``beaksense simulate`` imports only what its run needs.
 
 Each check runs in a fresh interpreter, so an eager ``import numpy`` (or of a domain module
 that pulls SciPy) at the top of any ``beaksense.cli`` module, or in ``beaksense/__init__``,
@@ -7,6 +8,7 @@ makes it fail.
 
 from __future__ import annotations
 
+import importlib.util
 import subprocess
 import sys
 
@@ -88,3 +90,49 @@ def test_public_names_resolve_lazily_to_their_modules():
 def test_unknown_attribute_is_an_attribute_error():
     with pytest.raises(AttributeError, match="no attribute 'nosuch'"):
         _ = beaksense.nosuch
+
+
+# --- `beaksense simulate`: only what the run needs ----------------------------------------
+
+#: Never needed to simulate and write a CSV log (plots, other file formats, fitting, ports).
+NOT_FOR_SIMULATE = (
+    "matplotlib",
+    "pyarrow",
+    "mcap",
+    "mcap_ros2",
+    "serial",
+    "scipy.optimize",
+    "scipy.signal",
+    "scipy.integrate",
+    "scipy.interpolate",
+)
+
+
+def simulate_modules(tmp_path, *options: str) -> set[str]:
+    out = tmp_path / "sim.csv"
+    code = f"""
+import sys
+import beaksense.cli as c
+args = ['simulate', '--contact-mm', '200', '--elements', '8', '--out', {str(out)!r}, *{options!r}]
+assert c.cli(args, standalone_mode=False) is None
+print(' '.join(sorted(sys.modules)))
+"""
+    r = run_python(code)
+    assert r.returncode == 0, r.stderr
+    assert out.exists()
+    return set(r.stdout.split("\n")[-2].split())
+
+
+def test_simulate_imports_only_what_it_needs(tmp_path):
+    loaded = simulate_modules(tmp_path)  # a short run: --kernel auto takes the pure kernel
+    assert {"numpy", "scipy.linalg", "beaksense.sim.simulator"} <= loaded
+    assert not [m for m in NOT_FOR_SIMULATE if m in loaded]
+    assert "numba" not in loaded and "beaksense.sim.compiled_kernel" not in loaded
+
+
+@pytest.mark.skipif(importlib.util.find_spec("numba") is None, reason="numba is not installed")
+def test_simulate_imports_numba_only_for_the_compiled_kernel(tmp_path):
+    loaded = simulate_modules(tmp_path, "--kernel", "compiled")
+    assert {"numba", "beaksense.sim.compiled_kernel"} <= loaded
+    assert not [m for m in NOT_FOR_SIMULATE if m in loaded]
+    assert "numba" not in simulate_modules(tmp_path, "--kernel", "python")

@@ -236,3 +236,14 @@ def test_the_kernel_option_reaches_the_simulator():
     finally:
         mp.undo()
     assert calls == ["compiled", "compiled"]
+
+
+def test_a_single_run_takes_the_compiled_kernel_only_when_it_repays_numba(monkeypatch):
+    from beaksense.sim.integrator import COMPILED_BREAK_EVEN_DOF_STEPS, kernel_for_one_run
+
+    compiled = "compiled" if HAS_NUMBA else "python"
+    monkeypatch.delitem(sys.modules, "numba", raising=False)  # a fresh process
+    assert kernel_for_one_run(0.5 * COMPILED_BREAK_EVEN_DOF_STEPS) == "python"
+    assert kernel_for_one_run(2.0 * COMPILED_BREAK_EVEN_DOF_STEPS) == compiled
+    monkeypatch.setitem(sys.modules, "numba", sys)  # numba already imported: no start-up left
+    assert kernel_for_one_run(1.0) == compiled

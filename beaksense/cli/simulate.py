@@ -136,6 +136,14 @@ def _parse_noise(values: tuple[str, ...]) -> dict[str, Any]:
     show_default=True,
     help="Hold after the push (grasp) or the move (free) [s].",
 )
+@click.option(
+    "--kernel",
+    type=click.Choice(["auto", "python", "compiled"]),
+    default="auto",
+    show_default=True,
+    help="Step kernel: compiled (numba, the [fast] extra), python, or auto: compiled when "
+    "numba is installed and the run is long enough to repay numba's start-up (~0.5 s).",
+)
 @click.option("--free", is_flag=True, help="Free motion (no object), for calibrate-threshold.")
 @click.option(
     "--to-deg",
@@ -159,6 +167,7 @@ def simulate_cmd(
     open_deg: float,
     contact_angle_deg: float,
     hold_s: float,
+    kernel: str,
     free: bool,
     to_deg: float,
 ) -> None:
@@ -169,7 +178,7 @@ def simulate_cmd(
     `beaksense estimate` ignores.
     """
     from beaksense.config import load_config
-    from beaksense.sim.integrator import IntegratorParams
+    from beaksense.sim.integrator import IntegratorParams, kernel_for_one_run
     from beaksense.sim.scenarios import GraspManoeuvre, simulate_free_motion, simulate_grasp
     from beaksense.sim.sensors import sensor_model_from_options
     from beaksense.sim.servo import ServoParams
@@ -178,10 +187,18 @@ def simulate_cmd(
     try:
         cfg = load_config(config_path)
         sensors = sensor_model_from_options(_parse_noise(noise))
+        if kernel == "auto":
+            # one run per process: the compiled kernel only where it repays numba's start-up
+            travel_rad = abs(math.radians(open_deg - (to_deg if free else contact_angle_deg)))
+            duration_s = 0.1 + (travel_rad + math.radians(10.0 + push_deg)) / speed + hold_s
+            step_s = min(5e-4, 1e9 if step_ms is None else step_ms * 1e-3)
+            kernel = kernel_for_one_run(2 * (elements + 1) * duration_s / step_s)
         params = SimulationParams(
             n_elements=elements,
             servo=ServoParams(rigid=servo == "rigid", stiffness_nm_rad=stiffness),
-            integrator=IntegratorParams(max_step_s=None if step_ms is None else step_ms * 1e-3),
+            integrator=IntegratorParams(
+                max_step_s=None if step_ms is None else step_ms * 1e-3, kernel=kernel
+            ),
             sensors=sensors,
         )
         if free:

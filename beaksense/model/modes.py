@@ -32,7 +32,6 @@ import math
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-from scipy.optimize import brentq
 
 from beaksense.config import SensorConfig
 from beaksense.errors import ModelError
@@ -50,10 +49,30 @@ def free_cantilever_roots(n_modes: int = 3) -> NDArray[np.float64]:
     if n_modes < 1:
         raise ModelError(f"n_modes must be >= 1, got {n_modes}")
     roots = [
-        brentq(_free_cantilever_residual, (k - 1) * math.pi + 1e-9, k * math.pi, xtol=1e-15)
+        _bisect(_free_cantilever_residual, (k - 1) * math.pi + 1e-9, k * math.pi)
         for k in range(1, n_modes + 1)
     ]
     return np.array(roots)
+
+
+def _bisect(f, lo: float, hi: float) -> float:
+    """Root of ``f`` in [lo, hi] (a sign change) by bisection down to adjacent floats.
+
+    Pure Python on purpose: the simulator needs the free-cantilever roots at start-up,
+    and this keeps ``scipy.optimize`` (a large import) out of it.
+    """
+    f_lo = f(lo)
+    while True:
+        mid = 0.5 * (lo + hi)
+        if mid in (lo, hi):
+            return mid
+        f_mid = f(mid)
+        if f_mid == 0.0:
+            return mid
+        if (f_mid < 0.0) == (f_lo < 0.0):
+            lo, f_lo = mid, f_mid
+        else:
+            hi = mid
 
 
 def contact_residual(beta_l: float, contact_ratio: float) -> float:
@@ -87,6 +106,8 @@ def contact_mode_roots(contact_ratio: float, n_modes: int = 3) -> NDArray[np.flo
         Dimensionless βL; ω = (βL / L)² √(EI/ρ).
     """
     _check_ratio(contact_ratio)
+    from scipy.optimize import brentq
+
     free = free_cantilever_roots(n_modes + 1)
     roots = np.empty(n_modes)
     for n in range(n_modes):

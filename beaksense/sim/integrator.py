@@ -43,6 +43,7 @@ import cmath
 import functools
 import importlib.util
 import math
+import sys
 from dataclasses import dataclass
 
 import numpy as np
@@ -119,6 +120,28 @@ def _compiled_march():
     except ImportError as exc:  # numba present but unusable (e.g. a NumPy it does not support)
         return f"numba cannot be imported: {exc}"
     return march
+
+
+#: Work [DOF × steps] of one run below which numba's one-off start-up in a fresh process
+#: (import, loading the cached machine code: ≈ 0.45 s of CPU) costs more than the compiled
+#: kernel saves over the pure one (≈ 0.085 µs per DOF and step). Measured on the 120-element
+#: prototype; ``benchmarks/bench_sim.py`` reports both costs.
+COMPILED_BREAK_EVEN_DOF_STEPS = 5.0e6
+
+
+def kernel_for_one_run(dof_steps: float) -> str:
+    """The kernel for a process that runs a single simulation of ``dof_steps`` DOF × steps.
+
+    ``"compiled"`` when numba is installed and either it is already imported (its start-up
+    is paid) or the run is long enough to repay it (:data:`COMPILED_BREAK_EVEN_DOF_STEPS`);
+    else ``"python"``. Used by ``beaksense simulate --kernel auto``; it does not import
+    numba.
+    """
+    if importlib.util.find_spec("numba") is None:
+        return "python"
+    if "numba" in sys.modules or dof_steps >= COMPILED_BREAK_EVEN_DOF_STEPS:
+        return "compiled"
+    return "python"
 
 
 def resolve_kernel(kernel: str = "auto") -> str:
@@ -588,6 +611,7 @@ def _run_compiled(
 
 
 __all__ = [
+    "COMPILED_BREAK_EVEN_DOF_STEPS",
     "KERNELS",
     "AlphaCoefficients",
     "IntegratorParams",
@@ -598,6 +622,7 @@ __all__ = [
     "choose_step",
     "damping_banded",
     "factorise",
+    "kernel_for_one_run",
     "relative_period_error",
     "resolve_kernel",
     "run_kernel",
