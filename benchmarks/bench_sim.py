@@ -1,64 +1,221 @@
 """Simulator speed and accuracy, for ``make bench``.
 
-Speed: wall time per simulated second of a 2 s grasp. Target: at 120 elements the
-simulator runs at least 20× faster than real time. Written as results, never asserted (no
-timed asserts). Run alone with ``python benchmarks/bench_sim.py`` (speed) or
-``python benchmarks/bench_sim.py --accuracy`` (:func:`accuracy`).
+Speed: wall time per simulated second of a 2 s grasp, with the pure step kernel
+(NumPy/LAPACK calls per step) and the compiled one (numba), rigid and compliant servo, at
+60/120/240 elements. Target: at 120 elements the compiled kernel runs at least 100× faster
+than real time. Start-up: ``beaksense simulate`` in a fresh interpreter, its wall time
+split into imports (``python -X importtime``) and the rest, and numba's one-off cost in a
+fresh process. Written as results, never asserted (no timed asserts).
+
+Run alone with ``python benchmarks/bench_sim.py [--out benchmarks/sim.md]`` (speed and
+start-up), ``--accuracy`` (:func:`accuracy`); ``--pythonpath DIR`` measures the start-up
+of another checkout (for a before/after comparison).
 """
 
 from __future__ import annotations
 
 import math
+import os
+import statistics
+import subprocess
+import sys
+import tempfile
 import time
+from pathlib import Path
 
-ELEMENTS = (30, 60, 120, 240)
+ELEMENTS = (60, 120, 240)
 SIMULATED_S = 2.0
 REPEATS = 3
+STARTUP_RUNS = 5
+SIMULATE_ARGS = ["simulate", "--contact-mm", "240", "--push-deg", "3"]
 
 
-def _time_grasp(n_elements: int, rigid: bool) -> tuple[float, float, int]:
-    """(best wall time [s] of a 2 s grasp, internal step [s], substeps)."""
+def _time_grasp(n_elements: int, rigid: bool, kernel: str) -> tuple[float, float, int, int]:
+    """(best wall time [s] of a 2 s grasp, internal step [s], steps, DOFs)."""
     from beaksense.config import SensorConfig
+    from beaksense.sim.integrator import IntegratorParams
     from beaksense.sim.scenarios import GraspManoeuvre, simulate_grasp
     from beaksense.sim.servo import ServoParams
     from beaksense.sim.simulator import BeakModel, SimulationParams
 
     cfg = SensorConfig()
-    params = SimulationParams(n_elements=n_elements, servo=ServoParams(rigid=rigid))
+    params = SimulationParams(
+        n_elements=n_elements,
+        servo=ServoParams(rigid=rigid),
+        integrator=IntegratorParams(kernel=kernel),
+    )
     model = BeakModel(cfg, params)
     man = GraspManoeuvre()
+    run = lambda: simulate_grasp(  # noqa: E731
+        cfg, 0.24, math.radians(3.0), model=model, manoeuvre=man, duration_s=SIMULATED_S
+    )
+    run()  # the compiled kernel loads (or compiles) its machine code on the first call
     best = math.inf
     for _ in range(REPEATS):
         t0 = time.perf_counter()
-        simulate_grasp(
-            cfg, 0.24, math.radians(3.0), model=model, manoeuvre=man, duration_s=SIMULATED_S
-        )
+        run()
         best = min(best, time.perf_counter() - t0)
-    return best, model.step_s, model.substeps
+    n_steps = round(SIMULATED_S / cfg.estimator.sample_period_s) * model.substeps
+    return best, model.step_s, n_steps, model.n
 
 
 def run(results: list[str]) -> None:
-    """Append markdown lines: wall time per simulated second and the ratio to real time."""
+    """Append markdown lines: real-time factors of both kernels, then the start-up split."""
+    from beaksense.sim.integrator import resolve_kernel
+
+    compiled = resolve_kernel("auto") == "compiled"
     results.append("## Simulator speed (2 s grasp, x_c = 240 mm, push 3°)")
     results.append("")
     results.append(
-        "| elements | servo | internal step [ms] | wall time per simulated s [ms] | × real time |"
+        "| elements | servo | step [ms] | python: µs/step | × real time | "
+        "compiled: µs/step | × real time | speed-up |"
     )
-    results.append("|---:|---|---:|---:|---:|")
+    results.append("|---:|---|---:|---:|---:|---:|---:|---:|")
+    per_dof_step = {"python": [], "compiled": []}
     for n in ELEMENTS:
         for rigid in (False, True):
-            wall, step, _ = _time_grasp(n, rigid)
-            per_s = wall / SIMULATED_S
+            cells = []
+            walls = {}
+            for kernel in ("python", "compiled") if compiled else ("python",):
+                wall, step, n_steps, dofs = _time_grasp(n, rigid, kernel)
+                walls[kernel] = wall
+                per_dof_step[kernel].append(wall / (n_steps * dofs))
+                cells += [f"{wall / n_steps * 1e6:.2f}", f"{SIMULATED_S / wall:.0f}"]
+            if not compiled:
+                cells += ["—", "—"]
+            ratio = f"{walls['python'] / walls['compiled']:.1f}×" if compiled else "—"
             results.append(
                 f"| {n} | {'rigid' if rigid else 'compliant'} | {step * 1e3:.4f} | "
-                f"{per_s * 1e3:.1f} | {1.0 / per_s:.1f} |"
+                + " | ".join(cells)
+                + f" | {ratio} |"
             )
     results.append("")
     results.append(
-        "Target: ≥ 20× real time at 120 elements. Best of "
-        f"{REPEATS} runs, model assembly excluded (it is done once per sweep)."
+        "Target: ≥ 100× real time at 120 elements (compiled). Wall time of the whole "
+        f"`simulate_grasp` (trajectory, sensors, recording included), best of {REPEATS} runs "
+        "after one warm-up run, model assembly excluded (it is done once per sweep)."
+        + ("" if compiled else " numba is not installed: compiled kernel not measured.")
     )
     results.append("")
+    if compiled:
+        py = statistics.median(per_dof_step["python"])
+        co = statistics.median(per_dof_step["compiled"])
+        one_off = numba_start_up_s()
+        results.append(
+            f"Cost per DOF and step: python {py * 1e6:.3f} µs, compiled {co * 1e6:.4f} µs. "
+            f"numba's one-off cost in a fresh process (import + loading the cached kernel, "
+            f"median of {STARTUP_RUNS}): {one_off:.2f} s, repaid after "
+            f"{one_off / (py - co):.2e} DOF-steps (`COMPILED_BREAK_EVEN_DOF_STEPS` = 5e6; "
+            f"≈ {one_off / (py - co) / (241 * 1800):.0f} s simulated at 120 elements)."
+        )
+        results.append("")
+    startup(results)
+
+
+def numba_start_up_s(pythonpath: str | None = None) -> float:
+    """Median wall time [s] that importing numba and loading the cached kernel add to a
+    fresh process (a 4-element simulation with each kernel, difference of the two)."""
+    code = (
+        "import time, math; t0 = time.perf_counter();"
+        "from beaksense.config import SensorConfig;"
+        "from beaksense.sim.integrator import IntegratorParams;"
+        "from beaksense.sim.scenarios import simulate_grasp;"
+        "from beaksense.sim.simulator import SimulationParams;"
+        "p = SimulationParams(n_elements=4, integrator=IntegratorParams(kernel='{k}'));"
+        "simulate_grasp(SensorConfig(), 0.2, math.radians(3), params=p, duration_s=0.05);"
+        "print(time.perf_counter() - t0)"
+    )
+    times = {}
+    for kernel in ("python", "compiled"):
+        runs = []
+        for _ in range(STARTUP_RUNS):
+            out = _python(["-c", code.format(k=kernel)], pythonpath)
+            runs.append(float(out.stdout.split()[-1]))
+        times[kernel] = statistics.median(runs)
+    return times["compiled"] - times["python"]
+
+
+def _python(args: list[str], pythonpath: str | None = None) -> subprocess.CompletedProcess[str]:
+    env = dict(os.environ)
+    if pythonpath:
+        env["PYTHONPATH"] = pythonpath
+    return subprocess.run(
+        [sys.executable, *args], capture_output=True, text=True, check=True, env=env, timeout=300
+    )
+
+
+def import_time_s(stderr: str) -> float:
+    """Total import time [s] of a ``-X importtime`` log: the sum of the cumulative times of
+    the top-level entries (name column indented by one space only)."""
+    total_us = 0
+    for line in stderr.splitlines():
+        parts = line.split("|")
+        if not line.startswith("import time:") or len(parts) != 3:
+            continue
+        name = parts[2]
+        if name.startswith(" ") and not name.startswith("  ") and parts[1].strip().isdigit():
+            total_us += int(parts[1])
+    return total_us * 1e-6
+
+
+def simulate_start_up(
+    kernel: str, pythonpath: str | None = None
+) -> tuple[float, float, float, float]:
+    """(median wall [s], median import time [s], interpreter alone [s], fraction) of
+    ``beaksense simulate`` (the default grasp) with ``--kernel kernel`` in fresh processes."""
+    with tempfile.TemporaryDirectory() as tmp:
+        out = str(Path(tmp) / "grasp.csv")
+        args = ["-m", "beaksense.cli", *SIMULATE_ARGS, "--out", out]
+        if kernel != "-":
+            args += ["--kernel", kernel]
+        walls, imports = [], []
+        for _ in range(STARTUP_RUNS):
+            t0 = time.perf_counter()
+            _python(args, pythonpath)
+            walls.append(time.perf_counter() - t0)
+            imports.append(import_time_s(_python(["-X", "importtime", *args], pythonpath).stderr))
+        bare = []
+        for _ in range(STARTUP_RUNS):
+            t0 = time.perf_counter()
+            _python(["-c", "pass"], pythonpath)
+            bare.append(time.perf_counter() - t0)
+    wall, imp, base = statistics.median(walls), statistics.median(imports), statistics.median(bare)
+    return wall, imp, base, imp / wall
+
+
+def startup(results: list[str], pythonpath: str | None = None) -> None:
+    """Append the start-up split of ``beaksense simulate`` (default grasp, 2.7 s simulated)."""
+    from beaksense.sim.integrator import kernel_for_one_run
+
+    results.append(
+        f"## `beaksense {' '.join(SIMULATE_ARGS)}`: start-up vs work "
+        f"(fresh processes, median of {STARTUP_RUNS})"
+    )
+    results.append("")
+    results.append(
+        "| kernel | wall [ms] | imports (`-X importtime`) [ms] | interpreter alone [ms] | "
+        "rest: work, CSV, interpreter, exit [ms] | imports / wall |"
+    )
+    results.append("|---|---:|---:|---:|---:|---:|")
+    kernels = ["auto", "python"]
+    if kernel_for_one_run(1e12) == "compiled":
+        kernels.append("compiled")
+    if pythonpath:  # another checkout: its own default (it may have no --kernel option)
+        kernels = ["-"]
+    for kernel in kernels:
+        wall, imp, base, frac = simulate_start_up(kernel, pythonpath)
+        name = "(default)" if kernel == "-" else kernel
+        results.append(
+            f"| {name} | {wall * 1e3:.0f} | {imp * 1e3:.0f} | {base * 1e3:.0f} | "
+            f"{(wall - imp) * 1e3:.0f} | {100 * frac:.0f} % |"
+        )
+    results.append("")
+    if not pythonpath:
+        results.append(
+            "`auto` runs the default grasp (≈ 1.2e6 DOF-steps) with the pure kernel: numba's "
+            "one-off start-up would cost more than the compiled kernel saves on it."
+        )
+        results.append("")
 
 
 def accuracy(results: list[str]) -> None:
@@ -220,8 +377,30 @@ def accuracy(results: list[str]) -> None:
 
 
 if __name__ == "__main__":
-    import sys
+    import argparse
+    import platform
 
-    lines: list[str] = []
-    (accuracy if "--accuracy" in sys.argv else run)(lines)
-    print("\n".join(lines))
+    parser = argparse.ArgumentParser(description=__doc__)
+    parser.add_argument("--accuracy", action="store_true", help="accuracy checks, not speed")
+    parser.add_argument("--out", type=Path, help="also write the markdown to this file")
+    parser.add_argument("--pythonpath", help="start-up only, of the checkout in this folder")
+    args = parser.parse_args()
+    lines: list[str] = [
+        "# Simulator benchmarks",
+        "",
+        f"{time.strftime('%Y-%m-%d %H:%M:%S')}, Python {platform.python_version()}, "
+        f"{platform.machine()}, {os.cpu_count()} cores (shared)",
+        "",
+    ]
+    if args.accuracy:
+        accuracy(lines)
+    elif args.pythonpath:
+        lines.append(f"Checkout: `{args.pythonpath}`")
+        lines.append("")
+        startup(lines, args.pythonpath)
+    else:
+        run(lines)
+    text = "\n".join(lines) + "\n"
+    print(text)
+    if args.out:
+        args.out.write_text(text, encoding="utf-8")
