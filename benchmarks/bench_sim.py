@@ -30,8 +30,8 @@ STARTUP_RUNS = 5
 SIMULATE_ARGS = ["simulate", "--contact-mm", "240", "--push-deg", "3"]
 
 
-def _time_grasp(n_elements: int, rigid: bool, kernel: str) -> tuple[float, float, int, int]:
-    """(best wall time [s] of a 2 s grasp, internal step [s], steps, DOFs)."""
+def _time_grasp(n_elements: int, rigid: bool, kernel: str) -> tuple[float, float, float, int, int]:
+    """(best wall and CPU time [s] of a 2 s grasp, internal step [s], steps, DOFs)."""
     from beaksense.config import SensorConfig
     from beaksense.sim.integrator import IntegratorParams
     from beaksense.sim.scenarios import GraspManoeuvre, simulate_grasp
@@ -50,13 +50,14 @@ def _time_grasp(n_elements: int, rigid: bool, kernel: str) -> tuple[float, float
         cfg, 0.24, math.radians(3.0), model=model, manoeuvre=man, duration_s=SIMULATED_S
     )
     run()  # the compiled kernel loads (or compiles) its machine code on the first call
-    best = math.inf
+    best = best_cpu = math.inf
     for _ in range(REPEATS):
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         run()
         best = min(best, time.perf_counter() - t0)
+        best_cpu = min(best_cpu, time.process_time() - c0)
     n_steps = round(SIMULATED_S / cfg.estimator.sample_period_s) * model.substeps
-    return best, model.step_s, n_steps, model.n
+    return best, best_cpu, model.step_s, n_steps, model.n
 
 
 def run(results: list[str]) -> None:
@@ -67,8 +68,8 @@ def run(results: list[str]) -> None:
     results.append("## Simulator speed (2 s grasp, x_c = 240 mm, push 3°)")
     results.append("")
     results.append(
-        "| elements | servo | step [ms] | python: µs/step | × real time | "
-        "compiled: µs/step | × real time | speed-up |"
+        "| elements | servo | step [ms] | python: µs/step | × real time (CPU) | "
+        "compiled: µs/step | × real time (CPU) | speed-up |"
     )
     results.append("|---:|---|---:|---:|---:|---:|---:|---:|")
     per_dof_step = {"python": [], "compiled": []}
@@ -77,10 +78,13 @@ def run(results: list[str]) -> None:
             cells = []
             walls = {}
             for kernel in ("python", "compiled") if compiled else ("python",):
-                wall, step, n_steps, dofs = _time_grasp(n, rigid, kernel)
+                wall, cpu, step, n_steps, dofs = _time_grasp(n, rigid, kernel)
                 walls[kernel] = wall
                 per_dof_step[kernel].append(wall / (n_steps * dofs))
-                cells += [f"{wall / n_steps * 1e6:.2f}", f"{SIMULATED_S / wall:.0f}"]
+                cells += [
+                    f"{wall / n_steps * 1e6:.2f}",
+                    f"{SIMULATED_S / wall:.0f} ({SIMULATED_S / cpu:.0f})",
+                ]
             if not compiled:
                 cells += ["—", "—"]
             ratio = f"{walls['python'] / walls['compiled']:.1f}×" if compiled else "—"
@@ -93,7 +97,9 @@ def run(results: list[str]) -> None:
     results.append(
         "Target: ≥ 100× real time at 120 elements (compiled). Wall time of the whole "
         f"`simulate_grasp` (trajectory, sensors, recording included), best of {REPEATS} runs "
-        "after one warm-up run, model assembly excluded (it is done once per sweep)."
+        "after one warm-up run, model assembly excluded (it is done once per sweep); in "
+        "brackets the same from the process's CPU time (less sensitive to other load on "
+        f"the machine; load average at the start: {os.getloadavg()[0]:.1f})."
         + ("" if compiled else " numba is not installed: compiled kernel not measured.")
     )
     results.append("")
