@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import math
 import os
+import resource
 import statistics
 import subprocess
 import sys
@@ -106,11 +107,12 @@ def run(results: list[str]) -> None:
     if compiled:
         py = statistics.median(per_dof_step["python"])
         co = statistics.median(per_dof_step["compiled"])
-        one_off = numba_start_up_s()
+        one_off_wall, one_off = numba_start_up_s()
         results.append(
-            f"Cost per DOF and step: python {py * 1e6:.3f} µs, compiled {co * 1e6:.4f} µs. "
-            f"numba's one-off cost in a fresh process (import + loading the cached kernel, "
-            f"median of {STARTUP_RUNS}): {one_off:.2f} s, repaid after "
+            f"Cost per DOF and step (wall): python {py * 1e6:.3f} µs, compiled "
+            f"{co * 1e6:.4f} µs. numba's one-off cost in a fresh process (import + loading "
+            f"the cached kernel, median of {STARTUP_RUNS}): {one_off:.2f} s of CPU "
+            f"({one_off_wall:.2f} s wall), repaid after "
             f"{one_off / (py - co):.2e} DOF-steps (`COMPILED_BREAK_EVEN_DOF_STEPS` = 5e6; "
             f"≈ {one_off / (py - co) / (241 * 1800):.0f} s simulated at 120 elements)."
         )
@@ -118,27 +120,28 @@ def run(results: list[str]) -> None:
     startup(results)
 
 
-def numba_start_up_s(pythonpath: str | None = None) -> float:
-    """Median wall time [s] that importing numba and loading the cached kernel add to a
-    fresh process (a 4-element simulation with each kernel, difference of the two)."""
+def numba_start_up_s(pythonpath: str | None = None) -> tuple[float, float]:
+    """Median wall and CPU time [s] that importing numba and loading the cached kernel add
+    to a fresh process (a 4-element, 50 ms run with each kernel, difference of the two)."""
     code = (
-        "import time, math; t0 = time.perf_counter();"
+        "import time; t0 = time.perf_counter(); c0 = time.process_time();"
         "from beaksense.config import SensorConfig;"
         "from beaksense.sim.integrator import IntegratorParams;"
-        "from beaksense.sim.scenarios import simulate_grasp;"
-        "from beaksense.sim.simulator import SimulationParams;"
+        "from beaksense.sim.servo import Trajectory;"
+        "from beaksense.sim.simulator import BeakModel, SimulationParams;"
         "p = SimulationParams(n_elements=4, integrator=IntegratorParams(kernel='{k}'));"
-        "simulate_grasp(SensorConfig(), 0.2, math.radians(3), params=p, duration_s=0.05);"
-        "print(time.perf_counter() - t0)"
+        "BeakModel(SensorConfig(), p).run(Trajectory.hold(0.1), 0.0, 0.05);"
+        "print(time.perf_counter() - t0, time.process_time() - c0)"
     )
-    times = {}
+    wall, cpu = {}, {}
     for kernel in ("python", "compiled"):
-        runs = []
-        for _ in range(STARTUP_RUNS):
-            out = _python(["-c", code.format(k=kernel)], pythonpath)
-            runs.append(float(out.stdout.split()[-1]))
-        times[kernel] = statistics.median(runs)
-    return times["compiled"] - times["python"]
+        runs = [
+            _python(["-c", code.format(k=kernel)], pythonpath).stdout.split()
+            for _ in range(STARTUP_RUNS)
+        ]
+        wall[kernel] = statistics.median(float(r[-2]) for r in runs)
+        cpu[kernel] = statistics.median(float(r[-1]) for r in runs)
+    return wall["compiled"] - wall["python"], cpu["compiled"] - cpu["python"]
 
 
 def _python(args: list[str], pythonpath: str | None = None) -> subprocess.CompletedProcess[str]:
@@ -166,19 +169,20 @@ def import_time_s(stderr: str) -> float:
 
 def simulate_start_up(
     kernel: str, pythonpath: str | None = None
-) -> tuple[float, float, float, float]:
-    """(median wall [s], median import time [s], interpreter alone [s], fraction) of
+) -> tuple[float, float, float, float, float]:
+    """(median wall [s], CPU [s], import time [s], interpreter alone [s], imports / wall) of
     ``beaksense simulate`` (the default grasp) with ``--kernel kernel`` in fresh processes."""
     with tempfile.TemporaryDirectory() as tmp:
         out = str(Path(tmp) / "grasp.csv")
         args = ["-m", "beaksense.cli", *SIMULATE_ARGS, "--out", out]
         if kernel != "-":
             args += ["--kernel", kernel]
-        walls, imports = [], []
+        walls, cpus, imports = [], [], []
         for _ in range(STARTUP_RUNS):
-            t0 = time.perf_counter()
+            t0, c0 = time.perf_counter(), _children_cpu_s()
             _python(args, pythonpath)
             walls.append(time.perf_counter() - t0)
+            cpus.append(_children_cpu_s() - c0)
             imports.append(import_time_s(_python(["-X", "importtime", *args], pythonpath).stderr))
         bare = []
         for _ in range(STARTUP_RUNS):
@@ -186,7 +190,12 @@ def simulate_start_up(
             _python(["-c", "pass"], pythonpath)
             bare.append(time.perf_counter() - t0)
     wall, imp, base = statistics.median(walls), statistics.median(imports), statistics.median(bare)
-    return wall, imp, base, imp / wall
+    return wall, statistics.median(cpus), imp, base, imp / wall
+
+
+def _children_cpu_s() -> float:
+    usage = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return usage.ru_utime + usage.ru_stime
 
 
 def startup(results: list[str], pythonpath: str | None = None) -> None:
@@ -199,20 +208,20 @@ def startup(results: list[str], pythonpath: str | None = None) -> None:
     )
     results.append("")
     results.append(
-        "| kernel | wall [ms] | imports (`-X importtime`) [ms] | interpreter alone [ms] | "
-        "rest: work, CSV, interpreter, exit [ms] | imports / wall |"
+        "| kernel | wall [ms] | CPU [ms] | imports (`-X importtime`) [ms] | "
+        "interpreter alone [ms] | rest: work, CSV, interpreter, exit [ms] | imports / wall |"
     )
-    results.append("|---|---:|---:|---:|---:|---:|")
+    results.append("|---|---:|---:|---:|---:|---:|---:|")
     kernels = ["auto", "python"]
     if kernel_for_one_run(1e12) == "compiled":
         kernels.append("compiled")
     if pythonpath:  # another checkout: its own default (it may have no --kernel option)
         kernels = ["-"]
     for kernel in kernels:
-        wall, imp, base, frac = simulate_start_up(kernel, pythonpath)
+        wall, cpu, imp, base, frac = simulate_start_up(kernel, pythonpath)
         name = "(default)" if kernel == "-" else kernel
         results.append(
-            f"| {name} | {wall * 1e3:.0f} | {imp * 1e3:.0f} | {base * 1e3:.0f} | "
+            f"| {name} | {wall * 1e3:.0f} | {cpu * 1e3:.0f} | {imp * 1e3:.0f} | {base * 1e3:.0f} | "
             f"{(wall - imp) * 1e3:.0f} | {100 * frac:.0f} % |"
         )
     results.append("")
