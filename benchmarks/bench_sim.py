@@ -81,7 +81,7 @@ def run(results: list[str]) -> None:
             for kernel in ("python", "compiled") if compiled else ("python",):
                 wall, cpu, step, n_steps, dofs = _time_grasp(n, rigid, kernel)
                 walls[kernel] = wall
-                per_dof_step[kernel].append(wall / (n_steps * dofs))
+                per_dof_step[kernel].append(cpu / (n_steps * dofs))
                 cells += [
                     f"{wall / n_steps * 1e6:.2f}",
                     f"{SIMULATED_S / wall:.0f} ({SIMULATED_S / cpu:.0f})",
@@ -109,7 +109,7 @@ def run(results: list[str]) -> None:
         co = statistics.median(per_dof_step["compiled"])
         one_off_wall, one_off = numba_start_up_s()
         results.append(
-            f"Cost per DOF and step (wall): python {py * 1e6:.3f} µs, compiled "
+            f"Cost per DOF and step (CPU): python {py * 1e6:.3f} µs, compiled "
             f"{co * 1e6:.4f} µs. numba's one-off cost in a fresh process (import + loading "
             f"the cached kernel, median of {STARTUP_RUNS}): {one_off:.2f} s of CPU "
             f"({one_off_wall:.2f} s wall), repaid after "
