@@ -8,8 +8,8 @@ split into imports (``python -X importtime``) and the rest, and numba's one-off 
 fresh process. Written as results, never asserted (no timed asserts).
 
 Run alone with ``python benchmarks/bench_sim.py [--out benchmarks/sim.md]`` (speed and
-start-up), ``--accuracy`` (:func:`accuracy`); ``--pythonpath DIR`` measures the start-up
-of another checkout (for a before/after comparison).
+start-up), ``--accuracy`` (:func:`accuracy`); ``--pythonpath DIR`` measures only the
+start-up of another checkout, ``--before DIR`` adds it to the same run (before/after).
 """
 
 from __future__ import annotations
@@ -399,6 +399,9 @@ if __name__ == "__main__":
     parser.add_argument("--accuracy", action="store_true", help="accuracy checks, not speed")
     parser.add_argument("--out", type=Path, help="also write the markdown to this file")
     parser.add_argument("--pythonpath", help="start-up only, of the checkout in this folder")
+    parser.add_argument(
+        "--before", help="also the start-up of this (earlier) checkout, in the same run"
+    )
     args = parser.parse_args()
     lines: list[str] = [
         "# Simulator benchmarks",
@@ -415,6 +418,10 @@ if __name__ == "__main__":
         startup(lines, args.pythonpath)
     else:
         run(lines)
+        if args.before:
+            lines.append(f"Before, the same command from the checkout `{args.before}`:")
+            lines.append("")
+            startup(lines, args.before)
     text = "\n".join(lines) + "\n"
     print(text)
     if args.out:
