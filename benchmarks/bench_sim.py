@@ -111,7 +111,7 @@ def run(results: list[str]) -> None:
         results.append(
             f"Cost per DOF and step (CPU): python {py * 1e6:.3f} µs, compiled "
             f"{co * 1e6:.4f} µs. numba's one-off cost in a fresh process (import + loading "
-            f"the cached kernel, median of {STARTUP_RUNS}): {one_off:.2f} s of CPU "
+            f"the cached kernel, best of {STARTUP_RUNS}): {one_off:.2f} s of CPU "
             f"({one_off_wall:.2f} s wall), repaid after "
             f"{one_off / (py - co):.2e} DOF-steps (`COMPILED_BREAK_EVEN_DOF_STEPS` = 5e6; "
             f"≈ {one_off / (py - co) / (241 * 1800):.0f} s simulated at 120 elements)."
@@ -121,7 +121,7 @@ def run(results: list[str]) -> None:
 
 
 def numba_start_up_s(pythonpath: str | None = None) -> tuple[float, float]:
-    """Median wall and CPU time [s] that importing numba and loading the cached kernel add
+    """Best wall and CPU time [s] that importing numba and loading the cached kernel add
     to a fresh process (a 4-element, 50 ms run with each kernel, difference of the two)."""
     code = (
         "import time; t0 = time.perf_counter(); c0 = time.process_time();"
@@ -139,8 +139,8 @@ def numba_start_up_s(pythonpath: str | None = None) -> tuple[float, float]:
             _python(["-c", code.format(k=kernel)], pythonpath).stdout.split()
             for _ in range(STARTUP_RUNS)
         ]
-        wall[kernel] = statistics.median(float(r[-2]) for r in runs)
-        cpu[kernel] = statistics.median(float(r[-1]) for r in runs)
+        wall[kernel] = min(float(r[-2]) for r in runs)
+        cpu[kernel] = min(float(r[-1]) for r in runs)
     return wall["compiled"] - wall["python"], cpu["compiled"] - cpu["python"]
 
 
@@ -170,7 +170,7 @@ def import_time_s(stderr: str) -> float:
 def simulate_start_up(
     kernel: str, pythonpath: str | None = None
 ) -> tuple[float, float, float, float, float]:
-    """(median wall [s], CPU [s], import time [s], interpreter alone [s], imports / wall) of
+    """(best wall [s], CPU [s], import time [s], interpreter alone [s], imports / wall) of
     ``beaksense simulate`` (the default grasp) with ``--kernel kernel`` in fresh processes."""
     with tempfile.TemporaryDirectory() as tmp:
         out = str(Path(tmp) / "grasp.csv")
@@ -189,8 +189,9 @@ def simulate_start_up(
             t0 = time.perf_counter()
             _python(["-c", "pass"], pythonpath)
             bare.append(time.perf_counter() - t0)
-    wall, imp, base = statistics.median(walls), statistics.median(imports), statistics.median(bare)
-    return wall, statistics.median(cpus), imp, base, imp / wall
+    # best of the runs: the machine is shared, and other load only ever adds time
+    wall, imp, base = min(walls), min(imports), min(bare)
+    return wall, min(cpus), imp, base, imp / wall
 
 
 def _children_cpu_s() -> float:
@@ -204,7 +205,7 @@ def startup(results: list[str], pythonpath: str | None = None) -> None:
 
     results.append(
         f"## `beaksense {' '.join(SIMULATE_ARGS)}`: start-up vs work "
-        f"(fresh processes, median of {STARTUP_RUNS})"
+        f"(fresh processes, best of {STARTUP_RUNS})"
     )
     results.append("")
     results.append(
