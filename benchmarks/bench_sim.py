@@ -8,8 +8,8 @@ split into imports (``python -X importtime``) and the rest, and numba's one-off 
 fresh process. Written as results, never asserted (no timed asserts).
 
 Run alone with ``python benchmarks/bench_sim.py [--out benchmarks/sim.md]`` (speed and
-start-up), ``--accuracy`` (:func:`accuracy`); ``--pythonpath DIR`` measures only the
-start-up of another checkout, ``--before DIR`` adds it to the same run (before/after).
+start-up), ``--accuracy`` (:func:`accuracy`); ``--before DIR`` adds the start-up of the
+checkout in DIR (an earlier tree) to the same rounds, for a before/after comparison.
 """
 
 from __future__ import annotations
@@ -26,8 +26,8 @@ from pathlib import Path
 
 ELEMENTS = (60, 120, 240)
 SIMULATED_S = 2.0
-REPEATS = 3
-STARTUP_RUNS = 5
+REPEATS = 5
+STARTUP_RUNS = 7
 SIMULATE_ARGS = ["simulate", "--contact-mm", "240", "--push-deg", "3"]
 
 
@@ -61,8 +61,9 @@ def _time_grasp(n_elements: int, rigid: bool, kernel: str) -> tuple[float, float
     return best, best_cpu, model.step_s, n_steps, model.n
 
 
-def run(results: list[str]) -> None:
-    """Append markdown lines: real-time factors of both kernels, then the start-up split."""
+def run(results: list[str], before: str | None = None) -> None:
+    """Append markdown lines: real-time factors of both kernels, then the start-up split
+    (with the checkout in the folder ``before`` beside it, if given)."""
     from beaksense.sim.integrator import resolve_kernel
 
     compiled = resolve_kernel("auto") == "compiled"
@@ -117,7 +118,7 @@ def run(results: list[str]) -> None:
             f"≈ {one_off / (py - co) / (241 * 1800):.0f} s simulated at 120 elements)."
         )
         results.append("")
-    startup(results)
+    startup(results, before)
 
 
 def numba_start_up_s(pythonpath: str | None = None) -> tuple[float, float]:
@@ -133,6 +134,7 @@ def numba_start_up_s(pythonpath: str | None = None) -> tuple[float, float]:
         "BeakModel(SensorConfig(), p).run(Trajectory.hold(0.1), 0.0, 0.05);"
         "print(time.perf_counter() - t0, time.process_time() - c0)"
     )
+    pythonpath = pythonpath or str(Path(__file__).resolve().parents[1])
     wall, cpu = {}, {}
     for kernel in ("python", "compiled"):
         runs = [
@@ -145,12 +147,21 @@ def numba_start_up_s(pythonpath: str | None = None) -> tuple[float, float]:
 
 
 def _python(args: list[str], pythonpath: str | None = None) -> subprocess.CompletedProcess[str]:
+    """Run the venv's Python on ``args`` from an empty folder (so that ``-m`` and ``-c`` do
+    not pick up the package from the current directory), with ``PYTHONPATH`` if given."""
     env = dict(os.environ)
     if pythonpath:
         env["PYTHONPATH"] = pythonpath
-    return subprocess.run(
-        [sys.executable, *args], capture_output=True, text=True, check=True, env=env, timeout=300
-    )
+    with tempfile.TemporaryDirectory() as cwd:
+        return subprocess.run(
+            [sys.executable, *args],
+            capture_output=True,
+            text=True,
+            check=True,
+            env=env,
+            timeout=300,
+            cwd=cwd,
+        )
 
 
 def import_time_s(stderr: str) -> float:
@@ -167,71 +178,66 @@ def import_time_s(stderr: str) -> float:
     return total_us * 1e-6
 
 
-def simulate_start_up(
-    kernel: str, pythonpath: str | None = None
-) -> tuple[float, float, float, float, float]:
-    """(best wall [s], CPU [s], import time [s], interpreter alone [s], imports / wall) of
-    ``beaksense simulate`` (the default grasp) with ``--kernel kernel`` in fresh processes."""
-    with tempfile.TemporaryDirectory() as tmp:
-        out = str(Path(tmp) / "grasp.csv")
-        args = ["-m", "beaksense.cli", *SIMULATE_ARGS, "--out", out]
-        if kernel != "-":
-            args += ["--kernel", kernel]
-        walls, cpus, imports = [], [], []
-        for _ in range(STARTUP_RUNS):
-            t0, c0 = time.perf_counter(), _children_cpu_s()
-            _python(args, pythonpath)
-            walls.append(time.perf_counter() - t0)
-            cpus.append(_children_cpu_s() - c0)
-            imports.append(import_time_s(_python(["-X", "importtime", *args], pythonpath).stderr))
-        bare = []
-        for _ in range(STARTUP_RUNS):
-            t0 = time.perf_counter()
-            _python(["-c", "pass"], pythonpath)
-            bare.append(time.perf_counter() - t0)
-    # best of the runs: the machine is shared, and other load only ever adds time
-    wall, imp, base = min(walls), min(imports), min(bare)
-    return wall, min(cpus), imp, base, imp / wall
-
-
 def _children_cpu_s() -> float:
     usage = resource.getrusage(resource.RUSAGE_CHILDREN)
     return usage.ru_utime + usage.ru_stime
 
 
-def startup(results: list[str], pythonpath: str | None = None) -> None:
-    """Append the start-up split of ``beaksense simulate`` (default grasp, 2.7 s simulated)."""
+def startup(results: list[str], before: str | None = None) -> None:
+    """Append the start-up split of ``beaksense simulate`` (default grasp, 2.7 s simulated)
+    with each kernel, and of the checkout ``before`` if given; the configurations take
+    turns in every round, so that a change of the machine's load hits them alike."""
     from beaksense.sim.integrator import kernel_for_one_run
 
+    here = str(Path(__file__).resolve().parents[1])
+    configs = [("auto", "auto", here), ("python", "python", here)]
+    if kernel_for_one_run(1e12) == "compiled":
+        configs.append(("compiled", "compiled", here))
+    if before:
+        configs.append((f"before: `{before}` (its default)", None, before))
+    walls, cpus, imports = ({c[0]: [] for c in configs} for _ in range(3))
+    bare = []
+    with tempfile.TemporaryDirectory() as tmp:
+        for _ in range(STARTUP_RUNS):
+            for label, kernel, path in configs:
+                args = ["-m", "beaksense.cli", *SIMULATE_ARGS, "--out", str(Path(tmp) / "g.csv")]
+                if kernel:
+                    args += ["--kernel", kernel]
+                t0, c0 = time.perf_counter(), _children_cpu_s()
+                _python(args, path)
+                walls[label].append(time.perf_counter() - t0)
+                cpus[label].append(_children_cpu_s() - c0)
+                log = _python(["-X", "importtime", *args], path).stderr
+                imports[label].append(import_time_s(log))
+            t0 = time.perf_counter()
+            _python(["-c", "pass"])
+            bare.append(time.perf_counter() - t0)
     results.append(
         f"## `beaksense {' '.join(SIMULATE_ARGS)}`: start-up vs work "
-        f"(fresh processes, best of {STARTUP_RUNS})"
+        f"(fresh processes, best of {STARTUP_RUNS} rounds)"
     )
     results.append("")
     results.append(
         "| kernel | wall [ms] | CPU [ms] | imports (`-X importtime`) [ms] | "
-        "interpreter alone [ms] | rest: work, CSV, interpreter, exit [ms] | imports / wall |"
+        "rest: work, CSV, interpreter, exit [ms] | imports / wall |"
     )
-    results.append("|---|---:|---:|---:|---:|---:|---:|")
-    kernels = ["auto", "python"]
-    if kernel_for_one_run(1e12) == "compiled":
-        kernels.append("compiled")
-    if pythonpath:  # another checkout: its own default (it may have no --kernel option)
-        kernels = ["-"]
-    for kernel in kernels:
-        wall, cpu, imp, base, frac = simulate_start_up(kernel, pythonpath)
-        name = "(default)" if kernel == "-" else kernel
+    results.append("|---|---:|---:|---:|---:|---:|")
+    for label, _, _ in configs:
+        # best of the rounds: the machine is shared, and other load only ever adds time
+        wall, cpu, imp = min(walls[label]), min(cpus[label]), min(imports[label])
         results.append(
-            f"| {name} | {wall * 1e3:.0f} | {cpu * 1e3:.0f} | {imp * 1e3:.0f} | {base * 1e3:.0f} | "
-            f"{(wall - imp) * 1e3:.0f} | {100 * frac:.0f} % |"
+            f"| {label} | {wall * 1e3:.0f} | {cpu * 1e3:.0f} | {imp * 1e3:.0f} | "
+            f"{(wall - imp) * 1e3:.0f} | {100 * imp / wall:.0f} % |"
         )
     results.append("")
-    if not pythonpath:
-        results.append(
-            "`auto` runs the default grasp (≈ 1.2e6 DOF-steps) with the pure kernel: numba's "
-            "one-off start-up would cost more than the compiled kernel saves on it."
-        )
-        results.append("")
+    results.append(
+        f"The interpreter alone (`python -c pass`) takes {min(bare) * 1e3:.0f} ms. `auto` runs "
+        "the default grasp (≈ 1.2e6 DOF-steps) with the pure kernel: numba's one-off start-up "
+        "would cost more than the compiled kernel saves on it. The floor of the imports is "
+        "NumPy + `scipy.linalg` (the pure kernel's LAPACK calls); the compiled kernel adds "
+        "numba's."
+    )
+    results.append("")
 
 
 def accuracy(results: list[str]) -> None:
@@ -399,7 +405,6 @@ if __name__ == "__main__":
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--accuracy", action="store_true", help="accuracy checks, not speed")
     parser.add_argument("--out", type=Path, help="also write the markdown to this file")
-    parser.add_argument("--pythonpath", help="start-up only, of the checkout in this folder")
     parser.add_argument(
         "--before", help="also the start-up of this (earlier) checkout, in the same run"
     )
@@ -413,16 +418,8 @@ if __name__ == "__main__":
     ]
     if args.accuracy:
         accuracy(lines)
-    elif args.pythonpath:
-        lines.append(f"Checkout: `{args.pythonpath}`")
-        lines.append("")
-        startup(lines, args.pythonpath)
     else:
-        run(lines)
-        if args.before:
-            lines.append(f"Before, the same command from the checkout `{args.before}`:")
-            lines.append("")
-            startup(lines, args.before)
+        run(lines, args.before)
     text = "\n".join(lines) + "\n"
     print(text)
     if args.out:
