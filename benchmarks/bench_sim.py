@@ -64,7 +64,7 @@ def _time_grasp(n_elements: int, rigid: bool, kernel: str) -> tuple[float, float
 def run(results: list[str], before: str | None = None) -> None:
     """Append markdown lines: real-time factors of both kernels, then the start-up split
     (with the checkout in the folder ``before`` beside it, if given)."""
-    from beaksense.sim.integrator import resolve_kernel
+    from beaksense.sim.integrator import COMPILED_BREAK_EVEN_DOF_STEPS, resolve_kernel
 
     compiled = resolve_kernel("auto") == "compiled"
     results.append("## Simulator speed (2 s grasp, x_c = 240 mm, push 3°)")
@@ -114,7 +114,8 @@ def run(results: list[str], before: str | None = None) -> None:
             f"{co * 1e6:.4f} µs. numba's one-off cost in a fresh process (import + loading "
             f"the cached kernel, best of {STARTUP_RUNS}): {one_off:.2f} s of CPU "
             f"({one_off_wall:.2f} s wall), repaid after "
-            f"{one_off / (py - co):.2e} DOF-steps (`COMPILED_BREAK_EVEN_DOF_STEPS` = 5e6; "
+            f"{one_off / (py - co):.2e} DOF-steps (`COMPILED_BREAK_EVEN_DOF_STEPS` = "
+            f"{COMPILED_BREAK_EVEN_DOF_STEPS:.2g}; "
             f"≈ {one_off / (py - co) / (241 * 1800):.0f} s simulated at 120 elements)."
         )
         results.append("")

@@ -123,10 +123,10 @@ def _compiled_march():
 
 
 #: Work [DOF × steps] of one run below which numba's one-off start-up in a fresh process
-#: (import, loading the cached machine code: ≈ 0.45 s of CPU) costs more than the compiled
-#: kernel saves over the pure one (≈ 0.085 µs per DOF and step). Measured on the 120-element
-#: prototype; ``benchmarks/bench_sim.py`` reports both costs.
-COMPILED_BREAK_EVEN_DOF_STEPS = 5.0e6
+#: (import, loading the cached machine code: ≈ 0.3 s of CPU) costs more than the compiled
+#: kernel saves over the pure one (≈ 0.085 µs per DOF and step): measured 3.0e6–4.0e6 on
+#: the prototype at 60–240 elements; ``benchmarks/bench_sim.py`` reports both costs.
+COMPILED_BREAK_EVEN_DOF_STEPS = 3.5e6
 
 
 def kernel_for_one_run(dof_steps: float) -> str:
