@@ -1,62 +1,242 @@
 """Simulator speed and accuracy, for ``make bench``.
 
-Speed: wall time per simulated second of a 2 s grasp. Target: at 120 elements the
-simulator runs at least 20× faster than real time. Written as results, never asserted (no
-timed asserts). Run alone with ``python benchmarks/bench_sim.py`` (speed) or
-``python benchmarks/bench_sim.py --accuracy`` (:func:`accuracy`).
+Speed: wall time per simulated second of a 2 s grasp, with the pure step kernel
+(NumPy/LAPACK calls per step) and the compiled one (numba), rigid and compliant servo, at
+60/120/240 elements. Target: at 120 elements the compiled kernel runs at least 100× faster
+than real time. Start-up: ``beaksense simulate`` in a fresh interpreter, its wall time
+split into imports (``python -X importtime``) and the rest, and numba's one-off cost in a
+fresh process. Written as results, never asserted (no timed asserts).
+
+Run alone with ``python benchmarks/bench_sim.py [--out benchmarks/sim.md]`` (speed and
+start-up), ``--accuracy`` (:func:`accuracy`); ``--before DIR`` adds the start-up of the
+checkout in DIR (an earlier tree) to the same rounds, for a before/after comparison.
 """
 
 from __future__ import annotations
 
 import math
+import os
+import resource
+import statistics
+import subprocess
+import sys
+import tempfile
 import time
+from pathlib import Path
 
-ELEMENTS = (30, 60, 120, 240)
+ELEMENTS = (60, 120, 240)
 SIMULATED_S = 2.0
-REPEATS = 3
+REPEATS = 5
+STARTUP_RUNS = 7
+SIMULATE_ARGS = ["simulate", "--contact-mm", "240", "--push-deg", "3"]
 
 
-def _time_grasp(n_elements: int, rigid: bool) -> tuple[float, float, int]:
-    """(best wall time [s] of a 2 s grasp, internal step [s], substeps)."""
+def _time_grasp(n_elements: int, rigid: bool, kernel: str) -> tuple[float, float, float, int, int]:
+    """(best wall and CPU time [s] of a 2 s grasp, internal step [s], steps, DOFs)."""
     from beaksense.config import SensorConfig
+    from beaksense.sim.integrator import IntegratorParams
     from beaksense.sim.scenarios import GraspManoeuvre, simulate_grasp
     from beaksense.sim.servo import ServoParams
     from beaksense.sim.simulator import BeakModel, SimulationParams
 
     cfg = SensorConfig()
-    params = SimulationParams(n_elements=n_elements, servo=ServoParams(rigid=rigid))
+    params = SimulationParams(
+        n_elements=n_elements,
+        servo=ServoParams(rigid=rigid),
+        integrator=IntegratorParams(kernel=kernel),
+    )
     model = BeakModel(cfg, params)
     man = GraspManoeuvre()
-    best = math.inf
+    run = lambda: simulate_grasp(  # noqa: E731
+        cfg, 0.24, math.radians(3.0), model=model, manoeuvre=man, duration_s=SIMULATED_S
+    )
+    run()  # the compiled kernel loads (or compiles) its machine code on the first call
+    best = best_cpu = math.inf
     for _ in range(REPEATS):
-        t0 = time.perf_counter()
-        simulate_grasp(
-            cfg, 0.24, math.radians(3.0), model=model, manoeuvre=man, duration_s=SIMULATED_S
-        )
+        t0, c0 = time.perf_counter(), time.process_time()
+        run()
         best = min(best, time.perf_counter() - t0)
-    return best, model.step_s, model.substeps
+        best_cpu = min(best_cpu, time.process_time() - c0)
+    n_steps = round(SIMULATED_S / cfg.estimator.sample_period_s) * model.substeps
+    return best, best_cpu, model.step_s, n_steps, model.n
 
 
-def run(results: list[str]) -> None:
-    """Append markdown lines: wall time per simulated second and the ratio to real time."""
+def run(results: list[str], before: str | None = None) -> None:
+    """Append markdown lines: real-time factors of both kernels, then the start-up split
+    (with the checkout in the folder ``before`` beside it, if given)."""
+    from beaksense.sim.integrator import COMPILED_BREAK_EVEN_DOF_STEPS, resolve_kernel
+
+    compiled = resolve_kernel("auto") == "compiled"
     results.append("## Simulator speed (2 s grasp, x_c = 240 mm, push 3°)")
     results.append("")
     results.append(
-        "| elements | servo | internal step [ms] | wall time per simulated s [ms] | × real time |"
+        "| elements | servo | step [ms] | python: µs/step | × real time (CPU) | "
+        "compiled: µs/step | × real time (CPU) | speed-up |"
     )
-    results.append("|---:|---|---:|---:|---:|")
+    results.append("|---:|---|---:|---:|---:|---:|---:|---:|")
+    per_dof_step = {"python": [], "compiled": []}
     for n in ELEMENTS:
         for rigid in (False, True):
-            wall, step, _ = _time_grasp(n, rigid)
-            per_s = wall / SIMULATED_S
+            cells = []
+            walls = {}
+            for kernel in ("python", "compiled") if compiled else ("python",):
+                wall, cpu, step, n_steps, dofs = _time_grasp(n, rigid, kernel)
+                walls[kernel] = wall
+                per_dof_step[kernel].append(cpu / (n_steps * dofs))
+                cells += [
+                    f"{wall / n_steps * 1e6:.2f}",
+                    f"{SIMULATED_S / wall:.0f} ({SIMULATED_S / cpu:.0f})",
+                ]
+            if not compiled:
+                cells += ["—", "—"]
+            ratio = f"{walls['python'] / walls['compiled']:.1f}×" if compiled else "—"
             results.append(
                 f"| {n} | {'rigid' if rigid else 'compliant'} | {step * 1e3:.4f} | "
-                f"{per_s * 1e3:.1f} | {1.0 / per_s:.1f} |"
+                + " | ".join(cells)
+                + f" | {ratio} |"
             )
     results.append("")
     results.append(
-        "Target: ≥ 20× real time at 120 elements. Best of "
-        f"{REPEATS} runs, model assembly excluded (it is done once per sweep)."
+        "Target: ≥ 100× real time at 120 elements (compiled). Wall time of the whole "
+        f"`simulate_grasp` (trajectory, sensors, recording included), best of {REPEATS} runs "
+        "after one warm-up run, model assembly excluded (it is done once per sweep); in "
+        "brackets the same from the process's CPU time (less sensitive to other load on "
+        f"the machine; load average at the start: {os.getloadavg()[0]:.1f})."
+        + ("" if compiled else " numba is not installed: compiled kernel not measured.")
+    )
+    results.append("")
+    if compiled:
+        py = statistics.median(per_dof_step["python"])
+        co = statistics.median(per_dof_step["compiled"])
+        one_off_wall, one_off = numba_start_up_s()
+        results.append(
+            f"Cost per DOF and step (CPU): python {py * 1e6:.3f} µs, compiled "
+            f"{co * 1e6:.4f} µs. numba's one-off cost in a fresh process (import + loading "
+            f"the cached kernel, best of {STARTUP_RUNS}): {one_off:.2f} s of CPU "
+            f"({one_off_wall:.2f} s wall), repaid after "
+            f"{one_off / (py - co):.2e} DOF-steps (`COMPILED_BREAK_EVEN_DOF_STEPS` = "
+            f"{COMPILED_BREAK_EVEN_DOF_STEPS:.2g}; "
+            f"≈ {one_off / (py - co) / (241 * 1800):.0f} s simulated at 120 elements)."
+        )
+        results.append("")
+    startup(results, before)
+
+
+def numba_start_up_s(pythonpath: str | None = None) -> tuple[float, float]:
+    """Best wall and CPU time [s] that importing numba and loading the cached kernel add
+    to a fresh process (a 4-element, 50 ms run with each kernel, difference of the two)."""
+    code = (
+        "import time; t0 = time.perf_counter(); c0 = time.process_time();"
+        "from beaksense.config import SensorConfig;"
+        "from beaksense.sim.integrator import IntegratorParams;"
+        "from beaksense.sim.servo import Trajectory;"
+        "from beaksense.sim.simulator import BeakModel, SimulationParams;"
+        "p = SimulationParams(n_elements=4, integrator=IntegratorParams(kernel='{k}'));"
+        "BeakModel(SensorConfig(), p).run(Trajectory.hold(0.1), 0.0, 0.05);"
+        "print(time.perf_counter() - t0, time.process_time() - c0)"
+    )
+    pythonpath = pythonpath or str(Path(__file__).resolve().parents[1])
+    wall, cpu = {}, {}
+    for kernel in ("python", "compiled"):
+        runs = [
+            _python(["-c", code.format(k=kernel)], pythonpath).stdout.split()
+            for _ in range(STARTUP_RUNS)
+        ]
+        wall[kernel] = min(float(r[-2]) for r in runs)
+        cpu[kernel] = min(float(r[-1]) for r in runs)
+    return wall["compiled"] - wall["python"], cpu["compiled"] - cpu["python"]
+
+
+def _python(args: list[str], pythonpath: str | None = None) -> subprocess.CompletedProcess[str]:
+    """Run the venv's Python on ``args`` from an empty folder (so that ``-m`` and ``-c`` do
+    not pick up the package from the current directory), with ``PYTHONPATH`` if given."""
+    env = dict(os.environ)
+    if pythonpath:
+        env["PYTHONPATH"] = pythonpath
+    with tempfile.TemporaryDirectory() as cwd:
+        return subprocess.run(
+            [sys.executable, *args],
+            capture_output=True,
+            text=True,
+            check=True,
+            env=env,
+            timeout=300,
+            cwd=cwd,
+        )
+
+
+def import_time_s(stderr: str) -> float:
+    """Total import time [s] of a ``-X importtime`` log: the sum of the cumulative times of
+    the top-level entries (name column indented by one space only)."""
+    total_us = 0
+    for line in stderr.splitlines():
+        parts = line.split("|")
+        if not line.startswith("import time:") or len(parts) != 3:
+            continue
+        name = parts[2]
+        if name.startswith(" ") and not name.startswith("  ") and parts[1].strip().isdigit():
+            total_us += int(parts[1])
+    return total_us * 1e-6
+
+
+def _children_cpu_s() -> float:
+    usage = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return usage.ru_utime + usage.ru_stime
+
+
+def startup(results: list[str], before: str | None = None) -> None:
+    """Append the start-up split of ``beaksense simulate`` (default grasp, 2.7 s simulated)
+    with each kernel, and of the checkout ``before`` if given; the configurations take
+    turns in every round, so that a change of the machine's load hits them alike."""
+    from beaksense.sim.integrator import kernel_for_one_run
+
+    here = str(Path(__file__).resolve().parents[1])
+    configs = [("auto", "auto", here), ("python", "python", here)]
+    if kernel_for_one_run(1e12) == "compiled":
+        configs.append(("compiled", "compiled", here))
+    if before:
+        configs.append((f"before: `{before}` (its default)", None, before))
+    walls, cpus, imports = ({c[0]: [] for c in configs} for _ in range(3))
+    bare = []
+    with tempfile.TemporaryDirectory() as tmp:
+        for _ in range(STARTUP_RUNS):
+            for label, kernel, path in configs:
+                args = ["-m", "beaksense.cli", *SIMULATE_ARGS, "--out", str(Path(tmp) / "g.csv")]
+                if kernel:
+                    args += ["--kernel", kernel]
+                t0, c0 = time.perf_counter(), _children_cpu_s()
+                _python(args, path)
+                walls[label].append(time.perf_counter() - t0)
+                cpus[label].append(_children_cpu_s() - c0)
+                log = _python(["-X", "importtime", *args], path).stderr
+                imports[label].append(import_time_s(log))
+            t0 = time.perf_counter()
+            _python(["-c", "pass"])
+            bare.append(time.perf_counter() - t0)
+    results.append(
+        f"## `beaksense {' '.join(SIMULATE_ARGS)}`: start-up vs work "
+        f"(fresh processes, best of {STARTUP_RUNS} rounds)"
+    )
+    results.append("")
+    results.append(
+        "| kernel | wall [ms] | CPU [ms] | imports (`-X importtime`) [ms] | "
+        "rest: work, CSV, interpreter, exit [ms] | imports / wall |"
+    )
+    results.append("|---|---:|---:|---:|---:|---:|")
+    for label, _, _ in configs:
+        # best of the rounds: the machine is shared, and other load only ever adds time
+        wall, cpu, imp = min(walls[label]), min(cpus[label]), min(imports[label])
+        results.append(
+            f"| {label} | {wall * 1e3:.0f} | {cpu * 1e3:.0f} | {imp * 1e3:.0f} | "
+            f"{(wall - imp) * 1e3:.0f} | {100 * imp / wall:.0f} % |"
+        )
+    results.append("")
+    results.append(
+        f"The interpreter alone (`python -c pass`) takes {min(bare) * 1e3:.0f} ms. `auto` runs "
+        "the default grasp (≈ 1.2e6 DOF-steps) with the pure kernel: numba's one-off start-up "
+        "would cost more than the compiled kernel saves on it. The floor of the imports is "
+        "NumPy + `scipy.linalg` (the pure kernel's LAPACK calls); the compiled kernel adds "
+        "numba's."
     )
     results.append("")
 
@@ -220,8 +400,28 @@ def accuracy(results: list[str]) -> None:
 
 
 if __name__ == "__main__":
-    import sys
+    import argparse
+    import platform
 
-    lines: list[str] = []
-    (accuracy if "--accuracy" in sys.argv else run)(lines)
-    print("\n".join(lines))
+    parser = argparse.ArgumentParser(description=__doc__)
+    parser.add_argument("--accuracy", action="store_true", help="accuracy checks, not speed")
+    parser.add_argument("--out", type=Path, help="also write the markdown to this file")
+    parser.add_argument(
+        "--before", help="also the start-up of this (earlier) checkout, in the same run"
+    )
+    args = parser.parse_args()
+    lines: list[str] = [
+        "# Simulator benchmarks",
+        "",
+        f"{time.strftime('%Y-%m-%d %H:%M:%S')}, Python {platform.python_version()}, "
+        f"{platform.machine()}, {os.cpu_count()} cores (shared)",
+        "",
+    ]
+    if args.accuracy:
+        accuracy(lines)
+    else:
+        run(lines, args.before)
+    text = "\n".join(lines) + "\n"
+    print(text)
+    if args.out:
+        args.out.write_text(text, encoding="utf-8")
