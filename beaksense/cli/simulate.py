@@ -5,6 +5,7 @@ Examples::
     beaksense simulate --contact-mm 240 --push-deg 3 --out grasp.csv
     beaksense simulate --contact-mm 150 --push-deg 10 --noise typical --out noisy.csv
     beaksense simulate --free --speed 2 --out free.csv      # for calibrate-threshold
+    beaksense simulate --contact-mm 150 --push-deg 20 --beam nonlinear --out large.csv
     beaksense estimate grasp.csv
 """
 
@@ -136,6 +137,22 @@ def _parse_noise(values: tuple[str, ...]) -> dict[str, Any]:
     show_default=True,
     help="Hold after the push (grasp) or the move (free) [s].",
 )
+@click.option(
+    "--beam",
+    type=click.Choice(["linear", "nonlinear"]),
+    default="linear",
+    show_default=True,
+    help="Beam model: linear FE (small deflection) or nonlinear (geometrically exact, "
+    "finite rotations; the contact slides along the beam).",
+)
+@click.option(
+    "--contact",
+    "contact_mode",
+    type=click.Choice(["slide", "stick"]),
+    default="slide",
+    show_default=True,
+    help="Nonlinear beam: frictionless sliding contact or a sticking material point.",
+)
 @click.option("--free", is_flag=True, help="Free motion (no object), for calibrate-threshold.")
 @click.option(
     "--to-deg",
@@ -159,6 +176,8 @@ def simulate_cmd(
     open_deg: float,
     contact_angle_deg: float,
     hold_s: float,
+    beam: str,
+    contact_mode: str,
     free: bool,
     to_deg: float,
 ) -> None:
@@ -193,6 +212,7 @@ def simulate_cmd(
                 theta_l_rad=math.radians(attitude_deg),
                 hold_s=hold_s,
                 params=params,
+                beam=beam,
             )
         else:
             if contact_mm is None:
@@ -210,6 +230,8 @@ def simulate_cmd(
                 attitude_rad=math.radians(attitude_deg),
                 params=params,
                 manoeuvre=man,
+                beam=beam,
+                contact=contact_mode,
             )
         from beaksense.io.formats import write_recording
 

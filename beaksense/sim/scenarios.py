@@ -23,6 +23,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -36,6 +37,9 @@ from beaksense.sim.simulator import (
     RawSimulation,
     SimulationParams,
 )
+
+if TYPE_CHECKING:
+    from beaksense.sim.corotational import CorotationalBeak
 
 NOMINAL_PEAK_RATE_RAD_S = 1.0
 
@@ -52,6 +56,31 @@ TRUTH_COLUMNS: dict[str, str] = {
     "true_contact_point_m": "x_c [m] (nan in free motion)",
     "true_first_contact_s": "first-contact instant [s] (nan if none)",
 }
+
+#: Extra ground truth of the geometrically exact beam (``beam="nonlinear"``).
+NONLINEAR_TRUTH_COLUMNS: dict[str, str] = {
+    "true_contact_arc_length_m": "arc length s_c of the contact point [m] (nan out of contact)",
+}
+
+#: Beam models of the simulator: the linear FE beam and the geometrically exact one.
+BEAMS = ("linear", "nonlinear")
+
+
+def _make_model(
+    cfg: SensorConfig, params: SimulationParams, beam: str, contact: str
+) -> BeakModel | CorotationalBeak:
+    """The beam model for ``beam`` ("linear" or "nonlinear")."""
+    if beam == "linear":
+        if contact != "slide":
+            raise SimulationError(
+                f"contact {contact!r} needs beam='nonlinear' (the linear beam holds the point x_c)"
+            )
+        return BeakModel(cfg, params)
+    if beam == "nonlinear":
+        from beaksense.sim.corotational import CorotationalBeak
+
+        return CorotationalBeak(cfg, params, contact=contact)
+    raise SimulationError(f"beam {beam!r} is not one of {', '.join(BEAMS)}")
 
 
 @dataclass(frozen=True)
@@ -116,6 +145,8 @@ class SimulationResult:
         Noise-free samples and the internal step.
     cfg : SensorConfig
     params : SimulationParams
+    beam : str
+        "linear" (FE, small deflection) or "nonlinear" (geometrically exact).
     """
 
     recording: Recording
@@ -125,6 +156,20 @@ class SimulationResult:
     raw: RawSimulation
     cfg: SensorConfig
     params: SimulationParams = field(default_factory=SimulationParams)
+    beam: str = "linear"
+
+    @property
+    def contact_arc_length_m(self) -> np.ndarray:
+        """Arc length of the contact point at each sample [m] (nan out of contact).
+
+        The geometrically exact beam records where the contact slides to; the linear beam
+        holds the material point x_c.
+        """
+        s_c = getattr(self.raw, "contact_arc_length_m", None)
+        if s_c is not None:
+            return s_c
+        xc = math.nan if self.contact_point_m is None else self.contact_point_m
+        return np.where(self.raw.contact_fraction > 0, xc, math.nan)
 
     @property
     def final_force_n(self) -> float:
@@ -146,6 +191,8 @@ class SimulationResult:
             f"elements = {p.n_elements}, internal step = {self.raw.step_s * 1e3:.6g} ms, "
             f"servo = {'rigid' if p.servo.rigid else f'k_s = {p.servo.stiffness_nm_rad} N·m/rad'}",
         ]
+        if self.beam != "linear":
+            lines.append(f"beam = {self.beam} (geometrically exact, co-rotational)")
         if self.contact_point_m is not None:
             lines.append(
                 f"contact_point_m = {self.contact_point_m!r}, push_rad = {self.push_rad!r}, "
@@ -161,6 +208,7 @@ def _build_result(
     raw: RawSimulation,
     contact_point_m: float | None,
     push_rad: float | None,
+    beam: str = "linear",
 ) -> SimulationResult:
     n = raw.t_s.size
     theta_l_true = np.full(n, raw.theta_l_rad)
@@ -182,10 +230,13 @@ def _build_result(
         ),
         "true_first_contact_s": np.full(n, math.nan if t_first is None else t_first),
     }
+    s_c = getattr(raw, "contact_arc_length_m", None)
+    if s_c is not None:
+        extras["true_contact_arc_length_m"] = s_c
     rec = Recording.from_arrays(
         raw.t_s, g1, g2, th_m, th_l, extras=extras, source="<beaksense simulation>"
     )
-    return SimulationResult(rec, contact_point_m, t_first, push_rad, raw, cfg, params)
+    return SimulationResult(rec, contact_point_m, t_first, push_rad, raw, cfg, params, beam)
 
 
 def _check_contact_point(cfg: SensorConfig, contact_point_m: float) -> None:
@@ -204,7 +255,9 @@ def simulate_grasp(
     manoeuvre: GraspManoeuvre | None = None,
     trajectory: Trajectory | None = None,
     duration_s: float | None = None,
-    model: BeakModel | None = None,
+    model: BeakModel | CorotationalBeak | None = None,
+    beam: str = "linear",
+    contact: str = "slide",
 ) -> SimulationResult:
     """Simulate the paper's grasp: close, hit the object at x_c, push Δθ, hold.
 
@@ -225,8 +278,14 @@ def simulate_grasp(
         the result).
     duration_s : float, optional
         Default: end of the move + ``manoeuvre.hold_s``.
-    model : BeakModel, optional
+    model : BeakModel or CorotationalBeak, optional
         A prebuilt model for ``cfg`` and ``params`` (saves the assembly in sweeps).
+    beam : {"linear", "nonlinear"}
+        The linear FE beam (default) or the geometrically exact co-rotational beam
+        (:mod:`beaksense.sim.corotational`: finite rotations, the contact slides).
+    contact : {"slide", "stick"}
+        Nonlinear beam only: frictionless sliding contact (default) or a sticking
+        material point.
 
     Raises
     ------
@@ -241,7 +300,8 @@ def simulate_grasp(
         )
     man = manoeuvre or GraspManoeuvre()
     params = params or (model.params if model is not None else SimulationParams())
-    model = model or BeakModel(cfg, params)
+    model = model or _make_model(cfg, params, beam, contact)
+    beam = "linear" if isinstance(model, BeakModel) else "nonlinear"
     theta_c = man.contact_angle_rad
     if trajectory is None:
         ramp = min(man.ramp_rad, man.open_angle_rad - theta_c)
@@ -269,7 +329,7 @@ def simulate_grasp(
             f"the beam never touched the object within {duration:.3g} s; lengthen the "
             "simulation or the push"
         )
-    return _build_result(cfg, params, raw, contact_point_m, push_rad)
+    return _build_result(cfg, params, raw, contact_point_m, push_rad, beam)
 
 
 def simulate_free_motion(
@@ -283,7 +343,8 @@ def simulate_free_motion(
     pre_hold_s: float = 0.1,
     hold_s: float = 0.5,
     params: SimulationParams | None = None,
-    model: BeakModel | None = None,
+    model: BeakModel | CorotationalBeak | None = None,
+    beam: str = "linear",
 ) -> SimulationResult:
     """Simulate a free move of the beak (no object) from ``start_rad`` to ``end_rad``.
 
@@ -302,16 +363,19 @@ def simulate_free_motion(
     pre_hold_s, hold_s : float
         Rest before and after the move [s].
     params, model : optional
+    beam : {"linear", "nonlinear"}
+        The linear FE beam (default) or the geometrically exact one.
     """
     params = params or (model.params if model is not None else SimulationParams())
-    model = model or BeakModel(cfg, params)
+    model = model or _make_model(cfg, params, beam, "slide")
+    beam = "linear" if isinstance(model, BeakModel) else "nonlinear"
     if ramp_rad is None:
         traj = Trajectory.move(start_rad, end_rad, pre_hold_s, peak_rate_rad_s)
     else:
         traj = Trajectory.cruise(start_rad, end_rad, pre_hold_s, peak_rate_rad_s, ramp_rad)
     duration = max(traj.end_time_s, pre_hold_s) + hold_s
     raw = model.run(traj, theta_l_rad, duration, None)
-    return _build_result(cfg, params, raw, None, None)
+    return _build_result(cfg, params, raw, None, None, beam)
 
 
 def free_motion_set(
@@ -336,7 +400,9 @@ def free_motion_set(
 
 
 __all__ = [
+    "BEAMS",
     "NOMINAL_PEAK_RATE_RAD_S",
+    "NONLINEAR_TRUTH_COLUMNS",
     "TRUTH_COLUMNS",
     "GraspManoeuvre",
     "SimulationResult",
