@@ -22,9 +22,13 @@ linear in ξ = s/l₀; the gauges read it at their arc lengths x1 and x2. The ax
 is the section's (EA, stiff but finite: the beak's axial strain stays below 1e-4).
 
 Inertia: the translational mass of the chords (linear interpolation, exact kinetic energy
-of the chord motion: ρ l₀/6 [[2, 1], [1, 2]] per direction) and the section's rotary
-inertia ρ I/A lumped at the nodes. The mass matrix is constant, so there are no
-gyroscopic or centrifugal terms to add (they are inside the exact kinetic energy).
+of the chord motion: ρ l₀/6 [[2, 1], [1, 2]] per direction); no rotary inertia of the
+section (Euler–Bernoulli, as the linear FE beam). The mass matrix is constant, so there
+are no gyroscopic or centrifugal terms to add (they are inside the exact kinetic energy).
+The nodal angles θ₁…θ_N carry no mass: their equations are equilibrium equations, solved
+at t_{n+1} in every step (an index-1 algebraic part; giving them the section's tiny
+rotary inertia instead would add modes near 10⁶ rad/s that the trapezoidal rule cannot
+integrate).
 Gravity: ρ g l₀/2 at each node of each element (the exact potential of the chords).
 
 Hub and servo: node 0 is at the joint (X₀ = Y₀ = 0) and θ₀ = θl + φ. Rigid servo: φ =
@@ -180,7 +184,6 @@ class CorotationalBeak:
         self.rho = cfg.linear_density_kg_m
         area = section_area_m2(cfg)
         self.ea = cfg.beam.youngs_modulus_pa * area
-        self.rotary_kg_m = self.rho * cfg.beam.second_moment / area  # ρ I / A
         self.rigid = p.servo.rigid
         self.f0 = 3 if self.rigid else 2
         self.n_dofs = 3 * (self.n_el + 1)
@@ -202,11 +205,10 @@ class CorotationalBeak:
                 mdiag[3 * e + k] += mt / 3.0
                 mdiag[3 * e + 3 + k] += mt / 3.0
                 moff[3 * e + k] += mt / 6.0
-            mdiag[3 * e + 2] += self.rotary_kg_m * self.l0 / 2.0
-            mdiag[3 * e + 5] += self.rotary_kg_m * self.l0 / 2.0
         if not self.rigid:
             mdiag[2] += p.servo.hub_inertia_kg_m2
         self.mdiag, self.moff = mdiag, moff
+        self.massless = (mdiag == 0.0).astype(float)  # the nodal angles (and a fixed hub)
         fgrav = np.zeros(nd)
         fgrav[1::3] = -self.gravity * np.bincount(
             np.r_[np.arange(self.n_el), np.arange(1, self.n_el + 1)],
@@ -259,6 +261,33 @@ class CorotationalBeak:
         if not self.rigid:
             servo = 0.5 * self.params.servo.stiffness_nm_rad * (u[2] - theta_l_rad - cmd_rad) ** 2
         return kin + strain + grav + servo
+
+    def _initial_acceleration(
+        self,
+        u: NDArray[np.float64],
+        v: NDArray[np.float64],
+        theta_l_rad: float,
+        cmd0: NDArray[np.float64],
+    ) -> NDArray[np.float64]:
+        """a₀ = M⁻¹ (f_grav − f_int − f_damping − f_servo) on the free DOFs at t = 0."""
+        from scipy.linalg import solveh_banded
+
+        f, _, _ = _assemble_numpy(self, u, v, False, 0.0, 0.0)
+        r = self.fgrav - f
+        if not self.rigid:
+            servo = self.params.servo
+            r[2] -= servo.stiffness_nm_rad * (u[2] - theta_l_rad - cmd0[0])
+            r[2] -= servo.damping_nms_rad * (v[2] - cmd0[1])
+        f0 = self.f0
+        nf = self.n_dofs - f0
+        band = np.zeros((ck.BAND + 1, nf))
+        band[0] = self.mdiag[f0:] + self.massless[f0:]  # a = 0 on the massless angles
+        band[3, : nf - 3] = self.moff[f0:-3]
+        a = np.zeros(self.n_dofs)
+        a[f0:] = solveh_banded(band, r[f0:] * (1.0 - self.massless[f0:]), lower=True)
+        if self.rigid:
+            a[2] = cmd0[2]
+        return a
 
     # --- statics ---------------------------------------------------------------------
     def _static_newton(
@@ -410,9 +439,7 @@ class CorotationalBeak:
                 v[2::3] = thd[0]
         else:
             u, v = (np.asarray(x, dtype=float).copy() for x in initial_state)
-        a = np.zeros(self.n_dofs)
-        if self.rigid:
-            a[2] = thdd[0]
+        a = self._initial_acceleration(u, v, theta_l_rad, cmd[0])
         contact_mode = 0
         P = np.zeros(2)
         xi_stick = 0.0
@@ -457,6 +484,7 @@ class CorotationalBeak:
             MAX_NEWTON_ITERATIONS,
             self.mdiag,
             self.moff,
+            self.massless,
             self.fgrav,
             cmd,
             u,
@@ -632,6 +660,7 @@ def run_steps_numpy(
     max_iter: int,
     mdiag: NDArray[np.float64],
     moff: NDArray[np.float64],
+    massless: NDArray[np.float64],
     fgrav: NDArray[np.float64],
     cmd: NDArray[np.float64],
     u: NDArray[np.float64],
@@ -696,7 +725,7 @@ def run_steps_numpy(
         th1 = theta_l + cmd[n + 1, 0]
         n_toggle = 0
         while True:
-            u1 = u_t + bb * h * h * a
+            u1 = np.where(massless > 0, u + h * v, u_t + bb * h * h * a)
             u1[0] = u1[1] = 0.0
             if f0 == 3:
                 u1[2] = th1
@@ -713,9 +742,12 @@ def run_steps_numpy(
                 fi = fint - fgrav
                 if f0 == 2:
                     fi[2] += ks * (u1[2] - theta_l - cmd[n + 1, 0]) + cs * (v1[2] - cmd[n + 1, 1])
-                res = ((1 - am) * mass_times(a1) + am * mass_times(a) + (1 - af) * fi + af * f_old)[
-                    f0:
-                ]
+                res = (
+                    (1 - am) * mass_times(a1)
+                    + am * mass_times(a)
+                    + (1 - af) * fi
+                    + af * (1.0 - massless) * f_old
+                )[f0:]
                 if refactor:
                     assert ab is not None
                     ab = ab + (1 - am) * c_a * mass_band
@@ -731,7 +763,8 @@ def run_steps_numpy(
                 if active:
                     _gap, _s, rows, vals = _contact_geometry(model, u1, P, stick_s)
                     G = np.array(rows)
-                    Z = cho_solve_banded((factor, True), G.T)
+                    weight = np.where(massless[f0:] > 0, 1.0 - af, 1.0)
+                    Z = cho_solve_banded((factor, True), (G * weight).T)
                     lam_vec = -np.linalg.solve(G @ Z, np.array(vals) + G @ dq)
                     dq = dq + Z @ lam_vec
                     lam[: lam_vec.size] = lam_vec

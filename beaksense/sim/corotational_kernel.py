@@ -319,6 +319,7 @@ def run_steps(  # type: ignore[no-untyped-def]
     max_iter,
     mdiag,
     moff,
+    massless,
     fgrav,
     cmd,
     u,
@@ -338,6 +339,9 @@ def run_steps(  # type: ignore[no-untyped-def]
         0 none, 1 sliding (frictionless), 2 sticking (one material point).
     mdiag, moff : arrays
         Constant mass: diagonal (full DOFs) and the coupling of DOF i with i + 3.
+    massless : array
+        1 on the DOFs without mass (the nodal angles): their rows are the equilibrium
+        (1 − αf) F(u_{n+1}) = 0 instead of the force average.
     fgrav : array
         Gravity load (full DOFs).
     cmd : array (n_steps + 1, 3)
@@ -431,7 +435,10 @@ def run_steps(  # type: ignore[no-untyped-def]
         while True:
             # predictor: constant acceleration
             for i in range(nd):
-                u1[i] = u_t[i] + bb * h * h * a[i]
+                if massless[i] > 0.0:
+                    u1[i] = u[i] + h * v[i]
+                else:
+                    u1[i] = u_t[i] + bb * h * h * a[i]
             u1[0] = 0.0
             u1[1] = 0.0
             if f0 == 3:
@@ -487,7 +494,9 @@ def run_steps(  # type: ignore[no-untyped-def]
                     fi = fint[i] - fgrav[i]
                     if i == 2:
                         fi += ks * (u1[2] - theta_l - cmd[n + 1, 0]) + cs * (v1[2] - cmd[n + 1, 1])
-                    res[j] = (1.0 - am) * ma1 + am * ma0 + (1.0 - af) * fi + af * f_old[i]
+                    res[j] = (1.0 - am) * ma1 + am * ma0 + (1.0 - af) * fi
+                    if massless[i] == 0.0:  # equilibrium rows hold at t_{n+1}
+                        res[j] += af * f_old[i]
                 if refactor:
                     for j in range(nf):
                         i = j + f0
@@ -529,7 +538,10 @@ def run_steps(  # type: ignore[no-untyped-def]
                             zc[c, j] = 0.0
                         for k in range(6):
                             if base + k >= 0:
-                                zc[c, base + k] = gc[c, k]
+                                # the reaction on the equilibrium rows acts at t_{n+1}:
+                                # weighted like their forces, (1 − αf)
+                                wk = 1.0 - af if massless[base + k + f0] > 0.0 else 1.0
+                                zc[c, base + k] = wk * gc[c, k]
                         band_solve(ab, nf, zc[c])
                     # Schur complement A = G Z, rhs = −(g + G Δ0)
                     a00 = 0.0
