@@ -234,7 +234,9 @@ def _energy_run(rho_inf: float, push_deg: float, duration: float):
         initial_state=(u0, np.zeros_like(u0)),
     )
     us, vs = raw.states
-    energy = np.array([model.mechanical_energy(a, b, theta_l, cmd) for a, b in zip(us, vs)])
+    energy = np.array(
+        [model.mechanical_energy(a, b, theta_l, cmd) for a, b in zip(us, vs, strict=True)]
+    )
     u_eq = model.static_state(cmd, theta_l)
     vibration = energy[0] - model.mechanical_energy(u_eq, np.zeros_like(u_eq), theta_l, cmd)
     kinetic = np.array([0.5 * b @ (model.mdiag * b) for b in vs])
