@@ -185,6 +185,44 @@ def band_solve(lt, n, x):  # type: ignore[no-untyped-def]
 
 
 @_jit
+def band_solve_multi(lt, n, x, zs, m):  # type: ignore[no-untyped-def]
+    """x ← A⁻¹ x and zs[c] ← A⁻¹ zs[c] for c < m, in one pass over the factor."""
+    p = lt.shape[1] - 1
+    for i in range(n):
+        acc = x[i]
+        acc0 = zs[0, i]
+        acc1 = zs[1, i]
+        for k in range(max(0, i - p), i):
+            lik = lt[i, i - k]
+            acc -= lik * x[k]
+            acc0 -= lik * zs[0, k]
+            acc1 -= lik * zs[1, k]
+        d = lt[i, 0]
+        x[i] = acc / d
+        if m > 0:
+            zs[0, i] = acc0 / d
+        if m > 1:
+            zs[1, i] = acc1 / d
+    for i in range(n - 1, -1, -1):
+        d = lt[i, 0]
+        xi = x[i] / d
+        z0 = zs[0, i] / d
+        z1 = zs[1, i] / d
+        x[i] = xi
+        if m > 0:
+            zs[0, i] = z0
+        if m > 1:
+            zs[1, i] = z1
+        for k in range(max(0, i - p), i):
+            lik = lt[i, i - k]
+            x[k] -= lik * xi
+            if m > 0:
+                zs[0, k] -= lik * z0
+            if m > 1:
+                zs[1, k] -= lik * z1
+
+
+@_jit
 def curve_point(u, e, xi, l0, out):  # type: ignore[no-untyped-def]
     """Point, dr/dξ and d²r/dξ² of the beam's centre line in element e at ξ (into out[0:6]).
 
@@ -232,14 +270,15 @@ def point_gradient(u, e, xi, l0, nx, ny, grad):  # type: ignore[no-untyped-def]
 
 
 @_jit
-def closest_point(u, n_el, l0, px, py, e_start, work):  # type: ignore[no-untyped-def]
+def closest_point(u, n_el, l0, px, py, start, work):  # type: ignore[no-untyped-def]
     """(element, ξ, gap, nx, ny, possible) of the point of the centre line closest to P.
 
-    ``e_start`` < 0 searches every chord first; otherwise Newton starts in that element.
+    ``start`` < 0 searches every chord first; otherwise Newton starts at element
+    int(start), ξ = start − int(start) (the previous contact point).
     The gap is (r − P)·n with n the unit normal on the opening side (+e₂); ``possible`` is
     False when the closest point is an end of the beam with P beyond it (no contact).
     """
-    if e_start < 0:
+    if start < 0:
         best = 1e300
         e_best = 0
         xi_best = 0.0
@@ -259,8 +298,8 @@ def closest_point(u, n_el, l0, px, py, e_start, work):  # type: ignore[no-untype
         e = e_best
         xi = xi_best
     else:
-        e = e_start
-        xi = 0.5
+        e = min(int(start), n_el - 1)
+        xi = min(max(start - e, 0.0), 1.0)
     for _ in range(30):
         curve_point(u, e, xi, l0, work)
         ex = work[0] - px
@@ -511,14 +550,15 @@ def run_steps(  # type: ignore[no-untyped-def]
                     age = 0
                 for j in range(nf):
                     dq[j] = -res[j]
-                band_solve(ab, nf, dq)
                 # contact constraint(s): g(u1) + G Δ = 0 with Δ = Δ0 + Z λ
                 gv0 = 0.0
                 gv1 = 0.0
                 ec = 0
                 if n_con > 0:
                     if contact_mode == 1:
-                        ec, xi_c, gv0, nx, ny, poss = closest_point(u1, n_el, l0, px, py, e_c, work)
+                        ec, xi_c, gv0, nx, ny, poss = closest_point(
+                            u1, n_el, l0, px, py, e_c + xi_c, work
+                        )
                         point_gradient(u1, ec, xi_c, l0, nx, ny, gc[0])
                     else:
                         ec = e_stick
@@ -542,7 +582,7 @@ def run_steps(  # type: ignore[no-untyped-def]
                                 # weighted like their forces, (1 − αf)
                                 wk = 1.0 - af if massless[base + k + f0] > 0.0 else 1.0
                                 zc[c, base + k] = wk * gc[c, k]
-                        band_solve(ab, nf, zc[c])
+                    band_solve_multi(ab, nf, dq, zc, n_con)
                     # Schur complement A = G Z, rhs = −(g + G Δ0)
                     a00 = 0.0
                     a01 = 0.0
@@ -570,6 +610,8 @@ def run_steps(  # type: ignore[no-untyped-def]
                         if n_con == 2:
                             dq[j] += lam1 * zc[1, j]
                     e_c = ec
+                else:
+                    band_solve(ab, nf, dq)
                 big = 0.0
                 for j in range(nf):
                     u1[j + f0] += dq[j]
@@ -598,7 +640,7 @@ def run_steps(  # type: ignore[no-untyped-def]
                     n_toggle += 1
                     continue
                 break
-            ec, xi_c, gap, nx, ny, poss = closest_point(u1, n_el, l0, px, py, e_c, work)
+            ec, xi_c, gap, nx, ny, poss = closest_point(u1, n_el, l0, px, py, e_c + xi_c, work)
             if poss and gap < 0.0:
                 active = True
                 e_c = ec
