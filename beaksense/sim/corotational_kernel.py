@@ -70,8 +70,9 @@ def element_frame(u, e, l0):  # type: ignore[no-untyped-def]
     dx = u[i + 3] - u[i]
     dy = u[i + 4] - u[i + 1]
     length = math.sqrt(dx * dx + dy * dy)
-    c = dx / length
-    s = dy / length
+    inv = 1.0 / length
+    c = dx * inv
+    s = dy * inv
     beta = math.atan2(dy, dx)
     t1 = wrap_angle(u[i + 2] - beta)
     t2 = wrap_angle(u[i + 5] - beta)
@@ -106,8 +107,9 @@ def assemble(u, v, n_el, l0, ea, ei, beta_r, f0, c_k, c_c, f, lt, want_matrix): 
         energy += 0.5 * ea * l0 * eps * eps + kb * (2.0 * t1 * t1 + 2.0 * t1 * t2 + 2.0 * t2 * t2)
         r[0], r[1], r[2], r[3], r[4], r[5] = -c, -s, 0.0, c, s, 0.0
         z[0], z[1], z[2], z[3], z[4], z[5] = s, -c, 0.0, -s, c, 0.0
-        sl = s / length
-        cl = c / length
+        inv = 1.0 / length
+        sl = s * inv
+        cl = c * inv
         b1[0], b1[1], b1[2], b1[3], b1[4], b1[5] = -sl, cl, 1.0, sl, -cl, 0.0
         b2[0], b2[1], b2[2], b2[3], b2[4], b2[5] = -sl, cl, 0.0, sl, -cl, 1.0
         i0 = 3 * e
@@ -151,7 +153,11 @@ def assemble(u, v, n_el, l0, ea, ei, beta_r, f0, c_k, c_c, f, lt, want_matrix): 
 
 @_jit
 def band_cholesky(lt, n):  # type: ignore[no-untyped-def]
-    """In-place Cholesky of a row band matrix (half-bandwidth lt.shape[1] − 1); False if not PD."""
+    """In-place Cholesky A = L Lᵀ of a row band matrix (half-bandwidth lt.shape[1] − 1).
+
+    The diagonal is stored inverted, lt[i, 0] = 1 / L_ii (the solves multiply instead of
+    dividing). Returns False if A is not positive definite.
+    """
     p = lt.shape[1] - 1
     for i in range(n):
         k0 = max(0, i - p)
@@ -160,33 +166,49 @@ def band_cholesky(lt, n):  # type: ignore[no-untyped-def]
             for k in range(k0, j):
                 acc -= lt[i, i - k] * lt[j, j - k]
             if j < i:
-                lt[i, i - j] = acc / lt[j, 0]
+                lt[i, i - j] = acc * lt[j, 0]
             else:
                 if not acc > 0.0:
                     return False
-                lt[i, 0] = math.sqrt(acc)
+                lt[i, 0] = 1.0 / math.sqrt(acc)
     return True
 
 
 @_jit
 def band_solve(lt, n, x):  # type: ignore[no-untyped-def]
-    """x ← A⁻¹ x with the factor of :func:`band_cholesky` (in place)."""
-    p = lt.shape[1] - 1
-    for i in range(n):
+    """x ← A⁻¹ x with the factor of :func:`band_cholesky` (in place; half-bandwidth 5)."""
+    for i in range(min(n, BAND)):
         acc = x[i]
-        for k in range(max(0, i - p), i):
+        for k in range(i):
             acc -= lt[i, i - k] * x[k]
-        x[i] = acc / lt[i, 0]
-    for i in range(n - 1, -1, -1):
-        xi = x[i] / lt[i, 0]
+        x[i] = acc * lt[i, 0]
+    for i in range(BAND, n):  # the band is full: unrolled
+        x[i] = (
+            x[i]
+            - lt[i, 1] * x[i - 1]
+            - lt[i, 2] * x[i - 2]
+            - lt[i, 3] * x[i - 3]
+            - lt[i, 4] * x[i - 4]
+            - lt[i, 5] * x[i - 5]
+        ) * lt[i, 0]
+    for i in range(n - 1, BAND - 1, -1):
+        xi = x[i] * lt[i, 0]
         x[i] = xi
-        for k in range(max(0, i - p), i):
+        x[i - 1] -= lt[i, 1] * xi
+        x[i - 2] -= lt[i, 2] * xi
+        x[i - 3] -= lt[i, 3] * xi
+        x[i - 4] -= lt[i, 4] * xi
+        x[i - 5] -= lt[i, 5] * xi
+    for i in range(min(n, BAND) - 1, -1, -1):
+        xi = x[i] * lt[i, 0]
+        x[i] = xi
+        for k in range(i):
             x[k] -= lt[i, i - k] * xi
 
 
 @_jit
 def band_solve_multi(lt, n, x, zs, m):  # type: ignore[no-untyped-def]
-    """x ← A⁻¹ x and zs[c] ← A⁻¹ zs[c] for c < m, in one pass over the factor."""
+    """x ← A⁻¹ x and zs[c] ← A⁻¹ zs[c] for c < m (m ≤ 2), in one pass over the factor."""
     p = lt.shape[1] - 1
     for i in range(n):
         acc = x[i]
@@ -198,16 +220,16 @@ def band_solve_multi(lt, n, x, zs, m):  # type: ignore[no-untyped-def]
             acc0 -= lik * zs[0, k]
             acc1 -= lik * zs[1, k]
         d = lt[i, 0]
-        x[i] = acc / d
+        x[i] = acc * d
         if m > 0:
-            zs[0, i] = acc0 / d
+            zs[0, i] = acc0 * d
         if m > 1:
-            zs[1, i] = acc1 / d
+            zs[1, i] = acc1 * d
     for i in range(n - 1, -1, -1):
         d = lt[i, 0]
-        xi = x[i] / d
-        z0 = zs[0, i] / d
-        z1 = zs[1, i] / d
+        xi = x[i] * d
+        z0 = zs[0, i] * d
+        z1 = zs[1, i] * d
         x[i] = xi
         if m > 0:
             zs[0, i] = z0
