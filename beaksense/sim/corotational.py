@@ -732,6 +732,7 @@ def run_steps_numpy(
             lam[:] = 0.0
             converged = False
             it = 0
+            prev_big = 0.0
             for it in range(max_iter):
                 a1 = (u1 - u_t) * c_a
                 v1 = v_t + gg * h * a1
@@ -769,9 +770,11 @@ def run_steps_numpy(
                     dq = dq + Z @ lam_vec
                     lam[: lam_vec.size] = lam_vec
                 u1[f0:] += dq
-                if np.max(np.abs(dq)) <= tol:
+                big = float(np.max(np.abs(dq)))
+                if _py(ck.converged_update)(big, prev_big, it, tol):
                     converged = True
                     break
+                prev_big = big
             if not converged:
                 return -1 - n, first_contact
             iters_sample += it + 1

@@ -64,6 +64,21 @@ def wrap_angle(x: float) -> float:
 
 
 @_jit
+def converged_update(big, prev_big, it, tol):  # type: ignore[no-untyped-def]
+    """Newton stop: the update, or the error left after it, is below ``tol``.
+
+    With the contraction ρ = |Δ_k| / |Δ_{k−1}| of the (modified) Newton iteration, the
+    error left after update k is about |Δ_k| ρ / (1 − ρ).
+    """
+    if big <= tol:
+        return True
+    if it == 0 or not big < 0.5 * prev_big:
+        return False
+    rate = big / prev_big
+    return big * rate / (1.0 - rate) <= tol
+
+
+@_jit
 def element_frame(u, e, l0):  # type: ignore[no-untyped-def]
     """(l, c, s, θ1l, θ2l) of element e: current length, chord direction, local rotations."""
     i = 3 * e
@@ -511,6 +526,7 @@ def run_steps(  # type: ignore[no-untyped-def]
             lam0 = 0.0
             lam1 = 0.0
             it = 0
+            prev_big = 0.0
             for it in range(max_iter):
                 for i in range(nd):
                     a1[i] = (u1[i] - u_t[i]) * c_a
@@ -639,9 +655,10 @@ def run_steps(  # type: ignore[no-untyped-def]
                     u1[j + f0] += dq[j]
                     if abs(dq[j]) > big:
                         big = abs(dq[j])
-                if big <= tol:
+                if converged_update(big, prev_big, it, tol):
                     converged = True
                     break
+                prev_big = big
             if not converged:
                 return -1 - n, first_contact
             iters_sample += it + 1
