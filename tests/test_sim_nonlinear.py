@@ -9,7 +9,7 @@
   beam equal the linear Hermite FE's (scipy.linalg.eigh), and a free vibration in time
   has the FE's first frequency;
 * energy: damping off, trapezoidal rule, no contact: conserved to 1e-4 of the vibration
-  energy; with ρ∞ = 0.95 at 20 % of L it only decreases (numerical dissipation ≤ 0.1 %);
+  energy; with ρ∞ = 0.95 at 19 % of L it only decreases (numerical dissipation ≤ 0.1 %);
 * sliding contact: in a simulated grasp the recorded s_c settles where the elastica puts
   it; the sticking option holds x_c and matches the sticking elastica;
 * the numba kernel and the NumPy path give the same run.
@@ -252,7 +252,7 @@ def test_energy_is_conserved_without_damping():
 
 
 def test_large_amplitude_energy_only_decreases():
-    """ρ∞ = 0.95, ζ = 0, released from 20 % of L: only the numerical dissipation remains."""
+    """ρ∞ = 0.95, ζ = 0, released from 19 % of L: only the numerical dissipation remains."""
     energy, vibration, kinetic, tip0 = _energy_run(0.95, 10.0, 0.5)
     assert abs(tip0) > 0.19 * CFG.length_m
     assert kinetic.max() > 0.3 * vibration
