@@ -318,6 +318,18 @@ def test_bad_beam_and_contact_names_are_clear_errors():
         simulate_grasp(CFG, 0.2, 0.05, contact="stick")
 
 
+def test_contact_sliding_off_the_tip_is_a_clear_error():
+    """x_c = L: a frictionless contact at the tip slides off it as soon as the beam bends."""
+    params = SimulationParams(n_elements=30, servo=ServoParams(rigid=True))
+    man = GraspManoeuvre(open_angle_rad=THETA_C + math.radians(1), hold_s=0.2)
+    with pytest.raises(SimulationError, match="reached the tip"):
+        simulate_grasp(
+            CFG, CFG.length_m, math.radians(10), params=params, manoeuvre=man, beam="nonlinear"
+        )
+    with pytest.raises(SimulationError, match="reached the tip"):
+        static_equilibrium(CFG, CFG.length_m, math.radians(10), params=params)
+
+
 def test_cli_simulate_nonlinear_beam(tmp_path):
     from beaksense.cli import cli as main
     from beaksense.io.formats import read_recording

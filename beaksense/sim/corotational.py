@@ -333,6 +333,12 @@ class CorotationalBeak:
                 s_c = geo[1]
                 if active:
                     g_rows, g_vals = geo[2], geo[3]
+                    if not g_rows:
+                        raise SimulationError(
+                            "nonlinear beam: the sliding contact reached the tip of the beam "
+                            "(choose a contact point further from the tip, a smaller push, "
+                            "or contact='stick')"
+                        )
             if g_rows:
                 G = np.array(g_rows)
                 Z = cho_solve_banded((factor, True), G.T)
@@ -499,6 +505,14 @@ class CorotationalBeak:
         else:
             status, t_first = run_steps_numpy(self, *args)
         if status != 0:
+            if status <= -2_000_000_000:
+                t_slip = (-2_000_000_000 - status) * h
+                raise SimulationError(
+                    f"nonlinear beam: the sliding contact reached the tip of the beam at "
+                    f"t = {t_slip:.6g} s (a frictionless point contact slides towards the "
+                    "tip as the beam deflects; choose a contact point further from the tip, "
+                    "a smaller push, or contact='stick')"
+                )
             if status <= -1_000_000_000:
                 step = -1_000_000_000 - status
                 why = "the iteration matrix is not positive definite"
@@ -733,6 +747,7 @@ def run_steps_numpy(
             converged = False
             it = 0
             prev_big = 0.0
+            slipped = False
             for it in range(max_iter):
                 a1 = (u1 - u_t) * c_a
                 v1 = v_t + gg * h * a1
@@ -763,6 +778,9 @@ def run_steps_numpy(
                 dq = cho_solve_banded((factor, True), -res)
                 if active:
                     _gap, _s, rows, vals = _contact_geometry(model, u1, P, stick_s)
+                    if not rows:  # the contact slid off the end of the beam
+                        slipped = True
+                        break
                     G = np.array(rows)
                     weight = np.where(massless[f0:] > 0, 1.0 - af, 1.0)
                     Z = cho_solve_banded((factor, True), (G * weight).T)
@@ -775,6 +793,8 @@ def run_steps_numpy(
                     converged = True
                     break
                 prev_big = big
+            if slipped:
+                return -2_000_000_000 - n, first_contact
             if not converged:
                 return -1 - n, first_contact
             iters_sample += it + 1

@@ -432,7 +432,8 @@ def run_steps(  # type: ignore[no-untyped-def]
     Returns
     -------
     (status, first contact time): status 0 ok, −k Newton failure at step k,
-    −10⁹ − k non-positive-definite iteration matrix at step k.
+    −10⁹ − k non-positive-definite iteration matrix at step k, −2·10⁹ − k the sliding
+    contact reached the free end of the beam at step k.
     """
     l0 = consts[C_L0]
     ea = consts[C_EA]
@@ -527,6 +528,7 @@ def run_steps(  # type: ignore[no-untyped-def]
             lam1 = 0.0
             it = 0
             prev_big = 0.0
+            slipped = False
             for it in range(max_iter):
                 for i in range(nd):
                     a1[i] = (u1[i] - u_t[i]) * c_a
@@ -597,6 +599,9 @@ def run_steps(  # type: ignore[no-untyped-def]
                         ec, xi_c, gv0, nx, ny, poss = closest_point(
                             u1, n_el, l0, px, py, e_c + xi_c, work
                         )
+                        if not poss:  # the contact slid off the end of the beam
+                            slipped = True
+                            break
                         point_gradient(u1, ec, xi_c, l0, nx, ny, gc[0])
                     else:
                         ec = e_stick
@@ -659,6 +664,8 @@ def run_steps(  # type: ignore[no-untyped-def]
                     converged = True
                     break
                 prev_big = big
+            if slipped:
+                return -2000000000 - n, first_contact
             if not converged:
                 return -1 - n, first_contact
             iters_sample += it + 1
