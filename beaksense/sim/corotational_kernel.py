@@ -95,21 +95,21 @@ def element_frame(u, e, l0):  # type: ignore[no-untyped-def]
 
 
 @_jit
-def assemble(u, v, n_el, l0, ea, ei, beta_r, f0, c_k, c_c, f, lt, want_matrix):  # type: ignore[no-untyped-def]
+def assemble(u, v, n_el, l0, ea, ei, beta_r, f0, c_k, c_c, f, lt, want_matrix, scratch):  # type: ignore[no-untyped-def]
     """Internal + damping forces into f (full DOFs, overwritten); c_k K_t + c_c C into lt.
 
     Returns the strain energy [J]. ``lt`` (free DOFs, row band storage
     ``lt[i, d] = A[f0 + i, f0 + i − d]``) is added to, not cleared, and only when
-    ``want_matrix``.
+    ``want_matrix``. ``scratch`` is a (6, 6) work array.
     """
     for i in range(f.size):
         f[i] = 0.0
-    r = np.empty(6)
-    z = np.empty(6)
-    b1 = np.empty(6)
-    b2 = np.empty(6)
-    p1 = np.empty(6)
-    p2 = np.empty(6)
+    r = scratch[0]
+    z = scratch[1]
+    b1 = scratch[2]
+    b2 = scratch[3]
+    p1 = scratch[4]
+    p2 = scratch[5]
     energy = 0.0
     ka = ea / l0
     kb = ei / l0
@@ -471,13 +471,14 @@ def run_steps(  # type: ignore[no-untyped-def]
     zc = np.zeros((2, nf))
     gc = np.zeros((2, 6))
     work = np.empty(6)
+    scratch = np.empty((6, 6))
     record = states_u.shape[0] > 0
     c_a = 1.0 / (bb * h * h)
     c_v = gg / (bb * h)
     e_stick = min(int(xi_stick), n_el - 1)
     xs = xi_stick - e_stick
     # F at t = 0
-    assemble(u, v, n_el, l0, ea, ei, beta_r, f0, 0.0, 0.0, f_old, ab, False)
+    assemble(u, v, n_el, l0, ea, ei, beta_r, f0, 0.0, 0.0, f_old, ab, False, scratch)
     for i in range(nd):
         f_old[i] -= fgrav[i]
     if f0 == 2:
@@ -558,6 +559,7 @@ def run_steps(  # type: ignore[no-untyped-def]
                     fint,
                     ab,
                     refactor,
+                    scratch,
                 )
                 # residual on the free DOFs
                 for j in range(nf):
@@ -703,7 +705,7 @@ def run_steps(  # type: ignore[no-untyped-def]
             u[i] = u1[i]
             v[i] = v1[i]
             a[i] = a1[i]
-        assemble(u, v, n_el, l0, ea, ei, beta_r, f0, 0.0, 0.0, f_old, ab, False)
+        assemble(u, v, n_el, l0, ea, ei, beta_r, f0, 0.0, 0.0, f_old, ab, False, scratch)
         for i in range(nd):
             f_old[i] -= fgrav[i]
         if f0 == 2:
