@@ -857,6 +857,7 @@ def static_equilibrium(
     contact_angle_rad: float = math.radians(10.0),
     params: SimulationParams | None = None,
     contact: str = "slide",
+    max_increment_rad: float = math.radians(2.0),
 ) -> StaticSolution:
     """Static grasp of the geometrically exact beam: the moments, s_c and force.
 
@@ -879,10 +880,19 @@ def static_equilibrium(
     params : SimulationParams, optional
         Elements and servo (default 120 elements, compliant servo).
     contact : {"slide", "stick"}
+    max_increment_rad : float
+        Largest command increment of the continuation from θ_c to θ_c − push [rad]
+        (default 2°; larger is faster, Newton may then need more iterations).
 
     Returns
     -------
     StaticSolution
+
+    Raises
+    ------
+    SimulationError
+        A negative push, x_c outside (0, L], a contact that slides off the tip, or a
+        Newton iteration that does not converge.
     """
     if not (math.isfinite(push_rad) and push_rad >= 0):
         raise SimulationError(f"push {push_rad} rad must be >= 0")
@@ -894,7 +904,9 @@ def static_equilibrium(
         u = model.static_state(contact_angle_rad, theta_l)
         lam, s_c = 0.0, contact_point_m
     else:
-        u, lam, s_c, P = model.static_push(obstacle, contact_angle_rad - push_rad, theta_l)
+        u, lam, s_c, P = model.static_push(
+            obstacle, contact_angle_rad - push_rad, theta_l, max_increment_rad
+        )
     return StaticSolution(
         gamma1_nm=model.moment(u, cfg.gauges.x1_m),
         gamma2_nm=model.moment(u, cfg.gauges.x2_m),
