@@ -29,7 +29,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 ELEMENTS = (60, 120, 240)
-REPEATS = 3
+REPEATS = 7
 PUSH_DEG = 10.0
 CONTACT_M = 0.15
 
