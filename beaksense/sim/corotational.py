@@ -49,8 +49,9 @@ contact the material point s = x_c is held on P (two multipliers); it lets go wh
 normal reaction would pull.
 
 Time integration: generalised-α (Chung–Hulbert, spectral radius ρ∞, as the linear
-simulator) with the forces averaged between t_n and t_{n+1}, and full Newton–Raphson on
-the positions each step (banded Cholesky of the iteration matrix, half-bandwidth 5).
+simulator) with the forces averaged between t_n and t_{n+1} (equilibrium at t_{n+1} on the
+massless angles), and a Newton iteration on the positions each step (banded Cholesky of the
+iteration matrix, half-bandwidth 5, kept for a few steps while it converges fast).
 The per-step work is in :mod:`beaksense.sim.corotational_kernel` (compiled with numba
 when it is installed); :class:`CorotationalBeak` also has a vectorised NumPy path
 (``kernel="numpy"``) that gives the same run.
@@ -557,7 +558,6 @@ def _contact_geometry(
     work = np.empty(6)
     grad = np.empty(6)
     px, py = float(target[0]), float(target[1])
-    nf = model.n_dofs - model.f0
     rows: list[NDArray[np.float64]] = []
     vals: list[float] = []
 
@@ -575,7 +575,6 @@ def _contact_geometry(
         _py(ck.point_gradient)(u, e, xi, model.l0, nx, ny, grad)
         rows.append(row(e, grad))
         vals.append(gap)
-        assert len(rows[0]) == nf
         return gap, (e + xi) * model.l0, rows, vals
     e = min(int(stick_s_m / model.l0), model.n_el - 1)
     xi = stick_s_m / model.l0 - e
