@@ -12,6 +12,8 @@
   energy; with ρ∞ = 0.95 at 19 % of L it only decreases (numerical dissipation ≤ 0.1 %);
 * sliding contact: in a simulated grasp the recorded s_c settles where the elastica puts
   it; the sticking option holds x_c and matches the sticking elastica;
+* at a small push the nonlinear beam agrees with the linear FE simulator (held moments
+  and force within 2e-3, measured ≤ 7e-4; same first-contact instant);
 * the numba kernel and the NumPy path give the same run.
 """
 
@@ -285,6 +287,26 @@ def test_grasp_contact_slides_to_the_elastica_arc_length():
     assert rel(res.raw.gamma2_nm[-1], ref.moment(CFG.gauges.x2_m)) < 1e-4
     # the log carries it as ground truth
     assert np.array_equal(res.recording.extras["true_contact_arc_length_m"], s_c, equal_nan=True)
+
+
+@pytest.mark.parametrize("rigid", [True, False])
+def test_small_push_agrees_with_the_linear_fe_simulator(rigid):
+    """A 0.5° push at 240 mm (tip deflection 0.1–0.6 % of L): the small-deflection FE
+    beam is right there, and both simulators place the object the same way."""
+    params = SimulationParams(servo=ServoParams(rigid=rigid))
+    man = GraspManoeuvre(open_angle_rad=math.radians(12), hold_s=0.5)
+    runs = [
+        simulate_grasp(CFG, 0.24, math.radians(0.5), params=params, manoeuvre=man, beam=beam)
+        for beam in ("nonlinear", "linear")
+    ]
+    nl, lin = (r.raw for r in runs)
+    # measured: 7e-4 (rigid), 3e-4 (compliant) on the held values; 2e-6 s on the impact
+    for name in ("gamma1_nm", "gamma2_nm", "contact_force_n", "tip_deflection_m"):
+        assert rel(getattr(nl, name)[-1], getattr(lin, name)[-1]) < 2e-3, name
+    assert runs[0].first_contact_time_s == pytest.approx(runs[1].first_contact_time_s, abs=2e-5)
+    if not rigid:  # the whole moment history (the rigid servo's bounces differ in detail)
+        err = np.max(np.abs(nl.gamma1_nm - lin.gamma1_nm)) / np.max(np.abs(lin.gamma1_nm))
+        assert err < 5e-3  # measured 8e-4
 
 
 @pytest.mark.skipif(not ck.HAVE_NUMBA, reason="numba is not installed")
