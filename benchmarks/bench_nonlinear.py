@@ -160,9 +160,7 @@ def accuracy(results: list[str]) -> None:
             errs.append(e)
             results.append(
                 f"| {att:.0f}° | {push:.1f}° | {ref.tip_deflection() / cfg.length_m:.3f} | "
-                f"{(ref.s_c - X_C) * 1e3:.3f} | {n} | "
-                + " | ".join(f"{x:.1e}" for x in e)
-                + " |"
+                f"{(ref.s_c - X_C) * 1e3:.3f} | {n} | " + " | ".join(f"{x:.1e}" for x in e) + " |"
             )
         errs_a = np.array(errs)
         orders = np.log2(errs_a[:-1] / errs_a[1:])
