@@ -5,6 +5,7 @@ Examples::
     beaksense simulate --contact-mm 240 --push-deg 3 --out grasp.csv
     beaksense simulate --contact-mm 150 --push-deg 10 --noise typical --out noisy.csv
     beaksense simulate --free --speed 2 --out free.csv      # for calibrate-threshold
+    beaksense simulate --contact-mm 150 --push-deg 20 --beam nonlinear --out large.csv
     beaksense estimate grasp.csv
 """
 
@@ -168,6 +169,22 @@ def _parse_noise(values: tuple[str, ...]) -> dict[str, Any]:
     help="Step kernel: compiled (numba, the [fast] extra), python, or auto: compiled when "
     "numba is installed and the run is long enough to repay numba's start-up (~0.5 s).",
 )
+@click.option(
+    "--beam",
+    type=click.Choice(["linear", "nonlinear"]),
+    default="linear",
+    show_default=True,
+    help="Beam model: linear FE (small deflection) or nonlinear (geometrically exact, "
+    "finite rotations; the contact slides along the beam).",
+)
+@click.option(
+    "--contact",
+    "contact_mode",
+    type=click.Choice(["slide", "stick"]),
+    default="slide",
+    show_default=True,
+    help="Nonlinear beam: frictionless sliding contact or a sticking material point.",
+)
 @click.option("--free", is_flag=True, help="Free motion (no object), for calibrate-threshold.")
 @click.option(
     "--to-deg",
@@ -193,6 +210,8 @@ def simulate_cmd(
     contact_angle_deg: float,
     hold_s: float,
     kernel: str,
+    beam: str,
+    contact_mode: str,
     free: bool,
     to_deg: float,
     force: bool,
@@ -237,6 +256,7 @@ def simulate_cmd(
                 theta_l_rad=math.radians(attitude_deg),
                 hold_s=hold_s,
                 params=params,
+                beam=beam,
             )
         else:
             if contact_mm is None:
@@ -254,6 +274,8 @@ def simulate_cmd(
                 attitude_rad=math.radians(attitude_deg),
                 params=params,
                 manoeuvre=man,
+                beam=beam,
+                contact=contact_mode,
             )
         from beaksense.io.formats import write_recording
 
