@@ -1,0 +1,592 @@
+"""Contact point and force from the two moments with the exact large-deflection statics.
+
+The linear estimator (eqs. 10–12) reads the gravity-free moments M1 = Γ1 + ρ g cos θu L²/2
+and M2 = Γ2 + ρ g cos θu (L − x2)²/2 as F x_c and F (x_c − x2). On the elastica
+(:mod:`beaksense.model.elastica`) this is only the first term: with the force normal to the
+deformed beam, M(s) = F ∫_s^{s_c} cos(θ_c − θ) dσ, and the weight's lever arms change with
+the shape. This module inverts the exact statics,
+
+    (M1, M2, θu)  →  (s_c, F)        s_c the contact's arc length, F the normal force,
+
+through a table built once per sensor. Its coordinates are those of the linear estimate,
+u = x_c,e (eq. 12) and v = F_c,e u² (3L − u) / (6 EI L) (the linear tip deflection as a
+fraction of L), on a regular grid: at every node the exact (s_c, F) is found by Newton's
+method on the forward map, and the table stores the corrections δ = s_c − u and
+ρ = F / F_c,e − 1. Gravity enters only through ρ g (sin θu, cos θu), a small load
+(ρ g L³ / EI = 0.087 on the prototype), so the dependence on the attitude is a short
+Fourier series: the table holds harmonics 0, 1 and 2 in θu (from five attitudes; the first
+term it leaves out is of third order in the weight).
+
+Per sample (:meth:`LargeDeflectionTable.correct`) this is a bilinear interpolation of ten
+plain-float tables — pure Python, no NumPy; :meth:`~LargeDeflectionTable.correct_arrays`
+is its array twin and gives the same numbers.
+
+Checks that come with the table:
+
+* **Validity regions.** At each node the linear estimate's own error against the exact
+  statics is known (|δ| and |ρ|), so the table also holds, for every u, the largest v up to
+  which the linear estimate stays within ``POINT_TOLERANCE_M`` (1 mm) and
+  ``FORCE_TOLERANCE`` (1 %) at every attitude: the linear estimator's validity boundary.
+  The large-deflection estimate is valid over the whole table (v ≤ ``max_deflection``),
+  where it is exact up to the interpolation error (see ``beaksense validity``).
+* **Ambiguity.** Two contacts explain the same moments where the forward map folds or where
+  a contact before x2 lands: the table marks the cells that the image of the forward map
+  covers more than once (over s_c ∈ (0, L], at the five attitudes), and the band next to x2
+  that contacts before x2 reach. An estimate there carries ``AMBIGUOUS`` — never one of
+  the two silently.
+"""
+
+from __future__ import annotations
+
+import functools
+import hashlib
+import math
+import os
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from beaksense.config import SensorConfig
+from beaksense.model.elastica import ElasticaBeam, ElasticaSolution
+
+#: The validity criteria of an estimate against the exact statics.
+POINT_TOLERANCE_M = 1e-3
+FORCE_TOLERANCE = 0.01
+#: Attitudes at which the table is built (harmonics 0..2 of θu).
+N_ATTITUDES = 5
+#: Table grid: nodes in u and in v, the u range beyond [x2, L] [m] and the largest v.
+N_POINT_NODES = 48
+N_DEFLECTION_NODES = 37
+POINT_MARGIN_LOW_M = 0.004
+POINT_MARGIN_HIGH_M = 0.034
+MAX_DEFLECTION = 0.45
+NEWTON_ITERATIONS = 5
+#: Version of the table's layout, part of the cache key.
+TABLE_VERSION = 1
+
+# result codes of correct(): OK, beyond the table, ambiguous
+OK, BEYOND, AMBIGUOUS = 0, 1, 2
+
+Array = NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class LargeDeflectionTable:
+    """The inverse of the exact statics on a grid of linear estimates (plain floats).
+
+    Attributes
+    ----------
+    length_m, x2_m, flexural_rigidity_nm2, gravity_per_length_n_m : float
+        L, x2 [m], EI [N·m²], ρ g [N/m].
+    u0_m, du_m : float
+        First node and step of the u grid [m]; ``nu`` nodes.
+    dv : float
+        Step of the v grid (from 0); ``nv`` nodes, up to ``max_deflection``.
+    point_harmonics, force_harmonics : tuple of 5 tuples
+        δ = s_c − u [m] and ρ = F/F_lin − 1, each as harmonics (a0, a1, b1, a2, b2) of θu,
+        flat over the nodes (index i·nv + j).
+    free_harmonics : two tuples of 5 floats
+        Harmonics in θu of Δ1, Δ2 [N·m]: the exact moments of the beam under its own weight
+        alone less the linear ones, −ρ g cos θu L²/2 and −ρ g cos θu (L − x2)²/2.
+    linear_cells : frozenset of int
+        Cells whose four nodes have the linear estimate within 1 mm and 1 % of the exact
+        statics at every attitude: the linear estimator's validity region.
+    ambiguous_cells : frozenset of int
+        Cells (index i·nv + j, lower-left node) covered twice by the forward map.
+    x2_band_m : float
+        Contacts before x2 read as linear u up to x2 + ``x2_band_m``.
+    solved_fraction : float
+        Share of the nodes where Newton's method converged inside [x2, L] (the others are
+        extrapolated along u and lie outside the grasp zone).
+    """
+
+    length_m: float
+    x2_m: float
+    flexural_rigidity_nm2: float
+    gravity_per_length_n_m: float
+    u0_m: float
+    du_m: float
+    nu: int
+    dv: float
+    nv: int
+    point_harmonics: tuple[tuple[float, ...], ...]
+    force_harmonics: tuple[tuple[float, ...], ...]
+    free_harmonics: tuple[tuple[float, ...], tuple[float, ...]]
+    linear_cells: frozenset[int]
+    ambiguous_cells: frozenset[int]
+    x2_band_m: float
+    solved_fraction: float
+
+    @property
+    def max_deflection(self) -> float:
+        """Largest v in the table (linear tip deflection / L)."""
+        return self.dv * (self.nv - 1)
+
+    def deflection_fraction(self, point_m: float, force_n: float) -> float:
+        """v = F u² (3L − u) / (6 EI L): the linear tip deflection of (u, F) over L."""
+        L = self.length_m
+        return (
+            force_n
+            * point_m
+            * point_m
+            * (3.0 * L - point_m)
+            / (6.0 * self.flexural_rigidity_nm2 * L)
+        )
+
+    def _coordinates(
+        self, point_m: float, force_n: float, theta_u_rad: float
+    ) -> tuple[float, float, float, float, float]:
+        """(u, F, v, cos θu, sin θu) of the table for the linear estimate (u_lin, F_lin):
+        the exact free moments Δ1, Δ2 of the weight are taken out first."""
+        c, s = math.cos(theta_u_rad), math.sin(theta_u_rad)
+        c2, s2 = c * c - s * s, 2.0 * c * s
+        h1, h2 = self.free_harmonics
+        d1 = h1[0] + h1[1] * c + h1[2] * s + h1[3] * c2 + h1[4] * s2
+        d2 = h2[0] + h2[1] * c + h2[2] * s + h2[3] * c2 + h2[4] * s2
+        x2 = self.x2_m
+        m1 = force_n * point_m - d1
+        m2 = force_n * (point_m - x2) - d2
+        f = (m1 - m2) / x2
+        u = m1 / f if f != 0.0 else math.nan
+        L = self.length_m
+        v = f * u * u * (3.0 * L - u) / (6.0 * self.flexural_rigidity_nm2 * L)
+        return u, f, v, c, s
+
+    def _cell(self, u: float, v: float) -> tuple[int, float, float, bool]:
+        """(lower-left node index, fx, fy, inside) of the cell holding (u, v)."""
+        x = (u - self.u0_m) / self.du_m
+        y = v / self.dv
+        lu, lv = self.nu - 1, self.nv - 1
+        inside = 0.0 <= y <= lv
+        x = 0.0 if x < 0.0 else (lu if x > lu else x)
+        y = 0.0 if y < 0.0 else (lv if y > lv else y)
+        i, j = int(x), int(y)
+        if i == lu:
+            i -= 1
+        if j == lv:
+            j -= 1
+        return i * self.nv + j, x - i, y - j, inside
+
+    def linear_valid(self, point_m: float, force_n: float, theta_u_rad: float) -> bool:
+        """True if the linear estimate (u, F_lin) lies in its own validity region."""
+        u, _, v, _, _ = self._coordinates(point_m, force_n, theta_u_rad)
+        if not (u == u and v == v):
+            return False
+        k, _, _, inside = self._cell(u, v)
+        return inside and k in self.linear_cells
+
+    def correct(
+        self, point_m: float, force_n: float, theta_u_rad: float
+    ) -> tuple[float, float, int]:
+        """(s_c [m], F [N], code) from the linear estimate (u, F_lin) at attitude θu.
+
+        ``code`` is ``OK``, ``BEYOND`` (v outside [0, ``max_deflection``]: the values are
+        the table's edge extrapolation) or ``AMBIGUOUS`` (two contacts fit). Plain floats,
+        no NumPy.
+        """
+        u, f, v, c, s = self._coordinates(point_m, force_n, theta_u_rad)
+        if not (u == u and v == v):
+            return math.nan, math.nan, BEYOND
+        k00, fx, fy, inside = self._cell(u, v)
+        code = OK if inside else BEYOND
+        nv = self.nv
+        k01, k10 = k00 + 1, k00 + nv
+        k11 = k10 + 1
+        w11 = fx * fy
+        w10 = fx - w11
+        w01 = fy - w11
+        w00 = 1.0 - fx - w01
+        basis = (1.0, c, s, c * c - s * s, 2.0 * c * s)
+        dp = df = 0.0
+        for b, tp, tf in zip(basis, self.point_harmonics, self.force_harmonics, strict=True):
+            dp += b * (w00 * tp[k00] + w01 * tp[k01] + w10 * tp[k10] + w11 * tp[k11])
+            df += b * (w00 * tf[k00] + w01 * tf[k01] + w10 * tf[k10] + w11 * tf[k11])
+        if code == OK and (k00 in self.ambiguous_cells or u < self.x2_m + self.x2_band_m):
+            code = AMBIGUOUS
+        return u + dp, f * (1.0 + df), code
+
+    @functools.cached_property
+    def _arrays(
+        self,
+    ) -> tuple[Array, Array, Array, NDArray[np.bool_], NDArray[np.bool_], Array]:
+        shape = (N_ATTITUDES, self.nu, self.nv)
+        p = np.array(self.point_harmonics).reshape(shape)
+        f = np.array(self.force_harmonics).reshape(shape)
+        free = np.array(self.free_harmonics)
+        masks = []
+        for cells in (self.ambiguous_cells, self.linear_cells):
+            m = np.zeros(self.nu * self.nv, dtype=bool)
+            if cells:
+                m[sorted(cells)] = True
+            masks.append(m.reshape(self.nu, self.nv))
+        rows = np.concatenate([p.reshape(N_ATTITUDES, -1), f.reshape(N_ATTITUDES, -1)]).T.copy()
+        return p, f, free, masks[0], masks[1], rows
+
+    def _coordinates_arrays(
+        self, point_m: ArrayLike, force_n: ArrayLike, theta_u_rad: ArrayLike
+    ) -> tuple[Array, ...]:
+        """Array twin of :meth:`_coordinates`, with the cell: (u, F, v, basis, i, j, fx, fy,
+        inside, bad)."""
+        u, fl, th = np.broadcast_arrays(
+            np.asarray(point_m, dtype=float),
+            np.asarray(force_n, dtype=float),
+            np.asarray(theta_u_rad, dtype=float),
+        )
+        free = self._arrays[2]
+        c, s = np.cos(th), np.sin(th)
+        basis = (np.ones_like(c), c, s, c * c - s * s, 2.0 * c * s)
+        d1 = sum(free[0][h] * b for h, b in enumerate(basis))
+        d2 = sum(free[1][h] * b for h, b in enumerate(basis))
+        x2, L = self.x2_m, self.length_m
+        m1 = fl * u - d1
+        m2 = fl * (u - x2) - d2
+        f = (m1 - m2) / x2
+        with np.errstate(invalid="ignore", divide="ignore"):
+            u = m1 / f
+            v = f * u * u * (3.0 * L - u) / (6.0 * self.flexural_rigidity_nm2 * L)
+            x = (u - self.u0_m) / self.du_m
+            y = v / self.dv
+            lu, lv = self.nu - 1, self.nv - 1
+            inside = (y >= 0.0) & (y <= lv)
+            bad = ~(np.isfinite(x) & np.isfinite(y))
+            x = np.clip(np.where(bad, 0.0, x), 0.0, lu)
+            y = np.clip(np.where(bad, 0.0, y), 0.0, lv)
+        i = np.minimum(x.astype(np.intp), lu - 1)
+        j = np.minimum(y.astype(np.intp), lv - 1)
+        return u, f, v, basis, i, j, x - i, y - j, inside, bad
+
+    def correct_arrays(
+        self, point_m: ArrayLike, force_n: ArrayLike, theta_u_rad: ArrayLike
+    ) -> tuple[Array, Array, NDArray[np.int8]]:
+        """Array twin of :meth:`correct`: (s_c, F, code) element-wise."""
+        amb = self._arrays[3]
+        u, f, _, basis, i, j, fx, fy, inside, bad = self._coordinates_arrays(
+            point_m, force_n, theta_u_rad
+        )
+        code = np.where(inside, OK, BEYOND).astype(np.int8)
+        w11 = fx * fy
+        w10 = fx - w11
+        w01 = fy - w11
+        w00 = 1.0 - fx - w01
+        rows = self._arrays[5]  # (nodes, 10): δ harmonics, then ρ harmonics
+        k = i * self.nv + j
+        nv = self.nv
+        corners = rows[k] * w00[..., None]
+        corners += rows[k + 1] * w01[..., None]
+        corners += rows[k + nv] * w10[..., None]
+        corners += rows[k + nv + 1] * w11[..., None]
+        b = np.stack(basis, axis=-1)
+        dp = np.einsum("...h,...h->...", corners[..., :5], b)
+        df = np.einsum("...h,...h->...", corners[..., 5:], b)
+        with np.errstate(invalid="ignore"):
+            near_x2 = u < self.x2_m + self.x2_band_m
+        code[(code == OK) & (amb[i, j] | near_x2)] = AMBIGUOUS
+        point = u + dp
+        force = f * (1.0 + df)
+        point[bad] = np.nan
+        force[bad] = np.nan
+        code[bad] = BEYOND
+        return point, force, code
+
+    def linear_valid_arrays(
+        self, point_m: ArrayLike, force_n: ArrayLike, theta_u_rad: ArrayLike
+    ) -> NDArray[np.bool_]:
+        """Array twin of :meth:`linear_valid`."""
+        lin = self._arrays[4]
+        *_, i, j, _, _, inside, bad = self._coordinates_arrays(point_m, force_n, theta_u_rad)
+        return inside & ~bad & lin[i, j]
+
+
+# --- building the table ------------------------------------------------------------------
+
+
+def _contact_moments(beam: ElasticaBeam, sol: ElasticaSolution) -> tuple[Array, Array]:
+    """The moments less those of the beam under its own weight alone (exact, F = 0)."""
+    free = beam.solve(np.full_like(sol.theta_u_rad, beam.length_m), 0.0, sol.theta_u_rad)
+    return sol.gamma1_nm - free.gamma1_nm, sol.gamma2_nm - free.gamma2_nm
+
+
+def _free_differences(beam: ElasticaBeam, theta: Array) -> tuple[Array, Array]:
+    """Δ1, Δ2: the exact moments under the weight alone less the linear ones."""
+    L, x2 = beam.length_m, beam.x2_m
+    free = beam.solve(np.full_like(theta, L), 0.0, theta)
+    kei = beam.gravity_per_length_n_m * np.cos(theta)
+    return free.gamma1_nm + kei * 0.5 * L * L, free.gamma2_nm + kei * 0.5 * (L - x2) ** 2
+
+
+def _linear_coordinates(beam: ElasticaBeam, m1: Array, m2: Array) -> tuple[Array, Array, Array]:
+    """(u, F_lin, v) of gravity-free moments (eqs. 11, 12 and the linear tip deflection)."""
+    L, x2, ei = beam.length_m, beam.x2_m, beam.flexural_rigidity_nm2
+    with np.errstate(divide="ignore", invalid="ignore"):
+        fl = (m1 - m2) / x2
+        u = m1 / fl
+        v = fl * u * u * (3 * L - u) / (6 * ei * L)
+    return u, fl, v
+
+
+def _solve_nodes(
+    beam: ElasticaBeam, u: Array, fl: Array, theta: Array
+) -> tuple[Array, Array, NDArray[np.bool_]]:
+    """Exact (s_c, F) whose contact moments are F_lin (u, u − x2), by Newton's method on the
+    forward map (finite-difference Jacobian)."""
+    L, x2 = beam.length_m, beam.x2_m
+    t1, t2 = fl * u, fl * (u - x2)
+    sc = np.clip(u, x2, L)
+    f = np.maximum(fl, 1e-12)
+    free = beam.solve(np.full_like(sc, L), 0.0, theta)
+
+    def moments(a: Array, b: Array) -> tuple[Array, Array]:
+        sol = beam.solve(a, b, theta)
+        return sol.gamma1_nm - free.gamma1_nm, sol.gamma2_nm - free.gamma2_nm
+
+    for _ in range(NEWTON_ITERATIONS):
+        hs = 1e-7 * L
+        hf = 1e-7 * f
+        sign = np.where(sc + hs <= L, 1.0, -1.0)
+        m1, m2 = moments(sc, f)
+        a1, a2 = moments(sc + sign * hs, f)
+        b1, b2 = moments(sc, f + hf)
+        j11, j21 = sign * (a1 - m1) / hs, sign * (a2 - m2) / hs
+        j12, j22 = (b1 - m1) / hf, (b2 - m2) / hf
+        r1, r2 = m1 - t1, m2 - t2
+        det = j11 * j22 - j12 * j21
+        sc = np.clip(sc - (j22 * r1 - j12 * r2) / det, x2, L)
+        f = np.maximum(f - (j11 * r2 - j21 * r1) / det, 1e-12)
+    m1, m2 = moments(sc, f)
+    scale = np.abs(t1)
+    ok = (np.abs(m1 - t1) < 1e-8 * scale) & (np.abs(m2 - t2) < 1e-8 * scale)
+    return sc, f, ok
+
+
+def _extrapolate_rows(values: Array, ok: NDArray[np.bool_]) -> Array:
+    """Fill the unsolved nodes of each row (along axis 1, u) linearly from the solved ones."""
+    out = values.copy()
+    a_n, n_u, n_v = values.shape
+    idx = np.arange(n_u)
+    for a in range(a_n):
+        for j in range(n_v):
+            good = ok[a, :, j]
+            if good.sum() < 2:
+                out[a, :, j] = np.nan
+                continue
+            gi = idx[good]
+            lo, hi = gi[0], gi[-1]
+            row = out[a, :, j]
+            row[~good & (idx > lo) & (idx < hi)] = np.interp(
+                idx[~good & (idx > lo) & (idx < hi)], gi, row[good]
+            )
+            s_hi = row[hi] - row[hi - 1]
+            s_lo = row[lo + 1] - row[lo]
+            row[idx > hi] = row[hi] + (idx[idx > hi] - hi) * s_hi
+            row[idx < lo] = row[lo] - (lo - idx[idx < lo]) * s_lo
+    return out
+
+
+def _ambiguous_cells(
+    beam: ElasticaBeam, attitudes: Array, u0: float, du: float, nu: int, dv: float, nv: int
+) -> tuple[frozenset[int], float]:
+    """Cells of the (u, v) grid covered more than once by the forward map's image, and the
+    width of the band beyond x2 that contacts before x2 reach."""
+    L, x2, ei = beam.length_m, beam.x2_m, beam.flexural_rigidity_nm2
+    vmax = dv * (nv - 1)
+    s_grid = np.concatenate([np.linspace(0.25 * x2, x2, 8)[:-1], np.linspace(x2, L, 45)])
+    w_grid = np.linspace(0.0, 1.1 * vmax, 30)
+    cells: set[int] = set()
+    band = 0.0
+    centers_u = u0 + du * (np.arange(nu - 1) + 0.5)
+    centers_v = dv * (np.arange(nv - 1) + 0.5)
+    cu, cv = np.meshgrid(centers_u, centers_v, indexing="ij")
+    for th in attitudes:
+        S, W = np.meshgrid(s_grid, w_grid, indexing="ij")
+        F = W * L * 6 * ei / (S * S * (3 * L - S))
+        sol = beam.solve(S, F, th)
+        u, _, v = _linear_coordinates(beam, *_contact_moments(beam, sol))
+        before = x2 > S
+        with np.errstate(invalid="ignore"):
+            reach = u[before & (W > 0)] - x2
+        if reach.size:
+            band = max(band, float(np.nanmax(reach)))
+        u[:, 0], v[:, 0] = S[:, 0], 0.0  # zero load: the linear point is undefined
+        count = np.zeros(cu.shape, dtype=int)
+        # forward quads (in-zone part) as two triangles; count the centres inside each
+        rows = np.flatnonzero(~before[:, 0])
+        for a in rows[:-1]:
+            for b in range(w_grid.size - 1):
+                quad = ((a, b), (a + 1, b), (a + 1, b + 1), (a, b + 1))
+                pts = [(u[p], v[p]) for p in quad]
+                for tri in ((0, 1, 2), (0, 2, 3)):
+                    count += _inside(pts[tri[0]], pts[tri[1]], pts[tri[2]], cu, cv)
+        for i, j in zip(*np.nonzero(count > 1), strict=True):
+            cells.add(int(i) * nv + int(j))
+    return frozenset(cells), band
+
+
+def _inside(
+    p: tuple[float, float], q: tuple[float, float], r: tuple[float, float], x: Array, y: Array
+) -> NDArray[np.int_]:
+    """1 where (x, y) lies strictly inside the triangle p, q, r."""
+    d1 = (x - q[0]) * (p[1] - q[1]) - (p[0] - q[0]) * (y - q[1])
+    d2 = (x - r[0]) * (q[1] - r[1]) - (q[0] - r[0]) * (y - r[1])
+    d3 = (x - p[0]) * (r[1] - p[1]) - (r[0] - p[0]) * (y - p[1])
+    pos = (d1 > 0) & (d2 > 0) & (d3 > 0)
+    neg = (d1 < 0) & (d2 < 0) & (d3 < 0)
+    return (pos | neg).astype(int)
+
+
+def build_table(cfg: SensorConfig) -> LargeDeflectionTable:
+    """Build the inverse table of ``cfg`` (a few seconds; see :func:`large_deflection_table`)."""
+    beam = ElasticaBeam.from_config(cfg)
+    L, x2 = beam.length_m, beam.x2_m
+    u0 = x2 - POINT_MARGIN_LOW_M
+    du = (L + POINT_MARGIN_HIGH_M - u0) / (N_POINT_NODES - 1)
+    dv = MAX_DEFLECTION / (N_DEFLECTION_NODES - 1)
+    ug = u0 + du * np.arange(N_POINT_NODES)
+    vg = dv * np.arange(N_DEFLECTION_NODES)
+    att = 2.0 * np.pi * np.arange(N_ATTITUDES) / N_ATTITUDES
+    A, U, V = np.meshgrid(att, ug, vg, indexing="ij")
+    V = np.where(V == 0.0, 1e-4 * dv, V)  # zero load: the limit of a vanishing one
+    fl = V * L * 6.0 * beam.flexural_rigidity_nm2 / (U * U * (3 * L - U))
+    sc, f, ok = _solve_nodes(beam, U.ravel(), fl.ravel(), A.ravel())
+    shape = A.shape
+    sc, f, ok = sc.reshape(shape), f.reshape(shape), ok.reshape(shape)
+    inside = ok & (sc > x2 + 1e-9 * L) & (sc < L - 1e-9 * L)
+    delta = _extrapolate_rows(np.where(inside, sc - U, np.nan), inside)
+    ratio = _extrapolate_rows(np.where(inside, f / fl - 1.0, np.nan), inside)
+    # harmonics of the five attitudes (exact for harmonics 0..2)
+    basis = [np.ones(N_ATTITUDES), np.cos(att), np.sin(att), np.cos(2 * att), np.sin(2 * att)]
+    weights = [b / np.dot(b, b) for b in basis]
+
+    def harmonics(values: Array) -> tuple[tuple[float, ...], ...]:
+        return tuple(
+            tuple(np.atleast_1d(np.tensordot(w, values, axes=(0, 0))).ravel().tolist())
+            for w in weights
+        )
+
+    d1, d2 = _free_differences(beam, att)
+    free = (tuple(x[0] for x in harmonics(d1)), tuple(x[0] for x in harmonics(d2)))
+    # the linear estimator at each node sees the contact moments plus Δ1, Δ2
+    u_lin, f_lin, _ = _linear_coordinates(
+        beam, fl * U + d1[:, None, None], fl * (U - x2) + d2[:, None, None]
+    )
+    good = inside & (np.abs(u_lin - sc) <= POINT_TOLERANCE_M)
+    good &= np.abs(f_lin / f - 1.0) <= FORCE_TOLERANCE
+    good_all = good.all(axis=0)  # (nu, nv), at every attitude
+    corners = good_all[:-1, :-1] & good_all[1:, :-1] & good_all[:-1, 1:] & good_all[1:, 1:]
+    linear_cells = frozenset(
+        int(i) * N_DEFLECTION_NODES + int(j) for i, j in zip(*np.nonzero(corners), strict=True)
+    )
+    cells, band = _ambiguous_cells(beam, att, u0, du, N_POINT_NODES, dv, N_DEFLECTION_NODES)
+    return LargeDeflectionTable(
+        length_m=L,
+        x2_m=x2,
+        flexural_rigidity_nm2=beam.flexural_rigidity_nm2,
+        gravity_per_length_n_m=beam.gravity_per_length_n_m,
+        u0_m=float(u0),
+        du_m=float(du),
+        nu=N_POINT_NODES,
+        dv=float(dv),
+        nv=N_DEFLECTION_NODES,
+        point_harmonics=harmonics(delta),
+        force_harmonics=harmonics(ratio),
+        free_harmonics=free,
+        linear_cells=linear_cells,
+        ambiguous_cells=cells,
+        x2_band_m=band,
+        solved_fraction=float(inside.mean()),
+    )
+
+
+def _cache_key(cfg: SensorConfig) -> str:
+    params = (
+        TABLE_VERSION,
+        cfg.length_m,
+        cfg.gauges.x2_m,
+        cfg.flexural_rigidity_nm2,
+        cfg.linear_density_kg_m * cfg.environment.gravity_m_s2,
+        N_ATTITUDES,
+        N_POINT_NODES,
+        N_DEFLECTION_NODES,
+        POINT_MARGIN_LOW_M,
+        POINT_MARGIN_HIGH_M,
+        MAX_DEFLECTION,
+    )
+    return hashlib.sha256(repr(params).encode()).hexdigest()[:16]
+
+
+def cache_directory() -> Path:
+    """Where built tables are kept: ``$BEAKSENSE_CACHE_DIR``, else ``~/.cache/beaksense``."""
+    env = os.environ.get("BEAKSENSE_CACHE_DIR")
+    return Path(env) if env else Path.home() / ".cache" / "beaksense"
+
+
+@functools.lru_cache(maxsize=8)
+def large_deflection_table(cfg: SensorConfig) -> LargeDeflectionTable:
+    """The table of ``cfg``: built once, then kept in memory and in :func:`cache_directory`
+    (an unreadable or unwritable cache only costs the rebuild)."""
+    path = cache_directory() / f"large-deflection-{_cache_key(cfg)}.npz"
+    try:
+        with np.load(path, allow_pickle=False) as z:
+            return _from_arrays(dict(z))
+    except (OSError, KeyError, ValueError):
+        pass
+    table = build_table(cfg)
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        tmp = path.with_suffix(f".{os.getpid()}.tmp.npz")
+        np.savez(tmp, **_to_arrays(table))
+        os.replace(tmp, path)
+    except OSError:
+        pass
+    return table
+
+
+_FLOATS = (
+    "length_m",
+    "x2_m",
+    "flexural_rigidity_nm2",
+    "gravity_per_length_n_m",
+    "u0_m",
+    "du_m",
+    "dv",
+    "x2_band_m",
+    "solved_fraction",
+)
+
+
+def _to_arrays(t: LargeDeflectionTable) -> dict[str, NDArray[np.float64]]:
+    out = {k: np.array(getattr(t, k)) for k in _FLOATS}
+    out["nu"], out["nv"] = np.array(t.nu), np.array(t.nv)
+    out["point_harmonics"] = np.array(t.point_harmonics)
+    out["force_harmonics"] = np.array(t.force_harmonics)
+    out["free_harmonics"] = np.array(t.free_harmonics)
+    out["linear_cells"] = np.array(sorted(t.linear_cells), dtype=np.int64)
+    out["ambiguous_cells"] = np.array(sorted(t.ambiguous_cells), dtype=np.int64)
+    return out
+
+
+def _from_arrays(z: dict[str, NDArray[np.float64]]) -> LargeDeflectionTable:
+    return LargeDeflectionTable(
+        **{k: float(z[k]) for k in _FLOATS},
+        nu=int(z["nu"]),
+        nv=int(z["nv"]),
+        point_harmonics=tuple(tuple(r.tolist()) for r in z["point_harmonics"]),
+        force_harmonics=tuple(tuple(r.tolist()) for r in z["force_harmonics"]),
+        free_harmonics=tuple(tuple(r.tolist()) for r in z["free_harmonics"]),  # type: ignore[arg-type]
+        linear_cells=frozenset(int(c) for c in z["linear_cells"].tolist()),
+        ambiguous_cells=frozenset(int(c) for c in z["ambiguous_cells"].tolist()),
+    )
+
+
+__all__ = [
+    "AMBIGUOUS",
+    "BEYOND",
+    "FORCE_TOLERANCE",
+    "OK",
+    "POINT_TOLERANCE_M",
+    "LargeDeflectionTable",
+    "build_table",
+    "cache_directory",
+    "large_deflection_table",
+]
