@@ -220,6 +220,14 @@ class EstimatorConfig:
         "beaksense method: force from the gauge weights the first contact mode does not "
         "disturb ('modal') or eq. 11 ('static').",
     )
+    statics: str = _choice(
+        "auto",
+        ("auto", "linear", "elastica"),
+        "beaksense method: statics behind the contact point and force: 'linear' (eqs. "
+        "10–12, tip deflection ≤ 10 % of L), 'elastica' (exact large-deflection statics) or "
+        "'auto' (linear inside its validity map, 1 mm and 1 %, elastica beyond); the "
+        "'paper' method is always linear.",
+    )
     point_memory_s: float = _key(
         0.25,
         "s",

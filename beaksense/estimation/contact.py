@@ -48,6 +48,7 @@ class Reason(IntEnum):
     NOT_STEADY = 6
     AT_OR_BEFORE_X2 = 7
     UNCERTAIN = 8
+    AMBIGUOUS = 9
 
     @property
     def label(self) -> str:
@@ -68,6 +69,7 @@ REASONS: tuple[str, ...] = tuple(r.label for r in Reason)
     _NOT_STEADY,
     _AT_X2,
     _UNCERTAIN,
+    _AMBIGUOUS,
 ) = Reason
 DEFLECTION_LIMIT_FRACTION = 0.10
 ZONE_TOLERANCE = 1e-9

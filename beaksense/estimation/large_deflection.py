@@ -54,17 +54,20 @@ from beaksense.model.elastica import ElasticaBeam, ElasticaSolution
 #: The validity criteria of an estimate against the exact statics.
 POINT_TOLERANCE_M = 1e-3
 FORCE_TOLERANCE = 0.01
+#: The linear region's nodes must meet this share of the tolerances, so that the region
+#: interpolated between them stays within them.
+BOUNDARY_MARGIN = 0.9
 #: Attitudes at which the table is built (harmonics 0..2 of θu).
 N_ATTITUDES = 5
 #: Table grid: nodes in u and in v, the u range beyond [x2, L] [m] and the largest v.
-N_POINT_NODES = 48
-N_DEFLECTION_NODES = 37
+N_POINT_NODES = 34
+N_DEFLECTION_NODES = 28
 POINT_MARGIN_LOW_M = 0.004
 POINT_MARGIN_HIGH_M = 0.034
 MAX_DEFLECTION = 0.45
-NEWTON_ITERATIONS = 5
+NEWTON_ITERATIONS = 4
 #: Version of the table's layout, part of the cache key.
-TABLE_VERSION = 1
+TABLE_VERSION = 2
 
 # result codes of correct(): OK, beyond the table, ambiguous
 OK, BEYOND, AMBIGUOUS = 0, 1, 2
@@ -90,9 +93,10 @@ class LargeDeflectionTable:
     free_harmonics : two tuples of 5 floats
         Harmonics in θu of Δ1, Δ2 [N·m]: the exact moments of the beam under its own weight
         alone less the linear ones, −ρ g cos θu L²/2 and −ρ g cos θu (L − x2)²/2.
-    linear_cells : frozenset of int
-        Cells whose four nodes have the linear estimate within 1 mm and 1 % of the exact
-        statics at every attitude: the linear estimator's validity region.
+    linear_limit : tuple of float
+        Per u node, the largest v up to which the linear estimate stays within 1 mm and 1 %
+        of the exact statics at every attitude (from the smallest force of the map on):
+        the boundary of the linear estimator's validity region.
     ambiguous_cells : frozenset of int
         Cells (index i·nv + j, lower-left node) covered twice by the forward map.
     x2_band_m : float
@@ -114,7 +118,7 @@ class LargeDeflectionTable:
     point_harmonics: tuple[tuple[float, ...], ...]
     force_harmonics: tuple[tuple[float, ...], ...]
     free_harmonics: tuple[tuple[float, ...], tuple[float, ...]]
-    linear_cells: frozenset[int]
+    linear_limit: tuple[float, ...]
     ambiguous_cells: frozenset[int]
     x2_band_m: float
     solved_fraction: float
@@ -169,13 +173,21 @@ class LargeDeflectionTable:
             j -= 1
         return i * self.nv + j, x - i, y - j, inside
 
-    def linear_valid(self, point_m: float, force_n: float, theta_u_rad: float) -> bool:
-        """True if the linear estimate (u, F_lin) lies in its own validity region."""
-        u, _, v, _, _ = self._coordinates(point_m, force_n, theta_u_rad)
-        if not (u == u and v == v):
+    def linear_valid(self, point_m: float, force_n: float) -> bool:
+        """True if the linear estimate (u, F_lin) lies in its validity region: its linear tip
+        deflection v is at most the boundary at u (interpolated between the nodes)."""
+        L = self.length_m
+        v = force_n * point_m * point_m * (3.0 * L - point_m)
+        v /= 6.0 * self.flexural_rigidity_nm2 * L
+        x = (point_m - self.u0_m) / self.du_m
+        last = self.nu - 1
+        if not (0.0 <= x <= last):
             return False
-        k, _, _, inside = self._cell(u, v)
-        return inside and k in self.linear_cells
+        i = int(x)
+        if i == last:
+            i -= 1
+        lim = self.linear_limit
+        return v <= lim[i] + (x - i) * (lim[i + 1] - lim[i])
 
     def correct(
         self, point_m: float, force_n: float, theta_u_rad: float
@@ -216,7 +228,7 @@ class LargeDeflectionTable:
         f = np.array(self.force_harmonics).reshape(shape)
         free = np.array(self.free_harmonics)
         masks = []
-        for cells in (self.ambiguous_cells, self.linear_cells):
+        for cells in (self.ambiguous_cells, frozenset()):
             m = np.zeros(self.nu * self.nv, dtype=bool)
             if cells:
                 m[sorted(cells)] = True
@@ -290,13 +302,16 @@ class LargeDeflectionTable:
         code[bad] = BEYOND
         return point, force, code
 
-    def linear_valid_arrays(
-        self, point_m: ArrayLike, force_n: ArrayLike, theta_u_rad: ArrayLike
-    ) -> NDArray[np.bool_]:
+    def linear_valid_arrays(self, point_m: ArrayLike, force_n: ArrayLike) -> NDArray[np.bool_]:
         """Array twin of :meth:`linear_valid`."""
-        lin = self._arrays[4]
-        *_, i, j, _, _, inside, bad = self._coordinates_arrays(point_m, force_n, theta_u_rad)
-        return inside & ~bad & lin[i, j]
+        u = np.asarray(point_m, dtype=float)
+        L = self.length_m
+        v = np.asarray(force_n, dtype=float) * u * u * (3.0 * L - u)
+        v /= 6.0 * self.flexural_rigidity_nm2 * L
+        grid = self.u0_m + self.du_m * np.arange(self.nu)
+        with np.errstate(invalid="ignore"):
+            inside = (u >= grid[0]) & (u <= grid[-1])
+            return inside & (v <= np.interp(u, grid, np.array(self.linear_limit)))
 
 
 # --- building the table ------------------------------------------------------------------
@@ -337,24 +352,25 @@ def _solve_nodes(
     f = np.maximum(fl, 1e-12)
     free = beam.solve(np.full_like(sc, L), 0.0, theta)
 
-    def moments(a: Array, b: Array) -> tuple[Array, Array]:
-        sol = beam.solve(a, b, theta)
-        return sol.gamma1_nm - free.gamma1_nm, sol.gamma2_nm - free.gamma2_nm
+    def moments(a: Array, b: Array, guess: Array | None = None) -> tuple[Array, Array, Array]:
+        sol = beam.solve(a, b, theta, guess)
+        return sol.gamma1_nm - free.gamma1_nm, sol.gamma2_nm - free.gamma2_nm, sol.tip_angle_rad
 
+    tip = None
     for _ in range(NEWTON_ITERATIONS):
         hs = 1e-7 * L
         hf = 1e-7 * f
         sign = np.where(sc + hs <= L, 1.0, -1.0)
-        m1, m2 = moments(sc, f)
-        a1, a2 = moments(sc + sign * hs, f)
-        b1, b2 = moments(sc, f + hf)
+        m1, m2, tip = moments(sc, f, tip)
+        a1, a2, _ = moments(sc + sign * hs, f, tip)
+        b1, b2, _ = moments(sc, f + hf, tip)
         j11, j21 = sign * (a1 - m1) / hs, sign * (a2 - m2) / hs
         j12, j22 = (b1 - m1) / hf, (b2 - m2) / hf
         r1, r2 = m1 - t1, m2 - t2
         det = j11 * j22 - j12 * j21
         sc = np.clip(sc - (j22 * r1 - j12 * r2) / det, x2, L)
         f = np.maximum(f - (j11 * r2 - j21 * r1) / det, 1e-12)
-    m1, m2 = moments(sc, f)
+    m1, m2, _ = moments(sc, f, tip)
     scale = np.abs(t1)
     ok = (np.abs(m1 - t1) < 1e-8 * scale) & (np.abs(m2 - t2) < 1e-8 * scale)
     return sc, f, ok
@@ -436,7 +452,14 @@ def _inside(
 
 
 def build_table(cfg: SensorConfig) -> LargeDeflectionTable:
-    """Build the inverse table of ``cfg`` (a few seconds; see :func:`large_deflection_table`)."""
+    """Build the inverse table of ``cfg`` (a few seconds; see :func:`large_deflection_table`).
+
+    The linear estimator's validity map starts at ``[estimator] release_force_n``, the
+    smallest force of a contact: below it the weight's own nonlinearity (the exact moments
+    of the unloaded beam differ from the linear ones by ≤ 4e-5 N·m on the prototype) is a
+    large part of a vanishing force.
+    """
+    min_force_n = cfg.estimator.release_force_n
     beam = ElasticaBeam.from_config(cfg)
     L, x2 = beam.length_m, beam.x2_m
     u0 = x2 - POINT_MARGIN_LOW_M
@@ -470,13 +493,18 @@ def build_table(cfg: SensorConfig) -> LargeDeflectionTable:
     u_lin, f_lin, _ = _linear_coordinates(
         beam, fl * U + d1[:, None, None], fl * (U - x2) + d2[:, None, None]
     )
-    good = inside & (np.abs(u_lin - sc) <= POINT_TOLERANCE_M)
-    good &= np.abs(f_lin / f - 1.0) <= FORCE_TOLERANCE
+    good = inside & (np.abs(u_lin - sc) <= BOUNDARY_MARGIN * POINT_TOLERANCE_M)
+    good &= np.abs(f_lin / f - 1.0) <= BOUNDARY_MARGIN * FORCE_TOLERANCE
     good_all = good.all(axis=0)  # (nu, nv), at every attitude
-    corners = good_all[:-1, :-1] & good_all[1:, :-1] & good_all[:-1, 1:] & good_all[1:, 1:]
-    linear_cells = frozenset(
-        int(i) * N_DEFLECTION_NODES + int(j) for i, j in zip(*np.nonzero(corners), strict=True)
-    )
+    # from the smallest force of the map up, the last node before the first miss
+    limit = []
+    for i in range(N_POINT_NODES):
+        u = ug[i]
+        v_min = min_force_n * u * u * (3 * L - u) / (6 * beam.flexural_rigidity_nm2 * L)
+        j0 = int(np.searchsorted(vg, v_min))
+        miss = np.flatnonzero(~good_all[i, j0:])
+        j = j0 + (miss[0] if miss.size else vg.size - j0) - 1
+        limit.append(float(vg[j]) if j >= j0 else 0.0)
     cells, band = _ambiguous_cells(beam, att, u0, du, N_POINT_NODES, dv, N_DEFLECTION_NODES)
     return LargeDeflectionTable(
         length_m=L,
@@ -491,7 +519,7 @@ def build_table(cfg: SensorConfig) -> LargeDeflectionTable:
         point_harmonics=harmonics(delta),
         force_harmonics=harmonics(ratio),
         free_harmonics=free,
-        linear_cells=linear_cells,
+        linear_limit=tuple(limit),
         ambiguous_cells=cells,
         x2_band_m=band,
         solved_fraction=float(inside.mean()),
@@ -505,6 +533,7 @@ def _cache_key(cfg: SensorConfig) -> str:
         cfg.gauges.x2_m,
         cfg.flexural_rigidity_nm2,
         cfg.linear_density_kg_m * cfg.environment.gravity_m_s2,
+        cfg.estimator.release_force_n,
         N_ATTITUDES,
         N_POINT_NODES,
         N_DEFLECTION_NODES,
@@ -561,7 +590,7 @@ def _to_arrays(t: LargeDeflectionTable) -> dict[str, NDArray[np.float64]]:
     out["point_harmonics"] = np.array(t.point_harmonics)
     out["force_harmonics"] = np.array(t.force_harmonics)
     out["free_harmonics"] = np.array(t.free_harmonics)
-    out["linear_cells"] = np.array(sorted(t.linear_cells), dtype=np.int64)
+    out["linear_limit"] = np.array(t.linear_limit)
     out["ambiguous_cells"] = np.array(sorted(t.ambiguous_cells), dtype=np.int64)
     return out
 
@@ -574,7 +603,7 @@ def _from_arrays(z: dict[str, NDArray[np.float64]]) -> LargeDeflectionTable:
         point_harmonics=tuple(tuple(r.tolist()) for r in z["point_harmonics"]),
         force_harmonics=tuple(tuple(r.tolist()) for r in z["force_harmonics"]),
         free_harmonics=tuple(tuple(r.tolist()) for r in z["free_harmonics"]),  # type: ignore[arg-type]
-        linear_cells=frozenset(int(c) for c in z["linear_cells"].tolist()),
+        linear_limit=tuple(z["linear_limit"].tolist()),
         ambiguous_cells=frozenset(int(c) for c in z["ambiguous_cells"].tolist()),
     )
 

@@ -216,7 +216,7 @@ class _PipelineBase:
         if self.method == "beaksense":
             model2 = free_motion_model(cfg, position_m=cfg.gauges.x2_m)
             self.predictor2 = FreeMotionPredictor(model2, est.sample_period_s)
-            self.tracker = ContactTracker(TrackerSettings.from_config(cfg))
+            self.tracker = ContactTracker(TrackerSettings.from_config(cfg, with_statics=True))
             self.zero = GaugeZero(est.sample_period_s, est.offset_memory_s, est.gauge_noise_std_nm)
             self.release_samples = max(1, round(est.release_s / est.sample_period_s))
             self.frequency = frequency_estimator(cfg)

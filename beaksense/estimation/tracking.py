@@ -41,7 +41,16 @@ impact on, unfiltered:
 * **Checks**, in order: valid readings; F > 0; x_c in the grasp zone [x2, L] (± the
   tolerance); x_c not at x2 within max(tolerance, 2σ_x) — a contact at or before the
   second gauge leaves M2 ≈ 0 and reads as x2 exactly, so it is flagged, never valid; the
-  tip deflection within 10 % of L; σ_x ≤ ``max_point_std_m``.
+  tip deflection within 10 % of L (paper hypothesis 1; with ``statics = "auto"`` or
+  ``"elastica"`` the validity map's check instead); σ_x ≤ ``max_point_std_m``.
+* **Large deflection** (``statics``, :mod:`beaksense.estimation.large_deflection`). With
+  ``"elastica"`` the fitted point and the force, read as a linear estimate, are mapped
+  through the inverse of the exact large-deflection statics (contact arc length and normal
+  force); ``"auto"`` (the default) keeps the linear estimate inside its validity map (within
+  1 mm and 1 % of the exact statics) and switches to the elastica beyond; ``"linear"`` is
+  eqs. 10–12 with the 10 % check, as before. The deflection check is then the table's: beyond it the
+  estimate is ``DEFLECTION_OVER_LIMIT``, and where two contacts explain the moments it is
+  ``AMBIGUOUS``.
 
 :class:`ContactTracker` holds the constants and the fit's state: :meth:`~ContactTracker.start`
 at the impact, :meth:`~ContactTracker.step` per sample with plain floats.
@@ -55,6 +64,12 @@ from dataclasses import dataclass
 
 from beaksense.config import SensorConfig
 from beaksense.estimation.contact import DEFLECTION_LIMIT_FRACTION, ZONE_TOLERANCE, Reason
+from beaksense.estimation.large_deflection import (
+    AMBIGUOUS,
+    BEYOND,
+    LargeDeflectionTable,
+    large_deflection_table,
+)
 from beaksense.model.modes import modal_force_weights
 
 #: Weight, in samples, of the noise level known before the impact in the fit's σ_M.
@@ -67,6 +82,7 @@ _OUTSIDE = Reason.OUTSIDE_GRASP_ZONE
 _DEFLECTION = Reason.DEFLECTION_OVER_LIMIT
 _AT_X2 = Reason.AT_OR_BEFORE_X2
 _UNCERTAIN = Reason.UNCERTAIN
+_AMBIGUOUS = Reason.AMBIGUOUS
 _NAN = math.nan
 
 
@@ -93,6 +109,11 @@ class TrackerSettings:
     force_weights : tuple of three tuples, optional
         (x_c [m], p [1/m], q [1/m]) on a uniform grid over the grasp zone, the modal force
         weights; ``None`` for eq. 11.
+    statics : str
+        ``"linear"``, ``"elastica"`` or ``"auto"`` (``[estimator] statics``).
+    large_deflection : LargeDeflectionTable, optional
+        The inverse of the exact statics and the validity map; ``None`` keeps eqs. 10–12
+        with the 10 %-of-L check.
     """
 
     length_m: float
@@ -104,10 +125,17 @@ class TrackerSettings:
     zone_tolerance_m: float
     max_point_std_m: float
     force_weights: tuple[tuple[float, ...], tuple[float, ...], tuple[float, ...]] | None = None
+    statics: str = "linear"
+    large_deflection: LargeDeflectionTable | None = None
 
     @classmethod
-    def from_config(cls, cfg: SensorConfig) -> TrackerSettings:
-        """The settings of ``cfg`` (``[estimator]`` keys of the beaksense method)."""
+    def from_config(cls, cfg: SensorConfig, with_statics: bool = False) -> TrackerSettings:
+        """The settings of ``cfg`` (``[estimator]`` keys of the beaksense method).
+
+        With ``with_statics`` (as the pipeline builds it) the tracker follows
+        ``[estimator] statics`` with the large-deflection table; without, it is the bare
+        kernel: eqs. 10–12 and the 10 %-of-L check.
+        """
         est = cfg.estimator
         return cls(
             length_m=cfg.length_m,
@@ -119,6 +147,8 @@ class TrackerSettings:
             zone_tolerance_m=est.grasp_zone_tolerance_m,
             max_point_std_m=est.max_point_std_m,
             force_weights=modal_force_weights(cfg) if est.force_model == "modal" else None,
+            statics=est.statics,
+            large_deflection=large_deflection_table(cfg) if with_statics else None,
         )
 
 
@@ -146,6 +176,8 @@ class ContactTracker:
         "_n",
         "_n2",
         "_q",
+        "_statics",
+        "_table",
         "_tip_force",
         "_tip_gravity",
         "lam",
@@ -173,6 +205,10 @@ class ContactTracker:
             xs, ps, qs = w
             step = (xs[-1] - xs[0]) / (len(xs) - 1)
             self._grid = (xs[0], 1.0 / step, len(xs) - 1, ps, qs)
+        self._table = s.large_deflection
+        # 0: eqs. 10–12 and the 10 % check ("linear", or no table); 2 auto, 3 elastica
+        modes = ("linear", "linear", "auto", "elastica")
+        self._statics = 0 if s.large_deflection is None else modes.index(s.statics)
         self.lam = s.memory_factor
         self.lam2 = s.memory_factor * s.memory_factor
         self.start()
@@ -260,6 +296,17 @@ class ContactTracker:
             if norm > 0.0:
                 force = (wp * m1 + wq * m2) / norm
                 force_gain = math.sqrt(wp * wp + wq * wq) / norm
+        large = _NAN  # (code of the large-deflection map; nan when not used)
+        mode = self._statics
+        if mode and point - point == 0.0 and force - force == 0.0:
+            table = self._table
+            theta_c = theta_u_rad + s.servo_compliance_rad_per_nm * gamma1_nm
+            if mode == 2 and table.linear_valid(point, force):
+                large = 0  # auto: the linear estimate where it is valid
+            else:
+                ratio = force
+                point, force, large = table.correct(point, force, theta_c)
+                force_gain *= force / ratio if ratio != 0.0 else 1.0
         # σ_M²: the scatter off the line per degree of freedom, shrunk to the prior
         dof = n - self._n2 / n if n > 0.0 else 0.0
         prior = noise_std_nm * noise_std_nm
@@ -298,10 +345,15 @@ class ContactTracker:
         tol = s.zone_tolerance_m
         if point - x2 < (tol if tol > 2.0 * point_std else 2.0 * point_std):
             return point, force, point_std, force_std, _AT_X2
-        tip = force * point * point * (3.0 * s.length_m - point) * self._tip_force
-        tip -= kei * self._tip_gravity
-        if tip > self._deflection_limit_m or tip < -self._deflection_limit_m:
+        if not mode:
+            tip = force * point * point * (3.0 * s.length_m - point) * self._tip_force
+            tip -= kei * self._tip_gravity
+            if tip > self._deflection_limit_m or tip < -self._deflection_limit_m:
+                return point, force, point_std, force_std, _DEFLECTION
+        elif large == BEYOND:
             return point, force, point_std, force_std, _DEFLECTION
+        elif large == AMBIGUOUS:
+            return point, force, point_std, force_std, _AMBIGUOUS
         if not point_std <= s.max_point_std_m:
             return point, force, point_std, force_std, _UNCERTAIN
         return point, force, point_std, force_std, _VALID

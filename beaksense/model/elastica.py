@@ -122,6 +122,7 @@ class ElasticaBeam:
         contact_arc_m: ArrayLike,
         force_n: ArrayLike,
         theta_u_rad: ArrayLike = 0.0,
+        tip_angle_guess_rad: ArrayLike | None = None,
     ) -> ElasticaSolution:
         """Large-deflection statics for contacts at s_c with normal force F, attitude θu.
 
@@ -134,6 +135,9 @@ class ElasticaBeam:
             Normal contact force F [N] (≥ 0 pushes the beam up, towards its normal).
         theta_u_rad : array_like
             Attitude θu of the clamp from the horizontal [rad].
+        tip_angle_guess_rad : array_like, optional
+            Start of the shooting on θ(L) (e.g. a neighbouring solution's
+            ``tip_angle_rad``); the linear tip slope by default.
 
         Raises
         ------
@@ -159,6 +163,8 @@ class ElasticaBeam:
         qx, qy = -rho_g * np.sin(th), -rho_g * np.cos(th)
         # start: the linear tip slope, F s_c²/(2 EI) − K L³/6
         tip = f * sc * sc / (2.0 * ei) + qy * L**3 / (6.0 * ei)
+        if tip_angle_guess_rad is not None:
+            tip = np.ravel(np.broadcast_to(np.asarray(tip_angle_guess_rad, float), shape)).copy()
         for _ in range(MAX_SHOOTING_ITERATIONS):
             out = self._shoot(sc, f, qx, qy, tip)
             theta0, dtheta0 = out[0], out[1]

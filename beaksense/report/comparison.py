@@ -265,8 +265,14 @@ def run_comparison(
     servo = ServoParams(rigid=False)
     # the estimators know the simulated servo (the paper's assumes a rigid one)
     compliance = 1.0 / servo.stiffness_nm_rad
+    # the FE beam is a small-deflection (linear) one: the estimators are scored with its
+    # statics; the large-deflection statics is scored against the exact one (``validity``)
     cfgs = {
-        m: cfg.with_values(estimator__method=m, estimator__servo_compliance_rad_per_nm=compliance)
+        m: cfg.with_values(
+            estimator__method=m,
+            estimator__servo_compliance_rad_per_nm=compliance,
+            estimator__statics="linear",
+        )
         for m in METHODS
     }
     params = SimulationParams(n_elements=plan.n_elements, servo=servo)
