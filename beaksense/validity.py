@@ -265,7 +265,7 @@ def push_recording(
     ramp_s: float = 0.5,
     hold_s: float = 1.0,
     theta_u0_rad: float = 0.0,
-) -> tuple[Recording, Array, Array]:
+) -> tuple[Recording, Array, Array, Array]:
     """A noise-free recording of a slow push with a rigid servo, moments from the exact
     statics (quasi-static: the beam's inertia is left out, so the ramp should be slow).
 
@@ -278,11 +278,11 @@ def push_recording(
     t = np.arange(n) * T
     phase = np.clip((t - rest_s) / ramp_s, 0.0, 1.0)
     dth = math.radians(push_deg) * 0.5 * (1.0 - np.cos(math.pi * phase))
-    sc, f, g1, g2, _ = quasi_static_push(cfg, contact_point_m, dth, theta_u0_rad)
+    sc, f, g1, g2, tip = quasi_static_push(cfg, contact_point_m, dth, theta_u0_rad)
     rec = Recording.from_arrays(
         t, g1, g2, theta_u0_rad - dth, source=f"push {push_deg:g} deg at {contact_point_m} m"
     )
-    return rec, sc, f
+    return rec, sc, f, tip
 
 
 __all__ = [

@@ -8,6 +8,7 @@ Every command lives in a topic module of :mod:`beaksense.cli` and is registered 
     io         convert, info, live, emulate
     calibrate  calibrate-gauges, rezero, calibrate-threshold
     report     reproduce, demo
+    validity   validity
 """
 
 from __future__ import annotations
@@ -17,7 +18,7 @@ import sys
 import click
 
 from beaksense import __version__
-from beaksense.cli import calibrate, estimate, io, model, report, simulate
+from beaksense.cli import calibrate, estimate, io, model, report, simulate, validity
 from beaksense.errors import BeaksenseError
 
 
@@ -42,6 +43,7 @@ COMMANDS: tuple[click.Command, ...] = (
     calibrate.threshold_cmd,
     report.reproduce,
     report.demo,
+    validity.validity_cmd,
 )
 for _command in COMMANDS:
     cli.add_command(_command)

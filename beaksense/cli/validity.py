@@ -1,0 +1,124 @@
+"""The validity map of the estimators: ``validity``."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+import click
+
+from beaksense.cli.options import config_option, load_config_or_exit
+from beaksense.errors import BeaksenseError
+
+if TYPE_CHECKING:
+    from matplotlib.figure import Figure
+
+    from beaksense.config import SensorConfig
+
+#: Contact points [m] of the push demonstration written beside the map.
+PUSH_POINTS_M = (0.15, 0.225)
+
+
+@click.command("validity")
+@config_option()
+@click.option(
+    "--out",
+    "out_dir",
+    type=click.Path(file_okay=False, path_type=Path),
+    default=Path("validity"),
+    show_default=True,
+    help="Directory for validity.png and validity.md.",
+)
+@click.option(
+    "--attitude-deg", default=0.0, show_default=True, help="Attitude θu of the clamp [deg]."
+)
+@click.option("--points", default=45, show_default=True, help="Contact points in the map.")
+@click.option("--loads", default=41, show_default=True, help="Load steps in the map.")
+@click.option(
+    "--push-deg",
+    default=10.0,
+    show_default=True,
+    help="Rigid-servo push past first contact for the demonstration beside the map [deg].",
+)
+def validity_cmd(
+    config_path: Path | None,
+    out_dir: Path,
+    attitude_deg: float,
+    points: int,
+    loads: int,
+    push_deg: float,
+) -> None:
+    """Error of the linear and the large-deflection estimator against the exact statics over
+    contact point × tip deflection, the region where each stays within 1 mm and 1 %, and a
+    rigid-servo push through the real-time pipeline (figure + markdown table)."""
+    cfg = load_config_or_exit(config_path)
+    if points < 2 or loads < 2:
+        raise click.BadParameter("need at least 2", param_hint="--points/--loads")
+    try:
+        text, fig = _compute(cfg, math.radians(attitude_deg), points, loads, push_deg)
+        out_dir.mkdir(parents=True, exist_ok=True)
+        fig.savefig(out_dir / "validity.png", dpi=110)
+        (out_dir / "validity.md").write_text(text + "\n![validity map](validity.png)\n")
+    except (BeaksenseError, OSError) as exc:
+        raise click.ClickException(str(exc)) from exc
+    click.echo(text)
+    click.echo(f"wrote {out_dir / 'validity.png'} and {out_dir / 'validity.md'}")
+
+
+def _compute(
+    cfg: SensorConfig, theta_u_rad: float, points: int, loads: int, push_deg: float
+) -> tuple[str, Figure]:
+    """The map's tables, the push rows and the figure."""
+    from beaksense.estimation.large_deflection import large_deflection_table
+    from beaksense.estimation.pipeline import run_streaming
+    from beaksense.validity import (
+        format_validity_tables,
+        plot_validity,
+        push_recording,
+        validity_map,
+    )
+
+    click.echo("validity: large-deflection table (built once per beam, then cached)", err=True)
+    large_deflection_table(cfg)
+    click.echo("validity: map", err=True)
+    vm = validity_map(cfg, theta_u_rad, points, loads)
+    floor = cfg.estimator.release_force_n
+    text = format_validity_tables(vm, floor)
+    rows = [
+        "",
+        f"{push_deg:g}° push with a rigid servo (0.5 s ramp, 2 s hold), exact statics "
+        "(noise-free), through the pipeline: the event's settled estimate against the exact "
+        "contact at the end",
+        "",
+        "| x_c at first contact (mm) | statics | valid | reason | x_c,e − s_c (mm) "
+        "| F_e / F − 1 (%) | tip deflection (% of L) |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    for x0 in PUSH_POINTS_M:
+        if not (cfg.gauges.x2_m < x0 <= cfg.length_m):
+            continue
+        click.echo(f"validity: push at {x0 * 1e3:.0f} mm", err=True)
+        rec, sc, f, tip = push_recording(cfg, x0, push_deg, hold_s=2.0, theta_u0_rad=theta_u_rad)
+        for statics in ("auto", "linear"):
+            c = cfg.with_values(estimator__statics=statics, estimator__method="beaksense")
+            events = run_streaming(c, rec).events
+            if not events:
+                rows.append(f"| {x0 * 1e3:.0f} | {statics} | no event | | | | |")
+                continue
+            e = events[0]
+            if e.valid and e.contact_point_m is not None and e.force_n is not None:
+                dx = (e.contact_point_m - sc[-1]) * 1e3
+                err = f"{dx:+.3f} | {(e.force_n / f[-1] - 1) * 100:+.3f}"
+            else:
+                err = "— | —"
+            rows.append(
+                f"| {x0 * 1e3:.0f} | {statics} | {e.valid} | {e.reason} | {err} "
+                f"| {tip[-1] / cfg.length_m * 100:.1f} |"
+            )
+    rows.append("")
+    rows.append(
+        "The linear statics keeps the paper's 10 %-of-L check; its settled estimate is the "
+        "last one before the push passed it."
+    )
+    return text + "\n".join(rows) + "\n", plot_validity(vm, floor)
