@@ -30,6 +30,7 @@ from beaksense.estimation.contact import ContactEstimator
 from beaksense.estimation.large_deflection import (
     FORCE_TOLERANCE,
     POINT_TOLERANCE_M,
+    LargeDeflectionTable,
     large_deflection_table,
 )
 from beaksense.model.elastica import ElasticaBeam
@@ -87,8 +88,11 @@ class ValidityMap:
         return out
 
     def worst_errors(self, estimator: str, max_tip_deflection: float) -> tuple[float, float]:
-        """(max |point error| [m], max |force error|) over the map up to a tip deflection."""
+        """(max |point error| [m], max |force error|) over the map up to a tip deflection
+        (nan if no point of the map is that small)."""
         m = np.abs(self.tip_deflection) <= max_tip_deflection
+        if not m.any():
+            return math.nan, math.nan
         return (
             float(np.abs(self.point_error_m[estimator])[m].max()),
             float(np.abs(self.force_error[estimator])[m].max()),
@@ -127,9 +131,12 @@ def validity_map(
     )
 
 
-def plot_validity(vm: ValidityMap, min_force_n: float = 0.0) -> Figure:
+def plot_validity(
+    vm: ValidityMap, min_force_n: float = 0.0, table: LargeDeflectionTable | None = None
+) -> Figure:
     """Four panels: |point error| [mm] and |force error| [%] of each estimator over contact
-    point × tip deflection, with the 1 mm / 1 % contours and the validity boundary."""
+    point × tip deflection, with the 1 mm / 1 % contours and the validity boundary (and,
+    given the ``table``, the linear estimator's cached check, in its own coordinates)."""
     from matplotlib.figure import Figure
 
     fig = Figure(figsize=(11, 8), constrained_layout=True)
@@ -147,6 +154,11 @@ def plot_validity(vm: ValidityMap, min_force_n: float = 0.0) -> Figure:
             mesh = ax.pcolormesh(x, y, np.log10(np.maximum(err, 1e-6)), shading="gouraud")
             ax.contour(x, y, err, levels=[level], colors="w", linewidths=1.5)
             ax.plot(vm.contact_arc_m * 1e3, bound, "r--", lw=1.2, label="valid below")
+            if name == "linear" and table is not None:  # the pipeline's cached check
+                grid = (table.u0_m + table.du_m * np.arange(table.nu)) * 1e3
+                keep = (grid >= x[0, 0]) & (grid <= x[-1, 0])
+                lim = np.array(table.linear_limit)[keep] * 100.0
+                ax.plot(grid[keep], lim, "k:", lw=1.2, label="pipeline's check (table)")
             ax.set_title(f"{name}: |{what} error| (log10 {unit}); white: {level:g} {unit}")
             fig.colorbar(mesh, ax=ax)
             if row == 1:

@@ -65,3 +65,18 @@ def test_validity_map_regions():
     assert (lin < ela).all() and lin[-1] < 0.10 < lin[0]  # the linear one shrinks to the tip
     p, f = vm.worst_errors("elastica", 0.30)
     assert p <= 0.5e-3 and f <= 0.005
+
+
+def test_validity_command_writes_figure_and_table(tmp_path):
+    from click.testing import CliRunner
+
+    from beaksense.cli.main import cli
+
+    out = tmp_path / "v"
+    r = CliRunner().invoke(cli, ["validity", "--out", str(out), "--points", "6", "--loads", "6"])
+    assert r.exit_code == 0, r.output
+    assert (out / "validity.png").stat().st_size > 10_000
+    text = (out / "validity.md").read_text()
+    assert "| 150 | auto | True | ok |" in text
+    bad = CliRunner().invoke(cli, ["validity", "--points", "1"])
+    assert bad.exit_code != 0 and "--points" in bad.output and "Traceback" not in bad.output

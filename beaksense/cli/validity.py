@@ -80,7 +80,7 @@ def _compute(
     )
 
     click.echo("validity: large-deflection table (built once per beam, then cached)", err=True)
-    large_deflection_table(cfg)
+    table = large_deflection_table(cfg)
     click.echo("validity: map", err=True)
     vm = validity_map(cfg, theta_u_rad, points, loads)
     floor = cfg.estimator.release_force_n
@@ -121,4 +121,4 @@ def _compute(
         "The linear statics keeps the paper's 10 %-of-L check; its settled estimate is the "
         "last one before the push passed it."
     )
-    return text + "\n".join(rows) + "\n", plot_validity(vm, floor)
+    return text + "\n".join(rows) + "\n", plot_validity(vm, floor, table)
