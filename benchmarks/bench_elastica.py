@@ -27,7 +27,7 @@ from beaksense.config import SensorConfig
 from beaksense.estimation import large_deflection as ld
 from beaksense.estimation.contact import ContactEstimator
 from beaksense.estimation.tracking import ContactTracker, TrackerSettings
-from beaksense.validity import validity_map
+from beaksense.report.validity import validity_map
 
 REPEATS = 7
 SCALAR_SAMPLES = 20_000

@@ -9,7 +9,7 @@ import pytest
 from beaksense.config import SensorConfig
 from beaksense.estimation import pipeline as pl
 from beaksense.estimation.contact import Reason
-from beaksense.validity import push_recording, quasi_static_push, validity_map
+from beaksense.report.validity import push_recording, quasi_static_push, validity_map
 
 CFG = SensorConfig()
 

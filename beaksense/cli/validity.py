@@ -72,7 +72,7 @@ def _compute(
     """The map's tables, the push rows and the figure."""
     from beaksense.estimation.large_deflection import large_deflection_table
     from beaksense.estimation.pipeline import run_streaming
-    from beaksense.validity import (
+    from beaksense.report.validity import (
         format_validity_tables,
         plot_validity,
         push_recording,

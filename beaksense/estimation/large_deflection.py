@@ -66,6 +66,8 @@ POINT_MARGIN_LOW_M = 0.004
 POINT_MARGIN_HIGH_M = 0.034
 MAX_DEFLECTION = 0.45
 NEWTON_ITERATIONS = 4
+#: Samples per piece of the batch path.
+BATCH_CHUNK = 8192
 #: Version of the table's layout, part of the cache key.
 TABLE_VERSION = 2
 
@@ -236,71 +238,88 @@ class LargeDeflectionTable:
         rows = np.concatenate([p.reshape(N_ATTITUDES, -1), f.reshape(N_ATTITUDES, -1)]).T.copy()
         return p, f, free, masks[0], masks[1], rows
 
-    def _coordinates_arrays(
+    def correct_arrays(
         self, point_m: ArrayLike, force_n: ArrayLike, theta_u_rad: ArrayLike
-    ) -> tuple[Array, ...]:
-        """Array twin of :meth:`_coordinates`, with the cell: (u, F, v, basis, i, j, fx, fy,
-        inside, bad)."""
+    ) -> tuple[Array, Array, NDArray[np.int8]]:
+        """Array twin of :meth:`correct`: (s_c, F, code) element-wise.
+
+        Worked through in pieces of ``BATCH_CHUNK`` samples (same results), so that the
+        temporaries stay in cache.
+        """
         u, fl, th = np.broadcast_arrays(
             np.asarray(point_m, dtype=float),
             np.asarray(force_n, dtype=float),
             np.asarray(theta_u_rad, dtype=float),
         )
-        free = self._arrays[2]
-        c, s = np.cos(th), np.sin(th)
-        basis = (np.ones_like(c), c, s, c * c - s * s, 2.0 * c * s)
-        d1 = sum(free[0][h] * b for h, b in enumerate(basis))
-        d2 = sum(free[1][h] * b for h, b in enumerate(basis))
+        shape = u.shape
+        u, fl, th = np.ravel(u), np.ravel(fl), np.ravel(th)
+        n = u.size
+        point, force = np.empty(n), np.empty(n)
+        code = np.empty(n, dtype=np.int8)
+        for a in range(0, n, BATCH_CHUNK):
+            b = min(n, a + BATCH_CHUNK)
+            self._correct_chunk(u[a:b], fl[a:b], th[a:b], point[a:b], force[a:b], code[a:b])
+        return point.reshape(shape), force.reshape(shape), code.reshape(shape)
+
+    def _correct_chunk(
+        self,
+        u: Array,
+        fl: Array,
+        th: Array,
+        point: Array,
+        force: Array,
+        code: NDArray[np.int8],
+    ) -> None:
+        """:meth:`correct` on 1-D arrays, into ``point``, ``force`` and ``code``."""
+        _, _, free, amb, _, rows = self._arrays
+        n = u.size
+        basis = np.empty((n, N_ATTITUDES))
+        c = np.cos(th)
+        sn = np.sin(th)
+        basis[:, 0] = 1.0
+        basis[:, 1] = c
+        basis[:, 2] = sn
+        basis[:, 3] = c * c - sn * sn
+        basis[:, 4] = 2.0 * c * sn
+        d = basis @ free.T  # (n, 2): Δ1, Δ2
         x2, L = self.x2_m, self.length_m
-        m1 = fl * u - d1
-        m2 = fl * (u - x2) - d2
+        m1 = fl * u - d[:, 0]
+        m2 = fl * (u - x2) - d[:, 1]
         f = (m1 - m2) / x2
+        lu, lv = self.nu - 1, self.nv - 1
         with np.errstate(invalid="ignore", divide="ignore"):
-            u = m1 / f
-            v = f * u * u * (3.0 * L - u) / (6.0 * self.flexural_rigidity_nm2 * L)
-            x = (u - self.u0_m) / self.du_m
+            uu = m1 / f
+            v = f * uu * uu * (3.0 * L - uu) / (6.0 * self.flexural_rigidity_nm2 * L)
+            x = (uu - self.u0_m) / self.du_m
             y = v / self.dv
-            lu, lv = self.nu - 1, self.nv - 1
             inside = (y >= 0.0) & (y <= lv)
             bad = ~(np.isfinite(x) & np.isfinite(y))
-            x = np.clip(np.where(bad, 0.0, x), 0.0, lu)
-            y = np.clip(np.where(bad, 0.0, y), 0.0, lv)
+            np.clip(np.where(bad, 0.0, x), 0.0, lu, out=x)
+            np.clip(np.where(bad, 0.0, y), 0.0, lv, out=y)
+            near_x2 = uu < x2 + self.x2_band_m
         i = np.minimum(x.astype(np.intp), lu - 1)
         j = np.minimum(y.astype(np.intp), lv - 1)
-        return u, f, v, basis, i, j, x - i, y - j, inside, bad
-
-    def correct_arrays(
-        self, point_m: ArrayLike, force_n: ArrayLike, theta_u_rad: ArrayLike
-    ) -> tuple[Array, Array, NDArray[np.int8]]:
-        """Array twin of :meth:`correct`: (s_c, F, code) element-wise."""
-        amb = self._arrays[3]
-        u, f, _, basis, i, j, fx, fy, inside, bad = self._coordinates_arrays(
-            point_m, force_n, theta_u_rad
-        )
-        code = np.where(inside, OK, BEYOND).astype(np.int8)
+        fx, fy = x - i, y - j
         w11 = fx * fy
         w10 = fx - w11
         w01 = fy - w11
         w00 = 1.0 - fx - w01
-        rows = self._arrays[5]  # (nodes, 10): δ harmonics, then ρ harmonics
         k = i * self.nv + j
         nv = self.nv
-        corners = rows[k] * w00[..., None]
-        corners += rows[k + 1] * w01[..., None]
-        corners += rows[k + nv] * w10[..., None]
-        corners += rows[k + nv + 1] * w11[..., None]
-        b = np.stack(basis, axis=-1)
-        dp = np.einsum("...h,...h->...", corners[..., :5], b)
-        df = np.einsum("...h,...h->...", corners[..., 5:], b)
-        with np.errstate(invalid="ignore"):
-            near_x2 = u < self.x2_m + self.x2_band_m
-        code[(code == OK) & (amb[i, j] | near_x2)] = AMBIGUOUS
-        point = u + dp
-        force = f * (1.0 + df)
+        corners = np.take(rows, k, axis=0)
+        corners *= w00[:, None]
+        corners += np.take(rows, k + 1, axis=0) * w01[:, None]
+        corners += np.take(rows, k + nv, axis=0) * w10[:, None]
+        corners += np.take(rows, k + nv + 1, axis=0) * w11[:, None]
+        dp = np.einsum("ih,ih->i", corners[:, :N_ATTITUDES], basis)
+        df = np.einsum("ih,ih->i", corners[:, N_ATTITUDES:], basis)
+        code[:] = np.where(inside, OK, BEYOND)
+        code[(code == OK) & (amb.ravel()[k] | near_x2)] = AMBIGUOUS
+        np.add(uu, dp, out=point)
+        np.multiply(f, 1.0 + df, out=force)
         point[bad] = np.nan
         force[bad] = np.nan
         code[bad] = BEYOND
-        return point, force, code
 
     def linear_valid_arrays(self, point_m: ArrayLike, force_n: ArrayLike) -> NDArray[np.bool_]:
         """Array twin of :meth:`linear_valid`."""
