@@ -162,11 +162,11 @@ def test_table_survives_the_disk_cache(tmp_path, monkeypatch, table):
     monkeypatch.setenv("BEAKSENSE_CACHE_DIR", str(tmp_path))
     path = tmp_path / f"large-deflection-{ld._cache_key(CFG)}.npz"
     np.savez(path, **ld._to_arrays(table))
-    ld.large_deflection_table.cache_clear()
+    ld.clear_memory_cache()
     try:
         assert ld.large_deflection_table(CFG) == table  # read back, not rebuilt
     finally:
-        ld.large_deflection_table.cache_clear()
+        ld.clear_memory_cache()
 
 
 def test_per_sample_path_uses_no_numpy():

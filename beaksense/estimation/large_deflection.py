@@ -569,11 +569,28 @@ def cache_directory() -> Path:
     return Path(env) if env else Path.home() / ".cache" / "beaksense"
 
 
-@functools.lru_cache(maxsize=8)
+#: Tables in memory, by :func:`_cache_key` (configurations differing only in keys the table
+#: does not depend on share one).
+_TABLES: dict[str, LargeDeflectionTable] = {}
+
+
 def large_deflection_table(cfg: SensorConfig) -> LargeDeflectionTable:
     """The table of ``cfg``: built once, then kept in memory and in :func:`cache_directory`
     (an unreadable or unwritable cache only costs the rebuild)."""
-    path = cache_directory() / f"large-deflection-{_cache_key(cfg)}.npz"
+    key = _cache_key(cfg)
+    table = _TABLES.get(key)
+    if table is None:
+        table = _TABLES[key] = _load_or_build(cfg, key)
+    return table
+
+
+def clear_memory_cache() -> None:
+    """Forget the tables kept in memory (the disk cache stays)."""
+    _TABLES.clear()
+
+
+def _load_or_build(cfg: SensorConfig, key: str) -> LargeDeflectionTable:
+    path = cache_directory() / f"large-deflection-{key}.npz"
     try:
         with np.load(path, allow_pickle=False) as z:
             return _from_arrays(dict(z))
@@ -636,5 +653,6 @@ __all__ = [
     "LargeDeflectionTable",
     "build_table",
     "cache_directory",
+    "clear_memory_cache",
     "large_deflection_table",
 ]
