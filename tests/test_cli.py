@@ -103,6 +103,7 @@ def test_every_command_is_registered_and_version(runner):
         "rezero",
         "simulate",
         "synthesize",
+        "validity",
     ]
     r = runner.invoke(cli, ["--version"])
     assert r.exit_code == 0 and r.output == "beaksense, version 0.1.0\n"
