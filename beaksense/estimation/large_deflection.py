@@ -12,8 +12,10 @@ through a table built once per sensor. Its coordinates are those of the linear e
 u = x_c,e (eq. 12) and v = F_c,e u² (3L − u) / (6 EI L) (the linear tip deflection as a
 fraction of L), on a regular grid: at every node the exact (s_c, F) is found by Newton's
 method on the forward map, and the table stores the corrections δ = s_c − u and
-ρ = F / F_c,e − 1. Gravity enters only through ρ g (sin θu, cos θu), a small load
-(ρ g L³ / EI = 0.087 on the prototype), so the dependence on the attitude is a short
+ρ = F / F_c,e − 1. The exact moments of the unloaded beam (its weight alone, Δ1 and Δ2 off
+the linear ones, ≤ 4e-5 N·m on the prototype) are taken out of the moments before u and v
+are formed, so that the corrections stay regular as the force vanishes. Gravity enters
+only through ρ g (sin θu, cos θu), a small load (ρ g L³ / EI = 0.087 on the prototype), so the dependence on the attitude is a short
 Fourier series: the table holds harmonics 0, 1 and 2 in θu (from five attitudes; the first
 term it leaves out is of third order in the weight).
 
@@ -26,7 +28,9 @@ Checks that come with the table:
 * **Validity regions.** At each node the linear estimate's own error against the exact
   statics is known (|δ| and |ρ|), so the table also holds, for every u, the largest v up to
   which the linear estimate stays within ``POINT_TOLERANCE_M`` (1 mm) and
-  ``FORCE_TOLERANCE`` (1 %) at every attitude: the linear estimator's validity boundary.
+  ``FORCE_TOLERANCE`` (1 %) at every attitude, for forces from ``release_force_n`` up
+  (nodes checked at ``BOUNDARY_MARGIN`` of the tolerances): the linear estimator's validity
+  boundary.
   The large-deflection estimate is valid over the whole table (v ≤ ``max_deflection``),
   where it is exact up to the interpolation error (see ``beaksense validity``).
 * **Ambiguity.** Two contacts explain the same moments where the forward map folds or where
