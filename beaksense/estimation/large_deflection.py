@@ -16,8 +16,9 @@ method on the forward map, and the table stores the corrections δ = s_c − u a
 the linear ones, ≤ 4e-5 N·m on the prototype) are taken out of the moments before u and v
 are formed, so that the corrections stay regular as the force vanishes. Gravity enters
 only through ρ g (sin θu, cos θu), a small load (ρ g L³ / EI = 0.087 on the prototype),
-so the dependence on the attitude is a short Fourier series: the table holds harmonics 0, 1 and 2 in θu (from five attitudes; the first
-term it leaves out is of third order in the weight).
+so the dependence on the attitude is a short Fourier series: the table holds harmonics
+0, 1 and 2 in θu (from five attitudes; the first term it leaves out is of third order in
+the weight).
 
 Per sample (:meth:`LargeDeflectionTable.correct`) this is a bilinear interpolation of ten
 plain-float tables — pure Python, no NumPy; :meth:`~LargeDeflectionTable.correct_arrays`
