@@ -130,6 +130,11 @@ class LargeDeflectionTable:
     x2_band_m: float
     solved_fraction: float
 
+    def __post_init__(self) -> None:
+        # per node: the five δ harmonics, then the five ρ harmonics (the per-sample path)
+        rows = tuple(zip(*self.point_harmonics, *self.force_harmonics, strict=True))
+        object.__setattr__(self, "_rows", rows)
+
     @property
     def max_deflection(self) -> float:
         """Largest v in the table (linear tip deflection / L)."""
@@ -205,24 +210,49 @@ class LargeDeflectionTable:
         the table's edge extrapolation) or ``AMBIGUOUS`` (two contacts fit). Plain floats,
         no NumPy.
         """
-        u, f, v, c, s = self._coordinates(point_m, force_n, theta_u_rad)
-        if not (u == u and v == v):
+        # (_coordinates and _cell, written out: this is the per-sample path)
+        c, s = math.cos(theta_u_rad), math.sin(theta_u_rad)
+        c2, s2 = c * c - s * s, 2.0 * c * s
+        h1, h2 = self.free_harmonics
+        x2 = self.x2_m
+        m1 = force_n * point_m - (h1[0] + h1[1] * c + h1[2] * s + h1[3] * c2 + h1[4] * s2)
+        m2 = force_n * (point_m - x2) - (h2[0] + h2[1] * c + h2[2] * s + h2[3] * c2 + h2[4] * s2)
+        f = (m1 - m2) / x2
+        if f == 0.0 or not (f - f == 0.0 and m1 - m1 == 0.0):  # (zero or not finite)
             return math.nan, math.nan, BEYOND
-        k00, fx, fy, inside = self._cell(u, v)
-        code = OK if inside else BEYOND
+        u = m1 / f
+        L = self.length_m
+        v = f * u * u * (3.0 * L - u) / (6.0 * self.flexural_rigidity_nm2 * L)
+        x = (u - self.u0_m) / self.du_m
+        y = v / self.dv
+        lu, lv = self.nu - 1, self.nv - 1
+        code = OK if 0.0 <= y <= lv else BEYOND
+        x = 0.0 if x < 0.0 else (lu if x > lu else x)
+        y = 0.0 if y < 0.0 else (lv if y > lv else y)
+        i, j = int(x), int(y)
+        if i == lu:
+            i -= 1
+        if j == lv:
+            j -= 1
+        fx, fy = x - i, y - j
         nv = self.nv
-        k01, k10 = k00 + 1, k00 + nv
-        k11 = k10 + 1
+        k00 = i * nv + j
+        rows = self._rows
+        r00, r01, r10, r11 = rows[k00], rows[k00 + 1], rows[k00 + nv], rows[k00 + nv + 1]
         w11 = fx * fy
         w10 = fx - w11
         w01 = fy - w11
         w00 = 1.0 - fx - w01
-        basis = (1.0, c, s, c * c - s * s, 2.0 * c * s)
-        dp = df = 0.0
-        for b, tp, tf in zip(basis, self.point_harmonics, self.force_harmonics, strict=True):
-            dp += b * (w00 * tp[k00] + w01 * tp[k01] + w10 * tp[k10] + w11 * tp[k11])
-            df += b * (w00 * tf[k00] + w01 * tf[k01] + w10 * tf[k10] + w11 * tf[k11])
-        if code == OK and (k00 in self.ambiguous_cells or u < self.x2_m + self.x2_band_m):
+        # the series in θu at the four nodes, then the bilinear weights
+        dp = w00 * (r00[0] + c * r00[1] + s * r00[2] + c2 * r00[3] + s2 * r00[4])
+        dp += w01 * (r01[0] + c * r01[1] + s * r01[2] + c2 * r01[3] + s2 * r01[4])
+        dp += w10 * (r10[0] + c * r10[1] + s * r10[2] + c2 * r10[3] + s2 * r10[4])
+        dp += w11 * (r11[0] + c * r11[1] + s * r11[2] + c2 * r11[3] + s2 * r11[4])
+        df = w00 * (r00[5] + c * r00[6] + s * r00[7] + c2 * r00[8] + s2 * r00[9])
+        df += w01 * (r01[5] + c * r01[6] + s * r01[7] + c2 * r01[8] + s2 * r01[9])
+        df += w10 * (r10[5] + c * r10[6] + s * r10[7] + c2 * r10[8] + s2 * r10[9])
+        df += w11 * (r11[5] + c * r11[6] + s * r11[7] + c2 * r11[8] + s2 * r11[9])
+        if code == OK and (k00 in self.ambiguous_cells or u < x2 + self.x2_band_m):
             code = AMBIGUOUS
         return u + dp, f * (1.0 + df), code
 
@@ -372,12 +402,13 @@ def _solve_nodes(
     forward map (finite-difference Jacobian)."""
     L, x2 = beam.length_m, beam.x2_m
     t1, t2 = fl * u, fl * (u - x2)
-    sc = np.clip(u, x2, L)
-    f = np.maximum(fl, 1e-12)
+    sc = start_sc = np.clip(u, x2, L)
+    f = start_f = np.maximum(fl, 1e-12)
+    failed = np.zeros(sc.shape, dtype=bool)
     free = beam.solve(np.full_like(sc, L), 0.0, theta)
 
     def moments(a: Array, b: Array, guess: Array | None = None) -> tuple[Array, Array, Array]:
-        sol = beam.solve(a, b, theta, guess)
+        sol = beam.solve(a, b, theta, guess, strict=False)
         return sol.gamma1_nm - free.gamma1_nm, sol.gamma2_nm - free.gamma2_nm, sol.tip_angle_rad
 
     tip = None
@@ -391,12 +422,17 @@ def _solve_nodes(
         j11, j21 = sign * (a1 - m1) / hs, sign * (a2 - m2) / hs
         j12, j22 = (b1 - m1) / hf, (b2 - m2) / hf
         r1, r2 = m1 - t1, m2 - t2
-        det = j11 * j22 - j12 * j21
-        sc = np.clip(sc - (j22 * r1 - j12 * r2) / det, x2, L)
-        f = np.maximum(f - (j11 * r2 - j21 * r1) / det, 1e-12)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            det = j11 * j22 - j12 * j21
+            sc = np.clip(sc - (j22 * r1 - j12 * r2) / det, x2, L)
+            f = np.maximum(f - (j11 * r2 - j21 * r1) / det, 1e-12)
+        lost = ~(np.isfinite(sc) & np.isfinite(f))  # a diverged case: restart, never ok
+        failed |= lost
+        sc[lost], f[lost] = start_sc[lost], start_f[lost]
     m1, m2, _ = moments(sc, f, tip)
     scale = np.abs(t1)
-    ok = (np.abs(m1 - t1) < 1e-8 * scale) & (np.abs(m2 - t2) < 1e-8 * scale)
+    with np.errstate(invalid="ignore"):
+        ok = (np.abs(m1 - t1) < 1e-8 * scale) & (np.abs(m2 - t2) < 1e-8 * scale) & ~failed
     return sc, f, ok
 
 
@@ -441,7 +477,7 @@ def _ambiguous_cells(
     for th in attitudes:
         S, W = np.meshgrid(s_grid, w_grid, indexing="ij")
         F = W * L * 6 * ei / (S * S * (3 * L - S))
-        sol = beam.solve(S, F, th)
+        sol = beam.solve(S, F, th, strict=False)
         u, _, v = _linear_coordinates(beam, *_contact_moments(beam, sol))
         before = x2 > S
         with np.errstate(invalid="ignore"):

@@ -123,6 +123,7 @@ class ElasticaBeam:
         force_n: ArrayLike,
         theta_u_rad: ArrayLike = 0.0,
         tip_angle_guess_rad: ArrayLike | None = None,
+        strict: bool = True,
     ) -> ElasticaSolution:
         """Large-deflection statics for contacts at s_c with normal force F, attitude θu.
 
@@ -138,6 +139,9 @@ class ElasticaBeam:
         tip_angle_guess_rad : array_like, optional
             Start of the shooting on θ(L) (e.g. a neighbouring solution's
             ``tip_angle_rad``); the linear tip slope by default.
+        strict : bool
+            Raise if the shooting does not converge (default); with ``False`` the cases
+            that did not are returned with their ``residual_rad`` (nan if they diverged).
 
         Raises
         ------
@@ -168,13 +172,13 @@ class ElasticaBeam:
         for _ in range(MAX_SHOOTING_ITERATIONS):
             out = self._shoot(sc, f, qx, qy, tip)
             theta0, dtheta0 = out[0], out[1]
-            step = theta0 / dtheta0
-            tip = tip - step
+            with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
+                tip = tip - theta0 / dtheta0
             if np.all(np.abs(theta0) < SHOOTING_TOLERANCE_RAD):
                 break
         out = self._shoot(sc, f, qx, qy, tip)
         residual = np.abs(out[0])
-        if not np.all(residual < 1e3 * SHOOTING_TOLERANCE_RAD):
+        if strict and not np.all(residual < 1e3 * SHOOTING_TOLERANCE_RAD):
             raise ModelError(
                 "elastica: the shooting did not converge (load too large for one branch); "
                 f"worst |θ(0)| = {residual.max():.3g} rad"
