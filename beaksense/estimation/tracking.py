@@ -48,9 +48,9 @@ impact on, unfiltered:
   through the inverse of the exact large-deflection statics (contact arc length and normal
   force); ``"auto"`` (the default) keeps the linear estimate inside its validity map (within
   1 mm and 1 % of the exact statics) and switches to the elastica beyond; ``"linear"`` is
-  eqs. 10–12 with the 10 % check, as before. The deflection check is then the table's: beyond it the
-  estimate is ``DEFLECTION_OVER_LIMIT``, and where two contacts explain the moments it is
-  ``AMBIGUOUS``.
+  eqs. 10–12 with the 10 % check, as before. With ``"auto"`` and ``"elastica"`` the
+  deflection check is the table's: beyond it the estimate is ``DEFLECTION_OVER_LIMIT``, and
+  where two contacts explain the moments it is ``AMBIGUOUS``.
 
 :class:`ContactTracker` holds the constants and the fit's state: :meth:`~ContactTracker.start`
 at the impact, :meth:`~ContactTracker.step` per sample with plain floats.
@@ -207,8 +207,8 @@ class ContactTracker:
             self._grid = (xs[0], 1.0 / step, len(xs) - 1, ps, qs)
         self._table = s.large_deflection
         # 0: eqs. 10–12 and the 10 % check ("linear", or no table); 2 auto, 3 elastica
-        modes = ("linear", "linear", "auto", "elastica")
-        self._statics = 0 if s.large_deflection is None else modes.index(s.statics)
+        modes = {"linear": 0, "auto": 2, "elastica": 3}
+        self._statics = 0 if s.large_deflection is None else modes[s.statics]
         self.lam = s.memory_factor
         self.lam2 = s.memory_factor * s.memory_factor
         self.start()
