@@ -80,3 +80,27 @@ def test_validity_command_writes_figure_and_table(tmp_path):
     assert "| 150 | auto | True | ok |" in text
     bad = CliRunner().invoke(cli, ["validity", "--points", "1"])
     assert bad.exit_code != 0 and "--points" in bad.output and "Traceback" not in bad.output
+
+
+@pytest.mark.parametrize("statics", ["auto", "elastica"])
+def test_tracker_never_raises_on_wild_samples(statics):
+    # the pipeline's conditioner hands the tracker finite readings (the last valid ones
+    # for bad samples); any finite value, however wild, gives a reason, never an exception
+    from beaksense.estimation.tracking import ContactTracker, TrackerSettings
+
+    cfg = CFG.with_values(estimator__statics=statics)
+    tr = ContactTracker(TrackerSettings.from_config(cfg, with_statics=True))
+    rng = np.random.default_rng(4)
+    values = [0.0, -1.0, 1e9, -1e9, 1e-300, 5.0]
+    for k in range(3000):
+        if k % 500 == 0:
+            tr.start()
+        g1, g2 = (
+            float(rng.choice(values)) if rng.random() < 0.2 else float(rng.normal(0, 0.3))
+            for _ in range(2)
+        )
+        th = float(rng.uniform(-4, 4))
+        point, force, _, _, reason = tr.step(g1, g2, th, 2e-4, bool(rng.random() < 0.9))
+        assert isinstance(reason, Reason)
+        if reason == Reason.VALID:
+            assert CFG.gauges.x2_m - 0.003 < point < CFG.length_m + 0.003 and force > 0

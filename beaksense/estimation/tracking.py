@@ -298,7 +298,7 @@ class ContactTracker:
                 force_gain = math.sqrt(wp * wp + wq * wq) / norm
         large = _NAN  # (code of the large-deflection map; nan when not used)
         mode = self._statics
-        if mode and point - point == 0.0 and force - force == 0.0:
+        if mode and force > 0.0 and point - point == 0.0:  # (force > 0: also not nan)
             table = self._table
             theta_c = theta_u_rad + s.servo_compliance_rad_per_nm * gamma1_nm
             if mode == 2 and table.linear_valid(point, force):
