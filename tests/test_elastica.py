@@ -112,16 +112,36 @@ def test_inverse_meets_its_targets_against_the_reference(table):
 
 def test_linear_region_holds_inside_and_ends_at_its_boundary(table):
     lin = ContactEstimator.from_config(CFG)
-    grid = table.u0_m + table.du_m * np.arange(table.nu)
-    for sc in (0.12, 0.2, 0.28):
-        limit = float(np.interp(sc, grid, table.linear_limit))
-        for frac, inside in ((0.8 * limit, True), (limit + 0.08, False)):
-            force = float(force_for_tip_deflection(CFG, sc, frac))
-            ref = reference(sc, force, 0.5)
-            u, f_lin, _ = lin.evaluate(ref["gamma1_nm"], ref["gamma2_nm"], 0.5)
-            within = abs(u - sc) <= 1e-3 and abs(f_lin / force - 1) <= 0.01
-            assert table.linear_valid(u, f_lin) == inside
-            assert within == inside
+    for theta in (0.0, 0.5, -1.4):
+        for sc in (0.12, 0.2, 0.28):
+            limit = table.linear_limit_at(sc, theta)
+            assert limit > 0.02
+            for frac, inside in ((0.8 * limit, True), (limit + 0.08, False)):
+                force = float(force_for_tip_deflection(CFG, sc, frac))
+                ref = reference(sc, force, theta)
+                u, f_lin, _ = lin.evaluate(ref["gamma1_nm"], ref["gamma2_nm"], theta)
+                within = abs(u - sc) <= 1e-3 and abs(f_lin / force - 1) <= 0.01
+                assert table.linear_valid(u, f_lin, theta) == inside
+                assert within == inside
+
+
+def test_linear_region_is_within_tolerance_everywhere(table):
+    """Wherever the cached boundary keeps the linear estimate (forces from the release
+    force on), it is within 1 mm and 1 % of the exact statics, at any attitude."""
+    rng = np.random.default_rng(8)
+    n = 20000
+    sc = rng.uniform(X2 + 0.002, L, n)
+    force = force_for_tip_deflection(CFG, sc, rng.uniform(0.0, 0.3, n))
+    force = np.maximum(force, CFG.estimator.release_force_n)
+    th = rng.uniform(-np.pi, np.pi, n)
+    sol = BEAM.solve(sc, force, th)
+    u, f_lin, _ = ContactEstimator.from_config(CFG).evaluate_arrays(
+        sol.gamma1_nm, sol.gamma2_nm, th
+    )
+    keep = table.linear_valid_arrays(u, f_lin, th)
+    assert 0.2 < keep.mean() < 0.9
+    assert np.abs(u - sc)[keep].max() <= 1e-3
+    assert np.abs(f_lin / force - 1)[keep].max() <= 0.01
 
 
 def test_scalar_and_batch_agree(table):
@@ -130,12 +150,12 @@ def test_scalar_and_batch_agree(table):
     f = rng.uniform(-0.2, 4.0, 3000)
     th = rng.uniform(-4, 4, 3000)
     p, fb, code = table.correct_arrays(u, f, th)
-    lv = table.linear_valid_arrays(u, f)
+    lv = table.linear_valid_arrays(u, f, th)
     for k in range(0, 3000, 7):
         ps, fs, cs = table.correct(float(u[k]), float(f[k]), float(th[k]))
         assert cs == code[k]
         assert ps == pytest.approx(p[k], abs=1e-12) and fs == pytest.approx(fb[k], rel=1e-12)
-        assert table.linear_valid(float(u[k]), float(f[k])) == lv[k]
+        assert table.linear_valid(float(u[k]), float(f[k]), float(th[k])) == lv[k]
 
 
 def test_beyond_the_table_is_flagged(table):

@@ -77,7 +77,7 @@ def test_validity_command_writes_figure_and_table(tmp_path):
     assert r.exit_code == 0, r.output
     assert (out / "validity.png").stat().st_size > 10_000
     text = (out / "validity.md").read_text()
-    assert "| 150 | auto | True | ok |" in text
+    assert "| 150 | 20.5 | auto | True |" in text and "| linear | True |" in text
     bad = CliRunner().invoke(cli, ["validity", "--points", "1"])
     assert bad.exit_code != 0 and "--points" in bad.output and "Traceback" not in bad.output
 

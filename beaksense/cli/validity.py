@@ -58,7 +58,7 @@ def validity_cmd(
     try:
         text, fig = _compute(cfg, math.radians(attitude_deg), points, loads, push_deg)
         out_dir.mkdir(parents=True, exist_ok=True)
-        fig.savefig(out_dir / "validity.png", dpi=110)
+        fig.savefig(out_dir / "validity.png", dpi=90)
         (out_dir / "validity.md").write_text(text + "\n![validity map](validity.png)\n")
     except (BeaksenseError, OSError) as exc:
         raise click.ClickException(str(exc)) from exc
@@ -70,6 +70,7 @@ def _compute(
     cfg: SensorConfig, theta_u_rad: float, points: int, loads: int, push_deg: float
 ) -> tuple[str, Figure]:
     """The map's tables, the push rows and the figure."""
+    from beaksense.estimation.contact import REASONS
     from beaksense.estimation.large_deflection import large_deflection_table
     from beaksense.estimation.pipeline import run_streaming
     from beaksense.report.validity import (
@@ -91,8 +92,8 @@ def _compute(
         "(noise-free), through the pipeline: the event's settled estimate against the exact "
         "contact at the end",
         "",
-        "| x_c at first contact (mm) | statics | valid | reason | x_c,e − s_c (mm) "
-        "| F_e / F − 1 (%) | tip deflection (% of L) |",
+        "| x_c at first contact (mm) | tip deflection (% of L) | statics | event valid "
+        "| settled x_c,e − s_c (mm) | settled F_e / F − 1 (%) | last sample |",
         "|---|---|---|---|---|---|---|",
     ]
     for x0 in PUSH_POINTS_M:
@@ -100,25 +101,25 @@ def _compute(
             continue
         click.echo(f"validity: push at {x0 * 1e3:.0f} mm", err=True)
         rec, sc, f, tip = push_recording(cfg, x0, push_deg, hold_s=2.0, theta_u0_rad=theta_u_rad)
+        head = f"| {x0 * 1e3:.0f} | {tip[-1] / cfg.length_m * 100:.1f}"
         for statics in ("auto", "linear"):
             c = cfg.with_values(estimator__statics=statics, estimator__method="beaksense")
-            events = run_streaming(c, rec).events
-            if not events:
-                rows.append(f"| {x0 * 1e3:.0f} | {statics} | no event | | | | |")
+            res = run_streaming(c, rec)
+            if not res.events:
+                rows.append(f"{head} | {statics} | no event | — | — | — |")
                 continue
-            e = events[0]
+            e = res.events[0]
             if e.valid and e.contact_point_m is not None and e.force_n is not None:
                 dx = (e.contact_point_m - sc[-1]) * 1e3
                 err = f"{dx:+.3f} | {(e.force_n / f[-1] - 1) * 100:+.3f}"
             else:
                 err = "— | —"
-            rows.append(
-                f"| {x0 * 1e3:.0f} | {statics} | {e.valid} | {e.reason} | {err} "
-                f"| {tip[-1] / cfg.length_m * 100:.1f} |"
-            )
+            last = REASONS[int(res.reason[-1])]
+            rows.append(f"{head} | {statics} | {e.valid} | {err} | {last} |")
     rows.append("")
     rows.append(
-        "The linear statics keeps the paper's 10 %-of-L check; its settled estimate is the "
-        "last one before the push passed it."
+        "The linear statics keeps the paper's 10 %-of-L check: at the end of the push it "
+        "refuses the estimate, and the event's settled one is the last before the push "
+        "passed 10 %."
     )
     return text + "\n".join(rows) + "\n", plot_validity(vm, floor, table)

@@ -62,6 +62,8 @@ FORCE_TOLERANCE = 0.01
 #: The linear region's nodes must meet this share of the tolerances, so that the region
 #: interpolated between them stays within them.
 BOUNDARY_MARGIN = 0.9
+#: Attitudes of the linear estimator's boundary (interpolated between them).
+N_LIMIT_ATTITUDES = 24
 #: Attitudes at which the table is built (harmonics 0..2 of θu).
 N_ATTITUDES = 5
 #: Table grid: nodes in u and in v, the u range beyond [x2, L] [m] and the largest v.
@@ -74,8 +76,9 @@ NEWTON_ITERATIONS = 4
 #: Samples per piece of the batch path.
 BATCH_CHUNK = 8192
 #: Version of the table's layout, part of the cache key.
-TABLE_VERSION = 2
+TABLE_VERSION = 4
 
+_TWO_PI = 2.0 * math.pi
 # result codes of correct(): OK, beyond the table, ambiguous
 OK, BEYOND, AMBIGUOUS = 0, 1, 2
 
@@ -101,9 +104,10 @@ class LargeDeflectionTable:
         Harmonics in θu of Δ1, Δ2 [N·m]: the exact moments of the beam under its own weight
         alone less the linear ones, −ρ g cos θu L²/2 and −ρ g cos θu (L − x2)²/2.
     linear_limit : tuple of float
-        Per u node, the largest v up to which the linear estimate stays within 1 mm and 1 %
-        of the exact statics at every attitude (from the smallest force of the map on):
-        the boundary of the linear estimator's validity region.
+        Per attitude (``N_LIMIT_ATTITUDES`` of them, from 0) and u node (index m·nu + i),
+        the largest v up to which the linear estimate stays within 1 mm and 1 % of the
+        exact statics (from the smallest force of the map on): the boundary of the linear
+        estimator's validity region.
     ambiguous_cells : frozenset of int
         Cells (index i·nv + j, lower-left node) covered twice by the forward map.
     x2_band_m : float
@@ -185,21 +189,32 @@ class LargeDeflectionTable:
             j -= 1
         return i * self.nv + j, x - i, y - j, inside
 
-    def linear_valid(self, point_m: float, force_n: float) -> bool:
-        """True if the linear estimate (u, F_lin) lies in its validity region: its linear tip
-        deflection v is at most the boundary at u (interpolated between the nodes)."""
-        L = self.length_m
-        v = force_n * point_m * point_m * (3.0 * L - point_m)
-        v /= 6.0 * self.flexural_rigidity_nm2 * L
+    def linear_limit_at(self, point_m: float, theta_u_rad: float) -> float:
+        """The linear estimator's boundary at (u, θu): the largest linear tip deflection /
+        L it stays valid up to, the lowest of the four neighbouring nodes in u and attitude
+        (``N_LIMIT_ATTITUDES`` of them), so that the region never reaches between nodes
+        where one of them is out; −inf outside the table."""
         x = (point_m - self.u0_m) / self.du_m
         last = self.nu - 1
-        if not (0.0 <= x <= last):
-            return False
+        if not (0.0 <= x <= last and theta_u_rad - theta_u_rad == 0.0):
+            return -math.inf
         i = int(x)
         if i == last:
             i -= 1
+        m = int((theta_u_rad % _TWO_PI) * (N_LIMIT_ATTITUDES / _TWO_PI)) % N_LIMIT_ATTITUDES
+        nu = self.nu
+        a = m * nu + i
+        b = ((m + 1) % N_LIMIT_ATTITUDES) * nu + i
         lim = self.linear_limit
-        return v <= lim[i] + (x - i) * (lim[i + 1] - lim[i])
+        return min(lim[a], lim[a + 1], lim[b], lim[b + 1])
+
+    def linear_valid(self, point_m: float, force_n: float, theta_u_rad: float) -> bool:
+        """True if the linear estimate (u, F_lin) at attitude θu lies in its validity region:
+        its linear tip deflection is at most :meth:`linear_limit_at`."""
+        L = self.length_m
+        v = force_n * point_m * point_m * (3.0 * L - point_m)
+        v /= 6.0 * self.flexural_rigidity_nm2 * L
+        return v <= self.linear_limit_at(point_m, theta_u_rad)
 
     def correct(
         self, point_m: float, force_n: float, theta_u_rad: float
@@ -356,16 +371,31 @@ class LargeDeflectionTable:
         force[bad] = np.nan
         code[bad] = BEYOND
 
-    def linear_valid_arrays(self, point_m: ArrayLike, force_n: ArrayLike) -> NDArray[np.bool_]:
+    def linear_valid_arrays(
+        self, point_m: ArrayLike, force_n: ArrayLike, theta_u_rad: ArrayLike
+    ) -> NDArray[np.bool_]:
         """Array twin of :meth:`linear_valid`."""
-        u = np.asarray(point_m, dtype=float)
+        u, f, th = np.broadcast_arrays(
+            np.asarray(point_m, dtype=float),
+            np.asarray(force_n, dtype=float),
+            np.asarray(theta_u_rad, dtype=float),
+        )
         L = self.length_m
-        v = np.asarray(force_n, dtype=float) * u * u * (3.0 * L - u)
-        v /= 6.0 * self.flexural_rigidity_nm2 * L
-        grid = self.u0_m + self.du_m * np.arange(self.nu)
+        v = f * u * u * (3.0 * L - u) / (6.0 * self.flexural_rigidity_nm2 * L)
+        lim = np.array(self.linear_limit).reshape(N_LIMIT_ATTITUDES, self.nu)
         with np.errstate(invalid="ignore"):
-            inside = (u >= grid[0]) & (u <= grid[-1])
-            return inside & (v <= np.interp(u, grid, np.array(self.linear_limit)))
+            x = (u - self.u0_m) / self.du_m
+            ok = (x >= 0.0) & (x <= self.nu - 1) & np.isfinite(th) & np.isfinite(v)
+            x = np.where(ok, x, 0.0)
+            t = np.where(ok, np.mod(th, _TWO_PI), 0.0) * (N_LIMIT_ATTITUDES / _TWO_PI)
+        i = np.minimum(x.astype(np.intp), self.nu - 2)
+        m = t.astype(np.intp) % N_LIMIT_ATTITUDES
+        m1 = (m + 1) % N_LIMIT_ATTITUDES
+        low = np.minimum(
+            np.minimum(lim[m, i], lim[m, i + 1]), np.minimum(lim[m1, i], lim[m1, i + 1])
+        )
+        with np.errstate(invalid="ignore"):
+            return ok & (v <= low)
 
 
 # --- building the table ------------------------------------------------------------------
@@ -549,22 +579,55 @@ def build_table(cfg: SensorConfig) -> LargeDeflectionTable:
 
     d1, d2 = _free_differences(beam, att)
     free = (tuple(x[0] for x in harmonics(d1)), tuple(x[0] for x in harmonics(d2)))
-    # the linear estimator at each node sees the contact moments plus Δ1, Δ2
-    u_lin, f_lin, _ = _linear_coordinates(
-        beam, fl * U + d1[:, None, None], fl * (U - x2) + d2[:, None, None]
-    )
-    good = inside & (np.abs(u_lin - sc) <= BOUNDARY_MARGIN * POINT_TOLERANCE_M)
-    good &= np.abs(f_lin / f - 1.0) <= BOUNDARY_MARGIN * FORCE_TOLERANCE
-    good_all = good.all(axis=0)  # (nu, nv), at every attitude
-    # from the smallest force of the map up, the last node before the first miss
+    # the linear estimator's boundary, attitude by attitude: at every node and attitude the
+    # table gives the exact (s_c, F), and the linear estimator sees the contact moments
+    # plus Δ1, Δ2
+    phi = 2.0 * np.pi * np.arange(N_LIMIT_ATTITUDES) / N_LIMIT_ATTITUDES
+    pb = np.stack([np.ones_like(phi), np.cos(phi), np.sin(phi), np.cos(2 * phi), np.sin(2 * phi)])
+    dh = np.tensordot(np.array(weights), delta, axes=(1, 0))  # (5, nu, nv) harmonics
+    rh = np.tensordot(np.array(weights), ratio, axes=(1, 0))
+    sc_phi = U[0] + np.tensordot(pb.T, dh, axes=(1, 0))  # (m, nu, nv)
+    f_phi = fl[0] * (1.0 + np.tensordot(pb.T, rh, axes=(1, 0)))
+    e1 = pb.T @ np.array(free[0])
+    e2 = pb.T @ np.array(free[1])
+
+    def linear_good(sc_x: Array, f_x: Array, u_x: Array, fl_x: Array) -> NDArray[np.bool_]:
+        """The linear estimate of the contact (s_c, F) at table coordinates (u, F_lin) is
+        within the tolerances (× ``BOUNDARY_MARGIN``), attitude by attitude."""
+        u_l, f_l, _ = _linear_coordinates(
+            beam, fl_x * u_x + e1[:, None, None], fl_x * (u_x - x2) + e2[:, None, None]
+        )
+        with np.errstate(invalid="ignore"):
+            good = np.abs(u_l - sc_x) <= BOUNDARY_MARGIN * POINT_TOLERANCE_M
+            return good & (np.abs(f_l / f_x - 1.0) <= BOUNDARY_MARGIN * FORCE_TOLERANCE)
+
+    good = inside.all(axis=0) & linear_good(sc_phi, f_phi, U[0], fl[0])
+    # and at the smallest force of the map (the release force), where the weight's own
+    # nonlinearity weighs most: one more row of nodes, solved as the others
+    v_min = min_force_n * ug * ug * (3 * L - ug) / (6 * beam.flexural_rigidity_nm2 * L)
+    fl_min = np.full(ug.shape, min_force_n)
+    A2, U2 = np.meshgrid(att, ug, indexing="ij")
+    F2 = np.broadcast_to(fl_min, U2.shape)
+    sc2, f2, ok2 = _solve_nodes(beam, U2.ravel(), F2.ravel(), A2.ravel())
+    sc2, f2, ok2 = sc2.reshape(U2.shape), f2.reshape(U2.shape), ok2.reshape(U2.shape)
+    ok2 &= (sc2 > x2 + 1e-9 * L) & (sc2 < L - 1e-9 * L)
+    w = np.array(weights)
+    d_min = pb.T @ (w @ np.where(ok2, sc2 - U2, np.nan))  # (m, nu)
+    r_min = pb.T @ (w @ np.where(ok2, f2 / F2 - 1.0, np.nan))
+    good_min = linear_good(
+        (ug + d_min)[:, :, None],
+        (fl_min * (1.0 + r_min))[:, :, None],
+        ug[None, :, None],
+        fl_min[None, :, None],
+    )[:, :, 0]
+    # from the smallest force up, the last node before the first miss
     limit = []
-    for i in range(N_POINT_NODES):
-        u = ug[i]
-        v_min = min_force_n * u * u * (3 * L - u) / (6 * beam.flexural_rigidity_nm2 * L)
-        j0 = int(np.searchsorted(vg, v_min))
-        miss = np.flatnonzero(~good_all[i, j0:])
-        j = j0 + (miss[0] if miss.size else vg.size - j0) - 1
-        limit.append(float(vg[j]) if j >= j0 else 0.0)
+    for m in range(N_LIMIT_ATTITUDES):
+        for i in range(N_POINT_NODES):
+            j0 = int(np.searchsorted(vg, v_min[i]))
+            miss = np.flatnonzero(~good[m, i, j0:])
+            j = j0 + (miss[0] if miss.size else vg.size - j0) - 1
+            limit.append(float(vg[j]) if (j >= j0 and good_min[m, i]) else 0.0)
     cells, band = _ambiguous_cells(beam, att, u0, du, N_POINT_NODES, dv, N_DEFLECTION_NODES)
     return LargeDeflectionTable(
         length_m=L,
@@ -595,6 +658,7 @@ def _cache_key(cfg: SensorConfig) -> str:
         cfg.linear_density_kg_m * cfg.environment.gravity_m_s2,
         cfg.estimator.release_force_n,
         N_ATTITUDES,
+        N_LIMIT_ATTITUDES,
         N_POINT_NODES,
         N_DEFLECTION_NODES,
         POINT_MARGIN_LOW_M,

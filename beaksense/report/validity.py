@@ -151,14 +151,13 @@ def plot_validity(
         bound = vm.boundary(name, min_force_n) * 100.0
         for col, (err, level, unit, what) in enumerate(panels):
             ax = axes[row, col]
-            mesh = ax.pcolormesh(x, y, np.log10(np.maximum(err, 1e-6)), shading="gouraud")
+            mesh = ax.contourf(x, y, np.log10(np.maximum(err, 1e-6)), levels=24)
             ax.contour(x, y, err, levels=[level], colors="w", linewidths=1.5)
             ax.plot(vm.contact_arc_m * 1e3, bound, "r--", lw=1.2, label="valid below")
             if name == "linear" and table is not None:  # the pipeline's cached check
-                grid = (table.u0_m + table.du_m * np.arange(table.nu)) * 1e3
-                keep = (grid >= x[0, 0]) & (grid <= x[-1, 0])
-                lim = np.array(table.linear_limit)[keep] * 100.0
-                ax.plot(grid[keep], lim, "k:", lw=1.2, label="pipeline's check (table)")
+                grid = np.linspace(vm.contact_arc_m[0], vm.contact_arc_m[-1], 200)
+                lim = [table.linear_limit_at(float(u), vm.theta_u_rad) for u in grid]
+                ax.plot(grid * 1e3, np.array(lim) * 100, "k:", lw=1.2, label="pipeline's check")
             ax.set_title(f"{name}: |{what} error| (log10 {unit}); white: {level:g} {unit}")
             fig.colorbar(mesh, ax=ax)
             if row == 1:
