@@ -148,7 +148,9 @@ class TrackerSettings:
             max_point_std_m=est.max_point_std_m,
             force_weights=modal_force_weights(cfg) if est.force_model == "modal" else None,
             statics=est.statics,
-            large_deflection=large_deflection_table(cfg) if with_statics else None,
+            large_deflection=(
+                large_deflection_table(cfg) if with_statics and est.statics != "linear" else None
+            ),
         )
 
 
