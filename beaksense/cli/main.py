@@ -9,6 +9,7 @@ Every command lives in a topic module of :mod:`beaksense.cli` and is registered 
     calibrate  calibrate-gauges, rezero, calibrate-threshold
     report     reproduce, demo
     design     design, optimise, sweep
+    validity   validity
 """
 
 from __future__ import annotations
@@ -20,7 +21,7 @@ import traceback
 import click
 
 from beaksense import __version__
-from beaksense.cli import calibrate, design, estimate, io, model, report, simulate
+from beaksense.cli import calibrate, design, estimate, io, model, report, simulate, validity
 from beaksense.errors import BeaksenseError
 
 
@@ -96,6 +97,7 @@ COMMANDS: tuple[click.Command, ...] = (
     design.design_cmd,
     design.optimise_cmd,
     design.sweep_cmd,
+    validity.validity_cmd,
 )
 for _command in COMMANDS:
     cli.add_command(_command)
