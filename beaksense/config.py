@@ -30,7 +30,8 @@ File layout (see ``docs/config.md``)::
     settle_s = 0.3
 
 The three sections must be present in a file (an empty section takes the prototype's
-values for all its keys); ``[environment]`` and ``[calibration]`` are optional.
+values for all its keys); ``[environment]``, ``[calibration]`` and ``[control]`` are
+optional.
 """
 
 from __future__ import annotations
@@ -296,14 +297,81 @@ class CalibrationConfig:
         return 2.0 * math.pi / (self.encoder_counts_per_rev * self.gear_ratio)
 
 
+#: Values of ``[control] mode`` (what the grasp controller regulates).
+CONTROL_MODES: tuple[str, ...] = ("force",)
+
+
+@dataclass(frozen=True)
+class ControlConfig:
+    """Grasp force controller (``beaksense.control``; docs/control.md)."""
+
+    mode: str = _choice(
+        "force",
+        CONTROL_MODES,
+        "Grasp controller: 'force' regulates the estimated contact force to force_n.",
+    )
+    force_n: float = _key(0.3, "N", "Contact-force setpoint F_ref of the hold.")
+    force_limit_n: float = _key(
+        1.5, "N", "Hard limit on the contact force: the command never pushes past it."
+    )
+    closing_rate_rad_s: float = _key(
+        0.1,
+        "rad/s",
+        "Approach: closing rate of the motor command until the impact (the impact's force "
+        "spike and ringing grow with it).",
+    )
+    impact_threshold_nm: float = _key(
+        0.004,
+        "N·m",
+        "Approach: fixed impact threshold γ of the pipeline under force control (the slow "
+        "approach's free-motion residue stays under 2 mN·m with typical sensors).",
+    )
+    release_rate_rad_s: float = _key(0.5, "rad/s", "Release: opening rate of the motor command.")
+    max_rate_rad_s: float = _key(
+        2.0, "rad/s", "Rate limit on the motor-angle command while regulating."
+    )
+    loop_time_constant_s: float = _key(
+        0.05,
+        "s",
+        "Time constant of the force loop (the gain-scheduled integral law's 1/K_i).",
+    )
+    force_filter_rad_s: float = _key(
+        60.0,
+        "rad/s",
+        "First-order low-pass on the force estimate inside the loop: keeps the loop gain "
+        "under 1 at the lightly damped contact modes (18–70 Hz on the prototype).",
+    )
+    invalid_hold_s: float = _key(
+        0.5,
+        "s",
+        "In contact, hold the command at most this long on invalid estimates, then release.",
+    )
+    min_angle_rad: float = _key(
+        -0.5,
+        "rad",
+        "Smallest motor-angle command (fully closed); the approach stops there.",
+        **_ANY_VALUE,
+    )
+    open_angle_rad: float = _key(
+        0.5236, "rad", "Motor angle the release opens to (0.5236 rad = 30°).", **_ANY_VALUE
+    )
+    command_timeout_s: float = _key(
+        0.1,
+        "s",
+        "Live board: with no valid command line for this long it stops pushing and opens "
+        "at release_rate_rad_s.",
+    )
+
+
 SECTIONS_REQUIRED: tuple[str, ...] = ("beam", "gauges", "estimator")
-SECTIONS_OPTIONAL: tuple[str, ...] = ("environment", "calibration")
+SECTIONS_OPTIONAL: tuple[str, ...] = ("environment", "calibration", "control")
 _SECTION_CLASSES: dict[str, type] = {
     "beam": BeamConfig,
     "gauges": GaugeConfig,
     "estimator": EstimatorConfig,
     "environment": EnvironmentConfig,
     "calibration": CalibrationConfig,
+    "control": ControlConfig,
 }
 
 #: Every configuration key, section by section in field order, built from the dataclass
@@ -345,6 +413,7 @@ class SensorConfig:
     estimator: EstimatorConfig = field(default_factory=EstimatorConfig)
     environment: EnvironmentConfig = field(default_factory=EnvironmentConfig)
     calibration: CalibrationConfig = field(default_factory=CalibrationConfig)
+    control: ControlConfig = field(default_factory=ControlConfig)
     source: str = "<built-in prototype>"
 
     def __post_init__(self) -> None:
@@ -428,6 +497,17 @@ def _check_rules(cfg: SensorConfig) -> None:
     for name in ("gauge1_gain_nm_per_unit", "gauge2_gain_nm_per_unit"):
         if getattr(cfg.calibration, name) == 0.0:
             raise ConfigError(f"{src}: [calibration] {name} must not be 0")
+    ctl = cfg.control
+    if ctl.force_n >= ctl.force_limit_n:
+        raise ConfigError(
+            f"{src}: [control] force_n = {ctl.force_n} must be < force_limit_n = "
+            f"{ctl.force_limit_n}"
+        )
+    if ctl.open_angle_rad <= ctl.min_angle_rad:
+        raise ConfigError(
+            f"{src}: [control] open_angle_rad = {ctl.open_angle_rad} must be > min_angle_rad "
+            f"= {ctl.min_angle_rad}"
+        )
     if cfg.estimator.modal_damping_ratio >= 1.0:
         raise ConfigError(
             f"{src}: [estimator] modal_damping_ratio = {cfg.estimator.modal_damping_ratio} "

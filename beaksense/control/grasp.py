@@ -1,0 +1,365 @@
+"""The grasp controller: approach, impact, force regulation, release — one sample at a time.
+
+Fed by the streaming pipeline's estimates (:class:`beaksense.estimation.pipeline.
+StreamingPipeline`) and the encoder's motor-side angle θm, it returns the motor-angle
+command θ_cmd for the next sample. Plain Python floats, no NumPy, O(1) state, and it never
+raises on a bad sample.
+
+Modes (:class:`ControlMode`)::
+
+    idle ──start()──▶ approach ──impact detected──▶ contact ──release() / lost contact──▶
+        ▲              (θ_cmd −= closing rate·T)     (force loop)      release (opens at the
+        └──────────────────────────────────────────────────────────── release rate) ──┘
+
+Force law (contact mode), in velocity form, every sample with a valid estimate:
+
+    θ_cmd ← θ_cmd − (T/τ) (F_ref − F̄) / G(x̂_c),    G(x_c) = 3EI / (x_c (x_c + 3EI c))
+
+with F̄ the force estimate F̂ through a first-order low-pass of ``force_filter_rad_s``: the
+contact modes (18–70 Hz on the prototype, damping ratios of a few %) reach F̂, and without
+the filter the loop would feed them at the contact points where their frequency sits near
+a quarter of the sample rate.
+
+(:mod:`beaksense.control.schedule`). Dividing by the plant gain at the estimated contact
+point makes the loop the same first-order integral loop of time constant τ
+(``loop_time_constant_s``) wherever the object is: without the schedule the loop gain
+would change 5× (compliant servo) to 10× (rigid) over the grasp zone.
+
+Safety, in the order it is applied to each new command:
+
+* **invalid estimate** (any reason but ``VALID`` and ``UNCERTAIN``, a non-finite θm or
+  force): hold the last command — never push blind; after ``invalid_hold_s`` of invalid
+  estimates in contact, release. ``UNCERTAIN`` means that only x̂_c is too uncertain (the
+  force, eq. 11, does not need it): the law runs on the gain at x̂_c − 2σ_x, which is larger
+  than the true one with 97.7 % probability, so the loop is slower there but not less
+  stable;
+* **rate limit**: |Δθ_cmd| ≤ ``max_rate_rad_s`` · T;
+* **force limit**: the command may not close past the angle at which the force predicted
+  from the last estimate, F̂ + 2σ_F + G (θm − θ_cmd), reaches 90 % of ``force_limit_n``; the
+  setpoint itself is capped at 80 % of the limit and at 90 % of the force that deflects the
+  tip by 10 % of L (where the estimator's estimates stop being valid);
+* **range**: θ_cmd ≥ ``min_angle_rad``.
+
+Anti-windup: the law's integrator *is* the command (velocity form), so whatever limit
+clips the command clips the integrator with it; holding on an invalid estimate freezes it.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from enum import IntEnum
+from typing import Any
+
+from beaksense.control.schedule import (
+    DEFLECTION_LIMIT_FRACTION,
+    deflection_limited_force_n,
+    plant_gain_n_per_rad,
+)
+
+#: The approach speeds up from rest to the closing rate over this time [s] (a rate step
+#: would ring the beam and raise the free-motion residue the impact detector sees).
+APPROACH_RAMP_S = 0.1
+#: Fraction of ``force_limit_n`` the predicted force may reach (the guard's margin).
+GUARD_FRACTION = 0.9
+#: Largest setpoint, as a fraction of ``force_limit_n``.
+SETPOINT_FRACTION = 0.8
+#: Largest setpoint, as a fraction of the deflection-limited force at x̂_c.
+DEFLECTION_SETPOINT_FRACTION = 0.9
+
+# pipeline phases (beaksense.estimation.pipeline.Phase), as ints: no import on this path
+_SETTLING, _ESTIMATING, _RELEASED = 2, 3, 4
+# estimate reasons (beaksense.estimation.contact.Reason): valid, and x_c too uncertain
+_REASON_VALID, _REASON_UNCERTAIN = 0, 8
+
+
+class ControlMode(IntEnum):
+    """What the controller is doing."""
+
+    IDLE = 0
+    APPROACH = 1
+    CONTACT = 2
+    RELEASE = 3
+
+    @property
+    def label(self) -> str:
+        """Lower-case name."""
+        return self.name.lower()
+
+
+_IDLE, _APPROACH, _CONTACT, _RELEASE = ControlMode
+
+
+@dataclass(frozen=True)
+class ControlSettings:
+    """The controller's constants (SI units; see the ``[control]`` keys).
+
+    Attributes
+    ----------
+    sample_period_s : float
+        T [s].
+    force_n, force_limit_n : float
+        Setpoint F_ref and hard force limit [N].
+    closing_rate_rad_s, release_rate_rad_s, max_rate_rad_s : float
+        Approach rate, release rate and the rate limit while regulating [rad/s].
+    loop_time_constant_s : float
+        τ of the force loop [s].
+    force_filter_rad_s : float
+        Bandwidth of the first-order low-pass on F̂ inside the loop [rad/s].
+    invalid_hold_s : float
+        Longest hold on invalid estimates in contact before releasing [s].
+    min_angle_rad, open_angle_rad : float
+        Command range: fully closed, and the angle the release opens to [rad].
+    flexural_rigidity_nm2, compliance_rad_per_nm : float
+        EI [N·m²] and servo compliance c [rad/(N·m)] of the gain schedule.
+    length_m, x2_m : float
+        L and the start of the grasp zone [m] (the schedule's x̂_c is clipped to [x2, L]).
+    """
+
+    sample_period_s: float
+    force_n: float
+    force_limit_n: float
+    closing_rate_rad_s: float
+    release_rate_rad_s: float
+    max_rate_rad_s: float
+    loop_time_constant_s: float
+    force_filter_rad_s: float
+    invalid_hold_s: float
+    min_angle_rad: float
+    open_angle_rad: float
+    flexural_rigidity_nm2: float
+    compliance_rad_per_nm: float
+    length_m: float
+    x2_m: float
+
+    @classmethod
+    def from_config(cls, cfg: Any, **overrides: float) -> ControlSettings:
+        """Settings from a :class:`beaksense.config.SensorConfig` (``[control]`` and the beam);
+        keyword ``overrides`` replace single values (e.g. ``force_n=0.5``)."""
+        c = cfg.control
+        values = {
+            "sample_period_s": cfg.estimator.sample_period_s,
+            "force_n": c.force_n,
+            "force_limit_n": c.force_limit_n,
+            "closing_rate_rad_s": c.closing_rate_rad_s,
+            "release_rate_rad_s": c.release_rate_rad_s,
+            "max_rate_rad_s": c.max_rate_rad_s,
+            "loop_time_constant_s": c.loop_time_constant_s,
+            "force_filter_rad_s": c.force_filter_rad_s,
+            "invalid_hold_s": c.invalid_hold_s,
+            "min_angle_rad": c.min_angle_rad,
+            "open_angle_rad": c.open_angle_rad,
+            "flexural_rigidity_nm2": cfg.flexural_rigidity_nm2,
+            "compliance_rad_per_nm": cfg.estimator.servo_compliance_rad_per_nm,
+            "length_m": cfg.length_m,
+            "x2_m": cfg.gauges.x2_m,
+        }
+        values.update(overrides)
+        return cls(**{k: float(v) for k, v in values.items()})
+
+
+class GraspController:
+    """Per-sample grasp force controller (see the module docstring).
+
+    Parameters
+    ----------
+    settings : ControlSettings
+    command_rad : float
+        The initial motor-angle command (normally the current θm).
+
+    Attributes (after each :meth:`step`)
+    ------------------------------------
+    mode : ControlMode
+    command_rad : float
+        The command just returned [rad].
+    setpoint_n : float
+        The setpoint in force after the caps [N] (nan outside contact).
+    fault : str
+        Why the last release happened ("" = on request or none yet): ``"lost_contact"``,
+        ``"invalid_estimates"``, ``"no_contact"`` (the approach reached ``min_angle_rad``).
+    """
+
+    def __init__(self, settings: ControlSettings, command_rad: float) -> None:
+        self.settings = s = settings
+        T = s.sample_period_s
+        self._alpha = T / s.loop_time_constant_s
+        self._close_step = s.closing_rate_rad_s * T
+        self._open_step = s.release_rate_rad_s * T
+        self._max_step = s.max_rate_rad_s * T
+        self._invalid_limit = max(1, round(s.invalid_hold_s / T))
+        self._ramp_per_sample = T / APPROACH_RAMP_S
+        self._filter_gain = 1.0 - math.exp(-s.force_filter_rad_s * T)
+        self._guard_n = GUARD_FRACTION * s.force_limit_n
+        self.reference_n = s.force_n
+        self.reset(command_rad)
+
+    def reset(self, command_rad: float) -> None:
+        """Idle, holding ``command_rad``."""
+        self.mode = _IDLE
+        self.command_rad = float(command_rad)
+        self.setpoint_n = math.nan
+        self.fault = ""
+        self._invalid = 0
+        self._approach_samples = 0
+        self._force_filtered = math.nan
+
+    # --- requests -----------------------------------------------------------------
+    def start(self) -> None:
+        """Begin the approach (from idle; ignored otherwise)."""
+        if self.mode is _IDLE:
+            self.mode = _APPROACH
+            self.fault = ""
+            self._approach_samples = 0
+
+    def set_force(self, force_n: float) -> None:
+        """Change the setpoint F_ref [N] (takes effect at the next sample; capped, see
+        the module docstring)."""
+        if force_n > 0.0 and force_n == force_n:
+            self.reference_n = float(force_n)
+
+    def release(self, fault: str = "") -> None:
+        """Open at the release rate to ``open_angle_rad``, then idle."""
+        if self.mode is not _IDLE:
+            self.mode = _RELEASE
+            self.fault = fault
+            self.setpoint_n = math.nan
+
+    # --- the sample ---------------------------------------------------------------
+    def capped_setpoint_n(self, contact_point_m: float) -> float:
+        """F_ref after the caps: ≤ 80 % of the force limit and ≤ 90 % of the force that
+        deflects the tip 10 % of L at ``contact_point_m``."""
+        s = self.settings
+        cap = SETPOINT_FRACTION * s.force_limit_n
+        f_defl = DEFLECTION_SETPOINT_FRACTION * deflection_limited_force_n(
+            contact_point_m, s.length_m, s.flexural_rigidity_nm2, DEFLECTION_LIMIT_FRACTION
+        )
+        ref = self.reference_n
+        if f_defl < cap:
+            cap = f_defl
+        return ref if ref < cap else cap
+
+    def step(
+        self,
+        phase: int,
+        reason: int,
+        force_n: float,
+        contact_point_m: float,
+        contact_point_std_m: float,
+        force_std_n: float,
+        theta_m_rad: float,
+    ) -> float:
+        """One sample: the pipeline's phase and estimate, the encoder's θm → θ_cmd [rad].
+
+        Parameters
+        ----------
+        phase : int
+            The pipeline's phase after this sample (``Phase``).
+        reason : int
+            The estimate's reason code (``Reason``): 0 = valid; 8 (``UNCERTAIN``, only x̂_c
+            is too uncertain) is regulated with the gain at x̂_c − 2σ_x (a larger gain:
+            smaller, safe steps); any other reason holds the command.
+        force_n, contact_point_m, contact_point_std_m, force_std_n : float
+            F̂ [N], x̂_c [m], 1σ of x̂_c [m], 1σ of F̂ [N] (nan when not estimating).
+        theta_m_rad : float
+            The measured motor-side angle θm at this sample [rad].
+        """
+        mode = self.mode
+        s = self.settings
+        cmd = self.command_rad
+        if mode is _APPROACH:
+            if phase in (_SETTLING, _ESTIMATING):
+                mode = self.mode = _CONTACT
+                self._invalid = 0
+                self._force_filtered = math.nan
+            else:
+                n = self._approach_samples = self._approach_samples + 1
+                ramp = n * self._ramp_per_sample
+                cmd -= self._close_step * (ramp if ramp < 1.0 else 1.0)
+                if cmd <= s.min_angle_rad:
+                    cmd = s.min_angle_rad
+                    self.release("no_contact")
+                    mode = _RELEASE
+                self.command_rad = cmd
+                return cmd
+        if mode is _CONTACT:
+            if phase == _RELEASED or phase < _SETTLING:  # the pipeline lost the contact
+                self.release("lost_contact")
+                mode = _RELEASE
+            elif not (
+                reason in (_REASON_VALID, _REASON_UNCERTAIN)
+                and force_n == force_n
+                and theta_m_rad - theta_m_rad == 0.0
+                and contact_point_m == contact_point_m
+            ):
+                self._invalid += 1  # hold: never push blind
+                if self._invalid >= self._invalid_limit:
+                    self.release("invalid_estimates")
+                    mode = _RELEASE
+                else:
+                    return cmd
+            else:
+                self._invalid = 0
+                x = contact_point_m
+                if reason == _REASON_UNCERTAIN:  # schedule on the high-gain end of ±2σ
+                    sx = contact_point_std_m
+                    x = x - 2.0 * sx if sx == sx else s.x2_m
+                x = s.x2_m if x < s.x2_m else (s.length_m if x > s.length_m else x)
+                gain = plant_gain_n_per_rad(x, s.flexural_rigidity_nm2, s.compliance_rad_per_nm)
+                ref = self.capped_setpoint_n(x)
+                self.setpoint_n = ref
+                y = self._force_filtered
+                y = force_n if y != y else y + self._filter_gain * (force_n - y)
+                self._force_filtered = y
+                step = -self._alpha * (ref - y) / gain
+                m = self._max_step
+                step = m if step > m else (-m if step < -m else step)
+                new = cmd + step
+                # hard limit: the force predicted at the new command stays under the guard
+                sigma = force_std_n if force_std_n == force_std_n else 0.0
+                floor = theta_m_rad - (self._guard_n - force_n - 2.0 * sigma) / gain
+                if new < floor:
+                    new = floor if floor < cmd + m else cmd + m  # back off, rate-limited
+                if new < s.min_angle_rad:
+                    new = s.min_angle_rad
+                self.command_rad = new
+                return new
+        if mode is _RELEASE:
+            if cmd < s.open_angle_rad:
+                cmd += self._open_step
+                if cmd > s.open_angle_rad:
+                    cmd = s.open_angle_rad
+            if cmd >= s.open_angle_rad:
+                self.mode = _IDLE
+            self.command_rad = cmd
+            return cmd
+        return cmd
+
+    def step_pipeline(self, pipeline: Any, theta_m_rad: float) -> float:
+        """:meth:`step` with the estimate read from a ``StreamingPipeline`` after its update."""
+        return self.step(
+            int(pipeline.phase),
+            int(pipeline.reason),
+            pipeline.force_n,
+            pipeline.contact_point_m,
+            pipeline.contact_point_std_m,
+            pipeline.force_std_n,
+            theta_m_rad,
+        )
+
+
+def pipeline_config(cfg: Any) -> Any:
+    """The configuration the streaming pipeline runs with under force control: the fixed
+    impact rule at ``[control] impact_threshold_nm``.
+
+    The adaptive detector's thresholds follow the residue's recent peak two samples late,
+    so the slowly growing residue of a slow approach keeps under them until the ceiling
+    (30 mN·m, 0.33 N at x_c = 90 mm); the approach the controller makes is slow and
+    smooth, and its free-motion residue stays small enough for a low fixed threshold.
+    """
+    return cfg.with_values(
+        estimator__impact_method="fixed",
+        estimator__impact_threshold_nm=cfg.control.impact_threshold_nm,
+    )
+
+
+__all__ = ["ControlMode", "ControlSettings", "GraspController", "pipeline_config"]

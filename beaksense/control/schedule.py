@@ -1,0 +1,58 @@
+"""The plant gain from motor angle to contact force, for the gain schedule.
+
+With the object holding the beam at x_c and the motor pushed a small angle Δθ past the
+angle of first contact, the static contact force is F = G(x_c) Δθ, with
+
+    G(x_c) = 3 EI / (x_c (x_c + 3 EI c))      [N/rad],
+
+c the servo compliance (hub rotation per unit base moment, 1/k_s). Derivation: the beam
+clamped at the hub and held at x_c is a cantilever of tip stiffness 3EI/x_c³ at x_c, so
+a hub rotation Δφ gives F = 3EI Δφ / x_c² (Gere & Timoshenko; the rigid-servo push the
+simulator documents) and the base moment F x_c; that moment turns the servo's output back
+by c F x_c, so Δθ = Δφ + c F x_c = F (x_c²/(3EI) + c x_c). For a rigid servo (c = 0)
+G = 3EI/x_c², which changes by (290/90)² ≈ 10× over the grasp zone [90, 290] mm of the
+prototype (14× over [x2, L]); with the prototype's compliant servo (c = 1/0.6 rad/(N·m))
+it changes by about 5×.
+
+The tip deflection under that force is w(L) = F x_c² (3L − x_c) / (6EI); the estimator
+treats deflections above 10 % of L as invalid (the small-deflection hypothesis of
+Russo, Pacchierotti et al.'s model), so the largest force that can be regulated at x_c is
+:func:`deflection_limited_force_n`.
+"""
+
+from __future__ import annotations
+
+#: Tip deflection (fraction of L) above which the estimator's estimates are invalid.
+DEFLECTION_LIMIT_FRACTION = 0.10
+
+
+def plant_gain_n_per_rad(
+    contact_point_m: float, flexural_rigidity_nm2: float, compliance_rad_per_nm: float = 0.0
+) -> float:
+    """G(x_c) = 3EI / (x_c (x_c + 3EI c)) [N/rad]: contact force per radian of motor push.
+
+    Parameters
+    ----------
+    contact_point_m : float
+        x_c > 0 [m].
+    flexural_rigidity_nm2 : float
+        EI [N·m²].
+    compliance_rad_per_nm : float
+        Servo compliance c = 1/k_s [rad/(N·m)]; 0 for a rigid servo.
+    """
+    three_ei = 3.0 * flexural_rigidity_nm2
+    return three_ei / (contact_point_m * (contact_point_m + three_ei * compliance_rad_per_nm))
+
+
+def deflection_limited_force_n(
+    contact_point_m: float,
+    length_m: float,
+    flexural_rigidity_nm2: float,
+    fraction: float = DEFLECTION_LIMIT_FRACTION,
+) -> float:
+    """Force [N] at x_c that deflects the tip by ``fraction`` L: fraction·L·6EI/(x_c²(3L − x_c))."""
+    x = contact_point_m
+    return fraction * length_m * 6.0 * flexural_rigidity_nm2 / (x * x * (3.0 * length_m - x))
+
+
+__all__ = ["DEFLECTION_LIMIT_FRACTION", "deflection_limited_force_n", "plant_gain_n_per_rad"]
