@@ -447,7 +447,7 @@ def simulate_force_control(
         contact_point_m=contact_point_m,
         model=model,
     )
-    reader = SampleReader(cfg, beak.params)
+    reader = SampleReader(cfg, params)
     pipeline = StreamingPipeline(pipeline_config(cfg))
     settings = ControlSettings.from_config(cfg, force_n=f_ref, open_angle_rad=open_angle_rad)
     ctrl = GraspController(settings, open_angle_rad)

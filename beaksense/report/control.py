@@ -1,0 +1,423 @@
+"""Force-control study: the closed-loop targets over contact points, setpoints and seeds.
+
+Each run is :func:`beaksense.sim.closed_loop.simulate_force_control` on the FE beak with the
+``typical`` sensor noise; every metric is computed on the simulator's ground-truth contact
+force, never on the estimate:
+
+* **steady-state error**: mean true force over the last 0.2 s of the hold, relative to the
+  setpoint, |F̄/F_ref − 1|;
+* **settling time**: from the first contact (ground truth) to the end of the last
+  5 ms sample outside F_ref ± 5 %;
+* **overshoot**: largest true force (at the 5 ms samples) after the impact, relative to the
+  setpoint, max F / F_ref − 1; the *impact spike* is the same on the internal steps of
+  the integrator (sub-sample peaks), reported on its own;
+* **force limit**: the largest true force on the internal steps against ``force_limit_n``;
+* **setpoint steps**: the hold at F_lo steps up to F_hi and back down; settling and
+  overshoot are measured after each step relative to the new setpoint (overshoot of a
+  step down is the undershoot below it);
+* **moving object**: during the hold the object moves along the beak by +5 mm and −5 mm
+  (one sine period of 1 s); reported are the largest deviation from the setpoint during
+  the motion and the steady-state error after it.
+
+Setpoints above 90 % of the force that deflects the tip by 10 % of L are outside what the
+estimator treats as valid (the paper's small-deflection hypothesis); the controller caps
+them there, and the study lists those (x_c, F_ref) pairs apart.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from beaksense.config import SensorConfig
+from beaksense.control.grasp import DEFLECTION_SETPOINT_FRACTION
+from beaksense.control.schedule import deflection_limited_force_n
+from beaksense.sim.closed_loop import ClosedLoopResult, object_motion, simulate_force_control
+from beaksense.sim.sensors import NOISE_PRESETS, sensor_model_from_options
+from beaksense.sim.servo import ServoParams
+from beaksense.sim.simulator import BeakModel, SimulationParams
+
+#: Targets: steady-state error, settling time [s], overshoot (fractions of F_ref).
+TARGET_STEADY_ERROR = 0.05
+TARGET_SETTLING_S = 0.30
+TARGET_OVERSHOOT = 0.10
+BAND = 0.05
+STEADY_WINDOW_S = 0.2
+
+#: The full study's grid.
+CONTACT_POINTS_M = (0.09, 0.13, 0.17, 0.21, 0.25, 0.29)
+SETPOINTS_N = (0.1, 0.3, 0.6, 1.0)
+STEP_POINTS_M = (0.09, 0.19, 0.29)
+MOVING_POINTS_M = (0.12, 0.19, 0.26)
+
+
+def feasible(cfg: SensorConfig, contact_point_m: float, force_n: float) -> bool:
+    """The setpoint is under the controller's deflection cap at x_c."""
+    cap = DEFLECTION_SETPOINT_FRACTION * deflection_limited_force_n(
+        contact_point_m, cfg.length_m, cfg.flexural_rigidity_nm2
+    )
+    return force_n <= cap
+
+
+def _params(seed: int, rigid: bool = False, noise: str = "typical") -> SimulationParams:
+    sensors = sensor_model_from_options({**NOISE_PRESETS[noise], "seed": seed})
+    return SimulationParams(servo=ServoParams(rigid=rigid), sensors=sensors)
+
+
+def settling_after(
+    t_s: np.ndarray, force_n: np.ndarray, start_s: float, end_s: float, ref_n: float
+) -> float:
+    """Time from ``start_s`` to the end of the last sample in [start, end) outside ref ± 5 %."""
+    sel = (t_s >= start_s) & (t_s < end_s)
+    idx = np.nonzero(sel)[0]
+    out = idx[np.abs(force_n[idx] - ref_n) > BAND * ref_n]
+    if out.size == 0:
+        return 0.0
+    T = float(t_s[1] - t_s[0])
+    return float(t_s[out[-1]] + T - start_s)
+
+
+@dataclass
+class GraspMetrics:
+    """Targets of one regulated grasp (fractions of F_ref; times in s)."""
+
+    contact_point_m: float
+    force_n: float
+    seed: int
+    steady_error: float
+    settling_s: float
+    overshoot: float
+    impact_spike: float
+    peak_force_n: float
+    force_limit_n: float
+    released: bool
+
+    @classmethod
+    def of(cls, r: ClosedLoopResult, x: float, f: float, seed: int) -> GraspMetrics:
+        t, F = r.t_s, r.force_true_n
+        t_imp = r.impact_time_s if r.impact_time_s is not None else math.inf
+        end = float(t[-1]) + 1e-9
+        hold = (t >= end - STEADY_WINDOW_S) & (t <= end)
+        after = t >= t_imp
+        return cls(
+            contact_point_m=x,
+            force_n=f,
+            seed=seed,
+            steady_error=abs(float(np.mean(F[hold])) / f - 1.0),
+            settling_s=settling_after(t, F, t_imp, end, f),
+            overshoot=float(np.max(F[after])) / f - 1.0 if after.any() else math.nan,
+            impact_spike=float(np.max(r.force_peak_n[after])) / f - 1.0
+            if after.any()
+            else math.nan,
+            peak_force_n=float(np.max(r.force_peak_n)),
+            force_limit_n=r.force_limit_n,
+            released=bool(r.faults),
+        )
+
+
+@dataclass
+class StepMetrics:
+    """Targets after each setpoint step of one run."""
+
+    contact_point_m: float
+    seed: int
+    up_settling_s: float
+    up_overshoot: float
+    down_settling_s: float
+    down_overshoot: float
+    steady_error: float
+
+
+@dataclass
+class MovingMetrics:
+    """Regulation while the object moves ±5 mm along the beak."""
+
+    contact_point_m: float
+    seed: int
+    max_deviation: float
+    steady_error: float
+    released: bool
+
+
+def run_grasp(
+    cfg: SensorConfig,
+    x: Any,
+    f: float,
+    seed: int,
+    model: BeakModel | None = None,
+    rigid: bool = False,
+    **kw: Any,
+) -> ClosedLoopResult:
+    """One regulated grasp: approach, regulate to ``f`` and hold (2.3 s in all); ``x`` is
+    x_c [m] or x_c(t)."""
+    servo = model.params.servo if model is not None else ServoParams(rigid=rigid)
+    params = SimulationParams(servo=servo, sensors=_params(seed).sensors)
+    kw.setdefault("duration_s", 2.3)
+    return simulate_force_control(cfg, x, f, params=params, model=model, **kw)
+
+
+def grasp_metrics(
+    cfg: SensorConfig, x: float, f: float, seed: int, model: BeakModel | None = None
+) -> GraspMetrics:
+    """:class:`GraspMetrics` of one run."""
+    return GraspMetrics.of(run_grasp(cfg, x, f, seed, model), x, f, seed)
+
+
+def step_metrics(
+    cfg: SensorConfig, x: float, seed: int, model: BeakModel | None = None
+) -> StepMetrics:
+    """Hold at F_lo, step up to F_hi at 1.6 s, back down at 2.4 s (F_hi = min(0.3 N, cap))."""
+    cap = DEFLECTION_SETPOINT_FRACTION * deflection_limited_force_n(
+        x, cfg.length_m, cfg.flexural_rigidity_nm2
+    )
+    hi = min(0.3, 0.95 * cap)
+    lo = hi / 2.0
+    t_up, t_down, end = 1.6, 2.4, 3.2
+    r = run_grasp(
+        cfg, x, lo, seed, model, duration_s=end, setpoint_steps=[(t_up, hi), (t_down, lo)]
+    )
+    t, F = r.t_s, r.force_true_n
+    up = (t >= t_up) & (t < t_down)
+    down = t >= t_down
+    hold = t >= end - STEADY_WINDOW_S
+    return StepMetrics(
+        contact_point_m=x,
+        seed=seed,
+        up_settling_s=settling_after(t, F, t_up, t_down, hi),
+        up_overshoot=float(np.max(F[up])) / hi - 1.0,
+        down_settling_s=settling_after(t, F, t_down, end + 1e-9, lo),
+        down_overshoot=1.0 - float(np.min(F[down])) / lo,
+        steady_error=abs(float(np.mean(F[hold])) / lo - 1.0),
+    )
+
+
+def moving_metrics(
+    cfg: SensorConfig, x: float, seed: int, model: BeakModel | None = None
+) -> MovingMetrics:
+    """Regulate 0.3 N (or the cap), then move the object +5/−5 mm over 1 s from t = 1.6 s."""
+    cap = DEFLECTION_SETPOINT_FRACTION * deflection_limited_force_n(
+        x + 0.005, cfg.length_m, cfg.flexural_rigidity_nm2
+    )
+    f = min(0.3, 0.95 * cap)
+    start, period, end = 1.6, 1.0, 3.0
+    r = run_grasp(cfg, object_motion(x, 0.005, start, period), f, seed, model, duration_s=end)
+    t, F = r.t_s, r.force_true_n
+    moving = (t >= start) & (t < start + period)
+    hold = t >= end - STEADY_WINDOW_S
+    return MovingMetrics(
+        contact_point_m=x,
+        seed=seed,
+        max_deviation=float(np.max(np.abs(F[moving] / f - 1.0))),
+        steady_error=abs(float(np.mean(F[hold])) / f - 1.0),
+        released=bool(r.faults),
+    )
+
+
+@dataclass
+class ControlStudy:
+    """All runs of the study."""
+
+    grasps: list[GraspMetrics] = field(default_factory=list)
+    steps: list[StepMetrics] = field(default_factory=list)
+    moving: list[MovingMetrics] = field(default_factory=list)
+    capped: list[tuple[float, float]] = field(default_factory=list)
+    seeds: int = 0
+    traces: dict[float, ClosedLoopResult] = field(default_factory=dict)
+
+
+def run_study(
+    cfg: SensorConfig | None = None,
+    seeds: int = 10,
+    contact_points_m: Sequence[float] = CONTACT_POINTS_M,
+    setpoints_n: Sequence[float] = SETPOINTS_N,
+    step_points_m: Sequence[float] = STEP_POINTS_M,
+    moving_points_m: Sequence[float] = MOVING_POINTS_M,
+    progress: bool = False,
+) -> ControlStudy:
+    """Run the study (compliant servo, ``typical`` noise, seeds 0…seeds−1)."""
+    from beaksense.report.progress import ProgressBar
+
+    cfg = cfg or SensorConfig()
+    pairs = [(x, f) for x in contact_points_m for f in setpoints_n]
+    ok = [(x, f) for x, f in pairs if feasible(cfg, x, f)]
+    study = ControlStudy(capped=[p for p in pairs if p not in ok], seeds=seeds)
+    total = seeds * (len(ok) + len(step_points_m) + len(moving_points_m))
+    bar = ProgressBar(total, progress)
+    model = BeakModel(cfg, _params(0))
+    for seed in range(seeds):
+        for x, f in ok:
+            r = run_grasp(cfg, x, f, seed, model)
+            study.grasps.append(GraspMetrics.of(r, x, f, seed))
+            if seed == 0 and f == 0.3:
+                study.traces[x] = r
+            bar.step(f"grasp x_c = {x * 1e3:.0f} mm, F = {f} N, seed {seed}")
+        for x in step_points_m:
+            study.steps.append(step_metrics(cfg, x, seed, model))
+            bar.step(f"setpoint steps x_c = {x * 1e3:.0f} mm, seed {seed}")
+        for x in moving_points_m:
+            study.moving.append(moving_metrics(cfg, x, seed, model))
+            bar.step(f"moving object x_c = {x * 1e3:.0f} mm, seed {seed}")
+    return study
+
+
+def _dist(values: Sequence[float]) -> tuple[float, float]:
+    a = np.asarray(values, dtype=float)
+    return float(np.median(a)), float(np.max(a))
+
+
+def target_rows(study: ControlStudy) -> list[tuple[str, str, float, float, bool]]:
+    """(target, limit, median, worst, met) rows of the table."""
+    g, s, m = study.grasps, study.steps, study.moving
+    rows: list[tuple[str, str, float, float, bool]] = []
+
+    def add(name: str, limit: str, values: Sequence[float], bound: float) -> None:
+        med, worst = _dist(values)
+        rows.append((name, limit, med, worst, worst <= bound))
+
+    add("steady-state error |F̄/F_ref − 1|", "≤ 5 %", [r.steady_error for r in g], 0.05)
+    add("settling to ±5 % after impact [s]", "≤ 0.30 s", [r.settling_s for r in g], 0.30)
+    add("overshoot max F / F_ref − 1 (5 ms samples)", "≤ 10 %", [r.overshoot for r in g], 0.10)
+    add(
+        "impact spike (internal steps) / F_ref − 1", "(info)", [r.impact_spike for r in g], math.inf
+    )
+    add(
+        "largest force / force_limit_n",
+        "< 1",
+        [r.peak_force_n / r.force_limit_n for r in g],
+        1.0 - 1e-12,
+    )
+    if s:
+        add("step up: settling [s]", "≤ 0.30 s", [r.up_settling_s for r in s], 0.30)
+        add("step up: overshoot", "≤ 10 %", [r.up_overshoot for r in s], 0.10)
+        add("step down: settling [s]", "≤ 0.30 s", [r.down_settling_s for r in s], 0.30)
+        add("step down: undershoot", "≤ 10 %", [r.down_overshoot for r in s], 0.10)
+        add("after the steps: steady-state error", "≤ 5 %", [r.steady_error for r in s], 0.05)
+    if m:
+        add("moving ±5 mm: largest deviation", "(info)", [r.max_deviation for r in m], math.inf)
+        add("moving ±5 mm: steady-state error after", "≤ 5 %", [r.steady_error for r in m], 0.05)
+        rows.append(
+            (
+                "moving ±5 mm: runs released (contact lost)",
+                "0",
+                0.0,
+                float(sum(r.released for r in m)),
+                not any(r.released for r in m),
+            )
+        )
+    return rows
+
+
+def _fmt(name: str, value: float) -> str:
+    if "[s]" in name:
+        return f"{value:.3f}"
+    if "released" in name:
+        return f"{value:.0f}"
+    if "force_limit" in name:
+        return f"{value:.3f}"
+    return f"{100 * value:+.1f} %"
+
+
+def markdown_table(study: ControlStudy) -> str:
+    """The target table (median and worst over every run) as markdown."""
+    lines = [
+        "| target | required | median | worst | met |",
+        "|---|---|---|---|---|",
+    ]
+    for name, limit, med, worst, met in target_rows(study):
+        ok = "yes" if met else "**no**"
+        if limit == "(info)":
+            ok = "—"
+        lines.append(f"| {name} | {limit} | {_fmt(name, med)} | {_fmt(name, worst)} | {ok} |")
+    return "\n".join(lines)
+
+
+def per_point_table(study: ControlStudy) -> str:
+    """Worst settling and overshoot per (x_c, F_ref) over the seeds."""
+    keys = sorted({(r.contact_point_m, r.force_n) for r in study.grasps})
+    lines = [
+        "| x_c [mm] | F_ref [N] | worst ss error | worst settling [s] | worst overshoot |",
+        "|---|---|---|---|---|",
+    ]
+    for x, f in keys:
+        rs = [r for r in study.grasps if r.contact_point_m == x and r.force_n == f]
+        lines.append(
+            f"| {x * 1e3:.0f} | {f:g} | {100 * max(r.steady_error for r in rs):.1f} % | "
+            f"{max(r.settling_s for r in rs):.3f} | {100 * max(r.overshoot for r in rs):+.1f} % |"
+        )
+    return "\n".join(lines)
+
+
+def force_figure(study: ControlStudy) -> Any:
+    """True and estimated contact force vs time for several contact points (F_ref = 0.3 N)."""
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(8, 4.5), constrained_layout=True)
+    ax = fig.add_subplot()
+    for x, r in sorted(study.traces.items()):
+        t0 = r.impact_time_s or 0.0
+        (line,) = ax.plot(r.t_s - t0, r.force_true_n, label=f"x_c = {x * 1e3:.0f} mm")
+        ax.plot(r.t_s - t0, r.force_est_n, ":", color=line.get_color(), lw=0.8)
+    ax.axhline(0.3, color="k", lw=0.6)
+    ax.axhspan(0.3 * (1 - BAND), 0.3 * (1 + BAND), color="0.9", zorder=0)
+    ax.set_xlim(-0.1, 1.0)
+    ax.set_xlabel("time after impact [s]")
+    ax.set_ylabel("contact force [N] (solid: true, dotted: estimated)")
+    ax.set_title("Force control, F_ref = 0.3 N, compliant servo, typical noise")
+    ax.legend(fontsize=8)
+    return fig
+
+
+def write_report(study: ControlStudy, out_dir: Path, command: str) -> Path:
+    """Write ``control.md`` and ``control-force.png`` into ``out_dir``; return the md path."""
+    out_dir.mkdir(parents=True, exist_ok=True)
+    fig = force_figure(study)
+    fig.savefig(out_dir / "control-force.png", dpi=120)
+    capped = ", ".join(f"({x * 1e3:.0f} mm, {f:g} N)" for x, f in study.capped) or "none"
+    text = "\n".join(
+        [
+            "# Force control: measured targets",
+            "",
+            f"Reproduce: `{command}`",
+            "",
+            f"Compliant servo (k_s = 0.6 N·m/rad), `typical` sensor noise, {study.seeds} seeds, "
+            f"{len(study.grasps)} regulated grasps, {len(study.steps)} setpoint-step runs, "
+            f"{len(study.moving)} moving-object runs. Metrics on the simulator's true force.",
+            "",
+            markdown_table(study),
+            "",
+            "Setpoints beyond the 10 %-deflection cap (capped by the controller, not in the "
+            f"table): {capped}.",
+            "",
+            "## Worst case per contact point and setpoint",
+            "",
+            per_point_table(study),
+            "",
+            "![force vs time](control-force.png)",
+            "",
+        ]
+    )
+    path = out_dir / "control.md"
+    path.write_text(text, encoding="utf-8")
+    return path
+
+
+__all__ = [
+    "ControlStudy",
+    "GraspMetrics",
+    "MovingMetrics",
+    "StepMetrics",
+    "feasible",
+    "force_figure",
+    "grasp_metrics",
+    "markdown_table",
+    "moving_metrics",
+    "run_study",
+    "step_metrics",
+    "target_rows",
+    "write_report",
+]
