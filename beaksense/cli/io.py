@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Any
 
 import click
 
@@ -93,6 +94,32 @@ def info_cmd(path: Path, config_path: Path | None) -> None:
     default=None,
     help="Write the counters and events as JSON to this file at the end.",
 )
+@click.option(
+    "--control",
+    type=click.Choice(["force"]),
+    default=None,
+    help="Close the loop: regulate the contact force through the board's motor command "
+    "(docs/control.md); the board must take command lines (docs/live-protocol.md).",
+)
+@click.option(
+    "--force-n",
+    type=float,
+    default=None,
+    help="--control force: setpoint F_ref [N] (default [control] force_n).",
+)
+@click.option(
+    "--hold-s",
+    type=float,
+    default=None,
+    help="--control force: release this long after the impact [s] (default: hold to the end).",
+)
+@click.option(
+    "--approach-after",
+    type=float,
+    default=0.3,
+    show_default=True,
+    help="--control force: start the approach this long after the first sample [s].",
+)
 def live_cmd(
     port: str,
     baud: int,
@@ -104,8 +131,16 @@ def live_cmd(
     fsync_interval: float,
     acks: bool,
     summary_path: Path | None,
+    control: str | None,
+    force_n: float | None,
+    hold_s: float | None,
+    approach_after: float,
 ) -> None:
-    """Read the sensor board's line protocol, print contact events live, record samples."""
+    """Read the sensor board's line protocol, print contact events live, record samples.
+
+    With --control force it also closes the loop: approach, regulate the estimated contact
+    force to --force-n through one motor command line per sample, release.
+    """
     import signal
     import sys
 
@@ -122,7 +157,28 @@ def live_cmd(
             fsync_interval,
             comments=(f"beaksense live recording from {port}", f"config: {cfg.source}"),
         )
-    session = LiveSession(cfg, recorder, echo_stdout)
+    if control is None:
+        session: Any = LiveSession(cfg, recorder, echo_stdout)
+    else:
+        import math
+
+        from beaksense.control.live import ControlledSession
+
+        f_ref = cfg.control.force_n if force_n is None else force_n
+        if not (math.isfinite(f_ref) and 0 < f_ref < cfg.control.force_limit_n):
+            raise click.BadParameter(
+                f"{f_ref} N must lie in (0, [control] force_limit_n = "
+                f"{cfg.control.force_limit_n}) N",
+                param_hint="--force-n",
+            )
+        session = ControlledSession(
+            cfg,
+            f_ref,
+            math.inf if hold_s is None else hold_s,
+            approach_after,
+            recorder,
+            echo_stdout,
+        )
     stop = {"now": False}
 
     def _stop(_signum: int, _frame: object) -> None:
@@ -151,6 +207,13 @@ def live_cmd(
         f"{st.missing_samples} missing sample(s), {st.resets} reset(s), "
         f"{st.reconnects} reconnect(s), {len(events)} contact event(s)"
     )
+    if control is not None:
+        click.echo(
+            f"# force control: setpoint {session.settings.force_n:.3f} N, regulated "
+            f"(estimated, last 0.5 s in contact) {session.regulated_force_n():.4f} N, "
+            f"{session.commands_sent} command(s) sent, faults: "
+            f"{', '.join(session.faults) or 'none'}"
+        )
     if summary_path is not None:
         summary_path.write_text(session.summary_json(events) + "\n", encoding="utf-8")
 
@@ -191,6 +254,35 @@ def live_cmd(
     default=None,
     help="Write what was sent (counts, and every good sample) as JSON.",
 )
+@click.option(
+    "--model",
+    type=click.Choice(["playback", "fe"]),
+    default="playback",
+    show_default=True,
+    help="playback: play a recording; fe: run the FE beak in real time as a board that "
+    "takes motor command lines (closed loop with `live --control force`).",
+)
+@click.option(
+    "--duration",
+    type=float,
+    default=4.0,
+    show_default=True,
+    help="--model fe: simulated (= real) time [s].",
+)
+@click.option(
+    "--servo",
+    type=click.Choice(["compliant", "rigid"]),
+    default="compliant",
+    show_default=True,
+    help="--model fe: servo model.",
+)
+@click.option(
+    "--noise",
+    type=click.Choice(["off", "typical"]),
+    default="typical",
+    show_default=True,
+    help="--model fe: sensor noise preset.",
+)
 def emulate_cmd(
     link: Path,
     log_path: Path | None,
@@ -203,9 +295,33 @@ def emulate_cmd(
     adc: bool,
     connect_timeout: float,
     report_path: Path | None,
+    model: str,
+    duration: float,
+    servo: str,
+    noise: str,
 ) -> None:
-    """Emulate the sensor board on a pseudo-terminal, playing a grasp at real speed."""
+    """Emulate the sensor board on a pseudo-terminal, playing a grasp at real speed.
+
+    With --model fe the board is the FE beak in real time, with an object at --contact-mm,
+    and it takes motor command lines; --faults then takes lost_commands, stall and reset,
+    each as KIND or KIND@SECONDS (default at 1.5 s).
+    """
     import json
+
+    if model == "fe":
+        _emulate_fe(
+            config_path,
+            link,
+            contact_mm,
+            duration,
+            servo,
+            noise,
+            faults,
+            seed,
+            connect_timeout,
+            report_path,
+        )
+        return
 
     from beaksense.io.emulator import FAULT_KINDS, emulate
 
@@ -235,3 +351,70 @@ def emulate_cmd(
         doc = rep.to_json()
         doc["good"] = rep.good
         report_path.write_text(json.dumps(doc) + "\n", encoding="utf-8")
+
+
+def _emulate_fe(
+    cfg_path: Path | None,
+    link: Path,
+    contact_mm: float,
+    duration: float,
+    servo: str,
+    noise: str,
+    faults: str,
+    seed: int,
+    connect_timeout: float,
+    report_path: Path | None,
+) -> None:
+    """``emulate --model fe``: the closed-loop FE board."""
+    import json
+
+    from beaksense.io.emulator import CONTROL_FAULT_KINDS, emulate_fe
+    from beaksense.sim.sensors import NOISE_PRESETS, sensor_model_from_options
+    from beaksense.sim.servo import ServoParams
+    from beaksense.sim.simulator import SimulationParams
+
+    cfg = _load(cfg_path)
+    plan: dict[str, float] = {}
+    for item in (f.strip() for f in faults.split(",")):
+        if not item:
+            continue
+        kind, _, at = item.partition("@")
+        if kind not in CONTROL_FAULT_KINDS:
+            raise click.BadParameter(
+                f"{kind!r}: --model fe takes {', '.join(CONTROL_FAULT_KINDS)}",
+                param_hint="--faults",
+            )
+        try:
+            plan[kind] = float(at) if at else 1.5
+        except ValueError:
+            raise click.BadParameter(f"{item!r}: KIND@SECONDS", param_hint="--faults") from None
+    params = SimulationParams(
+        servo=ServoParams(rigid=servo == "rigid"),
+        sensors=sensor_model_from_options({**NOISE_PRESETS[noise], "seed": seed}),
+    )
+    click.echo(
+        f"# FE board on {link}: object at {contact_mm:g} mm, {servo} servo, {noise} noise, "
+        f"{duration:g} s (waiting for a reader)"
+    )
+    try:
+        rep = emulate_fe(
+            cfg,
+            link,
+            contact_mm * 1e-3,
+            duration,
+            params=params,
+            faults=plan,
+            connect_timeout_s=connect_timeout,
+        )
+    except BeaksenseError as exc:
+        raise click.ClickException(str(exc)) from exc
+    peak = max(rep.force_n) if rep.force_n else 0.0
+    click.echo(
+        f"# sent {rep.sent} samples, took {rep.commands_taken} command(s) "
+        f"({rep.commands_missing} missing, {rep.commands_dropped} dropped, "
+        f"{sum(rep.commands_rejected.values())} rejected), watchdog trips "
+        f"{rep.watchdog_trips}, resets {rep.resets}, stalls {rep.stalls}; true force: "
+        f"peak {peak:.4f} N, final {rep.force_n[-1]:.4f} N"
+    )
+    if report_path is not None:
+        report_path.write_text(json.dumps(rep.to_json()) + "\n", encoding="utf-8")

@@ -306,7 +306,10 @@ def run_serial(
     """Read ``port`` until ``duration_s``, ``exit_after_idle_s`` without data, or a stop.
 
     Reopens the port when it fails or disappears (counted in ``stats.reconnects``). With
-    ``ack_stream``, prints ``ack <n>`` after each flush that acknowledged new samples.
+    ``ack_stream``, prints ``ack <n>`` after each flush that acknowledged new samples. A
+    session with ``tick()`` and ``outgoing()`` methods (host → board commands,
+    :class:`beaksense.control.live.ControlledSession`) is ticked after every read and its
+    outgoing bytes are written to the port.
     """
     import serial
 
@@ -343,6 +346,17 @@ def run_serial(
         if data:
             last_data = time.monotonic()
             session.feed(data)
+        tick = getattr(session, "tick", None)  # a controlling session (beaksense.control)
+        if tick is not None:
+            tick()
+        outgoing = getattr(session, "outgoing", None)
+        if outgoing is not None:
+            out = outgoing()
+            if out:
+                try:
+                    ser.write(out)
+                except (serial.SerialException, OSError, TypeError):
+                    session.echo(f"could not write to {port}")
         session.flush()
         if ack_stream is not None and st.acknowledged != acked:
             acked = st.acknowledged

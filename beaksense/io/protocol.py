@@ -11,6 +11,15 @@ the XOR of every byte between the leading ``S`` and the ``*`` inclusive of the `
 the board sends ``B,<boot_id>*<CC>`` and restarts ``seq`` and ``t_us`` at 0. Lines starting
 with ``#`` are board comments (ignored, not rejects). ``\\r\\n`` is accepted.
 
+Host → board, one command line per sample while the host controls the motor::
+
+    C,<seq>,<target_urad>*<CC>\n
+
+``seq`` counts the host's commands from 0 (a jump = lost command lines), ``target_urad``
+is the motor-angle target [µrad] as an integer, ``CC`` the same XOR checksum. The board
+takes a command only if its checksum is right and its ``seq`` is higher than the last one
+it took (:func:`parse_command`, :class:`CommandLine`).
+
 Nothing here raises on bad input: :class:`LineFramer` cuts the byte stream into lines
 (an over-long line is dropped and counted) and :func:`parse_line` returns either a
 :class:`BoardSample`, a :class:`BootLine`, ``None`` for a comment, or a reject kind (str).
@@ -171,6 +180,49 @@ def parse_line(line: bytes) -> BoardSample | BootLine | str | None:
     if not (math.isfinite(g1) and math.isfinite(g2) and math.isfinite(tl)):
         return NON_NUMERIC
     return BoardSample(seq, t_us, g1, g2, enc, tl)
+
+
+@dataclass(frozen=True)
+class CommandLine:
+    """One parsed host → board command: the motor-angle target."""
+
+    seq: int
+    target_urad: int
+
+    @property
+    def target_rad(self) -> float:
+        """The target [rad]."""
+        return self.target_urad * 1e-6
+
+
+def encode_command(seq: int, target_rad: float) -> bytes:
+    """The command line for motor-angle target ``target_rad`` (rounded to 1 µrad)."""
+    return frame(f"C,{seq},{round(target_rad * 1e6)}")
+
+
+def parse_command(line: bytes) -> CommandLine | str:
+    """Parse one host → board line: a :class:`CommandLine` or a reject kind."""
+    if line.endswith(b"\r"):
+        line = line[:-1]
+    try:
+        text = line.decode("ascii")
+    except UnicodeDecodeError:
+        return GARBAGE
+    if not text.startswith("C,"):
+        return GARBAGE
+    star = text.rfind("*")
+    if star < 0 or len(text) - star != 3:
+        return TRUNCATED
+    cc = _int_hex(text[star + 1 :])
+    if cc is None or cc != checksum(line[:star]):
+        return CHECKSUM
+    fields = text[:star].split(",")
+    if len(fields) != 3:
+        return FIELD_COUNT
+    seq, target = _int(fields[1]), _int(fields[2])
+    if seq is None or target is None or seq < 0:
+        return NON_NUMERIC
+    return CommandLine(seq, target)
 
 
 def _int_hex(text: str) -> int | None:
