@@ -4,7 +4,7 @@ Every command lives in a topic module of :mod:`beaksense.cli` and is registered 
 
     model      config show, frequencies
     estimate   estimate
-    simulate   simulate, synthesize
+    simulate   simulate, synthesize, control-report
     io         convert, info, live, emulate
     calibrate  calibrate-gauges, rezero, calibrate-threshold
     report     reproduce, demo
@@ -33,6 +33,7 @@ COMMANDS: tuple[click.Command, ...] = (
     estimate.estimate,
     simulate.simulate_cmd,
     simulate.synthesize,
+    simulate.control_report,
     io.convert_cmd,
     io.info_cmd,
     io.live_cmd,

@@ -144,6 +144,19 @@ def _parse_noise(values: tuple[str, ...]) -> dict[str, Any]:
     show_default=True,
     help="Free motion: final opening angle [deg].",
 )
+@click.option(
+    "--control",
+    type=click.Choice(["force"]),
+    default=None,
+    help="Closed loop: the grasp controller approaches, regulates the estimated contact "
+    "force to --force-n and holds (docs/control.md); --hold-s is the time after the approach.",
+)
+@click.option(
+    "--force-n",
+    type=float,
+    default=None,
+    help="--control force: setpoint F_ref [N] (default [control] force_n).",
+)
 def simulate_cmd(
     contact_mm: float | None,
     push_deg: float,
@@ -161,6 +174,8 @@ def simulate_cmd(
     hold_s: float,
     free: bool,
     to_deg: float,
+    control: str | None,
+    force_n: float | None,
 ) -> None:
     """Simulate a grasp (or a free motion) of the FE beak and write the log.
 
@@ -184,6 +199,9 @@ def simulate_cmd(
             integrator=IntegratorParams(max_step_s=None if step_ms is None else step_ms * 1e-3),
             sensors=sensors,
         )
+        if control is not None:
+            _closed_loop(cfg, params, contact_mm, force_n, hold_s, out_path)
+            return
         if free:
             result = simulate_free_motion(
                 cfg,
@@ -224,6 +242,101 @@ def simulate_cmd(
             f"wrote {n} samples to {out_path}: x_c = {contact_mm:.1f} mm, first contact at "
             f"{result.first_contact_time_s:.4f} s, held force {result.final_force_n:.4f} N"
         )
+
+
+def _closed_loop(
+    cfg: Any,
+    params: Any,
+    contact_mm: float | None,
+    force_n: float | None,
+    hold_s: float,
+    out_path: Path,
+) -> None:
+    """``simulate --control force``: the FE beak under the grasp force controller."""
+    import numpy as np
+
+    from beaksense.io.formats import write_recording
+    from beaksense.sim.closed_loop import simulate_force_control
+
+    if contact_mm is None:
+        raise click.UsageError("give --contact-mm with --control force")
+    f_ref = cfg.control.force_n if force_n is None else force_n
+    if not (math.isfinite(f_ref) and 0 < f_ref < cfg.control.force_limit_n):
+        raise click.BadParameter(
+            f"{f_ref} N must lie in (0, [control] force_limit_n = {cfg.control.force_limit_n}) N",
+            param_hint="--force-n",
+        )
+    # the approach (5° at [control] closing_rate_rad_s) plus the hold
+    approach_s = 0.1 + 0.2 + math.radians(5.0) / cfg.control.closing_rate_rad_s
+    r = simulate_force_control(
+        cfg, contact_mm * 1e-3, f_ref, params=params, duration_s=approach_s + hold_s
+    )
+    rec = r.recording()
+    end = r.t_s >= r.t_s[-1] - 0.2
+    held = float(np.mean(r.force_true_n[end]))
+    est = (
+        float(np.nanmean(r.force_est_n[end])) if np.isfinite(r.force_est_n[end]).any() else math.nan
+    )
+    write_recording(
+        rec,
+        out_path,
+        cfg,
+        comments=[
+            "beaksense closed-loop force-control simulation (FE beak); extra columns: truth "
+            "and the loop's signals",
+            f"contact_point_m = {contact_mm * 1e-3!r}, force_setpoint_n = {f_ref!r}, "
+            f"first_contact_time_s = {r.impact_time_s!r}",
+        ],
+    )
+    impact = "none" if r.impact_time_s is None else f"{r.impact_time_s:.3f} s"
+    click.echo(
+        f"wrote {len(rec)} samples to {out_path}: x_c = {contact_mm:.1f} mm, setpoint "
+        f"{f_ref:.3f} N, impact {impact}, held force (last 0.2 s) true {held:.4f} N, "
+        f"estimated {est:.4f} N, peak {float(np.max(r.force_peak_n)):.4f} N"
+        + (f", released: {', '.join(r.faults)}" if r.faults else "")
+    )
+
+
+@click.command("control-report")
+@click.option(
+    "--out",
+    "out_dir",
+    required=True,
+    type=click.Path(file_okay=False, path_type=Path),
+    help="Directory for control.md and control-force.png.",
+)
+@click.option(
+    "--seeds", default=10, show_default=True, help="Noise seeds per (x_c, F_ref) pair (>= 1)."
+)
+@click.option(
+    "--quick", is_flag=True, help="A small grid (3 contact points, 2 setpoints) for a look."
+)
+@CONFIG_OPTION
+def control_report(out_dir: Path, seeds: int, quick: bool, config_path: Path | None) -> None:
+    """Measure the force-control targets in closed loop and write the table and figure.
+
+    Compliant servo, typical sensor noise; x_c = 90…290 mm, F_ref = 0.1…1.0 N, setpoint
+    steps and an object moving ±5 mm (docs/control.md). About 0.5 s of CPU per run.
+    """
+    from beaksense.report.control import run_study, write_report
+
+    if seeds < 1:
+        raise click.BadParameter("must be >= 1", param_hint="--seeds")
+    cfg = _load(config_path)
+    kw: dict[str, Any] = {}
+    if quick:
+        kw = {
+            "contact_points_m": (0.09, 0.19, 0.29),
+            "setpoints_n": (0.1, 0.3),
+            "step_points_m": (0.19,),
+            "moving_points_m": (0.19,),
+        }
+    study = run_study(cfg, seeds=seeds, progress=True, **kw)
+    command = f"beaksense control-report --out {out_dir} --seeds {seeds}" + (
+        " --quick" if quick else ""
+    )
+    path = write_report(study, out_dir, command)
+    click.echo(path.read_text(encoding="utf-8"))
 
 
 @click.command()

@@ -60,6 +60,13 @@ from beaksense.control.schedule import (
 #: The approach speeds up from rest to the closing rate over this time [s] (a rate step
 #: would ring the beam and raise the free-motion residue the impact detector sees).
 APPROACH_RAMP_S = 0.1
+#: Hold speed: the loop's time constant grows this many times once the filtered force has
+#: stayed within ±HOLD_BAND of the setpoint for HOLD_SAMPLES samples; it drops back to τ as
+#: soon as the error passes ±FAST_BAND or the setpoint changes.
+HOLD_SLOWDOWN = 4.0
+HOLD_BAND = 0.025
+HOLD_SAMPLES = 10
+FAST_BAND = 0.08
 #: Fraction of ``force_limit_n`` the predicted force may reach (the guard's margin).
 GUARD_FRACTION = 0.9
 #: Largest setpoint, as a fraction of ``force_limit_n``.
@@ -183,6 +190,9 @@ class GraspController:
         self.settings = s = settings
         T = s.sample_period_s
         self._alpha = T / s.loop_time_constant_s
+        self._alpha_hold = self._alpha / HOLD_SLOWDOWN
+        self._fast_band = FAST_BAND
+        self._inside = 0
         self._close_step = s.closing_rate_rad_s * T
         self._open_step = s.release_rate_rad_s * T
         self._max_step = s.max_rate_rad_s * T
@@ -215,6 +225,8 @@ class GraspController:
         """Change the setpoint F_ref [N] (takes effect at the next sample; capped, see
         the module docstring)."""
         if force_n > 0.0 and force_n == force_n:
+            if force_n != self.reference_n:
+                self._inside = 0  # converge fast again
             self.reference_n = float(force_n)
 
     def release(self, fault: str = "") -> None:
@@ -270,6 +282,7 @@ class GraspController:
             if phase in (_SETTLING, _ESTIMATING):
                 mode = self.mode = _CONTACT
                 self._invalid = 0
+                self._inside = 0
                 self._force_filtered = math.nan
             else:
                 n = self._approach_samples = self._approach_samples + 1
@@ -310,7 +323,16 @@ class GraspController:
                 y = self._force_filtered
                 y = force_n if y != y else y + self._filter_gain * (force_n - y)
                 self._force_filtered = y
-                step = -self._alpha * (ref - y) / gain
+                # two speeds: τ while converging, HOLD_SLOWDOWN·τ once F̄ has stayed within
+                # ±HOLD_BAND of the setpoint for HOLD_SAMPLES (the noise of F̂ then reaches
+                # the force HOLD_SLOWDOWN times less); back to τ beyond ±FAST_BAND
+                err = ref - y
+                if err > self._fast_band * ref or -err > self._fast_band * ref:
+                    self._inside = 0
+                elif err < HOLD_BAND * ref and -err < HOLD_BAND * ref:
+                    self._inside += 1
+                alpha = self._alpha if self._inside < HOLD_SAMPLES else self._alpha_hold
+                step = -alpha * err / gain
                 m = self._max_step
                 step = m if step > m else (-m if step < -m else step)
                 new = cmd + step
