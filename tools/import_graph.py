@@ -13,6 +13,8 @@ Layers, lowest first — a module may import only its own layer and the ones its
     synthetic    model-built recordings
     io           formats, readers, writers, the live transport (no estimator, no simulator)
     runner       source → pipeline → sinks, the live session
+    control      the grasp force controller (per sample, plain Python)
+    loop         closed loops: the FE beak under the controller, the FE board, live control
     calibration  gauge and threshold calibration
     plotting     figures of a pipeline run
     report       the paper's reproduction
@@ -38,11 +40,27 @@ LAYERS: dict[str, tuple[tuple[str, ...], tuple[str, ...]]] = {
     "synthetic": (("beaksense.synthetic",), ("base", "model")),
     "io": (("beaksense.io",), ("base",)),
     "runner": (("beaksense.runner",), ("base", "model", "estimation", "io")),
+    "control": (("beaksense.control",), ("base",)),
+    "loop": (
+        ("beaksense.sim.closed_loop", "beaksense.sim.board", "beaksense.control.live"),
+        ("base", "model", "estimation", "sim", "io", "runner", "control"),
+    ),
     "calibration": (("beaksense.calibration",), ("base", "estimation", "io")),
     "plotting": (("beaksense.plotting",), ("base", "estimation")),
     "report": (
         ("beaksense.report",),
-        ("base", "model", "estimation", "sim", "synthetic", "io", "runner", "calibration"),
+        (
+            "base",
+            "model",
+            "estimation",
+            "sim",
+            "synthetic",
+            "io",
+            "runner",
+            "calibration",
+            "control",
+            "loop",
+        ),
     ),
     "demo": (
         ("beaksense.demo",),
@@ -91,10 +109,13 @@ def graph() -> dict[str, set[str]]:
 
 
 def layer_of(module: str) -> str | None:
+    """The layer of the longest prefix that names ``module`` (None if no layer does)."""
+    best, best_len = None, -1
     for layer, (prefixes, _) in LAYERS.items():
-        if any(module == p or module.startswith(p + ".") for p in prefixes):
-            return layer
-    return None
+        for p in prefixes:
+            if (module == p or module.startswith(p + ".")) and len(p) > best_len:
+                best, best_len = layer, len(p)
+    return best
 
 
 def violations() -> list[str]:

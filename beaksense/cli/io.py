@@ -368,7 +368,7 @@ def _emulate_fe(
     """``emulate --model fe``: the closed-loop FE board."""
     import json
 
-    from beaksense.io.emulator import CONTROL_FAULT_KINDS, emulate_fe
+    from beaksense.sim.board import CONTROL_FAULT_KINDS, emulate_fe
     from beaksense.sim.sensors import NOISE_PRESETS, sensor_model_from_options
     from beaksense.sim.servo import ServoParams
     from beaksense.sim.simulator import SimulationParams

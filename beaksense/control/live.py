@@ -15,7 +15,7 @@ never pushes without a fresh valid estimate:
   the target on every tick until samples come back, then the release continues from them;
 * **lost command lines**: the board holds its last target, and after
   ``[control] command_timeout_s`` without a command its watchdog opens the beak (board
-  side, :func:`beaksense.io.emulator.emulate_fe`); the host sees the force fall and, if the
+  side, :func:`beaksense.sim.board.emulate_fe`); the host sees the force fall and, if the
   contact is lost, releases.
 """
 
