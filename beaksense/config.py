@@ -356,7 +356,7 @@ class ControlConfig:
         0.5236, "rad", "Motor angle the release opens to (0.5236 rad = 30°).", **_ANY_VALUE
     )
     command_timeout_s: float = _key(
-        0.1,
+        0.25,
         "s",
         "Live board: with no valid command line for this long it stops pushing and opens "
         "at release_rate_rad_s.",

@@ -28,7 +28,10 @@ would change 5× (compliant servo) to 10× (rigid) over the grasp zone.
 Safety, in the order it is applied to each new command:
 
 * **invalid estimate** (any reason but ``VALID`` and ``UNCERTAIN``, a non-finite θm or
-  force): hold the last command — never push blind; after ``invalid_hold_s`` of invalid
+  force): hold the last command — never push blind (one exception: between the detected
+  impact and the first usable estimate the approach goes on at its own rate while the
+  force is below ``CONFIRM_FORCE_N``, so that a light first touch is not dropped as a lost
+  contact); after ``invalid_hold_s`` of invalid
   estimates in contact, release. ``UNCERTAIN`` means that only x̂_c is too uncertain (the
   force, eq. 11, does not need it): the law runs on the gain at x̂_c − 2σ_x, which is larger
   than the true one with 97.7 % probability, so the loop is slower there but not less
@@ -60,6 +63,9 @@ from beaksense.control.schedule import (
 #: The approach speeds up from rest to the closing rate over this time [s] (a rate step
 #: would ring the beam and raise the free-motion residue the impact detector sees).
 APPROACH_RAMP_S = 0.1
+#: Until the first usable estimate, the approach continues while the force estimate is
+#: below this [N] (twice the pipeline's default release force, 0.03 N).
+CONFIRM_FORCE_N = 0.06
 #: Hold speed: the loop's time constant grows this many times once the filtered force has
 #: stayed within ±HOLD_BAND of the setpoint for HOLD_SAMPLES samples; it drops back to τ as
 #: soon as the error passes ±FAST_BAND or the setpoint changes.
@@ -212,6 +218,7 @@ class GraspController:
         self._invalid = 0
         self._approach_samples = 0
         self._force_filtered = math.nan
+        self._engaged = False
 
     # --- requests -----------------------------------------------------------------
     def start(self) -> None:
@@ -283,6 +290,7 @@ class GraspController:
                 mode = self.mode = _CONTACT
                 self._invalid = 0
                 self._inside = 0
+                self._engaged = False
                 self._force_filtered = math.nan
             else:
                 n = self._approach_samples = self._approach_samples + 1
@@ -300,18 +308,29 @@ class GraspController:
                 mode = _RELEASE
             elif not (
                 reason in (_REASON_VALID, _REASON_UNCERTAIN)
-                and force_n == force_n
+                and force_n - force_n == 0.0  # finite (nan and ±inf fail)
                 and theta_m_rad - theta_m_rad == 0.0
-                and contact_point_m == contact_point_m
+                and contact_point_m - contact_point_m == 0.0
             ):
-                self._invalid += 1  # hold: never push blind
+                self._invalid += 1
                 if self._invalid >= self._invalid_limit:
                     self.release("invalid_estimates")
                     mode = _RELEASE
-                else:
+                elif not self._engaged and not force_n > CONFIRM_FORCE_N:
+                    # the impact is detected but not yet confirmed by an estimate: the
+                    # approach goes on at its rate while the force is below the confirmation
+                    # level (the pipeline would take a contact that stays under its release
+                    # force for a lost one); nothing closes faster than the approach did
+                    cmd -= self._close_step
+                    if cmd < s.min_angle_rad:
+                        cmd = s.min_angle_rad
+                    self.command_rad = cmd
                     return cmd
+                else:
+                    return cmd  # hold: never push blind
             else:
                 self._invalid = 0
+                self._engaged = True
                 x = contact_point_m
                 if reason == _REASON_UNCERTAIN:  # schedule on the high-gain end of ±2σ
                     sx = contact_point_std_m

@@ -1,0 +1,225 @@
+"""The grasp controller and its gain schedule, sample by sample (no simulator in the loop).
+
+The gain schedule is checked against a static FE solve of the spring-clamped beam (an
+independent model: Hermite elements, a unit force at x_c); the controller's safety rules
+(rate limit, force guard, hold on invalid estimates, anti-windup, release on lost contact)
+against hand-built estimate sequences.
+"""
+
+from __future__ import annotations
+
+import dis
+import math
+
+import numpy as np
+import pytest
+
+from beaksense.config import SensorConfig, config_from_mapping
+from beaksense.control import (
+    ControlMode,
+    ControlSettings,
+    GraspController,
+    deflection_limited_force_n,
+    plant_gain_n_per_rad,
+)
+from beaksense.control import grasp as grasp_mod
+from beaksense.control.schedule import DEFLECTION_LIMIT_FRACTION
+from beaksense.errors import ConfigError
+from beaksense.estimation.contact import DEFLECTION_LIMIT_FRACTION as ESTIMATOR_LIMIT
+from beaksense.sim.fem import build_mesh
+
+CFG = SensorConfig()
+EI = CFG.flexural_rigidity_nm2
+T = CFG.estimator.sample_period_s
+SETTLING, ESTIMATING, RELEASED, FREE = 2, 3, 4, 1
+VALID, UNCERTAIN, DEFLECTION = 0, 8, 5
+
+
+def fe_point_flexibility(x_c: float, compliance: float, n: int = 48) -> tuple[float, float]:
+    """(deflection at x_c, tip deflection) [m/N] of the FE beam clamped by a rotational
+    spring of compliance c (rigid: c = 0) under a unit force at x_c."""
+    mesh = build_mesh(n, CFG.length_m, EI, CFG.linear_density_kg_m)
+    K = mesh.stiffness.copy()
+    free = np.arange(1, mesh.n_dofs)  # v(0) = 0; the slope DOF 1 is the hub angle
+    if compliance == 0:
+        free = np.arange(2, mesh.n_dofs)
+    else:
+        K[1, 1] += 1.0 / compliance
+    f = mesh.displacement_row(x_c)
+    u = np.zeros(mesh.n_dofs)
+    u[free] = np.linalg.solve(K[np.ix_(free, free)], f[free])
+    return float(f @ u), float(mesh.displacement_row(CFG.length_m) @ u)
+
+
+@pytest.mark.parametrize("x_c", [0.09, 0.19, 0.2875])
+@pytest.mark.parametrize("compliance", [0.0, 1.0 / 0.6])
+def test_plant_gain_matches_the_fe_statics(x_c, compliance):
+    # a motor push Δθ moves the unloaded beam by x_c Δθ at x_c; the object takes it back
+    # with F = x_c Δθ / flexibility, so G = x_c / flexibility
+    flex, _ = fe_point_flexibility(x_c, compliance)
+    # (48 elements; a load between nodes costs the FE ~1e-5 relative)
+    assert plant_gain_n_per_rad(x_c, EI, compliance) == pytest.approx(x_c / flex, rel=1e-4)
+
+
+def test_plant_gain_spans_the_grasp_zone_as_stated():
+    rigid = plant_gain_n_per_rad(0.09, EI) / plant_gain_n_per_rad(0.29, EI)
+    compliant = plant_gain_n_per_rad(0.09, EI, 1 / 0.6) / plant_gain_n_per_rad(0.29, EI, 1 / 0.6)
+    assert rigid == pytest.approx((0.29 / 0.09) ** 2)
+    assert 4.5 < compliant < 5.5
+
+
+@pytest.mark.parametrize("x_c", [0.1, 0.2, 0.29])
+def test_deflection_limited_force_deflects_the_tip_by_the_limit(x_c):
+    assert DEFLECTION_LIMIT_FRACTION == ESTIMATOR_LIMIT
+    f = deflection_limited_force_n(x_c, CFG.length_m, EI)
+    _, tip = fe_point_flexibility(x_c, 0.0)
+    assert f * tip == pytest.approx(DEFLECTION_LIMIT_FRACTION * CFG.length_m, rel=1e-4)
+
+
+def settings(**kw) -> ControlSettings:
+    base = {"compliance_rad_per_nm": 1 / 0.6, "open_angle_rad": 0.26}
+    return ControlSettings.from_config(CFG, **{**base, **kw})
+
+
+def in_contact(ctrl: GraspController, command: float = 0.2) -> None:
+    ctrl.command_rad = command
+    ctrl.mode = ControlMode.CONTACT
+
+
+def test_approach_ramps_to_the_closing_rate_and_enters_contact_on_impact():
+    s = settings()
+    ctrl = GraspController(s, 0.26)
+    ctrl.start()
+    cmds = [ctrl.step(FREE, 1, math.nan, math.nan, math.nan, math.nan, 0.26) for _ in range(60)]
+    rates = -np.diff(cmds) / T
+    assert rates[0] < 0.2 * s.closing_rate_rad_s
+    assert rates[-1] == pytest.approx(s.closing_rate_rad_s)
+    held = ctrl.step(SETTLING, 1, math.nan, math.nan, math.nan, math.nan, cmds[-1])
+    assert ctrl.mode is ControlMode.CONTACT
+    assert held == cmds[-1]  # no estimate yet: hold
+
+
+def test_valid_estimate_step_is_the_scheduled_integral_law():
+    s = settings(force_n=0.3)
+    ctrl = GraspController(s, 0.2)
+    in_contact(ctrl)
+    x, f = 0.2, 0.25
+    cmd = ctrl.step(ESTIMATING, VALID, f, x, 0.002, 0.003, 0.2)
+    g = plant_gain_n_per_rad(x, EI, s.compliance_rad_per_nm)
+    expected = 0.2 - (T / s.loop_time_constant_s) * (0.3 - f) / g
+    assert cmd == pytest.approx(expected, rel=1e-12)
+
+
+def test_uncertain_point_uses_the_high_gain_end():
+    s = settings(force_n=0.3)
+    a, b = GraspController(s, 0.2), GraspController(s, 0.2)
+    in_contact(a)
+    in_contact(b)
+    ca = a.step(ESTIMATING, UNCERTAIN, 0.2, 0.25, 0.02, 0.003, 0.2)
+    cb = b.step(ESTIMATING, VALID, 0.2, 0.21, 0.002, 0.003, 0.2)  # x̂ − 2σ = 0.21
+    assert ca == pytest.approx(cb, rel=1e-12)
+
+
+def test_rate_limit_caps_the_command_step():
+    s = settings(force_n=1.0)
+    ctrl = GraspController(s, 0.2)
+    in_contact(ctrl)
+    cmd = ctrl.step(ESTIMATING, VALID, 0.01, 0.29, 0.002, 0.003, 0.2)
+    assert 0.2 - cmd == pytest.approx(s.max_rate_rad_s * T)
+
+
+def test_force_guard_never_closes_past_the_predicted_limit():
+    s = settings(force_n=1.0, force_limit_n=1.1)
+    ctrl = GraspController(s, 0.2)
+    in_contact(ctrl)
+    x, theta_m = 0.09, 0.2
+    g = plant_gain_n_per_rad(x, EI, s.compliance_rad_per_nm)
+    for f in (0.85, 0.95, 0.99, 1.2):
+        ctrl.command_rad = theta_m
+        cmd = ctrl.step(ESTIMATING, VALID, f, x, 0.002, 0.004, theta_m)
+        predicted = f + 2 * 0.004 + g * (theta_m - cmd)
+        assert predicted <= grasp_mod.GUARD_FRACTION * s.force_limit_n + 1e-12 or cmd > theta_m
+
+
+def test_setpoint_is_capped_by_the_limit_and_the_deflection():
+    s = settings(force_n=1.0, force_limit_n=1.2)
+    ctrl = GraspController(s, 0.2)
+    assert ctrl.capped_setpoint_n(0.09) == pytest.approx(0.8 * 1.2)
+    cap = 0.9 * deflection_limited_force_n(0.29, CFG.length_m, EI)
+    assert ctrl.capped_setpoint_n(0.29) == pytest.approx(cap)
+
+
+@pytest.mark.parametrize("reason", [DEFLECTION, 2, 4, 7])
+def test_invalid_estimate_holds_then_releases(reason):
+    s = settings()
+    ctrl = GraspController(s, 0.2)
+    in_contact(ctrl)
+    n_hold = round(s.invalid_hold_s / T)
+    cmds = [ctrl.step(ESTIMATING, reason, 0.3, 0.2, 0.001, 0.003, 0.2) for _ in range(n_hold - 1)]
+    assert set(cmds) == {0.2}
+    assert ctrl.mode is ControlMode.CONTACT
+    cmd = ctrl.step(ESTIMATING, reason, 0.3, 0.2, 0.001, 0.003, 0.2)
+    assert ctrl.mode is ControlMode.RELEASE and ctrl.fault == "invalid_estimates"
+    assert cmd > 0.2  # opening, never pushing
+
+
+def test_non_finite_inputs_hold_and_never_raise():
+    ctrl = GraspController(settings(), 0.2)
+    in_contact(ctrl)
+    for bad in (math.nan, math.inf):
+        assert ctrl.step(ESTIMATING, VALID, bad, 0.2, 0.001, 0.003, 0.2) == 0.2
+        assert ctrl.step(ESTIMATING, VALID, 0.2, bad, 0.001, 0.003, 0.2) == 0.2
+        assert ctrl.step(ESTIMATING, VALID, 0.2, 0.2, 0.001, 0.003, bad) == 0.2
+
+
+def test_lost_contact_releases_to_the_open_angle_at_the_release_rate():
+    s = settings()
+    ctrl = GraspController(s, 0.2)
+    in_contact(ctrl)
+    ctrl.step(RELEASED, 1, math.nan, math.nan, math.nan, math.nan, 0.2)
+    assert ctrl.fault == "lost_contact"
+    cmds = [ctrl.step(FREE, 1, math.nan, math.nan, math.nan, math.nan, 0.2) for _ in range(40)]
+    assert np.allclose(np.diff(cmds)[:5], s.release_rate_rad_s * T)
+    assert cmds[-1] == s.open_angle_rad and ctrl.mode is ControlMode.IDLE
+
+
+def test_no_windup_at_the_closed_stop():
+    s = settings(force_n=1.0, min_angle_rad=0.19)
+    ctrl = GraspController(s, 0.2)
+    in_contact(ctrl)
+    for _ in range(200):  # the force never comes: the command sits at the stop
+        cmd = ctrl.step(ESTIMATING, VALID, 0.05, 0.29, 0.002, 0.003, 0.19)
+    assert cmd == 0.19
+    # the force overshoots: the very next command opens (the integrator is the command)
+    assert ctrl.step(ESTIMATING, VALID, 1.1, 0.29, 0.002, 0.003, 0.19) > 0.19
+
+
+def test_setpoint_change_takes_effect_and_rejects_bad_values():
+    ctrl = GraspController(settings(force_n=0.3), 0.2)
+    ctrl.set_force(0.5)
+    ctrl.set_force(math.nan)
+    ctrl.set_force(-1.0)
+    assert ctrl.reference_n == 0.5
+
+
+def test_per_sample_path_uses_no_numpy():
+    names = set()
+    for fn in (GraspController.step, GraspController.capped_setpoint_n, plant_gain_n_per_rad):
+        names |= {
+            ins.argval
+            for ins in dis.get_instructions(fn)
+            if ins.opname in ("LOAD_GLOBAL", "LOAD_NAME")
+        }
+    assert not names & {"np", "numpy", "scipy"}
+
+
+def test_control_section_loads_and_reports_bad_keys():
+    base = {"beam": {}, "gauges": {}, "estimator": {}}
+    cfg = config_from_mapping({**base, "control": {"force_n": 0.5, "closing_rate_rad_s": 0.2}})
+    assert cfg.control.force_n == 0.5 and cfg.control.closing_rate_rad_s == 0.2
+    with pytest.raises(ConfigError, match=r"\[control\] force_limit_n"):
+        config_from_mapping({**base, "control": {"force_limit_n": -1.0}})
+    with pytest.raises(ConfigError, match=r"force_n = 2\.0 must be < force_limit_n"):
+        config_from_mapping({**base, "control": {"force_n": 2.0}})
+    with pytest.raises(ConfigError, match=r"unknown key 'gain' in \[control\]"):
+        config_from_mapping({**base, "control": {"gain": 1.0}})

@@ -1,0 +1,141 @@
+"""Live force control end to end: the FE board on a pty ↔ `beaksense live --control force`.
+
+Both are real subprocesses of the CLI, in real time: `beaksense emulate --model fe` runs the
+FE beak as a board that takes command lines, `beaksense live --control force` closes the
+loop. The regulated force is the board's ground truth (its ``--report``), not the host's
+estimate. Each fault (lost command lines, a stalled board, a reset) must end in a safe
+state: the force never passes the limit and the beak is not pushed blind.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from beaksense.config import SensorConfig
+
+BIN = [str(Path(sys.executable).with_name("beaksense"))]
+LIMIT_N = SensorConfig().control.force_limit_n
+F_REF = 0.3
+T = SensorConfig().estimator.sample_period_s
+
+pytestmark = pytest.mark.skipif(not hasattr(os, "openpty"), reason="needs a pty")
+
+
+def _run(tmp: Path, faults: str = "", duration: float = 3.2, hold: float = 1.0):
+    link = tmp / "beak"
+    env = {**os.environ, "PYTHONUNBUFFERED": "1"}
+    emu = subprocess.Popen(
+        [
+            *BIN,
+            "emulate",
+            "--pty",
+            str(link),
+            "--model",
+            "fe",
+            "--contact-mm",
+            "200",
+            "--duration",
+            str(duration),
+            "--faults",
+            faults,
+            "--report",
+            str(tmp / "board.json"),
+            "--connect-timeout",
+            "20",
+        ],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        env=env,
+    )
+    live = subprocess.Popen(
+        [
+            *BIN,
+            "live",
+            "--port",
+            str(link),
+            "--control",
+            "force",
+            "--force-n",
+            str(F_REF),
+            "--hold-s",
+            str(hold),
+            "--exit-after-idle",
+            "1.5",
+            "--duration",
+            "30",
+            "--summary",
+            str(tmp / "summary.json"),
+        ],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        env=env,
+    )
+    try:
+        emu_out, _ = emu.communicate(timeout=60)
+        live_out, _ = live.communicate(timeout=60)
+    finally:
+        for p in (emu, live):
+            if p.poll() is None:
+                p.kill()
+    assert emu.returncode == 0, emu_out.decode()
+    assert live.returncode == 0, live_out.decode()
+    board = json.loads((tmp / "board.json").read_text())
+    summary = json.loads((tmp / "summary.json").read_text())
+    return board, summary, live_out.decode() + emu_out.decode()
+
+
+def _arrays(board: dict) -> tuple[np.ndarray, ...]:
+    return tuple(np.asarray(board[k]) for k in ("t_s", "force_n", "target_rad", "motor_rad"))
+
+
+def test_live_loop_regulates_the_true_force(tmp_path):
+    board, summary, out = _run(tmp_path)
+    t, force, _, _ = _arrays(board)
+    log = summary["control"]["log"]
+    detect = next(row[0] for row in log if row[4] == 2)
+    release = next(row[0] for row in log if row[0] > detect and row[4] == 3)
+    hold = (t >= release - 0.4) & (t < release)
+    regulated = float(np.mean(force[hold]))
+    assert abs(regulated / F_REF - 1) <= 0.05, (regulated, out)
+    assert force.max() < LIMIT_N
+    assert force[-1] == 0.0  # released
+    assert board["commands_taken"] > 0.9 * board["sent"]
+    assert summary["control"]["faults"][:1] in ([], ["board_stalled"])  # the board's end
+
+
+def test_lost_command_lines_trip_the_watchdog_and_never_push(tmp_path):
+    board, summary, out = _run(tmp_path, "lost_commands@2.0", duration=3.2, hold=5.0)
+    t, force, target, motor = _arrays(board)
+    assert board["commands_dropped"] > 0 and board["watchdog_trips"] >= 1, out
+    lost = (t >= 2.0) & (t < 2.5)
+    assert np.all(np.diff(target[lost]) >= -1e-12)  # held, then opened: never closed
+    assert force.max() < LIMIT_N
+
+
+def test_stalled_board_ends_released(tmp_path):
+    board, summary, out = _run(tmp_path, "stall@2.0", duration=3.4, hold=5.0)
+    t, force, _, motor = _arrays(board)
+    assert board["stalls"] == 1
+    assert "board_stalled" in summary["control"]["faults"], out
+    stalled = (t >= 2.0) & (t < 2.5)
+    assert np.ptp(motor[stalled]) < 1e-9  # the motor held while the board hung
+    assert force[-1] == 0.0  # the host's open command took over after the stall
+    assert force.max() < LIMIT_N
+
+
+def test_board_reset_ends_released(tmp_path):
+    board, summary, out = _run(tmp_path, "reset@2.0", duration=3.2, hold=5.0)
+    t, force, target, _ = _arrays(board)
+    assert board["resets"] == 1
+    assert "board_reset" in summary["control"]["faults"], out
+    after = t >= 2.0
+    assert np.all(np.diff(target[after]) >= -1e-12)  # from the reset on, only opening
+    assert force[-1] == 0.0
+    assert force.max() < LIMIT_N
