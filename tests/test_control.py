@@ -82,8 +82,13 @@ def settings(**kw) -> ControlSettings:
 
 
 def in_contact(ctrl: GraspController, command: float = 0.2) -> None:
+    """Put the controller in contact, engaged by one valid estimate at the setpoint."""
     ctrl.command_rad = command
     ctrl.mode = ControlMode.CONTACT
+    ref = ctrl.capped_setpoint_n(0.2)
+    ctrl.step(ESTIMATING, VALID, ref, 0.2, 0.001, 0.003, command)
+    assert ctrl.command_rad == pytest.approx(command, abs=1e-15)
+    ctrl._force_filtered = math.nan
 
 
 def test_approach_ramps_to_the_closing_rate_and_enters_contact_on_impact():
@@ -94,9 +99,18 @@ def test_approach_ramps_to_the_closing_rate_and_enters_contact_on_impact():
     rates = -np.diff(cmds) / T
     assert rates[0] < 0.2 * s.closing_rate_rad_s
     assert rates[-1] == pytest.approx(s.closing_rate_rad_s)
-    held = ctrl.step(SETTLING, 1, math.nan, math.nan, math.nan, math.nan, cmds[-1])
+    # impact detected, no usable estimate yet, force under the confirmation level: the
+    # approach goes on at its rate (never faster); above that level it holds
+    step = s.closing_rate_rad_s * T
+    nxt = ctrl.step(SETTLING, 1, math.nan, math.nan, math.nan, math.nan, cmds[-1])
     assert ctrl.mode is ControlMode.CONTACT
-    assert held == cmds[-1]  # no estimate yet: hold
+    assert cmds[-1] - nxt == pytest.approx(step)
+    nxt2 = ctrl.step(ESTIMATING, DEFLECTION, 0.01, 0.2, 0.01, 0.003, nxt)
+    assert nxt - nxt2 == pytest.approx(step)
+    held = ctrl.step(
+        ESTIMATING, DEFLECTION, grasp_mod.CONFIRM_FORCE_N + 0.01, 0.2, 0.01, 0.003, nxt2
+    )
+    assert held == nxt2
 
 
 def test_valid_estimate_step_is_the_scheduled_integral_law():

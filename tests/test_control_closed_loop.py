@@ -138,12 +138,16 @@ def test_rigid_servo_closes_the_loop_too():
 
 
 def test_object_before_the_grasp_zone_never_gets_pushed(compliant_model):
-    """At x_c = 50 mm (before the second gauge) every estimate is invalid: the controller
-    holds, then releases; the force stays at what the approach left."""
+    """At x_c = 50 mm (before the second gauge) every estimate is invalid: the command
+    never closes faster than the approach, holds once the force estimate passes the
+    confirmation level, then the controller releases."""
     params = SimulationParams(servo=compliant_model.params.servo)
-    r = simulate_force_control(CFG, 0.05, 0.3, params=params, model=compliant_model, duration_s=2.0)
+    r = simulate_force_control(CFG, 0.05, 0.3, params=params, model=compliant_model, duration_s=2.2)
     assert "invalid_estimates" in r.faults
     after = r.t_s >= (r.detect_time_s or 0.0)
-    assert np.max(np.diff(r.command_rad[after])) >= 0.0  # it opened
-    assert np.all(np.diff(r.command_rad[after]) >= -1e-12)  # and never closed further
+    steps = np.diff(r.command_rad[after])
+    approach_step = CFG.control.closing_rate_rad_s * CFG.estimator.sample_period_s
+    assert np.all(steps >= -approach_step - 1e-12)
+    assert np.max(steps) > 0.0  # it opened
+    assert r.force_peak_n.max() < 0.2  # what the approach and the confirmation left
     assert r.force_true_n[-1] == 0.0

@@ -30,8 +30,8 @@ Safety, in the order it is applied to each new command:
 * **invalid estimate** (any reason but ``VALID`` and ``UNCERTAIN``, a non-finite θm or
   force): hold the last command — never push blind (one exception: between the detected
   impact and the first usable estimate the approach goes on at its own rate while the
-  force is below ``CONFIRM_FORCE_N``, so that a light first touch is not dropped as a lost
-  contact); after ``invalid_hold_s`` of invalid
+  force is below ``CONFIRM_FORCE_N``: the approach itself is the only motion without a
+  force estimate); after ``invalid_hold_s`` of invalid
   estimates in contact, release. ``UNCERTAIN`` means that only x̂_c is too uncertain (the
   force, eq. 11, does not need it): the law runs on the gain at x̂_c − 2σ_x, which is larger
   than the true one with 97.7 % probability, so the loop is slower there but not less
@@ -390,16 +390,22 @@ class GraspController:
 
 def pipeline_config(cfg: Any) -> Any:
     """The configuration the streaming pipeline runs with under force control: the fixed
-    impact rule at ``[control] impact_threshold_nm``.
+    impact rule at ``[control] impact_threshold_nm``, and a release force of at most half
+    the force that rule detects at the tip, γ / (2L).
 
     The adaptive detector's thresholds follow the residue's recent peak two samples late,
     so the slowly growing residue of a slow approach keeps under them until the ceiling
     (30 mN·m, 0.33 N at x_c = 90 mm); the approach the controller makes is slow and
     smooth, and its free-motion residue stays small enough for a low fixed threshold.
     """
+    gamma = cfg.control.impact_threshold_nm
+    # a contact is detected once F x_c > γ, at the tip from γ/L (13 mN with the defaults);
+    # the pipeline must not take such a first touch for a release
+    release = min(cfg.estimator.release_force_n, 0.5 * gamma / cfg.length_m)
     return cfg.with_values(
         estimator__impact_method="fixed",
-        estimator__impact_threshold_nm=cfg.control.impact_threshold_nm,
+        estimator__impact_threshold_nm=gamma,
+        estimator__release_force_n=release,
     )
 
 
