@@ -297,19 +297,10 @@ class CalibrationConfig:
         return 2.0 * math.pi / (self.encoder_counts_per_rev * self.gear_ratio)
 
 
-#: Values of ``[control] mode`` (what the grasp controller regulates).
-CONTROL_MODES: tuple[str, ...] = ("force",)
-
-
 @dataclass(frozen=True)
 class ControlConfig:
     """Grasp force controller (``beaksense.control``; docs/control.md)."""
 
-    mode: str = _choice(
-        "force",
-        CONTROL_MODES,
-        "Grasp controller: 'force' regulates the estimated contact force to force_n.",
-    )
     force_n: float = _key(0.3, "N", "Contact-force setpoint F_ref of the hold.")
     force_limit_n: float = _key(
         1.5, "N", "Hard limit on the contact force: the command never pushes past it."
@@ -333,7 +324,8 @@ class ControlConfig:
     loop_time_constant_s: float = _key(
         0.05,
         "s",
-        "Time constant of the force loop (the gain-scheduled integral law's 1/K_i).",
+        "Time constant τ of the gain-scheduled integral force loop while converging (4τ "
+        "once the force has settled).",
     )
     force_filter_rad_s: float = _key(
         60.0,

@@ -166,6 +166,7 @@ def test_docs_key_tables_list_prototype_values():
         "## [estimator]",
         "## [environment]",
         "## [calibration]",
+        "## [control]",
     ]
     assert text.count("\n| `") == len(KEYS)
 

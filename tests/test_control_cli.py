@@ -1,0 +1,56 @@
+"""`beaksense simulate --control force`: the closed loop from the command line."""
+
+from __future__ import annotations
+
+from click.testing import CliRunner
+
+from beaksense.cli.main import cli
+from beaksense.io.formats import read_recording
+
+
+def test_simulate_control_force_writes_the_closed_loop_log(tmp_path):
+    out = tmp_path / "cl.csv"
+    res = CliRunner().invoke(
+        cli,
+        [
+            "simulate",
+            "--control",
+            "force",
+            "--force-n",
+            "0.3",
+            "--contact-mm",
+            "150",
+            "--noise",
+            "typical",
+            "--hold-s",
+            "0.6",
+            "--out",
+            str(out),
+        ],
+    )
+    assert res.exit_code == 0, res.output
+    assert "setpoint 0.300 N" in res.output
+    rec = read_recording(out)
+    held = rec.extras["true_force_n"][-20:].mean()
+    assert abs(held / 0.3 - 1) < 0.05
+    assert {"command_rad", "force_est_n", "setpoint_n"} <= set(rec.extras)
+
+
+def test_simulate_control_rejects_a_setpoint_over_the_limit(tmp_path):
+    res = CliRunner().invoke(
+        cli,
+        [
+            "simulate",
+            "--control",
+            "force",
+            "--force-n",
+            "5",
+            "--contact-mm",
+            "150",
+            "--out",
+            str(tmp_path / "x.csv"),
+        ],
+    )
+    assert res.exit_code != 0
+    assert "--force-n" in res.output and "force_limit_n" in res.output
+    assert "Traceback" not in res.output
