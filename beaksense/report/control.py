@@ -48,6 +48,8 @@ TARGET_SETTLING_S = 0.30
 TARGET_OVERSHOOT = 0.10
 BAND = 0.05
 STEADY_WINDOW_S = 0.2
+#: The figure's setpoint (under the deflection cap at every contact point).
+TRACE_FORCE_N = 0.1
 
 #: The full study's grid.
 CONTACT_POINTS_M = (0.09, 0.13, 0.17, 0.21, 0.25, 0.29)
@@ -253,7 +255,7 @@ def run_study(
         for x, f in ok:
             r = run_grasp(cfg, x, f, seed, model)
             study.grasps.append(GraspMetrics.of(r, x, f, seed))
-            if seed == 0 and f == 0.3:
+            if seed == 0 and f == TRACE_FORCE_N:
                 study.traces[x] = r
             bar.step(f"grasp x_c = {x * 1e3:.0f} mm, F = {f} N, seed {seed}")
         for x in step_points_m:
@@ -270,14 +272,15 @@ def _dist(values: Sequence[float]) -> tuple[float, float]:
     return float(np.median(a)), float(np.max(a))
 
 
-def target_rows(study: ControlStudy) -> list[tuple[str, str, float, float, bool]]:
-    """(target, limit, median, worst, met) rows of the table."""
+def target_rows(study: ControlStudy) -> list[tuple[str, str, float, float, bool, str]]:
+    """(target, limit, median, worst, met, runs outside the limit) rows of the table."""
     g, s, m = study.grasps, study.steps, study.moving
-    rows: list[tuple[str, str, float, float, bool]] = []
+    rows: list[tuple[str, str, float, float, bool, str]] = []
 
     def add(name: str, limit: str, values: Sequence[float], bound: float) -> None:
         med, worst = _dist(values)
-        rows.append((name, limit, med, worst, worst <= bound))
+        n_out = sum(v > bound for v in values)
+        rows.append((name, limit, med, worst, worst <= bound, f"{n_out}/{len(values)}"))
 
     add("steady-state error |F̄/F_ref − 1|", "≤ 5 %", [r.steady_error for r in g], 0.05)
     add("settling to ±5 % after impact [s]", "≤ 0.30 s", [r.settling_s for r in g], 0.30)
@@ -300,13 +303,15 @@ def target_rows(study: ControlStudy) -> list[tuple[str, str, float, float, bool]
     if m:
         add("moving ±5 mm: largest deviation", "(info)", [r.max_deviation for r in m], math.inf)
         add("moving ±5 mm: steady-state error after", "≤ 5 %", [r.steady_error for r in m], 0.05)
+        n_rel = sum(r.released for r in m)
         rows.append(
             (
                 "moving ±5 mm: runs released (contact lost)",
                 "0",
                 0.0,
-                float(sum(r.released for r in m)),
-                not any(r.released for r in m),
+                float(n_rel),
+                n_rel == 0,
+                f"{n_rel}/{len(m)}",
             )
         )
     return rows
@@ -325,14 +330,16 @@ def _fmt(name: str, value: float) -> str:
 def markdown_table(study: ControlStudy) -> str:
     """The target table (median and worst over every run) as markdown."""
     lines = [
-        "| target | required | median | worst | met |",
-        "|---|---|---|---|---|",
+        "| target | required | median | worst | runs outside | met |",
+        "|---|---|---|---|---|---|",
     ]
-    for name, limit, med, worst, met in target_rows(study):
+    for name, limit, med, worst, met, n_out in target_rows(study):
         ok = "yes" if met else "**no**"
         if limit == "(info)":
-            ok = "—"
-        lines.append(f"| {name} | {limit} | {_fmt(name, med)} | {_fmt(name, worst)} | {ok} |")
+            ok, n_out = "—", "—"
+        lines.append(
+            f"| {name} | {limit} | {_fmt(name, med)} | {_fmt(name, worst)} | {n_out} | {ok} |"
+        )
     return "\n".join(lines)
 
 
@@ -353,7 +360,8 @@ def per_point_table(study: ControlStudy) -> str:
 
 
 def force_figure(study: ControlStudy) -> Any:
-    """True and estimated contact force vs time for several contact points (F_ref = 0.3 N)."""
+    """True and estimated contact force vs time after the impact for every contact point of
+    the study (F_ref = :data:`TRACE_FORCE_N`, seed 0)."""
     from matplotlib.figure import Figure
 
     fig = Figure(figsize=(8, 4.5), constrained_layout=True)
@@ -362,12 +370,13 @@ def force_figure(study: ControlStudy) -> Any:
         t0 = r.impact_time_s or 0.0
         (line,) = ax.plot(r.t_s - t0, r.force_true_n, label=f"x_c = {x * 1e3:.0f} mm")
         ax.plot(r.t_s - t0, r.force_est_n, ":", color=line.get_color(), lw=0.8)
-    ax.axhline(0.3, color="k", lw=0.6)
-    ax.axhspan(0.3 * (1 - BAND), 0.3 * (1 + BAND), color="0.9", zorder=0)
+    f = TRACE_FORCE_N
+    ax.axhline(f, color="k", lw=0.6)
+    ax.axhspan(f * (1 - BAND), f * (1 + BAND), color="0.9", zorder=0)
     ax.set_xlim(-0.1, 1.0)
     ax.set_xlabel("time after impact [s]")
     ax.set_ylabel("contact force [N] (solid: true, dotted: estimated)")
-    ax.set_title("Force control, F_ref = 0.3 N, compliant servo, typical noise")
+    ax.set_title(f"Force control, F_ref = {f} N, compliant servo, typical noise, ±5 % band")
     ax.legend(fontsize=8)
     return fig
 
