@@ -25,6 +25,9 @@ from beaksense.sim.simulator import SimulationParams
 
 #: Faults of the closed-loop board (``emulate --model fe --faults ...``).
 CONTROL_FAULT_KINDS: tuple[str, ...] = ("lost_commands", "stall", "reset")
+#: After a reset the board takes no command for this many samples: a command still in
+#: flight was computed before the host knew of the reset.
+RESET_QUIET_SAMPLES = 4
 
 
 @dataclass
@@ -105,7 +108,8 @@ def emulate_fe(
         ``lost_commands`` drops every command line for ``fault_duration_s``; ``stall`` hangs
         the board for ``fault_duration_s`` (no samples, no commands read, the motor holds);
         ``reset`` reboots it (``B,`` line, ``seq`` and ``t_us`` from 0, the command sequence
-        forgotten, the motor target held where the motor is).
+        forgotten, the motor target held where the motor is, no command taken for
+        :data:`RESET_QUIET_SAMPLES` samples).
     """
     faults = dict(faults or {})
     unknown = [f for f in faults if f not in CONTROL_FAULT_KINDS]
@@ -142,6 +146,7 @@ def emulate_fe(
     max_step = ctl.max_rate_rad_s * T
     open_step = ctl.release_rate_rad_s * T
     last_seq = -1
+    quiet_until = -1.0
     last_cmd_t: float | None = None
     watchdog = False
     seq = 0
@@ -162,6 +167,7 @@ def emulate_fe(
             dev.write(proto.encode_boot("fe-board"))
             seq, epoch, last_seq, last_cmd_t, watchdog = 0, t, -1, None, False
             target = motor
+            quiet_until = t + RESET_QUIET_SAMPLES * T
             rep.resets += 1
         if stalled:
             rep.stalls = 1  # the board hangs: reads nothing, sends nothing
@@ -175,8 +181,8 @@ def emulate_fe(
                     rep.commands_dropped += 1
                 elif isinstance(cmd, str):
                     rep.commands_rejected[cmd] = rep.commands_rejected.get(cmd, 0) + 1
-                elif cmd.seq <= last_seq:
-                    rep.commands_stale += 1
+                elif cmd.seq <= last_seq or t < quiet_until:
+                    rep.commands_stale += 1  # old, or in flight from before a reset
                 else:
                     if last_seq >= 0:
                         rep.commands_missing += cmd.seq - last_seq - 1
