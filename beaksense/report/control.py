@@ -282,7 +282,7 @@ def target_rows(study: ControlStudy) -> list[tuple[str, str, float, float, bool,
         n_out = sum(v > bound for v in values)
         rows.append((name, limit, med, worst, worst <= bound, f"{n_out}/{len(values)}"))
 
-    add("steady-state error |F̄/F_ref − 1|", "≤ 5 %", [r.steady_error for r in g], 0.05)
+    add("steady-state error (mean F, last 0.2 s)", "≤ 5 %", [r.steady_error for r in g], 0.05)
     add("settling to ±5 % after impact [s]", "≤ 0.30 s", [r.settling_s for r in g], 0.30)
     add("overshoot max F / F_ref − 1 (5 ms samples)", "≤ 10 %", [r.overshoot for r in g], 0.10)
     add(
