@@ -67,7 +67,7 @@ def _run(tmp: Path, faults: str = "", duration: float = 3.2, hold: float = 1.0):
             "--hold-s",
             str(hold),
             "--exit-after-idle",
-            "1.5",
+            "0.6",
             "--duration",
             "30",
             "--summary",
@@ -111,31 +111,31 @@ def test_live_loop_regulates_the_true_force(tmp_path):
 
 
 def test_lost_command_lines_trip_the_watchdog_and_never_push(tmp_path):
-    board, summary, out = _run(tmp_path, "lost_commands@2.0", duration=3.2, hold=5.0)
+    board, summary, out = _run(tmp_path, "lost_commands@1.8", duration=2.8, hold=5.0)
     t, force, target, motor = _arrays(board)
     assert board["commands_dropped"] > 0 and board["watchdog_trips"] >= 1, out
-    lost = (t >= 2.0) & (t < 2.5)
+    lost = (t >= 1.8) & (t < 2.3)
     assert np.all(np.diff(target[lost]) >= -1e-12)  # held, then opened: never closed
     assert force.max() < LIMIT_N
 
 
 def test_stalled_board_ends_released(tmp_path):
-    board, summary, out = _run(tmp_path, "stall@2.0", duration=3.4, hold=5.0)
+    board, summary, out = _run(tmp_path, "stall@1.8", duration=2.9, hold=5.0)
     t, force, _, motor = _arrays(board)
     assert board["stalls"] == 1
     assert "board_stalled" in summary["control"]["faults"], out
-    stalled = (t >= 2.0) & (t < 2.5)
+    stalled = (t >= 1.8) & (t < 2.3)
     assert np.ptp(motor[stalled]) < 1e-9  # the motor held while the board hung
     assert force[-1] == 0.0  # the host's open command took over after the stall
     assert force.max() < LIMIT_N
 
 
 def test_board_reset_ends_released(tmp_path):
-    board, summary, out = _run(tmp_path, "reset@2.0", duration=3.2, hold=5.0)
+    board, summary, out = _run(tmp_path, "reset@1.8", duration=2.8, hold=5.0)
     t, force, target, _ = _arrays(board)
     assert board["resets"] == 1
     assert "board_reset" in summary["control"]["faults"], out
-    after = t >= 2.0
+    after = t >= 1.8
     assert np.all(np.diff(target[after]) >= -1e-12)  # from the reset on, only opening
     assert force[-1] == 0.0
     assert force.max() < LIMIT_N
