@@ -92,6 +92,7 @@ def test_every_command_is_registered_and_version(runner):
         "calibrate-gauges",
         "calibrate-threshold",
         "config",
+        "control-report",
         "convert",
         "demo",
         "emulate",
