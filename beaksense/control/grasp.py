@@ -343,8 +343,8 @@ class GraspController:
                 y = force_n if y != y else y + self._filter_gain * (force_n - y)
                 self._force_filtered = y
                 # two speeds: τ while converging, HOLD_SLOWDOWN·τ once F̄ has stayed within
-                # ±HOLD_BAND of the setpoint for HOLD_SAMPLES (the noise of F̂ then reaches
-                # the force HOLD_SLOWDOWN times less); back to τ beyond ±FAST_BAND
+                # ±HOLD_BAND of the setpoint for HOLD_SAMPLES (the share of the noise of F̂ in
+                # the force, ∝ √(T/τ), halves); back to τ beyond ±FAST_BAND
                 err = ref - y
                 if err > self._fast_band * ref or -err > self._fast_band * ref:
                     self._inside = 0
