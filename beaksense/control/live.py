@@ -82,6 +82,7 @@ class ControlledSession:
         self._started = False
         self._resets = 0
         self._last_sample = time.monotonic()
+        self._last_t = math.nan
         self.stalled = 0
         self.log: list[tuple[float, float, float, float, int]] = []  # t, F̂, x̂, cmd, mode
         self.faults: list[str] = []
@@ -104,6 +105,7 @@ class ControlledSession:
             if sample.board is None:  # a gap marker: no command for it
                 continue
             self._last_sample = time.monotonic()
+            self._last_t = sample.t
             ctrl = self.controller
             t, tm = sample.t, sample.theta_m
             if ctrl is None:
@@ -144,7 +146,12 @@ class ControlledSession:
             return
         if time.monotonic() - self._last_sample > self.stall_timeout_s:
             if "board_stalled" not in self.faults:
-                self._fault("board_stalled", math.nan)
+                self.faults.append("board_stalled")
+                self.echo(
+                    f"fault: no sample for {self.stall_timeout_s:g} s after t = "
+                    f"{self._last_t:.3f} s (board stalled or gone); releasing"
+                )
+                ctrl.release("board_stalled")
                 self.stalled += 1
             self._send(self.settings.open_angle_rad)
 
