@@ -234,7 +234,12 @@ def live_cmd(
     help="Play this recording (any format); default: a synthetic grasp.",
 )
 @_CONFIG
-@click.option("--contact-mm", default=240.0, show_default=True, help="Synthetic grasp x_c [mm].")
+@click.option(
+    "--contact-mm",
+    default=240.0,
+    show_default=True,
+    help="Synthetic grasp x_c [mm] (--model fe: where the object is).",
+)
 @click.option("--noise-nm", default=2e-4, show_default=True, help="Synthetic gauge noise [N·m].")
 @click.option("--speed", default=1.0, show_default=True, help="Playback speed (1 = real time).")
 @click.option(
@@ -242,7 +247,8 @@ def live_cmd(
     default="",
     help="Comma-separated faults to inject once each, or 'all' "
     "(garbage, partial, overlong, field_count, non_numeric, checksum, duplicate, "
-    "out_of_order, bad_time, gap, reset, disconnect).",
+    "out_of_order, bad_time, gap, reset, disconnect). --model fe: lost_commands, stall, "
+    "reset, each as KIND or KIND@SECONDS.",
 )
 @click.option("--seed", default=0, show_default=True, help="Seed of the fault placement.")
 @click.option("--adc", is_flag=True, help="Round gauge readings to integer counts.")
