@@ -6,7 +6,7 @@ suite (``tests/test_import_boundaries.py``) fails on any violation it reports.
 
 Layers, lowest first — a module may import only its own layer and the ones its layer lists:
 
-    base         errors, config, recording
+    base         errors, config, recording, extras (optional dependencies)
     model        beam statics, contact modes, free-motion model
     estimation   kernels and the pipeline (lowpass, conditioning, contact, impact, pipeline)
     sim          the FE simulator
@@ -15,6 +15,7 @@ Layers, lowest first — a module may import only its own layer and the ones its
     runner       source → pipeline → sinks, the live session
     control      the grasp force controller (per sample, plain Python)
     loop         closed loops: the FE beak under the controller, the FE board, live control
+    batch        many recordings, each with its configuration, in parallel
     calibration  gauge and threshold calibration
     plotting     figures of a pipeline run
     report       the paper's reproduction
@@ -33,7 +34,10 @@ PACKAGE_DIR = Path(__file__).resolve().parent.parent / "beaksense"
 
 #: layer → (module prefixes, layers it may import)
 LAYERS: dict[str, tuple[tuple[str, ...], tuple[str, ...]]] = {
-    "base": (("beaksense.errors", "beaksense.config", "beaksense.recording"), ()),
+    "base": (
+        ("beaksense.errors", "beaksense.config", "beaksense.recording", "beaksense.extras"),
+        (),
+    ),
     "model": (("beaksense.model",), ("base",)),
     "estimation": (("beaksense.estimation",), ("base", "model")),
     "sim": (("beaksense.sim",), ("base", "model")),
@@ -45,6 +49,7 @@ LAYERS: dict[str, tuple[tuple[str, ...], tuple[str, ...]]] = {
         ("beaksense.sim.closed_loop", "beaksense.sim.board", "beaksense.control.live"),
         ("base", "model", "estimation", "sim", "io", "runner", "control"),
     ),
+    "batch": (("beaksense.batch",), ("base", "model", "estimation", "io", "runner")),
     "calibration": (("beaksense.calibration",), ("base", "estimation", "io")),
     "plotting": (("beaksense.plotting",), ("base", "estimation")),
     "report": (

@@ -2,16 +2,21 @@
 
 from __future__ import annotations
 
+import glob
 import json
 import math
 from pathlib import Path
+from typing import Any
 
 import click
 
 from beaksense.cli.options import config_option, load_config_or_exit
 from beaksense.errors import BeaksenseError
 
-CONFIG_OPTION = config_option()
+CONFIG_OPTION = config_option(
+    "Sensor configuration TOML (default: the one the recording carries, else the paper's "
+    "prototype); its sensor keys must agree with the recording's (see --force)."
+)
 _load = load_config_or_exit
 
 
@@ -28,8 +33,14 @@ def _estimator_name(method: str, no_gravity: bool) -> str:
 
 
 @click.command()
-@click.argument("log", type=click.Path(dir_okay=False, path_type=Path))
+@click.argument("logs", nargs=-1, required=True, metavar="LOG...", type=click.Path(path_type=Path))
 @CONFIG_OPTION
+@click.option(
+    "--force",
+    is_flag=True,
+    help="Use --config even where it disagrees with the configuration the recording "
+    "carries (a warning instead of an error).",
+)
 @click.option(
     "--json",
     "as_json",
@@ -41,7 +52,7 @@ def _estimator_name(method: str, no_gravity: bool) -> str:
     "plot_path",
     type=click.Path(dir_okay=False, path_type=Path),
     default=None,
-    help="Write a PNG of raw/filtered moments, the impact and the estimates.",
+    help="Write a PNG of raw/filtered moments, the impact and the estimates (one LOG).",
 )
 @click.option("--no-gravity", is_flag=True, help="Use the K = 0 baseline estimator.")
 @click.option(
@@ -64,7 +75,7 @@ def _estimator_name(method: str, no_gravity: bool) -> str:
     "out_path",
     type=click.Path(dir_okay=False, path_type=Path),
     default=None,
-    help="Write an MCAP with the raw samples, the valid estimates and the events.",
+    help="Write an MCAP with the raw samples, the valid estimates and the events (one LOG).",
 )
 @click.option(
     "--samples",
@@ -72,11 +83,20 @@ def _estimator_name(method: str, no_gravity: bool) -> str:
     type=click.Path(dir_okay=False, path_type=Path),
     default=None,
     help="Write one row per sample (t, phase, reason, x_c, F and their 1σ, filtered "
-    "moments, residue, threshold) to a .csv or .parquet file.",
+    "moments, residue, threshold) to a .csv or .parquet file (one LOG).",
+)
+@click.option(
+    "--jobs",
+    "-j",
+    type=click.IntRange(min=1),
+    default=1,
+    show_default=True,
+    help="Estimate this many recordings in parallel (processes), for several LOGs.",
 )
 def estimate(
-    log: Path,
+    logs: tuple[Path, ...],
     config_path: Path | None,
+    force: bool,
     as_json: bool,
     plot_path: Path | None,
     no_gravity: bool,
@@ -84,28 +104,71 @@ def estimate(
     mode: str,
     out_path: Path | None,
     samples_path: Path | None,
+    jobs: int,
 ) -> None:
-    """Detect contacts in LOG and estimate contact point and force.
+    """Detect contacts in LOG... and estimate contact point and force.
 
     LOG may be a log CSV (docs/log-format.md), a raw CSV (converted with the config's
-    [calibration]), Parquet or MCAP. The three reading modes give the same events.
+    [calibration]), Parquet or MCAP; quoted glob patterns (\"runs/*.csv\") are expanded.
+    The three reading modes give the same events. Each recording is estimated with the
+    configuration it carries unless --config is given; a --config whose sensor keys
+    disagree with the recording's is an error naming them (--force: a warning). With
+    several LOGs, one summary table (or one JSON document) covers them all.
     """
-    from beaksense.runner import estimate_file
+    paths = _expand(logs)
+    if len(paths) > 1:
+        for option, value in (("--out", out_path), ("--samples", samples_path)):
+            if value is not None:
+                raise click.UsageError(f"{option} takes one LOG, got {len(paths)}")
+        if plot_path is not None:
+            raise click.UsageError(f"--plot takes one LOG, got {len(paths)}")
+    from beaksense.batch import BatchOptions
 
-    cfg = _load(config_path)
+    user_cfg = _load(config_path) if config_path is not None else None
+    options = BatchOptions(user_cfg, force, mode, not no_gravity, threshold)
+    if len(paths) == 1:
+        _single(paths[0], options, as_json, plot_path, out_path, samples_path)
+        return
+    _many(paths, options, as_json, jobs)
+
+
+def _expand(logs: tuple[Path, ...]) -> list[Path]:
+    """The LOG arguments, quoted glob patterns expanded (sorted); an unmatched one is an error."""
+    paths: list[Path] = []
+    for log in logs:
+        text = str(log)
+        if not log.exists() and glob.has_magic(text):
+            found = sorted(glob.glob(text))
+            if not found:
+                raise click.UsageError(f"LOG pattern {text!r} matches no file")
+            paths.extend(Path(f) for f in found)
+        else:
+            paths.append(log)
+    return paths
+
+
+def _single(
+    log: Path,
+    options: Any,
+    as_json: bool,
+    plot_path: Path | None,
+    out_path: Path | None,
+    samples_path: Path | None,
+) -> None:
+    from beaksense.batch import run_file
+
     try:
-        run = estimate_file(
+        cfg, run, notes = run_file(
             log,
-            cfg,
-            mode,
-            gravity_compensation=not no_gravity,
-            threshold_nm=threshold,
+            options,
             out_mcap=out_path,
             keep=plot_path is not None,
             samples_path=samples_path,
         )
     except BeaksenseError as exc:
         raise click.ClickException(str(exc)) from exc
+    for note in notes:
+        click.echo(f"warning: {note}", err=True)
     events, n_samples = run.events, run.n_samples
     if as_json:
         doc = {"events": [e.to_json() for e in events]}
@@ -113,8 +176,9 @@ def estimate(
     else:
         click.echo(
             f"# {log}: {n_samples} samples, {len(events)} contact event(s), "
-            f"estimator: {_estimator_name(cfg.estimator.method, no_gravity)}"
+            f"estimator: {_estimator_name(cfg.estimator.method, not options.gravity_compensation)}"
         )
+        click.echo(f"# sensor configuration: {cfg.source}")
         click.echo(
             f"{'#':>3} {'impact [s]':>10} {'estimate [s]':>12} {'x_c [mm]':>9} "
             f"{'F_c [N]':>8} {'valid':>5} {'release [s]':>11}"
@@ -135,3 +199,55 @@ def estimate(
 
         plot_estimate(run.recording, run.result, plot_path)
         click.echo(f"plot written to {plot_path}", err=as_json)
+
+
+def _many(paths: list[Path], options: Any, as_json: bool, jobs: int) -> None:
+    """Every recording, ``jobs`` at a time, then one table (or JSON document)."""
+    from beaksense.batch import estimate_files
+
+    results = estimate_files(paths, options, jobs=jobs, progress=_progress)
+    for r in results:
+        for note in r["warnings"]:
+            click.echo(f"warning: {r['path']}: {note}", err=True)
+    failed = [r for r in results if "error" in r]
+    if as_json:
+        click.echo(json.dumps({"files": results}, indent=2, allow_nan=False))
+    else:
+        _summary_table(results)
+    if failed:
+        for r in failed:
+            click.echo(f"error: {r['error']}", err=True)
+        raise click.exceptions.Exit(1)
+
+
+def _progress(items: Any) -> Any:
+    """The items, with a progress bar on a terminal's stderr."""
+    import sys
+
+    if not sys.stderr.isatty():
+        return items
+    return click.progressbar(items, label="estimating", file=sys.stderr)
+
+
+def _summary_table(results: list[dict[str, Any]]) -> None:
+    """One row per contact event of every recording (a row of dashes for none)."""
+    width = max(len("file"), *(len(r["path"]) for r in results))
+    n_events = sum(len(r.get("events", [])) for r in results)
+    click.echo(f"# {len(results)} recordings, {n_events} contact event(s)")
+    click.echo(
+        f"{'file':<{width}} {'samples':>8} {'#':>3} {'impact [s]':>10} {'x_c [mm]':>9} "
+        f"{'F_c [N]':>8} {'valid':>5} {'release [s]':>11}"
+    )
+    for r in results:
+        if "error" in r:
+            click.echo(f"{r['path']:<{width}} {'error':>8}")
+            continue
+        if not r["events"]:
+            click.echo(f"{r['path']:<{width}} {r['samples']:>8} {'-':>3}")
+        for i, e in enumerate(r["events"], 1):
+            click.echo(
+                f"{r['path']:<{width}} {r['samples']:>8} {i:>3} "
+                f"{_fmt(e['impact_time_s'], 1, '.3f'):>10} "
+                f"{_fmt(e['contact_point_m'], 1e3):>9} {_fmt(e['force_n'], 1, '.4f'):>8} "
+                f"{'yes' if e['valid'] else 'no':>5} {_fmt(e['release_time_s'], 1, '.3f'):>11}"
+            )

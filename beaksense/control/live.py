@@ -165,6 +165,10 @@ class ControlledSession:
         """Acknowledge the recorder."""
         self.live.flush()
 
+    def status_line(self) -> str:
+        """The live session's status line (counters), for the read loop."""
+        return self.live.status_line()
+
     def finish(self) -> list[Any]:
         """Close the open event; return all events."""
         return self.live.finish()

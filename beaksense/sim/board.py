@@ -3,7 +3,7 @@
 The board side of the live force loop: on a pseudo-terminal (:class:`beaksense.io.emulator.
 PtyDevice`) it sends the protocol's sample lines of the FE beak
 (:class:`beaksense.sim.closed_loop.SteppedBeak`, ≥ 20× faster than real time) and takes the
-host's command lines (``C,<seq>,<target_urad>*CC``, docs/live-protocol.md).
+host's command lines (``C,<seq>,<target_urad>*CCCC``, docs/live-protocol.md).
 """
 
 from __future__ import annotations
