@@ -190,10 +190,12 @@ def test_lost_contact_releases_to_the_open_angle_at_the_release_rate():
     s = settings()
     ctrl = GraspController(s, 0.2)
     in_contact(ctrl)
-    ctrl.step(RELEASED, 1, math.nan, math.nan, math.nan, math.nan, 0.2)
+    first = ctrl.step(RELEASED, 1, math.nan, math.nan, math.nan, math.nan, 0.2)
     assert ctrl.fault == "lost_contact"
-    cmds = [ctrl.step(FREE, 1, math.nan, math.nan, math.nan, math.nan, 0.2) for _ in range(40)]
-    assert np.allclose(np.diff(cmds)[:5], s.release_rate_rad_s * T)
+    cmds = [ctrl.step(FREE, 1, math.nan, math.nan, math.nan, math.nan, 0.2) for _ in range(60)]
+    steps = np.diff([0.2, first, *cmds])
+    assert 0 < steps[0] < 0.1 * s.release_rate_rad_s * T  # speeds up from rest
+    assert np.allclose(steps[22:26], s.release_rate_rad_s * T)
     assert cmds[-1] == s.open_angle_rad and ctrl.mode is ControlMode.IDLE
 
 

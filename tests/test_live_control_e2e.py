@@ -104,7 +104,7 @@ def test_live_loop_regulates_the_true_force(tmp_path):
     hold = (t >= release - 0.4) & (t < release)
     regulated = float(np.mean(force[hold]))
     assert abs(regulated / F_REF - 1) <= 0.05, (regulated, out)
-    assert force.max() < LIMIT_N
+    assert force.max() <= 1.10 * F_REF  # no overshoot past 10 %, the release included
     assert force[-1] == 0.0  # released
     assert board["commands_taken"] > 0.9 * board["sent"]
     assert summary["control"]["faults"][:1] in ([], ["board_stalled"])  # the board's end

@@ -60,8 +60,9 @@ from beaksense.control.schedule import (
     plant_gain_n_per_rad,
 )
 
-#: The approach speeds up from rest to the closing rate over this time [s] (a rate step
-#: would ring the beam and raise the free-motion residue the impact detector sees).
+#: The approach and the release speed up from rest to their rate over this time [s] (a rate
+#: step would ring the beam, raise the free-motion residue the impact detector sees, and on
+#: a release jolt the held object: +13 % of the force for a 0.5 rad/s step).
 APPROACH_RAMP_S = 0.1
 #: Until the first usable estimate, the approach continues while the force estimate is
 #: below this [N] (twice the pipeline's default release force, 0.03 N).
@@ -219,6 +220,7 @@ class GraspController:
         self._approach_samples = 0
         self._force_filtered = math.nan
         self._engaged = False
+        self._release_samples = 0
 
     # --- requests -----------------------------------------------------------------
     def start(self) -> None:
@@ -237,8 +239,11 @@ class GraspController:
             self.reference_n = float(force_n)
 
     def release(self, fault: str = "") -> None:
-        """Open at the release rate to ``open_angle_rad``, then idle."""
+        """Open (speeding up to the release rate over ``APPROACH_RAMP_S``) to
+        ``open_angle_rad``, then idle."""
         if self.mode is not _IDLE:
+            if self.mode is not _RELEASE:
+                self._release_samples = 0
             self.mode = _RELEASE
             self.fault = fault
             self.setpoint_n = math.nan
@@ -366,7 +371,9 @@ class GraspController:
                 return new
         if mode is _RELEASE:
             if cmd < s.open_angle_rad:
-                cmd += self._open_step
+                n = self._release_samples = self._release_samples + 1
+                ramp = n * self._ramp_per_sample  # a rate step would jolt the held object
+                cmd += self._open_step * (ramp if ramp < 1.0 else 1.0)
                 if cmd > s.open_angle_rad:
                     cmd = s.open_angle_rad
             if cmd >= s.open_angle_rad:
