@@ -32,7 +32,8 @@ File layout (see ``docs/config.md``)::
 A file may give any subset of the sections and of their keys; every key it leaves out takes
 the prototype's value. A file that changes the beam's geometry (length, diameter or second
 moment) without giving its mass or linear density keeps the prototype's mass, and the loader
-warns (:class:`~beaksense.errors.ConfigWarning`) naming both keys.
+warns (:class:`~beaksense.errors.ConfigWarning`) naming both keys. ``[control]`` holds the
+grasp force controller's keys (``docs/control.md``).
 """
 
 from __future__ import annotations
@@ -315,9 +316,67 @@ class CalibrationConfig:
         return 2.0 * math.pi / (self.encoder_counts_per_rev * self.gear_ratio)
 
 
+@dataclass(frozen=True)
+class ControlConfig:
+    """Grasp force controller (``beaksense.control``; docs/control.md)."""
+
+    force_n: float = _key(0.3, "N", "Contact-force setpoint F_ref of the hold.")
+    force_limit_n: float = _key(
+        1.5, "N", "Hard limit on the contact force: the command never pushes past it."
+    )
+    closing_rate_rad_s: float = _key(
+        0.1,
+        "rad/s",
+        "Approach: closing rate of the motor command until the impact (the impact's force "
+        "spike and ringing grow with it).",
+    )
+    impact_threshold_nm: float = _key(
+        0.004,
+        "N·m",
+        "Approach: fixed impact threshold γ of the pipeline under force control (the slow "
+        "approach's free-motion residue stays under 2 mN·m with typical sensors).",
+    )
+    release_rate_rad_s: float = _key(0.5, "rad/s", "Release: opening rate of the motor command.")
+    max_rate_rad_s: float = _key(
+        2.0, "rad/s", "Rate limit on the motor-angle command while regulating."
+    )
+    loop_time_constant_s: float = _key(
+        0.05,
+        "s",
+        "Time constant τ of the gain-scheduled integral force loop while converging (4τ "
+        "once the force has settled).",
+    )
+    force_filter_rad_s: float = _key(
+        60.0,
+        "rad/s",
+        "First-order low-pass on the force estimate inside the loop: keeps the loop gain "
+        "under 1 at the lightly damped contact modes (18–70 Hz on the prototype).",
+    )
+    invalid_hold_s: float = _key(
+        0.5,
+        "s",
+        "In contact, hold the command at most this long on invalid estimates, then release.",
+    )
+    min_angle_rad: float = _key(
+        -0.5,
+        "rad",
+        "Smallest motor-angle command (fully closed); the approach stops there.",
+        **_ANY_VALUE,
+    )
+    open_angle_rad: float = _key(
+        0.5236, "rad", "Motor angle the release opens to (0.5236 rad = 30°).", **_ANY_VALUE
+    )
+    command_timeout_s: float = _key(
+        0.25,
+        "s",
+        "Live board: with no valid command line for this long it stops pushing and opens "
+        "at release_rate_rad_s.",
+    )
+
+
 #: The sections of a file, in the order they are written (every one is optional).
 SECTIONS_REQUIRED: tuple[str, ...] = ("beam", "gauges", "estimator")
-SECTIONS_OPTIONAL: tuple[str, ...] = ("environment", "calibration")
+SECTIONS_OPTIONAL: tuple[str, ...] = ("environment", "calibration", "control")
 SECTIONS: tuple[str, ...] = (*SECTIONS_REQUIRED, *SECTIONS_OPTIONAL)
 _SECTION_CLASSES: dict[str, type] = {
     "beam": BeamConfig,
@@ -325,6 +384,7 @@ _SECTION_CLASSES: dict[str, type] = {
     "estimator": EstimatorConfig,
     "environment": EnvironmentConfig,
     "calibration": CalibrationConfig,
+    "control": ControlConfig,
 }
 
 #: Every configuration key, section by section in field order, built from the dataclass
@@ -387,6 +447,7 @@ class SensorConfig:
     estimator: EstimatorConfig = field(default_factory=EstimatorConfig)
     environment: EnvironmentConfig = field(default_factory=EnvironmentConfig)
     calibration: CalibrationConfig = field(default_factory=CalibrationConfig)
+    control: ControlConfig = field(default_factory=ControlConfig)
     source: str = "<built-in prototype>"
     #: The keys the configuration's author gave (``"section.key"``), e.g. those a TOML file
     #: sets; ``None`` when every key counts as given (a configuration built directly).
@@ -515,6 +576,17 @@ def _check_rules(cfg: SensorConfig) -> None:
                 f"{src}: [beam] the {name} = {value:g} {unit} (from the [beam] keys) must be "
                 "finite and > 0: a value under- or overflows"
             )
+    ctl = cfg.control
+    if ctl.force_n >= ctl.force_limit_n:
+        raise ConfigError(
+            f"{src}: [control] force_n = {ctl.force_n} must be < force_limit_n = "
+            f"{ctl.force_limit_n}"
+        )
+    if ctl.open_angle_rad <= ctl.min_angle_rad:
+        raise ConfigError(
+            f"{src}: [control] open_angle_rad = {ctl.open_angle_rad} must be > min_angle_rad "
+            f"= {ctl.min_angle_rad}"
+        )
     if cfg.estimator.modal_damping_ratio >= 1.0:
         raise ConfigError(
             f"{src}: [estimator] modal_damping_ratio = {cfg.estimator.modal_damping_ratio} "

@@ -292,7 +292,7 @@ def test_template_is_the_prototype_and_every_key_line_is_valid():
             line = line[2:]
         lines.append(line)
     full = "\n".join(lines)
-    assert full.count("\n[") == 5 and "\nlength_m = 0.3\n" in full
+    assert full.count("\n[") == 6 and "\nlength_m = 0.3\n" in full  # six sections
     assert load_from_text(full) == SensorConfig(source="t")
     twins = text.replace("# linear_density_kg_m", "linear_density_kg_m").replace(
         "# second_moment_m4", "second_moment_m4"

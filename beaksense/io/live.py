@@ -507,6 +507,9 @@ def run_serial(
     rejects, gaps and resets) is echoed at most every ``status_interval_s`` when one of them
     changed. With ``ack_stream``, prints ``ack <n>`` after each flush that acknowledged new
     samples.
+    A session with ``tick()`` and ``outgoing()`` methods (host → board commands,
+    :class:`beaksense.control.live.ControlledSession`) is ticked after every read and its
+    outgoing bytes are written to the port.
     """
     from beaksense.extras import require
 
@@ -565,6 +568,17 @@ def run_serial(
         if data:
             last_data = time.monotonic()
             session.feed(data)
+        tick = getattr(session, "tick", None)  # a controlling session (beaksense.control)
+        if tick is not None:
+            tick()
+        outgoing = getattr(session, "outgoing", None)
+        if outgoing is not None:
+            out = outgoing()
+            if out:
+                try:
+                    ser.write(out)
+                except (serial.SerialException, OSError, TypeError):
+                    session.echo(f"could not write to {port}")
         session.flush()
         key = (st.rejected_total, st.gaps, st.resets)
         if key != status_key and time.monotonic() - last_status >= status_interval_s:
