@@ -203,7 +203,7 @@ def run_demo(
     n_points : int
         Number of contact points, evenly spread over [90 mm, 290 mm] (≥ 1).
     progress : callable, optional
-        Called with a label after each of the ``n_points + 1`` steps: the threshold
+        Called with a label after each of the ``n_points + 2`` steps: the threshold
         calibration on free motions, then every grasp (default: silent).
     cfg : SensorConfig, optional
         Sensor configuration (default: the prototype).
@@ -256,7 +256,36 @@ def run_demo(
     table = format_table(rows, threshold, params, PUSH_DEG)
     png = out_dir / "demo.png"
     _plot(rows, example, png)
-    return table + f"\nlogs and plot in {out_dir} ({png.name})"
+    large = _large_pushes(cfg, out_dir)
+    report("large pushes")
+    return table + "\n" + large + f"\nlogs and plots in {out_dir} ({png.name}, large_push.png)"
 
 
-__all__ = ["DEMO_POINTS", "PUSH_DEG", "DemoRow", "format_table", "grasp_row", "run_demo"]
+#: The demo's large-push series: pushes [deg] on the geometrically exact beak at 150 mm.
+DEMO_LARGE_PUSHES_DEG: tuple[float, ...] = (3.0, 10.0, 20.0)
+
+
+def _large_pushes(cfg: SensorConfig, out_dir: Path) -> str:
+    """Pushes far past the small-deflection range (rigid servo, 150 mm, geometrically exact
+    beak): the linear statics against the default exact inverse, as a table and a plot."""
+    from beaksense.report.large_push import fig_large_push, render_large_push, run_large_push
+
+    cases = run_large_push(
+        cfg, pushes_deg=DEMO_LARGE_PUSHES_DEG, points_m=(0.15,), servos=("rigid",)
+    )
+    fig_large_push(cases, out_dir / "large_push.png")
+    return (
+        "\nlarge pushes on the geometrically exact beak (rigid servo, noise-free): "
+        "linear statics vs the default exact inverse\n" + render_large_push(cases)
+    )
+
+
+__all__ = [
+    "DEMO_LARGE_PUSHES_DEG",
+    "DEMO_POINTS",
+    "PUSH_DEG",
+    "DemoRow",
+    "format_table",
+    "grasp_row",
+    "run_demo",
+]

@@ -113,7 +113,7 @@ def simulate_modules(tmp_path, *options: str) -> set[str]:
     code = f"""
 import sys
 import beaksense.cli as c
-args = ['simulate', '--contact-mm', '200', '--elements', '8', '--out', {str(out)!r}, *{options!r}]
+args = ['simulate', '--contact-mm', '200', '--elements', '8', '--out', {str(out)!r}, '--force', *{options!r}]
 assert c.cli(args, standalone_mode=False) is None
 print(' '.join(sorted(sys.modules)))
 """

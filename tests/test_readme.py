@@ -14,24 +14,14 @@ def test_readme_first_example_runs(capsys):
     assert "impact at" in out and "x_c = 2" in out
 
 
-def test_readme_streaming_example_runs():
-    from beaksense import SensorConfig
-    from beaksense.synthetic import synthetic_grasp
-
+def test_readme_streaming_example_runs_as_written(capsys):
+    # the second block continues the first, with nothing supplied by the test
     text = (Path(__file__).parents[1] / "README.md").read_text()
-    block = re.findall(r"```python\n(.*?)```", text, flags=re.S)[1]
-    cfg = SensorConfig()
-    rec = synthetic_grasp(cfg, 0.2).recording
-    cols = (rec.t, rec.gamma1, rec.gamma2, rec.theta_m, rec.theta_l)
-    samples = zip(*(c.tolist() for c in cols), strict=True)
-    used: list = []
-    logged: list = []
-    namespace = {
-        "cfg": cfg,
-        "samples": samples,
-        "use": lambda *a: used.append(a),
-        "log": logged.append,
-    }
-    exec(compile(block, "README.md", "exec"), namespace)
-    assert used and abs(used[-1][0] - 0.2) < 1e-3
-    assert len(namespace["events"]) == 1 and logged == []  # the grasp is still held at the end
+    blocks = re.findall(r"```python\n(.*?)```", text, flags=re.S)
+    namespace: dict = {}
+    exec(compile(blocks[0], "README.md", "exec"), namespace)
+    exec(compile(blocks[1], "README.md", "exec"), namespace)
+    estimates = namespace["estimates"]
+    assert estimates and abs(estimates[-1][0] - 0.24) < 2e-3  # the simulated contact point
+    assert len(namespace["events"]) == 1
+    assert "valid estimates, last x_c = 24" in capsys.readouterr().out

@@ -1030,7 +1030,13 @@ CASES: list[Case] = [
     ),
     # --- reading errors -------------------------------------------------------------------
     Case("missing-file", "estimate {d}/none.csv", 1, ("no such recording",)),
-    Case("input-is-directory", "estimate {d}/adir", 2, ("is a directory",), setup=_mkdirs),
+    Case(
+        "input-is-directory",
+        "estimate {d}/adir",
+        1,
+        ("is a directory but not a rosbag2 one",),
+        setup=_mkdirs,
+    ),
     Case("unknown-extension", "estimate {d}/cfg.toml", 1, ("unknown recording extension '.toml'",)),
     Case("empty-file", "estimate {d}/e.csv", 1, ("file is empty",), setup=_text("e.csv", "")),
     Case(
@@ -1183,10 +1189,10 @@ def run_case(case: Case, base: Path, root: Path) -> Outcome:
     key = next((ln for ln in lines if ln.startswith(("Error:", "warning:"))), last)
     out = Outcome(case, result.exit_code, key.replace(str(d), "DIR"), tb)
     after = _snapshot(d)
+    # a CSV the case writes comes with its sidecar NAME.csv.toml (the configuration)
+    own = {*case.writes, *(f"{w}.toml" for w in case.writes if w.endswith(".csv"))}
     out.changed = sorted(
-        k
-        for k in set(before) | set(after)
-        if before.get(k) != after.get(k) and k not in case.writes
+        k for k in set(before) | set(after) if before.get(k) != after.get(k) and k not in own
     )
     if result.exit_code != case.code:
         out.problems.append(f"exit {result.exit_code}, expected {case.code}")

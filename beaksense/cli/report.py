@@ -71,9 +71,9 @@ def demo(out_dir: Path, force: bool) -> None:
 
     check_outputs_or_exit([("--out", out_dir, "dir")], [], force)
 
-    # one step for the threshold calibration, then one per grasp (see run_demo)
+    # one step for the threshold calibration, one per grasp, one for the large pushes
     with click.progressbar(
-        length=DEMO_POINTS + 1,
+        length=DEMO_POINTS + 2,
         label="simulating",
         show_pos=True,
         file=click.get_text_stream("stderr"),

@@ -23,6 +23,7 @@ from beaksense.report.experiments import (
     THRESHOLD_NM,
     RunPlan,
 )
+from beaksense.report.large_push import render_large_push_section
 from beaksense.report.records import Stats
 from beaksense.report.results import Metrics, Table1Row
 from beaksense.report.summary import (
@@ -615,6 +616,7 @@ def render_report(metrics: Mapping[str, Any]) -> str:
         render_table2(m),
         render_sensitivity(m),
         render_comparison(m),
+        render_large_push_section(m),
         render_how_to_reproduce(),
     ]
     return "\n\n".join(s for s in sections if s) + "\n"

@@ -81,8 +81,18 @@ def run_reproduction(
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     plan = RunPlan.make(quick)
+    from beaksense.report.large_push import (
+        LARGE_PUSH_POINTS_M,
+        LARGE_PUSH_SERVOS,
+        LARGE_PUSHES_DEG,
+        fig_large_push,
+        run_large_push,
+    )
+
     n_comparison = len(COMPARISON_POINTS_M) * len(COMPARISON_ATTITUDES_DEG)
-    bar = ProgressBar(plan.n_simulations() + n_comparison, progress)
+    pushes = LARGE_PUSHES_DEG if not plan.quick else (3.0, 20.0)
+    n_large = len(pushes) * len(LARGE_PUSH_POINTS_M) * len(LARGE_PUSH_SERVOS)
+    bar = ProgressBar(plan.n_simulations() + n_comparison + n_large, progress)
     try:
         t1 = run_table1(cfg, plan, bar)
         f4, f4_series = run_fig4(cfg, plan, bar)
@@ -91,6 +101,7 @@ def run_reproduction(
         ex, kept = run_experiments(cfg, plan, bar)
         sens = run_sensitivity(cfg, plan, bar)
         comparison, comparison_run = run_comparison(sensor, plan, bar)
+        large = run_large_push(sensor, pushes_deg=pushes, progress=lambda: bar.step("large push"))
     finally:
         bar.close()
     metrics = Metrics(
@@ -115,10 +126,12 @@ def run_reproduction(
     figures.fig7_table2(ex, out / "fig7_table2.png")
     figures.fig_comparison(comparison, comparison_run, out / "fig_comparison.png")
     figures.fig_reliability(comparison, out / "fig_reliability.png")
+    fig_large_push(large, out / "fig_large_push.png")
     meta = replace(metrics.meta, wall_time_s=time.perf_counter() - t0)
     document = {
         **replace(metrics, meta=meta).to_json(),
         "summary": [row.to_json() for row in summary],
+        "large_push": {"cases": [c.to_json() for c in large]},
     }
     atomic_write_text(out / "metrics.json", json.dumps(document, indent=1, allow_nan=False) + "\n")
     atomic_write_text(out / "report.md", render_report(document))
