@@ -29,6 +29,7 @@ COLUMN_UNITS: dict[str, str] = {
     "encoder_counts": "counts",
     "seq": "1",
     "t_board_s": "s",
+    "t_host_unix_s": "s",
 }
 
 

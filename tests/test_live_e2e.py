@@ -109,6 +109,9 @@ def _check(tmp: Path, sent: dict, summary: dict, out: str) -> None:
     )
     want = [(a, b, c, d, e, round(f, 9)) for a, b, c, d, e, f in sent["good"]]
     assert got == want
+    # every sample is stamped with the host's clock too (UNIX time), in arrival order
+    host = rec.extras["t_host_unix_s"]
+    assert np.all(np.diff(host) >= 0) and abs(float(host[-1]) - time.time()) < 3600
     # one grasp of a synthetic object at 240 mm: one event, printed live, close to the truth
     events = summary["events"]
     assert len(events) == 1

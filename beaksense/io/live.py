@@ -36,8 +36,8 @@ from beaksense.io import protocol as proto
 from beaksense.io.logs import write_csv_sidecar
 from beaksense.io.rawcsv import raw_to_si
 
-RAW_RECORD_COLUMNS = "t,gauge1_raw,gauge2_raw,encoder_counts,theta_l,seq,t_board_s"
-SI_RECORD_COLUMNS = "t,gamma1,gamma2,theta_m,theta_l,seq,t_board_s"
+RAW_RECORD_COLUMNS = "t,gauge1_raw,gauge2_raw,encoder_counts,theta_l,seq,t_board_s,t_host_unix_s"
+SI_RECORD_COLUMNS = "t,gamma1,gamma2,theta_m,theta_l,seq,t_board_s,t_host_unix_s"
 
 
 @dataclass
@@ -149,16 +149,24 @@ class Recorder:
     #: ``os.write``, replaceable to simulate a full disk in tests.
     _os_write = staticmethod(os.write)
 
-    def add(self, t: float, s: proto.BoardSample, t_board_s: float) -> None:
-        """Buffer one accepted sample (nothing once the recorder has stopped on an error)."""
+    def add(
+        self, t: float, s: proto.BoardSample, t_board_s: float, t_host_s: float | None = None
+    ) -> None:
+        """Buffer one accepted sample (nothing once the recorder has stopped on an error).
+
+        ``t_host_s`` is the host's clock (UNIX time [s]) when the sample arrived (default:
+        now); it is recorded beside the board's time, so a recording can be aligned with
+        other logs of the robot.
+        """
         if self.failed is not None:
             return
+        host = time.time() if t_host_s is None else t_host_s
         tl = s.theta_l_mrad * 1e-3
         if self.fmt == "raw":
-            row = (t, s.gauge1, s.gauge2, float(s.encoder), tl, float(s.seq), t_board_s)
+            row = (t, s.gauge1, s.gauge2, float(s.encoder), tl, float(s.seq), t_board_s, host)
         else:
             g1, g2, tm = raw_to_si(self.cal, s.gauge1, s.gauge2, s.encoder)
-            row = (t, g1, g2, tm, tl, float(s.seq), t_board_s)
+            row = (t, g1, g2, tm, tl, float(s.seq), t_board_s, host)
         self._rows.append(",".join(map(repr, row)) + "\n")
         self.recorded += 1
 
