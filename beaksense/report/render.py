@@ -616,7 +616,7 @@ def render_report(metrics: Mapping[str, Any]) -> str:
         render_table2(m),
         render_sensitivity(m),
         render_comparison(m),
-        render_large_push_section(m),
+        render_large_push_section(metrics),
         render_how_to_reproduce(),
     ]
     return "\n\n".join(s for s in sections if s) + "\n"
