@@ -14,7 +14,7 @@ from beaksense.errors import OutputError
 from beaksense.io import protocol as proto
 from beaksense.io.emulator import board_fields
 from beaksense.io.formats import read_recording, write_blocks, write_recording
-from beaksense.io.live import Recorder
+from beaksense.io.live import RAW_RECORD_COLUMNS, Recorder
 from beaksense.io.output import (
     Output,
     PendingFile,
@@ -208,7 +208,7 @@ def test_full_disk_cuts_back_to_the_last_whole_line_and_estimation_goes_on(tmp_p
     text = path.read_text()
     assert text.endswith("\n")  # the partial last line is gone
     rows = [r for r in text.splitlines() if r and not r.startswith("#")][1:]
-    assert all(len(r.split(",")) == 7 for r in rows)
+    assert all(len(r.split(",")) == len(RAW_RECORD_COLUMNS.split(",")) for r in rows)
     assert len(rows) == recorder.acknowledged == session.stats.recorded > 0
     assert len(messages) == 1 and "the disk is full" in messages[0]
     assert recorder.failed == "the disk is full"
