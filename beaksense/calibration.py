@@ -27,8 +27,6 @@ from __future__ import annotations
 
 import csv
 import math
-import re
-import tomllib
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -36,10 +34,9 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import NDArray
 
-from beaksense.config import SensorConfig, config_from_mapping, load_config
-from beaksense.errors import BeaksenseError, ConfigError, LogFormatError
+from beaksense.config import SensorConfig
+from beaksense.errors import BeaksenseError, LogFormatError
 from beaksense.io.logs import capped_lines, parse_number
-from beaksense.io.output import atomic_write_text
 from beaksense.recording import Recording
 
 R2_WARN = 0.999
@@ -384,47 +381,13 @@ def refuse_contacts(cfg: SensorConfig, recording: Recording) -> None:
             )
 
 
-_MINIMAL_CONFIG = "[beam]\n\n[gauges]\n\n[estimator]\n"
-
-
 def update_config_file(path: str | Path, section: str, values: dict[str, float]) -> SensorConfig:
-    """Set ``values`` in ``[section]`` of a TOML config, keeping every other line.
+    """Set ``values`` in ``[section]`` of a TOML config, keeping its comments and layout.
 
     A missing file is created with empty required sections (the prototype's values). The
-    result is re-loaded and validated; on a validation error the file is left unchanged.
+    result is validated first; on an error the file is left unchanged. The file is
+    replaced atomically (:func:`beaksense.config_edit.set_config_values`, tomlkit).
     """
-    p = Path(path)
-    text = p.read_text(encoding="utf-8") if p.exists() else _MINIMAL_CONFIG
-    lines = text.splitlines()
-    head = re.compile(r"^\s*\[([^\[\]]+)\]\s*(#.*)?$")
-    start = end = None
-    for i, line in enumerate(lines):
-        m = head.match(line)
-        if m:
-            if start is not None and end is None:
-                end = i
-            if m.group(1).strip() == section:
-                start = i
-    if start is None:
-        if lines and lines[-1].strip():
-            lines.append("")
-        lines.append(f"[{section}]")
-        start, end = len(lines) - 1, len(lines)
-    elif end is None:
-        end = len(lines)
-    pending = dict(values)
-    for i in range(start + 1, end):
-        m = re.match(r"^\s*([A-Za-z0-9_]+)\s*=", lines[i])
-        if m and m.group(1) in pending:
-            lines[i] = f"{m.group(1)} = {pending.pop(m.group(1))!r}"
-    insert = [f"{k} = {v!r}" for k, v in pending.items()]
-    while end > start + 1 and not lines[end - 1].strip():
-        end -= 1
-    lines[end:end] = insert
-    new_text = "\n".join(lines) + "\n"
-    try:
-        config_from_mapping(tomllib.loads(new_text), source=str(p))
-    except tomllib.TOMLDecodeError as exc:
-        raise ConfigError(f"{p}: the updated file would not be valid TOML ({exc})") from None
-    atomic_write_text(p, new_text)  # a unique temporary file, renamed: p is never cut
-    return load_config(p)
+    from beaksense.config_edit import set_config_values
+
+    return set_config_values(path, {section: values})

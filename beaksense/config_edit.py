@@ -10,7 +10,9 @@ bad value leaves the file untouched.
 
 from __future__ import annotations
 
+import contextlib
 import os
+import tempfile
 import tomllib
 from collections.abc import Mapping
 from pathlib import Path
@@ -80,10 +82,24 @@ def set_config_values(
     if not new_text.endswith("\n"):
         new_text += "\n"
     cfg = config_from_mapping(tomllib.loads(new_text), source=str(p))
-    tmp = p.with_name(p.name + ".tmp")
-    tmp.write_text(new_text, encoding="utf-8")
-    os.replace(tmp, p)
+    _replace_file(p, new_text)
     return cfg
+
+
+def _replace_file(path: Path, text: str) -> None:
+    """Write ``text`` to a unique temporary file beside ``path``, fsync it and rename it
+    over ``path``: ``path`` is never cut, and no other file is touched."""
+    fd, tmp = tempfile.mkstemp(dir=path.parent or ".", prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "w", encoding="utf-8") as handle:
+            handle.write(text)
+            handle.flush()
+            os.fsync(handle.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        with contextlib.suppress(OSError):
+            os.unlink(tmp)
+        raise
 
 
 __all__ = ["MINIMAL_CONFIG", "set_config_values"]

@@ -179,3 +179,22 @@ def test_cli_threshold_over_files_any_format(tmp_path: Path, cfg: SensorConfig) 
     assert load_config(out).estimator.impact_threshold_nm == pytest.approx(
         calibrate_threshold(SensorConfig(), recs), rel=1e-12
     )
+
+
+def test_write_back_keeps_comments_and_inline_tables(tmp_path):
+    from beaksense.calibration import update_config_file
+
+    p = tmp_path / "my.toml"
+    p.write_text(
+        "# my beak, rod 2\ncalibration = { gauge1_gain_nm_per_unit = 2.0 }\n"
+        "[beam]\nlength_m = 0.3  # measured\n\n"
+        "[gauges]\n\n[estimator]\ncutoff_rad_s = 15.0  # from design\n"
+    )
+    cfg = update_config_file(p, "estimator", {"impact_threshold_nm": 0.012})
+    text = p.read_text()
+    assert "# my beak, rod 2" in text and "# measured" in text and "# from design" in text
+    assert cfg.estimator.impact_threshold_nm == 0.012
+    cfg = update_config_file(p, "calibration", {"gauge2_gain_nm_per_unit": 3.0})
+    assert cfg.calibration.gauge1_gain_nm_per_unit == 2.0  # the inline table kept
+    assert cfg.calibration.gauge2_gain_nm_per_unit == 3.0
+    assert [f.name for f in tmp_path.iterdir()] == ["my.toml"]  # no temporary left behind
