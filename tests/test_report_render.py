@@ -68,7 +68,9 @@ def test_no_number_is_typed_in_the_prose(module):
 
 
 def test_metrics_round_trip_through_json(document, metrics):
-    assert metrics.to_json() == {k: v for k, v in document.items() if k != "summary"}
+    # the summary and the large-push series are records of their own, beside the metrics
+    own = ("summary", "large_push")
+    assert metrics.to_json() == {k: v for k, v in document.items() if k not in own}
 
 
 def test_render_report_is_its_sections(document, metrics):
