@@ -76,13 +76,13 @@ def test_variance_fraction_is_the_sum_of_the_squared_impulse_response():
 
 
 # --- item 4: predicted 1σ against the spread of the estimator's own code ----------------
-DESIGNS = {"prototype": SensorConfig, "carbon": carbon, "glass": glass}
+SENSORS = {"prototype": SensorConfig, "carbon": carbon, "glass": glass}
 
 
 @pytest.mark.parametrize("method", ["paper", "beaksense"])
-@pytest.mark.parametrize("name", list(DESIGNS))
+@pytest.mark.parametrize("name", list(SENSORS))
 def test_predicted_std_matches_monte_carlo_within_15_percent(name, method):
-    cfg = DESIGNS[name]()
+    cfg = SENSORS[name]()
     sensors = sensor_model_from_name("typical")
     noise = NoiseLevels.from_sensor_model(sensors)
     push = PushForce()
