@@ -111,3 +111,34 @@ def test_every_command_is_registered_and_version(runner):
     ]
     r = runner.invoke(cli, ["--version"])
     assert r.exit_code == 0 and r.output == "beaksense, version 0.1.0\n"
+
+
+def test_a_reader_that_goes_away_is_not_an_error(tmp_path):
+    # `beaksense estimate … | head`: the pipe closes before the output is written
+    import subprocess
+    import sys
+
+    log = tmp_path / "g.csv"
+    subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "beaksense.cli",
+            "synthesize",
+            "--contact-mm",
+            "200",
+            "--out",
+            str(log),
+        ],
+        check=True,
+        capture_output=True,
+    )
+    p = subprocess.Popen(
+        [sys.executable, "-m", "beaksense.cli", "estimate", str(log), "--json"],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+    )
+    p.stdout.close()
+    err = p.stderr.read().decode()
+    p.stderr.close()
+    assert p.wait() == 141 and "Traceback" not in err and "Error" not in err

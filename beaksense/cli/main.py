@@ -49,6 +49,17 @@ def one_line_error(exc: BaseException) -> str:
     )
 
 
+def _silence_stdout() -> None:
+    """Point stdout at /dev/null, so that flushing it at exit cannot fail again."""
+    import os
+
+    try:
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+    except (OSError, ValueError):  # no real stdout (captured): nothing to silence
+        pass
+
+
 class BeaksenseGroup(click.Group):
     """The command group: every failure of a command becomes one line ``error: ...`` and
     a non-zero exit status, unless ``--debug`` asks for the traceback."""
@@ -64,6 +75,11 @@ class BeaksenseGroup(click.Group):
             raise
         except KeyboardInterrupt:
             raise click.Abort() from None
+        except BrokenPipeError:
+            # the reader of our output went away (``beaksense estimate … | head``): not an
+            # error of the command; stop quietly, as Unix tools do
+            _silence_stdout()
+            raise click.exceptions.Exit(141) from None
         except Exception as exc:
             if ctx.params.get("debug"):
                 raise
