@@ -156,6 +156,10 @@ def main() -> None:
             bench_sim.run(results)
             print("simulator accuracy ...", flush=True)
             bench_sim.accuracy(results)
+        import bench_nonlinear
+
+        print("geometrically exact beam: speed ...", flush=True)
+        bench_nonlinear.speed(results)
     before = Path(__file__).resolve().parent / "before-refactor.md"
     if before.exists():
         results += ["", before.read_text(encoding="utf-8").replace("# Before", "## Before", 1)]
