@@ -16,7 +16,7 @@ from pathlib import Path
 
 import click
 
-from beaksense.cli.options import config_option, load_config_or_exit
+from beaksense.cli.options import POSITIVE, config_option, finite, load_config_or_exit
 from beaksense.errors import BeaksenseError
 
 CONFIG_OPTION = config_option()
@@ -65,7 +65,7 @@ def _band(text: str | None, option: str) -> tuple[float, float] | None:
 )
 @click.option(
     "--nearest-contact-mm",
-    type=float,
+    type=POSITIVE,
     default=None,
     help="The nearest contact point the application expects [mm] (warns if x2 is beyond).",
 )
@@ -243,21 +243,30 @@ def sweep_cmd(
     help="Grasp band LO,HI [mm] the design must cover (default: the config's [x2, L]).",
 )
 @click.option(
-    "--max-mass-g", type=float, default=None, help="Largest beam mass [g] (default: the config's)."
+    "--max-mass-g",
+    type=POSITIVE,
+    default=None,
+    help="Largest beam mass [g] (default: the config's).",
 )
 @click.option(
     "--min-cutoff",
-    type=float,
+    type=POSITIVE,
     default=None,
     help="Smallest acceptable cut-off ω1,min/7 [rad/s] (default: the config's cutoff_rad_s).",
 )
-@click.option("--push-deg", default=10.0, show_default=True, help="Motor push [°].")
+@click.option(
+    "--push-deg",
+    type=finite(0.0, 90.0, min_open=True),
+    default=10.0,
+    show_default=True,
+    help="Motor push [°], in (0, 90].",
+)
 @click.option(
     "--servo-stiffness", default=0.6, show_default=True, help="Servo stiffness k_s [N·m/rad]."
 )
 @click.option(
     "--max-force-n",
-    type=float,
+    type=POSITIVE,
     default=None,
     help="Largest expected force for the deflection limit [N] (default: the push force).",
 )

@@ -113,7 +113,7 @@ def _estimator_name(method: str, no_gravity: bool) -> str:
 @click.option(
     "--replay",
     "replay_speed",
-    type=float,
+    type=POSITIVE,
     is_flag=False,
     flag_value=1.0,
     default=None,

@@ -201,19 +201,19 @@ def info_cmd(path: Path, config_path: Path | None) -> None:
 )
 @click.option(
     "--force-n",
-    type=float,
+    type=POSITIVE,
     default=None,
-    help="--control force: setpoint F_ref [N] (default [control] force_n).",
+    help="--control force: setpoint F_ref [N], > 0 (default [control] force_n).",
 )
 @click.option(
     "--hold-s",
-    type=float,
+    type=NON_NEGATIVE,
     default=None,
     help="--control force: release this long after the impact [s] (default: hold to the end).",
 )
 @click.option(
     "--approach-after",
-    type=float,
+    type=NON_NEGATIVE,
     default=0.3,
     show_default=True,
     help="--control force: start the approach this long after the first sample [s].",
@@ -422,10 +422,10 @@ def live_cmd(
 )
 @click.option(
     "--duration",
-    type=float,
+    type=finite(0.0, 3600.0, min_open=True),
     default=4.0,
     show_default=True,
-    help="--model fe: simulated (= real) time [s].",
+    help="--model fe: simulated (= real) time [s], in (0, 3600].",
 )
 @click.option(
     "--servo",

@@ -203,9 +203,9 @@ def _parse_noise(values: tuple[str, ...]) -> dict[str, Any]:
 )
 @click.option(
     "--force-n",
-    type=float,
+    type=POSITIVE,
     default=None,
-    help="--control force: setpoint F_ref [N] (default [control] force_n).",
+    help="--control force: setpoint F_ref [N], > 0 (default [control] force_n).",
 )
 def simulate_cmd(
     contact_mm: float | None,
