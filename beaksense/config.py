@@ -227,10 +227,11 @@ class EstimatorConfig:
         "residue's own recent size, 'fixed' is the paper's |residue| > impact_threshold_nm.",
     )
     force_model: str = _choice(
-        "modal",
-        ("modal", "static"),
+        "blend",
+        ("blend", "modal", "static"),
         "beaksense method: force from the gauge weights the first contact mode does not "
-        "disturb ('modal') or eq. 11 ('static').",
+        "disturb ('modal'), eq. 11 ('static'), or 'blend': modal while the contact mode "
+        "rings, the least-noise mix of the two as the ring dies out.",
     )
     statics: str = _choice(
         "auto",
@@ -252,7 +253,7 @@ class EstimatorConfig:
         "beaksense method: the force must stay below release_force_n this long for a release.",
     )
     max_point_std_m: float = _key(
-        0.005, "m", "beaksense method: an estimate is valid only while 1σ of x_c is below this."
+        0.007, "m", "beaksense method: an estimate is valid only while 1σ of x_c is below this."
     )
     gauge_noise_std_nm: float = _key(
         0.0,

@@ -41,8 +41,12 @@ def test_detection_within_two_samples_with_typical_noise(comparison):
 
 def test_faster_than_the_paper_and_no_worse_settled(comparison):
     b, p = comparison.beaksense, comparison.paper
-    assert b.time_to_point_s.median <= 0.095 < 0.3 <= p.time_to_point_s.median
-    assert b.time_to_point_s.p90 <= 0.105
+    assert b.time_to_point_s.median <= 0.085 < 0.3 <= p.time_to_point_s.median
+    # the targets: every grasp within ±10 mm by 0.10 s and within the force band by
+    # 0.15 s after first contact, and staying there (no margin on the first: the worst
+    # grasps, near the tip, are limited by the gauge noise)
+    assert b.time_to_point_s.max <= 0.100
+    assert b.time_to_force_s.max <= 0.150
     assert b.worst_point_error_mm <= p.worst_point_error_mm
     assert b.settled_force_error_n.max <= p.settled_force_error_n.max
     assert b.missed == 0 and b.extra_events == 0

@@ -88,12 +88,17 @@ def test_predicted_std_matches_monte_carlo_within_15_percent(name, method):
     push = PushForce()
     x2, L = cfg.grasp_zone_m
     seeds = 240 if method == "paper" else 120
-    for frac in (0.1, 0.5, 1.0):
+    for frac in (0.1, 0.5, 0.9, 1.0):
         a = x2 + frac * (L - x2)
         F = float(push.force_n(cfg.flexural_rigidity_nm2, a))
         sx, sf = predicted_errors(cfg, noise, a, F, method=method)
         mc = monte_carlo_errors(cfg, sensors, a, F, seeds=seeds, first_seed=1000, method=method)
-        assert mc.point_std_m == pytest.approx(float(sx), rel=0.15), (a, method)
+        if frac == 1.0 and method == "beaksense":
+            # at the tip the tracker reads an estimate just beyond it as the tip: its
+            # spread is cut on one side, the prediction is an upper bound
+            assert mc.point_std_m < float(sx), (a, method)
+        else:
+            assert mc.point_std_m == pytest.approx(float(sx), rel=0.15), (a, method)
         assert mc.force_std_n == pytest.approx(float(sf), rel=0.15), (a, method)
 
 

@@ -110,6 +110,95 @@ def test_one_sigma_is_calibrated_on_white_noise():
         assert 0.92 < np.mean(np.abs(z) < 2) < 0.98
 
 
+def test_no_valid_estimate_before_four_samples_in_the_fit():
+    """Two or three samples always lie close to some line: the scatter that σ_x is made
+    of says nothing yet, so the first valid estimate is the fourth sample's."""
+    tr = rigid_tracker()
+    reasons = []
+    for f in (0.1, 0.12, 0.14, 0.16, 0.18):
+        g1, g2 = static_moments(0.2, f, 0.0)
+        reasons.append(tr.step(float(g1), float(g2), 0.0, 2e-4)[4])
+    assert reasons == [Reason.UNCERTAIN] * 3 + [Reason.VALID] * 2
+
+
+def test_estimate_just_beyond_the_tip_reads_as_the_tip():
+    """A fit that lands beyond L by less than 2σ_x is the tip (the most likely point on
+    the beam); far beyond, it is outside the grasp zone."""
+    rng = np.random.default_rng(5)
+    sigma = 2e-4
+    clipped = outside = 0
+    for _ in range(300):
+        tr = rigid_tracker(estimator__max_point_std_m=1.0)
+        for f in np.linspace(0.02, 0.06, 8):  # small forces: σ_x of several mm
+            g1, g2 = static_moments(L, f, 0.0)
+            point, _, std, _, reason = tr.step(
+                float(g1 + rng.normal(0, sigma)), float(g2 + rng.normal(0, sigma)), 0.0, sigma
+            )
+        assert point <= L + 1e-12 or reason is Reason.OUTSIDE_GRASP_ZONE
+        if reason is Reason.OUTSIDE_GRASP_ZONE:
+            outside += 1
+            assert point - L > 2 * std
+        elif point == L:
+            clipped += 1
+            assert reason is Reason.VALID
+    # about half the fits land beyond the tip, nearly all within 2σ
+    assert 100 < clipped < 200 and outside < 15
+    # a contact far beyond the tip (moments of a load at 1.3 L) is never read as the tip
+    tr = rigid_tracker(estimator__max_point_std_m=1.0)
+    for f in np.linspace(0.2, 0.4, 8):
+        g1, g2 = static_moments(1.3 * L, f, 0.0)
+        reason = tr.step(float(g1), float(g2), 0.0, sigma)[4]
+    assert reason is Reason.OUTSIDE_GRASP_ZONE
+
+
+def test_blended_force_rejects_the_ring_and_then_takes_the_least_noise_mix():
+    """Static noisy contact: the blend's error is well below both the modal and the eq.-11
+    force's. With the first contact mode
+    ringing on top (its gauge moments from the closed-form mode shape), the blend keeps
+    the ring out as the modal force does, while eq. 11 lets it in."""
+    rng = np.random.default_rng(3)
+    sigma, xc, f0 = 2e-4, 0.28, 0.15
+    xs, ps, qs = modal_force_weights(CFG)
+    p, q = np.interp(xc, xs, ps), np.interp(xc, xs, qs)
+    norm = p * xc + q * (xc - X2)
+    wm = np.array([p, q]) / norm
+    ws = np.array([1.0, -1.0]) / X2
+    beta = np.clip(wm @ (wm - ws) / ((wm - ws) @ (wm - ws)), 0.0, 1.0)
+    least = np.linalg.norm(wm - beta * (wm - ws)) * sigma
+    assert 0.0 < beta < 1.0 and least < 0.8 * np.linalg.norm(wm) * sigma
+    m1, m2, fm = contact_mode_loads(CFG, xc)
+    omega = 330.0  # about ω1 at this x_c (its value does not matter to the weights)
+    spread = {}
+    for ring_nm, model in (
+        (0.0, "blend"),
+        (0.0, "modal"),
+        (0.0, "static"),
+        (0.01, "blend"),
+        (0.01, "modal"),
+        (0.01, "static"),
+    ):
+        errors = []
+        for _ in range(40):
+            tr = rigid_tracker(estimator__force_model=model)
+            for k in range(200):
+                eta = ring_nm * math.cos(omega * k * T + 1.0)  # the mode's moment at gauge 1
+                g1, g2 = static_moments(xc, f0, 0.0)
+                g1 += eta * m1 + rng.normal(0, sigma)
+                g2 += eta * m2 + rng.normal(0, sigma)
+                force = tr.step(float(g1), float(g2), 0.0, sigma)[1]
+                if k >= 100:  # the true contact force carries the mode's share
+                    errors.append(force - (f0 + eta * fm))
+        spread[ring_nm, model] = float(np.sqrt(np.mean(np.square(errors))))
+    # no ring: less than half the error of either (measured: 0.37×), and above the
+    # closed-form least-noise mix, which leaves out the fitted point's share of the modal
+    # force (measured: 2.2× it)
+    assert spread[0.0, "blend"] < 0.5 * min(spread[0.0, "modal"], spread[0.0, "static"])
+    assert least < spread[0.0, "blend"] < 3.0 * least
+    # a ring: eq. 11 lets it in, the blend keeps it out as the modal force does
+    assert spread[0.01, "static"] > 5 * spread[0.01, "modal"]
+    assert spread[0.01, "blend"] < 1.5 * spread[0.01, "modal"]
+
+
 def test_contact_before_the_second_gauge_is_flagged_never_valid():
     tr = rigid_tracker()
     for f in np.linspace(0.05, 0.8, 60):
@@ -246,9 +335,7 @@ def runs(grasps):
 
 
 def test_contact_point_within_10_mm_by_a_tenth_of_a_second(runs):
-    """Target: ≤ 0.10 s after first contact for every grasp. Measured on these 96 grasps
-    (typical noise): median 0.089 s, max 0.117 s near the tip — the target is missed by
-    the slowest tenth. The test pins the measured values (a regression fails) and the
+    """Target: ≤ 0.10 s after first contact for every grasp (and staying there); the
     paper method's 0.3 s is far behind."""
     times = [
         time_in_band_s(
@@ -256,14 +343,13 @@ def test_contact_point_within_10_mm_by_a_tenth_of_a_second(runs):
         )
         for xc, _, raw, res, _ in runs
     ]
-    assert np.median(times) <= 0.095
-    assert np.mean(np.array(times) <= 0.10) >= 0.8
-    assert max(times) <= 0.125
+    assert np.median(times) <= 0.085
+    assert max(times) <= 0.10
 
 
 def test_instantaneous_force_within_tolerance_by_0_15_s(runs):
     """|F − F_true| ≤ max(0.03 N, 5 %) of the instantaneous FE contact force, on every
-    sample from ≤ 0.15 s after first contact on (measured here: max 0.117 s)."""
+    sample from ≤ 0.15 s after first contact on."""
     times = []
     for _, _, raw, res, _ in runs:
         f = raw.contact_force_n

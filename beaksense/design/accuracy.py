@@ -141,7 +141,10 @@ def variance_fraction(sample_period_s: float, time_constant_s: float) -> float:
 def force_weights(cfg: SensorConfig, points_m: ArrayLike, method: str) -> NDArray[np.float64]:
     """Weights (p, q) of the force F = p M1 + q M2 the method uses, shape (n, 2):
     eq. 11 (1/x2, −1/x2) for ``paper`` and ``force_model = "static"``, the modal weights
-    of :func:`beaksense.model.modes.modal_force_weights` otherwise."""
+    w_m of :func:`beaksense.model.modes.modal_force_weights` for ``"modal"``, and for
+    ``"blend"`` the mix the tracker settles to once the ring has died out: the point
+    (1 − β) w_m + β w_s of least norm between w_m and eq. 11's w_s,
+    β = w_m·(w_m − w_s) / |w_m − w_s|² clipped to [0, 1]."""
     a = np.atleast_1d(np.asarray(points_m, dtype=float))
     x2 = cfg.gauges.x2_m
     if method == "paper" or cfg.estimator.force_model == "static":
@@ -151,7 +154,12 @@ def force_weights(cfg: SensorConfig, points_m: ArrayLike, method: str) -> NDArra
     xs, ps, qs = modal_force_weights(cfg)
     p, q = np.interp(a, xs, ps), np.interp(a, xs, qs)
     norm = p * a + q * (a - x2)  # statics exact at x_c, as the tracker scales them
-    return np.column_stack([p / norm, q / norm])
+    p, q = p / norm, q / norm
+    if cfg.estimator.force_model == "blend":
+        ep, eq = p - 1.0 / x2, q + 1.0 / x2
+        beta = np.clip((p * ep + q * eq) / (ep * ep + eq * eq), 0.0, 1.0)
+        p, q = p - beta * ep, q - beta * eq
+    return np.column_stack([p, q])
 
 
 def averaging_fraction(cfg: SensorConfig, method: str) -> float:

@@ -15,7 +15,14 @@ impact on, unfiltered:
   contact near x2 on the prototype). The force is therefore F = p M1 + q M2 with the
   weights that the first contact mode at the fitted x_c does not disturb
   (:func:`beaksense.model.modes.modal_force_weights`; ``force_model = "modal"``), or
-  eq. 11 (``force_model = "static"``).
+  eq. 11 (``force_model = "static"``). The modal weights pay for their immunity to the ring
+  with more noise (near x2 about twice eq. 11's), so the default ``force_model = "blend"``
+  moves from the modal force to the least-noise mix of the two as the ring dies out: with
+  D = F_static − F_modal (ring plus noise) and P its running mean square over
+  :data:`RING_MEMORY_S`, F = F_modal + β D with the least mean-square-error
+  β = (σ_M² w_m·(w_m − w_s) + V) / P in [0, 1] (w_m, w_s the two weight vectors, V the
+  variance that the fitted point's error gives the modal force; eq. 11's does not depend
+  on the point).
 * **Contact point.** While the object holds the beam at x_c, every sample (M1, M2) lies on
   the line through the origin with direction (x_c, x_c − x2), whatever the force. The
   contact point is the direction of that line fitted by total least squares to the samples
@@ -31,18 +38,22 @@ impact on, unfiltered:
   noise σ_M known before the impact gives, σ_M s √(Σ w_k² |M_k|²) / (x2 μ) — the textbook
   two-gauge result σ_a = σ_M √(a² + (a − Δ)²)/(F Δ) for one sample. The offsets' own
   uncertainty σ_b adds σ_b² s / (F̄ x2)² (F̄ the fit's RMS force): offsets do not average
-  out. The instantaneous force has σ_F = |w| √(σ_M² + σ_b²), w = (p, q) its weights (for
-  eq. 11 |w| = √2 / x2).
+  out. The instantaneous force has σ_F² = |w|² (σ_M² + σ_b²) + (F (p + q) σ_x)² − 2 F (p + q)
+  cov(w·ε, δx_c), w = (p, q) its (blended) weights (for eq. 11 |w| = √2 / x2); the last two
+  terms are the fitted x_c's error δx_c, at which the weights are read (zero for eq. 11,
+  p + q = 0), and its covariance with this sample's noise ε (the TLS fit linearised).
 * **Settled force.** The force averaged over the same memory,
   :attr:`ContactTracker.mean_force_n`, is the event's settled force (the per-sample force
   tracks the instantaneous one); its 1σ takes the fit's scatter per degree of freedom
   (the minor eigenvalue of S, shrunk to σ_M with the weight of :data:`PRIOR_SAMPLES`
   samples) as the noise level.
 * **Checks**, in order: valid readings; F > 0; x_c in the grasp zone [x2, L] (± the
-  tolerance); x_c not at x2 within max(tolerance, 2σ_x) — a contact at or before the
-  second gauge leaves M2 ≈ 0 and reads as x2 exactly, so it is flagged, never valid; the
-  tip deflection within 10 % of L (paper hypothesis 1; with ``statics = "auto"`` or
-  ``"elastica"`` the validity map's check instead); σ_x ≤ ``max_point_std_m``.
+  tolerance; beyond the tip by at most max(tolerance, 2σ_x) the estimate is the tip itself,
+  the most likely point on the beam); x_c not at x2 within max(tolerance, 2σ_x) — a
+  contact at or before the second gauge leaves M2 ≈ 0 and reads as x2 exactly, so it is
+  flagged, never valid; the tip deflection within 10 % of L (paper hypothesis 1; with
+  ``statics = "auto"`` or ``"elastica"`` the validity map's check instead); at least
+  :data:`MIN_FIT_SAMPLES` samples in the fit and σ_x ≤ ``max_point_std_m``.
 * **Large deflection** (``statics``, :mod:`beaksense.estimation.large_deflection`). With
   ``"elastica"`` the fitted point and the force, read as a linear estimate, are mapped
   through the inverse of the exact large-deflection statics (contact arc length and normal
@@ -74,6 +85,13 @@ from beaksense.model.modes import modal_force_weights
 
 #: Weight, in samples, of the noise level known before the impact in the fit's σ_M.
 PRIOR_SAMPLES = 8.0
+#: Fewest samples in the fit for a valid estimate: with fewer, the scatter off the line
+#: (which σ_x is made of) says nothing yet, and the first samples after an impact hold
+#: its transient (two of them can lie on a line far from the contact point by chance).
+MIN_FIT_SAMPLES = 4
+#: Memory of the ring's power in the blended force [s] (about the slowest contact
+#: mode's period on the prototype).
+RING_MEMORY_S = 0.05
 
 _VALID = Reason.VALID
 _NON_FINITE = Reason.NON_FINITE_INPUT
@@ -109,6 +127,11 @@ class TrackerSettings:
     force_weights : tuple of three tuples, optional
         (x_c [m], p [1/m], q [1/m]) on a uniform grid over the grasp zone, the modal force
         weights; ``None`` for eq. 11.
+    force_blend : bool
+        Blend the modal force towards the least-noise mix with eq. 11 as the contact mode's
+        ring dies out (``force_model = "blend"``; module docstring).
+    sample_period_s : float
+        T [s], for the memory of the ring's power.
     statics : str
         ``"linear"``, ``"elastica"`` or ``"auto"`` (``[estimator] statics``).
     large_deflection : LargeDeflectionTable, optional
@@ -127,6 +150,8 @@ class TrackerSettings:
     force_weights: tuple[tuple[float, ...], tuple[float, ...], tuple[float, ...]] | None = None
     statics: str = "linear"
     large_deflection: LargeDeflectionTable | None = None
+    force_blend: bool = False
+    sample_period_s: float = 0.005
 
     @classmethod
     def from_config(cls, cfg: SensorConfig, with_statics: bool = False) -> TrackerSettings:
@@ -146,7 +171,11 @@ class TrackerSettings:
             memory_factor=math.exp(-est.sample_period_s / est.point_memory_s),
             zone_tolerance_m=est.grasp_zone_tolerance_m,
             max_point_std_m=est.max_point_std_m,
-            force_weights=modal_force_weights(cfg) if est.force_model == "modal" else None,
+            force_weights=(
+                modal_force_weights(cfg) if est.force_model in ("modal", "blend") else None
+            ),
+            force_blend=est.force_model == "blend",
+            sample_period_s=est.sample_period_s,
             statics=est.statics,
             large_deflection=(
                 large_deflection_table(cfg) if with_statics and est.statics != "linear" else None
@@ -165,11 +194,14 @@ class ContactTracker:
     __slots__ = (
         "_a",
         "_b",
+        "_blend",
+        "_count",
         "_d",
         "_deflection_limit_m",
         "_force_std_per_noise",
         "_fsum",
         "_grid",
+        "_gsum",
         "_h",
         "_half_l2",
         "_half_r2",
@@ -177,7 +209,10 @@ class ContactTracker:
         "_low",
         "_n",
         "_n2",
+        "_pd",
+        "_point_std",
         "_q",
+        "_ring_memory",
         "_statics",
         "_table",
         "_tip_force",
@@ -207,6 +242,8 @@ class ContactTracker:
             xs, ps, qs = w
             step = (xs[-1] - xs[0]) / (len(xs) - 1)
             self._grid = (xs[0], 1.0 / step, len(xs) - 1, ps, qs)
+        self._blend = s.force_blend
+        self._ring_memory = math.exp(-s.sample_period_s / RING_MEMORY_S)
         self._table = s.large_deflection
         # 0: eqs. 10–12 and the 10 % check ("linear", or no table); 2 auto, 3 elastica
         modes = {"linear": 0, "auto": 2, "elastica": 3}
@@ -218,8 +255,45 @@ class ContactTracker:
     def start(self) -> None:
         """Forget the fit: a new contact starts (at the impact)."""
         self._a = self._b = self._d = self._q = self._n = self._n2 = self._fsum = 0.0
+        self._gsum = 0.0
         self._h = 0.0
+        self._count = 0
+        self._pd = self._point_std = _NAN
         self.mean_force_n = self.mean_force_std_n = _NAN
+
+    def _blended_force(
+        self,
+        modal_n: float,
+        static_n: float,
+        wp: float,
+        wq: float,
+        noise2: float,
+        input_ok: bool,
+    ) -> tuple[float, float, float]:
+        """The blend of the modal and the eq.-11 force: (F [N], its weights p, q [1/m]).
+
+        D = F_static − F_modal holds the ring (which the modal weights leave out), the
+        noise, and the modal force's share of the fitted point's error, −F (p + q) δx_c;
+        P = E[D²], a running mean over :data:`RING_MEMORY_S`, is all three. With the
+        weights w_m = (p, q) and w_s = (1, −1)/x2, σ_M² the gauge noise and
+        V = (F (p + q) σ_x)², the blend F = F_modal + β D of least mean-square error is
+        β = (σ_M² w_m·(w_m − w_s) + V) / P, clipped to [0, 1]: 0 (the modal force) while
+        the ring is strong, the least-error mix of the two once it has died out.
+        """
+        d = static_n - modal_n
+        if input_ok:
+            pd = self._pd
+            self._pd = d * d if pd != pd else pd + (1.0 - self._ring_memory) * (d * d - pd)
+        pd = self._pd
+        inv_x2 = 1.0 / self.settings.x2_m
+        ep, eq = wp - inv_x2, wq + inv_x2  # w_m − w_s
+        # the modal force also moves by −F (p + q) δx_c with the fitted point (eq. 11 does
+        # not): its variance, at the last sample's σ_x, favours eq. 11 as much
+        via = self._point_std
+        via = modal_n * (wp + wq) * via if via == via else 0.0
+        beta = (noise2 * (wp * ep + wq * eq) + via * via) / pd if pd > 0.0 else 0.0
+        beta = 0.0 if not beta > 0.0 else (1.0 if beta > 1.0 else beta)
+        return modal_n + beta * d, wp - beta * ep, wq - beta * eq  # (1 − β) w_m + β w_s
 
     def step(
         self,
@@ -264,6 +338,7 @@ class ContactTracker:
             self._q = q = self.lam2 * self._q + m1 * m1 + m2 * m2
             self._n = n = lam * self._n + 1.0
             self._n2 = self.lam2 * self._n2 + 1.0
+            self._count += 1
         else:
             a, b, d, q, n = self._a, self._b, self._d, self._q, self._n
         h = 0.5 * (a - d)
@@ -282,6 +357,7 @@ class ContactTracker:
             e2 = e * e / uu if uu > 0.0 else 0.0
             self._h = self.lam2 * self._h + (m1 * m1 + m2 * m2) * e2
         force_gain = self._force_std_per_noise
+        weight_sum = gp = gq = 0.0  # p + q: F moves by −F (p + q) δx_c with the point
         grid = self._grid
         if grid is not None and point - point == 0.0:  # modal weights at the fitted x_c
             x0, inv_step, last, ps, qs = grid
@@ -296,8 +372,17 @@ class ContactTracker:
             # scaled so that statics stays exact at x_c between the table's points
             norm = wp * point + wq * (point - x2)
             if norm > 0.0:
-                force = (wp * m1 + wq * m2) / norm
-                force_gain = math.sqrt(wp * wp + wq * wq) / norm
+                wp /= norm
+                wq /= norm
+                modal = wp * m1 + wq * m2
+                if self._blend:
+                    force, gp, gq = self._blended_force(
+                        modal, force, wp, wq, noise_std_nm * noise_std_nm, input_ok
+                    )
+                else:
+                    force, gp, gq = modal, wp, wq
+                force_gain = math.sqrt(gp * gp + gq * gq)
+                weight_sum = gp + gq
         large = _NAN  # (code of the large-deflection map; nan when not used)
         mode = self._statics
         if mode and force > 0.0 and point - point == 0.0:  # (force > 0: also not nan)
@@ -329,22 +414,47 @@ class ContactTracker:
             point_std = _NAN
         # the instantaneous force: gauge noise only (the modal weights take out the ring
         # that the fit's scatter holds while it lasts); offsets as for the contact point
-        force_std = force_gain * math.sqrt(prior + offset_std_nm * offset_std_nm)
+        # the weights are read at the fitted x_c: its error enters with F (p + q)
+        # the weights are read at the fitted x_c: its error δx enters with −F (p + q) δx;
+        # δx holds this sample's noise too, with the covariance (TLS linearised)
+        # cov(w·ε, δx) = x2 (û·M) (w·n̂) σ_M² / ((û1 − û2)² (μ − ν)), û the fitted direction,
+        # n̂ its normal, μ − ν = 2r the eigenvalue gap
+        via_point = force * weight_sum * point_std if point_std == point_std else 0.0
+        force_var = (
+            force_gain * force_gain * (prior + offset_std_nm * offset_std_nm)
+            + via_point * via_point
+        )
+        if weight_sum != 0.0 and input_ok and r > 0.0 and den != 0.0:
+            cov = x2 * (u1 * m1 + u2 * m2) * (gq * u1 - gp * u2) * prior / (den * den * 2.0 * r)
+            force_var -= 2.0 * force * weight_sum * cov
+        force_std = math.sqrt(force_var) if force_var > 0.0 else 0.0
         if input_ok and force - force == 0.0:  # the force averaged over the fit's memory
             self._fsum = self.lam * self._fsum + force
+            # Σ w² |w_k|²: each sample's weights, blended or not
+            self._gsum = self.lam2 * self._gsum + force_gain * force_gain
             self.mean_force_n = self._fsum / n
-            self.mean_force_std_n = force_gain * math.sqrt(
-                noise2 * self._n2 / (n * n) + offset_std_nm * offset_std_nm
+            via_mean = self.mean_force_n * weight_sum * point_std if point_std == point_std else 0.0
+            self.mean_force_std_n = math.sqrt(
+                noise2 * self._gsum / (n * n)
+                + force_gain * force_gain * offset_std_nm * offset_std_nm
+                + via_mean * via_mean
             )
+        if input_ok:
+            self._point_std = point_std
         if not (point - point == 0.0 and force - force == 0.0):
             return _NAN, _NAN, _NAN, _NAN, _NON_FINITE
         if not input_ok:
             return point, force, point_std, force_std, _NON_FINITE
         if force <= 0.0:
             return point, force, point_std, force_std, _NOT_POSITIVE
-        if not (self._low <= point <= self._high):
-            return point, force, point_std, force_std, _OUTSIDE
         tol = s.zone_tolerance_m
+        if point > s.length_m:  # beyond the tip: noise, within 2σ, reads as the tip
+            over = point - s.length_m
+            if over > self._high - s.length_m and over > 2.0 * point_std:
+                return point, force, point_std, force_std, _OUTSIDE
+            point = s.length_m
+        elif point < self._low:
+            return point, force, point_std, force_std, _OUTSIDE
         if point - x2 < (tol if tol > 2.0 * point_std else 2.0 * point_std):
             return point, force, point_std, force_std, _AT_X2
         if not mode:
@@ -356,7 +466,7 @@ class ContactTracker:
             return point, force, point_std, force_std, _DEFLECTION
         elif large == AMBIGUOUS:
             return point, force, point_std, force_std, _AMBIGUOUS
-        if not point_std <= s.max_point_std_m:
+        if self._count < MIN_FIT_SAMPLES or not point_std <= s.max_point_std_m:
             return point, force, point_std, force_std, _UNCERTAIN
         return point, force, point_std, force_std, _VALID
 
@@ -368,11 +478,14 @@ class GaugeZero:
     the residues r_i = Γ_i − Γ_i^p are then offset + noise (+ the model's error). The
     offsets b_i are running means of the residues, with weight max(1/n, T/τ) for the n-th
     free sample (a plain mean at first, an exponential memory of τ = ``offset_memory_s``
-    later), each innovation clipped to ±:data:`CLIP_SIGMAS` noise levels so that the
-    model's larger errors during fast moves do not drag the offsets. The noise level σ_M is
-    the running RMS of the residues' first differences (var(Δr) = 2σ² for white noise),
-    averaged over both gauges. Nothing is updated outside free motion (the offsets are
-    frozen during a contact) or on invalid samples.
+    later), each innovation clipped to ±:data:`CLIP_SIGMAS` times the innovations' own
+    running RMS (at least σ_M) so that the model's rare large errors during fast moves do
+    not drag the offsets. (Clipping at the gauge noise alone would clip the residue's other
+    part — the IMU's noise through the free-motion model — and its asymmetric tails biased
+    the offsets by ~0.1 σ_M.) The noise level σ_M is the running RMS of the readings'
+    third differences (var(Δ³r) = 20σ² for white noise), averaged over both gauges.
+    Nothing is updated outside free motion (the offsets are frozen during a contact) or on
+    invalid samples.
 
     Parameters
     ----------
@@ -386,6 +499,7 @@ class GaugeZero:
 
     __slots__ = (
         "_history",
+        "_innovation2",
         "_m",
         "_min_weight",
         "_n",
@@ -409,7 +523,7 @@ class GaugeZero:
         self._pending: deque[tuple[float, float, float, float]] = deque()
         self._history: deque[tuple[float, float]] = deque()
         self._n = self._m = 0.0
-        self._noise2 = _NAN
+        self._noise2 = self._innovation2 = _NAN
 
     def restart(self) -> None:
         """A new free-motion segment: the waiting residues are dropped (they held the
@@ -471,12 +585,23 @@ class GaugeZero:
                 wn = NOISE_MIN_WEIGHT
             self._noise2 = v if n2 != n2 else n2 + wn * (v - n2)
         if self.enabled:
-            clip = CLIP_SIGMAS * self.noise_std_nm
+            level = self.noise_std_nm
+            i2 = self._innovation2
+            if i2 > level * level:  # (False for nan)
+                level = math.sqrt(i2)
+            clip = CLIP_SIGMAS * level
             e1 = r1 - self.offset1_nm
             e2 = r2 - self.offset2_nm
             if n > 1.0:
                 e1 = clip if e1 > clip else (-clip if e1 < -clip else e1)
                 e2 = clip if e2 > clip else (-clip if e2 < -clip else e2)
+                # the innovations' mean square: noise and what the free-motion model misses
+                v = 0.5 * (e1 * e1 + e2 * e2)
+                i2 = self._innovation2
+                wi = 1.0 / (n - 1.0)
+                if wi < NOISE_MIN_WEIGHT:
+                    wi = NOISE_MIN_WEIGHT
+                self._innovation2 = v if i2 != i2 else i2 + wi * (v - i2)
             self.offset1_nm += w * e1
             self.offset2_nm += w * e2
 
