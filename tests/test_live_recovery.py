@@ -170,3 +170,21 @@ def test_a_second_reader_on_one_port_is_refused() -> None:
         first.close()
         os.close(master)
         os.close(slave)
+
+
+@pytest.mark.skipif(not hasattr(os, "openpty"), reason="needs a pty")
+def test_board_whose_reader_stopped_reading_ends_with_a_clear_error(tmp_path) -> None:
+    """A reader that opened the port and left: the pty's buffer fills and the emulated
+    board must end with a message, not wait for ever."""
+    from beaksense.errors import DeviceTimeoutError
+    from beaksense.io.emulator import PtyDevice
+
+    dev = PtyDevice(tmp_path / "beak")
+    os.set_blocking(dev.master, False)
+    os.close(os.open(tmp_path / "beak", os.O_RDONLY | os.O_NOCTTY))  # came and went
+    try:
+        with pytest.raises(DeviceTimeoutError, match="the reader stopped reading"):
+            for _ in range(100_000):  # far more than any pty buffer holds
+                dev.write(b"S,1,5000,0.1,0.2,3,0.4\n", stuck_s=0.2)
+    finally:
+        dev.close()

@@ -136,6 +136,10 @@ def check_pty_link(link: str | Path) -> None:
         raise UsageError(f"--pty {p}: directory {parent} does not exist")
 
 
+#: A write to the pty that makes no progress for this long [s] means the reader is gone.
+WRITE_STUCK_S = 5.0
+
+
 class PtyDevice:
     """A pty whose slave is reachable at a stable symlink.
 
@@ -174,14 +178,32 @@ class PtyDevice:
             time.sleep(0.01)
         return False
 
-    def write(self, data: bytes) -> None:
+    def write(self, data: bytes, stuck_s: float = WRITE_STUCK_S) -> None:
+        """Write all of ``data``, waiting while the pty's buffer is full.
+
+        Raises
+        ------
+        DeviceTimeoutError
+            Nothing could be written for ``stuck_s`` seconds: the reader has stopped
+            reading (or went away), so the board ends instead of waiting for ever.
+        """
         view = memoryview(data)
+        since = None
         while view:
             try:
                 n = os.write(self.master, view)
             except BlockingIOError:
+                now = time.monotonic()
+                if since is None:
+                    since = now
+                elif now - since > stuck_s:
+                    raise DeviceTimeoutError(
+                        f"{self.link}: the reader stopped reading ({len(view)} bytes unsent "
+                        f"for {stuck_s:g} s)"
+                    ) from None
                 time.sleep(0.001)
                 continue
+            since = None
             view = view[n:]
 
     def close(self) -> None:
