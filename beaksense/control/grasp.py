@@ -74,6 +74,12 @@ HOLD_SLOWDOWN = 4.0
 HOLD_BAND = 0.025
 HOLD_SAMPLES = 10
 FAST_BAND = 0.08
+#: The hold and fast bands are at least these many standard deviations of the filtered
+#: force estimate (σ_F̄ = σ_F √(g/(2 − g)) for the low-pass of gain g per sample): at a light
+#: setpoint the estimate's own noise, not the relative band, decides (0.1 N: σ_F ≈ 8 mN,
+#: σ_F̄ ≈ 3 mN against a ±2.5 % band of 2.5 mN).
+HOLD_SIGMAS = 2.0
+FAST_SIGMAS = 4.0
 #: Fraction of ``force_limit_n`` the predicted force may reach (the guard's margin).
 GUARD_FRACTION = 0.9
 #: Largest setpoint, as a fraction of ``force_limit_n``.
@@ -205,7 +211,9 @@ class GraspController:
         self._max_step = s.max_rate_rad_s * T
         self._invalid_limit = max(1, round(s.invalid_hold_s / T))
         self._ramp_per_sample = T / APPROACH_RAMP_S
-        self._filter_gain = 1.0 - math.exp(-s.force_filter_rad_s * T)
+        g = self._filter_gain = 1.0 - math.exp(-s.force_filter_rad_s * T)
+        self._filter_noise = math.sqrt(g / (2.0 - g))  # σ_F̄ / σ_F for white noise
+        self._mean_gain = 1.0 / HOLD_SAMPLES
         self._guard_n = GUARD_FRACTION * s.force_limit_n
         self.reference_n = s.force_n
         self.reset(command_rad)
@@ -219,6 +227,7 @@ class GraspController:
         self._invalid = 0
         self._approach_samples = 0
         self._force_filtered = math.nan
+        self._error_mean = 0.0
         self._engaged = False
         self._release_samples = 0
 
@@ -297,6 +306,7 @@ class GraspController:
                 self._inside = 0
                 self._engaged = False
                 self._force_filtered = math.nan
+                self._error_mean = 0.0
             else:
                 n = self._approach_samples = self._approach_samples + 1
                 ramp = n * self._ramp_per_sample
@@ -344,24 +354,34 @@ class GraspController:
                 gain = plant_gain_n_per_rad(x, s.flexural_rigidity_nm2, s.compliance_rad_per_nm)
                 ref = self.capped_setpoint_n(x)
                 self.setpoint_n = ref
+                sigma = force_std_n if force_std_n == force_std_n else 0.0
                 y = self._force_filtered
                 y = force_n if y != y else y + self._filter_gain * (force_n - y)
                 self._force_filtered = y
-                # two speeds: τ while converging, HOLD_SLOWDOWN·τ once F̄ has stayed within
-                # ±HOLD_BAND of the setpoint for HOLD_SAMPLES (the share of the noise of F̂ in
-                # the force, ∝ √(T/τ), halves); back to τ beyond ±FAST_BAND
                 err = ref - y
-                if err > self._fast_band * ref or -err > self._fast_band * ref:
+                m = self._max_step
+                # two speeds: τ while converging, HOLD_SLOWDOWN·τ once the mean error
+                # over ~HOLD_SAMPLES has stayed within the hold band for HOLD_SAMPLES
+                # (the share of the noise of F̂ in the force, ∝ √(T/τ), halves); back to
+                # τ beyond the fast band. Both bands are relative to F_ref but at least
+                # HOLD_SIGMAS / FAST_SIGMAS of the filtered estimate's own noise, so
+                # that the noise alone neither holds a real error nor speeds the loop.
+                noise = self._filter_noise * sigma
+                e_mean = self._error_mean + self._mean_gain * (err - self._error_mean)
+                self._error_mean = e_mean
+                fast = self._fast_band * ref
+                fast = fast if fast > FAST_SIGMAS * noise else FAST_SIGMAS * noise
+                hold = HOLD_BAND * ref
+                hold = hold if hold > HOLD_SIGMAS * noise else HOLD_SIGMAS * noise
+                if err > fast or -err > fast:
                     self._inside = 0
-                elif err < HOLD_BAND * ref and -err < HOLD_BAND * ref:
+                elif e_mean < hold and -e_mean < hold:
                     self._inside += 1
                 alpha = self._alpha if self._inside < HOLD_SAMPLES else self._alpha_hold
                 step = -alpha * err / gain
-                m = self._max_step
                 step = m if step > m else (-m if step < -m else step)
                 new = cmd + step
                 # hard limit: the force predicted at the new command stays under the guard
-                sigma = force_std_n if force_std_n == force_std_n else 0.0
                 floor = theta_m_rad - (self._guard_n - force_n - 2.0 * sigma) / gain
                 if new < floor:
                     new = floor if floor < cmd + m else cmd + m  # back off, rate-limited
