@@ -377,12 +377,22 @@ def _closed_loop(
 @click.option(
     "--quick", is_flag=True, help="A small grid (3 contact points, 2 setpoints) for a look."
 )
+@click.option(
+    "--rigid-seeds",
+    default=0,
+    show_default=True,
+    type=click.IntRange(0, 100),
+    help="Also run the regulated grasps on a rigid servo with this many seeds (0: not).",
+)
 @CONFIG_OPTION
-def control_report(out_dir: Path, seeds: int, quick: bool, config_path: Path | None) -> None:
+def control_report(
+    out_dir: Path, seeds: int, quick: bool, rigid_seeds: int, config_path: Path | None
+) -> None:
     """Measure the force-control targets in closed loop and write the table and figure.
 
     Compliant servo, typical sensor noise; x_c = 90…290 mm, F_ref = 0.1…1.0 N, setpoint
-    steps and an object moving ±5 mm (docs/control.md). About 0.5 s of CPU per run.
+    steps and an object moving ±5 mm (docs/control.md). Grasps beyond 10 % tip deflection
+    run on the geometrically exact beam. About 0.2–0.5 s of CPU per run.
     """
     from beaksense.report.control import run_study, write_report
 
@@ -397,10 +407,12 @@ def control_report(out_dir: Path, seeds: int, quick: bool, config_path: Path | N
             "step_points_m": (0.19,),
             "moving_points_m": (0.19,),
         }
-    study = run_study(cfg, seeds=seeds, progress=True, **kw)
+    study = run_study(cfg, seeds=seeds, progress=True, rigid_seeds=rigid_seeds, **kw)
     command = f"beaksense control-report --out {out_dir} --seeds {seeds}" + (
         " --quick" if quick else ""
     )
+    if rigid_seeds:
+        command += f" --rigid-seeds {rigid_seeds}"
     path = write_report(study, out_dir, command)
     click.echo(path.read_text(encoding="utf-8"))
 

@@ -39,8 +39,10 @@ Safety, in the order it is applied to each new command:
 * **rate limit**: |Δθ_cmd| ≤ ``max_rate_rad_s`` · T;
 * **force limit**: the command may not close past the angle at which the force predicted
   from the last estimate, F̂ + 2σ_F + G (θm − θ_cmd), reaches 90 % of ``force_limit_n``; the
-  setpoint itself is capped at 80 % of the limit and at 90 % of the force that deflects the
-  tip by 10 % of L (where the estimator's estimates stop being valid);
+  setpoint itself is capped at 80 % of the limit and at 90 % of the force at which the
+  estimator's estimates stop being valid (a linear tip deflection of 10 % of L with the
+  linear statics; 80 % of the exact-statics table's range, 36 % of L, with ``statics =
+  "auto"`` or ``"elastica"``: :func:`beaksense.control.schedule.validity_limit_fraction`);
 * **range**: θ_cmd ≥ ``min_angle_rad``.
 
 Anti-windup: the law's integrator *is* the command (velocity form), so whatever limit
@@ -58,6 +60,7 @@ from beaksense.control.schedule import (
     DEFLECTION_LIMIT_FRACTION,
     deflection_limited_force_n,
     plant_gain_n_per_rad,
+    validity_limit_fraction,
 )
 
 #: The approach and the release speed up from rest to their rate over this time [s] (a rate
@@ -134,6 +137,10 @@ class ControlSettings:
         EI [N·m²] and servo compliance c [rad/(N·m)] of the gain schedule.
     length_m, x2_m : float
         L and the start of the grasp zone [m] (the schedule's x̂_c is clipped to [x2, L]).
+    deflection_limit_fraction : float
+        Largest linear tip deflection / L of an estimate the estimator keeps valid (0.10
+        with the linear statics, :func:`beaksense.control.schedule.validity_limit_fraction`
+        otherwise); the setpoint is capped below it.
     """
 
     sample_period_s: float
@@ -151,6 +158,7 @@ class ControlSettings:
     compliance_rad_per_nm: float
     length_m: float
     x2_m: float
+    deflection_limit_fraction: float = DEFLECTION_LIMIT_FRACTION
 
     @classmethod
     def from_config(cls, cfg: Any, **overrides: float) -> ControlSettings:
@@ -173,6 +181,7 @@ class ControlSettings:
             "compliance_rad_per_nm": cfg.estimator.servo_compliance_rad_per_nm,
             "length_m": cfg.length_m,
             "x2_m": cfg.gauges.x2_m,
+            "deflection_limit_fraction": validity_limit_fraction(cfg.estimator.statics),
         }
         values.update(overrides)
         return cls(**{k: float(v) for k, v in values.items()})
@@ -259,12 +268,13 @@ class GraspController:
 
     # --- the sample ---------------------------------------------------------------
     def capped_setpoint_n(self, contact_point_m: float) -> float:
-        """F_ref after the caps: ≤ 80 % of the force limit and ≤ 90 % of the force that
-        deflects the tip 10 % of L at ``contact_point_m``."""
+        """F_ref after the caps: ≤ 80 % of the force limit and ≤ 90 % of the force whose
+        linear tip deflection at ``contact_point_m`` reaches the estimator's validity limit
+        (``deflection_limit_fraction`` of L)."""
         s = self.settings
         cap = SETPOINT_FRACTION * s.force_limit_n
         f_defl = DEFLECTION_SETPOINT_FRACTION * deflection_limited_force_n(
-            contact_point_m, s.length_m, s.flexural_rigidity_nm2, DEFLECTION_LIMIT_FRACTION
+            contact_point_m, s.length_m, s.flexural_rigidity_nm2, s.deflection_limit_fraction
         )
         ref = self.reference_n
         if f_defl < cap:

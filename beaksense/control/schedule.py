@@ -14,16 +14,34 @@ G = 3EI/x_c², which changes by (290/90)² ≈ 10× over the grasp zone [90, 290
 prototype (14× over [x2, L]); with the prototype's compliant servo (c = 1/0.6 rad/(N·m))
 it changes by about 5×.
 
-The tip deflection under that force is w(L) = F x_c² (3L − x_c) / (6EI); the estimator
-treats deflections above 10 % of L as invalid (the small-deflection hypothesis of
-Russo, Pacchierotti et al.'s model), so the largest force that can be regulated at x_c is
-:func:`deflection_limited_force_n`.
+The tip deflection under that force is w(L) = F x_c² (3L − x_c) / (6EI). With the linear
+statics the estimator treats deflections above 10 % of L as invalid (the small-deflection
+hypothesis of Russo, Pacchierotti et al.'s model); with the exact large-deflection statics
+(``[estimator] statics = "auto"`` or ``"elastica"``) its estimates stay valid over the whole
+range of its table (a linear tip deflection of 45 % of L on the prototype), and the
+controller keeps 80 % of that (:func:`validity_limit_fraction`). The largest force that
+can be regulated at x_c is :func:`deflection_limited_force_n` at that fraction.
 """
 
 from __future__ import annotations
 
-#: Tip deflection (fraction of L) above which the estimator's estimates are invalid.
+from beaksense.estimation.large_deflection import MAX_DEFLECTION
+
+#: Tip deflection (fraction of L) above which the linear estimator's estimates are invalid.
 DEFLECTION_LIMIT_FRACTION = 0.10
+#: Share of the exact-statics table's range (``MAX_DEFLECTION``) the controller may use:
+#: the table's edge is where its estimates turn invalid, and the linear tip deflection of
+#: the estimate is only an approximation of the table's coordinate there.
+LARGE_DEFLECTION_SHARE = 0.8
+
+
+def validity_limit_fraction(statics: str) -> float:
+    """Largest linear tip deflection / L the estimator keeps valid with ``[estimator]
+    statics``: 0.10 for ``"linear"``, ``LARGE_DEFLECTION_SHARE`` × ``MAX_DEFLECTION`` (0.36)
+    for ``"auto"`` and ``"elastica"``."""
+    if statics == "linear":
+        return DEFLECTION_LIMIT_FRACTION
+    return LARGE_DEFLECTION_SHARE * MAX_DEFLECTION
 
 
 def plant_gain_n_per_rad(
@@ -55,4 +73,10 @@ def deflection_limited_force_n(
     return fraction * length_m * 6.0 * flexural_rigidity_nm2 / (x * x * (3.0 * length_m - x))
 
 
-__all__ = ["DEFLECTION_LIMIT_FRACTION", "deflection_limited_force_n", "plant_gain_n_per_rad"]
+__all__ = [
+    "DEFLECTION_LIMIT_FRACTION",
+    "LARGE_DEFLECTION_SHARE",
+    "deflection_limited_force_n",
+    "plant_gain_n_per_rad",
+    "validity_limit_fraction",
+]

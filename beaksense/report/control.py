@@ -19,9 +19,14 @@ force, never on the estimate:
   (one sine period of 1 s); reported are the largest deviation from the setpoint during
   the motion and the steady-state error after it.
 
-Setpoints above 90 % of the force that deflects the tip by 10 % of L are outside what the
-estimator treats as valid (the paper's small-deflection hypothesis); the controller caps
-them there, and the study lists those (x_c, F_ref) pairs apart.
+Large deflection: with ``[estimator] statics = "auto"`` the estimator stays valid up to a
+linear tip deflection of 36 % of L (:func:`beaksense.control.schedule.
+validity_limit_fraction`), so the controller's cap is there, not at the paper's 10 %. The
+grasps whose setpoint deflects the tip by more than 10 % of L (where the linear FE beam's
+small-deflection hypothesis fails) run on the geometrically exact beam
+(:class:`beaksense.sim.closed_loop.SteppedExactBeak`, frictionless sliding contact). Pairs
+(x_c, F_ref) beyond the estimator's validity, or where the object slides off the tip, are
+listed apart with the reason and the largest force the controller regulates there.
 """
 
 from __future__ import annotations
@@ -36,7 +41,12 @@ import numpy as np
 
 from beaksense.config import SensorConfig
 from beaksense.control.grasp import DEFLECTION_SETPOINT_FRACTION
-from beaksense.control.schedule import deflection_limited_force_n
+from beaksense.control.schedule import (
+    DEFLECTION_LIMIT_FRACTION,
+    deflection_limited_force_n,
+    validity_limit_fraction,
+)
+from beaksense.errors import SimulationError
 from beaksense.sim.closed_loop import ClosedLoopResult, object_motion, simulate_force_control
 from beaksense.sim.sensors import NOISE_PRESETS, sensor_model_from_options
 from beaksense.sim.servo import ServoParams
@@ -58,12 +68,29 @@ STEP_POINTS_M = (0.09, 0.19, 0.29)
 MOVING_POINTS_M = (0.12, 0.19, 0.26)
 
 
+def setpoint_cap_n(cfg: SensorConfig, contact_point_m: float) -> float:
+    """The controller's deflection cap at x_c [N]: 90 % of the force at the estimator's
+    validity limit (``[estimator] statics``)."""
+    return DEFLECTION_SETPOINT_FRACTION * deflection_limited_force_n(
+        contact_point_m,
+        cfg.length_m,
+        cfg.flexural_rigidity_nm2,
+        validity_limit_fraction(cfg.estimator.statics),
+    )
+
+
 def feasible(cfg: SensorConfig, contact_point_m: float, force_n: float) -> bool:
     """The setpoint is under the controller's deflection cap at x_c."""
-    cap = DEFLECTION_SETPOINT_FRACTION * deflection_limited_force_n(
-        contact_point_m, cfg.length_m, cfg.flexural_rigidity_nm2
+    return force_n <= setpoint_cap_n(cfg, contact_point_m)
+
+
+def needs_exact_beam(cfg: SensorConfig, contact_point_m: float, force_n: float) -> bool:
+    """The setpoint deflects the tip by more than 10 % of L (linear estimate): beyond the
+    linear FE beam's small-deflection hypothesis."""
+    f10 = deflection_limited_force_n(
+        contact_point_m, cfg.length_m, cfg.flexural_rigidity_nm2, DEFLECTION_LIMIT_FRACTION
     )
-    return force_n <= cap
+    return force_n > f10
 
 
 def _params(seed: int, rigid: bool = False, noise: str = "typical") -> SimulationParams:
@@ -98,6 +125,7 @@ class GraspMetrics:
     peak_force_n: float
     force_limit_n: float
     released: bool
+    beam: str = "linear"
 
     @classmethod
     def of(cls, r: ClosedLoopResult, x: float, f: float, seed: int) -> GraspMetrics:
@@ -156,7 +184,7 @@ def run_grasp(
     **kw: Any,
 ) -> ClosedLoopResult:
     """One regulated grasp: approach, regulate to ``f`` and hold (2.3 s in all); ``x`` is
-    x_c [m] or x_c(t)."""
+    x_c [m] or x_c(t); ``beam="exact"`` (keyword) runs the geometrically exact beak."""
     servo = model.params.servo if model is not None else ServoParams(rigid=rigid)
     params = SimulationParams(servo=servo, sensors=_params(seed).sensors)
     kw.setdefault("duration_s", 2.3)
@@ -221,14 +249,27 @@ def moving_metrics(
 
 
 @dataclass
+class CappedPair:
+    """An (x_c, F_ref) pair the controller cannot regulate: why, and the largest force it
+    regulates there instead [N]."""
+
+    contact_point_m: float
+    force_n: float
+    reason: str
+    reachable_n: float
+
+
+@dataclass
 class ControlStudy:
     """All runs of the study."""
 
     grasps: list[GraspMetrics] = field(default_factory=list)
     steps: list[StepMetrics] = field(default_factory=list)
     moving: list[MovingMetrics] = field(default_factory=list)
-    capped: list[tuple[float, float]] = field(default_factory=list)
+    capped: list[CappedPair] = field(default_factory=list)
     seeds: int = 0
+    rigid: list[GraspMetrics] = field(default_factory=list)
+    rigid_seeds: int = 0
     traces: dict[float, ClosedLoopResult] = field(default_factory=dict)
 
 
@@ -240,30 +281,77 @@ def run_study(
     step_points_m: Sequence[float] = STEP_POINTS_M,
     moving_points_m: Sequence[float] = MOVING_POINTS_M,
     progress: bool = False,
+    rigid_seeds: int = 0,
 ) -> ControlStudy:
-    """Run the study (compliant servo, ``typical`` noise, seeds 0…seeds−1)."""
+    """Run the study (compliant servo, ``typical`` noise, seeds 0…seeds−1); with
+    ``rigid_seeds`` the regulated grasps again on a rigid servo (seeds 0…rigid_seeds−1).
+
+    Grasps beyond 10 % tip deflection run on the geometrically exact beam; a grasp whose
+    object slides off the tip there is listed as capped (``"slides off the tip"``)."""
     from beaksense.report.progress import ProgressBar
+    from beaksense.sim.corotational import CorotationalBeak
 
     cfg = cfg or SensorConfig()
     pairs = [(x, f) for x in contact_points_m for f in setpoints_n]
     ok = [(x, f) for x, f in pairs if feasible(cfg, x, f)]
-    study = ControlStudy(capped=[p for p in pairs if p not in ok], seeds=seeds)
+    limit = validity_limit_fraction(cfg.estimator.statics)
+    study = ControlStudy(
+        capped=[
+            CappedPair(
+                x,
+                f,
+                f"beyond the estimator's validity (tip deflection > {100 * limit:.0f} % of L)",
+                min(f, setpoint_cap_n(cfg, x)),
+            )
+            for x, f in pairs
+            if (x, f) not in ok
+        ],
+        seeds=seeds,
+        rigid_seeds=rigid_seeds,
+    )
+    rigid_pairs = [(x, f) for x, f in ok if not needs_exact_beam(cfg, x, f)]
     total = seeds * (len(ok) + len(step_points_m) + len(moving_points_m))
+    total += rigid_seeds * len(rigid_pairs)
     bar = ProgressBar(total, progress)
     model = BeakModel(cfg, _params(0))
+    exact = CorotationalBeak(cfg, _params(0))
+    slid: set[tuple[float, float]] = set()
     for seed in range(seeds):
         for x, f in ok:
-            r = run_grasp(cfg, x, f, seed, model)
-            study.grasps.append(GraspMetrics.of(r, x, f, seed))
+            bar.step(f"grasp x_c = {x * 1e3:.0f} mm, F = {f} N, seed {seed}")
+            if (x, f) in slid:
+                continue
+            try:
+                if needs_exact_beam(cfg, x, f):
+                    r = run_grasp(cfg, x, f, seed, beam="exact", model=exact)  # type: ignore[arg-type]
+                else:
+                    r = run_grasp(cfg, x, f, seed, model)
+            except SimulationError as e:
+                if "slid off the tip" not in str(e):
+                    raise
+                slid.add((x, f))
+                continue
+            metrics = GraspMetrics.of(r, x, f, seed)
+            metrics.beam = "exact" if needs_exact_beam(cfg, x, f) else "linear"
+            study.grasps.append(metrics)
             if seed == 0 and f == TRACE_FORCE_N:
                 study.traces[x] = r
-            bar.step(f"grasp x_c = {x * 1e3:.0f} mm, F = {f} N, seed {seed}")
         for x in step_points_m:
             study.steps.append(step_metrics(cfg, x, seed, model))
             bar.step(f"setpoint steps x_c = {x * 1e3:.0f} mm, seed {seed}")
         for x in moving_points_m:
             study.moving.append(moving_metrics(cfg, x, seed, model))
             bar.step(f"moving object x_c = {x * 1e3:.0f} mm, seed {seed}")
+    for x, f in sorted(slid):
+        study.grasps = [g for g in study.grasps if (g.contact_point_m, g.force_n) != (x, f)]
+        study.capped.append(CappedPair(x, f, "the object slides off the tip", math.nan))
+    if rigid_seeds:
+        rigid_model = BeakModel(cfg, _params(0, rigid=True))
+        for seed in range(rigid_seeds):
+            for x, f in rigid_pairs:
+                r = run_grasp(cfg, x, f, seed, rigid_model)
+                study.rigid.append(GraspMetrics.of(r, x, f, seed))
+                bar.step(f"rigid servo x_c = {x * 1e3:.0f} mm, F = {f} N, seed {seed}")
     return study
 
 
@@ -272,9 +360,14 @@ def _dist(values: Sequence[float]) -> tuple[float, float]:
     return float(np.median(a)), float(np.max(a))
 
 
-def target_rows(study: ControlStudy) -> list[tuple[str, str, float, float, bool, str]]:
-    """(target, limit, median, worst, met, runs outside the limit) rows of the table."""
-    g, s, m = study.grasps, study.steps, study.moving
+def target_rows(
+    study: ControlStudy, grasps: Sequence[GraspMetrics] | None = None
+) -> list[tuple[str, str, float, float, bool, str]]:
+    """(target, limit, median, worst, met, runs outside the limit) rows of the table; with
+    ``grasps`` only the regulated-grasp rows of those runs (e.g. ``study.rigid``)."""
+    g = study.grasps if grasps is None else grasps
+    s = study.steps if grasps is None else []
+    m = study.moving if grasps is None else []
     rows: list[tuple[str, str, float, float, bool, str]] = []
 
     def add(name: str, limit: str, values: Sequence[float], bound: float) -> None:
@@ -327,13 +420,14 @@ def _fmt(name: str, value: float) -> str:
     return f"{100 * value:+.1f} %"
 
 
-def markdown_table(study: ControlStudy) -> str:
-    """The target table (median and worst over every run) as markdown."""
+def markdown_table(study: ControlStudy, grasps: Sequence[GraspMetrics] | None = None) -> str:
+    """The target table (median and worst over every run) as markdown (``grasps``: see
+    :func:`target_rows`)."""
     lines = [
         "| target | required | median | worst | runs outside | met |",
         "|---|---|---|---|---|---|",
     ]
-    for name, limit, med, worst, met, n_out in target_rows(study):
+    for name, limit, med, worst, met, n_out in target_rows(study, grasps):
         ok = "yes" if met else "**no**"
         if limit == "(info)":
             ok, n_out = "—", "—"
@@ -343,17 +437,20 @@ def markdown_table(study: ControlStudy) -> str:
     return "\n".join(lines)
 
 
-def per_point_table(study: ControlStudy) -> str:
-    """Worst settling and overshoot per (x_c, F_ref) over the seeds."""
-    keys = sorted({(r.contact_point_m, r.force_n) for r in study.grasps})
+def per_point_table(study: ControlStudy, grasps: Sequence[GraspMetrics] | None = None) -> str:
+    """Worst settling and overshoot per (x_c, F_ref) over the seeds (of ``grasps``, the
+    study's compliant-servo grasps by default)."""
+    grasps = study.grasps if grasps is None else grasps
+    keys = sorted({(r.contact_point_m, r.force_n) for r in grasps})
     lines = [
-        "| x_c [mm] | F_ref [N] | worst ss error | worst settling [s] | worst overshoot |",
-        "|---|---|---|---|---|",
+        "| x_c [mm] | F_ref [N] | beam | worst ss error | worst settling [s] | worst overshoot |",
+        "|---|---|---|---|---|---|",
     ]
     for x, f in keys:
-        rs = [r for r in study.grasps if r.contact_point_m == x and r.force_n == f]
+        rs = [r for r in grasps if r.contact_point_m == x and r.force_n == f]
         lines.append(
-            f"| {x * 1e3:.0f} | {f:g} | {100 * max(r.steady_error for r in rs):.1f} % | "
+            f"| {x * 1e3:.0f} | {f:g} | {rs[0].beam} | "
+            f"{100 * max(r.steady_error for r in rs):.1f} % | "
             f"{max(r.settling_s for r in rs):.3f} | {100 * max(r.overshoot for r in rs):+.1f} % |"
         )
     return "\n".join(lines)
@@ -386,36 +483,54 @@ def write_report(study: ControlStudy, out_dir: Path, command: str) -> Path:
     out_dir.mkdir(parents=True, exist_ok=True)
     fig = force_figure(study)
     fig.savefig(out_dir / "control-force.png", dpi=120)
-    capped = ", ".join(f"({x * 1e3:.0f} mm, {f:g} N)" for x, f in study.capped) or "none"
-    text = "\n".join(
-        [
-            "# Force control: measured targets",
+    capped = [
+        f"| {c.contact_point_m * 1e3:.0f} | {c.force_n:g} | {c.reason} | "
+        + ("—" if math.isnan(c.reachable_n) else f"{c.reachable_n:.3f}")
+        + " |"
+        for c in sorted(study.capped, key=lambda c: (c.contact_point_m, c.force_n))
+    ]
+    n_exact = sum(r.beam == "exact" for r in study.grasps)
+    lines = [
+        "# Force control: measured targets",
+        "",
+        f"Reproduce: `{command}`",
+        "",
+        f"Compliant servo (k_s = 0.6 N·m/rad), `typical` sensor noise, {study.seeds} seeds, "
+        f"{len(study.grasps)} regulated grasps ({n_exact} of them on the geometrically exact "
+        f"beam: tip deflection over 10 % of L), {len(study.steps)} setpoint-step runs, "
+        f"{len(study.moving)} moving-object runs. Metrics on the simulator's true force.",
+        "",
+        markdown_table(study),
+        "",
+        "## Pairs the controller caps",
+        "",
+        "| x_c [mm] | F_ref [N] | reason | largest regulated force [N] |",
+        "|---|---|---|---|",
+        *(capped or ["| — | — | none | — |"]),
+        "",
+        "## Worst case per contact point and setpoint",
+        "",
+        per_point_table(study),
+        "",
+    ]
+    if study.rigid:
+        lines += [
+            f"## Rigid servo ({study.rigid_seeds} seeds, the pairs within 10 % tip deflection)",
             "",
-            f"Reproduce: `{command}`",
+            markdown_table(study, study.rigid),
             "",
-            f"Compliant servo (k_s = 0.6 N·m/rad), `typical` sensor noise, {study.seeds} seeds, "
-            f"{len(study.grasps)} regulated grasps, {len(study.steps)} setpoint-step runs, "
-            f"{len(study.moving)} moving-object runs. Metrics on the simulator's true force.",
-            "",
-            markdown_table(study),
-            "",
-            "Setpoints beyond the 10 %-deflection cap (capped by the controller, not in the "
-            f"table): {capped}.",
-            "",
-            "## Worst case per contact point and setpoint",
-            "",
-            per_point_table(study),
-            "",
-            "![force vs time](control-force.png)",
+            per_point_table(study, study.rigid),
             "",
         ]
-    )
+    lines += ["![force vs time](control-force.png)", ""]
+    text = "\n".join(lines)
     path = out_dir / "control.md"
     path.write_text(text, encoding="utf-8")
     return path
 
 
 __all__ = [
+    "CappedPair",
     "ControlStudy",
     "GraspMetrics",
     "MovingMetrics",
@@ -425,7 +540,9 @@ __all__ = [
     "grasp_metrics",
     "markdown_table",
     "moving_metrics",
+    "needs_exact_beam",
     "run_study",
+    "setpoint_cap_n",
     "step_metrics",
     "target_rows",
     "write_report",

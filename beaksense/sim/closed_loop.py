@@ -261,6 +261,170 @@ class SteppedBeak:
         )
 
 
+class SteppedExactBeak:
+    """The geometrically exact (co-rotational) beak advanced one sample period per
+    :meth:`advance`, for the grasps whose deflection the linear FE beam cannot follow.
+
+    Same interface as :class:`SteppedBeak`. The beam is :class:`beaksense.sim.corotational.
+    CorotationalBeak` with a frictionless sliding contact on the object (the contact's arc
+    length moves with the deflection, as on a real branch); its step kernel is run one
+    integrator step at a time so that the peak force over the internal steps is recorded
+    too. The object is the point x_c(t) of the beam statically sagged at θ_c; a moving
+    object moves that point (no ramp: the exact contact takes the new position in the
+    step's Newton iteration).
+
+    Raises
+    ------
+    SimulationError
+        From :meth:`advance` when the sliding contact reaches the free end of the beam (the
+        object slid off the tip) or the Newton iteration fails.
+    """
+
+    def __init__(
+        self,
+        cfg: SensorConfig,
+        params: SimulationParams | None = None,
+        *,
+        theta_l_rad: float = 0.0,
+        initial_command_rad: float,
+        contact_angle_rad: float | None = None,
+        contact_point_m: float | Callable[[float], float] = 0.2,
+        model: object | None = None,
+    ) -> None:
+        from beaksense.sim import corotational_kernel as ck
+        from beaksense.sim.corotational import MAX_NEWTON_ITERATIONS, CorotationalBeak
+
+        self.cfg = cfg
+        beam = model if isinstance(model, CorotationalBeak) else None
+        self.beam = b = beam or CorotationalBeak(cfg, params or SimulationParams())
+        self.params = b.params
+        self._ck = ck
+        self._max_iter = MAX_NEWTON_ITERATIONS
+        self.theta_l_rad = float(theta_l_rad)
+        self.sample_period_s = cfg.estimator.sample_period_s
+        self.substeps = b.substeps
+        self.reference_rad = 0.0
+        self.contact_angle_rad = contact_angle_rad
+        self._point = contact_point_m
+        self.u = b.static_state(initial_command_rad, theta_l_rad)
+        self.v = np.zeros(b.n_dofs)
+        self.a = np.zeros(b.n_dofs)  # at rest in static equilibrium
+        self.t_s = 0.0
+        self.motor_rad = float(initial_command_rad)
+        self._sagged = None
+        if contact_angle_rad is not None:
+            self._sagged = b.static_state(contact_angle_rad, theta_l_rad)
+            self._check_point(self.contact_point_at(0.0))
+        c = np.zeros(ck.N_CONSTS)
+        co = b.coeffs
+        servo = b.params.servo
+        c[ck.C_L0], c[ck.C_EA], c[ck.C_EI] = b.l0, b.ea, b.ei
+        c[ck.C_BETA_R], c[ck.C_H] = b.beta_rayleigh, b.step_s
+        c[ck.C_AM], c[ck.C_AF] = co.alpha_m, co.alpha_f
+        c[ck.C_BETA], c[ck.C_GAMMA] = co.beta, co.gamma
+        c[ck.C_KS] = 0.0 if b.rigid else servo.stiffness_nm_rad
+        c[ck.C_CS] = 0.0 if b.rigid else servo.damping_nms_rad
+        c[ck.C_THETA_L], c[ck.C_GRAV] = theta_l_rad, b.gravity
+        c[ck.C_TOL], c[ck.C_XI_STICK] = b.tol, 0.0
+        c[ck.C_S1], c[ck.C_S2] = cfg.gauges.x1_m, cfg.gauges.x2_m
+        self._consts = c
+        self._empty = np.zeros((0, b.n_dofs))
+        self.first_contact_time_s: float | None = None
+        self.contact_arc_length_m = math.nan
+        self.n_samples = 0
+
+    def contact_point_at(self, t_s: float) -> float:
+        """x_c [m] of the object at time t (its place on the beam sagged at θ_c)."""
+        p = self._point
+        return float(p(t_s)) if callable(p) else float(p)
+
+    def _check_point(self, x: float) -> None:
+        L = self.cfg.length_m
+        if not (math.isfinite(x) and 0.0 < x <= L):
+            raise SimulationError(f"contact point x_c = {x} m must lie in (0, L = {L}] m")
+
+    def advance(self, target_rad: float) -> BeakSample:
+        """Move the motor linearly to ``target_rad`` over one sample period; return the
+        state at the end of it."""
+        if not math.isfinite(target_rad):
+            raise SimulationError(f"motor command {target_rad} rad is not finite")
+        b, ck, c = self.beam, self._ck, self._consts
+        k = self.substeps
+        T = self.sample_period_s
+        t_end = self.t_s + T
+        mode = 0
+        if self._sagged is not None:
+            x = self.contact_point_at(t_end)
+            self._check_point(x)
+            c[ck.C_PX], c[ck.C_PY] = b.point(self._sagged, x)
+            mode = 1
+        frac = np.arange(k + 1) / k
+        cmd = np.zeros((k + 1, 3))
+        cmd[:, 0] = self.motor_rad + (target_rad - self.motor_rad) * frac
+        cmd[:, 1] = (target_rad - self.motor_rad) / T
+        out = np.zeros((k + 1, 8))
+        status, t_first = ck.run_steps(
+            c,
+            b.n_el,
+            b.f0,
+            1,
+            mode,
+            self._max_iter,
+            b.mdiag,
+            b.moff,
+            b.massless,
+            b.fgrav,
+            cmd,
+            self.u,
+            self.v,
+            self.a,
+            out,
+            self._empty,
+            self._empty,
+        )
+        if status != 0:
+            if status <= -2_000_000_000:
+                raise SimulationError(
+                    f"exact beam: the object slid off the tip of the beam at t = {t_end:.4g} s "
+                    "(a frictionless contact slides towards the tip as the beam deflects)"
+                )
+            raise SimulationError(
+                f"exact beam: the step's Newton iteration failed near t = {t_end:.4g} s"
+            )
+        if self.first_contact_time_s is None and t_first >= 0:
+            self.first_contact_time_s = self.t_s + float(t_first)
+        forces = out[1:, 4]
+        self.contact_arc_length_m = float(out[-1, 6])
+        self.t_s = t_end
+        self.motor_rad = float(target_rad)
+        self.n_samples += 1
+        return BeakSample(
+            t_s=t_end,
+            gamma1_nm=float(out[-1, 0]),
+            gamma2_nm=float(out[-1, 1]),
+            theta_motor_rad=float(target_rad),
+            theta_hub_rad=float(out[-1, 2]) - self.theta_l_rad,
+            contact_force_n=float(forces[-1]),
+            force_peak_n=float(np.max(forces)),
+            contact_fraction=float(np.mean(out[1:, 5])),
+        )
+
+    def initial_sample(self) -> BeakSample:
+        """The state at t = 0 (static equilibrium, no contact)."""
+        b, g = self.beam, self.cfg.gauges
+        u = self.u
+        return BeakSample(
+            0.0,
+            b.moment(u, g.x1_m),
+            b.moment(u, g.x2_m),
+            self.motor_rad,
+            float(u[2]) - self.theta_l_rad,
+            0.0,
+            0.0,
+            0.0,
+        )
+
+
 class SampleReader:
     """The sensor model of :class:`beaksense.sim.sensors.SensorModel` applied one sample at
     a time, with one random generator for the whole run."""
@@ -390,6 +554,7 @@ def simulate_force_control(
     setpoint_steps: Sequence[tuple[float, float]] = (),
     release_at_s: float | None = None,
     match_compliance: bool = True,
+    beam: str = "linear",
 ) -> ClosedLoopResult:
     """Close the force loop on the FE beak: sensors → streaming pipeline → controller → servo.
 
@@ -415,6 +580,11 @@ def simulate_force_control(
         Setpoint changes during the run.
     release_at_s : float, optional
         Time of the release request.
+    beam : {"linear", "exact"}
+        The linear FE beak (:class:`SteppedBeak`) or the geometrically exact one
+        (:class:`SteppedExactBeak`, a frictionless sliding contact), for tip deflections
+        beyond the linear beam's small-deflection hypothesis; ``model`` must then be a
+        :class:`beaksense.sim.corotational.CorotationalBeak` (or None).
     match_compliance : bool
         With a compliant servo and ``[estimator] servo_compliance_rad_per_nm = 0``, give the
         estimator and the gain schedule the simulated servo's compliance 1/k_s (the
@@ -423,7 +593,8 @@ def simulate_force_control(
     Raises
     ------
     SimulationError
-        An x_c outside (0, L], a non-positive duration or setpoint.
+        An x_c outside (0, L], a non-positive duration or setpoint, an unknown ``beam``;
+        on the exact beam, an object that slides off the tip.
     """
     from beaksense.control.grasp import ControlSettings, GraspController, pipeline_config
     from beaksense.estimation.pipeline import StreamingPipeline
@@ -437,15 +608,18 @@ def simulate_force_control(
     f_ref = cfg.control.force_n if force_n is None else float(force_n)
     if not (math.isfinite(f_ref) and f_ref > 0):
         raise SimulationError(f"force setpoint {f_ref} N must be > 0")
+    if beam not in ("linear", "exact"):
+        raise SimulationError(f"beam {beam!r} is not one of linear, exact")
     theta_l = attitude_rad - contact_angle_rad
-    beak = SteppedBeak(
+    stepped = SteppedBeak if beam == "linear" else SteppedExactBeak
+    beak = stepped(
         cfg,
         params,
         theta_l_rad=theta_l,
         initial_command_rad=open_angle_rad,
         contact_angle_rad=contact_angle_rad,
         contact_point_m=contact_point_m,
-        model=model,
+        model=model,  # type: ignore[arg-type]
     )
     reader = SampleReader(cfg, params)
     pipeline = StreamingPipeline(pipeline_config(cfg))
@@ -532,6 +706,7 @@ __all__ = [
     "ClosedLoopResult",
     "SampleReader",
     "SteppedBeak",
+    "SteppedExactBeak",
     "object_motion",
     "simulate_force_control",
 ]
