@@ -324,6 +324,12 @@ class ControlConfig:
     force_limit_n: float = _key(
         1.5, "N", "Hard limit on the contact force: the command never pushes past it."
     )
+    moment_range_nm: float = _key(
+        0.2,
+        "N·m",
+        "Measuring range of the gauges (|Γ| at which they saturate): the setpoint is capped "
+        "so that the base moment F x_c stays within 90 % of it.",
+    )
     closing_rate_rad_s: float = _key(
         0.1,
         "rad/s",
@@ -338,7 +344,10 @@ class ControlConfig:
     )
     release_rate_rad_s: float = _key(0.5, "rad/s", "Release: opening rate of the motor command.")
     max_rate_rad_s: float = _key(
-        2.0, "rad/s", "Rate limit on the motor-angle command while regulating."
+        5.0,
+        "rad/s",
+        "Rate limit on the motor-angle command while regulating (a large grasp at the tip "
+        "needs ~0.6 rad of motor travel through the compliant servo).",
     )
     loop_time_constant_s: float = _key(
         0.05,

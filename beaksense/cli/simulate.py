@@ -263,7 +263,7 @@ def simulate_cmd(
             sensors=sensors,
         )
         if control is not None:
-            _closed_loop(cfg, params, contact_mm, force_n, hold_s, out_path)
+            _closed_loop(cfg, params, contact_mm, force_n, hold_s, out_path, beam)
             return
         if free:
             result = simulate_free_motion(
@@ -317,8 +317,10 @@ def _closed_loop(
     force_n: float | None,
     hold_s: float,
     out_path: Path,
+    beam: str = "linear",
 ) -> None:
-    """``simulate --control force``: the FE beak under the grasp force controller."""
+    """``simulate --control force``: the FE beak (``--beam nonlinear``: the geometrically
+    exact one) under the grasp force controller."""
     import numpy as np
 
     from beaksense.io.formats import write_recording
@@ -335,7 +337,12 @@ def _closed_loop(
     # the approach (5° at [control] closing_rate_rad_s) plus the hold
     approach_s = 0.1 + 0.2 + math.radians(5.0) / cfg.control.closing_rate_rad_s
     r = simulate_force_control(
-        cfg, contact_mm * 1e-3, f_ref, params=params, duration_s=approach_s + hold_s
+        cfg,
+        contact_mm * 1e-3,
+        f_ref,
+        params=params,
+        duration_s=approach_s + hold_s,
+        beam="exact" if beam == "nonlinear" else "linear",
     )
     rec = r.recording()
     end = r.t_s >= r.t_s[-1] - 0.2
@@ -348,8 +355,8 @@ def _closed_loop(
         out_path,
         cfg,
         comments=[
-            "beaksense closed-loop force-control simulation (FE beak); extra columns: truth "
-            "and the loop's signals",
+            f"beaksense closed-loop force-control simulation ({beam} FE beak); extra columns: "
+            "truth and the loop's signals",
             f"contact_point_m = {contact_mm * 1e-3!r}, force_setpoint_n = {f_ref!r}, "
             f"first_contact_time_s = {r.impact_time_s!r}",
         ],

@@ -42,7 +42,9 @@ Safety, in the order it is applied to each new command:
   setpoint itself is capped at 80 % of the limit and at 90 % of the force at which the
   estimator's estimates stop being valid (a linear tip deflection of 10 % of L with the
   linear statics; 80 % of the exact-statics table's range, 36 % of L, with ``statics =
-  "auto"`` or ``"elastica"``: :func:`beaksense.control.schedule.validity_limit_fraction`);
+  "auto"`` or ``"elastica"``: :func:`beaksense.control.schedule.validity_limit_fraction`),
+  and so that the base moment F x̂_c stays within 90 % of the gauges' range
+  (``moment_range_nm``: a saturated gauge reads a wrong force that looks valid);
 * **range**: θ_cmd ≥ ``min_angle_rad``.
 
 Anti-windup: the law's integrator *is* the command (velocity form), so whatever limit
@@ -83,12 +85,18 @@ FAST_BAND = 0.08
 #: σ_F̄ ≈ 3 mN against a ±2.5 % band of 2.5 mN).
 HOLD_SIGMAS = 2.0
 FAST_SIGMAS = 4.0
+#: Soft landing: in contact the command closes at most at max_rate · min(1, F̂ / this) [N]
+#: (at least at the approach rate), so a light or lost contact is not closed on at speed.
+SOFT_LANDING_FORCE_N = 0.05
 #: Fraction of ``force_limit_n`` the predicted force may reach (the guard's margin).
 GUARD_FRACTION = 0.9
 #: Largest setpoint, as a fraction of ``force_limit_n``.
 SETPOINT_FRACTION = 0.8
 #: Largest setpoint, as a fraction of the deflection-limited force at x̂_c.
 DEFLECTION_SETPOINT_FRACTION = 0.9
+#: Largest base moment F x̂_c of a setpoint, as a fraction of the gauges' range (a
+#: saturated gauge reads a wrong force that the estimate cannot tell from a right one).
+MOMENT_RANGE_FRACTION = 0.9
 
 # pipeline phases (beaksense.estimation.pipeline.Phase), as ints: no import on this path
 _SETTLING, _ESTIMATING, _RELEASED = 2, 3, 4
@@ -141,6 +149,9 @@ class ControlSettings:
         Largest linear tip deflection / L of an estimate the estimator keeps valid (0.10
         with the linear statics, :func:`beaksense.control.schedule.validity_limit_fraction`
         otherwise); the setpoint is capped below it.
+    moment_range_nm : float
+        The gauges' measuring range [N·m]: the setpoint keeps F x_c within
+        ``MOMENT_RANGE_FRACTION`` of it (inf: no cap).
     """
 
     sample_period_s: float
@@ -159,6 +170,7 @@ class ControlSettings:
     length_m: float
     x2_m: float
     deflection_limit_fraction: float = DEFLECTION_LIMIT_FRACTION
+    moment_range_nm: float = math.inf
 
     @classmethod
     def from_config(cls, cfg: Any, **overrides: float) -> ControlSettings:
@@ -182,6 +194,7 @@ class ControlSettings:
             "length_m": cfg.length_m,
             "x2_m": cfg.gauges.x2_m,
             "deflection_limit_fraction": validity_limit_fraction(cfg.estimator.statics),
+            "moment_range_nm": c.moment_range_nm,
         }
         values.update(overrides)
         return cls(**{k: float(v) for k, v in values.items()})
@@ -268,18 +281,25 @@ class GraspController:
 
     # --- the sample ---------------------------------------------------------------
     def capped_setpoint_n(self, contact_point_m: float) -> float:
-        """F_ref after the caps: ≤ 80 % of the force limit and ≤ 90 % of the force whose
-        linear tip deflection at ``contact_point_m`` reaches the estimator's validity limit
-        (``deflection_limit_fraction`` of L)."""
+        """F_ref after the caps at ``contact_point_m``: ≤ 80 % of the force limit, ≤ 90 % of
+        the force whose linear tip deflection reaches the estimator's validity limit
+        (``deflection_limit_fraction`` of L), and F x_c ≤ 90 % of the gauges' range."""
+        cap = self.setpoint_cap_n(contact_point_m)
+        ref = self.reference_n
+        return ref if ref < cap else cap
+
+    def setpoint_cap_n(self, contact_point_m: float) -> float:
+        """The largest setpoint [N] the controller regulates at ``contact_point_m`` (see
+        :meth:`capped_setpoint_n`)."""
         s = self.settings
         cap = SETPOINT_FRACTION * s.force_limit_n
         f_defl = DEFLECTION_SETPOINT_FRACTION * deflection_limited_force_n(
             contact_point_m, s.length_m, s.flexural_rigidity_nm2, s.deflection_limit_fraction
         )
-        ref = self.reference_n
+        f_range = MOMENT_RANGE_FRACTION * s.moment_range_nm / contact_point_m
         if f_defl < cap:
             cap = f_defl
-        return ref if ref < cap else cap
+        return f_range if f_range < cap else cap
 
     def step(
         self,
@@ -389,7 +409,12 @@ class GraspController:
                     self._inside += 1
                 alpha = self._alpha if self._inside < HOLD_SAMPLES else self._alpha_hold
                 step = -alpha * err / gain
-                step = m if step > m else (-m if step < -m else step)
+                # soft landing: the command closes at most at the rate limit scaled by F̂ / F_soft
+                # (and never slower than the approach): right after the impact, or when the beam
+                # bounces off the object, it cannot rush in and hit it again at speed
+                close = m * force_n / SOFT_LANDING_FORCE_N if force_n < SOFT_LANDING_FORCE_N else m
+                close = close if close > self._close_step else self._close_step
+                step = m if step > m else (-close if step < -close else step)
                 new = cmd + step
                 # hard limit: the force predicted at the new command stays under the guard
                 floor = theta_m_rad - (self._guard_n - force_n - 2.0 * sigma) / gain

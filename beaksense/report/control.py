@@ -40,7 +40,11 @@ from typing import Any
 import numpy as np
 
 from beaksense.config import SensorConfig
-from beaksense.control.grasp import DEFLECTION_SETPOINT_FRACTION
+from beaksense.control.grasp import (
+    DEFLECTION_SETPOINT_FRACTION,
+    MOMENT_RANGE_FRACTION,
+    SETPOINT_FRACTION,
+)
 from beaksense.control.schedule import (
     DEFLECTION_LIMIT_FRACTION,
     deflection_limited_force_n,
@@ -68,19 +72,39 @@ STEP_POINTS_M = (0.09, 0.19, 0.29)
 MOVING_POINTS_M = (0.12, 0.19, 0.26)
 
 
+def _controller(cfg: SensorConfig) -> Any:
+    from beaksense.control.grasp import ControlSettings, GraspController
+
+    return GraspController(ControlSettings.from_config(cfg), 0.0)
+
+
 def setpoint_cap_n(cfg: SensorConfig, contact_point_m: float) -> float:
-    """The controller's deflection cap at x_c [N]: 90 % of the force at the estimator's
-    validity limit (``[estimator] statics``)."""
-    return DEFLECTION_SETPOINT_FRACTION * deflection_limited_force_n(
-        contact_point_m,
-        cfg.length_m,
-        cfg.flexural_rigidity_nm2,
-        validity_limit_fraction(cfg.estimator.statics),
-    )
+    """The controller's largest setpoint at x_c [N] (force limit, the estimator's validity
+    with ``[estimator] statics``, the gauges' range)."""
+    return float(_controller(cfg).setpoint_cap_n(contact_point_m))
+
+
+def cap_reason(cfg: SensorConfig, contact_point_m: float) -> str:
+    """Which of the controller's caps binds at x_c."""
+    s = _controller(cfg).settings
+    limit = validity_limit_fraction(cfg.estimator.statics)
+    caps = {
+        f"the force limit (80 % of {s.force_limit_n:g} N)": SETPOINT_FRACTION * s.force_limit_n,
+        f"beyond the estimator's validity (tip deflection > {100 * limit:.0f} % of L)": (
+            DEFLECTION_SETPOINT_FRACTION
+            * deflection_limited_force_n(
+                contact_point_m, cfg.length_m, cfg.flexural_rigidity_nm2, limit
+            )
+        ),
+        f"the gauges' range (F x_c > 90 % of {s.moment_range_nm:g} N·m)": (
+            MOMENT_RANGE_FRACTION * s.moment_range_nm / contact_point_m
+        ),
+    }
+    return min(caps, key=lambda k: caps[k])
 
 
 def feasible(cfg: SensorConfig, contact_point_m: float, force_n: float) -> bool:
-    """The setpoint is under the controller's deflection cap at x_c."""
+    """The setpoint is under the controller's caps at x_c."""
     return force_n <= setpoint_cap_n(cfg, contact_point_m)
 
 
@@ -294,15 +318,9 @@ def run_study(
     cfg = cfg or SensorConfig()
     pairs = [(x, f) for x in contact_points_m for f in setpoints_n]
     ok = [(x, f) for x, f in pairs if feasible(cfg, x, f)]
-    limit = validity_limit_fraction(cfg.estimator.statics)
     study = ControlStudy(
         capped=[
-            CappedPair(
-                x,
-                f,
-                f"beyond the estimator's validity (tip deflection > {100 * limit:.0f} % of L)",
-                min(f, setpoint_cap_n(cfg, x)),
-            )
+            CappedPair(x, f, cap_reason(cfg, x), setpoint_cap_n(cfg, x))
             for x, f in pairs
             if (x, f) not in ok
         ],
@@ -535,6 +553,7 @@ __all__ = [
     "GraspMetrics",
     "MovingMetrics",
     "StepMetrics",
+    "cap_reason",
     "feasible",
     "force_figure",
     "grasp_metrics",
