@@ -26,6 +26,7 @@ from beaksense.control import grasp as grasp_mod
 from beaksense.control.schedule import DEFLECTION_LIMIT_FRACTION
 from beaksense.errors import ConfigError
 from beaksense.estimation.contact import DEFLECTION_LIMIT_FRACTION as ESTIMATOR_LIMIT
+from beaksense.estimation.large_deflection import MAX_DEFLECTION
 from beaksense.sim.fem import build_mesh
 
 CFG = SensorConfig()
@@ -138,8 +139,26 @@ def test_rate_limit_caps_the_command_step():
     s = settings(force_n=1.0)
     ctrl = GraspController(s, 0.2)
     in_contact(ctrl)
-    cmd = ctrl.step(ESTIMATING, VALID, 0.01, 0.29, 0.002, 0.003, 0.2)
+    f = grasp_mod.SOFT_LANDING_FORCE_N + 0.01  # above the soft landing's range
+    cmd = ctrl.step(ESTIMATING, VALID, f, 0.29, 0.002, 0.003, 0.2)
     assert 0.2 - cmd == pytest.approx(s.max_rate_rad_s * T)
+
+
+@pytest.mark.parametrize("force", [0.0, 0.002, 0.01, 0.025])
+def test_soft_landing_closes_in_proportion_to_the_force(force):
+    """A light (or lost) contact is not closed on at the full rate: at most max_rate ·
+    F̂ / F_soft, never slower than the approach; opening is never slowed."""
+    s = settings(force_n=1.0)
+    ctrl = GraspController(s, 0.2)
+    in_contact(ctrl)
+    cmd = ctrl.step(ESTIMATING, VALID, force, 0.29, 0.002, 0.003, 0.2)
+    limit = max(s.max_rate_rad_s * force / grasp_mod.SOFT_LANDING_FORCE_N, s.closing_rate_rad_s)
+    assert 0.2 - cmd == pytest.approx(limit * T)
+    ctrl.set_force(0.05)  # far above it now: opens at the full rate
+    ctrl.command_rad, ctrl._force_filtered = 0.2, math.nan
+    assert ctrl.step(ESTIMATING, VALID, 0.6, 0.29, 0.002, 0.003, 0.2) - 0.2 == pytest.approx(
+        s.max_rate_rad_s * T
+    )
 
 
 def test_force_guard_never_closes_past_the_predicted_limit():
@@ -156,11 +175,30 @@ def test_force_guard_never_closes_past_the_predicted_limit():
 
 
 def test_setpoint_is_capped_by_the_limit_and_the_deflection():
-    s = settings(force_n=1.0, force_limit_n=1.2)
+    """Linear statics: the paper's 10 % of L; the exact statics: 80 % of the range of the
+    estimator's large-deflection table (its estimates turn invalid at the table's edge)."""
+    linear = CFG.with_values(estimator__statics="linear")
+    s = ControlSettings.from_config(linear, force_n=1.0, force_limit_n=1.2)
     ctrl = GraspController(s, 0.2)
     assert ctrl.capped_setpoint_n(0.09) == pytest.approx(0.8 * 1.2)
     cap = 0.9 * deflection_limited_force_n(0.29, CFG.length_m, EI)
     assert ctrl.capped_setpoint_n(0.29) == pytest.approx(cap)
+    exact = ControlSettings.from_config(CFG, force_n=1.0, moment_range_nm=math.inf)
+    assert exact.deflection_limit_fraction == pytest.approx(0.8 * MAX_DEFLECTION)
+    ctrl = GraspController(exact, 0.2)
+    big = 0.9 * deflection_limited_force_n(0.29, CFG.length_m, EI, 0.8 * MAX_DEFLECTION)
+    assert ctrl.capped_setpoint_n(0.29) == pytest.approx(big)
+    assert big > 3 * cap
+
+
+def test_setpoint_is_capped_by_the_gauge_range():
+    """A saturated gauge would read a wrong force that looks valid: F x_c ≤ 90 % of the
+    range."""
+    s = ControlSettings.from_config(CFG, force_n=1.0, moment_range_nm=0.2)
+    ctrl = GraspController(s, 0.2)
+    for x in (0.21, 0.25, 0.29):
+        assert ctrl.capped_setpoint_n(x) * x == pytest.approx(0.9 * 0.2)
+    assert ctrl.capped_setpoint_n(0.15) == 1.0
 
 
 @pytest.mark.parametrize("reason", [DEFLECTION, 2, 4, 7])
@@ -206,8 +244,10 @@ def test_no_windup_at_the_closed_stop():
     for _ in range(200):  # the force never comes: the command sits at the stop
         cmd = ctrl.step(ESTIMATING, VALID, 0.05, 0.29, 0.002, 0.003, 0.19)
     assert cmd == 0.19
-    # the force overshoots: the very next command opens (the integrator is the command)
-    assert ctrl.step(ESTIMATING, VALID, 1.1, 0.29, 0.002, 0.003, 0.19) > 0.19
+    # the force overshoots: the command opens within the force filter's delay (a wound-up
+    # integrator would hold it closed for as long as it took to wind up)
+    cmds = [ctrl.step(ESTIMATING, VALID, 1.1, 0.29, 0.002, 0.003, 0.19) for _ in range(3)]
+    assert cmds[-1] > 0.19
 
 
 def test_setpoint_change_takes_effect_and_rejects_bad_values():

@@ -15,16 +15,21 @@ import numpy as np
 import pytest
 
 from beaksense.config import SensorConfig
+from beaksense.control.schedule import deflection_limited_force_n
+from beaksense.errors import SimulationError
 from beaksense.report.control import (
     TARGET_OVERSHOOT,
     TARGET_SETTLING_S,
     TARGET_STEADY_ERROR,
     GraspMetrics,
     moving_metrics,
+    needs_exact_beam,
     run_grasp,
+    run_study,
     step_metrics,
 )
-from beaksense.sim.closed_loop import SteppedBeak, simulate_force_control
+from beaksense.sim.closed_loop import SteppedBeak, SteppedExactBeak, simulate_force_control
+from beaksense.sim.corotational import CorotationalBeak
 from beaksense.sim.servo import ServoParams, Trajectory
 from beaksense.sim.simulator import BeakModel, Obstacle, SimulationParams
 
@@ -75,6 +80,81 @@ def test_stepped_beak_reproduces_the_whole_run(rigid):
     assert np.max(np.abs(g1 - raw.gamma1_nm[1:])) < 1e-6 * scale
     assert np.max(np.abs(force - raw.contact_force_n[1:])) < 1e-6 * raw.contact_force_n.max()
     assert beak.first_contact_time_s == pytest.approx(raw.first_contact_time_s, abs=1e-9)
+
+
+@pytest.mark.parametrize("rigid", [False, True])
+def test_stepped_exact_beak_settles_on_the_static_push(rigid):
+    """The geometrically exact beak stepped one sample at a time, pushed far past the
+    contact (tip deflection ≈ 20–24 % of L) and held: its contact force, moment at the hub
+    and contact arc length settle on the exact static equilibrium (an independent Newton
+    solve with continuation, no time stepping)."""
+    params = SimulationParams(servo=ServoParams(rigid=rigid))
+    beam = CorotationalBeak(CFG, params)
+    th0, th1, x = math.radians(10.5), math.radians(0.0 if rigid else -20.0), 0.2
+    beak = SteppedExactBeak(
+        CFG,
+        params,
+        theta_l_rad=-THETA_C,
+        initial_command_rad=th0,
+        contact_angle_rad=THETA_C,
+        contact_point_m=x,
+        model=beam,
+    )
+    for i in range(1, 101):
+        beak.advance(th0 + (th1 - th0) * i / 100)
+    for _ in range(200):
+        last = beak.advance(th1)
+    u, lam, s_c, _ = beam.static_push(Obstacle(x, THETA_C), th1, -THETA_C)
+    assert beam.tip_deflection(u) / CFG.length_m > 0.18  # far beyond the linear beam
+    assert last.contact_force_n == pytest.approx(lam, rel=1e-6)
+    assert last.gamma1_nm == pytest.approx(beam.moment(u, 0.0), rel=1e-6)
+    assert beak.contact_arc_length_m == pytest.approx(s_c, abs=1e-7)
+
+
+def test_object_sliding_off_the_tip_is_listed_as_capped():
+    """At 2 mm from the tip a frictionless contact slides off under 0.6 N on the exact beam:
+    the study lists the pair with that reason instead of a result."""
+    study = run_study(
+        CFG,
+        seeds=1,
+        contact_points_m=(0.298,),
+        setpoints_n=(0.6,),
+        step_points_m=(),
+        moving_points_m=(),
+    )
+    assert not study.grasps
+    assert [c.reason for c in study.capped] == ["the object slides off the tip"]
+    with pytest.raises(SimulationError, match="slid off the tip"):
+        run_grasp(CFG, 0.298, 0.6, 0, beam="exact")
+
+
+@pytest.fixture(scope="module")
+def exact_model() -> CorotationalBeak:
+    return CorotationalBeak(CFG, SimulationParams())
+
+
+@pytest.mark.parametrize(("x", "f", "seed"), [(0.25, 0.6, 0), (0.17, 1.0, 1)])
+def test_large_deflection_grasp_meets_the_targets_on_the_exact_beam(x, f, seed, exact_model):
+    """Setpoints far beyond the paper's 10 %-of-L deflection (the old cap), regulated with
+    the exact statics on the geometrically exact beam; written at settling ≤ 0.235 s,
+    overshoot ≤ 0.7 %, steady error ≤ 0.03 %."""
+    assert f > 2 * deflection_limited_force_n(x, CFG.length_m, CFG.flexural_rigidity_nm2)
+    assert needs_exact_beam(CFG, x, f)
+    r = run_grasp(CFG, x, f, seed, beam="exact", model=exact_model)
+    m = GraspMetrics.of(r, x, f, seed)
+    assert m.settling_s <= TARGET_SETTLING_S - 0.05, m.settling_s
+    assert m.overshoot <= TARGET_OVERSHOOT and m.steady_error <= TARGET_STEADY_ERROR
+    assert m.peak_force_n < r.force_limit_n and not r.faults
+
+
+@pytest.mark.parametrize(("x", "seed"), [(0.17, 2), (0.17, 6), (0.29, 3)])
+def test_light_setpoint_settles(x, seed, compliant_model):
+    """F_ref = 0.1 N, where the ±5 % band (±5 mN) is about one σ of a single force estimate:
+    the loop's hold and fast bands follow the estimate's own noise. These seeds settled in
+    1.14 s and 0.65 s with fixed bands; written at ≤ 0.22 s."""
+    m = grasp(x, 0.1, seed, compliant_model)
+    assert m.settling_s <= TARGET_SETTLING_S - 0.05, m.settling_s
+    assert m.overshoot <= TARGET_OVERSHOOT and m.steady_error <= TARGET_STEADY_ERROR
 
 
 def grasp(x: float, f: float, seed: int, model: BeakModel) -> GraspMetrics:
