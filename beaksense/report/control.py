@@ -64,6 +64,11 @@ BAND = 0.05
 STEADY_WINDOW_S = 0.2
 #: The figure's setpoint (under the deflection cap at every contact point).
 TRACE_FORCE_N = 0.1
+#: The rigid servo's approach, closing-rate limited: the impact rings the first contact
+#: mode (ζ ≈ 1.7 % with the rigid clamp) in proportion to the closing speed.
+RIGID_CLOSING_RATE_RAD_S = 0.03
+#: The figure's second setpoint (beyond the 10 %-deflection cap from 170 mm on).
+TRACE_LARGE_FORCE_N = 0.6
 
 #: The full study's grid.
 CONTACT_POINTS_M = (0.09, 0.13, 0.17, 0.21, 0.25, 0.29)
@@ -293,8 +298,11 @@ class ControlStudy:
     capped: list[CappedPair] = field(default_factory=list)
     seeds: int = 0
     rigid: list[GraspMetrics] = field(default_factory=list)
+    rigid_slow: list[GraspMetrics] = field(default_factory=list)
     rigid_seeds: int = 0
+    rigid_closing_rate_rad_s: float = math.nan
     traces: dict[float, ClosedLoopResult] = field(default_factory=dict)
+    traces_large: dict[float, ClosedLoopResult] = field(default_factory=dict)
 
 
 def run_study(
@@ -308,7 +316,9 @@ def run_study(
     rigid_seeds: int = 0,
 ) -> ControlStudy:
     """Run the study (compliant servo, ``typical`` noise, seeds 0…seeds−1); with
-    ``rigid_seeds`` the regulated grasps again on a rigid servo (seeds 0…rigid_seeds−1).
+    ``rigid_seeds`` the regulated grasps again on a rigid servo (seeds 0…rigid_seeds−1),
+    once approaching at ``[control] closing_rate_rad_s`` and once at
+    :data:`RIGID_CLOSING_RATE_RAD_S`.
 
     Grasps beyond 10 % tip deflection run on the geometrically exact beam; a grasp whose
     object slides off the tip there is listed as capped (``"slides off the tip"``)."""
@@ -326,10 +336,10 @@ def run_study(
         ],
         seeds=seeds,
         rigid_seeds=rigid_seeds,
+        rigid_closing_rate_rad_s=cfg.control.closing_rate_rad_s,
     )
-    rigid_pairs = [(x, f) for x, f in ok if not needs_exact_beam(cfg, x, f)]
     total = seeds * (len(ok) + len(step_points_m) + len(moving_points_m))
-    total += rigid_seeds * len(rigid_pairs)
+    total += 2 * rigid_seeds * len(ok)
     bar = ProgressBar(total, progress)
     model = BeakModel(cfg, _params(0))
     exact = CorotationalBeak(cfg, _params(0))
@@ -354,6 +364,8 @@ def run_study(
             study.grasps.append(metrics)
             if seed == 0 and f == TRACE_FORCE_N:
                 study.traces[x] = r
+            if seed == 0 and f == TRACE_LARGE_FORCE_N:
+                study.traces_large[x] = r
         for x in step_points_m:
             study.steps.append(step_metrics(cfg, x, seed, model))
             bar.step(f"setpoint steps x_c = {x * 1e3:.0f} mm, seed {seed}")
@@ -364,12 +376,32 @@ def run_study(
         study.grasps = [g for g in study.grasps if (g.contact_point_m, g.force_n) != (x, f)]
         study.capped.append(CappedPair(x, f, "the object slides off the tip", math.nan))
     if rigid_seeds:
-        rigid_model = BeakModel(cfg, _params(0, rigid=True))
+        rigid_params = _params(0, rigid=True)
+        rigid_models = (BeakModel(cfg, rigid_params), CorotationalBeak(cfg, rigid_params))
+        slow = cfg.with_values(control__closing_rate_rad_s=RIGID_CLOSING_RATE_RAD_S)
+        # the slower approach takes longer to reach the object (5° from the open angle)
+        extra_s = math.radians(5.0) * (
+            1.0 / RIGID_CLOSING_RATE_RAD_S - 1.0 / cfg.control.closing_rate_rad_s
+        )
         for seed in range(rigid_seeds):
-            for x, f in rigid_pairs:
-                r = run_grasp(cfg, x, f, seed, rigid_model)
-                study.rigid.append(GraspMetrics.of(r, x, f, seed))
-                bar.step(f"rigid servo x_c = {x * 1e3:.0f} mm, F = {f} N, seed {seed}")
+            for x, f in ok:
+                exact = needs_exact_beam(cfg, x, f)
+                kw: dict[str, Any] = {"beam": "exact"} if exact else {}
+                model_r = rigid_models[1] if exact else rigid_models[0]
+                for c, out, dur in (
+                    (cfg, study.rigid, 2.3),
+                    (slow, study.rigid_slow, 2.3 + extra_s),
+                ):
+                    try:
+                        r = run_grasp(c, x, f, seed, model_r, duration_s=dur, **kw)  # type: ignore[arg-type]
+                    except SimulationError as e:
+                        if "slid off the tip" not in str(e):
+                            raise
+                        continue
+                    m = GraspMetrics.of(r, x, f, seed)
+                    m.beam = "exact" if exact else "linear"
+                    out.append(m)
+                    bar.step(f"rigid servo x_c = {x * 1e3:.0f} mm, F = {f} N, seed {seed}")
     return study
 
 
@@ -476,23 +508,32 @@ def per_point_table(study: ControlStudy, grasps: Sequence[GraspMetrics] | None =
 
 def force_figure(study: ControlStudy) -> Any:
     """True and estimated contact force vs time after the impact for every contact point of
-    the study (F_ref = :data:`TRACE_FORCE_N`, seed 0)."""
+    the study, at F_ref = :data:`TRACE_FORCE_N` and :data:`TRACE_LARGE_FORCE_N` (seed 0;
+    the second on the exact beam where the tip deflection passes 10 % of L)."""
     from matplotlib.figure import Figure
 
-    fig = Figure(figsize=(8, 4.5), constrained_layout=True)
-    ax = fig.add_subplot()
-    for x, r in sorted(study.traces.items()):
-        t0 = r.impact_time_s or 0.0
-        (line,) = ax.plot(r.t_s - t0, r.force_true_n, label=f"x_c = {x * 1e3:.0f} mm")
-        ax.plot(r.t_s - t0, r.force_est_n, ":", color=line.get_color(), lw=0.8)
-    f = TRACE_FORCE_N
-    ax.axhline(f, color="k", lw=0.6)
-    ax.axhspan(f * (1 - BAND), f * (1 + BAND), color="0.9", zorder=0)
-    ax.set_xlim(-0.1, 1.0)
-    ax.set_xlabel("time after impact [s]")
-    ax.set_ylabel("contact force [N] (solid: true, dotted: estimated)")
-    ax.set_title(f"Force control, F_ref = {f} N, compliant servo, typical noise, ±5 % band")
-    ax.legend(fontsize=8)
+    fig = Figure(figsize=(8, 7.5), constrained_layout=True)
+    axes = fig.subplots(2, 1)
+    for ax, traces, f in (
+        (axes[0], study.traces, TRACE_FORCE_N),
+        (axes[1], study.traces_large, TRACE_LARGE_FORCE_N),
+    ):
+        for x, r in sorted(traces.items()):
+            t0 = r.impact_time_s or 0.0
+            (line,) = ax.plot(r.t_s - t0, r.force_true_n, label=f"x_c = {x * 1e3:.0f} mm")
+            ax.plot(r.t_s - t0, r.force_est_n, ":", color=line.get_color(), lw=0.8)
+        ax.axhline(f, color="k", lw=0.6)
+        ax.axhspan(f * (1 - BAND), f * (1 + BAND), color="0.9", zorder=0)
+        ax.set_xlim(-0.1, 1.0)
+        ax.set_ylim(0.0, 1.3 * f)
+        ax.set_xlabel("time after impact [s]")
+        ax.set_ylabel("contact force [N]")
+        ax.set_title(
+            f"F_ref = {f} N, compliant servo, typical noise, ±5 % band "
+            "(solid: true, dotted: estimated)"
+        )
+        if traces:
+            ax.legend(fontsize=8)
     return fig
 
 
@@ -532,12 +573,20 @@ def write_report(study: ControlStudy, out_dir: Path, command: str) -> Path:
         "",
     ]
     if study.rigid:
+        rate = study.rigid_closing_rate_rad_s
         lines += [
-            f"## Rigid servo ({study.rigid_seeds} seeds, the pairs within 10 % tip deflection)",
+            f"## Rigid servo ({study.rigid_seeds} seeds, approach at [control] "
+            f"closing_rate_rad_s = {rate:g} rad/s)",
             "",
             markdown_table(study, study.rigid),
             "",
             per_point_table(study, study.rigid),
+            "",
+            f"## Rigid servo, closing-rate limited approach ({RIGID_CLOSING_RATE_RAD_S:g} rad/s)",
+            "",
+            markdown_table(study, study.rigid_slow),
+            "",
+            per_point_table(study, study.rigid_slow),
             "",
         ]
     lines += ["![force vs time](control-force.png)", ""]
