@@ -23,7 +23,11 @@ a quarter of the sample rate.
 (:mod:`beaksense.control.schedule`). Dividing by the plant gain at the estimated contact
 point makes the loop the same first-order integral loop of time constant τ
 (``loop_time_constant_s``) wherever the object is: without the schedule the loop gain
-would change 5× (compliant servo) to 10× (rigid) over the grasp zone.
+would change 5× (compliant servo) to 10× (rigid) over the grasp zone. τ grows to
+``HOLD_SLOWDOWN`` τ once the force has settled; the bands that decide it are relative to
+F_ref but never narrower than a few standard deviations of F̄ (from the estimate's own σ_F),
+so that at a light setpoint the estimate's noise neither holds a real error nor keeps the
+loop fast.
 
 Safety, in the order it is applied to each new command:
 
@@ -36,7 +40,10 @@ Safety, in the order it is applied to each new command:
   force, eq. 11, does not need it): the law runs on the gain at x̂_c − 2σ_x, which is larger
   than the true one with 97.7 % probability, so the loop is slower there but not less
   stable;
-* **rate limit**: |Δθ_cmd| ≤ ``max_rate_rad_s`` · T;
+* **rate limit**: |Δθ_cmd| ≤ ``max_rate_rad_s`` · T, and closing at most at
+  ``max_rate_rad_s`` · min(1, F̂ / ``SOFT_LANDING_FORCE_N``) (soft landing: a light or lost
+  contact, right after the impact or after a bounce, is not closed on at speed), never
+  slower than the approach;
 * **force limit**: the command may not close past the angle at which the force predicted
   from the last estimate, F̂ + 2σ_F + G (θm − θ_cmd), reaches 90 % of ``force_limit_n``; the
   setpoint itself is capped at 80 % of the limit and at 90 % of the force at which the
