@@ -355,6 +355,13 @@ class ControlConfig:
         "Time constant τ of the gain-scheduled integral force loop while converging (4τ "
         "once the force has settled).",
     )
+    mode_damping_gain: float = _key(
+        0.1,
+        "1",
+        "Gain K of the active damping of the first contact mode near the hub (the ring the "
+        "impact leaves; docs/control.md); 0 turns it off.",
+        strictly_positive=False,
+    )
     force_filter_rad_s: float = _key(
         60.0,
         "rad/s",

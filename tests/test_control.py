@@ -23,6 +23,7 @@ from beaksense.control import (
     plant_gain_n_per_rad,
 )
 from beaksense.control import grasp as grasp_mod
+from beaksense.control.damping import ModeDamper, phase_table
 from beaksense.control.schedule import DEFLECTION_LIMIT_FRACTION
 from beaksense.errors import ConfigError
 from beaksense.estimation.contact import DEFLECTION_LIMIT_FRACTION as ESTIMATOR_LIMIT
@@ -260,13 +261,49 @@ def test_setpoint_change_takes_effect_and_rejects_bad_values():
 
 def test_per_sample_path_uses_no_numpy():
     names = set()
-    for fn in (GraspController.step, GraspController.capped_setpoint_n, plant_gain_n_per_rad):
+    for fn in (
+        GraspController.step,
+        GraspController.capped_setpoint_n,
+        GraspController.setpoint_cap_n,
+        plant_gain_n_per_rad,
+        ModeDamper.step,
+    ):
         names |= {
             ins.argval
             for ins in dis.get_instructions(fn)
             if ins.opname in ("LOAD_GLOBAL", "LOAD_NAME")
         }
     assert not names & {"np", "numpy", "scipy"}
+
+
+def test_mode_damper_is_off_where_its_phase_is_not_identified():
+    """The damper's phase is identified for a rigid servo and the prototype's compliant one
+    (k_s = 0.6 N·m/rad); for another compliance there is none and the damper stays off."""
+    assert phase_table((0.1,), (130.0,), 0.0) is not None
+    assert phase_table((0.1,), (130.0,), 1 / 0.6) is not None
+    assert phase_table((0.1,), (130.0,), 1 / 0.3) is None
+    other = ControlSettings.from_config(CFG, compliance_rad_per_nm=1 / 0.3)
+    assert other.mode_damping_gain == 0.0 and not other.mode_points_m
+    proto = settings()
+    assert proto.mode_damping_gain == CFG.control.mode_damping_gain > 0
+    off = ControlSettings.from_config(CFG, compliance_rad_per_nm=1 / 0.6, mode_damping_gain=0.0)
+    assert off.mode_damping_gain == 0.0
+
+
+def test_mode_damper_follows_a_ring_and_stays_quiet_under_the_gate():
+    """A pure ring at the mode's frequency: the damper's command becomes a sinusoid of the
+    same frequency; a ring smaller than GATE_SIGMAS·σ_F gives no command at all."""
+    w, T = 116.3, 0.005
+    d = ModeDamper((0.09, 0.1), (w, w), (0.0, 0.0), 0.1, T)
+    out = [d.step(0.1 + 0.01 * math.sin(w * T * k), 0.001, 0.09, 5.0) for k in range(400)]
+    tail = np.array(out[200:])
+    assert np.max(np.abs(tail)) == pytest.approx(0.1 * 0.01 / 5.0, rel=0.3)
+    spec = np.abs(np.fft.rfft(tail * np.hanning(tail.size), 4096))
+    assert np.fft.rfftfreq(4096, T)[np.argmax(spec)] * 2 * math.pi == pytest.approx(w, rel=0.03)
+    quiet = ModeDamper((0.09, 0.1), (w, w), (0.0, 0.0), 0.1, T)
+    assert all(
+        quiet.step(0.1 + 0.002 * math.sin(w * T * k), 0.01, 0.09, 5.0) == 0.0 for k in range(400)
+    )
 
 
 def test_control_section_loads_and_reports_bad_keys():

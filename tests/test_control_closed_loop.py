@@ -150,11 +150,43 @@ def test_large_deflection_grasp_meets_the_targets_on_the_exact_beam(x, f, seed, 
 @pytest.mark.parametrize(("x", "seed"), [(0.17, 2), (0.17, 6), (0.29, 3)])
 def test_light_setpoint_settles(x, seed, compliant_model):
     """F_ref = 0.1 N, where the ±5 % band (±5 mN) is about one σ of a single force estimate:
-    the loop's hold and fast bands follow the estimate's own noise. These seeds settled in
-    1.14 s and 0.65 s with fixed bands; written at ≤ 0.22 s."""
+    the loop's hold and fast bands follow the estimate's own noise. The 170 mm seeds
+    settled in 1.14 s and 0.65 s with fixed bands; written at ≤ 0.22 s."""
     m = grasp(x, 0.1, seed, compliant_model)
     assert m.settling_s <= TARGET_SETTLING_S - 0.05, m.settling_s
     assert m.overshoot <= TARGET_OVERSHOOT and m.steady_error <= TARGET_STEADY_ERROR
+
+
+@pytest.mark.parametrize(("x", "seed"), [(0.09, 3), (0.13, 6)])
+def test_light_setpoint_near_the_hub_settles_with_the_mode_damper(x, seed, compliant_model):
+    """Near the hub the impact rings the first contact mode (18–25 Hz, ζ ≈ 4 %) by about
+    ±15 mN; without the damper these seeds settle in 0.345 s and 0.335 s (over the
+    target), with it in 0.235 s and 0.24 s (written at that)."""
+    damped = grasp(x, 0.1, seed, compliant_model)
+    off = CFG.with_values(control__mode_damping_gain=0.0)
+    undamped = GraspMetrics.of(run_grasp(off, x, 0.1, seed, compliant_model), x, 0.1, seed)
+    assert undamped.settling_s > TARGET_SETTLING_S
+    assert damped.settling_s <= TARGET_SETTLING_S - 0.04, damped.settling_s
+    assert damped.overshoot <= TARGET_OVERSHOOT and damped.steady_error <= TARGET_STEADY_ERROR
+
+
+@pytest.mark.parametrize(("rigid", "factor"), [(True, 0.7), (False, 0.6)])
+def test_mode_damper_damps_the_ring(rigid, factor):
+    """Noise-free, x_c = 90 mm, 0.1 N: the ring left in the true force 0.2–0.45 s after the
+    impact, with and without the damper (written at 15.1 → 8.4 mN rigid, 3.0 → 1.7 mN
+    compliant)."""
+    params = SimulationParams(servo=ServoParams(rigid=rigid), sensors=SimulationParams().sensors)
+    model = BeakModel(CFG, params)
+
+    def ring(cfg: SensorConfig) -> float:
+        r = simulate_force_control(cfg, 0.09, 0.1, params=params, model=model, duration_s=2.3)
+        t0 = r.impact_time_s or 0.0
+        sel = (r.t_s > t0 + 0.2) & (r.t_s < t0 + 0.45)
+        return float(np.std(r.force_true_n[sel]))
+
+    damped, undamped = ring(CFG), ring(CFG.with_values(control__mode_damping_gain=0.0))
+    assert undamped > 2e-3
+    assert damped < factor * undamped, (damped, undamped)
 
 
 def grasp(x: float, f: float, seed: int, model: BeakModel) -> GraspMetrics:

@@ -65,6 +65,7 @@ from dataclasses import dataclass
 from enum import IntEnum
 from typing import Any
 
+from beaksense.control.damping import ModeDamper
 from beaksense.control.schedule import (
     DEFLECTION_LIMIT_FRACTION,
     deflection_limited_force_n,
@@ -159,6 +160,11 @@ class ControlSettings:
     moment_range_nm : float
         The gauges' measuring range [N·m]: the setpoint keeps F x_c within
         ``MOMENT_RANGE_FRACTION`` of it (inf: no cap).
+    mode_damping_gain : float
+        K of the contact-mode damper (:mod:`beaksense.control.damping`); 0 turns it off.
+    mode_points_m, mode_frequencies_rad_s, mode_phases_rad : tuple of float
+        The damper's grid of x_c [m], the first contact mode's ω1 [rad/s] and the phase
+        φ [rad] there (empty: no damper).
     """
 
     sample_period_s: float
@@ -178,6 +184,10 @@ class ControlSettings:
     x2_m: float
     deflection_limit_fraction: float = DEFLECTION_LIMIT_FRACTION
     moment_range_nm: float = math.inf
+    mode_damping_gain: float = 0.0
+    mode_points_m: tuple[float, ...] = ()
+    mode_frequencies_rad_s: tuple[float, ...] = ()
+    mode_phases_rad: tuple[float, ...] = ()
 
     @classmethod
     def from_config(cls, cfg: Any, **overrides: float) -> ControlSettings:
@@ -204,7 +214,30 @@ class ControlSettings:
             "moment_range_nm": c.moment_range_nm,
         }
         values.update(overrides)
-        return cls(**{k: float(v) for k, v in values.items()})
+        tables = _mode_tables(cfg, float(values["compliance_rad_per_nm"]))
+        gain = float(c.mode_damping_gain) if tables else 0.0
+        gain = float(overrides.get("mode_damping_gain", gain))
+        return cls(
+            **{k: float(v) for k, v in values.items() if k != "mode_damping_gain"},
+            mode_damping_gain=gain,
+            **(tables or {}),
+        )
+
+
+def _mode_tables(cfg: Any, compliance_rad_per_nm: float) -> dict[str, tuple[float, ...]] | None:
+    """The contact-mode damper's grid (41 points over [x2, L]): ω1 of the beam clamped at
+    the hub and pinned at x_c, and the identified phase; None without a phase for this
+    servo compliance."""
+    from beaksense.control.damping import phase_table
+    from beaksense.model.modes import contact_frequencies
+
+    x2, L = cfg.gauges.x2_m, cfg.length_m
+    xs = tuple(x2 + (L - x2) * i / 40 for i in range(41))
+    ws = tuple(float(contact_frequencies(cfg, x, 1)[0]) for x in xs)
+    ps = phase_table(xs, ws, compliance_rad_per_nm)
+    if ps is None:
+        return None
+    return {"mode_points_m": xs, "mode_frequencies_rad_s": ws, "mode_phases_rad": ps}
 
 
 class GraspController:
@@ -245,6 +278,15 @@ class GraspController:
         self._mean_gain = 1.0 / HOLD_SAMPLES
         self._guard_n = GUARD_FRACTION * s.force_limit_n
         self.reference_n = s.force_n
+        self._damper: ModeDamper | None = None
+        if s.mode_damping_gain > 0.0 and s.mode_points_m:
+            self._damper = ModeDamper(
+                s.mode_points_m,
+                s.mode_frequencies_rad_s,
+                s.mode_phases_rad,
+                s.mode_damping_gain,
+                T,
+            )
         self.reset(command_rad)
 
     def reset(self, command_rad: float) -> None:
@@ -259,6 +301,9 @@ class GraspController:
         self._error_mean = 0.0
         self._engaged = False
         self._release_samples = 0
+        self._damping_rad = 0.0
+        if self._damper is not None:
+            self._damper.reset()
 
     # --- requests -----------------------------------------------------------------
     def start(self) -> None:
@@ -344,6 +389,9 @@ class GraspController:
                 self._engaged = False
                 self._force_filtered = math.nan
                 self._error_mean = 0.0
+                self._damping_rad = 0.0
+                if self._damper is not None:
+                    self._damper.reset()
             else:
                 n = self._approach_samples = self._approach_samples + 1
                 ramp = n * self._ramp_per_sample
@@ -416,6 +464,11 @@ class GraspController:
                     self._inside += 1
                 alpha = self._alpha if self._inside < HOLD_SAMPLES else self._alpha_hold
                 step = -alpha * err / gain
+                damper = self._damper
+                if damper is not None:  # the contact-mode damper's term, not integrated
+                    d = damper.step(force_n, sigma, x, gain)
+                    step += d - self._damping_rad
+                    self._damping_rad = d
                 # soft landing: the command closes at most at the rate limit scaled by F̂ / F_soft
                 # (and never slower than the approach): right after the impact, or when the beam
                 # bounces off the object, it cannot rush in and hit it again at speed

@@ -1,0 +1,156 @@
+"""Active damping of the first contact mode through the motor command.
+
+When the beak hits an object near the hub, the overhang beyond the contact rings at the
+first contact mode — the beam clamped at the hub and pinned at x_c (Feliu-Talegón et al.,
+"A lightweight beak-like sensing system for grasping tasks of flapping aerial robots";
+:func:`beaksense.model.modes.contact_frequencies`, 18 Hz at 90 mm on the prototype) —
+with a damping ratio of a few % (≈ 4 % with the compliant servo, 1.7 % with a rigid one),
+and the ring alone keeps the force outside ±5 % of a light setpoint for ~0.3 s.
+
+:class:`ModeDamper` estimates that ring from the force estimate and moves the motor against
+it, one sample at a time (plain floats):
+
+* the force estimate less its low-passed level (first order at ω1/4) is the ring signal;
+* a resonator at ω1(x̂_c) tracks it, z_{k+1} = e^{iω1T} z_k + (ℓ_r + iℓ_q) e_k with e the
+  difference between the ring signal and Re z (gains ``RESONATOR_GAINS``: an observer of
+  ~10 samples' memory, so that the estimate's own noise stays small in z);
+* the damping command is θ_d = K Re(z e^{iφ}) / G(x̂_c), added to the force law's command
+  (opening while the ring pushes), K = ``[control] mode_damping_gain``.
+
+The phase φ makes up for the loop's delay (the command reaches the motor one sample later
+and over one more, plus the observer's own lag) and for the plant's phase at the mode. It
+was identified on the FE beak, noise-free, by sweeping φ over 24 values at each contact
+point and keeping the one that damped the ring most (``benchmarks/control-targets/
+damper_phase.py`` reproduces it): with a rigid servo it is a delay, φ = φ0 + ω1 τ_d
+(φ0 = −2.07 rad, τ_d = 11.1 ms); the compliant servo of the prototype (k_s = 0.6 N·m/rad)
+adds its own lag near the hub, kept as a table in x_c. For another servo compliance the
+table does not apply and the damper stays off.
+
+The damper acts only while x̂_c ≤ ``MAX_CONTACT_POINT_M`` (beyond it the contact modes are
+faster, 30–65 Hz, and damped well enough by the beam: the damping command there added the
+estimate's noise to the force and did not settle faster) and only while the ring's estimated
+amplitude |z| exceeds ``GATE_SIGMAS`` standard deviations of a force estimate.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+
+#: Observer gains (real, quadrature part of the innovation's gain).
+RESONATOR_GAINS = (0.1, 0.03)
+#: The damper is off while |z| < this many σ_F of the force estimate.
+GATE_SIGMAS = 1.0
+#: Largest x̂_c [m] at which the damper acts.
+MAX_CONTACT_POINT_M = 0.16
+#: Rigid servo: φ = RIGID_PHASE_RAD + ω1 · RIGID_DELAY_S.
+RIGID_PHASE_RAD = -2.07
+RIGID_DELAY_S = 0.0111
+#: Compliant servo of the prototype: the identified φ [rad] at x_c [m], and its compliance.
+COMPLIANT_PHASE_TABLE = (
+    (0.09, 0.11, 0.13, 0.15, 0.17),
+    (-1.833, -1.043, -0.783, -0.263, 0.517),
+)
+COMPLIANT_TABLE_COMPLIANCE_RAD_PER_NM = 1.0 / 0.6
+
+
+def _interp(xs: Sequence[float], ys: Sequence[float], x: float) -> float:
+    """Linear interpolation on an increasing grid, clamped at its ends."""
+    if x <= xs[0]:
+        return float(ys[0])
+    n = len(xs) - 1
+    if x >= xs[n]:
+        return float(ys[n])
+    i = 0
+    while xs[i + 1] < x:
+        i += 1
+    f = (x - xs[i]) / (xs[i + 1] - xs[i])
+    return float(ys[i] + f * (ys[i + 1] - ys[i]))
+
+
+def phase_table(
+    points_m: Sequence[float], frequencies_rad_s: Sequence[float], compliance_rad_per_nm: float
+) -> tuple[float, ...] | None:
+    """φ [rad] at each grid point for a servo of the given compliance (None: no identified
+    phase for it, the damper stays off)."""
+    if compliance_rad_per_nm == 0.0:
+        return tuple(RIGID_PHASE_RAD + w * RIGID_DELAY_S for w in frequencies_rad_s)
+    c0 = COMPLIANT_TABLE_COMPLIANCE_RAD_PER_NM
+    if abs(compliance_rad_per_nm - c0) <= 0.05 * c0:
+        xs, ps = COMPLIANT_PHASE_TABLE
+        return tuple(_interp(xs, ps, x) for x in points_m)
+    return None
+
+
+class ModeDamper:
+    """Per-sample damping command against the first contact mode's ring (module docstring).
+
+    Parameters
+    ----------
+    points_m, frequencies_rad_s, phases_rad : sequences of float
+        The grid of x_c [m] and, at each point, ω1 [rad/s] and φ [rad].
+    gain : float
+        K (dimensionless: the command is K Re(z e^{iφ}) / G).
+    sample_period_s : float
+        T [s].
+    """
+
+    def __init__(
+        self,
+        points_m: Sequence[float],
+        frequencies_rad_s: Sequence[float],
+        phases_rad: Sequence[float],
+        gain: float,
+        sample_period_s: float,
+    ) -> None:
+        self._xs = tuple(float(x) for x in points_m)
+        self._ws = tuple(float(w) for w in frequencies_rad_s)
+        self._ps = tuple(float(p) for p in phases_rad)
+        self.gain = float(gain)
+        self._T = float(sample_period_s)
+        self.reset()
+
+    def reset(self) -> None:
+        """Forget the ring (at a new contact)."""
+        self._level = math.nan
+        self._zr = 0.0
+        self._zi = 0.0
+
+    def step(
+        self, force_n: float, force_std_n: float, contact_point_m: float, plant_gain: float
+    ) -> float:
+        """The damping angle θ_d [rad] for this sample (0 where the damper is off)."""
+        x = contact_point_m
+        xs = self._xs
+        w = _interp(xs, self._ws, x)
+        T = self._T
+        lvl = self._level
+        g = 1.0 - math.exp(-0.25 * w * T)
+        lvl = force_n if lvl != lvl else lvl + g * (force_n - lvl)
+        self._level = lvl
+        c, s = math.cos(w * T), math.sin(w * T)
+        zr = self._zr * c - self._zi * s
+        zi = self._zr * s + self._zi * c
+        e = force_n - lvl - zr
+        zr += RESONATOR_GAINS[0] * e
+        zi += RESONATOR_GAINS[1] * e
+        self._zr, self._zi = zr, zi
+        if x > MAX_CONTACT_POINT_M:
+            return 0.0
+        gate = GATE_SIGMAS * force_std_n
+        if zr * zr + zi * zi < gate * gate:
+            return 0.0
+        phi = _interp(xs, self._ps, x)
+        return self.gain * (zr * math.cos(phi) - zi * math.sin(phi)) / plant_gain
+
+
+__all__ = [
+    "COMPLIANT_PHASE_TABLE",
+    "GATE_SIGMAS",
+    "MAX_CONTACT_POINT_M",
+    "RESONATOR_GAINS",
+    "RIGID_DELAY_S",
+    "RIGID_PHASE_RAD",
+    "ModeDamper",
+    "phase_table",
+]
