@@ -27,7 +27,9 @@ would change 5× (compliant servo) to 10× (rigid) over the grasp zone. τ grows
 ``HOLD_SLOWDOWN`` τ once the force has settled; the bands that decide it are relative to
 F_ref but never narrower than a few standard deviations of F̄ (from the estimate's own σ_F),
 so that at a light setpoint the estimate's noise neither holds a real error nor keeps the
-loop fast.
+loop fast. Near the hub a damping term against the ring of the first contact mode is added
+to the command (:class:`beaksense.control.damping.ModeDamper`, ``[control]
+mode_damping_gain``; not integrated, and under the same limits as the rest).
 
 Safety, in the order it is applied to each new command:
 
