@@ -54,3 +54,32 @@ def test_simulate_control_rejects_a_setpoint_over_the_limit(tmp_path):
     assert res.exit_code != 0
     assert "--force-n" in res.output and "force_limit_n" in res.output
     assert "Traceback" not in res.output
+
+
+def test_simulate_control_force_on_the_exact_beam(tmp_path):
+    """--beam nonlinear closes the loop on the geometrically exact beak: 0.6 N at 250 mm
+    deflects the tip by ~24 % of L (beyond the old 10 % cap) and is held within 5 %."""
+    out = tmp_path / "large.csv"
+    res = CliRunner().invoke(
+        cli,
+        [
+            "simulate",
+            "--control",
+            "force",
+            "--force-n",
+            "0.6",
+            "--contact-mm",
+            "250",
+            "--beam",
+            "nonlinear",
+            "--noise",
+            "typical",
+            "--hold-s",
+            "0.6",
+            "--out",
+            str(out),
+        ],
+    )
+    assert res.exit_code == 0, res.output
+    held = read_recording(out).extras["true_force_n"][-20:].mean()
+    assert abs(held / 0.6 - 1) < 0.05
