@@ -147,11 +147,12 @@ def test_large_deflection_grasp_meets_the_targets_on_the_exact_beam(x, f, seed, 
     assert m.peak_force_n < r.force_limit_n and not r.faults
 
 
-@pytest.mark.parametrize(("x", "seed"), [(0.17, 2), (0.17, 6), (0.29, 3)])
+@pytest.mark.parametrize(("x", "seed"), [(0.17, 2), (0.17, 6), (0.17, 38), (0.29, 3)])
 def test_light_setpoint_settles(x, seed, compliant_model):
     """F_ref = 0.1 N, where the ±5 % band (±5 mN) is about one σ of a single force estimate:
-    the loop's hold and fast bands follow the estimate's own noise. The 170 mm seeds
-    settled in 1.14 s and 0.65 s with fixed bands; written at ≤ 0.22 s."""
+    the loop's hold and fast bands follow the estimate's own noise and are decided on the
+    mean error. The 170 mm seeds settled in 1.14 s, 0.65 s (fixed bands) and 0.91 s (a
+    fast band on the filtered estimate); written at ≤ 0.24 s."""
     m = grasp(x, 0.1, seed, compliant_model)
     assert m.settling_s <= TARGET_SETTLING_S - 0.05, m.settling_s
     assert m.overshoot <= TARGET_OVERSHOOT and m.steady_error <= TARGET_STEADY_ERROR

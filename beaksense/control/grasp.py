@@ -84,7 +84,8 @@ APPROACH_RAMP_S = 0.1
 CONFIRM_FORCE_N = 0.06
 #: Hold speed: the loop's time constant grows this many times once the filtered force has
 #: stayed within ±HOLD_BAND of the setpoint for HOLD_SAMPLES samples; it drops back to τ as
-#: soon as the error passes ±FAST_BAND or the setpoint changes.
+#: soon as the mean error passes ±FAST_BAND or the setpoint changes (both on the error's
+#: running mean over ~HOLD_SAMPLES samples: one noisy estimate does not speed the loop up).
 HOLD_SLOWDOWN = 4.0
 HOLD_BAND = 0.025
 HOLD_SAMPLES = 10
@@ -450,9 +451,10 @@ class GraspController:
                 # two speeds: τ while converging, HOLD_SLOWDOWN·τ once the mean error
                 # over ~HOLD_SAMPLES has stayed within the hold band for HOLD_SAMPLES
                 # (the share of the noise of F̂ in the force, ∝ √(T/τ), halves); back to
-                # τ beyond the fast band. Both bands are relative to F_ref but at least
-                # HOLD_SIGMAS / FAST_SIGMAS of the filtered estimate's own noise, so
-                # that the noise alone neither holds a real error nor speeds the loop.
+                # τ once that mean leaves the fast band. Both bands are relative to F_ref
+                # but at least HOLD_SIGMAS / FAST_SIGMAS of the filtered estimate's own
+                # noise, so that the noise alone neither holds a real error nor speeds the
+                # loop up.
                 noise = self._filter_noise * sigma
                 e_mean = self._error_mean + self._mean_gain * (err - self._error_mean)
                 self._error_mean = e_mean
@@ -460,7 +462,7 @@ class GraspController:
                 fast = fast if fast > FAST_SIGMAS * noise else FAST_SIGMAS * noise
                 hold = HOLD_BAND * ref
                 hold = hold if hold > HOLD_SIGMAS * noise else HOLD_SIGMAS * noise
-                if err > fast or -err > fast:
+                if e_mean > fast or -e_mean > fast:
                     self._inside = 0
                 elif e_mean < hold and -e_mean < hold:
                     self._inside += 1
