@@ -49,7 +49,7 @@ def main() -> None:
             stds = []
             for j in range(N_PHASES + 1):
                 phi = 2 * math.pi * j / N_PHASES
-                if j == N_PHASES:  # the damper as shipped
+                if j == N_PHASES:  # the phase the damper uses
                     damping.phase_table = original
                 else:
                     damping.phase_table = lambda p, w, c, phi=phi: tuple(phi for _ in p)
@@ -81,7 +81,7 @@ def main() -> None:
         "the true force 0.2–0.45 s after the impact).",
         "",
         "| servo | x_c [mm] | ω1 [rad/s] | best φ [rad] | φ used [rad] | ring, no damper [mN] "
-        "| ring, best φ [mN] | ring, as shipped [mN] |",
+        "| ring, best φ [mN] | ring, φ used [mN] |",
         "|---|---|---|---|---|---|---|---|",
     ]
     for servo, x, w, best, used, base, at_best, shipped in rows:
