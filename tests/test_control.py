@@ -23,9 +23,11 @@ from beaksense.control import (
     plant_gain_n_per_rad,
 )
 from beaksense.control import grasp as grasp_mod
+from beaksense.control.damping import ModeDamper, phase_table
 from beaksense.control.schedule import DEFLECTION_LIMIT_FRACTION
 from beaksense.errors import ConfigError
 from beaksense.estimation.contact import DEFLECTION_LIMIT_FRACTION as ESTIMATOR_LIMIT
+from beaksense.estimation.large_deflection import MAX_DEFLECTION
 from beaksense.sim.fem import build_mesh
 
 CFG = SensorConfig()
@@ -138,8 +140,26 @@ def test_rate_limit_caps_the_command_step():
     s = settings(force_n=1.0)
     ctrl = GraspController(s, 0.2)
     in_contact(ctrl)
-    cmd = ctrl.step(ESTIMATING, VALID, 0.01, 0.29, 0.002, 0.003, 0.2)
+    f = grasp_mod.SOFT_LANDING_FORCE_N + 0.01  # above the soft landing's range
+    cmd = ctrl.step(ESTIMATING, VALID, f, 0.29, 0.002, 0.003, 0.2)
     assert 0.2 - cmd == pytest.approx(s.max_rate_rad_s * T)
+
+
+@pytest.mark.parametrize("force", [0.0, 0.002, 0.01, 0.025])
+def test_soft_landing_closes_in_proportion_to_the_force(force):
+    """A light (or lost) contact is not closed on at the full rate: at most max_rate ·
+    F̂ / F_soft, never slower than the approach; opening is never slowed."""
+    s = settings(force_n=1.0)
+    ctrl = GraspController(s, 0.2)
+    in_contact(ctrl)
+    cmd = ctrl.step(ESTIMATING, VALID, force, 0.29, 0.002, 0.003, 0.2)
+    limit = max(s.max_rate_rad_s * force / grasp_mod.SOFT_LANDING_FORCE_N, s.closing_rate_rad_s)
+    assert 0.2 - cmd == pytest.approx(limit * T)
+    ctrl.set_force(0.05)  # far above it now: opens at the full rate
+    ctrl.command_rad, ctrl._force_filtered = 0.2, math.nan
+    assert ctrl.step(ESTIMATING, VALID, 0.6, 0.29, 0.002, 0.003, 0.2) - 0.2 == pytest.approx(
+        s.max_rate_rad_s * T
+    )
 
 
 def test_force_guard_never_closes_past_the_predicted_limit():
@@ -156,11 +176,30 @@ def test_force_guard_never_closes_past_the_predicted_limit():
 
 
 def test_setpoint_is_capped_by_the_limit_and_the_deflection():
-    s = settings(force_n=1.0, force_limit_n=1.2)
+    """Linear statics: the paper's 10 % of L; the exact statics: 80 % of the range of the
+    estimator's large-deflection table (its estimates turn invalid at the table's edge)."""
+    linear = CFG.with_values(estimator__statics="linear")
+    s = ControlSettings.from_config(linear, force_n=1.0, force_limit_n=1.2)
     ctrl = GraspController(s, 0.2)
     assert ctrl.capped_setpoint_n(0.09) == pytest.approx(0.8 * 1.2)
     cap = 0.9 * deflection_limited_force_n(0.29, CFG.length_m, EI)
     assert ctrl.capped_setpoint_n(0.29) == pytest.approx(cap)
+    exact = ControlSettings.from_config(CFG, force_n=1.0, moment_range_nm=math.inf)
+    assert exact.deflection_limit_fraction == pytest.approx(0.8 * MAX_DEFLECTION)
+    ctrl = GraspController(exact, 0.2)
+    big = 0.9 * deflection_limited_force_n(0.29, CFG.length_m, EI, 0.8 * MAX_DEFLECTION)
+    assert ctrl.capped_setpoint_n(0.29) == pytest.approx(big)
+    assert big > 3 * cap
+
+
+def test_setpoint_is_capped_by_the_gauge_range():
+    """A saturated gauge would read a wrong force that looks valid: F x_c ≤ 90 % of the
+    range."""
+    s = ControlSettings.from_config(CFG, force_n=1.0, moment_range_nm=0.2)
+    ctrl = GraspController(s, 0.2)
+    for x in (0.21, 0.25, 0.29):
+        assert ctrl.capped_setpoint_n(x) * x == pytest.approx(0.9 * 0.2)
+    assert ctrl.capped_setpoint_n(0.15) == 1.0
 
 
 @pytest.mark.parametrize("reason", [DEFLECTION, 2, 4, 7])
@@ -206,8 +245,10 @@ def test_no_windup_at_the_closed_stop():
     for _ in range(200):  # the force never comes: the command sits at the stop
         cmd = ctrl.step(ESTIMATING, VALID, 0.05, 0.29, 0.002, 0.003, 0.19)
     assert cmd == 0.19
-    # the force overshoots: the very next command opens (the integrator is the command)
-    assert ctrl.step(ESTIMATING, VALID, 1.1, 0.29, 0.002, 0.003, 0.19) > 0.19
+    # the force overshoots: the command opens within the force filter's delay (a wound-up
+    # integrator would hold it closed for as long as it took to wind up)
+    cmds = [ctrl.step(ESTIMATING, VALID, 1.1, 0.29, 0.002, 0.003, 0.19) for _ in range(3)]
+    assert cmds[-1] > 0.19
 
 
 def test_setpoint_change_takes_effect_and_rejects_bad_values():
@@ -220,13 +261,49 @@ def test_setpoint_change_takes_effect_and_rejects_bad_values():
 
 def test_per_sample_path_uses_no_numpy():
     names = set()
-    for fn in (GraspController.step, GraspController.capped_setpoint_n, plant_gain_n_per_rad):
+    for fn in (
+        GraspController.step,
+        GraspController.capped_setpoint_n,
+        GraspController.setpoint_cap_n,
+        plant_gain_n_per_rad,
+        ModeDamper.step,
+    ):
         names |= {
             ins.argval
             for ins in dis.get_instructions(fn)
             if ins.opname in ("LOAD_GLOBAL", "LOAD_NAME")
         }
     assert not names & {"np", "numpy", "scipy"}
+
+
+def test_mode_damper_is_off_where_its_phase_is_not_identified():
+    """The damper's phase is identified for a rigid servo and the prototype's compliant one
+    (k_s = 0.6 N·m/rad); for another compliance there is none and the damper stays off."""
+    assert phase_table((0.1,), (130.0,), 0.0) is not None
+    assert phase_table((0.1,), (130.0,), 1 / 0.6) is not None
+    assert phase_table((0.1,), (130.0,), 1 / 0.3) is None
+    other = ControlSettings.from_config(CFG, compliance_rad_per_nm=1 / 0.3)
+    assert other.mode_damping_gain == 0.0 and not other.mode_points_m
+    proto = settings()
+    assert proto.mode_damping_gain == CFG.control.mode_damping_gain > 0
+    off = ControlSettings.from_config(CFG, compliance_rad_per_nm=1 / 0.6, mode_damping_gain=0.0)
+    assert off.mode_damping_gain == 0.0
+
+
+def test_mode_damper_follows_a_ring_and_stays_quiet_under_the_gate():
+    """A pure ring at the mode's frequency: the damper's command becomes a sinusoid of the
+    same frequency; a ring smaller than GATE_SIGMAS·σ_F gives no command at all."""
+    w, T = 116.3, 0.005
+    d = ModeDamper((0.09, 0.1), (w, w), (0.0, 0.0), 0.1, T)
+    out = [d.step(0.1 + 0.01 * math.sin(w * T * k), 0.001, 0.09, 5.0) for k in range(400)]
+    tail = np.array(out[200:])
+    assert np.max(np.abs(tail)) == pytest.approx(0.1 * 0.01 / 5.0, rel=0.3)
+    spec = np.abs(np.fft.rfft(tail * np.hanning(tail.size), 4096))
+    assert np.fft.rfftfreq(4096, T)[np.argmax(spec)] * 2 * math.pi == pytest.approx(w, rel=0.03)
+    quiet = ModeDamper((0.09, 0.1), (w, w), (0.0, 0.0), 0.1, T)
+    assert all(
+        quiet.step(0.1 + 0.002 * math.sin(w * T * k), 0.01, 0.09, 5.0) == 0.0 for k in range(400)
+    )
 
 
 def test_control_section_loads_and_reports_bad_keys():

@@ -15,16 +15,21 @@ import numpy as np
 import pytest
 
 from beaksense.config import SensorConfig
+from beaksense.control.schedule import deflection_limited_force_n
+from beaksense.errors import SimulationError
 from beaksense.report.control import (
     TARGET_OVERSHOOT,
     TARGET_SETTLING_S,
     TARGET_STEADY_ERROR,
     GraspMetrics,
     moving_metrics,
+    needs_exact_beam,
     run_grasp,
+    run_study,
     step_metrics,
 )
-from beaksense.sim.closed_loop import SteppedBeak, simulate_force_control
+from beaksense.sim.closed_loop import SteppedBeak, SteppedExactBeak, simulate_force_control
+from beaksense.sim.corotational import CorotationalBeak
 from beaksense.sim.servo import ServoParams, Trajectory
 from beaksense.sim.simulator import BeakModel, Obstacle, SimulationParams
 
@@ -75,6 +80,114 @@ def test_stepped_beak_reproduces_the_whole_run(rigid):
     assert np.max(np.abs(g1 - raw.gamma1_nm[1:])) < 1e-6 * scale
     assert np.max(np.abs(force - raw.contact_force_n[1:])) < 1e-6 * raw.contact_force_n.max()
     assert beak.first_contact_time_s == pytest.approx(raw.first_contact_time_s, abs=1e-9)
+
+
+@pytest.mark.parametrize("rigid", [False, True])
+def test_stepped_exact_beak_settles_on_the_static_push(rigid):
+    """The geometrically exact beak stepped one sample at a time, pushed far past the
+    contact (tip deflection ≈ 20–24 % of L) and held: its contact force, moment at the hub
+    and contact arc length settle on the exact static equilibrium (an independent Newton
+    solve with continuation, no time stepping)."""
+    params = SimulationParams(servo=ServoParams(rigid=rigid))
+    beam = CorotationalBeak(CFG, params)
+    th0, th1, x = math.radians(10.5), math.radians(0.0 if rigid else -20.0), 0.2
+    beak = SteppedExactBeak(
+        CFG,
+        params,
+        theta_l_rad=-THETA_C,
+        initial_command_rad=th0,
+        contact_angle_rad=THETA_C,
+        contact_point_m=x,
+        model=beam,
+    )
+    for i in range(1, 101):
+        beak.advance(th0 + (th1 - th0) * i / 100)
+    for _ in range(200):
+        last = beak.advance(th1)
+    u, lam, s_c, _ = beam.static_push(Obstacle(x, THETA_C), th1, -THETA_C)
+    assert beam.tip_deflection(u) / CFG.length_m > 0.18  # far beyond the linear beam
+    assert last.contact_force_n == pytest.approx(lam, rel=1e-6)
+    assert last.gamma1_nm == pytest.approx(beam.moment(u, 0.0), rel=1e-6)
+    assert beak.contact_arc_length_m == pytest.approx(s_c, abs=1e-7)
+
+
+def test_object_sliding_off_the_tip_is_listed_as_capped():
+    """At 2 mm from the tip a frictionless contact slides off under 0.6 N on the exact beam:
+    the study lists the pair with that reason instead of a result."""
+    study = run_study(
+        CFG,
+        seeds=1,
+        contact_points_m=(0.298,),
+        setpoints_n=(0.6,),
+        step_points_m=(),
+        moving_points_m=(),
+    )
+    assert not study.grasps
+    assert [c.reason for c in study.capped] == ["the object slides off the tip"]
+    with pytest.raises(SimulationError, match="slid off the tip"):
+        run_grasp(CFG, 0.298, 0.6, 0, beam="exact")
+
+
+@pytest.fixture(scope="module")
+def exact_model() -> CorotationalBeak:
+    return CorotationalBeak(CFG, SimulationParams())
+
+
+@pytest.mark.parametrize(("x", "f", "seed"), [(0.25, 0.6, 0), (0.17, 1.0, 1)])
+def test_large_deflection_grasp_meets_the_targets_on_the_exact_beam(x, f, seed, exact_model):
+    """Setpoints far beyond the paper's 10 %-of-L deflection (the old cap), regulated with
+    the exact statics on the geometrically exact beam; written at settling ≤ 0.235 s,
+    overshoot ≤ 0.7 %, steady error ≤ 0.03 %."""
+    assert f > 2 * deflection_limited_force_n(x, CFG.length_m, CFG.flexural_rigidity_nm2)
+    assert needs_exact_beam(CFG, x, f)
+    r = run_grasp(CFG, x, f, seed, beam="exact", model=exact_model)
+    m = GraspMetrics.of(r, x, f, seed)
+    assert m.settling_s <= TARGET_SETTLING_S - 0.05, m.settling_s
+    assert m.overshoot <= TARGET_OVERSHOOT and m.steady_error <= TARGET_STEADY_ERROR
+    assert m.peak_force_n < r.force_limit_n and not r.faults
+
+
+@pytest.mark.parametrize(("x", "seed"), [(0.17, 2), (0.17, 6), (0.17, 38), (0.29, 3)])
+def test_light_setpoint_settles(x, seed, compliant_model):
+    """F_ref = 0.1 N, where the ±5 % band (±5 mN) is about one σ of a single force estimate:
+    the loop's hold and fast bands follow the estimate's own noise and are decided on the
+    mean error. The 170 mm seeds settled in 1.14 s, 0.65 s (fixed bands) and 0.91 s (a
+    fast band on the filtered estimate); written at ≤ 0.24 s."""
+    m = grasp(x, 0.1, seed, compliant_model)
+    assert m.settling_s <= TARGET_SETTLING_S - 0.05, m.settling_s
+    assert m.overshoot <= TARGET_OVERSHOOT and m.steady_error <= TARGET_STEADY_ERROR
+
+
+@pytest.mark.parametrize(("x", "seed"), [(0.09, 3), (0.13, 6)])
+def test_light_setpoint_near_the_hub_settles_with_the_mode_damper(x, seed, compliant_model):
+    """Near the hub the impact rings the first contact mode (18–25 Hz, ζ ≈ 4 %) by about
+    ±15 mN; without the damper these seeds settle in 0.345 s and 0.335 s (over the
+    target), with it in 0.235 s and 0.24 s (written at that)."""
+    damped = grasp(x, 0.1, seed, compliant_model)
+    off = CFG.with_values(control__mode_damping_gain=0.0)
+    undamped = GraspMetrics.of(run_grasp(off, x, 0.1, seed, compliant_model), x, 0.1, seed)
+    assert undamped.settling_s > TARGET_SETTLING_S
+    assert damped.settling_s <= TARGET_SETTLING_S - 0.04, damped.settling_s
+    assert damped.overshoot <= TARGET_OVERSHOOT and damped.steady_error <= TARGET_STEADY_ERROR
+
+
+@pytest.mark.parametrize(("rigid", "factor"), [(True, 0.7), (False, 0.6)])
+def test_mode_damper_damps_the_ring(rigid, factor):
+    """Noise-free, x_c = 90 mm, 0.1 N: the ring left in the true force 0.2–0.45 s after the
+    impact, with and without the damper (written at 15.1 → 8.4 mN rigid, 3.0 → 1.7 mN
+    compliant)."""
+    params = SimulationParams(servo=ServoParams(rigid=rigid), sensors=SimulationParams().sensors)
+    model = BeakModel(CFG, params)
+
+    def ring(cfg: SensorConfig) -> float:
+        r = simulate_force_control(cfg, 0.09, 0.1, params=params, model=model, duration_s=2.3)
+        t0 = r.impact_time_s or 0.0
+        sel = (r.t_s > t0 + 0.2) & (r.t_s < t0 + 0.45)
+        return float(np.std(r.force_true_n[sel]))
+
+    damped, undamped = ring(CFG), ring(CFG.with_values(control__mode_damping_gain=0.0))
+    assert undamped > 2e-3
+    assert damped < factor * undamped, (damped, undamped)
 
 
 def grasp(x: float, f: float, seed: int, model: BeakModel) -> GraspMetrics:

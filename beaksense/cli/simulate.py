@@ -263,7 +263,7 @@ def simulate_cmd(
             sensors=sensors,
         )
         if control is not None:
-            _closed_loop(cfg, params, contact_mm, force_n, hold_s, out_path)
+            _closed_loop(cfg, params, contact_mm, force_n, hold_s, out_path, beam)
             return
         if free:
             result = simulate_free_motion(
@@ -317,8 +317,10 @@ def _closed_loop(
     force_n: float | None,
     hold_s: float,
     out_path: Path,
+    beam: str = "linear",
 ) -> None:
-    """``simulate --control force``: the FE beak under the grasp force controller."""
+    """``simulate --control force``: the FE beak (``--beam nonlinear``: the geometrically
+    exact one) under the grasp force controller."""
     import numpy as np
 
     from beaksense.io.formats import write_recording
@@ -335,7 +337,12 @@ def _closed_loop(
     # the approach (5° at [control] closing_rate_rad_s) plus the hold
     approach_s = 0.1 + 0.2 + math.radians(5.0) / cfg.control.closing_rate_rad_s
     r = simulate_force_control(
-        cfg, contact_mm * 1e-3, f_ref, params=params, duration_s=approach_s + hold_s
+        cfg,
+        contact_mm * 1e-3,
+        f_ref,
+        params=params,
+        duration_s=approach_s + hold_s,
+        beam="exact" if beam == "nonlinear" else "linear",
     )
     rec = r.recording()
     end = r.t_s >= r.t_s[-1] - 0.2
@@ -348,8 +355,8 @@ def _closed_loop(
         out_path,
         cfg,
         comments=[
-            "beaksense closed-loop force-control simulation (FE beak); extra columns: truth "
-            "and the loop's signals",
+            f"beaksense closed-loop force-control simulation ({beam} FE beak); extra columns: "
+            "truth and the loop's signals",
             f"contact_point_m = {contact_mm * 1e-3!r}, force_setpoint_n = {f_ref!r}, "
             f"first_contact_time_s = {r.impact_time_s!r}",
         ],
@@ -377,12 +384,22 @@ def _closed_loop(
 @click.option(
     "--quick", is_flag=True, help="A small grid (3 contact points, 2 setpoints) for a look."
 )
+@click.option(
+    "--rigid-seeds",
+    default=0,
+    show_default=True,
+    type=click.IntRange(0, 100),
+    help="Also run the regulated grasps on a rigid servo with this many seeds (0: not).",
+)
 @CONFIG_OPTION
-def control_report(out_dir: Path, seeds: int, quick: bool, config_path: Path | None) -> None:
+def control_report(
+    out_dir: Path, seeds: int, quick: bool, rigid_seeds: int, config_path: Path | None
+) -> None:
     """Measure the force-control targets in closed loop and write the table and figure.
 
     Compliant servo, typical sensor noise; x_c = 90…290 mm, F_ref = 0.1…1.0 N, setpoint
-    steps and an object moving ±5 mm (docs/control.md). About 0.5 s of CPU per run.
+    steps and an object moving ±5 mm (docs/control.md). Grasps beyond 10 % tip deflection
+    run on the geometrically exact beam. About 0.2–0.5 s of CPU per run.
     """
     from beaksense.report.control import run_study, write_report
 
@@ -397,10 +414,12 @@ def control_report(out_dir: Path, seeds: int, quick: bool, config_path: Path | N
             "step_points_m": (0.19,),
             "moving_points_m": (0.19,),
         }
-    study = run_study(cfg, seeds=seeds, progress=True, **kw)
+    study = run_study(cfg, seeds=seeds, progress=True, rigid_seeds=rigid_seeds, **kw)
     command = f"beaksense control-report --out {out_dir} --seeds {seeds}" + (
         " --quick" if quick else ""
     )
+    if rigid_seeds:
+        command += f" --rigid-seeds {rigid_seeds}"
     path = write_report(study, out_dir, command)
     click.echo(path.read_text(encoding="utf-8"))
 

@@ -23,7 +23,13 @@ a quarter of the sample rate.
 (:mod:`beaksense.control.schedule`). Dividing by the plant gain at the estimated contact
 point makes the loop the same first-order integral loop of time constant τ
 (``loop_time_constant_s``) wherever the object is: without the schedule the loop gain
-would change 5× (compliant servo) to 10× (rigid) over the grasp zone.
+would change 5× (compliant servo) to 10× (rigid) over the grasp zone. τ grows to
+``HOLD_SLOWDOWN`` τ once the force has settled; the bands that decide it are relative to
+F_ref but never narrower than a few standard deviations of F̄ (from the estimate's own σ_F),
+so that at a light setpoint the estimate's noise neither holds a real error nor keeps the
+loop fast. Near the hub a damping term against the ring of the first contact mode is added
+to the command (:class:`beaksense.control.damping.ModeDamper`, ``[control]
+mode_damping_gain``; not integrated, and under the same limits as the rest).
 
 Safety, in the order it is applied to each new command:
 
@@ -36,11 +42,18 @@ Safety, in the order it is applied to each new command:
   force, eq. 11, does not need it): the law runs on the gain at x̂_c − 2σ_x, which is larger
   than the true one with 97.7 % probability, so the loop is slower there but not less
   stable;
-* **rate limit**: |Δθ_cmd| ≤ ``max_rate_rad_s`` · T;
+* **rate limit**: |Δθ_cmd| ≤ ``max_rate_rad_s`` · T, and closing at most at
+  ``max_rate_rad_s`` · min(1, F̂ / ``SOFT_LANDING_FORCE_N``) (soft landing: a light or lost
+  contact, right after the impact or after a bounce, is not closed on at speed), never
+  slower than the approach;
 * **force limit**: the command may not close past the angle at which the force predicted
   from the last estimate, F̂ + 2σ_F + G (θm − θ_cmd), reaches 90 % of ``force_limit_n``; the
-  setpoint itself is capped at 80 % of the limit and at 90 % of the force that deflects the
-  tip by 10 % of L (where the estimator's estimates stop being valid);
+  setpoint itself is capped at 80 % of the limit and at 90 % of the force at which the
+  estimator's estimates stop being valid (a linear tip deflection of 10 % of L with the
+  linear statics; 80 % of the exact-statics table's range, 36 % of L, with ``statics =
+  "auto"`` or ``"elastica"``: :func:`beaksense.control.schedule.validity_limit_fraction`),
+  and so that the base moment F x̂_c stays within 90 % of the gauges' range
+  (``moment_range_nm``: a saturated gauge reads a wrong force that looks valid);
 * **range**: θ_cmd ≥ ``min_angle_rad``.
 
 Anti-windup: the law's integrator *is* the command (velocity form), so whatever limit
@@ -54,10 +67,12 @@ from dataclasses import dataclass
 from enum import IntEnum
 from typing import Any
 
+from beaksense.control.damping import ModeDamper
 from beaksense.control.schedule import (
     DEFLECTION_LIMIT_FRACTION,
     deflection_limited_force_n,
     plant_gain_n_per_rad,
+    validity_limit_fraction,
 )
 
 #: The approach and the release speed up from rest to their rate over this time [s] (a rate
@@ -69,17 +84,30 @@ APPROACH_RAMP_S = 0.1
 CONFIRM_FORCE_N = 0.06
 #: Hold speed: the loop's time constant grows this many times once the filtered force has
 #: stayed within ±HOLD_BAND of the setpoint for HOLD_SAMPLES samples; it drops back to τ as
-#: soon as the error passes ±FAST_BAND or the setpoint changes.
+#: soon as the mean error passes ±FAST_BAND or the setpoint changes (both on the error's
+#: running mean over ~HOLD_SAMPLES samples: one noisy estimate does not speed the loop up).
 HOLD_SLOWDOWN = 4.0
 HOLD_BAND = 0.025
 HOLD_SAMPLES = 10
 FAST_BAND = 0.08
+#: The hold and fast bands are at least these many standard deviations of the filtered
+#: force estimate (σ_F̄ = σ_F √(g/(2 − g)) for the low-pass of gain g per sample): at a light
+#: setpoint the estimate's own noise, not the relative band, decides (0.1 N: σ_F ≈ 8 mN,
+#: σ_F̄ ≈ 3 mN against a ±2.5 % band of 2.5 mN).
+HOLD_SIGMAS = 2.0
+FAST_SIGMAS = 4.0
+#: Soft landing: in contact the command closes at most at max_rate · min(1, F̂ / this) [N]
+#: (at least at the approach rate), so a light or lost contact is not closed on at speed.
+SOFT_LANDING_FORCE_N = 0.05
 #: Fraction of ``force_limit_n`` the predicted force may reach (the guard's margin).
 GUARD_FRACTION = 0.9
 #: Largest setpoint, as a fraction of ``force_limit_n``.
 SETPOINT_FRACTION = 0.8
 #: Largest setpoint, as a fraction of the deflection-limited force at x̂_c.
 DEFLECTION_SETPOINT_FRACTION = 0.9
+#: Largest base moment F x̂_c of a setpoint, as a fraction of the gauges' range (a
+#: saturated gauge reads a wrong force that the estimate cannot tell from a right one).
+MOMENT_RANGE_FRACTION = 0.9
 
 # pipeline phases (beaksense.estimation.pipeline.Phase), as ints: no import on this path
 _SETTLING, _ESTIMATING, _RELEASED = 2, 3, 4
@@ -128,6 +156,18 @@ class ControlSettings:
         EI [N·m²] and servo compliance c [rad/(N·m)] of the gain schedule.
     length_m, x2_m : float
         L and the start of the grasp zone [m] (the schedule's x̂_c is clipped to [x2, L]).
+    deflection_limit_fraction : float
+        Largest linear tip deflection / L of an estimate the estimator keeps valid (0.10
+        with the linear statics, :func:`beaksense.control.schedule.validity_limit_fraction`
+        otherwise); the setpoint is capped below it.
+    moment_range_nm : float
+        The gauges' measuring range [N·m]: the setpoint keeps F x_c within
+        ``MOMENT_RANGE_FRACTION`` of it (inf: no cap).
+    mode_damping_gain : float
+        K of the contact-mode damper (:mod:`beaksense.control.damping`); 0 turns it off.
+    mode_points_m, mode_frequencies_rad_s, mode_phases_rad : tuple of float
+        The damper's grid of x_c [m], the first contact mode's ω1 [rad/s] and the phase
+        φ [rad] there (empty: no damper).
     """
 
     sample_period_s: float
@@ -145,6 +185,12 @@ class ControlSettings:
     compliance_rad_per_nm: float
     length_m: float
     x2_m: float
+    deflection_limit_fraction: float = DEFLECTION_LIMIT_FRACTION
+    moment_range_nm: float = math.inf
+    mode_damping_gain: float = 0.0
+    mode_points_m: tuple[float, ...] = ()
+    mode_frequencies_rad_s: tuple[float, ...] = ()
+    mode_phases_rad: tuple[float, ...] = ()
 
     @classmethod
     def from_config(cls, cfg: Any, **overrides: float) -> ControlSettings:
@@ -167,9 +213,34 @@ class ControlSettings:
             "compliance_rad_per_nm": cfg.estimator.servo_compliance_rad_per_nm,
             "length_m": cfg.length_m,
             "x2_m": cfg.gauges.x2_m,
+            "deflection_limit_fraction": validity_limit_fraction(cfg.estimator.statics),
+            "moment_range_nm": c.moment_range_nm,
         }
         values.update(overrides)
-        return cls(**{k: float(v) for k, v in values.items()})
+        tables = _mode_tables(cfg, float(values["compliance_rad_per_nm"]))
+        gain = float(c.mode_damping_gain) if tables else 0.0
+        gain = float(overrides.get("mode_damping_gain", gain))
+        return cls(
+            **{k: float(v) for k, v in values.items() if k != "mode_damping_gain"},
+            mode_damping_gain=gain,
+            **(tables or {}),
+        )
+
+
+def _mode_tables(cfg: Any, compliance_rad_per_nm: float) -> dict[str, tuple[float, ...]] | None:
+    """The contact-mode damper's grid (41 points over [x2, L]): ω1 of the beam clamped at
+    the hub and pinned at x_c, and the identified phase; None without a phase for this
+    servo compliance."""
+    from beaksense.control.damping import phase_table
+    from beaksense.model.modes import contact_frequencies
+
+    x2, L = cfg.gauges.x2_m, cfg.length_m
+    xs = tuple(x2 + (L - x2) * i / 40 for i in range(41))
+    ws = tuple(float(contact_frequencies(cfg, x, 1)[0]) for x in xs)
+    ps = phase_table(xs, ws, compliance_rad_per_nm)
+    if ps is None:
+        return None
+    return {"mode_points_m": xs, "mode_frequencies_rad_s": ws, "mode_phases_rad": ps}
 
 
 class GraspController:
@@ -205,9 +276,20 @@ class GraspController:
         self._max_step = s.max_rate_rad_s * T
         self._invalid_limit = max(1, round(s.invalid_hold_s / T))
         self._ramp_per_sample = T / APPROACH_RAMP_S
-        self._filter_gain = 1.0 - math.exp(-s.force_filter_rad_s * T)
+        g = self._filter_gain = 1.0 - math.exp(-s.force_filter_rad_s * T)
+        self._filter_noise = math.sqrt(g / (2.0 - g))  # σ_F̄ / σ_F for white noise
+        self._mean_gain = 1.0 / HOLD_SAMPLES
         self._guard_n = GUARD_FRACTION * s.force_limit_n
         self.reference_n = s.force_n
+        self._damper: ModeDamper | None = None
+        if s.mode_damping_gain > 0.0 and s.mode_points_m:
+            self._damper = ModeDamper(
+                s.mode_points_m,
+                s.mode_frequencies_rad_s,
+                s.mode_phases_rad,
+                s.mode_damping_gain,
+                T,
+            )
         self.reset(command_rad)
 
     def reset(self, command_rad: float) -> None:
@@ -219,8 +301,12 @@ class GraspController:
         self._invalid = 0
         self._approach_samples = 0
         self._force_filtered = math.nan
+        self._error_mean = 0.0
         self._engaged = False
         self._release_samples = 0
+        self._damping_rad = 0.0
+        if self._damper is not None:
+            self._damper.reset()
 
     # --- requests -----------------------------------------------------------------
     def start(self) -> None:
@@ -250,17 +336,25 @@ class GraspController:
 
     # --- the sample ---------------------------------------------------------------
     def capped_setpoint_n(self, contact_point_m: float) -> float:
-        """F_ref after the caps: ≤ 80 % of the force limit and ≤ 90 % of the force that
-        deflects the tip 10 % of L at ``contact_point_m``."""
+        """F_ref after the caps at ``contact_point_m``: ≤ 80 % of the force limit, ≤ 90 % of
+        the force whose linear tip deflection reaches the estimator's validity limit
+        (``deflection_limit_fraction`` of L), and F x_c ≤ 90 % of the gauges' range."""
+        cap = self.setpoint_cap_n(contact_point_m)
+        ref = self.reference_n
+        return ref if ref < cap else cap
+
+    def setpoint_cap_n(self, contact_point_m: float) -> float:
+        """The largest setpoint [N] the controller regulates at ``contact_point_m`` (see
+        :meth:`capped_setpoint_n`)."""
         s = self.settings
         cap = SETPOINT_FRACTION * s.force_limit_n
         f_defl = DEFLECTION_SETPOINT_FRACTION * deflection_limited_force_n(
-            contact_point_m, s.length_m, s.flexural_rigidity_nm2, DEFLECTION_LIMIT_FRACTION
+            contact_point_m, s.length_m, s.flexural_rigidity_nm2, s.deflection_limit_fraction
         )
-        ref = self.reference_n
+        f_range = MOMENT_RANGE_FRACTION * s.moment_range_nm / contact_point_m
         if f_defl < cap:
             cap = f_defl
-        return ref if ref < cap else cap
+        return f_range if f_range < cap else cap
 
     def step(
         self,
@@ -297,6 +391,10 @@ class GraspController:
                 self._inside = 0
                 self._engaged = False
                 self._force_filtered = math.nan
+                self._error_mean = 0.0
+                self._damping_rad = 0.0
+                if self._damper is not None:
+                    self._damper.reset()
             else:
                 n = self._approach_samples = self._approach_samples + 1
                 ramp = n * self._ramp_per_sample
@@ -344,24 +442,45 @@ class GraspController:
                 gain = plant_gain_n_per_rad(x, s.flexural_rigidity_nm2, s.compliance_rad_per_nm)
                 ref = self.capped_setpoint_n(x)
                 self.setpoint_n = ref
+                sigma = force_std_n if force_std_n == force_std_n else 0.0
                 y = self._force_filtered
                 y = force_n if y != y else y + self._filter_gain * (force_n - y)
                 self._force_filtered = y
-                # two speeds: τ while converging, HOLD_SLOWDOWN·τ once F̄ has stayed within
-                # ±HOLD_BAND of the setpoint for HOLD_SAMPLES (the share of the noise of F̂ in
-                # the force, ∝ √(T/τ), halves); back to τ beyond ±FAST_BAND
                 err = ref - y
-                if err > self._fast_band * ref or -err > self._fast_band * ref:
+                m = self._max_step
+                # two speeds: τ while converging, HOLD_SLOWDOWN·τ once the mean error
+                # over ~HOLD_SAMPLES has stayed within the hold band for HOLD_SAMPLES
+                # (the share of the noise of F̂ in the force, ∝ √(T/τ), halves); back to
+                # τ once that mean leaves the fast band. Both bands are relative to F_ref
+                # but at least HOLD_SIGMAS / FAST_SIGMAS of the filtered estimate's own
+                # noise, so that the noise alone neither holds a real error nor speeds the
+                # loop up.
+                noise = self._filter_noise * sigma
+                e_mean = self._error_mean + self._mean_gain * (err - self._error_mean)
+                self._error_mean = e_mean
+                fast = self._fast_band * ref
+                fast = fast if fast > FAST_SIGMAS * noise else FAST_SIGMAS * noise
+                hold = HOLD_BAND * ref
+                hold = hold if hold > HOLD_SIGMAS * noise else HOLD_SIGMAS * noise
+                if e_mean > fast or -e_mean > fast:
                     self._inside = 0
-                elif err < HOLD_BAND * ref and -err < HOLD_BAND * ref:
+                elif e_mean < hold and -e_mean < hold:
                     self._inside += 1
                 alpha = self._alpha if self._inside < HOLD_SAMPLES else self._alpha_hold
                 step = -alpha * err / gain
-                m = self._max_step
-                step = m if step > m else (-m if step < -m else step)
+                damper = self._damper
+                if damper is not None:  # the contact-mode damper's term, not integrated
+                    d = damper.step(force_n, sigma, x, gain)
+                    step += d - self._damping_rad
+                    self._damping_rad = d
+                # soft landing: the command closes at most at the rate limit scaled by F̂ / F_soft
+                # (and never slower than the approach): right after the impact, or when the beam
+                # bounces off the object, it cannot rush in and hit it again at speed
+                close = m * force_n / SOFT_LANDING_FORCE_N if force_n < SOFT_LANDING_FORCE_N else m
+                close = close if close > self._close_step else self._close_step
+                step = m if step > m else (-close if step < -close else step)
                 new = cmd + step
                 # hard limit: the force predicted at the new command stays under the guard
-                sigma = force_std_n if force_std_n == force_std_n else 0.0
                 floor = theta_m_rad - (self._guard_n - force_n - 2.0 * sigma) / gain
                 if new < floor:
                     new = floor if floor < cmd + m else cmd + m  # back off, rate-limited
