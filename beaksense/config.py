@@ -167,8 +167,9 @@ class GaugeConfig:
     range_nm: float = _key(
         0.75,
         "N·m",
-        "Full-scale range of each gauge: a reading |Γ1| or |Γ2| beyond it is an invalid "
-        "sample (flagged, held over, never an impact). The default is far above what the "
+        "Full-scale range of each gauge: a reading |Γ1| or |Γ2| at or beyond it is an "
+        "invalid sample (saturated: flagged, held over, never an impact; force control keeps "
+        "F x_c within 90 % of it). The default is far above what the "
         "prototype's rod bears (0.75 N·m bends its surface to 96 MPa).",
     )
 
@@ -324,12 +325,6 @@ class ControlConfig:
     force_n: float = _key(0.3, "N", "Contact-force setpoint F_ref of the hold.")
     force_limit_n: float = _key(
         1.5, "N", "Hard limit on the contact force: the command never pushes past it."
-    )
-    moment_range_nm: float = _key(
-        0.2,
-        "N·m",
-        "Measuring range of the gauges (|Γ| at which they saturate): the setpoint is capped "
-        "so that the base moment F x_c stays within 90 % of it.",
     )
     closing_rate_rad_s: float = _key(
         0.1,

@@ -316,3 +316,11 @@ def test_control_section_loads_and_reports_bad_keys():
         config_from_mapping({**base, "control": {"force_n": 2.0}})
     with pytest.raises(ConfigError, match=r"unknown key 'gain' in \[control\]"):
         config_from_mapping({**base, "control": {"gain": 1.0}})
+
+
+def test_gauge_range_cap_follows_the_configured_full_scale():
+    """The cap on F x_c is the gauges' own full scale, ``[gauges] range_nm``, the same
+    value at which the estimator flags a reading as saturated (one source)."""
+    narrow = CFG.with_values(gauges__range_nm=0.2)
+    assert ControlSettings.from_config(narrow).moment_range_nm == 0.2
+    assert ControlSettings.from_config(CFG).moment_range_nm == CFG.gauges.range_nm

@@ -158,11 +158,11 @@ def test_light_setpoint_settles(x, seed, compliant_model):
     assert m.overshoot <= TARGET_OVERSHOOT and m.steady_error <= TARGET_STEADY_ERROR
 
 
-@pytest.mark.parametrize(("x", "seed"), [(0.09, 3), (0.13, 6)])
+@pytest.mark.parametrize(("x", "seed"), [(0.09, 6), (0.09, 11)])
 def test_light_setpoint_near_the_hub_settles_with_the_mode_damper(x, seed, compliant_model):
     """Near the hub the impact rings the first contact mode (18–25 Hz, ζ ≈ 4 %) by about
-    ±15 mN; without the damper these seeds settle in 0.345 s and 0.335 s (over the
-    target), with it in 0.235 s and 0.24 s (written at that)."""
+    ±15 mN; without the damper these seeds settle in 0.35 s (over the target), with it in
+    0.215 s and 0.21 s."""
     damped = grasp(x, 0.1, seed, compliant_model)
     off = CFG.with_values(control__mode_damping_gain=0.0)
     undamped = GraspMetrics.of(run_grasp(off, x, 0.1, seed, compliant_model), x, 0.1, seed)

@@ -153,6 +153,20 @@ def test_hold_last_valid_array_twin_equals_scalar_step():
         np.testing.assert_array_equal(got, [r[i] for r in rows[first:]], err_msg=name)
 
 
+def test_a_reading_at_full_scale_is_saturated_in_both_paths():
+    """A clipping ADC reads exactly its full scale: that reading is invalid (held over),
+    as is anything beyond; just below it is a reading."""
+    r = 0.2
+    g1 = np.array([0.1, 0.2 - 1e-9, 0.2, -0.2, 0.25, 0.1])
+    expected = [True, True, False, False, False, True]
+    scalar = InputConditioner(T, r)
+    rows = [scalar.condition(k, k * T, g, 0.0, 0.0, 0.0) for k, g in enumerate(g1)]
+    assert [row[0] for row in rows] == expected
+    z = np.zeros(g1.size)
+    block = InputConditioner(T, r).condition_arrays(0, np.arange(g1.size) * T, g1, z, z, z)
+    assert block.ok.tolist() == expected
+
+
 def test_signal_filters_array_twin_equals_scalar_step():
     rng = np.random.default_rng(2)
     u = rng.normal(size=(4, 300))

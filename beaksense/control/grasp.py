@@ -53,7 +53,7 @@ Safety, in the order it is applied to each new command:
   linear statics; 80 % of the exact-statics table's range, 36 % of L, with ``statics =
   "auto"`` or ``"elastica"``: :func:`beaksense.control.schedule.validity_limit_fraction`),
   and so that the base moment F x̂_c stays within 90 % of the gauges' range
-  (``moment_range_nm``: a saturated gauge reads a wrong force that looks valid);
+  (``[gauges] range_nm``: a saturated gauge reads a wrong force that looks valid);
 * **range**: θ_cmd ≥ ``min_angle_rad``.
 
 Anti-windup: the law's integrator *is* the command (velocity form), so whatever limit
@@ -161,7 +161,7 @@ class ControlSettings:
         with the linear statics, :func:`beaksense.control.schedule.validity_limit_fraction`
         otherwise); the setpoint is capped below it.
     moment_range_nm : float
-        The gauges' measuring range [N·m]: the setpoint keeps F x_c within
+        The gauges' full scale ``[gauges] range_nm`` [N·m]: the setpoint keeps F x_c within
         ``MOMENT_RANGE_FRACTION`` of it (inf: no cap).
     mode_damping_gain : float
         K of the contact-mode damper (:mod:`beaksense.control.damping`); 0 turns it off.
@@ -214,7 +214,7 @@ class ControlSettings:
             "length_m": cfg.length_m,
             "x2_m": cfg.gauges.x2_m,
             "deflection_limit_fraction": validity_limit_fraction(cfg.estimator.statics),
-            "moment_range_nm": c.moment_range_nm,
+            "moment_range_nm": cfg.gauges.range_nm,
         }
         values.update(overrides)
         tables = _mode_tables(cfg, float(values["compliance_rad_per_nm"]))

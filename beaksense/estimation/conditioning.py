@@ -74,7 +74,8 @@ class InputConditioner:
     sample_period_s : float
         T [s], the step of a repaired time.
     range_nm : float
-        Full scale of the gauges [N·m]: a reading with |Γ| > range_nm is invalid.
+        Full scale of the gauges [N·m]: a reading with |Γ| ≥ range_nm is invalid (a
+        saturated ADC reads its full scale).
     """
 
     __slots__ = ("held", "range_nm", "sample_period_s", "t_last")
@@ -104,8 +105,8 @@ class InputConditioner:
         """
         r = self.range_nm
         ok = (
-            -r <= gamma1_nm <= r
-            and -r <= gamma2_nm <= r
+            -r < gamma1_nm < r
+            and -r < gamma2_nm < r
             and -ANGLE_LIMIT_RAD <= theta_m_rad <= ANGLE_LIMIT_RAD
             and -ANGLE_LIMIT_RAD <= theta_l_rad <= ANGLE_LIMIT_RAD
         )  # comparisons are False for NaN: a finite, in-range check without calls
@@ -139,8 +140,8 @@ class InputConditioner:
         n = t.size
         r = self.range_nm
         with np.errstate(invalid="ignore"):
-            ok = np.abs(g1) <= r
-            ok &= np.abs(g2) <= r
+            ok = np.abs(g1) < r
+            ok &= np.abs(g2) < r
             ok &= np.abs(tm) <= ANGLE_LIMIT_RAD
             ok &= np.abs(tl) <= ANGLE_LIMIT_RAD
         if ok.all():

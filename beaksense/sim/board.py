@@ -122,14 +122,20 @@ def emulate_fe(
         )
     ctl = cfg.control
     T = cfg.estimator.sample_period_s
-    beak = SteppedBeak(
-        cfg,
-        sim_params,
-        theta_l_rad=-contact_angle_rad,
-        initial_command_rad=open_angle_rad,
-        contact_angle_rad=contact_angle_rad,
-        contact_point_m=contact_point_m,
-    )
+    def stepped_beak() -> SteppedBeak:
+        return SteppedBeak(
+            cfg,
+            sim_params,
+            theta_l_rad=-contact_angle_rad,
+            initial_command_rad=open_angle_rad,
+            contact_angle_rad=contact_angle_rad,
+            contact_point_m=contact_point_m,
+        )
+
+    # the first step loads the step kernel (numba's cache, LAPACK): take it on a spare
+    # beak before a reader waits, so that samples come at their period from the first
+    stepped_beak().advance(open_angle_rad)
+    beak = stepped_beak()
     reader = SampleReader(cfg, sim_params)
     cal = cfg.calibration
     rep = FeBoardReport(faults=faults)

@@ -122,14 +122,16 @@ class SensorModel:
 
 
 #: Named noise presets for the command line (``--noise typical``). Illustrative values
-#: for an INA125-class amplifier, a 12-bit ADC over ±0.2 N·m, the prototype's encoder
-#: and a small IMU; not measured on the paper's prototype.
+#: for an INA125-class amplifier, a 14-bit ADC over ±0.75 N·m (the prototype's
+#: ``[gauges] range_nm``, where the estimator flags a reading as saturated), the
+#: prototype's encoder and a small IMU; not measured on the paper's prototype. Simulating
+#: another sensor, set ``gauge_full_scale_nm`` to its ``range_nm``.
 NOISE_PRESETS: dict[str, dict[str, Any]] = {
     "off": {},
     "typical": {
         "gauge_noise_std_nm": 2e-4,
         "gauge_adc_step_nm": 1e-4,
-        "gauge_full_scale_nm": 0.2,
+        "gauge_full_scale_nm": 0.75,
         "encoder": True,
         "imu_noise_std_rad": math.radians(0.05),
     },
