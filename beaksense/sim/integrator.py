@@ -50,6 +50,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from beaksense.errors import SimulationError
+from beaksense.sim.banded import LAPACK_PROVIDERS, get_lapack
 
 
 @dataclass(frozen=True)
@@ -75,6 +76,11 @@ class IntegratorParams:
         Step loop of :func:`run_kernel`: ``"compiled"`` (numba, the ``fast`` extra),
         ``"python"`` (NumPy/LAPACK calls per step) or ``"auto"`` (default: compiled when
         numba is installed). Same results to round-off.
+    lapack : {"auto", "numpy", "scipy"}
+        Provider of the banded LAPACK/BLAS routines (:mod:`beaksense.sim.banded`):
+        ``"numpy"`` (the OpenBLAS inside NumPy's wheel, no SciPy import), ``"scipy"``
+        (``scipy.linalg``) or ``"auto"`` (default: NumPy's when it has one). Same
+        results to round-off.
     """
 
     max_step_s: float | None = None
@@ -82,6 +88,7 @@ class IntegratorParams:
     period_tolerance: float = 0.005
     resolved_modes: int = 2
     kernel: str = "auto"
+    lapack: str = "auto"
 
     def __post_init__(self) -> None:
         if self.max_step_s is not None and not (
@@ -103,6 +110,11 @@ class IntegratorParams:
         if self.kernel not in KERNELS:
             raise SimulationError(
                 f"IntegratorParams.kernel = {self.kernel!r} must be one of {', '.join(KERNELS)}"
+            )
+        if self.lapack not in LAPACK_PROVIDERS:
+            raise SimulationError(
+                f"IntegratorParams.lapack = {self.lapack!r} must be one of "
+                f"{', '.join(LAPACK_PROVIDERS)}"
             )
 
 
@@ -263,7 +275,10 @@ class StepOperators:
     damping_extra0 : float
         c_0 added at DOF 0 (servo damping c_s).
     iteration_factor : ndarray
-        Banded Cholesky factor of S.
+        Banded Cholesky factor of S (LAPACK ``dpbtrf``, upper storage).
+    lapack : str
+        Provider of the banded routines that factorised S and that the pure kernel's
+        steps call (``"numpy"`` or ``"scipy"``, :mod:`beaksense.sim.banded`).
     """
 
     h: float
@@ -274,6 +289,7 @@ class StepOperators:
     stiffness_extra0: float
     damping_extra0: float
     iteration_factor: NDArray[np.float64]
+    lapack: str = "auto"
 
 
 def damping_banded(
@@ -297,29 +313,38 @@ def factorise(
     beta_rayleigh: float = 0.0,
     stiffness_extra0: float = 0.0,
     damping_extra0: float = 0.0,
+    *,
+    lapack: str = "auto",
 ) -> StepOperators:
-    """Build and Cholesky-factorise S = (1−αm) M + (1−αf)(γh C + βh² K)."""
-    from scipy.linalg import lapack
+    """Build and Cholesky-factorise S = (1−αm) M + (1−αf)(γh C + βh² K).
 
+    ``lapack`` names the provider of the banded routines
+    (:func:`beaksense.sim.banded.get_lapack`; ``"auto"``: NumPy's OpenBLAS, else SciPy);
+    the steps of :func:`run_kernel` use the same one.
+    """
+    routines = get_lapack(lapack)
     C = damping_banded(stiffness_ab, beta_rayleigh, stiffness_extra0, damping_extra0)
     am, af, b, g = coeffs.alpha_m, coeffs.alpha_f, coeffs.beta, coeffs.gamma
     S = (1 - am) * mass_ab + (1 - af) * (g * h * C + b * h * h * stiffness_ab)
-    factor, info = lapack.dpbtrf(S)
+    factor, info = routines.cholesky(S)
     if info != 0:
         raise SimulationError(f"iteration matrix is not positive definite (dpbtrf info={info})")
     return StepOperators(
-        h, coeffs, mass_ab, stiffness_ab, beta_rayleigh, stiffness_extra0, damping_extra0, factor
+        h,
+        coeffs,
+        mass_ab,
+        stiffness_ab,
+        beta_rayleigh,
+        stiffness_extra0,
+        damping_extra0,
+        factor,
+        routines.name,
     )
 
 
 def solve(ops: StepOperators, rhs: NDArray[np.float64]) -> NDArray[np.float64]:
     """S⁻¹ rhs with the stored banded Cholesky factor."""
-    from scipy.linalg import lapack
-
-    x, info = lapack.dpbtrs(ops.iteration_factor, rhs)
-    if info != 0:  # pragma: no cover - LAPACK argument error
-        raise SimulationError(f"dpbtrs failed (info={info})")
-    return x
+    return get_lapack(ops.lapack).cho_solve(ops.iteration_factor, rhs)
 
 
 @dataclass
@@ -416,16 +441,11 @@ def run_kernel(
         return _run_compiled(
             ops, inputs, q0, v0, a0, n_steps, substeps, probe_matrix, constraint, record_states
         )
-    from scipy.linalg import blas, lapack
-
-    ddot = blas.ddot
-    dsbmv = blas.dsbmv
-    dpbtrs = lapack.dpbtrs
+    routines = get_lapack(ops.lapack)
     h = ops.h
     am, af, b, g = ops.coeffs.alpha_m, ops.coeffs.alpha_f, ops.coeffs.beta, ops.coeffs.gamma
     br = ops.beta_rayleigh
-    kd = ops.stiffness_ab.shape[0] - 1
-    Kb, Mb, factor = ops.stiffness_ab, ops.mass_ab, ops.iteration_factor
+    factor = ops.iteration_factor
     # predictor coefficients (see module docstring)
     c_q_v = h
     c_q_a = h * h * (0.5 - b)
@@ -439,9 +459,16 @@ def run_kernel(
     # DOF-0 correction: damping there is c_0, not β_R k_extra
     corr0 = ops.damping_extra0 - br * ops.stiffness_extra0
     P = np.array([[1.0, c_q_v, c_q_a], [0.0, 1.0, c_v_a], [1.0, d_v, d_a]])
-    X = np.empty((3, q0.size))
-    X[0], X[1], X[2] = q0, v0, a0
     new_coef = np.array([[c_new_q], [c_new_v]])
+    # fixed work arrays: the bound banded calls below read and write them in place
+    X = np.empty((3, q0.size))  # rows: q, v, a
+    X[0], X[1], X[2] = q0, v0, a0
+    Y = np.empty_like(X)  # rows: q̃, ṽ, q + d_v v + d_a a
+    r = np.empty(q0.size)  # right-hand side, then (solved in place) the new acceleration
+    update = np.empty((2, q0.size))
+    stiffness_times_y = routines.bind_sbmv(ops.stiffness_ab, Y[2], r, -1.0, 1.0)
+    mass_times_a = routines.bind_sbmv(ops.mass_ab, X[2], r, -am, 1.0)
+    solve_r = routines.bind_solve(factor, r)
 
     load_vec = inputs.load_vector
     load_scale = None if inputs.load_scale is None else inputs.load_scale.tolist()
@@ -464,13 +491,15 @@ def run_kernel(
         c_start, c_w, c_surface, _ = constraint
         surf = np.asarray(c_surface, dtype=float).tolist()
         c_stop = c_start + c_w.size
+        c_w = np.ascontiguousarray(c_w, dtype=float)
         gvec = np.zeros(q0.size)
         gvec[c_start:c_stop] = c_w
-        z = dpbtrs(factor, gvec)[0]
+        z = routines.cho_solve(factor, gvec)
         gz = float(z[c_start:c_stop] @ c_w)
         lam_scale = -1.0 / (c_new_q * gz)
         z_block = np.outer(new_coef[:, 0], z)
         gap_prev = _initial_gap(q0, constraint)
+        gap_dot = X[0, c_start:c_stop].dot  # g·q on a fixed view of the constrained DOFs
     first_contact: float | None = None
     lam = 0.0
     in_contact_steps = 0
@@ -482,31 +511,33 @@ def run_kernel(
         theta_l, grav, first_moment = hub
         e0 = np.zeros(q0.size)
         e0[0] = 1.0
-        Ygrav = np.vstack([dpbtrs(factor, load_vec)[0], dpbtrs(factor, e0)[0]])
+        Ygrav = np.vstack([routines.cho_solve(factor, load_vec), routines.cho_solve(factor, e0)])
         ym0, y00 = float(Ygrav[0, 0]), float(Ygrav[1, 0])
-        mym, my0 = ddot(load_vec, Ygrav[0]), ddot(load_vec, Ygrav[1])
-        mq, mv, ma = ddot(load_vec, q0), ddot(load_vec, v0), ddot(load_vec, a0)
+        load_dot = load_vec.dot
+        mym, my0 = float(load_dot(Ygrav[0])), float(load_dot(Ygrav[1]))
+        mq, mv, ma = float(load_dot(q0)), float(load_dot(v0)), float(load_dot(a0))
         w_prev = mq - first_moment * float(q0[0])
         th0 = theta_l + float(q0[0])
         c_g, d_g = -grav * math.cos(th0), grav * math.sin(th0) * w_prev
     gdot = np.empty(2)
     countdown = substeps
     for n in range(n_steps):
-        Y = P @ X  # rows: q̃, ṽ, q + d_v v + d_a a
+        np.matmul(P, X, out=Y)
         if hub is None:
-            r = dsbmv(kd, -1.0, Kb, Y[2], beta=1.0, y=load_scale[n] * load_vec, overwrite_y=1)
+            np.multiply(load_vec, load_scale[n], out=r)
         else:
-            r = dsbmv(kd, -1.0, Kb, Y[2])
+            r.fill(0.0)
+        stiffness_times_y()  # r −= K Y[2]
         r[0] += head0[n] - corr0 * (X[1, 0] + e_a * X[2, 0])
         r[1] += head1[n]
         if am != 0.0:
-            r = dsbmv(kd, -am, Mb, X[2], beta=1.0, y=r, overwrite_y=1)
-        a_new = dpbtrs(factor, r, overwrite_b=1)[0]
+            mass_times_a()  # r −= αm M a
+        solve_r()  # r = S⁻¹ r: the new acceleration (before gravity and contact terms)
         if hub is not None:
             phi_n = X[0, 0]
             y_phi = Y[0, 0]
-            base0 = a_new[0]
-            m_base = ddot(load_vec, a_new)
+            base0 = float(r[0])
+            m_base = float(load_dot(r))
             # m·q̃ from the tracked projections m·q, m·v, m·a of the state
             mq_pred = mq + c_q_v * mv + c_q_a * ma + c_new_q * m_base
             for _ in range(2):
@@ -516,23 +547,24 @@ def run_kernel(
                 c_g = -grav * math.cos(th)
                 d_g = grav * math.sin(th) * ((1 - af) * w1 + af * w_prev)
             gdot[0], gdot[1] = c_g, d_g
-            a_new += gdot @ Ygrav
+            r += gdot @ Ygrav
             ma_new = m_base + c_g * mym + d_g * my0
             mq = mq + c_q_v * mv + c_q_a * ma + c_new_q * ma_new
             mv = mv + c_v_a * ma + c_new_v * ma_new
             ma = ma_new
             w_prev = mq - first_moment * (y_phi + c_new_q * (base0 + c_g * ym0 + d_g * y00))
-        X[:2] = Y[:2] + new_coef * a_new
-        X[2] = a_new
+        np.multiply(new_coef, r, out=update)
+        np.add(Y[:2], update, out=X[:2])
+        X[2] = r
         lam = 0.0
         if constraint is not None:
-            gap = ddot(X[0, c_start:c_stop], c_w) - surf[n]
+            gap = float(gap_dot(c_w)) - surf[n]
             if gap < 0.0:
                 lam = gap * lam_scale
                 X[:2] += lam * z_block
                 X[2] += lam * z
                 if hub is not None:
-                    mq, mv, ma = (ddot(load_vec, X[i]) for i in range(3))
+                    mq, mv, ma = (float(load_dot(X[i])) for i in range(3))
                     w_prev = mq - first_moment * float(X[0, 0])
                 in_contact_steps += 1
                 if first_contact is None:

@@ -46,11 +46,11 @@ from dataclasses import dataclass, field
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy.linalg import solveh_banded
 
 from beaksense.config import SensorConfig
 from beaksense.errors import SimulationError
 from beaksense.model.modes import free_cantilever_frequencies
+from beaksense.sim.banded import get_lapack
 from beaksense.sim.fem import BeamMesh, build_mesh, to_banded
 from beaksense.sim.integrator import (
     AlphaCoefficients,
@@ -226,6 +226,7 @@ class BeakModel:
             self.beta_rayleigh,
             self.k_extra0,
             self.c_extra0,
+            lapack=p.integrator.lapack,
         )
         self.gravity = cfg.environment.gravity_m_s2
 
@@ -248,6 +249,7 @@ class BeakModel:
         """Free-DOF equilibrium under gravity with the motor at ``theta_cmd_rad`` (no contact)."""
         phi_cmd = theta_cmd_rad - reference_rad
         g = self.gravity
+        solveh_banded = get_lapack(self.ops.lapack).solveh
         if self.rigid:
             rhs = -g * math.cos(theta_l_rad + theta_cmd_rad) * self.load - self.k_phi * phi_cmd
             return solveh_banded(self.K_ab, rhs)
@@ -478,7 +480,7 @@ class BeakModel:
             w_int = float(self.load @ q0) - self.first_moment_kg * float(q0[0])
             ks, cs = self.params.servo.stiffness_nm_rad, self.params.servo.damping_nms_rad
             r[0] += ks * phi_rel + cs * phi_rate + g * math.sin(th) * w_int
-        return solveh_banded(self.M_ab, r)
+        return get_lapack(self.ops.lapack).solveh(self.M_ab, r)
 
 
 __all__ = [
