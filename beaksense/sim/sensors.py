@@ -58,8 +58,11 @@ class GaugeModel:
         if not self.full_scale_nm > 0:
             raise SimulationError(f"GaugeModel.full_scale_nm = {self.full_scale_nm} must be > 0")
 
-    def read(self, moment_nm: NDArray[np.float64], rng: np.random.Generator) -> NDArray[np.float64]:
-        """Apply gain, offset, noise, quantisation and saturation."""
+    def read(
+        self, moment_nm: NDArray[np.float64], rng: np.random.Generator | None
+    ) -> NDArray[np.float64]:
+        """Apply gain, offset, noise, quantisation and saturation (``rng`` draws the noise;
+        it may be None when ``noise_std_nm`` is 0)."""
         y = self.gain * moment_nm + self.offset_nm
         if self.noise_std_nm > 0:
             y = y + rng.normal(0.0, self.noise_std_nm, size=y.shape)
@@ -107,7 +110,9 @@ class SensorModel:
         theta_l_rad: NDArray[np.float64],
     ) -> tuple[NDArray[np.float64], ...]:
         """(Γ1, Γ2, θm, θl) as logged, from the true signals."""
-        rng = np.random.default_rng(self.seed)
+        noisy = max(self.gauge1.noise_std_nm, self.gauge2.noise_std_nm, self.imu_noise_std_rad)
+        # the generator only when noise is drawn: numpy.random takes ~10 ms to import
+        rng = np.random.default_rng(self.seed) if noisy > 0 else None
         g1 = self.gauge1.read(np.asarray(gamma1_nm, dtype=float), rng)
         g2 = self.gauge2.read(np.asarray(gamma2_nm, dtype=float), rng)
         theta_m = np.asarray(theta_motor_rad, dtype=float)
