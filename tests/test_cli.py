@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 
+import click
 import pytest
 from click.testing import CliRunner
 
@@ -88,7 +89,14 @@ def test_synthesize_then_estimate(runner, tmp_path):
 
 
 def test_every_command_is_registered_and_version(runner):
-    assert sorted(cli.commands) == [
+    ctx = click.Context(cli)
+    names = cli.list_commands(ctx)
+    # registered by name, imported on lookup: each name resolves to its own command
+    for name in names:
+        command = cli.get_command(ctx, name)
+        assert isinstance(command, click.Command) and command.name == name
+    assert cli.get_command(ctx, "nosuch") is None
+    assert names == [
         "calibrate-gauges",
         "calibrate-threshold",
         "config",

@@ -43,7 +43,9 @@ import beaksense.cli as c
 HEAVY = {HEAVY!r}
 
 def paths(group, prefix):
-    for name, cmd in group.commands.items():
+    ctx = click.Context(group)
+    for name in group.list_commands(ctx):
+        cmd = group.get_command(ctx, name)
         yield [*prefix, name]
         if isinstance(cmd, click.Group):
             yield from paths(cmd, [*prefix, name])
@@ -94,27 +96,40 @@ def test_unknown_attribute_is_an_attribute_error():
 
 # --- `beaksense simulate`: only what the run needs ----------------------------------------
 
-#: Never needed to simulate and write a CSV log (plots, other file formats, fitting, ports).
+#: Never needed to simulate and write a CSV log (plots, other file formats, fitting, ports,
+#: the random generator of the sensor noise when there is none, the other commands).
 NOT_FOR_SIMULATE = (
     "matplotlib",
     "pyarrow",
     "mcap",
     "mcap_ros2",
     "serial",
-    "scipy.optimize",
-    "scipy.signal",
-    "scipy.integrate",
-    "scipy.interpolate",
+    "scipy",
+    "numpy.random",
+    "pandas",
+    "beaksense.io.parquet",
+    "beaksense.io.mcap_io",
+    "beaksense.cli.estimate",
+    "beaksense.cli.design",
+    "beaksense.cli.io",
+    "beaksense.cli.calibrate",
+    "beaksense.cli.report",
+    "beaksense.cli.validity",
 )
 
 
 def simulate_modules(tmp_path, *options: str) -> set[str]:
+    """The modules a fresh ``python -m beaksense.cli simulate … --out sim.csv`` has loaded
+    when it ends."""
     out = tmp_path / "sim.csv"
     code = f"""
-import sys
-import beaksense.cli as c
-args = ['simulate', '--contact-mm', '200', '--elements', '8', '--out', {str(out)!r}, '--force', *{options!r}]
-assert c.cli(args, standalone_mode=False) is None
+import runpy, sys
+sys.argv = ['beaksense', 'simulate', '--contact-mm', '200', '--elements', '8', '--out',
+            {str(out)!r}, '--force', *{options!r}]
+try:
+    runpy.run_module('beaksense.cli', run_name='__main__', alter_sys=True)
+except SystemExit as exc:
+    assert not exc.code, exc.code
 print(' '.join(sorted(sys.modules)))
 """
     r = run_python(code)
@@ -123,10 +138,18 @@ print(' '.join(sorted(sys.modules)))
     return set(r.stdout.split("\n")[-2].split())
 
 
-def test_simulate_imports_only_what_it_needs(tmp_path):
+def _heavy(loaded: set[str]) -> list[str]:
+    return sorted(m for m in loaded if m in NOT_FOR_SIMULATE or m.split(".")[0] in NOT_FOR_SIMULATE)
+
+
+def test_simulate_to_csv_imports_no_scipy(tmp_path):
+    from beaksense.sim.banded import numpy_openblas
+
+    if numpy_openblas() is None:  # the banded LAPACK routines then come from SciPy
+        pytest.skip("this NumPy ships no ILP64 OpenBLAS")
     loaded = simulate_modules(tmp_path)  # a short run: --kernel auto takes the pure kernel
-    assert {"numpy", "scipy.linalg", "beaksense.sim.simulator"} <= loaded
-    assert not [m for m in NOT_FOR_SIMULATE if m in loaded]
+    assert {"numpy", "beaksense.sim.simulator", "beaksense.sim.banded"} <= loaded
+    assert not _heavy(loaded), _heavy(loaded)
     assert "numba" not in loaded and "beaksense.sim.compiled_kernel" not in loaded
 
 
@@ -134,5 +157,5 @@ def test_simulate_imports_only_what_it_needs(tmp_path):
 def test_simulate_imports_numba_only_for_the_compiled_kernel(tmp_path):
     loaded = simulate_modules(tmp_path, "--kernel", "compiled")
     assert {"numba", "beaksense.sim.compiled_kernel"} <= loaded
-    assert not [m for m in NOT_FOR_SIMULATE if m in loaded]
+    assert not [m for m in _heavy(loaded) if not m.startswith(("scipy", "numpy.random"))]
     assert "numba" not in simulate_modules(tmp_path, "--kernel", "python")

@@ -1,6 +1,9 @@
 """The ``beaksense`` command group and its console-script entry point.
 
-Every command lives in a topic module of :mod:`beaksense.cli` and is registered here::
+Every command lives in a topic module of :mod:`beaksense.cli` and is registered here, in
+:data:`COMMANDS`, by name; its module is imported only when the command is looked up (run,
+or listed by ``--help``), so that ``beaksense simulate`` does not pay for building the
+options of the eighteen other commands::
 
     model      config show, frequencies
     estimate   estimate
@@ -15,13 +18,14 @@ Every command lives in a topic module of :mod:`beaksense.cli` and is registered 
 from __future__ import annotations
 
 import errno
+import importlib
 import sys
 import traceback
+from collections.abc import Mapping
 
 import click
 
 from beaksense import __version__
-from beaksense.cli import calibrate, design, estimate, io, model, report, simulate, validity
 from beaksense.errors import BeaksenseError
 
 
@@ -62,7 +66,23 @@ def _silence_stdout() -> None:
 
 class BeaksenseGroup(click.Group):
     """The command group: every failure of a command becomes one line ``error: ...`` and
-    a non-zero exit status, unless ``--debug`` asks for the traceback."""
+    a non-zero exit status, unless ``--debug`` asks for the traceback.
+
+    Commands can also be registered lazily (:attr:`lazy_commands`: name →
+    ``"module:attribute"`` under :mod:`beaksense.cli`), imported on first lookup.
+    """
+
+    lazy_commands: Mapping[str, str] = {}
+
+    def list_commands(self, ctx: click.Context) -> list[str]:
+        return sorted({*self.commands, *self.lazy_commands})
+
+    def get_command(self, ctx: click.Context, cmd_name: str) -> click.Command | None:
+        if cmd_name not in self.commands and cmd_name in self.lazy_commands:
+            module, _, attribute = self.lazy_commands[cmd_name].partition(":")
+            command = getattr(importlib.import_module(f"beaksense.cli.{module}"), attribute)
+            self.add_command(command, cmd_name)
+        return super().get_command(ctx, cmd_name)
 
     def invoke(self, ctx: click.Context) -> object:
         try:
@@ -95,29 +115,30 @@ def cli(debug: bool) -> None:
     """Contact events, contact point and force from two strain gauges on a flexible beam."""
 
 
-COMMANDS: tuple[click.Command, ...] = (
-    model.config_group,
-    model.frequencies,
-    estimate.estimate,
-    simulate.simulate_cmd,
-    simulate.synthesize,
-    simulate.control_report,
-    io.convert_cmd,
-    io.info_cmd,
-    io.live_cmd,
-    io.emulate_cmd,
-    calibrate.calibrate_gauges_cmd,
-    calibrate.rezero_cmd,
-    calibrate.threshold_cmd,
-    report.reproduce,
-    report.demo,
-    design.design_cmd,
-    design.optimise_cmd,
-    design.sweep_cmd,
-    validity.validity_cmd,
-)
-for _command in COMMANDS:
-    cli.add_command(_command)
+#: Every command: its name → ``"module:attribute"`` of its click command in
+#: :mod:`beaksense.cli` (imported when the command is looked up).
+COMMANDS: dict[str, str] = {
+    "config": "model:config_group",
+    "frequencies": "model:frequencies",
+    "estimate": "estimate:estimate",
+    "simulate": "simulate:simulate_cmd",
+    "synthesize": "simulate:synthesize",
+    "control-report": "simulate:control_report",
+    "convert": "io:convert_cmd",
+    "info": "io:info_cmd",
+    "live": "io:live_cmd",
+    "emulate": "io:emulate_cmd",
+    "calibrate-gauges": "calibrate:calibrate_gauges_cmd",
+    "rezero": "calibrate:rezero_cmd",
+    "calibrate-threshold": "calibrate:threshold_cmd",
+    "reproduce": "report:reproduce",
+    "demo": "report:demo",
+    "design": "design:design_cmd",
+    "optimise": "design:optimise_cmd",
+    "sweep": "design:sweep_cmd",
+    "validity": "validity:validity_cmd",
+}
+cli.lazy_commands = COMMANDS
 
 
 def main() -> None:
