@@ -20,7 +20,6 @@ from __future__ import annotations
 import errno
 import importlib
 import sys
-import traceback
 from collections.abc import Mapping
 
 import click
@@ -89,6 +88,8 @@ class BeaksenseGroup(click.Group):
             return super().invoke(ctx)
         except click.ClickException as exc:
             if ctx.params.get("debug") and exc.__cause__ is not None:
+                import traceback  # only for --debug: it costs ~2 ms to import
+
                 traceback.print_exception(exc.__cause__, file=sys.stderr)
             raise
         except (click.exceptions.Exit, click.Abort):

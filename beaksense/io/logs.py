@@ -22,12 +22,13 @@ from pathlib import Path
 from typing import IO, TYPE_CHECKING, Any
 
 import numpy as np
-from numpy.typing import NDArray
 
 from beaksense.errors import LogFormatError
 from beaksense.recording import COLUMN_UNITS, OPTIONAL_COLUMNS, REQUIRED_COLUMNS, Recording
 
 if TYPE_CHECKING:
+    from numpy.typing import NDArray
+
     from beaksense.config import SensorConfig
 
 HEADER_HINT = "t,gamma1,gamma2,theta_m[,theta_l]"

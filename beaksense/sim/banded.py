@@ -42,11 +42,14 @@ import functools
 import os
 from collections.abc import Callable
 from glob import glob
+from typing import TYPE_CHECKING
 
 import numpy as np
-from numpy.typing import NDArray
 
 from beaksense.errors import SimulationError
+
+if TYPE_CHECKING:
+    from numpy.typing import NDArray
 
 #: Names accepted by :func:`get_lapack`.
 LAPACK_PROVIDERS = ("auto", "numpy", "scipy")

@@ -45,12 +45,15 @@ import importlib.util
 import math
 import sys
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
-from numpy.typing import NDArray
 
 from beaksense.errors import SimulationError
 from beaksense.sim.banded import LAPACK_PROVIDERS, get_lapack
+
+if TYPE_CHECKING:
+    from numpy.typing import NDArray
 
 
 @dataclass(frozen=True)

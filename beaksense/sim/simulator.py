@@ -43,9 +43,9 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 import numpy as np
-from numpy.typing import NDArray
 
 from beaksense.config import SensorConfig
 from beaksense.errors import SimulationError
@@ -62,6 +62,9 @@ from beaksense.sim.integrator import (
 )
 from beaksense.sim.sensors import SensorModel
 from beaksense.sim.servo import ServoParams, Trajectory
+
+if TYPE_CHECKING:
+    from numpy.typing import NDArray
 
 
 @dataclass(frozen=True)
