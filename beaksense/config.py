@@ -40,7 +40,6 @@ from __future__ import annotations
 
 import json
 import math
-import tomllib
 import warnings
 from dataclasses import dataclass, field, fields, replace
 from pathlib import Path
@@ -754,6 +753,8 @@ def load_config(path: str | Path | None = None) -> SensorConfig:
         raise ConfigError(
             f"{p}: not UTF-8 text (byte {exc.start}: {exc.reason}); save it as UTF-8"
         ) from None
+    import tomllib  # only to read TOML: not needed to write a log
+
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
@@ -795,6 +796,8 @@ def config_from_toml(text: str, source: str) -> SensorConfig:
     ConfigError
         Not TOML, or a bad key or value; the message starts with ``source``.
     """
+    import tomllib  # only to read TOML: not needed to write a log
+
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:

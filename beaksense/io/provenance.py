@@ -30,7 +30,6 @@ from __future__ import annotations
 import hashlib
 import json
 import math
-import tomllib
 import warnings
 from dataclasses import dataclass, fields, replace
 from pathlib import Path
@@ -112,6 +111,8 @@ def config_from_metadata(text: str, source: str) -> SensorConfig:
 
 def metadata_version(text: str) -> str | None:
     """The beaksense version recorded in a :func:`config_to_metadata` document, if any."""
+    import tomllib  # only to read TOML: not needed to write a log
+
     try:
         table = tomllib.loads(text).get(_PROVENANCE_TABLE, {})
     except tomllib.TOMLDecodeError:
@@ -351,6 +352,8 @@ def read_sidecar(path: str | Path) -> Provenance | None:
     side = sidecar_path(path)
     if not side.is_file():
         return None
+    import tomllib  # only to read TOML: not needed to write a log
+
     try:
         data = tomllib.loads(side.read_text(encoding="utf-8"))
     except (UnicodeDecodeError, tomllib.TOMLDecodeError) as exc:
