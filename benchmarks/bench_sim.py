@@ -17,6 +17,7 @@ from __future__ import annotations
 import math
 import os
 import resource
+import shutil
 import statistics
 import subprocess
 import sys
@@ -147,10 +148,13 @@ def numba_start_up_s(pythonpath: str | None = None) -> tuple[float, float]:
     return wall["compiled"] - wall["python"], cpu["compiled"] - cpu["python"]
 
 
-def _python(args: list[str], pythonpath: str | None = None) -> subprocess.CompletedProcess[str]:
+def _python(
+    args: list[str], pythonpath: str | None = None, env: dict[str, str] | None = None
+) -> subprocess.CompletedProcess[str]:
     """Run the venv's Python on ``args`` from an empty folder (so that ``-m`` and ``-c`` do
-    not pick up the package from the current directory), with ``PYTHONPATH`` if given."""
-    env = dict(os.environ)
+    not pick up the package from the current directory), with ``PYTHONPATH`` if given and
+    ``env`` (default: this process's environment)."""
+    env = dict(os.environ if env is None else env)
     if pythonpath:
         env["PYTHONPATH"] = pythonpath
     with tempfile.TemporaryDirectory() as cwd:
@@ -184,40 +188,40 @@ def _children_cpu_s() -> float:
     return usage.ru_utime + usage.ru_stime
 
 
-def startup(results: list[str], before: str | None = None) -> None:
-    """Append the start-up split of ``beaksense simulate`` (default grasp, 2.7 s simulated)
-    with each kernel, and of the checkout ``before`` if given; the configurations take
-    turns in every round, so that a change of the machine's load hits them alike."""
-    from beaksense.sim.integrator import kernel_for_one_run
+def _copy_package(checkout: str, destination: Path) -> str:
+    """Copy the ``beaksense`` package of ``checkout`` (without bytecode caches) into
+    ``destination``; return the folder to put on ``PYTHONPATH``."""
+    shutil.copytree(
+        Path(checkout) / "beaksense",
+        destination / "beaksense",
+        ignore=shutil.ignore_patterns("__pycache__", "*.pyc", "*.nbi", "*.nbc"),
+    )
+    return str(destination)
 
-    here = str(Path(__file__).resolve().parents[1])
-    configs = [("auto", "auto", here), ("python", "python", here)]
-    if kernel_for_one_run(1e12) == "compiled":
-        configs.append(("compiled", "compiled", here))
-    if before:
-        configs.append((f"before: `{before}` (its default)", None, before))
+
+def _startup_table(
+    results: list[str], configs: list[tuple[str, str | None, str]], env: dict[str, str]
+) -> None:
+    """Append the start-up rows of ``configs`` (label, kernel, PYTHONPATH) run in ``env``;
+    the configurations take turns in every round, so that a change of the machine's load
+    hits them alike."""
     walls, cpus, imports = ({c[0]: [] for c in configs} for _ in range(3))
-    bare = []
     with tempfile.TemporaryDirectory() as tmp:
+
+        def args(kernel: str | None) -> list[str]:
+            out = ["-m", "beaksense.cli", *SIMULATE_ARGS, "--out", str(Path(tmp) / "g.csv")]
+            return out + ["--force"] + (["--kernel", kernel] if kernel else [])
+
+        for _, kernel, path in configs:  # warm-up: writes the bytecode caches, if allowed
+            _python(args(kernel), path, env)
         for _ in range(STARTUP_RUNS):
             for label, kernel, path in configs:
-                args = ["-m", "beaksense.cli", *SIMULATE_ARGS, "--out", str(Path(tmp) / "g.csv")]
-                if kernel:
-                    args += ["--kernel", kernel]
                 t0, c0 = time.perf_counter(), _children_cpu_s()
-                _python(args, path)
+                _python(args(kernel), path, env)
                 walls[label].append(time.perf_counter() - t0)
                 cpus[label].append(_children_cpu_s() - c0)
-                log = _python(["-X", "importtime", *args], path).stderr
+                log = _python(["-X", "importtime", *args(kernel)], path, env).stderr
                 imports[label].append(import_time_s(log))
-            t0 = time.perf_counter()
-            _python(["-c", "pass"])
-            bare.append(time.perf_counter() - t0)
-    results.append(
-        f"## `beaksense {' '.join(SIMULATE_ARGS)}`: start-up vs work "
-        f"(fresh processes, best of {STARTUP_RUNS} rounds)"
-    )
-    results.append("")
     results.append(
         "| kernel | wall [ms] | CPU [ms] | imports (`-X importtime`) [ms] | "
         "rest: work, CSV, interpreter, exit [ms] | imports / wall |"
@@ -231,12 +235,62 @@ def startup(results: list[str], before: str | None = None) -> None:
             f"{(wall - imp) * 1e3:.0f} | {100 * imp / wall:.0f} % |"
         )
     results.append("")
+
+
+def startup(results: list[str], before: str | None = None) -> None:
+    """Append the start-up split of ``beaksense simulate`` (default grasp, 2.7 s simulated)
+    with each kernel, and of the checkout ``before`` if given.
+
+    Each tree's package is copied to a temporary folder, so that its bytecode caches are
+    under control: first as after ``pip install`` (the caches written by a warm-up run, the
+    target's case), then compiled from source at every start (``PYTHONDONTWRITEBYTECODE``
+    and no cache: a fresh source checkout in an environment that sets it).
+    """
+    from beaksense.sim.integrator import kernel_for_one_run
+
+    here = str(Path(__file__).resolve().parents[1])
+    kernels = ["auto", "python"] + (["compiled"] if kernel_for_one_run(1e12) == "compiled" else [])
+    cached_env = {k: v for k, v in os.environ.items() if k != "PYTHONDONTWRITEBYTECODE"}
+    source_env = dict(cached_env, PYTHONDONTWRITEBYTECODE="1")
+    before_label = f"before: `{Path(before).name}` (its default)" if before else ""
+    bare = []
+    for _ in range(STARTUP_RUNS):
+        t0 = time.perf_counter()
+        _python(["-c", "pass"])
+        bare.append(time.perf_counter() - t0)
+    title = f"## `beaksense {' '.join(SIMULATE_ARGS)}`: start-up vs work"
+    with tempfile.TemporaryDirectory() as tmp:
+        trees = {"here": _copy_package(here, Path(tmp) / "here")}
+        if before:
+            trees["before"] = _copy_package(before, Path(tmp) / "before")
+        configs = [(k, k, trees["here"]) for k in kernels]
+        if before:
+            configs.append((before_label, None, trees["before"]))
+        results.append(f"{title} (fresh processes, best of {STARTUP_RUNS} rounds)")
+        results.append("")
+        results.append("With the bytecode caches written (as after `pip install`):")
+        results.append("")
+        _startup_table(results, configs, cached_env)
+    with tempfile.TemporaryDirectory() as tmp:
+        trees = {"here": _copy_package(here, Path(tmp) / "here")}
+        if before:
+            trees["before"] = _copy_package(before, Path(tmp) / "before")
+        configs = [("auto", "auto", trees["here"])]
+        if before:
+            configs.append((before_label, None, trees["before"]))
+        results.append(
+            "Every module of the package compiled from source at each start "
+            "(`PYTHONDONTWRITEBYTECODE=1`, no cache; the installed dependencies keep theirs):"
+        )
+        results.append("")
+        _startup_table(results, configs, source_env)
     results.append(
         f"The interpreter alone (`python -c pass`) takes {min(bare) * 1e3:.0f} ms. `auto` runs "
         "the default grasp (≈ 1.2e6 DOF-steps) with the pure kernel: numba's one-off start-up "
-        "would cost more than the compiled kernel saves on it. The floor of the imports is "
-        "NumPy + `scipy.linalg` (the pure kernel's LAPACK calls); the compiled kernel adds "
-        "numba's."
+        "would cost more than the compiled kernel saves on it. The pure kernel's banded "
+        "LAPACK/BLAS calls go to the OpenBLAS inside NumPy's wheel (`beaksense.sim.banded`), "
+        "so SciPy is not imported: the floor of the imports is NumPy, click and the "
+        "package's own modules; the compiled kernel adds numba's."
     )
     results.append("")
 
@@ -409,6 +463,7 @@ if __name__ == "__main__":
     parser.add_argument(
         "--before", help="also the start-up of this (earlier) checkout, in the same run"
     )
+    parser.add_argument("--startup", action="store_true", help="only the start-up tables")
     args = parser.parse_args()
     lines: list[str] = [
         "# Simulator benchmarks",
@@ -419,6 +474,8 @@ if __name__ == "__main__":
     ]
     if args.accuracy:
         accuracy(lines)
+    elif args.startup:
+        startup(lines, args.before)
     else:
         run(lines, args.before)
     text = "\n".join(lines) + "\n"
