@@ -17,7 +17,7 @@ from beaksense.config import SensorConfig
 from beaksense.errors import SimulationError
 from beaksense.sim import banded
 from beaksense.sim.banded import get_lapack, numpy_openblas
-from beaksense.sim.integrator import IntegratorParams
+from beaksense.sim.integrator import IntegratorParams, KernelInputs, run_kernel
 from beaksense.sim.scenarios import GraspManoeuvre, simulate_grasp
 from beaksense.sim.servo import ServoParams
 from beaksense.sim.simulator import BeakModel, SimulationParams
@@ -48,11 +48,54 @@ def model(rigid: bool, lapack: str, n_elements: int = 120) -> BeakModel:
     return BeakModel(CFG, params)
 
 
+def relative(a, b) -> float:
+    """max |a − b| / max |b|."""
+    a, b = np.asarray(a, float), np.asarray(b, float)
+    return float(np.max(np.abs(a - b)) / np.max(np.abs(b)))
+
+
+def random_run(lapack: str, rigid: bool, seed: int):
+    """The pure kernel on random states and inputs (no cancellation: round-off stays at
+    the level of one step), with a surface that engages, holds and releases the contact."""
+    m = model(rigid, lapack)
+    rng = np.random.default_rng(seed)
+    n, n_steps, substeps = m.n, 60, 4
+    q0, v0, a0 = (rng.standard_normal(n) * s for s in (1e-3, 1e-2, 1.0))
+    head = rng.standard_normal((n_steps, 2)) * 1e-3
+    if rigid:
+        inputs = KernelInputs(rng.uniform(-9.8, 9.8, n_steps), m.load, head)
+    else:  # the free hub: implicit gravity fixed point every step
+        hub = (math.radians(45.0), CFG.environment.gravity_m_s2, m.first_moment_kg)
+        inputs = KernelInputs(None, m.load, head, hub)
+    probe = rng.standard_normal((4, n))
+    start, weights, _ = m.constraint(0.6 * CFG.length_m)
+    gap0 = float(q0[start : start + weights.size] @ weights)
+    bump = 2e-3 * np.sin(np.linspace(0.0, math.pi, n_steps)) ** 2
+    constraint = (start, weights, gap0 - 5e-4 + bump, gap0 - 5e-4)
+    return run_kernel(
+        m.ops, inputs, q0, v0, a0, n_steps, substeps, probe, constraint, True, kernel="python"
+    )
+
+
 @needs_numpy_openblas
 @pytest.mark.parametrize("rigid", [True, False], ids=["rigid", "compliant"])
 def test_numpy_step_equals_the_scipy_banded_lapack_one(rigid):
-    # whole grasps (approach, impact, hold; the compliant hub adds the implicit gravity
-    # fixed point) with the pure kernel, at the default 120 elements
+    a, b = (random_run(lapack, rigid, seed=7) for lapack in ("numpy", "scipy"))
+    for x, y in ((a.probes, b.probes), (a.states[0], b.states[0]), (a.states[1], b.states[1])):
+        assert relative(x, y) <= 1e-12
+    assert relative(a.contact_force_n, b.contact_force_n) <= 1e-12
+    np.testing.assert_array_equal(a.contact_fraction, b.contact_fraction)
+    # not vacuous: the contact engaged, pushed and released
+    assert np.max(b.contact_force_n) > 0.0 and b.contact_fraction[-1] == 0.0
+    assert np.any(b.contact_fraction > 0.0)
+
+
+@needs_numpy_openblas
+@pytest.mark.parametrize("rigid", [True, False], ids=["rigid", "compliant"])
+def test_whole_grasps_agree_between_the_providers(rigid):
+    # approach, impact, hold at the default 120 elements. Over a whole grasp round-off is
+    # amplified by the beam's conditioning (cond K ≈ 8e10): two summation orders differ by
+    # ≈ 1e-7 in the moments (docs/simulator.md); the same BLAS kernels agree exactly.
     man = GraspManoeuvre(open_angle_rad=math.radians(14.0), hold_s=0.3)
     runs = {}
     for lapack in ("numpy", "scipy"):
@@ -61,13 +104,11 @@ def test_numpy_step_equals_the_scipy_banded_lapack_one(rigid):
         runs[lapack] = simulate_grasp(CFG, 0.2, math.radians(3.0), model=m, manoeuvre=man)
     a, b = runs["numpy"], runs["scipy"]
     assert b.final_force_n > 0.01  # a real grasp, held
-    for name in ("gamma1", "gamma2", "theta_m"):
-        x, y = getattr(a.recording, name), getattr(b.recording, name)
-        assert np.max(np.abs(x - y)) <= 1e-12 * np.max(np.abs(y)), name
-    for name in ("true_force_n", "theta_hub", "true_tip_deflection_m", "true_contact"):
-        x, y = a.recording.extras[name], b.recording.extras[name]
-        assert np.max(np.abs(x - y)) <= 1e-12 * np.max(np.abs(y)), name
-    assert a.first_contact_time_s == pytest.approx(b.first_contact_time_s, rel=1e-12)
+    for name in ("gamma1", "gamma2"):
+        assert relative(getattr(a.recording, name), getattr(b.recording, name)) <= 1e-6
+    for name in ("true_force_n", "theta_hub", "true_tip_deflection_m"):
+        assert relative(a.recording.extras[name], b.recording.extras[name]) <= 1e-6
+    assert a.first_contact_time_s == pytest.approx(b.first_contact_time_s, rel=1e-9)
 
 
 @pytest.mark.parametrize("provider", ["numpy", "scipy"])
@@ -129,3 +170,15 @@ def test_bad_names_and_bad_matrices_are_refused():
         assert info == 0
         with pytest.raises(SimulationError, match="contiguous float64 vector of 2"):
             routines.bind_solve(factor, np.ones(4)[::2])
+
+
+def test_numpys_openblas_is_used_when_numpy_ships_it():
+    # a NumPy wheel built on scipy-openblas64 must give the "numpy" provider (its
+    # self-check passing), else a broken binding would only show as skipped tests here
+    lapack = np.__config__.CONFIG["Build Dependencies"]["lapack"]
+    if lapack.get("name") != "scipy-openblas" or "USE64BITINT" not in str(
+        lapack.get("openblas configuration", "")
+    ):
+        pytest.skip(f"NumPy is built on {lapack.get('name')}, not scipy-openblas64")
+    assert numpy_openblas() is not None
+    assert get_lapack().name == "numpy"
