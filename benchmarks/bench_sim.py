@@ -169,18 +169,34 @@ def _python(
         )
 
 
-def import_time_s(stderr: str) -> float:
+def import_time_s(stderr: str, skip: frozenset[str] = frozenset()) -> float:
     """Total import time [s] of a ``-X importtime`` log: the sum of the cumulative times of
-    the top-level entries (name column indented by one space only)."""
+    the top-level entries (name column indented by one space only), leaving out the
+    top-level modules named in ``skip``."""
     total_us = 0
     for line in stderr.splitlines():
         parts = line.split("|")
         if not line.startswith("import time:") or len(parts) != 3:
             continue
         name = parts[2]
-        if name.startswith(" ") and not name.startswith("  ") and parts[1].strip().isdigit():
+        top = name.startswith(" ") and not name.startswith("  ")
+        if top and parts[1].strip().isdigit() and name.strip() not in skip:
             total_us += int(parts[1])
     return total_us * 1e-6
+
+
+def _interpreter_imports(env: dict[str, str]) -> frozenset[str]:
+    """The top-level imports of the interpreter's own start-up (``python -c pass``:
+    ``encodings``, ``site`` and what ``site`` loads, such as the ``.pth`` files of the
+    environment)."""
+    log = _python(["-X", "importtime", "-c", "pass"], env=env).stderr
+    names = set()
+    for line in log.splitlines():
+        parts = line.split("|")
+        top = len(parts) == 3 and parts[2].startswith(" ") and not parts[2].startswith("  ")
+        if line.startswith("import time:") and top and parts[1].strip().isdigit():
+            names.add(parts[2].strip())
+    return frozenset(names)
 
 
 def _children_cpu_s() -> float:
@@ -205,7 +221,8 @@ def _startup_table(
     """Append the start-up rows of ``configs`` (label, kernel, PYTHONPATH) run in ``env``;
     the configurations take turns in every round, so that a change of the machine's load
     hits them alike."""
-    walls, cpus, imports = ({c[0]: [] for c in configs} for _ in range(3))
+    walls, cpus, imports, own = ({c[0]: [] for c in configs} for _ in range(4))
+    interpreter = _interpreter_imports(env)
     with tempfile.TemporaryDirectory() as tmp:
 
         def args(kernel: str | None) -> list[str]:
@@ -222,17 +239,21 @@ def _startup_table(
                 cpus[label].append(_children_cpu_s() - c0)
                 log = _python(["-X", "importtime", *args(kernel)], path, env).stderr
                 imports[label].append(import_time_s(log))
+                own[label].append(import_time_s(log, interpreter))
     results.append(
         "| kernel | wall [ms] | CPU [ms] | imports (`-X importtime`) [ms] | "
-        "rest: work, CSV, interpreter, exit [ms] | imports / wall |"
+        "rest: work, CSV, interpreter, exit [ms] | imports / wall | "
+        "without the interpreter's own imports [ms] | that / wall |"
     )
-    results.append("|---|---:|---:|---:|---:|---:|")
+    results.append("|---|---:|---:|---:|---:|---:|---:|---:|")
     for label, _, _ in configs:
         # best of the rounds: the machine is shared, and other load only ever adds time
         wall, cpu, imp = min(walls[label]), min(cpus[label]), min(imports[label])
+        mine = min(own[label])
         results.append(
             f"| {label} | {wall * 1e3:.0f} | {cpu * 1e3:.0f} | {imp * 1e3:.0f} | "
-            f"{(wall - imp) * 1e3:.0f} | {100 * imp / wall:.0f} % |"
+            f"{(wall - imp) * 1e3:.0f} | {100 * imp / wall:.0f} % | {mine * 1e3:.0f} | "
+            f"{100 * mine / wall:.0f} % |"
         )
     results.append("")
 
