@@ -7,9 +7,14 @@ than real time. Start-up: ``beaksense simulate`` in a fresh interpreter, its wal
 split into imports (``python -X importtime``) and the rest, and numba's one-off cost in a
 fresh process. Written as results, never asserted (no timed asserts).
 
+Also: the pure kernel with the banded routines of NumPy's OpenBLAS against those of
+``scipy.linalg`` (:func:`providers`), and the rejected dense alternative.
+
 Run alone with ``python benchmarks/bench_sim.py [--out benchmarks/sim.md]`` (speed and
-start-up), ``--accuracy`` (:func:`accuracy`); ``--before DIR`` adds the start-up of the
-checkout in DIR (an earlier tree) to the same rounds, for a before/after comparison.
+start-up), ``--accuracy`` (:func:`accuracy`), ``--startup`` (only the start-up tables);
+``--before DIR`` adds the start-up of the checkout in DIR (an earlier tree) to the same
+rounds, for a before/after comparison. The start-up runs copies of each tree's package,
+once with bytecode caches (as installed) and once compiled from source at every start.
 """
 
 from __future__ import annotations
@@ -28,11 +33,13 @@ from pathlib import Path
 ELEMENTS = (60, 120, 240)
 SIMULATED_S = 2.0
 REPEATS = 5
-STARTUP_RUNS = 7
+STARTUP_RUNS = 11
 SIMULATE_ARGS = ["simulate", "--contact-mm", "240", "--push-deg", "3"]
 
 
-def _time_grasp(n_elements: int, rigid: bool, kernel: str) -> tuple[float, float, float, int, int]:
+def _time_grasp(
+    n_elements: int, rigid: bool, kernel: str, lapack: str = "auto"
+) -> tuple[float, float, float, int, int]:
     """(best wall and CPU time [s] of a 2 s grasp, internal step [s], steps, DOFs)."""
     from beaksense.config import SensorConfig
     from beaksense.sim.integrator import IntegratorParams
@@ -44,7 +51,7 @@ def _time_grasp(n_elements: int, rigid: bool, kernel: str) -> tuple[float, float
     params = SimulationParams(
         n_elements=n_elements,
         servo=ServoParams(rigid=rigid),
-        integrator=IntegratorParams(kernel=kernel),
+        integrator=IntegratorParams(kernel=kernel, lapack=lapack),
     )
     model = BeakModel(cfg, params)
     man = GraspManoeuvre()
@@ -120,7 +127,81 @@ def run(results: list[str], before: str | None = None) -> None:
             f"≈ {one_off / (py - co) / (241 * 1800):.0f} s simulated at 120 elements)."
         )
         results.append("")
+    providers(results)
     startup(results, before)
+
+
+def providers(results: list[str]) -> None:
+    """Append the pure kernel's step cost with the banded routines of NumPy's OpenBLAS and
+    of ``scipy.linalg`` (same run, taking turns), and the rejected dense alternative: one
+    solve with the explicit inverse of the iteration matrix against ``dpbtrs``."""
+    import timeit
+
+    import numpy as np
+
+    from beaksense.config import SensorConfig
+    from beaksense.sim.banded import get_lapack, numpy_openblas
+    from beaksense.sim.simulator import BeakModel, SimulationParams
+
+    if numpy_openblas() is None:
+        results.append("NumPy ships no ILP64 OpenBLAS here: the banded routines come from SciPy.")
+        results.append("")
+        return
+    results.append("## Pure kernel: the banded routines from NumPy's OpenBLAS or from SciPy")
+    results.append("")
+    results.append(
+        "| elements | servo | NumPy's OpenBLAS: µs/step (CPU) | scipy.linalg: µs/step (CPU) "
+        "| ratio |"
+    )
+    results.append("|---:|---|---:|---:|---:|")
+    for n in (60, 120, 240):
+        for rigid in (False, True):
+            cpu = {"numpy": math.inf, "scipy": math.inf}
+            for _ in range(2):  # taking turns, best of both rounds
+                for lapack in cpu:
+                    _, c, _, n_steps, _ = _time_grasp(n, rigid, "python", lapack)
+                    cpu[lapack] = min(cpu[lapack], c / n_steps)
+            results.append(
+                f"| {n} | {'rigid' if rigid else 'compliant'} | {cpu['numpy'] * 1e6:.2f} | "
+                f"{cpu['scipy'] * 1e6:.2f} | {cpu['numpy'] / cpu['scipy']:.2f} |"
+            )
+    results.append("")
+    lines = []
+    for n in (60, 120, 240):
+        model = BeakModel(SensorConfig(), SimulationParams(n_elements=n))
+        factor = model.ops.iteration_factor
+        U = np.zeros((model.n, model.n))
+        for k in range(factor.shape[0]):
+            U += np.diag(factor[factor.shape[0] - 1 - k, k:], k)
+        S = U.T @ U
+        inverse = np.linalg.inv(S)
+        b = np.random.default_rng(1).standard_normal(model.n)
+        banded = get_lapack("numpy")
+        work, out = b.copy(), np.empty_like(b)
+        solve = banded.bind_solve(factor, work)
+
+        def band_step(work=work, b=b, solve=solve) -> None:
+            work[:] = b
+            solve()
+
+        def dense_step(out=out, b=b, inverse=inverse) -> None:
+            out[:] = b
+            np.matmul(inverse, b, out=out)
+
+        t_band = min(timeit.repeat(band_step, number=2000, repeat=5)) / 2000
+        t_dense = min(timeit.repeat(dense_step, number=2000, repeat=5)) / 2000
+        x = banded.cho_solve(factor, b)
+        err = np.max(np.abs(inverse @ b - x)) / np.max(np.abs(x))
+        lines.append(
+            f"{n} elements: `dpbtrs` {t_band * 1e6:.1f} µs, dense inverse product "
+            f"{t_dense * 1e6:.1f} µs, difference {err:.1e} relative (cond S = "
+            f"{np.linalg.cond(S):.1e})"
+        )
+    results.append(
+        "Rejected: a dense solve with NumPy alone (explicit inverse of the iteration matrix "
+        "S, computed once; one product per step), compliant servo: " + "; ".join(lines) + "."
+    )
+    results.append("")
 
 
 def numba_start_up_s(pythonpath: str | None = None) -> tuple[float, float]:
@@ -311,7 +392,10 @@ def startup(results: list[str], before: str | None = None) -> None:
         "would cost more than the compiled kernel saves on it. The pure kernel's banded "
         "LAPACK/BLAS calls go to the OpenBLAS inside NumPy's wheel (`beaksense.sim.banded`), "
         "so SciPy is not imported: the floor of the imports is NumPy, click and the "
-        "package's own modules; the compiled kernel adds numba's."
+        "package's own modules; the compiled kernel adds numba's. The interpreter's own "
+        "imports (`encodings`, `site` and what the environment's `.pth` files load, here "
+        "an editable install's finder) are part of every Python start; the last two "
+        "columns leave them out."
     )
     results.append("")
 

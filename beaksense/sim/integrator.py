@@ -34,7 +34,9 @@ Kernels. :func:`run_kernel` marches the steps either in Python over NumPy/BLAS/L
 calls (``kernel="python"``, always available) or in one function compiled by numba
 (``kernel="compiled"``, :mod:`beaksense.sim.compiled_kernel`, the optional ``fast``
 extra); ``"auto"`` (default) takes the compiled one when numba can be imported. Both do
-the same arithmetic and agree to round-off.
+the same arithmetic and agree to round-off. The banded LAPACK/BLAS routines (the factor
+of S, the per-step solve and products) come from :mod:`beaksense.sim.banded`: NumPy's own
+OpenBLAS when its wheel ships one (no SciPy import), else ``scipy.linalg``.
 """
 
 from __future__ import annotations
