@@ -182,3 +182,40 @@ def test_numpys_openblas_is_used_when_numpy_ships_it():
         pytest.skip(f"NumPy is built on {lapack.get('name')}, not scipy-openblas64")
     assert numpy_openblas() is not None
     assert get_lapack().name == "numpy"
+
+
+def test_repeated_runs_reuse_the_work_arrays_without_carrying_state():
+    # closed loop calls the kernel once per sample period on the same operators: the bound
+    # work arrays are kept with them, never pickled, and a busy set is never shared
+    import pickle
+
+    from beaksense.sim.integrator import _Workspace
+
+    m = model(False, "auto", n_elements=8)
+    rng = np.random.default_rng(2)
+    q0, v0, a0 = (rng.standard_normal(m.n) * s for s in (1e-3, 1e-2, 1.0))
+    hub = (0.3, CFG.environment.gravity_m_s2, m.first_moment_kg)
+    inputs = KernelInputs(None, m.load, rng.standard_normal((12, 2)) * 1e-3, hub)
+    probe = rng.standard_normal((2, m.n))
+
+    def run(ops):
+        return run_kernel(ops, inputs, q0, v0, a0, 12, 3, probe, None, True, kernel="python")
+
+    first = run(m.ops)
+    ws = m.ops._workspace
+    assert ws is not None and not ws.lock.locked()
+    again = run(m.ops)
+    assert m.ops._workspace is ws
+    np.testing.assert_array_equal(first.probes, again.probes)
+    np.testing.assert_array_equal(first.states[0], again.states[0])
+    restored = pickle.loads(pickle.dumps(m.ops))
+    assert restored._workspace is None
+    np.testing.assert_array_equal(run(restored).probes, first.probes)
+    busy = _Workspace.acquire(m.ops)
+    try:
+        other = _Workspace.acquire(m.ops)
+        assert other is not busy
+        other.lock.release()
+        np.testing.assert_array_equal(run(m.ops).probes, first.probes)
+    finally:
+        busy.lock.release()

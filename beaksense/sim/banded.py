@@ -56,6 +56,11 @@ LAPACK_PROVIDERS = ("auto", "numpy", "scipy")
 
 _COL_MAJOR = 102  # CBLAS / LAPACKE layout and triangle codes
 _UPPER = 121
+# constant arguments of the ctypes calls, shared (they are passed by value)
+_LAYOUT_ARG = ctypes.c_int(_COL_MAJOR)
+_UPPER_ARG = ctypes.c_int(_UPPER)
+_UPPER_CHAR_ARG = ctypes.c_char(b"U")
+_ONE_ARG = ctypes.c_int64(1)
 
 
 def _check_vector(x: NDArray[np.float64], n: int, what: str) -> None:
@@ -68,6 +73,14 @@ def _check_vector(x: NDArray[np.float64], n: int, what: str) -> None:
         or not x.flags.writeable
     ):
         raise SimulationError(f"{what}: a writable contiguous float64 vector of {n} is needed")
+
+
+def _right_hand_sides(b: NDArray[np.float64], n: int) -> NDArray[np.float64]:
+    """A C-ordered float64 copy of ``b``, shape (n,) or (k, n), checked."""
+    x = np.array(b, dtype=np.float64, order="C", copy=True)
+    if x.ndim not in (1, 2) or x.shape[-1] != n:
+        raise SimulationError(f"right-hand side of shape {x.shape}: (n,) or (k, n), n = {n}")
+    return x
 
 
 class BandedLapack:
@@ -101,10 +114,11 @@ class BandedLapack:
         raise NotImplementedError
 
     def cho_solve(self, factor: NDArray[np.float64], b: NDArray[np.float64]) -> NDArray[np.float64]:
-        """A⁻¹ b with the factor of :meth:`cholesky` (a new vector)."""
-        x = np.array(b, dtype=np.float64, copy=True)
-        self.bind_solve(factor, x)()
-        return x
+        """A⁻¹ b with the factor of :meth:`cholesky` (new array), in one ``dpbtrs`` call.
+
+        ``b`` has shape (n,), or (k, n) for k right-hand sides (one per row).
+        """
+        raise NotImplementedError
 
     def solveh(self, ab: NDArray[np.float64], b: NDArray[np.float64]) -> NDArray[np.float64]:
         """A⁻¹ b for a banded SPD A (``dpbtrf`` + ``dpbtrs``, as LAPACK ``dpbsv``).
@@ -146,6 +160,13 @@ class _ScipyLapack(BandedLapack):
 
         return solve
 
+    def cho_solve(self, factor: NDArray[np.float64], b: NDArray[np.float64]) -> NDArray[np.float64]:
+        x = _right_hand_sides(b, factor.shape[1])
+        out, info = self._dpbtrs(np.asfortranarray(factor), x.T, overwrite_b=1)
+        if info != 0:  # pragma: no cover - LAPACK argument error
+            raise SimulationError(f"dpbtrs failed (info={info})")
+        return np.ascontiguousarray(out.T)
+
     def bind_sbmv(
         self,
         ab: NDArray[np.float64],
@@ -186,8 +207,8 @@ class _NumpyOpenblas(BandedLapack):
         kd1, n = factor.shape
         i64 = ctypes.c_int64
         info = self._pbtrf(
-            ctypes.c_int(_COL_MAJOR),
-            ctypes.c_char(b"U"),
+            _LAYOUT_ARG,
+            _UPPER_CHAR_ARG,
             i64(n),
             i64(kd1 - 1),
             ctypes.c_void_p(factor.ctypes.data),
@@ -204,11 +225,11 @@ class _NumpyOpenblas(BandedLapack):
         i64 = ctypes.c_int64
         call = functools.partial(
             self._pbtrs,
-            ctypes.c_int(_COL_MAJOR),
-            ctypes.c_char(b"U"),
+            _LAYOUT_ARG,
+            _UPPER_CHAR_ARG,
             i64(n),
             i64(kd1 - 1),
-            i64(1),
+            _ONE_ARG,
             ctypes.c_void_p(ff.ctypes.data),
             i64(kd1),
             ctypes.c_void_p(b.ctypes.data),
@@ -216,6 +237,26 @@ class _NumpyOpenblas(BandedLapack):
         )
         call.keep_alive = (ff, b)  # the pointers above stay valid while the call lives
         return call
+
+    def cho_solve(self, factor: NDArray[np.float64], b: NDArray[np.float64]) -> NDArray[np.float64]:
+        kd1, n = factor.shape
+        x = _right_hand_sides(b, n)  # rows of a C array = columns of a Fortran one
+        ff = np.asfortranarray(factor, dtype=np.float64)
+        i64 = ctypes.c_int64
+        info = self._pbtrs(
+            _LAYOUT_ARG,
+            _UPPER_CHAR_ARG,
+            i64(n),
+            i64(kd1 - 1),
+            i64(1 if x.ndim == 1 else x.shape[0]),
+            ctypes.c_void_p(ff.ctypes.data),
+            i64(kd1),
+            ctypes.c_void_p(x.ctypes.data),
+            i64(n),
+        )
+        if info != 0:  # pragma: no cover - LAPACK argument error
+            raise SimulationError(f"dpbtrs failed (info={info})")
+        return x
 
     def bind_sbmv(
         self,
@@ -232,18 +273,18 @@ class _NumpyOpenblas(BandedLapack):
         i64, dbl, ptr = ctypes.c_int64, ctypes.c_double, ctypes.c_void_p
         call = functools.partial(
             self._sbmv,
-            ctypes.c_int(_COL_MAJOR),
-            ctypes.c_int(_UPPER),
+            _LAYOUT_ARG,
+            _UPPER_ARG,
             i64(n),
             i64(kd1 - 1),
             dbl(alpha),
             ptr(af.ctypes.data),
             i64(kd1),
             ptr(x.ctypes.data),
-            i64(1),
+            _ONE_ARG,
             dbl(beta),
             ptr(y.ctypes.data),
-            i64(1),
+            _ONE_ARG,
         )
         call.keep_alive = (af, x, y)
         return call

@@ -46,7 +46,8 @@ import functools
 import importlib.util
 import math
 import sys
-from dataclasses import dataclass
+import threading
+from dataclasses import dataclass, field
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -295,6 +296,47 @@ class StepOperators:
     damping_extra0: float
     iteration_factor: NDArray[np.float64]
     lapack: str = "auto"
+    _workspace: _Workspace | None = field(default=None, init=False, repr=False, compare=False)
+
+    def __getstate__(self) -> dict[str, object]:
+        # the workspace holds raw pointers to its own arrays: never pickled or copied
+        state = dict(self.__dict__)
+        state["_workspace"] = None
+        return state
+
+
+class _Workspace:
+    """The pure kernel's fixed work arrays and the banded calls bound to them, kept with
+    the operators so that repeated short runs (one sample period per call in closed loop)
+    do not bind the calls again. The operators' matrices are constant once factorised.
+
+    One run at a time uses it (``lock``); a concurrent run makes its own.
+    """
+
+    def __init__(self, ops: StepOperators) -> None:
+        routines = get_lapack(ops.lapack)
+        n = ops.iteration_factor.shape[1]
+        self.lock = threading.Lock()
+        self.X = np.empty((3, n))  # rows: q, v, a
+        self.Y = np.empty((3, n))  # rows: q̃, ṽ, q + d_v v + d_a a
+        self.r = np.empty(n)  # right-hand side, then (solved in place) the new acceleration
+        self.update = np.empty((2, n))
+        am = ops.coeffs.alpha_m
+        self.stiffness_times_y = routines.bind_sbmv(ops.stiffness_ab, self.Y[2], self.r, -1.0, 1.0)
+        self.mass_times_a = routines.bind_sbmv(ops.mass_ab, self.X[2], self.r, -am, 1.0)
+        self.solve_r = routines.bind_solve(ops.iteration_factor, self.r)
+        self.alpha_m = am
+
+    @classmethod
+    def acquire(cls, ops: StepOperators) -> _Workspace:
+        """The operators' workspace, locked; a new one when it is in use or stale."""
+        ws = ops._workspace
+        if ws is None or ws.alpha_m != ops.coeffs.alpha_m or ws.r.size != ops.mass_ab.shape[1]:
+            ws = ops._workspace = cls(ops)
+        if not ws.lock.acquire(blocking=False):
+            ws = cls(ops)
+            ws.lock.acquire()
+        return ws
 
 
 def damping_banded(
@@ -446,6 +488,29 @@ def run_kernel(
         return _run_compiled(
             ops, inputs, q0, v0, a0, n_steps, substeps, probe_matrix, constraint, record_states
         )
+    ws = _Workspace.acquire(ops)
+    try:
+        return _run_python(
+            ops, ws, inputs, q0, v0, a0, n_steps, substeps, probe_matrix, constraint, record_states
+        )
+    finally:
+        ws.lock.release()
+
+
+def _run_python(
+    ops: StepOperators,
+    ws: _Workspace,
+    inputs: KernelInputs,
+    q0: NDArray[np.float64],
+    v0: NDArray[np.float64],
+    a0: NDArray[np.float64],
+    n_steps: int,
+    substeps: int,
+    probe_matrix: NDArray[np.float64],
+    constraint: tuple[int, NDArray[np.float64], NDArray[np.float64], float] | None,
+    record_states: bool,
+) -> KernelOutputs:
+    """The pure kernel of :func:`run_kernel` on the work arrays ``ws``."""
     routines = get_lapack(ops.lapack)
     h = ops.h
     am, af, b, g = ops.coeffs.alpha_m, ops.coeffs.alpha_f, ops.coeffs.beta, ops.coeffs.gamma
@@ -465,15 +530,10 @@ def run_kernel(
     corr0 = ops.damping_extra0 - br * ops.stiffness_extra0
     P = np.array([[1.0, c_q_v, c_q_a], [0.0, 1.0, c_v_a], [1.0, d_v, d_a]])
     new_coef = np.array([[c_new_q], [c_new_v]])
-    # fixed work arrays: the bound banded calls below read and write them in place
-    X = np.empty((3, q0.size))  # rows: q, v, a
+    # fixed work arrays: the bound banded calls read and write them in place
+    X, Y, r, update = ws.X, ws.Y, ws.r, ws.update
     X[0], X[1], X[2] = q0, v0, a0
-    Y = np.empty_like(X)  # rows: q̃, ṽ, q + d_v v + d_a a
-    r = np.empty(q0.size)  # right-hand side, then (solved in place) the new acceleration
-    update = np.empty((2, q0.size))
-    stiffness_times_y = routines.bind_sbmv(ops.stiffness_ab, Y[2], r, -1.0, 1.0)
-    mass_times_a = routines.bind_sbmv(ops.mass_ab, X[2], r, -am, 1.0)
-    solve_r = routines.bind_solve(factor, r)
+    stiffness_times_y, mass_times_a, solve_r = ws.stiffness_times_y, ws.mass_times_a, ws.solve_r
 
     load_vec = inputs.load_vector
     load_scale = None if inputs.load_scale is None else inputs.load_scale.tolist()
@@ -516,7 +576,7 @@ def run_kernel(
         theta_l, grav, first_moment = hub
         e0 = np.zeros(q0.size)
         e0[0] = 1.0
-        Ygrav = np.vstack([routines.cho_solve(factor, load_vec), routines.cho_solve(factor, e0)])
+        Ygrav = routines.cho_solve(factor, np.vstack([load_vec, e0]))  # rows: S⁻¹m, S⁻¹e₀
         ym0, y00 = float(Ygrav[0, 0]), float(Ygrav[1, 0])
         load_dot = load_vec.dot
         mym, my0 = float(load_dot(Ygrav[0])), float(load_dot(Ygrav[1]))
