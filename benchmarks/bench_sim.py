@@ -128,7 +128,54 @@ def run(results: list[str], before: str | None = None) -> None:
         )
         results.append("")
     providers(results)
+    if before:
+        kernel_before_after(results, before)
     startup(results, before)
+
+
+_KERNEL_TIMING = """
+import math, time
+from beaksense.config import SensorConfig
+from beaksense.sim.integrator import IntegratorParams
+from beaksense.sim.scenarios import GraspManoeuvre, simulate_grasp
+from beaksense.sim.servo import ServoParams
+from beaksense.sim.simulator import BeakModel, SimulationParams
+cfg = SensorConfig()
+for rigid in (False, True):
+    kernel = IntegratorParams(kernel="python")
+    m = BeakModel(cfg, SimulationParams(servo=ServoParams(rigid=rigid), integrator=kernel))
+    run = lambda: simulate_grasp(cfg, 0.24, math.radians(3.0), model=m, manoeuvre=GraspManoeuvre(),
+                                 duration_s=2.0)
+    run()
+    best = math.inf
+    for _ in range(5):
+        c0 = time.process_time()
+        run()
+        best = min(best, time.process_time() - c0)
+    print(best / (round(2.0 / cfg.estimator.sample_period_s) * m.substeps))
+"""
+
+
+def kernel_before_after(results: list[str], before: str) -> None:
+    """Append the pure kernel's CPU time per step at 120 elements in this tree and in the
+    checkout ``before`` (fresh processes taking turns, best of three rounds)."""
+    here = str(Path(__file__).resolve().parents[1])
+    best = {"here": [math.inf, math.inf], "before": [math.inf, math.inf]}
+    for _ in range(3):
+        for name, path in (("here", here), ("before", before)):
+            out = _python(["-c", _KERNEL_TIMING], path).stdout.split()
+            best[name] = [min(a, float(b)) for a, b in zip(best[name], out, strict=True)]
+    results.append(
+        f"## Pure kernel before/after (120 elements, 2 s grasp, CPU µs/step; before: "
+        f"`{Path(before).name}`)"
+    )
+    results.append("")
+    results.append("| servo | before | here | here / before |")
+    results.append("|---|---:|---:|---:|")
+    for i, servo in enumerate(("compliant", "rigid")):
+        b, h = best["before"][i], best["here"][i]
+        results.append(f"| {servo} | {b * 1e6:.2f} | {h * 1e6:.2f} | {h / b:.2f} |")
+    results.append("")
 
 
 def providers(results: list[str]) -> None:
