@@ -402,6 +402,7 @@ def startup(results: list[str], before: str | None = None) -> None:
     cached_env = {k: v for k, v in os.environ.items() if k != "PYTHONDONTWRITEBYTECODE"}
     source_env = dict(cached_env, PYTHONDONTWRITEBYTECODE="1")
     before_label = f"before: `{Path(before).name}` (its default)" if before else ""
+    load_average = os.getloadavg()[0]
     bare = []
     for _ in range(STARTUP_RUNS):
         t0 = time.perf_counter()
@@ -434,6 +435,9 @@ def startup(results: list[str], before: str | None = None) -> None:
         results.append("")
         _startup_table(results, configs, source_env)
     results.append(
+        f"Load average at the start: {load_average:.1f} (other load stretches the wall "
+        "time: where it is well above the CPU time, the machine was busy and the ratios are "
+        "low). "
         f"The interpreter alone (`python -c pass`) takes {min(bare) * 1e3:.0f} ms. `auto` runs "
         "the default grasp (≈ 1.2e6 DOF-steps) with the pure kernel: numba's one-off start-up "
         "would cost more than the compiled kernel saves on it. The pure kernel's banded "
