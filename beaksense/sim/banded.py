@@ -23,12 +23,12 @@ Two providers of the same routines, chosen once per process (``"auto"``):
     library cannot be found (a NumPy built on MKL, Accelerate or a system BLAS).
 
 Both call the same reference algorithms (LAPACK ``dpbtrf``/``dpbtrs``, BLAS ``dsbmv``);
-their results agree to round-off (``tests/test_sim_banded.py``, 1e-12 relative on whole
-simulations). A dense alternative with NumPy alone (the explicit inverse of S computed
-once, then one dense product per step) was measured and rejected: at 120 elements it is
-2.7× slower per solve than ``dpbtrs`` (10.6 µs against 3.9 µs; the product is
-O(n²) against O(n)) and it differs from the banded Cholesky solve by 4.5e-12 relative
-(the iteration matrix's condition number is 9e8), so no mesh size of interest gains.
+their results agree to round-off (``tests/test_sim_banded.py``: one step to 1e-12
+relative). A dense alternative with NumPy alone (the explicit inverse of S computed once,
+then one dense product per step) was measured and rejected
+(``benchmarks/bench_sim.py``): it differs from the banded Cholesky solve by 4.9e-12
+relative at 120 elements and 6e-11 at 240 (the iteration matrix's condition number is 9e8
+and 1.4e10), and its O(n²) product is 2–4× slower than ``dpbtrs`` at 240 elements.
 
 The kernel-level calls are *bound*: :meth:`BandedLapack.bind_sbmv` and
 :meth:`BandedLapack.bind_solve` take the matrix and fixed work vectors once and return a
