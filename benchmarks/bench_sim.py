@@ -7,9 +7,14 @@ than real time. Start-up: ``beaksense simulate`` in a fresh interpreter, its wal
 split into imports (``python -X importtime``) and the rest, and numba's one-off cost in a
 fresh process. Written as results, never asserted (no timed asserts).
 
+Also: the pure kernel with the banded routines of NumPy's OpenBLAS against those of
+``scipy.linalg`` (:func:`providers`), and the rejected dense alternative.
+
 Run alone with ``python benchmarks/bench_sim.py [--out benchmarks/sim.md]`` (speed and
-start-up), ``--accuracy`` (:func:`accuracy`); ``--before DIR`` adds the start-up of the
-checkout in DIR (an earlier tree) to the same rounds, for a before/after comparison.
+start-up), ``--accuracy`` (:func:`accuracy`), ``--startup`` (only the start-up tables);
+``--before DIR`` adds the start-up of the checkout in DIR (an earlier tree) to the same
+rounds, for a before/after comparison. The start-up runs copies of each tree's package,
+once with bytecode caches (as installed) and once compiled from source at every start.
 """
 
 from __future__ import annotations
@@ -17,6 +22,7 @@ from __future__ import annotations
 import math
 import os
 import resource
+import shutil
 import statistics
 import subprocess
 import sys
@@ -27,11 +33,13 @@ from pathlib import Path
 ELEMENTS = (60, 120, 240)
 SIMULATED_S = 2.0
 REPEATS = 5
-STARTUP_RUNS = 7
+STARTUP_RUNS = 11
 SIMULATE_ARGS = ["simulate", "--contact-mm", "240", "--push-deg", "3"]
 
 
-def _time_grasp(n_elements: int, rigid: bool, kernel: str) -> tuple[float, float, float, int, int]:
+def _time_grasp(
+    n_elements: int, rigid: bool, kernel: str, lapack: str = "auto"
+) -> tuple[float, float, float, int, int]:
     """(best wall and CPU time [s] of a 2 s grasp, internal step [s], steps, DOFs)."""
     from beaksense.config import SensorConfig
     from beaksense.sim.integrator import IntegratorParams
@@ -43,7 +51,7 @@ def _time_grasp(n_elements: int, rigid: bool, kernel: str) -> tuple[float, float
     params = SimulationParams(
         n_elements=n_elements,
         servo=ServoParams(rigid=rigid),
-        integrator=IntegratorParams(kernel=kernel),
+        integrator=IntegratorParams(kernel=kernel, lapack=lapack),
     )
     model = BeakModel(cfg, params)
     man = GraspManoeuvre()
@@ -119,7 +127,128 @@ def run(results: list[str], before: str | None = None) -> None:
             f"≈ {one_off / (py - co) / (241 * 1800):.0f} s simulated at 120 elements)."
         )
         results.append("")
+    providers(results)
+    if before:
+        kernel_before_after(results, before)
     startup(results, before)
+
+
+_KERNEL_TIMING = """
+import math, time
+from beaksense.config import SensorConfig
+from beaksense.sim.integrator import IntegratorParams
+from beaksense.sim.scenarios import GraspManoeuvre, simulate_grasp
+from beaksense.sim.servo import ServoParams
+from beaksense.sim.simulator import BeakModel, SimulationParams
+cfg = SensorConfig()
+for rigid in (False, True):
+    kernel = IntegratorParams(kernel="python")
+    m = BeakModel(cfg, SimulationParams(servo=ServoParams(rigid=rigid), integrator=kernel))
+    run = lambda: simulate_grasp(cfg, 0.24, math.radians(3.0), model=m, manoeuvre=GraspManoeuvre(),
+                                 duration_s=2.0)
+    run()
+    best = math.inf
+    for _ in range(5):
+        c0 = time.process_time()
+        run()
+        best = min(best, time.process_time() - c0)
+    print(best / (round(2.0 / cfg.estimator.sample_period_s) * m.substeps))
+"""
+
+
+def kernel_before_after(results: list[str], before: str) -> None:
+    """Append the pure kernel's CPU time per step at 120 elements in this tree and in the
+    checkout ``before`` (fresh processes taking turns, best of three rounds)."""
+    here = str(Path(__file__).resolve().parents[1])
+    best = {"here": [math.inf, math.inf], "before": [math.inf, math.inf]}
+    for _ in range(3):
+        for name, path in (("here", here), ("before", before)):
+            out = _python(["-c", _KERNEL_TIMING], path).stdout.split()
+            best[name] = [min(a, float(b)) for a, b in zip(best[name], out, strict=True)]
+    results.append(
+        f"## Pure kernel before/after (120 elements, 2 s grasp, CPU µs/step; before: "
+        f"`{Path(before).name}`)"
+    )
+    results.append("")
+    results.append("| servo | before | here | here / before |")
+    results.append("|---|---:|---:|---:|")
+    for i, servo in enumerate(("compliant", "rigid")):
+        b, h = best["before"][i], best["here"][i]
+        results.append(f"| {servo} | {b * 1e6:.2f} | {h * 1e6:.2f} | {h / b:.2f} |")
+    results.append("")
+
+
+def providers(results: list[str]) -> None:
+    """Append the pure kernel's step cost with the banded routines of NumPy's OpenBLAS and
+    of ``scipy.linalg`` (same run, taking turns), and the rejected dense alternative: one
+    solve with the explicit inverse of the iteration matrix against ``dpbtrs``."""
+    import timeit
+
+    import numpy as np
+
+    from beaksense.config import SensorConfig
+    from beaksense.sim.banded import get_lapack, numpy_openblas
+    from beaksense.sim.simulator import BeakModel, SimulationParams
+
+    if numpy_openblas() is None:
+        results.append("NumPy ships no ILP64 OpenBLAS here: the banded routines come from SciPy.")
+        results.append("")
+        return
+    results.append("## Pure kernel: the banded routines from NumPy's OpenBLAS or from SciPy")
+    results.append("")
+    results.append(
+        "| elements | servo | NumPy's OpenBLAS: µs/step (CPU) | scipy.linalg: µs/step (CPU) "
+        "| ratio |"
+    )
+    results.append("|---:|---|---:|---:|---:|")
+    for n in (60, 120, 240):
+        for rigid in (False, True):
+            cpu = {"numpy": math.inf, "scipy": math.inf}
+            for _ in range(2):  # taking turns, best of both rounds
+                for lapack in cpu:
+                    _, c, _, n_steps, _ = _time_grasp(n, rigid, "python", lapack)
+                    cpu[lapack] = min(cpu[lapack], c / n_steps)
+            results.append(
+                f"| {n} | {'rigid' if rigid else 'compliant'} | {cpu['numpy'] * 1e6:.2f} | "
+                f"{cpu['scipy'] * 1e6:.2f} | {cpu['numpy'] / cpu['scipy']:.2f} |"
+            )
+    results.append("")
+    lines = []
+    for n in (60, 120, 240):
+        model = BeakModel(SensorConfig(), SimulationParams(n_elements=n))
+        factor = model.ops.iteration_factor
+        U = np.zeros((model.n, model.n))
+        for k in range(factor.shape[0]):
+            U += np.diag(factor[factor.shape[0] - 1 - k, k:], k)
+        S = U.T @ U
+        inverse = np.linalg.inv(S)
+        b = np.random.default_rng(1).standard_normal(model.n)
+        banded = get_lapack("numpy")
+        work, out = b.copy(), np.empty_like(b)
+        solve = banded.bind_solve(factor, work)
+
+        def band_step(work=work, b=b, solve=solve) -> None:
+            work[:] = b
+            solve()
+
+        def dense_step(out=out, b=b, inverse=inverse) -> None:
+            out[:] = b
+            np.matmul(inverse, b, out=out)
+
+        t_band = min(timeit.repeat(band_step, number=2000, repeat=5)) / 2000
+        t_dense = min(timeit.repeat(dense_step, number=2000, repeat=5)) / 2000
+        x = banded.cho_solve(factor, b)
+        err = np.max(np.abs(inverse @ b - x)) / np.max(np.abs(x))
+        lines.append(
+            f"{n} elements: `dpbtrs` {t_band * 1e6:.1f} µs, dense inverse product "
+            f"{t_dense * 1e6:.1f} µs, difference {err:.1e} relative (cond S = "
+            f"{np.linalg.cond(S):.1e})"
+        )
+    results.append(
+        "Rejected: a dense solve with NumPy alone (explicit inverse of the iteration matrix "
+        "S, computed once; one product per step), compliant servo: " + "; ".join(lines) + "."
+    )
+    results.append("")
 
 
 def numba_start_up_s(pythonpath: str | None = None) -> tuple[float, float]:
@@ -147,10 +276,13 @@ def numba_start_up_s(pythonpath: str | None = None) -> tuple[float, float]:
     return wall["compiled"] - wall["python"], cpu["compiled"] - cpu["python"]
 
 
-def _python(args: list[str], pythonpath: str | None = None) -> subprocess.CompletedProcess[str]:
+def _python(
+    args: list[str], pythonpath: str | None = None, env: dict[str, str] | None = None
+) -> subprocess.CompletedProcess[str]:
     """Run the venv's Python on ``args`` from an empty folder (so that ``-m`` and ``-c`` do
-    not pick up the package from the current directory), with ``PYTHONPATH`` if given."""
-    env = dict(os.environ)
+    not pick up the package from the current directory), with ``PYTHONPATH`` if given and
+    ``env`` (default: this process's environment)."""
+    env = dict(os.environ if env is None else env)
     if pythonpath:
         env["PYTHONPATH"] = pythonpath
     with tempfile.TemporaryDirectory() as cwd:
@@ -165,18 +297,34 @@ def _python(args: list[str], pythonpath: str | None = None) -> subprocess.Comple
         )
 
 
-def import_time_s(stderr: str) -> float:
+def import_time_s(stderr: str, skip: frozenset[str] = frozenset()) -> float:
     """Total import time [s] of a ``-X importtime`` log: the sum of the cumulative times of
-    the top-level entries (name column indented by one space only)."""
+    the top-level entries (name column indented by one space only), leaving out the
+    top-level modules named in ``skip``."""
     total_us = 0
     for line in stderr.splitlines():
         parts = line.split("|")
         if not line.startswith("import time:") or len(parts) != 3:
             continue
         name = parts[2]
-        if name.startswith(" ") and not name.startswith("  ") and parts[1].strip().isdigit():
+        top = name.startswith(" ") and not name.startswith("  ")
+        if top and parts[1].strip().isdigit() and name.strip() not in skip:
             total_us += int(parts[1])
     return total_us * 1e-6
+
+
+def _interpreter_imports(env: dict[str, str]) -> frozenset[str]:
+    """The top-level imports of the interpreter's own start-up (``python -c pass``:
+    ``encodings``, ``site`` and what ``site`` loads, such as the ``.pth`` files of the
+    environment)."""
+    log = _python(["-X", "importtime", "-c", "pass"], env=env).stderr
+    names = set()
+    for line in log.splitlines():
+        parts = line.split("|")
+        top = len(parts) == 3 and parts[2].startswith(" ") and not parts[2].startswith("  ")
+        if line.startswith("import time:") and top and parts[1].strip().isdigit():
+            names.add(parts[2].strip())
+    return frozenset(names)
 
 
 def _children_cpu_s() -> float:
@@ -184,59 +332,121 @@ def _children_cpu_s() -> float:
     return usage.ru_utime + usage.ru_stime
 
 
-def startup(results: list[str], before: str | None = None) -> None:
-    """Append the start-up split of ``beaksense simulate`` (default grasp, 2.7 s simulated)
-    with each kernel, and of the checkout ``before`` if given; the configurations take
-    turns in every round, so that a change of the machine's load hits them alike."""
-    from beaksense.sim.integrator import kernel_for_one_run
+def _copy_package(checkout: str, destination: Path) -> str:
+    """Copy the ``beaksense`` package of ``checkout`` (without bytecode caches) into
+    ``destination``; return the folder to put on ``PYTHONPATH``."""
+    shutil.copytree(
+        Path(checkout) / "beaksense",
+        destination / "beaksense",
+        ignore=shutil.ignore_patterns("__pycache__", "*.pyc", "*.nbi", "*.nbc"),
+    )
+    return str(destination)
 
-    here = str(Path(__file__).resolve().parents[1])
-    configs = [("auto", "auto", here), ("python", "python", here)]
-    if kernel_for_one_run(1e12) == "compiled":
-        configs.append(("compiled", "compiled", here))
-    if before:
-        configs.append((f"before: `{before}` (its default)", None, before))
-    walls, cpus, imports = ({c[0]: [] for c in configs} for _ in range(3))
-    bare = []
+
+def _startup_table(
+    results: list[str], configs: list[tuple[str, str | None, str]], env: dict[str, str]
+) -> None:
+    """Append the start-up rows of ``configs`` (label, kernel, PYTHONPATH) run in ``env``;
+    the configurations take turns in every round, so that a change of the machine's load
+    hits them alike."""
+    walls, cpus, imports, own = ({c[0]: [] for c in configs} for _ in range(4))
+    interpreter = _interpreter_imports(env)
     with tempfile.TemporaryDirectory() as tmp:
+
+        def args(kernel: str | None) -> list[str]:
+            out = ["-m", "beaksense.cli", *SIMULATE_ARGS, "--out", str(Path(tmp) / "g.csv")]
+            return out + ["--force"] + (["--kernel", kernel] if kernel else [])
+
+        for _, kernel, path in configs:  # warm-up: writes the bytecode caches, if allowed
+            _python(args(kernel), path, env)
         for _ in range(STARTUP_RUNS):
             for label, kernel, path in configs:
-                args = ["-m", "beaksense.cli", *SIMULATE_ARGS, "--out", str(Path(tmp) / "g.csv")]
-                if kernel:
-                    args += ["--kernel", kernel]
                 t0, c0 = time.perf_counter(), _children_cpu_s()
-                _python(args, path)
+                _python(args(kernel), path, env)
                 walls[label].append(time.perf_counter() - t0)
                 cpus[label].append(_children_cpu_s() - c0)
-                log = _python(["-X", "importtime", *args], path).stderr
+                log = _python(["-X", "importtime", *args(kernel)], path, env).stderr
                 imports[label].append(import_time_s(log))
-            t0 = time.perf_counter()
-            _python(["-c", "pass"])
-            bare.append(time.perf_counter() - t0)
-    results.append(
-        f"## `beaksense {' '.join(SIMULATE_ARGS)}`: start-up vs work "
-        f"(fresh processes, best of {STARTUP_RUNS} rounds)"
-    )
-    results.append("")
+                own[label].append(import_time_s(log, interpreter))
     results.append(
         "| kernel | wall [ms] | CPU [ms] | imports (`-X importtime`) [ms] | "
-        "rest: work, CSV, interpreter, exit [ms] | imports / wall |"
+        "rest: work, CSV, interpreter, exit [ms] | imports / wall | "
+        "without the interpreter's own imports [ms] | that / wall |"
     )
-    results.append("|---|---:|---:|---:|---:|---:|")
+    results.append("|---|---:|---:|---:|---:|---:|---:|---:|")
     for label, _, _ in configs:
         # best of the rounds: the machine is shared, and other load only ever adds time
         wall, cpu, imp = min(walls[label]), min(cpus[label]), min(imports[label])
+        mine = min(own[label])
         results.append(
             f"| {label} | {wall * 1e3:.0f} | {cpu * 1e3:.0f} | {imp * 1e3:.0f} | "
-            f"{(wall - imp) * 1e3:.0f} | {100 * imp / wall:.0f} % |"
+            f"{(wall - imp) * 1e3:.0f} | {100 * imp / wall:.0f} % | {mine * 1e3:.0f} | "
+            f"{100 * mine / wall:.0f} % |"
         )
     results.append("")
+
+
+def startup(results: list[str], before: str | None = None) -> None:
+    """Append the start-up split of ``beaksense simulate`` (default grasp, 2.7 s simulated)
+    with each kernel, and of the checkout ``before`` if given.
+
+    Each tree's package is copied to a temporary folder, so that its bytecode caches are
+    under control: first as after ``pip install`` (the caches written by a warm-up run, the
+    target's case), then compiled from source at every start (``PYTHONDONTWRITEBYTECODE``
+    and no cache: a fresh source checkout in an environment that sets it).
+    """
+    from beaksense.sim.integrator import kernel_for_one_run
+
+    here = str(Path(__file__).resolve().parents[1])
+    kernels = ["auto", "python"] + (["compiled"] if kernel_for_one_run(1e12) == "compiled" else [])
+    cached_env = {k: v for k, v in os.environ.items() if k != "PYTHONDONTWRITEBYTECODE"}
+    source_env = dict(cached_env, PYTHONDONTWRITEBYTECODE="1")
+    before_label = f"before: `{Path(before).name}` (its default)" if before else ""
+    load_average = os.getloadavg()[0]
+    bare = []
+    for _ in range(STARTUP_RUNS):
+        t0 = time.perf_counter()
+        _python(["-c", "pass"])
+        bare.append(time.perf_counter() - t0)
+    title = f"## `beaksense {' '.join(SIMULATE_ARGS)}`: start-up vs work"
+    with tempfile.TemporaryDirectory() as tmp:
+        trees = {"here": _copy_package(here, Path(tmp) / "here")}
+        if before:
+            trees["before"] = _copy_package(before, Path(tmp) / "before")
+        configs = [(k, k, trees["here"]) for k in kernels]
+        if before:
+            configs.append((before_label, None, trees["before"]))
+        results.append(f"{title} (fresh processes, best of {STARTUP_RUNS} rounds)")
+        results.append("")
+        results.append("With the bytecode caches written (as after `pip install`):")
+        results.append("")
+        _startup_table(results, configs, cached_env)
+    with tempfile.TemporaryDirectory() as tmp:
+        trees = {"here": _copy_package(here, Path(tmp) / "here")}
+        if before:
+            trees["before"] = _copy_package(before, Path(tmp) / "before")
+        configs = [("auto", "auto", trees["here"])]
+        if before:
+            configs.append((before_label, None, trees["before"]))
+        results.append(
+            "Every module of the package compiled from source at each start "
+            "(`PYTHONDONTWRITEBYTECODE=1`, no cache; the installed dependencies keep theirs):"
+        )
+        results.append("")
+        _startup_table(results, configs, source_env)
     results.append(
+        f"Load average at the start: {load_average:.1f} (other load stretches the wall "
+        "time: where it is well above the CPU time, the machine was busy and the ratios are "
+        "low). "
         f"The interpreter alone (`python -c pass`) takes {min(bare) * 1e3:.0f} ms. `auto` runs "
         "the default grasp (≈ 1.2e6 DOF-steps) with the pure kernel: numba's one-off start-up "
-        "would cost more than the compiled kernel saves on it. The floor of the imports is "
-        "NumPy + `scipy.linalg` (the pure kernel's LAPACK calls); the compiled kernel adds "
-        "numba's."
+        "would cost more than the compiled kernel saves on it. The pure kernel's banded "
+        "LAPACK/BLAS calls go to the OpenBLAS inside NumPy's wheel (`beaksense.sim.banded`), "
+        "so SciPy is not imported: the floor of the imports is NumPy, click and the "
+        "package's own modules; the compiled kernel adds numba's. The interpreter's own "
+        "imports (`encodings`, `site` and what the environment's `.pth` files load, here "
+        "an editable install's finder) are part of every Python start; the last two "
+        "columns leave them out."
     )
     results.append("")
 
@@ -409,6 +619,7 @@ if __name__ == "__main__":
     parser.add_argument(
         "--before", help="also the start-up of this (earlier) checkout, in the same run"
     )
+    parser.add_argument("--startup", action="store_true", help="only the start-up tables")
     args = parser.parse_args()
     lines: list[str] = [
         "# Simulator benchmarks",
@@ -419,6 +630,8 @@ if __name__ == "__main__":
     ]
     if args.accuracy:
         accuracy(lines)
+    elif args.startup:
+        startup(lines, args.before)
     else:
         run(lines, args.before)
     text = "\n".join(lines) + "\n"
