@@ -43,7 +43,9 @@ valid samples.
 from __future__ import annotations
 
 import functools
+import importlib.util
 import math
+import sys
 from dataclasses import asdict, dataclass, field
 from enum import IntEnum
 from typing import Any
@@ -52,6 +54,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from beaksense.config import SensorConfig
+from beaksense.errors import MissingExtraError, UsageError
 from beaksense.estimation.conditioning import InputConditioner
 from beaksense.estimation.contact import ContactEstimator, Reason
 from beaksense.estimation.detection import DetectorSettings, ImpactDetector
@@ -701,6 +704,70 @@ def run_streaming(
 #: Samples the batch pipeline works on at a time (any value gives the same results).
 WORK_SAMPLES = 1 << 16
 
+#: Per-sample loops of the batch pipeline (``BatchPipeline(kernel=...)``).
+BATCH_KERNELS = ("auto", "compiled", "numpy")
+
+#: Samples of one block from which ``kernel="auto"`` loads the compiled loops when numba
+#: is installed but not yet imported: below it, numba's one-off start-up in a fresh process
+#: (importing it, loading the cached machine code) costs more than the compiled loops save
+#: over the NumPy ones. ``benchmarks/bench_files.py`` measures both costs.
+COMPILED_BREAK_EVEN_SAMPLES = 4_000_000
+
+_COMPILED_MODULE = "beaksense.estimation.compiled_batch"
+
+
+@functools.lru_cache(maxsize=1)
+def _numba_installed() -> bool:
+    return importlib.util.find_spec("numba") is not None
+
+
+def compiled_batch_kernels() -> Any:
+    """The module of compiled loops (:mod:`beaksense.estimation.compiled_batch`), or the
+    reason it cannot be had (a str). Imports numba the first time."""
+    if not _numba_installed():
+        return "numba is not installed (pip install 'beaksense[fast]')"
+    try:
+        from beaksense.estimation import compiled_batch
+    except ImportError as exc:  # numba present but unusable (e.g. an unsupported NumPy)
+        return f"numba cannot be imported: {exc}"
+    return compiled_batch
+
+
+def uses_compiled_kernels(block_samples: int, kernel: str = "auto") -> bool:
+    """Whether a block of ``block_samples`` goes through the compiled loops.
+
+    ``"numpy"``: never; ``"compiled"``: always; ``"auto"``: when numba is installed and
+    either already loaded by this module (its start-up is paid) or the block has at least
+    :data:`COMPILED_BREAK_EVEN_SAMPLES` samples (it repays it). Does not import numba.
+    """
+    if kernel == "numpy":
+        return False
+    if kernel == "compiled" or _COMPILED_MODULE in sys.modules:
+        return True
+    return block_samples >= COMPILED_BREAK_EVEN_SAMPLES and _numba_installed()
+
+
+def _batch_outputs(t: NDArray[np.float64], threshold_nm: float) -> PipelineResult:
+    """The paper method's outputs for a block: the float columns uninitialised (each piece
+    fills them), no uncertainty, a constant threshold (read-only views)."""
+    n = t.size
+    none = np.broadcast_to(np.float64(np.nan), (n,))
+    return PipelineResult(
+        t=t,
+        phase=np.zeros(n, dtype=np.int8),
+        residue_nm=np.empty(n),
+        gamma1_filtered_nm=np.empty(n),
+        gamma2_filtered_nm=np.empty(n),
+        theta_u_filtered_rad=np.empty(n),
+        contact_point_m=np.empty(n),
+        force_n=np.empty(n),
+        reason=np.full(n, Reason.NOT_ESTIMATING, dtype=np.int8),
+        threshold_nm=threshold_nm,
+        contact_point_std_m=none,
+        force_std_n=none,
+        detection_threshold_nm=np.broadcast_to(np.float64(threshold_nm), (n,)),
+    )
+
 
 class BatchPipeline(_PipelineBase):
     """The pipeline over blocks of samples, through the kernels' array twins.
@@ -710,8 +777,39 @@ class BatchPipeline(_PipelineBase):
     over to the next block, so any split of a recording into blocks gives the outputs of
     :class:`StreamingPipeline` on it. Memory is O(block size).
 
-    Parameters are those of :class:`StreamingPipeline`.
+    Parameters are those of :class:`StreamingPipeline`, and
+
+    kernel : {"auto", "compiled", "numpy"}
+        The paper method's per-sample recurrences (the low-pass filters and the phase
+        walk: free-motion residue, impact, settle, release, re-arm): vectorised NumPy
+        (``lfilter``, a residue search per free segment), or loops compiled with numba
+        (:mod:`beaksense.estimation.compiled_batch`, the ``fast`` extra). ``"auto"``
+        chooses per block (:func:`uses_compiled_kernels`). Both give the same results.
+
+    Raises
+    ------
+    beaksense.errors.UsageError
+        An unknown ``kernel``.
+    beaksense.errors.MissingExtraError
+        ``kernel="compiled"`` without a usable numba.
     """
+
+    def __init__(
+        self,
+        cfg: SensorConfig,
+        gravity_compensation: bool = True,
+        threshold_nm: float | None = None,
+        kernel: str = "auto",
+    ) -> None:
+        if kernel not in BATCH_KERNELS:
+            raise UsageError(f"kernel = {kernel!r} must be one of {', '.join(BATCH_KERNELS)}")
+        self.kernel = kernel
+        super().__init__(cfg, gravity_compensation, threshold_nm)
+        self._compiled: Any = None  # the compiled loops' module, for the current block
+        if kernel == "compiled":  # fail now, not at the first block, without numba
+            reason = compiled_batch_kernels()
+            if isinstance(reason, str):
+                raise MissingExtraError(f"kernel = 'compiled' is unavailable: {reason}")
 
     def reset(self) -> None:
         """Forget all state, as a new pipeline."""
@@ -761,7 +859,11 @@ class BatchPipeline(_PipelineBase):
         cols.append(np.zeros(t.size) if theta_l_rad is None else np.asarray(theta_l_rad, float))
         if self.method == "beaksense":
             return self._process_stepwise(t, cols)
-        out = PipelineResult.empty(t, self.threshold_nm, tracking=False)
+        self._compiled = None
+        if uses_compiled_kernels(t.size, self.kernel):
+            module = compiled_batch_kernels()
+            self._compiled = None if isinstance(module, str) else module
+        out = _batch_outputs(t, self.threshold_nm)
         closed_before = len(self.events)
         for a in range(0, t.size, WORK_SAMPLES):
             b = min(t.size, a + WORK_SAMPLES)
@@ -798,7 +900,18 @@ class BatchPipeline(_PipelineBase):
             force_std_n=out.force_std_n[a:b],
             detection_threshold_nm=out.detection_threshold_nm[a:b],
         )
+        # the columns were allocated uninitialised: NaN where nothing is written (here, in
+        # the piece, so that the memory is touched once and while it is in cache)
         first = cb.first
+        for column in (piece.residue_nm, piece.contact_point_m, piece.force_n):
+            column.fill(_NAN)
+        if first:
+            for column in (
+                piece.gamma1_filtered_nm,
+                piece.gamma2_filtered_nm,
+                piece.theta_u_filtered_rad,
+            ):
+                column[:first] = _NAN
         if first < n:
             self._process_valid(piece, cb, k0 + first, slice(first, n))
         bad = ~cb.ok
@@ -807,29 +920,39 @@ class BatchPipeline(_PipelineBase):
 
     def _process_valid(self, out: PipelineResult, cb: Any, kb: int, s: slice) -> None:
         """Everything from the first usable sample ``s.start`` (stream index ``kb``) on."""
-        g1, tm, tl = cb.gamma1[s], cb.theta_m[s], cb.theta_l[s]
+        g1, g2, tm, tl = cb.gamma1[s], cb.gamma2[s], cb.theta_m[s], cb.theta_l[s]
         ok, t = cb.ok[s], cb.t[s]
-        theta_u = tm + tl
         if self.phase == _NO_DATA:
-            self.filters.start(
-                float(g1[0]), float(cb.gamma2[s][0]), float(theta_u[0]), float(tl[0])
-            )
-            self.predictor.reset(float(theta_u[0]))
+            theta_u0 = float(tm[0]) + float(tl[0])
+            self.filters.start(float(g1[0]), float(g2[0]), theta_u0, float(tl[0]))
+            self.predictor.reset(theta_u0)
             self.phase = _FREE
-        f1, f2, fth, ftl = self.filters.filter_arrays(g1, cb.gamma2[s], theta_u, tl)
-        out.gamma1_filtered_nm[s], out.gamma2_filtered_nm[s], out.theta_u_filtered_rad[s] = (
-            f1,
-            f2,
-            fth,
+        f1, f2, fth = (
+            out.gamma1_filtered_nm[s],
+            out.gamma2_filtered_nm[s],
+            out.theta_u_filtered_rad[s],
         )
-        theta_model = tm + ftl  # θm + low-passed θl (IMU) for the free-motion model
+        compiled = self._compiled
+        if compiled is not None:
+            theta_model = np.empty(f1.size)
+            self._filter_compiled(compiled, g1, g2, tm, tl, f1, f2, fth, theta_model)
+        else:
+            y1, y2, yth, ytl = self.filters.filter_arrays(g1, g2, tm + tl, tl)
+            f1[:], f2[:], fth[:] = y1, y2, yth
+            theta_model = tm + ytl  # θm + low-passed θl (IMU) for the free-motion model
         # the loads everywhere (eqs. 10, 11): the release test needs the filtered force
         torque, force, kei = self.estimator.loads_arrays(f1, f2, fth)
         with np.errstate(invalid="ignore"):
-            releases = (ok & (force < self.settings.release_force_n)).nonzero()[0]
+            release = force < self.settings.release_force_n
+        release &= ok
         phase, residue = out.phase[s], out.residue_nm[s]
-        free = self.predictor.block(theta_model, g1)
-        spans = self._walk_phases(phase, residue, free, ok, t, kb, releases)
+        if compiled is not None:
+            spans = self._walk_compiled(
+                compiled, phase, residue, theta_model, g1, ok, t, kb, release
+            )
+        else:
+            free = self.predictor.block(theta_model, g1)
+            spans = self._walk_phases(phase, residue, free, ok, t, kb, release.nonzero()[0])
         # eq. 12 and the checks, only where estimating
         idx = (phase == _ESTIMATING).nonzero()[0]
         if idx.size:
@@ -843,6 +966,103 @@ class BatchPipeline(_PipelineBase):
             out.reason[s][idx] = reason
             self._settle_events(spans, idx, reason, point, f_est, t, kb)
         self._last_force = float(force[-1])
+
+    def _filter_compiled(
+        self,
+        compiled: Any,
+        g1: NDArray[np.float64],
+        g2: NDArray[np.float64],
+        tm: NDArray[np.float64],
+        tl: NDArray[np.float64],
+        f1: NDArray[np.float64],
+        f2: NDArray[np.float64],
+        fth: NDArray[np.float64],
+        theta_model: NDArray[np.float64],
+    ) -> None:
+        """:meth:`SignalFilters.filter_arrays` by the compiled loop, into the outputs."""
+        f = self.filters
+        state = np.array([f.y1, f.y2, f.yth, f.yl])
+        coef = np.array([f.b0, f.a, f.bl, f.al])
+        c = np.ascontiguousarray
+        compiled.filter_block(c(g1), c(g2), c(tm), c(tl), f1, f2, fth, theta_model, state, coef)
+        f.y1, f.y2, f.yth, f.yl = state.tolist()
+
+    def _walk_compiled(
+        self,
+        compiled: Any,
+        phase: NDArray[np.int8],
+        residue: NDArray[np.float64],
+        theta: NDArray[np.float64],
+        g1: NDArray[np.float64],
+        ok: NDArray[np.bool_],
+        t: NDArray[np.float64],
+        kb: int,
+        release: NDArray[np.bool_],
+    ) -> list[tuple[ContactEvent, int, int]]:
+        """:meth:`_walk_phases` by the compiled loop; the same phases, residues and spans."""
+        p, st = self.predictor, self.settings
+        m = phase.size
+        ug = np.cos(theta)
+        ug *= p.gravity_m_s2
+        istate = np.array(
+            [int(self.phase), self._phase_until - kb, st.settle_samples, st.rearm_samples, 0],
+            dtype=np.int64,
+        )
+        fstate = np.array(
+            [p.theta0_rad, p.ug0, p.static_nm, p.z0, p.z1, p.z2, p.z3], dtype=np.float64
+        )
+        marks = np.empty(3 * m + 3, dtype=np.int64)
+        compiled.walk_phases(
+            phase,
+            residue,
+            theta,
+            ug,
+            np.ascontiguousarray(g1),
+            np.ascontiguousarray(ok),
+            release,
+            marks,
+            istate,
+            fstate,
+            self._walk_coefficients(),
+        )
+        (p.theta0_rad, p.ug0, p.static_nm, p.z0, p.z1, p.z2, p.z3) = fstate.tolist()
+        spans: list[tuple[ContactEvent, int, int]] = []
+        lo = 0  # start of the estimating span (the block's start if it began estimating)
+        impact, start = compiled.IMPACT, compiled.ESTIMATING_START
+        for mark in marks[: istate[4]].tolist():
+            j, kind = mark >> 2, mark & 3
+            if kind == impact:
+                self.current_event = ContactEvent(impact_time_s=float(t[j]), impact_index=kb + j)
+            elif kind == start:
+                lo = j
+            else:  # a release
+                assert self.current_event is not None
+                spans.append((self.current_event, lo, j))
+                self._close_event(kb + j, float(t[j]))
+        self.phase = Phase(int(istate[0]))
+        self._phase_until = kb + int(istate[1])
+        if self.phase == _ESTIMATING:
+            assert self.current_event is not None
+            spans.append((self.current_event, lo, m))
+        return spans
+
+    def _walk_coefficients(self) -> NDArray[np.float64]:
+        """The compiled walk's ``coef``: the free-motion filters, γ, g and B(0)."""
+        coef = getattr(self, "_coef", None)
+        if coef is None:
+            p = self.predictor
+            coef = self._coef = np.array(
+                [
+                    *p.b_theta,
+                    *p.b_gravity,
+                    *p.a_den[1:],
+                    self.threshold_nm,
+                    p.gravity_m_s2,
+                    p.gravity_arm_kg,
+                ],
+                dtype=np.float64,
+            )
+        return coef
 
     def _walk_phases(
         self,
@@ -938,7 +1158,9 @@ class BatchPipeline(_PipelineBase):
         t: NDArray[np.float64],
         kb: int,
     ) -> None:
-        """Each span's last valid estimate becomes its event's settled one."""
+        """Each span's last valid estimate becomes its event's settled one, and its other
+        estimates are counted by reason (for all spans of the piece at once: the spans
+        cover the estimating samples ``idx`` in order)."""
         if not spans:
             return
         valid = np.flatnonzero(reason == Reason.VALID)
@@ -946,19 +1168,33 @@ class BatchPipeline(_PipelineBase):
         # positions in idx of each span, then of its valid estimates
         lo_i, hi_i = np.searchsorted(idx, bounds[:, 0]), np.searchsorted(idx, bounds[:, 1])
         lo_v, hi_v = np.searchsorted(valid, lo_i), np.searchsorted(valid, hi_i)
-        spans_at = zip(
-            spans, lo_i.tolist(), hi_i.tolist(), lo_v.tolist(), hi_v.tolist(), strict=True
+        n_valid = hi_v - lo_v
+        # the last valid estimate of each span (of a span without one: unused)
+        last = valid[np.maximum(hi_v - 1, 0)] if valid.size else np.zeros(len(spans), np.intp)
+        at = idx[last] if idx.size else last
+        times, points, forces = t[at].tolist(), point[last].tolist(), force[last].tolist()
+        # estimates that were not valid, by reason and span: one bincount for the piece
+        n_reasons = len(Reason)
+        invalid = (hi_i - lo_i) > n_valid
+        if invalid.any():
+            span_of = np.repeat(np.arange(len(spans)), hi_i - lo_i)
+            key = span_of * n_reasons
+            key += reason[lo_i[0] : hi_i[-1]]
+            counts = np.bincount(key, minlength=len(spans) * n_reasons)
+            rows = counts.reshape(len(spans), n_reasons)[:, 1:].tolist()
+        else:
+            rows = [None] * len(spans)
+        columns = zip(
+            spans, n_valid.tolist(), at.tolist(), times, points, forces, rows, strict=True
         )
-        for (event, _, _), i0, i1, a, b in spans_at:
-            if b > a:
-                j = int(valid[b - 1])
-                i = int(idx[j])
-                event.settle(kb + i, float(t[i]), float(point[j]), float(force[j]))
-                event.n_valid_estimates += b - a
-            if i1 - i0 > b - a:  # estimates that were not valid, by reason
-                counts = np.bincount(reason[i0:i1], minlength=len(Reason))
-                for code in counts[1:].nonzero()[0].tolist():
-                    event.count_reason(code + 1, int(counts[code + 1]))
+        for (event, _, _), nv, i, ti, xc, fc, row in columns:
+            if nv:
+                event.settle(kb + i, ti, xc, fc)
+                event.n_valid_estimates += nv
+            if row is not None:
+                for code, count in enumerate(row, start=1):
+                    if count:
+                        event.count_reason(code, count)
 
 
 def run_batch(
@@ -966,10 +1202,11 @@ def run_batch(
     recording: Recording,
     gravity_compensation: bool = True,
     threshold_nm: float | None = None,
+    kernel: str = "auto",
 ) -> PipelineResult:
-    """Whole-array pipeline (:class:`BatchPipeline` in one block); same results as
-    :func:`run_streaming`."""
-    p = BatchPipeline(cfg, gravity_compensation, threshold_nm)
+    """Whole-array pipeline (:class:`BatchPipeline` in one block, its ``kernel``); same
+    results as :func:`run_streaming`."""
+    p = BatchPipeline(cfg, gravity_compensation, threshold_nm, kernel)
     out = p.process(
         recording.t, recording.gamma1, recording.gamma2, recording.theta_m, recording.theta_l
     )
