@@ -3,12 +3,14 @@
 * ``beaksense estimate FILE --json`` on a 2.4-hour recording (1.728 M samples, the soak
   cycle) as CSV and as Parquet, by each path the command offers, under ``/usr/bin/time -v``
   (wall time and peak RSS of the whole command, start-up included);
-* ``run_batch`` on 10⁷ samples beside a plain NumPy reference that runs the same filters
-  and formulas (``numpy_reference.py``);
+* ``run_batch`` on 10⁷ samples (the automatic kernel and the NumPy path) beside a plain
+  NumPy reference that runs the same filters and formulas (``numpy_reference.py``), and
+  the start-up of the compiled loops in a fresh process (their break-even);
 * the start-up time of ``beaksense --help``.
 
 Nothing is asserted: the machines are shared, so the report gives medians and ratios
-measured in the same run. Run alone with ``python benchmarks/bench_files.py``.
+measured in the same run. Run alone with ``python benchmarks/bench_files.py`` (``--batch``: the
+batch-throughput section only).
 """
 
 from __future__ import annotations
@@ -194,38 +196,101 @@ def tiled_recording(n: int):
     return cfg, Recording.from_arrays(t, *cols)
 
 
+FIRST_CALL_SCRIPT = """
+import sys, time
+sys.path.insert(0, {here!r})
+from bench_files import tiled_recording
+from beaksense.estimation.pipeline import run_batch
+cfg, rec = tiled_recording(20_000)
+run_batch(cfg, rec, kernel="numpy")
+t0 = time.perf_counter()
+run_batch(cfg, rec, kernel="compiled")
+t1 = time.perf_counter()
+run_batch(cfg, rec, kernel="compiled")
+t2 = time.perf_counter()
+print("FIRST", (t1 - t0) - (t2 - t1))
+"""
+
+
+def compiled_start_up_s() -> float:
+    """Wall time [s] of the compiled loops' one-off start-up in a fresh process (importing
+    numba, loading the cached machine code), median of 3; the cache is warmed first."""
+    script = FIRST_CALL_SCRIPT.format(here=str(HERE))
+    times = []
+    for _ in range(RUNS + 1):  # the first run may compile and write the cache
+        out = subprocess.run(
+            [sys.executable, "-c", script], capture_output=True, text=True, check=True
+        ).stdout
+        times.append(float(out.split("FIRST")[-1]))
+    return statistics.median(times[1:])
+
+
 def bench_batch_vs_reference(results: list[str]) -> None:
     from numpy_reference import numpy_reference, reference_coefficients
 
-    from beaksense.estimation.pipeline import run_batch
+    from beaksense.estimation import pipeline as pl
 
     cfg, rec = tiled_recording(BATCH_SAMPLES)
-    coeffs = reference_coefficients(cfg)
-    ours, ref = [], []
-    for _ in range(RUNS):
-        t0 = time.perf_counter()
-        out = run_batch(cfg, rec)
-        ours.append(time.perf_counter() - t0)
-        t0 = time.perf_counter()
-        numpy_reference(coeffs, rec.gamma1, rec.gamma2, rec.theta_m, rec.theta_l)
-        ref.append(time.perf_counter() - t0)
-    t_ours, t_ref = statistics.median(ours), statistics.median(ref)
     n = len(rec)
+    coeffs = reference_coefficients(cfg)
+    compiled = not isinstance(pl.compiled_batch_kernels(), str)
+    auto_kernel = "compiled" if pl.uses_compiled_kernels(n) and compiled else "numpy"
+    if compiled:  # load the compiled loops outside the timed runs (start-up: below)
+        pl.run_batch(cfg, tiled_recording(1000)[1], kernel="compiled")
+    times: dict[str, list[float]] = {"auto": [], "numpy": [], "reference": []}
+    outputs = {}
+    for _ in range(RUNS):  # interleaved, so that all three see the same machine load
+        for name in times:
+            t0 = time.perf_counter()
+            if name == "reference":
+                numpy_reference(coeffs, rec.gamma1, rec.gamma2, rec.theta_m, rec.theta_l)
+            else:
+                outputs[name] = pl.run_batch(cfg, rec, kernel=name)
+            times[name].append(time.perf_counter() - t0)
+    t = {name: statistics.median(v) for name, v in times.items()}
+    a, b = outputs["auto"], outputs["numpy"]
+    same = np.array_equal(a.phase, b.phase) and np.array_equal(a.reason, b.reason)
+    same = same and [e.to_json() for e in a.events] == [e.to_json() for e in b.events]
+    ratio = t["auto"] / t["reference"]
+    verdict = "met" if n / t["auto"] >= 1e7 and ratio <= 1.5 else "MISSED"
     results += [
-        f"## Batch throughput ({n:,} samples, {len(out.events)} grasps; median of {RUNS} runs)",
+        f"## Batch throughput ({n:,} samples, {len(a.events)} grasps; median of {RUNS} runs, "
+        "interleaved)",
         "",
-        "| implementation | time [s] | samples/s |",
-        "|---|---:|---:|",
-        f"| `run_batch` (state machine, events, per-sample outputs) | {t_ours:.3f} | "
-        f"{n / t_ours:.3g} |",
-        f"| plain NumPy reference (same filters and formulas, no state machine) | {t_ref:.3f} | "
-        f"{n / t_ref:.3g} |",
+        "| implementation | time [s] | samples/s | time / reference |",
+        "|---|---:|---:|---:|",
+        f'| `run_batch` (state machine, events, per-sample outputs; `kernel="auto"` → '
+        f"{auto_kernel}) | {t['auto']:.3f} | {n / t['auto']:.3g} | {ratio:.2f} |",
+        f'| `run_batch(kernel="numpy")` (the vectorised NumPy path) | {t["numpy"]:.3f} | '
+        f"{n / t['numpy']:.3g} | {t['numpy'] / t['reference']:.2f} |",
+        f"| plain NumPy reference (same filters and formulas, no state machine) | "
+        f"{t['reference']:.3f} | {n / t['reference']:.3g} | 1.00 |",
         "",
-        f"`run_batch` takes {t_ours / t_ref:.2f}× the reference's time (target ≤ 1.5×; "
-        f"throughput target ≥ 1e7 samples/s).",
+        f"Target: `run_batch` ≥ 1e7 samples/s and ≤ 1.5× the reference's time: {verdict} "
+        f"({n / t['auto']:.3g} samples/s, {ratio:.2f}×). Both kernels give the same phases, "
+        f"reasons and events: {same}.",
         "",
     ]
-    print(f"batch {n / t_ours:.3g}/s, reference {n / t_ref:.3g}/s", flush=True)
+    if compiled:
+        start = compiled_start_up_s()
+        saving = (t["numpy"] - t["auto"]) / n if auto_kernel == "compiled" else math.nan
+        even = start / saving if saving > 0 else math.inf
+        results += [
+            f"Compiled loops' one-off start-up in a fresh process (import numba, load the "
+            f"cached machine code): {start * 1e3:.0f} ms (median of {RUNS}); they save "
+            f"{saving * 1e9:.0f} ns/sample over the NumPy path, so they repay it from "
+            f'{even:.2g} samples; `kernel="auto"` loads them from '
+            f"{pl.COMPILED_BREAK_EVEN_SAMPLES:.2g} samples in one block (or when already "
+            "loaded).",
+            "",
+        ]
+    else:
+        results += ["(numba not installed: the compiled loops were not measured)", ""]
+    print(
+        f"batch {n / t['auto']:.3g}/s ({auto_kernel}), numpy {n / t['numpy']:.3g}/s, "
+        f"reference {n / t['reference']:.3g}/s",
+        flush=True,
+    )
 
 
 def bench_startup(results: list[str]) -> None:
@@ -267,5 +332,8 @@ def run(results: list[str], work: Path | None = None) -> None:
 
 if __name__ == "__main__":
     lines: list[str] = []
-    run(lines)
+    if "--batch" in sys.argv:  # the batch-throughput section alone
+        bench_batch_vs_reference(lines)
+    else:
+        run(lines)
     print("\n".join(lines))

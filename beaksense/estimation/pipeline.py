@@ -901,17 +901,18 @@ class BatchPipeline(_PipelineBase):
             detection_threshold_nm=out.detection_threshold_nm[a:b],
         )
         # the columns were allocated uninitialised: NaN where nothing is written (here, in
-        # the piece, so that the memory is touched once and while it is in cache)
+        # the piece, so that the memory is touched once and while it is in cache; the
+        # compiled walk writes every sample of the residue and the estimates itself)
         first = cb.first
+        upto = first if self._compiled is not None else n
         for column in (piece.residue_nm, piece.contact_point_m, piece.force_n):
-            column.fill(_NAN)
-        if first:
-            for column in (
-                piece.gamma1_filtered_nm,
-                piece.gamma2_filtered_nm,
-                piece.theta_u_filtered_rad,
-            ):
-                column[:first] = _NAN
+            column[:upto] = _NAN
+        for column in (
+            piece.gamma1_filtered_nm,
+            piece.gamma2_filtered_nm,
+            piece.theta_u_filtered_rad,
+        ):
+            column[:first] = _NAN
         if first < n:
             self._process_valid(piece, cb, k0 + first, slice(first, n))
         bad = ~cb.ok
@@ -936,23 +937,19 @@ class BatchPipeline(_PipelineBase):
         if compiled is not None:
             theta_model = np.empty(f1.size)
             self._filter_compiled(compiled, g1, g2, tm, tl, f1, f2, fth, theta_model)
-        else:
-            y1, y2, yth, ytl = self.filters.filter_arrays(g1, g2, tm + tl, tl)
-            f1[:], f2[:], fth[:] = y1, y2, yth
-            theta_model = tm + ytl  # θm + low-passed θl (IMU) for the free-motion model
+            self._walk_compiled(compiled, out, s, theta_model, g1, ok, t, kb)
+            return
+        y1, y2, yth, ytl = self.filters.filter_arrays(g1, g2, tm + tl, tl)
+        f1[:], f2[:], fth[:] = y1, y2, yth
+        theta_model = tm + ytl  # θm + low-passed θl (IMU) for the free-motion model
         # the loads everywhere (eqs. 10, 11): the release test needs the filtered force
         torque, force, kei = self.estimator.loads_arrays(f1, f2, fth)
         with np.errstate(invalid="ignore"):
             release = force < self.settings.release_force_n
         release &= ok
         phase, residue = out.phase[s], out.residue_nm[s]
-        if compiled is not None:
-            spans = self._walk_compiled(
-                compiled, phase, residue, theta_model, g1, ok, t, kb, release
-            )
-        else:
-            free = self.predictor.block(theta_model, g1)
-            spans = self._walk_phases(phase, residue, free, ok, t, kb, release.nonzero()[0])
+        free = self.predictor.block(theta_model, g1)
+        spans = self._walk_phases(phase, residue, free, ok, t, kb, release.nonzero()[0])
         # eq. 12 and the checks, only where estimating
         idx = (phase == _ESTIMATING).nonzero()[0]
         if idx.size:
@@ -990,75 +987,117 @@ class BatchPipeline(_PipelineBase):
     def _walk_compiled(
         self,
         compiled: Any,
-        phase: NDArray[np.int8],
-        residue: NDArray[np.float64],
-        theta: NDArray[np.float64],
+        out: PipelineResult,
+        s: slice,
+        theta_model: NDArray[np.float64],
         g1: NDArray[np.float64],
         ok: NDArray[np.bool_],
         t: NDArray[np.float64],
         kb: int,
-        release: NDArray[np.bool_],
-    ) -> list[tuple[ContactEvent, int, int]]:
-        """:meth:`_walk_phases` by the compiled loop; the same phases, residues and spans."""
+    ) -> None:
+        """The phase walk, the estimates and the events by the compiled loop (the rest of
+        :meth:`_process_valid`; the same phases, residues, estimates and events)."""
         p, st = self.predictor, self.settings
+        phase = out.phase[s]
         m = phase.size
-        ug = np.cos(theta)
-        ug *= p.gravity_m_s2
+        point, force = out.contact_point_m[s], out.force_n[s]
         istate = np.array(
-            [int(self.phase), self._phase_until - kb, st.settle_samples, st.rearm_samples, 0],
+            [int(self.phase), self._phase_until - kb, st.settle_samples, st.rearm_samples, 0, 0],
             dtype=np.int64,
         )
         fstate = np.array(
-            [p.theta0_rad, p.ug0, p.static_nm, p.z0, p.z1, p.z2, p.z3], dtype=np.float64
+            [p.theta0_rad, p.ug0, p.static_nm, p.z0, p.z1, p.z2, p.z3, self._last_force]
         )
         marks = np.empty(3 * m + 3, dtype=np.int64)
-        compiled.walk_phases(
+        stats = np.empty((m + 1, compiled.STAT_COUNTS + compiled.N_REASONS), dtype=np.int64)
+        compiled.walk_block(
             phase,
-            residue,
-            theta,
-            ug,
+            out.residue_nm[s],
+            point,
+            force,
+            out.reason[s],
+            theta_model,
+            np.cos(theta_model),
             np.ascontiguousarray(g1),
+            out.gamma1_filtered_nm[s],
+            out.gamma2_filtered_nm[s],
+            np.cos(out.theta_u_filtered_rad[s]),
             np.ascontiguousarray(ok),
-            release,
             marks,
+            stats,
             istate,
             fstate,
-            self._walk_coefficients(),
+            self._walk_coefficients(compiled),
         )
-        (p.theta0_rad, p.ug0, p.static_nm, p.z0, p.z1, p.z2, p.z3) = fstate.tolist()
-        spans: list[tuple[ContactEvent, int, int]] = []
-        lo = 0  # start of the estimating span (the block's start if it began estimating)
+        (p.theta0_rad, p.ug0, p.static_nm, p.z0, p.z1, p.z2, p.z3, self._last_force) = (
+            fstate.tolist()
+        )
+        # the events, from the marks; each estimating span's tally settles its event
+        spans = iter(stats[: istate[5]].tolist())
         impact, start = compiled.IMPACT, compiled.ESTIMATING_START
+        if self.phase == _ESTIMATING:  # the span open from the previous block
+            self._settle_compiled(compiled, next(spans), t, point, force, kb)
         for mark in marks[: istate[4]].tolist():
             j, kind = mark >> 2, mark & 3
             if kind == impact:
                 self.current_event = ContactEvent(impact_time_s=float(t[j]), impact_index=kb + j)
             elif kind == start:
-                lo = j
+                self._settle_compiled(compiled, next(spans), t, point, force, kb)
             else:  # a release
-                assert self.current_event is not None
-                spans.append((self.current_event, lo, j))
                 self._close_event(kb + j, float(t[j]))
         self.phase = Phase(int(istate[0]))
         self._phase_until = kb + int(istate[1])
-        if self.phase == _ESTIMATING:
-            assert self.current_event is not None
-            spans.append((self.current_event, lo, m))
-        return spans
 
-    def _walk_coefficients(self) -> NDArray[np.float64]:
-        """The compiled walk's ``coef``: the free-motion filters, γ, g and B(0)."""
+    def _settle_compiled(
+        self,
+        compiled: Any,
+        row: list[int],
+        t: NDArray[np.float64],
+        point: NDArray[np.float64],
+        force: NDArray[np.float64],
+        kb: int,
+    ) -> None:
+        """Add one estimating span's tally (a ``stats`` row) to the open event."""
+        event = self.current_event
+        assert event is not None
+        n_valid = row[compiled.STAT_VALID]
+        if n_valid:
+            i = row[compiled.STAT_LAST_VALID]
+            event.settle(kb + i, float(t[i]), float(point[i]), float(force[i]))
+            event.n_valid_estimates += n_valid
+        for code, count in enumerate(row[compiled.STAT_COUNTS + 1 :], start=1):
+            if count:
+                event.count_reason(code, count)
+
+    def _walk_coefficients(self, compiled: Any) -> NDArray[np.float64]:
+        """The compiled walk's ``coef``: the free-motion filters and the constants of the
+        detector, the estimator and the release test (``compiled.WALK_CONSTANTS``)."""
         coef = getattr(self, "_coef", None)
         if coef is None:
-            p = self.predictor
+            p, e = self.predictor, self.estimator
+            values = {
+                "threshold_nm": self.threshold_nm,
+                "gravity_m_s2": p.gravity_m_s2,
+                "gravity_arm_kg": p.gravity_arm_kg,
+                "gravity_per_length_n_m": e.gravity_per_length_n_m,
+                "half_l2": e._half_l2,
+                "x2_arm": e._x2_arm,
+                "x2_m": e.x2_m,
+                "three_l": 3.0 * e.length_m,
+                "tip_force": e._tip_force,
+                "tip_gravity": e._tip_gravity,
+                "deflection_limit_m": e._deflection_limit_m,
+                "zone_low_m": e._zone[0],
+                "zone_high_m": e._zone[1],
+                "steady_fraction": e.steady_fraction,
+                "release_force_n": self.settings.release_force_n,
+            }
             coef = self._coef = np.array(
                 [
                     *p.b_theta,
                     *p.b_gravity,
                     *p.a_den[1:],
-                    self.threshold_nm,
-                    p.gravity_m_s2,
-                    p.gravity_arm_kg,
+                    *(values[name] for name in compiled.WALK_CONSTANTS),
                 ],
                 dtype=np.float64,
             )
