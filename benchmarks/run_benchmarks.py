@@ -74,6 +74,22 @@ def bench_pipeline(results: list[str], n_grasps: int, method: str = "paper") -> 
         t0 = time.perf_counter()
         b = run_batch(cfg, rec)
         batch.append(time.perf_counter() - t0)
+    # the paper method's batch kernels by name (at this size "auto" is the NumPy path
+    # unless the compiled loops are already loaded)
+    kernels, auto = {}, ""
+    if method == "paper":
+        from beaksense.estimation.pipeline import compiled_batch_kernels, uses_compiled_kernels
+
+        auto = "compiled" if uses_compiled_kernels(n) else "numpy"
+        names = ["numpy"] + ([] if isinstance(compiled_batch_kernels(), str) else ["compiled"])
+        for name in names:
+            run_batch(cfg, rec, kernel=name)  # (loads the compiled loops)
+            runs = []
+            for _ in range(RUNS):
+                t0 = time.perf_counter()
+                run_batch(cfg, rec, kernel=name)
+                runs.append(time.perf_counter() - t0)
+            kernels[name] = statistics.median(runs)
     stream_us = statistics.median(per_sample) * 1e6
     arrays_us = statistics.median(with_arrays) * 1e6
     batch_s = statistics.median(batch)
@@ -96,6 +112,12 @@ def bench_pipeline(results: list[str], n_grasps: int, method: str = "paper") -> 
         f"{arrays_us / period_us:.2e} | — |",
         f"| batch (`run_batch`) | {n / batch_s:.3g} samples/s ({batch_s * 1e3:.1f} ms) | "
         f"{batch_s / n * 1e6 / period_us:.2e} | {batch_target} |",
+        *(
+            f'| batch, `kernel="{name}"`{" (what `run_batch` chose)" if name == auto else ""}'
+            f" | {n / k_s:.3g} samples/s ({k_s * 1e3:.1f} ms) | "
+            f"{k_s / n * 1e6 / period_us:.2e} | — |"
+            for name, k_s in kernels.items()
+        ),
         "",
         f"Batch is {stream_us * 1e-6 * n / batch_s:.0f}× faster than streaming on the same "
         f"recording; both found the same {len(b.events)} events and phases: {same}.",

@@ -33,7 +33,10 @@ over those kernels, which give the same results:
   NumPy per sample (the kernels' scalar steps);
 * :class:`BatchPipeline` — blocks of samples through the kernels' array twins, carrying the
   same state from block to block, so a file read in blocks equals streaming sample for
-  sample in constant memory; :func:`run_batch` runs it over a whole recording.
+  sample in constant memory; :func:`run_batch` runs it over a whole recording. With numba
+  installed (the ``fast`` extra), large blocks of the paper method go through compiled
+  per-sample loops instead (:mod:`beaksense.estimation.compiled_batch`: the filters, the
+  phase walk and eqs. 10–12 in two loops), with the same results (docs/batch.md).
 
 A sample with a non-finite reading never raises: it is flagged ``NON_FINITE_INPUT``, the
 filters and the model are fed the last valid reading instead, and estimates resume with
@@ -709,9 +712,10 @@ BATCH_KERNELS = ("auto", "compiled", "numpy")
 
 #: Samples of one block from which ``kernel="auto"`` loads the compiled loops when numba
 #: is installed but not yet imported: below it, numba's one-off start-up in a fresh process
-#: (importing it, loading the cached machine code) costs more than the compiled loops save
-#: over the NumPy ones. ``benchmarks/bench_files.py`` measures both costs.
-COMPILED_BREAK_EVEN_SAMPLES = 4_000_000
+#: (importing it, loading the cached machine code: ≈ 0.3 s) costs more than the compiled
+#: loops save over the NumPy ones (≈ 60 ns/sample); measured 4.1e6–4.7e6 samples on the
+#: development machine (``benchmarks/bench_files.py --batch`` reports both costs).
+COMPILED_BREAK_EVEN_SAMPLES = 5_000_000
 
 _COMPILED_MODULE = "beaksense.estimation.compiled_batch"
 
