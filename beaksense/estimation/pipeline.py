@@ -1172,18 +1172,27 @@ class BatchPipeline(_PipelineBase):
         m = residue.size
         gamma = self.threshold_nm
         segment = free.segment(start)
+        coeffs = segment[1]
+        # the segment's correction to the block pass (basis rows from the segment's start);
+        # past the precomputed basis, or without Γ1, the block computes the residue itself
+        basis = self.predictor.segment_basis(m - start)
+        measured = free.gamma1_less_y
         pos, chunk = start, self._chunk
         while pos < m:
             end = min(m, pos + chunk)
-            r = free.residue(segment, pos, end)
+            if basis is None or measured is None:
+                r = free.residue(segment, pos, end)
+            else:  # Γ1 − Y − basis @ coefficients (FreeMotionBlock.residue, inlined)
+                r = basis[pos - start : end - start] @ coeffs
+                np.subtract(measured[pos:end], r, out=r)
             residue[pos:end] = r
             np.abs(r, out=r)
             over = r > gamma
             h = int(over.argmax())
             if over[h]:
                 if not ok[pos + h]:  # the first crossing is a held sample: look further
-                    hits = [i for i in over.nonzero()[0].tolist() if ok[pos + i]]
-                    h = hits[0] if hits else -1
+                    hits = np.flatnonzero(over & ok[pos:end])
+                    h = int(hits[0]) if hits.size else -1
                 if h >= 0:
                     residue[pos + h + 1 : end] = np.nan
                     self._chunk = max(64, pos + h + 1 - start)

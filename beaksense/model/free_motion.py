@@ -392,6 +392,7 @@ class FreeMotionBlock:
         self.y = signal.lfilter(bt, a, self.theta)
         self.y += signal.lfilter(bg, a, self.ug)  # Y = H_t θu + H_g g cos θu
         self.gamma1_less_y = None if gamma1_nm is None else np.subtract(gamma1_nm, self.y)
+        self._window = np.empty(12)  # the last four θ, g cos θ, Y before a segment
 
     def state_before(self, r: int) -> NDArray[np.float64]:
         """The block pass's DF2T state after sample r − 1 (zero before the block).
@@ -399,10 +400,15 @@ class FreeMotionBlock:
         z_i[n] = Σ_j (b_t,i+1+j θ[n−j] + b_g,i+1+j u[n−j] − a_i+1+j Y[n−j]), n = r − 1:
         both paths share the denominator, so their outputs enter as the sum Y.
         """
+        window = self._window
         if r >= 4:
-            window = np.concatenate((self.theta[r - 4 : r], self.ug[r - 4 : r], self.y[r - 4 : r]))
+            window[0:4], window[4:8], window[8:12] = (
+                self.theta[r - 4 : r],
+                self.ug[r - 4 : r],
+                self.y[r - 4 : r],
+            )
         else:  # zeros before the block
-            window = np.zeros(12)
+            window.fill(0.0)
             for k, x in enumerate((self.theta, self.ug, self.y)):
                 window[4 * k + 4 - r : 4 * k + 4] = x[:r]
         return self.predictor._state_matrix @ window
@@ -411,9 +417,7 @@ class FreeMotionBlock:
         """(r, coefficients) of the segment that the predictor's state describes, starting
         at block sample r: Γ^p = Y + basis @ coefficients (see :meth:`predict`)."""
         p = self.predictor
-        coeffs = np.empty(7)
-        coeffs[0], coeffs[1], coeffs[2] = -p.theta0_rad, -p.ug0, p.static_nm
-        coeffs[3:] = (p.z0, p.z1, p.z2, p.z3)
+        coeffs = np.array((-p.theta0_rad, -p.ug0, p.static_nm, p.z0, p.z1, p.z2, p.z3))
         coeffs[3:] -= self.state_before(r)
         return r, coeffs
 
