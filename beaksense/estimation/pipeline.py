@@ -810,6 +810,9 @@ class BatchPipeline(_PipelineBase):
         self.kernel = kernel
         super().__init__(cfg, gravity_compensation, threshold_nm)
         self._compiled: Any = None  # the compiled loops' module, for the current block
+        self._coef: NDArray[np.float64] | None = None  # their constants (built once)
+        self._marks = np.empty(0, dtype=np.int64)  # their outputs, reused between pieces
+        self._stats = np.empty((0, 0), dtype=np.int64)
         if kernel == "compiled":  # fail now, not at the first block, without numba
             reason = compiled_batch_kernels()
             if isinstance(reason, str):
@@ -1012,8 +1015,10 @@ class BatchPipeline(_PipelineBase):
         fstate = np.array(
             [p.theta0_rad, p.ug0, p.static_nm, p.z0, p.z1, p.z2, p.z3, self._last_force]
         )
-        marks = np.empty(3 * m + 3, dtype=np.int64)
-        stats = np.empty((m + 1, compiled.STAT_COUNTS + compiled.N_REASONS), dtype=np.int64)
+        if self._marks.size < 3 * m + 3:  # room for every mark and span of a piece
+            self._marks = np.empty(3 * m + 3, dtype=np.int64)
+            self._stats = np.empty((m + 1, compiled.STAT_COUNTS + compiled.N_REASONS), np.int64)
+        marks, stats = self._marks, self._stats
         compiled.walk_block(
             phase,
             out.residue_nm[s],
@@ -1076,7 +1081,7 @@ class BatchPipeline(_PipelineBase):
     def _walk_coefficients(self, compiled: Any) -> NDArray[np.float64]:
         """The compiled walk's ``coef``: the free-motion filters and the constants of the
         detector, the estimator and the release test (``compiled.WALK_CONSTANTS``)."""
-        coef = getattr(self, "_coef", None)
+        coef = self._coef
         if coef is None:
             p, e = self.predictor, self.estimator
             values = {
