@@ -28,7 +28,7 @@ ELEMENTS = (60, 120, 240)
 SIMULATED_S = 2.0
 REPEATS = 5
 STARTUP_RUNS = 7
-SIMULATE_ARGS = ["simulate", "--contact-mm", "240", "--push-deg", "3"]
+SIMULATE_ARGS = ["simulate", "--contact-mm", "240", "--push-deg", "3", "--force"]  # (same --out)
 
 
 def _time_grasp(n_elements: int, rigid: bool, kernel: str) -> tuple[float, float, float, int, int]:
