@@ -8,6 +8,7 @@ noisy, so the report gives medians of several runs and ratios measured in the sa
 from __future__ import annotations
 
 import argparse
+import importlib.util
 import math
 import platform
 import statistics
@@ -69,27 +70,34 @@ def bench_pipeline(results: list[str], n_grasps: int, method: str = "paper") -> 
         t0 = time.perf_counter()
         s = run_streaming(cfg, rec)
         with_arrays.append((time.perf_counter() - t0) / n)
+    # run_batch as called (kernel "auto"), and the paper method's kernels by name: at this
+    # size "auto" is the NumPy path in a fresh process, so it and "numpy" take turns before
+    # the compiled loops are loaded (which makes "auto" choose them), then "compiled"
+    auto, names = "", []
+    if method == "paper":
+        from beaksense.estimation.pipeline import uses_compiled_kernels
+
+        auto = "compiled" if uses_compiled_kernels(n) else "numpy"
+        # (find_spec does not import numba: "auto" must not find the loops loaded)
+        names = ["numpy"] + (["compiled"] if importlib.util.find_spec("numba") else [])
     batch = []
+    kernels: dict[str, list[float]] = {name: [] for name in names}
+    run_batch(cfg, rec)  # warm (the model's cached responses)
     for _ in range(RUNS):
         t0 = time.perf_counter()
         b = run_batch(cfg, rec)
         batch.append(time.perf_counter() - t0)
-    # the paper method's batch kernels by name (at this size "auto" is the NumPy path
-    # unless the compiled loops are already loaded)
-    kernels, auto = {}, ""
-    if method == "paper":
-        from beaksense.estimation.pipeline import compiled_batch_kernels, uses_compiled_kernels
-
-        auto = "compiled" if uses_compiled_kernels(n) else "numpy"
-        names = ["numpy"] + ([] if isinstance(compiled_batch_kernels(), str) else ["compiled"])
-        for name in names:
-            run_batch(cfg, rec, kernel=name)  # (loads the compiled loops)
-            runs = []
-            for _ in range(RUNS):
-                t0 = time.perf_counter()
-                run_batch(cfg, rec, kernel=name)
-                runs.append(time.perf_counter() - t0)
-            kernels[name] = statistics.median(runs)
+        if "numpy" in kernels:
+            t0 = time.perf_counter()
+            run_batch(cfg, rec, kernel="numpy")
+            kernels["numpy"].append(time.perf_counter() - t0)
+    if "compiled" in kernels:
+        run_batch(cfg, rec, kernel="compiled")  # (loads the compiled loops)
+        for _ in range(RUNS):
+            t0 = time.perf_counter()
+            run_batch(cfg, rec, kernel="compiled")
+            kernels["compiled"].append(time.perf_counter() - t0)
+    kernel_s = {name: statistics.median(v) for name, v in kernels.items()}
     stream_us = statistics.median(per_sample) * 1e6
     arrays_us = statistics.median(with_arrays) * 1e6
     batch_s = statistics.median(batch)
@@ -97,7 +105,11 @@ def bench_pipeline(results: list[str], n_grasps: int, method: str = "paper") -> 
     same = len(s.events) == len(b.events) and np.array_equal(s.phase, b.phase)
     same = same and all(a.to_json() == c.to_json() for a, c in zip(s.events, b.events, strict=True))
     stream_target = "≤ 5 µs/sample" if method == "paper" else "≤ 10 µs/sample"
-    batch_target = "≥ 1e7 samples/s" if method == "paper" else "— (steps the scalar kernels)"
+    batch_target = (
+        "— (≥ 1e7 samples/s on 10⁷ samples: batch throughput below)"
+        if method == "paper"
+        else "— (steps the scalar kernels)"
+    )
     results += [
         f"## Pipeline speed, `{method}` method ({n:,} samples = "
         f"{n * cfg.estimator.sample_period_s / 3600:.2f} h at "
@@ -116,7 +128,7 @@ def bench_pipeline(results: list[str], n_grasps: int, method: str = "paper") -> 
             f'| batch, `kernel="{name}"`{" (what `run_batch` chose)" if name == auto else ""}'
             f" | {n / k_s:.3g} samples/s ({k_s * 1e3:.1f} ms) | "
             f"{k_s / n * 1e6 / period_us:.2e} | — |"
-            for name, k_s in kernels.items()
+            for name, k_s in kernel_s.items()
         ),
         "",
         f"Batch is {stream_us * 1e-6 * n / batch_s:.0f}× faster than streaming on the same "
