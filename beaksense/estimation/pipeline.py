@@ -713,7 +713,7 @@ BATCH_KERNELS = ("auto", "compiled", "numpy")
 #: Samples of one block from which ``kernel="auto"`` loads the compiled loops when numba
 #: is installed but not yet imported: below it, numba's one-off start-up in a fresh process
 #: (importing it, loading the cached machine code: ≈ 0.3 s) costs more than the compiled
-#: loops save over the NumPy ones (≈ 60 ns/sample); measured 4.1e6–4.7e6 samples on the
+#: loops save over the NumPy ones (≈ 60–80 ns/sample); measured 4.1e6–4.7e6 samples on the
 #: development machine (``benchmarks/bench_files.py --batch`` reports both costs).
 COMPILED_BREAK_EVEN_SAMPLES = 5_000_000
 
