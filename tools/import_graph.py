@@ -13,7 +13,8 @@ Layers, lowest first — a module may import only its own layer and the ones its
     synthetic    model-built recordings
     io           formats, readers, writers, the live transport (no estimator, no simulator)
     runner       source → pipeline → sinks, the live session
-    control      the grasp force controller (per sample, plain Python)
+    control      the grasp force controller (per sample, plain Python; its tables at set-up
+                 come from the model's contact modes and the estimator's validity)
     loop         closed loops: the FE beak under the controller, the FE board, live control
     batch        many recordings, each with its configuration, in parallel
     calibration  gauge and threshold calibration
@@ -51,7 +52,7 @@ LAYERS: dict[str, tuple[tuple[str, ...], tuple[str, ...]]] = {
     "synthetic": (("beaksense.synthetic",), ("base", "model")),
     "io": (("beaksense.io",), ("base",)),
     "runner": (("beaksense.runner",), ("base", "model", "estimation", "io")),
-    "control": (("beaksense.control",), ("base",)),
+    "control": (("beaksense.control",), ("base", "model", "estimation")),
     "loop": (
         ("beaksense.sim.closed_loop", "beaksense.sim.board", "beaksense.control.live"),
         ("base", "model", "estimation", "sim", "io", "runner", "control"),

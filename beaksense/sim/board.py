@@ -122,6 +122,7 @@ def emulate_fe(
         )
     ctl = cfg.control
     T = cfg.estimator.sample_period_s
+
     def stepped_beak() -> SteppedBeak:
         return SteppedBeak(
             cfg,
