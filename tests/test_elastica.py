@@ -165,6 +165,16 @@ def test_beyond_the_table_is_flagged(table):
     assert table.correct(math.nan, 1.0, 0.0)[2] == ld.BEYOND
 
 
+def test_beyond_the_tables_point_range_is_flagged_not_clamped(table):
+    """A linear estimate whose point lies past the table's last column (a small
+    deflection, so v is inside) is BEYOND: the table's edge is no answer for it."""
+    u = L + ld.POINT_MARGIN_HIGH_M + 0.02
+    force = 0.05 * 6 * CFG.flexural_rigidity_nm2 * L / (u * u * (3 * L - u))
+    assert table.correct(u, force, 0.0)[2] == ld.BEYOND
+    codes = table.correct_arrays(np.array([u, 0.2]), np.array([force, 0.3]), 0.0)[2]
+    assert codes.tolist() == [ld.BEYOND, ld.OK]
+
+
 def test_contact_before_x2_is_ambiguous_never_silently_x2(table):
     # a contact before the second gauge gives the same moments as one at x2
     lin = ContactEstimator.from_config(CFG)

@@ -221,9 +221,9 @@ class LargeDeflectionTable:
     ) -> tuple[float, float, int]:
         """(s_c [m], F [N], code) from the linear estimate (u, F_lin) at attitude θu.
 
-        ``code`` is ``OK``, ``BEYOND`` (v outside [0, ``max_deflection``]: the values are
-        the table's edge extrapolation) or ``AMBIGUOUS`` (two contacts fit). Plain floats,
-        no NumPy.
+        ``code`` is ``OK``, ``BEYOND`` (v outside [0, ``max_deflection``] or u outside the
+        table's range: the values are the table's edge extrapolation) or ``AMBIGUOUS``
+        (two contacts fit). Plain floats, no NumPy.
         """
         # (_coordinates and _cell, written out: this is the per-sample path)
         c, s = math.cos(theta_u_rad), math.sin(theta_u_rad)
@@ -241,7 +241,7 @@ class LargeDeflectionTable:
         x = (u - self.u0_m) / self.du_m
         y = v / self.dv
         lu, lv = self.nu - 1, self.nv - 1
-        code = OK if 0.0 <= y <= lv else BEYOND
+        code = OK if 0.0 <= y <= lv and 0.0 <= x <= lu else BEYOND
         x = 0.0 if x < 0.0 else (lu if x > lu else x)
         y = 0.0 if y < 0.0 else (lv if y > lv else y)
         i, j = int(x), int(y)
@@ -342,7 +342,7 @@ class LargeDeflectionTable:
             v = f * uu * uu * (3.0 * L - uu) / (6.0 * self.flexural_rigidity_nm2 * L)
             x = (uu - self.u0_m) / self.du_m
             y = v / self.dv
-            inside = (y >= 0.0) & (y <= lv)
+            inside = (y >= 0.0) & (y <= lv) & (x >= 0.0) & (x <= lu)
             bad = ~(np.isfinite(x) & np.isfinite(y))
             np.clip(np.where(bad, 0.0, x), 0.0, lu, out=x)
             np.clip(np.where(bad, 0.0, y), 0.0, lv, out=y)
