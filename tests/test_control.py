@@ -247,7 +247,7 @@ def test_no_windup_at_the_closed_stop():
     assert cmd == 0.19
     # the force overshoots: the command opens within the force filter's delay (a wound-up
     # integrator would hold it closed for as long as it took to wind up)
-    cmds = [ctrl.step(ESTIMATING, VALID, 1.1, 0.29, 0.002, 0.003, 0.19) for _ in range(3)]
+    cmds = [ctrl.step(ESTIMATING, VALID, 1.4, 0.29, 0.002, 0.003, 0.19) for _ in range(3)]
     assert cmds[-1] > 0.19
 
 
@@ -324,3 +324,20 @@ def test_gauge_range_cap_follows_the_configured_full_scale():
     narrow = CFG.with_values(gauges__range_nm=0.2)
     assert ControlSettings.from_config(narrow).moment_range_nm == 0.2
     assert ControlSettings.from_config(CFG).moment_range_nm == CFG.gauges.range_nm
+
+
+def test_setpoint_capped_by_the_motors_travel_from_the_impact():
+    """The servo cannot turn past ``min_angle_rad``: from the command at the impact, the
+    largest force is G(x_c) times the travel left (95 % of it is kept)."""
+    from beaksense.control.schedule import motor_limited_force_n, plant_gain_n_per_rad
+
+    cfg = CFG.with_values(estimator__servo_compliance_rad_per_nm=1 / 0.6)
+    s = ControlSettings.from_config(cfg, force_n=1.0)
+    ctl = GraspController(s, 0.3)
+    impact = math.radians(10.0)
+    travel = impact - s.min_angle_rad
+    reach = travel * plant_gain_n_per_rad(0.29, s.flexural_rigidity_nm2, 1 / 0.6)
+    assert motor_limited_force_n(0.29, travel, s.flexural_rigidity_nm2, 1 / 0.6) == reach
+    assert ctl.setpoint_cap_n(0.29, impact) == pytest.approx(0.95 * reach, rel=1e-12)
+    assert ctl.setpoint_cap_n(0.29) > 0.95 * reach  # no impact yet: no motor cap
+    assert motor_limited_force_n(0.29, -0.1, s.flexural_rigidity_nm2) == 0.0

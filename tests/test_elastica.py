@@ -160,9 +160,24 @@ def test_scalar_and_batch_agree(table):
 
 def test_beyond_the_table_is_flagged(table):
     u = 0.2
-    force = 0.6 * 6 * CFG.flexural_rigidity_nm2 * L / (u * u * (3 * L - u))
+    force = (ld.MAX_DEFLECTION + 0.1) * 6 * CFG.flexural_rigidity_nm2 * L / (u * u * (3 * L - u))
     assert table.correct(u, force, 0.0)[2] == ld.BEYOND
     assert table.correct(math.nan, 1.0, 0.0)[2] == ld.BEYOND
+
+
+@pytest.mark.parametrize("s_c", [0.15, 0.25, 0.29])
+@pytest.mark.parametrize("v", [0.5, 0.65])
+def test_table_holds_at_large_deflection_against_the_exact_statics(table, s_c, v):
+    """Up to the table's largest linear tip deflection (0.7 L: the exact tip deflection is
+    then about 45 % of L): the corrected estimate against an independent exact solve."""
+    force = v * 6 * CFG.flexural_rigidity_nm2 * L / (s_c * s_c * (3 * L - s_c))
+    lin = ContactEstimator.from_config(CFG)
+    for theta in (-0.5, 0.0, 0.5):
+        sol = BEAM.solve(s_c, force, theta)
+        u, f_lin, _ = lin.evaluate(float(sol.gamma1_nm), float(sol.gamma2_nm), theta)
+        point, f, code = table.correct(u, f_lin, theta)
+        assert code == ld.OK
+        assert abs(point - s_c) <= 2e-4 and abs(f / force - 1) <= 1e-3, (theta, point, f)
 
 
 def test_beyond_the_tables_point_range_is_flagged_not_clamped(table):

@@ -50,7 +50,7 @@ Safety, in the order it is applied to each new command:
   from the last estimate, F̂ + 2σ_F + G (θm − θ_cmd), reaches 90 % of ``force_limit_n``; the
   setpoint itself is capped at 80 % of the limit and at 90 % of the force at which the
   estimator's estimates stop being valid (a linear tip deflection of 10 % of L with the
-  linear statics; 80 % of the exact-statics table's range, 36 % of L, with ``statics =
+  linear statics; 80 % of the exact-statics table's range, 56 % of L, with ``statics =
   "auto"`` or ``"elastica"``: :func:`beaksense.control.schedule.validity_limit_fraction`),
   and so that the base moment F x̂_c stays within 90 % of the gauges' range
   (``[gauges] range_nm``: a saturated gauge reads a wrong force that looks valid);
@@ -71,6 +71,7 @@ from beaksense.control.damping import ModeDamper
 from beaksense.control.schedule import (
     DEFLECTION_LIMIT_FRACTION,
     deflection_limited_force_n,
+    motor_limited_force_n,
     plant_gain_n_per_rad,
     validity_limit_fraction,
 )
@@ -108,6 +109,9 @@ DEFLECTION_SETPOINT_FRACTION = 0.9
 #: Largest base moment F x̂_c of a setpoint, as a fraction of the gauges' range (a
 #: saturated gauge reads a wrong force that the estimate cannot tell from a right one).
 MOMENT_RANGE_FRACTION = 0.9
+#: Largest setpoint, as a fraction of the force the motor's travel from the impact to
+#: ``min_angle_rad`` can reach (G(x̂_c) times that travel, the servo's compliance in G).
+MOTOR_RANGE_FRACTION = 0.95
 
 # pipeline phases (beaksense.estimation.pipeline.Phase), as ints: no import on this path
 _SETTLING, _ESTIMATING, _RELEASED = 2, 3, 4
@@ -305,6 +309,7 @@ class GraspController:
         self._engaged = False
         self._release_samples = 0
         self._damping_rad = 0.0
+        self._impact_command_rad = math.nan
         if self._damper is not None:
             self._damper.reset()
 
@@ -338,14 +343,18 @@ class GraspController:
     def capped_setpoint_n(self, contact_point_m: float) -> float:
         """F_ref after the caps at ``contact_point_m``: ≤ 80 % of the force limit, ≤ 90 % of
         the force whose linear tip deflection reaches the estimator's validity limit
-        (``deflection_limit_fraction`` of L), and F x_c ≤ 90 % of the gauges' range."""
+        (``deflection_limit_fraction`` of L), F x_c ≤ 90 % of the gauges' range, and ≤ 90 %
+        of what the motor's travel from the impact to ``min_angle_rad`` can push (95 %)."""
         cap = self.setpoint_cap_n(contact_point_m)
         ref = self.reference_n
         return ref if ref < cap else cap
 
-    def setpoint_cap_n(self, contact_point_m: float) -> float:
+    def setpoint_cap_n(
+        self, contact_point_m: float, impact_command_rad: float | None = None
+    ) -> float:
         """The largest setpoint [N] the controller regulates at ``contact_point_m`` (see
-        :meth:`capped_setpoint_n`)."""
+        :meth:`capped_setpoint_n`); the motor's cap counts from ``impact_command_rad``
+        (default: the command at this grasp's impact; none before an impact)."""
         s = self.settings
         cap = SETPOINT_FRACTION * s.force_limit_n
         f_defl = DEFLECTION_SETPOINT_FRACTION * deflection_limited_force_n(
@@ -354,7 +363,19 @@ class GraspController:
         f_range = MOMENT_RANGE_FRACTION * s.moment_range_nm / contact_point_m
         if f_defl < cap:
             cap = f_defl
-        return f_range if f_range < cap else cap
+        if f_range < cap:
+            cap = f_range
+        start = self._impact_command_rad if impact_command_rad is None else impact_command_rad
+        if start == start:  # the servo cannot turn past min_angle_rad
+            f_motor = MOTOR_RANGE_FRACTION * motor_limited_force_n(
+                contact_point_m,
+                start - s.min_angle_rad,
+                s.flexural_rigidity_nm2,
+                s.compliance_rad_per_nm,
+            )
+            if f_motor < cap:
+                cap = f_motor
+        return cap
 
     def step(
         self,
@@ -387,6 +408,7 @@ class GraspController:
         if mode is _APPROACH:
             if phase in (_SETTLING, _ESTIMATING):
                 mode = self.mode = _CONTACT
+                self._impact_command_rad = cmd
                 self._invalid = 0
                 self._inside = 0
                 self._engaged = False

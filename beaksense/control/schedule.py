@@ -16,9 +16,9 @@ it changes by about 5×.
 
 The tip deflection under that force is w(L) = F x_c² (3L − x_c) / (6EI). With the linear
 statics the estimator treats deflections above 10 % of L as invalid (the small-deflection
-hypothesis of Russo, Pacchierotti et al.'s model); with the exact large-deflection statics
+hypothesis of Feliu-Talegón et al.'s model); with the exact large-deflection statics
 (``[estimator] statics = "auto"`` or ``"elastica"``) its estimates stay valid over the whole
-range of its table (a linear tip deflection of 45 % of L on the prototype), and the
+range of its table (a linear tip deflection of 70 % of L on the prototype), and the
 controller keeps 80 % of that (:func:`validity_limit_fraction`). The largest force that
 can be regulated at x_c is :func:`deflection_limited_force_n` at that fraction.
 """
@@ -37,11 +37,28 @@ LARGE_DEFLECTION_SHARE = 0.8
 
 def validity_limit_fraction(statics: str) -> float:
     """Largest linear tip deflection / L the estimator keeps valid with ``[estimator]
-    statics``: 0.10 for ``"linear"``, ``LARGE_DEFLECTION_SHARE`` × ``MAX_DEFLECTION`` (0.36)
+    statics``: 0.10 for ``"linear"``, ``LARGE_DEFLECTION_SHARE`` × ``MAX_DEFLECTION`` (0.56)
     for ``"auto"`` and ``"elastica"``."""
     if statics == "linear":
         return DEFLECTION_LIMIT_FRACTION
     return LARGE_DEFLECTION_SHARE * MAX_DEFLECTION
+
+
+def motor_limited_force_n(
+    contact_point_m: float,
+    travel_rad: float,
+    flexural_rigidity_nm2: float,
+    compliance_rad_per_nm: float = 0.0,
+) -> float:
+    """G(x_c) · travel [N]: the contact force a motor push of ``travel_rad`` past the
+    contact gives (:func:`plant_gain_n_per_rad`); 0 for no travel. With the travel left
+    to the motor's end stop it is the largest force the servo can reach at x_c (on the
+    geometrically exact beak the force stalled within 1 % of it at 250 and 290 mm)."""
+    if not travel_rad > 0.0:
+        return 0.0
+    return travel_rad * plant_gain_n_per_rad(
+        contact_point_m, flexural_rigidity_nm2, compliance_rad_per_nm
+    )
 
 
 def plant_gain_n_per_rad(
@@ -77,6 +94,7 @@ __all__ = [
     "DEFLECTION_LIMIT_FRACTION",
     "LARGE_DEFLECTION_SHARE",
     "deflection_limited_force_n",
+    "motor_limited_force_n",
     "plant_gain_n_per_rad",
     "validity_limit_fraction",
 ]

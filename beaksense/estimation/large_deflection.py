@@ -67,16 +67,16 @@ N_LIMIT_ATTITUDES = 24
 #: Attitudes at which the table is built (harmonics 0..2 of θu).
 N_ATTITUDES = 5
 #: Table grid: nodes in u and in v, the u range beyond [x2, L] [m] and the largest v.
-N_POINT_NODES = 34
-N_DEFLECTION_NODES = 28
+N_POINT_NODES = 41
+N_DEFLECTION_NODES = 44
 POINT_MARGIN_LOW_M = 0.004
-POINT_MARGIN_HIGH_M = 0.034
-MAX_DEFLECTION = 0.45
+POINT_MARGIN_HIGH_M = 0.09
+MAX_DEFLECTION = 0.7
 NEWTON_ITERATIONS = 4
 #: Samples per piece of the batch path.
 BATCH_CHUNK = 8192
 #: Version of the table's layout, part of the cache key.
-TABLE_VERSION = 4
+TABLE_VERSION = 5
 
 _TWO_PI = 2.0 * math.pi
 # result codes of correct(): OK, beyond the table, ambiguous

@@ -20,7 +20,7 @@ force, never on the estimate:
   the motion and the steady-state error after it.
 
 Large deflection: with ``[estimator] statics = "auto"`` the estimator stays valid up to a
-linear tip deflection of 36 % of L (:func:`beaksense.control.schedule.
+linear tip deflection of 56 % of L (:func:`beaksense.control.schedule.
 validity_limit_fraction`), so the controller's cap is there, not at the paper's 10 %. The
 grasps whose setpoint deflects the tip by more than 10 % of L (where the linear FE beam's
 small-deflection hypothesis fails) run on the geometrically exact beam
@@ -43,15 +43,22 @@ from beaksense.config import SensorConfig
 from beaksense.control.grasp import (
     DEFLECTION_SETPOINT_FRACTION,
     MOMENT_RANGE_FRACTION,
+    MOTOR_RANGE_FRACTION,
     SETPOINT_FRACTION,
 )
 from beaksense.control.schedule import (
     DEFLECTION_LIMIT_FRACTION,
     deflection_limited_force_n,
+    motor_limited_force_n,
     validity_limit_fraction,
 )
 from beaksense.errors import SimulationError
-from beaksense.sim.closed_loop import ClosedLoopResult, object_motion, simulate_force_control
+from beaksense.sim.closed_loop import (
+    DEFAULT_CONTACT_ANGLE_RAD,
+    ClosedLoopResult,
+    object_motion,
+    simulate_force_control,
+)
 from beaksense.sim.sensors import NOISE_PRESETS, sensor_model_from_options
 from beaksense.sim.servo import ServoParams
 from beaksense.sim.simulator import BeakModel, SimulationParams
@@ -85,8 +92,9 @@ def _controller(cfg: SensorConfig) -> Any:
 
 def setpoint_cap_n(cfg: SensorConfig, contact_point_m: float) -> float:
     """The controller's largest setpoint at x_c [N] (force limit, the estimator's validity
-    with ``[estimator] statics``, the gauges' range)."""
-    return float(_controller(cfg).setpoint_cap_n(contact_point_m))
+    with ``[estimator] statics``, the gauges' range, the motor's travel from the study's
+    contact angle to ``min_angle_rad``)."""
+    return float(_controller(cfg).setpoint_cap_n(contact_point_m, DEFAULT_CONTACT_ANGLE_RAD))
 
 
 def cap_reason(cfg: SensorConfig, contact_point_m: float) -> str:
@@ -103,6 +111,16 @@ def cap_reason(cfg: SensorConfig, contact_point_m: float) -> str:
         ),
         f"the gauges' range (F x_c > 90 % of {s.moment_range_nm:g} N·m)": (
             MOMENT_RANGE_FRACTION * s.moment_range_nm / contact_point_m
+        ),
+        f"the motor's travel (from contact at {math.degrees(DEFAULT_CONTACT_ANGLE_RAD):g}° "
+        f"to min_angle_rad = {s.min_angle_rad:g} rad)": (
+            MOTOR_RANGE_FRACTION
+            * motor_limited_force_n(
+                contact_point_m,
+                DEFAULT_CONTACT_ANGLE_RAD - s.min_angle_rad,
+                s.flexural_rigidity_nm2,
+                s.compliance_rad_per_nm,
+            )
         ),
     }
     return min(caps, key=lambda k: caps[k])
@@ -326,11 +344,19 @@ def run_study(
     from beaksense.sim.corotational import CorotationalBeak
 
     cfg = cfg or SensorConfig()
+    # the caps as the controller of the compliant-servo grasps sees them (the closed loop
+    # gives it the simulated servo's compliance, which lowers the motor's reach)
+    servo = ServoParams()
+    cap_cfg = cfg
+    if cfg.estimator.servo_compliance_rad_per_nm == 0:
+        cap_cfg = cfg.with_values(
+            estimator__servo_compliance_rad_per_nm=1.0 / servo.stiffness_nm_rad
+        )
     pairs = [(x, f) for x in contact_points_m for f in setpoints_n]
-    ok = [(x, f) for x, f in pairs if feasible(cfg, x, f)]
+    ok = [(x, f) for x, f in pairs if feasible(cap_cfg, x, f)]
     study = ControlStudy(
         capped=[
-            CappedPair(x, f, cap_reason(cfg, x), setpoint_cap_n(cfg, x))
+            CappedPair(x, f, cap_reason(cap_cfg, x), setpoint_cap_n(cap_cfg, x))
             for x, f in pairs
             if (x, f) not in ok
         ],

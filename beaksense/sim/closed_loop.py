@@ -539,6 +539,10 @@ def object_motion(
     return x_of_t
 
 
+#: Beak angle at which the simulated object is touched [rad] (θ of the contact surface).
+DEFAULT_CONTACT_ANGLE_RAD = math.radians(10.0)
+
+
 def simulate_force_control(
     cfg: SensorConfig,
     contact_point_m: float | Callable[[float], float],
@@ -549,7 +553,7 @@ def simulate_force_control(
     duration_s: float = 1.5,
     pre_hold_s: float = 0.1,
     open_angle_rad: float = math.radians(15.0),
-    contact_angle_rad: float = math.radians(10.0),
+    contact_angle_rad: float = DEFAULT_CONTACT_ANGLE_RAD,
     attitude_rad: float = 0.0,
     setpoint_steps: Sequence[tuple[float, float]] = (),
     release_at_s: float | None = None,
