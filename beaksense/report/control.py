@@ -58,6 +58,7 @@ from beaksense.sim.closed_loop import (
     ClosedLoopResult,
     object_motion,
     simulate_force_control,
+    with_servo_compliance,
 )
 from beaksense.sim.sensors import NOISE_PRESETS, sensor_model_from_options
 from beaksense.sim.servo import ServoParams
@@ -346,12 +347,7 @@ def run_study(
     cfg = cfg or SensorConfig()
     # the caps as the controller of the compliant-servo grasps sees them (the closed loop
     # gives it the simulated servo's compliance, which lowers the motor's reach)
-    servo = ServoParams()
-    cap_cfg = cfg
-    if cfg.estimator.servo_compliance_rad_per_nm == 0:
-        cap_cfg = cfg.with_values(
-            estimator__servo_compliance_rad_per_nm=1.0 / servo.stiffness_nm_rad
-        )
+    cap_cfg = with_servo_compliance(cfg, ServoParams())
     pairs = [(x, f) for x in contact_points_m for f in setpoints_n]
     ok = [(x, f) for x, f in pairs if feasible(cap_cfg, x, f)]
     study = ControlStudy(

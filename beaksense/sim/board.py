@@ -20,7 +20,7 @@ from beaksense.errors import DeviceTimeoutError, UsageError
 from beaksense.io import protocol as proto
 from beaksense.io.emulator import PtyDevice
 from beaksense.io.rawcsv import si_to_raw
-from beaksense.sim.closed_loop import SampleReader, SteppedBeak
+from beaksense.sim.closed_loop import SampleReader, SteppedBeak, with_servo_compliance
 from beaksense.sim.simulator import SimulationParams
 
 #: Faults of the closed-loop board (``emulate --model fe --faults ...``).
@@ -116,10 +116,7 @@ def emulate_fe(
     if unknown:
         raise UsageError(f"unknown fault(s) {unknown}; known: {', '.join(CONTROL_FAULT_KINDS)}")
     sim_params = params if isinstance(params, SimulationParams) else SimulationParams()
-    if not sim_params.servo.rigid and cfg.estimator.servo_compliance_rad_per_nm == 0:
-        cfg = cfg.with_values(
-            estimator__servo_compliance_rad_per_nm=1.0 / sim_params.servo.stiffness_nm_rad
-        )
+    cfg = with_servo_compliance(cfg, sim_params.servo)
     ctl = cfg.control
     T = cfg.estimator.sample_period_s
 

@@ -33,6 +33,7 @@ from numpy.typing import NDArray
 from beaksense.config import SensorConfig
 from beaksense.errors import SimulationError
 from beaksense.sim.integrator import KernelInputs, run_kernel
+from beaksense.sim.servo import ServoParams
 from beaksense.sim.simulator import BeakModel, SimulationParams
 
 
@@ -539,6 +540,14 @@ def object_motion(
     return x_of_t
 
 
+def with_servo_compliance(cfg: SensorConfig, servo: ServoParams) -> SensorConfig:
+    """``cfg`` with the simulated compliant servo's compliance 1/k_s given to the estimator
+    and the gain schedule, unless the servo is rigid or the configuration sets one."""
+    if servo.rigid or cfg.estimator.servo_compliance_rad_per_nm != 0:
+        return cfg
+    return cfg.with_values(estimator__servo_compliance_rad_per_nm=1.0 / servo.stiffness_nm_rad)
+
+
 #: Beak angle at which the simulated object is touched [rad] (θ of the contact surface).
 DEFAULT_CONTACT_ANGLE_RAD = math.radians(10.0)
 
@@ -607,8 +616,8 @@ def simulate_force_control(
         raise SimulationError(f"duration {duration_s} s must be > 0")
     params = params or (model.params if model is not None else SimulationParams())
     servo = params.servo
-    if match_compliance and not servo.rigid and cfg.estimator.servo_compliance_rad_per_nm == 0:
-        cfg = cfg.with_values(estimator__servo_compliance_rad_per_nm=1.0 / servo.stiffness_nm_rad)
+    if match_compliance:
+        cfg = with_servo_compliance(cfg, servo)
     f_ref = cfg.control.force_n if force_n is None else float(force_n)
     if not (math.isfinite(f_ref) and f_ref > 0):
         raise SimulationError(f"force setpoint {f_ref} N must be > 0")
@@ -713,4 +722,5 @@ __all__ = [
     "SteppedExactBeak",
     "object_motion",
     "simulate_force_control",
+    "with_servo_compliance",
 ]
