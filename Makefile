@@ -4,7 +4,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: demo reproduce test bench lint format clean
+.PHONY: demo reproduce test test-simd bench lint format clean
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -20,6 +20,13 @@ reproduce: $(STAMP)
 
 test: $(STAMP)
 	MPLBACKEND=Agg $(BIN)/python -m pytest -q
+
+# The twin and golden tests again with NumPy's SIMD dispatch limited to its baseline (every
+# dispatched feature this CPU has switched off), as on an older CPU: their tolerances must
+# come from round-off, not from this machine's last bits.
+test-simd: $(STAMP)
+	NPY_DISABLE_CPU_FEATURES="$$($(BIN)/python -c "import numpy as np; print(' '.join(np.show_config(mode='dicts')['SIMD Extensions'].get('found', [])))")" \
+	MPLBACKEND=Agg $(BIN)/python -W error::ImportWarning -m pytest -q -m "twin or golden"
 
 bench: $(STAMP)
 	MPLBACKEND=Agg $(BIN)/python benchmarks/run_benchmarks.py --out benchmarks/results.md
@@ -38,7 +45,8 @@ clean:
 .PHONY: fuzz soak
 
 fuzz: $(STAMP)
-	BEAKSENSE_FUZZ_EXAMPLES=200000 MPLBACKEND=Agg $(BIN)/python -m pytest -q tests/test_fuzz.py
+	BEAKSENSE_FUZZ_EXAMPLES=200000 BEAKSENSE_HYPOTHESIS_PROFILE=random MPLBACKEND=Agg \
+	$(BIN)/python -m pytest -q -m fuzz
 
 soak: $(STAMP)
 	$(BIN)/python benchmarks/soak.py --out benchmarks/soak.md

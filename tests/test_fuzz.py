@@ -2,7 +2,8 @@
 
 Invariants: no exception other than ``LogFormatError`` escapes a reader; nothing escapes the
 live reader or the pipeline; every output is finite or flagged. ``make test`` runs
-``BEAKSENSE_FUZZ_EXAMPLES`` (default 10 000) examples per target; ``make fuzz`` runs more.
+``BEAKSENSE_FUZZ_EXAMPLES`` (default 300, derandomised: the same examples on every machine)
+per target; ``make fuzz`` runs 200 000 with fresh random draws.
 """
 
 from __future__ import annotations
@@ -26,7 +27,7 @@ from beaksense.io.formats import iter_samples, read_recording, write_recording
 from beaksense.recording import Recording
 from beaksense.runner import LiveSession
 
-N = int(os.environ.get("BEAKSENSE_FUZZ_EXAMPLES", "10000"))
+N = int(os.environ.get("BEAKSENSE_FUZZ_EXAMPLES", "300"))
 FUZZ = settings(
     max_examples=N,
     deadline=None,

@@ -22,6 +22,13 @@ from beaksense.estimation.lowpass import SignalFilters
 from beaksense.model.free_motion import FreeMotionPredictor, free_motion_model
 from beaksense.recording import Recording
 from beaksense.synthetic import minimum_jerk, synthetic_grasp, synthetic_recording
+from tests.roundoff import (
+    ELEMENTARY_FUNCTION_ULP,
+    UNIT_ROUNDOFF,
+    gamma,
+    impulse_response_l1,
+    recursive_filter_bound,
+)
 from tests.test_pipeline import assert_same
 
 CFG = SensorConfig()
@@ -188,9 +195,25 @@ def test_free_motion_predictor_array_twin_equals_scalar_step():
     b = FreeMotionPredictor(free_motion_model(CFG), T)
     a.reset(theta[0])
     b.reset(theta[0])
-    steps = [a.step(x) for x in theta]
+    steps = np.array([a.step(x) for x in theta])
     arrays = np.concatenate([b.predict_arrays(theta[:150]), b.predict_arrays(theta[150:])])
-    np.testing.assert_allclose(arrays, steps, rtol=1e-11, atol=1e-14)
+    # the tolerance is the round-off of the two evaluation orders (one DF2T recursion of
+    # both inputs against two lfilter passes summed): the theta and gravity filters' bounds,
+    # np.cos against math.cos (a few ulp of g), and the final sums with the static moment
+    g = a.gravity_m_s2
+    out = float(np.max(np.abs(steps - a.static_nm)))
+    u_theta = float(np.max(np.abs(theta - theta[0])))
+    u_gravity = float(np.max(np.abs(g * np.cos(theta) - g * math.cos(theta[0]))))
+    cos_error = 2 * (ELEMENTARY_FUNCTION_ULP + 1) * UNIT_ROUNDOFF * g
+    bound = (
+        recursive_filter_bound(a.b_theta, a.a_den, u_theta, out)
+        + recursive_filter_bound(a.b_gravity, a.a_den, u_gravity, out)
+        + np.abs(a.b_gravity).sum() * impulse_response_l1(a.a_den) * cos_error
+        + gamma(3) * float(np.max(np.abs(steps)))
+    )
+    np.testing.assert_allclose(arrays, steps, rtol=0, atol=bound)
+    # a wrong coefficient is far outside that bound (the test can fail)
+    assert bound < 1e-8 * float(np.max(np.abs(steps)))
     # at rest the prediction is the static moment −ρ g cos θ L²/2
     a.reset(0.4)
     rest = [a.step(0.4) for _ in range(50)]

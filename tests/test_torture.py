@@ -160,6 +160,29 @@ def _truncate(src: str, fraction: float, name: str):
     return setup
 
 
+def _truncate_plain_mcap(fraction: float, name: str):
+    """Setup: the grasp as an uncompressed MCAP, cut at ``fraction`` of its size.
+
+    Uncompressed, the file's layout depends only on the number of messages and their
+    fields, not on the last bits of the samples nor on the compressor's version, so the
+    byte offset in the warning is the same on every machine (a golden holds no
+    compressed offsets)."""
+
+    def setup(d: Path) -> None:
+        from beaksense.io.mcap_io import McapRecordingWriter
+
+        rec = _grasp()
+        src = d / f"plain-{name}"
+        writer = McapRecordingWriter(src, [], rec.source, CFG, chunk_size=16384, compression="none")
+        for row in zip(rec.t, rec.gamma1, rec.gamma2, rec.theta_m, rec.theta_l, strict=True):
+            writer.write_sample(*(float(v) for v in row))
+        writer.close()
+        data = src.read_bytes()
+        (d / name).write_bytes(data[: int(len(data) * fraction)])
+
+    return setup
+
+
 def _parquet_time(kind: str):
     def setup(d: Path) -> None:
         import pyarrow as pa
@@ -1087,7 +1110,7 @@ CASES: list[Case] = [
         "estimate {d}/t.mcap",
         0,
         ("t.mcap",),
-        setup=_truncate("grasp.mcap", 0.5, "t.mcap"),
+        setup=_truncate_plain_mcap(0.5, "t.mcap"),
     ),
     Case(
         "mcap-garbage",
@@ -1223,14 +1246,21 @@ def run_case(case: Case, base: Path, root: Path) -> Outcome:
     return out
 
 
-#: A number printed at full precision (e.g. a threshold for the config file): the table
-#: shows 10 significant digits, as the last ones follow the CPU's rounding (fused
-#: multiply-adds in the compiled simulator) and the table must not change between machines.
-_LONG_NUMBER = re.compile(r"\d+\.\d{11,}(?:[eE][+-]?\d+)?")
+#: A number printed at full precision (e.g. a threshold for the config file). Its last
+#: digits follow the CPU (fused multiply-adds, NumPy's SIMD ``exp`` in the synthetic noise:
+#: relative differences of ~1e-13 seen between machines), so the table keeps
+#: :data:`_GOLDEN_DIGITS` significant digits, far above that round-off and far below what
+#: would hide a wrong number.
+_LONG_NUMBER = re.compile(r"\d+\.\d+(?:[eE][+-]?\d+)?")
+_GOLDEN_DIGITS = 6
 
 
-def _ten_digits(match: re.Match[str]) -> str:
-    return f"{float(match.group()):.10g}"
+def _golden_digits(match: re.Match[str]) -> str:
+    text = match.group()
+    mantissa = text.split("e")[0].split("E")[0].replace(".", "").strip("0")
+    if len(mantissa) <= _GOLDEN_DIGITS:
+        return text
+    return f"{float(text):.{_GOLDEN_DIGITS}g}"
 
 
 def _table(outcomes: list[Outcome]) -> str:
@@ -1261,7 +1291,7 @@ def _table(outcomes: list[Outcome]) -> str:
         cmd = o.case.args.replace("{d}", "DIR")
         if o.case.stdin is not None:
             cmd += " < stdin"
-        key = _LONG_NUMBER.sub(_ten_digits, o.last).replace("|", "\\|")
+        key = _LONG_NUMBER.sub(_golden_digits, o.last).replace("|", "\\|")
         if len(key) > 220:
             key = key[:217] + "..."
         lines.append(f"| {i} | {o.case.name} | `beaksense {cmd}` | {o.code} | {key} |")
