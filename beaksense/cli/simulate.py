@@ -6,6 +6,7 @@ Examples::
     beaksense simulate --contact-mm 150 --push-deg 10 --noise typical --out noisy.csv
     beaksense simulate --free --speed 2 --out free.csv      # for calibrate-threshold
     beaksense simulate --contact-mm 150 --push-deg 20 --beam nonlinear --out large.csv
+    beaksense simulate --contact-mm 250 --push-deg 3 --engine pyelastica --out rod.csv
     beaksense estimate grasp.csv
 """
 
@@ -123,9 +124,8 @@ def _parse_noise(values: tuple[str, ...]) -> dict[str, Any]:
 @click.option(
     "--elements",
     type=click.IntRange(4, 2000),
-    default=120,
-    show_default=True,
-    help="Finite elements, in [4, 2000].",
+    default=None,
+    help="Finite elements, in [4, 2000] (default 120; 40 with --engine pyelastica).",
 )
 @click.option(
     "--step-ms",
@@ -185,6 +185,52 @@ def _parse_noise(values: tuple[str, ...]) -> dict[str, Any]:
     show_default=True,
     help="Nonlinear beam: frictionless sliding contact or a sticking material point.",
 )
+@click.option(
+    "--engine",
+    type=click.Choice(["beaksense", "pyelastica"]),
+    default="beaksense",
+    show_default=True,
+    help="Simulator: the project's FE beams (--beam) or PyElastica's Cosserat rod, an "
+    "independent simulator (the [elastica] extra; a few s of CPU per simulated second).",
+)
+@click.option(
+    "--object-stiffness",
+    type=finite(1.0, 1e9),
+    default=None,
+    help="--engine pyelastica: the object's contact stiffness [N/m], in [1, 1e9] (default "
+    "1e5: rigid; hundreds of N/m: a soft object).",
+)
+@click.option(
+    "--object-frame",
+    type=click.Choice(["world", "body"]),
+    default="world",
+    show_default=True,
+    help="--engine pyelastica: the object is fixed in the world or held by the lower "
+    "mandible (it moves with a pitching body).",
+)
+@click.option(
+    "--pitch-deg",
+    type=finite(0.0, 30.0),
+    default=0.0,
+    show_default=True,
+    help="--engine pyelastica: the body pitches sinusoidally with this amplitude [deg], in "
+    "[0, 30] (a flapping robot).",
+)
+@click.option(
+    "--pitch-hz",
+    type=finite(0.0, 100.0),
+    default=4.5,
+    show_default=True,
+    help="--engine pyelastica: frequency of the body's pitching [Hz], in [0, 100].",
+)
+@click.option(
+    "--pivot-mm",
+    type=finite(0.0, 1000.0),
+    default=0.0,
+    show_default=True,
+    help="--engine pyelastica: the body pitches about a point this far behind the hub "
+    "axis [mm], in [0, 1000] (so the hub also moves).",
+)
 @click.option("--free", is_flag=True, help="Free motion (no object), for calibrate-threshold.")
 @click.option(
     "--to-deg",
@@ -225,17 +271,25 @@ def simulate_cmd(
     kernel: str,
     beam: str,
     contact_mode: str,
+    engine: str,
+    object_stiffness: float | None,
+    object_frame: str,
+    pitch_deg: float,
+    pitch_hz: float,
+    pivot_mm: float,
     free: bool,
     to_deg: float,
     force: bool,
     control: str | None,
     force_n: float | None,
 ) -> None:
-    """Simulate a grasp (or a free motion) of the FE beak and write the log.
+    """Simulate a grasp (or a free motion) of the beak and write the log.
 
     The log has the columns of docs/log-format.md, as the sensors see them, and the ground
     truth as extra columns (true_force_n, true_contact, theta_hub, …) that
-    `beaksense estimate` ignores.
+    `beaksense estimate` ignores. `--engine pyelastica` runs PyElastica's Cosserat rod
+    instead of the project's FE beams (docs/simulator.md), with soft objects and a
+    pitching body.
     """
     from beaksense.config import load_config
     from beaksense.sim.integrator import IntegratorParams, kernel_for_one_run
@@ -245,6 +299,25 @@ def simulate_cmd(
     from beaksense.sim.simulator import SimulationParams
 
     check_outputs_or_exit([("--out", out_path, "recording")], [config_path], force)
+    pyelastica = engine == "pyelastica"
+    if not pyelastica and (object_stiffness is not None or pitch_deg > 0 or pivot_mm > 0):
+        raise click.UsageError(
+            "--object-stiffness, --pitch-deg and --pivot-mm need --engine pyelastica"
+        )
+    if pyelastica and (control is not None or beam != "linear" or contact_mode != "slide"):
+        raise click.UsageError(
+            "--engine pyelastica runs open-loop grasps and free motions of its own rod "
+            "(no --control, --beam or --contact)"
+        )
+    if pyelastica:  # the extra, before any work
+        from beaksense.extras import require
+
+        try:
+            require("elastica", "--engine pyelastica")
+        except BeaksenseError as exc:
+            raise click.ClickException(str(exc)) from exc
+    if elements is None:
+        elements = 40 if pyelastica else 120
     try:
         cfg = load_config(config_path)
         sensors = sensor_model_from_options(_parse_noise(noise))
@@ -265,6 +338,26 @@ def simulate_cmd(
         if control is not None:
             _closed_loop(cfg, params, contact_mm, force_n, hold_s, out_path, beam)
             return
+        model = None
+        if pyelastica:
+            from beaksense.sim.cosserat import (
+                BodyMotion,
+                CosseratBeak,
+                CosseratParams,
+                ObjectModel,
+            )
+
+            obj = ObjectModel(frame=object_frame)
+            if object_stiffness is not None:
+                obj = ObjectModel(stiffness_n_per_m=object_stiffness, frame=object_frame)
+            body = BodyMotion(
+                pitch_amplitude_rad=math.radians(pitch_deg),
+                pitch_frequency_hz=pitch_hz if pitch_deg > 0 else 0.0,
+                pivot_distance_m=pivot_mm * 1e-3,
+            )
+            model = CosseratBeak(
+                cfg, params, CosseratParams(n_elements=max(8, elements)), body=body, obj=obj
+            )
         if free:
             result = simulate_free_motion(
                 cfg,
@@ -275,6 +368,7 @@ def simulate_cmd(
                 hold_s=hold_s,
                 params=params,
                 beam=beam,
+                model=model,
             )
         else:
             if contact_mm is None:
@@ -294,6 +388,7 @@ def simulate_cmd(
                 manoeuvre=man,
                 beam=beam,
                 contact=contact_mode,
+                model=model,
             )
         from beaksense.io.formats import write_recording
 

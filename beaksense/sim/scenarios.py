@@ -40,6 +40,15 @@ from beaksense.sim.simulator import (
 
 if TYPE_CHECKING:
     from beaksense.sim.corotational import CorotationalBeak
+    from beaksense.sim.cosserat import CosseratBeak
+
+
+def model_beam(model: object) -> str:
+    """The label of a model's beam: "linear", "nonlinear" or "cosserat" (PyElastica)."""
+    if isinstance(model, BeakModel):
+        return "linear"
+    return str(getattr(model, "beam", "nonlinear"))
+
 
 NOMINAL_PEAK_RATE_RAD_S = 1.0
 
@@ -62,14 +71,33 @@ NONLINEAR_TRUTH_COLUMNS: dict[str, str] = {
     "true_contact_arc_length_m": "arc length s_c of the contact point [m] (nan out of contact)",
 }
 
+#: Extra ground truth of the PyElastica engine (``engine="pyelastica"``).
+COSSERAT_TRUTH_COLUMNS: dict[str, str] = {
+    "true_force_mean_n": "contact force averaged over the sample interval [N]",
+    "true_contact_moment_nm": "the contact force's moment about the hub axis, averaged over "
+    "the sample interval [N·m]",
+}
+
 #: Beam models of the simulator: the linear FE beam and the geometrically exact one.
 BEAMS = ("linear", "nonlinear")
+#: Simulation engines: the project's own beams (``beam`` chooses which) and PyElastica's
+#: Cosserat rod (:mod:`beaksense.sim.cosserat`, the extra ``[elastica]``), an independent
+#: simulator for validation.
+ENGINES = ("beaksense", "pyelastica")
 
 
 def _make_model(
-    cfg: SensorConfig, params: SimulationParams, beam: str, contact: str
-) -> BeakModel | CorotationalBeak:
-    """The beam model for ``beam`` ("linear" or "nonlinear")."""
+    cfg: SensorConfig, params: SimulationParams, beam: str, contact: str, engine: str = "beaksense"
+) -> BeakModel | CorotationalBeak | CosseratBeak:
+    """The model for ``engine`` and ``beam`` ("linear" or "nonlinear")."""
+    if engine == "pyelastica":
+        if contact != "slide":
+            raise SimulationError("the PyElastica engine's contact slides (contact='slide')")
+        from beaksense.sim.cosserat import CosseratBeak
+
+        return CosseratBeak(cfg, params)
+    if engine != "beaksense":
+        raise SimulationError(f"engine {engine!r} is not one of {', '.join(ENGINES)}")
     if beam == "linear":
         if contact != "slide":
             raise SimulationError(
@@ -191,7 +219,16 @@ class SimulationResult:
             f"elements = {p.n_elements}, internal step = {self.raw.step_s * 1e3:.6g} ms, "
             f"servo = {'rigid' if p.servo.rigid else f'k_s = {p.servo.stiffness_nm_rad} N·m/rad'}",
         ]
-        if self.beam != "linear":
+        if self.beam == "cosserat":
+            lines[0] = (
+                "beaksense simulation (PyElastica Cosserat rod); extra columns are ground truth"
+            )
+            lines[1] = (
+                f"elements = {getattr(self.raw, 'n_elements', '?')}, internal step = "
+                f"{self.raw.step_s * 1e6:.6g} µs (explicit), servo = "
+                f"{'rigid' if p.servo.rigid else f'k_s = {p.servo.stiffness_nm_rad} N·m/rad'}"
+            )
+        elif self.beam != "linear":
             lines.append(f"beam = {self.beam} (geometrically exact, co-rotational)")
         if self.contact_point_m is not None:
             lines.append(
@@ -233,6 +270,13 @@ def _build_result(
     s_c = getattr(raw, "contact_arc_length_m", None)
     if s_c is not None:
         extras["true_contact_arc_length_m"] = s_c
+    for column, attribute in (
+        ("true_force_mean_n", "contact_force_mean_n"),
+        ("true_contact_moment_nm", "contact_moment_mean_nm"),
+    ):
+        values = getattr(raw, attribute, None)
+        if values is not None:
+            extras[column] = values
     rec = Recording.from_arrays(
         raw.t_s, g1, g2, th_m, th_l, extras=extras, source="<beaksense simulation>"
     )
@@ -255,9 +299,10 @@ def simulate_grasp(
     manoeuvre: GraspManoeuvre | None = None,
     trajectory: Trajectory | None = None,
     duration_s: float | None = None,
-    model: BeakModel | CorotationalBeak | None = None,
+    model: BeakModel | CorotationalBeak | CosseratBeak | None = None,
     beam: str = "linear",
     contact: str = "slide",
+    engine: str = "beaksense",
 ) -> SimulationResult:
     """Simulate the paper's grasp: close, hit the object at x_c, push Δθ, hold.
 
@@ -286,6 +331,10 @@ def simulate_grasp(
     contact : {"slide", "stick"}
         Nonlinear beam only: frictionless sliding contact (default) or a sticking
         material point.
+    engine : {"beaksense", "pyelastica"}
+        The project's beams (default) or PyElastica's Cosserat rod
+        (:class:`~beaksense.sim.cosserat.CosseratBeak`; pass one as ``model`` for a soft
+        object or a pitching body).
 
     Raises
     ------
@@ -300,8 +349,8 @@ def simulate_grasp(
         )
     man = manoeuvre or GraspManoeuvre()
     params = params or (model.params if model is not None else SimulationParams())
-    model = model or _make_model(cfg, params, beam, contact)
-    beam = "linear" if isinstance(model, BeakModel) else "nonlinear"
+    model = model or _make_model(cfg, params, beam, contact, engine)
+    beam = model_beam(model)
     theta_c = man.contact_angle_rad
     if trajectory is None:
         ramp = min(man.ramp_rad, man.open_angle_rad - theta_c)
@@ -343,8 +392,9 @@ def simulate_free_motion(
     pre_hold_s: float = 0.1,
     hold_s: float = 0.5,
     params: SimulationParams | None = None,
-    model: BeakModel | CorotationalBeak | None = None,
+    model: BeakModel | CorotationalBeak | CosseratBeak | None = None,
     beam: str = "linear",
+    engine: str = "beaksense",
 ) -> SimulationResult:
     """Simulate a free move of the beak (no object) from ``start_rad`` to ``end_rad``.
 
@@ -365,10 +415,12 @@ def simulate_free_motion(
     params, model : optional
     beam : {"linear", "nonlinear"}
         The linear FE beam (default) or the geometrically exact one.
+    engine : {"beaksense", "pyelastica"}
+        The project's beams (default) or PyElastica's Cosserat rod.
     """
     params = params or (model.params if model is not None else SimulationParams())
-    model = model or _make_model(cfg, params, beam, "slide")
-    beam = "linear" if isinstance(model, BeakModel) else "nonlinear"
+    model = model or _make_model(cfg, params, beam, "slide", engine)
+    beam = model_beam(model)
     if ramp_rad is None:
         traj = Trajectory.move(start_rad, end_rad, pre_hold_s, peak_rate_rad_s)
     else:
@@ -401,12 +453,15 @@ def free_motion_set(
 
 __all__ = [
     "BEAMS",
+    "COSSERAT_TRUTH_COLUMNS",
+    "ENGINES",
     "NOMINAL_PEAK_RATE_RAD_S",
     "NONLINEAR_TRUTH_COLUMNS",
     "TRUTH_COLUMNS",
     "GraspManoeuvre",
     "SimulationResult",
     "free_motion_set",
+    "model_beam",
     "simulate_free_motion",
     "simulate_grasp",
 ]
