@@ -430,6 +430,37 @@ def simulate_free_motion(
     return _build_result(cfg, params, raw, None, None, beam)
 
 
+def simulate_trajectory(
+    cfg: SensorConfig,
+    trajectory: Trajectory,
+    duration_s: float,
+    *,
+    theta_l_rad: float = 0.0,
+    params: SimulationParams | None = None,
+    model: BeakModel | CorotationalBeak | CosseratBeak | None = None,
+    beam: str = "linear",
+    engine: str = "beaksense",
+) -> SimulationResult:
+    """Simulate any commanded opening angle θ_cmd(t) with no object (e.g. random moves).
+
+    Parameters
+    ----------
+    cfg : SensorConfig
+    trajectory : Trajectory
+        The command, from static equilibrium at its initial angle.
+    duration_s : float
+        Simulated time [s].
+    theta_l_rad : float
+        Lower-mandible attitude [rad] (a PyElastica model's body may pitch about it).
+    params, model, beam, engine : optional
+        As :func:`simulate_free_motion`.
+    """
+    params = params or (model.params if model is not None else SimulationParams())
+    model = model or _make_model(cfg, params, beam, "slide", engine)
+    raw = model.run(trajectory, theta_l_rad, duration_s, None)
+    return _build_result(cfg, params, raw, None, None, model_beam(model))
+
+
 def free_motion_set(
     cfg: SensorConfig,
     peak_rates_rad_s: Sequence[float] = (0.5, 1.0, 2.0),
@@ -464,4 +495,5 @@ __all__ = [
     "model_beam",
     "simulate_free_motion",
     "simulate_grasp",
+    "simulate_trajectory",
 ]
