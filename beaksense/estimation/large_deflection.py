@@ -156,20 +156,23 @@ class LargeDeflectionTable:
         )
 
     def _coordinates(
-        self, point_m: float, force_n: float, theta_u_rad: float
+        self, point_m: float, force_n: float, theta_u_rad: float, fit_force_n: float = 0.0
     ) -> tuple[float, float, float, float, float]:
         """(u, F, v, cos θu, sin θu) of the table for the linear estimate (u_lin, F_lin):
-        the exact free moments Δ1, Δ2 of the weight are taken out first."""
+        the exact free moments Δ1, Δ2 of the weight are taken out first, from the point at
+        the force scale ``fit_force_n`` of the moments it was read from (default
+        ``force_n``) and from the force as they are (:meth:`correct`)."""
         c, s = math.cos(theta_u_rad), math.sin(theta_u_rad)
         c2, s2 = c * c - s * s, 2.0 * c * s
         h1, h2 = self.free_harmonics
         d1 = h1[0] + h1[1] * c + h1[2] * s + h1[3] * c2 + h1[4] * s2
         d2 = h2[0] + h2[1] * c + h2[2] * s + h2[3] * c2 + h2[4] * s2
         x2 = self.x2_m
-        m1 = force_n * point_m - d1
-        m2 = force_n * (point_m - x2) - d2
-        f = (m1 - m2) / x2
-        u = m1 / f if f != 0.0 else math.nan
+        scale = fit_force_n if fit_force_n > 0.0 else force_n
+        m1 = scale * point_m - d1
+        m2 = scale * (point_m - x2) - d2
+        u = x2 * m1 / (m1 - m2) if m1 != m2 else math.nan
+        f = force_n - (d1 - d2) / x2
         L = self.length_m
         v = f * u * u * (3.0 * L - u) / (6.0 * self.flexural_rigidity_nm2 * L)
         return u, f, v, c, s
@@ -217,25 +220,50 @@ class LargeDeflectionTable:
         return v <= self.linear_limit_at(point_m, theta_u_rad)
 
     def correct(
-        self, point_m: float, force_n: float, theta_u_rad: float
+        self, point_m: float, force_n: float, theta_u_rad: float, fit_force_n: float = 0.0
     ) -> tuple[float, float, int]:
         """(s_c [m], F [N], code) from the linear estimate (u, F_lin) at attitude θu.
 
-        ``code`` is ``OK``, ``BEYOND`` (v outside [0, ``max_deflection``] or u outside the
-        table's range: the values are the table's edge extrapolation) or ``AMBIGUOUS``
-        (two contacts fit). Plain floats, no NumPy.
+        Parameters
+        ----------
+        point_m, force_n : float
+            The linear estimate: x_c,e [m] (eq. 12) and F_c,e [N] (eq. 11).
+        theta_u_rad : float
+            Attitude of the clamp θu [rad].
+        fit_force_n : float
+            The force scale of the moments that ``point_m`` was read from [N]: the
+            weight's free moments Δ1, Δ2 shift a linear point by about Δ / F, at the force
+            of those moments, not of this sample. For one sample's moments it is its own
+            force (the default, any value ≤ 0 or nan); for a point fitted to many samples,
+            their RMS force (:class:`~beaksense.estimation.tracking.ContactTracker`).
+
+        Returns
+        -------
+        tuple
+            s_c [m], F [N] and ``code``: ``OK``, ``BEYOND`` (v outside
+            [0, ``max_deflection``] or u outside the table's range: the values are the
+            table's edge extrapolation) or ``AMBIGUOUS`` (two contacts fit).
+
+        Notes
+        -----
+        Plain floats, no NumPy. As the load vanishes the corrections go to their values at
+        v = 0 (the weight's own share: its axial component, which the linear statics leave
+        out), smoothly and whatever the force of this sample.
         """
         # (_coordinates and _cell, written out: this is the per-sample path)
         c, s = math.cos(theta_u_rad), math.sin(theta_u_rad)
         c2, s2 = c * c - s * s, 2.0 * c * s
         h1, h2 = self.free_harmonics
         x2 = self.x2_m
-        m1 = force_n * point_m - (h1[0] + h1[1] * c + h1[2] * s + h1[3] * c2 + h1[4] * s2)
-        m2 = force_n * (point_m - x2) - (h2[0] + h2[1] * c + h2[2] * s + h2[3] * c2 + h2[4] * s2)
-        f = (m1 - m2) / x2
-        if f == 0.0 or not (f - f == 0.0 and m1 - m1 == 0.0):  # (zero or not finite)
-            return math.nan, math.nan, BEYOND
-        u = m1 / f
+        d1 = h1[0] + h1[1] * c + h1[2] * s + h1[3] * c2 + h1[4] * s2
+        d2 = h2[0] + h2[1] * c + h2[2] * s + h2[3] * c2 + h2[4] * s2
+        scale = fit_force_n if fit_force_n > 0.0 else force_n
+        m1 = scale * point_m - d1
+        dm = m1 - (scale * (point_m - x2) - d2)
+        f = force_n - (d1 - d2) / x2
+        if dm == 0.0 or not (dm - dm == 0.0 and m1 - m1 == 0.0 and f - f == 0.0):
+            return math.nan, math.nan, BEYOND  # (zero or not finite)
+        u = x2 * m1 / dm
         L = self.length_m
         v = f * u * u * (3.0 * L - u) / (6.0 * self.flexural_rigidity_nm2 * L)
         x = (u - self.u0_m) / self.du_m
@@ -289,26 +317,33 @@ class LargeDeflectionTable:
         return p, f, free, masks[0], masks[1], rows
 
     def correct_arrays(
-        self, point_m: ArrayLike, force_n: ArrayLike, theta_u_rad: ArrayLike
+        self,
+        point_m: ArrayLike,
+        force_n: ArrayLike,
+        theta_u_rad: ArrayLike,
+        fit_force_n: ArrayLike = 0.0,
     ) -> tuple[Array, Array, NDArray[np.int8]]:
         """Array twin of :meth:`correct`: (s_c, F, code) element-wise.
 
         Worked through in pieces of ``BATCH_CHUNK`` samples (same results), so that the
         temporaries stay in cache.
         """
-        u, fl, th = np.broadcast_arrays(
+        u, fl, th, ff = np.broadcast_arrays(
             np.asarray(point_m, dtype=float),
             np.asarray(force_n, dtype=float),
             np.asarray(theta_u_rad, dtype=float),
+            np.asarray(fit_force_n, dtype=float),
         )
         shape = u.shape
-        u, fl, th = np.ravel(u), np.ravel(fl), np.ravel(th)
+        u, fl, th, ff = np.ravel(u), np.ravel(fl), np.ravel(th), np.ravel(ff)
         n = u.size
         point, force = np.empty(n), np.empty(n)
         code = np.empty(n, dtype=np.int8)
         for a in range(0, n, BATCH_CHUNK):
             b = min(n, a + BATCH_CHUNK)
-            self._correct_chunk(u[a:b], fl[a:b], th[a:b], point[a:b], force[a:b], code[a:b])
+            self._correct_chunk(
+                u[a:b], fl[a:b], th[a:b], ff[a:b], point[a:b], force[a:b], code[a:b]
+            )
         return point.reshape(shape), force.reshape(shape), code.reshape(shape)
 
     def _correct_chunk(
@@ -316,6 +351,7 @@ class LargeDeflectionTable:
         u: Array,
         fl: Array,
         th: Array,
+        ff: Array,
         point: Array,
         force: Array,
         code: NDArray[np.int8],
@@ -333,12 +369,14 @@ class LargeDeflectionTable:
         basis[:, 4] = 2.0 * c * sn
         d = basis @ free.T  # (n, 2): Δ1, Δ2
         x2, L = self.x2_m, self.length_m
-        m1 = fl * u - d[:, 0]
-        m2 = fl * (u - x2) - d[:, 1]
-        f = (m1 - m2) / x2
+        with np.errstate(invalid="ignore"):
+            scale = np.where(ff > 0.0, ff, fl)
+        m1 = scale * u - d[:, 0]
+        dm = m1 - (scale * (u - x2) - d[:, 1])
+        f = fl - (d[:, 0] - d[:, 1]) / x2
         lu, lv = self.nu - 1, self.nv - 1
         with np.errstate(invalid="ignore", divide="ignore"):
-            uu = m1 / f
+            uu = x2 * m1 / dm
             v = f * uu * uu * (3.0 * L - uu) / (6.0 * self.flexural_rigidity_nm2 * L)
             x = (uu - self.u0_m) / self.du_m
             y = v / self.dv

@@ -392,7 +392,13 @@ class ContactTracker:
                 large = 0  # auto: the linear estimate where it is valid
             else:
                 ratio = force
-                point, force, large = table.correct(point, force, theta_c)
+                # the weight's free moments shift the fitted point at the force scale of the
+                # fitted line, F̃ = Σ w F² / Σ w F (eigenvalue gap 2r = Σ w F² |c|², c the
+                # line's moments per unit force), not at this sample's force
+                wsum = self.lam * self._fsum + force if input_ok else self._fsum
+                c2 = point * point + (point - x2) * (point - x2)
+                fit_force = 2.0 * r / (c2 * wsum) if wsum > 0.0 else 0.0
+                point, force, large = table.correct(point, force, theta_c, fit_force)
                 force_gain *= force / ratio if ratio != 0.0 else 1.0
         # σ_M²: the scatter off the line per degree of freedom, shrunk to the prior
         dof = n - self._n2 / n if n > 0.0 else 0.0
