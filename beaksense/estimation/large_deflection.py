@@ -22,7 +22,15 @@ the weight).
 
 Per sample (:meth:`LargeDeflectionTable.correct`) this is a bilinear interpolation of ten
 plain-float tables — pure Python, no NumPy; :meth:`~LargeDeflectionTable.correct_arrays`
-is its array twin and gives the same numbers.
+is its array twin and gives the same numbers. Δ1, Δ2 shift a linear point by about Δ / F
+at the force of the moments it was read from: for a point fitted to many samples (the
+tracker's) that is the fit's force scale, which the caller passes (``fit_force_n``), not
+the sample's; the force's own share of Δ, (Δ1 − Δ2)/x2, comes off the sample's force.
+
+At θu ≠ 0 the corrections do not vanish with the load: the weight's axial component acts
+through the deflection (first order in the load and in ρ g L³/EI), a term that the linear
+statics leave out, so even a small load's exact contact lies up to ≈ 0.5 mm from the linear
+point on the prototype at ±45°.
 
 Checks that come with the table:
 
@@ -234,8 +242,9 @@ class LargeDeflectionTable:
             The force scale of the moments that ``point_m`` was read from [N]: the
             weight's free moments Δ1, Δ2 shift a linear point by about Δ / F, at the force
             of those moments, not of this sample. For one sample's moments it is its own
-            force (the default, any value ≤ 0 or nan); for a point fitted to many samples,
-            their RMS force (:class:`~beaksense.estimation.tracking.ContactTracker`).
+            force (the default, any value ≤ 0 or nan); for the direction of a line fitted
+            to many samples, Σ w F² / Σ w F over them
+            (:class:`~beaksense.estimation.tracking.ContactTracker`).
 
         Returns
         -------

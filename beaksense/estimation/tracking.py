@@ -57,7 +57,9 @@ impact on, unfiltered:
 * **Large deflection** (``statics``, :mod:`beaksense.estimation.large_deflection`). With
   ``"elastica"`` the fitted point and the force, read as a linear estimate, are mapped
   through the inverse of the exact large-deflection statics (contact arc length and normal
-  force); ``"auto"`` (the default) keeps the linear estimate inside its validity map (within
+  force), the fitted point at the fit's force scale Σ w F² / Σ w F (the free beam's own
+  moments shift it at that scale, not at the last sample's force); ``"auto"`` (the
+  default) keeps the linear estimate inside its validity map (within
   1 mm and 1 % of the exact statics) and switches to the elastica beyond; ``"linear"`` is
   eqs. 10–12 with the 10 % check, as before. With ``"auto"`` and ``"elastica"`` the
   deflection check is the table's: beyond it the estimate is ``DEFLECTION_OVER_LIMIT``, and
