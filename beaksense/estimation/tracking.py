@@ -57,7 +57,9 @@ impact on, unfiltered:
 * **Large deflection** (``statics``, :mod:`beaksense.estimation.large_deflection`). With
   ``"elastica"`` the fitted point and the force, read as a linear estimate, are mapped
   through the inverse of the exact large-deflection statics (contact arc length and normal
-  force); ``"auto"`` (the default) keeps the linear estimate inside its validity map (within
+  force), the fitted point at the fit's force scale Σ w F² / Σ w F (the free beam's own
+  moments shift it at that scale, not at the last sample's force); ``"auto"`` (the
+  default) keeps the linear estimate inside its validity map (within
   1 mm and 1 % of the exact statics) and switches to the elastica beyond; ``"linear"`` is
   eqs. 10–12 with the 10 % check, as before. With ``"auto"`` and ``"elastica"`` the
   deflection check is the table's: beyond it the estimate is ``DEFLECTION_OVER_LIMIT``, and
@@ -392,7 +394,13 @@ class ContactTracker:
                 large = 0  # auto: the linear estimate where it is valid
             else:
                 ratio = force
-                point, force, large = table.correct(point, force, theta_c)
+                # the weight's free moments shift the fitted point at the force scale of the
+                # fitted line, F̃ = Σ w F² / Σ w F (eigenvalue gap 2r = Σ w F² |c|², c the
+                # line's moments per unit force), not at this sample's force
+                wsum = self.lam * self._fsum + force if input_ok else self._fsum
+                c2 = point * point + (point - x2) * (point - x2)
+                fit_force = 2.0 * r / (c2 * wsum) if wsum > 0.0 else 0.0
+                point, force, large = table.correct(point, force, theta_c, fit_force)
                 force_gain *= force / ratio if ratio != 0.0 else 1.0
         # σ_M²: the scatter off the line per degree of freedom, shrunk to the prior
         dof = n - self._n2 / n if n > 0.0 else 0.0
