@@ -222,10 +222,11 @@ class EstimatorConfig:
         strictly_positive=False,
     )
     impact_method: str = _choice(
-        "adaptive",
-        ("adaptive", "fixed"),
-        "beaksense method: impact detector; 'adaptive' thresholds follow the free-motion "
-        "residue's own recent size, 'fixed' is the paper's |residue| > impact_threshold_nm.",
+        "innovations",
+        ("innovations", "fixed"),
+        "beaksense method: impact detector; 'innovations' is a CUSUM on both gauges' "
+        "free-motion innovations over the contact cone (impact_drift_sigmas, "
+        "impact_alarm_sigmas), 'fixed' the paper's |residue| > impact_threshold_nm.",
     )
     force_model: str = _choice(
         "blend",
@@ -253,6 +254,12 @@ class EstimatorConfig:
         "s",
         "beaksense method: the force must stay below release_force_n this long for a release.",
     )
+    light_contact_s: float = _key(
+        1.0,
+        "s",
+        "beaksense method: a contact whose force has not reached release_force_n this long "
+        "after the impact is closed as too light (earlier, the force may still be rising).",
+    )
     max_point_std_m: float = _key(
         0.007, "m", "beaksense method: an estimate is valid only while 1σ of x_c is below this."
     )
@@ -273,8 +280,63 @@ class EstimatorConfig:
         0.0,
         "rad/(N·m)",
         "beaksense method: hub rotation per unit base moment (servo compliance, 1/k_s), for "
-        "the clamp attitude in the gravity terms; 0 for a rigid servo.",
+        "the clamp attitude in the gravity terms and the servo's dynamics in the free-motion "
+        "model; 0 for a rigid servo.",
         strictly_positive=False,
+    )
+    servo_damping_nms_per_rad: float = _key(
+        0.01,
+        "N·m·s/rad",
+        "beaksense method, compliant servo: the damping c_s between the command and the hub "
+        "(the prototype's servo: 0.01).",
+        strictly_positive=False,
+    )
+    hub_inertia_kg_m2: float = _key(
+        2e-6,
+        "kg·m^2",
+        "beaksense method, compliant servo: moment of inertia of the hub and clamp about the "
+        "joint (the prototype's: 2e-6).",
+        strictly_positive=False,
+    )
+    body_pivot_m: float = _key(
+        0.0,
+        "m",
+        "beaksense method: the body (lower mandible) pitches about an axis this far behind "
+        "the beak's joint (a flapping robot's centre of mass): the hub's translation in the "
+        "free-motion model; 0 for an axis through the joint.",
+        strictly_positive=False,
+    )
+    observer_filter_rad_s: float = _key(
+        1000.0,
+        "rad/s",
+        "beaksense method: bandwidth of the filters that give the free-motion observer the "
+        "derivatives of its input angles (a rigid servo's θ̈u, a compliant servo's command "
+        "rate, a pitching body's θ̈l); the observer weighs their noise itself.",
+    )
+    imu_noise_std_rad: float = _key(
+        math.radians(0.05),
+        "rad",
+        "beaksense method: 1σ white noise of θl (the IMU) per sample, with the encoder's "
+        "quantisation the input noise of the free-motion observer.",
+        strictly_positive=False,
+    )
+    impact_drift_sigmas: float = _key(
+        1.0,
+        "1",
+        "beaksense method: drift κ of the impact detector's CUSUM, in σ of its whitened "
+        "statistic (evidence below it per sample is forgotten).",
+    )
+    impact_alarm_sigmas: float = _key(
+        10.0,
+        "1",
+        "beaksense method: alarm level h of the impact detector's CUSUM, in σ of its "
+        "whitened statistic (larger: fewer false alarms, later detection).",
+    )
+    detection_memory_s: float = _key(
+        2.0,
+        "s",
+        "beaksense method: memory of the impact detector's learned innovation covariance in "
+        "free motion.",
     )
 
 

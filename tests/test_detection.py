@@ -1,278 +1,195 @@
-"""Impact detector (beaksense.estimation.detection): twins, fixed rule, delays, false alarms."""
+"""The impact detector: the cone statistic, the CUSUM against its theory, the fixed rule.
+
+References are independent of the code under test: a brute-force maximum over contact
+points for the closed-form cone statistic, Siegmund's approximation of a CUSUM's mean run
+length on white Gaussian input, and the step-change delay h/(δ − κ) of a CUSUM.
+"""
 
 from __future__ import annotations
 
 import math
-from types import SimpleNamespace
 
 import numpy as np
 import pytest
 
+from beaksense.config import SensorConfig
 from beaksense.errors import ModelError
-from beaksense.estimation.detection import (
-    DEFAULT_FLOOR_NM,
-    DetectorSettings,
-    ImpactDetector,
-    impact_index,
-)
+from beaksense.estimation.detection import DetectorSettings, ImpactDetector
+from beaksense.estimation.observer import observer_design
 from beaksense.estimation.pipeline import run_batch
-from beaksense.recording import Recording
-from beaksense.sim.scenarios import simulate_grasp
+from beaksense.sim.scenarios import GraspManoeuvre, simulate_grasp
 from beaksense.sim.sensors import NOISE_PRESETS, sensor_model_from_options
-from beaksense.sim.sequences import SequenceParams, simulate_free_sequence
-from beaksense.sim.simulator import BeakModel, SimulationParams
+from beaksense.sim.servo import ServoParams
+from beaksense.sim.simulator import SimulationParams
 
-CONTACT_POINTS_M = (0.09, 0.12, 0.15, 0.18, 0.21, 0.24, 0.27, 0.295)
-ATTITUDES_DEG = (0.0, -30.0, 30.0)
-NOISE_SEEDS = (11, 12, 13, 14, 15)
-BIAS_NM = 1e-4  # leftover gauge offset after the pipeline's online estimate
+CFG = SensorConfig()
+SETTINGS = DetectorSettings.from_config(CFG)
 
 
-def typical(seed: int):
-    return sensor_model_from_options(dict(NOISE_PRESETS["typical"], seed=seed))
+def _whitened_noise(settings: DetectorSettings, n: int, seed: int) -> np.ndarray:
+    """Gaussian innovations with the design covariance S."""
+    S = np.array(settings.innovation_covariance)
+    return np.random.default_rng(seed).standard_normal((n, 2)) @ np.linalg.cholesky(S).T
 
 
-def residue(cfg, rec: Recording) -> np.ndarray:
-    """Γ1 − Γ1^p of every sample, as the pipeline computes it in one free segment."""
-    return run_batch(cfg, rec, threshold_nm=math.inf).residue_nm
-
-
-def synthetic_residue(seed: int, n: int = 6000) -> np.ndarray:
-    """Ringing at the first mode with a varying amplitude, noise, then a contact step."""
-    rng = np.random.default_rng(seed)
-    t = np.arange(n) * 0.005
-    amp = 4e-3 * np.sin(2 * np.pi * t / 7.0) ** 2
-    r = amp * np.sin(68.0 * t) + rng.normal(0.0, 4e-4, n)
-    r[int(0.8 * n) :] += 0.012
-    return r
-
-
-# --- the two drivers -----------------------------------------------------------------
-@pytest.mark.parametrize("method", ["adaptive", "fixed"])
-def test_array_twin_in_random_chunks_equals_stepping(method):
+def test_cone_statistic_is_the_maximum_over_contact_points():
+    det = ImpactDetector(SETTINGS)
+    S = np.array(SETTINGS.innovation_covariance)
+    W = np.linalg.inv(S * (1 + 0.25))  # a fresh detector: C = S, floor 0.25 S
+    M = np.array(SETTINGS.dc_gain)
+    L, x2 = SETTINGS.length_m, SETTINGS.x2_m
+    xs = np.concatenate(([0.5 * x2], np.linspace(x2, L, 4001)))
+    V = np.array([M @ np.array([x, max(x - x2, 0.0)]) for x in xs])
+    norms = np.sqrt(np.einsum("ij,jk,ik->i", V, W, V))
     rng = np.random.default_rng(3)
-    r = synthetic_residue(1)
-    ok = rng.random(r.size) > 0.05
-    r[rng.random(r.size) < 0.01] = np.nan  # a non-finite residue counts as invalid
-    r[~ok & (rng.random(r.size) < 0.3)] = 1.0  # invalid samples must not trigger
-    settings = DetectorSettings(method=method)
-
-    stepper = ImpactDetector(settings)
-    names = ("threshold_nm", "jump_threshold_nm", "average_threshold_nm", "average_nm")
-    stepped = {name: [] for name in names}
-    hit_step = r.size
-    for i, (x, o) in enumerate(zip(r.tolist(), ok.tolist(), strict=True)):
-        hit = stepper.step(x, o)
-        for name in names:
-            stepped[name].append(getattr(stepper, name))
-        if hit:
-            hit_step = i
-            break
-
-    chunked = ImpactDetector(settings)
-    traced = {name: [] for name in names}
-    pos, hit_array = 0, r.size
-    while pos < r.size:
-        size = int(rng.integers(1, 700))
-        j, tr = chunked.first_impact(r[pos : pos + size], ok[pos : pos + size], trace=True)
-        n = len(tr.threshold_nm)
-        for name in names:
-            traced[name].append(getattr(tr, name)[: min(j + 1, n)])
-        if j < n:
-            hit_array = pos + j
-            break
-        pos += size
-    assert hit_array == hit_step
-    assert hit_step < r.size  # the contact step is found
-    for name in names:
-        np.testing.assert_allclose(
-            np.concatenate(traced[name]), stepped[name], rtol=1e-12, atol=1e-18, err_msg=name
-        )
-    for name in ("statistic", "jump_statistic", "average_statistic", "threshold_nm"):
-        a, b = getattr(stepper, name), getattr(chunked, name)
-        assert (math.isnan(a) and math.isnan(b)) or a == pytest.approx(b, rel=1e-12)
-    # both continue alike after the impact sample
-    rest = r[hit_step + 1 : hit_step + 400]
-    ok_rest = ok[hit_step + 1 : hit_step + 400]
-    hits = [stepper.step(x, o) for x, o in zip(rest.tolist(), ok_rest.tolist(), strict=True)]
-    expected = hits.index(True) if True in hits else rest.size
-    assert chunked.first_impact(rest, ok_rest) == expected
+    for nu in rng.standard_normal((300, 2)) * np.sqrt(np.diag(S)) * 3:
+        brute = float(np.max(V @ W @ nu / norms))
+        assert det.cone_statistic(*nu) == pytest.approx(brute, abs=1e-4 * (1 + abs(brute)))
 
 
-def test_invalid_samples_neither_trigger_nor_update():
-    r = synthetic_residue(2, 2000)[:1500]
-    det, ref = ImpactDetector(), ImpactDetector()
-    for x in r.tolist():
-        assert det.step(x, True) == ref.step(x, True)
-        assert not det.step(1.0, False)  # huge but invalid
-        assert not det.step(math.nan, True)
-        assert not det.step(math.inf, True)
-        assert det.threshold_nm == ref.threshold_nm
-        assert det.average_threshold_nm == ref.average_threshold_nm
-    assert det.first_impact(np.full(10, 1.0), np.zeros(10, bool)) == 10
-
-
-def test_reset_re_arms_like_a_new_detector():
-    r = synthetic_residue(4)
-    det = ImpactDetector()
-    first = det.first_impact(r)
-    assert first < r.size
-    det.reset()
-    assert det.first_impact(r) == first == ImpactDetector().first_impact(r)
-    _, tr = ImpactDetector().first_impact(r, trace=True)
-    assert tr.threshold_nm[0] == pytest.approx(DetectorSettings().threshold_nm)
-    assert np.isnan(tr.threshold_nm[first + 1 :]).all()
-
-
-def test_empty_and_all_invalid_blocks_keep_the_state():
-    det = ImpactDetector()
-    before = det.threshold_nm
-    assert det.first_impact(np.empty(0)) == 0
-    j, tr = det.first_impact(np.array([np.nan, 0.1]), np.array([True, False]), trace=True)
-    assert j == 2 and det.threshold_nm == before
-    np.testing.assert_array_equal(tr.threshold_nm, [before, before])
-
-
-# --- the fixed method ----------------------------------------------------------------
-def test_fixed_method_is_the_paper_rule():
-    r = synthetic_residue(5)
-    ok = np.random.default_rng(0).random(r.size) > 0.1
-    gamma = 0.006
-    settings = DetectorSettings(method="fixed", threshold_nm=gamma)
-    expected = int(np.flatnonzero(ok & (np.abs(r) > gamma))[0])
-    assert impact_index(r, ok, settings) == expected
+def _run_length(settings: DetectorSettings, seed: int, limit: int) -> int:
     det = ImpactDetector(settings)
-    hits = [det.step(x, o) for x, o in zip(r.tolist(), ok.tolist(), strict=True)]
-    assert hits.index(True) == expected
-    assert det.threshold_nm == gamma
+    noise = _whitened_noise(settings, limit, seed)
+    for k, (a, b) in enumerate(noise):
+        det._n = 1e12  # the covariance stays at the design (no learning noise)
+        if det.step(a, b):
+            return k + 1
+    return limit
 
 
-def test_fixed_method_matches_the_pipeline_detector(cfg):
-    model = BeakModel(cfg, SimulationParams(n_elements=30, sensors=typical(1)))
-    g = simulate_grasp(cfg, 0.2, math.radians(10), model=model, duration_s=1.0)
-    rec = g.recording
-    gamma1 = rec.gamma1.copy()
-    gamma1[[40, 41, 90]] = np.nan  # held by the pipeline, invalid for the detector
-    rec = Recording.from_arrays(rec.t, gamma1, rec.gamma2, rec.theta_m, rec.theta_l)
-    (event,) = run_batch(cfg, rec).events[:1]
-    ok = np.isfinite(gamma1)
-    fixed = DetectorSettings.from_config(cfg, method="fixed")
-    assert fixed.threshold_nm == cfg.estimator.impact_threshold_nm
-    assert impact_index(residue(cfg, rec), ok, fixed) == event.impact_index
+def test_mean_time_between_false_alarms_follows_the_cusum_theory():
+    """White Gaussian innovations with the design covariance, κ = 1, h = 3: the run length
+    is at least Siegmund's approximation e^{2κ(h+1.166)}/(2κ²) for a standard-normal
+    statistic (the cone's maximum over directions is a little above one direction's, so it
+    alarms a little earlier: the test allows a factor 3), and not absurdly shorter."""
+    s = DetectorSettings.from_config(CFG, alarm_sigmas=3.0, drift_sigmas=1.0)
+    kappa, h = s.drift_sigmas, s.alarm_sigmas
+    siegmund = math.exp(2 * kappa * (h + 1.166)) / (2 * kappa**2)
+    runs = [_run_length(s, seed, 20000) for seed in range(30)]
+    mean = float(np.mean(runs))
+    assert siegmund / 3 < mean < siegmund * 3, (mean, siegmund)
 
 
-# --- settings ------------------------------------------------------------------------
-def test_settings_from_config(cfg):
-    s = DetectorSettings.from_config(cfg)
-    assert s.method == "adaptive" and s.floor_nm == DEFAULT_FLOOR_NM
-    assert s.threshold_nm == cfg.estimator.impact_threshold_nm
-    assert s.sample_period_s == cfg.estimator.sample_period_s
-    assert s.window_samples == 18  # one period of the prototype's first free mode
-    assert (s.delay_samples, s.jump_delay_samples, s.average_delay_samples) == (2, 2, 10)
-    est = SimpleNamespace(
-        impact_threshold_nm=0.02,
-        sample_period_s=0.01,
-        impact_method="fixed",
-        impact_floor_nm=1e-3,
-        impact_average_window_s=0.05,
-    )
-    s = DetectorSettings.from_config(SimpleNamespace(estimator=est), scale_factor=4.0)
-    assert (s.method, s.threshold_nm, s.floor_nm, s.scale_factor) == ("fixed", 0.02, 1e-3, 4.0)
-    assert s.window_samples == 5
+def test_default_detector_gives_no_alarm_on_a_quarter_hour_of_design_noise():
+    """180 000 samples (15 min at 200 Hz) of white innovations with the design covariance:
+    no alarm with the default κ = 1, h = 10 (theory: one per ~2.5e9 samples)."""
+    det = ImpactDetector(SETTINGS)
+    noise = _whitened_noise(SETTINGS, 180_000, 11)
+    assert not any(det.step(a, b) for a, b in noise)
+
+
+@pytest.mark.parametrize("x_c", [0.05, 0.1, 0.2, 0.29])
+def test_a_step_contact_is_found_after_about_h_over_delta_minus_kappa(x_c):
+    """A lasting contact shifts the innovations by M F (x_c, x_c − x2); in σ of z that is
+    δ per sample, and the CUSUM needs about h/(δ − κ) samples (+1 for the crossing)."""
+    s = SETTINGS
+    M = np.array(s.dc_gain)
+    S = np.array(s.innovation_covariance) * 1.25
+    v = M @ np.array([x_c, max(x_c - s.x2_m, 0.0)])
+    per_newton = math.sqrt(v @ np.linalg.solve(S, v))  # δ per N
+    for delta in (3.0, 6.0):
+        F = delta / per_newton
+        det = ImpactDetector(s)
+        k = 0
+        while not det.step(*(F * v)):
+            k += 1
+        expected = s.alarm_sigmas / (delta - s.drift_sigmas)
+        assert expected - 1 <= k <= expected + 1, (x_c, delta, k, expected)
+        # the change point is the onset: every sample since it carried the contact
+        assert det.change_samples == k + 1
+
+
+def test_a_pull_is_not_a_contact():
+    """−F (the object pulling the beam down: a negative moment at both gauges in the
+    contact's ratio) is outside the cone: a thousand such samples raise no alarm, however
+    large."""
+    s = SETTINGS
+    M = np.array(s.dc_gain)
+    for scale in (1e-3, 1.0):
+        nu = -(M @ np.array([0.2, 0.2 - s.x2_m])) * scale
+        det = ImpactDetector(s)
+        assert not any(det.step(*nu) for _ in range(1000))
+
+
+def test_invalid_samples_never_trigger_and_change_nothing():
+    det = ImpactDetector(SETTINGS)
+    det.step(1e-4, 5e-5)
+    before = (det.statistic, det.change_samples, det.threshold_nm)
+    for bad in ((math.nan, 0.0), (math.inf, 1.0), (1.0, -math.inf)):
+        assert not det.step(*bad)
+    assert not det.step(1.0, 1.0, ok=False)
+    assert (det.statistic, det.change_samples, det.threshold_nm) == before
+
+
+def test_fixed_rule_is_the_papers_threshold_on_the_first_residue():
+    s = DetectorSettings(method="fixed", threshold_nm=0.01)
+    det = ImpactDetector(s)
+    assert not det.step(0.0099) and not det.step(-0.0099)
+    assert det.step(0.0101) and det.step(-0.0101)
+    assert not ImpactDetector(DetectorSettings(method="fixed", threshold_nm=math.inf)).step(1e9)
+
+
+def test_an_offset_still_uncertain_raises_the_drift():
+    """Right after a start the offsets' 1σ enters κ: a contact-sized shift that alarms with
+    known offsets does not while they could be that far off."""
+    s = SETTINGS
+    M = np.array(s.dc_gain)
+    v = M @ np.array([0.2, 0.2 - s.x2_m]) * 2e-3  # 0.4 mN·m at the base
+    known = ImpactDetector(s)
+    assert any(known.step(*v) for _ in range(200))
+    unsure = ImpactDetector(s)
+    assert not any(unsure.step(*v, offset_std_nm=1e-3) for _ in range(200))
 
 
 @pytest.mark.parametrize(
     "bad",
     [
-        {"method": "cusum"},
-        {"scale_factor": 0.0},
-        {"floor_nm": -1e-3},
-        {"ceiling_nm": 1e-3},
-        {"envelope_decay_s": math.inf},
-        {"initial_threshold_nm": 0.0},
+        {"method": "adaptive"},
+        {"drift_sigmas": 0.0},
+        {"alarm_sigmas": math.nan},
+        {"memory_s": -1.0},
+        {"x2_m": 0.4},
+        {"innovation_covariance": ((1.0, 2.0), (2.0, 1.0))},
     ],
 )
-def test_invalid_settings_raise(bad):
+def test_bad_settings_name_the_field(bad):
     with pytest.raises(ModelError):
         DetectorSettings(**bad)
 
 
-# --- targets on simulated grasps -----------------------------------------------------
-@pytest.fixture(scope="module")
-def grasp_delays(cfg):
-    """Delays [samples] after the first sample at/after first contact, per grasp."""
-    model = BeakModel(cfg, SimulationParams())
-    settings = DetectorSettings.from_config(cfg)
-    out: dict[str, list[tuple[float, float, int]]] = {"clean": [], "typical": [], "bias": []}
-    for xc in CONTACT_POINTS_M:
-        for att in ATTITUDES_DEG:
-            g = simulate_grasp(
-                cfg,
-                xc,
-                math.radians(10),
-                attitude_rad=math.radians(att),
-                model=model,
-                duration_s=1.0,
-            )
-            k = g.first_contact_index
-            out["clean"].append(
-                (xc, att, impact_index(residue(cfg, g.recording), None, settings) - k)
-            )
-            raw = g.raw
-            n = raw.t_s.size
-            for seed in NOISE_SEEDS:
-                signals = typical(seed).read(
-                    cfg,
-                    raw.gamma1_nm,
-                    raw.gamma2_nm,
-                    raw.theta_motor_rad,
-                    np.full(n, raw.theta_l_rad),
-                )
-                r = residue(cfg, Recording.from_arrays(raw.t_s, *signals))
-                out["typical"].append((xc, att, impact_index(r, None, settings) - k))
-                out["bias"].append((xc, att, impact_index(r + BIAS_NM, None, settings) - k))
-    return out
+def test_settings_come_from_the_configuration_keys():
+    cfg = CFG.with_values(
+        estimator__impact_drift_sigmas=1.5,
+        estimator__impact_alarm_sigmas=12.0,
+        estimator__detection_memory_s=3.0,
+    )
+    s = DetectorSettings.from_config(cfg)
+    assert (s.drift_sigmas, s.alarm_sigmas, s.memory_s) == (1.5, 12.0, 3.0)
+    assert s.dc_gain == observer_design(cfg).dc_gain
+    assert DetectorSettings.from_config(cfg, method="fixed").method == "fixed"
 
 
-def test_noise_free_grasps_detected_within_two_samples(grasp_delays):
-    late = [d for d in grasp_delays["clean"] if not 0 <= d[2] <= 2]
-    assert not late, late
+@pytest.mark.parametrize("x_c", [0.09, 0.2, 0.295])
+def test_fe_grasps_with_typical_noise_are_found_within_four_samples_and_never_before(x_c):
+    """The project's FE beak, compliant servo (configured), 1 rad/s, 3 noise seeds."""
+    servo = ServoParams()
+    params = SimulationParams(servo=servo)
+    cfg = CFG.with_values(estimator__servo_compliance_rad_per_nm=1 / servo.stiffness_nm_rad)
+    sim = simulate_grasp(
+        CFG, x_c, math.radians(10), params=params, manoeuvre=GraspManoeuvre(hold_s=0.3)
+    )
+    raw = sim.raw
+    k0 = sim.first_contact_index
+    for seed in range(3):
+        model = sensor_model_from_options(dict(NOISE_PRESETS["typical"], seed=seed))
+        g1, g2, tm, tl = model.read(
+            CFG,
+            raw.gamma1_nm,
+            raw.gamma2_nm,
+            raw.theta_motor_rad,
+            np.full(raw.t_s.size, raw.theta_l_rad),
+        )
+        from beaksense.recording import Recording
 
-
-@pytest.mark.parametrize("case", ["typical", "bias"])
-def test_noisy_grasps_detected_within_four_samples(grasp_delays, case):
-    late = [d for d in grasp_delays[case] if not 0 <= d[2] <= 4]
-    assert not late, late
-
-
-def test_adaptive_beats_the_fixed_threshold_near_the_tip(cfg):
-    g = simulate_grasp(cfg, 0.295, math.radians(10), model=BeakModel(cfg), duration_s=1.0)
-    r, k = residue(cfg, g.recording), g.first_contact_index
-    adaptive = impact_index(r, None, DetectorSettings.from_config(cfg)) - k
-    fixed = impact_index(r, None, DetectorSettings.from_config(cfg, method="fixed")) - k
-    assert adaptive <= 2 < fixed
-
-
-# --- false alarms in free motion -----------------------------------------------------
-def test_no_false_alarm_in_random_free_motion(cfg):
-    """6 × 30 s of FE free motion (moves up to 2 rad/s, attitude changes over ±30°) read
-    with 10 noise seeds: 30 min of noisy residue, with and without a leftover offset."""
-    model = BeakModel(cfg, SimulationParams(n_elements=30))
-    adaptive = DetectorSettings.from_config(cfg)
-    fixed = DetectorSettings.from_config(cfg, method="fixed")
-    alarms, fixed_alarms, records = [], 0, 0
-    for i in range(6):
-        params = SequenceParams(attitude_max_rate_rad_s=2.0 if i % 2 else 1.0)
-        seq = simulate_free_sequence(cfg, 200 + i, params, model=model)
-        readings = [("clean", seq.recording(cfg))]
-        readings += [(s, seq.recording(cfg, typical(300 + 10 * i + s))) for s in range(10)]
-        for label, rec in readings:
-            r = residue(cfg, rec)
-            records += 1
-            for bias in (0.0, BIAS_NM):
-                j = impact_index(r + bias, None, adaptive)
-                if j < r.size:
-                    alarms.append((i, label, bias, j))
-            fixed_alarms += impact_index(r, None, fixed) < r.size
-    assert not alarms, alarms
-    assert fixed_alarms > records // 2  # the set is hard: the fixed γ false-alarms on it
+        events = run_batch(cfg, Recording.from_arrays(raw.t_s, g1, g2, tm, tl)).events
+        assert events and 0 <= events[0].impact_index - k0 <= 4, (seed, events)

@@ -72,7 +72,10 @@ def test_the_core_runs_with_numpy_and_scipy_alone(tmp_path):
     cli()
     """
     r = run_blocked(cli, OPTIONAL, tmp_path)
-    assert r.returncode == 0 and " 200.00 " in r.stdout, r.stdout + r.stderr
+    assert r.returncode == 0, r.stdout + r.stderr
+    # the one event's contact point [mm] in the table: the synthetic grasp's 200 mm
+    row = [line.split() for line in r.stdout.splitlines() if line.strip().startswith("1 ")]
+    assert row and abs(float(row[0][3]) - 200.0) < 0.1, r.stdout
 
 
 def test_a_missing_extra_is_named(tmp_path):

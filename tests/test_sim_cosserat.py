@@ -18,22 +18,22 @@ from scipy.optimize import curve_fit
 
 pytest.importorskip("elastica")
 
-from beaksense.config import SensorConfig  # noqa: E402
-from beaksense.model.modes import contact_frequencies  # noqa: E402
-from beaksense.sim.corotational import static_equilibrium  # noqa: E402
-from beaksense.sim.cosserat import (  # noqa: E402
+from beaksense.config import SensorConfig
+from beaksense.model.modes import contact_frequencies
+from beaksense.sim.corotational import static_equilibrium
+from beaksense.sim.cosserat import (
     BodyMotion,
     CosseratBeak,
     CosseratParams,
     ObjectModel,
 )
-from beaksense.sim.scenarios import (  # noqa: E402
+from beaksense.sim.scenarios import (
     GraspManoeuvre,
     simulate_free_motion,
     simulate_grasp,
 )
-from beaksense.sim.servo import ServoParams, Trajectory  # noqa: E402
-from beaksense.sim.simulator import SimulationParams  # noqa: E402
+from beaksense.sim.servo import ServoParams, Trajectory
+from beaksense.sim.simulator import SimulationParams
 
 CFG = SensorConfig()
 RIGID = SimulationParams(servo=ServoParams(rigid=True))
@@ -90,7 +90,11 @@ def _fit_ring(t, y):
 def test_first_contact_mode_within_one_percent_and_about_one_percent_damped():
     xc = 0.15
     sim = simulate_grasp(
-        CFG, xc, math.radians(3.0), params=RIGID, manoeuvre=GraspManoeuvre(hold_s=0.5),
+        CFG,
+        xc,
+        math.radians(3.0),
+        params=RIGID,
+        manoeuvre=GraspManoeuvre(hold_s=0.5),
         engine="pyelastica",
     )
     t, g1 = sim.raw.t_s, sim.raw.gamma1_nm

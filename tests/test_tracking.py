@@ -443,3 +443,20 @@ def test_pipeline_gives_no_false_alarm_in_random_free_motion():
             res = pl.run_batch(CFG, seq.recording(CFG, sensors))
             events += [(i, s, e.impact_time_s) for e in res.events]
     assert not events, events
+
+
+def test_auto_zero_rolls_back_to_before_a_slow_onset():
+    """Offsets learned over 2 s of free residues of 1 mN·m, then a ramp the delay line does
+    not hold back (100 samples): rolled back 100 samples, the offsets are the free ones."""
+    from beaksense.estimation.tracking import GaugeZero
+
+    zero = GaugeZero(0.005, 2.0, 2e-4)
+    rng = np.random.default_rng(1)
+    for _ in range(400):
+        zero.step(1e-3 + rng.normal(0, 2e-4), 5e-4 + rng.normal(0, 2e-4), 0.0, 0.0)
+    free = (zero.offset1_nm, zero.offset2_nm)
+    for k in range(100):
+        zero.step(1e-3 + 1e-4 * k, 5e-4 + 5e-5 * k, 0.0, 0.0)
+    assert zero.offset1_nm > free[0] + 5e-5  # the ramp got in
+    zero.rollback(100)
+    assert (zero.offset1_nm, zero.offset2_nm) == pytest.approx(free, abs=1e-12)

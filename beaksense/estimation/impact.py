@@ -22,10 +22,13 @@ SAFETY_MARGIN = 0.5
 
 
 def free_motion_residue(cfg: SensorConfig, recording: Recording) -> NDArray[np.float64]:
-    """Residue Γ1 − Γ1^p [N·m] of every sample of a recording taken as free motion."""
+    """Residue Γ1 − Γ1^p [N·m] of every sample of a recording taken as free motion, with
+    the paper's free-motion model (the residue its fixed threshold γ is compared with,
+    whatever ``[estimator] method`` says)."""
     from beaksense.estimation.pipeline import run_batch
 
-    result = run_batch(cfg, recording, threshold_nm=math.inf)
+    paper = cfg if cfg.estimator.method == "paper" else cfg.with_values(estimator__method="paper")
+    result = run_batch(paper, recording, threshold_nm=math.inf)
     return result.residue_nm
 
 

@@ -63,6 +63,7 @@ from beaksense.estimation.contact import ContactEstimator, Reason
 from beaksense.estimation.detection import DetectorSettings, ImpactDetector
 from beaksense.estimation.frequency import FrequencyEstimator
 from beaksense.estimation.lowpass import SignalFilters
+from beaksense.estimation.observer import FreeMotionObserver
 from beaksense.estimation.tracking import ContactTracker, GaugeZero, TrackerSettings
 from beaksense.model.free_motion import FreeMotionBlock, FreeMotionPredictor, free_motion_model
 from beaksense.recording import Recording
@@ -220,11 +221,12 @@ class _PipelineBase:
         # the K = 0 baseline is the paper's estimator
         self.method = est.method if gravity_compensation else "paper"
         if self.method == "beaksense":
-            model2 = free_motion_model(cfg, position_m=cfg.gauges.x2_m)
-            self.predictor2 = FreeMotionPredictor(model2, est.sample_period_s)
+            self.observer = FreeMotionObserver(cfg)
             self.tracker = ContactTracker(TrackerSettings.from_config(cfg, with_statics=True))
             self.zero = GaugeZero(est.sample_period_s, est.offset_memory_s, est.gauge_noise_std_nm)
             self.release_samples = max(1, round(est.release_s / est.sample_period_s))
+            self.light_samples = max(1, round(est.light_contact_s / est.sample_period_s))
+            self.warmup_samples = max(1, round(WARMUP_S / est.sample_period_s))
             self.frequency = frequency_estimator(cfg)
             # γ = ∞ (residues only) or 0: the fixed rule, which takes any γ ≥ 0
             never = not (0.0 < self.threshold_nm < math.inf)
@@ -235,9 +237,6 @@ class _PipelineBase:
                     **({"method": "fixed"} if never else {}),
                 )
             )
-            # static hub sag c ρ g L²/2 [rad] (times cos θ) of a compliant servo
-            rho_g = cfg.linear_density_kg_m * cfg.environment.gravity_m_s2
-            self._sag = est.servo_compliance_rad_per_nm * rho_g * cfg.length_m**2 / 2.0
         self.reset()
 
     def reset(self) -> None:
@@ -254,11 +253,13 @@ class _PipelineBase:
         self.filters.start(math.nan, math.nan, math.nan, math.nan)
         self.predictor.reset(0.0)
         if self.method == "beaksense":
-            self.predictor2.reset(0.0)
+            self.observer.reset(0.0)
             self.detector.reset()
             self.tracker.start()
             self.zero.reset()
             self._below = 0  # valid samples in a row with the force below release
+            self._engaged = False  # the event's force has reached release_force_n
+            self._warm_until = 0  # the detector arms at this sample
             self._ring1: list[float] | None = None  # raw Γ1, Γ2 after the impact
             self._ring2: list[float] = []
 
@@ -315,7 +316,7 @@ class StreamingPipeline(_PipelineBase):
         self._predict = self.predictor.step
         self._evaluate = self.estimator.evaluate
         if self.method == "beaksense":
-            self._predict2 = self.predictor2.step
+            self._observe = self.observer.step
             self._track = self.tracker.step
             self._detect = self.detector.step
             self.update = self._update_tracking  # type: ignore[method-assign]
@@ -413,14 +414,17 @@ class StreamingPipeline(_PipelineBase):
     ) -> Phase:
         """:meth:`update` of the beaksense method (``[estimator] method = "beaksense"``).
 
-        The free phase also runs the free-motion model at x2 and the auto-zero, on the
-        attitude of the hub (a compliant servo sags under the beam's weight by
-        c ρ g cos θ L²/2, c = ``servo_compliance_rad_per_nm``),
-        (:class:`~beaksense.estimation.tracking.GaugeZero`); the impact is detected on the
-        offset-free residue; estimating starts at the sample after the impact, on the
-        unfiltered moments less the offsets
-        (:class:`~beaksense.estimation.tracking.ContactTracker`); a release needs the force
-        below ``release_force_n`` for ``release_s``.
+        In free motion the free-motion observer
+        (:class:`~beaksense.estimation.observer.FreeMotionObserver`, both gauges, the servo's
+        dynamics, driven by the command θt = θm + θl) gives the innovations of the
+        offset-free moments; the impact detector
+        (:class:`~beaksense.estimation.detection.ImpactDetector`) runs a CUSUM on them and
+        the auto-zero (:class:`~beaksense.estimation.tracking.GaugeZero`) learns the offsets
+        from them (M⁻¹ ν, M the observer's DC gain). At an impact the offsets go back to the
+        detector's change point; estimating starts at the next sample, on the unfiltered
+        moments less the offsets (:class:`~beaksense.estimation.tracking.ContactTracker`);
+        a release needs the force below ``release_force_n`` for ``release_s``. After a
+        release the observer restarts at rest and runs through the re-arm time.
         """
         self.index = k = self.index + 1
         sample = self._condition(k, t_s, gamma1_nm, gamma2_nm, theta_m_rad, theta_l_rad)
@@ -435,42 +439,61 @@ class StreamingPipeline(_PipelineBase):
             phase = _ESTIMATING
             self.tracker.start()
             self._below = 0
+            self._engaged = False
+            self._light_until = k + self.light_samples
         elif phase is _NO_DATA:
             self.filters.start(g1, g2, theta_u, tl)
-        y1, y2, yth, ytl = self._filter(g1, g2, theta_u, tl)
-        theta_model = tm + ytl  # θm + low-passed θl (IMU) for the free-motion model
-        if self._sag:  # a compliant servo: the hub sags under the beam's weight
-            theta_model -= self._sag * math.cos(theta_model)
+        y1, y2, yth, _ = self._filter(g1, g2, theta_u, tl)
         if phase is _NO_DATA:
-            self.predictor.reset(theta_model)
-            self.predictor2.reset(theta_model)
+            obs = self.observer
+            obs.reset(theta_u, tl)
             self.detector.reset()
             zero.restart()
+            # the first sample against the model at rest: the offsets' first estimate
+            p1, p2 = obs.static_prediction(theta_u, tl)
+            zero.seed(g1 - p1, g2 - p2)
+            self._warm_until = k + self.warmup_samples
+            obs.track_open_loop(True)
             phase = _FREE
         self.gamma1_filtered_nm, self.gamma2_filtered_nm, self.theta_u_filtered_rad = y1, y2, yth
         self.residue_nm = self.contact_point_m = self.force_n = _NAN
         self.contact_point_std_m = self.force_std_n = _NAN
         self.reason = _NOT_ESTIMATING
 
-        if phase is _RELEASED and k >= self._phase_until:
-            phase = _FREE
-            self.predictor.reset(theta_model)
-            self.predictor2.reset(theta_model)
-            self.detector.reset()
-            zero.restart()
-        if phase is _FREE:
-            r1 = g1 - self._predict(theta_model)
-            r2 = g2 - self._predict2(theta_model)
-            residue = r1 - zero.offset1_nm
-            self.residue_nm = residue
-            self.detection_threshold_nm = self.detector.threshold_nm
-            if self._detect(residue, ok):  # impact
+        if phase is _RELEASED:
+            # the observer converges on the free beam while the detector waits
+            self._observe(theta_u, g1 - zero.offset1_nm, g2 - zero.offset2_nm, ok, tl)
+            if k >= self._phase_until:
+                phase = _FREE
+                self.detector.reset()
+                zero.restart()
+                self.observer.track_open_loop(True)
+        elif phase is _FREE and k < self._warm_until:
+            # start-up: the auto-zero learns before the detector arms
+            b1, b2 = zero.offset1_nm, zero.offset2_nm
+            obs = self.observer
+            nu1, nu2 = self._observe(theta_u, g1 - b1, g2 - b2, ok, tl)
+            self.residue_nm = nu1
+            if ok:
+                r1, r2 = obs.open_loop_nm
+                zero.step(b1 + r1, b2 + r2, g1, g2)
+                self.detector.learn(nu1, nu2)
+
+        elif phase is _FREE:
+            b1, b2 = zero.offset1_nm, zero.offset2_nm
+            nu1, nu2 = self._observe(theta_u, g1 - b1, g2 - b2, ok, tl)
+            self.residue_nm = nu1
+            detector = self.detector
+            if self._detect(nu1, nu2, ok, zero.offset_std_nm):  # impact
                 phase = _SETTLING
                 self._phase_until = k + self.settings.settle_samples
                 self.current_event = ContactEvent(impact_time_s=t_s, impact_index=k)
                 self._ring1, self._ring2 = [g1], [g2]
+                zero.rollback(detector.change_samples)
             elif ok:
-                zero.step(r1, r2, g1, g2)
+                r1, r2 = self.observer.open_loop_nm
+                zero.step(b1 + r1, b2 + r2, g1, g2)
+            self.detection_threshold_nm = detector.threshold_nm
         elif phase is _ESTIMATING:
             ring = self._ring1
             if ring is not None:  # the contact-mode ring for the frequency witness
@@ -490,11 +513,20 @@ class StreamingPipeline(_PipelineBase):
                 zero.offset_std_nm,
             )
             if ok:
-                self._below = self._below + 1 if force < self.settings.release_force_n else 0
-                if self._below >= self.release_samples:
+                # a release is a force that drops below release_force_n after reaching it:
+                # a contact found early (a slow closing, a soft object) is still rising; one
+                # that never reaches it within light_contact_s is closed as too light
+                light = force < self.settings.release_force_n
+                self._below = self._below + 1 if light else 0
+                if not light:
+                    self._engaged = True
+                if self._below >= self.release_samples and (
+                    self._engaged or k >= self._light_until
+                ):
                     self._close_event(k, t_s)
                     self._phase_until = k + self.settings.rearm_samples
                     self.phase = _RELEASED
+                    self.observer.reset(theta_u, tl)
                     return _RELEASED
             self.contact_point_m, self.force_n, self.reason = point, force, reason
             self.contact_point_std_m, self.force_std_n = point_std, force_std
@@ -513,6 +545,10 @@ class StreamingPipeline(_PipelineBase):
         self.phase = phase
         return phase
 
+
+#: beaksense method: the impact detector arms this long after the first sample [s]; until
+#: then the open-loop free-motion model teaches the auto-zero the gauges' offsets.
+WARMUP_S = 0.2
 
 #: Unit of each per-sample output column (``PipelineResult.to_dataframe``,
 #: ``estimate --samples``); ``phase`` and ``reason`` are labels.

@@ -513,16 +513,27 @@ class GaugeZero:
         "_n",
         "_noise2",
         "_pending",
+        "_snapshots",
         "enabled",
         "fixed_noise_nm",
         "offset1_nm",
         "offset2_nm",
     )
 
-    def __init__(self, sample_period_s: float, memory_s: float, noise_std_nm: float) -> None:
+    def __init__(
+        self,
+        sample_period_s: float,
+        memory_s: float,
+        noise_std_nm: float,
+        rollback_s: float = 1.0,
+    ) -> None:
         self.enabled = memory_s > 0.0
         self._min_weight = sample_period_s / memory_s if memory_s > 0.0 else 0.0
         self.fixed_noise_nm = noise_std_nm
+        # the state after each of the last samples, for rollback (at least 2 samples)
+        self._snapshots: deque[tuple[float, ...]] = deque(
+            maxlen=max(2, round(rollback_s / sample_period_s))
+        )
         self.reset()
 
     def reset(self) -> None:
@@ -530,6 +541,7 @@ class GaugeZero:
         self.offset1_nm = self.offset2_nm = 0.0
         self._pending: deque[tuple[float, float, float, float]] = deque()
         self._history: deque[tuple[float, float]] = deque()
+        self._snapshots.clear()
         self._n = self._m = 0.0
         self._noise2 = self._innovation2 = _NAN
 
@@ -538,6 +550,34 @@ class GaugeZero:
         contact) and the next one has no predecessor."""
         self._pending.clear()
         self._history.clear()
+        self._snapshots.clear()
+
+    def seed(self, residue1_nm: float, residue2_nm: float) -> None:
+        """Start the offsets at one sample's residues (the gauges against the free-motion
+        model at rest), if none has been learned yet: a first estimate with one sample's
+        noise, refined by :meth:`step`."""
+        if self._n == 0.0 and self.enabled:
+            self.offset1_nm, self.offset2_nm = residue1_nm, residue2_nm
+
+    def rollback(self, samples: int) -> None:
+        """Return the estimates to what they were ``samples`` free samples ago (at most
+        ``rollback_s`` back): the impact detector's change point. The samples since — the
+        onset of a contact, slow enough to pass the delay of :data:`DELAY_SAMPLES` — never
+        reach the offsets the contact is then estimated with."""
+        snaps = self._snapshots
+        if not snaps:
+            return
+        k = min(max(samples, 0), len(snaps) - 1)
+        (
+            self.offset1_nm,
+            self.offset2_nm,
+            self._n,
+            self._m,
+            self._noise2,
+            self._innovation2,
+        ) = snaps[-1 - k]
+        self._pending.clear()
+        snaps.clear()
 
     @property
     def noise_std_nm(self) -> float:
@@ -572,6 +612,9 @@ class GaugeZero:
         pending.append((residue1_nm, residue2_nm, gamma1_nm, gamma2_nm))
         if len(pending) > DELAY_SAMPLES:
             self._update(*pending.popleft())
+        self._snapshots.append(
+            (self.offset1_nm, self.offset2_nm, self._n, self._m, self._noise2, self._innovation2)
+        )
 
     def _update(self, r1: float, r2: float, g1: float, g2: float) -> None:
         h = self._history  # the last three readings of each gauge, for Δ³

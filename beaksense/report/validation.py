@@ -19,9 +19,10 @@ noise-free, runs both estimators on it and measures, against the simulator's tru
   every sample has a valid estimate within ±:data:`POINT_BAND_M` of the contact's arc
   length, or within max(:data:`FORCE_BAND_N`, :data:`FORCE_BAND_FRACTION` of it) of the
   instantaneous force;
-* **settled errors** of the first contact event (point and force against the truth
-  averaged over the last :data:`SETTLED_WINDOW_S` before the event's settled estimate),
-  its 1σ and whether the error lies within 2σ.
+* **settled errors** of the last contact event (the one that holds at the end: an
+  intermittent contact makes several), point and force against the truth averaged over
+  :data:`SETTLED_WINDOW_S` before the event's settled estimate, its 1σ and whether the
+  error lies within 2σ.
 
 The results are records of plain numbers (:class:`GraspOutcome`, :class:`FreeOutcome`),
 summarised per split and method (:func:`summarise`) and written as a Markdown table and a
@@ -120,6 +121,27 @@ class ValidationSet:
         ]
 
 
+def record_config(family: SensorConfig, spec: dict[str, Any]) -> SensorConfig:
+    """The sensor configuration of one record: its family's, with the servo it was
+    simulated with (a compliant servo's k_s, c_s and hub inertia: what a user of that
+    sensor configures; the simulator's :class:`~beaksense.sim.servo.ServoParams`) and, for a
+    pitching body, the distance of its pitch axis behind the joint (the robot's geometry)."""
+    from beaksense.sim.servo import ServoParams
+
+    pivot = float(spec.get("pivot_m", 0.0)) if spec.get("pitch_deg", 0.0) > 0 else 0.0
+    if spec.get("servo", "compliant") == "rigid":
+        return family.with_values(
+            estimator__servo_compliance_rad_per_nm=0.0, estimator__body_pivot_m=pivot
+        )
+    servo = ServoParams()
+    return family.with_values(
+        estimator__servo_compliance_rad_per_nm=1.0 / servo.stiffness_nm_rad,
+        estimator__servo_damping_nms_per_rad=servo.damping_nms_rad,
+        estimator__hub_inertia_kg_m2=servo.hub_inertia_kg_m2,
+        estimator__body_pivot_m=pivot,
+    )
+
+
 def load_set(root: str | Path, names: Iterable[str] | None = None) -> ValidationSet:
     """Read a validation set (module docstring); ``names`` restricts it to those records.
 
@@ -152,7 +174,15 @@ def load_set(root: str | Path, names: Iterable[str] | None = None) -> Validation
         with np.load(samples) as npz:
             arrays = {k: np.asarray(npz[k], dtype=float) for k in npz.files}
         records.append(
-            ValidationRecord(name, family, row["kind"], row["split"], row, configs[family], arrays)
+            ValidationRecord(
+                name,
+                family,
+                row["kind"],
+                row["split"],
+                row,
+                record_config(configs[family], row),
+                arrays,
+            )
         )
     if wanted is not None and len(records) < len(wanted):
         missing = sorted(wanted - {r.name for r in records})
@@ -168,7 +198,7 @@ class GraspOutcome:
     """What one estimator did on one grasp read with one noise seed (SI units; nan: none).
 
     ``detected_s`` and the delays are nan for a missed contact; ``settled_*`` describe the
-    first event after the first contact."""
+    last event after the first contact."""
 
     record: str
     family: str
@@ -304,13 +334,18 @@ def measure_grasp(
         true_point_m=nan,
         true_force_n=nan,
     )
-    event = in_contact[0] if in_contact else None
+    # the settled estimate is the last event's (a contact that chatters, or an object fixed
+    # in the world under a pitching body, makes several events; the last one holds)
+    event = in_contact[-1] if in_contact else None
     if event is not None and event.valid and event.estimate_time_s is not None:
         k = int(np.searchsorted(t, event.estimate_time_s - 1e-12))
         n = max(1, round(SETTLED_WINDOW_S / T))
         window = slice(max(0, k - n + 1), k + 1)
         true_f = float(np.mean(force[window]))
-        true_x = float(np.nanmean(arc[window]))
+        in_contact = np.isfinite(arc[window])
+        if true_f <= 0.0 or not in_contact.any():  # the settled estimate is of no contact
+            return out
+        true_x = float(np.mean(arc[window][in_contact]))
         out.true_point_m, out.true_force_n = true_x, true_f
         out.settled_point_error_m = float(event.contact_point_m) - true_x
         out.settled_force_error_n = float(event.force_n) - true_f
