@@ -236,12 +236,13 @@ class EstimatorConfig:
         "rings, the least-noise mix of the two as the ring dies out.",
     )
     statics: str = _choice(
-        "auto",
+        "elastica",
         ("auto", "linear", "elastica"),
         "beaksense method: statics behind the contact point and force: 'linear' (eqs. "
-        "10–12, tip deflection ≤ 10 % of L), 'elastica' (exact large-deflection statics) or "
-        "'auto' (linear inside its validity map, 1 mm and 1 %, elastica beyond); the "
-        "'paper' method is always linear.",
+        "10–12, tip deflection ≤ 10 % of L), 'elastica' (exact large-deflection statics, "
+        "the default: linear statics lose up to 1 mm and 1 % even at small deflection on "
+        "a tilted beam) or 'auto' (linear inside its validity map, 1 mm and 1 %, elastica "
+        "beyond); the 'paper' method is always linear.",
     )
     point_memory_s: float = _key(
         0.25,
@@ -262,6 +263,20 @@ class EstimatorConfig:
     )
     max_point_std_m: float = _key(
         0.007, "m", "beaksense method: an estimate is valid only while 1σ of x_c is below this."
+    )
+    model_point_std_m: float = _key(
+        0.00015,
+        "m",
+        "beaksense method: 1σ of the contact point that no averaging removes (the statics "
+        "model and the beam's parameters), added in quadrature to the noise's in the "
+        "reported uncertainty.",
+        strictly_positive=False,
+    )
+    model_force_std_fraction: float = _key(
+        0.003,
+        "1",
+        "beaksense method: the same for the force, as a fraction of it.",
+        strictly_positive=False,
     )
     gauge_noise_std_nm: float = _key(
         0.0,

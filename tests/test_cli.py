@@ -115,6 +115,7 @@ def test_every_command_is_registered_and_version(runner):
         "simulate",
         "sweep",
         "synthesize",
+        "validate",
         "validity",
     ]
     r = runner.invoke(cli, ["--version"])

@@ -52,7 +52,7 @@ def test_ten_degree_rigid_push_at_150_mm_gives_a_valid_estimate(push10):
 
 def test_auto_is_the_linear_estimate_inside_its_region():
     rec, *_ = push_recording(CFG, 0.15, 3.0, rest_s=0.3, hold_s=0.5)
-    auto = pl.run_streaming(CFG, rec)
+    auto = pl.run_streaming(CFG.with_values(estimator__statics="auto"), rec)
     lin = pl.run_streaming(CFG.with_values(estimator__statics="linear"), rec)
     np.testing.assert_array_equal(auto.contact_point_m, lin.contact_point_m)
     np.testing.assert_array_equal(auto.force_n, lin.force_n)

@@ -90,13 +90,17 @@ def test_static_contact_is_recovered_exactly(xc, force_model):
 
 
 def test_one_sigma_is_calibrated_on_white_noise():
-    """z-scores of x_c and F over 4000 noisy static contacts have unit spread (± 6 %)."""
+    """z-scores of x_c and F over 4000 noisy static contacts have unit spread (± 6 %); the
+    model's own 1σ (a floor from the independent validation) is left out: the model is
+    exact here."""
     rng = np.random.default_rng(11)
     sigma = 2e-4
     zx, zf = [], []
     for _ in range(4000):
         xc = rng.uniform(0.12, 0.3)
-        tr = rigid_tracker()
+        tr = rigid_tracker(
+            estimator__model_point_std_m=0.0, estimator__model_force_std_fraction=0.0
+        )
         forces = rng.uniform(0.1, 0.5) * np.minimum(1.0, np.arange(1, 41) / 20)
         for f in forces:
             g1, g2 = static_moments(xc, f, 0.0)

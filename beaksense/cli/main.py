@@ -13,6 +13,7 @@ options of the eighteen other commands::
     report     reproduce, demo
     design     design, optimise, sweep
     validity   validity
+    validation validate
 """
 
 from __future__ import annotations
@@ -166,6 +167,7 @@ COMMANDS: dict[str, str] = {
     "optimise": "design:optimise_cmd",
     "sweep": "design:sweep_cmd",
     "validity": "validity:validity_cmd",
+    "validate": "validation:validate_cmd",
 }
 cli.lazy_commands = COMMANDS
 

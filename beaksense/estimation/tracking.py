@@ -134,6 +134,9 @@ class TrackerSettings:
         ring dies out (``force_model = "blend"``; module docstring).
     sample_period_s : float
         T [s], for the memory of the ring's power.
+    model_point_std_m, model_force_std_fraction : float
+        The model's own 1σ, in quadrature with the noise's: of the contact point [m] and,
+        relative, of the force (``[estimator]`` keys of the same names).
     statics : str
         ``"linear"``, ``"elastica"`` or ``"auto"`` (``[estimator] statics``).
     large_deflection : LargeDeflectionTable, optional
@@ -154,6 +157,8 @@ class TrackerSettings:
     large_deflection: LargeDeflectionTable | None = None
     force_blend: bool = False
     sample_period_s: float = 0.005
+    model_point_std_m: float = 0.0
+    model_force_std_fraction: float = 0.0
 
     @classmethod
     def from_config(cls, cfg: SensorConfig, with_statics: bool = False) -> TrackerSettings:
@@ -182,6 +187,8 @@ class TrackerSettings:
             large_deflection=(
                 large_deflection_table(cfg) if with_statics and est.statics != "linear" else None
             ),
+            model_point_std_m=est.model_point_std_m,
+            model_force_std_fraction=est.model_force_std_fraction,
         )
 
 
@@ -449,6 +456,15 @@ class ContactTracker:
             )
         if input_ok:
             self._point_std = point_std
+        # the model's own accuracy, which no averaging removes (the statics' and the
+        # beam parameters' error): added in quadrature to what the noise gives
+        ex, ef = s.model_point_std_m, s.model_force_std_fraction
+        if ex > 0.0 or ef > 0.0:
+            point_std = math.sqrt(point_std * point_std + ex * ex)
+            force_std = math.sqrt(force_std * force_std + (ef * force) ** 2)
+            mf = self.mean_force_n
+            if mf == mf:
+                self.mean_force_std_n = math.sqrt(self.mean_force_std_n**2 + (ef * mf) ** 2)
         if not (point - point == 0.0 and force - force == 0.0):
             return _NAN, _NAN, _NAN, _NAN, _NON_FINITE
         if not input_ok:

@@ -17,11 +17,20 @@ class ProgressBar:
         False: silent.
     stream : file, optional
         Where to write (default ``sys.stderr``).
+    label : str
+        What the bar counts (default "reproducing").
     """
 
     WIDTH = 36
 
-    def __init__(self, total: int, enabled: bool, stream: IO[str] | None = None) -> None:
+    def __init__(
+        self,
+        total: int,
+        enabled: bool,
+        stream: IO[str] | None = None,
+        label: str = "reproducing",
+    ) -> None:
+        self._what = label
         self._total = max(1, total)
         self._done = 0
         self._label = ""
@@ -39,9 +48,9 @@ class ProgressBar:
         if self._tty:
             full = self.WIDTH * min(self._done, self._total) // self._total
             bar = "#" * full + "-" * (self.WIDTH - full)
-            self._stream.write(f"\rreproducing: {label:<24} [{bar}] {self._done}/{self._total}")
+            self._stream.write(f"\r{self._what}: {label:<24} [{bar}] {self._done}/{self._total}")
         elif new_label:
-            self._stream.write(f"reproducing: {label}\n")
+            self._stream.write(f"{self._what}: {label}\n")
         self._stream.flush()
 
     def close(self) -> None:

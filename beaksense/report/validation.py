@@ -18,10 +18,13 @@ noise-free, runs both estimators on it and measures, against the simulator's tru
 * **point zone** and **force zone** — from detectable to the earliest sample after which
   every sample has a valid estimate within ±:data:`POINT_BAND_M` of the contact's arc
   length, or within max(:data:`FORCE_BAND_N`, :data:`FORCE_BAND_FRACTION` of it) of the
-  instantaneous force;
+  instantaneous force, both averaged over :data:`DETECTABLE_WINDOW_S` (for an intermittent
+  contact, from the time the episode that holds to the end became detectable);
 * **settled errors** of the last contact event (the one that holds at the end: an
-  intermittent contact makes several), point and force against the truth averaged over
-  :data:`SETTLED_WINDOW_S` before the event's settled estimate, its 1σ and whether the
+  intermittent contact makes several), point and force against the truth through the
+  estimator's own average before the event's settled estimate (an exponential memory of
+  ``point_memory_s`` for the beaksense method, of 1/ωc for the paper's: a force that
+  oscillates with a flapping body is compared with its own mean), its 1σ and whether the
   error lies within 2σ.
 
 The results are records of plain numbers (:class:`GraspOutcome`, :class:`FreeOutcome`),
@@ -57,8 +60,6 @@ POINT_BAND_M = 0.010
 #: The force's band: the larger of this [N] and :data:`FORCE_BAND_FRACTION` of the truth.
 FORCE_BAND_N = 0.03
 FORCE_BAND_FRACTION = 0.05
-#: The settled truth is averaged over this long before the settled estimate [s].
-SETTLED_WINDOW_S = 0.1
 #: Residual gauge offsets drawn per seed [N·m] (after a zeroing at start-up).
 RESIDUAL_OFFSET_NM = 1e-4
 #: The noise presets a set can be read with.
@@ -96,6 +97,8 @@ class ValidationRecord:
         elif noise == "typical":
             rng = np.random.default_rng(10_000 + seed)
             options = dict(NOISE_PRESETS["typical"], seed=seed)
+            # the gauges saturate at the sensor's own full scale
+            options["gauge_full_scale_nm"] = self.cfg.gauges.range_nm
             options["gauge1_offset_nm"] = float(rng.normal(0.0, RESIDUAL_OFFSET_NM))
             options["gauge2_offset_nm"] = float(rng.normal(0.0, RESIDUAL_OFFSET_NM))
             model = sensor_model_from_options(options)
@@ -299,13 +302,35 @@ def measure_grasp(
     valid = np.asarray(result.valid, dtype=bool)
     x_est = np.asarray(result.contact_point_m, dtype=float)
     f_est = np.asarray(result.force_n, dtype=float)
+    # estimates and truth averaged over DETECTABLE_WINDOW_S (an isolated sample of noise is
+    # not a departure), a sample counting only where every estimate of the window is valid
+    n_avg = max(1, round(DETECTABLE_WINDOW_S / T))
+    valid_all = _rolling_mean(valid.astype(float), n_avg) > 1.0 - 1e-9
     with np.errstate(invalid="ignore"):
-        point_in = valid & (np.abs(x_est - arc) <= POINT_BAND_M)
-        band = np.maximum(FORCE_BAND_N, FORCE_BAND_FRACTION * np.abs(force))
-        force_in = valid & (np.abs(f_est - force) <= band)
+        x_avg = _rolling_mean(np.where(valid, x_est, 0.0), n_avg)
+        f_avg = _rolling_mean(np.where(valid, f_est, 0.0), n_avg)
+        arc_avg = _rolling_mean(np.nan_to_num(arc), n_avg)
+        f_true = _rolling_mean(force, n_avg)
+        point_in = valid_all & (np.abs(x_avg - arc_avg) <= POINT_BAND_M)
+        band = np.maximum(FORCE_BAND_N, FORCE_BAND_FRACTION * np.abs(f_true))
+        force_in = valid_all & (np.abs(f_avg - f_true) <= band)
     ref = detectable if math.isfinite(detectable) else first
-    pz = zone_entry_s(t, point_in, ref)
-    fz = zone_entry_s(t, force_in, ref)
+    # an intermittent contact (a world-fixed object under a pitching body, a bounce) is
+    # tracked from its last onset: the zones are measured from the time the contact that
+    # holds to the end became detectable
+    lost = np.flatnonzero(a["force_mean"] <= 0.0)
+    lost = lost[t[lost] > ref]
+    zone_ref = ref
+    if lost.size:
+        last = int(lost[-1]) + 1
+        if last < t.size:
+            again = detectable_time_s(
+                t[last:], a["contact_moment"][last:], gauge_noise_nm(noise), T
+            )
+            zone_ref = again if math.isfinite(again) else float(t[last])
+    pz = zone_entry_s(t, point_in, zone_ref)
+    fz = zone_entry_s(t, force_in, zone_ref)
+    ref_zone = zone_ref
     nan = math.nan
     out = GraspOutcome(
         record=record.name,
@@ -322,8 +347,8 @@ def measure_grasp(
         must_detect=held >= MIN_FORCE_N,
         false_alarms=alarms,
         events_in_contact=len(in_contact),
-        point_zone_s=pz - ref,
-        force_zone_s=fz - ref,
+        point_zone_s=pz - ref_zone,
+        force_zone_s=fz - ref_zone,
         settled_point_error_m=nan,
         settled_force_error_n=nan,
         settled_force_relative_error=nan,
@@ -339,13 +364,19 @@ def measure_grasp(
     event = in_contact[-1] if in_contact else None
     if event is not None and event.valid and event.estimate_time_s is not None:
         k = int(np.searchsorted(t, event.estimate_time_s - 1e-12))
-        n = max(1, round(SETTLED_WINDOW_S / T))
+        # the truth through the estimator's own average: an exponential memory of τ
+        # (the tracker's point_memory_s, the paper's filter 1/ωc) over the samples before
+        est = record.cfg.estimator
+        tau = est.point_memory_s if method == "beaksense" else 1.0 / est.cutoff_rad_s
+        n = max(1, round(5 * tau / T))
         window = slice(max(0, k - n + 1), k + 1)
-        true_f = float(np.mean(force[window]))
-        in_contact = np.isfinite(arc[window])
-        if true_f <= 0.0 or not in_contact.any():  # the settled estimate is of no contact
+        weights = np.exp(-(k - np.arange(window.start, k + 1)) * T / tau)
+        held = force[window]
+        in_contact = np.isfinite(arc[window]) & (held > 0)
+        if not in_contact[-1]:  # the settled estimate is of no contact
             return out
-        true_x = float(np.mean(arc[window][in_contact]))
+        true_f = float(np.sum(weights * held) / np.sum(weights))
+        true_x = float(np.sum((weights * arc[window])[in_contact]) / np.sum(weights[in_contact]))
         out.true_point_m, out.true_force_n = true_x, true_f
         out.settled_point_error_m = float(event.contact_point_m) - true_x
         out.settled_force_error_n = float(event.force_n) - true_f
@@ -392,12 +423,13 @@ def run_validation(
     methods: Sequence[str] = METHODS,
     noises: Sequence[str] = NOISES,
     overrides: dict[str, Any] | None = None,
-    progress: Callable[[int, int], None] | None = None,
+    progress: Callable[[int, int, str], None] | None = None,
 ) -> tuple[list[GraspOutcome], list[FreeOutcome]]:
     """Run every record × method × (noise, seed) and measure it.
 
     Noise-free runs use one seed (nothing is drawn). ``overrides`` are ``[estimator]`` keys
-    for both methods (e.g. ``{"offset_memory_s": 0.0}``).
+    for both methods (e.g. ``{"offset_memory_s": 0.0}``). ``progress(done, total, record)``
+    is called after each run.
     """
     from beaksense.estimation.pipeline import run_batch
 
@@ -418,7 +450,7 @@ def run_validation(
         else:
             free.append(measure_free(record, method, noise, seed, result))
         if progress is not None:
-            progress(i + 1, len(runs))
+            progress(i + 1, len(runs), record.name)
     return grasps, free
 
 
@@ -605,9 +637,9 @@ def report_markdown(
         f"zone* — from detectable until every later sample has a valid estimate within "
         f"±{POINT_BAND_M * 1e3:g} mm / max({FORCE_BAND_N:g} N, "
         f"{FORCE_BAND_FRACTION * 100:g} %) of the instantaneous truth; *settled* — the first "
-        f"event's settled estimate against the truth averaged over "
-        f"{SETTLED_WINDOW_S * 1e3:g} ms before it; *extra events* — further events during a "
-        "contact (a split contact).",
+        "event's settled estimate against the truth through the estimator's own average "
+        "(the tracker's memory, the paper's filter); *extra events* — further events "
+        "during a contact (an intermittent one, or a split).",
         "",
         "## Summary",
         "",
