@@ -4,7 +4,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: demo reproduce test test-simd bench lint format clean
+.PHONY: demo reproduce test test-simd validate bench lint format clean
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -19,14 +19,20 @@ reproduce: $(STAMP)
 	MPLBACKEND=Agg $(BIN)/beaksense reproduce --out reproduction --force
 
 test: $(STAMP)
-	MPLBACKEND=Agg $(BIN)/python -m pytest -q
+	MPLBACKEND=Agg $(BIN)/python -m pytest -q -m "not validation"
+
+# The estimator on the independent validation set (PyElastica's rod, validation/cosserat):
+# the targets' tests, then the report (docs/results/validation.md is this output).
+validate: $(STAMP)
+	MPLBACKEND=Agg $(BIN)/python -m pytest -q -m validation
+	MPLBACKEND=Agg $(BIN)/beaksense validate --out validation-results
 
 # The twin and golden tests again with NumPy's SIMD dispatch limited to its baseline (every
 # dispatched feature this CPU has switched off), as on an older CPU: their tolerances must
 # come from round-off, not from this machine's last bits.
 test-simd: $(STAMP)
 	NPY_DISABLE_CPU_FEATURES="$$($(BIN)/python -c "import numpy as np; print(' '.join(np.show_config(mode='dicts')['SIMD Extensions'].get('found', [])))")" \
-	MPLBACKEND=Agg $(BIN)/python -W error::ImportWarning -m pytest -q -m "twin or golden"
+	MPLBACKEND=Agg $(BIN)/python -W error::ImportWarning -m pytest -q -m "(twin or golden) and not validation"
 
 bench: $(STAMP)
 	MPLBACKEND=Agg $(BIN)/python benchmarks/run_benchmarks.py --out benchmarks/results.md
@@ -46,7 +52,7 @@ clean:
 
 fuzz: $(STAMP)
 	BEAKSENSE_FUZZ_EXAMPLES=200000 BEAKSENSE_HYPOTHESIS_PROFILE=random MPLBACKEND=Agg \
-	$(BIN)/python -m pytest -q -m fuzz
+	$(BIN)/python -m pytest -q -m "fuzz and not validation"
 
 soak: $(STAMP)
 	$(BIN)/python benchmarks/soak.py --out benchmarks/soak.md

@@ -26,7 +26,8 @@ def test_enough_grasps(comparison):
 
 
 def test_two_sigma_bands_are_calibrated(comparison):
-    """90–98 % of settled errors within 2σ, for contact point and force."""
+    """90–98 % of settled errors within 2σ, for contact point and force (the noise's 1σ:
+    the comparison runs without the model floor, its FE beam being the model)."""
     b = comparison.beaksense
     i = list(comparison.reliability_k).index(COVERAGE_K)
     assert 0.90 <= b.coverage_point[i] <= 0.98

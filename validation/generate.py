@@ -44,11 +44,29 @@ from pathlib import Path
 
 import numpy as np
 
-ROOT = Path(__file__).resolve().parent / "cosserat"
+HERE = Path(__file__).resolve().parent
+ROOT = HERE / "cosserat"
 FAMILY_DIR = ROOT / "families"
 RECORD_DIR = ROOT / "records"
 MANIFEST = ROOT / "manifest.toml"
 CROSSCHECK = ROOT / "crosscheck.toml"
+
+#: The second, fresh held-out set (``--fresh``): drawn with another seed after the
+#: estimator's development, every record held out.
+FRESH = HERE / "cosserat-fresh"
+FRESH_SEED = 20261225
+FRESH_GRASPS = {"prototype": 12, "aluminium-rod": 4, "carbon-tube": 4}
+FRESH_FREE = {"prototype": (1, 60.0), "carbon-tube": (1, 30.0)}
+
+
+def use_root(root: Path) -> None:
+    """Write to another set directory (its families are the main set's)."""
+    global ROOT, RECORD_DIR, MANIFEST, CROSSCHECK
+    ROOT = root
+    RECORD_DIR = root / "records"
+    MANIFEST = root / "manifest.toml"
+    CROSSCHECK = root / "crosscheck.toml"
+
 
 #: Numerics of the rod per family (steps a few µs; module docs of beaksense.sim.cosserat).
 FAMILY_NUMERICS: dict[str, dict[str, float | int]] = {
@@ -96,9 +114,17 @@ def _grasp_zone(family: str) -> tuple[float, float]:
     return x2 + 0.02 * L, 0.983 * L
 
 
-def plan() -> list[Spec]:
+def plan(
+    seed: int = 20261224,
+    grasps: dict[str, int] | None = None,
+    free: dict[str, tuple[int, float]] | None = None,
+    explicit_cases: bool = True,
+    prefix: str = "",
+) -> list[Spec]:
     """The set: explicit cases first (the hard ones seen in trials), then seeded draws."""
-    rng = np.random.default_rng(20261224)
+    rng = np.random.default_rng(seed)
+    grasps = GRASPS if grasps is None else grasps
+    free = FREE if free is None else free
     specs: list[Spec] = []
     # --- explicit prototype cases -----------------------------------------------------------
     explicit = [
@@ -191,9 +217,10 @@ def plan() -> list[Spec]:
             note="flapping body, object fixed in the world",
         ),
     ]
-    specs += explicit
+    if explicit_cases:
+        specs += explicit
     # --- seeded draws ------------------------------------------------------------------------
-    for family, n in GRASPS.items():
+    for family, n in grasps.items():
         lo, hi = _grasp_zone(family)
         have = sum(s.family == family for s in specs)
         for i in range(n - have):
@@ -202,7 +229,7 @@ def plan() -> list[Spec]:
             push_hi = min(15.0, math.degrees(1.5 * speed / 2.0) + 2.0)
             push = float(rng.uniform(2.0, max(2.5, push_hi)))
             s = Spec(
-                f"{'proto' if family == 'prototype' else family}-g{i:02d}",
+                f"{prefix}{'proto' if family == 'prototype' else family}-g{i:02d}",
                 family,
                 "grasp",
                 contact_point_m=float(rng.uniform(lo, hi)),
@@ -232,10 +259,10 @@ def plan() -> list[Spec]:
                 )
             specs.append(s)
     # --- object-free records -------------------------------------------------------------------
-    for family, (count, seconds) in FREE.items():
+    for family, (count, seconds) in free.items():
         for i in range(count):
             s = Spec(
-                f"{'proto' if family == 'prototype' else family}-free{i}",
+                f"{prefix}{'proto' if family == 'prototype' else family}-free{i}",
                 family,
                 "free",
                 duration_s=seconds,
@@ -255,6 +282,14 @@ def plan() -> list[Spec]:
         k = seen.get(key, 0)
         seen[key] = k + 1
         s.split = "held-out" if k % 3 == 2 else "tuning"
+    return specs
+
+
+def fresh_plan() -> list[Spec]:
+    """The fresh held-out set: drawn with :data:`FRESH_SEED`, every record ``fresh``."""
+    specs = plan(FRESH_SEED, FRESH_GRASPS, FRESH_FREE, explicit_cases=False, prefix="fresh-")
+    for s in specs:
+        s.split = "fresh"
     return specs
 
 
@@ -287,6 +322,7 @@ def simulate(spec: Spec) -> Spec:
 
     cfg = load_config(FAMILY_DIR / f"{spec.family}.toml")
     params = SimulationParams(servo=ServoParams(rigid=spec.servo == "rigid"))
+    record_dir = Path(spec.truth.pop("_records", RECORD_DIR))
     body = BodyMotion(
         math.radians(spec.pitch_deg),
         spec.pitch_hz if spec.pitch_deg > 0 else 0.0,
@@ -345,8 +381,8 @@ def simulate(spec: Spec) -> Spec:
             contact_arc=raw.contact_arc_length_m,
             tip_deflection=raw.tip_deflection_m,
         )
-    RECORD_DIR.mkdir(parents=True, exist_ok=True)
-    np.savez_compressed(RECORD_DIR / f"{spec.name}.npz", **arrays)
+    record_dir.mkdir(parents=True, exist_ok=True)
+    np.savez_compressed(record_dir / f"{spec.name}.npz", **arrays)
     truth: dict[str, float] = {
         "samples": float(raw.t_s.size),
         "cpu_s": round(time.process_time() - started, 1),
@@ -436,8 +472,18 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--force", action="store_true", help="remake records that exist")
     ap.add_argument("--plan", action="store_true", help="print the plan and stop")
     ap.add_argument("--crosscheck", action="store_true", help="(re)write crosscheck.toml")
+    ap.add_argument(
+        "--fresh", action="store_true", help="the fresh held-out set (validation/cosserat-fresh)"
+    )
     args = ap.parse_args(argv)
     specs = plan()
+    if args.fresh:
+        use_root(FRESH)
+        specs = fresh_plan()
+        FRESH.mkdir(parents=True, exist_ok=True)
+        families = FRESH / "families"
+        if not families.exists():  # the same sensors as the main set
+            families.symlink_to(Path("..") / "cosserat" / "families")
     if args.plan:
         for s in specs:
             print(json.dumps({k: v for k, v in asdict(s).items() if k != "truth"}))
@@ -458,6 +504,8 @@ def main(argv: list[str] | None = None) -> int:
         and (args.force or s.name not in done or not (RECORD_DIR / f"{s.name}.npz").exists())
     ]
     print(f"{len(todo)} of {len(specs)} records to simulate", file=sys.stderr)
+    for s in todo:  # where the worker processes write (they do not see use_root)
+        s.truth["_records"] = str(RECORD_DIR)
     with ProcessPoolExecutor(max_workers=max(1, args.jobs)) as pool:
         for spec in pool.map(simulate, todo):
             done[spec.name] = spec

@@ -76,6 +76,7 @@ def validate_cmd(
         METHODS,
         load_set,
         run_validation,
+        statics_comparison,
         summarise,
         write_results,
     )
@@ -97,14 +98,17 @@ def validate_cmd(
             vset, seed_list, progress=lambda done, total, name: bar.step(name)
         )
         bar.close()
+        statics = statics_comparison(vset)
         argv = " ".join(sys.argv[1:]) if sys.argv and sys.argv[0].endswith("beaksense") else ""
         command = f"beaksense {argv}".strip() if argv else "beaksense validate"
-        paths = write_results(out_dir, vset, grasps, free, command, figure=not no_figure)
+        paths = write_results(
+            out_dir, vset, grasps, free, command, figure=not no_figure, statics=statics
+        )
     except BeaksenseError as exc:
         raise click.ClickException(str(exc)) from exc
     rows = [
         summarise(grasps, free, split, method, noise)
-        for split in ("tuning", "held-out")
+        for split in vset.splits
         for noise in ("typical", "off")
         for method in METHODS
     ]

@@ -22,7 +22,10 @@ Methods
     so that a slow contact, whose moment grows like a ramp, piles up evidence until it is
     found, where a threshold on one sample's size would be outgrown. While the gauge
     offsets are still uncertain (after a start or a re-arm) their possible error biases z,
-    and the drift grows by what 2σ of it can give. κ
+    and the drift grows by what 2σ of it can give. When the learned covariance exceeds the
+    design's, the excess is the model's error, not noise: coherent over many samples, it
+    would pile up in the CUSUM like a contact, so the drift grows by
+    :data:`EXCESS_FACTOR` times its share of σ, √((c − 1)/c) with c the ratio of the traces. κ
     (``impact_drift_sigmas``) and h (``impact_alarm_sigmas``) are in σ of z: for white
     Gaussian innovations the mean time between false alarms is about
     e^{2κ(h + 1.17)}/(2κ²) samples (Siegmund), 2.5·10⁹ samples for κ = 1, h = 10; the
@@ -38,8 +41,10 @@ Methods
     was learned: noise-free inputs, quieter sensors than designed for): it follows what the
     model misses (a flapping body, a servo not quite as configured) without becoming more
     trusting than the design.
-    Learning stops while S_k is above :data:`FREEZE_FRACTION` h, so that the start of a
-    contact does not teach the detector that contacts are noise.
+    Learning stops while S_k is above :data:`FREEZE_FRACTION` h, and every sample waits
+    :data:`DELAY_SAMPLES` before it is learned (the waiting ones are dropped when S_k rises
+    above it), so that the start of a contact does not teach the detector that contacts are
+    noise.
 
 ``"fixed"``
     The paper's rule (IV-A): impact at the first valid sample with |r| > γ
@@ -65,6 +70,12 @@ DEFAULT_METHOD = "innovations"
 COVARIANCE_FLOOR = 0.25
 #: The covariance is not learned while the CUSUM is above this fraction of its alarm level.
 FREEZE_FRACTION = 0.25
+#: The drift grows by this many times the unexplained share of σ (a coherent error of
+#: that σ has a half-cycle mean of about 0.9 of it: twice it leaves a margin; chosen on the
+#: tuning records of the validation set).
+EXCESS_FACTOR = 2.0
+#: Free innovations wait this many samples before the covariance learns them.
+DELAY_SAMPLES = 8
 #: The design covariance counts as this many samples when the learning starts.
 PRIOR_SAMPLES = 20.0
 
@@ -165,6 +176,7 @@ class ImpactDetector:
         "_c11",
         "_c12",
         "_c22",
+        "_excess",
         "_f11",
         "_f12",
         "_f22",
@@ -174,6 +186,7 @@ class ImpactDetector:
         "_m",
         "_n",
         "_p",
+        "_pending",
         "_s",
         "_u_max",
         "_w",
@@ -207,6 +220,7 @@ class ImpactDetector:
         (s11, s12), (_, s22) = s.innovation_covariance
         self._c11, self._c12, self._c22 = s11, s12, s22
         self._n = PRIOR_SAMPLES
+        self._pending: list[tuple[float, float]] = []
         self.statistic = 0.0
         self.change_samples = 0
         self.z = _NAN
@@ -236,6 +250,11 @@ class ImpactDetector:
         q0 = math.sqrt(max(A - 2.0 * B + D, 1e-300))  # u = 1: the second gauge (and before)
         qL = math.sqrt(max(u * u * A - 2.0 * u * B + D, 1e-300))  # u = L/x2: the tip
         self._w = (wp, ws, A, B, D, q0, qL)
+        # what the noise model does not explain: innovations larger than the design's are a
+        # model error, coherent over many samples (a flapping body, a servo not quite as
+        # configured), not noise that averages out; the drift grows by its share in σ
+        ratio = (self._c11 + self._c22) * COVARIANCE_FLOOR / (f11 + f22)
+        self._excess = EXCESS_FACTOR * math.sqrt((ratio - 1.0) / ratio) if ratio > 1.0 else 0.0
         # the largest z per unit gauge offset error: ‖W^½ M‖, √ of the largest eigenvalue
         # of Mᵀ W M
         m11, m12, m21, m22 = self._m
@@ -312,7 +331,7 @@ class ImpactDetector:
             return nu1_nm > self.settings.threshold_nm or -nu1_nm > self.settings.threshold_nm
         z = self.cone_statistic(nu1_nm, nu2_nm)
         self.z = z
-        S = self.statistic + z - self._kappa - 2.0 * offset_std_nm * self._bias_gain
+        S = self.statistic + z - self._kappa - self._excess - 2.0 * offset_std_nm * self._bias_gain
         if S <= 0.0:
             S = 0.0
             self.change_samples = 0
@@ -321,9 +340,14 @@ class ImpactDetector:
         self.statistic = S
         if self._h < S:
             return True
-        if FREEZE_FRACTION * self._h > S:  # learn the covariance in free motion
-            self.learn(nu1_nm, nu2_nm)
+        if FREEZE_FRACTION * self._h > S:  # learn the covariance in free motion,
+            # DELAY_SAMPLES late: a contact's first samples are dropped as the CUSUM rises
+            pending = self._pending
+            pending.append((nu1_nm, nu2_nm))
+            if len(pending) > DELAY_SAMPLES:
+                self.learn(*pending.pop(0))
         else:
+            self._pending.clear()
             wp, ws, _, _, _, q0, qL = self._w
             u = self._u_max
             unit = max((wp[0] - ws[0]) / q0, (u * wp[0] - ws[0]) / qL)
@@ -334,6 +358,8 @@ class ImpactDetector:
 __all__ = [
     "COVARIANCE_FLOOR",
     "DEFAULT_METHOD",
+    "DELAY_SAMPLES",
+    "EXCESS_FACTOR",
     "FREEZE_FRACTION",
     "METHODS",
     "PRIOR_SAMPLES",

@@ -266,12 +266,16 @@ def run_comparison(
     # the estimators know the simulated servo (the paper's assumes a rigid one)
     compliance = 1.0 / servo.stiffness_nm_rad
     # the FE beam is a small-deflection (linear) one: the estimators are scored with its
-    # statics; the large-deflection statics is scored against the exact one (``validity``)
+    # statics (the large-deflection statics is scored against the exact one, ``validity``),
+    # and with no model floor in their 1σ (the FE beam is their model; the floor is for
+    # physics they do not model, measured on the independent set, docs/validation.md)
     cfgs = {
         m: cfg.with_values(
             estimator__method=m,
             estimator__servo_compliance_rad_per_nm=compliance,
             estimator__statics="linear",
+            estimator__model_point_std_m=0.0,
+            estimator__model_force_std_fraction=0.0,
         )
         for m in METHODS
     }

@@ -115,6 +115,13 @@ class ValidationSet:
     root: Path
     records: list[ValidationRecord]
 
+    @property
+    def splits(self) -> list[str]:
+        """The splits present, in the order tuning, held-out, then any other."""
+        present = list(dict.fromkeys(r.split for r in self.records))
+        order = {"tuning": 0, "held-out": 1}
+        return sorted(present, key=lambda s: order.get(s, 2))
+
     def select(self, split: str | None = None, kind: str | None = None) -> list[ValidationRecord]:
         """The records of a split ("tuning", "held-out") and kind ("grasp", "free")."""
         return [
@@ -454,6 +461,79 @@ def run_validation(
     return grasps, free
 
 
+@dataclass
+class StaticsComparison:
+    """One grasp's settled estimate with the elastica and with the linear statics
+    (noise-free, the beaksense method), against the truth."""
+
+    record: str
+    split: str
+    attitude_deg: float
+    tip_deflection_fraction: float
+    elastica_point_error_m: float
+    linear_point_error_m: float
+    elastica_force_error: float
+    linear_force_error: float
+
+    @property
+    def difference_m(self) -> float:
+        """|x_elastica − x_linear| [m]."""
+        return abs(self.elastica_point_error_m - self.linear_point_error_m)
+
+
+def statics_comparison(vset: ValidationSet) -> list[StaticsComparison]:
+    """Every grasp read noise-free with ``statics = "elastica"`` and ``"linear"``."""
+    out: list[StaticsComparison] = []
+    grasps = ValidationSet(vset.root, vset.select(kind="grasp"))
+    runs = {
+        st: {
+            o.record: o
+            for o in run_validation(
+                grasps, (0,), ("beaksense",), ("off",), overrides={"statics": st}
+            )[0]
+        }
+        for st in ("elastica", "linear")
+    }
+    for r in grasps.records:
+        e, lin = runs["elastica"][r.name], runs["linear"][r.name]
+        tip = float(r.truth.get("final_tip_deflection_m", math.nan)) / r.cfg.length_m
+        out.append(
+            StaticsComparison(
+                r.name,
+                r.split,
+                float(r.spec.get("attitude_deg", 0.0)),
+                abs(tip),
+                e.settled_point_error_m,
+                lin.settled_point_error_m,
+                e.settled_force_relative_error,
+                lin.settled_force_relative_error,
+            )
+        )
+    return out
+
+
+def statics_table(rows: Sequence[StaticsComparison], small: float = 0.05) -> str:
+    """Markdown: the grasps whose tip deflects at most ``small`` of L."""
+    lines = [
+        f"Grasps with a tip deflection ≤ {100 * small:g} % of L, noise-free: the settled "
+        "point's error with each statics and their difference.",
+        "",
+        "| record | attitude [°] | tip [% of L] | elastica \\|x err\\| [mm] | linear \\|x err\\| "
+        "[mm] | \\|elastica − linear\\| [mm] | elastica / linear \\|F err\\| [%] |",
+        "|" + "---|" * 7,
+    ]
+    for c in rows:
+        if not (c.tip_deflection_fraction <= small) or not math.isfinite(c.difference_m):
+            continue
+        lines.append(
+            f"| {c.record} | {c.attitude_deg:.0f} | {100 * c.tip_deflection_fraction:.2f} "
+            f"| {_mm(abs(c.elastica_point_error_m))} | {_mm(abs(c.linear_point_error_m))} "
+            f"| {_mm(c.difference_m)} | {_pct(abs(c.elastica_force_error))} / "
+            f"{_pct(abs(c.linear_force_error))} |"
+        )
+    return "\n".join(lines) + "\n"
+
+
 # --- summaries, tables, figure ------------------------------------------------------------------
 
 
@@ -604,16 +684,25 @@ def record_table(grasps: Sequence[GraspOutcome], noise: str) -> str:
     return "\n".join(lines) + "\n"
 
 
+def _shown(path: Path) -> str:
+    """``path`` relative to the working directory where it lies below it."""
+    try:
+        return str(Path(path).resolve().relative_to(Path.cwd().resolve()))
+    except ValueError:
+        return str(path)
+
+
 def report_markdown(
     vset: ValidationSet,
     grasps: Sequence[GraspOutcome],
     free: Sequence[FreeOutcome],
     command: str,
+    statics: Sequence[StaticsComparison] | None = None,
 ) -> str:
     """The whole report: definitions, the summary per split and the per-record tables."""
     rows = [
         summarise(grasps, free, split, method, noise)
-        for split in ("tuning", "held-out")
+        for split in vset.splits
         for noise in ("typical", "off")
         for method in METHODS
         if any(o.method == method and o.noise == noise for o in grasps)
@@ -624,7 +713,8 @@ def report_markdown(
     text = [
         "# Validation on the independent set",
         "",
-        f"`{command}` on `{vset.root}`: {n_grasps} grasps and {n_free} object-free records "
+        f"`{command}` on `{_shown(vset.root)}`: {n_grasps} grasps and {n_free} object-free "
+        "records "
         f"of {len(families)} sensor families ({', '.join(families)}), simulated by "
         "PyElastica's Cosserat rod; `typical` sensor noise (plus residual gauge offsets of "
         f"σ {RESIDUAL_OFFSET_NM * 1e3:g} mN·m), seeds as listed, and noise-free. b: the "
@@ -636,8 +726,10 @@ def report_markdown(
         f"detectable; a contact holding ≥ {MIN_FORCE_N:g} N must be detected; *point / force "
         f"zone* — from detectable until every later sample has a valid estimate within "
         f"±{POINT_BAND_M * 1e3:g} mm / max({FORCE_BAND_N:g} N, "
-        f"{FORCE_BAND_FRACTION * 100:g} %) of the instantaneous truth; *settled* — the first "
-        "event's settled estimate against the truth through the estimator's own average "
+        f"{FORCE_BAND_FRACTION * 100:g} %) of the instantaneous truth, both averaged over "
+        f"{DETECTABLE_WINDOW_S * 1e3:g} ms (an intermittent contact from its last episode); "
+        "*settled* — the last event's settled estimate against the truth through the "
+        "estimator's own average "
         "(the tracker's memory, the paper's filter); *extra events* — further events "
         "during a contact (an intermittent one, or a split).",
         "",
@@ -645,13 +737,15 @@ def report_markdown(
         "",
         summary_table(rows),
     ]
-    for split in ("tuning", "held-out"):
+    for split in vset.splits:
         for noise in ("typical", "off"):
             sel = [o for o in grasps if o.split == split]
             if not any(o.noise == noise for o in sel):
                 continue
             text += [f"## Grasps, {split}, noise {noise} (worst over seeds)", ""]
             text.append(record_table(sel, noise))
+    if statics:
+        text += ["## Elastica and linear statics", "", statics_table(statics)]
     alarms = [o for o in free if o.false_alarms]
     text += ["## Object-free records", ""]
     for o in sorted({(o.record, o.split) for o in free}):
@@ -683,12 +777,13 @@ def write_results(
     free: Sequence[FreeOutcome],
     command: str,
     figure: bool = True,
+    statics: Sequence[StaticsComparison] | None = None,
 ) -> list[Path]:
     """``validation.md``, ``validation.json`` (every outcome) and ``fig_validation.png``."""
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     paths = [out / "validation.md", out / "validation.json"]
-    paths[0].write_text(report_markdown(vset, grasps, free, command), encoding="utf-8")
+    paths[0].write_text(report_markdown(vset, grasps, free, command, statics), encoding="utf-8")
 
     def clean(d: dict[str, Any]) -> dict[str, Any]:
         return {
@@ -698,6 +793,7 @@ def write_results(
     doc = {
         "grasps": [clean(asdict(o)) for o in grasps],
         "free": [clean(asdict(o)) for o in free],
+        "statics": [clean(asdict(c)) for c in statics or ()],
     }
     paths[1].write_text(json.dumps(doc, indent=1) + "\n", encoding="utf-8")
     if figure:
@@ -775,6 +871,7 @@ __all__ = [
     "POINT_BAND_M",
     "FreeOutcome",
     "GraspOutcome",
+    "StaticsComparison",
     "ValidationRecord",
     "ValidationSet",
     "detectable_time_s",
@@ -783,6 +880,7 @@ __all__ = [
     "measure_grasp",
     "report_markdown",
     "run_validation",
+    "statics_comparison",
     "summarise",
     "write_results",
     "zone_entry_s",
