@@ -13,8 +13,8 @@ import math
 import numpy as np
 import pytest
 
-from beaksense.report.validation import load_set, run_validation, summarise
 from beaksense.cli.validation import REPOSITORY_SET
+from beaksense.report.validation import load_set, run_validation, summarise
 
 pytestmark = pytest.mark.validation
 
@@ -82,9 +82,7 @@ def test_auto_zero_never_swallows_a_contact(runs, split):
         if not (math.isfinite(a.settled_point_error_m) and math.isfinite(o.settled_point_error_m)):
             continue
         worst_x = max(worst_x, abs(a.settled_point_error_m - o.settled_point_error_m))
-        worst_f = max(
-            worst_f, abs(a.settled_force_relative_error - o.settled_force_relative_error)
-        )
+        worst_f = max(worst_f, abs(a.settled_force_relative_error - o.settled_force_relative_error))
     assert worst_x <= 0.3e-3 and worst_f <= 0.003, (worst_x, worst_f)
 
 
@@ -97,7 +95,9 @@ def test_settled_estimate_within_half_a_millimetre_and_half_a_percent(runs, spli
 
 
 @pytest.mark.parametrize("split", SPLITS)
-@pytest.mark.parametrize(("noise", "point_s", "force_s"), [("off", 0.10, 0.15), ("typical", 0.3, 0.3)])
+@pytest.mark.parametrize(
+    ("noise", "point_s", "force_s"), [("off", 0.10, 0.15), ("typical", 0.3, 0.3)]
+)
 def test_tracking_zones(runs, split, noise, point_s, force_s):
     s = _summary(runs, split, noise)
     pz, fz = s["point_zone_max_s"], s["force_zone_max_s"]
