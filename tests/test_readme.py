@@ -24,4 +24,6 @@ def test_readme_streaming_example_runs_as_written(capsys):
     estimates = namespace["estimates"]
     assert estimates and abs(estimates[-1][0] - 0.24) < 2e-3  # the simulated contact point
     assert len(namespace["events"]) == 1
-    assert "valid estimates, last x_c = 24" in capsys.readouterr().out
+    out = capsys.readouterr().out
+    last = re.search(r"valid estimates, last x_c = ([0-9.]+) mm", out)
+    assert last and abs(float(last.group(1)) - 240.0) < 2.0, out
