@@ -121,6 +121,7 @@ def _march(
     surf,
     gap0,
     hub,
+    obj,
     probes,
     force,
     frac,
@@ -132,7 +133,8 @@ def _march(
     ``scheme`` = (h, αm, αf, β, γ, β_R, c_0 − β_R k_0); ``load_scale`` is empty on a free
     hub; ``c_w`` is empty without a constraint; ``hub`` = (θl, g, ∫ρx dx) or empty;
     ``states_q`` has zero rows unless the states are recorded. Returns the first contact
-    instant [s] (NaN if none). Vectors are held zero-padded by KD on both sides (entry i
+    instant [s] (NaN if none). ``obj`` = (C, τ, surface at t = 0) of a compliant object
+    (C = 0: rigid). Vectors are held zero-padded by KD on both sides (entry i
     at index i + KD) so that the banded loops need no bounds tests.
     """
     h, am, af, b, g, br, corr0 = (
@@ -183,8 +185,10 @@ def _march(
         gz = 0.0
         for i in range(c_start, c_stop):
             gz += z[i + KD] * c_w[i - c_start]
-        lam_scale = -1.0 / (c_new_q * gz)
+        lam_scale = -1.0 / (c_new_q * gz + obj[0] + obj[1] * c_new_v * gz)
     gap_prev = gap0
+    obj_tau = obj[1]
+    surf_prev = obj[2]
 
     # free hub: two back-solves and the tracked projections m·q, m·v, m·a
     theta_l = 0.0
@@ -267,8 +271,15 @@ def _march(
             gap = -surf[step]
             for i in range(c_start, c_stop):
                 gap += q[i + KD] * c_w[i - c_start]
-            if gap < 0.0:
-                lam = gap * lam_scale
+            push = gap
+            if obj_tau != 0.0:  # the object's damper: gap + τ ġap
+                rate = -(surf[step] - surf_prev) / h
+                for i in range(c_start, c_stop):
+                    rate += v[i + KD] * c_w[i - c_start]
+                push += obj_tau * rate
+            surf_prev = surf[step]
+            if push < 0.0:
+                lam = push * lam_scale
                 for i in range(KD, n + KD):
                     zi = lam * z[i]
                     q[i] += c_new_q * zi
@@ -322,6 +333,7 @@ def march(
     gap0: float,
     hub: tuple[float, float, float] | None,
     record_states: bool,
+    obj: tuple[float, float] = (0.0, 0.0),
 ) -> tuple[
     NDArray[np.float64],
     NDArray[np.float64],
@@ -333,7 +345,8 @@ def march(
     time [s] or None, states or None), as the fields of ``KernelOutputs``.
 
     The arguments are those of ``run_kernel`` taken apart (``scheme`` = (h, αm, αf, β, γ,
-    β_R, c_0 − β_R k_0)); ``gap0`` is the initial gap (checked ≥ 0 by the caller).
+    β_R, c_0 − β_R k_0)); ``gap0`` is the initial gap (checked ≥ 0 by the caller);
+    ``obj`` = (C, τ) of a compliant object.
     """
     if stiffness_ab.shape[0] != KD + 1 or mass_ab.shape[0] != KD + 1:
         raise ValueError(f"the compiled kernel needs banded matrices of half-bandwidth {KD}")
@@ -348,9 +361,10 @@ def march(
     states_v = np.empty((rows, n))
     empty = np.empty(0)
     if constraint is None:
-        c_start, c_w, surf = 0, empty, empty
+        c_start, c_w, surf, surf0 = 0, empty, empty, 0.0
     else:
         c_start, c_w, surf = int(constraint[0]), _f64(constraint[1]), _f64(constraint[2])
+        surf0 = float(constraint[3])
     head = np.asarray(head_force, dtype=np.float64)
     first = _march(
         _f64(scheme),
@@ -372,6 +386,7 @@ def march(
         surf,
         float(gap0),
         empty if hub is None else _f64(hub),
+        np.array([float(obj[0]), float(obj[1]), surf0]),
         probes,
         force,
         frac,

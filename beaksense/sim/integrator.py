@@ -457,6 +457,8 @@ def run_kernel(
     record_states: bool = False,
     *,
     kernel: str = "auto",
+    contact_compliance_m_per_n: float = 0.0,
+    contact_damping_n_s_per_m: float = 0.0,
 ) -> KernelOutputs:
     """March ``n_steps`` generalised-α steps; sample every ``substeps`` steps.
 
@@ -478,20 +480,54 @@ def run_kernel(
         Also return (q, v) at every sample (for energy checks).
     kernel : {"auto", "python", "compiled"}
         Step loop (see :func:`resolve_kernel`); both give the same samples to round-off.
+    contact_compliance_m_per_n, contact_damping_n_s_per_m : float
+        A spring-damper object (Kelvin–Voigt, massless) of compliance C = 1/k and damping
+        c behind the surface: the contact force is λ = −(gap + τ ġap)/C with τ = c C while
+        that is positive, which the step solves exactly, λ = −(gap* + τ ġap*)/(D + C + τ E)
+        (gap*, ġap* of the free prediction, D = βh² g·z and E = γh g·z the step's own
+        compliance to λ). C = 0 is the rigid object (λ closes the gap; c is ignored).
 
     Raises
     ------
     SimulationError
         The beam starts inside the object, or ``kernel="compiled"`` without numba.
     """
+    c_o = float(contact_compliance_m_per_n)
+    if not (math.isfinite(c_o) and c_o >= 0.0 and contact_damping_n_s_per_m >= 0.0):
+        raise SimulationError(
+            f"object compliance {c_o} m/N and damping {contact_damping_n_s_per_m} N·s/m "
+            "must be finite and >= 0"
+        )
+    obj = (c_o, c_o * float(contact_damping_n_s_per_m))  # (C, τ = c C)
     if resolve_kernel(kernel) == "compiled":
         return _run_compiled(
-            ops, inputs, q0, v0, a0, n_steps, substeps, probe_matrix, constraint, record_states
+            ops,
+            inputs,
+            q0,
+            v0,
+            a0,
+            n_steps,
+            substeps,
+            probe_matrix,
+            constraint,
+            record_states,
+            obj,
         )
     ws = _Workspace.acquire(ops)
     try:
         return _run_python(
-            ops, ws, inputs, q0, v0, a0, n_steps, substeps, probe_matrix, constraint, record_states
+            ops,
+            ws,
+            inputs,
+            q0,
+            v0,
+            a0,
+            n_steps,
+            substeps,
+            probe_matrix,
+            constraint,
+            record_states,
+            obj,
         )
     finally:
         ws.lock.release()
@@ -509,8 +545,10 @@ def _run_python(
     probe_matrix: NDArray[np.float64],
     constraint: tuple[int, NDArray[np.float64], NDArray[np.float64], float] | None,
     record_states: bool,
+    obj: tuple[float, float] = (0.0, 0.0),
 ) -> KernelOutputs:
-    """The pure kernel of :func:`run_kernel` on the work arrays ``ws``."""
+    """The pure kernel of :func:`run_kernel` on the work arrays ``ws``; ``obj`` = (C, τ) of
+    a compliant object."""
     routines = get_lapack(ops.lapack)
     h = ops.h
     am, af, b, g = ops.coeffs.alpha_m, ops.coeffs.alpha_f, ops.coeffs.beta, ops.coeffs.gamma
@@ -561,10 +599,13 @@ def _run_python(
         gvec[c_start:c_stop] = c_w
         z = routines.cho_solve(factor, gvec)
         gz = float(z[c_start:c_stop] @ c_w)
-        lam_scale = -1.0 / (c_new_q * gz)
+        obj_c, obj_tau = obj
+        lam_scale = -1.0 / (c_new_q * gz + obj_c + obj_tau * c_new_v * gz)
         z_block = np.outer(new_coef[:, 0], z)
         gap_prev = _initial_gap(q0, constraint)
         gap_dot = X[0, c_start:c_stop].dot  # g·q on a fixed view of the constrained DOFs
+        rate_dot = X[1, c_start:c_stop].dot  # g·v
+        surf_prev = float(constraint[3])
     first_contact: float | None = None
     lam = 0.0
     in_contact_steps = 0
@@ -624,8 +665,12 @@ def _run_python(
         lam = 0.0
         if constraint is not None:
             gap = float(gap_dot(c_w)) - surf[n]
-            if gap < 0.0:
-                lam = gap * lam_scale
+            push = gap
+            if obj_tau != 0.0:  # the object's damper: gap + τ ġap
+                push += obj_tau * (float(rate_dot(c_w)) - (surf[n] - surf_prev) / h)
+            surf_prev = surf[n]
+            if push < 0.0:
+                lam = push * lam_scale
                 X[:2] += lam * z_block
                 X[2] += lam * z
                 if hub is not None:
@@ -678,6 +723,7 @@ def _run_compiled(
     probe_matrix: NDArray[np.float64],
     constraint: tuple[int, NDArray[np.float64], NDArray[np.float64], float] | None,
     record_states: bool,
+    obj: tuple[float, float] = (0.0, 0.0),
 ) -> KernelOutputs:
     """:func:`run_kernel` through :mod:`beaksense.sim.compiled_kernel`."""
     march = _compiled_march()
@@ -703,6 +749,7 @@ def _run_compiled(
         gap0,
         inputs.hub_gravity,
         record_states,
+        obj,
     )
     return KernelOutputs(probes, force, frac, first, states)
 
