@@ -384,6 +384,13 @@ class ControlConfig:
         "Live board: with no valid command line for this long it stops pushing and opens "
         "at release_rate_rad_s.",
     )
+    tracking_tolerance_rad: float = _key(
+        0.006,
+        "rad",
+        "Link check: the board-reported motor angle must stay within this of the span of the "
+        "last 4 commands (about 3 encoder counts on the prototype); outside it for 2 samples "
+        "the host resynchronises on the reported angle (docs/control.md).",
+    )
 
 
 #: The sections of a file, in the order they are written (every one is optional).

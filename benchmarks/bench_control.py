@@ -15,10 +15,10 @@ from pathlib import Path
 from beaksense.config import SensorConfig
 from beaksense.control.grasp import ControlSettings, GraspController, pipeline_config
 from beaksense.estimation.pipeline import StreamingPipeline
-from beaksense.sim.closed_loop import SampleReader, SteppedBeak
 from beaksense.sim.sensors import NOISE_PRESETS, sensor_model_from_options
 from beaksense.sim.servo import ServoParams
 from beaksense.sim.simulator import SimulationParams
+from beaksense.sim.stepped import SampleReader, SteppedBeak
 
 N = 600
 

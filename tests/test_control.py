@@ -93,26 +93,49 @@ def in_contact(ctrl: GraspController, command: float = 0.2) -> None:
     ctrl._force_filtered = math.nan
 
 
+class FollowingMotor:
+    """θm as a board that takes every command reports it: the command of two samples
+    before (one sample of transport, one of motion)."""
+
+    def __init__(self, ctrl: GraspController) -> None:
+        self.ctrl = ctrl
+        self.sent = [ctrl.command_rad, ctrl.command_rad]
+
+    @property
+    def theta_m(self) -> float:
+        return self.sent[-2]
+
+    def step(self, *estimate: float) -> float:
+        cmd = self.ctrl.step(*estimate, self.theta_m)
+        self.sent.append(cmd)
+        return cmd
+
+
 def test_approach_ramps_to_the_closing_rate_and_enters_contact_on_impact():
     s = settings()
     ctrl = GraspController(s, 0.26)
     ctrl.start()
-    cmds = [ctrl.step(FREE, 1, math.nan, math.nan, math.nan, math.nan, 0.26) for _ in range(60)]
+    motor = FollowingMotor(ctrl)
+    cmds = [motor.step(FREE, 1, math.nan, math.nan, math.nan, math.nan) for _ in range(60)]
     rates = -np.diff(cmds) / T
     assert rates[0] < 0.2 * s.closing_rate_rad_s
     assert rates[-1] == pytest.approx(s.closing_rate_rad_s)
-    # impact detected, no usable estimate yet, force under the confirmation level: the
-    # approach goes on at its rate (never faster); above that level it holds
+    # impact detected, no force estimate at all: hold (never push blind); an estimate not
+    # usable yet but finite and under the confirmation level (min(CONFIRM_FORCE_N, half
+    # the setpoint)): the approach goes on at its rate (never faster); above it, or after
+    # CONFIRM_S, it holds
     step = s.closing_rate_rad_s * T
-    nxt = ctrl.step(SETTLING, 1, math.nan, math.nan, math.nan, math.nan, cmds[-1])
+    nxt = motor.step(SETTLING, 1, math.nan, math.nan, math.nan, math.nan)
     assert ctrl.mode is ControlMode.CONTACT
-    assert cmds[-1] - nxt == pytest.approx(step)
-    nxt2 = ctrl.step(ESTIMATING, DEFLECTION, 0.01, 0.2, 0.01, 0.003, nxt)
+    assert nxt == cmds[-1]
+    nxt2 = motor.step(ESTIMATING, DEFLECTION, 0.01, 0.2, 0.01, 0.003)
     assert nxt - nxt2 == pytest.approx(step)
-    held = ctrl.step(
-        ESTIMATING, DEFLECTION, grasp_mod.CONFIRM_FORCE_N + 0.01, 0.2, 0.01, 0.003, nxt2
-    )
+    confirm = min(grasp_mod.CONFIRM_FORCE_N, grasp_mod.CONFIRM_SETPOINT_FRACTION * s.force_n)
+    held = motor.step(ESTIMATING, DEFLECTION, confirm + 0.001, 0.2, 0.01, 0.003)
     assert held == nxt2
+    n = round(grasp_mod.CONFIRM_S / T)
+    late = [motor.step(ESTIMATING, DEFLECTION, 0.01, 0.2, 0.01, 0.003) for _ in range(n)]
+    assert late[-1] == late[-2]  # no longer after CONFIRM_S
 
 
 def test_valid_estimate_step_is_the_scheduled_integral_law():
@@ -229,9 +252,10 @@ def test_lost_contact_releases_to_the_open_angle_at_the_release_rate():
     s = settings()
     ctrl = GraspController(s, 0.2)
     in_contact(ctrl)
-    first = ctrl.step(RELEASED, 1, math.nan, math.nan, math.nan, math.nan, 0.2)
+    motor = FollowingMotor(ctrl)
+    first = motor.step(RELEASED, 1, math.nan, math.nan, math.nan, math.nan)
     assert ctrl.fault == "lost_contact"
-    cmds = [ctrl.step(FREE, 1, math.nan, math.nan, math.nan, math.nan, 0.2) for _ in range(60)]
+    cmds = [motor.step(FREE, 1, math.nan, math.nan, math.nan, math.nan) for _ in range(60)]
     steps = np.diff([0.2, first, *cmds])
     assert 0 < steps[0] < 0.1 * s.release_rate_rad_s * T  # speeds up from rest
     assert np.allclose(steps[22:26], s.release_rate_rad_s * T)

@@ -28,12 +28,20 @@ from beaksense.report.control import (
     run_study,
     step_metrics,
 )
-from beaksense.sim.closed_loop import SteppedBeak, SteppedExactBeak, simulate_force_control
+from beaksense.sim.closed_loop import (
+    SteppedBeak,
+    SteppedExactBeak,
+    configured_for_servo,
+    simulate_force_control,
+)
 from beaksense.sim.corotational import CorotationalBeak
 from beaksense.sim.servo import ServoParams, Trajectory
 from beaksense.sim.simulator import BeakModel, Obstacle, SimulationParams
 
-CFG = SensorConfig()
+#: The prototype with its compliant servo configured (k_s = 0.6 N·m/rad), as the simulated
+#: one; a rigid servo's configuration states no compliance.
+CFG = configured_for_servo(SensorConfig(), ServoParams())
+RIGID_CFG = configured_for_servo(SensorConfig(), ServoParams(rigid=True))
 THETA_C = math.radians(10.0)
 
 
@@ -185,7 +193,8 @@ def test_mode_damper_damps_the_ring(rigid, factor):
         sel = (r.t_s > t0 + 0.2) & (r.t_s < t0 + 0.45)
         return float(np.std(r.force_true_n[sel]))
 
-    damped, undamped = ring(CFG), ring(CFG.with_values(control__mode_damping_gain=0.0))
+    cfg = RIGID_CFG if rigid else CFG
+    damped, undamped = ring(cfg), ring(cfg.with_values(control__mode_damping_gain=0.0))
     assert undamped > 2e-3
     assert damped < factor * undamped, (damped, undamped)
 
@@ -246,7 +255,7 @@ def test_object_moving_along_the_beak(compliant_model):
 
 
 def test_rigid_servo_closes_the_loop_too():
-    r = run_grasp(CFG, 0.2, 0.3, 7, rigid=True)
+    r = run_grasp(RIGID_CFG, 0.2, 0.3, 7, rigid=True)
     assert abs(np.mean(r.force_true_n[-40:]) / 0.3 - 1) <= TARGET_STEADY_ERROR
 
 

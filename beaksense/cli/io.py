@@ -401,7 +401,7 @@ def live_cmd(
     )
     if control is not None:
         click.echo(
-            f"# force control: setpoint {session.settings.force_n:.3f} N, regulated "
+            f"# force control: {session.host.status()}, regulated "
             f"(estimated, last 0.5 s in contact) {session.regulated_force_n():.4f} N, "
             f"{session.commands_sent} command(s) sent, faults: "
             f"{', '.join(session.faults) or 'none'}"
@@ -454,8 +454,10 @@ def live_cmd(
     default="",
     help="Comma-separated faults to inject once each, or 'all' "
     "(garbage, partial, overlong, field_count, non_numeric, checksum, duplicate, "
-    "out_of_order, bad_time, gap, reset, disconnect). --model fe: lost_commands, stall, "
-    "reset, each as KIND or KIND@SECONDS.",
+    "out_of_order, bad_time, gap, reset, disconnect). --model fe: lost_commands, "
+    "late_commands, duplicated_commands, reordered_commands, stall, reset, watchdog, "
+    "invalid_estimates, saturation, wild_sample, object_removed, object_moved, each as "
+    "KIND[@SECONDS|@approach|@impact|@hold][:LENGTH_S] (default at 1.5 s).",
 )
 @click.option(
     "--seed", type=SEED, default=0, show_default=True, help="Seed of the fault placement (>= 0)."
@@ -492,10 +494,18 @@ def live_cmd(
 )
 @click.option(
     "--servo",
-    type=click.Choice(["compliant", "rigid"]),
-    default="compliant",
+    type=click.Choice(["config", "compliant", "rigid"]),
+    default="config",
     show_default=True,
-    help="--model fe: servo model.",
+    help="--model fe: servo model (config: the one the configuration describes, rigid for "
+    "[estimator] servo_compliance_rad_per_nm = 0, else k_s = 1/c; compliant: k_s = 0.6 "
+    "N·m/rad).",
+)
+@click.option(
+    "--object-stiffness",
+    type=POSITIVE,
+    default=None,
+    help="--model fe: the object is a spring-damper of this stiffness [N/m] (default: rigid).",
 )
 @click.option(
     "--noise",
@@ -532,6 +542,7 @@ def emulate_cmd(
     model: str,
     duration: float,
     servo: str,
+    object_stiffness: float | None,
     noise: str,
     protocol_version: int,
     force: bool,
@@ -569,6 +580,7 @@ def emulate_cmd(
             seed,
             connect_timeout,
             report_path,
+            object_stiffness,
         )
         return
     cfg = _load(config_path)
@@ -646,37 +658,41 @@ def _emulate_fe(
     seed: int,
     connect_timeout: float,
     report_path: Path | None,
+    object_stiffness: float | None = None,
 ) -> None:
     """``emulate --model fe``: the closed-loop FE board."""
     import json
 
     from beaksense.sim.board import CONTROL_FAULT_KINDS, emulate_fe
+    from beaksense.sim.closed_loop import servo_from_config, servo_mismatch
+    from beaksense.sim.faults import check_kinds, parse_faults
     from beaksense.sim.sensors import NOISE_PRESETS, sensor_model_from_options
     from beaksense.sim.servo import ServoParams
     from beaksense.sim.simulator import SimulationParams
+    from beaksense.sim.stepped import ObjectModel
 
     cfg = _load(cfg_path)
-    plan: dict[str, float] = {}
-    for item in (f.strip() for f in faults.split(",")):
-        if not item:
-            continue
-        kind, _, at = item.partition("@")
-        if kind not in CONTROL_FAULT_KINDS:
-            raise click.BadParameter(
-                f"{kind!r}: --model fe takes {', '.join(CONTROL_FAULT_KINDS)}",
-                param_hint="--faults",
-            )
-        try:
-            plan[kind] = float(at) if at else 1.5
-        except ValueError:
-            raise click.BadParameter(f"{item!r}: KIND@SECONDS", param_hint="--faults") from None
+    try:
+        plan = parse_faults(faults)
+        check_kinds([f.kind for f in plan], CONTROL_FAULT_KINDS, "--model fe")
+    except BeaksenseError as exc:
+        raise click.BadParameter(str(exc), param_hint="--faults") from None
+    sim_servo = servo_from_config(cfg) if servo == "config" else ServoParams(rigid=servo == "rigid")
+    note = servo_mismatch(cfg, sim_servo)
+    if note is not None:
+        click.echo(f"warning: {note}", err=True)
     params = SimulationParams(
-        servo=ServoParams(rigid=servo == "rigid"),
+        servo=sim_servo,
         sensors=sensor_model_from_options({**NOISE_PRESETS[noise], "seed": seed}),
     )
+    obj = ObjectModel() if object_stiffness is None else ObjectModel(object_stiffness)
+    kind = (
+        "rigid" if sim_servo.rigid else f"compliant (k_s = {sim_servo.stiffness_nm_rad:g} N·m/rad)"
+    )
+    what = "rigid" if obj.rigid else f"{obj.stiffness_n_per_m:g} N/m"
     click.echo(
-        f"# FE board on {link}: object at {contact_mm:g} mm, {servo} servo, {noise} noise, "
-        f"{duration:g} s (waiting for a reader)"
+        f"# FE board on {link}: object ({what}) at {contact_mm:g} mm, {kind} servo, "
+        f"{noise} noise, {duration:g} s (waiting for a reader)"
     )
     try:
         rep = emulate_fe(
@@ -686,6 +702,7 @@ def _emulate_fe(
             duration,
             params=params,
             faults=plan,
+            obj=obj,
             connect_timeout_s=connect_timeout,
         )
     except BeaksenseError as exc:

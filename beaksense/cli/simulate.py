@@ -108,17 +108,18 @@ def _parse_noise(values: tuple[str, ...]) -> dict[str, Any]:
 )
 @click.option(
     "--servo",
-    type=click.Choice(["compliant", "rigid"]),
-    default="compliant",
-    show_default=True,
-    help="Servo model (compliant: k_s = --stiffness).",
+    type=click.Choice(["compliant", "rigid", "config"]),
+    default=None,
+    help="Servo model (compliant: k_s = --stiffness; config: the servo the configuration "
+    "describes, rigid for [estimator] servo_compliance_rad_per_nm = 0, else k_s = 1/c). "
+    "Default: compliant; with --control force, config (the simulated beak is the "
+    "configured one, as the controller assumes).",
 )
 @click.option(
     "--stiffness",
     type=POSITIVE,
-    default=0.6,
-    show_default=True,
-    help="Servo output stiffness k_s [N·m/rad], > 0.",
+    default=None,
+    help="Servo output stiffness k_s [N·m/rad], > 0 (default 0.6, the prototype's).",
 )
 @click.option(
     "--elements",
@@ -214,8 +215,8 @@ def simulate_cmd(
     noise: tuple[str, ...],
     out_path: Path,
     attitude_deg: float,
-    servo: str,
-    stiffness: float,
+    servo: str | None,
+    stiffness: float | None,
     elements: int,
     step_ms: float | None,
     speed: float,
@@ -241,7 +242,6 @@ def simulate_cmd(
     from beaksense.sim.integrator import IntegratorParams, kernel_for_one_run
     from beaksense.sim.scenarios import GraspManoeuvre, simulate_free_motion, simulate_grasp
     from beaksense.sim.sensors import sensor_model_from_options
-    from beaksense.sim.servo import ServoParams
     from beaksense.sim.simulator import SimulationParams
 
     check_outputs_or_exit([("--out", out_path, "recording")], [config_path], force)
@@ -254,9 +254,10 @@ def simulate_cmd(
             duration_s = 0.1 + (travel_rad + math.radians(10.0 + push_deg)) / speed + hold_s
             step_s = min(5e-4, 1e9 if step_ms is None else step_ms * 1e-3)
             kernel = kernel_for_one_run(2 * (elements + 1) * duration_s / step_s)
+        servo_params = _servo(cfg, servo, stiffness, control is not None)
         params = SimulationParams(
             n_elements=elements,
-            servo=ServoParams(rigid=servo == "rigid", stiffness_nm_rad=stiffness),
+            servo=servo_params,
             integrator=IntegratorParams(
                 max_step_s=None if step_ms is None else step_ms * 1e-3, kernel=kernel
             ),
@@ -310,6 +311,22 @@ def simulate_cmd(
         )
 
 
+def _servo(cfg: Any, servo: str | None, stiffness: float | None, closed_loop: bool) -> Any:
+    """The simulated servo of ``--servo``/``--stiffness`` (default: compliant, 0.6 N·m/rad;
+    in closed loop the configured one)."""
+    from beaksense.sim.closed_loop import servo_from_config
+    from beaksense.sim.servo import ServoParams
+
+    if servo is None:
+        servo = "config" if closed_loop and stiffness is None else "compliant"
+    if servo == "config":
+        if stiffness is not None:
+            raise click.UsageError("--stiffness and --servo config: give one")
+        return servo_from_config(cfg)
+    k = 0.6 if stiffness is None else stiffness
+    return ServoParams(rigid=servo == "rigid", stiffness_nm_rad=k)
+
+
 def _closed_loop(
     cfg: Any,
     params: Any,
@@ -324,10 +341,13 @@ def _closed_loop(
     import numpy as np
 
     from beaksense.io.formats import write_recording
-    from beaksense.sim.closed_loop import simulate_force_control
+    from beaksense.sim.closed_loop import servo_mismatch, simulate_force_control
 
     if contact_mm is None:
         raise click.UsageError("give --contact-mm with --control force")
+    note = servo_mismatch(cfg, params.servo)
+    if note is not None:
+        click.echo(f"warning: {note}", err=True)
     f_ref = cfg.control.force_n if force_n is None else force_n
     if not (math.isfinite(f_ref) and 0 < f_ref < cfg.control.force_limit_n):
         raise click.BadParameter(
@@ -362,9 +382,20 @@ def _closed_loop(
         ],
     )
     impact = "none" if r.impact_time_s is None else f"{r.impact_time_s:.3f} s"
+    if r.cap_reason:
+        from beaksense.control.host import CAP_CAUSES
+
+        click.echo(
+            f"warning: setpoint {f_ref:g} N is out of reach at x_c = {contact_mm:g} mm: "
+            f"regulated to {r.setpoint_cap_n:.3f} N (capped by {CAP_CAUSES[r.cap_reason]})",
+            err=True,
+        )
+    setpoint = f"setpoint {f_ref:.3f} N" + (
+        f" (capped at {r.setpoint_cap_n:.3f} N: {r.cap_reason})" if r.cap_reason else ""
+    )
     click.echo(
-        f"wrote {len(rec)} samples to {out_path}: x_c = {contact_mm:.1f} mm, setpoint "
-        f"{f_ref:.3f} N, impact {impact}, held force (last 0.2 s) true {held:.4f} N, "
+        f"wrote {len(rec)} samples to {out_path}: x_c = {contact_mm:.1f} mm, {setpoint}, "
+        f"impact {impact}, held force (last 0.2 s) true {held:.4f} N, "
         f"estimated {est:.4f} N, peak {float(np.max(r.force_peak_n)):.4f} N"
         + (f", released: {', '.join(r.faults)}" if r.faults else "")
     )

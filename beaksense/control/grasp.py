@@ -68,6 +68,14 @@ from enum import IntEnum
 from typing import Any
 
 from beaksense.control.damping import ModeDamper
+from beaksense.control.safety import (
+    MOTOR_NOT_FOLLOWING,
+    MotorTracker,
+    clamp_angle,
+    estimate_fault,
+    force_bound_n,
+    limit_command,
+)
 from beaksense.control.schedule import (
     DEFLECTION_LIMIT_FRACTION,
     deflection_limited_force_n,
@@ -83,6 +91,10 @@ APPROACH_RAMP_S = 0.1
 #: Until the first usable estimate, the approach continues while the force estimate is
 #: below this [N] (twice the pipeline's default release force, 0.03 N).
 CONFIRM_FORCE_N = 0.06
+#: ... and below this fraction of the setpoint (a light setpoint is not passed blind),
+#: with a finite estimate, for at most CONFIRM_S after the impact [s].
+CONFIRM_SETPOINT_FRACTION = 0.5
+CONFIRM_S = 0.1
 #: Hold speed: the loop's time constant grows this many times once the filtered force has
 #: stayed within ±HOLD_BAND of the setpoint for HOLD_SAMPLES samples; it drops back to τ as
 #: soon as the mean error passes ±FAST_BAND or the setpoint changes (both on the error's
@@ -112,6 +124,13 @@ MOMENT_RANGE_FRACTION = 0.9
 #: Largest setpoint, as a fraction of the force the motor's travel from the impact to
 #: ``min_angle_rad`` can reach (G(x̂_c) times that travel, the servo's compliance in G).
 MOTOR_RANGE_FRACTION = 0.95
+#: What caps a setpoint (``GraspController.cap_reason``): 80 % of ``force_limit_n``, the
+#: estimator's validity (tip deflection), the gauges' full scale, the motor's travel.
+CAP_FORCE_LIMIT = "force_limit"
+CAP_VALIDITY = "validity"
+CAP_FULL_SCALE = "full_scale"
+CAP_MOTOR_TRAVEL = "motor_travel"
+CAP_REASONS: tuple[str, ...] = (CAP_FORCE_LIMIT, CAP_VALIDITY, CAP_FULL_SCALE, CAP_MOTOR_TRAVEL)
 
 # pipeline phases (beaksense.estimation.pipeline.Phase), as ints: no import on this path
 _SETTLING, _ESTIMATING, _RELEASED = 2, 3, 4
@@ -169,6 +188,9 @@ class ControlSettings:
         ``MOMENT_RANGE_FRACTION`` of it (inf: no cap).
     mode_damping_gain : float
         K of the contact-mode damper (:mod:`beaksense.control.damping`); 0 turns it off.
+    tracking_tolerance_rad : float
+        Slack on the span of the last commands within which θm must stay [rad]
+        (:class:`beaksense.control.safety.MotorTracker`).
     mode_points_m, mode_frequencies_rad_s, mode_phases_rad : tuple of float
         The damper's grid of x_c [m], the first contact mode's ω1 [rad/s] and the phase
         φ [rad] there (empty: no damper).
@@ -192,6 +214,7 @@ class ControlSettings:
     deflection_limit_fraction: float = DEFLECTION_LIMIT_FRACTION
     moment_range_nm: float = math.inf
     mode_damping_gain: float = 0.0
+    tracking_tolerance_rad: float = 0.006
     mode_points_m: tuple[float, ...] = ()
     mode_frequencies_rad_s: tuple[float, ...] = ()
     mode_phases_rad: tuple[float, ...] = ()
@@ -219,6 +242,7 @@ class ControlSettings:
             "x2_m": cfg.gauges.x2_m,
             "deflection_limit_fraction": validity_limit_fraction(cfg.estimator.statics),
             "moment_range_nm": cfg.gauges.range_nm,
+            "tracking_tolerance_rad": c.tracking_tolerance_rad,
         }
         values.update(overrides)
         tables = _mode_tables(cfg, float(values["compliance_rad_per_nm"]))
@@ -254,7 +278,8 @@ class GraspController:
     ----------
     settings : ControlSettings
     command_rad : float
-        The initial motor-angle command (normally the current θm).
+        The initial motor-angle command (normally the current θm; kept within
+        [``min_angle_rad``, ``open_angle_rad``]).
 
     Attributes (after each :meth:`step`)
     ------------------------------------
@@ -263,9 +288,16 @@ class GraspController:
         The command just returned [rad].
     setpoint_n : float
         The setpoint in force after the caps [N] (nan outside contact).
+    cap_n, cap_reason : float, str
+        In contact: the largest setpoint at x̂_c and what sets it (:data:`CAP_REASONS`);
+        ``cap_reason`` is "" while the setpoint is under it.
     fault : str
         Why the last release happened ("" = on request or none yet): ``"lost_contact"``,
-        ``"invalid_estimates"``, ``"no_contact"`` (the approach reached ``min_angle_rad``).
+        ``"invalid_estimates"``, ``"no_contact"`` (the approach reached ``min_angle_rad``),
+        ``"estimate_over_limit"``, ``"estimate_implausible"``, ``"motor_not_following"``,
+        or a link fault named by :meth:`link_fault` (``"board_reset"``, ``"board_stalled"``).
+    resyncs : int
+        Resynchronisations on the board-reported angle so far.
     """
 
     def __init__(self, settings: ControlSettings, command_rad: float) -> None:
@@ -275,16 +307,17 @@ class GraspController:
         self._alpha_hold = self._alpha / HOLD_SLOWDOWN
         self._fast_band = FAST_BAND
         self._inside = 0
-        self._close_step = s.closing_rate_rad_s * T
-        self._open_step = s.release_rate_rad_s * T
         self._max_step = s.max_rate_rad_s * T
+        self._close_step = min(approach_rate_rad_s(s, s.force_n) * T, self._max_step)
+        self._open_step = min(s.release_rate_rad_s * T, self._max_step)
         self._invalid_limit = max(1, round(s.invalid_hold_s / T))
+        self._confirm_samples = max(1, round(CONFIRM_S / T))
         self._ramp_per_sample = T / APPROACH_RAMP_S
         g = self._filter_gain = 1.0 - math.exp(-s.force_filter_rad_s * T)
         self._filter_noise = math.sqrt(g / (2.0 - g))  # σ_F̄ / σ_F for white noise
         self._mean_gain = 1.0 / HOLD_SAMPLES
-        self._guard_n = GUARD_FRACTION * s.force_limit_n
         self.reference_n = s.force_n
+        self._tracker = MotorTracker(s.tracking_tolerance_rad)
         self._damper: ModeDamper | None = None
         if s.mode_damping_gain > 0.0 and s.mode_points_m:
             self._damper = ModeDamper(
@@ -294,13 +327,20 @@ class GraspController:
                 s.mode_damping_gain,
                 T,
             )
+        self.resyncs = 0
         self.reset(command_rad)
 
     def reset(self, command_rad: float) -> None:
-        """Idle, holding ``command_rad``."""
+        """Idle, holding ``command_rad`` (within the command range; a non-finite one is
+        taken as the open angle)."""
+        s = self.settings
+        c = float(command_rad) if command_rad - command_rad == 0.0 else s.open_angle_rad
         self.mode = _IDLE
-        self.command_rad = float(command_rad)
+        self.command_rad = clamp_angle(c, s.min_angle_rad, s.open_angle_rad)
         self.setpoint_n = math.nan
+        self.cap_n = math.nan
+        self.cap_reason = ""
+        self.last_contact_point_m = math.nan
         self.fault = ""
         self._invalid = 0
         self._approach_samples = 0
@@ -310,6 +350,9 @@ class GraspController:
         self._release_samples = 0
         self._damping_rad = 0.0
         self._impact_command_rad = math.nan
+        self._bound_ref_n = math.nan
+        self._theta_m = self._theta_m_prev = math.nan
+        self._tracker.reset(self.command_rad)
         if self._damper is not None:
             self._damper.reset()
 
@@ -339,12 +382,32 @@ class GraspController:
             self.fault = fault
             self.setpoint_n = math.nan
 
-    # --- the sample ---------------------------------------------------------------
+    def link_fault(self, kind: str) -> None:
+        """The link failed (``kind``: a board reset, a stalled board): resynchronise on the
+        last board-reported angle and open from there."""
+        self._resync()
+        if self.mode is not _IDLE:
+            self.release(kind)
+
+    def _resync(self) -> None:
+        """The command from the board-reported angle: θm, moved on by the motor's own
+        opening over the two samples θm lags behind (a reported angle is two samples old),
+        and never below the last command — a resynchronisation never closes."""
+        s = self.settings
+        tm = self._theta_m
+        if tm == tm:
+            prev = self._theta_m_prev
+            rate = tm - prev if prev == prev and tm > prev else 0.0
+            target = tm + 2.0 * rate
+            if target > self.command_rad:
+                self.command_rad = clamp_angle(target, s.min_angle_rad, s.open_angle_rad)
+        self._tracker.reset(self.command_rad)
+        self._release_samples = 0  # the release speeds up from rest again
+        self.resyncs += 1
+
+    # --- the caps -----------------------------------------------------------------
     def capped_setpoint_n(self, contact_point_m: float) -> float:
-        """F_ref after the caps at ``contact_point_m``: ≤ 80 % of the force limit, ≤ 90 % of
-        the force whose linear tip deflection reaches the estimator's validity limit
-        (``deflection_limit_fraction`` of L), F x_c ≤ 90 % of the gauges' range, and ≤ 90 %
-        of what the motor's travel from the impact to ``min_angle_rad`` can push (95 %)."""
+        """F_ref after the caps at ``contact_point_m`` (:meth:`setpoint_cap`)."""
         cap = self.setpoint_cap_n(contact_point_m)
         ref = self.reference_n
         return ref if ref < cap else cap
@@ -352,31 +415,55 @@ class GraspController:
     def setpoint_cap_n(
         self, contact_point_m: float, impact_command_rad: float | None = None
     ) -> float:
-        """The largest setpoint [N] the controller regulates at ``contact_point_m`` (see
-        :meth:`capped_setpoint_n`); the motor's cap counts from ``impact_command_rad``
-        (default: the command at this grasp's impact; none before an impact)."""
+        """The largest setpoint [N] the controller regulates at ``contact_point_m``
+        (:meth:`setpoint_cap`)."""
+        return self.setpoint_cap(contact_point_m, impact_command_rad)[0]
+
+    def setpoint_cap(
+        self, contact_point_m: float, impact_command_rad: float | None = None
+    ) -> tuple[float, str]:
+        """The largest setpoint [N] at ``contact_point_m`` and what sets it
+        (:data:`CAP_REASONS`): ≤ 80 % of the force limit, ≤ 90 % of the force whose linear
+        tip deflection reaches the estimator's validity limit (``deflection_limit_fraction``
+        of L), F x_c ≤ 90 % of the gauges' range, and ≤ 95 % of what the motor's travel
+        from ``impact_command_rad`` (default: this grasp's impact; none before one) to
+        ``min_angle_rad`` can push."""
         s = self.settings
-        cap = SETPOINT_FRACTION * s.force_limit_n
+        cap, why = SETPOINT_FRACTION * s.force_limit_n, CAP_FORCE_LIMIT
         f_defl = DEFLECTION_SETPOINT_FRACTION * deflection_limited_force_n(
             contact_point_m, s.length_m, s.flexural_rigidity_nm2, s.deflection_limit_fraction
         )
         f_range = MOMENT_RANGE_FRACTION * s.moment_range_nm / contact_point_m
         if f_defl < cap:
-            cap = f_defl
+            cap, why = f_defl, CAP_VALIDITY
         if f_range < cap:
-            cap = f_range
+            cap, why = f_range, CAP_FULL_SCALE
         start = self._impact_command_rad if impact_command_rad is None else impact_command_rad
         if start == start:  # the servo cannot turn past min_angle_rad
             f_motor = MOTOR_RANGE_FRACTION * motor_limited_force_n(
                 contact_point_m,
                 start - s.min_angle_rad,
                 s.flexural_rigidity_nm2,
-                s.compliance_rad_per_nm,
+                s.compliance_rad_per_nm + self.object_compliance_m_per_n / contact_point_m,
             )
             if f_motor < cap:
-                cap = f_motor
-        return cap
+                cap, why = f_motor, CAP_MOTOR_TRAVEL
+        return cap, why
 
+    @property
+    def object_compliance_m_per_n(self) -> float:
+        """The object's compliance the gain schedule uses [m/N] (0: rigid)."""
+        return 0.0
+
+    def force_bound_n(self) -> float:
+        """The largest true force this grasp may reach now [N] (:func:`beaksense.control.
+        safety.force_bound_n` of the setpoint; after a step down, of the old one until the
+        loop has settled on the new)."""
+        ref = self.setpoint_n if self.setpoint_n == self.setpoint_n else self.reference_n
+        b = self._bound_ref_n
+        return force_bound_n(b if b == b and b > ref else ref, self.settings.force_limit_n)
+
+    # --- the sample ---------------------------------------------------------------
     def step(
         self,
         phase: int,
@@ -400,11 +487,59 @@ class GraspController:
         force_n, contact_point_m, contact_point_std_m, force_std_n : float
             F̂ [N], x̂_c [m], 1σ of x̂_c [m], 1σ of F̂ [N] (nan when not estimating).
         theta_m_rad : float
-            The measured motor-side angle θm at this sample [rad].
+            The measured (board-reported) motor-side angle θm at this sample [rad].
         """
+        s = self.settings
+        prev = self.command_rad
+        tm_ok = theta_m_rad - theta_m_rad == 0.0
+        if tm_ok:
+            self._theta_m_prev = self._theta_m
+            self._theta_m = theta_m_rad
+        if self.mode is not _IDLE and tm_ok and self._tracker.lost(theta_m_rad):
+            # the motor left the span of the last commands: a link fault; resynchronise
+            # on the reported angle and open from there (a release already under way goes
+            # on from there)
+            was = self.mode
+            self._resync()
+            if was is not _RELEASE:
+                self.release(MOTOR_NOT_FOLLOWING)
+            self._tracker.push(self.command_rad)
+            return self.command_rad
+        new = self._advance(
+            phase, reason, force_n, contact_point_m, contact_point_std_m, force_std_n, theta_m_rad
+        )
+        new = limit_command(
+            new,
+            prev,
+            theta_m_rad,
+            self._close_allowed,
+            self._max_step,
+            s.min_angle_rad,
+            s.open_angle_rad,
+            s.tracking_tolerance_rad,
+        )
+        self.command_rad = new
+        self._tracker.push(new)
+        if self.mode is _RELEASE and new >= s.open_angle_rad:
+            self.mode = _IDLE
+        return new
+
+    def _advance(
+        self,
+        phase: int,
+        reason: int,
+        force_n: float,
+        contact_point_m: float,
+        contact_point_std_m: float,
+        force_std_n: float,
+        theta_m_rad: float,
+    ) -> float:
+        """The mode's new command (before :func:`limit_command`); sets ``_close_allowed``,
+        the closing step the lead limit allows."""
         mode = self.mode
         s = self.settings
         cmd = self.command_rad
+        self._close_allowed = 0.0
         if mode is _APPROACH:
             if phase in (_SETTLING, _ESTIMATING):
                 mode = self.mode = _CONTACT
@@ -415,22 +550,24 @@ class GraspController:
                 self._force_filtered = math.nan
                 self._error_mean = 0.0
                 self._damping_rad = 0.0
+                self._bound_ref_n = math.nan
                 if self._damper is not None:
                     self._damper.reset()
             else:
                 n = self._approach_samples = self._approach_samples + 1
                 ramp = n * self._ramp_per_sample
-                cmd -= self._close_step * (ramp if ramp < 1.0 else 1.0)
+                step = self._close_step * (ramp if ramp < 1.0 else 1.0)
+                self._close_allowed = step
+                cmd -= step
                 if cmd <= s.min_angle_rad:
                     cmd = s.min_angle_rad
                     self.release("no_contact")
-                    mode = _RELEASE
-                self.command_rad = cmd
                 return cmd
         if mode is _CONTACT:
+            self._close_allowed = self._close_step
+            fault = ""
             if phase == _RELEASED or phase < _SETTLING:  # the pipeline lost the contact
-                self.release("lost_contact")
-                mode = _RELEASE
+                fault = "lost_contact"
             elif not (
                 reason in (_REASON_VALID, _REASON_UNCERTAIN)
                 and force_n - force_n == 0.0  # finite (nan and ±inf fail)
@@ -438,90 +575,139 @@ class GraspController:
                 and contact_point_m - contact_point_m == 0.0
             ):
                 self._invalid += 1
-                if self._invalid >= self._invalid_limit:
-                    self.release("invalid_estimates")
-                    mode = _RELEASE
-                elif not self._engaged and not force_n > CONFIRM_FORCE_N:
-                    # the impact is detected but not yet confirmed by an estimate: the
-                    # approach goes on at its rate while the force is below the confirmation
-                    # level (the pipeline would take a contact that stays under its release
-                    # force for a lost one); nothing closes faster than the approach did
-                    cmd -= self._close_step
-                    if cmd < s.min_angle_rad:
-                        cmd = s.min_angle_rad
-                    self.command_rad = cmd
-                    return cmd
-                else:
+                if self._invalid < self._invalid_limit:
+                    if (
+                        not self._engaged
+                        and force_n == force_n
+                        and force_n < self._confirm_force_n()
+                        and self._invalid <= self._confirm_samples
+                    ):
+                        # the impact is detected but not yet confirmed by an estimate: the
+                        # approach goes on at its rate while the force is below the
+                        # confirmation level (the pipeline would take a contact that stays
+                        # under its release force for a lost one); nothing closes faster
+                        # than the approach did
+                        return cmd - self._close_step
                     return cmd  # hold: never push blind
+                fault = "invalid_estimates"
             else:
-                self._invalid = 0
-                self._engaged = True
-                x = contact_point_m
-                if reason == _REASON_UNCERTAIN:  # schedule on the high-gain end of ±2σ
-                    sx = contact_point_std_m
-                    x = x - 2.0 * sx if sx == sx else s.x2_m
-                x = s.x2_m if x < s.x2_m else (s.length_m if x > s.length_m else x)
-                gain = plant_gain_n_per_rad(x, s.flexural_rigidity_nm2, s.compliance_rad_per_nm)
-                ref = self.capped_setpoint_n(x)
-                self.setpoint_n = ref
-                sigma = force_std_n if force_std_n == force_std_n else 0.0
-                y = self._force_filtered
-                y = force_n if y != y else y + self._filter_gain * (force_n - y)
-                self._force_filtered = y
-                err = ref - y
-                m = self._max_step
-                # two speeds: τ while converging, HOLD_SLOWDOWN·τ once the mean error
-                # over ~HOLD_SAMPLES has stayed within the hold band for HOLD_SAMPLES
-                # (the share of the noise of F̂ in the force, ∝ √(T/τ), halves); back to
-                # τ once that mean leaves the fast band. Both bands are relative to F_ref
-                # but at least HOLD_SIGMAS / FAST_SIGMAS of the filtered estimate's own
-                # noise, so that the noise alone neither holds a real error nor speeds the
-                # loop up.
-                noise = self._filter_noise * sigma
-                e_mean = self._error_mean + self._mean_gain * (err - self._error_mean)
-                self._error_mean = e_mean
-                fast = self._fast_band * ref
-                fast = fast if fast > FAST_SIGMAS * noise else FAST_SIGMAS * noise
-                hold = HOLD_BAND * ref
-                hold = hold if hold > HOLD_SIGMAS * noise else HOLD_SIGMAS * noise
-                if e_mean > fast or -e_mean > fast:
-                    self._inside = 0
-                elif e_mean < hold and -e_mean < hold:
-                    self._inside += 1
-                alpha = self._alpha if self._inside < HOLD_SAMPLES else self._alpha_hold
-                step = -alpha * err / gain
-                damper = self._damper
-                if damper is not None:  # the contact-mode damper's term, not integrated
-                    d = damper.step(force_n, sigma, x, gain)
-                    step += d - self._damping_rad
-                    self._damping_rad = d
-                # soft landing: the command closes at most at the rate limit scaled by F̂ / F_soft
-                # (and never slower than the approach): right after the impact, or when the beam
-                # bounces off the object, it cannot rush in and hit it again at speed
-                close = m * force_n / SOFT_LANDING_FORCE_N if force_n < SOFT_LANDING_FORCE_N else m
-                close = close if close > self._close_step else self._close_step
-                step = m if step > m else (-close if step < -close else step)
-                new = cmd + step
-                # hard limit: the force predicted at the new command stays under the guard
-                floor = theta_m_rad - (self._guard_n - force_n - 2.0 * sigma) / gain
-                if new < floor:
-                    new = floor if floor < cmd + m else cmd + m  # back off, rate-limited
-                if new < s.min_angle_rad:
-                    new = s.min_angle_rad
-                self.command_rad = new
-                return new
+                fault = estimate_fault(
+                    force_n,
+                    force_std_n,
+                    contact_point_m,
+                    self.force_bound_n(),
+                    s.force_limit_n,
+                    s.length_m,
+                )
+                if not fault:
+                    return self._regulate(
+                        reason,
+                        force_n,
+                        contact_point_m,
+                        contact_point_std_m,
+                        force_std_n,
+                        theta_m_rad,
+                    )
+            self.release(fault)
+            mode = _RELEASE
         if mode is _RELEASE:
             if cmd < s.open_angle_rad:
                 n = self._release_samples = self._release_samples + 1
                 ramp = n * self._ramp_per_sample  # a rate step would jolt the held object
                 cmd += self._open_step * (ramp if ramp < 1.0 else 1.0)
-                if cmd > s.open_angle_rad:
-                    cmd = s.open_angle_rad
-            if cmd >= s.open_angle_rad:
-                self.mode = _IDLE
-            self.command_rad = cmd
             return cmd
         return cmd
+
+    def _confirm_force_n(self) -> float:
+        """Until the first usable estimate the approach goes on below this force [N]."""
+        f = CONFIRM_SETPOINT_FRACTION * self.reference_n
+        return f if f < CONFIRM_FORCE_N else CONFIRM_FORCE_N
+
+    def _regulate(
+        self,
+        reason: int,
+        force_n: float,
+        contact_point_m: float,
+        contact_point_std_m: float,
+        force_std_n: float,
+        theta_m_rad: float,
+    ) -> float:
+        """The force law on a usable estimate (contact mode)."""
+        s = self.settings
+        cmd = self.command_rad
+        self._invalid = 0
+        self._engaged = True
+        x = contact_point_m
+        if reason == _REASON_UNCERTAIN:  # schedule on the high-gain end of ±2σ
+            sx = contact_point_std_m
+            x = x - 2.0 * sx if sx == sx else s.x2_m
+        x = s.x2_m if x < s.x2_m else (s.length_m if x > s.length_m else x)
+        self.last_contact_point_m = x
+        gain = self.plant_gain(x)
+        ref, why = self.setpoint_cap(x)
+        self.cap_n = ref
+        if self.reference_n < ref:
+            ref, why = self.reference_n, ""
+        self.cap_reason = why
+        if self.setpoint_n == self.setpoint_n and ref < self.setpoint_n:
+            b = self._bound_ref_n  # a step down: the bound keeps the old setpoint for now
+            self._bound_ref_n = self.setpoint_n if not (b == b and b > self.setpoint_n) else b
+        self.setpoint_n = ref
+        sigma = force_std_n if force_std_n == force_std_n else 0.0
+        y = self._force_filtered
+        y = force_n if y != y else y + self._filter_gain * (force_n - y)
+        self._force_filtered = y
+        err = ref - y
+        m = self._max_step
+        # two speeds: τ while converging, HOLD_SLOWDOWN·τ once the mean error over
+        # ~HOLD_SAMPLES has stayed within the hold band for HOLD_SAMPLES (the share of the
+        # noise of F̂ in the force, ∝ √(T/τ), halves); back to τ once that mean leaves the
+        # fast band. Both bands are relative to F_ref but at least HOLD_SIGMAS / FAST_SIGMAS
+        # of the filtered estimate's own noise, so that the noise alone neither holds a real
+        # error nor speeds the loop up.
+        noise = self._filter_noise * sigma
+        e_mean = self._error_mean + self._mean_gain * (err - self._error_mean)
+        self._error_mean = e_mean
+        fast = self._fast_band * ref
+        fast = fast if fast > FAST_SIGMAS * noise else FAST_SIGMAS * noise
+        hold = HOLD_BAND * ref
+        hold = hold if hold > HOLD_SIGMAS * noise else HOLD_SIGMAS * noise
+        if e_mean > fast or -e_mean > fast:
+            self._inside = 0
+        elif e_mean < hold and -e_mean < hold:
+            self._inside += 1
+        if self._inside >= HOLD_SAMPLES:
+            self._bound_ref_n = math.nan  # settled on the setpoint: its own bound applies
+        alpha = self._alpha if self._inside < HOLD_SAMPLES else self._alpha_hold
+        step = -alpha * err / gain
+        damper = self._damper
+        if damper is not None:  # the contact-mode damper's term, not integrated
+            d = damper.step(force_n, sigma, x, gain)
+            step += d - self._damping_rad
+            self._damping_rad = d
+        # soft landing: the command closes at most at the rate limit scaled by F̂ / F_soft
+        # (and never slower than the approach): right after the impact, or when the beam
+        # bounces off the object, it cannot rush in and hit it again at speed
+        close = m * force_n / SOFT_LANDING_FORCE_N if force_n < SOFT_LANDING_FORCE_N else m
+        close = close if close > self._close_step else self._close_step
+        self._close_allowed = close
+        step = m if step > m else (-close if step < -close else step)
+        new = cmd + step
+        # guard: the force predicted at the new command stays under the grasp's bound
+        guard = GUARD_FRACTION * self.force_bound_n()
+        floor = theta_m_rad - (guard - force_n - 2.0 * sigma) / gain
+        if new < floor:
+            new = floor if floor < cmd + m else cmd + m  # back off, rate-limited
+        return new
+
+    def plant_gain(self, contact_point_m: float) -> float:
+        """G [N/rad] at x_c: the beam, the servo and the object in series."""
+        s = self.settings
+        return plant_gain_n_per_rad(
+            contact_point_m,
+            s.flexural_rigidity_nm2,
+            s.compliance_rad_per_nm + self.object_compliance_m_per_n / contact_point_m,
+        )
 
     def step_pipeline(self, pipeline: Any, theta_m_rad: float) -> float:
         """:meth:`step` with the estimate read from a ``StreamingPipeline`` after its update."""
@@ -534,6 +720,11 @@ class GraspController:
             pipeline.force_std_n,
             theta_m_rad,
         )
+
+
+def approach_rate_rad_s(settings: ControlSettings, force_n: float) -> float:
+    """The approach's closing rate [rad/s] for a setpoint ``force_n``."""
+    return settings.closing_rate_rad_s
 
 
 def pipeline_config(cfg: Any) -> Any:

@@ -1,22 +1,29 @@
 """Force control on a live board: samples in, one command line out per sample.
 
 :class:`ControlledSession` wraps :class:`beaksense.runner.LiveSession` (reader, recorder,
-streaming pipeline): after each accepted sample it runs the :class:`GraspController` on the
-pipeline's estimate and queues the command line
+streaming pipeline): after each accepted sample it runs the grasp
+(:class:`beaksense.control.host.GraspHost`: the controller, its requests and the link's
+faults) on the pipeline's estimate and queues the command line
 (:func:`beaksense.io.protocol.encode_command`) that :func:`beaksense.io.live.run_serial`
 writes back to the port.
 
-Faults end in the safe state — the controller releases (opens at the release rate) and
-never pushes without a fresh valid estimate:
+Faults end in the safe state — the controller resynchronises on the board-reported motor
+angle and opens from there, and never pushes without a fresh valid estimate:
 
 * **board reset** (a ``B,`` line or ``seq`` back to 0): the pipeline's contact is stale, so
   the controller releases;
-* **stalled board** (no sample for ``stall_timeout_s``): the host sends the open angle as
-  the target on every tick until samples come back, then the release continues from them;
-* **lost command lines**: the board holds its last target, and after
-  ``[control] command_timeout_s`` without a command its watchdog opens the beak (board
-  side, :func:`beaksense.sim.board.emulate_fe`); the host sees the force fall and, if the
-  contact is lost, releases.
+* **stalled board** (no sample for ``stall_timeout_s``): the controller releases, and the
+  host goes on sending the release's commands (opening at the release rate by the host's
+  clock) until samples come back;
+* **lost, late, reordered command lines, the board's watchdog, a reader that fell behind**:
+  the reported angle leaves the span of the last commands, and the controller
+  resynchronises on it (:class:`beaksense.control.safety.MotorTracker`); after
+  ``[control] command_timeout_s`` without a command the board's own watchdog opens the
+  beak (:class:`beaksense.sim.faults.BoardMotor`).
+
+The host's clock is ``clock`` (default :func:`time.monotonic`): the in-process loopback
+(:func:`beaksense.sim.board.run_loopback`) passes its simulated time, so a run does not
+depend on the machine's load.
 """
 
 from __future__ import annotations
@@ -28,10 +35,8 @@ from typing import Any
 
 from beaksense.config import SensorConfig
 from beaksense.control.grasp import ControlSettings, GraspController, pipeline_config
+from beaksense.control.host import STALL_TIMEOUT_S, GraspHost
 from beaksense.io import protocol as proto
-
-#: Host side: no sample for this long is a stalled board [s].
-STALL_TIMEOUT_S = 0.1
 
 
 class ControlledSession:
@@ -40,8 +45,9 @@ class ControlledSession:
     Parameters
     ----------
     cfg : SensorConfig
-        ``[control]`` for the controller; the pipeline runs with the fixed impact rule
-        (:func:`beaksense.control.grasp.pipeline_config`).
+        ``[control]`` and ``[estimator]`` (the servo's compliance among them) for the
+        controller, exactly as the simulator uses them; the pipeline runs with the fixed
+        impact rule (:func:`beaksense.control.grasp.pipeline_config`).
     force_n : float
         Setpoint F_ref [N].
     hold_s : float
@@ -49,8 +55,12 @@ class ControlledSession:
     approach_after_s : float
         Start the approach this long after the first sample (the pipeline learns the gauge
         offsets in the meantime) [s].
-    recorder, echo
+    recorder, echo, sinks
         As :class:`beaksense.runner.LiveSession`.
+    stall_timeout_s : float
+        No sample for this long (host clock) is a stalled board [s].
+    clock : callable
+        The host's clock [s].
     """
 
     def __init__(
@@ -63,6 +73,7 @@ class ControlledSession:
         echo: Callable[[str], None] | None = None,
         stall_timeout_s: float = STALL_TIMEOUT_S,
         sinks: Sequence[Any] = (),
+        clock: Callable[[], float] = time.monotonic,
     ) -> None:
         from beaksense.estimation.pipeline import StreamingPipeline
         from beaksense.runner import LiveSession
@@ -70,25 +81,31 @@ class ControlledSession:
         run_cfg = pipeline_config(cfg)
         self.cfg = run_cfg
         self.echo = echo or (lambda _s: None)
+        self.clock = clock
         self.live = LiveSession(
             run_cfg, recorder, self.echo, pipeline=StreamingPipeline(run_cfg), sinks=sinks
         )
         self.settings = ControlSettings.from_config(run_cfg, force_n=force_n)
-        self.controller: GraspController | None = None
-        self.hold_s = hold_s
-        self.approach_after_s = approach_after_s
+        self.host = GraspHost(self.settings, hold_s, approach_after_s, stall_timeout_s, self.echo)
         self.stall_timeout_s = stall_timeout_s
         self._out: list[bytes] = []
         self._seq = 0
-        self._t0: float | None = None
-        self._detect_t: float | None = None
-        self._started = False
         self._resets = 0
-        self._last_sample = time.monotonic()
-        self._last_t = math.nan
-        self.stalled = 0
-        self.log: list[tuple[float, float, float, float, int]] = []  # t, F̂, x̂, cmd, mode
-        self.faults: list[str] = []
+
+    @property
+    def controller(self) -> GraspController | None:
+        """The grasp controller (made at the first sample)."""
+        return self.host.controller
+
+    @property
+    def faults(self) -> list[str]:
+        """Every fault so far, in order."""
+        return self.host.faults
+
+    @property
+    def log(self) -> list[tuple[float, float, float, float, int]]:
+        """(t, F̂, x̂_c, command, mode) per sample."""
+        return self.host.log
 
     @property
     def stats(self) -> Any:
@@ -103,60 +120,23 @@ class ControlledSession:
         """Process received bytes; queue one command per accepted sample."""
         live = self.live
         pipe = live.pipeline
+        host = self.host
         for sample in live.reader.feed(data):
             live.runner.push(sample)
             if sample.board is None:  # a gap marker: no command for it
                 continue
-            self._last_sample = time.monotonic()
-            self._last_t = sample.t
-            ctrl = self.controller
-            t, tm = sample.t, sample.theta_m
-            if ctrl is None:
-                ctrl = self.controller = GraspController(self.settings, tm)
-                self._t0 = t
             if self.stats.resets != self._resets:
                 self._resets = self.stats.resets
-                self._fault("board_reset", t)
-            t0 = t if self._t0 is None else self._t0
-            if not self._started and t - t0 >= self.approach_after_s:
-                ctrl.start()
-                self._started = True
-            was = ctrl.mode
-            cmd = ctrl.step_pipeline(pipe, tm)
-            if was == 1 and ctrl.mode == 2:
-                self._detect_t = t
-                self.echo(f"impact detected at t = {t:.3f} s: regulating to {ctrl.reference_n} N")
-            if self._detect_t is not None and t - self._detect_t >= self.hold_s and ctrl.mode == 2:
-                ctrl.release()
-                self.echo(f"release requested at t = {t:.3f} s")
-            if ctrl.fault and ctrl.fault not in self.faults:
-                self.faults.append(ctrl.fault)
-                self.echo(f"release: {ctrl.fault} at t = {t:.3f} s")
-            self.log.append((t, pipe.force_n, pipe.contact_point_m, cmd, int(ctrl.mode)))
-            self._send(cmd)
+                host.board_reset(sample.t)
+            self._send(host.sample(sample.t, sample.theta_m, pipe, self.clock()))
         self.stats.events = len(pipe.events)
 
-    def _fault(self, kind: str, t: float) -> None:
-        self.faults.append(kind)
-        self.echo(f"fault: {kind} at t = {t:.3f} s; releasing")
-        if self.controller is not None:
-            self.controller.release(kind)
-
     def tick(self) -> None:
-        """Called by the read loop between reads: a stalled board gets the open target."""
-        ctrl = self.controller
-        if ctrl is None or ctrl.mode == 0:
-            return
-        if time.monotonic() - self._last_sample > self.stall_timeout_s:
-            if "board_stalled" not in self.faults:
-                self.faults.append("board_stalled")
-                self.echo(
-                    f"fault: no sample for {self.stall_timeout_s:g} s after t = "
-                    f"{self._last_t:.3f} s (board stalled or gone); releasing"
-                )
-                ctrl.release("board_stalled")
-                self.stalled += 1
-            self._send(self.settings.open_angle_rad)
+        """Called by the read loop between reads: a stalled board gets the release's
+        commands."""
+        cmd = self.host.tick(self.clock())
+        if cmd is not None:
+            self._send(cmd)
 
     def outgoing(self) -> bytes:
         """The command lines queued since the last call."""
@@ -169,8 +149,11 @@ class ControlledSession:
         self.live.flush()
 
     def status_line(self) -> str:
-        """The live session's status line (counters), for the read loop."""
-        return self.live.status_line()
+        """The live session's status line (counters, and the setpoint's cap if any)."""
+        line = self.live.status_line()
+        if self.host.cap_reason:
+            line += f"; {self.host.status()}"
+        return line
 
     def finish(self) -> list[Any]:
         """Close the open event; return all events."""
@@ -186,23 +169,12 @@ class ControlledSession:
         import json
 
         doc = json.loads(self.live.summary_json(events))
-        doc["control"] = {
-            "force_n": self.settings.force_n,
-            "regulated_force_n": self.regulated_force_n(),
-            "commands": self._seq,
-            "faults": self.faults,
-            "log": [[r if r == r else None for r in row] for row in self.log],
-        }
+        doc["control"] = {**self.host.summary(), "commands": self._seq}
         return json.dumps(doc)
 
     def regulated_force_n(self, last_s: float = 0.5) -> float:
         """Mean estimated force over the last ``last_s`` in contact mode (nan if none)."""
-        rows = [r for r in self.log if r[4] == 2 and r[1] == r[1]]
-        if not rows:
-            return math.nan
-        t_end = rows[-1][0]
-        sel = [r[1] for r in rows if r[0] >= t_end - last_s]
-        return sum(sel) / len(sel)
+        return self.host.regulated_force_n(last_s)
 
 
 __all__ = ["STALL_TIMEOUT_S", "ControlledSession"]

@@ -56,9 +56,9 @@ from beaksense.errors import SimulationError
 from beaksense.sim.closed_loop import (
     DEFAULT_CONTACT_ANGLE_RAD,
     ClosedLoopResult,
+    configured_for_servo,
     object_motion,
     simulate_force_control,
-    with_servo_compliance,
 )
 from beaksense.sim.sensors import NOISE_PRESETS, sensor_model_from_options
 from beaksense.sim.servo import ServoParams
@@ -344,10 +344,11 @@ def run_study(
     from beaksense.report.progress import ProgressBar
     from beaksense.sim.corotational import CorotationalBeak
 
-    cfg = cfg or SensorConfig()
-    # the caps as the controller of the compliant-servo grasps sees them (the closed loop
-    # gives it the simulated servo's compliance, which lowers the motor's reach)
-    cap_cfg = with_servo_compliance(cfg, ServoParams())
+    base = cfg or SensorConfig()
+    # every grasp's configuration states its servo's compliance, as a calibrated beak's
+    # would: the compliant servo's lowers the motor's reach (the caps)
+    cfg = configured_for_servo(base, ServoParams())
+    cap_cfg = cfg
     pairs = [(x, f) for x in contact_points_m for f in setpoints_n]
     ok = [(x, f) for x, f in pairs if feasible(cap_cfg, x, f)]
     study = ControlStudy(
@@ -399,6 +400,7 @@ def run_study(
         study.capped.append(CappedPair(x, f, "the object slides off the tip", math.nan))
     if rigid_seeds:
         rigid_params = _params(0, rigid=True)
+        cfg = configured_for_servo(base, rigid_params.servo)
         rigid_models = (BeakModel(cfg, rigid_params), CorotationalBeak(cfg, rigid_params))
         slow = cfg.with_values(control__closing_rate_rad_s=RIGID_CLOSING_RATE_RAD_S)
         # the slower approach takes longer to reach the object (5° from the open angle)
