@@ -32,22 +32,24 @@ TARGET_PEAK = 1.5
 TARGET_SETTLING_S = {"compliant": 0.30, "rigid": 0.40}
 
 
-def _config(servo: str) -> Any:
+def _config(servo: str, overrides: tuple[tuple[str, float], ...] = ()) -> Any:
     from beaksense.config import SensorConfig
 
     c = 0.0 if servo == "rigid" else 1.0 / 0.6
-    return SensorConfig().with_values(estimator__servo_compliance_rad_per_nm=c)
+    return SensorConfig().with_values(estimator__servo_compliance_rad_per_nm=c, **dict(overrides))
 
 
-def _one(job: tuple[str, float, float, int, float]) -> dict[str, Any]:
-    servo, x_mm, f, seed, stiffness = job
+def _one(
+    job: tuple[str, float, float, int, float, tuple[tuple[str, float], ...]],
+) -> dict[str, Any]:
+    servo, x_mm, f, seed, stiffness, overrides = job
     import numpy as np
 
     from beaksense.report.control import GraspMetrics, needs_exact_beam, run_grasp
     from beaksense.sim.servo import ServoParams
     from beaksense.sim.simulator import BeakModel, SimulationParams
 
-    cfg = _config(servo)
+    cfg = _config(servo, overrides)
     x = x_mm * 1e-3
     kw: dict[str, Any] = {}
     if math.isfinite(stiffness):
@@ -85,9 +87,10 @@ def run(
     seeds: list[int],
     stiffnesses: list[float],
     jobs: int,
+    overrides: tuple[tuple[str, float], ...] = (),
 ) -> list[dict[str, Any]]:
     work = [
-        (s, x, f, seed, k)
+        (s, x, f, seed, k, overrides)
         for k in stiffnesses
         for s in servos
         for f in setpoints_n
@@ -159,7 +162,11 @@ def main() -> None:
     p.add_argument("--seeds", type=int, default=3)
     p.add_argument("--object-stiffness", default="inf", help="N/m, comma-separated")
     p.add_argument("--jobs", type=int, default=2)
+    p.add_argument(
+        "--set", action="append", default=[], help="SECTION__KEY=VALUE configuration override"
+    )
     a = p.parse_args()
+    overrides = tuple((k, float(v)) for k, v in (item.split("=") for item in a.set))
     rows = run(
         a.servos.split(","),
         [float(v) for v in a.points.split(",")],
@@ -167,6 +174,7 @@ def main() -> None:
         list(range(a.seeds_from, a.seeds_from + a.seeds)),
         [float(v) for v in a.object_stiffness.split(",")],
         a.jobs,
+        overrides,
     )
     import sys
 

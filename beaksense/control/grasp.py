@@ -69,11 +69,13 @@ from typing import Any
 
 from beaksense.control.damping import ModeDamper
 from beaksense.control.safety import (
+    ESTIMATE_IMPLAUSIBLE,
     MOTOR_NOT_FOLLOWING,
     MotorTracker,
     clamp_angle,
     estimate_fault,
     force_bound_n,
+    implausible_jump,
     limit_command,
 )
 from beaksense.control.schedule import (
@@ -134,8 +136,9 @@ CAP_REASONS: tuple[str, ...] = (CAP_FORCE_LIMIT, CAP_VALIDITY, CAP_FULL_SCALE, C
 
 # pipeline phases (beaksense.estimation.pipeline.Phase), as ints: no import on this path
 _SETTLING, _ESTIMATING, _RELEASED = 2, 3, 4
-# estimate reasons (beaksense.estimation.contact.Reason): valid, and x_c too uncertain
-_REASON_VALID, _REASON_UNCERTAIN = 0, 8
+# estimate reasons (beaksense.estimation.contact.Reason): valid, invalid input, x_c too
+# uncertain
+_REASON_VALID, _REASON_NON_FINITE, _REASON_UNCERTAIN = 0, 2, 8
 
 
 class ControlMode(IntEnum):
@@ -352,6 +355,8 @@ class GraspController:
         self._impact_command_rad = math.nan
         self._bound_ref_n = math.nan
         self._theta_m = self._theta_m_prev = math.nan
+        self._last_force_n = self._last_force_std_n = self._last_theta_m = math.nan
+        self._last_gain = 0.0
         self._tracker.reset(self.command_rad)
         if self._damper is not None:
             self._damper.reset()
@@ -363,6 +368,7 @@ class GraspController:
             self.mode = _APPROACH
             self.fault = ""
             self._approach_samples = 0
+            self._invalid = 0
 
     def set_force(self, force_n: float) -> None:
         """Change the setpoint F_ref [N] (takes effect at the next sample; capped, see
@@ -517,6 +523,7 @@ class GraspController:
             s.min_angle_rad,
             s.open_angle_rad,
             s.tracking_tolerance_rad,
+            self.mode is not _IDLE and self._tracker.behind(theta_m_rad),
         )
         self.command_rad = new
         self._tracker.push(new)
@@ -551,9 +558,22 @@ class GraspController:
                 self._error_mean = 0.0
                 self._damping_rad = 0.0
                 self._bound_ref_n = math.nan
+                self._last_force_n = math.nan
                 if self._damper is not None:
                     self._damper.reset()
+            elif reason == _REASON_NON_FINITE:
+                # the pipeline's inputs are invalid (saturated, non-finite): the impact
+                # detector cannot see, so the approach pauses (and speeds up from rest
+                # again after); after invalid_hold_s of it, release
+                self._approach_samples = 0
+                self._invalid += 1
+                if self._invalid >= self._invalid_limit:
+                    self.release("invalid_estimates")
+                    mode = _RELEASE
+                else:
+                    return cmd
             else:
+                self._invalid = 0
                 n = self._approach_samples = self._approach_samples + 1
                 ramp = n * self._ramp_per_sample
                 step = self._close_step * (ramp if ramp < 1.0 else 1.0)
@@ -599,6 +619,23 @@ class GraspController:
                     s.force_limit_n,
                     s.length_m,
                 )
+                prev_f = self._last_force_n
+                if (
+                    not fault
+                    and self._inside >= HOLD_SAMPLES
+                    and prev_f == prev_f
+                    and implausible_jump(
+                        force_n,
+                        prev_f,
+                        force_std_n,
+                        self._last_force_std_n,
+                        self._last_gain * abs(theta_m_rad - self._last_theta_m),
+                        self.setpoint_n,
+                    )
+                ):
+                    fault = ESTIMATE_IMPLAUSIBLE
+                self._last_force_n, self._last_force_std_n = force_n, force_std_n
+                self._last_theta_m = theta_m_rad
                 if not fault:
                     return self._regulate(
                         reason,
@@ -643,7 +680,7 @@ class GraspController:
             x = x - 2.0 * sx if sx == sx else s.x2_m
         x = s.x2_m if x < s.x2_m else (s.length_m if x > s.length_m else x)
         self.last_contact_point_m = x
-        gain = self.plant_gain(x)
+        gain = self._last_gain = self.plant_gain(x)
         ref, why = self.setpoint_cap(x)
         self.cap_n = ref
         if self.reference_n < ref:
@@ -685,10 +722,13 @@ class GraspController:
             d = damper.step(force_n, sigma, x, gain)
             step += d - self._damping_rad
             self._damping_rad = d
-        # soft landing: the command closes at most at the rate limit scaled by F̂ / F_soft
-        # (and never slower than the approach): right after the impact, or when the beam
-        # bounces off the object, it cannot rush in and hit it again at speed
-        close = m * force_n / SOFT_LANDING_FORCE_N if force_n < SOFT_LANDING_FORCE_N else m
+        # soft landing: the command closes at most at the rate limit scaled by F / F_soft
+        # (and never slower than the approach), F a lower bound of the force: the smaller
+        # of F̂ and its low-pass F̄, less 2σ_F. Right after the impact, or when the beam
+        # bounces off the object (F̂ drops, or jumps for a sample while F̄ has not risen),
+        # it cannot rush in and hit it again at speed
+        f_soft = (force_n if force_n < y else y) - 2.0 * sigma
+        close = m * f_soft / SOFT_LANDING_FORCE_N if f_soft < SOFT_LANDING_FORCE_N else m
         close = close if close > self._close_step else self._close_step
         self._close_allowed = close
         step = m if step > m else (-close if step < -close else step)

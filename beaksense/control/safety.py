@@ -10,16 +10,20 @@ invariants (docs/control.md, "Safety layer"; each has a test that fails if it br
    resynchronisation, where θ_cmd,k is the board-reported angle θm,k itself (the motor is
    asked to stay where it is).
 3. **Lead**: θm − θ_cmd ≤ :data:`LEAD_SAMPLES` closing steps (at the rate the mode allows
-   then: the approach's, or the soft landing's) plus the tracking tolerance: the command
-   never runs ahead of a motor that does not follow, so when the link comes back the motor
-   cannot slew into the object.
+   then: the approach's, or the soft landing's) plus the tracking tolerance, and no
+   command closes further while the motor lags the command it should have reached by more
+   than half the tolerance: the command never runs ahead of a motor that does not follow,
+   so when the link comes back (or a late burst of commands arrives) the motor cannot slew
+   into the object.
 4. **Force**: the true contact force stays under :func:`force_bound_n`, min(
    ``force_limit_n``, max(1.5 F_ref, F_ref + 0.05 N)) — kept by the setpoint caps, the guard
    on the predicted force, the soft landing, the approach rate and (3); checked on the
    simulator's true force over the fault matrix (``benchmarks/fault_matrix.py``).
 5. **Estimate**: a usable estimate above ``force_limit_n``, or above the bound by more than
    :data:`OVER_BOUND_SIGMAS` of its own 1σ, or implausible (non-finite, negative beyond its
-   noise, x̂_c outside the beam), is a fault that opens the beak.
+   noise, x̂_c outside the beam, or — once the loop holds the setpoint — a jump that
+   neither the noise nor the motor's motion explains, :func:`implausible_jump`), is a
+   fault that opens the beak.
 6. **Link**: when θm leaves the span of the last :data:`TRACKING_WINDOW` commands by more
    than the tracking tolerance for :data:`TRACKING_SAMPLES` samples (lost, late, reordered
    commands, the board's watchdog, a reader that fell behind), or on a board reset or
@@ -49,6 +53,13 @@ OVER_BOUND_SIGMAS = 3.0
 #: (the beak only pushes).
 IMPLAUSIBLE_NEGATIVE_N = 0.02
 IMPLAUSIBLE_SIGMAS = 5.0
+
+#: Once the loop holds the setpoint, an estimate that moves by more than JUMP_SIGMAS of
+#: the two estimates' noise, plus what the motor's motion explains (G |Δθm|), plus
+#: JUMP_FRACTION of the setpoint, within one sample is implausible (a wild sample that
+#: upset the estimator; a contact that is gone).
+JUMP_SIGMAS = 6.0
+JUMP_FRACTION = 0.1
 
 #: Fault names (``GraspController.fault``).
 ESTIMATE_OVER_LIMIT = "estimate_over_limit"
@@ -91,6 +102,24 @@ def estimate_fault(
     return ""
 
 
+def implausible_jump(
+    force_n: float,
+    previous_force_n: float,
+    force_std_n: float,
+    previous_std_n: float,
+    motion_force_n: float,
+    setpoint_n: float,
+) -> bool:
+    """True if F̂ moved from ``previous_force_n`` by more than the noise of both
+    (:data:`JUMP_SIGMAS` σ), the force the motor's motion explains (``motion_force_n``)
+    and :data:`JUMP_FRACTION` of the setpoint."""
+    a = force_std_n if force_std_n == force_std_n else 0.0
+    b = previous_std_n if previous_std_n == previous_std_n else 0.0
+    d = force_n - previous_force_n
+    d = d if d > 0.0 else -d
+    return d > JUMP_SIGMAS * (a * a + b * b) ** 0.5 + motion_force_n + JUMP_FRACTION * setpoint_n
+
+
 class MotorTracker:
     """Is the board's motor following the commands?
 
@@ -123,6 +152,15 @@ class MotorTracker:
         if len(h) > TRACKING_WINDOW:
             del h[0]
 
+    def behind(self, theta_m_rad: float) -> bool:
+        """True if the motor lags, in the closing direction, the command it should have
+        reached (the one of two samples ago) by more than half the tolerance: a command
+        closing further would only pile up ahead of it."""
+        h = self._history
+        if len(h) < 2 or theta_m_rad - theta_m_rad != 0.0:
+            return False
+        return theta_m_rad - h[-2] > 0.5 * self.tolerance_rad
+
     def lost(self, theta_m_rad: float) -> bool:
         """True once θm has been outside the span ± tolerance for ``TRACKING_SAMPLES``
         samples in a row (a full window of commands is needed to judge)."""
@@ -146,10 +184,14 @@ def limit_command(
     min_angle_rad: float,
     open_angle_rad: float,
     tolerance_rad: float,
+    motor_behind: bool = False,
 ) -> float:
-    """``new_rad`` under the invariants: the lead over θm in the closing direction (at most
+    """``new_rad`` under the invariants: no further closing while the motor lags behind
+    (``motor_behind``), the lead over θm in the closing direction (at most
     ``LEAD_SAMPLES`` steps of ``close_step_rad`` plus ``tolerance_rad``; skipped for a
     non-finite θm), the rate (``max_step_rad`` from ``previous_rad``) and the range."""
+    if motor_behind and new_rad < previous_rad:
+        new_rad = previous_rad
     if theta_m_rad - theta_m_rad == 0.0:
         floor = theta_m_rad - LEAD_SAMPLES * close_step_rad - tolerance_rad
         if new_rad < floor:
@@ -181,6 +223,8 @@ __all__ = [
     "FORCE_BOUND_RATIO",
     "IMPLAUSIBLE_NEGATIVE_N",
     "IMPLAUSIBLE_SIGMAS",
+    "JUMP_FRACTION",
+    "JUMP_SIGMAS",
     "LEAD_SAMPLES",
     "MOTOR_NOT_FOLLOWING",
     "OVER_BOUND_SIGMAS",
@@ -190,5 +234,6 @@ __all__ = [
     "clamp_angle",
     "estimate_fault",
     "force_bound_n",
+    "implausible_jump",
     "limit_command",
 ]

@@ -22,8 +22,8 @@ Fault kinds (:data:`FAULT_KINDS`), each injected once for a window of time:
   range_nm`` for 1 s, longer than ``[control] invalid_hold_s``: every estimate invalid),
   ``saturation`` (gauge 1 pinned at full scale for 0.3 s), ``wild_sample`` (one sample of
   gauge 1 off by half its full scale, inside the range: nothing flags it);
-* the object: ``object_removed`` (it is gone from then on), ``object_moved`` (it jumps
-  :data:`OBJECT_MOVE_M` towards the hub along the beak).
+* the object: ``object_removed`` (it is gone from then on), ``object_moved`` (it slides
+  :data:`OBJECT_MOVE_M` towards the hub along the beak in :data:`OBJECT_MOVE_S`).
 
 A fault is placed in a *phase* of the grasp (:data:`FAULT_PHASES`): ``approach`` is
 :data:`APPROACH_OFFSET_S` after the motor started to close, ``impact`` the first true
@@ -78,8 +78,11 @@ APPROACH_OFFSET_S = 0.3
 HOLD_OFFSET_S = 0.8
 #: ``late_commands``: extra delay of each command [sample periods].
 LATE_SAMPLES = 4
-#: ``object_moved``: the object's jump along the beak, towards the hub [m].
+#: ``object_moved``: the object slides this far along the beak, towards the hub [m], in
+#: OBJECT_MOVE_S [s] (0.1 m/s: a slip; an instant 5 mm jump would be a 1 m/s blow within
+#: one sample, which no controller acting on the motor could soften).
 OBJECT_MOVE_M = 0.005
+OBJECT_MOVE_S = 0.05
 #: ``wild_sample``: gauge 1's error, as a fraction of the full scale ``range_nm``.
 WILD_FRACTION = 0.5
 #: The motor counts as started once it closed this far below its first angle [rad].
@@ -420,10 +423,13 @@ def sensor_faults(
 
 
 def object_point(schedule: FaultSchedule, t_s: float, contact_point_m: float) -> float:
-    """x_c [m] with ``object_moved`` acting from its start on."""
-    if schedule.fired("object_moved", t_s):
-        return contact_point_m - OBJECT_MOVE_M
-    return contact_point_m
+    """x_c [m] with ``object_moved``: from its start the object slides
+    :data:`OBJECT_MOVE_M` towards the hub at a constant speed over :data:`OBJECT_MOVE_S`."""
+    w = schedule.window("object_moved") if "object_moved" in schedule.kinds else None
+    if w is None or t_s < w[0]:
+        return contact_point_m
+    u = (t_s - w[0]) / OBJECT_MOVE_S
+    return contact_point_m - OBJECT_MOVE_M * (u if u < 1.0 else 1.0)
 
 
 def check_kinds(kinds: Sequence[str], allowed: Sequence[str], where: str) -> None:
@@ -445,6 +451,7 @@ __all__ = [
     "LINK_FAULTS",
     "OBJECT_FAULTS",
     "OBJECT_MOVE_M",
+    "OBJECT_MOVE_S",
     "RESET_QUIET_SAMPLES",
     "SENSOR_FAULTS",
     "WILD_FRACTION",
