@@ -352,7 +352,7 @@ class ControlConfig:
         "once the force has settled).",
     )
     mode_damping_gain: float = _key(
-        0.1,
+        0.25,
         "1",
         "Gain K of the active damping of the first contact mode near the hub (the ring the "
         "impact leaves; docs/control.md); 0 turns it off.",

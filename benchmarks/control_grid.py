@@ -75,6 +75,8 @@ def _one(
         "settling": m.settling_s,
         "steady": m.steady_error,
         "released": ",".join(r.faults),
+        "early": r.detect_time_s is not None
+        and (r.impact_time_s is None or r.detect_time_s < r.impact_time_s),
         "beam": "exact" if exact else "linear",
         "cpu_s": time.perf_counter() - start,
     }

@@ -171,12 +171,17 @@ def test_rate_limit_caps_the_command_step():
 @pytest.mark.parametrize("force", [0.0, 0.002, 0.01, 0.025])
 def test_soft_landing_closes_in_proportion_to_the_force(force):
     """A light (or lost) contact is not closed on at the full rate: at most max_rate ·
-    F̂ / F_soft, never slower than the approach; opening is never slowed."""
+    F / F_soft with F a lower bound of the force (the first estimate's own low-pass is
+    itself, less SOFT_LANDING_SIGMAS σ_F), never slower than the approach; opening is
+    never slowed."""
     s = settings(force_n=1.0)
     ctrl = GraspController(s, 0.2)
     in_contact(ctrl)
-    cmd = ctrl.step(ESTIMATING, VALID, force, 0.29, 0.002, 0.003, 0.2)
-    limit = max(s.max_rate_rad_s * force / grasp_mod.SOFT_LANDING_FORCE_N, s.closing_rate_rad_s)
+    sigma = 0.003
+    cmd = ctrl.step(ESTIMATING, VALID, force, 0.29, 0.002, sigma, 0.2)
+    lower = force - grasp_mod.SOFT_LANDING_SIGMAS * sigma
+    approach = grasp_mod.approach_rate_rad_s(s, 1.0)
+    limit = max(s.max_rate_rad_s * lower / grasp_mod.SOFT_LANDING_FORCE_N, approach)
     assert 0.2 - cmd == pytest.approx(limit * T)
     ctrl.set_force(0.05)  # far above it now: opens at the full rate
     ctrl.command_rad, ctrl._force_filtered = 0.2, math.nan

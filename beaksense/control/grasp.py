@@ -67,7 +67,7 @@ from dataclasses import dataclass
 from enum import IntEnum
 from typing import Any
 
-from beaksense.control.damping import ModeDamper
+from beaksense.control.damping import MAX_CONTACT_POINT_M, ModeDamper
 from beaksense.control.safety import (
     ESTIMATE_IMPLAUSIBLE,
     MOTOR_NOT_FOLLOWING,
@@ -111,9 +111,26 @@ FAST_BAND = 0.08
 #: σ_F̄ ≈ 3 mN against a ±2.5 % band of 2.5 mN).
 HOLD_SIGMAS = 2.0
 FAST_SIGMAS = 4.0
+#: Near the hub (where the contact-mode damper acts) a setpoint under this [N] is
+#: regulated with the loop's time constant scaled by LIGHT_FORCE_N / F_ref.
+LIGHT_FORCE_N = 0.1
+#: The approach's closing rate is at most F_ref times this [rad/(s·N)]
+#: (:func:`approach_rate_rad_s`)...
+APPROACH_RATE_PER_N = 1.4
+#: ... and at most this force rate [N/s] over the plant gain at x2.
+APPROACH_FORCE_RATE_N_PER_S = 0.6
+#: ... and never under this many encoder counts per period of the beam's first free mode.
+APPROACH_FLOOR_COUNTS = 2.0
+#: An estimate whose 1σ exceeds max(UNUSABLE_STD_FRACTION F_ref, UNUSABLE_STD_FLOOR_N) is
+#: too uncertain to regulate on: the command holds as on an invalid one (after a wild
+#: sample the tracking estimator may lose the point and say so: σ_F of 45 mN at 0.4 N).
+UNUSABLE_STD_FRACTION = 0.1
+UNUSABLE_STD_FLOOR_N = 0.01
 #: Soft landing: in contact the command closes at most at max_rate · min(1, F̂ / this) [N]
 #: (at least at the approach rate), so a light or lost contact is not closed on at speed.
 SOFT_LANDING_FORCE_N = 0.05
+#: ... on a lower bound of the force, min(F̂, F̄) less this many σ_F.
+SOFT_LANDING_SIGMAS = 1.0
 #: Fraction of ``force_limit_n`` the predicted force may reach (the guard's margin).
 GUARD_FRACTION = 0.9
 #: Largest setpoint, as a fraction of ``force_limit_n``.
@@ -194,6 +211,8 @@ class ControlSettings:
     tracking_tolerance_rad : float
         Slack on the span of the last commands within which θm must stay [rad]
         (:class:`beaksense.control.safety.MotorTracker`).
+    approach_floor_rad_s : float
+        The slowest approach [rad/s] (:func:`approach_rate_rad_s`).
     mode_points_m, mode_frequencies_rad_s, mode_phases_rad : tuple of float
         The damper's grid of x_c [m], the first contact mode's ω1 [rad/s] and the phase
         φ [rad] there (empty: no damper).
@@ -218,6 +237,7 @@ class ControlSettings:
     moment_range_nm: float = math.inf
     mode_damping_gain: float = 0.0
     tracking_tolerance_rad: float = 0.006
+    approach_floor_rad_s: float = 0.0
     mode_points_m: tuple[float, ...] = ()
     mode_frequencies_rad_s: tuple[float, ...] = ()
     mode_phases_rad: tuple[float, ...] = ()
@@ -246,6 +266,7 @@ class ControlSettings:
             "deflection_limit_fraction": validity_limit_fraction(cfg.estimator.statics),
             "moment_range_nm": cfg.gauges.range_nm,
             "tracking_tolerance_rad": c.tracking_tolerance_rad,
+            "approach_floor_rad_s": _approach_floor_rad_s(cfg),
         }
         values.update(overrides)
         tables = _mode_tables(cfg, float(values["compliance_rad_per_nm"]))
@@ -256,6 +277,19 @@ class ControlSettings:
             mode_damping_gain=gain,
             **(tables or {}),
         )
+
+
+def _approach_floor_rad_s(cfg: Any) -> float:
+    """The slowest approach [rad/s]: :data:`APPROACH_FLOOR_COUNTS` encoder counts per
+    period of the beam's first free mode (clamped at the hub). The free-motion model
+    reads each count as a step of the hub, and counts that come near that mode's frequency
+    ring it: on the prototype (2.09 mrad a count, 10.9 Hz) the residue of a free approach
+    reached 5 mN·m at 0.025 rad/s (16 seeds: under 2.9 mN·m at 0.05–0.1 rad/s)."""
+    from beaksense.model.modes import free_cantilever_roots
+
+    beta = float(free_cantilever_roots(1)[0]) / cfg.length_m
+    omega = beta * beta * math.sqrt(cfg.flexural_rigidity_nm2 / cfg.linear_density_kg_m)
+    return APPROACH_FLOOR_COUNTS * cfg.calibration.rad_per_count * omega / (2.0 * math.pi)
 
 
 def _mode_tables(cfg: Any, compliance_rad_per_nm: float) -> dict[str, tuple[float, ...]] | None:
@@ -593,6 +627,7 @@ class GraspController:
                 and force_n - force_n == 0.0  # finite (nan and ±inf fail)
                 and theta_m_rad - theta_m_rad == 0.0
                 and contact_point_m - contact_point_m == 0.0
+                and not force_std_n > self._usable_std_n()  # (a nan σ passes)
             ):
                 self._invalid += 1
                 if self._invalid < self._invalid_limit:
@@ -655,6 +690,11 @@ class GraspController:
             return cmd
         return cmd
 
+    def _usable_std_n(self) -> float:
+        """An estimate whose own 1σ is above this [N] is held on like an invalid one."""
+        f = UNUSABLE_STD_FRACTION * self.reference_n
+        return f if f > UNUSABLE_STD_FLOOR_N else UNUSABLE_STD_FLOOR_N
+
     def _confirm_force_n(self) -> float:
         """Until the first usable estimate the approach goes on below this force [N]."""
         f = CONFIRM_SETPOINT_FRACTION * self.reference_n
@@ -691,6 +731,7 @@ class GraspController:
             self._bound_ref_n = self.setpoint_n if not (b == b and b > self.setpoint_n) else b
         self.setpoint_n = ref
         sigma = force_std_n if force_std_n == force_std_n else 0.0
+        damper = self._damper
         y = self._force_filtered
         y = force_n if y != y else y + self._filter_gain * (force_n - y)
         self._force_filtered = y
@@ -716,8 +757,14 @@ class GraspController:
         if self._inside >= HOLD_SAMPLES:
             self._bound_ref_n = math.nan  # settled on the setpoint: its own bound applies
         alpha = self._alpha if self._inside < HOLD_SAMPLES else self._alpha_hold
+        if x <= MAX_CONTACT_POINT_M and ref < LIGHT_FORCE_N:
+            # near the hub the impact's ring is large against a light setpoint, and the
+            # less of the compliance the servo (and its damper) carries, the less damped
+            # it is: a slower loop does not push the mean up into the ring's peaks
+            w = gain / plant_gain_n_per_rad(x, s.flexural_rigidity_nm2, 0.0)
+            alpha /= 1.0 + w * (LIGHT_FORCE_N / ref - 1.0)
+
         step = -alpha * err / gain
-        damper = self._damper
         if damper is not None:  # the contact-mode damper's term, not integrated
             d = damper.step(force_n, sigma, x, gain)
             step += d - self._damping_rad
@@ -727,7 +774,7 @@ class GraspController:
         # of F̂ and its low-pass F̄, less 2σ_F. Right after the impact, or when the beam
         # bounces off the object (F̂ drops, or jumps for a sample while F̄ has not risen),
         # it cannot rush in and hit it again at speed
-        f_soft = (force_n if force_n < y else y) - 2.0 * sigma
+        f_soft = (force_n if force_n < y else y) - SOFT_LANDING_SIGMAS * sigma
         close = m * f_soft / SOFT_LANDING_FORCE_N if f_soft < SOFT_LANDING_FORCE_N else m
         close = close if close > self._close_step else self._close_step
         self._close_allowed = close
@@ -763,8 +810,31 @@ class GraspController:
 
 
 def approach_rate_rad_s(settings: ControlSettings, force_n: float) -> float:
-    """The approach's closing rate [rad/s] for a setpoint ``force_n``."""
-    return settings.closing_rate_rad_s
+    """The approach's closing rate [rad/s] for a setpoint ``force_n``: ``closing_rate_rad_s``,
+    but at most
+
+    * ``force_n`` · :data:`APPROACH_RATE_PER_N`: the impact's force spike (on the
+      integrator's internal steps) grows with the closing speed, 0.92 N per rad/s at its
+      worst over the grasp zone (250 mm, both servos), so a light setpoint approaches slowly
+      enough to keep it under 1.5 F_ref;
+    * :data:`APPROACH_FORCE_RATE_N_PER_S` / G(x2): after the first touch the force builds at
+      G(x_c) times the closing rate until the impact is detected, and the plant gain at the
+      hub end of the zone, G(x2), is 4.5× larger with a rigid servo than with the
+      prototype's compliant one;
+
+    and never under ``approach_floor_rad_s``, where the encoder's counts come at less than
+    twice the beam's first free mode and the free-motion residue they leave rises to the
+    impact threshold."""
+    s = settings
+    rate = s.closing_rate_rad_s
+    spike = force_n * APPROACH_RATE_PER_N
+    build = APPROACH_FORCE_RATE_N_PER_S / plant_gain_n_per_rad(
+        s.x2_m, s.flexural_rigidity_nm2, s.compliance_rad_per_nm
+    )
+    rate = spike if spike < rate else rate
+    rate = build if build < rate else rate
+    floor = s.approach_floor_rad_s
+    return rate if rate > floor else (floor if floor < s.closing_rate_rad_s else rate)
 
 
 def pipeline_config(cfg: Any) -> Any:

@@ -235,8 +235,22 @@ def run_grasp(
     x_c [m] or x_c(t); ``beam="exact"`` (keyword) runs the geometrically exact beak."""
     servo = model.params.servo if model is not None else ServoParams(rigid=rigid)
     params = SimulationParams(servo=servo, sensors=_params(seed).sensors)
-    kw.setdefault("duration_s", 2.3)
+    kw.setdefault("duration_s", grasp_duration_s(cfg, f))
     return simulate_force_control(cfg, x, f, params=params, model=model, **kw)
+
+
+#: A regulated grasp's hold after the contact [s] (the metrics' window is its end).
+HOLD_AFTER_CONTACT_S = 1.3
+
+
+def grasp_duration_s(cfg: SensorConfig, f: float, hold_s: float = HOLD_AFTER_CONTACT_S) -> float:
+    """Length of a study's grasp [s]: 0.1 s at rest, the approach from 15° to the contact at
+    10° at the controller's approach rate for ``f`` (:func:`beaksense.control.grasp.
+    approach_rate_rad_s`; the setpoint and the servo set it), and ``hold_s``."""
+    from beaksense.control.grasp import ControlSettings, approach_rate_rad_s
+
+    rate = approach_rate_rad_s(ControlSettings.from_config(cfg), f)
+    return 0.2 + math.radians(5.0) / rate + hold_s
 
 
 def grasp_metrics(
@@ -629,6 +643,7 @@ __all__ = [
     "cap_reason",
     "feasible",
     "force_figure",
+    "grasp_duration_s",
     "grasp_metrics",
     "markdown_table",
     "moving_metrics",
