@@ -14,6 +14,7 @@ extra      packages                       for
 ``dask``   dask, distributed              parallel batches of recordings, sweeps
 ``ros``    rosbags                        rosbag2 directories
 ``foxglove`` foxglove-sdk                 the Foxglove live view (``--foxglove``)
+``control`` control (python-control)      the controller's plant model and margins
 ``all``    all of the above
 ========== ============================== ==========================================
 """
@@ -38,6 +39,7 @@ EXTRAS: dict[str, tuple[str, str]] = {
     "distributed": ("distributed", "dask"),
     "rosbags": ("rosbags", "ros"),
     "foxglove": ("foxglove-sdk", "foxglove"),
+    "control": ("control", "control"),
 }
 
 

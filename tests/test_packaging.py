@@ -14,7 +14,7 @@ ROOT = Path(__file__).resolve().parents[1]
 PYPROJECT = tomllib.loads((ROOT / "pyproject.toml").read_text(encoding="utf-8"))
 
 #: Every optional top-level module, blocked in the core-only subprocess.
-OPTIONAL = ("pyarrow", "mcap", "mcap_ros2", "serial", "matplotlib", "pandas", "dask")
+OPTIONAL = ("pyarrow", "mcap", "mcap_ros2", "serial", "matplotlib", "pandas", "dask", "control")
 
 BLOCKER = """
 import importlib.abc, sys

@@ -83,6 +83,7 @@ from beaksense.control.schedule import (
     deflection_limited_force_n,
     motor_limited_force_n,
     plant_gain_n_per_rad,
+    series_gain_n_per_rad,
     validity_limit_fraction,
 )
 
@@ -480,11 +481,12 @@ class GraspController:
             cap, why = f_range, CAP_FULL_SCALE
         start = self._impact_command_rad if impact_command_rad is None else impact_command_rad
         if start == start:  # the servo cannot turn past min_angle_rad
+            x = contact_point_m
             f_motor = MOTOR_RANGE_FRACTION * motor_limited_force_n(
-                contact_point_m,
+                x,
                 start - s.min_angle_rad,
                 s.flexural_rigidity_nm2,
-                s.compliance_rad_per_nm + self.object_compliance_m_per_n / contact_point_m,
+                s.compliance_rad_per_nm + self.object_compliance_m_per_n / (x * x),
             )
             if f_motor < cap:
                 cap, why = f_motor, CAP_MOTOR_TRAVEL
@@ -790,10 +792,11 @@ class GraspController:
     def plant_gain(self, contact_point_m: float) -> float:
         """G [N/rad] at x_c: the beam, the servo and the object in series."""
         s = self.settings
-        return plant_gain_n_per_rad(
+        return series_gain_n_per_rad(
             contact_point_m,
             s.flexural_rigidity_nm2,
-            s.compliance_rad_per_nm + self.object_compliance_m_per_n / contact_point_m,
+            s.compliance_rad_per_nm,
+            self.object_compliance_m_per_n,
         )
 
     def step_pipeline(self, pipeline: Any, theta_m_rad: float) -> float:

@@ -79,6 +79,22 @@ def plant_gain_n_per_rad(
     return three_ei / (contact_point_m * (contact_point_m + three_ei * compliance_rad_per_nm))
 
 
+def series_gain_n_per_rad(
+    contact_point_m: float,
+    flexural_rigidity_nm2: float,
+    compliance_rad_per_nm: float = 0.0,
+    object_compliance_m_per_n: float = 0.0,
+) -> float:
+    """G [N/rad] with a compliant object in series: the motor's push x_c Δθ at x_c is
+    shared by the beam (x_c³/3EI per newton), the servo (c x_c²) and the object (C_o), so
+    1/G = x_c²/(3EI) + c x_c + C_o/x_c — :func:`plant_gain_n_per_rad` with the compliance
+    c + C_o/x_c²."""
+    x = contact_point_m
+    return plant_gain_n_per_rad(
+        x, flexural_rigidity_nm2, compliance_rad_per_nm + object_compliance_m_per_n / (x * x)
+    )
+
+
 def deflection_limited_force_n(
     contact_point_m: float,
     length_m: float,
@@ -96,5 +112,6 @@ __all__ = [
     "deflection_limited_force_n",
     "motor_limited_force_n",
     "plant_gain_n_per_rad",
+    "series_gain_n_per_rad",
     "validity_limit_fraction",
 ]
