@@ -53,8 +53,10 @@ def _one(
     x = x_mm * 1e-3
     kw: dict[str, Any] = {}
     if math.isfinite(stiffness):
-        kw["object_stiffness_n_per_m"] = stiffness
-    exact = needs_exact_beam(cfg, x, f)
+        from beaksense.sim.stepped import ObjectModel
+
+        kw["obj"] = ObjectModel(stiffness)
+    exact = needs_exact_beam(cfg, x, f) and not math.isfinite(stiffness)
     if exact:
         kw["beam"] = "exact"
         model = None

@@ -86,6 +86,7 @@ from beaksense.control.schedule import (
     series_gain_n_per_rad,
     validity_limit_fraction,
 )
+from beaksense.estimation.compliance import ComplianceEstimator
 
 #: The approach and the release speed up from rest to their rate over this time [s] (a rate
 #: step would ring the beam, raise the free-motion residue the impact detector sees, and on
@@ -127,6 +128,8 @@ APPROACH_FLOOR_COUNTS = 2.0
 #: sample the tracking estimator may lose the point and say so: σ_F of 45 mN at 0.4 N).
 UNUSABLE_STD_FRACTION = 0.1
 UNUSABLE_STD_FLOOR_N = 0.01
+#: The gain schedule takes the object's compliance at its estimate less this many σ.
+COMPLIANCE_SIGMAS = 2.0
 #: Soft landing: in contact the command closes at most at max_rate · min(1, F̂ / this) [N]
 #: (at least at the approach rate), so a light or lost contact is not closed on at speed.
 SOFT_LANDING_FORCE_N = 0.05
@@ -366,6 +369,9 @@ class GraspController:
                 T,
             )
         self.resyncs = 0
+        self._compliance = ComplianceEstimator(
+            s.flexural_rigidity_nm2, s.compliance_rad_per_nm, s.length_m, T
+        )
         self.reset(command_rad)
 
     def reset(self, command_rad: float) -> None:
@@ -392,6 +398,8 @@ class GraspController:
         self._theta_m = self._theta_m_prev = math.nan
         self._last_force_n = self._last_force_std_n = self._last_theta_m = math.nan
         self._last_gain = 0.0
+        self._object_compliance = 0.0
+        self._compliance.reset()
         self._tracker.reset(self.command_rad)
         if self._damper is not None:
             self._damper.reset()
@@ -494,8 +502,12 @@ class GraspController:
 
     @property
     def object_compliance_m_per_n(self) -> float:
-        """The object's compliance the gain schedule uses [m/N] (0: rigid)."""
-        return 0.0
+        """The object's compliance the gain schedule uses [m/N]: the lower 2σ bound of the
+        online estimate (:class:`beaksense.estimation.compliance.ComplianceEstimator` on
+        this contact's quasi-static samples), 0 until there is one — a compliance taken
+        too small leaves G too large, so the loop's steps too small: slower, not less
+        stable."""
+        return self._object_compliance
 
     def force_bound_n(self) -> float:
         """The largest true force this grasp may reach now [N] (:func:`beaksense.control.
@@ -537,6 +549,8 @@ class GraspController:
         if tm_ok:
             self._theta_m_prev = self._theta_m
             self._theta_m = theta_m_rad
+            if self.mode is not _CONTACT:  # the motor's motion up to the contact
+                self._compliance.add(theta_m_rad, math.nan, math.nan, False)
         if self.mode is not _IDLE and tm_ok and self._tracker.lost(theta_m_rad):
             # the motor left the span of the last commands: a link fault; resynchronise
             # on the reported angle and open from there (a release already under way goes
@@ -595,6 +609,8 @@ class GraspController:
                 self._damping_rad = 0.0
                 self._bound_ref_n = math.nan
                 self._last_force_n = math.nan
+                self._object_compliance = 0.0
+                self._compliance.reset()
                 if self._damper is not None:
                     self._damper.reset()
             elif reason == _REASON_NON_FINITE:
@@ -621,6 +637,8 @@ class GraspController:
                 return cmd
         if mode is _CONTACT:
             self._close_allowed = self._close_step
+            usable = reason in (_REASON_VALID, _REASON_UNCERTAIN) and force_n == force_n
+            self._compliance.add(theta_m_rad, force_n, contact_point_m, usable)
             fault = ""
             if phase == _RELEASED or phase < _SETTLING:  # the pipeline lost the contact
                 fault = "lost_contact"
@@ -722,6 +740,10 @@ class GraspController:
             x = x - 2.0 * sx if sx == sx else s.x2_m
         x = s.x2_m if x < s.x2_m else (s.length_m if x > s.length_m else x)
         self.last_contact_point_m = x
+        c_o, c_std = self._compliance.result(contact_point_m, contact_point_std_m)
+        if c_o == c_o:
+            lower = c_o - COMPLIANCE_SIGMAS * c_std
+            self._object_compliance = lower if lower > 0.0 else 0.0
         gain = self._last_gain = self.plant_gain(x)
         ref, why = self.setpoint_cap(x)
         self.cap_n = ref

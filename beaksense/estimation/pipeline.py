@@ -58,6 +58,7 @@ from numpy.typing import NDArray
 
 from beaksense.config import SensorConfig
 from beaksense.errors import MissingExtraError, UsageError
+from beaksense.estimation.compliance import compliance_from_config
 from beaksense.estimation.conditioning import InputConditioner
 from beaksense.estimation.contact import ContactEstimator, Reason
 from beaksense.estimation.detection import DetectorSettings, ImpactDetector
@@ -129,6 +130,8 @@ class ContactEvent:
     contact_frequency_rad_s: float | None = None
     frequency_points_m: list[float] | None = None
     frequency_consistent: bool | None = None
+    object_compliance_m_per_n: float | None = None
+    object_compliance_std_m_per_n: float | None = None
     reason_counts: dict[int, int] = field(default_factory=dict, repr=False)
     witness: Any = field(default=None, repr=False)
 
@@ -213,6 +216,7 @@ class _PipelineBase:
         self.threshold_nm = self.settings.threshold_nm
         self.estimator = ContactEstimator.from_config(cfg, gravity_compensation)
         self.conditioner = InputConditioner(est.sample_period_s, cfg.gauges.range_nm)
+        self.compliance = compliance_from_config(cfg)  # the object's, per contact
         self.filters = SignalFilters(
             est.cutoff_rad_s, est.attitude_filter_rad_s, est.sample_period_s
         )
@@ -267,8 +271,18 @@ class _PipelineBase:
         assert event is not None
         event.release_time_s, event.release_index = time_s, index
         event.name_reason()
+        self._note_compliance(event)
         self.events.append(event)
         self.current_event = None
+
+    def _note_compliance(self, event: ContactEvent) -> None:
+        """The event's object compliance and its 1σ (beaksense.estimation.compliance)."""
+        x = event.contact_point_m
+        c, std = self.compliance.result(
+            math.nan if x is None else x, event.contact_point_std_m or 0.0
+        )
+        if c == c:
+            event.object_compliance_m_per_n, event.object_compliance_std_m_per_n = c, std
 
     def take_closed_events(self) -> list[ContactEvent]:
         """Events closed (released) since the last call, oldest first."""
@@ -280,6 +294,7 @@ class _PipelineBase:
         """Close the open event (end of recording) and return all events."""
         if self.current_event is not None:
             self.current_event.name_reason()
+            self._note_compliance(self.current_event)
             self.events.append(self.current_event)
             self.current_event = None
         return self.events
@@ -469,8 +484,10 @@ class StreamingPipeline(_PipelineBase):
                 self._phase_until = k + self.settings.settle_samples
                 self.current_event = ContactEvent(impact_time_s=t_s, impact_index=k)
                 self._ring1, self._ring2 = [g1], [g2]
+                self.compliance.reset()
             elif ok:
                 zero.step(r1, r2, g1, g2)
+            self.compliance.add(tm, _NAN, _NAN, False)  # the motor's motion up to the impact
         elif phase is _ESTIMATING:
             ring = self._ring1
             if ring is not None:  # the contact-mode ring for the frequency witness
@@ -500,6 +517,7 @@ class StreamingPipeline(_PipelineBase):
             self.contact_point_std_m, self.force_std_n = point_std, force_std
             event = self.current_event
             assert event is not None
+            self.compliance.add(tm, force, point, reason is _VALID or reason is Reason.UNCERTAIN)
             if reason is _VALID:  # settled force: averaged over the fit's memory
                 tr = self.tracker
                 event.settle(k, t_s, point, tr.mean_force_n, point_std, tr.mean_force_std_n)

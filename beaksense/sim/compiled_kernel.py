@@ -178,6 +178,7 @@ def _march(
     # contact: z = S⁻¹ gᵀ
     z = np.zeros(size)
     lam_scale = 0.0
+    lam_scale_spring = 0.0
     if has_constraint:
         for i in range(c_start, c_stop):
             z[i + KD] = c_w[i - c_start]
@@ -186,7 +187,9 @@ def _march(
         for i in range(c_start, c_stop):
             gz += z[i + KD] * c_w[i - c_start]
         lam_scale = -1.0 / (c_new_q * gz + obj[0] + obj[1] * c_new_v * gz)
+        lam_scale_spring = -1.0 / (c_new_q * gz + obj[0])
     gap_prev = gap0
+    compliant = obj[0] > 0.0
     obj_tau = obj[1]
     surf_prev = obj[2]
 
@@ -272,14 +275,18 @@ def _march(
             for i in range(c_start, c_stop):
                 gap += q[i + KD] * c_w[i - c_start]
             push = gap
-            if obj_tau != 0.0:  # the object's damper: gap + τ ġap
+            scale = lam_scale
+            if compliant:  # the object's damper, while it is being compressed
                 rate = -(surf[step] - surf_prev) / h
                 for i in range(c_start, c_stop):
                     rate += v[i + KD] * c_w[i - c_start]
-                push += obj_tau * rate
+                if rate < 0.0:
+                    push += obj_tau * rate
+                else:
+                    scale = lam_scale_spring
             surf_prev = surf[step]
             if push < 0.0:
-                lam = push * lam_scale
+                lam = push * scale
                 for i in range(KD, n + KD):
                     zi = lam * z[i]
                     q[i] += c_new_q * zi

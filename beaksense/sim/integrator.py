@@ -481,11 +481,14 @@ def run_kernel(
     kernel : {"auto", "python", "compiled"}
         Step loop (see :func:`resolve_kernel`); both give the same samples to round-off.
     contact_compliance_m_per_n, contact_damping_n_s_per_m : float
-        A spring-damper object (Kelvin–Voigt, massless) of compliance C = 1/k and damping
-        c behind the surface: the contact force is λ = −(gap + τ ġap)/C with τ = c C while
-        that is positive, which the step solves exactly, λ = −(gap* + τ ġap*)/(D + C + τ E)
-        (gap*, ġap* of the free prediction, D = βh² g·z and E = γh g·z the step's own
-        compliance to λ). C = 0 is the rigid object (λ closes the gap; c is ignored).
+        A spring-damper object (massless) of compliance C = 1/k and damping c behind the
+        surface: the contact force at the end of the step is λ = −(gap + τ ġap)/C, τ = c C,
+        with the damper acting only while the object is being compressed (ġap < 0: a
+        damper that also held the beam back while the object recovers would release it
+        indented, and the sudden spring force when it comes back sustains a limit cycle),
+        solved exactly in the step: λ = −(gap* + τ ġap*)/(D + C + τ E), gap*, ġap* of the
+        free prediction, D = βh² g·z and E = γh g·z the step's own compliance to λ (τ = 0
+        while the object recovers). C = 0 is the rigid object (λ closes the gap).
 
     Raises
     ------
@@ -600,9 +603,12 @@ def _run_python(
         z = routines.cho_solve(factor, gvec)
         gz = float(z[c_start:c_stop] @ c_w)
         obj_c, obj_tau = obj
+        compliant = obj_c > 0.0
+        # λ at t_{n+1}: −(gap + τ ġap)/C (spring and damper), or closing the gap (rigid)
         lam_scale = -1.0 / (c_new_q * gz + obj_c + obj_tau * c_new_v * gz)
+        lam_scale_spring = -1.0 / (c_new_q * gz + obj_c)
         z_block = np.outer(new_coef[:, 0], z)
-        gap_prev = _initial_gap(q0, constraint)
+        gap_prev = _initial_gap(q0, constraint, compliant)
         gap_dot = X[0, c_start:c_stop].dot  # g·q on a fixed view of the constrained DOFs
         rate_dot = X[1, c_start:c_stop].dot  # g·v
         surf_prev = float(constraint[3])
@@ -666,11 +672,16 @@ def _run_python(
         if constraint is not None:
             gap = float(gap_dot(c_w)) - surf[n]
             push = gap
-            if obj_tau != 0.0:  # the object's damper: gap + τ ġap
-                push += obj_tau * (float(rate_dot(c_w)) - (surf[n] - surf_prev) / h)
+            scale = lam_scale
+            if compliant:
+                rate = float(rate_dot(c_w)) - (surf[n] - surf_prev) / h
+                if rate < 0.0:  # the damper acts while the object is being compressed
+                    push += obj_tau * rate
+                else:
+                    scale = lam_scale_spring
             surf_prev = surf[n]
             if push < 0.0:
-                lam = push * lam_scale
+                lam = push * scale
                 X[:2] += lam * z_block
                 X[2] += lam * z
                 if hub is not None:
@@ -701,10 +712,14 @@ def _run_python(
 def _initial_gap(
     q0: NDArray[np.float64],
     constraint: tuple[int, NDArray[np.float64], NDArray[np.float64], float],
+    compliant: bool = False,
 ) -> float:
-    """g·q0 − s(0), refused when negative (the beam would start inside the object)."""
+    """g·q0 − s(0), refused when negative (the beam would start inside the object); a
+    compliant object may start indented (then 0)."""
     c_start, c_w, _, c_surface0 = constraint
     gap = float(q0[c_start : c_start + c_w.size] @ c_w) - c_surface0
+    if compliant:
+        return gap if gap > 0.0 else 0.0
     if gap < 0:
         raise SimulationError(
             f"the beam starts {-gap * 1e3:.3g} mm inside the object (initial gap < 0)"
@@ -730,7 +745,7 @@ def _run_compiled(
     c = ops.coeffs
     corr0 = ops.damping_extra0 - ops.beta_rayleigh * ops.stiffness_extra0
     scheme = (ops.h, c.alpha_m, c.alpha_f, c.beta, c.gamma, ops.beta_rayleigh, corr0)
-    gap0 = 0.0 if constraint is None else _initial_gap(q0, constraint)
+    gap0 = 0.0 if constraint is None else _initial_gap(q0, constraint, obj[0] > 0.0)
     probes, force, frac, first, states = march(
         scheme,
         ops.stiffness_ab,

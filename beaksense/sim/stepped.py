@@ -15,8 +15,9 @@ at the contact angle θ_c (the same placement as :class:`beaksense.sim.simulator
 moving it along the beak slides it along that curve. When a move puts the object inside the
 beam, the surface is ramped from the beam's position to the object's over the sample period
 (the object pushes the beam aside continuously, not in one step). On the linear beak the
-object may be compliant: a massless spring-damper behind the surface (:class:`ObjectModel`,
-stiffness 20 N/m to rigid), and it may be taken away (:meth:`SteppedBeak.remove_object`).
+object may be compliant: a massless spring (and damper) behind the surface
+(:class:`ObjectModel`, stiffness 20 N/m to rigid), indented by C λ under the force λ; it
+may be taken away (:meth:`SteppedBeak.remove_object`).
 
 The contact force recorded is the integrator's multiplier λ at the last internal step of
 each sample; ``force_peak_n`` is the largest λ over the internal steps of the interval,
@@ -37,10 +38,6 @@ from beaksense.errors import SimulationError
 from beaksense.sim.integrator import KernelInputs, run_kernel
 from beaksense.sim.simulator import BeakModel, SimulationParams
 
-#: A compliant object's default damping, as a relaxation time c/k [s] (a foam's loss
-#: factor of about 0.2 at 10 Hz).
-DEFAULT_OBJECT_RELAXATION_S = 0.003
-
 
 @dataclass(frozen=True)
 class ObjectModel:
@@ -50,19 +47,22 @@ class ObjectModel:
     ----------
     stiffness_n_per_m : float
         k [N/m], > 0; ``inf`` is a rigid object.
-    damping_n_s_per_m : float, optional
-        c [N·s/m], >= 0 (default k · :data:`DEFAULT_OBJECT_RELAXATION_S`).
+    damping_n_s_per_m : float
+        c [N·s/m], >= 0, acting while the object is compressed (default 0: a spring). On
+        the stepped beak a damper of a foam's size (c/k = 3 ms) sustains an oscillation of
+        the held contact of 5–40 % of its force (the massless, unilateral element has no
+        state of its own to relax), so the studies use springs.
     """
 
     stiffness_n_per_m: float = math.inf
-    damping_n_s_per_m: float | None = None
+    damping_n_s_per_m: float = 0.0
 
     def __post_init__(self) -> None:
         k = self.stiffness_n_per_m
         if not k > 0:
             raise SimulationError(f"object stiffness {k} N/m must be > 0 (inf: rigid)")
         c = self.damping_n_s_per_m
-        if c is not None and not (math.isfinite(c) and c >= 0):
+        if not (math.isfinite(c) and c >= 0):
             raise SimulationError(f"object damping {c} N·s/m must be finite and >= 0")
 
     @property
@@ -78,10 +78,7 @@ class ObjectModel:
     @property
     def damping(self) -> float:
         """c [N·s/m] (0 for a rigid object)."""
-        if self.rigid:
-            return 0.0
-        c = self.damping_n_s_per_m
-        return self.stiffness_n_per_m * DEFAULT_OBJECT_RELAXATION_S if c is None else c
+        return 0.0 if self.rigid else self.damping_n_s_per_m
 
 
 @dataclass
@@ -149,6 +146,7 @@ class SteppedBeak:
         self.cfg = cfg
         self.object = obj or ObjectModel()
         self.object_removed_s = math.inf
+        self._last_force_n = 0.0
         self.model = m = model or BeakModel(cfg, params or SimulationParams())
         self.params = m.params
         self.theta_l_rad = float(theta_l_rad)
@@ -218,11 +216,15 @@ class SteppedBeak:
         k = th_rel.size - 1
         surf_steps = surface - w_phi * th_rel[1:]
         surface0 = surface - w_phi * float(th_rel[0])
-        gap0 = beam_now - surface
-        if gap0 < 0.0:  # the object moved into the beam: ramp it there over the interval
-            frac = np.arange(1, k + 1) / k
-            surf_steps = beam_now + frac * (surface - beam_now) - w_phi * th_rel[1:]
-            surface0 = beam_now - w_phi * float(th_rel[0])
+        # a compliant object is indented by C λ under the force it carries: the beam may
+        # sit that far inside its rest surface
+        indent = self.object.compliance_m_per_n * self._last_force_n
+        inside = beam_now - surface + indent
+        if inside < -1e-9 * indent - 1e-15:  # the object moved into the beam: ramp it there
+            frac = np.arange(1, k + 1) / k  # over the interval
+            start_at = surface + inside
+            surf_steps = start_at + frac * (surface - start_at) - w_phi * th_rel[1:]
+            surface0 = min(start_at, beam_now) - w_phi * float(th_rel[0])
         return start, weights, surf_steps, surface0
 
     # --- one sample -------------------------------------------------------------------
@@ -275,6 +277,7 @@ class SteppedBeak:
             record_states=True,
             contact_compliance_m_per_n=self.object.compliance_m_per_n,
             contact_damping_n_s_per_m=self.object.damping,
+            kernel=self.params.integrator.kernel,
         )
         assert out.states is not None
         qs, vs = out.states
@@ -292,6 +295,7 @@ class SteppedBeak:
         self.t_s = t_end
         self.motor_rad = float(target_rad)
         self.n_samples += 1
+        self._last_force_n = float(forces[-1])
         return BeakSample(
             t_s=t_end,
             gamma1_nm=float(probes[0]),
