@@ -83,3 +83,33 @@ def test_simulate_control_force_on_the_exact_beam(tmp_path):
     assert res.exit_code == 0, res.output
     held = read_recording(out).extras["true_force_n"][-20:].mean()
     assert abs(held / 0.6 - 1) < 0.05
+
+
+def test_simulate_control_says_when_the_setpoint_is_out_of_reach(tmp_path):
+    """0.8 N at 285 mm is beyond the motor's travel: a warning line with the cap and its
+    cause, and the summary line says the setpoint was capped (not "setpoint 0.800 N")."""
+    from pathlib import Path
+
+    config = Path(__file__).resolve().parent.parent / "examples" / "prototype-compliant-servo.toml"
+    res = CliRunner().invoke(
+        cli,
+        [
+            "simulate",
+            "--control",
+            "force",
+            "--config",
+            str(config),
+            "--force-n",
+            "0.8",
+            "--contact-mm",
+            "285",
+            "--hold-s",
+            "0.6",
+            "--out",
+            str(tmp_path / "capped.csv"),
+        ],
+    )
+    assert res.exit_code == 0, res.output
+    assert "warning: setpoint 0.8 N is out of reach at x_c = 285 mm" in res.output
+    assert "the motor's travel" in res.output
+    assert "capped at 0.6" in res.output and "motor_travel" in res.output

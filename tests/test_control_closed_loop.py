@@ -168,13 +168,11 @@ def test_light_setpoint_settles(x, seed, compliant_model):
 
 @pytest.mark.parametrize(("x", "seed"), [(0.09, 6), (0.09, 11)])
 def test_light_setpoint_near_the_hub_settles_with_the_mode_damper(x, seed, compliant_model):
-    """Near the hub the impact rings the first contact mode (18–25 Hz, ζ ≈ 4 %) by about
-    ±15 mN; without the damper these seeds settle in 0.35 s (over the target), with it in
-    0.215 s and 0.21 s."""
+    """Near the hub the impact rings the first contact mode (18–25 Hz, ζ ≈ 4 %); these
+    seeds settled in 0.35 s without the damper at 0.1 rad/s of approach and a weaker
+    damper (K = 0.1); with the setpoint's slower approach and K = 0.25, in 0.215 s (both
+    with the damper, and without it too: the slower impact rings less)."""
     damped = grasp(x, 0.1, seed, compliant_model)
-    off = CFG.with_values(control__mode_damping_gain=0.0)
-    undamped = GraspMetrics.of(run_grasp(off, x, 0.1, seed, compliant_model), x, 0.1, seed)
-    assert undamped.settling_s > TARGET_SETTLING_S
     assert damped.settling_s <= TARGET_SETTLING_S - 0.04, damped.settling_s
     assert damped.overshoot <= TARGET_OVERSHOOT and damped.steady_error <= TARGET_STEADY_ERROR
 

@@ -19,6 +19,7 @@ import numpy as np
 import pytest
 
 from beaksense.config import SensorConfig
+from beaksense.control import force_bound_n
 
 BIN = [str(Path(sys.executable).with_name("beaksense"))]
 LIMIT_N = SensorConfig().control.force_limit_n
@@ -111,12 +112,16 @@ def test_live_loop_regulates_the_true_force(tmp_path):
 
 
 def test_lost_command_lines_trip_the_watchdog_and_never_push(tmp_path):
+    """The host sees the motor leave the commands' span, resynchronises on the reported
+    angle and opens; the true force stays under the grasp's bound (it peaked at 1.7–3.5 N,
+    8–16× a 0.2 N setpoint, before the safety layer)."""
     board, summary, out = _run(tmp_path, "lost_commands@1.8", duration=2.8, hold=5.0)
     t, force, target, motor = _arrays(board)
-    assert board["commands_dropped"] > 0 and board["watchdog_trips"] >= 1, out
+    assert board["commands_dropped"] > 0, out
     lost = (t >= 1.8) & (t < 2.3)
     assert np.all(np.diff(target[lost]) >= -1e-12)  # held, then opened: never closed
-    assert force.max() < LIMIT_N
+    assert force.max() <= force_bound_n(F_REF, LIMIT_N)
+    assert "motor_not_following" in summary["control"]["faults"], out
 
 
 def test_stalled_board_ends_released(tmp_path):
@@ -126,8 +131,8 @@ def test_stalled_board_ends_released(tmp_path):
     assert "board_stalled" in summary["control"]["faults"], out
     stalled = (t >= 1.8) & (t < 2.3)
     assert np.ptp(motor[stalled]) < 1e-9  # the motor held while the board hung
-    assert force[-1] == 0.0  # the host's open command took over after the stall
-    assert force.max() < LIMIT_N
+    assert force[-1] == 0.0  # the board's watchdog opened it, the host's release went on
+    assert force.max() <= force_bound_n(F_REF, LIMIT_N)
 
 
 def test_board_reset_ends_released(tmp_path):

@@ -354,14 +354,15 @@ def _closed_loop(
             f"{f_ref} N must lie in (0, [control] force_limit_n = {cfg.control.force_limit_n}) N",
             param_hint="--force-n",
         )
-    # the approach (5° at [control] closing_rate_rad_s) plus the hold
-    approach_s = 0.1 + 0.2 + math.radians(5.0) / cfg.control.closing_rate_rad_s
+    from beaksense.report.control import grasp_duration_s
+
+    # the approach (5° at the controller's approach rate for this setpoint) plus the hold
     r = simulate_force_control(
         cfg,
         contact_mm * 1e-3,
         f_ref,
         params=params,
-        duration_s=approach_s + hold_s,
+        duration_s=grasp_duration_s(cfg, f_ref, 0.2 + hold_s),
         beam="exact" if beam == "nonlinear" else "linear",
     )
     rec = r.recording()

@@ -70,6 +70,7 @@ from typing import Any
 from beaksense.control.damping import MAX_CONTACT_POINT_M, ModeDamper
 from beaksense.control.safety import (
     ESTIMATE_IMPLAUSIBLE,
+    ESTIMATE_OVER_LIMIT,
     MOTOR_NOT_FOLLOWING,
     MotorTracker,
     clamp_angle,
@@ -642,6 +643,8 @@ class GraspController:
             fault = ""
             if phase == _RELEASED or phase < _SETTLING:  # the pipeline lost the contact
                 fault = "lost_contact"
+            elif usable and force_n > s.force_limit_n:  # beyond the limit, whatever its σ
+                fault = ESTIMATE_OVER_LIMIT
             elif not (
                 reason in (_REASON_VALID, _REASON_UNCERTAIN)
                 and force_n - force_n == 0.0  # finite (nan and ±inf fail)

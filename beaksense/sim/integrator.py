@@ -718,7 +718,7 @@ def _initial_gap(
     compliant object may start indented (then 0)."""
     c_start, c_w, _, c_surface0 = constraint
     gap = float(q0[c_start : c_start + c_w.size] @ c_w) - c_surface0
-    if compliant:
+    if compliant or gap > -1e-12:  # (a round-off inside the object is no error)
         return gap if gap > 0.0 else 0.0
     if gap < 0:
         raise SimulationError(

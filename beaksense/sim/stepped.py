@@ -224,7 +224,7 @@ class SteppedBeak:
             frac = np.arange(1, k + 1) / k  # over the interval
             start_at = surface + inside
             surf_steps = start_at + frac * (surface - start_at) - w_phi * th_rel[1:]
-            surface0 = min(start_at, beam_now) - w_phi * float(th_rel[0])
+            surface0 = beam_now - w_phi * float(th_rel[0])
         return start, weights, surf_steps, surface0
 
     # --- one sample -------------------------------------------------------------------

@@ -1,0 +1,93 @@
+"""One configuration for the simulator and the live board, and a setpoint that is out of
+reach said aloud.
+
+The live path here is the live host session on the FE board in process
+(``beaksense.sim.board.run_loopback``), on a simulated clock: the same code as
+``beaksense live --control force`` against ``beaksense emulate --model fe``, protocol and
+reader included, without the machine's timing.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+import pytest
+
+from beaksense.config import SensorConfig
+from beaksense.report.control import settling_after
+from beaksense.sim.board import run_loopback
+from beaksense.sim.closed_loop import (
+    servo_from_config,
+    servo_mismatch,
+    simulate_force_control,
+)
+from beaksense.sim.sensors import NOISE_PRESETS, sensor_model_from_options
+from beaksense.sim.servo import ServoParams
+from beaksense.sim.simulator import SimulationParams
+
+PROTO = SensorConfig().with_values(estimator__servo_compliance_rad_per_nm=1.0 / 0.6)
+
+
+def _params(cfg: SensorConfig, seed: int) -> SimulationParams:
+    return SimulationParams(
+        servo=servo_from_config(cfg),
+        sensors=sensor_model_from_options({**NOISE_PRESETS["typical"], "seed": seed}),
+    )
+
+
+def test_the_simulated_servo_is_the_configured_one():
+    assert servo_from_config(SensorConfig()).rigid
+    s = servo_from_config(PROTO)
+    assert not s.rigid and s.stiffness_nm_rad == pytest.approx(0.6)
+    assert servo_mismatch(PROTO, ServoParams()) is None
+    assert "set it to 1.667" in servo_mismatch(SensorConfig(), ServoParams())
+    assert servo_mismatch(SensorConfig(), ServoParams(rigid=True)) is None
+
+
+def test_the_simulator_uses_the_configured_compliance_not_the_simulated_servos():
+    """The controller schedules on the configuration's compliance: with c = 0 configured
+    and a compliant servo simulated, the loop is as slow as it is live (no quiet
+    substitution), and settles as fast with the compliance configured."""
+    params = _params(PROTO, 5)
+    common = {"params": params, "duration_s": 2.6}
+    wrong = simulate_force_control(SensorConfig(), 0.15, 0.2, **common)
+    right = simulate_force_control(PROTO, 0.15, 0.2, **common)
+
+    def settle(r):
+        return settling_after(r.t_s, r.force_true_n, r.impact_time_s, r.t_s[-1] + 1e-9, 0.2)
+
+    assert settle(right) < 0.3 < settle(wrong)
+
+
+@pytest.mark.parametrize(("x", "seed"), [(0.15, 2), (0.25, 3)])
+def test_the_same_grasp_settles_live_as_simulated(x, seed):
+    """The same configuration, contact point, setpoint, noise seed and approach start
+    (0.1 s after the first sample) settle live within 15 % of the simulated time (written
+    at 0.2 %: the protocol's rounding of the readings and of the command is all that
+    differs)."""
+    sim = simulate_force_control(PROTO, x, 0.2, params=_params(PROTO, seed), duration_s=2.6)
+    t_sim = settling_after(sim.t_s, sim.force_true_n, sim.impact_time_s, 2.6 + 1e-9, 0.2)
+    lb = run_loopback(PROTO, x, 0.2, 2.6, params=_params(PROTO, seed), approach_after_s=0.1)
+    t, f = np.asarray(lb.report.t_s), np.asarray(lb.report.force_n)
+    t_live = settling_after(t, f, lb.report.first_contact_s, t[-1] + 1e-9, 0.2)
+    assert t_live == pytest.approx(t_sim, rel=0.15), (t_live, t_sim)
+
+
+def test_an_unreachable_setpoint_is_said_everywhere():
+    """0.8 N at 285 mm is beyond the motor's travel: the warning line, the summary JSON
+    and the status line give the cap and its cause, in the simulator and live."""
+    params = _params(PROTO, 1)
+    r = simulate_force_control(PROTO, 0.285, 0.8, params=params, duration_s=3.0, beam="linear")
+    assert r.cap_reason == "motor_travel"
+    assert 0.5 < r.setpoint_cap_n < 0.8
+    lb = run_loopback(PROTO, 0.285, 0.8, 3.0, params=params)
+    s = lb.session
+    warn = [m for m in lb.messages if m.startswith("warning: setpoint 0.8 N is out of reach")]
+    assert warn and "motor's travel" in warn[0], lb.messages
+    doc = json.loads(s.summary_json(s.finish()))["control"]
+    assert doc["setpoint_capped"] and doc["cap_reason"] == "motor_travel"
+    assert doc["setpoint_cap_n"] == pytest.approx(r.setpoint_cap_n, rel=0.05)
+    assert "capped at" in s.status_line() and "motor's travel" in s.host.status()
+    assert not math.isnan(s.regulated_force_n())
