@@ -72,9 +72,6 @@ BAND = 0.05
 STEADY_WINDOW_S = 0.2
 #: The figure's setpoint (under the deflection cap at every contact point).
 TRACE_FORCE_N = 0.1
-#: The rigid servo's approach, closing-rate limited: the impact rings the first contact
-#: mode (ζ ≈ 1.7 % with the rigid clamp) in proportion to the closing speed.
-RIGID_CLOSING_RATE_RAD_S = 0.03
 #: The figure's second setpoint (beyond the 10 %-deflection cap from 170 mm on).
 TRACE_LARGE_FORCE_N = 0.6
 
@@ -331,7 +328,6 @@ class ControlStudy:
     capped: list[CappedPair] = field(default_factory=list)
     seeds: int = 0
     rigid: list[GraspMetrics] = field(default_factory=list)
-    rigid_slow: list[GraspMetrics] = field(default_factory=list)
     rigid_seeds: int = 0
     rigid_closing_rate_rad_s: float = math.nan
     traces: dict[float, ClosedLoopResult] = field(default_factory=dict)
@@ -348,10 +344,10 @@ def run_study(
     progress: bool = False,
     rigid_seeds: int = 0,
 ) -> ControlStudy:
-    """Run the study (compliant servo, ``typical`` noise, seeds 0…seeds−1); with
-    ``rigid_seeds`` the regulated grasps again on a rigid servo (seeds 0…rigid_seeds−1),
-    once approaching at ``[control] closing_rate_rad_s`` and once at
-    :data:`RIGID_CLOSING_RATE_RAD_S`.
+    """Run the study (compliant servo, configured, ``typical`` noise, seeds 0…seeds−1);
+    with ``rigid_seeds`` the regulated grasps again on a rigid servo, configured rigid
+    (seeds 0…rigid_seeds−1). Each grasp lasts for its approach (the setpoint's and the
+    servo's approach rate) and 1.3 s of hold.
 
     Grasps beyond 10 % tip deflection run on the geometrically exact beam; a grasp whose
     object slides off the tip there is listed as capped (``"slides off the tip"``)."""
@@ -376,7 +372,7 @@ def run_study(
         rigid_closing_rate_rad_s=cfg.control.closing_rate_rad_s,
     )
     total = seeds * (len(ok) + len(step_points_m) + len(moving_points_m))
-    total += 2 * rigid_seeds * len(ok)
+    total += rigid_seeds * len(ok)
     bar = ProgressBar(total, progress)
     model = BeakModel(cfg, _params(0))
     exact = CorotationalBeak(cfg, _params(0))
@@ -416,30 +412,21 @@ def run_study(
         rigid_params = _params(0, rigid=True)
         cfg = configured_for_servo(base, rigid_params.servo)
         rigid_models = (BeakModel(cfg, rigid_params), CorotationalBeak(cfg, rigid_params))
-        slow = cfg.with_values(control__closing_rate_rad_s=RIGID_CLOSING_RATE_RAD_S)
-        # the slower approach takes longer to reach the object (5° from the open angle)
-        extra_s = math.radians(5.0) * (
-            1.0 / RIGID_CLOSING_RATE_RAD_S - 1.0 / cfg.control.closing_rate_rad_s
-        )
         for seed in range(rigid_seeds):
             for x, f in ok:
                 exact = needs_exact_beam(cfg, x, f)
                 kw: dict[str, Any] = {"beam": "exact"} if exact else {}
                 model_r = rigid_models[1] if exact else rigid_models[0]
-                for c, out, dur in (
-                    (cfg, study.rigid, 2.3),
-                    (slow, study.rigid_slow, 2.3 + extra_s),
-                ):
-                    try:
-                        r = run_grasp(c, x, f, seed, model_r, duration_s=dur, **kw)  # type: ignore[arg-type]
-                    except SimulationError as e:
-                        if "slid off the tip" not in str(e):
-                            raise
-                        continue
-                    m = GraspMetrics.of(r, x, f, seed)
-                    m.beam = "exact" if exact else "linear"
-                    out.append(m)
-                    bar.step(f"rigid servo x_c = {x * 1e3:.0f} mm, F = {f} N, seed {seed}")
+                try:
+                    r = run_grasp(cfg, x, f, seed, model_r, **kw)  # type: ignore[arg-type]
+                except SimulationError as e:
+                    if "slid off the tip" not in str(e):
+                        raise
+                    continue
+                m = GraspMetrics.of(r, x, f, seed)
+                m.beam = "exact" if exact else "linear"
+                study.rigid.append(m)
+                bar.step(f"rigid servo x_c = {x * 1e3:.0f} mm, F = {f} N, seed {seed}")
     return study
 
 
@@ -613,18 +600,12 @@ def write_report(study: ControlStudy, out_dir: Path, command: str) -> Path:
     if study.rigid:
         rate = study.rigid_closing_rate_rad_s
         lines += [
-            f"## Rigid servo ({study.rigid_seeds} seeds, approach at [control] "
-            f"closing_rate_rad_s = {rate:g} rad/s)",
+            f"## Rigid servo ({study.rigid_seeds} seeds, configured rigid: the approach at "
+            f"{rate:g} rad/s at most, slower for the stiffer plant)",
             "",
             markdown_table(study, study.rigid),
             "",
             per_point_table(study, study.rigid),
-            "",
-            f"## Rigid servo, closing-rate limited approach ({RIGID_CLOSING_RATE_RAD_S:g} rad/s)",
-            "",
-            markdown_table(study, study.rigid_slow),
-            "",
-            per_point_table(study, study.rigid_slow),
             "",
         ]
     lines += ["![force vs time](control-force.png)", ""]
