@@ -42,7 +42,16 @@ format: $(STAMP)
 clean:
 	rm -rf $(VENV) demo-output .pytest_cache
 
-.PHONY: fuzz soak
+.PHONY: fuzz soak control-matrix
+
+# The force loop's long matrices (minutes on 2 cores): the fault matrix on both harnesses,
+# the light-setpoint grid (rigid objects and 20–2000 N/m ones), the object-compliance
+# accuracy; the suite runs one fixed-seed case of each.
+control-matrix: $(STAMP)
+	$(BIN)/python benchmarks/fault_matrix.py --out benchmarks/fault-matrix.md
+	$(BIN)/python benchmarks/control_grid.py --out benchmarks/control-grid.md
+	$(BIN)/python benchmarks/control_grid.py --object-stiffness 20,200,2000 --out benchmarks/control-grid-objects.md
+	$(BIN)/python benchmarks/compliance_accuracy.py --out benchmarks/compliance-accuracy.md
 
 fuzz: $(STAMP)
 	BEAKSENSE_FUZZ_EXAMPLES=200000 BEAKSENSE_HYPOTHESIS_PROFILE=random MPLBACKEND=Agg \

@@ -22,6 +22,8 @@ from beaksense.config import SensorConfig
 from beaksense.control import force_bound_n
 
 BIN = [str(Path(sys.executable).with_name("beaksense"))]
+#: One configuration for the board and the host: the prototype with its compliant servo.
+CONFIG = str(Path(__file__).resolve().parent.parent / "examples" / "prototype-compliant-servo.toml")
 LIMIT_N = SensorConfig().control.force_limit_n
 F_REF = 0.3
 T = SensorConfig().estimator.sample_period_s
@@ -40,6 +42,8 @@ def _run(tmp: Path, faults: str = "", duration: float = 3.2, hold: float = 1.0):
             str(link),
             "--model",
             "fe",
+            "--config",
+            CONFIG,
             "--contact-mm",
             "200",
             "--duration",
@@ -61,6 +65,8 @@ def _run(tmp: Path, faults: str = "", duration: float = 3.2, hold: float = 1.0):
             "live",
             "--port",
             str(link),
+            "--config",
+            CONFIG,
             "--control",
             "force",
             "--force-n",

@@ -293,7 +293,16 @@ def test_complete_file_with_a_record_running_past_its_end_is_an_error(tmp_path: 
     path = tmp_path / "a.mcap"
     _write(path, _rec())
     data = path.read_bytes()
-    path.write_bytes(data[: len(data) // 2] + MAGIC)
+    # cut in the middle of the record that holds the file's midpoint (a cut within its
+    # last 8 bytes would let the appended magic complete it, corrupt)
+    start, half = 8, len(data) // 2
+    while True:
+        (length,) = struct.unpack_from("<Q", data, start + 1)
+        if start + 9 + length > half:
+            break
+        start += 9 + length
+    cut = start + 9 + length // 2
+    path.write_bytes(data[:cut] + MAGIC)
     with pytest.raises(LogFormatError, match="the file ends"):
         read_recording(path)
 

@@ -638,7 +638,7 @@ class GraspController:
                 return cmd
         if mode is _CONTACT:
             self._close_allowed = self._close_step
-            usable = reason in (_REASON_VALID, _REASON_UNCERTAIN) and force_n == force_n
+            usable = reason in (_REASON_VALID, _REASON_UNCERTAIN) and force_n - force_n == 0.0
             self._compliance.add(theta_m_rad, force_n, contact_point_m, usable)
             fault = ""
             if phase == _RELEASED or phase < _SETTLING:  # the pipeline lost the contact

@@ -147,6 +147,10 @@ SCHEMAS: dict[str, dict[str, Any]] = {
             "frequency_consistent": _typed(
                 "boolean", "the frequency agrees with x_c (null: unchecked)", True
             ),
+            "object_compliance_m_per_n": _maybe("the object's compliance (null: none)", "m/N"),
+            "object_compliance_std_m_per_n": _maybe(
+                "1-sigma uncertainty of the compliance (null: none)", "m/N"
+            ),
         },
         "required": ["impact_time_s", "valid"],
     },
