@@ -118,6 +118,7 @@ class GraspHost:
                 "(board stalled or gone); releasing"
             )
             ctrl.link_fault("board_stalled")
+            self._resyncs = ctrl.resyncs
         return None
 
     def _fault(self, kind: str, t_s: float, action: str) -> None:
@@ -125,6 +126,7 @@ class GraspHost:
         self.echo(f"fault: {kind} at t = {t_s:.3f} s; {action}")
         if self.controller is not None:
             self.controller.link_fault(kind)
+            self._resyncs = self.controller.resyncs  # said here, not as a lost motor
 
     # --- one sample ---------------------------------------------------------------
     def sample(self, t_s: float, theta_m_rad: float, pipeline: Any, now_s: float) -> float:
