@@ -1,69 +1,46 @@
 """The grasp controller: approach, impact, force regulation, release — one sample at a time.
 
 Fed by the streaming pipeline's estimates (:class:`beaksense.estimation.pipeline.
-StreamingPipeline`) and the encoder's motor-side angle θm, it returns the motor-angle
-command θ_cmd for the next sample. Plain Python floats, no NumPy, O(1) state, and it never
-raises on a bad sample.
+StreamingPipeline`) and the board-reported motor-side angle θm, it returns the
+motor-angle command θ_cmd for the next sample. Plain Python floats, no NumPy, O(1) state,
+and it never raises on a bad sample.
 
 Modes (:class:`ControlMode`)::
 
-    idle ──start()──▶ approach ──impact detected──▶ contact ──release() / lost contact──▶
-        ▲              (θ_cmd −= closing rate·T)     (force loop)      release (opens at the
-        └──────────────────────────────────────────────────────────── release rate) ──┘
+    idle ──start()──▶ approach ──impact detected──▶ contact ──release() / lost contact /
+        ▲          (at the approach rate)       (force loop)    a fault──▶ release (opens
+        └──────────────────────────────────────────────── at the release rate) ──┘
 
-Force law (contact mode), in velocity form, every sample with a valid estimate:
+Force law (contact mode), in velocity form, every sample with a usable estimate:
 
-    θ_cmd ← θ_cmd − (T/τ) (F_ref − F̄) / G(x̂_c),    G(x_c) = 3EI / (x_c (x_c + 3EI c))
+    θ_cmd ← θ_cmd − (T/τ) (F_ref − F̄) / G(x̂_c),    1/G = x_c²/(3EI) + c x_c + C_o/x_c
 
-with F̄ the force estimate F̂ through a first-order low-pass of ``force_filter_rad_s``: the
-contact modes (18–70 Hz on the prototype, damping ratios of a few %) reach F̂, and without
-the filter the loop would feed them at the contact points where their frequency sits near
-a quarter of the sample rate.
+with F̄ the force estimate through a first-order low-pass of ``force_filter_rad_s`` (the
+contact modes, 18–70 Hz on the prototype, reach F̂), c the configured servo compliance
+and C_o the object's, estimated during the grasp (its lower 2σ bound;
+:class:`beaksense.estimation.compliance.ComplianceEstimator`). Dividing by G makes the
+loop the same first-order integral loop of time constant τ (``loop_time_constant_s``)
+wherever the object is; τ grows to ``HOLD_SLOWDOWN`` τ once the force has settled, on
+bands never narrower than a few σ of F̄. Near the hub a damping term against the ring of
+the first contact mode is added (:class:`beaksense.control.damping.ModeDamper`) and a
+light setpoint slows the loop. The approach rate follows the setpoint and the plant gain
+(:func:`beaksense.control.settings.approach_rate_rad_s`).
 
-(:mod:`beaksense.control.schedule`). Dividing by the plant gain at the estimated contact
-point makes the loop the same first-order integral loop of time constant τ
-(``loop_time_constant_s``) wherever the object is: without the schedule the loop gain
-would change 5× (compliant servo) to 10× (rigid) over the grasp zone. τ grows to
-``HOLD_SLOWDOWN`` τ once the force has settled; the bands that decide it are relative to
-F_ref but never narrower than a few standard deviations of F̄ (from the estimate's own σ_F),
-so that at a light setpoint the estimate's noise neither holds a real error nor keeps the
-loop fast. Near the hub a damping term against the ring of the first contact mode is added
-to the command (:class:`beaksense.control.damping.ModeDamper`, ``[control]
-mode_damping_gain``; not integrated, and under the same limits as the rest).
-
-Safety, in the order it is applied to each new command:
-
-* **invalid estimate** (any reason but ``VALID`` and ``UNCERTAIN``, a non-finite θm or
-  force): hold the last command — never push blind (one exception: between the detected
-  impact and the first usable estimate the approach goes on at its own rate while the
-  force is below ``CONFIRM_FORCE_N``: the approach itself is the only motion without a
-  force estimate); after ``invalid_hold_s`` of invalid
-  estimates in contact, release. ``UNCERTAIN`` means that only x̂_c is too uncertain (the
-  force, eq. 11, does not need it): the law runs on the gain at x̂_c − 2σ_x, which is larger
-  than the true one with 97.7 % probability, so the loop is slower there but not less
-  stable;
-* **rate limit**: |Δθ_cmd| ≤ ``max_rate_rad_s`` · T, and closing at most at
-  ``max_rate_rad_s`` · min(1, F̂ / ``SOFT_LANDING_FORCE_N``) (soft landing: a light or lost
-  contact, right after the impact or after a bounce, is not closed on at speed), never
-  slower than the approach;
-* **force limit**: the command may not close past the angle at which the force predicted
-  from the last estimate, F̂ + 2σ_F + G (θm − θ_cmd), reaches 90 % of ``force_limit_n``; the
-  setpoint itself is capped at 80 % of the limit and at 90 % of the force at which the
-  estimator's estimates stop being valid (a linear tip deflection of 10 % of L with the
-  linear statics; 80 % of the exact-statics table's range, 56 % of L, with ``statics =
-  "auto"`` or ``"elastica"``: :func:`beaksense.control.schedule.validity_limit_fraction`),
-  and so that the base moment F x̂_c stays within 90 % of the gauges' range
-  (``[gauges] range_nm``: a saturated gauge reads a wrong force that looks valid);
-* **range**: θ_cmd ≥ ``min_angle_rad``.
-
-Anti-windup: the law's integrator *is* the command (velocity form), so whatever limit
-clips the command clips the integrator with it; holding on an invalid estimate freezes it.
+Safety (:mod:`beaksense.control.safety`, docs/control.md "Safety layer"): invalid
+estimates hold the command (never push blind) and release after ``invalid_hold_s``; an
+estimate beyond the limit or implausible opens; the soft landing closes slowly on a light
+or lost contact; the guard keeps the predicted force under the grasp's bound; the
+setpoint is capped (force limit, the estimator's validity, the gauges' full scale, the
+motor's travel — :meth:`GraspController.setpoint_cap` says which); every command keeps its
+range, rate and lead over θm (:func:`beaksense.control.safety.limit_command`), and a motor
+that does not follow the commands is a link fault: resynchronise on θm and open.
+Anti-windup: the law's integrator *is* the command, so whatever limit clips the command
+clips the integrator with it.
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 from enum import IntEnum
 from typing import Any
 
@@ -80,12 +57,18 @@ from beaksense.control.safety import (
     limit_command,
 )
 from beaksense.control.schedule import (
-    DEFLECTION_LIMIT_FRACTION,
     deflection_limited_force_n,
     motor_limited_force_n,
     plant_gain_n_per_rad,
     series_gain_n_per_rad,
-    validity_limit_fraction,
+)
+from beaksense.control.settings import (
+    APPROACH_FLOOR_COUNTS,
+    APPROACH_FORCE_RATE_N_PER_S,
+    APPROACH_RATE_PER_N,
+    ControlSettings,
+    approach_rate_rad_s,
+    pipeline_config,
 )
 from beaksense.estimation.compliance import ComplianceEstimator
 
@@ -117,13 +100,6 @@ FAST_SIGMAS = 4.0
 #: Near the hub (where the contact-mode damper acts) a setpoint under this [N] is
 #: regulated with the loop's time constant scaled by LIGHT_FORCE_N / F_ref.
 LIGHT_FORCE_N = 0.1
-#: The approach's closing rate is at most F_ref times this [rad/(s·N)]
-#: (:func:`approach_rate_rad_s`)...
-APPROACH_RATE_PER_N = 1.4
-#: ... and at most this force rate [N/s] over the plant gain at x2.
-APPROACH_FORCE_RATE_N_PER_S = 0.6
-#: ... and never under this many encoder counts per period of the beam's first free mode.
-APPROACH_FLOOR_COUNTS = 2.0
 #: An estimate whose 1σ exceeds max(UNUSABLE_STD_FRACTION F_ref, UNUSABLE_STD_FLOOR_N) is
 #: too uncertain to regulate on: the command holds as on an invalid one (after a wild
 #: sample the tracking estimator may lose the point and say so: σ_F of 45 mN at 0.4 N).
@@ -178,139 +154,6 @@ class ControlMode(IntEnum):
 
 
 _IDLE, _APPROACH, _CONTACT, _RELEASE = ControlMode
-
-
-@dataclass(frozen=True)
-class ControlSettings:
-    """The controller's constants (SI units; see the ``[control]`` keys).
-
-    Attributes
-    ----------
-    sample_period_s : float
-        T [s].
-    force_n, force_limit_n : float
-        Setpoint F_ref and hard force limit [N].
-    closing_rate_rad_s, release_rate_rad_s, max_rate_rad_s : float
-        Approach rate, release rate and the rate limit while regulating [rad/s].
-    loop_time_constant_s : float
-        τ of the force loop [s].
-    force_filter_rad_s : float
-        Bandwidth of the first-order low-pass on F̂ inside the loop [rad/s].
-    invalid_hold_s : float
-        Longest hold on invalid estimates in contact before releasing [s].
-    min_angle_rad, open_angle_rad : float
-        Command range: fully closed, and the angle the release opens to [rad].
-    flexural_rigidity_nm2, compliance_rad_per_nm : float
-        EI [N·m²] and servo compliance c [rad/(N·m)] of the gain schedule.
-    length_m, x2_m : float
-        L and the start of the grasp zone [m] (the schedule's x̂_c is clipped to [x2, L]).
-    deflection_limit_fraction : float
-        Largest linear tip deflection / L of an estimate the estimator keeps valid (0.10
-        with the linear statics, :func:`beaksense.control.schedule.validity_limit_fraction`
-        otherwise); the setpoint is capped below it.
-    moment_range_nm : float
-        The gauges' full scale ``[gauges] range_nm`` [N·m]: the setpoint keeps F x_c within
-        ``MOMENT_RANGE_FRACTION`` of it (inf: no cap).
-    mode_damping_gain : float
-        K of the contact-mode damper (:mod:`beaksense.control.damping`); 0 turns it off.
-    tracking_tolerance_rad : float
-        Slack on the span of the last commands within which θm must stay [rad]
-        (:class:`beaksense.control.safety.MotorTracker`).
-    approach_floor_rad_s : float
-        The slowest approach [rad/s] (:func:`approach_rate_rad_s`).
-    mode_points_m, mode_frequencies_rad_s, mode_phases_rad : tuple of float
-        The damper's grid of x_c [m], the first contact mode's ω1 [rad/s] and the phase
-        φ [rad] there (empty: no damper).
-    """
-
-    sample_period_s: float
-    force_n: float
-    force_limit_n: float
-    closing_rate_rad_s: float
-    release_rate_rad_s: float
-    max_rate_rad_s: float
-    loop_time_constant_s: float
-    force_filter_rad_s: float
-    invalid_hold_s: float
-    min_angle_rad: float
-    open_angle_rad: float
-    flexural_rigidity_nm2: float
-    compliance_rad_per_nm: float
-    length_m: float
-    x2_m: float
-    deflection_limit_fraction: float = DEFLECTION_LIMIT_FRACTION
-    moment_range_nm: float = math.inf
-    mode_damping_gain: float = 0.0
-    tracking_tolerance_rad: float = 0.006
-    approach_floor_rad_s: float = 0.0
-    mode_points_m: tuple[float, ...] = ()
-    mode_frequencies_rad_s: tuple[float, ...] = ()
-    mode_phases_rad: tuple[float, ...] = ()
-
-    @classmethod
-    def from_config(cls, cfg: Any, **overrides: float) -> ControlSettings:
-        """Settings from a :class:`beaksense.config.SensorConfig` (``[control]`` and the beam);
-        keyword ``overrides`` replace single values (e.g. ``force_n=0.5``)."""
-        c = cfg.control
-        values = {
-            "sample_period_s": cfg.estimator.sample_period_s,
-            "force_n": c.force_n,
-            "force_limit_n": c.force_limit_n,
-            "closing_rate_rad_s": c.closing_rate_rad_s,
-            "release_rate_rad_s": c.release_rate_rad_s,
-            "max_rate_rad_s": c.max_rate_rad_s,
-            "loop_time_constant_s": c.loop_time_constant_s,
-            "force_filter_rad_s": c.force_filter_rad_s,
-            "invalid_hold_s": c.invalid_hold_s,
-            "min_angle_rad": c.min_angle_rad,
-            "open_angle_rad": c.open_angle_rad,
-            "flexural_rigidity_nm2": cfg.flexural_rigidity_nm2,
-            "compliance_rad_per_nm": cfg.estimator.servo_compliance_rad_per_nm,
-            "length_m": cfg.length_m,
-            "x2_m": cfg.gauges.x2_m,
-            "deflection_limit_fraction": validity_limit_fraction(cfg.estimator.statics),
-            "moment_range_nm": cfg.gauges.range_nm,
-            "tracking_tolerance_rad": c.tracking_tolerance_rad,
-            "approach_floor_rad_s": _approach_floor_rad_s(cfg),
-        }
-        values.update(overrides)
-        tables = _mode_tables(cfg, float(values["compliance_rad_per_nm"]))
-        gain = float(c.mode_damping_gain) if tables else 0.0
-        gain = float(overrides.get("mode_damping_gain", gain))
-        return cls(
-            **{k: float(v) for k, v in values.items() if k != "mode_damping_gain"},
-            mode_damping_gain=gain,
-            **(tables or {}),
-        )
-
-
-def _approach_floor_rad_s(cfg: Any) -> float:
-    """The slowest approach [rad/s]: :data:`APPROACH_FLOOR_COUNTS` encoder counts per
-    period of the beam's first free mode (clamped at the hub). The free-motion model
-    reads each count as a step of the hub, and counts that come near that mode's frequency
-    ring it: on the prototype (2.09 mrad a count, 10.9 Hz) the residue of a free approach
-    reached 5 mN·m at 0.025 rad/s (16 seeds: under 2.9 mN·m at 0.05–0.1 rad/s)."""
-    from beaksense.model.modes import free_cantilever_roots
-
-    beta = float(free_cantilever_roots(1)[0]) / cfg.length_m
-    omega = beta * beta * math.sqrt(cfg.flexural_rigidity_nm2 / cfg.linear_density_kg_m)
-    return APPROACH_FLOOR_COUNTS * cfg.calibration.rad_per_count * omega / (2.0 * math.pi)
-
-
-def _mode_tables(cfg: Any, compliance_rad_per_nm: float) -> dict[str, tuple[float, ...]] | None:
-    """The contact-mode damper's grid (41 points over [x2, L]): ω1 of the beam clamped at
-    the hub and pinned at x_c, and the identified phase; None without a phase for this
-    servo compliance."""
-    from beaksense.control.damping import phase_table
-    from beaksense.model.modes import contact_frequencies
-
-    x2, L = cfg.gauges.x2_m, cfg.length_m
-    xs = tuple(x2 + (L - x2) * i / 40 for i in range(41))
-    ws = tuple(float(contact_frequencies(cfg, x, 1)[0]) for x in xs)
-    ps = phase_table(xs, ws, compliance_rad_per_nm)
-    if ps is None:
-        return None
-    return {"mode_points_m": xs, "mode_frequencies_rad_s": ws, "mode_phases_rad": ps}
 
 
 class GraspController:
@@ -837,53 +680,14 @@ class GraspController:
         )
 
 
-def approach_rate_rad_s(settings: ControlSettings, force_n: float) -> float:
-    """The approach's closing rate [rad/s] for a setpoint ``force_n``: ``closing_rate_rad_s``,
-    but at most
-
-    * ``force_n`` · :data:`APPROACH_RATE_PER_N`: the impact's force spike (on the
-      integrator's internal steps) grows with the closing speed, 0.92 N per rad/s at its
-      worst over the grasp zone (250 mm, both servos), so a light setpoint approaches slowly
-      enough to keep it under 1.5 F_ref;
-    * :data:`APPROACH_FORCE_RATE_N_PER_S` / G(x2): after the first touch the force builds at
-      G(x_c) times the closing rate until the impact is detected, and the plant gain at the
-      hub end of the zone, G(x2), is 4.5× larger with a rigid servo than with the
-      prototype's compliant one;
-
-    and never under ``approach_floor_rad_s``, where the encoder's counts come at less than
-    twice the beam's first free mode and the free-motion residue they leave rises to the
-    impact threshold."""
-    s = settings
-    rate = s.closing_rate_rad_s
-    spike = force_n * APPROACH_RATE_PER_N
-    build = APPROACH_FORCE_RATE_N_PER_S / plant_gain_n_per_rad(
-        s.x2_m, s.flexural_rigidity_nm2, s.compliance_rad_per_nm
-    )
-    rate = spike if spike < rate else rate
-    rate = build if build < rate else rate
-    floor = s.approach_floor_rad_s
-    return rate if rate > floor else (floor if floor < s.closing_rate_rad_s else rate)
-
-
-def pipeline_config(cfg: Any) -> Any:
-    """The configuration the streaming pipeline runs with under force control: the fixed
-    impact rule at ``[control] impact_threshold_nm``, and a release force of at most half
-    the force that rule detects at the tip, γ / (2L).
-
-    The adaptive detector's thresholds follow the residue's recent peak two samples late,
-    so the slowly growing residue of a slow approach keeps under them until the ceiling
-    (30 mN·m, 0.33 N at x_c = 90 mm); the approach the controller makes is slow and
-    smooth, and its free-motion residue stays small enough for a low fixed threshold.
-    """
-    gamma = cfg.control.impact_threshold_nm
-    # a contact is detected once F x_c > γ, at the tip from γ/L (13 mN with the defaults);
-    # the pipeline must not take such a first touch for a release
-    release = min(cfg.estimator.release_force_n, 0.5 * gamma / cfg.length_m)
-    return cfg.with_values(
-        estimator__impact_method="fixed",
-        estimator__impact_threshold_nm=gamma,
-        estimator__release_force_n=release,
-    )
-
-
-__all__ = ["ControlMode", "ControlSettings", "GraspController", "pipeline_config"]
+__all__ = [
+    "APPROACH_FLOOR_COUNTS",
+    "APPROACH_FORCE_RATE_N_PER_S",
+    "APPROACH_RATE_PER_N",
+    "CAP_REASONS",
+    "ControlMode",
+    "ControlSettings",
+    "GraspController",
+    "approach_rate_rad_s",
+    "pipeline_config",
+]
