@@ -93,7 +93,7 @@ def test_the_loopback_does_not_depend_on_the_machine():
     assert a.report.force_n == b.report.force_n and a.report.motor_rad == b.report.motor_rad
 
 
-def test_the_issues_lost_commands_case_no_longer_pushes():
+def test_lost_commands_while_holding_no_longer_push_into_the_object():
     """`emulate --contact-mm 150 --faults lost_commands@1.8` with `live --force-n 0.2
     --hold-s 5`: the true force peaked at 1.70–3.29 N; now it stays under the bound."""
     lb = run_loopback(
