@@ -145,12 +145,13 @@ def test_compliant_object_in_series():
 def test_loop_response_is_the_state_space_one_and_the_loop_is_stable():
     """The mode-by-mode evaluation equals python-control's on the assembled loop, and the
     scheduled loop keeps its margins at three contact points, both servos."""
+    n = 30  # elements: the margins come from the first contact mode, converged by then
     w = np.array([1.0, 10.0, 20.0, 100.0, 300.0, 600.0])
-    ss = control.frequency_response(plant_mod.loop_transfer(COMPLIANT, 0.19), w)
-    mine = plant_mod.loop_response(COMPLIANT, 0.19, w)
+    ss = control.frequency_response(plant_mod.loop_transfer(COMPLIANT, 0.19, n_elements=n), w)
+    mine = plant_mod.loop_response(COMPLIANT, 0.19, w, n_elements=n)
     assert np.allclose(mine, np.asarray(ss.complex).ravel(), rtol=1e-6)
     for cfg in (COMPLIANT, CFG):
         for x in (0.1, 0.19, 0.285):
-            gm, pm, _, wc = plant_mod.loop_margins(cfg, x, n_frequencies=4000)
+            gm, pm, _, wc = plant_mod.loop_margins(cfg, x, n_elements=n, n_frequencies=3000)
             assert gm > 6.0 and pm > 45.0, (x, gm, pm)
             assert wc == pytest.approx(1.0 / cfg.control.loop_time_constant_s, rel=0.1)
