@@ -429,7 +429,7 @@ class ControlConfig:
         "once the force has settled).",
     )
     mode_damping_gain: float = _key(
-        0.1,
+        0.25,
         "1",
         "Gain K of the active damping of the first contact mode near the hub (the ring the "
         "impact leaves; docs/control.md); 0 turns it off.",
@@ -460,6 +460,13 @@ class ControlConfig:
         "s",
         "Live board: with no valid command line for this long it stops pushing and opens "
         "at release_rate_rad_s.",
+    )
+    tracking_tolerance_rad: float = _key(
+        0.006,
+        "rad",
+        "Link check: the board-reported motor angle must stay within this of the span of the "
+        "last 4 commands (about 3 encoder counts on the prototype); outside it for 2 samples "
+        "the host resynchronises on the reported angle (docs/control.md).",
     )
 
 

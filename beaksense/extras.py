@@ -15,6 +15,7 @@ extra      packages                       for
 ``ros``    rosbags                        rosbag2 directories
 ``foxglove`` foxglove-sdk                 the Foxglove live view (``--foxglove``)
 ``elastica`` pyelastica                   the independent simulator (``--engine pyelastica``)
+``control`` control (python-control)      the controller's plant model and margins
 ``all``    all of the above
 ========== ============================== ==========================================
 """
@@ -40,6 +41,7 @@ EXTRAS: dict[str, tuple[str, str]] = {
     "rosbags": ("rosbags", "ros"),
     "foxglove": ("foxglove-sdk", "foxglove"),
     "elastica": ("pyelastica", "elastica"),
+    "control": ("control", "control"),
 }
 
 

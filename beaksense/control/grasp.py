@@ -1,80 +1,76 @@
 """The grasp controller: approach, impact, force regulation, release — one sample at a time.
 
 Fed by the streaming pipeline's estimates (:class:`beaksense.estimation.pipeline.
-StreamingPipeline`) and the encoder's motor-side angle θm, it returns the motor-angle
-command θ_cmd for the next sample. Plain Python floats, no NumPy, O(1) state, and it never
-raises on a bad sample.
+StreamingPipeline`) and the board-reported motor-side angle θm, it returns the
+motor-angle command θ_cmd for the next sample. Plain Python floats, no NumPy, O(1) state,
+and it never raises on a bad sample.
 
 Modes (:class:`ControlMode`)::
 
-    idle ──start()──▶ approach ──impact detected──▶ contact ──release() / lost contact──▶
-        ▲              (θ_cmd −= closing rate·T)     (force loop)      release (opens at the
-        └──────────────────────────────────────────────────────────── release rate) ──┘
+    idle ──start()──▶ approach ──impact detected──▶ contact ──release() / lost contact /
+        ▲          (at the approach rate)       (force loop)    a fault──▶ release (opens
+        └──────────────────────────────────────────────── at the release rate) ──┘
 
-Force law (contact mode), in velocity form, every sample with a valid estimate:
+Force law (contact mode), in velocity form, every sample with a usable estimate:
 
-    θ_cmd ← θ_cmd − (T/τ) (F_ref − F̄) / G(x̂_c),    G(x_c) = 3EI / (x_c (x_c + 3EI c))
+    θ_cmd ← θ_cmd − (T/τ) (F_ref − F̄) / G(x̂_c),    1/G = x_c²/(3EI) + c x_c + C_o/x_c
 
-with F̄ the force estimate F̂ through a first-order low-pass of ``force_filter_rad_s``: the
-contact modes (18–70 Hz on the prototype, damping ratios of a few %) reach F̂, and without
-the filter the loop would feed them at the contact points where their frequency sits near
-a quarter of the sample rate.
+with F̄ the force estimate through a first-order low-pass of ``force_filter_rad_s`` (the
+contact modes, 18–70 Hz on the prototype, reach F̂), c the configured servo compliance
+and C_o the object's, estimated during the grasp (its lower 2σ bound;
+:class:`beaksense.estimation.compliance.ComplianceEstimator`). Dividing by G makes the
+loop the same first-order integral loop of time constant τ (``loop_time_constant_s``)
+wherever the object is; τ grows to ``HOLD_SLOWDOWN`` τ once the force has settled, on
+bands never narrower than a few σ of F̄. Near the hub a damping term against the ring of
+the first contact mode is added (:class:`beaksense.control.damping.ModeDamper`) and a
+light setpoint slows the loop. The approach rate follows the setpoint and the plant gain
+(:func:`beaksense.control.settings.approach_rate_rad_s`).
 
-(:mod:`beaksense.control.schedule`). Dividing by the plant gain at the estimated contact
-point makes the loop the same first-order integral loop of time constant τ
-(``loop_time_constant_s``) wherever the object is: without the schedule the loop gain
-would change 5× (compliant servo) to 10× (rigid) over the grasp zone. τ grows to
-``HOLD_SLOWDOWN`` τ once the force has settled; the bands that decide it are relative to
-F_ref but never narrower than a few standard deviations of F̄ (from the estimate's own σ_F),
-so that at a light setpoint the estimate's noise neither holds a real error nor keeps the
-loop fast. Near the hub a damping term against the ring of the first contact mode is added
-to the command (:class:`beaksense.control.damping.ModeDamper`, ``[control]
-mode_damping_gain``; not integrated, and under the same limits as the rest).
-
-Safety, in the order it is applied to each new command:
-
-* **invalid estimate** (any reason but ``VALID`` and ``UNCERTAIN``, a non-finite θm or
-  force): hold the last command — never push blind (one exception: between the detected
-  impact and the first usable estimate the approach goes on at its own rate while the
-  force is below ``CONFIRM_FORCE_N``: the approach itself is the only motion without a
-  force estimate); after ``invalid_hold_s`` of invalid
-  estimates in contact, release. ``UNCERTAIN`` means that only x̂_c is too uncertain (the
-  force, eq. 11, does not need it): the law runs on the gain at x̂_c − 2σ_x, which is larger
-  than the true one with 97.7 % probability, so the loop is slower there but not less
-  stable;
-* **rate limit**: |Δθ_cmd| ≤ ``max_rate_rad_s`` · T, and closing at most at
-  ``max_rate_rad_s`` · min(1, F̂ / ``SOFT_LANDING_FORCE_N``) (soft landing: a light or lost
-  contact, right after the impact or after a bounce, is not closed on at speed), never
-  slower than the approach;
-* **force limit**: the command may not close past the angle at which the force predicted
-  from the last estimate, F̂ + 2σ_F + G (θm − θ_cmd), reaches 90 % of ``force_limit_n``; the
-  setpoint itself is capped at 80 % of the limit and at 90 % of the force at which the
-  estimator's estimates stop being valid (a linear tip deflection of 10 % of L with the
-  linear statics; 80 % of the exact-statics table's range, 56 % of L, with ``statics =
-  "auto"`` or ``"elastica"``: :func:`beaksense.control.schedule.validity_limit_fraction`),
-  and so that the base moment F x̂_c stays within 90 % of the gauges' range
-  (``[gauges] range_nm``: a saturated gauge reads a wrong force that looks valid);
-* **range**: θ_cmd ≥ ``min_angle_rad``.
-
-Anti-windup: the law's integrator *is* the command (velocity form), so whatever limit
-clips the command clips the integrator with it; holding on an invalid estimate freezes it.
+Safety (:mod:`beaksense.control.safety`, docs/control.md "Safety layer"): invalid
+estimates hold the command (never push blind) and release after ``invalid_hold_s``; an
+estimate beyond the limit or implausible opens; the soft landing closes slowly on a light
+or lost contact; the guard keeps the predicted force under the grasp's bound; the
+setpoint is capped (force limit, the estimator's validity, the gauges' full scale, the
+motor's travel — :meth:`GraspController.setpoint_cap` says which); every command keeps its
+range, rate and lead over θm (:func:`beaksense.control.safety.limit_command`), and a motor
+that does not follow the commands is a link fault: resynchronise on θm and open.
+Anti-windup: the law's integrator *is* the command, so whatever limit clips the command
+clips the integrator with it.
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 from enum import IntEnum
 from typing import Any
 
-from beaksense.control.damping import ModeDamper
+from beaksense.control.damping import MAX_CONTACT_POINT_M, ModeDamper
+from beaksense.control.safety import (
+    ESTIMATE_IMPLAUSIBLE,
+    ESTIMATE_OVER_LIMIT,
+    MOTOR_NOT_FOLLOWING,
+    MotorTracker,
+    clamp_angle,
+    estimate_fault,
+    force_bound_n,
+    implausible_jump,
+    limit_command,
+)
 from beaksense.control.schedule import (
-    DEFLECTION_LIMIT_FRACTION,
     deflection_limited_force_n,
     motor_limited_force_n,
     plant_gain_n_per_rad,
-    validity_limit_fraction,
+    series_gain_n_per_rad,
 )
+from beaksense.control.settings import (
+    APPROACH_FLOOR_COUNTS,
+    APPROACH_FORCE_RATE_N_PER_S,
+    APPROACH_RATE_PER_N,
+    ControlSettings,
+    approach_rate_rad_s,
+    pipeline_config,
+)
+from beaksense.estimation.compliance import ComplianceEstimator
 
 #: The approach and the release speed up from rest to their rate over this time [s] (a rate
 #: step would ring the beam, raise the free-motion residue the impact detector sees, and on
@@ -83,6 +79,10 @@ APPROACH_RAMP_S = 0.1
 #: Until the first usable estimate, the approach continues while the force estimate is
 #: below this [N] (twice the pipeline's default release force, 0.03 N).
 CONFIRM_FORCE_N = 0.06
+#: ... and below this fraction of the setpoint (a light setpoint is not passed blind),
+#: with a finite estimate, for at most CONFIRM_S after the impact [s].
+CONFIRM_SETPOINT_FRACTION = 0.5
+CONFIRM_S = 0.1
 #: Hold speed: the loop's time constant grows this many times once the filtered force has
 #: stayed within ±HOLD_BAND of the setpoint for HOLD_SAMPLES samples; it drops back to τ as
 #: soon as the mean error passes ±FAST_BAND or the setpoint changes (both on the error's
@@ -97,9 +97,21 @@ FAST_BAND = 0.08
 #: σ_F̄ ≈ 3 mN against a ±2.5 % band of 2.5 mN).
 HOLD_SIGMAS = 2.0
 FAST_SIGMAS = 4.0
+#: Near the hub (where the contact-mode damper acts) a setpoint under this [N] is
+#: regulated with the loop's time constant scaled by LIGHT_FORCE_N / F_ref.
+LIGHT_FORCE_N = 0.1
+#: An estimate whose 1σ exceeds max(UNUSABLE_STD_FRACTION F_ref, UNUSABLE_STD_FLOOR_N) is
+#: too uncertain to regulate on: the command holds as on an invalid one (after a wild
+#: sample the tracking estimator may lose the point and say so: σ_F of 45 mN at 0.4 N).
+UNUSABLE_STD_FRACTION = 0.1
+UNUSABLE_STD_FLOOR_N = 0.01
+#: The gain schedule takes the object's compliance at its estimate less this many σ.
+COMPLIANCE_SIGMAS = 2.0
 #: Soft landing: in contact the command closes at most at max_rate · min(1, F̂ / this) [N]
 #: (at least at the approach rate), so a light or lost contact is not closed on at speed.
 SOFT_LANDING_FORCE_N = 0.05
+#: ... on a lower bound of the force, min(F̂, F̄) less this many σ_F.
+SOFT_LANDING_SIGMAS = 1.0
 #: Fraction of ``force_limit_n`` the predicted force may reach (the guard's margin).
 GUARD_FRACTION = 0.9
 #: Largest setpoint, as a fraction of ``force_limit_n``.
@@ -112,11 +124,19 @@ MOMENT_RANGE_FRACTION = 0.9
 #: Largest setpoint, as a fraction of the force the motor's travel from the impact to
 #: ``min_angle_rad`` can reach (G(x̂_c) times that travel, the servo's compliance in G).
 MOTOR_RANGE_FRACTION = 0.95
+#: What caps a setpoint (``GraspController.cap_reason``): 80 % of ``force_limit_n``, the
+#: estimator's validity (tip deflection), the gauges' full scale, the motor's travel.
+CAP_FORCE_LIMIT = "force_limit"
+CAP_VALIDITY = "validity"
+CAP_FULL_SCALE = "full_scale"
+CAP_MOTOR_TRAVEL = "motor_travel"
+CAP_REASONS: tuple[str, ...] = (CAP_FORCE_LIMIT, CAP_VALIDITY, CAP_FULL_SCALE, CAP_MOTOR_TRAVEL)
 
 # pipeline phases (beaksense.estimation.pipeline.Phase), as ints: no import on this path
 _SETTLING, _ESTIMATING, _RELEASED = 2, 3, 4
-# estimate reasons (beaksense.estimation.contact.Reason): valid, and x_c too uncertain
-_REASON_VALID, _REASON_UNCERTAIN = 0, 8
+# estimate reasons (beaksense.estimation.contact.Reason): valid, invalid input, x_c too
+# uncertain
+_REASON_VALID, _REASON_NON_FINITE, _REASON_UNCERTAIN = 0, 2, 8
 
 
 class ControlMode(IntEnum):
@@ -136,117 +156,6 @@ class ControlMode(IntEnum):
 _IDLE, _APPROACH, _CONTACT, _RELEASE = ControlMode
 
 
-@dataclass(frozen=True)
-class ControlSettings:
-    """The controller's constants (SI units; see the ``[control]`` keys).
-
-    Attributes
-    ----------
-    sample_period_s : float
-        T [s].
-    force_n, force_limit_n : float
-        Setpoint F_ref and hard force limit [N].
-    closing_rate_rad_s, release_rate_rad_s, max_rate_rad_s : float
-        Approach rate, release rate and the rate limit while regulating [rad/s].
-    loop_time_constant_s : float
-        τ of the force loop [s].
-    force_filter_rad_s : float
-        Bandwidth of the first-order low-pass on F̂ inside the loop [rad/s].
-    invalid_hold_s : float
-        Longest hold on invalid estimates in contact before releasing [s].
-    min_angle_rad, open_angle_rad : float
-        Command range: fully closed, and the angle the release opens to [rad].
-    flexural_rigidity_nm2, compliance_rad_per_nm : float
-        EI [N·m²] and servo compliance c [rad/(N·m)] of the gain schedule.
-    length_m, x2_m : float
-        L and the start of the grasp zone [m] (the schedule's x̂_c is clipped to [x2, L]).
-    deflection_limit_fraction : float
-        Largest linear tip deflection / L of an estimate the estimator keeps valid (0.10
-        with the linear statics, :func:`beaksense.control.schedule.validity_limit_fraction`
-        otherwise); the setpoint is capped below it.
-    moment_range_nm : float
-        The gauges' full scale ``[gauges] range_nm`` [N·m]: the setpoint keeps F x_c within
-        ``MOMENT_RANGE_FRACTION`` of it (inf: no cap).
-    mode_damping_gain : float
-        K of the contact-mode damper (:mod:`beaksense.control.damping`); 0 turns it off.
-    mode_points_m, mode_frequencies_rad_s, mode_phases_rad : tuple of float
-        The damper's grid of x_c [m], the first contact mode's ω1 [rad/s] and the phase
-        φ [rad] there (empty: no damper).
-    """
-
-    sample_period_s: float
-    force_n: float
-    force_limit_n: float
-    closing_rate_rad_s: float
-    release_rate_rad_s: float
-    max_rate_rad_s: float
-    loop_time_constant_s: float
-    force_filter_rad_s: float
-    invalid_hold_s: float
-    min_angle_rad: float
-    open_angle_rad: float
-    flexural_rigidity_nm2: float
-    compliance_rad_per_nm: float
-    length_m: float
-    x2_m: float
-    deflection_limit_fraction: float = DEFLECTION_LIMIT_FRACTION
-    moment_range_nm: float = math.inf
-    mode_damping_gain: float = 0.0
-    mode_points_m: tuple[float, ...] = ()
-    mode_frequencies_rad_s: tuple[float, ...] = ()
-    mode_phases_rad: tuple[float, ...] = ()
-
-    @classmethod
-    def from_config(cls, cfg: Any, **overrides: float) -> ControlSettings:
-        """Settings from a :class:`beaksense.config.SensorConfig` (``[control]`` and the beam);
-        keyword ``overrides`` replace single values (e.g. ``force_n=0.5``)."""
-        c = cfg.control
-        values = {
-            "sample_period_s": cfg.estimator.sample_period_s,
-            "force_n": c.force_n,
-            "force_limit_n": c.force_limit_n,
-            "closing_rate_rad_s": c.closing_rate_rad_s,
-            "release_rate_rad_s": c.release_rate_rad_s,
-            "max_rate_rad_s": c.max_rate_rad_s,
-            "loop_time_constant_s": c.loop_time_constant_s,
-            "force_filter_rad_s": c.force_filter_rad_s,
-            "invalid_hold_s": c.invalid_hold_s,
-            "min_angle_rad": c.min_angle_rad,
-            "open_angle_rad": c.open_angle_rad,
-            "flexural_rigidity_nm2": cfg.flexural_rigidity_nm2,
-            "compliance_rad_per_nm": cfg.estimator.servo_compliance_rad_per_nm,
-            "length_m": cfg.length_m,
-            "x2_m": cfg.gauges.x2_m,
-            "deflection_limit_fraction": validity_limit_fraction(cfg.estimator.statics),
-            "moment_range_nm": cfg.gauges.range_nm,
-        }
-        values.update(overrides)
-        tables = _mode_tables(cfg, float(values["compliance_rad_per_nm"]))
-        gain = float(c.mode_damping_gain) if tables else 0.0
-        gain = float(overrides.get("mode_damping_gain", gain))
-        return cls(
-            **{k: float(v) for k, v in values.items() if k != "mode_damping_gain"},
-            mode_damping_gain=gain,
-            **(tables or {}),
-        )
-
-
-def _mode_tables(cfg: Any, compliance_rad_per_nm: float) -> dict[str, tuple[float, ...]] | None:
-    """The contact-mode damper's grid (41 points over [x2, L]): ω1 of the beam clamped at
-    the hub and pinned at x_c, and the identified phase; None without a phase for this
-    servo compliance."""
-    from beaksense.control.damping import phase_table
-    from beaksense.model.modes import contact_frequencies
-
-    x2, L = cfg.gauges.x2_m, cfg.length_m
-    xs = tuple(x2 + (L - x2) * i / 40 for i in range(41))
-    ws = tuple(float(contact_frequencies(cfg, x, 1)[0]) for x in xs)
-    ps = phase_table(xs, ws, compliance_rad_per_nm)
-    if ps is None:
-        return None
-    return {"mode_points_m": xs, "mode_frequencies_rad_s": ws, "mode_phases_rad": ps}
-
-
 class GraspController:
     """Per-sample grasp force controller (see the module docstring).
 
@@ -254,7 +163,8 @@ class GraspController:
     ----------
     settings : ControlSettings
     command_rad : float
-        The initial motor-angle command (normally the current θm).
+        The initial motor-angle command (normally the current θm; kept within
+        [``min_angle_rad``, ``open_angle_rad``]).
 
     Attributes (after each :meth:`step`)
     ------------------------------------
@@ -263,9 +173,16 @@ class GraspController:
         The command just returned [rad].
     setpoint_n : float
         The setpoint in force after the caps [N] (nan outside contact).
+    cap_n, cap_reason : float, str
+        In contact: the largest setpoint at x̂_c and what sets it (:data:`CAP_REASONS`);
+        ``cap_reason`` is "" while the setpoint is under it.
     fault : str
         Why the last release happened ("" = on request or none yet): ``"lost_contact"``,
-        ``"invalid_estimates"``, ``"no_contact"`` (the approach reached ``min_angle_rad``).
+        ``"invalid_estimates"``, ``"no_contact"`` (the approach reached ``min_angle_rad``),
+        ``"estimate_over_limit"``, ``"estimate_implausible"``, ``"motor_not_following"``,
+        or a link fault named by :meth:`link_fault` (``"board_reset"``, ``"board_stalled"``).
+    resyncs : int
+        Resynchronisations on the board-reported angle so far.
     """
 
     def __init__(self, settings: ControlSettings, command_rad: float) -> None:
@@ -275,16 +192,17 @@ class GraspController:
         self._alpha_hold = self._alpha / HOLD_SLOWDOWN
         self._fast_band = FAST_BAND
         self._inside = 0
-        self._close_step = s.closing_rate_rad_s * T
-        self._open_step = s.release_rate_rad_s * T
         self._max_step = s.max_rate_rad_s * T
+        self._close_step = min(approach_rate_rad_s(s, s.force_n) * T, self._max_step)
+        self._open_step = min(s.release_rate_rad_s * T, self._max_step)
         self._invalid_limit = max(1, round(s.invalid_hold_s / T))
+        self._confirm_samples = max(1, round(CONFIRM_S / T))
         self._ramp_per_sample = T / APPROACH_RAMP_S
         g = self._filter_gain = 1.0 - math.exp(-s.force_filter_rad_s * T)
         self._filter_noise = math.sqrt(g / (2.0 - g))  # σ_F̄ / σ_F for white noise
         self._mean_gain = 1.0 / HOLD_SAMPLES
-        self._guard_n = GUARD_FRACTION * s.force_limit_n
         self.reference_n = s.force_n
+        self._tracker = MotorTracker(s.tracking_tolerance_rad)
         self._damper: ModeDamper | None = None
         if s.mode_damping_gain > 0.0 and s.mode_points_m:
             self._damper = ModeDamper(
@@ -294,13 +212,23 @@ class GraspController:
                 s.mode_damping_gain,
                 T,
             )
+        self.resyncs = 0
+        self._compliance = ComplianceEstimator(
+            s.flexural_rigidity_nm2, s.compliance_rad_per_nm, s.length_m, T
+        )
         self.reset(command_rad)
 
     def reset(self, command_rad: float) -> None:
-        """Idle, holding ``command_rad``."""
+        """Idle, holding ``command_rad`` (within the command range; a non-finite one is
+        taken as the open angle)."""
+        s = self.settings
+        c = float(command_rad) if command_rad - command_rad == 0.0 else s.open_angle_rad
         self.mode = _IDLE
-        self.command_rad = float(command_rad)
+        self.command_rad = clamp_angle(c, s.min_angle_rad, s.open_angle_rad)
         self.setpoint_n = math.nan
+        self.cap_n = math.nan
+        self.cap_reason = ""
+        self.last_contact_point_m = math.nan
         self.fault = ""
         self._invalid = 0
         self._approach_samples = 0
@@ -310,6 +238,13 @@ class GraspController:
         self._release_samples = 0
         self._damping_rad = 0.0
         self._impact_command_rad = math.nan
+        self._bound_ref_n = math.nan
+        self._theta_m = self._theta_m_prev = math.nan
+        self._last_force_n = self._last_force_std_n = self._last_theta_m = math.nan
+        self._last_gain = 0.0
+        self._object_compliance = 0.0
+        self._compliance.reset()
+        self._tracker.reset(self.command_rad)
         if self._damper is not None:
             self._damper.reset()
 
@@ -320,6 +255,7 @@ class GraspController:
             self.mode = _APPROACH
             self.fault = ""
             self._approach_samples = 0
+            self._invalid = 0
 
     def set_force(self, force_n: float) -> None:
         """Change the setpoint F_ref [N] (takes effect at the next sample; capped, see
@@ -339,12 +275,32 @@ class GraspController:
             self.fault = fault
             self.setpoint_n = math.nan
 
-    # --- the sample ---------------------------------------------------------------
+    def link_fault(self, kind: str) -> None:
+        """The link failed (``kind``: a board reset, a stalled board): resynchronise on the
+        last board-reported angle and open from there."""
+        self._resync()
+        if self.mode is not _IDLE:
+            self.release(kind)
+
+    def _resync(self) -> None:
+        """The command from the board-reported angle: θm, moved on by the motor's own
+        opening over the two samples θm lags behind (a reported angle is two samples old),
+        and never below the last command — a resynchronisation never closes."""
+        s = self.settings
+        tm = self._theta_m
+        if tm == tm:
+            prev = self._theta_m_prev
+            rate = tm - prev if prev == prev and tm > prev else 0.0
+            target = tm + 2.0 * rate
+            if target > self.command_rad:
+                self.command_rad = clamp_angle(target, s.min_angle_rad, s.open_angle_rad)
+        self._tracker.reset(self.command_rad)
+        self._release_samples = 0  # the release speeds up from rest again
+        self.resyncs += 1
+
+    # --- the caps -----------------------------------------------------------------
     def capped_setpoint_n(self, contact_point_m: float) -> float:
-        """F_ref after the caps at ``contact_point_m``: ≤ 80 % of the force limit, ≤ 90 % of
-        the force whose linear tip deflection reaches the estimator's validity limit
-        (``deflection_limit_fraction`` of L), F x_c ≤ 90 % of the gauges' range, and ≤ 90 %
-        of what the motor's travel from the impact to ``min_angle_rad`` can push (95 %)."""
+        """F_ref after the caps at ``contact_point_m`` (:meth:`setpoint_cap`)."""
         cap = self.setpoint_cap_n(contact_point_m)
         ref = self.reference_n
         return ref if ref < cap else cap
@@ -352,31 +308,60 @@ class GraspController:
     def setpoint_cap_n(
         self, contact_point_m: float, impact_command_rad: float | None = None
     ) -> float:
-        """The largest setpoint [N] the controller regulates at ``contact_point_m`` (see
-        :meth:`capped_setpoint_n`); the motor's cap counts from ``impact_command_rad``
-        (default: the command at this grasp's impact; none before an impact)."""
+        """The largest setpoint [N] the controller regulates at ``contact_point_m``
+        (:meth:`setpoint_cap`)."""
+        return self.setpoint_cap(contact_point_m, impact_command_rad)[0]
+
+    def setpoint_cap(
+        self, contact_point_m: float, impact_command_rad: float | None = None
+    ) -> tuple[float, str]:
+        """The largest setpoint [N] at ``contact_point_m`` and what sets it
+        (:data:`CAP_REASONS`): ≤ 80 % of the force limit, ≤ 90 % of the force whose linear
+        tip deflection reaches the estimator's validity limit (``deflection_limit_fraction``
+        of L), F x_c ≤ 90 % of the gauges' range, and ≤ 95 % of what the motor's travel
+        from ``impact_command_rad`` (default: this grasp's impact; none before one) to
+        ``min_angle_rad`` can push."""
         s = self.settings
-        cap = SETPOINT_FRACTION * s.force_limit_n
+        cap, why = SETPOINT_FRACTION * s.force_limit_n, CAP_FORCE_LIMIT
         f_defl = DEFLECTION_SETPOINT_FRACTION * deflection_limited_force_n(
             contact_point_m, s.length_m, s.flexural_rigidity_nm2, s.deflection_limit_fraction
         )
         f_range = MOMENT_RANGE_FRACTION * s.moment_range_nm / contact_point_m
         if f_defl < cap:
-            cap = f_defl
+            cap, why = f_defl, CAP_VALIDITY
         if f_range < cap:
-            cap = f_range
+            cap, why = f_range, CAP_FULL_SCALE
         start = self._impact_command_rad if impact_command_rad is None else impact_command_rad
         if start == start:  # the servo cannot turn past min_angle_rad
+            x = contact_point_m
             f_motor = MOTOR_RANGE_FRACTION * motor_limited_force_n(
-                contact_point_m,
+                x,
                 start - s.min_angle_rad,
                 s.flexural_rigidity_nm2,
-                s.compliance_rad_per_nm,
+                s.compliance_rad_per_nm + self.object_compliance_m_per_n / (x * x),
             )
             if f_motor < cap:
-                cap = f_motor
-        return cap
+                cap, why = f_motor, CAP_MOTOR_TRAVEL
+        return cap, why
 
+    @property
+    def object_compliance_m_per_n(self) -> float:
+        """The object's compliance the gain schedule uses [m/N]: the lower 2σ bound of the
+        online estimate (:class:`beaksense.estimation.compliance.ComplianceEstimator` on
+        this contact's quasi-static samples), 0 until there is one — a compliance taken
+        too small leaves G too large, so the loop's steps too small: slower, not less
+        stable."""
+        return self._object_compliance
+
+    def force_bound_n(self) -> float:
+        """The largest true force this grasp may reach now [N] (:func:`beaksense.control.
+        safety.force_bound_n` of the setpoint; after a step down, of the old one until the
+        loop has settled on the new)."""
+        ref = self.setpoint_n if self.setpoint_n == self.setpoint_n else self.reference_n
+        b = self._bound_ref_n
+        return force_bound_n(b if b == b and b > ref else ref, self.settings.force_limit_n)
+
+    # --- the sample ---------------------------------------------------------------
     def step(
         self,
         phase: int,
@@ -400,11 +385,62 @@ class GraspController:
         force_n, contact_point_m, contact_point_std_m, force_std_n : float
             F̂ [N], x̂_c [m], 1σ of x̂_c [m], 1σ of F̂ [N] (nan when not estimating).
         theta_m_rad : float
-            The measured motor-side angle θm at this sample [rad].
+            The measured (board-reported) motor-side angle θm at this sample [rad].
         """
+        s = self.settings
+        prev = self.command_rad
+        tm_ok = theta_m_rad - theta_m_rad == 0.0
+        if tm_ok:
+            self._theta_m_prev = self._theta_m
+            self._theta_m = theta_m_rad
+            if self.mode is not _CONTACT:  # the motor's motion up to the contact
+                self._compliance.add(theta_m_rad, math.nan, math.nan, False)
+        if self.mode is not _IDLE and tm_ok and self._tracker.lost(theta_m_rad):
+            # the motor left the span of the last commands: a link fault; resynchronise
+            # on the reported angle and open from there (a release already under way goes
+            # on from there)
+            was = self.mode
+            self._resync()
+            if was is not _RELEASE:
+                self.release(MOTOR_NOT_FOLLOWING)
+            self._tracker.push(self.command_rad)
+            return self.command_rad
+        new = self._advance(
+            phase, reason, force_n, contact_point_m, contact_point_std_m, force_std_n, theta_m_rad
+        )
+        new = limit_command(
+            new,
+            prev,
+            theta_m_rad,
+            self._close_allowed,
+            self._max_step,
+            s.min_angle_rad,
+            s.open_angle_rad,
+            s.tracking_tolerance_rad,
+            self.mode is not _IDLE and self._tracker.behind(theta_m_rad),
+        )
+        self.command_rad = new
+        self._tracker.push(new)
+        if self.mode is _RELEASE and new >= s.open_angle_rad:
+            self.mode = _IDLE
+        return new
+
+    def _advance(
+        self,
+        phase: int,
+        reason: int,
+        force_n: float,
+        contact_point_m: float,
+        contact_point_std_m: float,
+        force_std_n: float,
+        theta_m_rad: float,
+    ) -> float:
+        """The mode's new command (before :func:`limit_command`); sets ``_close_allowed``,
+        the closing step the lead limit allows."""
         mode = self.mode
         s = self.settings
         cmd = self.command_rad
+        self._close_allowed = 0.0
         if mode is _APPROACH:
             if phase in (_SETTLING, _ESTIMATING):
                 mode = self.mode = _CONTACT
@@ -415,113 +451,221 @@ class GraspController:
                 self._force_filtered = math.nan
                 self._error_mean = 0.0
                 self._damping_rad = 0.0
+                self._bound_ref_n = math.nan
+                self._last_force_n = math.nan
+                self._object_compliance = 0.0
+                self._compliance.reset()
                 if self._damper is not None:
                     self._damper.reset()
+            elif reason == _REASON_NON_FINITE:
+                # the pipeline's inputs are invalid (saturated, non-finite): the impact
+                # detector cannot see, so the approach pauses (and speeds up from rest
+                # again after); after invalid_hold_s of it, release
+                self._approach_samples = 0
+                self._invalid += 1
+                if self._invalid >= self._invalid_limit:
+                    self.release("invalid_estimates")
+                    mode = _RELEASE
+                else:
+                    return cmd
             else:
+                self._invalid = 0
                 n = self._approach_samples = self._approach_samples + 1
                 ramp = n * self._ramp_per_sample
-                cmd -= self._close_step * (ramp if ramp < 1.0 else 1.0)
+                step = self._close_step * (ramp if ramp < 1.0 else 1.0)
+                self._close_allowed = step
+                cmd -= step
                 if cmd <= s.min_angle_rad:
                     cmd = s.min_angle_rad
                     self.release("no_contact")
-                    mode = _RELEASE
-                self.command_rad = cmd
                 return cmd
         if mode is _CONTACT:
+            self._close_allowed = self._close_step
+            usable = reason in (_REASON_VALID, _REASON_UNCERTAIN) and force_n - force_n == 0.0
+            self._compliance.add(theta_m_rad, force_n, contact_point_m, usable)
+            fault = ""
             if phase == _RELEASED or phase < _SETTLING:  # the pipeline lost the contact
-                self.release("lost_contact")
-                mode = _RELEASE
+                fault = "lost_contact"
+            elif usable and force_n > s.force_limit_n:  # beyond the limit, whatever its σ
+                fault = ESTIMATE_OVER_LIMIT
             elif not (
                 reason in (_REASON_VALID, _REASON_UNCERTAIN)
                 and force_n - force_n == 0.0  # finite (nan and ±inf fail)
                 and theta_m_rad - theta_m_rad == 0.0
                 and contact_point_m - contact_point_m == 0.0
+                and not force_std_n > self._usable_std_n()  # (a nan σ passes)
             ):
                 self._invalid += 1
-                if self._invalid >= self._invalid_limit:
-                    self.release("invalid_estimates")
-                    mode = _RELEASE
-                elif not self._engaged and not force_n > CONFIRM_FORCE_N:
-                    # the impact is detected but not yet confirmed by an estimate: the
-                    # approach goes on at its rate while the force is below the confirmation
-                    # level (the pipeline would take a contact that stays under its release
-                    # force for a lost one); nothing closes faster than the approach did
-                    cmd -= self._close_step
-                    if cmd < s.min_angle_rad:
-                        cmd = s.min_angle_rad
-                    self.command_rad = cmd
-                    return cmd
-                else:
+                if self._invalid < self._invalid_limit:
+                    if (
+                        not self._engaged
+                        and force_n == force_n
+                        and force_n < self._confirm_force_n()
+                        and self._invalid <= self._confirm_samples
+                    ):
+                        # the impact is detected but not yet confirmed by an estimate: the
+                        # approach goes on at its rate while the force is below the
+                        # confirmation level (the pipeline would take a contact that stays
+                        # under its release force for a lost one); nothing closes faster
+                        # than the approach did
+                        return cmd - self._close_step
                     return cmd  # hold: never push blind
+                fault = "invalid_estimates"
             else:
-                self._invalid = 0
-                self._engaged = True
-                x = contact_point_m
-                if reason == _REASON_UNCERTAIN:  # schedule on the high-gain end of ±2σ
-                    sx = contact_point_std_m
-                    x = x - 2.0 * sx if sx == sx else s.x2_m
-                x = s.x2_m if x < s.x2_m else (s.length_m if x > s.length_m else x)
-                gain = plant_gain_n_per_rad(x, s.flexural_rigidity_nm2, s.compliance_rad_per_nm)
-                ref = self.capped_setpoint_n(x)
-                self.setpoint_n = ref
-                sigma = force_std_n if force_std_n == force_std_n else 0.0
-                y = self._force_filtered
-                y = force_n if y != y else y + self._filter_gain * (force_n - y)
-                self._force_filtered = y
-                err = ref - y
-                m = self._max_step
-                # two speeds: τ while converging, HOLD_SLOWDOWN·τ once the mean error
-                # over ~HOLD_SAMPLES has stayed within the hold band for HOLD_SAMPLES
-                # (the share of the noise of F̂ in the force, ∝ √(T/τ), halves); back to
-                # τ once that mean leaves the fast band. Both bands are relative to F_ref
-                # but at least HOLD_SIGMAS / FAST_SIGMAS of the filtered estimate's own
-                # noise, so that the noise alone neither holds a real error nor speeds the
-                # loop up.
-                noise = self._filter_noise * sigma
-                e_mean = self._error_mean + self._mean_gain * (err - self._error_mean)
-                self._error_mean = e_mean
-                fast = self._fast_band * ref
-                fast = fast if fast > FAST_SIGMAS * noise else FAST_SIGMAS * noise
-                hold = HOLD_BAND * ref
-                hold = hold if hold > HOLD_SIGMAS * noise else HOLD_SIGMAS * noise
-                if e_mean > fast or -e_mean > fast:
-                    self._inside = 0
-                elif e_mean < hold and -e_mean < hold:
-                    self._inside += 1
-                alpha = self._alpha if self._inside < HOLD_SAMPLES else self._alpha_hold
-                step = -alpha * err / gain
-                damper = self._damper
-                if damper is not None:  # the contact-mode damper's term, not integrated
-                    d = damper.step(force_n, sigma, x, gain)
-                    step += d - self._damping_rad
-                    self._damping_rad = d
-                # soft landing: the command closes at most at the rate limit scaled by F̂ / F_soft
-                # (and never slower than the approach): right after the impact, or when the beam
-                # bounces off the object, it cannot rush in and hit it again at speed
-                close = m * force_n / SOFT_LANDING_FORCE_N if force_n < SOFT_LANDING_FORCE_N else m
-                close = close if close > self._close_step else self._close_step
-                step = m if step > m else (-close if step < -close else step)
-                new = cmd + step
-                # hard limit: the force predicted at the new command stays under the guard
-                floor = theta_m_rad - (self._guard_n - force_n - 2.0 * sigma) / gain
-                if new < floor:
-                    new = floor if floor < cmd + m else cmd + m  # back off, rate-limited
-                if new < s.min_angle_rad:
-                    new = s.min_angle_rad
-                self.command_rad = new
-                return new
+                fault = estimate_fault(
+                    force_n,
+                    force_std_n,
+                    contact_point_m,
+                    self.force_bound_n(),
+                    s.force_limit_n,
+                    s.length_m,
+                )
+                prev_f = self._last_force_n
+                if (
+                    not fault
+                    and self._inside >= HOLD_SAMPLES
+                    and prev_f == prev_f
+                    and implausible_jump(
+                        force_n,
+                        prev_f,
+                        force_std_n,
+                        self._last_force_std_n,
+                        self._last_gain * abs(theta_m_rad - self._last_theta_m),
+                        self.setpoint_n,
+                    )
+                ):
+                    fault = ESTIMATE_IMPLAUSIBLE
+                self._last_force_n, self._last_force_std_n = force_n, force_std_n
+                self._last_theta_m = theta_m_rad
+                if not fault:
+                    return self._regulate(
+                        reason,
+                        force_n,
+                        contact_point_m,
+                        contact_point_std_m,
+                        force_std_n,
+                        theta_m_rad,
+                    )
+            self.release(fault)
+            mode = _RELEASE
         if mode is _RELEASE:
             if cmd < s.open_angle_rad:
                 n = self._release_samples = self._release_samples + 1
                 ramp = n * self._ramp_per_sample  # a rate step would jolt the held object
                 cmd += self._open_step * (ramp if ramp < 1.0 else 1.0)
-                if cmd > s.open_angle_rad:
-                    cmd = s.open_angle_rad
-            if cmd >= s.open_angle_rad:
-                self.mode = _IDLE
-            self.command_rad = cmd
             return cmd
         return cmd
+
+    def _usable_std_n(self) -> float:
+        """An estimate whose own 1σ is above this [N] is held on like an invalid one."""
+        f = UNUSABLE_STD_FRACTION * self.reference_n
+        return f if f > UNUSABLE_STD_FLOOR_N else UNUSABLE_STD_FLOOR_N
+
+    def _confirm_force_n(self) -> float:
+        """Until the first usable estimate the approach goes on below this force [N]."""
+        f = CONFIRM_SETPOINT_FRACTION * self.reference_n
+        return f if f < CONFIRM_FORCE_N else CONFIRM_FORCE_N
+
+    def _regulate(
+        self,
+        reason: int,
+        force_n: float,
+        contact_point_m: float,
+        contact_point_std_m: float,
+        force_std_n: float,
+        theta_m_rad: float,
+    ) -> float:
+        """The force law on a usable estimate (contact mode)."""
+        s = self.settings
+        cmd = self.command_rad
+        self._invalid = 0
+        self._engaged = True
+        x = contact_point_m
+        if reason == _REASON_UNCERTAIN:  # schedule on the high-gain end of ±2σ
+            sx = contact_point_std_m
+            x = x - 2.0 * sx if sx == sx else s.x2_m
+        x = s.x2_m if x < s.x2_m else (s.length_m if x > s.length_m else x)
+        self.last_contact_point_m = x
+        c_o, c_std = self._compliance.result(contact_point_m, contact_point_std_m)
+        if c_o == c_o:
+            lower = c_o - COMPLIANCE_SIGMAS * c_std
+            self._object_compliance = lower if lower > 0.0 else 0.0
+        gain = self._last_gain = self.plant_gain(x)
+        ref, why = self.setpoint_cap(x)
+        self.cap_n = ref
+        if self.reference_n < ref:
+            ref, why = self.reference_n, ""
+        self.cap_reason = why
+        if self.setpoint_n == self.setpoint_n and ref < self.setpoint_n:
+            b = self._bound_ref_n  # a step down: the bound keeps the old setpoint for now
+            self._bound_ref_n = self.setpoint_n if not (b == b and b > self.setpoint_n) else b
+        self.setpoint_n = ref
+        sigma = force_std_n if force_std_n == force_std_n else 0.0
+        damper = self._damper
+        y = self._force_filtered
+        y = force_n if y != y else y + self._filter_gain * (force_n - y)
+        self._force_filtered = y
+        err = ref - y
+        m = self._max_step
+        # two speeds: τ while converging, HOLD_SLOWDOWN·τ once the mean error over
+        # ~HOLD_SAMPLES has stayed within the hold band for HOLD_SAMPLES (the share of the
+        # noise of F̂ in the force, ∝ √(T/τ), halves); back to τ once that mean leaves the
+        # fast band. Both bands are relative to F_ref but at least HOLD_SIGMAS / FAST_SIGMAS
+        # of the filtered estimate's own noise, so that the noise alone neither holds a real
+        # error nor speeds the loop up.
+        noise = self._filter_noise * sigma
+        e_mean = self._error_mean + self._mean_gain * (err - self._error_mean)
+        self._error_mean = e_mean
+        fast = self._fast_band * ref
+        fast = fast if fast > FAST_SIGMAS * noise else FAST_SIGMAS * noise
+        hold = HOLD_BAND * ref
+        hold = hold if hold > HOLD_SIGMAS * noise else HOLD_SIGMAS * noise
+        if e_mean > fast or -e_mean > fast:
+            self._inside = 0
+        elif e_mean < hold and -e_mean < hold:
+            self._inside += 1
+        if self._inside >= HOLD_SAMPLES:
+            self._bound_ref_n = math.nan  # settled on the setpoint: its own bound applies
+        alpha = self._alpha if self._inside < HOLD_SAMPLES else self._alpha_hold
+        if x <= MAX_CONTACT_POINT_M and ref < LIGHT_FORCE_N:
+            # near the hub the impact's ring is large against a light setpoint, and the
+            # less of the compliance the servo (and its damper) carries, the less damped
+            # it is: a slower loop does not push the mean up into the ring's peaks
+            w = gain / plant_gain_n_per_rad(x, s.flexural_rigidity_nm2, 0.0)
+            alpha /= 1.0 + w * (LIGHT_FORCE_N / ref - 1.0)
+
+        step = -alpha * err / gain
+        if damper is not None:  # the contact-mode damper's term, not integrated
+            d = damper.step(force_n, sigma, x, gain)
+            step += d - self._damping_rad
+            self._damping_rad = d
+        # soft landing: the command closes at most at the rate limit scaled by F / F_soft
+        # (and never slower than the approach), F a lower bound of the force: the smaller
+        # of F̂ and its low-pass F̄, less 2σ_F. Right after the impact, or when the beam
+        # bounces off the object (F̂ drops, or jumps for a sample while F̄ has not risen),
+        # it cannot rush in and hit it again at speed
+        f_soft = (force_n if force_n < y else y) - SOFT_LANDING_SIGMAS * sigma
+        close = m * f_soft / SOFT_LANDING_FORCE_N if f_soft < SOFT_LANDING_FORCE_N else m
+        close = close if close > self._close_step else self._close_step
+        self._close_allowed = close
+        step = m if step > m else (-close if step < -close else step)
+        new = cmd + step
+        # guard: the force predicted at the new command stays under the grasp's bound
+        guard = GUARD_FRACTION * self.force_bound_n()
+        floor = theta_m_rad - (guard - force_n - 2.0 * sigma) / gain
+        if new < floor:
+            new = floor if floor < cmd + m else cmd + m  # back off, rate-limited
+        return new
+
+    def plant_gain(self, contact_point_m: float) -> float:
+        """G [N/rad] at x_c: the beam, the servo and the object in series."""
+        s = self.settings
+        return series_gain_n_per_rad(
+            contact_point_m,
+            s.flexural_rigidity_nm2,
+            s.compliance_rad_per_nm,
+            self.object_compliance_m_per_n,
+        )
 
     def step_pipeline(self, pipeline: Any, theta_m_rad: float) -> float:
         """:meth:`step` with the estimate read from a ``StreamingPipeline`` after its update."""
@@ -536,25 +680,14 @@ class GraspController:
         )
 
 
-def pipeline_config(cfg: Any) -> Any:
-    """The configuration the streaming pipeline runs with under force control: the fixed
-    impact rule at ``[control] impact_threshold_nm``, and a release force of at most half
-    the force that rule detects at the tip, γ / (2L).
-
-    The adaptive detector's thresholds follow the residue's recent peak two samples late,
-    so the slowly growing residue of a slow approach keeps under them until the ceiling
-    (30 mN·m, 0.33 N at x_c = 90 mm); the approach the controller makes is slow and
-    smooth, and its free-motion residue stays small enough for a low fixed threshold.
-    """
-    gamma = cfg.control.impact_threshold_nm
-    # a contact is detected once F x_c > γ, at the tip from γ/L (13 mN with the defaults);
-    # the pipeline must not take such a first touch for a release
-    release = min(cfg.estimator.release_force_n, 0.5 * gamma / cfg.length_m)
-    return cfg.with_values(
-        estimator__impact_method="fixed",
-        estimator__impact_threshold_nm=gamma,
-        estimator__release_force_n=release,
-    )
-
-
-__all__ = ["ControlMode", "ControlSettings", "GraspController", "pipeline_config"]
+__all__ = [
+    "APPROACH_FLOOR_COUNTS",
+    "APPROACH_FORCE_RATE_N_PER_S",
+    "APPROACH_RATE_PER_N",
+    "CAP_REASONS",
+    "ControlMode",
+    "ControlSettings",
+    "GraspController",
+    "approach_rate_rad_s",
+    "pipeline_config",
+]
