@@ -203,6 +203,41 @@ def test_blended_force_rejects_the_ring_and_then_takes_the_least_noise_mix():
     assert spread[0.01, "blend"] < 1.5 * spread[0.01, "modal"]
 
 
+@pytest.mark.parametrize("force_model", ["modal", "blend"])
+def test_the_trackers_force_is_made_of_the_shared_weight_functions(force_model):
+    """The force the tracker returns is p M1 + q M2 with the weights of the module's own
+    functions (the design prediction calls the same ones): the modal weights at the fitted
+    point, blended with the β of ``blend_weight`` at the tracker's ring power."""
+    from beaksense.estimation.tracking import blend_weight, modal_weights, weight_grid
+
+    rng = np.random.default_rng(5)
+    tr = rigid_tracker(estimator__force_model=force_model)
+    grid = weight_grid(tr.settings.force_weights)
+    sigma, xc, f0 = 2e-4, 0.22, 0.3
+    for _ in range(60):
+        g1, g2 = static_moments(xc, f0, 0.0)
+        g1, g2 = float(g1 + rng.normal(0, sigma)), float(g2 + rng.normal(0, sigma))
+        pd_before, via = tr._pd, tr._point_std
+        point, force = tr.step(g1, g2, 0.0, sigma)[:2]
+        kei = tr.settings.gravity_per_length_n_m * math.cos(0.0)
+        m1, m2 = g1 + kei * (0.5 * L * L), g2 + kei * (0.5 * (L - X2) ** 2)
+        wp, wq = modal_weights(grid, point, X2)
+        modal = wp * m1 + wq * m2
+        if force_model == "modal":
+            assert force == modal
+            continue
+        static = (m1 - m2) / X2
+        d = static - modal
+        pd = (
+            d * d
+            if pd_before != pd_before
+            else pd_before + (1 - tr._ring_memory) * (d * d - pd_before)
+        )
+        via = modal * (wp + wq) * via if via == via else 0.0
+        beta = blend_weight(wp, wq, X2, sigma * sigma, via * via, pd)
+        assert force == pytest.approx(modal + beta * d, rel=1e-12, abs=1e-15)
+
+
 def test_contact_before_the_second_gauge_is_flagged_never_valid():
     tr = rigid_tracker()
     for f in np.linspace(0.05, 0.8, 60):

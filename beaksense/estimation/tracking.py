@@ -192,6 +192,69 @@ class TrackerSettings:
         )
 
 
+def weight_grid(
+    force_weights: tuple[tuple[float, ...], tuple[float, ...], tuple[float, ...]],
+) -> tuple[float, float, int, tuple[float, ...], tuple[float, ...]]:
+    """The tracker's lookup of the modal force weights (x_c, p, q) on their uniform grid:
+    (first point [m], 1/step [1/m], last index, p, q), for :func:`modal_weights`."""
+    xs, ps, qs = force_weights
+    step = (xs[-1] - xs[0]) / (len(xs) - 1)
+    return (xs[0], 1.0 / step, len(xs) - 1, ps, qs)
+
+
+def modal_weights(
+    grid: tuple[float, float, int, tuple[float, ...], tuple[float, ...]],
+    point_m: float,
+    x2_m: float,
+) -> tuple[float, float]:
+    """The modal force weights (p, q) [1/m] at a contact point x_c, interpolated linearly on
+    the :func:`weight_grid` (clamped to its ends) and scaled so that statics stays exact
+    at x_c between the grid's points, p x_c + q (x_c − x2) = 1; (nan, nan) where that
+    scale is not positive."""
+    x0, inv_step, last, ps, qs = grid
+    u = (point_m - x0) * inv_step
+    u = 0.0 if u < 0.0 else (last if u > last else u)
+    i = int(u)
+    if i == last:
+        i -= 1
+    f = u - i
+    wp = ps[i] + f * (ps[i + 1] - ps[i])
+    wq = qs[i] + f * (qs[i + 1] - qs[i])
+    norm = wp * point_m + wq * (point_m - x2_m)
+    if norm > 0.0:
+        return wp / norm, wq / norm
+    return _NAN, _NAN
+
+
+def blend_weight(
+    wp: float, wq: float, x2_m: float, noise2: float, via2: float, power: float
+) -> float:
+    """β of the blended force F = F_modal + β (F_static − F_modal), the least mean-square
+    error mix: β = (σ_M² w_m·(w_m − w_s) + V) / P clipped to [0, 1], with the modal weights
+    w_m = (p, q), eq. 11's w_s = (1, −1)/x2, σ_M² = ``noise2`` [N²·m²], V = ``via2`` [N²]
+    the variance the fitted point's error gives the modal force and P = ``power`` [N²] the
+    mean square of F_static − F_modal (0 for P ≤ 0)."""
+    inv_x2 = 1.0 / x2_m
+    ep, eq = wp - inv_x2, wq + inv_x2  # w_m − w_s
+    beta = (noise2 * (wp * ep + wq * eq) + via2) / power if power > 0.0 else 0.0
+    return 0.0 if not beta > 0.0 else (1.0 if beta > 1.0 else beta)
+
+
+def with_model_std(
+    point_std_m: float,
+    force_std_n: float,
+    force_n: float,
+    model_point_std_m: float,
+    model_force_std_fraction: float,
+) -> tuple[float, float]:
+    """The noise's 1σ of the contact point [m] and of the force [N] with the model's own
+    (``model_point_std_m``, ``model_force_std_fraction`` of the force) in quadrature."""
+    return (
+        math.sqrt(point_std_m * point_std_m + model_point_std_m * model_point_std_m),
+        math.sqrt(force_std_n * force_std_n + (model_force_std_fraction * force_n) ** 2),
+    )
+
+
 class ContactTracker:
     """Contact point, force and their 1σ from the impact on, one sample at a time.
 
@@ -245,12 +308,7 @@ class ContactTracker:
         self._high = L * (1.0 + ZONE_TOLERANCE) + s.zone_tolerance_m
         self._force_std_per_noise = math.sqrt(2.0) / x2
         w = s.force_weights
-        if w is None:
-            self._grid = None
-        else:
-            xs, ps, qs = w
-            step = (xs[-1] - xs[0]) / (len(xs) - 1)
-            self._grid = (xs[0], 1.0 / step, len(xs) - 1, ps, qs)
+        self._grid = None if w is None else weight_grid(w)
         self._blend = s.force_blend
         self._ring_memory = math.exp(-s.sample_period_s / RING_MEMORY_S)
         self._table = s.large_deflection
@@ -294,14 +352,14 @@ class ContactTracker:
             pd = self._pd
             self._pd = d * d if pd != pd else pd + (1.0 - self._ring_memory) * (d * d - pd)
         pd = self._pd
-        inv_x2 = 1.0 / self.settings.x2_m
-        ep, eq = wp - inv_x2, wq + inv_x2  # w_m − w_s
+        x2 = self.settings.x2_m
         # the modal force also moves by −F (p + q) δx_c with the fitted point (eq. 11 does
         # not): its variance, at the last sample's σ_x, favours eq. 11 as much
         via = self._point_std
         via = modal_n * (wp + wq) * via if via == via else 0.0
-        beta = (noise2 * (wp * ep + wq * eq) + via * via) / pd if pd > 0.0 else 0.0
-        beta = 0.0 if not beta > 0.0 else (1.0 if beta > 1.0 else beta)
+        beta = blend_weight(wp, wq, x2, noise2, via * via, pd)
+        inv_x2 = 1.0 / x2
+        ep, eq = wp - inv_x2, wq + inv_x2  # w_m − w_s
         return modal_n + beta * d, wp - beta * ep, wq - beta * eq  # (1 − β) w_m + β w_s
 
     def step(
@@ -369,20 +427,8 @@ class ContactTracker:
         weight_sum = gp = gq = 0.0  # p + q: F moves by −F (p + q) δx_c with the point
         grid = self._grid
         if grid is not None and point - point == 0.0:  # modal weights at the fitted x_c
-            x0, inv_step, last, ps, qs = grid
-            u = (point - x0) * inv_step
-            u = 0.0 if u < 0.0 else (last if u > last else u)
-            i = int(u)
-            if i == last:
-                i -= 1
-            f = u - i
-            wp = ps[i] + f * (ps[i + 1] - ps[i])
-            wq = qs[i] + f * (qs[i + 1] - qs[i])
-            # scaled so that statics stays exact at x_c between the table's points
-            norm = wp * point + wq * (point - x2)
-            if norm > 0.0:
-                wp /= norm
-                wq /= norm
+            wp, wq = modal_weights(grid, point, x2)
+            if wp == wp:
                 modal = wp * m1 + wq * m2
                 if self._blend:
                     force, gp, gq = self._blended_force(
@@ -460,8 +506,7 @@ class ContactTracker:
         # beam parameters' error): added in quadrature to what the noise gives
         ex, ef = s.model_point_std_m, s.model_force_std_fraction
         if ex > 0.0 or ef > 0.0:
-            point_std = math.sqrt(point_std * point_std + ex * ex)
-            force_std = math.sqrt(force_std * force_std + (ef * force) ** 2)
+            point_std, force_std = with_model_std(point_std, force_std, force, ex, ef)
             mf = self.mean_force_n
             if mf == mf:
                 self.mean_force_std_n = math.sqrt(self.mean_force_std_n**2 + (ef * mf) ** 2)
@@ -636,9 +681,7 @@ class GaugeZero:
         h = self._history  # the last three readings of each gauge, for Δ³
         h.append((g1, g2))
         self._n = n = self._n + 1.0
-        w = 1.0 / n
-        if w < self._min_weight:
-            w = self._min_weight
+        w = running_weight(n, self._min_weight)
         if len(h) == 4:
             (a1, a2), (b1, b2), (c1, c2), _ = h
             h.popleft()
@@ -647,9 +690,7 @@ class GaugeZero:
             v = (d1 * d1 + d2 * d2) / 40.0
             n2 = self._noise2
             self._m += 1.0
-            wn = 1.0 / self._m
-            if wn < NOISE_MIN_WEIGHT:
-                wn = NOISE_MIN_WEIGHT
+            wn = running_weight(self._m, NOISE_MIN_WEIGHT)
             self._noise2 = v if n2 != n2 else n2 + wn * (v - n2)
         if self.enabled:
             level = self.noise_std_nm
@@ -671,6 +712,15 @@ class GaugeZero:
                 self._innovation2 = v if i2 != i2 else i2 + wi * (v - i2)
             self.offset1_nm += w * e1
             self.offset2_nm += w * e2
+
+
+def running_weight(count: float, min_weight: float) -> float:
+    """Weight of the ``count``-th sample (from 1) in a running mean of :class:`GaugeZero`:
+    max(1/count, ``min_weight``) — a plain mean at first, an exponential memory later (the
+    offsets: ``min_weight`` = T / ``offset_memory_s``; the noise level:
+    :data:`NOISE_MIN_WEIGHT`)."""
+    w = 1.0 / count
+    return w if w > min_weight else min_weight
 
 
 #: Free-motion samples wait this long before they update the offsets and the noise level.
