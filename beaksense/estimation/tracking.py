@@ -175,7 +175,7 @@ class TrackerSettings:
             gravity_per_length_n_m=cfg.linear_density_kg_m * cfg.environment.gravity_m_s2,
             flexural_rigidity_nm2=cfg.flexural_rigidity_nm2,
             servo_compliance_rad_per_nm=est.servo_compliance_rad_per_nm,
-            memory_factor=math.exp(-est.sample_period_s / est.point_memory_s),
+            memory_factor=memory_factor(est.sample_period_s, est.point_memory_s),
             zone_tolerance_m=est.grasp_zone_tolerance_m,
             max_point_std_m=est.max_point_std_m,
             force_weights=(
@@ -190,6 +190,12 @@ class TrackerSettings:
             model_point_std_m=est.model_point_std_m,
             model_force_std_fraction=est.model_force_std_fraction,
         )
+
+
+def memory_factor(sample_period_s: float, memory_s: float) -> float:
+    """exp(−T/τ): the weight of a sample one period older in an exponential memory of τ
+    (the contact-point fit's, ``point_memory_s``)."""
+    return math.exp(-sample_period_s / memory_s)
 
 
 def weight_grid(
