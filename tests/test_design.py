@@ -5,6 +5,7 @@ force and limit models against the paper's table and the statics, the warnings, 
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -16,6 +17,7 @@ from beaksense.design.accuracy import (
     NoiseLevels,
     PushForce,
     deflection_limited_force_n,
+    predicted_bias,
     predicted_errors,
     sensor_model_from_name,
     variance_fraction,
@@ -284,6 +286,9 @@ def test_prediction_with_online_offsets_matches_the_auto_zero_monte_carlo():
     cfg = SensorConfig()
     sensors = sensor_model_from_name("typical")
     noise = NoiseLevels.from_sensor_model(sensors)
+    # this Monte Carlo's free motion is a rest read by the gauges alone (no free-motion
+    # model, so no angle noise in the residues): the offsets' white share
+    noise = NoiseLevels(noise.gauge1_std_nm, noise.gauge2_std_nm, 0.0)
     offsets = auto_zero_offset_std(cfg, noise, 0.5)
     # 0.5 s = 100 samples, 8 held back: a plain mean of 92
     assert offsets[0] == pytest.approx(noise.gauge1_std_nm / math.sqrt(92), rel=1e-9)
@@ -320,3 +325,112 @@ def test_the_documented_carbon_rod_output_is_what_the_command_prints():
         if line.startswith(("impact threshold", "wrote ")):
             continue
         assert line in res.output, line
+
+
+# --- the offsets' covariance through the free-motion model ------------------------------
+def test_offset_covariance_matches_the_auto_zero_on_the_observers_own_residues():
+    """The auto-zero's own code (GaugeZero, fed the open-loop residues of the pipeline's
+    FreeMotionObserver at rest, IMU and gauge noise drawn) against the closed form: the
+    IMU's noise through a rigid servo's model doubles the offsets' 1σ on the prototype and
+    correlates them. 300 draws: a 1σ is uncertain by ±4 %, the correlation by ±0.04."""
+    from beaksense.design.accuracy import auto_zero_offset_covariance
+    from beaksense.estimation.observer import FreeMotionObserver
+    from beaksense.estimation.tracking import GaugeZero
+
+    cfg = SensorConfig()  # the estimator's servo model: rigid
+    est = cfg.estimator
+    T, n, draws = est.sample_period_s, 100, 300
+    sg, si = 2e-4, math.radians(0.05)
+    obs = FreeMotionObserver(cfg)
+    th_m, th_l = 0.3, -0.1
+    p1, p2 = obs.static_prediction(th_m + th_l, th_l)
+    rng = np.random.default_rng(11)
+    b = []
+    for _ in range(draws):
+        tl = th_l + rng.normal(0.0, si, n)
+        g = rng.normal(0.0, sg, (n, 2))
+        obs.reset(th_m + tl[0], tl[0])
+        obs.track_open_loop(True)
+        zero = GaugeZero(T, est.offset_memory_s, 0.0)
+        for k in range(n):
+            g1, g2 = p1 + g[k, 0], p2 + g[k, 1]
+            obs.step(th_m + tl[k], g1, g2, True, tl[k])
+            r1, r2 = obs.open_loop_nm
+            zero.step(r1, r2, g1, g2)
+        b.append((zero.offset1_nm, zero.offset2_nm))
+    mc = np.cov(np.array(b).T)
+    pred = auto_zero_offset_covariance(cfg, NoiseLevels(sg, sg, si), n * T)
+    white = sg / math.sqrt(n - 8)
+    assert math.sqrt(pred[0, 0]) > 1.5 * white  # the IMU's share dominates
+    for i in (0, 1):
+        assert math.sqrt(mc[i, i]) == pytest.approx(math.sqrt(pred[i, i]), rel=3 * 0.041)
+    corr = lambda c: c[0, 1] / math.sqrt(c[0, 0] * c[1, 1])  # noqa: E731
+    assert corr(mc) == pytest.approx(corr(pred), abs=3 * 0.045)
+
+
+# --- the statics' bias against the geometrically exact FE beam ---------------------------
+def test_linear_statics_bias_matches_the_exact_fe_beam_and_elastica_has_none():
+    """Noise-free grasps on the co-rotational (geometrically exact) FE beam, sliding contact,
+    the compliant servo: the linear statics read the prototype's far contact 0.77 mm too
+    far out, as :func:`predicted_bias` says; the elastica statics within 0.05 mm."""
+    from beaksense.design.montecarlo import estimator_config_for_servo
+    from beaksense.estimation.pipeline import run_batch
+    from beaksense.sim.scenarios import simulate_grasp
+    from beaksense.sim.servo import ServoParams
+
+    cfg = estimator_config_for_servo(SensorConfig(), ServoParams())
+    a = 0.278
+    sim = simulate_grasp(cfg, a, math.radians(10), beam="nonlinear")
+    s_c, force = float(sim.contact_arc_length_m[-1]), sim.final_force_n
+    for statics in ("linear", "elastica"):
+        c = cfg.with_values(estimator__statics=statics)
+        e = run_batch(c, sim.recording).events[-1]
+        measured = e.contact_point_m - s_c
+        bx, _ = predicted_bias(c, s_c, force)
+        assert measured == pytest.approx(float(bx), abs=0.05e-3), statics
+    assert float(predicted_bias(cfg.with_values(estimator__statics="linear"), a, force)[0]) > (
+        0.7e-3
+    )
+
+
+# --- design against a Monte Carlo of the estimator on FE grasps --------------------------
+FAMILY_DIR = Path(__file__).resolve().parents[1] / "validation" / "cosserat" / "families"
+#: Grasps per point: a sample 1σ is then uncertain by about 1/√(2n) = 8 % (from each
+#: sample's own kurtosis below), the geometric mean of the three points' ratios (their
+#: seeds differ) by about 4.6 %.
+MC_GRASPS = 80
+
+
+@pytest.mark.parametrize("family", ["prototype", "aluminium-rod", "carbon-tube"])
+def test_design_sigma_within_15_percent_of_the_estimators_monte_carlo(family):
+    """The compliant servo (ServoParams, the estimator configured for it), the 10° push,
+    1 s of free motion, the typical noise with the family's full scale and residual offsets:
+    the estimator (impact detection, auto-zero, tracker) on noisy readings of one FE grasp
+    per point, 3 points of the grasp zone. The ratios of the Monte Carlo's σ to
+    `beaksense design`'s must be consistent with the ±15 % target within 2 of the Monte
+    Carlo's own standard errors (per point, and for their geometric mean); no false
+    impacts, one event per grasp."""
+    from beaksense.design.montecarlo import check_design
+
+    cfg = load_config(FAMILY_DIR / f"{family}.toml")
+    x2, L = cfg.grasp_zone_m
+    points = [x2 + f * (L - x2) for f in (0.1, 0.5, 0.9)]
+    checks = check_design(
+        cfg,
+        sensor_model_from_name("typical"),
+        points,
+        math.radians(10.0),
+        grasps=MC_GRASPS,
+        first_seed=500,
+    )
+    for kind in ("point", "force"):
+        ratios = np.array([getattr(c, f"{kind}_ratio") for c in checks])
+        errors = np.array([getattr(c, f"{kind}_ratio_error") for c in checks])
+        for c, r, e in zip(checks, ratios, errors, strict=True):
+            assert abs(r - 1.0) <= 0.15 + 2.0 * e, (family, kind, c.point_m, r, e)
+        pooled = float(np.exp(np.mean(np.log(ratios))))
+        pooled_error = float(np.sqrt(np.sum(errors**2))) / len(errors)
+        assert abs(pooled - 1.0) <= 0.15 + 2.0 * pooled_error, (family, kind, pooled)
+    for c in checks:
+        assert c.mc.estimates == MC_GRASPS
+        assert c.mc.false_impacts == () and c.mc.extra_events == ()

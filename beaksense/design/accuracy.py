@@ -19,23 +19,33 @@ which for σ1 = σ2 = σ_M is the textbook two-gauge result σ_M √(a² + (a �
 
 The estimators average: the paper's low-pass filter y_k = α y_{k−1} + (1 − α) u_k
 (α = exp(−ωc T)) leaves a fraction (1 − α)/(1 + α) of the variance of white noise in
-steady state, and the beaksense tracker's exponential memory (α = exp(−T/τ),
+steady state, and the beaksense tracker's exponential memory (its λ = exp(−T/τ),
 τ = ``point_memory_s``) weights the samples the same way, so its settled fit has the
-same fraction, Σw²/(Σw)². The beaksense force uses the modal weights (p, q),
-σ_F² = p² σ1² + q² σ2² before averaging; since they are taken at the fitted x_c, the
-fit's error moves the force by −F (p + q) δx_c, which the settled force averages a second
-time (the cross and double-average fractions of the exponential memory λ:
-(1 − λ)³/(1 − λ²)² and (1 − λ)⁴ (1 + λ²)/(1 − λ²)³). Both are steady-state values: a hold long
-against 1/ωc (or τ) after the push.
+same fraction, Σw²/(Σw)². The beaksense force uses the tracker's own weights (p, q)
+(:func:`beaksense.estimation.tracking.modal_weights`, blended by
+:func:`~beaksense.estimation.tracking.blend_weight`), σ_F² = p² σ1² + q² σ2² before
+averaging; since they are taken at the fitted x_c, the fit's error moves the force by
+−F (p + q) δx_c, which the settled force averages a second time (the cross and
+double-average fractions of the exponential memory: (1 − λ)³/(1 − λ²)² and
+(1 − λ)⁴ (1 + λ²)/(1 − λ²)³). The blend's β divides two running estimates — the noise
+level the auto-zero learned and the power of F_static − F_modal over
+:data:`~beaksense.estimation.tracking.RING_MEMORY_S` — and, the least-noise mix being a
+minimum, their spread adds to σ_F (:func:`blend_spread`: up to 4 % at 5 ms sampling).
+All are steady-state values: a hold long against 1/ωc (or τ) after the push.
 
 The beaksense method removes gauge offsets it estimated online in free motion
-(auto-zero); their error b is common to every sample of a grasp and adds
-(∂x_c/∂Γ1)² σ_b1² + (∂x_c/∂Γ2)² σ_b2² to σ_x², unaveraged (:func:`auto_zero_offset_std`
-gives σ_b after a given free motion).
+(auto-zero); their error b is common to every sample of a grasp and adds c Σ_b cᵀ to
+σ_x² (c = ∂x_c/∂Γ), unaveraged. The auto-zero averages the residues of its *open-loop*
+free-motion model, and these hold, beside the gauges' noise, the model's response to the
+IMU's noise on its input angle — far larger per sample than the gauges' noise, coloured,
+common to both gauges (:func:`auto_zero_offset_covariance`): Σ_b is a full 2×2 matrix.
 
-ADC quantisation is counted as white noise of variance q²/12, which holds when the
-gauge noise dithers it (σ ≳ q/2); constant offsets and gain errors are biases, not part
-of σ, and so is the encoder's quantisation at a held angle.
+The estimator reports its 1σ with its model's own in quadrature (``model_point_std_m``,
+``model_force_std_fraction``; :func:`reported_errors`); the statics' systematic error is
+:func:`predicted_bias`. ADC quantisation is counted as white noise of variance q²/12, which
+holds when the gauge noise dithers it (σ ≳ q/2); constant offsets and gain errors are
+biases, not part of σ, and so is the encoder's quantisation (a fixed sequence along a
+given move).
 """
 
 from __future__ import annotations
@@ -92,6 +102,24 @@ class NoiseLevels:
         )
 
 
+def scaled_sensor_model(model: SensorModel, factor: float) -> SensorModel:
+    """The same gauges and amplifier on another section: every gauge figure in N·m (noise,
+    ADC step, offset, full scale) times ``factor`` = (E Z)/(E Z)_ref, as a fixed strain
+    noise and range give (see :meth:`NoiseLevels.scaled`); the IMU and encoder unchanged."""
+    from dataclasses import replace
+
+    def gauge(g):
+        return replace(
+            g,
+            offset_nm=g.offset_nm * factor,
+            noise_std_nm=g.noise_std_nm * factor,
+            adc_step_nm=g.adc_step_nm * factor,
+            full_scale_nm=g.full_scale_nm * factor,
+        )
+
+    return replace(model, gauge1=gauge(model.gauge1), gauge2=gauge(model.gauge2))
+
+
 def sensor_model_from_name(spec: str) -> SensorModel:
     """A sensor model from a preset name (``typical``, ``off``) or ``key=value`` pairs
     separated by commas, as ``beaksense simulate --noise`` takes them.
@@ -138,38 +166,88 @@ def variance_fraction(sample_period_s: float, time_constant_s: float) -> float:
     return (1.0 - alpha) / (1.0 + alpha)
 
 
-def force_weights(cfg: SensorConfig, points_m: ArrayLike, method: str) -> NDArray[np.float64]:
+def _modal_weights(cfg: SensorConfig, points_m: NDArray[np.float64]) -> NDArray[np.float64]:
+    """The tracker's modal force weights (p, q) at each point, shape (n, 2): its own table
+    and lookup (:func:`~beaksense.estimation.tracking.modal_weights`)."""
+    from beaksense.estimation.tracking import modal_weights, weight_grid
+    from beaksense.model.modes import modal_force_weights
+
+    grid = weight_grid(modal_force_weights(cfg))
+    x2 = cfg.gauges.x2_m
+    return np.array([modal_weights(grid, x, x2) for x in points_m.tolist()]).reshape(-1, 2)
+
+
+def force_weights(
+    cfg: SensorConfig,
+    points_m: ArrayLike,
+    method: str,
+    *,
+    noise2_nm2: float = 1.0,
+    via2_n2: ArrayLike = 0.0,
+    noise_factor: float = 1.0,
+    power_factor: float = 1.0,
+) -> NDArray[np.float64]:
     """Weights (p, q) of the force F = p M1 + q M2 the method uses, shape (n, 2):
-    eq. 11 (1/x2, −1/x2) for ``paper`` and ``force_model = "static"``, the modal weights
-    w_m of :func:`beaksense.model.modes.modal_force_weights` for ``"modal"``, and for
-    ``"blend"`` the mix the tracker settles to once the ring has died out: the point
-    (1 − β) w_m + β w_s of least norm between w_m and eq. 11's w_s,
-    β = w_m·(w_m − w_s) / |w_m − w_s|² clipped to [0, 1]."""
+    eq. 11 (1/x2, −1/x2) for ``paper`` and ``force_model = "static"``, the tracker's
+    modal weights w_m at x_c (:func:`beaksense.estimation.tracking.modal_weights`) for
+    ``"modal"``, and for ``"blend"`` the mix the tracker settles to once the ring has died
+    out, (1 − β) w_m + β w_s, with the tracker's β
+    (:func:`beaksense.estimation.tracking.blend_weight`) at the mean square the difference
+    of the two forces then has, P = σ_M² |w_m − w_s|² + V (noise only, no ring).
+
+    Parameters
+    ----------
+    noise2_nm2 : float
+        σ_M² of the gauges [N²·m²] (the tracker's single noise level).
+    via2_n2 : array_like
+        V = (F (p + q) σ_x)² [N²] per point: the variance that the fitted point's error
+        gives the modal force (0: β = w_m·(w_m − w_s) / |w_m − w_s|², the least-norm mix).
+    noise_factor, power_factor : float
+        The tracker's estimates of σ_M² and of P relative to the truth (1: exact; the
+        nodes of :func:`blend_spread`).
+    """
     a = np.atleast_1d(np.asarray(points_m, dtype=float))
     x2 = cfg.gauges.x2_m
     if method == "paper" or cfg.estimator.force_model == "static":
         return np.column_stack([np.full(a.shape, 1.0 / x2), np.full(a.shape, -1.0 / x2)])
-    from beaksense.model.modes import modal_force_weights
-
-    xs, ps, qs = modal_force_weights(cfg)
-    p, q = np.interp(a, xs, ps), np.interp(a, xs, qs)
-    norm = p * a + q * (a - x2)  # statics exact at x_c, as the tracker scales them
-    p, q = p / norm, q / norm
+    w = _modal_weights(cfg, a)
     if cfg.estimator.force_model == "blend":
-        ep, eq = p - 1.0 / x2, q + 1.0 / x2
-        beta = np.clip((p * ep + q * eq) / (ep * ep + eq * eq), 0.0, 1.0)
-        p, q = p - beta * ep, q - beta * eq
-    return np.column_stack([p, q])
+        from beaksense.estimation.tracking import blend_weight
+
+        via2 = np.broadcast_to(np.asarray(via2_n2, dtype=float), a.shape)
+        ep, eq = w[:, 0] - 1.0 / x2, w[:, 1] + 1.0 / x2  # w_m − w_s
+        power = noise2_nm2 * (ep * ep + eq * eq) + via2
+        beta = np.array(
+            [
+                blend_weight(p, q, x2, noise2_nm2 * noise_factor, v, pw * power_factor)
+                for p, q, v, pw in zip(
+                    w[:, 0].tolist(), w[:, 1].tolist(), via2.tolist(), power.tolist(), strict=True
+                )
+            ]
+        )
+        w = np.column_stack([w[:, 0] - beta * ep, w[:, 1] - beta * eq])
+    return w
+
+
+def memory_factor(cfg: SensorConfig) -> float:
+    """λ = exp(−T / ``point_memory_s``), the tracker's weight of a sample one period older
+    (:attr:`beaksense.estimation.tracking.TrackerSettings.memory_factor`)."""
+    from beaksense.estimation import tracking
+
+    est = cfg.estimator
+    return tracking.memory_factor(est.sample_period_s, est.point_memory_s)
 
 
 def averaging_fraction(cfg: SensorConfig, method: str) -> float:
     """Variance fraction of the method's averaging: the low-pass at ``cutoff_rad_s``
-    (``paper``) or the fit memory ``point_memory_s`` (``beaksense``)."""
+    (``paper``) or the fit memory ``point_memory_s`` (``beaksense``: (1 − λ)/(1 + λ) with
+    the tracker's λ, :func:`memory_factor`)."""
     est = cfg.estimator
     if method == "paper":
         return variance_fraction(est.sample_period_s, 1.0 / est.cutoff_rad_s)
     if method == "beaksense":
-        return variance_fraction(est.sample_period_s, est.point_memory_s)
+        lam = memory_factor(cfg)
+        return (1.0 - lam) / (1.0 + lam)
     raise UsageError(f"unknown estimator method {method!r} (known: {', '.join(METHODS)})")
 
 
@@ -195,34 +273,160 @@ def point_variance_per_sample(
     return (s1**2 * (a - x2) ** 2 + s2**2 * a**2) / (F * x2) ** 2 + dx**2 * st**2
 
 
+def point_variance(
+    points_m: ArrayLike,
+    forces_n: ArrayLike,
+    x2_m: ArrayLike,
+    length_m: ArrayLike,
+    gravity_per_length_n_m: ArrayLike,
+    noise: NoiseLevels,
+    fraction: ArrayLike,
+    offset_covariance_nm2: ArrayLike | None = None,
+    attitude_rad: float = 0.0,
+) -> NDArray[np.float64]:
+    """σ_x² [m²] of the settled contact point, element-wise over arrays of designs and
+    contacts (a, F, x2, L, ρ g and the averaging's variance ``fraction`` broadcast
+    together): one sample's variance (:func:`point_variance_per_sample`) times the
+    averaging's fraction, plus the removed offsets' error (covariance Σ, common to every
+    sample, not averaged) through ∂x_c/∂Γ = (−(a − x2), a)/(F x2)."""
+    a, F = np.asarray(points_m, dtype=float), np.asarray(forces_n, dtype=float)
+    x2 = np.asarray(x2_m, dtype=float)
+    var = point_variance_per_sample(a, F, x2, length_m, gravity_per_length_n_m, noise, attitude_rad)
+    var = var * np.asarray(fraction, dtype=float)
+    if offset_covariance_nm2 is not None:
+        cov = np.asarray(offset_covariance_nm2, dtype=float)
+        var = var + _quadratic(-(a - x2) / (F * x2), a / (F * x2), cov)
+    return var
+
+
+def auto_zero_weights(cfg: SensorConfig, free_motion_s: float | None) -> NDArray[np.float64]:
+    """Weights h_k of the free-motion residues in the offsets the beaksense auto-zero has
+    learned when a grasp starts after ``free_motion_s`` of free motion (None: a long one),
+    oldest first: b = Σ h_k r_k.
+
+    The auto-zero (:class:`~beaksense.estimation.tracking.GaugeZero`) takes the k-th residue
+    with the weight w_k of :func:`~beaksense.estimation.tracking.running_weight` (a plain mean,
+    then an exponential memory of ``offset_memory_s``), so h_k = w_k Π_{m>k} (1 − w_m); the
+    residues of the last :data:`~beaksense.estimation.tracking.DELAY_SAMPLES` samples before
+    the contact never enter (the rollback to the detector's change point takes the contact's
+    own out). A long free motion is cut where the weights have fallen below 10⁻⁶ of the
+    newest. Empty with auto-zero off.
+
+    Raises
+    ------
+    UsageError
+        A free motion too short for a single residue to reach the offsets.
+    """
+    from beaksense.estimation.tracking import DELAY_SAMPLES, running_weight
+
+    est = cfg.estimator
+    if est.method != "beaksense" or est.offset_memory_s <= 0.0:
+        return np.zeros(0)
+    T = est.sample_period_s
+    w_min = T / est.offset_memory_s
+    if free_motion_s is None:
+        n = math.ceil(math.log(1e-6) / math.log1p(-w_min)) + round(1.0 / w_min)
+    else:
+        n = int(free_motion_s / T) - DELAY_SAMPLES
+        if n < 1:
+            raise UsageError(
+                f"free motion {free_motion_s:g} s: no residue reaches the auto-zero's offsets "
+                f"(at least {(DELAY_SAMPLES + 1) * T:g} s)"
+            )
+    w = np.array([running_weight(float(k), w_min) for k in range(1, n + 1)])
+    # h_k = w_k Π_{m>k} (1 − w_m): a reversed cumulative product
+    keep = np.concatenate((np.cumprod((1.0 - w)[:0:-1])[::-1], [1.0]))
+    return w * keep
+
+
+def auto_zero_offset_covariance(
+    cfg: SensorConfig, noise: NoiseLevels, free_motion_s: float | None
+) -> NDArray[np.float64]:
+    """Covariance [N²·m²] of the errors of the two offsets that the beaksense auto-zero has
+    removed when a grasp starts after ``free_motion_s`` of free motion (None: a long one);
+    zeros with auto-zero off.
+
+    The auto-zero averages the residues of the *open-loop* free-motion model,
+    r = Γ − Γ^p (:class:`~beaksense.estimation.observer.FreeMotionObserver`), with the
+    weights h of :func:`auto_zero_weights`. Beside the gauges' own white noise (Σ h² σ_i²
+    per gauge) r holds the model's response to the noise of its input angle θt = θm + θl:
+    the IMU's white noise (``noise.attitude_std_rad``) drives the model — a rigid servo's
+    hub acceleration, read through a filter of ``observer_filter_rad_s``, the beam's first
+    mode, a compliant servo's hub — and that response is common to both gauges (in the
+    ratio of their inertial moments) and coloured: the lightly damped mode keeps it for
+    1/(ζ ω1), so its average over the free motion does not fall as 1/n. With the model's
+    discrete system (Φ, Γ, C, D) of :func:`~beaksense.estimation.observer.observer_design`
+    and e_k = C x_k + D u_k, x_{k+1} = Φ x_k + Γ u_k driven by the angle noise u, the error
+    Σ h_k e_k = Σ_j c_j u_j has the coefficients c_j = h_j D + z_j Γ,
+    z_{j−1} = h_j C + z_j Φ (z_{n−1} = 0), and the covariance σ_u² Σ c_j c_jᵀ.
+
+    The encoder's quantisation is left out: along a given move it is a fixed sequence, an
+    error of the grasp (a bias), not a noise that a repeated reading redraws.
+    """
+    h = auto_zero_weights(cfg, free_motion_s)
+    cov = np.zeros((2, 2))
+    if h.size == 0:
+        return cov
+    h2 = float(np.sum(h * h))
+    cov[0, 0] = noise.gauge1_std_nm**2 * h2
+    cov[1, 1] = noise.gauge2_std_nm**2 * h2
+    si = noise.attitude_std_rad
+    if si > 0.0:
+        from beaksense.estimation.observer import observer_design
+
+        d = observer_design(cfg)
+        phi, C = np.array(d.phi), np.array(d.c)
+        gam, dd = np.array(d.gamma), np.array(d.d)
+        g = (gam[:, 0] + gam[:, 2]) * si  # the IMU's noise enters θt and θl alike
+        du = (dd[:, 0] + dd[:, 2]) * si
+        z = np.zeros_like(C)
+        acc = np.zeros((2, 2))
+        for hj in h[::-1].tolist():
+            c = hj * du + z @ g
+            acc += np.outer(c, c)
+            z = hj * C + z @ phi
+        cov += acc
+    return cov
+
+
+def auto_zero_residue_std(
+    cfg: SensorConfig, noise: NoiseLevels, tolerance: float = 1e-9
+) -> tuple[float, float]:
+    """Per-sample 1σ [N·m] of the open-loop residues the auto-zero averages, per gauge: the
+    gauges' noise and, in quadrature, the free-motion model's steady response to the IMU's
+    noise, Σ_k G_k G_kᵀ σ_θ² over its Markov parameters (G_0 = D, G_k = C Φ^{k−1} Γ of
+    :func:`~beaksense.estimation.observer.observer_design`), summed until a term adds less
+    than ``tolerance`` of the total."""
+    v = np.array([noise.gauge1_std_nm**2, noise.gauge2_std_nm**2])
+    si = noise.attitude_std_rad
+    if si > 0.0:
+        from beaksense.estimation.observer import observer_design
+
+        d = observer_design(cfg)
+        phi, C = np.array(d.phi), np.array(d.c)
+        x = (np.array(d.gamma)[:, 0] + np.array(d.gamma)[:, 2]) * si
+        du = (np.array(d.d)[:, 0] + np.array(d.d)[:, 2]) * si
+        acc = du * du
+        for _ in range(1_000_000):
+            term = C @ x
+            acc = acc + term * term
+            x = phi @ x
+            if float(np.max(term * term)) <= tolerance * float(np.max(acc)) and float(
+                np.max(np.abs(x))
+            ) * float(np.max(np.abs(C))) <= 1e-3 * math.sqrt(float(np.max(acc))):
+                break
+        v = v + acc
+    return math.sqrt(v[0]), math.sqrt(v[1])
+
+
 def auto_zero_offset_std(
     cfg: SensorConfig, noise: NoiseLevels, free_motion_s: float | None
 ) -> tuple[float, float]:
     """1σ of the offsets the beaksense auto-zero has removed after ``free_motion_s`` of
-    free motion (None: a long one), per gauge [N·m]; (0, 0) with auto-zero off.
-
-    The offsets are running means of the free-motion residues with weight
-    w_k = max(1/k, T/τ) for the k-th sample (τ = ``offset_memory_s``), the first 8 samples
-    held back: the variance fraction follows v_k = (1 − w_k)² v_{k−1} + w_k².
-    """
-    est = cfg.estimator
-    if est.method != "beaksense" or est.offset_memory_s <= 0.0:
-        return 0.0, 0.0
-    from beaksense.estimation.tracking import DELAY_SAMPLES
-
-    T, w_min = est.sample_period_s, est.sample_period_s / est.offset_memory_s
-    if free_motion_s is None:
-        v = w_min / (2.0 - w_min)  # the exponential memory's steady state
-    else:
-        n = int(free_motion_s / T) - DELAY_SAMPLES
-        if n < 1:
-            return math.inf, math.inf
-        v = 0.0
-        for k in range(1, n + 1):
-            w = max(1.0 / k, w_min)
-            v = (1.0 - w) ** 2 * v + w * w
-    r = math.sqrt(v)
-    return noise.gauge1_std_nm * r, noise.gauge2_std_nm * r
+    free motion (None: a long one), per gauge [N·m]; (0, 0) with auto-zero off: the
+    diagonal of :func:`auto_zero_offset_covariance` (its correlation left out)."""
+    cov = auto_zero_offset_covariance(cfg, noise, free_motion_s)
+    return math.sqrt(cov[0, 0]), math.sqrt(cov[1, 1])
 
 
 def predicted_errors(
@@ -234,6 +438,8 @@ def predicted_errors(
     method: str | None = None,
     attitude_rad: float = 0.0,
     offset_std_nm: tuple[float, float] = (0.0, 0.0),
+    offset_covariance_nm2: ArrayLike | None = None,
+    free_motion_s: float | None = None,
 ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     """Predicted steady-state 1σ of the contact point and of the force (see module doc).
 
@@ -251,6 +457,12 @@ def predicted_errors(
     offset_std_nm : (float, float)
         1σ of the gauge offsets the estimator removed (:func:`auto_zero_offset_std`); an
         offset error is common to every sample of the grasp, so it is not averaged.
+    offset_covariance_nm2 : array_like, optional
+        Their 2×2 covariance instead [N²·m²] (:func:`auto_zero_offset_covariance`: the
+        free-motion model's response to the angle noise makes them correlated).
+    free_motion_s : float, optional
+        Free motion before the grasp [s], over which the tracker's noise level was learned
+        (the spread of the blend, :func:`blend_spread`; None: a long one).
 
     Returns
     -------
@@ -261,31 +473,246 @@ def predicted_errors(
     L, x2 = cfg.length_m, cfg.gauges.x2_m
     rho_g = cfg.linear_density_kg_m * cfg.environment.gravity_m_s2
     s1, s2, st = noise.gauge1_std_nm, noise.gauge2_std_nm, noise.attitude_std_rad
-    var_x = point_variance_per_sample(a, F, x2, L, rho_g, noise, attitude_rad)
-    dF = -rho_g * math.sin(attitude_rad) * (L - x2 / 2.0)
-    w = force_weights(cfg, a.ravel(), method).reshape(*a.shape, 2)
-    p, q = w[..., 0], w[..., 1]
-    r = averaging_fraction(cfg, method)
-    var_F = (p**2 * s1**2 + q**2 * s2**2 + dF**2 * st**2) * r
-    if method == "beaksense":
-        # The modal weights are taken at the fitted x_c, whose error is the memory's
-        # average of the per-sample c·n (c = ∂x_c/∂Γ); F then moves by −γ δx_c with
-        # γ = F (p + q). The settled force averages that once more (a double average).
-        lam = math.exp(-cfg.estimator.sample_period_s / cfg.estimator.point_memory_s)
-        r12 = (1.0 - lam) ** 3 / (1.0 - lam * lam) ** 2
-        r22 = (1.0 - lam) ** 4 * (1.0 + lam * lam) / (1.0 - lam * lam) ** 3
-        c1, c2 = -(a - x2) / (F * x2), a / (F * x2)
-        gamma = F * (p + q)
-        wc = p * c1 * s1**2 + q * c2 * s2**2
-        cc = c1 * c1 * s1**2 + c2 * c2 * s2**2
-        var_F = var_F - 2.0 * gamma * wc * r12 + gamma**2 * cc * r22
+    if offset_covariance_nm2 is None:
+        b1, b2 = offset_std_nm
+        cov = np.diag([b1 * b1, b2 * b2])
     else:
-        gamma = 0.0
-    b1, b2 = offset_std_nm
+        cov = np.asarray(offset_covariance_nm2, dtype=float)
+    r = averaging_fraction(cfg, method)
+    var_x = point_variance(a, F, x2, L, rho_g, noise, r, cov, attitude_rad)
+    dF = -rho_g * math.sin(attitude_rad) * (L - x2 / 2.0)
     c1, c2 = -(a - x2) / (F * x2), a / (F * x2)  # ∂x_c/∂Γ1, ∂x_c/∂Γ2
-    var_x = var_x * r + c1**2 * b1**2 + c2**2 * b2**2
-    var_F = var_F + (p - gamma * c1) ** 2 * b1**2 + (q - gamma * c2) ** 2 * b2**2
+    lam = memory_factor(cfg) if method == "beaksense" else 0.0
+
+    def force_variance(p: NDArray[np.float64], q: NDArray[np.float64]) -> NDArray[np.float64]:
+        var = (p**2 * s1**2 + q**2 * s2**2 + dF**2 * st**2) * r
+        gamma = 0.0
+        if method == "beaksense":
+            # The modal weights are taken at the fitted x_c, whose error is the memory's
+            # average of the per-sample c·n (c = ∂x_c/∂Γ); F then moves by −γ δx_c with
+            # γ = F (p + q). The settled force averages that once more (a double average).
+            r12 = (1.0 - lam) ** 3 / (1.0 - lam * lam) ** 2
+            r22 = (1.0 - lam) ** 4 * (1.0 + lam * lam) / (1.0 - lam * lam) ** 3
+            gamma = F * (p + q)
+            wc = p * c1 * s1**2 + q * c2 * s2**2
+            cc = c1 * c1 * s1**2 + c2 * c2 * s2**2
+            var = var - 2.0 * gamma * wc * r12 + gamma**2 * cc * r22
+        return var + _quadratic(p - gamma * c1, q - gamma * c2, cov)
+
+    if method == "beaksense" and cfg.estimator.force_model == "blend":
+        # the tracker's β at the noise level it learned and the ring power it measures,
+        # both running means: the force's variance averaged over their spread
+        # (:func:`blend_spread`); the V term weighs the fitted point's error
+        # (V = (F (p + q) σ_x)², at the settled σ_x)
+        wm = _modal_weights(cfg, a.ravel()).reshape(*a.shape, 2)
+        via2 = (F * (wm[..., 0] + wm[..., 1])) ** 2 * var_x
+        noise2 = 0.5 * (s1 * s1 + s2 * s2)  # the tracker's one noise level
+        var_F = np.zeros_like(var_x)
+        for noise_factor, power_factor, share in blend_spread(cfg, free_motion_s):
+            w = force_weights(
+                cfg,
+                a.ravel(),
+                method,
+                noise2_nm2=noise2,
+                via2_n2=via2.ravel(),
+                noise_factor=noise_factor,
+                power_factor=power_factor,
+            ).reshape(*a.shape, 2)
+            var_F = var_F + share * force_variance(w[..., 0], w[..., 1])
+    else:
+        w = force_weights(cfg, a.ravel(), method).reshape(*a.shape, 2)
+        var_F = force_variance(w[..., 0], w[..., 1])
     return np.sqrt(var_x), np.sqrt(var_F)
+
+
+def blend_spread(
+    cfg: SensorConfig, free_motion_s: float | None = None, nodes: int = 24
+) -> list[tuple[float, float, float]]:
+    """The spread of the two running means the tracker's blend β is made of, as quadrature
+    nodes (noise-level factor, ring-power factor, weight) whose weights sum to 1.
+
+    β = (σ̂_M² w_m·(w_m − w_s) + V) / P̂ (:func:`~beaksense.estimation.tracking.blend_weight`)
+    divides two estimates: P̂, the mean square of F_static − F_modal over an exponential
+    memory of :data:`~beaksense.estimation.tracking.RING_MEMORY_S` (λ_r = exp(−T/τ_r)), and
+    σ̂_M², the auto-zero's running mean of (Δ³Γ1² + Δ³Γ2²)/40 over the free motion (the
+    weights of :func:`~beaksense.estimation.tracking.running_weight` down to
+    :data:`~beaksense.estimation.tracking.NOISE_MIN_WEIGHT`; 0 spread with a fixed
+    ``gauge_noise_std_nm``). For white Gaussian noise P̂/P is Gamma distributed with mean 1
+    and relative variance v_P = 2 (1 − λ_r)/(1 + λ_r), and σ̂_M²/σ_M² has relative variance
+    v_N = 2.31 Σ h_k² (2.31 = Σ_τ ρ(τ)² for the third difference's autocorrelation ρ, the
+    same for the squares of Gaussian values). Since the least-norm mix minimises the
+    force's variance over β, any spread of β adds to it: |w_m − w_s|² E[(β − β*)²] per
+    sample (with E[1/P̂] > 1/P also a bias of β). ``nodes`` midpoint quantiles of each.
+    """
+    from scipy import stats
+
+    from beaksense.estimation.tracking import (
+        DELAY_SAMPLES,
+        NOISE_MIN_WEIGHT,
+        RING_MEMORY_S,
+        running_weight,
+    )
+
+    est = cfg.estimator
+    T = est.sample_period_s
+    lam_r = math.exp(-T / RING_MEMORY_S)
+    v_p = 2.0 * (1.0 - lam_r) / (1.0 + lam_r)
+    v_n = 0.0
+    if est.gauge_noise_std_nm <= 0.0:
+        if free_motion_s is None:
+            v_n = NOISE_MIN_WEIGHT / (2.0 - NOISE_MIN_WEIGHT)
+        else:
+            m = max(int(free_motion_s / T) - DELAY_SAMPLES - 3, 1)
+            w = np.array([running_weight(float(k), NOISE_MIN_WEIGHT) for k in range(1, m + 1)])
+            keep = np.concatenate((np.cumprod((1.0 - w)[:0:-1])[::-1], [1.0]))
+            v_n = float(np.sum((w * keep) ** 2))
+        v_n *= 2.31
+    u = (np.arange(nodes) + 0.5) / nodes
+    power = stats.gamma.ppf(u, a=1.0 / v_p, scale=v_p)
+    noise = 1.0 + math.sqrt(v_n) * stats.norm.ppf(u) if v_n > 0.0 else np.ones(1)
+    share = 1.0 / (power.size * noise.size)
+    return [(float(n), float(p), share) for n in noise for p in power]
+
+
+def design_errors(
+    cfg: SensorConfig,
+    noise: NoiseLevels,
+    points_m: ArrayLike,
+    push: PushForce,
+    *,
+    method: str | None = None,
+    free_motion_s: float | None = 1.0,
+    attitude_rad: float = 0.0,
+) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
+    """What ``beaksense design`` predicts at contact points: (F [N], σ_x [m], σ_F [N]).
+
+    The force of the push (:class:`PushForce`), and the settled estimate's 1σ of
+    :func:`predicted_errors` with, for the beaksense method, the offsets its auto-zero
+    learned over ``free_motion_s`` of free motion (:func:`auto_zero_offset_covariance`;
+    None: a long one). The noise's share only: the estimator reports these with its
+    model's own 1σ in quadrature (:func:`reported_errors`).
+    """
+    method = method or cfg.estimator.method
+    a = np.asarray(points_m, dtype=float)
+    force = push.force_n(cfg.flexural_rigidity_nm2, a)
+    cov = auto_zero_offset_covariance(
+        cfg.with_values(estimator__method=method), noise, free_motion_s
+    )
+    sx, sf = predicted_errors(
+        cfg,
+        noise,
+        a,
+        force,
+        method=method,
+        attitude_rad=attitude_rad,
+        offset_covariance_nm2=cov,
+        free_motion_s=free_motion_s,
+    )
+    return force, sx, sf
+
+
+def reported_errors(
+    cfg: SensorConfig,
+    point_std_m: ArrayLike,
+    force_std_n: ArrayLike,
+    forces_n: ArrayLike,
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """The 1σ the beaksense estimator reports for a noise σ: with its model's own
+    (``model_point_std_m``, ``model_force_std_fraction``) in quadrature, as the tracker adds
+    it (:func:`beaksense.estimation.tracking.with_model_std`)."""
+    from beaksense.estimation.tracking import with_model_std
+
+    est = cfg.estimator
+    sx, sf, F = np.broadcast_arrays(
+        np.asarray(point_std_m, dtype=float),
+        np.asarray(force_std_n, dtype=float),
+        np.asarray(forces_n, dtype=float),
+    )
+    pairs = [
+        with_model_std(x, f, g, est.model_point_std_m, est.model_force_std_fraction)
+        for x, f, g in zip(
+            sx.ravel().tolist(), sf.ravel().tolist(), F.ravel().tolist(), strict=True
+        )
+    ]
+    out = np.array(pairs, dtype=float).reshape(*sx.shape, 2)
+    return out[..., 0], out[..., 1]
+
+
+def predicted_bias(
+    cfg: SensorConfig,
+    points_m: ArrayLike,
+    forces_n: ArrayLike,
+    *,
+    method: str | None = None,
+    attitude_rad: float = 0.0,
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """The estimator's systematic error from its statics at held contacts: (δx_c [m],
+    δF [N]), estimate minus truth, noise-free and settled.
+
+    The truth is the exact large-deflection statics (:mod:`beaksense.model.elastica`: the
+    frictionless contact's arc length a, its normal force F, the beam's own weight at the
+    clamp's attitude ``attitude_rad``). Its gauge moments go through the estimator's own
+    linear kernel — eqs. 10–12 of :class:`~beaksense.estimation.contact.ContactEstimator`
+    (``paper``) or the tracker's (:class:`~beaksense.estimation.tracking.ContactTracker`,
+    its clamp attitude with the servo's compliance) — which the beaksense method keeps with
+    ``statics = "linear"``, and with ``"auto"`` inside its validity region (taken here
+    as the linear estimate within ``BOUNDARY_MARGIN`` of 1 mm and 1 % of the exact one,
+    the rule the region is built by). With ``"elastica"`` the estimator inverts the exact
+    statics itself: no bias (up to its table's interpolation). Cases the exact statics
+    cannot hold (a load beyond its branch) are nan.
+    """
+    from beaksense.estimation.large_deflection import (
+        BOUNDARY_MARGIN,
+        FORCE_TOLERANCE,
+        POINT_TOLERANCE_M,
+    )
+    from beaksense.model.elastica import ElasticaBeam
+
+    method = method or cfg.estimator.method
+    a, F = np.broadcast_arrays(np.asarray(points_m, dtype=float), np.asarray(forces_n, dtype=float))
+    statics = "linear" if method == "paper" else cfg.estimator.statics
+    if statics == "elastica":
+        return np.zeros(a.shape), np.zeros(a.shape)
+    sol = ElasticaBeam.from_config(cfg).solve(a, F, attitude_rad, strict=False)
+    ok = sol.residual_rad < 1e-9
+    g1 = np.where(ok, sol.gamma1_nm, 0.0)
+    g2 = np.where(ok, sol.gamma2_nm, 0.0)
+    if method == "paper":
+        from beaksense.estimation.contact import ContactEstimator
+
+        x, f, _ = ContactEstimator.from_config(cfg).evaluate_arrays(
+            g1, g2, np.full(a.shape, attitude_rad)
+        )
+    else:
+        from beaksense.estimation.tracking import MIN_FIT_SAMPLES, ContactTracker, TrackerSettings
+
+        tracker = ContactTracker(TrackerSettings.from_config(cfg))
+        c = cfg.estimator.servo_compliance_rad_per_nm
+        xs, fs = [], []
+        for m1, m2 in zip(g1.ravel().tolist(), g2.ravel().tolist(), strict=True):
+            tracker.start()
+            theta_u = attitude_rad - c * m1  # measured, so that the clamp is at the attitude
+            for _ in range(MIN_FIT_SAMPLES):
+                out = tracker.step(m1, m2, theta_u, 1e-4)
+            xs.append(out[0])
+            fs.append(tracker.mean_force_n)
+        x = np.array(xs).reshape(a.shape)
+        f = np.array(fs).reshape(a.shape)
+    bx = np.where(ok, x - a, math.nan)
+    bf = np.where(ok, f - F, math.nan)
+    if statics == "auto":  # the elastica beyond the linear estimate's validity region
+        linear = (np.abs(bx) <= BOUNDARY_MARGIN * POINT_TOLERANCE_M) & (
+            np.abs(bf) <= BOUNDARY_MARGIN * FORCE_TOLERANCE * F
+        )
+        bx = np.where(linear | ~ok, bx, 0.0)
+        bf = np.where(linear | ~ok, bf, 0.0)
+    return bx, bf
+
+
+def _quadratic(u: ArrayLike, v: ArrayLike, cov: NDArray[np.float64]) -> NDArray[np.float64]:
+    """(u, v) Σ (u, v)ᵀ element-wise: the variance of u b1 + v b2 for offsets of covariance Σ."""
+    u, v = np.asarray(u, dtype=float), np.asarray(v, dtype=float)
+    return cov[0, 0] * u * u + 2.0 * cov[0, 1] * u * v + cov[1, 1] * v * v
 
 
 @dataclass(frozen=True)
@@ -339,12 +766,22 @@ __all__ = [
     "METHODS",
     "NoiseLevels",
     "PushForce",
+    "auto_zero_offset_covariance",
     "auto_zero_offset_std",
+    "auto_zero_residue_std",
+    "auto_zero_weights",
     "averaging_fraction",
+    "blend_spread",
     "deflection_limited_force_n",
+    "design_errors",
     "force_weights",
+    "memory_factor",
+    "point_variance",
     "point_variance_per_sample",
+    "predicted_bias",
     "predicted_errors",
+    "reported_errors",
+    "scaled_sensor_model",
     "sensor_model_from_name",
     "variance_fraction",
 ]

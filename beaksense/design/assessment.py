@@ -24,9 +24,11 @@ from beaksense.config import SensorConfig
 from beaksense.design.accuracy import (
     NoiseLevels,
     PushForce,
-    auto_zero_offset_std,
+    auto_zero_offset_covariance,
+    auto_zero_residue_std,
     deflection_limited_force_n,
-    predicted_errors,
+    design_errors,
+    predicted_bias,
 )
 from beaksense.sim.sensors import SensorModel
 
@@ -39,6 +41,9 @@ CUTOFF_FACTOR = 7.0
 CUTOFF_WARNING_FACTOR = 5.0
 #: Contact points of the tables and the figure.
 GRID_POINTS = 41
+#: The auto-zero's open-loop residues this many times the gauges' noise (the IMU's noise
+#: through the free-motion model) make its clip decorrelate the two offsets (warning).
+RESIDUE_WARNING_FACTOR = 30.0
 
 
 def nyquist_rad_s(sample_period_s: float) -> float:
@@ -79,6 +84,15 @@ class DesignAssessment:
         γ by the paper's rule on simulated free motion (None if not computed).
     nearest_contact_m : float or None
         The nearest expected contact the user gave.
+    free_motion_s : float or None
+        Free motion before a grasp the beaksense auto-zero learns its offsets over.
+    point_bias_m : ndarray or None
+        The beaksense estimate's systematic error of x_c from its statics at each point
+        (:func:`~beaksense.design.accuracy.predicted_bias`).
+    offset_covariance_nm2 : ndarray or None
+        Covariance of the auto-zero's offsets (2×2) [N²·m²].
+    residue_std_nm : (float, float) or None
+        Per-sample 1σ of the auto-zero's open-loop residues [N·m].
     warnings : list of str
     """
 
@@ -101,6 +115,9 @@ class DesignAssessment:
     threshold_nm: float | None
     nearest_contact_m: float | None
     free_motion_s: float | None = None
+    point_bias_m: NDArray[np.float64] | None = None
+    offset_covariance_nm2: NDArray[np.float64] | None = None
+    residue_std_nm: tuple[float, float] | None = None
     warnings: list[str] = field(default_factory=list)
 
     @property
@@ -121,6 +138,10 @@ class DesignAssessment:
     def worst_point_std_m(self, method: str) -> float:
         """Largest predicted 1σ of x_c over the grasp zone for ``method``."""
         return float(np.max(self.point_std_m[method]))
+
+    def _bias(self, i: int) -> float:
+        b = self.point_bias_m
+        return 0.0 if b is None else float(b[i])
 
     def config_values(self) -> dict[str, dict[str, float]]:
         """What ``--write`` puts into the configuration: cut-off and threshold."""
@@ -174,10 +195,26 @@ class DesignAssessment:
             f"(paper), {self.worst_point_std_m('beaksense') * 1e3:.3g} mm (beaksense, "
             f"offsets auto-zeroed over {self._free_label}); method configured: {est.method}"
         )
+        cov, res = self.offset_covariance_nm2, self.residue_std_nm
+        if cov is not None and res is not None and cov[0, 0] > 0.0:
+            b1, b2 = math.sqrt(cov[0, 0]), math.sqrt(cov[1, 1])
+            servo = "compliant" if est.servo_compliance_rad_per_nm > 0.0 else "rigid"
+            lines.append(
+                f"auto-zero: offsets 1σ {b1 * 1e6:.3g}, {b2 * 1e6:.3g} µN·m, correlation "
+                f"{cov[0, 1] / (b1 * b2):.2f}; its residues {res[0] * 1e3:.3g}, "
+                f"{res[1] * 1e3:.3g} mN·m per sample (the IMU's noise through the "
+                f"free-motion model, {servo} servo)"
+            )
+        lines.append(
+            f"the estimator reports σ with its model's own in quadrature: "
+            f"{est.model_point_std_m * 1e3:g} mm, {est.model_force_std_fraction * 100:g} % of F; "
+            f"bias bks: the systematic error of x_c with statics {est.statics!r}"
+        )
         lines.append("")
         lines.append(
             f"{'x_c [mm]':>9} {'F [N]':>7} {'F_lim [N]':>9} {'w1 [rad/s]':>10} "
-            f"{'σx paper':>9} {'σx bks':>8} {'σF paper':>9} {'σF bks':>8}   (σx [mm], σF [mN])"
+            f"{'σx paper':>9} {'σx bks':>8} {'σF paper':>9} {'σF bks':>8} {'bias bks':>8}"
+            "   (σx, bias [mm], σF [mN])"
         )
         idx = np.unique(np.linspace(0, self.points_m.size - 1, rows).round().astype(int))
         for i in idx:
@@ -187,7 +224,8 @@ class DesignAssessment:
                 f"{self.point_std_m['paper'][i] * 1e3:9.3f} "
                 f"{self.point_std_m['beaksense'][i] * 1e3:8.3f} "
                 f"{self.force_std_n['paper'][i] * 1e3:9.3f} "
-                f"{self.force_std_n['beaksense'][i] * 1e3:8.3f}"
+                f"{self.force_std_n['beaksense'][i] * 1e3:8.3f} "
+                f"{self._bias(i) * 1e3:8.3f}"
             )
         lines.append("")
         if self.warnings:
@@ -298,7 +336,7 @@ def assess_design(
         Called after each free-motion run (a progress bar).
     free_motion_s : float or None
         Free motion before a grasp, for the beaksense method's online offsets
-        (:func:`~beaksense.design.accuracy.auto_zero_offset_std`; None: a long one).
+        (:func:`~beaksense.design.accuracy.auto_zero_offset_covariance`; None: a long one).
     """
     from beaksense.model.modes import (
         contact_frequency_table,
@@ -311,15 +349,15 @@ def assess_design(
     L, x2 = cfg.length_m, cfg.gauges.x2_m
     T = cfg.estimator.sample_period_s
     points = np.linspace(x2 + 0.005 * (L - x2), L, GRID_POINTS)
-    force = push.force_n(cfg.flexural_rigidity_nm2, points)
     sx, sf = {}, {}
     for method in ("paper", "beaksense"):
-        offsets = auto_zero_offset_std(
-            cfg.with_values(estimator__method=method), noise, free_motion_s
+        force, sx[method], sf[method] = design_errors(
+            cfg, noise, points, push, method=method, free_motion_s=free_motion_s
         )
-        sx[method], sf[method] = predicted_errors(
-            cfg, noise, points, force, method=method, offset_std_nm=offsets
-        )
+    bks = cfg.with_values(estimator__method="beaksense")
+    bias, _ = predicted_bias(bks, points, force)
+    cov = auto_zero_offset_covariance(bks, noise, free_motion_s)
+    residues = auto_zero_residue_std(bks, noise) if cov[0, 0] > 0.0 else None
     freqs = contact_frequency_table(cfg, points / L, 2)
     w_min, w_max, lam_max = first_mode_range(cfg, x2 / L, 1.0)
     nyq = nyquist_rad_s(T)
@@ -345,6 +383,9 @@ def assess_design(
         threshold_nm=gamma,
         nearest_contact_m=nearest_contact_m,
         free_motion_s=free_motion_s,
+        point_bias_m=bias,
+        offset_covariance_nm2=cov,
+        residue_std_nm=residues,
     )
     a.warnings.extend(design_warnings(a, lam_max))
     return a
@@ -414,6 +455,17 @@ def design_warnings(a: DesignAssessment, lam_max: float = math.nan) -> list[str]
             f"[{pts.min():.0f}, {pts.max():.0f}] mm; estimates there are invalid — push less "
             "or use a stiffer rod"
         )
+    res = a.residue_std_nm
+    gauge = max(a.noise.gauge1_std_nm, a.noise.gauge2_std_nm)
+    if res is not None and gauge > 0.0 and max(res) > RESIDUE_WARNING_FACTOR * gauge:
+        out.append(
+            f"auto-zero: its open-loop residues ({max(res) * 1e3:.3g} mN·m per sample) are "
+            f"{max(res) / gauge:.0f}× the gauges' noise — the IMU's noise through the "
+            "free-motion model; the auto-zero clips each gauge's residue on its own, which "
+            "decorrelates the two offsets beyond this prediction (σ up to 2.6× larger, "
+            "benchmarks/design-mc.md): configure the servo's compliance "
+            "(servo_compliance_rad_per_nm), or a quieter IMU"
+        )
     worst = a.worst_point_std_m(est.method)
     if worst > 0.1 * (L - x2):
         out.append(
@@ -426,6 +478,7 @@ def design_warnings(a: DesignAssessment, lam_max: float = math.nan) -> list[str]
 __all__ = [
     "CUTOFF_FACTOR",
     "CUTOFF_WARNING_FACTOR",
+    "RESIDUE_WARNING_FACTOR",
     "DesignAssessment",
     "aliasing_warning",
     "assess_design",

@@ -21,7 +21,11 @@ import numpy as np
 from beaksense.config import SensorConfig
 from beaksense.errors import UsageError
 from beaksense.model.statics import gauge_moments
+from beaksense.recording import Recording
+from beaksense.sim.scenarios import GraspManoeuvre, SimulationResult
 from beaksense.sim.sensors import SensorModel
+from beaksense.sim.servo import ServoParams
+from beaksense.sim.simulator import RawSimulation
 
 #: Time constants of the averaging the records last, so the estimate reaches steady state.
 SETTLE_TIME_CONSTANTS = 8.0
@@ -154,4 +158,385 @@ def monte_carlo_errors(
     )
 
 
-__all__ = ["MonteCarloResult", "monte_carlo_errors"]
+#: Residual gauge offsets drawn per grasp [N·m] (what a zeroing at start-up leaves; the
+#: auto-zero learns them in free motion).
+RESIDUAL_OFFSET_NM = 1e-4
+#: An event detected more than this before the first contact is a false impact [s].
+FALSE_IMPACT_MARGIN_S = 0.02
+
+
+def estimator_config_for_servo(cfg: SensorConfig, servo: ServoParams | None) -> SensorConfig:
+    """``cfg`` with the estimator configured for the simulated servo, as a user of that
+    sensor would: a compliant servo's 1/k_s, c_s and hub inertia
+    (``servo_compliance_rad_per_nm``, ``servo_damping_nms_per_rad``,
+    ``hub_inertia_kg_m2``); a rigid servo (``servo.rigid`` or None) is compliance 0."""
+    if servo is None or servo.rigid:
+        return cfg.with_values(estimator__servo_compliance_rad_per_nm=0.0)
+    return cfg.with_values(
+        estimator__servo_compliance_rad_per_nm=1.0 / servo.stiffness_nm_rad,
+        estimator__servo_damping_nms_per_rad=servo.damping_nms_rad,
+        estimator__hub_inertia_kg_m2=servo.hub_inertia_kg_m2,
+    )
+
+
+def grasp_manoeuvre(free_motion_s: float) -> GraspManoeuvre:
+    """The paper's grasp (:class:`~beaksense.sim.scenarios.GraspManoeuvre` defaults) with
+    the rest before the move lengthened so that the first contact comes after
+    ``free_motion_s`` of free motion (the auto-zero's learning time that
+    ``beaksense design --free-motion-s`` assumes).
+
+    Raises
+    ------
+    UsageError
+        ``free_motion_s`` shorter than the move to the object itself.
+    """
+    man = GraspManoeuvre()
+    ramp = min(man.ramp_rad, man.open_angle_rad - man.contact_angle_rad)
+    # speed-up over the ramp (a cubic smoothstep of the rate: 2 ramp / rate), then cruise
+    move_s = 2.0 * ramp / man.closing_rate_rad_s
+    move_s += (man.open_angle_rad - man.contact_angle_rad - ramp) / man.closing_rate_rad_s
+    if not free_motion_s > move_s:
+        raise UsageError(
+            f"free motion {free_motion_s:g} s is shorter than the move to the object "
+            f"({move_s:.3g} s)"
+        )
+    return replace(man, pre_hold_s=free_motion_s - move_s)
+
+
+@dataclass(frozen=True)
+class GraspMonteCarloResult:
+    """The estimator's events over noisy readings of one simulated grasp.
+
+    Attributes
+    ----------
+    point_m, force_n : float
+        The true contact point [m] and held force at the end [N].
+    first_contact_s : float
+        The simulated first contact [s].
+    grasps : int
+        Noise draws (each a full record: free motion, impact, push, hold).
+    estimates : int
+        Grasps whose contact event ended with a valid settled estimate.
+    point_std_m, force_std_n : float
+        Sample standard deviations of the settled estimates over those grasps.
+    point_bias_m, force_bias_n : float
+        Mean settled estimate minus the truth.
+    reported_point_std_m, reported_force_std_n : float
+        The mean of the 1σ the estimator reported with its settled estimates (the noise's
+        and the model's own, ``model_point_std_m``, ``model_force_std_fraction``).
+    false_impacts : tuple of (int, float)
+        (seed, time [s]) of every event detected before the first contact (less
+        :data:`FALSE_IMPACT_MARGIN_S`).
+    extra_events : tuple of (int, float)
+        (seed, time [s]) of every event after the grasp's first one (a release and a new
+        impact while the object is held).
+    points_m, forces_n : ndarray
+        The settled estimates, per valid grasp.
+    """
+
+    point_m: float
+    force_n: float
+    first_contact_s: float
+    grasps: int
+    estimates: int
+    point_std_m: float
+    force_std_n: float
+    point_bias_m: float
+    force_bias_n: float
+    reported_point_std_m: float
+    reported_force_std_n: float
+    false_impacts: tuple[tuple[int, float], ...]
+    extra_events: tuple[tuple[int, float], ...]
+    points_m: np.ndarray
+    forces_n: np.ndarray
+
+
+def grasp_readings(
+    cfg: SensorConfig,
+    sensors: SensorModel,
+    raw: RawSimulation,
+    seed: int,
+    residual_offset_std_nm: float = RESIDUAL_OFFSET_NM,
+) -> Recording:
+    """One noisy reading of a simulated run: ``sensors`` seeded with ``seed``, the gauges
+    saturating at ``[gauges] range_nm``, plus residual offsets of 1σ
+    ``residual_offset_std_nm`` drawn from the seed."""
+    rng = np.random.default_rng(10_000 + seed)
+    b1, b2 = (float(v) for v in rng.normal(0.0, residual_offset_std_nm, 2))
+    full = cfg.gauges.range_nm
+    model = replace(
+        sensors,
+        seed=seed,
+        gauge1=replace(sensors.gauge1, offset_nm=sensors.gauge1.offset_nm + b1, full_scale_nm=full),
+        gauge2=replace(sensors.gauge2, offset_nm=sensors.gauge2.offset_nm + b2, full_scale_nm=full),
+    )
+    theta_l = np.full(raw.t_s.size, raw.theta_l_rad)
+    g1, g2, tm, tl = model.read(cfg, raw.gamma1_nm, raw.gamma2_nm, raw.theta_motor_rad, theta_l)
+    return Recording.from_arrays(raw.t_s, g1, g2, tm, tl, source="<grasp Monte Carlo>")
+
+
+def grasp_monte_carlo(
+    cfg: SensorConfig,
+    sensors: SensorModel,
+    point_m: float,
+    push_rad: float,
+    *,
+    grasps: int = 100,
+    first_seed: int = 0,
+    servo: ServoParams | None = None,
+    free_motion_s: float = 1.0,
+    residual_offset_std_nm: float = RESIDUAL_OFFSET_NM,
+    beam: str = "linear",
+    simulation: SimulationResult | None = None,
+    configure_servo: bool = True,
+) -> GraspMonteCarloResult:
+    """The configured estimator (:func:`beaksense.estimation.pipeline.run_batch`) on
+    ``grasps`` noisy readings of one FE grasp.
+
+    The FE simulator (:func:`beaksense.sim.scenarios.simulate_grasp`, compiled kernel
+    when numba is installed) runs the paper's manoeuvre once — free motion for
+    ``free_motion_s``, the impact at ``point_m`` at 1 rad/s, the push of ``push_rad``, a
+    2 s hold — and each grasp reads it through ``sensors`` with its own seed and
+    residual offsets (:func:`grasp_readings`): the estimator's response to the noise, its
+    impact detection and auto-zero included. The settled estimate of the grasp's event
+    (the first from the first contact on) is compared with the truth at the end.
+
+    Parameters
+    ----------
+    cfg : SensorConfig
+        The sensor; its estimator is configured for ``servo``
+        (:func:`estimator_config_for_servo`) before it runs.
+    sensors : SensorModel
+        Noise model (its seed and full scale are replaced per grasp).
+    point_m, push_rad : float
+        Contact point x_c [m] and the motor's push past first contact [rad].
+    grasps, first_seed : int
+        Noise draws, seeded ``first_seed`` … ``first_seed + grasps − 1``.
+    servo : ServoParams, optional
+        The simulated servo (default :class:`~beaksense.sim.servo.ServoParams`: compliant).
+    free_motion_s : float
+        Free motion before the first contact [s] (:func:`grasp_manoeuvre`).
+    residual_offset_std_nm : float
+        1σ of the residual gauge offsets per grasp [N·m].
+    beam : str
+        The simulator's beam, ``"linear"`` or ``"nonlinear"`` (geometrically exact).
+    simulation : SimulationResult, optional
+        A run to read instead of simulating one (same ``cfg``, servo and point).
+    configure_servo : bool
+        Configure the estimator for ``servo`` (default); False runs ``cfg``'s estimator as
+        it is (a servo it does not know of).
+    """
+    from beaksense.estimation.pipeline import run_batch
+    from beaksense.sim.scenarios import simulate_grasp
+    from beaksense.sim.simulator import SimulationParams
+
+    servo = ServoParams() if servo is None else servo
+    if configure_servo:
+        cfg = estimator_config_for_servo(cfg, servo)
+    if simulation is None:
+        params = SimulationParams(servo=servo)
+        simulation = simulate_grasp(
+            cfg,
+            point_m,
+            push_rad,
+            params=params,
+            manoeuvre=grasp_manoeuvre(free_motion_s),
+            beam=beam,
+        )
+    t_contact = simulation.first_contact_time_s
+    assert t_contact is not None  # simulate_grasp raises without a contact
+    xs, fs, sx, sf = [], [], [], []
+    false: list[tuple[int, float]] = []
+    extra: list[tuple[int, float]] = []
+    for seed in range(first_seed, first_seed + grasps):
+        rec = grasp_readings(cfg, sensors, simulation.raw, seed, residual_offset_std_nm)
+        events = run_batch(cfg, rec).events
+        early = [e for e in events if e.impact_time_s < t_contact - FALSE_IMPACT_MARGIN_S]
+        grasp = [e for e in events if e.impact_time_s >= t_contact - FALSE_IMPACT_MARGIN_S]
+        false.extend((seed, e.impact_time_s) for e in early)
+        extra.extend((seed, e.impact_time_s) for e in grasp[1:])
+        if grasp and grasp[0].valid:
+            e = grasp[0]
+            xs.append(e.contact_point_m)
+            fs.append(e.force_n)
+            sx.append(e.contact_point_std_m)
+            sf.append(e.force_std_n)
+    x, f = np.array(xs, dtype=float), np.array(fs, dtype=float)
+    truth_point = point_m
+    if beam != "linear":  # the contact slides: its arc length at the end is the truth
+        truth_point = float(simulation.contact_arc_length_m[-1])
+    force = simulation.final_force_n
+    n = x.size
+    return GraspMonteCarloResult(
+        point_m=truth_point,
+        force_n=force,
+        first_contact_s=t_contact,
+        grasps=grasps,
+        estimates=n,
+        point_std_m=float(np.std(x, ddof=1)) if n > 1 else math.nan,
+        force_std_n=float(np.std(f, ddof=1)) if n > 1 else math.nan,
+        point_bias_m=float(np.mean(x) - truth_point) if n else math.nan,
+        force_bias_n=float(np.mean(f) - force) if n else math.nan,
+        reported_point_std_m=float(np.mean(sx)) if n else math.nan,
+        reported_force_std_n=float(np.mean(sf)) if n else math.nan,
+        false_impacts=tuple(false),
+        extra_events=tuple(extra),
+        points_m=x,
+        forces_n=f,
+    )
+
+
+def std_relative_error(samples: np.ndarray) -> float:
+    """The relative standard error of a sample standard deviation, from the sample's own
+    kurtosis κ: √((κ − 1)/(4 n)) (1/√(2n) for Gaussian samples)."""
+    x = np.asarray(samples, dtype=float)
+    n = x.size
+    if n < 4:
+        return math.inf
+    d = x - x.mean()
+    m2 = float(np.mean(d * d))
+    kurt = float(np.mean(d**4)) / (m2 * m2) if m2 > 0.0 else 3.0
+    return math.sqrt(max(kurt - 1.0, 0.0) / (4.0 * n))
+
+
+@dataclass(frozen=True)
+class DesignCheck:
+    """``beaksense design``'s prediction at one contact beside the grasp Monte Carlo.
+
+    Attributes
+    ----------
+    point_m, force_n : float
+        The contact point [m] and the push model's force there [N].
+    point_std_m, force_std_n : float
+        Predicted 1σ of the settled estimate (noise only,
+        :func:`~beaksense.design.accuracy.design_errors`).
+    reported_point_std_m, reported_force_std_n : float
+        The same with the model's own 1σ, as the estimator reports it.
+    point_bias_m, force_bias_n : float
+        Predicted systematic error of the statics
+        (:func:`~beaksense.design.accuracy.predicted_bias`).
+    mc : GraspMonteCarloResult
+    """
+
+    point_m: float
+    force_n: float
+    point_std_m: float
+    force_std_n: float
+    reported_point_std_m: float
+    reported_force_std_n: float
+    point_bias_m: float
+    force_bias_n: float
+    mc: GraspMonteCarloResult
+
+    @property
+    def point_ratio(self) -> float:
+        """Monte Carlo σ of x_c over the predicted one."""
+        return self.mc.point_std_m / self.point_std_m
+
+    @property
+    def force_ratio(self) -> float:
+        """Monte Carlo σ of F over the predicted one."""
+        return self.mc.force_std_n / self.force_std_n
+
+    @property
+    def point_ratio_error(self) -> float:
+        """The Monte Carlo's relative sampling error of its σ of x_c (1σ)."""
+        return std_relative_error(self.mc.points_m)
+
+    @property
+    def force_ratio_error(self) -> float:
+        """The Monte Carlo's relative sampling error of its σ of F (1σ)."""
+        return std_relative_error(self.mc.forces_n)
+
+    @property
+    def predicted_total_m(self) -> float:
+        """√(bias² + σ²) of x_c predicted [m]."""
+        return math.hypot(self.point_bias_m, self.point_std_m)
+
+    @property
+    def total_m(self) -> float:
+        """The Monte Carlo's RMS error of x_c, √(bias² + σ²) [m]."""
+        return math.hypot(self.mc.point_bias_m, self.mc.point_std_m)
+
+
+def check_design(
+    cfg: SensorConfig,
+    sensors: SensorModel,
+    points_m: list[float] | tuple[float, ...],
+    push_rad: float,
+    *,
+    servo: ServoParams | None = None,
+    grasps: int = 100,
+    first_seed: int = 0,
+    free_motion_s: float = 1.0,
+    beam: str = "linear",
+    configure_servo: bool = True,
+) -> list[DesignCheck]:
+    """``beaksense design``'s predicted 1σ and bias against :func:`grasp_monte_carlo` at
+    each contact point, for the servo ``servo`` (default compliant): the estimator is
+    configured for it (:func:`estimator_config_for_servo`) and the prediction's push force
+    uses its stiffness (∞ for a rigid servo). Each point draws its own seeds
+    (``first_seed + i · grasps`` on), so that the points are independent samples. With
+    ``configure_servo`` False the estimator runs ``cfg`` as it is, and so does the
+    prediction (the servo's stiffness still sets the push force).
+    """
+    from beaksense.design.accuracy import (
+        NoiseLevels,
+        PushForce,
+        design_errors,
+        predicted_bias,
+        reported_errors,
+    )
+
+    servo = ServoParams() if servo is None else servo
+    configured = estimator_config_for_servo(cfg, servo) if configure_servo else cfg
+    push = PushForce(push_rad, math.inf if servo.rigid else servo.stiffness_nm_rad)
+    noise = NoiseLevels.from_sensor_model(sensors)
+    a = np.asarray(points_m, dtype=float)
+    force, sx, sf = design_errors(configured, noise, a, push, free_motion_s=free_motion_s)
+    rx, rf = reported_errors(configured, sx, sf, force)
+    bx, bf = predicted_bias(configured, a, force)
+    out = []
+    for i, point in enumerate(a.tolist()):
+        mc = grasp_monte_carlo(
+            cfg,
+            sensors,
+            point,
+            push_rad,
+            grasps=grasps,
+            first_seed=first_seed + i * grasps,
+            servo=servo,
+            free_motion_s=free_motion_s,
+            beam=beam,
+            configure_servo=configure_servo,
+        )
+        out.append(
+            DesignCheck(
+                point,
+                float(force[i]),
+                float(sx[i]),
+                float(sf[i]),
+                float(rx[i]),
+                float(rf[i]),
+                float(bx[i]),
+                float(bf[i]),
+                mc,
+            )
+        )
+    return out
+
+
+__all__ = [
+    "FALSE_IMPACT_MARGIN_S",
+    "RESIDUAL_OFFSET_NM",
+    "DesignCheck",
+    "GraspMonteCarloResult",
+    "MonteCarloResult",
+    "check_design",
+    "estimator_config_for_servo",
+    "grasp_manoeuvre",
+    "grasp_monte_carlo",
+    "grasp_readings",
+    "monte_carlo_errors",
+    "std_relative_error",
+]

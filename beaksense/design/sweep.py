@@ -223,7 +223,7 @@ def run_task(task: SweepTask) -> dict[str, Any]:
     from beaksense.config import config_from_mapping
     from beaksense.design.accuracy import (
         NoiseLevels,
-        auto_zero_offset_std,
+        auto_zero_offset_covariance,
         predicted_errors,
         sensor_model_from_name,
     )
@@ -240,8 +240,15 @@ def run_task(task: SweepTask) -> dict[str, Any]:
     result = run_batch(cfg, sim.recording)
     force = sim.final_force_n
     noise = NoiseLevels.from_sensor_model(sensors)
-    offsets = auto_zero_offset_std(cfg, noise, sim.first_contact_time_s)
-    sx, sf = predicted_errors(cfg, noise, task.contact_point_m, force, offset_std_nm=offsets)
+    offsets = auto_zero_offset_covariance(cfg, noise, sim.first_contact_time_s)
+    sx, sf = predicted_errors(
+        cfg,
+        noise,
+        task.contact_point_m,
+        force,
+        offset_covariance_nm2=offsets,
+        free_motion_s=sim.first_contact_time_s,
+    )
     row: dict[str, Any] = {
         "key": task.key,
         "design": task.design,
