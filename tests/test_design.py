@@ -17,6 +17,7 @@ from beaksense.design.accuracy import (
     NoiseLevels,
     PushForce,
     deflection_limited_force_n,
+    design_errors,
     predicted_bias,
     predicted_errors,
     sensor_model_from_name,
@@ -214,7 +215,7 @@ def test_optimiser_best_design_meets_its_constraints_checked_independently():
         ref, noise, band, max_mass_kg=0.004, diameters_m=np.geomspace(1e-3, 5e-3, 12)
     )
     best = res.best
-    assert best is not None and best.worst_point_std_m < res.reference.worst_point_std_m
+    assert best is not None and best.worst_total_error_m < res.reference.worst_total_error_m
     m = MATERIALS[best.material]
     cfg = SensorConfig().with_values(
         beam__length_m=best.length_m,
@@ -224,16 +225,22 @@ def test_optimiser_best_design_meets_its_constraints_checked_independently():
         gauges__x2_m=best.x2_m,
     )
     assert cfg.beam.mass <= 0.004
+    # the band inside the grasp zone by the estimator's allowance
+    tol = cfg.estimator.grasp_zone_tolerance_m
+    assert best.x2_m <= band[0] - tol + 1e-12 and best.length_m >= band[1] + tol - 1e-12
     lo, hi, _ = first_mode_range(cfg, best.x2_m / best.length_m, 1.0)
     assert hi < math.pi / 0.005 and lo / 7 >= 15.0
     points = np.linspace(*band, 25)
     forces = PushForce().force_n(cfg.flexural_rigidity_nm2, points)
     for a, f in zip(points, forces, strict=True):
         assert abs(static_contact(cfg, a, f).tip_deflection_m) <= 0.1 * cfg.length_m + 1e-12
-    # the objective: the design module's prediction, with the noise scaled by E·Z
+    # the objective: `beaksense design`'s own 1σ (noise scaled by E·Z) and the statics' bias
     z = lambda c: c.beam.youngs_modulus_pa * math.pi * c.beam.diameter_m**3 / 32  # noqa: E731
-    sx, _ = predicted_errors(cfg, noise.scaled(z(cfg) / z(ref)), points, forces)
+    _, sx, _ = design_errors(cfg, noise.scaled(z(cfg) / z(ref)), points, PushForce())
+    bx, _ = predicted_bias(cfg, points, forces)
     assert best.worst_point_std_m == pytest.approx(float(np.max(sx)), rel=1e-9)
+    total = float(np.max(np.hypot(sx, bx)))
+    assert best.worst_total_error_m == pytest.approx(total, rel=1e-9)
 
 
 def test_optimiser_reference_is_the_design_prediction_and_more_mass_never_hurts():
@@ -244,15 +251,13 @@ def test_optimiser_reference_is_the_design_prediction_and_more_mass_never_hurts(
     grid = np.geomspace(1e-3, 6e-3, 10)
     light = optimise_design(ref, noise, ref.grasp_zone_m, max_mass_kg=0.002, diameters_m=grid)
     heavy = optimise_design(ref, noise, ref.grasp_zone_m, max_mass_kg=0.006, diameters_m=grid)
-    assert heavy.best.worst_point_std_m <= light.best.worst_point_std_m
+    assert heavy.best.worst_total_error_m <= light.best.worst_total_error_m
     points = np.linspace(*ref.grasp_zone_m, 25)
-    sx, _ = predicted_errors(
-        ref, noise, points, PushForce().force_n(ref.flexural_rigidity_nm2, points)
-    )
+    _, sx, _ = design_errors(ref, noise, points, PushForce())
     assert heavy.reference.worst_point_std_m == pytest.approx(float(np.max(sx)), rel=1e-9)
     # the Pareto front gets lighter as it gets worse
     masses = [k.mass_kg for k in heavy.pareto]
-    errors = [k.worst_point_std_m for k in heavy.pareto]
+    errors = [k.worst_total_error_m for k in heavy.pareto]
     assert masses == sorted(masses) and errors == sorted(errors, reverse=True)
 
 
@@ -391,6 +396,53 @@ def test_linear_statics_bias_matches_the_exact_fe_beam_and_elastica_has_none():
     assert float(predicted_bias(cfg.with_values(estimator__statics="linear"), a, force)[0]) > (
         0.7e-3
     )
+
+
+def test_optimiser_objective_includes_the_statics_bias():
+    """With linear statics the bias enters the objective (total > σ), and the screen's
+    dimensionless bias agrees with the exact one; the elastica statics have none."""
+    from beaksense.design.optimise import optimise_design
+
+    noise = NoiseLevels.from_sensor_model(sensor_model_from_name("typical"))
+    grid = np.geomspace(2e-3, 5e-3, 8)
+    band = (0.09, 0.24)
+    linear = SensorConfig().with_values(estimator__statics="linear")
+    res = optimise_design(
+        linear, noise, band, max_mass_kg=0.0055, diameters_m=grid, materials=("peek",)
+    )
+    best = res.best
+    assert best.worst_bias_m > 0.2e-3
+    assert best.worst_total_error_m > 1.05 * best.worst_point_std_m
+    # the screen's bias (every candidate) against the exact one (the evaluated ones)
+    screened = {(k.diameter_m, k.length_m, k.x2_m): k for k in res.candidates if not k.exact}
+    assert screened  # most candidates keep the screen's figures
+    ref = res.reference
+    assert ref.worst_bias_m == pytest.approx(0.506e-3, rel=0.05)
+    elastica = optimise_design(
+        SensorConfig(), noise, band, max_mass_kg=0.0055, diameters_m=grid, materials=("peek",)
+    )
+    assert elastica.best.worst_bias_m == 0.0
+    # the bias moves the pick to a stiffer rod (less deflection)
+    assert best.diameter_m > elastica.best.diameter_m
+
+
+def test_screen_bias_table_matches_the_exact_bias():
+    from beaksense.design.optimise import _screen_bias
+
+    cfg = SensorConfig().with_values(estimator__statics="linear")
+    a = np.linspace(0.09, 0.29, 8)  # (at the tip itself the estimator reads the tip)
+    F = PushForce().force_n(cfg.flexural_rigidity_nm2, a)
+    exact, _ = predicted_bias(cfg, a, F)
+    screen = _screen_bias(
+        "linear",
+        a[None, :],
+        F[None, :],
+        np.array([cfg.flexural_rigidity_nm2]),
+        np.array([cfg.length_m]),
+        np.array([cfg.gauges.x2_m]),
+    )[0]
+    # the screen leaves out the weight (ρ g L³/EI = 0.087 on the prototype)
+    np.testing.assert_allclose(screen, np.abs(exact), rtol=0.15, atol=0.02e-3)
 
 
 # --- design against a Monte Carlo of the estimator on FE grasps --------------------------

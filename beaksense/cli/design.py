@@ -253,7 +253,8 @@ def sweep_cmd(
 @click.option(
     "--band-mm",
     default=None,
-    help="Grasp band LO,HI [mm] the design must cover (default: the config's [x2, L]).",
+    help="Grasp band LO,HI [mm] the design must cover (default: the config's [x2, L] "
+    "within grasp_zone_tolerance_m, the contacts it can measure).",
 )
 @click.option(
     "--max-mass-g",
@@ -289,6 +290,12 @@ def sweep_cmd(
     help="Comma-separated material keys (peek, cfrp, gfrp, steel, niti; default all).",
 )
 @click.option(
+    "--free-motion-s",
+    default=1.0,
+    show_default=True,
+    help="Free motion before a grasp [s], for the auto-zero's offsets (as for `design`).",
+)
+@click.option(
     "--out",
     "out_dir",
     type=click.Path(file_okay=False, path_type=Path),
@@ -305,19 +312,24 @@ def optimise_cmd(
     servo_stiffness: float,
     max_force_n: float | None,
     materials: str | None,
+    free_motion_s: float,
     out_dir: Path | None,
 ) -> None:
-    """Choose x2, diameter, length and material minimising the worst predicted 1σ of x_c
-    over a grasp band, under mass, frequency (Nyquist, cut-off) and deflection limits.
+    """Choose x2, diameter, length and material minimising the worst predicted total error
+    √(bias² + σ²) of x_c over a grasp band, under mass, frequency (Nyquist, cut-off) and
+    deflection limits.
 
-    The gauges' strain noise is kept: the noise model (in N·m on the --config rod) is
-    scaled by E·Z of each candidate section.
+    σ is `beaksense design`'s 1σ, the bias the configured statics' systematic error. The
+    gauges' strain noise is kept: the noise model (in N·m on the --config rod) is scaled by
+    E·Z of each candidate section.
     """
     from beaksense.design.accuracy import NoiseLevels, PushForce
     from beaksense.design.optimise import optimise_design
 
     cfg = _load(config_path)
-    band = _band(band_mm, "--band-mm") or cfg.grasp_zone_m
+    # default: the contacts the configured rod can measure, its zone within the tolerance
+    tol = cfg.estimator.grasp_zone_tolerance_m
+    band = _band(band_mm, "--band-mm") or (cfg.gauges.x2_m + tol, cfg.length_m - tol)
     mass = cfg.beam.mass if max_mass_g is None else max_mass_g * 1e-3
     names = None if materials is None else tuple(m.strip().lower() for m in materials.split(","))
     try:
@@ -330,6 +342,7 @@ def optimise_cmd(
             push=PushForce(math.radians(push_deg), servo_stiffness),
             max_force_n=max_force_n,
             materials=names,
+            free_motion_s=free_motion_s,
         )
     except BeaksenseError as exc:
         raise click.ClickException(str(exc)) from exc
@@ -341,10 +354,13 @@ def optimise_cmd(
         out_dir.mkdir(parents=True, exist_ok=True)
         (out_dir / "optimise.txt").write_text(text + "\n", encoding="utf-8")
         result.figure().savefig(out_dir / "pareto.png", dpi=110)
-        rows = ["material,diameter_m,length_m,x2_m,mass_kg,worst_point_std_m"]
+        rows = [
+            "material,diameter_m,length_m,x2_m,mass_kg,worst_total_error_m,"
+            "worst_point_std_m,worst_bias_m"
+        ]
         rows += [
             f"{k.material},{k.diameter_m:.6g},{k.length_m:.6g},{k.x2_m:.6g},{k.mass_kg:.6g},"
-            f"{k.worst_point_std_m:.6g}"
+            f"{k.worst_total_error_m:.6g},{k.worst_point_std_m:.6g},{k.worst_bias_m:.6g}"
             for k in result.pareto
         ]
         (out_dir / "pareto.csv").write_text("\n".join(rows) + "\n", encoding="utf-8")

@@ -1,12 +1,26 @@
 """Choose a rod: x2, diameter, length and material that minimise the worst-case predicted
-contact-point error over a grasp band, under constraints.
+total contact-point error over a grasp band, under constraints.
 
 Design variables: the second gauge position x2, the rod diameter d (solid round), the
 free length L and the material (:data:`beaksense.design.materials.MATERIALS`). For each
-candidate the objective is the largest predicted 1σ of x_c over the requested band
-[a_lo, a_hi] (:func:`beaksense.design.accuracy.point_variance_per_sample` with the
-estimator's averaging), with the force of the grasp from the push model
-(:class:`~beaksense.design.accuracy.PushForce`).
+candidate the objective is the largest predicted total error of x_c over the requested
+band [a_lo, a_hi], √(b² + σ²): b the estimator's systematic error from its statics
+(:func:`beaksense.design.accuracy.predicted_bias`: the linear statics' error against the
+exact large-deflection statics with ``statics = "linear"``, and inside the linear region
+with ``"auto"``; none with ``"elastica"``) and σ the settled estimate's 1σ as
+``beaksense design`` predicts it (:func:`beaksense.design.accuracy.point_variance`, the
+estimator's averaging and the offsets its auto-zero learned over ``free_motion_s``), with
+the force of the grasp from the push model (:class:`~beaksense.design.accuracy.PushForce`).
+
+**Two stages.** The whole grid is screened with the closed forms vectorised: σ with the
+offsets' white share (the gauges' noise, Σ h² σ²) and b from a dimensionless table of the
+linear statics' error (the elastica without weight, :func:`_linear_bias_table`). The
+best :data:`EXACT_CANDIDATES` of the screen, the best :data:`EXACT_PER_MATERIAL` of each
+material and the screen's Pareto front are then evaluated exactly, each as its own sensor
+configuration: the offsets' covariance through its free-motion model (the IMU's noise,
+:func:`~beaksense.design.accuracy.auto_zero_offset_covariance`) and its bias from the
+exact statics. The best design, the best per material and the Pareto front are taken
+from these exact figures.
 
 **Gauge noise on another rod.** The same gauges and amplifier have the same *strain*
 noise. The moment noise of a section is then σ_M = σ_ε E Z with Z = π d³/32 (surface
@@ -23,16 +37,19 @@ is scaled by (E Z)/(E Z)_ref: a stiffer rod gives more force but also more momen
 * deflection: at the largest expected force (the push force, or ``max_force_n``) the tip
   deflects at most 10 % of L at every contact point of the band (the estimator's
   validity check);
-* geometry: x2 ≤ a_lo (the band lies in the grasp zone) and L ≥ a_hi.
+* geometry: x2 ≤ a_lo − t and L ≥ a_hi + t, t = ``grasp_zone_tolerance_m``: the band
+  lies in the grasp zone with the estimator's allowance (a contact within t of x2 reads as
+  x2, never valid; one at the very tip of a frictionless rod slides off it).
 
-The search is exhaustive on a grid (vectorised; ~10⁵ candidates in about a second): the
+The screen is exhaustive on a grid (vectorised; ~10⁵ candidates in about a second): the
 first contact mode's βL(λ) is tabulated once, since ω1 = (βL)² √(EI/ρ)/L² for every rod.
 """
 
 from __future__ import annotations
 
+import functools
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -42,8 +59,11 @@ from beaksense.config import SensorConfig
 from beaksense.design.accuracy import (
     NoiseLevels,
     PushForce,
+    auto_zero_offset_covariance,
+    auto_zero_weights,
     averaging_fraction,
-    point_variance_per_sample,
+    point_variance,
+    predicted_bias,
 )
 from beaksense.design.assessment import CUTOFF_FACTOR, nyquist_rad_s
 from beaksense.design.materials import MATERIALS, Material
@@ -54,6 +74,12 @@ if TYPE_CHECKING:
 
 _LAMBDA_TABLE_POINTS = 400
 BAND_POINTS = 25
+#: Candidates of the screen evaluated exactly: the best overall and per material.
+EXACT_CANDIDATES = 24
+EXACT_PER_MATERIAL = 4
+#: Total errors within this fraction of each other count as equal (far below the
+#: prediction's own accuracy): among them the lightest design wins.
+TIE_FRACTION = 0.01
 
 
 def _first_mode_table() -> tuple[NDArray[np.float64], NDArray[np.float64]]:
@@ -61,6 +87,14 @@ def _first_mode_table() -> tuple[NDArray[np.float64], NDArray[np.float64]]:
 
     lam = np.linspace(0.01, 1.0, _LAMBDA_TABLE_POINTS)
     return lam, np.array([contact_mode_roots(x, 1)[0] ** 2 for x in lam])
+
+
+def section_scale(cfg: SensorConfig, reference: SensorConfig) -> float:
+    """(E Z)/(E Z)_ref: the factor from the reference rod's gauge noise in N·m to this one's
+    for the same strain noise (Z = π d³/32 of the section)."""
+    return (cfg.beam.youngs_modulus_pa * _section_modulus(cfg)) / (
+        reference.beam.youngs_modulus_pa * _section_modulus(reference)
+    )
 
 
 def _section_modulus(cfg: SensorConfig) -> float:
@@ -84,13 +118,31 @@ class Candidate:
     omega1_max_rad_s: float
     max_tip_deflection_fraction: float
     feasible: bool
+    worst_bias_m: float = 0.0
+    worst_total_error_m: float = math.nan
+    exact: bool = False
+
+    def config(self, cfg: SensorConfig) -> SensorConfig:
+        """The candidate as a sensor configuration: ``cfg`` with its rod and x2."""
+        m = MATERIALS[self.material]
+        return cfg.with_values(
+            beam__length_m=self.length_m,
+            beam__diameter_m=self.diameter_m,
+            beam__second_moment_m4=None,
+            beam__youngs_modulus_pa=m.youngs_modulus_pa,
+            beam__mass_kg=self.mass_kg,
+            beam__linear_density_kg_m=None,
+            gauges__x2_m=self.x2_m,
+        )
 
     def config_toml(self, cfg: SensorConfig) -> str:
         """The ``[beam]``, ``[gauges]`` and ``[estimator]`` lines of this design."""
         m = MATERIALS[self.material]
         return "\n".join(
             [
-                f"# {m.label}: worst predicted 1σ of x_c {self.worst_point_std_m * 1e3:.3g} mm",
+                f"# {m.label}: worst predicted total error of x_c "
+                f"{self.worst_total_error_m * 1e3:.3g} mm (1σ "
+                f"{self.worst_point_std_m * 1e3:.3g} mm, bias {self.worst_bias_m * 1e3:.3g} mm)",
                 "[beam]",
                 f"length_m = {self.length_m:.4g}",
                 f"diameter_m = {self.diameter_m:.4g}",
@@ -114,14 +166,15 @@ class OptimisationResult:
     Attributes
     ----------
     candidates : list of Candidate
-        Every feasible candidate.
+        Every feasible candidate (with the screen's figures, or the exact ones where it
+        was evaluated exactly: ``Candidate.exact``).
     best : Candidate or None
-        Smallest worst-case error among the feasible ones.
+        Smallest worst-case total error among the exactly evaluated feasible ones.
     best_by_material : dict of str -> Candidate
     pareto : list of Candidate
-        Feasible candidates no other beats in both mass and error, by mass.
+        Exactly evaluated candidates no other beats in both mass and total error, by mass.
     reference : Candidate
-        The reference configuration evaluated the same way.
+        The reference configuration evaluated the same way (exactly).
     band_m : tuple of float
     constraints : dict
     tried : int
@@ -148,15 +201,19 @@ class OptimisationResult:
             f"{c['nyquist_rad_s']:.0f} rad/s, ω1,min/{CUTOFF_FACTOR:g} ≥ "
             f"{c['min_cutoff_rad_s']:g} rad/s, tip deflection ≤ 10 % L at "
             f"{c['force_label']}; push {c['push_deg']:g}°, k_s = {c['servo']:g} N·m/rad",
+            f"objective: the worst total error √(bias² + σ²) of x_c over the band (statics "
+            f"{c['statics']!r}, offsets auto-zeroed over {c['free_motion_label']})",
             "",
             f"{'material':>8} {'d [mm]':>7} {'L [mm]':>7} {'x2 [mm]':>8} {'mass [g]':>9} "
-            f"{'worst σx [mm]':>13} {'ω1 range [rad/s]':>18} {'defl/L':>7}",
+            f"{'total [mm]':>10} {'σx [mm]':>8} {'bias [mm]':>9} {'ω1 range [rad/s]':>18} "
+            f"{'defl/L':>7}",
         ]
 
         def row(name: str, k: Candidate) -> str:
             return (
                 f"{name:>8} {k.diameter_m * 1e3:7.2f} {k.length_m * 1e3:7.1f} "
-                f"{k.x2_m * 1e3:8.2f} {k.mass_kg * 1e3:9.3g} {k.worst_point_std_m * 1e3:13.3g} "
+                f"{k.x2_m * 1e3:8.2f} {k.mass_kg * 1e3:9.3g} {k.worst_total_error_m * 1e3:10.3g} "
+                f"{k.worst_point_std_m * 1e3:8.3g} {k.worst_bias_m * 1e3:9.3g} "
                 f"{k.omega1_min_rad_s:8.0f}–{k.omega1_max_rad_s:<9.0f} "
                 f"{k.max_tip_deflection_fraction:7.3f}"
             )
@@ -172,18 +229,18 @@ class OptimisationResult:
             lines.append("no feasible design: relax the constraints")
         else:
             b = self.best
-            ratio = b.worst_point_std_m / self.reference.worst_point_std_m
+            ratio = b.worst_total_error_m / self.reference.worst_total_error_m
             lines.append(
                 f"best: {MATERIALS[b.material].label}, d = {b.diameter_m * 1e3:.2f} mm, "
-                f"L = {b.length_m * 1e3:.1f} mm, x2 = {b.x2_m * 1e3:.2f} mm: worst 1σ "
-                f"{b.worst_point_std_m * 1e3:.3g} mm ({ratio:.3g} × the reference's "
-                f"{self.reference.worst_point_std_m * 1e3:.3g} mm)"
+                f"L = {b.length_m * 1e3:.1f} mm, x2 = {b.x2_m * 1e3:.2f} mm: worst total "
+                f"error {b.worst_total_error_m * 1e3:.3g} mm ({ratio:.3g} × the reference's "
+                f"{self.reference.worst_total_error_m * 1e3:.3g} mm)"
             )
         return "\n".join(lines)
 
     def figure(self) -> Figure:
-        """Pareto plot: worst predicted 1σ of x_c against mass, every feasible candidate
-        by material, the front and the reference."""
+        """Pareto plot: worst predicted total error of x_c against mass, every feasible
+        candidate by material, the front and the reference."""
         from beaksense.extras import require
 
         Figure = require("matplotlib.figure", "the design figures").Figure
@@ -195,7 +252,7 @@ class OptimisationResult:
             if pts:
                 ax.scatter(
                     [k.mass_kg * 1e3 for k in pts],
-                    [k.worst_point_std_m * 1e3 for k in pts],
+                    [k.worst_total_error_m * 1e3 for k in pts],
                     s=4,
                     alpha=0.35,
                     label=m.label,
@@ -203,23 +260,108 @@ class OptimisationResult:
         if self.pareto:
             ax.plot(
                 [k.mass_kg * 1e3 for k in self.pareto],
-                [k.worst_point_std_m * 1e3 for k in self.pareto],
+                [k.worst_total_error_m * 1e3 for k in self.pareto],
                 "k-",
                 lw=1.2,
                 label="Pareto front",
             )
         r = self.reference
-        ax.plot(r.mass_kg * 1e3, r.worst_point_std_m * 1e3, "r*", ms=12, label="reference")
+        ax.plot(r.mass_kg * 1e3, r.worst_total_error_m * 1e3, "r*", ms=12, label="reference")
         ax.set_xscale("log")
         ax.set_yscale("log")
         ax.set_xlabel("beam mass [g]")
-        ax.set_ylabel("worst predicted 1σ of x_c over the band [mm]")
+        ax.set_ylabel("worst predicted total error of x_c over the band [mm]")
         lo, hi = self.band_m
         ax.set_title(f"design candidates, band [{lo * 1e3:.0f}, {hi * 1e3:.0f}] mm", fontsize=9)
         ax.grid(alpha=0.3, which="both")
         ax.legend(fontsize=7)
         fig.tight_layout()
         return fig
+
+
+@functools.lru_cache(maxsize=1)
+def _linear_bias_table() -> tuple[Any, Any]:
+    """The linear statics' error against the exact statics, dimensionless, for the screen.
+
+    A rod without weight (ρ g L³/EI → 0) is the same in units of L and EI: at the gauge
+    ratio ξ = x2/L, the contact μ = (a − x2)/(L − x2) of the zone and the linear tip
+    deflection v = F a² (3L − a)/(6 EI L), eqs. 10–12 on the elastica's moments miss the
+    point by L δ(ξ, μ, v) and the force by F ρ(ξ, μ, v), both of second order in v: the
+    table holds δ and ρ at v = 0.05 and 0.1 and (bilinear in ξ, μ) gives A v² + B v⁴.
+    Returns two interpolators (ξ, μ) → (A, B), for δ and ρ.
+    """
+    from beaksense.model.elastica import ElasticaBeam
+
+    xis = np.linspace(0.02, 0.95, 16)
+    mus = np.linspace(0.0, 1.0, 17)
+    vs = np.array([0.05, 0.1])
+    coef_d = np.zeros((xis.size, mus.size, 2))
+    coef_r = np.zeros((xis.size, mus.size, 2))
+    basis = np.column_stack([vs**2, vs**4])
+    for i, xi in enumerate(xis.tolist()):
+        beam = ElasticaBeam(
+            length_m=1.0, x2_m=xi, flexural_rigidity_nm2=1.0, gravity_per_length_n_m=0.0
+        )
+        lam = xi + (1.0 - xi) * np.maximum(mus, 1e-3)
+        M, V = np.meshgrid(lam, vs, indexing="ij")
+        force = V * 6.0 / (M * M * (3.0 - M))
+        sol = beam.solve(M, force, 0.0, strict=False)
+        m1, m2 = sol.gamma1_nm, sol.gamma2_nm
+        f_lin = (m1 - m2) / xi  # eqs. 11–12 without weight
+        x_lin = m1 / f_lin
+        d = x_lin - M
+        r = f_lin / force - 1.0
+        coef_d[i] = np.linalg.solve(basis, d.T).T
+        coef_r[i] = np.linalg.solve(basis, r.T).T
+    return functools.partial(_bilinear, xis, mus, coef_d), functools.partial(
+        _bilinear, xis, mus, coef_r
+    )
+
+
+def _bilinear(xs: NDArray, ys: NDArray, values: NDArray, x: NDArray, y: NDArray) -> NDArray:
+    """Bilinear interpolation on the regular grid (xs, ys) of ``values`` (…, k), clamped
+    to the grid's ends; x, y broadcast together; shape (…, k)."""
+    u = np.clip((x - xs[0]) / (xs[1] - xs[0]), 0.0, xs.size - 1.000001)
+    v = np.clip((y - ys[0]) / (ys[1] - ys[0]), 0.0, ys.size - 1.000001)
+    i, j = u.astype(int), v.astype(int)
+    fu, fv = (u - i)[..., None], (v - j)[..., None]
+    return (
+        values[i, j] * (1 - fu) * (1 - fv)
+        + values[i + 1, j] * fu * (1 - fv)
+        + values[i, j + 1] * (1 - fu) * fv
+        + values[i + 1, j + 1] * fu * fv
+    )
+
+
+def _screen_bias(
+    statics: str, a: NDArray, F: NDArray, EI: NDArray, L: NDArray, x2: NDArray
+) -> NDArray:
+    """The screen's |bias| of x_c [m] (candidates × band points): the linear statics' error
+    of :func:`_linear_bias_table` (``"linear"``; ``"auto"`` inside its validity region),
+    0 with ``"elastica"``."""
+    if statics == "elastica":
+        return np.zeros(np.broadcast_shapes(a.shape, F.shape))
+    from beaksense.estimation.large_deflection import (
+        BOUNDARY_MARGIN,
+        FORCE_TOLERANCE,
+        POINT_TOLERANCE_M,
+    )
+
+    point, force = _linear_bias_table()
+    Lc, x2c, EIc = L[:, None], x2[:, None], EI[:, None]
+    xi = np.broadcast_to(x2c / Lc, F.shape)
+    mu = np.broadcast_to((a - x2c) / (Lc - x2c), F.shape)
+    v = F * a * a * (3.0 * Lc - a) / (6.0 * EIc * Lc)
+    cd, cr = point(xi, mu), force(xi, mu)
+    v2 = v * v
+    bias = np.abs(Lc * (cd[..., 0] * v2 + cd[..., 1] * v2 * v2))
+    if statics == "auto":
+        rho = np.abs(cr[..., 0] * v2 + cr[..., 1] * v2 * v2)
+        linear = (bias <= BOUNDARY_MARGIN * POINT_TOLERANCE_M) & (
+            rho <= BOUNDARY_MARGIN * FORCE_TOLERANCE
+        )
+        bias = np.where(linear, bias, 0.0)
+    return bias
 
 
 def _evaluate(
@@ -235,8 +377,12 @@ def _evaluate(
     x2: NDArray,
     max_force_n: float | None,
     table: tuple[NDArray, NDArray],
+    free_motion_s: float | None,
+    bias_rows: Any = None,
 ) -> dict[str, NDArray]:
-    """Vectorised figures of candidates (1-D arrays of equal length)."""
+    """The screen's vectorised figures of candidates (1-D arrays of equal length);
+    ``bias_rows(mass, w_min, w_max, defl)`` selects the candidates whose bias is computed
+    (the others' is 0: infeasible anyway)."""
     g = cfg.environment.gravity_m_s2
     EI = mat_E * math.pi * d**4 / 64.0
     rho = mat_rho * math.pi * d**2 / 4.0
@@ -247,9 +393,22 @@ def _evaluate(
     F = push.force_n(EI[:, None], a)
     # attitude noise: horizontal grasp, its first-order effect is zero
     gauges = NoiseLevels(noise_ref.gauge1_std_nm, noise_ref.gauge2_std_nm, 0.0)
-    var = point_variance_per_sample(a, F, x2[:, None], L[:, None], (rho * g)[:, None], gauges)
+    # the offsets' white share, Σ h² σ² per gauge (the angle noise's: the exact stage)
+    h2 = float(np.sum(auto_zero_weights(cfg, free_motion_s) ** 2))
+    cov = np.diag([noise_ref.gauge1_std_nm**2 * h2, noise_ref.gauge2_std_nm**2 * h2])
+    var = point_variance(
+        a,
+        F,
+        x2[:, None],
+        L[:, None],
+        (rho * g)[:, None],
+        gauges,
+        averaging_fraction(cfg, cfg.estimator.method),
+        cov,
+    )
     var = var * (scale**2)[:, None]
-    worst = np.sqrt(np.max(var, axis=1) * averaging_fraction(cfg, cfg.estimator.method))
+    method = cfg.estimator.method
+    statics = "linear" if method == "paper" else cfg.estimator.statics
     # first contact mode over [x2, L]
     lam, beta2 = table
     freq_scale = np.sqrt(EI / rho) / L**2
@@ -264,13 +423,58 @@ def _evaluate(
         8.0 * EI[:, None]
     )
     defl = np.max(np.abs(tip) / Lc, axis=1)
+    # the bias only where the candidate can be feasible (the screen's costliest part)
+    rows = np.arange(L.size)
+    if bias_rows is not None:
+        rows = rows[bias_rows(mass, w_min, w_max, defl)]
+    bias = np.zeros_like(var)
+    bias[rows] = _screen_bias(statics, a, F[rows], EI[rows], L[rows], x2[rows])
+    total = np.sqrt(var + bias * bias)
+    k = np.argmax(total, axis=1)
+    rows = np.arange(total.shape[0])
     return {
         "mass": mass,
-        "worst": worst,
+        "worst": np.sqrt(np.max(var, axis=1)),
+        "bias": np.max(bias, axis=1),
+        "total": total[rows, k],
         "w_min": w_min,
         "w_max": w_max,
         "defl": defl,
     }
+
+
+def exact_figures(
+    cfg: SensorConfig,
+    candidate_cfg: SensorConfig,
+    noise: NoiseLevels,
+    band_m: tuple[float, float],
+    push: PushForce,
+    free_motion_s: float | None = 1.0,
+) -> tuple[float, float, float]:
+    """(worst total error, worst σ, worst |bias|) of x_c [m] over the band for one sensor,
+    with ``beaksense design``'s prediction: σ of :func:`~beaksense.design.accuracy.point_variance`
+    (the method's averaging, the auto-zero's offset covariance through the sensor's own
+    free-motion model) and the bias of :func:`~beaksense.design.accuracy.predicted_bias`.
+    ``noise`` is on the reference ``cfg``'s section and is scaled by E Z."""
+    scaled = noise.scaled(section_scale(candidate_cfg, cfg))
+    a = np.linspace(band_m[0], band_m[1], BAND_POINTS)
+    F = push.force_n(candidate_cfg.flexural_rigidity_nm2, a)
+    cov = auto_zero_offset_covariance(candidate_cfg, scaled, free_motion_s)
+    var = point_variance(
+        a,
+        F,
+        candidate_cfg.gauges.x2_m,
+        candidate_cfg.length_m,
+        candidate_cfg.linear_density_kg_m * candidate_cfg.environment.gravity_m_s2,
+        NoiseLevels(scaled.gauge1_std_nm, scaled.gauge2_std_nm, 0.0),
+        averaging_fraction(candidate_cfg, candidate_cfg.estimator.method),
+        cov,
+    )
+    # (the contact point's bias does not depend on the force's weights: eq. 11's are
+    # the quickest to set up)
+    bias, _ = predicted_bias(candidate_cfg.with_values(estimator__force_model="static"), a, F)
+    total = np.sqrt(var + bias * bias)
+    return float(np.max(total)), float(np.sqrt(np.max(var))), float(np.max(np.abs(bias)))
 
 
 def optimise_design(
@@ -286,16 +490,17 @@ def optimise_design(
     diameters_m: NDArray | None = None,
     x2_min_m: float = 0.01,
     max_length_factor: float = 1.5,
+    free_motion_s: float | None = 1.0,
 ) -> OptimisationResult:
     """Grid search over material × d × L × x2 (see the module docstring).
 
     Parameters
     ----------
     cfg : SensorConfig
-        Reference: its sample period, estimator method and averaging, gravity, and the
-        section the noise model belongs to.
+        Reference: its sample period, estimator (method, statics, averaging, servo model),
+        gravity, and the section the noise model belongs to.
     noise : NoiseLevels
-        Per-sample noise on the reference section (scaled by E Z for each candidate).
+        Per-sample noise on the reference section (gauges scaled by E Z for each candidate).
     band_m : (float, float)
         Requested grasp band [a_lo, a_hi] [m].
     max_mass_kg : float
@@ -313,7 +518,10 @@ def optimise_design(
     x2_min_m : float
         Smallest x2 (room for the base gauge and the hub).
     max_length_factor : float
-        L is searched in [a_hi, factor · a_hi].
+        L is searched in [a_hi + t, factor · a_hi] (t = ``grasp_zone_tolerance_m``).
+    free_motion_s : float or None
+        Free motion before a grasp, for the auto-zero's offsets (as ``beaksense design
+        --free-motion-s``; None: a long one).
 
     Raises
     ------
@@ -323,8 +531,11 @@ def optimise_design(
     lo, hi = band_m
     if not (0 < lo < hi):
         raise UsageError(f"grasp band [{lo}, {hi}] m must have 0 < lo < hi")
-    if not x2_min_m < lo:
-        raise UsageError(f"the band must start beyond the smallest x2 = {x2_min_m} m")
+    if not x2_min_m < lo - cfg.estimator.grasp_zone_tolerance_m:
+        raise UsageError(
+            f"the band must start beyond the smallest x2 = {x2_min_m} m plus the grasp "
+            f"zone's tolerance {cfg.estimator.grasp_zone_tolerance_m} m"
+        )
     if not max_mass_kg > 0:
         raise UsageError("max_mass_kg must be > 0")
     push = push or PushForce()
@@ -335,8 +546,11 @@ def optimise_design(
     cutoff = cfg.estimator.cutoff_rad_s if min_cutoff_rad_s is None else min_cutoff_rad_s
     nyq = nyquist_rad_s(cfg.estimator.sample_period_s)
     d_grid = np.geomspace(0.5e-3, 8e-3, 48) if diameters_m is None else np.asarray(diameters_m)
-    L_grid = np.linspace(hi, max_length_factor * hi, 11)
-    x2_grid = np.linspace(x2_min_m, lo, 40)
+    # the band inside the grasp zone by the estimator's allowance: a contact closer to x2
+    # reads as x2 (never valid), and one at the very tip slides off a frictionless rod
+    tol = cfg.estimator.grasp_zone_tolerance_m
+    L_grid = np.linspace(hi + tol, max(max_length_factor * hi, hi + tol), 11)
+    x2_grid = np.linspace(x2_min_m, lo - tol, 40)
     M, D, Lg, X2 = np.meshgrid(np.arange(len(names)), d_grid, L_grid, x2_grid, indexing="ij")
     M, D, Lg, X2 = (v.ravel() for v in (M, D, Lg, X2))
     mats: list[Material] = [MATERIALS[n] for n in names]
@@ -344,13 +558,32 @@ def optimise_design(
     rho = np.array([m.density_kg_m3 for m in mats])[M]
     table = _first_mode_table()
     z_ref = cfg.beam.youngs_modulus_pa * _section_modulus(cfg)
-    out = _evaluate(cfg, noise, z_ref, band_m, push, E, rho, D, Lg, X2, max_force_n, table)
-    feasible = (
-        (out["mass"] <= max_mass_kg)
-        & (out["w_max"] < nyq)
-        & (out["w_min"] / CUTOFF_FACTOR >= cutoff)
-        & (out["defl"] <= 0.1)
+
+    def feasible_rows(mass: NDArray, w_min: NDArray, w_max: NDArray, defl: NDArray) -> NDArray:
+        return (
+            (mass <= max_mass_kg)
+            & (w_max < nyq)
+            & (w_min / CUTOFF_FACTOR >= cutoff)
+            & (defl <= 0.1)
+        )
+
+    out = _evaluate(
+        cfg,
+        noise,
+        z_ref,
+        band_m,
+        push,
+        E,
+        rho,
+        D,
+        Lg,
+        X2,
+        max_force_n,
+        table,
+        free_motion_s,
+        bias_rows=feasible_rows,
     )
+    feasible = feasible_rows(out["mass"], out["w_min"], out["w_max"], out["defl"])
 
     def candidate(i: int, ok: bool) -> Candidate:
         return Candidate(
@@ -364,22 +597,56 @@ def optimise_design(
             float(out["w_max"][i]),
             float(out["defl"][i]),
             ok,
+            worst_bias_m=float(out["bias"][i]),
+            worst_total_error_m=float(out["total"][i]),
         )
 
     idx = np.nonzero(feasible)[0]
     cands = [candidate(int(i), True) for i in idx]
-    best = min(cands, key=lambda k: k.worst_point_std_m) if cands else None
-    by_mat: dict[str, Candidate] = {}
-    for k in cands:
-        if k.material not in by_mat or k.worst_point_std_m < by_mat[k.material].worst_point_std_m:
-            by_mat[k.material] = k
-    pareto: list[Candidate] = []
-    for k in sorted(cands, key=lambda k: (k.mass_kg, k.worst_point_std_m)):
-        if not pareto or k.worst_point_std_m < pareto[-1].worst_point_std_m:
-            pareto.append(k)
-    reference = _reference(
-        cfg, noise, z_ref, band_m, push, max_force_n, table, nyq, cutoff, max_mass_kg
+
+    def exact(k: Candidate) -> Candidate:
+        total, sigma, bias = exact_figures(cfg, k.config(cfg), noise, band_m, push, free_motion_s)
+        return replace(
+            k,
+            worst_total_error_m=total,
+            worst_point_std_m=sigma,
+            worst_bias_m=bias,
+            exact=True,
+        )
+
+    # the screen's best, per material and its Pareto front, evaluated exactly
+    chosen = set(
+        sorted(range(len(cands)), key=lambda j: cands[j].worst_total_error_m)[:EXACT_CANDIDATES]
     )
+    for name in names:
+        own = [j for j, k in enumerate(cands) if k.material == name]
+        chosen.update(sorted(own, key=lambda j: cands[j].worst_total_error_m)[:EXACT_PER_MATERIAL])
+    chosen.update(_pareto_indices(cands))
+    for j in chosen:
+        cands[j] = exact(cands[j])
+    evaluated = [cands[j] for j in sorted(chosen)]
+    best = _lightest_best(evaluated)
+    by_mat: dict[str, Candidate] = {}
+    for name in names:
+        own = _lightest_best([k for k in evaluated if k.material == name])
+        if own is not None:
+            by_mat[name] = own
+    pareto = [evaluated[j] for j in _pareto_indices(evaluated)]
+    pareto.sort(key=lambda k: k.mass_kg)
+    reference = _reference(
+        cfg,
+        noise,
+        z_ref,
+        band_m,
+        push,
+        max_force_n,
+        table,
+        nyq,
+        cutoff,
+        max_mass_kg,
+        free_motion_s,
+    )
+    statics = "linear" if cfg.estimator.method == "paper" else cfg.estimator.statics
     return OptimisationResult(
         cands,
         best,
@@ -394,13 +661,44 @@ def optimise_design(
             "force_label": "the push force" if max_force_n is None else f"{max_force_n:g} N",
             "push_deg": math.degrees(push.push_rad),
             "servo": push.servo_stiffness_nm_rad,
+            "statics": statics,
+            "free_motion_label": (
+                "a long free motion" if free_motion_s is None else f"{free_motion_s:g} s"
+            ),
         },
         tried=int(M.size),
     )
 
 
-def _reference(cfg, noise, z_ref, band, push, max_force_n, table, nyq, cutoff, max_mass):
-    """The reference configuration through the same evaluation (its own E, ρ and d)."""
+def _lightest_best(cands: list[Candidate]) -> Candidate | None:
+    """The smallest total error, the lightest design among those within
+    :data:`TIE_FRACTION` of it."""
+    if not cands:
+        return None
+    smallest = min(k.worst_total_error_m for k in cands)
+    close = [k for k in cands if k.worst_total_error_m <= smallest * (1.0 + TIE_FRACTION)]
+    return min(close, key=lambda k: (k.mass_kg, k.worst_total_error_m))
+
+
+def _pareto_indices(cands: list[Candidate]) -> list[int]:
+    """Indices of the candidates no other beats in both mass and total error (by more than
+    :data:`TIE_FRACTION`), by mass."""
+    order = sorted(
+        range(len(cands)), key=lambda j: (cands[j].mass_kg, cands[j].worst_total_error_m)
+    )
+    out: list[int] = []
+    for j in order:
+        last = cands[out[-1]].worst_total_error_m if out else math.inf
+        if cands[j].worst_total_error_m < last * (1.0 - TIE_FRACTION):
+            out.append(j)
+    return out
+
+
+def _reference(
+    cfg, noise, z_ref, band, push, max_force_n, table, nyq, cutoff, max_mass, free_motion_s
+):
+    """The reference configuration through the same evaluation (its own E, ρ and d), with
+    the exact figures."""
     d = (64.0 * cfg.beam.second_moment / math.pi) ** 0.25
     E = np.array([cfg.beam.youngs_modulus_pa])
     rho_mat = np.array([cfg.linear_density_kg_m / (math.pi * d * d / 4.0)])
@@ -417,6 +715,7 @@ def _reference(cfg, noise, z_ref, band, push, max_force_n, table, nyq, cutoff, m
         np.array([cfg.gauges.x2_m]),
         max_force_n,
         table,
+        free_motion_s,
     )
     ok = bool(
         out["mass"][0] <= max_mass * (1 + 1e-9)
@@ -424,18 +723,22 @@ def _reference(cfg, noise, z_ref, band, push, max_force_n, table, nyq, cutoff, m
         and out["w_min"][0] / CUTOFF_FACTOR >= cutoff
         and out["defl"][0] <= 0.1
     )
+    total, sigma, bias = exact_figures(cfg, cfg, noise, band, push, free_motion_s)
     return Candidate(
         "reference",
         d,
         cfg.length_m,
         cfg.gauges.x2_m,
         float(out["mass"][0]),
-        float(out["worst"][0]),
+        sigma,
         float(out["w_min"][0]),
         float(out["w_max"][0]),
         float(out["defl"][0]),
         ok,
+        worst_bias_m=bias,
+        worst_total_error_m=total,
+        exact=True,
     )
 
 
-__all__ = ["Candidate", "OptimisationResult", "optimise_design"]
+__all__ = ["Candidate", "OptimisationResult", "exact_figures", "optimise_design", "section_scale"]
