@@ -1,14 +1,22 @@
-"""Monte Carlo of the estimator on noisy steady-state moments: the check of
-:mod:`beaksense.design.accuracy`.
+"""Monte Carlo of the estimator: the check of :mod:`beaksense.design.accuracy`.
 
-For a held contact (a, F) the true moments are the static ones of paper eq. 8
-(:func:`beaksense.model.statics.gauge_moments`). Each seed draws a record of readings
-through the simulator's own gauge and IMU models (:class:`beaksense.sim.sensors.SensorModel`:
-white noise, then ADC quantisation), runs it through the estimator's own code — the
-low-pass filters and :class:`~beaksense.estimation.contact.ContactEstimator` (``paper``),
-or :class:`~beaksense.estimation.tracking.ContactTracker` (``beaksense``) — and keeps the
-estimate at the last sample. The spread over the seeds is compared with the prediction.
-This is independent of the propagation formulas: it shares only the noise model.
+Two levels, both independent of the propagation formulas (they share only the noise
+model):
+
+* **The closed forms alone** (:func:`monte_carlo_errors`). For a held contact (a, F) the
+  true moments are the static ones of paper eq. 8
+  (:func:`beaksense.model.statics.gauge_moments`). Each seed draws a record of readings
+  through the simulator's own gauge and IMU models (:class:`beaksense.sim.sensors.SensorModel`:
+  white noise, then ADC quantisation), runs it through the estimator's own code — the
+  low-pass filters and :class:`~beaksense.estimation.contact.ContactEstimator`
+  (``paper``), or :class:`~beaksense.estimation.tracking.ContactTracker` (``beaksense``)
+  — and keeps the estimate at the last sample.
+* **The whole estimator on FE grasps** (:func:`grasp_monte_carlo`, :func:`check_design`).
+  The FE simulator runs the paper's grasp once per contact (free motion, impact, push,
+  hold) and the configured pipeline (:func:`beaksense.estimation.pipeline.run_batch`:
+  impact detection, auto-zero, tracker) reads it with many noise draws; the settled
+  estimates' spread is compared with ``beaksense design``'s prediction, and the events
+  before the first contact (false impacts) and after the grasp's first are counted.
 """
 
 from __future__ import annotations
