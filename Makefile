@@ -26,6 +26,7 @@ test: $(STAMP)
 validate: $(STAMP)
 	MPLBACKEND=Agg $(BIN)/python -m pytest -q -m validation
 	MPLBACKEND=Agg $(BIN)/beaksense validate --out validation-results
+	MPLBACKEND=Agg $(BIN)/beaksense validate validation/cosserat-fresh --out validation-results/fresh
 
 # The twin and golden tests again with NumPy's SIMD dispatch limited to its baseline (every
 # dispatched feature this CPU has switched off), as on an older CPU: their tolerances must

@@ -110,6 +110,7 @@ def run(
     points: list[float],
     setpoints: list[float],
     jobs: int,
+    seed0: int = SEED0,
 ) -> list[dict[str, Any]]:
     work = []
     for h in harnesses:
@@ -117,7 +118,7 @@ def run(
             for p in phases if k != "none" else ["-"]:
                 for i, x in enumerate(points):
                     for j, f in enumerate(setpoints):
-                        work.append((h, k, p, x, f, SEED0 + 10 * i + j))
+                        work.append((h, k, p, x, f, seed0 + 10 * i + j))
     if jobs <= 1:
         return [_one(w) for w in work]
     with ProcessPoolExecutor(jobs) as ex:
@@ -175,6 +176,9 @@ def main() -> None:
     p.add_argument("--points", default=",".join(f"{x:g}" for x in POINTS_MM))
     p.add_argument("--setpoints", default=",".join(f"{f:g}" for f in SETPOINTS_N))
     p.add_argument("--jobs", type=int, default=2)
+    p.add_argument(
+        "--seed0", type=int, default=SEED0, help="noise seed of the first cell (another draw)"
+    )
     a = p.parse_args()
     rows = run(
         a.harness.split(","),
@@ -183,6 +187,7 @@ def main() -> None:
         [float(v) for v in a.points.split(",")],
         [float(v) for v in a.setpoints.split(",")],
         a.jobs,
+        a.seed0,
     )
     command = "python benchmarks/fault_matrix.py " + " ".join(sys.argv[1:])
     text = markdown(rows, a.title, command)

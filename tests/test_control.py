@@ -335,6 +335,25 @@ def test_mode_damper_follows_a_ring_and_stays_quiet_under_the_gate():
     )
 
 
+def test_mode_damper_turns_itself_off_when_the_ring_grows_under_it():
+    """A ring that grows by 20 % a period while the damper acts (a loop delay its phase was
+    not identified for) turns the damper off; a steady ring of the same size does not."""
+    w, T = 116.3, 0.005
+    period = 2 * math.pi / (w * T)  # samples
+
+    def run(growth: float) -> ModeDamper:
+        d = ModeDamper((0.09, 0.1), (w, w), (0.0, 0.0), 0.1, T)
+        for k in range(400):
+            a = 0.01 * growth ** (k / period)
+            d.step(0.1 + a * math.sin(w * T * k), 0.001, 0.09, 5.0)
+        return d
+
+    grown = run(1.2)
+    assert grown.disabled
+    assert grown.step(0.1, 0.001, 0.09, 5.0) == 0.0
+    assert not run(1.0).disabled
+
+
 def test_control_section_loads_and_reports_bad_keys():
     base = {"beam": {}, "gauges": {}, "estimator": {}}
     cfg = config_from_mapping({**base, "control": {"force_n": 0.5, "closing_rate_rad_s": 0.2}})

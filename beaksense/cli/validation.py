@@ -129,6 +129,11 @@ def validate_cmd(
             f"{r['split']:>8} {r['method']:>9}: missed {r['missed']}/{r['must_detect']}, "
             f"delay median {1e3 * r['delay_median_s']:.0f} ms max {1e3 * r['delay_max_s']:.0f} "
             f"ms, false alarms {r['false_alarms_grasps']} + {r['false_alarms_free']} free, "
-            f"2σ coverage x {100 * r['point_coverage']:.0f} % F {100 * r['force_coverage']:.0f} %"
+            f"2σ coverage x {_percent(r['point_coverage'])} F {_percent(r['force_coverage'])}"
         )
     click.echo("wrote " + ", ".join(str(p) for p in paths))
+
+
+def _percent(share: float) -> str:
+    """A share as "95 %", or "–" where the method reports no uncertainty (nan)."""
+    return "–" if share != share else f"{100 * share:.0f} %"

@@ -30,6 +30,14 @@ The damper acts only while x̂_c ≤ ``MAX_CONTACT_POINT_M`` (beyond it the cont
 faster, 30–65 Hz, and damped well enough by the beam: the damping command there added the
 estimate's noise to the force and did not settle faster) and only while the ring's estimated
 amplitude |z| exceeds ``GATE_SIGMAS`` standard deviations of a force estimate.
+
+The phase holds for the loop's nominal delay only: commands that reach the motor
+4 samples late (20 ms, a quarter to half a period at 18–25 Hz) turn the damper into a
+drive, and the ring grew until the force passed the grasp's bound (0.34 N against 0.30 N,
+where without the damper it stayed at 0.22 N). So the damper watches its own effect: a
+ring whose amplitude |z| has grown (by more than ``GROWTH_RATIO``) over each of
+``GROWTH_PERIODS`` consecutive periods of the mode while it acted turns it off for the
+rest of the contact (``disabled``).
 """
 
 from __future__ import annotations
@@ -41,6 +49,12 @@ from collections.abc import Sequence
 RESONATOR_GAINS = (0.1, 0.03)
 #: The damper is off while |z| < this many σ_F of the force estimate.
 GATE_SIGMAS = 1.0
+#: The damper turns itself off after the ring grew by more than GROWTH_RATIO over this
+#: many periods in a row, counted from GROWTH_START_PERIODS periods after the contact (the
+#: resonator's and the level's own convergence: ~3 periods).
+GROWTH_PERIODS = 2
+GROWTH_RATIO = 1.05
+GROWTH_START_PERIODS = 3
 #: Largest x̂_c [m] at which the damper acts.
 MAX_CONTACT_POINT_M = 0.16
 #: Rigid servo: φ = RIGID_PHASE_RAD + ω1 · RIGID_DELAY_S.
@@ -115,6 +129,12 @@ class ModeDamper:
         self._level = math.nan
         self._zr = 0.0
         self._zi = 0.0
+        self.disabled = False  # the ring grew under the damper: off till the next contact
+        self._period_phase = 0.0  # the mode's phase since the last amplitude check [rad]
+        self._period_amplitude = math.nan  # |z| at that check
+        self._acted = False  # the damper acted during this period
+        self._grew = 0  # consecutive periods the ring grew while it acted
+        self._periods = 0  # periods since the contact
 
     def step(
         self, force_n: float, force_std_n: float, contact_point_m: float, plant_gain: float
@@ -135,11 +155,29 @@ class ModeDamper:
         zr += RESONATOR_GAINS[0] * e
         zi += RESONATOR_GAINS[1] * e
         self._zr, self._zi = zr, zi
-        if x > MAX_CONTACT_POINT_M:
+        a2 = zr * zr + zi * zi
+        phase = self._period_phase + w * T
+        if phase >= 2.0 * math.pi:  # one period of the mode: did the ring grow under it?
+            phase -= 2.0 * math.pi
+            a = math.sqrt(a2)
+            a0 = self._period_amplitude
+            self._periods += 1
+            started = self._periods > GROWTH_START_PERIODS
+            if started and self._acted and a0 == a0 and a > GROWTH_RATIO * a0:
+                self._grew += 1
+                if self._grew >= GROWTH_PERIODS:
+                    self.disabled = True
+            else:
+                self._grew = 0
+            self._period_amplitude = a
+            self._acted = False
+        self._period_phase = phase
+        if x > MAX_CONTACT_POINT_M or self.disabled:
             return 0.0
         gate = GATE_SIGMAS * force_std_n
-        if zr * zr + zi * zi < gate * gate:
+        if a2 < gate * gate:
             return 0.0
+        self._acted = True
         phi = _interp(xs, self._ps, x)
         return self.gain * (zr * math.cos(phi) - zi * math.sin(phi)) / plant_gain
 
@@ -147,6 +185,9 @@ class ModeDamper:
 __all__ = [
     "COMPLIANT_PHASE_TABLE",
     "GATE_SIGMAS",
+    "GROWTH_PERIODS",
+    "GROWTH_RATIO",
+    "GROWTH_START_PERIODS",
     "MAX_CONTACT_POINT_M",
     "RESONATOR_GAINS",
     "RIGID_DELAY_S",
