@@ -270,3 +270,27 @@ def test_attitude_filter_cuts_imu_noise_in_the_free_residue(cfg):
     worst_on = np.nanmax(np.abs(pl.run_batch(cfg, rec, threshold_nm=math.inf).residue_nm))
     worst_off = np.nanmax(np.abs(pl.run_batch(off, rec, threshold_nm=math.inf).residue_nm))
     assert worst_on < 0.5 * worst_off
+
+
+@pytest.mark.parametrize("method", ["paper", "beaksense"])
+def test_a_sample_after_finish_is_a_usage_error_and_reset_starts_again(cfg, method):
+    from beaksense.errors import UsageError
+
+    c = cfg.with_values(estimator__method=method)
+    g = synthetic_grasp(c, 0.2)
+    rec = g.recording
+    p = pl.StreamingPipeline(c)
+    for row in zip(rec.t, rec.gamma1, rec.gamma2, rec.theta_m, rec.theta_l, strict=True):
+        p.update(*row)
+    assert len(p.finish()) == 1
+    with pytest.raises(UsageError, match="after finish"):
+        p.update(*(float(a[-1]) for a in (rec.t, rec.gamma1, rec.gamma2, rec.theta_m)))
+    b = pl.BatchPipeline(c)
+    b.process(rec.t, rec.gamma1, rec.gamma2, rec.theta_m, rec.theta_l)
+    b.finish()
+    with pytest.raises(UsageError, match="after finish"):
+        b.process(rec.t, rec.gamma1, rec.gamma2, rec.theta_m, rec.theta_l)
+    p.reset()
+    for row in zip(rec.t, rec.gamma1, rec.gamma2, rec.theta_m, rec.theta_l, strict=True):
+        p.update(*row)
+    assert len(p.finish()) == 1

@@ -499,3 +499,50 @@ def test_auto_zero_rolls_back_to_before_a_slow_onset():
     assert zero.offset1_nm > free[0] + 5e-5  # the ramp got in
     zero.rollback(100)
     assert (zero.offset1_nm, zero.offset2_nm) == pytest.approx(free, abs=1e-12)
+
+
+@pytest.mark.parametrize("gauge", [1, 2])
+def test_one_wild_sample_in_free_motion_changes_no_event(grasps, gauge):
+    """One free-motion sample of one gauge raised or lowered by 0.01–0.7 N·m (inside the
+    range; a bit error, a spike on the line): still one event, its impact at the same
+    sample, its settled point within 0.5 mm (the dropped sample is one the auto-zero did not
+    learn from); streaming and batch alike. Before the rule such a sample made two phantom
+    contacts and moved the real impact 70 ms later."""
+    raw = grasps[(0.21, 0.0)]
+    rec = reading(raw, seed=3)
+    base = pl.run_streaming(CFG, rec).events
+    assert len(base) == 1
+    k0 = first_contact_index(raw)
+    for amplitude in (0.01, 0.05, 0.3, 0.7, -0.01, -0.3):
+        for k in (50, 90, k0 - 3):
+            g = [rec.gamma1.copy(), rec.gamma2.copy()]
+            g[gauge - 1][k] += amplitude
+            wild = Recording.from_arrays(rec.t, g[0], g[1], rec.theta_m, rec.theta_l)
+            events = pl.run_streaming(CFG, wild).events
+            case = f"{amplitude} N·m at sample {k}"
+            assert len(events) == 1, case
+            assert events[0].impact_index == base[0].impact_index, case
+            assert events[0].valid, case
+            assert events[0].contact_point_m == pytest.approx(base[0].contact_point_m, abs=5e-4)
+    batch = pl.run_batch(CFG, wild)
+    assert [e.to_json() for e in batch.events] == [e.to_json() for e in events]
+
+
+def test_a_contact_that_starts_with_a_jump_is_dated_at_its_first_sample():
+    """A load that arrives within one sample (an impact at speed, or the one-sample jump of
+    a synthetic step) is held for a sample as a possible wild reading, then confirmed by the
+    next: the impact is dated at the jump, not a sample later."""
+    from beaksense.estimation.pipeline import StreamingPipeline
+
+    n, k_step = 200, 120
+    t = np.arange(n) * T
+    p = StreamingPipeline(CFG)
+    zero = p.observer.static_prediction(0.0, 0.0)
+    step1, step2 = 0.05 * 0.2, 0.05 * (0.2 - X2)  # 50 mN at 200 mm
+    for k in range(n):
+        on = k >= k_step
+        p.update(t[k], zero[0] + on * step1, zero[1] + on * step2, 0.0)
+    p.finish()
+    assert len(p.events) == 1
+    assert p.events[0].impact_index == k_step
+    assert p.wild_samples == 0

@@ -52,6 +52,14 @@ Methods
 
 Invalid samples (``ok`` False, non-finite values) never trigger and change nothing.
 :meth:`ImpactDetector.step` takes one sample with plain floats.
+
+Wild samples: a free-motion sample whose innovations alone would pass the alarm level
+(:meth:`ImpactDetector.jump`) is held by the pipeline for one sample, and the next one
+decides (:meth:`ImpactDetector.confirms_jump`): the gauges measure the beam's strain,
+which follows its modes and cannot jump and come straight back within a sample, as one
+wild reading does. A load that goes on (z > :data:`JUMP_CONFIRM_SIGMAS` at the next sample)
+makes the held sample the contact's first — the impact dated there, found one sample
+later; a sample that came straight back is dropped, as if it never came.
 """
 
 from __future__ import annotations
@@ -78,6 +86,9 @@ EXCESS_FACTOR = 2.0
 DELAY_SAMPLES = 8
 #: The design covariance counts as this many samples when the learning starts.
 PRIOR_SAMPLES = 20.0
+#: After a one-sample jump, a load still on the beam at the next sample has z above this
+#: [σ] (a wild reading's next sample is free motion again: z ~ N(0, 1) or below).
+JUMP_CONFIRM_SIGMAS = 3.0
 
 _INF = math.inf
 _NAN = math.nan
@@ -190,6 +201,7 @@ class ImpactDetector:
         "_s",
         "_u_max",
         "_w",
+        "_wm",
         "change_samples",
         "innovations",
         "settings",
@@ -250,6 +262,7 @@ class ImpactDetector:
         q0 = math.sqrt(max(A - 2.0 * B + D, 1e-300))  # u = 1: the second gauge (and before)
         qL = math.sqrt(max(u * u * A - 2.0 * u * B + D, 1e-300))  # u = L/x2: the tip
         self._w = (wp, ws, A, B, D, q0, qL)
+        self._wm = (w11, w12, w22)
         # what the noise model does not explain: innovations larger than the design's are a
         # model error, coherent over many samples (a flapping body, a servo not quite as
         # configured), not noise that averages out; the drift grows by its share in σ
@@ -291,6 +304,33 @@ class ImpactDetector:
                     if zs > z:
                         z = zs
         return z
+
+    def innovation_norm(self, nu1_nm: float, nu2_nm: float) -> float:
+        """‖ν‖ [σ]: the innovations' size in the learned covariance, √(νᵀ W ν), whatever
+        their direction (a contact's lies in the cone, where ‖ν‖ = z)."""
+        w11, w12, w22 = self._wm
+        q = w11 * nu1_nm * nu1_nm + 2.0 * w12 * nu1_nm * nu2_nm + w22 * nu2_nm * nu2_nm
+        return math.sqrt(q) if q > 0.0 else 0.0
+
+    def jump(self, nu1_nm: float, nu2_nm: float) -> bool:
+        """True when this sample's innovations alone are as large as the alarm level from
+        rest, in any direction (‖ν‖ > h + κ; |ν1| > γ for the fixed rule): an abrupt change,
+        which the pipeline holds for a sample before it believes it (:meth:`confirms_jump`).
+        """
+        if not self.innovations:
+            g = self.settings.threshold_nm
+            return nu1_nm > g or -nu1_nm > g
+        return self.innovation_norm(nu1_nm, nu2_nm) > self._h + self._kappa
+
+    def confirms_jump(self, nu1_nm: float, nu2_nm: float) -> bool:
+        """True when the sample after a :meth:`jump` still shows a load on the beam (z >
+        :data:`JUMP_CONFIRM_SIGMAS`; |ν1| > γ/2 for the fixed rule). The gauges measure the
+        beam's strain, which follows its modes: it cannot jump and come straight back
+        within one sample, as a wild reading (a bit error, a spike on the line) does."""
+        if not self.innovations:
+            g = 0.5 * self.settings.threshold_nm
+            return nu1_nm > g or -nu1_nm > g
+        return self.cone_statistic(nu1_nm, nu2_nm) > JUMP_CONFIRM_SIGMAS
 
     def learn(self, nu1_nm: float, nu2_nm: float) -> None:
         """Take one free-motion innovation into the covariance (no detection): a running
@@ -361,6 +401,7 @@ __all__ = [
     "DELAY_SAMPLES",
     "EXCESS_FACTOR",
     "FREEZE_FRACTION",
+    "JUMP_CONFIRM_SIGMAS",
     "METHODS",
     "PRIOR_SAMPLES",
     "DetectorSettings",

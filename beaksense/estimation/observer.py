@@ -172,6 +172,7 @@ class FreeMotionObserver:
         "_corr_rows",
         "_g",
         "_rows",
+        "_v",
         "correction",
         "design",
         "open_loop_nm",
@@ -194,6 +195,7 @@ class FreeMotionObserver:
         self.correction: list[float] | None = None
         self.open_loop_nm = (math.nan, math.nan)
         self.prediction1_nm = self.prediction2_nm = math.nan
+        self._v: list[float] = []
 
     def gravity_input(self, theta_t_rad: float) -> float:
         """g cos θu with θu the hub's angle: the command less a compliant servo's static sag
@@ -236,6 +238,42 @@ class FreeMotionObserver:
             sum(a * b for a, b in zip(c2, v, strict=True)),
         )
 
+    def predict(self, theta_t_rad: float, theta_l_rad: float = 0.0) -> tuple[float, float]:
+        """This sample's one-step predictions (Γ1^p, Γ2^p) [N·m] for the command θt and the
+        attitude θl [rad]; :meth:`advance` then moves the observer on with the sample's
+        innovations. :meth:`step` is the two together."""
+        v = [*self.x, theta_t_rad, self.gravity_input(theta_t_rad), theta_l_rad]
+        c1, c2 = self._cols
+        y1 = sum(a * b for a, b in zip(c1, v, strict=True))
+        y2 = sum(a * b for a, b in zip(c2, v, strict=True))
+        self._v = v
+        self.prediction1_nm, self.prediction2_nm = y1, y2
+        return y1, y2
+
+    def advance(self, nu1_nm: float, nu2_nm: float, correct: bool = True) -> None:
+        """Move on from the sample :meth:`predict` was given, corrected by its innovations
+        (ν1, ν2) [N·m] — or not (``correct`` False, or a non-finite ν: the model runs open
+        loop through the sample, as through an invalid one)."""
+        v = self._v
+        nu1, nu2 = nu1_nm, nu2_nm
+        if not correct or not (-math.inf < nu1 < math.inf and -math.inf < nu2 < math.inf):
+            v.extend((0.0, 0.0))
+            self.x = [sum(a * b for a, b in zip(row, v, strict=True)) for row in self._rows]
+            return
+        v.extend((nu1, nu2))
+        self.x = [sum(a * b for a, b in zip(row, v, strict=True)) for row in self._rows]
+        xc = self.correction
+        if xc is not None:  # this step's open-loop residues, then the next x_c
+            d1, d2 = self.design.c
+            self.open_loop_nm = (
+                nu1 + sum(a * b for a, b in zip(d1, xc, strict=True)),
+                nu2 + sum(a * b for a, b in zip(d2, xc, strict=True)),
+            )
+            w = [*xc, nu1, nu2]
+            self.correction = [
+                sum(a * b for a, b in zip(row, w, strict=True)) for row in self._corr_rows
+            ]
+
     def step(
         self,
         theta_t_rad: float,
@@ -252,30 +290,9 @@ class FreeMotionObserver:
         the innovations it would have had (not to be used); ``correct=False`` does the same
         for a valid one (the open-loop model: its residues are the offsets plus noise at
         every sample, what the auto-zero starts from)."""
-        x = self.x
-        v = [*x, theta_t_rad, self.gravity_input(theta_t_rad), theta_l_rad]
-        c1, c2 = self._cols
-        y1 = sum(a * b for a, b in zip(c1, v, strict=True))
-        y2 = sum(a * b for a, b in zip(c2, v, strict=True))
-        self.prediction1_nm, self.prediction2_nm = y1, y2
+        y1, y2 = self.predict(theta_t_rad, theta_l_rad)
         nu1, nu2 = gamma1_nm - y1, gamma2_nm - y2
-        if not (ok and correct) or not (-math.inf < nu1 < math.inf and -math.inf < nu2 < math.inf):
-            v.extend((0.0, 0.0))
-            self.x = [sum(a * b for a, b in zip(row, v, strict=True)) for row in self._rows]
-            return nu1, nu2
-        v.extend((nu1, nu2))
-        self.x = [sum(a * b for a, b in zip(row, v, strict=True)) for row in self._rows]
-        xc = self.correction
-        if xc is not None:  # this step's open-loop residues, then the next x_c
-            d1, d2 = self.design.c
-            self.open_loop_nm = (
-                nu1 + sum(a * b for a, b in zip(d1, xc, strict=True)),
-                nu2 + sum(a * b for a, b in zip(d2, xc, strict=True)),
-            )
-            w = [*xc, nu1, nu2]
-            self.correction = [
-                sum(a * b for a, b in zip(row, w, strict=True)) for row in self._corr_rows
-            ]
+        self.advance(nu1, nu2, ok and correct)
         return nu1, nu2
 
 

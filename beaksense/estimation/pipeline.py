@@ -76,6 +76,12 @@ def frequency_estimator(cfg: SensorConfig) -> FrequencyEstimator:
     return FrequencyEstimator.from_config(cfg)
 
 
+_AFTER_FINISH = (
+    "a sample after finish(): finish() closed the recording and its open event; call "
+    "reset() (or make a new pipeline) to start another"
+)
+
+
 class Phase(IntEnum):
     """State of the pipeline after a sample (see the module docstring)."""
 
@@ -249,6 +255,7 @@ class _PipelineBase:
 
     def _reset_state(self) -> None:
         self.phase = Phase.NO_DATA
+        self._finished = False  # finish() closed the recording: reset() before more samples
         self.events: list[ContactEvent] = []
         self.current_event: ContactEvent | None = None
         self._phase_until = 0
@@ -266,6 +273,28 @@ class _PipelineBase:
             self._warm_until = 0  # the detector arms at this sample
             self._ring1: list[float] | None = None  # raw Γ1, Γ2 after the impact
             self._ring2: list[float] = []
+            # a free-motion sample held for its jump: (k, t, Γ1, Γ2, ν1, ν2, σ_offset)
+            self._held_jump: tuple[int, float, float, float, float, float, float] | None = None
+            self.wild_samples = 0  # one-sample jumps that came straight back (dropped)
+            self._fed = False  # the tracker has its first sample (a confirmed jump's next)
+
+    def _impact(self, index: int, time_s: float, gamma1_nm: float, gamma2_nm: float) -> Phase:
+        """Open the event of an impact at sample ``index`` (beaksense method): settling
+        from there, the auto-zero rolled back to the contact's onset."""
+        self._phase_until = index + self.settings.settle_samples
+        self.current_event = ContactEvent(impact_time_s=time_s, impact_index=index)
+        self._ring1, self._ring2 = [gamma1_nm], [gamma2_nm]
+        self.zero.rollback(self.detector.change_samples)
+        self.compliance.reset()
+        return _SETTLING
+
+    def _start_estimating(self, index: int) -> Phase:
+        """The first estimating sample of an event (beaksense method)."""
+        self.tracker.start()
+        self._below = 0
+        self._engaged = False
+        self._light_until = index + self.light_samples
+        return _ESTIMATING
 
     def _close_event(self, index: int, time_s: float) -> None:
         event = self.current_event
@@ -293,6 +322,7 @@ class _PipelineBase:
 
     def finish(self) -> list[ContactEvent]:
         """Close the open event (end of recording) and return all events."""
+        self._finished = True
         if self.current_event is not None:
             self.current_event.name_reason()
             self._note_compliance(self.current_event)
@@ -361,7 +391,15 @@ class StreamingPipeline(_PipelineBase):
 
         Never raises on bad numbers: a non-finite reading is flagged and replaced by the
         last valid one for the filters and the free-motion model.
+
+        Raises
+        ------
+        beaksense.errors.UsageError
+            A sample after :meth:`finish` (which closed the recording; :meth:`reset` starts
+            a new one).
         """
+        if self._finished:
+            raise UsageError(_AFTER_FINISH)
         self.index = k = self.index + 1
         sample = self._condition(k, t_s, gamma1_nm, gamma2_nm, theta_m_rad, theta_l_rad)
         if sample is None:  # nothing valid yet
@@ -441,6 +479,8 @@ class StreamingPipeline(_PipelineBase):
         a release needs the force below ``release_force_n`` for ``release_s``. After a
         release the observer restarts at rest and runs through the re-arm time.
         """
+        if self._finished:
+            raise UsageError(_AFTER_FINISH)
         self.index = k = self.index + 1
         sample = self._condition(k, t_s, gamma1_nm, gamma2_nm, theta_m_rad, theta_l_rad)
         if sample is None:  # nothing valid yet
@@ -451,11 +491,11 @@ class StreamingPipeline(_PipelineBase):
         phase = self.phase
         zero = self.zero
         if phase is _SETTLING and k >= self._phase_until:
-            phase = _ESTIMATING
-            self.tracker.start()
-            self._below = 0
-            self._engaged = False
-            self._light_until = k + self.light_samples
+            if self._fed:  # the settling sample was the fit's first
+                self._fed = False
+                phase = _ESTIMATING
+            else:
+                phase = self._start_estimating(k)
         elif phase is _NO_DATA:
             self.filters.start(g1, g2, theta_u, tl)
         y1, y2, yth, _ = self._filter(g1, g2, theta_u, tl)
@@ -497,19 +537,55 @@ class StreamingPipeline(_PipelineBase):
 
         elif phase is _FREE:
             b1, b2 = zero.offset1_nm, zero.offset2_nm
-            nu1, nu2 = self._observe(theta_u, g1 - b1, g2 - b2, ok, tl)
+            obs = self.observer
+            p1, p2 = obs.predict(theta_u, tl)
+            nu1, nu2 = g1 - b1 - p1, g2 - b2 - p2
             self.residue_nm = nu1
             detector = self.detector
-            if self._detect(nu1, nu2, ok, zero.offset_std_nm):  # impact
-                phase = _SETTLING
-                self._phase_until = k + self.settings.settle_samples
-                self.current_event = ContactEvent(impact_time_s=t_s, impact_index=k)
-                self._ring1, self._ring2 = [g1], [g2]
-                zero.rollback(detector.change_samples)
-                self.compliance.reset()
-            elif ok:
-                r1, r2 = self.observer.open_loop_nm
-                zero.step(b1 + r1, b2 + r2, g1, g2)
+            held = self._held_jump
+            taken = False  # this sample was handled with the held one
+            if held is not None:  # the sample after a jump decides what the jump was
+                self._held_jump = None
+                if detector.confirms_jump(nu1, nu2):
+                    # the change goes on: the held sample was a contact's first, taken now
+                    # (the impact dated there; this sample is the event's next one)
+                    hk, ht, hg1, hg2, hn1, hn2, hb = held
+                    if self._detect(hn1, hn2, True, hb):
+                        phase = self._impact(hk, ht, hg1, hg2)
+                        # this sample is the event's settling one (every event shows one)
+                        # and already the fit's first, as it would be without the hold
+                        self._phase_until = k + 1
+                        self._start_estimating(k)
+                        self._fed = True
+                        self._ring1.append(g1)  # type: ignore[union-attr]
+                        self._ring2.append(g2)
+                        self._track(
+                            g1 - zero.offset1_nm,
+                            g2 - zero.offset2_nm,
+                            theta_u,
+                            zero.noise_std_nm,
+                            ok,
+                            zero.offset_std_nm,
+                        )
+                        taken = True
+                else:
+                    self.wild_samples += 1  # a wild reading: as if it never came
+            if taken:
+                pass
+            elif ok and held is None and detector.jump(nu1, nu2):
+                # a jump that alone passes the alarm level is held for a sample: the beam's
+                # strain cannot jump and come straight back, a wild reading does
+                self._held_jump = (k, t_s, g1, g2, nu1, nu2, zero.offset_std_nm)
+                obs.advance(nu1, nu2, False)
+                ok = False
+            elif self._detect(nu1, nu2, ok, zero.offset_std_nm):  # impact
+                obs.advance(nu1, nu2, ok)
+                phase = self._impact(k, t_s, g1, g2)
+            else:
+                obs.advance(nu1, nu2, ok)
+                if ok:
+                    r1, r2 = obs.open_loop_nm
+                    zero.step(b1 + r1, b2 + r2, g1, g2)
             self.detection_threshold_nm = detector.threshold_nm
             self.compliance.add(tm, _NAN, _NAN, False)  # the motor's motion up to the impact
         elif phase is _ESTIMATING:
@@ -913,6 +989,7 @@ class BatchPipeline(_PipelineBase):
     def finish(self) -> list[ContactEvent]:
         """Close the open event (end of recording) and return all events."""
         if self.method == "beaksense":
+            self._finished = True
             self.current_event = None
             return self._stepper.finish()
         return super().finish()
@@ -943,6 +1020,8 @@ class BatchPipeline(_PipelineBase):
         Long blocks are worked through in pieces of ``WORK_SAMPLES`` (same results): the
         temporaries stay small and in cache.
         """
+        if self._finished:
+            raise UsageError(_AFTER_FINISH)
         t = np.asarray(t_s, dtype=float)
         cols = [np.asarray(c, dtype=float) for c in (gamma1_nm, gamma2_nm, theta_m_rad)]
         cols.append(np.zeros(t.size) if theta_l_rad is None else np.asarray(theta_l_rad, float))
