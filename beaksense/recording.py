@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Iterable
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
 
@@ -17,6 +18,11 @@ if TYPE_CHECKING:
 
 REQUIRED_COLUMNS: tuple[str, ...] = ("t", "gamma1", "gamma2", "theta_m")
 OPTIONAL_COLUMNS: tuple[str, ...] = ("theta_l",)
+#: The core columns of every recording, in log order. They are the names every format
+#: reserves: no extra may take one (it would replace the core column in a CSV, Parquet or
+#: DataFrame, and make the file unreadable when it is ``t``), see
+#: :func:`check_extra_names`.
+CORE_COLUMNS: tuple[str, ...] = (*REQUIRED_COLUMNS, *OPTIONAL_COLUMNS)
 COLUMN_UNITS: dict[str, str] = {
     "t": "s",
     "gamma1": "N·m",
@@ -49,6 +55,72 @@ _SUFFIX_UNITS: tuple[tuple[str, str], ...] = (
     ("_n", "N"),
     ("_s", "s"),
 )
+
+
+def check_extra_names(names: Iterable[object], action: str, source: str = "<memory>") -> None:
+    """Refuse extra columns that a format cannot carry beside the core columns.
+
+    Every writer calls it before it writes anything: an extra must have a ``str`` name that
+    is not one of :data:`CORE_COLUMNS` (those names are reserved by every format). Further
+    rules of one format are checked by its writer (the characters of a CSV header:
+    :func:`beaksense.io.logs.check_csv_column_names`; the raw columns of a raw CSV:
+    :func:`beaksense.io.rawcsv.raw_columns`).
+
+    Parameters
+    ----------
+    names : iterable
+        The names of the extras (``recording.extras``).
+    action : str
+        What is being done, for the message (``"write Parquet"``, ``"write MCAP"``).
+    source : str
+        The recording's source, for the message.
+
+    Raises
+    ------
+    LogFormatError
+        Naming the first extra that cannot be written, the format and the source.
+    """
+    for name in names:
+        if not isinstance(name, str):
+            raise LogFormatError(
+                f"cannot {action}: extra column {name!r} of {source} has a "
+                f"{type(name).__name__} name; column names must be str"
+            )
+        if name in CORE_COLUMNS:
+            raise LogFormatError(
+                f"cannot {action}: extra column {name!r} of {source} has the name of "
+                f"a core column ({', '.join(CORE_COLUMNS)}) and would replace it; rename "
+                f"the extra (e.g. 'extra_{name}')"
+            )
+
+
+def _float_column(values: ArrayLike, name: str, source: str) -> NDArray[np.float64]:
+    """``values`` as a float64 array, or :class:`LogFormatError` naming the column.
+
+    Numbers (bool, integer, float) are converted; text, bytes, dates, complex numbers
+    and objects that are not numbers are refused (NumPy would raise a bare ``ValueError``
+    for text, or drop the imaginary part of a complex number).
+    """
+    if isinstance(values, np.ndarray) and values.dtype == np.float64:
+        return values
+    arr = np.asarray(values)
+    if arr.dtype.kind not in "biufO":
+        raise LogFormatError(
+            f"{source}: column {name!r} holds {_dtype_words(arr.dtype)} (dtype {arr.dtype}), "
+            "expected numbers (parse text into floats first)"
+        )
+    try:
+        return np.asarray(arr, dtype=float)
+    except (TypeError, ValueError) as exc:
+        raise LogFormatError(
+            f"{source}: column {name!r} holds values that are not numbers ({exc})"
+        ) from None
+
+
+def _dtype_words(dtype: np.dtype) -> str:
+    """What a non-numeric dtype holds, in words."""
+    words = {"U": "text", "S": "bytes", "c": "complex numbers", "M": "dates", "m": "durations"}
+    return words.get(dtype.kind, "values that are not numbers")
 
 
 def column_unit(name: str) -> str:
@@ -93,6 +165,13 @@ class Recording:
     source: str = "<memory>"
     config: SensorConfig | None = field(default=None, compare=False)
 
+    def __post_init__(self) -> None:
+        """Every column as a float64 array: a recording built directly holds numbers as one
+        from :meth:`from_arrays` does (:class:`LogFormatError` naming the column if not)."""
+        for name in CORE_COLUMNS:
+            setattr(self, name, _float_column(getattr(self, name), name, self.source))
+        self.extras = {k: _float_column(v, str(k), self.source) for k, v in self.extras.items()}
+
     @classmethod
     def from_arrays(
         cls,
@@ -109,12 +188,21 @@ class Recording:
         Raises
         ------
         LogFormatError
-            A column is not one-dimensional or its length differs from that of ``t``.
+            A column holds something else than numbers (text, complex numbers, ...), is
+            not one-dimensional or its length differs from that of ``t``; the message names
+            the column.
         """
-        arrays = [np.asarray(a, dtype=float) for a in (t, gamma1, gamma2, theta_m)]
+        arrays = [
+            _float_column(a, name, source)
+            for name, a in zip(REQUIRED_COLUMNS, (t, gamma1, gamma2, theta_m), strict=True)
+        ]
+        if arrays[0].ndim != 1:
+            raise LogFormatError(
+                f"{source}: column 't' has shape {arrays[0].shape}, expected one dimension"
+            )
         n = arrays[0].shape[0]
-        tl = np.zeros(n) if theta_l is None else np.asarray(theta_l, dtype=float)
-        ex = {k: np.asarray(v, dtype=float) for k, v in (extras or {}).items()}
+        tl = np.zeros(n) if theta_l is None else _float_column(theta_l, "theta_l", source)
+        ex = {k: _float_column(v, str(k), source) for k, v in (extras or {}).items()}
         for name, a in zip((*REQUIRED_COLUMNS, "theta_l"), (*arrays, tl), strict=True):
             if a.shape != (n,):
                 raise LogFormatError(
@@ -136,7 +224,14 @@ class Recording:
         return self.theta_l + self.theta_m
 
     def columns(self) -> dict[str, NDArray[np.float64]]:
-        """All columns in log order: the log-format columns, then extras."""
+        """All columns in log order: the log-format columns, then extras.
+
+        Raises
+        ------
+        LogFormatError
+            An extra has the name of a core column (:func:`check_extra_names`).
+        """
+        check_extra_names(self.extras, "list the columns", self.source)
         out = {
             "t": self.t,
             "gamma1": self.gamma1,
@@ -156,9 +251,12 @@ class Recording:
 
         Raises
         ------
+        LogFormatError
+            An extra has the name of a core column (:func:`check_extra_names`).
         beaksense.errors.MissingExtraError
             pandas is not installed (``pip install 'beaksense[pandas]'``).
         """
+        check_extra_names(self.extras, "make a DataFrame", self.source)
         pandas = _pandas()
         cols = self.columns()
         df = pandas.DataFrame({k: np.asarray(v, dtype=float) for k, v in cols.items()})

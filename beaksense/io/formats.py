@@ -42,7 +42,7 @@ from typing import IO
 from beaksense.config import SensorConfig
 from beaksense.errors import LogFormatError
 from beaksense.io.provenance import Provenance
-from beaksense.recording import Recording
+from beaksense.recording import Recording, check_extra_names
 
 FORMATS: tuple[str, ...] = ("csv", "raw-csv", "parquet", "mcap", "rosbag2")
 _EXTENSIONS = {".csv": "csv", ".parquet": "parquet", ".pq": "parquet", ".mcap": "mcap"}
@@ -436,6 +436,7 @@ def _write_blocks(
         with tmp.open("w", encoding="utf-8", newline="") as handle:
             for i, block in enumerate(blocks):
                 if fmt == "csv":
+                    check_extra_names(block.extras, "write a CSV", block.source)
                     cols = block.columns()
                     names, arrays = list(cols), list(cols.values())
                 else:

@@ -29,6 +29,7 @@ from beaksense.recording import (
     OPTIONAL_COLUMNS,
     REQUIRED_COLUMNS,
     Recording,
+    check_extra_names,
     column_unit,
 )
 
@@ -445,10 +446,18 @@ def write_log_csv(
     The CSV holds the header and the rows only (written to a temporary file and renamed);
     the sidecar ``NAME.csv.toml`` holds the software version, the units, ``comments`` and
     the configuration (``cfg``, else the recording's own, if any).
+
+    Raises
+    ------
+    LogFormatError
+        An extra has the name of a core column (:func:`~beaksense.recording.check_extra_names`)
+        or a name a CSV header cannot carry (:func:`check_csv_column_names`); nothing is
+        written then.
     """
     from beaksense.io.output import atomic_open
 
     p = Path(path)
+    check_extra_names(recording.extras, "write a CSV", recording.source)
     cols = recording.columns()
     names = list(cols)
     check_csv_column_names(names)  # before the temporary file exists

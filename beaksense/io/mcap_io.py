@@ -68,7 +68,7 @@ from pathlib import Path
 from typing import Any, NamedTuple
 
 from beaksense.errors import BeaksenseWarning, LogFormatError, UsageError
-from beaksense.recording import Recording
+from beaksense.recording import Recording, check_extra_names
 
 FORMAT_VERSION = "2"
 FRAME_ID = "beak_base"
@@ -414,6 +414,13 @@ class McapRecordingWriter:
         Target chunk size [bytes] (smaller chunks lose less of a live recording on a crash).
     compression : str
         Chunk compression: ``"zstd"`` (default), ``"lz4"`` or ``"none"``.
+
+    Raises
+    ------
+    LogFormatError
+        An extra has the name of a core column
+        (:func:`~beaksense.recording.check_extra_names`) or is given twice; checked before
+        the file is opened.
     """
 
     def __init__(
@@ -437,6 +444,14 @@ class McapRecordingWriter:
         if compression not in kinds:
             raise UsageError(f"compression {compression!r} is not one of zstd, lz4, none")
         kind = kinds[compression]
+        names = list(extras)
+        check_extra_names(names, "write MCAP", source or "the recording")
+        dup = sorted({n for n in names if names.count(n) > 1})
+        if dup:
+            raise LogFormatError(
+                f"cannot write MCAP: duplicated extra column(s) {', '.join(dup)} of "
+                f"{source or 'the recording'}"
+            )
         self.time_base = time_base
         self.parent_frame = parent_frame
         if hasattr(path, "write"):  # an open binary file (a locked live recording)
@@ -444,7 +459,7 @@ class McapRecordingWriter:
         else:
             self._file = Path(path).open("wb")  # noqa: SIM115 - closed in close()
         self._w = _Ros2Writer(self._file, chunk_size, kind)
-        self.extras = list(extras)
+        self.extras = names
         w = self._w
         self._s_sample = w.register_msgdef("beaksense_msgs/msg/Sample", SAMPLE_DEF)
         self._s_joint = w.register_msgdef("sensor_msgs/msg/JointState", JOINT_DEF)

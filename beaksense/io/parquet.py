@@ -39,6 +39,7 @@ from beaksense.recording import (
     OPTIONAL_COLUMNS,
     REQUIRED_COLUMNS,
     Recording,
+    check_extra_names,
     column_unit,
 )
 
@@ -139,15 +140,15 @@ def _batches(path: Path) -> Iterator[tuple[int, dict[str, np.ndarray]]]:
             if bad.any():
                 i = int(np.flatnonzero(bad)[0])
                 raise LogFormatError(
-                    f"{path}: row {row + i}: column 't': time {t[i]} is not finite"
+                    f"{path}: row {row + i}: column 't': time {float(t[i])} is not finite"
                 )
             prev = np.concatenate([[last_t], t[:-1]])
             bad = t <= prev
             if bad.any():
                 i = int(np.flatnonzero(bad)[0])
                 raise LogFormatError(
-                    f"{path}: row {row + i}: column 't': time {t[i]!r} s is not greater than "
-                    f"the previous {prev[i]!r} s (time must increase strictly)"
+                    f"{path}: row {row + i}: column 't': time {float(t[i])!r} s is not greater "
+                    f"than the previous {float(prev[i])!r} s (time must increase strictly)"
                 )
             if t.size:
                 last_t = float(t[-1])
@@ -327,10 +328,19 @@ class ParquetBlockWriter:
 
     def write(self, recording: Recording) -> None:
         """Append one block (the first one fixes the columns); blocks are gathered into
-        row groups of :data:`ROW_GROUP_ROWS` rows."""
+        row groups of :data:`ROW_GROUP_ROWS` rows.
+
+        Raises
+        ------
+        LogFormatError
+            An extra has the name of a core column
+            (:func:`~beaksense.recording.check_extra_names`), checked before the file is
+            created.
+        """
         from beaksense.extras import require
 
         pa = require("pyarrow", "Parquet")
+        check_extra_names(recording.extras, "write Parquet", recording.source)
         cols = recording.columns()
         if self._writer is None:
             cfg = self.cfg if self.cfg is not None else recording.config
@@ -363,7 +373,9 @@ class ParquetBlockWriter:
     def __enter__(self) -> ParquetBlockWriter:
         return self
 
-    def __exit__(self, *exc: object) -> None:
+    def __exit__(self, exc_type: object, *exc: object) -> None:
+        if exc_type is not None and self._writer is None:
+            return  # refused before the file was created: leave no file behind
         self.close()
 
 

@@ -35,10 +35,12 @@ from beaksense.io.logs import (
     write_csv_rows,
     write_csv_sidecar,
 )
-from beaksense.recording import Recording
+from beaksense.recording import Recording, check_extra_names
 
 RAW_REQUIRED: tuple[str, ...] = ("t", "gauge1_raw", "gauge2_raw", "encoder_counts")
 RAW_OPTIONAL: tuple[str, ...] = ("theta_l",)
+#: The raw readings of a raw CSV, carried as extras of the calibrated recording.
+RAW_COLUMNS: tuple[str, ...] = ("gauge1_raw", "gauge2_raw", "encoder_counts")
 RAW_HINT = "t,gauge1_raw,gauge2_raw,encoder_counts[,theta_l]"
 
 
@@ -146,7 +148,7 @@ def _calibrated(col: dict[str, np.ndarray], cfg: SensorConfig | None, source: st
     g2 = cal.gauge2_gain_nm_per_unit * (col["gauge2_raw"] - cal.gauge2_offset_units)
     tm = cal.theta_m_zero_rad + col["encoder_counts"] * cal.rad_per_count
     known = RAW_REQUIRED + RAW_OPTIONAL
-    extras = {name: col[name] for name in ("gauge1_raw", "gauge2_raw", "encoder_counts")}
+    extras = {name: col[name] for name in RAW_COLUMNS}
     extras.update({name: v for name, v in col.items() if name not in known})
     return Recording.from_arrays(
         col["t"], g1, g2, tm, col.get("theta_l"), extras=extras, source=source
@@ -156,19 +158,38 @@ def _calibrated(col: dict[str, np.ndarray], cfg: SensorConfig | None, source: st
 def raw_columns(
     recording: Recording, cfg: SensorConfig | None = None
 ) -> tuple[list[str], list[np.ndarray]]:
-    """Names and columns of a recording as a raw CSV (see :func:`write_raw_csv`)."""
+    """Names and columns of a recording as a raw CSV (see :func:`write_raw_csv`).
+
+    The raw columns are the extras :data:`RAW_COLUMNS` when the recording has all three,
+    else computed from Γ1, Γ2, θm with the inverse calibration.
+
+    Raises
+    ------
+    LogFormatError
+        An extra has the name of a core column
+        (:func:`~beaksense.recording.check_extra_names`), or some but not all of the raw
+        columns are extras (the computed raw columns would replace them).
+    """
+    check_extra_names(recording.extras, "write a raw CSV", recording.source)
     cfg = cfg if cfg is not None else recording.config
     cal = (cfg or SensorConfig()).calibration
     ex = recording.extras
-    if all(k in ex for k in ("gauge1_raw", "gauge2_raw", "encoder_counts")):
-        g1, g2, enc = ex["gauge1_raw"], ex["gauge2_raw"], ex["encoder_counts"]
+    present = [k for k in RAW_COLUMNS if k in ex]
+    if len(present) == len(RAW_COLUMNS):
+        g1, g2, enc = (ex[k] for k in RAW_COLUMNS)
+    elif present:
+        missing = [k for k in RAW_COLUMNS if k not in ex]
+        raise LogFormatError(
+            f"cannot write a raw CSV: {recording.source} has the extra column(s) "
+            f"{', '.join(present)} but not {', '.join(missing)}; the raw CSV would compute "
+            "all three from gamma1, gamma2, theta_m and replace them: rename the extra(s) "
+            "or give all three"
+        )
     else:
         g1 = recording.gamma1 / cal.gauge1_gain_nm_per_unit + cal.gauge1_offset_units
         g2 = recording.gamma2 / cal.gauge2_gain_nm_per_unit + cal.gauge2_offset_units
         enc = (recording.theta_m - cal.theta_m_zero_rad) / cal.rad_per_count
-    others = {
-        k: v for k, v in ex.items() if k not in ("gauge1_raw", "gauge2_raw", "encoder_counts")
-    }
+    others = {k: v for k, v in ex.items() if k not in RAW_COLUMNS}
     names = ["t", "gauge1_raw", "gauge2_raw", "encoder_counts", "theta_l", *others]
     arrays = [recording.t, g1, g2, enc, recording.theta_l, *others.values()]
     return names, arrays
