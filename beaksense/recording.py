@@ -2,13 +2,14 @@
 
 from __future__ import annotations
 
+import warnings
 from collections.abc import Iterable
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from beaksense.errors import LogFormatError
+from beaksense.errors import BeaksenseWarning, LogFormatError
 
 if TYPE_CHECKING:
     import pandas as pd
@@ -92,6 +93,48 @@ def check_extra_names(names: Iterable[object], action: str, source: str = "<memo
                 f"a core column ({', '.join(CORE_COLUMNS)}) and would replace it; rename "
                 f"the extra (e.g. 'extra_{name}')"
             )
+
+
+#: Largest magnitude up to which float64, the type of every column, holds every integer
+#: exactly (2^53); a larger integer may be rounded (2^53 + 1 reads as 2^53).
+EXACT_INTEGER_LIMIT = 2**53
+
+
+def first_inexact_integer(values: NDArray[Any]) -> int | None:
+    """The index of the first integer of ``values`` that float64 cannot hold exactly.
+
+    ``None`` for an array that is not of an integer type or whose integers all convert
+    exactly (every integer up to :data:`EXACT_INTEGER_LIMIT` does, larger ones only when
+    they are multiples of a power of two).
+    """
+    if values.dtype.kind not in "iu" or values.size == 0:
+        return None
+    big = np.flatnonzero(np.abs(values.astype(np.float64)) >= EXACT_INTEGER_LIMIT)
+    if big.size == 0:
+        return None
+    ints = values[big]
+    floats = ints.astype(np.float64)
+    bits = 8 * values.dtype.itemsize - (1 if values.dtype.kind == "i" else 0)
+    exact = np.zeros(big.size, dtype=bool)
+    fits = np.abs(floats) < 2.0**bits  # else the float is beyond the integer type
+    exact[fits] = floats[fits].astype(values.dtype) == ints[fits]
+    return int(big[np.flatnonzero(~exact)[0]]) if not exact.all() else None
+
+
+def warn_inexact_integer(where: str, name: str, integer: int, stacklevel: int = 3) -> None:
+    """Warn that an integer of column ``name`` is read rounded (float64 cannot hold it).
+
+    ``where`` is the file with its line or row (``"log.csv:7"``), for the message.
+    """
+    rounded = int(float(integer))
+    warnings.warn(
+        f"{where}: column {name!r}: {integer} is an integer above 2^53, which float64 (the "
+        f"type of every column) cannot hold exactly: it is read as {rounded}, and other "
+        "large integers of the column may be rounded too; to keep them exact, store the "
+        "column as offsets from its first value",
+        BeaksenseWarning,
+        stacklevel=stacklevel,
+    )
 
 
 def _float_column(values: ArrayLike, name: str, source: str) -> NDArray[np.float64]:
@@ -274,6 +317,9 @@ class Recording:
 
         Every other column becomes an extra. The configuration in
         ``df.attrs["beaksense.config"]`` (as :meth:`to_dataframe` writes it) is kept.
+        Integers are converted to float64; one above 2^53 that float64 cannot hold exactly
+        is read rounded, with a :class:`~beaksense.errors.BeaksenseWarning` naming the
+        column.
 
         Raises
         ------
@@ -305,6 +351,9 @@ class Recording:
                     "floating-point numbers (counts or milliseconds? convert them first, "
                     "e.g. df['t'] = df['t'] / 1000)"
                 )
+            bad = first_inexact_integer(values)
+            if bad is not None:
+                warn_inexact_integer(f"{src}: row {bad}", name, int(values[bad]))
             cols[name] = np.asarray(values, dtype=float)
         t = cols["t"]
         if not np.isfinite(t).all() or (t.size > 1 and not bool((t[1:] > t[:-1]).all())):

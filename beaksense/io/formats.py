@@ -33,6 +33,7 @@ from __future__ import annotations
 
 import csv
 import os
+import re
 import stat
 import sys
 from collections.abc import Iterable, Iterator
@@ -141,13 +142,17 @@ def open_stream(path: str | Path) -> tuple[str, IO[bytes]]:
             )
         if not line:
             break
-        try:
-            text = line.decode("utf-8")
-        except UnicodeDecodeError as exc:
-            raise _text_error(name, exc) from None
-        row = next(csv.reader([text]), [])
-        if row and not row[0].lstrip().startswith("#"):
-            header = [h.strip() for h in row]
+        # lines end with \n, \r\n or a lone \r (an old Mac file: one readline holds many)
+        for part in re.split(rb"\r\n|\r|\n", line):
+            try:
+                text = part.decode("utf-8")
+            except UnicodeDecodeError as exc:
+                raise _text_error(name, exc) from None
+            row = next(csv.reader([text]), [])
+            if row and not row[0].lstrip().startswith("#"):
+                header = [h.strip() for h in row]
+                break
+        if header is not None:
             break
     fmt = "raw-csv" if header is not None and is_raw_header(header) else "csv"
     return fmt, prefixed(bytes(head), raw)

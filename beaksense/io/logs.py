@@ -26,11 +26,13 @@ import numpy as np
 
 from beaksense.errors import LogFormatError
 from beaksense.recording import (
+    EXACT_INTEGER_LIMIT,
     OPTIONAL_COLUMNS,
     REQUIRED_COLUMNS,
     Recording,
     check_extra_names,
     column_unit,
+    warn_inexact_integer,
 )
 
 if TYPE_CHECKING:
@@ -47,6 +49,8 @@ _NUMBER = re.compile(
     r"[ \t]*[+-]?(?:(?:[0-9]+\.?[0-9]*|\.[0-9]+)(?:[eE][+-]?[0-9]+)?|nan|inf|infinity)[ \t]*",
     re.IGNORECASE | re.ASCII,
 )
+#: A cell that is an integer (for :func:`warn_inexact_integer`).
+_INTEGER = re.compile(r"[ \t]*[+-]?[0-9]+[ \t]*", re.ASCII)
 #: Longest row of a text recording [characters]; a longer one is an error naming its line,
 #: so a corrupt file cannot make the reader hold an unbounded line in memory.
 MAX_ROW_CHARS = 65_536
@@ -134,10 +138,18 @@ class CsvSampleReader:
         self.extras = [h for h in header if h not in required + optional]
         self.last_t = -math.inf
         self.count = 0
+        #: Columns already warned about: integers above 2^53 that float64 rounds.
+        self.rounded: set[str] = set()
 
     def __iter__(self) -> Iterator[list[float]]:
         """Yield each sample as floats in header order."""
         return self.parse(self.rows)
+
+    def _check_integer(self, name: str, cell: str, value: float, line: int) -> None:
+        """Warn once per column when an integer cell is read rounded (above 2^53)."""
+        if _INTEGER.fullmatch(cell) and int(cell) != int(value):
+            self.rounded.add(name)
+            warn_inexact_integer(f"{self.source}:{line}", name, int(cell), 5)
 
     def parse(self, rows: Iterator[list[str]], line_offset: int = 0) -> Iterator[list[float]]:
         """Check and convert body rows (a ``csv.reader``) that start after ``line_offset``
@@ -154,12 +166,15 @@ class CsvSampleReader:
             values = []
             for name, cell in zip(self.header, row, strict=True):
                 try:
-                    values.append(parse_number(cell))
+                    value = parse_number(cell)
                 except ValueError:
                     raise LogFormatError(
                         f"{src}:{line}: column {name!r}: {cell.strip()!r} is not a number "
                         "(ASCII digits, '.', an exponent, nan or inf)"
                     ) from None
+                if abs(value) >= EXACT_INTEGER_LIMIT and name not in self.rounded:
+                    self._check_integer(name, cell, value, line)
+                values.append(value)
             t = values[t_col]
             if not math.isfinite(t):
                 raise LogFormatError(f"{src}:{line}: column 't': time {t} is not finite")
@@ -193,7 +208,8 @@ def iter_csv_blocks(
     Same checks, values and error messages as :class:`CsvSampleReader` row by row:
     chunks of plain numeric text (about 1 MiB) are parsed in C by ``numpy.loadtxt``; from
     the first chunk that is not plain, fails to parse or breaks the time check, the rest of
-    the file goes through the row parser, which names the offending line. The file is
+    the file goes through the row parser, which names the offending line. Lines may end
+    with ``\n``, ``\r\n`` or a lone ``\r`` (old Mac files: read by the row parser). The file is
     read once, front to back (never sought), so ``handle`` may be a pipe or a FIFO.
 
     Parameters
@@ -223,6 +239,12 @@ def iter_csv_blocks(
             n_head += 1
             if n_head == 1:
                 line = line.removeprefix(codecs.BOM_UTF8)  # a byte-order mark (Excel)
+            if b"\r" in line.replace(b"\r\n", b""):  # lines end with a lone \r (old Mac)
+                head += line  # the row parser reads lines ending in \n, \r\n or \r
+                yield from _python_blocks(
+                    prefixed(bytes(head), handle), None, 0, source, required, optional, hint
+                )
+                return
             if len(line) > MAX_ROW_CHARS and not line.endswith(b"\n"):
                 raise LogFormatError(
                     f"{source}:{n_head}: row longer than {MAX_ROW_CHARS} characters (a corrupt "
@@ -325,6 +347,9 @@ def _plain_chunk(chunk: bytes, reader: CsvSampleReader) -> dict[str, NDArray[np.
         return None
     if data.shape[1] != width:
         return None
+    big = np.abs(data) >= EXACT_INTEGER_LIMIT
+    if big.any() and np.isfinite(data[big]).any():
+        return None  # an integer float64 may round: the row parser checks its text
     columns = np.ascontiguousarray(data.T)
     t = columns[reader.index["t"]]
     if not (

@@ -41,6 +41,8 @@ from beaksense.recording import (
     Recording,
     check_extra_names,
     column_unit,
+    first_inexact_integer,
+    warn_inexact_integer,
 )
 
 BATCH_ROWS = 65_536
@@ -119,6 +121,7 @@ def _batches(path: Path) -> Iterator[tuple[int, dict[str, np.ndarray]]]:
     pf = _open(path)
     row = 0
     last_t = -math.inf
+    rounded: set[str] = set()  # columns already warned about: integers float64 rounds
     try:
         for batch in _row_group_batches(pf):
             cols: dict[str, np.ndarray] = {}
@@ -128,6 +131,9 @@ def _batches(path: Path) -> Iterator[tuple[int, dict[str, np.ndarray]]]:
                         f"{path}: column {name!r} has type {arr.type}, expected a number"
                     )
                 values = arr.to_numpy(zero_copy_only=False)
+                if name not in rounded and (bad := first_inexact_integer(values)) is not None:
+                    rounded.add(name)
+                    warn_inexact_integer(f"{path}: row {row + bad}", name, int(values[bad]), 4)
                 if arr.null_count:
                     values = np.where(
                         np.asarray(arr.is_null().to_numpy(zero_copy_only=False)),
