@@ -5,13 +5,15 @@ NumPy ``ValueError``."""
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 
 from beaksense.config import SensorConfig
 from beaksense.errors import BeaksenseError, LogFormatError
 from beaksense.estimation.pipeline import run_batch, run_streaming
-from beaksense.recording import Recording
+from beaksense.recording import CORE_COLUMNS, Recording
 
 Z = np.zeros(2)
 T = np.array([0.0, 0.005])
@@ -70,3 +72,42 @@ def test_run_batch_and_streaming_get_a_beaksense_error(run) -> None:
 def test_direct_construction_converts_numbers() -> None:
     rec = Recording([0.0, 0.005], [1, 2], Z, Z, Z, extras={"seq": [0, 1]})
     assert rec.gamma1.dtype == np.float64 and rec.extras["seq"].dtype == np.float64
+
+
+def write_text_extras_mcap(path: Path, rec: Recording) -> None:
+    """An MCAP of another writer whose ``/beaksense/sample_extras`` carry text
+    (``string[] values``), one extra ``note`` per sample."""
+    from mcap_ros2.writer import Writer
+
+    from beaksense.io import mcap_io
+
+    text_def = mcap_io.SAMPLE_EXTRAS_MSG.replace("float64[] values", "string[] values")
+    with path.open("wb") as f:
+        writer = Writer(f)
+        sample = writer.register_msgdef("beaksense_msgs/msg/Sample", mcap_io.SAMPLE_DEF)
+        extras = writer.register_msgdef("beaksense_msgs/msg/SampleExtras", text_def + mcap_io._DEPS)
+        writer._writer.add_metadata("beaksense", {"format_version": "2", "extras": '["note"]'})
+        for i, t in enumerate(rec.t.tolist()):
+            ns = round(t * 1e9)
+            header = {"stamp": {"sec": ns // 10**9, "nanosec": ns % 10**9}, "frame_id": "b"}
+            values = {c: float(getattr(rec, c)[i]) for c in CORE_COLUMNS}
+            writer.write_message(
+                mcap_io.TOPIC_SAMPLES, sample, {"header": header, **values}, ns, ns
+            )
+            writer.write_message(
+                mcap_io.TOPIC_EXTRAS, extras, {"header": header, "values": ["abc"]}, ns, ns
+            )
+        writer.finish()
+
+
+def test_mcap_extras_of_text_are_a_log_format_error(tmp_path: Path) -> None:
+    pytest.importorskip("mcap_ros2")
+    from beaksense.io.formats import iter_blocks, read_recording
+
+    path = tmp_path / "text.mcap"
+    write_text_extras_mcap(path, Recording.from_arrays(T, Z, Z, Z))
+    message = r"text\.mcap: message 1 on /beaksense/sample_extras: its values \('abc'\) are not"
+    with pytest.raises(LogFormatError, match=message):
+        read_recording(path)
+    with pytest.raises(LogFormatError, match=message):
+        list(iter_blocks(path))

@@ -1174,6 +1174,19 @@ def _generic(decode: Any, what: str) -> Any:
     return sample if what == "sample" else extras
 
 
+def _numbers(path: Path, index: int, values: list[Any]) -> list[float]:
+    """The values of an extras message of another writer's type as floats, or a
+    :class:`LogFormatError` naming the message when they are not numbers (text)."""
+    try:
+        return [float(v) for v in values]
+    except (TypeError, ValueError):
+        shown = ", ".join(repr(v) for v in values[:3]) + (", ..." if len(values) > 3 else "")
+        raise LogFormatError(
+            f"{path}: message {index} on {TOPIC_EXTRAS}: its values ({shown}) are not "
+            "numbers; the extras must be float64 values (beaksense_msgs/msg/SampleExtras)"
+        ) from None
+
+
 class _NotSampleError(Exception):
     """Internal: a message on the samples topic is not a beaksense_msgs/msg/Sample."""
 
@@ -1319,11 +1332,13 @@ def _iter_messages(
                 yield from ready(False)
                 continue
             if isinstance(decoded, list):
-                values = decoded
+                values = decoded  # beaksense's own type: float64 values
             elif hasattr(decoded, "values"):
-                values = list(decoded.values)
+                values = _numbers(path, n_decoded, list(decoded.values))
             else:  # format version 1: one field per extra column
-                values = [getattr(decoded, f, math.nan) for f in old_fields]
+                values = _numbers(
+                    path, n_decoded, [getattr(decoded, f, math.nan) for f in old_fields]
+                )
             if not names:
                 names = [f"extra_{i}" for i in range(len(values))]
                 warnings.warn(
