@@ -284,6 +284,37 @@ def _nan_gauge(d: Path) -> None:
     _edit("gamma1", lambda g: np.full_like(g, np.nan), "nan.csv")(d)
 
 
+def _shadowing_mcap(d: Path) -> None:
+    """An MCAP of another writer whose metadata names an extra ``gamma1`` (beaksense's
+    writers refuse it, so its check is switched off to make the file)."""
+    from unittest import mock
+
+    from beaksense.io import mcap_io
+
+    rec = _grasp()
+    rec.extras["gamma1"] = rec.gamma1 * 2.0
+    with mock.patch.object(mcap_io, "check_extra_names", lambda *args: None):
+        write_recording(rec, d / "shadow.mcap")
+
+
+def _text_extras_mcap(d: Path) -> None:
+    from tests.test_api_array_types import write_text_extras_mcap
+
+    write_text_extras_mcap(d / "text.mcap", _grasp())
+
+
+def _old_mac(d: Path) -> None:
+    """The grasp with old-Mac line ends (a lone CR)."""
+    (d / "mac.csv").write_bytes((d / "grasp.csv").read_bytes().replace(b"\n", b"\r"))
+
+
+def _big_seq(d: Path) -> None:
+    """The grasp with a 64-bit ``seq`` column from 2^53 + 1 (odd: float64 rounds each)."""
+    lines = (d / "grasp.csv").read_text().splitlines()
+    rows = [lines[0] + ",seq"] + [f"{r},{2**53 + 1 + 2 * i}" for i, r in enumerate(lines[1:])]
+    (d / "seq.csv").write_text("\n".join(rows) + "\n")
+
+
 DEG = 180.0 / math.pi
 CASES: list[Case] = [
     # --- outputs that could destroy data ---------------------------------------------------
@@ -1153,6 +1184,37 @@ CASES: list[Case] = [
     Case("parquet-ok", "estimate {d}/grasp.parquet", 0, ("1 contact",), number=True),
     Case("mcap-ok", "estimate {d}/grasp.mcap --batch", 0, ("1 contact",), number=True),
     Case("raw-ok", "estimate {d}/raw.csv", 0, ("1 contact",), number=True),
+    # --- extras and API types (reliability round 3)
+    Case(
+        "convert-extra-named-like-core",
+        "convert {d}/shadow.mcap {d}/out.csv",
+        1,
+        ("cannot write a CSV", "extra column 'gamma1'", "core column"),
+        setup=_shadowing_mcap,
+    ),
+    Case(
+        "mcap-extras-are-text",
+        "estimate {d}/text.mcap --batch",
+        1,
+        ("sample_extras", "are not numbers"),
+        setup=_text_extras_mcap,
+    ),
+    Case(
+        "csv-old-mac-line-ends",
+        "estimate {d}/mac.csv",
+        0,
+        ("1 contact",),
+        setup=_old_mac,
+        number=True,
+    ),
+    Case(
+        "csv-seq-above-2-53",
+        "estimate {d}/seq.csv",
+        0,
+        ("column 'seq'", "above 2^53", "read as"),
+        setup=_big_seq,
+        number=True,
+    ),
 ]
 
 
