@@ -33,6 +33,7 @@ from __future__ import annotations
 
 import csv
 import os
+import re
 import stat
 import sys
 from collections.abc import Iterable, Iterator
@@ -42,7 +43,7 @@ from typing import IO
 from beaksense.config import SensorConfig
 from beaksense.errors import LogFormatError
 from beaksense.io.provenance import Provenance
-from beaksense.recording import Recording
+from beaksense.recording import Recording, check_extra_names
 
 FORMATS: tuple[str, ...] = ("csv", "raw-csv", "parquet", "mcap", "rosbag2")
 _EXTENSIONS = {".csv": "csv", ".parquet": "parquet", ".pq": "parquet", ".mcap": "mcap"}
@@ -141,13 +142,17 @@ def open_stream(path: str | Path) -> tuple[str, IO[bytes]]:
             )
         if not line:
             break
-        try:
-            text = line.decode("utf-8")
-        except UnicodeDecodeError as exc:
-            raise _text_error(name, exc) from None
-        row = next(csv.reader([text]), [])
-        if row and not row[0].lstrip().startswith("#"):
-            header = [h.strip() for h in row]
+        # lines end with \n, \r\n or a lone \r (an old Mac file: one readline holds many)
+        for part in re.split(rb"\r\n|\r|\n", line):
+            try:
+                text = part.decode("utf-8")
+            except UnicodeDecodeError as exc:
+                raise _text_error(name, exc) from None
+            row = next(csv.reader([text]), [])
+            if row and not row[0].lstrip().startswith("#"):
+                header = [h.strip() for h in row]
+                break
+        if header is not None:
             break
     fmt = "raw-csv" if header is not None and is_raw_header(header) else "csv"
     return fmt, prefixed(bytes(head), raw)
@@ -436,6 +441,7 @@ def _write_blocks(
         with tmp.open("w", encoding="utf-8", newline="") as handle:
             for i, block in enumerate(blocks):
                 if fmt == "csv":
+                    check_extra_names(block.extras, "write a CSV", block.source)
                     cols = block.columns()
                     names, arrays = list(cols), list(cols.values())
                 else:

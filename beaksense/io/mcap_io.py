@@ -68,7 +68,7 @@ from pathlib import Path
 from typing import Any, NamedTuple
 
 from beaksense.errors import BeaksenseWarning, LogFormatError, UsageError
-from beaksense.recording import Recording
+from beaksense.recording import Recording, check_extra_names
 
 FORMAT_VERSION = "2"
 FRAME_ID = "beak_base"
@@ -414,6 +414,13 @@ class McapRecordingWriter:
         Target chunk size [bytes] (smaller chunks lose less of a live recording on a crash).
     compression : str
         Chunk compression: ``"zstd"`` (default), ``"lz4"`` or ``"none"``.
+
+    Raises
+    ------
+    LogFormatError
+        An extra has the name of a core column
+        (:func:`~beaksense.recording.check_extra_names`) or is given twice; checked before
+        the file is opened.
     """
 
     def __init__(
@@ -437,6 +444,14 @@ class McapRecordingWriter:
         if compression not in kinds:
             raise UsageError(f"compression {compression!r} is not one of zstd, lz4, none")
         kind = kinds[compression]
+        names = list(extras)
+        check_extra_names(names, "write MCAP", source or "the recording")
+        dup = sorted({n for n in names if names.count(n) > 1})
+        if dup:
+            raise LogFormatError(
+                f"cannot write MCAP: duplicated extra column(s) {', '.join(dup)} of "
+                f"{source or 'the recording'}"
+            )
         self.time_base = time_base
         self.parent_frame = parent_frame
         if hasattr(path, "write"):  # an open binary file (a locked live recording)
@@ -444,7 +459,7 @@ class McapRecordingWriter:
         else:
             self._file = Path(path).open("wb")  # noqa: SIM115 - closed in close()
         self._w = _Ros2Writer(self._file, chunk_size, kind)
-        self.extras = list(extras)
+        self.extras = names
         w = self._w
         self._s_sample = w.register_msgdef("beaksense_msgs/msg/Sample", SAMPLE_DEF)
         self._s_joint = w.register_msgdef("sensor_msgs/msg/JointState", JOINT_DEF)
@@ -1159,6 +1174,19 @@ def _generic(decode: Any, what: str) -> Any:
     return sample if what == "sample" else extras
 
 
+def _numbers(path: Path, index: int, values: list[Any]) -> list[float]:
+    """The values of an extras message of another writer's type as floats, or a
+    :class:`LogFormatError` naming the message when they are not numbers (text)."""
+    try:
+        return [float(v) for v in values]
+    except (TypeError, ValueError):
+        shown = ", ".join(repr(v) for v in values[:3]) + (", ..." if len(values) > 3 else "")
+        raise LogFormatError(
+            f"{path}: message {index} on {TOPIC_EXTRAS}: its values ({shown}) are not "
+            "numbers; the extras must be float64 values (beaksense_msgs/msg/SampleExtras)"
+        ) from None
+
+
 class _NotSampleError(Exception):
     """Internal: a message on the samples topic is not a beaksense_msgs/msg/Sample."""
 
@@ -1304,11 +1332,13 @@ def _iter_messages(
                 yield from ready(False)
                 continue
             if isinstance(decoded, list):
-                values = decoded
+                values = decoded  # beaksense's own type: float64 values
             elif hasattr(decoded, "values"):
-                values = list(decoded.values)
+                values = _numbers(path, n_decoded, list(decoded.values))
             else:  # format version 1: one field per extra column
-                values = [getattr(decoded, f, math.nan) for f in old_fields]
+                values = _numbers(
+                    path, n_decoded, [getattr(decoded, f, math.nan) for f in old_fields]
+                )
             if not names:
                 names = [f"extra_{i}" for i in range(len(values))]
                 warnings.warn(

@@ -39,7 +39,10 @@ from beaksense.recording import (
     OPTIONAL_COLUMNS,
     REQUIRED_COLUMNS,
     Recording,
+    check_extra_names,
     column_unit,
+    first_inexact_integer,
+    warn_inexact_integer,
 )
 
 BATCH_ROWS = 65_536
@@ -118,6 +121,7 @@ def _batches(path: Path) -> Iterator[tuple[int, dict[str, np.ndarray]]]:
     pf = _open(path)
     row = 0
     last_t = -math.inf
+    rounded: set[str] = set()  # columns already warned about: integers float64 rounds
     try:
         for batch in _row_group_batches(pf):
             cols: dict[str, np.ndarray] = {}
@@ -127,6 +131,9 @@ def _batches(path: Path) -> Iterator[tuple[int, dict[str, np.ndarray]]]:
                         f"{path}: column {name!r} has type {arr.type}, expected a number"
                     )
                 values = arr.to_numpy(zero_copy_only=False)
+                if name not in rounded and (bad := first_inexact_integer(values)) is not None:
+                    rounded.add(name)
+                    warn_inexact_integer(f"{path}: row {row + bad}", name, int(values[bad]), 4)
                 if arr.null_count:
                     values = np.where(
                         np.asarray(arr.is_null().to_numpy(zero_copy_only=False)),
@@ -139,15 +146,15 @@ def _batches(path: Path) -> Iterator[tuple[int, dict[str, np.ndarray]]]:
             if bad.any():
                 i = int(np.flatnonzero(bad)[0])
                 raise LogFormatError(
-                    f"{path}: row {row + i}: column 't': time {t[i]} is not finite"
+                    f"{path}: row {row + i}: column 't': time {float(t[i])} is not finite"
                 )
             prev = np.concatenate([[last_t], t[:-1]])
             bad = t <= prev
             if bad.any():
                 i = int(np.flatnonzero(bad)[0])
                 raise LogFormatError(
-                    f"{path}: row {row + i}: column 't': time {t[i]!r} s is not greater than "
-                    f"the previous {prev[i]!r} s (time must increase strictly)"
+                    f"{path}: row {row + i}: column 't': time {float(t[i])!r} s is not greater "
+                    f"than the previous {float(prev[i])!r} s (time must increase strictly)"
                 )
             if t.size:
                 last_t = float(t[-1])
@@ -327,10 +334,19 @@ class ParquetBlockWriter:
 
     def write(self, recording: Recording) -> None:
         """Append one block (the first one fixes the columns); blocks are gathered into
-        row groups of :data:`ROW_GROUP_ROWS` rows."""
+        row groups of :data:`ROW_GROUP_ROWS` rows.
+
+        Raises
+        ------
+        LogFormatError
+            An extra has the name of a core column
+            (:func:`~beaksense.recording.check_extra_names`), checked before the file is
+            created.
+        """
         from beaksense.extras import require
 
         pa = require("pyarrow", "Parquet")
+        check_extra_names(recording.extras, "write Parquet", recording.source)
         cols = recording.columns()
         if self._writer is None:
             cfg = self.cfg if self.cfg is not None else recording.config
@@ -363,7 +379,9 @@ class ParquetBlockWriter:
     def __enter__(self) -> ParquetBlockWriter:
         return self
 
-    def __exit__(self, *exc: object) -> None:
+    def __exit__(self, exc_type: object, *exc: object) -> None:
+        if exc_type is not None and self._writer is None:
+            return  # refused before the file was created: leave no file behind
         self.close()
 
 
