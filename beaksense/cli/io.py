@@ -398,6 +398,7 @@ def live_cmd(
         f"{st.rejected_total} lines rejected ({rej}), {st.gaps} gap(s) / "
         f"{st.missing_samples} missing sample(s), {st.resets} reset(s), "
         f"{st.reconnects} reconnect(s), {len(events)} contact event(s)"
+        + (f", {st.clock_steps} board clock step(s)" if st.clock_steps else "")
     )
     if control is not None:
         click.echo(
@@ -517,10 +518,18 @@ def live_cmd(
 @click.option(
     "--protocol",
     "protocol_version",
-    type=click.IntRange(1, 2),
-    default=2,
+    type=click.IntRange(1, 3),
+    default=3,
     show_default=True,
-    help="Line protocol version: 2 (CRC-16) or 1 (XOR checksum, as old boards send).",
+    help="Line protocol version: 3 (CRC-32), 2 (CRC-16) or 1 (XOR checksum), as older boards send.",
+)
+@click.option(
+    "--seq-bits",
+    type=click.IntRange(8, 64),
+    default=32,
+    show_default=True,
+    help="Width of the board's seq counter [bits], in [8, 64]: it wraps to 0 after "
+    "2^bits - 1 (declared in its header line).",
 )
 @force_option
 @view_options
@@ -545,6 +554,7 @@ def emulate_cmd(
     object_stiffness: float | None,
     noise: str,
     protocol_version: int,
+    seq_bits: int,
     force: bool,
 ) -> None:
     """Emulate the sensor board on a pseudo-terminal, playing a grasp at real speed.
@@ -629,6 +639,7 @@ def emulate_cmd(
             connect_timeout,
             version=protocol_version,
             on_sent=on_sent,
+            seq_bits=seq_bits,
         )
     except BeaksenseError as exc:
         raise click.ClickException(str(exc)) from exc

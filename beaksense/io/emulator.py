@@ -155,6 +155,9 @@ def check_pty_link(link: str | Path) -> None:
         raise UsageError(f"--pty {p}: directory {parent} does not exist")
 
 
+#: Width of the emulated board's microsecond clock [bits] (it wraps after 71.6 min).
+CLOCK_BITS = 32
+
 #: A write to the pty that makes no progress for this long [s] means the reader is gone.
 WRITE_STUCK_S = 5.0
 
@@ -258,12 +261,18 @@ def emulate(
     ready_file: str | Path | None = None,
     version: int = proto.PROTOCOL_VERSION,
     on_sent: Callable[[int], None] | None = None,
+    seq_bits: int = 32,
 ) -> EmulatorReport:
     """Play ``rec`` through a pty at ``link``; inject ``faults`` (each once); report.
 
-    ``on_sent(i)`` is called after sample ``i`` of ``rec`` went out as a good line (e.g.
-    to show what is sent in a live view).
+    The board speaks protocol ``version`` (3: CRC-32, 2: CRC-16, 1: XOR). It starts with
+    its header line (``B,emulator-<seed>,seq_bits=<seq_bits>,t_bits=32``, sent again at a
+    ``reset`` fault); its ``seq`` counter is ``seq_bits`` wide (it wraps to 0 after
+    2^seq_bits − 1), its clock 32 bits. ``on_sent(i)`` is called after sample ``i`` of
+    ``rec`` went out as a good line (e.g. to show what is sent in a live view).
     """
+    if not proto.SEQ_BITS_RANGE[0] <= seq_bits <= proto.SEQ_BITS_RANGE[1]:
+        raise UsageError(f"seq_bits {seq_bits} is not in [8, 64]")
     faults = list(faults or [])
     unknown = [f for f in faults if f not in FAULT_KINDS]
     if unknown:
@@ -281,6 +290,15 @@ def emulate(
         dev.close()
         raise DeviceTimeoutError(f"no reader opened {link} within {connect_timeout_s} s")
 
+    header = proto.encode_boot(
+        f"emulator-{seed}", version, proto.Declarations(seq_bits, CLOCK_BITS)
+    )
+    seq_mask, clock_mask = (1 << seq_bits) - 1, (1 << CLOCK_BITS) - 1
+
+    def encode(seq_n: int, t_us_n: int, f1: str, f2: str, enc: int, tl: str) -> bytes:
+        """A sample line with the counters wrapped at their widths, as a board's are."""
+        return proto.encode_sample(seq_n & seq_mask, t_us_n & clock_mask, f1, f2, enc, tl, version)
+
     seq = 0
     epoch_t0 = float(rec.t[0])
     held: bytes | None = None
@@ -297,6 +315,7 @@ def emulate(
         if r is not None:
             rep.expected_rejects[r] = rep.expected_rejects.get(r, 0) + 1
 
+    send(header)
     i = 0
     while i < n:
         delay = start + i * T - time.monotonic()
@@ -311,7 +330,7 @@ def emulate(
             fault = None
         t_us = round((float(rec.t[i]) - epoch_t0) * 1e6)
         f1, f2, enc, tl = fields[i]
-        line = proto.encode_sample(seq, t_us, f1, f2, enc, tl, version)
+        line = encode(seq, t_us, f1, f2, enc, tl)
         skip_this = False
         if fault is not None:
             rep.injected[fault] = rep.injected.get(fault, 0) + 1
@@ -327,15 +346,15 @@ def emulate(
         elif fault == "overlong":
             send(b"S," + b"1234567890," * 30 + b"\n")
         elif fault == "field_count":
-            send(proto.frame(f"S,{seq},{t_us},{f1},{f2}", version))
+            send(proto.frame(f"S,{seq & seq_mask},{t_us},{f1},{f2}", version))
         elif fault == "non_numeric":
-            send(proto.frame(f"S,{seq},{t_us},{f1},abc,{enc},{tl}", version))
-        elif fault == "checksum":
-            send(line[:-3] + (b"11" if line.endswith(b"*00\n") else b"00") + b"\n")
+            send(proto.frame(f"S,{seq & seq_mask},{t_us},{f1},abc,{enc},{tl}", version))
+        elif fault == "checksum":  # the last two checksum digits changed
+            send(line[:-3] + (b"11" if line.endswith(b"00\n") else b"00") + b"\n")
         elif fault == "duplicate":
             send(last_line)
         elif fault == "bad_time":
-            send(proto.encode_sample(seq, last_t_us, f1, f2, enc, tl, version))
+            send(encode(seq, last_t_us, f1, f2, enc, tl))
             seq += 1  # this seq number never arrives as a good sample
             rep.expected_missing += 1
         elif fault == "out_of_order":
@@ -343,7 +362,7 @@ def emulate(
             rep.expected_missing += 1
             skip_this = True
         elif fault == "reset":
-            send(proto.encode_boot(f"emulator-{seed}", version))
+            send(header)
             seq = 0
             epoch_t0 = float(rec.t[i])
             t_us = 0
@@ -359,9 +378,9 @@ def emulate(
             rep.disconnects += 1
             start = time.monotonic() - i * T
         if not skip_this:
-            line = proto.encode_sample(seq, t_us, f1, f2, enc, tl, version)
+            line = encode(seq, t_us, f1, f2, enc, tl)
             send(line)
-            rep.good.append((seq, t_us, float(f1), float(f2), enc, float(tl)))
+            rep.good.append((seq & seq_mask, t_us, float(f1), float(f2), enc, float(tl)))
             rep.sent_good += 1
             last_line, last_t_us = line, t_us
             if on_sent is not None:

@@ -2,17 +2,23 @@
 
 One ASCII line per sample::
 
-    S,<seq>,<t_us>,<gauge1>,<gauge2>,<encoder>,<theta_l_mrad>*<CCCC>
+    S,<seq>,<t_us>,<gauge1>,<gauge2>,<encoder>,<theta_l_mrad>*<CCCCCCCC>
 
 ``seq`` counts samples from 0 after each boot, ``t_us`` is the board clock [µs], ``gauge1``
 and ``gauge2`` are raw readings (ADC counts or volts), ``encoder`` the motor encoder count,
-``theta_l_mrad`` the lower-mandible angle [mrad] (0 without an IMU). Protocol version 2 ends
-the line with ``*CCCC``: four hex digits of the CRC-16/CCITT-FALSE (polynomial 0x1021,
-initial value 0xFFFF) of every byte before the ``*``. Version 1 ended it with ``*CC``, the
-XOR of those bytes; it is still read (the reader says so once), but its checksum cannot see
-two swapped characters. At boot the board sends ``B,<boot_id>*<CCCC>`` and restarts ``seq``
-and ``t_us`` at 0. Lines starting with ``#`` are board comments (ignored, not rejects).
-Lines end with ``\n``, ``\r\n`` or ``\r``.
+``theta_l_mrad`` the lower-mandible angle [mrad] (0 without an IMU). The checksum suffix
+tells the version: protocol version 3 ends the line with ``*CCCCCCCC``, eight hex digits of
+the CRC-32 (ISO-HDLC, as ``zlib.crc32``; ``crc32(b"123456789") == 0xCBF43926``) of every
+byte before the ``*``. Version 2 ended it with ``*CCCC``, the CRC-16/CCITT-FALSE
+(polynomial 0x1021, initial value 0xFFFF); version 1 with ``*CC``, the XOR of those bytes.
+Both are still read (the reader says so once): the XOR cannot see two swapped characters,
+and a line whose digits were chosen to match the CRC-16 of another passes version 2.
+
+At boot the board sends its header, ``B,<boot_id>[,<key>=<value>...]*<CRC>``, and restarts
+``seq`` and ``t_us`` at 0. The optional declarations (:class:`Declarations`) say how wide
+its counters are (``seq_bits``, ``t_bits``) and the span of its raw gauge readings
+(``gauge_min``, ``gauge_max``). Lines starting with ``#`` are board comments (ignored, not
+rejects). Lines end with ``\n``, ``\r\n`` or ``\r``.
 
 Host → board, one command line per sample while the host controls the motor::
 
@@ -27,6 +33,8 @@ it took (:func:`parse_command`, :class:`CommandLine`).
 Nothing here raises on bad input: :class:`LineFramer` cuts the byte stream into lines
 (an over-long line is dropped and counted) and :func:`parse_line` returns either a
 :class:`BoardSample`, a :class:`BootLine`, ``None`` for a comment, or a reject kind (str).
+:func:`implausible` is the check after the checksum: a value no board that declared its
+ranges can send.
 """
 
 from __future__ import annotations
@@ -34,11 +42,16 @@ from __future__ import annotations
 import binascii
 import math
 import re
-from dataclasses import dataclass
+import zlib
+from dataclasses import dataclass, field
 
 MAX_LINE_BYTES = 160
 N_FIELDS = 7
-PROTOCOL_VERSION = 2  # what :func:`frame` writes by default
+PROTOCOL_VERSION = 3  # what :func:`frame` writes by default
+CHECKSUM_DIGITS: dict[int, int] = {1: 2, 2: 4, 3: 8}  # version → hex digits after ``*``
+SEQ_BITS_RANGE = (8, 64)  # the widths a board may declare for ``seq``
+T_BITS_RANGE = (16, 64)  # the widths a board may declare for ``t_us``
+THETA_L_LIMIT_MRAD = 1000.0 * math.pi  # an angle beyond ±π rad is no mandible angle
 
 # reject kinds, in the order the parser checks them
 GARBAGE = "garbage"  # not ASCII or not a known line type
@@ -51,6 +64,8 @@ DUPLICATE = "duplicate"  # same seq as the previous accepted sample
 OUT_OF_ORDER = "out_of_order"  # seq lower than the previous accepted one, no reset
 BAD_TIME = "bad_time"  # seq advanced but t_us did not
 OUTLIER = "outlier"  # seq or t_us far from where its neighbours put it (one wild line)
+IMPLAUSIBLE = "implausible"  # a value outside what the board declared (or can send)
+DOWNGRADE = "downgrade"  # a v1/v2 line from a board that speaks v3 since its boot
 REJECT_KINDS: tuple[str, ...] = (
     GARBAGE,
     OVERLONG,
@@ -62,6 +77,8 @@ REJECT_KINDS: tuple[str, ...] = (
     OUT_OF_ORDER,
     BAD_TIME,
     OUTLIER,
+    IMPLAUSIBLE,
+    DOWNGRADE,
 )
 
 
@@ -79,11 +96,49 @@ class BoardSample:
 
 
 @dataclass(frozen=True)
+class Declarations:
+    """What a board declares in its header (``B,`` line): counter widths, reading span.
+
+    ``None`` means not declared: ``seq`` then wraps where its own bit length says (a
+    counter at 2¹²−1 that goes on at 0 is a 12-bit counter, if ``t_us`` agrees), ``t_us``
+    at 2³², and the readings are not range-checked.
+
+    Attributes
+    ----------
+    seq_bits : int or None
+        Width of the ``seq`` counter, 8…64 bits: it wraps from 2^seq_bits − 1 to 0.
+    t_bits : int or None
+        Width of the ``t_us`` clock, 16…64 bits.
+    gauge_min, gauge_max : float or None
+        The span of the raw gauge readings (e.g. 0 and 4095 for a 12-bit ADC); a reading
+        outside it is no reading of this board.
+    """
+
+    seq_bits: int | None = None
+    t_bits: int | None = None
+    gauge_min: float | None = None
+    gauge_max: float | None = None
+
+    def fields(self) -> list[str]:
+        """The ``key=value`` fields of a header line (the declared ones only)."""
+        out = []
+        for key in ("seq_bits", "t_bits", "gauge_min", "gauge_max"):
+            value = getattr(self, key)
+            if value is not None:
+                out.append(f"{key}={value!r}" if isinstance(value, float) else f"{key}={value}")
+        return out
+
+
+NO_DECLARATIONS = Declarations()
+
+
+@dataclass(frozen=True)
 class BootLine:
-    """``B,<boot_id>``: the board (re)started; seq and t_us restart at 0."""
+    """``B,<boot_id>[,key=value...]``: the board (re)started; seq and t_us restart at 0."""
 
     boot_id: str
     version: int = PROTOCOL_VERSION
+    declarations: Declarations = field(default_factory=Declarations)
 
 
 def checksum(payload: bytes) -> int:
@@ -100,12 +155,29 @@ def crc16(payload: bytes) -> int:
     return binascii.crc_hqx(payload, 0xFFFF)
 
 
-def frame(payload: str, version: int = PROTOCOL_VERSION) -> bytes:
-    """A complete protocol line for ``payload``: ``*CCCC\\n`` (version 2) or ``*CC\\n`` (1)."""
-    data = payload.encode("ascii")
+def crc32(payload: bytes) -> int:
+    """Version-3 checksum: CRC-32 (ISO-HDLC, ``zlib.crc32``) of the payload
+    (``crc32(b"123456789") == 0xCBF43926``)."""
+    return zlib.crc32(payload) & 0xFFFFFFFF
+
+
+def line_checksum(payload: bytes, version: int) -> int:
+    """The checksum of ``payload`` under protocol ``version`` (1, 2 or 3)."""
     if version == 1:
-        return data + b"*%02X\n" % checksum(data)
-    return data + b"*%04X\n" % crc16(data)
+        return checksum(payload)
+    if version == 2:
+        return crc16(payload)
+    return crc32(payload)
+
+
+def frame(payload: str, version: int = PROTOCOL_VERSION) -> bytes:
+    """A complete protocol line for ``payload``: ``*CCCCCCCC\\n`` (version 3), ``*CCCC\\n``
+    (2) or ``*CC\\n`` (1)."""
+    if version not in CHECKSUM_DIGITS:
+        raise ValueError(f"protocol version {version} is not 1, 2 or 3")
+    data = payload.encode("ascii")
+    digits = CHECKSUM_DIGITS[version]
+    return data + b"*%0*X\n" % (digits, line_checksum(data, version))
 
 
 def encode_sample(
@@ -121,9 +193,13 @@ def encode_sample(
     return frame(f"S,{seq},{t_us},{gauge1},{gauge2},{encoder},{theta_l_mrad}", version)
 
 
-def encode_boot(boot_id: str, version: int = PROTOCOL_VERSION) -> bytes:
-    """The boot announcement line."""
-    return frame(f"B,{boot_id}", version)
+def encode_boot(
+    boot_id: str,
+    version: int = PROTOCOL_VERSION,
+    declarations: Declarations = NO_DECLARATIONS,
+) -> bytes:
+    """The boot announcement (header) line, with the board's declarations."""
+    return frame(",".join(["B", boot_id, *declarations.fields()]), version)
 
 
 class LineFramer:
@@ -165,7 +241,7 @@ class LineFramer:
             start = nl + 1
 
 
-_INT = re.compile(r"-?[0-9]{1,19}")
+_INT = re.compile(r"-?[0-9]{1,20}")
 _NUMBER = re.compile(r"[+-]?(?:[0-9]+\.?[0-9]*|\.[0-9]+)(?:[eE][+-]?[0-9]{1,3})?")
 
 
@@ -195,31 +271,86 @@ def parse_line(line: bytes) -> BoardSample | BootLine | str | None:
         return GARBAGE
     star = text.rfind("*")
     digits = len(text) - star - 1
-    if star < 0 or digits not in (2, 4):
+    version = _VERSION_OF_DIGITS.get(digits)
+    if star < 0 or version is None:
         return TRUNCATED
     cc = _int_hex(text[star + 1 :])
-    if digits == 4:
-        version = 2
-        ok = cc is not None and cc == crc16(line[:star])
-    else:
-        version = 1
-        ok = cc is not None and cc == checksum(line[:star])
-    if not ok:
+    if cc is None or cc != line_checksum(line[:star], version):
         return CHECKSUM
     fields = text[:star].split(",")
     if fields[0] == "B":
-        return BootLine(",".join(fields[1:]), version) if len(fields) >= 2 else FIELD_COUNT
+        return _boot_line(fields[1:], version)
     if len(fields) != N_FIELDS:
         return FIELD_COUNT
     seq, t_us, enc = _int(fields[1]), _int(fields[2]), _int(fields[5])
     if seq is None or t_us is None or enc is None or seq < 0 or t_us < 0:
         return NON_NUMERIC
+    if seq >= 1 << 64 or t_us >= 1 << 64:
+        return IMPLAUSIBLE
     g1, g2, tl = _number(fields[3]), _number(fields[4]), _number(fields[6])
     if g1 is None or g2 is None or tl is None:
         return NON_NUMERIC
     if not (math.isfinite(g1) and math.isfinite(g2) and math.isfinite(tl)):
         return NON_NUMERIC
     return BoardSample(seq, t_us, g1, g2, enc, tl, version)
+
+
+_VERSION_OF_DIGITS = {digits: version for version, digits in CHECKSUM_DIGITS.items()}
+_DECLARATION = re.compile(r"([a-z_]+)=(.*)")
+
+
+def _boot_line(fields: list[str], version: int) -> BootLine | str:
+    """A header line from its fields after ``B``: the boot id, then ``key=value`` fields.
+
+    A field that is not ``key=value`` belongs to the boot id (a v1/v2 boot id may hold
+    commas); an unknown key is ignored (a later board may declare more); a known key with
+    a value out of its range makes the line ``implausible``.
+    """
+    if not fields:
+        return FIELD_COUNT
+    ident: list[str] = []
+    found: dict[str, int | float] = {}
+    for text in fields:
+        m = _DECLARATION.fullmatch(text)
+        if m is None:
+            ident.append(text)
+            continue
+        key, value = m.groups()
+        if key in ("seq_bits", "t_bits"):
+            lo, hi = SEQ_BITS_RANGE if key == "seq_bits" else T_BITS_RANGE
+            bits = _int(value)
+            if bits is None or not lo <= bits <= hi:
+                return IMPLAUSIBLE
+            found[key] = bits
+        elif key in ("gauge_min", "gauge_max"):
+            number = _number(value)
+            if number is None or not math.isfinite(number):
+                return IMPLAUSIBLE
+            found[key] = number
+    decl = Declarations(**found)  # type: ignore[arg-type]
+    lo_g, hi_g = decl.gauge_min, decl.gauge_max
+    if (lo_g is None) != (hi_g is None) or (lo_g is not None and hi_g is not None and lo_g >= hi_g):
+        return IMPLAUSIBLE
+    return BootLine(",".join(ident), version, decl)
+
+
+def implausible(s: BoardSample, decl: Declarations) -> bool:
+    """True if a sample whose checksum was right holds a value its board cannot send.
+
+    The check after the checksum, on one line alone, with no judgement of its neighbours
+    (that is the sequencer's, and a wild jump in the readings the pipeline's): ``seq`` or
+    ``t_us`` at or beyond their declared widths, a gauge reading outside the declared
+    span, a lower-mandible angle beyond ±π rad.
+    """
+    if decl.seq_bits is not None and s.seq >> decl.seq_bits:
+        return True
+    if decl.t_bits is not None and s.t_us >> decl.t_bits:
+        return True
+    if decl.gauge_min is not None and decl.gauge_max is not None:
+        lo, hi = decl.gauge_min, decl.gauge_max
+        if not (lo <= s.gauge1 <= hi and lo <= s.gauge2 <= hi):
+            return True
+    return abs(s.theta_l_mrad) > THETA_L_LIMIT_MRAD
 
 
 @dataclass(frozen=True)
@@ -266,6 +397,6 @@ def parse_command(line: bytes) -> CommandLine | str:
 
 
 def _int_hex(text: str) -> int | None:
-    if len(text) not in (2, 4) or any(c not in "0123456789abcdefABCDEF" for c in text):
+    if len(text) not in _VERSION_OF_DIGITS or any(c not in "0123456789abcdefABCDEF" for c in text):
         return None
     return int(text, 16)
