@@ -26,7 +26,9 @@ TRUE_XC_M = 0.24
 pytestmark = pytest.mark.skipif(not hasattr(os, "openpty"), reason="needs a pty")
 
 
-def _run_pair(tmp: Path, faults: str, seed: int = 1) -> tuple[dict, dict, str]:
+def _run_pair(
+    tmp: Path, faults: str, seed: int = 1, board: tuple[str, ...] = ()
+) -> tuple[dict, dict, str]:
     link = tmp / "beak0"
     env = {**os.environ, "PYTHONUNBUFFERED": "1"}
     emu = subprocess.Popen(
@@ -43,6 +45,7 @@ def _run_pair(tmp: Path, faults: str, seed: int = 1) -> tuple[dict, dict, str]:
             str(tmp / "sent.json"),
             "--connect-timeout",
             "20",
+            *board,
         ],
         stdout=subprocess.PIPE,
         stderr=subprocess.STDOUT,
@@ -126,6 +129,18 @@ def test_clean_stream(tmp_path: Path) -> None:
     _check(tmp_path, sent, summary, out)
     assert summary["stats"]["rejected_total"] == 0
     print("clean:", json.dumps(summary["stats"]))
+
+
+@pytest.mark.parametrize(("protocol", "seq_bits"), [("2", "16"), ("3", "8")])
+def test_v2_board_and_a_narrow_seq_counter(tmp_path: Path, protocol: str, seq_bits: str) -> None:
+    """A v2 (CRC-16) board is still read; an 8-bit seq wraps 8 times in the grasp and costs
+    nothing (no gap, no reset, the one event at its place)."""
+    board = ("--protocol", protocol, "--seq-bits", seq_bits)
+    sent, summary, out = _run_pair(tmp_path, "", board=board)
+    _check(tmp_path, sent, summary, out)
+    st = summary["stats"]
+    assert (st["rejected_total"], st["gaps"], st["resets"], st["clock_steps"]) == (0, 0, 0, 0)
+    assert st["v2_lines"] == (sent["sent_good"] if protocol == "2" else 0)
 
 
 def test_every_fault_injected(tmp_path: Path) -> None:
