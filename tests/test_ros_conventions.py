@@ -254,7 +254,7 @@ def test_killed_live_mcap_keeps_every_acknowledged_sample(tmp_path: Path) -> Non
         session.feed(data[k + step : k + step + 97])  # more samples, not acknowledged
         snapshots.append((st.acknowledged, out.read_bytes()))
     assert snapshots[-1][0] > 100
-    session.feed(data[len(data) // 2 :])
+    session.feed(data[k + step + 97 :])  # the rest, from where the last feed ended
     session.finish()
     full = mcap_io.read_mcap(out)
     assert len(full) == len(t_us)

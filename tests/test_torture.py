@@ -1153,6 +1153,13 @@ CASES: list[Case] = [
     Case("parquet-ok", "estimate {d}/grasp.parquet", 0, ("1 contact",), number=True),
     Case("mcap-ok", "estimate {d}/grasp.mcap --batch", 0, ("1 contact",), number=True),
     Case("raw-ok", "estimate {d}/raw.csv", 0, ("1 contact",), number=True),
+    # --- live integrity and time (reliability round 3)
+    # (the hostile byte streams themselves are in tests/test_live_integrity.py: they need a
+    # port, not a file; here the emulated board's options)
+    Case("emulate-protocol-4", "emulate --pty {d}/tty --protocol 4", 2, ("--protocol",)),
+    Case("emulate-protocol-0", "emulate --pty {d}/tty --protocol 0", 2, ("--protocol",)),
+    Case("emulate-seq-bits-7", "emulate --pty {d}/tty --seq-bits 7", 2, ("--seq-bits",)),
+    Case("emulate-seq-bits-65", "emulate --pty {d}/tty --seq-bits 65", 2, ("--seq-bits",)),
 ]
 
 

@@ -14,6 +14,12 @@ runs them through the pipeline (``LiveSession``). Summary:
   ``max_fill_samples``; they are not recorded;
 * a reset (``B,`` line, or ``seq`` back to 0) restarts the board clock: host time continues
   as t = last t + T + t_us·1e-6;
+* host time is rebuilt from ``seq`` and ``t_us`` together (:class:`Sequencer`): counters
+  unwrapped by their widths (declared in the board's header, else inferred at the wrap), a
+  board clock that steps while ``seq`` counts on dated by ``seq`` and counted
+  (``clock_steps``), so no later sample moves;
+* after the checksum, a line with a value its board cannot send (``protocol.implausible``)
+  or a weaker checksum than its board speaks (``downgrade``) is rejected;
 * when the device disappears the port is reopened every ``reconnect_interval_s``.
 """
 
@@ -626,7 +632,7 @@ def run_serial(
     ser = None
     acked = 0
     last_status = last_wait_note = -math.inf
-    status_key: tuple[int, ...] = (0, 0, 0)
+    status_key: tuple[int, ...] = (0, 0, 0, 0)
     waiting_since: float | None = None
     while not should_stop():
         now = time.monotonic()
@@ -686,7 +692,7 @@ def run_serial(
                 except (serial.SerialException, OSError, TypeError):
                     session.echo(f"could not write to {port}")
         session.flush()
-        key = (st.rejected_total, st.gaps, st.resets)
+        key = (st.rejected_total, st.gaps, st.resets, st.clock_steps)
         if key != status_key and time.monotonic() - last_status >= status_interval_s:
             status_key, last_status = key, time.monotonic()
             status = getattr(session, "status_line", None)
