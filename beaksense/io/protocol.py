@@ -309,7 +309,8 @@ def _boot_line(fields: list[str], version: int) -> BootLine | str:
     if not fields:
         return FIELD_COUNT
     ident: list[str] = []
-    found: dict[str, int | float] = {}
+    bits: dict[str, int] = {}
+    span: dict[str, float] = {}
     for text in fields:
         m = _DECLARATION.fullmatch(text)
         if m is None:
@@ -318,19 +319,20 @@ def _boot_line(fields: list[str], version: int) -> BootLine | str:
         key, value = m.groups()
         if key in ("seq_bits", "t_bits"):
             lo, hi = SEQ_BITS_RANGE if key == "seq_bits" else T_BITS_RANGE
-            bits = _int(value)
-            if bits is None or not lo <= bits <= hi:
+            width = _int(value)
+            if width is None or not lo <= width <= hi:
                 return IMPLAUSIBLE
-            found[key] = bits
+            bits[key] = width
         elif key in ("gauge_min", "gauge_max"):
             number = _number(value)
             if number is None or not math.isfinite(number):
                 return IMPLAUSIBLE
-            found[key] = number
-    decl = Declarations(**found)  # type: ignore[arg-type]
-    lo_g, hi_g = decl.gauge_min, decl.gauge_max
-    if (lo_g is None) != (hi_g is None) or (lo_g is not None and hi_g is not None and lo_g >= hi_g):
-        return IMPLAUSIBLE
+            span[key] = number
+    if len(span) == 1 or (span and span["gauge_min"] >= span["gauge_max"]):
+        return IMPLAUSIBLE  # both or neither, and an interval
+    decl = Declarations(
+        bits.get("seq_bits"), bits.get("t_bits"), span.get("gauge_min"), span.get("gauge_max")
+    )
     return BootLine(",".join(ident), version, decl)
 
 
