@@ -288,3 +288,13 @@ def test_the_crc16_collision_spike_never_reaches_the_pipeline_under_v3() -> None
     session, events = _session(lines)
     assert session.stats.rejected[proto.CHECKSUM] == 1 and len(events) == 1
     assert np.isfinite(events[0].impact_time_s)
+
+
+def test_a_declared_16_bit_clock_wraps_every_65_ms_and_shifts_no_time() -> None:
+    lines = [header(seq_bits=16, t_bits=16)]
+    lines += [sample_line(k, (k * T_US) % (1 << 16), k) for k in range(N)]
+    reader, out, _ = read(lines)
+    st = reader.stats
+    assert (st.rejected_total, st.missing_samples, st.resets, st.clock_steps) == (0, 0, 0, 0)
+    assert len(out) == N and _times_match(out, 0.0) < 1e-9
+    assert math.isclose(out[-1].t_board_s, (N - 1) * T_S)  # the board time, unwrapped
