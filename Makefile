@@ -21,8 +21,10 @@ reproduce: $(STAMP)
 test: $(STAMP)
 	MPLBACKEND=Agg $(BIN)/python -m pytest -q -m "not validation"
 
-# The estimator on the independent validation set (PyElastica's rod, validation/cosserat):
-# the targets' tests, then the report (docs/results/validation.md is this output).
+# The long checks against independent physics (the PyElastica engine against the
+# co-rotational beam, the design σ against a Monte Carlo of the estimator) and the estimator
+# on the independent validation sets (PyElastica's rod): the targets' tests, then the
+# reports (docs/results/validation.md and docs/results/fresh are this output).
 validate: $(STAMP)
 	MPLBACKEND=Agg $(BIN)/python -m pytest -q -m validation
 	MPLBACKEND=Agg $(BIN)/beaksense validate --out validation-results

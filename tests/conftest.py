@@ -13,6 +13,11 @@ module and nothing has to be remembered when a test is added:
 - ``golden``: a test that compares output with a committed document (the torture table,
   the reproduction's metrics, the config tables, the README); CI runs them again with the
   SIMD dispatch limited too.
+- ``validation``: the long checks against independent physics, run by ``make validate``
+  (in CI too), not ``make test``: the estimator's targets on the independent validation
+  set (``tests/test_validation_targets.py``), the PyElastica engine against the
+  co-rotational beam (:data:`VALIDATION_MODULES`) and the design σ against a Monte Carlo
+  of the whole estimator on the three sensor families (:data:`VALIDATION_TESTS`).
 
 Hypothesis runs derandomised by default (the same examples on every machine and run);
 ``BEAKSENSE_HYPOTHESIS_PROFILE=random`` (``make fuzz``) draws new ones.
@@ -52,6 +57,10 @@ GOLDEN_MODULES = {
     "test_config",
 }
 _TWIN_NAME = re.compile(r"twin|equal|identical|agree")
+#: Modules of long cross-checks against another simulator (``make validate``).
+VALIDATION_MODULES = {"test_sim_cosserat"}
+#: Long Monte Carlo checks of single tests, by name (``make validate``).
+VALIDATION_TESTS = {"test_design_sigma_within_15_percent_of_the_estimators_monte_carlo"}
 
 
 def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
@@ -63,6 +72,8 @@ def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item
             item.add_marker(pytest.mark.twin)
         if module in GOLDEN_MODULES:
             item.add_marker(pytest.mark.golden)
+        if module in VALIDATION_MODULES or item.originalname in VALIDATION_TESTS:
+            item.add_marker(pytest.mark.validation)
 
 
 #: The committed full reproduction (``beaksense reproduce --out docs/results``).
