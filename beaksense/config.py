@@ -42,6 +42,7 @@ import json
 import math
 import numbers
 import warnings
+from collections.abc import Callable
 from dataclasses import dataclass, field, fields, replace
 from pathlib import Path
 from typing import Any
@@ -72,6 +73,14 @@ class KeySpec:
         Smallest allowed value when ``strictly_positive`` is false.
     strictly_positive
         The value must be > 0 (then ``minimum`` is not used).
+    maximum
+        Largest allowed value: a number, or a function of the whole configuration (a bound
+        derived from its other keys, e.g. the gauges' range and the beam's length). For a
+        key that may take either sign (``minimum`` = -inf) it bounds the magnitude.
+    maximum_text
+        The maximum as written in ``docs/config.md`` and the error (``"range_nm / x2_m"``).
+    reason
+        One line: why a larger value is physically impossible or meaningless.
     """
 
     section: str
@@ -82,6 +91,20 @@ class KeySpec:
     minimum: float = 0.0
     strictly_positive: bool = True
     choices: tuple[str, ...] = ()
+    maximum: float | DerivedBound = math.inf
+    maximum_text: str = ""
+    reason: str = ""
+
+    def upper_bound(self, cfg: SensorConfig) -> float:
+        """The largest allowed value in ``cfg`` (``inf`` when the bound cannot be computed:
+        the other keys it depends on are then wrong themselves and named by their check)."""
+        if not isinstance(self.maximum, DerivedBound):
+            return self.maximum
+        try:
+            bound = float(self.maximum.bound(cfg))
+        except (OverflowError, ZeroDivisionError, ValueError):
+            return math.inf
+        return bound if not math.isnan(bound) else math.inf
 
 
 def _key(
@@ -91,17 +114,25 @@ def _key(
     *,
     minimum: float = 0.0,
     strictly_positive: bool = True,
+    maximum: float | DerivedBound,
+    reason: str,
 ) -> Any:
     """A dataclass field that is a configuration key: the one place its facts are written.
 
     The default is the field's default; unit, doc and bounds go into the field's metadata
     under the names of the :class:`KeySpec` attributes, from which :data:`KEYS` is built.
+    ``maximum`` is a number or a :class:`DerivedBound` (from the configuration's other
+    keys); ``reason`` says in one line why a larger value is impossible or meaningless.
     """
+    text = maximum.text if isinstance(maximum, DerivedBound) else f"{maximum:g}"
     metadata = {
         "unit": unit,
         "doc": doc,
         "minimum": minimum,
         "strictly_positive": strictly_positive,
+        "maximum": maximum,
+        "maximum_text": text,
+        "reason": reason,
     }
     return field(default=default, metadata=metadata)
 
@@ -112,24 +143,142 @@ def _choice(default: str, choices: tuple[str, ...], doc: str) -> Any:
     return field(default=default, metadata=metadata)
 
 
-#: Bounds of a key that may take any finite value (gains, offsets, angles).
+#: Bounds of a key that may take either sign (gains, offsets, angles); its maximum bounds
+#: the magnitude.
 _ANY_VALUE: dict[str, Any] = {"minimum": -math.inf, "strictly_positive": False}
+
+
+@dataclass(frozen=True)
+class DerivedBound:
+    """An upper bound computed from the configuration's other keys.
+
+    Attributes
+    ----------
+    text
+        The bound as a formula of the other keys, for the docs and the error message.
+    bound
+        The bound's value for a configuration.
+    """
+
+    text: str
+    bound: Callable[[SensorConfig], float]
+
+
+#: Longest time span or memory of any key [s]: no grasp or session lasts an hour, so a
+#: longer span would never end within a recording.
+LONGEST_SPAN_S = 3600.0
+#: A filter bandwidth ω above this many times 1/T (T the sample period) gives a
+#: discrete pole exp(−ωT) below 1e-43: the filter passes each sample unchanged.
+FILTER_BANDWIDTH_SAMPLES = 100.0
+#: Largest raw reading any ADC or amplifier gives: a 32-bit count.
+LARGEST_RAW_UNITS = 2.0**31
+
+
+def _equivalent_diameter(cfg: SensorConfig) -> float:
+    """The beam's diameter, or that of the solid circle with its second moment [m]."""
+    b = cfg.beam
+    if b.diameter_m is not None:
+        return b.diameter_m
+    return (64.0 * b.second_moment / math.pi) ** 0.25
+
+
+def _weight_moment(cfg: SensorConfig) -> float:
+    """The beam's own weight's moment at the clamp, horizontal, ρ g L² / 2 [N·m]."""
+    return cfg.beam.linear_density * cfg.environment.gravity_m_s2 * cfg.length_m**2 / 2.0
+
+
+_SPAN = DerivedBound("3600 s", lambda cfg: LONGEST_SPAN_S)
+_FILTER = DerivedBound(
+    "100 / sample_period_s",
+    lambda cfg: FILTER_BANDWIDTH_SAMPLES / cfg.estimator.sample_period_s,
+)
+_FILTER_REASON = (
+    "above 100/T the filter's pole exp(−ωT) is below 1e-43: it passes each sample unchanged"
+)
+_RANGE = DerivedBound("range_nm", lambda cfg: cfg.gauges.range_nm)
+_GAIN = DerivedBound("10⁶ range_nm per unit", lambda cfg: 1e6 * cfg.gauges.range_nm)
+_GAIN_REASON = (
+    "the gauges' full scale would be under a millionth of a raw unit: below any ADC's count "
+    "or voltmeter's µV"
+)
+_LENGTH = DerivedBound("length_m", lambda cfg: cfg.length_m)
+_FORCE_RANGE = DerivedBound("range_nm / x2_m", lambda cfg: cfg.gauges.range_nm / cfg.gauges.x2_m)
+_FORCE_REASON = (
+    "a larger force saturates the base gauge (Γ1 = F x_c ≥ range_nm) wherever it acts in the "
+    "grasp zone: no reading ever shows it"
+)
+_RATE = DerivedBound("π / sample_period_s", lambda cfg: math.pi / cfg.estimator.sample_period_s)
+_RATE_REASON = (
+    "faster than half a turn per sample, the command jumps past any contact between samples"
+)
 
 
 @dataclass(frozen=True)
 class BeamConfig:
     """The flexible beam (upper mandible): uniform Euler–Bernoulli beam, clamped at the hub."""
 
-    length_m: float = _key(0.300, "m", "Free length L of the flexible beam.")
-    mass_kg: float | None = _key(0.0055, "kg", "Beam mass m (alternative: linear_density_kg_m).")
+    length_m: float = _key(
+        0.300,
+        "m",
+        "Free length L of the flexible beam.",
+        maximum=10.0,
+        reason=(
+            "a beam over 10 m (33 times the prototype) is no beak: the statics and the "
+            "simulator's mesh are sized for a hand-sized cantilever"
+        ),
+    )
+    mass_kg: float | None = _key(
+        0.0055,
+        "kg",
+        "Beam mass m (alternative: linear_density_kg_m).",
+        maximum=DerivedBound(
+            "2 range_nm / (gravity_m_s2 length_m)",
+            lambda cfg: 2.0 * cfg.gauges.range_nm / (cfg.environment.gravity_m_s2 * cfg.length_m),
+        ),
+        reason=(
+            "heavier, the beam's own weight (ρ g L²/2, horizontal) saturates the base gauge at rest"
+        ),
+    )
     linear_density_kg_m: float | None = _key(
-        None, "kg/m", "Linear density ρ (alternative to mass_kg)."
+        None,
+        "kg/m",
+        "Linear density ρ (alternative to mass_kg).",
+        maximum=DerivedBound(
+            "2 range_nm / (gravity_m_s2 length_m²)",
+            lambda cfg: (
+                2.0 * cfg.gauges.range_nm / (cfg.environment.gravity_m_s2 * cfg.length_m**2)
+            ),
+        ),
+        reason=(
+            "denser, the beam's own weight (ρ g L²/2, horizontal) saturates the base gauge at rest"
+        ),
     )
-    diameter_m: float | None = _key(0.0043, "m", "Diameter of the solid circular section.")
+    diameter_m: float | None = _key(
+        0.0043,
+        "m",
+        "Diameter of the solid circular section.",
+        maximum=DerivedBound("length_m / 4", lambda cfg: cfg.length_m / 4.0),
+        reason=(
+            "a beam shorter than four diameters is not slender: shear, not bending, sets its "
+            "deflection and the beam statics do not hold"
+        ),
+    )
     second_moment_m4: float | None = _key(
-        None, "m^4", "Second moment of area I (alternative to diameter_m)."
+        None,
+        "m^4",
+        "Second moment of area I (alternative to diameter_m).",
+        maximum=DerivedBound(
+            "π (length_m / 4)⁴ / 64", lambda cfg: math.pi * (cfg.length_m / 4.0) ** 4 / 64.0
+        ),
+        reason="the solid circle of diameter L/4 has this: a stiffer section is not a slender beam",
     )
-    youngs_modulus_pa: float = _key(3.33e9, "Pa", "Young's modulus E.")
+    youngs_modulus_pa: float = _key(
+        3.33e9,
+        "Pa",
+        "Young's modulus E.",
+        maximum=1.2e12,
+        reason="stiffer than diamond (about 1.2 TPa): no material",
+    )
 
     @property
     def linear_density(self) -> float:
@@ -162,8 +311,21 @@ class BeamConfig:
 class GaugeConfig:
     """Strain gauge positions along the beam, measured from the clamp."""
 
-    x1_m: float = _key(0.0, "m", "Position of the base gauge.", strictly_positive=False)
-    x2_m: float = _key(0.07875, "m", "Position of the second gauge; lower end of the grasp zone.")
+    x1_m: float = _key(
+        0.0,
+        "m",
+        "Position of the base gauge.",
+        strictly_positive=False,
+        maximum=_LENGTH,
+        reason="a gauge beyond the free end is not on the beam",
+    )
+    x2_m: float = _key(
+        0.07875,
+        "m",
+        "Position of the second gauge; lower end of the grasp zone.",
+        maximum=_LENGTH,
+        reason="a gauge beyond the free end is not on the beam",
+    )
     range_nm: float = _key(
         0.75,
         "N·m",
@@ -171,6 +333,11 @@ class GaugeConfig:
         "invalid sample (saturated: flagged, held over, never an impact; force control keeps "
         "F x_c within 90 % of it). The default is far above what the "
         "prototype's rod bears (0.75 N·m bends its surface to 96 MPa).",
+        maximum=1000.0,
+        reason=(
+            "a kN·m gauge (a tonne's weight on a 10 cm lever) is no beak's: the beam would "
+            "break long before"
+        ),
     )
 
 
@@ -188,38 +355,102 @@ class EstimatorConfig:
         "Contact estimator: 'beaksense' (tracks through the transient, auto-zero, 1σ) or "
         "'paper' (eqs. 10–12 on low-passed moments after settle_s).",
     )
-    sample_period_s: float = _key(0.005, "s", "Sampling period of the recording/stream.")
-    cutoff_rad_s: float = _key(15.0, "rad/s", "Cut-off ωc of the first-order low-pass filters.")
-    impact_threshold_nm: float = _key(0.01, "N·m", "Impact threshold γ on |Γ1^p − Γ1|.")
-    settle_s: float = _key(0.3, "s", "Δt1: time from the detected impact to the first estimate.")
-    release_force_n: float = _key(0.03, "N", "Filtered force below which a contact is released.")
+    sample_period_s: float = _key(
+        0.005,
+        "s",
+        "Sampling period of the recording/stream.",
+        maximum=1.0,
+        reason=(
+            "sampled slower than 1 Hz, a contact (settle_s, release_s: tenths of a second) falls "
+            "between samples"
+        ),
+    )
+    cutoff_rad_s: float = _key(
+        15.0,
+        "rad/s",
+        "Cut-off ωc of the first-order low-pass filters.",
+        maximum=DerivedBound(
+            "π / sample_period_s", lambda cfg: math.pi / cfg.estimator.sample_period_s
+        ),
+        reason=(
+            "above the Nyquist frequency π/T the low-pass passes everything the samples can hold:"
+            " no filter"
+        ),
+    )
+    impact_threshold_nm: float = _key(
+        0.01,
+        "N·m",
+        "Impact threshold γ on |Γ1^p − Γ1|.",
+        maximum=_RANGE,
+        reason=(
+            "a residue beyond the gauges' full scale is a saturated, invalid sample: the impact "
+            "is never detected"
+        ),
+    )
+    settle_s: float = _key(
+        0.3,
+        "s",
+        "Δt1: time from the detected impact to the first estimate.",
+        maximum=_SPAN,
+        reason="no grasp lasts an hour: the first estimate would never come",
+    )
+    release_force_n: float = _key(
+        0.03,
+        "N",
+        "Filtered force below which a contact is released.",
+        maximum=_FORCE_RANGE,
+        reason=_FORCE_REASON,
+    )
     steady_rate_per_s: float = _key(
         2.0,
         "1/s",
         "An estimate is valid only while the filtered force changes by at most this "
         "fraction per second (steady state).",
+        maximum=DerivedBound(
+            "1 / sample_period_s", lambda cfg: 1.0 / cfg.estimator.sample_period_s
+        ),
+        reason="a change of more than 100 % per sample passes any force: no steady-state test",
     )
     grasp_zone_tolerance_m: float = _key(
         0.002,
         "m",
         "Estimates up to this far outside [x2, L] still count as inside the grasp zone.",
         strictly_positive=False,
+        maximum=DerivedBound("length_m − x2_m", lambda cfg: cfg.length_m - cfg.gauges.x2_m),
+        reason="wider than the grasp zone itself, any estimate counts as inside it",
     )
     attitude_filter_rad_s: float = _key(
         20.0,
         "rad/s",
         "First-order low-pass on θl (IMU) before the free-motion model; 0 turns it off.",
         strictly_positive=False,
+        maximum=_FILTER,
+        reason=_FILTER_REASON,
     )
-    rearm_s: float = _key(0.2, "s", "Time after a release before the impact detector re-arms.")
+    rearm_s: float = _key(
+        0.2,
+        "s",
+        "Time after a release before the impact detector re-arms.",
+        maximum=_SPAN,
+        reason="no grasp lasts an hour: the detector would never re-arm within a session",
+    )
     acceleration_filter_rad_s: float = _key(
-        50.0, "rad/s", "Bandwidth ω_a of the filter that gives θ̈u to the free-motion model."
+        50.0,
+        "rad/s",
+        "Bandwidth ω_a of the filter that gives θ̈u to the free-motion model.",
+        maximum=_FILTER,
+        reason=_FILTER_REASON,
     )
     modal_damping_ratio: float = _key(
         0.01,
         "1",
         "Damping ratio of the first free mode in the free-motion model.",
         strictly_positive=False,
+        maximum=1.0,
+        reason=(
+            "a first mode damped at or beyond critical has no ring to model (the rule below asks "
+            "< 1)"
+        ),
     )
     impact_method: str = _choice(
         "innovations",
@@ -249,20 +480,30 @@ class EstimatorConfig:
         "s",
         "beaksense method: memory (time constant) of the contact-point fit over the samples "
         "since the impact.",
+        maximum=_SPAN,
+        reason="no grasp lasts an hour: the fit would never forget the impact's samples",
     )
     release_s: float = _key(
         0.05,
         "s",
         "beaksense method: the force must stay below release_force_n this long for a release.",
+        maximum=_SPAN,
+        reason="no grasp lasts an hour: a contact would never be released",
     )
     light_contact_s: float = _key(
         1.0,
         "s",
         "beaksense method: a contact whose force has not reached release_force_n this long "
         "after the impact is closed as too light (earlier, the force may still be rising).",
+        maximum=_SPAN,
+        reason="no grasp lasts an hour: a light contact would never be closed",
     )
     max_point_std_m: float = _key(
-        0.007, "m", "beaksense method: an estimate is valid only while 1σ of x_c is below this."
+        0.007,
+        "m",
+        "beaksense method: an estimate is valid only while 1σ of x_c is below this.",
+        maximum=_LENGTH,
+        reason="a 1σ wider than the beam accepts any estimate: no validity test",
     )
     model_point_std_m: float = _key(
         0.00015,
@@ -271,18 +512,24 @@ class EstimatorConfig:
         "model and the beam's parameters), added in quadrature to the noise's in the "
         "reported uncertainty.",
         strictly_positive=False,
+        maximum=_LENGTH,
+        reason="a 1σ wider than the beam says nothing about the contact point",
     )
     model_force_std_fraction: float = _key(
         0.003,
         "1",
         "beaksense method: the same for the force, as a fraction of it.",
         strictly_positive=False,
+        maximum=1.0,
+        reason="a 1σ above 100 % of the force says nothing about it",
     )
     gauge_noise_std_nm: float = _key(
         0.0,
         "N·m",
         "beaksense method: 1σ gauge noise for the uncertainty; 0 estimates it online.",
         strictly_positive=False,
+        maximum=_RANGE,
+        reason="noise beyond the gauges' full scale leaves no reading",
     )
     offset_memory_s: float = _key(
         2.0,
@@ -290,6 +537,8 @@ class EstimatorConfig:
         "beaksense method: longest memory of the online gauge-offset estimate in free motion; "
         "0 turns auto-zero off.",
         strictly_positive=False,
+        maximum=_SPAN,
+        reason="no session lasts an hour in free motion: the offsets would never be learned",
     )
     servo_compliance_rad_per_nm: float = _key(
         0.0,
@@ -298,6 +547,10 @@ class EstimatorConfig:
         "the clamp attitude in the gravity terms and the servo's dynamics in the free-motion "
         "model; 0 for a rigid servo.",
         strictly_positive=False,
+        maximum=DerivedBound("π / range_nm", lambda cfg: math.pi / cfg.gauges.range_nm),
+        reason=(
+            "more compliant, the gauges' full-scale moment would turn the hub more than half a turn"
+        ),
     )
     servo_damping_nms_per_rad: float = _key(
         0.01,
@@ -305,6 +558,11 @@ class EstimatorConfig:
         "beaksense method, compliant servo: the damping c_s between the command and the hub "
         "(the prototype's servo: 0.01).",
         strictly_positive=False,
+        maximum=DerivedBound("range_nm · 1 s/rad", lambda cfg: cfg.gauges.range_nm * 1.0),
+        reason=(
+            "more, the drag at 1 rad/s alone would exceed the gauges' full-scale moment: the beak"
+            " could not move"
+        ),
     )
     hub_inertia_kg_m2: float = _key(
         2e-6,
@@ -312,6 +570,12 @@ class EstimatorConfig:
         "beaksense method, compliant servo: moment of inertia of the hub and clamp about the "
         "joint (the prototype's: 2e-6).",
         strictly_positive=False,
+        maximum=DerivedBound(
+            "1000 × mass · length_m²", lambda cfg: 1000.0 * cfg.beam.mass * cfg.length_m**2
+        ),
+        reason=(
+            "a hub a thousand times the beam's own inertia about the joint (m L²) is no beak's hub"
+        ),
     )
     body_pivot_m: float = _key(
         0.0,
@@ -320,6 +584,10 @@ class EstimatorConfig:
         "the beak's joint (a flapping robot's centre of mass): the hub's translation in the "
         "free-motion model; 0 for an axis through the joint.",
         strictly_positive=False,
+        maximum=DerivedBound("100 × length_m", lambda cfg: 100.0 * cfg.length_m),
+        reason=(
+            "a body pitching about an axis 100 beam lengths behind the beak is no flapping robot"
+        ),
     )
     observer_filter_rad_s: float = _key(
         1000.0,
@@ -327,6 +595,8 @@ class EstimatorConfig:
         "beaksense method: bandwidth of the filters that give the free-motion observer the "
         "derivatives of its input angles (a rigid servo's θ̈u, a compliant servo's command "
         "rate, a pitching body's θ̈l); the observer weighs their noise itself.",
+        maximum=_FILTER,
+        reason=_FILTER_REASON,
     )
     imu_noise_std_rad: float = _key(
         math.radians(0.05),
@@ -334,24 +604,38 @@ class EstimatorConfig:
         "beaksense method: 1σ white noise of θl (the IMU) per sample, with the encoder's "
         "quantisation the input noise of the free-motion observer.",
         strictly_positive=False,
+        maximum=math.pi,
+        reason="a 1σ of half a turn gives no attitude",
     )
     impact_drift_sigmas: float = _key(
         1.0,
         "1",
         "beaksense method: drift κ of the impact detector's CUSUM, in σ of its whitened "
         "statistic (evidence below it per sample is forgotten).",
+        maximum=DerivedBound("impact_alarm_sigmas", lambda cfg: cfg.estimator.impact_alarm_sigmas),
+        reason=(
+            "a drift above the alarm level forgets more per sample than an alarm needs: only a "
+            "single huge sample could trip it"
+        ),
     )
     impact_alarm_sigmas: float = _key(
         10.0,
         "1",
         "beaksense method: alarm level h of the impact detector's CUSUM, in σ of its "
         "whitened statistic (larger: fewer false alarms, later detection).",
+        maximum=1e6,
+        reason=(
+            "beyond 10⁶ σ of the innovation noise only a reading far past the gauges' range could"
+            " trip the alarm"
+        ),
     )
     detection_memory_s: float = _key(
         2.0,
         "s",
         "beaksense method: memory of the impact detector's learned innovation covariance in "
         "free motion.",
+        maximum=_SPAN,
+        reason="no session lasts an hour in free motion: the covariance would never be learned",
     )
 
 
@@ -360,7 +644,12 @@ class EnvironmentConfig:
     """Where the sensor operates."""
 
     gravity_m_s2: float = _key(
-        STANDARD_GRAVITY_M_S2, "m/s^2", "Gravitational acceleration g.", strictly_positive=False
+        STANDARD_GRAVITY_M_S2,
+        "m/s^2",
+        "Gravitational acceleration g.",
+        strictly_positive=False,
+        maximum=100.0,
+        reason="over 10 g no robot flies (Jupiter's surface: 25 m/s²)",
     )
 
 
@@ -373,21 +662,55 @@ class CalibrationConfig:
         "N·m/unit",
         "Gauge 1: moment per raw unit (V or ADC count); Γ1 = gain (raw − offset).",
         **_ANY_VALUE,
+        maximum=_GAIN,
+        reason=_GAIN_REASON,
     )
     gauge1_offset_units: float = _key(
-        0.0, "unit", "Gauge 1: raw reading at zero moment.", **_ANY_VALUE
+        0.0,
+        "unit",
+        "Gauge 1: raw reading at zero moment.",
+        **_ANY_VALUE,
+        maximum=LARGEST_RAW_UNITS,
+        reason="no ADC or amplifier reads beyond a 32-bit count (2³¹)",
     )
     gauge2_gain_nm_per_unit: float = _key(
-        1.0, "N·m/unit", "Gauge 2: moment per raw unit; Γ2 = gain (raw − offset).", **_ANY_VALUE
+        1.0,
+        "N·m/unit",
+        "Gauge 2: moment per raw unit; Γ2 = gain (raw − offset).",
+        **_ANY_VALUE,
+        maximum=_GAIN,
+        reason=_GAIN_REASON,
     )
     gauge2_offset_units: float = _key(
-        0.0, "unit", "Gauge 2: raw reading at zero moment.", **_ANY_VALUE
+        0.0,
+        "unit",
+        "Gauge 2: raw reading at zero moment.",
+        **_ANY_VALUE,
+        maximum=LARGEST_RAW_UNITS,
+        reason="no ADC or amplifier reads beyond a 32-bit count (2³¹)",
     )
     encoder_counts_per_rev: float = _key(
-        12.0, "counts", "Encoder counts per motor-shaft revolution (quadrature edges)."
+        12.0,
+        "counts",
+        "Encoder counts per motor-shaft revolution (quadrature edges).",
+        maximum=LARGEST_RAW_UNITS,
+        reason="a 32-bit counter could not hold one revolution",
     )
-    gear_ratio: float = _key(250.0, "1", "Gear reduction n between motor shaft and beak.")
-    theta_m_zero_rad: float = _key(0.0, "rad", "Opening angle θm at encoder count 0.", **_ANY_VALUE)
+    gear_ratio: float = _key(
+        250.0,
+        "1",
+        "Gear reduction n between motor shaft and beak.",
+        maximum=1e5,
+        reason="beyond 100 000:1 the beak would take hours to close at any motor speed",
+    )
+    theta_m_zero_rad: float = _key(
+        0.0,
+        "rad",
+        "Opening angle θm at encoder count 0.",
+        **_ANY_VALUE,
+        maximum=2.0 * math.pi,
+        reason="beyond a full turn the beak's opening angle repeats",
+    )
 
     @property
     def rad_per_count(self) -> float:
@@ -399,34 +722,61 @@ class CalibrationConfig:
 class ControlConfig:
     """Grasp force controller (``beaksense.control``; docs/control.md)."""
 
-    force_n: float = _key(0.3, "N", "Contact-force setpoint F_ref of the hold.")
+    force_n: float = _key(
+        0.3,
+        "N",
+        "Contact-force setpoint F_ref of the hold.",
+        maximum=_FORCE_RANGE,
+        reason=_FORCE_REASON,
+    )
     force_limit_n: float = _key(
-        1.5, "N", "Hard limit on the contact force: the command never pushes past it."
+        1.5,
+        "N",
+        "Hard limit on the contact force: the command never pushes past it.",
+        maximum=_FORCE_RANGE,
+        reason=_FORCE_REASON,
     )
     closing_rate_rad_s: float = _key(
         0.1,
         "rad/s",
         "Approach: closing rate of the motor command until the impact (the impact's force "
         "spike and ringing grow with it).",
+        maximum=_RATE,
+        reason=_RATE_REASON,
     )
     impact_threshold_nm: float = _key(
         0.004,
         "N·m",
         "Approach: fixed impact threshold γ of the pipeline under force control (the slow "
         "approach's free-motion residue stays under 2 mN·m with typical sensors).",
+        maximum=_RANGE,
+        reason=(
+            "a residue beyond the gauges' full scale is a saturated, invalid sample: the impact "
+            "is never detected"
+        ),
     )
-    release_rate_rad_s: float = _key(0.5, "rad/s", "Release: opening rate of the motor command.")
+    release_rate_rad_s: float = _key(
+        0.5,
+        "rad/s",
+        "Release: opening rate of the motor command.",
+        maximum=_RATE,
+        reason=_RATE_REASON,
+    )
     max_rate_rad_s: float = _key(
         5.0,
         "rad/s",
         "Rate limit on the motor-angle command while regulating (a large grasp at the tip "
         "needs ~0.6 rad of motor travel through the compliant servo).",
+        maximum=_RATE,
+        reason=_RATE_REASON,
     )
     loop_time_constant_s: float = _key(
         0.05,
         "s",
         "Time constant τ of the gain-scheduled integral force loop while converging (4τ "
         "once the force has settled).",
+        maximum=_SPAN,
+        reason="no grasp lasts an hour: the force would never converge",
     )
     mode_damping_gain: float = _key(
         0.25,
@@ -434,32 +784,50 @@ class ControlConfig:
         "Gain K of the active damping of the first contact mode near the hub (the ring the "
         "impact leaves; docs/control.md); 0 turns it off.",
         strictly_positive=False,
+        maximum=10.0,
+        reason=(
+            "a damping torque ten times the mode's own restoring one drives the mode rather than "
+            "damping it"
+        ),
     )
     force_filter_rad_s: float = _key(
         60.0,
         "rad/s",
         "First-order low-pass on the force estimate inside the loop: keeps the loop gain "
         "under 1 at the lightly damped contact modes (18–70 Hz on the prototype).",
+        maximum=_FILTER,
+        reason=_FILTER_REASON,
     )
     invalid_hold_s: float = _key(
         0.5,
         "s",
         "In contact, hold the command at most this long on invalid estimates, then release.",
+        maximum=_SPAN,
+        reason="no grasp lasts an hour: an invalid estimate would never release",
     )
     min_angle_rad: float = _key(
         -0.5,
         "rad",
         "Smallest motor-angle command (fully closed); the approach stops there.",
         **_ANY_VALUE,
+        maximum=math.pi,
+        reason="beyond half a turn either way the angle is no beak's opening",
     )
     open_angle_rad: float = _key(
-        0.5236, "rad", "Motor angle the release opens to (0.5236 rad = 30°).", **_ANY_VALUE
+        0.5236,
+        "rad",
+        "Motor angle the release opens to (0.5236 rad = 30°).",
+        **_ANY_VALUE,
+        maximum=math.pi,
+        reason="beyond half a turn either way the angle is no beak's opening",
     )
     command_timeout_s: float = _key(
         0.25,
         "s",
         "Live board: with no valid command line for this long it stops pushing and opens "
         "at release_rate_rad_s.",
+        maximum=_SPAN,
+        reason="no session lasts an hour: a lost host would never be noticed",
     )
     tracking_tolerance_rad: float = _key(
         0.006,
@@ -467,6 +835,8 @@ class ControlConfig:
         "Link check: the board-reported motor angle must stay within this of the span of the "
         "last 4 commands (about 3 encoder counts on the prototype); outside it for 2 samples "
         "the host resynchronises on the reported angle (docs/control.md).",
+        maximum=math.pi,
+        reason="a tolerance of half a turn accepts any reported angle: no link check",
     )
 
 
@@ -698,7 +1068,7 @@ def same_value(a: Any, b: Any) -> bool:
 
 
 def _check_bounds(value: float, spec: KeySpec, source: str) -> None:
-    """Raise :class:`ConfigError` if ``value`` is not finite or outside the key's bounds."""
+    """Raise :class:`ConfigError` if ``value`` is not finite or below the key's lower bound."""
     where = f"{source}: [{spec.section}] {spec.name} = {value}"
     if not math.isfinite(value):
         raise ConfigError(f"{where} is not finite")
@@ -708,8 +1078,25 @@ def _check_bounds(value: float, spec: KeySpec, source: str) -> None:
         raise ConfigError(f"{where} must be >= {spec.minimum}")
 
 
+def _check_upper_bound(value: float, spec: KeySpec, cfg: SensorConfig) -> None:
+    """Raise :class:`ConfigError` if ``value`` is above the key's upper bound in ``cfg`` (its
+    magnitude, for a key of either sign); the message gives the bound and its reason."""
+    bound = spec.upper_bound(cfg)
+    either_sign = spec.minimum == -math.inf and not spec.strictly_positive
+    size = abs(value) if either_sign else value
+    if size <= bound:
+        return
+    what = f"|{spec.name}|" if either_sign else spec.name
+    formula = "" if spec.maximum_text == f"{bound:g}" else f"{spec.maximum_text} = "
+    raise ConfigError(
+        f"{cfg.source}: [{spec.section}] {spec.name} = {value:g} {spec.unit}: {what} must be "
+        f"<= {formula}{bound:.6g} {spec.unit}: {spec.reason}"
+    )
+
+
 def _check_rules(cfg: SensorConfig) -> None:
-    """Raise :class:`ConfigError` on what a key's bounds cannot say (gauges, gains, damping)."""
+    """Raise :class:`ConfigError` on what a key's bounds cannot say about the gauges' places
+    (checked before the upper bounds, some of which are derived from them)."""
     src, b, g = cfg.source, cfg.beam, cfg.gauges
     if g.x2_m >= b.length_m:
         raise ConfigError(
@@ -722,6 +1109,12 @@ def _check_rules(cfg: SensorConfig) -> None:
             f"{src}: [gauges] x1_m = {g.x1_m}: the estimator (eqs. 10-12) needs the first "
             "gauge at the clamp, x1_m = 0"
         )
+
+
+def _check_derived_rules(cfg: SensorConfig) -> None:
+    """Raise :class:`ConfigError` on the rules checked after the upper bounds (the derived
+    I, ρ and EI, gains, the controller's force and angles, damping)."""
+    src, b = cfg.source, cfg.beam
     for name in ("gauge1_gain_nm_per_unit", "gauge2_gain_nm_per_unit"):
         if getattr(cfg.calibration, name) == 0.0:
             raise ConfigError(f"{src}: [calibration] {name} must not be 0")
@@ -756,7 +1149,8 @@ def _check_rules(cfg: SensorConfig) -> None:
 def validate(cfg: SensorConfig) -> None:
     """Check every value of a configuration; :class:`SensorConfig` calls it on creation.
 
-    Each set key must be finite and within the bounds of its :class:`KeySpec`, exactly one
+    Each set key must be a finite number within the bounds of its :class:`KeySpec` (the
+    upper ones, with their reasons, in ``docs/config.md``), exactly one
     key of each alternative pair must be set, the gauges must lie at 0 = x1 < x2 < L, the
     gauge gains must not be 0 and the modal damping ratio must be < 1.
 
@@ -765,6 +1159,13 @@ def validate(cfg: SensorConfig) -> None:
     ConfigError
         On the first impossible value; the message names the source and the key.
     """
+    for section, cls in _SECTION_CLASSES.items():
+        part = getattr(cfg, section)
+        if not isinstance(part, cls):
+            raise ConfigError(
+                f"{cfg.source}: [{section}] must be a {cls.__name__}, got "
+                f"{type(part).__name__} {part!r:.60}"
+            )
     for spec in KEYS:
         value = getattr(getattr(cfg, spec.section), spec.name)
         if spec.choices:
@@ -774,7 +1175,7 @@ def validate(cfg: SensorConfig) -> None:
                     f"{', '.join(repr(c) for c in spec.choices)}, got {value!r}"
                 )
         elif value is not None:
-            _check_bounds(float(value), spec, cfg.source)
+            _check_bounds(_as_float(value, spec, cfg.source), spec, cfg.source)
     for section, primary, alternative in _ALTERNATIVES:
         part = getattr(cfg, section)
         if (getattr(part, primary) is None) == (getattr(part, alternative) is None):
@@ -782,6 +1183,29 @@ def validate(cfg: SensorConfig) -> None:
                 f"{cfg.source}: [{section}] give exactly one of {primary} and {alternative}"
             )
     _check_rules(cfg)
+    # upper bounds next: a derived one is computed from other keys, each checked above
+    for spec in KEYS:
+        value = getattr(getattr(cfg, spec.section), spec.name)
+        if not spec.choices and value is not None:
+            _check_upper_bound(float(value), spec, cfg)
+    _check_derived_rules(cfg)
+
+
+def _as_float(value: Any, spec: KeySpec, source: str) -> float:
+    """A key's value as a float; :class:`ConfigError` naming the key if it is not a number
+    (a section dataclass built directly, e.g. ``BeamConfig(length_m="0.3")``)."""
+    if isinstance(value, bool) or not isinstance(value, numbers.Real):
+        raise ConfigError(
+            f"{source}: [{spec.section}] {spec.name} must be a number in {spec.unit}, "
+            f"got {type(value).__name__} {value!r}"
+        )
+    try:
+        return float(value)
+    except OverflowError:
+        raise ConfigError(
+            f"{source}: [{spec.section}] {spec.name} = {str(value)[:20]}... is too large "
+            f"({len(str(value))} digits)"
+        ) from None
 
 
 def _parse_value(raw: Any, spec: KeySpec, source: str) -> float | str:
@@ -1055,18 +1479,21 @@ def format_config(cfg: SensorConfig) -> str:
 
 def valid_range(spec: KeySpec) -> str:
     """The documented valid range of a key, as checked by :func:`validate` (the rules of
-    :func:`_check_rules` that tie keys together are in ``docs/config.md``)."""
+    :func:`_check_rules` that tie keys together are in ``docs/config.md``); the reason for
+    the upper bound is :attr:`KeySpec.reason`."""
     if spec.choices:
         return "one of " + ", ".join(f"`{c}`" for c in spec.choices)
+    upper = f"<= {spec.maximum_text}"
     if spec.strictly_positive:
-        return "> 0, finite"
+        return f"> 0, {upper}"
     if spec.minimum == -math.inf:
-        return "any finite"
-    return f">= {spec.minimum:g}, finite"
+        return f"\\|value\\| {upper}"
+    return f">= {spec.minimum:g}, {upper}"
 
 
 def format_key_tables() -> str:
-    """Markdown tables of every key (key, default, unit, meaning), one per section.
+    """Markdown tables of every key (key, default, unit, meaning, valid range, the reason
+    for its upper bound), one per section.
 
     This is the end of ``docs/config.md`` from its ``## [beam]`` heading on; a test checks
     that the committed file still ends with this text.
@@ -1081,8 +1508,8 @@ def format_key_tables() -> str:
         rows = [
             f"## [{section}]",
             "",
-            "| key | default | unit | meaning | valid range |",
-            "|---|---|---|---|---|",
+            "| key | default | unit | meaning | valid range | why not larger |",
+            "|---|---|---|---|---|---|",
         ]
         for spec in KEYS:
             if spec.section == section:
@@ -1091,8 +1518,10 @@ def format_key_tables() -> str:
                 else:
                     default = "—" if spec.default is None else f"{spec.default:g}"
                 meaning = spec.doc.replace("|", "\\|")
+                reason = spec.reason.replace("|", "\\|") or "—"
                 rows.append(
-                    f"| `{spec.name}` | {default} | {spec.unit} | {meaning} | {valid_range(spec)} |"
+                    f"| `{spec.name}` | {default} | {spec.unit} | {meaning} | "
+                    f"{valid_range(spec)} | {reason} |"
                 )
         blocks.append("\n".join(rows) + "\n")
     return "\n".join(blocks)
