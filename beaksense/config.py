@@ -41,6 +41,7 @@ from __future__ import annotations
 import json
 import math
 import numbers
+import reprlib
 import warnings
 from collections.abc import Callable
 from dataclasses import dataclass, field, fields, replace
@@ -867,6 +868,10 @@ _ALTERNATIVES: tuple[tuple[str, str, str], ...] = (
     ("beam", "mass_kg", "linear_density_kg_m"),
     ("beam", "diameter_m", "second_moment_m4"),
 )
+#: The (section, key) of both keys of each alternative pair: only they may be None.
+_ALTERNATIVE_KEYS: frozenset[tuple[str, str]] = frozenset(
+    (s, k) for s, *pair in _ALTERNATIVES for k in pair
+)
 #: The table of a recording's metadata (version, units, ...) that a configuration file may
 #: contain and the loader ignores, so that a recording's sidecar is a valid ``--config``.
 PROVENANCE_TABLE = "beaksense"
@@ -898,6 +903,69 @@ def _warn_geometry_without_mass(
             f"{source}: [beam] {', '.join(geometry)} changed without mass_kg or "
             f"linear_density_kg_m: {whose} {kept} is kept; give one of "
             "mass_kg and linear_density_kg_m for this beam",
+            ConfigWarning,
+            stacklevel=3,
+        )
+
+
+def ignored_keys(cfg: SensorConfig) -> dict[str, list[str]]:
+    """The keys of ``[estimator]`` that the configured estimator does not read, by why.
+
+    Read from the key declarations: a key documented as ``"beaksense method: ..."`` is read
+    by the ``'beaksense'`` estimator only; ``"beaksense method, compliant servo: ..."``
+    only with a servo compliance > 0; the CUSUM's keys (``impact_drift_sigmas``,
+    ``impact_alarm_sigmas``, ``detection_memory_s``) only by ``impact_method =
+    'innovations'``.
+
+    Returns
+    -------
+    dict
+        ``{why: [key, ...]}``, e.g. ``{"method = 'paper'": ["offset_memory_s"]}``; empty
+        when every key is read.
+    """
+    est = cfg.estimator
+    out: dict[str, list[str]] = {}
+    for spec in KEYS:
+        if spec.section != "estimator":
+            continue
+        if est.method == "paper" and spec.doc.startswith("beaksense method"):
+            out.setdefault(f"method = {est.method!r}", []).append(spec.name)
+        elif est.method == "paper":
+            continue
+        elif spec.doc.startswith("beaksense method, compliant servo") and (
+            est.servo_compliance_rad_per_nm == 0.0
+        ):
+            out.setdefault("servo_compliance_rad_per_nm = 0 (a rigid servo)", []).append(spec.name)
+        elif spec.name in _CUSUM_KEYS and est.impact_method != "innovations":
+            out.setdefault(f"impact_method = {est.impact_method!r}", []).append(spec.name)
+    return out
+
+
+#: The keys only the innovations impact detector (a CUSUM) reads.
+_CUSUM_KEYS: tuple[str, ...] = ("impact_drift_sigmas", "impact_alarm_sigmas", "detection_memory_s")
+
+
+def _warn_ignored_keys(cfg: SensorConfig, given: set[str] | frozenset[str] | None = None) -> None:
+    """Warn once (:class:`ConfigWarning`) when keys the author gave (``given``, else
+    :attr:`SensorConfig.stated`) with another value than the default are ones the
+    configured estimator ignores (:func:`ignored_keys`); nothing for defaults."""
+    stated = cfg.stated if given is None else given
+    if stated is None:
+        return
+    parts = []
+    for why, names in ignored_keys(cfg).items():
+        written = [
+            n
+            for n in names
+            if f"estimator.{n}" in stated
+            and not same_value(getattr(cfg.estimator, n), key_spec("estimator", n).default)
+        ]
+        if written:
+            parts.append(f"{', '.join(written)} (with {why})")
+    if parts:
+        warnings.warn(
+            f"{cfg.source}: [estimator] the configured estimator ignores "
+            f"{'; '.join(parts)}: they have no effect",
             ConfigWarning,
             stacklevel=3,
         )
@@ -1014,7 +1082,9 @@ class SensorConfig:
             new[section] = replace(current, **values)
         _warn_geometry_without_mass(given, self.beam, new.get("beam", self.beam), "with_values")
         stated = None if self.stated is None else self.stated | given
-        return replace(self, **new, stated=stated)
+        out = replace(self, **new, stated=stated)
+        _warn_ignored_keys(replace(out, source="with_values"), given)
+        return out
 
     def is_stated(self, section: str, name: str) -> bool:
         """Whether the configuration's author gave ``[section] name`` (see :attr:`stated`)."""
@@ -1172,9 +1242,9 @@ def validate(cfg: SensorConfig) -> None:
             if value not in spec.choices:
                 raise ConfigError(
                     f"{cfg.source}: [{spec.section}] {spec.name} must be one of "
-                    f"{', '.join(repr(c) for c in spec.choices)}, got {value!r}"
+                    f"{', '.join(repr(c) for c in spec.choices)}, got {short_repr(value)}"
                 )
-        elif value is not None:
+        elif value is not None or (spec.section, spec.name) not in _ALTERNATIVE_KEYS:
             _check_bounds(_as_float(value, spec, cfg.source), spec, cfg.source)
     for section, primary, alternative in _ALTERNATIVES:
         part = getattr(cfg, section)
@@ -1197,7 +1267,7 @@ def _as_float(value: Any, spec: KeySpec, source: str) -> float:
     if isinstance(value, bool) or not isinstance(value, numbers.Real):
         raise ConfigError(
             f"{source}: [{spec.section}] {spec.name} must be a number in {spec.unit}, "
-            f"got {type(value).__name__} {value!r}"
+            f"got {type(value).__name__} {short_repr(value)}"
         )
     try:
         return float(value)
@@ -1215,13 +1285,13 @@ def _parse_value(raw: Any, spec: KeySpec, source: str) -> float | str:
         if not isinstance(raw, str) or raw not in spec.choices:
             raise ConfigError(
                 f"{source}: [{spec.section}] {spec.name} must be one of "
-                f"{', '.join(repr(c) for c in spec.choices)}, got {raw!r}"
+                f"{', '.join(repr(c) for c in spec.choices)}, got {short_repr(raw)}"
             )
         return raw
     if isinstance(raw, bool) or not isinstance(raw, numbers.Real):
         raise ConfigError(
             f"{source}: [{spec.section}] {spec.name} must be a number in {spec.unit}, "
-            f"got {type(raw).__name__} {raw!r}"
+            f"got {type(raw).__name__} {short_repr(raw)}"
         )
     try:
         return float(raw)
@@ -1230,6 +1300,50 @@ def _parse_value(raw: Any, spec: KeySpec, source: str) -> float | str:
             f"{source}: [{spec.section}] {spec.name} = {str(raw)[:20]}... is too large "
             f"({len(str(raw))} digits)"
         ) from None
+
+
+_REPR = reprlib.Repr()
+_REPR.maxlevel, _REPR.maxstring, _REPR.maxother = 3, 60, 60
+
+
+def short_repr(value: Any) -> str:
+    """``repr`` of a value from a file, cut short: a few levels and items of a nested
+    array or table (a 10 000-deep array would exhaust the recursion limit of ``repr``)."""
+    return _REPR.repr(value)
+
+
+#: Why a TOML document nested deeper than the parser's recursion can follow is refused.
+TOML_TOO_DEEP = "nested too deeply (arrays or inline tables within each other)"
+
+
+def parse_toml(text: str, source: str, error: type[Exception] = ConfigError) -> dict[str, Any]:
+    """Parse a TOML document; every failure is ``error`` (a :mod:`beaksense.errors` class)
+    naming ``source``.
+
+    Parameters
+    ----------
+    text
+        The document.
+    source
+        The file it comes from; every message starts with it.
+    error
+        The exception class to raise (:class:`ConfigError` for a configuration,
+        :class:`~beaksense.errors.LogFormatError` for a recording's sidecar).
+
+    Raises
+    ------
+    ConfigError
+        (or ``error``) Not TOML, or nested so deeply (``a = [[[[...]]]]``, thousands of
+        levels) that the parser's recursion gives up.
+    """
+    import tomllib  # only to read TOML: not needed to write a log
+
+    try:
+        return tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise error(f"{source}: not valid TOML: {exc}") from None
+    except RecursionError:
+        raise error(f"{source}: not valid here: {TOML_TOO_DEEP}") from None
 
 
 def _check_layout(data: dict[str, Any], source: str) -> None:
@@ -1248,7 +1362,7 @@ def _check_layout(data: dict[str, Any], source: str) -> None:
 def _section_values(section: str, table: Any, source: str) -> dict[str, float | str | None]:
     """The keys a TOML table sets in ``section``, parsed, with alternatives resolved."""
     if not isinstance(table, dict):
-        raise ConfigError(f"{source}: [{section}] must be a table, got {table!r}")
+        raise ConfigError(f"{source}: [{section}] must be a table, got {short_repr(table)}")
     values: dict[str, float | str | None] = {}
     for name, raw in table.items():
         spec = _KEY_INDEX.get((section, name))
@@ -1298,6 +1412,10 @@ def config_from_mapping(data: dict[str, Any], source: str = "<mapping>") -> Sens
         The geometry changes (``length_m``, ``diameter_m``, ``second_moment_m4``) without
         ``mass_kg`` or ``linear_density_kg_m``.
     """
+    if not isinstance(data, dict):
+        raise ConfigError(
+            f"{source}: a configuration is a table of sections, got {short_repr(data)}"
+        )
     _check_layout(data, source)
     parts = {}
     stated: set[str] = set()
@@ -1337,13 +1455,9 @@ def load_config(path: str | Path | None = None) -> SensorConfig:
         raise ConfigError(
             f"{p}: not UTF-8 text (byte {exc.start}: {exc.reason}); save it as UTF-8"
         ) from None
-    import tomllib  # only to read TOML: not needed to write a log
-
-    try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise ConfigError(f"{p}: not valid TOML: {exc}") from exc
-    return config_from_mapping(data, source=str(p))
+    cfg = config_from_mapping(parse_toml(text, str(p)), source=str(p))
+    _warn_ignored_keys(cfg)
+    return cfg
 
 
 def toml_value(value: float | str) -> str:
@@ -1380,13 +1494,7 @@ def config_from_toml(text: str, source: str) -> SensorConfig:
         Not TOML, an unknown section or key, or a bad value; the message starts with
         ``source``.
     """
-    import tomllib  # only to read TOML: not needed to write a log
-
-    try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise ConfigError(f"{source}: not valid TOML: {exc}") from None
-    return config_from_mapping(data, source)
+    return config_from_mapping(parse_toml(text, source), source)
 
 
 def _short(value: float | str) -> str:
