@@ -22,7 +22,7 @@ import tomllib
 from collections.abc import Mapping
 from pathlib import Path
 
-from beaksense.config import SensorConfig, config_from_mapping
+from beaksense.config import TOML_TOO_DEEP, SensorConfig, config_from_mapping
 from beaksense.errors import ConfigError
 
 #: The text a missing file starts from: the required sections, empty (prototype values).
@@ -78,12 +78,19 @@ def set_config_values(
         text = MINIMAL_CONFIG
     else:
         raise ConfigError(f"{p}: configuration file not found")
-    with contextlib.suppress(tomllib.TOMLDecodeError):  # tomlkit names the error below
+    too_deep = ConfigError(f"{p}: not valid here: {TOML_TOO_DEEP}")
+    try:
         text = _uncomment_template_lines(text, tomllib.loads(text), values)
+    except tomllib.TOMLDecodeError:
+        pass  # tomlkit names the error below
+    except RecursionError:
+        raise too_deep from None
     try:
         doc = tomlkit.parse(text)
     except TOMLKitError as exc:
         raise ConfigError(f"{p}: not valid TOML: {exc}") from exc
+    except RecursionError:
+        raise too_deep from None
     for section, pairs in values.items():
         if section not in doc:
             doc.add(tomlkit.nl())

@@ -32,6 +32,12 @@ class UsageError(BeaksenseError, ValueError):
     mode, fault kind or format, the wrong number of values); the message says which."""
 
 
+class WorkSizeError(UsageError):
+    """A command's planned work (tasks, runs, simulation steps, map cells), counted before
+    any of it is planned, exceeds its stated limit (:mod:`beaksense.worksize`); the message
+    gives the planned size and the limit, and ``--force`` runs it anyway."""
+
+
 class BeaksenseWarning(UserWarning):
     """Base class of every warning issued on purpose by beaksense."""
 
@@ -68,4 +74,5 @@ __all__ = [
     "OutputError",
     "SimulationError",
     "UsageError",
+    "WorkSizeError",
 ]

@@ -169,7 +169,12 @@ def design_cmd(
     "it runs); an existing sweep output is resumed, any other file is replaced only with "
     "--force.",
 )
-@click.option("--force", is_flag=True, help="Replace an existing --out that is not a sweep's.")
+@click.option(
+    "--force",
+    is_flag=True,
+    help="Replace an existing --out that is not a sweep's, and run a sweep of more tasks "
+    "than beaksense.worksize.MAX_SWEEP_TASKS (100000).",
+)
 @click.option(
     "--scheduler",
     default=None,
@@ -202,10 +207,10 @@ def sweep_cmd(
     if serial and scheduler:
         raise click.UsageError("--serial and --scheduler exclude each other")
     try:
-        spec = load_spec(spec_path)
+        spec = load_spec(spec_path, force=force)
     except BeaksenseError as exc:
         raise click.ClickException(str(exc)) from exc
-    total = len(spec.tasks())
+    total = spec.task_count
     with click.progressbar(length=total, label="sweep", file=sys.stderr, show_pos=True) as bar:
         state = {"done": 0}
 

@@ -39,14 +39,15 @@ from __future__ import annotations
 
 import math
 import shutil
-import tomllib
 import traceback
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
+from beaksense.config import parse_toml
 from beaksense.errors import ConfigError, UsageError
+from beaksense.worksize import MAX_SWEEP_TASKS, check_work_size
 
 #: Rows per part file written while the sweep runs.
 PART_ROWS = 8
@@ -95,6 +96,11 @@ class SweepSpec:
     push_rad: float = math.radians(10.0)
     source: str = "<spec>"
 
+    @property
+    def task_count(self) -> int:
+        """The number of tasks, designs × contact points × seeds (without listing them)."""
+        return len(self.designs) * len(self.contact_points_m) * len(self.seeds)
+
     def tasks(self) -> list[SweepTask]:
         """Every task, designs × contact points × seeds, in that order."""
         return [
@@ -115,14 +121,25 @@ def _merge(base: dict[str, Any], over: dict[str, Any]) -> dict[str, Any]:
     return out
 
 
-def spec_from_mapping(data: dict[str, Any], source: str = "<spec>", base: Path | None = None):
+def spec_from_mapping(
+    data: dict[str, Any],
+    source: str = "<spec>",
+    base: Path | None = None,
+    force: bool = False,
+) -> SweepSpec:
     """Build a :class:`SweepSpec` from a parsed TOML mapping, checking every key.
+
+    The number of tasks (designs × contact points × seeds) is counted before any is
+    planned: beyond :data:`beaksense.worksize.MAX_SWEEP_TASKS` it is refused unless
+    ``force``.
 
     Raises
     ------
     ConfigError
         A missing or unknown key, a bad value, or a design configuration that is not valid
         (named with the file and the design).
+    beaksense.errors.WorkSizeError
+        More tasks than :data:`~beaksense.worksize.MAX_SWEEP_TASKS` and not ``force``.
     """
     from beaksense.config import config_from_mapping
 
@@ -159,8 +176,17 @@ def spec_from_mapping(data: dict[str, Any], source: str = "<spec>", base: Path |
     entries = data.get("design")
     if not isinstance(entries, list) or not entries:
         raise ConfigError(f"{source}: no [[design]] entry")
+    check_work_size(
+        f"{source}: {len(entries)} designs × {len(points_m)} contact points × {seeds} seeds",
+        len(entries) * len(points_m) * seeds,
+        MAX_SWEEP_TASKS,
+        "tasks",
+        force,
+    )
     designs: dict[str, dict[str, Any]] = {}
     for i, entry in enumerate(entries):
+        if not isinstance(entry, dict):
+            raise ConfigError(f"{source}: [[design]] #{i + 1} must be a table")
         name = entry.get("name")
         if not isinstance(name, str) or not name or "/" in name:
             raise ConfigError(f"{source}: [[design]] #{i + 1} needs a name (no '/')")
@@ -172,11 +198,12 @@ def spec_from_mapping(data: dict[str, Any], source: str = "<spec>", base: Path |
             if base is not None and not path.is_absolute():
                 path = base / path
             try:
-                mapping = tomllib.loads(path.read_text(encoding="utf-8"))
+                text = path.read_text(encoding="utf-8")
             except FileNotFoundError:
                 raise ConfigError(f"{source}: design {name!r}: config {path} not found") from None
-            except tomllib.TOMLDecodeError as exc:
-                raise ConfigError(f"{source}: design {name!r}: {path}: {exc}") from None
+            except (OSError, UnicodeDecodeError) as exc:
+                raise ConfigError(f"{source}: design {name!r}: config {path}: {exc}") from None
+            mapping = parse_toml(text, f"{source}: design {name!r}: {path}")
         tables = {k: v for k, v in entry.items() if k not in ("name", "config")}
         mapping = _merge(mapping, tables)
         for section in ("beam", "gauges", "estimator"):
@@ -194,28 +221,29 @@ def spec_from_mapping(data: dict[str, Any], source: str = "<spec>", base: Path |
     return SweepSpec(designs, points_m, tuple(range(first, first + seeds)), noise, push, source)
 
 
-def load_spec(path: str | Path) -> SweepSpec:
-    """Read a sweep specification TOML (see the module docstring).
+def load_spec(path: str | Path, force: bool = False) -> SweepSpec:
+    """Read a sweep specification TOML (see the module docstring); ``force`` accepts more
+    tasks than :data:`beaksense.worksize.MAX_SWEEP_TASKS`.
 
     Raises
     ------
     ConfigError
         Unreadable file or a bad key (the message names the file).
+    beaksense.errors.WorkSizeError
+        More tasks than the limit and not ``force``.
     """
     p = Path(path)
     try:
-        data = tomllib.loads(p.read_text(encoding="utf-8"))
+        data = parse_toml(p.read_text(encoding="utf-8"), str(p))
     except FileNotFoundError:
         raise ConfigError(f"{p}: sweep specification not found") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise ConfigError(f"{p}: not valid TOML: {exc}") from None
     except UnicodeDecodeError as exc:
         raise ConfigError(
             f"{p}: not UTF-8 text ({exc.reason} at byte {exc.start}): not a sweep specification"
         ) from None
     except IsADirectoryError:
         raise ConfigError(f"{p}: is a directory, expected a sweep specification") from None
-    return spec_from_mapping(data, str(p), p.parent)
+    return spec_from_mapping(data, str(p), p.parent, force)
 
 
 def run_task(task: SweepTask) -> dict[str, Any]:

@@ -46,6 +46,7 @@ from beaksense.config import (
     _warn_geometry_without_mass,
     config_from_mapping,
     config_to_toml,
+    parse_toml,
     same_value,
     toml_value,
 )
@@ -112,23 +113,15 @@ def config_from_metadata(text: str, source: str) -> SensorConfig:
         Not TOML, an unknown section or key (a typo, or a file written by a newer
         beaksense), or a bad value; the message names the section or key and ``source``.
     """
-    import tomllib  # only to read TOML: not needed to write a log
-
     where = f"{source} (recorded configuration)"
-    try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise ConfigError(f"{where}: not valid TOML: {exc}") from None
-    return config_from_mapping(data, where)
+    return config_from_mapping(parse_toml(text, where), where)
 
 
 def metadata_version(text: str) -> str | None:
     """The beaksense version recorded in a :func:`config_to_metadata` document, if any."""
-    import tomllib  # only to read TOML: not needed to write a log
-
     try:
-        table = tomllib.loads(text).get(_PROVENANCE_TABLE, {})
-    except tomllib.TOMLDecodeError:
+        table = parse_toml(text, "<metadata>").get(_PROVENANCE_TABLE, {})
+    except ConfigError:
         return None
     version = table.get("version") if isinstance(table, dict) else None
     return version if isinstance(version, str) else None
@@ -379,12 +372,11 @@ def read_sidecar(path: str | Path) -> Provenance | None:
     side = sidecar_path(path)
     if not side.is_file():
         return None
-    import tomllib  # only to read TOML: not needed to write a log
-
     try:
-        data = tomllib.loads(side.read_text(encoding="utf-8"))
-    except (UnicodeDecodeError, tomllib.TOMLDecodeError) as exc:
+        text = side.read_text(encoding="utf-8")
+    except UnicodeDecodeError as exc:
         raise LogFormatError(f"{side}: unreadable metadata sidecar ({exc})") from None
+    data = parse_toml(text, f"{side}: unreadable metadata sidecar", LogFormatError)
     table = data.get(_PROVENANCE_TABLE, {})
     if not isinstance(table, dict):
         raise LogFormatError(f"{side}: [{_PROVENANCE_TABLE}] must be a table")

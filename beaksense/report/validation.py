@@ -36,7 +36,6 @@ from __future__ import annotations
 
 import json
 import math
-import tomllib
 from collections.abc import Callable, Iterable, Sequence
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
@@ -45,7 +44,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from beaksense.config import SensorConfig, load_config
+from beaksense.config import SensorConfig, load_config, parse_toml
 from beaksense.errors import UsageError
 from beaksense.recording import Recording
 
@@ -164,7 +163,10 @@ def load_set(root: str | Path, names: Iterable[str] | None = None) -> Validation
     manifest = root / "manifest.toml"
     if not manifest.is_file():
         raise UsageError(f"{root}: not a validation set (no manifest.toml)")
-    data = tomllib.loads(manifest.read_text(encoding="utf-8"))
+    try:
+        data = parse_toml(manifest.read_text(encoding="utf-8"), str(manifest), UsageError)
+    except UnicodeDecodeError as exc:
+        raise UsageError(f"{manifest}: not UTF-8 text ({exc.reason} at byte {exc.start})") from None
     wanted = None if names is None else set(names)
     configs: dict[str, SensorConfig] = {}
     records = []
