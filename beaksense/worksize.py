@@ -24,8 +24,6 @@ MAX_SIMULATION_WORK = 1e10
 #: ``beaksense validity``: cells of the validity map (contact points × load steps), one
 #: large-deflection solve each.
 MAX_VALIDITY_CELLS = 1_000_000
-#: ``beaksense validate``: estimator runs (records × noise seeds).
-MAX_VALIDATION_RUNS = 100_000
 
 
 def check_work_size(what: str, planned: float, limit: float, unit: str, force: bool) -> None:

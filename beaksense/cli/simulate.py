@@ -28,6 +28,7 @@ from beaksense.cli.options import (
     load_config_or_exit,
 )
 from beaksense.errors import BeaksenseError
+from beaksense.worksize import MAX_CONTROL_RUNS, MAX_SIMULATION_WORK, check_work_size
 
 CONFIG_OPTION = config_option()
 _load = load_config_or_exit
@@ -318,15 +319,28 @@ def simulate_cmd(
             raise click.ClickException(str(exc)) from exc
     if elements is None:
         elements = 40 if pyelastica else 120
+    # the simulator's work, nodes × internal steps, counted before anything is built
+    travel_rad = abs(math.radians(open_deg - (to_deg if free else contact_angle_deg)))
+    duration_s = 0.1 + (travel_rad + math.radians(10.0 + push_deg)) / speed + hold_s
+    step_s = min(5e-4, 1e9 if step_ms is None else step_ms * 1e-3)
+    work = 2 * (elements + 1) * duration_s / step_s
+    try:
+        check_work_size(
+            f"simulate: {elements} elements × {duration_s:.4g} s in steps of at most "
+            f"{step_s * 1e3:.4g} ms",
+            work,
+            MAX_SIMULATION_WORK,
+            "node-steps",
+            force,
+        )
+    except BeaksenseError as exc:
+        raise click.ClickException(str(exc)) from exc
     try:
         cfg = load_config(config_path)
         sensors = sensor_model_from_options(_parse_noise(noise))
         if kernel == "auto":
             # one run per process: the compiled kernel only where it repays numba's start-up
-            travel_rad = abs(math.radians(open_deg - (to_deg if free else contact_angle_deg)))
-            duration_s = 0.1 + (travel_rad + math.radians(10.0 + push_deg)) / speed + hold_s
-            step_s = min(5e-4, 1e9 if step_ms is None else step_ms * 1e-3)
-            kernel = kernel_for_one_run(2 * (elements + 1) * duration_s / step_s)
+            kernel = kernel_for_one_run(work)
         servo_params = _servo(cfg, servo, stiffness, control is not None)
         params = SimulationParams(
             n_elements=elements,
@@ -518,9 +532,19 @@ def _closed_loop(
     type=click.IntRange(0, 100),
     help="Also run the regulated grasps on a rigid servo with this many seeds (0: not).",
 )
+@click.option(
+    "--force",
+    is_flag=True,
+    help="Run more closed-loop runs than beaksense.worksize.MAX_CONTROL_RUNS (100000).",
+)
 @CONFIG_OPTION
 def control_report(
-    out_dir: Path, seeds: int, quick: bool, rigid_seeds: int, config_path: Path | None
+    out_dir: Path,
+    seeds: int,
+    quick: bool,
+    rigid_seeds: int,
+    force: bool,
+    config_path: Path | None,
 ) -> None:
     """Measure the force-control targets in closed loop and write the table and figure.
 
@@ -528,11 +552,10 @@ def control_report(
     steps and an object moving ±5 mm (docs/control.md). Grasps beyond 10 % tip deflection
     run on the geometrically exact beam. About 0.2–0.5 s of CPU per run.
     """
-    from beaksense.report.control import run_study, write_report
+    from beaksense.report.control import run_study, study_runs, write_report
 
     if seeds < 1:
         raise click.BadParameter("must be >= 1", param_hint="--seeds")
-    cfg = _load(config_path)
     kw: dict[str, Any] = {}
     if quick:
         kw = {
@@ -541,6 +564,17 @@ def control_report(
             "step_points_m": (0.19,),
             "moving_points_m": (0.19,),
         }
+    try:
+        check_work_size(
+            f"control-report --seeds {seeds} --rigid-seeds {rigid_seeds}",
+            study_runs(seeds, rigid_seeds, **kw),
+            MAX_CONTROL_RUNS,
+            "runs",
+            force,
+        )
+    except BeaksenseError as exc:
+        raise click.ClickException(str(exc)) from exc
+    cfg = _load(config_path)
     study = run_study(cfg, seeds=seeds, progress=True, rigid_seeds=rigid_seeds, **kw)
     command = f"beaksense control-report --out {out_dir} --seeds {seeds}" + (
         " --quick" if quick else ""

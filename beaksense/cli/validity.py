@@ -10,6 +10,7 @@ import click
 
 from beaksense.cli.options import config_option, load_config_or_exit
 from beaksense.errors import BeaksenseError
+from beaksense.worksize import MAX_VALIDITY_CELLS, check_work_size
 
 if TYPE_CHECKING:
     from matplotlib.figure import Figure
@@ -41,6 +42,12 @@ PUSH_POINTS_M = (0.15, 0.225)
     show_default=True,
     help="Rigid-servo push past first contact for the demonstration beside the map [deg].",
 )
+@click.option(
+    "--force",
+    is_flag=True,
+    help="Compute a map of more cells (points × loads) than "
+    "beaksense.worksize.MAX_VALIDITY_CELLS (1000000).",
+)
 def validity_cmd(
     config_path: Path | None,
     out_dir: Path,
@@ -48,13 +55,24 @@ def validity_cmd(
     points: int,
     loads: int,
     push_deg: float,
+    force: bool,
 ) -> None:
     """Error of the linear and the large-deflection estimator against the exact statics over
     contact point × tip deflection, the region where each stays within 1 mm and 1 %, and a
     rigid-servo push through the real-time pipeline (figure + markdown table)."""
-    cfg = load_config_or_exit(config_path)
     if points < 2 or loads < 2:
         raise click.BadParameter("need at least 2", param_hint="--points/--loads")
+    try:
+        check_work_size(
+            f"validity --points {points} --loads {loads}",
+            points * loads,
+            MAX_VALIDITY_CELLS,
+            "map cells",
+            force,
+        )
+    except BeaksenseError as exc:
+        raise click.ClickException(str(exc)) from exc
+    cfg = load_config_or_exit(config_path)
     try:
         text, fig = _compute(cfg, math.radians(attitude_deg), points, loads, push_deg)
         out_dir.mkdir(parents=True, exist_ok=True)

@@ -334,6 +334,20 @@ class ControlStudy:
     traces_large: dict[float, ClosedLoopResult] = field(default_factory=dict)
 
 
+def study_runs(
+    seeds: int,
+    rigid_seeds: int = 0,
+    contact_points_m: Sequence[float] = CONTACT_POINTS_M,
+    setpoints_n: Sequence[float] = SETPOINTS_N,
+    step_points_m: Sequence[float] = STEP_POINTS_M,
+    moving_points_m: Sequence[float] = MOVING_POINTS_M,
+) -> int:
+    """The most closed-loop runs :func:`run_study` makes with these arguments (every
+    (x_c, F_ref) pair counted, feasible or not), counted without planning them."""
+    pairs = len(contact_points_m) * len(setpoints_n)
+    return seeds * (pairs + len(step_points_m) + len(moving_points_m)) + rigid_seeds * pairs
+
+
 def run_study(
     cfg: SensorConfig | None = None,
     seeds: int = 10,
