@@ -3,7 +3,8 @@
 Every command whose work grows with counts the user gives (seeds, grids, durations)
 counts its planned work arithmetically, before building the plan, and refuses a count
 beyond the limit below with a :class:`~beaksense.errors.WorkSizeError` that gives the
-planned size and the limit; ``--force`` runs it anyway. The limits are far above any
+planned size and the limit; ``--force`` runs it anyway (except a free motion longer than
+:data:`MAX_FREE_MOTION_SAMPLES`, which would change nothing). The limits are far above any
 study the project runs (its largest, ``beaksense reproduce``, stays under a tenth of each)
 and far below what exhausts a workstation's memory or a day of CPU.
 """
@@ -21,12 +22,16 @@ MAX_CONTROL_RUNS = 100_000
 #: ``beaksense simulate``: the simulator's work, finite-element nodes × internal steps
 #: (2 (elements + 1) × duration / step); 10¹⁰ is about an hour of CPU.
 MAX_SIMULATION_WORK = 1e10
+#: ``beaksense design`` and ``optimise``: samples of ``--free-motion-s`` over which the
+#: auto-zero's weights are computed one by one (a day at 200 Hz); no ``--force``: the
+#: offsets' memory (``offset_memory_s``, seconds) forgets all but the last few anyway.
+MAX_FREE_MOTION_SAMPLES = 20_000_000
 #: ``beaksense validity``: cells of the validity map (contact points × load steps), one
 #: large-deflection solve each.
 MAX_VALIDITY_CELLS = 1_000_000
 
 
-def check_work_size(what: str, planned: float, limit: float, unit: str, force: bool) -> None:
+def check_work_size(what: str, planned: float, limit: float, unit: str, force: bool | None) -> None:
     """Refuse a plan of ``planned`` units of work beyond ``limit`` unless ``force``.
 
     Parameters
@@ -40,7 +45,8 @@ def check_work_size(what: str, planned: float, limit: float, unit: str, force: b
     unit
         What is counted, plural (``"tasks"``).
     force
-        Run it anyway (``--force``).
+        Run it anyway (``--force``); None where no ``--force`` can (the message then
+        offers none).
 
     Raises
     ------
@@ -48,7 +54,8 @@ def check_work_size(what: str, planned: float, limit: float, unit: str, force: b
         ``planned`` > ``limit`` and not ``force``.
     """
     if planned > limit and not force:
+        hint = "" if force is None else "; give --force to run it anyway"
         raise WorkSizeError(
             f"{what}: {planned:.6g} {unit} planned, more than the limit of {limit:.6g} "
-            "(beaksense.worksize); give --force to run it anyway"
+            f"(beaksense.worksize){hint}"
         )

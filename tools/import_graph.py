@@ -6,7 +6,7 @@ suite (``tests/test_import_boundaries.py``) fails on any violation it reports.
 
 Layers, lowest first — a module may import only its own layer and the ones its layer lists:
 
-    base         errors, config, config_edit, recording, extras (optional dependencies)
+    base         errors, worksize, config, config_edit, recording, extras (optional dependencies)
     model        beam statics, contact modes, free-motion model
     estimation   kernels and the pipeline (lowpass, conditioning, contact, impact, pipeline)
     sim          the FE simulator
@@ -39,6 +39,7 @@ LAYERS: dict[str, tuple[tuple[str, ...], tuple[str, ...]]] = {
     "base": (
         (
             "beaksense.errors",
+            "beaksense.worksize",
             "beaksense.config",
             "beaksense.config_edit",
             "beaksense.recording",

@@ -23,7 +23,9 @@ from beaksense.cli.options import (
     finite,
     load_config_or_exit,
 )
+from beaksense.config import SensorConfig
 from beaksense.errors import BeaksenseError
+from beaksense.worksize import MAX_FREE_MOTION_SAMPLES, check_work_size
 
 CONFIG_OPTION = config_option()
 _load = load_config_or_exit
@@ -57,6 +59,22 @@ def _band(text: str | None, option: str) -> tuple[float, float] | None:
     return lo, hi
 
 
+def _check_free_motion(cfg: SensorConfig, free_motion_s: float) -> None:
+    """Refuse a free motion of more samples than the limit: the auto-zero's weights are
+    computed sample by sample over it (no --force: a longer one changes nothing the
+    offsets' memory keeps)."""
+    try:
+        check_work_size(
+            f"--free-motion-s {free_motion_s:g} at {cfg.estimator.sample_period_s:g} s",
+            free_motion_s / cfg.estimator.sample_period_s,
+            MAX_FREE_MOTION_SAMPLES,
+            "samples",
+            None,
+        )
+    except BeaksenseError as exc:
+        raise click.BadParameter(str(exc), param_hint="--free-motion-s") from exc
+
+
 @click.command("design")
 @CONFIG_OPTION
 @click.option("--noise", default="typical", show_default=True, help=_NOISE_HELP)
@@ -77,10 +95,12 @@ def _band(text: str | None, option: str) -> tuple[float, float] | None:
 )
 @click.option(
     "--free-motion-s",
+    type=POSITIVE,
     default=1.0,
     show_default=True,
-    help="Free motion before a grasp [s]: how long the beaksense auto-zero has to learn the "
-    "gauge offsets (their error does not average out).",
+    help="Free motion before a grasp [s], > 0: how long the beaksense auto-zero has to learn "
+    "the gauge offsets (their error does not average out); at most "
+    "beaksense.worksize.MAX_FREE_MOTION_SAMPLES samples.",
 )
 @click.option("--no-threshold", is_flag=True, help="Skip the free-motion runs of the γ rule.")
 @click.option(
@@ -117,6 +137,7 @@ def design_cmd(
     if write and config_path is None:
         raise click.UsageError("--write needs --config FILE (the file to write into)")
     cfg = _load(config_path)
+    _check_free_motion(cfg, free_motion_s)
     sensors = _noise(noise)
     try:
         push = PushForce(math.radians(push_deg), servo_stiffness)
@@ -296,9 +317,10 @@ def sweep_cmd(
 )
 @click.option(
     "--free-motion-s",
+    type=POSITIVE,
     default=1.0,
     show_default=True,
-    help="Free motion before a grasp [s], for the auto-zero's offsets (as for `design`).",
+    help="Free motion before a grasp [s], > 0, for the auto-zero's offsets (as for `design`).",
 )
 @click.option(
     "--out",
@@ -332,6 +354,7 @@ def optimise_cmd(
     from beaksense.design.optimise import optimise_design
 
     cfg = _load(config_path)
+    _check_free_motion(cfg, free_motion_s)
     # default: the contacts the configured rod can measure, its zone within the tolerance
     tol = cfg.estimator.grasp_zone_tolerance_m
     band = _band(band_mm, "--band-mm") or (cfg.gauges.x2_m + tol, cfg.length_m - tol)
