@@ -175,17 +175,12 @@ FILTER_BANDWIDTH_SAMPLES = 100.0
 LARGEST_RAW_UNITS = 2.0**31
 
 
-def _equivalent_diameter(cfg: SensorConfig) -> float:
-    """The beam's diameter, or that of the solid circle with its second moment [m]."""
-    b = cfg.beam
-    if b.diameter_m is not None:
-        return b.diameter_m
-    return (64.0 * b.second_moment / math.pi) ** 0.25
-
-
-def _weight_moment(cfg: SensorConfig) -> float:
-    """The beam's own weight's moment at the clamp, horizontal, ρ g L² / 2 [N·m]."""
-    return cfg.beam.linear_density * cfg.environment.gravity_m_s2 * cfg.length_m**2 / 2.0
+#: Density of osmium, the densest element [kg/m³].
+DENSEST_KG_M3 = 22_600.0
+_DENSEST_REASON = (
+    "heavier than osmium (the densest element) filling the thickest slender section, a "
+    "solid circle of diameter L/4"
+)
 
 
 _SPAN = DerivedBound("3600 s", lambda cfg: LONGEST_SPAN_S)
@@ -233,26 +228,20 @@ class BeamConfig:
         "kg",
         "Beam mass m (alternative: linear_density_kg_m).",
         maximum=DerivedBound(
-            "2 range_nm / (gravity_m_s2 length_m)",
-            lambda cfg: 2.0 * cfg.gauges.range_nm / (cfg.environment.gravity_m_s2 * cfg.length_m),
+            "22600 kg/m³ × π (length_m / 4)² / 4 × length_m",
+            lambda cfg: DENSEST_KG_M3 * math.pi * cfg.length_m**3 / 64.0,
         ),
-        reason=(
-            "heavier, the beam's own weight (ρ g L²/2, horizontal) saturates the base gauge at rest"
-        ),
+        reason=_DENSEST_REASON,
     )
     linear_density_kg_m: float | None = _key(
         None,
         "kg/m",
         "Linear density ρ (alternative to mass_kg).",
         maximum=DerivedBound(
-            "2 range_nm / (gravity_m_s2 length_m²)",
-            lambda cfg: (
-                2.0 * cfg.gauges.range_nm / (cfg.environment.gravity_m_s2 * cfg.length_m**2)
-            ),
+            "22600 kg/m³ × π (length_m / 4)² / 4",
+            lambda cfg: DENSEST_KG_M3 * math.pi * cfg.length_m**2 / 64.0,
         ),
-        reason=(
-            "denser, the beam's own weight (ρ g L²/2, horizontal) saturates the base gauge at rest"
-        ),
+        reason=_DENSEST_REASON,
     )
     diameter_m: float | None = _key(
         0.0043,

@@ -908,7 +908,7 @@ CASES: list[Case] = [
         "config-density-overflow",
         "config show {d}/bad.toml",
         1,
-        ("linear density", "overflows"),
+        ("mass_kg = 1e+308 kg", "osmium"),
         setup=_config(
             "[beam]\nmass_kg = 1e308\nlength_m = 1e-10\n[gauges]\nx2_m = 1e-11\n[estimator]\n"
         ),
