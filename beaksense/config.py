@@ -48,7 +48,7 @@ from dataclasses import dataclass, field, fields, replace
 from pathlib import Path
 from typing import Any
 
-from beaksense.errors import ConfigError, ConfigWarning
+from beaksense.errors import ConfigError, ConfigWarning, IgnoredKeysWarning
 
 STANDARD_GRAVITY_M_S2 = 9.80665
 
@@ -935,7 +935,8 @@ _CUSUM_KEYS: tuple[str, ...] = ("impact_drift_sigmas", "impact_alarm_sigmas", "d
 
 
 def _warn_ignored_keys(cfg: SensorConfig, given: set[str] | frozenset[str] | None = None) -> None:
-    """Warn once (:class:`ConfigWarning`) when keys the author gave (``given``, else
+    """Warn once (:class:`~beaksense.errors.IgnoredKeysWarning`, a :class:`ConfigWarning`)
+    when keys the author gave (``given``, else
     :attr:`SensorConfig.stated`) with another value than the default are ones the
     configured estimator ignores (:func:`ignored_keys`); nothing for defaults."""
     stated = cfg.stated if given is None else given
@@ -955,7 +956,7 @@ def _warn_ignored_keys(cfg: SensorConfig, given: set[str] | frozenset[str] | Non
         warnings.warn(
             f"{cfg.source}: [estimator] the configured estimator ignores "
             f"{'; '.join(parts)}: they have no effect",
-            ConfigWarning,
+            IgnoredKeysWarning,
             stacklevel=3,
         )
 
@@ -1242,11 +1243,17 @@ def validate(cfg: SensorConfig) -> None:
                 f"{cfg.source}: [{section}] give exactly one of {primary} and {alternative}"
             )
     _check_rules(cfg)
-    # upper bounds next: a derived one is computed from other keys, each checked above
+    # upper bounds next: a derived one is computed from other keys, each checked above; a
+    # key left at the prototype's value is not held to a bound derived from keys that were
+    # changed (range_nm = 0.001 keeps the default release_force_n valid: its contacts are
+    # flagged as saturated, not its file refused for a key it never wrote)
     for spec in KEYS:
         value = getattr(getattr(cfg, spec.section), spec.name)
-        if not spec.choices and value is not None:
-            _check_upper_bound(float(value), spec, cfg)
+        if spec.choices or value is None:
+            continue
+        if isinstance(spec.maximum, DerivedBound) and same_value(float(value), spec.default):
+            continue
+        _check_upper_bound(float(value), spec, cfg)
     _check_derived_rules(cfg)
 
 

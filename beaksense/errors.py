@@ -48,6 +48,12 @@ class ConfigWarning(BeaksenseWarning):
     given."""
 
 
+class IgnoredKeysWarning(ConfigWarning):
+    """A configuration gives keys (other than at their defaults) that the configured
+    estimator does not read (``[estimator] method = "paper"`` with an auto-zero key, ...);
+    the message names the keys and the method."""
+
+
 class MissingExtraError(BeaksenseError, ImportError):
     """An optional dependency is not installed; the message names the pip extra to add."""
 
@@ -68,6 +74,7 @@ __all__ = [
     "ConfigError",
     "ConfigWarning",
     "DeviceTimeoutError",
+    "IgnoredKeysWarning",
     "LogFormatError",
     "MissingExtraError",
     "ModelError",

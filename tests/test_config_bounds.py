@@ -162,3 +162,12 @@ def test_with_values_warns_for_the_keys_it_is_given():
     with warnings.catch_warnings():
         warnings.simplefilter("error", ConfigWarning)
         SensorConfig().with_values(estimator__method="paper")
+
+
+def test_a_default_is_not_held_to_a_bound_derived_from_changed_keys():
+    # tiny gauges: the prototype's release force stays (its contacts read as saturated) ...
+    cfg = config_from_mapping({"gauges": {"range_nm": 0.001}})
+    assert cfg.estimator.release_force_n == 0.03
+    # ... but a release force written for them is held to range_nm / x2_m
+    with pytest.raises(ConfigError, match=r"release_force_n = 0\.05 N: .* <= range_nm / x2_m"):
+        config_from_mapping({"gauges": {"range_nm": 0.001}, "estimator": {"release_force_n": 0.05}})

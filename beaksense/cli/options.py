@@ -69,7 +69,7 @@ def load_config_or_exit(config_path: Path | None, for_recording: bool = False) -
         If the file cannot be read or has a bad key or value (exit status 1).
     """
     from beaksense.config import load_config
-    from beaksense.errors import BeaksenseWarning, ConfigWarning
+    from beaksense.errors import BeaksenseWarning, ConfigWarning, IgnoredKeysWarning
 
     try:
         with warnings.catch_warnings(record=True) as caught:
@@ -78,7 +78,10 @@ def load_config_or_exit(config_path: Path | None, for_recording: bool = False) -
     except BeaksenseError as exc:
         raise click.ClickException(str(exc)) from exc
     for w in caught:
-        if for_recording and issubclass(w.category, ConfigWarning):
+        geometry = issubclass(w.category, ConfigWarning) and not issubclass(
+            w.category, IgnoredKeysWarning
+        )
+        if for_recording and geometry:
             continue
         _echo_warning(w)
     return cfg
