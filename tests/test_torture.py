@@ -280,6 +280,12 @@ def _row_too_long(d: Path) -> None:
     (d / "long.csv").write_text("\n".join(lines) + "\n")
 
 
+def _deep_sidecar(d: Path) -> None:
+    """A copy of the grasp whose sidecar nests an array 10 000 deep."""
+    shutil.copy(d / "grasp.csv", d / "n.csv")
+    (d / "n.csv.toml").write_text("a = " + "[" * 10_000 + "]" * 10_000, encoding="utf-8")
+
+
 def _nan_gauge(d: Path) -> None:
     _edit("gamma1", lambda g: np.full_like(g, np.nan), "nan.csv")(d)
 
@@ -1153,6 +1159,40 @@ CASES: list[Case] = [
     Case("parquet-ok", "estimate {d}/grasp.parquet", 0, ("1 contact",), number=True),
     Case("mcap-ok", "estimate {d}/grasp.mcap --batch", 0, ("1 contact",), number=True),
     Case("raw-ok", "estimate {d}/raw.csv", 0, ("1 contact",), number=True),
+    # --- config bounds and work size (reliability round 3)
+    Case(
+        "config-servo-compliance-above-bound",
+        "estimate {d}/grasp.csv --config {d}/bad.toml",
+        1,
+        ("servo_compliance_rad_per_nm = 1000", "<= π / range_nm = 4.18879", "half a turn"),
+        setup=_config("[estimator]\nservo_compliance_rad_per_nm = 1000\n"),
+    ),
+    Case(
+        "config-key-the-paper-method-ignores",
+        "estimate {d}/grasp.csv --config {d}/p.toml",
+        0,
+        ("warning:", "ignores offset_memory_s (with method = 'paper')", "1 contact"),
+        setup=_config('[estimator]\nmethod = "paper"\noffset_memory_s = 5.0\n', "p.toml"),
+    ),
+    Case(
+        "sidecar-nested-too-deeply",
+        "estimate {d}/n.csv",
+        1,
+        ("n.csv.toml: unreadable metadata sidecar", "nested too deeply"),
+        setup=_deep_sidecar,
+        no_valid=True,
+    ),
+    Case(
+        "sweep-billion-seeds",
+        "sweep {d}/s.toml --out {d}/r.parquet",
+        1,
+        ("2e+09 tasks planned", "limit of 100000", "--force"),
+        setup=_text(
+            "s.toml",
+            "[sweep]\ncontact_points_mm = [150, 210]\nseeds = 1000000000\n"
+            '[[design]]\nname = "prototype"\n',
+        ),
+    ),
 ]
 
 
