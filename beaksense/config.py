@@ -934,12 +934,12 @@ def ignored_keys(cfg: SensorConfig) -> dict[str, list[str]]:
 _CUSUM_KEYS: tuple[str, ...] = ("impact_drift_sigmas", "impact_alarm_sigmas", "detection_memory_s")
 
 
-def _warn_ignored_keys(cfg: SensorConfig, given: set[str] | frozenset[str] | None = None) -> None:
+def _warn_ignored_keys(cfg: SensorConfig) -> None:
     """Warn once (:class:`~beaksense.errors.IgnoredKeysWarning`, a :class:`ConfigWarning`)
-    when keys the author gave (``given``, else
-    :attr:`SensorConfig.stated`) with another value than the default are ones the
-    configured estimator ignores (:func:`ignored_keys`); nothing for defaults."""
-    stated = cfg.stated if given is None else given
+    when keys the file gave (:attr:`SensorConfig.stated`) with another value than the
+    default are ones the configured estimator ignores (:func:`ignored_keys`); nothing for
+    defaults."""
+    stated = cfg.stated
     if stated is None:
         return
     parts = []
@@ -1072,9 +1072,9 @@ class SensorConfig:
             new[section] = replace(current, **values)
         _warn_geometry_without_mass(given, self.beam, new.get("beam", self.beam), "with_values")
         stated = None if self.stated is None else self.stated | given
-        out = replace(self, **new, stated=stated)
-        _warn_ignored_keys(replace(out, source="with_values"), given)
-        return out
+        # no warning for keys the estimator ignores: the library itself sets them for
+        # every method (a comparison of both); load_config warns for a file's keys
+        return replace(self, **new, stated=stated)
 
     def is_stated(self, section: str, name: str) -> bool:
         """Whether the configuration's author gave ``[section] name`` (see :attr:`stated`)."""

@@ -156,12 +156,11 @@ def test_no_warning_for_defaults_or_keys_the_method_reads(tmp_path):
     assert _warnings('[estimator]\nmethod = "paper"\nsettle_s = 0.4\n', tmp_path) == []
 
 
-def test_with_values_warns_for_the_keys_it_is_given():
-    with pytest.warns(ConfigWarning, match="offset_memory_s \\(with method = 'paper'\\)"):
-        SensorConfig().with_values(estimator__method="paper", estimator__offset_memory_s=1.0)
+def test_with_values_does_not_warn_for_ignored_keys():
+    # the library sets every method's keys itself (comparisons of both methods)
     with warnings.catch_warnings():
         warnings.simplefilter("error", ConfigWarning)
-        SensorConfig().with_values(estimator__method="paper")
+        SensorConfig().with_values(estimator__method="paper", estimator__offset_memory_s=1.0)
 
 
 def test_a_default_is_not_held_to_a_bound_derived_from_changed_keys():
