@@ -537,9 +537,9 @@ class EstimatorConfig:
         "the clamp attitude in the gravity terms and the servo's dynamics in the free-motion "
         "model; 0 for a rigid servo.",
         strictly_positive=False,
-        maximum=DerivedBound("π / range_nm", lambda cfg: math.pi / cfg.gauges.range_nm),
+        maximum=DerivedBound("2π / range_nm", lambda cfg: 2.0 * math.pi / cfg.gauges.range_nm),
         reason=(
-            "more compliant, the gauges' full-scale moment would turn the hub more than half a turn"
+            "more compliant, the gauges' full-scale moment would turn the hub more than a full turn"
         ),
     )
     servo_damping_nms_per_rad: float = _key(

@@ -37,7 +37,12 @@ def test_every_numeric_key_has_a_finite_upper_bound_and_a_reason():
 @pytest.mark.parametrize(
     "section, key, value, words",
     [
-        ("estimator", "servo_compliance_rad_per_nm", 1000.0, ("π / range_nm = 4.18879",)),
+        (
+            "estimator",
+            "servo_compliance_rad_per_nm",
+            1000.0,
+            ("2π / range_nm = 8.37758", "a full turn"),
+        ),
         ("estimator", "release_force_n", 1000.0, ("range_nm / x2_m = 9.52381", "saturates")),
         ("beam", "diameter_m", 1e300, ("length_m / 4 = 0.075", "slender")),
         ("estimator", "acceleration_filter_rad_s", 1e300, ("100 / sample_period_s = 20000",)),
@@ -76,7 +81,13 @@ def test_every_shipped_config_is_valid():
     with warnings.catch_warnings():
         warnings.simplefilter("error", ConfigWarning)
         for p in files:
-            load_config(p)
+            cfg = load_config(p)
+            # and with the simulator's compliant servo, as the validation sets run them
+            cfg.with_values(
+                estimator__servo_compliance_rad_per_nm=1.0 / 0.6,
+                estimator__servo_damping_nms_per_rad=0.01,
+                estimator__hub_inertia_kg_m2=2e-6,
+            )
 
 
 @pytest.mark.parametrize(

@@ -1164,7 +1164,7 @@ CASES: list[Case] = [
         "config-servo-compliance-above-bound",
         "estimate {d}/grasp.csv --config {d}/bad.toml",
         1,
-        ("servo_compliance_rad_per_nm = 1000", "<= π / range_nm = 4.18879", "half a turn"),
+        ("servo_compliance_rad_per_nm = 1000", "<= 2π / range_nm = 8.37758", "a full turn"),
         setup=_config("[estimator]\nservo_compliance_rad_per_nm = 1000\n"),
     ),
     Case(
