@@ -266,8 +266,11 @@ class BeamConfig:
         3.33e9,
         "Pa",
         "Young's modulus E.",
-        maximum=1.2e12,
-        reason="stiffer than diamond (about 1.2 TPa): no material",
+        maximum=1e13,
+        reason=(
+            "over eight times diamond's 1.2 TPa: no material, and stiff enough for any "
+            "rigid-beam limit (ω₁ in the kHz)"
+        ),
     )
 
     @property
@@ -492,8 +495,8 @@ class EstimatorConfig:
         0.007,
         "m",
         "beaksense method: an estimate is valid only while 1σ of x_c is below this.",
-        maximum=_LENGTH,
-        reason="a 1σ wider than the beam accepts any estimate: no validity test",
+        maximum=DerivedBound("10 length_m", lambda cfg: 10.0 * cfg.length_m),
+        reason="a 1σ of ten beam lengths accepts any estimate: no validity test",
     )
     model_point_std_m: float = _key(
         0.00015,
