@@ -173,8 +173,6 @@ LONGEST_SPAN_S = 3600.0
 FILTER_BANDWIDTH_SAMPLES = 100.0
 #: Largest raw reading any ADC or amplifier gives: a 32-bit count.
 LARGEST_RAW_UNITS = 2.0**31
-
-
 #: Density of osmium, the densest element [kg/m³].
 DENSEST_KG_M3 = 22_600.0
 _DENSEST_REASON = (
@@ -183,7 +181,7 @@ _DENSEST_REASON = (
 )
 
 
-_SPAN = DerivedBound("3600 s", lambda cfg: LONGEST_SPAN_S)
+_SPAN = LONGEST_SPAN_S
 _FILTER = DerivedBound(
     "100 / sample_period_s",
     lambda cfg: FILTER_BANDWIDTH_SAMPLES / cfg.estimator.sample_period_s,
