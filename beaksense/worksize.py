@@ -26,6 +26,9 @@ MAX_SIMULATION_WORK = 1e10
 #: auto-zero's weights are computed one by one (a day at 200 Hz); no ``--force``: the
 #: offsets' memory (``offset_memory_s``, seconds) forgets all but the last few anyway.
 MAX_FREE_MOTION_SAMPLES = 20_000_000
+#: ``beaksense validate``: estimator runs (records × methods × (noise seeds + 1));
+#: counted once the set (the input) is read, before any run is planned.
+MAX_VALIDATION_RUNS = 100_000
 #: ``beaksense validity``: cells of the validity map (contact points × load steps), one
 #: large-deflection solve each.
 MAX_VALIDITY_CELLS = 1_000_000

@@ -68,6 +68,10 @@ def test_force_accepts_a_sweep_beyond_the_limit(monkeypatch):
             ("1e+10 map cells planned", "limit of 1e+06"),
         ),
         (["design", "--free-motion-s", "1e9"], ("2e+11 samples planned", "limit of 2e+07")),
+        (
+            ["validate", "--seeds", ",".join(str(i) for i in range(2001)), "--no-figure"],
+            ("2001 seeds + noise-free", "runs planned, more than the limit of 100000"),
+        ),
     ],
 )
 def test_commands_refuse_a_plan_beyond_their_limit_at_once(tmp_path, monkeypatch, args, words):

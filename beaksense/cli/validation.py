@@ -10,6 +10,7 @@ from pathlib import Path
 import click
 
 from beaksense.errors import BeaksenseError
+from beaksense.worksize import MAX_VALIDATION_RUNS, check_work_size
 
 #: Where the repository keeps its set (``validation/generate.py`` writes it).
 REPOSITORY_SET = Path(__file__).resolve().parents[2] / "validation" / "cosserat"
@@ -54,6 +55,12 @@ def _seeds(text: str) -> tuple[int, ...]:
 )
 @click.option("--no-figure", is_flag=True, help="Skip the figure (no matplotlib needed).")
 @click.option("--json", "as_json", is_flag=True, help="Print the summary as JSON on stdout.")
+@click.option(
+    "--force",
+    is_flag=True,
+    help="Run more estimator runs (records × methods × (seeds + 1)) than "
+    "beaksense.worksize.MAX_VALIDATION_RUNS (100000).",
+)
 def validate_cmd(
     set_dir: Path | None,
     seeds: str,
@@ -61,6 +68,7 @@ def validate_cmd(
     out_dir: Path,
     no_figure: bool,
     as_json: bool,
+    force: bool,
 ) -> None:
     """Run both estimators on a validation set and measure them against its truth.
 
@@ -93,6 +101,14 @@ def validate_cmd(
     try:
         vset = load_set(root, only or None)
         runs = len(vset.records) * len(METHODS) * (len(seed_list) + 1)
+        check_work_size(
+            f"validate: {len(vset.records)} records × {len(METHODS)} methods × "
+            f"({len(seed_list)} seeds + noise-free)",
+            runs,
+            MAX_VALIDATION_RUNS,
+            "runs",
+            force,
+        )
         bar = ProgressBar(runs, enabled=not as_json, label="validating")
         grasps, free = run_validation(
             vset, seed_list, progress=lambda done, total, name: bar.step(name)
