@@ -32,6 +32,12 @@ class UsageError(BeaksenseError, ValueError):
     mode, fault kind or format, the wrong number of values); the message says which."""
 
 
+class WorkSizeError(UsageError):
+    """A command's planned work (tasks, runs, simulation steps, map cells), counted before
+    any of it is planned, exceeds its stated limit (:mod:`beaksense.worksize`); the message
+    gives the planned size and the limit, and ``--force`` runs it anyway."""
+
+
 class BeaksenseWarning(UserWarning):
     """Base class of every warning issued on purpose by beaksense."""
 
@@ -40,6 +46,12 @@ class ConfigWarning(BeaksenseWarning):
     """A configuration is accepted but probably not what was meant (the message says why),
     or a ``--config`` disagrees with a recording's own configuration and ``--force`` was
     given."""
+
+
+class IgnoredKeysWarning(ConfigWarning):
+    """A configuration gives keys (other than at their defaults) that the configured
+    estimator does not read (``[estimator] method = "paper"`` with an auto-zero key, ...);
+    the message names the keys and the method."""
 
 
 class MissingExtraError(BeaksenseError, ImportError):
@@ -62,10 +74,12 @@ __all__ = [
     "ConfigError",
     "ConfigWarning",
     "DeviceTimeoutError",
+    "IgnoredKeysWarning",
     "LogFormatError",
     "MissingExtraError",
     "ModelError",
     "OutputError",
     "SimulationError",
     "UsageError",
+    "WorkSizeError",
 ]

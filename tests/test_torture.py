@@ -280,6 +280,12 @@ def _row_too_long(d: Path) -> None:
     (d / "long.csv").write_text("\n".join(lines) + "\n")
 
 
+def _deep_sidecar(d: Path) -> None:
+    """A copy of the grasp whose sidecar nests an array 10 000 deep."""
+    shutil.copy(d / "grasp.csv", d / "n.csv")
+    (d / "n.csv.toml").write_text("a = " + "[" * 10_000 + "]" * 10_000, encoding="utf-8")
+
+
 def _nan_gauge(d: Path) -> None:
     _edit("gamma1", lambda g: np.full_like(g, np.nan), "nan.csv")(d)
 
@@ -939,7 +945,7 @@ CASES: list[Case] = [
         "config-density-overflow",
         "config show {d}/bad.toml",
         1,
-        ("linear density", "overflows"),
+        ("mass_kg = 1e+308 kg", "osmium"),
         setup=_config(
             "[beam]\nmass_kg = 1e308\nlength_m = 1e-10\n[gauges]\nx2_m = 1e-11\n[estimator]\n"
         ),
@@ -1222,6 +1228,40 @@ CASES: list[Case] = [
     Case("emulate-protocol-0", "emulate --pty {d}/tty --protocol 0", 2, ("--protocol",)),
     Case("emulate-seq-bits-7", "emulate --pty {d}/tty --seq-bits 7", 2, ("--seq-bits",)),
     Case("emulate-seq-bits-65", "emulate --pty {d}/tty --seq-bits 65", 2, ("--seq-bits",)),
+    # --- config bounds and work size (reliability round 3)
+    Case(
+        "config-servo-compliance-above-bound",
+        "estimate {d}/grasp.csv --config {d}/bad.toml",
+        1,
+        ("servo_compliance_rad_per_nm = 1000", "<= 2π / range_nm = 8.37758", "a full turn"),
+        setup=_config("[estimator]\nservo_compliance_rad_per_nm = 1000\n"),
+    ),
+    Case(
+        "config-key-the-paper-method-ignores",
+        "estimate {d}/grasp.csv --config {d}/p.toml",
+        0,
+        ("warning:", "ignores offset_memory_s (with method = 'paper')", "1 contact"),
+        setup=_config('[estimator]\nmethod = "paper"\noffset_memory_s = 5.0\n', "p.toml"),
+    ),
+    Case(
+        "sidecar-nested-too-deeply",
+        "estimate {d}/n.csv",
+        1,
+        ("n.csv.toml: unreadable metadata sidecar", "nested too deeply"),
+        setup=_deep_sidecar,
+        no_valid=True,
+    ),
+    Case(
+        "sweep-billion-seeds",
+        "sweep {d}/s.toml --out {d}/r.parquet",
+        1,
+        ("2e+09 tasks planned", "limit of 100000", "--force"),
+        setup=_text(
+            "s.toml",
+            "[sweep]\ncontact_points_mm = [150, 210]\nseeds = 1000000000\n"
+            '[[design]]\nname = "prototype"\n',
+        ),
+    ),
 ]
 
 
