@@ -3,7 +3,8 @@
 A sample is *valid* when Γ1, Γ2 and θu = θm + θl are all finite, both moments are within
 the gauges' range (``[gauges] range_nm``: a reading beyond full scale is a fault, never an
 impact) and both angles θm, θl are within ±π rad (:data:`ANGLE_LIMIT_RAD`; a log in degrees
-fails this). The pipeline never raises
+fails this) and neither gauge is on a *flat top* (:class:`FlatTopDetector`: an amplifier
+saturating inside the ADC's range reads one value bit for bit). The pipeline never raises
 on an invalid sample: it flags it and feeds the filters and the free-motion model the last
 valid reading instead (*hold last valid*). Before the first valid sample there is nothing
 to hold; those samples give no output.
@@ -33,6 +34,209 @@ Sample = tuple[bool, float, float, float, float, float]
 #: Largest |θm| or |θl| a valid sample may have [rad]: half a turn. Beak openings and
 #: attitudes are far inside it; angles logged in degrees are mostly outside.
 ANGLE_LIMIT_RAD = math.pi
+
+#: Shortest run of bit-identical readings of one gauge that is a flat top [samples]
+#: (40 ms at 200 Hz). A quantised reading whose noise σ is at least one ADC step repeats
+#: from one sample to the next with a probability of at most about 1/(2√π) ≈ 0.28, so
+#: 7 repeats in a row happen with a probability below 1.5e-4, and the flat top must also
+#: be the extreme of the gauge so far while the other gauge keeps changing: a noisy
+#: reading is practically never flagged, and a clip is caught 40 ms after it begins.
+FLAT_TOP_SAMPLES = 8
+
+#: Of the last ``FLAT_TOP_SAMPLES − 1`` steps, how many must change the other gauge's
+#: reading for a run to be a flat top: at least half. A live beam moves both gauges (a
+#: clipped one stays flat while the other still moves); a stalled source, or noise-free
+#: data at rest (whose two gauges settle within a few samples of each other), does not.
+FLAT_TOP_OTHER_CHANGES = (FLAT_TOP_SAMPLES - 1 + 1) // 2
+
+
+class _GaugeRun:
+    """One gauge's state in :class:`FlatTopDetector`."""
+
+    __slots__ = ("changes", "hi", "latched", "lo", "ring", "run", "value")
+
+    def __init__(self) -> None:
+        self.value = math.nan  # the current run's reading (NaN: none yet)
+        self.run = 0  # its length [samples]
+        self.hi = -math.inf  # largest and smallest reading before the run
+        self.lo = math.inf
+        self.latched = False  # the run has been found a flat top
+        self.ring = [False] * (FLAT_TOP_SAMPLES - 1)  # changes at the last steps
+        self.changes = 0  # how many of them are True
+
+    def history(self, k: int) -> list[bool]:
+        """The last ``FLAT_TOP_SAMPLES − 1`` change flags, oldest first (``k``: samples
+        seen so far)."""
+        w = len(self.ring)
+        i = k % w
+        return self.ring[i:] + self.ring[:i]
+
+
+class FlatTopDetector:
+    """Flags the samples of a *flat top*: a gauge saturating inside the ADC's range.
+
+    A gauge reading on a flat top when, at that sample,
+
+    * it has repeated bit for bit for at least :data:`FLAT_TOP_SAMPLES` samples: with the
+      gauges' noise a real reading does not (a quantised one at rest can, for a few
+      samples, which the next two conditions exclude);
+    * its value is at or beyond the largest, or at or below the smallest, reading of that
+      gauge before the run (a clip level is never exceeded), and there was one: the
+      first samples' rest value is not a flat top;
+    * the other gauge changed at :data:`FLAT_TOP_OTHER_CHANGES` or more of the last
+      ``FLAT_TOP_SAMPLES − 1`` steps: the beam is live. Noise-free data at rest, where
+      both readings repeat exactly, and a stalled source are not flagged.
+
+    Once found, a flat top stays one until the reading changes (the other gauge may clip
+    later). The first ``FLAT_TOP_SAMPLES − 1`` samples of the run cannot be told from a
+    reading yet and stay valid. A NaN reading is a change.
+
+    :meth:`step` (plain floats) and :meth:`step_arrays` (NumPy) give identical flags and
+    continue from each other's state. ``count1``/``count2`` count the flagged samples of
+    each gauge.
+    """
+
+    __slots__ = ("count1", "count2", "g1", "g2", "k")
+
+    def __init__(self) -> None:
+        self.reset()
+
+    def reset(self) -> None:
+        """Forget all readings."""
+        self.g1, self.g2 = _GaugeRun(), _GaugeRun()
+        self.k = 0
+        self.count1 = self.count2 = 0
+
+    def step(self, gamma1_nm: float, gamma2_nm: float) -> bool:
+        """One sample: True when either gauge is on a flat top."""
+        w = FLAT_TOP_SAMPLES - 1
+        i = self.k % w
+        self.k += 1
+        a, b = self.g1, self.g2
+        for g, v in ((a, gamma1_nm), (b, gamma2_nm)):
+            changed = v != g.value
+            if changed:  # a new run: the old one's value joins the extremes before it
+                old = g.value
+                if old > g.hi:
+                    g.hi = old
+                if old < g.lo:
+                    g.lo = old
+                g.value, g.run, g.latched = v, 1, False
+            else:
+                g.run += 1
+            g.changes += changed - g.ring[i]
+            g.ring[i] = changed
+        flat1 = _is_flat(a, b.changes)
+        flat2 = _is_flat(b, a.changes)
+        self.count1 += flat1
+        self.count2 += flat2
+        return flat1 or flat2
+
+    def step_arrays(
+        self, gamma1_nm: NDArray[np.float64], gamma2_nm: NDArray[np.float64]
+    ) -> NDArray[np.bool_]:
+        """Array twin of :meth:`step` over a block: True where either gauge is flat."""
+        g1, g2 = np.asarray(gamma1_nm, float), np.asarray(gamma2_nm, float)
+        n = g1.size
+        if n == 0:
+            return np.zeros(0, dtype=bool)
+        k0 = self.k
+        d1, d2 = _changes(g1, self.g1.value), _changes(g2, self.g2.value)
+        c1, h1 = _window_changes(d1, self.g1.history(k0))
+        c2, h2 = _window_changes(d2, self.g2.history(k0))
+        flat1 = _flat_arrays(self.g1, g1, d1, c2)
+        flat2 = _flat_arrays(self.g2, g2, d2, c1)
+        for g, h, c in ((self.g1, h1, c1), (self.g2, h2, c2)):
+            w = len(g.ring)
+            k = k0 + n
+            for j in range(w):  # ring slot of step k − w + j
+                g.ring[(k - w + j) % w] = h[j]
+            g.changes = int(c[-1])
+        self.k = k0 + n
+        self.count1 += int(flat1.sum())
+        self.count2 += int(flat2.sum())
+        return flat1 | flat2
+
+
+def _is_flat(g: _GaugeRun, other_changes: int) -> bool:
+    """The scalar rule for gauge ``g`` at the current sample (latches ``g``)."""
+    if g.latched:
+        return True
+    v = g.value
+    if (
+        g.run >= FLAT_TOP_SAMPLES
+        and other_changes >= FLAT_TOP_OTHER_CHANGES
+        and g.hi >= g.lo
+        and (v >= g.hi or v <= g.lo)
+    ):
+        g.latched = True
+    return g.latched
+
+
+def _changes(values: NDArray[np.float64], previous: float) -> NDArray[np.bool_]:
+    """True where a reading differs from the one before it (NaN always differs)."""
+    d = np.empty(values.size, dtype=bool)
+    d[0] = values[0] != previous
+    np.not_equal(values[1:], values[:-1], out=d[1:])
+    return d
+
+
+def _window_changes(
+    d: NDArray[np.bool_], history: list[bool]
+) -> tuple[NDArray[np.intp], list[bool]]:
+    """Changes among the last ``FLAT_TOP_SAMPLES − 1`` steps at each sample, and the last
+    ``FLAT_TOP_SAMPLES − 1`` flags after the block (oldest first)."""
+    w = len(history)
+    flags = np.concatenate((np.array(history, dtype=bool), d))
+    cs = np.concatenate(([0], np.cumsum(flags)))
+    counts = cs[w + 1 :] - cs[1 : d.size + 1]
+    return counts, flags[-w:].tolist()
+
+
+def _flat_arrays(
+    g: _GaugeRun,
+    values: NDArray[np.float64],
+    d: NDArray[np.bool_],
+    other_changes: NDArray[np.intp],
+) -> NDArray[np.bool_]:
+    """The rule of :func:`_is_flat` over a block (updates ``g`` to its end)."""
+    n = values.size
+    idx = np.arange(n)
+    # start of each sample's run (−1: the run began before the block)
+    start = np.where(d, idx, -1)
+    np.maximum.accumulate(start, out=start)
+    run = np.where(start >= 0, idx - start + 1, idx + 1 + g.run)
+    # extremes before each run: the state's, the pre-block run's value if that run ended
+    # in the block, and the block's readings before the run start
+    ended = bool(d.any())
+    hi0, lo0 = g.hi, g.lo
+    if ended:
+        hi0, lo0 = float(np.fmax(hi0, g.value)), float(np.fmin(lo0, g.value))
+    before_hi = np.fmax.accumulate(np.concatenate(([hi0], values[:-1])))
+    before_lo = np.fmin.accumulate(np.concatenate(([lo0], values[:-1])))
+    s = np.maximum(start, 0)
+    hi = np.where(start >= 0, before_hi[s], g.hi)
+    lo = np.where(start >= 0, before_lo[s], g.lo)
+    with np.errstate(invalid="ignore"):
+        q = (
+            (run >= FLAT_TOP_SAMPLES)
+            & (other_changes >= FLAT_TOP_OTHER_CHANGES)
+            & (hi >= lo)
+            & ((values >= hi) | (values <= lo))
+        )
+    last_q = np.where(q, idx, -1)
+    np.maximum.accumulate(last_q, out=last_q)
+    flat = (last_q >= start) & (last_q >= 0)
+    if g.latched:
+        flat |= start < 0
+    # the state at the block's end
+    j = n - 1
+    g.latched = bool(flat[j])
+    g.run = int(run[j])
+    if start[j] >= 0:
+        g.hi, g.lo = float(hi[j]), float(lo[j])
+    g.value = float(values[j])
+    return flat
 
 
 @dataclass
@@ -76,17 +280,28 @@ class InputConditioner:
     range_nm : float
         Full scale of the gauges [N·m]: a reading with |Γ| ≥ range_nm is invalid (a
         saturated ADC reads its full scale).
+
+    Attributes
+    ----------
+    flat_top : FlatTopDetector
+        The flat-top rule; its ``count1``/``count2`` count each gauge's flagged samples.
+    flat_spans : list of [int, int]
+        First and last stream index of each run of flat-top samples not yet passed by
+        :meth:`flat_top_between`.
     """
 
-    __slots__ = ("held", "range_nm", "sample_period_s", "t_last")
+    __slots__ = ("flat_spans", "flat_top", "held", "range_nm", "sample_period_s", "t_last")
 
     def __init__(self, sample_period_s: float, range_nm: float = math.inf) -> None:
         self.sample_period_s = float(sample_period_s)
         self.range_nm = float(range_nm)
+        self.flat_top = FlatTopDetector()
         self.reset()
 
     def reset(self) -> None:
-        """Forget the held reading and the last time."""
+        """Forget the held reading, the last time and the flat-top state."""
+        self.flat_top.reset()
+        self.flat_spans: list[list[int]] = []
         self.held: tuple[float, float, float, float] | None = None
         self.t_last = -math.inf
 
@@ -104,8 +319,16 @@ class InputConditioner:
         ``index`` is the sample's position k in the stream (for ``k·T`` times).
         """
         r = self.range_nm
+        flat = self.flat_top.step(gamma1_nm, gamma2_nm)
+        if flat:
+            spans = self.flat_spans
+            if spans and spans[-1][1] == index - 1:
+                spans[-1][1] = index
+            else:
+                spans.append([index, index])
         ok = (
-            -r < gamma1_nm < r
+            not flat
+            and -r < gamma1_nm < r
             and -r < gamma2_nm < r
             and -ANGLE_LIMIT_RAD <= theta_m_rad <= ANGLE_LIMIT_RAD
             and -ANGLE_LIMIT_RAD <= theta_l_rad <= ANGLE_LIMIT_RAD
@@ -144,6 +367,10 @@ class InputConditioner:
             ok &= np.abs(g2) < r
             ok &= np.abs(tm) <= ANGLE_LIMIT_RAD
             ok &= np.abs(tl) <= ANGLE_LIMIT_RAD
+        flat = self.flat_top.step_arrays(g1, g2)
+        if flat.any():
+            self._note_flat_spans(start_index, flat)
+            ok &= ~flat
         if ok.all():
             first = 0
             self.held = (
@@ -162,6 +389,27 @@ class InputConditioner:
                 self.held = (float(g1[j]), float(g2[j]), float(tm[j]), float(tl[j]))
         t = self._repair_times(start_index, t, first)
         return ConditionedBlock(ok, first, t, g1, g2, tm, tl)
+
+    def _note_flat_spans(self, start_index: int, flat: NDArray[np.bool_]) -> None:
+        """Append the block's runs of flat-top samples to :attr:`flat_spans`."""
+        edges = np.diff(np.concatenate(([0], flat.view(np.int8), [0])))
+        starts = (np.flatnonzero(edges == 1) + start_index).tolist()
+        ends = (np.flatnonzero(edges == -1) - 1 + start_index).tolist()
+        spans = self.flat_spans
+        for a, b in zip(starts, ends, strict=True):
+            if spans and spans[-1][1] == a - 1:
+                spans[-1][1] = b
+            else:
+                spans.append([a, b])
+
+    def flat_top_between(self, first_index: int, last_index: int) -> bool:
+        """Whether a sample from stream index ``first_index`` to ``last_index`` (both
+        included) was on a flat top; forgets the spans that end before ``last_index``
+        (call it with increasing ``last_index``, as events close)."""
+        spans = self.flat_spans
+        hit = any(a <= last_index and b >= first_index for a, b in spans)
+        self.flat_spans = [span for span in spans if span[1] >= last_index]
+        return hit
 
     def _repair_times(self, start_index: int, t: NDArray[np.float64], first: int) -> NDArray:
         """Repaired copy of ``t`` from ``first`` on (``t`` itself when nothing to repair)."""

@@ -301,9 +301,19 @@ class _PipelineBase:
         assert event is not None
         event.release_time_s, event.release_index = time_s, index
         event.name_reason()
+        self._spoil_if_flat_top(event, index)
         self._note_compliance(event)
         self.events.append(event)
         self.current_event = None
+
+    def _spoil_if_flat_top(self, event: ContactEvent, index: int) -> None:
+        """An event during which a gauge sat on a flat top (a clip inside the range,
+        ``conditioning.FlatTopDetector``) keeps no estimate: the clip began up to
+        ``FLAT_TOP_SAMPLES − 1`` samples before it could be told from a reading."""
+        if self.conditioner.flat_top_between(event.impact_index, index):
+            event.valid, event.reason = False, Reason.NON_FINITE_INPUT.label
+            event.contact_point_m = event.force_n = event.estimate_time_s = None
+            event.estimate_index = event.contact_point_std_m = event.force_std_n = None
 
     def _note_compliance(self, event: ContactEvent) -> None:
         """The event's object compliance and its 1σ (beaksense.estimation.compliance)."""
@@ -325,6 +335,7 @@ class _PipelineBase:
         self._finished = True
         if self.current_event is not None:
             self.current_event.name_reason()
+            self._spoil_if_flat_top(self.current_event, self.index)
             self._note_compliance(self.current_event)
             self.events.append(self.current_event)
             self.current_event = None
