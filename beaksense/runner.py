@@ -39,7 +39,7 @@ import numpy as np
 
 from beaksense.config import SensorConfig
 from beaksense.errors import LogFormatError, OutputError, UsageError
-from beaksense.estimation.conditioning import ANGLE_LIMIT_RAD
+from beaksense.estimation.conditioning import ANGLE_LIMIT_RAD, FLAT_TOP_SAMPLES, FlatTopDetector
 from beaksense.estimation.contact import Reason
 from beaksense.estimation.pipeline import (
     BatchPipeline,
@@ -675,8 +675,10 @@ class PlausibilitySink(BaseSink):
     * the log's time step (median of the first :data:`PERIOD_PROBE` intervals) must be
       within :data:`PERIOD_TOLERANCE` of ``[estimator] sample_period_s``, else
       :class:`LogFormatError` with both numbers (checked as soon as the intervals are in);
-    * samples beyond ``[gauges] range_nm`` and angles beyond ±π rad are counted (the
-      pipeline flags them invalid), for :attr:`warnings`;
+    * samples beyond ``[gauges] range_nm``, angles beyond ±π rad and gauge readings on a
+      flat top (:class:`~beaksense.estimation.conditioning.FlatTopDetector`, a clip
+      inside the range) are counted (the pipeline flags them invalid), for
+      :attr:`warnings`;
     * at :meth:`close`, a run where no sample was usable is a :class:`LogFormatError`.
 
     Parameters
@@ -698,6 +700,9 @@ class PlausibilitySink(BaseSink):
         self.bad_angles = 0
         self.bad_angles_t = math.nan
         self.max_angle_rad = 0.0
+        self.flat_top = FlatTopDetector()
+        self.flat_samples = 0  # otherwise usable samples on a flat top
+        self.flat_t = math.nan
         self._times: list[float] = []
         self._period_checked = False
 
@@ -720,6 +725,11 @@ class PlausibilitySink(BaseSink):
             if self.bad_angles == 1:
                 self.bad_angles_t = t
             self.max_angle_rad = max(self.max_angle_rad, a)
+        if self.flat_top.step(g1, g2) and ok and m == m and a == a:
+            ok = False
+            self.flat_samples += 1
+            if self.flat_samples == 1:
+                self.flat_t = t
         if ok and m == m and a == a:
             self.usable += 1
         if not self._period_checked:
@@ -734,6 +744,12 @@ class PlausibilitySink(BaseSink):
             over = g > self.range_nm
             bad = a > ANGLE_LIMIT_RAD
             usable = ~over & ~bad & np.isfinite(g) & np.isfinite(a)
+        flat = self.flat_top.step_arrays(block.gamma1, block.gamma2) & usable
+        if flat.any():
+            if not self.flat_samples:
+                self.flat_t = float(block.t[np.flatnonzero(flat)[0]])
+            self.flat_samples += int(flat.sum())
+            usable &= ~flat
         self.n += len(block)
         self.usable += int(usable.sum())
         if over.any():
@@ -777,13 +793,15 @@ class PlausibilitySink(BaseSink):
     def why(self) -> str:
         """Why samples were not usable, in words."""
         parts = []
-        nan = self.n - self.usable - self.over_range - self.bad_angles
+        nan = self.n - self.usable - self.over_range - self.bad_angles - self.flat_samples
         if nan > 0:
             parts.append("readings NaN or missing")
         if self.over_range:
             parts.append(f"moments beyond [gauges] range_nm = {self.range_nm:g} N·m")
         if self.bad_angles:
             parts.append("angles beyond ±π rad (in degrees? the log wants radians)")
+        if self.flat_samples:
+            parts.append("gauges on a flat top (saturated inside the range)")
         return "; ".join(parts) or "none"
 
     @property
@@ -801,6 +819,16 @@ class PlausibilitySink(BaseSink):
                 f"{self.source}: {self.bad_angles} sample(s) with |θm| or |θl| beyond π rad "
                 f"(first at t = {self.bad_angles_t:.6g} s, largest {self.max_angle_rad:.4g}): "
                 "flagged invalid; are the angles in degrees? The log wants radians"
+            )
+        if self.flat_samples:
+            ft = self.flat_top
+            gauges = " and ".join(f"gauge {i}" for i, c in ((1, ft.count1), (2, ft.count2)) if c)
+            out.append(
+                f"{self.source}: {self.flat_samples} sample(s) with {gauges} on a flat top "
+                f"inside [gauges] range_nm = {self.range_nm:g} N·m (a reading repeated bit "
+                f"for bit for {FLAT_TOP_SAMPLES}+ samples at its extreme while the other "
+                f"gauge moved; first at t = {self.flat_t:.6g} s): an amplifier saturating? "
+                "Flagged invalid; an event during one keeps no estimate"
             )
         return out
 

@@ -173,7 +173,7 @@ def test_k0_baseline_runs_in_both_paths(cfg):
 
 
 def test_per_sample_path_uses_no_numpy():
-    from beaksense.estimation.conditioning import InputConditioner
+    from beaksense.estimation.conditioning import FlatTopDetector, InputConditioner, _is_flat
     from beaksense.estimation.contact import ContactEstimator
     from beaksense.estimation.lowpass import SignalFilters
     from beaksense.model.free_motion import FreeMotionPredictor
@@ -184,6 +184,8 @@ def test_per_sample_path_uses_no_numpy():
         pl.StreamingPipeline._close_event,
         pl.ContactEvent.settle,
         InputConditioner.condition,
+        FlatTopDetector.step,
+        _is_flat,
         SignalFilters.start,
         SignalFilters.step,
         FreeMotionPredictor.reset,

@@ -114,8 +114,8 @@ class FlatTopDetector:
         self.k += 1
         a, b = self.g1, self.g2
         for g, v in ((a, gamma1_nm), (b, gamma2_nm)):
-            changed = v != g.value
-            if changed:  # a new run: the old one's value joins the extremes before it
+            if v != g.value:  # a new run: the old one's value joins the extremes before it
+                changed = True
                 old = g.value
                 if old > g.hi:
                     g.hi = old
@@ -123,9 +123,11 @@ class FlatTopDetector:
                     g.lo = old
                 g.value, g.run, g.latched = v, 1, False
             else:
+                changed = False
                 g.run += 1
-            g.changes += changed - g.ring[i]
-            g.ring[i] = changed
+            if changed is not g.ring[i]:
+                g.changes += 1 if changed else -1
+                g.ring[i] = changed
         flat1 = _is_flat(a, b.changes)
         flat2 = _is_flat(b, a.changes)
         self.count1 += flat1
