@@ -41,6 +41,7 @@ from beaksense.config import SensorConfig
 from beaksense.errors import LogFormatError, OutputError, UsageError
 from beaksense.estimation.conditioning import ANGLE_LIMIT_RAD, FLAT_TOP_SAMPLES, FlatTopDetector
 from beaksense.estimation.contact import Reason
+from beaksense.estimation.gain_check import GainCheckSink
 from beaksense.estimation.pipeline import (
     BatchPipeline,
     ContactEvent,
@@ -837,7 +838,8 @@ class PlausibilitySink(BaseSink):
 class FileRun:
     """What :func:`estimate_file` found: the sample count and the events (and, with
     ``keep``, the whole recording and its per-sample outputs), and the plausibility
-    warnings (samples beyond the gauges' range, angles beyond ±π)."""
+    warnings (samples beyond the gauges' range, angles beyond ±π, gauges on a flat top, a
+    gauge's gain against the beam's weight moment)."""
 
     n_samples: int
     events: list[ContactEvent]
@@ -895,8 +897,9 @@ def estimate_file(
 
         cfg = recorded_config(path) or SensorConfig()
     check = PlausibilitySink(cfg, str(path))
+    gains = GainCheckSink(cfg, str(path))
     array_sink = ArraySink() if keep else None
-    own: list[Any] = [check]  # first: its close() fails a run before outputs are kept
+    own: list[Any] = [check, gains]  # first: its close() fails a run before outputs are kept
     if array_sink is not None:
         own.append(array_sink)
     if mode == "streaming":
@@ -928,7 +931,7 @@ def estimate_file(
                 f"{outs}: {reason}; nothing written, the files are as they were"
             ) from exc
         raise
-    run = FileRun(runner.n_samples, events, warnings=check.warnings)
+    run = FileRun(runner.n_samples, events, warnings=check.warnings + gains.warnings)
     if array_sink is not None:
         run.recording, run.result = array_sink.recording(), array_sink.result()
         run.result.events = events

@@ -1,4 +1,5 @@
-"""Sample plausibility: a gauge on a flat top (a clip inside the range) is invalid."""
+"""Sample plausibility: a gauge on a flat top (a clip inside the range) is invalid; a
+gauge's gain is checked against the beam's weight moment in free motion."""
 
 from __future__ import annotations
 
@@ -15,6 +16,7 @@ from beaksense.estimation.conditioning import (
     FlatTopDetector,
     InputConditioner,
 )
+from beaksense.estimation.gain_check import K_SIGMA, MIN_COS_SPAN, GainCheck, model_gain_std
 from beaksense.io.formats import write_recording
 from beaksense.recording import Recording
 from beaksense.runner import estimate_file
@@ -191,3 +193,58 @@ def test_estimate_warns_of_a_clipped_grasp(tmp_path):
     run = estimate_file(clean, CFG)
     assert not [w for w in run.warnings if "flat top" in w]
     assert [e.valid for e in run.events] == [True]
+
+
+# --- the gain check against the free-motion weight moment
+
+
+def _free(amplitude_deg: float = 20.0, gain1: float = 1.0, gain2: float = 1.0) -> Recording:
+    r = synthetic_free_motion(CFG, amplitude_rad=np.radians(amplitude_deg), noise_nm=2e-4)
+    return dataclasses.replace(r, gamma1=gain1 * r.gamma1, gamma2=gain2 * r.gamma2)
+
+
+def _gain_warnings(r: Recording, tmp_path, mode: str = "blocks") -> list[str]:
+    path = tmp_path / "free.csv"
+    write_recording(r, path, CFG)
+    return [w for w in estimate_file(path, CFG, mode=mode).warnings if "gain looks" in w]
+
+
+@pytest.mark.parametrize("mode", ["blocks", "streaming"])
+def test_a_doubled_gauge_1_gain_is_named(tmp_path, mode):
+    warnings = _gain_warnings(_free(gain1=2.0), tmp_path, mode)
+    assert len(warnings) == 1
+    assert "gauge 1 gain looks 2.0× the configured one (" in warnings[0]
+
+
+def test_a_doubled_gauge_2_gain_is_named(tmp_path):
+    warnings = _gain_warnings(_free(gain2=2.0), tmp_path)
+    assert len(warnings) == 1 and "gauge 2 gain looks 2.0×" in warnings[0]
+
+
+def test_right_gains_give_no_gain_warning(tmp_path):
+    assert _gain_warnings(_free(), tmp_path) == []
+
+
+def test_too_little_attitude_span_gives_no_verdict(tmp_path):
+    """2°: cos θu spans 6e-4, under MIN_COS_SPAN; no verdict, even with a doubled gain."""
+    r = _free(2.0, gain1=2.0)
+    check = GainCheck(CFG)
+    res = pl.run_batch(CFG, r)
+    check.add(r.theta_m + r.theta_l, r.gamma1, r.gamma2, res.phase == pl.Phase.FREE)
+    g1, g2 = check.result()
+    assert g1.cos_span < MIN_COS_SPAN and not g1.verdict and not g2.verdict
+    assert _gain_warnings(r, tmp_path) == []
+
+
+def test_the_gain_fit_and_its_tolerance():
+    """Right gains fit to 1 within the tolerance; the tolerance is K_SIGMA combined σ."""
+    r = _free()
+    check = GainCheck(CFG)
+    res = pl.run_batch(CFG, r)
+    check.add(r.theta_m + r.theta_l, r.gamma1, r.gamma2, res.phase == pl.Phase.FREE)
+    for g in check.result():
+        assert g.verdict and not g.off
+        assert g.tolerance == pytest.approx(
+            K_SIGMA * np.hypot(g.ratio_std, model_gain_std(CFG, g.gauge))
+        )
+        assert g.model_slope_nm < 0 and g.slope_nm == pytest.approx(g.ratio * g.model_slope_nm)
