@@ -88,6 +88,13 @@ def _write_base(d: Path) -> None:
     (d / "cfg.toml").write_text("# my sensor\n[beam]\n\n[gauges]\n\n[estimator]\n")
 
 
+def _doubled_gain_free_motion(d: Path) -> None:
+    """Setup: ``gain.csv``, the base free motion with gauge 1's readings doubled."""
+    rec = synthetic_free_motion(CFG, noise_nm=5e-4, seed=1)
+    rec.gamma1 = 2.0 * rec.gamma1
+    write_recording(rec, d / "gain.csv")
+
+
 def _write_table(path: Path, table: dict[str, np.ndarray]) -> None:
     names = ["position_m", "mass_kg", "gauge1_raw", "gauge2_raw"]
     rows = [",".join(names)] + [
@@ -1261,6 +1268,22 @@ CASES: list[Case] = [
             "[sweep]\ncontact_points_mm = [150, 210]\nseeds = 1000000000\n"
             '[[design]]\nname = "prototype"\n',
         ),
+    ),
+    # --- sample plausibility (reliability round 3)
+    Case(
+        "gauge-1-clipped-inside-range",
+        "estimate {d}/bad.csv",
+        0,
+        ("with gauge 1 on a flat top", "an event during one keeps no estimate"),
+        setup=_edit("gamma1", lambda a: np.clip(a, -0.02, 0.02)),
+        no_valid=True,
+    ),
+    Case(
+        "gauge-1-gain-doubled-free-motion",
+        "estimate {d}/gain.csv",
+        0,
+        ("gauge 1 gain looks 2.0× the configured one",),
+        setup=_doubled_gain_free_motion,
     ),
 ]
 
