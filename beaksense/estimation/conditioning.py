@@ -47,7 +47,7 @@ FLAT_TOP_SAMPLES = 8
 #: reading for a run to be a flat top: at least half. A live beam moves both gauges (a
 #: clipped one stays flat while the other still moves); a stalled source, or noise-free
 #: data at rest (whose two gauges settle within a few samples of each other), does not.
-FLAT_TOP_OTHER_CHANGES = (FLAT_TOP_SAMPLES - 1 + 1) // 2
+FLAT_TOP_OTHER_CHANGES = math.ceil((FLAT_TOP_SAMPLES - 1) / 2)
 
 
 class _GaugeRun:
