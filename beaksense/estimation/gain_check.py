@@ -8,11 +8,16 @@ with the attitude: the slope b_i of Γi against cos θu, which the model says is
 
 While the attitude changes the beam's inertia adds a moment (ρ L³ θ̈u / 3 at the base,
 about 1.3e-3 N·m for a 20° minimum-jerk move in 0.5 s) larger than the change of the weight
-moment itself (about 5e-4 N·m) and correlated with it. So the fit's regressor is the
-free-motion model's moment Γi^p (:class:`~beaksense.model.free_motion.FreeMotionPredictor`
-at x = 0 and at x = x2: gravity, inertia and the first mode), whose quasi-static part is
-−ρ g cos θu L_i²/2: the fit Γi ≈ a_i + k_i Γi^p gives the gain ratio k_i and the slope
-against cos θu b_i = k_i · (−ρ g L_i²/2).
+moment itself (about 5e-4 N·m) and correlated with it, and the first mode rings on after
+each move. So Γi is compared with the free-motion model's moment Γi^p
+(:class:`~beaksense.model.free_motion.FreeMotionPredictor` at x = 0 and at x = x2:
+gravity, inertia and the first mode), whose quasi-static part is −ρ g cos θu L_i²/2:
+Γi ≈ a_i + k_i Γi^p, k_i the gain ratio, b_i = k_i · (−ρ g L_i²/2) the slope against
+cos θu. Γi^p is computed from the logged angle, whose noise reaches it amplified (θ̈u)
+and would bias a least-squares k_i towards 0 (0.06 on the FE simulator's typical sensor
+noise); cos θu, barely touched by that noise, is the *instrument*:
+k_i = cov(Γi, cos θu) / cov(Γi^p, cos θu), consistent whatever the noise on Γi^p as long
+as it is uncorrelated with the attitude itself.
 
 A verdict needs cos θu to span at least :data:`MIN_COS_SPAN` over the fitted samples;
 a gain is reported when k_i differs from 1 by more than :data:`K_SIGMA` combined standard
@@ -74,32 +79,39 @@ def model_gain_std(cfg: SensorConfig, gauge: int) -> float:
 
 
 class _Fit:
-    """Running means and co-moments of (x, y), merged block by block (Chan et al.)."""
+    """Running means and co-moments of (x, y, z), merged block by block (Chan et al.)."""
 
-    __slots__ = ("mx", "my", "n", "sxx", "sxy", "syy")
+    __slots__ = ("mean", "n", "s")
 
     def __init__(self) -> None:
         self.n = 0
-        self.mx = self.my = self.sxx = self.sxy = self.syy = 0.0
+        self.mean = np.zeros(3)
+        self.s = np.zeros((3, 3))  # Σ (u − ū)(v − v̄) over u, v in (x, y, z)
 
-    def add(self, x: NDArray[np.float64], y: NDArray[np.float64]) -> None:
-        """Fold in the pairs (x, y)."""
+    def add(self, x: NDArray[np.float64], y: NDArray[np.float64], z: NDArray[np.float64]) -> None:
+        """Fold in the triples (x, y, z)."""
         m = x.size
         if m == 0:
             return
-        mx, my = float(x.mean()), float(y.mean())
-        dx, dy = x - mx, y - my
-        sxx, sxy, syy = float(dx @ dx), float(dx @ dy), float(dy @ dy)
+        u = np.vstack((x, y, z))
+        mean = u.mean(axis=1)
+        d = u - mean[:, None]
         n = self.n
         total = n + m
-        ex, ey = mx - self.mx, my - self.my
-        w = n * m / total
-        self.sxx += sxx + ex * ex * w
-        self.sxy += sxy + ex * ey * w
-        self.syy += syy + ey * ey * w
-        self.mx += ex * m / total
-        self.my += ey * m / total
+        e = mean - self.mean
+        self.s += d @ d.T + np.outer(e, e) * (n * m / total)
+        self.mean += e * (m / total)
         self.n = total
+
+    def instrumental(self) -> tuple[float, float]:
+        """Slope k of y against x with z as instrument, and its standard error."""
+        n, s = self.n, self.s.tolist()
+        sxz, syz, szz = s[0][2], s[1][2], s[2][2]
+        if n <= 2 or sxz == 0.0 or szz <= 0.0:
+            return math.nan, math.nan
+        k = syz / sxz
+        resid = max(s[1][1] - 2.0 * k * s[0][1] + k * k * s[0][0], 0.0)
+        return k, math.sqrt(resid / (n - 2) * szz) / abs(sxz)
 
 
 @dataclass(frozen=True)
@@ -192,7 +204,7 @@ class GainCheck:
         use = np.asarray(free, bool) & np.isfinite(g[0]) & np.isfinite(g[1])
         for p, fit, gi in zip(self._predictors, self._fits, g, strict=True):
             predicted = p.predict_arrays(theta)
-            fit.add(predicted[use], gi[use])
+            fit.add(predicted[use], gi[use], np.cos(theta[use]))
         if use.any():
             c = np.cos(theta[use])
             self.cos_min = min(self.cos_min, float(c.min()))
@@ -208,12 +220,7 @@ class GainCheck:
             arm = cfg.length_m if gauge == 1 else cfg.length_m - cfg.gauges.x2_m
             model_slope = -0.5 * rho_g * arm * arm
             n = fit.n
-            if n > 2 and fit.sxx > 0.0:
-                k = fit.sxy / fit.sxx
-                s2 = max(fit.syy - k * fit.sxy, 0.0) / (n - 2)
-                k_std = math.sqrt(s2 / fit.sxx)
-            else:
-                k = k_std = math.nan
+            k, k_std = fit.instrumental()
             tol = K_SIGMA * math.hypot(k_std, model_gain_std(cfg, gauge))
             verdict = span >= MIN_COS_SPAN and n >= MIN_SAMPLES and math.isfinite(k)
             out.append(
