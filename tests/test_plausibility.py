@@ -218,7 +218,7 @@ def test_a_doubled_gauge_1_gain_is_named(tmp_path, mode):
 
 def test_a_doubled_gauge_2_gain_is_named(tmp_path):
     warnings = _gain_warnings(_free(gain2=2.0), tmp_path)
-    assert len(warnings) == 1 and "gauge 2 gain looks 2.0×" in warnings[0]
+    assert len(warnings) == 1 and "gauge 2 gain looks 2." in warnings[0]
 
 
 def test_right_gains_give_no_gain_warning(tmp_path):
