@@ -39,8 +39,9 @@ import numpy as np
 
 from beaksense.config import SensorConfig
 from beaksense.errors import LogFormatError, OutputError, UsageError
-from beaksense.estimation.conditioning import ANGLE_LIMIT_RAD
+from beaksense.estimation.conditioning import ANGLE_LIMIT_RAD, FLAT_TOP_SAMPLES, FlatTopDetector
 from beaksense.estimation.contact import Reason
+from beaksense.estimation.gain_check import GainCheckSink
 from beaksense.estimation.pipeline import (
     BatchPipeline,
     ContactEvent,
@@ -675,8 +676,10 @@ class PlausibilitySink(BaseSink):
     * the log's time step (median of the first :data:`PERIOD_PROBE` intervals) must be
       within :data:`PERIOD_TOLERANCE` of ``[estimator] sample_period_s``, else
       :class:`LogFormatError` with both numbers (checked as soon as the intervals are in);
-    * samples beyond ``[gauges] range_nm`` and angles beyond ±π rad are counted (the
-      pipeline flags them invalid), for :attr:`warnings`;
+    * samples beyond ``[gauges] range_nm``, angles beyond ±π rad and gauge readings on a
+      flat top (:class:`~beaksense.estimation.conditioning.FlatTopDetector`, a clip
+      inside the range) are counted (the pipeline flags them invalid), for
+      :attr:`warnings`;
     * at :meth:`close`, a run where no sample was usable is a :class:`LogFormatError`.
 
     Parameters
@@ -698,6 +701,9 @@ class PlausibilitySink(BaseSink):
         self.bad_angles = 0
         self.bad_angles_t = math.nan
         self.max_angle_rad = 0.0
+        self.flat_top = FlatTopDetector()
+        self.flat_samples = 0  # otherwise usable samples on a flat top
+        self.flat_t = math.nan
         self._times: list[float] = []
         self._period_checked = False
 
@@ -720,6 +726,11 @@ class PlausibilitySink(BaseSink):
             if self.bad_angles == 1:
                 self.bad_angles_t = t
             self.max_angle_rad = max(self.max_angle_rad, a)
+        if self.flat_top.step(g1, g2) and ok and m == m and a == a:
+            ok = False
+            self.flat_samples += 1
+            if self.flat_samples == 1:
+                self.flat_t = t
         if ok and m == m and a == a:
             self.usable += 1
         if not self._period_checked:
@@ -734,6 +745,12 @@ class PlausibilitySink(BaseSink):
             over = g > self.range_nm
             bad = a > ANGLE_LIMIT_RAD
             usable = ~over & ~bad & np.isfinite(g) & np.isfinite(a)
+        flat = self.flat_top.step_arrays(block.gamma1, block.gamma2) & usable
+        if flat.any():
+            if not self.flat_samples:
+                self.flat_t = float(block.t[np.flatnonzero(flat)[0]])
+            self.flat_samples += int(flat.sum())
+            usable &= ~flat
         self.n += len(block)
         self.usable += int(usable.sum())
         if over.any():
@@ -777,13 +794,15 @@ class PlausibilitySink(BaseSink):
     def why(self) -> str:
         """Why samples were not usable, in words."""
         parts = []
-        nan = self.n - self.usable - self.over_range - self.bad_angles
+        nan = self.n - self.usable - self.over_range - self.bad_angles - self.flat_samples
         if nan > 0:
             parts.append("readings NaN or missing")
         if self.over_range:
             parts.append(f"moments beyond [gauges] range_nm = {self.range_nm:g} N·m")
         if self.bad_angles:
             parts.append("angles beyond ±π rad (in degrees? the log wants radians)")
+        if self.flat_samples:
+            parts.append("gauges on a flat top (saturated inside the range)")
         return "; ".join(parts) or "none"
 
     @property
@@ -802,6 +821,16 @@ class PlausibilitySink(BaseSink):
                 f"(first at t = {self.bad_angles_t:.6g} s, largest {self.max_angle_rad:.4g}): "
                 "flagged invalid; are the angles in degrees? The log wants radians"
             )
+        if self.flat_samples:
+            ft = self.flat_top
+            gauges = " and ".join(f"gauge {i}" for i, c in ((1, ft.count1), (2, ft.count2)) if c)
+            out.append(
+                f"{self.source}: {self.flat_samples} sample(s) with {gauges} on a flat top "
+                f"inside [gauges] range_nm = {self.range_nm:g} N·m (a reading repeated bit "
+                f"for bit for {FLAT_TOP_SAMPLES}+ samples at its extreme while the other "
+                f"gauge moved; first at t = {self.flat_t:.6g} s): an amplifier saturating? "
+                "Flagged invalid; an event during one keeps no estimate"
+            )
         return out
 
 
@@ -809,7 +838,8 @@ class PlausibilitySink(BaseSink):
 class FileRun:
     """What :func:`estimate_file` found: the sample count and the events (and, with
     ``keep``, the whole recording and its per-sample outputs), and the plausibility
-    warnings (samples beyond the gauges' range, angles beyond ±π)."""
+    warnings (samples beyond the gauges' range, angles beyond ±π, gauges on a flat top, a
+    gauge's gain against the beam's weight moment)."""
 
     n_samples: int
     events: list[ContactEvent]
@@ -867,8 +897,9 @@ def estimate_file(
 
         cfg = recorded_config(path) or SensorConfig()
     check = PlausibilitySink(cfg, str(path))
+    gains = GainCheckSink(cfg, str(path))
     array_sink = ArraySink() if keep else None
-    own: list[Any] = [check]  # first: its close() fails a run before outputs are kept
+    own: list[Any] = [check, gains]  # first: its close() fails a run before outputs are kept
     if array_sink is not None:
         own.append(array_sink)
     if mode == "streaming":
@@ -900,7 +931,7 @@ def estimate_file(
                 f"{outs}: {reason}; nothing written, the files are as they were"
             ) from exc
         raise
-    run = FileRun(runner.n_samples, events, warnings=check.warnings)
+    run = FileRun(runner.n_samples, events, warnings=check.warnings + gains.warnings)
     if array_sink is not None:
         run.recording, run.result = array_sink.recording(), array_sink.result()
         run.result.events = events
