@@ -1,5 +1,5 @@
 """Upper bounds on every configuration key, warnings for keys the estimator ignores, and
-no internal error from any TOML or value (reliability round 3)."""
+no internal error from any TOML or value."""
 
 from __future__ import annotations
 

@@ -1197,7 +1197,7 @@ CASES: list[Case] = [
     Case("parquet-ok", "estimate {d}/grasp.parquet", 0, ("1 contact",), number=True),
     Case("mcap-ok", "estimate {d}/grasp.mcap --batch", 0, ("1 contact",), number=True),
     Case("raw-ok", "estimate {d}/raw.csv", 0, ("1 contact",), number=True),
-    # --- extras and API types (reliability round 3)
+    # --- extras and API types
     Case(
         "convert-extra-named-like-core",
         "convert {d}/shadow.mcap {d}/out.csv",
@@ -1228,14 +1228,14 @@ CASES: list[Case] = [
         setup=_big_seq,
         number=True,
     ),
-    # --- live integrity and time (reliability round 3)
+    # --- live integrity and time
     # (the hostile byte streams themselves are in tests/test_live_integrity.py: they need a
     # port, not a file; here the emulated board's options)
     Case("emulate-protocol-4", "emulate --pty {d}/tty --protocol 4", 2, ("--protocol",)),
     Case("emulate-protocol-0", "emulate --pty {d}/tty --protocol 0", 2, ("--protocol",)),
     Case("emulate-seq-bits-7", "emulate --pty {d}/tty --seq-bits 7", 2, ("--seq-bits",)),
     Case("emulate-seq-bits-65", "emulate --pty {d}/tty --seq-bits 65", 2, ("--seq-bits",)),
-    # --- config bounds and work size (reliability round 3)
+    # --- config bounds and work size
     Case(
         "config-servo-compliance-above-bound",
         "estimate {d}/grasp.csv --config {d}/bad.toml",
@@ -1269,7 +1269,7 @@ CASES: list[Case] = [
             '[[design]]\nname = "prototype"\n',
         ),
     ),
-    # --- sample plausibility (reliability round 3)
+    # --- sample plausibility
     Case(
         "gauge-1-clipped-inside-range",
         "estimate {d}/bad.csv",
