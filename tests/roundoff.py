@@ -38,6 +38,8 @@ def impulse_response_l1(a_den: ArrayLike, tail: float = 1e-18, max_samples: int 
     a = np.asarray(a_den, dtype=float)
     a = a / a[0]
     n = a.size - 1
+    if n and np.max(np.abs(np.roots(a))) >= 1.0:  # refused at once, not after max_samples
+        raise ValueError("the filter is unstable: a pole on or outside the unit circle")
     state = np.zeros(n)
     total, peak, y = 0.0, 0.0, 1.0
     for k in range(max_samples):
