@@ -4,7 +4,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: demo reproduce test test-simd validate bench lint format clean
+.PHONY: demo reproduce test test-simd test-sdist validate bench lint format clean
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -18,8 +18,13 @@ demo: $(STAMP)
 reproduce: $(STAMP)
 	MPLBACKEND=Agg $(BIN)/beaksense reproduce --out reproduction --force
 
+# The suite on TEST_WORKERS parallel workers (pytest-xdist; 4 on 2 cores: many tests wait on
+# subprocesses and ptys), then the closed loops that must keep pace with the wall clock
+# alone (a loaded machine would starve them).
+TEST_WORKERS ?= 4
 test: $(STAMP)
-	MPLBACKEND=Agg $(BIN)/python -m pytest -q -m "not validation"
+	MPLBACKEND=Agg $(BIN)/python -m pytest -q -n $(TEST_WORKERS) --dist loadfile -m "not validation and not realtime"
+	MPLBACKEND=Agg $(BIN)/python -m pytest -q -m "realtime and not validation"
 
 # The long checks against independent physics (the PyElastica engine against the
 # co-rotational beam, the design σ against a Monte Carlo of the estimator) and the estimator
@@ -36,6 +41,17 @@ validate: $(STAMP)
 test-simd: $(STAMP)
 	NPY_DISABLE_CPU_FEATURES="$$($(BIN)/python -c "import numpy as np; print(' '.join(np.show_config(mode='dicts')['SIMD Extensions'].get('found', [])))")" \
 	MPLBACKEND=Agg $(BIN)/python -W error::ImportWarning -m pytest -q -m "(twin or golden) and not validation"
+
+# The source distribution, built and unpacked in a temporary directory, runs its own suite
+# (its code, tests and data; this virtual environment's dependencies): what it ships must be
+# what its tests need.
+test-sdist: $(STAMP)
+	@set -e; tmp=$$(mktemp -d); trap 'rm -rf "$$tmp"' EXIT; \
+	$(BIN)/python -m build --sdist --outdir "$$tmp" . > "$$tmp/build.log" 2>&1 || { cat "$$tmp/build.log"; exit 1; }; \
+	tar xzf "$$tmp"/beaksense-*.tar.gz -C "$$tmp"; src=$$(echo "$$tmp"/beaksense-*/); \
+	cd "$$src" && export PYTHONPATH="$$src" MPLBACKEND=Agg && \
+	$(CURDIR)/$(BIN)/python -c "import beaksense, sys; p = beaksense.__file__; print('testing', p); sys.exit(not p.startswith('$$src'))" && \
+	$(CURDIR)/$(BIN)/python -m pytest -q -p no:cacheprovider -n $(TEST_WORKERS) --dist loadfile -m "not validation and not realtime"
 
 bench: $(STAMP)
 	MPLBACKEND=Agg $(BIN)/python benchmarks/run_benchmarks.py --out benchmarks/results.md
@@ -68,3 +84,39 @@ fuzz: $(STAMP)
 
 soak: $(STAMP)
 	$(BIN)/python benchmarks/soak.py --out benchmarks/soak.md
+
+.PHONY: test-pythons
+
+# The core suite on the other supported Pythons (the lowest, 3.10 as in ROS 2 Humble, and
+# 3.12): for each, its own venv (.venv-py3.10, ...) from pyenv's interpreter of that version,
+# the project with every extra and the test tools, then the suite without the validation
+# and fuzz marks and without the modules of TEST_PYTHONS_SKIP, left out for time (the
+# longest numerical ones and the real-time pty runs: half the suite's time; make test
+# runs them). make test-pythons TEST_PYTHONS=3.13 TEST_PYTHONS_SKIP= runs all on another.
+TEST_PYTHONS ?= 3.10 3.12
+TEST_PYTHONS_SKIP ?= test_design test_live_e2e test_live_control_e2e test_blocks_io \
+	test_reproduce test_comparison test_kernels test_mcap_integrity test_elastica_pipeline \
+	test_tracking
+PYENV ?= $(shell command -v pyenv 2>/dev/null || echo "$${PYENV_ROOT:-$$HOME/.pyenv}/bin/pyenv")
+
+.PRECIOUS: .venv-py%/.installed
+
+test-pythons: $(foreach v,$(TEST_PYTHONS),test-py$(v))
+
+.venv-py%/.installed: pyproject.toml
+	@prefix="$$($(PYENV) prefix $* 2>/dev/null)"; \
+	if [ -z "$$prefix" ] || [ ! -x "$$prefix/bin/python$*" ]; then \
+		echo "test-pythons: no Python $* found by pyenv ('$(PYENV) prefix $*' failed);" \
+			"install it with 'pyenv install $*' or set TEST_PYTHONS" >&2; \
+		exit 1; \
+	fi; \
+	echo "test-pythons: $$prefix/bin/python$* -> .venv-py$*"; \
+	"$$prefix/bin/python$*" -m venv --clear .venv-py$*
+	.venv-py$*/bin/python -m pip install --quiet --upgrade pip
+	.venv-py$*/bin/python -m pip install --quiet -e '.[all,dev]'
+	touch $@
+
+test-py%: .venv-py%/.installed
+	.venv-py$*/bin/python --version
+	MPLBACKEND=Agg .venv-py$*/bin/python -m pytest -q -m "not validation and not fuzz" \
+		$(foreach m,$(TEST_PYTHONS_SKIP),--ignore=tests/$(m).py)

@@ -19,9 +19,9 @@ import beaksense
 HEAVY = ("numpy", "scipy", "matplotlib", "pyarrow", "mcap", "serial")
 
 
-def run_python(code: str) -> subprocess.CompletedProcess[str]:
+def run_python(code: str, timeout_s: float = 60.0) -> subprocess.CompletedProcess[str]:
     return subprocess.run(
-        [sys.executable, "-c", code], capture_output=True, text=True, timeout=60, check=False
+        [sys.executable, "-c", code], capture_output=True, text=True, timeout=timeout_s, check=False
     )
 
 
@@ -142,14 +142,24 @@ def _heavy(loaded: set[str]) -> list[str]:
     return sorted(m for m in loaded if m in NOT_FOR_SIMULATE or m.split(".")[0] in NOT_FOR_SIMULATE)
 
 
-def test_simulate_to_csv_imports_no_scipy(tmp_path):
-    from beaksense.sim.banded import numpy_openblas
+def _scipy_linalg_modules() -> set[str]:
+    """The modules ``import scipy.linalg`` loads into a fresh interpreter that has NumPy
+    (the banded routines of the simulator come from it)."""
+    r = run_python(
+        "import sys, numpy; before = set(sys.modules); import scipy.linalg; "
+        "print(' '.join(sorted(set(sys.modules) - before)))"
+    )
+    assert r.returncode == 0, r.stderr
+    return set(r.stdout.split())
 
-    if numpy_openblas() is None:  # the banded LAPACK routines then come from SciPy
-        pytest.skip("this NumPy ships no ILP64 OpenBLAS")
+
+def test_simulate_to_csv_imports_only_scipy_linalg_beyond_its_run(tmp_path):
     loaded = simulate_modules(tmp_path)  # a short run: --kernel auto takes the pure kernel
     assert {"numpy", "beaksense.sim.simulator", "beaksense.sim.banded"} <= loaded
-    assert not _heavy(loaded), _heavy(loaded)
+    assert "scipy.linalg" in loaded  # the banded LAPACK/BLAS routines
+    linalg = _scipy_linalg_modules()
+    heavy = [m for m in _heavy(loaded) if m not in linalg]
+    assert not heavy, heavy
     assert "numba" not in loaded and "beaksense.sim.compiled_kernel" not in loaded
 
 
@@ -159,3 +169,73 @@ def test_simulate_imports_numba_only_for_the_compiled_kernel(tmp_path):
     assert {"numba", "beaksense.sim.compiled_kernel"} <= loaded
     assert not [m for m in _heavy(loaded) if not m.startswith(("scipy", "numpy.random"))]
     assert "numba" not in simulate_modules(tmp_path, "--kernel", "python")
+
+
+# --- `beaksense estimate` of a small recording: no SciPy, no heavy import ----------------
+
+#: Never needed by a default ``estimate`` of a small CSV log once the design tables are in
+#: the disk cache (the array twins' ``scipy.signal``, the compiled kernels' numba, the
+#: other commands and formats, the live transport, and ``numpy.ma``, which ``np.median``
+#: and ``np.unique`` import).
+NOT_FOR_SMALL_ESTIMATE = (
+    "scipy",
+    "numba",
+    "matplotlib",
+    "pyarrow",
+    "mcap",
+    "serial",
+    "pandas",
+    "numpy.ma",
+    "numpy.random",
+    "beaksense.estimation.compiled_batch",
+    "beaksense.io.live",
+    "beaksense.io.parquet",
+    "beaksense.io.mcap_io",
+    "beaksense.sim",
+    "beaksense.cli.simulate",
+    "beaksense.cli.design",
+    "beaksense.cli.report",
+)
+
+
+def estimate_modules(log: str, timeout_s: float = 60.0) -> tuple[set[str], str]:
+    """The modules a fresh ``python -m beaksense.cli estimate LOG`` has loaded when it
+    ends, and its output."""
+    code = f"""
+import runpy, sys
+sys.argv = ['beaksense', 'estimate', {log!r}]
+try:
+    runpy.run_module('beaksense.cli', run_name='__main__', alter_sys=True)
+except SystemExit as exc:
+    assert not exc.code, exc.code
+print('MODULES', ' '.join(sorted(sys.modules)))
+"""
+    r = run_python(code, timeout_s)
+    assert r.returncode == 0, r.stderr
+    lines = r.stdout.splitlines()
+    return set(lines[-1].split()[1:]), "\n".join(lines[:-1])
+
+
+def test_small_estimate_imports_no_scipy_once_its_tables_are_cached(tmp_path):
+    """The first ``estimate`` of a configuration computes its design tables (SciPy) and
+    caches them; the next one reads them and imports neither SciPy nor anything heavy,
+    with the same output."""
+    log = tmp_path / "small.csv"
+    r = subprocess.run(
+        [sys.executable, "-m", "beaksense.cli", "simulate", "--contact-mm", "200", "--out", log],
+        capture_output=True,
+        text=True,
+        timeout=300,
+        check=False,
+    )
+    assert r.returncode == 0, r.stderr
+    # warms the cache: on a fresh machine it builds the tables (the large-deflection one
+    # takes tens of seconds on a loaded machine)
+    _, first = estimate_modules(str(log), timeout_s=900.0)
+    loaded, again = estimate_modules(str(log))
+    assert {"numpy", "beaksense.estimation.pipeline", "beaksense.cache"} <= loaded
+    heavy = sorted(
+        m for m in loaded if any(m == h or m.startswith(h + ".") for h in NOT_FOR_SMALL_ESTIMATE)
+    )
+    assert not heavy, heavy
+    assert again == first and "199.9" in again

@@ -20,6 +20,7 @@ import pytest
 
 from beaksense.config import SensorConfig
 from beaksense.control import force_bound_n
+from tests.pty_harness import wait_for_pty
 
 BIN = [str(Path(sys.executable).with_name("beaksense"))]
 #: One configuration for the board and the host: the prototype with its compliant servo.
@@ -53,12 +54,13 @@ def _run(tmp: Path, faults: str = "", duration: float = 3.2, hold: float = 1.0):
             "--report",
             str(tmp / "board.json"),
             "--connect-timeout",
-            "20",
+            "120",
         ],
         stdout=subprocess.PIPE,
         stderr=subprocess.STDOUT,
         env=env,
     )
+    wait_for_pty(link, emu)  # the FE board builds its model first; live then finds it
     live = subprocess.Popen(
         [
             *BIN,

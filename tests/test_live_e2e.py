@@ -19,6 +19,7 @@ import pytest
 
 from beaksense.io.emulator import FAULT_KINDS
 from beaksense.io.formats import read_recording
+from tests.pty_harness import wait_for_pty
 
 BIN = [str(Path(sys.executable).with_name("beaksense"))]
 TRUE_XC_M = 0.24
@@ -43,14 +44,17 @@ def _run_pair(
             str(seed),
             "--report",
             str(tmp / "sent.json"),
-            "--connect-timeout",
-            "20",
+            "--connect-timeout",  # a cold machine builds the design tables first
+            "120",
+            "--speed",  # the checks are on counts and board time, not on the wall clock
+            "4",
             *board,
         ],
         stdout=subprocess.PIPE,
         stderr=subprocess.STDOUT,
         env=env,
     )
+    wait_for_pty(link, emu)
     live = subprocess.Popen(
         [
             *BIN,
@@ -60,7 +64,7 @@ def _run_pair(
             "--record",
             str(tmp / "rec.csv"),
             "--exit-after-idle",
-            "3",
+            "1.5",
             "--duration",
             "60",
             "--summary",
@@ -159,7 +163,7 @@ def test_kill_mid_run_keeps_acknowledged_samples(tmp_path: Path, ext: str) -> No
     link = tmp_path / "beak0"
     env = {**os.environ, "PYTHONUNBUFFERED": "1"}
     emu = subprocess.Popen(
-        [*BIN, "emulate", "--pty", str(link), "--connect-timeout", "20"],
+        [*BIN, "emulate", "--pty", str(link), "--connect-timeout", "120"],
         stdout=subprocess.DEVNULL,
         stderr=subprocess.DEVNULL,
         env=env,

@@ -7,8 +7,9 @@ from __future__ import annotations
 import subprocess
 import sys
 import textwrap
-import tomllib
 from pathlib import Path
+
+from beaksense.compat import tomllib
 
 ROOT = Path(__file__).resolve().parents[1]
 PYPROJECT = tomllib.loads((ROOT / "pyproject.toml").read_text(encoding="utf-8"))
@@ -121,8 +122,10 @@ def test_the_cli_names_the_extra_in_one_line(tmp_path):
 
 def test_dependencies_and_extras():
     project = PYPROJECT["project"]
-    names = {d.split(">")[0].split("=")[0] for d in project["dependencies"]}
-    assert names == {"numpy", "scipy", "click", "tomlkit"}
+    deps = {d.split(">")[0].split("=")[0]: d for d in project["dependencies"]}
+    assert set(deps) == {"numpy", "scipy", "click", "tomlkit", "tomli"}
+    # tomllib's backport, only on the Pythons whose standard library has no tomllib
+    assert deps["tomli"].replace(" ", "").endswith(";python_version<'3.11'"), deps["tomli"]
     extras = project["optional-dependencies"]
     assert {"mcap", "parquet", "live", "plot", "dask", "pandas", "all", "dev"} <= set(extras)
     assert all(">=" in d for group in extras.values() for d in group if "beaksense[" not in d)
@@ -130,6 +133,25 @@ def test_dependencies_and_extras():
     for extra in ("mcap", "parquet", "live", "plot", "dask", "pandas"):
         assert extra in everything
     assert "'.[all,dev]'" in (ROOT / "Makefile").read_text()
+
+
+def test_the_supported_pythons_agree():
+    """requires-python, the classifiers, ruff's target (so lint refuses newer syntax) and
+    the Pythons ``make test-pythons`` runs the suite on all start at the same version."""
+    project = PYPROJECT["project"]
+    assert project["requires-python"] == ">=3.10"
+    prefix = "Programming Language :: Python :: 3."
+    minors = sorted(
+        int(c.removeprefix(prefix)) for c in project["classifiers"] if c.startswith(prefix)
+    )
+    assert minors == [10, 11, 12, 13]
+    assert PYPROJECT["tool"]["ruff"]["target-version"] == "py310"
+    (line,) = [
+        line
+        for line in (ROOT / "Makefile").read_text().splitlines()
+        if line.startswith("TEST_PYTHONS ")
+    ]
+    assert line.split("?=")[1].split() == ["3.10", "3.12"]
 
 
 def test_license_classifiers_citation_and_py_typed():
