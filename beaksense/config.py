@@ -1333,7 +1333,7 @@ def parse_toml(text: str, source: str, error: type[Exception] = ConfigError) -> 
         (or ``error``) Not TOML, or nested so deeply (``a = [[[[...]]]]``, thousands of
         levels) that the parser's recursion gives up.
     """
-    import tomllib  # only to read TOML: not needed to write a log
+    from beaksense.compat import tomllib  # only to read TOML: not needed to write a log
 
     try:
         return tomllib.loads(text)

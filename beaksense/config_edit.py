@@ -18,10 +18,10 @@ import os
 import re
 import stat
 import tempfile
-import tomllib
 from collections.abc import Mapping
 from pathlib import Path
 
+from beaksense.compat import tomllib
 from beaksense.config import TOML_TOO_DEEP, SensorConfig, config_from_mapping
 from beaksense.errors import ConfigError
 

@@ -105,3 +105,36 @@ def test_the_layer_check_catches_an_upward_import(monkeypatch):
     assert any("beaksense.model.statics (model) imports beaksense.estimation" in v for v in found)
     assert any(v.startswith("beaksense.io.formats (io) imports beaksense.runner") for v in found)
     assert any(v.startswith("import cycle") for v in found)
+
+
+def _import_time_imports(node: ast.AST):
+    """The import statements that run when the module is imported: everything outside
+    function bodies (class bodies and top-level if/try blocks run)."""
+    for child in ast.iter_child_nodes(node):
+        if isinstance(child, (ast.FunctionDef, ast.AsyncFunctionDef, ast.Lambda)):
+            continue
+        if isinstance(child, (ast.Import, ast.ImportFrom)):
+            yield child
+        yield from _import_time_imports(child)
+
+
+def test_no_module_imports_scipy_when_it_is_imported():
+    """SciPy is imported inside the functions that need it (design tables on a cache miss,
+    array twins, the simulator's solvers), never at import time: importing the package's
+    modules costs no SciPy."""
+    offenders = set()
+    for path in sorted(PACKAGE_DIR.rglob("*.py")):
+        for imp in _import_time_imports(ast.parse(path.read_text(encoding="utf-8"))):
+            names = [a.name for a in imp.names] if isinstance(imp, ast.Import) else [imp.module]
+            if any((n or "").split(".")[0] == "scipy" for n in names):
+                offenders.add(module_name(path))
+    assert not offenders, sorted(offenders)
+
+
+def test_the_import_time_scan_sees_class_bodies_and_skips_functions():
+    tree = ast.parse(
+        "import os\nclass A:\n    from scipy import signal\n"
+        "def f():\n    import scipy\ntry:\n    import scipy.linalg\nexcept ImportError:\n    pass\n"
+    )
+    found = [ast.unparse(i) for i in _import_time_imports(tree)]
+    assert found == ["import os", "from scipy import signal", "import scipy.linalg"]

@@ -6,7 +6,8 @@ suite (``tests/test_import_boundaries.py``) fails on any violation it reports.
 
 Layers, lowest first — a module may import only its own layer and the ones its layer lists:
 
-    base         errors, worksize, config, config_edit, recording, extras (optional dependencies)
+    base         compat, errors, worksize, config, config_edit, recording, extras (optional
+                 dependencies), cache (results kept on disk)
     model        beam statics, contact modes, free-motion model
     estimation   kernels and the pipeline (lowpass, conditioning, contact, impact, pipeline)
     sim          the FE simulator
@@ -38,12 +39,14 @@ PACKAGE_DIR = Path(__file__).resolve().parent.parent / "beaksense"
 LAYERS: dict[str, tuple[tuple[str, ...], tuple[str, ...]]] = {
     "base": (
         (
+            "beaksense.compat",
             "beaksense.errors",
             "beaksense.worksize",
             "beaksense.config",
             "beaksense.config_edit",
             "beaksense.recording",
             "beaksense.extras",
+            "beaksense.cache",
         ),
         (),
     ),
