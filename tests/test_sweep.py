@@ -12,14 +12,16 @@ from click.testing import CliRunner
 
 from beaksense.cli.main import cli
 from beaksense.design.sweep import (
+    BATCHES_PER_WORKER,
     SweepTask,
+    batches,
     load_spec,
     parts_dir,
     rows_equal,
     run_sweep,
     spec_from_mapping,
 )
-from beaksense.errors import ConfigError
+from beaksense.errors import ConfigError, UsageError
 
 SPEC = {
     "sweep": {"contact_points_mm": [120, 240], "seeds": 1, "noise": "typical"},
@@ -33,6 +35,20 @@ SPEC = {
 def fake_task(task: SweepTask) -> dict:
     """A fast deterministic stand-in for the FE task."""
     return {"key": task.key, "design": task.design, "value": task.contact_point_m + task.seed}
+
+
+def test_a_scheduler_that_times_out_is_a_usage_error(tmp_path, monkeypatch):
+    """Dask reports a connection that times out with its own TimeoutError (asyncio's, which
+    is not the built-in one on Python 3.10): the sweep names the scheduler, no traceback."""
+    distributed = pytest.importorskip("distributed")
+
+    def times_out(address, timeout):
+        raise distributed.TimeoutError(f"timed out after {timeout}")
+
+    monkeypatch.setattr(distributed, "Client", times_out)
+    spec = spec_from_mapping({**SPEC, "design": SPEC["design"][:1]})
+    with pytest.raises(UsageError, match=r"--scheduler tcp://127\.0\.0\.1:1: cannot connect"):
+        run_sweep(spec, tmp_path / "s.parquet", scheduler="tcp://127.0.0.1:1", task_fn=fake_task)
 
 
 def test_rows_are_identical_serial_and_on_a_local_dask_cluster(tmp_path):
@@ -54,6 +70,35 @@ def test_rows_are_identical_serial_and_on_a_local_dask_cluster(tmp_path):
     )
     moved = run_sweep(other, tmp_path / "other.parquet", serial=True)
     assert moved.rows[0]["estimate_point_m"] != serial.rows[0]["estimate_point_m"]
+
+
+@pytest.mark.parametrize(("n_tasks", "n_workers"), [(1, 2), (7, 1), (12, 2), (200, 2), (9, 3)])
+def test_batches_cut_the_tasks_in_order_into_near_equal_runs(n_tasks, n_workers):
+    spec = spec_from_mapping(
+        {**SPEC, "sweep": {**SPEC["sweep"], "seeds": n_tasks}, "design": SPEC["design"][:1]}
+    )
+    tasks = spec.tasks()[:n_tasks]
+    got = batches(tasks, n_workers)
+    assert [t for b in got for t in b] == tasks  # every task once, in order
+    assert len(got) == min(n_tasks, BATCHES_PER_WORKER * n_workers)
+    sizes = [len(b) for b in got]
+    assert max(sizes) - min(sizes) <= 1 and min(sizes) >= 1
+
+
+def test_batched_rows_on_two_workers_equal_the_serial_ones(tmp_path):
+    pytest.importorskip("distributed")
+    spec = spec_from_mapping({**SPEC, "sweep": {**SPEC["sweep"], "seeds": 9}})  # 36 tasks
+    serial = run_sweep(spec, tmp_path / "serial.parquet", serial=True, task_fn=fake_task)
+    done = []
+    dask = run_sweep(
+        spec,
+        tmp_path / "dask.parquet",
+        workers=2,
+        task_fn=fake_task,
+        on_result=lambda n, total: done.append(n),
+    )
+    assert dask.rows == serial.rows and len(dask.rows) == 36
+    assert done == list(range(37))  # the progress counts every task, not every batch
 
 
 def flaky_factory(directory: Path, fail_times: int):

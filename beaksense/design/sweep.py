@@ -28,6 +28,12 @@ the first contact). A task depends on nothing but its inputs, so the rows
 are the same whichever machine runs it: serially, on a local Dask cluster or on a remote
 one (``scheduler`` = its address).
 
+On Dask the tasks go out in batches (:data:`BATCHES_PER_WORKER` per worker, in task
+order): a batch runs its tasks one after the other in a worker, so the scheduler's
+per-future cost (tens of milliseconds with serialisation and the round trip) is paid per
+batch, not per task, and a sweep of short tasks gains from its workers. A batch lost as
+a whole (a worker that dies) sends its tasks out again one by one.
+
 Robustness: a task that raises is retried (``retries`` times) and, if it still fails,
 reported as a row with ``status = "failed"`` and the error, never fatal. Finished rows are
 written in small Parquet part files next to the output as they arrive
@@ -51,6 +57,8 @@ from beaksense.worksize import MAX_SWEEP_TASKS, check_work_size
 
 #: Rows per part file written while the sweep runs.
 PART_ROWS = 8
+#: Batches per Dask worker: several, so that a slow batch does not hold the others up.
+BATCHES_PER_WORKER = 4
 #: An event detected more than this before the first contact is a false alarm [s].
 FALSE_ALARM_MARGIN_S = 0.02
 
@@ -452,6 +460,27 @@ def _run_serial(
             yield task, None, errors, last
 
 
+def run_batch(
+    tasks: list[SweepTask], fn: Callable[[SweepTask], dict], retries: int
+) -> list[tuple[SweepTask, dict | None, int, str | None]]:
+    """Run ``tasks`` one after the other, each with its retries, as :func:`_run_serial` does
+    (the body of one Dask batch)."""
+    return list(_run_serial(tasks, fn, retries))
+
+
+def batches(tasks: list[SweepTask], n_workers: int) -> list[list[SweepTask]]:
+    """``tasks`` cut into :data:`BATCHES_PER_WORKER` × ``n_workers`` batches of consecutive
+    tasks (fewer if there are fewer tasks), their sizes differing by one at most."""
+    n = max(1, min(len(tasks), BATCHES_PER_WORKER * max(1, n_workers)))
+    size, extra = divmod(len(tasks), n)
+    out, start = [], 0
+    for i in range(n):
+        stop = start + size + (1 if i < extra else 0)
+        out.append(tasks[start:stop])
+        start = stop
+    return [b for b in out if b]
+
+
 def _run_dask(
     tasks: list[SweepTask],
     fn: Callable[[SweepTask], dict],
@@ -476,27 +505,37 @@ def _run_dask(
     else:
         try:
             client = Client(scheduler, timeout="20s")
-        except (OSError, TimeoutError) as exc:
+        except (OSError, TimeoutError, distributed.TimeoutError) as exc:  # asyncio's on 3.10
             raise UsageError(f"--scheduler {scheduler}: cannot connect ({exc})") from None
     try:
-        by_key = {f"beaksense-{t.key}": t for t in tasks}
-        errors = dict.fromkeys((t.key for t in tasks), 0)
-        futures = [client.submit(fn, t, key=f"beaksense-{t.key}", pure=False) for t in tasks]
+        n_workers = max(1, sum(client.nthreads().values()))
+        by_key: dict[str, tuple[list[SweepTask], int]] = {}
+        futures = []
+        for i, batch in enumerate(batches(tasks, n_workers)):
+            key = f"beaksense-batch-{i}-{batch[0].key}"
+            by_key[key] = (batch, 0)
+            futures.append(client.submit(run_batch, batch, fn, retries, key=key, pure=False))
         pool = as_completed(futures)
         for future in pool:
-            task = by_key[future.key]
-            key = task.key
+            batch, lost = by_key.pop(future.key)
             if future.status == "finished":
-                yield task, future.result(), errors[key], None
+                for task, row, errors, error in future.result():
+                    yield task, row, errors + lost, error
                 continue
-            errors[key] += 1
+            # the batch as a whole was lost (its worker died): each task again on its own,
+            # counting the loss as one failed attempt
             exc = future.exception()
-            if errors[key] <= retries:
-                retry_key = f"beaksense-{key}-retry{errors[key]}"
-                by_key[retry_key] = task
-                pool.add(client.submit(fn, task, key=retry_key, pure=False))
-                continue
-            yield task, None, errors[key], _error_text(exc)
+            for task in batch:
+                if lost + 1 <= retries:
+                    key = f"beaksense-{task.key}-retry{lost + 1}"
+                    by_key[key] = ([task], lost + 1)
+                    pool.add(
+                        client.submit(
+                            run_batch, [task], fn, retries - lost - 1, key=key, pure=False
+                        )
+                    )
+                else:
+                    yield task, None, lost + 1, _error_text(exc)
     finally:
         client.close()
         if cluster is not None:
