@@ -467,20 +467,34 @@ def test_pipeline_detects_within_four_samples_of_first_contact(runs):
     assert min(delays) >= 0 and max(delays) <= 4
 
 
-def test_pipeline_gives_no_false_alarm_in_random_free_motion():
-    """6 × 30 s of FE free motion (moves up to 2 rad/s, rests, attitude changes over ±30°)
-    read with 5 noise seeds each (15 min of noisy samples): no event at all."""
+def _events_in_random_free_motion(n_sequences: int, n_seeds: int) -> list:
+    """Events in ``n_sequences`` × 30 s of FE free motion (moves up to 1 or 2 rad/s, rests,
+    attitude changes over ±30°), each read with ``n_seeds`` typical-noise seeds."""
     from beaksense.sim.sequences import SequenceParams, simulate_free_sequence
 
     model = BeakModel(CFG, SimulationParams(n_elements=30))
     events = []
-    for i in range(6):
+    for i in range(n_sequences):
         params = SequenceParams(attitude_max_rate_rad_s=2.0 if i % 2 else 1.0)
         seq = simulate_free_sequence(CFG, 400 + i, params, model=model)
-        for s in range(5):
+        for s in range(n_seeds):
             sensors = sensor_model_from_options(dict(NOISE_PRESETS["typical"], seed=900 + s))
             res = pl.run_batch(CFG, seq.recording(CFG, sensors))
             events += [(i, s, e.impact_time_s) for e in res.events]
+    return events
+
+
+def test_pipeline_gives_no_false_alarm_in_a_minute_of_random_free_motion():
+    """2 × 30 s of FE free motion (one slow, one fast), one noise seed: no event at all
+    (the quarter-hour run is the next test, in ``make validate``)."""
+    events = _events_in_random_free_motion(2, 1)
+    assert not events, events
+
+
+def test_pipeline_gives_no_false_alarm_in_random_free_motion():
+    """6 × 30 s of FE free motion read with 5 noise seeds each (15 min of noisy samples):
+    no event at all."""
+    events = _events_in_random_free_motion(6, 5)
     assert not events, events
 
 

@@ -458,7 +458,7 @@ class FrequencyEstimator:
         import numpy as np
 
         from beaksense.model.modes import (
-            contact_mode_roots,
+            contact_root_table,
             first_mode_range,
             frequency_scale_rad_s,
         )
@@ -479,8 +479,12 @@ class FrequencyEstimator:
         lam_lo = x2 / L
         _, _, lam_peak = first_mode_range(cfg, lam_lo, 1.0)
         scale = frequency_scale_rad_s(cfg) * s.model_frequency_factor
-        lams = np.union1d(np.linspace(lam_lo, 1.0, s.table_points), [lam_peak])
-        w1 = np.array([contact_mode_roots(float(r), 1)[0] ** 2 * scale for r in lams])
+        # (np.union1d would do, but its np.unique imports numpy.ma: 60 ms of start-up)
+        lams = np.linspace(lam_lo, 1.0, s.table_points)
+        i = int(np.searchsorted(lams, lam_peak))
+        if not (i < lams.size and lams[i] == lam_peak):
+            lams = np.insert(lams, i, lam_peak)
+        w1 = np.array([r**2 * scale for r in contact_root_table(lams, 1)[:, 0]])
         k = int(np.searchsorted(lams, lam_peak))
         up_w, up_x = w1[: k + 1], lams[: k + 1] * L
         down_w, down_x = w1[k:][::-1], lams[k:][::-1] * L

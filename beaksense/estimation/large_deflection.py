@@ -52,15 +52,14 @@ Checks that come with the table:
 from __future__ import annotations
 
 import functools
-import hashlib
 import math
-import os
+from collections.abc import Mapping
 from dataclasses import dataclass
-from pathlib import Path
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from beaksense.cache import cache_directory, cache_key, cached
 from beaksense.config import SensorConfig
 from beaksense.model.elastica import ElasticaBeam, ElasticaSolution
 
@@ -696,9 +695,9 @@ def build_table(cfg: SensorConfig) -> LargeDeflectionTable:
     )
 
 
-def _cache_key(cfg: SensorConfig) -> str:
-    params = (
-        TABLE_VERSION,
+def _cache_inputs(cfg: SensorConfig) -> tuple[float | int, ...]:
+    """Everything the table of ``cfg`` depends on (its key in :mod:`beaksense.cache`)."""
+    return (
         cfg.length_m,
         cfg.gauges.x2_m,
         cfg.flexural_rigidity_nm2,
@@ -712,51 +711,39 @@ def _cache_key(cfg: SensorConfig) -> str:
         POINT_MARGIN_HIGH_M,
         MAX_DEFLECTION,
     )
-    return hashlib.sha256(repr(params).encode()).hexdigest()[:16]
 
 
-def cache_directory() -> Path:
-    """Where built tables are kept: ``$BEAKSENSE_CACHE_DIR``, else ``~/.cache/beaksense``."""
-    env = os.environ.get("BEAKSENSE_CACHE_DIR")
-    return Path(env) if env else Path.home() / ".cache" / "beaksense"
+def _cache_key(cfg: SensorConfig) -> str:
+    return cache_key(_CACHE_NAME, TABLE_VERSION, _cache_inputs(cfg))
 
 
 #: Tables in memory, by :func:`_cache_key` (configurations differing only in keys the table
 #: does not depend on share one).
 _TABLES: dict[str, LargeDeflectionTable] = {}
 
+#: The table's name in the disk cache.
+_CACHE_NAME = "large-deflection"
+
 
 def large_deflection_table(cfg: SensorConfig) -> LargeDeflectionTable:
     """The table of ``cfg``: built once, then kept in memory and in :func:`cache_directory`
-    (an unreadable or unwritable cache only costs the rebuild)."""
+    (an unreadable, corrupt or unwritable cache only costs the rebuild)."""
     key = _cache_key(cfg)
     table = _TABLES.get(key)
     if table is None:
-        table = _TABLES[key] = _load_or_build(cfg, key)
+        table = _TABLES[key] = cached(
+            _CACHE_NAME,
+            TABLE_VERSION,
+            _cache_inputs(cfg),
+            lambda: _to_arrays(build_table(cfg)),
+            _from_arrays,
+        )
     return table
 
 
 def clear_memory_cache() -> None:
     """Forget the tables kept in memory (the disk cache stays)."""
     _TABLES.clear()
-
-
-def _load_or_build(cfg: SensorConfig, key: str) -> LargeDeflectionTable:
-    path = cache_directory() / f"large-deflection-{key}.npz"
-    try:
-        with np.load(path, allow_pickle=False) as z:
-            return _from_arrays(dict(z))
-    except (OSError, KeyError, ValueError):
-        pass
-    table = build_table(cfg)
-    try:
-        path.parent.mkdir(parents=True, exist_ok=True)
-        tmp = path.with_suffix(f".{os.getpid()}.tmp.npz")
-        np.savez(tmp, **_to_arrays(table))
-        os.replace(tmp, path)
-    except OSError:
-        pass
-    return table
 
 
 _FLOATS = (
@@ -783,7 +770,7 @@ def _to_arrays(t: LargeDeflectionTable) -> dict[str, NDArray[np.float64]]:
     return out
 
 
-def _from_arrays(z: dict[str, NDArray[np.float64]]) -> LargeDeflectionTable:
+def _from_arrays(z: Mapping[str, NDArray[np.float64]]) -> LargeDeflectionTable:
     return LargeDeflectionTable(
         **{k: float(z[k]) for k in _FLOATS},
         nu=int(z["nu"]),

@@ -8,6 +8,9 @@ input held at its new value u_k over (t_{k−1}, t_k] is
 i.e. ``lfilter(b=[1 − a], a=[1, −a])``. It has unit DC gain, no added sample of delay and
 is stable for every ωc T > 0. The filter starts at steady state on its first input
 (y_0 = u_0), so a recording that begins at rest produces no start-up transient.
+
+The array twins import ``scipy.signal`` on their first call: the streaming filters (and a
+small ``beaksense estimate``) never need it, and SciPy is a large import.
 """
 
 from __future__ import annotations
@@ -16,7 +19,6 @@ import math
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-from scipy import signal
 
 from beaksense.errors import ModelError
 
@@ -54,7 +56,9 @@ def lowpass_batch(
         return x.copy()
     b0, a = lowpass_coefficients(cutoff_rad_s, sample_period_s)
     start = float(x[0]) if initial is None else float(initial)
-    y, _ = signal.lfilter([b0], [1.0, -a], x, zi=[a * start])
+    from scipy.signal import lfilter  # the array twin only (start-up: module doc)
+
+    y, _ = lfilter([b0], [1.0, -a], x, zi=[a * start])
     return y
 
 
@@ -140,13 +144,15 @@ class SignalFilters:
         if gamma1.size == 0:
             return gamma1, gamma2, theta_u, theta_l
         b, a = self._num, self._den
-        y1 = signal.lfilter(b, a, gamma1, zi=np.array([self.a * self.y1]))[0]
-        y2 = signal.lfilter(b, a, gamma2, zi=np.array([self.a * self.y2]))[0]
-        yth = signal.lfilter(b, a, theta_u, zi=np.array([self.a * self.yth]))[0]
+        from scipy.signal import lfilter  # the array twin only (start-up: module doc)
+
+        y1 = lfilter(b, a, gamma1, zi=np.array([self.a * self.y1]))[0]
+        y2 = lfilter(b, a, gamma2, zi=np.array([self.a * self.y2]))[0]
+        yth = lfilter(b, a, theta_u, zi=np.array([self.a * self.yth]))[0]
         if self.al == 0.0 or (theta_l[0] == self.yl and (theta_l == self.yl).all()):
             yl = theta_l
         else:
             zl = np.array([self.al * self.yl])
-            yl = signal.lfilter(self._num_l, self._den_l, theta_l, zi=zl)[0]
+            yl = lfilter(self._num_l, self._den_l, theta_l, zi=zl)[0]
         self.y1, self.y2, self.yth, self.yl = (float(v[-1]) for v in (y1, y2, yth, yl))
         return y1, y2, yth, yl

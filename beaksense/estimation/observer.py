@@ -29,7 +29,9 @@ gauges' own signal-to-noise ratio for a lasting contact: the steady per-sample S
 M y₀ in S equals that of y₀ in σ_g² alone (``tests/test_observer.py``).
 
 :class:`FreeMotionObserver` steps with plain floats (the streaming core); its constants
-come from NumPy and SciPy once per configuration (cached).
+come from NumPy and SciPy once per configuration, the SciPy parts (the discretisation, the
+Riccati equation) once per set of inputs, then read from the disk cache
+(:mod:`beaksense.cache`).
 """
 
 from __future__ import annotations
@@ -41,12 +43,21 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from beaksense.cache import cached, float_array
 from beaksense.config import SensorConfig
 from beaksense.errors import ModelError
-from beaksense.model.free_motion import ServoModel, free_motion_model, free_motion_system
+from beaksense.model.free_motion import (
+    ServoModel,
+    discretise_foh,
+    free_motion_model,
+    free_motion_system,
+)
+
+#: Format version of the cached Riccati solution (bump it when its computation changes).
+_CACHE_VERSION = 1
 
 #: Gauge noise [N·m] the observer is designed for when ``gauge_noise_std_nm`` is 0.
-DESIGN_GAUGE_NOISE_NM = 2e-4
+NOMINAL_GAUGE_NOISE_NM = 2e-4
 
 
 @dataclass(frozen=True)
@@ -106,14 +117,12 @@ def observer_design(cfg: SensorConfig) -> ObserverDesign:
     ModelError
         The Riccati equation has no stabilising solution (a degenerate model).
     """
-    from scipy import linalg, signal
-
     T = cfg.estimator.sample_period_s
     A, B, C, D = free_motion_system(cfg)
-    Phi, Gam, Cd, Dd, _ = signal.cont2discrete((A, B, C, D), T, method="foh")
+    Phi, Gam, Cd, Dd = discretise_foh(A, B, C, D, T)
     n = Phi.shape[0]
     su = input_noise_rad(cfg)
-    sg = cfg.estimator.gauge_noise_std_nm or DESIGN_GAUGE_NOISE_NM
+    sg = cfg.estimator.gauge_noise_std_nm or NOMINAL_GAUGE_NOISE_NM
     # two white input noises: the encoder's quantisation on θt, the IMU's on θt and θl
     q = cfg.calibration.rad_per_count / math.sqrt(12.0)
     si = cfg.estimator.imu_noise_std_rad
@@ -123,10 +132,7 @@ def observer_design(cfg: SensorConfig) -> ObserverDesign:
     Q = G @ G.T
     R = Du @ Du.T + sg * sg * np.eye(2)
     Sx = -(G @ Du.T)
-    try:
-        P = linalg.solve_discrete_are(Phi.T, H.T, Q + 1e-30 * np.eye(n), R, s=Sx)
-    except (np.linalg.LinAlgError, ValueError) as exc:
-        raise ModelError(f"the free-motion observer has no steady state: {exc}") from None
+    P = _riccati(Phi.T, H.T, Q + 1e-30 * np.eye(n), R, Sx)
     S = H @ P @ H.T + R
     K_res = (Phi @ P @ H.T + Sx) @ np.linalg.inv(S)
     # on the model's own state (prediction + noise response) the correction is −K_res ν
@@ -153,6 +159,35 @@ def observer_design(cfg: SensorConfig) -> ObserverDesign:
         input_noise_rad=su,
         gauge_noise_nm=float(sg),
     )
+
+
+def _riccati(
+    a: NDArray[np.float64],
+    b: NDArray[np.float64],
+    q: NDArray[np.float64],
+    r: NDArray[np.float64],
+    s: NDArray[np.float64],
+) -> NDArray[np.float64]:
+    """The stabilising solution of the discrete algebraic Riccati equation
+    (``scipy.linalg.solve_discrete_are(a, b, q, r, s=s)``), computed once per set of
+    matrices and then read from the disk cache.
+
+    Raises
+    ------
+    ModelError
+        There is none (a degenerate model; nothing is cached).
+    """
+
+    def build() -> dict[str, NDArray[np.float64]]:
+        from scipy import linalg
+
+        try:
+            return {"p": linalg.solve_discrete_are(a, b, q, r, s=s)}
+        except (np.linalg.LinAlgError, ValueError) as exc:
+            raise ModelError(f"the free-motion observer has no steady state: {exc}") from None
+
+    inputs = (a, b, q, r, s)
+    return cached("riccati", _CACHE_VERSION, inputs, build, lambda z: float_array(z["p"], a.shape))
 
 
 class FreeMotionObserver:
@@ -297,7 +332,7 @@ class FreeMotionObserver:
 
 
 __all__ = [
-    "DESIGN_GAUGE_NOISE_NM",
+    "NOMINAL_GAUGE_NOISE_NM",
     "FreeMotionObserver",
     "ObserverDesign",
     "input_noise_rad",

@@ -368,6 +368,17 @@ class ContactTracker:
         ep, eq = wp - inv_x2, wq + inv_x2  # w_m − w_s
         return modal_n + beta * d, wp - beta * ep, wq - beta * eq  # (1 − β) w_m + β w_s
 
+    def moments(
+        self, gamma1_nm: float, gamma2_nm: float, theta_u_rad: float
+    ) -> tuple[float, float, float]:
+        """The gravity-free moments (M1, M2) [N·m] of Γ1, Γ2 (offsets removed) at θu, and
+        ρ g cos θc [N/m] (module docstring, "Loads")."""
+        s = self.settings
+        kei = s.gravity_per_length_n_m * math.cos(
+            theta_u_rad + s.servo_compliance_rad_per_nm * gamma1_nm
+        )
+        return gamma1_nm + kei * self._half_l2, gamma2_nm + kei * self._half_r2, kei
+
     def step(
         self,
         gamma1_nm: float,
@@ -396,11 +407,7 @@ class ContactTracker:
             σ_b² (p² + q²) to σ_F².
         """
         s = self.settings
-        kei = s.gravity_per_length_n_m * math.cos(
-            theta_u_rad + s.servo_compliance_rad_per_nm * gamma1_nm
-        )
-        m1 = gamma1_nm + kei * self._half_l2
-        m2 = gamma2_nm + kei * self._half_r2
+        m1, m2, kei = self.moments(gamma1_nm, gamma2_nm, theta_u_rad)
         x2 = s.x2_m
         force = (m1 - m2) / x2  # (eq. 11)
         if input_ok:

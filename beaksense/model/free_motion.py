@@ -51,6 +51,11 @@ would read as accelerations. The output position x only changes the output row (
 The streaming predictor steps it with plain floats; the batch predictor applies the
 equivalent transfer functions with ``scipy.signal.lfilter``. Each free-motion segment
 starts at static equilibrium for its first sample.
+
+The model's SciPy results (the modal integrals, the discretisation, the transfer
+functions) are computed once per set of inputs and then read from the disk cache
+(:mod:`beaksense.cache`), so building a streaming pipeline does not import SciPy; the
+array twins import ``scipy.signal`` on their first call.
 """
 
 from __future__ import annotations
@@ -58,12 +63,13 @@ from __future__ import annotations
 import dataclasses
 import functools
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy import integrate, signal
 
+from beaksense.cache import cached, float_array
 from beaksense.config import SensorConfig
 from beaksense.errors import ModelError
 from beaksense.model.modes import free_cantilever_roots
@@ -152,19 +158,7 @@ class FreeMotionModel:
             )
         rho = cfg.linear_density_kg_m
         root = float(free_cantilever_roots(1)[0])
-        norm = 1.0 / math.sqrt(rho * L)  # mass normalisation: ∫ρ (norm φ)² = 1
-
-        def phi(s: float) -> float:
-            return norm * float(cantilever_mode_shape(s, L, root))
-
-        def arm(x0: float) -> float:  # R₁(x0) = ρ∫ (s − x0) φ₁ ds, with R₁(0) = P₁
-            return (
-                rho * integrate.quad(lambda s: (s - x0) * phi(s), x0, L, epsabs=0, epsrel=1e-12)[0]
-            )
-
-        p1 = arm(0.0)
-        r1 = p1 if x == 0.0 else arm(x)
-        g1 = rho * integrate.quad(phi, 0.0, L, epsabs=0, epsrel=1e-12)[0]
+        p1, r1, g1 = _mode_integrals(L, rho, x)
         omega1 = root**2 * math.sqrt(cfg.flexural_rigidity_nm2 / rho) / L**2
         return cls(
             rigid_inertia_kg_m2=rho * (L - x) ** 3 / 3.0 + x * rho * (L - x) ** 2 / 2.0,
@@ -215,9 +209,71 @@ class FreeMotionModel:
 
     def discrete_state_space(self, sample_period_s: float) -> tuple[NDArray[np.float64], ...]:
         """Exact first-order-hold discretisation (Φ, Γ, C, D) for period ``sample_period_s``."""
-        A, B, C, D = self.continuous_state_space()
+        return discretise_foh(*self.continuous_state_space(), sample_period_s)
+
+
+#: Format version of the cached results of this module (bump it when their computation
+#: changes; :mod:`beaksense.cache`).
+_CACHE_VERSION = 1
+
+
+def _mode_integrals(length_m: float, density_kg_m: float, position_m: float) -> tuple[float, ...]:
+    """(P₁, R₁(x), G₁) of the first mass-normalised cantilever mode of a uniform beam of
+    length L and density ρ, with x = ``position_m`` (quadrature; cached on disk)."""
+
+    def build() -> dict[str, NDArray[np.float64]]:
+        from scipy import integrate
+
+        L, rho, x = length_m, density_kg_m, position_m
+        root = float(free_cantilever_roots(1)[0])
+        norm = 1.0 / math.sqrt(rho * L)  # mass normalisation: ∫ρ (norm φ)² = 1
+
+        def phi(s: float) -> float:
+            return norm * float(cantilever_mode_shape(s, L, root))
+
+        def arm(x0: float) -> float:  # R₁(x0) = ρ∫ (s − x0) φ₁ ds, with R₁(0) = P₁
+            return (
+                rho * integrate.quad(lambda s: (s - x0) * phi(s), x0, L, epsabs=0, epsrel=1e-12)[0]
+            )
+
+        p1 = arm(0.0)
+        r1 = p1 if x == 0.0 else arm(x)
+        g1 = rho * integrate.quad(phi, 0.0, L, epsabs=0, epsrel=1e-12)[0]
+        return {"integrals": np.array([p1, r1, g1])}
+
+    def decode(z: Mapping[str, NDArray[np.float64]]) -> tuple[float, ...]:
+        return tuple(float_array(z["integrals"], (3,)).tolist())
+
+    inputs = (float(length_m), float(density_kg_m), float(position_m))
+    return cached("free-mode-integrals", _CACHE_VERSION, inputs, build, decode)
+
+
+def discretise_foh(
+    A: NDArray[np.float64],
+    B: NDArray[np.float64],
+    C: NDArray[np.float64],
+    D: NDArray[np.float64],
+    sample_period_s: float,
+) -> tuple[NDArray[np.float64], ...]:
+    """(Φ, Γ, C_d, D_d): the exact first-order-hold discretisation of the continuous system
+    (A, B, C, D) for period ``sample_period_s`` [s] (``scipy.signal.cont2discrete``,
+    ``method="foh"``), computed once per system and then read from the disk cache."""
+    A, B, C, D = (np.asarray(m, dtype=float) for m in (A, B, C, D))
+    n, m = B.shape
+    shapes = ((n, n), (n, m), (C.shape[0], n), (C.shape[0], m))
+
+    def build() -> dict[str, NDArray[np.float64]]:
+        from scipy import signal
+
         Phi, Gam, Cd, Dd, _ = signal.cont2discrete((A, B, C, D), sample_period_s, method="foh")
-        return Phi, Gam, Cd, Dd
+        return {"phi": Phi, "gamma": Gam, "c": Cd, "d": Dd}
+
+    def decode(z: Mapping[str, NDArray[np.float64]]) -> tuple[NDArray[np.float64], ...]:
+        names = ("phi", "gamma", "c", "d")
+        return tuple(float_array(z[k], s) for k, s in zip(names, shapes, strict=True))
+
+    inputs = (A, B, C, D, float(sample_period_s))
+    return cached("foh-discretisation", _CACHE_VERSION, inputs, build, decode)
 
 
 @dataclass(frozen=True)
@@ -377,13 +433,28 @@ def transfer_functions(
     model: FreeMotionModel, sample_period_s: float
 ) -> tuple[tuple[NDArray[np.float64], NDArray[np.float64]], ...]:
     """Discrete transfer functions (b, a) from θu and from g cos θu to Γ^p at the model's
-    output position (Γ1^p at the clamp)."""
+    output position (Γ1^p at the clamp); ``scipy.signal.ss2tf`` once per discrete model,
+    then read from the disk cache."""
     Phi, Gam, C, D = model.discrete_state_space(sample_period_s)
-    out = []
-    for k in range(2):
-        b, a = signal.ss2tf(Phi, Gam[:, k : k + 1], C, D[:, k : k + 1])
-        out.append((np.asarray(b[0], dtype=float), np.asarray(a, dtype=float)))
-    return tuple(out)
+    n = Phi.shape[0]
+
+    def build() -> dict[str, NDArray[np.float64]]:
+        from scipy import signal
+
+        out = {}
+        for k in range(2):
+            b, a = signal.ss2tf(Phi, Gam[:, k : k + 1], C, D[:, k : k + 1])
+            out[f"b{k}"] = np.asarray(b[0], dtype=float)
+            out[f"a{k}"] = np.asarray(a, dtype=float)
+        return out
+
+    def decode(z: Mapping[str, NDArray[np.float64]]) -> tuple:
+        return tuple(
+            (float_array(z[f"b{k}"], (n + 1,)), float_array(z[f"a{k}"], (n + 1,))) for k in range(2)
+        )
+
+    inputs = (Phi, Gam, C, D)
+    return cached("free-motion-transfer-functions", _CACHE_VERSION, inputs, build, decode)
 
 
 class FreeMotionPredictor:
@@ -491,8 +562,10 @@ class FreeMotionPredictor:
         ug -= self.ug0
         zi = np.array((self.z0, self.z1, self.z2, self.z3))
         bt, bg, a = self._arrays
-        pt, zt = signal.lfilter(bt, a, theta - self.theta0_rad, zi=zi)
-        pg, zg = signal.lfilter(bg, a, ug, zi=np.zeros(4))
+        from scipy.signal import lfilter  # the array twin only (start-up: module doc)
+
+        pt, zt = lfilter(bt, a, theta - self.theta0_rad, zi=zi)
+        pg, zg = lfilter(bg, a, ug, zi=np.zeros(4))
         self.z0, self.z1, self.z2, self.z3 = (float(v) for v in zt + zg)
         pt += pg
         pt += self.static_nm
@@ -543,8 +616,10 @@ class FreeMotionBlock:
         self.ug = np.cos(self.theta)
         self.ug *= predictor.gravity_m_s2
         bt, bg, a = predictor._arrays
-        self.y = signal.lfilter(bt, a, self.theta)
-        self.y += signal.lfilter(bg, a, self.ug)  # Y = H_t θu + H_g g cos θu
+        from scipy.signal import lfilter  # the array twin only (start-up: module doc)
+
+        self.y = lfilter(bt, a, self.theta)
+        self.y += lfilter(bg, a, self.ug)  # Y = H_t θu + H_g g cos θu
         self.gamma1_less_y = None if gamma1_nm is None else np.subtract(gamma1_nm, self.y)
         self._window = np.empty(12)  # the last four θ, g cos θ, Y before a segment
 
@@ -627,14 +702,16 @@ def _segment_basis(
     b_theta: tuple[float, ...], b_gravity: tuple[float, ...], a_den: tuple[float, ...], n: int
 ) -> NDArray[np.float64]:
     """Columns S_t, S_g, 1, ZI(e_0..e_3) over n samples (see :class:`FreeMotionBlock`)."""
+    from scipy.signal import lfilter  # the array twin only (start-up: module doc)
+
     out = np.empty((n, 7))
     ones = np.ones(n)
-    out[:, 0] = signal.lfilter(b_theta, a_den, ones)
-    out[:, 1] = signal.lfilter(b_gravity, a_den, ones)
+    out[:, 0] = lfilter(b_theta, a_den, ones)
+    out[:, 1] = lfilter(b_gravity, a_den, ones)
     out[:, 2] = 1.0
     zeros = np.zeros(n)
     for i in range(4):
-        out[:, 3 + i] = signal.lfilter(b_theta, a_den, zeros, zi=np.eye(4)[i])[0]
+        out[:, 3 + i] = lfilter(b_theta, a_den, zeros, zi=np.eye(4)[i])[0]
     out.flags.writeable = False
     return out
 

@@ -33,13 +33,20 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from beaksense.cache import cached, float_array
 from beaksense.config import SensorConfig
 from beaksense.errors import ModelError
 
 if TYPE_CHECKING:
+    from collections.abc import Mapping
+
     from numpy.typing import ArrayLike, NDArray
 
 _SCAN_POINTS = 256
+
+#: Format version of the cached tables of this module (bump it when their computation
+#: changes; :mod:`beaksense.cache`).
+_TABLE_VERSION = 1
 
 
 def _free_cantilever_residual(u: float) -> float:
@@ -151,13 +158,38 @@ def contact_frequencies(
     return contact_mode_roots(ratio, n_modes) ** 2 * frequency_scale_rad_s(cfg)
 
 
+def _root_rows(ratios: NDArray[np.float64], n_modes: int) -> NDArray[np.float64]:
+    """:func:`contact_mode_roots` of each λ, shape (len(ratios), n_modes) (not cached)."""
+    out = np.empty((ratios.size, n_modes))
+    for i, r in enumerate(ratios.tolist()):
+        out[i] = contact_mode_roots(r, n_modes)
+    return out
+
+
+def contact_root_table(contact_ratios: ArrayLike, n_modes: int = 3) -> NDArray[np.float64]:
+    """:func:`contact_mode_roots` βL for each λ, shape (len(contact_ratios), n_modes).
+
+    Computed once per set of λ (SciPy root finding, ≈ 2 ms a point) and then read from the
+    disk cache (:mod:`beaksense.cache`), bit for bit.
+    """
+    ratios = np.atleast_1d(np.asarray(contact_ratios, dtype=float))
+    for r in ratios.tolist():
+        _check_ratio(r)
+    return cached(
+        "contact-roots",
+        _TABLE_VERSION,
+        (ratios, int(n_modes)),
+        lambda: {"roots": _root_rows(ratios, n_modes)},
+        lambda z: float_array(z["roots"], (ratios.size, n_modes)),
+    )
+
+
 def contact_frequency_table(
     cfg: SensorConfig, contact_ratios: ArrayLike, n_modes: int = 3
 ) -> NDArray[np.float64]:
-    """ω [rad/s] for each λ, shape (len(contact_ratios), n_modes)."""
-    ratios = np.atleast_1d(np.asarray(contact_ratios, dtype=float))
-    scale = frequency_scale_rad_s(cfg)
-    return np.array([contact_mode_roots(r, n_modes) ** 2 * scale for r in ratios])
+    """ω [rad/s] for each λ, shape (len(contact_ratios), n_modes) (from
+    :func:`contact_root_table`)."""
+    return contact_root_table(contact_ratios, n_modes) ** 2 * frequency_scale_rad_s(cfg)
 
 
 def first_mode_range(
@@ -166,15 +198,30 @@ def first_mode_range(
     """(min ω1, max ω1, λ at the max) [rad/s] over λ in [ratio_min, ratio_max].
 
     ω1(λ) is not monotone, so the maximum is located by a grid followed by a bounded
-    scalar maximisation.
+    scalar maximisation (SciPy; computed once per range and frequency scale, then read
+    from the disk cache).
     """
+    scale = frequency_scale_rad_s(cfg)
+    inputs = (float(ratio_min), float(ratio_max), int(points), scale)
+    return cached(
+        "first-mode-range",
+        _TABLE_VERSION,
+        inputs,
+        lambda: {"range": np.array(_first_mode_range(*inputs))},
+        lambda z: tuple(float_array(z["range"], (3,)).tolist()),
+    )
+
+
+def _first_mode_range(
+    ratio_min: float, ratio_max: float, points: int, scale: float
+) -> tuple[float, float, float]:
+    """:func:`first_mode_range` for the frequency scale ``scale`` [rad/s] (not cached)."""
     from scipy.optimize import minimize_scalar
 
     ratios = np.linspace(ratio_min, ratio_max, points)
-    w1 = contact_frequency_table(cfg, ratios, 1)[:, 0]
+    w1 = (_root_rows(ratios, 1) ** 2 * scale)[:, 0]
     i = int(np.argmax(w1))
     lo, hi = ratios[max(i - 1, 0)], ratios[min(i + 1, points - 1)]
-    scale = frequency_scale_rad_s(cfg)
     res = minimize_scalar(
         lambda r: -(contact_mode_roots(r, 1)[0] ** 2) * scale,
         bounds=(lo, hi),
@@ -289,12 +336,24 @@ def modal_force_weights(
         Contact points x_c [m] from x2 to L, and p [1/m], q [1/m] at each (plain Python
         floats, for the per-sample interpolation).
     """
-    L, x2 = cfg.length_m, cfg.gauges.x2_m
-    points = np.linspace(x2 + 1e-6 * L, L, MODAL_WEIGHT_POINTS)
-    ps, qs = [], []
-    for a in points.tolist():
-        m1, m2, f = contact_mode_loads(cfg, a)
-        p, q = np.linalg.solve(np.array([[a, a - x2], [m1, m2]]), np.array([1.0, f]))
-        ps.append(float(p))
-        qs.append(float(q))
-    return tuple(points.tolist()), tuple(ps), tuple(qs)
+    # contact_mode_loads reads L, x2 and EI of the configuration, nothing else
+    inputs = (cfg.length_m, cfg.gauges.x2_m, cfg.flexural_rigidity_nm2)
+
+    def build() -> dict[str, NDArray[np.float64]]:
+        L, x2 = cfg.length_m, cfg.gauges.x2_m
+        points = np.linspace(x2 + 1e-6 * L, L, MODAL_WEIGHT_POINTS)
+        ps, qs = [], []
+        for a in points.tolist():
+            m1, m2, f = contact_mode_loads(cfg, a)
+            p, q = np.linalg.solve(np.array([[a, a - x2], [m1, m2]]), np.array([1.0, f]))
+            ps.append(float(p))
+            qs.append(float(q))
+        return {"weights": np.array([points.tolist(), ps, qs])}
+
+    def decode(
+        z: Mapping[str, NDArray[np.float64]],
+    ) -> tuple[tuple[float, ...], tuple[float, ...], tuple[float, ...]]:
+        xs, ps, qs = float_array(z["weights"], (3, MODAL_WEIGHT_POINTS)).tolist()
+        return tuple(xs), tuple(ps), tuple(qs)
+
+    return cached("modal-force-weights", _TABLE_VERSION, inputs, build, decode)
