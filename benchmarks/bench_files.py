@@ -6,7 +6,9 @@
 * ``run_batch`` on 10⁷ samples (the automatic kernel and the NumPy path) beside a plain
   NumPy reference that runs the same filters and formulas (``numpy_reference.py``), and
   the start-up of the compiled loops in a fresh process (their break-even);
-* the start-up time of ``beaksense --help``.
+* the start-up time of ``beaksense --help``;
+* the CSV chunk parsers against plain ``pyarrow.csv`` and pandas, and ``beaksense
+  estimate`` before/after the pyarrow chunk parser (``bench_csv.py``).
 
 Nothing is asserted: the machines are shared, so the report gives medians and ratios
 measured in the same run. Run alone with ``python benchmarks/bench_files.py`` (``--batch``: the
@@ -324,10 +326,13 @@ def bench_startup(results: list[str]) -> None:
 
 def run(results: list[str], work: Path | None = None) -> None:
     """Append all three sections to ``results``."""
+    import bench_csv
+
     bench_startup(results)
     bench_batch_vs_reference(results)
     with tempfile.TemporaryDirectory(prefix="beaksense-bench-") as tmp:
         bench_file_paths(results, work or Path(tmp))
+        bench_csv.run(results, path=(work or Path(tmp)) / "big.csv")
 
 
 if __name__ == "__main__":

@@ -7,8 +7,8 @@ than real time. Start-up: ``beaksense simulate`` in a fresh interpreter, its wal
 split into imports (``python -X importtime``) and the rest, and numba's one-off cost in a
 fresh process. Written as results, never asserted (no timed asserts).
 
-Also: the pure kernel with the banded routines of NumPy's OpenBLAS against those of
-``scipy.linalg`` (:func:`providers`), and the rejected dense alternative.
+Also: the banded routines of ``scipy.linalg`` against the former ctypes binding to NumPy's
+OpenBLAS (:func:`providers`, ``bench_banded.py``), and the rejected dense alternative.
 
 Run alone with ``python benchmarks/bench_sim.py [--out benchmarks/sim.md]`` (speed and
 start-up), ``--accuracy`` (:func:`accuracy`), ``--startup`` (only the start-up tables);
@@ -179,40 +179,21 @@ def kernel_before_after(results: list[str], before: str) -> None:
 
 
 def providers(results: list[str]) -> None:
-    """Append the pure kernel's step cost with the banded routines of NumPy's OpenBLAS and
-    of ``scipy.linalg`` (same run, taking turns), and the rejected dense alternative: one
-    solve with the explicit inverse of the iteration matrix against ``dpbtrs``."""
+    """Append the banded routines of ``scipy.linalg`` against the former ctypes binding
+    (``bench_banded.py``), and the rejected dense alternative: one solve with the explicit
+    inverse of the iteration matrix against ``dpbtrs``."""
     import timeit
 
     import numpy as np
 
+    sys.path.insert(0, str(Path(__file__).resolve().parent))
+    import bench_banded
+
     from beaksense.config import SensorConfig
-    from beaksense.sim.banded import get_lapack, numpy_openblas
+    from beaksense.sim.banded import get_lapack
     from beaksense.sim.simulator import BeakModel, SimulationParams
 
-    if numpy_openblas() is None:
-        results.append("NumPy ships no ILP64 OpenBLAS here: the banded routines come from SciPy.")
-        results.append("")
-        return
-    results.append("## Pure kernel: the banded routines from NumPy's OpenBLAS or from SciPy")
-    results.append("")
-    results.append(
-        "| elements | servo | NumPy's OpenBLAS: µs/step (CPU) | scipy.linalg: µs/step (CPU) "
-        "| ratio |"
-    )
-    results.append("|---:|---|---:|---:|---:|")
-    for n in (60, 120, 240):
-        for rigid in (False, True):
-            cpu = {"numpy": math.inf, "scipy": math.inf}
-            for _ in range(2):  # taking turns, best of both rounds
-                for lapack in cpu:
-                    _, c, _, n_steps, _ = _time_grasp(n, rigid, "python", lapack)
-                    cpu[lapack] = min(cpu[lapack], c / n_steps)
-            results.append(
-                f"| {n} | {'rigid' if rigid else 'compliant'} | {cpu['numpy'] * 1e6:.2f} | "
-                f"{cpu['scipy'] * 1e6:.2f} | {cpu['numpy'] / cpu['scipy']:.2f} |"
-            )
-    results.append("")
+    bench_banded.run(results)
     lines = []
     for n in (60, 120, 240):
         model = BeakModel(SensorConfig(), SimulationParams(n_elements=n))
@@ -223,7 +204,7 @@ def providers(results: list[str]) -> None:
         S = U.T @ U
         inverse = np.linalg.inv(S)
         b = np.random.default_rng(1).standard_normal(model.n)
-        banded = get_lapack("numpy")
+        banded = get_lapack()
         work, out = b.copy(), np.empty_like(b)
         solve = banded.bind_solve(factor, work)
 
@@ -441,9 +422,9 @@ def startup(results: list[str], before: str | None = None) -> None:
         f"The interpreter alone (`python -c pass`) takes {min(bare) * 1e3:.0f} ms. `auto` runs "
         "the default grasp (≈ 1.2e6 DOF-steps) with the pure kernel: numba's one-off start-up "
         "would cost more than the compiled kernel saves on it. The pure kernel's banded "
-        "LAPACK/BLAS calls go to the OpenBLAS inside NumPy's wheel (`beaksense.sim.banded`), "
-        "so SciPy is not imported: the floor of the imports is NumPy, click and the "
-        "package's own modules; the compiled kernel adds numba's. The interpreter's own "
+        "LAPACK/BLAS calls go to `scipy.linalg` (`beaksense.sim.banded`): the floor of the "
+        "imports is NumPy, SciPy's `linalg`, click and the package's own modules; the "
+        "compiled kernel adds numba's. The interpreter's own "
         "imports (`encodings`, `site` and what the environment's `.pth` files load, here "
         "an editable install's finder) are part of every Python start; the last two "
         "columns leave them out."

@@ -106,10 +106,9 @@ def test_a_column_name_the_header_cannot_carry_is_refused_before_writing(cfg, tm
 
 def test_every_column_of_a_simulated_log_has_a_unit(tmp_path):
     """The units in the sidecar (and Parquet's field metadata) cover the ground truth."""
-    import tomllib
-
     import pyarrow.parquet as pq
 
+    from beaksense.compat import tomllib
     from beaksense.config import SensorConfig
     from beaksense.io.formats import write_recording
     from beaksense.sim.scenarios import TRUTH_COLUMNS, simulate_grasp

@@ -1,31 +1,28 @@
-"""The banded LAPACK/BLAS routines of the simulator, from NumPy's own OpenBLAS or SciPy.
+"""The banded LAPACK/BLAS routines of the simulator (``scipy.linalg``'s wrappers).
 
-The ``"numpy"`` provider (ctypes into the OpenBLAS that NumPy's wheel ships) keeps SciPy
-out of ``beaksense simulate``; it must give the same simulations as ``scipy.linalg``'s
-banded LAPACK to round-off, and both must actually solve the systems (checked against
-dense products, not against each other only).
+Each routine is checked against dense NumPy products of the same matrices, within the
+standard round-off bounds of the algorithm (Higham, *Accuracy and Stability of Numerical
+Algorithms*, ch. 3 and 10): the Cholesky factor of a band matrix of half-bandwidth kd
+satisfies Uᵀ U = A + ΔA with |ΔA| ≤ γ_{kd+2} |Uᵀ| |U|, a solve with it
+(A + ΔA) x̂ = b with |ΔA| ≤ γ_{3kd+4} |Uᵀ| |U|, and a banded product errs by at most
+γ_{kd+3} (|α| |A| |x| + |β| |y|) per entry. The residuals are computed with a dense
+product whose own error (γ_{2kd+2} |A| |x̂|) is added to the bound.
 """
 
 from __future__ import annotations
-
-import math
 
 import numpy as np
 import pytest
 
 from beaksense.config import SensorConfig
 from beaksense.errors import SimulationError
-from beaksense.sim import banded
-from beaksense.sim.banded import get_lapack, numpy_openblas
+from beaksense.sim.banded import LAPACK_PROVIDERS, get_lapack
 from beaksense.sim.integrator import IntegratorParams, KernelInputs, run_kernel
-from beaksense.sim.scenarios import GraspManoeuvre, simulate_grasp
 from beaksense.sim.servo import ServoParams
 from beaksense.sim.simulator import BeakModel, SimulationParams
+from tests.roundoff import gamma
 
 CFG = SensorConfig()
-needs_numpy_openblas = pytest.mark.skipif(
-    numpy_openblas() is None, reason="this NumPy ships no ILP64 OpenBLAS"
-)
 
 
 def dense(ab: np.ndarray) -> np.ndarray:
@@ -39,7 +36,16 @@ def dense(ab: np.ndarray) -> np.ndarray:
     return A
 
 
-def model(rigid: bool, lapack: str, n_elements: int = 120) -> BeakModel:
+def upper_factor(factor: np.ndarray) -> np.ndarray:
+    """The dense upper-triangular U of a factor in upper banded storage."""
+    kd, n = factor.shape[0] - 1, factor.shape[1]
+    U = np.zeros((n, n))
+    for k in range(kd + 1):
+        U += np.diag(factor[kd - k, k:], k)
+    return U
+
+
+def model(rigid: bool, lapack: str = "auto", n_elements: int = 120) -> BeakModel:
     params = SimulationParams(
         n_elements=n_elements,
         servo=ServoParams(rigid=rigid),
@@ -48,140 +54,91 @@ def model(rigid: bool, lapack: str, n_elements: int = 120) -> BeakModel:
     return BeakModel(CFG, params)
 
 
-def relative(a, b) -> float:
-    """max |a − b| / max |b|."""
-    a, b = np.asarray(a, float), np.asarray(b, float)
-    return float(np.max(np.abs(a - b)) / np.max(np.abs(b)))
+def assert_solves(A: np.ndarray, U: np.ndarray, x: np.ndarray, b: np.ndarray, kd: int) -> None:
+    """x solves A x = b with the backward error of a banded Cholesky solve (entrywise)."""
+    absolute = np.abs(A) @ np.abs(x)
+    bound = gamma(3 * kd + 4) * (np.abs(U.T) @ np.abs(U) @ np.abs(x)) + gamma(2 * kd + 2) * absolute
+    residual = np.abs(A @ x - b)
+    assert np.all(residual <= bound), float(np.max(residual / bound))
+    # not vacuous: the bound is far below the size of the terms
+    assert np.max(bound / absolute) < 1e-13
 
 
-def random_run(lapack: str, rigid: bool, seed: int):
-    """The pure kernel on random states and inputs (no cancellation: round-off stays at
-    the level of one step), with a surface that engages, holds and releases the contact."""
-    m = model(rigid, lapack)
-    rng = np.random.default_rng(seed)
-    n, n_steps, substeps = m.n, 60, 4
-    q0, v0, a0 = (rng.standard_normal(n) * s for s in (1e-3, 1e-2, 1.0))
-    head = rng.standard_normal((n_steps, 2)) * 1e-3
-    if rigid:
-        inputs = KernelInputs(rng.uniform(-9.8, 9.8, n_steps), m.load, head)
-    else:  # the free hub: implicit gravity fixed point every step
-        hub = (math.radians(45.0), CFG.environment.gravity_m_s2, m.first_moment_kg)
-        inputs = KernelInputs(None, m.load, head, hub)
-    probe = rng.standard_normal((4, n))
-    start, weights, _ = m.constraint(0.6 * CFG.length_m)
-    gap0 = float(q0[start : start + weights.size] @ weights)
-    bump = 2e-3 * np.sin(np.linspace(0.0, math.pi, n_steps)) ** 2
-    constraint = (start, weights, gap0 - 5e-4 + bump, gap0 - 5e-4)
-    return run_kernel(
-        m.ops, inputs, q0, v0, a0, n_steps, substeps, probe, constraint, True, kernel="python"
-    )
-
-
-@needs_numpy_openblas
 @pytest.mark.parametrize("rigid", [True, False], ids=["rigid", "compliant"])
-def test_numpy_step_equals_the_scipy_banded_lapack_one(rigid):
-    a, b = (random_run(lapack, rigid, seed=7) for lapack in ("numpy", "scipy"))
-    for x, y in ((a.probes, b.probes), (a.states[0], b.states[0]), (a.states[1], b.states[1])):
-        assert relative(x, y) <= 1e-12
-    assert relative(a.contact_force_n, b.contact_force_n) <= 1e-12
-    np.testing.assert_array_equal(a.contact_fraction, b.contact_fraction)
-    # not vacuous: the contact engaged, pushed and released
-    assert np.max(b.contact_force_n) > 0.0 and b.contact_fraction[-1] == 0.0
-    assert np.any(b.contact_fraction > 0.0)
-
-
-@needs_numpy_openblas
-@pytest.mark.parametrize("rigid", [True, False], ids=["rigid", "compliant"])
-def test_whole_grasps_agree_between_the_providers(rigid):
-    # approach, impact, hold at the default 120 elements. Over a whole grasp round-off is
-    # amplified by the beam's conditioning (cond K ≈ 8e10): two summation orders differ by
-    # ≈ 1e-7 in the moments (docs/simulator.md); the same BLAS kernels agree exactly.
-    man = GraspManoeuvre(open_angle_rad=math.radians(14.0), hold_s=0.3)
-    runs = {}
-    for lapack in ("numpy", "scipy"):
-        m = model(rigid, lapack)
-        assert m.ops.lapack == lapack
-        runs[lapack] = simulate_grasp(CFG, 0.2, math.radians(3.0), model=m, manoeuvre=man)
-    a, b = runs["numpy"], runs["scipy"]
-    assert b.final_force_n > 0.01  # a real grasp, held
-    for name in ("gamma1", "gamma2"):
-        assert relative(getattr(a.recording, name), getattr(b.recording, name)) <= 1e-6
-    for name in ("true_force_n", "theta_hub", "true_tip_deflection_m"):
-        assert relative(a.recording.extras[name], b.recording.extras[name]) <= 1e-6
-    assert a.first_contact_time_s == pytest.approx(b.first_contact_time_s, rel=1e-9)
-
-
-@pytest.mark.parametrize("provider", ["numpy", "scipy"])
-def test_the_routines_solve_and_multiply_the_beam_matrices(provider):
-    if provider == "numpy" and numpy_openblas() is None:
-        pytest.skip("this NumPy ships no ILP64 OpenBLAS")
-    routines = get_lapack(provider)
-    m = model(False, provider)
-    K = dense(m.K_ab)
+def test_the_routines_solve_and_multiply_the_beam_matrices(rigid):
+    routines = get_lapack("scipy")
+    m = model(rigid)
+    kd = m.K_ab.shape[0] - 1
     rng = np.random.default_rng(3)
     b = rng.standard_normal(m.n)
-    # backward error of the Cholesky solves (K is ill-conditioned: the forward error is not
-    # the test; the residual is)
+    # K and M (static states, initial accelerations): factor and solve in one call
     for ab in (m.K_ab, m.M_ab):
         A = dense(ab)
-        x = routines.solveh(ab, b)
-        residual = np.max(np.abs(A @ x - b)) / (np.max(np.abs(A)) * np.max(np.abs(x)))
-        assert residual < 1e-13
-    # S = Uᵀ U with the stored factor
-    U = np.triu(dense(m.ops.iteration_factor))
-    S = U.T @ U
-    x = routines.cho_solve(m.ops.iteration_factor, b)
-    assert np.max(np.abs(S @ x - b)) < 1e-12 * np.max(np.abs(S)) * np.max(np.abs(x))
+        factor, info = routines.cholesky(ab)
+        assert info == 0
+        assert_solves(A, upper_factor(factor), routines.solveh(ab, b), b, kd)
+    # the iteration matrix S, factorised once by the operators: S = Uᵀ U to round-off
+    ops = m.ops
+    U = upper_factor(ops.iteration_factor)
+    am, af = ops.coeffs.alpha_m, ops.coeffs.alpha_f
+    bb, g, h = ops.coeffs.beta, ops.coeffs.gamma, ops.h
+    from beaksense.sim.integrator import damping_banded
+
+    C = damping_banded(
+        ops.stiffness_ab, ops.beta_rayleigh, ops.stiffness_extra0, ops.damping_extra0
+    )
+    S = dense((1 - am) * ops.mass_ab + (1 - af) * (g * h * C + bb * h * h * ops.stiffness_ab))
+    UtU = np.abs(U.T) @ np.abs(U)
+    assert np.all(np.abs(U.T @ U - S) <= gamma(kd + 2) * UtU + gamma(kd + 1) * UtU)
+    x = routines.cho_solve(ops.iteration_factor, b)
+    assert_solves(S, U, x, b, kd)
+    # several right-hand sides at once (one per row) = one at a time
+    B = rng.standard_normal((3, m.n))
+    X = routines.cho_solve(ops.iteration_factor, B)
+    for row in range(3):
+        np.testing.assert_array_equal(X[row], routines.cho_solve(ops.iteration_factor, B[row]))
+    # the bound solve (the kernel's step) is the same routine on a fixed vector, in place
+    r = b.copy()
+    routines.bind_solve(ops.iteration_factor, r)()
+    np.testing.assert_array_equal(r, x)
     # the bound product y ← α K x + β y against the dense product
+    K = dense(m.K_ab)
     xv, y = rng.standard_normal(m.n), rng.standard_normal(m.n)
     expected = -0.7 * (K @ xv) + 0.5 * y
+    size = 0.7 * (np.abs(K) @ np.abs(xv)) + 0.5 * np.abs(y)
     routines.bind_sbmv(m.K_ab, xv, y, -0.7, 0.5)()
-    assert np.max(np.abs(y - expected)) < 1e-13 * np.max(np.abs(expected))
+    assert np.all(np.abs(y - expected) <= (gamma(kd + 3) + gamma(2 * kd + 3)) * size)
 
 
-@needs_numpy_openblas
-def test_both_providers_factorise_alike():
-    a, b = model(True, "numpy"), model(True, "scipy")
-    fa, fb = a.ops.iteration_factor, b.ops.iteration_factor
-    assert np.max(np.abs(fa - fb)) <= 1e-14 * np.max(np.abs(fb))
-
-
-def test_without_numpys_openblas_auto_falls_back_to_scipy(monkeypatch):
-    monkeypatch.setattr(banded, "numpy_openblas", lambda: None)
-    assert get_lapack("auto").name == "scipy"
+def test_both_names_give_scipys_routines():
+    assert LAPACK_PROVIDERS == ("auto", "scipy")
+    assert get_lapack("auto") is get_lapack("scipy")
+    assert get_lapack().name == "scipy"
     assert model(True, "auto", n_elements=8).ops.lapack == "scipy"
-    with pytest.raises(SimulationError, match="'numpy' is unavailable"):
-        get_lapack("numpy")
 
 
 def test_bad_names_and_bad_matrices_are_refused():
-    with pytest.raises(SimulationError, match="LAPACK provider 'mkl'"):
+    with pytest.raises(SimulationError, match="LAPACK provider 'mkl' must be one of auto, scipy"):
         get_lapack("mkl")
     with pytest.raises(SimulationError, match=r"IntegratorParams\.lapack = 'mkl'"):
         IntegratorParams(lapack="mkl")
+    # the former ctypes provider: a clear error saying where the routines come from now
+    with pytest.raises(SimulationError, match=r"'numpy' provider.*was removed.*scipy\.linalg"):
+        get_lapack("numpy")
+    with pytest.raises(SimulationError, match=r"IntegratorParams\.lapack = 'numpy'.*removed"):
+        IntegratorParams(lapack="numpy")
+    routines = get_lapack()
     indefinite = np.array([[0.0, 1.0], [1.0, -1.0]])  # upper banded, kd = 1: [[-1, 1], [1, 0]]
-    for provider in ("numpy", "scipy"):
-        if provider == "numpy" and numpy_openblas() is None:
-            continue
-        routines = get_lapack(provider)
-        with pytest.raises(SimulationError, match="not positive definite"):
-            routines.solveh(indefinite, np.ones(2))
-        factor, info = routines.cholesky(np.array([[0.0, 1.0], [4.0, 4.0]]))
-        assert info == 0
-        with pytest.raises(SimulationError, match="contiguous float64 vector of 2"):
-            routines.bind_solve(factor, np.ones(4)[::2])
-
-
-def test_numpys_openblas_is_used_when_numpy_ships_it():
-    # a NumPy wheel built on scipy-openblas64 must give the "numpy" provider (its
-    # self-check passing), else a broken binding would only show as skipped tests here
-    lapack = np.__config__.CONFIG["Build Dependencies"]["lapack"]
-    if lapack.get("name") != "scipy-openblas" or "USE64BITINT" not in str(
-        lapack.get("openblas configuration", "")
-    ):
-        pytest.skip(f"NumPy is built on {lapack.get('name')}, not scipy-openblas64")
-    assert numpy_openblas() is not None
-    assert get_lapack().name == "numpy"
+    with pytest.raises(SimulationError, match="not positive definite"):
+        routines.solveh(indefinite, np.ones(2))
+    factor, info = routines.cholesky(np.array([[0.0, 1.0], [4.0, 4.0]]))
+    assert info == 0
+    with pytest.raises(SimulationError, match="contiguous float64 vector of 2"):
+        routines.bind_solve(factor, np.ones(4)[::2])
+    with pytest.raises(SimulationError, match="contiguous float64 vector of 2"):
+        routines.bind_sbmv(np.ones((2, 2)), np.ones(2), np.ones(3), 1.0, 0.0)
+    with pytest.raises(SimulationError, match=r"right-hand side of shape \(3,\)"):
+        routines.cho_solve(factor, np.ones(3))
 
 
 def test_repeated_runs_reuse_the_work_arrays_without_carrying_state():

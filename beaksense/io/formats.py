@@ -322,8 +322,9 @@ def iter_blocks(
 ) -> Iterator[Recording]:
     """Yield the recording in blocks (:class:`Recording` objects), constant memory.
 
-    CSV in chunks parsed with pyarrow (row by row where the text needs it, with the same
-    checks and messages), Parquet by row batch, MCAP in groups of sample messages.
+    CSV in chunks parsed in C (``pyarrow.csv`` when installed, else ``numpy.loadtxt``;
+    row by row where the text needs it, with the same checks and messages), Parquet by
+    row batch, MCAP in groups of sample messages.
     """
     if is_stream(path):
         from beaksense.io.logs import iter_log_blocks

@@ -18,6 +18,7 @@ import io
 import itertools
 import math
 import re
+import sys
 from collections.abc import Iterable, Iterator
 from pathlib import Path
 from typing import IO, TYPE_CHECKING, Any
@@ -188,12 +189,18 @@ class CsvSampleReader:
             yield values
 
 
-#: Bytes of a CSV body that ``numpy.loadtxt`` and ``float`` read the same way: digits,
-#: signs, exponents, the letters of nan/inf/infinity, commas and line ends. A chunk made of
-#: anything else (spaces, quotes, comments, other characters) is read by the Python parser.
+#: Bytes of a CSV body that ``numpy.loadtxt``, ``pyarrow.csv`` and ``float`` read the same
+#: way: digits, signs, exponents, the letters of nan/inf/infinity, commas and line ends. A
+#: chunk made of anything else (spaces, quotes, comments, other characters) is read by the
+#: Python parser.
 _PLAIN_BYTES = b"0123456789.eE+-,\n\rnaNAiIfFtTyY"
 CHUNK_BYTES = 1 << 20
 BLOCK_ROWS = 65_536
+#: Bytes of a CSV read before its plain chunks go to ``pyarrow.csv`` (when installed)
+#: instead of ``numpy.loadtxt``: importing pyarrow costs about 0.2 s, which its faster
+#: parsing (about 10 against 27 ms of CPU per MiB) repays from about 15 MiB. Once pyarrow
+#: is imported (by this or by anything else), every chunk goes to it.
+ARROW_FROM_BYTES = 8 * CHUNK_BYTES
 
 
 def iter_csv_blocks(
@@ -206,9 +213,12 @@ def iter_csv_blocks(
     """Blocks of columns (float64, header order) of a CSV recording, in constant memory.
 
     Same checks, values and error messages as :class:`CsvSampleReader` row by row:
-    chunks of plain numeric text (about 1 MiB) are parsed in C by ``numpy.loadtxt``; from
-    the first chunk that is not plain, fails to parse or breaks the time check, the rest of
-    the file goes through the row parser, which names the offending line. Lines may end
+    chunks of plain numeric text (about 1 MiB) are parsed in C, by ``pyarrow.csv`` when
+    pyarrow is installed (from :data:`ARROW_FROM_BYTES` into the file), else by
+    ``numpy.loadtxt``; both convert decimal text correctly rounded, so the values are
+    those of ``float(cell)`` bit for bit. From the first chunk that is not plain, fails
+    to parse (any pyarrow or NumPy error) or breaks the time check, the rest of the file
+    goes through the row parser, which names the offending line. Lines may end
     with ``\n``, ``\r\n`` or a lone ``\r`` (old Mac files: read by the row parser). The file is
     read once, front to back (never sought), so ``handle`` may be a pipe or a FIFO.
 
@@ -265,8 +275,10 @@ def iter_csv_blocks(
         )
         lines_done = reader.line
         tail = b""
+        bytes_read = len(head)
         while True:
             data = handle.read(CHUNK_BYTES)
+            bytes_read += len(data)
             chunk = tail + data
             cut = chunk.rfind(b"\n") + 1 if data else len(chunk)
             chunk, tail = chunk[:cut], chunk[cut:]
@@ -280,7 +292,7 @@ def iter_csv_blocks(
                 if not data:
                     break
                 continue
-            cols = _plain_chunk(chunk, reader)
+            cols = _plain_chunk(chunk, reader, _arrow_csv(bytes_read))
             if cols is None:
                 yield from _python_blocks(
                     prefixed(chunk + tail, handle),
@@ -327,11 +339,70 @@ def prefixed(prefix: bytes, stream: IO[bytes]) -> io.BufferedReader:
     return io.BufferedReader(_Prefixed(prefix, stream))
 
 
-def _plain_chunk(chunk: bytes, reader: CsvSampleReader) -> dict[str, NDArray[np.float64]] | None:
+def _arrow_csv(bytes_read: int) -> Any | None:
+    """``pyarrow.csv`` for the next chunk, or ``None`` for ``numpy.loadtxt``: when pyarrow
+    is installed and either already imported or the file is past :data:`ARROW_FROM_BYTES`.
+    """
+    if bytes_read < ARROW_FROM_BYTES and "pyarrow.csv" not in sys.modules:
+        return None
+    try:
+        import pyarrow.csv
+    except ImportError:  # a core install: NumPy parses every chunk
+        return None
+    return pyarrow.csv
+
+
+def _arrow_rows(chunk: bytes, width: int, pacsv: Any) -> NDArray[np.float64] | None:
+    """The cells of a plain chunk as a (width, rows) array parsed by ``pyarrow.csv`` (every
+    column float64, no null spellings, no quotes), or ``None`` on any error."""
+    import pyarrow as pa
+
+    names = [str(i) for i in range(width)]
+    try:
+        table = pacsv.read_csv(
+            pa.py_buffer(chunk),
+            read_options=pacsv.ReadOptions(
+                column_names=names, use_threads=False, block_size=len(chunk) + 1
+            ),
+            parse_options=pacsv.ParseOptions(
+                delimiter=",",
+                quote_char=False,
+                double_quote=False,
+                escape_char=False,
+                newlines_in_values=False,
+                ignore_empty_lines=False,
+            ),
+            convert_options=pacsv.ConvertOptions(
+                column_types=dict.fromkeys(names, pa.float64()),
+                null_values=[],
+                true_values=[],
+                false_values=[],
+                strings_can_be_null=False,
+                quoted_strings_can_be_null=False,
+            ),
+        )
+    except (pa.ArrowException, ValueError, TypeError):
+        return None
+    if table.num_columns != width or any(c.null_count for c in table.columns):
+        return None
+    out = np.empty((width, table.num_rows))
+    for i, column in enumerate(table.columns):
+        if column.type != pa.float64():
+            return None
+        out[i] = column.to_numpy()
+    return out
+
+
+def _plain_chunk(
+    chunk: bytes, reader: CsvSampleReader, pacsv: Any | None = None
+) -> dict[str, NDArray[np.float64]] | None:
     """The columns of a chunk of plain rows, or ``None`` to hand the chunk to the row parser.
 
-    ``numpy.loadtxt`` converts each cell with CPython's own string-to-double routine, so a
-    plain chunk gives exactly the values of ``float(cell)``.
+    ``pacsv`` (the ``pyarrow.csv`` module) or else ``numpy.loadtxt`` parses the chunk.
+    ``numpy.loadtxt`` converts each cell with CPython's own string-to-double routine, and
+    pyarrow with a correctly rounded one (``fast_float``) that reads the plain bytes'
+    spellings of nan and inf as CPython does, so a plain chunk gives exactly the values of
+    ``float(cell)`` with either (``tests/test_csv_arrow.py``).
     """
     if (
         chunk.translate(None, _PLAIN_BYTES)
@@ -341,16 +412,21 @@ def _plain_chunk(chunk: bytes, reader: CsvSampleReader) -> dict[str, NDArray[np.
     ):
         return None
     width = len(reader.header)
-    try:
-        data = np.loadtxt(io.BytesIO(chunk), delimiter=",", dtype=float, comments=None, ndmin=2)
-    except ValueError:
-        return None
-    if data.shape[1] != width:
-        return None
-    big = np.abs(data) >= EXACT_INTEGER_LIMIT
-    if big.any() and np.isfinite(data[big]).any():
+    if pacsv is not None:
+        columns = _arrow_rows(chunk, width, pacsv)
+        if columns is None:
+            return None
+    else:
+        try:
+            data = np.loadtxt(io.BytesIO(chunk), delimiter=",", dtype=float, comments=None, ndmin=2)
+        except ValueError:
+            return None
+        if data.shape[1] != width:
+            return None
+        columns = np.ascontiguousarray(data.T)
+    big = np.abs(columns) >= EXACT_INTEGER_LIMIT
+    if big.any() and np.isfinite(columns[big]).any():
         return None  # an integer float64 may round: the row parser checks its text
-    columns = np.ascontiguousarray(data.T)
     t = columns[reader.index["t"]]
     if not (
         t.size

@@ -35,8 +35,8 @@ calls (``kernel="python"``, always available) or in one function compiled by num
 (``kernel="compiled"``, :mod:`beaksense.sim.compiled_kernel`, the optional ``fast``
 extra); ``"auto"`` (default) takes the compiled one when numba can be imported. Both do
 the same arithmetic and agree to round-off. The banded LAPACK/BLAS routines (the factor
-of S, the per-step solve and products) come from :mod:`beaksense.sim.banded`: NumPy's own
-OpenBLAS when its wheel ships one (no SciPy import), else ``scipy.linalg``.
+of S, the per-step solve and products) come from ``scipy.linalg``
+(:mod:`beaksense.sim.banded`).
 """
 
 from __future__ import annotations
@@ -53,7 +53,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from beaksense.errors import SimulationError
-from beaksense.sim.banded import LAPACK_PROVIDERS, get_lapack
+from beaksense.sim.banded import LAPACK_PROVIDERS, get_lapack, unknown_provider_message
 
 if TYPE_CHECKING:
     from numpy.typing import NDArray
@@ -82,11 +82,9 @@ class IntegratorParams:
         Step loop of :func:`run_kernel`: ``"compiled"`` (numba, the ``fast`` extra),
         ``"python"`` (NumPy/LAPACK calls per step) or ``"auto"`` (default: compiled when
         numba is installed). Same results to round-off.
-    lapack : {"auto", "numpy", "scipy"}
-        Provider of the banded LAPACK/BLAS routines (:mod:`beaksense.sim.banded`):
-        ``"numpy"`` (the OpenBLAS inside NumPy's wheel, no SciPy import), ``"scipy"``
-        (``scipy.linalg``) or ``"auto"`` (default: NumPy's when it has one). Same
-        results to round-off.
+    lapack : {"auto", "scipy"}
+        Provider of the banded LAPACK/BLAS routines (:mod:`beaksense.sim.banded`): both
+        names give ``scipy.linalg``'s (the name is kept for configurations that set it).
     """
 
     max_step_s: float | None = None
@@ -119,8 +117,7 @@ class IntegratorParams:
             )
         if self.lapack not in LAPACK_PROVIDERS:
             raise SimulationError(
-                f"IntegratorParams.lapack = {self.lapack!r} must be one of "
-                f"{', '.join(LAPACK_PROVIDERS)}"
+                unknown_provider_message("IntegratorParams.lapack =", self.lapack)
             )
 
 
@@ -284,7 +281,7 @@ class StepOperators:
         Banded Cholesky factor of S (LAPACK ``dpbtrf``, upper storage).
     lapack : str
         Provider of the banded routines that factorised S and that the pure kernel's
-        steps call (``"numpy"`` or ``"scipy"``, :mod:`beaksense.sim.banded`).
+        steps call (``"scipy"``, :mod:`beaksense.sim.banded`).
     """
 
     h: float
@@ -366,7 +363,7 @@ def factorise(
     """Build and Cholesky-factorise S = (1−αm) M + (1−αf)(γh C + βh² K).
 
     ``lapack`` names the provider of the banded routines
-    (:func:`beaksense.sim.banded.get_lapack`; ``"auto"``: NumPy's OpenBLAS, else SciPy);
+    (:func:`beaksense.sim.banded.get_lapack`: ``scipy.linalg``'s);
     the steps of :func:`run_kernel` use the same one.
     """
     routines = get_lapack(lapack)
