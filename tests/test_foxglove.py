@@ -104,7 +104,7 @@ async def _client(url: str, started: threading.Event, done: threading.Event) -> 
         while True:
             try:
                 frame = await asyncio.wait_for(ws.recv(), 1.0)
-            except TimeoutError:
+            except asyncio.TimeoutError:  # not yet the built-in TimeoutError on 3.10
                 if done.is_set():
                     break
                 continue
@@ -389,7 +389,7 @@ async def _collect(port: int, timeout_s: float) -> dict:
         while time.monotonic() < deadline:
             try:
                 frame = await asyncio.wait_for(ws.recv(), 1.0)
-            except TimeoutError:
+            except asyncio.TimeoutError:  # not yet the built-in TimeoutError on 3.10
                 continue
             except websockets.exceptions.ConnectionClosed:
                 break
@@ -541,7 +541,7 @@ def test_live_records_mcap_and_serves_foxglove(tmp_path: Path) -> None:
             "--record",
             str(tmp_path / "rec.mcap"),
             "--exit-after-idle",
-            "2",
+            "5",
             "--duration",
             "60",
             "--foxglove",

@@ -15,7 +15,6 @@ import io
 import math
 import re
 import time
-import tomllib
 import xml.etree.ElementTree as ET
 from pathlib import Path
 
@@ -25,6 +24,7 @@ from click.testing import CliRunner
 
 import beaksense
 from beaksense.cli.main import cli
+from beaksense.compat import tomllib
 from beaksense.config import SensorConfig
 from beaksense.io import mcap_io
 from beaksense.io.formats import write_recording

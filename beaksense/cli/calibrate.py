@@ -15,7 +15,10 @@ from beaksense.cli.options import (
     check_outputs_or_exit,
     common_config_or_exit,
     config_option,
+    echo_info,
+    echo_json,
     finite,
+    json_option,
     load_config_or_exit,
     load_user_config_or_exit,
 )
@@ -48,7 +51,10 @@ _WRITE = click.option(
 @click.argument("table", type=click.Path(dir_okay=False, path_type=Path))
 @_CONFIG
 @_WRITE
-def calibrate_gauges_cmd(table: Path, config_path: Path | None, write_path: Path | None) -> None:
+@json_option("the fits and the config values")
+def calibrate_gauges_cmd(
+    table: Path, config_path: Path | None, write_path: Path | None, as_json: bool
+) -> None:
     """Gauge gains and offsets from known masses hung on the beam (TABLE: CSV of
     position_m,mass_kg,gauge1_raw,gauge2_raw)."""
     from beaksense.calibration import calibrate_gauges, read_calibration_table
@@ -64,14 +70,30 @@ def calibrate_gauges_cmd(table: Path, config_path: Path | None, write_path: Path
 
     x_mean = float(data["position_m"].mean())
     per_kg = [moment_per_kg(cfg, x_mean, x) for x in (cfg.gauges.x1_m, cfg.gauges.x2_m)]
-    click.echo(
+    echo = echo_info(as_json)
+    echo(
         f"# {table}: {data['mass_kg'].size} readings; the beam model predicts "
         f"{per_kg[0]:.3g} and {per_kg[1]:.3g} N·m per kg at gauges 1 and 2 for a load at "
         f"the mean position {x_mean:.3g} m"
     )
     values: dict[str, float] = {}
+    gauges: list[dict[str, Any]] = []
     for i, fit in enumerate(fits, 1):
-        click.echo(
+        gauges.append(
+            {
+                "gauge": i,
+                "gain_nm_per_unit": fit.gain_nm_per_unit,
+                "gain_stderr_nm_per_unit": fit.gain_stderr_nm_per_unit,
+                "offset_units": fit.offset_units,
+                "offset_stderr_units": fit.offset_stderr_units,
+                "r_squared": fit.r_squared,
+                "rms_residual_nm": fit.rms_residual_nm,
+                "rms_residual_fraction_of_range": fit.rms_residual_nm / fit.moment_range_nm,
+                "max_abs_residual_units": float(abs(fit.residuals_units).max()),
+                "warnings": list(fit.warnings),
+            }
+        )
+        echo(
             f"gauge {i}: gain = {fit.gain_nm_per_unit:.6g} ± {fit.gain_stderr_nm_per_unit:.2g} "
             f"N·m/unit, offset = {fit.offset_units:.6g} ± {fit.offset_stderr_units:.2g} units, "
             f"R² = {fit.r_squared:.6f}, RMS residual = {fit.rms_residual_nm:.3g} N·m "
@@ -82,7 +104,19 @@ def calibrate_gauges_cmd(table: Path, config_path: Path | None, write_path: Path
             click.echo(f"warning: {w}", err=True)
         values[f"gauge{i}_gain_nm_per_unit"] = fit.gain_nm_per_unit
         values[f"gauge{i}_offset_units"] = fit.offset_units
-    _write_back(write_path, "calibration", values)
+    _write_back(write_path, "calibration", values, as_json)
+    if as_json:
+        echo_json(
+            {
+                "table": str(table),
+                "readings": int(data["mass_kg"].size),
+                "mean_position_m": x_mean,
+                "model_moment_per_kg_nm": per_kg,
+                "gauges": gauges,
+                "calibration": values,
+                "written_to": None if write_path is None else str(write_path),
+            }
+        )
 
 
 def _check_write(write_path: Path | None, inputs: list[Path] | tuple[Path, ...]) -> None:
@@ -91,18 +125,23 @@ def _check_write(write_path: Path | None, inputs: list[Path] | tuple[Path, ...])
     check_outputs_or_exit([("--write", write_path, "config", True)], list(inputs))
 
 
-def _write_back(write_path: Path | None, section: str, values: dict[str, float]) -> None:
+def _write_back(
+    write_path: Path | None, section: str, values: dict[str, float], as_json: bool = False
+) -> None:
+    """Print the values (``as_json``: nothing, the JSON document carries them) or write
+    them into ``write_path`` (``as_json``: the note on stderr)."""
     from beaksense.calibration import update_config_file
 
     if write_path is None:
-        for k, v in values.items():
-            click.echo(f"{k} = {v!r}   # [{section}]")
+        if not as_json:
+            for k, v in values.items():
+                click.echo(f"{k} = {v!r}   # [{section}]")
         return
     try:
         update_config_file(write_path, section, values)
     except BeaksenseError as exc:
         raise click.ClickException(str(exc)) from exc
-    click.echo(f"wrote {', '.join(values)} into [{section}] of {write_path}")
+    click.echo(f"wrote {', '.join(values)} into [{section}] of {write_path}", err=as_json)
 
 
 def _check_gains(write_path: Path | None, cfg: Any) -> None:
@@ -139,7 +178,10 @@ def _check_gains(write_path: Path | None, cfg: Any) -> None:
 @_RECORDING_CONFIG
 @_FORCE
 @_WRITE
-def rezero_cmd(rest: Path, config_path: Path | None, force: bool, write_path: Path | None) -> None:
+@json_option("the new offsets")
+def rezero_cmd(
+    rest: Path, config_path: Path | None, force: bool, write_path: Path | None, as_json: bool
+) -> None:
     """Re-zero the gauge offsets from a short free-motion rest (raw CSV), keeping the gains.
 
     The gains are those of the configuration the recording carries (checked against
@@ -156,20 +198,33 @@ def rezero_cmd(rest: Path, config_path: Path | None, force: bool, write_path: Pa
         raise click.ClickException(str(exc)) from exc
     cal = cfg.calibration
     click.echo(
-        f"# {rest}: {r.samples} rest samples at θu = {r.theta_u_rad:.4f} rad; offsets "
+        err=as_json,
+        message=f"# {rest}: {r.samples} rest samples at θu = {r.theta_u_rad:.4f} rad; offsets "
         f"{cal.gauge1_offset_units:.6g} -> {r.gauge1_offset_units:.6g}, "
-        f"{cal.gauge2_offset_units:.6g} -> {r.gauge2_offset_units:.6g} units"
+        f"{cal.gauge2_offset_units:.6g} -> {r.gauge2_offset_units:.6g} units",
     )
     for w in r.warnings:
         click.echo(f"warning: {w}", err=True)
-    _write_back(
-        write_path,
-        "calibration",
-        {
-            "gauge1_offset_units": r.gauge1_offset_units,
-            "gauge2_offset_units": r.gauge2_offset_units,
-        },
-    )
+    values = {
+        "gauge1_offset_units": r.gauge1_offset_units,
+        "gauge2_offset_units": r.gauge2_offset_units,
+    }
+    _write_back(write_path, "calibration", values, as_json)
+    if as_json:
+        echo_json(
+            {
+                "rest": str(rest),
+                "samples": r.samples,
+                "theta_u_rad": r.theta_u_rad,
+                "previous": {
+                    "gauge1_offset_units": cal.gauge1_offset_units,
+                    "gauge2_offset_units": cal.gauge2_offset_units,
+                },
+                "calibration": values,
+                "warnings": list(r.warnings),
+                "written_to": None if write_path is None else str(write_path),
+            }
+        )
 
 
 @click.command("calibrate-threshold")
@@ -184,12 +239,14 @@ def rezero_cmd(rest: Path, config_path: Path | None, force: bool, write_path: Pa
     help="Safety margin on the max residue, in [0, 100] (0.5: +50 %).",
 )
 @_WRITE
+@json_option("the residue per file and the threshold")
 def threshold_cmd(
     files: tuple[Path, ...],
     config_path: Path | None,
     force: bool,
     margin: float,
     write_path: Path | None,
+    as_json: bool,
 ) -> None:
     """Impact threshold γ from free-motion recordings, any format: max |Γ1 − Γ1^p| + 50 %.
 
@@ -208,5 +265,17 @@ def threshold_cmd(
     except BeaksenseError as exc:
         raise click.ClickException(str(exc)) from exc
     for src, n, worst in rows:
-        click.echo(f"{src}: {n} samples, max |residue| = {worst:.6g} N·m")
-    _write_back(write_path, "estimator", {"impact_threshold_nm": gamma})
+        click.echo(f"{src}: {n} samples, max |residue| = {worst:.6g} N·m", err=as_json)
+    _write_back(write_path, "estimator", {"impact_threshold_nm": gamma}, as_json)
+    if as_json:
+        echo_json(
+            {
+                "files": [
+                    {"path": str(src), "samples": n, "max_abs_residue_nm": worst}
+                    for src, n, worst in rows
+                ],
+                "margin": margin,
+                "impact_threshold_nm": gamma,
+                "written_to": None if write_path is None else str(write_path),
+            }
+        )

@@ -13,6 +13,7 @@ from __future__ import annotations
 import math
 import sys
 from pathlib import Path
+from typing import Any
 
 import click
 
@@ -20,8 +21,13 @@ from beaksense.cli.options import (
     POSITIVE,
     check_outputs_or_exit,
     config_option,
+    echo_info,
+    echo_json,
     finite,
+    json_option,
     load_config_or_exit,
+    refuse_stdout,
+    require_extras_or_exit,
 )
 from beaksense.config import SensorConfig
 from beaksense.errors import BeaksenseError
@@ -115,6 +121,7 @@ def _check_free_motion(cfg: SensorConfig, free_motion_s: float) -> None:
     is_flag=True,
     help="Put the recommended cut-off and threshold into the --config file (comments kept).",
 )
+@json_option("the assessment and its table")
 def design_cmd(
     config_path: Path | None,
     noise: str,
@@ -125,17 +132,20 @@ def design_cmd(
     no_threshold: bool,
     out_dir: Path | None,
     write: bool,
+    as_json: bool,
 ) -> None:
     """Predicted accuracy, frequencies vs sampling, cut-off, threshold and limits of a design.
 
     The 1σ contact-point and force errors come from first-order propagation of the noise
     model through the estimator's equations (paper eqs. 10–12) with its averaging.
     """
+    if write and config_path is None:
+        raise click.UsageError("--write needs --config FILE (the file to write into)")
+    refuse_stdout("--out", out_dir, "a directory")
+    require_extras_or_exit(None if out_dir is None else ("matplotlib", "design --out (design.png)"))
     from beaksense.design.accuracy import PushForce
     from beaksense.design.assessment import assess_design
 
-    if write and config_path is None:
-        raise click.UsageError("--write needs --config FILE (the file to write into)")
     cfg = _load(config_path)
     _check_free_motion(cfg, free_motion_s)
     sensors = _noise(noise)
@@ -161,12 +171,16 @@ def design_cmd(
             free_motion_s=free_motion_s,
         )
     text = result.format()
-    click.echo(text)
+    echo = echo_info(as_json)
+    if as_json:
+        echo_json(design_json(result))
+    else:
+        click.echo(text)
     if out_dir is not None:
         out_dir.mkdir(parents=True, exist_ok=True)
         (out_dir / "design.txt").write_text(text + "\n", encoding="utf-8")
         result.figure().savefig(out_dir / "design.png", dpi=110)
-        click.echo(f"wrote {out_dir / 'design.txt'} and {out_dir / 'design.png'}")
+        echo(f"wrote {out_dir / 'design.txt'} and {out_dir / 'design.png'}")
     if write:
         from beaksense.config_edit import set_config_values
 
@@ -176,7 +190,69 @@ def design_cmd(
         except BeaksenseError as exc:
             raise click.ClickException(str(exc)) from exc
         pairs = ", ".join(f"{k} = {v:g}" for k, v in values["estimator"].items())
-        click.echo(f"wrote {pairs} into [estimator] of {config_path}")
+        echo(f"wrote {pairs} into [estimator] of {config_path}")
+
+
+def design_json(result: Any) -> dict[str, Any]:
+    """``design --json``: the numbers of the text (SI units), the table over every
+    contact point of the grasp zone rather than nine of them."""
+    import numpy as np
+
+    cfg, est, n = result.cfg, result.cfg.estimator, result.noise
+    i_lim = int(np.argmin(result.force_limit_n))
+    cov = result.offset_covariance_nm2
+    bias = result.point_bias_m
+    return {
+        "source": str(cfg.source),
+        "noise": result.noise_label,
+        "length_m": cfg.length_m,
+        "x2_m": cfg.gauges.x2_m,
+        "flexural_rigidity_nm2": cfg.flexural_rigidity_nm2,
+        "mass_kg": result.mass_kg,
+        "free_omega1_rad_s": result.free_omega1_rad_s,
+        "gauge_noise_std_nm": [n.gauge1_std_nm, n.gauge2_std_nm],
+        "attitude_noise_std_rad": n.attitude_std_rad,
+        "push_rad": result.push.push_rad,
+        "servo_stiffness_nm_rad": result.push.servo_stiffness_nm_rad,
+        "omega1_grasp_zone_rad_s": [result.omega1_min_rad_s, result.omega1_max_rad_s],
+        "nyquist_rad_s": result.nyquist_rad_s,
+        "sample_period_s": est.sample_period_s,
+        "recommended_cutoff_rad_s": result.recommended_cutoff_rad_s,
+        "cutoff_delay_s": result.cutoff_delay_s,
+        "configured_cutoff_rad_s": est.cutoff_rad_s,
+        "impact_threshold_nm": result.threshold_nm,
+        "configured_impact_threshold_nm": est.impact_threshold_nm,
+        "smallest_force_limit_n": float(result.force_limit_n[i_lim]),
+        "smallest_force_limit_at_m": float(result.points_m[i_lim]),
+        "worst_point_std_m": {
+            "paper": result.worst_point_std_m("paper"),
+            "beaksense": result.worst_point_std_m("beaksense"),
+        },
+        "method": est.method,
+        "free_motion_s": result.free_motion_s,
+        "offset_covariance_nm2": cov,
+        "residue_std_nm": result.residue_std_nm,
+        "rows": [
+            {
+                "contact_point_m": result.points_m[i],
+                "force_n": result.force_n[i],
+                "force_limit_n": result.force_limit_n[i],
+                "omega1_rad_s": result.omega1_rad_s[i],
+                "point_std_m": {
+                    "paper": result.point_std_m["paper"][i],
+                    "beaksense": result.point_std_m["beaksense"][i],
+                },
+                "force_std_n": {
+                    "paper": result.force_std_n["paper"][i],
+                    "beaksense": result.force_std_n["beaksense"][i],
+                },
+                "point_bias_m": 0.0 if bias is None else bias[i],
+            }
+            for i in range(result.points_m.size)
+        ],
+        "config_values": result.config_values(),
+        "warnings": list(result.warnings),
+    }
 
 
 @click.command("sweep")
@@ -204,6 +280,7 @@ def design_cmd(
 @click.option("--workers", type=int, default=None, help="Workers of the local cluster [1].")
 @click.option("--serial", is_flag=True, help="Run in this process, without Dask.")
 @click.option("--retries", default=2, show_default=True, help="Attempts after a task fails.")
+@json_option("the task counts and the summary table")
 def sweep_cmd(
     spec_path: Path,
     out_path: Path,
@@ -212,12 +289,17 @@ def sweep_cmd(
     serial: bool,
     retries: int,
     force: bool,
+    as_json: bool,
 ) -> None:
     """FE simulator + estimator over designs × contact points × noise seeds (on Dask).
 
     Seeded: the rows are the same serial, on a local cluster or on a remote one. A failing
     task is retried and reported, not fatal; an interrupted sweep resumes where it stopped.
     """
+    require_extras_or_exit(
+        ("pyarrow", "sweep --out (Parquet)"),
+        None if serial else ("distributed", "sweep on Dask (use --serial without it)"),
+    )
     from beaksense.design.sweep import is_sweep_output, load_spec, run_sweep, summarise
 
     resumable = out_path.is_file() and out_path.suffix.lower() in (".parquet", ".pq")
@@ -251,6 +333,20 @@ def sweep_cmd(
             )
         except BeaksenseError as exc:
             raise click.ClickException(str(exc)) from exc
+    summary = summarise(report.rows)
+    if as_json:
+        echo_json(
+            {
+                "out": str(out_path),
+                "tasks": total,
+                "ran": report.ran,
+                "resumed": report.resumed,
+                "retried": dict(report.retried),
+                "failed": dict(report.failed),
+                "rows": summary,
+            }
+        )
+        return
     click.echo(
         f"{total} tasks: {report.ran} run, {report.resumed} resumed from an earlier run, "
         f"{len(report.retried)} retried, {len(report.failed)} failed -> {out_path}"
@@ -264,7 +360,7 @@ def sweep_cmd(
         f"{'design':>12} {'x_c [mm]':>9} {'valid':>7} {'σx MC [mm]':>11} {'σx pred':>8} "
         f"{'bias x [mm]':>11} {'σF MC [mN]':>11} {'σF pred':>8}"
     )
-    for s in summarise(report.rows):
+    for s in summary:
         click.echo(
             f"{s['design']:>12} {s['contact_point_m'] * 1e3:9.1f} {s['valid']:>3}/{s['tasks']:<3} "
             f"{s['point_std_m'] * 1e3:11.4f} {s['predicted_point_std_m'] * 1e3:8.4f} "
@@ -329,6 +425,7 @@ def sweep_cmd(
     default=None,
     help="Write optimise.txt, pareto.png, pareto.csv and best.toml into this directory.",
 )
+@json_option("the designs, the best one and the constraints")
 def optimise_cmd(
     config_path: Path | None,
     noise: str,
@@ -341,6 +438,7 @@ def optimise_cmd(
     materials: str | None,
     free_motion_s: float,
     out_dir: Path | None,
+    as_json: bool,
 ) -> None:
     """Choose x2, diameter, length and material minimising the worst predicted total error
     √(bias² + σ²) of x_c over a grasp band, under mass, frequency (Nyquist, cut-off) and
@@ -350,6 +448,10 @@ def optimise_cmd(
     gauges' strain noise is kept: the noise model (in N·m on the --config rod) is scaled by
     E·Z of each candidate section.
     """
+    refuse_stdout("--out", out_dir, "a directory")
+    require_extras_or_exit(
+        None if out_dir is None else ("matplotlib", "optimise --out (pareto.png)")
+    )
     from beaksense.design.accuracy import NoiseLevels, PushForce
     from beaksense.design.optimise import optimise_design
 
@@ -375,9 +477,13 @@ def optimise_cmd(
     except BeaksenseError as exc:
         raise click.ClickException(str(exc)) from exc
     text = result.format()
-    click.echo(text)
-    if result.best is not None:
-        click.echo("\n" + result.best.config_toml(cfg))
+    echo = echo_info(as_json)
+    if as_json:
+        echo_json(optimise_json(result, cfg))
+    else:
+        click.echo(text)
+        if result.best is not None:
+            click.echo("\n" + result.best.config_toml(cfg))
     if out_dir is not None:
         out_dir.mkdir(parents=True, exist_ok=True)
         (out_dir / "optimise.txt").write_text(text + "\n", encoding="utf-8")
@@ -394,4 +500,28 @@ def optimise_cmd(
         (out_dir / "pareto.csv").write_text("\n".join(rows) + "\n", encoding="utf-8")
         if result.best is not None:
             (out_dir / "best.toml").write_text(result.best.config_toml(cfg) + "\n", "utf-8")
-        click.echo(f"wrote optimise.txt, pareto.png, pareto.csv, best.toml into {out_dir}")
+        echo(f"wrote optimise.txt, pareto.png, pareto.csv, best.toml into {out_dir}")
+
+
+def optimise_json(result: Any, cfg: SensorConfig) -> dict[str, Any]:
+    """``optimise --json``: the rows of the text (every design in SI units), the Pareto
+    front and the best design's configuration TOML."""
+    from dataclasses import asdict
+
+    def design(k: Any) -> dict[str, Any] | None:
+        return None if k is None else asdict(k)
+
+    return {
+        "band_m": list(result.band_m),
+        "tried": result.tried,
+        "feasible": len(result.candidates),
+        "constraints": result.constraints,
+        "best_by_material": {m: design(k) for m, k in result.best_by_material.items()},
+        "reference": design(result.reference),
+        "best": design(result.best),
+        "best_ratio_to_reference": None
+        if result.best is None
+        else result.best.worst_total_error_m / result.reference.worst_total_error_m,
+        "best_config_toml": None if result.best is None else result.best.config_toml(cfg),
+        "pareto": [design(k) for k in result.pareto],
+    }

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import glob
-import json
 import math
 from pathlib import Path
 from typing import Any
@@ -15,8 +14,15 @@ from beaksense.cli.options import (
     POSITIVE,
     check_outputs_or_exit,
     config_option,
+    echo_info,
+    echo_json,
+    format_needs,
+    is_stdout,
     load_config_or_exit,
     load_user_config_or_exit,
+    output_path,
+    require_extras_or_exit,
+    view_needs,
 )
 from beaksense.errors import BeaksenseError
 
@@ -93,7 +99,7 @@ def _estimator_name(method: str, no_gravity: bool) -> str:
     type=click.Path(dir_okay=False, path_type=Path),
     default=None,
     help="Write an MCAP (.mcap) with the raw samples, the valid estimates and the events "
-    "(one LOG).",
+    "(one LOG); - writes the MCAP to standard output.",
 )
 @click.option(
     "--samples",
@@ -101,7 +107,8 @@ def _estimator_name(method: str, no_gravity: bool) -> str:
     type=click.Path(dir_okay=False, path_type=Path),
     default=None,
     help="Write one row per sample (t, phase, reason, x_c, F and their 1σ, filtered "
-    "moments, residue, threshold) to a .csv or .parquet file (one LOG).",
+    "moments, residue, threshold) to a .csv or .parquet file (one LOG); - writes the CSV "
+    "to standard output.",
 )
 @click.option(
     "--jobs",
@@ -163,19 +170,24 @@ def estimate(
         [*paths, config_path],
         force,
     )
+    outputs = (("--out", out_path), ("--samples", samples_path))
+    piped = next((option for option, value in outputs if is_stdout(value)), None)
+    if piped is not None and as_json:
+        raise click.UsageError(
+            f"{piped} - and --json both write to standard output; give {piped} a file"
+        )
     if len(paths) > 1:
         for option, value in (("--out", out_path), ("--samples", samples_path)):
             if value is not None:
                 raise click.UsageError(f"{option} takes one LOG, got {len(paths)}")
         if plot_path is not None:
             raise click.UsageError(f"--plot takes one LOG, got {len(paths)}")
-    if plot_path is not None:  # before any work, not after the whole estimate
-        from beaksense.extras import require
-
-        try:
-            require("matplotlib", "--plot")
-        except BeaksenseError as exc:
-            raise click.ClickException(str(exc)) from exc
+    require_extras_or_exit(  # before any work, not after the whole estimate
+        None if plot_path is None else ("matplotlib", "--plot"),
+        *format_needs(out_path, "estimate-mcap", "--out"),
+        *format_needs(samples_path, "samples", "--samples"),
+        *view_needs(foxglove_port, plot_live),
+    )
     from beaksense.batch import BatchOptions
 
     user_cfg = load_user_config_or_exit(config_path)
@@ -254,54 +266,65 @@ def _single(
     samples_path: Path | None,
     extra: list[Any] | None = None,
 ) -> None:
+    """One LOG: the events as a table (or JSON), the outputs written; an output given as
+    ``-`` goes to standard output, and the table then to stderr."""
     from beaksense.batch import run_file
 
+    piped = is_stdout(out_path) or is_stdout(samples_path)
     try:
-        cfg, run, notes = run_file(
-            log,
-            options,
-            out_mcap=out_path,
-            keep=plot_path is not None,
-            samples_path=samples_path,
-            sinks=extra or [],
-        )
+        with (
+            output_path(out_path, ".mcap") as out_file,
+            output_path(samples_path, ".csv") as samples_file,
+        ):
+            cfg, run, notes = run_file(
+                log,
+                options,
+                out_mcap=out_file,
+                keep=plot_path is not None,
+                samples_path=samples_file,
+                sinks=extra or [],
+            )
     except BeaksenseError as exc:
         raise click.ClickException(str(exc)) from exc
+    echo = echo_info(as_json or piped)
     for note in [*notes, *run.warnings]:
         click.echo(f"warning: {note}", err=True)
     events, n_samples = run.events, run.n_samples
     if as_json:
-        doc = {"events": [e.to_json() for e in events]}
-        click.echo(json.dumps(doc, indent=2, allow_nan=False))
+        echo_json({"events": [e.to_json() for e in events]})
     else:
         name = "<stdin>" if str(log) == "-" else log
-        click.echo(
+        echo(
             f"# {name}: {n_samples} samples, {len(events)} contact event(s), "
             f"estimator: {_estimator_name(cfg.estimator.method, not options.gravity_compensation)}"
         )
-        click.echo(f"# sensor configuration: {cfg.source}")
-        click.echo(
+        echo(f"# sensor configuration: {cfg.source}")
+        echo(
             f"{'#':>3} {'impact [s]':>10} {'estimate [s]':>12} {'x_c [mm]':>9} "
             f"{'F_c [N]':>8} {'valid':>5} {'release [s]':>11}"
         )
         for i, e in enumerate(events, 1):
-            click.echo(
+            echo(
                 f"{i:>3} {_fmt(e.impact_time_s, 1, '.3f'):>10} "
                 f"{_fmt(e.estimate_time_s, 1, '.3f'):>12} "
                 f"{_fmt(e.contact_point_m, 1e3):>9} {_fmt(e.force_n, 1, '.4f'):>8} "
                 f"{'yes' if e.valid else 'no':>5} {_fmt(e.release_time_s, 1, '.3f'):>11}"
             )
+    where = {"-": "standard output"}
     if out_path is not None:
-        click.echo(f"MCAP written to {out_path}", err=as_json)
+        click.echo(f"MCAP written to {where.get(str(out_path), out_path)}", err=as_json or piped)
     if samples_path is not None:
-        click.echo(f"per-sample outputs written to {samples_path}", err=as_json)
+        click.echo(
+            f"per-sample outputs written to {where.get(str(samples_path), samples_path)}",
+            err=as_json or piped,
+        )
     if plot_path is not None:
         from beaksense.io.output import atomic_path
         from beaksense.plotting import plot_estimate
 
         with atomic_path(plot_path) as tmp:
             plot_estimate(run.recording, run.result, tmp)
-        click.echo(f"plot written to {plot_path}", err=as_json)
+        click.echo(f"plot written to {plot_path}", err=as_json or piped)
 
 
 def _many(paths: list[Path], options: Any, as_json: bool, jobs: int) -> None:
@@ -314,7 +337,7 @@ def _many(paths: list[Path], options: Any, as_json: bool, jobs: int) -> None:
             click.echo(f"warning: {r['path']}: {note}", err=True)
     failed = [r for r in results if "error" in r]
     if as_json:
-        click.echo(json.dumps({"files": results}, indent=2, allow_nan=False))
+        echo_json({"files": results})
     else:
         _summary_table(results)
     if failed:
@@ -324,12 +347,18 @@ def _many(paths: list[Path], options: Any, as_json: bool, jobs: int) -> None:
 
 
 def _progress(items: Any) -> Any:
-    """The items, with a progress bar on a terminal's stderr."""
+    """The items, with a progress bar on a terminal's stderr.
+
+    A click progress bar must be entered as a context manager: the generator enters it
+    and closes it when the items are exhausted (or the loop is left).
+    """
     import sys
 
     if not sys.stderr.isatty():
-        return items
-    return click.progressbar(items, label="estimating", file=sys.stderr)
+        yield from items
+        return
+    with click.progressbar(items, label="estimating", file=sys.stderr) as bar:
+        yield from bar
 
 
 def _summary_table(results: list[dict[str, Any]]) -> None:

@@ -14,11 +14,19 @@ from beaksense.cli.options import (
     SEED,
     check_outputs_or_exit,
     config_option,
+    echo_json,
     finite,
     force_option,
+    format_needs,
+    is_stdout,
+    json_option,
     load_config_or_exit,
     load_user_config_or_exit,
+    output_path,
+    require_extras_or_exit,
     resolve_config_or_exit,
+    shown,
+    view_needs,
 )
 from beaksense.errors import BeaksenseError
 
@@ -110,12 +118,14 @@ def convert_cmd(src: Path, dst: Path, config_path: Path | None, raw: bool, force
     against --config, if given); when SRC carries none, DST carries --config, or none
     without it. Block by block, in constant memory; DST is written to a temporary file and
     renamed when complete, so a failure leaves no cut file. ``-`` as SRC reads a CSV from
-    standard input.
+    standard input; ``-`` as DST writes a log CSV (--raw: a raw CSV) to standard output,
+    without the sidecar.
     """
     from beaksense.io.formats import convert_recording, is_stream
 
     check_outputs_or_exit([("DST", dst, "recording")], [src, config_path], force)
-    if raw and dst.suffix.lower() != ".csv":
+    require_extras_or_exit(*format_needs(dst, "recording", "DST"))
+    if raw and dst.suffix.lower() != ".csv" and not is_stdout(dst):
         raise click.ClickException(f"--raw: DST {dst} must end in .csv (a raw CSV)")
     _check_source(src)
     user = load_user_config_or_exit(config_path)
@@ -126,10 +136,13 @@ def convert_cmd(src: Path, dst: Path, config_path: Path | None, raw: bool, force
         if not recorded:  # DST carries --config, else none: never the prototype's as if recorded
             cfg = user
     try:
-        n, n_extras = convert_recording(src, dst, cfg, fmt="raw-csv" if raw else None)
+        with output_path(dst, ".csv") as target:
+            n, n_extras = convert_recording(src, target, cfg, fmt="raw-csv" if raw else None)
     except BeaksenseError as exc:
         raise click.ClickException(str(exc)) from exc
-    click.echo(f"{src} -> {dst}: {n} samples, {n_extras} extra column(s)")
+    click.echo(
+        f"{src} -> {shown(dst)}: {n} samples, {n_extras} extra column(s)", err=is_stdout(dst)
+    )
 
 
 def _check_source(path: Path) -> None:
@@ -156,7 +169,8 @@ def _check_source(path: Path) -> None:
     help="Use --config even where it disagrees with the configuration the recording "
     "carries (a warning, not an error).",
 )
-def info_cmd(path: Path, config_path: Path | None, force: bool) -> None:
+@json_option("the format, sample count, time span, configuration and topics")
+def info_cmd(path: Path, config_path: Path | None, force: bool, as_json: bool) -> None:
     """Format, sample count and time span of a recording, the sensor configuration it
     carries; topics and types of an MCAP.
 
@@ -164,7 +178,7 @@ def info_cmd(path: Path, config_path: Path | None, force: bool) -> None:
     keys disagree with the configuration the recording carries is an error naming them
     (--force: a warning).
     """
-    from beaksense.io.formats import detect_format, is_stream, iter_samples
+    from beaksense.io.formats import detect_format, is_stream, iter_samples, read_provenance
     from beaksense.io.mcap_io import mcap_summary
 
     user = load_user_config_or_exit(config_path)
@@ -179,25 +193,49 @@ def info_cmd(path: Path, config_path: Path | None, force: bool) -> None:
                 t0 = s[0]
             t1 = s[0]
             n += 1
-        click.echo(f"{path}: format {fmt}, {n} samples, t = {t0} .. {t1} s")
-        from beaksense.io.formats import read_provenance
-
         prov = read_provenance(path, fmt)
-        if prov is None or prov.config is None:
-            click.echo("sensor configuration: none recorded")
-        else:
-            c = prov.config
-            click.echo(
-                f"sensor configuration: recorded by beaksense {prov.version} "
-                f"(L = {c.length_m * 1e3:g} mm, x2 = {c.gauges.x2_m * 1e3:g} mm, "
-                f"EI = {c.flexural_rigidity_nm2:.4g} N·m², ρ = {c.linear_density_kg_m:.4g} kg/m)"
-            )
-        if fmt == "mcap":
-            click.echo(f"{'topic':<30} {'message type':<36} {'messages':>9}")
-            for topic, schema, count in mcap_summary(path):
-                click.echo(f"{topic:<30} {schema:<36} {count:>9}")
+        topics = list(mcap_summary(path)) if fmt == "mcap" else []
     except BeaksenseError as exc:
         raise click.ClickException(str(exc)) from exc
+    c = None if prov is None else prov.config
+    if as_json:
+        recorded = None
+        if prov is not None and c is not None:
+            recorded = {
+                "beaksense_version": prov.version,
+                "length_m": c.length_m,
+                "x2_m": c.gauges.x2_m,
+                "flexural_rigidity_nm2": c.flexural_rigidity_nm2,
+                "linear_density_kg_m": c.linear_density_kg_m,
+            }
+        doc: dict[str, Any] = {
+            "path": str(path),
+            "format": fmt,
+            "samples": n,
+            "t_start_s": t0,
+            "t_end_s": t1,
+            "sensor_configuration": recorded,
+        }
+        if fmt == "mcap":
+            doc["topics"] = [
+                {"topic": topic, "message_type": schema, "messages": count}
+                for topic, schema, count in topics
+            ]
+        echo_json(doc)
+        return
+    click.echo(f"{path}: format {fmt}, {n} samples, t = {t0} .. {t1} s")
+    if prov is None or c is None:
+        click.echo("sensor configuration: none recorded")
+    else:
+        click.echo(
+            f"sensor configuration: recorded by beaksense {prov.version} "
+            f"(L = {c.length_m * 1e3:g} mm, x2 = {c.gauges.x2_m * 1e3:g} mm, "
+            f"EI = {c.flexural_rigidity_nm2:.4g} N·m², ρ = {c.linear_density_kg_m:.4g} kg/m)"
+        )
+    if fmt == "mcap":
+        click.echo(f"{'topic':<30} {'message type':<36} {'messages':>9}")
+        for topic, schema, count in topics:
+            click.echo(f"{topic:<30} {schema:<36} {count:>9}")
 
 
 @click.command("live")
@@ -246,6 +284,15 @@ def info_cmd(path: Path, config_path: Path | None, force: bool) -> None:
     default=None,
     help="Write the counters and events as JSON to this .json file at the end.",
 )
+@click.option(
+    "--json",
+    "as_json",
+    is_flag=True,
+    help='Stream JSON lines on stdout, one object per line, flushed: {"type": '
+    '"impact", ...} at each impact, {"type": "event", ...} at each contact event '
+    '(the fields of docs/log-format.md), {"type": "summary", ...} at the end (the '
+    "counters and events of --summary); every other line goes to stderr.",
+)
 @force_option
 @view_options
 @click.option(
@@ -285,6 +332,7 @@ def live_cmd(
     fsync_interval: float,
     acks: bool,
     summary_path: Path | None,
+    as_json: bool,
     force: bool,
     foxglove_port: int | None,
     foxglove_host: str,
@@ -303,18 +351,28 @@ def live_cmd(
 
     With --control force it also closes the loop: approach, regulate the estimated contact
     force to --force-n through one motor command line per sample, release.
+
+    With --json, stdout carries JSON lines alone (impacts, events, the summary at the end);
+    status lines, diagnostics and warnings go to stderr.
     """
     import signal
     import sys
-
-    from beaksense.io.live import Recorder, echo_stdout, run_serial
-    from beaksense.runner import LiveSession
 
     check_outputs_or_exit(
         [("--record", record_path, "live-record"), ("--summary", summary_path, "json")],
         [config_path, Path(port)],
         force,
     )
+    require_extras_or_exit(
+        ("serial", "live (a serial port)"),
+        *format_needs(record_path, "live-record", "--record"),
+        *view_needs(foxglove_port, plot_live),
+    )
+    from beaksense.io.live import Recorder, run_serial
+    from beaksense.io.live import echo_stdout as echo_text
+    from beaksense.runner import LiveSession
+
+    echo_stdout = _echo_stderr if as_json else echo_text
     cfg = _load(config_path)
     recorder = None
     extra: list[Any] = []
@@ -348,6 +406,8 @@ def live_cmd(
         except BeaksenseError as exc:
             raise click.ClickException(str(exc)) from exc
     extra += view_sinks(foxglove_port, foxglove_host, plot_live)
+    if as_json:
+        extra.append(JsonLinesSink(sys.stdout))
     if control is None:
         session: Any = LiveSession(cfg, recorder, echo_stdout, sinks=extra)
     else:
@@ -398,19 +458,76 @@ def live_cmd(
         f"{st.rejected_total} lines rejected ({rej}), {st.gaps} gap(s) / "
         f"{st.missing_samples} missing sample(s), {st.resets} reset(s), "
         f"{st.reconnects} reconnect(s), {len(events)} contact event(s)"
-        + (f", {st.clock_steps} board clock step(s)" if st.clock_steps else "")
+        + (f", {st.clock_steps} board clock step(s)" if st.clock_steps else ""),
+        err=as_json,
     )
+    summary: dict[str, Any] = {"stats": st.to_json(), "events": [e.to_json() for e in events]}
     if control is not None:
         click.echo(
             f"# force control: {session.host.status()}, regulated "
             f"(estimated, last 0.5 s in contact) {session.regulated_force_n():.4f} N, "
             f"{session.commands_sent} command(s) sent, faults: "
-            f"{', '.join(session.faults) or 'none'}"
+            f"{', '.join(session.faults) or 'none'}",
+            err=as_json,
         )
+        summary["control"] = {
+            "status": session.host.status(),
+            "regulated_force_n": session.regulated_force_n(),
+            "commands_sent": session.commands_sent,
+            "faults": list(session.faults),
+        }
+    if as_json:
+        JsonLinesSink(sys.stdout).write({"type": "summary", **summary})
     if summary_path is not None:
         from beaksense.io.output import atomic_write_text
 
         atomic_write_text(summary_path, session.summary_json(events) + "\n")
+
+
+def _echo_stderr(line: str) -> None:
+    """A status line on stderr, at once (``live --json``: stdout holds JSON lines alone)."""
+    import sys
+
+    sys.stderr.write(line + "\n")
+    sys.stderr.flush()
+
+
+class JsonLinesSink:
+    """``live --json``: impacts and contact events as JSON lines on ``stream``, flushed.
+
+    One object per line: ``{"type": "impact", "impact_time_s": ...}`` when a contact
+    starts, ``{"type": "event", ...}`` (the event's fields, docs/log-format.md) when it is
+    released or open at the end. A runner sink (see :mod:`beaksense.runner`).
+    """
+
+    def __init__(self, stream: Any) -> None:
+        from beaksense.estimation.pipeline import Phase
+
+        self.stream = stream
+        self._settling = Phase.SETTLING
+        self._last_phase: Any = None
+
+    def write(self, doc: dict[str, Any]) -> None:
+        """One JSON object as one line, flushed."""
+        from beaksense.cli.options import json_text
+
+        self.stream.write(json_text(doc, indent=None) + "\n")
+        self.stream.flush()
+
+    def on_sample(self, sample: Any, out: Any) -> None:
+        phase = out.phase
+        if phase != self._last_phase:
+            if phase == self._settling:
+                event = out.current_event
+                t = event.impact_time_s if event is not None else sample[0]
+                self.write({"type": "impact", "impact_time_s": t})
+            self._last_phase = phase
+
+    def on_event(self, event: Any) -> None:
+        self.write({"type": "event", **event.to_json()})
+
+    def close(self) -> None:
+        """Nothing to close: the stream is the process's stdout."""
 
 
 @click.command("emulate")
@@ -574,6 +691,7 @@ def emulate_cmd(
     from beaksense.io.emulator import FAULT_KINDS, board_samples, check_pty_link, emulate
 
     check_outputs_or_exit([("--report", report_path, "json")], [log_path, config_path], force)
+    require_extras_or_exit(*view_needs(foxglove_port, plot_live))
     try:
         check_pty_link(link)
     except BeaksenseError as exc:

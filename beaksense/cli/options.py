@@ -6,9 +6,10 @@ functions that use them, so that ``beaksense --help`` stays fast.
 
 from __future__ import annotations
 
+import contextlib
 import math
 import warnings
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -162,10 +163,36 @@ force_option = click.option(
 )
 
 
+#: Output kinds that may be ``-``, standard output, and the format they then take (the
+#: extension cannot tell): a log CSV for a recording, CSV for the per-sample outputs, MCAP
+#: for estimate's MCAP.
+STDOUT_FORMATS: dict[str, str] = {"recording": "csv", "samples": "csv", "estimate-mcap": "mcap"}
+
+
+#: What an output kind that cannot be ``-`` is, for the message.
+_STDOUT_REFUSED: dict[str, str] = {
+    "dir": "a directory",
+    "plot": "a plot",
+    "json": "a JSON file",
+    "config": "a configuration file",
+    "live-record": "the live recording (standard output carries the events)",
+    "sweep": "a sweep's resumable Parquet output",
+}
+
+
+def is_stdout(path: Any) -> bool:
+    """Whether an output option names standard output (``-``)."""
+    return path is not None and str(path) == "-"
+
+
 def check_outputs_or_exit(
     outputs: list[Any], inputs: list[Any] | tuple[Any, ...] = (), force: bool = False
 ) -> None:
     """:func:`beaksense.io.output.check_outputs`, a failure as a one-line click error.
+
+    An output given as ``-`` goes to standard output: allowed for the kinds of
+    :data:`STDOUT_FORMATS` (CSV and MCAP outputs), one at most, and never binary MCAP onto
+    a terminal; anything else given as ``-`` is a usage error naming the option.
 
     Parameters
     ----------
@@ -175,13 +202,62 @@ def check_outputs_or_exit(
     force : bool
         ``--force`` was given.
     """
+    import sys
+
     from beaksense.io.output import Output, check_outputs
 
-    planned = [Output(o[0], Path(o[1]), *o[2:]) for o in outputs if o[1] is not None]
+    to_stdout = [o for o in outputs if is_stdout(o[1])]
+    for o in to_stdout:
+        if o[2] not in STDOUT_FORMATS:
+            refuse_stdout(o[0], o[1], _STDOUT_REFUSED.get(o[2], "this output"))
+        if STDOUT_FORMATS[o[2]] == "mcap" and sys.stdout.isatty():
+            raise click.UsageError(
+                f"{o[0]} -: refusing to write a binary MCAP onto a terminal; redirect "
+                "standard output (> file.mcap, | program) or give a file"
+            )
+    if len(to_stdout) > 1:
+        raise click.UsageError(
+            f"{to_stdout[0][0]} - and {to_stdout[1][0]} -: only one output can go to "
+            "standard output"
+        )
+    files = [o for o in outputs if o[1] is not None and not is_stdout(o[1])]
+    planned = [Output(o[0], Path(o[1]), *o[2:]) for o in files]
     try:
         check_outputs(planned, inputs, force)
     except BeaksenseError as exc:
         raise click.ClickException(str(exc)) from exc
+
+
+def refuse_stdout(option: str, path: Any, what: str) -> None:
+    """A usage error when ``path`` is ``-``: ``what`` (a directory, a plot, a JSON file)
+    cannot go to standard output; only CSV and MCAP outputs can."""
+    if is_stdout(path):
+        raise click.UsageError(
+            f"{option} -: {what} cannot go to standard output (only CSV and MCAP outputs "
+            "can); give a file"
+        )
+
+
+@contextlib.contextmanager
+def output_path(path: Path | None, suffix: str) -> Iterator[Path | None]:
+    """The path a command writes an output to: ``path`` itself, or for ``-`` a temporary
+    file ending in ``suffix`` (``".csv"``, ``".mcap"``: the format) whose bytes are copied
+    to standard output when the block ends without an error (then removed, with any
+    sidecar written beside it)."""
+    if not is_stdout(path):
+        yield path
+        return
+    import shutil
+    import sys
+    import tempfile
+
+    with tempfile.TemporaryDirectory(prefix="beaksense-stdout-") as tmp:
+        target = Path(tmp) / f"stdout{suffix}"
+        yield target
+        sys.stdout.flush()
+        with open(target, "rb") as f:
+            shutil.copyfileobj(f, sys.stdout.buffer)
+        sys.stdout.buffer.flush()
 
 
 class FiniteFloatRange(click.FloatRange):
@@ -211,3 +287,141 @@ POSITIVE = finite(0.0, min_open=True)
 NON_NEGATIVE = finite(0.0)
 #: A random seed: an integer >= 0 (NumPy refuses negative seeds).
 SEED = click.IntRange(0, 2**63 - 1)
+
+
+#: ``--json``: the command's table or summary as one JSON document on stdout.
+def json_option(what: str = "the table") -> Callable[[Any], Any]:
+    """The ``--json`` flag, stored as ``as_json``: print ``what`` as one JSON document on
+    stdout (the same numbers, SI units in the key names) instead of text; warnings and
+    progress stay on stderr."""
+    return click.option(
+        "--json",
+        "as_json",
+        is_flag=True,
+        help=f"Print {what} as one JSON document on stdout (SI units in the key names) "
+        "instead of text; warnings and progress go to stderr.",
+    )
+
+
+def json_ready(value: Any) -> Any:
+    """``value`` made JSON-able: NumPy scalars and arrays as numbers and lists, tuples as
+    lists, paths as strings, NaN and ±inf as null (JSON has no such numbers)."""
+    import numpy as np
+
+    if isinstance(value, dict):
+        return {str(k): json_ready(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [json_ready(v) for v in value]
+    if isinstance(value, np.ndarray):
+        return [json_ready(v) for v in value.tolist()]
+    if isinstance(value, (bool, np.bool_)):
+        return bool(value)
+    if isinstance(value, (int, np.integer)):
+        return int(value)
+    if isinstance(value, (float, np.floating)):
+        f = float(value)
+        return f if math.isfinite(f) else None
+    if isinstance(value, Path):
+        return str(value)
+    return value
+
+
+def json_text(doc: Any, indent: int | None = 2) -> str:
+    """``doc`` as JSON text (see :func:`json_ready`); ``indent=None``: one line."""
+    import json
+
+    return json.dumps(json_ready(doc), indent=indent, allow_nan=False, ensure_ascii=False)
+
+
+def echo_json(doc: Any) -> None:
+    """Print ``doc`` as one JSON document on stdout: the one JSON writer of every
+    command's ``--json``."""
+    click.echo(json_text(doc))
+
+
+def echo_info(as_json: bool) -> Callable[..., None]:
+    """``click.echo`` for a command's text lines: on stderr under ``--json`` (stdout then
+    holds the JSON document alone)."""
+
+    def echo(message: str = "") -> None:
+        click.echo(message, err=as_json)
+
+    return echo
+
+
+def require_extras_or_exit(*needs: tuple[str, str] | None) -> None:
+    """Check, before any work, that every optional module a command will need imports.
+
+    Parameters
+    ----------
+    needs : (module, purpose) pairs
+        Top-level modules (``"matplotlib"``, ``"pyarrow"``). ``None`` entries (an
+        option not given) are skipped. Every missing one is named in one click error,
+        with the pip extra that brings it
+        (:func:`beaksense.extras.missing_extra`).
+    """
+    import importlib.util
+
+    from beaksense.extras import missing_extra
+
+    missing = []
+    for need in needs:
+        if need is None:
+            continue
+        module, purpose = need
+        try:  # found, not imported: the check costs no start-up time
+            found = importlib.util.find_spec(module) is not None
+        except ImportError:
+            found = False
+        except ValueError:  # a module already imported without a spec
+            found = True
+        if not found:
+            missing.append(str(missing_extra(module, purpose)))
+    if missing:
+        raise click.ClickException("; ".join(missing))
+
+
+#: The top-level optional modules a recording or output format needs.
+FORMAT_MODULES: dict[str, tuple[str, ...]] = {
+    "parquet": ("pyarrow",),
+    "mcap": ("mcap", "mcap_ros2"),
+}
+
+
+def format_needs(path: Path | None, kind: str, option: str) -> list[tuple[str, str]]:
+    """The (module, purpose) pairs an output ``path`` of ``kind`` needs (see
+    :func:`require_extras_or_exit`): none for a CSV, standard output or an option not
+    given; a bad extension is left to :func:`check_outputs_or_exit`."""
+    if path is None or str(path) == "-":
+        return []
+    from beaksense.io.output import output_format
+
+    try:
+        fmt = output_format(path, kind, option)
+    except BeaksenseError:
+        return []
+    return [(m, f"{option} {path}") for m in FORMAT_MODULES.get(fmt, ())]
+
+
+def view_needs(foxglove_port: int | None, plot_live: bool) -> list[tuple[str, str]]:
+    """The (module, purpose) pairs of the live views ``--foxglove`` and ``--plot-live``."""
+    needs = []
+    if foxglove_port is not None:
+        needs.append(("foxglove", "--foxglove"))
+    if plot_live:
+        needs.append(("matplotlib", "--plot-live"))
+    return needs
+
+
+def shown(path: Any) -> str:
+    """An output's name for a message: ``standard output`` for ``-``."""
+    return "standard output" if is_stdout(path) else str(path)
+
+
+def write_recording_or_stdout(recording: Any, path: Path, cfg: Any, **kwargs: Any) -> None:
+    """:func:`beaksense.io.formats.write_recording` to ``path``, or as a log CSV to
+    standard output for ``-`` (no sidecar: the CSV's comment lines stay)."""
+    from beaksense.io.formats import write_recording
+
+    with output_path(path, ".csv") as target:
+        write_recording(recording, target, cfg, **kwargs)

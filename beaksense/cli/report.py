@@ -6,7 +6,7 @@ from pathlib import Path
 
 import click
 
-from beaksense.cli.options import check_outputs_or_exit, force_option
+from beaksense.cli.options import check_outputs_or_exit, force_option, require_extras_or_exit
 from beaksense.errors import BeaksenseError
 
 
@@ -35,9 +35,9 @@ def reproduce(
     out_dir: Path, quick: bool, readme: Path | None, no_progress: bool, force: bool
 ) -> None:
     """Regenerate the paper's Tables I, II and Figs. 2, 4-7 beside its numbers."""
-    from beaksense.report import render_summary, run_reproduction, update_readme
-
     check_outputs_or_exit([("--out", out_dir, "dir")], [readme], force)
+    require_extras_or_exit(("matplotlib", "reproduce (the report's figures)"))
+    from beaksense.report import render_summary, run_reproduction, update_readme
 
     try:
         metrics = run_reproduction(out_dir, quick=quick, progress=not no_progress)
@@ -67,9 +67,9 @@ def reproduce(
 @force_option
 def demo(out_dir: Path, force: bool) -> None:
     """The main job on the built-in prototype: simulated grasps across the grasp zone."""
-    from beaksense.demo import DEMO_POINTS, run_demo
-
     check_outputs_or_exit([("--out", out_dir, "dir")], [], force)
+    require_extras_or_exit(("matplotlib", "demo (its figures)"))
+    from beaksense.demo import DEMO_POINTS, run_demo
 
     # one step for the threshold calibration, one per grasp, one for the large pushes
     with click.progressbar(

@@ -23,9 +23,17 @@ from beaksense.cli.options import (
     SEED,
     check_outputs_or_exit,
     config_option,
+    echo_json,
     finite,
     force_option,
+    format_needs,
+    is_stdout,
+    json_option,
     load_config_or_exit,
+    refuse_stdout,
+    require_extras_or_exit,
+    shown,
+    write_recording_or_stdout,
 )
 from beaksense.errors import BeaksenseError
 from beaksense.worksize import MAX_CONTROL_RUNS, MAX_SIMULATION_WORK, check_work_size
@@ -99,7 +107,8 @@ def _parse_noise(values: tuple[str, ...]) -> dict[str, Any]:
     "out_path",
     required=True,
     type=click.Path(dir_okay=False, path_type=Path),
-    help="Output recording (.csv log, .parquet or .mcap) with ground-truth extra columns.",
+    help="Output recording (.csv log, .parquet or .mcap) with ground-truth extra columns; "
+    "- writes the log CSV to standard output.",
 )
 @click.option(
     "--attitude-deg",
@@ -293,13 +302,8 @@ def simulate_cmd(
     instead of the project's FE beams (docs/simulator.md), with soft objects and a
     pitching body.
     """
-    from beaksense.config import load_config
-    from beaksense.sim.integrator import IntegratorParams, kernel_for_one_run
-    from beaksense.sim.scenarios import GraspManoeuvre, simulate_free_motion, simulate_grasp
-    from beaksense.sim.sensors import sensor_model_from_options
-    from beaksense.sim.simulator import SimulationParams
-
     check_outputs_or_exit([("--out", out_path, "recording")], [config_path], force)
+    require_extras_or_exit(*format_needs(out_path, "recording", "--out"))
     pyelastica = engine == "pyelastica"
     if not pyelastica and (object_stiffness is not None or pitch_deg > 0 or pivot_mm > 0):
         raise click.UsageError(
@@ -311,12 +315,13 @@ def simulate_cmd(
             "(no --control, --beam or --contact)"
         )
     if pyelastica:  # the extra, before any work
-        from beaksense.extras import require
+        require_extras_or_exit(("elastica", "--engine pyelastica"))
+    from beaksense.config import load_config
+    from beaksense.sim.integrator import IntegratorParams, kernel_for_one_run
+    from beaksense.sim.scenarios import GraspManoeuvre, simulate_free_motion, simulate_grasp
+    from beaksense.sim.sensors import sensor_model_from_options
+    from beaksense.sim.simulator import SimulationParams
 
-        try:
-            require("elastica", "--engine pyelastica")
-        except BeaksenseError as exc:
-            raise click.ClickException(str(exc)) from exc
     if elements is None:
         elements = 40 if pyelastica else 120
     # the simulator's work, nodes × internal steps, counted before anything is built
@@ -405,18 +410,18 @@ def simulate_cmd(
                 contact=contact_mode,
                 model=model,
             )
-        from beaksense.io.formats import write_recording
-
-        write_recording(result.recording, out_path, cfg, comments=result.comments())
+        write_recording_or_stdout(result.recording, out_path, cfg, comments=result.comments())
     except BeaksenseError as exc:
         raise click.ClickException(str(exc)) from exc
     n = len(result.recording)
+    piped = is_stdout(out_path)
     if free:
-        click.echo(f"wrote {n} samples of free motion to {out_path}")
+        click.echo(f"wrote {n} samples of free motion to {shown(out_path)}", err=piped)
     else:
         click.echo(
-            f"wrote {n} samples to {out_path}: x_c = {contact_mm:.1f} mm, first contact at "
-            f"{result.first_contact_time_s:.4f} s, held force {result.final_force_n:.4f} N"
+            f"wrote {n} samples to {shown(out_path)}: x_c = {contact_mm:.1f} mm, first contact "
+            f"at {result.first_contact_time_s:.4f} s, held force {result.final_force_n:.4f} N",
+            err=piped,
         )
 
 
@@ -449,7 +454,6 @@ def _closed_loop(
     exact one) under the grasp force controller."""
     import numpy as np
 
-    from beaksense.io.formats import write_recording
     from beaksense.sim.closed_loop import servo_mismatch, simulate_force_control
 
     if contact_mm is None:
@@ -480,7 +484,7 @@ def _closed_loop(
     est = (
         float(np.nanmean(r.force_est_n[end])) if np.isfinite(r.force_est_n[end]).any() else math.nan
     )
-    write_recording(
+    write_recording_or_stdout(
         rec,
         out_path,
         cfg,
@@ -504,10 +508,12 @@ def _closed_loop(
         f" (capped at {r.setpoint_cap_n:.3f} N: {r.cap_reason})" if r.cap_reason else ""
     )
     click.echo(
-        f"wrote {len(rec)} samples to {out_path}: x_c = {contact_mm:.1f} mm, {setpoint}, "
+        err=is_stdout(out_path),
+        message=f"wrote {len(rec)} samples to {shown(out_path)}: x_c = {contact_mm:.1f} mm, "
+        f"{setpoint}, "
         f"impact {impact}, held force (last 0.2 s) true {held:.4f} N, "
         f"estimated {est:.4f} N, peak {float(np.max(r.force_peak_n)):.4f} N"
-        + (f", released: {', '.join(r.faults)}" if r.faults else "")
+        + (f", released: {', '.join(r.faults)}" if r.faults else ""),
     )
 
 
@@ -538,6 +544,7 @@ def _closed_loop(
     help="Run more closed-loop runs than beaksense.worksize.MAX_CONTROL_RUNS (100000).",
 )
 @CONFIG_OPTION
+@json_option("the targets, every run's metrics and the capped pairs")
 def control_report(
     out_dir: Path,
     seeds: int,
@@ -545,6 +552,7 @@ def control_report(
     rigid_seeds: int,
     force: bool,
     config_path: Path | None,
+    as_json: bool,
 ) -> None:
     """Measure the force-control targets in closed loop and write the table and figure.
 
@@ -552,6 +560,8 @@ def control_report(
     steps and an object moving ±5 mm (docs/control.md). Grasps beyond 10 % tip deflection
     run on the geometrically exact beam. About 0.2–0.5 s of CPU per run.
     """
+    refuse_stdout("--out", out_dir, "a directory")
+    require_extras_or_exit(("matplotlib", "control-report (control-force.png)"))
     from beaksense.report.control import run_study, study_runs, write_report
 
     if seeds < 1:
@@ -582,7 +592,59 @@ def control_report(
     if rigid_seeds:
         command += f" --rigid-seeds {rigid_seeds}"
     path = write_report(study, out_dir, command)
-    click.echo(path.read_text(encoding="utf-8"))
+    if as_json:
+        echo_json(control_report_json(study, out_dir))
+        click.echo(f"wrote {path} and {out_dir / 'control-force.png'}", err=True)
+    else:
+        click.echo(path.read_text(encoding="utf-8"))
+
+
+def control_report_json(study: Any, out_dir: Path) -> dict[str, Any]:
+    """``control-report --json``: the target table (each value with its unit: ``s``, a
+    ``fraction`` of F_ref, a ``ratio`` to force_limit_n or a ``count`` of runs), every
+    run's metrics in SI units, the capped pairs."""
+    from dataclasses import asdict
+
+    from beaksense.report.control import target_rows
+
+    def unit(name: str) -> str:
+        if "[s]" in name:
+            return "s"
+        if "released" in name:
+            return "count"
+        return "ratio" if "force_limit" in name else "fraction"
+
+    def targets(grasps: Any = None) -> list[dict[str, Any]]:
+        return [
+            {
+                "target": name,
+                "required": limit,
+                "unit": unit(name),
+                "median": med,
+                "worst": worst,
+                "met": None if limit == "(info)" else met,
+                "runs_outside": None if limit == "(info)" else n_out,
+            }
+            for name, limit, med, worst, met, n_out in target_rows(study, grasps)
+        ]
+
+    doc: dict[str, Any] = {
+        "out": str(out_dir),
+        "seeds": study.seeds,
+        "targets": targets(),
+        "grasps": [asdict(r) for r in study.grasps],
+        "steps": [asdict(r) for r in study.steps],
+        "moving": [asdict(r) for r in study.moving],
+        "capped": [asdict(c) for c in study.capped],
+    }
+    if study.rigid:
+        doc["rigid"] = {
+            "seeds": study.rigid_seeds,
+            "closing_rate_rad_s": study.rigid_closing_rate_rad_s,
+            "targets": targets(study.rigid),
+            "grasps": [asdict(r) for r in study.rigid],
+        }
+    return doc
 
 
 @click.command()
@@ -620,7 +682,7 @@ def control_report(
     "--out",
     type=click.Path(dir_okay=False, path_type=Path),
     required=True,
-    help="Output recording (.csv log, .parquet or .mcap).",
+    help="Output recording (.csv log, .parquet or .mcap); - writes the log CSV to standard output.",
 )
 @force_option
 def synthesize(
@@ -634,10 +696,10 @@ def synthesize(
     force: bool,
 ) -> None:
     """Write a synthetic grasp built from the model (not the FE simulator) as a log CSV."""
-    from beaksense.io.formats import write_recording
     from beaksense.synthetic import synthetic_grasp
 
     check_outputs_or_exit([("--out", out, "recording")], [config_path], force)
+    require_extras_or_exit(*format_needs(out, "recording", "--out"))
     cfg = _load(config_path)
     try:
         g = synthetic_grasp(
@@ -650,7 +712,7 @@ def synthesize(
         )
     except BeaksenseError as exc:
         raise click.ClickException(str(exc)) from exc
-    write_recording(
+    write_recording_or_stdout(
         g.recording,
         out,
         cfg,
@@ -660,4 +722,4 @@ def synthesize(
             f"first contact at {g.contact_time_s:.6g} s",
         ],
     )
-    click.echo(f"wrote {len(g.recording)} samples to {out}")
+    click.echo(f"wrote {len(g.recording)} samples to {shown(out)}", err=is_stdout(out))

@@ -2,13 +2,12 @@
 
 from __future__ import annotations
 
-import json
-import math
 import sys
 from pathlib import Path
 
 import click
 
+from beaksense.cli.options import echo_json, refuse_stdout, require_extras_or_exit
 from beaksense.errors import BeaksenseError
 from beaksense.worksize import MAX_VALIDATION_RUNS, check_work_size
 
@@ -91,13 +90,10 @@ def validate_cmd(
 
     seed_list = _seeds(seeds)
     root = set_dir if set_dir is not None else REPOSITORY_SET
-    if not no_figure:  # the extra before any work
-        from beaksense.extras import require
-
-        try:
-            require("matplotlib", "the validation figure (or give --no-figure)")
-        except BeaksenseError as exc:
-            raise click.ClickException(str(exc)) from exc
+    refuse_stdout("--out", out_dir, "a directory")
+    require_extras_or_exit(  # the extra before any work
+        None if no_figure else ("matplotlib", "the validation figure (or give --no-figure)")
+    )
     try:
         vset = load_set(root, only or None)
         runs = len(vset.records) * len(METHODS) * (len(seed_list) + 1)
@@ -129,14 +125,7 @@ def validate_cmd(
         for method in METHODS
     ]
     if as_json:
-        clean = [
-            {
-                k: (None if isinstance(v, float) and not math.isfinite(v) else v)
-                for k, v in r.items()
-            }
-            for r in rows
-        ]
-        click.echo(json.dumps({"summary": clean, "files": [str(p) for p in paths]}, indent=1))
+        echo_json({"summary": rows, "files": [str(p) for p in paths]})
         return
     for r in rows:
         if r["noise"] != "typical":

@@ -4,11 +4,19 @@ from __future__ import annotations
 
 import math
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import click
 
-from beaksense.cli.options import config_option, load_config_or_exit
+from beaksense.cli.options import (
+    config_option,
+    echo_info,
+    echo_json,
+    json_option,
+    load_config_or_exit,
+    refuse_stdout,
+    require_extras_or_exit,
+)
 from beaksense.errors import BeaksenseError
 from beaksense.worksize import MAX_VALIDITY_CELLS, check_work_size
 
@@ -48,6 +56,7 @@ PUSH_POINTS_M = (0.15, 0.225)
     help="Compute a map of more cells (points × loads) than "
     "beaksense.worksize.MAX_VALIDITY_CELLS (1000000).",
 )
+@json_option("the validity boundary, the worst errors and the push rows")
 def validity_cmd(
     config_path: Path | None,
     out_dir: Path,
@@ -56,6 +65,7 @@ def validity_cmd(
     loads: int,
     push_deg: float,
     force: bool,
+    as_json: bool,
 ) -> None:
     """Error of the linear and the large-deflection estimator against the exact statics over
     contact point × tip deflection, the region where each stays within 1 mm and 1 %, and a
@@ -72,26 +82,33 @@ def validity_cmd(
         )
     except BeaksenseError as exc:
         raise click.ClickException(str(exc)) from exc
+    refuse_stdout("--out", out_dir, "a directory")
+    require_extras_or_exit(("matplotlib", "validity (validity.png)"))
     cfg = load_config_or_exit(config_path)
     try:
-        text, fig = _compute(cfg, math.radians(attitude_deg), points, loads, push_deg)
+        text, fig, doc = _compute(cfg, math.radians(attitude_deg), points, loads, push_deg)
         out_dir.mkdir(parents=True, exist_ok=True)
         fig.savefig(out_dir / "validity.png", dpi=90)
         (out_dir / "validity.md").write_text(text + "\n![validity map](validity.png)\n")
     except (BeaksenseError, OSError) as exc:
         raise click.ClickException(str(exc)) from exc
-    click.echo(text)
-    click.echo(f"wrote {out_dir / 'validity.png'} and {out_dir / 'validity.md'}")
+    if as_json:
+        echo_json(doc)
+    else:
+        click.echo(text)
+    echo_info(as_json)(f"wrote {out_dir / 'validity.png'} and {out_dir / 'validity.md'}")
 
 
 def _compute(
     cfg: SensorConfig, theta_u_rad: float, points: int, loads: int, push_deg: float
-) -> tuple[str, Figure]:
-    """The map's tables, the push rows and the figure."""
+) -> tuple[str, Figure, dict[str, Any]]:
+    """The map's tables, the push rows and the figure; the same numbers as a JSON
+    document (SI units, fractions as fractions)."""
     from beaksense.estimation.contact import REASONS
     from beaksense.estimation.large_deflection import large_deflection_table
     from beaksense.estimation.pipeline import run_streaming
     from beaksense.report.validity import (
+        ESTIMATORS,
         format_validity_tables,
         plot_validity,
         push_recording,
@@ -103,7 +120,37 @@ def _compute(
     click.echo("validity: map", err=True)
     vm = validity_map(cfg, theta_u_rad, points, loads)
     floor = cfg.estimator.release_force_n
-    text = format_validity_tables(vm, floor)
+    deflections = (0.05, 0.1, 0.2, 0.3)  # the rows of the worst-error table
+    text = format_validity_tables(vm, floor, deflections)
+    bounds = {name: vm.boundary(name, floor) for name in ESTIMATORS}
+    doc: dict[str, Any] = {
+        "theta_u_rad": theta_u_rad,
+        "min_force_n": floor,
+        "boundary": [
+            {
+                "contact_arc_m": vm.contact_arc_m[i],
+                **{f"{n}_max_tip_deflection_fraction": bounds[n][i] for n in ESTIMATORS},
+            }
+            for i in range(vm.contact_arc_m.size)
+        ],
+        "worst_errors": [
+            {
+                "max_tip_deflection_fraction": d,
+                **{
+                    f"{n}_{what}": value
+                    for n in ESTIMATORS
+                    for what, value in zip(
+                        ("point_error_m", "force_error_fraction"),
+                        vm.worst_errors(n, d),
+                        strict=True,
+                    )
+                },
+            }
+            for d in deflections
+        ],
+        "push_deg": push_deg,
+        "push": [],
+    }
     rows = [
         "",
         f"{push_deg:g}° push with a rigid servo (0.5 s ramp, 2 s hold), exact statics "
@@ -123,6 +170,17 @@ def _compute(
         for statics in ("auto", "linear"):
             c = cfg.with_values(estimator__statics=statics, estimator__method="beaksense")
             res = run_streaming(c, rec)
+            push: dict[str, Any] = {
+                "first_contact_m": x0,
+                "tip_deflection_fraction": tip[-1] / cfg.length_m,
+                "statics": statics,
+                "event": bool(res.events),
+                "valid": None,
+                "point_error_m": None,
+                "force_error_fraction": None,
+                "last_sample": None,
+            }
+            doc["push"].append(push)
             if not res.events:
                 rows.append(f"{head} | {statics} | no event | — | — | — |")
                 continue
@@ -130,9 +188,12 @@ def _compute(
             if e.valid and e.contact_point_m is not None and e.force_n is not None:
                 dx = (e.contact_point_m - sc[-1]) * 1e3
                 err = f"{dx:+.3f} | {(e.force_n / f[-1] - 1) * 100:+.3f}"
+                push["point_error_m"] = e.contact_point_m - sc[-1]
+                push["force_error_fraction"] = e.force_n / f[-1] - 1
             else:
                 err = "— | —"
             last = REASONS[int(res.reason[-1])]
+            push["valid"], push["last_sample"] = e.valid, last
             rows.append(f"{head} | {statics} | {e.valid} | {err} | {last} |")
     rows.append("")
     rows.append(
@@ -140,4 +201,4 @@ def _compute(
         "refuses the estimate, and the event's settled one is the last before the push "
         "passed 10 %."
     )
-    return text + "\n".join(rows) + "\n", plot_validity(vm, floor, table)
+    return text + "\n".join(rows) + "\n", plot_validity(vm, floor, table), doc
