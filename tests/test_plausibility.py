@@ -5,6 +5,8 @@ from __future__ import annotations
 
 import dataclasses
 import itertools
+import json
+import math
 
 import numpy as np
 import pytest
@@ -16,10 +18,14 @@ from beaksense.estimation.conditioning import (
     FlatTopDetector,
     InputConditioner,
 )
+from beaksense.estimation.contact import Reason
+from beaksense.estimation.detection import ContactPlausibility
 from beaksense.estimation.gain_check import K_SIGMA, MIN_COS_SPAN, GainCheck, model_gain_std
+from beaksense.io import protocol as proto
+from beaksense.io.emulator import board_fields, board_samples
 from beaksense.io.formats import write_recording
 from beaksense.recording import Recording
-from beaksense.runner import estimate_file
+from beaksense.runner import LiveSession, estimate_file
 from beaksense.synthetic import synthetic_free_motion, synthetic_grasp
 
 CFG = SensorConfig()
@@ -248,3 +254,237 @@ def test_the_gain_fit_and_its_tolerance():
             K_SIGMA * np.hypot(g.ratio_std, model_gain_std(CFG, g.gauge))
         )
         assert g.model_slope_nm < 0 and g.slope_nm == pytest.approx(g.ratio * g.model_slope_nm)
+
+
+# --- samples of a held contact that the beam cannot produce
+
+
+def _contact_sample(r: Recording) -> int:
+    """A sample in the middle of the held grasp (estimating in the clean run)."""
+    est = np.flatnonzero(pl.run_streaming(CFG, r).phase == pl.Phase.ESTIMATING)
+    return int(est[est.size // 2])
+
+
+def _with(r: Recording, column: str, i: int, value: float) -> Recording:
+    g = getattr(r, column).copy()
+    g[i] = value
+    return dataclasses.replace(r, **{column: g})
+
+
+def _event_json(res: pl.PipelineResult) -> list[dict]:
+    return [e.to_json() for e in res.events]
+
+
+@pytest.mark.parametrize("noise_nm", [2e-4, 0.0])
+@pytest.mark.parametrize(
+    "column, change",
+    [
+        ("gamma1", lambda v: v + 0.2),  # 0.0285 → 0.2285 N·m: a flipped digit
+        ("gamma2", lambda v: v + 0.2),  # |M2| > |M1|: no load gives it
+        ("gamma2", lambda v: -v),  # the sign of gauge 2 flipped
+        ("gamma1", lambda v: v - 0.02),  # M1 down to 0.0085: M2 > M1
+    ],
+)
+def test_a_wild_sample_in_a_held_grasp_is_as_if_it_never_came(noise_nm, column, change):
+    """Flagged ``non_finite_input``; the events are exactly those of the same recording with
+    that sample missing (NaN, the reference), in streaming and in blocks; one event."""
+    r = _grasp(noise_nm)
+    i = _contact_sample(r)
+    wild = _with(r, column, i, change(float(getattr(r, column)[i])))
+    missing = _with(r, column, i, math.nan)
+    s, b, ref = pl.run_streaming(CFG, wild), pl.run_batch(CFG, wild), pl.run_streaming(CFG, missing)
+    assert s.reason[i] == Reason.NON_FINITE_INPUT and b.reason[i] == Reason.NON_FINITE_INPUT
+    assert len(ref.events) == 1 and ref.events[0].valid
+    assert _event_json(s) == _event_json(ref) == _event_json(b)
+    np.testing.assert_array_equal(s.contact_point_m[i + 1 :], ref.contact_point_m[i + 1 :])
+    p = pl.StreamingPipeline(CFG)
+    pl.step_samples(p, wild.t, [wild.gamma1, wild.gamma2, wild.theta_m, wild.theta_l])
+    assert p.contact_holds == 1 and p.wild_samples == 2  # (and the impact bounce's one)
+
+
+def _followed(r: Recording, monkeypatch) -> tuple[pl.PipelineResult, pl.PipelineResult, int]:
+    """The run with the rule, the run without it, and the samples held."""
+    p = pl.StreamingPipeline(CFG)
+    cols = [r.gamma1, r.gamma2, r.theta_m, r.theta_l]
+    with_rule = pl.step_samples(p, r.t, cols)
+    with_rule.events = p.finish()
+    with monkeypatch.context() as m:
+        m.setattr(ContactPlausibility, "jump", lambda self, a, b: False)
+        m.setattr(ContactPlausibility, "inconsistent", lambda self, a, b: False)
+        without = pl.run_streaming(CFG, r)
+    return with_rule, without, p.contact_holds
+
+
+def _same_but_the_held_sample(a: pl.PipelineResult, b: pl.PipelineResult, holds: int) -> None:
+    """The events of ``a`` (with the rule) are those of ``b`` (without), but for the held
+    samples' own estimates: fewer valid ones by those of them valid in ``b``, and the
+    object's compliance fitted without them (one sample of hundreds)."""
+    held = (a.reason == Reason.NON_FINITE_INPUT) & (b.reason != Reason.NON_FINITE_INPUT)
+    assert held.sum() == holds
+    lost = int((b.reason[held] == Reason.VALID).sum())
+    assert len(a.events) == len(b.events)
+    for ea, eb in zip(a.events, b.events, strict=True):
+        ja, jb = ea.to_json(), eb.to_json()
+        assert ja.pop("n_valid_estimates") == jb.pop("n_valid_estimates") - lost
+        for key in ("object_compliance_m_per_n", "object_compliance_std_m_per_n"):
+            va, vb = ja.pop(key), jb.pop(key)
+            assert (va is None) == (vb is None)
+            if va is not None:
+                assert va == pytest.approx(vb, rel=1e-3)
+        assert ja == jb
+
+
+def _step_from(r: Recording, i: int, d1: float, d2: float) -> Recording:
+    g1, g2 = r.gamma1.copy(), r.gamma2.copy()
+    g1[i:] += d1
+    g2[i:] += d2
+    return dataclasses.replace(r, gamma1=g1, gamma2=g2)
+
+
+def test_a_second_contact_within_a_sample_is_followed(monkeypatch):
+    """0.1 N more at 150 mm from one sample on: held for a sample, then the fit takes it
+    as it would without the rule (the same events)."""
+    r = _grasp()
+    i = _contact_sample(r)
+    x2, f, x = CFG.gauges.x2_m, 0.1, 0.15
+    stepped = _step_from(r, i, f * x, f * (x - x2))
+    with_rule, without, holds = _followed(stepped, monkeypatch)
+    assert holds == 1 and with_rule.reason[i] == Reason.NON_FINITE_INPUT
+    _same_but_the_held_sample(with_rule, without, holds)
+    assert len(without.events) == 1 and without.events[0].force_n > 0.2
+
+
+def test_a_slip_within_a_sample_is_followed(monkeypatch):
+    """The contact point jumps from 240 to 200 mm at the same force: followed."""
+    r = _grasp()
+    i = _contact_sample(r)
+    f = 0.1524
+    slipped = _step_from(r, i, f * (0.20 - 0.24), f * (0.20 - 0.24))
+    with_rule, without, holds = _followed(slipped, monkeypatch)
+    assert holds == 1
+    _same_but_the_held_sample(with_rule, without, holds)
+    assert without.events[0].valid and without.events[0].contact_point_m < 0.21
+
+
+def test_a_release_within_a_sample_is_followed(monkeypatch):
+    """The moments drop back to free motion's at once: the release is that of the run
+    without the rule, on the same sample."""
+    r = _grasp()
+    i = _contact_sample(r)
+    free = pl.run_streaming(CFG, r).events[0].impact_index - 10
+    g1, g2 = r.gamma1.copy(), r.gamma2.copy()
+    g1[i:], g2[i:] = g1[free], g2[free]
+    released = dataclasses.replace(r, gamma1=g1, gamma2=g2)
+    with_rule, without, holds = _followed(released, monkeypatch)
+    assert holds == 1
+    _same_but_the_held_sample(with_rule, without, holds)
+    assert without.events[0].release_index is not None and without.events[0].valid
+
+
+def test_an_inconsistent_sample_below_the_jump_level_is_caught_by_its_own_rule(monkeypatch):
+    """A light contact at 85 mm (M2 small): gauge 2's sample moved to the other sign than M1,
+    beyond what any load gives by more than 5σ but by less than the jump level from the
+    previous sample: the consistency rule holds it (and the next sample drops it); without
+    that rule it enters the fit."""
+    r = synthetic_grasp(CFG, 0.085, math.radians(0.3), noise_nm=2e-4, seed=0).recording
+    i = _contact_sample(r)
+    p = pl.StreamingPipeline(CFG)
+    pl.step_samples(p, r.t[:i], [c[:i] for c in (r.gamma1, r.gamma2, r.theta_m, r.theta_l)])
+    check, zero = p.contact_check, p.zero
+    m1, m2, _ = p.tracker.moments(
+        r.gamma1[i] - zero.offset1_nm, r.gamma2[i] - zero.offset2_nm, r.theta_m[i] + r.theta_l[i]
+    )
+    lower = [v for v in m2 - np.linspace(0.0, 0.01, 4001) if check.inconsistent(m1, v)]
+    target = lower[0]
+    assert m1 > 0 and target < 0 and not check.jump(m1, target)
+    bad = _with(r, "gamma2", i, r.gamma2[i] + (target - m2))
+    q = pl.StreamingPipeline(CFG)
+    res = pl.step_samples(q, bad.t, [bad.gamma1, bad.gamma2, bad.theta_m, bad.theta_l])
+    assert res.reason[i] == Reason.NON_FINITE_INPUT
+    assert q.inconsistent_samples == 1 and q.contact_wild_samples == 1
+    with monkeypatch.context() as m:
+        m.setattr(ContactPlausibility, "inconsistent", lambda self, a, b: False)
+        assert pl.run_streaming(CFG, bad).reason[i] != Reason.NON_FINITE_INPUT
+
+
+def test_cone_distance_against_a_brute_force_minimum():
+    """The closed form against the minimum over a fine grid of the cone's edges, for
+    random metrics and points (the double cone 0 ≤ M2/M1 ≤ 1 here, no tolerance)."""
+    rng = np.random.default_rng(5)
+    check = ContactPlausibility(0.1, 0.3, 0.0, 0.005, 0.05, 11.0)
+    for _ in range(200):
+        a = rng.normal(size=(2, 2))
+        cov = a @ a.T + 0.1 * np.eye(2)
+        check.start(0.0, 0.0, 0.0)
+        check._c11, check._c12, check._c22 = cov[0, 0], cov[0, 1], cov[1, 1]
+        check._weights()
+        w = np.linalg.inv(cov)
+        p = rng.normal(size=2) * 3
+        t = np.linspace(-20, 20, 40001)
+        best, slack = math.inf, 0.0
+        for r in (0.0, 1.0):
+            e = np.array([1.0, r])
+            d = p[None, :] - t[:, None] * e[None, :]
+            best = min(best, float(np.einsum("ij,jk,ik->i", d, w, d).min()))
+            # the grid's point is within half a step of the minimum along the line
+            slack = max(slack, float(e @ w @ e) * (0.5 * (t[1] - t[0])) ** 2)
+        inside = (0.0 <= p[1] / p[0] <= 1.0) if p[0] != 0 else False
+        got = check.cone_distance2(*p)
+        if inside:
+            assert got == 0.0
+        else:
+            assert best - slack - 1e-12 <= got <= best + 1e-12
+
+
+# --- the same rules live
+
+
+def _live_events(r: Recording) -> tuple[LiveSession, list]:
+    fields = board_fields(CFG, r)
+    session = LiveSession(CFG)
+    for k, f in enumerate(fields):
+        session.feed(proto.encode_sample(k, round(k * T * 1e6), *f))
+    return session, session.finish()
+
+
+@pytest.mark.parametrize("column, delta", [("gamma1", 0.2), ("gamma2", 0.2)])
+def test_live_flags_a_wild_and_an_inconsistent_sample_as_a_file_does(tmp_path, column, delta):
+    """The board's lines of the grasp with one sample changed, fed to the live session: the
+    same events as the file of what the board sent (estimate, blocks), and the sample
+    dropped the same way (counted by the live pipeline)."""
+    r = _grasp()
+    i = _contact_sample(r)
+    bad = _with(r, column, i, float(getattr(r, column)[i]) + delta)
+    session, events = _live_events(bad)
+    t, g1, g2, tm, tl = board_samples(CFG, bad)
+    sent = Recording.from_arrays(
+        np.array(t), np.array(g1), np.array(g2), np.array(tm), np.array(tl)
+    )
+    path = tmp_path / "sent.csv"
+    write_recording(sent, path, CFG)
+    run = estimate_file(path, CFG)
+    assert [e.to_json() for e in events] == [e.to_json() for e in run.events]
+    assert len(events) == 1 and events[0].valid
+    p = session.pipeline
+    assert p.contact_holds == 1 and p.wild_samples == 2
+    assert p.inconsistent_samples == (1 if column == "gamma2" else 0)
+    assert any("dropped" in w for w in run.warnings)
+
+
+def test_live_warns_of_a_doubled_gain_once_naming_the_gauge():
+    """Free motion with gauge 1's readings doubled over the live path: one warning naming
+    gauge 1, in the echo and in the summary; none with the right gains."""
+    lines: list[str] = []
+    for gain1, expected in ((2.0, 1), (1.0, 0)):
+        lines.clear()
+        r = _free(gain1=gain1)
+        session = LiveSession(CFG, echo=lines.append)
+        for k, f in enumerate(board_fields(CFG, r)):
+            session.feed(proto.encode_sample(k, round(k * T * 1e6), *f))
+        events = session.finish()
+        warned = [w for w in lines if "gain looks" in w]
+        assert len(warned) == expected, lines
+        summary = json.loads(session.summary_json(events))
+        assert len(summary["warnings"]) == expected
+        if expected:
+            assert warned[0].startswith("warning: live: gauge 1 gain looks ")

@@ -25,6 +25,7 @@ import shlex
 import shutil
 import sys
 import threading
+import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -95,6 +96,24 @@ def _doubled_gain_free_motion(d: Path) -> None:
     write_recording(rec, d / "gain.csv")
 
 
+def _doubled_gain_live(d: Path) -> None:
+    """Setup: a board at ``tty`` (an emulated pty, 10× real time) that plays the free
+    motion of ``_doubled_gain_free_motion`` once a reader opens it."""
+    from beaksense.io.emulator import emulate
+
+    rec = synthetic_free_motion(CFG, noise_nm=5e-4, seed=1)
+    rec.gamma1 = 2.0 * rec.gamma1
+
+    def play() -> None:
+        emulate(CFG, rec, d / "tty", speed=10.0, connect_timeout_s=30.0, drain_s=0.2)
+
+    threading.Thread(target=play, daemon=True).start()
+    for _ in range(500):  # the link is there before the reader looks for it
+        if (d / "tty").is_symlink():
+            break
+        time.sleep(0.01)
+
+
 def _write_table(path: Path, table: dict[str, np.ndarray]) -> None:
     names = ["position_m", "mass_kg", "gauge1_raw", "gauge2_raw"]
     rows = [",".join(names)] + [
@@ -122,6 +141,15 @@ def _spike(value: float) -> Callable[[np.ndarray], np.ndarray]:
     def fn(g: np.ndarray) -> np.ndarray:
         g = g.copy()
         g[40] += value  # 0.2 s, long before the contact at 0.75 s
+        return g
+
+    return fn
+
+
+def _one_sample(index: int, value: float) -> Callable[[np.ndarray], np.ndarray]:
+    def fn(g: np.ndarray) -> np.ndarray:
+        g = g.copy()
+        g[index] += value
         return g
 
     return fn
@@ -1284,6 +1312,30 @@ CASES: list[Case] = [
         0,
         ("gauge 1 gain looks 2.0× the configured one",),
         setup=_doubled_gain_free_motion,
+    ),
+    Case(
+        "gauge-1-jump-during-contact",  # 1.6 s, in the hold: 0.03 → 0.23 N·m for a sample
+        "estimate {d}/bad.csv",
+        0,
+        ("1 sample(s) of a held contact dropped as wild (0 of them",),
+        setup=_edit("gamma1", _one_sample(320, 0.2)),
+        number=True,
+    ),
+    Case(
+        "gauges-inconsistent-during-contact",  # gauge 2 above gauge 1 for a sample
+        "estimate {d}/bad.csv",
+        0,
+        ("1 sample(s) of a held contact dropped as wild (1 of them",),
+        setup=_edit("gamma2", _one_sample(320, 0.03)),
+        number=True,
+    ),
+    Case(
+        "gauge-1-gain-doubled-live",
+        "live --port {d}/tty --exit-after-idle 1 --duration 60",
+        0,
+        ("warning: live: gauge 1 gain looks",),
+        setup=_doubled_gain_live,
+        writes=("tty",),
     ),
 ]
 

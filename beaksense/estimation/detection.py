@@ -89,6 +89,12 @@ PRIOR_SAMPLES = 20.0
 #: After a one-sample jump, a load still on the beam at the next sample has z above this
 #: [σ] (a wild reading's next sample is free motion again: z ~ N(0, 1) or below).
 JUMP_CONFIRM_SIGMAS = 3.0
+#: Weight, in samples, of the load's own step as the first guess of the one-sample changes'
+#: covariance in a contact (:class:`ContactPlausibility`).
+CONTACT_PRIOR_SAMPLES = 4.0
+#: A contact sample farther than this from every load's moments [σ] is held
+#: (:class:`ContactPlausibility`; a normal deviate beyond 5σ: 3e-7 of good samples).
+CONSISTENCY_SIGMAS = 5.0
 
 _INF = math.inf
 _NAN = math.nan
@@ -395,7 +401,181 @@ class ImpactDetector:
         return False
 
 
+class ContactPlausibility:
+    """Is a sample of a held contact one the beam can produce? One sample at a time.
+
+    While a contact is tracked the gauges read the gravity- and offset-free moments
+    M = (M1, M2) of what loads the beam. Two rules (docs/theory.md §5.4):
+
+    * **Consistent with a load.** A load at x on the beam adds F (x, max(x − x2, 0)) to M
+      (x1 = 0 < x2 < x ≤ L): M1 and M2 of the same sign, M2/M1 between 0 (a load at or
+      before x2) and (L − x2)/L (at the tip), and so for any one-signed distribution of
+      loads. A sample whose Mahalanobis distance from that double cone (its lower edge
+      widened by the grasp zone's tolerance) exceeds ``consistency_sigmas`` is
+      :meth:`inconsistent`. The upper edge is |M2| = |M1|, not the tip's (L − x2)/L: the
+      beam's own weight and inertia, which the tracker leaves out, add moments of
+      either sign to the contact's and move a contact at the tip beyond (L − x2)/L (29 mm
+      beyond the tip, noise-free, for a grasp near the tip of a pitching body in the
+      validation set), never to 1.
+    * **No jump that comes straight back.** The beam's strain follows its modes: a new
+      load can change M within a sample, but M cannot jump and come straight back, as a
+      wild reading does. A sample whose change from the last accepted one exceeds
+      ``alarm_sigmas`` (:meth:`jump`) is held by the pipeline, and so is an inconsistent
+      one; if the next sample is back within ``confirm_sigmas`` of the last accepted one
+      (:meth:`comes_back`) it was wild, else the change goes on and both enter the fit.
+
+    The σ of both is the covariance C of the one-sample changes ΔM of the accepted samples
+    (a running mean with memory ``memory_s``, about the slowest contact mode's period, so
+    that it holds the ring of the contact modes at the sampling rate), plus the floor
+    2 σ_M² (the gauge noise, in each of the two samples of a change) and σ_b² (the offsets'
+    uncertainty). It starts at the load's own step: a step load S rings about its new level
+    by at most S in an undamped linear beam, so the first changes of an event are judged
+    against |M|² at its first estimating sample, with the weight of
+    :data:`CONTACT_PRIOR_SAMPLES` samples.
+
+    Parameters
+    ----------
+    x2_m, length_m : float
+        The second gauge's position and L [m].
+    zone_tolerance_m : float
+        Allowance on both ends of the grasp zone [m] (``grasp_zone_tolerance_m``).
+    sample_period_s, memory_s : float
+        T and the covariance's memory [s].
+    alarm_sigmas, confirm_sigmas, consistency_sigmas : float
+        The levels of a jump, of a change that goes on and of an inconsistent sample [σ].
+    """
+
+    __slots__ = (
+        "_c11",
+        "_c12",
+        "_c22",
+        "_confirm2",
+        "_floor",
+        "_h2",
+        "_k2",
+        "_min_weight",
+        "_n",
+        "_p1",
+        "_p2",
+        "_r_high",
+        "_r_low",
+        "_w11",
+        "_w12",
+        "_w22",
+        "started",
+    )
+
+    def __init__(
+        self,
+        x2_m: float,
+        length_m: float,
+        zone_tolerance_m: float,
+        sample_period_s: float,
+        memory_s: float,
+        alarm_sigmas: float,
+        confirm_sigmas: float = JUMP_CONFIRM_SIGMAS,
+        consistency_sigmas: float = CONSISTENCY_SIGMAS,
+    ) -> None:
+        low = x2_m - zone_tolerance_m
+        # the cone's edges: M2/M1 of a load at x2 less the tolerance (0 for any load before
+        # x2), and 1, |M2| = |M1| (the class docstring)
+        self._r_low = (low - x2_m) / low if low > 0.0 else -_INF
+        self._r_high = 1.0
+        self._min_weight = 1.0 - math.exp(-sample_period_s / memory_s)
+        self._h2 = alarm_sigmas * alarm_sigmas
+        self._confirm2 = confirm_sigmas * confirm_sigmas
+        self._k2 = consistency_sigmas * consistency_sigmas
+        self.started = False
+
+    def start(self, m1_nm: float, m2_nm: float, floor_nm2: float) -> None:
+        """The first estimating sample of an event: the reference, C at its step, and the
+        floor [N²·m²] (2 σ_M² + σ_b²: the noise level and the offsets are frozen during a
+        contact)."""
+        s2 = m1_nm * m1_nm + m2_nm * m2_nm
+        self._c11, self._c12, self._c22 = s2, 0.0, s2
+        self._n = CONTACT_PRIOR_SAMPLES
+        self._p1, self._p2 = m1_nm, m2_nm
+        self.started = True
+        self.set_floor(floor_nm2)
+
+    def set_floor(self, floor_nm2: float) -> None:
+        """The noise floor added to C [N²·m²] (2 σ_M² + σ_b²), and W = (C + floor)⁻¹."""
+        self._floor = floor_nm2
+        self._weights()
+
+    def _weights(self) -> None:
+        f = self._floor
+        a11, a12, a22 = self._c11 + f, self._c12, self._c22 + f
+        det = a11 * a22 - a12 * a12
+        if det > 0.0:
+            self._w11, self._w12, self._w22 = a22 / det, -a12 / det, a11 / det
+        else:  # nothing learned and no floor (noise-free, at rest): judge nothing
+            self._w11 = self._w12 = self._w22 = 0.0
+
+    def _norm2(self, d1: float, d2: float) -> float:
+        return self._w11 * d1 * d1 + 2.0 * self._w12 * d1 * d2 + self._w22 * d2 * d2
+
+    def cone_distance2(self, m1_nm: float, m2_nm: float) -> float:
+        """Squared Mahalanobis distance [σ²] of M from the loads' double cone (0 inside)."""
+        a = m2_nm - self._r_low * m1_nm
+        b = self._r_high * m1_nm - m2_nm
+        if (a >= 0.0 and b >= 0.0) or (a <= 0.0 and b <= 0.0):
+            return 0.0
+        # outside: the nearest point is on one of the edges' lines through the origin,
+        # at distance² pᵀWp − (eᵀWp)² / eᵀWe along e = (1, r)
+        w11, w12, w22 = self._w11, self._w12, self._w22
+        wp1, wp2 = w11 * m1_nm + w12 * m2_nm, w12 * m1_nm + w22 * m2_nm
+        pwp = m1_nm * wp1 + m2_nm * wp2
+        best = pwp
+        for r in (self._r_low, self._r_high):
+            ewe = w11 + 2.0 * w12 * r + w22 * r * r
+            if ewe > 0.0:
+                ewp = wp1 + r * wp2
+                q = pwp - ewp * ewp / ewe
+                if q < best:
+                    best = q
+        return best if best > 0.0 else 0.0
+
+    def inconsistent(self, m1_nm: float, m2_nm: float) -> bool:
+        """True when no load on the beam gives M within ``consistency_sigmas``."""
+        a = m2_nm - self._r_low * m1_nm
+        b = self._r_high * m1_nm - m2_nm
+        if (a >= 0.0 and b >= 0.0) or (a <= 0.0 and b <= 0.0):  # inside (the usual case)
+            return False
+        return self.cone_distance2(m1_nm, m2_nm) > self._k2
+
+    def jump(self, m1_nm: float, m2_nm: float) -> bool:
+        """True when M changed from the last accepted sample by more than ``alarm_sigmas``."""
+        return self._norm2(m1_nm - self._p1, m2_nm - self._p2) > self._h2
+
+    def comes_back(self, m1_nm: float, m2_nm: float) -> bool:
+        """After a :meth:`jump`: True when M is back within ``confirm_sigmas`` of the last
+        accepted sample (the held one was wild)."""
+        return self._norm2(m1_nm - self._p1, m2_nm - self._p2) <= self._confirm2
+
+    def accept(self, m1_nm: float, m2_nm: float) -> None:
+        """An accepted sample: its change enters C, and it is the next reference."""
+        d1, d2 = m1_nm - self._p1, m2_nm - self._p2
+        self._n = n = self._n + 1.0
+        w = 1.0 / n
+        if w < self._min_weight:
+            w = self._min_weight
+        c11 = self._c11 = self._c11 + w * (d1 * d1 - self._c11)
+        c12 = self._c12 = self._c12 + w * (d1 * d2 - self._c12)
+        c22 = self._c22 = self._c22 + w * (d2 * d2 - self._c22)
+        self._p1, self._p2 = m1_nm, m2_nm
+        f = self._floor  # W = (C + floor)⁻¹ (:meth:`_weights`, inlined)
+        a11, a22 = c11 + f, c22 + f
+        det = a11 * a22 - c12 * c12
+        if det > 0.0:
+            self._w11, self._w12, self._w22 = a22 / det, -c12 / det, a11 / det
+        else:
+            self._w11 = self._w12 = self._w22 = 0.0
+
+
 __all__ = [
+    "CONSISTENCY_SIGMAS",
+    "CONTACT_PRIOR_SAMPLES",
     "COVARIANCE_FLOOR",
     "DEFAULT_METHOD",
     "DELAY_SAMPLES",
@@ -404,6 +584,7 @@ __all__ = [
     "JUMP_CONFIRM_SIGMAS",
     "METHODS",
     "PRIOR_SAMPLES",
+    "ContactPlausibility",
     "DetectorSettings",
     "ImpactDetector",
 ]

@@ -27,15 +27,19 @@ samples of a contact before its impact is detected make them less so, which the 
 uncertainty and the 4 σ cover on the FE simulator's free motions and grasps (gain ratios
 0.28–1.01, none beyond its tolerance).
 
-This is a file (batch) check: :class:`GainCheckSink` runs beside the pipeline in
-:func:`beaksense.runner.estimate_file` and fits the samples the pipeline marked free
-motion with a valid reading.
+:class:`GainCheckSink` runs beside the pipeline in :func:`beaksense.runner.estimate_file`
+(one verdict at the end of the file) and in :class:`beaksense.runner.LiveSession` (a
+verdict every second of samples: the first gauge found off is reported at once, once), and
+fits the samples the pipeline marked free motion with a valid reading. A block shorter
+than :data:`STEP_BELOW_SAMPLES` is predicted by the model's scalar step, a longer one by
+its array twin (``scipy.signal.lfilter``: the same numbers to round-off), so that a short
+recording does not pay SciPy's import.
 """
 
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -58,11 +62,21 @@ MIN_COS_SPAN = 0.02
 #: weighed, relative (2 %: 0.1 g of the prototype's 5.5 g, and the gauges' cables), and
 #: each length (L, x2) as measured [m].
 MASS_REL_STD = 0.02
+
+#: Blocks shorter than this [samples] are predicted one sample at a time
+#: (:meth:`FreeMotionPredictor.step`, ≈ 1.2 µs a sample and gauge, so at most ≈ 50 ms a
+#: block), longer ones with :meth:`FreeMotionPredictor.predict_arrays`, whose first call
+#: imports ``scipy.signal`` (≈ 0.5 s, more than stepping such a block costs).
+STEP_BELOW_SAMPLES = 20_000
 LENGTH_STD_M = 0.001
 
 #: A gain is reported beyond this many combined standard uncertainties (a normal
 #: deviate beyond 4 σ: 6e-5 of good gauges flagged).
 K_SIGMA = 4.0
+
+#: Live, a verdict every this many seconds of samples [s] (the fit is cumulative: each
+#: verdict uses every free-motion sample so far).
+LIVE_CHECK_S = 1.0
 
 #: Fewest fitted samples for a verdict (the fit has two parameters and estimates its own
 #: noise; 50 samples is 0.25 s at 200 Hz).
@@ -207,7 +221,10 @@ class GainCheck:
         g = (np.asarray(gamma1_nm, float), np.asarray(gamma2_nm, float))
         use = np.asarray(free, bool) & np.isfinite(g[0]) & np.isfinite(g[1])
         for p, fit, gi in zip(self._predictors, self._fits, g, strict=True):
-            predicted = p.predict_arrays(theta)
+            if theta.size < STEP_BELOW_SAMPLES:
+                predicted = np.array([p.step(t) for t in theta.tolist()])
+            else:
+                predicted = p.predict_arrays(theta)
             fit.add(predicted[use], gi[use], np.cos(theta[use]))
         if use.any():
             c = np.cos(theta[use])
@@ -234,16 +251,23 @@ class GainCheck:
 
     def warnings(self, source: str) -> list[str]:
         """One line per gauge whose gain looks off."""
+        return [line for _, line in self.gauge_warnings(source)]
+
+    def gauge_warnings(self, source: str) -> list[tuple[int, str]]:
+        """(gauge, line) for each gauge whose gain looks off."""
         out = []
         for r in self.result():
             if r.off:
                 out.append(
-                    f"{source}: gauge {r.gauge} gain looks {r.ratio:.1f}× the configured one "
-                    f"(slope of Γ{r.gauge} against cos θu {r.slope_nm:.3g} N·m in "
-                    f"{r.n_samples} free-motion samples, cos θu spanning {r.cos_span:.3f}; "
-                    f"the beam's weight gives {r.model_slope_nm:.3g} N·m, ratio "
-                    f"{r.ratio:.3f} beyond 1 ± {r.tolerance:.3f}): check "
-                    f"[calibration] gauge{r.gauge}_gain_nm_per_unit"
+                    (
+                        r.gauge,
+                        f"{source}: gauge {r.gauge} gain looks {r.ratio:.1f}× the configured one "
+                        f"(slope of Γ{r.gauge} against cos θu {r.slope_nm:.3g} N·m in "
+                        f"{r.n_samples} free-motion samples, cos θu spanning {r.cos_span:.3f}; "
+                        f"the beam's weight gives {r.model_slope_nm:.3g} N·m, ratio "
+                        f"{r.ratio:.3f} beyond 1 ± {r.tolerance:.3f}): check "
+                        f"[calibration] gauge{r.gauge}_gain_nm_per_unit",
+                    )
                 )
         return out
 
@@ -256,23 +280,48 @@ class GainCheckSink:
     ----------
     cfg : SensorConfig
     source : str
-        The file, for messages.
+        The file (or the port), for messages.
+    echo : callable, optional
+        Live: a verdict every :data:`LIVE_CHECK_S` of samples, and each gauge found off is
+        sent to ``echo`` as ``warning: …`` at once, once (also kept in :attr:`reported`).
     """
 
     #: Samples buffered by :meth:`on_sample` before they are fitted as one block.
     BUFFER = 4096
 
-    def __init__(self, cfg: SensorConfig, source: str) -> None:
+    def __init__(
+        self, cfg: SensorConfig, source: str, echo: Callable[[str], None] | None = None
+    ) -> None:
         self.check = GainCheck(cfg)
         self.source = source
         self._rows: list[tuple[float, float, float, bool]] = []
+        self._echo = echo
+        self._buffer = (
+            self.BUFFER
+            if echo is None
+            else max(1, round(LIVE_CHECK_S / cfg.estimator.sample_period_s))
+        )
+        #: The live warnings sent, one per gauge at most.
+        self.reported: list[str] = []
+        self._reported_gauges: set[int] = set()
 
     def on_sample(self, sample: Sequence[Any], out: Any) -> None:
         """One sample and the pipeline after it (``phase``, ``reason``)."""
         free = int(out.phase) == Phase.FREE and int(out.reason) != Reason.NON_FINITE_INPUT
         self._rows.append((sample[3] + sample[4], sample[1], sample[2], free))
-        if len(self._rows) >= self.BUFFER:
+        if len(self._rows) >= self._buffer:
             self._flush()
+            if self._echo is not None:
+                self._report()
+
+    def _report(self) -> None:
+        """Live: send the warning of each gauge newly found off."""
+        assert self._echo is not None
+        for gauge, line in self.check.gauge_warnings(self.source):
+            if gauge not in self._reported_gauges:
+                self._reported_gauges.add(gauge)
+                self.reported.append(line)
+                self._echo(f"warning: {line}")
 
     def _flush(self) -> None:
         if self._rows:

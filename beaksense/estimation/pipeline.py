@@ -61,11 +61,20 @@ from beaksense.errors import MissingExtraError, UsageError
 from beaksense.estimation.compliance import compliance_from_config
 from beaksense.estimation.conditioning import InputConditioner
 from beaksense.estimation.contact import ContactEstimator, Reason
-from beaksense.estimation.detection import DetectorSettings, ImpactDetector
+from beaksense.estimation.detection import (
+    ContactPlausibility,
+    DetectorSettings,
+    ImpactDetector,
+)
 from beaksense.estimation.frequency import FrequencyEstimator
 from beaksense.estimation.lowpass import SignalFilters
 from beaksense.estimation.observer import FreeMotionObserver
-from beaksense.estimation.tracking import ContactTracker, GaugeZero, TrackerSettings
+from beaksense.estimation.tracking import (
+    RING_MEMORY_S,
+    ContactTracker,
+    GaugeZero,
+    TrackerSettings,
+)
 from beaksense.model.free_motion import FreeMotionBlock, FreeMotionPredictor, free_motion_model
 from beaksense.recording import Recording
 
@@ -247,6 +256,16 @@ class _PipelineBase:
                     **({"method": "fixed"} if never else {}),
                 )
             )
+            # a sample of a held contact that the beam cannot produce (docs/theory.md §5.4):
+            # at the detector's alarm level from rest, h + κ
+            self.contact_check = ContactPlausibility(
+                cfg.gauges.x2_m,
+                cfg.length_m,
+                est.grasp_zone_tolerance_m,
+                est.sample_period_s,
+                RING_MEMORY_S,
+                est.impact_alarm_sigmas + est.impact_drift_sigmas,
+            )
         self.reset()
 
     def reset(self) -> None:
@@ -276,6 +295,13 @@ class _PipelineBase:
             # a free-motion sample held for its jump: (k, t, Γ1, Γ2, ν1, ν2, σ_offset)
             self._held_jump: tuple[int, float, float, float, float, float, float] | None = None
             self.wild_samples = 0  # one-sample jumps that came straight back (dropped)
+            self.contact_wild_samples = 0  # of those, in a held contact
+            self.inconsistent_samples = 0  # of those, no load on the beam gives
+            self.contact_holds = 0  # contact samples held for a jump or no load (wild or not)
+            # a contact sample held: (M1, M2, Γ1, Γ2, θu, no load gives it)
+            self._held_contact: tuple[float, float, float, float, float, bool] | None = None
+            self._last_raw = (_NAN, _NAN)  # Γ1, Γ2 of the last sample the fit took
+            self._persistent = False  # a confirmed inconsistency that goes on
             self._fed = False  # the tracker has its first sample (a confirmed jump's next)
 
     def _impact(self, index: int, time_s: float, gamma1_nm: float, gamma2_nm: float) -> Phase:
@@ -291,6 +317,9 @@ class _PipelineBase:
     def _start_estimating(self, index: int) -> Phase:
         """The first estimating sample of an event (beaksense method)."""
         self.tracker.start()
+        self.contact_check.started = False
+        self._held_contact = None
+        self._persistent = False  # a confirmed inconsistency that goes on
         self._below = 0
         self._engaged = False
         self._light_until = index + self.light_samples
@@ -570,6 +599,11 @@ class StreamingPipeline(_PipelineBase):
                         self._fed = True
                         self._ring1.append(g1)  # type: ignore[union-attr]
                         self._ring2.append(g2)
+                        self._last_raw = (g1, g2)
+                        m1, m2, _ = self.tracker.moments(
+                            g1 - zero.offset1_nm, g2 - zero.offset2_nm, theta_u
+                        )
+                        self.contact_check.start(m1, m2, self._contact_floor())
                         self._track(
                             g1 - zero.offset1_nm,
                             g2 - zero.offset2_nm,
@@ -600,15 +634,10 @@ class StreamingPipeline(_PipelineBase):
             self.detection_threshold_nm = detector.threshold_nm
             self.compliance.add(tm, _NAN, _NAN, False)  # the motor's motion up to the impact
         elif phase is _ESTIMATING:
-            ring = self._ring1
-            if ring is not None:  # the contact-mode ring for the frequency witness
-                ring.append(g1)
-                self._ring2.append(g2)
-                if len(ring) >= self.frequency.buffer_samples:
-                    event = self.current_event
-                    assert event is not None
-                    event.witness = self.frequency.witness(ring, self._ring2)
-                    self._ring1 = None
+            if ok:  # a sample the beam cannot produce is flagged and stays out of the fit
+                ok = self._plausible_in_contact(g1, g2, theta_u)
+            elif self._ring1 is not None:  # held: the last valid reading for the witness
+                self._add_ring(*self._last_raw)
             point, force, point_std, force_std, reason = self._track(
                 g1 - zero.offset1_nm,
                 g2 - zero.offset2_nm,
@@ -621,10 +650,7 @@ class StreamingPipeline(_PipelineBase):
                 # a release is a force that drops below release_force_n after reaching it:
                 # a contact found early (a slow closing, a soft object) is still rising; one
                 # that never reaches it within light_contact_s is closed as too light
-                light = force < self.settings.release_force_n
-                self._below = self._below + 1 if light else 0
-                if not light:
-                    self._engaged = True
+                self._count_light(force)
                 if self._below >= self.release_samples and (
                     self._engaged or k >= self._light_until
                 ):
@@ -650,6 +676,83 @@ class StreamingPipeline(_PipelineBase):
             self.reason = _NON_FINITE_INPUT
         self.phase = phase
         return phase
+
+    def _count_light(self, force_n: float) -> None:
+        """A valid contact sample's force towards a release: the samples in a row below
+        ``release_force_n``, and whether the event has reached it."""
+        light = force_n < self.settings.release_force_n
+        self._below = self._below + 1 if light else 0
+        if not light:
+            self._engaged = True
+
+    def _contact_floor(self) -> float:
+        """The noise floor of the contact plausibility check [N²·m²]: 2 σ_M² (a change
+        holds two samples' noise) and σ_b² (the offsets')."""
+        zero = self.zero
+        noise, offset = zero.noise_std_nm, zero.offset_std_nm
+        return 2.0 * noise * noise + offset * offset
+
+    def _add_ring(self, g1: float, g2: float) -> None:
+        """One sample of the contact-mode ring for the frequency witness (raw Γ1, Γ2)."""
+        ring = self._ring1
+        if ring is None:
+            return
+        ring.append(g1)
+        self._ring2.append(g2)
+        if len(ring) >= self.frequency.buffer_samples:
+            event = self.current_event
+            assert event is not None
+            event.witness = self.frequency.witness(ring, self._ring2)
+            self._ring1 = None
+
+    def _plausible_in_contact(self, g1: float, g2: float, theta_u: float) -> bool:
+        """Whether a valid reading of a held contact enters the fit now
+        (:class:`~beaksense.estimation.detection.ContactPlausibility`). A sample that
+        jumps, or that no load on the beam gives, is held for a sample (flagged), and the
+        next one decides: back where the contact was (the held one was wild: dropped,
+        counted in ``wild_samples``, and in ``inconsistent_samples`` if no load gives it),
+        or the change goes on (the held sample enters the fit first, as it would have)."""
+        zero = self.zero
+        b1, b2 = zero.offset1_nm, zero.offset2_nm
+        check = self.contact_check
+        m1, m2, _ = self.tracker.moments(g1 - b1, g2 - b2, theta_u)
+        if not check.started:  # the event's first estimating sample: the reference
+            check.start(m1, m2, self._contact_floor())
+            self._add_ring(g1, g2)
+            self._last_raw = (g1, g2)
+            return True
+        held = self._held_contact
+        if held is not None:
+            self._held_contact = None
+            hm1, hm2, hg1, hg2, hth, inconsistent = held
+            if check.comes_back(m1, m2):  # a wild reading: as if it never came
+                self.wild_samples += 1
+                self.contact_wild_samples += 1
+                self.inconsistent_samples += inconsistent
+                self._add_ring(*self._last_raw)
+            else:  # the change goes on: the held sample was real, and enters the fit
+                # (an inconsistency that lasts is the beam's, a load or a motion the
+                # tracker does not model: judged again once the samples are consistent)
+                self._persistent = inconsistent
+                check.accept(hm1, hm2)
+                self._add_ring(hg1, hg2)
+                force = self._track(
+                    hg1 - b1, hg2 - b2, hth, zero.noise_std_nm, True, zero.offset_std_nm
+                )[1]
+                self._count_light(force)
+        else:
+            inconsistent = check.inconsistent(m1, m2)
+            if self._persistent:
+                self._persistent = inconsistent
+                inconsistent = False
+            if inconsistent or check.jump(m1, m2):
+                self._held_contact = (m1, m2, g1, g2, theta_u, inconsistent)
+                self.contact_holds += 1
+                return False
+        check.accept(m1, m2)
+        self._add_ring(g1, g2)
+        self._last_raw = (g1, g2)
+        return True
 
 
 #: beaksense method: the impact detector arms this long after the first sample [s]; until
