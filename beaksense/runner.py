@@ -33,7 +33,7 @@ import math
 from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Protocol
+from typing import TYPE_CHECKING, Any, Protocol
 
 import numpy as np
 
@@ -49,8 +49,10 @@ from beaksense.estimation.pipeline import (
     PipelineResult,
     StreamingPipeline,
 )
-from beaksense.io.live import LiveReader, LiveStats, Recorder
 from beaksense.recording import Recording
+
+if TYPE_CHECKING:  # the live transport is imported by the live session only (start-up)
+    from beaksense.io.live import LiveStats, Recorder
 
 _VALID = Reason.VALID
 _SETTLING, _ESTIMATING, _RELEASED = Phase.SETTLING, Phase.ESTIMATING, Phase.RELEASED
@@ -596,11 +598,16 @@ class LiveSession:
         pipeline: StreamingPipeline | None = None,
         sinks: Sequence[Any] = (),
     ) -> None:
+        from beaksense.io.live import LiveReader
+
         self.echo = echo or (lambda _s: None)
         self.reader = LiveReader(cfg, self.echo, max_fill_samples)
         self.recorder = recorder
         self.pipeline = pipeline if pipeline is not None else StreamingPipeline(cfg)
-        sink_list: list[Any] = [EchoSink(self.echo, print_every_s)]
+        # the gauges' gains against the beam's weight moment, as estimate checks a file:
+        # a warning naming the gauge, once, as soon as the free motion tells
+        self.gains = GainCheckSink(cfg, "live", self.echo)
+        sink_list: list[Any] = [EchoSink(self.echo, print_every_s), self.gains]
         if recorder is not None:
             sink_list.append(RecorderSink(recorder))
         self.runner = Runner(self.pipeline, [*sink_list, *sinks])
@@ -657,9 +664,13 @@ class LiveSession:
         return events
 
     def summary_json(self, events: list[ContactEvent]) -> str:
-        """Counters and events as one JSON document."""
+        """Counters, warnings (a gauge's gain) and events as one JSON document."""
         return json.dumps(
-            {"stats": self.stats.to_json(), "events": [e.to_json() for e in events]},
+            {
+                "stats": self.stats.to_json(),
+                "warnings": list(self.gains.reported),
+                "events": [e.to_json() for e in events],
+            },
             allow_nan=False,
         )
 
@@ -775,7 +786,10 @@ class PlausibilitySink(BaseSink):
         t = t[np.isfinite(t)]
         if t.size < 3:
             return
-        step = float(np.median(np.diff(t)))
+        # the median by a sort (np.median would import numpy.ma: ≈ 50 ms of start-up)
+        d = np.sort(np.diff(t))
+        m = d.size // 2
+        step = float(d[m]) if d.size % 2 else float((d[m - 1] + d[m]) / 2.0)
         rel = step / self.period_s - 1.0
         if abs(rel) > PERIOD_TOLERANCE:
             raise LogFormatError(
@@ -832,6 +846,21 @@ class PlausibilitySink(BaseSink):
                 "Flagged invalid; an event during one keeps no estimate"
             )
         return out
+
+
+def contact_warnings(pipeline: StreamingPipeline | BatchPipeline, source: str) -> list[str]:
+    """A line when samples of held contacts were dropped as wild (beaksense method)."""
+    p = getattr(pipeline, "_stepper", pipeline)  # (the batch driver steps a streaming one)
+    n = getattr(p, "contact_wild_samples", 0)
+    if not n:
+        return []
+    inconsistent = p.inconsistent_samples
+    return [
+        f"{source}: {n} sample(s) of a held contact dropped as wild ({inconsistent} of "
+        "them with moments no load on the beam gives): a one-sample jump beyond what the "
+        "beam's modes allow, back at the next sample; flagged non_finite_input, never an "
+        "event or part of one"
+    ]
 
 
 @dataclass
@@ -931,7 +960,11 @@ def estimate_file(
                 f"{outs}: {reason}; nothing written, the files are as they were"
             ) from exc
         raise
-    run = FileRun(runner.n_samples, events, warnings=check.warnings + gains.warnings)
+    run = FileRun(
+        runner.n_samples,
+        events,
+        warnings=check.warnings + contact_warnings(pipeline, str(path)) + gains.warnings,
+    )
     if array_sink is not None:
         run.recording, run.result = array_sink.recording(), array_sink.result()
         run.result.events = events

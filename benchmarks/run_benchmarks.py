@@ -175,6 +175,10 @@ def main() -> None:
         ]
     except (OSError, RuntimeError, ValueError, AttributeError, subprocess.CalledProcessError):
         results += ["(valgrind not available: no instruction count)", ""]
+    import bench_startup
+
+    print("start-up of a small estimate ...", flush=True)
+    bench_startup.run(results)
     if not args.no_files:
         import bench_files
 

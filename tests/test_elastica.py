@@ -10,6 +10,7 @@ import math
 import numpy as np
 import pytest
 
+from beaksense.cache import cache_path, write_arrays
 from beaksense.config import SensorConfig
 from beaksense.estimation import large_deflection as ld
 from beaksense.estimation.contact import ContactEstimator
@@ -205,9 +206,14 @@ def test_contact_before_x2_is_ambiguous_never_silently_x2(table):
 
 def test_table_survives_the_disk_cache(tmp_path, monkeypatch, table):
     monkeypatch.setenv("BEAKSENSE_CACHE_DIR", str(tmp_path))
-    path = tmp_path / f"large-deflection-{ld._cache_key(CFG)}.npz"
-    np.savez(path, **ld._to_arrays(table))
+    path = cache_path("large-deflection", ld.TABLE_VERSION, ld._cache_inputs(CFG))
+    assert write_arrays(path, ld._cache_key(CFG), ld._to_arrays(table))
     ld.clear_memory_cache()
+
+    def rebuild(cfg):
+        raise AssertionError("rebuilt")
+
+    monkeypatch.setattr(ld, "build_table", rebuild)
     try:
         assert ld.large_deflection_table(CFG) == table  # read back, not rebuilt
     finally:

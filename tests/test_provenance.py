@@ -7,7 +7,6 @@ from __future__ import annotations
 import itertools
 import json
 import re
-import tomllib
 import warnings
 
 import numpy as np
@@ -18,6 +17,7 @@ from click.testing import CliRunner
 
 from beaksense import __version__
 from beaksense.cli import cli
+from beaksense.compat import tomllib
 from beaksense.config import (
     SensorConfig,
     config_from_mapping,

@@ -453,7 +453,7 @@ def _write_manifest(specs: list[Spec]) -> None:
 
 def load_manifest() -> dict[str, Spec]:
     """The records written so far, by name."""
-    import tomllib
+    from beaksense.compat import tomllib
 
     if not MANIFEST.exists():
         return {}

@@ -19,7 +19,7 @@ import types
 import typing
 from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import Any, ClassVar, Self
+from typing import Any, ClassVar, TypeVar
 
 import numpy as np
 
@@ -65,6 +65,10 @@ def _from_value(hint: Any, value: Any) -> Any:
     return value
 
 
+#: A subclass of :class:`JsonRecord` (what its ``from_json`` returns).
+_Record = TypeVar("_Record", bound="JsonRecord")
+
+
 @dataclass(frozen=True)
 class JsonRecord:
     """Base of the reproduction's records: ``to_json`` / ``from_json`` by field."""
@@ -80,7 +84,7 @@ class JsonRecord:
         return out
 
     @classmethod
-    def from_json(cls, data: Mapping[str, Any]) -> Self:
+    def from_json(cls: type[_Record], data: Mapping[str, Any]) -> _Record:
         """The record of a JSON object written by :meth:`to_json` (unknown keys ignored).
 
         A missing key gives the field's default, or None.
