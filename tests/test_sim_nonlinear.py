@@ -31,10 +31,10 @@ from beaksense.errors import SimulationError
 from beaksense.sim import corotational_kernel as ck
 from beaksense.sim.corotational import (
     CorotationalBeak,
-    _assemble_numpy,
     section_area_m2,
     static_equilibrium,
 )
+from beaksense.sim.corotational_numpy import assemble_numpy
 from beaksense.sim.fem import build_mesh
 from beaksense.sim.integrator import IntegratorParams
 from beaksense.sim.scenarios import GraspManoeuvre, simulate_grasp
@@ -155,7 +155,7 @@ def test_compliant_servo_static_hub_balances_the_clamp_moment():
 # --- small-amplitude dynamics --------------------------------------------------------------
 def _tangent_and_mass(model: CorotationalBeak):
     u = model.straight(0.0)
-    _, ab, _ = _assemble_numpy(model, u, np.zeros_like(u), True, 1.0, 0.0)
+    _, ab, _ = assemble_numpy(model, u, np.zeros_like(u), True, 1.0, 0.0)
     nf = ab.shape[1]
     K = np.zeros((nf, nf))
     for d in range(ck.BAND + 1):
