@@ -17,6 +17,7 @@ import os
 import subprocess
 import sys
 import tempfile
+import time
 from pathlib import Path
 
 import numpy as np
@@ -57,6 +58,13 @@ def live_run(x_mm: float, f: float, seed: int, hold_s: float = 1.5) -> tuple[flo
             stderr=subprocess.STDOUT,
             env=env,
         )
+        # the FE board builds its model before it opens the pty: start the host after
+        deadline = time.monotonic() + 120.0
+        while not link.exists():
+            if emu.poll() is not None or time.monotonic() > deadline:
+                out = emu.communicate()[0].decode(errors="replace")
+                raise SystemExit(f"the emulator opened no pty at {link}:\n{out}")
+            time.sleep(0.05)
         live = subprocess.Popen(
             [
                 *BIN,
@@ -84,8 +92,10 @@ def live_run(x_mm: float, f: float, seed: int, hold_s: float = 1.5) -> tuple[flo
             stderr=subprocess.STDOUT,
             env=env,
         )
-        emu.communicate(timeout=120)
-        live.communicate(timeout=120)
+        emu_out = emu.communicate(timeout=120)[0].decode(errors="replace")
+        live_out = live.communicate(timeout=120)[0].decode(errors="replace")
+        if not (tmp / "board.json").exists():
+            raise SystemExit(f"no board report:\n{emu_out}\n{live_out}")
         board = json.loads((tmp / "board.json").read_text())
     t, force = np.asarray(board["t_s"]), np.asarray(board["force_n"])
     t0 = board["first_contact_s"]
