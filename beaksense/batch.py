@@ -32,6 +32,8 @@ class BatchOptions:
     mode: str = "blocks"
     gravity_compensation: bool = True
     threshold_nm: float | None = None
+    #: The samples topic (or its namespace) of MCAP and rosbag2 recordings; None: the default.
+    topic: str | None = None
 
 
 def resolve_config(
@@ -77,6 +79,7 @@ def run_file(
         gravity_compensation=options.gravity_compensation,
         threshold_nm=options.threshold_nm,
         config_recorded=recorded or options.user_cfg is not None,
+        topic=options.topic,
         **outputs,
     )
     return cfg, run, notes

@@ -338,16 +338,21 @@ def rezero_from_file(cfg: SensorConfig, path: str | Path) -> RezeroResult:
 
 
 def threshold_from_files(
-    cfg: SensorConfig, paths: Iterable[str | Path], margin: float = 0.5
+    cfg: SensorConfig,
+    paths: Iterable[str | Path],
+    margin: float = 0.5,
+    topic: str | None = None,
 ) -> tuple[float, list[tuple[str, int, float]]]:
     """Impact threshold γ over free-motion recordings in any format.
 
-    Returns γ [N·m] and (file, samples, max |residue| [N·m]) per file.
+    Returns γ [N·m] and (file, samples, max |residue| [N·m]) per file. ``topic``: the
+    samples topic (or its namespace) of MCAP and rosbag2 recordings
+    (:func:`beaksense.io.formats.read_recording`).
     """
     from beaksense.estimation.impact import calibrate_threshold, free_motion_residue
     from beaksense.io.formats import read_recording
 
-    recs = [read_recording(p, cfg) for p in paths]
+    recs = [read_recording(p, cfg, topic=topic) for p in paths]
     rows = []
     for rec in recs:
         refuse_contacts(cfg, rec)

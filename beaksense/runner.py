@@ -431,12 +431,22 @@ class McapSink(BaseSink):
         Where the samples came from (MCAP metadata).
     cfg : SensorConfig, optional
         The configuration of the run, to record with the samples.
+    stamp_start_ns : int
+        A UNIX time [ns] the stamps and log/publish times start at (a message at sample
+        time ``t`` is stamped ``stamp_start_ns + t``); 0: the sample times themselves.
     """
 
-    def __init__(self, path: str | Path, source: str = "", cfg: SensorConfig | None = None) -> None:
+    def __init__(
+        self,
+        path: str | Path,
+        source: str = "",
+        cfg: SensorConfig | None = None,
+        stamp_start_ns: int = 0,
+    ) -> None:
         from beaksense.io.output import PendingFile
 
         self.path, self.source, self.cfg = path, source, cfg
+        self.stamp_start_ns = stamp_start_ns
         self.writer: Any = None
         self._t = 0.0
         self._pending = PendingFile(path)
@@ -447,7 +457,9 @@ class McapSink(BaseSink):
 
         require("mcap_ros2.writer", "an MCAP output")
 
-        self.writer = McapRecordingWriter(self._pending.tmp, extras, self.source, self.cfg)
+        self.writer = McapRecordingWriter(
+            self._pending.tmp, extras, self.source, self.cfg, stamp_start_ns=self.stamp_start_ns
+        )
         return self.writer
 
     def on_sample(self, sample: Sequence[Any], out: Any) -> None:
@@ -888,6 +900,8 @@ def estimate_file(
     samples_path: str | Path | None = None,
     sinks: Sequence[Any] = (),
     config_recorded: bool = True,
+    topic: str | None = None,
+    stamp_start_ns: int = 0,
 ) -> FileRun:
     """Run a recording file (any format) through the pipeline.
 
@@ -916,6 +930,12 @@ def estimate_file(
         Record ``cfg`` in the outputs' metadata; False for a recording that carries no
         configuration and was given none (the outputs then carry none either, rather than
         the prototype's as if it had been recorded).
+    topic : str, optional
+        An MCAP or rosbag2 recording's samples topic or its namespace
+        (:func:`beaksense.io.formats.read_recording`).
+    stamp_start_ns : int
+        The UNIX time [ns] ``out_mcap``'s stamps start at (:class:`McapSink`); 0: the
+        sample times. The estimates do not depend on it.
     """
     from beaksense.io.formats import iter_blocks, iter_samples, read_recording
 
@@ -935,14 +955,17 @@ def estimate_file(
         pipeline: StreamingPipeline | BatchPipeline = StreamingPipeline(
             cfg, gravity_compensation, threshold_nm
         )
-        source: Iterable[Any] = iter_samples(path, cfg)
+        source: Iterable[Any] = iter_samples(path, cfg, topic=topic)
     else:
         pipeline = BatchPipeline(cfg, gravity_compensation, threshold_nm)
-        source = [read_recording(path, cfg)] if mode == "whole" else iter_blocks(path, cfg)
+        if mode == "whole":
+            source = [read_recording(path, cfg, topic=topic)]
+        else:
+            source = iter_blocks(path, cfg, topic=topic)
     try:
         recorded = cfg if config_recorded else None
         if out_mcap is not None:
-            own.append(McapSink(out_mcap, str(path), recorded))
+            own.append(McapSink(out_mcap, str(path), recorded, stamp_start_ns))
         if samples_path is not None:
             own.append(SamplesSink(samples_path, recorded))
         runner = Runner(pipeline, [*own, *sinks])  # the caller's sinks last

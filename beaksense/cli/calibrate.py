@@ -21,6 +21,7 @@ from beaksense.cli.options import (
     json_option,
     load_config_or_exit,
     load_user_config_or_exit,
+    topic_option,
 )
 from beaksense.errors import BeaksenseError
 
@@ -228,7 +229,7 @@ def rezero_cmd(
 
 
 @click.command("calibrate-threshold")
-@click.argument("files", nargs=-1, required=True, type=click.Path(dir_okay=False, path_type=Path))
+@click.argument("files", nargs=-1, required=True, type=click.Path(path_type=Path))  # dir: a bag
 @_RECORDING_CONFIG
 @_FORCE
 @click.option(
@@ -239,6 +240,7 @@ def rezero_cmd(
     help="Safety margin on the max residue, in [0, 100] (0.5: +50 %).",
 )
 @_WRITE
+@topic_option
 @json_option("the residue per file and the threshold")
 def threshold_cmd(
     files: tuple[Path, ...],
@@ -246,6 +248,7 @@ def threshold_cmd(
     force: bool,
     margin: float,
     write_path: Path | None,
+    topic: str | None,
     as_json: bool,
 ) -> None:
     """Impact threshold γ from free-motion recordings, any format: max |Γ1 − Γ1^p| + 50 %.
@@ -261,7 +264,7 @@ def threshold_cmd(
     _check_write(write_path, files)  # --write may be the --config it updates
     cfg = common_config_or_exit(files, load_user_config_or_exit(config_path), force)
     try:
-        gamma, rows = threshold_from_files(cfg, files, margin)
+        gamma, rows = threshold_from_files(cfg, files, margin, topic)
     except BeaksenseError as exc:
         raise click.ClickException(str(exc)) from exc
     for src, n, worst in rows:

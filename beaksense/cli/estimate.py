@@ -22,6 +22,8 @@ from beaksense.cli.options import (
     load_user_config_or_exit,
     output_path,
     require_extras_or_exit,
+    stamp_start_option,
+    topic_option,
     view_needs,
 )
 from beaksense.errors import BeaksenseError
@@ -129,6 +131,8 @@ def _estimator_name(method: str, no_gravity: bool) -> str:
     help="Play the file sample by sample at SPEED times its own pace (default 1, real time), "
     "for a live view; --foxglove and --plot-live imply it.",
 )
+@topic_option
+@stamp_start_option("--out")
 @view_options
 def estimate(
     logs: tuple[Path, ...],
@@ -143,6 +147,8 @@ def estimate(
     samples_path: Path | None,
     jobs: int,
     replay_speed: float | None,
+    topic: str | None,
+    stamp_start_ns: int,
     foxglove_port: int | None,
     foxglove_host: str,
     plot_live: bool,
@@ -158,9 +164,12 @@ def estimate(
     summary table (or one JSON document) covers them all. Outputs are checked before
     anything is read: the extension gives the format, an input or an existing file is
     never overwritten (--force replaces an existing output). --replay, --foxglove and
-    --plot-live show one LOG as if live.
+    --plot-live show one LOG as if live. --topic chooses the samples topic of an MCAP or
+    rosbag2 LOG (a ROS 2 namespace); --stamp-start puts the --out MCAP on a UNIX clock.
     """
     paths = _expand(logs)
+    if stamp_start_ns and out_path is None:
+        raise click.UsageError("--stamp-start sets the stamps of the --out MCAP; give --out")
     check_outputs_or_exit(
         [
             ("--out", out_path, "estimate-mcap"),
@@ -205,9 +214,11 @@ def estimate(
             raise click.ClickException(str(exc)) from exc
         extra += view_sinks(foxglove_port, foxglove_host, plot_live)
         mode = "streaming"  # sample by sample, every sink in step
-    options = BatchOptions(user_cfg, force, mode, not no_gravity, threshold)
+    options = BatchOptions(user_cfg, force, mode, not no_gravity, threshold, topic)
     if len(paths) == 1:
-        _single(paths[0], options, as_json, plot_path, out_path, samples_path, extra)
+        _single(
+            paths[0], options, as_json, plot_path, out_path, samples_path, extra, stamp_start_ns
+        )
         return
     _many(paths, options, as_json, jobs)
 
@@ -265,6 +276,7 @@ def _single(
     out_path: Path | None,
     samples_path: Path | None,
     extra: list[Any] | None = None,
+    stamp_start_ns: int = 0,
 ) -> None:
     """One LOG: the events as a table (or JSON), the outputs written; an output given as
     ``-`` goes to standard output, and the table then to stderr."""
@@ -283,6 +295,7 @@ def _single(
                 keep=plot_path is not None,
                 samples_path=samples_file,
                 sinks=extra or [],
+                stamp_start_ns=stamp_start_ns,
             )
     except BeaksenseError as exc:
         raise click.ClickException(str(exc)) from exc

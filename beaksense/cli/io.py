@@ -26,6 +26,8 @@ from beaksense.cli.options import (
     require_extras_or_exit,
     resolve_config_or_exit,
     shown,
+    stamp_start_option,
+    topic_option,
     view_needs,
 )
 from beaksense.errors import BeaksenseError
@@ -110,8 +112,18 @@ def view_sinks(foxglove_port: int | None, foxglove_host: str, plot_live: bool) -
 @click.option(
     "--raw", is_flag=True, help="Write DST as a raw CSV (gauge1_raw, ...) instead of a log CSV."
 )
+@topic_option
+@stamp_start_option("DST")
 @force_option
-def convert_cmd(src: Path, dst: Path, config_path: Path | None, raw: bool, force: bool) -> None:
+def convert_cmd(
+    src: Path,
+    dst: Path,
+    config_path: Path | None,
+    raw: bool,
+    topic: str | None,
+    stamp_start_ns: int,
+    force: bool,
+) -> None:
     """Convert a recording between log CSV, raw CSV, Parquet and MCAP (by extension).
 
     SRC may also be a rosbag2 directory. DST carries the configuration SRC carries (checked
@@ -119,11 +131,14 @@ def convert_cmd(src: Path, dst: Path, config_path: Path | None, raw: bool, force
     without it. Block by block, in constant memory; DST is written to a temporary file and
     renamed when complete, so a failure leaves no cut file. ``-`` as SRC reads a CSV from
     standard input; ``-`` as DST writes a log CSV (--raw: a raw CSV) to standard output,
-    without the sidecar.
+    without the sidecar. --topic chooses the samples topic of an MCAP or rosbag2 SRC;
+    --stamp-start puts an MCAP DST on a UNIX clock.
     """
     from beaksense.io.formats import convert_recording, is_stream
 
     check_outputs_or_exit([("DST", dst, "recording")], [src, config_path], force)
+    if stamp_start_ns and (is_stdout(dst) or dst.suffix.lower() != ".mcap"):
+        raise click.UsageError(f"--stamp-start sets the stamps of an MCAP DST, and {dst} is not")
     require_extras_or_exit(*format_needs(dst, "recording", "DST"))
     if raw and dst.suffix.lower() != ".csv" and not is_stdout(dst):
         raise click.ClickException(f"--raw: DST {dst} must end in .csv (a raw CSV)")
@@ -137,7 +152,14 @@ def convert_cmd(src: Path, dst: Path, config_path: Path | None, raw: bool, force
             cfg = user
     try:
         with output_path(dst, ".csv") as target:
-            n, n_extras = convert_recording(src, target, cfg, fmt="raw-csv" if raw else None)
+            n, n_extras = convert_recording(
+                src,
+                target,
+                cfg,
+                fmt="raw-csv" if raw else None,
+                topic=topic,
+                stamp_start_ns=stamp_start_ns,
+            )
     except BeaksenseError as exc:
         raise click.ClickException(str(exc)) from exc
     click.echo(
@@ -169,17 +191,22 @@ def _check_source(path: Path) -> None:
     help="Use --config even where it disagrees with the configuration the recording "
     "carries (a warning, not an error).",
 )
+@topic_option
 @json_option("the format, sample count, time span, configuration and topics")
-def info_cmd(path: Path, config_path: Path | None, force: bool, as_json: bool) -> None:
+def info_cmd(
+    path: Path, config_path: Path | None, force: bool, topic: str | None, as_json: bool
+) -> None:
     """Format, sample count and time span of a recording, the sensor configuration it
-    carries; topics and types of an MCAP.
+    carries; the topics (name, message type, message count) of an MCAP or a rosbag2 bag.
 
-    PATH may also be a rosbag2 directory (sqlite3 or MCAP storage). A --config whose sensor
-    keys disagree with the configuration the recording carries is an error naming them
-    (--force: a warning).
+    PATH may also be a rosbag2 directory (sqlite3 or MCAP storage). The samples are counted
+    on --topic (default /beaksense/samples, else the one topic ending in it). A --config
+    whose sensor keys disagree with the configuration the recording carries is an error
+    naming them (--force: a warning).
     """
     from beaksense.io.formats import detect_format, is_stream, iter_samples, read_provenance
     from beaksense.io.mcap_io import mcap_summary
+    from beaksense.io.rosbag import rosbag_topics
 
     user = load_user_config_or_exit(config_path)
     cfg = user
@@ -188,13 +215,17 @@ def info_cmd(path: Path, config_path: Path | None, force: bool, as_json: bool) -
     try:
         fmt = detect_format(path)
         n, t0, t1 = 0, None, None
-        for s in iter_samples(path, cfg, fmt):
+        for s in iter_samples(path, cfg, fmt, topic=topic):
             if t0 is None:
                 t0 = s[0]
             t1 = s[0]
             n += 1
         prov = read_provenance(path, fmt)
-        topics = list(mcap_summary(path)) if fmt == "mcap" else []
+        topics = []
+        if fmt == "mcap":
+            topics = list(mcap_summary(path))
+        elif fmt == "rosbag2":
+            topics = rosbag_topics(path)
     except BeaksenseError as exc:
         raise click.ClickException(str(exc)) from exc
     c = None if prov is None else prov.config
@@ -216,7 +247,7 @@ def info_cmd(path: Path, config_path: Path | None, force: bool, as_json: bool) -
             "t_end_s": t1,
             "sensor_configuration": recorded,
         }
-        if fmt == "mcap":
+        if fmt in ("mcap", "rosbag2"):
             doc["topics"] = [
                 {"topic": topic, "message_type": schema, "messages": count}
                 for topic, schema, count in topics
@@ -232,10 +263,10 @@ def info_cmd(path: Path, config_path: Path | None, force: bool, as_json: bool) -
             f"(L = {c.length_m * 1e3:g} mm, x2 = {c.gauges.x2_m * 1e3:g} mm, "
             f"EI = {c.flexural_rigidity_nm2:.4g} N·m², ρ = {c.linear_density_kg_m:.4g} kg/m)"
         )
-    if fmt == "mcap":
+    if fmt in ("mcap", "rosbag2"):
         click.echo(f"{'topic':<30} {'message type':<36} {'messages':>9}")
-        for topic, schema, count in topics:
-            click.echo(f"{topic:<30} {schema:<36} {count:>9}")
+        for name, schema, count in topics:
+            click.echo(f"{name:<30} {schema:<36} {count:>9}")
 
 
 @click.command("live")
@@ -541,10 +572,11 @@ class JsonLinesSink:
 @click.option(
     "--log",
     "log_path",
-    type=click.Path(dir_okay=False, path_type=Path),
+    type=click.Path(path_type=Path),  # a directory: a rosbag2 bag
     default=None,
-    help="Play this recording (any format); default: a synthetic grasp.",
+    help="Play this recording (any format, a rosbag2 directory too); default: a synthetic grasp.",
 )
+@topic_option
 @_CONFIG
 @click.option(
     "--contact-mm",
@@ -653,6 +685,7 @@ class JsonLinesSink:
 def emulate_cmd(
     link: Path,
     log_path: Path | None,
+    topic: str | None,
     config_path: Path | None,
     contact_mm: float,
     noise_nm: float,
@@ -716,7 +749,7 @@ def emulate_cmd(
         if log_path is not None:
             from beaksense.io.formats import read_recording
 
-            rec = read_recording(log_path, cfg)
+            rec = read_recording(log_path, cfg, topic=topic)
         else:
             from beaksense.synthetic import synthetic_grasp
 

@@ -425,3 +425,66 @@ def write_recording_or_stdout(recording: Any, path: Path, cfg: Any, **kwargs: An
 
     with output_path(path, ".csv") as target:
         write_recording(recording, target, cfg, **kwargs)
+
+
+#: ``--topic``: the samples topic of an MCAP or rosbag2 recording, stored as ``topic``.
+topic_option = click.option(
+    "--topic",
+    "topic",
+    metavar="TOPIC",
+    default=None,
+    help="MCAP and rosbag2 inputs: the samples topic, or its namespace (/robot1 reads "
+    "/robot1/beaksense/samples and, in an MCAP, its sample_extras beside it). Default: "
+    "/beaksense/samples, else the one topic ending in /beaksense/samples (with a warning); "
+    "several are an error naming them. Refused for CSV and Parquet.",
+)
+
+
+#: The largest ``--stamp-start`` [s]: the last second a ``builtin_interfaces/Time`` holds.
+MAX_STAMP_START_S = 2**31 - 1
+
+
+class StampStart(click.ParamType):
+    """A UNIX time [s] given as decimal text, converted exactly to integer nanoseconds
+    (``1700000000.123456789`` is 1700000000123456789 ns; finer digits round to the nearest
+    nanosecond). Negative, non-finite and beyond :data:`MAX_STAMP_START_S` are refused."""
+
+    name = "UNIX_S"
+
+    def convert(self, value: Any, param: click.Parameter | None, ctx: click.Context | None) -> Any:
+        if isinstance(value, int) and not isinstance(value, bool):
+            return value
+        from decimal import ROUND_HALF_EVEN, Decimal, InvalidOperation
+
+        try:
+            d = Decimal(str(value).strip())
+        except InvalidOperation:
+            self.fail(f"{value!r} is not a number of seconds", param, ctx)
+        if not d.is_finite():
+            self.fail(f"{value!r} is not a finite number", param, ctx)
+        if d < 0:
+            self.fail(f"{value!r} is negative (a UNIX time is >= 0)", param, ctx)
+        if d > MAX_STAMP_START_S:
+            self.fail(
+                f"{value!r} is after {MAX_STAMP_START_S} s (2038-01-19), the last second a "
+                "ROS 2 builtin_interfaces/Time holds",
+                param,
+                ctx,
+            )
+        return int((d * 10**9).to_integral_value(rounding=ROUND_HALF_EVEN))
+
+
+def stamp_start_option(output: str) -> Callable[[Any], Any]:
+    """The ``--stamp-start UNIX_S`` option of an MCAP ``output`` written from a file,
+    stored as ``stamp_start_ns`` (integer nanoseconds, default 0)."""
+    return click.option(
+        "--stamp-start",
+        "stamp_start_ns",
+        type=StampStart(),
+        default=0,
+        metavar="UNIX_S",
+        help=f"MCAP {output}: stamp the messages from this UNIX time [s] (e.g. the run's "
+        "start, date +%s.%N): a message at sample time t gets header.stamp and log/publish "
+        "time UNIX_S + t, so players show wall time. Default 0: the sample times "
+        "themselves. The samples' t and the estimates do not change. >= 0, finite.",
+    )

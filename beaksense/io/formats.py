@@ -21,6 +21,11 @@ recording's ``config``, and a raw CSV read without ``cfg`` is calibrated with it
 both in constant memory. Every reader
 raises :class:`~beaksense.errors.LogFormatError` naming the file and the line/row/message.
 
+MCAP files and rosbag2 directories hold ROS 2 topics: ``topic`` (``--topic`` on the command
+line) names the samples topic or its namespace (``/robot1`` for
+``/robot1/beaksense/samples``); by default ``/beaksense/samples``, else the only topic
+ending in it (:mod:`beaksense.io.topics`). The other formats have no topics, and refuse one.
+
 ``-`` (standard input), a pipe or a FIFO is read once, front to back, as a CSV (log or
 raw, by its header); Parquet and MCAP need a regular file.
 
@@ -222,7 +227,10 @@ def _calibration_config(path: str | Path, cfg: SensorConfig | None) -> SensorCon
 
 
 def read_recording(
-    path: str | Path, cfg: SensorConfig | None = None, fmt: str | None = None
+    path: str | Path,
+    cfg: SensorConfig | None = None,
+    fmt: str | None = None,
+    topic: str | None = None,
 ) -> Recording:
     """Read any supported recording into a :class:`Recording` (SI units).
 
@@ -236,13 +244,18 @@ def read_recording(
         else the prototype's).
     fmt : str, optional
         Force a format (one of ``FORMATS``) instead of detecting it.
+    topic : str, optional
+        MCAP and rosbag2: the samples topic or its namespace (default
+        ``/beaksense/samples``, else the only topic ending in it); refused for the others.
     """
     if is_stream(path):
         from beaksense.io.logs import concatenate_blocks
 
+        _check_topic(path, "csv", topic)
         return concatenate_blocks(list(iter_blocks(path, cfg, fmt)), _name(path))
     try:
         fmt = fmt or detect_format(path)
+        _check_topic(path, fmt, topic)
         if fmt == "csv":
             from beaksense.io.logs import read_log_csv
 
@@ -266,19 +279,24 @@ def read_recording(
     if fmt == "mcap":
         from beaksense.io.mcap_io import read_mcap
 
-        return read_mcap(path)
+        return read_mcap(path, topic=topic)
     if fmt == "rosbag2":
         from beaksense.io.rosbag import read_rosbag
 
-        return read_rosbag(path)
+        return read_rosbag(path, topic)
     raise LogFormatError(f"{path}: unknown format {fmt!r} (known: {', '.join(FORMATS)})")
 
 
 def iter_samples(
-    path: str | Path, cfg: SensorConfig | None = None, fmt: str | None = None
+    path: str | Path,
+    cfg: SensorConfig | None = None,
+    fmt: str | None = None,
+    topic: str | None = None,
 ) -> Iterator[tuple[float, float, float, float, float]]:
-    """Yield (t [s], Γ1 [N·m], Γ2 [N·m], θm [rad], θl [rad]) per sample, constant memory."""
+    """Yield (t [s], Γ1 [N·m], Γ2 [N·m], θm [rad], θl [rad]) per sample, constant memory
+    (``topic``: as for :func:`read_recording`)."""
     if is_stream(path):
+        _check_topic(path, "csv", topic)
         from beaksense.io.logs import iter_log_samples
         from beaksense.io.rawcsv import iter_raw_samples
 
@@ -290,6 +308,7 @@ def iter_samples(
         fmt = fmt or detect_format(path)
     except (UnicodeDecodeError, csv.Error) as exc:
         raise _text_error(path, exc) from None
+    _check_topic(path, fmt, topic)
     if fmt == "csv":
         from beaksense.io.logs import iter_log_samples
 
@@ -309,24 +328,29 @@ def iter_samples(
     if fmt == "mcap":
         from beaksense.io.mcap_io import iter_mcap_samples
 
-        return iter_mcap_samples(path)
+        return iter_mcap_samples(path, topic=topic)
     if fmt == "rosbag2":
         from beaksense.io.rosbag import iter_rosbag_samples
 
-        return iter_rosbag_samples(path)
+        return iter_rosbag_samples(path, topic)
     raise LogFormatError(f"{path}: unknown format {fmt!r} (known: {', '.join(FORMATS)})")
 
 
 def iter_blocks(
-    path: str | Path, cfg: SensorConfig | None = None, fmt: str | None = None
+    path: str | Path,
+    cfg: SensorConfig | None = None,
+    fmt: str | None = None,
+    topic: str | None = None,
 ) -> Iterator[Recording]:
     """Yield the recording in blocks (:class:`Recording` objects), constant memory.
 
     CSV in chunks parsed in C (``pyarrow.csv`` when installed, else ``numpy.loadtxt``;
     row by row where the text needs it, with the same checks and messages), Parquet by
-    row batch, MCAP in groups of sample messages.
+    row batch, MCAP in groups of sample messages (``topic``: as for
+    :func:`read_recording`).
     """
     if is_stream(path):
+        _check_topic(path, "csv", topic)
         from beaksense.io.logs import iter_log_blocks
         from beaksense.io.rawcsv import iter_raw_blocks
 
@@ -338,6 +362,7 @@ def iter_blocks(
         fmt = fmt or detect_format(path)
     except (UnicodeDecodeError, csv.Error) as exc:
         raise _text_error(path, exc) from None
+    _check_topic(path, fmt, topic)
     if fmt == "csv":
         from beaksense.io.logs import iter_log_blocks
 
@@ -354,12 +379,27 @@ def iter_blocks(
     if fmt == "mcap":
         from beaksense.io.mcap_io import iter_mcap_blocks
 
-        return iter_mcap_blocks(path)
+        return iter_mcap_blocks(path, topic=topic)
     if fmt == "rosbag2":
         from beaksense.io.rosbag import iter_rosbag_blocks
 
-        return iter_rosbag_blocks(path)
+        return iter_rosbag_blocks(path, topic=topic)
     raise LogFormatError(f"{path}: unknown format {fmt!r} (known: {', '.join(FORMATS)})")
+
+
+#: The formats whose recordings hold ROS 2 topics (``topic`` chooses the samples topic).
+TOPIC_FORMATS: tuple[str, ...] = ("mcap", "rosbag2")
+
+
+def _check_topic(path: str | Path, fmt: str, topic: str | None) -> None:
+    """A ``topic`` given for a format without topics is a :class:`UsageError`."""
+    if topic is not None and fmt not in TOPIC_FORMATS:
+        from beaksense.errors import UsageError
+
+        raise UsageError(
+            f"--topic {topic}: {_name(path)} is {fmt}, which has no topics (only MCAP files "
+            "and rosbag2 directories do)"
+        )
 
 
 def _name(path: str | Path) -> str:
@@ -394,17 +434,25 @@ def write_blocks(
     cfg: SensorConfig | None = None,
     fmt: str | None = None,
     comments: list[str] | None = None,
+    stamp_start_ns: int = 0,
 ) -> int:
     """Write consecutive blocks of one recording to ``path``, in constant memory.
 
     The format follows the extension (``fmt="raw-csv"`` for a raw CSV); written to a
     temporary file and renamed when every block is in. Returns the number of samples.
+    ``stamp_start_ns`` [ns]: an MCAP's stamps and log/publish times are this UNIX time
+    plus the sample time (:class:`~beaksense.io.mcap_io.McapRecordingWriter`); other
+    formats refuse a non-zero one.
     """
     from beaksense.io.output import atomic_path, output_format
 
     fmt = fmt or output_format(path, "recording")
     if fmt not in FORMATS:
         raise LogFormatError(f"{path}: unknown format {fmt!r} (known: {', '.join(FORMATS)})")
+    if stamp_start_ns and fmt != "mcap":
+        from beaksense.errors import UsageError
+
+        raise UsageError(f"{path}: a stamp start applies to an MCAP output, not to {fmt}")
     _need(fmt)
     first: list[Recording] = []
 
@@ -415,7 +463,7 @@ def write_blocks(
             yield block
 
     with atomic_path(path) as tmp:
-        n, names = _write_blocks(remember(blocks), tmp, cfg, fmt, comments or ())
+        n, names = _write_blocks(remember(blocks), tmp, cfg, fmt, comments or (), stamp_start_ns)
     if fmt in ("csv", "raw-csv"):  # the sidecar: version, units, comments, configuration
         from beaksense.io.logs import write_csv_sidecar
 
@@ -430,9 +478,11 @@ def _write_blocks(
     cfg: SensorConfig | None,
     fmt: str,
     comments: list[str] | tuple[str, ...] = (),
+    stamp_start_ns: int = 0,
 ) -> tuple[int, list[str]]:
     """Write the blocks to ``tmp``; (samples, column names). ``comments`` go into a binary
-    format's metadata (a CSV's go to its sidecar, written by the caller)."""
+    format's metadata (a CSV's go to its sidecar, written by the caller);
+    ``stamp_start_ns``: an MCAP's stamp offset [ns]."""
     n = 0
     names: list[str] = []
     if fmt in ("csv", "raw-csv"):
@@ -471,7 +521,12 @@ def _write_blocks(
             if writer is None:
                 own = cfg if cfg is not None else block.config
                 writer = McapRecordingWriter(
-                    tmp, list(block.extras), block.source, own, comments=comments
+                    tmp,
+                    list(block.extras),
+                    block.source,
+                    own,
+                    comments=comments,
+                    stamp_start_ns=stamp_start_ns,
                 )
             extras = [block.extras[k].tolist() for k in writer.extras]
             cols = (block.t, block.gamma1, block.gamma2, block.theta_m, block.theta_l)
@@ -479,7 +534,9 @@ def _write_blocks(
                 writer.write_sample(*row, extras=[a[i] for a in extras])
             n += len(block)
         if writer is None:
-            writer = McapRecordingWriter(tmp, (), "", cfg, comments=comments)
+            writer = McapRecordingWriter(
+                tmp, (), "", cfg, comments=comments, stamp_start_ns=stamp_start_ns
+            )
     finally:
         if writer is not None:
             writer.close()
@@ -487,11 +544,18 @@ def _write_blocks(
 
 
 def convert_recording(
-    src: str | Path, dst: str | Path, cfg: SensorConfig | None = None, fmt: str | None = None
+    src: str | Path,
+    dst: str | Path,
+    cfg: SensorConfig | None = None,
+    fmt: str | None = None,
+    topic: str | None = None,
+    stamp_start_ns: int = 0,
 ) -> tuple[int, int]:
     """Convert ``src`` to ``dst`` block by block (constant memory); the format of ``dst``
     from its extension (``fmt="raw-csv"`` for a raw CSV). ``dst`` records ``cfg``, else the
-    configuration ``src`` carries (if any), and ``src``'s comments.
+    configuration ``src`` carries (if any), and ``src``'s comments. ``topic``: the samples
+    topic of an MCAP or rosbag2 ``src`` (:func:`read_recording`); ``stamp_start_ns``: an
+    MCAP ``dst``'s stamp offset [ns] (:func:`write_blocks`).
 
     Returns
     -------
@@ -500,7 +564,7 @@ def convert_recording(
     extras: list[int] = []
     prov = read_provenance(src)
     comments = list(prov.comments) if prov is not None else []  # they travel too
-    source = iter_blocks(src, cfg)  # every format's blocks carry the extra columns
+    source = iter_blocks(src, cfg, topic=topic)  # every format's blocks carry the extras
 
     def blocks() -> Iterator[Recording]:
         for block in source:
@@ -509,5 +573,5 @@ def convert_recording(
             yield block
 
     record = cfg if cfg is not None else (prov.config if prov is not None else None)
-    n = write_blocks(blocks(), dst, record, fmt, comments)
+    n = write_blocks(blocks(), dst, record, fmt, comments, stamp_start_ns)
     return n, extras[0] if extras else 0

@@ -414,9 +414,17 @@ class McapRecordingWriter:
         Target chunk size [bytes] (smaller chunks lose less of a live recording on a crash).
     compression : str
         Chunk compression: ``"zstd"`` (default), ``"lz4"`` or ``"none"``.
+    stamp_start_ns : int
+        With ``time_base="sample"``: a UNIX time [ns] added to every stamp, so that a
+        message at sample time ``t`` [s] has ``header.stamp`` and log/publish time
+        ``stamp_start_ns + t·1e9`` (a player's clock then reads wall time). 0 (the default)
+        stamps the sample times themselves. The samples' ``t`` field is not changed.
+        Recorded in the metadata (key ``stamp_start_ns``) when not 0.
 
     Raises
     ------
+    UsageError
+        A negative ``stamp_start_ns``, or one given with ``time_base="host"``.
     LogFormatError
         An extra has the name of a core column
         (:func:`~beaksense.recording.check_extra_names`) or is given twice; checked before
@@ -434,11 +442,18 @@ class McapRecordingWriter:
         chunk_size: int = 1024 * 1024,
         compression: str = "zstd",
         comments: Iterable[str] = (),
+        stamp_start_ns: int = 0,
     ) -> None:
         from mcap.writer import CompressionType
 
         if time_base not in TIME_BASES:
             raise UsageError(f"time base {time_base!r} is not one of {', '.join(TIME_BASES)}")
+        stamp_start_ns = int(stamp_start_ns)
+        if stamp_start_ns < 0:
+            raise UsageError(f"stamp start {stamp_start_ns} ns is negative (a UNIX time is >= 0)")
+        if stamp_start_ns and time_base != "sample":
+            raise UsageError("a stamp start applies to sample-time stamps, not to host time")
+        self.stamp_start_ns = stamp_start_ns
         kinds = {"zstd": CompressionType.ZSTD, "lz4": CompressionType.LZ4}
         kinds["none"] = CompressionType.NONE
         if compression not in kinds:
@@ -483,6 +498,8 @@ class McapRecordingWriter:
             "frame_id": FRAME_ID,
             "parent_frame_id": parent_frame,
         }
+        if stamp_start_ns:
+            meta["stamp_start_ns"] = str(stamp_start_ns)
         from beaksense.io.provenance import (
             VERSION_METADATA_KEY,
             comments_metadata,
@@ -522,18 +539,26 @@ class McapRecordingWriter:
         self._w._channel_ids[topic] = cid
         return cid
 
+    def _ns_at(self, t: float, stamp_s: float | None) -> int | None:
+        """The stamp [ns] of a message at sample time ``t`` [s]: the host time ``stamp_s``,
+        else ``t`` after the stamp start (None when not finite)."""
+        if stamp_s is not None:
+            return _ns(stamp_s)
+        ns = _ns(t)
+        return None if ns is None else ns + self.stamp_start_ns
+
     def _time(self, t: float, stamp_s: float | None) -> tuple[dict[str, Any], int]:
-        s = t if stamp_s is None else stamp_s
+        ns = self._ns_at(t, stamp_s)
         if not self._tf_written:
-            self._write_tf(s)
-        ns = _ns(s)
+            self._write_tf(ns)
         sec, nsec = _stamp_of_ns(ns)
         return {"stamp": {"sec": sec, "nanosec": nsec}, "frame_id": FRAME_ID}, _log_of_ns(ns)
 
-    def _write_tf(self, s: float) -> None:
+    def _write_tf(self, ns: int | None) -> None:
         self._tf_written = True
+        sec, nsec = _stamp_of_ns(ns)
         transform = {
-            "header": {"stamp": _stamp(s), "frame_id": self.parent_frame},
+            "header": {"stamp": {"sec": sec, "nanosec": nsec}, "frame_id": self.parent_frame},
             "child_frame_id": FRAME_ID,
             "transform": {
                 "translation": {"x": 0.0, "y": 0.0, "z": 0.0},
@@ -541,7 +566,7 @@ class McapRecordingWriter:
             },
         }
         self._w.write_message(
-            TOPIC_TF_STATIC, self._s_tf, {"transforms": [transform]}, log_time=_log_time(s)
+            TOPIC_TF_STATIC, self._s_tf, {"transforms": [transform]}, log_time=_log_of_ns(ns)
         )
 
     def write_sample(
@@ -558,10 +583,9 @@ class McapRecordingWriter:
 
         ``stamp_s`` (host time [s]) replaces ``t`` in the stamps; ``t`` stays in the message.
         """
-        s = t if stamp_s is None else stamp_s
+        ns = self._ns_at(t, stamp_s)
         if not self._tf_written:
-            self._write_tf(s)
-        ns = _ns(s)
+            self._write_tf(ns)
         lt = _log_of_ns(ns)
         stamp = struct.pack("<iI", *_stamp_of_ns(ns))
         seq = self._seq
@@ -1174,7 +1198,7 @@ def _generic(decode: Any, what: str) -> Any:
     return sample if what == "sample" else extras
 
 
-def _numbers(path: Path, index: int, values: list[Any]) -> list[float]:
+def _numbers(path: Path, index: int, values: list[Any], topic: str = TOPIC_EXTRAS) -> list[float]:
     """The values of an extras message of another writer's type as floats, or a
     :class:`LogFormatError` naming the message when they are not numbers (text)."""
     try:
@@ -1182,7 +1206,7 @@ def _numbers(path: Path, index: int, values: list[Any]) -> list[float]:
     except (TypeError, ValueError):
         shown = ", ".join(repr(v) for v in values[:3]) + (", ..." if len(values) > 3 else "")
         raise LogFormatError(
-            f"{path}: message {index} on {TOPIC_EXTRAS}: its values ({shown}) are not "
+            f"{path}: message {index} on {topic}: its values ({shown}) are not "
             "numbers; the extras must be float64 values (beaksense_msgs/msg/SampleExtras)"
         ) from None
 
@@ -1196,24 +1220,25 @@ _SAMPLE_SCHEMA, _EXTRAS_SCHEMA = SAMPLE_DEF.encode(), EXTRAS_DEF.encode()
 
 
 _SHIPPED = {
-    TOPIC_SAMPLES: ("beaksense_msgs/msg/Sample", _fast_sample),
-    TOPIC_EXTRAS: ("beaksense_msgs/msg/SampleExtras", _fast_extras),
+    "sample": ("beaksense_msgs/msg/Sample", _fast_sample),
+    "extras": ("beaksense_msgs/msg/SampleExtras", _fast_extras),
 }
 
 
-def _decoder(path: Path, topic: str, schema: Any, factory: Any) -> Any:
-    """(payload -> values) for the samples or extras topic, fast for beaksense's own types.
+def _decoder(path: Path, topic: str, schema: Any, factory: Any, what: str = "sample") -> Any:
+    """(payload -> values) for the samples (``what="sample"``) or extras (``"extras"``)
+    topic, fast for beaksense's own types.
 
     A schema without its definition (empty data, as a copy that could not find it stores)
     of the beaksense type is read with the shipped definition of ``ros2/beaksense_msgs``.
     """
     data = bytes(schema.data)
-    if topic == TOPIC_SAMPLES and data == _SAMPLE_SCHEMA:
+    if what == "sample" and data == _SAMPLE_SCHEMA:
         return _fast_sample
-    if topic == TOPIC_EXTRAS and data == _EXTRAS_SCHEMA:
+    if what == "extras" and data == _EXTRAS_SCHEMA:
         return _fast_extras
     if not data.strip():
-        name, fast = _SHIPPED[topic]
+        name, fast = _SHIPPED[what]
         if schema.name in (name, name.replace("/msg/", "/")):
             return fast
         raise LogFormatError(
@@ -1232,7 +1257,7 @@ def _decoder(path: Path, topic: str, schema: Any, factory: Any) -> Any:
             f"{path}: {topic} (schema {schema.name!r}, encoding {schema.encoding!r}) is not "
             "CDR-encoded ROS 2"
         )
-    return _generic(decode, "sample" if topic == TOPIC_SAMPLES else "extras")
+    return _generic(decode, what)
 
 
 #: How many samples an extras message may be away from its sample (in file order) and
@@ -1240,10 +1265,42 @@ def _decoder(path: Path, topic: str, schema: Any, factory: Any) -> Any:
 PAIRING_WINDOW = 64
 
 
+def samples_topic_of(path: str | Path, topic: str | None = None) -> str:
+    """The samples topic to read in an MCAP: ``topic``, a namespace or the default, by the
+    rule of :mod:`beaksense.io.topics` over the file's channels (from its summary).
+
+    A file without a readable summary (cut short) is read on ``/beaksense/samples`` by
+    default; a ``topic`` given for it is checked against its channels, read from its data
+    section.
+    """
+    from mcap.reader import make_reader
+
+    from beaksense.io.topics import resolve_samples_topic
+
+    p = Path(path)
+    if not p.is_file():
+        return TOPIC_SAMPLES if topic is None else topic  # iter_records names the problem
+    try:
+        with p.open("rb") as handle:
+            summary = make_reader(handle).get_summary()
+    except Exception:  # crafted or cut summaries raise many types
+        summary = None
+    if summary is not None:
+        names = [ch.topic for ch in summary.channels.values()]
+    elif topic is None:
+        return TOPIC_SAMPLES
+    else:
+        names = [name for name, _, _ in _counted_summary(p)]
+    return resolve_samples_topic(p, names, topic)
+
+
 def _iter_messages(
-    path: Path, with_extras: bool, max_chunk_bytes: int = MAX_CHUNK_BYTES
+    path: Path, with_extras: bool, max_chunk_bytes: int = MAX_CHUNK_BYTES, topic: str | None = None
 ) -> Iterator[tuple[int, tuple[float, ...], list[float] | None, list[str]]]:
     """Yield (index, (t, Γ1, Γ2, θm, θl), extras values or None, extras names).
+
+    The samples are on ``topic`` (:func:`samples_topic_of`), their extras on its sibling
+    ``sample_extras`` (:func:`beaksense.io.topics.sibling_topic`).
 
     An extras message is paired with the sample of equal ``header.stamp`` (the first
     unpaired one, within :data:`PAIRING_WINDOW` samples either way, so extras written before
@@ -1256,6 +1313,10 @@ def _iter_messages(
 
     from mcap_ros2.decoder import DecoderFactory
 
+    from beaksense.io.topics import sibling_topic
+
+    samples_topic = samples_topic_of(path, topic)
+    extras_topic = sibling_topic(samples_topic, "sample_extras")
     factory = DecoderFactory()
     schemas: dict[int, Any] = {}
     channels: dict[int, tuple[str, int]] = {}
@@ -1269,7 +1330,7 @@ def _iter_messages(
     waiting: deque[tuple[bytes, list[float], int]] = deque()  # extras before their sample
     dropped = unpaired = 0
     cut: CutShort | None = None
-    want = {TOPIC_SAMPLES, TOPIC_EXTRAS} if with_extras else {TOPIC_SAMPLES}
+    want = {samples_topic, extras_topic} if with_extras else {samples_topic}
 
     def ready(final: bool) -> Iterator[tuple[int, tuple[float, ...], Any, list[str]]]:
         nonlocal index, unpaired, dropped
@@ -1294,13 +1355,14 @@ def _iter_messages(
                 schema = schemas.get(schema_id)
                 if schema is None:
                     raise LogFormatError(f"{path}: message {n_decoded}: {topic} has no schema")
-                decode = decoders[cid] = (topic, _decoder(path, topic, schema, factory))
+                what = "sample" if topic == samples_topic else "extras"
+                decode = decoders[cid] = (topic, _decoder(path, topic, schema, factory, what))
             topic, fn = decode
             try:
                 decoded = fn(record.data)
             except _NotSampleError:
                 raise LogFormatError(
-                    f"{path}: message {n_decoded} on {TOPIC_SAMPLES} is not a "
+                    f"{path}: message {n_decoded} on {samples_topic} is not a "
                     "beaksense_msgs/msg/Sample"
                 ) from None
             except Exception as exc:
@@ -1308,7 +1370,7 @@ def _iter_messages(
                     f"{path}: message {n_decoded} on {topic} does not decode "
                     f"({type(exc).__name__}: {exc})"
                 ) from None
-            if topic == TOPIC_SAMPLES:
+            if topic == samples_topic:
                 n_decoded += 1
                 if not has_extras:
                     yield index, decoded, None, names
@@ -1334,16 +1396,19 @@ def _iter_messages(
             if isinstance(decoded, list):
                 values = decoded  # beaksense's own type: float64 values
             elif hasattr(decoded, "values"):
-                values = _numbers(path, n_decoded, list(decoded.values))
+                values = _numbers(path, n_decoded, list(decoded.values), extras_topic)
             else:  # format version 1: one field per extra column
                 values = _numbers(
-                    path, n_decoded, [getattr(decoded, f, math.nan) for f in old_fields]
+                    path,
+                    n_decoded,
+                    [getattr(decoded, f, math.nan) for f in old_fields],
+                    extras_topic,
                 )
             if not names:
                 names = [f"extra_{i}" for i in range(len(values))]
                 warnings.warn(
                     f"{path}: no 'beaksense' metadata names the {len(values)} values of "
-                    f"{TOPIC_EXTRAS}: they are read as {', '.join(names)}",
+                    f"{extras_topic}: they are read as {', '.join(names)}",
                     BeaksenseWarning,
                     stacklevel=3,
                 )
@@ -1367,7 +1432,7 @@ def _iter_messages(
         elif type(record).__name__ == "Channel":
             channels[record.id] = (record.topic, record.schema_id)
             decoders.pop(record.id, None)
-            if with_extras and record.topic == TOPIC_EXTRAS:
+            if with_extras and record.topic == extras_topic:
                 has_extras = True
         elif type(record).__name__ == "Schema":
             schemas[record.id] = record
@@ -1392,13 +1457,13 @@ def _iter_messages(
         if cut is not None:
             raise LogFormatError(
                 f"{path}: MCAP cut short at byte {cut.end} (an interrupted recording?) "
-                f"before any complete sample on {TOPIC_SAMPLES}"
+                f"before any complete sample on {samples_topic}"
             )
-        raise LogFormatError(f"{path}: no messages on {TOPIC_SAMPLES}")
+        raise LogFormatError(f"{path}: no messages on {samples_topic}")
     if dropped or unpaired:
         parts = []
         if dropped:
-            parts.append(f"{dropped} {TOPIC_EXTRAS} message(s) pair with no sample: dropped")
+            parts.append(f"{dropped} {extras_topic} message(s) pair with no sample: dropped")
         if unpaired:
             parts.append(f"{unpaired} sample(s) have no extras: NaN")
         warnings.warn(f"{path}: {'; '.join(parts)}", BeaksenseWarning, stacklevel=3)
@@ -1429,24 +1494,29 @@ def checked_sample(
 
 
 def iter_mcap_samples(
-    path: str | Path, max_chunk_bytes: int = MAX_CHUNK_BYTES
+    path: str | Path, max_chunk_bytes: int = MAX_CHUNK_BYTES, topic: str | None = None
 ) -> Iterator[tuple[float, float, float, float, float]]:
-    """Yield (t, Γ1, Γ2, θm, θl) per sample message, chunk by chunk (constant memory)."""
+    """Yield (t, Γ1, Γ2, θm, θl) per sample message, chunk by chunk (constant memory);
+    ``topic``: the samples topic or its namespace (:func:`samples_topic_of`)."""
     p = Path(path)
     last_t = -math.inf
-    for index, msg, _, _ in _iter_messages(p, False, max_chunk_bytes):
+    for index, msg, _, _ in _iter_messages(p, False, max_chunk_bytes, topic):
         row = checked_sample(p, index, msg, last_t)
         last_t = row[0]
         yield row  # type: ignore[misc]
 
 
 def iter_mcap_blocks(
-    path: str | Path, block_rows: int = 65_536, max_chunk_bytes: int = MAX_CHUNK_BYTES
+    path: str | Path,
+    block_rows: int = 65_536,
+    max_chunk_bytes: int = MAX_CHUNK_BYTES,
+    topic: str | None = None,
 ) -> Iterator[Recording]:
-    """Sample messages (with their extras) in blocks of ``block_rows`` as recordings."""
+    """Sample messages (with their extras) in blocks of ``block_rows`` as recordings;
+    ``topic``: the samples topic or its namespace (:func:`samples_topic_of`)."""
     p = Path(path)
     last_t = -math.inf
-    it = _iter_messages(p, True, max_chunk_bytes)
+    it = _iter_messages(p, True, max_chunk_bytes, topic)
     while True:
         items = list(itertools.islice(it, block_rows))
         if not items:
@@ -1465,8 +1535,15 @@ def iter_mcap_blocks(
         yield Recording.from_arrays(*zip(*rows, strict=True), extras=ex, source=str(p))
 
 
-def read_mcap(path: str | Path, max_chunk_bytes: int = MAX_CHUNK_BYTES) -> Recording:
+def read_mcap(
+    path: str | Path, max_chunk_bytes: int = MAX_CHUNK_BYTES, topic: str | None = None
+) -> Recording:
     """Read an MCAP written by beaksense (or any file with ``/beaksense/samples``).
+
+    ``topic`` names the samples topic or its namespace (``/robot1`` reads
+    ``/robot1/beaksense/samples`` and its extras ``/robot1/beaksense/sample_extras``);
+    by default ``/beaksense/samples``, else the file's only topic ending in it
+    (:func:`samples_topic_of`).
 
     Raises
     ------
@@ -1480,7 +1557,7 @@ def read_mcap(path: str | Path, max_chunk_bytes: int = MAX_CHUNK_BYTES) -> Recor
     extra_rows: list[list[float] | None] = []
     names: list[str] = []
     last_t = -math.inf
-    for index, msg, extras, file_names in _iter_messages(p, True, max_chunk_bytes):
+    for index, msg, extras, file_names in _iter_messages(p, True, max_chunk_bytes, topic):
         names = file_names
         row = checked_sample(p, index, msg, last_t)
         last_t = row[0]
