@@ -1273,25 +1273,65 @@ def samples_topic_of(path: str | Path, topic: str | None = None) -> str:
     default; a ``topic`` given for it is checked against its channels, read from its data
     section.
     """
-    from mcap.reader import make_reader
-
     from beaksense.io.topics import resolve_samples_topic
 
     p = Path(path)
     if not p.is_file():
         return TOPIC_SAMPLES if topic is None else topic  # iter_records names the problem
     try:
-        with p.open("rb") as handle:
-            summary = make_reader(handle).get_summary()
+        names = _summary_topics(p)
     except Exception:  # crafted or cut summaries raise many types
-        summary = None
-    if summary is not None:
-        names = [ch.topic for ch in summary.channels.values()]
-    elif topic is None:
-        return TOPIC_SAMPLES
-    else:
+        names = None
+    if names is None:
+        if topic is None:
+            return TOPIC_SAMPLES
         names = [name for name, _, _ in _counted_summary(p)]
     return resolve_samples_topic(p, names, topic)
+
+
+_FOOTER = struct.Struct("<BQQQI")  # opcode, length, summary start, summary offset start, CRC
+_OP_SUMMARY_OFFSET = 0x0E
+
+
+def _summary_topics(p: Path) -> list[str] | None:
+    """The topics of the Channel records of an MCAP's summary section, read alone (constant
+    memory: the chunk indexes are skipped); None when the file has no summary."""
+    from mcap.records import Channel
+    from mcap.stream_reader import ReadDataStream
+
+    with p.open("rb") as handle:
+        size = handle.seek(0, os.SEEK_END)
+        if size < len(_MAGIC) * 2 + _FOOTER.size:
+            return None
+        handle.seek(size - len(_MAGIC) - _FOOTER.size)
+        tail = handle.read(_FOOTER.size + len(_MAGIC))
+        if tail[_FOOTER.size :] != _MAGIC:
+            return None
+        opcode, _, start, offsets, _ = _FOOTER.unpack_from(tail, 0)
+        if opcode != _OP_FOOTER or start == 0:
+            return None
+        end = offsets or size - len(_MAGIC) - _FOOTER.size
+        if offsets:  # the summary offsets say where the channel records are
+            handle.seek(offsets)
+            while handle.tell() < size - len(_MAGIC) - _FOOTER.size:
+                op, length = _RECORD.unpack(handle.read(_RECORD.size))
+                body = handle.read(length)
+                if op == _OP_SUMMARY_OFFSET and body[0] == _OP_CHANNEL:
+                    group_start, group_length = struct.unpack_from("<QQ", body, 1)
+                    start, end = group_start, group_start + group_length
+                    break
+            else:
+                return []
+        topics = []
+        handle.seek(start)
+        while handle.tell() < end:
+            op, length = _RECORD.unpack(handle.read(_RECORD.size))
+            if op == _OP_CHANNEL:
+                body = handle.read(length)
+                topics.append(Channel.read(ReadDataStream(io.BytesIO(body))).topic)
+            else:
+                handle.seek(length, os.SEEK_CUR)
+        return topics
 
 
 def _iter_messages(
