@@ -174,6 +174,13 @@ def test_ambiguous_bag_names_the_candidates(
     assert res.exit_code == 1
     assert "/robot1/beaksense/samples, /robot2/beaksense/samples" in res.output
     assert "Traceback" not in res.output
+    res = CliRunner().invoke(cli, ["info", str(bag)])  # the topics to choose from, then the error
+    assert res.exit_code == 1
+    lines = [line.split() for line in res.stdout.splitlines()]
+    for topic, rec in (("/robot1", grasp), ("/robot2", other_grasp)):
+        name = f"{topic}/beaksense/samples"
+        assert [name, "beaksense_msgs/msg/Sample", str(len(rec))] in lines
+    assert "choose one with --topic" in res.stderr
     _same(read_recording(bag, topic="/robot2"), other_grasp)
     _same(read_recording(bag, topic="/robot1/beaksense/samples"), grasp)
     (event,) = _estimate_json([str(bag), "--topic", "/robot2"])["events"]

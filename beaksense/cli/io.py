@@ -212,8 +212,19 @@ def info_cmd(
     cfg = user
     if user is not None and not is_stream(path):
         cfg = resolve_config_or_exit(path, user, force)[0]
+
+    def listing(fmt: str) -> list[tuple[str, str, int]]:
+        if fmt == "mcap":
+            return list(mcap_summary(path))
+        return rosbag_topics(path) if fmt == "rosbag2" else []
+
+    early: list[tuple[str, str, int]] | None = None
     try:
         fmt = detect_format(path)
+        try:  # listed first: they help choose --topic when the samples cannot be read
+            early = listing(fmt)
+        except BeaksenseError:
+            early = None  # the samples' reading names the problem
         n, t0, t1 = 0, None, None
         for s in iter_samples(path, cfg, fmt, topic=topic):
             if t0 is None:
@@ -221,12 +232,10 @@ def info_cmd(
             t1 = s[0]
             n += 1
         prov = read_provenance(path, fmt)
-        topics = []
-        if fmt == "mcap":
-            topics = list(mcap_summary(path))
-        elif fmt == "rosbag2":
-            topics = rosbag_topics(path)
+        topics = early if early is not None else listing(fmt)
     except BeaksenseError as exc:
+        if early and not as_json:
+            _echo_topics(early)
         raise click.ClickException(str(exc)) from exc
     c = None if prov is None else prov.config
     if as_json:
@@ -264,9 +273,14 @@ def info_cmd(
             f"EI = {c.flexural_rigidity_nm2:.4g} N·m², ρ = {c.linear_density_kg_m:.4g} kg/m)"
         )
     if fmt in ("mcap", "rosbag2"):
-        click.echo(f"{'topic':<30} {'message type':<36} {'messages':>9}")
-        for name, schema, count in topics:
-            click.echo(f"{name:<30} {schema:<36} {count:>9}")
+        _echo_topics(topics)
+
+
+def _echo_topics(topics: list[tuple[str, str, int]]) -> None:
+    """The topics table of ``info``: name, message type, message count."""
+    click.echo(f"{'topic':<30} {'message type':<36} {'messages':>9}")
+    for name, schema, count in topics:
+        click.echo(f"{name:<30} {schema:<36} {count:>9}")
 
 
 @click.command("live")
