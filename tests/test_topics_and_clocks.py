@@ -106,7 +106,10 @@ def test_topic_rule_on_names() -> None:
     with pytest.raises(LogFormatError, match="no topic /robot2 nor /robot2/beaksense/samples"):
         resolve_samples_topic("f", names, "/robot2")
     with pytest.raises(LogFormatError, match="is not a topic name"):
-        resolve_samples_topic("f", names, "/")
+        resolve_samples_topic("f", names, " ")
+    assert resolve_samples_topic("f", both, "/") == "/beaksense/samples"  # the root namespace
+    with pytest.raises(LogFormatError, match="no topic / nor /beaksense/samples"):
+        resolve_samples_topic("f", names, "/")  # the root namespace: no fallback
     assert sibling_topic("/robot1/beaksense/samples", "sample_extras") == (
         "/robot1/beaksense/sample_extras"
     )

@@ -8,8 +8,9 @@ One rule for both formats (:func:`resolve_samples_topic`):
   are an error naming them, and so is none.
 * ``topic`` given: that topic when the recording has it; else, read as a namespace,
   ``topic + "/beaksense/samples"`` (``/robot1`` reads ``/robot1/beaksense/samples``). A
-  name without a leading ``/`` gets one (``robot1`` is ``/robot1``). Neither present is an
-  error naming the candidates.
+  name without a leading ``/`` gets one (``robot1`` is ``/robot1``); ``/`` is the root
+  namespace (``/beaksense/samples``, exactly). Neither present is an error naming the
+  candidates.
 
 The topics that go with the samples (the extra columns of an MCAP) are their siblings in
 the same namespace (:func:`sibling_topic`): ``/robot1/beaksense/sample_extras`` beside
@@ -31,8 +32,7 @@ DEFAULT_SAMPLES_TOPIC = "/beaksense/samples"
 def normalized_topic(topic: str) -> str:
     """``topic`` as a fully qualified ROS 2 name: a leading ``/``, no trailing ``/``
     (``robot1/`` → ``/robot1``; ``/`` stays ``/``)."""
-    name = "/" + topic.strip().strip("/")
-    return name
+    return "/" + topic.strip().strip("/")
 
 
 def sibling_topic(samples_topic: str, name: str) -> str:
@@ -92,12 +92,12 @@ def resolve_samples_topic(path: str | Path, topics: Iterable[str], topic: str | 
                 f"{namespaced[0][: -len(DEFAULT_SAMPLES_TOPIC)]})"
             )
         raise LogFormatError(f"{path}: no {DEFAULT_SAMPLES_TOPIC} topic (topics: {_listed(names)})")
-    if not topic.strip().strip("/"):
+    if not topic.strip():
         raise LogFormatError(f"{path}: topic {topic!r} is not a topic name")
     wanted = normalized_topic(topic)
     if wanted in names:
         return wanted
-    under = wanted + DEFAULT_SAMPLES_TOPIC
+    under = wanted.rstrip("/") + DEFAULT_SAMPLES_TOPIC  # "/": the root namespace
     if under in names:
         return under
     hint = f"topics ending in {DEFAULT_SAMPLES_TOPIC}: {_listed(namespaced)}; "
