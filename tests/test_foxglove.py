@@ -32,6 +32,7 @@ websockets = pytest.importorskip("websockets")
 from beaksense.io.foxglove import (  # noqa: E402
     SCHEMAS,
     SUBPROTOCOL,
+    SUBPROTOCOLS,
     FoxgloveSink,
     ReplayPacer,
 )
@@ -255,18 +256,102 @@ async def _handshake(url: str, offered: list[str]) -> str | int:
         return exc.response.status_code
 
 
-def test_server_speaks_only_the_sdk_subprotocol() -> None:
-    """The documented subprotocol: foxglove.sdk.v1 is accepted, the older name
-    foxglove.websocket.v1 alone is refused (a change of the SDK shows up here)."""
+def test_server_speaks_both_subprotocol_names() -> None:
+    """One port: foxglove.sdk.v1 (the SDK's name) and the older foxglove.websocket.v1 of the
+    same protocol are each accepted under the name the client offered; a client offering
+    neither is refused as the SDK refuses it."""
     assert SUBPROTOCOL == "foxglove.sdk.v1"
+    assert set(SUBPROTOCOLS) == {"foxglove.sdk.v1", "foxglove.websocket.v1"}
     sink = FoxgloveSink(port=0, linger_s=0)
     try:
-        assert asyncio.run(_handshake(sink.url, ["foxglove.sdk.v1"])) == SUBPROTOCOL
+        assert asyncio.run(_handshake(sink.url, ["foxglove.sdk.v1"])) == "foxglove.sdk.v1"
         both = ["foxglove.websocket.v1", "foxglove.sdk.v1"]
-        assert asyncio.run(_handshake(sink.url, both)) == SUBPROTOCOL
-        assert asyncio.run(_handshake(sink.url, ["foxglove.websocket.v1"])) == 400
+        assert asyncio.run(_handshake(sink.url, both)) == "foxglove.sdk.v1"
+        old = ["foxglove.websocket.v1"]
+        assert asyncio.run(_handshake(sink.url, old)) == "foxglove.websocket.v1"
+        assert asyncio.run(_handshake(sink.url, ["something.else"])) == 400
     finally:
         sink.close()
+    assert sink.front.connections == 4 and sink.front.legacy_connections == 1
+
+
+class _Out:
+    """A pipeline output in free motion (no estimate), with known filtered values."""
+
+    gamma1_filtered_nm, gamma2_filtered_nm, theta_u_filtered_rad = 0.011, -0.004, 0.25
+    residue_nm, detection_threshold_nm = 0.002, 0.01
+    phase, reason = 1, 1
+    contact_point_m = contact_point_std_m = force_n = force_std_n = float("nan")
+
+
+async def _subscribe_one(url: str, offered: list[str], topic: str, publish) -> tuple[str, dict]:
+    """Connect offering only ``offered``, subscribe to ``topic`` alone, have ``publish()``
+    log, and return (the subprotocol the server picked, the first message on ``topic``)."""
+    async with websockets.connect(url, subprotocols=offered, open_timeout=5) as ws:
+        info = json.loads(await asyncio.wait_for(ws.recv(), 5))
+        assert info["op"] == "serverInfo" and info["name"] == "beaksense"
+        adv = json.loads(await asyncio.wait_for(ws.recv(), 5))
+        (ch,) = [c for c in adv["channels"] if c["topic"] == topic]
+        await ws.send(
+            json.dumps({"op": "subscribe", "subscriptions": [{"id": 42, "channelId": ch["id"]}]})
+        )
+        await asyncio.sleep(0.3)  # the subscription reaches the server
+        publish()
+        while True:
+            frame = await asyncio.wait_for(ws.recv(), 5)
+            if isinstance(frame, bytes):
+                break
+        assert frame[0] == 0x01
+        (sub,) = struct.unpack_from("<I", frame, 1)
+        assert sub == 42
+        return ws.subprotocol, json.loads(frame[13:])
+
+
+@pytest.mark.parametrize("offered", ["foxglove.websocket.v1", "foxglove.sdk.v1"])
+def test_client_of_each_subprotocol_receives_a_channel(offered: str) -> None:
+    """A client that offers only one of the two names subscribes to a channel and gets
+    the sample that was logged, field by field."""
+    sink = FoxgloveSink(port=0, linger_s=0)
+    sample = (1.25, 0.0123, -0.0045, 0.31, -0.07)
+    try:
+        picked, msg = asyncio.run(
+            _subscribe_one(
+                sink.url,
+                [offered],
+                "/beaksense/samples",
+                lambda: sink.on_sample(sample, _Out()),
+            )
+        )
+        picked_f, filt = asyncio.run(
+            _subscribe_one(
+                sink.url, [offered], "/beaksense/filtered", lambda: sink.on_sample(sample, _Out())
+            )
+        )
+    finally:
+        sink.close()
+    assert picked == picked_f == offered
+    assert msg == dict(zip(("t", "gamma1", "gamma2", "theta_m", "theta_l"), sample, strict=True))
+    assert filt["gamma1_filtered_nm"] == 0.011 and filt["threshold_nm"] == 0.01
+
+
+def test_front_rewrites_only_a_legacy_handshake() -> None:
+    from beaksense.io.foxglove_front import _with_protocol, legacy_only, offered_subprotocols
+
+    head = (
+        b"GET / HTTP/1.1\r\nHost: h:1\r\nsec-websocket-protocol: a, foxglove.websocket.v1\r\n"
+        b"Sec-WebSocket-Protocol: b\r\nUpgrade: websocket"
+    )
+    assert offered_subprotocols(head) == ["a", "foxglove.websocket.v1", "b"]
+    assert legacy_only(head)
+    new = _with_protocol(head, "foxglove.sdk.v1")
+    assert new == (
+        b"GET / HTTP/1.1\r\nHost: h:1\r\nSec-WebSocket-Protocol: foxglove.sdk.v1\r\n"
+        b"Upgrade: websocket"
+    )
+    assert not legacy_only(new)
+    assert not legacy_only(
+        b"GET / HTTP/1.1\r\nSec-WebSocket-Protocol: foxglove.sdk.v1, foxglove.websocket.v1"
+    )
 
 
 def test_all_interfaces_prints_a_connectable_address(capsys) -> None:

@@ -57,9 +57,9 @@ def view_options(f: Any) -> Any:
         default=None,
         metavar="[PORT]",
         help="Serve samples, filtered moments, phase, estimates and events over the Foxglove "
-        "WebSocket protocol on PORT (default 8765). Subprotocol foxglove.sdk.v1 only: current "
-        "Foxglove app releases connect; clients offering only foxglove.websocket.v1 (older "
-        "Foxglove Studio, Lichtblick 1.21 and older) are refused with HTTP 400. "
+        "WebSocket protocol on PORT (default 8765), to clients of either subprotocol name: "
+        "foxglove.sdk.v1 (current Foxglove and Lichtblick) or foxglove.websocket.v1 (older "
+        "Foxglove Studio, Lichtblick 1.21 and older). "
         "Layout for the app's Import from file: foxglove/beaksense-layout.foxglove.json in "
         "the source repository.",
     )(f)

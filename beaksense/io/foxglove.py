@@ -10,10 +10,13 @@ host's clock when it was sent (nanoseconds since the UNIX epoch), ``t`` is the s
 time [s]. A number that is not finite (a gap in the samples, no uncertainty yet) is sent
 as ``null``; the schemas say which fields can be.
 
-The SDK's server speaks the WebSocket subprotocol :data:`SUBPROTOCOL`
-(``foxglove.sdk.v1``) only: a client that offers only the older name
-``foxglove.websocket.v1`` is refused with HTTP 400 at the handshake (the SDK has no
-option for it).
+One port serves both names of the WebSocket subprotocol (:data:`SUBPROTOCOLS`):
+``foxglove.sdk.v1``, the only one the SDK's server accepts, and the older
+``foxglove.websocket.v1`` of the same protocol (Foxglove Studio, Lichtblick 1.21 and
+older, ``@foxglove/ws-protocol`` tools). The port is a small front
+(:mod:`beaksense.io.foxglove_front`) that forwards each connection to the SDK's server
+on a loopback port and renames the subprotocol in the handshake of a client that offers
+only the older name.
 
 ===========================  ===========================================================
 topic                        fields
@@ -41,10 +44,13 @@ from collections.abc import Callable, Sequence
 from typing import Any
 
 from beaksense.errors import UsageError
+from beaksense.io.foxglove_front import LEGACY_SUBPROTOCOL, SDK_SUBPROTOCOL
 
 DEFAULT_PORT = 8765
-#: The WebSocket subprotocol the server accepts (the only one; see the module docstring).
-SUBPROTOCOL = "foxglove.sdk.v1"
+#: The WebSocket subprotocols the server accepts: the SDK's name, and the older name of
+#: the same protocol (see the module docstring).
+SUBPROTOCOL = SDK_SUBPROTOCOL
+SUBPROTOCOLS: tuple[str, ...] = (SDK_SUBPROTOCOL, LEGACY_SUBPROTOCOL)
 TOPIC_SAMPLES = "/beaksense/samples"
 TOPIC_FILTERED = "/beaksense/filtered"
 TOPIC_PHASE = "/beaksense/phase"
@@ -215,19 +221,29 @@ class FoxgloveSink:
             ) from None
         if not 0 <= int(port) <= 65535:
             raise UsageError(f"--foxglove: port {port} is not in 0..65535")
+        from beaksense.io.foxglove_front import SubprotocolFront, listening_socket
+
+        try:  # the user's port, bound first: a busy port fails before anything starts
+            sock = listening_socket(host, int(port))
+        except OSError as exc:
+            raise UsageError(
+                f"--foxglove: cannot serve on {host}:{port} ({type(exc).__name__}: {exc})"
+            ) from None
         self.context = foxglove.Context()
-        try:
+        try:  # the SDK's server, on a loopback port behind the front
             self.server = foxglove.start_server(
                 name=name,
-                host=host,
-                port=int(port),
+                host="127.0.0.1",
+                port=0,
                 context=self.context,
                 message_backlog_size=backlog,
             )
         except Exception as exc:  # the SDK raises its own error types
+            sock.close()
             raise UsageError(
-                f"--foxglove: cannot serve on {host}:{port} ({type(exc).__name__}: {exc})"
+                f"--foxglove: cannot start the Foxglove server ({type(exc).__name__}: {exc})"
             ) from None
+        self.front = SubprotocolFront(sock, int(self.server.port))
         self.channels = {
             topic: foxglove.Channel(topic, schema=schema, context=self.context)
             for topic, schema in SCHEMAS.items()
@@ -243,8 +259,8 @@ class FoxgloveSink:
 
     @property
     def port(self) -> int:
-        """The port the server listens on."""
-        return int(self.server.port)
+        """The port the server listens on (the front's)."""
+        return self.front.port
 
     @property
     def all_interfaces(self) -> bool:
@@ -324,7 +340,8 @@ class FoxgloveSink:
             self.closed = True
             if self.linger_s > 0:
                 time.sleep(self.linger_s)
-            self.server.stop()
+            self.server.stop()  # closes the connections, through the front
+            self.front.stop()
 
 
 class ReplayPacer:
