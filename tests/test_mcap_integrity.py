@@ -9,6 +9,7 @@ decompression bomb) are refused before their memory is spent.
 
 from __future__ import annotations
 
+import math
 import struct
 import tracemalloc
 import zlib
@@ -59,7 +60,8 @@ def _same(a: Recording, b: Recording, n: int | None = None) -> bool:
 
 
 def test_fixed_layout_encoding_is_the_generic_cdr_encoding(tmp_path: Path) -> None:
-    """The writer's hand-laid Sample/JointState/SampleExtras bytes = mcap_ros2's encoder."""
+    """The writer's hand-laid Sample/JointState/SampleExtras/TFMessage bytes = mcap_ros2's
+    encoder."""
     from mcap_ros2._dynamic import serialize_dynamic
 
     path = tmp_path / "a.mcap"
@@ -70,6 +72,7 @@ def test_fixed_layout_encoding_is_the_generic_cdr_encoding(tmp_path: Path) -> No
             ("beaksense_msgs/msg/Sample", mcap_io.SAMPLE_DEF),
             ("beaksense_msgs/msg/SampleExtras", mcap_io.EXTRAS_DEF),
             ("sensor_msgs/msg/JointState", mcap_io.JOINT_DEF),
+            ("tf2_msgs/msg/TFMessage", mcap_io.TF_DEF),
         ]
     }
     channels: dict[int, str] = {}
@@ -103,6 +106,25 @@ def test_fixed_layout_encoding_is_the_generic_cdr_encoding(tmp_path: Path) -> No
         assert seen["/beaksense/samples"][i] == enc["beaksense_msgs/msg/Sample"](sample)
         assert seen["/beaksense/joint_states"][i] == enc["sensor_msgs/msg/JointState"](joints)
         assert seen["/beaksense/sample_extras"][i] == enc["beaksense_msgs/msg/SampleExtras"](extras)
+        half = 0.5 * float(rec.theta_m[i])
+        tf = {
+            "transforms": [
+                {
+                    "header": {**header, "frame_id": "lower_mandible"},
+                    "child_frame_id": "beak_base",
+                    "transform": {
+                        "translation": {"x": 0.0, "y": 0.0, "z": 0.0},
+                        "rotation": {
+                            "x": 0.0,
+                            "y": 0.0 - math.sin(half),
+                            "z": 0.0,
+                            "w": math.cos(half),
+                        },
+                    },
+                }
+            ]
+        }
+        assert seen["/tf"][i] == enc["tf2_msgs/msg/TFMessage"](tf)
 
 
 def test_flipped_sample_byte_is_a_crc_error_naming_the_chunk(tmp_path: Path) -> None:

@@ -70,15 +70,22 @@ def _stamp_s(msg: object) -> float:
 
 def check_conventions(msgs: dict[str, list[tuple[int, object]]]) -> float:
     """The checks every beaksense MCAP must pass; returns the last event's x_c."""
-    # /tf_static: one transform to beak_base, a unit quaternion
-    (_, tf), *_ = msgs["/tf_static"]
-    (tr,) = tf.transforms  # type: ignore[attr-defined]
-    assert tr.child_frame_id == "beak_base" and tr.header.frame_id == mcap_io.PARENT_FRAME_ID
-    q = tr.transform.rotation
-    assert math.isclose(q.x**2 + q.y**2 + q.z**2 + q.w**2, 1.0)
+    # /tf_static: the fixed frames, unit quaternions; the mount first
+    ((_, tf),) = msgs["/tf_static"]
+    first, *rest = tf.transforms  # type: ignore[attr-defined]
+    assert (first.header.frame_id, first.child_frame_id) == (
+        mcap_io.PARENT_FRAME_ID,
+        "lower_mandible",
+    )
+    for tr in (first, *rest):
+        q = tr.transform.rotation
+        assert math.isclose(q.x**2 + q.y**2 + q.z**2 + q.w**2, 1.0)
+    assert all(tr.header.frame_id == "beak_base" for tr in rest)
     # every sample stamped in beak_base
     assert msgs["/beaksense/samples"]
     assert all(m.header.frame_id == "beak_base" for _, m in msgs["/beaksense/samples"])
+    # /tf: beak_base turned by the sample's θm about -y, stamped like the sample
+    check_tf_follows_theta_m(msgs)
     # wrenches: line of action through the published contact point, torque = r × F
     points = {_stamp_s(m): m.point for _, m in msgs["/beaksense/contact_point"]}
     estimates = {_stamp_s(m): m for _, m in msgs["/beaksense/estimate"]}
@@ -105,6 +112,46 @@ def check_conventions(msgs: dict[str, list[tuple[int, object]]]) -> float:
     assert ev.contact_point_m == pytest.approx(line_x[-1], rel=1e-12)
     assert ev.contact_point_std_m > 0 and ev.force_std_n > 0
     return float(ev.contact_point_m)
+
+
+def check_tf_follows_theta_m(msgs: dict[str, list[tuple[int, object]]]) -> int:
+    """Each sample with a finite θm has one /tf message of equal stamp and log time:
+    lower_mandible → beak_base, no translation, a rotation whose rotation vector (SciPy's)
+    is θm along the URDF's joint axis. Returns the number of samples checked."""
+    from scipy.spatial.transform import Rotation
+
+    axis = np.array(urdf_joint()["axis"])
+    tfs = {}
+    for log_time, m in msgs["/tf"]:
+        (tr,) = m.transforms  # type: ignore[attr-defined]
+        tfs.setdefault((log_time, _stamp_s(tr)), []).append(tr)
+    n = 0
+    for log_time, sample in msgs["/beaksense/samples"]:
+        if not math.isfinite(sample.theta_m):  # type: ignore[attr-defined]
+            continue
+        (tr,) = tfs.pop((log_time, _stamp_s(sample)))
+        assert (tr.header.frame_id, tr.child_frame_id) == ("lower_mandible", "beak_base")
+        t, q = tr.transform.translation, tr.transform.rotation
+        assert (t.x, t.y, t.z) == (0.0, 0.0, 0.0)
+        rotvec = Rotation.from_quat([q.x, q.y, q.z, q.w]).as_rotvec()
+        angle = float(rotvec @ axis)
+        np.testing.assert_allclose(rotvec - angle * axis, 0.0, atol=1e-15)
+        assert angle == pytest.approx(sample.theta_m, abs=1e-14)  # type: ignore[attr-defined]
+        n += 1
+    assert not tfs, "a /tf message without its sample"
+    return n
+
+
+def urdf_joint(path: Path | None = None) -> dict[str, object]:
+    """The motor joint of the URDF, read with xml.etree: name, parent, child, axis."""
+    root = ET.parse(path or ROOT / "ros2" / "beaksense_description" / "urdf" / "beak.urdf")
+    (joint,) = [j for j in root.getroot().iter("joint") if j.get("type") == "revolute"]
+    return {
+        "name": joint.get("name"),
+        "parent": joint.find("parent").get("link"),
+        "child": joint.find("child").get("link"),
+        "axis": [float(v) for v in joint.find("axis").get("xyz").split()],
+    }
 
 
 def test_interface_package_is_a_rosidl_package() -> None:
@@ -420,7 +467,11 @@ def test_stamp_and_log_time_are_one_nanosecond_value(tmp_path: Path) -> None:
     n = 0
     for topic, items in read_with_rosbags(out).items():
         for stamp, m in items:
-            header = m.transforms[0].header if topic == "/tf_static" else getattr(m, "header", None)
+            header = (
+                m.transforms[0].header
+                if topic in ("/tf", "/tf_static")
+                else getattr(m, "header", None)
+            )
             if header is not None:
                 assert stamp == header.stamp.sec * 10**9 + header.stamp.nanosec, topic
                 n += 1

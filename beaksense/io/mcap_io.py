@@ -17,8 +17,16 @@ topic                              message type                          content
                                                                          torque = r × F
 ``/beaksense/phase``               ``std_msgs/msg/UInt8``                pipeline phase
 ``/beaksense/events``              ``beaksense_msgs/msg/ContactEvent``   one per contact
-``/tf_static``                     ``tf2_msgs/msg/TFMessage``            parent → ``beak_base``
+``/tf_static``                     ``tf2_msgs/msg/TFMessage``            the fixed frames
+``/tf``                            ``tf2_msgs/msg/TFMessage``            ``lower_mandible`` →
+                                                                         ``beak_base`` (θm)
 =================================  ====================================  ======================
+
+The frames are those of :mod:`beaksense.io.frames` (the URDF of
+``ros2/beaksense_description``): ``/tf_static`` holds ``base_link`` → ``lower_mandible`` and,
+when the configuration is known, ``beak_base`` → ``gauge1``, ``gauge2``, ``beak_tip``;
+``/tf`` holds one transform per sample (one with a finite θm), stamped like it: the
+rotation θm of the joint ``beak_opening`` about −y.
 
 Frame ``beak_base`` (right-handed): origin at the clamp, x along the undeflected upper
 mandible towards the tip, z up (the direction of the contact force on the beam when the
@@ -68,12 +76,13 @@ from pathlib import Path
 from typing import Any, NamedTuple
 
 from beaksense.errors import BeaksenseWarning, LogFormatError, UsageError
+from beaksense.io import frames as _frames
 from beaksense.recording import Recording, check_extra_names
 
 FORMAT_VERSION = "2"
-FRAME_ID = "beak_base"
-#: The parent frame of ``beak_base`` in ``/tf_static`` (identity transform by default).
-PARENT_FRAME_ID = "base_link"
+FRAME_ID = _frames.BEAK_FRAME
+#: The root of the beak's frames in ``/tf_static`` (the parent of ``lower_mandible``).
+PARENT_FRAME_ID = _frames.ROOT_FRAME
 TOPIC_SAMPLES = "/beaksense/samples"
 TOPIC_EXTRAS = "/beaksense/sample_extras"
 TOPIC_JOINTS = "/beaksense/joint_states"
@@ -83,6 +92,7 @@ TOPIC_FORCE = "/beaksense/contact_force"
 TOPIC_PHASE = "/beaksense/phase"
 TOPIC_EVENTS = "/beaksense/events"
 TOPIC_TF_STATIC = "/tf_static"
+TOPIC_TF = "/tf"
 #: Time bases of ``header.stamp``: the sample time, or the host's clock at reception.
 TIME_BASES: tuple[str, ...] = ("sample", "host")
 #: Largest decompressed chunk (and largest record) the reader accepts [bytes].
@@ -258,13 +268,25 @@ _SAMPLE_MID = bytes(_after_header(FRAME_ID).align(8).b[8:])
 _JOINT_MID = bytes(
     _after_header(FRAME_ID)
     .u32(2)
-    .string("beak_opening")
-    .string("lower_mandible")
+    .string(_frames.JOINT_STATE_NAMES[0])
+    .string(_frames.JOINT_STATE_NAMES[1])
     .u32(2)
     .align(8)
     .b[8:]
 )
 _JOINT_TAIL = struct.pack("<II", 0, 0)  # empty velocity and effort
+
+
+def _tf_parts(parent: str, child: str) -> tuple[bytes, bytes]:
+    """A ``TFMessage`` of one transform is head + stamp + mid + 7 float64 (translation,
+    rotation): (head, mid)."""
+    lay = _CdrLayout().u32(1)
+    lay.b += b"\x00" * 8  # the stamp
+    lay.string(parent).string(child).align(8)
+    return bytes(lay.b[:4]), bytes(lay.b[12:])
+
+
+_TF_HEAD, _TF_MID = _tf_parts(_frames.LOWER_MANDIBLE_FRAME, _frames.BEAK_FRAME)
 
 
 def _extras_mid(n: int) -> bytes:
@@ -409,7 +431,7 @@ class McapRecordingWriter:
         ``"sample"`` (stamps = sample time) or ``"host"`` (stamps given per message as
         ``stamp_s``, the host's UNIX time at reception); recorded in the metadata.
     parent_frame : str
-        Parent of ``beak_base`` in ``/tf_static``.
+        Root of the beak's frames in ``/tf_static`` (parent of ``lower_mandible``).
     chunk_size : int
         Target chunk size [bytes] (smaller chunks lose less of a live recording on a crash).
     compression : str
@@ -507,6 +529,8 @@ class McapRecordingWriter:
         self._raw = w._writer
         self._c_sample = self._channel(TOPIC_SAMPLES, self._s_sample)
         self._c_joint = self._channel(TOPIC_JOINTS, self._s_joint)
+        self._c_tf = self._channel(TOPIC_TF, self._s_tf)  # one schema with /tf_static
+        self._cfg = cfg
         self._c_extras = None
         if self._s_extras is not None:
             self._c_extras = self._channel(TOPIC_EXTRAS, self._s_extras)
@@ -532,16 +556,19 @@ class McapRecordingWriter:
 
     def _write_tf(self, s: float) -> None:
         self._tf_written = True
-        transform = {
-            "header": {"stamp": _stamp(s), "frame_id": self.parent_frame},
-            "child_frame_id": FRAME_ID,
-            "transform": {
-                "translation": {"x": 0.0, "y": 0.0, "z": 0.0},
-                "rotation": {"x": 0.0, "y": 0.0, "z": 0.0, "w": 1.0},
-            },
-        }
+        transforms = [
+            {
+                "header": {"stamp": _stamp(s), "frame_id": tr.parent},
+                "child_frame_id": tr.child,
+                "transform": {
+                    "translation": dict(zip("xyz", tr.translation, strict=True)),
+                    "rotation": dict(zip("xyzw", tr.rotation, strict=True)),
+                },
+            }
+            for tr in _frames.static_transforms(self._cfg, self.parent_frame)
+        ]
         self._w.write_message(
-            TOPIC_TF_STATIC, self._s_tf, {"transforms": [transform]}, log_time=_log_time(s)
+            TOPIC_TF_STATIC, self._s_tf, {"transforms": transforms}, log_time=_log_time(s)
         )
 
     def write_sample(
@@ -554,7 +581,7 @@ class McapRecordingWriter:
         extras: Iterable[float] = (),
         stamp_s: float | None = None,
     ) -> None:
-        """One sample on ``/beaksense/samples`` (+ extras, + joint states).
+        """One sample on ``/beaksense/samples`` (+ extras, + joint states, + ``/tf``).
 
         ``stamp_s`` (host time [s]) replaces ``t`` in the stamps; ``t`` stays in the message.
         """
@@ -582,6 +609,11 @@ class McapRecordingWriter:
             add(self._c_extras, lt, data, lt, seq)
         data = _CDR_LE + stamp + _JOINT_MID + struct.pack("<2d", theta_m, theta_l) + _JOINT_TAIL
         add(self._c_joint, lt, data, lt, seq)
+        if math.isfinite(theta_m):  # the upper mandible turned by the motor angle
+            tr = _frames.opening_transform(theta_m)
+            pose = struct.pack("<7d", *tr.translation, *tr.rotation)
+            data = _CDR_LE + _TF_HEAD + stamp + _TF_MID + pose
+            add(self._c_tf, lt, data, lt, seq)
 
     def write_estimate(
         self,
