@@ -9,9 +9,16 @@
   ``foxglove-sdk`` package (``{"version": 1, "content": …}``), for the SDK's notebook
   widget and other SDK tools; the app does not import this form.
 
+The layout opens MCAP recordings too (``live --record run.mcap``, ``estimate --out
+run.mcap``): it uses only topics and fields that both the live server
+(``beaksense.io.foxglove``) and the MCAP writer (``beaksense.io.mcap_io``) publish — the
+samples, the estimates, the phase's number (``data``), the events and the frames
+(``/tf``, ``/tf_static``, drawn by the 3D panel). The live-only channels
+(``/beaksense/filtered``, the phase's ``label``) are left out.
+
 Run ``python foxglove/make_layout.py`` after changing the channels of
 ``beaksense.io.foxglove``; a test checks that both files are this script's output and
-plot only fields the server advertises.
+use only topics and fields that the server advertises and an MCAP file holds.
 """
 
 from __future__ import annotations
@@ -45,29 +52,11 @@ def _plot(title: str, ylabel: str, paths: list[tuple[str, str]]) -> fl.PlotPanel
 
 
 def build() -> fl.Layout:
-    """The layout: moments, angles, estimates with ±1σ, phase and the events."""
-    s, f, e = "/beaksense/samples", "/beaksense/filtered", "/beaksense/estimate"
-    moments = _plot(
-        "Moments",
-        "N·m",
-        [
-            (f"{s}.gamma1", "Γ1"),
-            (f"{s}.gamma2", "Γ2"),
-            (f"{f}.gamma1_filtered_nm", "Γ1 filtered"),
-            (f"{f}.gamma2_filtered_nm", "Γ2 filtered"),
-            (f"{f}.residue_nm", "residue"),
-            (f"{f}.threshold_nm", "threshold"),
-        ],
-    )
-    angles = _plot(
-        "Angles",
-        "rad",
-        [
-            (f"{s}.theta_m", "θm"),
-            (f"{s}.theta_l", "θl"),
-            (f"{f}.theta_u_filtered_rad", "θu filtered"),
-        ],
-    )
+    """The layout: moments, angles, estimates with ±1σ, phase, the events and the beak's
+    frames in 3D."""
+    s, e = "/beaksense/samples", "/beaksense/estimate"
+    moments = _plot("Moments", "N·m", [(f"{s}.gamma1", "Γ1"), (f"{s}.gamma2", "Γ2")])
+    angles = _plot("Angles", "rad", [(f"{s}.theta_m", "θm"), (f"{s}.theta_l", "θl")])
     point = _plot(
         "Contact point",
         "m",
@@ -86,8 +75,8 @@ def build() -> fl.Layout:
         config=fl.StateTransitionsConfig(
             paths=[
                 fl.StateTransitionsSeries(
-                    value="/beaksense/phase.label",
-                    label="phase",
+                    value="/beaksense/phase.data",
+                    label="phase (0 no data, 1 free, 2 settling, 3 estimating, 4 released)",
                     enabled=True,
                     timestamp_method="receiveTime",
                 )
@@ -95,6 +84,10 @@ def build() -> fl.Layout:
             time_window_mode="sliding",
             x_axis_range=10.0,
         ),
+    )
+    beak = fl.ThreeDeePanel(
+        title="Beak (frames of /tf, /tf_static)",
+        config=fl.ThreeDeeConfig(follow_tf="lower_mandible"),
     )
     events = fl.RawMessagesPanel(
         title="Contact events",
@@ -108,7 +101,9 @@ def build() -> fl.Layout:
         direction="column",
         items=[item(moments, 2), item(angles), item(phase, 0.5)],
     )
-    right = fl.SplitContainer(direction="column", items=[item(point), item(force), item(events)])
+    right = fl.SplitContainer(
+        direction="column", items=[item(beak, 1.5), item(point), item(force), item(events)]
+    )
     return fl.Layout(
         content=fl.SplitContainer(direction="row", items=[item(left, 3), item(right, 2)])
     )

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import asyncio
 import json
+import re
 import struct
 import threading
 import time
@@ -173,6 +174,30 @@ def test_client_receives_every_channel_as_the_pipeline_computed_it() -> None:
     (expect,) = res.events
     assert event["contact_point_m"] == expect.contact_point_m
     assert event["contact_point_m"] == pytest.approx(X_TRUE, abs=3e-3)
+    # frames: /tf turns beak_base by each sample's θm about the URDF's joint axis (SciPy's
+    # rotation vector), /tf_static places the gauges and the tip of the pipeline's config
+    from scipy.spatial.transform import Rotation
+
+    from tests.test_ros_conventions import urdf_joint
+
+    axis = np.array(urdf_joint()["axis"])
+    tf = [m["transforms"] for m in msgs["/tf"]]
+    assert len(tf) == len(rec) and all(len(x) == 1 for x in tf)
+    assert {(x[0]["parent_frame_id"], x[0]["child_frame_id"]) for x in tf} == {
+        ("lower_mandible", "beak_base")
+    }
+    quats = [[x[0]["rotation"][k] for k in "xyzw"] for x in tf]
+    np.testing.assert_allclose(
+        Rotation.from_quat(quats).as_rotvec() @ axis, rec.theta_m, atol=1e-14
+    )
+    static = {
+        (x["parent_frame_id"], x["child_frame_id"]): x["translation"]
+        for x in msgs["/tf_static"][0]["transforms"]
+    }
+    cfg = SensorConfig()
+    assert static[("beak_base", "gauge2")] == {"x": cfg.gauges.x2_m, "y": 0.0, "z": 0.0}
+    assert static[("beak_base", "beak_tip")] == {"x": cfg.length_m, "y": 0.0, "z": 0.0}
+    assert ("base_link", "lower_mandible") in static
     # log times: the host clock while the run lasted, in order
     times = np.array(got["log_times"]) * 1e-9
     assert np.all((times >= t0) & (times <= t1))
@@ -196,7 +221,7 @@ def test_layout_plots_only_advertised_fields(name: str) -> None:
     path = ROOT / "foxglove" / name
     text = path.read_text(encoding="utf-8")
     paths = set(re.findall(r'"(/beaksense/[a-z_]+\.[a-z_0-9]+)', text))
-    assert len(paths) >= 10
+    assert len(paths) >= 9
     for path_ in paths:
         topic, field = path_.split(".", 1)
         assert topic in SCHEMAS, path_
@@ -204,10 +229,91 @@ def test_layout_plots_only_advertised_fields(name: str) -> None:
     # the committed layout is the generator's output
     mod = _make_layout()
     assert mod.texts()[mod.HERE / name] == text
-    # every channel is shown somewhere
-    assert {p.split(".")[0] for p in paths} | {t for t in SCHEMAS if f'"{t}"' in text} == set(
-        SCHEMAS
-    )
+
+
+def _layout_uses(doc: object) -> dict[str, set[str]]:
+    """topic -> first-level fields (empty: the whole message) of every message path and
+    topic in a layout; a 3D panel uses /tf and /tf_static."""
+    uses: dict[str, set[str]] = {}
+
+    def walk(node: object) -> None:
+        if isinstance(node, dict):
+            if node.get("panelType") == "ThreeDee" or any(
+                str(k).startswith("ThreeDee!") for k in node
+            ):
+                uses.setdefault("/tf", set())
+                uses.setdefault("/tf_static", set())
+            for k, v in node.items():
+                walk(k)
+                walk(v)
+        elif isinstance(node, list):
+            for v in node:
+                walk(v)
+        elif isinstance(node, str) and node.startswith("/"):
+            topic, _, rest = node.partition(".")
+            fields = uses.setdefault(topic, set())
+            if rest:
+                fields.add(re.split(r"[.\[{]", rest)[0])
+
+    walk(doc)
+    return uses
+
+
+def _ros2_fields(definition: str) -> set[str]:
+    """The top-level field names of a ros2msg definition (constants left out)."""
+    main = definition.split("\n====")[0]
+    out = set()
+    for line in main.splitlines():
+        line = line.split("#")[0].strip()
+        if line and "=" not in line:
+            out.add(line.split()[1])
+    return out
+
+
+async def _advertised(url: str) -> dict[str, dict]:
+    async with websockets.connect(url, subprotocols=["foxglove.websocket.v1"]) as ws:
+        json.loads(await asyncio.wait_for(ws.recv(), 5))  # serverInfo
+        adv = json.loads(await asyncio.wait_for(ws.recv(), 5))
+        return {ch["topic"]: json.loads(ch["schema"]) for ch in adv["channels"]}
+
+
+@pytest.mark.parametrize("name", ["beaksense-layout.json", "beaksense-layout.foxglove.json"])
+def test_every_layout_topic_is_in_a_written_mcap_and_on_the_live_server(
+    name: str, tmp_path: Path
+) -> None:
+    """The layout opens a recording as well as the live view: each topic and field it uses
+    is advertised by the running server and held by an ``estimate --out`` MCAP."""
+    from click.testing import CliRunner
+    from mcap.reader import make_reader
+
+    from beaksense.cli.main import cli
+    from beaksense.io.formats import write_recording
+
+    uses = _layout_uses(json.loads((ROOT / "foxglove" / name).read_text(encoding="utf-8")))
+    assert {"/beaksense/samples", "/beaksense/estimate", "/tf", "/tf_static"} <= set(uses)
+    # live: what a client is advertised
+    sink = FoxgloveSink(port=0, linger_s=0)
+    try:
+        live = asyncio.run(_advertised(sink.url))
+    finally:
+        sink.close()
+    # a file: estimate --out of a simulated grasp
+    csv, out = tmp_path / "g.csv", tmp_path / "run.mcap"
+    write_recording(synthetic_grasp(SensorConfig(), X_TRUE, seed=4).recording, csv)
+    res = CliRunner().invoke(cli, ["estimate", str(csv), "--out", str(out)])
+    assert res.exit_code == 0, res.output
+    with out.open("rb") as f:
+        summary = make_reader(f).get_summary()
+    schemas = {sc.id: sc.data.decode() for sc in summary.schemas.values()}
+    in_file = {ch.topic: _ros2_fields(schemas[ch.schema_id]) for ch in summary.channels.values()}
+    counts = summary.statistics.channel_message_counts
+    for topic, fields in sorted(uses.items()):
+        assert topic in live, f"{topic} is not on the live server"
+        assert fields <= set(live[topic]["properties"]), (topic, fields)
+        assert topic in in_file, f"{topic} is not in the MCAP"
+        assert fields <= in_file[topic], (topic, fields)
+        (cid,) = [c.id for c in summary.channels.values() if c.topic == topic]
+        assert counts[cid] > 0, f"no message on {topic} in the MCAP"
 
 
 def test_app_layout_is_the_foxglove_app_file_format() -> None:
@@ -225,9 +331,10 @@ def test_app_layout_is_the_foxglove_app_file_format() -> None:
         return leaves(node["first"]) + leaves(node["second"])
 
     ids = leaves(app["layout"])
-    assert sorted(ids) == sorted(app["configById"]) and len(set(ids)) == len(ids) == 6
+    assert sorted(ids) == sorted(app["configById"]) and len(set(ids)) == len(ids) == 7
     kinds = [i.split("!")[0] for i in ids]
-    assert kinds.count("Plot") == 4 and {"StateTransitions", "RawMessages"} <= set(kinds)
+    assert kinds.count("Plot") == 4
+    assert {"StateTransitions", "RawMessages", "ThreeDee"} <= set(kinds)
     for panel_id, config in app["configById"].items():
         assert config["foxglovePanelTitle"], panel_id
         for series in config.get("paths", []):

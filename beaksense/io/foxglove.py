@@ -25,13 +25,24 @@ topic                        fields
                              ``theta_l`` [rad]: the samples as received
 ``/beaksense/filtered``      ``t``, ``gamma1_filtered_nm``, ``gamma2_filtered_nm``,
                              ``theta_u_filtered_rad``, ``residue_nm``, ``threshold_nm``
-``/beaksense/phase``         ``t``, ``phase`` (0 no data … 4 released), ``label``; on
+``/beaksense/phase``         ``t``, ``phase`` (0 no data … 4 released), ``label``,
+                             ``data`` (= ``phase``, the field of the MCAP files); on
                              each change and once a second
 ``/beaksense/estimate``      ``t``, ``contact_point_m``, ``contact_point_std_m``,
                              ``force_n``, ``force_std_n`` (1σ): each valid estimate
 ``/beaksense/events``        one contact event (the JSON object of
                              ``docs/log-format.md``) at its release or the end
+``/tf``                      ``foxglove.FrameTransforms``: ``lower_mandible`` →
+                             ``beak_base``, the rotation θm of the joint ``beak_opening``,
+                             each sample with a finite θm
+``/tf_static``               ``foxglove.FrameTransforms``: the fixed frames (the mount;
+                             the gauges and the tip of the pipeline's configuration); at
+                             the first sample and once a second, for clients that join late
 ===========================  ===========================================================
+
+The frames are those of :mod:`beaksense.io.frames` (the URDF of
+``ros2/beaksense_description``), as in the MCAP files; the transforms are stamped with the
+log time.
 
 Needs the extra ``[foxglove]`` (``pip install 'beaksense[foxglove]'``).
 """
@@ -44,6 +55,7 @@ from collections.abc import Callable, Sequence
 from typing import Any
 
 from beaksense.errors import UsageError
+from beaksense.io import frames as _frames
 from beaksense.io.foxglove_front import LEGACY_SUBPROTOCOL, SDK_SUBPROTOCOL
 
 DEFAULT_PORT = 8765
@@ -56,6 +68,8 @@ TOPIC_FILTERED = "/beaksense/filtered"
 TOPIC_PHASE = "/beaksense/phase"
 TOPIC_ESTIMATE = "/beaksense/estimate"
 TOPIC_EVENTS = "/beaksense/events"
+TOPIC_TF = "/tf"
+TOPIC_TF_STATIC = "/tf_static"
 
 _PHASE_LABELS = ("no_data", "free", "settling", "estimating", "released")
 
@@ -81,6 +95,71 @@ def _typed(kind: str, doc: str, nullable: bool = False) -> dict[str, Any]:
 
 
 _T = _number("sample time", "s")
+
+
+def _vector(title: str, keys: str, doc: str) -> dict[str, Any]:
+    props = {k: _number(f"{doc} {k}") for k in keys}
+    return {"title": title, "type": "object", "properties": props, "required": list(keys)}
+
+
+#: The JSON schema of ``foxglove.FrameTransforms`` (the Foxglove schema of that name).
+FRAME_TRANSFORMS_SCHEMA: dict[str, Any] = {
+    "title": "foxglove.FrameTransforms",
+    "type": "object",
+    "description": "An array of FrameTransform messages",
+    "properties": {
+        "transforms": {
+            "type": "array",
+            "items": {
+                "title": "foxglove.FrameTransform",
+                "type": "object",
+                "description": "A transform between two reference frames in 3D space",
+                "properties": {
+                    "timestamp": {
+                        "type": "object",
+                        "title": "time",
+                        "properties": {
+                            "sec": {"type": "integer", "minimum": 0},
+                            "nsec": {"type": "integer", "minimum": 0, "maximum": 999999999},
+                        },
+                        "description": "Timestamp of transform",
+                    },
+                    "parent_frame_id": _typed("string", "Name of the parent frame"),
+                    "child_frame_id": _typed("string", "Name of the child frame"),
+                    "translation": _vector(
+                        "foxglove.Vector3", "xyz", "child origin in the parent frame [m]:"
+                    ),
+                    "rotation": _vector(
+                        "foxglove.Quaternion", "xyzw", "child orientation, unit quaternion:"
+                    ),
+                },
+                "required": [
+                    "timestamp",
+                    "parent_frame_id",
+                    "child_frame_id",
+                    "translation",
+                    "rotation",
+                ],
+            },
+            "description": "Array of transforms",
+        }
+    },
+    "required": ["transforms"],
+}
+
+
+def _frame_transform(tr: _frames.Transform, ns: int) -> dict[str, Any]:
+    """A ``foxglove.FrameTransform`` (JSON) of a transform at time ``ns`` [ns]."""
+    sec, nsec = divmod(ns, 1_000_000_000)
+    return {
+        "timestamp": {"sec": sec, "nsec": nsec},
+        "parent_frame_id": tr.parent,
+        "child_frame_id": tr.child,
+        "translation": dict(zip("xyz", tr.translation, strict=True)),
+        "rotation": dict(zip("xyzw", tr.rotation, strict=True)),
+    }
+
+
 #: The JSON schema of each channel (topic -> schema); the layouts plot these fields.
 SCHEMAS: dict[str, dict[str, Any]] = {
     TOPIC_SAMPLES: _schema(
@@ -113,6 +192,10 @@ SCHEMAS: dict[str, dict[str, Any]] = {
                 "description": "0 no data, 1 free, 2 settling, 3 estimating, 4 released",
             },
             "label": {"type": "string", "description": "the phase's name"},
+            "data": {
+                "type": "integer",
+                "description": "the phase again, as the MCAP files' std_msgs/UInt8 data",
+            },
         },
     ),
     TOPIC_ESTIMATE: _schema(
@@ -160,6 +243,8 @@ SCHEMAS: dict[str, dict[str, Any]] = {
         },
         "required": ["impact_time_s", "valid"],
     },
+    TOPIC_TF: FRAME_TRANSFORMS_SCHEMA,
+    TOPIC_TF_STATIC: FRAME_TRANSFORMS_SCHEMA,
 }
 
 
@@ -196,6 +281,9 @@ class FoxgloveSink:
         Messages buffered per client before the oldest are dropped (a slow client).
     linger_s : float
         At :meth:`close`, keep serving this long so that clients get the last event [s].
+    cfg : SensorConfig, optional
+        For the gauge and tip frames of ``/tf_static`` when the pipeline does not tell its
+        own (the pipeline's configuration comes first).
 
     Raises
     ------
@@ -212,6 +300,7 @@ class FoxgloveSink:
         clock: Callable[[], float] = time.time,
         backlog: int = 4096,
         linger_s: float = 0.5,
+        cfg: Any = None,
     ) -> None:
         try:
             import foxglove
@@ -254,6 +343,8 @@ class FoxgloveSink:
         self.linger_s = linger_s
         self._phase = -1
         self._phase_sent = -math.inf
+        self._static_sent = -math.inf
+        self.cfg = cfg
         self.sent = dict.fromkeys(SCHEMAS, 0)
         self.closed = False
 
@@ -282,8 +373,21 @@ class FoxgloveSink:
         self.channels[topic].log(msg, log_time=int(now * 1e9))
         self.sent[topic] += 1
 
+    def _log_frames(self, theta_m: float | None, out: Any, now: float) -> None:
+        """``/tf`` for the sample (a finite θm) and, on its cadence, ``/tf_static``."""
+        ns = int(now * 1e9)
+        if now - self._static_sent >= self.phase_every_s:
+            self._static_sent = now
+            cfg = getattr(out, "cfg", None) or self.cfg
+            static = [_frame_transform(tr, ns) for tr in _frames.static_transforms(cfg)]
+            self._log(TOPIC_TF_STATIC, {"transforms": static}, now)
+        if theta_m is not None:
+            moving = _frame_transform(_frames.opening_transform(theta_m), ns)
+            self._log(TOPIC_TF, {"transforms": [moving]}, now)
+
     def on_sample(self, sample: Sequence[Any], out: Any) -> None:
-        """Publish the sample, the filtered signals, the phase (on change) and an estimate."""
+        """Publish the sample, the filtered signals, the frames, the phase (on change) and
+        an estimate."""
         now = self.clock()
         t = float(sample[0])
         log = self._log
@@ -310,11 +414,12 @@ class FoxgloveSink:
             },
             now,
         )
+        self._log_frames(_finite(sample[3]), out, now)
         phase = int(out.phase)
         if phase != self._phase or now - self._phase_sent >= self.phase_every_s:
             self._phase, self._phase_sent = phase, now
             label = _PHASE_LABELS[phase] if 0 <= phase < len(_PHASE_LABELS) else str(phase)
-            log(TOPIC_PHASE, {"t": t, "phase": phase, "label": label}, now)
+            log(TOPIC_PHASE, {"t": t, "phase": phase, "label": label, "data": phase}, now)
         if int(out.reason) == 0:  # a valid estimate
             log(
                 TOPIC_ESTIMATE,
