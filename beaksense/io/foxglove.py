@@ -4,8 +4,9 @@
 ``close``): it serves what the pipeline sees, sample by sample, to any Foxglove client
 (the Foxglove app: *Open connection* → *Foxglove WebSocket* → ``ws://HOST:PORT``). The
 layouts ``foxglove/beaksense-layout.foxglove.json`` (the app's *Import from file*) and
-``foxglove/beaksense-layout.json`` (the SDK's ``foxglove.layouts`` form) plot every
-channel. All channels are JSON with a JSON schema; the log time of each message is the
+``foxglove/beaksense-layout.json`` (the SDK's ``foxglove.layouts`` form) show the
+channels that MCAP recordings have too (all but ``/beaksense/filtered``), so that they
+open recordings as well. All channels are JSON with a JSON schema; the log time of each message is the
 host's clock when it was sent (nanoseconds since the UNIX epoch), ``t`` is the sample
 time [s]. A number that is not finite (a gap in the samples, no uncertainty yet) is sent
 as ``null``; the schemas say which fields can be.
