@@ -26,8 +26,9 @@ SHELL_TAGS = {"sh", "bash", "shell", "console"}
 #: Lines (their command, without the trailing comment) that do not run here, and why.
 SKIP = {
     "make demo": (
-        "about 36 s on 2 cores (the FE grasps across the grasp zone, then the plot), and "
-        "make installs a virtual environment first; tests/test_sim_demo.py covers the demo"
+        "make needs the checkout (its Makefile, and a .venv it creates and installs first); "
+        "its recipe, beaksense demo, costs about 5 s of CPU, which would take this test past "
+        "40 s; tests/test_sim_demo.py runs the demo on a small set"
     ),
     "make test": "it runs this test: it would recurse",
     "beaksense validate": (
