@@ -28,6 +28,7 @@ from click.testing import CliRunner
 from beaksense.cli import cli
 from beaksense.io.logs import write_log_csv
 from beaksense.synthetic import synthetic_free_motion, synthetic_grasp
+from tests.pty_harness import wait_for_pty
 
 BIN = str(Path(sys.executable).with_name("beaksense"))
 NUMBER = re.compile(r"[-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?")
@@ -331,6 +332,7 @@ def test_live_json_streams_one_object_per_line(tmp_path):
         stderr=subprocess.STDOUT,
         env=env,
     )
+    wait_for_pty(link, emu)
     live = subprocess.Popen(
         [BIN, "live", "--port", str(link), "--exit-after-idle", "5", "--duration", "60", "--json"],
         stdout=subprocess.PIPE,

@@ -713,17 +713,29 @@ def test_live_records_mcap_and_serves_foxglove(tmp_path: Path) -> None:
     import os
     import subprocess
 
+    from tests.pty_harness import wait_for_pty
     from tests.test_ros_conventions import check_conventions, read_with_rosbags
 
     link = tmp_path / "beak0"
     port_emu, port_live = _free_port(), _free_port()
     env = {**os.environ, "PYTHONUNBUFFERED": "1"}
     emu = subprocess.Popen(
-        _cli("emulate", "--pty", str(link), "--contact-mm", "210", "--foxglove", str(port_emu)),
+        _cli(
+            "emulate",
+            "--pty",
+            str(link),
+            "--contact-mm",
+            "210",
+            "--foxglove",
+            str(port_emu),
+            "--connect-timeout",
+            "120",
+        ),
         stdout=subprocess.PIPE,
         stderr=subprocess.STDOUT,
         env=env,
     )
+    wait_for_pty(link, emu)  # (a loaded machine: the host starts once the pty exists)
     t0 = time.time()
     live = subprocess.Popen(
         _cli(
