@@ -580,6 +580,41 @@ class EstimatorConfig:
             "a body pitching about an axis 100 beam lengths behind the beak is no flapping robot"
         ),
     )
+    body_load: str = _choice(
+        "rigid",
+        ("rigid", "off"),
+        "beaksense method: the d'Alembert load of a pitching body on the held beam, "
+        "removed from the tracker's moments: 'rigid' (the beam turns with the hub and the "
+        "object, A(x) θ̈l + B(x) p θ̈l, θ̈l from the body-motion observer) or 'off'.",
+    )
+    body_motion_memory_s: float = _key(
+        0.1,
+        "s",
+        "beaksense method: time constant of the body-motion observer's attitude and "
+        "flapping phasors (its resonator's bandwidth is about 2 / this).",
+        maximum=_SPAN,
+        reason="no flight lasts an hour at one flapping amplitude",
+    )
+    body_min_frequency_hz: float = _key(
+        1.0,
+        "Hz",
+        "beaksense method: lowest flapping frequency the body-motion observer tracks (its "
+        "DC block's corner).",
+        maximum=DerivedBound(
+            "body_max_frequency_hz", lambda cfg: cfg.estimator.body_max_frequency_hz
+        ),
+        reason="the band would be empty",
+    )
+    body_max_frequency_hz: float = _key(
+        20.0,
+        "Hz",
+        "beaksense method: highest flapping frequency the body-motion observer tracks (its "
+        "low-pass's corner).",
+        maximum=DerivedBound(
+            "1 / (2 sample_period_s)", lambda cfg: 0.5 / cfg.estimator.sample_period_s
+        ),
+        reason="above the Nyquist frequency no sample sees the flapping",
+    )
     observer_filter_rad_s: float = _key(
         1000.0,
         "rad/s",

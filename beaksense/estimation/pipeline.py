@@ -58,6 +58,7 @@ from numpy.typing import NDArray
 
 from beaksense.config import SensorConfig
 from beaksense.errors import MissingExtraError, UsageError
+from beaksense.estimation.body_motion import BodyMotionObserver, BodyMotionSettings
 from beaksense.estimation.compliance import compliance_from_config
 from beaksense.estimation.conditioning import InputConditioner
 from beaksense.estimation.contact import ContactEstimator, Reason
@@ -242,6 +243,7 @@ class _PipelineBase:
         if self.method == "beaksense":
             self.observer = FreeMotionObserver(cfg)
             self.tracker = ContactTracker(TrackerSettings.from_config(cfg, with_statics=True))
+            self.body = BodyMotionObserver(BodyMotionSettings.from_config(cfg))
             self.zero = GaugeZero(est.sample_period_s, est.offset_memory_s, est.gauge_noise_std_nm)
             self.release_samples = max(1, round(est.release_s / est.sample_period_s))
             self.light_samples = max(1, round(est.light_contact_s / est.sample_period_s))
@@ -286,6 +288,8 @@ class _PipelineBase:
             self.observer.reset(0.0)
             self.detector.reset()
             self.tracker.start()
+            self.body.reset(0.0)
+            self._body_acc = 0.0  # θ̈l of the current sample (body-motion observer)
             self.zero.reset()
             self._below = 0  # valid samples in a row with the force below release
             self._engaged = False  # the event's force has reached release_force_n
@@ -298,8 +302,8 @@ class _PipelineBase:
             self.contact_wild_samples = 0  # of those, in a held contact
             self.inconsistent_samples = 0  # of those, no load on the beam gives
             self.contact_holds = 0  # contact samples held for a jump or no load (wild or not)
-            # a contact sample held: (M1, M2, Γ1, Γ2, θu, no load gives it)
-            self._held_contact: tuple[float, float, float, float, float, bool] | None = None
+            # a contact sample held: (M1, M2, Γ1, Γ2, θu, θ̈l, no load gives it)
+            self._held_contact: tuple[float, float, float, float, float, float, bool] | None = None
             self._last_raw = (_NAN, _NAN)  # Γ1, Γ2 of the last sample the fit took
             self._persistent = False  # a confirmed inconsistency that goes on
             self._fed = False  # the tracker has its first sample (a confirmed jump's next)
@@ -403,6 +407,7 @@ class StreamingPipeline(_PipelineBase):
         if self.method == "beaksense":
             self._observe = self.observer.step
             self._track = self.tracker.step
+            self._body_step = self.body.step
             self._detect = self.detector.step
             self.update = self._update_tracking  # type: ignore[method-assign]
 
@@ -530,6 +535,7 @@ class StreamingPipeline(_PipelineBase):
         theta_u = tm + tl
         phase = self.phase
         zero = self.zero
+        self._body_acc = acc = self._body_step(tl, ok)
         if phase is _SETTLING and k >= self._phase_until:
             if self._fed:  # the settling sample was the fit's first
                 self._fed = False
@@ -601,7 +607,7 @@ class StreamingPipeline(_PipelineBase):
                         self._ring2.append(g2)
                         self._last_raw = (g1, g2)
                         m1, m2, _ = self.tracker.moments(
-                            g1 - zero.offset1_nm, g2 - zero.offset2_nm, theta_u
+                            g1 - zero.offset1_nm, g2 - zero.offset2_nm, theta_u, acc
                         )
                         self.contact_check.start(m1, m2, self._contact_floor())
                         self._track(
@@ -611,6 +617,7 @@ class StreamingPipeline(_PipelineBase):
                             zero.noise_std_nm,
                             ok,
                             zero.offset_std_nm,
+                            acc,
                         )
                         taken = True
                 else:
@@ -645,6 +652,7 @@ class StreamingPipeline(_PipelineBase):
                 zero.noise_std_nm,
                 ok,
                 zero.offset_std_nm,
+                acc,
             )
             if ok:
                 # a release is a force that drops below release_force_n after reaching it:
@@ -715,7 +723,8 @@ class StreamingPipeline(_PipelineBase):
         zero = self.zero
         b1, b2 = zero.offset1_nm, zero.offset2_nm
         check = self.contact_check
-        m1, m2, _ = self.tracker.moments(g1 - b1, g2 - b2, theta_u)
+        acc = self._body_acc
+        m1, m2, _ = self.tracker.moments(g1 - b1, g2 - b2, theta_u, acc)
         if not check.started:  # the event's first estimating sample: the reference
             check.start(m1, m2, self._contact_floor())
             self._add_ring(g1, g2)
@@ -724,7 +733,7 @@ class StreamingPipeline(_PipelineBase):
         held = self._held_contact
         if held is not None:
             self._held_contact = None
-            hm1, hm2, hg1, hg2, hth, inconsistent = held
+            hm1, hm2, hg1, hg2, hth, hacc, inconsistent = held
             if check.comes_back(m1, m2):  # a wild reading: as if it never came
                 self.wild_samples += 1
                 self.contact_wild_samples += 1
@@ -737,7 +746,7 @@ class StreamingPipeline(_PipelineBase):
                 check.accept(hm1, hm2)
                 self._add_ring(hg1, hg2)
                 force = self._track(
-                    hg1 - b1, hg2 - b2, hth, zero.noise_std_nm, True, zero.offset_std_nm
+                    hg1 - b1, hg2 - b2, hth, zero.noise_std_nm, True, zero.offset_std_nm, hacc
                 )[1]
                 self._count_light(force)
         else:
@@ -746,7 +755,7 @@ class StreamingPipeline(_PipelineBase):
                 self._persistent = inconsistent
                 inconsistent = False
             if inconsistent or check.jump(m1, m2):
-                self._held_contact = (m1, m2, g1, g2, theta_u, inconsistent)
+                self._held_contact = (m1, m2, g1, g2, theta_u, acc, inconsistent)
                 self.contact_holds += 1
                 return False
         check.accept(m1, m2)

@@ -137,6 +137,9 @@ class TrackerSettings:
     model_point_std_m, model_force_std_fraction : float
         The model's own 1σ, in quadrature with the noise's: of the contact point [m] and,
         relative, of the force (``[estimator]`` keys of the same names).
+    body_arm1_kg_m2, body_arm2_kg_m2 : float
+        The held beam's d'Alembert moment at each gauge per unit body acceleration θ̈l,
+        A(x_i) + p B(x_i) [kg·m²] (``[estimator] body_load = "rigid"``; 0 for ``"off"``).
     statics : str
         ``"linear"``, ``"elastica"`` or ``"auto"`` (``[estimator] statics``).
     large_deflection : LargeDeflectionTable, optional
@@ -159,6 +162,8 @@ class TrackerSettings:
     sample_period_s: float = 0.005
     model_point_std_m: float = 0.0
     model_force_std_fraction: float = 0.0
+    body_arm1_kg_m2: float = 0.0
+    body_arm2_kg_m2: float = 0.0
 
     @classmethod
     def from_config(cls, cfg: SensorConfig, with_statics: bool = False) -> TrackerSettings:
@@ -169,6 +174,7 @@ class TrackerSettings:
         kernel: eqs. 10–12 and the 10 %-of-L check.
         """
         est = cfg.estimator
+        arm1, arm2 = body_load_arms(cfg) if est.body_load == "rigid" else (0.0, 0.0)
         return cls(
             length_m=cfg.length_m,
             x2_m=cfg.gauges.x2_m,
@@ -189,7 +195,24 @@ class TrackerSettings:
             ),
             model_point_std_m=est.model_point_std_m,
             model_force_std_fraction=est.model_force_std_fraction,
+            body_arm1_kg_m2=arm1,
+            body_arm2_kg_m2=arm2,
         )
+
+
+def body_load_arms(cfg: SensorConfig) -> tuple[float, float]:
+    """The held beam's d'Alembert moments at the two gauges per unit body acceleration θ̈l
+    [kg·m²]: A(x_i) + p B(x_i), the rigid beam turning with the hub (A(x), B(x) of
+    :class:`~beaksense.model.free_motion.FreeMotionModel`; p = ``body_pivot_m``, the hub's
+    transverse acceleration p θ̈l)."""
+    from beaksense.model.free_motion import FreeMotionModel
+
+    p = cfg.estimator.body_pivot_m
+    arms = []
+    for x in (0.0, cfg.gauges.x2_m):  # (the tracker's M1 is at the clamp)
+        m = FreeMotionModel.from_config(cfg, x)
+        arms.append(m.rigid_inertia_kg_m2 + p * m.gravity_arm_kg)
+    return arms[0], arms[1]
 
 
 def memory_factor(sample_period_s: float, memory_s: float) -> float:
@@ -278,11 +301,14 @@ class ContactTracker:
         "_deflection_limit_m",
         "_force_std_per_noise",
         "_fsum",
+        "_g1",
+        "_g2",
         "_grid",
         "_gsum",
         "_h",
         "_half_l2",
         "_half_r2",
+        "_hh",
         "_high",
         "_low",
         "_n",
@@ -295,6 +321,9 @@ class ContactTracker:
         "_table",
         "_tip_force",
         "_tip_gravity",
+        "_u1",
+        "_u2",
+        "body_load_share",
         "lam",
         "lam2",
         "mean_force_n",
@@ -330,6 +359,9 @@ class ContactTracker:
         self._a = self._b = self._d = self._q = self._n = self._n2 = self._fsum = 0.0
         self._gsum = 0.0
         self._h = 0.0
+        self._g1 = self._g2 = self._hh = 0.0
+        self._u1 = self._u2 = _NAN  # no fitted line yet: the rigid load (α = 1) first
+        self.body_load_share = 1.0
         self._count = 0
         self._pd = self._point_std = _NAN
         self.mean_force_n = self.mean_force_std_n = _NAN
@@ -369,15 +401,26 @@ class ContactTracker:
         return modal_n + beta * d, wp - beta * ep, wq - beta * eq  # (1 − β) w_m + β w_s
 
     def moments(
-        self, gamma1_nm: float, gamma2_nm: float, theta_u_rad: float
+        self,
+        gamma1_nm: float,
+        gamma2_nm: float,
+        theta_u_rad: float,
+        body_acceleration_rad_s2: float = 0.0,
     ) -> tuple[float, float, float]:
-        """The gravity-free moments (M1, M2) [N·m] of Γ1, Γ2 (offsets removed) at θu, and
-        ρ g cos θc [N/m] (module docstring, "Loads")."""
+        """The gravity-free moments (M1, M2) [N·m] of Γ1, Γ2 (offsets removed) at θu, with
+        the held beam's d'Alembert load of the body's acceleration θ̈l [rad/s²] removed
+        (at the fit's current share ``body_load_share``), and ρ g cos θc [N/m] (module
+        docstring, "Loads")."""
         s = self.settings
         kei = s.gravity_per_length_n_m * math.cos(
             theta_u_rad + s.servo_compliance_rad_per_nm * gamma1_nm
         )
-        return gamma1_nm + kei * self._half_l2, gamma2_nm + kei * self._half_r2, kei
+        acc = body_acceleration_rad_s2 * self.body_load_share
+        return (
+            gamma1_nm + kei * self._half_l2 + s.body_arm1_kg_m2 * acc,
+            gamma2_nm + kei * self._half_r2 + s.body_arm2_kg_m2 * acc,
+            kei,
+        )
 
     def step(
         self,
@@ -387,6 +430,7 @@ class ContactTracker:
         noise_std_nm: float,
         input_ok: bool = True,
         offset_std_nm: float = 0.0,
+        body_acceleration_rad_s2: float = 0.0,
     ) -> tuple[float, float, float, float, Reason]:
         """One sample: (x_c [m], F [N], 1σ x_c [m], 1σ F [N], reason).
 
@@ -405,22 +449,53 @@ class ContactTracker:
             1σ of the offsets removed from Γ1, Γ2 [N·m]; unlike noise it does not average
             out, and adds σ_b² s / (F̄ x2)² to σ_x² (F̄ the fit's RMS force) and
             σ_b² (p² + q²) to σ_F².
+        body_acceleration_rad_s2 : float
+            θ̈l [rad/s²], the body's pitch acceleration
+            (:class:`~beaksense.estimation.body_motion.BodyMotionObserver`): its d'Alembert
+            load on the held beam is removed from the moments.
         """
         s = self.settings
         m1, m2, kei = self.moments(gamma1_nm, gamma2_nm, theta_u_rad)
         x2 = s.x2_m
-        force = (m1 - m2) / x2  # (eq. 11)
+        acc = body_acceleration_rad_s2
+        k1, k2 = s.body_arm1_kg_m2, s.body_arm2_kg_m2
         if input_ok:
             lam = self.lam
             self._a = a = lam * self._a + m1 * m1
             self._b = b = lam * self._b + m1 * m2
             self._d = d = lam * self._d + m2 * m2
-            self._q = q = self.lam2 * self._q + m1 * m1 + m2 * m2
             self._n = n = lam * self._n + 1.0
             self._n2 = self.lam2 * self._n2 + 1.0
             self._count += 1
+            if k1 != 0.0 or k2 != 0.0:  # Σ w θ̈ M and Σ w θ̈², for the body load's share
+                self._g1 = lam * self._g1 + acc * m1
+                self._g2 = lam * self._g2 + acc * m2
+                self._hh = lam * self._hh + acc * acc
         else:
-            a, b, d, q, n = self._a, self._b, self._d, self._q, self._n
+            a, b, d, n = self._a, self._b, self._d, self._n
+        if k1 != 0.0 or k2 != 0.0:
+            # the body's d'Alembert load, at the share α of the rigid beam's that leaves the
+            # samples closest to one line: α = −(n̂·g)/((n̂·k) Σ w θ̈²), n̂ the last fitted
+            # line's normal (1 for an object that moves with the body, 0 for one fixed
+            # in the world, which the beam pinned on it does not follow)
+            nx, ny = -self._u2, self._u1
+            nk = nx * k1 + ny * k2
+            den = nk * self._hh
+            share = -(nx * self._g1 + ny * self._g2) / den if den != 0.0 else 1.0
+            share = 1.0 if not share < 1.0 else (0.0 if share < 0.0 else share)
+            self.body_load_share = share
+            c1, c2 = share * k1, share * k2
+            g1, g2, hh = self._g1, self._g2, self._hh
+            a += 2.0 * c1 * g1 + c1 * c1 * hh
+            b += c1 * g2 + c2 * g1 + c1 * c2 * hh
+            d += 2.0 * c2 * g2 + c2 * c2 * hh
+            m1 += c1 * acc
+            m2 += c2 * acc
+        force = (m1 - m2) / x2  # (eq. 11)
+        if input_ok:
+            self._q = q = self.lam2 * self._q + m1 * m1 + m2 * m2
+        else:
+            q = self._q
         h = 0.5 * (a - d)
         r = math.sqrt(h * h + b * b)
         mean = 0.5 * (a + d)
@@ -431,6 +506,8 @@ class ContactTracker:
             u1, u2 = b, mu - a
         den = u1 - u2
         point = x2 * u1 / den if den != 0.0 else _NAN
+        if den != 0.0:  # the fitted direction, for the next sample's body-load share
+            self._u1, self._u2 = u1, u2
         if input_ok:  # this sample's distance off the line, weighted by its leverage
             uu = u1 * u1 + u2 * u2
             e = m1 * u2 - m2 * u1
