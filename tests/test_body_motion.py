@@ -128,7 +128,11 @@ def test_tracker_removes_the_body_load_at_the_share_the_samples_show(xc, frame):
     for a, b, c, d in zip(g1, g2, th, acc, strict=True):
         point = tr.step(float(a), float(b), float(c), 2e-4, True, 0.0, float(d))[0]
         unloaded = off.step(float(a), float(b), float(c), 2e-4, True, 0.0, float(d))[0]
-    assert tr.body_load_share == pytest.approx(1.0 if frame == "body" else 0.0, abs=1e-6)
-    assert point == pytest.approx(xc, abs=1e-7)
+    # the share is shrunk towards 1 by the noise's weight (8 samples of 0.2 mN·m): at
+    # 0.25 m the load's moments lie almost along the contact's line (A(0)/A(x2) ≈ x_c/(x_c −
+    # x2)), so little of it is seen off the line: 0.06 there, and its load moves the point
+    # by tens of µm
+    assert tr.body_load_share == pytest.approx(1.0 if frame == "body" else 0.0, abs=0.1)
+    assert point == pytest.approx(xc, abs=5e-5)
     if frame == "body":  # without the load the fitted point follows the pitch
         assert abs(unloaded - xc) > 1e-4

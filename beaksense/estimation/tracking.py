@@ -284,6 +284,60 @@ def with_model_std(
     )
 
 
+def body_load_share(
+    sums: tuple[float, float, float, float, float, float],
+    arms: tuple[float, float],
+    x2_m: float,
+    length_m: float,
+    prior_nm2: float,
+) -> float:
+    """The share α in [0, 1] of the rigid beam's body load that leaves the fit's samples
+    closest to one line.
+
+    With the load α k θ̈ added to each sample's moments M (k = the arms A(x_i) + p B(x_i)),
+    the scatter off a line of normal n̂ is E = Σ w (n̂·M + α (n̂·k) θ̈)². For a given n̂ it is
+    least at α (n̂·k) = −(n̂·g)/h (g = Σ w θ̈ M, h = Σ w θ̈²), where E = n̂ᵀ(S − g gᵀ/h) n̂:
+    the best line is the principal direction of the scatter S less its part that follows
+    θ̈, and α = −(n̂·g)/((n̂·k) h) there — shrunk towards 1 with the weight ``prior_nm2`` of
+    the noise (PRIOR_SAMPLES σ_M²) and clipped to [0, 1]. 1 is an object that moves with the
+    body (the beam turns with hub and object); 0 one fixed in the world, which the beam
+    pinned on it does not follow. While that line is outside the grasp zone (the first
+    samples' transient) the share is 1.
+
+    Parameters
+    ----------
+    sums : tuple of float
+        (Σ w M1², Σ w M1 M2, Σ w M2², Σ w θ̈ M1, Σ w θ̈ M2, Σ w θ̈²) without the load
+        [N²·m², N·m·rad/s², rad²/s⁴].
+    arms : tuple of float
+        (k1, k2) [kg·m²].
+    x2_m, length_m : float
+        x2 and L [m].
+    prior_nm2 : float
+        The noise's weight [N²·m²].
+    """
+    a, b, d, g1, g2, hh = sums
+    k1, k2 = arms
+    if not hh > 0.0:
+        return 1.0
+    a -= g1 * g1 / hh
+    b -= g1 * g2 / hh
+    d -= g2 * g2 / hh
+    h = 0.5 * (a - d)
+    mu = 0.5 * (a + d) + math.sqrt(h * h + b * b)
+    u1, u2 = (mu - d, b) if a >= d else (b, mu - a)
+    if u1 - u2 == 0.0:
+        return 1.0
+    fitted = x2_m * u1 / (u1 - u2)
+    if not x2_m < fitted < length_m:
+        return 1.0
+    norm = math.sqrt(u1 * u1 + u2 * u2)
+    nk = (u1 * k2 - u2 * k1) / norm
+    ng = (u1 * g2 - u2 * g1) / norm
+    share = (prior_nm2 - nk * ng) / (nk * nk * hh + prior_nm2)
+    return 1.0 if not share < 1.0 else (0.0 if share < 0.0 else share)
+
+
 class ContactTracker:
     """Contact point, force and their 1σ from the impact on, one sample at a time.
 
@@ -321,8 +375,6 @@ class ContactTracker:
         "_table",
         "_tip_force",
         "_tip_gravity",
-        "_u1",
-        "_u2",
         "body_load_share",
         "lam",
         "lam2",
@@ -360,7 +412,6 @@ class ContactTracker:
         self._gsum = 0.0
         self._h = 0.0
         self._g1 = self._g2 = self._hh = 0.0
-        self._u1 = self._u2 = _NAN  # no fitted line yet: the rigid load (α = 1) first
         self.body_load_share = 1.0
         self._count = 0
         self._pd = self._point_std = _NAN
@@ -475,17 +526,17 @@ class ContactTracker:
             a, b, d, n = self._a, self._b, self._d, self._n
         if k1 != 0.0 or k2 != 0.0:
             # the body's d'Alembert load, at the share α of the rigid beam's that leaves the
-            # samples closest to one line: α = −(n̂·g)/((n̂·k) Σ w θ̈²), n̂ the last fitted
-            # line's normal (1 for an object that moves with the body, 0 for one fixed
-            # in the world, which the beam pinned on it does not follow)
-            nx, ny = -self._u2, self._u1
-            nk = nx * k1 + ny * k2
-            den = nk * self._hh
-            share = -(nx * self._g1 + ny * self._g2) / den if den != 0.0 else 1.0
-            share = 1.0 if not share < 1.0 else (0.0 if share < 0.0 else share)
+            # samples closest to one line (:func:`body_load_share`)
+            g1, g2, hh = self._g1, self._g2, self._hh
+            share = body_load_share(
+                (a, b, d, g1, g2, hh),
+                (k1, k2),
+                x2,
+                s.length_m,
+                PRIOR_SAMPLES * noise_std_nm * noise_std_nm,
+            )
             self.body_load_share = share
             c1, c2 = share * k1, share * k2
-            g1, g2, hh = self._g1, self._g2, self._hh
             a += 2.0 * c1 * g1 + c1 * c1 * hh
             b += c1 * g2 + c2 * g1 + c1 * c2 * hh
             d += 2.0 * c2 * g2 + c2 * c2 * hh
@@ -506,8 +557,6 @@ class ContactTracker:
             u1, u2 = b, mu - a
         den = u1 - u2
         point = x2 * u1 / den if den != 0.0 else _NAN
-        if den != 0.0:  # the fitted direction, for the next sample's body-load share
-            self._u1, self._u2 = u1, u2
         if input_ok:  # this sample's distance off the line, weighted by its leverage
             uu = u1 * u1 + u2 * u2
             e = m1 * u2 - m2 * u1
