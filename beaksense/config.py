@@ -584,8 +584,9 @@ class EstimatorConfig:
         "rigid",
         ("rigid", "off"),
         "beaksense method: the d'Alembert load of a pitching body on the held beam, "
-        "removed from the tracker's moments: 'rigid' (the beam turns with the hub and the "
-        "object, A(x) θ̈l + B(x) p θ̈l, θ̈l from the body-motion observer) or 'off'.",
+        "removed from the tracker's moments: 'rigid' (the rigid beam's A(x) θ̈l + B(x) p θ̈l, "
+        "θ̈l from the body-motion observer, at the share the held samples show: 1 for an "
+        "object that moves with the body, 0 for one fixed in the world) or 'off'.",
     )
     body_motion_memory_s: float = _key(
         0.1,

@@ -10,7 +10,13 @@ impact on, unfiltered:
 
       M1 = Γ1 + ρ g cos θc L²/2 = F x_c,        M2 = Γ2 + ρ g cos θc (L − x2)²/2 = F (x_c − x2)
 
-  (eq. 8 at both gauges). Eq. 11, F = (M1 − M2)/x2, is exact in statics, but while the
+  (eq. 8 at both gauges). On a pitching body (``[estimator] body_load = "rigid"``) the
+  moments also get back the held beam's d'Alembert load α k θ̈l, k = (A(0) + p B(0),
+  A(x2) + p B(x2)) the rigid beam's arms (:func:`body_load_arms`), θ̈l from the
+  body-motion observer (:mod:`beaksense.estimation.body_motion`) and α in [0, 1] the share
+  the samples show (:func:`body_load_share`: 1 for an object held by the lower mandible,
+  which the beam turns with; 0 for one fixed in the world, which it is pinned on).
+  Eq. 11, F = (M1 − M2)/x2, is exact in statics, but while the
   contact mode rings the inertia of the beam beyond x2 enters it (up to ±0.05 N for a
   contact near x2 on the prototype). The force is therefore F = p M1 + q M2 with the
   weights that the first contact mode at the fitted x_c does not disturb
