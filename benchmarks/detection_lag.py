@@ -27,7 +27,9 @@ the beam turning with the hub, −A(x) θ̈ (A(x) the rigid beam's inertia beyon
 as it is and with A(x) θ̈ (and B(x) p θ̈l for a pitch axis p behind the joint) added back
 to the gauges from first contact on, θ̈ the true absolute hub acceleration (the
 simulator's hub angle plus θl, differentiated twice): an ideal correction, which shows what
-the missing load costs. Then, on one tuning record, the same correction from the measured
+the missing load costs (the estimator is run with ``body_load = "off"`` there; its own
+correction, from the body-motion observer, is measured in docs/validation.md). Then, on one
+tuning record, the same correction from the measured
 angles (θm + θl, noisy IMU), θ̈ from a critically damped filter of bandwidth ω_f. Writes
 ``benchmarks/detection-lag.md``; runs in about two minutes.
 
@@ -125,7 +127,9 @@ def pitch_lines(sets) -> list[str]:
         for r in vset.records:
             if r.kind != "grasp" or not r.spec.get("pitch_deg", 0.0) > 0.0:
                 continue
-            cfg = method_config(r.cfg, "beaksense")
+            # the estimator without its own body load (body_load = "off"): what the missing
+            # load costs, and what the true one added back gives
+            cfg = method_config(r.cfg, "beaksense", body_load="off")
             a = r.arrays
             T = cfg.estimator.sample_period_s
             after = a["t"] >= float(r.truth["first_contact_s"])
