@@ -10,7 +10,13 @@ impact on, unfiltered:
 
       M1 = Γ1 + ρ g cos θc L²/2 = F x_c,        M2 = Γ2 + ρ g cos θc (L − x2)²/2 = F (x_c − x2)
 
-  (eq. 8 at both gauges). Eq. 11, F = (M1 − M2)/x2, is exact in statics, but while the
+  (eq. 8 at both gauges). On a pitching body (``[estimator] body_load = "rigid"``) the
+  moments also get back the held beam's d'Alembert load α k θ̈l, k = (A(0) + p B(0),
+  A(x2) + p B(x2)) the rigid beam's arms (:func:`body_load_arms`), θ̈l from the
+  body-motion observer (:mod:`beaksense.estimation.body_motion`) and α in [0, 1] the share
+  the samples show (:func:`body_load_share`: 1 for an object held by the lower mandible,
+  which the beam turns with; 0 for one fixed in the world, which it is pinned on).
+  Eq. 11, F = (M1 − M2)/x2, is exact in statics, but while the
   contact mode rings the inertia of the beam beyond x2 enters it (up to ±0.05 N for a
   contact near x2 on the prototype). The force is therefore F = p M1 + q M2 with the
   weights that the first contact mode at the fitted x_c does not disturb
@@ -137,6 +143,9 @@ class TrackerSettings:
     model_point_std_m, model_force_std_fraction : float
         The model's own 1σ, in quadrature with the noise's: of the contact point [m] and,
         relative, of the force (``[estimator]`` keys of the same names).
+    body_arm1_kg_m2, body_arm2_kg_m2 : float
+        The held beam's d'Alembert moment at each gauge per unit body acceleration θ̈l,
+        A(x_i) + p B(x_i) [kg·m²] (``[estimator] body_load = "rigid"``; 0 for ``"off"``).
     statics : str
         ``"linear"``, ``"elastica"`` or ``"auto"`` (``[estimator] statics``).
     large_deflection : LargeDeflectionTable, optional
@@ -159,6 +168,8 @@ class TrackerSettings:
     sample_period_s: float = 0.005
     model_point_std_m: float = 0.0
     model_force_std_fraction: float = 0.0
+    body_arm1_kg_m2: float = 0.0
+    body_arm2_kg_m2: float = 0.0
 
     @classmethod
     def from_config(cls, cfg: SensorConfig, with_statics: bool = False) -> TrackerSettings:
@@ -169,6 +180,7 @@ class TrackerSettings:
         kernel: eqs. 10–12 and the 10 %-of-L check.
         """
         est = cfg.estimator
+        arm1, arm2 = body_load_arms(cfg) if est.body_load == "rigid" else (0.0, 0.0)
         return cls(
             length_m=cfg.length_m,
             x2_m=cfg.gauges.x2_m,
@@ -189,7 +201,24 @@ class TrackerSettings:
             ),
             model_point_std_m=est.model_point_std_m,
             model_force_std_fraction=est.model_force_std_fraction,
+            body_arm1_kg_m2=arm1,
+            body_arm2_kg_m2=arm2,
         )
+
+
+def body_load_arms(cfg: SensorConfig) -> tuple[float, float]:
+    """The held beam's d'Alembert moments at the two gauges per unit body acceleration θ̈l
+    [kg·m²]: A(x_i) + p B(x_i), the rigid beam turning with the hub (A(x), B(x) of
+    :class:`~beaksense.model.free_motion.FreeMotionModel`; p = ``body_pivot_m``, the hub's
+    transverse acceleration p θ̈l)."""
+    from beaksense.model.free_motion import FreeMotionModel
+
+    p = cfg.estimator.body_pivot_m
+    arms = []
+    for x in (0.0, cfg.gauges.x2_m):  # (the tracker's M1 is at the clamp)
+        m = FreeMotionModel.from_config(cfg, x)
+        arms.append(m.rigid_inertia_kg_m2 + p * m.gravity_arm_kg)
+    return arms[0], arms[1]
 
 
 def memory_factor(sample_period_s: float, memory_s: float) -> float:
@@ -261,6 +290,60 @@ def with_model_std(
     )
 
 
+def body_load_share(
+    sums: tuple[float, float, float, float, float, float],
+    arms: tuple[float, float],
+    x2_m: float,
+    length_m: float,
+    prior_nm2: float,
+) -> float:
+    """The share α in [0, 1] of the rigid beam's body load that leaves the fit's samples
+    closest to one line.
+
+    With the load α k θ̈ added to each sample's moments M (k = the arms A(x_i) + p B(x_i)),
+    the scatter off a line of normal n̂ is E = Σ w (n̂·M + α (n̂·k) θ̈)². For a given n̂ it is
+    least at α (n̂·k) = −(n̂·g)/h (g = Σ w θ̈ M, h = Σ w θ̈²), where E = n̂ᵀ(S − g gᵀ/h) n̂:
+    the best line is the principal direction of the scatter S less its part that follows
+    θ̈, and α = −(n̂·g)/((n̂·k) h) there — shrunk towards 1 with the weight ``prior_nm2`` of
+    the noise (PRIOR_SAMPLES σ_M²) and clipped to [0, 1]. 1 is an object that moves with the
+    body (the beam turns with hub and object); 0 one fixed in the world, which the beam
+    pinned on it does not follow. While that line is outside the grasp zone (the first
+    samples' transient) the share is 1.
+
+    Parameters
+    ----------
+    sums : tuple of float
+        (Σ w M1², Σ w M1 M2, Σ w M2², Σ w θ̈ M1, Σ w θ̈ M2, Σ w θ̈²) without the load
+        [N²·m², N·m·rad/s², rad²/s⁴].
+    arms : tuple of float
+        (k1, k2) [kg·m²].
+    x2_m, length_m : float
+        x2 and L [m].
+    prior_nm2 : float
+        The noise's weight [N²·m²].
+    """
+    a, b, d, g1, g2, hh = sums
+    k1, k2 = arms
+    if not hh > 0.0:
+        return 1.0
+    a -= g1 * g1 / hh
+    b -= g1 * g2 / hh
+    d -= g2 * g2 / hh
+    h = 0.5 * (a - d)
+    mu = 0.5 * (a + d) + math.sqrt(h * h + b * b)
+    u1, u2 = (mu - d, b) if a >= d else (b, mu - a)
+    if u1 - u2 == 0.0:
+        return 1.0
+    fitted = x2_m * u1 / (u1 - u2)
+    if not x2_m < fitted < length_m:
+        return 1.0
+    norm = math.sqrt(u1 * u1 + u2 * u2)
+    nk = (u1 * k2 - u2 * k1) / norm
+    ng = (u1 * g2 - u2 * g1) / norm
+    share = (prior_nm2 - nk * ng) / (nk * nk * hh + prior_nm2)
+    return 1.0 if not share < 1.0 else (0.0 if share < 0.0 else share)
+
+
 class ContactTracker:
     """Contact point, force and their 1σ from the impact on, one sample at a time.
 
@@ -278,11 +361,14 @@ class ContactTracker:
         "_deflection_limit_m",
         "_force_std_per_noise",
         "_fsum",
+        "_g1",
+        "_g2",
         "_grid",
         "_gsum",
         "_h",
         "_half_l2",
         "_half_r2",
+        "_hh",
         "_high",
         "_low",
         "_n",
@@ -295,6 +381,7 @@ class ContactTracker:
         "_table",
         "_tip_force",
         "_tip_gravity",
+        "body_load_share",
         "lam",
         "lam2",
         "mean_force_n",
@@ -330,6 +417,8 @@ class ContactTracker:
         self._a = self._b = self._d = self._q = self._n = self._n2 = self._fsum = 0.0
         self._gsum = 0.0
         self._h = 0.0
+        self._g1 = self._g2 = self._hh = 0.0
+        self.body_load_share = 1.0
         self._count = 0
         self._pd = self._point_std = _NAN
         self.mean_force_n = self.mean_force_std_n = _NAN
@@ -369,15 +458,26 @@ class ContactTracker:
         return modal_n + beta * d, wp - beta * ep, wq - beta * eq  # (1 − β) w_m + β w_s
 
     def moments(
-        self, gamma1_nm: float, gamma2_nm: float, theta_u_rad: float
+        self,
+        gamma1_nm: float,
+        gamma2_nm: float,
+        theta_u_rad: float,
+        body_acceleration_rad_s2: float = 0.0,
     ) -> tuple[float, float, float]:
-        """The gravity-free moments (M1, M2) [N·m] of Γ1, Γ2 (offsets removed) at θu, and
-        ρ g cos θc [N/m] (module docstring, "Loads")."""
+        """The gravity-free moments (M1, M2) [N·m] of Γ1, Γ2 (offsets removed) at θu, with
+        the held beam's d'Alembert load of the body's acceleration θ̈l [rad/s²] removed
+        (at the fit's current share ``body_load_share``), and ρ g cos θc [N/m] (module
+        docstring, "Loads")."""
         s = self.settings
         kei = s.gravity_per_length_n_m * math.cos(
             theta_u_rad + s.servo_compliance_rad_per_nm * gamma1_nm
         )
-        return gamma1_nm + kei * self._half_l2, gamma2_nm + kei * self._half_r2, kei
+        acc = body_acceleration_rad_s2 * self.body_load_share
+        return (
+            gamma1_nm + kei * self._half_l2 + s.body_arm1_kg_m2 * acc,
+            gamma2_nm + kei * self._half_r2 + s.body_arm2_kg_m2 * acc,
+            kei,
+        )
 
     def step(
         self,
@@ -387,6 +487,7 @@ class ContactTracker:
         noise_std_nm: float,
         input_ok: bool = True,
         offset_std_nm: float = 0.0,
+        body_acceleration_rad_s2: float = 0.0,
     ) -> tuple[float, float, float, float, Reason]:
         """One sample: (x_c [m], F [N], 1σ x_c [m], 1σ F [N], reason).
 
@@ -405,22 +506,53 @@ class ContactTracker:
             1σ of the offsets removed from Γ1, Γ2 [N·m]; unlike noise it does not average
             out, and adds σ_b² s / (F̄ x2)² to σ_x² (F̄ the fit's RMS force) and
             σ_b² (p² + q²) to σ_F².
+        body_acceleration_rad_s2 : float
+            θ̈l [rad/s²], the body's pitch acceleration
+            (:class:`~beaksense.estimation.body_motion.BodyMotionObserver`): its d'Alembert
+            load on the held beam is removed from the moments.
         """
         s = self.settings
         m1, m2, kei = self.moments(gamma1_nm, gamma2_nm, theta_u_rad)
         x2 = s.x2_m
-        force = (m1 - m2) / x2  # (eq. 11)
+        acc = body_acceleration_rad_s2
+        k1, k2 = s.body_arm1_kg_m2, s.body_arm2_kg_m2
         if input_ok:
             lam = self.lam
             self._a = a = lam * self._a + m1 * m1
             self._b = b = lam * self._b + m1 * m2
             self._d = d = lam * self._d + m2 * m2
-            self._q = q = self.lam2 * self._q + m1 * m1 + m2 * m2
             self._n = n = lam * self._n + 1.0
             self._n2 = self.lam2 * self._n2 + 1.0
             self._count += 1
+            if k1 != 0.0 or k2 != 0.0:  # Σ w θ̈ M and Σ w θ̈², for the body load's share
+                self._g1 = lam * self._g1 + acc * m1
+                self._g2 = lam * self._g2 + acc * m2
+                self._hh = lam * self._hh + acc * acc
         else:
-            a, b, d, q, n = self._a, self._b, self._d, self._q, self._n
+            a, b, d, n = self._a, self._b, self._d, self._n
+        if k1 != 0.0 or k2 != 0.0:
+            # the body's d'Alembert load, at the share α of the rigid beam's that leaves the
+            # samples closest to one line (:func:`body_load_share`)
+            g1, g2, hh = self._g1, self._g2, self._hh
+            share = body_load_share(
+                (a, b, d, g1, g2, hh),
+                (k1, k2),
+                x2,
+                s.length_m,
+                PRIOR_SAMPLES * noise_std_nm * noise_std_nm,
+            )
+            self.body_load_share = share
+            c1, c2 = share * k1, share * k2
+            a += 2.0 * c1 * g1 + c1 * c1 * hh
+            b += c1 * g2 + c2 * g1 + c1 * c2 * hh
+            d += 2.0 * c2 * g2 + c2 * c2 * hh
+            m1 += c1 * acc
+            m2 += c2 * acc
+        force = (m1 - m2) / x2  # (eq. 11)
+        if input_ok:
+            self._q = q = self.lam2 * self._q + m1 * m1 + m2 * m2
+        else:
+            q = self._q
         h = 0.5 * (a - d)
         r = math.sqrt(h * h + b * b)
         mean = 0.5 * (a + d)
