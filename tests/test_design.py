@@ -427,13 +427,13 @@ def test_optimiser_objective_includes_the_statics_bias():
 
 
 def test_screen_bias_table_matches_the_exact_bias():
-    from beaksense.design.optimise import _screen_bias
+    from beaksense.design.screen import screen_bias
 
     cfg = SensorConfig().with_values(estimator__statics="linear")
     a = np.linspace(0.09, 0.29, 8)  # (at the tip itself the estimator reads the tip)
     F = PushForce().force_n(cfg.flexural_rigidity_nm2, a)
     exact, _ = predicted_bias(cfg, a, F)
-    screen = _screen_bias(
+    screen = screen_bias(
         "linear",
         a[None, :],
         F[None, :],
