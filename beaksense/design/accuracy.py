@@ -46,6 +46,10 @@ The estimator reports its 1σ with its model's own in quadrature (``model_point_
 holds when the gauge noise dithers it (σ ≳ q/2); constant offsets and gain errors are
 biases, not part of σ, and so is the encoder's quantisation (a fixed sequence along a
 given move).
+
+The noise levels are in :mod:`beaksense.design.noise`, the auto-zero's offsets in
+:mod:`beaksense.design.auto_zero` and the statics' bias in
+:mod:`beaksense.design.statics_bias` (all importable from here).
 """
 
 from __future__ import annotations
@@ -57,103 +61,18 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from beaksense.config import SensorConfig
+from beaksense.design.auto_zero import (
+    auto_zero_offset_covariance,
+    auto_zero_offset_std,
+    auto_zero_residue_std,
+    auto_zero_weights,
+)
+from beaksense.design.noise import NoiseLevels, scaled_sensor_model, sensor_model_from_name
+from beaksense.design.statics_bias import predicted_bias
 from beaksense.errors import UsageError
-from beaksense.sim.sensors import NOISE_PRESETS, SensorModel, sensor_model_from_options
 
 #: Estimator methods the prediction covers (``[estimator] method``).
 METHODS = ("paper", "beaksense")
-
-
-@dataclass(frozen=True)
-class NoiseLevels:
-    """Per-sample white-noise levels the estimator sees.
-
-    Attributes
-    ----------
-    gauge1_std_nm, gauge2_std_nm : float
-        1σ of Γ1 and Γ2 per sample [N·m], quantisation included.
-    attitude_std_rad : float
-        1σ of θu per sample [rad] (the IMU's white noise).
-    """
-
-    gauge1_std_nm: float = 0.0
-    gauge2_std_nm: float = 0.0
-    attitude_std_rad: float = 0.0
-
-    @classmethod
-    def from_sensor_model(cls, model: SensorModel) -> NoiseLevels:
-        """Levels of a simulator :class:`~beaksense.sim.sensors.SensorModel`:
-        σ² = σ_noise² + q²/12 per gauge (q the ADC step), the IMU's σ on θu."""
-
-        def std(noise: float, step: float) -> float:
-            return math.sqrt(noise * noise + step * step / 12.0)
-
-        g1, g2 = model.gauge1, model.gauge2
-        return cls(
-            std(g1.noise_std_nm, g1.adc_step_nm),
-            std(g2.noise_std_nm, g2.adc_step_nm),
-            model.imu_noise_std_rad,
-        )
-
-    def scaled(self, factor: float) -> NoiseLevels:
-        """The gauge levels times ``factor`` (same strain noise on another section)."""
-        return NoiseLevels(
-            self.gauge1_std_nm * factor, self.gauge2_std_nm * factor, self.attitude_std_rad
-        )
-
-
-def scaled_sensor_model(model: SensorModel, factor: float) -> SensorModel:
-    """The same gauges and amplifier on another section: every gauge figure in N·m (noise,
-    ADC step, offset, full scale) times ``factor`` = (E Z)/(E Z)_ref, as a fixed strain
-    noise and range give (see :meth:`NoiseLevels.scaled`); the IMU and encoder unchanged."""
-    from dataclasses import replace
-
-    def gauge(g):
-        return replace(
-            g,
-            offset_nm=g.offset_nm * factor,
-            noise_std_nm=g.noise_std_nm * factor,
-            adc_step_nm=g.adc_step_nm * factor,
-            full_scale_nm=g.full_scale_nm * factor,
-        )
-
-    return replace(model, gauge1=gauge(model.gauge1), gauge2=gauge(model.gauge2))
-
-
-def sensor_model_from_name(spec: str) -> SensorModel:
-    """A sensor model from a preset name (``typical``, ``off``) or ``key=value`` pairs
-    separated by commas, as ``beaksense simulate --noise`` takes them.
-
-    Raises
-    ------
-    UsageError
-        An unknown preset, key or a value that is not a number or on/off.
-    """
-    options: dict[str, object] = {}
-    for part in (p.strip() for p in spec.split(",")):
-        if not part:
-            continue
-        if "=" not in part:
-            if part not in NOISE_PRESETS:
-                raise UsageError(
-                    f"--noise: {part!r} is neither a preset ({', '.join(NOISE_PRESETS)}) "
-                    "nor key=value"
-                )
-            options.update(NOISE_PRESETS[part])
-            continue
-        key, _, raw = part.partition("=")
-        raw = raw.strip().lower()
-        if raw in ("on", "true", "yes", "off", "false", "no"):
-            options[key.strip()] = raw in ("on", "true", "yes")
-            continue
-        try:
-            options[key.strip()] = float(raw)
-        except ValueError:
-            raise UsageError(f"--noise: {key.strip()}={raw!r} is not a number or on/off") from None
-    try:
-        return sensor_model_from_options(options)
-    except Exception as exc:  # SimulationError from an unknown key or a bad value
-        raise UsageError(f"--noise: {exc}") from exc
 
 
 def variance_fraction(sample_period_s: float, time_constant_s: float) -> float:
@@ -297,136 +216,6 @@ def point_variance(
         cov = np.asarray(offset_covariance_nm2, dtype=float)
         var = var + _quadratic(-(a - x2) / (F * x2), a / (F * x2), cov)
     return var
-
-
-def auto_zero_weights(cfg: SensorConfig, free_motion_s: float | None) -> NDArray[np.float64]:
-    """Weights h_k of the free-motion residues in the offsets the beaksense auto-zero has
-    learned when a grasp starts after ``free_motion_s`` of free motion (None: a long one),
-    oldest first: b = Σ h_k r_k.
-
-    The auto-zero (:class:`~beaksense.estimation.tracking.GaugeZero`) takes the k-th residue
-    with the weight w_k of :func:`~beaksense.estimation.tracking.running_weight` (a plain mean,
-    then an exponential memory of ``offset_memory_s``), so h_k = w_k Π_{m>k} (1 − w_m); the
-    residues of the last :data:`~beaksense.estimation.tracking.DELAY_SAMPLES` samples before
-    the contact never enter (the rollback to the detector's change point takes the contact's
-    own out). A long free motion is cut where the weights have fallen below 10⁻⁶ of the
-    newest. Empty with auto-zero off.
-
-    Raises
-    ------
-    UsageError
-        A free motion too short for a single residue to reach the offsets.
-    """
-    from beaksense.estimation.tracking import DELAY_SAMPLES, running_weight
-
-    est = cfg.estimator
-    if est.method != "beaksense" or est.offset_memory_s <= 0.0:
-        return np.zeros(0)
-    T = est.sample_period_s
-    w_min = T / est.offset_memory_s
-    if free_motion_s is None:
-        n = math.ceil(math.log(1e-6) / math.log1p(-w_min)) + round(1.0 / w_min)
-    else:
-        n = int(free_motion_s / T) - DELAY_SAMPLES
-        if n < 1:
-            raise UsageError(
-                f"free motion {free_motion_s:g} s: no residue reaches the auto-zero's offsets "
-                f"(at least {(DELAY_SAMPLES + 1) * T:g} s)"
-            )
-    w = np.array([running_weight(float(k), w_min) for k in range(1, n + 1)])
-    # h_k = w_k Π_{m>k} (1 − w_m): a reversed cumulative product
-    keep = np.concatenate((np.cumprod((1.0 - w)[:0:-1])[::-1], [1.0]))
-    return w * keep
-
-
-def auto_zero_offset_covariance(
-    cfg: SensorConfig, noise: NoiseLevels, free_motion_s: float | None
-) -> NDArray[np.float64]:
-    """Covariance [N²·m²] of the errors of the two offsets that the beaksense auto-zero has
-    removed when a grasp starts after ``free_motion_s`` of free motion (None: a long one);
-    zeros with auto-zero off.
-
-    The auto-zero averages the residues of the *open-loop* free-motion model,
-    r = Γ − Γ^p (:class:`~beaksense.estimation.observer.FreeMotionObserver`), with the
-    weights h of :func:`auto_zero_weights`. Beside the gauges' own white noise (Σ h² σ_i²
-    per gauge) r holds the model's response to the noise of its input angle θt = θm + θl:
-    the IMU's white noise (``noise.attitude_std_rad``) drives the model — a rigid servo's
-    hub acceleration, read through a filter of ``observer_filter_rad_s``, the beam's first
-    mode, a compliant servo's hub — and that response is common to both gauges (in the
-    ratio of their inertial moments) and coloured: the lightly damped mode keeps it for
-    1/(ζ ω1), so its average over the free motion does not fall as 1/n. With the model's
-    discrete system (Φ, Γ, C, D) of :func:`~beaksense.estimation.observer.observer_design`
-    and e_k = C x_k + D u_k, x_{k+1} = Φ x_k + Γ u_k driven by the angle noise u, the error
-    Σ h_k e_k = Σ_j c_j u_j has the coefficients c_j = h_j D + z_j Γ,
-    z_{j−1} = h_j C + z_j Φ (z_{n−1} = 0), and the covariance σ_u² Σ c_j c_jᵀ.
-
-    The encoder's quantisation is left out: along a given move it is a fixed sequence, an
-    error of the grasp (a bias), not a noise that a repeated reading redraws.
-    """
-    h = auto_zero_weights(cfg, free_motion_s)
-    cov = np.zeros((2, 2))
-    if h.size == 0:
-        return cov
-    h2 = float(np.sum(h * h))
-    cov[0, 0] = noise.gauge1_std_nm**2 * h2
-    cov[1, 1] = noise.gauge2_std_nm**2 * h2
-    si = noise.attitude_std_rad
-    if si > 0.0:
-        from beaksense.estimation.observer import observer_design
-
-        d = observer_design(cfg)
-        phi, C = np.array(d.phi), np.array(d.c)
-        gam, dd = np.array(d.gamma), np.array(d.d)
-        g = (gam[:, 0] + gam[:, 2]) * si  # the IMU's noise enters θt and θl alike
-        du = (dd[:, 0] + dd[:, 2]) * si
-        z = np.zeros_like(C)
-        acc = np.zeros((2, 2))
-        for hj in h[::-1].tolist():
-            c = hj * du + z @ g
-            acc += np.outer(c, c)
-            z = hj * C + z @ phi
-        cov += acc
-    return cov
-
-
-def auto_zero_residue_std(
-    cfg: SensorConfig, noise: NoiseLevels, tolerance: float = 1e-9
-) -> tuple[float, float]:
-    """Per-sample 1σ [N·m] of the open-loop residues the auto-zero averages, per gauge: the
-    gauges' noise and, in quadrature, the free-motion model's steady response to the IMU's
-    noise, Σ_k G_k G_kᵀ σ_θ² over its Markov parameters (G_0 = D, G_k = C Φ^{k−1} Γ of
-    :func:`~beaksense.estimation.observer.observer_design`), summed until a term adds less
-    than ``tolerance`` of the total."""
-    v = np.array([noise.gauge1_std_nm**2, noise.gauge2_std_nm**2])
-    si = noise.attitude_std_rad
-    if si > 0.0:
-        from beaksense.estimation.observer import observer_design
-
-        d = observer_design(cfg)
-        phi, C = np.array(d.phi), np.array(d.c)
-        x = (np.array(d.gamma)[:, 0] + np.array(d.gamma)[:, 2]) * si
-        du = (np.array(d.d)[:, 0] + np.array(d.d)[:, 2]) * si
-        acc = du * du
-        for _ in range(1_000_000):
-            term = C @ x
-            acc = acc + term * term
-            x = phi @ x
-            if float(np.max(term * term)) <= tolerance * float(np.max(acc)) and float(
-                np.max(np.abs(x))
-            ) * float(np.max(np.abs(C))) <= 1e-3 * math.sqrt(float(np.max(acc))):
-                break
-        v = v + acc
-    return math.sqrt(v[0]), math.sqrt(v[1])
-
-
-def auto_zero_offset_std(
-    cfg: SensorConfig, noise: NoiseLevels, free_motion_s: float | None
-) -> tuple[float, float]:
-    """1σ of the offsets the beaksense auto-zero has removed after ``free_motion_s`` of
-    free motion (None: a long one), per gauge [N·m]; (0, 0) with auto-zero off: the
-    diagonal of :func:`auto_zero_offset_covariance` (its correlation left out)."""
-    cov = auto_zero_offset_covariance(cfg, noise, free_motion_s)
-    return math.sqrt(cov[0, 0]), math.sqrt(cov[1, 1])
 
 
 def predicted_errors(
@@ -636,77 +425,6 @@ def reported_errors(
     ]
     out = np.array(pairs, dtype=float).reshape(*sx.shape, 2)
     return out[..., 0], out[..., 1]
-
-
-def predicted_bias(
-    cfg: SensorConfig,
-    points_m: ArrayLike,
-    forces_n: ArrayLike,
-    *,
-    method: str | None = None,
-    attitude_rad: float = 0.0,
-) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-    """The estimator's systematic error from its statics at held contacts: (δx_c [m],
-    δF [N]), estimate minus truth, noise-free and settled.
-
-    The truth is the exact large-deflection statics (:mod:`beaksense.model.elastica`: the
-    frictionless contact's arc length a, its normal force F, the beam's own weight at the
-    clamp's attitude ``attitude_rad``). Its gauge moments go through the estimator's own
-    linear kernel — eqs. 10–12 of :class:`~beaksense.estimation.contact.ContactEstimator`
-    (``paper``) or the tracker's (:class:`~beaksense.estimation.tracking.ContactTracker`,
-    its clamp attitude with the servo's compliance) — which the beaksense method keeps with
-    ``statics = "linear"``, and with ``"auto"`` inside its validity region (taken here
-    as the linear estimate within ``BOUNDARY_MARGIN`` of 1 mm and 1 % of the exact one,
-    the rule the region is built by). With ``"elastica"`` the estimator inverts the exact
-    statics itself: no bias (up to its table's interpolation). Cases the exact statics
-    cannot hold (a load beyond its branch) are nan.
-    """
-    from beaksense.estimation.large_deflection import (
-        BOUNDARY_MARGIN,
-        FORCE_TOLERANCE,
-        POINT_TOLERANCE_M,
-    )
-    from beaksense.model.elastica import ElasticaBeam
-
-    method = method or cfg.estimator.method
-    a, F = np.broadcast_arrays(np.asarray(points_m, dtype=float), np.asarray(forces_n, dtype=float))
-    statics = "linear" if method == "paper" else cfg.estimator.statics
-    if statics == "elastica":
-        return np.zeros(a.shape), np.zeros(a.shape)
-    sol = ElasticaBeam.from_config(cfg).solve(a, F, attitude_rad, strict=False)
-    ok = sol.residual_rad < 1e-9
-    g1 = np.where(ok, sol.gamma1_nm, 0.0)
-    g2 = np.where(ok, sol.gamma2_nm, 0.0)
-    if method == "paper":
-        from beaksense.estimation.contact import ContactEstimator
-
-        x, f, _ = ContactEstimator.from_config(cfg).evaluate_arrays(
-            g1, g2, np.full(a.shape, attitude_rad)
-        )
-    else:
-        from beaksense.estimation.tracking import MIN_FIT_SAMPLES, ContactTracker, TrackerSettings
-
-        tracker = ContactTracker(TrackerSettings.from_config(cfg))
-        c = cfg.estimator.servo_compliance_rad_per_nm
-        xs, fs = [], []
-        for m1, m2 in zip(g1.ravel().tolist(), g2.ravel().tolist(), strict=True):
-            tracker.start()
-            theta_u = attitude_rad - c * m1  # measured, so that the clamp is at the attitude
-            for _ in range(MIN_FIT_SAMPLES):
-                out = tracker.step(m1, m2, theta_u, 1e-4)
-            xs.append(out[0])
-            fs.append(tracker.mean_force_n)
-        x = np.array(xs).reshape(a.shape)
-        f = np.array(fs).reshape(a.shape)
-    bx = np.where(ok, x - a, math.nan)
-    bf = np.where(ok, f - F, math.nan)
-    if statics == "auto":  # the elastica beyond the linear estimate's validity region
-        linear = (np.abs(bx) <= BOUNDARY_MARGIN * POINT_TOLERANCE_M) & (
-            np.abs(bf) <= BOUNDARY_MARGIN * FORCE_TOLERANCE * F
-        )
-        bx = np.where(linear | ~ok, bx, 0.0)
-        bf = np.where(linear | ~ok, bf, 0.0)
-    return bx, bf
 
 
 def _quadratic(u: ArrayLike, v: ArrayLike, cov: NDArray[np.float64]) -> NDArray[np.float64]:
