@@ -2,7 +2,9 @@
 
 Each ``run_*`` function returns a typed result (:mod:`beaksense.report.results`), and the
 time series the figures need where it has them. The run plan is :class:`RunPlan` plus the
-module constants (contact points, pushes, holds, the sensor model :data:`NOISE`).
+constants of :mod:`beaksense.report.plan` (contact points, pushes, holds, the sensor model
+:data:`NOISE`); the experiment-like grasps and the sensitivity study are in
+:mod:`beaksense.report.grasps`. All are importable from here.
 
 * **Table I / Fig. 2** (:func:`run_table1`) — noise-free 120-element FE beak, rigid servo,
   horizontal, push 3° past first contact (statics: F ≈ 3 EI Δθ / x_c²), x_c = 90…270 mm in
@@ -26,10 +28,8 @@ from __future__ import annotations
 
 import math
 import platform
-from collections.abc import Sequence
 from dataclasses import asdict, dataclass
 from pathlib import Path
-from typing import Any, NamedTuple
 
 import numpy as np
 
@@ -47,29 +47,44 @@ from beaksense.report.analysis import (
     DWELL_S,
     F_ZONE_N,
     X_ZONE_M,
-    ConvergenceDelays,
-    convergence_delays,
     detection_delay_s,
     k0_estimates,
 )
+from beaksense.report.grasps import grasp_record, run_experiments, run_sensitivity
+from beaksense.report.plan import (
+    EXPERIMENT_PUSH_DEG,
+    FIG4_HOLD_S,
+    FIG4_POINT_M,
+    FIG4_STEP_DEG,
+    FIG4_STEP_S,
+    FIG5_POINT_M,
+    FIG6_POINTS_M,
+    FIGURE_SEED,
+    FREE_MOTION_AMPLITUDE_DEG,
+    FREQUENCY_CURVE_POINTS,
+    FREQUENCY_LAMBDA_RANGE,
+    NOISE,
+    NOISE_WINDOW_S,
+    SENSITIVITY_OFFSETS_NM,
+    TABLE1_POINTS_M,
+    TABLE1_PUSH_DEG,
+    TABLE2_POINTS_M,
+    THRESHOLD_NM,
+    ExperimentNoise,
+    GraspRun,
+    RunPlan,
+    experiment_sensors,
+    sim_params,
+)
 from beaksense.report.progress import ProgressBar
-from beaksense.report.records import Stats
 from beaksense.report.results import (
-    ExperimentsResult,
     Fig4Hold,
     Fig4Result,
-    Fig6Row,
     FreeMotionRun,
     FrequencyResult,
-    GraspRecord,
     Meta,
     NoiseResult,
     PaperTable1Values,
-    PaperTable2Values,
-    PointSummary,
-    SeedSummary,
-    SensitivityLevel,
-    SensitivityResult,
     Table1Result,
     Table1Row,
     ThresholdResult,
@@ -81,178 +96,8 @@ from beaksense.sim.scenarios import (
     simulate_free_motion,
     simulate_grasp,
 )
-from beaksense.sim.sensors import GaugeModel, SensorModel
-from beaksense.sim.servo import QuinticSegment, ServoParams, Trajectory
-from beaksense.sim.simulator import BeakModel, SimulationParams
-
-#: Table I contact points [m]: the paper's 90…270 mm in 30 mm steps, its 290 mm column
-#: and the 300 mm of its text.
-TABLE1_POINTS_M: tuple[float, ...] = (0.09, 0.12, 0.15, 0.18, 0.21, 0.24, 0.27, 0.29, 0.30)
-#: Table II contact points [m].
-TABLE2_POINTS_M: tuple[float, ...] = tuple(x / 1e3 for x in paper.TABLE2_X_MM)
-#: Push past first contact for Table I (rigid servo; statics: F ≈ 3 EI Δθ / x_c²) [°].
-TABLE1_PUSH_DEG = 3.0
-#: Push past first contact in the experiments (paper V) [°].
-EXPERIMENT_PUSH_DEG = paper.HEADLINES["push_deg"]
-#: Impact threshold of every run, the paper's γ [N·m].
-THRESHOLD_NM = paper.HEADLINES["threshold_nm"]
-#: Fig. 4 contact point [m].
-FIG4_POINT_M = 0.24
-#: Fig. 6 contact points [m] (four of Table II's, spread over the grasp zone).
-FIG6_POINTS_M: tuple[float, ...] = (0.14, 0.20, 0.24, 0.28)
-#: Fig. 5 contact point [m].
-FIG5_POINT_M = 0.24
-#: The noise seed whose Fig. 5 and Fig. 6 runs are kept for the figures.
-FIGURE_SEED = 0
-#: Motor step between the positions of Fig. 4 [°].
-FIG4_STEP_DEG = 1.0
-#: Hold time per motor position in Fig. 4 [s].
-FIG4_HOLD_S = 1.5
-#: Duration of each motor step in Fig. 4 [s].
-FIG4_STEP_S = 0.3
-#: λ = x_c / L range of the paper's frequency statement.
-FREQUENCY_LAMBDA_RANGE: tuple[float, float] = (0.3, 1.0)
-#: Number of λ samples of the ω1 curve of the frequency figure.
-FREQUENCY_CURVE_POINTS = 120
-#: Amplitude of the free motions of the threshold check [°].
-FREE_MOTION_AMPLITUDE_DEG = 25.0
-#: The last part of a hold over which the filtered noise is measured [s].
-NOISE_WINDOW_S = 1.0
-#: Offset levels of the sensitivity study [N·m] (full run only).
-SENSITIVITY_OFFSETS_NM: tuple[float, ...] = (0.0, 1e-4, 3e-4, 1e-3)
-
-
-@dataclass(frozen=True)
-class ExperimentNoise:
-    """The experiment-like sensor model (gauge values in N·m).
-
-    The paper gives no noise figure for its gauges; these are our assumption (the report's
-    sensor-model section): an INA125-class amplifier, a 12-bit ADC over the full scale,
-    calibration residual offsets of about one ADC step, the prototype's encoder and a small
-    IMU. ``encoder_quantisation`` is 1.0 (on) or 0.0, a number as in ``metrics.json``.
-    """
-
-    gauge_noise_std_nm: float = 5e-4
-    gauge_offset_std_nm: float = 1e-4
-    gauge_adc_step_nm: float = 1e-4
-    gauge_full_scale_nm: float = 0.2
-    imu_noise_std_deg: float = 0.05
-    encoder_quantisation: float = 1.0
-
-
-#: The experiment-like sensor model of every noisy run.
-NOISE = ExperimentNoise()
-
-
-@dataclass(frozen=True)
-class RunPlan:
-    """What a run computes; ``quick`` shrinks the sweeps, never the model.
-
-    Attributes
-    ----------
-    quick : bool
-    n_elements : int
-        FE elements (120 in both runs, as the paper's Adams model).
-    seeds : int
-        Noise seeds of the experiment-like grasps.
-    fig4_steps : int
-        Motor positions (1°, 2°, …) in Fig. 4.
-    free_rates_rad_s, free_attitudes_deg : tuple
-        Free motions used to check the 0.01 N·m threshold against the paper's rule.
-    sensitivity_seeds : int
-        Seeds per offset level of the sensitivity study (0 = skipped).
-    """
-
-    quick: bool
-    n_elements: int = 120
-    seeds: int = 20
-    fig4_steps: int = 5
-    free_rates_rad_s: tuple[float, ...] = (0.5, 1.0, 2.0)
-    free_attitudes_deg: tuple[float, ...] = (0.0, -30.0, 30.0)
-    sensitivity_seeds: int = 5
-
-    @classmethod
-    def make(cls, quick: bool) -> RunPlan:
-        """The full plan, or the quick one (fewer seeds, steps, free motions; no sweep)."""
-        if not quick:
-            return cls(quick=False)
-        return cls(
-            quick=True,
-            seeds=3,
-            fig4_steps=3,
-            free_rates_rad_s=(1.0, 2.0),
-            free_attitudes_deg=(0.0,),
-            sensitivity_seeds=0,
-        )
-
-    @property
-    def n_free_motions(self) -> int:
-        """Free motions of the threshold check (opening and closing at each rate, attitude)."""
-        return 2 * len(self.free_rates_rad_s) * len(self.free_attitudes_deg)
-
-    def n_simulations(self) -> int:
-        """Number of FE runs (for the progress bar)."""
-        n = len(TABLE1_POINTS_M) + 1 + self.n_free_motions
-        n += self.seeds * len(TABLE2_POINTS_M)
-        n += self.sensitivity_seeds * len(TABLE2_POINTS_M) * len(SENSITIVITY_OFFSETS_NM)
-        return n
-
-
-class GraspRun(NamedTuple):
-    """A simulated grasp and the pipeline's run on it (kept for the figures)."""
-
-    sim: SimulationResult
-    result: PipelineResult
-
-
-# --------------------------------------------------------------------------- helpers
-def _sim_params(
-    n_elements: int, rigid: bool, sensors: SensorModel | None = None
-) -> SimulationParams:
-    return SimulationParams(
-        n_elements=n_elements,
-        servo=ServoParams(rigid=rigid),
-        sensors=sensors if sensors is not None else SensorModel(),
-    )
-
-
-def experiment_sensors(seed: int, offset_std_nm: float | None = None) -> SensorModel:
-    """The experiment-like :class:`~beaksense.sim.sensors.SensorModel` of one seed.
-
-    Gauge offsets are drawn once per seed (N(0, σ_o²) per gauge, from a generator seeded
-    with ``seed``), as a calibration residual that stays for the whole grasp.
-
-    Parameters
-    ----------
-    seed : int
-        Noise seed.
-    offset_std_nm : float, optional
-        σ_o of the offsets [N·m] (default: :data:`NOISE`'s).
-    """
-    sigma_o = NOISE.gauge_offset_std_nm if offset_std_nm is None else offset_std_nm
-    rng = np.random.default_rng(10_000 + seed)
-    o1, o2 = (float(v) for v in rng.normal(0.0, 1.0, 2) * sigma_o)
-    common = {
-        "noise_std_nm": NOISE.gauge_noise_std_nm,
-        "adc_step_nm": NOISE.gauge_adc_step_nm,
-        "full_scale_nm": NOISE.gauge_full_scale_nm,
-    }
-    return SensorModel(
-        gauge1=GaugeModel(offset_nm=o1, **common),
-        gauge2=GaugeModel(offset_nm=o2, **common),
-        encoder_quantisation=bool(NOISE.encoder_quantisation),
-        imu_noise_std_rad=math.radians(NOISE.imu_noise_std_deg),
-        seed=seed,
-    )
-
-
-def _experiment_config(cfg: SensorConfig) -> SensorConfig:
-    """``cfg`` with the paper's impact threshold."""
-    return cfg.with_values(estimator__impact_threshold_nm=THRESHOLD_NM)
-
-
-def _max_abs(values: Sequence[float]) -> float | None:
-    return max(abs(v) for v in values) if values else None
+from beaksense.sim.servo import QuinticSegment, Trajectory
+from beaksense.sim.simulator import BeakModel
 
 
 # --------------------------------------------------------------------------- Table I
@@ -309,7 +154,7 @@ def _table1_row(cfg: SensorConfig, model: BeakModel, x_c: float, push: float) ->
 
 def run_table1(cfg: SensorConfig, plan: RunPlan, progress: ProgressBar) -> Table1Result:
     """Table I and Fig. 2: noise-free, rigid servo, 3° push, both estimators."""
-    model = BeakModel(cfg, _sim_params(plan.n_elements, rigid=True))
+    model = BeakModel(cfg, sim_params(plan.n_elements, rigid=True))
     push = math.radians(TABLE1_PUSH_DEG)
     rows = []
     for x_c in TABLE1_POINTS_M:
@@ -398,7 +243,7 @@ def run_fig4(
 ) -> tuple[Fig4Result, Fig4Series]:
     """Fig. 4: x_c = 240 mm, the motor steps 1°…N° past contact; estimates per hold."""
     progress.step("Fig. 4 motor steps")
-    model = BeakModel(cfg, _sim_params(plan.n_elements, rigid=True))
+    model = BeakModel(cfg, sim_params(plan.n_elements, rigid=True))
     man, traj, duration = _staircase(plan.fig4_steps)
     sim = simulate_grasp(
         cfg,
@@ -496,9 +341,7 @@ def run_threshold(cfg: SensorConfig, plan: RunPlan, progress: ProgressBar) -> Th
             for k, (a, b) in enumerate(((amplitude, 0.0), (0.0, amplitude))):
                 progress.step("threshold check")
                 seed = 500 + 100 * i + 10 * j + k
-                model = BeakModel(
-                    cfg, _sim_params(plan.n_elements, False, experiment_sensors(seed))
-                )
+                model = BeakModel(cfg, sim_params(plan.n_elements, False, experiment_sensors(seed)))
                 sim = simulate_free_motion(
                     cfg, a, b, peak_rate_rad_s=rate, theta_l_rad=math.radians(att), model=model
                 )
@@ -521,244 +364,6 @@ def run_threshold(cfg: SensorConfig, plan: RunPlan, progress: ProgressBar) -> Th
         ),
         runs_detail=peaks,
     )
-
-
-# --------------------------------------------------------------------------- experiments
-def grasp_record(cfg: SensorConfig, sim: SimulationResult, res: PipelineResult) -> GraspRecord:
-    """One experiment-like grasp: detection, settled estimate, errors, delays.
-
-    The grasp's event is the first one detected at or after the true first contact (one
-    sample of slack); an earlier event is a false alarm.
-    """
-    x_c = sim.contact_point_m
-    f_true = sim.final_force_n
-    first = sim.first_contact_index
-    base = {
-        "x_mm": 1e3 * x_c,
-        "f_true_n": f_true,
-        "n_events": len(res.events),
-        "false_alarm": any(e.impact_index < first - 1 for e in res.events),
-    }
-    ev = next((e for e in res.events if e.impact_index >= first - 1), None)
-    if ev is None:
-        return GraspRecord(**base, detected=False, valid=False)
-    delay = detection_delay_s(ev, sim.first_contact_time_s)
-    estimate = {}
-    if ev.valid:
-        estimate = {
-            "x_est_mm": 1e3 * ev.contact_point_m,
-            "f_est_n": ev.force_n,
-            "x_err_mm": 1e3 * (ev.contact_point_m - x_c),
-            "f_err_n": ev.force_n - f_true,
-            "f_err_pct": 100 * (ev.force_n / f_true - 1),
-            "n_valid_estimates": ev.n_valid_estimates,
-        }
-    deflection = sim.recording.extras["true_tip_deflection_m"]
-    return GraspRecord(
-        **base,
-        detected=True,
-        valid=ev.valid,
-        detection_delay_ms=1e3 * delay,
-        detection_delay_samples=round(delay / cfg.estimator.sample_period_s, 6),
-        **estimate,
-        delays_s=convergence_delays(cfg, res, ev.impact_index, x_c, f_true),
-        max_tip_deflection_pct_l=100 * float(np.max(np.abs(deflection))) / cfg.length_m,
-    )
-
-
-def _seed_summary(seed: int, row: Sequence[GraspRecord]) -> SeedSummary:
-    ok = [g for g in row if g.valid]
-    xe = [abs(g.x_err_mm) for g in ok]
-    return SeedSummary(
-        seed=seed,
-        n_valid=len(ok),
-        n_detected=sum(g.detected for g in row),
-        n_false_alarms=sum(g.false_alarm for g in row),
-        max_abs_x_err_mm=max(xe) if xe else None,
-        mean_abs_x_err_mm=float(np.mean(xe)) if xe else None,
-        max_abs_f_err_n=_max_abs([g.f_err_n for g in ok]),
-        max_abs_f_err_pct=_max_abs([g.f_err_pct for g in ok]),
-    )
-
-
-def _point_summary(x_c: float, col: Sequence[GraspRecord]) -> PointSummary:
-    """One Table II contact point over the seeds (``col[0]``: the figure seed's grasp)."""
-    ok = [g for g in col if g.valid]
-    p = paper.table2_at(1e3 * x_c)
-    return PointSummary(
-        x_mm=1e3 * x_c,
-        f_true_n=col[0].f_true_n,
-        x_est_mm=Stats.of(g.x_est_mm for g in ok),
-        abs_x_err_mm=Stats.of(abs(g.x_err_mm) for g in ok),
-        f_est_n=Stats.of(g.f_est_n for g in ok),
-        abs_f_err_n=Stats.of(abs(g.f_err_n) for g in ok),
-        detection_delay_ms=Stats.of(g.detection_delay_ms for g in col),
-        max_tip_deflection_pct_l=col[0].max_tip_deflection_pct_l,
-        seed0=col[0],
-        paper=PaperTable2Values(
-            x_est_mm=p.x_est_mm,
-            x_err_mm=abs(p.x_est_mm - p.x_mm),
-            f_true_n=p.f_n,
-            f_est_n=p.f_est_n,
-            f_err_n=round(abs(p.f_est_n - p.f_n), 6),
-        ),
-    )
-
-
-def _delay_stats(key: str, delays: Sequence[ConvergenceDelays | None]) -> Stats:
-    """Statistics of one delay over grasps (a grasp without delays counts as None)."""
-    return Stats.of([None if d is None else getattr(d, key) for d in delays])
-
-
-def _fig6_rows(figure_row: Sequence[GraspRecord]) -> list[Fig6Row]:
-    """The Fig. 6 contact points of the figure seed's grasps (looked up by contact point)."""
-    rows = []
-    for x_c in FIG6_POINTS_M:
-        g = figure_row[TABLE2_POINTS_M.index(x_c)]
-        rows.append(Fig6Row(1e3 * x_c, g.f_true_n, g.delays_s))
-    return rows
-
-
-def _detection_fields(grasps: Sequence[GraspRecord]) -> dict[str, Any]:
-    """The :class:`ExperimentsResult` fields on detection, over every grasp."""
-    return {
-        "n_valid": sum([g.valid for g in grasps]),
-        "n_detected": sum([g.detected for g in grasps]),
-        "n_false_alarms": sum([g.false_alarm for g in grasps]),
-        "n_multi_event": sum([g.n_events > 1 for g in grasps]),
-        "detection_delay_ms": Stats.of([g.detection_delay_ms for g in grasps]),
-    }
-
-
-def _spread_over_seeds_fields(per_seed: Sequence[SeedSummary]) -> dict[str, Any]:
-    """The :class:`ExperimentsResult` fields spreading each seed's errors over the seeds."""
-    return {
-        "max_abs_x_err_mm": Stats.of([s.max_abs_x_err_mm for s in per_seed]),
-        "mean_abs_x_err_mm": Stats.of([s.mean_abs_x_err_mm for s in per_seed]),
-        "max_abs_f_err_n": Stats.of([s.max_abs_f_err_n for s in per_seed]),
-        "max_abs_f_err_pct": Stats.of([s.max_abs_f_err_pct for s in per_seed]),
-    }
-
-
-def _worst_fields(grasps: Sequence[GraspRecord], length_mm: float) -> dict[str, Any]:
-    """The :class:`ExperimentsResult` fields of the worst grasp (errors of valid ones)."""
-    ok = [g for g in grasps if g.valid]
-    x_err = [abs(g.x_err_mm) for g in ok]
-    return {
-        "worst_abs_x_err_mm": max(x_err),
-        "worst_abs_x_err_pct_l": 100 * max(x_err) / length_mm,
-        "worst_abs_f_err_n": max([abs(g.f_err_n) for g in ok]),
-        "worst_abs_f_err_pct": max([abs(g.f_err_pct) for g in ok]),
-        "max_tip_deflection_pct_l": max([g.max_tip_deflection_pct_l for g in grasps]),
-    }
-
-
-def _delay_fields(grasps: Sequence[GraspRecord], fig6: Sequence[Fig6Row]) -> dict[str, Any]:
-    """The :class:`ExperimentsResult` fields on convergence (Fig. 6 positions, all grasps)."""
-    delays = [g.delays_s for g in grasps]
-    return {
-        "fig6": list(fig6),
-        "fig6_delay_both_s": _delay_stats("filtered_both", [r.delays for r in fig6]),
-        "fig6_delay_x_s": _delay_stats("filtered_x", [r.delays for r in fig6]),
-        "delay_filtered_both_s": _delay_stats("filtered_both", delays),
-        "delay_filtered_x_s": _delay_stats("filtered_x", delays),
-        "delay_pipeline_both_s": _delay_stats("pipeline_both", delays),
-    }
-
-
-def _experiments_result(
-    c: SensorConfig, plan: RunPlan, grasps: list[list[GraspRecord]], stiffness_nm_rad: float
-) -> ExperimentsResult:
-    """Aggregate the grasps (``grasps[seed][point]``) into Table II and Fig. 6 metrics."""
-    per_seed = [_seed_summary(seed, row) for seed, row in enumerate(grasps)]
-    columns = [[row[i] for row in grasps] for i in range(len(TABLE2_POINTS_M))]
-    all_rows = [g for row in grasps for g in row]
-    return ExperimentsResult(
-        seeds=plan.seeds,
-        points_mm=[1e3 * x for x in TABLE2_POINTS_M],
-        push_deg=EXPERIMENT_PUSH_DEG,
-        servo_stiffness_nm_rad=stiffness_nm_rad,
-        threshold_nm=THRESHOLD_NM,
-        grasps=len(TABLE2_POINTS_M) * plan.seeds,
-        **_detection_fields(all_rows),
-        per_seed=per_seed,
-        points=[_point_summary(x, col) for x, col in zip(TABLE2_POINTS_M, columns, strict=True)],
-        **_spread_over_seeds_fields(per_seed),
-        **_worst_fields(all_rows, 1e3 * c.length_m),
-        **_delay_fields(all_rows, _fig6_rows(grasps[FIGURE_SEED])),
-        paper_mean_abs_x_err_mm=float(
-            np.mean([abs(p.x_est_mm - p.x_mm) for p in paper.TABLE2.values()])
-        ),
-    )
-
-
-def run_experiments(
-    cfg: SensorConfig, plan: RunPlan, progress: ProgressBar
-) -> tuple[ExperimentsResult, dict[float, GraspRun]]:
-    """Table II / Figs. 5–7: experiment-like grasps over seeds.
-
-    Returns
-    -------
-    result : ExperimentsResult
-    kept : dict
-        The :data:`FIGURE_SEED` runs at the Fig. 5 and Fig. 6 contact points [m].
-    """
-    c = _experiment_config(cfg)
-    push = math.radians(EXPERIMENT_PUSH_DEG)
-    figure_points = {*FIG6_POINTS_M, FIG5_POINT_M}
-    grasps: list[list[GraspRecord]] = []
-    kept: dict[float, GraspRun] = {}
-    stiffness = math.nan
-    for seed in range(plan.seeds):
-        model = BeakModel(c, _sim_params(plan.n_elements, False, experiment_sensors(seed)))
-        stiffness = model.params.servo.stiffness_nm_rad
-        row = []
-        for x_c in TABLE2_POINTS_M:
-            progress.step(f"Table II seed {seed + 1}/{plan.seeds}")
-            sim = simulate_grasp(c, x_c, push, model=model)
-            res = run_batch(c, sim.recording, threshold_nm=THRESHOLD_NM)
-            row.append(grasp_record(c, sim, res))
-            if seed == FIGURE_SEED and x_c in figure_points:
-                kept[x_c] = GraspRun(sim, res)
-        grasps.append(row)
-    return _experiments_result(c, plan, grasps, stiffness), kept
-
-
-def run_sensitivity(cfg: SensorConfig, plan: RunPlan, progress: ProgressBar) -> SensitivityResult:
-    """Max and mean |x_c error| against the gauge offset σ (white noise as :data:`NOISE`)."""
-    if plan.sensitivity_seeds == 0:
-        return SensitivityResult(skipped=True, levels=[])
-    c = _experiment_config(cfg)
-    push = math.radians(EXPERIMENT_PUSH_DEG)
-    levels = []
-    for sigma in SENSITIVITY_OFFSETS_NM:
-        max_x, mean_x, max_f = [], [], []
-        for s in range(plan.sensitivity_seeds):
-            seed = 1000 + s
-            model = BeakModel(
-                c, _sim_params(plan.n_elements, False, experiment_sensors(seed, sigma))
-            )
-            errs, ferrs = [], []
-            for x_c in TABLE2_POINTS_M:
-                progress.step(f"sensitivity {sigma:.0e} N·m")
-                sim = simulate_grasp(c, x_c, push, model=model)
-                res = run_batch(c, sim.recording, threshold_nm=THRESHOLD_NM)
-                g = grasp_record(c, sim, res)
-                if g.valid:
-                    errs.append(abs(g.x_err_mm))
-                    ferrs.append(abs(g.f_err_n))
-            max_x.append(max(errs))
-            mean_x.append(float(np.mean(errs)))
-            max_f.append(max(ferrs))
-        levels.append(
-            SensitivityLevel(
-                offset_std_nm=sigma,
-                max_abs_x_err_mm=Stats.of(max_x),
-                mean_abs_x_err_mm=Stats.of(mean_x),
-                max_abs_f_err_n=Stats.of(max_f),
-            )
-        )
-    return SensitivityResult(skipped=False, seeds=plan.sensitivity_seeds, levels=levels)
 
 
 def noise_metrics(cfg: SensorConfig, kept: dict[float, GraspRun]) -> NoiseResult:
@@ -810,11 +415,21 @@ def run_meta(cfg: SensorConfig, plan: RunPlan, out_dir: str | Path) -> Meta:
 
 __all__ = [
     "EXPERIMENT_PUSH_DEG",
+    "FIG4_HOLD_S",
     "FIG4_POINT_M",
+    "FIG4_STEP_DEG",
+    "FIG4_STEP_S",
     "FIG5_POINT_M",
     "FIG6_POINTS_M",
+    "FIGURE_SEED",
+    "FREE_MOTION_AMPLITUDE_DEG",
+    "FREQUENCY_CURVE_POINTS",
+    "FREQUENCY_LAMBDA_RANGE",
     "NOISE",
+    "NOISE_WINDOW_S",
+    "SENSITIVITY_OFFSETS_NM",
     "TABLE1_POINTS_M",
+    "TABLE1_PUSH_DEG",
     "TABLE2_POINTS_M",
     "THRESHOLD_NM",
     "ExperimentNoise",
