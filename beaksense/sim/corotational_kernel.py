@@ -1,10 +1,15 @@
 """Compiled step kernel of the co-rotational beam (scalar loops, compiled with numba).
 
 Every function here is written in the subset of Python that numba compiles (scalar loops
-over preallocated arrays). With numba installed (``pip install beaksense[fast]``) they are
-compiled on first use with ``cache=True``, so later processes load the machine code from
-the cache instead of compiling. Without numba they are plain Python (correct but slow);
-:mod:`beaksense.sim.corotational` then uses its vectorised NumPy path instead.
+over preallocated arrays): the element loop (:func:`assemble`), the Newton stop and the
+generalised-α march with the contact's active set (:func:`run_steps`). The functions they
+call are in :mod:`beaksense.sim.corotational_geometry` (element frames, centre line,
+closest point, moment) and :mod:`beaksense.sim.corotational_band` (banded Cholesky and
+solves), all importable from here. With numba installed (``pip install beaksense[fast]``)
+they are compiled on first use with ``cache=True`` (:mod:`beaksense.sim.corotational_jit`),
+so later processes load the machine code from the cache instead of compiling. Without
+numba they are plain Python (correct but slow); :mod:`beaksense.sim.corotational` then
+uses its vectorised NumPy path instead.
 
 The mechanics are documented in :mod:`beaksense.sim.corotational`; the functions mirror
 the NumPy path one to one (a test checks that both give the same run).
@@ -23,22 +28,17 @@ import math
 
 import numpy as np
 
-try:  # pragma: no cover - depends on the environment
-    import numba
+from beaksense.sim.corotational_band import BAND, band_cholesky, band_solve, band_solve_multi
+from beaksense.sim.corotational_geometry import (
+    closest_point,
+    curve_point,
+    element_frame,
+    moment_at,
+    point_gradient,
+    wrap_angle,
+)
+from beaksense.sim.corotational_jit import HAVE_NUMBA, kernel
 
-    HAVE_NUMBA = True
-
-    def _jit(func):  # type: ignore[no-untyped-def]
-        return numba.njit(cache=True, nogil=True)(func)
-
-except ImportError:  # pragma: no cover - depends on the environment
-    HAVE_NUMBA = False
-
-    def _jit(func):  # type: ignore[no-untyped-def]
-        return func
-
-
-BAND = 5  # half-bandwidth of a 3-DOF-per-node two-node element mesh
 #: Newton iterations per step with a frozen iteration matrix before it is refreshed.
 MODIFIED_ITERATIONS = 3
 #: Steps between refreshes of the iteration matrix (modified Newton).
@@ -53,17 +53,7 @@ C_S1, C_S2 = 17, 18
 N_CONSTS = 19
 
 
-@_jit
-def wrap_angle(x: float) -> float:
-    """x wrapped to (−π, π] (exact for |x| < 3π; local rotations are far smaller)."""
-    if x > math.pi:
-        return x - 2.0 * math.pi
-    if x <= -math.pi:
-        return x + 2.0 * math.pi
-    return x
-
-
-@_jit
+@kernel
 def converged_update(big, prev_big, it, tol):  # type: ignore[no-untyped-def]
     """Newton stop: the update, or the error left after it, is below ``tol``.
 
@@ -78,23 +68,7 @@ def converged_update(big, prev_big, it, tol):  # type: ignore[no-untyped-def]
     return big * rate / (1.0 - rate) <= tol
 
 
-@_jit
-def element_frame(u, e, l0):  # type: ignore[no-untyped-def]
-    """(l, c, s, θ1l, θ2l) of element e: current length, chord direction, local rotations."""
-    i = 3 * e
-    dx = u[i + 3] - u[i]
-    dy = u[i + 4] - u[i + 1]
-    length = math.sqrt(dx * dx + dy * dy)
-    inv = 1.0 / length
-    c = dx * inv
-    s = dy * inv
-    beta = math.atan2(dy, dx)
-    t1 = wrap_angle(u[i + 2] - beta)
-    t2 = wrap_angle(u[i + 5] - beta)
-    return length, c, s, t1, t2
-
-
-@_jit
+@kernel
 def assemble(u, v, n_el, l0, ea, ei, beta_r, f0, c_k, c_c, f, lt, want_matrix, scratch):  # type: ignore[no-untyped-def]
     """Internal + damping forces into f (full DOFs, overwritten); c_k K_t + c_c C into lt.
 
@@ -166,226 +140,7 @@ def assemble(u, v, n_el, l0, ea, ei, beta_r, f0, c_k, c_c, f, lt, want_matrix, s
     return energy
 
 
-@_jit
-def band_cholesky(lt, n):  # type: ignore[no-untyped-def]
-    """In-place Cholesky A = L Lᵀ of a row band matrix (half-bandwidth lt.shape[1] − 1).
-
-    The diagonal is stored inverted, lt[i, 0] = 1 / L_ii (the solves multiply instead of
-    dividing). Returns False if A is not positive definite.
-    """
-    p = lt.shape[1] - 1
-    for i in range(n):
-        k0 = max(0, i - p)
-        for j in range(k0, i + 1):
-            acc = lt[i, i - j]
-            for k in range(k0, j):
-                acc -= lt[i, i - k] * lt[j, j - k]
-            if j < i:
-                lt[i, i - j] = acc * lt[j, 0]
-            else:
-                if not acc > 0.0:
-                    return False
-                lt[i, 0] = 1.0 / math.sqrt(acc)
-    return True
-
-
-@_jit
-def band_solve(lt, n, x):  # type: ignore[no-untyped-def]
-    """x ← A⁻¹ x with the factor of :func:`band_cholesky` (in place; half-bandwidth 5)."""
-    for i in range(min(n, BAND)):
-        acc = x[i]
-        for k in range(i):
-            acc -= lt[i, i - k] * x[k]
-        x[i] = acc * lt[i, 0]
-    for i in range(BAND, n):  # the band is full: unrolled
-        x[i] = (
-            x[i]
-            - lt[i, 1] * x[i - 1]
-            - lt[i, 2] * x[i - 2]
-            - lt[i, 3] * x[i - 3]
-            - lt[i, 4] * x[i - 4]
-            - lt[i, 5] * x[i - 5]
-        ) * lt[i, 0]
-    for i in range(n - 1, BAND - 1, -1):
-        xi = x[i] * lt[i, 0]
-        x[i] = xi
-        x[i - 1] -= lt[i, 1] * xi
-        x[i - 2] -= lt[i, 2] * xi
-        x[i - 3] -= lt[i, 3] * xi
-        x[i - 4] -= lt[i, 4] * xi
-        x[i - 5] -= lt[i, 5] * xi
-    for i in range(min(n, BAND) - 1, -1, -1):
-        xi = x[i] * lt[i, 0]
-        x[i] = xi
-        for k in range(i):
-            x[k] -= lt[i, i - k] * xi
-
-
-@_jit
-def band_solve_multi(lt, n, x, zs, m):  # type: ignore[no-untyped-def]
-    """x ← A⁻¹ x and zs[c] ← A⁻¹ zs[c] for c < m (m ≤ 2), in one pass over the factor."""
-    p = lt.shape[1] - 1
-    for i in range(n):
-        acc = x[i]
-        acc0 = zs[0, i]
-        acc1 = zs[1, i]
-        for k in range(max(0, i - p), i):
-            lik = lt[i, i - k]
-            acc -= lik * x[k]
-            acc0 -= lik * zs[0, k]
-            acc1 -= lik * zs[1, k]
-        d = lt[i, 0]
-        x[i] = acc * d
-        if m > 0:
-            zs[0, i] = acc0 * d
-        if m > 1:
-            zs[1, i] = acc1 * d
-    for i in range(n - 1, -1, -1):
-        d = lt[i, 0]
-        xi = x[i] * d
-        z0 = zs[0, i] * d
-        z1 = zs[1, i] * d
-        x[i] = xi
-        if m > 0:
-            zs[0, i] = z0
-        if m > 1:
-            zs[1, i] = z1
-        for k in range(max(0, i - p), i):
-            lik = lt[i, i - k]
-            x[k] -= lik * xi
-            if m > 0:
-                zs[0, k] -= lik * z0
-            if m > 1:
-                zs[1, k] -= lik * z1
-
-
-@_jit
-def curve_point(u, e, xi, l0, out):  # type: ignore[no-untyped-def]
-    """Point, dr/dξ and d²r/dξ² of the beam's centre line in element e at ξ (into out[0:6]).
-
-    The co-rotational interpolation: r(ξ) = x_a + ξ d + w(ξ) e₂ with the chord d = x_b − x_a,
-    e₂ ⊥ d and the local Hermite deflection w = l (N₂(ξ) θ1l + N₄(ξ) θ2l).
-    """
-    length, c, s, t1, t2 = element_frame(u, e, l0)
-    i = 3 * e
-    n2 = xi - 2.0 * xi * xi + xi**3
-    n4 = -xi * xi + xi**3
-    dn2 = 1.0 - 4.0 * xi + 3.0 * xi * xi
-    dn4 = -2.0 * xi + 3.0 * xi * xi
-    w = length * (n2 * t1 + n4 * t2)
-    dw = length * (dn2 * t1 + dn4 * t2)
-    ddw = length * ((-4.0 + 6.0 * xi) * t1 + (-2.0 + 6.0 * xi) * t2)
-    dx = length * c
-    dy = length * s
-    out[0] = u[i] + xi * dx - w * s
-    out[1] = u[i + 1] + xi * dy + w * c
-    out[2] = dx - dw * s
-    out[3] = dy + dw * c
-    out[4] = -ddw * s
-    out[5] = ddw * c
-
-
-@_jit
-def point_gradient(u, e, xi, l0, nx, ny, grad):  # type: ignore[no-untyped-def]
-    """grad[0:6] = n·∂r(ξ)/∂(u of element e) for a fixed direction n (ξ held fixed)."""
-    length, c, s, t1, t2 = element_frame(u, e, l0)
-    n2 = xi - 2.0 * xi * xi + xi**3
-    n4 = -xi * xi + xi**3
-    w = length * (n2 * t1 + n4 * t2)
-    ne1 = nx * c + ny * s
-    ne2 = -nx * s + ny * c
-    # n·∂r/∂d = ξ n + (n·e2) [(w/l) e1 − (N2+N4) e2] − (w/l)(n·e1) e2
-    wl = w / length
-    gdx = xi * nx + ne2 * (wl * c + (n2 + n4) * s) + wl * ne1 * s
-    gdy = xi * ny + ne2 * (wl * s - (n2 + n4) * c) - wl * ne1 * c
-    grad[0] = nx - gdx
-    grad[1] = ny - gdy
-    grad[2] = length * n2 * ne2
-    grad[3] = gdx
-    grad[4] = gdy
-    grad[5] = length * n4 * ne2
-
-
-@_jit
-def closest_point(u, n_el, l0, px, py, start, work):  # type: ignore[no-untyped-def]
-    """(element, ξ, gap, nx, ny, possible) of the point of the centre line closest to P.
-
-    ``start`` < 0 searches every chord first; otherwise Newton starts at element
-    int(start), ξ = start − int(start) (the previous contact point).
-    The gap is (r − P)·n with n the unit normal on the opening side (+e₂); ``possible`` is
-    False when the closest point is an end of the beam with P beyond it (no contact).
-    """
-    if start < 0:
-        best = 1e300
-        e_best = 0
-        xi_best = 0.0
-        for e in range(n_el):
-            i = 3 * e
-            dx = u[i + 3] - u[i]
-            dy = u[i + 4] - u[i + 1]
-            t = ((px - u[i]) * dx + (py - u[i + 1]) * dy) / (dx * dx + dy * dy)
-            t = min(max(t, 0.0), 1.0)
-            ex = u[i] + t * dx - px
-            ey = u[i + 1] + t * dy - py
-            dist = ex * ex + ey * ey
-            if dist < best:
-                best = dist
-                e_best = e
-                xi_best = t
-        e = e_best
-        xi = xi_best
-    else:
-        e = min(int(start), n_el - 1)
-        xi = min(max(start - e, 0.0), 1.0)
-    for _ in range(30):
-        curve_point(u, e, xi, l0, work)
-        ex = work[0] - px
-        ey = work[1] - py
-        phi = ex * work[2] + ey * work[3]
-        dphi = work[2] * work[2] + work[3] * work[3] + ex * work[4] + ey * work[5]
-        step = -phi / dphi
-        xi_new = xi + step
-        if xi_new > 1.0 and e < n_el - 1:
-            e += 1
-            xi = xi_new - 1.0
-            continue
-        if xi_new < 0.0 and e > 0:
-            e -= 1
-            xi = xi_new + 1.0
-            continue
-        xi_new = min(max(xi_new, 0.0), 1.0)
-        done = abs(xi_new - xi) < 1e-14
-        xi = xi_new
-        if done:
-            break
-    curve_point(u, e, xi, l0, work)
-    tn = math.sqrt(work[2] * work[2] + work[3] * work[3])
-    tx = work[2] / tn
-    ty = work[3] / tn
-    nx = -ty
-    ny = tx
-    ex = work[0] - px
-    ey = work[1] - py
-    gap = ex * nx + ey * ny
-    along = -(ex * tx + ey * ty)  # (P − r)·t
-    possible = True
-    if (e == n_el - 1 and xi >= 1.0 and along > 1e-12 * l0) or (
-        e == 0 and xi <= 0.0 and along < -1e-12 * l0
-    ):
-        possible = False
-    return e, xi, gap, nx, ny, possible
-
-
-@_jit
-def moment_at(u, s_m, n_el, l0, ei):  # type: ignore[no-untyped-def]
-    """Bending moment Γ = EI κ [N·m] at arc length s (linear inside the element)."""
-    e = min(int(s_m / l0), n_el - 1)
-    xi = min(max(s_m / l0 - e, 0.0), 1.0)
-    _length, _c, _s, t1, t2 = element_frame(u, e, l0)
-    return ei * ((-4.0 + 6.0 * xi) * t1 + (-2.0 + 6.0 * xi) * t2) / l0
-
-
-@_jit
+@kernel
 def run_steps(  # type: ignore[no-untyped-def]
     consts,
     n_el,
@@ -735,3 +490,24 @@ def run_steps(  # type: ignore[no-untyped-def]
                     states_u[sample, i] = u[i]
                     states_v[sample, i] = v[i]
     return 0, first_contact
+
+
+__all__ = [
+    "BAND",
+    "HAVE_NUMBA",
+    "MODIFIED_ITERATIONS",
+    "N_CONSTS",
+    "REFRESH_STEPS",
+    "assemble",
+    "band_cholesky",
+    "band_solve",
+    "band_solve_multi",
+    "closest_point",
+    "converged_update",
+    "curve_point",
+    "element_frame",
+    "moment_at",
+    "point_gradient",
+    "run_steps",
+    "wrap_angle",
+]
