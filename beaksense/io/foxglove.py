@@ -6,9 +6,9 @@
 layouts ``foxglove/beaksense-layout.foxglove.json`` (the app's *Import from file*) and
 ``foxglove/beaksense-layout.json`` (the SDK's ``foxglove.layouts`` form) show the
 channels that MCAP recordings have too (all but ``/beaksense/filtered``), so that they
-open recordings as well. All channels are JSON with a JSON schema; the log time of each message is the
-host's clock when it was sent (nanoseconds since the UNIX epoch), ``t`` is the sample
-time [s]. A number that is not finite (a gap in the samples, no uncertainty yet) is sent
+open recordings as well. All channels are JSON with a JSON schema; the log time of each
+message is the host's clock when it was sent (nanoseconds since the UNIX epoch), ``t`` is
+the sample time [s]. A number that is not finite (a gap in the samples, no uncertainty yet) is sent
 as ``null``; the schemas say which fields can be.
 
 One port serves both names of the WebSocket subprotocol (:data:`SUBPROTOCOLS`):
