@@ -12,8 +12,10 @@ Runs the streaming pipeline (the beaksense method: files and live alike) over
 and counts, among the samples of held contacts (estimating), those held for a sample
 (flagged ``non_finite_input``: a jump beyond the alarm level, or moments no load gives) and,
 of those, the ones dropped because the next sample came straight back (wild), and the
-dropped ones that no load gives (inconsistent). A held sample that the next one confirms
-enters the fit late: the events are those without the rule, only it carries no estimate.
+dropped ones that no load gives (inconsistent); and, over all samples, those whose motor
+angle jumped beyond the servo's reach (``[control] max_rate_rad_s``: flagged invalid). A
+held sample that the next one confirms enters the fit late: the events are those without
+the rule, only it carries no estimate.
 Writes benchmarks/plausibility-flags.md.
 
 Usage: ``python benchmarks/plausibility_flags.py [--quick]``.
@@ -34,8 +36,9 @@ ROOT = Path(__file__).resolve().parent.parent
 OUT = Path(__file__).resolve().parent / "plausibility-flags.md"
 
 
-def count(cfg: SensorConfig, rec: Recording) -> tuple[int, int, int, int]:
-    """(estimating samples, dropped that no load gives, held, dropped) of one recording."""
+def count(cfg: SensorConfig, rec: Recording) -> tuple[int, int, int, int, int]:
+    """(estimating samples, dropped that no load gives, held, dropped, motor jumps) of one
+    recording."""
     p = StreamingPipeline(cfg)
     update = p.update
     estimating = 0
@@ -51,7 +54,13 @@ def count(cfg: SensorConfig, rec: Recording) -> tuple[int, int, int, int]:
         if int(update(*row)) == 3:
             estimating += 1
     p.finish()
-    return estimating, p.inconsistent_samples, p.contact_holds, p.contact_wild_samples
+    return (
+        estimating,
+        p.inconsistent_samples,
+        p.contact_holds,
+        p.contact_wild_samples,
+        p.conditioner.motor_jumps,
+    )
 
 
 def main() -> None:
@@ -61,10 +70,10 @@ def main() -> None:
     from beaksense.synthetic import synthetic_grasp
 
     cfg = SensorConfig()
-    rows: list[tuple[str, int, int, int, int, int]] = []
+    rows: list[tuple[str, int, int, int, int, int, int]] = []
 
     def add(name: str, runs: list[tuple[SensorConfig, Recording]]) -> None:
-        totals = np.zeros(4, dtype=int)
+        totals = np.zeros(5, dtype=int)
         for c, r in runs:
             totals += np.array(count(c, r))
         rows.append((name, len(runs), *totals.tolist()))
@@ -108,11 +117,15 @@ def main() -> None:
         "one-sample changes, or moments 5σ from any load's), of those dropped as wild (the "
         "next sample came straight back), and of the dropped ones those no load gives. A "
         "held sample the next one confirms enters the fit late: the events are those "
-        "without the rule; only that sample carries no estimate of its own.",
+        "without the rule; only that sample carries no estimate of its own. Motor jumps: "
+        "samples (of all, free or in contact) whose motor angle moved farther from the last "
+        "valid one than the servo's top speed (`[control] max_rate_rad_s`) allows, flagged "
+        "invalid.",
         "",
-        "| set | recordings | estimating samples | held | dropped (wild) | of them no load |",
-        "|---|---|---|---|---|---|",
-        *(f"| {n} | {k} | {e} | {j} | {w} | {i} |" for n, k, e, i, j, w in rows),
+        "| set | recordings | estimating samples | held | dropped (wild) | of them no load "
+        "| motor jumps |",
+        "|---|---|---|---|---|---|---|",
+        *(f"| {n} | {k} | {e} | {j} | {w} | {i} | {m} |" for n, k, e, i, j, w, m in rows),
         "",
     ]
     if not quick:

@@ -488,3 +488,81 @@ def test_live_warns_of_a_doubled_gain_once_naming_the_gauge():
         assert len(summary["warnings"]) == expected
         if expected:
             assert warned[0].startswith("warning: live: gauge 1 gain looks ")
+
+
+# --- a motor angle faster than the servo moves
+
+
+def _motor_reach_cases() -> dict[str, tuple[Recording, int]]:
+    """Recordings and the sample whose θm is made wild: in free motion, and in a grasp."""
+    grasp = _grasp()
+    free = synthetic_free_motion(CFG, noise_nm=2e-4)
+    return {"grasp": (grasp, _contact_sample(grasp)), "free motion": (free, free.t.size // 2)}
+
+
+@pytest.mark.parametrize("method", ["beaksense", "paper"])
+@pytest.mark.parametrize("case", ["grasp", "free motion"])
+def test_a_motor_angle_beyond_the_servos_reach_is_as_if_it_never_came(method, case):
+    """θm of one sample 0.3 rad off (12 × the 25 mrad the servo's 5 rad/s move in a sample):
+    flagged ``non_finite_input``, the events exactly those of the same recording with that
+    sample missing, in streaming and in blocks (any split), one event or none."""
+    cfg = _with_method(method)
+    r, i = _motor_reach_cases()[case]
+    reach = cfg.control.max_rate_rad_s * T
+    assert 10 * reach < 0.3
+    wild = _with(r, "theta_m", i, float(r.theta_m[i]) + 0.3)
+    missing = _with(r, "theta_m", i, math.nan)
+    s, ref = pl.run_streaming(cfg, wild), pl.run_streaming(cfg, missing)
+    assert s.reason[i] == Reason.NON_FINITE_INPUT
+    assert _event_json(s) == _event_json(ref)
+    assert len(ref.events) == (1 if case == "grasp" else 0)
+    for kernel in ("numpy", "auto"):
+        b = pl.run_batch(cfg, wild, kernel=kernel)
+        assert b.reason[i] == Reason.NON_FINITE_INPUT and _event_json(b) == _event_json(ref)
+    p = pl.BatchPipeline(cfg)
+    cols = (wild.t, wild.gamma1, wild.gamma2, wild.theta_m, wild.theta_l)
+    for a, z in itertools.pairwise((0, i - 1, i, i + 1, r.t.size)):
+        p.process(*(c[a:z] for c in cols))
+    assert [e.to_json() for e in p.finish()] == _event_json(ref)
+    assert _conditioner(p).motor_jumps == 1
+
+
+def _conditioner(p: pl.BatchPipeline) -> InputConditioner:
+    """The conditioner that saw the samples (the beaksense method's is its stepper's)."""
+    return getattr(p, "_stepper", p).conditioner
+
+
+def test_the_servos_reach_grows_with_the_time_since_the_last_valid_sample():
+    """The check against independent numbers: 5 rad/s and 2 counts of 2.1 mrad; a θm
+    within reach of the last valid one is valid, one count more is not, also after an
+    invalid sample (two samples of reach) and a gap in the times (the recorded time)."""
+    q = CFG.calibration.rad_per_count
+    cond = InputConditioner(T, 0.75, 5.0, q)
+    assert cond.condition(0, 0.0, 0.0, 0.0, 0.0, 0.0)[0]
+    within = 5.0 * T + 2 * q - 1e-9
+    assert cond.condition(1, T, 0.0, 0.0, within, 0.0)[0]
+    assert not cond.condition(2, 2 * T, 0.0, 0.0, within + (5.0 * T + 2 * q) + q, 0.0)[0]
+    # two samples since the last valid one (sample 1)
+    assert cond.condition(3, 3 * T, 0.0, 0.0, within + 2 * 5.0 * T + 2 * q - 1e-9, 0.0)[0]
+    # a gap of about 1 s in the recorded times: ~5 rad of reach (2 rad within it)
+    assert cond.condition(4, 1.0, 0.0, 0.0, 2.0, 0.0)[0]
+    assert cond.motor_jumps == 1
+
+
+@pytest.mark.parametrize("method", ["beaksense", "paper"])
+def test_genuine_motor_moves_at_the_servos_full_speed_are_never_flagged(method):
+    """A beak opening and closing at exactly the servo's top speed, encoder-quantised:
+    no sample flagged."""
+    cfg = _with_method(method)
+    r = synthetic_free_motion(cfg, noise_nm=2e-4)
+    v, q = cfg.control.max_rate_rad_s, cfg.calibration.rad_per_count
+    tri = np.abs(((r.t * v) % 0.4) - 0.2)  # a triangle of ±0.1 rad at v rad/s
+    theta = np.round(tri / q) * q
+    fast = dataclasses.replace(r, theta_m=theta)
+    assert np.max(np.abs(np.diff(theta))) > v * T  # quantised: above the speed per sample
+    p = pl.StreamingPipeline(cfg)
+    pl.step_samples(p, fast.t, [fast.gamma1, fast.gamma2, fast.theta_m, fast.theta_l])
+    assert p.conditioner.motor_jumps == 0
+    b = pl.BatchPipeline(cfg)
+    b.process(fast.t, fast.gamma1, fast.gamma2, fast.theta_m, fast.theta_l)
+    assert _conditioner(b).motor_jumps == 0

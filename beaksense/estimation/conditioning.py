@@ -4,7 +4,10 @@ A sample is *valid* when Γ1, Γ2 and θu = θm + θl are all finite, both momen
 the gauges' range (``[gauges] range_nm``: a reading beyond full scale is a fault, never an
 impact) and both angles θm, θl are within ±π rad (:data:`ANGLE_LIMIT_RAD`; a log in degrees
 fails this) and neither gauge is on a *flat top* (:class:`FlatTopDetector`: an amplifier
-saturating inside the ADC's range reads one value bit for bit). The pipeline never raises
+saturating inside the ADC's range reads one value bit for bit) and the motor angle θm is
+within the servo's reach of the last valid one (:meth:`InputConditioner.motor_reach_rad`:
+the servo's top speed times the time since, plus :data:`MOTOR_SLACK_COUNTS` encoder counts;
+a faster jump is a wild reading, never a motion). The pipeline never raises
 on an invalid sample: it flags it and feeds the filters and the free-motion model the last
 valid reading instead (*hold last valid*). Before the first valid sample there is nothing
 to hold; those samples give no output.
@@ -48,6 +51,11 @@ FLAT_TOP_SAMPLES = 8
 #: clipped one stays flat while the other still moves); a stalled source, or noise-free
 #: data at rest (whose two gauges settle within a few samples of each other), does not.
 FLAT_TOP_OTHER_CHANGES = math.ceil((FLAT_TOP_SAMPLES - 1) / 2)
+
+#: Encoder counts a valid θm may move beyond the servo's top speed since the last valid
+#: one: one for the quantisation of the two readings (each within a count of the true
+#: angle, on the same side), one of jitter of the encoder's edge.
+MOTOR_SLACK_COUNTS = 2.0
 
 
 class _GaugeRun:
@@ -282,6 +290,11 @@ class InputConditioner:
     range_nm : float
         Full scale of the gauges [N·m]: a reading with |Γ| ≥ range_nm is invalid (a
         saturated ADC reads its full scale).
+    max_rate_rad_s : float
+        The servo's top speed [rad/s] (``[control] max_rate_rad_s``): a θm farther from the
+        last valid one than the servo can move in the time since is invalid (∞: no check).
+    rad_per_count : float
+        The encoder's step [rad]; :data:`MOTOR_SLACK_COUNTS` of them are allowed on top.
 
     Attributes
     ----------
@@ -290,15 +303,51 @@ class InputConditioner:
     flat_spans : list of [int, int]
         First and last stream index of each run of flat-top samples not yet passed by
         :meth:`flat_top_between`.
+    motor_jumps : int
+        Samples invalid for a θm beyond the servo's reach.
     """
 
-    __slots__ = ("flat_spans", "flat_top", "held", "range_nm", "sample_period_s", "t_last")
+    __slots__ = (
+        "flat_spans",
+        "flat_top",
+        "held",
+        "max_rate_rad_s",
+        "motor_jumps",
+        "motor_ref",
+        "motor_slack_rad",
+        "range_nm",
+        "sample_period_s",
+        "t_last",
+    )
 
-    def __init__(self, sample_period_s: float, range_nm: float = math.inf) -> None:
+    def __init__(
+        self,
+        sample_period_s: float,
+        range_nm: float = math.inf,
+        max_rate_rad_s: float = math.inf,
+        rad_per_count: float = 0.0,
+    ) -> None:
         self.sample_period_s = float(sample_period_s)
         self.range_nm = float(range_nm)
+        self.max_rate_rad_s = float(max_rate_rad_s)
+        self.motor_slack_rad = MOTOR_SLACK_COUNTS * float(rad_per_count)
         self.flat_top = FlatTopDetector()
         self.reset()
+
+    def motor_reach_rad(self, index: int, t_s: float) -> float:
+        """How far θm may be from the last valid sample's at sample ``index``, time ``t_s``
+        [rad]: the servo's top speed times the time since (the longer of the samples'
+        count times T and the recorded times' difference: a gap in a live stream that was
+        not filled sample for sample), plus :data:`MOTOR_SLACK_COUNTS` counts (∞ before a
+        valid sample)."""
+        ref = self.motor_ref
+        if ref is None:
+            return math.inf
+        elapsed = (index - ref[1]) * self.sample_period_s
+        dt = t_s - ref[2]
+        if dt > elapsed:  # (False for a NaN time)
+            elapsed = dt
+        return self.max_rate_rad_s * elapsed + self.motor_slack_rad
 
     def reset(self) -> None:
         """Forget the held reading, the last time and the flat-top state."""
@@ -306,6 +355,8 @@ class InputConditioner:
         self.flat_spans: list[list[int]] = []
         self.held: tuple[float, float, float, float] | None = None
         self.t_last = -math.inf
+        self.motor_ref: tuple[float, int, float] | None = None  # θm, index, raw t: last valid
+        self.motor_jumps = 0
 
     def condition(
         self,
@@ -335,8 +386,15 @@ class InputConditioner:
             and -ANGLE_LIMIT_RAD <= theta_m_rad <= ANGLE_LIMIT_RAD
             and -ANGLE_LIMIT_RAD <= theta_l_rad <= ANGLE_LIMIT_RAD
         )  # comparisons are False for NaN: a finite, in-range check without calls
+        if ok and self.motor_ref is not None:
+            d = theta_m_rad - self.motor_ref[0]
+            reach = self.motor_reach_rad(index, t_s)
+            if d > reach or -d > reach:  # faster than the servo moves: a wild reading
+                ok = False
+                self.motor_jumps += 1
         if ok:
             self.held = (gamma1_nm, gamma2_nm, theta_m_rad, theta_l_rad)
+            self.motor_ref = (theta_m_rad, index, t_s)
         else:
             held = self.held
             if held is None:  # nothing valid yet: nothing to use, time not consumed
@@ -373,6 +431,7 @@ class InputConditioner:
         if flat.any():
             self._note_flat_spans(start_index, flat)
             ok &= ~flat
+        self._check_motor(start_index, t, tm, ok)
         if ok.all():
             first = 0
             self.held = (
@@ -391,6 +450,71 @@ class InputConditioner:
                 self.held = (float(g1[j]), float(g2[j]), float(tm[j]), float(tl[j]))
         t = self._repair_times(start_index, t, first)
         return ConditionedBlock(ok, first, t, g1, g2, tm, tl)
+
+    def _check_motor(
+        self,
+        start_index: int,
+        t: NDArray[np.float64],
+        tm: NDArray[np.float64],
+        ok: NDArray[np.bool_],
+    ) -> None:
+        """The servo's reach over a block (:meth:`motor_reach_rad`, the rule of
+        :meth:`condition`): clears ``ok`` where θm jumps beyond it, and carries the last
+        valid sample on. Each sample is judged against the last valid one before it: in
+        runs up to the next jump at once, then one sample at a time until one is back
+        within reach of the last valid one."""
+        n = tm.size
+        rate, slack, T = self.max_rate_rad_s, self.motor_slack_rad, self.sample_period_s
+        pos = 0
+        idx = np.arange(n)
+        while pos < n:
+            ref = self.motor_ref
+            if ref is None or not rate < math.inf:  # no reference yet, or no check
+                valid = np.flatnonzero(ok[pos:])
+                if ref is None and valid.size:  # the first valid sample is the reference
+                    j = pos + int(valid[0])
+                    self.motor_ref = (float(tm[j]), start_index + j, float(t[j]))
+                    pos = j + 1
+                    continue
+                break
+            # each sample of [pos, n) against the last valid one before it (the carried
+            # reference before the first): right up to the first jump
+            prev = np.where(ok[pos:], idx[pos:], -1)
+            np.maximum.accumulate(prev, out=prev)
+            prev = np.concatenate(([-1], prev[:-1]))
+            has = prev >= 0
+            j0 = np.maximum(prev, 0)
+            ref_theta = np.where(has, tm[j0], ref[0])
+            ref_index = np.where(has, start_index + j0, ref[1])
+            ref_t = np.where(has, t[j0], ref[2])
+            elapsed = (start_index + idx[pos:] - ref_index) * T
+            with np.errstate(invalid="ignore"):
+                elapsed = np.where(t[pos:] - ref_t > elapsed, t[pos:] - ref_t, elapsed)
+                jump = np.abs(tm[pos:] - ref_theta) > rate * elapsed + slack
+            jump &= ok[pos:]
+            hits = np.flatnonzero(jump)
+            stop = pos + int(hits[0]) if hits.size else n
+            valid = np.flatnonzero(ok[pos:stop])
+            if valid.size:
+                j = pos + int(valid[-1])
+                self.motor_ref = (float(tm[j]), start_index + j, float(t[j]))
+            if stop >= n:
+                break
+            ok[stop] = False  # the jump; then one at a time until one is within reach
+            self.motor_jumps += 1
+            k = stop + 1
+            while k < n:
+                if ok[k]:
+                    d = float(tm[k]) - self.motor_ref[0]  # type: ignore[index]
+                    reach = self.motor_reach_rad(start_index + k, float(t[k]))
+                    if d > reach or -d > reach:
+                        ok[k] = False
+                        self.motor_jumps += 1
+                    else:
+                        self.motor_ref = (float(tm[k]), start_index + k, float(t[k]))
+                        break
+                k += 1
+            pos = k + 1
 
     def _note_flat_spans(self, start_index: int, flat: NDArray[np.bool_]) -> None:
         """Append the block's runs of flat-top samples to :attr:`flat_spans`."""

@@ -231,7 +231,12 @@ class _PipelineBase:
         self.settings = PipelineSettings.from_config(cfg, threshold_nm)
         self.threshold_nm = self.settings.threshold_nm
         self.estimator = ContactEstimator.from_config(cfg, gravity_compensation)
-        self.conditioner = InputConditioner(est.sample_period_s, cfg.gauges.range_nm)
+        self.conditioner = InputConditioner(
+            est.sample_period_s,
+            cfg.gauges.range_nm,
+            cfg.control.max_rate_rad_s,
+            cfg.calibration.rad_per_count,
+        )
         self.compliance = compliance_from_config(cfg)  # the object's, per contact
         self.filters = SignalFilters(
             est.cutoff_rad_s, est.attitude_filter_rad_s, est.sample_period_s
