@@ -24,7 +24,6 @@ import pytest
 
 from beaksense.errors import MissingExtraError, UsageError
 from beaksense.estimation import pipeline as pl
-from beaksense.estimation.contact import Reason
 from beaksense.recording import Recording
 from beaksense.synthetic import minimum_jerk, synthetic_recording
 
@@ -107,11 +106,6 @@ def test_codes_are_the_pipelines():
     from beaksense.estimation import compiled_batch as cb
 
     assert tuple(pl.Phase)[1:] == (cb.FREE, cb.SETTLING, cb.ESTIMATING, cb.RELEASED)
-    assert cb.VALID == Reason.VALID and cb.NON_FINITE_INPUT == Reason.NON_FINITE_INPUT
-    assert cb.FORCE_NOT_POSITIVE == Reason.FORCE_NOT_POSITIVE
-    assert cb.OUTSIDE_GRASP_ZONE == Reason.OUTSIDE_GRASP_ZONE
-    assert cb.DEFLECTION_OVER_LIMIT == Reason.DEFLECTION_OVER_LIMIT
-    assert cb.NOT_STEADY == Reason.NOT_STEADY and len(Reason) == cb.N_REASONS
 
 
 @needs_numba

@@ -194,6 +194,17 @@ class ContactEstimator:
             force[~finite] = np.nan
         return point, force, reason
 
+    def contact_moments(
+        self, gamma1_nm: float, gamma2_nm: float, theta_u_rad: float
+    ) -> tuple[float, float]:
+        """(M1, M2) [N·m]: the moments of the contact loads alone at the two gauges, Γ_c,e
+        of eq. 10 and Γ_c,e − x2 F_c,e (eq. 11), F (x_c, x_c − x2) for one load F at x_c
+        (the gauges' readings less the beam's weight; plain floats)."""
+        kei = self.gravity_per_length_n_m * math.cos(theta_u_rad)  # K·EI = ρ g cos θu
+        torque = gamma1_nm + kei * self._half_l2  # (eq. 10)
+        force = (gamma1_nm - gamma2_nm + kei * self._x2_arm) / self.x2_m  # (eq. 11)
+        return torque, torque - self.x2_m * force
+
     def evaluate(
         self,
         gamma1_nm: float,

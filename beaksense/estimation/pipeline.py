@@ -261,16 +261,21 @@ class _PipelineBase:
                     **({"method": "fixed"} if never else {}),
                 )
             )
-            # a sample of a held contact that the beam cannot produce (docs/theory.md §5.4):
-            # at the detector's alarm level from rest, h + κ
-            self.contact_check = ContactPlausibility(
-                cfg.gauges.x2_m,
-                cfg.length_m,
-                est.grasp_zone_tolerance_m,
-                est.sample_period_s,
-                RING_MEMORY_S,
-                est.impact_alarm_sigmas + est.impact_drift_sigmas,
-            )
+        # a sample of a held contact that the beam cannot produce (docs/theory.md §5.4):
+        # at the beaksense detector's alarm level from rest, h + κ
+        self.contact_check = ContactPlausibility(
+            cfg.gauges.x2_m,
+            cfg.length_m,
+            est.grasp_zone_tolerance_m,
+            est.sample_period_s,
+            RING_MEMORY_S,
+            est.impact_alarm_sigmas + est.impact_drift_sigmas,
+        )
+        # the paper method's noise floor of that check: 2 σ² of the gauges' noise, σ the
+        # configured one, else γ/6 (γ is 1.5 × the largest free-motion residue, paper IV-A,
+        # about 4σ of a calibration recording's noise: σ ≈ γ/6)
+        sigma = est.gauge_noise_std_nm or self.threshold_nm * PAPER_NOISE_PER_THRESHOLD
+        self._paper_floor = 2.0 * sigma * sigma
         self.reset()
 
     def reset(self) -> None:
@@ -287,6 +292,19 @@ class _PipelineBase:
         self.conditioner.reset()
         self.filters.start(math.nan, math.nan, math.nan, math.nan)
         self.predictor.reset(0.0)
+        self.wild_samples = 0  # one-sample jumps that came straight back (dropped)
+        self.contact_wild_samples = 0  # of those, in a held contact
+        self.inconsistent_samples = 0  # of those, no load on the beam gives
+        self.contact_holds = 0  # contact samples held for a jump or no load (wild or not)
+        # a contact sample held: (M1, M2, Γ1, Γ2, θm, θl, no load gives it)
+        self._held_contact: tuple[float, float, float, float, float, float, bool] | None = None
+        self._held_filters = (_NAN, _NAN, _NAN, _NAN)  # paper: the filters before it
+        self._held_gap = 0  # paper: invalid samples since it
+        self._last_raw = (_NAN, _NAN, _NAN, _NAN)  # Γ1, Γ2, θm, θl the fit last took
+        self._persistent = False  # a confirmed inconsistency that goes on
+        self._ring1: list[float] | None = None  # raw Γ1, Γ2 after the impact
+        self._ring2: list[float] = []
+        self._force = math.nan  # F_c,e of the previous sample while estimating (paper)
         if self.method == "beaksense":
             self.observer.reset(0.0)
             self.detector.reset()
@@ -295,18 +313,8 @@ class _PipelineBase:
             self._below = 0  # valid samples in a row with the force below release
             self._engaged = False  # the event's force has reached release_force_n
             self._warm_until = 0  # the detector arms at this sample
-            self._ring1: list[float] | None = None  # raw Γ1, Γ2 after the impact
-            self._ring2: list[float] = []
             # a free-motion sample held for its jump: (k, t, Γ1, Γ2, ν1, ν2, σ_offset)
             self._held_jump: tuple[int, float, float, float, float, float, float] | None = None
-            self.wild_samples = 0  # one-sample jumps that came straight back (dropped)
-            self.contact_wild_samples = 0  # of those, in a held contact
-            self.inconsistent_samples = 0  # of those, no load on the beam gives
-            self.contact_holds = 0  # contact samples held for a jump or no load (wild or not)
-            # a contact sample held: (M1, M2, Γ1, Γ2, θu, no load gives it)
-            self._held_contact: tuple[float, float, float, float, float, bool] | None = None
-            self._last_raw = (_NAN, _NAN)  # Γ1, Γ2 of the last sample the fit took
-            self._persistent = False  # a confirmed inconsistency that goes on
             self._fed = False  # the tracker has its first sample (a confirmed jump's next)
 
     def _impact(self, index: int, time_s: float, gamma1_nm: float, gamma2_nm: float) -> Phase:
@@ -329,6 +337,164 @@ class _PipelineBase:
         self._engaged = False
         self._light_until = index + self.light_samples
         return _ESTIMATING
+
+    def _start_paper_contact(self) -> Phase:
+        """The paper method's first estimating sample: the steady check's previous force
+        from the filters' state, and the contact plausibility check afresh."""
+        f = self.filters
+        self._force = self.estimator.evaluate(f.y1, f.y2, f.yth)[1]
+        self.contact_check.started = False
+        self._held_contact = None
+        self._persistent = False
+        self._last_raw = (_NAN, _NAN, _NAN, _NAN)
+        return _ESTIMATING
+
+    def _paper_contact(
+        self, k: int, ok: bool, t_s: float, g1: float, g2: float, tm: float, tl: float
+    ) -> Phase:
+        """One estimating sample of the paper method (both drivers): the plausibility
+        rules of a held contact (:meth:`_plausible_in_contact`), the filters, eqs. 10–12
+        with their checks and the release test. A sample the beam cannot produce is
+        invalid: the filters take the last sample the fit took instead, and it can never
+        release the contact."""
+        if ok:
+            ok = self._plausible_in_contact(g1, g2, tm, tl)
+        elif self._held_contact is not None:
+            self._held_gap += 1
+        if not ok and self._last_raw[0] == self._last_raw[0]:  # hold the last one taken
+            g1, g2, tm, tl = self._last_raw
+        y1, y2, yth, _ = self.filters.step(g1, g2, tm + tl, tl)
+        self.gamma1_filtered_nm, self.gamma2_filtered_nm, self.theta_u_filtered_rad = y1, y2, yth
+        self.residue_nm = _NAN
+        point, force, reason = self.estimator.evaluate(y1, y2, yth, self._force, ok)
+        self._force = force
+        if ok and force < self.settings.release_force_n:
+            self._close_event(k, t_s)
+            self._phase_until = k + self.settings.rearm_samples
+            self.contact_point_m = self.force_n = _NAN
+            self.reason = _NOT_ESTIMATING
+            self.phase = _RELEASED
+            return _RELEASED
+        self.contact_point_m, self.force_n, self.reason = point, force, reason
+        event = self.current_event
+        assert event is not None
+        if reason is _VALID:
+            event.settle(k, t_s, point, force)
+            event.n_valid_estimates += 1
+        else:
+            event.count_reason(reason)
+        self.phase = _ESTIMATING
+        return _ESTIMATING
+
+    def _contact_floor(self) -> float:
+        """The noise floor of the contact plausibility check [N²·m²]: 2 σ_M² (a change
+        holds two samples' noise) and, for the beaksense method, σ_b² (the offsets')."""
+        if self.method != "beaksense":
+            return self._paper_floor
+        zero = self.zero
+        noise, offset = zero.noise_std_nm, zero.offset_std_nm
+        return 2.0 * noise * noise + offset * offset
+
+    def _contact_moments(self, g1: float, g2: float, theta_u: float) -> tuple[float, float]:
+        """The moments (M1, M2) of the contact loads alone [N·m]: the tracker's (less the
+        offsets, the beam's weight and inertia) or eqs. 10–11's (the paper method)."""
+        if self.method != "beaksense":
+            return self.estimator.contact_moments(g1, g2, theta_u)
+        zero = self.zero
+        m1, m2, _ = self.tracker.moments(g1 - zero.offset1_nm, g2 - zero.offset2_nm, theta_u)
+        return m1, m2
+
+    def _add_ring(self, g1: float, g2: float) -> None:
+        """One sample of the contact-mode ring for the frequency witness (raw Γ1, Γ2)."""
+        ring = self._ring1
+        if ring is None:
+            return
+        ring.append(g1)
+        self._ring2.append(g2)
+        if len(ring) >= self.frequency.buffer_samples:
+            event = self.current_event
+            assert event is not None
+            event.witness = self.frequency.witness(ring, self._ring2)
+            self._ring1 = None
+
+    def _count_light(self, force_n: float) -> None:
+        """A valid contact sample's force towards a release: the samples in a row below
+        ``release_force_n``, and whether the event has reached it."""
+        light = force_n < self.settings.release_force_n
+        self._below = self._below + 1 if light else 0
+        if not light:
+            self._engaged = True
+
+    def _plausible_in_contact(self, g1: float, g2: float, tm: float, tl: float) -> bool:
+        """Whether a valid reading of a held contact enters the fit now
+        (:class:`~beaksense.estimation.detection.ContactPlausibility`), both methods. A
+        sample that jumps, or that no load on the beam gives, is held for a sample
+        (flagged), and the next valid one decides: back where the contact was (the held one
+        was wild: dropped, counted in ``wild_samples``, and in ``inconsistent_samples`` if no
+        load gives it), or the change goes on (the held sample enters the fit first, as it
+        would have: the tracker takes it, or the paper method's filters take it again from
+        their state before it)."""
+        check = self.contact_check
+        m1, m2 = self._contact_moments(g1, g2, tm + tl)
+        if not check.started:  # the event's first estimating sample: the reference
+            check.start(m1, m2, self._contact_floor())
+            self._add_ring(g1, g2)
+            self._last_raw = (g1, g2, tm, tl)
+            return True
+        held = self._held_contact
+        if held is not None:
+            self._held_contact = None
+            hm1, hm2, hg1, hg2, htm, htl, inconsistent = held
+            if check.comes_back(m1, m2):  # a wild reading: as if it never came
+                self.wild_samples += 1
+                self.contact_wild_samples += 1
+                self.inconsistent_samples += inconsistent
+                self._add_ring(*self._last_raw[:2])
+            else:  # the change goes on: the held sample was real, and enters the fit
+                # (an inconsistency that lasts is the beam's, a load or a motion the
+                # tracker does not model: judged again once the samples are consistent)
+                self._persistent = inconsistent
+                check.accept(hm1, hm2)
+                self._add_ring(hg1, hg2)
+                self._take_held(hg1, hg2, htm, htl)
+        else:
+            inconsistent = check.inconsistent(m1, m2)
+            if self._persistent:
+                self._persistent = inconsistent
+                inconsistent = False
+            if inconsistent or check.jump(m1, m2):
+                self._held_contact = (m1, m2, g1, g2, tm, tl, inconsistent)
+                f = self.filters
+                self._held_filters = (f.y1, f.y2, f.yth, f.yl)
+                self._held_gap = 0
+                self.contact_holds += 1
+                return False
+        check.accept(m1, m2)
+        self._add_ring(g1, g2)
+        self._last_raw = (g1, g2, tm, tl)
+        return True
+
+    def _take_held(self, g1: float, g2: float, tm: float, tl: float) -> None:
+        """A held contact sample found real: the fit takes it, late (the tracker, or the
+        paper method's filters from their state before it, then through the invalid
+        samples since, which held it)."""
+        if self.method != "beaksense":
+            f = self.filters
+            f.y1, f.y2, f.yth, f.yl = self._held_filters
+            for _ in range(1 + self._held_gap):
+                y1, y2, yth, _ = f.step(g1, g2, tm + tl, tl)
+            self._force = self.estimator.evaluate(y1, y2, yth)[1]
+            return
+        zero = self.zero
+        force = self.tracker.step(
+            g1 - zero.offset1_nm,
+            g2 - zero.offset2_nm,
+            tm + tl,
+            zero.noise_std_nm,
+            True,
+            zero.offset_std_nm,
+        )[1]
+        self._count_light(force)
 
     def _close_event(self, index: int, time_s: float) -> None:
         event = self.current_event
@@ -415,7 +581,6 @@ class StreamingPipeline(_PipelineBase):
         """Forget all state, as a new pipeline."""
         self._reset_state()
         self.index = -1
-        self._force = math.nan  # F_c,e of the previous sample while estimating
         self.residue_nm = math.nan
         self.gamma1_filtered_nm = self.gamma2_filtered_nm = math.nan
         self.theta_u_filtered_rad = math.nan
@@ -454,14 +619,13 @@ class StreamingPipeline(_PipelineBase):
         theta_u = tm + tl
         phase = self.phase
         if phase is _SETTLING and k >= self._phase_until:
-            phase = _ESTIMATING
-            # the steady check of the first estimate needs the previous sample's force
-            f = self.filters
-            self._force = self._evaluate(f.y1, f.y2, f.yth)[1]
+            phase = self._start_paper_contact()
         elif phase is _NO_DATA:
             self.filters.start(g1, g2, theta_u, tl)
             self.predictor.reset(theta_u)
             phase = _FREE
+        if phase is _ESTIMATING:
+            return self._paper_contact(k, ok, t_s, g1, g2, tm, tl)
         y1, y2, yth, ytl = self._filter(g1, g2, theta_u, tl)
         theta_model = tm + ytl  # θm + low-passed θl (IMU) for the free-motion model
         self.gamma1_filtered_nm, self.gamma2_filtered_nm, self.theta_u_filtered_rad = y1, y2, yth
@@ -479,24 +643,6 @@ class StreamingPipeline(_PipelineBase):
                 phase = _SETTLING
                 self._phase_until = k + self.settings.settle_samples
                 self.current_event = ContactEvent(impact_time_s=t_s, impact_index=k)
-        elif phase is _ESTIMATING:
-            point, force, reason = self._evaluate(y1, y2, yth, self._force, ok)
-            self._force = force
-            if ok and force < self.settings.release_force_n:
-                self._close_event(k, t_s)
-                self._phase_until = k + self.settings.rearm_samples
-                self.phase = _RELEASED
-                return _RELEASED
-            self.contact_point_m, self.force_n, self.reason = point, force, reason
-            event = self.current_event
-            assert event is not None
-            if reason is _VALID:
-                event.settle(k, t_s, point, force)
-                event.n_valid_estimates += 1
-            else:
-                event.count_reason(reason)
-            self.phase = phase
-            return phase
         if not ok:
             self.reason = _NON_FINITE_INPUT
         self.phase = phase
@@ -604,7 +750,7 @@ class StreamingPipeline(_PipelineBase):
                         self._fed = True
                         self._ring1.append(g1)  # type: ignore[union-attr]
                         self._ring2.append(g2)
-                        self._last_raw = (g1, g2)
+                        self._last_raw = (g1, g2, tm, tl)
                         m1, m2, _ = self.tracker.moments(
                             g1 - zero.offset1_nm, g2 - zero.offset2_nm, theta_u
                         )
@@ -640,9 +786,9 @@ class StreamingPipeline(_PipelineBase):
             self.compliance.add(tm, _NAN, _NAN, False)  # the motor's motion up to the impact
         elif phase is _ESTIMATING:
             if ok:  # a sample the beam cannot produce is flagged and stays out of the fit
-                ok = self._plausible_in_contact(g1, g2, theta_u)
+                ok = self._plausible_in_contact(g1, g2, tm, tl)
             elif self._ring1 is not None:  # held: the last valid reading for the witness
-                self._add_ring(*self._last_raw)
+                self._add_ring(*self._last_raw[:2])
             point, force, point_std, force_std, reason = self._track(
                 g1 - zero.offset1_nm,
                 g2 - zero.offset2_nm,
@@ -682,83 +828,11 @@ class StreamingPipeline(_PipelineBase):
         self.phase = phase
         return phase
 
-    def _count_light(self, force_n: float) -> None:
-        """A valid contact sample's force towards a release: the samples in a row below
-        ``release_force_n``, and whether the event has reached it."""
-        light = force_n < self.settings.release_force_n
-        self._below = self._below + 1 if light else 0
-        if not light:
-            self._engaged = True
 
-    def _contact_floor(self) -> float:
-        """The noise floor of the contact plausibility check [N²·m²]: 2 σ_M² (a change
-        holds two samples' noise) and σ_b² (the offsets')."""
-        zero = self.zero
-        noise, offset = zero.noise_std_nm, zero.offset_std_nm
-        return 2.0 * noise * noise + offset * offset
-
-    def _add_ring(self, g1: float, g2: float) -> None:
-        """One sample of the contact-mode ring for the frequency witness (raw Γ1, Γ2)."""
-        ring = self._ring1
-        if ring is None:
-            return
-        ring.append(g1)
-        self._ring2.append(g2)
-        if len(ring) >= self.frequency.buffer_samples:
-            event = self.current_event
-            assert event is not None
-            event.witness = self.frequency.witness(ring, self._ring2)
-            self._ring1 = None
-
-    def _plausible_in_contact(self, g1: float, g2: float, theta_u: float) -> bool:
-        """Whether a valid reading of a held contact enters the fit now
-        (:class:`~beaksense.estimation.detection.ContactPlausibility`). A sample that
-        jumps, or that no load on the beam gives, is held for a sample (flagged), and the
-        next one decides: back where the contact was (the held one was wild: dropped,
-        counted in ``wild_samples``, and in ``inconsistent_samples`` if no load gives it),
-        or the change goes on (the held sample enters the fit first, as it would have)."""
-        zero = self.zero
-        b1, b2 = zero.offset1_nm, zero.offset2_nm
-        check = self.contact_check
-        m1, m2, _ = self.tracker.moments(g1 - b1, g2 - b2, theta_u)
-        if not check.started:  # the event's first estimating sample: the reference
-            check.start(m1, m2, self._contact_floor())
-            self._add_ring(g1, g2)
-            self._last_raw = (g1, g2)
-            return True
-        held = self._held_contact
-        if held is not None:
-            self._held_contact = None
-            hm1, hm2, hg1, hg2, hth, inconsistent = held
-            if check.comes_back(m1, m2):  # a wild reading: as if it never came
-                self.wild_samples += 1
-                self.contact_wild_samples += 1
-                self.inconsistent_samples += inconsistent
-                self._add_ring(*self._last_raw)
-            else:  # the change goes on: the held sample was real, and enters the fit
-                # (an inconsistency that lasts is the beam's, a load or a motion the
-                # tracker does not model: judged again once the samples are consistent)
-                self._persistent = inconsistent
-                check.accept(hm1, hm2)
-                self._add_ring(hg1, hg2)
-                force = self._track(
-                    hg1 - b1, hg2 - b2, hth, zero.noise_std_nm, True, zero.offset_std_nm
-                )[1]
-                self._count_light(force)
-        else:
-            inconsistent = check.inconsistent(m1, m2)
-            if self._persistent:
-                self._persistent = inconsistent
-                inconsistent = False
-            if inconsistent or check.jump(m1, m2):
-                self._held_contact = (m1, m2, g1, g2, theta_u, inconsistent)
-                self.contact_holds += 1
-                return False
-        check.accept(m1, m2)
-        self._add_ring(g1, g2)
-        self._last_raw = (g1, g2)
-        return True
-
+#: Paper method: σ of the gauges' noise per unit impact threshold γ, when
+#: ``gauge_noise_std_nm`` is 0 (the contact plausibility check's floor; see
+#: ``_PipelineBase.__init__``).
+PAPER_NOISE_PER_THRESHOLD = 1.0 / 6.0
 
 #: beaksense method: the impact detector arms this long after the first sample [s]; until
 #: then the open-loop free-motion model teaches the auto-zero the gauges' offsets.
@@ -984,6 +1058,11 @@ def run_streaming(
 #: Samples the batch pipeline works on at a time (any value gives the same results).
 WORK_SAMPLES = 1 << 16
 
+#: Samples of the first run through the array kernels after a contact (the paper method's
+#: batch driver; each run without one is four times longer; any value gives the same
+#: results).
+RUN_SAMPLES = 4096
+
 #: Per-sample loops of the batch pipeline (``BatchPipeline(kernel=...)``).
 BATCH_KERNELS = ("auto", "compiled", "numpy")
 
@@ -1099,8 +1178,8 @@ class BatchPipeline(_PipelineBase):
         """Forget all state, as a new pipeline."""
         self._reset_state()
         self.index = 0  # index of the next sample
-        self._last_force = math.nan
         self._chunk = 512
+        self._run = RUN_SAMPLES  # samples of the next run through the array kernels
         if self.method == "beaksense":
             self._stepper = StreamingPipeline(self._cfg, True, self.threshold_nm)
             self.events = self._stepper.events
@@ -1189,11 +1268,11 @@ class BatchPipeline(_PipelineBase):
         )
         # the columns were allocated uninitialised: NaN where nothing is written (here, in
         # the piece, so that the memory is touched once and while it is in cache; the
-        # compiled walk writes every sample of the residue and the estimates itself)
+        # compiled walk and the contact's steps write the residue of the samples they take)
         first = cb.first
-        upto = first if self._compiled is not None else n
-        for column in (piece.residue_nm, piece.contact_point_m, piece.force_n):
-            column[:upto] = _NAN
+        piece.residue_nm[: first if self._compiled is not None else n] = _NAN
+        piece.contact_point_m[:] = _NAN
+        piece.force_n[:] = _NAN
         for column in (
             piece.gamma1_filtered_nm,
             piece.gamma2_filtered_nm,
@@ -1207,49 +1286,96 @@ class BatchPipeline(_PipelineBase):
             piece.reason[bad & (piece.phase != _ESTIMATING)] = Reason.NON_FINITE_INPUT
 
     def _process_valid(self, out: PipelineResult, cb: Any, kb: int, s: slice) -> None:
-        """Everything from the first usable sample ``s.start`` (stream index ``kb``) on."""
-        g1, g2, tm, tl = cb.gamma1[s], cb.gamma2[s], cb.theta_m[s], cb.theta_l[s]
-        ok, t = cb.ok[s], cb.t[s]
+        """Everything from the first usable sample ``s.start`` (stream index ``kb``) on:
+        the free, settling and released samples in runs through the array kernels (NumPy
+        or compiled), each run up to the next contact's first estimating sample; a
+        contact's samples one at a time (:meth:`_step_contact`, the streaming path's
+        own logic, with the plausibility rules of a held contact)."""
         if self.phase == _NO_DATA:
-            theta_u0 = float(tm[0]) + float(tl[0])
-            self.filters.start(float(g1[0]), float(g2[0]), theta_u0, float(tl[0]))
+            i = s.start
+            tl0 = float(cb.theta_l[i])
+            theta_u0 = float(cb.theta_m[i]) + tl0
+            self.filters.start(float(cb.gamma1[i]), float(cb.gamma2[i]), theta_u0, tl0)
             self.predictor.reset(theta_u0)
             self.phase = _FREE
+        pos, stop, run = s.start, s.stop, self._run
+        while pos < stop:
+            k = kb + pos - s.start
+            if self.phase == _ESTIMATING or (self.phase == _SETTLING and k >= self._phase_until):
+                pos = self._step_contact(out, cb, k, pos, stop)
+                run = RUN_SAMPLES
+            else:
+                end = min(stop, pos + run)
+                reached = self._process_run(out, cb, k, slice(pos, end))
+                run = run if reached < end else run * 4
+                pos = reached
+        self._run = run
+
+    def _step_contact(self, out: PipelineResult, cb: Any, k: int, pos: int, stop: int) -> int:
+        """A contact's samples from ``pos`` (stream index ``k``), one at a time, up to its
+        release or ``stop``; the index after the last one."""
+        if self.phase == _SETTLING:
+            self.phase = self._start_paper_contact()
+        ok, t = cb.ok, cb.t
+        g1, g2, tm, tl = cb.gamma1, cb.gamma2, cb.theta_m, cb.theta_l
+        phase, residue, reason = out.phase, out.residue_nm, out.reason
+        f1, f2, fth = out.gamma1_filtered_nm, out.gamma2_filtered_nm, out.theta_u_filtered_rad
+        xc, fc = out.contact_point_m, out.force_n
+        step = self._paper_contact
+        for i in range(pos, stop):
+            ph = step(
+                k, bool(ok[i]), float(t[i]), float(g1[i]), float(g2[i]), float(tm[i]), float(tl[i])
+            )
+            phase[i] = ph
+            reason[i] = self.reason
+            residue[i] = _NAN
+            f1[i], f2[i], fth[i] = (
+                self.gamma1_filtered_nm,
+                self.gamma2_filtered_nm,
+                self.theta_u_filtered_rad,
+            )
+            xc[i], fc[i] = self.contact_point_m, self.force_n
+            k += 1
+            if ph is _RELEASED:
+                return i + 1
+        return stop
+
+    def _process_run(self, out: PipelineResult, cb: Any, kb: int, s: slice) -> int:
+        """Free, settling and released samples from ``s.start`` (stream index ``kb``)
+        through the array kernels, up to the first estimating sample (its index) or
+        ``s.stop``; the filters are left at the state after the last sample taken."""
+        g1, g2, tm, tl = cb.gamma1[s], cb.gamma2[s], cb.theta_m[s], cb.theta_l[s]
+        ok, t = cb.ok[s], cb.t[s]
         f1, f2, fth = (
             out.gamma1_filtered_nm[s],
             out.gamma2_filtered_nm[s],
             out.theta_u_filtered_rad[s],
         )
+        f = self.filters
+        before = (f.y1, f.y2, f.yth, f.yl)
         compiled = self._compiled
         if compiled is not None:
             theta_model = np.empty(f1.size)
             self._filter_compiled(compiled, g1, g2, tm, tl, f1, f2, fth, theta_model)
-            self._walk_compiled(compiled, out, s, theta_model, g1, ok, t, kb)
-            return
-        y1, y2, yth, ytl = self.filters.filter_arrays(g1, g2, tm + tl, tl)
-        f1[:], f2[:], fth[:] = y1, y2, yth
-        theta_model = tm + ytl  # θm + low-passed θl (IMU) for the free-motion model
-        # the loads everywhere (eqs. 10, 11): the release test needs the filtered force
-        torque, force, kei = self.estimator.loads_arrays(f1, f2, fth)
-        with np.errstate(invalid="ignore"):
-            release = force < self.settings.release_force_n
-        release &= ok
-        phase, residue = out.phase[s], out.residue_nm[s]
-        free = self.predictor.block(theta_model, g1)
-        spans = self._walk_phases(phase, residue, free, ok, t, kb, release.nonzero()[0])
-        # eq. 12 and the checks, only where estimating
-        idx = (phase == _ESTIMATING).nonzero()[0]
-        if idx.size:
-            previous = force[idx - 1]  # the steady check compares with the sample before
-            if idx[0] == 0:
-                previous[0] = self._last_force
-            point, f_est, reason = self.estimator.check_arrays(
-                torque[idx], force[idx], kei[idx], previous, ok[idx]
-            )
-            out.contact_point_m[s][idx], out.force_n[s][idx] = point, f_est
-            out.reason[s][idx] = reason
-            self._settle_events(spans, idx, reason, point, f_est, t, kb)
-        self._last_force = float(force[-1])
+            taken = self._walk_compiled(compiled, out, s, theta_model, g1, ok, t, kb)
+        else:
+            y1, y2, yth, ytl = f.filter_arrays(g1, g2, tm + tl, tl)
+            f1[:], f2[:], fth[:] = y1, y2, yth
+            theta_model = tm + ytl  # θm + low-passed θl (IMU) for the free-motion model
+            free = self.predictor.block(theta_model, g1)
+            taken = self._walk_phases(out.phase[s], out.residue_nm[s], free, ok, t, kb)
+        if taken < f1.size:  # stopped at a contact: the filters' state after its last one
+            f.y1, f.y2, f.yth, f.yl = before
+            if taken:
+                part = slice(0, taken)
+                if compiled is not None:
+                    scratch = [np.empty(taken) for _ in range(4)]
+                    self._filter_compiled(
+                        compiled, g1[part], g2[part], tm[part], tl[part], *scratch
+                    )
+                else:
+                    f.filter_arrays(g1[part], g2[part], tm[part] + tl[part], tl[part])
+        return s.start + taken
 
     def _filter_compiled(
         self,
@@ -1281,105 +1407,49 @@ class BatchPipeline(_PipelineBase):
         ok: NDArray[np.bool_],
         t: NDArray[np.float64],
         kb: int,
-    ) -> None:
-        """The phase walk, the estimates and the events by the compiled loop (the rest of
-        :meth:`_process_valid`; the same phases, residues, estimates and events)."""
+    ) -> int:
+        """:meth:`_walk_phases` by the compiled loop (the same phases, residues and
+        impacts); the samples it walked."""
         p, st = self.predictor, self.settings
         phase = out.phase[s]
         m = phase.size
-        point, force = out.contact_point_m[s], out.force_n[s]
         istate = np.array(
-            [int(self.phase), self._phase_until - kb, st.settle_samples, st.rearm_samples, 0, 0],
+            [int(self.phase), self._phase_until - kb, st.settle_samples, 0, m],
             dtype=np.int64,
         )
-        fstate = np.array(
-            [p.theta0_rad, p.ug0, p.static_nm, p.z0, p.z1, p.z2, p.z3, self._last_force]
-        )
-        if self._marks.size < 3 * m + 3:  # room for every mark and span of a piece
-            self._marks = np.empty(3 * m + 3, dtype=np.int64)
-            self._stats = np.empty((m + 1, compiled.STAT_COUNTS + compiled.N_REASONS), np.int64)
-        marks, stats = self._marks, self._stats
+        fstate = np.array([p.theta0_rad, p.ug0, p.static_nm, p.z0, p.z1, p.z2, p.z3])
+        if self._marks.size < m + 1:  # room for every impact of a run
+            self._marks = np.empty(m + 1, dtype=np.int64)
+        marks = self._marks
         compiled.walk_block(
             phase,
             out.residue_nm[s],
-            point,
-            force,
-            out.reason[s],
             theta_model,
             np.cos(theta_model),
             np.ascontiguousarray(g1),
-            out.gamma1_filtered_nm[s],
-            out.gamma2_filtered_nm[s],
-            np.cos(out.theta_u_filtered_rad[s]),
             np.ascontiguousarray(ok),
             marks,
-            stats,
             istate,
             fstate,
             self._walk_coefficients(compiled),
         )
-        (p.theta0_rad, p.ug0, p.static_nm, p.z0, p.z1, p.z2, p.z3, self._last_force) = (
-            fstate.tolist()
-        )
-        # the events, from the marks; each estimating span's tally settles its event
-        spans = iter(stats[: istate[5]].tolist())
-        impact, start = compiled.IMPACT, compiled.ESTIMATING_START
-        if self.phase == _ESTIMATING:  # the span open from the previous block
-            self._settle_compiled(compiled, next(spans), t, point, force, kb)
-        for mark in marks[: istate[4]].tolist():
-            j, kind = mark >> 2, mark & 3
-            if kind == impact:
-                self.current_event = ContactEvent(impact_time_s=float(t[j]), impact_index=kb + j)
-            elif kind == start:
-                self._settle_compiled(compiled, next(spans), t, point, force, kb)
-            else:  # a release
-                self._close_event(kb + j, float(t[j]))
+        (p.theta0_rad, p.ug0, p.static_nm, p.z0, p.z1, p.z2, p.z3) = fstate.tolist()
+        for j in marks[: istate[3]].tolist():  # the impacts
+            self.current_event = ContactEvent(impact_time_s=float(t[j]), impact_index=kb + j)
         self.phase = Phase(int(istate[0]))
         self._phase_until = kb + int(istate[1])
-
-    def _settle_compiled(
-        self,
-        compiled: Any,
-        row: list[int],
-        t: NDArray[np.float64],
-        point: NDArray[np.float64],
-        force: NDArray[np.float64],
-        kb: int,
-    ) -> None:
-        """Add one estimating span's tally (a ``stats`` row) to the open event."""
-        event = self.current_event
-        assert event is not None
-        n_valid = row[compiled.STAT_VALID]
-        if n_valid:
-            i = row[compiled.STAT_LAST_VALID]
-            event.settle(kb + i, float(t[i]), float(point[i]), float(force[i]))
-            event.n_valid_estimates += n_valid
-        for code, count in enumerate(row[compiled.STAT_COUNTS + 1 :], start=1):
-            if count:
-                event.count_reason(code, count)
+        return int(istate[4])
 
     def _walk_coefficients(self, compiled: Any) -> NDArray[np.float64]:
         """The compiled walk's ``coef``: the free-motion filters and the constants of the
-        detector, the estimator and the release test (``compiled.WALK_CONSTANTS``)."""
+        impact test (``compiled.WALK_CONSTANTS``)."""
         coef = self._coef
         if coef is None:
-            p, e = self.predictor, self.estimator
+            p = self.predictor
             values = {
                 "threshold_nm": self.threshold_nm,
                 "gravity_m_s2": p.gravity_m_s2,
                 "gravity_arm_kg": p.gravity_arm_kg,
-                "gravity_per_length_n_m": e.gravity_per_length_n_m,
-                "half_l2": e._half_l2,
-                "x2_arm": e._x2_arm,
-                "x2_m": e.x2_m,
-                "three_l": 3.0 * e.length_m,
-                "tip_force": e._tip_force,
-                "tip_gravity": e._tip_gravity,
-                "deflection_limit_m": e._deflection_limit_m,
-                "zone_low_m": e._zone[0],
-                "zone_high_m": e._zone[1],
-                "steady_fraction": e.steady_fraction,
-                "release_force_n": self.settings.release_force_n,
             }
             coef = self._coef = np.array(
                 [
@@ -1400,50 +1470,38 @@ class BatchPipeline(_PipelineBase):
         ok: NDArray[np.bool_],
         t: NDArray[np.float64],
         kb: int,
-        releases: NDArray[np.intp],
-    ) -> list[tuple[ContactEvent, int, int]]:
-        """Fill the phases of a block; return the estimating spans (event, lo, hi)."""
+    ) -> int:
+        """Fill the phases of a run of free, settling and released samples, up to a
+        contact's first estimating sample; return how many it filled."""
         st = self.settings
         m = phase.size
-        spans: list[tuple[ContactEvent, int, int]] = []
         ph, pos = self.phase, 0
         while pos < m:
             if ph in (_RELEASED, _SETTLING):
                 end = max(pos, self._phase_until - kb)
                 if end >= m:
                     phase[pos:] = ph
+                    pos = m
                     break
                 phase[pos:end] = ph
                 pos = end
-                if ph == _RELEASED:
-                    ph = _FREE
-                    self.predictor.reset(float(free.theta[pos]))
-                else:
-                    ph = _ESTIMATING
-            elif ph == _FREE:
+                if ph == _SETTLING:  # the contact's first estimating sample: stepped
+                    break
+                ph = _FREE
+                self.predictor.reset(float(free.theta[pos]))
+            else:  # FREE until the first valid sample with |Γ1 − Γ1^p| > γ
                 j = self._find_impact(pos, free, ok, residue)
                 phase[pos:j] = _FREE
-                if j >= m:  # still free at the block's end: carry the model's state
+                if j >= m:  # still free at the run's end: carry the model's state
                     self.predictor.predict_arrays(free.theta[pos:])
+                    pos = m
                     break
                 phase[j] = ph = _SETTLING
                 self.current_event = ContactEvent(impact_time_s=float(t[j]), impact_index=kb + j)
                 self._phase_until = kb + j + st.settle_samples
                 pos = j + 1
-            else:  # ESTIMATING until the first valid sample with the force below release
-                r = int(releases.searchsorted(pos))
-                j = int(releases[r]) if r < releases.size else m
-                phase[pos:j] = _ESTIMATING
-                assert self.current_event is not None
-                spans.append((self.current_event, pos, j))
-                if j >= m:
-                    break
-                phase[j] = ph = _RELEASED
-                self._close_event(kb + j, float(t[j]))
-                self._phase_until = kb + j + st.rearm_samples
-                pos = j + 1
         self.phase = ph
-        return spans
+        return pos
 
     def _find_impact(
         self,
@@ -1484,54 +1542,6 @@ class BatchPipeline(_PipelineBase):
                     return pos + h
             pos, chunk = end, chunk * 4
         return m
-
-    def _settle_events(
-        self,
-        spans: list[tuple[ContactEvent, int, int]],
-        idx: NDArray[np.intp],
-        reason: NDArray[np.int8],
-        point: NDArray[np.float64],
-        force: NDArray[np.float64],
-        t: NDArray[np.float64],
-        kb: int,
-    ) -> None:
-        """Each span's last valid estimate becomes its event's settled one, and its other
-        estimates are counted by reason (for all spans of the piece at once: the spans
-        cover the estimating samples ``idx`` in order)."""
-        if not spans:
-            return
-        valid = np.flatnonzero(reason == Reason.VALID)
-        bounds = np.array([(lo, hi) for _, lo, hi in spans], dtype=np.intp)
-        # positions in idx of each span, then of its valid estimates
-        lo_i, hi_i = np.searchsorted(idx, bounds[:, 0]), np.searchsorted(idx, bounds[:, 1])
-        lo_v, hi_v = np.searchsorted(valid, lo_i), np.searchsorted(valid, hi_i)
-        n_valid = hi_v - lo_v
-        # the last valid estimate of each span (of a span without one: unused)
-        last = valid[np.maximum(hi_v - 1, 0)] if valid.size else np.zeros(len(spans), np.intp)
-        at = idx[last] if idx.size else last
-        times, points, forces = t[at].tolist(), point[last].tolist(), force[last].tolist()
-        # estimates that were not valid, by reason and span: one bincount for the piece
-        n_reasons = len(Reason)
-        invalid = (hi_i - lo_i) > n_valid
-        if invalid.any():
-            span_of = np.repeat(np.arange(len(spans)), hi_i - lo_i)
-            key = span_of * n_reasons
-            key += reason[lo_i[0] : hi_i[-1]]
-            counts = np.bincount(key, minlength=len(spans) * n_reasons)
-            rows = counts.reshape(len(spans), n_reasons)[:, 1:].tolist()
-        else:
-            rows = [None] * len(spans)
-        columns = zip(
-            spans, n_valid.tolist(), at.tolist(), times, points, forces, rows, strict=True
-        )
-        for (event, _, _), nv, i, ti, xc, fc, row in columns:
-            if nv:
-                event.settle(kb + i, ti, xc, fc)
-                event.n_valid_estimates += nv
-            if row is not None:
-                for code, count in enumerate(row, start=1):
-                    if count:
-                        event.count_reason(code, count)
 
 
 def run_batch(
