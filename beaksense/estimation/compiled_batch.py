@@ -15,13 +15,14 @@ the same per sample in machine code, with the arithmetic of the streaming path:
 * :func:`walk_block`: the free-motion model of
   :class:`~beaksense.model.free_motion.FreeMotionPredictor` stepped in transposed direct
   form II from static equilibrium at the start of each free segment, Γ1 − Γ1^p against
-  the impact threshold γ on valid samples (paper IV-A), the settle and re-arm counts, up
-  to a contact's first estimating sample.
+  the settle and re-arm counts, up to the first valid sample beyond the impact threshold
+  γ (paper IV-A) or a contact's first estimating sample.
 
-A contact's samples are the driver's, one at a time with the streaming path's own code
-(eqs. 10–12, the release test and the plausibility rules of a held contact, which decide
-each sample from the ones before it). The walk only fills the phase and residue columns
-and lists the impacts (``marks``); the driver makes the events from them. The state of
+Those samples are the driver's, one at a time with the streaming path's own code: a
+sample beyond γ is held until the next one tells an impact from a wild reading, and a
+contact's samples go through eqs. 10–12, the release test and the plausibility rules of a
+held contact, which decide each sample from the ones before it. The walk only fills the
+phase and residue columns. The state of
 both loops comes in and goes out in small arrays, so runs chain exactly as in the NumPy
 path, which stays the reference (``tests/test_batch_compiled.py`` checks the two agree).
 
@@ -91,17 +92,15 @@ def walk_block(
     cos_model,
     gamma1,
     ok,
-    marks,
     istate,
     fstate,
     coef,
 ):  # pragma: no cover - compiled
     """Walk the phases of a run of free, settling and released samples (all with a usable
-    reading), up to a contact's first estimating sample.
+    reading), up to the first valid free sample beyond the impact threshold or a contact's
+    first estimating sample (the driver's, one at a time).
 
-    Per sample: in the free phase the free-motion residue and the impact test; the settle
-    and re-arm counts. A contact's samples are the driver's (one at a time, with the
-    plausibility rules of a held contact).
+    Per sample: in the free phase the free-motion residue; the settle and re-arm counts.
 
     Parameters
     ----------
@@ -115,11 +114,8 @@ def walk_block(
         Γ1 [N·m] (held where the reading was invalid).
     ok : bool array
         True where the reading was valid.
-    marks : int64 array (out)
-        The impacts' indices (room for len + 1).
     istate : int64 array (in/out)
-        [phase, sample index the phase lasts until (run-relative), settle samples,
-        impacts written (out), samples walked (out)].
+        [phase, sample index the phase lasts until (run-relative), samples walked (out)].
     fstate : float64 array (in/out)
         [θ0, g cos θ0, static moment, z0, z1, z2, z3] of the free-motion model.
     coef : float64 array
@@ -128,8 +124,6 @@ def walk_block(
     n = phase.shape[0]
     ph = istate[0]
     until = istate[1]
-    settle = istate[2]
-    nm = 0
     stop = n
     theta0, ug0, static = fstate[0], fstate[1], fstate[2]
     z0, z1, z2, z3 = fstate[3], fstate[4], fstate[5], fstate[6]
@@ -152,23 +146,20 @@ def walk_block(
             ut = theta[k] - theta0
             uu = gravity * cos_model[k] - ug0
             y = t0 * ut + g0 * uu + z0
+            r = gamma1[k] - (y + static)
+            if ok[k] and (r > gamma or r < -gamma):  # beyond γ (paper IV-A): the driver's
+                stop = k  # (the model's state before the sample)
+                break
             z0 = t1 * ut + g1 * uu - a1 * y + z1
             z1 = t2 * ut + g2 * uu - a2 * y + z2
             z2 = t3 * ut + g3 * uu - a3 * y + z3
             z3 = t4 * ut + g4 * uu - a4 * y
-            r = gamma1[k] - (y + static)
             residue[k] = r
-            if ok[k] and (r > gamma or r < -gamma):  # impact (paper IV-A)
-                ph = SETTLING
-                until = k + settle
-                marks[nm] = k
-                nm += 1
         else:
             residue[k] = math.nan
         phase[k] = ph
     istate[0] = ph
     istate[1] = until
-    istate[3] = nm
-    istate[4] = stop
+    istate[2] = stop
     fstate[0], fstate[1], fstate[2] = theta0, ug0, static
     fstate[3], fstate[4], fstate[5], fstate[6] = z0, z1, z2, z3

@@ -276,6 +276,12 @@ class _PipelineBase:
         # about 4σ of a calibration recording's noise: σ ≈ γ/6)
         sigma = est.gauge_noise_std_nm or self.threshold_nm * PAPER_NOISE_PER_THRESHOLD
         self._paper_floor = 2.0 * sigma * sigma
+        # the paper's impact rule |Γ1 − Γ1^p| > γ, with its one-sample jump test
+        self._impact_rule = ImpactDetector(
+            DetectorSettings(
+                method="fixed", threshold_nm=self.threshold_nm, sample_period_s=est.sample_period_s
+            )
+        )
         self.reset()
 
     def reset(self) -> None:
@@ -300,6 +306,8 @@ class _PipelineBase:
         self._held_contact: tuple[float, float, float, float, float, float, bool] | None = None
         self._held_filters = (_NAN, _NAN, _NAN, _NAN)  # paper: the filters before it
         self._held_gap = 0  # paper: invalid samples since it
+        # paper: a free sample held for its jump: (k, t, Γ1, Γ2, θm, θl, the filters before)
+        self._held_impact: tuple[int, float, float, float, float, float, tuple] | None = None
         self._last_raw = (_NAN, _NAN, _NAN, _NAN)  # Γ1, Γ2, θm, θl the fit last took
         self._persistent = False  # a confirmed inconsistency that goes on
         self._ring1: list[float] | None = None  # raw Γ1, Γ2 after the impact
@@ -315,6 +323,7 @@ class _PipelineBase:
             self._warm_until = 0  # the detector arms at this sample
             # a free-motion sample held for its jump: (k, t, Γ1, Γ2, ν1, ν2, σ_offset)
             self._held_jump: tuple[int, float, float, float, float, float, float] | None = None
+            self._held_rearm = False  # it was held in the re-arm time (never an impact)
             self._fed = False  # the tracker has its first sample (a confirmed jump's next)
 
     def _impact(self, index: int, time_s: float, gamma1_nm: float, gamma2_nm: float) -> Phase:
@@ -346,8 +355,70 @@ class _PipelineBase:
         self.contact_check.started = False
         self._held_contact = None
         self._persistent = False
-        self._last_raw = (_NAN, _NAN, _NAN, _NAN)
         return _ESTIMATING
+
+    def _paper_step(
+        self, k: int, ok: bool, t_s: float, g1: float, g2: float, tm: float, tl: float
+    ) -> Phase:
+        """One conditioned sample of the paper method (both drivers); the phase after it."""
+        phase = self.phase
+        if phase is _SETTLING and k >= self._phase_until:
+            phase = self._start_paper_contact()
+        if phase is _ESTIMATING:
+            return self._paper_contact(k, ok, t_s, g1, g2, tm, tl)
+        f = self.filters
+        before = (f.y1, f.y2, f.yth, f.yl)
+        y1, y2, yth, ytl = f.step(g1, g2, tm + tl, tl)
+        theta_model = tm + ytl  # θm + low-passed θl (IMU) for the free-motion model
+        self.residue_nm = self.contact_point_m = self.force_n = _NAN
+        self.reason = _NOT_ESTIMATING
+        if phase is _RELEASED and k >= self._phase_until:
+            phase = _FREE
+            self.predictor.reset(theta_model)
+        if phase is _FREE:
+            residue = g1 - self.predictor.step(theta_model)
+            self.residue_nm = residue
+            rule = self._impact_rule
+            held = self._held_impact
+            if held is not None:  # the sample after an impact-sized jump decides it
+                self._held_impact = None
+                hk, ht, hg1, hg2, htm, htl, hstate = held
+                if ok and rule.confirms_jump(residue, 0.0):
+                    # the change goes on: the held sample was the contact's first (the
+                    # impact dated there), and the filters take it again
+                    f.y1, f.y2, f.yth, f.yl = hstate
+                    f.step(hg1, hg2, htm + htl, htl)
+                    y1, y2, yth, _ = f.step(g1, g2, tm + tl, tl)
+                    phase = self._paper_impact(hk, ht)
+                else:  # a wild reading: as if its gauges had read the last valid sample's
+                    self.wild_samples += 1
+                    if ok and rule.step(residue):  # (an impact without a hold)
+                        phase = self._paper_impact(k, t_s)
+            elif ok and rule.jump(residue, 0.0):
+                # a residue beyond γ (paper IV-A) is held for a sample: the beam's strain
+                # cannot jump and come straight back, a wild reading does; the filters take
+                # the last valid sample's gauges meanwhile
+                self._held_impact = (k, t_s, g1, g2, tm, tl, before)
+                lg1, lg2 = self._last_raw[0], self._last_raw[1]
+                if lg1 == lg1:  # (none before the first valid sample: its own)
+                    f.y1, f.y2, f.yth, f.yl = before
+                    y1, y2, yth, _ = f.step(lg1, lg2, tm + tl, tl)
+                ok = False
+            if ok:
+                self._last_raw = (g1, g2, tm, tl)
+        elif ok:
+            self._last_raw = (g1, g2, tm, tl)
+        self.gamma1_filtered_nm, self.gamma2_filtered_nm, self.theta_u_filtered_rad = y1, y2, yth
+        if not ok:
+            self.reason = _NON_FINITE_INPUT
+        self.phase = phase
+        return phase
+
+    def _paper_impact(self, k: int, t_s: float) -> Phase:
+        """Open the event of an impact at sample ``k`` (paper method)."""
+        self._phase_until = k + self.settings.settle_samples
+        self.current_event = ContactEvent(impact_time_s=t_s, impact_index=k)
+        return _SETTLING
 
     def _paper_contact(
         self, k: int, ok: bool, t_s: float, g1: float, g2: float, tm: float, tl: float
@@ -569,8 +640,6 @@ class StreamingPipeline(_PipelineBase):
         super().__init__(cfg, gravity_compensation, threshold_nm)
         self._condition = self.conditioner.condition
         self._filter = self.filters.step
-        self._predict = self.predictor.step
-        self._evaluate = self.estimator.evaluate
         if self.method == "beaksense":
             self._observe = self.observer.step
             self._track = self.tracker.step
@@ -616,37 +685,35 @@ class StreamingPipeline(_PipelineBase):
             self.reason = _NON_FINITE_INPUT
             return _NO_DATA
         ok, t_s, g1, g2, tm, tl = sample
-        theta_u = tm + tl
-        phase = self.phase
-        if phase is _SETTLING and k >= self._phase_until:
-            phase = self._start_paper_contact()
-        elif phase is _NO_DATA:
+        if self.phase is _NO_DATA:
+            theta_u = tm + tl
             self.filters.start(g1, g2, theta_u, tl)
             self.predictor.reset(theta_u)
-            phase = _FREE
-        if phase is _ESTIMATING:
-            return self._paper_contact(k, ok, t_s, g1, g2, tm, tl)
-        y1, y2, yth, ytl = self._filter(g1, g2, theta_u, tl)
-        theta_model = tm + ytl  # θm + low-passed θl (IMU) for the free-motion model
-        self.gamma1_filtered_nm, self.gamma2_filtered_nm, self.theta_u_filtered_rad = y1, y2, yth
-        self.residue_nm = self.contact_point_m = self.force_n = _NAN
-        self.reason = _NOT_ESTIMATING
+            self.phase = _FREE
+        return self._paper_step(k, ok, t_s, g1, g2, tm, tl)
 
-        if phase is _RELEASED and k >= self._phase_until:
-            phase = _FREE
-            self.predictor.reset(theta_model)
-        if phase is _FREE:
-            residue = g1 - self._predict(theta_model)
-            self.residue_nm = residue
-            gamma = self.threshold_nm
-            if ok and (residue > gamma or residue < -gamma):  # impact (paper IV-A)
-                phase = _SETTLING
-                self._phase_until = k + self.settings.settle_samples
-                self.current_event = ContactEvent(impact_time_s=t_s, impact_index=k)
-        if not ok:
-            self.reason = _NON_FINITE_INPUT
-        self.phase = phase
-        return phase
+    def _observe_released(
+        self, k: int, t_s: float, g1: float, g2: float, theta_u: float, tl: float, ok: bool
+    ) -> bool:
+        """One sample of the re-arm time (beaksense method): the observer, with the
+        free-motion rule of a one-sample jump (:meth:`ImpactDetector.jump`): held (the
+        observer runs open loop through it) and decided by the next sample, which drops it
+        (``wild_samples``) unless the change goes on. Whether the sample stays valid."""
+        zero, obs, detector = self.zero, self.observer, self.detector
+        p1, p2 = obs.predict(theta_u, tl)
+        nu1, nu2 = g1 - zero.offset1_nm - p1, g2 - zero.offset2_nm - p2
+        if self._held_jump is not None:  # the sample after a jump decides what it was
+            self._held_jump = None
+            self._held_rearm = False
+            if not detector.confirms_jump(nu1, nu2):
+                self.wild_samples += 1
+        elif ok and detector.jump(nu1, nu2):
+            self._held_jump = (k, t_s, g1, g2, nu1, nu2, zero.offset_std_nm)
+            self._held_rearm = True
+            obs.advance(nu1, nu2, False)
+            return False
+        obs.advance(nu1, nu2, ok)
+        return ok
 
     def _update_tracking(
         self,
@@ -707,8 +774,10 @@ class StreamingPipeline(_PipelineBase):
         self.reason = _NOT_ESTIMATING
 
         if phase is _RELEASED:
-            # the observer converges on the free beam while the detector waits
-            self._observe(theta_u, g1 - zero.offset1_nm, g2 - zero.offset2_nm, ok, tl)
+            # the observer converges on the free beam while the detector waits; a jump is
+            # held for a sample as in free motion, so that a wild reading does not throw
+            # the observer off just before the detector re-arms
+            ok = self._observe_released(k, t_s, g1, g2, theta_u, tl, ok)
             if k >= self._phase_until:
                 phase = _FREE
                 self.detector.reset()
@@ -735,7 +804,12 @@ class StreamingPipeline(_PipelineBase):
             detector = self.detector
             held = self._held_jump
             taken = False  # this sample was handled with the held one
-            if held is not None:  # the sample after a jump decides what the jump was
+            if held is not None and self._held_rearm:  # held in the re-arm time: no impact
+                self._held_jump = None
+                self._held_rearm = False
+                if not detector.confirms_jump(nu1, nu2):
+                    self.wild_samples += 1
+            elif held is not None:  # the sample after a jump decides what the jump was
                 self._held_jump = None
                 if detector.confirms_jump(nu1, nu2):
                     # the change goes on: the held sample was a contact's first, taken now
@@ -1167,8 +1241,6 @@ class BatchPipeline(_PipelineBase):
         super().__init__(cfg, gravity_compensation, threshold_nm)
         self._compiled: Any = None  # the compiled loops' module, for the current block
         self._coef: NDArray[np.float64] | None = None  # their constants (built once)
-        self._marks = np.empty(0, dtype=np.int64)  # their outputs, reused between pieces
-        self._stats = np.empty((0, 0), dtype=np.int64)
         if kernel == "compiled":  # fail now, not at the first block, without numba
             reason = compiled_batch_kernels()
             if isinstance(reason, str):
@@ -1299,36 +1371,43 @@ class BatchPipeline(_PipelineBase):
             self.predictor.reset(theta_u0)
             self.phase = _FREE
         pos, stop, run = s.start, s.stop, self._run
+        step = False  # the next sample is the per-sample code's
         while pos < stop:
             k = kb + pos - s.start
-            if self.phase == _ESTIMATING or (self.phase == _SETTLING and k >= self._phase_until):
-                pos = self._step_contact(out, cb, k, pos, stop)
-                run = RUN_SAMPLES
+            if (
+                step
+                or self.phase == _ESTIMATING
+                or self._held_impact is not None
+                or (self.phase == _SETTLING and k >= self._phase_until)
+            ):
+                pos = self._step_samples(out, cb, k, pos, stop)
+                run, step = RUN_SAMPLES, False
             else:
                 end = min(stop, pos + run)
                 reached = self._process_run(out, cb, k, slice(pos, end))
-                run = run if reached < end else run * 4
+                step = reached < end
+                run = run if step else run * 4
                 pos = reached
         self._run = run
 
-    def _step_contact(self, out: PipelineResult, cb: Any, k: int, pos: int, stop: int) -> int:
-        """A contact's samples from ``pos`` (stream index ``k``), one at a time, up to its
-        release or ``stop``; the index after the last one."""
-        if self.phase == _SETTLING:
-            self.phase = self._start_paper_contact()
+    def _step_samples(self, out: PipelineResult, cb: Any, k: int, pos: int, stop: int) -> int:
+        """Samples from ``pos`` (stream index ``k``) one at a time with the streaming
+        path's code (:meth:`_PipelineBase._paper_step`): an impact's candidate and the
+        sample that decides it, a contact up to its release; up to ``stop``. The index
+        after the last one."""
         ok, t = cb.ok, cb.t
         g1, g2, tm, tl = cb.gamma1, cb.gamma2, cb.theta_m, cb.theta_l
         phase, residue, reason = out.phase, out.residue_nm, out.reason
         f1, f2, fth = out.gamma1_filtered_nm, out.gamma2_filtered_nm, out.theta_u_filtered_rad
         xc, fc = out.contact_point_m, out.force_n
-        step = self._paper_contact
+        step = self._paper_step
         for i in range(pos, stop):
             ph = step(
                 k, bool(ok[i]), float(t[i]), float(g1[i]), float(g2[i]), float(tm[i]), float(tl[i])
             )
             phase[i] = ph
             reason[i] = self.reason
-            residue[i] = _NAN
+            residue[i] = self.residue_nm
             f1[i], f2[i], fth[i] = (
                 self.gamma1_filtered_nm,
                 self.gamma2_filtered_nm,
@@ -1336,14 +1415,18 @@ class BatchPipeline(_PipelineBase):
             )
             xc[i], fc[i] = self.contact_point_m, self.force_n
             k += 1
-            if ph is _RELEASED:
+            if self._held_impact is None and (
+                ph is _FREE or ph is _RELEASED or (ph is _SETTLING and k < self._phase_until)
+            ):
                 return i + 1
         return stop
 
     def _process_run(self, out: PipelineResult, cb: Any, kb: int, s: slice) -> int:
         """Free, settling and released samples from ``s.start`` (stream index ``kb``)
-        through the array kernels, up to the first estimating sample (its index) or
-        ``s.stop``; the filters are left at the state after the last sample taken."""
+        through the array kernels, up to the first that needs the per-sample code (a free
+        sample beyond the impact threshold, a contact's first estimating sample: its
+        index) or ``s.stop``; the filters are left at the state after the last sample
+        taken."""
         g1, g2, tm, tl = cb.gamma1[s], cb.gamma2[s], cb.theta_m[s], cb.theta_l[s]
         ok, t = cb.ok[s], cb.t[s]
         f1, f2, fth = (
@@ -1364,7 +1447,12 @@ class BatchPipeline(_PipelineBase):
             theta_model = tm + ytl  # θm + low-passed θl (IMU) for the free-motion model
             free = self.predictor.block(theta_model, g1)
             taken = self._walk_phases(out.phase[s], out.residue_nm[s], free, ok, t, kb)
-        if taken < f1.size:  # stopped at a contact: the filters' state after its last one
+        if taken:  # the last valid sample taken: what a held one's gauges read instead
+            seen = ok[:taken]
+            j = taken - 1 - int(seen[::-1].argmax())
+            if seen[j]:
+                self._last_raw = (float(g1[j]), float(g2[j]), float(tm[j]), float(tl[j]))
+        if taken < f1.size:  # stopped: the filters' state after the last sample taken
             f.y1, f.y2, f.yth, f.yl = before
             if taken:
                 part = slice(0, taken)
@@ -1408,19 +1496,12 @@ class BatchPipeline(_PipelineBase):
         t: NDArray[np.float64],
         kb: int,
     ) -> int:
-        """:meth:`_walk_phases` by the compiled loop (the same phases, residues and
-        impacts); the samples it walked."""
-        p, st = self.predictor, self.settings
+        """:meth:`_walk_phases` by the compiled loop (the same phases and residues); the
+        samples it walked."""
+        p = self.predictor
         phase = out.phase[s]
-        m = phase.size
-        istate = np.array(
-            [int(self.phase), self._phase_until - kb, st.settle_samples, 0, m],
-            dtype=np.int64,
-        )
+        istate = np.array([int(self.phase), self._phase_until - kb, phase.size], dtype=np.int64)
         fstate = np.array([p.theta0_rad, p.ug0, p.static_nm, p.z0, p.z1, p.z2, p.z3])
-        if self._marks.size < m + 1:  # room for every impact of a run
-            self._marks = np.empty(m + 1, dtype=np.int64)
-        marks = self._marks
         compiled.walk_block(
             phase,
             out.residue_nm[s],
@@ -1428,17 +1509,14 @@ class BatchPipeline(_PipelineBase):
             np.cos(theta_model),
             np.ascontiguousarray(g1),
             np.ascontiguousarray(ok),
-            marks,
             istate,
             fstate,
             self._walk_coefficients(compiled),
         )
         (p.theta0_rad, p.ug0, p.static_nm, p.z0, p.z1, p.z2, p.z3) = fstate.tolist()
-        for j in marks[: istate[3]].tolist():  # the impacts
-            self.current_event = ContactEvent(impact_time_s=float(t[j]), impact_index=kb + j)
         self.phase = Phase(int(istate[0]))
         self._phase_until = kb + int(istate[1])
-        return int(istate[4])
+        return int(istate[2])
 
     def _walk_coefficients(self, compiled: Any) -> NDArray[np.float64]:
         """The compiled walk's ``coef``: the free-motion filters and the constants of the
@@ -1471,9 +1549,10 @@ class BatchPipeline(_PipelineBase):
         t: NDArray[np.float64],
         kb: int,
     ) -> int:
-        """Fill the phases of a run of free, settling and released samples, up to a
-        contact's first estimating sample; return how many it filled."""
-        st = self.settings
+        """Fill the phases of a run of free, settling and released samples, up to the
+        first free one beyond the impact threshold or a contact's first estimating sample;
+        return how many it filled (the free-motion model's state is that before the
+        next)."""
         m = phase.size
         ph, pos = self.phase, 0
         while pos < m:
@@ -1489,17 +1568,13 @@ class BatchPipeline(_PipelineBase):
                     break
                 ph = _FREE
                 self.predictor.reset(float(free.theta[pos]))
-            else:  # FREE until the first valid sample with |Γ1 − Γ1^p| > γ
+            else:  # FREE until the first valid sample with |Γ1 − Γ1^p| > γ: the per-sample
+                # code's (a held jump or an impact, decided by the sample after it)
                 j = self._find_impact(pos, free, ok, residue)
                 phase[pos:j] = _FREE
-                if j >= m:  # still free at the run's end: carry the model's state
-                    self.predictor.predict_arrays(free.theta[pos:])
-                    pos = m
-                    break
-                phase[j] = ph = _SETTLING
-                self.current_event = ContactEvent(impact_time_s=float(t[j]), impact_index=kb + j)
-                self._phase_until = kb + j + st.settle_samples
-                pos = j + 1
+                self.predictor.predict_arrays(free.theta[pos:j])  # the model's state on
+                pos = j
+                break
         self.phase = ph
         return pos
 
