@@ -849,18 +849,27 @@ class PlausibilitySink(BaseSink):
 
 
 def contact_warnings(pipeline: StreamingPipeline | BatchPipeline, source: str) -> list[str]:
-    """A line when samples of held contacts were dropped as wild (beaksense method)."""
+    """A line when samples of held contacts were dropped as wild, and one when motor
+    angles jumped farther than the servo moves (both methods)."""
     p = getattr(pipeline, "_stepper", pipeline)  # (the batch driver steps a streaming one)
+    out: list[str] = []
     n = getattr(p, "contact_wild_samples", 0)
-    if not n:
-        return []
-    inconsistent = p.inconsistent_samples
-    return [
-        f"{source}: {n} sample(s) of a held contact dropped as wild ({inconsistent} of "
-        "them with moments no load on the beam gives): a one-sample jump beyond what the "
-        "beam's modes allow, back at the next sample; flagged non_finite_input, never an "
-        "event or part of one"
-    ]
+    if n:
+        out.append(
+            f"{source}: {n} sample(s) of a held contact dropped as wild "
+            f"({p.inconsistent_samples} of them with moments no load on the beam gives): a "
+            "one-sample jump beyond what the beam's modes allow, back at the next sample; "
+            "flagged non_finite_input, never an event or part of one"
+        )
+    c = p.conditioner
+    if c.motor_jumps:
+        out.append(
+            f"{source}: {c.motor_jumps} sample(s) with the motor angle farther from the last "
+            f"valid one than the servo moves ([control] max_rate_rad_s = {c.max_rate_rad_s:g} "
+            "rad/s): a wild encoder reading; flagged non_finite_input, never an event or "
+            "part of one"
+        )
+    return out
 
 
 @dataclass

@@ -4,6 +4,7 @@ gauge's gain is checked against the beam's weight moment in free motion."""
 from __future__ import annotations
 
 import dataclasses
+import importlib.util
 import itertools
 import json
 import math
@@ -302,16 +303,18 @@ def test_a_wild_sample_in_a_held_grasp_is_as_if_it_never_came(noise_nm, column, 
     assert p.contact_holds == 1 and p.wild_samples == 2  # (and the impact bounce's one)
 
 
-def _followed(r: Recording, monkeypatch) -> tuple[pl.PipelineResult, pl.PipelineResult, int]:
+def _followed(
+    r: Recording, monkeypatch, cfg: SensorConfig = CFG
+) -> tuple[pl.PipelineResult, pl.PipelineResult, int]:
     """The run with the rule, the run without it, and the samples held."""
-    p = pl.StreamingPipeline(CFG)
+    p = pl.StreamingPipeline(cfg)
     cols = [r.gamma1, r.gamma2, r.theta_m, r.theta_l]
     with_rule = pl.step_samples(p, r.t, cols)
     with_rule.events = p.finish()
     with monkeypatch.context() as m:
         m.setattr(ContactPlausibility, "jump", lambda self, a, b: False)
         m.setattr(ContactPlausibility, "inconsistent", lambda self, a, b: False)
-        without = pl.run_streaming(CFG, r)
+        without = pl.run_streaming(cfg, r)
     return with_rule, without, p.contact_holds
 
 
@@ -566,3 +569,231 @@ def test_genuine_motor_moves_at_the_servos_full_speed_are_never_flagged(method):
     b = pl.BatchPipeline(cfg)
     b.process(fast.t, fast.gamma1, fast.gamma2, fast.theta_m, fast.theta_l)
     assert _conditioner(b).motor_jumps == 0
+
+
+# --- the paper method: the same rules in its per-sample, NumPy and compiled paths
+
+PAPER = _with_method("paper")
+HAS_NUMBA = importlib.util.find_spec("numba") is not None
+KERNELS = ("numpy", "compiled") if HAS_NUMBA else ("numpy",)
+
+
+def _paper_runs(r: Recording, cuts: tuple[int, ...] = ()) -> list[pl.PipelineResult]:
+    """Streaming, then each batch kernel in one block, then each in blocks cut at ``cuts``."""
+    runs = [pl.run_streaming(PAPER, r)]
+    runs += [pl.run_batch(PAPER, r, kernel=kernel) for kernel in KERNELS]
+    cols = (r.t, r.gamma1, r.gamma2, r.theta_m, r.theta_l)
+    for kernel in KERNELS if cuts else ():
+        p = pl.BatchPipeline(PAPER, kernel=kernel)
+        parts = [p.process(*(c[a:z] for c in cols)) for a, z in itertools.pairwise(cuts)]
+        res = pl.PipelineResult(
+            t=r.t, **{n: np.concatenate([getattr(q, n) for q in parts]) for n in _COLUMNS}
+        )
+        res.events = p.finish()
+        runs.append(res)
+    return runs
+
+
+_COLUMNS = (
+    "phase",
+    "residue_nm",
+    "gamma1_filtered_nm",
+    "gamma2_filtered_nm",
+    "theta_u_filtered_rad",
+    "contact_point_m",
+    "force_n",
+    "reason",
+)
+
+
+def _assert_same_runs(runs: list[pl.PipelineResult]) -> None:
+    """Every path gives the per-sample path's phases, reasons and events; its values to
+    round-off (1e-12 of each column; the residues, which the batch kernels evaluate in
+    another order, to 1e-12 N·m as in tests/test_batch_compiled.py)."""
+    first = runs[0]
+    for other in runs[1:]:
+        np.testing.assert_array_equal(other.phase, first.phase)
+        np.testing.assert_array_equal(other.reason, first.reason)
+        for name in _COLUMNS[1:-1]:
+            x, y = getattr(other, name), getattr(first, name)
+            scale = np.nanmax(np.abs(y), initial=0.0) or 1.0
+            atol = max(1e-12 * scale, 1e-12 if name == "residue_nm" else 0.0)
+            np.testing.assert_allclose(x, y, rtol=0, atol=atol, err_msg=name)
+        assert len(other.events) == len(first.events)
+        for a, b in zip(other.events, first.events, strict=True):
+            ja, jb = a.to_json(), b.to_json()
+            for key, value in jb.items():
+                if isinstance(value, float):
+                    assert ja[key] == pytest.approx(value, rel=1e-9, abs=1e-15), key
+                else:
+                    assert ja[key] == value, key
+
+
+@pytest.mark.parametrize("noise_nm", [2e-4, 0.0])
+@pytest.mark.parametrize(
+    "column, change, splits",
+    [
+        ("gamma1", lambda v: v + 0.2, False),  # a flipped digit
+        ("gamma1", lambda v: v - 0.2, True),  # the filtered force below release_force_n
+        ("gamma2", lambda v: v + 0.2, True),  # |M2| > |M1|: no load gives it
+        ("gamma2", lambda v: -v, False),  # the sign of gauge 2 flipped
+    ],
+)
+def test_paper_a_wild_sample_in_a_held_grasp_is_as_if_it_never_came(
+    noise_nm, column, change, splits, monkeypatch
+):
+    """The paper method: the wild sample flagged ``non_finite_input``, the events exactly
+    those of the recording with that sample missing (NaN, the reference), in streaming,
+    in both batch kernels and in blocks cut around it; without the rule two of the four
+    split the grasp into two events."""
+    r = _grasp(noise_nm)
+    est = np.flatnonzero(pl.run_streaming(PAPER, r).phase == pl.Phase.ESTIMATING)
+    i = int(est[est.size // 2])
+    wild = _with(r, column, i, change(float(getattr(r, column)[i])))
+    ref = pl.run_streaming(PAPER, _with(r, column, i, math.nan))
+    assert len(ref.events) == 1 and ref.events[0].valid and ref.events[0].release_index is None
+    runs = _paper_runs(wild, (0, i - 1, i, i + 1, i + 2, r.t.size))
+    _assert_same_runs(runs)
+    s = runs[0]
+    assert s.reason[i] == Reason.NON_FINITE_INPUT
+    assert _event_json(s) == _event_json(ref)
+    np.testing.assert_array_equal(s.contact_point_m[i + 1 :], ref.contact_point_m[i + 1 :])
+    p = pl.StreamingPipeline(PAPER)
+    pl.step_samples(p, wild.t, [wild.gamma1, wild.gamma2, wild.theta_m, wild.theta_l])
+    assert p.contact_holds == 1 and p.contact_wild_samples == 1
+    with monkeypatch.context() as m:
+        m.setattr(ContactPlausibility, "jump", lambda self, a, b: False)
+        m.setattr(ContactPlausibility, "inconsistent", lambda self, a, b: False)
+        assert len(pl.run_streaming(PAPER, wild).events) == (2 if splits else 1)
+
+
+def test_paper_a_second_contact_within_a_sample_is_followed(monkeypatch):
+    """The paper method: 0.3 N more at 150 mm from one sample on (0.045 N·m at gauge 1,
+    beyond the paper's jump level of 11·√2·γ/6 = 0.026 N·m): held for a sample, then
+    the filters take it again from their state before it: the events are those without
+    the rule (but the held sample's own estimate), and every later sample's estimate is
+    the same, in every path."""
+    r = _grasp()
+    est = np.flatnonzero(pl.run_streaming(PAPER, r).phase == pl.Phase.ESTIMATING)
+    i = int(est[est.size // 2])
+    x2, f, x = CFG.gauges.x2_m, 0.3, 0.15
+    stepped = _step_from(r, i, f * x, f * (x - x2))
+    with_rule, without, holds = _followed(stepped, monkeypatch, PAPER)
+    assert holds == 1 and with_rule.reason[i] == Reason.NON_FINITE_INPUT
+    _same_but_the_held_sample(with_rule, without, holds)
+    np.testing.assert_array_equal(with_rule.force_n[i + 1 :], without.force_n[i + 1 :])
+    assert len(without.events) == 1 and without.events[0].force_n > 0.4
+    _assert_same_runs(_paper_runs(stepped, (0, i, i + 1, r.t.size)))
+
+
+# --- after a release: the re-arm time and the first free samples
+
+
+def _two_grasps(cfg: SensorConfig, noise_nm: float = 2e-4) -> Recording:
+    """Two grasps at 220 mm (close, push 3°, hold, open, rest), 4 s apart, at 5 ms."""
+    from beaksense.synthetic import minimum_jerk, synthetic_recording
+
+    t = np.arange(1600) * T
+    phase = np.mod(t, 4.0)
+    push, open_angle = math.radians(3), math.radians(15)
+    travel = open_angle + push
+    theta = open_angle - travel * minimum_jerk((phase - 0.3) / 0.5)
+    theta = theta + travel * minimum_jerk((phase - 2.5) / 0.5)
+    return synthetic_recording(cfg, t, theta, 0.0, 0.22, noise_nm=noise_nm, seed=0)
+
+
+def _released(cfg: SensorConfig) -> tuple[Recording, pl.PipelineResult, int, int]:
+    r = _two_grasps(cfg)
+    clean = pl.run_streaming(cfg, r)
+    assert len(clean.events) == 2 and all(e.valid for e in clean.events)
+    release = clean.events[0].release_index
+    assert release is not None
+    return r, clean, release, pl.PipelineSettings.from_config(cfg).rearm_samples
+
+
+def _runs(cfg: SensorConfig, r: Recording) -> list[pl.PipelineResult]:
+    """Streaming, the batch kernels, and the blocks (every 7 samples) of the method."""
+    if cfg.estimator.method == "paper":
+        return _paper_runs(r, (*range(0, r.t.size, 7), r.t.size))
+    runs = [pl.run_streaming(cfg, r), pl.run_batch(cfg, r)]
+    p = pl.BatchPipeline(cfg)
+    cols = (r.t, r.gamma1, r.gamma2, r.theta_m, r.theta_l)
+    for a in range(0, r.t.size, 7):
+        p.process(*(c[a : a + 7] for c in cols))
+    res = pl.PipelineResult.empty(r.t, p.threshold_nm)
+    res.events = p.finish()
+    runs.append(res)
+    return runs
+
+
+@pytest.mark.parametrize("method", ["beaksense", "paper"])
+@pytest.mark.parametrize("where", ["re-arm time", "re-arm sample", "first free samples"])
+@pytest.mark.parametrize("delta", [0.2, -0.2])
+def test_a_wild_sample_after_a_release_never_starts_an_event(method, where, delta):
+    """Gauge 1 off by ±0.2 N·m for one sample in the re-arm time after the first grasp's
+    release (its middle, its last sample), at the sample the detector re-arms on, or 1 and
+    5 samples after: the two grasps' events, as without the sample (NaN), in streaming, in
+    blocks and in the batch kernels. Before, every one in the re-arm time or at its last
+    sample gave a third, phantom event (both methods), and so did the paper method's in
+    the first free samples."""
+    cfg = _with_method(method)
+    r, clean, release, rearm = _released(cfg)
+    offsets = {
+        "re-arm time": (rearm // 2, rearm - 1),
+        "re-arm sample": (rearm,),
+        "first free samples": (rearm + 1, rearm + 5),
+    }[where]
+    for off in offsets:
+        i = release + off
+        wild = _with(r, "gamma1", i, float(r.gamma1[i]) + delta)
+        ref = pl.run_streaming(cfg, _with(r, "gamma1", i, math.nan))
+        assert [e.impact_index for e in ref.events] == [e.impact_index for e in clean.events]
+        for res in _runs(cfg, wild):
+            assert [(e.impact_index, e.release_index) for e in res.events] == [
+                (e.impact_index, e.release_index) for e in ref.events
+            ], (off, delta)
+            assert all(e.valid for e in res.events)
+
+
+@pytest.mark.parametrize("method", ["beaksense", "paper"])
+def test_a_genuine_second_contact_right_after_the_re_arm_is_detected(method):
+    """A load of 0.1 N at 200 mm from the sample after the re-arm on, for 0.5 s: an event
+    there, found within two samples (one for the hold of its first sample), in every
+    path; and the second grasp's event after it."""
+    cfg = _with_method(method)
+    r, clean, release, rearm = _released(cfg)
+    i = release + rearm + 1
+    span = slice(i, i + round(0.5 / T))
+    x2, f, x = CFG.gauges.x2_m, 0.1, 0.2
+    g1, g2 = r.gamma1.copy(), r.gamma2.copy()
+    g1[span] += f * x
+    g2[span] += f * (x - x2)
+    touched = dataclasses.replace(r, gamma1=g1, gamma2=g2)
+    for res in _runs(cfg, touched):
+        impacts = [e.impact_index for e in res.events]
+        assert len(impacts) == 3, impacts
+        assert i <= impacts[1] <= i + 2
+        assert impacts[2] == clean.events[1].impact_index
+
+
+def test_live_drops_a_wild_sample_after_a_release_as_a_file_does(tmp_path):
+    """The board's lines of two grasps with gauge 1 off by 0.2 N·m for one sample in the
+    re-arm time, fed to the live session: the file's two events."""
+    r, clean, release, rearm = _released(CFG)
+    i = release + rearm // 2
+    bad = _with(r, "gamma1", i, float(r.gamma1[i]) + 0.2)
+    session, events = _live_events(bad)
+    t, g1, g2, tm, tl = board_samples(CFG, bad)
+    sent = Recording.from_arrays(
+        np.array(t), np.array(g1), np.array(g2), np.array(tm), np.array(tl)
+    )
+    path = tmp_path / "sent.csv"
+    write_recording(sent, path, CFG)
+    run = estimate_file(path, CFG)
+    assert len(events) == len(run.events) == 2 and all(e.valid for e in events)
+    for a, b in zip(events, run.events, strict=True):
+        ja, jb = a.to_json(), b.to_json()
+        for key in ("impact_time_s", "estimate_time_s", "release_time_s"):  # k·T vs the CSV's
+            assert ja.pop(key) == pytest.approx(jb.pop(key), rel=1e-12)
+        assert ja == jb
+    assert session.pipeline.wild_samples >= 1
