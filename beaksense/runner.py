@@ -863,11 +863,17 @@ def contact_warnings(pipeline: StreamingPipeline | BatchPipeline, source: str) -
         )
     c = p.conditioner
     if c.motor_jumps:
+        lasting = (
+            f" ({c.motor_faults} jump(s) lasted: invalid until the angle is back within the "
+            "servo's reach; an angle in degrees, an encoder re-zeroed?)"
+            if c.motor_faults
+            else ""
+        )
         out.append(
             f"{source}: {c.motor_jumps} sample(s) with the motor angle farther from the last "
             f"valid one than the servo moves ([control] max_rate_rad_s = {c.max_rate_rad_s:g} "
-            "rad/s): a wild encoder reading; flagged non_finite_input, never an event or "
-            "part of one"
+            f"rad/s): a wild encoder reading{lasting}; flagged non_finite_input, never an "
+            "event or part of one"
         )
     return out
 

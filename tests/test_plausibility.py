@@ -552,6 +552,29 @@ def test_the_servos_reach_grows_with_the_time_since_the_last_valid_sample():
     assert cond.motor_jumps == 1
 
 
+def test_a_lasting_motor_jump_is_a_fault_until_the_angle_is_back():
+    """θm 0.3 rad off from one sample on for 20 samples (an encoder re-zeroed and put
+    back): all 20 invalid (the reach does not grow while the jump lasts), the first sample
+    back valid; in one block, in blocks of 3 and one sample at a time."""
+    r = _grasp()
+    i = _contact_sample(r)
+    tm = r.theta_m.copy()
+    tm[i : i + 20] += 0.3
+    cols = (r.t, r.gamma1, r.gamma2, tm, r.theta_l)
+    scalar = InputConditioner(T, 0.75, 5.0, CFG.calibration.rad_per_count)
+    ok = np.array([scalar.condition(k, *row)[0] for k, row in enumerate(zip(*cols, strict=True))])
+    np.testing.assert_array_equal(np.flatnonzero(~ok), np.arange(i, i + 20))
+    assert (scalar.motor_jumps, scalar.motor_faults) == (20, 1) and not scalar.motor_fault
+    for size in (r.t.size, 3):
+        c = InputConditioner(T, 0.75, 5.0, CFG.calibration.rad_per_count)
+        got = [
+            c.condition_arrays(a, *(x[a : a + size] for x in cols)).ok
+            for a in range(0, r.t.size, size)
+        ]
+        np.testing.assert_array_equal(np.concatenate(got), ok)
+        assert (c.motor_jumps, c.motor_faults) == (20, 1)
+
+
 @pytest.mark.parametrize("method", ["beaksense", "paper"])
 def test_genuine_motor_moves_at_the_servos_full_speed_are_never_flagged(method):
     """A beak opening and closing at exactly the servo's top speed, encoder-quantised:

@@ -155,6 +155,20 @@ def _one_sample(index: int, value: float) -> Callable[[np.ndarray], np.ndarray]:
     return fn
 
 
+#: A configuration of the prototype with the paper's estimator.
+_PAPER = '[estimator]\nmethod = "paper"\n'
+
+
+def _both(*setups: Callable[[Path], None]) -> Callable[[Path], None]:
+    """Setup: each of ``setups`` in turn."""
+
+    def setup(d: Path) -> None:
+        for one in setups:
+            one(d)
+
+    return setup
+
+
 def _text(name: str, text: str | bytes):
     def setup(d: Path) -> None:
         p = d / name
@@ -1327,6 +1341,30 @@ CASES: list[Case] = [
         0,
         ("1 sample(s) of a held contact dropped as wild (1 of them",),
         setup=_edit("gamma2", _one_sample(320, 0.03)),
+        number=True,
+    ),
+    Case(
+        "gauge-1-jump-during-contact-paper-method",  # 0.03 → −0.17 N·m, the paper's estimator
+        "estimate {d}/bad.csv --config {d}/paper.toml",
+        0,
+        ("1 sample(s) of a held contact dropped as wild (1 of them",),  # M1 < 0 < M2
+        setup=_both(_edit("gamma1", _one_sample(320, -0.2)), _text("paper.toml", _PAPER)),
+        number=True,
+    ),
+    Case(
+        "gauge-1-jump-in-free-motion-paper-method",  # 0.15 s, at rest: above γ for a sample
+        "estimate {d}/bad.csv --config {d}/paper.toml",
+        0,
+        ("1 contact event(s), estimator: paper",),
+        setup=_both(_edit("gamma1", _one_sample(30, 0.2)), _text("paper.toml", _PAPER)),
+        number=True,
+    ),
+    Case(
+        "motor-angle-jump-during-contact",  # 1.6 s, in the hold: θm 0.3 rad off for a sample
+        "estimate {d}/bad.csv",
+        0,
+        ("1 sample(s) with the motor angle farther from the last valid one than the servo",),
+        setup=_edit("theta_m", _one_sample(320, 0.3)),
         number=True,
     ),
     Case(

@@ -7,7 +7,10 @@ fails this) and neither gauge is on a *flat top* (:class:`FlatTopDetector`: an a
 saturating inside the ADC's range reads one value bit for bit) and the motor angle θm is
 within the servo's reach of the last valid one (:meth:`InputConditioner.motor_reach_rad`:
 the servo's top speed times the time since, plus :data:`MOTOR_SLACK_COUNTS` encoder counts;
-a faster jump is a wild reading, never a motion). The pipeline never raises
+a faster jump is a wild reading, never a motion; a jump that lasts — two samples in a row
+beyond reach: an angle logged in degrees, an encoder re-zeroed — is a fault of the angle,
+and every sample stays invalid until θm is back within one sample's reach of the last
+valid one). The pipeline never raises
 on an invalid sample: it flags it and feeds the filters and the free-motion model the last
 valid reading instead (*hold last valid*). Before the first valid sample there is nothing
 to hold; those samples give no output.
@@ -305,6 +308,11 @@ class InputConditioner:
         :meth:`flat_top_between`.
     motor_jumps : int
         Samples invalid for a θm beyond the servo's reach.
+    motor_fault : bool
+        A jump of θm lasted (two samples in a row beyond reach): every sample is invalid
+        until θm is back within one sample's reach of the last valid one.
+    motor_faults : int
+        How many times a jump lasted.
     """
 
     __slots__ = (
@@ -312,7 +320,10 @@ class InputConditioner:
         "flat_top",
         "held",
         "max_rate_rad_s",
+        "motor_fault",
+        "motor_faults",
         "motor_jumps",
+        "motor_pending",
         "motor_ref",
         "motor_slack_rad",
         "range_nm",
@@ -343,6 +354,8 @@ class InputConditioner:
         ref = self.motor_ref
         if ref is None:
             return math.inf
+        if self.motor_fault:  # a lasting jump: back within one sample's reach
+            return self.max_rate_rad_s * self.sample_period_s + self.motor_slack_rad
         elapsed = (index - ref[1]) * self.sample_period_s
         dt = t_s - ref[2]
         if dt > elapsed:  # (False for a NaN time)
@@ -357,6 +370,9 @@ class InputConditioner:
         self.t_last = -math.inf
         self.motor_ref: tuple[float, int, float] | None = None  # θm, index, raw t: last valid
         self.motor_jumps = 0
+        self.motor_pending = False  # the last sample checked was beyond reach
+        self.motor_fault = False
+        self.motor_faults = 0
 
     def condition(
         self,
@@ -387,11 +403,7 @@ class InputConditioner:
             and -ANGLE_LIMIT_RAD <= theta_l_rad <= ANGLE_LIMIT_RAD
         )  # comparisons are False for NaN: a finite, in-range check without calls
         if ok and self.motor_ref is not None:
-            d = theta_m_rad - self.motor_ref[0]
-            reach = self.motor_reach_rad(index, t_s)
-            if d > reach or -d > reach:  # faster than the servo moves: a wild reading
-                ok = False
-                self.motor_jumps += 1
+            ok = self._motor_step(index, t_s, theta_m_rad)
         if ok:
             self.held = (gamma1_nm, gamma2_nm, theta_m_rad, theta_l_rad)
             self.motor_ref = (theta_m_rad, index, t_s)
@@ -451,6 +463,23 @@ class InputConditioner:
         t = self._repair_times(start_index, t, first)
         return ConditionedBlock(ok, first, t, g1, g2, tm, tl)
 
+    def _motor_step(self, index: int, t_s: float, theta_m_rad: float) -> bool:
+        """The servo's reach for one otherwise valid sample (a reference exists): whether
+        θm is within it; updates the jump count and the fault state (not the reference)."""
+        ref = self.motor_ref
+        assert ref is not None
+        d = theta_m_rad - ref[0]
+        reach = self.motor_reach_rad(index, t_s)
+        if d > reach or -d > reach:  # faster than the servo moves: a wild reading
+            self.motor_jumps += 1
+            if self.motor_pending and not self.motor_fault:  # the second in a row: it lasts
+                self.motor_fault = True
+                self.motor_faults += 1
+            self.motor_pending = True
+            return False
+        self.motor_pending = self.motor_fault = False
+        return True
+
     def _check_motor(
         self,
         start_index: int,
@@ -477,42 +506,39 @@ class InputConditioner:
                     pos = j + 1
                     continue
                 break
-            # each sample of [pos, n) against the last valid one before it (the carried
-            # reference before the first): right up to the first jump
-            prev = np.where(ok[pos:], idx[pos:], -1)
-            np.maximum.accumulate(prev, out=prev)
-            prev = np.concatenate(([-1], prev[:-1]))
-            has = prev >= 0
-            j0 = np.maximum(prev, 0)
-            ref_theta = np.where(has, tm[j0], ref[0])
-            ref_index = np.where(has, start_index + j0, ref[1])
-            ref_t = np.where(has, t[j0], ref[2])
-            elapsed = (start_index + idx[pos:] - ref_index) * T
-            with np.errstate(invalid="ignore"):
-                elapsed = np.where(t[pos:] - ref_t > elapsed, t[pos:] - ref_t, elapsed)
-                jump = np.abs(tm[pos:] - ref_theta) > rate * elapsed + slack
-            jump &= ok[pos:]
-            hits = np.flatnonzero(jump)
-            stop = pos + int(hits[0]) if hits.size else n
-            valid = np.flatnonzero(ok[pos:stop])
-            if valid.size:
-                j = pos + int(valid[-1])
-                self.motor_ref = (float(tm[j]), start_index + j, float(t[j]))
-            if stop >= n:
-                break
-            ok[stop] = False  # the jump; then one at a time until one is within reach
-            self.motor_jumps += 1
-            k = stop + 1
+            if not (self.motor_pending or self.motor_fault):
+                # each sample of [pos, n) against the last valid one before it (the
+                # carried reference before the first): right up to the first jump
+                prev = np.where(ok[pos:], idx[pos:], -1)
+                np.maximum.accumulate(prev, out=prev)
+                prev = np.concatenate(([-1], prev[:-1]))
+                has = prev >= 0
+                j0 = np.maximum(prev, 0)
+                ref_theta = np.where(has, tm[j0], ref[0])
+                ref_index = np.where(has, start_index + j0, ref[1])
+                ref_t = np.where(has, t[j0], ref[2])
+                elapsed = (start_index + idx[pos:] - ref_index) * T
+                with np.errstate(invalid="ignore"):
+                    elapsed = np.where(t[pos:] - ref_t > elapsed, t[pos:] - ref_t, elapsed)
+                    jump = np.abs(tm[pos:] - ref_theta) > rate * elapsed + slack
+                jump &= ok[pos:]
+                hits = np.flatnonzero(jump)
+                stop = pos + int(hits[0]) if hits.size else n
+                valid = np.flatnonzero(ok[pos:stop])
+                if valid.size:
+                    j = pos + int(valid[-1])
+                    self.motor_ref = (float(tm[j]), start_index + j, float(t[j]))
+                if stop >= n:
+                    break
+                pos = stop
+            # one at a time (the scalar rule) until a sample is within reach again
+            k = pos
             while k < n:
                 if ok[k]:
-                    d = float(tm[k]) - self.motor_ref[0]  # type: ignore[index]
-                    reach = self.motor_reach_rad(start_index + k, float(t[k]))
-                    if d > reach or -d > reach:
-                        ok[k] = False
-                        self.motor_jumps += 1
-                    else:
+                    if self._motor_step(start_index + k, float(t[k]), float(tm[k])):
                         self.motor_ref = (float(tm[k]), start_index + k, float(t[k]))
                         break
+                    ok[k] = False
                 k += 1
             pos = k + 1
 
