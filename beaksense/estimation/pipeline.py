@@ -323,7 +323,6 @@ class _PipelineBase:
             self._warm_until = 0  # the detector arms at this sample
             # a free-motion sample held for its jump: (k, t, Γ1, Γ2, ν1, ν2, σ_offset)
             self._held_jump: tuple[int, float, float, float, float, float, float] | None = None
-            self._held_rearm = False  # it was held in the re-arm time (never an impact)
             self._fed = False  # the tracker has its first sample (a confirmed jump's next)
 
     def _impact(self, index: int, time_s: float, gamma1_nm: float, gamma2_nm: float) -> Phase:
@@ -692,28 +691,28 @@ class StreamingPipeline(_PipelineBase):
             self.phase = _FREE
         return self._paper_step(k, ok, t_s, g1, g2, tm, tl)
 
-    def _observe_released(
-        self, k: int, t_s: float, g1: float, g2: float, theta_u: float, tl: float, ok: bool
-    ) -> bool:
-        """One sample of the re-arm time (beaksense method): the observer, with the
-        free-motion rule of a one-sample jump (:meth:`ImpactDetector.jump`): held (the
-        observer runs open loop through it) and decided by the next sample, which drops it
-        (``wild_samples``) unless the change goes on. Whether the sample stays valid."""
-        zero, obs, detector = self.zero, self.observer, self.detector
-        p1, p2 = obs.predict(theta_u, tl)
-        nu1, nu2 = g1 - zero.offset1_nm - p1, g2 - zero.offset2_nm - p2
-        if self._held_jump is not None:  # the sample after a jump decides what it was
-            self._held_jump = None
-            self._held_rearm = False
-            if not detector.confirms_jump(nu1, nu2):
+    def _plausible_released(self, g1: float, g2: float, tm: float, tl: float) -> bool:
+        """Whether a valid reading of the re-arm time after a release (beaksense method)
+        enters the observer: the contact's rule of a one-sample jump
+        (:class:`~beaksense.estimation.detection.ContactPlausibility`, its covariance of
+        the one-sample changes learned on through the ring after the release; no load
+        test, the beam is free). A jump is held for a sample (the observer runs open loop
+        through it) and the next valid one decides: back where the beam was, it was wild
+        (dropped, counted in ``wild_samples``); else the change goes on."""
+        check = self.contact_check
+        m1, m2 = self._contact_moments(g1, g2, tm + tl)
+        held = self._held_contact
+        if held is not None:  # the sample after a jump decides what it was
+            self._held_contact = None
+            if check.comes_back(m1, m2):
                 self.wild_samples += 1
-        elif ok and detector.jump(nu1, nu2):
-            self._held_jump = (k, t_s, g1, g2, nu1, nu2, zero.offset_std_nm)
-            self._held_rearm = True
-            obs.advance(nu1, nu2, False)
+            else:
+                check.accept(held[0], held[1])
+        elif check.jump(m1, m2):
+            self._held_contact = (m1, m2, g1, g2, tm, tl, False)
             return False
-        obs.advance(nu1, nu2, ok)
-        return ok
+        check.accept(m1, m2)
+        return True
 
     def _update_tracking(
         self,
@@ -775,9 +774,11 @@ class StreamingPipeline(_PipelineBase):
 
         if phase is _RELEASED:
             # the observer converges on the free beam while the detector waits; a jump is
-            # held for a sample as in free motion, so that a wild reading does not throw
-            # the observer off just before the detector re-arms
-            ok = self._observe_released(k, t_s, g1, g2, theta_u, tl, ok)
+            # held for a sample as in a contact, so that a wild reading does not throw the
+            # observer off just before the detector re-arms
+            if ok and self.contact_check.started:
+                ok = self._plausible_released(g1, g2, tm, tl)
+            self._observe(theta_u, g1 - zero.offset1_nm, g2 - zero.offset2_nm, ok, tl)
             if k >= self._phase_until:
                 phase = _FREE
                 self.detector.reset()
@@ -802,14 +803,11 @@ class StreamingPipeline(_PipelineBase):
             nu1, nu2 = g1 - b1 - p1, g2 - b2 - p2
             self.residue_nm = nu1
             detector = self.detector
+            if self._held_contact is not None and ok:  # held on the re-arm sample: decided
+                self._plausible_released(g1, g2, tm, tl)
             held = self._held_jump
             taken = False  # this sample was handled with the held one
-            if held is not None and self._held_rearm:  # held in the re-arm time: no impact
-                self._held_jump = None
-                self._held_rearm = False
-                if not detector.confirms_jump(nu1, nu2):
-                    self.wild_samples += 1
-            elif held is not None:  # the sample after a jump decides what the jump was
+            if held is not None:  # the sample after a jump decides what the jump was
                 self._held_jump = None
                 if detector.confirms_jump(nu1, nu2):
                     # the change goes on: the held sample was a contact's first, taken now
