@@ -757,7 +757,8 @@ class ControlConfig:
         5.0,
         "rad/s",
         "Rate limit on the motor-angle command while regulating (a large grasp at the tip "
-        "needs ~0.6 rad of motor travel through the compliant servo).",
+        "needs ~0.6 rad of motor travel through the compliant servo); the servo's top "
+        "speed: a recorded motor angle that moves faster is an invalid sample.",
         maximum=_RATE,
         reason=_RATE_REASON,
     )
