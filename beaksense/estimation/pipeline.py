@@ -323,6 +323,8 @@ class _PipelineBase:
             self._warm_until = 0  # the detector arms at this sample
             # a free-motion sample held for its jump: (k, t, Γ1, Γ2, ν1, ν2, σ_offset)
             self._held_jump: tuple[int, float, float, float, float, float, float] | None = None
+            self._confirmed = False  # the re-arm time's held sample was real
+            self._held_observer: tuple = ()  # the observer's state before it
             self._fed = False  # the tracker has its first sample (a confirmed jump's next)
 
     def _impact(self, index: int, time_s: float, gamma1_nm: float, gamma2_nm: float) -> Phase:
@@ -702,12 +704,14 @@ class StreamingPipeline(_PipelineBase):
         check = self.contact_check
         m1, m2 = self._contact_moments(g1, g2, tm + tl)
         held = self._held_contact
+        self._confirmed = False
         if held is not None:  # the sample after a jump decides what it was
             self._held_contact = None
             if check.comes_back(m1, m2):
                 self.wild_samples += 1
             else:
                 check.accept(held[0], held[1])
+                self._confirmed = True
         elif check.jump(m1, m2):
             self._held_contact = (m1, m2, g1, g2, tm, tl, False)
             return False
@@ -776,8 +780,24 @@ class StreamingPipeline(_PipelineBase):
             # the observer converges on the free beam while the detector waits; a jump is
             # held for a sample as in a contact, so that a wild reading does not throw the
             # observer off just before the detector re-arms
+            obs = self.observer
+            held = self._held_contact
             if ok and self.contact_check.started:
                 ok = self._plausible_released(g1, g2, tm, tl)
+                if held is not None and self._confirmed:  # the held sample was real:
+                    # the observer takes it again, from its state before it
+                    obs.x, obs.correction, obs.open_loop_nm = self._held_observer
+                    hg1, hg2, htm, htl = held[2:6]
+                    self._observe(
+                        htm + htl, hg1 - zero.offset1_nm, hg2 - zero.offset2_nm, True, htl
+                    )
+                elif not ok:  # held: the observer's state before it
+                    xc = obs.correction
+                    self._held_observer = (
+                        list(obs.x),
+                        None if xc is None else list(xc),
+                        obs.open_loop_nm,
+                    )
             self._observe(theta_u, g1 - zero.offset1_nm, g2 - zero.offset2_nm, ok, tl)
             if k >= self._phase_until:
                 phase = _FREE
@@ -804,7 +824,7 @@ class StreamingPipeline(_PipelineBase):
             self.residue_nm = nu1
             detector = self.detector
             if self._held_contact is not None and ok:  # held on the re-arm sample: decided
-                self._plausible_released(g1, g2, tm, tl)
+                self._plausible_released(g1, g2, tm, tl)  # (the observer skipped it)
             held = self._held_jump
             taken = False  # this sample was handled with the held one
             if held is not None:  # the sample after a jump decides what the jump was
