@@ -1,6 +1,7 @@
 """How often the contact plausibility rules fire on genuine grasps (the answer must be 0).
 
-Runs the streaming pipeline (the beaksense method: files and live alike) over
+Runs the streaming pipeline (files and live alike; the beaksense method, then the paper
+method) over
 
 * the synthetic grasps (``beaksense.synthetic.synthetic_grasp``) at every 10 mm of the
   grasp zone, noise-free and with 2e-4 N·m of gauge noise on three seeds;
@@ -13,7 +14,10 @@ and counts, among the samples of held contacts (estimating), those held for a sa
 (flagged ``non_finite_input``: a jump beyond the alarm level, or moments no load gives) and,
 of those, the ones dropped because the next sample came straight back (wild), and the
 dropped ones that no load gives (inconsistent); and, over all samples, those whose motor
-angle jumped beyond the servo's reach (``[control] max_rate_rad_s``: flagged invalid). A
+angle jumped beyond the servo's reach (``[control] max_rate_rad_s``: flagged invalid), and
+the free-motion samples held for a jump and dropped (the paper method: a residue beyond γ
+that the next sample did not confirm; the beaksense method: innovations at the alarm level
+from rest, or a jump in the re-arm time). A
 held sample that the next one confirms enters the fit late: the events are those without
 the rule, only it carries no estimate.
 Writes benchmarks/plausibility-flags.md.
@@ -23,6 +27,7 @@ Usage: ``python benchmarks/plausibility_flags.py [--quick]``.
 
 from __future__ import annotations
 
+import dataclasses
 import sys
 from pathlib import Path
 
@@ -36,9 +41,9 @@ ROOT = Path(__file__).resolve().parent.parent
 OUT = Path(__file__).resolve().parent / "plausibility-flags.md"
 
 
-def count(cfg: SensorConfig, rec: Recording) -> tuple[int, int, int, int, int]:
-    """(estimating samples, dropped that no load gives, held, dropped, motor jumps) of one
-    recording."""
+def count(cfg: SensorConfig, rec: Recording) -> tuple[int, int, int, int, int, int]:
+    """(estimating samples, dropped that no load gives, held, dropped, motor jumps, free
+    samples dropped) of one recording."""
     p = StreamingPipeline(cfg)
     update = p.update
     estimating = 0
@@ -60,6 +65,7 @@ def count(cfg: SensorConfig, rec: Recording) -> tuple[int, int, int, int, int]:
         p.contact_holds,
         p.contact_wild_samples,
         p.conditioner.motor_jumps,
+        p.wild_samples - p.contact_wild_samples,
     )
 
 
@@ -70,14 +76,18 @@ def main() -> None:
     from beaksense.synthetic import synthetic_grasp
 
     cfg = SensorConfig()
-    rows: list[tuple[str, int, int, int, int, int, int]] = []
+    rows: list[tuple[str, str, int, int, int, int, int, int, int]] = []
+
+    def paper(c: SensorConfig) -> SensorConfig:
+        return dataclasses.replace(c, estimator=dataclasses.replace(c.estimator, method="paper"))
 
     def add(name: str, runs: list[tuple[SensorConfig, Recording]]) -> None:
-        totals = np.zeros(5, dtype=int)
-        for c, r in runs:
-            totals += np.array(count(c, r))
-        rows.append((name, len(runs), *totals.tolist()))
-        print(rows[-1], flush=True)
+        for method, to in (("beaksense", lambda c: c), ("paper", paper)):
+            totals = np.zeros(6, dtype=int)
+            for c, r in runs:
+                totals += np.array(count(to(c), r))
+            rows.append((name, method, len(runs), *totals.tolist()))
+            print(rows[-1], flush=True)
 
     points = np.arange(0.09, 0.301, 0.03 if quick else 0.01)
     add(
@@ -112,7 +122,7 @@ def main() -> None:
     lines = [
         "# Contact plausibility flags on genuine grasps",
         "",
-        "`python benchmarks/plausibility_flags.py` (streaming pipeline, beaksense method). "
+        "`python benchmarks/plausibility_flags.py` (streaming pipeline, both methods). "
         "Samples of held contacts held for a sample (a jump beyond 11σ of the contact's "
         "one-sample changes, or moments 5σ from any load's), of those dropped as wild (the "
         "next sample came straight back), and of the dropped ones those no load gives. A "
@@ -120,12 +130,19 @@ def main() -> None:
         "without the rule; only that sample carries no estimate of its own. Motor jumps: "
         "samples (of all, free or in contact) whose motor angle moved farther from the last "
         "valid one than the servo's top speed (`[control] max_rate_rad_s`) allows, flagged "
-        "invalid.",
+        "invalid. Free samples dropped: held for a jump outside a contact and not confirmed "
+        "by the next (the paper method: a residue beyond γ followed by one within γ/2, "
+        "mostly a genuine impact's first sample before its ring swings back, the impact "
+        "then found at its next crossing; the beaksense method: innovations at the alarm "
+        "level from rest, or a jump in the re-arm time).",
         "",
-        "| set | recordings | estimating samples | held | dropped (wild) | of them no load "
-        "| motor jumps |",
-        "|---|---|---|---|---|---|---|",
-        *(f"| {n} | {k} | {e} | {j} | {w} | {i} | {m} |" for n, k, e, i, j, w, m in rows),
+        "| set | method | recordings | estimating samples | held | dropped (wild) "
+        "| of them no load | motor jumps | free samples dropped |",
+        "|---|---|---|---|---|---|---|---|---|",
+        *(
+            f"| {n} | {a} | {k} | {e} | {j} | {w} | {i} | {m} | {f} |"
+            for n, a, k, e, i, j, w, m, f in rows
+        ),
         "",
     ]
     if not quick:
