@@ -323,6 +323,7 @@ class InputConditioner:
         "motor_fault",
         "motor_faults",
         "motor_jumps",
+        "motor_one_sample_rad",
         "motor_pending",
         "motor_ref",
         "motor_slack_rad",
@@ -342,6 +343,9 @@ class InputConditioner:
         self.range_nm = float(range_nm)
         self.max_rate_rad_s = float(max_rate_rad_s)
         self.motor_slack_rad = MOTOR_SLACK_COUNTS * float(rad_per_count)
+        # the reach of one sample (the least any sample has)
+        one = self.max_rate_rad_s * self.sample_period_s
+        self.motor_one_sample_rad = one + self.motor_slack_rad
         self.flat_top = FlatTopDetector()
         self.reset()
 
@@ -355,7 +359,7 @@ class InputConditioner:
         if ref is None:
             return math.inf
         if self.motor_fault:  # a lasting jump: back within one sample's reach
-            return self.max_rate_rad_s * self.sample_period_s + self.motor_slack_rad
+            return self.motor_one_sample_rad
         elapsed = (index - ref[1]) * self.sample_period_s
         dt = t_s - ref[2]
         if dt > elapsed:  # (False for a NaN time)
@@ -402,8 +406,12 @@ class InputConditioner:
             and -ANGLE_LIMIT_RAD <= theta_m_rad <= ANGLE_LIMIT_RAD
             and -ANGLE_LIMIT_RAD <= theta_l_rad <= ANGLE_LIMIT_RAD
         )  # comparisons are False for NaN: a finite, in-range check without calls
-        if ok and self.motor_ref is not None:
-            ok = self._motor_step(index, t_s, theta_m_rad)
+        ref = self.motor_ref
+        if ok and ref is not None:
+            d = theta_m_rad - ref[0]
+            one = self.motor_one_sample_rad  # within a sample's reach: within any reach
+            if self.motor_pending or self.motor_fault or not (-one <= d <= one):
+                ok = self._motor_step(index, t_s, theta_m_rad)
         if ok:
             self.held = (gamma1_nm, gamma2_nm, theta_m_rad, theta_l_rad)
             self.motor_ref = (theta_m_rad, index, t_s)

@@ -393,9 +393,10 @@ class _PipelineBase:
                     phase = self._paper_impact(hk, ht)
                 else:  # a wild reading: as if its gauges had read the last valid sample's
                     self.wild_samples += 1
-                    if ok and rule.step(residue):  # (an impact without a hold)
+                    gamma = self.threshold_nm
+                    if ok and (residue > gamma or residue < -gamma):  # (no hold: an impact)
                         phase = self._paper_impact(k, t_s)
-            elif ok and rule.jump(residue, 0.0):
+            elif ok and (residue > self.threshold_nm or residue < -self.threshold_nm):
                 # a residue beyond γ (paper IV-A) is held for a sample: the beam's strain
                 # cannot jump and come straight back, a wild reading does; the filters take
                 # the last valid sample's gauges meanwhile
