@@ -87,16 +87,14 @@ soak: $(STAMP)
 
 .PHONY: test-pythons
 
-# The core suite on the other supported Pythons (the lowest, 3.10 as in ROS 2 Humble, and
+# The suite on the other supported Pythons (the lowest, 3.10 as in ROS 2 Humble, and
 # 3.12): for each, its own venv (.venv-py3.10, ...) from pyenv's interpreter of that version,
-# the project with every extra and the test tools, then the suite without the validation
-# and fuzz marks and without the modules of TEST_PYTHONS_SKIP, left out for time (the
-# longest numerical ones and the real-time pty runs: half the suite's time; make test
-# runs them). make test-pythons TEST_PYTHONS=3.13 TEST_PYTHONS_SKIP= runs all on another.
+# the project with every extra and the test tools, then what make test runs on its workers
+# (all but the validation and real-time marks; the real-time closed loop needs the machine to
+# itself and is the same Python code). TEST_PYTHONS_SKIP may name test modules to leave out.
+# make test-pythons TEST_PYTHONS=3.13 runs it on another.
 TEST_PYTHONS ?= 3.10 3.12
-TEST_PYTHONS_SKIP ?= test_design test_live_e2e test_live_control_e2e test_blocks_io \
-	test_reproduce test_comparison test_kernels test_mcap_integrity test_elastica_pipeline \
-	test_tracking
+TEST_PYTHONS_SKIP ?=
 PYENV ?= $(shell command -v pyenv 2>/dev/null || echo "$${PYENV_ROOT:-$$HOME/.pyenv}/bin/pyenv")
 
 .PRECIOUS: .venv-py%/.installed
@@ -118,5 +116,6 @@ test-pythons: $(foreach v,$(TEST_PYTHONS),test-py$(v))
 
 test-py%: .venv-py%/.installed
 	.venv-py$*/bin/python --version
-	MPLBACKEND=Agg .venv-py$*/bin/python -m pytest -q -m "not validation and not fuzz" \
+	MPLBACKEND=Agg .venv-py$*/bin/python -m pytest -q -n $(TEST_WORKERS) --dist loadfile \
+		-m "not validation and not realtime" \
 		$(foreach m,$(TEST_PYTHONS_SKIP),--ignore=tests/$(m).py)
