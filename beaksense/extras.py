@@ -16,7 +16,8 @@ extra      packages                       for
 ``foxglove`` foxglove-sdk                 the Foxglove live view (``--foxglove``)
 ``elastica`` pyelastica                   the independent simulator (``--engine pyelastica``)
 ``control`` control (python-control)      the controller's plant model and margins
-``all``    all of the above
+``ros2``   ros-jazzy-rclpy and messages   the ROS 2 node (``beaksense ros2``; Python 3.12)
+``all``    all of the above but ``ros2``
 ========== ============================== ==========================================
 """
 
@@ -42,6 +43,7 @@ EXTRAS: dict[str, tuple[str, str]] = {
     "foxglove": ("foxglove-sdk", "foxglove"),
     "elastica": ("pyelastica", "elastica"),
     "control": ("control", "control"),
+    "rclpy": ("ros-jazzy-rclpy", "ros2"),
 }
 
 

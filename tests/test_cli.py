@@ -112,6 +112,7 @@ def test_every_command_is_registered_and_version(runner):
         "optimise",
         "reproduce",
         "rezero",
+        "ros2",
         "simulate",
         "sweep",
         "synthesize",

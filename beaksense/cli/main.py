@@ -14,6 +14,7 @@ options of the eighteen other commands::
     design     design, optimise, sweep
     validity   validity
     validation validate
+    ros2       ros2 replay, ros2 live
 """
 
 from __future__ import annotations
@@ -168,6 +169,7 @@ COMMANDS: dict[str, str] = {
     "sweep": "design:sweep_cmd",
     "validity": "validity:validity_cmd",
     "validate": "validation:validate_cmd",
+    "ros2": "ros2:ros2_group",
 }
 cli.lazy_commands = COMMANDS
 

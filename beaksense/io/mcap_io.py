@@ -83,6 +83,8 @@ TOPIC_FORCE = "/beaksense/contact_force"
 TOPIC_PHASE = "/beaksense/phase"
 TOPIC_EVENTS = "/beaksense/events"
 TOPIC_TF_STATIC = "/tf_static"
+#: ``name`` of the ``/beaksense/joint_states`` messages: θm, then θl.
+JOINT_NAMES: tuple[str, str] = ("beak_opening", "lower_mandible")
 #: Time bases of ``header.stamp``: the sample time, or the host's clock at reception.
 TIME_BASES: tuple[str, ...] = ("sample", "host")
 #: Largest decompressed chunk (and largest record) the reader accepts [bytes].
@@ -258,8 +260,8 @@ _SAMPLE_MID = bytes(_after_header(FRAME_ID).align(8).b[8:])
 _JOINT_MID = bytes(
     _after_header(FRAME_ID)
     .u32(2)
-    .string("beak_opening")
-    .string("lower_mandible")
+    .string(JOINT_NAMES[0])
+    .string(JOINT_NAMES[1])
     .u32(2)
     .align(8)
     .b[8:]
