@@ -120,3 +120,30 @@ test-py%: .venv-py%/.installed
 	.venv-py$*/bin/python --version
 	MPLBACKEND=Agg .venv-py$*/bin/python -m pytest -q -m "not validation and not fuzz" \
 		$(foreach m,$(TEST_PYTHONS_SKIP),--ignore=tests/$(m).py)
+
+.PHONY: test-ros2
+
+# The ROS 2 node run for real (tests/test_ros2_node.py): `beaksense ros2 replay` in a
+# subprocess publishing over Fast DDS, a subscriber in the test process, on the loopback
+# in a DDS domain of the test's own. Its own venv, .venv-ros2, from pyenv's Python 3.12
+# (the ROS 2 Jazzy wheels of the extra [ros2] are built for CPython 3.12 alone), with the
+# project, [ros2,live] and the test tools; BEAKSENSE_REQUIRE_ROS2 turns the skip of the
+# ROS tests (rclpy missing) into a failure.
+ROS2_PYTHON ?= 3.12
+
+.venv-ros2/.installed: pyproject.toml
+	@prefix="$$($(PYENV) prefix $(ROS2_PYTHON) 2>/dev/null)"; \
+	if [ -z "$$prefix" ] || [ ! -x "$$prefix/bin/python$(ROS2_PYTHON)" ]; then \
+		echo "test-ros2: no Python $(ROS2_PYTHON) found by pyenv ('$(PYENV) prefix $(ROS2_PYTHON)'" \
+			"failed); install it with 'pyenv install $(ROS2_PYTHON)'" >&2; \
+		exit 1; \
+	fi; \
+	echo "test-ros2: $$prefix/bin/python$(ROS2_PYTHON) -> .venv-ros2"; \
+	"$$prefix/bin/python$(ROS2_PYTHON)" -m venv --clear .venv-ros2
+	.venv-ros2/bin/python -m pip install --quiet --upgrade pip
+	.venv-ros2/bin/python -m pip install --quiet -e '.[ros2,live]' 'pytest>=8.0' 'hypothesis>=6.100'
+	touch $@
+
+test-ros2: .venv-ros2/.installed
+	BEAKSENSE_REQUIRE_ROS2=1 ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST RMW_IMPLEMENTATION=rmw_fastrtps_cpp \
+	MPLBACKEND=Agg .venv-ros2/bin/python -m pytest -q -p no:cacheprovider tests/test_ros2_node.py

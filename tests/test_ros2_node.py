@@ -59,6 +59,12 @@ needs_ros2 = pytest.mark.skipif(
 )
 
 
+def test_ros2_is_there_where_required() -> None:
+    """``make test-ros2`` sets BEAKSENSE_REQUIRE_ROS2: there a skip would hide a broken venv."""
+    if os.environ.get("BEAKSENSE_REQUIRE_ROS2") and not HAS_ROS2:
+        pytest.fail("BEAKSENSE_REQUIRE_ROS2 is set but rclpy or a message package cannot load")
+
+
 def _cli(*args: str) -> list[str]:
     return [sys.executable, "-m", "beaksense.cli", *args]
 
