@@ -303,3 +303,82 @@ def test_replay_publishes_what_the_file_pipeline_computes(tmp_path: Path, monkey
     events = [json.loads(m.data) for m in got["/beaksense/events"]]
     assert events == [json.loads(json.dumps(e.to_json())) for e in ref.events]
     assert events[0]["contact_point_m"] == ref.events[0].contact_point_m
+
+
+@needs_ros2
+@pytest.mark.skipif(not hasattr(os, "openpty"), reason="needs a pty")
+def test_live_publishes_every_sample_the_board_sent(tmp_path: Path, monkeypatch) -> None:
+    """An emulated board on a pty → ``beaksense ros2 live`` → this process: one joint state
+    per good sample the emulator says it sent (its own account, not the reader's), with
+    the angles of its encoder counts and θl, and the grasp's one event near the truth."""
+    from beaksense.io.rawcsv import raw_to_si
+    from tests.pty_harness import wait_for_pty
+
+    domain = 10 + (os.getpid() + 45) % 90
+    monkeypatch.setenv("ROS_DOMAIN_ID", str(domain))
+    monkeypatch.setenv("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    monkeypatch.setenv("RMW_IMPLEMENTATION", "rmw_fastrtps_cpp")
+    env = {**os.environ, "PYTHONPATH": str(ROOT), "PYTHONUNBUFFERED": "1"}
+    link = tmp_path / "beak0"
+    sent_path = tmp_path / "sent.json"
+    emu = subprocess.Popen(
+        _cli(
+            "emulate", "--pty", str(link), "--faults", "", "--seed", "1",
+            "--report", str(sent_path), "--connect-timeout", "120", "--speed", "4",
+        ),
+        env=env,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+    )  # fmt: skip
+    sub = _Subscriber(domain)
+    live = None
+    try:
+        wait_for_pty(link, emu)
+        live = subprocess.Popen(
+            _cli(
+                "ros2", "live", "--port", str(link), "--exit-after-idle", "1.5",
+                "--duration", "90", "--wait-for-subscribers", "60",
+            ),
+            env=env,
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+            text=True,
+        )  # fmt: skip
+        end = time.monotonic() + 150
+        while live.poll() is None and time.monotonic() < end:
+            sub.spin(0.05)
+        quiet = time.monotonic()
+        while time.monotonic() - quiet < 1.0:
+            n = sub.count()
+            sub.spin(0.05)
+            if sub.count() != n:
+                quiet = time.monotonic()
+        out, err = live.communicate(timeout=30)
+        emu_out, _ = emu.communicate(timeout=60)
+    finally:
+        for p in (emu, live):
+            if p is not None and p.poll() is None:
+                p.kill()
+        sub.close()
+    assert emu.returncode == 0, emu_out.decode()
+    assert live.returncode == 0, err
+    sent = json.loads(sent_path.read_text())
+    good = sent["good"]
+    assert len(good) == sent["sent_good"] > 100
+    assert f"# {len(good)} samples received" in out, out + err
+
+    cal = SensorConfig().calibration
+    joints = sub.got["/beaksense/joint_states"]
+    assert len(joints) == len(good)
+    theta_m = [raw_to_si(cal, g1, g2, enc)[2] for _seq, _t, g1, g2, enc, _tl in good]
+    assert [m.position[0] for m in joints] == theta_m
+    assert [m.position[1] for m in joints] == [tl * 1e-3 for *_, tl in good]
+    # stamped with the node's clock (host time), in arrival order
+    stamps = np.array([_stamp_s(m.header.stamp) for m in joints])
+    assert np.all(np.diff(stamps) >= 0) and abs(stamps[-1] - time.time()) < 600
+    events = [json.loads(m.data) for m in sub.got["/beaksense/events"]]
+    assert len(events) == 1 and events[0]["valid"]
+    assert abs(events[0]["contact_point_m"] - X_TRUE) < 0.01
+    points = sub.got["/beaksense/contact_point"]
+    assert len(points) > 10
+    assert abs(float(np.median([m.point.x for m in points])) - X_TRUE) < 0.01

@@ -30,6 +30,22 @@ def _ros_options(f: Any) -> Any:
     )(f)
 
 
+_wait_option = click.option(
+    "--wait-for-subscribers",
+    "wait_s",
+    type=NON_NEGATIVE,
+    default=0.0,
+    show_default=True,
+    help="Before the first sample, wait up to this many seconds [s] until every topic has "
+    "a subscriber (a subscriber that joins later misses what came before).",
+)
+
+
+def _wait(node: Any, wait_s: float) -> None:
+    if wait_s > 0 and not node.wait_for_subscribers(wait_s):
+        _err(f"warning: not every topic has a subscriber after {wait_s:g} s; going on")
+
+
 def _check_ros_args(ros_args: tuple[str, ...]) -> list[str]:
     if ros_args and ros_args[0] != "--ros-args":
         raise click.UsageError(
@@ -129,15 +145,7 @@ def ros2_group() -> None:
     is_flag=True,
     help="Use --config even where its sensor keys disagree with the recording's.",
 )
-@click.option(
-    "--wait-for-subscribers",
-    "wait_s",
-    type=NON_NEGATIVE,
-    default=0.0,
-    show_default=True,
-    help="Before the first sample, wait up to this many seconds [s] until every topic has "
-    "a subscriber.",
-)
+@_wait_option
 @_ros_options
 def replay_cmd(
     file: Path,
@@ -170,8 +178,7 @@ def replay_cmd(
     try:
         _sigterm_as_interrupt()
         _announce(node)
-        if wait_s > 0 and not node.wait_for_subscribers(wait_s):
-            _err(f"warning: not every topic has a subscriber after {wait_s:g} s; replaying")
+        _wait(node, wait_s)
         sink = node.sink()
         run = estimate_file(file, node.cfg, mode="streaming", sinks=[pacer, sink])
         for warning in run.warnings:
@@ -205,6 +212,7 @@ def replay_cmd(
     default=None,
     help="Stop after this many seconds without data (device gone or silent).",
 )
+@_wait_option
 @_ros_options
 def live_cmd(
     port: str,
@@ -212,6 +220,7 @@ def live_cmd(
     config_path: Path | None,
     duration: float | None,
     exit_after_idle: float | None,
+    wait_s: float,
     stamp: str,
     ros_args: tuple[str, ...],
 ) -> None:
@@ -240,6 +249,7 @@ def live_cmd(
         signal.signal(signal.SIGTERM, _stop)
         signal.signal(signal.SIGINT, _stop)
         _announce(node)
+        _wait(node, wait_s)
         sink = node.sink()
         session = LiveSession(node.cfg, None, echo_stdout, sinks=[sink])
         echo_stdout(f"# listening on {port} at {baud} baud")
