@@ -116,6 +116,21 @@ def test_ros_arguments_must_follow_ros_args(tmp_path: Path) -> None:
     assert res.exit_code == 2 and "ROS arguments follow --ros-args" in res.output
 
 
+def test_launch_description_runs_the_command_it_names() -> None:
+    """ros2/launch/beaksense.launch.py (launch_ros is not installable here: a full ROS 2
+    install has it) compiles, and every option it passes exists."""
+    from beaksense.cli.main import cli
+
+    path = ROOT / "ros2" / "launch" / "beaksense.launch.py"
+    text = path.read_text(encoding="utf-8")
+    compile(text, str(path), "exec")
+    for command, options in (("live", ("--port", "--baud")), ("replay", ("--speed",))):
+        res = CliRunner().invoke(cli, ["ros2", command, "--help"])
+        assert res.exit_code == 0
+        for option in (*options, "--stamp"):
+            assert f'"{option}"' in text and option in res.output
+
+
 def test_config_parameters_round_trip() -> None:
     from beaksense.io.ros2_node import apply_parameters, config_parameters
 
@@ -223,6 +238,8 @@ def test_replay_publishes_what_the_file_pipeline_computes(tmp_path: Path, monkey
     assert valid.sum() > 100 and len(ref.events) == 1
     assert not np.array_equal(other.result.contact_point_m[valid], res.contact_point_m[valid])
 
+    params = tmp_path / "params.yaml"
+    params.write_text(f"/**:\n  ros__parameters:\n    config_path: '{toml}'\n", encoding="utf-8")
     domain = 10 + os.getpid() % 90
     monkeypatch.setenv("ROS_DOMAIN_ID", str(domain))
     monkeypatch.setenv("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
@@ -232,8 +249,10 @@ def test_replay_publishes_what_the_file_pipeline_computes(tmp_path: Path, monkey
     proc = subprocess.Popen(
         _cli(
             "ros2", "replay", str(csv), "--speed", "4", "--stamp", "sample",
-            "--config", str(toml), "--wait-for-subscribers", "60",
-            "--ros-args", "-p", "estimator.point_memory_s:=0.5",
+            "--wait-for-subscribers", "60",
+            # as ros2/launch/beaksense.launch.py runs it: a node name and a parameter file
+            "--ros-args", "-r", "__node:=beak_grip", "--params-file", str(params),
+            "-p", "estimator.point_memory_s:=0.5",
         ),
         env=env,
         stdout=subprocess.PIPE,
@@ -242,7 +261,7 @@ def test_replay_publishes_what_the_file_pipeline_computes(tmp_path: Path, monkey
     )  # fmt: skip
     try:
         values = sub.parameters(
-            "/beaksense", ["config_path", "estimator.point_memory_s", "beam.length_m"]
+            "/beak_grip", ["config_path", "estimator.point_memory_s", "beam.length_m"]
         )
         assert values == [str(toml), 0.5, SensorConfig().beam.length_m]
         end = time.monotonic() + 120
