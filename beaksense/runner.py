@@ -189,6 +189,8 @@ class ArraySink(BaseSink):
         "theta_u_filtered_rad",
         "contact_point_m",
         "force_n",
+        "contact_point_std_m",
+        "force_std_n",
     )
 
     def __init__(self) -> None:
