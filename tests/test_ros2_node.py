@@ -59,10 +59,31 @@ needs_ros2 = pytest.mark.skipif(
 )
 
 
+def _has_msgs() -> bool:
+    if not HAS_ROS2 or importlib.util.find_spec("beaksense_msgs") is None:
+        return False
+    try:
+        from beaksense_msgs.msg import ContactEvent  # noqa: F401
+    except ImportError:
+        return False
+    return True
+
+
+HAS_MSGS = _has_msgs()
+needs_msgs = pytest.mark.skipif(
+    not HAS_MSGS,
+    reason="the interface package beaksense_msgs is not installed (built from "
+    "ros2/beaksense_msgs: colcon on a ROS 2 install, or make test-ros2)",
+)
+
+
 def test_ros2_is_there_where_required() -> None:
-    """``make test-ros2`` sets BEAKSENSE_REQUIRE_ROS2: there a skip would hide a broken venv."""
+    """``make test-ros2`` sets BEAKSENSE_REQUIRE_ROS2 (and BEAKSENSE_REQUIRE_ROS2_MSGS=1
+    where it built beaksense_msgs): there a skip would hide a broken venv."""
     if os.environ.get("BEAKSENSE_REQUIRE_ROS2") and not HAS_ROS2:
         pytest.fail("BEAKSENSE_REQUIRE_ROS2 is set but rclpy or a message package cannot load")
+    if os.environ.get("BEAKSENSE_REQUIRE_ROS2_MSGS") == "1" and not HAS_MSGS:
+        pytest.fail("BEAKSENSE_REQUIRE_ROS2_MSGS=1 but beaksense_msgs cannot load")
 
 
 def _cli(*args: str) -> list[str]:
@@ -157,10 +178,22 @@ def test_event_json_has_no_nan() -> None:
 # --- over DDS ------------------------------------------------------------------------
 
 
+def _typed_topics(typed: bool, string: type) -> list[tuple[str, type]]:
+    if not typed:
+        return [("/beaksense/events", string)]
+    from beaksense_msgs.msg import ContactEstimate, ContactEvent, Sample
+
+    return [
+        ("/beaksense/events", ContactEvent),
+        ("/beaksense/samples", Sample),
+        ("/beaksense/estimate", ContactEstimate),
+    ]
+
+
 class _Subscriber:
     """A node in this process that keeps every message of the beaksense topics."""
 
-    def __init__(self, domain_id: int) -> None:
+    def __init__(self, domain_id: int, typed: bool = False) -> None:
         import rclpy
         from geometry_msgs.msg import PointStamped, WrenchStamped
         from rclpy.context import Context
@@ -185,7 +218,7 @@ class _Subscriber:
             ("/beaksense/contact_point", PointStamped),
             ("/beaksense/contact_force", WrenchStamped),
             ("/beaksense/phase", UInt8),
-            ("/beaksense/events", String),
+            *_typed_topics(typed, String),
         ):
             box = self.got.setdefault(topic, [])
             self.node.create_subscription(kind, topic, box.append, qos)
@@ -252,7 +285,7 @@ def test_replay_publishes_what_the_file_pipeline_computes(tmp_path: Path, monkey
             "--wait-for-subscribers", "60",
             # as ros2/launch/beaksense.launch.py runs it: a node name and a parameter file
             "--ros-args", "-r", "__node:=beak_grip", "--params-file", str(params),
-            "-p", "estimator.point_memory_s:=0.5",
+            "-p", "estimator.point_memory_s:=0.5", "-p", "beaksense_msgs:=false",
         ),
         env=env,
         stdout=subprocess.PIPE,
@@ -357,6 +390,7 @@ def test_live_publishes_every_sample_the_board_sent(tmp_path: Path, monkeypatch)
             _cli(
                 "ros2", "live", "--port", str(link), "--exit-after-idle", "1.5",
                 "--duration", "90", "--wait-for-subscribers", "60",
+                "--ros-args", "-p", "beaksense_msgs:=false",
             ),
             env=env,
             stdout=subprocess.PIPE,
@@ -401,3 +435,77 @@ def test_live_publishes_every_sample_the_board_sent(tmp_path: Path, monkeypatch)
     points = sub.got["/beaksense/contact_point"]
     assert len(points) > 10
     assert abs(float(np.median([m.point.x for m in points])) - X_TRUE) < 0.01
+
+
+def _spin_until_done(sub: _Subscriber, proc: subprocess.Popen, timeout_s: float) -> None:
+    end = time.monotonic() + timeout_s
+    while proc.poll() is None and time.monotonic() < end:
+        sub.spin(0.05)
+    quiet = time.monotonic()
+    while time.monotonic() - quiet < 1.0:  # what is still in flight
+        n = sub.count()
+        sub.spin(0.05)
+        if sub.count() != n:
+            quiet = time.monotonic()
+
+
+@needs_msgs
+def test_replay_with_the_beaksense_msgs_types(tmp_path: Path, monkeypatch) -> None:
+    """With beaksense_msgs installed, the MCAP writer's own types: every sample, every valid
+    estimate with its 1σ, and the event, as the file pipeline computes them."""
+    from beaksense.runner import estimate_file
+
+    csv = _recording(tmp_path)
+    ref = estimate_file(csv, SensorConfig(), keep=True)
+    res, rec = ref.result, ref.recording
+    domain = 10 + (os.getpid() + 20) % 90
+    monkeypatch.setenv("ROS_DOMAIN_ID", str(domain))
+    monkeypatch.setenv("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    monkeypatch.setenv("RMW_IMPLEMENTATION", "rmw_fastrtps_cpp")
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    sub = _Subscriber(domain, typed=True)
+    proc = subprocess.Popen(
+        _cli("ros2", "replay", str(csv), "--speed", "4", "--stamp", "sample",
+             "--wait-for-subscribers", "60"),
+        env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+    )  # fmt: skip
+    try:
+        _spin_until_done(sub, proc, 120)
+        out, err = proc.communicate(timeout=30)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+        sub.close()
+    assert proc.returncode == 0, err
+    assert "/beaksense/events (beaksense_msgs/ContactEvent)" in err
+    got = sub.got
+    samples = got["/beaksense/samples"]
+    assert len(samples) == len(rec)
+    for name, column in (
+        ("t", rec.t), ("gamma1", rec.gamma1), ("gamma2", rec.gamma2),
+        ("theta_m", rec.theta_m), ("theta_l", rec.theta_l),
+    ):  # fmt: skip
+        assert np.array_equal([getattr(m, name) for m in samples], column), name
+    idx = np.flatnonzero(res.reason == Reason.VALID)
+    est = got["/beaksense/estimate"]
+    assert len(est) == idx.size > 100
+    for name in ("contact_point_m", "force_n", "contact_point_std_m", "force_std_n"):
+        want = getattr(res, name)[idx]
+        assert np.array_equal([getattr(m, name) for m in est], want, equal_nan=True), name
+    assert np.isfinite([m.contact_point_std_m for m in est]).all()  # the beaksense method's σ
+    (event,) = got["/beaksense/events"]
+    (want,) = [e.to_json() for e in ref.events]
+    for name, value in want.items():
+        if name in ("frequency_consistent", "release_time_s", "release_index"):
+            continue
+        if not hasattr(event, name):
+            continue
+        got_value = getattr(event, name)
+        if value is None:
+            assert got_value == -1 or math.isnan(got_value), name
+        elif isinstance(value, list):
+            assert list(got_value) == value, name
+        else:
+            assert got_value == value, name
+    assert event.released == (want["release_time_s"] is not None)
+    assert event.valid and abs(event.contact_point_m - X_TRUE) < 0.01

@@ -94,12 +94,10 @@ def _recording_config(path: Path, force: bool) -> Any:
 def _announce(node: Any) -> None:
     import os
 
-    from beaksense.io.ros2_node import TOPICS
-
     domain = os.environ.get("ROS_DOMAIN_ID", "0")
     _err(
         f"# ROS 2 node {node.name} (domain {domain}, config {node.cfg.source}) publishing "
-        f"{', '.join(TOPICS)}"
+        f"{', '.join(node.topics)}"
     )
 
 
@@ -121,8 +119,10 @@ def ros2_group() -> None:
     estimate /beaksense/contact_point (geometry_msgs/PointStamped) and
     /beaksense/contact_force (geometry_msgs/WrenchStamped), the phase on change
     (/beaksense/phase, std_msgs/UInt8) and each contact event as JSON
-    (/beaksense/events, std_msgs/String), in frame beak_base. Its parameters are
-    config_path and every configuration key as section.key (read-only; a value given
+    (/beaksense/events, std_msgs/String), in frame beak_base; with the beaksense_msgs
+    package installed, also /beaksense/samples and /beaksense/estimate, and the events
+    as beaksense_msgs/ContactEvent (parameter beaksense_msgs:=false: not). Its parameters
+    are config_path and every configuration key as section.key (read-only; a value given
     with --ros-args -p replaces the TOML's).
     """
 

@@ -21,9 +21,20 @@ topic                          message type                     content
                                                                 object (docs/log-format.md)
 =============================  ===============================  ==========================
 
-The interface package ``ros2/beaksense_msgs`` (``Sample``, ``ContactEstimate``,
-``ContactEvent``) is not needed: events travel as JSON text, so that the node runs on the
-message packages of a plain ROS 2 install (or the Jazzy wheels of the package index).
+The interface package ``ros2/beaksense_msgs`` is not needed: events travel as JSON text,
+so that the node runs on the message packages of a plain ROS 2 install (or the Jazzy wheels
+of the package index). Where it is installed (built with colcon, or ``make test-ros2`` from
+the wheels), the node publishes the MCAP writer's other topics too, with its types, and the
+events with theirs (parameter ``beaksense_msgs``, default true; false keeps the standard
+types alone):
+
+=============================  ===============================  ==========================
+``/beaksense/samples``         ``beaksense_msgs/msg/Sample``    t, Γ1, Γ2, θm, θl of each
+                                                                sample
+``/beaksense/estimate``        ``beaksense_msgs/msg/ContactEstimate``  x_c, F_c and their 1σ
+``/beaksense/events``          ``beaksense_msgs/msg/ContactEvent``  one contact event, as in
+                                                                the MCAP (NaN / -1 for none)
+=============================  ===============================  ==========================
 
 Stamps (``header.stamp``): ``"now"`` (default), the node's clock when the sample reached the
 node, as a live sensor stamps; ``"sample"``, the sample time ``t`` itself (a replay whose
@@ -57,13 +68,16 @@ from beaksense.errors import ConfigError, MissingExtraError, UsageError
 from beaksense.io.mcap_io import (
     FRAME_ID,
     JOINT_NAMES,
+    TOPIC_ESTIMATE,
     TOPIC_EVENTS,
     TOPIC_FORCE,
     TOPIC_JOINTS,
     TOPIC_PHASE,
     TOPIC_POINT,
+    TOPIC_SAMPLES,
     _ns,
     _stamp_of_ns,
+    event_message,
     wrench_at,
 )
 
@@ -73,13 +87,28 @@ NODE_NAME = "beaksense"
 STAMPS: tuple[str, ...] = ("now", "sample")
 #: History depth of the publishers (parameter ``qos_depth``).
 DEFAULT_QOS_DEPTH = 1000
-#: Topics published, in the order of the module docstring.
+#: Topics published with the standard types, in the order of the module docstring.
 TOPICS: tuple[str, ...] = (TOPIC_JOINTS, TOPIC_POINT, TOPIC_FORCE, TOPIC_PHASE, TOPIC_EVENTS)
 
 _EXTRA_HINT = (
     "pip install 'beaksense[ros2]' (the ROS 2 Jazzy wheels, Python 3.12), or source a "
     "ROS 2 installation (its rclpy, std_msgs, geometry_msgs, sensor_msgs)"
 )
+
+
+def beaksense_msgs_types() -> dict[str, Any] | None:
+    """The message classes of the interface package ``beaksense_msgs`` (``Sample``,
+    ``ContactEstimate``, ``ContactEvent``) when it is installed (built from
+    ``ros2/beaksense_msgs``), else ``None``."""
+    import importlib.util
+
+    try:
+        if importlib.util.find_spec("beaksense_msgs") is None:
+            return None
+        from beaksense_msgs.msg import ContactEstimate, ContactEvent, Sample
+    except ImportError:
+        return None
+    return {"Sample": Sample, "ContactEstimate": ContactEstimate, "ContactEvent": ContactEvent}
 
 
 def ros2_missing() -> str | None:
@@ -291,30 +320,56 @@ class BeaksenseNode:
 
     def _make_publishers(self) -> None:
         from geometry_msgs.msg import PointStamped, WrenchStamped
+        from rcl_interfaces.msg import ParameterDescriptor, ParameterType
         from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
         from sensor_msgs.msg import JointState
         from std_msgs.msg import String, UInt8
 
+        node = self.node
+        wanted = node.declare_parameter(
+            "beaksense_msgs",
+            True,
+            ParameterDescriptor(
+                description="Publish /beaksense/samples, /beaksense/estimate and typed "
+                "/beaksense/events with the beaksense_msgs types when that package is "
+                "installed (false: the standard types alone, events as JSON text)",
+                type=ParameterType.PARAMETER_BOOL,
+                read_only=True,
+            ),
+        ).value
+        typed = beaksense_msgs_types() if wanted else None
         qos = QoSProfile(
             history=HistoryPolicy.KEEP_LAST,
             depth=self.qos_depth,
             reliability=ReliabilityPolicy.RELIABLE,
         )
-        node = self.node
-        self.msg_types = {"joint": JointState, "point": PointStamped, "wrench": WrenchStamped}
-        self.msg_types.update({"phase": UInt8, "event": String})
-        self.pub_joints = node.create_publisher(JointState, TOPIC_JOINTS, qos)
-        self.pub_point = node.create_publisher(PointStamped, TOPIC_POINT, qos)
-        self.pub_force = node.create_publisher(WrenchStamped, TOPIC_FORCE, qos)
-        self.pub_phase = node.create_publisher(UInt8, TOPIC_PHASE, qos)
-        self.pub_events = node.create_publisher(String, TOPIC_EVENTS, qos)
-        self.publishers = (
-            self.pub_joints,
-            self.pub_point,
-            self.pub_force,
-            self.pub_phase,
-            self.pub_events,
-        )
+        kinds: dict[str, Any] = {
+            TOPIC_JOINTS: JointState,
+            TOPIC_POINT: PointStamped,
+            TOPIC_FORCE: WrenchStamped,
+            TOPIC_PHASE: UInt8,
+            TOPIC_EVENTS: String,
+        }
+        if typed is not None:
+            kinds[TOPIC_SAMPLES] = typed["Sample"]
+            kinds[TOPIC_ESTIMATE] = typed["ContactEstimate"]
+            kinds[TOPIC_EVENTS] = typed["ContactEvent"]
+        #: Whether the beaksense_msgs types are published.
+        self.typed = typed is not None
+        #: topic → message class, in publishing order.
+        self.msg_types = kinds
+        #: topic → publisher.
+        self.pubs = {topic: node.create_publisher(k, topic, qos) for topic, k in kinds.items()}
+        self.publishers = tuple(self.pubs.values())
+
+    @property
+    def topics(self) -> list[str]:
+        """The topics published, each with its type (``/beaksense/phase (std_msgs/UInt8)``)."""
+        out = []
+        for topic, kind in self.msg_types.items():
+            package = kind.__module__.split(".")[0]
+            out.append(f"{topic} ({package}/{kind.__name__})")
+        return out
 
     def _spin(self) -> None:
         from rclpy.executors import ExternalShutdownException
@@ -375,15 +430,23 @@ class BeaksenseNode:
 class Ros2Sink:
     """A runner sink that publishes each sample's joint states, each valid estimate's
     contact point and wrench, the phase on change and each contact event (see the module
-    docstring). Made by :meth:`BeaksenseNode.sink`."""
+    docstring); with the ``beaksense_msgs`` types, each sample and estimate as well. Made
+    by :meth:`BeaksenseNode.sink`."""
 
     def __init__(self, node: BeaksenseNode) -> None:
         self.node = node
         self._types = node.msg_types
+        self._pubs = node.pubs
+        self._typed = node.typed
         self._clock = node.node.get_clock()
         self._by_sample = node.stamp == "sample"
         self._phase = -1
-        self.published = dict.fromkeys(TOPICS, 0)
+        self._t = math.nan
+        self.published = dict.fromkeys(node.pubs, 0)
+
+    def _publish(self, topic: str, msg: Any) -> None:
+        self._pubs[topic].publish(msg)
+        self.published[topic] += 1
 
     def _header(self, msg: Any, t: float) -> Any:
         if self._by_sample:
@@ -396,47 +459,60 @@ class Ros2Sink:
 
     def on_sample(self, sample: Sequence[Any], out: Any) -> None:
         t = float(sample[0])
-        if getattr(sample, "board", True) is None:  # a live gap's NaN sample: not sent
-            self._publish_estimate(t, out)
-            return
-        joint = self._types["joint"]()
-        self._header(joint, t)
-        joint.name = list(JOINT_NAMES)
-        joint.position = [float(sample[3]), float(sample[4])]
-        self.node.pub_joints.publish(joint)
-        self.published[TOPIC_JOINTS] += 1
-        self._publish_estimate(t, out)
-
-    def _publish_estimate(self, t: float, out: Any) -> None:
+        self._t = t
+        if getattr(sample, "board", True) is not None:  # not a live gap's NaN sample
+            joint = self._types[TOPIC_JOINTS]()
+            stamp = self._header(joint, t)
+            joint.name = list(JOINT_NAMES)
+            joint.position = [float(sample[3]), float(sample[4])]
+            self._publish(TOPIC_JOINTS, joint)
+            if self._typed:
+                msg = self._types[TOPIC_SAMPLES]()
+                msg.header.stamp, msg.header.frame_id = stamp, FRAME_ID
+                msg.t, msg.gamma1, msg.gamma2 = t, float(sample[1]), float(sample[2])
+                msg.theta_m, msg.theta_l = float(sample[3]), float(sample[4])
+                self._publish(TOPIC_SAMPLES, msg)
         phase = int(out.phase)
         if phase != self._phase:
             self._phase = phase
-            msg = self._types["phase"]()
+            msg = self._types[TOPIC_PHASE]()
             msg.data = phase
-            self.node.pub_phase.publish(msg)
-            self.published[TOPIC_PHASE] += 1
-        if int(out.reason) != 0:  # Reason.VALID only
-            return
+            self._publish(TOPIC_PHASE, msg)
+        if int(out.reason) == 0:  # Reason.VALID
+            self._publish_estimate(t, out)
+
+    def _publish_estimate(self, t: float, out: Any) -> None:
         xc, fc = float(out.contact_point_m), float(out.force_n)
-        point = self._types["point"]()
+        point = self._types[TOPIC_POINT]()
         stamp = self._header(point, t)
         point.point.x, point.point.y, point.point.z = xc, 0.0, 0.0
-        wrench = self._types["wrench"]()
+        wrench = self._types[TOPIC_FORCE]()
         wrench.header.stamp, wrench.header.frame_id = stamp, FRAME_ID
         w = wrench_at(xc, fc)
         f, tq = wrench.wrench.force, wrench.wrench.torque
         f.x, f.y, f.z = w["force"]["x"], w["force"]["y"], w["force"]["z"]
         tq.x, tq.y, tq.z = w["torque"]["x"], w["torque"]["y"], w["torque"]["z"]
-        self.node.pub_point.publish(point)
-        self.node.pub_force.publish(wrench)
-        self.published[TOPIC_POINT] += 1
-        self.published[TOPIC_FORCE] += 1
+        self._publish(TOPIC_POINT, point)
+        self._publish(TOPIC_FORCE, wrench)
+        if self._typed:
+            msg = self._types[TOPIC_ESTIMATE]()
+            msg.header.stamp, msg.header.frame_id = stamp, FRAME_ID
+            msg.contact_point_m, msg.force_n = xc, fc
+            msg.contact_point_std_m = _float(out.contact_point_std_m)
+            msg.force_std_n = _float(out.force_std_n)
+            self._publish(TOPIC_ESTIMATE, msg)
 
     def on_event(self, event: Any) -> None:
-        msg = self._types["event"]()
-        msg.data = event_json(event)
-        self.node.pub_events.publish(msg)
-        self.published[TOPIC_EVENTS] += 1
+        msg = self._types[TOPIC_EVENTS]()
+        if not self._typed:
+            msg.data = event_json(event)
+        else:  # stamped like the sample it came with (its release, or the last one)
+            self._header(msg, self._t)
+            doc = event.to_json() if hasattr(event, "to_json") else dict(event)
+            for name, value in event_message({}, doc).items():
+                if name != "header":
+                    setattr(msg, name, value)
+        self._publish(TOPIC_EVENTS, msg)
 
     def close(self) -> None:
         """Nothing: the node is closed by its owner (after the subscribers' acks)."""
@@ -444,3 +520,7 @@ class Ros2Sink:
     def summary(self) -> str:
         """The messages published per topic, as one line."""
         return ", ".join(f"{n} on {topic}" for topic, n in self.published.items())
+
+
+def _float(v: Any) -> float:
+    return math.nan if v is None else float(v)
