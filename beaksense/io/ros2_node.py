@@ -126,7 +126,8 @@ def ros2_missing() -> str | None:
             missing.append(module)
     if not missing:
         return None
-    return f"the ROS 2 node needs {', '.join(missing)}, which is not installed: {_EXTRA_HINT}"
+    verb = "is" if len(missing) == 1 else "are"
+    return f"the ROS 2 node needs {', '.join(missing)}, which {verb} not installed: {_EXTRA_HINT}"
 
 
 def require_ros2() -> None:
