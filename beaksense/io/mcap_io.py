@@ -93,6 +93,8 @@ TOPIC_PHASE = "/beaksense/phase"
 TOPIC_EVENTS = "/beaksense/events"
 TOPIC_TF_STATIC = "/tf_static"
 TOPIC_TF = "/tf"
+#: ``name`` of the ``/beaksense/joint_states`` messages: θm, then θl (the URDF's joints).
+JOINT_NAMES: tuple[str, str] = _frames.JOINT_STATE_NAMES
 #: Time bases of ``header.stamp``: the sample time, or the host's clock at reception.
 TIME_BASES: tuple[str, ...] = ("sample", "host")
 #: Largest decompressed chunk (and largest record) the reader accepts [bytes].
