@@ -44,7 +44,7 @@ import math
 from enum import IntEnum
 from typing import Any
 
-from beaksense.control.damping import MAX_CONTACT_POINT_M, ModeDamper
+from beaksense.control.damping import MAX_CONTACT_POINT_M, ModeDamper, _interp
 from beaksense.control.safety import (
     ESTIMATE_IMPLAUSIBLE,
     ESTIMATE_OVER_LIMIT,
@@ -100,6 +100,10 @@ FAST_SIGMAS = 4.0
 #: Near the hub (where the contact-mode damper acts) a setpoint under this [N] is
 #: regulated with the loop's time constant scaled by LIGHT_FORCE_N / F_ref.
 LIGHT_FORCE_N = 0.1
+#: At the engagement the loop's reference ramps from the force then to the setpoint over
+#: this many periods of the first contact mode at x̂_c (``GraspController.
+#: _shaped_reference_n``; 0: a step).
+ENGAGE_PERIODS = 1.0
 #: An estimate whose 1σ exceeds max(UNUSABLE_STD_FRACTION F_ref, UNUSABLE_STD_FLOOR_N) is
 #: too uncertain to regulate on: the command holds as on an invalid one (after a wild
 #: sample the tracking estimator may lose the point and say so: σ_F of 45 mN at 0.4 N).
@@ -235,6 +239,8 @@ class GraspController:
         self._force_filtered = math.nan
         self._error_mean = 0.0
         self._engaged = False
+        self._shaped_n = math.nan
+        self._ramp_n_per_sample = 0.0
         self._release_samples = 0
         self._damping_rad = 0.0
         self._impact_command_rad = math.nan
@@ -579,6 +585,7 @@ class GraspController:
         s = self.settings
         cmd = self.command_rad
         self._invalid = 0
+        first = not self._engaged
         self._engaged = True
         x = contact_point_m
         if reason == _REASON_UNCERTAIN:  # schedule on the high-gain end of ±2σ
@@ -634,7 +641,9 @@ class GraspController:
             w = gain / plant_gain_n_per_rad(x, s.flexural_rigidity_nm2, 0.0)
             alpha /= 1.0 + w * (LIGHT_FORCE_N / ref - 1.0)
 
-        step = -alpha * err / gain
+        # the law tracks the shaped reference (the setpoint once the engagement's ramp is
+        # over); the hold and fast bands above stay on the error to the setpoint itself
+        step = -alpha * (self._shaped_reference_n(first, ref, y, x) - y) / gain
         if damper is not None:  # the contact-mode damper's term, not integrated
             d = damper.step(force_n, sigma, x, gain)
             step += d - self._damping_rad
@@ -656,6 +665,36 @@ class GraspController:
         if new < floor:
             new = floor if floor < cmd + m else cmd + m  # back off, rate-limited
         return new
+
+    def _shaped_reference_n(self, first: bool, ref: float, level: float, x: float) -> float:
+        """The reference the force law tracks [N]: at the first usable estimate of a contact
+        it starts at the force ``level`` then and ramps linearly to ``ref`` over one period
+        2π/ω1 of the first contact mode at ``x`` (:data:`ENGAGE_PERIODS` of them), then is
+        ``ref``. A linear ramp of exactly one period has no component at ω1, so the loop's
+        start does not ring the lightly damped mode: a step of the force rate Δr at the
+        engagement would leave a ring of Δr/ω1 (the loop's initial rate ΔF/τ at 100 mm with a
+        rigid servo: ±34 mN on a 0.3 N setpoint)."""
+        s = self.settings
+        if first:
+            ws = s.mode_frequencies_rad_s
+            if ws and ENGAGE_PERIODS > 0.0:
+                w = _interp(s.mode_points_m, ws, x)
+                duration = ENGAGE_PERIODS * 2.0 * math.pi / w
+                self._ramp_n_per_sample = (ref - level) * s.sample_period_s / duration
+                self._shaped_n = level
+            else:
+                self._shaped_n = math.nan
+        r = self._shaped_n
+        if r != r:
+            return ref
+        r += self._ramp_n_per_sample
+        if (self._ramp_n_per_sample >= 0.0 and r >= ref) or (
+            self._ramp_n_per_sample < 0.0 and r <= ref
+        ):
+            self._shaped_n = math.nan  # the ramp is over: the setpoint itself from now on
+            return ref
+        self._shaped_n = r
+        return r
 
     def plant_gain(self, contact_point_m: float) -> float:
         """G [N/rad] at x_c: the beam, the servo and the object in series."""
