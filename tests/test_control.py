@@ -312,7 +312,7 @@ def test_mode_damper_is_off_where_its_phase_is_not_identified():
     assert phase_table((0.1,), (130.0,), 1 / 0.6) is not None
     assert phase_table((0.1,), (130.0,), 1 / 0.3) is None
     other = ControlSettings.from_config(CFG, compliance_rad_per_nm=1 / 0.3)
-    assert other.mode_damping_gain == 0.0 and not other.mode_points_m
+    assert other.mode_damping_gain == 0.0 and not other.mode_phases_rad
     proto = settings()
     assert proto.mode_damping_gain == CFG.control.mode_damping_gain > 0
     off = ControlSettings.from_config(CFG, compliance_rad_per_nm=1 / 0.6, mode_damping_gain=0.0)

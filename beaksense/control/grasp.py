@@ -98,7 +98,8 @@ FAST_BAND = 0.08
 HOLD_SIGMAS = 2.0
 FAST_SIGMAS = 4.0
 #: Near the hub (where the contact-mode damper acts) a setpoint under this [N] is
-#: regulated with the loop's time constant scaled by LIGHT_FORCE_N / F_ref.
+#: regulated with the loop's time constant scaled by 1 + w² (LIGHT_FORCE_N / F_ref − 1),
+#: w the beam's share of the plant's compliance (1 with a rigid servo and object).
 LIGHT_FORCE_N = 0.1
 #: At the engagement the loop's reference ramps from the force then to the setpoint over
 #: this many periods of the first contact mode at x̂_c (``GraspController.
@@ -208,7 +209,7 @@ class GraspController:
         self.reference_n = s.force_n
         self._tracker = MotorTracker(s.tracking_tolerance_rad)
         self._damper: ModeDamper | None = None
-        if s.mode_damping_gain > 0.0 and s.mode_points_m:
+        if s.mode_damping_gain > 0.0 and s.mode_phases_rad:
             self._damper = ModeDamper(
                 s.mode_points_m,
                 s.mode_frequencies_rad_s,
@@ -635,11 +636,14 @@ class GraspController:
             self._bound_ref_n = math.nan  # settled on the setpoint: its own bound applies
         alpha = self._alpha if self._inside < HOLD_SAMPLES else self._alpha_hold
         if x <= MAX_CONTACT_POINT_M and ref < LIGHT_FORCE_N:
-            # near the hub the impact's ring is large against a light setpoint, and the
-            # less of the compliance the servo (and its damper) carries, the less damped
-            # it is: a slower loop does not push the mean up into the ring's peaks
+            # near the hub the impact's ring is large against a light setpoint: a slower
+            # loop does not push the mean up into the ring's peaks. The ring scales with
+            # the beam's share w = G / G_beam of the compliance twice: its amplitude is
+            # G θ̇ / ω1 for the same approach, and the servo's own damping carries the
+            # rest, 1 − w (the compliant servo at 100 mm: w = 0.26, a slowdown of 1.07
+            # at 0.05 N instead of 2 with a rigid one)
             w = gain / plant_gain_n_per_rad(x, s.flexural_rigidity_nm2, 0.0)
-            alpha /= 1.0 + w * (LIGHT_FORCE_N / ref - 1.0)
+            alpha /= 1.0 + w * w * (LIGHT_FORCE_N / ref - 1.0)
 
         # the law tracks the shaped reference (the setpoint once the engagement's ramp is
         # over); the hold and fast bands above stay on the error to the setpoint itself

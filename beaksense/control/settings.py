@@ -61,8 +61,8 @@ class ControlSettings:
     approach_floor_rad_s : float
         The slowest approach [rad/s] (:func:`approach_rate_rad_s`).
     mode_points_m, mode_frequencies_rad_s, mode_phases_rad : tuple of float
-        The damper's grid of x_c [m], the first contact mode's ω1 [rad/s] and the phase
-        φ [rad] there (empty: no damper).
+        The grid of x_c [m], the first contact mode's ω1 [rad/s] there and the damper's
+        phase φ [rad] (phases empty: no damper).
     """
 
     sample_period_s: float
@@ -117,12 +117,12 @@ class ControlSettings:
         }
         values.update(overrides)
         tables = _mode_tables(cfg, float(values["compliance_rad_per_nm"]))
-        gain = float(c.mode_damping_gain) if tables else 0.0
+        gain = float(c.mode_damping_gain) if tables["mode_phases_rad"] else 0.0
         gain = float(overrides.get("mode_damping_gain", gain))
         return cls(
             **{k: float(v) for k, v in values.items() if k != "mode_damping_gain"},
             mode_damping_gain=gain,
-            **(tables or {}),
+            **tables,
         )
 
 
@@ -139,10 +139,11 @@ def _approach_floor_rad_s(cfg: Any) -> float:
     return APPROACH_FLOOR_COUNTS * cfg.calibration.rad_per_count * omega / (2.0 * math.pi)
 
 
-def _mode_tables(cfg: Any, compliance_rad_per_nm: float) -> dict[str, tuple[float, ...]] | None:
-    """The contact-mode damper's grid (41 points over [x2, L]): ω1 of the beam clamped at
-    the hub and pinned at x_c, and the identified phase; None without a phase for this
-    servo compliance."""
+def _mode_tables(cfg: Any, compliance_rad_per_nm: float) -> dict[str, tuple[float, ...]]:
+    """The first contact mode's grid (41 points over [x2, L]): ω1 of the beam clamped at
+    the hub and pinned at x_c, and the damper's identified phase there (empty without one
+    for this servo compliance: the damper stays off; the force law's engagement ramp and
+    ring schedule use ω1 whatever the servo)."""
     from beaksense.control.damping import phase_table
     from beaksense.model.modes import contact_frequencies
 
@@ -150,9 +151,7 @@ def _mode_tables(cfg: Any, compliance_rad_per_nm: float) -> dict[str, tuple[floa
     xs = tuple(x2 + (L - x2) * i / 40 for i in range(41))
     ws = tuple(float(contact_frequencies(cfg, x, 1)[0]) for x in xs)
     ps = phase_table(xs, ws, compliance_rad_per_nm)
-    if ps is None:
-        return None
-    return {"mode_points_m": xs, "mode_frequencies_rad_s": ws, "mode_phases_rad": ps}
+    return {"mode_points_m": xs, "mode_frequencies_rad_s": ws, "mode_phases_rad": ps or ()}
 
 
 def approach_rate_rad_s(settings: ControlSettings, force_n: float) -> float:
