@@ -178,6 +178,21 @@ def test_light_setpoint_near_the_hub_settles_with_the_mode_damper(x, seed, compl
     assert damped.overshoot <= TARGET_OVERSHOOT and damped.steady_error <= TARGET_STEADY_ERROR
 
 
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_light_setpoint_at_the_hub_on_a_rigid_servo_stays_within_the_overshoot(seed):
+    """x_c = 100 mm, F_ref = 0.05 N, rigid servo: the stiffest plant of the grid (G = 16.8
+    N/rad), where the loop's start rang the first contact mode (ω1 = 125 rad/s); ≤ 10 %
+    over F_ref on the 5 ms samples and an internal peak ≤ 1.5 F_ref. Written at +4.3 %,
+    +8.8 %, +4.1 % with the engagement ramp over one period of ω1 (held-out seeds
+    1000–1002 of the grid at this point were +8.3 % before it, +6.2 % after)."""
+    model = BeakModel(RIGID_CFG, SimulationParams(servo=ServoParams(rigid=True)))
+    r = run_grasp(RIGID_CFG, 0.1, 0.05, seed, model, rigid=True)
+    m = GraspMetrics.of(r, 0.1, 0.05, seed)
+    assert m.overshoot <= TARGET_OVERSHOOT, m.overshoot
+    assert m.impact_spike <= 0.5, m.impact_spike
+    assert not r.faults
+
+
 @pytest.mark.parametrize(("rigid", "factor"), [(True, 0.7), (False, 0.7)])
 def test_mode_damper_damps_the_ring(rigid, factor):
     """Noise-free, x_c = 90 mm, 0.1 N: the ring left in the true force 0.2–0.45 s after the

@@ -60,6 +60,9 @@ class ControlSettings:
         (:class:`beaksense.control.safety.MotorTracker`).
     approach_floor_rad_s : float
         The slowest approach [rad/s] (:func:`approach_rate_rad_s`).
+    free_mode_rad_s : float
+        ω_f of the beam's first free mode, clamped at the hub [rad/s] (0: unknown; the
+        engagement ramp then uses the first contact mode whatever the object).
     mode_points_m, mode_frequencies_rad_s, mode_phases_rad : tuple of float
         The grid of x_c [m], the first contact mode's ω1 [rad/s] there and the damper's
         phase φ [rad] (phases empty: no damper).
@@ -85,6 +88,7 @@ class ControlSettings:
     mode_damping_gain: float = 0.0
     tracking_tolerance_rad: float = 0.006
     approach_floor_rad_s: float = 0.0
+    free_mode_rad_s: float = 0.0
     mode_points_m: tuple[float, ...] = ()
     mode_frequencies_rad_s: tuple[float, ...] = ()
     mode_phases_rad: tuple[float, ...] = ()
@@ -114,6 +118,7 @@ class ControlSettings:
             "moment_range_nm": cfg.gauges.range_nm,
             "tracking_tolerance_rad": c.tracking_tolerance_rad,
             "approach_floor_rad_s": _approach_floor_rad_s(cfg),
+            "free_mode_rad_s": _free_mode_rad_s(cfg),
         }
         values.update(overrides)
         tables = _mode_tables(cfg, float(values["compliance_rad_per_nm"]))
@@ -124,6 +129,14 @@ class ControlSettings:
             mode_damping_gain=gain,
             **tables,
         )
+
+
+def _free_mode_rad_s(cfg: Any) -> float:
+    """ω_f [rad/s] of the beam's first free mode, clamped at the hub (10.9 Hz on the
+    prototype)."""
+    from beaksense.model.modes import free_cantilever_frequencies
+
+    return float(free_cantilever_frequencies(cfg, 1)[0])
 
 
 def _approach_floor_rad_s(cfg: Any) -> float:
