@@ -510,16 +510,17 @@ class GraspController:
                 self._invalid += 1
                 if self._invalid < self._invalid_limit:
                     if (
-                        not self._engaged
+                        (not self._engaged or self._shaped_n == self._shaped_n)
                         and force_n == force_n
                         and force_n < self._confirm_force_n()
                         and self._invalid <= self._confirm_samples
                     ):
-                        # the impact is detected but not yet confirmed by an estimate: the
-                        # approach goes on at its rate while the force is below the
-                        # confirmation level (the pipeline would take a contact that stays
-                        # under its release force for a lost one); nothing closes faster
-                        # than the approach did
+                        # the impact is detected but not yet confirmed by an estimate (or
+                        # the loop is still in its engagement ramp, which has not pushed
+                        # past the approach): the approach goes on at its rate while the
+                        # force is below the confirmation level (the pipeline would take a
+                        # contact that stays under its release force for a lost one);
+                        # nothing closes faster than the approach did
                         return cmd - self._close_step
                     return cmd  # hold: never push blind
                 fault = "invalid_estimates"
