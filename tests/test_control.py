@@ -389,3 +389,45 @@ def test_setpoint_capped_by_the_motors_travel_from_the_impact():
     assert ctl.setpoint_cap_n(0.29, impact) == pytest.approx(0.95 * reach, rel=1e-12)
     assert ctl.setpoint_cap_n(0.29) > 0.95 * reach  # no impact yet: no motor cap
     assert motor_limited_force_n(0.29, -0.1, s.flexural_rigidity_nm2) == 0.0
+
+
+def test_engagement_ramps_the_reference_over_one_period_of_the_contact_mode():
+    """At the first usable estimate the law tracks a reference ramping from the force then
+    to F_ref over 2π/ω1(x̂_c), ω1 the clamped–pinned beam's first mode (here from the
+    characteristic equation, :func:`beaksense.model.modes.contact_frequencies`, at a grid
+    point of the settings' table): with the force estimate held at F0 the k-th step is
+    −(T/τ) k (F_ref − F0) T / (D G) (k = 1, 2, …), and F_ref itself once k T ≥ D."""
+    from beaksense.control.schedule import plant_gain_n_per_rad
+    from beaksense.model.modes import contact_frequencies
+
+    s = settings(force_n=0.3, mode_damping_gain=0.0)
+    x = s.mode_points_m[10]  # 134 mm: ω1 = 165 rad/s, a period of 7.6 samples
+    f0 = 0.1
+    ctrl = GraspController(s, 0.2)
+    ctrl.mode = ControlMode.CONTACT
+    g = plant_gain_n_per_rad(x, EI, s.compliance_rad_per_nm)
+    duration = 2.0 * math.pi / float(contact_frequencies(CFG, x, 1)[0])
+    alpha = T / s.loop_time_constant_s
+    cmd = 0.2
+    n = int(duration / T)
+    for k in range(n + 3):
+        new = ctrl.step(ESTIMATING, VALID, f0, x, 0.001, 0.003, cmd)
+        target = min(f0 + (k + 1) * (0.3 - f0) * T / duration, 0.3)
+        assert cmd - new == pytest.approx(alpha * (target - f0) / g, rel=1e-9, abs=1e-15), k
+        cmd = new
+
+
+def test_invalid_estimates_during_the_ramp_continue_the_approach_under_the_confirmation():
+    """A light touch: engaged at 5 mN, the estimates then turn invalid (x̂_c off the beam):
+    while the ramp runs and the force is under the confirmation level the command closes
+    at the approach's step (never faster), as before the first usable estimate."""
+    s = settings(force_n=0.1, mode_damping_gain=0.0)
+    ctrl = GraspController(s, 0.2)
+    ctrl.mode = ControlMode.CONTACT
+    cmd = ctrl.step(ESTIMATING, VALID, 0.005, 0.28, 0.002, 0.003, 0.2)
+    step = ctrl._close_step
+    nxt = ctrl.step(ESTIMATING, DEFLECTION, 0.005, 0.4, 0.01, 0.003, cmd)
+    assert cmd - nxt == pytest.approx(step)
+    confirm = min(grasp_mod.CONFIRM_FORCE_N, grasp_mod.CONFIRM_SETPOINT_FRACTION * s.force_n)
+    held = ctrl.step(ESTIMATING, DEFLECTION, confirm + 0.001, 0.4, 0.01, 0.003, nxt)
+    assert held == nxt  # above the confirmation level: hold
