@@ -105,10 +105,6 @@ LIGHT_FORCE_N = 0.1
 #: this many periods of the first contact mode at x̂_c (``GraspController.
 #: _shaped_reference_n``; 0: a step).
 ENGAGE_PERIODS = 1.0
-#: ... and again once the object's share of the scheduled gain, G / G_beam+servo, has
-#: fallen under this fraction of its value when the ramp began (the object's compliance
-#: learnt during the grasp).
-RAMP_RESTART_SHARE = 0.7
 #: An estimate whose 1σ exceeds max(UNUSABLE_STD_FRACTION F_ref, UNUSABLE_STD_FLOOR_N) is
 #: too uncertain to regulate on: the command holds as on an invalid one (after a wild
 #: sample the tracking estimator may lose the point and say so: σ_F of 45 mN at 0.4 N).
@@ -246,7 +242,6 @@ class GraspController:
         self._engaged = False
         self._shaped_n = math.nan
         self._ramp_n_per_sample = 0.0
-        self._ramp_share = math.nan
         self._release_samples = 0
         self._damping_rad = 0.0
         self._impact_command_rad = math.nan
@@ -650,7 +645,7 @@ class GraspController:
 
         # the law tracks the shaped reference (the setpoint once the engagement's ramp is
         # over); the hold and fast bands above stay on the error to the setpoint itself
-        step = -alpha * (self._shaped_reference_n(first, ref, y, x, gain) - y) / gain
+        step = -alpha * (self._shaped_reference_n(first, ref, y, x) - y) / gain
         if damper is not None:  # the contact-mode damper's term, not integrated
             d = damper.step(force_n, sigma, x, gain)
             step += d - self._damping_rad
@@ -673,40 +668,25 @@ class GraspController:
             new = floor if floor < cmd + m else cmd + m  # back off, rate-limited
         return new
 
-    def _shaped_reference_n(
-        self, first: bool, ref: float, level: float, x: float, gain: float
-    ) -> float:
+    def _shaped_reference_n(self, first: bool, ref: float, level: float, x: float) -> float:
         """The reference the force law tracks [N]: at the first usable estimate of a contact
         it starts at the force ``level`` then and ramps linearly to ``ref`` over one period
-        2π/ω of the plant's lowest mode (:data:`ENGAGE_PERIODS` of them), then is ``ref``.
+        2π/ω1 of the first contact mode at ``x`` (:data:`ENGAGE_PERIODS` of them; ω1 of
+        the beam clamped at the hub and pinned at x), then is ``ref``.
 
-        A linear ramp of exactly one period has no component at ω, so the loop's start does
-        not ring that lightly damped mode: a step of the force rate Δr would leave a ring of
-        Δr/ω (the loop's initial rate ΔF/τ at 100 mm with a rigid servo: ±34 mN on a 0.3 N
-        setpoint). On a rigid object ω is the first contact mode ω1(x) (clamped at the hub,
-        pinned at x); on a compliant one it falls towards the free beam's first mode ω_f,
-        taken as ω² = ω_f² + r (ω1² − ω_f²) with r = G / G_beam+servo the object's share
-        of the series gain (exact at both ends; to first order in the object's stiffness
-        it is the spring's Rayleigh term). The gain schedule learns the object's compliance
-        during the grasp; once r has fallen under :data:`RAMP_RESTART_SHARE` of its value
-        when the ramp began, the loop's steps have grown by as much: the ramp starts again
-        from the force then, on the new ω.
+        A linear ramp of exactly one period has no component at ω1, so the loop's start
+        does not ring that lightly damped mode: a step of the force rate Δr would leave a
+        ring of Δr/ω1 (the loop's initial rate ΔF/τ at 100 mm with a rigid servo: ±34 mN on
+        a 0.3 N setpoint).
         """
         s = self.settings
-        share = gain / plant_gain_n_per_rad(x, s.flexural_rigidity_nm2, s.compliance_rad_per_nm)
-        share = 1.0 if share > 1.0 else share
-        start = self._ramp_share
-        restart = not first and start == start and share < RAMP_RESTART_SHARE * start
-        if first or restart:
+        if first:
             ws = s.mode_frequencies_rad_s
             if ws and ENGAGE_PERIODS > 0.0:
-                w1 = _interp(s.mode_points_m, ws, x)
-                wf = s.free_mode_rad_s if 0.0 < s.free_mode_rad_s < w1 else w1
-                w = math.sqrt(wf * wf + share * (w1 * w1 - wf * wf))
+                w = _interp(s.mode_points_m, ws, x)
                 duration = ENGAGE_PERIODS * 2.0 * math.pi / w
                 self._ramp_n_per_sample = (ref - level) * s.sample_period_s / duration
                 self._shaped_n = level
-                self._ramp_share = share
             else:
                 self._shaped_n = math.nan
         r = self._shaped_n

@@ -60,9 +60,6 @@ class ControlSettings:
         (:class:`beaksense.control.safety.MotorTracker`).
     approach_floor_rad_s : float
         The slowest approach [rad/s] (:func:`approach_rate_rad_s`).
-    free_mode_rad_s : float
-        ω_f of the beam's first free mode, clamped at the hub [rad/s] (0: unknown; the
-        engagement ramp then uses the first contact mode whatever the object).
     mode_points_m, mode_frequencies_rad_s, mode_phases_rad : tuple of float
         The grid of x_c [m], the first contact mode's ω1 [rad/s] there and the damper's
         phase φ [rad] (phases empty: no damper).
@@ -88,7 +85,6 @@ class ControlSettings:
     mode_damping_gain: float = 0.0
     tracking_tolerance_rad: float = 0.006
     approach_floor_rad_s: float = 0.0
-    free_mode_rad_s: float = 0.0
     mode_points_m: tuple[float, ...] = ()
     mode_frequencies_rad_s: tuple[float, ...] = ()
     mode_phases_rad: tuple[float, ...] = ()
@@ -118,7 +114,6 @@ class ControlSettings:
             "moment_range_nm": cfg.gauges.range_nm,
             "tracking_tolerance_rad": c.tracking_tolerance_rad,
             "approach_floor_rad_s": _approach_floor_rad_s(cfg),
-            "free_mode_rad_s": _free_mode_rad_s(cfg),
         }
         values.update(overrides)
         tables = _mode_tables(cfg, float(values["compliance_rad_per_nm"]))
@@ -129,14 +124,6 @@ class ControlSettings:
             mode_damping_gain=gain,
             **tables,
         )
-
-
-def _free_mode_rad_s(cfg: Any) -> float:
-    """ω_f [rad/s] of the beam's first free mode, clamped at the hub (10.9 Hz on the
-    prototype)."""
-    from beaksense.model.modes import free_cantilever_frequencies
-
-    return float(free_cantilever_frequencies(cfg, 1)[0])
 
 
 def _approach_floor_rad_s(cfg: Any) -> float:
@@ -156,7 +143,7 @@ def _mode_tables(cfg: Any, compliance_rad_per_nm: float) -> dict[str, tuple[floa
     """The first contact mode's grid (41 points over [x2, L]): ω1 of the beam clamped at
     the hub and pinned at x_c, and the damper's identified phase there (empty without one
     for this servo compliance: the damper stays off; the force law's engagement ramp and
-    ring schedule use ω1 whatever the servo)."""
+    ramp uses ω1 whatever the servo)."""
     from beaksense.control.damping import phase_table
     from beaksense.model.modes import contact_frequencies
 
