@@ -21,9 +21,11 @@ and C_o the object's, estimated during the grasp (its lower 2σ bound;
 :class:`beaksense.estimation.compliance.ComplianceEstimator`). Dividing by G makes the
 loop the same first-order integral loop of time constant τ (``loop_time_constant_s``)
 wherever the object is; τ grows to ``HOLD_SLOWDOWN`` τ once the force has settled, on
-bands never narrower than a few σ of F̄. Near the hub a damping term against the ring of
-the first contact mode is added (:class:`beaksense.control.damping.ModeDamper`) and a
-light setpoint slows the loop. The approach rate follows the setpoint and the plant gain
+bands never narrower than a few σ of F̄. At the engagement F_ref is reached through a
+linear ramp from the force then over one period of the first contact mode at x̂_c (a step
+of the loop's force rate would ring that mode). Near the hub a damping term against the
+ring of the first contact mode is added (:class:`beaksense.control.damping.ModeDamper`)
+and a light setpoint slows the loop. The approach rate follows the setpoint and the plant gain
 (:func:`beaksense.control.settings.approach_rate_rad_s`).
 
 Safety (:mod:`beaksense.control.safety`, docs/control.md "Safety layer"): invalid
