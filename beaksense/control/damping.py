@@ -68,8 +68,9 @@ COMPLIANT_PHASE_TABLE = (
 COMPLIANT_TABLE_COMPLIANCE_RAD_PER_NM = 1.0 / 0.6
 
 
-def _interp(xs: Sequence[float], ys: Sequence[float], x: float) -> float:
-    """Linear interpolation on an increasing grid, clamped at its ends."""
+def interp_clamped(xs: Sequence[float], ys: Sequence[float], x: float) -> float:
+    """Linear interpolation on an increasing grid, clamped at its ends (plain floats: the
+    per-sample path of the damper and of the force law's engagement ramp)."""
     if x <= xs[0]:
         return float(ys[0])
     n = len(xs) - 1
@@ -92,7 +93,7 @@ def phase_table(
     c0 = COMPLIANT_TABLE_COMPLIANCE_RAD_PER_NM
     if abs(compliance_rad_per_nm - c0) <= 0.05 * c0:
         xs, ps = COMPLIANT_PHASE_TABLE
-        return tuple(_interp(xs, ps, x) for x in points_m)
+        return tuple(interp_clamped(xs, ps, x) for x in points_m)
     return None
 
 
@@ -142,7 +143,7 @@ class ModeDamper:
         """The damping angle θ_d [rad] for this sample (0 where the damper is off)."""
         x = contact_point_m
         xs = self._xs
-        w = _interp(xs, self._ws, x)
+        w = interp_clamped(xs, self._ws, x)
         T = self._T
         lvl = self._level
         g = 1.0 - math.exp(-0.25 * w * T)
@@ -178,7 +179,7 @@ class ModeDamper:
         if a2 < gate * gate:
             return 0.0
         self._acted = True
-        phi = _interp(xs, self._ps, x)
+        phi = interp_clamped(xs, self._ps, x)
         return self.gain * (zr * math.cos(phi) - zi * math.sin(phi)) / plant_gain
 
 
@@ -193,5 +194,6 @@ __all__ = [
     "RIGID_DELAY_S",
     "RIGID_PHASE_RAD",
     "ModeDamper",
+    "interp_clamped",
     "phase_table",
 ]

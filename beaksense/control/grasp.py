@@ -46,7 +46,7 @@ import math
 from enum import IntEnum
 from typing import Any
 
-from beaksense.control.damping import MAX_CONTACT_POINT_M, ModeDamper, _interp
+from beaksense.control.damping import MAX_CONTACT_POINT_M, ModeDamper, interp_clamped
 from beaksense.control.safety import (
     ESTIMATE_IMPLAUSIBLE,
     ESTIMATE_OVER_LIMIT,
@@ -685,7 +685,7 @@ class GraspController:
         if first:
             ws = s.mode_frequencies_rad_s
             if ws and ENGAGE_PERIODS > 0.0:
-                w = _interp(s.mode_points_m, ws, x)
+                w = interp_clamped(s.mode_points_m, ws, x)
                 duration = ENGAGE_PERIODS * 2.0 * math.pi / w
                 self._ramp_n_per_sample = (ref - level) * s.sample_period_s / duration
                 self._shaped_n = level
