@@ -80,12 +80,13 @@ def write_text_extras_mcap(path: Path, rec: Recording) -> None:
     from mcap_ros2.writer import Writer
 
     from beaksense.io import mcap_io
+    from beaksense.io.mcap_schema import HEADER_DEPS
 
     text_def = mcap_io.SAMPLE_EXTRAS_MSG.replace("float64[] values", "string[] values")
     with path.open("wb") as f:
         writer = Writer(f)
         sample = writer.register_msgdef("beaksense_msgs/msg/Sample", mcap_io.SAMPLE_DEF)
-        extras = writer.register_msgdef("beaksense_msgs/msg/SampleExtras", text_def + mcap_io._DEPS)
+        extras = writer.register_msgdef("beaksense_msgs/msg/SampleExtras", text_def + HEADER_DEPS)
         writer._writer.add_metadata("beaksense", {"format_version": "2", "extras": '["note"]'})
         for i, t in enumerate(rec.t.tolist()):
             ns = round(t * 1e9)

@@ -122,9 +122,9 @@ def test_mcap_from_another_writer_with_a_core_extra_converts_with_a_clear_error(
 ) -> None:
     """An MCAP whose metadata names an extra ``gamma1`` (another writer) is still read for
     estimation; converting it is refused, naming the extra and the format."""
-    from beaksense.io import mcap_io
+    from beaksense.io import mcap_io, mcap_writer
 
-    monkeypatch.setattr(mcap_io, "check_extra_names", lambda *args: None)
+    monkeypatch.setattr(mcap_writer, "check_extra_names", lambda *args: None)
     write_mcap(_recording({"gamma1": np.full(N, 7.0)}), tmp_path / "other.mcap")
     monkeypatch.undo()
     rec = mcap_io.read_mcap(tmp_path / "other.mcap")

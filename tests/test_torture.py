@@ -330,11 +330,11 @@ def _shadowing_mcap(d: Path) -> None:
     writers refuse it, so its check is switched off to make the file)."""
     from unittest import mock
 
-    from beaksense.io import mcap_io
+    from beaksense.io import mcap_writer
 
     rec = _grasp()
     rec.extras["gamma1"] = rec.gamma1 * 2.0
-    with mock.patch.object(mcap_io, "check_extra_names", lambda *args: None):
+    with mock.patch.object(mcap_writer, "check_extra_names", lambda *args: None):
         write_recording(rec, d / "shadow.mcap")
 
 

@@ -1,6 +1,6 @@
 """The beak's coordinate frames: the transforms of ``/tf_static`` and ``/tf``, and its URDF.
 
-One kinematic tree, used by the MCAP writer (:mod:`beaksense.io.mcap_io`), the live view
+One kinematic tree, used by the MCAP writer (:mod:`beaksense.io.mcap_writer`), the live view
 (:mod:`beaksense.io.foxglove`) and the URDF of ``ros2/beaksense_description``:
 
 ======================  ==================  ================================================
