@@ -14,7 +14,8 @@ import numpy as np
 import pytest
 
 from beaksense.cli.validation import REPOSITORY_SET
-from beaksense.report.validation import load_set, run_validation, summarise
+from beaksense.report.validation import load_set, run_validation
+from beaksense.report.validation_report import summarise
 
 pytestmark = pytest.mark.validation
 

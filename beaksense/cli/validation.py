@@ -84,9 +84,8 @@ def validate_cmd(
         load_set,
         run_validation,
         statics_comparison,
-        summarise,
-        write_results,
     )
+    from beaksense.report.validation_report import summarise, write_results
 
     seed_list = _seeds(seeds)
     root = set_dir if set_dir is not None else REPOSITORY_SET
