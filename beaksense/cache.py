@@ -88,6 +88,7 @@ SOURCE_FILES: tuple[str, ...] = (
     "cache.py",
     "estimation/observer.py",
     "estimation/large_deflection.py",
+    "estimation/large_deflection_build.py",
 )
 _SOURCE_DIGEST: list[str] = []
 

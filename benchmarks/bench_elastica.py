@@ -26,6 +26,7 @@ import numpy as np
 from beaksense.config import SensorConfig
 from beaksense.estimation import large_deflection as ld
 from beaksense.estimation.contact import ContactEstimator
+from beaksense.estimation.large_deflection_build import build_table
 from beaksense.estimation.tracking import ContactTracker, TrackerSettings
 from beaksense.report.validity import validity_map
 
@@ -120,7 +121,7 @@ def main() -> None:
     args = parser.parse_args()
     cfg = SensorConfig()
     t0 = time.perf_counter()
-    table = ld.build_table(cfg)
+    table = build_table(cfg)
     build_s = time.perf_counter() - t0
     scal = scalar_us(cfg, table)
     rates = batch_rate(cfg, table)

@@ -13,6 +13,7 @@ import pytest
 from beaksense.cache import cache_path, write_arrays
 from beaksense.config import SensorConfig
 from beaksense.estimation import large_deflection as ld
+from beaksense.estimation import large_deflection_build as ldb
 from beaksense.estimation.contact import ContactEstimator
 from beaksense.estimation.tracking import ContactTracker
 from beaksense.model.elastica import ElasticaBeam, force_for_tip_deflection
@@ -33,7 +34,7 @@ def reference(sc: float, force: float, theta: float) -> dict[str, float]:
 
 @pytest.fixture(scope="module")
 def table() -> ld.LargeDeflectionTable:
-    return ld.large_deflection_table(CFG)
+    return ldb.large_deflection_table(CFG)
 
 
 # ------------------------------------------------------------------ forward map
@@ -206,18 +207,18 @@ def test_contact_before_x2_is_ambiguous_never_silently_x2(table):
 
 def test_table_survives_the_disk_cache(tmp_path, monkeypatch, table):
     monkeypatch.setenv("BEAKSENSE_CACHE_DIR", str(tmp_path))
-    path = cache_path("large-deflection", ld.TABLE_VERSION, ld._cache_inputs(CFG))
-    assert write_arrays(path, ld._cache_key(CFG), ld._to_arrays(table))
-    ld.clear_memory_cache()
+    path = cache_path("large-deflection", ld.TABLE_VERSION, ldb._cache_inputs(CFG))
+    assert write_arrays(path, ldb._cache_key(CFG), ldb._to_arrays(table))
+    ldb.clear_memory_cache()
 
     def rebuild(cfg):
         raise AssertionError("rebuilt")
 
-    monkeypatch.setattr(ld, "build_table", rebuild)
+    monkeypatch.setattr(ldb, "build_table", rebuild)
     try:
-        assert ld.large_deflection_table(CFG) == table  # read back, not rebuilt
+        assert ldb.large_deflection_table(CFG) == table  # read back, not rebuilt
     finally:
-        ld.clear_memory_cache()
+        ldb.clear_memory_cache()
 
 
 def test_per_sample_path_uses_no_numpy():

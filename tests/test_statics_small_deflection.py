@@ -21,6 +21,7 @@ import pytest
 from beaksense.config import SensorConfig
 from beaksense.estimation import large_deflection as ld
 from beaksense.estimation.contact import Reason
+from beaksense.estimation.large_deflection_build import large_deflection_table
 from beaksense.estimation.pipeline import run_batch
 from beaksense.estimation.tracking import ContactTracker, TrackerSettings
 from beaksense.model.elastica import force_for_tip_deflection
@@ -124,7 +125,7 @@ def test_the_prototype_s_weight_moves_the_exact_contact_at_an_attitude():
     follows it within 0.05 mm and 0.05 % wherever the force is above the release force."""
     cfg = FAMILIES["prototype"]
     ref = _reference(cfg)
-    table = ld.large_deflection_table(cfg)
+    table = large_deflection_table(cfg)
     apart = 0.0
     for theta in (math.radians(-45.0), math.radians(45.0)):
         for s_c in _points(cfg, 8):
@@ -215,7 +216,7 @@ def _roundoff_bounds(
 
 def test_scalar_and_array_twins_agree_with_a_fitted_force_scale():
     """:meth:`correct` and :meth:`correct_arrays` with ``fit_force_n``, to round-off."""
-    table = ld.large_deflection_table(FAMILIES["prototype"])
+    table = large_deflection_table(FAMILIES["prototype"])
     rng = np.random.default_rng(11)
     n = 2000
     u = rng.uniform(0.06, 0.36, n)

@@ -105,7 +105,7 @@ def _compute(
     """The map's tables, the push rows and the figure; the same numbers as a JSON
     document (SI units, fractions as fractions)."""
     from beaksense.estimation.contact import REASONS
-    from beaksense.estimation.large_deflection import large_deflection_table
+    from beaksense.estimation.large_deflection_build import large_deflection_table
     from beaksense.estimation.pipeline import run_streaming
     from beaksense.report.validity import (
         ESTIMATORS,

@@ -83,12 +83,8 @@ from dataclasses import dataclass
 
 from beaksense.config import SensorConfig
 from beaksense.estimation.contact import DEFLECTION_LIMIT_FRACTION, ZONE_TOLERANCE, Reason
-from beaksense.estimation.large_deflection import (
-    AMBIGUOUS,
-    BEYOND,
-    LargeDeflectionTable,
-    large_deflection_table,
-)
+from beaksense.estimation.large_deflection import AMBIGUOUS, BEYOND, LargeDeflectionTable
+from beaksense.estimation.large_deflection_build import large_deflection_table
 from beaksense.model.modes import modal_force_weights
 
 #: Weight, in samples, of the noise level known before the impact in the fit's σ_M.

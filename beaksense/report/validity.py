@@ -31,8 +31,8 @@ from beaksense.estimation.large_deflection import (
     FORCE_TOLERANCE,
     POINT_TOLERANCE_M,
     LargeDeflectionTable,
-    large_deflection_table,
 )
+from beaksense.estimation.large_deflection_build import large_deflection_table
 from beaksense.model.elastica import ElasticaBeam
 from beaksense.recording import Recording
 
