@@ -10,7 +10,7 @@ import pytest
 
 from beaksense.config import SensorConfig
 from beaksense.estimation.observer import FreeMotionObserver, observer_design
-from beaksense.model.free_motion import free_motion_system
+from beaksense.model.free_motion_servo import free_motion_system
 from beaksense.sim.sensors import NOISE_PRESETS, sensor_model_from_options
 from beaksense.sim.sequences import SequenceParams, simulate_free_sequence
 from beaksense.sim.servo import ServoParams

@@ -46,12 +46,8 @@ from numpy.typing import NDArray
 from beaksense.cache import cached, float_array
 from beaksense.config import SensorConfig
 from beaksense.errors import ModelError
-from beaksense.model.free_motion import (
-    ServoModel,
-    discretise_foh,
-    free_motion_model,
-    free_motion_system,
-)
+from beaksense.model.free_motion import discretise_foh, free_motion_model
+from beaksense.model.free_motion_servo import ServoModel, free_motion_system
 
 #: Format version of the cached Riccati solution (bump it when its computation changes).
 _CACHE_VERSION = 1
