@@ -254,7 +254,7 @@ def _stamp_s(stamp) -> float:
 
 @needs_ros2
 def test_replay_publishes_what_the_file_pipeline_computes(tmp_path: Path, monkeypatch) -> None:
-    from beaksense.io.mcap_io import _ns, _stamp_of_ns
+    from beaksense.io.mcap_io import ns_of, stamp_of_ns
     from beaksense.runner import estimate_file
 
     csv = _recording(tmp_path)
@@ -315,7 +315,7 @@ def test_replay_publishes_what_the_file_pipeline_computes(tmp_path: Path, monkey
     assert f"# {len(rec)} samples replayed, 1 contact event(s)" in out, out + err
 
     got = sub.got
-    expected_stamps = [_stamp_of_ns(_ns(t)) for t in rec.t.tolist()]
+    expected_stamps = [stamp_of_ns(ns_of(t)) for t in rec.t.tolist()]
     joints = got["/beaksense/joint_states"]
     assert len(joints) == len(rec)  # every sample, none lost
     assert [(m.header.stamp.sec, m.header.stamp.nanosec) for m in joints] == expected_stamps

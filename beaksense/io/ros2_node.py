@@ -75,8 +75,8 @@ from beaksense.io.mcap_io import (
     TOPIC_PHASE,
     TOPIC_POINT,
     TOPIC_SAMPLES,
-    _ns,
-    _stamp_of_ns,
+    ns_of,
+    stamp_of_ns,
     event_message,
     wrench_at,
 )
@@ -451,7 +451,7 @@ class Ros2Sink:
 
     def _header(self, msg: Any, t: float) -> Any:
         if self._by_sample:
-            sec, nsec = _stamp_of_ns(_ns(t))
+            sec, nsec = stamp_of_ns(ns_of(t))
             msg.header.stamp.sec, msg.header.stamp.nanosec = sec, nsec
         else:
             msg.header.stamp = self._clock.now().to_msg()
