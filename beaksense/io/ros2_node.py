@@ -75,9 +75,9 @@ from beaksense.io.mcap_io import (
     TOPIC_PHASE,
     TOPIC_POINT,
     TOPIC_SAMPLES,
+    event_message,
     ns_of,
     stamp_of_ns,
-    event_message,
     wrench_at,
 )
 
