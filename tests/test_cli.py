@@ -255,14 +255,21 @@ def test_parquet_or_mcap_on_a_fifo_is_an_error_not_a_hang(runner, tmp_path, cmd,
     fifo = tmp_path / name
     os.mkfifo(fifo)  # no writer: opening it for reading would block forever
 
-    def unblock() -> None:  # should the check regress: a writer comes and goes, no hang
-        with contextlib.suppress(OSError):  # no reader waiting: nothing to unblock
-            os.close(os.open(fifo, os.O_WRONLY | os.O_NONBLOCK))
+    done = threading.Event()
+    opened: list[bool] = []
 
-    timer = threading.Timer(5.0, unblock)
-    timer.start()
+    def unblock() -> None:  # should the check regress: a writer comes and goes, no hang
+        while not done.wait(0.2):  # until the command returns (a loaded machine may open
+            with contextlib.suppress(OSError):  # late); ENXIO: no reader has it open
+                os.close(os.open(fifo, os.O_WRONLY | os.O_NONBLOCK))
+                opened.append(True)
+
+    writer = threading.Thread(target=unblock, daemon=True)
+    writer.start()
     try:
         r = runner.invoke(cli, [cmd, str(fifo)])
     finally:
-        timer.cancel()
+        done.set()
+        writer.join()
+    assert not opened, f"{cmd} opened the FIFO before refusing it"
     assert r.exit_code == 1 and "seekable regular file" in r.output and name in r.output

@@ -425,9 +425,10 @@ def test_live_events_are_stamped_with_their_sample(tmp_path: Path) -> None:
 
     cfg = SensorConfig()
     grasp = synthetic_grasp(cfg, X_TRUE, noise_nm=2e-4, seed=2).recording
-    # the grasp, then its start again: the load drops (a release), and a second contact
-    # stays open at the end
-    cols = [np.concatenate([c, c[:180]]) for c in grasp.columns().values()][1:5]
+    # the grasp, then the grasp backwards (the beak opens again along the same path: the
+    # load drops, a release; every signal continuous, the motor within the servo's reach),
+    # then its start again: a second contact stays open at the end
+    cols = [np.concatenate([c, c[::-1], c[:180]]) for c in grasp.columns().values()][1:5]
     rec = Recording.from_arrays(np.arange(len(cols[0])) * cfg.estimator.sample_period_s, *cols)
     t_us = np.round(rec.t * 1e6).astype(int)
     data = b"".join(

@@ -222,7 +222,9 @@ def info_cmd(
     try:
         fmt = detect_format(path)
         try:  # listed first: they help choose --topic when the samples cannot be read
-            early = listing(fmt)
+            # (not for a pipe or device: iter_samples refuses it before any open, which
+            # for a FIFO without a writer would block)
+            early = None if is_stream(path) else listing(fmt)
         except BeaksenseError:
             early = None  # the samples' reading names the problem
         n, t0, t1 = 0, None, None

@@ -286,6 +286,11 @@ class _PipelineBase:
         )
         self.reset()
 
+    @property
+    def cfg(self) -> SensorConfig:
+        """The sensor configuration the pipeline runs with."""
+        return self._cfg
+
     def reset(self) -> None:
         """Forget all state, as a new pipeline."""
         raise NotImplementedError
