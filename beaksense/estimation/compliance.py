@@ -129,7 +129,12 @@ class ComplianceEstimator:
 
     def slope(self) -> tuple[float, float]:
         """(β = −dθm/dF [rad/N], its 1σ), nan while the fit is not determined (under
-        :data:`MIN_SAMPLES`, or the force's standard deviation under :data:`MIN_SPREAD_N`)."""
+        :data:`MIN_SAMPLES`, or the force's standard deviation under :data:`MIN_SPREAD_N`).
+
+        The line is fitted as F̂ against θm (module docstring): the motor's angle is the
+        variable the loop sets and the encoder reads to its count, the force estimate the
+        one with the noise; θm fitted against F̂ would take that noise as spread of the
+        regressor and flatten the slope by the ratio σ_F² / var(F)."""
         n = self._n
         if n < MIN_SAMPLES:
             return math.nan, math.nan
@@ -139,10 +144,13 @@ class ComplianceEstimator:
             return math.nan, math.nan
         vft = self._sft / n - mf * mt
         vtt = self._stt / n - mt * mt
-        b = vft / vff
-        resid = vtt - b * vft  # mean squared residual about the line
+        if not (vtt > 0.0 and vft < 0.0):
+            return math.nan, math.nan
+        s = vft / vtt  # dF/dθm [N/rad]
+        resid = vff - s * vft  # mean squared force residual about the line
         resid = resid if resid > 0.0 else 0.0
-        return -b, math.sqrt(resid / ((n - 2) * vff))
+        s_std = math.sqrt(resid / ((n - 2) * vtt))
+        return -1.0 / s, s_std / (s * s)
 
     def result(
         self, contact_point_m: float, contact_point_std_m: float = 0.0
