@@ -80,6 +80,28 @@ def test_the_fit_recovers_the_compliance_of_exact_quasi_static_samples():
     assert std < 1e-9
 
 
+def test_noise_on_the_force_estimate_does_not_bias_the_compliance():
+    """The force estimate is the noisy variable (σ_F = 10 mN here), the encoder's θm the
+    precise one: the fit, F̂ against θm, stays unbiased. Compliant servo (c x = 0.33 rad/N
+    of the 0.62 rad/N the line's slope holds), 2000 samples of a slow ramp 0–0.2 N. The
+    slope's 1σ in closed form, σ_F / (√n σ_θ) relative to dF/dθ, is 0.4 %, 0.48 mm/N of
+    C_o; regressing θm on F̂ instead flattens the slope by σ_F² / var(F) = 3 % (−3.7 mm/N)."""
+    c, c_o, x = 1.0 / 0.6, 0.01, 0.2
+    beta = x * x / (3 * EI) + c * x + c_o / x
+    n, sigma_f = 2000, 0.01
+    forces = np.linspace(0.0, 0.2, n)
+    thetas = 0.17 - beta * forces
+    noisy = forces + np.random.default_rng(7).normal(0.0, sigma_f, n)
+    est = ComplianceEstimator(EI, c, L, T)
+    _feed(est, thetas, noisy, x)
+    got, std = est.result(x)
+    sigma_theta = beta * float(np.std(forces))
+    expected_std = x * beta * sigma_f / (math.sqrt(n) * sigma_theta * (1.0 / beta))
+    assert expected_std == pytest.approx(4.8e-4, rel=0.05)
+    assert abs(got - c_o) < 4.0 * expected_std
+    assert std == pytest.approx(expected_std, rel=0.1)  # the reported 1σ is the fit's
+
+
 def test_fast_motion_is_left_out_and_a_force_spread_is_needed():
     c, x = 0.0, 0.2
     beta = x * x / (3 * EI)

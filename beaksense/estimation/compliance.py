@@ -9,10 +9,17 @@ share that push (:func:`beaksense.control.schedule.series_gain_n_per_rad`):
 c the servo's compliance (``[estimator] servo_compliance_rad_per_nm``), C_o the object's.
 The *indentation* — the motor's travel past contact less the beam's and the servo's own
 deflection at x_c — is C_o F. So θm = θ₀ − β F with β = x_c²/(3EI) + c x_c + C_o/x_c:
-:class:`ComplianceEstimator` fits the line θm(F) by least squares over the contact's
+:class:`ComplianceEstimator` fits that line by least squares over the contact's
 quasi-static samples (running sums: O(1) state, plain floats, never raises), and at the
 end of the contact turns its slope into C_o = x_c (β − x_c²/(3EI) − c x_c) with the
 contact's settled x̂_c. The 1σ combines the slope's (from the fit's residuals) and x̂_c's.
+
+The line is fitted as F̂ against θm, not θm against F̂: the force estimate carries the
+noise (σ_F ≈ 4–5 mN a sample at the light end), θm only the encoder's counts. Taken as
+the regressor, F̂'s noise flattens the slope by σ_F² / var(F̂) (errors in variables) —
+a few % of β, which the subtraction of the servo's c x_c (over half of β near the tip with
+the prototype's compliant servo) turned into −2 to −10 mm/N of C_o; fitted against θm it
+only scatters the force about the line.
 
 Only quasi-static samples enter: the motor (nearly) still over the last few samples — the
 slow approach that goes on after the impact, at a light force, and the hold at the
