@@ -9,10 +9,17 @@ share that push (:func:`beaksense.control.schedule.series_gain_n_per_rad`):
 c the servo's compliance (``[estimator] servo_compliance_rad_per_nm``), C_o the object's.
 The *indentation* — the motor's travel past contact less the beam's and the servo's own
 deflection at x_c — is C_o F. So θm = θ₀ − β F with β = x_c²/(3EI) + c x_c + C_o/x_c:
-:class:`ComplianceEstimator` fits the line θm(F) by least squares over the contact's
+:class:`ComplianceEstimator` fits that line by least squares over the contact's
 quasi-static samples (running sums: O(1) state, plain floats, never raises), and at the
 end of the contact turns its slope into C_o = x_c (β − x_c²/(3EI) − c x_c) with the
 contact's settled x̂_c. The 1σ combines the slope's (from the fit's residuals) and x̂_c's.
+
+The line is fitted as F̂ against θm, not θm against F̂: the force estimate carries the
+noise (σ_F ≈ 4–5 mN a sample at the light end), θm only the encoder's counts. Taken as
+the regressor, F̂'s noise flattens the slope by σ_F² / var(F̂) (errors in variables) —
+a few % of β, which the subtraction of the servo's c x_c (over half of β near the tip with
+the prototype's compliant servo) turned into −2 to −10 mm/N of C_o; fitted against θm it
+only scatters the force about the line.
 
 Only quasi-static samples enter: the motor (nearly) still over the last few samples — the
 slow approach that goes on after the impact, at a light force, and the hold at the
@@ -129,7 +136,12 @@ class ComplianceEstimator:
 
     def slope(self) -> tuple[float, float]:
         """(β = −dθm/dF [rad/N], its 1σ), nan while the fit is not determined (under
-        :data:`MIN_SAMPLES`, or the force's standard deviation under :data:`MIN_SPREAD_N`)."""
+        :data:`MIN_SAMPLES`, or the force's standard deviation under :data:`MIN_SPREAD_N`).
+
+        The line is fitted as F̂ against θm (module docstring): the motor's angle is the
+        variable the loop sets and the encoder reads to its count, the force estimate the
+        one with the noise; θm fitted against F̂ would take that noise as spread of the
+        regressor and flatten the slope by the ratio σ_F² / var(F)."""
         n = self._n
         if n < MIN_SAMPLES:
             return math.nan, math.nan
@@ -139,10 +151,13 @@ class ComplianceEstimator:
             return math.nan, math.nan
         vft = self._sft / n - mf * mt
         vtt = self._stt / n - mt * mt
-        b = vft / vff
-        resid = vtt - b * vft  # mean squared residual about the line
+        if not (vtt > 0.0 and vft < 0.0):
+            return math.nan, math.nan
+        s = vft / vtt  # dF/dθm [N/rad]
+        resid = vff - s * vft  # mean squared force residual about the line
         resid = resid if resid > 0.0 else 0.0
-        return -b, math.sqrt(resid / ((n - 2) * vff))
+        s_std = math.sqrt(resid / ((n - 2) * vtt))
+        return -1.0 / s, s_std / (s * s)
 
     def result(
         self, contact_point_m: float, contact_point_std_m: float = 0.0
