@@ -820,3 +820,115 @@ def test_live_drops_a_wild_sample_after_a_release_as_a_file_does(tmp_path):
             assert ja.pop(key) == pytest.approx(jb.pop(key), rel=1e-12)
         assert ja == jb
     assert session.pipeline.wild_samples >= 1
+
+
+# --- one wild sample of any size: the sweep of benchmarks/wild_samples.py, in brief
+
+
+def _noisy_grasp(seed: int = 0) -> Recording:
+    """The synthetic grasp at 240 mm with the prototype's typical 2e-4 N·m gauge noise."""
+    return (
+        _grasp(2e-4)
+        if seed == 0
+        else synthetic_grasp(CFG, 0.24, noise_nm=2e-4, seed=seed).recording
+    )
+
+
+def test_paper_a_gauge_1_sample_0_02_low_in_a_held_grasp_is_dropped():
+    """The paper method, gauge 1 −0.02 N·m for one sample late in the hold (8 samples
+    before the settled estimate), back at the next: below the old floor's jump level of
+    11·√2·γ/6 = 0.026 N·m, so it entered the low-pass and moved the settled estimate (an
+    invalid ``not_steady`` one nearer the end). The floor is now the gauges' noise measured
+    on the free motion before the contact (third differences; 2e-4 N·m here, within 10 %):
+    flagged ``non_finite_input``, the events those of the recording with that sample
+    missing (NaN), in every path."""
+    r = _grasp()
+    clean = pl.run_streaming(PAPER, r)
+    i = clean.events[0].estimate_index - 8
+    wild = _with(r, "gamma1", i, float(r.gamma1[i]) - 0.02)
+    ref = pl.run_streaming(PAPER, _with(r, "gamma1", i, math.nan))
+    runs = _paper_runs(wild, (0, i - 1, i, i + 1, r.t.size))
+    _assert_same_runs(runs)
+    assert runs[0].reason[i] == Reason.NON_FINITE_INPUT
+    assert _event_json(runs[0]) == _event_json(ref)
+    assert len(ref.events) == 1 and ref.events[0].valid
+    p = pl.StreamingPipeline(PAPER)
+    pl.step_samples(p, wild.t, [wild.gamma1, wild.gamma2, wild.theta_m, wild.theta_l])
+    assert p.contact_wild_samples == 1
+    assert math.sqrt(0.5 * p._paper_floor) == pytest.approx(2e-4, rel=0.1)
+
+
+def test_paper_the_noise_floor_is_the_same_in_blocks_cut_anywhere():
+    """The free samples' window that gives the floor: the same in streaming and in blocks
+    of 7 (both kernels), over two grasps (the window starts afresh after the release)."""
+    r = _two_grasps(PAPER)
+    floors = []
+    s = pl.StreamingPipeline(PAPER)
+    for k in range(r.t.size):
+        s.update(r.t[k], r.gamma1[k], r.gamma2[k], r.theta_m[k], r.theta_l[k])
+        floors.append(s._paper_floor)
+    assert floors[-1] != floors[0]  # measured
+    for kernel in KERNELS:
+        b = pl.BatchPipeline(PAPER, kernel=kernel)
+        cols = (r.t, r.gamma1, r.gamma2, r.theta_m, r.theta_l)
+        for a in range(0, r.t.size, 7):
+            b.process(*(c[a : a + 7] for c in cols))
+            assert b._paper_floor == floors[min(a + 6, r.t.size - 1)], (kernel, a)
+        assert list(b._free_gauges) == list(s._free_gauges)
+
+
+WILD_CASES = [
+    # (column(s), offset [N·m or rad], where)
+    (("gamma1",), -0.02, "end of hold"),
+    (("gamma1",), 0.7, "held contact"),
+    (("gamma2",), -0.0416, "held contact"),
+    (("gamma1", "gamma2"), 0.171, "end of hold"),
+    (("gamma1",), -0.346, "free motion"),
+    (("theta_m",), 0.3, "held contact"),
+]
+
+
+def _wild_index(clean: pl.PipelineResult, where: str) -> int:
+    e = clean.events[0]
+    if where == "free motion":
+        return e.impact_index - 40
+    if where == "end of hold":
+        return e.estimate_index - 8
+    est = np.flatnonzero(clean.phase == pl.Phase.ESTIMATING)
+    return int(est[(3 * est.size) // 4])
+
+
+@pytest.mark.parametrize("path", ["batch", "streaming"])
+@pytest.mark.parametrize("method", ["beaksense", "paper"])
+@pytest.mark.parametrize("columns, offset, where", WILD_CASES)
+def test_one_wild_sample_is_flagged_and_changes_nothing_beyond_sigma(
+    method, path, columns, offset, where
+):
+    """One sample off by ``offset`` (far beyond the 2e-4 N·m noise: 25 σ and more; the
+    motor 12 × the servo's reach in a sample): flagged, the clean run's one event, and the
+    settled estimate within its σ of the clean one (σ: the spread of the settled
+    estimates over noise seeds 1–4, at least the event's own 1σ)."""
+    cfg = _with_method(method)
+    run = pl.run_batch if path == "batch" else pl.run_streaming
+    r = _noisy_grasp()
+    clean = run(cfg, r)
+    e0 = clean.events[0]
+    settled = np.array(
+        [
+            (e.contact_point_m, e.force_n)
+            for e in (run(cfg, _noisy_grasp(s)).events[0] for s in range(1, 5))
+        ]
+    )
+    sx = max(e0.contact_point_std_m or 0.0, float(np.std(settled[:, 0], ddof=1)))
+    sf = max(e0.force_std_n or 0.0, float(np.std(settled[:, 1], ddof=1)))
+    i = _wild_index(clean, where)
+    wild = r
+    for column in columns:
+        wild = _with(wild, column, i, float(getattr(wild, column)[i]) + offset)
+    res = run(cfg, wild)
+    assert res.reason[i] == Reason.NON_FINITE_INPUT
+    assert len(res.events) == 1 and abs(res.events[0].impact_index - e0.impact_index) <= 3
+    e = res.events[0]
+    assert e.valid and e.reason == e0.reason
+    assert abs(e.contact_point_m - e0.contact_point_m) <= sx
+    assert abs(e.force_n - e0.force_n) <= sf

@@ -49,6 +49,7 @@ import functools
 import importlib.util
 import math
 import sys
+from collections import deque
 from dataclasses import asdict, dataclass, field
 from enum import IntEnum
 from typing import Any
@@ -71,10 +72,12 @@ from beaksense.estimation.frequency import FrequencyEstimator
 from beaksense.estimation.lowpass import SignalFilters
 from beaksense.estimation.observer import FreeMotionObserver
 from beaksense.estimation.tracking import (
+    DELAY_SAMPLES,
     RING_MEMORY_S,
     ContactTracker,
     GaugeZero,
     TrackerSettings,
+    window_noise_std,
 )
 from beaksense.model.free_motion import FreeMotionBlock, FreeMotionPredictor, free_motion_model
 from beaksense.recording import Recording
@@ -274,10 +277,15 @@ class _PipelineBase:
             est.impact_alarm_sigmas + est.impact_drift_sigmas,
         )
         # the paper method's noise floor of that check: 2 σ² of the gauges' noise, σ the
-        # configured one, else γ/6 (γ is 1.5 × the largest free-motion residue, paper IV-A,
-        # about 4σ of a calibration recording's noise: σ ≈ γ/6)
+        # configured one, else measured on the free samples before each contact (the last
+        # PAPER_NOISE_WINDOW_S of them, less the DELAY_SAMPLES before the impact that may
+        # hold its onset: tracking.window_noise_std), else, with too few of them, γ/6 (γ is
+        # 1.5 × the largest free-motion residue, paper IV-A, about 4σ of a calibration
+        # recording's noise: σ ≈ γ/6)
+        self._fixed_noise_nm = est.gauge_noise_std_nm
         sigma = est.gauge_noise_std_nm or self.threshold_nm * PAPER_NOISE_PER_THRESHOLD
-        self._paper_floor = 2.0 * sigma * sigma
+        self._paper_default_floor = 2.0 * sigma * sigma
+        self._free_window = max(1, round(PAPER_NOISE_WINDOW_S / est.sample_period_s))
         # the paper's impact rule |Γ1 − Γ1^p| > γ, with its one-sample jump test
         self._impact_rule = ImpactDetector(
             DetectorSettings(
@@ -310,6 +318,11 @@ class _PipelineBase:
         )
         self._held_filters = (_NAN, _NAN, _NAN, _NAN)  # paper: the filters before it
         self._held_gap = 0  # paper: invalid samples since it
+        # paper: the valid free samples' (Γ1, Γ2) of this free segment, for its noise floor
+        self._free_gauges: deque[tuple[float, float]] = deque(
+            maxlen=self._free_window + DELAY_SAMPLES
+        )
+        self._paper_floor = self._paper_default_floor
         # paper: a free sample held for its jump: (k, t, Γ1, Γ2, θm, θl, the filters before)
         self._held_impact: tuple[int, float, float, float, float, float, tuple] | None = None
         self._last_raw = (_NAN, _NAN, _NAN, _NAN)  # Γ1, Γ2, θm, θl the fit last took
@@ -382,6 +395,7 @@ class _PipelineBase:
         if phase is _RELEASED and k >= self._phase_until:
             phase = _FREE
             self.predictor.reset(theta_model)
+            self._free_gauges.clear()
         if phase is _FREE:
             residue = g1 - self.predictor.step(theta_model)
             self.residue_nm = residue
@@ -414,6 +428,8 @@ class _PipelineBase:
                 ok = False
             if ok:
                 self._last_raw = (g1, g2, tm, tl)
+                if phase is _FREE:
+                    self._free_gauges.append((g1, g2))
         elif ok:
             self._last_raw = (g1, g2, tm, tl)
         self.gamma1_filtered_nm, self.gamma2_filtered_nm, self.theta_u_filtered_rad = y1, y2, yth
@@ -423,8 +439,15 @@ class _PipelineBase:
         return phase
 
     def _paper_impact(self, k: int, t_s: float) -> Phase:
-        """Open the event of an impact at sample ``k`` (paper method)."""
+        """Open the event of an impact at sample ``k`` (paper method), with the noise
+        floor of its plausibility check (``_PipelineBase.__init__``)."""
         self._phase_until = k + self.settings.settle_samples
+        self._paper_floor = self._paper_default_floor
+        if not self._fixed_noise_nm > 0.0:
+            free = list(self._free_gauges)[:-DELAY_SAMPLES]
+            sigma = window_noise_std(free)
+            if sigma == sigma:
+                self._paper_floor = 2.0 * sigma * sigma
         self.current_event = ContactEvent(impact_time_s=t_s, impact_index=k)
         return _SETTLING
 
@@ -939,6 +962,10 @@ class StreamingPipeline(_PipelineBase):
 #: ``gauge_noise_std_nm`` is 0 (the contact plausibility check's floor; see
 #: ``_PipelineBase.__init__``).
 PAPER_NOISE_PER_THRESHOLD = 1.0 / 6.0
+
+#: Paper method: the gauges' noise for the contact plausibility check's floor is measured
+#: on this much of free motion before each contact [s] (when ``gauge_noise_std_nm`` is 0).
+PAPER_NOISE_WINDOW_S = 1.0
 
 #: beaksense method: the impact detector arms this long after the first sample [s]; until
 #: then the open-loop free-motion model teaches the auto-zero the gauges' offsets.
@@ -1468,6 +1495,7 @@ class BatchPipeline(_PipelineBase):
         )
         f = self.filters
         before = (f.y1, f.y2, f.yth, f.yl)
+        released_before = self.phase == _RELEASED
         compiled = self._compiled
         if compiled is not None:
             theta_model = np.empty(f1.size)
@@ -1484,6 +1512,7 @@ class BatchPipeline(_PipelineBase):
             j = taken - 1 - int(seen[::-1].argmax())
             if seen[j]:
                 self._last_raw = (float(g1[j]), float(g2[j]), float(tm[j]), float(tl[j]))
+            self._note_free(out.phase[s][:taken], seen, g1, g2, released_before)
         if taken < f1.size:  # stopped: the filters' state after the last sample taken
             f.y1, f.y2, f.yth, f.yl = before
             if taken:
@@ -1496,6 +1525,27 @@ class BatchPipeline(_PipelineBase):
                 else:
                     f.filter_arrays(g1[part], g2[part], tm[part] + tl[part], tl[part])
         return s.start + taken
+
+    def _note_free(
+        self,
+        phase: NDArray[Any],
+        ok: NDArray[np.bool_],
+        g1: NDArray[np.float64],
+        g2: NDArray[np.float64],
+        released_before: bool,
+    ) -> None:
+        """The valid free samples of a run into the window of the paper method's noise
+        floor, as :meth:`_PipelineBase._paper_step` takes them one at a time: the window
+        starts afresh at the first free sample after a release (``released_before``: the
+        sample before the run was a released one)."""
+        released = np.flatnonzero(phase == _RELEASED)
+        start = 0
+        if released.size or released_before:
+            self._free_gauges.clear()
+            start = int(released[-1]) + 1 if released.size else 0
+        keep = np.flatnonzero((phase[start:] == _FREE) & ok[start : phase.size]) + start
+        keep = keep[-self._free_gauges.maxlen :]  # type: ignore[operator]
+        self._free_gauges.extend(zip(g1[keep].tolist(), g2[keep].tolist(), strict=True))
 
     def _filter_compiled(
         self,

@@ -79,6 +79,7 @@ from __future__ import annotations
 
 import math
 from collections import deque
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 from beaksense.config import SensorConfig
@@ -824,11 +825,8 @@ class GaugeZero:
         self._n = n = self._n + 1.0
         w = running_weight(n, self._min_weight)
         if len(h) == 4:
-            (a1, a2), (b1, b2), (c1, c2), _ = h
+            v = third_difference_noise2(h[0], h[1], h[2], h[3])
             h.popleft()
-            d1 = g1 - 3.0 * c1 + 3.0 * b1 - a1  # Δ³: var = 20 σ² for white noise
-            d2 = g2 - 3.0 * c2 + 3.0 * b2 - a2
-            v = (d1 * d1 + d2 * d2) / 40.0
             n2 = self._noise2
             self._m += 1.0
             wn = running_weight(self._m, NOISE_MIN_WEIGHT)
@@ -855,6 +853,33 @@ class GaugeZero:
             self.offset2_nm += w * e2
 
 
+def third_difference_noise2(
+    a: tuple[float, float], b: tuple[float, float], c: tuple[float, float], d: tuple[float, float]
+) -> float:
+    """One sample's estimate of the gauges' noise variance σ_M² [N²·m²] from four
+    consecutive readings (Γ1, Γ2) of both gauges: (Δ³Γ1² + Δ³Γ2²) / 40 (var(Δ³) = 20 σ²
+    for white noise; a slow motion's moments barely reach the third difference)."""
+    d1 = d[0] - 3.0 * c[0] + 3.0 * b[0] - a[0]
+    d2 = d[1] - 3.0 * c[1] + 3.0 * b[1] - a[1]
+    return (d1 * d1 + d2 * d2) / 40.0
+
+
+def window_noise_std(readings: Sequence[tuple[float, float]]) -> float:
+    """σ_M [N·m] of a run of consecutive valid readings (Γ1, Γ2): the RMS over the run of
+    :func:`third_difference_noise2`, NaN with fewer than :data:`MIN_NOISE_DIFFERENCES`
+    third differences (the paper method's noise floor, measured on the free samples
+    before a contact)."""
+    n = len(readings) - 3
+    if n < MIN_NOISE_DIFFERENCES:
+        return math.nan
+    total = 0.0
+    for j in range(n):
+        total += third_difference_noise2(
+            readings[j], readings[j + 1], readings[j + 2], readings[j + 3]
+        )
+    return math.sqrt(total / n)
+
+
 def running_weight(count: float, min_weight: float) -> float:
     """Weight of the ``count``-th sample (from 1) in a running mean of :class:`GaugeZero`:
     max(1/count, ``min_weight``) — a plain mean at first, an exponential memory later (the
@@ -872,3 +897,5 @@ CLIP_SIGMAS = 3.0
 DEFAULT_NOISE_NM = 5e-4
 #: Smallest weight of a sample in the running noise level (a memory of 200 samples).
 NOISE_MIN_WEIGHT = 1.0 / 200.0
+#: :func:`window_noise_std` needs at least this many third differences.
+MIN_NOISE_DIFFERENCES = 20
