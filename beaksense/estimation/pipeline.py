@@ -318,6 +318,8 @@ class _PipelineBase:
         )
         self._held_filters = (_NAN, _NAN, _NAN, _NAN)  # paper: the filters before it
         self._held_gap = 0  # paper: invalid samples since it
+        # (M1, M2) of the valid sample before a contact's first estimating one, its reference
+        self._contact_ref: tuple[float, float] | None = None
         # paper: the valid free samples' (Γ1, Γ2) of this free segment, for its noise floor
         self._free_gauges: deque[tuple[float, float]] = deque(
             maxlen=self._free_window + DELAY_SAMPLES
@@ -372,6 +374,8 @@ class _PipelineBase:
         from the filters' state, and the contact plausibility check afresh."""
         f = self.filters
         self._force = self.estimator.evaluate(f.y1, f.y2, f.yth)[1]
+        lg1, lg2, ltm, ltl = self._last_raw  # the last valid settling sample
+        self._contact_ref = self._contact_moments(lg1, lg2, ltm + ltl) if lg1 == lg1 else None
         self.contact_check.started = False
         self._held_contact = None
         self._persistent = False
@@ -540,11 +544,17 @@ class _PipelineBase:
         their state before it)."""
         check = self.contact_check
         m1, m2 = self._contact_moments(g1, g2, tm + tl)
-        if not check.started:  # the event's first estimating sample: the reference
-            check.start(m1, m2, self._contact_floor())
-            self._add_ring(g1, g2)
-            self._last_raw = (g1, g2, tm, tl)
-            return True
+        if not check.started:  # the event's first estimating sample
+            ref = self._contact_ref
+            self._contact_ref = None
+            if ref is None:  # nothing valid before it: it is the reference
+                check.start(m1, m2, self._contact_floor())
+                self._add_ring(g1, g2)
+                self._last_raw = (g1, g2, tm, tl)
+                return True
+            # judged against the valid sample before it (the impact's, the last settling
+            # one), C at that sample's load
+            check.start(ref[0], ref[1], self._contact_floor())
         held = self._held_contact
         if held is not None:
             self._held_contact = None
@@ -905,6 +915,10 @@ class StreamingPipeline(_PipelineBase):
             elif self._detect(nu1, nu2, ok, zero.offset_std_nm):  # impact
                 obs.advance(nu1, nu2, ok)
                 phase = self._impact(k, t_s, g1, g2)
+                # the impact sample: what the contact's first estimating sample is judged
+                # against (the offsets rolled back to the contact's onset)
+                self._contact_ref = self._contact_moments(g1, g2, theta_u)
+                self._last_raw = (g1, g2, tm, tl)
             else:
                 obs.advance(nu1, nu2, ok)
                 if ok:
