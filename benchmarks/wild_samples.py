@@ -4,8 +4,9 @@ The FE simulator's grasp (``beaksense.sim.scenarios.simulate_grasp``, x_c = 240 
 3°, its default sensors) with white noise of σ = 2e-4 N·m added to each gauge (fixed
 seed) is the clean record. One sample of it is then made wild: gauge 1, gauge 2 or both
 offset by a ∈ ±{0.005 … 0.7} N·m (log-spaced), or the motor angle θm by a ∈ ±{0.05 … 1}
-rad, at four phases: free motion before the contact (40 samples before the clean run's
-impact), the impact transient (3 samples after it), the held contact (three quarters
+rad, at six phases: free motion before the contact (40 samples before the clean run's
+impact), the contact's first estimating sample, the impact transient (3 and 8 samples
+after the impact; for the paper method still settling), the held contact (three quarters
 into the clean run's estimating samples) and the end of the hold (8 samples before the
 clean run's settled estimate, which the paper method's low-pass still carries). Each
 record runs through both estimator methods (``beaksense``, ``paper``) and both paths
@@ -42,7 +43,14 @@ from beaksense.recording import Recording
 OUT = Path(__file__).resolve().parent / "wild-samples.md"
 NOISE_NM = 2e-4
 CHANNELS = ("gauge 1", "gauge 2", "both gauges", "motor angle")
-PHASES = ("free motion", "impact transient", "held contact", "end of hold")
+PHASES = (
+    "free motion",
+    "first estimate",
+    "impact transient",
+    "late transient",
+    "held contact",
+    "end of hold",
+)
 METHODS = ("beaksense", "paper")
 PATHS = ("batch", "streaming")
 PHANTOM_SAMPLES = 3
@@ -98,8 +106,12 @@ def sample_index(clean: pl.PipelineResult, phase: str) -> int:
     impact = clean.events[0].impact_index
     if phase == "free motion":
         return impact - 40
+    if phase == "first estimate":
+        return int(np.flatnonzero(clean.phase == pl.Phase.ESTIMATING)[0])
     if phase == "impact transient":
         return impact + 3
+    if phase == "late transient":
+        return impact + 8
     if phase == "end of hold":
         return int(clean.events[0].estimate_index) - 8
     est = np.flatnonzero(clean.phase == pl.Phase.ESTIMATING)
@@ -180,7 +192,7 @@ def write(rows: list[dict], quick: bool) -> None:
         "`python benchmarks/wild_samples.py` (the module docstring has the set-up). The FE "
         "grasp at 240 mm with σ = 2e-4 N·m of gauge noise; one sample off by a: gauges "
         "±0.005…0.7 N·m, motor angle ±0.05…1 rad (8 log-spaced magnitudes, both signs), "
-        "at four phases, both methods, both paths. A gap: the events differ from the "
+        "at six phases, both methods, both paths. A gap: the events differ from the "
         "clean run's, a phantom event, or the settled estimate changes (validity, reason) "
         "or moves by more than the estimator's σ.",
         "",

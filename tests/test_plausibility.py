@@ -885,16 +885,23 @@ WILD_CASES = [
     (("gamma1", "gamma2"), 0.171, "end of hold"),
     (("gamma1",), -0.346, "free motion"),
     (("theta_m",), 0.3, "held contact"),
+    (("gamma1",), 0.7, "first estimate"),  # the reference of the check, before
+    (("gamma2",), -0.7, "first estimate"),
+    (("gamma1", "gamma2"), 0.7, "first estimate"),
 ]
 
 
 def _wild_index(clean: pl.PipelineResult, where: str) -> int:
     e = clean.events[0]
+    est = np.flatnonzero(clean.phase == pl.Phase.ESTIMATING)
     if where == "free motion":
         return e.impact_index - 40
+    if where == "first estimate":
+        return int(est[0])
+    if where == "impact transient":
+        return int(est[0]) + 2
     if where == "end of hold":
         return e.estimate_index - 8
-    est = np.flatnonzero(clean.phase == pl.Phase.ESTIMATING)
     return int(est[(3 * est.size) // 4])
 
 
@@ -907,7 +914,10 @@ def test_one_wild_sample_is_flagged_and_changes_nothing_beyond_sigma(
     """One sample off by ``offset`` (far beyond the 2e-4 N·m noise: 25 σ and more; the
     motor 12 × the servo's reach in a sample): flagged, the clean run's one event, and the
     settled estimate within its σ of the clean one (σ: the spread of the settled
-    estimates over noise seeds 1–4, at least the event's own 1σ)."""
+    estimates over noise seeds 1–4, at least the event's own 1σ). Before, the paper
+    method's −0.02 N·m late in the hold moved its estimate, and a wild first estimating
+    sample (the check's unjudged reference) split the event or moved it, in both
+    methods."""
     cfg = _with_method(method)
     run = pl.run_batch if path == "batch" else pl.run_streaming
     r = _noisy_grasp()
@@ -932,3 +942,26 @@ def test_one_wild_sample_is_flagged_and_changes_nothing_beyond_sigma(
     assert e.valid and e.reason == e0.reason
     assert abs(e.contact_point_m - e0.contact_point_m) <= sx
     assert abs(e.force_n - e0.force_n) <= sf
+
+
+def test_paper_live_drops_the_0_02_low_gauge_1_sample_as_a_file_does(tmp_path):
+    """The board's lines of the grasp with gauge 1 0.02 N·m low for one sample late in the
+    hold, fed to a paper-method live session: the sample dropped as wild, and the events
+    those of the file of what the board sent."""
+    r = _grasp()
+    i = pl.run_streaming(PAPER, r).events[0].estimate_index - 8
+    bad = _with(r, "gamma1", i, float(r.gamma1[i]) - 0.02)
+    session = LiveSession(PAPER)
+    for k, f in enumerate(board_fields(PAPER, bad)):
+        session.feed(proto.encode_sample(k, round(k * T * 1e6), *f))
+    events = session.finish()
+    t, g1, g2, tm, tl = board_samples(PAPER, bad)
+    sent = Recording.from_arrays(
+        np.array(t), np.array(g1), np.array(g2), np.array(tm), np.array(tl)
+    )
+    path = tmp_path / "sent.csv"
+    write_recording(sent, path, PAPER)
+    run = estimate_file(path, PAPER)
+    assert [e.to_json() for e in events] == [e.to_json() for e in run.events]
+    assert len(events) == 1 and events[0].valid
+    assert session.pipeline.contact_wild_samples == 1

@@ -92,12 +92,6 @@ JUMP_CONFIRM_SIGMAS = 3.0
 #: Weight, in samples, of the load's own step as the first guess of the one-sample changes'
 #: covariance in a contact (:class:`ContactPlausibility`).
 CONTACT_PRIOR_SAMPLES = 4.0
-#: For this many accepted samples after a contact's reference, a one-sample change beyond
-#: 2|M| of the reference is a jump as well (:meth:`ContactPlausibility.jump`): C is still
-#: mostly its first guess |M|², whose 11σ would pass a wild sample of 11|M|. (Longer, or
-#: 2|M| of the last accepted sample instead, drops genuine samples of rising contacts in
-#: the PyElastica validation grasps.)
-STEP_BOUND_SAMPLES = 4.0
 #: A contact sample farther than this from every load's moments [σ] is held
 #: (:class:`ContactPlausibility`; a normal deviate beyond 5σ: 3e-7 of good samples).
 CONSISTENCY_SIGMAS = 5.0
@@ -465,7 +459,6 @@ class ContactPlausibility:
         "_p2",
         "_r_high",
         "_r_low",
-        "_step2",
         "_w11",
         "_w12",
         "_w22",
@@ -499,7 +492,6 @@ class ContactPlausibility:
         floor [N²·m²] (2 σ_M² + σ_b²: the noise level and the offsets are frozen during a
         contact)."""
         s2 = m1_nm * m1_nm + m2_nm * m2_nm
-        self._step2 = 4.0 * s2  # (2|M|)²: the most a step's ring changes M by in a sample
         self._c11, self._c12, self._c22 = s2, 0.0, s2
         self._n = CONTACT_PRIOR_SAMPLES
         self._p1, self._p2 = m1_nm, m2_nm
@@ -553,18 +545,8 @@ class ContactPlausibility:
         return self.cone_distance2(m1_nm, m2_nm) > self._k2
 
     def jump(self, m1_nm: float, m2_nm: float) -> bool:
-        """True when M changed from the last accepted sample by more than ``alarm_sigmas``,
-        or, while the first guess of C still weighs (the first :data:`STEP_BOUND_SAMPLES`
-        samples accepted after the reference), by more than 2|M| of the reference (plus
-        ``alarm_sigmas`` of the floor): more than the ring of the load that the reference
-        saw can change M by within a sample."""
-        d1, d2 = m1_nm - self._p1, m2_nm - self._p2
-        if self._norm2(d1, d2) > self._h2:
-            return True
-        return (
-            self._n < CONTACT_PRIOR_SAMPLES + STEP_BOUND_SAMPLES
-            and d1 * d1 + d2 * d2 > self._step2 + self._h2 * self._floor
-        )
+        """True when M changed from the last accepted sample by more than ``alarm_sigmas``."""
+        return self._norm2(m1_nm - self._p1, m2_nm - self._p2) > self._h2
 
     def comes_back(self, m1_nm: float, m2_nm: float) -> bool:
         """After a :meth:`jump`: True when M is back within ``confirm_sigmas`` of the last
