@@ -118,6 +118,40 @@ def sample_index(clean: pl.PipelineResult, phase: str) -> int:
     return int(est[(3 * est.size) // 4])
 
 
+def rule_levels(cfg: SensorConfig, r: Recording, i: int) -> tuple[float, float]:
+    """The smallest one-sample offset of gauge 1 and of gauge 2 alone [N·m] that the rule
+    in force at sample ``i`` holds (from the state after sample i − 1 of the clean run):
+    in a contact 11σ of C + floor along that gauge (``ContactPlausibility.jump``; at the
+    first estimating sample C is the reference's |M|²); in
+    free motion the beaksense detector's h + κ in the innovations' covariance, the paper
+    method's γ on gauge 1's residue (it never looks at gauge 2 in free motion)."""
+    p = pl.StreamingPipeline(cfg)
+    pl.step_samples(p, r.t[:i], [c[:i] for c in (r.gamma1, r.gamma2, r.theta_m, r.theta_l)])
+    if p.phase == pl.Phase.ESTIMATING and p.contact_check.started:
+        c = p.contact_check
+        h2 = c._h2
+        return math.sqrt(h2 / c._w11), math.sqrt(h2 / c._w22)
+    if p.phase == pl.Phase.SETTLING:
+        ref = p._contact_ref  # beaksense: the impact sample's moments
+        if cfg.estimator.method == "paper":
+            if i < p._phase_until:  # no per-sample rule while settling
+                return math.inf, math.inf
+            g1, g2, tm, tl = p._last_raw
+            ref = p._contact_moments(g1, g2, tm + tl)
+        if ref is None:
+            return math.inf, math.inf
+        # the first estimating sample against the reference: C = |M|² + floor
+        s2 = ref[0] ** 2 + ref[1] ** 2 + p._contact_floor()
+        level = math.sqrt(p.contact_check._h2 * s2)
+        return level, level
+    if cfg.estimator.method == "paper":
+        return p.threshold_nm, math.inf
+    d = p.detector
+    level = d._h + d._kappa
+    w11, _, w22 = d._wm
+    return level / math.sqrt(w11), level / math.sqrt(w22)
+
+
 def main() -> None:
     quick = "--quick" in sys.argv
     from beaksense.sim.scenarios import simulate_grasp
@@ -127,6 +161,7 @@ def main() -> None:
     rec = noisy(sim, 0)
     n_amp = 4 if quick else 8
     rows: list[dict] = []
+    levels: dict[tuple[str, str], tuple[float, float]] = {}
     for method in METHODS:
         cfg = with_method(base, method)
         for path in PATHS:
@@ -140,6 +175,8 @@ def main() -> None:
             impacts0 = [e.impact_index for e in clean.events]
             for phase in PHASES:
                 i = sample_index(clean, phase)
+                if path == "streaming":
+                    levels[(method, phase)] = rule_levels(cfg, rec, i)
                 for channel in CHANNELS:
                     for a in amplitudes(channel, n_amp):
                         res = run(cfg, inject(rec, channel, i, a), path)
@@ -174,14 +211,16 @@ def main() -> None:
                             )
                         )
             print(method, path, "σx", sx, "σF", sf, flush=True)
-    write(rows, quick)
+    write(rows, levels, quick)
 
 
 def _fmt_amps(values: list[float], unit: str) -> str:
     return ", ".join(f"{v:+.3g}" for v in sorted(values)) + f" {unit}" if values else "–"
 
 
-def write(rows: list[dict], quick: bool) -> None:
+def write(
+    rows: list[dict], levels: dict[tuple[str, str], tuple[float, float]], quick: bool
+) -> None:
     groups: dict[tuple, list[dict]] = defaultdict(list)
     for r in rows:
         groups[(r["method"], r["path"], r["phase"], r["channel"])].append(r)
@@ -223,6 +262,22 @@ def write(rows: list[dict], quick: bool) -> None:
             f"| {_fmt_amps([r['a'] for r in rs if not r['flagged']], unit)} |"
         )
     lines += ["", f"**{gaps} gap(s) in {total} runs.**", ""]
+    lines += [
+        "The rule's own level at each injected sample (`rule_levels`): the smallest offset "
+        "of one gauge alone that it holds, from the state of the clean run before the "
+        "sample. Below it a wild sample is, to the rule, a change the beam can make in a "
+        "sample (its modes in C, the impact threshold in free motion), and it is not held; "
+        "the gauge noise is σ_M = 2e-4 N·m. The paper method has no per-sample rule while "
+        "settling (∞), and never looks at gauge 2 in free motion.",
+        "",
+        "| method | phase | gauge 1 [N·m] | gauge 2 [N·m] | gauge 1 [σ_M] |",
+        "|---|---|---|---|---|",
+        *(
+            f"| {m} | {ph} | {a:.3g} | {b:.3g} | {a / NOISE_NM:.3g} |"
+            for (m, ph), (a, b) in levels.items()
+        ),
+        "",
+    ]
     text = "\n".join(lines)
     if not quick:
         OUT.write_text(text, encoding="utf-8")
