@@ -430,7 +430,8 @@ class ContactPlausibility:
     2 σ_M² (the gauge noise, in each of the two samples of a change) and σ_b² (the offsets'
     uncertainty). It starts at the load's own step: a step load S rings about its new level
     by at most S in an undamped linear beam, so the first changes of an event are judged
-    against |M|² at its first estimating sample, with the weight of
+    against |M|² at its reference sample (the valid one before its first estimating
+    sample, which is judged against it), with the weight of
     :data:`CONTACT_PRIOR_SAMPLES` samples.
 
     Parameters
