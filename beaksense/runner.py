@@ -473,6 +473,8 @@ class McapSink(BaseSink):
             w.write_estimate(
                 t, out.contact_point_m, out.force_n, out.contact_point_std_m, out.force_std_n
             )
+        else:
+            w.write_no_estimate(t)
         self._t = t
 
     def on_block(self, block: Recording, result: PipelineResult) -> None:
@@ -499,6 +501,8 @@ class McapSink(BaseSink):
             w.write_phase(t, phase[i])
             if valid[i]:
                 w.write_estimate(t, xc[i], fc[i], xs[i], fs[i])
+            else:
+                w.write_no_estimate(t)
         if cols[0]:
             self._t = cols[0][-1]
 

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import errno
 import io
+import itertools
 import math
 import re
 import time
@@ -104,6 +105,7 @@ def check_conventions(msgs: dict[str, list[tuple[int, object]]]) -> float:
         e = estimates[_stamp_s(m)]
         assert e.contact_point_m == p.x and e.force_n == f[2]
         line_x.append(r[0])
+    check_force_arrow(msgs)
     # events: typed ContactEvent messages
     events = [m for _, m in msgs["/beaksense/events"]]
     assert len(events) == 1
@@ -112,6 +114,52 @@ def check_conventions(msgs: dict[str, list[tuple[int, object]]]) -> float:
     assert ev.contact_point_m == pytest.approx(line_x[-1], rel=1e-12)
     assert ev.contact_point_std_m > 0 and ev.force_std_n > 0
     return float(ev.contact_point_m)
+
+
+def check_force_arrow(msgs: dict[str, list[tuple[int, object]]]) -> int:
+    """/beaksense/force_arrow: one ARROW marker in beak_base per valid estimate, stamped
+    (and logged) like it, its head at the estimate's contact point (x_c, 0, 0) and its tail
+    k F_c below it (head − tail = k F of the wrench, k = FORCE_ARROW_M_PER_N, its length
+    k |F_c| by NumPy's norm); one DELETE (no points) at the first sample after the last
+    estimate of a run of them, stamped like that sample. Returns the number of DELETEs."""
+    k = mcap_io.FORCE_ARROW_M_PER_N
+    estimates = {(lt, _stamp_s(m)): m for lt, m in msgs["/beaksense/estimate"]}
+    wrenches = {(lt, _stamp_s(m)): m.wrench for lt, m in msgs["/beaksense/contact_force"]}
+    samples = [(lt, _stamp_s(m)) for lt, m in msgs["/beaksense/samples"]]
+    markers = msgs["/beaksense/force_arrow"]
+    keyed = [((lt, _stamp_s(m)), m) for lt, m in markers]
+    adds = [(key, m) for key, m in keyed if m.action == 0]
+    assert [key for key, _ in adds] == list(estimates)  # one per estimate, in order
+    for key, m in adds:
+        e, w = estimates[key], wrenches[key]
+        assert m.header.frame_id == "beak_base" and m.type == 0  # ARROW
+        assert (m.ns, m.id) == ("beaksense/force", 0)
+        assert m.pose.orientation.w == 1.0 and m.lifetime.sec == m.lifetime.nanosec == 0
+        tail, head = (np.array([p.x, p.y, p.z]) for p in m.points)
+        assert head.tolist() == [e.contact_point_m, 0.0, 0.0]
+        f = np.array([w.force.x, w.force.y, w.force.z])
+        np.testing.assert_allclose(head - tail, k * f, rtol=1e-15, atol=0)
+        assert np.linalg.norm(head - tail) == pytest.approx(k * abs(e.force_n), rel=1e-15)
+        assert m.scale.x > 0 and m.scale.y > 0 and m.color.a == 1.0
+    # removals: after an ADD, at the first sample without an estimate
+    order = {key: i for i, key in enumerate(samples)}
+    shown = False
+    deletes = 0
+    for key, m in keyed:
+        if m.action == 0:
+            shown = True
+            continue
+        assert m.action == 2 and not m.points and m.header.frame_id == "beak_base"
+        assert shown, "a DELETE with no arrow shown"
+        i = order[key]
+        assert key not in estimates and samples[i - 1] in estimates
+        shown = False
+        deletes += 1
+    # every run of estimates that is followed by a sample ends with a DELETE
+    has = [key in estimates for key in samples]
+    runs_ended = sum(1 for a, b in itertools.pairwise(has) if a and not b)
+    assert deletes == runs_ended
+    return deletes
 
 
 def check_tf_follows_theta_m(msgs: dict[str, list[tuple[int, object]]]) -> int:

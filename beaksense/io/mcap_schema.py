@@ -15,6 +15,8 @@ topic                              message type                          content
 ``/beaksense/contact_point``       ``geometry_msgs/msg/PointStamped``    (x_c, 0, 0)
 ``/beaksense/contact_force``       ``geometry_msgs/msg/WrenchStamped``   F = (0, 0, F_c),
                                                                          torque = r × F
+``/beaksense/force_arrow``         ``visualization_msgs/msg/Marker``     the force as an arrow
+                                                                         (ARROW, for 3D views)
 ``/beaksense/phase``               ``std_msgs/msg/UInt8``                pipeline phase
 ``/beaksense/events``              ``beaksense_msgs/msg/ContactEvent``   one per contact
 ``/tf_static``                     ``tf2_msgs/msg/TFMessage``            the fixed frames
@@ -35,6 +37,18 @@ torque about the origin is r × F = −F_c x_c ŷ, and the wrench's line of acti
 (r = F × τ / |F|²) passes through the contact point. Both sit on the undeflected beam axis,
 also under large deflection: x_c is the arc length along the beam and F is normal to the
 undeflected axis (the deformed position: :func:`beaksense.model.elastica.solve_elastica`).
+
+The force arrow (:func:`force_arrow_marker`) draws F in 3D views, which do not draw a
+``WrenchStamped`` (Foxglove's 3D panel, RViz without a wrench plugin): an ``ARROW`` marker in
+``beak_base`` given by two points, its tail (x_c, 0, −k F_c) and its head at the contact
+point (x_c, 0, 0), so that it points along F and its length is k |F_c| with
+k = :data:`FORCE_ARROW_M_PER_N`. It is one marker (namespace :data:`FORCE_ARROW_NS`, id
+:data:`FORCE_ARROW_ID`): each message replaces the one before, and it is written with each
+valid estimate (action ``ADD``) and removed (action ``DELETE``, once) at the first sample
+after them without one. ``DELETE`` rather than a zero-length arrow: the viewers compute the
+arrow's direction from its two points (Foxglove divides by their distance), so that a zero
+length is undefined there, and with one marker the last message on the topic is the state
+to show, which is what a player sends when it seeks into a recording.
 
 Time: ``header.stamp`` and the MCAP log time (one integer nanosecond value) are the
 sample time ``t`` for recordings converted or estimated from files, and the host (UNIX)
@@ -69,6 +83,7 @@ TOPIC_JOINTS = "/beaksense/joint_states"
 TOPIC_ESTIMATE = "/beaksense/estimate"
 TOPIC_POINT = "/beaksense/contact_point"
 TOPIC_FORCE = "/beaksense/contact_force"
+TOPIC_FORCE_ARROW = "/beaksense/force_arrow"
 TOPIC_PHASE = "/beaksense/phase"
 TOPIC_EVENTS = "/beaksense/events"
 TOPIC_TF_STATIC = "/tf_static"
@@ -144,6 +159,52 @@ TF_DEF = _msgdef(
     "geometry_msgs/TransformStamped[] transforms\n", _TRANSFORM_STAMPED, _TRANSFORM, _VECTOR, _QUAT
 )
 UINT8_DEF = "uint8 data\n"
+
+#: ``visualization_msgs/msg/Marker`` of ROS 2 Jazzy (visualization_msgs 5.3): the ``.msg``
+#: file without its comments, and the types it uses.
+MARKER_MSG = (
+    "int32 ARROW=0\nint32 CUBE=1\nint32 SPHERE=2\nint32 CYLINDER=3\nint32 LINE_STRIP=4\n"
+    "int32 LINE_LIST=5\nint32 CUBE_LIST=6\nint32 SPHERE_LIST=7\nint32 POINTS=8\n"
+    "int32 TEXT_VIEW_FACING=9\nint32 MESH_RESOURCE=10\nint32 TRIANGLE_LIST=11\n"
+    "int32 ARROW_STRIP=12\nint32 ADD=0\nint32 MODIFY=0\nint32 DELETE=2\nint32 DELETEALL=3\n"
+    "std_msgs/Header header\nstring ns\nint32 id\nint32 type\nint32 action\n"
+    "geometry_msgs/Pose pose\ngeometry_msgs/Vector3 scale\nstd_msgs/ColorRGBA color\n"
+    "builtin_interfaces/Duration lifetime\nbool frame_locked\ngeometry_msgs/Point[] points\n"
+    "std_msgs/ColorRGBA[] colors\nstring texture_resource\nsensor_msgs/CompressedImage texture\n"
+    "UVCoordinate[] uv_coordinates\nstring text\nstring mesh_resource\nMeshFile mesh_file\n"
+    "bool mesh_use_embedded_materials\n"
+)
+_POSE = (
+    "MSG: geometry_msgs/Pose\ngeometry_msgs/Point position\ngeometry_msgs/Quaternion orientation\n"
+)
+_COLOR = "MSG: std_msgs/ColorRGBA\nfloat32 r\nfloat32 g\nfloat32 b\nfloat32 a\n"
+_DURATION = "MSG: builtin_interfaces/Duration\nint32 sec\nuint32 nanosec\n"
+_COMPRESSED_IMAGE = (
+    "MSG: sensor_msgs/CompressedImage\nstd_msgs/Header header\nstring format\nuint8[] data\n"
+)
+_UV = "MSG: visualization_msgs/UVCoordinate\nfloat32 u\nfloat32 v\n"
+_MESH_FILE = "MSG: visualization_msgs/MeshFile\nstring filename\nuint8[] data\n"
+MARKER_DEF = _msgdef(
+    MARKER_MSG, _POSE, _POINT, _QUAT, _VECTOR, _COLOR, _DURATION, _COMPRESSED_IMAGE, _UV, _MESH_FILE
+)
+#: ``Marker.type`` and ``Marker.action`` values used here.
+MARKER_ARROW = 0
+MARKER_ADD = 0
+MARKER_DELETE = 2
+#: Length of the force arrow per newton of contact force [m/N]: 0.1 m/N draws the control
+#: target's 0.3 N as 3 cm and its 1.5 N limit as 15 cm, half the prototype's 0.3 m beam.
+FORCE_ARROW_M_PER_N = 0.1
+#: Diameters of the force arrow's shaft and head [m] (``Marker.scale.x``, ``scale.y``).
+FORCE_ARROW_SHAFT_DIAMETER_M = 0.004
+FORCE_ARROW_HEAD_DIAMETER_M = 0.010
+#: The head's share of the arrow's length: ``Marker.scale.z`` = 0 lets RViz and Foxglove
+#: draw it at their default, 0.23 of the length; the live view's arrow uses the same.
+FORCE_ARROW_HEAD_FRACTION = 0.23
+#: Colour of the force arrow (r, g, b, a in [0, 1]): orange, opaque.
+FORCE_ARROW_RGBA: tuple[float, float, float, float] = (1.0, 0.5, 0.0, 1.0)
+#: Namespace and id of the force arrow (one marker: each message replaces the last).
+FORCE_ARROW_NS = "beaksense/force"
+FORCE_ARROW_ID = 0
 
 #: The extra columns of a live recording (after the five log columns).
 LIVE_EXTRAS: tuple[str, ...] = ("gauge1_raw", "gauge2_raw", "encoder_counts", "seq", "t_board_s")
@@ -329,4 +390,65 @@ def wrench_at(contact_point_m: float, force_n: float) -> dict[str, dict[str, flo
     return {
         "force": {"x": 0.0, "y": 0.0, "z": force_n},
         "torque": {"x": 0.0, "y": -force_n * contact_point_m, "z": 0.0},
+    }
+
+
+def force_arrow_points(
+    contact_point_m: float, force_n: float
+) -> tuple[tuple[float, float, float], tuple[float, float, float]] | None:
+    """The force arrow in ``beak_base``: (tail, head) [m], or ``None`` when there is none.
+
+    The head is the contact point (x_c, 0, 0) and the tail (x_c, 0, −k F_c), with
+    k = :data:`FORCE_ARROW_M_PER_N`: head − tail = k F_c ẑ = k F. ``None`` for a force
+    of zero (no arrow to draw) or a value that is not finite.
+    """
+    x, f = float(contact_point_m), float(force_n)
+    if not (math.isfinite(x) and math.isfinite(f)) or f == 0.0:
+        return None
+    return (x, 0.0, -FORCE_ARROW_M_PER_N * f), (x, 0.0, 0.0)
+
+
+def force_arrow_marker(
+    header: dict[str, Any], contact_point_m: float = math.nan, force_n: float = math.nan
+) -> dict[str, Any]:
+    """The ``visualization_msgs/msg/Marker`` (as a dict) of the force arrow.
+
+    An ``ARROW`` with the two points of :func:`force_arrow_points` (identity pose), action
+    ``ADD``; action ``DELETE`` and no points when there is no arrow (no valid estimate:
+    the default NaNs, or a force of zero). ``header`` is the message's (frame
+    ``beak_base``).
+    """
+    points = force_arrow_points(contact_point_m, force_n)
+    r, g, b, a = FORCE_ARROW_RGBA
+    return {
+        "header": header,
+        "ns": FORCE_ARROW_NS,
+        "id": FORCE_ARROW_ID,
+        "type": MARKER_ARROW,
+        "action": MARKER_DELETE if points is None else MARKER_ADD,
+        "pose": {
+            "position": {"x": 0.0, "y": 0.0, "z": 0.0},
+            "orientation": {"x": 0.0, "y": 0.0, "z": 0.0, "w": 1.0},
+        },
+        "scale": {
+            "x": FORCE_ARROW_SHAFT_DIAMETER_M,
+            "y": FORCE_ARROW_HEAD_DIAMETER_M,
+            "z": 0.0,  # the head: the viewers' default share of the length
+        },
+        "color": {"r": r, "g": g, "b": b, "a": a},
+        "lifetime": {"sec": 0, "nanosec": 0},  # until replaced or deleted
+        "frame_locked": False,
+        "points": [] if points is None else [dict(zip("xyz", p, strict=True)) for p in points],
+        "colors": [],
+        "texture_resource": "",
+        "texture": {
+            "header": {"stamp": {"sec": 0, "nanosec": 0}, "frame_id": ""},
+            "format": "",
+            "data": b"",
+        },
+        "uv_coordinates": [],
+        "text": "",
+        "mesh_resource": "",
+        "mesh_file": {"filename": "", "data": b""},
+        "mesh_use_embedded_materials": False,
     }

@@ -148,6 +148,8 @@ class LiveMcapSink:
                 out.force_std_n,
                 stamp_s=now,
             )
+        else:  # the force arrow goes
+            w.write_no_estimate(t, stamp_s=now)
 
     def on_event(self, event: Any) -> None:
         """The runner hands a released event out right after its release sample, and the

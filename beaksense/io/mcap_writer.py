@@ -30,6 +30,7 @@ from beaksense.io.mcap_schema import (
     JOINT_DEF,
     JOINT_MID,
     JOINT_TAIL,
+    MARKER_DEF,
     PARENT_FRAME_ID,
     POINT_DEF,
     SAMPLE_DEF,
@@ -43,6 +44,7 @@ from beaksense.io.mcap_schema import (
     TOPIC_EVENTS,
     TOPIC_EXTRAS,
     TOPIC_FORCE,
+    TOPIC_FORCE_ARROW,
     TOPIC_JOINTS,
     TOPIC_PHASE,
     TOPIC_POINT,
@@ -53,6 +55,7 @@ from beaksense.io.mcap_schema import (
     WRENCH_DEF,
     event_message,
     extras_mid,
+    force_arrow_marker,
     log_of_ns,
     ns_of,
     opt_float,
@@ -219,6 +222,7 @@ class McapRecordingWriter:
         self._s_estimate = w.register_msgdef("beaksense_msgs/msg/ContactEstimate", ESTIMATE_DEF)
         self._s_point = w.register_msgdef("geometry_msgs/msg/PointStamped", POINT_DEF)
         self._s_wrench = w.register_msgdef("geometry_msgs/msg/WrenchStamped", WRENCH_DEF)
+        self._s_marker = w.register_msgdef("visualization_msgs/msg/Marker", MARKER_DEF)
         self._s_phase = w.register_msgdef("std_msgs/msg/UInt8", UINT8_DEF)
         self._s_event = w.register_msgdef("beaksense_msgs/msg/ContactEvent", EVENT_DEF)
         self._s_tf = w.register_msgdef("tf2_msgs/msg/TFMessage", TF_DEF)
@@ -272,6 +276,7 @@ class McapRecordingWriter:
         self._tf_written = False
         self._seq = 0
         self._phase = -1
+        self._arrow_shown = False
         self.closed = False
 
     def _channel(self, topic: str, schema: _Schema) -> int:
@@ -364,9 +369,12 @@ class McapRecordingWriter:
         force_std_n: float = math.nan,
         stamp_s: float | None = None,
     ) -> None:
-        """A valid estimate on ``/beaksense/estimate``, ``contact_point`` and ``contact_force``.
+        """A valid estimate on ``/beaksense/estimate``, ``contact_point``, ``contact_force``
+        and ``force_arrow``.
 
-        The wrench is :func:`wrench_at` (torque = r × F about the ``beak_base`` origin).
+        The wrench is :func:`wrench_at` (torque = r × F about the ``beak_base`` origin), the
+        arrow :func:`force_arrow_marker`. Call :meth:`write_no_estimate` for a sample
+        without a valid estimate, so that the arrow is removed.
         """
         header, lt = self._time(t, stamp_s)
         w = self._w
@@ -394,6 +402,19 @@ class McapRecordingWriter:
             {"header": header, "wrench": wrench_at(contact_point_m, force_n)},
             log_time=lt,
         )
+        marker = force_arrow_marker(header, contact_point_m, force_n)
+        w.write_message(TOPIC_FORCE_ARROW, self._s_marker, marker, log_time=lt)
+        self._arrow_shown = bool(marker["points"])
+
+    def write_no_estimate(self, t: float, stamp_s: float | None = None) -> None:
+        """A sample at ``t`` without a valid estimate: the force arrow is removed (a
+        ``DELETE`` marker on ``/beaksense/force_arrow``, once after the last estimate)."""
+        if self._arrow_shown:
+            self._arrow_shown = False
+            header, lt = self._time(t, stamp_s)
+            self._w.write_message(
+                TOPIC_FORCE_ARROW, self._s_marker, force_arrow_marker(header), log_time=lt
+            )
 
     def write_phase(self, t: float, phase: int, stamp_s: float | None = None) -> None:
         """The pipeline phase on ``/beaksense/phase`` when it changes."""
