@@ -169,6 +169,11 @@ def test_client_receives_every_channel_as_the_pipeline_computed_it() -> None:
     assert len(est) == int(valid.sum()) > 0
     np.testing.assert_array_equal([m["contact_point_m"] for m in est], res.contact_point_m[valid])
     assert all(m["contact_point_std_m"] > 0 and m["force_std_n"] > 0 for m in est)
+    # the force arrow of each estimate, at its contact point, k F_c long
+    arrows = msgs["/beaksense/force_arrow"]
+    assert len(arrows) == len(est)  # no drop of the load in this grasp: no deletion
+    for m, e in zip(arrows, est, strict=True):
+        check_arrow_update(m, e["contact_point_m"], e["force_n"])
     # the event: the pipeline's, and at the true contact point
     (event,) = msgs["/beaksense/events"]
     (expect,) = res.events
@@ -201,6 +206,84 @@ def test_client_receives_every_channel_as_the_pipeline_computed_it() -> None:
     # log times: the host clock while the run lasted, in order
     times = np.array(got["log_times"]) * 1e-9
     assert np.all((times >= t0) & (times <= t1))
+
+
+def check_arrow_update(msg: dict, x_c: float, f_c: float) -> None:
+    """A foxglove.SceneUpdate with one arrow entity in beak_base from (x_c, 0, -k F_c) to
+    (x_c, 0, 0): the pose's +x axis (turned with SciPy) along the force, its shaft and head
+    k |F_c| long together."""
+    from scipy.spatial.transform import Rotation
+
+    from beaksense.io.mcap_schema import FORCE_ARROW_M_PER_N
+
+    k = FORCE_ARROW_M_PER_N
+    assert msg["deletions"] == []
+    (entity,) = msg["entities"]
+    assert entity["frame_id"] == "beak_base" and entity["id"] == "force"
+    (arrow,) = entity["arrows"]
+    p, q = arrow["pose"]["position"], arrow["pose"]["orientation"]
+    tail = np.array([p["x"], p["y"], p["z"]])
+    along = Rotation.from_quat([q[c] for c in "xyzw"]).apply([1.0, 0.0, 0.0])
+    length = arrow["shaft_length"] + arrow["head_length"]
+    assert length == pytest.approx(k * abs(f_c), rel=1e-15)
+    np.testing.assert_allclose(tail, [x_c, 0.0, -k * f_c], rtol=0, atol=1e-17)
+    np.testing.assert_allclose(tail + length * along, [x_c, 0.0, 0.0], rtol=0, atol=1e-16)
+    assert arrow["head_length"] > 0 and arrow["shaft_diameter"] > 0
+
+
+def test_force_arrow_update_closed_form() -> None:
+    """F_c = 0.5 N at 0.2 m: a 5 cm arrow up to the contact point; a pull points down; no
+    estimate is the deletion of the arrow's entity, stamped with the given time."""
+    from beaksense.io.foxglove import force_arrow_update
+
+    up = force_arrow_update(0.2, 0.5, 1_765_000_000_123_456_789)
+    check_arrow_update(up, 0.2, 0.5)
+    assert up["entities"][0]["timestamp"] == {"sec": 1_765_000_000, "nsec": 123_456_789}
+    check_arrow_update(force_arrow_update(0.2, -0.5, 0), 0.2, -0.5)
+    for gone in (force_arrow_update(ns=7), force_arrow_update(0.2, 0.0, 7)):
+        assert gone == {
+            "deletions": [{"timestamp": {"sec": 0, "nsec": 7}, "type": 0, "id": "force"}],
+            "entities": [],
+        }
+        check_schema(SCHEMAS["/beaksense/force_arrow"], gone)
+    check_schema(SCHEMAS["/beaksense/force_arrow"], up)
+    assert SCHEMAS["/beaksense/force_arrow"]["title"] == "foxglove.SceneUpdate"
+
+
+def test_live_force_arrow_goes_when_the_estimates_stop() -> None:
+    """A grasp whose load drops and comes back: one update per valid estimate, one deletion
+    at the first sample after a run of them, the arrow back with the next estimate."""
+    sink = FoxgloveSink(port=0, linger_s=0)
+    try:
+        sink.channels = {topic: _Recorder() for topic in SCHEMAS}
+        cfg = SensorConfig()
+        grasp = synthetic_grasp(cfg, X_TRUE, noise_nm=2e-4, seed=2).recording
+        cols = [np.concatenate([c, c[:180]]).tolist() for c in grasp.columns().values()][1:5]
+        t = (np.arange(len(cols[0])) * cfg.estimator.sample_period_s).tolist()
+        arrays = ArraySink()
+        runner = Runner(StreamingPipeline(cfg), [arrays, sink])
+        for row in zip(t, *cols, strict=True):
+            runner.push(row)
+        runner.finish()
+    finally:
+        sink.close()
+    res = arrays.result()
+    valid = (res.reason == 0).tolist()
+    expect = []
+    for i, v in enumerate(valid):
+        if v:
+            expect.append(("add", res.contact_point_m[i], res.force_n[i]))
+        elif i and valid[i - 1]:
+            expect.append(("delete",))
+    assert expect.count(("delete",)) == 1
+    got = sink.channels["/beaksense/force_arrow"].messages
+    assert len(got) == len(expect)
+    for m, e in zip(got, expect, strict=True):
+        check_schema(SCHEMAS["/beaksense/force_arrow"], m)
+        if e[0] == "add":
+            check_arrow_update(m, e[1], e[2])
+        else:
+            assert m["entities"] == [] and [d["id"] for d in m["deletions"]] == ["force"]
 
 
 def _make_layout():

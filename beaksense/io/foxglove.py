@@ -33,6 +33,11 @@ topic                        fields
                              ``force_n``, ``force_std_n`` (1σ): each valid estimate
 ``/beaksense/events``        one contact event (the JSON object of
                              ``docs/log-format.md``) at its release or the end
+``/beaksense/force_arrow``   ``foxglove.SceneUpdate``: the force F = F_c ẑ as an arrow in
+                             ``beak_base``, head at the contact point (x_c, 0, 0), length
+                             k F_c (k = ``FORCE_ARROW_M_PER_N`` of
+                             :mod:`beaksense.io.mcap_schema`): each valid estimate; its
+                             deletion at the first sample without one
 ``/tf``                      ``foxglove.FrameTransforms``: ``lower_mandible`` →
                              ``beak_base``, the rotation θm of the joint ``beak_opening``,
                              each sample with a finite θm
@@ -44,6 +49,12 @@ topic                        fields
 The frames are those of :mod:`beaksense.io.frames` (the URDF of
 ``ros2/beaksense_description``), as in the MCAP files; the transforms are stamped with the
 log time.
+
+The force arrow is the arrow of the MCAP files' ``visualization_msgs/msg/Marker`` on the same
+topic (same points, diameters, head share and colour: :func:`force_arrow_update`), as a
+``foxglove.SceneUpdate``, the JSON form of Foxglove's own scene schema that its 3D panel
+draws, so that one layout shows it live and in a recording. It is one entity (id
+``force``): each update replaces it; the deletion removes it.
 
 Needs the extra ``[foxglove]`` (``pip install 'beaksense[foxglove]'``).
 """
@@ -57,6 +68,7 @@ from typing import Any
 
 from beaksense.errors import UsageError
 from beaksense.io import frames as _frames
+from beaksense.io import mcap_schema as _ms
 from beaksense.io.foxglove_front import LEGACY_SUBPROTOCOL, SDK_SUBPROTOCOL
 
 DEFAULT_PORT = 8765
@@ -69,6 +81,7 @@ TOPIC_FILTERED = "/beaksense/filtered"
 TOPIC_PHASE = "/beaksense/phase"
 TOPIC_ESTIMATE = "/beaksense/estimate"
 TOPIC_EVENTS = "/beaksense/events"
+TOPIC_FORCE_ARROW = _ms.TOPIC_FORCE_ARROW
 TOPIC_TF = "/tf"
 TOPIC_TF_STATIC = "/tf_static"
 
@@ -103,6 +116,14 @@ def _vector(title: str, keys: str, doc: str) -> dict[str, Any]:
     return {"title": title, "type": "object", "properties": props, "required": list(keys)}
 
 
+_TIME_SCHEMA: dict[str, Any] = {
+    "type": "object",
+    "title": "time",
+    "properties": {
+        "sec": {"type": "integer", "minimum": 0},
+        "nsec": {"type": "integer", "minimum": 0, "maximum": 999999999},
+    },
+}
 #: The JSON schema of ``foxglove.FrameTransforms`` (the Foxglove schema of that name).
 FRAME_TRANSFORMS_SCHEMA: dict[str, Any] = {
     "title": "foxglove.FrameTransforms",
@@ -116,15 +137,7 @@ FRAME_TRANSFORMS_SCHEMA: dict[str, Any] = {
                 "type": "object",
                 "description": "A transform between two reference frames in 3D space",
                 "properties": {
-                    "timestamp": {
-                        "type": "object",
-                        "title": "time",
-                        "properties": {
-                            "sec": {"type": "integer", "minimum": 0},
-                            "nsec": {"type": "integer", "minimum": 0, "maximum": 999999999},
-                        },
-                        "description": "Timestamp of transform",
-                    },
+                    "timestamp": {**_TIME_SCHEMA, "description": "Timestamp of transform"},
                     "parent_frame_id": _typed("string", "Name of the parent frame"),
                     "child_frame_id": _typed("string", "Name of the child frame"),
                     "translation": _vector(
@@ -151,14 +164,156 @@ FRAME_TRANSFORMS_SCHEMA: dict[str, Any] = {
 
 def _frame_transform(tr: _frames.Transform, ns: int) -> dict[str, Any]:
     """A ``foxglove.FrameTransform`` (JSON) of a transform at time ``ns`` [ns]."""
-    sec, nsec = divmod(ns, 1_000_000_000)
     return {
-        "timestamp": {"sec": sec, "nsec": nsec},
+        "timestamp": _time_of_ns(ns),
         "parent_frame_id": tr.parent,
         "child_frame_id": tr.child,
         "translation": dict(zip("xyz", tr.translation, strict=True)),
         "rotation": dict(zip("xyzw", tr.rotation, strict=True)),
     }
+
+
+_POSE_SCHEMA = {
+    "title": "foxglove.Pose",
+    "type": "object",
+    "description": "A position and orientation",
+    "properties": {
+        "position": _vector("foxglove.Vector3", "xyz", "position [m]:"),
+        "orientation": _vector("foxglove.Quaternion", "xyzw", "orientation, unit quaternion:"),
+    },
+    "required": ["position", "orientation"],
+}
+_ARROW_SCHEMA = {
+    "title": "foxglove.ArrowPrimitive",
+    "type": "object",
+    "description": "An arrow along the +x axis of its pose, from the pose's position",
+    "properties": {
+        "pose": _POSE_SCHEMA,
+        "shaft_length": _number("length of the shaft", "m"),
+        "shaft_diameter": _number("diameter of the shaft", "m"),
+        "head_length": _number("length of the head", "m"),
+        "head_diameter": _number("diameter of the head", "m"),
+        "color": _vector("foxglove.Color", "rgba", "colour in [0, 1]:"),
+    },
+    "required": [
+        "pose",
+        "shaft_length",
+        "shaft_diameter",
+        "head_length",
+        "head_diameter",
+        "color",
+    ],
+}
+_OTHER_PRIMITIVES = ("cubes", "spheres", "cylinders", "lines", "triangles", "texts", "models")
+#: The JSON schema of ``foxglove.SceneUpdate`` (the Foxglove schema of that name), with the
+#: arrows that ``/beaksense/force_arrow`` sends; the other primitives are left empty.
+SCENE_UPDATE_SCHEMA: dict[str, Any] = {
+    "title": "foxglove.SceneUpdate",
+    "type": "object",
+    "description": "An update to the entities displayed in a 3D scene",
+    "properties": {
+        "deletions": {
+            "type": "array",
+            "description": "Scene entities to delete",
+            "items": {
+                "title": "foxglove.SceneEntityDeletion",
+                "type": "object",
+                "description": "Command to remove previously published entities",
+                "properties": {
+                    "timestamp": _TIME_SCHEMA,
+                    "type": {
+                        "type": "integer",
+                        "description": "0 MATCHING_ID (the entity of that id), 1 ALL",
+                    },
+                    "id": _typed("string", "id of the entity to delete"),
+                },
+                "required": ["timestamp", "type", "id"],
+            },
+        },
+        "entities": {
+            "type": "array",
+            "description": "Scene entities to add or replace",
+            "items": {
+                "title": "foxglove.SceneEntity",
+                "type": "object",
+                "description": "A visual element in a 3D scene",
+                "properties": {
+                    "timestamp": _TIME_SCHEMA,
+                    "frame_id": _typed("string", "frame of reference"),
+                    "id": _typed("string", "identifier (an entity of that id is replaced)"),
+                    "lifetime": {
+                        **_TIME_SCHEMA,
+                        "title": "duration",
+                        "description": "how long to show it (0: until replaced or deleted)",
+                    },
+                    "frame_locked": _typed("boolean", "whether it follows its frame"),
+                    "metadata": {"type": "array", "description": "key/value pairs"},
+                    "arrows": {"type": "array", "items": _ARROW_SCHEMA, "description": "arrows"},
+                    **{
+                        k: {"type": "array", "description": f"{k} (none here)"}
+                        for k in _OTHER_PRIMITIVES
+                    },
+                },
+                "required": ["timestamp", "frame_id", "id", "arrows"],
+            },
+        },
+    },
+    "required": ["deletions", "entities"],
+}
+#: Id of the force arrow's entity on ``/beaksense/force_arrow``.
+FORCE_ARROW_ENTITY = "force"
+
+
+def _time_of_ns(ns: int) -> dict[str, int]:
+    sec, nsec = divmod(ns, 1_000_000_000)
+    return {"sec": sec, "nsec": nsec}
+
+
+def force_arrow_update(
+    contact_point_m: float = math.nan, force_n: float = math.nan, ns: int = 0
+) -> dict[str, Any]:
+    """The ``foxglove.SceneUpdate`` (JSON) of the force arrow at time ``ns`` [ns].
+
+    One entity :data:`FORCE_ARROW_ENTITY` in ``beak_base`` with one arrow: from the tail
+    of :func:`~beaksense.io.mcap_schema.force_arrow_points` (its pose's position) along
+    sign(F_c) ẑ (the pose's +x axis turned by ∓90° about y), of length k |F_c|, split into
+    shaft and head as the Marker's viewers do (:data:`~beaksense.io.mcap_schema.
+    FORCE_ARROW_HEAD_FRACTION`). Without an arrow (no valid estimate: the default NaNs, or
+    a force of zero), the deletion of that entity instead.
+    """
+    stamp = _time_of_ns(ns)
+    points = _ms.force_arrow_points(contact_point_m, force_n)
+    if points is None:
+        return {
+            "deletions": [{"timestamp": stamp, "type": 0, "id": FORCE_ARROW_ENTITY}],
+            "entities": [],
+        }
+    tail, head = points
+    length = abs(head[2] - tail[2])
+    s = math.copysign(math.sqrt(0.5), head[2] - tail[2])
+    head_length = _ms.FORCE_ARROW_HEAD_FRACTION * length
+    arrow = {
+        "pose": {
+            "position": dict(zip("xyz", tail, strict=True)),
+            "orientation": {"x": 0.0, "y": -s, "z": 0.0, "w": math.sqrt(0.5)},
+        },
+        "shaft_length": length - head_length,
+        "shaft_diameter": _ms.FORCE_ARROW_SHAFT_DIAMETER_M,
+        "head_length": head_length,
+        "head_diameter": _ms.FORCE_ARROW_HEAD_DIAMETER_M,
+        "color": dict(zip("rgba", _ms.FORCE_ARROW_RGBA, strict=True)),
+    }
+    entity = {
+        "timestamp": stamp,
+        "frame_id": _frames.BEAK_FRAME,
+        "id": FORCE_ARROW_ENTITY,
+        "lifetime": {"sec": 0, "nsec": 0},
+        "frame_locked": False,
+        "metadata": [],
+        "arrows": [arrow],
+        **{k: [] for k in _OTHER_PRIMITIVES},
+    }
+    return {"deletions": [], "entities": [entity]}
 
 
 #: The JSON schema of each channel (topic -> schema); the layouts plot these fields.
@@ -244,6 +399,7 @@ SCHEMAS: dict[str, dict[str, Any]] = {
         },
         "required": ["impact_time_s", "valid"],
     },
+    TOPIC_FORCE_ARROW: SCENE_UPDATE_SCHEMA,
     TOPIC_TF: FRAME_TRANSFORMS_SCHEMA,
     TOPIC_TF_STATIC: FRAME_TRANSFORMS_SCHEMA,
 }
@@ -344,6 +500,7 @@ class FoxgloveSink:
         self.linger_s = linger_s
         self._phase = -1
         self._phase_sent = -math.inf
+        self._arrow_shown = False
         self._static_sent = -math.inf
         self.cfg = cfg
         self.sent = dict.fromkeys(SCHEMAS, 0)
@@ -387,8 +544,8 @@ class FoxgloveSink:
             self._log(TOPIC_TF, {"transforms": [moving]}, now)
 
     def on_sample(self, sample: Sequence[Any], out: Any) -> None:
-        """Publish the sample, the filtered signals, the frames, the phase (on change) and
-        an estimate."""
+        """Publish the sample, the filtered signals, the frames, the phase (on change), an
+        estimate and its force arrow (or the arrow's deletion when the estimates stop)."""
         now = self.clock()
         t = float(sample[0])
         log = self._log
@@ -433,6 +590,12 @@ class FoxgloveSink:
                 },
                 now,
             )
+            update = force_arrow_update(out.contact_point_m, out.force_n, int(now * 1e9))
+            log(TOPIC_FORCE_ARROW, update, now)
+            self._arrow_shown = bool(update["entities"])
+        elif self._arrow_shown:  # the estimates stopped: the arrow goes
+            self._arrow_shown = False
+            log(TOPIC_FORCE_ARROW, force_arrow_update(ns=int(now * 1e9)), now)
 
     def on_event(self, event: Any) -> None:
         """Publish a contact event (its JSON object)."""
