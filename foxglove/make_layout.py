@@ -12,8 +12,10 @@
 The layout opens MCAP recordings too (``live --record run.mcap``, ``estimate --out
 run.mcap``): it uses only topics and fields that both the live server
 (``beaksense.io.foxglove``) and the MCAP writer (``beaksense.io.mcap_io``) publish — the
-samples, the estimates, the phase's number (``data``), the events and the frames
-(``/tf``, ``/tf_static``, drawn by the 3D panel). The live-only channels
+samples, the estimates, the phase's number (``data``), the events, the frames
+(``/tf``, ``/tf_static``) and the force arrow (``/beaksense/force_arrow``: a
+``visualization_msgs/msg/Marker`` in the files, a ``foxglove.SceneUpdate`` live; the 3D panel
+draws both, and its topic settings are keyed by topic alone). The live-only channels
 (``/beaksense/filtered``, the phase's ``label``) are left out.
 
 Run ``python foxglove/make_layout.py`` after changing the channels of
@@ -53,7 +55,7 @@ def _plot(title: str, ylabel: str, paths: list[tuple[str, str]]) -> fl.PlotPanel
 
 def build() -> fl.Layout:
     """The layout: moments, angles, estimates with ±1σ, phase, the events and the beak's
-    frames in 3D."""
+    frames and force arrow in 3D."""
     s, e = "/beaksense/samples", "/beaksense/estimate"
     moments = _plot("Moments", "N·m", [(f"{s}.gamma1", "Γ1"), (f"{s}.gamma2", "Γ2")])
     angles = _plot("Angles", "rad", [(f"{s}.theta_m", "θm"), (f"{s}.theta_l", "θl")])
@@ -86,8 +88,14 @@ def build() -> fl.Layout:
         ),
     )
     beak = fl.ThreeDeePanel(
-        title="Beak (frames of /tf, /tf_static)",
-        config=fl.ThreeDeeConfig(follow_tf="lower_mandible"),
+        title="Beak (frames of /tf, /tf_static; the force arrow)",
+        config=fl.ThreeDeeConfig(
+            follow_tf="lower_mandible",
+            # a Marker in the files, a SceneUpdate live: the panel keys it by topic
+            topics={
+                "/beaksense/force_arrow": fl.BaseRendererSceneUpdateTopicSettings(visible=True)
+            },
+        ),
     )
     events = fl.RawMessagesPanel(
         title="Contact events",

@@ -373,7 +373,13 @@ def test_every_layout_topic_is_in_a_written_mcap_and_on_the_live_server(
     from beaksense.io.formats import write_recording
 
     uses = _layout_uses(json.loads((ROOT / "foxglove" / name).read_text(encoding="utf-8")))
-    assert {"/beaksense/samples", "/beaksense/estimate", "/tf", "/tf_static"} <= set(uses)
+    assert {
+        "/beaksense/samples",
+        "/beaksense/estimate",
+        "/beaksense/force_arrow",  # the 3D panel's
+        "/tf",
+        "/tf_static",
+    } <= set(uses)
     # live: what a client is advertised
     sink = FoxgloveSink(port=0, linger_s=0)
     try:
