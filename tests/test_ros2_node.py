@@ -41,7 +41,7 @@ X_TRUE = 0.24
 def _has_ros2() -> bool:
     if any(
         importlib.util.find_spec(m) is None
-        for m in ("rclpy", "std_msgs", "geometry_msgs", "sensor_msgs")
+        for m in ("rclpy", "std_msgs", "geometry_msgs", "sensor_msgs", "visualization_msgs")
     ):
         return False
     try:  # found is not enough: its libraries must load
@@ -200,6 +200,7 @@ class _Subscriber:
         from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
         from sensor_msgs.msg import JointState
         from std_msgs.msg import String, UInt8
+        from visualization_msgs.msg import Marker
 
         self.rclpy = rclpy
         self.context = Context()
@@ -217,6 +218,7 @@ class _Subscriber:
             ("/beaksense/joint_states", JointState),
             ("/beaksense/contact_point", PointStamped),
             ("/beaksense/contact_force", WrenchStamped),
+            ("/beaksense/force_arrow", Marker),
             ("/beaksense/phase", UInt8),
             *_typed_topics(typed, String),
         ):
@@ -343,6 +345,25 @@ def test_replay_publishes_what_the_file_pipeline_computes(tmp_path: Path, monkey
     # and the wrench's line of action (F × τ / |F|²) passes through the contact point
     line = np.cross(f, tq) / np.sum(f * f, axis=1)[:, None]
     np.testing.assert_allclose(line[:, 0], xc, rtol=4 * np.finfo(float).eps)
+    # the force arrow: one per estimate, stamped like it, from (x_c, 0, -k F_c) to
+    # (x_c, 0, 0); a DELETE at each sample that ends a run of valid estimates
+    from beaksense.io.mcap_io import FORCE_ARROW_M_PER_N
+
+    arrows = got["/beaksense/force_arrow"]
+    adds = [m for m in arrows if m.action == m.ADD]
+    assert len(adds) == idx.size
+    assert [(m.header.stamp.sec, m.header.stamp.nanosec) for m in adds] == want
+    assert all(m.type == m.ARROW and m.header.frame_id == "beak_base" for m in adds)
+    heads = np.array([[m.points[1].x, m.points[1].y, m.points[1].z] for m in adds])
+    tails = np.array([[m.points[0].x, m.points[0].y, m.points[0].z] for m in adds])
+    assert np.array_equal(heads[:, 0], xc) and not heads[:, 1:].any()
+    np.testing.assert_allclose(heads - tails, FORCE_ARROW_M_PER_N * f, rtol=1e-15, atol=0)
+    ends = [i + 1 for i in range(len(valid) - 1) if valid[i] and not valid[i + 1]]
+    deletes = [m for m in arrows if m.action == m.DELETE]
+    assert [(m.header.stamp.sec, m.header.stamp.nanosec) for m in deletes] == [
+        expected_stamps[i] for i in ends
+    ]
+    assert all(len(m.points) == 0 for m in deletes)
     # the estimates are near the truth (a check of the recording, not of the transport)
     assert abs(float(np.median(xc)) - X_TRUE) < 0.01
 

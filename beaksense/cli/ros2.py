@@ -117,7 +117,9 @@ def ros2_group() -> None:
 
     The node publishes /beaksense/joint_states (sensor_msgs/JointState), and for each valid
     estimate /beaksense/contact_point (geometry_msgs/PointStamped) and
-    /beaksense/contact_force (geometry_msgs/WrenchStamped), the phase on change
+    /beaksense/contact_force (geometry_msgs/WrenchStamped) and the force as an arrow
+    /beaksense/force_arrow (visualization_msgs/Marker, deleted when the estimates stop),
+    the phase on change
     (/beaksense/phase, std_msgs/UInt8) and each contact event as JSON
     (/beaksense/events, std_msgs/String), in frame beak_base; with the beaksense_msgs
     package installed, also /beaksense/samples and /beaksense/estimate, and the events

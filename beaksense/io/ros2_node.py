@@ -16,6 +16,10 @@ topic                          message type                     content
                                                                 estimate
 ``/beaksense/contact_force``   ``geometry_msgs/msg/WrenchStamped`` F = (0, 0, F_c) [N],
                                                                 torque r × F [N·m]
+``/beaksense/force_arrow``     ``visualization_msgs/msg/Marker``  the force as an arrow
+                                                                (RViz, Foxglove): each valid
+                                                                estimate, a DELETE when
+                                                                they stop
 ``/beaksense/phase``           ``std_msgs/msg/UInt8``           pipeline phase, on change
 ``/beaksense/events``          ``std_msgs/msg/String``          one contact event, its JSON
                                                                 object (docs/log-format.md)
@@ -71,11 +75,13 @@ from beaksense.io.mcap_io import (
     TOPIC_ESTIMATE,
     TOPIC_EVENTS,
     TOPIC_FORCE,
+    TOPIC_FORCE_ARROW,
     TOPIC_JOINTS,
     TOPIC_PHASE,
     TOPIC_POINT,
     TOPIC_SAMPLES,
     event_message,
+    force_arrow_marker,
     ns_of,
     stamp_of_ns,
     wrench_at,
@@ -88,11 +94,25 @@ STAMPS: tuple[str, ...] = ("now", "sample")
 #: History depth of the publishers (parameter ``qos_depth``).
 DEFAULT_QOS_DEPTH = 1000
 #: Topics published with the standard types, in the order of the module docstring.
-TOPICS: tuple[str, ...] = (TOPIC_JOINTS, TOPIC_POINT, TOPIC_FORCE, TOPIC_PHASE, TOPIC_EVENTS)
+TOPICS: tuple[str, ...] = (
+    TOPIC_JOINTS,
+    TOPIC_POINT,
+    TOPIC_FORCE,
+    TOPIC_FORCE_ARROW,
+    TOPIC_PHASE,
+    TOPIC_EVENTS,
+)
+#: The message packages the node needs (besides ``rclpy``).
+MESSAGE_PACKAGES: tuple[str, ...] = (
+    "std_msgs",
+    "geometry_msgs",
+    "sensor_msgs",
+    "visualization_msgs",
+)
 
 _EXTRA_HINT = (
     "pip install 'beaksense[ros2]' (the ROS 2 Jazzy wheels, Python 3.12), or source a "
-    "ROS 2 installation (its rclpy, std_msgs, geometry_msgs, sensor_msgs)"
+    "ROS 2 installation (its rclpy, std_msgs, geometry_msgs, sensor_msgs, visualization_msgs)"
 )
 
 
@@ -117,7 +137,7 @@ def ros2_missing() -> str | None:
     import importlib.util
 
     missing = []
-    for module in ("rclpy", "std_msgs", "geometry_msgs", "sensor_msgs"):
+    for module in ("rclpy", *MESSAGE_PACKAGES):
         try:
             found = importlib.util.find_spec(module) is not None
         except (ImportError, ValueError):
@@ -325,6 +345,7 @@ class BeaksenseNode:
         from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
         from sensor_msgs.msg import JointState
         from std_msgs.msg import String, UInt8
+        from visualization_msgs.msg import Marker
 
         node = self.node
         wanted = node.declare_parameter(
@@ -348,6 +369,7 @@ class BeaksenseNode:
             TOPIC_JOINTS: JointState,
             TOPIC_POINT: PointStamped,
             TOPIC_FORCE: WrenchStamped,
+            TOPIC_FORCE_ARROW: Marker,
             TOPIC_PHASE: UInt8,
             TOPIC_EVENTS: String,
         }
@@ -430,9 +452,10 @@ class BeaksenseNode:
 
 class Ros2Sink:
     """A runner sink that publishes each sample's joint states, each valid estimate's
-    contact point and wrench, the phase on change and each contact event (see the module
-    docstring); with the ``beaksense_msgs`` types, each sample and estimate as well. Made
-    by :meth:`BeaksenseNode.sink`."""
+    contact point, wrench and force arrow (and the arrow's removal when the estimates stop),
+    the phase on change and each contact event (see the module docstring); with the
+    ``beaksense_msgs`` types, each sample and estimate as well. Made by
+    :meth:`BeaksenseNode.sink`."""
 
     def __init__(self, node: BeaksenseNode) -> None:
         self.node = node
@@ -443,6 +466,7 @@ class Ros2Sink:
         self._by_sample = node.stamp == "sample"
         self._phase = -1
         self._t = math.nan
+        self._arrow_shown = False
         self.published = dict.fromkeys(node.pubs, 0)
 
     def _publish(self, topic: str, msg: Any) -> None:
@@ -481,6 +505,9 @@ class Ros2Sink:
             self._publish(TOPIC_PHASE, msg)
         if int(out.reason) == 0:  # Reason.VALID
             self._publish_estimate(t, out)
+        elif self._arrow_shown:  # the estimates stopped: the arrow goes
+            msg = self._types[TOPIC_FORCE_ARROW]()
+            self._publish_arrow(msg, self._header(msg, t), math.nan, math.nan)
 
     def _publish_estimate(self, t: float, out: Any) -> None:
         xc, fc = float(out.contact_point_m), float(out.force_n)
@@ -495,6 +522,7 @@ class Ros2Sink:
         tq.x, tq.y, tq.z = w["torque"]["x"], w["torque"]["y"], w["torque"]["z"]
         self._publish(TOPIC_POINT, point)
         self._publish(TOPIC_FORCE, wrench)
+        self._publish_arrow(self._types[TOPIC_FORCE_ARROW](), stamp, xc, fc)
         if self._typed:
             msg = self._types[TOPIC_ESTIMATE]()
             msg.header.stamp, msg.header.frame_id = stamp, FRAME_ID
@@ -502,6 +530,24 @@ class Ros2Sink:
             msg.contact_point_std_m = _float(out.contact_point_std_m)
             msg.force_std_n = _float(out.force_std_n)
             self._publish(TOPIC_ESTIMATE, msg)
+
+    def _publish_arrow(self, msg: Any, stamp: Any, xc: float, fc: float) -> None:
+        """The force arrow of :func:`~beaksense.io.mcap_schema.force_arrow_marker` (a
+        DELETE without an arrow to draw) into the Marker ``msg``, published."""
+        from geometry_msgs.msg import Point
+
+        doc = force_arrow_marker({}, xc, fc)
+        msg.header.stamp, msg.header.frame_id = stamp, FRAME_ID
+        msg.ns, msg.id, msg.type, msg.action = doc["ns"], doc["id"], doc["type"], doc["action"]
+        o, sc, c = doc["pose"]["orientation"], doc["scale"], doc["color"]
+        q = msg.pose.orientation
+        q.x, q.y, q.z, q.w = o["x"], o["y"], o["z"], o["w"]
+        msg.scale.x, msg.scale.y, msg.scale.z = sc["x"], sc["y"], sc["z"]
+        msg.color.r, msg.color.g, msg.color.b, msg.color.a = c["r"], c["g"], c["b"], c["a"]
+        msg.frame_locked = doc["frame_locked"]
+        msg.points = [Point(x=p["x"], y=p["y"], z=p["z"]) for p in doc["points"]]
+        self._publish(TOPIC_FORCE_ARROW, msg)
+        self._arrow_shown = bool(doc["points"])
 
     def on_event(self, event: Any) -> None:
         msg = self._types[TOPIC_EVENTS]()

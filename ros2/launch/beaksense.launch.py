@@ -12,7 +12,7 @@ live --port PORT --baud BAUD``. The node's parameter ``config_path`` is the sens
 configuration TOML; every configuration key is a parameter too (``estimator.settle_s``...):
 one added to the node's ``parameters`` below replaces the TOML's value. Topics:
 /beaksense/joint_states, /beaksense/contact_point, /beaksense/contact_force,
-/beaksense/phase, /beaksense/events (``beaksense ros2 --help``).
+/beaksense/force_arrow, /beaksense/phase, /beaksense/events (``beaksense ros2 --help``).
 """
 
 from launch import LaunchDescription
