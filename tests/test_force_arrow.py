@@ -70,6 +70,41 @@ def test_marker_definition_is_ros2_jazzys() -> None:
     assert (gone.ns, gone.id) == (m.ns, m.id)  # the same marker
 
 
+def test_fixed_arrow_layout_is_the_generic_cdr_encoding(tmp_path: Path) -> None:
+    """The writer's hand-laid Marker bytes = mcap_ros2's encoder of force_arrow_marker, for
+    pushes, a pull, a zero force (a DELETE) and a sample without an estimate (a DELETE)."""
+    from mcap_ros2._dynamic import serialize_dynamic
+
+    name = "visualization_msgs/msg/Marker"
+    encode = serialize_dynamic(name, mcap_io.MARKER_DEF)[name]
+    cases = [(0.25, 0.3), (0.1, 1.25), (0.2, -0.4), (0.2, 0.0), None, (0.3, 1e-9)]
+    path = tmp_path / "a.mcap"
+    with mcap_io.McapRecordingWriter(path) as w:
+        for i, case in enumerate(cases):
+            t = 1.0 + 0.005 * i
+            w.write_sample(t, 0.01, 0.005, 0.0, 0.0)
+            if case is None:
+                w.write_no_estimate(t)
+            else:
+                w.write_estimate(t, *case)
+    channels: dict[int, str] = {}
+    seen = []
+    for r in mcap_io.iter_records(path):
+        if type(r).__name__ == "Channel":
+            channels[r.id] = r.topic
+        elif (
+            isinstance(r, mcap_io.RawMessage) and channels[r.channel_id] == "/beaksense/force_arrow"
+        ):
+            seen.append(bytes(r.data))
+    # the zero force deletes the arrow; the sample after it has none to delete
+    expect = [cases[0], cases[1], cases[2], (), cases[5]]
+    assert len(seen) == len(expect)
+    for i, (got, case) in enumerate(zip(seen, expect, strict=True)):
+        k = [0, 1, 2, 3, 5][i]
+        header = {"stamp": {"sec": 1, "nanosec": round(0.005 * k * 1e9)}, "frame_id": "beak_base"}
+        assert got == encode(mcap_io.force_arrow_marker(header, *case)), case
+
+
 def test_force_arrow_points() -> None:
     k = mcap_io.FORCE_ARROW_M_PER_N
     assert k == 0.1

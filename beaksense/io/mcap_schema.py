@@ -297,6 +297,22 @@ class _CdrLayout:
         self.u32(len(data)).b += data
         return self
 
+    def i32(self, v: int) -> _CdrLayout:
+        self.align(4).b += struct.pack("<i", v)
+        return self
+
+    def u8(self, v: int) -> _CdrLayout:
+        self.b += struct.pack("<B", v)
+        return self
+
+    def f32(self, *v: float) -> _CdrLayout:
+        self.align(4).b += struct.pack(f"<{len(v)}f", *v)
+        return self
+
+    def f64(self, *v: float) -> _CdrLayout:
+        self.align(8).b += struct.pack(f"<{len(v)}d", *v)
+        return self
+
 
 def _after_header(frame_id: str) -> _CdrLayout:
     """The layout after a header's stamp (8 bytes): its frame id."""
@@ -331,6 +347,32 @@ def _tf_parts(parent: str, child: str) -> tuple[bytes, bytes]:
 
 
 TF_HEAD, TF_MID = _tf_parts(_frames.LOWER_MANDIBLE_FRAME, _frames.BEAK_FRAME)
+
+
+def _arrow_parts() -> tuple[bytes, bytes]:
+    """A force arrow's ``Marker`` (action ``ADD``) is CDR header + stamp + mid + 6 float64
+    (tail, head) + tail, the rest of :func:`force_arrow_marker`'s constant fields: (mid,
+    tail)."""
+    r, g, b, a = FORCE_ARROW_RGBA
+    lay = _after_header(FRAME_ID).string(FORCE_ARROW_NS)
+    lay.i32(FORCE_ARROW_ID).i32(MARKER_ARROW).i32(MARKER_ADD)
+    lay.f64(0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0)  # pose: identity
+    lay.f64(FORCE_ARROW_SHAFT_DIAMETER_M, FORCE_ARROW_HEAD_DIAMETER_M, 0.0)  # scale
+    lay.f32(r, g, b, a).i32(0).u32(0).u8(0)  # color, lifetime, frame_locked
+    lay.u32(2).align(8)  # two points follow
+    mid = bytes(lay.b[8:])
+    lay.f64(*[0.0] * 6)
+    start = len(lay.b)
+    lay.u32(0).string("")  # colors, texture_resource
+    lay.i32(0).u32(0).string("").string("").u32(0)  # texture: header, format, data
+    lay.u32(0).string("").string("")  # uv_coordinates, text, mesh_resource
+    lay.string("").u32(0).u8(0)  # mesh_file, mesh_use_embedded_materials
+    return mid, bytes(lay.b[start:])
+
+
+#: The constant parts of a force arrow's ``Marker`` (checked against the generic encoder
+#: in the tests): header + stamp + ARROW_MID + tail and head (6 float64) + ARROW_TAIL.
+ARROW_MID, ARROW_TAIL = _arrow_parts()
 
 
 def extras_mid(n: int) -> bytes:

@@ -2,10 +2,10 @@
 :func:`write_mcap` (a whole recording).
 
 The messages, topics and stamps are those of :mod:`beaksense.io.mcap_schema`; the
-per-sample messages are encoded with its fixed CDR layouts, the rest by ``mcap_ros2``. The
-metadata record ``beaksense`` holds the format version, the software version, the source,
-the time base, the extras' column names and the full resolved sensor configuration
-(:mod:`beaksense.io.provenance`).
+per-sample messages and the force arrow (a message per valid estimate) are encoded with its
+fixed CDR layouts, the rest by ``mcap_ros2``. The metadata record ``beaksense`` holds the
+format version, the software version, the source, the time base, the extras' column names
+and the full resolved sensor configuration (:mod:`beaksense.io.provenance`).
 """
 
 from __future__ import annotations
@@ -21,6 +21,8 @@ from typing import Any, NamedTuple
 from beaksense.errors import LogFormatError, UsageError
 from beaksense.io import frames as _frames
 from beaksense.io.mcap_schema import (
+    ARROW_MID,
+    ARROW_TAIL,
     CDR_LE,
     ESTIMATE_DEF,
     EVENT_DEF,
@@ -56,6 +58,7 @@ from beaksense.io.mcap_schema import (
     event_message,
     extras_mid,
     force_arrow_marker,
+    force_arrow_points,
     log_of_ns,
     ns_of,
     opt_float,
@@ -402,9 +405,18 @@ class McapRecordingWriter:
             {"header": header, "wrench": wrench_at(contact_point_m, force_n)},
             log_time=lt,
         )
-        marker = force_arrow_marker(header, contact_point_m, force_n)
-        w.write_message(TOPIC_FORCE_ARROW, self._s_marker, marker, log_time=lt)
-        self._arrow_shown = bool(marker["points"])
+        points = force_arrow_points(contact_point_m, force_n)
+        if points is None:  # nothing to draw: the arrow goes
+            self._arrow_shown = True
+            self.write_no_estimate(t, stamp_s)
+            return
+        self._arrow_shown = True  # the marker of force_arrow_marker, in its fixed layout
+        cid = w._channel_ids.get(TOPIC_FORCE_ARROW)
+        if cid is None:
+            cid = self._channel(TOPIC_FORCE_ARROW, self._s_marker)
+        stamp = struct.pack("<iI", header["stamp"]["sec"], header["stamp"]["nanosec"])
+        xyz = struct.pack("<6d", *points[0], *points[1])
+        self._raw.add_message(cid, lt, CDR_LE + stamp + ARROW_MID + xyz + ARROW_TAIL, lt)
 
     def write_no_estimate(self, t: float, stamp_s: float | None = None) -> None:
         """A sample at ``t`` without a valid estimate: the force arrow is removed (a
