@@ -237,8 +237,8 @@ class LargeDeflectionTable:
             The force scale of the moments that ``point_m`` was read from [N]: the
             weight's free moments Δ1, Δ2 shift a linear point by about Δ / F, at the force
             of those moments, not of this sample. For one sample's moments it is its own
-            force (the default, any value ≤ 0 or nan); for the direction of a line fitted
-            to many samples, Σ w F² / Σ w F over them
+            force (the default, any value ≤ 0 or nan); for the direction of the mean of
+            many samples' moments, Σ w F / Σ w over them
             (:class:`~beaksense.estimation.tracking.ContactTracker`).
 
         Returns

@@ -31,23 +31,37 @@ impact on, unfiltered:
   on the point).
 * **Contact point.** While the object holds the beam at x_c, every sample (M1, M2) lies on
   the line through the origin with direction (x_c, x_c − x2), whatever the force. The
-  contact point is the direction of that line fitted by total least squares to the samples
-  since the impact, with an exponential memory of ``point_memory_s``: the principal
-  eigenvector (u1, u2) of the weighted scatter matrix S = Σ w_k (M1, M2)ᵀ(M1, M2) gives
-  x_c = x2 u1 / (u1 − u2). The fit averages the contact-mode vibration over its periods
-  without a low-pass filter's lag and follows a force that still grows.
-* **Uncertainty.** Linearising the fit, 1σ of the contact point is
-  σ_x = s √(Σ w_k² |M_k|² e_k²) / (x2 μ), with s = x_c² + (x_c − x2)², μ the principal
-  eigenvalue of S and e_k each sample's distance off the fitted line: a sandwich estimate
-  that weighs each sample's own scatter by its leverage, so a bounce just after the impact
-  (small force, far off the line) does not inflate it. It is never below what the gauge
-  noise σ_M known before the impact gives, σ_M s √(Σ w_k² |M_k|²) / (x2 μ) — the textbook
-  two-gauge result σ_a = σ_M √(a² + (a − Δ)²)/(F Δ) for one sample. The offsets' own
-  uncertainty σ_b adds σ_b² s / (F̄ x2)² (F̄ the fit's RMS force): offsets do not average
-  out. The instantaneous force has σ_F² = |w|² (σ_M² + σ_b²) + (F (p + q) σ_x)² − 2 F (p + q)
-  cov(w·ε, δx_c), w = (p, q) its (blended) weights (for eq. 11 |w| = √2 / x2); the last two
-  terms are the fitted x_c's error δx_c, at which the weights are read (zero for eq. 11,
-  p + q = 0), and its covariance with this sample's noise ε (the TLS fit linearised).
+  contact point is the direction of the mean moments since the impact,
+  (P1, P2) = Σ w_j (M1, M2)_(k−j): x_c = x2 P1 / (P1 − P2). While the contact mode rings,
+  the beam beyond x_c adds to both moments its inertia's moment about x_c, which moves a
+  sample off the line (the point read from one sample swings from 73 to 106 mm on a
+  contact at 85 mm, just past x2 on the prototype) but averages to zero: the direction of
+  the mean is unbiased, where the principal direction of the scatter Σ w M Mᵀ (a total
+  least-squares line, the former fit) leans towards the ring's direction by its mean
+  square (1.2 mm there). The kernel is w_j = λ^j (1 − c λr^(j+1)), λ = exp(−T /
+  ``point_memory_s``), λr = exp(−T / :data:`RING_MEMORY_S`): the exponential memory with
+  its newest samples taken in over about a ring period, through which a ring at ω leaks by
+  about (τ + τr) / (ω² τ² τr) instead of the bare memory's 1/(ω τ) (0.2 of it at
+  110 rad/s). The rise comes in as the memory fills, c = 1 − λ^n (n the samples in the
+  fit): in the first τ after the impact the force still rises, its newest samples say the
+  most, and the kernel is the plain exponential memory. The mean follows a force that
+  still grows (every sample is on the line) without a low-pass filter's lag.
+* **Uncertainty.** 1σ of the contact point is the line fit's sandwich over the same
+  samples with the exponential memory, σ_x = s √(Σ λ^2j |M_k|² e_k²) / (x2 μ), with
+  s = x_c² + (x_c − x2)², μ the principal eigenvalue of S = Σ λ^j M Mᵀ and e_k each
+  sample's distance off that line: each sample's own scatter weighed by its leverage, so a
+  bounce just after the impact (small force, far off the line) does not inflate it. For a
+  held force it is within 10 % of the mean direction's own, σ_M s √(Σ w²) / (x2 |P|); the
+  mean's own sandwich, s √(Σ w² e²) / (x2 |P|), counts the first samples' bounce at full
+  weight and kept estimates invalid 20–65 ms longer on the independent validation set.
+  It is never below what the gauge noise σ_M known before the impact gives,
+  σ_M s √(Σ λ^2j |M_k|²) / (x2 μ) — the textbook two-gauge result
+  σ_a = σ_M √(a² + (a − Δ)²)/(F Δ) for one sample. The offsets' own uncertainty σ_b adds
+  σ_b² s / (F̄ x2)² (F̄ the fit's RMS force): offsets do not average out. The instantaneous
+  force has σ_F² = |w|² (σ_M² + σ_b²) + (F (p + q) σ_x)² − 2 F (p + q) cov(w·ε, δx_c),
+  w = (p, q) its (blended) weights (for eq. 11 |w| = √2 / x2); the last two terms are the
+  fitted x_c's error δx_c, at which the weights are read (zero for eq. 11, p + q = 0), and
+  its covariance with this sample's noise ε (the mean direction linearised).
 * **Settled force.** The force averaged over the same memory,
   :attr:`ContactTracker.mean_force_n`, is the event's settled force (the per-sample force
   tracks the instantaneous one); its 1σ takes the fit's scatter per degree of freedom
@@ -63,7 +77,7 @@ impact on, unfiltered:
 * **Large deflection** (``statics``, :mod:`beaksense.estimation.large_deflection`). With
   ``"elastica"`` the fitted point and the force, read as a linear estimate, are mapped
   through the inverse of the exact large-deflection statics (contact arc length and normal
-  force), the fitted point at the fit's force scale Σ w F² / Σ w F (the free beam's own
+  force), the fitted point at the mean's force scale Σ w F / Σ w (the free beam's own
   moments shift it at that scale, not at the last sample's force); ``"auto"`` (the
   default) keeps the linear estimate inside its validity map (within
   1 mm and 1 % of the exact statics) and switches to the elastica beyond; ``"linear"`` is
@@ -355,6 +369,7 @@ class ContactTracker:
         "_count",
         "_d",
         "_deflection_limit_m",
+        "_fill",
         "_force_std_per_noise",
         "_fsum",
         "_g1",
@@ -366,11 +381,20 @@ class ContactTracker:
         "_half_r2",
         "_hh",
         "_high",
+        "_kr",
         "_low",
         "_n",
         "_n2",
+        "_p1",
+        "_p1r",
+        "_p2",
+        "_p2r",
+        "_pacc",
+        "_paccr",
         "_pd",
         "_point_std",
+        "_pw",
+        "_pwr",
         "_q",
         "_ring_memory",
         "_statics",
@@ -406,13 +430,21 @@ class ContactTracker:
         self._statics = 0 if s.large_deflection is None else modes[s.statics]
         self.lam = s.memory_factor
         self.lam2 = s.memory_factor * s.memory_factor
+        # the contact point's kernel w_j = λ^j (1 − λr^(j+1)), λr = exp(−T / RING_MEMORY_S)
+        # (module docstring, "Contact point")
+        self._kr = math.exp(-s.sample_period_s / RING_MEMORY_S)
         self.start()
 
     def start(self) -> None:
         """Forget the fit: a new contact starts (at the impact)."""
-        self._a = self._b = self._d = self._q = self._n = self._n2 = self._fsum = 0.0
+        self._a = self._b = self._d = self._n = self._n2 = self._fsum = 0.0
         self._gsum = 0.0
-        self._h = 0.0
+        # the contact point's sums through the kernel's two memories (λ; λ λr): M1, M2, θ̈l
+        # and the weight; the line fit's sandwich Σ λ^2j |M|² e² and Σ λ^2j |M|²
+        self._p1 = self._p1r = self._p2 = self._p2r = 0.0
+        self._pacc = self._paccr = self._pw = self._pwr = 0.0
+        self._h = self._q = 0.0
+        self._fill = 1.0  # λ^n, n the samples in the fit
         self._g1 = self._g2 = self._hh = 0.0
         self.body_load_share = 1.0
         self._count = 0
@@ -520,12 +552,27 @@ class ContactTracker:
             self._n = n = lam * self._n + 1.0
             self._n2 = self.lam2 * self._n2 + 1.0
             self._count += 1
+            self._fill *= lam
+            lr = lam * self._kr
+            self._p1 = lam * self._p1 + m1
+            self._p1r = lr * self._p1r + m1
+            self._p2 = lam * self._p2 + m2
+            self._p2r = lr * self._p2r + m2
+            self._pw = lam * self._pw + 1.0
+            self._pwr = lr * self._pwr + 1.0
+            if k1 != 0.0 or k2 != 0.0:
+                self._pacc = lam * self._pacc + acc
+                self._paccr = lr * self._paccr + acc
             if k1 != 0.0 or k2 != 0.0:  # Σ w θ̈ M and Σ w θ̈², for the body load's share
                 self._g1 = lam * self._g1 + acc * m1
                 self._g2 = lam * self._g2 + acc * m2
                 self._hh = lam * self._hh + acc * acc
         else:
             a, b, d, n = self._a, self._b, self._d, self._n
+        kr = self._kr * (1.0 - self._fill)  # the kernel's rise, as the memory fills
+        p1 = self._p1 - kr * self._p1r  # Σ w M: the kernel's two memories
+        p2 = self._p2 - kr * self._p2r
+        pw = self._pw - kr * self._pwr
         if k1 != 0.0 or k2 != 0.0:
             # the body's d'Alembert load, at the share α of the rigid beam's that leaves the
             # samples closest to one line (:func:`body_load_share`)
@@ -544,26 +591,33 @@ class ContactTracker:
             d += 2.0 * c2 * g2 + c2 * c2 * hh
             m1 += c1 * acc
             m2 += c2 * acc
+            pacc = self._pacc - kr * self._paccr
+            p1 += c1 * pacc
+            p2 += c2 * pacc
         force = (m1 - m2) / x2  # (eq. 11)
         if input_ok:
             self._q = q = self.lam2 * self._q + m1 * m1 + m2 * m2
         else:
             q = self._q
+        # the scatter's principal direction (t1, t2), eigenvalue μ and half-gap r
         h = 0.5 * (a - d)
         r = math.sqrt(h * h + b * b)
         mean = 0.5 * (a + d)
         mu = mean + r
         if a >= d:
-            u1, u2 = mu - d, b
+            t1, t2 = mu - d, b
         else:
-            u1, u2 = b, mu - a
+            t1, t2 = b, mu - a
+        if input_ok:  # this sample's distance off that line, weighted by its leverage
+            tt = t1 * t1 + t2 * t2
+            e = m1 * t2 - m2 * t1
+            e2 = e * e / tt if tt > 0.0 else 0.0
+            self._h = self.lam2 * self._h + (m1 * m1 + m2 * m2) * e2
+        # the contact point: the direction of the mean moments (module docstring)
+        u1, u2 = p1, p2
+        uu = u1 * u1 + u2 * u2
         den = u1 - u2
         point = x2 * u1 / den if den != 0.0 else _NAN
-        if input_ok:  # this sample's distance off the line, weighted by its leverage
-            uu = u1 * u1 + u2 * u2
-            e = m1 * u2 - m2 * u1
-            e2 = e * e / uu if uu > 0.0 else 0.0
-            self._h = self.lam2 * self._h + (m1 * m1 + m2 * m2) * e2
         force_gain = self._force_std_per_noise
         weight_sum = gp = gq = 0.0  # p + q: F moves by −F (p + q) δx_c with the point
         grid = self._grid
@@ -589,11 +643,10 @@ class ContactTracker:
             else:
                 ratio = force
                 # the weight's free moments shift the fitted point at the force scale of the
-                # fitted line, F̃ = Σ w F² / Σ w F (eigenvalue gap 2r = Σ w F² |c|², c the
-                # line's moments per unit force), not at this sample's force
-                wsum = self.lam * self._fsum + force if input_ok else self._fsum
+                # mean moments, F̄ = Σ w F / Σ w = |(p1, p2)| / (|c| Σ w) (c the line's
+                # moments per unit force), not at this sample's force
                 c2 = point * point + (point - x2) * (point - x2)
-                fit_force = 2.0 * r / (c2 * wsum) if wsum > 0.0 else 0.0
+                fit_force = math.sqrt(uu / c2) / pw if pw > 0.0 and c2 > 0.0 else 0.0
                 point, force, large = table.correct(point, force, theta_c, fit_force)
                 force_gain *= force / ratio if ratio != 0.0 else 1.0
         # σ_M²: the scatter off the line per degree of freedom, shrunk to the prior
@@ -604,8 +657,8 @@ class ContactTracker:
             noise2 = 0.0 if noise2 <= 0.0 else _NAN
         spread = point * point + (point - x2) * (point - x2)
         if mu > 0.0:
-            # Σ w² |M|² e² (each sample's own scatter, by its leverage), at least the
-            # noise known before the impact would give
+            # the line fit's sandwich: Σ w² |M|² e² (each sample's own scatter, by its
+            # leverage), at least the noise known before the impact would give
             h2 = self._h
             floor = prior * q
             point_std = spread * math.sqrt(h2 if h2 > floor else floor) / (x2 * mu)
@@ -618,16 +671,16 @@ class ContactTracker:
         # that the fit's scatter holds while it lasts); offsets as for the contact point
         # the weights are read at the fitted x_c: its error enters with F (p + q)
         # the weights are read at the fitted x_c: its error δx enters with −F (p + q) δx;
-        # δx holds this sample's noise too, with the covariance (TLS linearised)
-        # cov(w·ε, δx) = x2 (û·M) (w·n̂) σ_M² / ((û1 − û2)² (μ − ν)), û the fitted direction,
-        # n̂ its normal, μ − ν = 2r the eigenvalue gap
+        # δx holds this sample's noise too, at the kernel's weight w_0 = 1 − λr, with the
+        # covariance cov(w·ε, δx) = x2 w_0 (w·n) σ_M² / (p1 − p2)², n = (−p2, p1)
+        # (the mean direction linearised)
         via_point = force * weight_sum * point_std if point_std == point_std else 0.0
         force_var = (
             force_gain * force_gain * (prior + offset_std_nm * offset_std_nm)
             + via_point * via_point
         )
-        if weight_sum != 0.0 and input_ok and r > 0.0 and den != 0.0:
-            cov = x2 * (u1 * m1 + u2 * m2) * (gq * u1 - gp * u2) * prior / (den * den * 2.0 * r)
+        if weight_sum != 0.0 and input_ok and den != 0.0:
+            cov = x2 * (1.0 - kr) * (gq * u1 - gp * u2) * prior / (den * den)
             force_var -= 2.0 * force * weight_sum * cov
         force_std = math.sqrt(force_var) if force_var > 0.0 else 0.0
         if input_ok and force - force == 0.0:  # the force averaged over the fit's memory

@@ -373,11 +373,14 @@ def measure_grasp(
     if event is not None and event.valid and event.estimate_time_s is not None:
         k = int(np.searchsorted(t, event.estimate_time_s - 1e-12))
         # the truth through the estimator's own average: an exponential memory of τ
-        # (the tracker's point_memory_s, the paper's filter 1/ωc) over the samples before
+        # (the tracker's point_memory_s, the paper's filter 1/ωc) over the samples before;
+        # the tracker's starts at the sample after the impact (it forgets the free beam),
+        # the paper's filters run through it
         est = record.cfg.estimator
         tau = est.point_memory_s if method == "beaksense" else 1.0 / est.cutoff_rad_s
         n = max(1, round(5 * tau / T))
-        window = slice(max(0, k - n + 1), k + 1)
+        first_k = event.impact_index + 1 if method == "beaksense" else 0
+        window = slice(max(0, k - n + 1, min(first_k, k)), k + 1)
         weights = np.exp(-(k - np.arange(window.start, k + 1)) * T / tau)
         held = force[window]
         in_contact = np.isfinite(arc[window]) & (held > 0)
