@@ -50,10 +50,12 @@ impact on, unfiltered:
   samples with the exponential memory, σ_x = s √(Σ λ^2j |M_k|² e_k²) / (x2 μ), with
   s = x_c² + (x_c − x2)², μ the principal eigenvalue of S = Σ λ^j M Mᵀ and e_k each
   sample's distance off that line: each sample's own scatter weighed by its leverage, so a
-  bounce just after the impact (small force, far off the line) does not inflate it. For a
-  held force it is within 10 % of the mean direction's own, σ_M s √(Σ w²) / (x2 |P|); the
-  mean's own sandwich, s √(Σ w² e²) / (x2 |P|), counts the first samples' bounce at full
-  weight and kept estimates invalid 20–65 ms longer on the independent validation set.
+  bounce just after the impact (small force, far off the line) does not inflate it; it is
+  scaled to the kernel's number of samples, by √((Σ w² / (Σ w)²) / (Σ λ^2j / (Σ λ^j)²))
+  (1 while the rise is out, 0.93 once the memory is full), so that for a held force it is
+  the mean direction's own σ_M s √(Σ w²) / (x2 |P|). The mean's own sandwich,
+  s √(Σ w² e²) / (x2 |P|), counts the first samples' bounce at full weight and kept
+  estimates invalid 20–65 ms longer on the independent validation set.
   It is never below what the gauge noise σ_M known before the impact gives,
   σ_M s √(Σ λ^2j |M_k|²) / (x2 μ) — the textbook two-gauge result
   σ_a = σ_M √(a² + (a − Δ)²)/(F Δ) for one sample. The offsets' own uncertainty σ_b adds
@@ -401,6 +403,9 @@ class ContactTracker:
         "_table",
         "_tip_force",
         "_tip_gravity",
+        "_wa",
+        "_wb",
+        "_wc",
         "body_load_share",
         "lam",
         "lam2",
@@ -445,6 +450,7 @@ class ContactTracker:
         self._pacc = self._paccr = self._pw = self._pwr = 0.0
         self._h = self._q = 0.0
         self._fill = 1.0  # λ^n, n the samples in the fit
+        self._wa = self._wb = self._wc = 0.0
         self._g1 = self._g2 = self._hh = 0.0
         self.body_load_share = 1.0
         self._count = 0
@@ -553,6 +559,10 @@ class ContactTracker:
             self._n2 = self.lam2 * self._n2 + 1.0
             self._count += 1
             self._fill *= lam
+            l2 = self.lam2
+            self._wa = l2 * self._wa + 1.0  # Σ w² = Σ λ^2j (1 − kr λr^j)², three memories
+            self._wb = l2 * self._kr * self._wb + 1.0
+            self._wc = l2 * self._kr * self._kr * self._wc + 1.0
             lr = lam * self._kr
             self._p1 = lam * self._p1 + m1
             self._p1r = lr * self._p1r + m1
@@ -662,6 +672,11 @@ class ContactTracker:
             h2 = self._h
             floor = prior * q
             point_std = spread * math.sqrt(h2 if h2 > floor else floor) / (x2 * mu)
+            # at the kernel's number of samples, not the exponential memory's:
+            # (Σ w² / (Σ w)²) / (Σ λ^2j / (Σ λ^j)²), 1 while the rise is out
+            w2 = self._wa + kr * (kr * self._wc - 2.0 * self._wb)
+            if kr > 0.0 and w2 > 0.0 and pw > 0.0:
+                point_std *= math.sqrt(w2 * n * n / (pw * pw * self._n2))
             if offset_std_nm > 0.0:  # + σ_b² s / (F̄ x2)², F̄² = μ / (s n)
                 ob = offset_std_nm * spread / x2
                 point_std = math.sqrt(point_std * point_std + ob * ob * n / mu)
