@@ -497,7 +497,7 @@ class EstimatorConfig:
         reason="a 1σ of ten beam lengths accepts any estimate: no validity test",
     )
     model_point_std_m: float = _key(
-        0.00015,
+        0.00007,
         "m",
         "beaksense method: 1σ of the contact point that no averaging removes (the statics "
         "model and the beam's parameters), added in quadrature to the noise's in the "
@@ -507,7 +507,7 @@ class EstimatorConfig:
         reason="a 1σ wider than the beam says nothing about the contact point",
     )
     model_force_std_fraction: float = _key(
-        0.003,
+        0.0013,
         "1",
         "beaksense method: the same for the force, as a fraction of it.",
         strictly_positive=False,
