@@ -17,7 +17,12 @@ from beaksense.config import load_config
 from beaksense.estimation import pipeline as pl
 from beaksense.estimation.contact import Reason
 from beaksense.estimation.detection import ImpactDetector
-from beaksense.estimation.tracking import ContactTracker, GaugeZero, TrackerSettings
+from beaksense.estimation.tracking import (
+    RING_MEMORY_S,
+    ContactTracker,
+    GaugeZero,
+    TrackerSettings,
+)
 from beaksense.model.modes import contact_mode_loads, modal_force_weights
 from beaksense.recording import Recording
 from beaksense.sim.scenarios import simulate_grasp
@@ -153,6 +158,37 @@ def test_estimate_just_beyond_the_tip_reads_as_the_tip():
         g1, g2 = static_moments(1.3 * L, f, 0.0)
         reason = tr.step(float(g1), float(g2), 0.0, sigma)[4]
     assert reason is Reason.OUTSIDE_GRASP_ZONE
+
+
+def test_a_ringing_end_moment_leaves_the_contact_point_unbiased():
+    """A contact mode ringing beyond x_c adds its inertia's moment about x_c to both gauges
+    alike, zero on average. The point then stays at x_c within what the ring leaks
+    through the documented kernel w_j = λ^j (1 − c λr^(j+1)), c = 1 − λ^n: an end moment
+    δM moves x2 M1 / (M1 − M2) by δM / F, so |δx| ≤ A |H(ω)| / F, H the kernel's
+    normalised response over the n samples. A total least-squares line through the same
+    samples (the former fit) leans towards the ring's direction by its mean square, here
+    15 times that."""
+    xc, f, amp, omega = 0.09, 0.8, 0.02, 110.0  # a fast closing just past x2 (prototype)
+    tr = rigid_tracker(estimator__force_model="static")
+    n = 240  # 1.2 s: the memory has filled (λ^n = 0.008)
+    g1, g2 = static_moments(xc, f, 0.0)
+    rings = amp * np.sin(omega * T * np.arange(n) + 0.3)
+    for ring in rings:
+        point = tr.step(float(g1 + ring), float(g2 + ring), 0.0, 2e-4)[0]
+    lam = math.exp(-T / CFG.estimator.point_memory_s)
+    lam_r = math.exp(-T / RING_MEMORY_S)
+    j = np.arange(n)
+    w = lam**j * (1.0 - (1.0 - lam**n) * lam_r ** (j + 1))
+    leak = abs(np.sum(w * np.exp(-1j * omega * T * j))) / np.sum(w)
+    bound = amp * leak / f  # 0.20 mm (0.11 mm at this phase)
+    assert abs(point - xc) <= bound * (1.0 + 1e-6)
+    # the former fit: the principal direction of Σ λ^j M Mᵀ over the same samples (the
+    # gravity-free moments M = F (x_c, x_c − x2) + the ring on both)
+    m = np.stack([f * xc + rings, f * (xc - X2) + rings])
+    wt = lam ** j[::-1]
+    u = np.linalg.eigh((wt * m) @ m.T)[1][:, 1]
+    tls = X2 * u[0] / (u[0] - u[1])
+    assert abs(tls - xc) > 10 * bound  # 3.0 mm
 
 
 def test_blended_force_rejects_the_ring_and_then_takes_the_least_noise_mix():
