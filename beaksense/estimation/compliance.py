@@ -39,6 +39,10 @@ import math
 MIN_SAMPLES = 10
 #: Least standard deviation of the force over them [N].
 MIN_SPREAD_N = 0.01
+#: Least standard deviation of the motor angle over them [rad] (half an encoder count of
+#: the prototype, 2.1 mrad): over less the line's slope is set by the encoder's rounding and
+#: by a few samples, and one sample more or less decides whether there is a fit at all.
+MIN_SPREAD_RAD = 1.0e-3
 #: Samples whose linear tip deflection passes this fraction of L are left out.
 LINEAR_DEFLECTION_FRACTION = 0.10
 #: Quasi-static: the motor moved at most this fast over the last QUASI_STATIC_SAMPLES
@@ -136,7 +140,8 @@ class ComplianceEstimator:
 
     def slope(self) -> tuple[float, float]:
         """(β = −dθm/dF [rad/N], its 1σ), nan while the fit is not determined (under
-        :data:`MIN_SAMPLES`, or the force's standard deviation under :data:`MIN_SPREAD_N`).
+        :data:`MIN_SAMPLES`, the force's standard deviation under :data:`MIN_SPREAD_N` or the
+        motor angle's under :data:`MIN_SPREAD_RAD`).
 
         The line is fitted as F̂ against θm (module docstring): the motor's angle is the
         variable the loop sets and the encoder reads to its count, the force estimate the
@@ -151,7 +156,7 @@ class ComplianceEstimator:
             return math.nan, math.nan
         vft = self._sft / n - mf * mt
         vtt = self._stt / n - mt * mt
-        if not (vtt > 0.0 and vft < 0.0):
+        if not (vtt >= MIN_SPREAD_RAD * MIN_SPREAD_RAD and vft < 0.0):
             return math.nan, math.nan
         s = vft / vtt  # dF/dθm [N/rad]
         resid = vff - s * vft  # mean squared force residual about the line
@@ -189,6 +194,7 @@ __all__ = [
     "LINEAR_DEFLECTION_FRACTION",
     "MIN_SAMPLES",
     "MIN_SPREAD_N",
+    "MIN_SPREAD_RAD",
     "QUASI_STATIC_RATE_RAD_S",
     "QUASI_STATIC_SAMPLES",
     "ComplianceEstimator",
