@@ -27,6 +27,7 @@ from beaksense.config import SensorConfig
 from beaksense.estimation.pipeline import ContactEvent, PipelineResult
 from beaksense.report.analysis import X_ZONE_M, convergence_delays, detection_delay_s
 from beaksense.report.experiments import EXPERIMENT_PUSH_DEG
+from beaksense.report.records import known
 from beaksense.sim.scenarios import SimulationResult
 from beaksense.sim.simulator import SimulationParams
 
@@ -71,7 +72,7 @@ def grasp_row(
 ) -> DemoRow:
     """One grasp's row: its first event's settled estimate and the analysis delays."""
     ev: ContactEvent | None = result.events[0] if result.events else None
-    x_c, f_c = sim.contact_point_m, sim.final_force_n
+    x_c, f_c = known(sim.contact_point_m), sim.final_force_n
     if ev is None:
         return DemoRow(x_c, f_c, None, None, None, None, log)
     delays = convergence_delays(cfg, result, ev.impact_index, x_c, f_c)
@@ -80,7 +81,7 @@ def grasp_row(
         force_n=f_c,
         estimate_m=ev.contact_point_m,
         force_estimate_n=ev.force_n,
-        detection_delay_s=detection_delay_s(ev, sim.first_contact_time_s),
+        detection_delay_s=detection_delay_s(ev, known(sim.first_contact_time_s)),
         convergence_delay_s=delays.filtered_x,
         log=log,
     )
@@ -155,7 +156,7 @@ def _plot(
     x = np.array([1e3 * r.contact_point_m for r in ok])
     ax = axes[0]
     ax.plot([80, 300], [80, 300], "k--", lw=0.8, label="ideal")
-    ax.plot(x, [1e3 * r.estimate_m for r in ok], "o", label="estimate (eqs. 10–12)")
+    ax.plot(x, [1e3 * known(r.estimate_m) for r in ok], "o", label="estimate (eqs. 10–12)")
     ax.set(xlabel="true x_c [mm]", ylabel="estimated x_c [mm]", title="Contact point")
     ax.legend()
     ax = axes[1]
@@ -167,7 +168,7 @@ def _plot(
     ax = axes[2]
     rec = sim.recording
     ax.plot(rec.t, 1e3 * np.where(result.valid, result.contact_point_m, np.nan), label="x_c,e")
-    xt = 1e3 * sim.contact_point_m
+    xt = 1e3 * known(sim.contact_point_m)
     ax.axhline(xt, color="k", ls="--", lw=0.8, label="x_c")
     ax.axhspan(
         xt - 1e3 * X_ZONE_M,
@@ -181,7 +182,7 @@ def _plot(
     ax.set(
         xlabel="t [s]",
         ylabel="x_c [mm]",
-        title=f"Estimate over time, x_c = {1e3 * sim.contact_point_m:.0f} mm",
+        title=f"Estimate over time, x_c = {xt:.0f} mm",
     )
     ax.legend()
     fig.tight_layout()
@@ -250,12 +251,12 @@ def run_demo(
         write_recording(sim.recording, log, cfg, comments=sim.comments())
         result = run_streaming(c, sim.recording)
         rows.append(grasp_row(c, sim, result, log))
-        if example is None or abs(x_c - 0.24) < abs(example[0].contact_point_m - 0.24):
+        if example is None or abs(x_c - 0.24) < abs(known(example[0].contact_point_m) - 0.24):
             example = (sim, result)
         report(f"grasp at {1e3 * x_c:.1f} mm")
     table = format_table(rows, threshold, params, PUSH_DEG)
     png = out_dir / "demo.png"
-    _plot(rows, example, png)
+    _plot(rows, known(example), png)  # n_points >= 1
     large = _large_pushes(cfg, out_dir)
     report("large pushes")
     return table + "\n" + large + f"\nlogs and plots in {out_dir} ({png.name}, large_push.png)"

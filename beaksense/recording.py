@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import warnings
-from collections.abc import Iterable
+from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
 
@@ -223,7 +223,7 @@ class Recording:
         gamma2: ArrayLike,
         theta_m: ArrayLike,
         theta_l: ArrayLike | None = None,
-        extras: dict[str, ArrayLike] | None = None,
+        extras: Mapping[str, ArrayLike] | None = None,
         source: str = "<memory>",
     ) -> Recording:
         """Build a recording from array-likes of equal length (θl defaults to zeros).
@@ -256,7 +256,8 @@ class Recording:
                 raise LogFormatError(
                     f"{source}: extra column {name!r} has shape {a.shape}, expected ({n},)"
                 )
-        return cls(*arrays, tl, ex, source)
+        t_s, g1, g2, th_m = arrays
+        return cls(t_s, g1, g2, th_m, tl, ex, source)
 
     def __len__(self) -> int:
         return int(self.t.shape[0])

@@ -33,7 +33,7 @@ import math
 from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, Protocol
+from typing import TYPE_CHECKING, Any, Protocol, cast
 
 import numpy as np
 
@@ -52,7 +52,9 @@ from beaksense.estimation.pipeline import (
 from beaksense.recording import Recording
 
 if TYPE_CHECKING:  # the live transport is imported by the live session only (start-up)
-    from beaksense.io.live import LiveStats, Recorder
+    from numpy.typing import NDArray
+
+    from beaksense.io.live import LiveSample, LiveStats, Recorder
 
 _VALID = Reason.VALID
 _SETTLING, _ESTIMATING, _RELEASED = Phase.SETTLING, Phase.ESTIMATING, Phase.RELEASED
@@ -130,7 +132,7 @@ class Runner:
 
     def push(self, sample: Sequence[Any]) -> Phase:
         """One sample (t, Γ1, Γ2, θm, θl, ...) through the streaming pipeline."""
-        p = self.pipeline
+        p = cast(StreamingPipeline, self.pipeline)  # push needs the streaming pipeline
         phase = p.update(sample[0], sample[1], sample[2], sample[3], sample[4])
         self.n_samples += 1
         for on_sample in self._sample_sinks:
@@ -141,7 +143,7 @@ class Runner:
 
     def push_block(self, block: Recording) -> PipelineResult:
         """A block of samples through the batch pipeline; returns its outputs."""
-        result = self.pipeline.process(
+        result = cast(BatchPipeline, self.pipeline).process(
             block.t, block.gamma1, block.gamma2, block.theta_m, block.theta_l
         )
         self.n_samples += len(block)
@@ -216,12 +218,16 @@ class ArraySink(BaseSink):
             return
         data = list(zip(*self._rows, strict=True))
         self._rows = []
-        rec = Recording.from_arrays(*data[:5])
+        t, g1, g2, th_m, th_l = data[:5]
+        rec = Recording.from_arrays(t, g1, g2, th_m, th_l)
+        floats: dict[str, Any] = {
+            f: np.array(data[7 + i], dtype=float) for i, f in enumerate(self._FIELDS[2:])
+        }
         res = PipelineResult(
             t=rec.t.copy(),
             phase=np.array(data[5], dtype=np.int8),
             reason=np.array(data[6], dtype=np.int8),
-            **{f: np.array(data[7 + i], dtype=float) for i, f in enumerate(self._FIELDS[2:])},
+            **floats,
         )
         self._blocks.append((rec, res))
 
@@ -242,7 +248,7 @@ class ArraySink(BaseSink):
         """All per-sample outputs and the events, as one :class:`PipelineResult`."""
         self._flush_rows()
         parts = [r for _, r in self._blocks]
-        cols = {
+        cols: dict[str, Any] = {
             f: np.concatenate([getattr(r, f) for r in parts]) if parts else np.zeros(0)
             for f in ("t", *self._FIELDS)
         }
@@ -492,7 +498,9 @@ class McapSink(BaseSink):
         valid = (result.reason == _VALID).tolist()
         phase = result.phase.tolist()
         xc, fc = result.contact_point_m.tolist(), result.force_n.tolist()
-        xs, fs = result.contact_point_std_m.tolist(), result.force_std_n.tolist()
+        # never None after PipelineResult.__post_init__
+        xs = cast("NDArray[np.float64]", result.contact_point_std_m).tolist()
+        fs = cast("NDArray[np.float64]", result.force_std_n).tolist()
         for i, row in enumerate(zip(*cols, strict=True)):
             t = row[0]
             w.write_sample(*row[:5], extras=row[5:])
@@ -574,8 +582,8 @@ class RecorderSink(BaseSink):
 
     def on_sample(self, sample: Sequence[Any], out: Any) -> None:
         board = getattr(sample, "board", None)
-        if board is not None:
-            self.recorder.add(sample[0], board, sample.t_board_s)
+        if board is not None:  # a LiveSample
+            self.recorder.add(sample[0], board, cast("LiveSample", sample).t_board_s)
 
     def close(self) -> None:
         self.recorder.close()

@@ -29,6 +29,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 from enum import IntEnum
+from typing import ClassVar
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -101,6 +102,13 @@ class ContactEstimator:
     flexural_rigidity_nm2: float
     zone_tolerance_m: float = 0.0
     steady_fraction: float = math.inf
+    # derived constants, set per instance by __post_init__ (ClassVar: not dataclass fields)
+    _half_l2: ClassVar[float]
+    _x2_arm: ClassVar[float]
+    _tip_gravity: ClassVar[float]
+    _tip_force: ClassVar[float]
+    _deflection_limit_m: ClassVar[float]
+    _zone: ClassVar[tuple[float, float]]
 
     def __post_init__(self) -> None:
         L, x2, ei = self.length_m, self.x2_m, self.flexural_rigidity_nm2

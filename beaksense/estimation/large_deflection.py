@@ -55,6 +55,7 @@ from __future__ import annotations
 import functools
 import math
 from dataclasses import dataclass
+from typing import ClassVar
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -136,6 +137,8 @@ class LargeDeflectionTable:
     ambiguous_cells: frozenset[int]
     x2_band_m: float
     solved_fraction: float
+    # per node, set per instance by __post_init__ (ClassVar: not a dataclass field)
+    _rows: ClassVar[tuple[tuple[float, ...], ...]]
 
     def __post_init__(self) -> None:
         # per node: the five δ harmonics, then the five ρ harmonics (the per-sample path)

@@ -37,9 +37,17 @@ from beaksense.recording import (
 )
 
 if TYPE_CHECKING:
+    from typing import Protocol
+
     from numpy.typing import NDArray
 
     from beaksense.config import SensorConfig
+
+    class _CsvRows(Iterator[list[str]], Protocol):
+        """What ``csv.reader`` returns: rows, and the line number of the last one read."""
+
+        line_num: int
+
 
 HEADER_HINT = "t,gamma1,gamma2,theta_m[,theta_l]"
 
@@ -152,7 +160,7 @@ class CsvSampleReader:
             self.rounded.add(name)
             warn_inexact_integer(f"{self.source}:{line}", name, int(cell), 5)
 
-    def parse(self, rows: Iterator[list[str]], line_offset: int = 0) -> Iterator[list[float]]:
+    def parse(self, rows: _CsvRows, line_offset: int = 0) -> Iterator[list[float]]:
         """Check and convert body rows (a ``csv.reader``) that start after ``line_offset``
         lines of the file; continues the time check from ``last_t``."""
         width = len(self.header)

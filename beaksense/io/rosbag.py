@@ -20,7 +20,7 @@ from __future__ import annotations
 import contextlib
 import itertools
 import math
-from collections.abc import Iterator
+from collections.abc import Generator, Iterator
 from pathlib import Path
 from typing import Any
 
@@ -74,7 +74,7 @@ def _typestore(path: Path, conns: list[Any]) -> Any:
 
 def _rosbags_rows(
     p: Path, rb: Any, topic: str | None, chosen: list[str]
-) -> Iterator[tuple[Any, Any]]:
+) -> Generator[tuple[Any, Any], None, None]:
     """(decode, payload) per sample message, read with ``rosbags``: ``decode(payload)`` is
     the row (t, Γ1, Γ2, θm, θl); the samples topic (:mod:`beaksense.io.topics`, from
     ``topic``) is appended to ``chosen``. A bag whose stored definitions
@@ -242,14 +242,16 @@ def iter_rosbag_blocks(
         rows = list(itertools.islice(it, block_rows))
         if not rows:
             return
-        yield Recording.from_arrays(*zip(*rows, strict=True), source=str(path))
+        t, g1, g2, th_m, th_l = zip(*rows, strict=True)
+        yield Recording.from_arrays(t, g1, g2, th_m, th_l, source=str(path))
 
 
 def read_rosbag(path: str | Path, topic: str | None = None) -> Recording:
     """The whole bag's samples as one :class:`Recording` (``topic``: as for
     :func:`iter_rosbag_samples`)."""
     rows = list(iter_rosbag_samples(path, topic))
-    return Recording.from_arrays(*zip(*rows, strict=True), source=str(path))
+    t, g1, g2, th_m, th_l = zip(*rows, strict=True)
+    return Recording.from_arrays(t, g1, g2, th_m, th_l, source=str(path))
 
 
 def rosbag_topics(path: str | Path) -> list[tuple[str, str, int]]:

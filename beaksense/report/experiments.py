@@ -77,6 +77,7 @@ from beaksense.report.plan import (
     sim_params,
 )
 from beaksense.report.progress import ProgressBar
+from beaksense.report.records import known
 from beaksense.report.results import (
     Fig4Hold,
     Fig4Result,
@@ -113,7 +114,7 @@ def _table1_row(cfg: SensorConfig, model: BeakModel, x_c: float, push: float) ->
     k0_reason = k0_valid = None
     if ev is not None and ev.valid:
         j = ev.estimate_index
-        est["x_grav"], est["f_grav"] = 1e3 * ev.contact_point_m, ev.force_n
+        est["x_grav"], est["f_grav"] = 1e3 * known(ev.contact_point_m), ev.force_n
         # the K = 0 estimator on the same filtered sample (eq. 11 with K = 0)
         est["x_k0"], est["f_k0"] = 1e3 * float(x0[j]), float(f0[j])
         k0_reason = Reason(int(res0.reason[j])).label
@@ -132,7 +133,7 @@ def _table1_row(cfg: SensorConfig, model: BeakModel, x_c: float, push: float) ->
         n_events=len(res.events),
         detection_delay_ms=None
         if ev is None
-        else 1e3 * detection_delay_s(ev, sim.first_contact_time_s),
+        else 1e3 * detection_delay_s(ev, known(sim.first_contact_time_s)),
         x_grav_mm=est["x_grav"],
         f_grav_n=est["f_grav"],
         x_k0_mm=est["x_k0"],
@@ -161,7 +162,7 @@ def run_table1(cfg: SensorConfig, plan: RunPlan, progress: ProgressBar) -> Table
         progress.step("Table I")
         rows.append(_table1_row(cfg, model, x_c, push))
     ok = [r for r in rows if r.x_grav_mm is not None]
-    x_err = [abs(r.x_grav_err_mm) for r in ok]
+    x_err = [abs(known(r.x_grav_err_mm)) for r in ok]
     columns = paper.TABLE1.values()
     return Table1Result(
         push_deg=TABLE1_PUSH_DEG,
@@ -170,8 +171,8 @@ def run_table1(cfg: SensorConfig, plan: RunPlan, progress: ProgressBar) -> Table
         rows=rows,
         n_valid=len(ok),
         max_abs_x_err_mm=max(x_err),
-        max_abs_f_err_n=max([abs(r.f_grav_err_n) for r in ok]),
-        max_abs_f_err_pct=max([abs(r.f_grav_err_pct) for r in ok]),
+        max_abs_f_err_n=max([abs(known(r.f_grav_err_n)) for r in ok]),
+        max_abs_f_err_pct=max([abs(known(r.f_grav_err_pct)) for r in ok]),
         max_abs_x_err_pct_l=100 * max(x_err) / (1e3 * cfg.length_m),
         paper_max_abs_x_err_mm=max([abs(c.x_grav_mm - c.x_mm) for c in columns]),
         paper_max_abs_f_err_n=max([abs(c.f_grav_n - c.f_n) for c in columns]),
@@ -275,17 +276,17 @@ def _fig4_result(holds: list[Fig4Hold]) -> Fig4Result:
     ok = [h for h in holds if h.x_grav_mm is not None]
     if not ok:
         return Fig4Result(x_mm, holds, None, None, None, None, None, None)
-    xs = [h.x_grav_mm for h in ok]
-    forces = [h.f_true_n for h in ok]
+    xs = [known(h.x_grav_mm) for h in ok]
+    forces = [known(h.f_true_n) for h in ok]
     return Fig4Result(
         x_mm=x_mm,
         holds=holds,
         x_spread_mm=max(xs) - min(xs),
         max_abs_x_err_mm=max([abs(x - x_mm) for x in xs]),
-        max_abs_f_err_pct=max([100 * abs(h.f_grav_n / h.f_true_n - 1) for h in ok]),
+        max_abs_f_err_pct=max([100 * abs(known(h.f_grav_n) / known(h.f_true_n) - 1) for h in ok]),
         f_min_n=min(forces),
         f_max_n=max(forces),
-        k0_x_mean_mm=float(np.mean([h.x_k0_mm for h in ok])),
+        k0_x_mean_mm=float(np.mean([known(h.x_k0_mm) for h in ok])),
     )
 
 
@@ -383,7 +384,8 @@ def noise_metrics(cfg: SensorConfig, kept: dict[float, GraspRun]) -> NoiseResult
         rest_samples=int(rest.sum()),
         adc_bits_over_full_scale=math.log2(2 * NOISE.gauge_full_scale_nm / NOISE.gauge_adc_step_nm),
         offset_force_error_std_n=math.sqrt(2) * NOISE.gauge_offset_std_nm / cfg.gauges.x2_m,
-        fig5_detection_delay_ms=1e3 * detection_delay_s(res.events[0], sim.first_contact_time_s)
+        fig5_detection_delay_ms=1e3
+        * detection_delay_s(res.events[0], known(sim.first_contact_time_s))
         if res.events
         else None,
     )

@@ -27,6 +27,7 @@ from beaksense.report.experiments import (
     FrequencySeries,
     GraspRun,
 )
+from beaksense.report.records import known
 from beaksense.report.results import ExperimentsResult, FrequencyResult, Table1Result
 
 DPI = 110
@@ -84,15 +85,16 @@ def fig4_motor_positions(cfg: SensorConfig, series: Fig4Series, path: Path) -> A
     sim, res = series.sim, series.result
     x0, f0 = series.k0
     t = sim.recording.t
-    t0 = sim.first_contact_time_s
+    t0 = known(sim.first_contact_time_s)
+    x_c = known(sim.contact_point_m)
     est = res.phase == Phase.ESTIMATING
     fig, (a1, a2, a3) = plt.subplots(3, 1, figsize=(9, 7.5), sharex=True)
     a1.plot(t - t0, np.degrees(sim.recording.theta_m), color="k")
     a1.set(
         ylabel="θm [°]",
-        title=f"x_c = {1e3 * sim.contact_point_m:.0f} mm, motor steps {FIG4_STEP_DEG:g}° each",
+        title=f"x_c = {1e3 * x_c:.0f} mm, motor steps {FIG4_STEP_DEG:g}° each",
     )
-    a2.axhline(1e3 * sim.contact_point_m, color="tab:blue", lw=1, label="true x_c")
+    a2.axhline(1e3 * x_c, color="tab:blue", lw=1, label="true x_c")
     a2.plot(
         t - t0,
         1e3 * np.where(est, res.contact_point_m, np.nan),
@@ -179,7 +181,7 @@ def fig5_torques(cfg: SensorConfig, kept: GraspRun, path: Path) -> Any:
         ax.grid(alpha=0.3)
         ax.legend(fontsize=7, loc="lower left")
     axes[0].set_title(
-        f"x_c = {1e3 * sim.contact_point_m:.0f} mm, compliant servo, "
+        f"x_c = {1e3 * known(sim.contact_point_m):.0f} mm, compliant servo, "
         f"push {EXPERIMENT_PUSH_DEG:g}°, seed {FIGURE_SEED}"
     )
     _save(fig, path)
@@ -201,7 +203,7 @@ def fig6_convergence(
         ev = res.events[0]
         t, x, f = filtered_estimates(cfg, res, ev.impact_index)
         est = res.phase[ev.impact_index :] == Phase.ESTIMATING
-        xt, ft = 1e3 * sim.contact_point_m, sim.final_force_n
+        xt, ft = 1e3 * known(sim.contact_point_m), sim.final_force_n
         a, b = axes[0, k], axes[1, k]
         a.axhspan(xt - 1e3 * x_zone_m, xt + 1e3 * x_zone_m, color="tab:green", alpha=0.15)
         a.axhline(xt, color="tab:orange", lw=1.2, label="true")

@@ -35,7 +35,7 @@ from beaksense.report.plan import (
     sim_params,
 )
 from beaksense.report.progress import ProgressBar
-from beaksense.report.records import Stats
+from beaksense.report.records import Stats, known
 from beaksense.report.results import (
     ExperimentsResult,
     Fig6Row,
@@ -68,10 +68,10 @@ def grasp_record(cfg: SensorConfig, sim: SimulationResult, res: PipelineResult) 
     The grasp's event is the first one detected at or after the true first contact (one
     sample of slack); an earlier event is a false alarm.
     """
-    x_c = sim.contact_point_m
+    x_c = known(sim.contact_point_m)
     f_true = sim.final_force_n
-    first = sim.first_contact_index
-    base = {
+    first = known(sim.first_contact_index)
+    base: dict[str, Any] = {
         "x_mm": 1e3 * x_c,
         "f_true_n": f_true,
         "n_events": len(res.events),
@@ -80,15 +80,16 @@ def grasp_record(cfg: SensorConfig, sim: SimulationResult, res: PipelineResult) 
     ev = next((e for e in res.events if e.impact_index >= first - 1), None)
     if ev is None:
         return GraspRecord(**base, detected=False, valid=False)
-    delay = detection_delay_s(ev, sim.first_contact_time_s)
-    estimate = {}
+    delay = detection_delay_s(ev, known(sim.first_contact_time_s))
+    estimate: dict[str, Any] = {}
     if ev.valid:
+        x_est, f_est = known(ev.contact_point_m), known(ev.force_n)
         estimate = {
-            "x_est_mm": 1e3 * ev.contact_point_m,
-            "f_est_n": ev.force_n,
-            "x_err_mm": 1e3 * (ev.contact_point_m - x_c),
-            "f_err_n": ev.force_n - f_true,
-            "f_err_pct": 100 * (ev.force_n / f_true - 1),
+            "x_est_mm": 1e3 * x_est,
+            "f_est_n": f_est,
+            "x_err_mm": 1e3 * (x_est - x_c),
+            "f_err_n": f_est - f_true,
+            "f_err_pct": 100 * (f_est / f_true - 1),
             "n_valid_estimates": ev.n_valid_estimates,
         }
     deflection = sim.recording.extras["true_tip_deflection_m"]
@@ -106,7 +107,7 @@ def grasp_record(cfg: SensorConfig, sim: SimulationResult, res: PipelineResult) 
 
 def _seed_summary(seed: int, row: Sequence[GraspRecord]) -> SeedSummary:
     ok = [g for g in row if g.valid]
-    xe = [abs(g.x_err_mm) for g in ok]
+    xe = [abs(known(g.x_err_mm)) for g in ok]
     return SeedSummary(
         seed=seed,
         n_valid=len(ok),
@@ -114,22 +115,22 @@ def _seed_summary(seed: int, row: Sequence[GraspRecord]) -> SeedSummary:
         n_false_alarms=sum(g.false_alarm for g in row),
         max_abs_x_err_mm=max(xe) if xe else None,
         mean_abs_x_err_mm=float(np.mean(xe)) if xe else None,
-        max_abs_f_err_n=_max_abs([g.f_err_n for g in ok]),
-        max_abs_f_err_pct=_max_abs([g.f_err_pct for g in ok]),
+        max_abs_f_err_n=_max_abs([known(g.f_err_n) for g in ok]),
+        max_abs_f_err_pct=_max_abs([known(g.f_err_pct) for g in ok]),
     )
 
 
 def _point_summary(x_c: float, col: Sequence[GraspRecord]) -> PointSummary:
     """One Table II contact point over the seeds (``col[0]``: the figure seed's grasp)."""
     ok = [g for g in col if g.valid]
-    p = paper.table2_at(1e3 * x_c)
+    p = known(paper.table2_at(1e3 * x_c))  # x_c: a Table II point
     return PointSummary(
         x_mm=1e3 * x_c,
         f_true_n=col[0].f_true_n,
         x_est_mm=Stats.of(g.x_est_mm for g in ok),
-        abs_x_err_mm=Stats.of(abs(g.x_err_mm) for g in ok),
+        abs_x_err_mm=Stats.of(abs(known(g.x_err_mm)) for g in ok),
         f_est_n=Stats.of(g.f_est_n for g in ok),
-        abs_f_err_n=Stats.of(abs(g.f_err_n) for g in ok),
+        abs_f_err_n=Stats.of(abs(known(g.f_err_n)) for g in ok),
         detection_delay_ms=Stats.of(g.detection_delay_ms for g in col),
         max_tip_deflection_pct_l=col[0].max_tip_deflection_pct_l,
         seed0=col[0],
@@ -181,13 +182,16 @@ def _spread_over_seeds_fields(per_seed: Sequence[SeedSummary]) -> dict[str, Any]
 def _worst_fields(grasps: Sequence[GraspRecord], length_mm: float) -> dict[str, Any]:
     """The :class:`ExperimentsResult` fields of the worst grasp (errors of valid ones)."""
     ok = [g for g in grasps if g.valid]
-    x_err = [abs(g.x_err_mm) for g in ok]
+    x_err = [abs(known(g.x_err_mm)) for g in ok]
     return {
         "worst_abs_x_err_mm": max(x_err),
         "worst_abs_x_err_pct_l": 100 * max(x_err) / length_mm,
-        "worst_abs_f_err_n": max([abs(g.f_err_n) for g in ok]),
-        "worst_abs_f_err_pct": max([abs(g.f_err_pct) for g in ok]),
-        "max_tip_deflection_pct_l": max([g.max_tip_deflection_pct_l for g in grasps]),
+        "worst_abs_f_err_n": max([abs(known(g.f_err_n)) for g in ok]),
+        "worst_abs_f_err_pct": max([abs(known(g.f_err_pct)) for g in ok]),
+        # of the detected grasps (an undetected one has no deflection: None)
+        "max_tip_deflection_pct_l": max(
+            [d for g in grasps if (d := g.max_tip_deflection_pct_l) is not None]
+        ),
     }
 
 
@@ -283,8 +287,8 @@ def run_sensitivity(cfg: SensorConfig, plan: RunPlan, progress: ProgressBar) -> 
                 res = run_batch(c, sim.recording, threshold_nm=THRESHOLD_NM)
                 g = grasp_record(c, sim, res)
                 if g.valid:
-                    errs.append(abs(g.x_err_mm))
-                    ferrs.append(abs(g.f_err_n))
+                    errs.append(abs(known(g.x_err_mm)))
+                    ferrs.append(abs(known(g.f_err_n)))
             max_x.append(max(errs))
             mean_x.append(float(np.mean(errs)))
             max_f.append(max(ferrs))

@@ -14,7 +14,7 @@ contact force.
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import asdict, dataclass
 from typing import Any
 
@@ -176,7 +176,7 @@ def render_large_push(cases: Sequence[LargePushCase]) -> str:
     return "\n".join(lines) + "\n"
 
 
-def render_large_push_section(document: dict[str, Any]) -> str:
+def render_large_push_section(document: Mapping[str, Any]) -> str:
     """The report's section on the large-push series (empty when the run has none)."""
     lp = document.get("large_push")
     if not lp:

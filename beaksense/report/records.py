@@ -67,6 +67,21 @@ def _from_value(hint: Any, value: Any) -> Any:
 
 #: A subclass of :class:`JsonRecord` (what its ``from_json`` returns).
 _Record = TypeVar("_Record", bound="JsonRecord")
+_T = TypeVar("_T")
+
+
+def known(value: _T | None) -> _T:
+    """``value``, known not to be None where it is read (the estimate of a valid grasp, the
+    true contact point of a grasp, the statistics of a non-empty sample).
+
+    Raises
+    ------
+    TypeError
+        ``value`` is None after all.
+    """
+    if value is None:
+        raise TypeError("a value was expected here, not None")
+    return value
 
 
 @dataclass(frozen=True)

@@ -24,7 +24,7 @@ from beaksense.report.experiments import (
     RunPlan,
 )
 from beaksense.report.large_push import render_large_push_section
-from beaksense.report.records import Stats
+from beaksense.report.records import Stats, known
 from beaksense.report.results import Metrics, Table1Row
 from beaksense.report.summary import (
     BEATEN_FRACTION,
@@ -392,11 +392,11 @@ def render_table2(m: Metrics) -> str:
         "|---|---:|---:|---:|---:|",
         f"| max \\|x_c error\\| [mm] | {h['exp_max_x_error_mm']:g} "
         f"({h['exp_max_x_error_pct_l']:g} % L) | {mx.mean:.2f} ± {mx.std:.2f} "
-        f"({100 * mx.mean / L_mm:.2f} % L) | {mx.min:.2f} | {mx.max:.2f} |",
+        f"({100 * known(mx.mean) / L_mm:.2f} % L) | {mx.min:.2f} | {mx.max:.2f} |",
         f"| mean \\|x_c error\\| [mm] | {h['exp_mean_x_error_mm']:g} "
         f"({h['exp_mean_x_error_pct_l']:g} % L); its table: "
         f"{ex.paper_mean_abs_x_err_mm:.1f} | {mn.mean:.2f} ± {mn.std:.2f} "
-        f"({100 * mn.mean / L_mm:.2f} % L) | {mn.min:.2f} | {mn.max:.2f} |",
+        f"({100 * known(mn.mean) / L_mm:.2f} % L) | {mn.min:.2f} | {mn.max:.2f} |",
         f"| max \\|F error\\| [N] | {h['exp_max_f_error_n']:g} | {mf.mean:.4f} ± "
         f"{mf.std:.4f} | {mf.min:.4f} | {mf.max:.4f} |",
         f"| max \\|F error\\| [%] | {h['exp_max_f_error_pct']:g} | {mfp.mean:.2f} ± "
@@ -426,8 +426,8 @@ def _sensitivity_text(m: Metrics) -> str:
     """Which offset levels bracket the paper's worst experimental error."""
     target = paper.HEADLINES["exp_max_x_error_mm"]
     levels = m.sensitivity.levels
-    below = [lv for lv in levels if lv.max_abs_x_err_mm.mean <= target]
-    above = [lv for lv in levels if lv.max_abs_x_err_mm.mean > target]
+    below = [lv for lv in levels if known(lv.max_abs_x_err_mm.mean) <= target]
+    above = [lv for lv in levels if known(lv.max_abs_x_err_mm.mean) > target]
     if below and above:
         lo = max(lv.offset_std_nm for lv in below)
         hi = min(lv.offset_std_nm for lv in above)

@@ -28,7 +28,7 @@ from dataclasses import dataclass
 
 from beaksense.report import paper
 from beaksense.report.experiments import FREQUENCY_LAMBDA_RANGE
-from beaksense.report.records import JsonRecord, Stats
+from beaksense.report.records import JsonRecord, Stats, known
 from beaksense.report.results import Metrics, ThresholdResult
 from beaksense.report.text import fmt, number_word
 
@@ -110,9 +110,9 @@ def k0_bias_verdict(points: list[K0BiasPoint], zone_mm: float) -> tuple[str, str
         )
     if far:
         gaps = "; ".join(
-            f"at {p.x_mm:g} mm the paper's Adams value is {abs(p.difference_mm):.0f} mm "
-            f"{'lower' if p.difference_mm > 0 else 'higher'} than ours"
-            for p in far
+            f"at {p.x_mm:g} mm the paper's Adams value is {abs(known(p.difference_mm)):.0f} mm "
+            f"{'lower' if known(p.difference_mm) > 0 else 'higher'} than ours"
+            for p in far  # every ours_mm is set (grows)
         )
         return "missed", (
             f"same bias law as the paper (ours follows eq. 8 exactly; {gaps}, outside the "
@@ -153,7 +153,7 @@ def noise_reason(verdict: str, m: Metrics, with_tail: bool = True) -> str:
     levels = [lv for lv in m.sensitivity.levels if lv.max_abs_x_err_mm.mean is not None]
     if levels and with_tail:
         target = paper.HEADLINES["exp_max_x_error_mm"]
-        near = min(levels, key=lambda lv: abs(lv.max_abs_x_err_mm.mean - target))
+        near = min(levels, key=lambda lv: abs(known(lv.max_abs_x_err_mm.mean) - target))
         tail = (
             f"; offsets of σ = {near.offset_std_nm:.0e} N·m give a worst error of "
             f"{near.max_abs_x_err_mm.mean:.1f} mm (sensitivity section)"
@@ -242,7 +242,7 @@ def _experiment_point_rows(m: Metrics) -> list[SummaryRow]:
                 f"Experiments (Table II), {label}",
                 f"{h[pkey]:g} mm ({h[pct_key]:g} % of L)",
                 f"{s.mean:.2f} ± {s.std:.2f} mm over {ex.seeds} seeds, worst "
-                f"{s.max:.2f} mm ({100 * s.max / m.meta.length_mm:.2f} % of L)",
+                f"{s.max:.2f} mm ({100 * known(s.max) / m.meta.length_mm:.2f} % of L)",
                 v,
                 noise_reason(v, m),
             )
