@@ -46,7 +46,7 @@ import warnings
 from collections.abc import Callable
 from dataclasses import dataclass, field, fields, replace
 from pathlib import Path
-from typing import Any
+from typing import Any, cast
 
 from beaksense.errors import ConfigError, ConfigWarning, IgnoredKeysWarning
 
@@ -885,7 +885,7 @@ _SECTION_CLASSES: dict[str, type] = {
 #: fields declared with :func:`_key` (the only place a default, unit, doc or bound is
 #: written). A section field declared without :func:`_key` fails here, at import.
 KEYS: tuple[KeySpec, ...] = tuple(
-    KeySpec(section, f.name, f.default, **f.metadata)
+    KeySpec(section, f.name, cast("float | str | None", f.default), **f.metadata)  # via _key
     for section, cls in _SECTION_CLASSES.items()
     for f in fields(cls)
 )

@@ -335,6 +335,7 @@ def _single(
         from beaksense.io.output import atomic_path
         from beaksense.plotting import plot_estimate
 
+        assert run.recording is not None and run.result is not None  # kept for the plot
         with atomic_path(plot_path) as tmp:
             plot_estimate(run.recording, run.result, tmp)
         click.echo(f"plot written to {plot_path}", err=as_json or piped)

@@ -11,7 +11,7 @@ import math
 import warnings
 from collections.abc import Callable, Iterator
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, TypeVar
 
 import click
 
@@ -238,8 +238,12 @@ def refuse_stdout(option: str, path: Any, what: str) -> None:
         )
 
 
+#: An output option's value: a path, or an optional one (output_path yields the same kind).
+_OutputPath = TypeVar("_OutputPath", Path, "Path | None")
+
+
 @contextlib.contextmanager
-def output_path(path: Path | None, suffix: str) -> Iterator[Path | None]:
+def output_path(path: _OutputPath, suffix: str) -> Iterator[_OutputPath]:
     """The path a command writes an output to: ``path`` itself, or for ``-`` a temporary
     file ending in ``suffix`` (``".csv"``, ``".mcap"``: the format) whose bytes are copied
     to standard output when the block ends without an error (then removed, with any

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import sys
 from pathlib import Path
 
 import click
@@ -76,7 +77,7 @@ def demo(out_dir: Path, force: bool) -> None:
         length=DEMO_POINTS + 2,
         label="simulating",
         show_pos=True,
-        file=click.get_text_stream("stderr"),
+        file=sys.stderr,
     ) as bar:
         table = run_demo(out_dir, DEMO_POINTS, progress=lambda _label: bar.update(1))
     click.echo(table)

@@ -129,15 +129,15 @@ def monte_carlo_errors(
             f1 = lowpass_batch(r1, wc, T)[-1:]
             f2 = lowpass_batch(r2, wc, T)[-1:]
             ft = lowpass_batch(th, wc, T)[-1:]
-            x, f, _ = estimator.evaluate_arrays(f1, f2, ft)
-            xs[i], fs[i] = x[0], f[0]
+            x_m, f_n, _ = estimator.evaluate_arrays(f1, f2, ft)
+            xs[i], fs[i] = x_m[0], f_n[0]
     else:
         settings = TrackerSettings.from_config(cfg)
         sigma = math.hypot(sensors.gauge1.noise_std_nm, sensors.gauge2.noise_std_nm) / math.sqrt(2)
         from beaksense.estimation.tracking import GaugeZero
 
         auto_zero = free_motion_s is not None and est.offset_memory_s > 0
-        n_free = round(free_motion_s / T) if auto_zero else 0
+        n_free = round(free_motion_s / T) if free_motion_s is not None and auto_zero else 0
         rest = gauge_moments(cfg, cfg.length_m, 0.0, attitude_rad)  # no contact force
         for i in range(seeds):
             r1, r2, th = _readings(cfg, sensors, point_m, force_n, n, first_seed + i, attitude_rad)
@@ -353,7 +353,10 @@ def grasp_monte_carlo(
         )
     t_contact = simulation.first_contact_time_s
     assert t_contact is not None  # simulate_grasp raises without a contact
-    xs, fs, sx, sf = [], [], [], []
+    xs: list[float | None] = []
+    fs: list[float | None] = []
+    sx: list[float] = []
+    sf: list[float] = []
     false: list[tuple[int, float]] = []
     extra: list[tuple[int, float]] = []
     for seed in range(first_seed, first_seed + grasps):
@@ -367,8 +370,9 @@ def grasp_monte_carlo(
             e = grasp[0]
             xs.append(e.contact_point_m)
             fs.append(e.force_n)
-            sx.append(e.contact_point_std_m)
-            sf.append(e.force_std_n)
+            # the paper method reports no uncertainty: NaN, as in its per-sample outputs
+            sx.append(math.nan if e.contact_point_std_m is None else e.contact_point_std_m)
+            sf.append(math.nan if e.force_std_n is None else e.force_std_n)
     x, f = np.array(xs, dtype=float), np.array(fs, dtype=float)
     truth_point = point_m
     if beam != "linear":  # the contact slides: its arc length at the end is the truth

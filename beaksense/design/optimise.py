@@ -406,9 +406,9 @@ def optimise_design(
     best = _lightest_best(evaluated)
     by_mat: dict[str, Candidate] = {}
     for name in names:
-        own = _lightest_best([k for k in evaluated if k.material == name])
-        if own is not None:
-            by_mat[name] = own
+        lightest = _lightest_best([k for k in evaluated if k.material == name])
+        if lightest is not None:
+            by_mat[name] = lightest
     pareto = [evaluated[j] for j in _pareto_indices(evaluated)]
     pareto.sort(key=lambda k: k.mass_kg)
     reference = _reference(

@@ -524,7 +524,7 @@ def _run_dask(
                 continue
             # the batch as a whole was lost (its worker died): each task again on its own,
             # counting the loss as one failed attempt
-            exc = future.exception()
+            lost_exc = future.exception()
             for task in batch:
                 if lost + 1 <= retries:
                     key = f"beaksense-{task.key}-retry{lost + 1}"
@@ -535,7 +535,7 @@ def _run_dask(
                         )
                     )
                 else:
-                    yield task, None, lost + 1, _error_text(exc)
+                    yield task, None, lost + 1, _error_text(lost_exc)
     finally:
         client.close()
         if cluster is not None:

@@ -245,8 +245,8 @@ class BodyMotionObserver:
         w = self.omega_rad_s
         acc = 0.0
         for h in range(n):
-            k = (h + 1) * w
-            acc -= k * k * (a[h] * cs[h] + b[h] * ss[h])
+            wh = (h + 1) * w
+            acc -= wh * wh * (a[h] * cs[h] + b[h] * ss[h])
         self.acceleration_rad_s2 = acc
         self.phase_rad = math.fmod(phi + w * self._t, _TWO_PI)
         return acc

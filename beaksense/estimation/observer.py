@@ -39,6 +39,7 @@ from __future__ import annotations
 import functools
 import math
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -93,7 +94,7 @@ class ObserverDesign:
     gauge_noise_nm: float
 
 
-def _rows(a: NDArray[np.float64]) -> tuple[tuple[float, ...], ...]:
+def _rows(a: NDArray[np.floating[Any]]) -> tuple[tuple[float, ...], ...]:
     return tuple(tuple(float(v) for v in row) for row in np.atleast_2d(a))
 
 
@@ -174,7 +175,7 @@ def _riccati(
         There is none (a degenerate model; nothing is cached).
     """
 
-    def build() -> dict[str, NDArray[np.float64]]:
+    def build() -> dict[str, NDArray[Any]]:
         from scipy import linalg
 
         try:

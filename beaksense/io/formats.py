@@ -508,9 +508,9 @@ def _write_blocks(
     if fmt == "parquet":
         from beaksense.io.parquet import ParquetBlockWriter
 
-        with ParquetBlockWriter(tmp, cfg, comments) as writer:
+        with ParquetBlockWriter(tmp, cfg, comments) as parquet_writer:
             for block in blocks:
-                writer.write(block)
+                parquet_writer.write(block)
                 n += len(block)
         return n, names
     from beaksense.io.mcap_io import McapRecordingWriter
@@ -529,9 +529,10 @@ def _write_blocks(
                     stamp_start_ns=stamp_start_ns,
                 )
             extras = [block.extras[k].tolist() for k in writer.extras]
-            cols = (block.t, block.gamma1, block.gamma2, block.theta_m, block.theta_l)
-            for i, row in enumerate(zip(*(c.tolist() for c in cols), strict=True)):
-                writer.write_sample(*row, extras=[a[i] for a in extras])
+            required = (block.t, block.gamma1, block.gamma2, block.theta_m, block.theta_l)
+            rows = zip(*(c.tolist() for c in required), strict=True)
+            for i, (t, g1, g2, th_m, th_l) in enumerate(rows):
+                writer.write_sample(t, g1, g2, th_m, th_l, extras=[a[i] for a in extras])
             n += len(block)
         if writer is None:
             writer = McapRecordingWriter(

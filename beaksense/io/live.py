@@ -572,7 +572,9 @@ def _f(v: float | None) -> str:
 class Session(Protocol):
     """What :func:`run_serial` drives (``beaksense.runner.LiveSession``)."""
 
-    stats: LiveStats
+    @property
+    def stats(self) -> LiveStats:
+        """The link's counters (read only)."""
 
     def echo(self, line: str) -> None:
         """Print a status line."""

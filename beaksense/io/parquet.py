@@ -131,9 +131,9 @@ def _batches(path: Path) -> Iterator[tuple[int, dict[str, np.ndarray]]]:
                         f"{path}: column {name!r} has type {arr.type}, expected a number"
                     )
                 values = arr.to_numpy(zero_copy_only=False)
-                if name not in rounded and (bad := first_inexact_integer(values)) is not None:
+                if name not in rounded and (at := first_inexact_integer(values)) is not None:
                     rounded.add(name)
-                    warn_inexact_integer(f"{path}: row {row + bad}", name, int(values[bad]), 4)
+                    warn_inexact_integer(f"{path}: row {row + at}", name, int(values[at]), 4)
                 if arr.null_count:
                     values = np.where(
                         np.asarray(arr.is_null().to_numpy(zero_copy_only=False)),

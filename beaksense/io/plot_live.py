@@ -72,7 +72,7 @@ class LivePlotSink:
         self.axes = axes
         self.t: list[float] = []
         self._cols: dict[str, list[float]] = {}
-        specs = [
+        specs: list[tuple[int, str, str, dict[str, Any]]] = [
             (0, "gamma1", "Γ1", {"lw": 0.8, "alpha": 0.5}),
             (0, "gamma2", "Γ2", {"lw": 0.8, "alpha": 0.5}),
             (0, "gamma1_f", "Γ1 filtered", {"lw": 1.5}),
@@ -192,7 +192,7 @@ def is_interactive_backend(backend: str) -> bool:
     except ImportError:  # matplotlib < 3.9
         from matplotlib import rcsetup
 
-        return name in {b.lower() for b in rcsetup.interactive_bk}
+        return name in {b.lower() for b in rcsetup.interactive_bk}  # type: ignore[attr-defined]  # matplotlib < 3.9 only
     builtin = {b.lower() for b in backend_registry.list_builtin(BackendFilter.INTERACTIVE)}
     if name in builtin:
         return True

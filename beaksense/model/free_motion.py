@@ -64,6 +64,7 @@ import functools
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass
+from typing import cast
 
 import numpy as np
 from numpy.typing import NDArray
@@ -173,7 +174,9 @@ class FreeMotionModel:
             output_position_m=x,
         )
 
-    def continuous_state_space(self) -> tuple[NDArray[np.float64], ...]:
+    def continuous_state_space(
+        self,
+    ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
         """(A, B, C, D) with states (θ_f, θ̇_f, m, ṁ), inputs (θu, g cos θu), output Γ^p(x).
 
         The modal coordinate is split as q₁ = −P₁ θu + m, so that the dominant first-mode
@@ -185,7 +188,7 @@ class FreeMotionModel:
         where this is Γ1^p with A = ρL³/3, B = ρL²/2).
         """
         wa, w, z = self.accel_filter_rad_s, self.omega1_rad_s, self.damping_ratio
-        p1, g1, r1 = self.p1, self.g1, self.r1
+        p1, g1, r1 = self.p1, self.g1, cast(float, self.r1)  # r1: set by __post_init__
         A = np.zeros((4, 4))
         B = np.zeros((4, 2))
         # θ̈_f = wa² (θ − θ_f) − 2 wa θ̇_f  (state-variable derivative filter)
@@ -514,10 +517,13 @@ class FreeMotionBlock:
         """Γ − Γ^p [N·m] of segment ``seg`` over [lo, hi) (the block was given Γ)."""
         r, coeffs = seg
         basis = self.predictor.segment_basis(hi - r)
-        if basis is None or self.gamma1_less_y is None:
-            return self.gamma1_less_y[lo:hi] + self.y[lo:hi] - self.predict(seg, lo, hi)
+        measured = self.gamma1_less_y
+        if measured is None:
+            raise ModelError("FreeMotionBlock.residue needs the block's gamma1_nm")
+        if basis is None:
+            return measured[lo:hi] + self.y[lo:hi] - self.predict(seg, lo, hi)
         out = basis[lo - r : hi - r] @ coeffs
-        np.subtract(self.gamma1_less_y[lo:hi], out, out=out)
+        np.subtract(measured[lo:hi], out, out=out)
         return out
 
     def _predict_by_filtering(

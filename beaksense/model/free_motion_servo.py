@@ -11,6 +11,7 @@ from __future__ import annotations
 import dataclasses
 import math
 from dataclasses import dataclass
+from typing import cast
 
 import numpy as np
 from numpy.typing import NDArray
@@ -165,10 +166,11 @@ def _servo_system(cfg: SensorConfig, xs: tuple[float, ...]) -> tuple[NDArray[np.
     C = np.zeros((len(xs), 6))
     D = np.zeros((len(xs), 2))
     for i, m in enumerate(models):
-        share = m.r1 / p1
+        r1 = cast(float, m.r1)  # set by FreeMotionModel.__post_init__
+        share = r1 / p1
         j_flex = m.rigid_inertia_kg_m2 - m.mode_inertia_kg_m2
         C[i] = -j_flex * phi_dd_x + share * modal
-        D[i] = -j_flex * phi_dd_u + np.array([0.0, -(m.gravity_arm_kg - m.r1 * g1)])
+        D[i] = -j_flex * phi_dd_u + np.array([0.0, -(m.gravity_arm_kg - r1 * g1)])
     return A, B, C, D
 
 

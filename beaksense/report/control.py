@@ -428,9 +428,9 @@ def run_study(
         rigid_models = (BeakModel(cfg, rigid_params), CorotationalBeak(cfg, rigid_params))
         for seed in range(rigid_seeds):
             for x, f in ok:
-                exact = needs_exact_beam(cfg, x, f)
-                kw: dict[str, Any] = {"beam": "exact"} if exact else {}
-                model_r = rigid_models[1] if exact else rigid_models[0]
+                use_exact = needs_exact_beam(cfg, x, f)
+                kw: dict[str, Any] = {"beam": "exact"} if use_exact else {}
+                model_r = rigid_models[1] if use_exact else rigid_models[0]
                 try:
                     r = run_grasp(cfg, x, f, seed, model_r, **kw)  # type: ignore[arg-type]
                 except SimulationError as e:
@@ -438,7 +438,7 @@ def run_study(
                         raise
                     continue
                 m = GraspMetrics.of(r, x, f, seed)
-                m.beam = "exact" if exact else "linear"
+                m.beam = "exact" if use_exact else "linear"
                 study.rigid.append(m)
                 bar.step(f"rigid servo x_c = {x * 1e3:.0f} mm, F = {f} N, seed {seed}")
     return study

@@ -104,7 +104,7 @@ class JsonRecord:
 
         A missing key gives the field's default, or None.
         """
-        hints = _field_types(cls)
+        hints = _field_types(cls)  # type: ignore[arg-type]  # a class is hashable (mypy reads the instances' __hash__)
         kwargs: dict[str, Any] = {}
         for f in dataclasses.fields(cls):
             if f.name in data:

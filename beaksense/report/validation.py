@@ -379,12 +379,12 @@ def measure_grasp(
         n = max(1, round(5 * tau / T))
         window = slice(max(0, k - n + 1), k + 1)
         weights = np.exp(-(k - np.arange(window.start, k + 1)) * T / tau)
-        held = force[window]
-        in_contact = np.isfinite(arc[window]) & (held > 0)
-        if not in_contact[-1]:  # the settled estimate is of no contact
+        window_force = force[window]
+        touching = np.isfinite(arc[window]) & (window_force > 0)
+        if not touching[-1]:  # the settled estimate is of no contact
             return out
-        true_f = float(np.sum(weights * held) / np.sum(weights))
-        true_x = float(np.sum((weights * arc[window])[in_contact]) / np.sum(weights[in_contact]))
+        true_f = float(np.sum(weights * window_force) / np.sum(weights))
+        true_x = float(np.sum((weights * arc[window])[touching]) / np.sum(weights[touching]))
         out.true_point_m, out.true_force_n = true_x, true_f
         out.settled_point_error_m = float(event.contact_point_m) - true_x
         out.settled_force_error_n = float(event.force_n) - true_f

@@ -29,7 +29,7 @@ from __future__ import annotations
 
 import functools
 from collections.abc import Callable
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any, cast
 
 import numpy as np
 
@@ -75,7 +75,8 @@ class BandedLapack:
         from scipy.linalg import get_blas_funcs, get_lapack_funcs
 
         float64 = np.dtype(np.float64)
-        self._dpbtrf, self._dpbtrs = get_lapack_funcs(("pbtrf", "pbtrs"), dtype=float64)
+        lapack = get_lapack_funcs(("pbtrf", "pbtrs"), dtype=float64)  # a list for a tuple
+        self._dpbtrf, self._dpbtrs = cast("list[Callable[..., Any]]", lapack)
         (self._dsbmv,) = get_blas_funcs(("sbmv",), dtype=float64)
 
     def cholesky(self, ab: NDArray[np.float64]) -> tuple[NDArray[np.float64], int]:

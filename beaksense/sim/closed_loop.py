@@ -30,7 +30,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -55,6 +55,9 @@ from beaksense.sim.stepped import (
     SteppedBeak,
     SteppedExactBeak,
 )
+
+if TYPE_CHECKING:
+    from beaksense.recording import Recording
 
 
 @dataclass
@@ -124,7 +127,7 @@ class ClosedLoopResult:
     events: list[Any] = field(default_factory=list)
     board: dict[str, int] = field(default_factory=dict)
 
-    def recording(self) -> object:
+    def recording(self) -> Recording:
         """The run as a :class:`beaksense.recording.Recording` with the truth and the loop's
         signals as extra columns."""
         from beaksense.recording import Recording

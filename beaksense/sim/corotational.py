@@ -61,6 +61,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import cast
 
 import numpy as np
 from numpy.typing import NDArray
@@ -531,7 +532,7 @@ class CorotationalBeak:
             )
         idx = np.arange(n_samples + 1) * k
         return NonlinearRawSimulation(
-            t_s=idx * h,
+            t_s=cast("NDArray[np.float64]", idx * h),
             gamma1_nm=out[:, 0].copy(),
             gamma2_nm=out[:, 1].copy(),
             theta_motor_rad=th[idx],

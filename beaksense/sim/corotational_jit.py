@@ -57,7 +57,7 @@ def _stamp_with_family(dispatcher: Any) -> None:
     """Add the family's digest to the source stamp of ``dispatcher``'s on-disk cache (its
     index is dropped when the stamp differs). A numba whose cache lacks these parts keeps
     its own per-file stamp."""
-    cache_file = getattr(getattr(dispatcher, "_cache", None), "_cache_file", None)
+    cache_file: Any = getattr(getattr(dispatcher, "_cache", None), "_cache_file", None)
     stamp = getattr(cache_file, "_source_stamp", None)
     if stamp is not None:
         cache_file._source_stamp = (stamp, _DIGEST)

@@ -11,7 +11,7 @@ give the same run (tests/test_sim_nonlinear.py). The formulation is in the docst
 from __future__ import annotations
 
 import math
-from typing import Any
+from typing import Any, Literal, cast, overload
 
 import numpy as np
 from numpy.typing import NDArray
@@ -77,6 +77,24 @@ def _wrap(x: NDArray[np.float64]) -> NDArray[np.float64]:
     return np.where(x > math.pi, x - 2 * math.pi, np.where(x <= -math.pi, x + 2 * math.pi, x))
 
 
+@overload
+def assemble_numpy(
+    model: Beak,
+    u: NDArray[np.float64],
+    v: NDArray[np.float64],
+    want_matrix: Literal[True],
+    c_k: float,
+    c_c: float,
+) -> tuple[NDArray[np.float64], NDArray[np.float64], float]: ...
+@overload
+def assemble_numpy(
+    model: Beak,
+    u: NDArray[np.float64],
+    v: NDArray[np.float64],
+    want_matrix: bool,
+    c_k: float,
+    c_c: float,
+) -> tuple[NDArray[np.float64], NDArray[np.float64] | None, float]: ...
 def assemble_numpy(
     model: Beak,
     u: NDArray[np.float64],
@@ -307,7 +325,11 @@ def run_steps_numpy(
         if active:
             in_contact += 1
             gap_prev = 0.0
-            s_c = contact_geometry(model, u, P, stick_s)[1] if contact_mode == 1 else stick_s
+            s_c = (  # active: contact_mode 1, or 2 with its sticking point
+                contact_geometry(model, u, P, stick_s)[1]
+                if contact_mode == 1
+                else cast(float, stick_s)
+            )
         countdown -= 1
         if countdown == 0:
             countdown = substeps

@@ -63,7 +63,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, cast
 
 import numpy as np
 
@@ -522,7 +522,7 @@ class CosseratBeak:
                     f"the rod became unstable at t = {t:.4g} s (step {h:.3g} s too long?)"
                 )
             sample(j, hits, force_sum, moment_sum)
-        t_s = np.arange(n_samples + 1) * Ts
+        t_s = cast("NDArray[np.float64]", np.arange(n_samples + 1) * Ts)
         raw = RawSimulation(
             t_s=t_s,
             gamma1_nm=out["g1"],

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, cast
 
 import numpy as np
 
@@ -18,11 +18,12 @@ from beaksense.extras import require
 from beaksense.sim.cosserat_scene import BodyMotion, ObjectModel
 from beaksense.sim.servo import Trajectory
 
-ea = require("elastica", "the PyElastica engine")
-numba = require("numba", "the PyElastica engine")
-
-if TYPE_CHECKING:
+if TYPE_CHECKING:  # the classes below derive from PyElastica's
+    import elastica as ea
     from numpy.typing import NDArray
+else:
+    ea = require("elastica", "the PyElastica engine")
+numba = require("numba", "the PyElastica engine")
 
 
 def _rotation(theta: float) -> NDArray[np.float64]:
@@ -56,7 +57,7 @@ def make_schedule(
     half_step_s: float,
 ) -> Schedule:
     n = math.ceil(duration_s / half_step_s) + 3
-    t = np.arange(n) * half_step_s
+    t = cast("NDArray[np.float64]", np.arange(n) * half_step_s)
     th, thd, _ = trajectory.evaluate(t)
     dl, dld, _ = body.pitch(t)
     theta_l = theta_l0 + dl

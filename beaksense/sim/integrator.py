@@ -388,7 +388,8 @@ def _run_python(
     stiffness_times_y, mass_times_a, solve_r = ws.stiffness_times_y, ws.mass_times_a, ws.solve_r
 
     load_vec = inputs.load_vector
-    load_scale = None if inputs.load_scale is None else inputs.load_scale.tolist()
+    # none with hub_gravity (the gravity load is then computed): not read in that case
+    load_scale: list[float] = [] if inputs.load_scale is None else inputs.load_scale.tolist()
     head = inputs.head_force
     head0 = head[:, 0].tolist()
     head1 = head[:, 1].tolist()
@@ -399,10 +400,10 @@ def _run_python(
     force = np.zeros(n_samples + 1)
     frac = np.zeros(n_samples + 1)
     probes[0] = probe_matrix @ q0
-    states_q = np.empty((n_samples + 1, q0.size)) if record_states else None
-    states_v = np.empty((n_samples + 1, q0.size)) if record_states else None
+    states: tuple[NDArray[np.float64], NDArray[np.float64]] | None = None
     if record_states:
-        states_q[0], states_v[0] = q0, v0
+        states = (np.empty((n_samples + 1, q0.size)), np.empty((n_samples + 1, q0.size)))
+        states[0][0], states[1][0] = q0, v0
 
     if constraint is not None:
         c_start, c_w, c_surface, _ = constraint
@@ -514,9 +515,8 @@ def _run_python(
             force[sample] = lam
             frac[sample] = in_contact_steps / substeps
             in_contact_steps = 0
-            if record_states:
-                states_q[sample], states_v[sample] = X[0], X[1]
-    states = (states_q, states_v) if record_states else None
+            if states is not None:
+                states[0][sample], states[1][sample] = X[0], X[1]
     return KernelOutputs(probes, force, frac, first_contact, states)
 
 

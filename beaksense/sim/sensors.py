@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, cast
 
 import numpy as np
 
@@ -67,6 +67,10 @@ class GaugeModel:
         it may be None when ``noise_std_nm`` is 0)."""
         y = self.gain * moment_nm + self.offset_nm
         if self.noise_std_nm > 0:
+            if rng is None:
+                raise SimulationError(
+                    f"GaugeModel.noise_std_nm = {self.noise_std_nm}: the noise needs a generator"
+                )
             y = y + rng.normal(0.0, self.noise_std_nm, size=y.shape)
         if self.adc_step_nm > 0:
             y = np.round(y / self.adc_step_nm) * self.adc_step_nm
@@ -110,7 +114,7 @@ class SensorModel:
         gamma2_nm: NDArray[np.float64],
         theta_motor_rad: NDArray[np.float64],
         theta_l_rad: NDArray[np.float64],
-    ) -> tuple[NDArray[np.float64], ...]:
+    ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
         """(Γ1, Γ2, θm, θl) as logged, from the true signals."""
         noisy = max(self.gauge1.noise_std_nm, self.gauge2.noise_std_nm, self.imu_noise_std_rad)
         # the generator only when noise is drawn: numpy.random takes ~10 ms to import
@@ -123,7 +127,8 @@ class SensorModel:
             zero = cfg.calibration.theta_m_zero_rad
             theta_m = zero + np.round((theta_m - zero) / q) * q
         theta_l = np.asarray(theta_l_rad, dtype=float)
-        if self.imu_noise_std_rad > 0:
+        if self.imu_noise_std_rad > 0:  # then noisy > 0: rng is a generator
+            rng = cast(np.random.Generator, rng)
             theta_l = theta_l + rng.normal(0.0, self.imu_noise_std_rad, size=theta_l.shape)
         return g1, g2, theta_m, theta_l
 

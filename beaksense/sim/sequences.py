@@ -24,7 +24,7 @@ from numpy.typing import NDArray
 from beaksense.config import SensorConfig
 from beaksense.recording import Recording
 from beaksense.sim.sensors import SensorModel
-from beaksense.sim.servo import Trajectory
+from beaksense.sim.servo import QuinticSegment, Trajectory
 from beaksense.sim.simulator import BeakModel, SimulationParams
 
 _MIN_MOVE_RAD = math.radians(0.5)
@@ -82,7 +82,7 @@ def random_moves(
     angle = float(rng.uniform(low_rad, high_rad))
     initial = angle
     t = float(rng.uniform(*rest_s))
-    segments = []
+    segments: list[QuinticSegment] = []
     if high_rad - low_rad < 2 * _MIN_MOVE_RAD:
         return Trajectory(initial)
     while t < end_time_s:

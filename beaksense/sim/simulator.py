@@ -43,7 +43,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, cast
 
 import numpy as np
 
@@ -442,7 +442,7 @@ class BeakModel:
         hub_rel = probes[:, 3]
         tip = probes[:, 2] - cfg.length_m * hub_rel
         return RawSimulation(
-            t_s=idx * h,
+            t_s=cast("NDArray[np.float64]", idx * h),
             gamma1_nm=probes[:, 0],
             gamma2_nm=probes[:, 1],
             theta_motor_rad=th[idx],
