@@ -295,7 +295,7 @@ def loop_margins(
     k = np.floor((phase + math.pi) / (2.0 * math.pi))  # crossings of −180° (mod 360°)
     cross = np.nonzero(k[1:] != k[:-1])[0]
     gm_db, wpc = math.inf, math.nan
-    for i in cross:
+    for i in cross.tolist():
         g = -20.0 * math.log10(0.5 * (mag[i] + mag[i + 1]))
         if g < gm_db:
             gm_db, wpc = g, float(0.5 * (w[i] + w[i + 1]))

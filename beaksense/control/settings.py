@@ -116,11 +116,14 @@ class ControlSettings:
             "approach_floor_rad_s": _approach_floor_rad_s(cfg),
         }
         values.update(overrides)
-        tables = _mode_tables(cfg, float(values["compliance_rad_per_nm"]))
+        tables: dict[str, Any] = _mode_tables(cfg, float(values["compliance_rad_per_nm"]))
         gain = float(c.mode_damping_gain) if tables["mode_phases_rad"] else 0.0
         gain = float(overrides.get("mode_damping_gain", gain))
+        floats: dict[str, Any] = {
+            k: float(v) for k, v in values.items() if k != "mode_damping_gain"
+        }
         return cls(
-            **{k: float(v) for k, v in values.items() if k != "mode_damping_gain"},
+            **floats,
             mode_damping_gain=gain,
             **tables,
         )

@@ -221,6 +221,8 @@ class PipelineSettings:
 class _PipelineBase:
     """Kernels and event bookkeeping shared by the streaming and the batch driver."""
 
+    index: int  # set by the drivers
+
     def __init__(
         self,
         cfg: SensorConfig,
@@ -837,14 +839,14 @@ class StreamingPipeline(_PipelineBase):
             detector = self.detector
             if self._held_contact is not None and ok:  # held on the re-arm sample: decided
                 self._plausible_released(g1, g2, tm, tl)  # (the observer skipped it)
-            held = self._held_jump
+            jump = self._held_jump
             taken = False  # this sample was handled with the held one
-            if held is not None:  # the sample after a jump decides what the jump was
+            if jump is not None:  # the sample after a jump decides what the jump was
                 self._held_jump = None
                 if detector.confirms_jump(nu1, nu2):
                     # the change goes on: the held sample was a contact's first, taken now
                     # (the impact dated there; this sample is the event's next one)
-                    hk, ht, hg1, hg2, hn1, hn2, hb = held
+                    hk, ht, hg1, hg2, hn1, hn2, hb = jump
                     if self._detect(hn1, hn2, True, hb):
                         phase = self._impact(hk, ht, hg1, hg2)
                         # this sample is the event's settling one (every event shows one)
@@ -873,7 +875,7 @@ class StreamingPipeline(_PipelineBase):
                     self.wild_samples += 1  # a wild reading: as if it never came
             if taken:
                 pass
-            elif ok and held is None and detector.jump(nu1, nu2):
+            elif ok and jump is None and detector.jump(nu1, nu2):
                 # a jump that alone passes the alarm level is held for a sample: the beam's
                 # strain cannot jump and come straight back, a wild reading does
                 self._held_jump = (k, t_s, g1, g2, nu1, nu2, zero.offset_std_nm)
@@ -1099,6 +1101,7 @@ def step_samples(
     )
     xc, fc = out.contact_point_m, out.force_n
     xs, fs, thr = out.contact_point_std_m, out.force_std_n, out.detection_threshold_nm
+    assert xs is not None and fs is not None and thr is not None  # set by __post_init__
     tracking = p.method == "beaksense"
     rows = zip(t.tolist(), *(c.tolist() for c in columns), strict=True)
     update = p.update
@@ -1356,6 +1359,8 @@ class BatchPipeline(_PipelineBase):
         k0, n = self.index, b - a
         self.index += n
         cb = self.conditioner.condition_arrays(k0, t, g1, g2, tm, tl)
+        std_x, std_f, thr = out.contact_point_std_m, out.force_std_n, out.detection_threshold_nm
+        assert std_x is not None and std_f is not None and thr is not None  # __post_init__
         piece = PipelineResult(
             t=out.t[a:b],
             phase=out.phase[a:b],
@@ -1366,9 +1371,9 @@ class BatchPipeline(_PipelineBase):
             contact_point_m=out.contact_point_m[a:b],
             force_n=out.force_n[a:b],
             reason=out.reason[a:b],
-            contact_point_std_m=out.contact_point_std_m[a:b],
-            force_std_n=out.force_std_n[a:b],
-            detection_threshold_nm=out.detection_threshold_nm[a:b],
+            contact_point_std_m=std_x[a:b],
+            force_std_n=std_f[a:b],
+            detection_threshold_nm=thr[a:b],
         )
         # the columns were allocated uninitialised: NaN where nothing is written (here, in
         # the piece, so that the memory is touched once and while it is in cache; the

@@ -583,6 +583,7 @@ class ContactTracker:
         mode = self._statics
         if mode and force > 0.0 and point - point == 0.0:  # (force > 0: also not nan)
             table = self._table
+            assert table is not None  # statics mode set: the map is built
             theta_c = theta_u_rad + s.servo_compliance_rad_per_nm * gamma1_nm
             if mode == 2 and table.linear_valid(point, force, theta_c):
                 large = 0  # auto: the linear estimate where it is valid

@@ -298,9 +298,9 @@ def _iter_messages(
                 yield index, pending.popleft()[1], values, names
                 index += 1
                 continue
-            for item in pending:
-                if item[2] is None and item[0] == key:
-                    item[2] = values
+            for entry in pending:
+                if entry[2] is None and entry[0] == key:
+                    entry[2] = values
                     break
             else:
                 waiting.append((key, values, n_decoded))
@@ -408,7 +408,8 @@ def iter_mcap_blocks(
             nan = [math.nan] * len(names)
             ecols = list(zip(*(nan if it_[2] is None else it_[2] for it_ in items), strict=True))
             ex = {name: [float(v) for v in ecols[i]] for i, name in enumerate(names)}
-        yield Recording.from_arrays(*zip(*rows, strict=True), extras=ex, source=str(p))
+        t, g1, g2, th_m, th_l = zip(*rows, strict=True)
+        yield Recording.from_arrays(t, g1, g2, th_m, th_l, extras=ex, source=str(p))
 
 
 def read_mcap(
@@ -439,10 +440,10 @@ def read_mcap(
         last_t = row[0]
         rows.append(row)
         extra_rows.append(None if extras is None else [float(v) for v in extras])
-    cols = list(zip(*rows, strict=True))
+    t, g1, g2, th_m, th_l = zip(*rows, strict=True)
     ex = {}
     if names:
         nan = [math.nan] * len(names)
         ecols = list(zip(*(nan if e is None else e for e in extra_rows), strict=True))
         ex = {name: list(ecols[i]) for i, name in enumerate(names)}
-    return Recording.from_arrays(*cols, extras=ex, source=str(p))
+    return Recording.from_arrays(t, g1, g2, th_m, th_l, extras=ex, source=str(p))

@@ -66,7 +66,7 @@ class RawMessage(NamedTuple):
     """A message record's channel id and its (CDR) payload."""
 
     channel_id: int
-    data: bytes
+    data: bytes | memoryview
 
 
 class CutShort(NamedTuple):
@@ -236,7 +236,11 @@ def iter_records(
                         yield RawMessage(cid, body[_MESSAGE_HEAD:])
                 elif opcode in (_OP_SCHEMA, _OP_CHANNEL, _OP_METADATA):
                     stream = ReadDataStream(io.BytesIO(body))
-                    kind = {_OP_SCHEMA: Schema, _OP_CHANNEL: Channel, _OP_METADATA: Metadata}
+                    kind: dict[int, Any] = {
+                        _OP_SCHEMA: Schema,
+                        _OP_CHANNEL: Channel,
+                        _OP_METADATA: Metadata,
+                    }
                     rec = kind[opcode].read(stream)
                     if wanted is not None and type(rec) is Channel and rec.topic not in wanted:
                         skip.add(rec.id)

@@ -16,7 +16,7 @@ import os
 import struct
 from collections.abc import Iterable
 from pathlib import Path
-from typing import Any, NamedTuple
+from typing import IO, Any, NamedTuple, cast
 
 from beaksense.errors import LogFormatError, UsageError
 from beaksense.io import frames as _frames
@@ -208,7 +208,7 @@ class McapRecordingWriter:
         self.time_base = time_base
         self.parent_frame = parent_frame
         if hasattr(path, "write"):  # an open binary file (a locked live recording)
-            self._file = path
+            self._file: IO[bytes] = cast("IO[bytes]", path)
         else:
             self._file = Path(path).open("wb")  # noqa: SIM115 - closed in close()
         self._w = _Ros2Writer(self._file, chunk_size, kind)
