@@ -486,3 +486,22 @@ def test_design_sigma_within_15_percent_of_the_estimators_monte_carlo(family):
     for c in checks:
         assert c.mc.estimates == MC_GRASPS
         assert c.mc.false_impacts == () and c.mc.extra_events == ()
+
+
+def test_grasp_monte_carlo_of_the_paper_method_reports_no_uncertainty():
+    """The paper's estimator settles events without a 1σ (None): the Monte Carlo's
+    reported σ is then NaN, not a TypeError from averaging None."""
+    from beaksense.design.montecarlo import grasp_monte_carlo
+
+    cfg = SensorConfig().with_values(estimator__method="paper")
+    mc = grasp_monte_carlo(
+        cfg,
+        sensor_model_from_name("typical"),
+        0.2,
+        math.radians(5.0),
+        grasps=2,
+        configure_servo=False,
+    )
+    assert mc.estimates == 2
+    assert math.isnan(mc.reported_point_std_m) and math.isnan(mc.reported_force_std_n)
+    assert math.isfinite(mc.point_bias_m)

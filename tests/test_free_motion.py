@@ -245,6 +245,11 @@ def test_streaming_and_block_predictors_at_the_second_gauge(cfg, beaks):
     n = theta.size
     np.testing.assert_allclose(block.residue(seg, 0, n), rec.gamma2 - batch, atol=1e-13)
     np.testing.assert_allclose(block.predict(seg, 40, n), batch[40:], rtol=1e-9, atol=1e-13)
+    # a block given no measured moment has no residue: a clear error, not a TypeError
+    p.reset(float(theta[0]))
+    bare = p.block(theta)
+    with pytest.raises(ModelError, match="gamma1_nm"):
+        bare.residue(bare.segment(0), 0, n)
 
 
 def septic(s):

@@ -180,3 +180,27 @@ def test_report_functions_are_documented_and_typed(module_name):
             if "return" not in fn.__annotations__:
                 missing.append(f"{label}: no return annotation")
     assert not missing, missing
+
+
+def test_worst_grasp_fields_skip_an_undetected_grasp():
+    """An undetected grasp has no tip deflection (None): the worst-grasp summary takes the
+    largest over the detected ones instead of failing to compare None with a number."""
+    from beaksense.report.grasps import _worst_fields
+    from beaksense.report.results import GraspRecord
+
+    def grasp(detected: bool, deflection_pct: float | None) -> GraspRecord:
+        estimate = {"x_err_mm": 1.0, "f_err_n": 0.1, "f_err_pct": 2.0} if detected else {}
+        return GraspRecord(
+            x_mm=200.0,
+            f_true_n=1.0,
+            n_events=int(detected),
+            false_alarm=False,
+            detected=detected,
+            valid=detected,
+            max_tip_deflection_pct_l=deflection_pct,
+            **estimate,
+        )
+
+    fields = _worst_fields([grasp(True, 3.0), grasp(False, None), grasp(True, 4.5)], 300.0)
+    assert fields["max_tip_deflection_pct_l"] == 4.5
+    assert fields["worst_abs_x_err_mm"] == 1.0

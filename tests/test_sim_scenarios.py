@@ -152,6 +152,13 @@ def test_log_round_trip_and_ground_truth_columns(cfg, rigid_grasps, tmp_path):
     assert rec.extras["true_first_contact_s"][0] == res.first_contact_time_s
 
 
+def test_gauge_noise_without_a_generator_is_a_clear_error():
+    with pytest.raises(SimulationError, match="noise_std_nm"):
+        GaugeModel(noise_std_nm=1e-3).read(np.zeros(3), None)
+    # no noise: no generator needed
+    np.testing.assert_array_equal(GaugeModel(offset_nm=1.0).read(np.zeros(3), None), 1.0)
+
+
 def test_sensor_imperfections_are_off_by_default_and_seeded(cfg):
     res = simulate_grasp(cfg, 0.2, 0.05, params=RIGID)
     rec = res.recording
