@@ -84,7 +84,7 @@ _PACKAGE = Path(__file__).resolve().parent
 #: new key.
 SOURCE_FILES: tuple[str, ...] = (
     "model/*.py",
-    "config.py",
+    "config/*.py",
     "cache.py",
     "estimation/observer.py",
     "estimation/large_deflection.py",

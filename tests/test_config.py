@@ -141,11 +141,11 @@ def test_key_registry_defaults_match_the_dataclasses():
 
 def test_docs_key_tables_match_the_registry():
     # docs/config.md is written by hand up to its tables; the tables (key, default, unit,
-    # meaning) must be what the key declarations in beaksense/config.py generate
+    # meaning) must be what the key declarations in beaksense/config/ generate
     doc = (Path(__file__).parents[1] / "docs" / "config.md").read_text(encoding="utf-8")
     tables = doc[doc.index("## [beam]") :]
     assert tables == format_key_tables(), (
-        "docs/config.md's key tables differ from beaksense/config.py; regenerate them as "
+        "docs/config.md's key tables differ from beaksense/config/; regenerate them as "
         "docs/config.md says above the tables"
     )
 
