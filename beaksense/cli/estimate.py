@@ -9,7 +9,6 @@ from typing import Any
 
 import click
 
-from beaksense.cli.io import view_options, view_sinks
 from beaksense.cli.options import (
     POSITIVE,
     check_outputs_or_exit,
@@ -26,6 +25,7 @@ from beaksense.cli.options import (
     topic_option,
     view_needs,
 )
+from beaksense.cli.views import view_options, view_sinks
 from beaksense.errors import BeaksenseError
 
 CONFIG_OPTION = config_option(

@@ -8,7 +8,9 @@ options of the eighteen other commands::
     model      config show, frequencies
     estimate   estimate
     simulate   simulate, synthesize, control-report
-    io         convert, info, live, emulate
+    recordings convert, info
+    live       live
+    emulate    emulate
     calibrate  calibrate-gauges, rezero, calibrate-threshold
     report     reproduce, demo
     design     design, optimise, sweep
@@ -155,10 +157,10 @@ COMMANDS: dict[str, str] = {
     "simulate": "simulate:simulate_cmd",
     "synthesize": "simulate:synthesize",
     "control-report": "simulate:control_report",
-    "convert": "io:convert_cmd",
-    "info": "io:info_cmd",
-    "live": "io:live_cmd",
-    "emulate": "io:emulate_cmd",
+    "convert": "recordings:convert_cmd",
+    "info": "recordings:info_cmd",
+    "live": "live:live_cmd",
+    "emulate": "emulate:emulate_cmd",
     "calibrate-gauges": "calibrate:calibrate_gauges_cmd",
     "rezero": "calibrate:rezero_cmd",
     "calibrate-threshold": "calibrate:threshold_cmd",
