@@ -629,6 +629,11 @@ class ContactTracker:
         uu = u1 * u1 + u2 * u2
         den = u1 - u2
         point = x2 * u1 / den if den != 0.0 else _NAN
+        tden = t1 - t2
+        if self._fill > 0.0 and tden != 0.0:
+            # while the memory fills, blended from the scatter's principal direction (at
+            # the impact: it weighs the first samples' bounce by |M|², the mean by |M|)
+            point = self._fill * (x2 * t1 / tden) + (1.0 - self._fill) * point
         force_gain = self._force_std_per_noise
         weight_sum = gp = gq = 0.0  # p + q: F moves by −F (p + q) δx_c with the point
         grid = self._grid
@@ -679,6 +684,13 @@ class ContactTracker:
             w2 = self._wa + kr * (kr * self._wc - 2.0 * self._wb)
             if kr > 0.0 and w2 > 0.0 and pw > 0.0:
                 point_std *= math.sqrt(w2 * n * n / (pw * pw * self._n2))
+            # never below the mean direction's own noise, σ_M s √(Σ w²) / (x2 |P|): equal to
+            # the above for a held force, far above it for moments that swing about zero
+            # (a ring with no load: the line is well defined, its mean is not)
+            if uu > 0.0 and w2 > 0.0:
+                mean_floor = spread * math.sqrt(prior * w2 / uu) / x2
+                if mean_floor > point_std:
+                    point_std = mean_floor
             if offset_std_nm > 0.0:  # + σ_b² s / (F̄ x2)², F̄² = μ / (s n)
                 ob = offset_std_nm * spread / x2
                 point_std = math.sqrt(point_std * point_std + ob * ob * n / mu)
