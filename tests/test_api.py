@@ -26,8 +26,12 @@ CORE = [
 
 
 def public_callables(module):
+    # a package's own names are those defined in it or in its submodules (re-exported)
+    inner = module.__name__ + "." if hasattr(module, "__path__") else None
     for name, obj in vars(module).items():
-        if name.startswith("_") or getattr(obj, "__module__", None) != module.__name__:
+        home = getattr(obj, "__module__", None) or ""
+        own = home == module.__name__ or (inner is not None and home.startswith(inner))
+        if name.startswith("_") or not own:
             continue
         if inspect.isfunction(obj):
             yield name, obj
