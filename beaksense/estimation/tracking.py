@@ -664,6 +664,15 @@ class ContactTracker:
                 # moments per unit force), not at this sample's force
                 c2 = point * point + (point - x2) * (point - x2)
                 fit_force = math.sqrt(uu / c2) / pw if pw > 0.0 and c2 > 0.0 else 0.0
+                fill = self._fill
+                if fill > 0.0 and fit_force > 0.0 and tden != 0.0:
+                    # blended with the line fit's point (above), whose shift is at the line's
+                    # force scale F̃ = Σ w F² / Σ w F (eigenvalue gap 2r = Σ w F² |c|²): the
+                    # blend's shift is at 1/F = λⁿ/F̃ + (1 − λⁿ)/F̄
+                    wsum = self.lam * self._fsum + force if input_ok else self._fsum
+                    line_force = 2.0 * r / (c2 * wsum) if wsum > 0.0 else 0.0
+                    if line_force > 0.0:
+                        fit_force = 1.0 / (fill / line_force + (1.0 - fill) / fit_force)
                 point, force, large = table.correct(point, force, theta_c, fit_force)
                 force_gain *= force / ratio if ratio != 0.0 else 1.0
         # σ_M²: the scatter off the line per degree of freedom, shrunk to the prior
