@@ -55,6 +55,8 @@ def stages(n: int) -> dict[str, dict[str, float]]:
     from beaksense.estimation import pipeline as pl
     from beaksense.model import free_motion
 
+    # the batch driver's own module (before it was split out: the pipeline's)
+    batch = sys.modules.get("beaksense.estimation.batch", pl)
     acc: collections.Counter = collections.Counter()
     wraps = [
         (
@@ -71,7 +73,7 @@ def stages(n: int) -> dict[str, dict[str, float]]:
         (pl.BatchPipeline, "_settle_events", "settled estimates, reason counts"),
         (pl.BatchPipeline, "_filter_compiled", "low-pass filters (compiled loop)"),
         (pl.PipelineResult, "empty", "output allocation (NaN-filled)"),
-        (pl, "_batch_outputs", "output allocation (uninitialised)"),
+        (batch, "_batch_outputs", "output allocation (uninitialised)"),
         (pl.BatchPipeline, "_walk_compiled", "phase walk"),
     ]
     kernels = getattr(pl, "BATCH_KERNELS", None)  # None: before the compiled loops

@@ -20,6 +20,10 @@ CORE = [
     "beaksense.estimation.contact",
     "beaksense.estimation.impact",
     "beaksense.estimation.pipeline",
+    "beaksense.estimation.events",
+    "beaksense.estimation.results",
+    "beaksense.estimation.streaming",
+    "beaksense.estimation.batch",
     "beaksense.io.logs",
     "beaksense.synthetic",
 ]

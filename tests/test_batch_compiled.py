@@ -23,6 +23,7 @@ import numpy as np
 import pytest
 
 from beaksense.errors import MissingExtraError, UsageError
+from beaksense.estimation import batch
 from beaksense.estimation import pipeline as pl
 from beaksense.recording import Recording
 from beaksense.synthetic import minimum_jerk, synthetic_recording
@@ -169,11 +170,12 @@ def test_compiled_equals_streaming_at_extreme_thresholds(cfg, threshold_nm):
 def test_kernel_names_are_checked(cfg, monkeypatch):
     with pytest.raises(UsageError, match="kernel = 'fast'"):
         pl.BatchPipeline(cfg, kernel="fast")
-    monkeypatch.setattr(pl, "_numba_installed", lambda: False)
+    # patched where the kernel choice looks them up (the batch driver's module)
+    monkeypatch.setattr(batch, "_numba_installed", lambda: False)
     with pytest.raises(MissingExtraError, match="numba is not installed"):
         pl.BatchPipeline(cfg, kernel="compiled")
     # "auto" without numba: the NumPy path, whatever the block size
-    monkeypatch.setattr(pl, "COMPILED_BREAK_EVEN_SAMPLES", 0)
+    monkeypatch.setattr(batch, "COMPILED_BREAK_EVEN_SAMPLES", 0)
     rec = grasps(cfg, n_grasps=1)
     p = pl.BatchPipeline(cfg)
     p.process(rec.t, rec.gamma1, rec.gamma2, rec.theta_m, rec.theta_l)
