@@ -62,7 +62,6 @@ _VALID, _NOT_ESTIMATING, _NON_FINITE_INPUT = (
     Reason.NOT_ESTIMATING,
     Reason.NON_FINITE_INPUT,
 )
-_OK_LABEL = Reason.VALID.label
 _NAN = math.nan
 
 
