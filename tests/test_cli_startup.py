@@ -198,6 +198,7 @@ NOT_FOR_SMALL_ESTIMATE = (
     "numpy.random",
     "beaksense.estimation.compiled_batch",
     "beaksense.io.live",
+    "beaksense.io.sequencer",
     "beaksense.io.parquet",
     "beaksense.io.mcap_io",
     "beaksense.io.mcap_reader",
