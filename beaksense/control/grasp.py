@@ -23,9 +23,10 @@ loop the same first-order integral loop of time constant τ (``loop_time_constan
 wherever the object is; τ grows to ``HOLD_SLOWDOWN`` τ once the force has settled, on
 bands never narrower than a few σ of F̄. At the engagement F_ref is reached through a
 linear ramp from the force then over one period of the first contact mode at x̂_c (a step
-of the loop's force rate would ring that mode). Near the hub a damping term against the
-ring of the first contact mode is added (:class:`beaksense.control.damping.ModeDamper`)
-and a light setpoint slows the loop. The approach rate follows the setpoint and the plant gain
+of the loop's force rate would ring that mode; :mod:`beaksense.control.engage`). Near the
+hub a damping term against the ring of the first contact mode is added
+(:class:`beaksense.control.damping.ModeDamper`) and a light setpoint slows the loop. The
+approach rate follows the setpoint and the plant gain
 (:func:`beaksense.control.settings.approach_rate_rad_s`).
 
 Safety (:mod:`beaksense.control.safety`, docs/control.md "Safety layer"): invalid
@@ -33,9 +34,10 @@ estimates hold the command (never push blind) and release after ``invalid_hold_s
 estimate beyond the limit or implausible opens; the soft landing closes slowly on a light
 or lost contact; the guard keeps the predicted force under the grasp's bound; the
 setpoint is capped (force limit, the estimator's validity, the gauges' full scale, the
-motor's travel — :meth:`GraspController.setpoint_cap` says which); every command keeps its
-range, rate and lead over θm (:func:`beaksense.control.safety.limit_command`), and a motor
-that does not follow the commands is a link fault: resynchronise on θm and open.
+motor's travel — :meth:`GraspController.setpoint_cap` says which;
+:mod:`beaksense.control.caps`); every command keeps its range, rate and lead over θm
+(:func:`beaksense.control.safety.limit_command`), and a motor that does not follow the
+commands is a link fault: resynchronise on θm and open.
 Anti-windup: the law's integrator *is* the command, so whatever limit clips the command
 clips the integrator with it.
 """
@@ -46,7 +48,20 @@ import math
 from enum import IntEnum
 from typing import Any
 
-from beaksense.control.damping import MAX_CONTACT_POINT_M, ModeDamper, interp_clamped
+from beaksense.control.caps import (
+    CAP_FORCE_LIMIT,
+    CAP_FULL_SCALE,
+    CAP_MOTOR_TRAVEL,
+    CAP_REASONS,
+    CAP_VALIDITY,
+    DEFLECTION_SETPOINT_FRACTION,
+    MOMENT_RANGE_FRACTION,
+    MOTOR_RANGE_FRACTION,
+    SETPOINT_FRACTION,
+    setpoint_cap_at,
+)
+from beaksense.control.damping import MAX_CONTACT_POINT_M, ModeDamper
+from beaksense.control.engage import ENGAGE_PERIODS, EngagementRamp
 from beaksense.control.safety import (
     ESTIMATE_IMPLAUSIBLE,
     ESTIMATE_OVER_LIMIT,
@@ -58,12 +73,7 @@ from beaksense.control.safety import (
     implausible_jump,
     limit_command,
 )
-from beaksense.control.schedule import (
-    deflection_limited_force_n,
-    motor_limited_force_n,
-    plant_gain_n_per_rad,
-    series_gain_n_per_rad,
-)
+from beaksense.control.schedule import plant_gain_n_per_rad, series_gain_n_per_rad
 from beaksense.control.settings import (
     APPROACH_FLOOR_COUNTS,
     APPROACH_FORCE_RATE_N_PER_S,
@@ -103,10 +113,6 @@ FAST_SIGMAS = 4.0
 #: regulated with the loop's time constant scaled by 1 + w (LIGHT_FORCE_N / F_ref − 1),
 #: w the beam's share of the plant's compliance (1 with a rigid servo and object).
 LIGHT_FORCE_N = 0.1
-#: At the engagement the loop's reference ramps from the force then to the setpoint over
-#: this many periods of the first contact mode at x̂_c (``GraspController.
-#: _shaped_reference_n``; 0: a step).
-ENGAGE_PERIODS = 1.0
 #: An estimate whose 1σ exceeds max(UNUSABLE_STD_FRACTION F_ref, UNUSABLE_STD_FLOOR_N) is
 #: too uncertain to regulate on: the command holds as on an invalid one (after a wild
 #: sample the tracking estimator may lose the point and say so: σ_F of 45 mN at 0.4 N).
@@ -121,23 +127,6 @@ SOFT_LANDING_FORCE_N = 0.05
 SOFT_LANDING_SIGMAS = 1.0
 #: Fraction of ``force_limit_n`` the predicted force may reach (the guard's margin).
 GUARD_FRACTION = 0.9
-#: Largest setpoint, as a fraction of ``force_limit_n``.
-SETPOINT_FRACTION = 0.8
-#: Largest setpoint, as a fraction of the deflection-limited force at x̂_c.
-DEFLECTION_SETPOINT_FRACTION = 0.9
-#: Largest base moment F x̂_c of a setpoint, as a fraction of the gauges' range (a
-#: saturated gauge reads a wrong force that the estimate cannot tell from a right one).
-MOMENT_RANGE_FRACTION = 0.9
-#: Largest setpoint, as a fraction of the force the motor's travel from the impact to
-#: ``min_angle_rad`` can reach (G(x̂_c) times that travel, the servo's compliance in G).
-MOTOR_RANGE_FRACTION = 0.95
-#: What caps a setpoint (``GraspController.cap_reason``): 80 % of ``force_limit_n``, the
-#: estimator's validity (tip deflection), the gauges' full scale, the motor's travel.
-CAP_FORCE_LIMIT = "force_limit"
-CAP_VALIDITY = "validity"
-CAP_FULL_SCALE = "full_scale"
-CAP_MOTOR_TRAVEL = "motor_travel"
-CAP_REASONS: tuple[str, ...] = (CAP_FORCE_LIMIT, CAP_VALIDITY, CAP_FULL_SCALE, CAP_MOTOR_TRAVEL)
 
 # pipeline phases (beaksense.estimation.pipeline.Phase), as ints: no import on this path
 _SETTLING, _ESTIMATING, _RELEASED = 2, 3, 4
@@ -219,6 +208,7 @@ class GraspController:
                 s.mode_damping_gain,
                 T,
             )
+        self._ramp = EngagementRamp(s)
         self.resyncs = 0
         self._compliance = ComplianceEstimator(
             s.flexural_rigidity_nm2, s.compliance_rad_per_nm, s.length_m, T
@@ -242,8 +232,7 @@ class GraspController:
         self._force_filtered = math.nan
         self._error_mean = 0.0
         self._engaged = False
-        self._shaped_n = math.nan
-        self._ramp_n_per_sample = 0.0
+        self._ramp.reset()
         self._release_samples = 0
         self._damping_rad = 0.0
         self._impact_command_rad = math.nan
@@ -330,28 +319,10 @@ class GraspController:
         of L), F x_c ≤ 90 % of the gauges' range, and ≤ 95 % of what the motor's travel
         from ``impact_command_rad`` (default: this grasp's impact; none before one) to
         ``min_angle_rad`` can push."""
-        s = self.settings
-        cap, why = SETPOINT_FRACTION * s.force_limit_n, CAP_FORCE_LIMIT
-        f_defl = DEFLECTION_SETPOINT_FRACTION * deflection_limited_force_n(
-            contact_point_m, s.length_m, s.flexural_rigidity_nm2, s.deflection_limit_fraction
-        )
-        f_range = MOMENT_RANGE_FRACTION * s.moment_range_nm / contact_point_m
-        if f_defl < cap:
-            cap, why = f_defl, CAP_VALIDITY
-        if f_range < cap:
-            cap, why = f_range, CAP_FULL_SCALE
         start = self._impact_command_rad if impact_command_rad is None else impact_command_rad
-        if start == start:  # the servo cannot turn past min_angle_rad
-            x = contact_point_m
-            f_motor = MOTOR_RANGE_FRACTION * motor_limited_force_n(
-                x,
-                start - s.min_angle_rad,
-                s.flexural_rigidity_nm2,
-                s.compliance_rad_per_nm + self.object_compliance_m_per_n / (x * x),
-            )
-            if f_motor < cap:
-                cap, why = f_motor, CAP_MOTOR_TRAVEL
-        return cap, why
+        return setpoint_cap_at(
+            self.settings, contact_point_m, start, self.object_compliance_m_per_n
+        )
 
     @property
     def object_compliance_m_per_n(self) -> float:
@@ -507,7 +478,7 @@ class GraspController:
                 self._invalid += 1
                 if self._invalid < self._invalid_limit:
                     if (
-                        (not self._engaged or self._shaped_n == self._shaped_n)
+                        (not self._engaged or self._ramp.shaped_n == self._ramp.shaped_n)
                         and force_n == force_n
                         and force_n < self._confirm_force_n()
                         and self._invalid <= self._confirm_samples
@@ -647,7 +618,7 @@ class GraspController:
 
         # the law tracks the shaped reference (the setpoint once the engagement's ramp is
         # over); the hold and fast bands above stay on the error to the setpoint itself
-        step = -alpha * (self._shaped_reference_n(first, ref, y, x) - y) / gain
+        step = -alpha * (self._ramp.reference_n(first, ref, y, x) - y) / gain
         if damper is not None:  # the contact-mode damper's term, not integrated
             d = damper.step(force_n, sigma, x, gain)
             step += d - self._damping_rad
@@ -669,39 +640,6 @@ class GraspController:
         if new < floor:
             new = floor if floor < cmd + m else cmd + m  # back off, rate-limited
         return new
-
-    def _shaped_reference_n(self, first: bool, ref: float, level: float, x: float) -> float:
-        """The reference the force law tracks [N]: at the first usable estimate of a contact
-        it starts at the force ``level`` then and ramps linearly to ``ref`` over one period
-        2π/ω1 of the first contact mode at ``x`` (:data:`ENGAGE_PERIODS` of them; ω1 of
-        the beam clamped at the hub and pinned at x), then is ``ref``.
-
-        A linear ramp of exactly one period has no component at ω1, so the loop's start
-        does not ring that lightly damped mode: a step of the force rate Δr would leave a
-        ring of Δr/ω1 (the loop's initial rate ΔF/τ at 100 mm with a rigid servo: ±34 mN on
-        a 0.3 N setpoint).
-        """
-        s = self.settings
-        if first:
-            ws = s.mode_frequencies_rad_s
-            if ws and ENGAGE_PERIODS > 0.0:
-                w = interp_clamped(s.mode_points_m, ws, x)
-                duration = ENGAGE_PERIODS * 2.0 * math.pi / w
-                self._ramp_n_per_sample = (ref - level) * s.sample_period_s / duration
-                self._shaped_n = level
-            else:
-                self._shaped_n = math.nan
-        r = self._shaped_n
-        if r != r:
-            return ref
-        r += self._ramp_n_per_sample
-        if (self._ramp_n_per_sample >= 0.0 and r >= ref) or (
-            self._ramp_n_per_sample < 0.0 and r <= ref
-        ):
-            self._shaped_n = math.nan  # the ramp is over: the setpoint itself from now on
-            return ref
-        self._shaped_n = r
-        return r
 
     def plant_gain(self, contact_point_m: float) -> float:
         """G [N/rad] at x_c: the beam, the servo and the object in series."""
@@ -730,7 +668,16 @@ __all__ = [
     "APPROACH_FLOOR_COUNTS",
     "APPROACH_FORCE_RATE_N_PER_S",
     "APPROACH_RATE_PER_N",
+    "CAP_FORCE_LIMIT",
+    "CAP_FULL_SCALE",
+    "CAP_MOTOR_TRAVEL",
     "CAP_REASONS",
+    "CAP_VALIDITY",
+    "DEFLECTION_SETPOINT_FRACTION",
+    "ENGAGE_PERIODS",
+    "MOMENT_RANGE_FRACTION",
+    "MOTOR_RANGE_FRACTION",
+    "SETPOINT_FRACTION",
     "ControlMode",
     "ControlSettings",
     "GraspController",
