@@ -158,6 +158,9 @@ def check_pty_link(link: str | Path) -> None:
 #: Width of the emulated board's microsecond clock [bits] (it wraps after 71.6 min).
 CLOCK_BITS = 32
 
+#: After the host opens the pty, wait this long before the first line [s]: the host's serial
+#: library flushes its input once the port is open and configured.
+READER_SETTLE_S = 0.25
 #: A write to the pty that makes no progress for this long [s] means the reader is gone.
 WRITE_STUCK_S = 5.0
 
@@ -189,13 +192,17 @@ class PtyDevice:
         self.target = name
 
     def wait_for_reader(self, timeout_s: float) -> bool:
-        """Block until the slave is opened (no POLLHUP on the master) or the timeout."""
+        """Block until the slave is opened (no POLLHUP on the master) or the timeout, then
+        :data:`READER_SETTLE_S` more: a serial library flushes its input buffer just after
+        it opens the port (pyserial does), which would drop the first lines on a loaded
+        machine."""
         poller = select.poll()
         poller.register(self.master, select.POLLOUT)
         end = time.monotonic() + timeout_s
         while time.monotonic() < end:
             events = poller.poll(0)
             if events and not events[0][1] & select.POLLHUP:
+                time.sleep(READER_SETTLE_S)
                 return True
             time.sleep(0.01)
         return False
