@@ -94,15 +94,53 @@ at the impact, :meth:`~ContactTracker.step` per sample with plain floats.
 from __future__ import annotations
 
 import math
-from collections import deque
-from collections.abc import Sequence
-from dataclasses import dataclass
 
-from beaksense.config import SensorConfig
 from beaksense.estimation.contact import DEFLECTION_LIMIT_FRACTION, ZONE_TOLERANCE, Reason
-from beaksense.estimation.large_deflection import AMBIGUOUS, BEYOND, LargeDeflectionTable
-from beaksense.estimation.large_deflection_build import large_deflection_table
-from beaksense.model.modes import modal_force_weights
+from beaksense.estimation.gauge_zero import (
+    CLIP_SIGMAS,
+    DEFAULT_NOISE_NM,
+    DELAY_SAMPLES,
+    MIN_NOISE_DIFFERENCES,
+    NOISE_MIN_WEIGHT,
+    GaugeZero,
+    running_weight,
+    third_difference_noise2,
+    window_noise_std,
+)
+from beaksense.estimation.large_deflection import AMBIGUOUS, BEYOND
+from beaksense.estimation.tracking_kernels import (
+    blend_weight,
+    body_load_share,
+    modal_weights,
+    weight_grid,
+    with_model_std,
+)
+from beaksense.estimation.tracking_settings import TrackerSettings, body_load_arms, memory_factor
+
+__all__ = [
+    "CLIP_SIGMAS",
+    "DEFAULT_NOISE_NM",
+    "DELAY_SAMPLES",
+    "MIN_FIT_SAMPLES",
+    "MIN_NOISE_DIFFERENCES",
+    "NOISE_MIN_WEIGHT",
+    "PRIOR_SAMPLES",
+    "RING_MEMORY_S",
+    "ContactTracker",
+    "GaugeZero",
+    "TrackerSettings",
+    "blend_weight",
+    "body_load_arms",
+    "body_load_share",
+    "memory_factor",
+    "modal_weights",
+    "running_weight",
+    "third_difference_noise2",
+    "weight_grid",
+    "window_noise_std",
+    "with_model_std",
+]
+
 
 #: Weight, in samples, of the noise level known before the impact in the fit's σ_M.
 PRIOR_SAMPLES = 8.0
@@ -123,238 +161,6 @@ _AT_X2 = Reason.AT_OR_BEFORE_X2
 _UNCERTAIN = Reason.UNCERTAIN
 _AMBIGUOUS = Reason.AMBIGUOUS
 _NAN = math.nan
-
-
-@dataclass(frozen=True)
-class TrackerSettings:
-    """Constants of the tracking estimator (plain floats, SI units).
-
-    Attributes
-    ----------
-    length_m, x2_m : float
-        L and the second gauge position [m].
-    gravity_per_length_n_m : float
-        ρ g [N/m].
-    flexural_rigidity_nm2 : float
-        EI [N·m²], for the deflection check.
-    servo_compliance_rad_per_nm : float
-        Hub rotation per unit base moment [rad/(N·m)].
-    memory_factor : float
-        exp(−T / ``point_memory_s``): the weight of a sample one period older.
-    zone_tolerance_m : float
-        Allowance on both ends of the grasp zone [m].
-    max_point_std_m : float
-        Largest 1σ of x_c for a valid estimate [m].
-    force_weights : tuple of three tuples, optional
-        (x_c [m], p [1/m], q [1/m]) on a uniform grid over the grasp zone, the modal force
-        weights; ``None`` for eq. 11.
-    force_blend : bool
-        Blend the modal force towards the least-noise mix with eq. 11 as the contact mode's
-        ring dies out (``force_model = "blend"``; module docstring).
-    sample_period_s : float
-        T [s], for the memory of the ring's power.
-    model_point_std_m, model_force_std_fraction : float
-        The model's own 1σ, in quadrature with the noise's: of the contact point [m] and,
-        relative, of the force (``[estimator]`` keys of the same names).
-    body_arm1_kg_m2, body_arm2_kg_m2 : float
-        The held beam's d'Alembert moment at each gauge per unit body acceleration θ̈l,
-        A(x_i) + p B(x_i) [kg·m²] (``[estimator] body_load = "rigid"``; 0 for ``"off"``).
-    statics : str
-        ``"linear"``, ``"elastica"`` or ``"auto"`` (``[estimator] statics``).
-    large_deflection : LargeDeflectionTable, optional
-        The inverse of the exact statics and the validity map; ``None`` keeps eqs. 10–12
-        with the 10 %-of-L check.
-    """
-
-    length_m: float
-    x2_m: float
-    gravity_per_length_n_m: float
-    flexural_rigidity_nm2: float
-    servo_compliance_rad_per_nm: float
-    memory_factor: float
-    zone_tolerance_m: float
-    max_point_std_m: float
-    force_weights: tuple[tuple[float, ...], tuple[float, ...], tuple[float, ...]] | None = None
-    statics: str = "linear"
-    large_deflection: LargeDeflectionTable | None = None
-    force_blend: bool = False
-    sample_period_s: float = 0.005
-    model_point_std_m: float = 0.0
-    model_force_std_fraction: float = 0.0
-    body_arm1_kg_m2: float = 0.0
-    body_arm2_kg_m2: float = 0.0
-
-    @classmethod
-    def from_config(cls, cfg: SensorConfig, with_statics: bool = False) -> TrackerSettings:
-        """The settings of ``cfg`` (``[estimator]`` keys of the beaksense method).
-
-        With ``with_statics`` (as the pipeline builds it) the tracker follows
-        ``[estimator] statics`` with the large-deflection table; without, it is the bare
-        kernel: eqs. 10–12 and the 10 %-of-L check.
-        """
-        est = cfg.estimator
-        arm1, arm2 = body_load_arms(cfg) if est.body_load == "rigid" else (0.0, 0.0)
-        return cls(
-            length_m=cfg.length_m,
-            x2_m=cfg.gauges.x2_m,
-            gravity_per_length_n_m=cfg.linear_density_kg_m * cfg.environment.gravity_m_s2,
-            flexural_rigidity_nm2=cfg.flexural_rigidity_nm2,
-            servo_compliance_rad_per_nm=est.servo_compliance_rad_per_nm,
-            memory_factor=memory_factor(est.sample_period_s, est.point_memory_s),
-            zone_tolerance_m=est.grasp_zone_tolerance_m,
-            max_point_std_m=est.max_point_std_m,
-            force_weights=(
-                modal_force_weights(cfg) if est.force_model in ("modal", "blend") else None
-            ),
-            force_blend=est.force_model == "blend",
-            sample_period_s=est.sample_period_s,
-            statics=est.statics,
-            large_deflection=(
-                large_deflection_table(cfg) if with_statics and est.statics != "linear" else None
-            ),
-            model_point_std_m=est.model_point_std_m,
-            model_force_std_fraction=est.model_force_std_fraction,
-            body_arm1_kg_m2=arm1,
-            body_arm2_kg_m2=arm2,
-        )
-
-
-def body_load_arms(cfg: SensorConfig) -> tuple[float, float]:
-    """The held beam's d'Alembert moments at the two gauges per unit body acceleration θ̈l
-    [kg·m²]: A(x_i) + p B(x_i), the rigid beam turning with the hub (A(x), B(x) of
-    :class:`~beaksense.model.free_motion.FreeMotionModel`; p = ``body_pivot_m``, the hub's
-    transverse acceleration p θ̈l)."""
-    from beaksense.model.free_motion import FreeMotionModel
-
-    p = cfg.estimator.body_pivot_m
-    arms = []
-    for x in (0.0, cfg.gauges.x2_m):  # (the tracker's M1 is at the clamp)
-        m = FreeMotionModel.from_config(cfg, x)
-        arms.append(m.rigid_inertia_kg_m2 + p * m.gravity_arm_kg)
-    return arms[0], arms[1]
-
-
-def memory_factor(sample_period_s: float, memory_s: float) -> float:
-    """exp(−T/τ): the weight of a sample one period older in an exponential memory of τ
-    (the contact-point fit's, ``point_memory_s``)."""
-    return math.exp(-sample_period_s / memory_s)
-
-
-def weight_grid(
-    force_weights: tuple[tuple[float, ...], tuple[float, ...], tuple[float, ...]],
-) -> tuple[float, float, int, tuple[float, ...], tuple[float, ...]]:
-    """The tracker's lookup of the modal force weights (x_c, p, q) on their uniform grid:
-    (first point [m], 1/step [1/m], last index, p, q), for :func:`modal_weights`."""
-    xs, ps, qs = force_weights
-    step = (xs[-1] - xs[0]) / (len(xs) - 1)
-    return (xs[0], 1.0 / step, len(xs) - 1, ps, qs)
-
-
-def modal_weights(
-    grid: tuple[float, float, int, tuple[float, ...], tuple[float, ...]],
-    point_m: float,
-    x2_m: float,
-) -> tuple[float, float]:
-    """The modal force weights (p, q) [1/m] at a contact point x_c, interpolated linearly on
-    the :func:`weight_grid` (clamped to its ends) and scaled so that statics stays exact
-    at x_c between the grid's points, p x_c + q (x_c − x2) = 1; (nan, nan) where that
-    scale is not positive."""
-    x0, inv_step, last, ps, qs = grid
-    u = (point_m - x0) * inv_step
-    u = 0.0 if u < 0.0 else (last if u > last else u)
-    i = int(u)
-    if i == last:
-        i -= 1
-    f = u - i
-    wp = ps[i] + f * (ps[i + 1] - ps[i])
-    wq = qs[i] + f * (qs[i + 1] - qs[i])
-    norm = wp * point_m + wq * (point_m - x2_m)
-    if norm > 0.0:
-        return wp / norm, wq / norm
-    return _NAN, _NAN
-
-
-def blend_weight(
-    wp: float, wq: float, x2_m: float, noise2: float, via2: float, power: float
-) -> float:
-    """β of the blended force F = F_modal + β (F_static − F_modal), the least mean-square
-    error mix: β = (σ_M² w_m·(w_m − w_s) + V) / P clipped to [0, 1], with the modal weights
-    w_m = (p, q), eq. 11's w_s = (1, −1)/x2, σ_M² = ``noise2`` [N²·m²], V = ``via2`` [N²]
-    the variance the fitted point's error gives the modal force and P = ``power`` [N²] the
-    mean square of F_static − F_modal (0 for P ≤ 0)."""
-    inv_x2 = 1.0 / x2_m
-    ep, eq = wp - inv_x2, wq + inv_x2  # w_m − w_s
-    beta = (noise2 * (wp * ep + wq * eq) + via2) / power if power > 0.0 else 0.0
-    return 0.0 if not beta > 0.0 else (1.0 if beta > 1.0 else beta)
-
-
-def with_model_std(
-    point_std_m: float,
-    force_std_n: float,
-    force_n: float,
-    model_point_std_m: float,
-    model_force_std_fraction: float,
-) -> tuple[float, float]:
-    """The noise's 1σ of the contact point [m] and of the force [N] with the model's own
-    (``model_point_std_m``, ``model_force_std_fraction`` of the force) in quadrature."""
-    return (
-        math.sqrt(point_std_m * point_std_m + model_point_std_m * model_point_std_m),
-        math.sqrt(force_std_n * force_std_n + (model_force_std_fraction * force_n) ** 2),
-    )
-
-
-def body_load_share(
-    sums: tuple[float, float, float, float, float, float],
-    arms: tuple[float, float],
-    x2_m: float,
-    length_m: float,
-    prior_nm2: float,
-) -> float:
-    """The share α in [0, 1] of the rigid beam's body load that leaves the fit's samples
-    closest to one line.
-
-    With the load α k θ̈ added to each sample's moments M (k = the arms A(x_i) + p B(x_i)),
-    the scatter off a line of normal n̂ is E = Σ w (n̂·M + α (n̂·k) θ̈)². For a given n̂ it is
-    least at α (n̂·k) = −(n̂·g)/h (g = Σ w θ̈ M, h = Σ w θ̈²), where E = n̂ᵀ(S − g gᵀ/h) n̂:
-    the best line is the principal direction of the scatter S less its part that follows
-    θ̈, and α = −(n̂·g)/((n̂·k) h) there — shrunk towards 1 with the weight ``prior_nm2`` of
-    the noise (PRIOR_SAMPLES σ_M²) and clipped to [0, 1]. 1 is an object that moves with the
-    body (the beam turns with hub and object); 0 one fixed in the world, which the beam
-    pinned on it does not follow. While that line is outside the grasp zone (the first
-    samples' transient) the share is 1.
-
-    Parameters
-    ----------
-    sums : tuple of float
-        (Σ w M1², Σ w M1 M2, Σ w M2², Σ w θ̈ M1, Σ w θ̈ M2, Σ w θ̈²) without the load
-        [N²·m², N·m·rad/s², rad²/s⁴].
-    arms : tuple of float
-        (k1, k2) [kg·m²].
-    x2_m, length_m : float
-        x2 and L [m].
-    prior_nm2 : float
-        The noise's weight [N²·m²].
-    """
-    a, b, d, g1, g2, hh = sums
-    k1, k2 = arms
-    if not hh > 0.0:
-        return 1.0
-    a -= g1 * g1 / hh
-    b -= g1 * g2 / hh
-    d -= g2 * g2 / hh
-    h = 0.5 * (a - d)
-    mu = 0.5 * (a + d) + math.sqrt(h * h + b * b)
-    u1, u2 = (mu - d, b) if a >= d else (b, mu - a)
-    if u1 - u2 == 0.0:
-        return 1.0
-    fitted = x2_m * u1 / (u1 - u2)
-    if not x2_m < fitted < length_m:
-        return 1.0
-    norm = math.sqrt(u1 * u1 + u2 * u2)
-    nk = (u1 * k2 - u2 * k1) / norm
-    ng = (u1 * g2 - u2 * g1) / norm
-    share = (prior_nm2 - nk * ng) / (nk * nk * hh + prior_nm2)
-    return 1.0 if not share < 1.0 else (0.0 if share < 0.0 else share)
 
 
 class ContactTracker:
@@ -770,222 +576,3 @@ class ContactTracker:
         if self._count < MIN_FIT_SAMPLES or not point_std <= s.max_point_std_m:
             return point, force, point_std, force_std, _UNCERTAIN
         return point, force, point_std, force_std, _VALID
-
-
-class GaugeZero:
-    """Online gauge offsets and noise level from the free-motion residues (auto-zero).
-
-    In free motion the gauges should read the free-motion model's moments Γ1^p and Γ2^p;
-    the residues r_i = Γ_i − Γ_i^p are then offset + noise (+ the model's error). The
-    offsets b_i are running means of the residues, with weight max(1/n, T/τ) for the n-th
-    free sample (a plain mean at first, an exponential memory of τ = ``offset_memory_s``
-    later), each innovation clipped to ±:data:`CLIP_SIGMAS` times the innovations' own
-    running RMS (at least σ_M) so that the model's rare large errors during fast moves do
-    not drag the offsets. (Clipping at the gauge noise alone would clip the residue's other
-    part — the IMU's noise through the free-motion model — and its asymmetric tails biased
-    the offsets by ~0.1 σ_M.) The noise level σ_M is the running RMS of the readings'
-    third differences (var(Δ³r) = 20σ² for white noise), averaged over both gauges.
-    Nothing is updated outside free motion (the offsets are frozen during a contact) or on
-    invalid samples.
-
-    Parameters
-    ----------
-    sample_period_s : float
-        T [s].
-    memory_s : float
-        τ [s]; 0 turns the offsets off (they stay 0; the noise level is still estimated).
-    noise_std_nm : float
-        A fixed noise level [N·m]; 0 estimates it online.
-    """
-
-    __slots__ = (
-        "_history",
-        "_innovation2",
-        "_m",
-        "_min_weight",
-        "_n",
-        "_noise2",
-        "_pending",
-        "_snapshots",
-        "enabled",
-        "fixed_noise_nm",
-        "offset1_nm",
-        "offset2_nm",
-    )
-
-    def __init__(
-        self,
-        sample_period_s: float,
-        memory_s: float,
-        noise_std_nm: float,
-        rollback_s: float = 1.0,
-    ) -> None:
-        self.enabled = memory_s > 0.0
-        self._min_weight = sample_period_s / memory_s if memory_s > 0.0 else 0.0
-        self.fixed_noise_nm = noise_std_nm
-        # the state after each of the last samples, for rollback (at least 2 samples)
-        self._snapshots: deque[tuple[float, ...]] = deque(
-            maxlen=max(2, round(rollback_s / sample_period_s))
-        )
-        self.reset()
-
-    def reset(self) -> None:
-        """Forget everything (a new sensor)."""
-        self.offset1_nm = self.offset2_nm = 0.0
-        self._pending: deque[tuple[float, float, float, float]] = deque()
-        self._history: deque[tuple[float, float]] = deque()
-        self._snapshots.clear()
-        self._n = self._m = 0.0
-        self._noise2 = self._innovation2 = _NAN
-
-    def restart(self) -> None:
-        """A new free-motion segment: the waiting residues are dropped (they held the
-        contact) and the next one has no predecessor."""
-        self._pending.clear()
-        self._history.clear()
-        self._snapshots.clear()
-
-    def seed(self, residue1_nm: float, residue2_nm: float) -> None:
-        """Start the offsets at one sample's residues (the gauges against the free-motion
-        model at rest), if none has been learned yet: a first estimate with one sample's
-        noise, refined by :meth:`step`."""
-        if self._n == 0.0 and self.enabled:
-            self.offset1_nm, self.offset2_nm = residue1_nm, residue2_nm
-
-    def rollback(self, samples: int) -> None:
-        """Return the estimates to what they were ``samples`` free samples ago (at most
-        ``rollback_s`` back): the impact detector's change point. The samples since — the
-        onset of a contact, slow enough to pass the delay of :data:`DELAY_SAMPLES` — never
-        reach the offsets the contact is then estimated with."""
-        snaps = self._snapshots
-        if not snaps:
-            return
-        k = min(max(samples, 0), len(snaps) - 1)
-        (
-            self.offset1_nm,
-            self.offset2_nm,
-            self._n,
-            self._m,
-            self._noise2,
-            self._innovation2,
-        ) = snaps[-1 - k]
-        self._pending.clear()
-        snaps.clear()
-
-    @property
-    def noise_std_nm(self) -> float:
-        """σ_M [N·m]: the fixed level, the online estimate, or :data:`DEFAULT_NOISE_NM`."""
-        if self.fixed_noise_nm > 0.0:
-            return self.fixed_noise_nm
-        n2 = self._noise2
-        return math.sqrt(n2) if n2 == n2 else DEFAULT_NOISE_NM
-
-    @property
-    def offset_std_nm(self) -> float:
-        """1σ of each offset estimate [N·m]: σ_M √w, w = max(1/n, T/(2τ)) the variance
-        factor of the running mean (0 with auto-zero off)."""
-        if not self.enabled:
-            return 0.0
-        n = self._n
-        w = 1.0 / n if n > 0.0 else 1.0
-        floor = 0.5 * self._min_weight
-        return self.noise_std_nm * math.sqrt(w if w > floor else floor)
-
-    def step(
-        self, residue1_nm: float, residue2_nm: float, gamma1_nm: float, gamma2_nm: float
-    ) -> None:
-        """Take one valid free-motion sample: the residues Γ_i − Γ_i^p and the readings
-        Γ_i [N·m].
-
-        They enter the estimates :data:`DELAY_SAMPLES` samples later, if the segment is
-        still free then: the samples between a first contact and its detection, whose
-        residues already carry the contact, never reach the offsets.
-        """
-        pending = self._pending
-        pending.append((residue1_nm, residue2_nm, gamma1_nm, gamma2_nm))
-        if len(pending) > DELAY_SAMPLES:
-            self._update(*pending.popleft())
-        self._snapshots.append(
-            (self.offset1_nm, self.offset2_nm, self._n, self._m, self._noise2, self._innovation2)
-        )
-
-    def _update(self, r1: float, r2: float, g1: float, g2: float) -> None:
-        h = self._history  # the last three readings of each gauge, for Δ³
-        h.append((g1, g2))
-        self._n = n = self._n + 1.0
-        w = running_weight(n, self._min_weight)
-        if len(h) == 4:
-            v = third_difference_noise2(h[0], h[1], h[2], h[3])
-            h.popleft()
-            n2 = self._noise2
-            self._m += 1.0
-            wn = running_weight(self._m, NOISE_MIN_WEIGHT)
-            self._noise2 = v if n2 != n2 else n2 + wn * (v - n2)
-        if self.enabled:
-            level = self.noise_std_nm
-            i2 = self._innovation2
-            if i2 > level * level:  # (False for nan)
-                level = math.sqrt(i2)
-            clip = CLIP_SIGMAS * level
-            e1 = r1 - self.offset1_nm
-            e2 = r2 - self.offset2_nm
-            if n > 1.0:
-                e1 = clip if e1 > clip else (-clip if e1 < -clip else e1)
-                e2 = clip if e2 > clip else (-clip if e2 < -clip else e2)
-                # the innovations' mean square: noise and what the free-motion model misses
-                v = 0.5 * (e1 * e1 + e2 * e2)
-                i2 = self._innovation2
-                wi = 1.0 / (n - 1.0)
-                if wi < NOISE_MIN_WEIGHT:
-                    wi = NOISE_MIN_WEIGHT
-                self._innovation2 = v if i2 != i2 else i2 + wi * (v - i2)
-            self.offset1_nm += w * e1
-            self.offset2_nm += w * e2
-
-
-def third_difference_noise2(
-    a: tuple[float, float], b: tuple[float, float], c: tuple[float, float], d: tuple[float, float]
-) -> float:
-    """One sample's estimate of the gauges' noise variance σ_M² [N²·m²] from four
-    consecutive readings (Γ1, Γ2) of both gauges: (Δ³Γ1² + Δ³Γ2²) / 40 (var(Δ³) = 20 σ²
-    for white noise; a slow motion's moments barely reach the third difference)."""
-    d1 = d[0] - 3.0 * c[0] + 3.0 * b[0] - a[0]
-    d2 = d[1] - 3.0 * c[1] + 3.0 * b[1] - a[1]
-    return (d1 * d1 + d2 * d2) / 40.0
-
-
-def window_noise_std(readings: Sequence[tuple[float, float]]) -> float:
-    """σ_M [N·m] of a run of consecutive valid readings (Γ1, Γ2): the RMS over the run of
-    :func:`third_difference_noise2`, NaN with fewer than :data:`MIN_NOISE_DIFFERENCES`
-    third differences (the paper method's noise floor, measured on the free samples
-    before a contact)."""
-    n = len(readings) - 3
-    if n < MIN_NOISE_DIFFERENCES:
-        return math.nan
-    total = 0.0
-    for j in range(n):
-        total += third_difference_noise2(
-            readings[j], readings[j + 1], readings[j + 2], readings[j + 3]
-        )
-    return math.sqrt(total / n)
-
-
-def running_weight(count: float, min_weight: float) -> float:
-    """Weight of the ``count``-th sample (from 1) in a running mean of :class:`GaugeZero`:
-    max(1/count, ``min_weight``) — a plain mean at first, an exponential memory later (the
-    offsets: ``min_weight`` = T / ``offset_memory_s``; the noise level:
-    :data:`NOISE_MIN_WEIGHT`)."""
-    w = 1.0 / count
-    return w if w > min_weight else min_weight
-
-
-#: Free-motion samples wait this long before they update the offsets and the noise level.
-DELAY_SAMPLES = 8
-#: Innovations of the offset estimate are clipped to this many noise levels.
-CLIP_SIGMAS = 3.0
-#: Noise level [N·m] assumed before any free-motion sample was seen.
-DEFAULT_NOISE_NM = 5e-4
-#: Smallest weight of a sample in the running noise level (a memory of 200 samples).
-NOISE_MIN_WEIGHT = 1.0 / 200.0
-#: :func:`window_noise_std` needs at least this many third differences.
-MIN_NOISE_DIFFERENCES = 20
