@@ -121,16 +121,18 @@ def sample_index(clean: pl.PipelineResult, phase: str) -> int:
 def rule_levels(cfg: SensorConfig, r: Recording, i: int) -> tuple[float, float]:
     """The smallest one-sample offset of gauge 1 and of gauge 2 alone [N·m] that the rule
     in force at sample ``i`` holds (from the state after sample i − 1 of the clean run):
-    in a contact 11σ of C + floor along that gauge (``ContactPlausibility.jump``; at the
-    first estimating sample C is the reference's |M|²); in
+    in a contact 11σ of C + floor along that gauge, or the onset's bound
+    2‖M_ref‖ + 3√2 EI |Δθ| / x_low + 11 √floor if lower (``ContactPlausibility.jump``; at
+    the first estimating sample C is the reference's |M|², |Δθ| the beam's rotation
+    into sample i); in
     free motion the beaksense detector's h + κ in the innovations' covariance, the paper
     method's γ on gauge 1's residue (it never looks at gauge 2 in free motion)."""
     p = pl.StreamingPipeline(cfg)
     pl.step_samples(p, r.t[:i], [c[:i] for c in (r.gamma1, r.gamma2, r.theta_m, r.theta_l)])
     if p.phase == pl.Phase.ESTIMATING and p.contact_check.started:
         c = p.contact_check
-        h2 = c._h2
-        return math.sqrt(h2 / c._w11), math.sqrt(h2 / c._w22)
+        h2, b = c._h2, math.sqrt(c._bound2)
+        return min(math.sqrt(h2 / c._w11), b), min(math.sqrt(h2 / c._w22), b)
     if p.phase == pl.Phase.SETTLING:
         ref = p._contact_ref  # beaksense: the impact sample's moments
         if cfg.estimator.method == "paper":
@@ -141,8 +143,15 @@ def rule_levels(cfg: SensorConfig, r: Recording, i: int) -> tuple[float, float]:
         if ref is None:
             return math.inf, math.inf
         # the first estimating sample against the reference: C = |M|² + floor
-        s2 = ref[0] ** 2 + ref[1] ** 2 + p._contact_floor()
-        level = math.sqrt(p.contact_check._h2 * s2)
+        floor = p._contact_floor()
+        s2 = ref[0] ** 2 + ref[1] ** 2
+        h2 = p.contact_check._h2
+        bound = (
+            2.0 * math.sqrt(s2)
+            + p._closing_step_nm(float(r.theta_m[i] + r.theta_l[i]))
+            + math.sqrt(h2 * floor)
+        )
+        level = min(math.sqrt(h2 * (s2 + floor)), bound)
         return level, level
     if cfg.estimator.method == "paper":
         return p.threshold_nm, math.inf
@@ -266,7 +275,8 @@ def write(
         "The rule's own level at each injected sample (`rule_levels`): the smallest offset "
         "of one gauge alone that it holds, from the state of the clean run before the "
         "sample. Below it a wild sample is, to the rule, a change the beam can make in a "
-        "sample (its modes in C, the impact threshold in free motion), and it is not held; "
+        "sample (its modes in C, the closing in a contact's first samples, the impact "
+        "threshold in free motion), and it is not held; "
         "the gauge noise is σ_M = 2e-4 N·m. The paper method has no per-sample rule while "
         "settling (∞), and never looks at gauge 2 in free motion.",
         "",

@@ -965,3 +965,113 @@ def test_paper_live_drops_the_0_02_low_gauge_1_sample_as_a_file_does(tmp_path):
     assert [e.to_json() for e in events] == [e.to_json() for e in run.events]
     assert len(events) == 1 and events[0].valid
     assert session.pipeline.contact_wild_samples == 1
+
+
+def _fe_grasp(seed: int) -> Recording:
+    """The FE simulator's grasp at 240 mm (push 3°) with 2e-4 N·m of white gauge noise."""
+    from beaksense.sim.scenarios import simulate_grasp
+
+    r = simulate_grasp(CFG, 0.24, math.radians(3.0)).recording
+    rng = np.random.default_rng(seed)
+    return dataclasses.replace(
+        r,
+        gamma1=r.gamma1 + rng.normal(0.0, 2e-4, r.t.size),
+        gamma2=r.gamma2 + rng.normal(0.0, 2e-4, r.t.size),
+    )
+
+
+ONSET_CASES = [
+    # (method, column(s), offset [N·m], where: samples after the clean impact, or "first")
+    # a contact's first samples: 5–10 × |M| of the rising load, under 11σ of C's first
+    # guess; they split the beaksense event before
+    ("beaksense", ("gamma1",), 0.0416, "first"),
+    ("beaksense", ("gamma1",), 0.0842, "first"),
+    ("beaksense", ("gamma2",), -0.0416, "first"),
+    ("beaksense", ("gamma1", "gamma2"), 0.0416, 3),
+    ("beaksense", ("gamma2",), 0.0416, 3),
+    ("beaksense", ("gamma1",), 0.0416, 8),
+    # the paper method's first estimate: split its event before
+    ("paper", ("gamma1",), -0.171, "first"),
+    ("paper", ("gamma1",), -0.0842, "first"),
+    ("paper", ("gamma2",), 0.0842, "first"),
+]
+
+
+@pytest.mark.parametrize("path", ["batch", "streaming"])
+@pytest.mark.parametrize("method, columns, offset, where", ONSET_CASES)
+def test_a_wild_sample_in_a_contacts_first_samples_is_dropped(method, path, columns, offset, where):
+    """One sample of the FE grasp's onset off by far more than the closing can change M in
+    a sample (3√2 EI |Δθ| / x_low ≈ 0.016 N·m at 1 rad/s, plus twice the step's ring,
+    2‖M_ref‖ ≈ 0.017 N·m): flagged, the clean run's one event (its impact within 3
+    samples), and its settled estimate within its σ (the event's 1σ or the spread over
+    noise seeds 1–4)."""
+    cfg = _with_method(method)
+    run = pl.run_batch if path == "batch" else pl.run_streaming
+    r = _fe_grasp(0)
+    clean = run(cfg, r)
+    e0 = clean.events[0]
+    settled = np.array(
+        [
+            (e.contact_point_m, e.force_n)
+            for e in (run(cfg, _fe_grasp(s)).events[0] for s in (1, 2, 3, 4))
+        ]
+    )
+    sx = max(e0.contact_point_std_m or 0.0, float(np.std(settled[:, 0], ddof=1)))
+    sf = max(e0.force_std_n or 0.0, float(np.std(settled[:, 1], ddof=1)))
+    if where == "first":
+        i = int(np.flatnonzero(clean.phase == pl.Phase.ESTIMATING)[0])
+    else:
+        i = e0.impact_index + where
+    wild = r
+    for column in columns:
+        wild = _with(wild, column, i, float(getattr(wild, column)[i]) + offset)
+    res = run(cfg, wild)
+    assert res.reason[i] == Reason.NON_FINITE_INPUT
+    assert len(res.events) == 1 and abs(res.events[0].impact_index - e0.impact_index) <= 3
+    e = res.events[0]
+    assert e.valid and e.reason == e0.reason
+    assert abs(e.contact_point_m - e0.contact_point_m) <= sx
+    assert abs(e.force_n - e0.force_n) <= sf
+
+
+@pytest.mark.parametrize("path", ["batch", "streaming"])
+@pytest.mark.parametrize("offset", [0.005, -0.005])
+def test_a_wild_sample_under_the_jump_level_in_free_motion_does_not_date_the_impact(path, offset):
+    """Both gauges 0.005 N·m off for one sample 40 samples before the FE grasp's impact
+    (under the free-motion jump level h + κ, so not held): the CUSUM's rise from it is
+    taken back when the next sample shows no load, and the impact is the clean run's
+    (within 3 samples; before, +0.005 N·m dated it 30 samples early)."""
+    cfg = _with_method("beaksense")
+    run = pl.run_batch if path == "batch" else pl.run_streaming
+    r = _fe_grasp(0)
+    clean = run(cfg, r)
+    e0 = clean.events[0]
+    i = e0.impact_index - 40
+    wild = _with(r, "gamma1", i, float(r.gamma1[i]) + offset)
+    wild = _with(wild, "gamma2", i, float(r.gamma2[i]) + offset)
+    res = run(cfg, wild)
+    assert len(res.events) == 1 and abs(res.events[0].impact_index - e0.impact_index) <= 3
+    assert res.events[0].valid and res.events[0].reason == e0.reason
+
+
+def test_the_cusum_takes_back_a_single_sample_that_the_next_contradicts():
+    """ImpactDetector alone: z ≈ 8 for one sample then free noise (z ≈ 0) leaves the CUSUM
+    as if the sample never came (S back to 0, no onset), while z ≈ 8 followed by a load
+    that stays (z ≈ 4 > JUMP_CONFIRM_SIGMAS) keeps it and alarms."""
+    from beaksense.estimation.detection import DetectorSettings, ImpactDetector
+
+    s = DetectorSettings(method="innovations")
+    # a load at the tip: ν ∝ (L, L − x2); its z per unit of that direction
+    d = ImpactDetector(s)
+    v = (s.length_m, s.length_m - s.x2_m)
+    unit = d.cone_statistic(*v)
+    wild = d.settings.alarm_sigmas * 0.8 / unit
+    d.step(wild * v[0], wild * v[1])
+    assert d.statistic > 0.5 * s.alarm_sigmas
+    d.step(0.0, 0.0)
+    assert d.statistic == 0.0 and d.change_samples == 0
+    d2 = ImpactDetector(s)
+    d2.step(wild * v[0], wild * v[1])
+    load = 4.0 / unit
+    fired = any(d2.step(load * v[0], load * v[1]) for _ in range(3))
+    assert fired and d2.change_samples >= 2

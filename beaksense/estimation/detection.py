@@ -89,6 +89,9 @@ PRIOR_SAMPLES = 20.0
 #: After a one-sample jump, a load still on the beam at the next sample has z above this
 #: [σ] (a wild reading's next sample is free motion again: z ~ N(0, 1) or below).
 JUMP_CONFIRM_SIGMAS = 3.0
+#: A free-motion sample that alone raises the CUSUM by more than this share of h is taken
+#: back when the next sample shows no load (z at most :data:`JUMP_CONFIRM_SIGMAS`).
+RETRACT_FRACTION = 0.5
 #: Weight, in samples, of the load's own step as the first guess of the one-sample changes'
 #: covariance in a contact (:class:`ContactPlausibility`).
 CONTACT_PRIOR_SAMPLES = 4.0
@@ -204,6 +207,7 @@ class ImpactDetector:
         "_n",
         "_p",
         "_pending",
+        "_retract",
         "_s",
         "_u_max",
         "_w",
@@ -242,6 +246,7 @@ class ImpactDetector:
         self.statistic = 0.0
         self.change_samples = 0
         self.z = _NAN
+        self._retract: tuple[float, int] | None = None
         self._weights()
         if not self.innovations:
             self.threshold_nm = s.threshold_nm
@@ -377,7 +382,19 @@ class ImpactDetector:
             return nu1_nm > self.settings.threshold_nm or -nu1_nm > self.settings.threshold_nm
         z = self.cone_statistic(nu1_nm, nu2_nm)
         self.z = z
-        S = self.statistic + z - self._kappa - self._excess - 2.0 * offset_std_nm * self._bias_gain
+        base = self.statistic
+        retract = self._retract
+        self._retract = None
+        if retract is not None and z <= JUMP_CONFIRM_SIGMAS:
+            # the last sample alone raised S by half the alarm level, and this one shows no
+            # load on the beam: a load that came stays (its innovations stay above
+            # JUMP_CONFIRM_SIGMAS, :meth:`confirms_jump`), a wild reading goes; its share
+            # is taken back, so that it neither raises the alarm nor dates the onset
+            base, self.change_samples = retract
+        drift = self._kappa + self._excess + 2.0 * offset_std_nm * self._bias_gain
+        S = base + z - drift
+        if z - drift > RETRACT_FRACTION * self._h:
+            self._retract = (base, self.change_samples)
         if S <= 0.0:
             S = 0.0
             self.change_samples = 0
@@ -432,7 +449,10 @@ class ContactPlausibility:
     by at most S in an undamped linear beam, so the first changes of an event are judged
     against |M|² at its reference sample (the valid one before its first estimating
     sample, which is judged against it), with the weight of
-    :data:`CONTACT_PRIOR_SAMPLES` samples.
+    :data:`CONTACT_PRIOR_SAMPLES` samples. While C is that first guess its level is loose
+    (11 ‖M_ref‖), so a change beyond what the onset can do in a sample is a jump too:
+    2 ‖M_ref‖ (the step's ring, peak to trough) plus what the measured closing adds
+    (:meth:`start`'s ``closing_step_nm``) plus ``alarm_sigmas`` √floor.
 
     Parameters
     ----------
@@ -447,6 +467,7 @@ class ContactPlausibility:
     """
 
     __slots__ = (
+        "_bound2",
         "_c11",
         "_c12",
         "_c22",
@@ -488,11 +509,20 @@ class ContactPlausibility:
         self._k2 = consistency_sigmas * consistency_sigmas
         self.started = False
 
-    def start(self, m1_nm: float, m2_nm: float, floor_nm2: float) -> None:
+    def start(
+        self, m1_nm: float, m2_nm: float, floor_nm2: float, closing_step_nm: float = _INF
+    ) -> None:
         """The first estimating sample of an event: the reference, C at its step, and the
         floor [N²·m²] (2 σ_M² + σ_b²: the noise level and the offsets are frozen during a
-        contact)."""
+        contact).
+
+        ``closing_step_nm`` [N·m] is the most that the closing can add to ‖M‖ in a sample
+        (the pipeline's ``_closing_step_nm``): with it, a change of M beyond
+        2 ‖M_ref‖ (the step's ring, peak to trough) + ``closing_step_nm`` +
+        ``alarm_sigmas`` √floor (the noise) is a jump whatever C is (∞: no such bound)."""
         s2 = m1_nm * m1_nm + m2_nm * m2_nm
+        bound = 2.0 * math.sqrt(s2) + closing_step_nm + math.sqrt(self._h2 * floor_nm2)
+        self._bound2 = bound * bound
         self._c11, self._c12, self._c22 = s2, 0.0, s2
         self._n = CONTACT_PRIOR_SAMPLES
         self._p1, self._p2 = m1_nm, m2_nm
@@ -547,7 +577,8 @@ class ContactPlausibility:
 
     def jump(self, m1_nm: float, m2_nm: float) -> bool:
         """True when M changed from the last accepted sample by more than ``alarm_sigmas``."""
-        return self._norm2(m1_nm - self._p1, m2_nm - self._p2) > self._h2
+        d1, d2 = m1_nm - self._p1, m2_nm - self._p2
+        return self._norm2(d1, d2) > self._h2 or d1 * d1 + d2 * d2 > self._bound2
 
     def comes_back(self, m1_nm: float, m2_nm: float) -> bool:
         """After a :meth:`jump`: True when M is back within ``confirm_sigmas`` of the last
@@ -585,6 +616,7 @@ __all__ = [
     "JUMP_CONFIRM_SIGMAS",
     "METHODS",
     "PRIOR_SAMPLES",
+    "RETRACT_FRACTION",
     "ContactPlausibility",
     "DetectorSettings",
     "ImpactDetector",

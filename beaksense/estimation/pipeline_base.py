@@ -160,6 +160,11 @@ class _PipelineBase:
             RING_MEMORY_S,
             est.impact_alarm_sigmas + est.impact_drift_sigmas,
         )
+        # 3√2 EI / x_low [N·m/rad] (:meth:`_closing_step_nm`)
+        x_low = cfg.gauges.x2_m - est.grasp_zone_tolerance_m
+        self._closing_gain_nm = (
+            3.0 * math.sqrt(2.0) * cfg.flexural_rigidity_nm2 / x_low if x_low > 0.0 else math.inf
+        )
         # the paper method's noise floor of that check: 2 σ² of the gauges' noise, σ the
         # configured one, else measured on the free samples before each contact (the last
         # PAPER_NOISE_WINDOW_S of them, less the DELAY_SAMPLES before the impact that may
@@ -246,6 +251,18 @@ class _PipelineBase:
         noise, offset = zero.noise_std_nm, zero.offset_std_nm
         return 2.0 * noise * noise + offset * offset
 
+    def _closing_step_nm(self, theta_u_rad: float) -> float:
+        """The most the closing can add to ‖M‖ in one sample [N·m], from the beam's
+        rotation since the last valid sample |Δθ| (the measured closing speed × T): an
+        object held at x ≥ x_low (the grasp zone's lower end) deflects the beam there by
+        x |Δθ| in a sample at most, the cantilever's 3EI/x³ turns that into a force and
+        M1 = F x changes by 3 EI |Δθ| / x ≤ 3 EI |Δθ| / x_low, |ΔM2| ≤ |ΔM1| (√2 on ‖ΔM‖).
+        ∞ with no valid sample before or the grasp zone reaching the root."""
+        dtheta = abs(theta_u_rad - (self._last_raw[2] + self._last_raw[3]))
+        if not math.isfinite(dtheta):
+            return math.inf
+        return self._closing_gain_nm * dtheta
+
     def _contact_moments(self, g1: float, g2: float, theta_u: float) -> tuple[float, float]:
         """The moments (M1, M2) of the contact loads alone [N·m]: the tracker's (less the
         offsets, the beam's weight and inertia) or eqs. 10–11's (the paper method)."""
@@ -292,14 +309,15 @@ class _PipelineBase:
         if not check.started:  # the event's first estimating sample
             ref = self._contact_ref
             self._contact_ref = None
+            closing = self._closing_step_nm(tm + tl)
             if ref is None:  # nothing valid before it: it is the reference
-                check.start(m1, m2, self._contact_floor())
+                check.start(m1, m2, self._contact_floor(), closing)
                 self._add_ring(g1, g2)
                 self._last_raw = (g1, g2, tm, tl)
                 return True
             # judged against the valid sample before it (the impact's, the last settling
             # one), C at that sample's load
-            check.start(ref[0], ref[1], self._contact_floor())
+            check.start(ref[0], ref[1], self._contact_floor(), closing)
         held = self._held_contact
         if held is not None:
             self._held_contact = None
