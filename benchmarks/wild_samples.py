@@ -54,6 +54,8 @@ PHASES = (
 METHODS = ("beaksense", "paper")
 PATHS = ("batch", "streaming")
 PHANTOM_SAMPLES = 3
+#: Offsets of one gauge between the noise and the held contact's jump level [N·m]
+BELOW_LEVEL_NM = (-0.004, -0.003, -0.002, 0.002, 0.003, 0.004)
 
 
 def with_method(cfg: SensorConfig, method: str) -> SensorConfig:
@@ -171,6 +173,7 @@ def main() -> None:
     n_amp = 4 if quick else 8
     rows: list[dict] = []
     levels: dict[tuple[str, str], tuple[float, float]] = {}
+    below: list[tuple[str, str, str, float, float]] = []
     for method in METHODS:
         cfg = with_method(base, method)
         for path in PATHS:
@@ -219,8 +222,18 @@ def main() -> None:
                                 gap=gap,
                             )
                         )
+            if path == "batch":  # under the rule's level: what it lets through
+                for phase in ("held contact", "end of hold"):
+                    i = sample_index(clean, phase)
+                    for channel in ("gauge 1", "gauge 2"):
+                        for a in BELOW_LEVEL_NM:
+                            res = run(cfg, inject(rec, channel, i, a), path)
+                            if res.reason[i] == Reason.NON_FINITE_INPUT:
+                                continue
+                            x, f, _, _ = settled(res)
+                            below.append((method, phase, channel, a, abs(x - x0) / sx))
             print(method, path, "σx", sx, "σF", sf, flush=True)
-    write(rows, levels, quick)
+    write(rows, levels, quick, below)
 
 
 def _fmt_amps(values: list[float], unit: str) -> str:
@@ -228,7 +241,10 @@ def _fmt_amps(values: list[float], unit: str) -> str:
 
 
 def write(
-    rows: list[dict], levels: dict[tuple[str, str], tuple[float, float]], quick: bool
+    rows: list[dict],
+    levels: dict[tuple[str, str], tuple[float, float]],
+    quick: bool,
+    below: list[tuple[str, str, str, float, float]],
 ) -> None:
     groups: dict[tuple, list[dict]] = defaultdict(list)
     for r in rows:
@@ -287,7 +303,23 @@ def write(
             for (m, ph), (a, b) in levels.items()
         ),
         "",
+        "Under the level nothing is held, and such a sample enters the fit as a genuine "
+        "one would: one gauge off by "
+        + ", ".join(f"{a * 1e3:+.0f}" for a in BELOW_LEVEL_NM)
+        + " mN·m (10–20 σ_M) in the batch path, the largest shift of the settled point "
+        "among the samples not held, in the estimator's σx:",
+        "",
+        "| method | phase | gauge | not held | max shift [σx] |",
+        "|---|---|---|---|---|",
     ]
+    worst: dict[tuple[str, str, str], list[float]] = defaultdict(list)
+    for m, ph, ch, _, shift in below:
+        worst[(m, ph, ch)].append(shift)
+    for (m, ph, ch), shifts in worst.items():
+        lines.append(
+            f"| {m} | {ph} | {ch} | {len(shifts)} of {len(BELOW_LEVEL_NM)} | {max(shifts):.2f} |"
+        )
+    lines.append("")
     text = "\n".join(lines)
     if not quick:
         OUT.write_text(text, encoding="utf-8")

@@ -1054,6 +1054,41 @@ def test_a_wild_sample_under_the_jump_level_in_free_motion_does_not_date_the_imp
     assert res.events[0].valid and res.events[0].reason == e0.reason
 
 
+@pytest.mark.parametrize("path", ["batch", "streaming"])
+@pytest.mark.parametrize("method", ["beaksense", "paper"])
+@pytest.mark.parametrize("column", ["gamma1", "gamma2"])
+@pytest.mark.parametrize("offset", [0.005, -0.005])
+def test_a_25_sigma_sample_late_in_a_quiet_hold_is_held_and_dropped(method, path, column, offset):
+    """One gauge 0.005 N·m (25 σ_M) off 8 samples before the FE grasp's settled estimate:
+    the held contact's jump level is 11σ of its one-sample changes with the noise as a
+    floor under them (2σ_M² + σ_b² ≈ (0.3 mN·m)², about 3.3 mN·m in a quiet hold), so it is
+    held and dropped, and the settled estimate is within its σ of the clean one. Before,
+    the noise floor was added to the learned changes, which already hold the noise: the
+    level stood at 0.0048 N·m and gauge 2 −0.005 N·m moved the point 2.5 mm (beaksense)
+    and 8.4 mm (paper) against a σ of 1.3–1.4 mm."""
+    cfg = _with_method(method)
+    run = pl.run_batch if path == "batch" else pl.run_streaming
+    r = _fe_grasp(0)
+    clean = run(cfg, r)
+    e0 = clean.events[0]
+    settled = np.array(
+        [
+            (e.contact_point_m, e.force_n)
+            for e in (run(cfg, _fe_grasp(s)).events[0] for s in (1, 2, 3, 4))
+        ]
+    )
+    sx = max(e0.contact_point_std_m or 0.0, float(np.std(settled[:, 0], ddof=1)))
+    sf = max(e0.force_std_n or 0.0, float(np.std(settled[:, 1], ddof=1)))
+    i = e0.estimate_index - 8
+    res = run(cfg, _with(r, column, i, float(getattr(r, column)[i]) + offset))
+    assert res.reason[i] == Reason.NON_FINITE_INPUT
+    assert len(res.events) == 1 and res.events[0].impact_index == e0.impact_index
+    e = res.events[0]
+    assert e.valid and e.reason == e0.reason
+    assert abs(e.contact_point_m - e0.contact_point_m) <= sx
+    assert abs(e.force_n - e0.force_n) <= sf
+
+
 def test_the_cusum_takes_back_a_single_sample_that_the_next_contradicts():
     """ImpactDetector alone: z ≈ 8 for one sample then free noise (z ≈ 0) leaves the CUSUM
     as if the sample never came (S back to 0, no onset), while z ≈ 8 followed by a load

@@ -443,10 +443,12 @@ class ContactPlausibility:
 
     The σ of both is the covariance C of the one-sample changes ΔM of the accepted samples
     (a running mean with memory ``memory_s``, about the slowest contact mode's period, so
-    that it holds the ring of the contact modes at the sampling rate), plus the floor
-    2 σ_M² (the gauge noise, in each of the two samples of a change) and σ_b² (the offsets'
-    uncertainty). It starts at the load's own step: a step load S rings about its new level
-    by at most S in an undamped linear beam, so the first changes of an event are judged
+    that it holds the ring of the contact modes at the sampling rate), each variance floored
+    at 2 σ_M² (the gauge noise, in each of the two samples of a change) + σ_b² (the offsets'
+    uncertainty): a floor, not an addition, since the learned C already holds the noise's
+    changes (added, the noise counted twice and the level stood √2 higher in a quiet hold).
+    C starts at the load's own step: a step load S rings about its new level by at most S
+    in an undamped linear beam, so the first changes of an event are judged
     against |M|² at its reference sample (the valid one before its first estimating
     sample, which is judged against it), with the weight of
     :data:`CONTACT_PRIOR_SAMPLES` samples. While C is that first guess its level is loose
@@ -481,6 +483,9 @@ class ContactPlausibility:
         "_p2",
         "_r_high",
         "_r_low",
+        "_v11",
+        "_v12",
+        "_v22",
         "_w11",
         "_w12",
         "_w22",
@@ -530,31 +535,43 @@ class ContactPlausibility:
         self.set_floor(floor_nm2)
 
     def set_floor(self, floor_nm2: float) -> None:
-        """The noise floor added to C [N²·m²] (2 σ_M² + σ_b²), and W = (C + floor)⁻¹."""
+        """The noise floor under C's variances [N²·m²] (2 σ_M² + σ_b²), and W = C_f⁻¹, C_f
+        the learned C with each diagonal term at least the floor."""
         self._floor = floor_nm2
         self._weights()
 
     def _weights(self) -> None:
+        """W for the jump tests (C with its variances floored) and V for the load test
+        (C + floor: a level, not a change, carries the tracker's model errors besides the
+        noise, and the floor added keeps that test as loose as it was)."""
         f = self._floor
-        a11, a12, a22 = self._c11 + f, self._c12, self._c22 + f
-        det = a11 * a22 - a12 * a12
+        c11, c12, c22 = self._c11, self._c12, self._c22
+        a11, a22 = (c11 if c11 > f else f), (c22 if c22 > f else f)
+        det = a11 * a22 - c12 * c12
         if det > 0.0:
-            self._w11, self._w12, self._w22 = a22 / det, -a12 / det, a11 / det
+            self._w11, self._w12, self._w22 = a22 / det, -c12 / det, a11 / det
         else:  # nothing learned and no floor (noise-free, at rest): judge nothing
             self._w11 = self._w12 = self._w22 = 0.0
+        a11, a22 = c11 + f, c22 + f
+        det = a11 * a22 - c12 * c12
+        if det > 0.0:
+            self._v11, self._v12, self._v22 = a22 / det, -c12 / det, a11 / det
+        else:
+            self._v11 = self._v12 = self._v22 = 0.0
 
     def _norm2(self, d1: float, d2: float) -> float:
         return self._w11 * d1 * d1 + 2.0 * self._w12 * d1 * d2 + self._w22 * d2 * d2
 
     def cone_distance2(self, m1_nm: float, m2_nm: float) -> float:
-        """Squared Mahalanobis distance [σ²] of M from the loads' double cone (0 inside)."""
+        """Squared Mahalanobis distance [σ²] of M from the loads' double cone (0 inside), in
+        σ of C + floor."""
         a = m2_nm - self._r_low * m1_nm
         b = self._r_high * m1_nm - m2_nm
         if (a >= 0.0 and b >= 0.0) or (a <= 0.0 and b <= 0.0):
             return 0.0
         # outside: the nearest point is on one of the edges' lines through the origin,
-        # at distance² pᵀWp − (eᵀWp)² / eᵀWe along e = (1, r)
-        w11, w12, w22 = self._w11, self._w12, self._w22
+        # at distance² pᵀVp − (eᵀVp)² / eᵀVe along e = (1, r)
+        w11, w12, w22 = self._v11, self._v12, self._v22
         wp1, wp2 = w11 * m1_nm + w12 * m2_nm, w12 * m1_nm + w22 * m2_nm
         pwp = m1_nm * wp1 + m2_nm * wp2
         best = pwp
@@ -592,17 +609,11 @@ class ContactPlausibility:
         w = 1.0 / n
         if w < self._min_weight:
             w = self._min_weight
-        c11 = self._c11 = self._c11 + w * (d1 * d1 - self._c11)
-        c12 = self._c12 = self._c12 + w * (d1 * d2 - self._c12)
-        c22 = self._c22 = self._c22 + w * (d2 * d2 - self._c22)
+        self._c11 = self._c11 + w * (d1 * d1 - self._c11)
+        self._c12 = self._c12 + w * (d1 * d2 - self._c12)
+        self._c22 = self._c22 + w * (d2 * d2 - self._c22)
         self._p1, self._p2 = m1_nm, m2_nm
-        f = self._floor  # W = (C + floor)⁻¹ (:meth:`_weights`, inlined)
-        a11, a22 = c11 + f, c22 + f
-        det = a11 * a22 - c12 * c12
-        if det > 0.0:
-            self._w11, self._w12, self._w22 = a22 / det, -c12 / det, a11 / det
-        else:
-            self._w11 = self._w12 = self._w22 = 0.0
+        self._weights()
 
 
 __all__ = [
