@@ -226,8 +226,7 @@ def test_per_sample_path_uses_no_numpy():
     for fn in (
         ld.LargeDeflectionTable.correct,
         ld.LargeDeflectionTable.linear_valid,
-        ld.LargeDeflectionTable._coordinates,
-        ld.LargeDeflectionTable._cell,
+        ld.tip_deflection_fraction,
         ContactTracker.step,
     ):
         names |= {

@@ -132,3 +132,50 @@ def test_vectorised_reasons_match_scalar(cfg):
         assert rs == r[i]
         if rs != contact.Reason.NON_FINITE_INPUT:
             assert fs == pytest.approx(f[i], rel=1e-12)
+
+
+def test_point_and_force_inverts_one_point_load(cfg):
+    """Eqs. 11–12 on gravity-free moments against the load that made them: M1 = F x_c and
+    M2 = F (x_c − x2) give back (x_c, F). Tolerance: M1 − M2 cancels with condition number
+    (|M1| + |M2|)/|M1 − M2| = (2 x_c − x2)/x2, and with the roundings of the moments, the
+    difference and the two quotients, 8 ulp times that bounds both relative errors."""
+    rng = np.random.default_rng(21)
+    x2, L = cfg.grasp_zone_m
+    xc = rng.uniform(x2, L, 2000)
+    force = rng.uniform(0.01, 5.0, 2000) * rng.choice([-1.0, 1.0], 2000)
+    point, f = contact.point_and_force(force * xc, force * (xc - x2), x2)
+    cond = (2.0 * xc - x2) / x2
+    tol = 8.0 * np.finfo(float).eps * cond
+    assert np.all(np.abs(f / force - 1.0) <= tol)
+    assert np.all(np.abs(point / xc - 1.0) <= tol)
+    # the same equations as the estimator's without weight (K = 0): the same numbers
+    est = contact.ContactEstimator(L, x2, 0.0, cfg.flexural_rigidity_nm2)
+    m1, m2 = force * xc, force * (xc - x2)
+    ep, ef, _ = est.evaluate_arrays(m1, m2, np.zeros(xc.size))
+    np.testing.assert_array_equal(ef, f)
+    np.testing.assert_array_equal(ep, point)
+    # M1 = M2: no force, IEEE's quotient and no warning
+    p0, f0 = contact.point_and_force(np.array([0.1, 0.0]), np.array([0.1, 0.0]), x2)
+    assert f0.tolist() == [0.0, 0.0] and p0[0] == math.inf and math.isnan(p0[1])
+
+
+def test_scalar_loads_are_the_array_loads(cfg):
+    """ContactEstimator.loads (the scalar eqs. 10–11 that evaluate and contact_moments
+    share) against its array twin, over random readings and attitudes: the same
+    operations, but np.cos and math.cos may differ by ≤ 4 ulp, so K·EI and the terms it
+    enters differ by that much of ρ g (times L²/2 and x2 (L − x2/2))."""
+    est = contact.ContactEstimator.from_config(cfg)
+    rng = np.random.default_rng(22)
+    g1, g2 = rng.normal(scale=0.05, size=(2, 500))
+    th = rng.uniform(-math.pi, math.pi, 500)
+    torque, force, kei = est.loads_arrays(g1, g2, th)
+    eps = np.finfo(float).eps
+    rho_g = est.gravity_per_length_n_m
+    L, x2 = est.length_m, est.x2_m
+    for k in range(500):
+        t, f, e = est.loads(float(g1[k]), float(g2[k]), float(th[k]))
+        assert abs(e - kei[k]) <= 5 * eps * rho_g
+        assert abs(t - torque[k]) <= 5 * eps * (rho_g * L * L + abs(t))
+        assert abs(f - force[k]) <= 5 * eps * (rho_g * L + abs(f) + abs(g1[k] - g2[k]) / x2)
+        m1, m2 = est.contact_moments(float(g1[k]), float(g2[k]), float(th[k]))
+        assert (m1, m2) == (t, t - x2 * f)

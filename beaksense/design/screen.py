@@ -31,6 +31,8 @@ from beaksense.design.accuracy import (
     point_variance,
     predicted_bias,
 )
+from beaksense.estimation.contact import point_and_force
+from beaksense.estimation.large_deflection import tip_deflection_fraction
 
 _LAMBDA_TABLE_POINTS = 400
 #: Points of the grasp band at which each candidate's error is evaluated.
@@ -87,8 +89,7 @@ def linear_bias_table() -> tuple[Any, Any]:
         force = V * 6.0 / (M * M * (3.0 - M))
         sol = beam.solve(M, force, 0.0, strict=False)
         m1, m2 = sol.gamma1_nm, sol.gamma2_nm
-        f_lin = (m1 - m2) / xi  # eqs. 11–12 without weight
-        x_lin = m1 / f_lin
+        x_lin, f_lin = point_and_force(m1, m2, xi)  # eqs. 11–12 without weight
         d = x_lin - M
         r = f_lin / force - 1.0
         coef_d[i] = np.linalg.solve(basis, d.T).T
@@ -131,7 +132,7 @@ def screen_bias(
     Lc, x2c, EIc = L[:, None], x2[:, None], EI[:, None]
     xi = np.broadcast_to(x2c / Lc, F.shape)
     mu = np.broadcast_to((a - x2c) / (Lc - x2c), F.shape)
-    v = F * a * a * (3.0 * Lc - a) / (6.0 * EIc * Lc)
+    v = tip_deflection_fraction(F, a, Lc, EIc)
     cd, cr = point(xi, mu), force(xi, mu)
     v2 = v * v
     bias = np.abs(Lc * (cd[..., 0] * v2 + cd[..., 1] * v2 * v2))

@@ -76,6 +76,24 @@ DEFLECTION_LIMIT_FRACTION = 0.10
 ZONE_TOLERANCE = 1e-9
 
 
+def point_and_force(
+    m1_nm: ArrayLike, m2_nm: ArrayLike, x2_m: ArrayLike
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """(x_c [m], F [N]) of one point load from the moments of the contact loads alone
+    (gravity-free) at the two gauges, element-wise: F = (M1 − M2)/x2 (eq. 11) and
+    x_c = M1/F = x2 M1/(M1 − M2) (eq. 12).
+
+    The one implementation of eqs. 11–12 on gravity-free moments (the design screen, the
+    large-deflection table's build); :class:`ContactEstimator` applies the same equations
+    to the gauge readings with the weight's terms folded in (eqs. 10–11). Where M1 = M2
+    the quotient is IEEE's (±inf or NaN), without a warning.
+    """
+    with np.errstate(divide="ignore", invalid="ignore"):
+        force = np.divide(np.subtract(m1_nm, m2_nm, dtype=float), x2_m)
+        point = np.divide(m1_nm, force)
+    return point, force
+
+
 @dataclass(frozen=True)
 class ContactEstimator:
     """Constants of eqs. 10–12 and of the checks for one sensor (plain floats).
@@ -150,8 +168,9 @@ class ContactEstimator:
     def loads_arrays(
         self, gamma1_nm: ArrayLike, gamma2_nm: ArrayLike, theta_u_rad: ArrayLike
     ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
-        """(Γ_c,e [N·m], F_c,e [N], K·EI [N/m]) element-wise: eqs. 10 and 11, the first half
-        of :meth:`evaluate_arrays` (the second is :meth:`check_arrays`)."""
+        """(Γ_c,e [N·m], F_c,e [N], K·EI [N/m]) element-wise: the array twin of
+        :meth:`loads` (eqs. 10 and 11), the first half of :meth:`evaluate_arrays` (the
+        second is :meth:`check_arrays`)."""
         kei = np.cos(np.asarray(theta_u_rad, dtype=float))
         kei *= self.gravity_per_length_n_m  # K·EI = ρ g cos θu
         torque = kei * self._half_l2
@@ -208,10 +227,19 @@ class ContactEstimator:
         """(M1, M2) [N·m]: the moments of the contact loads alone at the two gauges, Γ_c,e
         of eq. 10 and Γ_c,e − x2 F_c,e (eq. 11), F (x_c, x_c − x2) for one load F at x_c
         (the gauges' readings less the beam's weight; plain floats)."""
+        torque, force, _ = self.loads(gamma1_nm, gamma2_nm, theta_u_rad)
+        return torque, torque - self.x2_m * force
+
+    def loads(
+        self, gamma1_nm: float, gamma2_nm: float, theta_u_rad: float
+    ) -> tuple[float, float, float]:
+        """(Γ_c,e [N·m], F_c,e [N], K·EI [N/m]) for one sample: eqs. 10 and 11, the one
+        scalar implementation (:meth:`evaluate`, :meth:`contact_moments`);
+        :meth:`loads_arrays` is its array twin."""
         kei = self.gravity_per_length_n_m * math.cos(theta_u_rad)  # K·EI = ρ g cos θu
         torque = gamma1_nm + kei * self._half_l2  # (eq. 10)
         force = (gamma1_nm - gamma2_nm + kei * self._x2_arm) / self.x2_m  # (eq. 11)
-        return torque, torque - self.x2_m * force
+        return torque, force, kei
 
     def evaluate(
         self,
@@ -236,9 +264,7 @@ class ContactEstimator:
             False when the sample's readings were invalid (held): the reason is then
             ``NON_FINITE_INPUT`` whatever the values.
         """
-        kei = self.gravity_per_length_n_m * math.cos(theta_u_rad)  # K·EI = ρ g cos θu
-        torque = gamma1_nm + kei * self._half_l2  # (eq. 10)
-        force = (gamma1_nm - gamma2_nm + kei * self._x2_arm) / self.x2_m  # (eq. 11)
+        torque, force, kei = self.loads(gamma1_nm, gamma2_nm, theta_u_rad)  # (eqs. 10, 11)
         if not (torque - torque == 0.0 and force - force == 0.0):  # not finite
             return math.nan, math.nan, _NON_FINITE
         point = torque / force if force != 0.0 else math.nan  # (eq. 12)

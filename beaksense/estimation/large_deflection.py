@@ -55,7 +55,7 @@ from __future__ import annotations
 import functools
 import math
 from dataclasses import dataclass
-from typing import ClassVar
+from typing import Any, ClassVar
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -87,6 +87,14 @@ _TWO_PI = 2.0 * math.pi
 OK, BEYOND, AMBIGUOUS = 0, 1, 2
 
 Array = NDArray[np.float64]
+
+
+def tip_deflection_fraction(force_n: Any, point_m: Any, length_m: Any, ei_nm2: Any) -> Any:
+    """v = F u² (3L − u) / (6 EI L): the linear tip deflection of a load F [N] at u [m]
+    over L (L [m], EI [N·m²]), the table's second coordinate; floats or arrays alike
+    (plain arithmetic: the one implementation for the per-sample path, its array twin,
+    the table's build and the design screen)."""
+    return force_n * point_m * point_m * (3.0 * length_m - point_m) / (6.0 * ei_nm2 * length_m)
 
 
 @dataclass(frozen=True)
@@ -151,52 +159,9 @@ class LargeDeflectionTable:
         return self.dv * (self.nv - 1)
 
     def deflection_fraction(self, point_m: float, force_n: float) -> float:
-        """v = F u² (3L − u) / (6 EI L): the linear tip deflection of (u, F) over L."""
-        L = self.length_m
-        return (
-            force_n
-            * point_m
-            * point_m
-            * (3.0 * L - point_m)
-            / (6.0 * self.flexural_rigidity_nm2 * L)
-        )
-
-    def _coordinates(
-        self, point_m: float, force_n: float, theta_u_rad: float, fit_force_n: float = 0.0
-    ) -> tuple[float, float, float, float, float]:
-        """(u, F, v, cos θu, sin θu) of the table for the linear estimate (u_lin, F_lin):
-        the exact free moments Δ1, Δ2 of the weight are taken out first, from the point at
-        the force scale ``fit_force_n`` of the moments it was read from (default
-        ``force_n``) and from the force as they are (:meth:`correct`)."""
-        c, s = math.cos(theta_u_rad), math.sin(theta_u_rad)
-        c2, s2 = c * c - s * s, 2.0 * c * s
-        h1, h2 = self.free_harmonics
-        d1 = h1[0] + h1[1] * c + h1[2] * s + h1[3] * c2 + h1[4] * s2
-        d2 = h2[0] + h2[1] * c + h2[2] * s + h2[3] * c2 + h2[4] * s2
-        x2 = self.x2_m
-        scale = fit_force_n if fit_force_n > 0.0 else force_n
-        m1 = scale * point_m - d1
-        m2 = scale * (point_m - x2) - d2
-        u = x2 * m1 / (m1 - m2) if m1 != m2 else math.nan
-        f = force_n - (d1 - d2) / x2
-        L = self.length_m
-        v = f * u * u * (3.0 * L - u) / (6.0 * self.flexural_rigidity_nm2 * L)
-        return u, f, v, c, s
-
-    def _cell(self, u: float, v: float) -> tuple[int, float, float, bool]:
-        """(lower-left node index, fx, fy, inside) of the cell holding (u, v)."""
-        x = (u - self.u0_m) / self.du_m
-        y = v / self.dv
-        lu, lv = self.nu - 1, self.nv - 1
-        inside = 0.0 <= y <= lv
-        x = 0.0 if x < 0.0 else (lu if x > lu else x)
-        y = 0.0 if y < 0.0 else (lv if y > lv else y)
-        i, j = int(x), int(y)
-        if i == lu:
-            i -= 1
-        if j == lv:
-            j -= 1
-        return i * self.nv + j, x - i, y - j, inside
+        """v = F u² (3L − u) / (6 EI L): the linear tip deflection of (u, F) over L
+        (:func:`tip_deflection_fraction`)."""
+        return tip_deflection_fraction(force_n, point_m, self.length_m, self.flexural_rigidity_nm2)
 
     def linear_limit_at(self, point_m: float, theta_u_rad: float) -> float:
         """The linear estimator's boundary at (u, θu): the largest linear tip deflection /
@@ -220,9 +185,7 @@ class LargeDeflectionTable:
     def linear_valid(self, point_m: float, force_n: float, theta_u_rad: float) -> bool:
         """True if the linear estimate (u, F_lin) at attitude θu lies in its validity region:
         its linear tip deflection is at most :meth:`linear_limit_at`."""
-        L = self.length_m
-        v = force_n * point_m * point_m * (3.0 * L - point_m)
-        v /= 6.0 * self.flexural_rigidity_nm2 * L
+        v = tip_deflection_fraction(force_n, point_m, self.length_m, self.flexural_rigidity_nm2)
         return v <= self.linear_limit_at(point_m, theta_u_rad)
 
     def correct(
@@ -257,7 +220,8 @@ class LargeDeflectionTable:
         v = 0 (the weight's own share: its axial component, which the linear statics leave
         out), smoothly and whatever the force of this sample.
         """
-        # (_coordinates and _cell, written out: this is the per-sample path)
+        # (the cell lookup written out: this is the per-sample path; correct_arrays is
+        # its array twin)
         c, s = math.cos(theta_u_rad), math.sin(theta_u_rad)
         c2, s2 = c * c - s * s, 2.0 * c * s
         h1, h2 = self.free_harmonics
@@ -271,8 +235,7 @@ class LargeDeflectionTable:
         if dm == 0.0 or not (dm - dm == 0.0 and m1 - m1 == 0.0 and f - f == 0.0):
             return math.nan, math.nan, BEYOND  # (zero or not finite)
         u = x2 * m1 / dm
-        L = self.length_m
-        v = f * u * u * (3.0 * L - u) / (6.0 * self.flexural_rigidity_nm2 * L)
+        v = tip_deflection_fraction(f, u, self.length_m, self.flexural_rigidity_nm2)
         x = (u - self.u0_m) / self.du_m
         y = v / self.dv
         lu, lv = self.nu - 1, self.nv - 1
@@ -384,7 +347,7 @@ class LargeDeflectionTable:
         lu, lv = self.nu - 1, self.nv - 1
         with np.errstate(invalid="ignore", divide="ignore"):
             uu = x2 * m1 / dm
-            v = f * uu * uu * (3.0 * L - uu) / (6.0 * self.flexural_rigidity_nm2 * L)
+            v = tip_deflection_fraction(f, uu, L, self.flexural_rigidity_nm2)
             x = (uu - self.u0_m) / self.du_m
             y = v / self.dv
             inside = (y >= 0.0) & (y <= lv) & (x >= 0.0) & (x <= lu)
@@ -425,8 +388,7 @@ class LargeDeflectionTable:
             np.asarray(force_n, dtype=float),
             np.asarray(theta_u_rad, dtype=float),
         )
-        L = self.length_m
-        v = f * u * u * (3.0 * L - u) / (6.0 * self.flexural_rigidity_nm2 * L)
+        v = tip_deflection_fraction(f, u, self.length_m, self.flexural_rigidity_nm2)
         lim = np.array(self.linear_limit).reshape(N_LIMIT_ATTITUDES, self.nu)
         with np.errstate(invalid="ignore"):
             x = (u - self.u0_m) / self.du_m
@@ -450,4 +412,5 @@ __all__ = [
     "OK",
     "POINT_TOLERANCE_M",
     "LargeDeflectionTable",
+    "tip_deflection_fraction",
 ]

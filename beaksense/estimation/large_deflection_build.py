@@ -16,6 +16,7 @@ from numpy.typing import NDArray
 
 from beaksense.cache import cache_directory, cache_key, cached
 from beaksense.config import SensorConfig
+from beaksense.estimation.contact import point_and_force
 from beaksense.estimation.large_deflection import (
     BOUNDARY_MARGIN,
     FORCE_TOLERANCE,
@@ -31,6 +32,7 @@ from beaksense.estimation.large_deflection import (
     TABLE_VERSION,
     Array,
     LargeDeflectionTable,
+    tip_deflection_fraction,
 )
 from beaksense.model.elastica import ElasticaBeam, ElasticaSolution
 
@@ -52,10 +54,9 @@ def _free_differences(beam: ElasticaBeam, theta: Array) -> tuple[Array, Array]:
 def _linear_coordinates(beam: ElasticaBeam, m1: Array, m2: Array) -> tuple[Array, Array, Array]:
     """(u, F_lin, v) of gravity-free moments (eqs. 11, 12 and the linear tip deflection)."""
     L, x2, ei = beam.length_m, beam.x2_m, beam.flexural_rigidity_nm2
-    with np.errstate(divide="ignore", invalid="ignore"):
-        fl = (m1 - m2) / x2
-        u = m1 / fl
-        v = fl * u * u * (3 * L - u) / (6 * ei * L)
+    u, fl = point_and_force(m1, m2, x2)
+    with np.errstate(invalid="ignore"):
+        v = tip_deflection_fraction(fl, u, L, ei)
     return u, fl, v
 
 
@@ -238,7 +239,7 @@ def build_table(cfg: SensorConfig) -> LargeDeflectionTable:
     good = inside.all(axis=0) & linear_good(sc_phi, f_phi, U[0], fl[0])
     # and at the smallest force of the map (the release force), where the weight's own
     # nonlinearity weighs most: one more row of nodes, solved as the others
-    v_min = min_force_n * ug * ug * (3 * L - ug) / (6 * beam.flexural_rigidity_nm2 * L)
+    v_min = tip_deflection_fraction(min_force_n, ug, L, beam.flexural_rigidity_nm2)
     fl_min = np.full(ug.shape, min_force_n)
     A2, U2 = np.meshgrid(att, ug, indexing="ij")
     F2 = np.broadcast_to(fl_min, U2.shape)
