@@ -70,6 +70,7 @@ from beaksense.design.auto_zero import (
 from beaksense.design.noise import NoiseLevels, scaled_sensor_model, sensor_model_from_name
 from beaksense.design.statics_bias import predicted_bias
 from beaksense.errors import UsageError
+from beaksense.estimation.lowpass import lowpass_coefficients, steady_noise_fraction
 
 #: Estimator methods the prediction covers (``[estimator] method``).
 METHODS = ("paper", "beaksense")
@@ -81,8 +82,7 @@ def variance_fraction(sample_period_s: float, time_constant_s: float) -> float:
     """
     if not (sample_period_s > 0 and time_constant_s > 0):
         raise UsageError("sample period and time constant must be > 0")
-    alpha = math.exp(-sample_period_s / time_constant_s)
-    return (1.0 - alpha) / (1.0 + alpha)
+    return steady_noise_fraction(math.exp(-sample_period_s / time_constant_s))
 
 
 def _modal_weights(cfg: SensorConfig, points_m: NDArray[np.float64]) -> NDArray[np.float64]:
@@ -162,11 +162,12 @@ def averaging_fraction(cfg: SensorConfig, method: str) -> float:
     (``paper``) or the fit memory ``point_memory_s`` (``beaksense``: (1 − λ)/(1 + λ) with
     the tracker's λ, :func:`memory_factor`)."""
     est = cfg.estimator
-    if method == "paper":
-        return variance_fraction(est.sample_period_s, 1.0 / est.cutoff_rad_s)
+    if method == "paper":  # the filter's own pole a = exp(−ωc T) (lowpass_coefficients)
+        if not (est.sample_period_s > 0 and est.cutoff_rad_s > 0):
+            raise UsageError("sample period and cut-off must be > 0")
+        return steady_noise_fraction(lowpass_coefficients(est.cutoff_rad_s, est.sample_period_s)[1])
     if method == "beaksense":
-        lam = memory_factor(cfg)
-        return (1.0 - lam) / (1.0 + lam)
+        return steady_noise_fraction(memory_factor(cfg))
     raise UsageError(f"unknown estimator method {method!r} (known: {', '.join(METHODS)})")
 
 

@@ -37,6 +37,34 @@ def lowpass_coefficients(cutoff_rad_s: float, sample_period_s: float) -> tuple[f
     return 1.0 - a, a
 
 
+def lowpass_step(y: float, u: float, b0: float, a: float) -> float:
+    """y_k = a y_{k−1} + (1 − a) u_k with ``b0`` = 1 − a: one step of the filter.
+
+    The reference of the recursion: :class:`LowPass` steps with it; the per-sample
+    :meth:`SignalFilters.step` (four channels inline), the ``lfilter`` twins and the
+    compiled loop of :mod:`beaksense.estimation.compiled_batch` are checked against it
+    (``tests/test_lowpass.py``).
+    """
+    return b0 * u + a * y
+
+
+def steady_noise_fraction(a: float) -> float:
+    """(1 − a)/(1 + a): the share of a white input's variance left at the output of
+    y_k = a y_{k−1} + (1 − a) u_k in steady state (Σ_k ((1 − a) a^k)² = (1 − a)²/(1 − a²));
+    ``a`` from :func:`lowpass_coefficients` (or the pole of an exponential memory)."""
+    return (1.0 - a) / (1.0 + a)
+
+
+def _lfilter_from(
+    num: NDArray[np.float64], den: NDArray[np.float64], a: float, y_prev: float, u: NDArray
+) -> NDArray[np.float64]:
+    """``lfilter`` of y = a y + b0 u over ``u`` continuing from the output ``y_prev`` (its
+    state is a·y_prev): the array twin of :func:`lowpass_step`."""
+    from scipy.signal import lfilter  # the array twin only (start-up: module doc)
+
+    return lfilter(num, den, u, zi=np.array([a * y_prev]))[0]
+
+
 def lowpass_batch(
     u: ArrayLike, cutoff_rad_s: float, sample_period_s: float, initial: float | None = None
 ) -> NDArray[np.float64]:
@@ -56,10 +84,7 @@ def lowpass_batch(
         return x.copy()
     b0, a = lowpass_coefficients(cutoff_rad_s, sample_period_s)
     start = float(x[0]) if initial is None else float(initial)
-    from scipy.signal import lfilter  # the array twin only (start-up: module doc)
-
-    y, _ = lfilter([b0], [1.0, -a], x, zi=[a * start])
-    return y
+    return _lfilter_from(np.array([b0]), np.array([1.0, -a]), a, start, x)
 
 
 class LowPass:
@@ -74,10 +99,7 @@ class LowPass:
     def update(self, u: float) -> float:
         """y = a y + (1 − a) u; the first call starts at steady state on ``u``."""
         y = self.y
-        if y is None:
-            y = u
-        y = self.b0 * u + self.a * y
-        self.y = y
+        y = self.y = lowpass_step(u if y is None else y, u, self.b0, self.a)
         return y
 
 
@@ -125,7 +147,11 @@ class SignalFilters:
     def step(
         self, gamma1: float, gamma2: float, theta_u: float, theta_l: float
     ) -> tuple[float, float, float, float]:
-        """Filter one sample; return the filtered (Γ1, Γ2, θu, θl)."""
+        """Filter one sample; return the filtered (Γ1, Γ2, θu, θl).
+
+        :func:`lowpass_step` per channel, written out (the per-sample path: four calls
+        would cost more than the arithmetic); ``tests/test_lowpass.py`` checks the two
+        agree bit for bit."""
         b0, a = self.b0, self.a
         y1 = self.y1 = b0 * gamma1 + a * self.y1
         y2 = self.y2 = b0 * gamma2 + a * self.y2
@@ -143,16 +169,13 @@ class SignalFilters:
         """Array twin of :meth:`step` over a block; the state moves to the block's end."""
         if gamma1.size == 0:
             return gamma1, gamma2, theta_u, theta_l
-        b, a = self._num, self._den
-        from scipy.signal import lfilter  # the array twin only (start-up: module doc)
-
-        y1 = lfilter(b, a, gamma1, zi=np.array([self.a * self.y1]))[0]
-        y2 = lfilter(b, a, gamma2, zi=np.array([self.a * self.y2]))[0]
-        yth = lfilter(b, a, theta_u, zi=np.array([self.a * self.yth]))[0]
+        b, den, a = self._num, self._den, self.a
+        y1 = _lfilter_from(b, den, a, self.y1, gamma1)
+        y2 = _lfilter_from(b, den, a, self.y2, gamma2)
+        yth = _lfilter_from(b, den, a, self.yth, theta_u)
         if self.al == 0.0 or (theta_l[0] == self.yl and (theta_l == self.yl).all()):
             yl = theta_l
         else:
-            zl = np.array([self.al * self.yl])
-            yl = lfilter(self._num_l, self._den_l, theta_l, zi=zl)[0]
+            yl = _lfilter_from(self._num_l, self._den_l, self.al, self.yl, theta_l)
         self.y1, self.y2, self.yth, self.yl = (float(v[-1]) for v in (y1, y2, yth, yl))
         return y1, y2, yth, yl

@@ -36,6 +36,7 @@ import numpy as np
 from beaksense.config import SensorConfig
 from beaksense.estimation.contact import Reason
 from beaksense.estimation.impact import SAFETY_MARGIN, free_motion_residue
+from beaksense.estimation.lowpass import lowpass_coefficients, steady_noise_fraction
 from beaksense.estimation.pipeline import PipelineResult, run_batch
 from beaksense.model.modes import (
     contact_frequency_table,
@@ -373,14 +374,13 @@ def noise_metrics(cfg: SensorConfig, kept: dict[float, GraspRun]) -> NoiseResult
     rec = sim.recording
     rest = rec.t < GraspManoeuvre().pre_hold_s - 1e-9
     late = rec.t > rec.t[-1] - NOISE_WINDOW_S  # the end of the hold: filter settled
-    wc, T = cfg.estimator.cutoff_rad_s, cfg.estimator.sample_period_s
-    a = math.exp(-wc * T)
+    a = lowpass_coefficients(cfg.estimator.cutoff_rad_s, cfg.estimator.sample_period_s)[1]
     truth = rec.extras["true_gamma1"][late]
     return NoiseResult(
         **asdict(NOISE),
         raw_gamma1_std_hold_nm=float(np.std(rec.gamma1[late] - truth)),
         filtered_gamma1_std_hold_nm=float(np.std(res.gamma1_filtered_nm[late] - truth)),
-        white_noise_filter_ratio=math.sqrt((1 - a) / (1 + a)),
+        white_noise_filter_ratio=math.sqrt(steady_noise_fraction(a)),
         rest_samples=int(rest.sum()),
         adc_bits_over_full_scale=math.log2(2 * NOISE.gauge_full_scale_nm / NOISE.gauge_adc_step_nm),
         offset_force_error_std_n=math.sqrt(2) * NOISE.gauge_offset_std_nm / cfg.gauges.x2_m,
