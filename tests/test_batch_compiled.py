@@ -203,3 +203,87 @@ def test_auto_loads_numba_only_for_large_blocks():
     assert out == ["False", str(HAS_NUMBA), "False"]
     assert pl.uses_compiled_kernels(10**9, "numpy") is False
     assert pl.uses_compiled_kernels(1, "compiled") is True
+
+
+@needs_numba
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_compiled_walk_equals_the_reference_functions(cfg, seed):
+    """The compiled walk is a twin of three reference functions, compared with them
+    directly over random attitudes and gauges: the free-motion model
+    (:meth:`FreeMotionPredictor.step`, from static equilibrium at the re-arm), the
+    paper's impact rule (:func:`~beaksense.estimation.detection.beyond_threshold`) and the
+    re-arm count. Tolerance of the residues: the two evaluate the same transposed direct
+    form II in the same order, and differ only by g cos θ (np.cos against math.cos,
+    ≤ ``ELEMENTARY_FUNCTION_ULP`` + 1 ulp of g), carried through the gravity filter with
+    gain Σ|b_g|·‖h‖₁, plus the round-off of both recursions (tests/roundoff.py) and of the
+    final subtraction from Γ1."""
+    from beaksense.estimation import compiled_batch as cb
+    from beaksense.estimation.detection import beyond_threshold
+    from beaksense.model.free_motion import FreeMotionPredictor, free_motion_model
+    from tests.roundoff import (
+        ELEMENTARY_FUNCTION_ULP,
+        UNIT_ROUNDOFF,
+        gamma,
+        impulse_response_l1,
+        recursive_filter_bound,
+    )
+
+    rng = np.random.default_rng(seed)
+    T = cfg.estimator.sample_period_s
+    n, rearm = 1500, 37
+    theta = np.cumsum(rng.normal(scale=0.01, size=n)) + 0.3
+    g1 = rng.normal(scale=1e-3, size=n)
+    ok = rng.random(n) > 0.05
+    ref_p = FreeMotionPredictor(free_motion_model(cfg), T)
+    # the reference: released until sample `rearm`, then free from equilibrium there
+    ref_p.reset(float(theta[rearm]))
+    predicted = np.array([ref_p.step(float(x)) for x in theta[rearm:].tolist()])
+    ref_r = g1[rearm:] - predicted
+    # the impact threshold: beyond every residue of the first 1000 free samples, and one
+    # later valid sample made an impact, one invalid one before it not
+    gam = 1.5 * float(np.max(np.abs(ref_r[:1000])))
+    hit = rearm + 1000 + int(rng.integers(0, 300))
+    g1[hit - 5] += 10 * gam
+    ok[hit - 5] = False
+    g1[hit] += 10 * gam
+    ok[hit] = True
+    ref_r = g1[rearm:] - predicted
+    ref_stop = rearm + next(
+        i for i, r in enumerate(ref_r.tolist()) if ok[rearm + i] and beyond_threshold(r, gam)
+    )
+    assert ref_stop == hit
+
+    p = FreeMotionPredictor(free_motion_model(cfg), T)
+    coef = np.array([*p.b_theta, *p.b_gravity, *p.a_den[1:], gam, p.gravity_m_s2, p.gravity_arm_kg])
+    phase = np.zeros(n, dtype=np.int8)
+    residue = np.full(n, -1.0)
+    istate = np.array([cb.RELEASED, rearm, n], dtype=np.int64)
+    fstate = np.zeros(7)
+    cb.walk_block(phase, residue, theta, np.cos(theta), g1, ok, istate, fstate, coef)
+    assert int(istate[2]) == ref_stop  # stopped at the impact, not at the invalid spike
+    assert int(istate[0]) == cb.FREE
+    assert (phase[:rearm] == cb.RELEASED).all() and (phase[rearm:ref_stop] == cb.FREE).all()
+    assert np.isnan(residue[:rearm]).all()
+
+    g = p.gravity_m_s2
+    out = float(np.max(np.abs(predicted - ref_p.static_nm)))
+    u_theta = float(np.max(np.abs(theta - theta[rearm])))
+    u_gravity = float(np.max(np.abs(g * np.cos(theta) - g * math.cos(theta[rearm]))))
+    cos_error = 2 * (ELEMENTARY_FUNCTION_ULP + 1) * UNIT_ROUNDOFF * g
+    bound = (
+        recursive_filter_bound(p.b_theta, p.a_den, u_theta, out)
+        + recursive_filter_bound(p.b_gravity, p.a_den, u_gravity, out)
+        + np.abs(p.b_gravity).sum() * impulse_response_l1(p.a_den) * cos_error
+        + gamma(3) * float(np.max(np.abs(predicted)) + np.max(np.abs(g1)))
+    )
+    got = residue[rearm:ref_stop]
+    np.testing.assert_allclose(got, ref_r[: ref_stop - rearm], rtol=0, atol=bound)
+    assert bound < 1e-3 * gam  # far below the threshold: the rule decides alike
+    # the model's state goes out as the reference's before the impact sample
+    ref_p.reset(float(theta[rearm]))
+    for x in theta[rearm:ref_stop].tolist():
+        ref_p.step(x)
+    np.testing.assert_allclose(
+        fstate[3:], [ref_p.z0, ref_p.z1, ref_p.z2, ref_p.z3], rtol=0, atol=bound
+    )
+    assert fstate[0] == theta[rearm]

@@ -193,3 +193,46 @@ def test_fe_grasps_with_typical_noise_are_found_within_four_samples_and_never_be
 
         events = run_batch(cfg, Recording.from_arrays(raw.t_s, g1, g2, tm, tl)).events
         assert events and 0 <= events[0].impact_index - k0 <= 4, (seed, events)
+
+
+def test_fixed_rule_twins_equal_beyond_threshold():
+    """The paper's rule |r| > γ has one implementation, beyond_threshold; the batch
+    search's array twin (|r| > γ with np.abs) must decide every residue alike, the edges
+    included (exactly ±γ, ±0, ±inf, NaN): comparisons and |·| are exact, tolerance 0."""
+    from beaksense.estimation.batch import beyond_threshold_arrays
+    from beaksense.estimation.detection import beyond_threshold
+
+    rng = np.random.default_rng(5)
+    for gamma in (0.0, 1e-4, 0.01, math.inf):
+        r = np.concatenate(
+            [
+                rng.normal(scale=0.02, size=500),
+                [gamma, -gamma, np.nextafter(gamma, np.inf), -np.nextafter(gamma, np.inf)],
+                [0.0, -0.0, math.inf, -math.inf, math.nan],
+            ]
+        )
+        expected = [beyond_threshold(x, gamma) for x in r.tolist()]
+        assert beyond_threshold_arrays(r.copy(), gamma).tolist() == expected
+        fixed = ImpactDetector(DetectorSettings(method="fixed", threshold_nm=gamma))
+        assert [fixed.jump(x, 0.0) for x in r.tolist()] == expected
+        finite = np.isfinite(r)
+        assert [fixed.step(x) for x in r.tolist()] == [
+            bool(e and f) for e, f in zip(expected, finite, strict=True)
+        ]
+    assert not beyond_threshold(0.01, 0.01) and beyond_threshold(-0.0101, 0.01)
+
+
+def test_detector_defaults_are_the_configuration_defaults():
+    """DetectorSettings' defaults are the configuration keys' (stated once)."""
+    s, est = DetectorSettings(), SensorConfig().estimator
+    assert (s.method, s.threshold_nm, s.sample_period_s) == (
+        est.impact_method,
+        est.impact_threshold_nm,
+        est.sample_period_s,
+    )
+    assert (s.drift_sigmas, s.alarm_sigmas, s.memory_s) == (
+        est.impact_drift_sigmas,
+        est.impact_alarm_sigmas,
+        est.detection_memory_s,
+    )
+    assert (s.length_m, s.x2_m) == (CFG.length_m, CFG.gauges.x2_m)

@@ -22,6 +22,8 @@ from beaksense.config.keyspec import (
 
 #: Values of ``[estimator] method``.
 ESTIMATOR_METHODS: tuple[str, ...] = ("beaksense", "paper")
+#: Values of ``[estimator] impact_method`` (:mod:`beaksense.estimation.detection`).
+IMPACT_METHODS: tuple[str, ...] = ("innovations", "fixed")
 
 
 @dataclass(frozen=True)
@@ -133,7 +135,7 @@ class EstimatorConfig:
     )
     impact_method: str = _choice(
         "innovations",
-        ("innovations", "fixed"),
+        IMPACT_METHODS,
         "beaksense method: impact detector; 'innovations' is a CUSUM on both gauges' "
         "free-motion innovations over the contact cone (impact_drift_sigmas, "
         "impact_alarm_sigmas), 'fixed' the paper's |residue| > impact_threshold_nm.",

@@ -89,6 +89,16 @@ def uses_compiled_kernels(block_samples: int, kernel: str = "auto") -> bool:
     return block_samples >= COMPILED_BREAK_EVEN_SAMPLES and _numba_installed()
 
 
+def beyond_threshold_arrays(
+    residue_nm: NDArray[np.float64], threshold_nm: float
+) -> NDArray[np.bool_]:
+    """Array twin of :func:`~beaksense.estimation.detection.beyond_threshold` (|r| > γ,
+    False for NaN), element-wise; overwrites ``residue_nm`` with |r| (the search's
+    scratch)."""
+    np.abs(residue_nm, out=residue_nm)
+    return residue_nm > threshold_nm
+
+
 def _batch_outputs(t: NDArray[np.float64], threshold_nm: float) -> PipelineResult:
     """The paper method's outputs for a block: the float columns uninitialised (each piece
     fills them), no uncertainty, a constant threshold (read-only views)."""
@@ -523,22 +533,12 @@ class BatchPipeline(PaperMethod):
         m = residue.size
         gamma = self.threshold_nm
         segment = free.segment(start)
-        coeffs = segment[1]
-        # the segment's correction to the block pass (basis rows from the segment's start);
-        # past the precomputed basis, or without Γ1, the block computes the residue itself
-        basis = self.predictor.segment_basis(m - start)
-        measured = free.gamma1_less_y
         pos, chunk = start, self._chunk
         while pos < m:
             end = min(m, pos + chunk)
-            if basis is None or measured is None:
-                r = free.residue(segment, pos, end)
-            else:  # Γ1 − Y − basis @ coefficients (FreeMotionBlock.residue, inlined)
-                r = basis[pos - start : end - start] @ coeffs
-                np.subtract(measured[pos:end], r, out=r)
+            r = free.residue(segment, pos, end)  # Γ1 − Γ1^p (the free-motion model's)
             residue[pos:end] = r
-            np.abs(r, out=r)
-            over = r > gamma
+            over = beyond_threshold_arrays(r, gamma)
             h = int(over.argmax())
             if over[h]:
                 if not ok[pos + h]:  # the first crossing is a held sample: look further

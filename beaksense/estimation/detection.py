@@ -68,12 +68,19 @@ import math
 from dataclasses import dataclass
 from typing import Any
 
+from beaksense.config.estimator import IMPACT_METHODS, EstimatorConfig
+from beaksense.config.sections import BeamConfig, GaugeConfig
 from beaksense.errors import ModelError
 
-METHODS: tuple[str, ...] = ("innovations", "fixed")
+#: The detector's methods (``[estimator] impact_method``).
+METHODS: tuple[str, ...] = IMPACT_METHODS
 
-#: Default method.
-DEFAULT_METHOD = "innovations"
+# The configuration's defaults, for :class:`DetectorSettings` (one place states them:
+# the key specifications of ``[estimator]``, ``[beam]`` and ``[gauges]``).
+_EST = EstimatorConfig()
+
+#: Default method (``[estimator] impact_method``'s default).
+DEFAULT_METHOD = _EST.impact_method
 #: The learned covariance is used as C + COVARIANCE_FLOOR · S (S the observer's design).
 COVARIANCE_FLOOR = 0.25
 #: The covariance is not learned while the CUSUM is above this fraction of its alarm level.
@@ -99,13 +106,37 @@ CONTACT_PRIOR_SAMPLES = 4.0
 #: (:class:`ContactPlausibility`; a normal deviate beyond 5σ: 3e-7 of good samples).
 CONSISTENCY_SIGMAS = 5.0
 
+#: :class:`DetectorSettings`' observer design when none is given (the fixed method, and
+#: tests): M = I and S = (2·10⁻⁴ N·m)² I, the order of the prototype's gauge noise;
+#: :meth:`DetectorSettings.from_config` takes both from the observer's design.
+UNIT_DC_GAIN: tuple[tuple[float, ...], ...] = ((1.0, 0.0), (0.0, 1.0))
+PLACEHOLDER_COVARIANCE: tuple[tuple[float, ...], ...] = ((4e-8, 0.0), (0.0, 4e-8))
+
 _INF = math.inf
 _NAN = math.nan
+
+
+def beyond_threshold(residue_nm: float, threshold_nm: float) -> bool:
+    """The paper's impact rule (IV-A): |r| > γ, as r > γ or −r > γ (False for a NaN r).
+
+    The one implementation of the rule: the fixed method of :class:`ImpactDetector` and
+    the paper method's free phase (:mod:`beaksense.estimation.pipeline_paper`) call it;
+    the batch driver's search (NumPy, ``|r| > γ``) and the compiled walk
+    (:mod:`beaksense.estimation.compiled_batch`) are its twins, checked against it in
+    ``tests/test_detection.py``.
+    """
+    return residue_nm > threshold_nm or -residue_nm > threshold_nm
 
 
 @dataclass(frozen=True)
 class DetectorSettings:
     """Settings of :class:`ImpactDetector` (module docstring).
+
+    Each field's default is that of its configuration key (``[estimator]``
+    ``impact_method``, ``impact_threshold_nm``, ``sample_period_s``,
+    ``impact_drift_sigmas``, ``impact_alarm_sigmas``, ``detection_memory_s``; ``[beam]
+    length_m``; ``[gauges] x2_m``); the observer's M and S default to
+    :data:`UNIT_DC_GAIN` and :data:`PLACEHOLDER_COVARIANCE`.
 
     Attributes
     ----------
@@ -128,15 +159,15 @@ class DetectorSettings:
     """
 
     method: str = DEFAULT_METHOD
-    threshold_nm: float = 0.01
-    sample_period_s: float = 0.005
-    drift_sigmas: float = 1.0
-    alarm_sigmas: float = 10.0
-    memory_s: float = 2.0
-    length_m: float = 0.3
-    x2_m: float = 0.07875
-    dc_gain: tuple[tuple[float, ...], ...] = ((1.0, 0.0), (0.0, 1.0))
-    innovation_covariance: tuple[tuple[float, ...], ...] = ((4e-8, 0.0), (0.0, 4e-8))
+    threshold_nm: float = _EST.impact_threshold_nm
+    sample_period_s: float = _EST.sample_period_s
+    drift_sigmas: float = _EST.impact_drift_sigmas
+    alarm_sigmas: float = _EST.impact_alarm_sigmas
+    memory_s: float = _EST.detection_memory_s
+    length_m: float = BeamConfig().length_m
+    x2_m: float = GaugeConfig().x2_m
+    dc_gain: tuple[tuple[float, ...], ...] = UNIT_DC_GAIN
+    innovation_covariance: tuple[tuple[float, ...], ...] = PLACEHOLDER_COVARIANCE
 
     def __post_init__(self) -> None:
         if self.method not in METHODS:
@@ -329,8 +360,7 @@ class ImpactDetector:
         which the pipeline holds for a sample before it believes it (:meth:`confirms_jump`).
         """
         if not self.innovations:
-            g = self.settings.threshold_nm
-            return nu1_nm > g or -nu1_nm > g
+            return beyond_threshold(nu1_nm, self.settings.threshold_nm)
         return self.innovation_norm(nu1_nm, nu2_nm) > self._h + self._kappa
 
     def confirms_jump(self, nu1_nm: float, nu2_nm: float) -> bool:
@@ -339,8 +369,7 @@ class ImpactDetector:
         beam's strain, which follows its modes: it cannot jump and come straight back
         within one sample, as a wild reading (a bit error, a spike on the line) does."""
         if not self.innovations:
-            g = 0.5 * self.settings.threshold_nm
-            return nu1_nm > g or -nu1_nm > g
+            return beyond_threshold(nu1_nm, 0.5 * self.settings.threshold_nm)
         return self.cone_statistic(nu1_nm, nu2_nm) > JUMP_CONFIRM_SIGMAS
 
     def learn(self, nu1_nm: float, nu2_nm: float) -> None:
@@ -379,7 +408,7 @@ class ImpactDetector:
         if not ok or not (-_INF < nu1_nm < _INF and -_INF < nu2_nm < _INF):
             return False
         if not self.innovations:
-            return nu1_nm > self.settings.threshold_nm or -nu1_nm > self.settings.threshold_nm
+            return beyond_threshold(nu1_nm, self.settings.threshold_nm)
         z = self.cone_statistic(nu1_nm, nu2_nm)
         self.z = z
         base = self.statistic
@@ -620,4 +649,5 @@ __all__ = [
     "ContactPlausibility",
     "DetectorSettings",
     "ImpactDetector",
+    "beyond_threshold",
 ]

@@ -12,6 +12,7 @@ sample at a time, shared by the streaming and the batch driver.
 
 from __future__ import annotations
 
+from beaksense.estimation.detection import beyond_threshold
 from beaksense.estimation.events import ContactEvent, Phase
 from beaksense.estimation.pipeline_base import (
     _ESTIMATING,
@@ -78,10 +79,9 @@ class PaperMethod(_PipelineBase):
                     phase = self._paper_impact(hk, ht)
                 else:  # a wild reading: as if its gauges had read the last valid sample's
                     self.wild_samples += 1
-                    gamma = self.threshold_nm
-                    if ok and (residue > gamma or residue < -gamma):  # (no hold: an impact)
+                    if ok and beyond_threshold(residue, self.threshold_nm):  # (no hold: an impact)
                         phase = self._paper_impact(k, t_s)
-            elif ok and (residue > self.threshold_nm or residue < -self.threshold_nm):
+            elif ok and beyond_threshold(residue, self.threshold_nm):
                 # a residue beyond γ (paper IV-A) is held for a sample: the beam's strain
                 # cannot jump and come straight back, a wild reading does; the filters take
                 # the last valid sample's gauges meanwhile
