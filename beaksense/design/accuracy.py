@@ -82,7 +82,9 @@ def variance_fraction(sample_period_s: float, time_constant_s: float) -> float:
     """
     if not (sample_period_s > 0 and time_constant_s > 0):
         raise UsageError("sample period and time constant must be > 0")
-    return steady_noise_fraction(math.exp(-sample_period_s / time_constant_s))
+    from beaksense.estimation.tracking_settings import memory_factor as pole
+
+    return steady_noise_fraction(pole(sample_period_s, time_constant_s))
 
 
 def _modal_weights(cfg: SensorConfig, points_m: NDArray[np.float64]) -> NDArray[np.float64]:
@@ -342,11 +344,12 @@ def blend_spread(
         RING_MEMORY_S,
         running_weight,
     )
+    from beaksense.estimation.tracking_settings import memory_factor as pole
 
     est = cfg.estimator
     T = est.sample_period_s
-    lam_r = math.exp(-T / RING_MEMORY_S)
-    v_p = 2.0 * (1.0 - lam_r) / (1.0 + lam_r)
+    lam_r = pole(T, RING_MEMORY_S)
+    v_p = 2.0 * steady_noise_fraction(lam_r)
     v_n = 0.0
     if est.gauge_noise_std_nm <= 0.0:
         if free_motion_s is None:

@@ -25,6 +25,12 @@ held contact, which decide each sample from the ones before it. The walk only fi
 phase and residue columns. The state of
 both loops comes in and goes out in small arrays, so runs chain exactly as in the NumPy
 path, which stays the reference (``tests/test_batch_compiled.py`` checks the two agree).
+Both loops are twins of one reference function per equation, kept for speed and each
+tested against it over random inputs: the filter recursion of
+:func:`~beaksense.estimation.lowpass.lowpass_step` (``tests/test_lowpass.py``), the
+free-motion model of :meth:`~beaksense.model.free_motion.FreeMotionPredictor.step` and the
+impact rule of :func:`~beaksense.estimation.detection.beyond_threshold`
+(``tests/test_batch_compiled.py``).
 
 Importing this module imports numba (the optional ``fast`` extra); the first call
 compiles the loops, and ``cache=True`` keeps the machine code on disk for later processes.
