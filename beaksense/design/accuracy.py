@@ -70,6 +70,7 @@ from beaksense.design.auto_zero import (
 from beaksense.design.noise import NoiseLevels, scaled_sensor_model, sensor_model_from_name
 from beaksense.design.statics_bias import predicted_bias
 from beaksense.errors import UsageError
+from beaksense.estimation.lowpass import lowpass_coefficients, steady_noise_fraction
 
 #: Estimator methods the prediction covers (``[estimator] method``).
 METHODS = ("paper", "beaksense")
@@ -81,8 +82,9 @@ def variance_fraction(sample_period_s: float, time_constant_s: float) -> float:
     """
     if not (sample_period_s > 0 and time_constant_s > 0):
         raise UsageError("sample period and time constant must be > 0")
-    alpha = math.exp(-sample_period_s / time_constant_s)
-    return (1.0 - alpha) / (1.0 + alpha)
+    from beaksense.estimation.tracking_settings import memory_factor as pole
+
+    return steady_noise_fraction(pole(sample_period_s, time_constant_s))
 
 
 def _modal_weights(cfg: SensorConfig, points_m: NDArray[np.float64]) -> NDArray[np.float64]:
@@ -162,11 +164,12 @@ def averaging_fraction(cfg: SensorConfig, method: str) -> float:
     (``paper``) or the fit memory ``point_memory_s`` (``beaksense``: (1 − λ)/(1 + λ) with
     the tracker's λ, :func:`memory_factor`)."""
     est = cfg.estimator
-    if method == "paper":
-        return variance_fraction(est.sample_period_s, 1.0 / est.cutoff_rad_s)
+    if method == "paper":  # the filter's own pole a = exp(−ωc T) (lowpass_coefficients)
+        if not (est.sample_period_s > 0 and est.cutoff_rad_s > 0):
+            raise UsageError("sample period and cut-off must be > 0")
+        return steady_noise_fraction(lowpass_coefficients(est.cutoff_rad_s, est.sample_period_s)[1])
     if method == "beaksense":
-        lam = memory_factor(cfg)
-        return (1.0 - lam) / (1.0 + lam)
+        return steady_noise_fraction(memory_factor(cfg))
     raise UsageError(f"unknown estimator method {method!r} (known: {', '.join(METHODS)})")
 
 
@@ -341,11 +344,12 @@ def blend_spread(
         RING_MEMORY_S,
         running_weight,
     )
+    from beaksense.estimation.tracking_settings import memory_factor as pole
 
     est = cfg.estimator
     T = est.sample_period_s
-    lam_r = math.exp(-T / RING_MEMORY_S)
-    v_p = 2.0 * (1.0 - lam_r) / (1.0 + lam_r)
+    lam_r = pole(T, RING_MEMORY_S)
+    v_p = 2.0 * steady_noise_fraction(lam_r)
     v_n = 0.0
     if est.gauge_noise_std_nm <= 0.0:
         if free_motion_s is None:
