@@ -165,9 +165,10 @@ class EstimatorConfig:
         reason="no grasp lasts an hour: the fit would never forget the impact's samples",
     )
     release_s: float = _key(
-        0.05,
+        0.1,
         "s",
-        "beaksense method: the force must stay below release_force_n this long for a release.",
+        "beaksense method: the force must stay below release_force_n this long for a release "
+        "(a shorter dip, a bounce or a flapping body's pitch, is one contact).",
         maximum=_SPAN,
         reason="no grasp lasts an hour: a contact would never be released",
     )
