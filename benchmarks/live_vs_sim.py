@@ -1,10 +1,13 @@
 """The same grasp simulated and live, in real time: `beaksense emulate --model fe` on a pty
 against `beaksense live --control force`, both with one configuration, against
-``simulate_force_control`` with the same seed, contact point, setpoint and approach start.
+``simulate_force_control`` with the same seed, contact point, setpoint, approach start and
+the board's angles (its boot angle and its object's).
 
-Settling (first true contact → end of the last 5 ms sample outside ±5 %) on the board's
-true force. Real time on a shared machine: the host's replies may miss a board period now
-and then, which the simulator never does.
+Settling (first true contact → end of the last 5 ms sample outside ±5 %) on the true
+contact force at each sample, on both sides (the board's ``force_true_n``, the simulator's
+``force_true_n``). Real time on a shared machine: a host reply may miss the board's next
+read now and then (a late command: the board takes it with the next one), which the
+simulator never does; the board counts them (``commands_late``) and the table shows them.
 
     python benchmarks/live_vs_sim.py --out benchmarks/live-vs-sim.md
 """
@@ -97,7 +100,7 @@ def live_run(x_mm: float, f: float, seed: int, hold_s: float = 1.5) -> tuple[flo
         if not (tmp / "board.json").exists():
             raise SystemExit(f"no board report:\n{emu_out}\n{live_out}")
         board = json.loads((tmp / "board.json").read_text())
-    t, force = np.asarray(board["t_s"]), np.asarray(board["force_n"])
+    t, force = np.asarray(board["t_s"]), np.asarray(board["force_true_n"])
     t0 = board["first_contact_s"]
     log_end = t0 + hold_s  # the release request comes hold_s after the detected impact
     return settling_after(t, force, t0, min(t[-1], log_end), f), board
@@ -106,6 +109,7 @@ def live_run(x_mm: float, f: float, seed: int, hold_s: float = 1.5) -> tuple[flo
 def sim_run(x_mm: float, f: float, seed: int, hold_s: float = 1.5) -> float:
     from beaksense.config import load_config
     from beaksense.report.control import settling_after
+    from beaksense.sim.board import BOARD_CONTACT_ANGLE_RAD, BOARD_OPEN_ANGLE_RAD
     from beaksense.sim.closed_loop import servo_from_config, simulate_force_control
     from beaksense.sim.sensors import NOISE_PRESETS, sensor_model_from_options
     from beaksense.sim.simulator import SimulationParams
@@ -115,8 +119,37 @@ def sim_run(x_mm: float, f: float, seed: int, hold_s: float = 1.5) -> float:
         servo=servo_from_config(cfg),
         sensors=sensor_model_from_options({**NOISE_PRESETS["typical"], "seed": seed}),
     )
-    r = simulate_force_control(cfg, x_mm * 1e-3, f, params=params, duration_s=3.2)
+    r = simulate_force_control(
+        cfg,
+        x_mm * 1e-3,
+        f,
+        params=params,
+        duration_s=3.2,
+        open_angle_rad=BOARD_OPEN_ANGLE_RAD,  # the grasp the FE board runs
+        contact_angle_rad=BOARD_CONTACT_ANGLE_RAD,
+    )
     return settling_after(r.t_s, r.force_true_n, r.impact_time_s, r.impact_time_s + hold_s, f)
+
+
+def loopback_run(x_mm: float, f: float, seed: int, hold_s: float = 1.5) -> float:
+    """The live host against the FE board in process on a simulated clock (no late
+    replies): the live code path without the machine's timing."""
+    from beaksense.config import load_config
+    from beaksense.report.control import settling_after
+    from beaksense.sim.board import run_loopback
+    from beaksense.sim.closed_loop import servo_from_config
+    from beaksense.sim.sensors import NOISE_PRESETS, sensor_model_from_options
+    from beaksense.sim.simulator import SimulationParams
+
+    cfg = load_config(CONFIG)
+    params = SimulationParams(
+        servo=servo_from_config(cfg),
+        sensors=sensor_model_from_options({**NOISE_PRESETS["typical"], "seed": seed}),
+    )
+    lb = run_loopback(cfg, x_mm * 1e-3, f, 3.2, params=params, hold_s=hold_s, approach_after_s=0.1)
+    t, force = np.asarray(lb.report.t_s), np.asarray(lb.report.force_true_n)
+    t0 = lb.report.first_contact_s
+    return settling_after(t, force, t0, min(t[-1], t0 + hold_s), f)
 
 
 def main() -> None:
@@ -130,8 +163,10 @@ def main() -> None:
     for x in (float(v) for v in a.points.split(",")):
         for seed in (int(v) for v in a.seeds.split(",")):
             ts = sim_run(x, a.force_n, seed)
+            tb = loopback_run(x, a.force_n, seed)
             tl, board = live_run(x, a.force_n, seed)
-            rows.append((x, seed, ts, tl, board["commands_taken"], board["sent"]))
+            late = board["commands_late"]
+            rows.append((x, seed, ts, tb, tl, board["commands_taken"], board["sent"], late))
             print(rows[-1], flush=True)
     lines = [
         "# The same grasp simulated and live (real time, pty)",
@@ -139,16 +174,36 @@ def main() -> None:
         "`python benchmarks/live_vs_sim.py " + " ".join(sys.argv[1:]) + "`",
         "",
         f"`{CONFIG.name}` for both, F_ref = {a.force_n:g} N, typical noise, the approach "
-        "0.1 s after the first sample in both; settling on the board's true force.",
+        "0.1 s after the first sample in both; settling on the true contact force at each "
+        "sample. Loopback: the live host against the FE board in one process on a simulated "
+        "clock (`run_loopback`: the live code path, protocol and reader included, never late). "
+        "Late commands: host replies that missed the board's next read and were taken with the "
+        "next one (counted in the commands taken too).",
         "",
-        "| x_c [mm] | seed | simulated [s] | live [s] | live / simulated | commands taken / "
-        "samples sent |",
-        "|---|---|---|---|---|---|",
+        "| x_c [mm] | seed | simulated [s] | loopback [s] | live [s] | live / simulated | "
+        "commands taken / samples sent | late commands |",
+        "|---|---|---|---|---|---|---|---|",
     ]
-    for x, seed, ts, tl, taken, sent in rows:
-        lines.append(f"| {x:g} | {seed} | {ts:.3f} | {tl:.3f} | {tl / ts:.3f} | {taken}/{sent} |")
-    ratios = [tl / ts for _, _, ts, tl, _, _ in rows]
-    lines += ["", f"Worst ratio {max(ratios):.3f}, best {min(ratios):.3f}.", ""]
+    for x, seed, ts, tb, tl, taken, sent, late in rows:
+        lines.append(
+            f"| {x:g} | {seed} | {ts:.3f} | {tb:.3f} | {tl:.3f} | {tl / ts:.3f} | "
+            f"{taken}/{sent} | {late} |"
+        )
+    ratios = [r[4] / r[2] for r in rows]
+    on_time = [r[4] / r[2] for r in rows if r[7] == 0]
+    loop = [r[3] / r[2] for r in rows]
+    lines += [
+        "",
+        f"Worst ratio {max(ratios):.3f}, best {min(ratios):.3f}; "
+        + (
+            f"in the {len(on_time)} runs without a late command {max(on_time):.3f}, "
+            f"{min(on_time):.3f}; "
+            if on_time
+            else ""
+        )
+        + f"loopback / simulated {max(loop):.4f}, {min(loop):.4f}.",
+        "",
+    ]
     text = "\n".join(lines)
     print(text)
     if a.out is not None:

@@ -17,7 +17,7 @@ import pytest
 
 from beaksense.config import SensorConfig
 from beaksense.report.control import settling_after
-from beaksense.sim.board import run_loopback
+from beaksense.sim.board import BOARD_CONTACT_ANGLE_RAD, BOARD_OPEN_ANGLE_RAD, run_loopback
 from beaksense.sim.closed_loop import (
     servo_from_config,
     servo_mismatch,
@@ -70,9 +70,49 @@ def test_the_same_grasp_settles_live_as_simulated(x, seed):
     sim = simulate_force_control(PROTO, x, 0.2, params=_params(PROTO, seed), duration_s=2.6)
     t_sim = settling_after(sim.t_s, sim.force_true_n, sim.impact_time_s, 2.6 + 1e-9, 0.2)
     lb = run_loopback(PROTO, x, 0.2, 2.6, params=_params(PROTO, seed), approach_after_s=0.1)
-    t, f = np.asarray(lb.report.t_s), np.asarray(lb.report.force_n)
+    t, f = np.asarray(lb.report.t_s), np.asarray(lb.report.force_true_n)
     t_live = settling_after(t, f, lb.report.first_contact_s, t[-1] + 1e-9, 0.2)
     assert t_live == pytest.approx(t_sim, rel=0.15), (t_live, t_sim)
+    assert lb.report.commands_late == 0  # the loopback's host always replies in time
+
+
+def test_the_simulated_beak_at_the_boards_angles_touches_when_the_board_does():
+    """The simulator given the FE board's angles (boot and object) runs the board's grasp:
+    the first contact is at the same instant up to the protocol's rounding of the command
+    (1 µrad, at most 0.5 µrad on the motor's angle: 0.5 µrad over the closing rate, 5 µs
+    at 0.1 rad/s). At the simulator's own angles the object is 33 µrad further open and is
+    touched 0.33 ms earlier."""
+    x, seed = 0.25, 0
+    angles = {"open_angle_rad": BOARD_OPEN_ANGLE_RAD, "contact_angle_rad": BOARD_CONTACT_ANGLE_RAD}
+    sim = simulate_force_control(
+        PROTO, x, 0.2, params=_params(PROTO, seed), duration_s=1.2, **angles
+    )
+    lb = run_loopback(PROTO, x, 0.2, 1.2, params=_params(PROTO, seed), approach_after_s=0.1)
+    tol = 2 * 0.5e-6 / PROTO.control.closing_rate_rad_s
+    assert abs(lb.report.first_contact_s - sim.impact_time_s) <= tol
+    own = simulate_force_control(PROTO, x, 0.2, params=_params(PROTO, seed), duration_s=1.2)
+    shift = (own.impact_time_s - lb.report.first_contact_s) * PROTO.control.closing_rate_rad_s
+    assert shift == pytest.approx(BOARD_CONTACT_ANGLE_RAD - math.radians(10.0), rel=0.1)
+
+
+def test_a_reply_that_misses_the_boards_read_is_counted_late():
+    """The host paused for one board period in the hold (``reader_stall`` for 5 ms): its
+    reply to that sample comes with its reply to the next one, the board takes both at
+    one read (none is lost: every command but the one to the last sample is taken) and
+    counts one late command; the motor stands still for that period."""
+    from beaksense.sim.faults import Fault
+
+    T = PROTO.estimator.sample_period_s
+    common = {"params": _params(PROTO, 0), "approach_after_s": 0.1}
+    plain = run_loopback(PROTO, 0.2, 0.2, 2.2, **common)
+    stall = Fault("reader_stall", at_s=2.0, duration_s=T)
+    lb = run_loopback(PROTO, 0.2, 0.2, 2.2, faults=[stall], **common)
+    for r, late in ((plain.report, 0), (lb.report, 1)):
+        assert r.commands_late == late
+        assert r.commands_taken == r.sent - 1 and r.commands_missing == 0
+    k = round(2.0 / T)  # the sample the host read one period late
+    motor = lb.report.motor_rad
+    assert motor[k + 2] == motor[k + 1] != plain.report.motor_rad[k + 2]
 
 
 def test_an_unreachable_setpoint_is_said_everywhere():

@@ -49,6 +49,11 @@ from beaksense.sim.stepped import ObjectModel, SampleReader, SteppedBeak
 #: Faults of the FE board on a pty (``emulate --model fe --faults ...``); the host's own
 #: (a reader that stalls) only in the loopback, where the host runs in the same process.
 CONTROL_FAULT_KINDS: tuple[str, ...] = tuple(k for k in FAULT_KINDS if k not in HOST_FAULTS)
+#: The FE board's motor angle at boot and the beak angle of the object's surface [rad]:
+#: the simulator's defaults (15° and 10°) rounded, the object 33 µrad further closed than
+#: the simulator's (touched 0.33 ms later in an approach at 0.1 rad/s).
+BOARD_OPEN_ANGLE_RAD = 0.2618
+BOARD_CONTACT_ANGLE_RAD = 0.1745
 
 
 @dataclass
@@ -56,14 +61,23 @@ class FeBoardReport:
     """What the FE board did: samples sent, commands taken and refused, the true force.
 
     ``t_s``, ``force_n`` (largest true contact force over each sample interval, on the
-    integrator's internal steps), ``target_rad`` and ``motor_rad`` have one entry per
-    simulated sample (including the samples not sent during a stall).
+    integrator's internal steps), ``force_true_n`` (the true contact force at the sample,
+    as :attr:`beaksense.sim.closed_loop.ClosedLoopResult.force_true_n`), ``target_rad``
+    and ``motor_rad`` have one entry per simulated sample (including the samples not sent
+    during a stall).
+
+    ``commands_late``: commands taken at a read that took a newer one too, i.e. the
+    host's reply to a sample that missed the board's next read (one board period) and came
+    in with the reply to the sample after it. The motor stands still for that period and
+    then makes up two steps in one; every such command still counts in
+    ``commands_taken``.
     """
 
     sent: int = 0
     commands_taken: int = 0
     commands_rejected: dict[str, int] = field(default_factory=dict)
     commands_stale: int = 0
+    commands_late: int = 0
     commands_missing: int = 0
     commands_dropped: int = 0
     commands_ignored: int = 0
@@ -77,6 +91,7 @@ class FeBoardReport:
     first_contact_s: float | None = None
     t_s: list[float] = field(default_factory=list)
     force_n: list[float] = field(default_factory=list)
+    force_true_n: list[float] = field(default_factory=list)
     target_rad: list[float] = field(default_factory=list)
     motor_rad: list[float] = field(default_factory=list)
 
@@ -88,6 +103,7 @@ class FeBoardReport:
                 "commands_taken",
                 "commands_rejected",
                 "commands_stale",
+                "commands_late",
                 "commands_missing",
                 "commands_dropped",
                 "commands_ignored",
@@ -101,6 +117,7 @@ class FeBoardReport:
                 "first_contact_s",
                 "t_s",
                 "force_n",
+                "force_true_n",
                 "target_rad",
                 "motor_rad",
             )
@@ -122,7 +139,10 @@ class FeBoard:
     faults : sequence of Fault
         Faults to inject (:data:`CONTROL_FAULT_KINDS`; the loopback also runs the host's).
     open_angle_rad, contact_angle_rad : float
-        The motor angle at boot and the angle at which the beam touches the object [rad].
+        The motor angle at boot and the angle at which the beam touches the object [rad]
+        (:data:`BOARD_OPEN_ANGLE_RAD`, :data:`BOARD_CONTACT_ANGLE_RAD`; to simulate the
+        grasp the board runs, pass them to
+        :func:`beaksense.sim.closed_loop.simulate_force_control`).
     obj : ObjectModel, optional
         The object's compliance (default rigid).
     boot_id : str
@@ -136,8 +156,8 @@ class FeBoard:
         *,
         params: SimulationParams | None = None,
         faults: Sequence[Fault] = (),
-        open_angle_rad: float = 0.2618,
-        contact_angle_rad: float = 0.1745,
+        open_angle_rad: float = BOARD_OPEN_ANGLE_RAD,
+        contact_angle_rad: float = BOARD_CONTACT_ANGLE_RAD,
         obj: ObjectModel | None = None,
         boot_id: str = "fe-board",
         host_faults: bool = False,
@@ -182,6 +202,7 @@ class FeBoard:
         self._epoch_s = 0.0
         self._removed = False
         self._stalled = False
+        self._angle = open_angle_rad
         self.index = 0
 
     @property
@@ -191,7 +212,18 @@ class FeBoard:
 
     def step(self, incoming: bytes = b"") -> bytes:
         """One sample period: the bytes the host wrote since the last call in, the bytes
-        the board writes out (its sample line; a ``B,`` line at a reset)."""
+        the board writes out (its sample line; a ``B,`` line at a reset).
+        :meth:`emit` then :meth:`advance`."""
+        out = self.emit(incoming)
+        self.advance()
+        return out
+
+    def emit(self, incoming: bytes = b"") -> bytes:
+        """The board at its sample instant: reads the host's bytes, takes the commands,
+        moves the motor's target and returns what it writes (its sample line; a ``B,``
+        line at a reset). The beak's step to the next sample is :meth:`advance`, after the
+        line is out (a real-time driver writes the line first, so that the FE step does not
+        eat into the host's reply time)."""
         s, rep, motor = self.schedule, self.report, self.motor
         T = self.period_s
         t = self.t_s
@@ -221,11 +253,15 @@ class FeBoard:
                     rep.commands_rejected[cmd] = rep.commands_rejected.get(cmd, 0) + 1
                 else:
                     self.link.send(cmd, t - 0.5 * T)  # written after the last sample
+            taken = 0
             for cmd in self.link.receive(t):
-                motor.take(cmd.seq, cmd.target_rad, t, forced)
-        angle = motor.advance(t, stalled, forced)
+                taken += motor.take(cmd.seq, cmd.target_rad, t, forced)
+            if taken > 1:  # all but the newest missed the read before this one
+                rep.commands_late += taken - 1
+        self._angle = motor.advance(t, stalled, forced)
         rep.t_s.append(t)
         rep.force_n.append(sample.force_peak_n)
+        rep.force_true_n.append(sample.contact_force_n)
         rep.target_rad.append(motor.target_rad)
         rep.motor_rad.append(sample.theta_motor_rad)
         if not stalled:
@@ -239,10 +275,14 @@ class FeBoard:
             )
             rep.sent += 1
             self._seq += 1
-        self._sample = self.beak.advance(angle)
-        self.index += 1
         self._count()
         return out
+
+    def advance(self) -> None:
+        """The beak's step to the next sample, the motor moving to the angle :meth:`emit`
+        set."""
+        self._sample = self.beak.advance(self._angle)
+        self.index += 1
 
     def _count(self) -> None:
         rep, c, link = self.report, self.motor.counters, self.link
@@ -261,8 +301,8 @@ def emulate_fe(
     *,
     params: object | None = None,
     faults: Sequence[Fault] = (),
-    open_angle_rad: float = 0.2618,
-    contact_angle_rad: float = 0.1745,
+    open_angle_rad: float = BOARD_OPEN_ANGLE_RAD,
+    contact_angle_rad: float = BOARD_CONTACT_ANGLE_RAD,
     obj: ObjectModel | None = None,
     connect_timeout_s: float = 30.0,
     drain_s: float = 0.3,
@@ -273,9 +313,11 @@ def emulate_fe(
     Every sample period the board reads the command lines the host wrote
     (:func:`beaksense.io.protocol.parse_command`; a command is taken if its checksum is
     right and its ``seq`` is above the last one taken), moves the motor toward the target at
-    most ``[control] max_rate_rad_s`` (the motor's own speed limit), advances the FE beak one
-    sample and sends the sample line (:class:`FeBoard`). A command taken at one sample acts
-    from the next: one sample of delay.
+    most ``[control] max_rate_rad_s`` (the motor's own speed limit), sends the sample line
+    and then advances the FE beak one sample (:class:`FeBoard`: :meth:`FeBoard.emit`, the
+    write, :meth:`FeBoard.advance`), so the host has the whole period to reply. A command
+    taken at one sample acts from the next: one sample of delay. A reply that misses the
+    next read is taken with the one after it and counted in ``commands_late``.
 
     Safe state: with no command taken for ``[control] command_timeout_s`` after the first one,
     the board's watchdog opens the beak at ``release_rate_rad_s`` to the open angle (it never
@@ -312,9 +354,10 @@ def emulate_fe(
         data = b""
         with contextlib.suppress(BlockingIOError, OSError):
             data = os.read(dev.master, 65536)
-        out = board.step(data)
+        out = board.emit(data)
         if out:
-            dev.write(out)
+            dev.write(out)  # the sample goes out at its instant, then the FE step
+        board.advance()
     time.sleep(drain_s)
     dev.close()
     return board.report
@@ -395,6 +438,8 @@ def run_loopback(
 
 
 __all__ = [
+    "BOARD_CONTACT_ANGLE_RAD",
+    "BOARD_OPEN_ANGLE_RAD",
     "CONTROL_FAULT_KINDS",
     "RESET_QUIET_SAMPLES",
     "FeBoard",
