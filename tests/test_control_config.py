@@ -95,24 +95,58 @@ def test_the_simulated_beak_at_the_boards_angles_touches_when_the_board_does():
     assert shift == pytest.approx(BOARD_CONTACT_ANGLE_RAD - math.radians(10.0), rel=0.1)
 
 
-def test_a_reply_that_misses_the_boards_read_is_counted_late():
-    """The host paused for one board period in the hold (``reader_stall`` for 5 ms): its
-    reply to that sample comes with its reply to the next one, the board takes both at
-    one read (none is lost: every command but the one to the last sample is taken) and
-    counts one late command; the motor stands still for that period."""
-    from beaksense.sim.faults import Fault
+def _late_loop(x, seconds, late_write=(), late_read=()):
+    """The loopback's loop (board, then host 1 ms later) on sample indices: at a
+    ``late_write`` index the host reads in time but its reply reaches the board one read
+    late; at a ``late_read`` index it reads that sample only with the next one."""
+    from beaksense.control.live import ControlledSession
+    from beaksense.sim.board import FeBoard
 
-    T = PROTO.estimator.sample_period_s
-    common = {"params": _params(PROTO, 0), "approach_after_s": 0.1}
-    plain = run_loopback(PROTO, 0.2, 0.2, 2.2, **common)
-    stall = Fault("reader_stall", at_s=2.0, duration_s=T)
-    lb = run_loopback(PROTO, 0.2, 0.2, 2.2, faults=[stall], **common)
-    for r, late in ((plain.report, 0), (lb.report, 1)):
-        assert r.commands_late == late
-        assert r.commands_taken == r.sent - 1 and r.commands_missing == 0
-    k = round(2.0 / T)  # the sample the host read one period late
-    motor = lb.report.motor_rad
-    assert motor[k + 2] == motor[k + 1] != plain.report.motor_rad[k + 2]
+    board = FeBoard(PROTO, x, params=_params(PROTO, 0))
+    clock = {"now": 0.0}
+    host = ControlledSession(PROTO, 0.2, math.inf, 0.1, clock=lambda: clock["now"])
+    to_board = held = pending = b""
+    for i in range(round(seconds / board.period_s)):
+        t = board.t_s
+        pending += board.step(to_board)
+        to_board = b""
+        clock["now"] = t + 0.001
+        if i in late_read:
+            continue
+        host.feed(pending)
+        pending = b""
+        if i in late_write:
+            held = host.outgoing()
+        else:
+            to_board, held = held + host.outgoing(), b""
+    return board.report, host
+
+
+def test_a_late_reply_is_counted_late_and_a_late_read_as_a_read_without_one():
+    """Just after the first contact at 200 mm (sample 215, 1.075 s, the beak still closing
+    at the approach's step), one period late:
+
+    * the reply, read in time: it comes in with the next one, the board takes both at one
+      read (one late command, one read without a command; every command taken) and the
+      motor, still for a period, makes up two of the controller's steps in one;
+    * the read: the host reads two samples at once and replies to both, which the board
+      takes at one read too (one late command, one read without one).
+    """
+    x, k, n = 0.2, 215, 250
+    plain, _ = _late_loop(x, n * 0.005)
+    late_w, _ = _late_loop(x, n * 0.005, late_write={k})
+    late_r, _ = _late_loop(x, n * 0.005, late_read={k})
+    assert plain.first_contact_s < k * 0.005 < plain.first_contact_s + 0.1
+    assert (plain.commands_late, plain.reads_without_command) == (0, 0)
+    for r in (late_w, late_r):
+        assert (r.commands_late, r.reads_without_command) == (1, 1)
+        assert r.commands_taken == plain.commands_taken and r.commands_missing == 0
+        # the reply to sample k acts from k + 2: the target and the motor still until then
+        assert r.target_rad[k + 1] == plain.target_rad[k]
+        assert r.motor_rad[k + 2] == r.motor_rad[k + 1]
+        step = plain.target_rad[k + 2] - plain.target_rad[k + 1]  # the controller's step
+        two = r.target_rad[k + 2] - r.target_rad[k + 1]
+        assert step < 0 and 2.5 * step < two < 1.5 * step
 
 
 def test_an_unreachable_setpoint_is_said_everywhere():

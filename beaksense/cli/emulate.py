@@ -339,7 +339,8 @@ def _emulate_fe(
     peak = max(rep.force_n) if rep.force_n else 0.0
     click.echo(
         f"# sent {rep.sent} samples, took {rep.commands_taken} command(s) "
-        f"({rep.commands_late} late, {rep.commands_missing} missing, "
+        f"({rep.commands_late} late, {rep.reads_without_command} read(s) without one, "
+        f"{rep.commands_missing} missing, "
         f"{rep.commands_dropped} dropped, "
         f"{sum(rep.commands_rejected.values())} rejected), watchdog trips "
         f"{rep.watchdog_trips}, resets {rep.resets}, stalls {rep.stalls}; true force: "

@@ -66,10 +66,11 @@ class FeBoardReport:
     and ``motor_rad`` have one entry per simulated sample (including the samples not sent
     during a stall).
 
-    ``commands_late``: commands taken at a read that took a newer one too, i.e. the
-    host's reply to a sample that missed the board's next read (one board period) and came
-    in with the reply to the sample after it. The motor stands still for that period and
-    then makes up two steps in one; every such command still counts in
+    ``reads_without_command``: the board's reads, after its first command, at which no
+    command line had come (the host's reply to the last sample missed it: the motor held
+    its target for that period). ``commands_late``: commands taken at a read that took a
+    newer one too — a reply that missed its read and came in with the next one; the motor
+    then makes up two steps in one. Every such command still counts in
     ``commands_taken``.
     """
 
@@ -78,6 +79,7 @@ class FeBoardReport:
     commands_rejected: dict[str, int] = field(default_factory=dict)
     commands_stale: int = 0
     commands_late: int = 0
+    reads_without_command: int = 0
     commands_missing: int = 0
     commands_dropped: int = 0
     commands_ignored: int = 0
@@ -104,6 +106,7 @@ class FeBoardReport:
                 "commands_rejected",
                 "commands_stale",
                 "commands_late",
+                "reads_without_command",
                 "commands_missing",
                 "commands_dropped",
                 "commands_ignored",
@@ -253,8 +256,11 @@ class FeBoard:
                     rep.commands_rejected[cmd] = rep.commands_rejected.get(cmd, 0) + 1
                 else:
                     self.link.send(cmd, t - 0.5 * T)  # written after the last sample
+            arrived = self.link.receive(t)
+            if not arrived and rep.commands_taken > 0:
+                rep.reads_without_command += 1  # no reply to the last sample in time
             taken = 0
-            for cmd in self.link.receive(t):
+            for cmd in arrived:
                 taken += motor.take(cmd.seq, cmd.target_rad, t, forced)
             if taken > 1:  # all but the newest missed the read before this one
                 rep.commands_late += taken - 1
