@@ -131,12 +131,17 @@ def sim_run(x_mm: float, f: float, seed: int, hold_s: float = 1.5) -> float:
     return settling_after(r.t_s, r.force_true_n, r.impact_time_s, r.impact_time_s + hold_s, f)
 
 
-def loopback_run(x_mm: float, f: float, seed: int, hold_s: float = 1.5) -> float:
-    """The live host against the FE board in process on a simulated clock (no late
-    replies): the live code path without the machine's timing."""
+def loopback_run(
+    x_mm: float, f: float, seed: int, hold_s: float = 1.5, late: int | None = None
+) -> tuple[float, float]:
+    """The live host against the FE board in process on a simulated clock, as
+    ``run_loopback`` (the live code path without the machine's timing); with ``late``, the
+    host's reply to sample ``late`` reaches the board one read late (a late command).
+    Returns (settling [s], first contact [s])."""
     from beaksense.config import load_config
+    from beaksense.control.live import ControlledSession
     from beaksense.report.control import settling_after
-    from beaksense.sim.board import run_loopback
+    from beaksense.sim.board import FeBoard
     from beaksense.sim.closed_loop import servo_from_config
     from beaksense.sim.sensors import NOISE_PRESETS, sensor_model_from_options
     from beaksense.sim.simulator import SimulationParams
@@ -146,10 +151,36 @@ def loopback_run(x_mm: float, f: float, seed: int, hold_s: float = 1.5) -> float
         servo=servo_from_config(cfg),
         sensors=sensor_model_from_options({**NOISE_PRESETS["typical"], "seed": seed}),
     )
-    lb = run_loopback(cfg, x_mm * 1e-3, f, 3.2, params=params, hold_s=hold_s, approach_after_s=0.1)
-    t, force = np.asarray(lb.report.t_s), np.asarray(lb.report.force_true_n)
-    t0 = lb.report.first_contact_s
-    return settling_after(t, force, t0, min(t[-1], t0 + hold_s), f)
+    board = FeBoard(cfg, x_mm * 1e-3, params=params)
+    clock = {"now": 0.0}
+    host = ControlledSession(cfg, f, hold_s, 0.1, clock=lambda: clock["now"])
+    to_board = held = b""
+    for i in range(round(3.2 / board.period_s)):
+        t = board.t_s
+        data = board.step(to_board)
+        clock["now"] = t + 0.001  # run_loopback's host latency
+        host.feed(data)
+        host.tick()
+        if i == late:
+            held, to_board = host.outgoing(), b""
+        else:
+            to_board, held = held + host.outgoing(), b""
+    rep = board.report
+    t_s, force = np.asarray(rep.t_s), np.asarray(rep.force_true_n)
+    t0 = rep.first_contact_s
+    return settling_after(t_s, force, t0, min(t_s[-1], t0 + hold_s), f), t0
+
+
+def worst_late(x_mm: float, f: float, seed: int, t0: float) -> tuple[float, float]:
+    """The longest settling with one late command, over every sample from 25 ms before
+    the first contact to 300 ms after it, and where that command was (after the contact)
+    [s]."""
+    T = 0.005
+    first = int(t0 / T)
+    runs = [
+        (loopback_run(x_mm, f, seed, late=k)[0], k * T - t0) for k in range(first - 5, first + 60)
+    ]
+    return max(runs)
 
 
 def main() -> None:
@@ -163,10 +194,11 @@ def main() -> None:
     for x in (float(v) for v in a.points.split(",")):
         for seed in (int(v) for v in a.seeds.split(",")):
             ts = sim_run(x, a.force_n, seed)
-            tb = loopback_run(x, a.force_n, seed)
+            tb, t0 = loopback_run(x, a.force_n, seed)
+            tw, at = worst_late(x, a.force_n, seed, t0)
             tl, board = live_run(x, a.force_n, seed)
             late = board["commands_late"]
-            rows.append((x, seed, ts, tb, tl, board["commands_taken"], board["sent"], late))
+            rows.append((x, seed, ts, tb, tl, board["commands_taken"], board["sent"], late, tw, at))
             print(rows[-1], flush=True)
     lines = [
         "# The same grasp simulated and live (real time, pty)",
@@ -178,16 +210,20 @@ def main() -> None:
         "sample. Loopback: the live host against the FE board in one process on a simulated "
         "clock (`run_loopback`: the live code path, protocol and reader included, never late). "
         "Late commands: host replies that missed the board's next read and were taken with the "
-        "next one (counted in the commands taken too).",
+        "next one (counted in the commands taken too). One late command, worst: the "
+        "loopback's longest settling with the reply to one sample late, over every sample "
+        "from 25 ms before the first contact to 300 ms after it (what one late command "
+        "live can cost, and when after the contact it does).",
         "",
         "| x_c [mm] | seed | simulated [s] | loopback [s] | live [s] | live / simulated | "
-        "commands taken / samples sent | late commands |",
-        "|---|---|---|---|---|---|---|---|",
+        "commands taken / samples sent | late commands | one late command, worst [s] "
+        "(/ simulated, at) |",
+        "|---|---|---|---|---|---|---|---|---|",
     ]
-    for x, seed, ts, tb, tl, taken, sent, late in rows:
+    for x, seed, ts, tb, tl, taken, sent, late, tw, at in rows:
         lines.append(
             f"| {x:g} | {seed} | {ts:.3f} | {tb:.3f} | {tl:.3f} | {tl / ts:.3f} | "
-            f"{taken}/{sent} | {late} |"
+            f"{taken}/{sent} | {late} | {tw:.3f} ({tw / ts:.3f}, +{at * 1e3:.0f} ms) |"
         )
     ratios = [r[4] / r[2] for r in rows]
     on_time = [r[4] / r[2] for r in rows if r[7] == 0]
@@ -201,7 +237,8 @@ def main() -> None:
             if on_time
             else ""
         )
-        + f"loopback / simulated {max(loop):.4f}, {min(loop):.4f}.",
+        + f"loopback / simulated {max(loop):.4f}, {min(loop):.4f}; with one late command "
+        + f"at worst {max(r[8] / r[2] for r in rows):.3f}.",
         "",
     ]
     text = "\n".join(lines)
