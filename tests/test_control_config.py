@@ -17,7 +17,7 @@ import pytest
 
 from beaksense.config import SensorConfig
 from beaksense.report.control import settling_after
-from beaksense.sim.board import run_loopback
+from beaksense.sim.board import BOARD_CONTACT_ANGLE_RAD, BOARD_OPEN_ANGLE_RAD, run_loopback
 from beaksense.sim.closed_loop import (
     servo_from_config,
     servo_mismatch,
@@ -70,9 +70,83 @@ def test_the_same_grasp_settles_live_as_simulated(x, seed):
     sim = simulate_force_control(PROTO, x, 0.2, params=_params(PROTO, seed), duration_s=2.6)
     t_sim = settling_after(sim.t_s, sim.force_true_n, sim.impact_time_s, 2.6 + 1e-9, 0.2)
     lb = run_loopback(PROTO, x, 0.2, 2.6, params=_params(PROTO, seed), approach_after_s=0.1)
-    t, f = np.asarray(lb.report.t_s), np.asarray(lb.report.force_n)
+    t, f = np.asarray(lb.report.t_s), np.asarray(lb.report.force_true_n)
     t_live = settling_after(t, f, lb.report.first_contact_s, t[-1] + 1e-9, 0.2)
     assert t_live == pytest.approx(t_sim, rel=0.15), (t_live, t_sim)
+    assert lb.report.commands_late == 0  # the loopback's host always replies in time
+
+
+def test_the_simulated_beak_at_the_boards_angles_touches_when_the_board_does():
+    """The simulator given the FE board's angles (boot and object) runs the board's grasp:
+    the first contact is at the same instant up to the protocol's rounding of the command
+    (1 µrad, at most 0.5 µrad on the motor's angle: 0.5 µrad over the closing rate, 5 µs
+    at 0.1 rad/s). At the simulator's own angles the object is 33 µrad further open and is
+    touched 0.33 ms earlier."""
+    x, seed = 0.25, 0
+    angles = {"open_angle_rad": BOARD_OPEN_ANGLE_RAD, "contact_angle_rad": BOARD_CONTACT_ANGLE_RAD}
+    sim = simulate_force_control(
+        PROTO, x, 0.2, params=_params(PROTO, seed), duration_s=1.2, **angles
+    )
+    lb = run_loopback(PROTO, x, 0.2, 1.2, params=_params(PROTO, seed), approach_after_s=0.1)
+    tol = 2 * 0.5e-6 / PROTO.control.closing_rate_rad_s
+    assert abs(lb.report.first_contact_s - sim.impact_time_s) <= tol
+    own = simulate_force_control(PROTO, x, 0.2, params=_params(PROTO, seed), duration_s=1.2)
+    shift = (own.impact_time_s - lb.report.first_contact_s) * PROTO.control.closing_rate_rad_s
+    assert shift == pytest.approx(BOARD_CONTACT_ANGLE_RAD - math.radians(10.0), rel=0.1)
+
+
+def _late_loop(x, seconds, late_write=(), late_read=()):
+    """The loopback's loop (board, then host 1 ms later) on sample indices: at a
+    ``late_write`` index the host reads in time but its reply reaches the board one read
+    late; at a ``late_read`` index it reads that sample only with the next one."""
+    from beaksense.control.live import ControlledSession
+    from beaksense.sim.board import FeBoard
+
+    board = FeBoard(PROTO, x, params=_params(PROTO, 0))
+    clock = {"now": 0.0}
+    host = ControlledSession(PROTO, 0.2, math.inf, 0.1, clock=lambda: clock["now"])
+    to_board = held = pending = b""
+    for i in range(round(seconds / board.period_s)):
+        t = board.t_s
+        pending += board.step(to_board)
+        to_board = b""
+        clock["now"] = t + 0.001
+        if i in late_read:
+            continue
+        host.feed(pending)
+        pending = b""
+        if i in late_write:
+            held = host.outgoing()
+        else:
+            to_board, held = held + host.outgoing(), b""
+    return board.report, host
+
+
+def test_a_late_reply_is_counted_late_and_a_late_read_as_a_read_without_one():
+    """Just after the first contact at 200 mm (sample 215, 1.075 s, the beak still closing
+    at the approach's step), one period late:
+
+    * the reply, read in time: it comes in with the next one, the board takes both at one
+      read (one late command, one read without a command; every command taken) and the
+      motor, still for a period, makes up two of the controller's steps in one;
+    * the read: the host reads two samples at once and replies to both, which the board
+      takes at one read too (one late command, one read without one).
+    """
+    x, k, n = 0.2, 215, 250
+    plain, _ = _late_loop(x, n * 0.005)
+    late_w, _ = _late_loop(x, n * 0.005, late_write={k})
+    late_r, _ = _late_loop(x, n * 0.005, late_read={k})
+    assert plain.first_contact_s < k * 0.005 < plain.first_contact_s + 0.1
+    assert (plain.commands_late, plain.reads_without_command) == (0, 0)
+    for r in (late_w, late_r):
+        assert (r.commands_late, r.reads_without_command) == (1, 1)
+        assert r.commands_taken == plain.commands_taken and r.commands_missing == 0
+        # the reply to sample k acts from k + 2: the target and the motor still until then
+        assert r.target_rad[k + 1] == plain.target_rad[k]
+        assert r.motor_rad[k + 2] == r.motor_rad[k + 1]
+        step = plain.target_rad[k + 2] - plain.target_rad[k + 1]  # the controller's step
+        two = r.target_rad[k + 2] - r.target_rad[k + 1]
+        assert step < 0 and 2.5 * step < two < 1.5 * step
 
 
 def test_an_unreachable_setpoint_is_said_everywhere():
