@@ -4,7 +4,7 @@ future.
 200 tasks of ~30 ms each (a synthetic grasp of the prototype, 2.4 s at 200 Hz with its
 seed's gauge noise, estimated by the default estimator's batch path) are run serially,
 then on a local Dask cluster with 2 workers as ``run_sweep`` sends them (batched,
-:data:`beaksense.design.sweep.BATCHES_PER_WORKER` per worker) and with one task per
+:data:`beaksense.design.sweep.GUIDED_SHARE`: guided self-scheduling) and with one task per
 future (the batching switched off). Each Dask run is timed twice: from the start of the
 call (the local cluster's start-up included) and on a cluster already running (its
 address given as ``scheduler``), which is the per-task cost alone. All in one run; the
@@ -68,12 +68,12 @@ def main() -> None:
         rows[label] = rep.rows
         print(f"{label}: {times[label]:.2f} s", flush=True)
 
-    batched = sweep.BATCHES_PER_WORKER
+    batched = sweep.GUIDED_SHARE
     try:
         short_task(spec.tasks()[0])  # imports and caches warm in this process
         run("serial", serial=True)
-        for mode, per_worker in (("batched", batched), ("one task per future", 10**9)):
-            sweep.BATCHES_PER_WORKER = per_worker
+        for mode, share in (("batched", batched), ("one task per future", 10**9)):
+            sweep.GUIDED_SHARE = share
             run(f"Dask 2 workers, {mode}, cluster started by the call", workers=2)
         from distributed import Client, LocalCluster
 
@@ -82,11 +82,11 @@ def main() -> None:
             Client(cl) as client,
         ):
             client.run(short_task, spec.tasks()[0])  # workers' imports warm
-            for mode, per_worker in (("batched", batched), ("one task per future", 10**9)):
-                sweep.BATCHES_PER_WORKER = per_worker
+            for mode, share in (("batched", batched), ("one task per future", 10**9)):
+                sweep.GUIDED_SHARE = share
                 run(f"Dask 2 workers, {mode}, running cluster", scheduler=cl.scheduler_address)
     finally:
-        sweep.BATCHES_PER_WORKER = batched
+        sweep.GUIDED_SHARE = batched
         shutil.rmtree(tmp, ignore_errors=True)
     identical = all(sweep.rows_equal(r, rows["serial"]) for r in rows.values())
     load = os.getloadavg()

@@ -12,7 +12,7 @@ from click.testing import CliRunner
 
 from beaksense.cli.main import cli
 from beaksense.design.sweep import (
-    BATCHES_PER_WORKER,
+    GUIDED_SHARE,
     SweepTask,
     batches,
     load_spec,
@@ -73,16 +73,23 @@ def test_rows_are_identical_serial_and_on_a_local_dask_cluster(tmp_path):
 
 
 @pytest.mark.parametrize(("n_tasks", "n_workers"), [(1, 2), (7, 1), (12, 2), (200, 2), (9, 3)])
-def test_batches_cut_the_tasks_in_order_into_near_equal_runs(n_tasks, n_workers):
+def test_batches_cut_the_tasks_in_order_into_shrinking_runs(n_tasks, n_workers):
+    """Guided self-scheduling: each run ⌈R / (2 W)⌉ of the R tasks left, so the sizes never
+    grow, the last run is one task and the count is about 2 W (ln(n / 2W) + 1)."""
     spec = spec_from_mapping(
         {**SPEC, "sweep": {**SPEC["sweep"], "seeds": n_tasks}, "design": SPEC["design"][:1]}
     )
     tasks = spec.tasks()[:n_tasks]
     got = batches(tasks, n_workers)
     assert [t for b in got for t in b] == tasks  # every task once, in order
-    assert len(got) == min(n_tasks, BATCHES_PER_WORKER * n_workers)
     sizes = [len(b) for b in got]
-    assert max(sizes) - min(sizes) <= 1 and min(sizes) >= 1
+    left = n_tasks
+    for size in sizes:  # each the guided share of what was left
+        assert size == math.ceil(left / (GUIDED_SHARE * n_workers))
+        left -= size
+    assert sizes == sorted(sizes, reverse=True) and sizes[-1] == 1
+    share = GUIDED_SHARE * n_workers
+    assert len(sizes) <= share * (math.log(max(n_tasks / share, 1.0)) + 1) + share
 
 
 def test_batched_rows_on_two_workers_equal_the_serial_ones(tmp_path):

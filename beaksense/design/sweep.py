@@ -28,11 +28,15 @@ the first contact). A task depends on nothing but its inputs, so the rows
 are the same whichever machine runs it: serially, on a local Dask cluster or on a remote
 one (``scheduler`` = its address).
 
-On Dask the tasks go out in batches (:data:`BATCHES_PER_WORKER` per worker, in task
-order): a batch runs its tasks one after the other in a worker, so the scheduler's
-per-future cost (tens of milliseconds with serialisation and the round trip) is paid per
-batch, not per task, and a sweep of short tasks gains from its workers. A batch lost as
-a whole (a worker that dies) sends its tasks out again one by one.
+On Dask the tasks go out in batches, in task order, each holding 1/(:data:`GUIDED_SHARE`
+× workers) of the tasks not yet sent (guided self-scheduling: Polychronopoulos & Kuck,
+"Guided self-scheduling: a practical scheduling scheme for parallel supercomputers",
+IEEE Trans. Computers 1987): a batch runs its tasks one after the other in a worker, so
+the scheduler's per-future cost (about 10 ms with serialisation and the round trip) is
+paid per batch, not per task, while the batches shrink to single tasks at the end, so
+that no worker waits long for the last one (equal batches left up to half a batch's time
+idle at the end: 0.3 s of a 2.9 s sweep of 200 tasks of 23 ms on 2 workers). A batch lost
+as a whole (a worker that dies) sends its tasks out again one by one.
 
 Robustness: a task that raises is retried (``retries`` times) and, if it still fails,
 reported as a row with ``status = "failed"`` and the error, never fatal. Finished rows are
@@ -57,8 +61,9 @@ from beaksense.worksize import MAX_SWEEP_TASKS, check_work_size
 
 #: Rows per part file written while the sweep runs.
 PART_ROWS = 8
-#: Batches per Dask worker: several, so that a slow batch does not hold the others up.
-BATCHES_PER_WORKER = 4
+#: Each Dask batch holds 1/(GUIDED_SHARE × workers) of the tasks not yet sent (module
+#: docstring): the first ones carry most of the work, the last ones a task each.
+GUIDED_SHARE = 2
 #: An event detected more than this before the first contact is a false alarm [s].
 FALSE_ALARM_MARGIN_S = 0.02
 
@@ -469,16 +474,16 @@ def run_batch(
 
 
 def batches(tasks: list[SweepTask], n_workers: int) -> list[list[SweepTask]]:
-    """``tasks`` cut into :data:`BATCHES_PER_WORKER` × ``n_workers`` batches of consecutive
-    tasks (fewer if there are fewer tasks), their sizes differing by one at most."""
-    n = max(1, min(len(tasks), BATCHES_PER_WORKER * max(1, n_workers)))
-    size, extra = divmod(len(tasks), n)
-    out, start = [], 0
-    for i in range(n):
-        stop = start + size + (1 if i < extra else 0)
-        out.append(tasks[start:stop])
-        start = stop
-    return [b for b in out if b]
+    """``tasks`` cut into runs of consecutive tasks, each of ⌈R / (:data:`GUIDED_SHARE` ×
+    ``n_workers``)⌉ tasks, R those not yet in a run: sizes that never grow, the last ones
+    single tasks (about 2 W ln(n / 2W) + 2 W runs for n tasks on W workers)."""
+    share = max(1, GUIDED_SHARE * max(1, n_workers))
+    out, start, n = [], 0, len(tasks)
+    while start < n:
+        size = -(-(n - start) // share)  # ⌈R / share⌉ ≥ 1
+        out.append(tasks[start : start + size])
+        start += size
+    return out
 
 
 def _run_dask(
