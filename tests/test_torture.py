@@ -114,6 +114,69 @@ def _doubled_gain_live(d: Path) -> None:
         time.sleep(0.01)
 
 
+def _live_stream(kind: str):
+    """Setup: a board at ``tty`` (a pty) that sends the torture grasp (impact 1.745 s)
+    once a reader opens it, with one fault of ``kind``: ``crc16`` — protocol v2, and
+    sample 40 (free motion) replaced by a forged line, gauge 1 +0.3 N·m with θl's last
+    digits chosen so that its CRC-16 is the genuine line's; ``clock`` — the board's clock
+    steps back 0.5 s half-way while ``seq`` counts on; ``wrap`` — a 12-bit ``seq``
+    (declared) that wraps 100 samples in."""
+    import binascii
+
+    from beaksense.io import protocol as proto
+    from beaksense.io.emulator import PtyDevice, board_fields
+    from beaksense.io.rawcsv import si_to_raw
+
+    def setup(d: Path) -> None:
+        rec = _grasp()
+        fields = board_fields(CFG, rec)
+        n = len(fields)
+        step_us = round(CFG.estimator.sample_period_s * 1e6)
+        seq, t_us = list(range(n)), [1_000_000 + k * step_us for k in range(n)]
+        declared: dict[str, int] = {}
+        if kind == "clock":
+            t_us = [t - 500_000 if k >= n // 2 else t for k, t in enumerate(t_us)]
+        if kind == "wrap":
+            declared = {"seq_bits": 12}
+            seq = [(4096 - 100 + k) % 4096 for k in range(n)]
+        version = 2 if kind == "crc16" else 3
+        lines = [proto.encode_boot("torture", version, proto.Declarations(**declared))]
+        lines += [
+            proto.encode_sample(seq[k], t_us[k], *f, version=version) for k, f in enumerate(fields)
+        ]
+        if kind == "crc16":
+            k = 40
+            f1, f2, enc, tl = fields[k]
+            target = proto.crc16(f"S,{seq[k]},{t_us[k]},{f1},{f2},{enc},{tl}".encode())
+            r1 = si_to_raw(CFG.calibration, rec.gamma1[k] + 0.3, rec.gamma2[k], rec.theta_m[k])[0]
+            prefix = f"S,{seq[k]},{t_us[k]},{float(r1)!r},{f2},{enc},{tl}"
+            prefix += "" if "." in tl else "."
+            forged = next(
+                f"{prefix}{j:06d}"
+                for j in range(10**6)
+                if binascii.crc_hqx(f"{prefix}{j:06d}".encode(), 0xFFFF) == target
+            )
+            lines[1 + k] = forged.encode() + b"*%04X\n" % target
+
+        def serve() -> None:
+            dev = PtyDevice(d / "tty")
+            try:
+                if dev.wait_for_reader(30.0):
+                    for line in lines:
+                        dev.write(line)
+                time.sleep(0.5)
+            finally:
+                dev.close()
+
+        threading.Thread(target=serve, daemon=True).start()
+        for _ in range(500):  # the link is there before the reader looks for it
+            if (d / "tty").is_symlink():
+                break
+            time.sleep(0.01)
+
+    return setup
+
+
 def _write_table(path: Path, table: dict[str, np.ndarray]) -> None:
     names = ["position_m", "mass_kg", "gauge1_raw", "gauge2_raw"]
     rows = [",".join(names)] + [
@@ -1374,6 +1437,54 @@ CASES: list[Case] = [
         ("warning: live: gauge 1 gain looks",),
         setup=_doubled_gain_live,
         writes=("tty",),
+    ),
+    # --- live integrity and time (the clean stream's impact: 1.745 s, one contact)
+    Case(
+        "live-crc16-collision-v2",
+        "live --port {d}/tty --exit-after-idle 1 --duration 60",
+        0,
+        ("protocol v2", "impact at t = 1.745 s", "1 contact event(s)"),
+        setup=_live_stream("crc16"),
+        writes=("tty",),
+        absent=("2 contact event(s)",),
+    ),
+    Case(
+        "live-clock-steps-back",
+        "live --port {d}/tty --exit-after-idle 1 --duration 60",
+        0,
+        ("clock stepped by -0.5000 s", "impact at t = 1.745 s", "1 contact event(s)"),
+        setup=_live_stream("clock"),
+        writes=("tty",),
+    ),
+    Case(
+        "live-12-bit-seq-wraps",
+        "live --port {d}/tty --exit-after-idle 1 --duration 60",
+        0,
+        ("impact at t = 1.745 s", "0 gap(s) / 0 missing", "1 contact event(s)"),
+        setup=_live_stream("wrap"),
+        writes=("tty",),
+    ),
+    # --- keys beyond their physical range
+    Case(
+        "config-release-force-above-bound",
+        "estimate {d}/grasp.csv --config {d}/bad.toml",
+        1,
+        ("release_force_n = 1000", "<= range_nm / x2_m"),
+        setup=_config("[estimator]\nrelease_force_n = 1000\n"),
+    ),
+    Case(
+        "config-diameter-overflow",
+        "estimate {d}/grasp.csv --config {d}/bad.toml",
+        1,
+        ("diameter_m = 1e+300", "<= length_m / 4"),
+        setup=_config("[beam]\ndiameter_m = 1e300\n"),
+    ),
+    Case(
+        "config-acceleration-filter-overflow",
+        "estimate {d}/grasp.csv --config {d}/bad.toml",
+        1,
+        ("acceleration_filter_rad_s = 1e+300", "<= 100 / sample_period_s"),
+        setup=_config("[estimator]\nacceleration_filter_rad_s = 1e300\n"),
     ),
 ]
 
