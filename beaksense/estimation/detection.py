@@ -71,6 +71,7 @@ from typing import Any
 from beaksense.config.estimator import IMPACT_METHODS, EstimatorConfig
 from beaksense.config.sections import BeamConfig, GaugeConfig
 from beaksense.errors import ModelError
+from beaksense.estimation.memory import memory_factor
 
 #: The detector's methods (``[estimator] impact_method``).
 METHODS: tuple[str, ...] = IMPACT_METHODS
@@ -256,7 +257,7 @@ class ImpactDetector:
         self.innovations = s.method == "innovations"
         self._kappa = s.drift_sigmas
         self._h = s.alarm_sigmas
-        self._lam = math.exp(-s.sample_period_s / s.memory_s)
+        self._lam = memory_factor(s.sample_period_s, s.memory_s)
         (m11, m12), (m21, m22) = s.dc_gain
         self._m = (m11, m12, m21, m22)
         # v(x) = M (x, x − x2) = x p − x2 s for x ≥ x2; v(x2) ∝ M e1, the ray of x ≤ x2
@@ -537,7 +538,7 @@ class ContactPlausibility:
         # x2), and 1, |M2| = |M1| (the class docstring)
         self._r_low = (low - x2_m) / low if low > 0.0 else -_INF
         self._r_high = 1.0
-        self._min_weight = 1.0 - math.exp(-sample_period_s / memory_s)
+        self._min_weight = 1.0 - memory_factor(sample_period_s, memory_s)
         self._h2 = alarm_sigmas * alarm_sigmas
         self._confirm2 = confirm_sigmas * confirm_sigmas
         self._k2 = consistency_sigmas * consistency_sigmas

@@ -235,7 +235,7 @@ class ContactTracker:
         w = s.force_weights
         self._grid = None if w is None else weight_grid(w)
         self._blend = s.force_blend
-        self._ring_memory = math.exp(-s.sample_period_s / RING_MEMORY_S)
+        self._ring_memory = memory_factor(s.sample_period_s, RING_MEMORY_S)
         self._table = s.large_deflection
         # 0: eqs. 10–12 and the 10 % check ("linear", or no table); 2 auto, 3 elastica
         modes = {"linear": 0, "auto": 2, "elastica": 3}
@@ -244,7 +244,7 @@ class ContactTracker:
         self.lam2 = s.memory_factor * s.memory_factor
         # the contact point's kernel w_j = λ^j (1 − λr^(j+1)), λr = exp(−T / RING_MEMORY_S)
         # (module docstring, "Contact point")
-        self._kr = math.exp(-s.sample_period_s / RING_MEMORY_S)
+        self._kr = memory_factor(s.sample_period_s, RING_MEMORY_S)
         self.start()
 
     def start(self) -> None:

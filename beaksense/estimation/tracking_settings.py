@@ -8,12 +8,13 @@ is derived in :mod:`beaksense.estimation.tracking`.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 from beaksense.config import SensorConfig
+from beaksense.config.estimator import EstimatorConfig
 from beaksense.estimation.large_deflection import LargeDeflectionTable
 from beaksense.estimation.large_deflection_build import large_deflection_table
+from beaksense.estimation.memory import memory_factor
 from beaksense.model.modes import modal_force_weights
 
 
@@ -70,7 +71,7 @@ class TrackerSettings:
     statics: str = "linear"
     large_deflection: LargeDeflectionTable | None = None
     force_blend: bool = False
-    sample_period_s: float = 0.005
+    sample_period_s: float = EstimatorConfig().sample_period_s
     model_point_std_m: float = 0.0
     model_force_std_fraction: float = 0.0
     body_arm1_kg_m2: float = 0.0
@@ -124,9 +125,3 @@ def body_load_arms(cfg: SensorConfig) -> tuple[float, float]:
         m = FreeMotionModel.from_config(cfg, x)
         arms.append(m.rigid_inertia_kg_m2 + p * m.gravity_arm_kg)
     return arms[0], arms[1]
-
-
-def memory_factor(sample_period_s: float, memory_s: float) -> float:
-    """exp(−T/τ): the weight of a sample one period older in an exponential memory of τ
-    (the contact-point fit's, ``point_memory_s``)."""
-    return math.exp(-sample_period_s / memory_s)
