@@ -980,6 +980,24 @@ def _fe_grasp(seed: int) -> Recording:
     )
 
 
+def _fe_clean_run_and_sigma(cfg, run):
+    """The FE grasp (seed 0), its clean run, and the settled estimate's σ of x_c and F: the
+    event's own 1σ or the spread of the settled estimates over noise seeds 1–4, the
+    larger."""
+    r = _fe_grasp(0)
+    clean = run(cfg, r)
+    e0 = clean.events[0]
+    settled = np.array(
+        [
+            (e.contact_point_m, e.force_n)
+            for e in (run(cfg, _fe_grasp(s)).events[0] for s in (1, 2, 3, 4))
+        ]
+    )
+    sx = max(e0.contact_point_std_m or 0.0, float(np.std(settled[:, 0], ddof=1)))
+    sf = max(e0.force_std_n or 0.0, float(np.std(settled[:, 1], ddof=1)))
+    return r, clean, sx, sf
+
+
 ONSET_CASES = [
     # (method, column(s), offset [N·m], where: samples after the clean impact, or "first")
     # a contact's first samples: 5–10 × |M| of the rising load, under 11σ of C's first
@@ -1007,17 +1025,8 @@ def test_a_wild_sample_in_a_contacts_first_samples_is_dropped(method, path, colu
     noise seeds 1–4)."""
     cfg = _with_method(method)
     run = pl.run_batch if path == "batch" else pl.run_streaming
-    r = _fe_grasp(0)
-    clean = run(cfg, r)
+    r, clean, sx, sf = _fe_clean_run_and_sigma(cfg, run)
     e0 = clean.events[0]
-    settled = np.array(
-        [
-            (e.contact_point_m, e.force_n)
-            for e in (run(cfg, _fe_grasp(s)).events[0] for s in (1, 2, 3, 4))
-        ]
-    )
-    sx = max(e0.contact_point_std_m or 0.0, float(np.std(settled[:, 0], ddof=1)))
-    sf = max(e0.force_std_n or 0.0, float(np.std(settled[:, 1], ddof=1)))
     if where == "first":
         i = int(np.flatnonzero(clean.phase == pl.Phase.ESTIMATING)[0])
     else:
@@ -1068,17 +1077,8 @@ def test_a_25_sigma_sample_late_in_a_quiet_hold_is_held_and_dropped(method, path
     and 8.4 mm (paper) against a σ of 1.3–1.4 mm."""
     cfg = _with_method(method)
     run = pl.run_batch if path == "batch" else pl.run_streaming
-    r = _fe_grasp(0)
-    clean = run(cfg, r)
+    r, clean, sx, sf = _fe_clean_run_and_sigma(cfg, run)
     e0 = clean.events[0]
-    settled = np.array(
-        [
-            (e.contact_point_m, e.force_n)
-            for e in (run(cfg, _fe_grasp(s)).events[0] for s in (1, 2, 3, 4))
-        ]
-    )
-    sx = max(e0.contact_point_std_m or 0.0, float(np.std(settled[:, 0], ddof=1)))
-    sf = max(e0.force_std_n or 0.0, float(np.std(settled[:, 1], ddof=1)))
     i = e0.estimate_index - 8
     res = run(cfg, _with(r, column, i, float(getattr(r, column)[i]) + offset))
     assert res.reason[i] == Reason.NON_FINITE_INPUT

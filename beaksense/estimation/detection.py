@@ -513,9 +513,6 @@ class ContactPlausibility:
         "_p2",
         "_r_high",
         "_r_low",
-        "_v11",
-        "_v12",
-        "_v22",
         "_w11",
         "_w12",
         "_w22",
@@ -571,9 +568,7 @@ class ContactPlausibility:
         self._weights()
 
     def _weights(self) -> None:
-        """W for the jump tests (C with its variances floored) and V for the load test
-        (C + floor: a level, not a change, carries the tracker's model errors besides the
-        noise, and the floor added keeps that test as loose as it was)."""
+        """W for the jump tests: the inverse of C with its variances floored."""
         f = self._floor
         c11, c12, c22 = self._c11, self._c12, self._c22
         a11, a22 = (c11 if c11 > f else f), (c22 if c22 > f else f)
@@ -582,12 +577,6 @@ class ContactPlausibility:
             self._w11, self._w12, self._w22 = a22 / det, -c12 / det, a11 / det
         else:  # nothing learned and no floor (noise-free, at rest): judge nothing
             self._w11 = self._w12 = self._w22 = 0.0
-        a11, a22 = c11 + f, c22 + f
-        det = a11 * a22 - c12 * c12
-        if det > 0.0:
-            self._v11, self._v12, self._v22 = a22 / det, -c12 / det, a11 / det
-        else:
-            self._v11 = self._v12 = self._v22 = 0.0
 
     def _norm2(self, d1: float, d2: float) -> float:
         return self._w11 * d1 * d1 + 2.0 * self._w12 * d1 * d2 + self._w22 * d2 * d2
@@ -599,9 +588,16 @@ class ContactPlausibility:
         b = self._r_high * m1_nm - m2_nm
         if (a >= 0.0 and b >= 0.0) or (a <= 0.0 and b <= 0.0):
             return 0.0
-        # outside: the nearest point is on one of the edges' lines through the origin,
-        # at distance² pᵀVp − (eᵀVp)² / eᵀVe along e = (1, r)
-        w11, w12, w22 = self._v11, self._v12, self._v22
+        # outside (rare: computed only then): V = (C + floor)⁻¹ — a level, not a change,
+        # carries the tracker's model errors besides the noise, and the floor added keeps
+        # this test as loose as it was; the nearest point is on one of the edges' lines
+        # through the origin, at distance² pᵀVp − (eᵀVp)² / eᵀVe along e = (1, r)
+        f = self._floor
+        a11, a12, a22 = self._c11 + f, self._c12, self._c22 + f
+        det = a11 * a22 - a12 * a12
+        if not det > 0.0:
+            return 0.0
+        w11, w12, w22 = a22 / det, -a12 / det, a11 / det
         wp1, wp2 = w11 * m1_nm + w12 * m2_nm, w12 * m1_nm + w22 * m2_nm
         pwp = m1_nm * wp1 + m2_nm * wp2
         best = pwp
