@@ -596,3 +596,27 @@ def test_a_contact_that_starts_with_a_jump_is_dated_at_its_first_sample():
     assert len(p.events) == 1
     assert p.events[0].impact_index == k_step
     assert p.wild_samples == 0
+
+
+@pytest.mark.parametrize(("gap_ms", "events"), [(60, 1), (80, 1), (120, 2)])
+def test_a_dip_shorter_than_release_s_is_one_contact(gap_ms, events):
+    """The held grasp's load gone for ``gap_ms`` (the gauges back at their free reading, a
+    bounce or a pitching body's trough): shorter than ``release_s`` (0.1 s) it is one
+    contact, longer a release and a new event; the settled point is the grasp's either way."""
+    import dataclasses
+
+    from beaksense.synthetic import synthetic_grasp
+
+    cfg = load_config()
+    rec = synthetic_grasp(cfg, 0.2, noise_nm=2e-4, seed=2, hold_s=1.5).recording
+    clean = pl.run_batch(cfg, rec).events
+    assert len(clean) == 1
+    k = clean[0].impact_index
+    g1, g2 = rec.gamma1.copy(), rec.gamma2.copy()
+    n = gap_ms // 5
+    g1[k + 120 : k + 120 + n] = rec.gamma1[k - 20]
+    g2[k + 120 : k + 120 + n] = rec.gamma2[k - 20]
+    out = pl.run_batch(cfg, dataclasses.replace(rec, gamma1=g1, gamma2=g2)).events
+    assert cfg.estimator.release_s == pytest.approx(0.1)
+    assert len(out) == events
+    assert out[-1].valid and out[-1].contact_point_m == pytest.approx(0.2, abs=2e-3)
