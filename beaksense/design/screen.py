@@ -32,7 +32,7 @@ from beaksense.design.accuracy import (
     predicted_bias,
 )
 from beaksense.estimation.contact import point_and_force
-from beaksense.estimation.large_deflection import tip_deflection_fraction
+from beaksense.estimation.linear_deflection import tip_deflection_fraction
 
 _LAMBDA_TABLE_POINTS = 400
 #: Points of the grasp band at which each candidate's error is evaluated.

@@ -35,6 +35,11 @@ from __future__ import annotations
 
 import math
 
+from beaksense.estimation.linear_deflection import (
+    DEFLECTION_LIMIT_FRACTION,
+    tip_deflection_fraction,
+)
+
 #: Fewest samples in the fit.
 MIN_SAMPLES = 10
 #: Least standard deviation of the force over them [N].
@@ -43,8 +48,6 @@ MIN_SPREAD_N = 0.01
 #: the prototype, 2.1 mrad): over less the line's slope is set by the encoder's rounding and
 #: by a few samples, and one sample more or less decides whether there is a fit at all.
 MIN_SPREAD_RAD = 1.0e-3
-#: Samples whose linear tip deflection passes this fraction of L are left out.
-LINEAR_DEFLECTION_FRACTION = 0.10
 #: Quasi-static: the motor moved at most this fast over the last QUASI_STATIC_SAMPLES
 #: samples [rad/s] (the approach closes at 0.1 rad/s at most).
 QUASI_STATIC_RATE_RAD_S = 0.15
@@ -125,8 +128,9 @@ class ComplianceEstimator:
         if not (usable and f - f == 0.0) or moved > self._max_step or -moved > self._max_step:
             return
         x = contact_point_m
-        L = self.length_m
-        if x == x and f * x * x * (3.0 * L - x) / (6.0 * self.ei) > LINEAR_DEFLECTION_FRACTION * L:
+        if x == x and tip_deflection_fraction(f, x, self.length_m, self.ei) > (
+            DEFLECTION_LIMIT_FRACTION
+        ):
             return
         if self._n == 0:
             self._t0 = theta_m_rad
@@ -191,7 +195,6 @@ def compliance_from_config(cfg: object) -> ComplianceEstimator:
 
 
 __all__ = [
-    "LINEAR_DEFLECTION_FRACTION",
     "MIN_SAMPLES",
     "MIN_SPREAD_N",
     "MIN_SPREAD_RAD",

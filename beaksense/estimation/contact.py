@@ -35,6 +35,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from beaksense.config import SensorConfig
+from beaksense.estimation.linear_deflection import DEFLECTION_LIMIT_FRACTION
 
 
 class Reason(IntEnum):
@@ -72,7 +73,6 @@ REASONS: tuple[str, ...] = tuple(r.label for r in Reason)
     _UNCERTAIN,
     _AMBIGUOUS,
 ) = Reason
-DEFLECTION_LIMIT_FRACTION = 0.10
 ZONE_TOLERANCE = 1e-9
 
 

@@ -55,10 +55,12 @@ from __future__ import annotations
 import functools
 import math
 from dataclasses import dataclass
-from typing import Any, ClassVar
+from typing import ClassVar
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
+
+from beaksense.estimation.linear_deflection import tip_deflection_fraction
 
 #: The validity criteria of an estimate against the exact statics.
 POINT_TOLERANCE_M = 1e-3
@@ -87,14 +89,6 @@ _TWO_PI = 2.0 * math.pi
 OK, BEYOND, AMBIGUOUS = 0, 1, 2
 
 Array = NDArray[np.float64]
-
-
-def tip_deflection_fraction(force_n: Any, point_m: Any, length_m: Any, ei_nm2: Any) -> Any:
-    """v = F u² (3L − u) / (6 EI L): the linear tip deflection of a load F [N] at u [m]
-    over L (L [m], EI [N·m²]), the table's second coordinate; floats or arrays alike
-    (plain arithmetic: the one implementation for the per-sample path, its array twin,
-    the table's build and the design screen)."""
-    return force_n * point_m * point_m * (3.0 * length_m - point_m) / (6.0 * ei_nm2 * length_m)
 
 
 @dataclass(frozen=True)

@@ -153,6 +153,20 @@ class GraspManoeuvre:
         if not (math.isfinite(self.pre_hold_s) and self.pre_hold_s >= 0):
             raise SimulationError(f"GraspManoeuvre.pre_hold_s = {self.pre_hold_s} must be >= 0")
 
+    def trajectory(self, push_rad: float) -> Trajectory:
+        """The motor's cruise from the open angle to ``push_rad`` [rad] past the contact
+        angle (the grasp's, and its object-free twin's)."""
+        theta_c = self.contact_angle_rad
+        ramp = min(self.ramp_rad, self.open_angle_rad - theta_c)
+        return Trajectory.cruise(
+            self.open_angle_rad,
+            theta_c - push_rad,
+            self.pre_hold_s,
+            self.closing_rate_rad_s,
+            ramp,
+            push_rad,
+        )
+
 
 @dataclass
 class SimulationResult:
@@ -353,15 +367,7 @@ def simulate_grasp(
     beam = model_beam(model)
     theta_c = man.contact_angle_rad
     if trajectory is None:
-        ramp = min(man.ramp_rad, man.open_angle_rad - theta_c)
-        trajectory = Trajectory.cruise(
-            man.open_angle_rad,
-            theta_c - push_rad,
-            man.pre_hold_s,
-            man.closing_rate_rad_s,
-            ramp,
-            push_rad,
-        )
+        trajectory = man.trajectory(push_rad)
     if trajectory.min_rad() >= theta_c:
         raise SimulationError(
             f"the trajectory never reaches the object: its smallest opening angle "
