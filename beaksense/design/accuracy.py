@@ -70,7 +70,20 @@ from beaksense.design.auto_zero import (
 from beaksense.design.noise import NoiseLevels, scaled_sensor_model, sensor_model_from_name
 from beaksense.design.statics_bias import predicted_bias
 from beaksense.errors import UsageError
+from beaksense.estimation.linear_deflection import DEFLECTION_LIMIT_FRACTION
 from beaksense.estimation.lowpass import lowpass_coefficients, steady_noise_fraction
+from beaksense.estimation.memory import memory_factor as pole
+from beaksense.estimation.tracking import (
+    DELAY_SAMPLES,
+    NOISE_MIN_WEIGHT,
+    RING_MEMORY_S,
+    blend_weight,
+    modal_weights,
+    running_weight,
+    weight_grid,
+    with_model_std,
+)
+from beaksense.model.modes import modal_force_weights
 
 #: Estimator methods the prediction covers (``[estimator] method``).
 METHODS = ("paper", "beaksense")
@@ -82,16 +95,12 @@ def variance_fraction(sample_period_s: float, time_constant_s: float) -> float:
     """
     if not (sample_period_s > 0 and time_constant_s > 0):
         raise UsageError("sample period and time constant must be > 0")
-    from beaksense.estimation.tracking_settings import memory_factor as pole
-
     return steady_noise_fraction(pole(sample_period_s, time_constant_s))
 
 
 def _modal_weights(cfg: SensorConfig, points_m: NDArray[np.float64]) -> NDArray[np.float64]:
     """The tracker's modal force weights (p, q) at each point, shape (n, 2): its own table
     and lookup (:func:`~beaksense.estimation.tracking.modal_weights`)."""
-    from beaksense.estimation.tracking import modal_weights, weight_grid
-    from beaksense.model.modes import modal_force_weights
 
     grid = weight_grid(modal_force_weights(cfg))
     x2 = cfg.gauges.x2_m
@@ -133,8 +142,6 @@ def force_weights(
         return np.column_stack([np.full(a.shape, 1.0 / x2), np.full(a.shape, -1.0 / x2)])
     w = _modal_weights(cfg, a)
     if cfg.estimator.force_model == "blend":
-        from beaksense.estimation.tracking import blend_weight
-
         via2 = np.broadcast_to(np.asarray(via2_n2, dtype=float), a.shape)
         ep, eq = w[:, 0] - 1.0 / x2, w[:, 1] + 1.0 / x2  # w_m − w_s
         power = noise2_nm2 * (ep * ep + eq * eq) + via2
@@ -153,10 +160,8 @@ def force_weights(
 def memory_factor(cfg: SensorConfig) -> float:
     """λ = exp(−T / ``point_memory_s``), the tracker's weight of a sample one period older
     (:attr:`beaksense.estimation.tracking.TrackerSettings.memory_factor`)."""
-    from beaksense.estimation import tracking
-
     est = cfg.estimator
-    return tracking.memory_factor(est.sample_period_s, est.point_memory_s)
+    return pole(est.sample_period_s, est.point_memory_s)
 
 
 def averaging_fraction(cfg: SensorConfig, method: str) -> float:
@@ -338,14 +343,6 @@ def blend_spread(
     """
     from scipy import stats
 
-    from beaksense.estimation.tracking import (
-        DELAY_SAMPLES,
-        NOISE_MIN_WEIGHT,
-        RING_MEMORY_S,
-        running_weight,
-    )
-    from beaksense.estimation.tracking_settings import memory_factor as pole
-
     est = cfg.estimator
     T = est.sample_period_s
     lam_r = pole(T, RING_MEMORY_S)
@@ -413,7 +410,6 @@ def reported_errors(
     """The 1σ the beaksense estimator reports for a noise σ: with its model's own
     (``model_point_std_m``, ``model_force_std_fraction``) in quadrature, as the tracker adds
     it (:func:`beaksense.estimation.tracking.with_model_std`)."""
-    from beaksense.estimation.tracking import with_model_std
 
     est = cfg.estimator
     sx, sf, F = np.broadcast_arrays(
@@ -476,8 +472,6 @@ class PushForce:
 def deflection_limited_force_n(cfg: SensorConfig, points_m: ArrayLike) -> NDArray[np.float64]:
     """Largest force [N] at x_c whose tip deflection stays within 10 % of L (hypothesis 1),
     horizontal: w(L) = F a² (3L − a)/(6 EI) − K L⁴/8 ≤ 0.1 L (theory §4)."""
-    from beaksense.estimation.contact import DEFLECTION_LIMIT_FRACTION
-
     a = np.asarray(points_m, dtype=float)
     L, ei = cfg.length_m, cfg.flexural_rigidity_nm2
     sag = cfg.gravity_stiffness(0.0) * L**4 / 8.0

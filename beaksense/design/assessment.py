@@ -30,7 +30,16 @@ from beaksense.design.accuracy import (
     design_errors,
     predicted_bias,
 )
+from beaksense.estimation.impact import calibrate_threshold
+from beaksense.extras import require
+from beaksense.model.modes import (
+    contact_frequency_table,
+    first_mode_range,
+    free_cantilever_frequencies,
+)
+from beaksense.sim.scenarios import free_motion_set
 from beaksense.sim.sensors import SensorModel
+from beaksense.sim.simulator import SimulationParams
 
 if TYPE_CHECKING:
     from matplotlib.figure import Figure
@@ -237,7 +246,6 @@ class DesignAssessment:
     def figure(self) -> Figure:
         """One page, four panels: σ_x and σ_F over x_c; ω1, ω2 against Nyquist and the
         cut-off; expected force against the deflection limit."""
-        from beaksense.extras import require
 
         Figure = require("matplotlib.figure", "the design figures").Figure
 
@@ -291,9 +299,6 @@ def threshold_by_rule(
     """The paper's rule (IV-A) on simulated free motion: γ = 1.5 max |Γ1 − Γ1^p| over
     free closing and opening moves at 0.5, 1 and 2 rad/s and attitudes 0, ±30°
     (:func:`beaksense.sim.scenarios.free_motion_set`), read through ``sensors``."""
-    from beaksense.estimation.impact import calibrate_threshold
-    from beaksense.sim.scenarios import free_motion_set
-    from beaksense.sim.simulator import SimulationParams
 
     runs = free_motion_set(cfg, params=SimulationParams(sensors=sensors))
 
@@ -338,11 +343,6 @@ def assess_design(
         Free motion before a grasp, for the beaksense method's online offsets
         (:func:`~beaksense.design.accuracy.auto_zero_offset_covariance`; None: a long one).
     """
-    from beaksense.model.modes import (
-        contact_frequency_table,
-        first_mode_range,
-        free_cantilever_frequencies,
-    )
 
     push = push or PushForce()
     noise = NoiseLevels.from_sensor_model(sensors)
@@ -394,7 +394,6 @@ def assess_design(
 def aliasing_warning(cfg: SensorConfig) -> str | None:
     """The aliasing warning for ``cfg``, or None: the first contact mode somewhere in the
     grasp zone above the Nyquist frequency π/T (shared by ``beaksense frequencies``)."""
-    from beaksense.model.modes import contact_frequency_table, first_mode_range
 
     L, x2 = cfg.length_m, cfg.gauges.x2_m
     T = cfg.estimator.sample_period_s

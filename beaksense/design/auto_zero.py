@@ -14,6 +14,8 @@ from numpy.typing import NDArray
 from beaksense.config import SensorConfig
 from beaksense.design.noise import NoiseLevels
 from beaksense.errors import UsageError
+from beaksense.estimation.observer import observer_design
+from beaksense.estimation.tracking import DELAY_SAMPLES, running_weight
 
 
 def auto_zero_weights(cfg: SensorConfig, free_motion_s: float | None) -> NDArray[np.float64]:
@@ -34,7 +36,6 @@ def auto_zero_weights(cfg: SensorConfig, free_motion_s: float | None) -> NDArray
     UsageError
         A free motion too short for a single residue to reach the offsets.
     """
-    from beaksense.estimation.tracking import DELAY_SAMPLES, running_weight
 
     est = cfg.estimator
     if est.method != "beaksense" or est.offset_memory_s <= 0.0:
@@ -89,8 +90,6 @@ def auto_zero_offset_covariance(
     cov[1, 1] = noise.gauge2_std_nm**2 * h2
     si = noise.attitude_std_rad
     if si > 0.0:
-        from beaksense.estimation.observer import observer_design
-
         d = observer_design(cfg)
         phi, C = np.array(d.phi), np.array(d.c)
         gam, dd = np.array(d.gamma), np.array(d.d)
@@ -117,8 +116,6 @@ def auto_zero_residue_std(
     v = np.array([noise.gauge1_std_nm**2, noise.gauge2_std_nm**2])
     si = noise.attitude_std_rad
     if si > 0.0:
-        from beaksense.estimation.observer import observer_design
-
         d = observer_design(cfg)
         phi, C = np.array(d.phi), np.array(d.c)
         x = (np.array(d.gamma)[:, 0] + np.array(d.gamma)[:, 2]) * si

@@ -27,13 +27,24 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from beaksense.config import SensorConfig
+from beaksense.design.accuracy import (
+    NoiseLevels,
+    PushForce,
+    design_errors,
+    predicted_bias,
+    reported_errors,
+)
 from beaksense.errors import UsageError
+from beaksense.estimation.contact import ContactEstimator
+from beaksense.estimation.lowpass import lowpass_batch
+from beaksense.estimation.pipeline import run_batch
+from beaksense.estimation.tracking import ContactTracker, GaugeZero, TrackerSettings
 from beaksense.model.statics import gauge_moments
 from beaksense.recording import Recording
-from beaksense.sim.scenarios import GraspManoeuvre, SimulationResult
+from beaksense.sim.scenarios import GraspManoeuvre, SimulationResult, simulate_grasp
 from beaksense.sim.sensors import SensorModel
 from beaksense.sim.servo import ServoParams
-from beaksense.sim.simulator import RawSimulation
+from beaksense.sim.simulator import RawSimulation, SimulationParams
 
 #: Time constants of the averaging the records last, so the estimate reaches steady state.
 SETTLE_TIME_CONSTANTS = 8.0
@@ -105,9 +116,6 @@ def monte_carlo_errors(
         estimator's own :class:`~beaksense.estimation.tracking.GaugeZero`, whose offsets
         are removed from the contact's readings (None: offsets known, none removed).
     """
-    from beaksense.estimation.contact import ContactEstimator
-    from beaksense.estimation.lowpass import lowpass_batch
-    from beaksense.estimation.tracking import ContactTracker, TrackerSettings
 
     method = method or cfg.estimator.method
     est = cfg.estimator
@@ -134,7 +142,6 @@ def monte_carlo_errors(
     else:
         settings = TrackerSettings.from_config(cfg)
         sigma = math.hypot(sensors.gauge1.noise_std_nm, sensors.gauge2.noise_std_nm) / math.sqrt(2)
-        from beaksense.estimation.tracking import GaugeZero
 
         auto_zero = free_motion_s is not None and est.offset_memory_s > 0
         n_free = round(free_motion_s / T) if free_motion_s is not None and auto_zero else 0
@@ -334,9 +341,6 @@ def grasp_monte_carlo(
         Configure the estimator for ``servo`` (default); False runs ``cfg``'s estimator as
         it is (a servo it does not know of).
     """
-    from beaksense.estimation.pipeline import run_batch
-    from beaksense.sim.scenarios import simulate_grasp
-    from beaksense.sim.simulator import SimulationParams
 
     servo = ServoParams() if servo is None else servo
     if configure_servo:
@@ -492,13 +496,6 @@ def check_design(
     ``configure_servo`` False the estimator runs ``cfg`` as it is, and so does the
     prediction (the servo's stiffness still sets the push force).
     """
-    from beaksense.design.accuracy import (
-        NoiseLevels,
-        PushForce,
-        design_errors,
-        predicted_bias,
-        reported_errors,
-    )
 
     servo = ServoParams() if servo is None else servo
     configured = estimator_config_for_servo(cfg, servo) if configure_servo else cfg

@@ -6,7 +6,7 @@ section (the same strain noise on a rod of another E Z).
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 from beaksense.errors import UsageError
 from beaksense.sim.sensors import NOISE_PRESETS, SensorModel, sensor_model_from_options
@@ -54,7 +54,6 @@ def scaled_sensor_model(model: SensorModel, factor: float) -> SensorModel:
     """The same gauges and amplifier on another section: every gauge figure in N·m (noise,
     ADC step, offset, full scale) times ``factor`` = (E Z)/(E Z)_ref, as a fixed strain
     noise and range give (see :meth:`NoiseLevels.scaled`); the IMU and encoder unchanged."""
-    from dataclasses import replace
 
     def gauge(g):
         return replace(

@@ -68,6 +68,7 @@ from beaksense.design.screen import (
     section_scale,
 )
 from beaksense.errors import UsageError
+from beaksense.extras import require
 
 if TYPE_CHECKING:
     from matplotlib.figure import Figure
@@ -217,7 +218,6 @@ class OptimisationResult:
     def figure(self) -> Figure:
         """Pareto plot: worst predicted total error of x_c against mass, every feasible
         candidate by material, the front and the reference."""
-        from beaksense.extras import require
 
         Figure = require("matplotlib.figure", "the design figures").Figure
 

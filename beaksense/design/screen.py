@@ -32,7 +32,14 @@ from beaksense.design.accuracy import (
     predicted_bias,
 )
 from beaksense.estimation.contact import point_and_force
+from beaksense.estimation.large_deflection import (
+    BOUNDARY_MARGIN,
+    FORCE_TOLERANCE,
+    POINT_TOLERANCE_M,
+)
 from beaksense.estimation.linear_deflection import tip_deflection_fraction
+from beaksense.model.elastica import ElasticaBeam
+from beaksense.model.modes import contact_mode_roots
 
 _LAMBDA_TABLE_POINTS = 400
 #: Points of the grasp band at which each candidate's error is evaluated.
@@ -40,7 +47,6 @@ BAND_POINTS = 25
 
 
 def first_mode_table() -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-    from beaksense.model.modes import contact_mode_roots
 
     lam = np.linspace(0.01, 1.0, _LAMBDA_TABLE_POINTS)
     return lam, np.array([contact_mode_roots(x, 1)[0] ** 2 for x in lam])
@@ -72,7 +78,6 @@ def linear_bias_table() -> tuple[Any, Any]:
     table holds δ and ρ at v = 0.05 and 0.1 and (bilinear in ξ, μ) gives A v² + B v⁴.
     Returns two interpolators (ξ, μ) → (A, B), for δ and ρ.
     """
-    from beaksense.model.elastica import ElasticaBeam
 
     xis = np.linspace(0.02, 0.95, 16)
     mus = np.linspace(0.0, 1.0, 17)
@@ -122,11 +127,6 @@ def screen_bias(
     0 with ``"elastica"``."""
     if statics == "elastica":
         return np.zeros(np.broadcast_shapes(a.shape, F.shape))
-    from beaksense.estimation.large_deflection import (
-        BOUNDARY_MARGIN,
-        FORCE_TOLERANCE,
-        POINT_TOLERANCE_M,
-    )
 
     point, force = linear_bias_table()
     Lc, x2c, EIc = L[:, None], x2[:, None], EI[:, None]

@@ -11,6 +11,14 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from beaksense.config import SensorConfig
+from beaksense.estimation.contact import ContactEstimator
+from beaksense.estimation.large_deflection import (
+    BOUNDARY_MARGIN,
+    FORCE_TOLERANCE,
+    POINT_TOLERANCE_M,
+)
+from beaksense.estimation.tracking import MIN_FIT_SAMPLES, ContactTracker, TrackerSettings
+from beaksense.model.elastica import ElasticaBeam
 
 
 def predicted_bias(
@@ -36,12 +44,6 @@ def predicted_bias(
     statics itself: no bias (up to its table's interpolation). Cases the exact statics
     cannot hold (a load beyond its branch) are nan.
     """
-    from beaksense.estimation.large_deflection import (
-        BOUNDARY_MARGIN,
-        FORCE_TOLERANCE,
-        POINT_TOLERANCE_M,
-    )
-    from beaksense.model.elastica import ElasticaBeam
 
     method = method or cfg.estimator.method
     a, F = np.broadcast_arrays(np.asarray(points_m, dtype=float), np.asarray(forces_n, dtype=float))
@@ -53,14 +55,10 @@ def predicted_bias(
     g1 = np.where(ok, sol.gamma1_nm, 0.0)
     g2 = np.where(ok, sol.gamma2_nm, 0.0)
     if method == "paper":
-        from beaksense.estimation.contact import ContactEstimator
-
         x, f, _ = ContactEstimator.from_config(cfg).evaluate_arrays(
             g1, g2, np.full(a.shape, attitude_rad)
         )
     else:
-        from beaksense.estimation.tracking import MIN_FIT_SAMPLES, ContactTracker, TrackerSettings
-
         tracker = ContactTracker(TrackerSettings.from_config(cfg))
         c = cfg.estimator.servo_compliance_rad_per_nm
         xs, fs = [], []

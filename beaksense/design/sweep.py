@@ -55,8 +55,21 @@ from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
-from beaksense.config import parse_toml
+import numpy as np
+
+from beaksense import __version__
+from beaksense.config import config_from_mapping, parse_toml
+from beaksense.design.accuracy import (
+    NoiseLevels,
+    auto_zero_offset_covariance,
+    predicted_errors,
+    sensor_model_from_name,
+)
 from beaksense.errors import ConfigError, UsageError
+from beaksense.estimation.pipeline import run_batch as estimate_batch
+from beaksense.extras import require
+from beaksense.sim.scenarios import simulate_grasp
+from beaksense.sim.simulator import SimulationParams
 from beaksense.worksize import MAX_SWEEP_TASKS, check_work_size
 
 #: Rows per part file written while the sweep runs.
@@ -154,7 +167,6 @@ def spec_from_mapping(
     beaksense.errors.WorkSizeError
         More tasks than :data:`~beaksense.worksize.MAX_SWEEP_TASKS` and not ``force``.
     """
-    from beaksense.config import config_from_mapping
 
     known_top = {"sweep", "design"}
     for key in data:
@@ -180,7 +192,6 @@ def spec_from_mapping(
     if seeds < 1:
         raise ConfigError(f"{source}: [sweep] seeds = {seeds} must be >= 1")
     noise = str(sweep.get("noise", "typical"))
-    from beaksense.design.accuracy import sensor_model_from_name
 
     try:
         sensor_model_from_name(noise)
@@ -261,16 +272,6 @@ def load_spec(path: str | Path, force: bool = False) -> SweepSpec:
 
 def run_task(task: SweepTask) -> dict[str, Any]:
     """Simulate one grasp and estimate it: the task's row (see the module docstring)."""
-    from beaksense.config import config_from_mapping
-    from beaksense.design.accuracy import (
-        NoiseLevels,
-        auto_zero_offset_covariance,
-        predicted_errors,
-        sensor_model_from_name,
-    )
-    from beaksense.estimation.pipeline import run_batch
-    from beaksense.sim.scenarios import simulate_grasp
-    from beaksense.sim.simulator import SimulationParams
 
     cfg = config_from_mapping(task.config, source=task.design)
     sensors = sensor_model_from_name(task.noise)
@@ -278,7 +279,7 @@ def run_task(task: SweepTask) -> dict[str, Any]:
     sim = simulate_grasp(
         cfg, task.contact_point_m, task.push_rad, params=SimulationParams(sensors=sensors)
     )
-    result = run_batch(cfg, sim.recording)
+    result = estimate_batch(cfg, sim.recording)
     force = sim.final_force_n
     noise = NoiseLevels.from_sensor_model(sensors)
     offsets = auto_zero_offset_covariance(cfg, noise, sim.first_contact_time_s)
@@ -351,7 +352,6 @@ def parts_dir(out_path: Path) -> Path:
 
 
 def _parquet():
-    from beaksense.extras import require
 
     return require("pyarrow.parquet", "the sweep's Parquet output")
 
@@ -401,8 +401,6 @@ def is_sweep_output(path: str | Path) -> bool:
 def _write_rows(path: Path, rows: list[dict[str, Any]]) -> None:
     pq = _parquet()
     import pyarrow as pa
-
-    from beaksense import __version__
 
     table = pa.Table.from_pylist(rows)
     meta = dict(table.schema.metadata or {})
@@ -493,7 +491,6 @@ def _run_dask(
     scheduler: str | None,
     workers: int | None,
 ) -> Iterable[tuple[SweepTask, dict | None, int, str | None]]:
-    from beaksense.extras import require
 
     distributed = require("distributed", "beaksense sweep on Dask (use --serial without it)")
     Client, LocalCluster = distributed.Client, distributed.LocalCluster
@@ -657,7 +654,6 @@ def summarise(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
     """Per (design, contact point): valid estimates, the spread (sample std) of the
     settled contact point and force over the seeds, their mean error, and the predicted 1σ.
     """
-    import numpy as np
 
     groups: dict[tuple[str, float], list[dict[str, Any]]] = {}
     for row in rows:
