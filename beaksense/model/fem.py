@@ -36,14 +36,11 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
 
 import numpy as np
+from numpy.typing import NDArray
 
 from beaksense.errors import SimulationError
-
-if TYPE_CHECKING:
-    from numpy.typing import NDArray
 
 HALF_BANDWIDTH = 3
 MIN_ELEMENTS = 4

@@ -29,18 +29,14 @@ from __future__ import annotations
 
 import functools
 import math
-from typing import TYPE_CHECKING
+from collections.abc import Mapping
 
 import numpy as np
+from numpy.typing import ArrayLike, NDArray
 
 from beaksense.cache import cached, float_array
 from beaksense.config import SensorConfig
 from beaksense.errors import ModelError
-
-if TYPE_CHECKING:
-    from collections.abc import Mapping
-
-    from numpy.typing import ArrayLike, NDArray
 
 _SCAN_POINTS = 256
 

@@ -8,9 +8,10 @@ import contextlib
 import math
 from collections.abc import Sequence
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, cast
+from typing import Any, cast
 
 import numpy as np
+from numpy.typing import NDArray
 
 from beaksense.config import SensorConfig
 from beaksense.errors import UsageError
@@ -18,9 +19,6 @@ from beaksense.estimation.contact import Reason
 from beaksense.estimation.pipeline import ContactEvent, PipelineResult
 from beaksense.recording import Recording
 from beaksense.runner.core import BaseSink
-
-if TYPE_CHECKING:
-    from numpy.typing import NDArray
 
 _VALID = Reason.VALID
 

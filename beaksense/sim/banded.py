@@ -29,14 +29,12 @@ from __future__ import annotations
 
 import functools
 from collections.abc import Callable
-from typing import TYPE_CHECKING, Any, cast
+from typing import Any, cast
 
 import numpy as np
+from numpy.typing import NDArray
 
 from beaksense.errors import SimulationError
-
-if TYPE_CHECKING:
-    from numpy.typing import NDArray
 
 #: Names accepted by :func:`get_lapack` (and ``IntegratorParams.lapack``).
 LAPACK_PROVIDERS = ("auto", "scipy")

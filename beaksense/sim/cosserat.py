@@ -63,9 +63,10 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, cast
+from typing import cast
 
 import numpy as np
+from numpy.typing import NDArray
 
 from beaksense.config import SensorConfig
 from beaksense.errors import SimulationError
@@ -98,9 +99,6 @@ from beaksense.sim.simulator import Obstacle, RawSimulation, SimulationParams
 
 ea = require("elastica", "the PyElastica engine")
 numba = require("numba", "the PyElastica engine")
-
-if TYPE_CHECKING:
-    from numpy.typing import NDArray
 
 #: The explicit step as a fraction of the stability limit :meth:`CosseratBeak.stable_step_s`.
 STEP_SAFETY = 0.6

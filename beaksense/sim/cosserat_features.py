@@ -13,6 +13,7 @@ from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any, cast
 
 import numpy as np
+from numpy.typing import NDArray
 
 from beaksense.extras import require
 from beaksense.sim.cosserat_scene import BodyMotion, ObjectModel
@@ -20,7 +21,6 @@ from beaksense.sim.servo import Trajectory
 
 if TYPE_CHECKING:  # the classes below derive from PyElastica's
     import elastica as ea
-    from numpy.typing import NDArray
 else:
     ea = require("elastica", "the PyElastica engine")
 numba = require("numba", "the PyElastica engine")

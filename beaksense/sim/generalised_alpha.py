@@ -10,16 +10,13 @@ from __future__ import annotations
 import cmath
 import math
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
 
 import numpy as np
+from numpy.typing import NDArray
 
 from beaksense.errors import SimulationError
 from beaksense.sim.banded import LAPACK_PROVIDERS, unknown_provider_message
 from beaksense.sim.kernel_choice import KERNELS
-
-if TYPE_CHECKING:
-    from numpy.typing import NDArray
 
 
 @dataclass(frozen=True)

@@ -48,9 +48,9 @@ from __future__ import annotations
 import math
 import threading
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING
 
 import numpy as np
+from numpy.typing import NDArray
 
 from beaksense.errors import SimulationError
 from beaksense.sim.banded import get_lapack
@@ -68,9 +68,6 @@ from beaksense.sim.kernel_choice import (
     kernel_for_one_run,
     resolve_kernel,
 )
-
-if TYPE_CHECKING:
-    from numpy.typing import NDArray
 
 
 @dataclass

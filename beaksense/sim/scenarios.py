@@ -93,7 +93,7 @@ def _make_model(
     if engine == "pyelastica":
         if contact != "slide":
             raise SimulationError("the PyElastica engine's contact slides (contact='slide')")
-        from beaksense.sim.cosserat import CosseratBeak
+        from beaksense.sim.cosserat import CosseratBeak  # optional extra: PyElastica
 
         return CosseratBeak(cfg, params)
     if engine != "beaksense":
@@ -105,6 +105,7 @@ def _make_model(
             )
         return BeakModel(cfg, params)
     if beam == "nonlinear":
+        # start-up: the co-rotational kernels import numba when it is installed
         from beaksense.sim.corotational import CorotationalBeak
 
         return CorotationalBeak(cfg, params, contact=contact)

@@ -43,28 +43,27 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING, cast
+from typing import cast
 
 import numpy as np
+from numpy.typing import NDArray
 
 from beaksense.config import SensorConfig
 from beaksense.errors import SimulationError
 from beaksense.model.modes import free_cantilever_frequencies
 from beaksense.sim.banded import get_lapack
-from beaksense.sim.fem import BeamMesh, build_mesh, to_banded
+from beaksense.sim.fem import BeamMesh, banded_matvec, build_mesh, to_banded
 from beaksense.sim.integrator import (
     AlphaCoefficients,
     IntegratorParams,
     KernelInputs,
     choose_step,
+    damping_banded,
     factorise,
     run_kernel,
 )
 from beaksense.sim.sensors import SensorModel
 from beaksense.sim.servo import ServoParams, Trajectory
-
-if TYPE_CHECKING:
-    from numpy.typing import NDArray
 
 
 @dataclass(frozen=True)
@@ -290,7 +289,6 @@ class BeakModel:
 
         For the rigid servo the hub is taken at rest at ``theta_cmd_rad``.
         """
-        from beaksense.sim.fem import banded_matvec
 
         phi_rel = theta_cmd_rad - reference_rad if self.rigid else float(q[0])
         kinetic = 0.5 * float(v @ banded_matvec(self.M_ab, v))
@@ -468,8 +466,6 @@ class BeakModel:
         ref: float,
     ) -> NDArray[np.float64]:
         """a0 = M⁻¹ (f − C v0 − K q0) at t = 0."""
-        from beaksense.sim.fem import banded_matvec
-        from beaksense.sim.integrator import damping_banded
 
         g = self.gravity
         C_ab = damping_banded(self.K_ab, self.beta_rayleigh, self.k_extra0, self.c_extra0)

@@ -355,6 +355,7 @@ class SteppedExactBeak:
         model: object | None = None,
         obj: ObjectModel | None = None,
     ) -> None:
+        # start-up: the co-rotational kernels import numba when it is installed
         from beaksense.sim import corotational_kernel as ck
         from beaksense.sim.corotational import MAX_NEWTON_ITERATIONS, CorotationalBeak
 
