@@ -46,9 +46,33 @@ from pathlib import Path
 from typing import IO
 
 from beaksense.config import SensorConfig
-from beaksense.errors import LogFormatError
-from beaksense.io.provenance import Provenance
+from beaksense.errors import LogFormatError, UsageError
+from beaksense.extras import require
+from beaksense.io.logs import (
+    MAX_ROW_CHARS,
+    concatenate_blocks,
+    iter_log_blocks,
+    iter_log_samples,
+    prefixed,
+    read_log_csv,
+    write_csv_header,
+    write_csv_rows,
+    write_csv_sidecar,
+)
+from beaksense.io.output import atomic_path, output_format
+from beaksense.io.provenance import Provenance, read_sidecar
+from beaksense.io.rawcsv import (
+    first_header,
+    is_raw_header,
+    iter_raw_blocks,
+    iter_raw_samples,
+    raw_columns,
+    read_raw_csv,
+)
 from beaksense.recording import Recording, check_extra_names
+
+# start-up: the Parquet, MCAP and rosbag2 modules are imported by the functions that read
+# or write them, so that a CSV run loads none of them
 
 FORMATS: tuple[str, ...] = ("csv", "raw-csv", "parquet", "mcap", "rosbag2")
 _EXTENSIONS = {".csv": "csv", ".parquet": "parquet", ".pq": "parquet", ".mcap": "mcap"}
@@ -74,8 +98,6 @@ def detect_format(path: str | Path, for_writing: bool = False) -> str:
             ".mcap, or a rosbag2 directory)"
         )
     if fmt == "csv" and not for_writing:
-        from beaksense.io.rawcsv import first_header, is_raw_header
-
         if not p.exists():
             raise LogFormatError(f"{p}: no such recording")
         header = first_header(p)
@@ -87,7 +109,6 @@ def detect_format(path: str | Path, for_writing: bool = False) -> str:
 def _need(fmt: str) -> None:
     """Raise :class:`~beaksense.errors.MissingExtraError` (naming the pip extra) when the
     optional packages of ``fmt`` are not installed."""
-    from beaksense.extras import require
 
     if fmt == "parquet":
         require("pyarrow.parquet", "Parquet")
@@ -121,8 +142,6 @@ def open_stream(path: str | Path) -> tuple[str, IO[bytes]]:
         would block), Parquet or MCAP bytes (they need a regular file), or a header that
         is not text.
     """
-    from beaksense.io.logs import MAX_ROW_CHARS, prefixed
-    from beaksense.io.rawcsv import is_raw_header
 
     name = "<stdin>" if str(path) == "-" else str(path)
     kind = {"parquet": "Parquet", "mcap": "MCAP"}.get(
@@ -191,7 +210,6 @@ def read_provenance(path: str | Path, fmt: str | None = None) -> Provenance | No
     beaksense.errors.ConfigError
         The recorded configuration has a bad key or value.
     """
-    from beaksense.io import provenance
 
     if is_stream(path):  # standard input or a FIFO: read once, as samples; no sidecar
         return None
@@ -199,7 +217,7 @@ def read_provenance(path: str | Path, fmt: str | None = None) -> Provenance | No
     if fmt in ("csv", "raw-csv"):
         if not Path(path).exists():
             raise LogFormatError(f"{path}: no such recording")
-        return provenance.read_sidecar(path)
+        return read_sidecar(path)
     _need(fmt)
     if fmt == "parquet":
         from beaksense.io.parquet import read_parquet_provenance
@@ -249,22 +267,16 @@ def read_recording(
         ``/beaksense/samples``, else the only topic ending in it); refused for the others.
     """
     if is_stream(path):
-        from beaksense.io.logs import concatenate_blocks
-
         _check_topic(path, "csv", topic)
         return concatenate_blocks(list(iter_blocks(path, cfg, fmt)), _name(path))
     try:
         fmt = fmt or detect_format(path)
         _check_topic(path, fmt, topic)
         if fmt == "csv":
-            from beaksense.io.logs import read_log_csv
-
             rec = read_log_csv(path)
             rec.config = recorded_config(path, fmt)
             return rec
         if fmt == "raw-csv":
-            from beaksense.io.rawcsv import read_raw_csv
-
             own = recorded_config(path, fmt)
             rec = read_raw_csv(path, cfg if cfg is not None else own)
             rec.config = own
@@ -297,8 +309,6 @@ def iter_samples(
     (``topic``: as for :func:`read_recording`)."""
     if is_stream(path):
         _check_topic(path, "csv", topic)
-        from beaksense.io.logs import iter_log_samples
-        from beaksense.io.rawcsv import iter_raw_samples
 
         sfmt, handle = open_stream(path)
         if sfmt == "raw-csv":
@@ -310,15 +320,11 @@ def iter_samples(
         raise _text_error(path, exc) from None
     _check_topic(path, fmt, topic)
     if fmt == "csv":
-        from beaksense.io.logs import iter_log_samples
-
         p = Path(path)
         if not p.exists():
             raise LogFormatError(f"{p}: no such log file")
         return _guarded(p, iter_log_samples(p))
     if fmt == "raw-csv":
-        from beaksense.io.rawcsv import iter_raw_samples
-
         return _guarded(path, iter_raw_samples(path, _calibration_config(path, cfg)))
     _need(fmt)
     if fmt == "parquet":
@@ -351,8 +357,6 @@ def iter_blocks(
     """
     if is_stream(path):
         _check_topic(path, "csv", topic)
-        from beaksense.io.logs import iter_log_blocks
-        from beaksense.io.rawcsv import iter_raw_blocks
 
         sfmt, handle = open_stream(path)
         if sfmt == "raw-csv":
@@ -364,12 +368,8 @@ def iter_blocks(
         raise _text_error(path, exc) from None
     _check_topic(path, fmt, topic)
     if fmt == "csv":
-        from beaksense.io.logs import iter_log_blocks
-
         return _guarded(path, iter_log_blocks(path))
     if fmt == "raw-csv":
-        from beaksense.io.rawcsv import iter_raw_blocks
-
         return _guarded(path, iter_raw_blocks(path, _calibration_config(path, cfg)))
     _need(fmt)
     if fmt == "parquet":
@@ -394,8 +394,6 @@ TOPIC_FORMATS: tuple[str, ...] = ("mcap", "rosbag2")
 def _check_topic(path: str | Path, fmt: str, topic: str | None) -> None:
     """A ``topic`` given for a format without topics is a :class:`UsageError`."""
     if topic is not None and fmt not in TOPIC_FORMATS:
-        from beaksense.errors import UsageError
-
         raise UsageError(
             f"--topic {topic}: {_name(path)} is {fmt}, which has no topics (only MCAP files "
             "and rosbag2 directories do)"
@@ -444,14 +442,11 @@ def write_blocks(
     plus the sample time (:class:`~beaksense.io.mcap_io.McapRecordingWriter`); other
     formats refuse a non-zero one.
     """
-    from beaksense.io.output import atomic_path, output_format
 
     fmt = fmt or output_format(path, "recording")
     if fmt not in FORMATS:
         raise LogFormatError(f"{path}: unknown format {fmt!r} (known: {', '.join(FORMATS)})")
     if stamp_start_ns and fmt != "mcap":
-        from beaksense.errors import UsageError
-
         raise UsageError(f"{path}: a stamp start applies to an MCAP output, not to {fmt}")
     _need(fmt)
     first: list[Recording] = []
@@ -465,8 +460,6 @@ def write_blocks(
     with atomic_path(path) as tmp:
         n, names = _write_blocks(remember(blocks), tmp, cfg, fmt, comments or (), stamp_start_ns)
     if fmt in ("csv", "raw-csv"):  # the sidecar: version, units, comments, configuration
-        from beaksense.io.logs import write_csv_sidecar
-
         own = first[0].config if first else None
         write_csv_sidecar(Path(path), names, cfg if cfg is not None else own, comments)
     return n
@@ -486,9 +479,6 @@ def _write_blocks(
     n = 0
     names: list[str] = []
     if fmt in ("csv", "raw-csv"):
-        from beaksense.io.logs import write_csv_header, write_csv_rows
-        from beaksense.io.rawcsv import raw_columns
-
         with tmp.open("w", encoding="utf-8", newline="") as handle:
             for i, block in enumerate(blocks):
                 if fmt == "csv":

@@ -69,7 +69,12 @@ from typing import Any
 from beaksense.errors import UsageError
 from beaksense.io import frames as _frames
 from beaksense.io import mcap_schema as _ms
-from beaksense.io.foxglove_front import LEGACY_SUBPROTOCOL, SDK_SUBPROTOCOL
+from beaksense.io.foxglove_front import (
+    LEGACY_SUBPROTOCOL,
+    SDK_SUBPROTOCOL,
+    SubprotocolFront,
+    listening_socket,
+)
 
 DEFAULT_PORT = 8765
 #: The WebSocket subprotocols the server accepts: the SDK's name, and the older name of
@@ -467,7 +472,6 @@ class FoxgloveSink:
             ) from None
         if not 0 <= int(port) <= 65535:
             raise UsageError(f"--foxglove: port {port} is not in 0..65535")
-        from beaksense.io.foxglove_front import SubprotocolFront, listening_socket
 
         try:  # the user's port, bound first: a busy port fails before anything starts
             sock = listening_socket(host, int(port))

@@ -26,7 +26,10 @@ state estimate publishes (world → ``base_link``); it is no joint of this tree.
 from __future__ import annotations
 
 import math
+import sys
 from typing import Any, NamedTuple
+
+from beaksense.config import SensorConfig, load_config
 
 ROOT_FRAME = "base_link"
 LOWER_MANDIBLE_FRAME = "lower_mandible"
@@ -167,9 +170,6 @@ def beak_urdf(cfg: Any) -> str:
 def main(argv: list[str] | None = None) -> int:
     """``python -m beaksense.io.frames [CONFIG.toml]``: print the URDF of a configuration
     (the prototype's without one)."""
-    import sys
-
-    from beaksense.config import SensorConfig, load_config
 
     args = sys.argv[1:] if argv is None else argv
     cfg = load_config(args[0]) if args else SensorConfig()

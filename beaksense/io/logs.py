@@ -21,11 +21,15 @@ import re
 import sys
 from collections.abc import Iterable, Iterator
 from pathlib import Path
-from typing import IO, TYPE_CHECKING, Any
+from typing import IO, TYPE_CHECKING, Any, Protocol
 
 import numpy as np
+from numpy.typing import NDArray
 
+from beaksense.config import SensorConfig
 from beaksense.errors import LogFormatError
+from beaksense.io.output import atomic_open
+from beaksense.io.provenance import write_sidecar
 from beaksense.recording import (
     EXACT_INTEGER_LIMIT,
     OPTIONAL_COLUMNS,
@@ -37,11 +41,6 @@ from beaksense.recording import (
 )
 
 if TYPE_CHECKING:
-    from typing import Protocol
-
-    from numpy.typing import NDArray
-
-    from beaksense.config import SensorConfig
 
     class _CsvRows(Iterator[list[str]], Protocol):
         """What ``csv.reader`` returns: rows, and the line number of the last one read."""
@@ -563,7 +562,6 @@ def write_log_csv(
         or a name a CSV header cannot carry (:func:`check_csv_column_names`); nothing is
         written then.
     """
-    from beaksense.io.output import atomic_open
 
     p = Path(path)
     check_extra_names(recording.extras, "write a CSV", recording.source)
@@ -587,7 +585,6 @@ def write_csv_sidecar(
     """The sidecar of a CSV just written: units of ``names``, ``comments``, ``cfg``
     (``complete=False``: the CSV is still being written, see
     :func:`beaksense.io.provenance.write_sidecar`)."""
-    from beaksense.io.provenance import write_sidecar
 
     units = {n: column_unit(n) for n in names}
     write_sidecar(path, cfg, units, comments, complete=complete)

@@ -14,6 +14,7 @@ import json
 import math
 import struct
 import warnings
+from collections import deque
 from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
@@ -35,6 +36,7 @@ from beaksense.io.mcap_schema import (
     TOPIC_EXTRAS,
     TOPIC_SAMPLES,
 )
+from beaksense.io.topics import resolve_samples_topic, sibling_topic
 from beaksense.recording import Recording
 
 _F5 = struct.Struct("<5d")
@@ -154,7 +156,6 @@ def samples_topic_of(path: str | Path, topic: str | None = None) -> str:
     default; a ``topic`` given for it is checked against its channels, read from its data
     section.
     """
-    from beaksense.io.topics import resolve_samples_topic
 
     p = Path(path)
     if not p.is_file():
@@ -185,11 +186,8 @@ def _iter_messages(
     names the extras are named ``extra_0``, ``extra_1``, … (with a warning). A file cut
     short (a killed recording) gives its complete chunks' samples, with a warning.
     """
-    from collections import deque
 
     from mcap_ros2.decoder import DecoderFactory
-
-    from beaksense.io.topics import sibling_topic
 
     samples_topic = samples_topic_of(path, topic)
     extras_topic = sibling_topic(samples_topic, "sample_extras")

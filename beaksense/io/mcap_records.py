@@ -22,6 +22,7 @@ from typing import Any, NamedTuple
 
 from beaksense.errors import LogFormatError
 from beaksense.io.mcap_schema import MAX_CHUNK_BYTES
+from beaksense.io.provenance import provenance_from_metadata
 
 
 class _CorruptError(Exception):
@@ -284,7 +285,6 @@ def mcap_metadata(path: str | Path) -> dict[str, str]:
 def read_mcap_provenance(path: str | Path) -> Any:
     """The configuration and software version an MCAP records (a
     :class:`~beaksense.io.provenance.Provenance`), or ``None`` if it records none."""
-    from beaksense.io.provenance import provenance_from_metadata
 
     return provenance_from_metadata(mcap_metadata(path), str(path))
 

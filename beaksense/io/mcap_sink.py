@@ -14,6 +14,7 @@ from typing import Any
 
 from beaksense.io.mcap_schema import LIVE_EXTRAS
 from beaksense.io.mcap_writer import McapRecordingWriter
+from beaksense.io.output import write_error_reason
 
 
 class LiveMcapSink:
@@ -94,7 +95,6 @@ class LiveMcapSink:
         """A write error (a full disk): cut the file back to its last acknowledged chunk
         (a cut-short MCAP the reader recovers), say so once, stop recording; the session
         and its estimation go on."""
-        from beaksense.io.output import write_error_reason
 
         reason = write_error_reason(exc)
         self.failed = reason

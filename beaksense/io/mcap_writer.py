@@ -18,7 +18,7 @@ from collections.abc import Iterable
 from pathlib import Path
 from typing import IO, Any, NamedTuple, cast
 
-from beaksense.errors import LogFormatError, UsageError
+from beaksense.errors import LogFormatError, MissingExtraError, UsageError
 from beaksense.io import frames as _frames
 from beaksense.io.mcap_schema import (
     ARROW_MID,
@@ -66,6 +66,7 @@ from beaksense.io.mcap_schema import (
     stamp_of_ns,
     wrench_at,
 )
+from beaksense.io.provenance import VERSION_METADATA_KEY, comments_metadata, provenance_metadata
 from beaksense.recording import Recording, check_extra_names
 
 
@@ -122,8 +123,6 @@ class _Ros2Writer:
         """
         flush = getattr(self._writer, "flush", None)
         if flush is None:
-            from beaksense.errors import MissingExtraError
-
             raise MissingExtraError(
                 "a live MCAP recording needs an mcap package with Writer.flush "
                 "(mcap >= 1.6): pip install -U mcap"
@@ -245,11 +244,6 @@ class McapRecordingWriter:
         }
         if stamp_start_ns:
             meta["stamp_start_ns"] = str(stamp_start_ns)
-        from beaksense.io.provenance import (
-            VERSION_METADATA_KEY,
-            comments_metadata,
-            provenance_metadata,
-        )
 
         if cfg is not None:  # the configuration and version, as for every format
             meta.update(provenance_metadata(cfg))

@@ -27,6 +27,7 @@ import numpy as np
 from beaksense import __version__
 from beaksense.config import SensorConfig
 from beaksense.errors import LogFormatError
+from beaksense.extras import require
 from beaksense.io.provenance import (
     CONFIG_METADATA_KEY,
     VERSION_METADATA_KEY,
@@ -53,7 +54,6 @@ ROW_GROUP_ROWS = BATCH_ROWS * 4
 
 
 def _pq():
-    from beaksense.extras import require
 
     return require("pyarrow.parquet", "Parquet")
 
@@ -114,7 +114,6 @@ def _row_group_batches(pf: Any) -> Iterator[Any]:
 
 def _batches(path: Path) -> Iterator[tuple[int, dict[str, np.ndarray]]]:
     """Yield (first row index, columns as float64 arrays) per batch, checking time."""
-    from beaksense.extras import require
 
     pa = require("pyarrow", "Parquet")
 
@@ -343,7 +342,6 @@ class ParquetBlockWriter:
             (:func:`~beaksense.recording.check_extra_names`), checked before the file is
             created.
         """
-        from beaksense.extras import require
 
         pa = require("pyarrow", "Parquet")
         check_extra_names(recording.extras, "write Parquet", recording.source)
@@ -361,7 +359,6 @@ class ParquetBlockWriter:
             self._flush()
 
     def _flush(self) -> None:
-        from beaksense.extras import require
 
         pa = require("pyarrow", "Parquet")
         if self._pending:

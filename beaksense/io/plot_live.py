@@ -19,10 +19,12 @@ draw (tests use an Agg canvas). An unknown ``MPLBACKEND`` is a :class:`UsageErro
 from __future__ import annotations
 
 import math
+import os
 from collections.abc import Sequence
 from typing import Any
 
 from beaksense.errors import UsageError
+from beaksense.extras import require
 
 _LABELS = ("no data", "free", "settling", "estimating", "released")
 
@@ -43,7 +45,6 @@ class LivePlotSink:
     def __init__(self, window_s: float = 10.0, refresh_s: float = 0.2, show: bool = True) -> None:
         if not (window_s > 0 and refresh_s > 0):
             raise UsageError("--plot-live: the window and refresh interval must be > 0 s")
-        from beaksense.extras import require
 
         try:
             require("matplotlib", "--plot-live")
@@ -203,7 +204,6 @@ def is_interactive_backend(backend: str) -> bool:
 
 def _bad_backend(exc: Exception) -> str:
     """One line for a matplotlib backend that cannot be used, naming ``MPLBACKEND``."""
-    import os
 
     env = os.environ.get("MPLBACKEND")
     why = str(exc).split(";")[0].strip().removeprefix("Key backend: ")

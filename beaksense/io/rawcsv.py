@@ -29,12 +29,14 @@ from beaksense.config import CalibrationConfig, SensorConfig
 from beaksense.errors import LogFormatError
 from beaksense.io.logs import (
     CsvSampleReader,
+    capped_lines,
     concatenate_blocks,
     iter_csv_blocks,
     write_csv_header,
     write_csv_rows,
     write_csv_sidecar,
 )
+from beaksense.io.output import atomic_open
 from beaksense.recording import Recording, check_extra_names
 
 RAW_REQUIRED: tuple[str, ...] = ("t", "gauge1_raw", "gauge2_raw", "encoder_counts")
@@ -74,7 +76,6 @@ def is_raw_header(header: list[str]) -> bool:
 
 def first_header(path: str | Path) -> list[str] | None:
     """The header row of a CSV file (skipping ``#`` comments), or ``None`` if empty."""
-    from beaksense.io.logs import capped_lines
 
     with Path(path).open(newline="", encoding="utf-8", errors="replace") as handle:
         for row in csv.reader(capped_lines(handle, str(path))):
@@ -208,7 +209,6 @@ def write_raw_csv(
     encoder counts are then not rounded). The sidecar ``NAME.csv.toml`` holds the version,
     ``comments`` and the configuration (``cfg``, else the recording's own, if any).
     """
-    from beaksense.io.output import atomic_open
 
     cfg = cfg if cfg is not None else recording.config
     names, arrays = raw_columns(recording, cfg)

@@ -58,6 +58,7 @@ of every publisher (reliable, volatile).
 
 from __future__ import annotations
 
+import importlib.util
 import json
 import math
 import threading
@@ -67,7 +68,7 @@ from dataclasses import fields
 from pathlib import Path
 from typing import Any
 
-from beaksense.config import SECTIONS, SensorConfig
+from beaksense.config import SECTIONS, SensorConfig, key_spec, load_config
 from beaksense.errors import ConfigError, MissingExtraError, UsageError
 from beaksense.io.mcap_io import (
     FRAME_ID,
@@ -120,7 +121,6 @@ def beaksense_msgs_types() -> dict[str, Any] | None:
     """The message classes of the interface package ``beaksense_msgs`` (``Sample``,
     ``ContactEstimate``, ``ContactEvent``) when it is installed (built from
     ``ros2/beaksense_msgs``), else ``None``."""
-    import importlib.util
 
     try:
         if importlib.util.find_spec("beaksense_msgs") is None:
@@ -134,7 +134,6 @@ def beaksense_msgs_types() -> dict[str, Any] | None:
 def ros2_missing() -> str | None:
     """Why a ROS 2 node cannot be made here (``rclpy`` or a message package missing), or
     ``None``; found without importing (no start-up cost, no ROS library loaded)."""
-    import importlib.util
 
     missing = []
     for module in ("rclpy", *MESSAGE_PACKAGES):
@@ -295,8 +294,6 @@ class BeaksenseNode:
     ) -> SensorConfig:
         from rcl_interfaces.msg import ParameterDescriptor, ParameterType
 
-        from beaksense.config import load_config
-
         node = self.node
         path = node.declare_parameter(
             "config_path",
@@ -324,7 +321,6 @@ class BeaksenseNode:
         if int(depth) < 1:
             raise ConfigError(f"node parameter qos_depth = {depth} must be >= 1")
         self.qos_depth = int(depth)
-        from beaksense.config import key_spec
 
         values = {}
         for name, value in config_parameters(cfg).items():

@@ -20,11 +20,14 @@ from __future__ import annotations
 import contextlib
 import itertools
 import math
+import sqlite3
 from collections.abc import Generator, Iterator
 from pathlib import Path
 from typing import Any
 
 from beaksense.errors import LogFormatError
+from beaksense.io.mcap_io import SAMPLE_DEF, checked_sample, iter_mcap_samples, mcap_summary
+from beaksense.io.topics import resolve_samples_topic
 from beaksense.recording import Recording
 
 TOPIC_SAMPLES = "/beaksense/samples"
@@ -49,8 +52,6 @@ def _rosbags() -> Any:
 
 def _typestore(path: Path, conns: list[Any]) -> Any:
     from rosbags.typesys import Stores, get_types_from_msg, get_typestore
-
-    from beaksense.io.mcap_io import SAMPLE_DEF
 
     store = get_typestore(Stores.EMPTY)
     for conn in conns:
@@ -80,7 +81,6 @@ def _rosbags_rows(
     ``topic``) is appended to ``chosen``. A bag whose stored definitions
     ``rosbags`` cannot open (an encoding ``unknown`` or empty, what rosbag2 stores when it
     did not find the definition) is read with the shipped definition instead."""
-    from beaksense.io.topics import resolve_samples_topic
 
     reader = rb.Reader(p)
     try:
@@ -126,7 +126,6 @@ def _storage_files(p: Path, suffix: str) -> list[Path]:
 
 
 def _sqlite(f: Path) -> Any:
-    import sqlite3
 
     return contextlib.closing(sqlite3.connect(f"{f.resolve().as_uri()}?mode=ro", uri=True))
 
@@ -138,9 +137,6 @@ def _rows_without_definitions(
     beaksense's MCAP reader, its ``*.db3`` files by SQLite, with the shipped
     ``beaksense_msgs/msg/Sample`` definition."""
     from rosbags.typesys import Stores, get_types_from_msg, get_typestore
-
-    from beaksense.io.mcap_io import SAMPLE_DEF, iter_mcap_samples, mcap_summary
-    from beaksense.io.topics import resolve_samples_topic
 
     mcaps = _storage_files(p, ".mcap")
     if mcaps:
@@ -198,7 +194,6 @@ def iter_rosbag_samples(
         raise LogFormatError(f"{p}: no such recording")
     if not is_rosbag2(p):
         raise LogFormatError(f"{p}: not a rosbag2 directory (no metadata.yaml)")
-    from beaksense.io.mcap_io import checked_sample
 
     rb = _rosbags()
     index = 0
@@ -294,7 +289,6 @@ def rosbag_topics(path: str | Path) -> list[tuple[str, str, int]]:
 
 
 def _storage_counts(p: Path) -> Iterator[tuple[tuple[str, str], int]]:
-    from beaksense.io.mcap_io import mcap_summary
 
     for f in _storage_files(p, ".mcap"):
         for topic, kind, n in mcap_summary(f):
