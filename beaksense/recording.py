@@ -8,14 +8,14 @@ from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
+from numpy.typing import ArrayLike, NDArray
 
+from beaksense.config import SensorConfig, config_from_toml, config_to_toml
 from beaksense.errors import BeaksenseWarning, LogFormatError
+from beaksense.extras import require
 
 if TYPE_CHECKING:
     import pandas as pd
-    from numpy.typing import ArrayLike, NDArray
-
-    from beaksense.config import SensorConfig
 
 REQUIRED_COLUMNS: tuple[str, ...] = ("t", "gamma1", "gamma2", "theta_m")
 OPTIONAL_COLUMNS: tuple[str, ...] = ("theta_l",)
@@ -307,8 +307,6 @@ class Recording:
         df.attrs["units"] = {k: column_unit(k) for k in cols}
         df.attrs["source"] = self.source
         if self.config is not None:
-            from beaksense.config import config_to_toml
-
             df.attrs["beaksense.config"] = config_to_toml(self.config)
         return df
 
@@ -371,14 +369,11 @@ class Recording:
         )
         text = df.attrs.get("beaksense.config")
         if isinstance(text, str):
-            from beaksense.config import config_from_toml
-
             rec.config = config_from_toml(text, f"{src} (recorded configuration)")
         return rec
 
 
 def _pandas() -> Any:
     """The pandas module, or :class:`MissingExtraError` naming the extra."""
-    from beaksense.extras import require
 
     return require("pandas", "a DataFrame")
