@@ -17,6 +17,8 @@ from beaksense.estimation.pipeline import (
     PipelineResult,
     StreamingPipeline,
 )
+from beaksense.io.formats import iter_blocks, iter_samples, read_recording, recorded_config
+from beaksense.io.output import write_error_reason
 from beaksense.recording import Recording
 from beaksense.runner.core import Runner
 from beaksense.runner.file_sinks import ArraySink, McapSink, SamplesSink
@@ -89,13 +91,10 @@ def estimate_file(
         The UNIX time [ns] ``out_mcap``'s stamps start at (:class:`McapSink`); 0: the
         sample times. The estimates do not depend on it.
     """
-    from beaksense.io.formats import iter_blocks, iter_samples, read_recording
 
     if mode not in FILE_MODES:
         raise UsageError(f"mode {mode!r} is not one of {', '.join(FILE_MODES)}")
     if cfg is None:
-        from beaksense.io.formats import recorded_config
-
         cfg = recorded_config(path) or SensorConfig()
     check = PlausibilitySink(cfg, str(path))
     gains = GainCheckSink(cfg, str(path))
@@ -127,8 +126,6 @@ def estimate_file(
             if hasattr(sink, "abort"):
                 sink.abort()
         if isinstance(exc, OSError) and exc.filename is None:  # a write of an output failed
-            from beaksense.io.output import write_error_reason
-
             reason = write_error_reason(exc)
             outs = ", ".join(str(s.path) for s in own if hasattr(s, "abort"))
             raise OutputError(

@@ -13,10 +13,14 @@ from typing import Any, cast
 import numpy as np
 from numpy.typing import NDArray
 
+from beaksense import __version__
 from beaksense.config import SensorConfig
 from beaksense.errors import UsageError
-from beaksense.estimation.contact import Reason
-from beaksense.estimation.pipeline import ContactEvent, PipelineResult
+from beaksense.estimation.contact import REASONS, Reason
+from beaksense.estimation.pipeline import PHASES, SAMPLE_UNITS, ContactEvent, PipelineResult
+from beaksense.extras import require
+from beaksense.io.output import PendingFile
+from beaksense.io.provenance import provenance_metadata, write_sidecar
 from beaksense.recording import Recording
 from beaksense.runner.core import BaseSink
 
@@ -145,7 +149,6 @@ class SamplesSink(BaseSink):
             raise UsageError(
                 f"{self.path}: the samples file must end in .csv or .parquet, not {suffix!r}"
             )
-        from beaksense.io.output import PendingFile
 
         self.kind = "parquet" if suffix == ".parquet" else "csv"
         self._pending = PendingFile(self.path)
@@ -200,21 +203,16 @@ class SamplesSink(BaseSink):
             self._write(cols)
 
     def _write(self, cols: list[Any]) -> None:
-        from beaksense.estimation.contact import REASONS
-        from beaksense.estimation.pipeline import PHASES
 
         phases = np.array(PHASES, dtype=object)[np.asarray(cols[1], dtype=np.intp)]
         reasons = np.array(REASONS, dtype=object)[np.asarray(cols[2], dtype=np.intp)]
         numbers = [np.asarray(c, dtype=float) for c in (cols[0], *cols[3:])]
         if self.kind == "parquet":
-            from beaksense.extras import require
-
             pa = require("pyarrow", "a Parquet samples file")
             pq = require("pyarrow.parquet", "a Parquet samples file")
 
             arrays = [pa.array(numbers[0]), pa.array(phases.tolist()), pa.array(reasons.tolist())]
             arrays += [pa.array(c) for c in numbers[1:]]
-            from beaksense.estimation.pipeline import SAMPLE_UNITS
 
             schema = pa.schema(
                 [
@@ -224,9 +222,6 @@ class SamplesSink(BaseSink):
             )
             table = pa.Table.from_arrays(arrays, schema=schema)
             if self._writer is None:
-                from beaksense import __version__
-                from beaksense.io.provenance import provenance_metadata
-
                 meta = provenance_metadata(self.cfg) if self.cfg is not None else {}
                 meta["beaksense.version"] = __version__
                 self._schema = schema.with_metadata(meta)
@@ -255,9 +250,6 @@ class SamplesSink(BaseSink):
             self._csv.close()
         self._pending.commit()
         if self._csv is not None:
-            from beaksense.estimation.pipeline import SAMPLE_UNITS
-            from beaksense.io.provenance import write_sidecar
-
             units = {n: SAMPLE_UNITS.get(n, "") for n in SAMPLE_COLUMNS}
             write_sidecar(self.path, self.cfg, units, ["per-sample outputs of estimate"])
 
@@ -295,7 +287,6 @@ class McapSink(BaseSink):
         cfg: SensorConfig | None = None,
         stamp_start_ns: int = 0,
     ) -> None:
-        from beaksense.io.output import PendingFile
 
         self.path, self.source, self.cfg = path, source, cfg
         self.stamp_start_ns = stamp_start_ns
@@ -304,8 +295,7 @@ class McapSink(BaseSink):
         self._pending = PendingFile(path)
 
     def _open(self, extras: Sequence[str]) -> Any:
-        from beaksense.extras import require
-        from beaksense.io.mcap_io import McapRecordingWriter
+        from beaksense.io.mcap_io import McapRecordingWriter  # start-up: only an MCAP output
 
         require("mcap_ros2.writer", "an MCAP output")
 

@@ -115,7 +115,7 @@ class LiveSession:
         pipeline: StreamingPipeline | None = None,
         sinks: Sequence[Any] = (),
     ) -> None:
-        from beaksense.io.live import LiveReader
+        from beaksense.io.live import LiveReader  # start-up: only a live session needs it
 
         self.echo = echo or (lambda _s: None)
         self.reader = LiveReader(cfg, self.echo, max_fill_samples)
