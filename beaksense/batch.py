@@ -17,6 +17,9 @@ from typing import Any
 
 from beaksense.config import SensorConfig
 from beaksense.errors import BeaksenseError, BeaksenseWarning, UsageError
+from beaksense.extras import require
+from beaksense.io.formats import recorded_config
+from beaksense.io.provenance import check_config_agrees
 from beaksense.runner import FILE_MODES, FileRun, estimate_file
 
 #: How :func:`estimate_files` runs the files.
@@ -50,8 +53,6 @@ def resolve_config(
     beaksense.errors.ConfigError
         ``user_cfg`` disagrees with the recording's sensor keys and ``force`` is false.
     """
-    from beaksense.io.formats import recorded_config
-    from beaksense.io.provenance import check_config_agrees
 
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", BeaksenseWarning)
@@ -147,12 +148,11 @@ def estimate_files(
         raise UsageError(f"jobs = {jobs} must be >= 1")
     paths = [Path(p) for p in paths]
     if scheduler == "dask":
-        from beaksense.extras import require
-
         bag = require("dask.bag", "scheduler='dask'")
         items = bag.from_sequence(paths, npartitions=max(1, len(paths)))
         return list(items.map(summarize_file, options).compute(scheduler=dask_scheduler))
     if jobs > 1 and len(paths) > 1:
+        # start-up: multiprocessing costs tens of ms, and a single job needs none
         from concurrent.futures import ProcessPoolExecutor
 
         with ProcessPoolExecutor(max_workers=min(jobs, len(paths))) as pool:

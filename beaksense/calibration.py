@@ -35,7 +35,11 @@ import numpy as np
 from numpy.typing import NDArray
 
 from beaksense.config import SensorConfig
+from beaksense.config_edit import set_config_values
 from beaksense.errors import BeaksenseError, LogFormatError
+from beaksense.estimation.impact import calibrate_threshold, free_motion_residue
+from beaksense.estimation.pipeline import run_batch
+from beaksense.io.formats import detect_format, read_recording
 from beaksense.io.logs import capped_lines, parse_number
 from beaksense.recording import Recording
 
@@ -324,7 +328,6 @@ def rezero_offsets(
 
 def rezero_from_file(cfg: SensorConfig, path: str | Path) -> RezeroResult:
     """:func:`rezero_offsets` on a raw CSV rest recording."""
-    from beaksense.io.formats import detect_format, read_recording
 
     if detect_format(path) != "raw-csv":
         raise LogFormatError(
@@ -349,8 +352,6 @@ def threshold_from_files(
     samples topic (or its namespace) of MCAP and rosbag2 recordings
     (:func:`beaksense.io.formats.read_recording`).
     """
-    from beaksense.estimation.impact import calibrate_threshold, free_motion_residue
-    from beaksense.io.formats import read_recording
 
     recs = [read_recording(p, cfg, topic=topic) for p in paths]
     rows = []
@@ -374,7 +375,6 @@ def refuse_contacts(cfg: SensorConfig, recording: Recording) -> None:
     BeaksenseError
         Naming the file and the time of the contact.
     """
-    from beaksense.estimation.pipeline import run_batch
 
     result = run_batch(cfg, recording)
     for event in result.events:
@@ -393,6 +393,5 @@ def update_config_file(path: str | Path, section: str, values: dict[str, float])
     result is validated first; on an error the file is left unchanged. The file is
     replaced atomically (:func:`beaksense.config_edit.set_config_values`, tomlkit).
     """
-    from beaksense.config_edit import set_config_values
 
     return set_config_values(path, {section: values})

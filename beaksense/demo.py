@@ -24,12 +24,17 @@ from pathlib import Path
 import numpy as np
 
 from beaksense.config import SensorConfig
-from beaksense.estimation.pipeline import ContactEvent, PipelineResult
+from beaksense.errors import SimulationError
+from beaksense.estimation.impact import calibrate_threshold
+from beaksense.estimation.pipeline import ContactEvent, PipelineResult, run_streaming
+from beaksense.extras import figures
+from beaksense.io.formats import write_recording
 from beaksense.report.analysis import X_ZONE_M, convergence_delays, detection_delay_s
 from beaksense.report.experiments import EXPERIMENT_PUSH_DEG
+from beaksense.report.large_push import fig_large_push, render_large_push, run_large_push
 from beaksense.report.records import known
-from beaksense.sim.scenarios import SimulationResult
-from beaksense.sim.simulator import SimulationParams
+from beaksense.sim.scenarios import SimulationResult, free_motion_set, simulate_grasp
+from beaksense.sim.simulator import BeakModel, SimulationParams
 
 #: Push past first contact of the demo grasps [°]: the paper's experiments'.
 PUSH_DEG = EXPERIMENT_PUSH_DEG
@@ -148,7 +153,6 @@ def format_table(
 def _plot(
     rows: list[DemoRow], example: tuple[SimulationResult, PipelineResult], path: Path
 ) -> None:
-    from beaksense.extras import figures
 
     plt = figures()  # figures that leave the matplotlib backend alone
     fig, axes = plt.subplots(1, 3, figsize=(13, 4))
@@ -219,12 +223,6 @@ def run_demo(
     SimulationError
         ``n_points`` is not a positive integer.
     """
-    from beaksense.errors import SimulationError
-    from beaksense.estimation.impact import calibrate_threshold
-    from beaksense.estimation.pipeline import run_streaming
-    from beaksense.io.formats import write_recording
-    from beaksense.sim.scenarios import free_motion_set, simulate_grasp
-    from beaksense.sim.simulator import BeakModel
 
     if int(n_points) != n_points or n_points < 1:
         raise SimulationError(f"n_points must be a positive integer, got {n_points!r}")
@@ -269,7 +267,6 @@ DEMO_LARGE_PUSHES_DEG: tuple[float, ...] = (3.0, 10.0, 20.0)
 def _large_pushes(cfg: SensorConfig, out_dir: Path) -> str:
     """Pushes far past the small-deflection range (rigid servo, 150 mm, geometrically exact
     beak): the linear statics against the default exact inverse, as a table and a plot."""
-    from beaksense.report.large_push import fig_large_push, render_large_push, run_large_push
 
     cases = run_large_push(
         cfg, pushes_deg=DEMO_LARGE_PUSHES_DEG, points_m=(0.15,), servos=("rigid",)
