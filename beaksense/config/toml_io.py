@@ -48,7 +48,7 @@ def parse_toml(text: str, source: str, error: type[Exception] = ConfigError) -> 
         (or ``error``) Not TOML, or nested so deeply (``a = [[[[...]]]]``, thousands of
         levels) that the parser's recursion gives up.
     """
-    from beaksense.compat import tomllib  # only to read TOML: not needed to write a log
+    from beaksense.compat import tomllib  # start-up: only to read TOML, not to write a log
 
     try:
         return tomllib.loads(text)
@@ -175,7 +175,7 @@ def load_config(path: str | Path | None = None) -> SensorConfig:
 def toml_value(value: float | str) -> str:
     """A TOML literal: a float in ``repr`` precision (exact round trip) or a basic string."""
     if isinstance(value, str):
-        import json  # only for a name's value: importing json costs loading the configuration
+        import json  # start-up: only for a name's value, not at each configuration load
 
         return json.dumps(value, ensure_ascii=False)
     return repr(float(value))
