@@ -5,6 +5,8 @@ Each prints the new config values, or writes them into a sensor config with ``--
 
 from __future__ import annotations
 
+import math
+import warnings
 from pathlib import Path
 from typing import Any
 
@@ -23,6 +25,7 @@ from beaksense.cli.options import (
     load_user_config_or_exit,
     topic_option,
 )
+from beaksense.config import SensorConfig, load_config
 from beaksense.errors import BeaksenseError
 
 _CONFIG = config_option(CALIBRATION_CONFIG_HELP)
@@ -150,10 +153,6 @@ def _check_gains(write_path: Path | None, cfg: Any) -> None:
     computed with one pair of gains are wrong with another."""
     if write_path is None:
         return
-    import math
-    import warnings
-
-    from beaksense.config import SensorConfig, load_config
 
     try:
         with warnings.catch_warnings():  # only its gains matter here

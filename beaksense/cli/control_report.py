@@ -9,6 +9,7 @@ Examples::
 
 from __future__ import annotations
 
+from dataclasses import asdict
 from pathlib import Path
 from typing import Any
 
@@ -112,7 +113,6 @@ def control_report_json(study: Any, out_dir: Path) -> dict[str, Any]:
     """``control-report --json``: the target table (each value with its unit: ``s``, a
     ``fraction`` of F_ref, a ``ratio`` to force_limit_n or a ``count`` of runs), every
     run's metrics in SI units, the capped pairs."""
-    from dataclasses import asdict
 
     from beaksense.report.control import target_rows
 

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import math
 import sys
+from dataclasses import asdict
 from pathlib import Path
 from typing import Any
 
@@ -506,7 +507,6 @@ def optimise_cmd(
 def optimise_json(result: Any, cfg: SensorConfig) -> dict[str, Any]:
     """``optimise --json``: the rows of the text (every design in SI units), the Pareto
     front and the best design's configuration TOML."""
-    from dataclasses import asdict
 
     def design(k: Any) -> dict[str, Any] | None:
         return None if k is None else asdict(k)

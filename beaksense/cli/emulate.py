@@ -3,6 +3,7 @@ speed, with faults, or the closed-loop FE board)."""
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 
 import click
@@ -22,6 +23,7 @@ from beaksense.cli.options import (
 )
 from beaksense.cli.views import view_options, view_sinks
 from beaksense.errors import BeaksenseError
+from beaksense.io.output import atomic_write_text
 
 _CONFIG = config_option(CALIBRATION_CONFIG_HELP)
 
@@ -186,7 +188,6 @@ def emulate_cmd(
     and it takes motor command lines; --faults then takes lost_commands, stall and reset,
     each as KIND or KIND@SECONDS (default at 1.5 s).
     """
-    import json
 
     from beaksense.io.emulator import FAULT_KINDS, board_samples, check_pty_link, emulate
 
@@ -271,7 +272,6 @@ def emulate_cmd(
     if report_path is not None:
         doc = rep.to_json()
         doc["good"] = rep.good
-        from beaksense.io.output import atomic_write_text
 
         atomic_write_text(report_path, json.dumps(doc) + "\n")
 
@@ -290,7 +290,6 @@ def _emulate_fe(
     object_stiffness: float | None = None,
 ) -> None:
     """``emulate --model fe``: the closed-loop FE board."""
-    import json
 
     from beaksense.sim.board import CONTROL_FAULT_KINDS, emulate_fe
     from beaksense.sim.closed_loop import servo_from_config, servo_mismatch
@@ -347,6 +346,4 @@ def _emulate_fe(
         f"peak {peak:.4f} N, final {rep.force_n[-1]:.4f} N"
     )
     if report_path is not None:
-        from beaksense.io.output import atomic_write_text
-
         atomic_write_text(report_path, json.dumps(rep.to_json()) + "\n")

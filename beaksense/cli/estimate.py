@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import glob
 import math
+import sys
 from pathlib import Path
 from typing import Any
 
@@ -27,6 +28,8 @@ from beaksense.cli.options import (
 )
 from beaksense.cli.views import view_options, view_sinks
 from beaksense.errors import BeaksenseError
+from beaksense.io.output import atomic_path
+from beaksense.io.provenance import SIDECAR_SUFFIX
 
 CONFIG_OPTION = config_option(
     "Sensor configuration TOML (default: the one the recording carries, else the paper's "
@@ -231,7 +234,6 @@ def _expand(logs: tuple[Path, ...]) -> list[Path]:
     recording (``beaksense estimate runs/*`` expanded by the shell). A ``.toml`` named
     alone stays, and is refused as not a recording.
     """
-    from beaksense.io.provenance import SIDECAR_SUFFIX
 
     paths: list[Path] = []
     for log in logs:
@@ -332,7 +334,6 @@ def _single(
             err=as_json or piped,
         )
     if plot_path is not None:
-        from beaksense.io.output import atomic_path
         from beaksense.plotting import plot_estimate
 
         assert run.recording is not None and run.result is not None  # kept for the plot
@@ -366,7 +367,6 @@ def _progress(items: Any) -> Any:
     A click progress bar must be entered as a context manager: the generator enters it
     and closes it when the items are exhausted (or the loop is left).
     """
-    import sys
 
     if not sys.stderr.isatty():
         yield from items

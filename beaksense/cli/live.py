@@ -3,6 +3,9 @@ samples, optionally hold a grasp under force control) and its ``--json`` sink.""
 
 from __future__ import annotations
 
+import math
+import signal
+import sys
 from pathlib import Path
 from typing import Any
 
@@ -16,12 +19,14 @@ from beaksense.cli.options import (
     config_option,
     force_option,
     format_needs,
+    json_text,
     load_config_or_exit,
     require_extras_or_exit,
     view_needs,
 )
 from beaksense.cli.views import view_options, view_sinks
 from beaksense.errors import BeaksenseError
+from beaksense.io.output import atomic_write_text, open_locked
 
 _CONFIG = config_option(CALIBRATION_CONFIG_HELP)
 
@@ -145,8 +150,6 @@ def live_cmd(
     With --json, stdout carries JSON lines alone (impacts, events, the summary at the end);
     status lines, diagnostics and warnings go to stderr.
     """
-    import signal
-    import sys
 
     check_outputs_or_exit(
         [("--record", record_path, "live-record"), ("--summary", summary_path, "json")],
@@ -168,7 +171,6 @@ def live_cmd(
     extra: list[Any] = []
     if record_path is not None and record_path.suffix.lower() == ".mcap":
         from beaksense.io.mcap_io import LiveMcapSink
-        from beaksense.io.output import open_locked
 
         try:
             stream = open(open_locked(record_path, force), "wb")  # noqa: SIM115 - sink closes
@@ -201,8 +203,6 @@ def live_cmd(
     if control is None:
         session: Any = LiveSession(cfg, recorder, echo_stdout, sinks=extra)
     else:
-        import math
-
         from beaksense.control.live import ControlledSession
 
         f_ref = cfg.control.force_n if force_n is None else force_n
@@ -269,14 +269,11 @@ def live_cmd(
     if as_json:
         JsonLinesSink(sys.stdout).write({"type": "summary", **summary})
     if summary_path is not None:
-        from beaksense.io.output import atomic_write_text
-
         atomic_write_text(summary_path, session.summary_json(events) + "\n")
 
 
 def _echo_stderr(line: str) -> None:
     """A status line on stderr, at once (``live --json``: stdout holds JSON lines alone)."""
-    import sys
 
     sys.stderr.write(line + "\n")
     sys.stderr.flush()
@@ -299,7 +296,6 @@ class JsonLinesSink:
 
     def write(self, doc: dict[str, Any]) -> None:
         """One JSON object as one line, flushed."""
-        from beaksense.cli.options import json_text
 
         self.stream.write(json_text(doc, indent=None) + "\n")
         self.stream.flush()

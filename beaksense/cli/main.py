@@ -24,6 +24,7 @@ from __future__ import annotations
 import contextlib
 import errno
 import importlib
+import os
 import sys
 import warnings
 from collections.abc import Iterator, Mapping
@@ -31,7 +32,7 @@ from collections.abc import Iterator, Mapping
 import click
 
 from beaksense import __version__
-from beaksense.errors import BeaksenseError
+from beaksense.errors import BeaksenseError, BeaksenseWarning
 
 
 def one_line_error(exc: BaseException) -> str:
@@ -60,7 +61,6 @@ def one_line_error(exc: BaseException) -> str:
 
 def _silence_stdout() -> None:
     """Point stdout at /dev/null, so that flushing it at exit cannot fail again."""
-    import os
 
     try:
         devnull = os.open(os.devnull, os.O_WRONLY)
@@ -98,7 +98,7 @@ class BeaksenseGroup(click.Group):
             return super().invoke(ctx)
         except click.ClickException as exc:
             if ctx.params.get("debug") and exc.__cause__ is not None:
-                import traceback  # only for --debug: it costs ~2 ms to import
+                import traceback  # start-up: only for --debug, it costs ~2 ms to import
 
                 traceback.print_exception(exc.__cause__, file=sys.stderr)
             raise
@@ -122,7 +122,6 @@ def _warnings_as_lines() -> Iterator[None]:
     """Show beaksense's own warnings (a recording cut short, extras dropped, a mass kept) as
     one ``warning: ...`` line on stderr, the same under pytest as in a shell; any other
     warning as Python shows it."""
-    from beaksense.errors import BeaksenseWarning
 
     previous = warnings.showwarning
 

@@ -2,18 +2,22 @@
 
 from __future__ import annotations
 
+from dataclasses import fields
 from pathlib import Path
 
 import click
 
 from beaksense.cli.options import (
     POSITIVE,
+    check_outputs_or_exit,
     config_option,
     echo_json,
     json_option,
     load_config_or_exit,
 )
+from beaksense.config import SECTIONS, config_template, derived_quantities, format_config
 from beaksense.errors import BeaksenseError
+from beaksense.io.output import atomic_write_text
 
 CONFIG_OPTION = config_option()
 _load = load_config_or_exit
@@ -29,7 +33,6 @@ def config_group() -> None:
 @json_option("the configuration and the derived quantities")
 def config_show(file: Path | None, as_json: bool) -> None:
     """Print the resolved configuration of FILE (or the prototype) with derived quantities."""
-    from beaksense.config import format_config
 
     cfg = _load(file)
     if as_json:
@@ -41,9 +44,6 @@ def config_show(file: Path | None, as_json: bool) -> None:
 def config_json(cfg: object) -> dict[str, object]:
     """``config show --json``: every section's keys (their names carry their units), and
     the derived quantities with their units."""
-    from dataclasses import fields
-
-    from beaksense.config import SECTIONS, derived_quantities
 
     doc: dict[str, object] = {"source": str(cfg.source)}  # type: ignore[attr-defined]
     for section in SECTIONS:
@@ -63,9 +63,6 @@ def config_json(cfg: object) -> dict[str, object]:
 @click.option("--force", is_flag=True, help="Overwrite FILE if it exists.")
 def config_init(file: Path, force: bool) -> None:
     """Write a commented configuration template to FILE (every key, unit and default)."""
-    from beaksense.cli.options import check_outputs_or_exit
-    from beaksense.config import config_template
-    from beaksense.io.output import atomic_write_text
 
     check_outputs_or_exit([("FILE", file, "config")], [], force)  # a .toml, not a sidecar
     try:

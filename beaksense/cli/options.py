@@ -1,24 +1,30 @@
 """Pieces shared by the command modules: the ``--config`` option and its loading.
 
-Like every module of :mod:`beaksense.cli`, this one imports the domain modules inside the
-functions that use them, so that ``beaksense --help`` stays fast.
+Like every module of :mod:`beaksense.cli`, this one imports at module level only the
+light modules (the configuration, errors, output checks: no NumPy); the domain modules are
+imported inside the functions that use them, so that ``beaksense --help`` stays fast.
 """
 
 from __future__ import annotations
 
 import contextlib
+import importlib.util
+import json
 import math
+import sys
 import warnings
 from collections.abc import Callable, Iterator
+from dataclasses import fields
+from decimal import ROUND_HALF_EVEN, Decimal, InvalidOperation
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, TypeVar
+from typing import Any, TypeVar
 
 import click
 
-from beaksense.errors import BeaksenseError
-
-if TYPE_CHECKING:
-    from beaksense.config import SensorConfig
+from beaksense.config import SECTIONS, SensorConfig, load_config
+from beaksense.errors import BeaksenseError, BeaksenseWarning, ConfigWarning, IgnoredKeysWarning
+from beaksense.extras import missing_extra
+from beaksense.io.output import Output, check_outputs, output_format
 
 DEFAULT_CONFIG_HELP = "Sensor configuration TOML (default: the paper's prototype)."
 CALIBRATION_CONFIG_HELP = "Sensor configuration TOML; its [calibration] converts raw readings."
@@ -69,8 +75,6 @@ def load_config_or_exit(config_path: Path | None, for_recording: bool = False) -
     click.ClickException
         If the file cannot be read or has a bad key or value (exit status 1).
     """
-    from beaksense.config import load_config
-    from beaksense.errors import BeaksenseWarning, ConfigWarning, IgnoredKeysWarning
 
     try:
         with warnings.catch_warnings(record=True) as caught:
@@ -90,7 +94,6 @@ def load_config_or_exit(config_path: Path | None, for_recording: bool = False) -
 
 def _echo_warning(w: warnings.WarningMessage) -> None:
     """A caught warning: ours as one ``warning: ...`` line, any other as Python shows it."""
-    from beaksense.errors import BeaksenseWarning
 
     if issubclass(w.category, BeaksenseWarning):
         click.echo(f"warning: {w.message}", err=True)
@@ -135,9 +138,6 @@ def common_config_or_exit(
     files): each one's as :func:`resolve_config_or_exit` chooses it; recordings whose
     configurations differ are a click error naming two of them and the first differing key.
     """
-    from dataclasses import fields
-
-    from beaksense.config import SECTIONS
 
     chosen: list[tuple[Path, SensorConfig]] = []
     for path in paths:
@@ -202,9 +202,6 @@ def check_outputs_or_exit(
     force : bool
         ``--force`` was given.
     """
-    import sys
-
-    from beaksense.io.output import Output, check_outputs
 
     to_stdout = [o for o in outputs if is_stdout(o[1])]
     for o in to_stdout:
@@ -251,8 +248,7 @@ def output_path(path: _OutputPath, suffix: str) -> Iterator[_OutputPath]:
     if not is_stdout(path):
         yield path
         return
-    import shutil
-    import sys
+    import shutil  # start-up: tempfile costs ~6 ms, for standard output alone
     import tempfile
 
     with tempfile.TemporaryDirectory(prefix="beaksense-stdout-") as tmp:
@@ -332,7 +328,6 @@ def json_ready(value: Any) -> Any:
 
 def json_text(doc: Any, indent: int | None = 2) -> str:
     """``doc`` as JSON text (see :func:`json_ready`); ``indent=None``: one line."""
-    import json
 
     return json.dumps(json_ready(doc), indent=indent, allow_nan=False, ensure_ascii=False)
 
@@ -364,9 +359,6 @@ def require_extras_or_exit(*needs: tuple[str, str] | None) -> None:
         with the pip extra that brings it
         (:func:`beaksense.extras.missing_extra`).
     """
-    import importlib.util
-
-    from beaksense.extras import missing_extra
 
     missing = []
     for need in needs:
@@ -398,7 +390,6 @@ def format_needs(path: Path | None, kind: str, option: str) -> list[tuple[str, s
     given; a bad extension is left to :func:`check_outputs_or_exit`."""
     if path is None or str(path) == "-":
         return []
-    from beaksense.io.output import output_format
 
     try:
         fmt = output_format(path, kind, option)
@@ -458,7 +449,6 @@ class StampStart(click.ParamType):
     def convert(self, value: Any, param: click.Parameter | None, ctx: click.Context | None) -> Any:
         if isinstance(value, int) and not isinstance(value, bool):
             return value
-        from decimal import ROUND_HALF_EVEN, Decimal, InvalidOperation
 
         try:
             d = Decimal(str(value).strip())

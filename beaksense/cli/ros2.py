@@ -2,12 +2,14 @@
 
 from __future__ import annotations
 
+import os
+import signal
 from pathlib import Path
 from typing import Any
 
 import click
 
-from beaksense.cli.options import NON_NEGATIVE, POSITIVE, config_option
+from beaksense.cli.options import NON_NEGATIVE, POSITIVE, config_option, require_extras_or_exit
 from beaksense.errors import BeaksenseError
 
 _ROS_ARGS_HELP = (
@@ -92,7 +94,6 @@ def _recording_config(path: Path, force: bool) -> Any:
 
 
 def _announce(node: Any) -> None:
-    import os
 
     domain = os.environ.get("ROS_DOMAIN_ID", "0")
     _err(
@@ -103,7 +104,6 @@ def _announce(node: Any) -> None:
 
 def _sigterm_as_interrupt() -> None:
     """SIGTERM stops the command as Ctrl-C does (the node is closed on the way out)."""
-    import signal
 
     def _raise(_signum: int, _frame: object) -> None:
         raise KeyboardInterrupt
@@ -231,9 +231,6 @@ def live_cmd(
 
     Stops at --duration, after --exit-after-idle, or on Ctrl-C / SIGTERM.
     """
-    import signal
-
-    from beaksense.cli.options import require_extras_or_exit
 
     args = _check_ros_args(ros_args)
     _require_ros2_or_exit()

@@ -36,6 +36,7 @@ from beaksense.cli.options import (
     shown,
     write_recording_or_stdout,
 )
+from beaksense.config import load_config
 from beaksense.errors import BeaksenseError
 from beaksense.worksize import MAX_SIMULATION_WORK, check_work_size
 
@@ -317,7 +318,6 @@ def simulate_cmd(
         )
     if pyelastica:  # the extra, before any work
         require_extras_or_exit(("elastica", "--engine pyelastica"))
-    from beaksense.config import load_config
     from beaksense.sim.integrator import IntegratorParams, kernel_for_one_run
     from beaksense.sim.scenarios import GraspManoeuvre, simulate_free_motion, simulate_grasp
     from beaksense.sim.sensors import sensor_model_from_options

@@ -17,13 +17,12 @@ from beaksense.cli.options import (
     refuse_stdout,
     require_extras_or_exit,
 )
+from beaksense.config import SensorConfig
 from beaksense.errors import BeaksenseError
 from beaksense.worksize import MAX_VALIDITY_CELLS, check_work_size
 
 if TYPE_CHECKING:
     from matplotlib.figure import Figure
-
-    from beaksense.config import SensorConfig
 
 #: Contact points [m] of the push demonstration written beside the map.
 PUSH_POINTS_M = (0.15, 0.225)

@@ -4,6 +4,7 @@ they ask for."""
 
 from __future__ import annotations
 
+import os
 from typing import Any
 
 import click
@@ -63,8 +64,6 @@ def view_sinks(foxglove_port: int | None, foxglove_host: str, plot_live: bool) -
             plot = LivePlotSink()
             sinks.append(plot)
             if not plot.shows_window:
-                import os
-
                 asked = os.environ.get("MPLBACKEND", "")
                 also = f", MPLBACKEND={asked!r}" if asked.lower() not in ("", plot.backend) else ""
                 click.echo(
