@@ -3,7 +3,6 @@ speed, with faults, or the closed-loop FE board)."""
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
 import click
@@ -23,7 +22,6 @@ from beaksense.cli.options import (
 )
 from beaksense.cli.views import view_options, view_sinks
 from beaksense.errors import BeaksenseError
-from beaksense.io.output import atomic_write_text
 
 _CONFIG = config_option(CALIBRATION_CONFIG_HELP)
 
@@ -188,6 +186,7 @@ def emulate_cmd(
     and it takes motor command lines; --faults then takes lost_commands, stall and reset,
     each as KIND or KIND@SECONDS (default at 1.5 s).
     """
+    import json  # start-up: kept out of --help
 
     from beaksense.io.emulator import FAULT_KINDS, board_samples, check_pty_link, emulate
 
@@ -272,6 +271,7 @@ def emulate_cmd(
     if report_path is not None:
         doc = rep.to_json()
         doc["good"] = rep.good
+        from beaksense.io.output import atomic_write_text  # start-up: kept out of --help
 
         atomic_write_text(report_path, json.dumps(doc) + "\n")
 
@@ -290,6 +290,7 @@ def _emulate_fe(
     object_stiffness: float | None = None,
 ) -> None:
     """``emulate --model fe``: the closed-loop FE board."""
+    import json  # start-up: kept out of --help
 
     from beaksense.sim.board import CONTROL_FAULT_KINDS, emulate_fe
     from beaksense.sim.closed_loop import servo_from_config, servo_mismatch
@@ -346,4 +347,6 @@ def _emulate_fe(
         f"peak {peak:.4f} N, final {rep.force_n[-1]:.4f} N"
     )
     if report_path is not None:
+        from beaksense.io.output import atomic_write_text  # start-up: kept out of --help
+
         atomic_write_text(report_path, json.dumps(rep.to_json()) + "\n")

@@ -28,8 +28,6 @@ from beaksense.cli.options import (
 )
 from beaksense.cli.views import view_options, view_sinks
 from beaksense.errors import BeaksenseError
-from beaksense.io.output import atomic_path
-from beaksense.io.provenance import SIDECAR_SUFFIX
 
 CONFIG_OPTION = config_option(
     "Sensor configuration TOML (default: the one the recording carries, else the paper's "
@@ -234,6 +232,7 @@ def _expand(logs: tuple[Path, ...]) -> list[Path]:
     recording (``beaksense estimate runs/*`` expanded by the shell). A ``.toml`` named
     alone stays, and is refused as not a recording.
     """
+    from beaksense.io.provenance import SIDECAR_SUFFIX  # start-up: kept out of --help
 
     paths: list[Path] = []
     for log in logs:
@@ -334,6 +333,7 @@ def _single(
             err=as_json or piped,
         )
     if plot_path is not None:
+        from beaksense.io.output import atomic_path  # start-up: kept out of --help
         from beaksense.plotting import plot_estimate
 
         assert run.recording is not None and run.result is not None  # kept for the plot

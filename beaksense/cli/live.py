@@ -26,7 +26,6 @@ from beaksense.cli.options import (
 )
 from beaksense.cli.views import view_options, view_sinks
 from beaksense.errors import BeaksenseError
-from beaksense.io.output import atomic_write_text, open_locked
 
 _CONFIG = config_option(CALIBRATION_CONFIG_HELP)
 
@@ -171,6 +170,7 @@ def live_cmd(
     extra: list[Any] = []
     if record_path is not None and record_path.suffix.lower() == ".mcap":
         from beaksense.io.mcap_io import LiveMcapSink
+        from beaksense.io.output import open_locked  # start-up: kept out of --help
 
         try:
             stream = open(open_locked(record_path, force), "wb")  # noqa: SIM115 - sink closes
@@ -269,6 +269,8 @@ def live_cmd(
     if as_json:
         JsonLinesSink(sys.stdout).write({"type": "summary", **summary})
     if summary_path is not None:
+        from beaksense.io.output import atomic_write_text  # start-up: kept out of --help
+
         atomic_write_text(summary_path, session.summary_json(events) + "\n")
 
 

@@ -17,7 +17,6 @@ from beaksense.cli.options import (
 )
 from beaksense.config import SECTIONS, config_template, derived_quantities, format_config
 from beaksense.errors import BeaksenseError
-from beaksense.io.output import atomic_write_text
 
 CONFIG_OPTION = config_option()
 _load = load_config_or_exit
@@ -63,6 +62,7 @@ def config_json(cfg: object) -> dict[str, object]:
 @click.option("--force", is_flag=True, help="Overwrite FILE if it exists.")
 def config_init(file: Path, force: bool) -> None:
     """Write a commented configuration template to FILE (every key, unit and default)."""
+    from beaksense.io.output import atomic_write_text  # start-up: kept out of --help
 
     check_outputs_or_exit([("FILE", file, "config")], [], force)  # a .toml, not a sidecar
     try:

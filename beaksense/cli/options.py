@@ -1,21 +1,19 @@
 """Pieces shared by the command modules: the ``--config`` option and its loading.
 
-Like every module of :mod:`beaksense.cli`, this one imports at module level only the
-light modules (the configuration, errors, output checks: no NumPy); the domain modules are
-imported inside the functions that use them, so that ``beaksense --help`` stays fast.
+Like every module of :mod:`beaksense.cli`, this one imports at module level only what
+``beaksense --help`` loads anyway (the configuration, the errors); the domain modules, and
+the output checks, are imported inside the functions that use them, so that it stays fast.
 """
 
 from __future__ import annotations
 
 import contextlib
 import importlib.util
-import json
 import math
 import sys
 import warnings
 from collections.abc import Callable, Iterator
 from dataclasses import fields
-from decimal import ROUND_HALF_EVEN, Decimal, InvalidOperation
 from pathlib import Path
 from typing import Any, TypeVar
 
@@ -24,7 +22,6 @@ import click
 from beaksense.config import SECTIONS, SensorConfig, load_config
 from beaksense.errors import BeaksenseError, BeaksenseWarning, ConfigWarning, IgnoredKeysWarning
 from beaksense.extras import missing_extra
-from beaksense.io.output import Output, check_outputs, output_format
 
 DEFAULT_CONFIG_HELP = "Sensor configuration TOML (default: the paper's prototype)."
 CALIBRATION_CONFIG_HELP = "Sensor configuration TOML; its [calibration] converts raw readings."
@@ -203,6 +200,8 @@ def check_outputs_or_exit(
         ``--force`` was given.
     """
 
+    from beaksense.io.output import Output, check_outputs  # start-up: kept out of --help
+
     to_stdout = [o for o in outputs if is_stdout(o[1])]
     for o in to_stdout:
         if o[2] not in STDOUT_FORMATS:
@@ -328,6 +327,7 @@ def json_ready(value: Any) -> Any:
 
 def json_text(doc: Any, indent: int | None = 2) -> str:
     """``doc`` as JSON text (see :func:`json_ready`); ``indent=None``: one line."""
+    import json  # start-up: kept out of --help
 
     return json.dumps(json_ready(doc), indent=indent, allow_nan=False, ensure_ascii=False)
 
@@ -390,6 +390,7 @@ def format_needs(path: Path | None, kind: str, option: str) -> list[tuple[str, s
     given; a bad extension is left to :func:`check_outputs_or_exit`."""
     if path is None or str(path) == "-":
         return []
+    from beaksense.io.output import output_format  # start-up: kept out of --help
 
     try:
         fmt = output_format(path, kind, option)
@@ -449,6 +450,8 @@ class StampStart(click.ParamType):
     def convert(self, value: Any, param: click.Parameter | None, ctx: click.Context | None) -> Any:
         if isinstance(value, int) and not isinstance(value, bool):
             return value
+        # start-up: kept out of --help
+        from decimal import ROUND_HALF_EVEN, Decimal, InvalidOperation
 
         try:
             d = Decimal(str(value).strip())
