@@ -52,7 +52,35 @@ def test_detection_delay_after_detectable(runs, split):
     s = _summary(runs, split)
     assert s["delay_median_s"] <= 0.025
     if s["delay_max_s"] > 0.040:
-        pytest.xfail(f"worst delay {1e3 * s['delay_max_s']:.0f} ms > 40 ms (slow, soft contacts)")
+        pytest.xfail(
+            f"worst delay {1e3 * s['delay_max_s']:.0f} ms > 40 ms after the contact's moment "
+            "(slow, soft contacts: the gauges lag it; after gauge-seen, the next test)"
+        )
+
+
+@pytest.mark.parametrize("split", SPLITS)
+def test_detection_delay_after_the_contact_reaches_the_gauges(runs, split):
+    """The delay after the gauge-seen time (the contact's share of the gauges, from each
+    grasp's object-free twin, at 5σ over 10 ms): ≤ 25 ms median, ≤ 40 ms worst."""
+    vset, grasps, _ = runs
+    must = [o for o in grasps if o.split == split and o.must_detect and o.noise == "typical"]
+    assert must and all(math.isfinite(o.seen_s) for o in must), "a grasp without its twin"
+    s = _summary(runs, split)
+    assert s["seen_delay_median_s"] <= 0.025
+    assert s["seen_delay_max_s"] <= 0.040
+
+
+def test_each_twin_is_its_grasp_until_the_first_contact(runs):
+    """The object-free twin is the grasp's counterfactual: the same samples to the bit
+    before the beam first touches the object (the same deterministic simulation)."""
+    vset, _, _ = runs
+    for r in vset.select(kind="grasp"):
+        a = r.arrays
+        before = a["t"] < r.truth["first_contact_s"] - 1e-9
+        assert before.sum() > 10, r.name
+        for g in ("gamma1", "gamma2"):
+            assert np.array_equal(a[g][before], a[f"{g}_free"][before]), (r.name, g)
+        assert np.any(a["gamma1"][~before] != a["gamma1_free"][~before]), r.name
 
 
 def test_the_free_records_hold_ten_minutes_with_flapping(runs):

@@ -12,7 +12,9 @@ Layout (``validation/cosserat/``)::
     manifest.toml          one table per record: its scenario, split and ground truth
     records/NAME.npz       the samples (NumPy, compressed): t, gamma1, gamma2, theta_m,
                            theta_l, theta_hub, force, force_mean, contact_moment,
-                           contact_arc (grasps) [SI units]
+                           contact_arc, tip_deflection (grasps) [SI units];
+                           gamma1_free, gamma2_free (grasps): the gauges of the
+                           grasp's object-free twin (``--free-twins``)
     crosscheck.toml        per family: held moments and force against the co-rotational
                            statics (how far the scaled rod is from the project's beam)
 
@@ -26,6 +28,7 @@ Usage::
     python validation/generate.py --jobs 2        # in two processes
     python validation/generate.py --only proto-g03 --force
     python validation/generate.py --plan          # print the plan, simulate nothing
+    python validation/generate.py --free-twins    # add the grasps' object-free twins
 
 The plan is deterministic (a seeded generator plus explicit cases); changing it changes
 the set, so it is versioned with the data.
@@ -312,17 +315,15 @@ def _free_trajectory(spec: Spec, cfg_open_deg: float = 30.0):
     return Trajectory(math.radians(cfg_open_deg), segments)
 
 
-def simulate(spec: Spec) -> Spec:
-    """Simulate one record, write its NPZ, return the spec with its ground truth."""
+def _scene(spec: Spec):
+    """The record's configuration, simulation parameters and Cosserat model."""
     from beaksense.config import load_config
     from beaksense.sim.cosserat import BodyMotion, CosseratBeak, CosseratParams, ObjectModel
-    from beaksense.sim.scenarios import GraspManoeuvre, simulate_grasp, simulate_trajectory
     from beaksense.sim.servo import ServoParams
     from beaksense.sim.simulator import SimulationParams
 
     cfg = load_config(FAMILY_DIR / f"{spec.family}.toml")
     params = SimulationParams(servo=ServoParams(rigid=spec.servo == "rigid"))
-    record_dir = Path(spec.truth.pop("_records", RECORD_DIR))
     body = BodyMotion(
         math.radians(spec.pitch_deg),
         spec.pitch_hz if spec.pitch_deg > 0 else 0.0,
@@ -334,18 +335,61 @@ def simulate(spec: Spec) -> Spec:
     model = CosseratBeak(
         cfg, params, CosseratParams(**FAMILY_NUMERICS[spec.family]), body=body, obj=obj
     )
+    return cfg, params, model
+
+
+def _manoeuvre(spec: Spec):
+    """A grasp's motor manoeuvre: an approach of about 0.6 s at the closing rate (at least
+    3° and at most 20°) onto the contact angle."""
+    from beaksense.sim.scenarios import GraspManoeuvre
+
+    theta_c = math.radians(CONTACT_ANGLE_DEG)
+    approach = min(math.radians(20.0), max(math.radians(3.0), 0.6 * spec.speed_rad_s))
+    return GraspManoeuvre(
+        open_angle_rad=theta_c + approach,
+        contact_angle_rad=theta_c,
+        closing_rate_rad_s=spec.speed_rad_s,
+        ramp_rad=min(math.radians(10.0), 0.5 * approach),
+        hold_s=spec.hold_s,
+    )
+
+
+def free_twin(spec: Spec, record_dir: Path) -> str:
+    """Add the grasp's object-free twin to its NPZ: the same motor manoeuvre, attitude and
+    body motion with the object taken away (``gamma1_free``, ``gamma2_free``). The grasp's
+    gauges less its twin's are what the contact puts into them, the reference of the
+    gauge-seen detectable time (:mod:`beaksense.report.validation`)."""
+    _, _, model = _scene(spec)
+    man = _manoeuvre(spec)
+    trajectory = man.trajectory(math.radians(spec.push_deg))
+    path = record_dir / f"{spec.name}.npz"
+    with np.load(path) as f:
+        arrays = {k: f[k] for k in f.files}
+    duration = trajectory.end_time_s + man.hold_s
+    raw = model.run(
+        trajectory, math.radians(spec.attitude_deg) - man.contact_angle_rad, duration, None
+    )
+    if raw.t_s.size != arrays["t"].size or not np.allclose(raw.t_s, arrays["t"]):
+        raise RuntimeError(f"{spec.name}: the twin's samples differ from the grasp's")
+    arrays.update(gamma1_free=raw.gamma1_nm, gamma2_free=raw.gamma2_nm)
+    np.savez_compressed(path, **arrays)
+    return spec.name
+
+
+def _free_twin_job(job: tuple[Spec, str]) -> str:
+    spec, record_dir = job
+    return free_twin(spec, Path(record_dir))
+
+
+def simulate(spec: Spec) -> Spec:
+    """Simulate one record, write its NPZ, return the spec with its ground truth."""
+    from beaksense.sim.scenarios import simulate_grasp, simulate_trajectory
+
+    record_dir = Path(spec.truth.pop("_records", RECORD_DIR))
+    cfg, params, model = _scene(spec)
     started = time.process_time()
     if spec.kind == "grasp":
-        theta_c = math.radians(CONTACT_ANGLE_DEG)
-        # approach: about 0.6 s at the closing rate, at least 3° and at most 20°
-        approach = min(math.radians(20.0), max(math.radians(3.0), 0.6 * spec.speed_rad_s))
-        man = GraspManoeuvre(
-            open_angle_rad=theta_c + approach,
-            contact_angle_rad=theta_c,
-            closing_rate_rad_s=spec.speed_rad_s,
-            ramp_rad=min(math.radians(10.0), 0.5 * approach),
-            hold_s=spec.hold_s,
-        )
+        man = _manoeuvre(spec)
         sim = simulate_grasp(
             cfg,
             spec.contact_point_m,
@@ -473,6 +517,11 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--plan", action="store_true", help="print the plan and stop")
     ap.add_argument("--crosscheck", action="store_true", help="(re)write crosscheck.toml")
     ap.add_argument(
+        "--free-twins",
+        action="store_true",
+        help="add each grasp's object-free twin (gamma1_free, gamma2_free) where it is missing",
+    )
+    ap.add_argument(
         "--fresh", action="store_true", help="the fresh held-out set (validation/cosserat-fresh)"
     )
     args = ap.parse_args(argv)
@@ -495,6 +544,24 @@ def main(argv: list[str] | None = None) -> int:
         doc = {family: crosscheck(family) for family in FAMILY_NUMERICS}
         CROSSCHECK.write_text(tomlkit.dumps(doc), encoding="utf-8")
         print(CROSSCHECK.read_text())
+        return 0
+    if args.free_twins:
+        done = load_manifest()
+        jobs = []
+        for s in specs:
+            path = RECORD_DIR / f"{s.name}.npz"
+            if s.kind != "grasp" or s.name not in done or not path.exists():
+                continue
+            if args.only is not None and s.name not in args.only:
+                continue
+            with np.load(path) as f:
+                if "gamma1_free" in f.files and not args.force:
+                    continue
+            jobs.append((done[s.name], str(RECORD_DIR)))
+        print(f"{len(jobs)} object-free twins to simulate", file=sys.stderr)
+        with ProcessPoolExecutor(max_workers=max(1, args.jobs)) as pool:
+            for name in pool.map(_free_twin_job, jobs):
+                print(f"{name}: twin added", file=sys.stderr, flush=True)
         return 0
     done = load_manifest()
     todo = [

@@ -45,6 +45,8 @@ from numpy.typing import NDArray
 
 from beaksense.config import SensorConfig, load_config, parse_toml
 from beaksense.errors import UsageError
+from beaksense.estimation.lowpass import lowpass_coefficients
+from beaksense.estimation.memory import memory_factor
 from beaksense.recording import Recording
 
 #: Averaging window of the contact's base moment for detectability [s].
@@ -221,6 +223,8 @@ class GraspOutcome:
     detectable_s: float
     detected_s: float
     delay_s: float
+    seen_s: float
+    seen_delay_s: float
     missed: bool
     must_detect: bool
     false_alarms: int
@@ -272,6 +276,30 @@ def detectable_time_s(
     return float(t[over[0]]) if over.size else math.nan
 
 
+def gauge_seen_time_s(
+    t: NDArray[np.float64],
+    contact_share_nm: Sequence[NDArray[np.float64]],
+    sigma_nm: float,
+    T: float,
+) -> float:
+    """The first time the contact's share of a gauge — the grasp's reading less its
+    object-free twin's (the same motor manoeuvre, attitude and body motion, the object
+    taken away) — averaged over :data:`DETECTABLE_WINDOW_S`, reaches
+    :data:`DETECTABLE_SIGMAS` σ in size at either gauge (nan if never).
+
+    Where the contact's base moment F x_c (:func:`detectable_time_s`) is what the object
+    pushes on the beam, this is what reaches the gauges: a light touch first sets the beam
+    ringing, and the base strain follows its modes, not the contact force."""
+    n = max(1, round(DETECTABLE_WINDOW_S / T))
+    seen = np.zeros(t.size, dtype=bool)
+    for share in contact_share_nm:
+        seen |= np.abs(_rolling_mean(np.asarray(share, dtype=float), n)) >= (
+            DETECTABLE_SIGMAS * sigma_nm
+        )
+    over = np.flatnonzero(seen)
+    return float(t[over[0]]) if over.size else math.nan
+
+
 def zone_entry_s(t: NDArray[np.float64], inside: NDArray[np.bool_], start_s: float) -> float:
     """The earliest time ≥ ``start_s`` after which every sample is ``inside`` (nan if the
     last sample is not)."""
@@ -301,6 +329,11 @@ def measure_grasp(
     truth = record.truth
     first = float(truth.get("first_contact_s", math.nan))
     detectable = detectable_time_s(t, a["contact_moment"], gauge_noise_nm(noise), T)
+    if "gamma1_free" in a and "gamma2_free" in a:
+        shares = (a["gamma1"] - a["gamma1_free"], a["gamma2"] - a["gamma2_free"])
+        seen = gauge_seen_time_s(t, shares, gauge_noise_nm(noise), T)
+    else:
+        seen = math.nan
     held = float(truth.get("final_force_n", force[-1]))
     events = list(result.events)
     alarms = sum(e.impact_time_s < first - 1e-9 for e in events)
@@ -351,6 +384,8 @@ def measure_grasp(
         detectable_s=detectable,
         detected_s=detected,
         delay_s=detected - detectable if math.isfinite(detectable) else nan,
+        seen_s=seen,
+        seen_delay_s=detected - seen if math.isfinite(seen) else nan,
         missed=not in_contact,
         must_detect=held >= MIN_FORCE_N,
         false_alarms=alarms,
@@ -377,11 +412,16 @@ def measure_grasp(
         # the tracker's starts at the sample after the impact (it forgets the free beam),
         # the paper's filters run through it
         est = record.cfg.estimator
-        tau = est.point_memory_s if method == "beaksense" else 1.0 / est.cutoff_rad_s
+        if method == "beaksense":
+            tau = est.point_memory_s
+            lam = memory_factor(T, tau)
+        else:
+            tau = 1.0 / est.cutoff_rad_s
+            lam = lowpass_coefficients(est.cutoff_rad_s, T)[1]
         n = max(1, round(5 * tau / T))
         first_k = event.impact_index + 1 if method == "beaksense" else 0
         window = slice(max(0, k - n + 1, min(first_k, k)), k + 1)
-        weights = np.exp(-(k - np.arange(window.start, k + 1)) * T / tau)
+        weights = lam ** (k - np.arange(window.start, k + 1)).astype(float)
         window_force = force[window]
         touching = np.isfinite(arc[window]) & (window_force > 0)
         if not touching[-1]:  # the settled estimate is of no contact

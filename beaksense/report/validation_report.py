@@ -71,6 +71,7 @@ def summarise(
     f = [o for o in free if o.split == split and o.method == method and o.noise == noise]
     must = [o for o in g if o.must_detect]
     delays = _finite(o.delay_s for o in must if not o.missed)
+    seen_delays = _finite(o.seen_delay_s for o in must if not o.missed)
     pz = [o.point_zone_s for o in must]
     fz = [o.force_zone_s for o in must]
     xe = _finite(abs(o.settled_point_error_m) for o in g)
@@ -94,6 +95,8 @@ def summarise(
         "missed": sum(o.missed for o in must),
         "delay_median_s": stat(delays, np.median),
         "delay_max_s": stat(delays, np.max),
+        "seen_delay_median_s": stat(seen_delays, np.median),
+        "seen_delay_max_s": stat(seen_delays, np.max),
         "false_alarms_grasps": sum(o.false_alarms for o in g),
         "free_runs": len(f),
         "free_hours": sum(o.duration_s for o in f) / 3600.0,
@@ -125,11 +128,12 @@ def _pct(x: float) -> str:
 def summary_table(rows: Sequence[dict[str, Any]]) -> str:
     """The summaries as a Markdown table."""
     head = (
-        "| split | method | noise | missed / must | delay median / max [ms] | false alarms "
+        "| split | method | noise | missed / must | delay median / max [ms] | delay after "
+        "gauge-seen median / max [ms] | false alarms "
         "grasps / free (h) | point zone max [ms] | force zone max [ms] | settled max "
         "\\|x\\| [mm] / \\|F\\| [%] | 2σ coverage x / F [%] | extra events |"
     )
-    lines = [head, "|" + "---|" * 11]
+    lines = [head, "|" + "---|" * 12]
     for r in rows:
         fz = (
             _ms(r["force_zone_max_s"])
@@ -144,6 +148,7 @@ def summary_table(rows: Sequence[dict[str, Any]]) -> str:
         lines.append(
             f"| {r['split']} | {r['method']} | {r['noise']} | {r['missed']} / {r['must_detect']} "
             f"| {_ms(r['delay_median_s'])} / {_ms(r['delay_max_s'])} "
+            f"| {_ms(r['seen_delay_median_s'])} / {_ms(r['seen_delay_max_s'])} "
             f"| {r['false_alarms_grasps']} / {r['false_alarms_free']} ({r['free_hours']:.2f} h) "
             f"| {pz} | {fz} | {_mm(r['settled_point_error_max_m'])} / "
             f"{_pct(r['settled_force_error_max'])} | {_pct(r['point_coverage'])} / "
@@ -163,10 +168,11 @@ def record_table(grasps: Sequence[GraspOutcome], noise: str) -> str:
         if o.record not in order:
             order.append(o.record)
     lines = [
-        "| record | split | detectable [s] | delay b / p [ms] | point zone b / p [ms] | "
+        "| record | split | detectable / gauge-seen [s] | delay b / p [ms] | delay after "
+        "gauge-seen b / p [ms] | point zone b / p [ms] | "
         "force zone b / p [ms] | settled \\|x\\| b / p [mm] | settled \\|F\\| b / p [%] "
         "| σx / σF b | covered x / F b |",
-        "|" + "---|" * 10,
+        "|" + "---|" * 11,
     ]
 
     def worst(xs: list[float]) -> float:
@@ -186,13 +192,14 @@ def record_table(grasps: Sequence[GraspOutcome], noise: str) -> str:
             v = worst([getattr(o, attr) for o in xs])
             return (
                 "missed"
-                if math.isinf(v) and attr == "delay_s"
+                if math.isinf(v) and attr in ("delay_s", "seen_delay_s")
                 else ("never" if math.isinf(v) else fmt(v))
             )
 
         lines.append(
-            f"| {name} | {ref.split} | {ref.detectable_s:.3f} "
+            f"| {name} | {ref.split} | {ref.detectable_s:.3f} / {ref.seen_s:.3f} "
             f"| {cell(b, 'delay_s', _ms)} / {cell(p, 'delay_s', _ms)} "
+            f"| {cell(b, 'seen_delay_s', _ms)} / {cell(p, 'seen_delay_s', _ms)} "
             f"| {cell(b, 'point_zone_s', _ms)} / {cell(p, 'point_zone_s', _ms)} "
             f"| {cell(b, 'force_zone_s', _ms)} / {cell(p, 'force_zone_s', _ms)} "
             f"| {cell(b, 'settled_point_error_m', _mm)} / {cell(p, 'settled_point_error_m', _mm)} "
@@ -243,8 +250,13 @@ def report_markdown(
         "",
         f"Definitions: *detectable* — the contact's base moment averaged over "
         f"{DETECTABLE_WINDOW_S * 1e3:g} ms reaches {DETECTABLE_SIGMAS:g}σ of the gauge "
-        f"noise (σ = {gauge_noise_nm('typical') * 1e3:g} mN·m); *delay* — detected − "
-        f"detectable; a contact holding ≥ {MIN_FORCE_N:g} N must be detected; *point / force "
+        f"noise (σ = {gauge_noise_nm('typical') * 1e3:g} mN·m); *gauge-seen* — the "
+        "contact's share of a gauge (the grasp's reading less its object-free twin's: the "
+        "same motor, attitude and body motion without the object) averaged over "
+        f"{DETECTABLE_WINDOW_S * 1e3:g} ms reaches {DETECTABLE_SIGMAS:g}σ at either gauge "
+        "(a light touch first sets the beam ringing: the base strain lags the contact "
+        "force); *delay* — detected − detectable (and − gauge-seen); a contact holding "
+        f"≥ {MIN_FORCE_N:g} N must be detected; *point / force "
         f"zone* — from detectable until every later sample has a valid estimate within "
         f"±{POINT_BAND_M * 1e3:g} mm / max({FORCE_BAND_N:g} N, "
         f"{FORCE_BAND_FRACTION * 100:g} %) of the instantaneous truth, both averaged over "
