@@ -69,6 +69,7 @@ def compiled_batch_kernels() -> Any:
     if not _numba_installed():
         return "numba is not installed (pip install 'beaksense[fast]')"
     try:
+        # start-up: the compiled batch loads numba
         from beaksense.estimation import compiled_batch
     except ImportError as exc:  # numba present but unusable (e.g. an unsupported NumPy)
         return f"numba cannot be imported: {exc}"

@@ -189,6 +189,7 @@ class DetectorSettings:
     def from_config(cls, cfg: Any, **overrides: Any) -> DetectorSettings:
         """Settings from ``cfg`` (``[estimator]`` keys and the observer's design);
         ``overrides`` replace fields (e.g. ``method="fixed"``)."""
+        # the per-sample detector stays NumPy-free: the observer's design (NumPy) only here
         from beaksense.estimation.observer import observer_design
 
         est = cfg.estimator

@@ -246,6 +246,7 @@ class FrequencyEstimator:
         ModelError
             A window too short for the fit's parameters, or a band above 0.95 × Nyquist.
         """
+        # the per-sample estimator stays NumPy-free: the settings' tables (NumPy) only here
         import numpy as np
 
         from beaksense.model.modes import (

@@ -16,6 +16,7 @@ from numpy.typing import NDArray
 
 from beaksense.config import SensorConfig
 from beaksense.errors import BeaksenseError
+from beaksense.estimation.pipeline import run_batch
 from beaksense.recording import Recording
 
 SAFETY_MARGIN = 0.5
@@ -25,7 +26,6 @@ def free_motion_residue(cfg: SensorConfig, recording: Recording) -> NDArray[np.f
     """Residue Γ1 − Γ1^p [N·m] of every sample of a recording taken as free motion, with
     the paper's free-motion model (the residue its fixed threshold γ is compared with,
     whatever ``[estimator] method`` says)."""
-    from beaksense.estimation.pipeline import run_batch
 
     paper = cfg if cfg.estimator.method == "paper" else cfg.with_values(estimator__method="paper")
     result = run_batch(paper, recording, threshold_nm=math.inf)

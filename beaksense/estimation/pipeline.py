@@ -59,7 +59,10 @@ valid samples.
 
 from __future__ import annotations
 
+import warnings
+
 from beaksense.config import SensorConfig
+from beaksense.errors import ConfigWarning
 from beaksense.estimation.batch import (
     BATCH_KERNELS,
     COMPILED_BREAK_EVEN_SAMPLES,
@@ -113,10 +116,6 @@ def _warn_if_another_sensor(cfg: SensorConfig, recording: Recording) -> None:
         return
     diff = cfg.sensor_differences(recorded)
     if diff:
-        import warnings
-
-        from beaksense.errors import ConfigWarning
-
         shown = "; ".join(diff[:4]) + ("; …" if len(diff) > 4 else "")
         warnings.warn(
             f"{recording.source}: estimated with a configuration of another sensor than the "

@@ -10,8 +10,9 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from beaksense.estimation.contact import Reason
+from beaksense.estimation.contact import REASONS, Reason
 from beaksense.estimation.events import PHASES, ContactEvent
+from beaksense.extras import require
 
 #: Unit of each per-sample output column (``PipelineResult.to_dataframe``,
 #: ``estimate --samples``); ``phase`` and ``reason`` are labels.
@@ -118,8 +119,6 @@ class PipelineResult:
         beaksense.errors.MissingExtraError
             pandas is not installed (``pip install 'beaksense[pandas]'``).
         """
-        from beaksense.estimation.contact import REASONS
-        from beaksense.extras import require
 
         pd = require("pandas", "a DataFrame")
         phases = pd.Categorical.from_codes(self.phase.astype(np.intp), categories=list(PHASES))
@@ -146,7 +145,6 @@ class PipelineResult:
     def events_dataframe(self) -> Any:
         """The contact events as a :class:`pandas.DataFrame`, one row per event (the fields
         of the events JSON, docs/log-format.md)."""
-        from beaksense.extras import require
 
         pd = require("pandas", "a DataFrame")
         rows = [e.to_json() for e in self.events]

@@ -15,6 +15,7 @@ from beaksense.config.estimator import EstimatorConfig
 from beaksense.estimation.large_deflection import LargeDeflectionTable
 from beaksense.estimation.large_deflection_build import large_deflection_table
 from beaksense.estimation.memory import memory_factor
+from beaksense.model.free_motion import FreeMotionModel
 from beaksense.model.modes import modal_force_weights
 
 
@@ -117,7 +118,6 @@ def body_load_arms(cfg: SensorConfig) -> tuple[float, float]:
     [kg·m²]: A(x_i) + p B(x_i), the rigid beam turning with the hub (A(x), B(x) of
     :class:`~beaksense.model.free_motion.FreeMotionModel`; p = ``body_pivot_m``, the hub's
     transverse acceleration p θ̈l)."""
-    from beaksense.model.free_motion import FreeMotionModel
 
     p = cfg.estimator.body_pivot_m
     arms = []

@@ -45,6 +45,9 @@ from beaksense.control.grasp import (
     MOMENT_RANGE_FRACTION,
     MOTOR_RANGE_FRACTION,
     SETPOINT_FRACTION,
+    ControlSettings,
+    GraspController,
+    approach_rate_rad_s,
 )
 from beaksense.control.schedule import (
     DEFLECTION_LIMIT_FRACTION,
@@ -53,6 +56,7 @@ from beaksense.control.schedule import (
     validity_limit_fraction,
 )
 from beaksense.errors import SimulationError
+from beaksense.report.progress import ProgressBar
 from beaksense.sim.closed_loop import (
     DEFAULT_CONTACT_ANGLE_RAD,
     ClosedLoopResult,
@@ -83,7 +87,6 @@ MOVING_POINTS_M = (0.12, 0.19, 0.26)
 
 
 def _controller(cfg: SensorConfig) -> Any:
-    from beaksense.control.grasp import ControlSettings, GraspController
 
     return GraspController(ControlSettings.from_config(cfg), 0.0)
 
@@ -244,7 +247,6 @@ def grasp_duration_s(cfg: SensorConfig, f: float, hold_s: float = HOLD_AFTER_CON
     """Length of a study's grasp [s]: 0.1 s at rest, the approach from 15° to the contact at
     10° at the controller's approach rate for ``f`` (:func:`beaksense.control.grasp.
     approach_rate_rad_s`; the setpoint and the servo set it), and ``hold_s``."""
-    from beaksense.control.grasp import ControlSettings, approach_rate_rad_s
 
     rate = approach_rate_rad_s(ControlSettings.from_config(cfg), f)
     return 0.2 + math.radians(5.0) / rate + hold_s
@@ -365,7 +367,7 @@ def run_study(
 
     Grasps beyond 10 % tip deflection run on the geometrically exact beam; a grasp whose
     object slides off the tip there is listed as capped (``"slides off the tip"``)."""
-    from beaksense.report.progress import ProgressBar
+    # start-up: the co-rotational beam loads numba when installed
     from beaksense.sim.corotational import CorotationalBeak
 
     base = cfg or SensorConfig()

@@ -33,6 +33,7 @@ from pathlib import Path
 
 import numpy as np
 
+from beaksense import __version__
 from beaksense.config import SensorConfig
 from beaksense.estimation.contact import Reason
 from beaksense.estimation.impact import SAFETY_MARGIN, free_motion_residue
@@ -393,7 +394,6 @@ def noise_metrics(cfg: SensorConfig, kept: dict[float, GraspRun]) -> NoiseResult
 
 def run_meta(cfg: SensorConfig, plan: RunPlan, out_dir: str | Path) -> Meta:
     """The run's :class:`~beaksense.report.results.Meta` (without its wall time)."""
-    from beaksense import __version__
 
     man = GraspManoeuvre()
     return Meta(

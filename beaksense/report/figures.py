@@ -9,6 +9,7 @@ leave the matplotlib backend alone.
 from __future__ import annotations
 
 from collections.abc import Sequence
+from math import erf, sqrt
 from pathlib import Path
 from typing import Any
 
@@ -348,7 +349,6 @@ def fig_comparison(comparison: Any, run: Any, path: Path) -> Any:
 
 def fig_reliability(comparison: Any, path: Path) -> Any:
     """Fraction of settled errors within k σ against 2Φ(k) − 1 (calibrated Gaussian)."""
-    from math import erf, sqrt
 
     plt = _plt()
     fig, ax = plt.subplots(figsize=(4.6, 3.8), dpi=DPI)

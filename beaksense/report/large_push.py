@@ -19,6 +19,11 @@ from dataclasses import asdict, dataclass
 from typing import Any
 
 from beaksense.config import SensorConfig
+from beaksense.estimation.contact import Reason
+from beaksense.estimation.pipeline import run_streaming
+from beaksense.sim.scenarios import simulate_grasp
+from beaksense.sim.servo import ServoParams
+from beaksense.sim.simulator import SimulationParams
 
 #: Pushes past the contact [deg], contact points [m] and servos of the series.
 LARGE_PUSHES_DEG: tuple[float, ...] = (3.0, 5.0, 10.0, 15.0, 20.0)
@@ -78,8 +83,6 @@ def _json_safe(d: dict[str, Any]) -> dict[str, Any]:
 
 def _score(cfg: SensorConfig, statics: str, sim: Any, s_true: float, f_true: float) -> StaticsScore:
     """The estimate on the held grasp: the last sample's (valid or not, with its reason)."""
-    from beaksense.estimation.contact import Reason
-    from beaksense.estimation.pipeline import run_streaming
 
     run_cfg = cfg.with_values(estimator__statics=statics)
     res = run_streaming(run_cfg, sim.recording)
@@ -112,10 +115,8 @@ def run_large_push(
     progress : callable, optional
         Called once per simulated grasp.
     """
+    # start-up: the co-rotational beam loads numba when installed
     from beaksense.sim.corotational import static_equilibrium
-    from beaksense.sim.scenarios import simulate_grasp
-    from beaksense.sim.servo import ServoParams
-    from beaksense.sim.simulator import SimulationParams
 
     base = (cfg or SensorConfig()).with_values(estimator__method="beaksense")
     cases: list[LargePushCase] = []

@@ -37,6 +37,13 @@ from beaksense.report.experiments import (
     run_table1,
     run_threshold,
 )
+from beaksense.report.large_push import (
+    LARGE_PUSH_POINTS_M,
+    LARGE_PUSH_SERVOS,
+    LARGE_PUSHES_DEG,
+    fig_large_push,
+    run_large_push,
+)
 from beaksense.report.progress import ProgressBar
 from beaksense.report.render import render_comparison_summary, render_report, render_summary
 from beaksense.report.results import Metrics
@@ -81,13 +88,6 @@ def run_reproduction(
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     plan = RunPlan.make(quick)
-    from beaksense.report.large_push import (
-        LARGE_PUSH_POINTS_M,
-        LARGE_PUSH_SERVOS,
-        LARGE_PUSHES_DEG,
-        fig_large_push,
-        run_large_push,
-    )
 
     n_comparison = len(COMPARISON_POINTS_M) * len(COMPARISON_ATTITUDES_DEG)
     pushes = LARGE_PUSHES_DEG if not plan.quick else (3.0, 20.0)

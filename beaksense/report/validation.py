@@ -47,7 +47,10 @@ from beaksense.config import SensorConfig, load_config, parse_toml
 from beaksense.errors import UsageError
 from beaksense.estimation.lowpass import lowpass_coefficients
 from beaksense.estimation.memory import memory_factor
+from beaksense.estimation.pipeline import run_batch
 from beaksense.recording import Recording
+from beaksense.sim.sensors import NOISE_PRESETS, SensorModel, sensor_model_from_options
+from beaksense.sim.servo import ServoParams
 
 #: Averaging window of the contact's base moment for detectability [s].
 DETECTABLE_WINDOW_S = 0.010
@@ -89,7 +92,6 @@ class ValidationRecord:
         """The record as the sensors would log it: ``noise`` ("typical" or "off") with the
         seed ``seed`` (typical: the preset plus residual offsets of σ
         :data:`RESIDUAL_OFFSET_NM` drawn from the seed)."""
-        from beaksense.sim.sensors import NOISE_PRESETS, SensorModel, sensor_model_from_options
 
         a = self.arrays
         if noise == "off":
@@ -136,7 +138,6 @@ def record_config(family: SensorConfig, spec: dict[str, Any]) -> SensorConfig:
     simulated with (a compliant servo's k_s, c_s and hub inertia: what a user of that
     sensor configures; the simulator's :class:`~beaksense.sim.servo.ServoParams`) and, for a
     pitching body, the distance of its pitch axis behind the joint (the robot's geometry)."""
-    from beaksense.sim.servo import ServoParams
 
     pivot = float(spec.get("pivot_m", 0.0)) if spec.get("pitch_deg", 0.0) > 0 else 0.0
     if spec.get("servo", "compliant") == "rigid":
@@ -313,7 +314,6 @@ def zone_entry_s(t: NDArray[np.float64], inside: NDArray[np.bool_], start_s: flo
 
 def gauge_noise_nm(noise: str) -> float:
     """σ of the typical preset's gauge noise [N·m] (the detectability reference)."""
-    from beaksense.sim.sensors import NOISE_PRESETS
 
     return float(NOISE_PRESETS["typical"]["gauge_noise_std_nm"])
 
@@ -482,7 +482,6 @@ def run_validation(
     for both methods (e.g. ``{"offset_memory_s": 0.0}``). ``progress(done, total, record)``
     is called after each run.
     """
-    from beaksense.estimation.pipeline import run_batch
 
     grasps: list[GraspOutcome] = []
     free: list[FreeOutcome] = []
