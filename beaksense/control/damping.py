@@ -57,6 +57,7 @@ GROWTH_RATIO = 1.05
 GROWTH_START_PERIODS = 3
 #: Largest x̂_c [m] at which the damper acts.
 MAX_CONTACT_POINT_M = 0.16
+
 #: Rigid servo: φ = RIGID_PHASE_RAD + ω1 · RIGID_DELAY_S.
 RIGID_PHASE_RAD = -2.07
 RIGID_DELAY_S = 0.0111
@@ -66,6 +67,51 @@ COMPLIANT_PHASE_TABLE = (
     (-1.833, -1.043, -0.783, -0.263, 0.517),
 )
 COMPLIANT_TABLE_COMPLIANCE_RAD_PER_NM = 1.0 / 0.6
+
+
+def series_frequency_rad_s(
+    pinned_rad_s: float,
+    free_rad_s: float,
+    modal_mass_kg: float,
+    object_compliance_m_per_n: float,
+) -> float:
+    """ω1 [rad/s] of the first mode with the object's spring, of compliance C_o, at x_c.
+
+    Between the beam's first free mode ω_f (C_o → ∞: the object does not hold the beam) and
+    the pinned contact mode ω_p (C_o = 0), the rational interpolation
+
+        ω1² = ω_f² + (ω_p² − ω_f²) / (1 + k* C_o),   k* = m_f (ω_p² − ω_f²),
+
+    exact at both ends and, for a soft object, the free mode stiffened by the spring of
+    1/C_o on its modal mass m_f at x_c (ω1² ≈ ω_f² + 1/(m_f C_o);
+    :func:`free_modal_mass_kg`). On the FE beak it is within 10 % of the ring the impact
+    leaves on objects of 20, 200 and 2000 N/m at 110 and 150 mm (both servos; 72, 93, 125 rad/s
+    at 110 mm, 80, 127, 180 at 150 mm, against 72, 93, 125 and 79, 125, 178 here).
+    """
+    c = object_compliance_m_per_n
+    wp2 = pinned_rad_s * pinned_rad_s
+    if not c > 0.0:
+        return pinned_rad_s
+    wf2 = free_rad_s * free_rad_s
+    span = wp2 - wf2
+    if not span > 0.0:
+        return pinned_rad_s
+    return math.sqrt(wf2 + span / (1.0 + modal_mass_kg * span * c))
+
+
+def free_modal_mass_kg(
+    contact_point_m: float, length_m: float, linear_density_kg_m: float, beta_l: float
+) -> float:
+    """m_f [kg]: the first free mode's modal mass seen at x_c, ρ L / φ(x_c/L)² with the
+    clamped–free mode shape φ(ξ) = cosh βξ − cos βξ − σ (sinh βξ − sin βξ), β = ``beta_l``
+    (1.8751, :func:`beaksense.model.modes.free_cantilever_roots`),
+    σ = (cosh β + cos β)/(sinh β + sin β), normalised to ∫₀¹ φ² dξ = 1 (φ(1) = 2: a quarter
+    of the beam's mass at the tip)."""
+    b = beta_l
+    sigma = (math.cosh(b) + math.cos(b)) / (math.sinh(b) + math.sin(b))
+    u = b * contact_point_m / length_m
+    phi = math.cosh(u) - math.cos(u) - sigma * (math.sinh(u) - math.sin(u))
+    return linear_density_kg_m * length_m / (phi * phi)
 
 
 def interp_clamped(xs: Sequence[float], ys: Sequence[float], x: float) -> float:
@@ -194,6 +240,8 @@ __all__ = [
     "RIGID_DELAY_S",
     "RIGID_PHASE_RAD",
     "ModeDamper",
+    "free_modal_mass_kg",
     "interp_clamped",
     "phase_table",
+    "series_frequency_rad_s",
 ]

@@ -120,6 +120,11 @@ UNUSABLE_STD_FRACTION = 0.1
 UNUSABLE_STD_FLOOR_N = 0.01
 #: The gain schedule takes the object's compliance at its estimate less this many σ.
 COMPLIANCE_SIGMAS = 2.0
+#: When the object's compliance estimate lowers the plant gain G at x̂_c below the gain
+#: without the object over this ratio (the loop's speed steps up by as much), the
+#: engagement ramp restarts from the force then, over periods of the mode with the object
+#: (:mod:`beaksense.control.engage`); once a contact.
+REENGAGE_GAIN_RATIO = 4.0
 #: Soft landing: in contact the command closes at most at max_rate · min(1, F̂ / this) [N]
 #: (at least at the approach rate), so a light or lost contact is not closed on at speed.
 SOFT_LANDING_FORCE_N = 0.05
@@ -232,6 +237,7 @@ class GraspController:
         self._force_filtered = math.nan
         self._error_mean = 0.0
         self._engaged = False
+        self._reengaged = False
         self._ramp.reset()
         self._release_samples = 0
         self._damping_rad = 0.0
@@ -428,6 +434,7 @@ class GraspController:
                 self._invalid = 0
                 self._inside = 0
                 self._engaged = False
+                self._reengaged = False
                 self._force_filtered = math.nan
                 self._error_mean = 0.0
                 self._damping_rad = 0.0
@@ -478,7 +485,10 @@ class GraspController:
                 self._invalid += 1
                 if self._invalid < self._invalid_limit:
                     if (
-                        (not self._engaged or self._ramp.shaped_n == self._ramp.shaped_n)
+                        (
+                            not self._engaged
+                            or (self._ramp.shaped_n == self._ramp.shaped_n and not self._reengaged)
+                        )
                         and force_n == force_n
                         and force_n < self._confirm_force_n()
                         and self._invalid <= self._confirm_samples
@@ -573,6 +583,15 @@ class GraspController:
             lower = c_o - COMPLIANCE_SIGMAS * c_std
             self._object_compliance = lower if lower > 0.0 else 0.0
         gain = self._last_gain = self.plant_gain(x)
+        if (
+            not first
+            and not self._reengaged
+            and self._object_compliance > 0.0
+            and gain * REENGAGE_GAIN_RATIO
+            < series_gain_n_per_rad(x, s.flexural_rigidity_nm2, s.compliance_rad_per_nm)
+        ):
+            first = True  # the loop speeds up: ramp the reference again (engage.py)
+            self._reengaged = True  # (not an engagement: no approach on invalid estimates)
         ref, why = self.setpoint_cap(x)
         self.cap_n = ref
         if self.reference_n < ref:
@@ -618,7 +637,8 @@ class GraspController:
 
         # the law tracks the shaped reference (the setpoint once the engagement's ramp is
         # over); the hold and fast bands above stay on the error to the setpoint itself
-        step = -alpha * (self._ramp.reference_n(first, ref, y, x) - y) / gain
+        r = self._ramp.reference_n(first, ref, y, x, self._object_compliance)
+        step = -alpha * (r - y) / gain
         if damper is not None:  # the contact-mode damper's term, not integrated
             d = damper.step(force_n, sigma, x, gain)
             step += d - self._damping_rad

@@ -63,6 +63,12 @@ class ControlSettings:
     mode_points_m, mode_frequencies_rad_s, mode_phases_rad : tuple of float
         The grid of x_c [m], the first contact mode's ω1 [rad/s] there and the damper's
         phase φ [rad] (phases empty: no damper).
+    mode_masses_kg : tuple of float
+        The beam's first free mode's modal mass at each grid point [kg]
+        (:func:`beaksense.control.damping.free_modal_mass_kg`) ...
+    free_frequency_rad_s : float
+        ... and that mode's ω_f [rad/s]: with a compliant object the damper rings at the
+        mode between the two (:func:`beaksense.control.damping.series_frequency_rad_s`).
     """
 
     sample_period_s: float
@@ -88,6 +94,8 @@ class ControlSettings:
     mode_points_m: tuple[float, ...] = ()
     mode_frequencies_rad_s: tuple[float, ...] = ()
     mode_phases_rad: tuple[float, ...] = ()
+    mode_masses_kg: tuple[float, ...] = ()
+    free_frequency_rad_s: float = math.nan
 
     @classmethod
     def from_config(cls, cfg: Any, **overrides: float) -> ControlSettings:
@@ -142,19 +150,32 @@ def _approach_floor_rad_s(cfg: Any) -> float:
     return APPROACH_FLOOR_COUNTS * cfg.calibration.rad_per_count * omega / (2.0 * math.pi)
 
 
-def _mode_tables(cfg: Any, compliance_rad_per_nm: float) -> dict[str, tuple[float, ...]]:
+def _mode_tables(cfg: Any, compliance_rad_per_nm: float) -> dict[str, Any]:
     """The first contact mode's grid (41 points over [x2, L]): ω1 of the beam clamped at
     the hub and pinned at x_c, and the damper's identified phase there (empty without one
     for this servo compliance: the damper stays off; the force law's engagement ramp and
-    ramp uses ω1 whatever the servo)."""
-    from beaksense.control.damping import phase_table
-    from beaksense.model.modes import contact_frequencies
+    ramp uses ω1 whatever the servo); the first free mode's ω_f and its modal mass at each
+    point (for a compliant object's mode)."""
+    from beaksense.control.damping import free_modal_mass_kg, phase_table
+    from beaksense.model.modes import (
+        contact_frequencies,
+        free_cantilever_frequencies,
+        free_cantilever_roots,
+    )
 
     x2, L = cfg.gauges.x2_m, cfg.length_m
     xs = tuple(x2 + (L - x2) * i / 40 for i in range(41))
     ws = tuple(float(contact_frequencies(cfg, x, 1)[0]) for x in xs)
     ps = phase_table(xs, ws, compliance_rad_per_nm)
-    return {"mode_points_m": xs, "mode_frequencies_rad_s": ws, "mode_phases_rad": ps or ()}
+    beta = float(free_cantilever_roots(1)[0])
+    rho = cfg.linear_density_kg_m
+    return {
+        "mode_points_m": xs,
+        "mode_frequencies_rad_s": ws,
+        "mode_phases_rad": ps or (),
+        "mode_masses_kg": tuple(free_modal_mass_kg(x, L, rho, beta) for x in xs),
+        "free_frequency_rad_s": float(free_cantilever_frequencies(cfg, 1)[0]),
+    }
 
 
 def approach_rate_rad_s(settings: ControlSettings, force_n: float) -> float:
