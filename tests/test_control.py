@@ -431,3 +431,37 @@ def test_invalid_estimates_during_the_ramp_continue_the_approach_under_the_confi
     confirm = min(grasp_mod.CONFIRM_FORCE_N, grasp_mod.CONFIRM_SETPOINT_FRACTION * s.force_n)
     held = ctrl.step(ESTIMATING, DEFLECTION, confirm + 0.001, 0.4, 0.01, 0.003, nxt)
     assert held == nxt  # above the confirmation level: hold
+
+
+def test_engagement_ramp_restarts_when_the_objects_compliance_lowers_the_gain(monkeypatch):
+    """A soft object (20 N/m at 112 mm, rigid servo: G drops 9× once its compliance is
+    estimated): at the first sample with the estimate the reference ramps again from the
+    force then over one period of the first mode with the object's spring,
+    ω² = ω_f² + (ω_p² − ω_f²) / (1 + m_f (ω_p² − ω_f²) C_o); once a contact; and an invalid
+    estimate during that ramp holds the command (it is no engagement)."""
+    from beaksense.control.schedule import series_gain_n_per_rad
+    from beaksense.estimation.compliance import ComplianceEstimator
+
+    s = settings(force_n=0.1, mode_damping_gain=0.0, compliance_rad_per_nm=0.0)
+    x = s.mode_points_m[6]
+    f0, c_o = 0.03, 0.05
+    ctrl = GraspController(s, 0.2)
+    ctrl.mode = ControlMode.CONTACT
+    cmd = 0.2
+    for _ in range(20):  # engaged, its ramp over; no compliance estimate (F̂ constant)
+        cmd = ctrl.step(ESTIMATING, VALID, f0, x, 0.001, 0.003, cmd)
+    monkeypatch.setattr(ComplianceEstimator, "result", lambda self, *a: (c_o, 0.0))
+    wp, wf = s.mode_frequencies_rad_s[6], s.free_frequency_rad_s
+    span = wp * wp - wf * wf
+    w = math.sqrt(wf * wf + span / (1.0 + s.mode_masses_kg[6] * span * c_o))
+    duration = 2.0 * math.pi / w
+    g = series_gain_n_per_rad(x, EI, 0.0, c_o)
+    assert plant_gain_n_per_rad(x, EI) > 4.0 * g
+    alpha = T / s.loop_time_constant_s
+    for k in range(3):
+        new = ctrl.step(ESTIMATING, VALID, f0, x, 0.001, 0.003, cmd)
+        target = f0 + (k + 1) * (0.1 - f0) * T / duration
+        assert cmd - new == pytest.approx(alpha * (target - f0) / g, rel=1e-9), k
+        cmd = new
+    held = ctrl.step(ESTIMATING, DEFLECTION, 0.005, 0.4, 0.01, 0.003, cmd)
+    assert held == cmd  # an invalid estimate: hold, not the approach's step

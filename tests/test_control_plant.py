@@ -155,3 +155,44 @@ def test_loop_response_is_the_state_space_one_and_the_loop_is_stable():
             gm, pm, _, wc = plant_mod.loop_margins(cfg, x, n_elements=n, n_frequencies=3000)
             assert gm > 6.0 and pm > 45.0, (x, gm, pm)
             assert wc == pytest.approx(1.0 / cfg.control.loop_time_constant_s, rel=0.1)
+
+
+@pytest.mark.parametrize("x", [0.1, 0.15, 0.2, 0.29])
+def test_free_modal_mass_is_the_fe_plants_soft_spring_shift(x):
+    """A soft object's spring k shifts the first free mode by ω² − ω_f² = k / m_f to first
+    order (Rayleigh): m_f from the analytic mode shape against the FE plant's poles with a
+    spring of 0.5 N/m at x_c (the second-order term and the FE discretisation: < 0.2 %)."""
+    from beaksense.control.damping import free_modal_mass_kg
+    from beaksense.model.modes import free_cantilever_roots
+
+    w0 = _lowest_mode(plant_model(CFG, x, object_compliance_m_per_n=1e6, continuous=True))
+    k = 0.5
+    w = _lowest_mode(plant_model(CFG, x, object_compliance_m_per_n=1.0 / k, continuous=True))
+    beta = float(free_cantilever_roots(1)[0])
+    m_f = free_modal_mass_kg(x, CFG.length_m, CFG.linear_density_kg_m, beta)
+    assert k / (w * w - w0 * w0) == pytest.approx(m_f, rel=5e-3)
+
+
+@pytest.mark.parametrize("rigid", [True, False])
+@pytest.mark.parametrize("x", [0.1, 0.15, 0.19, 0.23, 0.28])
+@pytest.mark.parametrize("stiffness", [20.0, 200.0, 2000.0])
+def test_series_mode_frequency_is_the_fe_plants_first_mode(rigid, x, stiffness):
+    """The first mode with an object of 20–2000 N/m at x_c, the rational interpolation of
+    the settings' tables (:func:`beaksense.control.damping.series_frequency_rad_s`) against
+    the FE plant's lowest pole: within 13 % with a rigid servo; with the compliant one the
+    hub's spring lowers the free mode the interpolation starts from (ω_f of the clamped
+    beam), within 13 % from 200 N/m and 27 % at 20 N/m (the hub end)."""
+    from beaksense.control.damping import interp_clamped, series_frequency_rad_s
+    from beaksense.control.settings import ControlSettings
+
+    cfg = _cfg(rigid)
+    s = ControlSettings.from_config(cfg)
+    wp = interp_clamped(s.mode_points_m, s.mode_frequencies_rad_s, x)
+    m = interp_clamped(s.mode_points_m, s.mode_masses_kg, x)
+    w = series_frequency_rad_s(wp, s.free_frequency_rad_s, m, 1.0 / stiffness)
+    fe = _lowest_mode(
+        plant_model(cfg, x, object_compliance_m_per_n=1.0 / stiffness, continuous=True)
+    )
+    tol = 0.13 if rigid or stiffness >= 200.0 else 0.27
+    assert w == pytest.approx(fe, rel=tol)
+    assert series_frequency_rad_s(wp, s.free_frequency_rad_s, m, 0.0) == wp

@@ -15,7 +15,7 @@ from beaksense.control.schedule import (
 
 #: The approach's closing rate is at most F_ref times this [rad/(s·N)]
 #: (:func:`approach_rate_rad_s`)...
-APPROACH_RATE_PER_N = 1.4
+APPROACH_RATE_PER_N = 0.9
 #: ... and at most this force rate [N/s] over the plant gain at x2.
 APPROACH_FORCE_RATE_N_PER_S = 0.6
 #: ... and never under this many encoder counts per period of the beam's first free mode.
@@ -185,7 +185,11 @@ def approach_rate_rad_s(settings: ControlSettings, force_n: float) -> float:
     * ``force_n`` · :data:`APPROACH_RATE_PER_N`: the impact's force spike (on the
       integrator's internal steps) grows with the closing speed, 0.92 N per rad/s at its
       worst over the grasp zone (250 mm, both servos), so a light setpoint approaches slowly
-      enough to keep it under 1.5 F_ref;
+      enough to keep it under 1.5 F_ref (0.83 F_ref here); and so does the ring of the first
+      contact mode the impact leaves, which the loop cannot damp where the estimate hardly
+      sees it (a compliant object near the hub, docs/control.md): at 0.05 N (the floor
+      below, 0.045 rad/s, against 0.07 at 1.4 rad/(s·N)) it settled on 200 N/m at 110 mm
+      with the compliant servo in 0.50 s instead of 0.86 s (tuning grid);
     * :data:`APPROACH_FORCE_RATE_N_PER_S` / G(x2): after the first touch the force builds at
       G(x_c) times the closing rate until the impact is detected, and the plant gain at the
       hub end of the zone, G(x2), is 4.5× larger with a rigid servo than with the
