@@ -23,7 +23,10 @@ loop the same first-order integral loop of time constant τ (``loop_time_constan
 wherever the object is; τ grows to ``HOLD_SLOWDOWN`` τ once the force has settled, on
 bands never narrower than a few σ of F̄. At the engagement F_ref is reached through a
 linear ramp from the force then over one period of the first contact mode at x̂_c (a step
-of the loop's force rate would ring that mode; :mod:`beaksense.control.engage`). Near the
+of the loop's force rate would ring that mode; :mod:`beaksense.control.engage`), and the
+ramp restarts once, from the force then and over a period of the mode with the object's
+spring, when the object's compliance estimate lowers G more than ``REENGAGE_GAIN_RATIO``
+times (the loop's speed would step up as much). Near the
 hub a damping term against the ring of the first contact mode is added
 (:class:`beaksense.control.damping.ModeDamper`) and a light setpoint slows the loop. The
 approach rate follows the setpoint and the plant gain
