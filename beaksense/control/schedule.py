@@ -26,9 +26,8 @@ can be regulated at x_c is :func:`deflection_limited_force_n` at that fraction.
 from __future__ import annotations
 
 from beaksense.estimation.large_deflection import MAX_DEFLECTION
+from beaksense.estimation.linear_deflection import DEFLECTION_LIMIT_FRACTION
 
-#: Tip deflection (fraction of L) above which the linear estimator's estimates are invalid.
-DEFLECTION_LIMIT_FRACTION = 0.10
 #: Share of the exact-statics table's range (``MAX_DEFLECTION``) the controller may use:
 #: the table's edge is where its estimates turn invalid, and the linear tip deflection of
 #: the estimate is only an approximation of the table's coordinate there.
