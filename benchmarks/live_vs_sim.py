@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import os
 import subprocess
 import sys
@@ -100,6 +101,10 @@ def live_run(x_mm: float, f: float, seed: int, hold_s: float = 1.5) -> tuple[flo
         if not (tmp / "board.json").exists():
             raise SystemExit(f"no board report:\n{emu_out}\n{live_out}")
         board = json.loads((tmp / "board.json").read_text())
+        summary = tmp / "summary.json"
+        control = json.loads(summary.read_text()).get("control", {}) if summary.exists() else {}
+        board["host_replies_late"] = control.get("replies_late", -1)
+        board["host_replies_unstacked"] = control.get("replies_unstacked", -1)
     t, force = np.asarray(board["t_s"]), np.asarray(board["force_true_n"])
     t0 = board["first_contact_s"]
     log_end = t0 + hold_s  # the release request comes hold_s after the detected impact
@@ -136,8 +141,9 @@ def loopback_run(
 ) -> tuple[float, float]:
     """The live host against the FE board in process on a simulated clock, as
     ``run_loopback`` (the live code path without the machine's timing); with ``late``, the
-    host's reply to sample ``late`` reaches the board one read late (a late command).
-    Returns (settling [s], first contact [s])."""
+    host's reply to sample ``late`` leaves 1 ms after the board's next read (by the host's
+    clock, as a host that was held up writes it) and reaches the board with the next reply
+    (a late command). Returns (settling [s], first contact [s])."""
     from beaksense.config import load_config
     from beaksense.control.live import ControlledSession
     from beaksense.report.control import settling_after
@@ -155,13 +161,15 @@ def loopback_run(
     clock = {"now": 0.0}
     host = ControlledSession(cfg, f, hold_s, 0.1, clock=lambda: clock["now"])
     to_board = held = b""
-    for i in range(round(3.2 / board.period_s)):
+    T = board.period_s
+    for i in range(round(3.2 / T)):
         t = board.t_s
         data = board.step(to_board)
         clock["now"] = t + 0.001  # run_loopback's host latency
         host.feed(data)
         host.tick()
         if i == late:
+            clock["now"] = t + T + 0.002  # the reply leaves 1 ms after the board's next read
             held, to_board = host.outgoing(), b""
         else:
             to_board, held = held + host.outgoing(), b""
@@ -189,6 +197,11 @@ def main() -> None:
     p.add_argument("--points", default="100,150,200,250,285")
     p.add_argument("--force-n", type=float, default=0.2)
     p.add_argument("--seeds", default="0,1")
+    p.add_argument(
+        "--no-live",
+        action="store_true",
+        help="the simulator and the loopback only (no real-time run: its columns are nan)",
+    )
     a = p.parse_args()
     rows = []
     for x in (float(v) for v in a.points.split(",")):
@@ -196,9 +209,16 @@ def main() -> None:
             ts = sim_run(x, a.force_n, seed)
             tb, t0 = loopback_run(x, a.force_n, seed)
             tw, at = worst_late(x, a.force_n, seed, t0)
-            tl, board = live_run(x, a.force_n, seed)
+            if a.no_live:
+                tl, board = math.nan, {"commands_taken": 0, "sent": 0, "commands_late": 0}
+                board |= {"host_replies_late": 0, "host_replies_unstacked": 0}
+            else:
+                tl, board = live_run(x, a.force_n, seed)
             late = board["commands_late"]
-            rows.append((x, seed, ts, tb, tl, board["commands_taken"], board["sent"], late, tw, at))
+            seen = (board["host_replies_late"], board["host_replies_unstacked"])
+            rows.append(
+                (x, seed, ts, tb, tl, board["commands_taken"], board["sent"], late, seen, tw, at)
+            )
             print(rows[-1], flush=True)
     lines = [
         "# The same grasp simulated and live (real time, pty)",
@@ -210,23 +230,27 @@ def main() -> None:
         "sample. Loopback: the live host against the FE board in one process on a simulated "
         "clock (`run_loopback`: the live code path, protocol and reader included, never late). "
         "Late commands: host replies that missed the board's next read and were taken with the "
-        "next one (counted in the commands taken too). One late command, worst: the "
-        "loopback's longest settling with the reply to one sample late, over every sample "
-        "from 25 ms before the first contact to 300 ms after it (what one late command "
-        "live can cost, and when after the contact it does).",
+        "next one (the board's count; counted in the commands taken too). Seen by the host: "
+        "the replies its clock says left after the board's next read, and of those the "
+        "closing ones whose step the next command did not stack on (`replies_late`, "
+        "`replies_unstacked` of its summary). One late command, worst: the loopback's "
+        "longest settling with the reply to one sample leaving after the board's next read, "
+        "over every sample from 25 ms before the first contact to 300 ms after it (what one "
+        "late command live can cost, and when after the contact it does).",
         "",
         "| x_c [mm] | seed | simulated [s] | loopback [s] | live [s] | live / simulated | "
-        "commands taken / samples sent | late commands | one late command, worst [s] "
-        "(/ simulated, at) |",
-        "|---|---|---|---|---|---|---|---|---|",
+        "commands taken / samples sent | late commands | seen by the host (not stacked on) "
+        "| one late command, worst [s] (/ simulated, at) |",
+        "|---|---|---|---|---|---|---|---|---|---|",
     ]
-    for x, seed, ts, tb, tl, taken, sent, late, tw, at in rows:
+    for x, seed, ts, tb, tl, taken, sent, late, seen, tw, at in rows:
         lines.append(
             f"| {x:g} | {seed} | {ts:.3f} | {tb:.3f} | {tl:.3f} | {tl / ts:.3f} | "
-            f"{taken}/{sent} | {late} | {tw:.3f} ({tw / ts:.3f}, +{at * 1e3:.0f} ms) |"
+            f"{taken}/{sent} | {late} | {seen[0]} ({seen[1]}) | "
+            f"{tw:.3f} ({tw / ts:.3f}, +{at * 1e3:.0f} ms) |"
         )
     ratios = [r[4] / r[2] for r in rows]
-    on_time = [r[4] / r[2] for r in rows if r[7] == 0]
+    on_time = [r[4] / r[2] for r in rows if r[7] == 0 and r[4] == r[4]]
     loop = [r[3] / r[2] for r in rows]
     lines += [
         "",
@@ -238,7 +262,8 @@ def main() -> None:
             else ""
         )
         + f"loopback / simulated {max(loop):.4f}, {min(loop):.4f}; with one late command "
-        + f"at worst {max(r[8] / r[2] for r in rows):.3f}.",
+        + f"at worst {max(r[9] / r[2] for r in rows):.3f}, within 15 % at "
+        + f"{sum(r[9] / r[2] <= 1.15 for r in rows)} of {len(rows)}.",
         "",
     ]
     text = "\n".join(lines)

@@ -63,7 +63,7 @@ from beaksense.control.caps import (
     SETPOINT_FRACTION,
     setpoint_cap_at,
 )
-from beaksense.control.damping import MAX_CONTACT_POINT_M, ModeDamper
+from beaksense.control.damping import MAX_CONTACT_POINT_M, ModeDamper, interp_clamped
 from beaksense.control.engage import ENGAGE_PERIODS, EngagementRamp
 from beaksense.control.safety import (
     ESTIMATE_IMPLAUSIBLE,
@@ -288,6 +288,33 @@ class GraspController:
         self._resync()
         if self.mode is not _IDLE:
             self.release(kind)
+
+    def command_missed(self) -> float:
+        """The last command missed the board's read (a late reply: the board takes it with
+        the next one, and only the newer counts), so the motor stood still a period: the
+        next command makes up only the share cos(ω1 T) of that missed closing step (none
+        beyond a quarter period of the first contact mode at x̂_c; none in the approach),
+        and steps from there. Stood still then made up in one period, the motor's motion
+        deviates by −1 step then +r: the contact mode rings as |1 − r e^(−iω1T)|, least at
+        r = cos ω1T — near the hub, where the mode is slow, making it up at once rings it
+        least; towards the tip, where it is fast, not making it up at all. Only in the
+        approach and in contact, and only for a command that closed (an opening one
+        stands). Returns the share of the step taken back (0 when nothing changed)."""
+        h = self._tracker._history  # the last commands, newest last
+        if self.mode not in (_APPROACH, _CONTACT) or len(h) < 2 or not h[-2] > h[-1]:
+            return 0.0
+        s = self.settings
+        back = 1.0
+        x = self.last_contact_point_m
+        if self.mode is _CONTACT and x == x and s.mode_frequencies_rad_s:
+            w = interp_clamped(s.mode_points_m, s.mode_frequencies_rad_s, x)
+            r = math.cos(w * s.sample_period_s)
+            back = 1.0 - r if r > 0.0 else 1.0
+        # the board kept the command before at that read: so does the tracker's record of
+        # what the motor was asked for; the command steps back by the share not made up
+        self.command_rad = h[-1] + back * (h[-2] - h[-1])
+        h[-1] = h[-2]
+        return back
 
     def _resync(self) -> None:
         """The command from the board-reported angle: θm, moved on by the motor's own

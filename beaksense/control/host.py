@@ -98,6 +98,13 @@ class GraspHost:
         stale; resynchronise on the reported angle and open."""
         self._fault("board_reset", t_s, "releasing from the reported angle")
 
+    def command_missed(self) -> float:
+        """The last command missed the board's read (a late reply, which the board takes
+        with the next one): the next command does not stack a whole second closing step
+        on it (:meth:`GraspController.command_missed`). The share of the step taken back."""
+        ctrl = self.controller
+        return 0.0 if ctrl is None else ctrl.command_missed()
+
     def tick(self, now_s: float) -> float | None:
         """Between samples (host clock ``now_s``): a board silent for ``stall_timeout_s``
         is stalled: the controller releases, and the host stops commanding — a board that

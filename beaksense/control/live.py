@@ -15,6 +15,12 @@ angle and opens from there, and never pushes without a fresh valid estimate:
 * **stalled board** (no sample for ``stall_timeout_s``): the controller releases, and the
   host goes on sending the release's commands (opening at the release rate by the host's
   clock) until samples come back;
+* **one late reply** (the host read a sample late, or wrote its reply late: it left after
+  the board's next read, by the host's clock on the board's — :class:`ReplyTiming`): the
+  board takes it with the next one and only the newer counts, so the next command steps
+  from the one before the late one (:meth:`beaksense.control.grasp.GraspController.
+  command_missed`) and the motor, which stood still a period, does not make up two closing
+  steps in one;
 * **lost, late, reordered command lines, the board's watchdog, a reader that fell behind**:
   the reported angle leaves the span of the last commands, and the controller
   resynchronises on it (:class:`beaksense.control.safety.MotorTracker`); after
@@ -37,6 +43,51 @@ from beaksense.config import SensorConfig
 from beaksense.control.grasp import ControlSettings, GraspController, pipeline_config
 from beaksense.control.host import STALL_TIMEOUT_S, GraspHost
 from beaksense.io import protocol as proto
+
+#: The host's clock less the board's may rise this fast [s/s] (crystals of 100 ppm, a
+#: latency that grows): the lowest offset seen leaks upward at this rate.
+OFFSET_LEAK_S_PER_S = 1e-3
+
+
+class ReplyTiming:
+    """Did a reply leave the host after the board's next read?
+
+    The board reads the host's lines at each sample instant t_k and writes sample k right
+    after, so a reply to sample k that leaves the host at or after t_k + T is late: the
+    board takes it with the next one. The host maps its clock on the board's with the
+    lowest (host clock at a sample's arrival − the sample's board time) seen — the
+    transport's latency floor plus the two clocks' offset, leaking upward at
+    :data:`OFFSET_LEAK_S_PER_S` — so a reply it calls late left at least that floor after
+    the board's read: it is late, whatever the link's latency. A reply delayed on its way
+    after it left in time is not seen here (the reported angle shows it two samples on).
+
+    Parameters
+    ----------
+    sample_period_s : float
+        T [s].
+    """
+
+    __slots__ = ("_last_t", "_offset_s", "period_s")
+
+    def __init__(self, sample_period_s: float) -> None:
+        self.period_s = float(sample_period_s)
+        self._offset_s = math.inf
+        self._last_t = math.nan
+
+    def arrived(self, t_s: float, now_s: float) -> None:
+        """A sample of board time ``t_s`` reached the host at ``now_s`` [s]."""
+        off = self._offset_s
+        dt = t_s - self._last_t
+        if off != math.inf and dt > 0.0:
+            off += OFFSET_LEAK_S_PER_S * dt
+        d = now_s - t_s
+        self._offset_s = d if d < off else off
+        self._last_t = t_s
+
+    def late(self, t_s: float, now_s: float) -> bool:
+        """True if a reply to the sample of board time ``t_s`` leaving at ``now_s`` misses
+        the board's next read."""
+        return now_s - self._offset_s >= t_s + self.period_s
 
 
 class ControlledSession:
@@ -91,6 +142,13 @@ class ControlledSession:
         self._out: list[bytes] = []
         self._seq = 0
         self._resets = 0
+        self.timing = ReplyTiming(run_cfg.estimator.sample_period_s)
+        #: Replies the host knows were late (they left after the board's next read), and
+        #: of those the ones whose closing step the next command did not stack on.
+        self.replies_late = 0
+        self.replies_unstacked = 0
+        self._queued_t: float | None = None  # board time of the queued reply's sample
+        self._last_late = False  # the last reply out left after the board's next read
 
     @property
     def controller(self) -> GraspController | None:
@@ -121,14 +179,28 @@ class ControlledSession:
         live = self.live
         pipe = live.pipeline
         host = self.host
-        for sample in live.reader.feed(data):
+        samples = live.reader.feed(data)
+        # more than two samples at once: a reader that stalled; its burst goes through the
+        # controller sample by sample (the link check judges it), no late reply is undone
+        burst = sum(1 for s in samples if s.board is not None) > 2
+        for sample in samples:
             live.runner.push(sample)
             if sample.board is None:  # a gap marker: no command for it
                 continue
+            now = self.clock()
+            self.timing.arrived(sample.t, now)
             if self.stats.resets != self._resets:
                 self._resets = self.stats.resets
                 host.board_reset(sample.t)
-            self._send(host.sample(sample.t, sample.theta_m, pipe, self.clock()))
+            # the reply to the last sample is late if it has not left yet (this sample
+            # came after the board's read) or if it left after that read
+            if self._queued_t is not None or self._last_late:
+                self.replies_late += 1
+                self._last_late = False
+                if not burst and host.command_missed() > 0.0:
+                    self.replies_unstacked += 1
+            self._send(host.sample(sample.t, sample.theta_m, pipe, now))
+            self._queued_t = sample.t
         self.stats.events = len(pipe.events)
 
     def tick(self) -> None:
@@ -139,7 +211,11 @@ class ControlledSession:
             self._send(cmd)
 
     def outgoing(self) -> bytes:
-        """The command lines queued since the last call."""
+        """The command lines queued since the last call (written now: the host's clock
+        says whether the newest reply leaves after the board's next read)."""
+        if self._queued_t is not None:
+            self._last_late = self.timing.late(self._queued_t, self.clock())
+            self._queued_t = None
         out = b"".join(self._out)
         self._out.clear()
         return out
@@ -169,7 +245,12 @@ class ControlledSession:
         import json
 
         doc = json.loads(self.live.summary_json(events))
-        doc["control"] = {**self.host.summary(), "commands": self._seq}
+        doc["control"] = {
+            **self.host.summary(),
+            "commands": self._seq,
+            "replies_late": self.replies_late,
+            "replies_unstacked": self.replies_unstacked,
+        }
         return json.dumps(doc)
 
     def regulated_force_n(self, last_s: float = 0.5) -> float:
@@ -177,4 +258,4 @@ class ControlledSession:
         return self.host.regulated_force_n(last_s)
 
 
-__all__ = ["STALL_TIMEOUT_S", "ControlledSession"]
+__all__ = ["OFFSET_LEAK_S_PER_S", "STALL_TIMEOUT_S", "ControlledSession", "ReplyTiming"]
