@@ -95,10 +95,12 @@ def test_the_simulated_beak_at_the_boards_angles_touches_when_the_board_does():
     assert shift == pytest.approx(BOARD_CONTACT_ANGLE_RAD - math.radians(10.0), rel=0.1)
 
 
-def _late_loop(x, seconds, late_write=(), late_read=()):
+def _late_loop(x, seconds, late_write=(), late_read=(), written_late=False):
     """The loopback's loop (board, then host 1 ms later) on sample indices: at a
     ``late_write`` index the host reads in time but its reply reaches the board one read
-    late; at a ``late_read`` index it reads that sample only with the next one."""
+    late (on the wire, unseen by the host; ``written_late``: written 1 ms after the board's
+    next read by the host's clock); at a ``late_read`` index it reads that sample only with
+    the next one."""
     from beaksense.control.live import ControlledSession
     from beaksense.sim.board import FeBoard
 
@@ -116,6 +118,8 @@ def _late_loop(x, seconds, late_write=(), late_read=()):
         host.feed(pending)
         pending = b""
         if i in late_write:
+            if written_late:
+                clock["now"] = t + board.period_s + 0.002
             held = host.outgoing()
         else:
             to_board, held = held + host.outgoing(), b""
@@ -126,27 +130,33 @@ def test_a_late_reply_is_counted_late_and_a_late_read_as_a_read_without_one():
     """Just after the first contact at 200 mm (sample 215, 1.075 s, the beak still closing
     at the approach's step), one period late:
 
-    * the reply, read in time: it comes in with the next one, the board takes both at one
-      read (one late command, one read without a command; every command taken) and the
-      motor, still for a period, makes up two of the controller's steps in one;
-    * the read: the host reads two samples at once and replies to both, which the board
-      takes at one read too (one late command, one read without one).
+    * the reply, read in time but delayed on its way: it comes in with the next one, the
+      board takes both at one read (one late command, one read without a command; every
+      command taken) and the motor, still for a period, makes up two of the controller's
+      steps in one — the host could not see it;
+    * the reply written late (after the board's next read by the host's clock), and the
+      read (the host reads two samples at once and replies to both): the board takes them
+      at one read too (one late command, one read without one), but the host saw it, and
+      its next command does not stack on the missed approach step: the motor moves one
+      step, not two.
     """
     x, k, n = 0.2, 215, 250
     plain, _ = _late_loop(x, n * 0.005)
-    late_w, _ = _late_loop(x, n * 0.005, late_write={k})
-    late_r, _ = _late_loop(x, n * 0.005, late_read={k})
+    late_w, host_w = _late_loop(x, n * 0.005, late_write={k})
+    late_s, host_s = _late_loop(x, n * 0.005, late_write={k}, written_late=True)
+    late_r, host_r = _late_loop(x, n * 0.005, late_read={k})
     assert plain.first_contact_s < k * 0.005 < plain.first_contact_s + 0.1
     assert (plain.commands_late, plain.reads_without_command) == (0, 0)
-    for r in (late_w, late_r):
+    step = plain.target_rad[k + 2] - plain.target_rad[k + 1]  # the controller's step
+    for r, steps in ((late_w, 2), (late_s, 1), (late_r, 1)):
         assert (r.commands_late, r.reads_without_command) == (1, 1)
         assert r.commands_taken == plain.commands_taken and r.commands_missing == 0
         # the reply to sample k acts from k + 2: the target and the motor still until then
         assert r.target_rad[k + 1] == plain.target_rad[k]
         assert r.motor_rad[k + 2] == r.motor_rad[k + 1]
-        step = plain.target_rad[k + 2] - plain.target_rad[k + 1]  # the controller's step
-        two = r.target_rad[k + 2] - r.target_rad[k + 1]
-        assert step < 0 and 2.5 * step < two < 1.5 * step
+        moved = r.target_rad[k + 2] - r.target_rad[k + 1]
+        assert step < 0 and (steps + 0.5) * step < moved < (steps - 0.5) * step
+    assert (host_w.replies_late, host_s.replies_late, host_r.replies_late) == (0, 1, 1)
 
 
 def test_an_unreachable_setpoint_is_said_everywhere():
