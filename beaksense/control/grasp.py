@@ -300,9 +300,10 @@ class GraspController:
         least; towards the tip, where it is fast, not making it up at all. Only in the
         approach and in contact, and only for a command that closed (an opening one
         stands). Returns the share of the step taken back (0 when nothing changed)."""
-        h = self._tracker._history  # the last commands, newest last
-        if self.mode not in (_APPROACH, _CONTACT) or len(h) < 2 or not h[-2] > h[-1]:
+        last = self._tracker.last_two()
+        if self.mode not in (_APPROACH, _CONTACT) or last is None or not last[0] > last[1]:
             return 0.0
+        before, latest = last
         s = self.settings
         back = 1.0
         x = self.last_contact_point_m
@@ -312,8 +313,8 @@ class GraspController:
             back = 1.0 - r if r > 0.0 else 1.0
         # the board kept the command before at that read: so does the tracker's record of
         # what the motor was asked for; the command steps back by the share not made up
-        self.command_rad = h[-1] + back * (h[-2] - h[-1])
-        h[-1] = h[-2]
+        self.command_rad = latest + back * (before - latest)
+        self._tracker.replace_last(before)
         return back
 
     def _resync(self) -> None:

@@ -152,6 +152,18 @@ class MotorTracker:
         if len(h) > TRACKING_WINDOW:
             del h[0]
 
+    def last_two(self) -> tuple[float, float] | None:
+        """The commands sent before the last one and the last one [rad] (None with fewer
+        than two)."""
+        h = self._history
+        return (h[-2], h[-1]) if len(h) >= 2 else None
+
+    def replace_last(self, command_rad: float) -> None:
+        """The board kept another command than the last one sent (a late reply): remember
+        that one instead."""
+        if self._history:
+            self._history[-1] = command_rad
+
     def behind(self, theta_m_rad: float) -> bool:
         """True if the motor lags, in the closing direction, the command it should have
         reached (the one of two samples ago) by more than half the tolerance: a command
