@@ -34,6 +34,7 @@ depend on the machine's load.
 
 from __future__ import annotations
 
+import json
 import math
 import time
 from collections.abc import Callable, Sequence
@@ -42,7 +43,9 @@ from typing import Any
 from beaksense.config import SensorConfig
 from beaksense.control.grasp import ControlSettings, GraspController, pipeline_config
 from beaksense.control.host import STALL_TIMEOUT_S, GraspHost
+from beaksense.estimation.pipeline import StreamingPipeline
 from beaksense.io import protocol as proto
+from beaksense.runner import LiveSession
 
 #: The host's clock less the board's may rise this fast [s/s] (crystals of 100 ppm, a
 #: latency that grows): the lowest offset seen leaks upward at this rate.
@@ -126,8 +129,6 @@ class ControlledSession:
         sinks: Sequence[Any] = (),
         clock: Callable[[], float] = time.monotonic,
     ) -> None:
-        from beaksense.estimation.pipeline import StreamingPipeline
-        from beaksense.runner import LiveSession
 
         run_cfg = pipeline_config(cfg)
         self.cfg = run_cfg
@@ -242,7 +243,6 @@ class ControlledSession:
 
     def summary_json(self, events: list[Any]) -> str:
         """The live session's counters and events plus the control log, as JSON."""
-        import json
 
         doc = json.loads(self.live.summary_json(events))
         doc["control"] = {

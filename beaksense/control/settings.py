@@ -7,10 +7,16 @@ import math
 from dataclasses import dataclass
 from typing import Any
 
+from beaksense.control.damping import free_modal_mass_kg, phase_table
 from beaksense.control.schedule import (
     DEFLECTION_LIMIT_FRACTION,
     plant_gain_n_per_rad,
     validity_limit_fraction,
+)
+from beaksense.model.modes import (
+    contact_frequencies,
+    free_cantilever_frequencies,
+    free_cantilever_roots,
 )
 
 #: The approach's closing rate is at most F_ref times this [rad/(s·N)]
@@ -143,7 +149,6 @@ def _approach_floor_rad_s(cfg: Any) -> float:
     reads each count as a step of the hub, and counts that come near that mode's frequency
     ring it: on the prototype (2.09 mrad a count, 10.9 Hz) the residue of a free approach
     reached 5 mN·m at 0.025 rad/s (16 seeds: under 2.9 mN·m at 0.05–0.1 rad/s)."""
-    from beaksense.model.modes import free_cantilever_roots
 
     beta = float(free_cantilever_roots(1)[0]) / cfg.length_m
     omega = beta * beta * math.sqrt(cfg.flexural_rigidity_nm2 / cfg.linear_density_kg_m)
@@ -156,12 +161,6 @@ def _mode_tables(cfg: Any, compliance_rad_per_nm: float) -> dict[str, Any]:
     for this servo compliance: the damper stays off; the force law's engagement ramp and
     ramp uses ω1 whatever the servo); the first free mode's ω_f and its modal mass at each
     point (for a compliant object's mode)."""
-    from beaksense.control.damping import free_modal_mass_kg, phase_table
-    from beaksense.model.modes import (
-        contact_frequencies,
-        free_cantilever_frequencies,
-        free_cantilever_roots,
-    )
 
     x2, L = cfg.gauges.x2_m, cfg.length_m
     xs = tuple(x2 + (L - x2) * i / 40 for i in range(41))

@@ -40,7 +40,7 @@ from beaksense.config import SensorConfig
 from beaksense.errors import UsageError
 from beaksense.io import protocol as proto
 from beaksense.io.logs import write_csv_sidecar
-from beaksense.io.output import write_error_reason
+from beaksense.io.output import open_locked, write_error_reason
 from beaksense.io.rawcsv import raw_to_si
 from beaksense.io.sequencer import CLOCK_MODULUS_US as CLOCK_MODULUS_US
 from beaksense.io.sequencer import DEFAULT_CLOCK_BITS as DEFAULT_CLOCK_BITS
@@ -109,7 +109,6 @@ class Recorder:
         force: bool = False,
         on_error: Callable[[str], None] | None = None,
     ) -> None:
-        from beaksense.io.output import open_locked
 
         if fmt not in ("raw", "si"):
             raise UsageError(f"recorder format {fmt!r} is not 'raw' or 'si'")

@@ -27,16 +27,21 @@ compliance is ``[estimator] servo_compliance_rad_per_nm`` whatever servo is simu
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
 from beaksense.config import SensorConfig
+from beaksense.control.grasp import ControlSettings, pipeline_config
+from beaksense.control.host import GraspHost
 from beaksense.errors import SimulationError
+from beaksense.estimation.pipeline import StreamingPipeline
+from beaksense.recording import Recording
 from beaksense.sim.faults import (
     FAULT_KINDS,
     BoardMotor,
@@ -55,9 +60,6 @@ from beaksense.sim.stepped import (
     SteppedBeak,
     SteppedExactBeak,
 )
-
-if TYPE_CHECKING:
-    from beaksense.recording import Recording
 
 
 @dataclass
@@ -130,7 +132,6 @@ class ClosedLoopResult:
     def recording(self) -> Recording:
         """The run as a :class:`beaksense.recording.Recording` with the truth and the loop's
         signals as extra columns."""
-        from beaksense.recording import Recording
 
         extras = {
             "true_force_n": self.force_true_n,
@@ -172,7 +173,6 @@ def servo_from_config(cfg: SensorConfig, base: ServoParams | None = None) -> Ser
     """The servo the configuration describes: rigid for ``[estimator]
     servo_compliance_rad_per_nm = 0``, else compliant with k_s = 1/c (the rest of ``base``
     kept, its damping among it)."""
-    import dataclasses
 
     base = base or ServoParams()
     c = cfg.estimator.servo_compliance_rad_per_nm
@@ -289,9 +289,6 @@ def simulate_force_control(
         An x_c outside (0, L], a non-positive duration or setpoint, an unknown ``beam``;
         on the exact beam, an object that slides off the tip.
     """
-    from beaksense.control.grasp import ControlSettings, pipeline_config
-    from beaksense.control.host import GraspHost
-    from beaksense.estimation.pipeline import StreamingPipeline
 
     if not (math.isfinite(duration_s) and duration_s > 0):
         raise SimulationError(f"duration {duration_s} s must be > 0")
