@@ -27,6 +27,7 @@ from pathlib import Path
 from typing import Any
 
 from beaksense.config import SensorConfig
+from beaksense.control.live import ControlledSession
 from beaksense.errors import DeviceTimeoutError
 from beaksense.io import protocol as proto
 from beaksense.io.emulator import PtyDevice
@@ -410,7 +411,6 @@ def run_loopback(
     force_n, hold_s, approach_after_s
         As ``beaksense live --control force --force-n --hold-s --approach-after``.
     """
-    from beaksense.control.live import ControlledSession
 
     board = FeBoard(cfg, contact_point_m, params=params, faults=faults, obj=obj, host_faults=True)
     clock = {"now": 0.0}
