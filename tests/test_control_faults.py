@@ -116,3 +116,43 @@ def test_fault_plans_parse_and_refuse_bad_ones():
         with pytest.raises(UsageError):
             parse_faults(bad)
     assert math.isinf(Fault("object_removed", "hold").length_s)
+
+
+def _late_at_impact_params() -> SimulationParams:
+    # the fault matrix's cell at 170 mm, 0.2 N (seed 511 of benchmarks/fault_matrix.py)
+    return _params(511)
+
+
+def test_commands_delayed_at_the_impact_are_not_caught_up_at_once():
+    """Every command 4 samples late at the impact: the motor lags, the command holds, and
+    then resumed with the error piled up meanwhile (7 mrad a sample), the late link took
+    those steps at once; the release on the lagging motor then opened it by 16 mrad in one
+    sample and the beam rang back into the object: 0.408 N against the 0.300 N bound. After
+    a lag the command resumes at the approach's step for a window of commands."""
+    lb = run_loopback(
+        CFG,
+        X_C,
+        F_REF,
+        4.5,
+        params=_late_at_impact_params(),
+        faults=[Fault("late_commands", "impact")],
+    )
+    assert max(lb.report.force_n) <= BOUND, max(lb.report.force_n)
+
+
+@pytest.mark.xfail(
+    strict=True,
+    reason="known: the same delayed commands in the closed-loop simulator still ring the "
+    "beam into the object after the release (0.376 N against 0.300 N): the release opens "
+    "from the reported angle while closing commands are still on their way",
+)
+def test_commands_delayed_at_the_impact_in_the_simulator_stay_under_the_bound():
+    r = simulate_force_control(
+        CFG,
+        X_C,
+        F_REF,
+        params=_late_at_impact_params(),
+        duration_s=4.5,
+        faults=[Fault("late_commands", "impact")],
+    )
+    assert r.force_peak_n.max() <= BOUND, r.force_peak_n.max()

@@ -69,6 +69,7 @@ from beaksense.control.safety import (
     ESTIMATE_IMPLAUSIBLE,
     ESTIMATE_OVER_LIMIT,
     MOTOR_NOT_FOLLOWING,
+    TRACKING_WINDOW,
     MotorTracker,
     clamp_angle,
     estimate_fault,
@@ -207,6 +208,7 @@ class GraspController:
         self._mean_gain = 1.0 / HOLD_SAMPLES
         self.reference_n = s.force_n
         self._tracker = MotorTracker(s.tracking_tolerance_rad)
+        self._catch_up = 0  # samples left at the approach's step after the motor lagged
         self._damper: ModeDamper | None = None
         if s.mode_damping_gain > 0.0 and s.mode_phases_rad:
             self._damper = ModeDamper(
@@ -230,6 +232,7 @@ class GraspController:
         c = float(command_rad) if command_rad - command_rad == 0.0 else s.open_angle_rad
         self.mode = _IDLE
         self.command_rad = clamp_angle(c, s.min_angle_rad, s.open_angle_rad)
+        self._catch_up = 0
         self.setpoint_n = math.nan
         self.cap_n = math.nan
         self.cap_reason = ""
@@ -425,6 +428,18 @@ class GraspController:
         new = self._advance(
             phase, reason, force_n, contact_point_m, contact_point_std_m, force_std_n, theta_m_rad
         )
+        behind = self.mode is not _IDLE and self._tracker.behind(theta_m_rad)
+        if behind:
+            self._catch_up = TRACKING_WINDOW
+        elif self._catch_up > 0:
+            # the motor lagged its commands (a slow link, late replies) and the command
+            # held: it resumes at the approach's step for a window of commands, not with
+            # the error that piled up meanwhile — a link still slow would take those steps
+            # late and at once, and a release while they are on their way opens the motor
+            # in one jump that rings the beam back into the object
+            self._catch_up -= 1
+            if new < prev - self._close_step:
+                new = prev - self._close_step
         new = limit_command(
             new,
             prev,
@@ -434,7 +449,7 @@ class GraspController:
             s.min_angle_rad,
             s.open_angle_rad,
             s.tracking_tolerance_rad,
-            self.mode is not _IDLE and self._tracker.behind(theta_m_rad),
+            behind,
         )
         self.command_rad = new
         self._tracker.push(new)
