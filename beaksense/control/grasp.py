@@ -15,40 +15,22 @@ Force law (contact mode), in velocity form, every sample with a usable estimate:
 
     θ_cmd ← θ_cmd − (T/τ) (F_ref − F̄) / G(x̂_c),    1/G = x_c²/(3EI) + c x_c + C_o/x_c
 
-with F̄ the force estimate through a first-order low-pass of ``force_filter_rad_s`` (the
-contact modes, 18–70 Hz on the prototype, reach F̂), c the configured servo compliance
-and C_o the object's, estimated during the grasp (its lower 2σ bound;
-:class:`beaksense.estimation.compliance.ComplianceEstimator`). Dividing by G makes the
-loop the same first-order integral loop of time constant τ (``loop_time_constant_s``)
-wherever the object is; τ grows to ``HOLD_SLOWDOWN`` τ once the force has settled, on
-bands never narrower than a few σ of F̄. At the engagement F_ref is reached through a
-linear ramp from the force then over one period of the first contact mode at x̂_c (a step
-of the loop's force rate would ring that mode; :mod:`beaksense.control.engage`), and the
-ramp restarts once, from the force then and over a period of the mode with the object's
-spring, when the object's compliance estimate lowers G more than ``REENGAGE_GAIN_RATIO``
-times (the loop's speed would step up as much). Near the
-hub a damping term against the ring of the first contact mode is added
-(:class:`beaksense.control.damping.ModeDamper`) and a light setpoint slows the loop. The
-approach rate follows the setpoint and the plant gain
-(:func:`beaksense.control.settings.approach_rate_rad_s`).
-
-Safety (:mod:`beaksense.control.safety`, docs/control.md "Safety layer"): invalid
-estimates hold the command (never push blind) and release after ``invalid_hold_s``; an
-estimate beyond the limit or implausible opens; the soft landing closes slowly on a light
-or lost contact; the guard keeps the predicted force under the grasp's bound; the
-setpoint is capped (force limit, the estimator's validity, the gauges' full scale, the
-motor's travel — :meth:`GraspController.setpoint_cap` says which;
-:mod:`beaksense.control.caps`); every command keeps its range, rate and lead over θm
-(:func:`beaksense.control.safety.limit_command`), and a motor that does not follow the
-commands is a link fault: resynchronise on θm and open.
-Anti-windup: the law's integrator *is* the command, so whatever limit clips the command
-clips the integrator with it.
+F̄ the low-passed force estimate, c the configured servo compliance, C_o the object's
+(estimated during the grasp, :class:`beaksense.estimation.compliance.ComplianceEstimator`):
+the same first-order integral loop of time constant τ (``loop_time_constant_s``) wherever
+the object is, slower once settled; the engagement's ramp (:mod:`beaksense.control.engage`),
+the contact-mode damper near the hub (:class:`beaksense.control.damping.ModeDamper`), the
+tuning constants (:mod:`beaksense.control.tuning`) and the safety layer
+(:mod:`beaksense.control.safety`: held commands on invalid estimates, the soft landing,
+the guard, the setpoint caps of :mod:`beaksense.control.caps`, the range, rate and lead of
+every command, a motor that does not follow as a link fault) are described in
+docs/control.md. Anti-windup: the law's integrator *is* the command, so whatever limit
+clips the command clips the integrator with it.
 """
 
 from __future__ import annotations
 
 import math
-from enum import IntEnum
 from typing import Any
 
 from beaksense.control.caps import (
@@ -65,6 +47,15 @@ from beaksense.control.caps import (
 )
 from beaksense.control.damping import MAX_CONTACT_POINT_M, ModeDamper, interp_clamped
 from beaksense.control.engage import ENGAGE_PERIODS, EngagementRamp
+from beaksense.control.modes import (
+    _ESTIMATING,
+    _REASON_NON_FINITE,
+    _REASON_UNCERTAIN,
+    _REASON_VALID,
+    _RELEASED,
+    _SETTLING,
+    ControlMode,
+)
 from beaksense.control.safety import (
     ESTIMATE_IMPLAUSIBLE,
     ESTIMATE_OVER_LIMIT,
@@ -86,77 +77,27 @@ from beaksense.control.settings import (
     approach_rate_rad_s,
     pipeline_config,
 )
+from beaksense.control.tuning import (
+    APPROACH_RAMP_S,
+    COMPLIANCE_SIGMAS,
+    CONFIRM_FORCE_N,
+    CONFIRM_S,
+    CONFIRM_SETPOINT_FRACTION,
+    FAST_BAND,
+    FAST_SIGMAS,
+    GUARD_FRACTION,
+    HOLD_BAND,
+    HOLD_SAMPLES,
+    HOLD_SIGMAS,
+    HOLD_SLOWDOWN,
+    LIGHT_FORCE_N,
+    REENGAGE_GAIN_RATIO,
+    SOFT_LANDING_FORCE_N,
+    SOFT_LANDING_SIGMAS,
+    UNUSABLE_STD_FLOOR_N,
+    UNUSABLE_STD_FRACTION,
+)
 from beaksense.estimation.compliance import ComplianceEstimator
-
-#: The approach and the release speed up from rest to their rate over this time [s] (a rate
-#: step would ring the beam, raise the free-motion residue the impact detector sees, and on
-#: a release jolt the held object: +13 % of the force for a 0.5 rad/s step).
-APPROACH_RAMP_S = 0.1
-#: Until the first usable estimate, the approach continues while the force estimate is
-#: below this [N] (twice the pipeline's default release force, 0.03 N).
-CONFIRM_FORCE_N = 0.06
-#: ... and below this fraction of the setpoint (a light setpoint is not passed blind),
-#: with a finite estimate, for at most CONFIRM_S after the impact [s].
-CONFIRM_SETPOINT_FRACTION = 0.5
-CONFIRM_S = 0.1
-#: Hold speed: the loop's time constant grows this many times once the filtered force has
-#: stayed within ±HOLD_BAND of the setpoint for HOLD_SAMPLES samples; it drops back to τ as
-#: soon as the mean error passes ±FAST_BAND or the setpoint changes (both on the error's
-#: running mean over ~HOLD_SAMPLES samples: one noisy estimate does not speed the loop up).
-HOLD_SLOWDOWN = 4.0
-HOLD_BAND = 0.025
-HOLD_SAMPLES = 10
-FAST_BAND = 0.08
-#: The hold and fast bands are at least these many standard deviations of the filtered
-#: force estimate (σ_F̄ = σ_F √(g/(2 − g)) for the low-pass of gain g per sample): at a light
-#: setpoint the estimate's own noise, not the relative band, decides (0.1 N: σ_F ≈ 8 mN,
-#: σ_F̄ ≈ 3 mN against a ±2.5 % band of 2.5 mN).
-HOLD_SIGMAS = 2.0
-FAST_SIGMAS = 4.0
-#: Near the hub (where the contact-mode damper acts) a setpoint under this [N] is
-#: regulated with the loop's time constant scaled by 1 + w (LIGHT_FORCE_N / F_ref − 1),
-#: w the beam's share of the plant's compliance (1 with a rigid servo and object).
-LIGHT_FORCE_N = 0.1
-#: An estimate whose 1σ exceeds max(UNUSABLE_STD_FRACTION F_ref, UNUSABLE_STD_FLOOR_N) is
-#: too uncertain to regulate on: the command holds as on an invalid one (after a wild
-#: sample the tracking estimator may lose the point and say so: σ_F of 45 mN at 0.4 N).
-UNUSABLE_STD_FRACTION = 0.1
-UNUSABLE_STD_FLOOR_N = 0.01
-#: The gain schedule takes the object's compliance at its estimate less this many σ.
-COMPLIANCE_SIGMAS = 2.0
-#: When the object's compliance estimate lowers the plant gain G at x̂_c below the gain
-#: without the object over this ratio (the loop's speed steps up by as much), the
-#: engagement ramp restarts from the force then, over periods of the mode with the object
-#: (:mod:`beaksense.control.engage`); once a contact.
-REENGAGE_GAIN_RATIO = 4.0
-#: Soft landing: in contact the command closes at most at max_rate · min(1, F̂ / this) [N]
-#: (at least at the approach rate), so a light or lost contact is not closed on at speed.
-SOFT_LANDING_FORCE_N = 0.05
-#: ... on a lower bound of the force, min(F̂, F̄) less this many σ_F.
-SOFT_LANDING_SIGMAS = 1.0
-#: Fraction of ``force_limit_n`` the predicted force may reach (the guard's margin).
-GUARD_FRACTION = 0.9
-
-# pipeline phases (beaksense.estimation.pipeline.Phase), as ints: no import on this path
-_SETTLING, _ESTIMATING, _RELEASED = 2, 3, 4
-# estimate reasons (beaksense.estimation.contact.Reason): valid, invalid input, x_c too
-# uncertain
-_REASON_VALID, _REASON_NON_FINITE, _REASON_UNCERTAIN = 0, 2, 8
-
-
-class ControlMode(IntEnum):
-    """What the controller is doing."""
-
-    IDLE = 0
-    APPROACH = 1
-    CONTACT = 2
-    RELEASE = 3
-
-    @property
-    def label(self) -> str:
-        """Lower-case name."""
-        return self.name.lower()
-
 
 _IDLE, _APPROACH, _CONTACT, _RELEASE = ControlMode
 
