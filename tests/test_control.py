@@ -465,3 +465,22 @@ def test_engagement_ramp_restarts_when_the_objects_compliance_lowers_the_gain(mo
         cmd = new
     held = ctrl.step(ESTIMATING, DEFLECTION, 0.005, 0.4, 0.01, 0.003, cmd)
     assert held == cmd  # an invalid estimate: hold, not the approach's step
+
+
+def test_the_controllers_pipeline_codes_are_the_pipelines():
+    """The controller reads the pipeline's phase and reason as plain ints (no import on the
+    per-sample path): they must be the enums' values."""
+    from beaksense.control import modes
+    from beaksense.estimation.contact import Reason
+    from beaksense.estimation.pipeline import Phase
+
+    assert (modes._SETTLING, modes._ESTIMATING, modes._RELEASED) == (
+        Phase.SETTLING,
+        Phase.ESTIMATING,
+        Phase.RELEASED,
+    )
+    assert (modes._REASON_VALID, modes._REASON_NON_FINITE, modes._REASON_UNCERTAIN) == (
+        Reason.VALID,
+        Reason.NON_FINITE_INPUT,
+        Reason.UNCERTAIN,
+    )
